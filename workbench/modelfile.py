@@ -1,0 +1,375 @@
+"""Reading feeder model files (TOML) into :class:`~workbench.solver.design.FeederDesign`.
+
+Every field of the file is checked against a schema: a missing required field, an unknown
+field or a wrong type raises :class:`ModelFileError` whose message names the field and, when
+it can be found, the line of the file.  Value checks (negative mass, node out of range,
+bounds) come from the design's own validation and get the same treatment.
+"""
+
+from __future__ import annotations
+
+import csv
+import re
+import tomllib
+from pathlib import Path
+
+from .solver.design import (
+    Actuator,
+    Beam,
+    Damping,
+    DesignError,
+    DesignVariable,
+    DSMSettings,
+    FeederDesign,
+    RedefinitionSettings,
+    ReferenceSettings,
+    SimulationSettings,
+    Support,
+)
+
+__all__ = ["ModelFileError", "load_model", "loads_model", "read_samples_csv"]
+
+NUM = (int, float)
+
+
+class ModelFileError(ValueError):
+    """A model file that cannot be used; ``str()`` is a one-line message."""
+
+    def __init__(self, path: str, field: str, reason: str, line: int | None = None):
+        self.path, self.field, self.reason, self.line = path, field, reason, line
+        where = f"{path}:{line}" if line else path
+        super().__init__(f"{where}: {field}: {reason}")
+
+
+# field -> (types, required)
+SCHEMA = {
+    "": {"name": (str, True), "description": (str, False)},
+    "beam": {"elements": (int, True), "length": (NUM, True), "EI": (NUM, True), "rhoA": (NUM, True)},
+    "supports": {"name": (str, True), "node": (int, False), "direction": (str, True), "stiffness": (NUM, True)},
+    "actuators": {
+        "name": (str, True),
+        "node": (int, True),
+        "mass": (NUM, True),
+        "stiffness": (NUM, True),
+        "throw_angle_deg": (NUM, True),
+        "force_on": (str, False),
+    },
+    "nodal_masses": {"values": (list, True)},
+    "damping": {"alpha": (NUM, True), "beta": (NUM, True)},
+    "outputs": {"coordinates": (list, True)},
+    "interest": {"coordinates": (list, True)},
+    "reference": {
+        "kind": (str, False),
+        "frequency_hz": (NUM, False),
+        "rise_fraction": (NUM, False),
+        "amplitude": (NUM, False),
+        "throw_angle_deg": (NUM, False),
+        "samples_file": (str, False),
+        "harmonics": (dict, False),
+        "desired": (dict, False),
+    },
+    "reference.harmonics": {"count": (int, False), "energy": (NUM, False)},
+    "redefinition": {
+        "mode": (str, False),
+        "sigma": (NUM, False),
+        "max_pole": (NUM, False),
+        "allowed": (list, False),
+        "matrix": (list, False),
+        "harmonics": (int, False),
+    },
+    "simulation": {"duration": (NUM, False), "ts": (NUM, False), "integrator": (str, False), "hold": (str, False)},
+    "dsm": {"omega": (list, False), "unassigned_bound": (NUM, False), "homotopy_steps": (int, False), "variables": (list, False)},
+    "dsm.variables": {
+        "name": (str, True),
+        "kind": (str, True),
+        "target": ((str, int), False),
+        "lower": (NUM, True),
+        "upper": (NUM, True),
+        "weight": (NUM, True),
+        "paper": (NUM, False),
+    },
+}
+TOP_TABLES = {"beam", "supports", "actuators", "nodal_masses", "damping", "outputs", "interest", "reference", "redefinition", "simulation", "dsm"}
+REQUIRED_TABLES = {"beam", "supports", "actuators", "damping", "outputs"}
+
+
+def _typename(t) -> str:
+    if t is NUM:
+        return "a number"
+    if isinstance(t, tuple):
+        return " or ".join(_typename(x) for x in t)
+    return {int: "an integer", str: "a string", list: "a list", dict: "a table", float: "a number"}[t]
+
+
+class _Lines:
+    """Finds the line where a dotted field is written (best effort)."""
+
+    def __init__(self, text: str):
+        self.lines = text.splitlines()
+
+    def find(self, field: str) -> int | None:
+        parts = [p for p in re.split(r"\.|\[\d+\]", field) if p]
+        if not parts:
+            return None
+        key = parts[-1]
+        header = None
+        idx = None
+        m = re.match(r"^([\w.]+)\[(\d+)\]", field)
+        if m:
+            header, idx = m.group(1), int(m.group(2))
+        elif len(parts) > 1:
+            header = ".".join(parts[:-1])
+        start = 0
+        end = len(self.lines)
+        if header is not None:
+            seen = -1
+            found = None
+            for i, line in enumerate(self.lines):
+                s = line.strip()
+                if s in (f"[{header}]", f"[[{header}]]"):
+                    seen += 1
+                    if idx is None or seen == idx:
+                        found = i
+                        break
+            if found is None:
+                return None
+            start = found + 1
+            for j in range(start, len(self.lines)):
+                if self.lines[j].strip().startswith("["):
+                    end = j
+                    break
+        else:
+            for j, line in enumerate(self.lines):
+                if line.strip().startswith("["):
+                    end = j
+                    break
+        pat = re.compile(rf"^\s*{re.escape(key)}\s*=")
+        for i in range(start, end):
+            if pat.match(self.lines[i]):
+                return i + 1
+        return start if header is not None else None
+
+
+def _check_table(table: dict, schema_key: str, prefix: str, err) -> None:
+    schema = SCHEMA[schema_key]
+    for key, value in table.items():
+        name = f"{prefix}.{key}" if prefix else key
+        if key not in schema:
+            if schema_key == "" and key in TOP_TABLES:
+                continue
+            known = ", ".join(sorted(schema))
+            err(name, f"unknown field (known here: {known})")
+        types, _ = schema[key]
+        if isinstance(value, bool) or not isinstance(value, types):
+            err(name, f"expected {_typename(types)}, got {type(value).__name__}")
+    for key, (_, required) in schema.items():
+        if required and key not in table:
+            err(f"{prefix}.{key}" if prefix else key, "missing required field")
+
+
+def _number_list(value, name: str, err, *, kind=NUM) -> tuple:
+    out = []
+    for i, v in enumerate(value):
+        if isinstance(v, bool) or not isinstance(v, kind):
+            err(f"{name}[{i}]", f"expected {_typename(kind)}, got {type(v).__name__}")
+        out.append(v)
+    return tuple(out)
+
+
+def read_samples_csv(path: Path, field: str = "reference.samples_file") -> tuple[tuple[float, ...], tuple[float, ...]]:
+    """Read one closed period of a shape from a CSV with columns ``t,h``.
+
+    The samples must be uniformly spaced from t = 0, and the last row must close the period
+    (t = T with h equal to the first row).  Returns (t, h) without the closing row.
+    """
+    try:
+        text = Path(path).read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise DesignError(field, f"cannot read {path}: {exc}") from None
+    rows = []
+    header_allowed = True
+    for lineno, row in enumerate(csv.reader(text.splitlines()), start=1):
+        if not row or not "".join(row).strip() or row[0].lstrip().startswith("#"):
+            continue
+        first, header_allowed = header_allowed, False
+        if len(row) < 2:
+            raise DesignError(field, f"{path} line {lineno}: expected two columns t,h")
+        try:
+            rows.append((float(row[0]), float(row[1]), lineno))
+        except ValueError:
+            if first:
+                continue  # a header row
+            raise DesignError(field, f"{path} line {lineno}: not a number: {','.join(row)}") from None
+    if len(rows) < 5:
+        raise DesignError(field, f"{path}: needs at least 5 rows (one closed period), got {len(rows)}")
+    t = [r[0] for r in rows]
+    h = [r[1] for r in rows]
+    if abs(t[0]) > 1e-12:
+        raise DesignError(field, f"{path} line {rows[0][2]}: the first sample must be at t = 0")
+    dt = (t[-1] - t[0]) / (len(t) - 1)
+    if dt <= 0:
+        raise DesignError(field, f"{path}: times must increase")
+    for (ti, _, ln), k in zip(rows, range(len(rows))):
+        if abs(ti - k * dt) > 1e-6 * dt + 1e-12:
+            raise DesignError(field, f"{path} line {ln}: samples must be uniformly spaced (expected t = {k * dt:.9g})")
+    span = max(h) - min(h)
+    if abs(h[-1] - h[0]) > 1e-6 * max(span, 1e-30):
+        raise DesignError(field, f"{path} line {rows[-1][2]}: not periodic: the last row (t = T) must repeat the first value ({h[0]:g}), got {h[-1]:g}")
+    return tuple(t[:-1]), tuple(h[:-1])
+
+
+def loads_model(text: str, path: str = "<model>", base: Path | None = None) -> FeederDesign:
+    """Parse and validate model-file ``text``; ``base`` resolves relative file names."""
+    lines = _Lines(text)
+
+    def err(field, reason):
+        raise ModelFileError(path, field, reason, lines.find(field))
+
+    try:
+        doc = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        m = re.search(r"line (\d+)", str(exc))
+        raise ModelFileError(path, "syntax", str(exc), int(m.group(1)) if m else None) from None
+
+    _check_table(doc, "", "", err)
+    for t in REQUIRED_TABLES:
+        if t not in doc:
+            err(t, "missing required table")
+    for key in ("beam", "nodal_masses", "damping", "outputs", "interest", "reference", "redefinition", "simulation", "dsm"):
+        if key in doc:
+            if not isinstance(doc[key], dict):
+                err(key, "expected a table")
+            _check_table(doc[key], key, key, err)
+    for key in ("supports", "actuators"):
+        if not isinstance(doc[key], list) or not all(isinstance(x, dict) for x in doc[key]):
+            err(key, "expected an array of tables ([[...]])")
+        for i, item in enumerate(doc[key]):
+            _check_table(item, key, f"{key}[{i}]", err)
+    ref = doc.get("reference", {})
+    if "harmonics" in ref:
+        _check_table(ref["harmonics"], "reference.harmonics", "reference.harmonics", err)
+    dsm = doc.get("dsm", {})
+    for i, item in enumerate(dsm.get("variables", [])):
+        if not isinstance(item, dict):
+            err(f"dsm.variables[{i}]", "expected a table")
+        _check_table(item, "dsm.variables", f"dsm.variables[{i}]", err)
+
+    try:
+        design = _build(doc, base, err)
+    except DesignError as exc:
+        raise ModelFileError(path, exc.field, exc.reason, lines.find(_field_to_file(exc.field, doc))) from None
+    return design
+
+
+def _field_to_file(field: str, doc: dict) -> str:
+    """Map a design field name (actuators.a1.mass) to its file spelling (actuators[0].mass)."""
+    m = re.match(r"^(actuators|supports|dsm\.variables)\.([^.]+)\.(.+)$", field)
+    if not m:
+        return field
+    table, name, rest = m.groups()
+    items = doc.get("dsm", {}).get("variables", []) if table == "dsm.variables" else doc.get(table, [])
+    for i, item in enumerate(items):
+        if isinstance(item, dict) and item.get("name") == name:
+            return f"{table}[{i}].{rest}"
+    return field
+
+
+def _build(doc: dict, base: Path | None, err) -> FeederDesign:
+    b = doc["beam"]
+    beam = Beam(elements=b["elements"], length=b["length"], EI=b["EI"], rhoA=b["rhoA"])
+    supports = tuple(
+        Support(name=s["name"], direction=s["direction"], stiffness=s["stiffness"], node=s.get("node")) for s in doc["supports"]
+    )
+    actuators = tuple(
+        Actuator(
+            name=a["name"],
+            node=a["node"],
+            mass=a["mass"],
+            stiffness=a["stiffness"],
+            throw_angle_deg=a["throw_angle_deg"],
+            force_on=a.get("force_on", "frame"),
+        )
+        for a in doc["actuators"]
+    )
+    nodal = ()
+    if "nodal_masses" in doc:
+        nodal = _number_list(doc["nodal_masses"]["values"], "nodal_masses.values", err)
+    d = doc["damping"]
+    damping = Damping(alpha=d["alpha"], beta=d["beta"])
+    outputs = tuple(_strings(doc["outputs"]["coordinates"], "outputs.coordinates", err))
+    interest = tuple(_strings(doc.get("interest", {}).get("coordinates", []), "interest.coordinates", err))
+
+    r = dict(doc.get("reference", {}))
+    h = r.pop("harmonics", {"count": 3})
+    desired = r.pop("desired", {})
+    for k, v in desired.items():
+        if isinstance(v, bool) or not isinstance(v, (str, int, float)):
+            err(f"reference.desired.{k}", "expected a string or a number")
+    rkw = dict(r)
+    if r.get("kind") == "samples":
+        if "samples_file" not in r:
+            err("reference.samples_file", "required when kind = 'samples'")
+        p = Path(r["samples_file"])
+        if not p.is_absolute() and base is not None:
+            p = base / p
+        t, hs = read_samples_csv(p)
+        rkw["samples_t"], rkw["samples_h"] = t, hs
+        if "frequency_hz" not in r:
+            rkw["frequency_hz"] = 1.0 / (len(t) * (t[1] - t[0]))
+    reference = ReferenceSettings(
+        **rkw,
+        desired=desired,
+        harmonics_count=h.get("count", None if "energy" in h else 3),
+        harmonics_energy=h.get("energy"),
+    )
+
+    rd = dict(doc.get("redefinition", {}))
+    if "allowed" in rd:
+        rd["allowed"] = tuple(_strings(rd["allowed"], "redefinition.allowed", err))
+    if "matrix" in rd:
+        rows = rd["matrix"]
+        if not all(isinstance(row, list) for row in rows):
+            err("redefinition.matrix", "expected a list of rows")
+        rd["matrix"] = tuple(_number_list(row, f"redefinition.matrix[{i}]", err) for i, row in enumerate(rows))
+    redefinition = RedefinitionSettings(**rd)
+    simulation = SimulationSettings(**doc.get("simulation", {}))
+    dkw = dict(dsm := doc.get("dsm", {}))
+    dkw.pop("variables", None)
+    if "omega" in dkw:
+        dkw["omega"] = _number_list(dkw["omega"], "dsm.omega", err)
+    variables = tuple(DesignVariable(**v) for v in dsm.get("variables", []))
+    dsm_settings = DSMSettings(variables=variables, **dkw)
+    return FeederDesign(
+        name=doc["name"],
+        description=doc.get("description", ""),
+        beam=beam,
+        supports=supports,
+        actuators=actuators,
+        damping=damping,
+        outputs=outputs,
+        interest=interest,
+        nodal_masses=nodal,
+        reference=reference,
+        redefinition=redefinition,
+        simulation=simulation,
+        dsm=dsm_settings,
+    )
+
+
+def _strings(value, name, err):
+    for i, v in enumerate(value):
+        if not isinstance(v, str):
+            err(f"{name}[{i}]", f"expected a string, got {type(v).__name__}")
+    return value
+
+
+def load_model(path) -> FeederDesign:
+    """Load and validate the model file at ``path``."""
+    p = Path(path)
+    try:
+        text = p.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise ModelFileError(str(path), "file", "no such file") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ModelFileError(str(path), "file", f"cannot read: {exc}") from None
+    return loads_model(text, str(path), base=p.parent)

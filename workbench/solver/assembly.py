@@ -1,0 +1,161 @@
+"""Assembly of the feeder's second-order model M z'' + C z' + K z = B f (Eq. 1, SPEC §1).
+
+Coordinates z = [y_1, phi_1, ..., y_{Nb+1}, phi_{Nb+1}, x_t, s_1, ..., s_NA] (Eq. 1 text).
+
+* Tray: N_b Hermite cubic Euler-Bernoulli elements, consistent mass matrix and standard
+  bending stiffness on (y, phi); axially rigid, so x_t carries rho*A*L and every nodal mass.
+* Actuator i at node n_i: kinetic energy 1/2 m_ai [(x_t' + s_i' cos th)^2 + (y_n' + s_i' sin th)^2]
+  with th = 2 pi - alpha_f, potential 1/2 k_ai s_i^2.
+* B (Eq. 24): column i has sin th in row y_{n_i}, cos th in row x_t and 1 in row s_i when the
+  force acts from the frame on the actuator mass; only the 1 in row s_i when it acts between
+  tray and actuator mass.
+* C = alpha M + beta K (Rayleigh), from the current M, K.
+
+The ``element_matrices`` function is the only place the beam element is written down.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .design import FeederDesign
+
+__all__ = ["MechanicalSystem", "assemble", "element_matrices", "natural_frequencies"]
+
+
+def _readonly(a: np.ndarray) -> np.ndarray:
+    a = np.array(a, dtype=float)
+    a.setflags(write=False)
+    return a
+
+
+@dataclass(frozen=True)
+class MechanicalSystem:
+    """M, C, K [N x N], B [N x N_A] in SI units with labelled coordinates (read-only arrays)."""
+
+    M: np.ndarray
+    C: np.ndarray
+    K: np.ndarray
+    B: np.ndarray
+    labels: tuple[str, ...]
+    forces: tuple[str, ...]
+
+    def __post_init__(self):
+        n = len(self.labels)
+        for name in ("M", "C", "K"):
+            a = getattr(self, name)
+            if a.shape != (n, n):
+                raise ValueError(f"{name} must be {n} x {n}, got {a.shape}")
+        if self.B.shape != (n, len(self.forces)):
+            raise ValueError(f"B must be {n} x {len(self.forces)}, got {self.B.shape}")
+        for name in ("M", "C", "K", "B"):
+            object.__setattr__(self, name, _readonly(getattr(self, name)))
+
+    @property
+    def n(self) -> int:
+        return len(self.labels)
+
+    @property
+    def n_inputs(self) -> int:
+        return len(self.forces)
+
+    def index(self, label: str) -> int:
+        return self.labels.index(label)
+
+    def selection(self, labels) -> np.ndarray:
+        """Rows of the identity picking ``labels`` out of z."""
+        S = np.zeros((len(labels), self.n))
+        for r, lab in enumerate(labels):
+            S[r, self.index(lab)] = 1.0
+        return S
+
+    def state_space(self):
+        """First-order form x' = A x + Bs f with x = [z, z']."""
+        n = self.n
+        Minv_K = np.linalg.solve(self.M, self.K)
+        Minv_C = np.linalg.solve(self.M, self.C)
+        Minv_B = np.linalg.solve(self.M, self.B)
+        A = np.block([[np.zeros((n, n)), np.eye(n)], [-Minv_K, -Minv_C]])
+        Bs = np.vstack([np.zeros((n, self.n_inputs)), Minv_B])
+        return A, Bs
+
+
+def element_matrices(length: float, EI: float, rhoA: float) -> tuple[np.ndarray, np.ndarray]:
+    """Consistent mass and bending stiffness of one Hermite beam element on (y1, phi1, y2, phi2)."""
+    l = length
+    k = EI / l**3 * np.array(
+        [
+            [12.0, 6 * l, -12.0, 6 * l],
+            [6 * l, 4 * l * l, -6 * l, 2 * l * l],
+            [-12.0, -6 * l, 12.0, -6 * l],
+            [6 * l, 2 * l * l, -6 * l, 4 * l * l],
+        ]
+    )
+    m = rhoA * l / 420.0 * np.array(
+        [
+            [156.0, 22 * l, 54.0, -13 * l],
+            [22 * l, 4 * l * l, 13 * l, -3 * l * l],
+            [54.0, 13 * l, 156.0, -22 * l],
+            [-13 * l, -3 * l * l, -22 * l, 4 * l * l],
+        ]
+    )
+    return m, k
+
+
+def assemble(design: FeederDesign) -> MechanicalSystem:
+    """Assemble M, C, K, B of Eq. (1) for ``design`` (SPEC §1)."""
+    beam = design.beam
+    labels = design.labels
+    n = len(labels)
+    nodes = beam.nodes
+    ixt = 2 * nodes
+    M = np.zeros((n, n))
+    K = np.zeros((n, n))
+    me, ke = element_matrices(beam.length / beam.elements, beam.EI, beam.rhoA)
+    for e in range(beam.elements):
+        sl = slice(2 * e, 2 * e + 4)
+        M[sl, sl] += me
+        K[sl, sl] += ke
+    M[ixt, ixt] += beam.rhoA * beam.length
+    for i, m in enumerate(design.nodal_masses):
+        M[2 * i, 2 * i] += m
+        M[ixt, ixt] += m
+    for s in design.supports:
+        if s.direction == "x":
+            j = ixt
+        elif s.direction == "y":
+            j = 2 * (s.node - 1)
+        else:
+            j = 2 * (s.node - 1) + 1
+        K[j, j] += s.stiffness
+    B = np.zeros((n, len(design.actuators)))
+    for i, a in enumerate(design.actuators):
+        js = ixt + 1 + i
+        jy = 2 * (a.node - 1)
+        c, sn = math.cos(a.theta_f), math.sin(a.theta_f)
+        # kinetic energy of the suspended mass
+        M[ixt, ixt] += a.mass
+        M[jy, jy] += a.mass
+        M[js, js] += a.mass
+        M[ixt, js] += a.mass * c
+        M[js, ixt] += a.mass * c
+        M[jy, js] += a.mass * sn
+        M[js, jy] += a.mass * sn
+        K[js, js] += a.stiffness
+        B[js, i] = 1.0
+        if a.force_on == "frame":
+            B[jy, i] = sn
+            B[ixt, i] = c
+    C = design.damping.alpha * M + design.damping.beta * K
+    return MechanicalSystem(M=M, C=C, K=K, B=B, labels=labels, forces=tuple(f"f{i + 1}" for i in range(len(design.actuators))))
+
+
+def natural_frequencies(system: MechanicalSystem) -> np.ndarray:
+    """Undamped natural frequencies [Hz] of (M, K), ascending (rigid modes give 0)."""
+    from scipy.linalg import eigh
+
+    w2 = eigh(system.K, system.M, eigvals_only=True)
+    return np.sqrt(np.clip(w2, 0.0, None)) / (2 * math.pi)

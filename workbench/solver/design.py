@@ -1,0 +1,513 @@
+"""Immutable, validated description of a linear vibratory feeder (SPEC §1, §2, §5).
+
+A :class:`FeederDesign` holds every quantity of the paper's model (Section "Dynamic
+Model" and Table 1): the Euler-Bernoulli tray, its supports, the suspended actuators with
+their leaf springs and throw angle, nodal lumped masses, Rayleigh damping, the outputs to
+impose (Eq. 5), the coordinates of interest with their desired motion (Eq. 20), the DSM
+design variables with bounds and Tikhonov weights (Eq. 21, Table 1), and the reference,
+redefinition and simulation settings.
+
+Values are checked on construction; a bad value raises :class:`DesignError` naming the
+field, so that the model-file loader can add the file's line. Modified copies are made
+with :meth:`FeederDesign.with_changes` and :meth:`FeederDesign.with_modification`, never
+by mutation.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+from typing import Mapping
+
+__all__ = [
+    "DesignError",
+    "Beam",
+    "Support",
+    "Actuator",
+    "Damping",
+    "ReferenceSettings",
+    "RedefinitionSettings",
+    "SimulationSettings",
+    "DesignVariable",
+    "DSMSettings",
+    "FeederDesign",
+    "coordinate_labels",
+]
+
+
+class DesignError(ValueError):
+    """Invalid model input.  ``field`` is the dotted name of the offending field."""
+
+    def __init__(self, field: str, reason: str):
+        self.field = field
+        self.reason = reason
+        super().__init__(f"{field}: {reason}")
+
+
+def _finite(fieldname: str, value, *, positive=False, nonnegative=False) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise DesignError(fieldname, f"expected a number, got {type(value).__name__}")
+    v = float(value)
+    if not math.isfinite(v):
+        raise DesignError(fieldname, "must be finite")
+    if positive and not v > 0:
+        raise DesignError(fieldname, f"must be positive, got {v:g}")
+    if nonnegative and v < 0:
+        raise DesignError(fieldname, f"must not be negative, got {v:g}")
+    return v
+
+
+def _integer(fieldname: str, value, *, minimum: int | None = None) -> int:
+    if isinstance(value, bool) or not isinstance(value, int):
+        raise DesignError(fieldname, f"expected an integer, got {type(value).__name__}")
+    if minimum is not None and value < minimum:
+        raise DesignError(fieldname, f"must be at least {minimum}, got {value}")
+    return int(value)
+
+
+def _choice(fieldname: str, value, choices) -> str:
+    if value not in choices:
+        raise DesignError(fieldname, f"must be one of {', '.join(map(repr, choices))}, got {value!r}")
+    return value
+
+
+def coordinate_labels(n_elements: int, n_actuators: int) -> tuple[str, ...]:
+    """Labels of z in the SPEC §1 order: y1, phi1, ..., y_{Nb+1}, phi_{Nb+1}, xt, s1, ..."""
+    labels: list[str] = []
+    for i in range(1, n_elements + 2):
+        labels += [f"y{i}", f"phi{i}"]
+    labels.append("xt")
+    labels += [f"s{i}" for i in range(1, n_actuators + 1)]
+    return tuple(labels)
+
+
+@dataclass(frozen=True)
+class Beam:
+    """The tray: ``elements`` Hermite beam elements over ``length`` [m].
+
+    ``EI`` [N m^2] bending stiffness, ``rhoA`` [kg/m] mass per unit length.
+    """
+
+    elements: int
+    length: float
+    EI: float
+    rhoA: float
+
+    def __post_init__(self):
+        _integer("beam.elements", self.elements, minimum=1)
+        _finite("beam.length", self.length, positive=True)
+        _finite("beam.EI", self.EI, positive=True)
+        _finite("beam.rhoA", self.rhoA, positive=True)
+
+    @property
+    def nodes(self) -> int:
+        return self.elements + 1
+
+
+@dataclass(frozen=True)
+class Support:
+    """A grounded spring [N/m or N m/rad] on ``y`` or ``phi`` of ``node``, or on ``x`` (x_t)."""
+
+    name: str
+    direction: str
+    stiffness: float
+    node: int | None = None
+
+    def __post_init__(self):
+        _choice(f"supports.{self.name}.direction", self.direction, ("y", "phi", "x"))
+        _finite(f"supports.{self.name}.stiffness", self.stiffness, nonnegative=True)
+        if self.direction != "x":
+            if self.node is None:
+                raise DesignError(f"supports.{self.name}.node", "required for a y or phi support")
+            _integer(f"supports.{self.name}.node", self.node, minimum=1)
+
+
+@dataclass(frozen=True)
+class Actuator:
+    """A suspended actuator mass ``mass`` [kg] on a leaf spring ``stiffness`` [N/m].
+
+    It hangs from tray ``node`` along theta_f = 2 pi - alpha_f, alpha_f = ``throw_angle_deg``.
+    ``force_on`` says how the force enters: ``"frame"`` (SPEC §1, Eq. 24: from the frame on
+    the actuator mass) or ``"tray"`` (between tray and actuator mass: only the s row).
+    """
+
+    name: str
+    node: int
+    mass: float
+    stiffness: float
+    throw_angle_deg: float
+    force_on: str = "frame"
+
+    def __post_init__(self):
+        p = f"actuators.{self.name}"
+        _integer(f"{p}.node", self.node, minimum=1)
+        _finite(f"{p}.mass", self.mass, positive=True)
+        _finite(f"{p}.stiffness", self.stiffness, nonnegative=True)
+        a = _finite(f"{p}.throw_angle_deg", self.throw_angle_deg)
+        if not 0.0 <= a < 360.0:
+            raise DesignError(f"{p}.throw_angle_deg", f"must lie in [0, 360), got {a:g}")
+        _choice(f"{p}.force_on", self.force_on, ("frame", "tray"))
+
+    @property
+    def theta_f(self) -> float:
+        """Direction of the leaf spring [rad]: theta_f = 2 pi - alpha_f."""
+        return 2.0 * math.pi - math.radians(self.throw_angle_deg)
+
+
+@dataclass(frozen=True)
+class Damping:
+    """Rayleigh damping C = alpha M + beta K, alpha [1/s], beta [s]."""
+
+    alpha: float
+    beta: float
+
+    def __post_init__(self):
+        _finite("damping.alpha", self.alpha, nonnegative=True)
+        _finite("damping.beta", self.beta, nonnegative=True)
+
+
+REFERENCE_KINDS = ("rise-drop", "sine", "samples")
+
+
+@dataclass(frozen=True)
+class ReferenceSettings:
+    """Reference motion (SPEC §2).
+
+    The shape h(t) (0 -> 1 -> 0 each period) is ``"rise-drop"`` (quintic rise over
+    ``rise_fraction`` of the period, then quintic drop), ``"sine"`` (h = (1 - cos wt)/2)
+    or ``"samples"`` (one period given as samples, spectrally differentiated).
+    The desired motion of a coordinate is ``gain * h(t)``; ``desired`` maps labels to a
+    gain spec: ``"vertical"`` = amplitude sin(pi - alpha), ``"horizontal"`` = amplitude
+    cos(pi - alpha), ``"throw"`` = amplitude, ``"zero"``, or a number [m or rad].
+    Labels not listed default by kind: y -> vertical, phi -> zero, xt -> horizontal.
+    ``harmonics_count`` or ``harmonics_energy`` selects the dominant harmonics (Eq. 11).
+    """
+
+    kind: str = "rise-drop"
+    frequency_hz: float = 35.0
+    rise_fraction: float = 0.4
+    amplitude: float = 5e-3
+    throw_angle_deg: float = 20.0
+    samples_t: tuple[float, ...] = ()
+    samples_h: tuple[float, ...] = ()
+    samples_file: str = ""
+    desired: Mapping[str, object] = field(default_factory=dict)
+    harmonics_count: int | None = 3
+    harmonics_energy: float | None = None
+
+    def __post_init__(self):
+        _choice("reference.kind", self.kind, REFERENCE_KINDS)
+        _finite("reference.frequency_hz", self.frequency_hz, positive=True)
+        r = _finite("reference.rise_fraction", self.rise_fraction)
+        if not 0.0 < r < 1.0:
+            raise DesignError("reference.rise_fraction", f"must lie strictly between 0 and 1, got {r:g}")
+        _finite("reference.amplitude", self.amplitude, nonnegative=True)
+        _finite("reference.throw_angle_deg", self.throw_angle_deg)
+        if self.kind == "samples" and len(self.samples_h) < 4:
+            raise DesignError("reference.samples", "a sampled reference needs at least 4 samples per period")
+        if self.harmonics_count is not None:
+            _integer("reference.harmonics.count", self.harmonics_count, minimum=1)
+        if self.harmonics_energy is not None:
+            e = _finite("reference.harmonics.energy", self.harmonics_energy)
+            if not 0.0 < e <= 1.0:
+                raise DesignError("reference.harmonics.energy", f"must lie in (0, 1], got {e:g}")
+        if (self.harmonics_count is None) == (self.harmonics_energy is None):
+            raise DesignError("reference.harmonics", "give exactly one of 'count' or 'energy'")
+        for label, spec in self.desired.items():
+            if isinstance(spec, str):
+                _choice(f"reference.desired.{label}", spec, ("vertical", "horizontal", "throw", "zero"))
+            else:
+                _finite(f"reference.desired.{label}", spec)
+
+    def gain(self, label: str) -> float:
+        """Gain of coordinate ``label``: its desired motion is gain * h(t)."""
+        spec = self.desired.get(label)
+        if spec is None:
+            if label.startswith("phi"):
+                spec = "zero"
+            elif label.startswith("y"):
+                spec = "vertical"
+            elif label == "xt":
+                spec = "horizontal"
+            else:
+                raise DesignError(f"reference.desired.{label}", "no default desired motion for this coordinate; give one")
+        if not isinstance(spec, str):
+            return float(spec)
+        a = math.radians(self.throw_angle_deg)
+        return {
+            "vertical": self.amplitude * math.sin(math.pi - a),
+            "horizontal": self.amplitude * math.cos(math.pi - a),
+            "throw": self.amplitude,
+            "zero": 0.0,
+        }[spec]
+
+
+@dataclass(frozen=True)
+class RedefinitionSettings:
+    """Output redefinition (Eqs. 8-9, SPEC §3 item 4).
+
+    ``mode``: ``"auto"`` (redefine when the exact internal dynamics is singular or has a
+    pole with real part > -sigma), ``"none"`` (exact inversion, refused when impossible) or
+    ``"manual"`` (``matrix``: the N_A x N physical map of the fictitious output,
+    eta~ = matrix @ z).  ``sigma`` [1/s]: every stabilized pole must have real part <=
+    -sigma.  ``max_pole`` [rad/s]: bound on |pole| so the integration step can follow.
+    ``allowed``: labels of the coordinates that may enter the fictitious output.
+    ``harmonics``: how many harmonics of the reference the predicted error accounts for.
+    """
+
+    mode: str = "auto"
+    sigma: float = 30.0
+    max_pole: float = 5.0e4
+    allowed: tuple[str, ...] | None = None
+    matrix: tuple[tuple[float, ...], ...] | None = None
+    harmonics: int = 40
+
+    def __post_init__(self):
+        _choice("redefinition.mode", self.mode, ("auto", "none", "manual"))
+        _finite("redefinition.sigma", self.sigma, nonnegative=True)
+        _finite("redefinition.max_pole", self.max_pole, positive=True)
+        _integer("redefinition.harmonics", self.harmonics, minimum=1)
+        if self.mode == "manual" and self.matrix is None:
+            raise DesignError("redefinition.matrix", "required when mode = 'manual'")
+
+
+@dataclass(frozen=True)
+class SimulationSettings:
+    """Verification simulation of Eq. 1: ``duration`` [s] from rest, step ``ts`` [s].
+
+    ``integrator``: ``"rk4"`` (the paper's ODE4) or ``"exact"`` (exact discretization);
+    ``hold``: how the sampled force is held between samples (``"foh"`` linear, ``"zoh"``).
+    """
+
+    duration: float = 0.3
+    ts: float = 1e-5
+    integrator: str = "rk4"
+    hold: str = "foh"
+
+    def __post_init__(self):
+        d = _finite("simulation.duration", self.duration, positive=True)
+        ts = _finite("simulation.ts", self.ts, positive=True)
+        if ts >= d:
+            raise DesignError("simulation.ts", f"must be shorter than the duration ({d:g} s), got {ts:g}")
+        if d / ts > 5e7:
+            raise DesignError("simulation.ts", f"{d / ts:.3g} steps is more than the 5e7 this tool allows")
+        _choice("simulation.integrator", self.integrator, ("rk4", "exact"))
+        _choice("simulation.hold", self.hold, ("foh", "zoh"))
+
+    @property
+    def steps(self) -> int:
+        return int(round(self.duration / self.ts))
+
+
+VARIABLE_KINDS = ("actuator_mass", "actuator_stiffness", "nodal_mass", "support_stiffness", "EI", "rhoA")
+
+
+@dataclass(frozen=True)
+class DesignVariable:
+    """One DSM design variable p_j (Table 1): a change added to a model parameter.
+
+    ``kind`` and ``target`` name the parameter (actuator name, node number, support name;
+    none for EI and rhoA); ``lower``/``upper`` bound the change; ``weight`` is its Tikhonov
+    entry in Lambda (Eq. 21); ``paper`` is the paper's optimal change, for comparison.
+    """
+
+    name: str
+    kind: str
+    lower: float
+    upper: float
+    weight: float
+    target: object = None
+    paper: float | None = None
+
+    def __post_init__(self):
+        p = f"dsm.variables.{self.name}"
+        _choice(f"{p}.kind", self.kind, VARIABLE_KINDS)
+        lo = _finite(f"{p}.lower", self.lower)
+        hi = _finite(f"{p}.upper", self.upper)
+        if lo > hi:
+            raise DesignError(f"{p}.lower", f"lower bound {lo:g} is above the upper bound {hi:g}")
+        _finite(f"{p}.weight", self.weight, nonnegative=True)
+        if self.paper is not None:
+            _finite(f"{p}.paper", self.paper)
+
+
+@dataclass(frozen=True)
+class DSMSettings:
+    """DSM problem settings (Eqs. 11-23): variables, harmonic weights Omega, z_f bounds."""
+
+    variables: tuple[DesignVariable, ...] = ()
+    omega: tuple[float, ...] = (1e5, 1e3, 1.0)
+    unassigned_bound: float = 0.02
+    homotopy_steps: int = 10
+
+    def __post_init__(self):
+        if not self.omega:
+            raise DesignError("dsm.omega", "needs one weight per harmonic")
+        for i, w in enumerate(self.omega):
+            _finite(f"dsm.omega[{i}]", w, nonnegative=True)
+        _finite("dsm.unassigned_bound", self.unassigned_bound, positive=True)
+        _integer("dsm.homotopy_steps", self.homotopy_steps, minimum=1)
+        names = [v.name for v in self.variables]
+        dup = {n for n in names if names.count(n) > 1}
+        if dup:
+            raise DesignError("dsm.variables", f"duplicate variable name {sorted(dup)[0]!r}")
+
+
+@dataclass(frozen=True)
+class FeederDesign:
+    """A whole feeder: mechanics, outputs, coordinates of interest and settings."""
+
+    name: str
+    beam: Beam
+    supports: tuple[Support, ...]
+    actuators: tuple[Actuator, ...]
+    damping: Damping
+    outputs: tuple[str, ...]
+    interest: tuple[str, ...]
+    nodal_masses: tuple[float, ...] = ()
+    reference: ReferenceSettings = field(default_factory=ReferenceSettings)
+    redefinition: RedefinitionSettings = field(default_factory=RedefinitionSettings)
+    simulation: SimulationSettings = field(default_factory=SimulationSettings)
+    dsm: DSMSettings = field(default_factory=DSMSettings)
+    description: str = ""
+
+    def __post_init__(self):
+        nodes = self.beam.nodes
+        if not self.actuators:
+            raise DesignError("actuators", "at least one actuator is needed")
+        names = [a.name for a in self.actuators]
+        if len(set(names)) != len(names):
+            raise DesignError("actuators", "actuator names must be unique")
+        for a in self.actuators:
+            if a.node > nodes:
+                raise DesignError(f"actuators.{a.name}.node", f"node {a.node} does not exist (the tray has {nodes} nodes)")
+        snames = [s.name for s in self.supports]
+        if len(set(snames)) != len(snames):
+            raise DesignError("supports", "support names must be unique")
+        for s in self.supports:
+            if s.node is not None and s.node > nodes:
+                raise DesignError(f"supports.{s.name}.node", f"node {s.node} does not exist (the tray has {nodes} nodes)")
+        if self.nodal_masses:
+            if len(self.nodal_masses) != nodes:
+                raise DesignError("nodal_masses", f"needs {nodes} values (one per node), got {len(self.nodal_masses)}")
+            for i, m in enumerate(self.nodal_masses):
+                _finite(f"nodal_masses[{i + 1}]", m, nonnegative=True)
+        else:
+            object.__setattr__(self, "nodal_masses", (0.0,) * nodes)
+        labels = self.labels
+        if len(self.outputs) != len(self.actuators):
+            raise DesignError("outputs", f"needs as many outputs as actuators ({len(self.actuators)}), got {len(self.outputs)}")
+        for o in self.outputs:
+            if o not in labels:
+                raise DesignError("outputs", f"{o!r} names no coordinate (coordinates: {', '.join(labels)})")
+        if len(set(self.outputs)) != len(self.outputs):
+            raise DesignError("outputs", "an output is listed twice")
+        for c in self.interest:
+            if c not in labels:
+                raise DesignError("interest", f"{c!r} names no coordinate (coordinates: {', '.join(labels)})")
+        for label in self.reference.desired:
+            if label not in labels:
+                raise DesignError(f"reference.desired.{label}", "names no coordinate")
+        for o in tuple(self.outputs) + tuple(self.interest):
+            self.reference.gain(o)
+        if self.redefinition.allowed is not None:
+            for c in self.redefinition.allowed:
+                if c not in labels:
+                    raise DesignError("redefinition.allowed", f"{c!r} names no coordinate")
+        if self.redefinition.matrix is not None:
+            m = self.redefinition.matrix
+            if len(m) != len(self.actuators) or any(len(r) != len(labels) for r in m):
+                raise DesignError("redefinition.matrix", f"must be {len(self.actuators)} x {len(labels)}")
+        if len(self.dsm.omega) < 1:
+            raise DesignError("dsm.omega", "needs at least one weight")
+        for v in self.dsm.variables:
+            self._check_variable(v)
+
+    def _check_variable(self, v: DesignVariable) -> None:
+        p = f"dsm.variables.{v.name}.target"
+        if v.kind in ("actuator_mass", "actuator_stiffness"):
+            if v.target not in [a.name for a in self.actuators]:
+                raise DesignError(p, f"{v.target!r} names no actuator")
+            a = self.actuators[self.actuator_index(v.target)]
+            base = a.mass if v.kind == "actuator_mass" else a.stiffness
+            if v.kind == "actuator_mass" and base + v.lower <= 0:
+                raise DesignError(f"dsm.variables.{v.name}.lower", f"would make the mass of {a.name} non-positive")
+            if v.kind == "actuator_stiffness" and base + v.lower < 0:
+                raise DesignError(f"dsm.variables.{v.name}.lower", f"would make the stiffness of {a.name} negative")
+        elif v.kind == "nodal_mass":
+            if isinstance(v.target, bool) or not isinstance(v.target, int) or not 1 <= v.target <= self.beam.nodes:
+                raise DesignError(p, f"{v.target!r} is not a tray node (1..{self.beam.nodes})")
+            if self.nodal_masses[v.target - 1] + v.lower < 0:
+                raise DesignError(f"dsm.variables.{v.name}.lower", "would make a nodal mass negative")
+        elif v.kind == "support_stiffness":
+            if v.target not in [s.name for s in self.supports]:
+                raise DesignError(p, f"{v.target!r} names no support")
+            s = next(s for s in self.supports if s.name == v.target)
+            if s.stiffness + v.lower < 0:
+                raise DesignError(f"dsm.variables.{v.name}.lower", f"would make the stiffness of {s.name} negative")
+        elif v.kind == "EI":
+            if self.beam.EI + v.lower <= 0:
+                raise DesignError(f"dsm.variables.{v.name}.lower", "would make EI non-positive")
+        elif v.kind == "rhoA":
+            if self.beam.rhoA + v.lower <= 0:
+                raise DesignError(f"dsm.variables.{v.name}.lower", "would make rhoA non-positive")
+
+    # ------------------------------------------------------------------ views
+    @property
+    def labels(self) -> tuple[str, ...]:
+        """Coordinate labels of z (SPEC §1 order)."""
+        return coordinate_labels(self.beam.elements, len(self.actuators))
+
+    @property
+    def n_dofs(self) -> int:
+        return len(self.labels)
+
+    def actuator_index(self, name: str) -> int:
+        return [a.name for a in self.actuators].index(name)
+
+    # -------------------------------------------------------------- modified copies
+    def with_changes(self, **changes) -> "FeederDesign":
+        """A validated copy with some top-level fields replaced."""
+        return replace(self, **changes)
+
+    def with_modification(self, p) -> "FeederDesign":
+        """The design after the DSM changes ``p`` (one per ``dsm.variables``, Eq. 22)."""
+        variables = self.dsm.variables
+        if len(p) != len(variables):
+            raise DesignError("p", f"expected {len(variables)} design variables, got {len(p)}")
+        acts = list(self.actuators)
+        sups = list(self.supports)
+        nodal = list(self.nodal_masses)
+        beam = self.beam
+        for v, dv in zip(variables, p):
+            dv = float(dv)
+            if v.kind == "actuator_mass":
+                i = self.actuator_index(v.target)
+                acts[i] = replace(acts[i], mass=acts[i].mass + dv)
+            elif v.kind == "actuator_stiffness":
+                i = self.actuator_index(v.target)
+                acts[i] = replace(acts[i], stiffness=acts[i].stiffness + dv)
+            elif v.kind == "nodal_mass":
+                nodal[v.target - 1] += dv
+            elif v.kind == "support_stiffness":
+                i = [s.name for s in sups].index(v.target)
+                sups[i] = replace(sups[i], stiffness=sups[i].stiffness + dv)
+            elif v.kind == "EI":
+                beam = replace(beam, EI=beam.EI + dv)
+            elif v.kind == "rhoA":
+                beam = replace(beam, rhoA=beam.rhoA + dv)
+        return replace(self, actuators=tuple(acts), supports=tuple(sups), nodal_masses=tuple(nodal), beam=beam)
+
+    def parameter_value(self, v: DesignVariable) -> float:
+        """Current value of the model parameter that variable ``v`` changes."""
+        if v.kind == "actuator_mass":
+            return self.actuators[self.actuator_index(v.target)].mass
+        if v.kind == "actuator_stiffness":
+            return self.actuators[self.actuator_index(v.target)].stiffness
+        if v.kind == "nodal_mass":
+            return self.nodal_masses[v.target - 1]
+        if v.kind == "support_stiffness":
+            return next(s for s in self.supports if s.name == v.target).stiffness
+        if v.kind == "EI":
+            return self.beam.EI
+        return self.beam.rhoA

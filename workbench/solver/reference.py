@@ -1,0 +1,190 @@
+"""Reference motion eta_des(t) and its harmonics (SPEC §2, Eq. 11, Fig. 3).
+
+Every desired coordinate moves as ``gain * h(t)`` where the shape h goes 0 -> 1 -> 0 once
+per period T_F and starts from rest at t = 0 (h = 0 for t < 0):
+
+* ``rise-drop``: a quintic rise 10u^3 - 15u^4 + 6u^5 over rise_fraction*T_F, then the
+  mirrored quintic drop over the rest of the period; h, h' and h'' are analytic.
+* ``sine``: h = (1 - cos w t) / 2.
+* ``samples``: one period of user samples, evaluated and differentiated as its Fourier
+  series (spectral differentiation).
+
+Harmonics follow Eq. (11): h(t) = A_0 + sum_k A_k cos(k w t + phi_k).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .design import DesignError, ReferenceSettings
+
+__all__ = ["Reference", "Harmonics", "shape_coefficients"]
+
+_FFT_POINTS = 8192
+
+
+def _quintic(u):
+    u2 = u * u
+    return (
+        u2 * u * (10.0 - 15.0 * u + 6.0 * u2),
+        30.0 * u2 * (1.0 - 2.0 * u + u2),
+        60.0 * u * (1.0 - 3.0 * u + 2.0 * u2),
+    )
+
+
+@dataclass(frozen=True)
+class Harmonics:
+    """Harmonic content of a set of desired signals (Eq. 11).
+
+    ``orders`` [k], ``hz`` = k f_F, and per signal j and harmonic k the real form of
+    Eq. (11): ``amplitude`` A_{j,k} >= 0 [m or rad] and ``phase`` phi_{j,k} [rad], so that
+    signal_j(t) ~ A_{j,0} + sum_k A_{j,k} cos(k w t + phi_{j,k}).
+    """
+
+    orders: np.ndarray
+    hz: np.ndarray
+    amplitude: np.ndarray
+    phase: np.ndarray
+    labels: tuple[str, ...]
+
+    @property
+    def phasors(self) -> np.ndarray:
+        """Complex amplitudes A e^{j phi}: signal = Re(sum phasor e^{j k w t})."""
+        return self.amplitude * np.exp(1j * self.phase)
+
+
+class Reference:
+    """The desired motion of a design's coordinates (SPEC §2)."""
+
+    def __init__(self, settings: ReferenceSettings):
+        self.settings = settings
+        self.frequency_hz = float(settings.frequency_hz)
+        self.period = 1.0 / self.frequency_hz
+        self.omega = 2 * math.pi * self.frequency_hz
+        self._series = None
+        if settings.kind == "samples":
+            self._series = self._samples_series(np.asarray(settings.samples_h, float))
+
+    @staticmethod
+    def _samples_series(h: np.ndarray) -> np.ndarray:
+        """Complex Fourier coefficients c_k (k = 0..K) of one period of samples (closing sample excluded)."""
+        n = len(h)
+        c = np.fft.rfft(h) / n
+        if n % 2 == 0:
+            c = c[:-1]  # drop Nyquist: its derivative is not real
+        return c
+
+    # ------------------------------------------------------------------ shape
+    def shape(self, t):
+        """h, h', h'' at times ``t`` [s] (arrays of the shape of t)."""
+        t = np.asarray(t, dtype=float)
+        kind = self.settings.kind
+        T = self.period
+        if kind == "rise-drop":
+            r = self.settings.rise_fraction
+            tau = np.mod(t, T) / T
+            rise = tau < r
+            u = np.where(rise, tau / r, (tau - r) / (1.0 - r))
+            q, dq, ddq = _quintic(u)
+            s1 = np.where(rise, 1.0 / (r * T), -1.0 / ((1.0 - r) * T))
+            h = np.where(rise, q, 1.0 - q)
+            dh = dq * s1
+            ddh = np.where(rise, ddq / (r * T) ** 2, -ddq / ((1.0 - r) * T) ** 2)
+        elif kind == "sine":
+            w = self.omega
+            h = 0.5 * (1.0 - np.cos(w * t))
+            dh = 0.5 * w * np.sin(w * t)
+            ddh = 0.5 * w * w * np.cos(w * t)
+        else:
+            c = self._series
+            k = np.arange(len(c))
+            ph = np.exp(1j * self.omega * np.multiply.outer(t, k))
+            jkw = 1j * k * self.omega
+            wts = np.where(k == 0, 1.0, 2.0)
+            h = np.real(ph @ (wts * c))
+            dh = np.real(ph @ (wts * c * jkw))
+            ddh = np.real(ph @ (wts * c * jkw**2))
+        before = t < 0
+        if np.any(before):
+            h = np.where(before, 0.0, h)
+            dh = np.where(before, 0.0, dh)
+            ddh = np.where(before, 0.0, ddh)
+        return h, dh, ddh
+
+    # -------------------------------------------------------------- coordinates
+    def gains(self, labels) -> np.ndarray:
+        """Gains of the coordinates ``labels``: desired z_j(t) = gain_j h(t)."""
+        return np.array([self.settings.gain(lab) for lab in labels])
+
+    def desired(self, labels, t):
+        """Desired values, velocities and accelerations [len(labels) x len(t)]."""
+        g = self.gains(labels)[:, None]
+        h, dh, ddh = self.shape(t)
+        return g * h[None, :], g * dh[None, :], g * ddh[None, :]
+
+    # ---------------------------------------------------------------- harmonics
+    def shape_coefficients(self, n_harmonics: int) -> np.ndarray:
+        """Complex Fourier coefficients c_0..c_K of h: h = c_0 + 2 Re(sum_k c_k e^{jkwt})."""
+        if self._series is not None:
+            c = self._series
+            if n_harmonics + 1 <= len(c):
+                return c[: n_harmonics + 1].copy()
+            return np.concatenate([c, np.zeros(n_harmonics + 1 - len(c), complex)])
+        npts = max(_FFT_POINTS, 8 * (n_harmonics + 1))
+        t = np.arange(npts) * (self.period / npts)
+        h, _, _ = self.shape(t)
+        c = np.fft.rfft(h) / npts
+        return c[: n_harmonics + 1]
+
+    def available_harmonics(self) -> int | None:
+        """Number of harmonics the reference has (None: unbounded, analytic)."""
+        if self.settings.kind == "sine":
+            return 1
+        if self._series is not None:
+            return len(self._series) - 1
+        return None
+
+    def dominant_orders(self, count: int | None = None, energy: float | None = None, search: int = 200) -> np.ndarray:
+        """Harmonic orders k >= 1 of the dominant harmonics of h, by amplitude.
+
+        ``count``: the ``count`` largest; ``energy``: the fewest whose energy is at least that
+        fraction of the AC energy.  Defaults to the settings' choice.  Returned ascending.
+        """
+        if count is None and energy is None:
+            count, energy = self.settings.harmonics_count, self.settings.harmonics_energy
+        avail = self.available_harmonics()
+        if count is not None and avail is not None and count > avail:
+            raise DesignError("reference.harmonics.count", f"{count} harmonics asked, the reference has only {avail}")
+        c = self.shape_coefficients(search if avail is None else avail)[1:]
+        amp = 2.0 * np.abs(c)
+        if self.settings.kind == "sine":
+            amp[1:] = 0.0
+        order = np.argsort(-amp, kind="stable")
+        if count is not None:
+            chosen = order[:count]
+        else:
+            e = amp[order] ** 2
+            cum = np.cumsum(e) / e.sum()
+            chosen = order[: int(np.searchsorted(cum, energy - 1e-12) + 1)]
+        return np.sort(chosen) + 1
+
+    def harmonics(self, labels, orders) -> Harmonics:
+        """Amplitude and phase (Eq. 11) of the coordinates ``labels`` at harmonic ``orders``."""
+        orders = np.asarray(orders, dtype=int)
+        c = self.shape_coefficients(int(orders.max()))[orders]
+        ph = 2.0 * np.multiply.outer(self.gains(labels), c)
+        return Harmonics(
+            orders=orders,
+            hz=orders * self.frequency_hz,
+            amplitude=np.abs(ph),
+            phase=np.angle(ph),
+            labels=tuple(labels),
+        )
+
+
+def shape_coefficients(settings: ReferenceSettings, n_harmonics: int) -> np.ndarray:
+    """Convenience: Fourier coefficients of the shape for ``settings``."""
+    return Reference(settings).shape_coefficients(n_harmonics)
