@@ -253,6 +253,9 @@ class RedefinitionSettings:
     -sigma.  ``max_pole`` [rad/s]: bound on |pole| so the integration step can follow.
     ``allowed``: labels of the coordinates that may enter the fictitious output.
     ``harmonics``: how many harmonics of the reference the predicted error accounts for.
+    ``force_weight``: weight of the forces' relative deviation from the exact periodic
+    forces against the relative tracking error (keeps the forces free of content the
+    tray cannot follow).
     """
 
     mode: str = "auto"
@@ -260,9 +263,21 @@ class RedefinitionSettings:
     max_pole: float = 5.0e4
     allowed: tuple[str, ...] | None = None
     matrix: tuple[tuple[float, ...], ...] | None = None
-    harmonics: int = 40
+    harmonics: int = 100
+    force_weight: float = 1e-3
+    min_damping: float = 0.3
+    fast_pole: float | None = None
+    max_force_gain: float | None = None
 
     def __post_init__(self):
+        if self.max_force_gain is not None:
+            _finite("redefinition.max_force_gain", self.max_force_gain, positive=True)
+        d = _finite("redefinition.min_damping", self.min_damping, nonnegative=True)
+        if d >= 1.0:
+            raise DesignError("redefinition.min_damping", f"must be below 1, got {d:g}")
+        if self.fast_pole is not None:
+            _finite("redefinition.fast_pole", self.fast_pole, positive=True)
+        _finite("redefinition.force_weight", self.force_weight, nonnegative=True)
         _choice("redefinition.mode", self.mode, ("auto", "none", "manual"))
         _finite("redefinition.sigma", self.sigma, nonnegative=True)
         _finite("redefinition.max_pole", self.max_pole, positive=True)

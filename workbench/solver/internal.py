@@ -1,0 +1,134 @@
+"""Internal dynamics (Eq. 7, and Eq. 9 for a redefined output) and its poles.
+
+With q_A = Gamma_A^-1 (eta - Gamma_U q_U) (Eq. 6) the unactuated rows of Eq. 3 become
+
+    Mt q_U'' + Ct q_U' + Kt q_U = -(Fm eta'' + Fc eta' + Fk eta)          (Eq. 7)
+
+with Mt = M_UU - M_AU^T Gamma_A^-1 Gamma_U (likewise Ct, Kt) and Fm = M_AU^T Gamma_A^-1
+(likewise Fc, Fk).  When the outputs have relative degree above 2 (the paper's feeder:
+SPEC §1) Mt is singular and Eq. 7 is a descriptor system: its finite poles are the finite
+generalized eigenvalues of the pencil, and equal the transmission zeros of
+(M, C, K, B, S), computed here independently from the Rosenbrock system pencil.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg as sla
+
+from .assembly import MechanicalSystem
+from .partition import OutputMap, Partition
+
+__all__ = ["InternalDynamics", "internal_dynamics", "finite_generalized_eigenvalues", "transmission_zeros"]
+
+_REGULAR_RCOND = 1e-10
+_INFINITE_TOL = 1e-9
+
+
+@dataclass(frozen=True)
+class InternalDynamics:
+    """Matrices of Eq. 7 (or Eq. 9) and the poles of the (descriptor) system.
+
+    ``poles`` are the finite poles [1/s] sorted by real part, ``n_infinite`` the number of
+    infinite ones (non-zero exactly when ``regular`` is False, i.e. Mt is singular).
+    """
+
+    Mt: np.ndarray
+    Ct: np.ndarray
+    Kt: np.ndarray
+    Fm: np.ndarray
+    Fc: np.ndarray
+    Fk: np.ndarray
+    regular: bool
+    poles: np.ndarray
+    n_infinite: int
+
+    @property
+    def max_real(self) -> float:
+        return float(np.max(self.poles.real)) if self.poles.size else -np.inf
+
+    def state_matrices(self):
+        """x' = A x + Bw w with x = [q_U, q_U'] and w = [eta, eta', eta''] (regular case only)."""
+        if not self.regular:
+            raise np.linalg.LinAlgError("the internal dynamics is singular (descriptor): no explicit state form")
+        n = self.Mt.shape[0]
+        lu = sla.lu_factor(self.Mt)
+        A = np.block([[np.zeros((n, n)), np.eye(n)], [-sla.lu_solve(lu, self.Kt), -sla.lu_solve(lu, self.Ct)]])
+        F = np.hstack([self.Fk, self.Fc, self.Fm])
+        Bw = np.vstack([np.zeros((n, F.shape[1])), -sla.lu_solve(lu, F)])
+        return A, Bw
+
+    def pencil(self, s):
+        """P(s) = Mt s^2 + Ct s + Kt for an array of s (batched, [len(s) x n x n])."""
+        s = np.asarray(s)[:, None, None]
+        return s * s * self.Mt + s * self.Ct + self.Kt
+
+    def forcing(self, s):
+        """F(s) = Fm s^2 + Fc s + Fk: the right-hand side is -F(s) eta."""
+        s = np.asarray(s)[:, None, None]
+        return s * s * self.Fm + s * self.Fc + self.Fk
+
+
+def finite_generalized_eigenvalues(A: np.ndarray, E: np.ndarray, scale: float = 1.0):
+    """Finite eigenvalues of the pencil (A, E) (A v = lambda E v) and the count of infinite ones.
+
+    ``scale`` is a typical magnitude of the finite eigenvalues: the pencil is solved for
+    lambda/scale so that the test |beta| > tol |alpha| is scale-free.
+    """
+    w = sla.eig(A / scale, E, right=False, homogeneous_eigvals=True)
+    alpha, beta = w[0], w[1]
+    norm = np.hypot(np.abs(alpha), np.abs(beta))
+    norm[norm == 0] = 1.0
+    finite = np.abs(beta) / norm > _INFINITE_TOL
+    lam = alpha[finite] / beta[finite] * scale
+    return lam[np.lexsort((lam.imag, lam.real))], int((~finite).sum())
+
+
+def _time_scale(Mx: np.ndarray, Kx: np.ndarray) -> float:
+    nm, nk = np.linalg.norm(Mx, 2), np.linalg.norm(Kx, 2)
+    return float(np.sqrt(nk / nm)) if nm > 0 and nk > 0 else 1.0
+
+
+def internal_dynamics(part: Partition, omap: OutputMap) -> InternalDynamics:
+    """Eq. 7 for the output map ``omap`` (Eq. 9 when ``omap`` is a fictitious output)."""
+    Maa, Mau, Muu = part.M
+    Caa, Cau, Cuu = part.C
+    Kaa, Kau, Kuu = part.K
+    GAi = np.linalg.inv(omap.Gamma_A)
+    T = GAi @ omap.Gamma_U
+    Mt, Ct, Kt = Muu - Mau.T @ T, Cuu - Cau.T @ T, Kuu - Kau.T @ T
+    Fm, Fc, Fk = Mau.T @ GAi, Cau.T @ GAi, Kau.T @ GAi
+    n = Mt.shape[0]
+    sv = np.linalg.svd(Mt, compute_uv=False)
+    regular = bool(sv[-1] > _REGULAR_RCOND * sv[0])
+    w0 = _time_scale(Muu, Kuu)
+    if regular:
+        lu = sla.lu_factor(Mt)
+        A = np.block([[np.zeros((n, n)), np.eye(n)], [-sla.lu_solve(lu, Kt), -sla.lu_solve(lu, Ct)]])
+        lam = np.linalg.eigvals(A)
+        poles, ninf = lam[np.lexsort((lam.imag, lam.real))], 0
+    else:
+        A = np.block([[np.zeros((n, n)), np.eye(n)], [-Kt, -Ct]])
+        E = np.block([[np.eye(n), np.zeros((n, n))], [np.zeros((n, n)), Mt]])
+        poles, ninf = finite_generalized_eigenvalues(A, E, scale=w0)
+    return InternalDynamics(Mt=Mt, Ct=Ct, Kt=Kt, Fm=Fm, Fc=Fc, Fk=Fk, regular=regular, poles=poles, n_infinite=ninf)
+
+
+def transmission_zeros(system: MechanicalSystem, S: np.ndarray) -> np.ndarray:
+    """Finite transmission zeros of (M, C, K, B, S) from the Rosenbrock system pencil.
+
+    [[A - s I, B], [C_out, 0]] with the first-order form x = [z, z'], C_out = [S, 0].
+    Independent of the QR partition; used to cross-check the internal-dynamics poles.
+    """
+    A, Bs = system.state_space()
+    n2, m = Bs.shape
+    p = S.shape[0]
+    Cout = np.hstack([S, np.zeros_like(S)])
+    P = np.block([[A, Bs], [Cout, np.zeros((p, m))]])
+    E = np.zeros_like(P)
+    E[:n2, :n2] = np.eye(n2)
+    w0 = _time_scale(system.M, system.K)
+    zeros, _ = finite_generalized_eigenvalues(P, E, scale=w0)
+    return zeros

@@ -1,0 +1,414 @@
+"""Output redefinition that makes the internal dynamics regular and stable (Eqs. 8-9).
+
+The fictitious output is eta~ = (S + D) z: the real output plus a correction D whose
+non-zero columns are the coordinates the user allows (by default the actuator strokes s_i,
+which make Eq. 9 regular, and the nodal rotations phi_i).  Eq. 9 for eta~ has leading matrix
+Mt~ = M_UU - M_AU^T Gamma~_A^-1 Gamma~_U, regular as soon as D "sees" the actuator masses.
+
+The paper gives no recipe for D (SPEC §3 item 4); ours is automatic:
+
+* The exact steady-state motion z*_k for harmonic k (forces that track eta_des exactly,
+  ``frequency.exact_inverse``) satisfies the fictitious output too when D z*_k = 0; then the
+  causal chain is exact at that harmonic.  D is searched in the subspace that annihilates
+  the dominant harmonic's exact motion.
+* Within it, D minimises the predicted steady-state tracking error of the real outputs over
+  the first ``harmonics`` harmonics of eta_des (``frequency.causal_chain``: Eqs. 9, 6, 10 and
+  the verification Eq. 1, harmonic by harmonic), subject to every pole of Eq. 9 having real
+  part <= -sigma and modulus <= max_pole (as penalties, then checked strictly).
+
+The result reports the poles before and after, the spillover on the stable exact poles and
+the predicted error per harmonic; a failure to reach the margin is reported, not raised.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.linalg as sla
+import scipy.optimize as so
+
+from .assembly import MechanicalSystem
+from .frequency import causal_chain, exact_inverse, harmonic_s, receptance_B
+from .internal import InternalDynamics, internal_dynamics
+from .partition import OutputMap, Partition, SingularOutputError, output_map
+
+__all__ = ["Redefinition", "output_redefinition", "default_allowed"]
+
+
+@dataclass(frozen=True)
+class Redefinition:
+    """Outcome of the output redefinition.
+
+    ``S_tilde`` is the N_A x N physical map of the fictitious output (equal to S when no
+    redefinition was needed); ``internal`` the internal dynamics used for the inversion;
+    ``exact`` the exact internal dynamics (Eq. 7).  ``spillover`` lists, for every stable
+    finite exact pole, the nearest stabilized pole and the distance relative to |pole|.
+    ``predicted_error`` holds the steady-state error phasors of the real outputs per
+    harmonic ``orders`` and ``predicted_rms`` their RMS per output [m or rad].
+    """
+
+    success: bool
+    message: str
+    mode: str
+    S_tilde: np.ndarray
+    fictitious_map: OutputMap | None
+    internal: InternalDynamics | None
+    exact: InternalDynamics
+    orders: np.ndarray
+    predicted_error: np.ndarray
+    predicted_rms: np.ndarray
+    spillover: list = field(default_factory=list)
+    seconds: float = 0.0
+    evaluations: int = 0
+
+    @property
+    def exact_poles(self) -> np.ndarray:
+        return self.exact.poles
+
+    @property
+    def stabilized_poles(self) -> np.ndarray:
+        return self.internal.poles if self.internal is not None else np.array([], complex)
+
+
+def labels_index(system, label):
+    return system.labels.index(label)
+
+
+def default_allowed(labels) -> tuple[str, ...]:
+    """Coordinates that may enter the fictitious output by default: actuator strokes and rotations."""
+    return tuple(lab for lab in labels if lab.startswith("s") or lab.startswith("phi"))
+
+
+def _spillover(exact_poles: np.ndarray, stabilized: np.ndarray) -> list:
+    out = []
+    for p in exact_poles:
+        if p.real >= 0 or stabilized.size == 0:
+            continue
+        j = int(np.argmin(np.abs(stabilized - p)))
+        out.append({"exact": complex(p), "stabilized": complex(stabilized[j]), "relative_shift": float(abs(stabilized[j] - p) / abs(p))})
+    return out
+
+
+class _Problem:
+    """Predicted error and pole penalty of a candidate fictitious output, with gradients.
+
+    Written in physical coordinates so that D enters linearly.  For harmonic s_k the
+    fictitious inversion solves [W(s_k); S + D] z~ = [0; E_k], with W(s) = Q_U^T P(s) the
+    unactuated rows of Eq. 3 (this is Eq. 9 with Eq. 6 for the fictitious map), and
+    q_U = Q_U^T z~.  The rest of the chain (Eq. 6 with the actual map, Eq. 10, Eq. 1) does
+    not depend on D: e_k = a_k + R_k q_U.  The poles of Eq. 9 are the finite eigenvalues of
+    lambda^2 [Q_U^T M; 0] + lambda [Q_U^T C; 0] + [Q_U^T K; S + D]; their derivatives
+    with respect to D follow from the left and right eigenvectors.
+    """
+
+    def __init__(self, system, part, actual, S, s, E, sigma, max_pole, force_weight=0.0, min_damping=0.3, fast_pole=None, max_force_gain=None):
+        self.system, self.part, self.actual, self.S = system, part, actual, S
+        self.s, self.E = s, E
+        n, na = system.n, S.shape[0]
+        self.n, self.na = n, na
+        Q = part.Q
+        QA, QU = Q[:, :na], Q[:, na:]
+        M, C, K = system.M, system.C, system.K
+        ss = s[:, None, None]
+        P = ss * ss * M + ss * C + K
+        self.W = np.einsum("ji,hjk->hik", QU, P)  # [H x (N-NA) x N]
+        PinvB = receptance_B(system, s)
+        self.PinvB = PinvB
+        # forces of a planned motion z_plan: f = B_A^-1 Q_A^T P z_plan (Eq. 10); the outputs
+        # they produce: S P^-1 B f (Eq. 1).  z_plan = base E + ZU q_U by Eq. 6 (actual map).
+        Fp = np.einsum("kl,ml,hmn->hkn", np.linalg.inv(part.B_A), QA, P)
+        Y = np.einsum("ij,hjk,hkn->hin", S, PinvB, Fp)
+        GAi = np.linalg.inv(actual.Gamma_A)
+        base = QA @ GAi
+        ZU = (QU - QA @ GAi @ actual.Gamma_U) @ QU.T  # acting on z~ directly
+        a_e = E - np.einsum("hij,jk,hk->hi", Y, base, E)
+        R_e = -np.einsum("hij,jk->hik", Y, ZU)
+        f_star, _ = exact_inverse(system, S, s, E, PinvB)
+        a_f = np.einsum("hij,jk,hk->hi", Fp, base, E) - f_star
+        R_f = np.einsum("hij,jk->hik", Fp, ZU)
+        self.norm = float(np.sum(np.abs(E) ** 2))
+        self.force_norm = float(np.sum(np.abs(f_star) ** 2)) or 1.0
+        ce = 1.0 / np.sqrt(self.norm)
+        cf = np.sqrt(force_weight / self.force_norm)
+        # stacked residual r_k = a_k + R_k z~_k: relative output error, then weighted relative
+        # deviation of the forces from the exact periodic ones
+        self.a = np.concatenate([a_e * ce, a_f * cf], axis=1)
+        self.R = np.concatenate([R_e * ce, R_f * cf], axis=1)
+        # s -> infinity: f = s^2 G_inf eta~; G_inf is the high-frequency "effective mass" of
+        # the fictitious inversion (columns for eta~ = e_i), bounded so that sampled forces
+        # stay free of near-impulsive content
+        Fi = np.linalg.inv(part.B_A) @ QA.T @ M
+        eye = np.eye(na)
+        self.W_inf = np.broadcast_to(QU.T @ M, (na, n - na, n)).astype(complex)
+        self.E_inf = eye.astype(complex)
+        self.a_inf = (Fi @ base @ eye).T.astype(complex)
+        self.R_inf = np.broadcast_to(Fi @ ZU, (na, na, n)).astype(complex)
+        self.total_mass = float(M[labels_index(system, "xt"), labels_index(system, "xt")]) if "xt" in system.labels else float(np.trace(M))
+        self.max_gain = float(max_force_gain) if max_force_gain is not None else 50.0 * self.total_mass
+        self.sigma, self.max_pole = float(sigma), float(max_pole)
+        self.min_damping = float(min_damping)
+        self.fast_pole = float(fast_pole) if fast_pole is not None else 0.1 * self.max_pole
+        w0 = float(np.sqrt(np.linalg.norm(K, 2) / np.linalg.norm(M, 2)))
+        self.w0 = w0
+        nu = n - na
+        A2 = np.zeros((n, n))
+        A2[:nu] = QU.T @ M
+        A1 = np.zeros((n, n))
+        A1[:nu] = QU.T @ C
+        self.A0u = QU.T @ K
+        # first companion form, time scaled by w0: Am x = mu Bm x, lambda = w0 mu
+        self.Bm = np.block([[A2 * w0 * w0, np.zeros((n, n))], [np.zeros((n, n)), np.eye(n)]])
+        self.Am_top_left = -A1 * w0
+        self.evaluations = 0
+
+    # ------------------------------------------------------------------ pieces
+    def _residual(self, W, E, a, R, St, grad):
+        """sum |a + R z~|^2 with [W; St] z~ = [0; E] per row, and its gradient in D."""
+        h, nu = W.shape[0], W.shape[1]
+        A = np.empty((h, self.n, self.n), complex)
+        A[:, :nu] = W
+        A[:, nu:] = St
+        rhs = np.zeros((h, self.n), complex)
+        rhs[:, nu:] = E
+        zt = np.linalg.solve(A, rhs[..., None])[..., 0]
+        r = a + np.einsum("hij,hj->hi", R, zt)
+        J = float(np.sum(np.abs(r) ** 2))
+        if not grad:
+            return J, None
+        g = np.einsum("hji,hj->hi", R.conj(), r)  # R^H r
+        mu = np.linalg.solve(np.conj(np.transpose(A, (0, 2, 1))), g[..., None])[..., 0]
+        dJ = -2.0 * np.real(np.einsum("hi,hj->ij", mu[:, nu:].conj(), zt))
+        return J, dJ
+
+    def error(self, St, grad=False):
+        """J = relative predicted error energy plus the weighted force term, and dJ/dD."""
+        return self._residual(self.W, self.E, self.a, self.R, St, grad)
+
+    def force_gain(self, St, grad=False):
+        """||G_inf||_F [kg]: high-frequency gain from eta~'' to the forces, and its gradient."""
+        J, dJ = self._residual(self.W_inf, self.E_inf, self.a_inf, self.R_inf, St, grad)
+        g = np.sqrt(J)
+        return g, (None if dJ is None else dJ / (2 * max(g, 1e-300)))
+
+    def poles(self, St, grad=False):
+        """Finite poles of Eq. 9 for eta~ = St z (and their derivatives dlambda/dD)."""
+        n, nu = self.n, self.n - self.na
+        A0 = np.vstack([self.A0u, St])
+        Am = np.block([[self.Am_top_left, -A0], [np.eye(n), np.zeros((n, n))]])
+        if grad:
+            w, vl, vr = sla.eig(Am, self.Bm, left=True, right=True, homogeneous_eigvals=True)
+        else:
+            w = sla.eig(Am, self.Bm, right=False, homogeneous_eigvals=True)
+        al, be = w
+        nrm = np.hypot(np.abs(al), np.abs(be))
+        fin = np.abs(be) > 1e-9 * nrm
+        lam = al[fin] / be[fin] * self.w0
+        if not grad:
+            return lam, None, int((~fin).sum())
+        x, y = vr[:, fin], vl[:, fin]
+        denom = np.einsum("ik,ij,jk->k", y.conj(), self.Bm, x)
+        # d(mu) = y^H dAm x / (y^H Bm x) with dAm top-right = -dA0, dA0 = [0; dD]; lambda = w0 mu
+        yb = y[nu:n]  # rows of the top block that meet the S + D rows
+        xb = x[n:]
+        dlam = -self.w0 * np.einsum("ik,jk->kij", yb.conj(), xb) / denom[:, None, None]
+        return lam, dlam, int((~fin).sum())
+
+    def penalty(self, St, grad=False, margin=1.05):
+        lam, dlam, ninf = self.poles(St, grad)
+        sig = self.sigma * margin
+        scale = max(self.sigma, 1.0)
+        rho = self.max_pole / margin
+        h1 = np.maximum(0.0, (lam.real + sig) / scale)
+        absl = np.maximum(np.abs(lam), 1e-300)
+        h2 = np.maximum(0.0, absl / rho - 1.0)
+        fast = absl > self.fast_pole
+        h3 = np.where(fast, np.maximum(0.0, self.min_damping * margin + lam.real / absl), 0.0)
+        pen = float(np.sum(h1**2 + h2**2 + h3**2))
+        missing = 2 * (self.n - self.na) - lam.size  # infinite poles: Eq. 9 singular
+        pen += 1e2 * max(missing, 0)
+        if not grad:
+            return pen, lam, None
+        # d pen / d lambda as a real gradient over (Re, Im)
+        a, b = lam.real, lam.imag
+        ga = 2 * h1 / scale + 2 * h2 / rho * a / absl + 2 * h3 * b * b / absl**3
+        gb = 2 * h2 / rho * b / absl - 2 * h3 * a * b / absl**3
+        dP = np.einsum("k,kij->ij", ga, dlam.real) + np.einsum("k,kij->ij", gb, dlam.imag)
+        return pen, lam, dP
+
+    def cost(self, St, grad=False, weight=1e3):
+        self.evaluations += 1
+        try:
+            J, dJ = self.error(St, grad)
+            pen, _, dP = self.penalty(St, grad)
+            g, dg = self.force_gain(St, grad)
+        except (np.linalg.LinAlgError, ValueError):
+            return (1e6, np.zeros_like(St)) if grad else 1e6
+        hg = max(0.0, g / (self.max_gain / 1.05) - 1.0)
+        c = 1e6 * J + weight * (pen + hg * hg)
+        if not grad:
+            return c
+        return c, 1e6 * dJ + weight * (dP + 2 * hg / (self.max_gain / 1.05) * dg)
+
+    # ------------------------------------------------------------- reporting
+    def evaluate(self, S_tilde):
+        """Fictitious map, its internal dynamics (Eq. 9) and the chain response, or None."""
+        try:
+            fmap = output_map(self.part, S_tilde, what="fictitious output")
+            idyn = internal_dynamics(self.part, fmap)
+        except (SingularOutputError, np.linalg.LinAlgError):
+            return None
+        if not idyn.regular or not np.all(np.isfinite(idyn.poles)):
+            return None
+        chain = causal_chain(self.system, self.part, self.actual, idyn, fmap, self.s, self.E, self.PinvB)
+        return fmap, idyn, chain
+
+    def describe(self, idyn, St) -> str:
+        """The constraint figures of a candidate, for messages."""
+        p = idyn.poles
+        r = np.abs(p)
+        fast = r > self.fast_pole
+        zeta = float(np.min(-p.real[fast] / r[fast])) if fast.any() else 1.0
+        return (f"max real part {idyn.max_real:.4g} 1/s (required <= {-self.sigma:g}), "
+                f"max |pole| {r.max():.4g} rad/s (bound {self.max_pole:g}), "
+                f"least damping above {self.fast_pole:g} rad/s {zeta:.3g} (required >= {self.min_damping:g}), "
+                f"force gain {self.force_gain(St)[0]:.4g} kg (bound {self.max_gain:.4g})")
+
+    def feasible(self, idyn, St=None) -> bool:
+        p = idyn.poles
+        r = np.abs(p)
+        damped = np.all((r <= self.fast_pole) | (-p.real >= self.min_damping * r))
+        ok = idyn.regular and p.real.max() <= -self.sigma and r.max() <= self.max_pole and damped
+        return bool(ok and (St is None or self.force_gain(St)[0] <= self.max_gain))
+
+
+def output_redefinition(
+    system: MechanicalSystem,
+    part: Partition,
+    actual: OutputMap,
+    omega: float,
+    gains: np.ndarray,
+    shape_coefficients: np.ndarray,
+    *,
+    mode: str = "auto",
+    sigma: float = 30.0,
+    max_pole: float = 5e4,
+    allowed=None,
+    matrix=None,
+    harmonics: int = 40,
+    force_weight: float = 1e-3,
+    min_damping: float = 0.3,
+    fast_pole: float | None = None,
+    max_force_gain: float | None = None,
+) -> Redefinition:
+    """Choose the fictitious output (Eq. 8) for the outputs ``actual`` (Eq. 5).
+
+    ``gains`` [N_A] and ``shape_coefficients`` c_0..c_H of the reference shape give the
+    output phasors E_k = 2 gains c_k (E_0 = gains c_0) used for the predicted error.
+    """
+    t0 = time.perf_counter()
+    exact = internal_dynamics(part, actual)
+    orders = np.arange(0, harmonics + 1)
+    c = np.asarray(shape_coefficients)[: harmonics + 1]
+    E = np.outer(np.where(orders == 0, 1.0, 2.0) * c, gains)  # [H+1 x N_A]
+    s = harmonic_s(omega, orders)
+    S = actual.S
+    prob = _Problem(system, part, actual, S, s, E, sigma, max_pole, force_weight, min_damping, fast_pole, max_force_gain)
+
+    def result(success, message, S_tilde, ev):
+        if ev is None:
+            fmap, idyn, err, rms = None, None, np.full_like(E, np.nan), np.full(E.shape[1], np.nan)
+        else:
+            fmap, idyn, chain = ev
+            err, rms = chain.error, chain.error_rms()
+        return Redefinition(
+            success=success,
+            message=message,
+            mode=mode,
+            S_tilde=S_tilde,
+            fictitious_map=fmap,
+            internal=idyn,
+            exact=exact,
+            orders=orders,
+            predicted_error=err,
+            predicted_rms=rms,
+            spillover=_spillover(exact.poles, idyn.poles if idyn is not None else np.array([])),
+            seconds=time.perf_counter() - t0,
+            evaluations=prob.evaluations,
+        )
+
+    if mode == "none" or (mode == "auto" and exact.regular and prob.feasible(exact)):
+        ev = prob.evaluate(S)
+        if ev is None or not prob.feasible(ev[1]):
+            why = "singular (a descriptor system)" if not exact.regular else f"unstable or too fast (max real part {exact.max_real:.4g} 1/s)"
+            return result(False, f"the exact internal dynamics is {why}; an exact causal inversion is impossible: use redefinition.mode = 'auto'", S, ev)
+        return result(True, "exact inversion: the internal dynamics is regular and stable with the required margin", S, ev)
+
+    if mode == "manual":
+        St = np.asarray(matrix, float)
+        ev = prob.evaluate(St)
+        if ev is None:
+            return result(False, "the given fictitious output leaves the internal dynamics singular", St, None)
+        ok = prob.feasible(ev[1], St)
+        head = "the given fictitious output is admissible: " if ok else "the given fictitious output does not reach the margin: "
+        return result(ok, head + prob.describe(ev[1], St), St, ev)
+
+    labels = system.labels
+    allowed = tuple(allowed) if allowed is not None else default_allowed(labels)
+    cols = [labels.index(lab) for lab in allowed]
+    if not cols:
+        return result(False, "redefinition.allowed is empty: no coordinate may enter the fictitious output", S, None)
+    n_a = S.shape[0]
+    # basis of the corrections D (restricted to the allowed columns) that annihilate the
+    # exact steady-state motion of the dominant harmonic
+    k_dom = int(np.argmax(np.abs(E[1:]).sum(axis=1))) + 1
+    _, zstar = exact_inverse(system, S, s[k_dom : k_dom + 1], E[k_dom : k_dom + 1], prob.PinvB[k_dom : k_dom + 1])
+    Z = np.stack([zstar[0].real, zstar[0].imag], axis=1)[cols]
+    bases = []
+    U, sv, _ = np.linalg.svd(Z)
+    rank = int(np.sum(sv > 1e-12 * sv.max())) if sv.size else 0
+    if U.shape[1] - rank > 0:
+        bases.append(U[:, rank:])
+    bases.append(np.eye(len(cols)))
+    # regularising starts: each fictitious output also sees "its" actuator stroke
+    starts = (3e-2, 1e-1, 1e-2, -3e-2)
+    s_cols = [labels.index(f"s{i + 1}") for i in range(n_a) if f"s{i + 1}" in labels]
+
+    best = None
+    for Nb in bases:
+        m = Nb.shape[1]
+
+        def build(x, Nb=Nb, m=m):
+            D = np.zeros_like(S)
+            D[:, cols] = x.reshape(n_a, m) @ Nb.T
+            return S + D
+
+        def fun(x, weight, build=build, Nb=Nb):
+            c, g = prob.cost(build(x), grad=True, weight=weight)
+            return c, (g[:, cols] @ Nb).ravel()
+
+        for eps in starts:
+            D0 = np.zeros_like(S)
+            for i, j in enumerate(s_cols[:n_a]):
+                D0[i, j] = eps
+            x = (D0[:, cols] @ Nb).ravel()
+            # exterior penalty, tightened until the candidate meets every constraint
+            for weight in (1e3, 1e5, 1e7):
+                x = so.minimize(fun, x, args=(weight,), jac=True, method="L-BFGS-B", options={"maxiter": 300}).x
+                St = build(x)
+                ev = prob.evaluate(St)
+                ok = ev is not None and prob.feasible(ev[1], St)
+                if ok or ev is None:
+                    break
+            if ev is None:
+                continue
+            J = prob.error(St)[0]
+            if best is None or (ok, -J) > (best[0], -best[1]):
+                best = (ok, J, St, ev)
+        if best is not None and best[0]:
+            break
+    if best is None:
+        return result(False, "no fictitious output over the allowed coordinates makes the internal dynamics regular", S, None)
+    ok, _, St, ev = best
+    return result(ok, ("stabilized: " if ok else "cannot reach the margin: best found has ") + prob.describe(ev[1], St), St, ev)
