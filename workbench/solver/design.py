@@ -263,8 +263,8 @@ class RedefinitionSettings:
     max_pole: float = 5.0e4
     allowed: tuple[str, ...] | None = None
     matrix: tuple[tuple[float, ...], ...] | None = None
-    harmonics: int = 100
-    force_weight: float = 1e-3
+    harmonics: int = 30
+    force_weight: float = 0.0
     min_damping: float = 0.3
     fast_pole: float | None = None
     max_force_gain: float | None = None

@@ -20,7 +20,7 @@ import numpy as np
 from .assembly import MechanicalSystem, assemble
 from .design import FeederDesign
 from .frequency import harmonic_s
-from .internal import transmission_zeros
+from .internal import internal_dynamics, transmission_zeros
 from .inversion import Inversion, causal_inversion
 from .metrics import Metrics, tracking_metrics
 from .partition import OutputMap, Partition, SingularOutputError, output_map, partition
@@ -77,6 +77,23 @@ def solve(design: FeederDesign, *, integrator: str | None = None, redefinition: 
     res.transmission_zeros = transmission_zeros(system, actual.S)
     ref = Reference(design.reference)
     rd = design.redefinition
+    h = sim.ts
+    n_steps = sim.steps
+    t = np.arange(n_steps + 1) * h
+
+    def eta_fn(tt):
+        return ref.desired(design.outputs, tt)
+
+    out_idx = [system.index(o) for o in design.outputs]
+    eta_des = eta_fn(t)[0].T
+
+    def time_domain_score(S_tilde, chain):
+        """Mean square error of the imposed outputs over the simulated run from rest."""
+        fmap = output_map(part, S_tilde, what="fictitious output")
+        inv = causal_inversion(part, actual, internal_dynamics(part, fmap), eta_fn, t, integrator="exact")
+        z = simulate(system, inv.f, h, integrator="exact", hold=sim.hold).z
+        return float(np.mean((eta_des - z[:, out_idx]) ** 2))
+
     if redefinition is None:
         redefinition = output_redefinition(
             system,
@@ -95,6 +112,7 @@ def solve(design: FeederDesign, *, integrator: str | None = None, redefinition: 
             min_damping=rd.min_damping,
             fast_pole=rd.fast_pole,
             max_force_gain=rd.max_force_gain,
+            select=time_domain_score,
         )
     res.redefinition = redefinition
     timings["redefinition_s"] = redefinition.seconds
@@ -102,7 +120,6 @@ def solve(design: FeederDesign, *, integrator: str | None = None, redefinition: 
         res.message = f"output redefinition: {redefinition.message}"
         return res
 
-    h = sim.ts
     A_int, _ = redefinition.internal.state_matrices()
     A_sys, _ = system.state_space()
     if integrator == "rk4":
@@ -113,12 +130,6 @@ def solve(design: FeederDesign, *, integrator: str | None = None, redefinition: 
                 res.message = (f"simulation.ts: {h:g} s is too long for {what}: its fastest pole is {fastest:.4g} rad/s "
                                f"and RK4 is unstable there (growth {rho:.4g} per step); use ts <= {2.5 / fastest:.3g} s")
                 return res
-
-    n_steps = sim.steps
-    t = np.arange(n_steps + 1) * h
-
-    def eta_fn(tt):
-        return ref.desired(design.outputs, tt)
 
     t1 = time.perf_counter()
     inv = causal_inversion(part, actual, redefinition.internal, eta_fn, t, integrator=integrator)

@@ -23,7 +23,7 @@ the predicted error per harmonic; a failure to reach the margin is reported, not
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 import scipy.linalg as sla
@@ -47,6 +47,8 @@ class Redefinition:
     finite exact pole, the nearest stabilized pole and the distance relative to |pole|.
     ``predicted_error`` holds the steady-state error phasors of the real outputs per
     harmonic ``orders`` and ``predicted_rms`` their RMS per output [m or rad].
+    ``candidates`` lists the admissible candidates found (objective, score), ``chosen`` the
+    index of the one used.
     """
 
     success: bool
@@ -62,6 +64,8 @@ class Redefinition:
     spillover: list = field(default_factory=list)
     seconds: float = 0.0
     evaluations: int = 0
+    candidates: list = field(default_factory=list)
+    chosen: int = 0
 
     @property
     def exact_poles(self) -> np.ndarray:
@@ -150,17 +154,14 @@ class _Problem:
         self.sigma, self.max_pole = float(sigma), float(max_pole)
         self.min_damping = float(min_damping)
         self.fast_pole = float(fast_pole) if fast_pole is not None else 0.1 * self.max_pole
-        w0 = float(np.sqrt(np.linalg.norm(K, 2) / np.linalg.norm(M, 2)))
-        self.w0 = w0
         nu = n - na
         A2 = np.zeros((n, n))
         A2[:nu] = QU.T @ M
         A1 = np.zeros((n, n))
         A1[:nu] = QU.T @ C
         self.A0u = QU.T @ K
-        # first companion form, time scaled by w0: Am x = mu Bm x, lambda = w0 mu
-        self.Bm = np.block([[A2 * w0 * w0, np.zeros((n, n))], [np.zeros((n, n)), np.eye(n)]])
-        self.Am_top_left = -A1 * w0
+        self.A2, self.A1 = A2, A1
+        self._probe = np.random.default_rng(12345).normal(size=n) + 0j
         self.evaluations = 0
 
     # ------------------------------------------------------------------ pieces
@@ -193,30 +194,49 @@ class _Problem:
         return g, (None if dJ is None else dJ / (2 * max(g, 1e-300)))
 
     def poles(self, St, grad=False):
-        """Finite poles of Eq. 9 for eta~ = St z (and their derivatives dlambda/dD)."""
+        """Finite poles of Eq. 9 for eta~ = St z, and their derivatives dlambda/dD.
+
+        The poles come from the companion form of Eq. 9; the derivative of a simple pole
+        is -u_S^H dD v / (u^H Q'(lambda) v) with v, u the right and left null vectors of
+        Q(lambda) = lambda^2 [Q_U^T M; 0] + lambda [Q_U^T C; 0] + [Q_U^T K; S + D], found by
+        one step of inverse iteration.
+        """
         n, nu = self.n, self.n - self.na
-        A0 = np.vstack([self.A0u, St])
-        Am = np.block([[self.Am_top_left, -A0], [np.eye(n), np.zeros((n, n))]])
-        if grad:
-            w, vl, vr = sla.eig(Am, self.Bm, left=True, right=True, homogeneous_eigvals=True)
-        else:
-            w = sla.eig(Am, self.Bm, right=False, homogeneous_eigvals=True)
-        al, be = w
-        nrm = np.hypot(np.abs(al), np.abs(be))
-        fin = np.abs(be) > 1e-9 * nrm
-        lam = al[fin] / be[fin] * self.w0
+        G = St @ self.part.Q
+        GA, GU = G[:, : self.na], G[:, self.na :]
+        T = np.linalg.solve(GA, GU)
+        Maa, Mau, Muu = self.part.M
+        Caa, Cau, Cuu = self.part.C
+        Kaa, Kau, Kuu = self.part.K
+        Mt, Ct, Kt = Muu - Mau.T @ T, Cuu - Cau.T @ T, Kuu - Kau.T @ T
+        lu = sla.lu_factor(Mt, check_finite=False)
+        Ac = np.zeros((2 * nu, 2 * nu))
+        Ac[:nu, nu:] = np.eye(nu)
+        Ac[nu:, :nu] = -sla.lu_solve(lu, Kt, check_finite=False)
+        Ac[nu:, nu:] = -sla.lu_solve(lu, Ct, check_finite=False)
+        lam = np.linalg.eigvals(Ac)
+        if not np.all(np.isfinite(lam)):
+            raise np.linalg.LinAlgError("singular internal dynamics")
         if not grad:
-            return lam, None, int((~fin).sum())
-        x, y = vr[:, fin], vl[:, fin]
-        denom = np.einsum("ik,ij,jk->k", y.conj(), self.Bm, x)
-        # d(mu) = y^H dAm x / (y^H Bm x) with dAm top-right = -dA0, dA0 = [0; dD]; lambda = w0 mu
-        yb = y[nu:n]  # rows of the top block that meet the S + D rows
-        xb = x[n:]
-        dlam = -self.w0 * np.einsum("ik,jk->kij", yb.conj(), xb) / denom[:, None, None]
-        return lam, dlam, int((~fin).sum())
+            return lam, None, 0
+        L = lam[:, None, None]
+        Ql = L * L * self.A2 + L * self.A1 + np.vstack([self.A0u, St])
+        scale = np.abs(Ql).max(axis=(1, 2))[:, None, None]
+        Qs = Ql + 1e-13 * scale * np.eye(n)
+        QsH = np.conj(np.transpose(Qs, (0, 2, 1)))
+        v = u = np.broadcast_to(self._probe, (len(lam), n))
+        for _ in range(2):  # inverse iteration
+            v = np.linalg.solve(Qs, v[..., None])[..., 0]
+            u = np.linalg.solve(QsH, u[..., None])[..., 0]
+            v = v / np.linalg.norm(v, axis=1, keepdims=True)
+            u = u / np.linalg.norm(u, axis=1, keepdims=True)
+        dQ = 2 * L * self.A2 + self.A1
+        denom = np.einsum("ki,kij,kj->k", u.conj(), dQ, v)
+        dlam = -np.einsum("ki,kj->kij", u[:, nu:].conj(), v) / denom[:, None, None]
+        return lam, dlam, 0
 
     def penalty(self, St, grad=False, margin=1.05):
-        lam, dlam, ninf = self.poles(St, grad)
+        lam, dlam, _ = self.poles(St, grad)
         sig = self.sigma * margin
         scale = max(self.sigma, 1.0)
         rho = self.max_pole / margin
@@ -226,8 +246,6 @@ class _Problem:
         fast = absl > self.fast_pole
         h3 = np.where(fast, np.maximum(0.0, self.min_damping * margin + lam.real / absl), 0.0)
         pen = float(np.sum(h1**2 + h2**2 + h3**2))
-        missing = 2 * (self.n - self.na) - lam.size  # infinite poles: Eq. 9 singular
-        pen += 1e2 * max(missing, 0)
         if not grad:
             return pen, lam, None
         # d pen / d lambda as a real gradient over (Re, Im)
@@ -296,16 +314,19 @@ def output_redefinition(
     max_pole: float = 5e4,
     allowed=None,
     matrix=None,
-    harmonics: int = 40,
-    force_weight: float = 1e-3,
+    harmonics: int = 30,
+    force_weight: float = 0.0,
     min_damping: float = 0.3,
     fast_pole: float | None = None,
     max_force_gain: float | None = None,
+    select=None,
 ) -> Redefinition:
     """Choose the fictitious output (Eq. 8) for the outputs ``actual`` (Eq. 5).
 
     ``gains`` [N_A] and ``shape_coefficients`` c_0..c_H of the reference shape give the
     output phasors E_k = 2 gains c_k (E_0 = gains c_0) used for the predicted error.
+    ``select(S_tilde, chain)``, when given, scores each admissible candidate (lower is
+    better), typically by a time-domain run from rest; otherwise the objective decides.
     """
     t0 = time.perf_counter()
     exact = internal_dynamics(part, actual)
@@ -363,8 +384,16 @@ def output_redefinition(
     # basis of the corrections D (restricted to the allowed columns) that annihilate the
     # exact steady-state motion of the dominant harmonic
     k_dom = int(np.argmax(np.abs(E[1:]).sum(axis=1))) + 1
-    _, zstar = exact_inverse(system, S, s[k_dom : k_dom + 1], E[k_dom : k_dom + 1], prob.PinvB[k_dom : k_dom + 1])
-    Z = np.stack([zstar[0].real, zstar[0].imag], axis=1)[cols]
+    kk = slice(1, min(len(s), 6))
+    _, zstar = exact_inverse(system, S, s[kk], E[kk], prob.PinvB[kk])
+    # parameters are scaled so that x_ij = 1 means "output i moves by its own amplitude
+    # through coordinate j's typical motion"
+    w = np.sqrt(np.sum(np.abs(zstar[:, cols]) ** 2, axis=0))
+    w = np.maximum(w, 1e-2 * np.median(w[w > 0]) if np.any(w > 0) else 1.0)
+    amp = np.sqrt(np.sum(np.abs(E[kk]) ** 2, axis=0))
+    amp = np.maximum(amp, 1e-3 * amp.max())
+    zd = zstar[k_dom - 1, cols] / w
+    Z = np.stack([zd.real, zd.imag], axis=1)
     bases = []
     U, sv, _ = np.linalg.svd(Z)
     rank = int(np.sum(sv > 1e-12 * sv.max())) if sv.size else 0
@@ -375,24 +404,24 @@ def output_redefinition(
     starts = (3e-2, 1e-1, 1e-2, -3e-2)
     s_cols = [labels.index(f"s{i + 1}") for i in range(n_a) if f"s{i + 1}" in labels]
 
-    best = None
+    feasible, best_infeasible = [], None
     for Nb in bases:
         m = Nb.shape[1]
 
         def build(x, Nb=Nb, m=m):
             D = np.zeros_like(S)
-            D[:, cols] = x.reshape(n_a, m) @ Nb.T
+            D[:, cols] = (amp[:, None] * (x.reshape(n_a, m) @ Nb.T)) / w[None, :]
             return S + D
 
         def fun(x, weight, build=build, Nb=Nb):
             c, g = prob.cost(build(x), grad=True, weight=weight)
-            return c, (g[:, cols] @ Nb).ravel()
+            return c, ((amp[:, None] * g[:, cols] / w[None, :]) @ Nb).ravel()
 
         for eps in starts:
             D0 = np.zeros_like(S)
             for i, j in enumerate(s_cols[:n_a]):
                 D0[i, j] = eps
-            x = (D0[:, cols] @ Nb).ravel()
+            x = ((D0[:, cols] * w[None, :] / amp[:, None]) @ Nb).ravel()
             # exterior penalty, tightened until the candidate meets every constraint
             for weight in (1e3, 1e5, 1e7):
                 x = so.minimize(fun, x, args=(weight,), jac=True, method="L-BFGS-B", options={"maxiter": 300}).x
@@ -404,11 +433,21 @@ def output_redefinition(
             if ev is None:
                 continue
             J = prob.error(St)[0]
-            if best is None or (ok, -J) > (best[0], -best[1]):
-                best = (ok, J, St, ev)
-        if best is not None and best[0]:
+            if ok:
+                feasible.append((J, St, ev))
+            elif best_infeasible is None or J < best_infeasible[0]:
+                best_infeasible = (J, St, ev)
+        if feasible:
             break
-    if best is None:
-        return result(False, "no fictitious output over the allowed coordinates makes the internal dynamics regular", S, None)
-    ok, _, St, ev = best
-    return result(ok, ("stabilized: " if ok else "cannot reach the margin: best found has ") + prob.describe(ev[1], St), St, ev)
+    if not feasible:
+        if best_infeasible is None:
+            return result(False, "no fictitious output over the allowed coordinates makes the internal dynamics regular", S, None)
+        _, St, ev = best_infeasible
+        return result(False, "cannot reach the margin: best found has " + prob.describe(ev[1], St), St, ev)
+    # candidates from different starts differ mostly in their start-up transient, which the
+    # steady-state objective does not see: the caller's time-domain score picks among them
+    scores = [select(St, ev[2]) if select is not None else J for J, St, ev in feasible]
+    i = int(np.argmin(scores))
+    J, St, ev = feasible[i]
+    res = result(True, "stabilized: " + prob.describe(ev[1], St), St, ev)
+    return replace(res, candidates=[{"objective": float(c[0]), "score": float(sc)} for c, sc in zip(feasible, scores)], chosen=i)

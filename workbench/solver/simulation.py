@@ -10,9 +10,9 @@ Two integrators, both written as the linear recurrence they are for a linear sys
   (x+ = e^{hA} x + F0 u_k) or first-order (x+ = e^{hA} x + (F0 - F1) u_k + F1 u_{k+1}), from
   one matrix exponential of the augmented system.
 
-The recurrence is evaluated mode by mode (diagonalising Phi and filtering each mode with
-``scipy.signal.lfilter``), which is exact in exact arithmetic and hundreds of times faster
-than a Python loop; when Phi's eigenvectors are ill-conditioned it falls back to the loop.
+The recurrence is evaluated as a two-level scan (blocks of sqrt(K) steps advanced together,
+then chained): the same products as a plain loop, vectorised, so it is as accurate as the
+loop (kept as the reference, ``method="loop"``) and several times faster.
 """
 
 from __future__ import annotations
@@ -34,7 +34,6 @@ __all__ = [
     "simulate",
 ]
 
-_MODAL_COND_LIMIT = 1e8
 
 
 @dataclass(frozen=True)
@@ -77,28 +76,57 @@ def exact_discretization(A: np.ndarray, Bu: np.ndarray, h: float, hold: str = "f
     return Discretization(Phi=Phi, G0=F0 - F1, G1=F1, Gm=None, h=h, method="exact-foh")
 
 
-def run_recurrence(Phi: np.ndarray, v: np.ndarray, x0: np.ndarray | None = None, *, method: str = "auto") -> np.ndarray:
+def run_recurrence(Phi: np.ndarray, v: np.ndarray, x0: np.ndarray | None = None, *, method: str = "schur") -> np.ndarray:
     """x_{k+1} = Phi x_k + v_k for k = 0..K-1; returns x_0..x_K as [K+1 x n].
 
-    ``method``: ``"modal"`` (diagonalise Phi, one first-order filter per mode), ``"loop"``
-    (plain loop, the reference) or ``"auto"`` (modal unless the eigenvectors are
-    ill-conditioned).
+    ``method``: ``"blocked"`` (two-level scan over blocks of length sqrt(K): the same
+    products as the loop, vectorised across blocks; stable whatever Phi's eigenvectors),
+    ``"modal"`` (diagonalise Phi and filter each mode with ``lfilter``: only for
+    well-conditioned eigenvectors) or ``"loop"`` (plain loop, the reference).
     """
     n = Phi.shape[0]
     K = v.shape[0]
     x0 = np.zeros(n) if x0 is None else np.asarray(x0, float)
-    if method in ("auto", "modal"):
+    if method == "modal":
         lam, V = np.linalg.eig(Phi)
-        cond = np.linalg.cond(V)
-        if method == "modal" or cond < _MODAL_COND_LIMIT:
-            Vi = np.linalg.inv(V)
-            w = v @ Vi.T  # modal inputs [K x n]
-            y0 = Vi @ x0
-            Y = np.empty((K + 1, n), dtype=complex)
-            Y[0] = y0
-            for i in range(n):
-                Y[1:, i], _ = lfilter([1.0], [1.0, -lam[i]], w[:, i], zi=[lam[i] * y0[i]])
-            return (Y @ V.T).real
+        Vi = np.linalg.inv(V)
+        w = v @ Vi.T
+        y0 = Vi @ x0
+        Y = np.empty((K + 1, n), dtype=complex)
+        Y[0] = y0
+        for i in range(n):
+            Y[1:, i], _ = lfilter([1.0], [1.0, -lam[i]], w[:, i], zi=[lam[i] * y0[i]])
+        return (Y @ V.T).real
+    if method == "blocked":
+        # two-level scan: all blocks of length L advance together from a zero start, then
+        # the block starts are chained and their free responses Phi^j c_b added
+        L = max(1, int(np.ceil(np.sqrt(K))))
+        nb = -(-K // L)
+        pad = np.zeros((nb * L, n))
+        pad[:K] = v
+        V3 = pad.reshape(nb, L, n)
+        Y = np.empty((nb, L, n))
+        y = np.zeros((nb, n))
+        PhiT = Phi.T
+        for j in range(L):
+            y = y @ PhiT + V3[:, j]
+            Y[:, j] = y  # state after j+1 steps of each block, from zero
+        P = np.empty((L, n, n))  # P[j] = Phi^(j+1)
+        P[0] = Phi
+        for j in range(1, L):
+            P[j] = P[j - 1] @ Phi
+        C = np.empty((nb, n))  # state at each block start
+        c = x0
+        for b in range(nb):
+            C[b] = c
+            c = P[L - 1] @ c + Y[b, L - 1]
+        X = np.empty((K + 1, n))
+        X[0] = x0
+        Y += np.transpose(P @ C.T, (2, 0, 1))  # [nb x L x n]
+        X[1:] = Y.reshape(nb * L, n)[:K]
+        return X
+    if method != "loop":
+        raise ValueError(f"unknown recurrence method {method!r}")
     X = np.empty((K + 1, n))
     X[0] = x0
     PhiT = Phi.T
@@ -119,7 +147,7 @@ def _inputs(d: Discretization, u: np.ndarray, u_mid: np.ndarray | None) -> np.nd
     return v
 
 
-def integrate(d: Discretization, u: np.ndarray, u_mid: np.ndarray | None = None, x0=None, method="auto") -> np.ndarray:
+def integrate(d: Discretization, u: np.ndarray, u_mid: np.ndarray | None = None, x0=None, method="blocked") -> np.ndarray:
     """States x_0..x_K of the discretized system driven by samples u [K+1 x m]."""
     return run_recurrence(d.Phi, _inputs(d, u, u_mid), x0, method=method)
 
@@ -134,7 +162,7 @@ class SimulationResult:
     integrator: str
 
 
-def simulate(system: MechanicalSystem, f: np.ndarray, ts: float, integrator: str = "rk4", hold: str = "foh", method="auto") -> SimulationResult:
+def simulate(system: MechanicalSystem, f: np.ndarray, ts: float, integrator: str = "rk4", hold: str = "foh", method="blocked") -> SimulationResult:
     """Simulate M z'' + C z' + K z = B f(t) from rest under forces sampled at ``ts``.
 
     ``f`` [K+1 x N_A] holds f(k ts); between samples it is held linearly (``foh``) or
