@@ -86,6 +86,140 @@ def cmd_model(args) -> int:
     return 0
 
 
+# ---------------------------------------------------------------------- solve
+def _c(z) -> list:
+    return [float(np.real(z)), float(np.imag(z))]
+
+
+def solve_report(res) -> dict:
+    """The ``workbench solve`` document (SPEC §7) of a :class:`SolveResult`."""
+    design = res.design
+    rd = res.redefinition
+    doc = {
+        "name": design.name,
+        "success": bool(res.success),
+        "message": res.message,
+        "dofs": list(res.system.labels) if res.system is not None else list(design.labels),
+        "outputs": list(design.outputs),
+    }
+    if rd is not None:
+        doc["internal_dynamics"] = {
+            "exact_poles": [_c(p) for p in rd.exact_poles],
+            "exact_regular": bool(rd.exact.regular),
+            "exact_infinite_poles": int(rd.exact.n_infinite),
+            "transmission_zeros": [_c(z) for z in res.transmission_zeros] if res.transmission_zeros is not None else [],
+            "stabilized_poles": [_c(p) for p in rd.stabilized_poles],
+            "redefinition": {
+                "mode": rd.mode,
+                "success": bool(rd.success),
+                "message": rd.message,
+                "fictitious_output": {o: {lab: float(v) for lab, v in zip(design.labels, row) if v != 0.0} for o, row in zip(design.outputs, rd.S_tilde)},
+                "spillover": [{"exact": _c(sp["exact"]), "stabilized": _c(sp["stabilized"]), "relative_shift": sp["relative_shift"]} for sp in rd.spillover],
+                "predicted_error_rms": {o: float(v) for o, v in zip(design.outputs, rd.predicted_rms)},
+                "predicted_error_per_harmonic": [
+                    {"order": int(k), "hz": float(k * design.reference.frequency_hz), "error": {o: _c(e) for o, e in zip(design.outputs, row)}}
+                    for k, row in zip(rd.orders, rd.predicted_error)
+                ],
+                "candidates": rd.candidates,
+                "seconds": rd.seconds,
+            },
+        }
+    m = res.metrics
+    if m is not None:
+        doc["errors"] = {lab: dict(v) for lab, v in m.errors.items()}
+        doc["summary"] = dict(m.summary)
+        doc["forces"] = {k: dict(v) for k, v in m.forces.items()}
+        doc["average_force_rms"] = m.average_force_rms
+        doc["last_period"] = res.last_period
+    doc["timings"] = {k: float(v) for k, v in res.timings.items()}
+    return doc
+
+
+def _fmt_pole(p) -> str:
+    return f"{p.real:10.4g} {'+' if p.imag >= 0 else '-'} {abs(p.imag):.4g}j"
+
+
+def print_solve(doc, res) -> None:
+    print(f"solve {doc['name']}: outputs {' '.join(doc['outputs'])}")
+    rd = res.redefinition
+    if rd is not None:
+        ex = rd.exact
+        kind = "regular" if ex.regular else f"singular (descriptor, {ex.n_infinite} infinite poles)"
+        print(f"exact internal dynamics (Eq. 7): {kind}; finite poles [1/s]:")
+        for p in rd.exact_poles:
+            print(f"  {_fmt_pole(p)}{'   <- unstable' if p.real > 0 else ''}")
+        if rd.internal is not None:
+            print(f"stabilized internal dynamics (Eq. 9): {len(rd.stabilized_poles)} poles, max real part {rd.internal.max_real:.4g} 1/s")
+            for p in rd.stabilized_poles:
+                print(f"  {_fmt_pole(p)}")
+        print(f"redefinition: {rd.message}")
+    if not res.success:
+        return
+    m = res.metrics
+    print("forces:            RMS [N]      MAX [N]")
+    for k, v in m.forces.items():
+        print(f"  {k:6s}      {v['rms']:10.4g}   {v['max']:10.4g}")
+    print(f"  average RMS {m.average_force_rms:.4g} N")
+    print("tracking errors:   RMS          MAX          (m; deg for rotations)")
+    for lab, v in m.errors.items():
+        tag = "imposed" if lab in res.design.outputs else ""
+        print(f"  {lab:6s}      {v['rms']:10.4g}   {v['max']:10.4g}   {tag}")
+    s = m.summary
+    print(f"max e_eta {s['max_e_eta']:.4g} m, max e_yni {s['max_e_yni']:.4g} m, max e_phi {s['max_e_phi']:.4g} deg, max e_yt {s['max_e_yt']:.4g} m")
+    print("last period, RMS error: simulated vs frequency-domain prediction")
+    for lab, v in res.last_period.items():
+        print(f"  {lab:6s}      {v['simulated_rms']:10.4g}   {v['predicted_rms']:10.4g}")
+    t = res.timings
+    print(f"timings: redefinition {t.get('redefinition_s', 0):.3f} s, inversion {t.get('inversion_s', 0):.4f} s, simulation {t.get('simulation_s', 0):.4f} s")
+
+
+def save_series(path, res) -> None:
+    """Time series of a run as .npz (no pickle): t, forces, z, desired and error series."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    m = res.metrics
+    arrays = {
+        "t": res.simulation.t,
+        "f": res.inversion.f,
+        "z": res.simulation.z,
+        "z_planned": res.inversion.z_planned,
+        "dofs": np.array(res.system.labels),
+        "forces": np.array(res.system.forces),
+        "error_labels": np.array(m.labels),
+        "errors": m.error_series,
+    }
+    for k, v in m.histories.items():
+        arrays[k] = v
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp.npz", dir=path.parent)
+    os.close(fd)
+    try:
+        np.savez_compressed(tmp, **arrays)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+def cmd_solve(args) -> int:
+    from .solver.pipeline import solve
+
+    design = load_model(args.model)
+    if args.integrator:
+        design = design.with_changes(simulation=design.simulation.__class__(**{**design.simulation.__dict__, "integrator": args.integrator}))
+    res = solve(design)
+    doc = solve_report(res)
+    print_solve(doc, res)
+    if args.json:
+        write_json_atomic(args.json, doc)
+    if not res.success:
+        print(f"workbench solve: error: {res.message}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    if args.series:
+        save_series(args.series, res)
+    return 0
+
+
 # ----------------------------------------------------------------------- main
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="workbench", description="Feeder workbench: inverse dynamics and DSM of linear vibratory feeders")
@@ -94,6 +228,12 @@ def build_parser() -> argparse.ArgumentParser:
     m.add_argument("model", help="model file (TOML)")
     m.add_argument("--json", metavar="FILE", help="write the report as JSON (SPEC §7)")
     m.set_defaults(func=cmd_model)
+    sv = sub.add_parser("solve", help="causal inverse dynamics with output redefinition, verified by simulation")
+    sv.add_argument("model", help="model file (TOML)")
+    sv.add_argument("--json", metavar="FILE", help="write the results as JSON (SPEC §7)")
+    sv.add_argument("--series", metavar="FILE.npz", help="write the time series (t, forces, motion, errors)")
+    sv.add_argument("--integrator", choices=("rk4", "exact"), help="override simulation.integrator")
+    sv.set_defaults(func=cmd_solve)
     return p
 
 

@@ -261,7 +261,11 @@ def loads_model(text: str, path: str = "<model>", base: Path | None = None) -> F
     try:
         design = _build(doc, base, err)
     except DesignError as exc:
-        raise ModelFileError(path, exc.field, exc.reason, lines.find(_field_to_file(exc.field, doc))) from None
+        field = exc.field
+        for design_name, file_name in (("outputs", "outputs.coordinates"), ("interest", "interest.coordinates"), ("nodal_masses", "nodal_masses.values")):
+            if field == design_name or field.startswith(design_name + "["):
+                field = file_name + field[len(design_name):]
+        raise ModelFileError(path, field, exc.reason, lines.find(_field_to_file(field, doc))) from None
     return design
 
 

@@ -23,7 +23,7 @@ import numpy as np
 
 from .design import FeederDesign
 
-__all__ = ["MechanicalSystem", "assemble", "element_matrices", "natural_frequencies"]
+__all__ = ["MechanicalSystem", "assemble", "element_matrices", "natural_frequencies", "tray_matrices"]
 
 
 def _readonly(a: np.ndarray) -> np.ndarray:
@@ -105,6 +105,19 @@ def element_matrices(length: float, EI: float, rhoA: float) -> tuple[np.ndarray,
     return m, k
 
 
+def tray_matrices(beam) -> tuple[np.ndarray, np.ndarray]:
+    """Mass and bending stiffness of the tray alone on (y_1, phi_1, ..., y_{Nb+1}, phi_{Nb+1})."""
+    n = 2 * beam.nodes
+    M = np.zeros((n, n))
+    K = np.zeros((n, n))
+    me, ke = element_matrices(beam.length / beam.elements, beam.EI, beam.rhoA)
+    for e in range(beam.elements):
+        sl = slice(2 * e, 2 * e + 4)
+        M[sl, sl] += me
+        K[sl, sl] += ke
+    return M, K
+
+
 def assemble(design: FeederDesign) -> MechanicalSystem:
     """Assemble M, C, K, B of Eq. (1) for ``design`` (SPEC §1)."""
     beam = design.beam
@@ -114,11 +127,7 @@ def assemble(design: FeederDesign) -> MechanicalSystem:
     ixt = 2 * nodes
     M = np.zeros((n, n))
     K = np.zeros((n, n))
-    me, ke = element_matrices(beam.length / beam.elements, beam.EI, beam.rhoA)
-    for e in range(beam.elements):
-        sl = slice(2 * e, 2 * e + 4)
-        M[sl, sl] += me
-        K[sl, sl] += ke
+    M[:ixt, :ixt], K[:ixt, :ixt] = tray_matrices(beam)
     M[ixt, ixt] += beam.rhoA * beam.length
     for i, m in enumerate(design.nodal_masses):
         M[2 * i, 2 * i] += m
