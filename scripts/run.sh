@@ -4,6 +4,6 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 scripts/setup.sh
 if [ $# -eq 0 ]; then
-  set -- model models/paper-feeder.toml
+  set -- solve models/paper-feeder.toml
 fi
 exec .venv/bin/workbench "$@"

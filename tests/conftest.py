@@ -18,3 +18,31 @@ def paper_design():
 @pytest.fixture(scope="session")
 def long_design():
     return load_model(MODELS / "long-feeder-8x2.toml")
+
+
+@pytest.fixture(scope="session")
+def paper_solve(paper_design):
+    from workbench.solver.pipeline import solve
+
+    return solve(paper_design)
+
+
+@pytest.fixture(scope="session")
+def long_solve(long_design):
+    from workbench.solver.pipeline import solve
+
+    return solve(long_design)
+
+
+def min_phase_design(design, **sim):
+    """The paper's feeder with the actuator strokes s_i as outputs: relative degree 2, minimum phase."""
+    from dataclasses import replace
+
+    ref = replace(design.reference, desired={**design.reference.desired, "s1": "throw", "s2": "throw", "s3": "throw"})
+    return replace(
+        design,
+        outputs=("s1", "s2", "s3"),
+        reference=ref,
+        redefinition=replace(design.redefinition, mode="none", sigma=0.0),
+        simulation=replace(design.simulation, **sim),
+    )

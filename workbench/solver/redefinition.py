@@ -361,9 +361,12 @@ def output_redefinition(
 
     if mode == "none" or (mode == "auto" and exact.regular and prob.feasible(exact)):
         ev = prob.evaluate(S)
-        if ev is None or not prob.feasible(ev[1]):
-            why = "singular (a descriptor system)" if not exact.regular else f"unstable or too fast (max real part {exact.max_real:.4g} 1/s)"
-            return result(False, f"the exact internal dynamics is {why}; an exact causal inversion is impossible: use redefinition.mode = 'auto'", S, ev)
+        if ev is None:
+            return result(False, "the exact internal dynamics is singular (a descriptor system); an exact causal inversion "
+                          "is impossible: use redefinition.mode = 'auto'", S, ev)
+        if not prob.feasible(ev[1]):
+            return result(False, "the exact internal dynamics misses the settings: " + prob.describe(ev[1], S)
+                          + "; use redefinition.mode = 'auto' or relax them", S, ev)
         return result(True, "exact inversion: the internal dynamics is regular and stable with the required margin", S, ev)
 
     if mode == "manual":

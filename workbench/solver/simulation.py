@@ -139,12 +139,11 @@ def run_recurrence(Phi: np.ndarray, v: np.ndarray, x0: np.ndarray | None = None,
 
 def _inputs(d: Discretization, u: np.ndarray, u_mid: np.ndarray | None) -> np.ndarray:
     """v_k = G0 u_k + Gm u_{k+1/2} + G1 u_{k+1} for samples u [K+1 x m]."""
-    v = u[:-1] @ d.G0.T + u[1:] @ d.G1.T
-    if d.Gm is not None:
-        if u_mid is None:
-            raise ValueError("RK4 needs the input at the half steps")
-        v += u_mid @ d.Gm.T
-    return v
+    if d.Gm is None:
+        return np.hstack([u[:-1], u[1:]]) @ np.vstack([d.G0.T, d.G1.T])
+    if u_mid is None:
+        raise ValueError("RK4 needs the input at the half steps")
+    return np.hstack([u[:-1], u_mid, u[1:]]) @ np.vstack([d.G0.T, d.Gm.T, d.G1.T])
 
 
 def integrate(d: Discretization, u: np.ndarray, u_mid: np.ndarray | None = None, x0=None, method="blocked") -> np.ndarray:

@@ -1,0 +1,99 @@
+"""Output redefinition (Eqs. 8-9): the objective, its gradients and the reported result."""
+
+import numpy as np
+import pytest
+from numpy.testing import assert_allclose
+
+from workbench.solver import Reference, assemble
+from workbench.solver.frequency import causal_chain, exact_inverse, harmonic_s
+from workbench.solver.internal import internal_dynamics
+from workbench.solver.partition import output_map, partition
+from workbench.solver.redefinition import _Problem
+
+
+@pytest.fixture(scope="module")
+def problem(paper_design):
+    s = assemble(paper_design)
+    part = partition(s)
+    om = output_map(part, s.selection(paper_design.outputs))
+    ref = Reference(paper_design.reference)
+    H = 20
+    k = np.arange(H + 1)
+    E = np.outer(np.where(k == 0, 1, 2) * ref.shape_coefficients(H), ref.gains(paper_design.outputs))
+    prob = _Problem(s, part, om, om.S, harmonic_s(ref.omega, k), E, 30.0, 5e4, force_weight=1e-3)
+    rng = np.random.default_rng(7)
+    St = om.S.copy()
+    for i in range(3):
+        St[i, 11 + i] = 0.03
+    St[:, [1, 3, 7, 9]] += rng.normal(size=(3, 4)) * 1e-2
+    return prob, St, s, part, om, E
+
+
+def test_physical_coordinate_objective_equals_the_partitioned_chain(problem):
+    """Two formulations of the same steady state: z-form solve vs Eqs. 9, 6, 10, 1 in q."""
+    prob, St, s, part, om, E = problem
+    fmap = output_map(part, St)
+    chain = causal_chain(s, part, om, internal_dynamics(part, fmap), fmap, prob.s, E)
+    J_err = np.sum(np.abs(chain.error) ** 2) / prob.norm
+    f_star, _ = exact_inverse(s, om.S, prob.s, E)
+    J_f = 1e-3 * np.sum(np.abs(chain.f - f_star) ** 2) / prob.force_norm
+    assert_allclose(prob.error(St)[0], J_err + J_f, rtol=1e-9)
+
+
+def test_poles_of_the_physical_pencil_equal_eq_9_poles(problem):
+    prob, St, s, part, om, E = problem
+    lam = np.sort_complex(prob.poles(St)[0])
+    ref = np.sort_complex(internal_dynamics(part, output_map(part, St)).poles)
+    assert_allclose(lam, ref, rtol=1e-8)
+
+
+@pytest.mark.parametrize("what", ["error", "force_gain", "cost"])
+def test_gradients_match_finite_differences(problem, what):
+    prob, St, *_ = problem
+    rng = np.random.default_rng(11)
+    dD = rng.normal(size=St.shape) * 1e-7
+    if what == "cost":
+        f = lambda X: prob.cost(X)  # noqa: E731
+        g = prob.cost(St, grad=True)[1]
+    else:
+        fn = getattr(prob, what)
+        f = lambda X: fn(X)[0]  # noqa: E731
+        g = fn(St, grad=True)[1]
+    fd = (f(St + dD) - f(St - dD)) / 2
+    assert_allclose(np.sum(g * dD), fd, rtol=1e-5)
+
+
+def test_pole_derivatives_match_finite_differences(problem):
+    prob, St, *_ = problem
+    lam, dlam, _ = prob.poles(St, grad=True)
+    dD = np.random.default_rng(12).normal(size=St.shape) * 1e-7
+    lp, lm = prob.poles(St + dD)[0], prob.poles(St - dD)[0]
+    for i in np.argsort(-lam.real)[:6]:
+        fd = (lp[np.argmin(abs(lp - lam[i]))] - lm[np.argmin(abs(lm - lam[i]))]) / 2
+        assert abs(np.sum(dlam[i] * dD) - fd) <= 1e-5 * abs(fd) + 1e-12
+
+
+def test_high_frequency_force_gain_is_the_limit_of_the_chain(problem):
+    prob, St, s, part, om, E = problem
+    fmap = output_map(part, St)
+    idyn = internal_dynamics(part, fmap)
+    sbig = np.array([1j * 1e6])
+    Eb = np.eye(3, dtype=complex)
+    f = np.stack([causal_chain(s, part, om, idyn, fmap, sbig, Eb[i : i + 1]).f[0] for i in range(3)], axis=1)
+    G = f / sbig[0] ** 2
+    assert_allclose(np.linalg.norm(G), prob.force_gain(St)[0], rtol=1e-4)
+
+
+def test_redefinition_result_reports_poles_spillover_and_prediction(paper_solve):
+    rd = paper_solve.redefinition
+    assert rd.success
+    assert rd.predicted_error.shape == (len(rd.orders), 3)
+    assert np.all(np.isfinite(rd.predicted_rms)) and np.all(rd.predicted_rms < 1e-4)
+    assert rd.candidates and 0 <= rd.chosen < len(rd.candidates)
+    for sp in rd.spillover:
+        assert sp["relative_shift"] >= 0
+    # the fictitious output keeps the imposed coordinates and only adds allowed ones
+    D = rd.S_tilde - paper_solve.output_map.S
+    labels = paper_solve.system.labels
+    allowed = [i for i, lab in enumerate(labels) if lab.startswith(("s", "phi"))]
+    assert np.all(D[:, [i for i in range(14) if i not in allowed]] == 0)
