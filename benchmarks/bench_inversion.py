@@ -21,10 +21,10 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 os.environ.setdefault("MKL_NUM_THREADS", "1")
 
-import numpy as np  # noqa: E402
+import numpy as np
 
-from workbench.modelfile import load_model  # noqa: E402
-from workbench.solver.pipeline import solve  # noqa: E402
+from workbench.modelfile import load_model
+from workbench.solver.pipeline import solve
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -1,9 +1,9 @@
 """Internal dynamics (Eq. 7): poles against the Rosenbrock pencil zeros, computed independently."""
 
 import numpy as np
+from conftest import min_phase_design
 from numpy.testing import assert_allclose
 
-from conftest import min_phase_design
 from workbench.solver import assemble
 from workbench.solver.internal import internal_dynamics, transmission_zeros
 from workbench.solver.partition import output_map, partition

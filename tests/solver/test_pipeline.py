@@ -4,8 +4,8 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
-
 from conftest import min_phase_design
+
 from workbench.solver.pipeline import solve
 from workbench.solver.simulation import simulate
 

@@ -53,11 +53,11 @@ def test_gradients_match_finite_differences(problem, what):
     rng = np.random.default_rng(11)
     dD = rng.normal(size=St.shape) * 1e-7
     if what == "cost":
-        f = lambda X: prob.cost(X)  # noqa: E731
+        f = lambda X: prob.cost(X)
         g = prob.cost(St, grad=True)[1]
     else:
         fn = getattr(prob, what)
-        f = lambda X: fn(X)[0]  # noqa: E731
+        f = lambda X: fn(X)[0]
         g = fn(St, grad=True)[1]
     fd = (f(St + dD) - f(St - dD)) / 2
     assert_allclose(np.sum(g * dD), fd, rtol=1e-5)

@@ -45,8 +45,7 @@ def test_exact_discretization_matches_scipy(hold):
         u = np.ones((50, 2))
         x = integrate(d, u)
         t = np.arange(50) * h
-        from scipy.signal import lsim
-        from scipy.signal import StateSpace
+        from scipy.signal import StateSpace, lsim
         _, _, xs = lsim(StateSpace(A, B, np.eye(5), np.zeros((5, 2))), u, t, interp=True)
         assert_allclose(x[:50], xs, rtol=1e-8, atol=1e-10)
 

@@ -25,10 +25,10 @@ from .reference import Harmonics, Reference
 __all__ = [
     "Actuator",
     "Beam",
+    "DSMSettings",
     "Damping",
     "DesignError",
     "DesignVariable",
-    "DSMSettings",
     "FeederDesign",
     "Harmonics",
     "MechanicalSystem",

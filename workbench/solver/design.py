@@ -16,21 +16,21 @@ by mutation.
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
-from typing import Mapping
 
 __all__ = [
-    "DesignError",
-    "Beam",
-    "Support",
     "Actuator",
-    "Damping",
-    "ReferenceSettings",
-    "RedefinitionSettings",
-    "SimulationSettings",
-    "DesignVariable",
+    "Beam",
     "DSMSettings",
+    "Damping",
+    "DesignError",
+    "DesignVariable",
     "FeederDesign",
+    "RedefinitionSettings",
+    "ReferenceSettings",
+    "SimulationSettings",
+    "Support",
     "coordinate_labels",
 ]
 
@@ -481,11 +481,11 @@ class FeederDesign:
         return [a.name for a in self.actuators].index(name)
 
     # -------------------------------------------------------------- modified copies
-    def with_changes(self, **changes) -> "FeederDesign":
+    def with_changes(self, **changes) -> FeederDesign:
         """A validated copy with some top-level fields replaced."""
         return replace(self, **changes)
 
-    def with_modification(self, p) -> "FeederDesign":
+    def with_modification(self, p) -> FeederDesign:
         """The design after the DSM changes ``p`` (one per ``dsm.variables``, Eq. 22)."""
         variables = self.dsm.variables
         if len(p) != len(variables):

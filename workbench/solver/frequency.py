@@ -23,7 +23,7 @@ from .assembly import MechanicalSystem
 from .internal import InternalDynamics
 from .partition import OutputMap, Partition
 
-__all__ = ["ChainResponse", "causal_chain", "exact_inverse", "receptance_B", "harmonic_s"]
+__all__ = ["ChainResponse", "causal_chain", "exact_inverse", "harmonic_s", "receptance_B"]
 
 
 def harmonic_s(omega: float, orders) -> np.ndarray:

@@ -21,7 +21,7 @@ import scipy.linalg as sla
 from .assembly import MechanicalSystem
 from .partition import OutputMap, Partition
 
-__all__ = ["InternalDynamics", "internal_dynamics", "finite_generalized_eigenvalues", "transmission_zeros"]
+__all__ = ["InternalDynamics", "finite_generalized_eigenvalues", "internal_dynamics", "transmission_zeros"]
 
 _REGULAR_RCOND = 1e-10
 _INFINITE_TOL = 1e-9

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["Metrics", "tracking_metrics", "variation", "rms"]
+__all__ = ["Metrics", "rms", "tracking_metrics", "variation"]
 
 
 def rms(x, axis=0):

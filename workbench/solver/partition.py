@@ -15,7 +15,7 @@ import numpy as np
 
 from .assembly import MechanicalSystem
 
-__all__ = ["Partition", "OutputMap", "SingularOutputError", "partition", "output_map"]
+__all__ = ["OutputMap", "Partition", "SingularOutputError", "output_map", "partition"]
 
 
 class SingularOutputError(ValueError):

@@ -28,7 +28,7 @@ from .redefinition import Redefinition, output_redefinition
 from .reference import Reference
 from .simulation import SimulationResult, simulate
 
-__all__ = ["SolveResult", "solve", "rk4_stable"]
+__all__ = ["SolveResult", "rk4_stable", "solve"]
 
 
 @dataclass

@@ -34,7 +34,7 @@ from .frequency import causal_chain, exact_inverse, harmonic_s, receptance_B
 from .internal import InternalDynamics, internal_dynamics
 from .partition import OutputMap, Partition, SingularOutputError, output_map
 
-__all__ = ["Redefinition", "output_redefinition", "default_allowed"]
+__all__ = ["Redefinition", "default_allowed", "output_redefinition"]
 
 
 @dataclass(frozen=True)

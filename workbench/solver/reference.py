@@ -21,7 +21,7 @@ import numpy as np
 
 from .design import DesignError, ReferenceSettings
 
-__all__ = ["Reference", "Harmonics", "shape_coefficients"]
+__all__ = ["Harmonics", "Reference", "shape_coefficients"]
 
 _FFT_POINTS = 8192
 

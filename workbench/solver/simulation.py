@@ -27,10 +27,10 @@ from .assembly import MechanicalSystem
 
 __all__ = [
     "Discretization",
-    "rk4_discretization",
-    "exact_discretization",
-    "run_recurrence",
     "SimulationResult",
+    "exact_discretization",
+    "rk4_discretization",
+    "run_recurrence",
     "simulate",
 ]
 
