@@ -220,6 +220,90 @@ def cmd_solve(args) -> int:
     return 0
 
 
+# ------------------------------------------------------------------ dsm/study
+def dsm_report(design, dsm) -> dict:
+    from .solver.study import table1
+
+    return {
+        "parameters": {r["name"]: {k: r[k] for k in ("original", "modified", "lower", "upper", "change", "paper_modified", "active")} for r in table1(design, dsm)},
+        "dsm": {
+            "cost_initial": dsm.cost_initial,
+            "cost_final": dsm.cost_final,
+            "converged": dsm.converged,
+            "message": dsm.message,
+            "harmonics_hz": [float(w / (2 * np.pi)) for w in dsm.problem.w],
+            "steps": [{"lambda": st.lam, "cost": st.cost, "true_cost": st.true_cost, "success": st.success, "p": {n: float(v) for n, v in zip(dsm.names, st.p, strict=True)}} for st in dsm.steps],
+            "unassigned": {lab: [float(zk[i]) for zk in dsm.z_f] for i, lab in enumerate(dsm.free_labels)},
+            "seconds": dsm.seconds,
+        },
+    }
+
+
+def _g(x, unit="") -> str:
+    return "-" if x is None else f"{x:.4g}{unit}"
+
+
+def print_table1(doc) -> None:
+    print("Table 1: design variables (original, bounds, modified; the paper's modified value)")
+    print(f"  {'':6s} {'original':>11s} {'lower':>11s} {'upper':>11s} {'modified':>11s} {'paper':>11s}")
+    for name, r in doc["parameters"].items():
+        flag = f"  at {r['active']} bound" if r["active"] else ""
+        print(f"  {name:6s} {_g(r['original']):>11s} {_g(r['lower']):>11s} {_g(r['upper']):>11s} {_g(r['modified']):>11s} {_g(r['paper_modified']):>11s}{flag}")
+    d = doc["dsm"]
+    print(f"DSM cost {d['cost_initial']:.6g} at p = 0 -> {d['cost_final']:.6g}; {d['message']}; {d['seconds']:.3f} s")
+
+
+def cmd_dsm(args) -> int:
+    from .solver.dsm import structural_modification
+
+    design = load_model(args.model)
+
+    def progress(k, lam, cost, p):
+        print(f"  homotopy step {k:2d}: lambda {lam:.2f}  cost {cost:.6g}")
+
+    dsm = structural_modification(design, callback=progress)
+    doc = dsm_report(design, dsm)
+    if design.name == "paper-feeder":
+        doc["dsm"]["cost_at_paper_values"] = dsm.problem.best_unassigned(np.array([v.paper for v in design.dsm.variables]))[1]
+    print_table1(doc)
+    if args.json:
+        write_json_atomic(args.json, doc)
+    return 0
+
+
+def print_table2(rows) -> None:
+    print("Table 2: original against modified (m, deg, N)")
+    print(f"  {'':28s} {'original':>10s} {'modified':>10s} {'var %':>7s}   {'paper orig':>10s} {'paper mod':>10s} {'var %':>7s}")
+    for r in rows:
+        pv = "" if r["paper_variation_pct"] is None else f"{r['paper_variation_pct']:+7.1f}"
+        print(f"  {r['label']:28s} {r['original']:10.3g} {r['modified']:10.3g} {r['variation_pct']:+7.1f}   {_g(r['paper_original']):>10s} {_g(r['paper_modified']):>10s} {pv:>7s}")
+
+
+def cmd_study(args) -> int:
+    from .solver.study import run_study
+
+    design = load_model(args.model)
+    st = run_study(design)
+    doc = dsm_report(design, st.dsm)
+    doc["original"] = solve_report(st.original)
+    doc["modified"] = solve_report(st.modified)
+    doc["table2"] = st.table2
+    doc["seconds"] = st.seconds
+    print_table1(doc)
+    for which, res in (("original", st.original), ("modified", st.modified)):
+        print(f"{which}: {res.message}")
+    if st.success:
+        print_table2(st.table2)
+    print(f"study: {st.seconds:.2f} s")
+    if args.json:
+        write_json_atomic(args.json, doc)
+    if not st.success:
+        bad = st.original if not st.original.success else st.modified
+        print(f"workbench study: error: {bad.message}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    return 0
+
+
 # ----------------------------------------------------------------------- main
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="workbench", description="Feeder workbench: inverse dynamics and DSM of linear vibratory feeders")
@@ -234,6 +318,14 @@ def build_parser() -> argparse.ArgumentParser:
     sv.add_argument("--series", metavar="FILE.npz", help="write the time series (t, forces, motion, errors)")
     sv.add_argument("--integrator", choices=("rk4", "exact"), help="override simulation.integrator")
     sv.set_defaults(func=cmd_solve)
+    dm = sub.add_parser("dsm", help="dynamic structural modification by homotopy (Table 1)")
+    dm.add_argument("model", help="model file (TOML)")
+    dm.add_argument("--json", metavar="FILE", help="write the results as JSON (SPEC §7)")
+    dm.set_defaults(func=cmd_dsm)
+    sd = sub.add_parser("study", help="DSM, then original against modified through the inverse dynamics (Tables 1 and 2)")
+    sd.add_argument("model", help="model file (TOML)")
+    sd.add_argument("--json", metavar="FILE", help="write the results as JSON (SPEC §7)")
+    sd.set_defaults(func=cmd_study)
     return p
 
 

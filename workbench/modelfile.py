@@ -80,6 +80,7 @@ SCHEMA = {
         "min_damping": (NUM, False),
         "fast_pole": (NUM, False),
         "max_force_gain": (NUM, False),
+        "transient": (bool, False),
     },
     "simulation": {"duration": (NUM, False), "ts": (NUM, False), "integrator": (str, False), "hold": (str, False)},
     "dsm": {"omega": (list, False), "unassigned_bound": (NUM, False), "homotopy_steps": (int, False), "variables": (list, False)},
@@ -102,7 +103,7 @@ def _typename(t) -> str:
         return "a number"
     if isinstance(t, tuple):
         return " or ".join(_typename(x) for x in t)
-    return {int: "an integer", str: "a string", list: "a list", dict: "a table", float: "a number"}[t]
+    return {int: "an integer", str: "a string", list: "a list", dict: "a table", float: "a number", bool: "true or false"}[t]
 
 
 class _Lines:
@@ -164,7 +165,7 @@ def _check_table(table: dict, schema_key: str, prefix: str, err) -> None:
             known = ", ".join(sorted(schema))
             err(name, f"unknown field (known here: {known})")
         types, _ = schema[key]
-        if isinstance(value, bool) or not isinstance(value, types):
+        if (isinstance(value, bool) and types is not bool) or not isinstance(value, types):
             err(name, f"expected {_typename(types)}, got {type(value).__name__}")
     for key, (_, required) in schema.items():
         if required and key not in table:

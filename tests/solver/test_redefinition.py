@@ -97,3 +97,32 @@ def test_redefinition_result_reports_poles_spillover_and_prediction(paper_solve)
     labels = paper_solve.system.labels
     allowed = [i for i, lab in enumerate(labels) if lab.startswith(("s", "phi"))]
     assert np.all(D[:, [i for i in range(14) if i not in allowed]] == 0)
+
+
+def test_transient_term_gradient_matches_finite_differences(paper_design, problem, paper_solve):
+    _, _, s, part, om, E = problem
+    prob = _Problem(s, part, om, om.S, harmonic_s(Reference(paper_design.reference).omega, np.arange(E.shape[0])), E, 30.0, 5e4, duration=0.3)
+    St = paper_solve.redefinition.S_tilde  # stable: the Gramian needs a stable cascade
+    J, g = prob.transient(St, grad=True)
+    assert 0 < J < 1
+    # the Lyapunov solutions carry ~1e-11 of noise (fast and slow modes together): a larger
+    # step than elsewhere, where the FD truncation error is still below 0.1 %
+    dD = np.random.default_rng(13).normal(size=St.shape) * 3e-6
+    fd = (prob.transient(St + dD)[0] - prob.transient(St - dD)[0]) / 2
+    assert_allclose(np.sum(g * dD), fd, rtol=3e-3)
+
+
+def test_steady_state_plus_gramian_transient_predicts_the_time_domain_error(paper_solve):
+    """The frequency-domain steady state plus the Lyapunov transient against the simulation."""
+    r = paper_solve
+    d = r.design
+    ref = Reference(d.reference)
+    H = d.redefinition.harmonics
+    k = np.arange(H + 1)
+    E = np.outer(np.where(k == 0, 1, 2) * ref.shape_coefficients(H), ref.gains(d.outputs))
+    prob = _Problem(r.system, r.partition, r.output_map, r.output_map.S, harmonic_s(ref.omega, k), E, 30.0, 5e4, duration=d.simulation.duration)
+    St = r.redefinition.S_tilde
+    predicted_ms = (prob.error(St)[0] + prob.transient(St)[0]) * prob.signal_ms / 3
+    simulated_ms = np.mean([r.metrics.errors[o]["rms"] ** 2 for o in d.outputs])
+    # the two differ by the cross term of steady state and transient, and the tail past 0.3 s
+    assert abs(predicted_ms / simulated_ms - 1) < 0.35, (predicted_ms, simulated_ms)

@@ -268,8 +268,11 @@ class RedefinitionSettings:
     min_damping: float = 0.3
     fast_pole: float | None = None
     max_force_gain: float | None = None
+    transient: bool = False
 
     def __post_init__(self):
+        if not isinstance(self.transient, bool):
+            raise DesignError("redefinition.transient", f"expected true or false, got {self.transient!r}")
         if self.max_force_gain is not None:
             _finite("redefinition.max_force_gain", self.max_force_gain, positive=True)
         d = _finite("redefinition.min_damping", self.min_damping, nonnegative=True)

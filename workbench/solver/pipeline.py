@@ -112,6 +112,7 @@ def solve(design: FeederDesign, *, integrator: str | None = None, redefinition: 
             min_damping=rd.min_damping,
             fast_pole=rd.fast_pole,
             max_force_gain=rd.max_force_gain,
+            duration=sim.duration if rd.transient else None,
             select=time_domain_score,
         )
     res.redefinition = redefinition

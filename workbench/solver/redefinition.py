@@ -107,7 +107,7 @@ class _Problem:
     with respect to D follow from the left and right eigenvectors.
     """
 
-    def __init__(self, system, part, actual, S, s, E, sigma, max_pole, force_weight=0.0, min_damping=0.3, fast_pole=None, max_force_gain=None):
+    def __init__(self, system, part, actual, S, s, E, sigma, max_pole, force_weight=0.0, min_damping=0.3, fast_pole=None, max_force_gain=None, duration=None):
         self.system, self.part, self.actual, self.S = system, part, actual, S
         self.s, self.E = s, E
         n, na = system.n, S.shape[0]
@@ -151,6 +151,27 @@ class _Problem:
         self.R_inf = np.broadcast_to(Fi @ ZU, (na, na, n)).astype(complex)
         self.total_mass = float(M[labels_index(system, "xt"), labels_index(system, "xt")]) if "xt" in system.labels else float(np.trace(M))
         self.max_gain = float(max_force_gain) if max_force_gain is not None else 50.0 * self.total_mass
+        # start-up transient (see ``transient``): the cascade of Eq. 9, the plan (Eqs. 6, 10)
+        # and the plant (Eq. 1), and the maps from z~_k to its periodic state at t = 0
+        self.duration = duration
+        if duration is not None:
+            Ap, Bp = system.state_space()
+            self.Ap = Ap
+            T = GAi @ actual.Gamma_U
+            Binv = np.linalg.inv(part.B_A)
+            Maa, Mau, _ = part.M
+            Caa, Cau, _ = part.C
+            Kaa, Kau, _ = part.K
+            self.BpBinv = Bp @ Binv
+            self.Pm, self.Pkc = Mau - Maa @ T, np.hstack([Kau - Kaa @ T, Cau - Caa @ T])
+            self.Cc = np.hstack([np.zeros((na, 2 * (n - na))), -S, np.zeros_like(S)])
+            PF = np.einsum("hij,hjk->hik", PinvB, Fp)  # z_k = PF (base E + ZU z~)
+            ss_ = s[:, None, None]
+            QUT = np.broadcast_to(QU.T, (len(s), n - na, n))
+            self.L0 = np.concatenate([QUT, ss_ * QUT, PF @ ZU, ss_ * (PF @ ZU)], axis=1)  # [H x 2(nu+n) x N]
+            zb = np.einsum("hij,jk,hk->hi", PF, base, E)
+            self.c0 = np.real(np.sum(np.concatenate([np.zeros((len(s), 2 * (n - na))), zb, s[:, None] * zb], axis=1), axis=0))
+            self.signal_ms = float(np.sum(np.where(np.abs(s) == 0, 1.0, 0.5)[:, None] * np.abs(E) ** 2))
         self.sigma, self.max_pole = float(sigma), float(max_pole)
         self.min_damping = float(min_damping)
         self.fast_pole = float(fast_pole) if fast_pole is not None else 0.1 * self.max_pole
@@ -255,10 +276,75 @@ class _Problem:
         dP = np.einsum("k,kij->ij", ga, dlam.real) + np.einsum("k,kij->ij", gb, dlam.imag)
         return pen, lam, dP
 
+    def transient(self, St, grad=False):
+        """Mean square of the start-up transient of the outputs' error over the run, relative.
+
+        Starting from rest instead of the periodic steady state x_ss(0) leaves, in the
+        cascade x' = A_c x (Eq. 9, then the plan of Eqs. 6 and 10 driving Eq. 1), the error
+        e_tr(t) = -C_c e^{A_c t} x_ss(0); its energy is x_ss(0)^T W x_ss(0) with W the
+        observability Gramian (A_c^T W + W A_c + C_c^T C_c = 0).  Divided by the duration and
+        the reference's mean square.  The gradient uses the adjoint Lyapunov equation.
+        """
+        n, na = self.n, self.na
+        nu = n - na
+        h = len(self.s)
+        A = np.empty((h, n, n), complex)
+        A[:, :nu] = self.W
+        A[:, nu:] = St
+        rhs = np.zeros((h, n), complex)
+        rhs[:, nu:] = self.E
+        zt = np.linalg.solve(A, rhs[..., None])[..., 0]
+        x0 = self.c0 + np.real(np.einsum("hij,hj->i", self.L0, zt))
+        G = St @ self.part.Q
+        GA, GU = G[:, :na], G[:, na:]
+        T = np.linalg.solve(GA, GU)
+        Maa, Mau, Muu = self.part.M
+        Caa, Cau, Cuu = self.part.C
+        Kaa, Kau, Kuu = self.part.K
+        Mt, Ct, Kt = Muu - Mau.T @ T, Cuu - Cau.T @ T, Kuu - Kau.T @ T
+        lu = sla.lu_factor(Mt, check_finite=False)
+        X = -sla.lu_solve(lu, Kt, check_finite=False)
+        Y = -sla.lu_solve(lu, Ct, check_finite=False)
+        A9b = np.hstack([X, Y])
+        m = 2 * nu + 2 * n
+        Ac = np.zeros((m, m))
+        Ac[:nu, nu : 2 * nu] = np.eye(nu)
+        Ac[nu : 2 * nu, : 2 * nu] = A9b
+        Ac[2 * nu :, : 2 * nu] = self.BpBinv @ (self.Pkc + self.Pm @ A9b)
+        Ac[2 * nu :, 2 * nu :] = self.Ap
+        if np.linalg.eigvals(Ac[: 2 * nu, : 2 * nu]).real.max() >= 0:
+            # no Gramian for an unstable cascade: a flat, large value (the pole penalty acts)
+            return 1.0, (np.zeros_like(St) if grad else None)
+        CtC = self.Cc.T @ self.Cc
+        Wg = sla.solve_continuous_lyapunov(Ac.T, -CtC)
+        scale = 1.0 / (self.duration * self.signal_ms)
+        J = float(x0 @ Wg @ x0) * scale
+        if not grad:
+            return J, None
+        # d/dA_c of x0^T W x0 is 2 W P with A_c P + P A_c^T + x0 x0^T = 0
+        P = sla.solve_continuous_lyapunov(Ac, -np.outer(x0, x0))
+        GAc = 2.0 * Wg @ P
+        GA9 = GAc[nu : 2 * nu, : 2 * nu] + (self.BpBinv @ self.Pm).T @ GAc[2 * nu :, : 2 * nu]
+        Hx = sla.lu_solve(lu, GA9[:, :nu], trans=1, check_finite=False)
+        Hy = sla.lu_solve(lu, GA9[:, nu:], trans=1, check_finite=False)
+        Tbar = Mau @ Hx @ X.T + Kau @ Hx + Mau @ Hy @ Y.T + Cau @ Hy
+        Ubar = np.linalg.solve(GA.T, Tbar)
+        QA, QU = self.part.Q[:, :na], self.part.Q[:, na:]
+        dD = Ubar @ QU.T - Ubar @ T.T @ QA.T
+        # through x0 = c0 + Re sum_k L_k z~_k, z~_k = A_k^-1 [0; E_k]
+        g = 2.0 * Wg @ x0
+        mu = np.linalg.solve(np.conj(np.transpose(A, (0, 2, 1))), np.einsum("hji,j->hi", self.L0.conj(), g)[..., None])[..., 0]
+        dD = dD - np.real(np.einsum("hi,hj->ij", mu[:, nu:].conj(), zt))
+        return J, dD * scale
+
     def cost(self, St, grad=False, weight=1e3):
         self.evaluations += 1
         try:
             J, dJ = self.error(St, grad)
+            if self.duration is not None:
+                Jt, dJt = self.transient(St, grad)
+                J += Jt
+                dJ = None if dJ is None else dJ + dJt
             pen, _, dP = self.penalty(St, grad)
             g, dg = self.force_gain(St, grad)
         except (np.linalg.LinAlgError, ValueError):
@@ -319,6 +405,7 @@ def output_redefinition(
     min_damping: float = 0.3,
     fast_pole: float | None = None,
     max_force_gain: float | None = None,
+    duration: float | None = None,
     select=None,
 ) -> Redefinition:
     """Choose the fictitious output (Eq. 8) for the outputs ``actual`` (Eq. 5).
@@ -335,7 +422,7 @@ def output_redefinition(
     E = np.outer(np.where(orders == 0, 1.0, 2.0) * c, gains)  # [H+1 x N_A]
     s = harmonic_s(omega, orders)
     S = actual.S
-    prob = _Problem(system, part, actual, S, s, E, sigma, max_pole, force_weight, min_damping, fast_pole, max_force_gain)
+    prob = _Problem(system, part, actual, S, s, E, sigma, max_pole, force_weight, min_damping, fast_pole, max_force_gain, duration)
 
     def result(success, message, S_tilde, ev):
         if ev is None:

@@ -1,0 +1,297 @@
+"""Dynamic structural modification of the internal dynamics, solved by homotopy (Eqs. 11-23).
+
+For each of the N_H dominant harmonics k of eta_des (Eq. 11, amplitudes only: every desired
+motion is gain * h(t), so harmonic k of all of them shares one phase, which drops out of the
+undamped problem), the internal dynamics for harmonic motion (Eqs. 12-14) is the set of
+unactuated rows of Eq. 3 at s = j k w_F without damping.  Written in physical coordinates
+(Q is orthonormal, so this is Eq. 17 multiplied through):
+
+    r_k(p, z_f) = Q_U^T [K - (k w_F)^2 M + Delta G_k(p)] z_k,    z_k = [z_s,k^des ; z_f,k]  (Eqs. 17-20)
+
+with Delta G_k(p) = Delta K(p) - (k w_F)^2 Delta M(p) (Eqs. 15-16, 18) linear in p because the
+assembly is linear in every modifiable parameter, z_s,k^des the desired amplitudes of the
+N_d coordinates of interest and z_f,k the unknown amplitudes of the others (bounded).  The
+cost (Eq. 21, our reading of its weights) is
+
+    f_nc = sum_k Omega_k |r_k|^2 + |Lambda p|^2 .
+
+It is bilinear in (p, z_f).  The convex relaxation f_c drops the products Delta G_k(p) z_f,k
+(the modification then acts only on the prescribed amplitudes), which makes it a bounded
+linear least-squares problem.  The homotopy (Eq. 23) solves f = (1 - lambda) f_c + lambda f_nc
+for lambda = 0, 1/n, ..., 1, each step warm-started from the previous one; lambda = 0 is
+solved exactly (``scipy.optimize.lsq_linear``), the others by a bounded trust-region
+least-squares solver with the analytic Jacobian.  M_mod = M + Delta M(p), K_mod = K + Delta K(p)
+(Eq. 22) are the assembly of the modified design.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.optimize import least_squares, lsq_linear
+
+from .assembly import assemble
+from .design import DesignError, FeederDesign
+from .partition import partition
+from .reference import Reference
+
+__all__ = ["DSMProblem", "DSMStep", "DSMResult", "dsm_problem", "structural_modification"]
+
+
+@dataclass(frozen=True)
+class DSMProblem:
+    """Data of the harmonic DSM problem: everything the cost needs, nothing else."""
+
+    names: tuple[str, ...]
+    lower: np.ndarray
+    upper: np.ndarray
+    Lambda: np.ndarray
+    Omega: np.ndarray
+    orders: np.ndarray
+    w: np.ndarray
+    G: np.ndarray  # [N_H x (N - N_A) x N]   Q_U^T (K - w_k^2 M)
+    dG: np.ndarray  # [N_H x N_p x (N - N_A) x N]   Q_U^T (dK_j - w_k^2 dM_j)
+    zs: np.ndarray  # [N_H x N]  desired amplitudes on the coordinates of interest, 0 elsewhere
+    free: np.ndarray  # indices of the unassigned coordinates
+    zf_bound: float
+    free_labels: tuple[str, ...]
+
+    @property
+    def n_p(self) -> int:
+        return len(self.names)
+
+    @property
+    def n_f(self) -> int:
+        return len(self.free) * len(self.orders)
+
+    def split(self, x):
+        return x[: self.n_p], x[self.n_p :].reshape(len(self.orders), len(self.free))
+
+    def bounds(self):
+        lo = np.concatenate([self.lower, np.full(self.n_f, -self.zf_bound)])
+        hi = np.concatenate([self.upper, np.full(self.n_f, self.zf_bound)])
+        return lo, hi
+
+    def scale(self):
+        span = np.where(self.upper > self.lower, self.upper - self.lower, np.maximum(np.abs(self.upper), 1.0))
+        return np.concatenate([span, np.full(self.n_f, self.zf_bound)])
+
+    def residual(self, x, lam: float):
+        """Stacked residual whose squared norm is (1 - lam) f_c + lam f_nc, and its Jacobian."""
+        p, zf = self.split(x)
+        nH, nu, N = self.G.shape
+        nf = len(self.free)
+        blocks, jac = [], []
+        for k in range(nH):
+            z = self.zs[k].copy()
+            z[self.free] = zf[k]
+            dGz_s = np.einsum("jun,n->uj", self.dG[k], self.zs[k])  # d r / d p on the prescribed part
+            dGz_f = np.einsum("jun,n->uj", self.dG[k][:, :, self.free], zf[k])
+            Gk = self.G[k]
+            Gp = Gk + np.einsum("j,jun->un", p, self.dG[k])
+            r_nc = Gp @ z
+            r_c = Gk @ z + dGz_s @ p
+            wk = np.sqrt(self.Omega[k])
+            Jf_nc = np.zeros((nu, nH * nf))
+            Jf_nc[:, k * nf : (k + 1) * nf] = Gp[:, self.free]
+            Jf_c = np.zeros((nu, nH * nf))
+            Jf_c[:, k * nf : (k + 1) * nf] = Gk[:, self.free]
+            if lam < 1.0:
+                c = wk * np.sqrt(1.0 - lam)
+                blocks.append(c * r_c)
+                jac.append(c * np.hstack([dGz_s, Jf_c]))
+            if lam > 0.0:
+                c = wk * np.sqrt(lam)
+                blocks.append(c * r_nc)
+                jac.append(c * np.hstack([dGz_s + dGz_f, Jf_nc]))
+        blocks.append(self.Lambda * p)
+        jac.append(np.hstack([np.diag(self.Lambda), np.zeros((self.n_p, nH * nf))]))
+        return np.concatenate(blocks), np.vstack(jac)
+
+    def cost(self, x, lam: float = 1.0) -> float:
+        r, _ = self.residual(x, lam)
+        return float(r @ r)
+
+    def best_unassigned(self, p, lam: float = 1.0):
+        """For fixed p the cost is a bounded linear least squares in z_f: its exact minimiser."""
+        x0 = np.concatenate([p, np.zeros(self.n_f)])
+        r0, J = self.residual(x0, lam)
+        A = J[:, self.n_p :]
+        s = np.full(self.n_f, self.zf_bound)
+        sol = lsq_linear(A * s, -r0, bounds=(-np.ones(self.n_f), np.ones(self.n_f)), method="bvls", tol=1e-14)
+        x = np.concatenate([p, sol.x * s])
+        return x, self.cost(x, lam)
+
+
+def dsm_problem(design: FeederDesign, n_harmonics: int | None = None) -> DSMProblem:
+    """Build the harmonic DSM problem of ``design`` (its ``dsm`` settings and variables).
+
+    The N_H harmonics are the reference's dominant ones (``reference.harmonics``, by count
+    or energy); ``dsm.omega`` must give one weight for each.
+    """
+    settings = design.dsm
+    variables = settings.variables
+    if not variables:
+        raise DesignError("dsm.variables", "no design variable is defined")
+    lower = np.array([v.lower for v in variables])
+    upper = np.array([v.upper for v in variables])
+    if np.all(lower == upper):
+        raise DesignError("dsm.variables", "every design variable is frozen (lower == upper): nothing to modify")
+    ref = Reference(design.reference)
+    orders = ref.dominant_orders(count=n_harmonics) if n_harmonics is not None else ref.dominant_orders()
+    if len(settings.omega) != len(orders):
+        raise DesignError("dsm.omega", f"needs one weight per harmonic: {len(orders)} harmonics, {len(settings.omega)} weights")
+    base = assemble(design)
+    part = partition(base)
+    na = base.n_inputs
+    QU = part.Q[:, na:]
+    w = ref.omega * orders
+    dM, dK = [], []
+    for j in range(len(variables)):
+        e = np.zeros(len(variables))
+        e[j] = 1.0
+        s1 = assemble(design.with_modification(e))
+        dM.append(s1.M - base.M)
+        dK.append(s1.K - base.K)
+    dM, dK = np.array(dM), np.array(dK)
+    G = np.array([QU.T @ (base.K - wk * wk * base.M) for wk in w])
+    dG = np.array([np.einsum("ij,pjk->pik", QU.T, dK - wk * wk * dM) for wk in w])
+    labels = base.labels
+    interest = list(dict.fromkeys(design.interest))
+    if not interest:
+        raise DesignError("interest.coordinates", "the DSM needs coordinates of interest")
+    c = ref.shape_coefficients(int(orders.max()))[orders]
+    amp = 2.0 * np.abs(c)
+    gains = ref.gains(interest)
+    zs = np.zeros((len(orders), len(labels)))
+    for i, lab in enumerate(interest):
+        zs[:, labels.index(lab)] = gains[i] * amp
+    free = np.array([i for i, lab in enumerate(labels) if lab not in interest], dtype=int)
+    return DSMProblem(
+        names=tuple(v.name for v in variables),
+        lower=lower,
+        upper=upper,
+        Lambda=np.array([v.weight for v in variables]),
+        Omega=np.array(settings.omega, float),
+        orders=orders,
+        w=w,
+        G=G,
+        dG=dG,
+        zs=zs,
+        free=free,
+        zf_bound=float(settings.unassigned_bound),
+        free_labels=tuple(labels[i] for i in free),
+    )
+
+
+@dataclass(frozen=True)
+class DSMStep:
+    """One homotopy step: lambda, the homotopy cost, the true cost f_nc, p, solver status."""
+
+    lam: float
+    cost: float
+    true_cost: float
+    p: np.ndarray
+    success: bool
+    message: str
+    evaluations: int
+
+
+@dataclass(frozen=True)
+class DSMResult:
+    """Outcome of the DSM (Eqs. 21-23).
+
+    ``p`` the optimal changes (one per ``names``), ``z_f`` the unassigned amplitudes
+    [N_H x n_f]; ``cost_initial`` the true cost at p = 0 (best z_f), ``cost_final`` at p;
+    ``steps`` every homotopy step; ``converged`` whether every step's solver succeeded;
+    ``active`` the variables on a bound ("lower"/"upper"); ``design`` the modified design
+    and ``M``, ``K`` its matrices (Eq. 22).
+    """
+
+    names: tuple[str, ...]
+    p: np.ndarray
+    z_f: np.ndarray
+    free_labels: tuple[str, ...]
+    cost_initial: float
+    cost_final: float
+    steps: list
+    converged: bool
+    message: str
+    active: dict
+    design: FeederDesign
+    M: np.ndarray
+    K: np.ndarray
+    dM: np.ndarray
+    dK: np.ndarray
+    seconds: float
+    problem: DSMProblem = field(repr=False)
+
+
+def structural_modification(design: FeederDesign, *, steps: int | None = None, callback=None, max_nfev: int | None = None) -> DSMResult:
+    """Solve the DSM problem of ``design`` by homotopy (Eq. 23).
+
+    ``callback(step, lam, cost, p)`` is called after every step (progress).  ``steps``
+    overrides ``design.dsm.homotopy_steps``; ``max_nfev`` bounds each step's evaluations.
+    """
+    t0 = time.perf_counter()
+    prob = dsm_problem(design)
+    n = steps if steps is not None else design.dsm.homotopy_steps
+    lams = np.linspace(0.0, 1.0, n + 1)
+    lo, hi = prob.bounds()
+    scale = prob.scale()
+    # lambda = 0: the convex relaxation is a bounded linear least squares, solved exactly
+    x_zero = np.zeros(prob.n_p + prob.n_f)
+    r0, J0 = prob.residual(x_zero, 0.0)
+    sol = lsq_linear(J0 * scale, -r0, bounds=(lo / scale, hi / scale), method="bvls", tol=1e-14)
+    x = np.clip(sol.x * scale, lo, hi)
+    history = [DSMStep(0.0, prob.cost(x, 0.0), prob.cost(x, 1.0), x[: prob.n_p].copy(), bool(sol.success), str(sol.message), int(sol.nit))]
+    if callback is not None:
+        callback(0, 0.0, history[-1].cost, history[-1].p)
+    for i, lam in enumerate(lams[1:], start=1):
+        res = least_squares(
+            lambda y, lam=lam: prob.residual(y, lam)[0],
+            x,
+            jac=lambda y, lam=lam: prob.residual(y, lam)[1],
+            bounds=(lo, hi),
+            x_scale=scale,
+            method="trf",
+            ftol=1e-12,
+            xtol=1e-12,
+            gtol=1e-12,
+            max_nfev=max_nfev,
+        )
+        x = np.clip(res.x, lo, hi)
+        ok = bool(res.success) and res.status > 0
+        history.append(DSMStep(float(lam), prob.cost(x, lam), prob.cost(x, 1.0), x[: prob.n_p].copy(), ok, str(res.message), int(res.nfev)))
+        if callback is not None:
+            callback(i, float(lam), history[-1].cost, history[-1].p)
+    p, zf = prob.split(x)
+    _, c0 = prob.best_unassigned(np.zeros(prob.n_p))
+    tol = 1e-9 * np.maximum(prob.upper - prob.lower, 1e-300)
+    active = {name: ("lower" if v <= l + t else "upper") for name, v, l, u, t in zip(prob.names, p, prob.lower, prob.upper, tol) if v <= l + t or v >= u - t}
+    modified = design.with_modification(p)
+    base, mod = assemble(design), assemble(modified)
+    converged = all(s.success for s in history)
+    bad = [f"lambda={s.lam:.3g}: {s.message}" for s in history if not s.success]
+    message = "converged at every homotopy step" if converged else "homotopy step(s) did not converge: " + "; ".join(bad)
+    return DSMResult(
+        names=prob.names,
+        p=p.copy(),
+        z_f=zf.copy(),
+        free_labels=prob.free_labels,
+        cost_initial=c0,
+        cost_final=prob.cost(x, 1.0),
+        steps=history,
+        converged=converged,
+        message=message,
+        active=active,
+        design=modified,
+        M=mod.M,
+        K=mod.K,
+        dM=mod.M - base.M,
+        dK=mod.K - base.K,
+        seconds=time.perf_counter() - t0,
+        problem=prob,
+    )

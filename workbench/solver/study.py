@@ -1,0 +1,138 @@
+"""Original against modified design (the paper's Table 1 and Table 2, SPEC §4-§6).
+
+``run_study`` solves the DSM (Eqs. 11-23), then runs the whole inverse-dynamics chain
+(SPEC §3) on the original and on the modified design, and tabulates every row of the paper's
+Table 2 (plus the forces) with the variation in percent.  For the paper's feeder the paper's
+own figures stand beside ours.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+from .design import FeederDesign
+from .dsm import DSMResult, structural_modification
+from .metrics import variation
+from .pipeline import SolveResult, solve
+
+__all__ = ["StudyResult", "run_study", "table1", "table2", "PAPER_TABLE2"]
+
+# The paper's Table 2 (and forces from the text): original, modified, in m / deg / N.
+PAPER_TABLE2 = {
+    "max_e_yt": (1.60e-3, 0.81e-3),
+    "max_e_eta": (0.16e-3, 0.19e-3),
+    "max_e_yni": (2.00e-3, 1.00e-3),
+    "max_e_phi": (0.13, 0.07),
+    "rms_y2": (2.51e-5, 1.43e-5),
+    "rms_y4": (9.76e-5, 9.92e-5),
+    "rms_xt": (1.26e-4, 1.00e-4),
+    "max_y2": (3.74e-5, 2.86e-5),
+    "max_y4": (1.92e-4, 2.50e-4),
+    "max_xt": (2.74e-4, 2.37e-4),
+    "rms_y1": (1.40e-3, 0.59e-3),
+    "rms_y3": (0.59e-3, 0.12e-3),
+    "rms_y5": (1.50e-3, 0.61e-3),
+    "max_y1": (2.30e-3, 1.20e-3),
+    "max_y3": (1.00e-3, 0.30e-3),
+    "max_y5": (2.60e-3, 1.30e-3),
+    "rms_f1": (1.05e5, 7.94e4),
+    "rms_f2": (1.21e5, 1.81e5),
+    "rms_f3": (1.15e5, 8.17e4),
+    "max_f1": (4.30e5, 3.34e5),
+    "max_f2": (3.40e5, 4.92e5),
+    "max_f3": (3.40e5, 2.52e5),
+    "avg_rms_f": (1.15e5, 1.14e5),
+}
+
+
+@dataclass
+class StudyResult:
+    """Both designs through the chain, the DSM and the two tables."""
+
+    dsm: DSMResult
+    original: SolveResult
+    modified: SolveResult
+    table1: list
+    table2: list
+    seconds: float
+
+    @property
+    def success(self) -> bool:
+        return bool(self.original.success and self.modified.success)
+
+
+def table1(design: FeederDesign, dsm: DSMResult) -> list:
+    """Rows of Table 1: parameter, original value, bounds (absolute), modified, the paper's."""
+    rows = []
+    for v, p in zip(design.dsm.variables, dsm.p, strict=True):
+        base = design.parameter_value(v)
+        rows.append(
+            {
+                "name": v.name,
+                "kind": v.kind,
+                "original": base,
+                "lower": base + v.lower,
+                "upper": base + v.upper,
+                "modified": base + float(p),
+                "change": float(p),
+                "paper_modified": None if v.paper is None else base + v.paper,
+                "active": dsm.active.get(v.name),
+            }
+        )
+    return rows
+
+
+def _rows(res: SolveResult):
+    """(key, label, unit, value) of one design's Table-2 figures."""
+    d = res.design
+    m = res.metrics
+    out = [
+        ("max_e_yt", "max e_yt RMS", "m", m.summary["max_e_yt"]),
+        ("max_e_eta", "max e_eta RMS", "m", m.summary["max_e_eta"]),
+        ("max_e_yni", "max e_yni RMS", "m", m.summary["max_e_yni"]),
+        ("max_e_phi", "max e_phi RMS", "deg", m.summary["max_e_phi"]),
+    ]
+    imposed = list(d.outputs)
+    others = [lab for lab in m.labels if lab.startswith("y") and lab not in imposed]
+    for kind in ("rms", "max"):
+        out += [(f"{kind}_{lab}", f"e_{lab} {kind.upper()} (imposed)", "deg" if lab.startswith("phi") else "m", m.errors[lab][kind]) for lab in imposed]
+    for kind in ("rms", "max"):
+        out += [(f"{kind}_{lab}", f"e_{lab} {kind.upper()}", "m", m.errors[lab][kind]) for lab in others]
+    for kind in ("rms", "max"):
+        out += [(f"{kind}_{f}", f"{f} {kind.upper()}", "N", v[kind]) for f, v in m.forces.items()]
+    out.append(("avg_rms_f", "average force RMS", "N", m.average_force_rms))
+    return out
+
+
+def table2(original: SolveResult, modified: SolveResult, paper: bool) -> list:
+    """Rows of Table 2 (and forces): original, modified, variation [%], the paper's figures."""
+    a, b = _rows(original), _rows(modified)
+    rows = []
+    for (key, label, unit, va), (_, _, _, vb) in zip(a, b, strict=True):
+        pa = PAPER_TABLE2.get(key) if paper else None
+        rows.append(
+            {
+                "key": key,
+                "label": label,
+                "unit": unit,
+                "original": va,
+                "modified": vb,
+                "variation_pct": variation(va, vb),
+                "paper_original": pa[0] if pa else None,
+                "paper_modified": pa[1] if pa else None,
+                "paper_variation_pct": variation(*pa) if pa else None,
+            }
+        )
+    return rows
+
+
+def run_study(design: FeederDesign, *, callback=None) -> StudyResult:
+    """DSM, then the causal inverse dynamics of the original and the modified design."""
+    t0 = time.perf_counter()
+    dsm = structural_modification(design, callback=callback)
+    original = solve(design)
+    modified = solve(dsm.design)
+    t1 = table1(design, dsm)
+    t2 = table2(original, modified, paper=design.name == "paper-feeder") if original.success and modified.success else []
+    return StudyResult(dsm=dsm, original=original, modified=modified, table1=t1, table2=t2, seconds=time.perf_counter() - t0)
