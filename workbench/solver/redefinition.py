@@ -214,6 +214,19 @@ class _Problem:
         g = np.sqrt(J)
         return g, (None if dJ is None else dJ / (2 * max(g, 1e-300)))
 
+    def _eq9(self, St):
+        """Gamma~_A, T~ = Gamma~_A^-1 Gamma~_U, LU of Mt~ and X = -Mt~^-1 Kt~, Y = -Mt~^-1 Ct~ (Eq. 9)."""
+        G = St @ self.part.Q
+        GA, GU = G[:, : self.na], G[:, self.na :]
+        T = np.linalg.solve(GA, GU)
+        _, Mau, Muu = self.part.M
+        _, Cau, Cuu = self.part.C
+        _, Kau, Kuu = self.part.K
+        lu = sla.lu_factor(Muu - Mau.T @ T, check_finite=False)
+        X = -sla.lu_solve(lu, Kuu - Kau.T @ T, check_finite=False)
+        Y = -sla.lu_solve(lu, Cuu - Cau.T @ T, check_finite=False)
+        return GA, T, lu, X, Y
+
     def poles(self, St, grad=False):
         """Finite poles of Eq. 9 for eta~ = St z, and their derivatives dlambda/dD.
 
@@ -223,18 +236,11 @@ class _Problem:
         one step of inverse iteration.
         """
         n, nu = self.n, self.n - self.na
-        G = St @ self.part.Q
-        GA, GU = G[:, : self.na], G[:, self.na :]
-        T = np.linalg.solve(GA, GU)
-        Maa, Mau, Muu = self.part.M
-        Caa, Cau, Cuu = self.part.C
-        Kaa, Kau, Kuu = self.part.K
-        Mt, Ct, Kt = Muu - Mau.T @ T, Cuu - Cau.T @ T, Kuu - Kau.T @ T
-        lu = sla.lu_factor(Mt, check_finite=False)
+        _, _, lu, X, Y = self._eq9(St)
         Ac = np.zeros((2 * nu, 2 * nu))
         Ac[:nu, nu:] = np.eye(nu)
-        Ac[nu:, :nu] = -sla.lu_solve(lu, Kt, check_finite=False)
-        Ac[nu:, nu:] = -sla.lu_solve(lu, Ct, check_finite=False)
+        Ac[nu:, :nu] = X
+        Ac[nu:, nu:] = Y
         lam = np.linalg.eigvals(Ac)
         if not np.all(np.isfinite(lam)):
             raise np.linalg.LinAlgError("singular internal dynamics")
@@ -295,16 +301,10 @@ class _Problem:
         rhs[:, nu:] = self.E
         zt = np.linalg.solve(A, rhs[..., None])[..., 0]
         x0 = self.c0 + np.real(np.einsum("hij,hj->i", self.L0, zt))
-        G = St @ self.part.Q
-        GA, GU = G[:, :na], G[:, na:]
-        T = np.linalg.solve(GA, GU)
-        Maa, Mau, Muu = self.part.M
-        Caa, Cau, Cuu = self.part.C
-        Kaa, Kau, Kuu = self.part.K
-        Mt, Ct, Kt = Muu - Mau.T @ T, Cuu - Cau.T @ T, Kuu - Kau.T @ T
-        lu = sla.lu_factor(Mt, check_finite=False)
-        X = -sla.lu_solve(lu, Kt, check_finite=False)
-        Y = -sla.lu_solve(lu, Ct, check_finite=False)
+        GA, T, lu, X, Y = self._eq9(St)
+        _, Mau, _ = self.part.M
+        _, Cau, _ = self.part.C
+        _, Kau, _ = self.part.K
         A9b = np.hstack([X, Y])
         m = 2 * nu + 2 * n
         Ac = np.zeros((m, m))
