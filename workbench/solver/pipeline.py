@@ -59,8 +59,12 @@ def rk4_stable(A: np.ndarray, h: float) -> tuple[bool, float]:
     return rho <= 1.0 + 1e-12, rho
 
 
-def solve(design: FeederDesign, *, integrator: str | None = None, redefinition: Redefinition | None = None) -> SolveResult:
-    """Run the causal inverse dynamics of ``design`` and verify it by simulation."""
+def solve(design: FeederDesign, *, integrator: str | None = None, redefinition: Redefinition | None = None, warm_start=None) -> SolveResult:
+    """Run the causal inverse dynamics of ``design`` and verify it by simulation.
+
+    ``redefinition`` reuses a computed one; ``warm_start`` (a fictitious output map, e.g. the
+    original design's) seeds the automatic redefinition of a nearby design.
+    """
     timings = {}
     t0 = time.perf_counter()
     system = assemble(design)
@@ -114,6 +118,7 @@ def solve(design: FeederDesign, *, integrator: str | None = None, redefinition: 
             max_force_gain=rd.max_force_gain,
             duration=sim.duration if rd.transient else None,
             select=time_domain_score,
+            initial=warm_start,
         )
     res.redefinition = redefinition
     timings["redefinition_s"] = redefinition.seconds

@@ -407,6 +407,9 @@ def output_redefinition(
     max_force_gain: float | None = None,
     duration: float | None = None,
     select=None,
+    initial=None,
+    candidates: int = 4,
+    max_iterations: int = 300,
 ) -> Redefinition:
     """Choose the fictitious output (Eq. 8) for the outputs ``actual`` (Eq. 5).
 
@@ -414,6 +417,8 @@ def output_redefinition(
     output phasors E_k = 2 gains c_k (E_0 = gains c_0) used for the predicted error.
     ``select(S_tilde, chain)``, when given, scores each admissible candidate (lower is
     better), typically by a time-domain run from rest; otherwise the objective decides.
+    The search stops after ``candidates`` admissible ones.  ``initial`` (an N_A x N map, say
+    the fictitious output found for a nearby design) is tried first.
     """
     t0 = time.perf_counter()
     exact = internal_dynamics(part, actual)
@@ -495,7 +500,18 @@ def output_redefinition(
     s_cols = [labels.index(f"s{i + 1}") for i in range(n_a) if f"s{i + 1}" in labels]
 
     feasible, best_infeasible = [], None
+    eye = np.eye(len(cols))
+    # each run: (basis, start D); a warm start (a nearby design's fictitious output) first
+    runs = []
+    if initial is not None:
+        runs.append((eye, np.asarray(initial, float) - S))
     for Nb in bases:
+        for eps in starts:
+            D0 = np.zeros_like(S)
+            for i, j in enumerate(s_cols[:n_a]):
+                D0[i, j] = eps
+            runs.append((Nb, D0))
+    for Nb, D0 in runs:
         m = Nb.shape[1]
 
         def build(x, Nb=Nb, m=m):
@@ -507,27 +523,22 @@ def output_redefinition(
             c, g = prob.cost(build(x), grad=True, weight=weight)
             return c, ((amp[:, None] * g[:, cols] / w[None, :]) @ Nb).ravel()
 
-        for eps in starts:
-            D0 = np.zeros_like(S)
-            for i, j in enumerate(s_cols[:n_a]):
-                D0[i, j] = eps
-            x = ((D0[:, cols] * w[None, :] / amp[:, None]) @ Nb).ravel()
-            # exterior penalty, tightened until the candidate meets every constraint
-            for weight in (1e3, 1e5, 1e7):
-                x = so.minimize(fun, x, args=(weight,), jac=True, method="L-BFGS-B", options={"maxiter": 300}).x
-                St = build(x)
-                ev = prob.evaluate(St)
-                ok = ev is not None and prob.feasible(ev[1], St)
-                if ok or ev is None:
-                    break
-            if ev is None:
-                continue
+        x = ((D0[:, cols] * w[None, :] / amp[:, None]) @ Nb).ravel()
+        # exterior penalty, tightened until the candidate meets every constraint
+        for weight in (1e3, 1e5, 1e7):
+            x = so.minimize(fun, x, args=(weight,), jac=True, method="L-BFGS-B", options={"maxiter": max_iterations}).x
+            St = build(x)
+            ev = prob.evaluate(St)
+            ok = ev is not None and prob.feasible(ev[1], St)
+            if ok or ev is None:
+                break
+        if ev is not None:
             J = prob.error(St)[0]
             if ok:
                 feasible.append((J, St, ev))
             elif best_infeasible is None or J < best_infeasible[0]:
                 best_infeasible = (J, St, ev)
-        if feasible:
+        if len(feasible) >= candidates:
             break
     if not feasible:
         if best_infeasible is None:

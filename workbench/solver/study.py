@@ -132,7 +132,9 @@ def run_study(design: FeederDesign, *, callback=None) -> StudyResult:
     t0 = time.perf_counter()
     dsm = structural_modification(design, callback=callback)
     original = solve(design)
-    modified = solve(dsm.design)
+    # the modified design is near the original: its fictitious output seeds the redefinition
+    warm = original.redefinition.S_tilde if original.success else None
+    modified = solve(dsm.design, warm_start=warm)
     t1 = table1(design, dsm)
     t2 = table2(original, modified, paper=design.name == "paper-feeder") if original.success and modified.success else []
     return StudyResult(dsm=dsm, original=original, modified=modified, table1=t1, table2=t2, seconds=time.perf_counter() - t0)

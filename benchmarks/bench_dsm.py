@@ -1,0 +1,40 @@
+"""Speed of the DSM (homotopy, Eqs. 11-23) and of the whole study (issue 4).
+
+    .venv/bin/python benchmarks/bench_dsm.py [--repeat N]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import time
+from pathlib import Path
+
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+from workbench.modelfile import load_model  # noqa: E402
+from workbench.solver.dsm import structural_modification  # noqa: E402
+from workbench.solver.study import run_study  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--repeat", type=int, default=5)
+    args = ap.parse_args()
+    d = load_model(ROOT / "models" / "paper-feeder.toml")
+    best = min(structural_modification(d).seconds for _ in range(args.repeat))
+    print(f"DSM (homotopy, {d.dsm.homotopy_steps} steps): {best * 1e3:.1f} ms best of {args.repeat} (target 0.5 s; paper 5.2 s)")
+    t = time.perf_counter()
+    st = run_study(d)
+    total = time.perf_counter() - t
+    o, m = st.original.timings, st.modified.timings
+    print(f"whole study: {total:.2f} s (target 1.5 s): DSM {st.dsm.seconds:.3f} s, "
+          f"original redefinition {o['redefinition_s']:.2f} s + chain {o['inversion_s'] + o['simulation_s']:.3f} s, "
+          f"modified redefinition {m['redefinition_s']:.2f} s + chain {m['inversion_s'] + m['simulation_s']:.3f} s")
+
+
+if __name__ == "__main__":
+    main()
