@@ -15,6 +15,8 @@ from pathlib import Path
 import numpy as np
 
 from .modelfile import ModelFileError, load_model
+from .reports import dsm_report, model_report, solve_report
+from .sessions import SessionError
 from .solver.design import DesignError
 
 EXIT_BAD_INPUT = 2
@@ -42,34 +44,83 @@ def write_json_atomic(path: str | os.PathLike, data) -> None:
         raise
 
 
+# ------------------------------------------------------------------- sessions
+def record_run(args, kind, record, settings=None) -> None:
+    """Append a run to the session ``args.session`` (created from the model file if new)."""
+    if not getattr(args, "session", None):
+        return
+    from .sessions import Session, load_session, session_path
+
+    path = session_path(args.sessions_root, args.session)
+    if (path / "manifest.json").exists():
+        sess = load_session(path)
+    else:
+        sess = Session(name=args.session, model_text=Path(args.model).read_text(encoding="utf-8"), model_source=str(args.model))
+    if Path(args.model).read_text(encoding="utf-8") != sess.model_text:
+        raise CliError(f"session {args.session!r} holds another model than {args.model}; choose another session name")
+    status, message, timings, summary, arrays = record
+    run = sess.add_run(kind, settings or {}, status, message, timings, summary, arrays)
+    sess.save(args.sessions_root)
+    print(f"saved as {run.id} in session {sess.name} (revision {sess.revision})")
+
+
+def cmd_sessions(args) -> int:
+    from .sessions import delete_session, export_session, list_sessions, load_session, session_path
+
+    root = args.sessions_root
+    if args.action == "list":
+        rows = list_sessions(root)
+        if not rows:
+            print(f"no sessions in {root}")
+        for r in rows:
+            print(f"  {r['name']:24s} revision {r['revision']:3d}  {r['runs']} run(s)  {r['modified']}" if r["ok"] else f"  {r['name']:24s} UNREADABLE: {r['error']}")
+        return 0
+    if not args.name:
+        raise CliError(f"sessions {args.action}: a session name is required")
+    if args.action == "show":
+        s = load_session(session_path(root, args.name))
+        print(f"session {s.name}: revision {s.revision}, written by workbench {s.workbench_version}, model from {s.model_source or '(inline)'}")
+        for r in s.runs:
+            print(f"  {r.id}  {r.kind:5s}  {r.status:6s}  {r.created}  {r.message[:100]}")
+        return 0
+    if args.action == "export":
+        if not args.dest:
+            raise CliError("sessions export: a destination (.zip) is required")
+        print(f"exported to {export_session(root, args.name, args.dest)}")
+        return 0
+    delete_session(root, args.name)
+    print(f"deleted session {args.name}")
+    return 0
+
+
+def cmd_replay(args) -> int:
+    from .sessions import load_session, replay
+
+    s = load_session(args.path)
+    print(f"session {s.name}: revision {s.revision}, {len(s.runs)} run(s)")
+    failed = 0
+    for entry in replay(s, recompute=args.recompute):
+        r = entry["run"]
+        print(f"{r.id} {r.kind} [{r.status}] {r.message}")
+        doc = r.summary
+        if r.kind == "solve" and "errors" in doc:
+            print("  imposed RMS: " + ", ".join(f"{o} {doc['errors'][o]['rms']:.4g}" for o in doc["outputs"]))
+        if r.kind in ("dsm", "study"):
+            print(f"  DSM cost {doc['dsm']['cost_initial']:.6g} -> {doc['dsm']['cost_final']:.6g}")
+        if r.kind == "study" and doc.get("table2"):
+            print_table2(doc["table2"])
+        if entry["differences"] is not None:
+            if entry["differences"]:
+                failed += 1
+                print(f"  recomputed: {len(entry['differences'])} difference(s) beyond tolerance:")
+                for d in entry["differences"][:50]:
+                    print(f"    {d}")
+            else:
+                print("  recomputed: identical within tolerance")
+    return 1 if failed else 0
+
+
 # ---------------------------------------------------------------------- model
-def model_report(design) -> dict:
-    """The ``workbench model`` document (SPEC §7)."""
-    from .solver import Reference, assemble, natural_frequencies
-
-    system = assemble(design)
-    ref = Reference(design.reference)
-    orders = ref.dominant_orders()
-    labels = list(dict.fromkeys(list(design.outputs) + list(design.interest)))
-    harm = ref.harmonics(labels, orders)
-    return {
-        "name": design.name,
-        "dofs": list(system.labels),
-        "forces": list(system.forces),
-        "outputs": list(design.outputs),
-        "natural_frequencies_hz": [float(f) for f in natural_frequencies(system)],
-        "harmonics": [
-            {
-                "order": int(k),
-                "hz": float(hz),
-                "amplitude": {lab: float(harm.amplitude[j, i]) for j, lab in enumerate(labels)},
-                "phase_deg": {lab: float(np.degrees(harm.phase[j, i])) for j, lab in enumerate(labels)},
-            }
-            for i, (k, hz) in enumerate(zip(harm.orders, harm.hz))
-        ],
-    }
-
-
 def cmd_model(args) -> int:
     design = load_model(args.model)
     rep = model_report(design)
@@ -87,54 +138,6 @@ def cmd_model(args) -> int:
 
 
 # ---------------------------------------------------------------------- solve
-def _c(z) -> list:
-    return [float(np.real(z)), float(np.imag(z))]
-
-
-def solve_report(res) -> dict:
-    """The ``workbench solve`` document (SPEC §7) of a :class:`SolveResult`."""
-    design = res.design
-    rd = res.redefinition
-    doc = {
-        "name": design.name,
-        "success": bool(res.success),
-        "message": res.message,
-        "dofs": list(res.system.labels) if res.system is not None else list(design.labels),
-        "outputs": list(design.outputs),
-    }
-    if rd is not None:
-        doc["internal_dynamics"] = {
-            "exact_poles": [_c(p) for p in rd.exact_poles],
-            "exact_regular": bool(rd.exact.regular),
-            "exact_infinite_poles": int(rd.exact.n_infinite),
-            "transmission_zeros": [_c(z) for z in res.transmission_zeros] if res.transmission_zeros is not None else [],
-            "stabilized_poles": [_c(p) for p in rd.stabilized_poles],
-            "redefinition": {
-                "mode": rd.mode,
-                "success": bool(rd.success),
-                "message": rd.message,
-                "fictitious_output": {o: {lab: float(v) for lab, v in zip(design.labels, row) if v != 0.0} for o, row in zip(design.outputs, rd.S_tilde)},
-                "spillover": [{"exact": _c(sp["exact"]), "stabilized": _c(sp["stabilized"]), "relative_shift": sp["relative_shift"]} for sp in rd.spillover],
-                "predicted_error_rms": {o: float(v) for o, v in zip(design.outputs, rd.predicted_rms)},
-                "predicted_error_per_harmonic": [
-                    {"order": int(k), "hz": float(k * design.reference.frequency_hz), "error": {o: _c(e) for o, e in zip(design.outputs, row)}}
-                    for k, row in zip(rd.orders, rd.predicted_error)
-                ],
-                "candidates": rd.candidates,
-                "seconds": rd.seconds,
-            },
-        }
-    m = res.metrics
-    if m is not None:
-        doc["errors"] = {lab: dict(v) for lab, v in m.errors.items()}
-        doc["summary"] = dict(m.summary)
-        doc["forces"] = {k: dict(v) for k, v in m.forces.items()}
-        doc["average_force_rms"] = m.average_force_rms
-        doc["last_period"] = res.last_period
-    doc["timings"] = {k: float(v) for k, v in res.timings.items()}
-    return doc
-
-
 def _fmt_pole(p) -> str:
     return f"{p.real:10.4g} {'+' if p.imag >= 0 else '-'} {abs(p.imag):.4g}j"
 
@@ -217,28 +220,13 @@ def cmd_solve(args) -> int:
         return EXIT_BAD_INPUT
     if args.series:
         save_series(args.series, res)
+    from .runs import summarize_solve
+
+    record_run(args, "solve", summarize_solve(res), {"integrator": args.integrator} if args.integrator else {})
     return 0
 
 
 # ------------------------------------------------------------------ dsm/study
-def dsm_report(design, dsm) -> dict:
-    from .solver.study import table1
-
-    return {
-        "parameters": {r["name"]: {k: r[k] for k in ("original", "modified", "lower", "upper", "change", "paper_modified", "active")} for r in table1(design, dsm)},
-        "dsm": {
-            "cost_initial": dsm.cost_initial,
-            "cost_final": dsm.cost_final,
-            "converged": dsm.converged,
-            "message": dsm.message,
-            "harmonics_hz": [float(w / (2 * np.pi)) for w in dsm.problem.w],
-            "steps": [{"lambda": st.lam, "cost": st.cost, "true_cost": st.true_cost, "success": st.success, "p": {n: float(v) for n, v in zip(dsm.names, st.p, strict=True)}} for st in dsm.steps],
-            "unassigned": {lab: [float(zk[i]) for zk in dsm.z_f] for i, lab in enumerate(dsm.free_labels)},
-            "seconds": dsm.seconds,
-        },
-    }
-
-
 def _g(x, unit="") -> str:
     return "-" if x is None else f"{x:.4g}{unit}"
 
@@ -268,6 +256,9 @@ def cmd_dsm(args) -> int:
     print_table1(doc)
     if args.json:
         write_json_atomic(args.json, doc)
+    from .runs import summarize_dsm
+
+    record_run(args, "dsm", summarize_dsm(design, dsm))
     return 0
 
 
@@ -297,6 +288,9 @@ def cmd_study(args) -> int:
     print(f"study: {st.seconds:.2f} s")
     if args.json:
         write_json_atomic(args.json, doc)
+    from .runs import summarize_study
+
+    record_run(args, "study", summarize_study(design, st))
     if not st.success:
         bad = st.original if not st.original.success else st.modified
         print(f"workbench study: error: {bad.message}", file=sys.stderr)
@@ -326,6 +320,19 @@ def build_parser() -> argparse.ArgumentParser:
     sd.add_argument("model", help="model file (TOML)")
     sd.add_argument("--json", metavar="FILE", help="write the results as JSON (SPEC §7)")
     sd.set_defaults(func=cmd_study)
+    for sp in (sv, dm, sd):
+        sp.add_argument("--session", metavar="NAME", help="record this run in session NAME (created if new)")
+        sp.add_argument("--sessions-root", metavar="DIR", default="sessions", help="sessions folder (default: sessions)")
+    ss = sub.add_parser("sessions", help="list, show, export or delete saved sessions")
+    ss.add_argument("action", choices=("list", "show", "export", "delete"))
+    ss.add_argument("name", nargs="?")
+    ss.add_argument("dest", nargs="?", help="export: the .zip to write")
+    ss.add_argument("--sessions-root", metavar="DIR", default="sessions")
+    ss.set_defaults(func=cmd_sessions)
+    rp = sub.add_parser("replay", help="print a saved session's results; --recompute checks them")
+    rp.add_argument("path", help="the session folder, e.g. sessions/paper-study")
+    rp.add_argument("--recompute", action="store_true", help="recompute every run and report each difference beyond tolerance")
+    rp.set_defaults(func=cmd_replay)
     return p
 
 
@@ -339,7 +346,7 @@ def main(argv=None) -> int:
         return EXIT_BAD_INPUT if exc.code else 0
     try:
         return args.func(args)
-    except (ModelFileError, DesignError, CliError) as exc:
+    except (ModelFileError, DesignError, CliError, SessionError) as exc:
         print(f"workbench {args.command}: error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except OSError as exc:

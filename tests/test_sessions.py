@@ -1,0 +1,206 @@
+"""Sessions: round trip, migration, bad input, save conflicts, atomic saves, replay."""
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from workbench import sessions as S
+from workbench.cli import main
+from workbench.runs import execute
+from workbench.sessions import Session, SessionConflict, SessionError, load_session, replay
+
+ROOT = Path(__file__).resolve().parents[1]
+FIXTURES = ROOT / "tests" / "data" / "sessions"
+TEXT = (ROOT / "models" / "paper-feeder.toml").read_text()
+QUICK = TEXT.replace('coordinates = ["y2", "y4", "xt"]', 'coordinates = ["s1", "s2", "s3"]').replace(
+    'xt = "horizontal"', 'xt = "horizontal"\ns1 = "throw"\ns2 = "throw"\ns3 = "throw"').replace(
+    'mode = "auto"', 'mode = "none"').replace("sigma = 30.0 ", "sigma = 0.0 ").replace("duration = 0.3 ", "duration = 0.05")
+
+
+@pytest.fixture
+def saved(tmp_path):
+    s = Session(name="what-if_1", model_text=QUICK, model_source="quick.toml")
+    s.add_run("solve", {}, *execute(s.design(), "solve"))
+    s.add_run("dsm", {}, *execute(s.design(), "dsm"))
+    s.save(tmp_path)
+    return tmp_path, s
+
+
+def test_round_trip(saved):
+    root, s = saved
+    t = load_session(root / "what-if_1")
+    assert t.revision == 1 and t.model_text == QUICK and [r.kind for r in t.runs] == ["solve", "dsm"]
+    for a, b in zip(s.runs, t.runs, strict=True):
+        assert a.summary == json.loads(json.dumps(b.summary))
+        assert set(a.arrays) == set(b.arrays)
+        for k in a.arrays:
+            np.testing.assert_array_equal(a.arrays[k], b.arrays[k])
+    doc = json.loads((root / "what-if_1" / "manifest.json").read_text())
+    assert doc["schema"] == S.SCHEMA and doc["model"]["text"] == QUICK and "workbench_version" in doc
+    # a second save bumps the revision and keeps the run files
+    t.add_run("solve", {"integrator": "exact"}, *execute(t.design(), "solve", {"integrator": "exact"}))
+    t.save(root)
+    u = load_session(root / "what-if_1")
+    assert u.revision == 2 and len(u.runs) == 3 and len(list((root / "what-if_1" / "runs").glob("*.npz"))) == 3
+
+
+def test_replay_without_and_with_recompute(saved):
+    root, _ = saved
+    s = load_session(root / "what-if_1")
+    assert all(e["differences"] is None for e in replay(s))
+    assert all(e["differences"] == [] for e in replay(s, recompute=True))
+    # a changed saved number is reported as a difference
+    s.runs[0].summary["errors"]["s1"]["rms"] *= 1.01
+    diffs = replay(s, recompute=True)[0]["differences"]
+    assert any("errors.s1.rms" in d for d in diffs)
+
+
+def test_older_schema_is_migrated(tmp_path):
+    shutil.copytree(FIXTURES / "v1-dsm", tmp_path / "v1-dsm")
+    s = load_session(tmp_path / "v1-dsm")
+    assert s.revision == 0 and s.runs[0].kind == "dsm" and s.runs[0].status == "ok"
+    assert s.runs[0].arrays["p"].shape == (14,)
+    assert replay(s, recompute=True)[0]["differences"] == []
+    s.save(tmp_path)  # saving writes the current schema
+    assert json.loads((tmp_path / "v1-dsm" / "manifest.json").read_text())["schema"] == S.SCHEMA
+
+
+def corrupt(root, how):
+    p = root / "what-if_1"
+    man = p / "manifest.json"
+    doc = json.loads(man.read_text())
+    if how == "truncated":
+        man.write_text(man.read_text()[: len(man.read_text()) // 2])
+    elif how == "not-json":
+        man.write_text("{'schema': 2,")
+    elif how == "future":
+        doc["schema"] = S.SCHEMA + 1
+        man.write_text(json.dumps(doc))
+    elif how == "no-schema":
+        del doc["schema"]
+        man.write_text(json.dumps(doc))
+    elif how == "missing-array":
+        (p / doc["runs"][0]["arrays"]).unlink()
+    elif how == "mismatched-array":
+        doc["runs"][0]["array_shapes"]["f"] = [7, 3]
+        man.write_text(json.dumps(doc))
+    elif how == "foreign-array-path":
+        doc["runs"][0]["arrays"] = "../../etc/passwd"
+        man.write_text(json.dumps(doc))
+    elif how == "pickled-array":
+        np.savez(p / doc["runs"][0]["arrays"], f=np.array([{"a": 1}], dtype=object))
+    elif how == "bad-run":
+        doc["runs"][0]["kind"] = "rm -rf"
+        man.write_text(json.dumps(doc))
+    return p
+
+
+@pytest.mark.parametrize("how,match", [
+    ("truncated", "corrupt or truncated"), ("not-json", "corrupt or truncated"), ("future", "newer workbench"),
+    ("no-schema", "no integer schema"), ("missing-array", "missing"), ("mismatched-array", "has shape"),
+    ("foreign-array-path", "not a run file"), ("pickled-array", "pickle"), ("bad-run", "not a run record"),
+])
+def test_bad_sessions_are_refused_with_a_reason(saved, how, match):
+    root, _ = saved
+    p = corrupt(root, how)
+    before = {f: f.read_bytes() for f in p.rglob("*") if f.is_file()}
+    with pytest.raises(SessionError, match=match):
+        load_session(p)
+    assert before == {f: f.read_bytes() for f in p.rglob("*") if f.is_file()}  # nothing overwritten
+
+
+@pytest.mark.parametrize("name", ["../evil", "/abs", "a/b", "..", "spaces here", "x" * 65, "", "naïve", "-lead"])
+def test_bad_names_are_refused(tmp_path, name):
+    with pytest.raises(SessionError):
+        S.session_path(tmp_path, name)
+
+
+def test_links_are_never_followed(saved, tmp_path_factory):
+    root, _ = saved
+    elsewhere = tmp_path_factory.mktemp("elsewhere")
+    shutil.copytree(root / "what-if_1", elsewhere / "real")
+    os.symlink(elsewhere / "real", root / "linked")
+    with pytest.raises(SessionError, match="link"):
+        load_session(root / "linked")
+    with pytest.raises(SessionError, match="link"):
+        S.session_path(root, "linked")
+    assert [r["name"] for r in S.list_sessions(root)] == ["what-if_1"]
+
+
+def test_a_save_refuses_to_overwrite_a_session_changed_since_loading(saved):
+    root, _ = saved
+    a = load_session(root / "what-if_1")
+    b = load_session(root / "what-if_1")
+    a.settings["note"] = "first"
+    a.save(root)
+    b.settings["note"] = "second"
+    with pytest.raises(SessionConflict, match="changed on disk"):
+        b.save(root)
+    assert load_session(root / "what-if_1").settings["note"] == "first"
+    fresh = Session(name="what-if_1", model_text=QUICK)
+    with pytest.raises(SessionConflict, match="already exists"):
+        fresh.save(root)
+
+
+def test_a_failed_save_keeps_the_previous_version(saved, monkeypatch):
+    root, _ = saved
+    before = (root / "what-if_1" / "manifest.json").read_bytes()
+    s = load_session(root / "what-if_1")
+    s.add_run("dsm", {}, *execute(s.design(), "dsm"))
+
+    def boom(*a, **k):
+        raise OSError("disk full")
+
+    monkeypatch.setattr(S.json, "dump", boom)
+    with pytest.raises(OSError):
+        s.save(root)
+    monkeypatch.undo()
+    assert (root / "what-if_1" / "manifest.json").read_bytes() == before
+    assert not [f for f in (root / "what-if_1").rglob(".*") if f.is_file()]  # no half-written file left
+    assert len(load_session(root / "what-if_1").runs) == 2
+
+
+def test_cli_sessions_commands(saved, tmp_path, capsys):
+    root, _ = saved
+    r = str(root)
+    assert main(["sessions", "list", "--sessions-root", r]) == 0
+    assert "what-if_1" in capsys.readouterr().out
+    assert main(["sessions", "show", "what-if_1", "--sessions-root", r]) == 0
+    assert "run-0002  dsm" in capsys.readouterr().out
+    dest = tmp_path / "out" / "exp.zip"
+    assert main(["sessions", "export", "what-if_1", str(dest), "--sessions-root", r]) == 0
+    with zipfile.ZipFile(dest) as z:
+        assert "what-if_1/manifest.json" in z.namelist()
+    assert main(["replay", str(root / "what-if_1")]) == 0
+    assert main(["sessions", "show", "../x", "--sessions-root", r]) == 2
+    corrupt(root, "truncated")
+    assert main(["replay", str(root / "what-if_1")]) == 2
+    assert "corrupt or truncated" in capsys.readouterr().err
+    assert main(["sessions", "delete", "what-if_1", "--sessions-root", r]) == 0
+    assert not (root / "what-if_1").exists()
+
+
+def test_cli_records_runs_into_a_session(tmp_path):
+    model = tmp_path / "quick.toml"
+    model.write_text(QUICK)
+    args = [sys.executable, "-m", "workbench", "solve", str(model), "--session", "cli-made", "--sessions-root", str(tmp_path / "s")]
+    for _ in range(2):
+        assert subprocess.run(args, capture_output=True, text=True).returncode == 0
+    s = load_session(tmp_path / "s" / "cli-made")
+    assert s.revision == 2 and len(s.runs) == 2 and s.runs[1].arrays["f"].shape[1] == 3
+
+
+def test_shipped_paper_study_replays_identically():
+    r = subprocess.run([sys.executable, "-m", "workbench", "replay", str(ROOT / "sessions" / "paper-study"), "--recompute"],
+                       capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stdout[-3000:] + r.stderr
+    assert "identical within tolerance" in r.stdout
+    s = load_session(ROOT / "sessions" / "paper-study")
+    assert s.runs[0].kind == "study" and s.runs[0].summary["table2"]

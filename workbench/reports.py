@@ -1,0 +1,101 @@
+"""JSON documents of the runs (SPEC §7): what the CLI writes and sessions keep.
+
+Plain dictionaries of numbers, strings and lists, built from the solver's result objects;
+complex numbers are ``[re, im]``, lengths in m, angles in deg, forces in N, times in s.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+def model_report(design) -> dict:
+    """The ``workbench model`` document (SPEC §7)."""
+    from .solver import Reference, assemble, natural_frequencies
+
+    system = assemble(design)
+    ref = Reference(design.reference)
+    orders = ref.dominant_orders()
+    labels = list(dict.fromkeys(list(design.outputs) + list(design.interest)))
+    harm = ref.harmonics(labels, orders)
+    return {
+        "name": design.name,
+        "dofs": list(system.labels),
+        "forces": list(system.forces),
+        "outputs": list(design.outputs),
+        "natural_frequencies_hz": [float(f) for f in natural_frequencies(system)],
+        "harmonics": [
+            {
+                "order": int(k),
+                "hz": float(hz),
+                "amplitude": {lab: float(harm.amplitude[j, i]) for j, lab in enumerate(labels)},
+                "phase_deg": {lab: float(np.degrees(harm.phase[j, i])) for j, lab in enumerate(labels)},
+            }
+            for i, (k, hz) in enumerate(zip(harm.orders, harm.hz))
+        ],
+    }
+
+
+def _c(z) -> list:
+    return [float(np.real(z)), float(np.imag(z))]
+
+
+def solve_report(res) -> dict:
+    """The ``workbench solve`` document (SPEC §7) of a :class:`SolveResult`."""
+    design = res.design
+    rd = res.redefinition
+    doc = {
+        "name": design.name,
+        "success": bool(res.success),
+        "message": res.message,
+        "dofs": list(res.system.labels) if res.system is not None else list(design.labels),
+        "outputs": list(design.outputs),
+    }
+    if rd is not None:
+        doc["internal_dynamics"] = {
+            "exact_poles": [_c(p) for p in rd.exact_poles],
+            "exact_regular": bool(rd.exact.regular),
+            "exact_infinite_poles": int(rd.exact.n_infinite),
+            "transmission_zeros": [_c(z) for z in res.transmission_zeros] if res.transmission_zeros is not None else [],
+            "stabilized_poles": [_c(p) for p in rd.stabilized_poles],
+            "redefinition": {
+                "mode": rd.mode,
+                "success": bool(rd.success),
+                "message": rd.message,
+                "fictitious_output": {o: {lab: float(v) for lab, v in zip(design.labels, row) if v != 0.0} for o, row in zip(design.outputs, rd.S_tilde)},
+                "spillover": [{"exact": _c(sp["exact"]), "stabilized": _c(sp["stabilized"]), "relative_shift": sp["relative_shift"]} for sp in rd.spillover],
+                "predicted_error_rms": {o: float(v) for o, v in zip(design.outputs, rd.predicted_rms)},
+                "predicted_error_per_harmonic": [
+                    {"order": int(k), "hz": float(k * design.reference.frequency_hz), "error": {o: _c(e) for o, e in zip(design.outputs, row)}}
+                    for k, row in zip(rd.orders, rd.predicted_error)
+                ],
+                "candidates": rd.candidates,
+                "seconds": rd.seconds,
+            },
+        }
+    m = res.metrics
+    if m is not None:
+        doc["errors"] = {lab: dict(v) for lab, v in m.errors.items()}
+        doc["summary"] = dict(m.summary)
+        doc["forces"] = {k: dict(v) for k, v in m.forces.items()}
+        doc["average_force_rms"] = m.average_force_rms
+        doc["last_period"] = res.last_period
+    doc["timings"] = {k: float(v) for k, v in res.timings.items()}
+    return doc
+
+
+def dsm_report(design, dsm) -> dict:
+    from .solver.study import table1
+
+    return {
+        "parameters": {r["name"]: {k: r[k] for k in ("original", "modified", "lower", "upper", "change", "paper_modified", "active")} for r in table1(design, dsm)},
+        "dsm": {
+            "cost_initial": dsm.cost_initial,
+            "cost_final": dsm.cost_final,
+            "converged": dsm.converged,
+            "message": dsm.message,
+            "harmonics_hz": [float(w / (2 * np.pi)) for w in dsm.problem.w],
+            "steps": [{"lambda": st.lam, "cost": st.cost, "true_cost": st.true_cost, "success": st.success, "p": {n: float(v) for n, v in zip(dsm.names, st.p, strict=True)}} for st in dsm.steps],
+            "unassigned": {lab: [float(zk[i]) for zk in dsm.z_f] for i, lab in enumerate(dsm.free_labels)},
+            "seconds": dsm.seconds,
+        },
+    }

@@ -1,0 +1,74 @@
+"""One entry point for every kind of run, as the CLI, sessions and (later) the worker need it.
+
+``execute(design, kind, settings)`` runs ``solve``, ``dsm`` or ``study`` and returns
+``(status, message, timings, summary, arrays)``: the summary is the run's JSON document
+(``reports``), the arrays its time series and design changes, ready for a session.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+
+from .reports import dsm_report, solve_report
+
+__all__ = ["execute", "summarize_solve", "summarize_dsm", "summarize_study", "RUN_SETTINGS"]
+
+RUN_SETTINGS = {"solve": ("integrator",), "dsm": (), "study": ()}
+
+
+def _series(prefix: str, res) -> dict:
+    if res.simulation is None:
+        return {}
+    return {
+        f"{prefix}t": res.simulation.t,
+        f"{prefix}f": res.inversion.f.astype(np.float32),
+        f"{prefix}z": res.simulation.z.astype(np.float32),
+        f"{prefix}S_tilde": res.redefinition.S_tilde,
+    }
+
+
+def summarize_solve(res):
+    """The session record of a :class:`SolveResult`."""
+    return ("ok" if res.success else "failed"), res.message, dict(res.timings), solve_report(res), _series("", res)
+
+
+def summarize_dsm(design, d):
+    """The session record of a :class:`DSMResult`."""
+    return ("ok" if d.converged else "failed"), d.message, {"dsm_s": d.seconds}, dsm_report(design, d), {"p": d.p, "z_f": d.z_f}
+
+
+def summarize_study(design, st):
+    """The session record of a :class:`StudyResult`."""
+    summary = dsm_report(design, st.dsm)
+    summary["original"] = solve_report(st.original)
+    summary["modified"] = solve_report(st.modified)
+    summary["table2"] = st.table2
+    arrays = {"p": st.dsm.p, "z_f": st.dsm.z_f, **_series("original_", st.original), **_series("modified_", st.modified)}
+    message = "original: " + st.original.message + " | modified: " + st.modified.message
+    timings = {"study_s": st.seconds, "dsm_s": st.dsm.seconds}
+    return ("ok" if st.success else "failed"), message, timings, summary, arrays
+
+
+def execute(design, kind: str, settings: dict | None = None, callback=None):
+    """Run ``kind`` on ``design`` with ``settings``; never raises for a design that is valid."""
+    settings = dict(settings or {})
+    if kind not in RUN_SETTINGS:
+        raise ValueError(f"run kind {kind!r}: one of {', '.join(RUN_SETTINGS)}")
+    unknown = set(settings) - set(RUN_SETTINGS[kind])
+    if unknown:
+        raise ValueError(f"{kind} settings: unknown {', '.join(sorted(unknown))}")
+    if kind == "solve":
+        from .solver.pipeline import solve
+
+        if settings.get("integrator"):
+            design = design.with_changes(simulation=replace(design.simulation, integrator=settings["integrator"]))
+        return summarize_solve(solve(design))
+    if kind == "dsm":
+        from .solver.dsm import structural_modification
+
+        return summarize_dsm(design, structural_modification(design, callback=callback))
+    from .solver.study import run_study
+
+    return summarize_study(design, run_study(design, callback=callback))
