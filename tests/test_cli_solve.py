@@ -66,3 +66,12 @@ def test_cli_solve_refuses_a_step_too_long(tmp_path):
     model.write_text(MIN_PHASE.replace("ts = 1.0e-5", "ts = 2.0e-4"))
     r = subprocess.run([sys.executable, "-m", "workbench", "solve", str(model)], capture_output=True, text=True)
     assert r.returncode == 2 and "too long" in r.stderr and "Traceback" not in r.stderr
+
+
+def test_cli_solve_yardstick_methods(tmp_path, capsys):
+    out = tmp_path / "p.json"
+    assert main(["solve", str(ROOT / "models" / "paper-feeder.toml"), "--method", "uniform", "--json", str(out)]) == 0
+    assert "steady state (uniform)" in capsys.readouterr().out
+    doc = json.loads(out.read_text())
+    assert doc["method"] == "uniform" and doc["harmonic_forces"]["harmonics"] > 100
+    assert "internal_dynamics" not in doc and doc["steady_state"]["nonuniformity_rms"] > 0

@@ -45,8 +45,9 @@ def write_json_atomic(path: str | os.PathLike, data) -> None:
 
 
 # ------------------------------------------------------------------- sessions
-def record_run(args, kind, record, settings=None) -> None:
-    """Append a run to the session ``args.session`` (created from the model file if new)."""
+def record_run(args, kind, make_record, settings=None) -> None:
+    """Append a run to the session ``args.session`` (created from the model file if new);
+    ``make_record()`` gives (status, message, timings, summary, arrays)."""
     if not getattr(args, "session", None):
         return
     from .sessions import Session, load_session, session_path
@@ -58,7 +59,7 @@ def record_run(args, kind, record, settings=None) -> None:
         sess = Session(name=args.session, model_text=Path(args.model).read_text(encoding="utf-8"), model_source=str(args.model))
     if Path(args.model).read_text(encoding="utf-8") != sess.model_text:
         raise CliError(f"session {args.session!r} holds another model than {args.model}; choose another session name")
-    status, message, timings, summary, arrays = record
+    status, message, timings, summary, arrays = make_record()
     run = sess.add_run(kind, settings or {}, status, message, timings, summary, arrays)
     sess.save(args.sessions_root)
     print(f"saved as {run.id} in session {sess.name} (revision {sess.revision})")
@@ -169,6 +170,8 @@ def print_solve(doc, res) -> None:
         print(f"  {lab:6s}      {v['rms']:10.4g}   {v['max']:10.4g}   {tag}")
     s = m.summary
     print(f"max e_eta {s['max_e_eta']:.4g} m, max e_yni {s['max_e_yni']:.4g} m, max e_phi {s['max_e_phi']:.4g} deg, max e_yt {s['max_e_yt']:.4g} m")
+    if res.steady:
+        print(f"steady state ({res.method}): non-uniformity RMS {res.steady['nonuniformity_rms']:.4g} m over the coordinates of interest")
     print("last period, RMS error: simulated vs frequency-domain prediction")
     for lab, v in res.last_period.items():
         print(f"  {lab:6s}      {v['simulated_rms']:10.4g}   {v['predicted_rms']:10.4g}")
@@ -210,7 +213,7 @@ def cmd_solve(args) -> int:
     design = load_model(args.model)
     if args.integrator:
         design = design.with_changes(simulation=design.simulation.__class__(**{**design.simulation.__dict__, "integrator": args.integrator}))
-    res = solve(design)
+    res = solve(design, method=args.method)
     doc = solve_report(res)
     print_solve(doc, res)
     if args.json:
@@ -222,7 +225,8 @@ def cmd_solve(args) -> int:
         save_series(args.series, res)
     from .runs import summarize_solve
 
-    record_run(args, "solve", summarize_solve(res), {"integrator": args.integrator} if args.integrator else {})
+    settings = {k: v for k, v in (("integrator", args.integrator), ("method", args.method)) if v and not (k == "method" and v == "causal")}
+    record_run(args, "solve", lambda: summarize_solve(res), settings)
     return 0
 
 
@@ -258,7 +262,7 @@ def cmd_dsm(args) -> int:
         write_json_atomic(args.json, doc)
     from .runs import summarize_dsm
 
-    record_run(args, "dsm", summarize_dsm(design, dsm))
+    record_run(args, "dsm", lambda: summarize_dsm(design, dsm))
     return 0
 
 
@@ -274,23 +278,26 @@ def cmd_study(args) -> int:
     from .solver.study import run_study
 
     design = load_model(args.model)
-    st = run_study(design)
-    doc = dsm_report(design, st.dsm)
-    doc["original"] = solve_report(st.original)
-    doc["modified"] = solve_report(st.modified)
-    doc["table2"] = st.table2
+    methods = tuple(m.strip() for m in args.methods.split(",") if m.strip())
+    st = run_study(design, methods=methods)
+    from .runs import summarize_study
+
+    doc = summarize_study(design, st)[3]
     doc["seconds"] = st.seconds
     print_table1(doc)
     for which, res in (("original", st.original), ("modified", st.modified)):
         print(f"{which}: {res.message}")
     if st.success:
         print_table2(st.table2)
+    print("distance to the limit (steady-state non-uniformity over the coordinates of interest, m):")
+    for r in st.distance:
+        print(f"  {r['method']:9s} {r['design']:9s} {r['nonuniformity_rms']:10.4g}   limit {r['limit']:10.4g}   x{r['ratio_to_limit']:.2f}")
     print(f"study: {st.seconds:.2f} s")
     if args.json:
         write_json_atomic(args.json, doc)
     from .runs import summarize_study
 
-    record_run(args, "study", summarize_study(design, st))
+    record_run(args, "study", lambda: summarize_study(design, st), {"methods": list(methods)} if methods != ("causal",) else {})
     if not st.success:
         bad = st.original if not st.original.success else st.modified
         print(f"workbench study: error: {bad.message}", file=sys.stderr)
@@ -311,6 +318,8 @@ def build_parser() -> argparse.ArgumentParser:
     sv.add_argument("--json", metavar="FILE", help="write the results as JSON (SPEC §7)")
     sv.add_argument("--series", metavar="FILE.npz", help="write the time series (t, forces, motion, errors)")
     sv.add_argument("--integrator", choices=("rk4", "exact"), help="override simulation.integrator")
+    sv.add_argument("--method", choices=("causal", "periodic", "uniform"), default="causal",
+                    help="causal (the paper's), periodic (exact periodic inverse) or uniform (best-uniformity forces)")
     sv.set_defaults(func=cmd_solve)
     dm = sub.add_parser("dsm", help="dynamic structural modification by homotopy (Table 1)")
     dm.add_argument("model", help="model file (TOML)")
@@ -319,6 +328,7 @@ def build_parser() -> argparse.ArgumentParser:
     sd = sub.add_parser("study", help="DSM, then original against modified through the inverse dynamics (Tables 1 and 2)")
     sd.add_argument("model", help="model file (TOML)")
     sd.add_argument("--json", metavar="FILE", help="write the results as JSON (SPEC §7)")
+    sd.add_argument("--methods", default="causal", help="comma-separated: causal, periodic, uniform (default causal)")
     sd.set_defaults(func=cmd_study)
     for sp in (sv, dm, sd):
         sp.add_argument("--session", metavar="NAME", help="record this run in session NAME (created if new)")

@@ -25,6 +25,7 @@ from .solver.design import (
     ReferenceSettings,
     SimulationSettings,
     Support,
+    YardstickSettings,
 )
 
 __all__ = ["ModelFileError", "load_model", "loads_model", "read_samples_csv"]
@@ -83,7 +84,10 @@ SCHEMA = {
         "transient": (bool, False),
     },
     "simulation": {"duration": (NUM, False), "ts": (NUM, False), "integrator": (str, False), "hold": (str, False)},
-    "dsm": {"omega": (list, False), "unassigned_bound": (NUM, False), "homotopy_steps": (int, False), "variables": (list, False)},
+    "dsm": {"omega": (list, False), "unassigned_bound": (NUM, False), "homotopy_steps": (int, False), "variables": (list, False),
+            "objective": (str, False)},
+    "yardsticks": {"tolerance": (NUM, False), "ramp_periods": (NUM, False), "force_penalty": (NUM, False),
+                   "force_rms_bound": (NUM, False), "rotation_length": (NUM, False)},
     "dsm.variables": {
         "name": (str, True),
         "kind": (str, True),
@@ -94,7 +98,7 @@ SCHEMA = {
         "paper": (NUM, False),
     },
 }
-TOP_TABLES = {"beam", "supports", "actuators", "nodal_masses", "damping", "outputs", "interest", "reference", "redefinition", "simulation", "dsm"}
+TOP_TABLES = {"beam", "supports", "actuators", "nodal_masses", "damping", "outputs", "interest", "reference", "redefinition", "simulation", "dsm", "yardsticks"}
 REQUIRED_TABLES = {"beam", "supports", "actuators", "damping", "outputs"}
 
 
@@ -240,7 +244,7 @@ def loads_model(text: str, path: str = "<model>", base: Path | None = None) -> F
     for t in REQUIRED_TABLES:
         if t not in doc:
             err(t, "missing required table")
-    for key in ("beam", "nodal_masses", "damping", "outputs", "interest", "reference", "redefinition", "simulation", "dsm"):
+    for key in ("beam", "nodal_masses", "damping", "outputs", "interest", "reference", "redefinition", "simulation", "dsm", "yardsticks"):
         if key in doc:
             if not isinstance(doc[key], dict):
                 err(key, "expected a table")
@@ -348,6 +352,7 @@ def _build(doc: dict, base: Path | None, err) -> FeederDesign:
         dkw["omega"] = _number_list(dkw["omega"], "dsm.omega", err)
     variables = tuple(DesignVariable(**v) for v in dsm.get("variables", []))
     dsm_settings = DSMSettings(variables=variables, **dkw)
+    yardsticks = YardstickSettings(**doc.get("yardsticks", {}))
     return FeederDesign(
         name=doc["name"],
         description=doc.get("description", ""),
@@ -362,6 +367,7 @@ def _build(doc: dict, base: Path | None, err) -> FeederDesign:
         redefinition=redefinition,
         simulation=simulation,
         dsm=dsm_settings,
+        yardsticks=yardsticks,
     )
 
 

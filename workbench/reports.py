@@ -49,7 +49,14 @@ def solve_report(res) -> dict:
         "message": res.message,
         "dofs": list(res.system.labels) if res.system is not None else list(design.labels),
         "outputs": list(design.outputs),
+        "method": res.method,
     }
+    if res.steady:
+        doc["steady_state"] = res.steady
+    if res.harmonic_forces is not None:
+        hf = res.harmonic_forces
+        doc["harmonic_forces"] = {"harmonics": int(hf.orders.max()), "force_penalty": hf.mu,
+                                  "force_rms": {f: float(v) for f, v in zip(res.system.forces, hf.force_rms(), strict=True)}}
     if rd is not None:
         doc["internal_dynamics"] = {
             "exact_poles": [_c(p) for p in rd.exact_poles],

@@ -15,18 +15,20 @@ from .reports import dsm_report, solve_report
 
 __all__ = ["execute", "summarize_solve", "summarize_dsm", "summarize_study", "RUN_SETTINGS"]
 
-RUN_SETTINGS = {"solve": ("integrator",), "dsm": (), "study": ()}
+RUN_SETTINGS = {"solve": ("integrator", "method"), "dsm": (), "study": ("methods",)}
 
 
 def _series(prefix: str, res) -> dict:
     if res.simulation is None:
         return {}
-    return {
+    out = {
         f"{prefix}t": res.simulation.t,
         f"{prefix}f": res.inversion.f.astype(np.float32),
         f"{prefix}z": res.simulation.z.astype(np.float32),
-        f"{prefix}S_tilde": res.redefinition.S_tilde,
     }
+    if res.redefinition is not None:
+        out[f"{prefix}S_tilde"] = res.redefinition.S_tilde
+    return out
 
 
 def summarize_solve(res):
@@ -45,6 +47,10 @@ def summarize_study(design, st):
     summary["original"] = solve_report(st.original)
     summary["modified"] = solve_report(st.modified)
     summary["table2"] = st.table2
+    summary["distance_to_limit"] = st.distance
+    for m, (o, mo) in (st.others or {}).items():
+        summary[f"{m}_original"] = solve_report(o)
+        summary[f"{m}_modified"] = solve_report(mo)
     arrays = {"p": st.dsm.p, "z_f": st.dsm.z_f, **_series("original_", st.original), **_series("modified_", st.modified)}
     message = "original: " + st.original.message + " | modified: " + st.modified.message
     timings = {"study_s": st.seconds, "dsm_s": st.dsm.seconds}
@@ -64,11 +70,11 @@ def execute(design, kind: str, settings: dict | None = None, callback=None):
 
         if settings.get("integrator"):
             design = design.with_changes(simulation=replace(design.simulation, integrator=settings["integrator"]))
-        return summarize_solve(solve(design))
+        return summarize_solve(solve(design, method=settings.get("method", "causal")))
     if kind == "dsm":
         from .solver.dsm import structural_modification
 
         return summarize_dsm(design, structural_modification(design, callback=callback))
     from .solver.study import run_study
 
-    return summarize_study(design, run_study(design, callback=callback))
+    return summarize_study(design, run_study(design, callback=callback, methods=tuple(settings.get("methods", ("causal",)))))

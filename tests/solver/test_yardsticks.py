@@ -82,3 +82,55 @@ def test_tradeoff_curve_trades_uniformity_for_force(setup):
     assert all(a <= b * (1 + 1e-12) for a, b in zip(nonu, nonu[1:], strict=False))
     assert all(a >= b * (1 - 1e-12) for a, b in zip(force, force[1:], strict=False))
     assert force[-1] < force[0]
+
+
+def test_yardstick_methods_run_through_the_same_verification(paper_design):
+    from workbench.solver.pipeline import solve
+
+    for method in ("periodic", "uniform"):
+        r = solve(paper_design, method=method)
+        assert r.success and r.method == method and r.redefinition is None
+        assert r.metrics.forces["f1"]["rms"] > 0 and r.steady["nonuniformity_rms"] > 0
+        # the steady state is the frequency-domain one: exact on the imposed outputs for periodic
+        if method == "periodic":
+            assert max(r.steady["errors_rms"][o] for o in paper_design.outputs) < 1e-12
+    u = solve(paper_design, method="uniform").steady["nonuniformity_rms"]
+    p = solve(paper_design, method="periodic").steady["nonuniformity_rms"]
+    assert u < p
+
+
+def test_force_rms_bound_is_met(paper_design):
+    from workbench.solver.pipeline import solve
+
+    free = solve(paper_design, method="uniform")
+    bound = 0.5 * max(free.harmonic_forces.force_rms())
+    d = replace(paper_design, yardsticks=replace(paper_design.yardsticks, force_rms_bound=bound))
+    r = solve(d, method="uniform")
+    assert max(r.harmonic_forces.force_rms()) <= bound * (1 + 1e-9)
+    assert max(r.harmonic_forces.force_rms()) >= 0.99 * bound  # the smallest penalty that meets it
+    assert r.steady["nonuniformity_rms"] > free.steady["nonuniformity_rms"]
+
+
+def test_dsm_for_uniformity_beats_eq_21_on_its_own_objective(paper_design):
+    from workbench.solver.dsm import structural_modification, uniformity_residual
+
+    d = replace(paper_design, dsm=replace(paper_design.dsm, objective="uniformity"))
+    r = structural_modification(d)
+    c = r.comparison
+    assert c["uniformity_residual"]["uniformity"] <= c["uniformity_residual"]["eq21"] <= c["uniformity_residual"]["p=0"]
+    assert c["eq21_cost"]["eq21"] <= c["eq21_cost"]["uniformity"]
+    assert np.all(r.p >= r.problem.lower - 1e-12) and np.all(r.p <= r.problem.upper + 1e-12)
+    assert uniformity_residual(r.problem, r.p) == pytest.approx(c["uniformity_residual"]["uniformity"])
+
+
+def test_study_with_yardsticks_reports_the_distance_to_the_limit(paper_design):
+    from workbench.solver.study import run_study
+
+    st = run_study(paper_design, methods=("causal", "uniform"))
+    rows = {(r["method"], r["design"]): r for r in st.distance}
+    assert set(rows) == {(m, w) for m in ("causal", "uniform") for w in ("original", "modified")}
+    for w in ("original", "modified"):
+        assert rows[("uniform", w)]["ratio_to_limit"] == pytest.approx(1.0, rel=1e-9)
+        assert rows[("causal", w)]["ratio_to_limit"] > 1.0
+    # the modification brings the limit itself down: the mechanics became more uniform
+    assert rows[("uniform", "modified")]["limit"] < rows[("uniform", "original")]["limit"]

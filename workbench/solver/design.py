@@ -357,8 +357,10 @@ class DSMSettings:
     omega: tuple[float, ...] = (1e5, 1e3, 1.0)
     unassigned_bound: float = 0.02
     homotopy_steps: int = 10
+    objective: str = "eq21"
 
     def __post_init__(self):
+        _choice("dsm.objective", self.objective, ("eq21", "uniformity"))
         if not self.omega:
             raise DesignError("dsm.omega", "needs one weight per harmonic")
         for i, w in enumerate(self.omega):
@@ -369,6 +371,34 @@ class DSMSettings:
         dup = {n for n in names if names.count(n) > 1}
         if dup:
             raise DesignError("dsm.variables", f"duplicate variable name {sorted(dup)[0]!r}")
+
+
+@dataclass(frozen=True)
+class YardstickSettings:
+    """Exact periodic inverse and best-uniformity forces (the yardsticks of the causal method).
+
+    ``tolerance``: the reference's omitted harmonic tail, relative to its peak, that sets how
+    many harmonics the forces carry; ``ramp_periods``: length of the smooth ramp-in from rest;
+    ``force_penalty`` (mu, [m^2/N^2]) or ``force_rms_bound`` [N] limit the best-uniformity
+    forces; ``rotation_length`` [m] weighs rotations as displacements (default: element length).
+    """
+
+    tolerance: float = 1e-7
+    ramp_periods: float = 3.0
+    force_penalty: float = 0.0
+    force_rms_bound: float | None = None
+    rotation_length: float | None = None
+
+    def __post_init__(self):
+        t = _finite("yardsticks.tolerance", self.tolerance, positive=True)
+        if t >= 1:
+            raise DesignError("yardsticks.tolerance", f"must be below 1, got {t:g}")
+        _finite("yardsticks.ramp_periods", self.ramp_periods, positive=True)
+        _finite("yardsticks.force_penalty", self.force_penalty, nonnegative=True)
+        if self.force_rms_bound is not None:
+            _finite("yardsticks.force_rms_bound", self.force_rms_bound, positive=True)
+        if self.rotation_length is not None:
+            _finite("yardsticks.rotation_length", self.rotation_length, positive=True)
 
 
 @dataclass(frozen=True)
@@ -387,6 +417,7 @@ class FeederDesign:
     redefinition: RedefinitionSettings = field(default_factory=RedefinitionSettings)
     simulation: SimulationSettings = field(default_factory=SimulationSettings)
     dsm: DSMSettings = field(default_factory=DSMSettings)
+    yardsticks: YardstickSettings = field(default_factory=YardstickSettings)
     description: str = ""
 
     def __post_init__(self):

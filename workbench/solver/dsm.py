@@ -37,7 +37,8 @@ from .design import DesignError, FeederDesign
 from .partition import partition
 from .reference import Reference
 
-__all__ = ["DSMProblem", "DSMStep", "DSMResult", "dsm_problem", "structural_modification"]
+__all__ = ["DSMProblem", "DSMStep", "DSMResult", "dsm_problem", "structural_modification", "homotopy_modification",
+           "uniformity_modification", "uniformity_residual"]
 
 
 @dataclass(frozen=True)
@@ -57,6 +58,16 @@ class DSMProblem:
     free: np.ndarray  # indices of the unassigned coordinates
     zf_bound: float
     free_labels: tuple[str, ...]
+    M0: np.ndarray = None
+    K0: np.ndarray = None
+    dM: np.ndarray = None  # [N_p x N x N]: Delta M for a unit change of each variable
+    dK: np.ndarray = None
+    B: np.ndarray = None
+    alpha: float = 0.0
+    beta: float = 0.0
+    interest_idx: np.ndarray = None
+    interest_weights: np.ndarray = None
+    zs_signed: np.ndarray = None  # [N_H x N_d] desired amplitudes of the coordinates of interest
 
     @property
     def n_p(self) -> int:
@@ -183,7 +194,39 @@ def dsm_problem(design: FeederDesign, n_harmonics: int | None = None) -> DSMProb
         free=free,
         zf_bound=float(settings.unassigned_bound),
         free_labels=tuple(labels[i] for i in free),
+        M0=base.M,
+        K0=base.K,
+        dM=dM,
+        dK=dK,
+        B=base.B,
+        alpha=design.damping.alpha,
+        beta=design.damping.beta,
+        interest_idx=np.array([labels.index(lab) for lab in interest]),
+        interest_weights=_weights(design, interest),
+        zs_signed=np.array([[gains[i] * a for i in range(len(interest))] for a in amp]),
     )
+
+
+def _weights(design, labels):
+    L = design.yardsticks.rotation_length or design.beam.length / design.beam.elements
+    return np.array([L * L if lab.startswith("phi") else 1.0 for lab in labels])
+
+
+def uniformity_residual(prob: DSMProblem, p) -> float:
+    """sum_k Omega_k min_f sum_d w_d |(P_k(p)^-1 B f)_d - z_d,k^des|^2: what the best-uniformity
+    forces (damped model, s = j k w_F) leave at each harmonic, for the modified design."""
+    M = prob.M0 + np.tensordot(p, prob.dM, axes=1)
+    K = prob.K0 + np.tensordot(p, prob.dK, axes=1)
+    total = 0.0
+    sw = np.sqrt(prob.interest_weights)
+    for k, w in enumerate(prob.w):
+        P = (1 + 1j * w * prob.beta) * K + (1j * w * prob.alpha - w * w) * M
+        H = np.linalg.solve(P, prob.B)[prob.interest_idx] * sw[:, None]
+        b = prob.zs_signed[k] * sw
+        f, *_ = np.linalg.lstsq(H, b.astype(complex), rcond=None)
+        r = H @ f - b
+        total += prob.Omega[k] * float(np.vdot(r, r).real)
+    return total
 
 
 @dataclass(frozen=True)
@@ -227,9 +270,72 @@ class DSMResult:
     dK: np.ndarray
     seconds: float
     problem: DSMProblem = field(repr=False)
+    objective: str = "eq21"
+    comparison: dict = field(default_factory=dict)
 
 
 def structural_modification(design: FeederDesign, *, steps: int | None = None, callback=None, max_nfev: int | None = None) -> DSMResult:
+    """The DSM of ``design`` with the objective its settings choose (``dsm.objective``).
+
+    ``"eq21"``: Eq. 21 by homotopy (``homotopy_modification``).  ``"uniformity"``: p minimises
+    the residual the best-uniformity forces leave (``uniformity_modification``), started from
+    Eq. 21's optimum and from p = 0; both objectives at both optima are in ``comparison``.
+    """
+    eq21 = homotopy_modification(design, steps=steps, callback=callback, max_nfev=max_nfev)
+    if design.dsm.objective == "eq21":
+        return eq21
+    return uniformity_modification(design, eq21)
+
+
+def uniformity_modification(design: FeederDesign, eq21: DSMResult) -> DSMResult:
+    """Minimise s_u * uniformity_residual(p) + |Lambda p|^2 within the bounds.
+
+    s_u makes the uniformity term equal to Eq. 21's residual term at p = 0, so the Omega and
+    Lambda of the model file keep their relative meaning.
+    """
+    from scipy.optimize import minimize
+
+    t0 = time.perf_counter()
+    prob = eq21.problem
+    zero = np.zeros(prob.n_p)
+    r21_0 = eq21.cost_initial
+    u0 = uniformity_residual(prob, zero)
+    s_u = r21_0 / u0 if u0 > 0 else 1.0
+    span = prob.scale()[: prob.n_p]
+
+    def cost(y):
+        p = y * span
+        return s_u * uniformity_residual(prob, p) + float(np.sum((prob.Lambda * p) ** 2))
+
+    bounds = list(zip(prob.lower / span, prob.upper / span, strict=True))
+    best = None
+    for start in (eq21.p, zero):
+        r = minimize(cost, np.clip(start / span, prob.lower / span, prob.upper / span), method="L-BFGS-B", bounds=bounds)
+        if best is None or r.fun < best.fun:
+            best = r
+    p = np.clip(best.x * span, prob.lower, prob.upper)
+    x, c_final = prob.best_unassigned(p)
+    tol = 1e-9 * np.maximum(prob.upper - prob.lower, 1e-300)
+    active = {n: ("lower" if v <= lo + t else "upper") for n, v, lo, hi, t in zip(prob.names, p, prob.lower, prob.upper, tol, strict=True)
+              if v <= lo + t or v >= hi - t}
+    modified = design.with_modification(p)
+    base, mod = assemble(design), assemble(modified)
+    comparison = {
+        "uniformity_residual": {"p=0": u0, "eq21": uniformity_residual(prob, eq21.p), "uniformity": uniformity_residual(prob, p)},
+        "eq21_cost": {"p=0": eq21.cost_initial, "eq21": eq21.cost_final, "uniformity": c_final},
+        "eq21_p": {n: float(v) for n, v in zip(prob.names, eq21.p, strict=True)},
+    }
+    step = DSMStep(1.0, float(best.fun), c_final, p.copy(), bool(best.success), str(best.message), int(best.nfev))
+    return DSMResult(
+        names=prob.names, p=p, z_f=prob.split(x)[1], free_labels=prob.free_labels, cost_initial=eq21.cost_initial,
+        cost_final=c_final, steps=[*eq21.steps, step], converged=eq21.converged and bool(best.success),
+        message=f"uniformity objective: {best.message}; Eq. 21 homotopy: {eq21.message}", active=active, design=modified,
+        M=mod.M, K=mod.K, dM=mod.M - base.M, dK=mod.K - base.K, seconds=eq21.seconds + time.perf_counter() - t0,
+        problem=prob, objective="uniformity", comparison=comparison,
+    )
+
+
+def homotopy_modification(design: FeederDesign, *, steps: int | None = None, callback=None, max_nfev: int | None = None) -> DSMResult:
     """Solve the DSM problem of ``design`` by homotopy (Eq. 23).
 
     ``callback(step, lam, cost, p)`` is called after every step (progress).  ``steps``

@@ -13,13 +13,13 @@ the reason in ``message``.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
 from .assembly import MechanicalSystem, assemble
 from .design import FeederDesign
-from .frequency import harmonic_s
+from .frequency import causal_chain, harmonic_s
 from .internal import internal_dynamics, transmission_zeros
 from .inversion import Inversion, causal_inversion
 from .metrics import Metrics, tracking_metrics
@@ -27,6 +27,14 @@ from .partition import OutputMap, Partition, SingularOutputError, output_map, pa
 from .redefinition import Redefinition, output_redefinition
 from .reference import Reference
 from .simulation import SimulationResult, simulate
+from .yardsticks import (
+    best_uniformity_forces,
+    harmonics_for_tolerance,
+    periodic_inverse_forces,
+    ramp,
+    synthesize,
+    uniformity_weights,
+)
 
 __all__ = ["SolveResult", "rk4_stable", "solve"]
 
@@ -49,6 +57,15 @@ class SolveResult:
     desired: dict = field(default_factory=dict)
     last_period: dict = field(default_factory=dict)
     timings: dict = field(default_factory=dict)
+    method: str = "causal"
+    steady: dict = field(default_factory=dict)
+    harmonic_forces: object = None
+
+
+def _phasors(ref: Reference, labels, orders):
+    orders = np.asarray(orders)
+    c = ref.shape_coefficients(int(orders.max()))[orders]
+    return np.outer(np.where(orders == 0, 1.0, 2.0) * c, ref.gains(labels))
 
 
 def rk4_stable(A: np.ndarray, h: float) -> tuple[bool, float]:
@@ -59,12 +76,19 @@ def rk4_stable(A: np.ndarray, h: float) -> tuple[bool, float]:
     return rho <= 1.0 + 1e-12, rho
 
 
-def solve(design: FeederDesign, *, integrator: str | None = None, redefinition: Redefinition | None = None, warm_start=None) -> SolveResult:
+def solve(design: FeederDesign, *, method: str = "causal", integrator: str | None = None, redefinition: Redefinition | None = None,
+          warm_start=None) -> SolveResult:
     """Run the causal inverse dynamics of ``design`` and verify it by simulation.
 
+    ``method``: ``"causal"`` (the paper's), or a yardstick: ``"periodic"`` (exact periodic
+    inverse) or ``"uniform"`` (best-uniformity forces), see ``solve_yardstick``.
     ``redefinition`` reuses a computed one; ``warm_start`` (a fictitious output map, e.g. the
     original design's) seeds the automatic redefinition of a nearby design.
     """
+    if method in ("periodic", "uniform"):
+        return solve_yardstick(design, method, integrator=integrator)
+    if method != "causal":
+        raise ValueError(f"method: one of causal, periodic, uniform; got {method!r}")
     timings = {}
     t0 = time.perf_counter()
     system = assemble(design)
@@ -159,6 +183,9 @@ def solve(design: FeederDesign, *, integrator: str | None = None, redefinition: 
     res.desired = desired
     res.metrics = tracking_metrics(t, simres.z, system.labels, desired, design.outputs, design.interest, inv.f, system.forces)
     res.last_period = last_period_check(res, ref)
+    chain = causal_chain(system, part, actual, redefinition.internal, redefinition.fictitious_map,
+                         harmonic_s(ref.omega, redefinition.orders), _phasors(ref, design.outputs, redefinition.orders))
+    res.steady = steady_state_figures(system, design, redefinition.orders, chain.z)
     timings["metrics_s"] = time.perf_counter() - t3
     timings["total_s"] = time.perf_counter() - t0
     res.success = True
@@ -166,25 +193,105 @@ def solve(design: FeederDesign, *, integrator: str | None = None, redefinition: 
     return res
 
 
-def last_period_check(res: SolveResult, ref: Reference) -> dict:
+def last_period_check(res: SolveResult, ref: Reference, orders=None, predicted_error=None) -> dict:
     """Error RMS of each imposed output over the last simulated period, simulated and predicted.
 
-    The prediction is the frequency-domain steady state of the whole chain
-    (``redefinition.predicted_error``), evaluated on the same time samples.
+    The prediction is the frequency-domain steady state (by default the causal chain's,
+    ``redefinition.predicted_error``), evaluated on the same time samples.
     """
     t = res.simulation.t
     T = ref.period
     sel = t >= t[-1] - T + 1e-12
     if t[-1] < T:
         return {}
-    rd = res.redefinition
-    s = harmonic_s(ref.omega, rd.orders)
+    if predicted_error is None:
+        orders, predicted_error = res.redefinition.orders, res.redefinition.predicted_error
+    s = harmonic_s(ref.omega, orders)
     tt = t[sel]
     # e(t) = Re(sum_k e_k exp(s_k t)) with the k = 0 phasor counted once
-    pred = np.real(np.exp(np.multiply.outer(tt, s)) @ rd.predicted_error)
+    pred = np.real(np.exp(np.multiply.outer(tt, s)) @ predicted_error)
     out = {}
     for j, lab in enumerate(res.design.outputs):
         sim_e = res.desired[lab][sel] - res.simulation.z[sel, res.system.index(lab)]
         out[lab] = {"simulated_rms": float(np.sqrt(np.mean(sim_e**2))), "predicted_rms": float(np.sqrt(np.mean(pred[:, j] ** 2))),
                     "max_difference": float(np.max(np.abs(sim_e - pred[:, j])))}
     return out
+
+
+def steady_state_figures(system: MechanicalSystem, design: FeederDesign, orders, z) -> dict:
+    """Steady-state error RMS of every output and coordinate of interest, and the weighted
+    non-uniformity RMS [m] over the coordinates of interest, from motion phasors ``z``."""
+    ref = Reference(design.reference)
+    labels = list(dict.fromkeys(list(design.outputs) + list(design.interest)))
+    c = ref.shape_coefficients(int(np.max(orders)))[np.asarray(orders)]
+    orders = np.asarray(orders)
+    Zd = np.outer(np.where(orders == 0, 1.0, 2.0) * c, ref.gains(labels))
+    kw = np.where(orders == 0, 1.0, 0.5)[:, None]
+    e = z[:, [system.index(lab) for lab in labels]] - Zd
+    ms = np.sum(kw * np.abs(e) ** 2, axis=0)
+    deg = np.array([np.degrees(1.0) if lab.startswith("phi") else 1.0 for lab in labels])
+    labs, w = uniformity_weights(design, design.yardsticks.rotation_length)
+    nonu = float(np.sqrt(sum(wi * ms[labels.index(lab)] for lab, wi in zip(labs, w, strict=True))))
+    return {"errors_rms": {lab: float(np.sqrt(m) * d) for lab, m, d in zip(labels, ms, deg, strict=True)}, "nonuniformity_rms": nonu}
+
+
+def _uniform_mu(system, design, K):
+    """The force penalty: the setting, or the smallest one that meets the force RMS bound."""
+    ys = design.yardsticks
+    if ys.force_rms_bound is None:
+        return ys.force_penalty
+    def peak(mu):
+        return float(best_uniformity_forces(system, design, K, mu, ys.rotation_length).force_rms().max())
+    if peak(ys.force_penalty) <= ys.force_rms_bound:
+        return ys.force_penalty
+    lo, hi = -30.0, -30.0
+    while peak(10**hi) > ys.force_rms_bound:
+        lo, hi = hi, hi + 2.0
+        if hi > 10:
+            raise ValueError("yardsticks.force_rms_bound: no force penalty meets it")
+    for _ in range(50):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if peak(10**mid) > ys.force_rms_bound else (lo, mid)
+    return 10**hi
+
+
+def solve_yardstick(design: FeederDesign, method: str, *, integrator: str | None = None) -> SolveResult:
+    """The exact periodic inverse (``periodic``) or best-uniformity forces (``uniform``),
+    ramped in from rest and verified by the same forward simulation and metrics."""
+    t0 = time.perf_counter()
+    system = assemble(design)
+    sim = design.simulation
+    ys = design.yardsticks
+    res = SolveResult(design=design, success=False, message="", system=system, timings={}, method=method)
+    ref = Reference(design.reference)
+    K = harmonics_for_tolerance(ref, ys.tolerance)
+    try:
+        if method == "periodic":
+            hf = periodic_inverse_forces(system, design, K)
+        else:
+            hf = best_uniformity_forces(system, design, K, _uniform_mu(system, design, K), ys.rotation_length)
+    except (np.linalg.LinAlgError, ValueError) as exc:
+        res.message = f"{method} forces: {exc}"
+        return res
+    t = np.arange(sim.steps + 1) * sim.ts
+    t1 = time.perf_counter()
+    f = ramp(t, ys.ramp_periods * ref.period)[:, None] * synthesize(hf, ref.omega, t)
+    zplan = synthesize(replace(hf, f=hf.z), ref.omega, t)
+    res.timings["inversion_s"] = time.perf_counter() - t1
+    res.inversion = Inversion(t=t, f=f, q_U=None, q_A=None, z_planned=zplan)
+    t2 = time.perf_counter()
+    res.simulation = simulate(system, f, sim.ts, integrator=integrator or sim.integrator, hold=sim.hold)
+    res.timings["simulation_s"] = time.perf_counter() - t2
+    res.harmonic_forces = hf
+    labels = tuple(dict.fromkeys(list(design.outputs) + list(design.interest) + [lab for lab in system.labels if lab[0] in "yp"]))
+    dz, _, _ = ref.desired(labels, t)
+    res.desired = {lab: dz[i] for i, lab in enumerate(labels)}
+    res.metrics = tracking_metrics(t, res.simulation.z, system.labels, res.desired, design.outputs, design.interest, f, system.forces)
+    E = np.outer(np.where(hf.orders == 0, 1.0, 2.0) * ref.shape_coefficients(K), ref.gains(design.outputs))
+    res.last_period = last_period_check(res, ref, hf.orders, E - hf.z @ system.selection(design.outputs).T)
+    res.steady = steady_state_figures(system, design, hf.orders, hf.z)
+    res.timings["total_s"] = time.perf_counter() - t0
+    res.success = bool(np.all(np.isfinite(f)) and np.all(np.isfinite(res.simulation.z)))
+    res.message = (f"{method}: {K} harmonics (tail below {ys.tolerance:g}), ramp-in over {ys.ramp_periods:g} periods"
+                   + (f", force penalty {hf.mu:.3g}" if method == "uniform" else ""))
+    return res

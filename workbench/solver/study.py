@@ -11,10 +11,13 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass
 
-from .design import FeederDesign
+from .assembly import assemble
+from .design import DesignError, FeederDesign
 from .dsm import DSMResult, structural_modification
 from .metrics import variation
-from .pipeline import SolveResult, solve
+from .pipeline import SolveResult, solve, steady_state_figures
+from .reference import Reference
+from .yardsticks import best_uniformity_forces, harmonics_for_tolerance
 
 __all__ = ["StudyResult", "run_study", "table1", "table2", "PAPER_TABLE2"]
 
@@ -48,7 +51,13 @@ PAPER_TABLE2 = {
 
 @dataclass
 class StudyResult:
-    """Both designs through the chain, the DSM and the two tables."""
+    """Both designs through the chain, the DSM and the two tables.
+
+    ``others[method] = (original, modified)`` for the yardstick methods asked for;
+    ``distance`` the "distance to the limit" rows: for every method and design the
+    steady-state non-uniformity over the coordinates of interest against the best-uniformity
+    forces' (the limit the mechanics leave to any forces).
+    """
 
     dsm: DSMResult
     original: SolveResult
@@ -56,6 +65,9 @@ class StudyResult:
     table1: list
     table2: list
     seconds: float
+    methods: tuple = ("causal",)
+    others: dict = None
+    distance: list = None
 
     @property
     def success(self) -> bool:
@@ -127,8 +139,40 @@ def table2(original: SolveResult, modified: SolveResult, paper: bool) -> list:
     return rows
 
 
-def run_study(design: FeederDesign, *, callback=None) -> StudyResult:
-    """DSM, then the causal inverse dynamics of the original and the modified design."""
+def limit_nonuniformity(design: FeederDesign) -> float:
+    """Steady-state non-uniformity [m] of the best-uniformity forces (no force penalty)."""
+    system = assemble(design)
+    ys = design.yardsticks
+    K = harmonics_for_tolerance(Reference(design.reference), ys.tolerance)
+    hf = best_uniformity_forces(system, design, K, 0.0, ys.rotation_length)
+    return steady_state_figures(system, design, hf.orders, hf.z)["nonuniformity_rms"]
+
+
+def distance_rows(results: dict, limits: dict) -> list:
+    """Each method's steady non-uniformity and non-imposed errors against the limit."""
+    rows = []
+    for method, pair in results.items():
+        for which, res in zip(("original", "modified"), pair, strict=True):
+            if not res.success:
+                continue
+            st = res.steady
+            rows.append({
+                "method": method,
+                "design": which,
+                "nonuniformity_rms": st["nonuniformity_rms"],
+                "limit": limits[which],
+                "ratio_to_limit": st["nonuniformity_rms"] / limits[which],
+                "non_imposed_rms": {k: v for k, v in st["errors_rms"].items() if k not in res.design.outputs},
+            })
+    return rows
+
+
+def run_study(design: FeederDesign, *, callback=None, methods=("causal",)) -> StudyResult:
+    """DSM, then the causal inverse dynamics of the original and the modified design, and
+    the yardstick ``methods`` ("periodic", "uniform") beside it."""
+    bad = set(methods) - {"causal", "periodic", "uniform"}
+    if bad:
+        raise DesignError("study.methods", f"unknown method(s) {', '.join(sorted(bad))}: use causal, periodic, uniform")
     t0 = time.perf_counter()
     dsm = structural_modification(design, callback=callback)
     original = solve(design)
@@ -137,4 +181,8 @@ def run_study(design: FeederDesign, *, callback=None) -> StudyResult:
     modified = solve(dsm.design, warm_start=warm)
     t1 = table1(design, dsm)
     t2 = table2(original, modified, paper=design.name == "paper-feeder") if original.success and modified.success else []
-    return StudyResult(dsm=dsm, original=original, modified=modified, table1=t1, table2=t2, seconds=time.perf_counter() - t0)
+    others = {m: (solve(design, method=m), solve(dsm.design, method=m)) for m in methods if m != "causal"}
+    limits = {"original": limit_nonuniformity(design), "modified": limit_nonuniformity(dsm.design)}
+    distance = distance_rows({"causal": (original, modified), **others}, limits)
+    return StudyResult(dsm=dsm, original=original, modified=modified, table1=t1, table2=t2, seconds=time.perf_counter() - t0,
+                       methods=tuple(dict.fromkeys(("causal", *methods))), others=others, distance=distance)
