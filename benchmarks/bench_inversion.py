@@ -99,6 +99,14 @@ def main():
             continue
         s, _ = chain_seconds(dn, r0.redefinition, max(1, args.repeat // 2))
         print(f"  N_b = {n_el:3d} (N = {r0.system.n:3d}): inversion + simulation {s * 1e3:8.1f} ms")
+    print("yardstick methods (paper feeder, 0.3 s; forces from all harmonics the tolerance needs):")
+    for method in ("periodic", "uniform"):
+        best, rr = np.inf, None
+        for _ in range(max(1, args.repeat // 2)):
+            rr = solve(d, method=method)
+            best = min(best, rr.timings["inversion_s"] + rr.timings["simulation_s"])
+        print(f"  {method:8s}: forces + verification {best * 1e3:7.1f} ms, whole solve {rr.timings['total_s']:.2f} s "
+              f"({rr.harmonic_forces.orders.max()} harmonics)")
     print(f"benchmark wall time {time.perf_counter() - t0:.1f} s")
 
 

@@ -172,6 +172,9 @@ def print_solve(doc, res) -> None:
     print(f"max e_eta {s['max_e_eta']:.4g} m, max e_yni {s['max_e_yni']:.4g} m, max e_phi {s['max_e_phi']:.4g} deg, max e_yt {s['max_e_yt']:.4g} m")
     if res.steady:
         print(f"steady state ({res.method}): non-uniformity RMS {res.steady['nonuniformity_rms']:.4g} m over the coordinates of interest")
+    for row in res.steady.get("tradeoff", []):
+        print(f"  trade-off mu {row['mu']:8.2g}: non-uniformity {row['nonuniformity_rms']:.4g} m, force RMS "
+              + " ".join(f"{v:.3g}" for v in row["force_rms"]) + " N")
     print("last period, RMS error: simulated vs frequency-domain prediction")
     for lab, v in res.last_period.items():
         print(f"  {lab:6s}      {v['simulated_rms']:10.4g}   {v['predicted_rms']:10.4g}")
@@ -258,6 +261,12 @@ def cmd_dsm(args) -> int:
     if design.name == "paper-feeder":
         doc["dsm"]["cost_at_paper_values"] = dsm.problem.best_unassigned(np.array([v.paper for v in design.dsm.variables]))[1]
     print_table1(doc)
+    if dsm.comparison:
+        c = dsm.comparison
+        print("objective comparison (uniformity residual [m^2], Eq. 21 cost):")
+        for k in ("p=0", "eq21", "uniformity"):
+            print(f"  at the {k:10s} optimum: {c['uniformity_residual'][k]:.6g}   {c['eq21_cost'][k]:.6g}")
+        doc["dsm"]["comparison"] = c
     if args.json:
         write_json_atomic(args.json, doc)
     from .runs import summarize_dsm

@@ -104,5 +104,7 @@ def dsm_report(design, dsm) -> dict:
             "steps": [{"lambda": st.lam, "cost": st.cost, "true_cost": st.true_cost, "success": st.success, "p": {n: float(v) for n, v in zip(dsm.names, st.p, strict=True)}} for st in dsm.steps],
             "unassigned": {lab: [float(zk[i]) for zk in dsm.z_f] for i, lab in enumerate(dsm.free_labels)},
             "seconds": dsm.seconds,
+            "objective": dsm.objective,
+            "comparison": dsm.comparison,
         },
     }

@@ -33,6 +33,7 @@ from .yardsticks import (
     periodic_inverse_forces,
     ramp,
     synthesize,
+    tradeoff_curve,
     uniformity_weights,
 )
 
@@ -290,6 +291,9 @@ def solve_yardstick(design: FeederDesign, method: str, *, integrator: str | None
     E = np.outer(np.where(hf.orders == 0, 1.0, 2.0) * ref.shape_coefficients(K), ref.gains(design.outputs))
     res.last_period = last_period_check(res, ref, hf.orders, E - hf.z @ system.selection(design.outputs).T)
     res.steady = steady_state_figures(system, design, hf.orders, hf.z)
+    if method == "uniform":
+        # the trade-off of non-uniformity against force RMS along the penalty mu [m^2/N^2]
+        res.steady["tradeoff"] = tradeoff_curve(system, design, min(K, 60), [0.0, *np.logspace(-20, -10, 11)], ys.rotation_length)
     res.timings["total_s"] = time.perf_counter() - t0
     res.success = bool(np.all(np.isfinite(f)) and np.all(np.isfinite(res.simulation.z)))
     res.message = (f"{method}: {K} harmonics (tail below {ys.tolerance:g}), ramp-in over {ys.ramp_periods:g} periods"
