@@ -154,3 +154,21 @@ def test_non_periodic_or_bad_csv_is_refused(tmp_path):
     csv.write_text("t,h\n0,0\n0.1,x\n")
     with pytest.raises(DesignError, match="line 3"):
         read_samples_csv(csv)
+
+
+def test_dumps_model_round_trips(paper_design, long_design, tmp_path):
+    from dataclasses import replace
+
+    from workbench.modelfile import dumps_model, samples_csv
+
+    for d in (paper_design, long_design, paper_design.with_modification([v.paper for v in paper_design.dsm.variables])):
+        assert loads_model(dumps_model(d), "rt.toml") == d
+    n = 16
+    T = 1 / 35
+    t = tuple(k * T / n for k in range(n))
+    h = tuple(0.5 * (1 - math.cos(2 * math.pi * k / n)) for k in range(n))
+    sampled = replace(paper_design, reference=replace(paper_design.reference, kind="samples", samples_t=t, samples_h=h))
+    (tmp_path / "shape.csv").write_text(samples_csv(sampled))
+    back = loads_model(dumps_model(sampled, samples_file="shape.csv"), "rt.toml", base=tmp_path)
+    np.testing.assert_allclose(back.reference.samples_h, h, atol=1e-15)
+    assert back.reference.frequency_hz == pytest.approx(35.0)

@@ -9,6 +9,7 @@ bounds) come from the design's own validation and get the same treatment.
 from __future__ import annotations
 
 import csv
+import json
 import re
 import tomllib
 from pathlib import Path
@@ -28,7 +29,7 @@ from .solver.design import (
     YardstickSettings,
 )
 
-__all__ = ["ModelFileError", "load_model", "loads_model", "read_samples_csv"]
+__all__ = ["ModelFileError", "load_model", "loads_model", "dumps_model", "samples_csv", "read_samples_csv"]
 
 NUM = (int, float)
 
@@ -388,3 +389,98 @@ def load_model(path) -> FeederDesign:
     except (OSError, UnicodeDecodeError) as exc:
         raise ModelFileError(str(path), "file", f"cannot read: {exc}") from None
     return loads_model(text, str(path), base=p.parent)
+
+
+def _toml_value(v) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, int):
+        return str(v)
+    if isinstance(v, float):
+        return repr(v) if v == v and v not in (float("inf"), float("-inf")) else ("nan" if v != v else ("inf" if v > 0 else "-inf"))
+    if isinstance(v, str):
+        return json.dumps(v, ensure_ascii=False)
+    if isinstance(v, (list, tuple)):
+        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+    raise TypeError(f"cannot write {type(v).__name__} to TOML")
+
+
+def dumps_model(design: FeederDesign, samples_file: str | None = None) -> str:
+    """The model file (TOML) of ``design``: ``loads_model(dumps_model(d)) == d``.
+
+    A sampled reference cannot be written inline: its samples go to ``samples_file`` (a CSV
+    the caller writes from ``samples_csv``), which the file names.
+    """
+    lines = [f"name = {_toml_value(design.name)}"]
+    if design.description:
+        lines.append(f"description = {_toml_value(design.description)}")
+    b = design.beam
+    lines += ["", "[beam]", f"elements = {b.elements}", f"length = {_toml_value(float(b.length))}", f"EI = {_toml_value(float(b.EI))}",
+              f"rhoA = {_toml_value(float(b.rhoA))}"]
+    for s in design.supports:
+        lines += ["", "[[supports]]", f"name = {_toml_value(s.name)}"]
+        if s.node is not None:
+            lines.append(f"node = {s.node}")
+        lines += [f"direction = {_toml_value(s.direction)}", f"stiffness = {_toml_value(float(s.stiffness))}"]
+    for a in design.actuators:
+        lines += ["", "[[actuators]]", f"name = {_toml_value(a.name)}", f"node = {a.node}", f"mass = {_toml_value(float(a.mass))}",
+                  f"stiffness = {_toml_value(float(a.stiffness))}", f"throw_angle_deg = {_toml_value(float(a.throw_angle_deg))}",
+                  f"force_on = {_toml_value(a.force_on)}"]
+    lines += ["", "[nodal_masses]", f"values = {_toml_value([float(m) for m in design.nodal_masses])}"]
+    lines += ["", "[damping]", f"alpha = {_toml_value(float(design.damping.alpha))}", f"beta = {_toml_value(float(design.damping.beta))}"]
+    lines += ["", "[outputs]", f"coordinates = {_toml_value(list(design.outputs))}"]
+    lines += ["", "[interest]", f"coordinates = {_toml_value(list(design.interest))}"]
+    r = design.reference
+    lines += ["", "[reference]", f"kind = {_toml_value(r.kind)}", f"frequency_hz = {_toml_value(float(r.frequency_hz))}",
+              f"rise_fraction = {_toml_value(float(r.rise_fraction))}", f"amplitude = {_toml_value(float(r.amplitude))}",
+              f"throw_angle_deg = {_toml_value(float(r.throw_angle_deg))}"]
+    if r.kind == "samples":
+        if samples_file is None:
+            raise ValueError("reference.samples_file: a sampled reference needs a CSV file name to write")
+        lines.append(f"samples_file = {_toml_value(samples_file)}")
+    lines += ["", "[reference.harmonics]"]
+    lines.append(f"count = {r.harmonics_count}" if r.harmonics_count is not None else f"energy = {_toml_value(float(r.harmonics_energy))}")
+    if r.desired:
+        lines += ["", "[reference.desired]"] + [f"{k} = {_toml_value(v if isinstance(v, str) else float(v))}" for k, v in r.desired.items()]
+    rd = design.redefinition
+    lines += ["", "[redefinition]", f"mode = {_toml_value(rd.mode)}", f"sigma = {_toml_value(float(rd.sigma))}",
+              f"max_pole = {_toml_value(float(rd.max_pole))}", f"harmonics = {rd.harmonics}", f"force_weight = {_toml_value(float(rd.force_weight))}",
+              f"min_damping = {_toml_value(float(rd.min_damping))}", f"transient = {_toml_value(rd.transient)}"]
+    for key in ("fast_pole", "max_force_gain"):
+        v = getattr(rd, key)
+        if v is not None:
+            lines.append(f"{key} = {_toml_value(float(v))}")
+    if rd.allowed is not None:
+        lines.append(f"allowed = {_toml_value(list(rd.allowed))}")
+    if rd.matrix is not None:
+        lines.append("matrix = [" + ", ".join(_toml_value([float(x) for x in row]) for row in rd.matrix) + "]")
+    sm = design.simulation
+    lines += ["", "[simulation]", f"duration = {_toml_value(float(sm.duration))}", f"ts = {_toml_value(float(sm.ts))}",
+              f"integrator = {_toml_value(sm.integrator)}", f"hold = {_toml_value(sm.hold)}"]
+    ys = design.yardsticks
+    lines += ["", "[yardsticks]", f"tolerance = {_toml_value(float(ys.tolerance))}", f"ramp_periods = {_toml_value(float(ys.ramp_periods))}",
+              f"force_penalty = {_toml_value(float(ys.force_penalty))}"]
+    for key in ("force_rms_bound", "rotation_length"):
+        v = getattr(ys, key)
+        if v is not None:
+            lines.append(f"{key} = {_toml_value(float(v))}")
+    ds = design.dsm
+    lines += ["", "[dsm]", f"omega = {_toml_value([float(w) for w in ds.omega])}", f"unassigned_bound = {_toml_value(float(ds.unassigned_bound))}",
+              f"homotopy_steps = {ds.homotopy_steps}", f"objective = {_toml_value(ds.objective)}"]
+    for v in ds.variables:
+        lines += ["", "[[dsm.variables]]", f"name = {_toml_value(v.name)}", f"kind = {_toml_value(v.kind)}"]
+        if v.target is not None:
+            lines.append(f"target = {_toml_value(v.target)}")
+        lines += [f"lower = {_toml_value(float(v.lower))}", f"upper = {_toml_value(float(v.upper))}", f"weight = {_toml_value(float(v.weight))}"]
+        if v.paper is not None:
+            lines.append(f"paper = {_toml_value(float(v.paper))}")
+    return "\n".join(lines) + "\n"
+
+
+def samples_csv(design: FeederDesign) -> str:
+    """The CSV of a sampled reference (one closed period), for ``dumps_model``."""
+    r = design.reference
+    t = list(r.samples_t)
+    T = 1.0 / r.frequency_hz
+    rows = ["t,h"] + [f"{ti!r},{hi!r}" for ti, hi in zip(t, r.samples_h, strict=True)] + [f"{T!r},{r.samples_h[0]!r}"]
+    return "\n".join(rows) + "\n"
