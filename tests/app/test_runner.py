@@ -1,0 +1,78 @@
+"""The task runner: a real worker process; run, progress, cancel, a killed worker, isolation."""
+
+import os
+import signal
+import time
+from pathlib import Path
+
+import pytest
+
+from workbench.app.runner import TaskRunner
+
+TEXT = (Path(__file__).resolve().parents[2] / "models" / "paper-feeder.toml").read_text()
+
+
+@pytest.fixture
+def runner():
+    r = TaskRunner()
+    yield r
+    r.close()
+
+
+def test_dsm_runs_in_a_worker_with_progress(runner):
+    runner.start(TEXT, "dsm")
+    assert runner.status == "running"
+    assert runner.wait(120) == "done", runner.message
+    status, message, timings, summary, arrays = runner.result
+    assert status == "ok" and summary["dsm"]["cost_final"] < summary["dsm"]["cost_initial"]
+    assert arrays["p"].shape == (14,)
+    steps = [s for s in runner.steps if "homotopy step" in s["text"]]
+    assert len(steps) == 11 and runner.progress == 1.0
+    assert runner.worker_pid is not None and runner.worker_pid != os.getpid()
+
+
+def test_outputs_are_read_only(runner):
+    with pytest.raises(TypeError):
+        runner.status = "done"
+
+
+def test_a_second_start_while_running_is_refused_and_cancel_works(runner):
+    runner.start(TEXT, "study")
+    with pytest.raises(RuntimeError, match="already running"):
+        runner.start(TEXT, "dsm")
+    pid = runner.worker_pid
+    runner.cancel()
+    assert runner.status == "cancelled" and runner.worker_pid is None
+    runner.start(TEXT, "dsm")
+    assert runner.wait(120) == "done" and runner.worker_pid != pid
+
+
+def test_a_killed_worker_is_reported_and_replaced(runner):
+    runner.start(TEXT, "study")
+    time.sleep(1.0)
+    os.kill(runner.worker_pid, signal.SIGKILL)
+    assert runner.wait(60) == "failed"
+    assert "worker process died" in runner.message
+    runner.start(TEXT, "dsm")
+    assert runner.wait(120) == "done"
+
+
+def test_a_bad_model_fails_in_the_worker_without_killing_it(runner):
+    runner.start(TEXT.replace("mass = 23.0           # m_a1 [kg]", "mass = -1.0"), "solve")
+    assert runner.wait(60) == "failed" and "actuators.a1.mass" in runner.message
+    pid = runner.worker_pid
+    runner.start(TEXT, "dsm")
+    assert runner.wait(120) == "done" and runner.worker_pid == pid
+
+
+def test_two_runners_never_share_a_worker():
+    a, b = TaskRunner(), TaskRunner()
+    try:
+        a.start(TEXT, "dsm")
+        b.start(TEXT, "dsm")
+        assert a.worker_pid != b.worker_pid
+        assert a.wait(120) == "done" and b.wait(120) == "done"
+        assert a.result[3]["dsm"]["cost_final"] == b.result[3]["dsm"]["cost_final"]
+    finally:
+        a.close()
+        b.close()

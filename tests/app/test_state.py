@@ -1,0 +1,68 @@
+"""The dashboard's state: round trip, validation at the field, nothing invalid reaches a worker."""
+
+from pathlib import Path
+
+import pytest
+
+from workbench.app.state import DesignState
+from workbench.modelfile import loads_model
+
+TEXT = (Path(__file__).resolve().parents[2] / "models" / "paper-feeder.toml").read_text()
+
+
+class FakeRunner:
+    def __init__(self):
+        self.jobs = []
+
+    def start(self, text, kind, settings=None):
+        self.jobs.append((text, kind, settings))
+
+
+@pytest.fixture
+def state(paper_design):
+    return DesignState(paper_design)
+
+
+def test_state_round_trips_the_design(state, paper_design):
+    assert state.valid and state.errors == {}
+    assert state.to_design() == paper_design
+    assert loads_model(state.model_text(), "state.toml") == paper_design
+
+
+def test_an_edit_changes_the_design(state):
+    state.EI = 2.5e5
+    rows = [dict(r) for r in state.dsm_table]
+    rows[0]["upper"] = 4.0
+    state.dsm_table = rows
+    d = state.to_design()
+    assert d.beam.EI == 2.5e5 and d.dsm.variables[0].upper == 4.0 and state.valid
+
+
+@pytest.mark.parametrize("edit,field", [
+    (lambda s: setattr(s, "dsm_table", [{**s.dsm_table[0], "lower": 6.0}, *s.dsm_table[1:]]), "dsm.variables.ma1.lower"),
+    (lambda s: setattr(s, "actuators", [{**s.actuators[0], "mass": -3.0}, *s.actuators[1:]]), "actuators.a1.mass"),
+    (lambda s: setattr(s, "ts", 1.0), "simulation.ts"),
+    (lambda s: setattr(s, "outputs", ["y2", "y9", "xt"]), "outputs"),
+    (lambda s: setattr(s, "omega", [1.0, 2.0]), "dsm.omega"),
+])
+def test_an_invalid_edit_shows_at_its_field_and_blocks_the_run(state, edit, field):
+    edit(state)
+    assert not state.valid and field in state.errors, state.errors
+    runner = FakeRunner()
+    assert state.submit(runner, "study") is False and runner.jobs == []
+
+
+def test_a_fixed_edit_clears_the_error_and_submits(state):
+    state.ts = 1.0
+    assert not state.valid
+    state.ts = 1e-5
+    assert state.valid and state.errors == {}
+    runner = FakeRunner()
+    assert state.submit(runner, "dsm") is True
+    assert runner.jobs[0][1] == "dsm" and loads_model(runner.jobs[0][0], "job.toml").name == "paper-feeder"
+
+
+def test_two_states_are_independent(paper_design):
+    a, b = DesignState(paper_design), DesignState(paper_design)
+    a.EI = 1.0e5
+    assert b.EI == paper_design.beam.EI

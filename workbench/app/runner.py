@@ -1,0 +1,156 @@
+"""A task runner that owns long work: inversion, DSM and study in a separate worker process.
+
+One :class:`TaskRunner` per browser session (never shared).  Its outputs -- ``status``,
+``progress``, ``message``, ``result`` -- are constant parameters changed only inside it.  The
+work runs in a spawned process, so the server stays responsive; ``poll()`` (called by the UI
+on a timer, or ``wait()`` headless) collects progress and results.  ``cancel()`` ends the
+worker; a crashed or killed worker is noticed, reported and replaced on the next start.
+The job travels as model-file text (no pickled objects of ours cross the boundary).
+"""
+
+from __future__ import annotations
+
+import multiprocessing as mp
+import queue
+import time
+import traceback
+
+import param
+from param.parameterized import edit_constant
+
+__all__ = ["TaskRunner"]
+
+KINDS = ("solve", "dsm", "study")
+
+
+def _worker_main(jobs, events) -> None:
+    """Worker process: run jobs until told to stop; every outcome goes back as an event."""
+    from workbench.modelfile import loads_model
+    from workbench.runs import execute
+
+    while True:
+        job = jobs.get()
+        if job is None:
+            return
+        job_id, model_text, kind, settings = job
+        try:
+            design = loads_model(model_text, "dashboard model")
+            events.put((job_id, "progress", {"fraction": 0.05, "text": f"{kind} started"}))
+
+            def callback(k, lam, cost, p, job_id=job_id):
+                events.put((job_id, "progress", {"fraction": 0.05 + 0.45 * lam, "text": f"homotopy step {k}: lambda {lam:.2f}, cost {cost:.6g}"}))
+
+            record = execute(design, kind, settings, callback=callback)
+            events.put((job_id, "done", record))
+        except Exception as exc:  # reported to the user, never raised into the server
+            events.put((job_id, "error", f"{type(exc).__name__}: {exc}\n{traceback.format_exc(limit=3)}"))
+
+
+class TaskRunner(param.Parameterized):
+    """Runs one job at a time in its own worker process."""
+
+    status = param.Selector(objects=["idle", "running", "done", "failed", "cancelled"], default="idle", constant=True)
+    progress = param.Number(default=0.0, bounds=(0.0, 1.0), constant=True)
+    message = param.String(default="", constant=True)
+    kind = param.String(default="", constant=True)
+    result = param.Parameter(default=None, constant=True, doc="(status, message, timings, summary, arrays) of the last job")
+    steps = param.List(default=[], constant=True, doc="progress events of the running job")
+
+    def __init__(self, **params):
+        super().__init__(**params)
+        self._ctx = mp.get_context("spawn")
+        self._proc = None
+        self._jobs = None
+        self._events = None
+        self._job_id = 0
+
+    # ------------------------------------------------------------------ worker
+    def _ensure_worker(self) -> None:
+        if self._proc is not None and self._proc.is_alive():
+            return
+        self._jobs = self._ctx.Queue()
+        self._events = self._ctx.Queue()
+        self._proc = self._ctx.Process(target=_worker_main, args=(self._jobs, self._events), daemon=True, name="feeder-worker")
+        self._proc.start()
+
+    @property
+    def worker_pid(self) -> int | None:
+        return self._proc.pid if self._proc is not None and self._proc.is_alive() else None
+
+    def _set(self, **values) -> None:
+        with edit_constant(self):
+            self.param.update(**values)
+
+    # ------------------------------------------------------------------- jobs
+    def start(self, model_text: str, kind: str, settings: dict | None = None) -> int:
+        """Start ``kind`` on the model (TOML text); refused while a job runs."""
+        if kind not in KINDS:
+            raise ValueError(f"kind: one of {', '.join(KINDS)}, got {kind!r}")
+        if self.status == "running":
+            raise RuntimeError("a job is already running: wait for it or cancel it")
+        self._ensure_worker()
+        self._job_id += 1
+        self._set(status="running", progress=0.0, message=f"{kind} queued", kind=kind, result=None, steps=[])
+        self._jobs.put((self._job_id, model_text, kind, dict(settings or {})))
+        return self._job_id
+
+    def poll(self) -> bool:
+        """Collect the worker's events; True while the job is still running."""
+        if self.status != "running":
+            return False
+        while True:
+            try:
+                job_id, what, payload = self._events.get_nowait()
+            except queue.Empty:
+                break
+            except (EOFError, OSError):
+                break
+            if job_id != self._job_id:
+                continue  # a cancelled job's late events
+            if what == "progress":
+                self._set(progress=min(payload["fraction"], 0.99), message=payload["text"], steps=[*self.steps, payload])
+            elif what == "done":
+                status, msg = payload[0], payload[1]
+                self._set(status="done" if status == "ok" else "failed", progress=1.0, message=msg, result=payload)
+                return False
+            else:
+                self._set(status="failed", progress=1.0, message=payload.splitlines()[0], result=None)
+                return False
+        if self._proc is not None and not self._proc.is_alive():
+            code = self._proc.exitcode
+            self._proc = None
+            self._set(status="failed", message=f"the worker process died (exit code {code}); a new one starts with the next run")
+            return False
+        return True
+
+    def wait(self, timeout: float = 600.0, interval: float = 0.05) -> str:
+        """Poll until the job ends (headless use); returns the final status."""
+        end = time.monotonic() + timeout
+        while self.poll():
+            if time.monotonic() > end:
+                raise TimeoutError(f"{self.kind} still running after {timeout} s")
+            time.sleep(interval)
+        return self.status
+
+    def cancel(self) -> None:
+        """Stop the running job by ending its worker (a fresh one serves the next run)."""
+        if self.status != "running":
+            return
+        self._kill()
+        self._set(status="cancelled", message=f"{self.kind} cancelled", progress=0.0)
+
+    def _kill(self) -> None:
+        if self._proc is not None:
+            self._proc.terminate()
+            self._proc.join(5)
+            if self._proc.is_alive():
+                self._proc.kill()
+                self._proc.join(5)
+        self._proc = None
+
+    def close(self) -> None:
+        """End the worker (at session end)."""
+        if self._proc is not None and self._proc.is_alive() and self.status != "running":
+            self._jobs.put(None)
+            self._proc.join(5)
+        self._kill()

@@ -1,0 +1,157 @@
+"""The dashboard's design state as ``param.Parameterized`` (usable without Panel or a browser).
+
+:class:`DesignState` holds every editable quantity of a model: the tray, supports, actuators,
+nodal masses, damping, the imposed outputs and coordinates of interest, the reference, the
+redefinition and simulation settings, Omega and the DSM bounds and weights (Table 1 as rows).
+Every edit is validated by building the :class:`FeederDesign`; the reasons land in
+``errors`` (field -> reason) and ``valid``, so a view can show them at their field, and
+``submit`` refuses to send an invalid design to the worker.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import param
+from param.parameterized import edit_constant
+
+from ..modelfile import ModelFileError, dumps_model
+from ..solver.design import (
+    Actuator,
+    DesignError,
+    DesignVariable,
+    FeederDesign,
+    Support,
+)
+
+__all__ = ["DesignState"]
+
+_EDITABLE = (
+    "elements", "length", "EI", "rhoA", "alpha", "beta", "supports", "actuators", "nodal_masses", "outputs", "interest",
+    "ref_kind", "frequency_hz", "rise_fraction", "amplitude", "ref_throw_angle_deg", "n_harmonics",
+    "red_mode", "sigma", "max_pole", "min_damping", "red_harmonics", "duration", "ts", "integrator", "hold",
+    "omega", "dsm_table",
+)
+
+
+class DesignState(param.Parameterized):
+    """Every editable model quantity, validated on each change."""
+
+    model_name = param.String(default="feeder")
+    elements = param.Integer(default=4, bounds=(1, 400), doc="N_b beam elements")
+    length = param.Number(default=3.6, doc="tray length L [m]")
+    EI = param.Number(default=1.93e5, doc="bending stiffness [N m^2]")
+    rhoA = param.Number(default=22.87, doc="mass per unit length [kg/m]")
+    alpha = param.Number(default=100.0, doc="Rayleigh alpha [1/s]")
+    beta = param.Number(default=1e-3, doc="Rayleigh beta [s]")
+    supports = param.List(default=[], item_type=dict, doc="rows: name, direction, node, stiffness [N/m]")
+    actuators = param.List(default=[], item_type=dict, doc="rows: name, node, mass [kg], stiffness [N/m], throw_angle_deg, force_on")
+    nodal_masses = param.List(default=[], doc="m_1..m_{Nb+1} [kg]")
+    outputs = param.List(default=[], item_type=str, doc="imposed outputs (Eq. 5)")
+    interest = param.List(default=[], item_type=str, doc="coordinates of interest")
+    ref_kind = param.Selector(default="rise-drop", objects=["rise-drop", "sine", "samples"])
+    frequency_hz = param.Number(default=35.0)
+    rise_fraction = param.Number(default=0.4)
+    amplitude = param.Number(default=5e-3, doc="s_max along the throw [m]")
+    ref_throw_angle_deg = param.Number(default=20.0)
+    n_harmonics = param.Integer(default=3, bounds=(1, None), doc="N_H dominant harmonics")
+    red_mode = param.Selector(default="auto", objects=["auto", "none", "manual"])
+    sigma = param.Number(default=30.0, doc="stability margin [1/s]")
+    max_pole = param.Number(default=5e4, doc="bound on |pole| [rad/s]")
+    min_damping = param.Number(default=0.3)
+    red_harmonics = param.Integer(default=30, bounds=(1, None))
+    duration = param.Number(default=0.3, doc="[s]")
+    ts = param.Number(default=1e-5, doc="[s]")
+    integrator = param.Selector(default="rk4", objects=["rk4", "exact"])
+    hold = param.Selector(default="foh", objects=["foh", "zoh"])
+    omega = param.List(default=[1e5, 1e3, 1.0], doc="Omega: weight per harmonic")
+    dsm_table = param.List(default=[], item_type=dict, doc="Table 1 rows: name, kind, target, lower, upper, weight (Lambda), paper")
+    errors = param.Dict(default={}, constant=True, doc="field -> reason of the current edits")
+    valid = param.Boolean(default=True, constant=True)
+
+    def __init__(self, base: FeederDesign, **params):
+        super().__init__(**params)
+        self._base = base
+        self.load(base)
+
+    # ------------------------------------------------------------- conversion
+    def load(self, d: FeederDesign) -> None:
+        """Show design ``d`` (replacing every editable value)."""
+        self._base = d
+        r, rd, sm = d.reference, d.redefinition, d.simulation
+        with param.parameterized.discard_events(self):
+            self.param.update(
+                model_name=d.name, elements=d.beam.elements, length=d.beam.length, EI=d.beam.EI, rhoA=d.beam.rhoA,
+                alpha=d.damping.alpha, beta=d.damping.beta,
+                supports=[{"name": s.name, "direction": s.direction, "node": s.node, "stiffness": s.stiffness} for s in d.supports],
+                actuators=[{"name": a.name, "node": a.node, "mass": a.mass, "stiffness": a.stiffness, "throw_angle_deg": a.throw_angle_deg,
+                            "force_on": a.force_on} for a in d.actuators],
+                nodal_masses=list(d.nodal_masses), outputs=list(d.outputs), interest=list(d.interest),
+                ref_kind=r.kind, frequency_hz=r.frequency_hz, rise_fraction=r.rise_fraction, amplitude=r.amplitude,
+                ref_throw_angle_deg=r.throw_angle_deg, n_harmonics=r.harmonics_count or len(d.dsm.omega),
+                red_mode=rd.mode, sigma=rd.sigma, max_pole=rd.max_pole, min_damping=rd.min_damping, red_harmonics=rd.harmonics,
+                duration=sm.duration, ts=sm.ts, integrator=sm.integrator, hold=sm.hold,
+                omega=list(d.dsm.omega),
+                dsm_table=[{"name": v.name, "kind": v.kind, "target": v.target, "lower": v.lower, "upper": v.upper, "weight": v.weight,
+                            "paper": v.paper} for v in d.dsm.variables],
+            )
+        self.validate()
+
+    def to_design(self) -> FeederDesign:
+        """The edited design; raises :class:`DesignError` naming the field on a bad value."""
+        b = self._base
+        try:
+            supports = tuple(Support(name=s["name"], direction=s["direction"], stiffness=s["stiffness"], node=s.get("node")) for s in self.supports)
+            actuators = tuple(Actuator(name=a["name"], node=a["node"], mass=a["mass"], stiffness=a["stiffness"],
+                                       throw_angle_deg=a["throw_angle_deg"], force_on=a.get("force_on", "frame")) for a in self.actuators)
+            variables = tuple(DesignVariable(name=v["name"], kind=v["kind"], lower=v["lower"], upper=v["upper"], weight=v["weight"],
+                                             target=v.get("target"), paper=v.get("paper")) for v in self.dsm_table)
+        except KeyError as exc:
+            raise DesignError("table", f"a row misses the column {exc}") from None
+        return replace(
+            b,
+            name=self.model_name,
+            beam=replace(b.beam, elements=self.elements, length=self.length, EI=self.EI, rhoA=self.rhoA),
+            damping=replace(b.damping, alpha=self.alpha, beta=self.beta),
+            supports=supports,
+            actuators=actuators,
+            nodal_masses=tuple(self.nodal_masses),
+            outputs=tuple(self.outputs),
+            interest=tuple(self.interest),
+            reference=replace(b.reference, kind=self.ref_kind, frequency_hz=self.frequency_hz, rise_fraction=self.rise_fraction,
+                              amplitude=self.amplitude, throw_angle_deg=self.ref_throw_angle_deg, harmonics_count=self.n_harmonics,
+                              harmonics_energy=None),
+            redefinition=replace(b.redefinition, mode=self.red_mode, sigma=self.sigma, max_pole=self.max_pole, min_damping=self.min_damping,
+                                 harmonics=self.red_harmonics),
+            simulation=replace(b.simulation, duration=self.duration, ts=self.ts, integrator=self.integrator, hold=self.hold),
+            dsm=replace(b.dsm, omega=tuple(self.omega), variables=variables),
+        )
+
+    def model_text(self) -> str:
+        """The edited design as a model file (what a job and a session carry)."""
+        d = self.to_design()
+        return dumps_model(d, samples_file=d.reference.samples_file or None)
+
+    # ------------------------------------------------------------- validation
+    @param.depends(*_EDITABLE, watch=True)
+    def validate(self) -> bool:
+        """Rebuild the design; record the reason at its field when a value is bad."""
+        errors = {}
+        try:
+            d = self.to_design()
+            if len(d.dsm.omega) != self.n_harmonics:
+                raise DesignError("dsm.omega", f"needs one weight per harmonic ({self.n_harmonics}), got {len(d.dsm.omega)}")
+        except (DesignError, ModelFileError) as exc:
+            errors[getattr(exc, "field", "model")] = getattr(exc, "reason", str(exc))
+        except (TypeError, ValueError) as exc:
+            errors["model"] = str(exc)
+        with edit_constant(self):
+            self.param.update(errors=errors, valid=not errors)
+        return not errors
+
+    def submit(self, runner, kind: str, settings: dict | None = None) -> bool:
+        """Start ``kind`` on the runner if the edits are valid; an invalid design never leaves."""
+        if not self.validate():
+            return False
+        runner.start(self.model_text(), kind, settings)
+        return True
