@@ -1,6 +1,16 @@
 #!/usr/bin/env bash
-# The README's test command: set up, then run the whole test suite.
+# The README's test command: set up (venv, package, Debian's chromium for the browser
+# tests when we may install it), then run the whole test suite.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 scripts/setup.sh
+if ! command -v chromium >/dev/null 2>&1; then
+  if [ "$(id -u)" = 0 ]; then
+    echo "installing Debian's chromium for the browser tests ..."
+    apt-get update -qq >/dev/null
+    DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium >/dev/null
+  else
+    echo "note: no chromium and not root: the browser tests will be skipped" >&2
+  fi
+fi
 exec .venv/bin/python -m pytest "$@"

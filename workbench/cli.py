@@ -314,6 +314,15 @@ def cmd_study(args) -> int:
     return 0
 
 
+# ---------------------------------------------------------------------- serve
+def cmd_serve(args) -> int:
+    from .app.dashboard import serve
+
+    load_model(args.model)  # a bad model file is refused before the server starts
+    serve(args.model, sessions_root=args.sessions_root, port=args.port, address=args.address, show=args.show)
+    return 0
+
+
 # ----------------------------------------------------------------------- main
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="workbench", description="Feeder workbench: inverse dynamics and DSM of linear vibratory feeders")
@@ -342,6 +351,13 @@ def build_parser() -> argparse.ArgumentParser:
     for sp in (sv, dm, sd):
         sp.add_argument("--session", metavar="NAME", help="record this run in session NAME (created if new)")
         sp.add_argument("--sessions-root", metavar="DIR", default="sessions", help="sessions folder (default: sessions)")
+    se = sub.add_parser("serve", help="start the design dashboard (Panel) on http://127.0.0.1:5006")
+    se.add_argument("--model", default="models/paper-feeder.toml", help="model file loaded at start (default: the paper's feeder)")
+    se.add_argument("--port", type=int, default=5006)
+    se.add_argument("--address", default="127.0.0.1", help="interface to bind (default 127.0.0.1)")
+    se.add_argument("--sessions-root", metavar="DIR", default="sessions")
+    se.add_argument("--show", action="store_true", help="open a browser")
+    se.set_defaults(func=cmd_serve)
     ss = sub.add_parser("sessions", help="list, show, export or delete saved sessions")
     ss.add_argument("action", choices=("list", "show", "export", "delete"))
     ss.add_argument("name", nargs="?")

@@ -1,0 +1,111 @@
+"""The dashboard in a real browser: Debian chromium driven by Playwright against the real server."""
+
+import os
+import shutil
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[2]
+CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
+ARGS = ["--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run", "--disable-background-networking",
+        "--disable-component-update", "--disable-sync"]
+
+if CHROMIUM is None:
+    if os.environ.get("CI"):
+        raise RuntimeError("CI must provide Debian's chromium for the browser tests (.ci/run installs it)")
+    pytest.skip("no chromium on this machine", allow_module_level=True)
+playwright = pytest.importorskip("playwright.sync_api")
+
+
+def free_port():
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.fixture(scope="module")
+def server(tmp_path_factory):
+    root = tmp_path_factory.mktemp("sessions")
+    port = free_port()
+    proc = subprocess.Popen([sys.executable, "-m", "workbench", "serve", "--port", str(port), "--sessions-root", str(root),
+                             "--model", str(ROOT / "models" / "paper-feeder.toml")], cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    url = f"http://127.0.0.1:{port}/"
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline:
+        try:
+            with socket.create_connection(("127.0.0.1", port), timeout=1):
+                break
+        except OSError:
+            time.sleep(0.2)
+    else:
+        proc.kill()
+        pytest.fail("the dashboard server did not start: " + (proc.stdout.read() if proc.stdout else ""))
+    yield url, root
+    proc.terminate()
+    proc.wait(10)
+
+
+@pytest.fixture(scope="module")
+def browser():
+    with playwright.sync_playwright() as p:
+        b = p.chromium.launch(executable_path=CHROMIUM, args=ARGS, headless=True)
+        yield b
+        b.close()
+
+
+def set_input(page, css, value):
+    box = page.locator(f"{css} input").first
+    box.fill(str(value))
+    box.press("Enter")
+
+
+def test_edit_run_study_save_reload_open(server, browser, tmp_path):
+    url, root = server
+    page = browser.new_page(viewport={"width": 1500, "height": 1000})
+    t0 = time.monotonic()
+    page.goto(url)
+    page.wait_for_selector(".run-study", timeout=60000)
+    load_s = time.monotonic() - t0
+    page.wait_for_selector(".table2 >> text=Run the study", timeout=20000)
+    # an impossible bound shows at its field and blocks the run
+    set_input(page, ".t1-kx-upper", -2e5)
+    page.wait_for_selector(".field-errors >> text=dsm.variables.kx", timeout=20000)
+    assert page.locator(".run-study button").is_disabled()
+    # a possible one: k_x may grow by 3e5 N/m at most (it ends on that bound)
+    set_input(page, ".t1-kx-upper", 3e5)
+    playwright.expect(page.locator(".run-study button")).to_be_enabled(timeout=20000)
+    t1 = time.monotonic()
+    page.locator(".run-study button").click()
+    # the server stays responsive while the worker computes: another tab loads and edits
+    other = browser.new_page()
+    t2 = time.monotonic()
+    other.goto(url)
+    other.wait_for_selector(".run-study", timeout=30000)
+    other_load_s = time.monotonic() - t2
+    set_input(other, ".t1-ma1-upper", 4.0)
+    playwright.expect(other.locator(".run-study button")).to_be_enabled(timeout=20000)
+    other.close()
+    page.wait_for_selector(".table2 >> text=max e_yni RMS", timeout=180000)
+    run_s = time.monotonic() - t1
+    assert other_load_s < 10
+    page.wait_for_selector(".table1-result >> text=4.8e+05", timeout=5000)
+    page.screenshot(path=str(tmp_path / "study.png"))
+    # save, reload the page (a new browser session), open the session again
+    set_input(page, ".session-name", "browser-study")
+    page.locator(".session-save button").click()
+    page.wait_for_selector(".run-status >> text=Saved session browser-study", timeout=30000)
+    assert (root / "browser-study" / "manifest.json").is_file()
+    page.reload()
+    page.wait_for_selector(".run-study", timeout=60000)
+    page.wait_for_selector(".table2 >> text=Run the study", timeout=20000)
+    page.locator(".session-select select").select_option("browser-study")
+    page.locator(".session-open button").click()
+    page.wait_for_selector(".table2 >> text=max e_yni RMS", timeout=30000)
+    page.wait_for_selector(".table1-result >> text=4.8e+05", timeout=5000)
+    print(f"\npage load {load_s:.2f} s, a second tab during the run {other_load_s:.2f} s, run-study click to Table 2 {run_s:.2f} s")
+    page.close()

@@ -1,0 +1,318 @@
+"""The design dashboard (Panel): thin views over a DesignState and a TaskRunner.
+
+``create_app(model_path, sessions_root)`` builds one page per browser session, each with its
+own state and its own worker process (closed when the session ends).  Views: the design
+parameters, Table 1 (bounds and weights, editable), run buttons with progress and cancel,
+Table 2 (original against modified), the force histories (Fig. 5), the imposed and
+non-imposed tracking errors (Figs. 6, 7), the pole maps (Fig. 4), the Cartesian displacements
+(Fig. 8), the nodal rotations (Fig. 9), the RMS histories (Fig. 10), the reference harmonics
+(Fig. 3b); sessions are saved and opened from the page.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import panel as pn
+import param
+from bokeh.models import ColumnDataSource
+from bokeh.plotting import figure
+
+from ..modelfile import load_model, loads_model
+from ..sessions import Session, SessionError, list_sessions, load_session, session_path
+from ..solver import Reference
+from .runner import TaskRunner
+from .state import DesignState
+
+__all__ = ["create_app", "serve"]
+
+SCALARS = ["elements", "length", "EI", "rhoA", "alpha", "beta", "frequency_hz", "rise_fraction", "amplitude", "ref_throw_angle_deg",
+           "n_harmonics", "red_mode", "sigma", "max_pole", "min_damping", "red_harmonics", "duration", "ts", "integrator", "hold"]
+PALETTE = ["#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e", "#8c564b", "#e377c2"]
+
+
+def _decimate(n: int, target: int = 2500) -> slice:
+    return slice(None, None, max(1, n // target))
+
+
+def _fig(title, x_label, y_label, height=260):
+    return figure(title=title, x_axis_label=x_label, y_axis_label=y_label, height=height, sizing_mode="stretch_width",
+                  tools="pan,wheel_zoom,box_zoom,reset,save")
+
+
+class DashboardSession:
+    """Everything one browser session owns."""
+
+    def __init__(self, model_path, sessions_root):
+        self.model_path = Path(model_path)
+        self.sessions_root = Path(sessions_root)
+        self.base = load_model(self.model_path)
+        self.state = DesignState(self.base)
+        self.runner = TaskRunner()
+        self.last = {}  # kind -> (status, message, timings, summary, arrays)
+        self.session = None
+        self._build()
+
+    # --------------------------------------------------------------- widgets
+    def _build(self):
+        st = self.state
+        self.params = pn.Param(st, parameters=SCALARS, show_name=False, sizing_mode="stretch_width")
+        labels = list(self.base.labels)
+        self.outputs_w = pn.widgets.MultiChoice(name="Imposed outputs (Eq. 5)", options=labels, value=list(st.outputs), css_classes=["outputs"])
+        self.outputs_w.param.watch(lambda e: setattr(st, "outputs", list(e.new)), "value")
+        self.omega_w = pn.widgets.TextInput(name="Omega (one weight per harmonic)", value=", ".join(f"{w:g}" for w in st.omega), css_classes=["omega"])
+        self.omega_w.param.watch(self._edit_omega, "value")
+        self.table1_inputs = []
+        rows = [pn.Row(pn.pane.Markdown("**variable**", width=70), pn.pane.Markdown("**lower**", width=110),
+                       pn.pane.Markdown("**upper**", width=110), pn.pane.Markdown("**Lambda**", width=100))]
+        for i, v in enumerate(st.dsm_table):
+            lo = pn.widgets.FloatInput(value=float(v["lower"]), width=110, css_classes=[f"t1-{v['name']}-lower"], name="")
+            hi = pn.widgets.FloatInput(value=float(v["upper"]), width=110, css_classes=[f"t1-{v['name']}-upper"], name="")
+            w = pn.widgets.FloatInput(value=float(v["weight"]), width=100, css_classes=[f"t1-{v['name']}-weight"], name="")
+            for col, wid in (("lower", lo), ("upper", hi), ("weight", w)):
+                wid.param.watch(lambda e, i=i, col=col: self._edit_row(i, col, e.new), "value")
+            self.table1_inputs.append((lo, hi, w))
+            rows.append(pn.Row(pn.pane.Markdown(v["name"], width=70), lo, hi, w))
+        self.table1 = pn.Column(*rows, name="Table 1")
+        self.errors = pn.pane.Alert("", alert_type="danger", visible=False, css_classes=["field-errors"])
+        self.status = pn.pane.Markdown("Ready: the paper's feeder is loaded.", css_classes=["run-status"])
+        self.progress = pn.indicators.Progress(value=0, max=100, sizing_mode="stretch_width", bar_color="primary")
+        self.buttons = {k: pn.widgets.Button(name=f"Run {k}", button_type="primary", css_classes=[f"run-{k}"]) for k in ("solve", "dsm", "study")}
+        for k, b in self.buttons.items():
+            b.on_click(lambda e, k=k: self.run(k))
+        self.cancel_btn = pn.widgets.Button(name="Cancel", button_type="warning", css_classes=["run-cancel"])
+        self.cancel_btn.on_click(lambda e: self.cancel())
+        self.session_name = pn.widgets.TextInput(name="Session name", value="my-study", css_classes=["session-name"])
+        self.save_btn = pn.widgets.Button(name="Save session", css_classes=["session-save"])
+        self.save_btn.on_click(lambda e: self.save())
+        self.open_select = pn.widgets.Select(name="Saved sessions", options=self._session_names(), css_classes=["session-select"])
+        self.open_btn = pn.widgets.Button(name="Open session", css_classes=["session-open"])
+        self.open_btn.on_click(lambda e: self.open())
+        self.table2 = pn.pane.HTML("<p>Run the study to compare the original and the modified design.</p>", css_classes=["table2"],
+                                   sizing_mode="stretch_width")
+        self.table1_result = pn.pane.HTML("", css_classes=["table1-result"], sizing_mode="stretch_width")
+        self.plots = pn.Tabs(("Harmonics (Fig. 3b)", self._harmonics_plot()), dynamic=False, sizing_mode="stretch_width")
+        st.param.watch(self._show_errors, ["errors"])
+        self._show_errors()
+
+    def _session_names(self):
+        return [r["name"] for r in list_sessions(self.sessions_root) if r.get("ok")]
+
+    def _edit_omega(self, event):
+        try:
+            values = [float(x) for x in event.new.replace(";", ",").split(",") if x.strip()]
+        except ValueError:
+            with param.parameterized.edit_constant(self.state):
+                self.state.param.update(errors={**self.state.errors, "dsm.omega": f"not a list of numbers: {event.new!r}"}, valid=False)
+            return
+        self.state.omega = values
+
+    def _edit_row(self, i, col, value):
+        rows = [dict(r) for r in self.state.dsm_table]
+        rows[i][col] = value
+        self.state.dsm_table = rows
+
+    def _show_errors(self, *_):
+        errs = self.state.errors
+        self.errors.object = "<br>".join(f"<b>{k}</b>: {v}" for k, v in errs.items())
+        self.errors.visible = bool(errs)
+        for b in self.buttons.values():
+            b.disabled = bool(errs)
+        for v, (lo, hi, w) in zip(self.state.dsm_table, self.table1_inputs, strict=False):
+            for col, wid in (("lower", lo), ("upper", hi), ("weight", w)):
+                bad = f"dsm.variables.{v['name']}.{col}" in errs
+                wid.styles = {"outline": "2px solid #d62728"} if bad else {}
+
+    # ------------------------------------------------------------------- runs
+    def run(self, kind):
+        if not self.state.submit(self.runner, kind):
+            self.status.object = "Fix the fields marked in red first."
+            return
+        self.status.object = f"Running {kind} in the worker process ..."
+        self.progress.value = 0
+
+    def cancel(self):
+        self.runner.cancel()
+        self.status.object = self.runner.message
+
+    def poll(self):
+        was = self.runner.status == "running"
+        running = self.runner.poll()
+        if running:
+            self.progress.value = int(100 * self.runner.progress)
+            self.status.object = f"{self.runner.kind}: {self.runner.message}"
+        elif was:
+            self.progress.value = 100 if self.runner.status == "done" else 0
+            if self.runner.result is not None:
+                self.last[self.runner.kind] = self.runner.result
+                self.show(self.runner.kind, self.runner.result)
+            self.status.object = f"{self.runner.kind} {self.runner.status}: {self.runner.message.splitlines()[0][:300]}"
+
+    # ------------------------------------------------------------------ views
+    def show(self, kind, record):
+        status, message, timings, summary, arrays = record
+        tabs = [("Harmonics (Fig. 3b)", self._harmonics_plot())]
+        if kind == "study" and summary.get("table2"):
+            self.table2.object = self._table2_html(summary["table2"])
+            self.table1_result.object = self._table1_html(summary["parameters"])
+            docs = [("original", summary["original"], "original_"), ("modified", summary["modified"], "modified_")]
+        elif kind == "solve" and "errors" in summary:
+            docs = [("design", summary, "")]
+        elif kind == "dsm":
+            self.table1_result.object = self._table1_html(summary["parameters"])
+            docs = []
+        else:
+            docs = []
+        if docs:
+            tabs = self._series_tabs(docs, arrays) + tabs
+        self.plots[:] = tabs
+
+    def _table2_html(self, rows):
+        def g(x):
+            return "-" if x is None else f"{x:.3g}"
+        body = "".join(
+            f"<tr><td>{r['label']}</td><td>{g(r['original'])}</td><td>{g(r['modified'])}</td><td>{r['variation_pct']:+.1f}</td>"
+            f"<td>{g(r['paper_original'])}</td><td>{g(r['paper_modified'])}</td></tr>" for r in rows)
+        return ("<table class='t2'><tr><th>Table 2</th><th>original</th><th>modified</th><th>var. %</th><th>paper orig.</th>"
+                f"<th>paper mod.</th></tr>{body}</table>")
+
+    def _table1_html(self, params):
+        body = "".join(f"<tr><td>{n}</td><td>{r['original']:.4g}</td><td>[{r['lower']:.4g}; {r['upper']:.4g}]</td><td>{r['modified']:.4g}</td>"
+                       f"<td>{'-' if r['paper_modified'] is None else format(r['paper_modified'], '.4g')}</td></tr>" for n, r in params.items())
+        return ("<table class='t1'><tr><th>Table 1</th><th>original</th><th>bounds</th><th>modified</th><th>paper</th></tr>"
+                f"{body}</table>")
+
+    def _series_tabs(self, docs, arrays):
+        figs = {k: [] for k in ("forces", "imposed", "nonimposed", "poles", "cartesian", "rotations", "rms")}
+        design = self.state.to_design()
+        labels = list(design.labels)
+        ref = Reference(design.reference)
+        for name, doc, prefix in docs:
+            t = arrays.get(prefix + "t")
+            if t is None:
+                continue
+            sl = _decimate(len(t))
+            tt = t[sl]
+            f = arrays[prefix + "f"][sl]
+            z = arrays[prefix + "z"][sl].astype(float)
+            p = _fig(f"Forces ({name})", "t [s]", "f [N]")
+            for i in range(f.shape[1]):
+                p.line(tt, f[:, i], color=PALETTE[i], legend_label=f"f{i + 1}")
+            figs["forces"].append(p)
+            for key, group, title in (("imposed", list(design.outputs), "Imposed errors"),
+                                      ("nonimposed", [lab for lab in labels if lab.startswith("y") and lab not in design.outputs], "Non-imposed errors")):
+                p = _fig(f"{title} ({name})", "t [s]", "e [m]")
+                des, _, _ = ref.desired(group, tt)
+                for i, lab in enumerate(group):
+                    p.line(tt, des[i] - z[:, labels.index(lab)], color=PALETTE[i % 7], legend_label=f"e_{lab}")
+                figs[key].append(p)
+            pp = _fig(f"Poles of the internal dynamics ({name})", "Re [1/s]", "Im [rad/s]")
+            idyn = doc.get("internal_dynamics", {})
+            for key, color, mark in (("exact_poles", "#d62728", "x"), ("stabilized_poles", "#1f77b4", "circle")):
+                pts = np.array(idyn.get(key, []), float).reshape(-1, 2)
+                pts = pts[np.abs(pts[:, 0]) < 2000] if pts.size else pts
+                if pts.size:
+                    pp.scatter(pts[:, 0], pts[:, 1], marker=mark, size=9, color=color, legend_label=key.replace("_", " "))
+            figs["poles"].append(pp)
+            pc = _fig(f"Cartesian displacements of the tray nodes ({name})", "x [mm]", "y [mm]")
+            xt = z[:, labels.index("xt")] * 1e3
+            for i, lab in enumerate([lab for lab in labels if lab.startswith("y")]):
+                pc.line(xt, z[:, labels.index(lab)] * 1e3, color=PALETTE[i % 7], legend_label=lab)
+            figs["cartesian"].append(pc)
+            pr = _fig(f"Nodal rotations ({name})", "t [s]", "phi [deg]")
+            for i, lab in enumerate([lab for lab in labels if lab.startswith("phi")]):
+                pr.line(tt, np.degrees(z[:, labels.index(lab)]), color=PALETTE[i % 7], legend_label=lab)
+            figs["rotations"].append(pr)
+            pm = _fig(f"RMS error histories ({name})", "t [s]", "RMS [m | deg]")
+            ys = [lab for lab in labels if lab.startswith("y")]
+            dy, _, _ = ref.desired(ys, tt)
+            ey = dy.T - z[:, [labels.index(lab) for lab in ys]]
+            imp = [ys.index(o) for o in design.outputs if o in ys]
+            ni = [i for i in range(len(ys)) if ys[i] not in design.outputs]
+            phis = [labels.index(lab) for lab in labels if lab.startswith("phi")]
+            ephi = np.sqrt(np.mean(np.degrees(z[:, phis]) ** 2, axis=1))
+            for j, (lab, val) in enumerate((("e_yt [m]", np.sqrt(np.mean(ey**2, axis=1))), ("e_yni [m]", np.sqrt(np.mean(ey[:, ni] ** 2, axis=1))),
+                                            ("e_eta (vertical) [m]", np.sqrt(np.mean(ey[:, imp] ** 2, axis=1))), ("e_phi [deg] / 100", ephi / 100))):
+                pm.line(tt, val, color=PALETTE[j], legend_label=lab)
+            figs["rms"].append(pm)
+        names = {"forces": "Forces (Fig. 5)", "imposed": "Imposed (Fig. 6)", "nonimposed": "Non-imposed (Fig. 7)", "poles": "Poles (Fig. 4)",
+                 "cartesian": "Tray nodes (Fig. 8)", "rotations": "Rotations (Fig. 9)", "rms": "RMS (Fig. 10)"}
+        return [(names[k], pn.Row(*[pn.pane.Bokeh(p, sizing_mode="stretch_width") for p in v], sizing_mode="stretch_width")) for k, v in figs.items() if v]
+
+    def _harmonics_plot(self):
+        d = self.state.to_design() if self.state.valid else self.base
+        ref = Reference(d.reference)
+        k = np.arange(1, 16)
+        amp = 2 * np.abs(ref.shape_coefficients(15)[1:]) * abs(ref.gains([d.outputs[0]])[0]) * 1e3
+        p = _fig("Harmonics of the reference (Fig. 3b)", "f [Hz]", f"amplitude of {d.outputs[0]} [mm]")
+        p.vbar(x=k * ref.frequency_hz, top=amp, width=ref.frequency_hz * 0.6, color=PALETTE[0])
+        return pn.pane.Bokeh(p, sizing_mode="stretch_width")
+
+    # --------------------------------------------------------------- sessions
+    def save(self):
+        name = self.session_name.value.strip()
+        try:
+            path = session_path(self.sessions_root, name)
+            text = self.state.model_text()
+            if (path / "manifest.json").exists():
+                sess = load_session(path)
+                if sess.model_text != text:
+                    self.status.object = f"Session {name!r} holds another model: choose another name."
+                    return
+            else:
+                sess = Session(name=name, model_text=text, model_source="dashboard")
+            for kind, rec in self.last.items():
+                sess.add_run(kind, {}, *rec)
+            self.last = {}
+            sess.save(self.sessions_root)
+        except SessionError as exc:
+            self.status.object = f"Not saved: {exc}"
+            return
+        self.open_select.options = self._session_names()
+        self.status.object = f"Saved session {name} (revision {sess.revision}, {len(sess.runs)} run(s))."
+
+    def open(self):
+        name = self.open_select.value
+        try:
+            sess = load_session(session_path(self.sessions_root, name))
+            design = loads_model(sess.model_text, f"session {name}")
+        except (SessionError, ValueError) as exc:
+            self.status.object = f"Cannot open: {exc}"
+            return
+        self.state.load(design)
+        for run in sess.runs:
+            self.show(run.kind, (run.status, run.message, run.timings, run.summary, run.arrays))
+        self.session_name.value = name
+        self.status.object = f"Opened session {name}: {len(sess.runs)} run(s), revision {sess.revision}."
+
+    # ----------------------------------------------------------------- layout
+    def layout(self):
+        controls = pn.Column(pn.Row(*self.buttons.values(), self.cancel_btn), self.progress, self.status, self.errors,
+                             pn.Row(self.session_name, self.save_btn), pn.Row(self.open_select, self.open_btn), sizing_mode="stretch_width")
+        main = pn.Column(controls, pn.Tabs(("Tables", pn.Row(self.table2, self.table1_result, sizing_mode="stretch_width")),
+                                           ("Figures", self.plots), dynamic=False, sizing_mode="stretch_width"), sizing_mode="stretch_width")
+        sidebar = pn.Column(pn.pane.Markdown("### Design"), self.outputs_w, self.params, pn.pane.Markdown("### Table 1: DSM bounds and weights"),
+                            self.omega_w, self.table1)
+        return pn.template.FastListTemplate(title="Feeder workbench", sidebar=[sidebar], main=[main], sidebar_width=430)
+
+
+def create_app(model_path, sessions_root="sessions"):
+    """A page factory for ``pn.serve``: one DashboardSession per browser session."""
+
+    def page():
+        ds = DashboardSession(model_path, sessions_root)
+        cb = pn.state.add_periodic_callback(ds.poll, period=200)
+        pn.state.on_session_destroyed(lambda ctx: (cb.stop(), ds.runner.close()))
+        return ds.layout()
+
+    return page
+
+
+def serve(model_path, sessions_root="sessions", port=5006, address="127.0.0.1", show=False):
+    """Start the Panel server (binds ``address``, 127.0.0.1 by default)."""
+    pn.extension(notifications=False)
+    origins = [f"{address}:{port}", f"localhost:{port}", f"127.0.0.1:{port}"]
+    print(f"feeder workbench at http://{address}:{port}", flush=True)
+    pn.serve({"/": create_app(model_path, sessions_root)}, port=port, address=address, websocket_origin=origins, show=show,
+             title="Feeder workbench", threaded=False)
