@@ -314,6 +314,18 @@ def cmd_study(args) -> int:
     return 0
 
 
+# --------------------------------------------------------------------- record
+def cmd_record(args) -> int:
+    from .app.recording import record_session
+
+    paths = record_session(args.path, args.run)
+    if not paths:
+        raise CliError(f"{args.path}: no solve or study run with time series to record")
+    for p in paths:
+        print(f"wrote {p}")
+    return 0
+
+
 # ---------------------------------------------------------------------- serve
 def cmd_serve(args) -> int:
     from .app.dashboard import serve
@@ -364,6 +376,10 @@ def build_parser() -> argparse.ArgumentParser:
     ss.add_argument("dest", nargs="?", help="export: the .zip to write")
     ss.add_argument("--sessions-root", metavar="DIR", default="sessions")
     ss.set_defaults(func=cmd_sessions)
+    rc = sub.add_parser("record", help="write a rerun recording (.rrd) of a session's runs beside it")
+    rc.add_argument("path", help="the session folder, e.g. sessions/paper-study")
+    rc.add_argument("--run", help="only this run id")
+    rc.set_defaults(func=cmd_record)
     rp = sub.add_parser("replay", help="print a saved session's results; --recompute checks them")
     rp.add_argument("path", help="the session folder, e.g. sessions/paper-study")
     rp.add_argument("--recompute", action="store_true", help="recompute every run and report each difference beyond tolerance")

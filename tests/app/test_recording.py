@@ -1,0 +1,57 @@
+"""Rerun recordings: every series of the paper study reads back with rerun's own reader."""
+
+import shutil
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from workbench.app.recording import read_recording, record_session, run_series, write_recording
+from workbench.cli import main
+from workbench.sessions import load_session
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def test_paper_study_recording_reads_back(tmp_path):
+    shutil.copytree(ROOT / "sessions" / "paper-study", tmp_path / "paper-study")
+    assert main(["record", str(tmp_path / "paper-study")]) == 0
+    rrd = tmp_path / "paper-study" / "recordings" / "run-0001.rrd"
+    assert rrd.is_file()
+    back = read_recording(rrd)
+    sess = load_session(tmp_path / "paper-study")
+    expected = run_series(sess.runs[0], sess.design())
+    assert set(back) == set(expected)
+    assert {"original/forces/f1", "modified/errors/imposed/y2", "modified/errors/non_imposed/y3", "original/displacements/xt"} <= set(back)
+    for k, (t, v) in expected.items():
+        tb, vb = back[k]
+        assert len(tb) == len(t) == 30001, k
+        np.testing.assert_allclose(tb, t, atol=1e-9)
+        np.testing.assert_allclose(vb, v, rtol=0, atol=1e-12 * max(np.abs(v).max(), 1e-300))
+    # the session itself is untouched (recordings are outputs beside it)
+    assert load_session(tmp_path / "paper-study").revision == sess.revision
+
+
+def test_logging_is_fast_enough_for_a_run(tmp_path):
+    """Timed by the benchmark; here only a generous bound against a per-sample loop."""
+    t = np.arange(30000) * 1e-5
+    series = {f"s/{i}": (t, np.sin((i + 1) * 100 * t)) for i in range(20)}
+    t0 = time.perf_counter()
+    write_recording(tmp_path / "b.rrd", series)
+    assert time.perf_counter() - t0 < 5.0
+    assert len(read_recording(tmp_path / "b.rrd")) == 20
+
+
+def test_record_refuses_a_session_without_series(tmp_path, paper_design):
+    from workbench.modelfile import dumps_model
+    from workbench.runs import execute
+    from workbench.sessions import Session
+
+    s = Session(name="dsm-only", model_text=dumps_model(paper_design))
+    s.add_run("dsm", {}, *execute(paper_design, "dsm"))
+    s.save(tmp_path)
+    assert main(["record", str(tmp_path / "dsm-only")]) == 2
+    assert record_session(tmp_path / "dsm-only") == []
+    with pytest.raises(Exception):
+        read_recording(tmp_path / "missing.rrd")

@@ -1,0 +1,135 @@
+"""Rerun recordings of a run: forces, imposed and non-imposed errors, nodal displacements.
+
+Every series goes in with one ``send_columns`` call on a ``duration`` timeline ("time", in
+simulated seconds); the layout is an explicit blueprint (one time-series view per group).
+Recordings are outputs that can be regenerated from a session, never its source of truth:
+``sessions/NAME/recordings/<run>.rrd``.  ``read_recording`` reads a file back with rerun's own
+reader (``rerun.chunk.RrdReader``) into numpy arrays.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["run_series", "write_recording", "read_recording", "record_session"]
+
+TIMELINE = "time"
+
+
+def run_series(run, design) -> dict:
+    """Entity path -> (t [s], values) for a solve or study run of a session."""
+    from ..solver import Reference
+
+    ref = Reference(design.reference)
+    labels = list(design.labels)
+    prefixes = [""] if run.kind == "solve" else ["original_", "modified_"]
+    out = {}
+    for pre in prefixes:
+        if pre + "t" not in run.arrays:
+            continue
+        root = pre.rstrip("_") or "design"
+        t = np.asarray(run.arrays[pre + "t"], float)
+        f = np.asarray(run.arrays[pre + "f"], float)
+        z = np.asarray(run.arrays[pre + "z"], float)
+        for i in range(f.shape[1]):
+            out[f"{root}/forces/f{i + 1}"] = (t, f[:, i])
+        ys = [lab for lab in labels if lab.startswith("y")]
+        group = list(design.outputs) + [lab for lab in ys if lab not in design.outputs]
+        des, _, _ = ref.desired(group, t)
+        for j, lab in enumerate(group):
+            kind = "imposed" if lab in design.outputs else "non_imposed"
+            out[f"{root}/errors/{kind}/{lab}"] = (t, des[j] - z[:, labels.index(lab)])
+        for lab in labels:
+            if lab.startswith("y") or lab == "xt":
+                out[f"{root}/displacements/{lab}"] = (t, z[:, labels.index(lab)])
+    return out
+
+
+def _blueprint(series):
+    import rerun.blueprint as rrb
+
+    roots = sorted({k.split("/")[0] for k in series})
+    cols = []
+    for r in roots:
+        cols.append(rrb.Vertical(
+            rrb.TimeSeriesView(origin=f"/{r}/forces", name=f"{r}: forces [N]"),
+            rrb.TimeSeriesView(origin=f"/{r}/errors/imposed", name=f"{r}: imposed errors [m]"),
+            rrb.TimeSeriesView(origin=f"/{r}/errors/non_imposed", name=f"{r}: non-imposed errors [m]"),
+            rrb.TimeSeriesView(origin=f"/{r}/displacements", name=f"{r}: displacements [m]"),
+        ))
+    return rrb.Blueprint(rrb.Horizontal(*cols), collapse_panels=True)
+
+
+def write_recording(path, series: dict, *, application_id: str = "feeder-workbench", recording_id: str = "run") -> Path:
+    """Log every series with ``send_columns`` and save an .rrd (atomically, via a sibling)."""
+    import rerun as rr
+
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    os.close(fd)
+    rec = rr.RecordingStream(application_id, recording_id=recording_id)
+    try:
+        rec.save(tmp)
+        for entity, (t, v) in series.items():
+            rec.send_columns(entity, indexes=[rr.TimeColumn(TIMELINE, duration=np.asarray(t, float))],
+                             columns=rr.Scalars.columns(scalars=np.asarray(v, float)))
+        rec.send_blueprint(_blueprint(series))
+        rec.flush()
+        rec.disconnect()
+        os.chmod(tmp, 0o644)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+    return path
+
+
+def read_recording(path) -> dict:
+    """Entity path -> (t [s], values) read back with rerun's reader."""
+    import warnings
+
+    from rerun.chunk import RrdReader
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        store = RrdReader(str(path)).stream().collect()
+    parts: dict = {}
+    for chunk in store.stream():
+        if chunk.is_static:
+            continue
+        rb = chunk.to_record_batch()
+        names = rb.schema.names
+        if TIMELINE not in names or "Scalars:scalars" not in names:
+            continue
+        t = rb.column(names.index(TIMELINE)).to_numpy().astype("timedelta64[ns]").astype(np.int64) * 1e-9
+        v = np.array([x[0] for x in rb.column(names.index("Scalars:scalars")).to_pylist()], float)
+        parts.setdefault(chunk.entity_path.lstrip("/"), []).append((t, v))
+    out = {}
+    for k, chunks in parts.items():
+        t = np.concatenate([c[0] for c in chunks])
+        v = np.concatenate([c[1] for c in chunks])
+        o = np.argsort(t, kind="stable")
+        out[k] = (t[o], v[o])
+    return out
+
+
+def record_session(session_dir, run_id: str | None = None) -> list[Path]:
+    """Write ``recordings/<run>.rrd`` beside the session for its solve and study runs."""
+    from ..sessions import load_session
+
+    sess = load_session(session_dir)
+    design = sess.design()
+    written = []
+    for run in sess.runs:
+        if run_id is not None and run.id != run_id:
+            continue
+        series = run_series(run, design)
+        if series:
+            written.append(write_recording(Path(session_dir) / "recordings" / f"{run.id}.rrd", series, recording_id=f"{sess.name}-{run.id}"))
+    return written
