@@ -326,6 +326,40 @@ def cmd_record(args) -> int:
     return 0
 
 
+# ----------------------------------------------------------------------- view
+def scene_entries(sess):
+    """(name, design, t, z) of a session's latest solve or study run with time series."""
+    design = sess.design()
+    for run in reversed(sess.runs):
+        if run.kind == "study" and "original_t" in run.arrays:
+            modified = design.with_modification(run.arrays["p"])
+            return [("original", design, run.arrays["original_t"], run.arrays["original_z"]),
+                    ("modified", modified, run.arrays["modified_t"], run.arrays["modified_z"])]
+        if run.kind == "solve" and "t" in run.arrays:
+            return [(run.id, design, run.arrays["t"], run.arrays["z"])]
+    return []
+
+
+def cmd_view(args) -> int:
+    import time
+
+    from .app.scene import TrayScene
+    from .sessions import load_session
+
+    entries = scene_entries(load_session(args.path))
+    if not entries:
+        raise CliError(f"{args.path}: no solve or study run with time series to show")
+    scene = TrayScene(host=args.address, port=args.port)
+    scene.show(entries)
+    print(f"3D view at {scene.url} (Ctrl-C to stop)", flush=True)
+    try:
+        while True:
+            time.sleep(1)
+    except KeyboardInterrupt:
+        scene.stop()
+    return 0
+
+
 # ---------------------------------------------------------------------- serve
 def cmd_serve(args) -> int:
     from .app.dashboard import serve
@@ -376,6 +410,11 @@ def build_parser() -> argparse.ArgumentParser:
     ss.add_argument("dest", nargs="?", help="export: the .zip to write")
     ss.add_argument("--sessions-root", metavar="DIR", default="sessions")
     ss.set_defaults(func=cmd_sessions)
+    vw = sub.add_parser("view", help="the deformed tray of a session's latest run in 3D (viser)")
+    vw.add_argument("path", help="the session folder, e.g. sessions/paper-study")
+    vw.add_argument("--port", type=int, default=8080)
+    vw.add_argument("--address", default="127.0.0.1")
+    vw.set_defaults(func=cmd_view)
     rc = sub.add_parser("record", help="write a rerun recording (.rrd) of a session's runs beside it")
     rc.add_argument("path", help="the session folder, e.g. sessions/paper-study")
     rc.add_argument("--run", help="only this run id")

@@ -58,6 +58,17 @@ def browser():
         b.close()
 
 
+def differing_pixels(png_a: bytes, png_b: bytes) -> int:
+    import io
+
+    import numpy as np
+    from PIL import Image
+
+    a = np.asarray(Image.open(io.BytesIO(png_a)).convert("RGB"), int)
+    b = np.asarray(Image.open(io.BytesIO(png_b)).convert("RGB"), int)
+    return int((np.abs(a - b).sum(axis=-1) > 30).sum())
+
+
 def set_input(page, css, value):
     box = page.locator(f"{css} input").first
     box.fill(str(value))
@@ -95,11 +106,28 @@ def test_edit_run_study_save_reload_open(server, browser, tmp_path):
     assert other_load_s < 10
     page.wait_for_selector(".table1-result >> text=4.8e+05", timeout=5000)
     page.screenshot(path=str(tmp_path / "study.png"))
+    # the embedded viser view: connected, and animating (two shots differ where the tray is)
+    page.get_by_text("3D view", exact=True).click()
+    frame_el = page.locator(".scene-frame iframe")
+    playwright.expect(frame_el).to_be_visible(timeout=20000)
+    frame = page.frame_locator(".scene-frame iframe")
+    playwright.expect(frame.get_by_text("Connected")).to_be_visible(timeout=30000)
+    time.sleep(2.0)
+    a = frame_el.screenshot()
+    time.sleep(0.8)
+    b = frame_el.screenshot()
+    assert differing_pixels(a, b) > 200
+    # the time series in a local rerun web viewer, started on demand
+    page.get_by_text("Time series (rerun)", exact=True).click()
+    page.locator(".rerun-open button").click()
+    page.wait_for_selector(".run-status >> text=rerun viewer at http://127.0.0.1", timeout=60000)
+    playwright.expect(page.locator(".rerun-frame iframe")).to_be_visible(timeout=20000)
     # save, reload the page (a new browser session), open the session again
     set_input(page, ".session-name", "browser-study")
     page.locator(".session-save button").click()
     page.wait_for_selector(".run-status >> text=Saved session browser-study", timeout=30000)
     assert (root / "browser-study" / "manifest.json").is_file()
+    assert (root / "browser-study" / "recordings" / "run-0001.rrd").is_file()
     page.reload()
     page.wait_for_selector(".run-study", timeout=60000)
     page.wait_for_selector(".table2 >> text=Run the study", timeout=20000)

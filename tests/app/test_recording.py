@@ -55,3 +55,40 @@ def test_record_refuses_a_session_without_series(tmp_path, paper_design):
     assert record_session(tmp_path / "dsm-only") == []
     with pytest.raises(Exception):
         read_recording(tmp_path / "missing.rrd")
+
+
+def _listening(port):
+    """Local addresses listening on ``port`` (from /proc/net/tcp, IPv4 and IPv6)."""
+    found = []
+    for f in ("/proc/net/tcp", "/proc/net/tcp6"):
+        try:
+            lines = Path(f).read_text().splitlines()[1:]
+        except OSError:
+            continue
+        for line in lines:
+            local, state = line.split()[1], line.split()[3]
+            addr, p = local.rsplit(":", 1)
+            if int(p, 16) == port and state == "0A":
+                found.append(addr)
+    return found
+
+
+def test_rerun_web_viewer_serves_on_loopback_and_stops(tmp_path):
+    import urllib.request
+
+    from workbench.app.rerun_viewer import RerunViewer
+
+    t = np.arange(1000) * 1e-4
+    rrd = write_recording(tmp_path / "v.rrd", {"f/f1": (t, np.sin(300 * t))})
+    v = RerunViewer()
+    try:
+        url = v.start(rrd)
+        assert url.startswith(f"http://127.0.0.1:{v.web_port}/")
+        with urllib.request.urlopen(url, timeout=10) as r:
+            assert r.status == 200
+        for port in (v.web_port, v.grpc_port):
+            addrs = _listening(port)
+            assert addrs and all(a in ("0100007F", "00000000000000000000000001000000") for a in addrs), addrs
+    finally:
+        v.stop()
+    assert not v.running and _listening(v.web_port) == []

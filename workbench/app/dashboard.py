@@ -52,6 +52,10 @@ class DashboardSession:
         self.runner = TaskRunner()
         self.last = {}  # kind -> (status, message, timings, summary, arrays)
         self.session = None
+        self.scene = None
+        self.viewer = None
+        self.latest = None  # (kind, arrays) of the result on show
+        self._tmp = None
         self._build()
 
     # --------------------------------------------------------------- widgets
@@ -93,6 +97,12 @@ class DashboardSession:
                                    sizing_mode="stretch_width")
         self.table1_result = pn.pane.HTML("", css_classes=["table1-result"], sizing_mode="stretch_width")
         self.plots = pn.Tabs(("Harmonics (Fig. 3b)", self._harmonics_plot()), dynamic=False, sizing_mode="stretch_width")
+        self.rerun_btn = pn.widgets.Button(name="Open the time series in rerun", css_classes=["rerun-open"], disabled=True)
+        self.rerun_btn.on_click(lambda e: self.open_rerun())
+        self.rerun_pane = pn.pane.HTML("<p>Run a solve or a study, then open its forces and errors in rerun's viewer.</p>",
+                                       css_classes=["rerun-frame"], sizing_mode="stretch_width", height=660)
+        self.scene_pane = pn.pane.HTML("<p>The 3D view appears after a solve or a study.</p>", css_classes=["scene-frame"],
+                                       sizing_mode="stretch_width", height=620)
         st.param.watch(self._show_errors, ["errors"])
         self._show_errors()
 
@@ -166,7 +176,61 @@ class DashboardSession:
             docs = []
         if docs:
             tabs = self._series_tabs(docs, arrays) + tabs
+            self._show_scene(kind, summary, arrays)
+            self.latest = (kind, arrays)
+            self.rerun_btn.disabled = False
         self.plots[:] = tabs
+
+    def open_rerun(self):
+        """Record the latest result and serve it with a local rerun web viewer (127.0.0.1)."""
+        import tempfile
+        from types import SimpleNamespace
+
+        from .recording import run_series, write_recording
+        from .rerun_viewer import RerunViewer
+
+        if self.latest is None:
+            return
+        kind, arrays = self.latest
+        if self._tmp is None:
+            self._tmp = tempfile.TemporaryDirectory(prefix="feeder-rerun-")
+        series = run_series(SimpleNamespace(kind=kind, arrays=arrays), self.state.to_design())
+        path = write_recording(Path(self._tmp.name) / f"{kind}.rrd", series)
+        if self.viewer is None:
+            self.viewer = RerunViewer()
+        try:
+            url = self.viewer.start(path)
+        except (RuntimeError, TimeoutError, OSError) as exc:
+            self.status.object = f"rerun viewer: {exc}"
+            return
+        self.rerun_pane.object = (f'<p><a href="{url}" target="_blank">open in a new tab</a></p>'
+                                  f'<iframe src="{url}" style="width:100%;height:620px;border:0" title="rerun"></iframe>')
+        self.status.object = f"rerun viewer at {url}"
+
+    def _show_scene(self, kind, summary, arrays):
+        """The deformed tray of the latest result in the session's own viser server."""
+        from .scene import TrayScene
+
+        design = self.state.to_design()
+        if kind == "study":
+            entries = [("original", design, arrays["original_t"], arrays["original_z"]),
+                       ("modified", design.with_modification(arrays["p"]), arrays["modified_t"], arrays["modified_z"])]
+        else:
+            entries = [("design", design, arrays["t"], arrays["z"])]
+        if self.scene is None:
+            self.scene = TrayScene(host="127.0.0.1", port=8080)
+        self.scene.show(entries)
+        self.scene_pane.object = (f'<iframe src="{self.scene.url}" style="width:100%;height:600px;border:0" '
+                                  'title="3D view of the tray"></iframe>')
+
+    def close(self):
+        self.runner.close()
+        if self.scene is not None:
+            self.scene.stop()
+        if self.viewer is not None:
+            self.viewer.stop()
+        if self._tmp is not None:
+            self._tmp.cleanup()
 
     def _table2_html(self, rows):
         def g(x):
@@ -266,6 +330,9 @@ class DashboardSession:
                 sess.add_run(kind, {}, *rec)
             self.last = {}
             sess.save(self.sessions_root)
+            from .recording import record_session
+
+            record_session(path)  # the .rrd beside the session (regenerable output)
         except SessionError as exc:
             self.status.object = f"Not saved: {exc}"
             return
@@ -291,7 +358,9 @@ class DashboardSession:
         controls = pn.Column(pn.Row(*self.buttons.values(), self.cancel_btn), self.progress, self.status, self.errors,
                              pn.Row(self.session_name, self.save_btn), pn.Row(self.open_select, self.open_btn), sizing_mode="stretch_width")
         main = pn.Column(controls, pn.Tabs(("Tables", pn.Row(self.table2, self.table1_result, sizing_mode="stretch_width")),
-                                           ("Figures", self.plots), dynamic=False, sizing_mode="stretch_width"), sizing_mode="stretch_width")
+                                           ("Figures", self.plots), ("3D view", self.scene_pane),
+                                           ("Time series (rerun)", pn.Column(self.rerun_btn, self.rerun_pane, sizing_mode="stretch_width")), dynamic=False,
+                                           sizing_mode="stretch_width"), sizing_mode="stretch_width")
         sidebar = pn.Column(pn.pane.Markdown("### Design"), self.outputs_w, self.params, pn.pane.Markdown("### Table 1: DSM bounds and weights"),
                             self.omega_w, self.table1)
         return pn.template.FastListTemplate(title="Feeder workbench", sidebar=[sidebar], main=[main], sidebar_width=430)
@@ -303,7 +372,7 @@ def create_app(model_path, sessions_root="sessions"):
     def page():
         ds = DashboardSession(model_path, sessions_root)
         cb = pn.state.add_periodic_callback(ds.poll, period=200)
-        pn.state.on_session_destroyed(lambda ctx: (cb.stop(), ds.runner.close()))
+        pn.state.on_session_destroyed(lambda ctx: (cb.stop(), ds.close()))
         return ds.layout()
 
     return page
@@ -311,6 +380,11 @@ def create_app(model_path, sessions_root="sessions"):
 
 def serve(model_path, sessions_root="sessions", port=5006, address="127.0.0.1", show=False):
     """Start the Panel server (binds ``address``, 127.0.0.1 by default)."""
+    import signal
+    import sys
+
+    # a terminated server runs its exit handlers (they stop the rerun viewers it started)
+    signal.signal(signal.SIGTERM, lambda *_: sys.exit(0))
     pn.extension(notifications=False)
     origins = [f"{address}:{port}", f"localhost:{port}", f"127.0.0.1:{port}"]
     print(f"feeder workbench at http://{address}:{port}", flush=True)

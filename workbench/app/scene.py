@@ -1,0 +1,146 @@
+"""Live 3D view of the deformed tray (viser), served on 127.0.0.1.
+
+The tray is one line-segment node drawn with the Hermite shape functions between the nodes
+(``solver.shapes``), the actuator masses are spheres on their leaf springs along the throw
+direction theta_f, the supports are short posts, and the desired rigid motion is a grey
+ghost.  Several designs (original and modified) stand side by side.  Scene nodes are created
+once and updated inside ``server.atomic()``; GUI: play/pause, speed, deformation scale and a
+time slider.  The port is the one viser actually got (it moves on when one is taken).
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+import time
+
+import numpy as np
+
+from ..solver import Reference
+from ..solver.shapes import tray_shape
+
+__all__ = ["TrayScene"]
+
+COLORS = [(31, 119, 180), (214, 39, 40), (44, 160, 44)]
+GHOST = (170, 170, 170)
+
+
+def _segments(x, y, z0):
+    pts = np.stack([x, y, np.full_like(x, z0)], axis=-1)
+    return np.stack([pts[:-1], pts[1:]], axis=1)
+
+
+class TrayScene:
+    """A viser server animating one or more simulated designs."""
+
+    def __init__(self, host: str = "127.0.0.1", port: int = 8080):
+        import viser
+
+        self.server = viser.ViserServer(host=host, port=port, verbose=False)
+        self.host = host
+        self.port = self.server.get_port()
+        gui = self.server.gui
+        self.play = gui.add_checkbox("play", True)
+        self.speed = gui.add_slider("speed (x real time)", 0.01, 1.0, 0.01, 0.05)
+        self.scale = gui.add_slider("deformation scale", 1.0, 300.0, 1.0, 80.0)
+        self.slider = gui.add_slider("time [s]", 0.0, 1.0, 1e-4, 0.0)
+        self.status = gui.add_markdown("no result yet")
+        self.entries = []
+        self.frames = 0
+        self._lock = threading.Lock()
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._animate, daemon=True, name="tray-animation")
+        self._thread.start()
+
+    @property
+    def url(self) -> str:
+        return f"http://{self.host}:{self.port}/"
+
+    # ---------------------------------------------------------------- content
+    def show(self, entries) -> None:
+        """Show ``[(name, design, t, z), ...]``: z [len(t) x N] of each design, side by side."""
+        with self._lock:
+            for e in self.entries:
+                for h in e["handles"]:
+                    h.remove()
+            self.entries = []
+            t_end = 0.0
+            for i, (name, design, t, z) in enumerate(entries):
+                labels = list(design.labels)
+                z0 = -1.2 * i
+                ref = Reference(design.reference)
+                L = design.beam.length
+                sc = self.server.scene
+                handles = []
+                rest_x, rest_y, _ = tray_shape(np.zeros(design.beam.nodes), np.zeros(design.beam.nodes), L)
+                tray = sc.add_line_segments(f"/{name}/tray", _segments(rest_x, rest_y, z0), COLORS[i % 3], thickness=0.02)
+                ghost = sc.add_line_segments(f"/{name}/desired", _segments(rest_x, rest_y, z0), GHOST, thickness=0.008)
+                handles += [tray, ghost, sc.add_label(f"/{name}/label", name, position=(0.0, 0.45, z0))]
+                xn = np.linspace(0, L, design.beam.nodes)
+                for s in design.supports:
+                    if s.direction == "y":
+                        handles.append(sc.add_line_segments(f"/{name}/support_{s.name}",
+                                                            np.array([[[xn[s.node - 1], -0.35, z0], [xn[s.node - 1], -0.05, z0]]]), (90, 90, 90), thickness=0.01))
+                acts = []
+                for j, a in enumerate(design.actuators):
+                    sphere = sc.add_icosphere(f"/{name}/actuator_{a.name}", radius=0.045 * (a.mass / 23.0) ** (1 / 3), color=(240, 160, 30))
+                    spring = sc.add_line_segments(f"/{name}/spring_{a.name}", np.zeros((1, 2, 3)), (240, 160, 30), thickness=0.006)
+                    acts.append((a, j, sphere, spring))
+                    handles += [sphere, spring]
+                iy = [labels.index(f"y{k}") for k in range(1, design.beam.nodes + 1)]
+                ip = [labels.index(f"phi{k}") for k in range(1, design.beam.nodes + 1)]
+                gy = ref.gains(["y1"])[0]
+                gx = ref.gains(["xt"])[0]
+                h, _, _ = ref.shape(t)
+                self.entries.append({"name": name, "design": design, "t": np.asarray(t), "z": np.asarray(z), "iy": iy, "ip": ip,
+                                     "ixt": labels.index("xt"), "tray": tray, "ghost": ghost, "acts": acts, "z0": z0, "x": rest_x,
+                                     "des_y": gy * h, "des_x": gx * h, "handles": handles, "labels": labels})
+                t_end = max(t_end, float(t[-1]))
+            if entries:
+                L = entries[0][1].beam.length
+                self.server.initial_camera.position = (L / 2, 0.6, 3.2)
+                self.server.initial_camera.look_at = (L / 2, 0.0, -0.6 * (len(entries) - 1))
+            self.slider.max = max(t_end, 1e-3)
+            self.slider.value = 0.0
+            self.status.content = "showing " + ", ".join(e[0] for e in entries)
+
+    def _frame(self, time_s: float) -> None:
+        sc = self.scale.value
+        for e in self.entries:
+            k = int(np.clip(np.searchsorted(e["t"], time_s), 0, len(e["t"]) - 1))
+            zk = e["z"][k]
+            d = e["design"]
+            x, y, _ = tray_shape(zk[e["iy"]], zk[e["ip"]], d.beam.length)
+            xt = zk[e["ixt"]]
+            e["tray"].points = _segments(x + sc * xt, sc * y, e["z0"])
+            e["ghost"].points = _segments(e["x"] + sc * e["des_x"][k], np.full_like(e["x"], sc * e["des_y"][k]), e["z0"])
+            xn = np.linspace(0, d.beam.length, d.beam.nodes)
+            for a, j, sphere, spring in e["acts"]:
+                th = a.theta_f
+                n = a.node - 1
+                base = np.array([xn[n] + sc * xt, sc * zk[e["iy"][n]], e["z0"]])
+                s = zk[e["labels"].index(f"s{j + 1}")]
+                r = 0.3 + sc * s
+                pos = base + np.array([r * math.cos(th), r * math.sin(th), 0.0])
+                sphere.position = pos
+                spring.points = np.array([[base, pos]])
+
+    def _animate(self) -> None:
+        last = time.monotonic()
+        while not self._stop.is_set():
+            now = time.monotonic()
+            dt, last = now - last, now
+            with self._lock:
+                if self.entries:
+                    if self.play.value:
+                        v = self.slider.value + dt * self.speed.value
+                        self.slider.value = v if v <= self.slider.max else 0.0
+                    with self.server.atomic():
+                        self._frame(self.slider.value)
+                    self.frames += 1
+            time.sleep(1 / 30)
+
+    def stop(self) -> None:
+        self._stop.set()
+        self._thread.join(2)
+        self.server.stop()
