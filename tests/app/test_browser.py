@@ -32,8 +32,9 @@ def free_port():
 def server(tmp_path_factory):
     root = tmp_path_factory.mktemp("sessions")
     port = free_port()
+    log = open(root.parent / "server.log", "w")  # a file, not a pipe nobody reads (it would fill and block the server)
     proc = subprocess.Popen([sys.executable, "-m", "workbench", "serve", "--port", str(port), "--sessions-root", str(root),
-                             "--model", str(ROOT / "models" / "paper-feeder.toml")], cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+                             "--model", str(ROOT / "models" / "paper-feeder.toml")], cwd=ROOT, stdout=log, stderr=subprocess.STDOUT, text=True)
     url = f"http://127.0.0.1:{port}/"
     deadline = time.monotonic() + 60
     while time.monotonic() < deadline:
@@ -44,10 +45,12 @@ def server(tmp_path_factory):
             time.sleep(0.2)
     else:
         proc.kill()
-        pytest.fail("the dashboard server did not start: " + (proc.stdout.read() if proc.stdout else ""))
+        pytest.fail("the dashboard server did not start: " + (root.parent / "server.log").read_text())
     yield url, root
     proc.terminate()
     proc.wait(10)
+    log.close()
+    print("\n--- server log (tail) ---\n" + "\n".join((root.parent / "server.log").read_text().splitlines()[-30:]))
 
 
 @pytest.fixture(scope="module")
@@ -121,11 +124,18 @@ def test_edit_run_study_save_reload_open(server, browser, tmp_path):
     page.get_by_text("Time series (rerun)", exact=True).click()
     page.locator(".rerun-open button").click()
     page.wait_for_selector(".run-status >> text=rerun viewer at http://127.0.0.1", timeout=60000)
-    playwright.expect(page.locator(".rerun-frame iframe")).to_be_visible(timeout=20000)
+    rr_frame = page.locator(".rerun-frame iframe")
+    playwright.expect(rr_frame).to_be_visible(timeout=20000)
+    import urllib.request
+
+    with urllib.request.urlopen(rr_frame.get_attribute("src"), timeout=20) as r:
+        assert r.status == 200
+    # leave the (software-rendered, CPU-hungry) viewers' tabs before going on
+    page.get_by_text("Tables", exact=True).click()
     # save, reload the page (a new browser session), open the session again
     set_input(page, ".session-name", "browser-study")
     page.locator(".session-save button").click()
-    page.wait_for_selector(".run-status >> text=Saved session browser-study", timeout=30000)
+    page.wait_for_selector(".run-status >> text=Saved session browser-study", timeout=90000)
     assert (root / "browser-study" / "manifest.json").is_file()
     assert (root / "browser-study" / "recordings" / "run-0001.rrd").is_file()
     page.reload()
@@ -133,7 +143,7 @@ def test_edit_run_study_save_reload_open(server, browser, tmp_path):
     page.wait_for_selector(".table2 >> text=Run the study", timeout=20000)
     page.locator(".session-select select").select_option("browser-study")
     page.locator(".session-open button").click()
-    page.wait_for_selector(".table2 >> text=max e_yni RMS", timeout=30000)
+    page.wait_for_selector(".table2 >> text=max e_yni RMS", timeout=90000)
     page.wait_for_selector(".table1-result >> text=4.8e+05", timeout=5000)
     print(f"\npage load {load_s:.2f} s, a second tab during the run {other_load_s:.2f} s, run-study click to Table 2 {run_s:.2f} s")
     page.close()
