@@ -6,14 +6,12 @@ Every command exits 0 on success and 2 with a one-line reason on bad input.
 from __future__ import annotations
 
 import argparse
-import json
-import os
 import sys
-import tempfile
 from pathlib import Path
 
 import numpy as np
 
+from .atomic import atomic_path, write_json_atomic
 from .modelfile import ModelFileError, load_model
 from .reports import dsm_report, model_report, solve_report
 from .sessions import SessionError
@@ -24,24 +22,6 @@ EXIT_BAD_INPUT = 2
 
 class CliError(Exception):
     """Bad input detected by a command: printed as one line, exit code 2."""
-
-
-def write_json_atomic(path: str | os.PathLike, data) -> None:
-    """Write ``data`` as UTF-8 JSON via a temporary sibling and a rename."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            json.dump(data, fh, indent=2, ensure_ascii=False, allow_nan=False)
-            fh.write("\n")
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except FileNotFoundError:
-            pass
-        raise
 
 
 # ------------------------------------------------------------------- sessions
@@ -199,15 +179,8 @@ def save_series(path, res) -> None:
     }
     for k, v in m.histories.items():
         arrays[k] = v
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp.npz", dir=path.parent)
-    os.close(fd)
-    try:
+    with atomic_path(path, suffix=".tmp.npz") as tmp:
         np.savez_compressed(tmp, **arrays)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
 
 
 def cmd_solve(args) -> int:

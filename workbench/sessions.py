@@ -31,6 +31,7 @@ from pathlib import Path
 import numpy as np
 
 from . import __version__
+from .atomic import atomic_path, write_json_atomic
 
 __all__ = [
     "SCHEMA",
@@ -250,41 +251,18 @@ class Session:
 
 
 def _write_arrays(folder: Path, run_id: str, arrays: dict) -> str:
-    """A fresh file name for the run's arrays, written via a temporary file and a rename."""
+    """A fresh file name for the run's arrays, written atomically."""
     for n in range(1000):
         name = f"{run_id}.npz" if n == 0 else f"{run_id}-{n}.npz"
         if not (folder / name).exists():
             break
-    fd, tmp = tempfile.mkstemp(prefix=f".{name}.", suffix=".tmp", dir=folder)
-    os.close(fd)
-    try:
-        with open(tmp, "wb") as fh:
-            np.savez_compressed(fh, **arrays)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, folder / name)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    with atomic_path(folder / name) as tmp, open(tmp, "wb") as fh:
+        np.savez_compressed(fh, **arrays)
     return f"runs/{name}"
 
 
 def _write_json_atomic(path: Path, doc) -> None:
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            json.dump(doc, fh, indent=1, ensure_ascii=False, allow_nan=False)
-            fh.write("\n")
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    write_json_atomic(path, doc, indent=1)
 
 
 def _collect_garbage(path: Path, keep: set) -> None:

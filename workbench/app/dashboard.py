@@ -16,7 +16,6 @@ from pathlib import Path
 import numpy as np
 import panel as pn
 import param
-from bokeh.models import ColumnDataSource
 from bokeh.plotting import figure
 
 from ..modelfile import load_model, loads_model

@@ -9,11 +9,11 @@ reader (``rerun.chunk.RrdReader``) into numpy arrays.
 
 from __future__ import annotations
 
-import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
+
+from ..atomic import atomic_path
 
 __all__ = ["run_series", "write_recording", "read_recording", "record_session"]
 
@@ -69,24 +69,15 @@ def write_recording(path, series: dict, *, application_id: str = "feeder-workben
     import rerun as rr
 
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    os.close(fd)
     rec = rr.RecordingStream(application_id, recording_id=recording_id)
-    try:
-        rec.save(tmp)
+    with atomic_path(path) as tmp:
+        rec.save(str(tmp))
         for entity, (t, v) in series.items():
             rec.send_columns(entity, indexes=[rr.TimeColumn(TIMELINE, duration=np.asarray(t, float))],
                              columns=rr.Scalars.columns(scalars=np.asarray(v, float)))
         rec.send_blueprint(_blueprint(series))
         rec.flush()
         rec.disconnect()
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
     return path
 
 
