@@ -36,6 +36,7 @@ from .assembly import assemble
 from .design import DesignError, FeederDesign
 from .partition import partition
 from .reference import Reference
+from .yardsticks import uniformity_weights
 
 __all__ = ["DSMProblem", "DSMStep", "DSMResult", "dsm_problem", "structural_modification", "homotopy_modification",
            "uniformity_modification", "uniformity_residual"]
@@ -202,14 +203,9 @@ def dsm_problem(design: FeederDesign, n_harmonics: int | None = None) -> DSMProb
         alpha=design.damping.alpha,
         beta=design.damping.beta,
         interest_idx=np.array([labels.index(lab) for lab in interest]),
-        interest_weights=_weights(design, interest),
+        interest_weights=uniformity_weights(design, design.yardsticks.rotation_length)[1],
         zs_signed=np.array([[gains[i] * a for i in range(len(interest))] for a in amp]),
     )
-
-
-def _weights(design, labels):
-    L = design.yardsticks.rotation_length or design.beam.length / design.beam.elements
-    return np.array([L * L if lab.startswith("phi") else 1.0 for lab in labels])
 
 
 def uniformity_residual(prob: DSMProblem, p) -> float:

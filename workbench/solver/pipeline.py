@@ -63,12 +63,6 @@ class SolveResult:
     harmonic_forces: object = None
 
 
-def _phasors(ref: Reference, labels, orders):
-    orders = np.asarray(orders)
-    c = ref.shape_coefficients(int(orders.max()))[orders]
-    return np.outer(np.where(orders == 0, 1.0, 2.0) * c, ref.gains(labels))
-
-
 def rk4_stable(A: np.ndarray, h: float) -> tuple[bool, float]:
     """Whether RK4 with step h is stable on x' = A x: max |R(h lambda)| <= 1."""
     z = h * np.linalg.eigvals(A)
@@ -185,7 +179,7 @@ def solve(design: FeederDesign, *, method: str = "causal", integrator: str | Non
     res.metrics = tracking_metrics(t, simres.z, system.labels, desired, design.outputs, design.interest, inv.f, system.forces)
     res.last_period = last_period_check(res, ref)
     chain = causal_chain(system, part, actual, redefinition.internal, redefinition.fictitious_map,
-                         harmonic_s(ref.omega, redefinition.orders), _phasors(ref, design.outputs, redefinition.orders))
+                         harmonic_s(ref.omega, redefinition.orders), ref.phasors(design.outputs, redefinition.orders))
     res.steady = steady_state_figures(system, design, redefinition.orders, chain.z)
     timings["metrics_s"] = time.perf_counter() - t3
     timings["total_s"] = time.perf_counter() - t0
@@ -224,9 +218,8 @@ def steady_state_figures(system: MechanicalSystem, design: FeederDesign, orders,
     non-uniformity RMS [m] over the coordinates of interest, from motion phasors ``z``."""
     ref = Reference(design.reference)
     labels = list(dict.fromkeys(list(design.outputs) + list(design.interest)))
-    c = ref.shape_coefficients(int(np.max(orders)))[np.asarray(orders)]
     orders = np.asarray(orders)
-    Zd = np.outer(np.where(orders == 0, 1.0, 2.0) * c, ref.gains(labels))
+    Zd = ref.phasors(labels, orders)
     kw = np.where(orders == 0, 1.0, 0.5)[:, None]
     e = z[:, [system.index(lab) for lab in labels]] - Zd
     ms = np.sum(kw * np.abs(e) ** 2, axis=0)
@@ -288,7 +281,7 @@ def solve_yardstick(design: FeederDesign, method: str, *, integrator: str | None
     dz, _, _ = ref.desired(labels, t)
     res.desired = {lab: dz[i] for i, lab in enumerate(labels)}
     res.metrics = tracking_metrics(t, res.simulation.z, system.labels, res.desired, design.outputs, design.interest, f, system.forces)
-    E = np.outer(np.where(hf.orders == 0, 1.0, 2.0) * ref.shape_coefficients(K), ref.gains(design.outputs))
+    E = ref.phasors(design.outputs, hf.orders)
     res.last_period = last_period_check(res, ref, hf.orders, E - hf.z @ system.selection(design.outputs).T)
     res.steady = steady_state_figures(system, design, hf.orders, hf.z)
     if method == "uniform":

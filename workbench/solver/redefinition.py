@@ -76,10 +76,6 @@ class Redefinition:
         return self.internal.poles if self.internal is not None else np.array([], complex)
 
 
-def labels_index(system, label):
-    return system.labels.index(label)
-
-
 def default_allowed(labels) -> tuple[str, ...]:
     """Coordinates that may enter the fictitious output by default: actuator strokes and rotations."""
     return tuple(lab for lab in labels if lab.startswith("s") or lab.startswith("phi"))
@@ -149,7 +145,7 @@ class _Problem:
         self.E_inf = eye.astype(complex)
         self.a_inf = (Fi @ base @ eye).T.astype(complex)
         self.R_inf = np.broadcast_to(Fi @ ZU, (na, na, n)).astype(complex)
-        self.total_mass = float(M[labels_index(system, "xt"), labels_index(system, "xt")]) if "xt" in system.labels else float(np.trace(M))
+        self.total_mass = float(M[system.index("xt"), system.index("xt")]) if "xt" in system.labels else float(np.trace(M))
         self.max_gain = float(max_force_gain) if max_force_gain is not None else 50.0 * self.total_mass
         # start-up transient (see ``transient``): the cascade of Eq. 9, the plan (Eqs. 6, 10)
         # and the plant (Eq. 1), and the maps from z~_k to its periodic state at t = 0

@@ -21,7 +21,7 @@ import numpy as np
 
 from .design import DesignError, ReferenceSettings
 
-__all__ = ["Harmonics", "Reference", "shape_coefficients"]
+__all__ = ["Harmonics", "Reference"]
 
 _FFT_POINTS = 8192
 
@@ -171,6 +171,13 @@ class Reference:
             chosen = order[: int(np.searchsorted(cum, energy - 1e-12) + 1)]
         return np.sort(chosen) + 1
 
+    def phasors(self, labels, orders) -> np.ndarray:
+        """Complex phasors E [len(orders) x len(labels)]: z_des(t) = Re(sum_k E_k e^{j k w t})
+        (the k = 0 row is the mean, counted once)."""
+        orders = np.asarray(orders, dtype=int)
+        c = self.shape_coefficients(int(orders.max()))[orders]
+        return np.outer(np.where(orders == 0, 1.0, 2.0) * c, self.gains(labels))
+
     def harmonics(self, labels, orders) -> Harmonics:
         """Amplitude and phase (Eq. 11) of the coordinates ``labels`` at harmonic ``orders``."""
         orders = np.asarray(orders, dtype=int)
@@ -183,8 +190,3 @@ class Reference:
             phase=np.angle(ph),
             labels=tuple(labels),
         )
-
-
-def shape_coefficients(settings: ReferenceSettings, n_harmonics: int) -> np.ndarray:
-    """Convenience: Fourier coefficients of the shape for ``settings``."""
-    return Reference(settings).shape_coefficients(n_harmonics)

@@ -66,9 +66,7 @@ def harmonics_for_tolerance(ref: Reference, tol: float, k_max: int = 4000) -> in
 
 def _phasors(ref: Reference, labels, K: int):
     orders = np.arange(K + 1)
-    c = ref.shape_coefficients(K)
-    E = np.outer(np.where(orders == 0, 1.0, 2.0) * c, ref.gains(labels))
-    return orders, harmonic_s(ref.omega, orders), E
+    return orders, harmonic_s(ref.omega, orders), ref.phasors(labels, orders)
 
 
 def periodic_inverse_forces(system: MechanicalSystem, design: FeederDesign, K: int) -> HarmonicForces:
