@@ -76,3 +76,28 @@ def test_two_runners_never_share_a_worker():
     finally:
         a.close()
         b.close()
+
+
+def test_the_worker_never_outlives_its_parent(tmp_path):
+    """A killed parent (a server that died) takes its idle worker with it."""
+    import subprocess
+    import sys
+
+    code = (
+        "import sys, time\n"
+        "from workbench.app.runner import TaskRunner\n"
+        "r = TaskRunner(); r._ensure_worker(); print(r._proc.pid, flush=True); time.sleep(60)\n"
+    )
+    parent = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True)
+    pid = int(parent.stdout.readline())
+    os.kill(parent.pid, signal.SIGKILL)
+    parent.wait(10)
+    deadline = time.monotonic() + 15
+    while time.monotonic() < deadline:
+        try:
+            os.kill(pid, 0)
+        except ProcessLookupError:
+            return
+        time.sleep(0.2)
+    os.kill(pid, signal.SIGKILL)
+    pytest.fail("the worker outlived its killed parent")

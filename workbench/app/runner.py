@@ -28,8 +28,14 @@ def _worker_main(jobs, events) -> None:
     from workbench.modelfile import loads_model
     from workbench.runs import execute
 
+    parent = mp.parent_process()
     while True:
-        job = jobs.get()
+        try:
+            job = jobs.get(timeout=1.0)
+        except queue.Empty:
+            if parent is not None and not parent.is_alive():
+                return  # the server is gone (even killed): never outlive it
+            continue
         if job is None:
             return
         job_id, model_text, kind, settings = job
