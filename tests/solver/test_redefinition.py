@@ -64,13 +64,35 @@ def test_gradients_match_finite_differences(problem, what):
 
 
 def test_pole_derivatives_match_finite_differences(problem):
+    """Eigenvector sensitivities of the companion form against central differences, pole by pole."""
     prob, St, *_ = problem
-    lam, dlam, _ = prob.poles(St, grad=True)
+    lam, vecs, eq9 = prob.poles(St, grad=True)
     dD = np.random.default_rng(12).normal(size=St.shape) * 1e-7
     lp, lm = prob.poles(St + dD)[0], prob.poles(St - dD)[0]
     for i in np.argsort(-lam.real)[:6]:
         fd = (lp[np.argmin(abs(lp - lam[i]))] - lm[np.argmin(abs(lm - lam[i]))]) / 2
-        assert abs(np.sum(dlam[i] * dD) - fd) <= 1e-5 * abs(fd) + 1e-12
+        e = np.zeros(len(lam), complex)
+        e[i] = 1.0
+        d_re = np.sum(prob.pole_sensitivity(St, e, vecs, eq9) * dD)
+        d_im = np.sum(prob.pole_sensitivity(St, -1j * e, vecs, eq9) * dD)
+        assert abs(d_re + 1j * d_im - fd) <= 1e-5 * abs(fd) + 1e-12
+
+
+@pytest.mark.parametrize("sigma", [30.0, 200.0])
+def test_pole_penalty_gradient_matches_finite_differences(problem, sigma):
+    """With sigma = 200 the margin constraint is active on several poles."""
+    prob, St, *_ = problem
+    old = prob.sigma
+    prob.sigma = sigma
+    try:
+        pen, _, g = prob.penalty(St, grad=True)
+        dD = np.random.default_rng(13).normal(size=St.shape) * 1e-7
+        fd = (prob.penalty(St + dD)[0] - prob.penalty(St - dD)[0]) / 2
+        if sigma > 100:
+            assert pen > 0
+        assert abs(np.sum(g * dD) - fd) <= 1e-5 * abs(fd) + 1e-14
+    finally:
+        prob.sigma = old
 
 
 def test_high_frequency_force_gain_is_the_limit_of_the_chain(problem):

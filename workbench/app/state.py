@@ -59,7 +59,7 @@ class DesignState(param.Parameterized):
     sigma = param.Number(default=30.0, doc="stability margin [1/s]")
     max_pole = param.Number(default=5e4, doc="bound on |pole| [rad/s]")
     min_damping = param.Number(default=0.3)
-    red_harmonics = param.Integer(default=30, bounds=(1, None))
+    red_harmonics = param.Integer(default=12, bounds=(1, None))
     duration = param.Number(default=0.3, doc="[s]")
     ts = param.Number(default=1e-5, doc="[s]")
     integrator = param.Selector(default="rk4", objects=["rk4", "exact"])

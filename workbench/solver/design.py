@@ -255,7 +255,10 @@ class RedefinitionSettings:
     ``harmonics``: how many harmonics of the reference the predicted error accounts for.
     ``force_weight``: weight of the forces' relative deviation from the exact periodic
     forces against the relative tracking error (keeps the forces free of content the
-    tray cannot follow).
+    tray cannot follow).  ``candidates``: how many admissible fictitious outputs (from
+    different starts) the automatic search collects before a time-domain run from rest picks
+    one; ``max_iterations``: L-BFGS-B iterations per start and penalty round.  Both trade
+    time for the chance of a better start-up transient.
     """
 
     mode: str = "auto"
@@ -263,14 +266,18 @@ class RedefinitionSettings:
     max_pole: float = 5.0e4
     allowed: tuple[str, ...] | None = None
     matrix: tuple[tuple[float, ...], ...] | None = None
-    harmonics: int = 30
+    harmonics: int = 12
     force_weight: float = 0.0
     min_damping: float = 0.3
     fast_pole: float | None = None
     max_force_gain: float | None = None
     transient: bool = False
+    candidates: int = 2
+    max_iterations: int = 150
 
     def __post_init__(self):
+        _integer("redefinition.candidates", self.candidates, minimum=1)
+        _integer("redefinition.max_iterations", self.max_iterations, minimum=1)
         if not isinstance(self.transient, bool):
             raise DesignError("redefinition.transient", f"expected true or false, got {self.transient!r}")
         if self.max_force_gain is not None:

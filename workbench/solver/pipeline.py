@@ -138,6 +138,8 @@ def solve(design: FeederDesign, *, method: str = "causal", integrator: str | Non
             duration=sim.duration if rd.transient else None,
             select=time_domain_score,
             initial=warm_start,
+            candidates=rd.candidates,
+            max_iterations=rd.max_iterations,
         )
     res.redefinition = redefinition
     timings["redefinition_s"] = redefinition.seconds

@@ -171,14 +171,6 @@ class _Problem:
         self.sigma, self.max_pole = float(sigma), float(max_pole)
         self.min_damping = float(min_damping)
         self.fast_pole = float(fast_pole) if fast_pole is not None else 0.1 * self.max_pole
-        nu = n - na
-        A2 = np.zeros((n, n))
-        A2[:nu] = QU.T @ M
-        A1 = np.zeros((n, n))
-        A1[:nu] = QU.T @ C
-        self.A0u = QU.T @ K
-        self.A2, self.A1 = A2, A1
-        self._probe = np.random.default_rng(12345).normal(size=n) + 0j
         self.evaluations = 0
 
     # ------------------------------------------------------------------ pieces
@@ -223,43 +215,66 @@ class _Problem:
         Y = -sla.lu_solve(lu, Cuu - Cau.T @ T, check_finite=False)
         return GA, T, lu, X, Y
 
-    def poles(self, St, grad=False):
-        """Finite poles of Eq. 9 for eta~ = St z, and their derivatives dlambda/dD.
+    def _backprop_eq9(self, St, GA9, eq9=None):
+        """dphi/dD for a scalar phi of Eq. 9's state matrix, given G = dphi/d[X, Y] (nu x 2 nu).
 
-        The poles come from the companion form of Eq. 9; the derivative of a simple pole
-        is -u_S^H dD v / (u^H Q'(lambda) v) with v, u the right and left null vectors of
-        Q(lambda) = lambda^2 [Q_U^T M; 0] + lambda [Q_U^T C; 0] + [Q_U^T K; S + D], found by
-        one step of inverse iteration.
+        X = -Mt~^-1 Kt~, Y = -Mt~^-1 Ct~ with Mt~ = M_UU - M_AU^T T~ (and likewise Kt~, Ct~),
+        T~ = Gamma~_A^-1 Gamma~_U and Gamma~ = (S + D) Q: the adjoint of that chain.
         """
-        n, nu = self.n, self.n - self.na
-        _, _, lu, X, Y = self._eq9(St)
+        na = self.na
+        nu = self.n - na
+        GA, T, lu, X, Y = eq9 if eq9 is not None else self._eq9(St)
+        _, Mau, _ = self.part.M
+        _, Cau, _ = self.part.C
+        _, Kau, _ = self.part.K
+        Hx = sla.lu_solve(lu, GA9[:, :nu], trans=1, check_finite=False)
+        Hy = sla.lu_solve(lu, GA9[:, nu:], trans=1, check_finite=False)
+        Tbar = Mau @ Hx @ X.T + Kau @ Hx + Mau @ Hy @ Y.T + Cau @ Hy
+        Ubar = np.linalg.solve(GA.T, Tbar)
+        QA, QU = self.part.Q[:, :na], self.part.Q[:, na:]
+        return Ubar @ QU.T - Ubar @ T.T @ QA.T
+
+    def _companion(self, St):
+        nu = self.n - self.na
+        eq9 = self._eq9(St)
+        X, Y = eq9[3], eq9[4]
         Ac = np.zeros((2 * nu, 2 * nu))
         Ac[:nu, nu:] = np.eye(nu)
         Ac[nu:, :nu] = X
         Ac[nu:, nu:] = Y
-        lam = np.linalg.eigvals(Ac)
+        return Ac, eq9
+
+    def poles(self, St, grad=False):
+        """Finite poles of Eq. 9 for eta~ = St z (eigenvalues of its companion form) and,
+        with ``grad``, the left and right eigenvectors for ``pole_sensitivity``."""
+        Ac, eq9 = self._companion(St)
+        if not grad:
+            lam = np.linalg.eigvals(Ac)
+            if not np.all(np.isfinite(lam)):
+                raise np.linalg.LinAlgError("singular internal dynamics")
+            return lam, None, None
+        lam, vl, vr = sla.eig(Ac, left=True, right=True, check_finite=False)
         if not np.all(np.isfinite(lam)):
             raise np.linalg.LinAlgError("singular internal dynamics")
-        if not grad:
-            return lam, None, 0
-        L = lam[:, None, None]
-        Ql = L * L * self.A2 + L * self.A1 + np.vstack([self.A0u, St])
-        scale = np.abs(Ql).max(axis=(1, 2))[:, None, None]
-        Qs = Ql + 1e-13 * scale * np.eye(n)
-        QsH = np.conj(np.transpose(Qs, (0, 2, 1)))
-        v = u = np.broadcast_to(self._probe, (len(lam), n))
-        for _ in range(2):  # inverse iteration
-            v = np.linalg.solve(Qs, v[..., None])[..., 0]
-            u = np.linalg.solve(QsH, u[..., None])[..., 0]
-            v = v / np.linalg.norm(v, axis=1, keepdims=True)
-            u = u / np.linalg.norm(u, axis=1, keepdims=True)
-        dQ = 2 * L * self.A2 + self.A1
-        denom = np.einsum("ki,kij,kj->k", u.conj(), dQ, v)
-        dlam = -np.einsum("ki,kj->kij", u[:, nu:].conj(), v) / denom[:, None, None]
-        return lam, dlam, 0
+        return lam, (vl, vr), eq9
+
+    def pole_sensitivity(self, St, w, vecs, eq9):
+        """d Re(sum_k w_k lambda_k) / dD for complex weights w_k.
+
+        A simple eigenvalue of the companion matrix A_c moves by dlambda = u^H dA_c v /
+        (u^H v) (u, v its left and right eigenvectors); only A_c's lower block [X, Y]
+        depends on D, and ``_backprop_eq9`` carries the sensitivity to D.
+        """
+        nu = self.n - self.na
+        vl, vr = vecs
+        c = w / np.einsum("ik,ik->k", vl.conj(), vr)
+        G = np.real((vl[nu:].conj() * c) @ vr.T)  # sum_k c_k conj(u_k) v_k^T, lower rows
+        return self._backprop_eq9(St, G, eq9)
 
     def penalty(self, St, grad=False, margin=1.05):
-        lam, dlam, _ = self.poles(St, grad)
+        lam = self.poles(St)[0] if not grad else None
+        if grad:
+            lam, vecs, eq9 = self.poles(St, grad=True)
         sig = self.sigma * margin
         scale = max(self.sigma, 1.0)
         rho = self.max_pole / margin
@@ -271,12 +286,13 @@ class _Problem:
         pen = float(np.sum(h1**2 + h2**2 + h3**2))
         if not grad:
             return pen, lam, None
-        # d pen / d lambda as a real gradient over (Re, Im)
+        if pen == 0.0:
+            return pen, lam, np.zeros_like(St)
+        # d pen / d lambda as a real gradient over (Re, Im): d pen = Re(sum (ga - i gb) dlambda)
         a, b = lam.real, lam.imag
         ga = 2 * h1 / scale + 2 * h2 / rho * a / absl + 2 * h3 * b * b / absl**3
         gb = 2 * h2 / rho * b / absl - 2 * h3 * a * b / absl**3
-        dP = np.einsum("k,kij->ij", ga, dlam.real) + np.einsum("k,kij->ij", gb, dlam.imag)
-        return pen, lam, dP
+        return pen, lam, self.pole_sensitivity(St, ga - 1j * gb, vecs, eq9)
 
     def transient(self, St, grad=False):
         """Mean square of the start-up transient of the outputs' error over the run, relative.
@@ -298,9 +314,6 @@ class _Problem:
         zt = np.linalg.solve(A, rhs[..., None])[..., 0]
         x0 = self.c0 + np.real(np.einsum("hij,hj->i", self.L0, zt))
         GA, T, lu, X, Y = self._eq9(St)
-        _, Mau, _ = self.part.M
-        _, Cau, _ = self.part.C
-        _, Kau, _ = self.part.K
         A9b = np.hstack([X, Y])
         m = 2 * nu + 2 * n
         Ac = np.zeros((m, m))
@@ -321,12 +334,7 @@ class _Problem:
         P = sla.solve_continuous_lyapunov(Ac, -np.outer(x0, x0))
         GAc = 2.0 * Wg @ P
         GA9 = GAc[nu : 2 * nu, : 2 * nu] + (self.BpBinv @ self.Pm).T @ GAc[2 * nu :, : 2 * nu]
-        Hx = sla.lu_solve(lu, GA9[:, :nu], trans=1, check_finite=False)
-        Hy = sla.lu_solve(lu, GA9[:, nu:], trans=1, check_finite=False)
-        Tbar = Mau @ Hx @ X.T + Kau @ Hx + Mau @ Hy @ Y.T + Cau @ Hy
-        Ubar = np.linalg.solve(GA.T, Tbar)
-        QA, QU = self.part.Q[:, :na], self.part.Q[:, na:]
-        dD = Ubar @ QU.T - Ubar @ T.T @ QA.T
+        dD = self._backprop_eq9(St, GA9, (GA, T, lu, X, Y))
         # through x0 = c0 + Re sum_k L_k z~_k, z~_k = A_k^-1 [0; E_k]
         g = 2.0 * Wg @ x0
         mu = np.linalg.solve(np.conj(np.transpose(A, (0, 2, 1))), np.einsum("hji,j->hi", self.L0.conj(), g)[..., None])[..., 0]
