@@ -34,6 +34,13 @@ def long_solve(long_design):
     return solve(long_design)
 
 
+@pytest.fixture(scope="session")
+def paper_study(paper_design):
+    from workbench.solver.study import run_study
+
+    return run_study(paper_design)
+
+
 def min_phase_design(design, **sim):
     """The paper's feeder with the actuator strokes s_i as outputs: relative degree 2, minimum phase."""
     from dataclasses import replace

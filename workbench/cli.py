@@ -150,6 +150,11 @@ def print_solve(doc, res) -> None:
         print(f"  {lab:6s}      {v['rms']:10.4g}   {v['max']:10.4g}   {tag}")
     s = m.summary
     print(f"max e_eta {s['max_e_eta']:.4g} m, max e_yni {s['max_e_yni']:.4g} m, max e_phi {s['max_e_phi']:.4g} deg, max e_yt {s['max_e_yt']:.4g} m")
+    if res.floor is not None and res.floor.zeros.size:
+        fl = res.floor
+        zs = ", ".join(f"{_fmt_pole(z)} (alignment {a:.3g})" for z, a in zip(fl.zeros, fl.alignment))
+        print(f"non-minimum-phase floor: e_eta RMS over the run >= {fl.rms:.4g} m for any causal forces from rest "
+              f"(right-half-plane zeros {zs}); this run {s['rms_e_eta']:.4g} m")
     if res.steady:
         print(f"steady state ({res.method}): non-uniformity RMS {res.steady['nonuniformity_rms']:.4g} m over the coordinates of interest")
     for row in res.steady.get("tradeoff", []):

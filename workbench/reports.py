@@ -86,6 +86,10 @@ def solve_report(res) -> dict:
         doc["forces"] = {k: dict(v) for k, v in m.forces.items()}
         doc["average_force_rms"] = m.average_force_rms
         doc["last_period"] = res.last_period
+    if res.floor is not None:
+        doc["nmp_floor"] = res.floor.as_dict()
+        if m is not None:
+            doc["nmp_floor"]["achieved_rms"] = m.summary["rms_e_eta"]
     doc["timings"] = {k: float(v) for k, v in res.timings.items()}
     return doc
 

@@ -6,12 +6,12 @@ import numpy as np
 import pytest
 
 from workbench.cli import dsm_report, main, solve_report
-from workbench.solver.study import run_study
+from workbench.solver.study import PAPER_TABLE2, run_study
 
 
 @pytest.fixture(scope="module")
-def study(paper_design):
-    return run_study(paper_design)
+def study(paper_study):
+    return paper_study
 
 
 def test_study_runs_both_designs_and_tabulates(study):
@@ -20,7 +20,7 @@ def test_study_runs_both_designs_and_tabulates(study):
     for k in ("max_e_yt", "max_e_eta", "max_e_yni", "max_e_phi", "rms_y2", "rms_y4", "rms_xt", "max_y1", "rms_y3", "rms_f1", "avg_rms_f"):
         assert k in keys
     for r in study.table2:
-        assert r["paper_original"] is not None
+        assert (r["paper_original"] is not None) == (r["key"] in PAPER_TABLE2)
         assert r["variation_pct"] == pytest.approx(100 * (r["modified"] - r["original"]) / abs(r["original"]))
     t1 = {r["name"]: r for r in study.table1}
     assert t1["ma1"]["original"] == 23.0 and t1["ma1"]["lower"] == 18.0 and t1["kx"]["upper"] == 7.2e5

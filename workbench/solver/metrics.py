@@ -6,6 +6,9 @@ instant e_eta(t) is the RMS over the imposed outputs, e_yni(t) over the vertical
 displacements that are not imposed, e_phi(t) over all nodal rotations [deg], e_yt(t) over all
 vertical tray displacements; Table 2 reports their maxima.  Forces: RMS and MAX (of |f|) per
 actuator and the average RMS.  ``variation`` gives the percent change of a modified design.
+Beside the paper's figures: ``rms_e_eta`` (the run RMS of e_eta(t), comparable with the
+non-minimum-phase floor of ``limits``) and, given the period, the maxima of the histories
+over the last simulated period (``last_max_*``: the running feeder, free of the start-up).
 """
 
 from __future__ import annotations
@@ -45,8 +48,9 @@ class Metrics:
     average_force_rms: float
 
 
-def tracking_metrics(t, z, labels_all, desired, outputs, interest, f, force_names) -> Metrics:
-    """Metrics of the motion ``z`` [len(t) x N] against ``desired[label]`` (arrays over t)."""
+def tracking_metrics(t, z, labels_all, desired, outputs, interest, f, force_names, period: float | None = None) -> Metrics:
+    """Metrics of the motion ``z`` [len(t) x N] against ``desired[label]`` (arrays over t);
+    with ``period`` also the histories' maxima over the last period."""
     idx = {lab: i for i, lab in enumerate(labels_all)}
     labels = tuple(dict.fromkeys(list(outputs) + list(interest)))
     tray_y = [lab for lab in labels_all if lab.startswith("y")]
@@ -73,6 +77,11 @@ def tracking_metrics(t, z, labels_all, desired, outputs, interest, f, force_name
         "e_yt": group_rms(tray_y),
     }
     summary = {f"max_{k}": float(v.max()) for k, v in histories.items()}
+    summary["rms_e_eta"] = float(rms(histories["e_eta"]))
+    t = np.asarray(t)
+    if period is not None and t[-1] - t[0] >= period:
+        last = t >= t[-1] - period + 1e-12
+        summary.update({f"last_max_{k}": float(v[last].max()) for k, v in histories.items()})
     f = np.asarray(f, float)
     forces = {n: {"rms": float(rms(f[:, i])), "max": float(np.max(np.abs(f[:, i])))} for i, n in enumerate(force_names)}
     avg = float(np.mean([v["rms"] for v in forces.values()]))

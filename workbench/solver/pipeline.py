@@ -21,6 +21,7 @@ from .assembly import MechanicalSystem, assemble
 from .design import FeederDesign
 from .frequency import causal_chain, harmonic_s
 from .internal import internal_dynamics, transmission_zeros
+from .limits import NMPFloor, nmp_floor
 from .inversion import Inversion, causal_inversion
 from .metrics import Metrics, tracking_metrics
 from .partition import OutputMap, Partition, SingularOutputError, output_map, partition
@@ -61,6 +62,7 @@ class SolveResult:
     method: str = "causal"
     steady: dict = field(default_factory=dict)
     harmonic_forces: object = None
+    floor: NMPFloor | None = None
 
 
 def rk4_stable(A: np.ndarray, h: float) -> tuple[bool, float]:
@@ -178,7 +180,8 @@ def solve(design: FeederDesign, *, method: str = "causal", integrator: str | Non
     dz, _, _ = ref.desired(labels, t)
     desired = {lab: dz[i] for i, lab in enumerate(labels)}
     res.desired = desired
-    res.metrics = tracking_metrics(t, simres.z, system.labels, desired, design.outputs, design.interest, inv.f, system.forces)
+    res.metrics = tracking_metrics(t, simres.z, system.labels, desired, design.outputs, design.interest, inv.f, system.forces, ref.period)
+    res.floor = design_floor(system, design)
     res.last_period = last_period_check(res, ref)
     chain = causal_chain(system, part, actual, redefinition.internal, redefinition.fictitious_map,
                          harmonic_s(ref.omega, redefinition.orders), ref.phasors(design.outputs, redefinition.orders))
@@ -188,6 +191,12 @@ def solve(design: FeederDesign, *, method: str = "causal", integrator: str | Non
     res.success = True
     res.message = redefinition.message
     return res
+
+
+def design_floor(system: MechanicalSystem, design: FeederDesign) -> NMPFloor:
+    """The non-minimum-phase floor (``limits``) of the design's outputs over its run."""
+    ref = Reference(design.reference)
+    return nmp_floor(system, design.outputs, ref.gains(design.outputs), lambda t: ref.shape(t)[0], ref.period, design.simulation.duration)
 
 
 def last_period_check(res: SolveResult, ref: Reference, orders=None, predicted_error=None) -> dict:
@@ -282,7 +291,8 @@ def solve_yardstick(design: FeederDesign, method: str, *, integrator: str | None
     labels = tuple(dict.fromkeys(list(design.outputs) + list(design.interest) + [lab for lab in system.labels if lab[0] in "yp"]))
     dz, _, _ = ref.desired(labels, t)
     res.desired = {lab: dz[i] for i, lab in enumerate(labels)}
-    res.metrics = tracking_metrics(t, res.simulation.z, system.labels, res.desired, design.outputs, design.interest, f, system.forces)
+    res.metrics = tracking_metrics(t, res.simulation.z, system.labels, res.desired, design.outputs, design.interest, f, system.forces, ref.period)
+    res.floor = design_floor(system, design)
     E = ref.phasors(design.outputs, hf.orders)
     res.last_period = last_period_check(res, ref, hf.orders, E - hf.z @ system.selection(design.outputs).T)
     res.steady = steady_state_figures(system, design, hf.orders, hf.z)

@@ -114,6 +114,15 @@ def _rows(res: SolveResult):
     for kind in ("rms", "max"):
         out += [(f"{kind}_{f}", f"{f} {kind.upper()}", "N", v[kind]) for f, v in m.forces.items()]
     out.append(("avg_rms_f", "average force RMS", "N", m.average_force_rms))
+    # beside the paper: the running feeder (last period, free of the start-up) and the
+    # imposed outputs against the least error any causal forces from rest can leave
+    for key, label in (("e_yt", "max e_yt RMS, last period"), ("e_yni", "max e_yni RMS, last period"),
+                       ("e_phi", "max e_phi RMS, last period")):
+        if f"last_max_{key}" in m.summary:
+            out.append((f"last_max_{key}", label, "deg" if key == "e_phi" else "m", m.summary[f"last_max_{key}"]))
+    out.append(("rms_e_eta", "e_eta RMS over the run", "m", m.summary["rms_e_eta"]))
+    if res.floor is not None:
+        out.append(("floor_e_eta", "e_eta RMS floor (RHP zero)", "m", res.floor.rms))
     return out
 
 

@@ -1,0 +1,119 @@
+"""The non-minimum-phase floor: analytic transform, a finite-horizon least-squares inverse, the feeder."""
+
+import numpy as np
+import pytest
+import scipy.linalg as sla
+from numpy.testing import assert_allclose
+
+from workbench.solver import assemble
+from workbench.solver.limits import laplace_of_periodic, zero_directions
+from workbench.solver.pipeline import design_floor
+
+
+def test_laplace_of_a_periodic_shape_matches_the_closed_form():
+    w = 2 * np.pi * 35.0
+    s = np.array([3.0, 76.9, 120.0 + 40.0j])
+    H = laplace_of_periodic(lambda t: 0.5 * (1 - np.cos(w * t)), 2 * np.pi / w, s)
+    exact = 0.5 / s - 0.5 * s / (s * s + w * w)
+    assert_allclose(H, exact, rtol=1e-9)
+
+
+def _siso():
+    """G(s) = (2 - s) / ((s + 1)(s + 3)): one right-half-plane zero at s = 2."""
+    A = np.array([[0.0, 1.0], [-3.0, -4.0]])
+    B = np.array([[0.0], [1.0]])
+    C = np.array([[2.0, -1.0]])
+    return A, B, C
+
+
+def test_zero_and_direction_of_an_analytic_system():
+    z, W = zero_directions(*_siso())
+    assert_allclose(z, [2.0], rtol=1e-10)
+    assert_allclose(np.abs(W), [[1.0]])
+
+
+def _best_bounded_causal_error_energy(A, B, C, w, dt, t1):
+    """Brute force, independent of the interpolation argument: the least error energy over
+    piecewise-constant inputs that are free on [0, t1] and then continue as the exact periodic
+    inverse (so they stay bounded; a finite window alone would let an exponentially growing
+    input track exactly).  The error after t1 is the decay of the state mismatch, counted
+    with the observability Gramian.  Exact ZOH discretization, error sampled every dt."""
+    n = A.shape[0]
+    Ad = sla.expm(A * dt)
+    Bd = np.linalg.solve(A, (Ad - np.eye(n)) @ B)
+    N = int(round(t1 / dt))
+    k = np.arange(1, N + 1)
+    y_des = 0.5 * (1 - np.cos(w * k * dt))
+    # periodic steady state of the discrete model for y_des = 1/2 - Re(e^{jwt})/2
+    x_ss = np.zeros(n, complex)
+    for amp, om in ((0.5, 0.0), (-0.5, w)):
+        zk = np.exp(1j * om * dt)
+        X = np.linalg.solve(zk * np.eye(n) - Ad, Bd[:, 0])  # state per unit input phasor
+        U = amp / (C @ X)[0]
+        x_ss = x_ss + U * X * np.exp(1j * om * N * dt)
+    x_ss = x_ss.real
+    # x_k = sum_j Ad^(k-1-j) Bd u_j
+    P = np.empty((N, n))  # Ad^m Bd
+    x = Bd[:, 0].copy()
+    for m in range(N):
+        P[m] = x
+        x = Ad @ x
+    h = P @ C[0]
+    T = sla.toeplitz(h, np.zeros(N))  # y_k = sum_{j<k} h[k-1-j] u_j
+    Phi = P[::-1].T  # x_N = Phi u
+    Wd = sla.solve_discrete_lyapunov(Ad.T, C.T @ C)
+    L = np.linalg.cholesky(Wd - C.T @ C + 1e-300 * np.eye(n)).T
+    Mx = np.vstack([T, L @ Phi])
+    rhs = np.concatenate([y_des, L @ x_ss])
+    u, *_ = np.linalg.lstsq(Mx, rhs, rcond=None)
+    r = rhs - Mx @ u
+    return float(r @ r * dt)
+
+
+def test_floor_equals_the_best_bounded_causal_inverse_found_by_least_squares():
+    """For y_des = (1 - cos wt)/2 on G = (2 - s)/((s+1)(s+3)) the floor is 2 z0 |H(z0)|^2;
+    a brute-force least-squares inverse approaches it from above as the step shrinks."""
+    A, B, C = _siso()
+    w = 2 * np.pi * 0.5
+    z0 = 2.0
+    H = laplace_of_periodic(lambda t: 0.5 * (1 - np.cos(w * t)), 2 * np.pi / w, np.array([z0]))[0]
+    floor = 2 * z0 * abs(H) ** 2
+    got = [_best_bounded_causal_error_energy(A, B, C, w, dt, 6.0) for dt in (0.01, 0.005)]
+    assert floor < got[1] < got[0] < floor * 1.03, (got, floor)
+    # the excess is first order in the step: Richardson's extrapolation lands on the floor
+    assert 2 * got[1] - got[0] == pytest.approx(floor, rel=1e-3)
+
+
+def test_feeder_zero_is_the_unstable_internal_pole_and_its_direction_is_a_left_null_vector(paper_solve):
+    r = paper_solve
+    fl = r.floor
+    rhp = r.redefinition.exact_poles[r.redefinition.exact_poles.real > 0]
+    assert_allclose(np.sort(fl.zeros.real), np.sort(rhp.real), rtol=1e-6)
+    A, B = r.system.state_space()
+    S = r.system.selection(r.design.outputs)
+    C = np.hstack([S, np.zeros_like(S)])
+    G = C @ np.linalg.solve(fl.zeros[0] * np.eye(A.shape[0]) - A, B)
+    assert np.linalg.norm(fl.directions[:, 0].conj() @ G) <= 1e-8 * np.linalg.norm(G)
+
+
+@pytest.mark.parametrize("which", ["original", "modified"])
+def test_no_causal_run_beats_the_floor(paper_study, which):
+    """The floor is a lower bound: the simulated run of either design stays above it."""
+    r = getattr(paper_study, which)
+    assert r.success
+    assert r.floor.rms > 0
+    assert r.metrics.summary["rms_e_eta"] >= r.floor.rms
+    # and recomputed from the design alone it is the same figure
+    assert design_floor(assemble(r.design), r.design).rms == pytest.approx(r.floor.rms, rel=1e-12)
+
+
+def test_stiffer_horizontal_support_turns_the_zero_towards_the_desired_motion(paper_design):
+    """The paper's modification (k_x up 4x) raises the floor: the zero's output direction
+    aligns with the desired motion, so the imposed outputs of the modified design cannot be
+    tracked from rest as well as the original's (see the study's imposed rows)."""
+    p = [v.paper or 0.0 for v in paper_design.dsm.variables]
+    mod = paper_design.with_modification(p)
+    f0 = design_floor(assemble(paper_design), paper_design)
+    f1 = design_floor(assemble(mod), mod)
+    assert f1.alignment[0] > 5 * f0.alignment[0]
+    assert f1.rms > 5 * f0.rms

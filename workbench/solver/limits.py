@@ -1,0 +1,122 @@
+"""The non-minimum-phase floor: the least imposed-output error any causal forces from rest leave.
+
+A right-half-plane transmission zero z_j of the outputs eta = S z (the unstable pole of the
+exact internal dynamics, Eq. 7) with output direction w_j (w_j^H [C (z_j I - A)^-1 B] = 0)
+forces, for every input that starts at t = 0 from rest and stays bounded (a feeder's drive
+runs on; over a finite window an input growing like exp(z_j t) could track exactly), the
+interpolation condition w_j^H Eta(z_j) = 0 on the Laplace transform of the achieved outputs.  The error
+e = eta_des - eta therefore satisfies
+
+    integral_0^inf w_j^H e(t) exp(-z_j t) dt = w_j^H Eta_des(z_j) = c_j    for every j,
+
+and the least error energy compatible with these conditions is c^H G^-1 c with the Gram matrix
+G_ji = w_j^H w_i / (z_j + conj(z_i)) of the functions w_j exp(-conj(z_j) t) (the minimal-norm
+solution of the linear constraints).  No choice of fictitious output (Eqs. 8-9), nor any other
+causal open-loop forces, gets below it; a stable non-causal (pre-actuated) inverse does.
+The floor's size tells how much the outputs of a design "see" its zero: it falls to zero when
+the zero's output direction is orthogonal to the desired motion.
+
+For the reference's outputs eta_des = g h(t) (SPEC §2), Eta_des(s) = g H(s) with
+H(s) = H_T(s) / (1 - exp(-s T)) and H_T the transform of one period.  The floor is reported
+as the RMS over the run of e_eta(t) (RMS over the imposed outputs at each instant, SPEC §4).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg as sla
+
+from .assembly import MechanicalSystem
+from .internal import _time_scale
+
+__all__ = ["NMPFloor", "laplace_of_periodic", "nmp_floor", "zero_directions"]
+
+
+@dataclass(frozen=True)
+class NMPFloor:
+    """``zeros`` the right-half-plane zeros, ``directions`` their unit output directions
+    (columns), ``alignment`` |w_j^H g| / |g|, ``energy`` the least error energy [m^2 s] and
+    ``rms`` the floor on the run RMS of e_eta(t) [m] over ``duration``."""
+
+    zeros: np.ndarray
+    directions: np.ndarray
+    alignment: np.ndarray
+    energy: float
+    rms: float
+    duration: float
+    labels: tuple
+
+    def as_dict(self) -> dict:
+        return {
+            "zeros": [[float(z.real), float(z.imag)] for z in self.zeros],
+            "alignment": [float(a) for a in self.alignment],
+            "energy": self.energy,
+            "rms": self.rms,
+            "duration": self.duration,
+            "outputs": list(self.labels),
+        }
+
+
+def zero_directions(A, B, C, *, scale: float = 1.0, tol: float = 1e-9):
+    """Finite zeros of (A, B, C) with non-negative real part and their unit output directions.
+
+    Left null vectors [xi; w] of the Rosenbrock pencil [[A - z I, B], [C, 0]]; the pencil is
+    solved in time units of 1/``scale`` for conditioning.
+    """
+    n, m = B.shape
+    p = C.shape[0]
+    P = np.block([[A / scale, B], [C, np.zeros((p, m))]])
+    E = np.zeros_like(P)
+    E[:n, :n] = np.eye(n)
+    lam, vl = sla.eig(P, E, left=True, right=False)
+    fin = np.isfinite(lam) & (np.abs(lam) < 1e12)
+    lam = np.where(fin, lam, 0.0) * scale
+    keep = np.flatnonzero(fin & (lam.real > tol * max(1.0, scale)))
+    zeros, dirs = [], []
+    for i in keep:
+        w = vl[n:, i]
+        nw = np.linalg.norm(w)
+        if nw == 0:
+            continue
+        # a left null vector: [xi^H, w^H] P = z [xi^H, 0] E  (scipy: vl^H P = lam vl^H E)
+        zeros.append(lam[i])
+        dirs.append(w / nw)
+    if not zeros:
+        return np.zeros(0, complex), np.zeros((p, 0), complex)
+    return np.array(zeros), np.stack(dirs, axis=1)
+
+
+def laplace_of_periodic(h, period: float, s: np.ndarray, points: int = 20001) -> np.ndarray:
+    """H(s) = integral_0^inf h(t) e^{-st} dt for a T-periodic h that starts at t = 0 (Re s > 0).
+
+    One period by the composite Simpson rule on ``points`` samples, then the geometric sum
+    1 / (1 - e^{-sT}) over all periods.
+    """
+    s = np.atleast_1d(np.asarray(s, complex))
+    t = np.linspace(0.0, period, points)
+    ht = np.asarray(h(t), float)
+    w = np.ones(points)
+    w[1:-1:2], w[2:-1:2] = 4.0, 2.0
+    w *= (t[1] - t[0]) / 3.0
+    one = np.exp(-np.multiply.outer(s, t)) @ (w * ht)
+    return one / (1.0 - np.exp(-s * period))
+
+
+def nmp_floor(system: MechanicalSystem, outputs, gains, shape, period: float, duration: float) -> NMPFloor:
+    """The floor for outputs ``outputs`` that should move as ``gains * shape(t)``, period ``period``."""
+    A, B = system.state_space()
+    S = system.selection(tuple(outputs))
+    C = np.hstack([S, np.zeros_like(S)])
+    z, W = zero_directions(A, B, C, scale=_time_scale(system.M, system.K))
+    g = np.asarray(gains, float)
+    if z.size == 0:
+        return NMPFloor(z, W, np.zeros(0), 0.0, 0.0, float(duration), tuple(outputs))
+    c = (W.conj().T @ g) * laplace_of_periodic(shape, period, z)
+    G = (W.conj().T @ W) / (z[:, None] + z.conj()[None, :])  # G_ji = w_j^H w_i / (z_j + conj z_i)
+    energy = float(np.real(c.conj() @ np.linalg.solve(G, c)))
+    energy = max(energy, 0.0)
+    rms = float(np.sqrt(energy / (duration * len(g))))
+    align = np.abs(W.conj().T @ g) / max(np.linalg.norm(g), 1e-300)
+    return NMPFloor(z, W, align, energy, rms, float(duration), tuple(outputs))
