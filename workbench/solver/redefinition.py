@@ -211,9 +211,9 @@ class _Problem:
         _, Cau, Cuu = self.part.C
         _, Kau, Kuu = self.part.K
         lu = sla.lu_factor(Muu - Mau.T @ T, check_finite=False)
-        X = -sla.lu_solve(lu, Kuu - Kau.T @ T, check_finite=False)
-        Y = -sla.lu_solve(lu, Cuu - Cau.T @ T, check_finite=False)
-        return GA, T, lu, X, Y
+        nu = Muu.shape[0]
+        XY = -sla.lu_solve(lu, np.hstack([Kuu - Kau.T @ T, Cuu - Cau.T @ T]), check_finite=False)
+        return GA, T, lu, XY[:, :nu], XY[:, nu:]
 
     def _backprop_eq9(self, St, GA9, eq9=None):
         """dphi/dD for a scalar phi of Eq. 9's state matrix, given G = dphi/d[X, Y] (nu x 2 nu).
@@ -227,8 +227,8 @@ class _Problem:
         _, Mau, _ = self.part.M
         _, Cau, _ = self.part.C
         _, Kau, _ = self.part.K
-        Hx = sla.lu_solve(lu, GA9[:, :nu], trans=1, check_finite=False)
-        Hy = sla.lu_solve(lu, GA9[:, nu:], trans=1, check_finite=False)
+        H = sla.lu_solve(lu, GA9, trans=1, check_finite=False)
+        Hx, Hy = H[:, :nu], H[:, nu:]
         Tbar = Mau @ Hx @ X.T + Kau @ Hx + Mau @ Hy @ Y.T + Cau @ Hy
         Ubar = np.linalg.solve(GA.T, Tbar)
         QA, QU = self.part.Q[:, :na], self.part.Q[:, na:]
