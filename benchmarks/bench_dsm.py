@@ -27,13 +27,22 @@ def main():
     d = load_model(ROOT / "models" / "paper-feeder.toml")
     best = min(structural_modification(d).seconds for _ in range(args.repeat))
     print(f"DSM (homotopy, {d.dsm.homotopy_steps} steps): {best * 1e3:.1f} ms best of {args.repeat} (target 0.5 s; paper 5.2 s)")
-    t = time.perf_counter()
-    st = run_study(d)
-    total = time.perf_counter() - t
+    runs = []
+    for _ in range(args.repeat):
+        t = time.perf_counter()
+        st = run_study(d)
+        runs.append((time.perf_counter() - t, st))
+    runs.sort(key=lambda r: r[0])
+    total, st = runs[0]
+    median = runs[len(runs) // 2][0]
     o, m = st.original.timings, st.modified.timings
-    print(f"whole study: {total:.2f} s (target 1.5 s): DSM {st.dsm.seconds:.3f} s, "
+    print(f"whole study: {total:.2f} s best, {median:.2f} s median of {args.repeat} (target 1.5 s; the modified design in a forked "
+          f"process beside the original): DSM {st.dsm.seconds:.3f} s, "
           f"original redefinition {o['redefinition_s']:.2f} s + chain {o['inversion_s'] + o['simulation_s']:.3f} s, "
           f"modified redefinition {m['redefinition_s']:.2f} s + chain {m['inversion_s'] + m['simulation_s']:.3f} s")
+    t = time.perf_counter()
+    run_study(d, parallel=False)
+    print(f"whole study, sequential: {time.perf_counter() - t:.2f} s")
 
 
 if __name__ == "__main__":

@@ -29,11 +29,33 @@ def test_study_runs_both_designs_and_tabulates(study):
 
 
 def test_modification_makes_the_tray_more_uniform(study):
-    """The rows our modified design improves, as measured (see the issue note for the rest)."""
+    """The rows our modified design improves, as measured (see the issue note for the rest).
+
+    In steady running (the last period) the modification meets the issue's figures
+    (-40 % e_yt, -40 % e_yni, -35 % e_phi); over the whole run from rest the maxima fall at
+    the modified tray's start-up, which varies with the redefinition found (-36 to -50 %
+    on e_yt), so the whole-run rows are held to less.
+    """
     rows = {r["key"]: r for r in study.table2}
-    for k in ("max_e_yt", "max_e_yni", "max_e_phi", "rms_y1", "rms_y5", "max_y1", "max_y5"):
+    assert rows["last_max_e_yt"]["variation_pct"] <= -40
+    assert rows["last_max_e_yni"]["variation_pct"] <= -40
+    assert rows["last_max_e_phi"]["variation_pct"] <= -35
+    for k in ("max_e_yt", "max_e_yni", "max_e_phi", "rms_y1", "rms_y5", "max_y1", "max_y5", "max_y3"):
         assert rows[k]["modified"] < rows[k]["original"], k
     assert rows["max_e_yni"]["variation_pct"] < -30 and rows["max_e_yt"]["variation_pct"] < -30
+    # the steady-state non-uniformity over the coordinates of interest falls too
+    d = {r["design"]: r for r in study.distance if r["method"] == "causal"}
+    assert d["modified"]["nonuniformity_rms"] < 0.7 * d["original"]["nonuniformity_rms"]
+
+
+def test_the_imposed_rows_worsen_because_the_modification_raises_the_floor(study):
+    """Why the imposed rows do not improve as the paper's do: k_x at its upper bound turns the
+    RHP zero towards the desired motion, so the least imposed error any causal forces from
+    rest leave grows several times; the causal run stays within a few times its floor."""
+    rows = {r["key"]: r for r in study.table2}
+    assert rows["floor_e_eta"]["modified"] > 5 * rows["floor_e_eta"]["original"]
+    for which in ("original", "modified"):
+        assert rows["floor_e_eta"][which] <= rows["rms_e_eta"][which] <= 10 * rows["floor_e_eta"][which], which
 
 
 def test_study_document_follows_spec(study, paper_design):
@@ -56,3 +78,14 @@ def test_cli_dsm(tmp_path, capsys):
     assert "Table 1" in text and "homotopy step 10" in text
     doc = json.loads(out.read_text())
     assert doc["dsm"]["cost_final"] <= doc["dsm"]["cost_at_paper_values"]
+
+
+def test_parallel_study_gives_the_sequential_numbers(study, paper_design):
+    """The modified design solved in a forked process: the same figures as in this one."""
+    seq = run_study(paper_design, parallel=False)
+    a = {r["key"]: (r["original"], r["modified"]) for r in study.table2}
+    b = {r["key"]: (r["original"], r["modified"]) for r in seq.table2}
+    assert a.keys() == b.keys()
+    for k in a:
+        assert a[k] == pytest.approx(b[k], rel=1e-12, abs=0.0), k
+    np.testing.assert_array_equal(study.modified.inversion.f, seq.modified.inversion.f)

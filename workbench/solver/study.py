@@ -8,6 +8,7 @@ own figures stand beside ours.
 
 from __future__ import annotations
 
+import os
 import time
 from dataclasses import dataclass
 
@@ -176,22 +177,50 @@ def distance_rows(results: dict, limits: dict) -> list:
     return rows
 
 
-def run_study(design: FeederDesign, *, callback=None, methods=("causal",)) -> StudyResult:
+def _modified_half(design: FeederDesign):
+    """The modified design's inversion and uniformity limit (run in a forked process)."""
+    return solve(design), limit_nonuniformity(design)
+
+
+def _fork_pool():
+    """A one-process pool by fork (cheap: the solver is already imported), or None where
+    fork is unavailable (the study then runs sequentially)."""
+    import multiprocessing as mp
+    from concurrent.futures import ProcessPoolExecutor
+
+    if "fork" not in mp.get_all_start_methods() or (os.cpu_count() or 1) < 2:
+        return None
+    return ProcessPoolExecutor(1, mp_context=mp.get_context("fork"))
+
+
+def run_study(design: FeederDesign, *, callback=None, methods=("causal",), parallel: bool = True) -> StudyResult:
     """DSM, then the causal inverse dynamics of the original and the modified design, and
-    the yardstick ``methods`` ("periodic", "uniform") beside it."""
+    the yardstick ``methods`` ("periodic", "uniform") beside it.
+
+    The two designs are independent once the DSM is done: with ``parallel`` the modified one
+    is solved in a forked process while this one solves the original (same code, same
+    inputs, so the same numbers as the sequential run; a test checks it).
+    """
     bad = set(methods) - {"causal", "periodic", "uniform"}
     if bad:
         raise DesignError("study.methods", f"unknown method(s) {', '.join(sorted(bad))}: use causal, periodic, uniform")
     t0 = time.perf_counter()
     dsm = structural_modification(design, callback=callback)
-    original = solve(design)
-    # the modified design is near the original: its fictitious output seeds the redefinition
-    warm = original.redefinition.S_tilde if original.success else None
-    modified = solve(dsm.design, warm_start=warm)
+    pool = _fork_pool() if parallel else None
+    if pool is not None:
+        with pool:
+            half = pool.submit(_modified_half, dsm.design)
+            original = solve(design)
+            limit_o = limit_nonuniformity(design)
+            modified, limit_m = half.result()
+    else:
+        original = solve(design)
+        limit_o = limit_nonuniformity(design)
+        modified, limit_m = _modified_half(dsm.design)
     t1 = table1(design, dsm)
     t2 = table2(original, modified, paper=design.name == "paper-feeder") if original.success and modified.success else []
     others = {m: (solve(design, method=m), solve(dsm.design, method=m)) for m in methods if m != "causal"}
-    limits = {"original": limit_nonuniformity(design), "modified": limit_nonuniformity(dsm.design)}
+    limits = {"original": limit_o, "modified": limit_m}
     distance = distance_rows({"causal": (original, modified), **others}, limits)
     return StudyResult(dsm=dsm, original=original, modified=modified, table1=t1, table2=t2, seconds=time.perf_counter() - t0,
                        methods=tuple(dict.fromkeys(("causal", *methods))), others=others, distance=distance)
