@@ -36,6 +36,17 @@ def test_outputs_are_read_only(runner):
         runner.status = "done"
 
 
+def test_a_study_runs_in_the_worker_with_its_forked_helper_and_leaves_no_process(runner):
+    """The study solves the modified design in a helper forked from the (daemon) worker."""
+    runner.start(TEXT, "study")
+    assert runner.wait(120) == "done", runner.message
+    status, message, timings, summary, arrays = runner.result
+    assert status == "ok" and summary["table2"] and summary["modified"]["success"]
+    pid = runner.worker_pid
+    children = open(f"/proc/{pid}/task/{pid}/children").read().split()
+    assert children == []
+
+
 def test_a_second_start_while_running_is_refused_and_cancel_works(runner):
     runner.start(TEXT, "study")
     with pytest.raises(RuntimeError, match="already running"):
