@@ -25,7 +25,10 @@ def test_solve_document_has_the_spec_keys(paper_solve):
     assert sum(1 for re, im in idyn["exact_poles"] if re > 0) == 1
     assert set(doc["errors"]) >= {"y1", "y2", "y3", "y4", "y5", "xt", "phi1", "phi5"}
     assert set(doc["errors"]["y2"]) == {"rms", "max"}
-    assert set(doc["summary"]) == {"max_e_eta", "max_e_yni", "max_e_phi", "max_e_yt"}
+    main4 = {"max_e_eta", "max_e_yni", "max_e_phi", "max_e_yt"}
+    assert set(doc["summary"]) == main4 | {"rms_e_eta"} | {"last_" + k for k in main4}
+    fl = doc["nmp_floor"]
+    assert fl["zeros"][0][0] > 0 and fl["rms"] <= fl["achieved_rms"] == doc["summary"]["rms_e_eta"]
     assert set(doc["forces"]) == {"f1", "f2", "f3"}
     assert {"inversion_s", "simulation_s"} <= set(doc["timings"])
     # rotations are reported in degrees
