@@ -78,3 +78,21 @@ def test_cli_solve_yardstick_methods(tmp_path, capsys):
     doc = json.loads(out.read_text())
     assert doc["method"] == "uniform" and doc["harmonic_forces"]["harmonics"] > 100
     assert "internal_dynamics" not in doc and doc["steady_state"]["nonuniformity_rms"] > 0
+
+
+def test_cli_dsm_floor_ratio_is_checked_and_recorded(tmp_path, capsys):
+    model = str(ROOT / "models" / "paper-feeder.toml")
+    assert main(["dsm", model, "--max-floor-ratio", "0.5"]) == 2
+    assert "dsm.max_floor_ratio: must be at least 1" in capsys.readouterr().err
+    js = tmp_path / "dsm.json"
+    assert main(["dsm", model, "--max-floor-ratio", "3", "--json", str(js), "--sessions-root", str(tmp_path), "--session", "f3"]) == 0
+    out = capsys.readouterr().out
+    assert "non-minimum-phase floor" in out and "bound x3" in out
+    f = json.loads(js.read_text())["dsm"]["comparison"]["floor"]
+    assert f["ratio"] <= 3 * (1 + 1e-6) < f["unconstrained_ratio"]
+    # the session keeps the setting, so a recomputation redoes the constrained DSM
+    from workbench.sessions import load_session, replay
+
+    sess = load_session(tmp_path / "f3")
+    assert sess.runs[-1].settings == {"max_floor_ratio": 3.0}
+    assert replay(sess, recompute=True)[-1]["differences"] == []

@@ -229,7 +229,7 @@ def print_table1(doc) -> None:
 def cmd_dsm(args) -> int:
     from .solver.dsm import structural_modification
 
-    design = load_model(args.model)
+    design = _with_floor_ratio(load_model(args.model), args)
 
     def progress(k, lam, cost, p):
         print(f"  homotopy step {k:2d}: lambda {lam:.2f}  cost {cost:.6g}")
@@ -239,18 +239,35 @@ def cmd_dsm(args) -> int:
     if design.name == "paper-feeder":
         doc["dsm"]["cost_at_paper_values"] = dsm.problem.best_unassigned(np.array([v.paper for v in design.dsm.variables]))[1]
     print_table1(doc)
-    if dsm.comparison:
-        c = dsm.comparison
+    c = dsm.comparison
+    if "uniformity_residual" in c:
         print("objective comparison (uniformity residual [m^2], Eq. 21 cost):")
         for k in ("p=0", "eq21", "uniformity"):
             print(f"  at the {k:10s} optimum: {c['uniformity_residual'][k]:.6g}   {c['eq21_cost'][k]:.6g}")
-        doc["dsm"]["comparison"] = c
+    if "floor" in c:
+        f = c["floor"]
+        print(f"non-minimum-phase floor: original {f['original']:.4g} m, modified {f['modified']:.4g} m (x{f['ratio']:.3g}; "
+              f"bound x{f['bound_ratio']:g}; unconstrained optimum x{f.get('unconstrained_ratio', f['ratio']):.3g})")
     if args.json:
         write_json_atomic(args.json, doc)
     from .runs import summarize_dsm
 
-    record_run(args, "dsm", lambda: summarize_dsm(design, dsm))
+    record_run(args, "dsm", lambda: summarize_dsm(design, dsm), _floor_setting(args))
     return 0
+
+
+def _with_floor_ratio(design, args):
+    """The design with ``--max-floor-ratio`` applied (validated like the model file's key)."""
+    if getattr(args, "max_floor_ratio", None) is None:
+        return design
+    from dataclasses import replace
+
+    return design.with_changes(dsm=replace(design.dsm, max_floor_ratio=args.max_floor_ratio))
+
+
+def _floor_setting(args) -> dict:
+    r = getattr(args, "max_floor_ratio", None)
+    return {} if r is None else {"max_floor_ratio": r}
 
 
 def print_table2(rows) -> None:
@@ -264,7 +281,7 @@ def print_table2(rows) -> None:
 def cmd_study(args) -> int:
     from .solver.study import run_study
 
-    design = load_model(args.model)
+    design = _with_floor_ratio(load_model(args.model), args)
     methods = tuple(m.strip() for m in args.methods.split(",") if m.strip())
     st = run_study(design, methods=methods)
     from .runs import summarize_study
@@ -284,7 +301,8 @@ def cmd_study(args) -> int:
         write_json_atomic(args.json, doc)
     from .runs import summarize_study
 
-    record_run(args, "study", lambda: summarize_study(design, st), {"methods": list(methods)} if methods != ("causal",) else {})
+    record_run(args, "study", lambda: summarize_study(design, st),
+               ({"methods": list(methods)} if methods != ("causal",) else {}) | _floor_setting(args))
     if not st.success:
         bad = st.original if not st.original.success else st.modified
         print(f"workbench study: error: {bad.message}", file=sys.stderr)
@@ -366,11 +384,13 @@ def build_parser() -> argparse.ArgumentParser:
     dm = sub.add_parser("dsm", help="dynamic structural modification by homotopy (Table 1)")
     dm.add_argument("model", help="model file (TOML)")
     dm.add_argument("--json", metavar="FILE", help="write the results as JSON (SPEC §7)")
+    dm.add_argument("--max-floor-ratio", type=float, metavar="R", help="keep the modified design's NMP floor within R x the original's (dsm.max_floor_ratio)")
     dm.set_defaults(func=cmd_dsm)
     sd = sub.add_parser("study", help="DSM, then original against modified through the inverse dynamics (Tables 1 and 2)")
     sd.add_argument("model", help="model file (TOML)")
     sd.add_argument("--json", metavar="FILE", help="write the results as JSON (SPEC §7)")
     sd.add_argument("--methods", default="causal", help="comma-separated: causal, periodic, uniform (default causal)")
+    sd.add_argument("--max-floor-ratio", type=float, metavar="R", help="keep the modified design's NMP floor within R x the original's (dsm.max_floor_ratio)")
     sd.set_defaults(func=cmd_study)
     for sp in (sv, dm, sd):
         sp.add_argument("--session", metavar="NAME", help="record this run in session NAME (created if new)")

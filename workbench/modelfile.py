@@ -88,7 +88,7 @@ SCHEMA = {
     },
     "simulation": {"duration": (NUM, False), "ts": (NUM, False), "integrator": (str, False), "hold": (str, False)},
     "dsm": {"omega": (list, False), "unassigned_bound": (NUM, False), "homotopy_steps": (int, False), "variables": (list, False),
-            "objective": (str, False)},
+            "objective": (str, False), "max_floor_ratio": (NUM, False)},
     "yardsticks": {"tolerance": (NUM, False), "ramp_periods": (NUM, False), "force_penalty": (NUM, False),
                    "force_rms_bound": (NUM, False), "rotation_length": (NUM, False)},
     "dsm.variables": {
@@ -470,6 +470,8 @@ def dumps_model(design: FeederDesign, samples_file: str | None = None) -> str:
     ds = design.dsm
     lines += ["", "[dsm]", f"omega = {_toml_value([float(w) for w in ds.omega])}", f"unassigned_bound = {_toml_value(float(ds.unassigned_bound))}",
               f"homotopy_steps = {ds.homotopy_steps}", f"objective = {_toml_value(ds.objective)}"]
+    if ds.max_floor_ratio is not None:
+        lines.append(f"max_floor_ratio = {_toml_value(float(ds.max_floor_ratio))}")
     for v in ds.variables:
         lines += ["", "[[dsm.variables]]", f"name = {_toml_value(v.name)}", f"kind = {_toml_value(v.kind)}"]
         if v.target is not None:

@@ -15,7 +15,7 @@ from .reports import dsm_report, solve_report
 
 __all__ = ["execute", "summarize_solve", "summarize_dsm", "summarize_study", "RUN_SETTINGS"]
 
-RUN_SETTINGS = {"solve": ("integrator", "method"), "dsm": (), "study": ("methods",)}
+RUN_SETTINGS = {"solve": ("integrator", "method"), "dsm": ("max_floor_ratio",), "study": ("methods", "max_floor_ratio")}
 
 
 def _series(prefix: str, res) -> dict:
@@ -71,6 +71,8 @@ def execute(design, kind: str, settings: dict | None = None, callback=None):
         if settings.get("integrator"):
             design = design.with_changes(simulation=replace(design.simulation, integrator=settings["integrator"]))
         return summarize_solve(solve(design, method=settings.get("method", "causal")))
+    if settings.get("max_floor_ratio") is not None:
+        design = design.with_changes(dsm=replace(design.dsm, max_floor_ratio=float(settings["max_floor_ratio"])))
     if kind == "dsm":
         from .solver.dsm import structural_modification
 

@@ -66,3 +66,13 @@ def test_two_states_are_independent(paper_design):
     a, b = DesignState(paper_design), DesignState(paper_design)
     a.EI = 1.0e5
     assert b.EI == paper_design.beam.EI
+
+
+def test_the_floor_bound_is_edited_validated_and_carried_to_the_job(state):
+    state.max_floor_ratio = 0.5
+    assert not state.valid and "must be at least 1" in state.errors["dsm.max_floor_ratio"]
+    state.max_floor_ratio = 2.0
+    assert state.valid
+    assert loads_model(state.model_text(), "state.toml").dsm.max_floor_ratio == 2.0
+    state.max_floor_ratio = None
+    assert state.valid and loads_model(state.model_text(), "state.toml").dsm.max_floor_ratio is None

@@ -8,6 +8,7 @@ from scipy.optimize import least_squares, minimize
 
 from workbench.solver import DesignError, assemble
 from workbench.solver.dsm import dsm_problem, structural_modification
+from workbench.solver.limits import design_floor
 
 
 @pytest.fixture(scope="module")
@@ -118,3 +119,71 @@ def test_bad_dsm_input_is_refused(paper_design):
         replace(paper_design.dsm.variables[0], weight=-1.0)
     with pytest.raises(DesignError, match="above the upper"):
         replace(paper_design.dsm.variables[0], lower=6.0)
+
+
+# ---------------------------------------------------------------- floor-constrained DSM
+@pytest.fixture(scope="module")
+def floor_limited(paper_design):
+    free = structural_modification(paper_design)
+    d2 = paper_design.with_changes(dsm=replace(paper_design.dsm, max_floor_ratio=2.0))
+    return paper_design, free, d2, structural_modification(d2)
+
+
+def test_floor_constraint_holds_and_costs_what_it_must(floor_limited):
+    """max_floor_ratio = 2: the floor of the modified design at most twice the original's;
+    the unconstrained optimum (x7) violates it, so the constraint is active and the cost
+    lies between the unconstrained optimum's and p = 0's."""
+
+    d, free, d2, res = floor_limited
+    f = res.comparison["floor"]
+    assert f["unconstrained_ratio"] > 5
+    floor0 = design_floor(assemble(d), d).rms
+    floor1 = design_floor(assemble(res.design), res.design).rms
+    assert floor1 <= 2.0 * floor0 * (1 + 1e-6)
+    assert floor1 >= 2.0 * floor0 * (1 - 1e-3)  # active
+    assert free.cost_final < res.cost_final < res.cost_initial
+    prob = res.problem
+    assert np.all(res.p >= prob.lower - 1e-9) and np.all(res.p <= prob.upper + 1e-9)
+    assert res.converged and "floor within 2 x" in res.message
+
+
+def test_no_random_feasible_modification_beats_the_floor_limited_one(floor_limited):
+    """An independent search: 300 random points in the bounds, kept when they meet the floor
+    bound; none is cheaper than the constrained optimum (by more than 0.1 %)."""
+
+    d, free, d2, res = floor_limited
+    prob = res.problem
+    floor0 = design_floor(assemble(d), d).rms
+    rng = np.random.default_rng(5)
+    y_opt = (res.p - prob.lower) / (prob.upper - prob.lower)
+    feasible = 0
+    for i in range(300):
+        # half the samples near the optimum, half anywhere in the box
+        y = rng.uniform(size=prob.n_p) if i % 2 else np.clip(y_opt + rng.normal(scale=0.05, size=prob.n_p), 0, 1)
+        p = prob.lower + y * (prob.upper - prob.lower)
+        m = d.with_modification(p)
+        if design_floor(assemble(m), m).rms > 2.0 * floor0:
+            continue
+        feasible += 1
+        assert prob.best_unassigned(p)[1] >= res.cost_final * (1 - 1e-3)
+    assert feasible >= 30
+
+
+def test_a_loose_floor_bound_keeps_the_unconstrained_optimum(paper_design):
+    free = structural_modification(paper_design)
+    loose = structural_modification(paper_design.with_changes(dsm=replace(paper_design.dsm, max_floor_ratio=10.0)))
+    np.testing.assert_array_equal(loose.p, free.p)
+    assert loose.comparison["floor"]["ratio"] == pytest.approx(loose.comparison["floor"]["unconstrained_ratio"])
+
+
+def test_floor_ratio_below_one_is_refused(paper_design):
+    with pytest.raises(DesignError, match="dsm.max_floor_ratio: must be at least 1"):
+        replace(paper_design.dsm, max_floor_ratio=0.5)
+
+
+def test_floor_ratio_round_trips_through_the_model_file(paper_design):
+    from workbench.modelfile import dumps_model, loads_model
+
+    d2 = paper_design.with_changes(dsm=replace(paper_design.dsm, max_floor_ratio=2.5))
+    assert loads_model(dumps_model(d2), "x").dsm.max_floor_ratio == 2.5
+    assert loads_model(dumps_model(paper_design), "x").dsm.max_floor_ratio is None

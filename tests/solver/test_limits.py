@@ -6,8 +6,7 @@ import scipy.linalg as sla
 from numpy.testing import assert_allclose
 
 from workbench.solver import assemble
-from workbench.solver.limits import laplace_of_periodic, zero_directions
-from workbench.solver.pipeline import design_floor
+from workbench.solver.limits import design_floor, laplace_of_periodic, zero_directions
 
 
 def test_laplace_of_a_periodic_shape_matches_the_closed_form():

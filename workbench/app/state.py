@@ -30,7 +30,7 @@ _EDITABLE = (
     "elements", "length", "EI", "rhoA", "alpha", "beta", "supports", "actuators", "nodal_masses", "outputs", "interest",
     "ref_kind", "frequency_hz", "rise_fraction", "amplitude", "ref_throw_angle_deg", "n_harmonics",
     "red_mode", "sigma", "max_pole", "min_damping", "red_harmonics", "duration", "ts", "integrator", "hold",
-    "omega", "dsm_table",
+    "omega", "dsm_table", "max_floor_ratio",
 )
 
 
@@ -65,6 +65,8 @@ class DesignState(param.Parameterized):
     integrator = param.Selector(default="rk4", objects=["rk4", "exact"])
     hold = param.Selector(default="foh", objects=["foh", "zoh"])
     omega = param.List(default=[1e5, 1e3, 1.0], doc="Omega: weight per harmonic")
+    max_floor_ratio = param.Number(default=None, allow_None=True,
+                                   doc="keep the modified design's NMP floor within this multiple of the original's (empty: no bound)")
     dsm_table = param.List(default=[], item_type=dict, doc="Table 1 rows: name, kind, target, lower, upper, weight (Lambda), paper")
     errors = param.Dict(default={}, constant=True, doc="field -> reason of the current edits")
     valid = param.Boolean(default=True, constant=True)
@@ -91,7 +93,7 @@ class DesignState(param.Parameterized):
                 ref_throw_angle_deg=r.throw_angle_deg, n_harmonics=r.harmonics_count or len(d.dsm.omega),
                 red_mode=rd.mode, sigma=rd.sigma, max_pole=rd.max_pole, min_damping=rd.min_damping, red_harmonics=rd.harmonics,
                 duration=sm.duration, ts=sm.ts, integrator=sm.integrator, hold=sm.hold,
-                omega=list(d.dsm.omega),
+                omega=list(d.dsm.omega), max_floor_ratio=d.dsm.max_floor_ratio,
                 dsm_table=[{"name": v.name, "kind": v.kind, "target": v.target, "lower": v.lower, "upper": v.upper, "weight": v.weight,
                             "paper": v.paper} for v in d.dsm.variables],
             )
@@ -124,7 +126,7 @@ class DesignState(param.Parameterized):
             redefinition=replace(b.redefinition, mode=self.red_mode, sigma=self.sigma, max_pole=self.max_pole, min_damping=self.min_damping,
                                  harmonics=self.red_harmonics),
             simulation=replace(b.simulation, duration=self.duration, ts=self.ts, integrator=self.integrator, hold=self.hold),
-            dsm=replace(b.dsm, omega=tuple(self.omega), variables=variables),
+            dsm=replace(b.dsm, omega=tuple(self.omega), variables=variables, max_floor_ratio=self.max_floor_ratio),
         )
 
     def model_text(self) -> str:

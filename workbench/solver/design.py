@@ -358,16 +358,26 @@ class DesignVariable:
 
 @dataclass(frozen=True)
 class DSMSettings:
-    """DSM problem settings (Eqs. 11-23): variables, harmonic weights Omega, z_f bounds."""
+    """DSM problem settings (Eqs. 11-23): variables, harmonic weights Omega, z_f bounds.
+
+    ``max_floor_ratio``: when set, the modified design's non-minimum-phase floor (the least
+    imposed error any causal forces from rest leave, ``limits``) may be at most this multiple
+    of the original's; the objective's optimum is then refined under that constraint.
+    """
 
     variables: tuple[DesignVariable, ...] = ()
     omega: tuple[float, ...] = (1e5, 1e3, 1.0)
     unassigned_bound: float = 0.02
     homotopy_steps: int = 10
     objective: str = "eq21"
+    max_floor_ratio: float | None = None
 
     def __post_init__(self):
         _choice("dsm.objective", self.objective, ("eq21", "uniformity"))
+        if self.max_floor_ratio is not None:
+            r = _finite("dsm.max_floor_ratio", self.max_floor_ratio, positive=True)
+            if r < 1.0:
+                raise DesignError("dsm.max_floor_ratio", f"must be at least 1 (the original design itself has ratio 1), got {r:g}")
         if not self.omega:
             raise DesignError("dsm.omega", "needs one weight per harmonic")
         for i, w in enumerate(self.omega):

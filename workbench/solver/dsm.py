@@ -27,19 +27,20 @@ least-squares solver with the analytic Jacobian.  M_mod = M + Delta M(p), K_mod 
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from scipy.optimize import least_squares, lsq_linear
 
 from .assembly import assemble
 from .design import DesignError, FeederDesign
+from .limits import design_floor
 from .partition import partition
 from .reference import Reference
 from .yardsticks import uniformity_weights
 
-__all__ = ["DSMProblem", "DSMStep", "DSMResult", "dsm_problem", "structural_modification", "homotopy_modification",
-           "uniformity_modification", "uniformity_residual"]
+__all__ = ["DSMProblem", "DSMStep", "DSMResult", "dsm_problem", "floor_constrained_modification", "structural_modification",
+           "homotopy_modification", "uniformity_modification", "uniformity_residual"]
 
 
 @dataclass(frozen=True)
@@ -278,9 +279,108 @@ def structural_modification(design: FeederDesign, *, steps: int | None = None, c
     Eq. 21's optimum and from p = 0; both objectives at both optima are in ``comparison``.
     """
     eq21 = homotopy_modification(design, steps=steps, callback=callback, max_nfev=max_nfev)
-    if design.dsm.objective == "eq21":
-        return eq21
-    return uniformity_modification(design, eq21)
+    res = eq21 if design.dsm.objective == "eq21" else uniformity_modification(design, eq21)
+    if design.dsm.max_floor_ratio is None:
+        return res
+    return floor_constrained_modification(design, res, design.dsm.max_floor_ratio)
+
+
+def _bounded_gradient(f, y, h: float = 1e-6):
+    """Finite differences in [0, 1]^n: central inside, one-sided at a bound."""
+    y = np.clip(y, 0.0, 1.0)
+    g = np.empty(len(y))
+    for i in range(len(y)):
+        a, b = max(y[i] - h, 0.0), min(y[i] + h, 1.0)
+        ya, yb = y.copy(), y.copy()
+        ya[i], yb[i] = a, b
+        g[i] = (f(yb) - f(ya)) / (b - a)
+    return g
+
+
+def _floor_ratio(design: FeederDesign, p, floor0: float) -> float:
+    modified = design.with_modification(p)
+    return design_floor(assemble(modified), modified).rms / floor0
+
+
+def floor_constrained_modification(design: FeederDesign, first: DSMResult, ratio: float) -> DSMResult:
+    """Refine ``first`` so that the modified design's non-minimum-phase floor stays within
+    ``ratio`` times the original's (``limits``: the least imposed error any causal forces
+    from rest leave).
+
+    The objective is the one ``first`` minimised (Eq. 21 with the unassigned amplitudes at
+    their best, whose gradient in p is the partial one by the envelope theorem, or the
+    uniformity cost); the floor's gradient is by central differences.  SLSQP, in variables
+    scaled to [0, 1], from p = 0 (always feasible) and from ``first``'s p; the best feasible
+    end point is kept.  Already feasible: ``first`` is returned with the figures recorded.
+    """
+    from scipy.optimize import minimize
+
+    t0 = time.perf_counter()
+    prob = first.problem
+    floor0 = design_floor(assemble(design), design).rms
+    if floor0 <= 0.0:
+        return replace(first, comparison={**first.comparison, "floor": {"original": floor0, "modified": 0.0, "bound_ratio": ratio}})
+    r_first = _floor_ratio(design, first.p, floor0)
+    info = {"original": floor0, "unconstrained_ratio": r_first, "bound_ratio": ratio}
+    if r_first <= ratio:
+        return replace(first, comparison={**first.comparison, "floor": {**info, "modified": r_first * floor0, "ratio": r_first}})
+    lo, hi = prob.lower, prob.upper
+    span = np.where(hi > lo, hi - lo, 1.0)
+    zero = np.zeros(prob.n_p)
+    uniform = first.objective == "uniformity"
+    if uniform:
+        u0 = uniformity_residual(prob, zero)
+        s_u = first.cost_initial / u0 if u0 > 0 else 1.0
+    scale = 1.0 / max(first.cost_initial, 1e-300)
+
+    def objective(y):
+        p = lo + y * span
+        if uniform:
+            return scale * (s_u * uniformity_residual(prob, p) + float(np.sum((prob.Lambda * p) ** 2))), None
+        x, c = prob.best_unassigned(p)
+        r, J = prob.residual(x, 1.0)
+        return scale * c, scale * 2.0 * (r @ J[:, : prob.n_p]) * span
+
+    def fun(y):
+        return objective(y)[0]
+
+    def jac(y):
+        g = objective(y)[1]
+        return g if g is not None else _bounded_gradient(fun, y)
+
+    def margin(y):
+        return ratio - _floor_ratio(design, lo + np.clip(y, 0.0, 1.0) * span, floor0)
+
+    def margin_jac(y):
+        return _bounded_gradient(margin, y)
+
+    best = None
+    for start in (zero, first.p):
+        y0 = np.clip((start - lo) / span, 0.0, 1.0)
+        r = minimize(fun, y0, jac=jac, method="SLSQP", bounds=[(0.0, 1.0)] * prob.n_p,
+                     constraints=[{"type": "ineq", "fun": margin, "jac": margin_jac}], options={"maxiter": 200, "ftol": 1e-10})
+        y = np.clip(r.x, 0.0, 1.0)
+        ok = margin(y) >= -1e-6 * ratio
+        if ok and (best is None or fun(y) < best[0]):
+            best = (fun(y), y, r)
+    if best is None:
+        msg = f"no modification found with a floor within {ratio:g} x the original's; the original design is kept"
+        p, r = zero, None
+    else:
+        p, r = lo + best[1] * span, best[2]
+        msg = f"floor within {ratio:g} x the original's (SLSQP: {r.message})"
+    x, c_final = prob.best_unassigned(p)
+    tol = 1e-9 * np.maximum(hi - lo, 1e-300)
+    active = {n: ("lower" if v <= a + t else "upper") for n, v, a, b, t in zip(prob.names, p, lo, hi, tol, strict=True) if v <= a + t or v >= b - t}
+    modified = design.with_modification(p)
+    base, mod = assemble(design), assemble(modified)
+    r_final = design_floor(mod, modified).rms / floor0
+    step = DSMStep(1.0, float(best[0] / scale) if best else c_final, c_final, p.copy(), best is not None and bool(r.success),
+                   msg, int(r.nfev) if r is not None else 0)
+    return replace(first, p=p, z_f=prob.split(x)[1], cost_final=c_final, steps=[*first.steps, step],
+                   converged=first.converged and step.success, message=f"{first.message}; {msg}", active=active, design=modified,
+                   M=mod.M, K=mod.K, dM=mod.M - base.M, dK=mod.K - base.K, seconds=first.seconds + time.perf_counter() - t0,
+                   comparison={**first.comparison, "floor": {**info, "modified": r_final * floor0, "ratio": r_final}})
 
 
 def uniformity_modification(design: FeederDesign, eq21: DSMResult) -> DSMResult:

@@ -30,8 +30,9 @@ import scipy.linalg as sla
 
 from .assembly import MechanicalSystem
 from .internal import _time_scale
+from .reference import Reference
 
-__all__ = ["NMPFloor", "laplace_of_periodic", "nmp_floor", "zero_directions"]
+__all__ = ["NMPFloor", "design_floor", "laplace_of_periodic", "nmp_floor", "zero_directions"]
 
 
 @dataclass(frozen=True)
@@ -88,7 +89,7 @@ def zero_directions(A, B, C, *, scale: float = 1.0, tol: float = 1e-9):
     return np.array(zeros), np.stack(dirs, axis=1)
 
 
-def laplace_of_periodic(h, period: float, s: np.ndarray, points: int = 20001) -> np.ndarray:
+def laplace_of_periodic(h, period: float, s: np.ndarray, points: int = 4001) -> np.ndarray:
     """H(s) = integral_0^inf h(t) e^{-st} dt for a T-periodic h that starts at t = 0 (Re s > 0).
 
     One period by the composite Simpson rule on ``points`` samples, then the geometric sum
@@ -120,3 +121,9 @@ def nmp_floor(system: MechanicalSystem, outputs, gains, shape, period: float, du
     rms = float(np.sqrt(energy / (duration * len(g))))
     align = np.abs(W.conj().T @ g) / max(np.linalg.norm(g), 1e-300)
     return NMPFloor(z, W, align, energy, rms, float(duration), tuple(outputs))
+
+
+def design_floor(system: MechanicalSystem, design) -> NMPFloor:
+    """The floor of a design's imposed outputs over its run (``system`` its assembly)."""
+    ref = Reference(design.reference)
+    return nmp_floor(system, design.outputs, ref.gains(design.outputs), lambda t: ref.shape(t)[0], ref.period, design.simulation.duration)

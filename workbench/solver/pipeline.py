@@ -21,7 +21,7 @@ from .assembly import MechanicalSystem, assemble
 from .design import FeederDesign
 from .frequency import causal_chain, harmonic_s
 from .internal import internal_dynamics, transmission_zeros
-from .limits import NMPFloor, nmp_floor
+from .limits import NMPFloor, design_floor
 from .inversion import Inversion, causal_inversion
 from .metrics import Metrics, tracking_metrics
 from .partition import OutputMap, Partition, SingularOutputError, output_map, partition
@@ -191,12 +191,6 @@ def solve(design: FeederDesign, *, method: str = "causal", integrator: str | Non
     res.success = True
     res.message = redefinition.message
     return res
-
-
-def design_floor(system: MechanicalSystem, design: FeederDesign) -> NMPFloor:
-    """The non-minimum-phase floor (``limits``) of the design's outputs over its run."""
-    ref = Reference(design.reference)
-    return nmp_floor(system, design.outputs, ref.gains(design.outputs), lambda t: ref.shape(t)[0], ref.period, design.simulation.duration)
 
 
 def last_period_check(res: SolveResult, ref: Reference, orders=None, predicted_error=None) -> dict:
