@@ -96,3 +96,11 @@ def test_cli_dsm_floor_ratio_is_checked_and_recorded(tmp_path, capsys):
     sess = load_session(tmp_path / "f3")
     assert sess.runs[-1].settings == {"max_floor_ratio": 3.0}
     assert replay(sess, recompute=True)[-1]["differences"] == []
+
+
+def test_cli_tradeoff_refuses_bad_ratios(capsys):
+    model = str(ROOT / "models" / "paper-feeder.toml")
+    assert main(["tradeoff", model, "--ratios", "2,abc"]) == 2
+    assert "--ratios: 'abc' is not a number" in capsys.readouterr().err
+    assert main(["tradeoff", model, "--ratios", "0.5"]) == 2
+    assert "dsm.max_floor_ratio: must be at least 1" in capsys.readouterr().err

@@ -310,6 +310,42 @@ def cmd_study(args) -> int:
     return 0
 
 
+def cmd_tradeoff(args) -> int:
+    from .solver.study import floor_tradeoff
+
+    design = load_model(args.model)
+    ratios = []
+    for item in args.ratios.split(","):
+        item = item.strip().lower()
+        try:
+            ratios.append(None if item in ("none", "") else float(item))
+        except ValueError:
+            raise CliError(f"--ratios: {item!r} is not a number or 'none'") from None
+    for r in ratios:
+        if r is not None:
+            from dataclasses import replace
+
+            replace(design.dsm, max_floor_ratio=r)  # validates, names the field
+    print("floor bound | floor | whole run: e_yt e_yni e_phi [%] | last period: e_yt e_yni e_phi [%] | imposed error RMS (modified) [m]")
+
+    def show(i, r, st):
+        if not st.success:
+            print(f"  x{r}: failed")
+
+    rows = floor_tradeoff(design, ratios, callback=show)
+    for row in rows:
+        if not row["success"]:
+            continue
+        v = row["variation_pct"]
+        bound = "none" if row["max_floor_ratio"] is None else f"x{row['max_floor_ratio']:g}"
+        print(f"  {bound:>6s}   x{row['floor_ratio']:5.2f}   " + " ".join(f"{v[k]:+6.1f}" for k in ("max_e_yt", "max_e_yni", "max_e_phi"))
+              + "     " + " ".join(f"{v[k]:+6.1f}" for k in ("last_max_e_yt", "last_max_e_yni", "last_max_e_phi"))
+              + "     " + " ".join(f"{o} {e:.3g}" for o, e in row["imposed_rms"].items()))
+    if args.json:
+        write_json_atomic(args.json, {"name": design.name, "tradeoff": rows})
+    return 0 if all(r["success"] for r in rows) else EXIT_BAD_INPUT
+
+
 # --------------------------------------------------------------------- record
 def cmd_record(args) -> int:
     from .app.recording import record_session
@@ -392,6 +428,11 @@ def build_parser() -> argparse.ArgumentParser:
     sd.add_argument("--methods", default="causal", help="comma-separated: causal, periodic, uniform (default causal)")
     sd.add_argument("--max-floor-ratio", type=float, metavar="R", help="keep the modified design's NMP floor within R x the original's (dsm.max_floor_ratio)")
     sd.set_defaults(func=cmd_study)
+    tr = sub.add_parser("tradeoff", help="the study for several bounds on the modified design's NMP floor: uniformity against imposed error")
+    tr.add_argument("model", help="model file (TOML)")
+    tr.add_argument("--ratios", default="none,4,3,2,1.5", help="comma-separated bounds (x the original's floor), 'none' for unbounded")
+    tr.add_argument("--json", metavar="FILE", help="write the rows as JSON")
+    tr.set_defaults(func=cmd_tradeoff)
     for sp in (sv, dm, sd):
         sp.add_argument("--session", metavar="NAME", help="record this run in session NAME (created if new)")
         sp.add_argument("--sessions-root", metavar="DIR", default="sessions", help="sessions folder (default: sessions)")

@@ -89,3 +89,16 @@ def test_parallel_study_gives_the_sequential_numbers(study, paper_design):
     for k in a:
         assert a[k] == pytest.approx(b[k], rel=1e-12, abs=0.0), k
     np.testing.assert_array_equal(study.modified.inversion.f, seq.modified.inversion.f)
+
+
+def test_floor_tradeoff_trades_uniformity_for_imposed_tracking(paper_design):
+    """Unbounded (the paper's Eq. 21 design) against a floor at most twice the original's:
+    the bound holds, costs uniformity and buys imposed tracking."""
+    from workbench.solver.study import floor_tradeoff
+
+    free, bounded = floor_tradeoff(paper_design, [None, 2.0])
+    assert free["success"] and bounded["success"]
+    assert bounded["floor_ratio"] <= 2.0 * (1 + 1e-6) < 5 < free["floor_ratio"]
+    assert free["variation_pct"]["last_max_e_yt"] < bounded["variation_pct"]["last_max_e_yt"] < -10
+    assert bounded["variation_pct"]["rms_e_eta"] < 0.5 * free["variation_pct"]["rms_e_eta"]
+    assert bounded["dsm_cost"] > free["dsm_cost"]

@@ -20,7 +20,7 @@ from .pipeline import SolveResult, solve, steady_state_figures
 from .reference import Reference
 from .yardsticks import best_uniformity_forces, harmonics_for_tolerance
 
-__all__ = ["StudyResult", "run_study", "table1", "table2", "PAPER_TABLE2"]
+__all__ = ["StudyResult", "floor_tradeoff", "run_study", "table1", "table2", "PAPER_TABLE2"]
 
 # The paper's Table 2 (and forces from the text): original, modified, in m / deg / N.
 PAPER_TABLE2 = {
@@ -224,3 +224,38 @@ def run_study(design: FeederDesign, *, callback=None, methods=("causal",), paral
     distance = distance_rows({"causal": (original, modified), **others}, limits)
     return StudyResult(dsm=dsm, original=original, modified=modified, table1=t1, table2=t2, seconds=time.perf_counter() - t0,
                        methods=tuple(dict.fromkeys(("causal", *methods))), others=others, distance=distance)
+
+
+TRADEOFF_KEYS = ("max_e_yt", "max_e_yni", "max_e_phi", "last_max_e_yt", "last_max_e_yni", "last_max_e_phi",
+                 "rms_e_eta", "floor_e_eta", "avg_rms_f")
+
+
+def floor_tradeoff(design: FeederDesign, ratios, *, callback=None) -> list:
+    """The study for each bound on the modified design's NMP floor (``dsm.max_floor_ratio``;
+    ``None`` is the unbounded objective): what the tray's uniformity gains against what the
+    imposed outputs lose.  Per bound: the floor ratio reached, the DSM cost, the percent
+    variation of the Table-2 rows in ``TRADEOFF_KEYS`` and the modified design's imposed
+    error RMS per output."""
+    from dataclasses import replace
+
+    rows = []
+    for i, r in enumerate(ratios):
+        st = run_study(design.with_changes(dsm=replace(design.dsm, max_floor_ratio=r)))
+        if callback is not None:
+            callback(i, r, st)
+        if not st.success:
+            rows.append({"max_floor_ratio": r, "success": False,
+                         "message": st.original.message if not st.original.success else st.modified.message})
+            continue
+        t2 = {row["key"]: row for row in st.table2}
+        rows.append({
+            "max_floor_ratio": r,
+            "success": True,
+            "floor_ratio": t2["floor_e_eta"]["modified"] / t2["floor_e_eta"]["original"],
+            "dsm_cost": st.dsm.cost_final,
+            "variation_pct": {k: t2[k]["variation_pct"] for k in TRADEOFF_KEYS},
+            "imposed_rms": {o: st.modified.metrics.errors[o]["rms"] for o in design.outputs},
+            "p": {n: float(v) for n, v in zip(st.dsm.names, st.dsm.p, strict=True)},
+            "seconds": st.seconds,
+        })
+    return rows
