@@ -43,6 +43,11 @@ def main():
     t = time.perf_counter()
     run_study(d, parallel=False)
     print(f"whole study, sequential: {time.perf_counter() - t:.2f} s")
+    from dataclasses import replace
+
+    bounded = d.with_changes(dsm=replace(d.dsm, max_floor_ratio=2.0))
+    r = structural_modification(bounded)
+    print(f"DSM with the NMP floor bounded at 2 x the original's: {r.seconds:.2f} s (floor x{r.comparison['floor']['ratio']:.3f})")
 
 
 if __name__ == "__main__":
