@@ -102,3 +102,22 @@ def test_floor_tradeoff_trades_uniformity_for_imposed_tracking(paper_design):
     assert free["variation_pct"]["last_max_e_yt"] < bounded["variation_pct"]["last_max_e_yt"] < -10
     assert bounded["variation_pct"]["rms_e_eta"] < 0.5 * free["variation_pct"]["rms_e_eta"]
     assert bounded["dsm_cost"] > free["dsm_cost"]
+
+
+def test_the_study_forks_only_from_the_main_thread():
+    """Forking from a thread of a threaded program is unsafe: there the study runs
+    sequentially (no pool); from the main thread of this 2-core machine it forks."""
+    import threading
+
+    from workbench.solver.study import _fork_pool
+
+    got = []
+    th = threading.Thread(target=lambda: got.append(_fork_pool()))
+    th.start()
+    th.join()
+    assert got == [None]
+    pool = _fork_pool()
+    try:
+        assert pool is not None and pool.submit(sum, [1, 2]).result() == 3
+    finally:
+        pool.shutdown()

@@ -184,11 +184,15 @@ def _modified_half(design: FeederDesign):
 
 def _fork_pool():
     """A one-process pool by fork (cheap: the solver is already imported), or None where
-    fork is unavailable (the study then runs sequentially)."""
+    fork is unavailable, there is one core, or the caller is not the main thread (forking
+    from a thread of a threaded program is unsafe): the study then runs sequentially."""
     import multiprocessing as mp
+    import threading
     from concurrent.futures import ProcessPoolExecutor
 
     if "fork" not in mp.get_all_start_methods() or (os.cpu_count() or 1) < 2:
+        return None
+    if threading.current_thread() is not threading.main_thread():
         return None
     return ProcessPoolExecutor(1, mp_context=mp.get_context("fork"))
 
