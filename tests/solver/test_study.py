@@ -1,6 +1,7 @@
 """Original against modified: Table 1 and Table 2 (the study) and the dsm/study documents."""
 
 import json
+import os
 
 import numpy as np
 import pytest
@@ -116,6 +117,9 @@ def test_the_study_forks_only_from_the_main_thread():
     th.start()
     th.join()
     assert got == [None]
+    if (os.cpu_count() or 1) < 2:
+        assert _fork_pool() is None
+        return
     pool = _fork_pool()
     try:
         assert pool is not None and pool.submit(sum, [1, 2]).result() == 3
