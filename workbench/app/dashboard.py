@@ -169,6 +169,7 @@ class DashboardSession:
             docs = [("original", summary["original"], "original_"), ("modified", summary["modified"], "modified_")]
         elif kind == "solve" and "errors" in summary:
             docs = [("design", summary, "")]
+            self.table2.object = self._solve_html(summary)
         elif kind == "dsm":
             self.table1_result.object = self._table1_html(summary["parameters"])
             docs = []
@@ -240,6 +241,20 @@ class DashboardSession:
             f"<td>{g(r['paper_original'])}</td><td>{g(r['paper_modified'])}</td></tr>" for r in rows)
         return ("<table class='t2'><tr><th>Table 2</th><th>original</th><th>modified</th><th>var. %</th><th>paper orig.</th>"
                 f"<th>paper mod.</th></tr>{body}</table>")
+
+    def _solve_html(self, doc):
+        """One run's figures: errors per coordinate, the Fig. 10 maxima, forces, the NMP floor."""
+        outs = set(doc["outputs"])
+        body = "".join(f"<tr><td>{lab}{' (imposed)' if lab in outs else ''}</td><td>{v['rms']:.3g}</td><td>{v['max']:.3g}</td></tr>"
+                       for lab, v in doc["errors"].items())
+        body += "".join(f"<tr><td>{k.replace('_', ' ')}</td><td></td><td>{v:.3g}</td></tr>" for k, v in doc["summary"].items())
+        body += "".join(f"<tr><td>{f} [N]</td><td>{v['rms']:.3g}</td><td>{v['max']:.3g}</td></tr>" for f, v in doc["forces"].items())
+        floor = doc.get("nmp_floor")
+        note = ""
+        if floor and floor["zeros"]:
+            note = (f"<p class='floor'>non-minimum-phase floor: e_eta RMS &ge; {floor['rms']:.3g} m for any causal forces from rest "
+                    f"(RHP zero {floor['zeros'][0][0]:.4g} 1/s, alignment {floor['alignment'][0]:.3g}); this run {floor['achieved_rms']:.3g} m</p>")
+        return (f"<table class='t2'><tr><th>{doc.get('method', 'causal')} solve</th><th>RMS</th><th>MAX</th></tr>{body}</table>{note}")
 
     def _table1_html(self, params):
         body = "".join(f"<tr><td>{n}</td><td>{r['original']:.4g}</td><td>[{r['lower']:.4g}; {r['upper']:.4g}]</td><td>{r['modified']:.4g}</td>"
