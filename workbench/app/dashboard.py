@@ -374,8 +374,10 @@ class DashboardSession:
                              pn.Row(self.session_name, self.save_btn), pn.Row(self.open_select, self.open_btn), sizing_mode="stretch_width")
         main = pn.Column(controls, pn.Tabs(("Tables", pn.Row(self.table2, self.table1_result, sizing_mode="stretch_width")),
                                            ("Figures", self.plots), ("3D view", self.scene_pane),
-                                           ("Time series (rerun)", pn.Column(self.rerun_btn, self.rerun_pane, sizing_mode="stretch_width")), dynamic=False,
-                                           sizing_mode="stretch_width"), sizing_mode="stretch_width")
+                                           ("Time series (rerun)", pn.Column(self.rerun_btn, self.rerun_pane, sizing_mode="stretch_width")),
+                                           # only the active tab is in the page: a hidden 3D or rerun view (WebGL) would
+                                           # keep rendering and take the CPU the server and the worker need
+                                           dynamic=True, sizing_mode="stretch_width"), sizing_mode="stretch_width")
         sidebar = pn.Column(pn.pane.Markdown("### Design"), self.outputs_w, self.params, pn.pane.Markdown("### Table 1: DSM bounds and weights"),
                             self.omega_w, self.table1)
         return pn.template.FastListTemplate(title="Feeder workbench", sidebar=[sidebar], main=[main], sidebar_width=430)
