@@ -125,3 +125,18 @@ def test_the_study_forks_only_from_the_main_thread():
         assert pool is not None and pool.submit(sum, [1, 2]).result() == 3
     finally:
         pool.shutdown()
+
+
+def test_our_modification_does_as_well_as_the_papers_table_1_design(study, paper_design):
+    """The paper's own Table-1 changes, run through our model and chain, against our DSM's:
+    the tray's uniformity in steady running agrees within 5 %, so Table 2's gaps to the
+    paper are the model's and the redefinition's, not the DSM's."""
+    from workbench.solver.pipeline import solve
+    from workbench.solver.study import table2
+
+    paper_mod = solve(paper_design.with_modification([v.paper or 0.0 for v in paper_design.dsm.variables]))
+    ours = {r["key"]: r["modified"] for r in study.table2}
+    theirs = {r["key"]: r["modified"] for r in table2(study.original, paper_mod, paper=False)}
+    for k in ("last_max_e_yt", "last_max_e_yni", "last_max_e_phi"):
+        assert ours[k] <= 1.05 * theirs[k], (k, ours[k], theirs[k])
+    assert study.modified.steady["nonuniformity_rms"] <= 1.05 * paper_mod.steady["nonuniformity_rms"]
