@@ -63,17 +63,17 @@ class DashboardSession:
         st = self.state
         self.params = pn.Param(st, parameters=SCALARS, show_name=False, sizing_mode="stretch_width")
         labels = list(self.base.labels)
-        self.outputs_w = pn.widgets.MultiChoice(name="Imposed outputs (Eq. 5)", options=labels, value=list(st.outputs), css_classes=["outputs"])
+        self.outputs_w = pn.widgets.MultiChoice(label="Imposed outputs (Eq. 5)", options=labels, value=list(st.outputs), css_classes=["outputs"])
         self.outputs_w.param.watch(lambda e: setattr(st, "outputs", list(e.new)), "value")
-        self.omega_w = pn.widgets.TextInput(name="Omega (one weight per harmonic)", value=", ".join(f"{w:g}" for w in st.omega), css_classes=["omega"])
+        self.omega_w = pn.widgets.TextInput(label="Omega (one weight per harmonic)", value=", ".join(f"{w:g}" for w in st.omega), css_classes=["omega"])
         self.omega_w.param.watch(self._edit_omega, "value")
         self.table1_inputs = []
         rows = [pn.Row(pn.pane.Markdown("**variable**", width=70), pn.pane.Markdown("**lower**", width=110),
                        pn.pane.Markdown("**upper**", width=110), pn.pane.Markdown("**Lambda**", width=100))]
         for i, v in enumerate(st.dsm_table):
-            lo = pn.widgets.FloatInput(value=float(v["lower"]), width=110, css_classes=[f"t1-{v['name']}-lower"], name="")
-            hi = pn.widgets.FloatInput(value=float(v["upper"]), width=110, css_classes=[f"t1-{v['name']}-upper"], name="")
-            w = pn.widgets.FloatInput(value=float(v["weight"]), width=100, css_classes=[f"t1-{v['name']}-weight"], name="")
+            lo = pn.widgets.FloatInput(value=float(v["lower"]), width=110, css_classes=[f"t1-{v['name']}-lower"], label="")
+            hi = pn.widgets.FloatInput(value=float(v["upper"]), width=110, css_classes=[f"t1-{v['name']}-upper"], label="")
+            w = pn.widgets.FloatInput(value=float(v["weight"]), width=100, css_classes=[f"t1-{v['name']}-weight"], label="")
             for col, wid in (("lower", lo), ("upper", hi), ("weight", w)):
                 wid.param.watch(lambda e, i=i, col=col: self._edit_row(i, col, e.new), "value")
             self.table1_inputs.append((lo, hi, w))
@@ -82,22 +82,22 @@ class DashboardSession:
         self.errors = pn.pane.Alert("", alert_type="danger", visible=False, css_classes=["field-errors"])
         self.status = pn.pane.Markdown("Ready: the paper's feeder is loaded.", css_classes=["run-status"])
         self.progress = pn.indicators.Progress(value=0, max=100, sizing_mode="stretch_width", bar_color="primary")
-        self.buttons = {k: pn.widgets.Button(name=f"Run {k}", button_type="primary", css_classes=[f"run-{k}"]) for k in ("solve", "dsm", "study")}
+        self.buttons = {k: pn.widgets.Button(label=f"Run {k}", color="primary", css_classes=[f"run-{k}"]) for k in ("solve", "dsm", "study")}
         for k, b in self.buttons.items():
             b.on_click(lambda e, k=k: self.run(k))
-        self.cancel_btn = pn.widgets.Button(name="Cancel", button_type="warning", css_classes=["run-cancel"])
+        self.cancel_btn = pn.widgets.Button(label="Cancel", color="warning", css_classes=["run-cancel"])
         self.cancel_btn.on_click(lambda e: self.cancel())
-        self.session_name = pn.widgets.TextInput(name="Session name", value="my-study", css_classes=["session-name"])
-        self.save_btn = pn.widgets.Button(name="Save session", css_classes=["session-save"])
+        self.session_name = pn.widgets.TextInput(label="Session name", value="my-study", css_classes=["session-name"])
+        self.save_btn = pn.widgets.Button(label="Save session", css_classes=["session-save"])
         self.save_btn.on_click(lambda e: self.save())
-        self.open_select = pn.widgets.Select(name="Saved sessions", options=self._session_names(), css_classes=["session-select"])
-        self.open_btn = pn.widgets.Button(name="Open session", css_classes=["session-open"])
+        self.open_select = pn.widgets.Select(label="Saved sessions", options=self._session_names(), css_classes=["session-select"])
+        self.open_btn = pn.widgets.Button(label="Open session", css_classes=["session-open"])
         self.open_btn.on_click(lambda e: self.open())
         self.table2 = pn.pane.HTML("<p>Run the study to compare the original and the modified design.</p>", css_classes=["table2"],
                                    sizing_mode="stretch_width")
         self.table1_result = pn.pane.HTML("", css_classes=["table1-result"], sizing_mode="stretch_width")
         self.plots = pn.Tabs(("Harmonics (Fig. 3b)", self._harmonics_plot()), dynamic=False, sizing_mode="stretch_width")
-        self.rerun_btn = pn.widgets.Button(name="Open the time series in rerun", css_classes=["rerun-open"], disabled=True)
+        self.rerun_btn = pn.widgets.Button(label="Open the time series in rerun", css_classes=["rerun-open"], disabled=True)
         self.rerun_btn.on_click(lambda e: self.open_rerun())
         self.rerun_pane = pn.pane.HTML("<p>Run a solve or a study, then open its forces and errors in rerun's viewer.</p>",
                                        css_classes=["rerun-frame"], sizing_mode="stretch_width", height=660)
