@@ -85,6 +85,7 @@ SCHEMA = {
         "transient": (bool, False),
         "candidates": (int, False),
         "max_iterations": (int, False),
+        "polish_iterations": (int, False),
     },
     "simulation": {"duration": (NUM, False), "ts": (NUM, False), "integrator": (str, False), "hold": (str, False)},
     "dsm": {"omega": (list, False), "unassigned_bound": (NUM, False), "homotopy_steps": (int, False), "variables": (list, False),
@@ -448,7 +449,8 @@ def dumps_model(design: FeederDesign, samples_file: str | None = None) -> str:
     lines += ["", "[redefinition]", f"mode = {_toml_value(rd.mode)}", f"sigma = {_toml_value(float(rd.sigma))}",
               f"max_pole = {_toml_value(float(rd.max_pole))}", f"harmonics = {rd.harmonics}", f"force_weight = {_toml_value(float(rd.force_weight))}",
               f"min_damping = {_toml_value(float(rd.min_damping))}", f"transient = {_toml_value(rd.transient)}",
-              f"candidates = {rd.candidates}", f"max_iterations = {rd.max_iterations}"]
+              f"candidates = {rd.candidates}", f"max_iterations = {rd.max_iterations}",
+              f"polish_iterations = {rd.polish_iterations}"]
     for key in ("fast_pole", "max_force_gain"):
         v = getattr(rd, key)
         if v is not None:

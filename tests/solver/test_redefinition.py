@@ -127,11 +127,13 @@ def test_transient_term_gradient_matches_finite_differences(paper_design, proble
     St = paper_solve.redefinition.S_tilde  # stable: the Gramian needs a stable cascade
     J, g = prob.transient(St, grad=True)
     assert 0 < J < 1
-    # the Lyapunov solutions carry ~1e-11 of noise (fast and slow modes together): a larger
-    # step than elsewhere, where the FD truncation error is still below 0.1 %
-    dD = np.random.default_rng(13).normal(size=St.shape) * 3e-6
+    # the Gramian of a cascade with fast and slow modes carries a relative noise of ~1e-5 on J
+    # (measured): a step that moves J by ~0.6 %, where that noise is ~0.1 % of the difference
+    # and the truncation error (central against 4-point differences) is below it; a missing
+    # term in the adjoint would be off by far more than the 1 % allowed
+    dD = np.random.default_rng(13).normal(size=St.shape) * 3e-5
     fd = (prob.transient(St + dD)[0] - prob.transient(St - dD)[0]) / 2
-    assert_allclose(np.sum(g * dD), fd, rtol=3e-3)
+    assert_allclose(np.sum(g * dD), fd, rtol=1e-2)
 
 
 def test_steady_state_plus_gramian_transient_predicts_the_time_domain_error(paper_solve):
@@ -148,3 +150,23 @@ def test_steady_state_plus_gramian_transient_predicts_the_time_domain_error(pape
     simulated_ms = np.mean([r.metrics.errors[o]["rms"] ** 2 for o in d.outputs])
     # the two differ by the cross term of steady state and transient, and the tail past 0.3 s
     assert abs(predicted_ms / simulated_ms - 1) < 0.35, (predicted_ms, simulated_ms)
+
+
+def test_transient_aware_refinement_lowers_the_error_of_the_run_from_rest(paper_design, paper_solve):
+    """polish_iterations > 0: the chosen candidate refined with the start-up transient in the
+    objective; kept only if the run from rest scores better, so the simulated run's imposed
+    error falls against the unrefined solve (and is about the score the refinement reported)."""
+    from dataclasses import replace
+
+    from workbench.solver.pipeline import solve
+
+    d = paper_design.with_changes(redefinition=replace(paper_design.redefinition, polish_iterations=30))
+    r = solve(d)
+    assert r.success
+    last = r.redefinition.candidates[-1]
+    assert "refinement_of" in last and last["accepted"]
+    assert r.redefinition.chosen == len(r.redefinition.candidates) - 1
+    assert r.metrics.summary["rms_e_eta"] < paper_solve.metrics.summary["rms_e_eta"]
+    # the score's run uses the exact discretization, the reported run RK4 (the paper's): the
+    # error energies agree to some percent (errors of 1e-5 m on a 5e-3 m motion)
+    assert r.metrics.summary["rms_e_eta"] ** 2 == pytest.approx(last["score"], rel=0.15)

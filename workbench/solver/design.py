@@ -258,7 +258,9 @@ class RedefinitionSettings:
     tray cannot follow).  ``candidates``: how many admissible fictitious outputs (from
     different starts) the automatic search collects before a time-domain run from rest picks
     one; ``max_iterations``: L-BFGS-B iterations per start and penalty round.  Both trade
-    time for the chance of a better start-up transient.
+    time for the chance of a better start-up transient.  ``polish_iterations``: a last
+    refinement of the chosen candidate with the start-up transient in the objective
+    (kept only when the run from rest scores better; 0: none; moot with ``transient``).
     """
 
     mode: str = "auto"
@@ -274,8 +276,10 @@ class RedefinitionSettings:
     transient: bool = False
     candidates: int = 2
     max_iterations: int = 150
+    polish_iterations: int = 0
 
     def __post_init__(self):
+        _integer("redefinition.polish_iterations", self.polish_iterations, minimum=0)
         _integer("redefinition.candidates", self.candidates, minimum=1)
         _integer("redefinition.max_iterations", self.max_iterations, minimum=1)
         if not isinstance(self.transient, bool):

@@ -142,6 +142,8 @@ def solve(design: FeederDesign, *, method: str = "causal", integrator: str | Non
             initial=warm_start,
             candidates=rd.candidates,
             max_iterations=rd.max_iterations,
+            polish_duration=sim.duration,
+            polish_iterations=rd.polish_iterations,
         )
     res.redefinition = redefinition
     timings["redefinition_s"] = redefinition.seconds

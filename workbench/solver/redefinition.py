@@ -81,6 +81,14 @@ def default_allowed(labels) -> tuple[str, ...]:
     return tuple(lab for lab in labels if lab.startswith("s") or lab.startswith("phi"))
 
 
+def _trsyl(T, C, trana, tranb):
+    """X with op(T) X + X op(T) = C for a quasi-triangular T (LAPACK dtrsyl)."""
+    x, scale, info = sla.lapack.dtrsyl(T, T, C, trana=trana, tranb=tranb, isgn=1)
+    if info < 0:
+        raise np.linalg.LinAlgError(f"dtrsyl: illegal argument {-info}")
+    return x / scale
+
+
 def _spillover(exact_poles: np.ndarray, stabilized: np.ndarray) -> list:
     out = []
     for p in exact_poles:
@@ -325,13 +333,16 @@ class _Problem:
             # no Gramian for an unstable cascade: a flat, large value (the pole penalty acts)
             return 1.0, (np.zeros_like(St) if grad else None)
         CtC = self.Cc.T @ self.Cc
-        Wg = sla.solve_continuous_lyapunov(Ac.T, -CtC)
+        # both Lyapunov equations share one real Schur form A_c = U T U^T (LAPACK trsyl)
+        Ts, U = sla.schur(Ac, output="real", check_finite=False)
+        Wg = U @ _trsyl(Ts, -(U.T @ CtC @ U), "T", "N") @ U.T
         scale = 1.0 / (self.duration * self.signal_ms)
         J = float(x0 @ Wg @ x0) * scale
         if not grad:
             return J, None
         # d/dA_c of x0^T W x0 is 2 W P with A_c P + P A_c^T + x0 x0^T = 0
-        P = sla.solve_continuous_lyapunov(Ac, -np.outer(x0, x0))
+        y0 = U.T @ x0
+        P = U @ _trsyl(Ts, -np.outer(y0, y0), "N", "T") @ U.T
         GAc = 2.0 * Wg @ P
         GA9 = GAc[nu : 2 * nu, : 2 * nu] + (self.BpBinv @ self.Pm).T @ GAc[2 * nu :, : 2 * nu]
         dD = self._backprop_eq9(St, GA9, (GA, T, lu, X, Y))
@@ -414,6 +425,8 @@ def output_redefinition(
     initial=None,
     candidates: int = 4,
     max_iterations: int = 300,
+    polish_duration: float | None = None,
+    polish_iterations: int = 0,
 ) -> Redefinition:
     """Choose the fictitious output (Eq. 8) for the outputs ``actual`` (Eq. 5).
 
@@ -422,7 +435,11 @@ def output_redefinition(
     ``select(S_tilde, chain)``, when given, scores each admissible candidate (lower is
     better), typically by a time-domain run from rest; otherwise the objective decides.
     The search stops after ``candidates`` admissible ones.  ``initial`` (an N_A x N map, say
-    the fictitious output found for a nearby design) is tried first.
+    the fictitious output found for a nearby design) is tried first.  With
+    ``polish_iterations`` and ``polish_duration`` (the run's length) the chosen candidate is
+    refined once more with the start-up transient over that run added to the objective
+    (``_Problem.transient``); the refinement is kept when it stays admissible and
+    ``select`` scores it better.
     """
     t0 = time.perf_counter()
     exact = internal_dynamics(part, actual)
@@ -554,5 +571,43 @@ def output_redefinition(
     scores = [select(St, ev[2]) if select is not None else J for J, St, ev in feasible]
     i = int(np.argmin(scores))
     J, St, ev = feasible[i]
-    res = result(True, "stabilized: " + prob.describe(ev[1], St), St, ev)
-    return replace(res, candidates=[{"objective": float(c[0]), "score": float(sc)} for c, sc in zip(feasible, scores)], chosen=i)
+    polished = None
+    if polish_iterations > 0 and polish_duration is not None and duration is None:
+        pt = _Problem(system, part, actual, S, s, E, sigma, max_pole, force_weight, min_damping, fast_pole, max_force_gain, polish_duration)
+        St_p, ev_p = _polish(pt, S, St, cols, amp, w, polish_iterations)
+        prob.evaluations += pt.evaluations
+        if ev_p is not None:
+            sc = select(St_p, ev_p[2]) if select is not None else pt.cost(St_p)
+            polished = {"objective": float(prob.error(St_p)[0]), "score": float(sc), "accepted": bool(sc < scores[i])}
+            if sc < scores[i]:
+                St, ev = St_p, ev_p
+    res = result(True, "stabilized: " + prob.describe(ev[1], St) + (" (transient-aware refinement kept)" if polished and polished["accepted"] else ""),
+                 St, ev)
+    cands = [{"objective": float(c[0]), "score": float(sc)} for c, sc in zip(feasible, scores)]
+    if polished is not None:
+        cands.append({**polished, "refinement_of": i})
+    return replace(res, candidates=cands, chosen=len(cands) - 1 if polished and polished["accepted"] else i)
+
+
+def _polish(prob: _Problem, S, St, cols, amp, w, iterations: int):
+    """L-BFGS-B from ``St`` on ``prob`` (with its transient term) over the allowed columns;
+    the result and its evaluation when it is admissible, else (St, None)."""
+    n_a = S.shape[0]
+
+    def build(x):
+        D = np.zeros_like(S)
+        D[:, cols] = amp[:, None] * x.reshape(n_a, len(cols)) / w[None, :]
+        return S + D
+
+    def fun(x, weight):
+        c, g = prob.cost(build(x), grad=True, weight=weight)
+        return c, (amp[:, None] * g[:, cols] / w[None, :]).ravel()
+
+    x = ((St - S)[:, cols] * w[None, :] / amp[:, None]).ravel()
+    # from an admissible start a stiff penalty keeps the refinement admissible in one round
+    x = so.minimize(fun, x, args=(1e5,), jac=True, method="L-BFGS-B", options={"maxiter": iterations, "maxfun": 2 * iterations}).x
+    St_new = build(x)
+    ev = prob.evaluate(St_new)
+    if ev is None or not prob.feasible(ev[1], St_new):
+        return St, None
+    return St_new, ev
