@@ -19,6 +19,8 @@ the zero's output direction is orthogonal to the desired motion.
 For the reference's outputs eta_des = g h(t) (SPEC §2), Eta_des(s) = g H(s) with
 H(s) = H_T(s) / (1 - exp(-s T)) and H_T the transform of one period.  The floor is reported
 as the RMS over the run of e_eta(t) (RMS over the imposed outputs at each instant, SPEC §4).
+The energy after the run can only shift the condition by about sup|e| exp(-Re z_j T) / Re z_j
+(1e-10 of it for the paper's 0.3 s and z = 77 1/s), so the floor holds for the run as well.
 """
 
 from __future__ import annotations
