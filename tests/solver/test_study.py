@@ -140,3 +140,27 @@ def test_our_modification_does_as_well_as_the_papers_table_1_design(study, paper
     for k in ("last_max_e_yt", "last_max_e_yni", "last_max_e_phi"):
         assert ours[k] <= 1.05 * theirs[k], (k, ours[k], theirs[k])
     assert study.modified.steady["nonuniformity_rms"] <= 1.05 * paper_mod.steady["nonuniformity_rms"]
+
+
+_PARENT = os.getpid()
+_HERE = []
+
+
+def _dying_half(design):
+    """Stands in for the study's helper: dies in a child, works in the test's process."""
+    from workbench.solver.study import limit_nonuniformity, solve
+
+    if os.getpid() != _PARENT:
+        os._exit(9)
+    _HERE.append(design.name)
+    return solve(design), limit_nonuniformity(design)
+
+
+def test_a_dead_helper_falls_back_to_this_process(paper_design, monkeypatch):
+    """The forked helper dies before answering: the modified design is solved here instead."""
+    from workbench.solver import study as study_mod
+
+    monkeypatch.setattr(study_mod, "_modified_half", _dying_half)
+    st = study_mod.run_study(paper_design)
+    assert st.success and st.table2
+    assert len(_HERE) == 1  # solved once here: after the helper died, or without a helper

@@ -212,11 +212,16 @@ def run_study(design: FeederDesign, *, callback=None, methods=("causal",), paral
     dsm = structural_modification(design, callback=callback)
     pool = _fork_pool() if parallel else None
     if pool is not None:
+        from concurrent.futures.process import BrokenProcessPool
+
         with pool:
             half = pool.submit(_modified_half, dsm.design)
             original = solve(design)
             limit_o = limit_nonuniformity(design)
-            modified, limit_m = half.result()
+            try:
+                modified, limit_m = half.result()
+            except BrokenProcessPool:  # the helper died (killed, out of memory): do it here
+                modified, limit_m = _modified_half(dsm.design)
     else:
         original = solve(design)
         limit_o = limit_nonuniformity(design)
