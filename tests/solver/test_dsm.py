@@ -145,6 +145,10 @@ def test_floor_constraint_holds_and_costs_what_it_must(floor_limited):
     prob = res.problem
     assert np.all(res.p >= prob.lower - 1e-9) and np.all(res.p <= prob.upper + 1e-9)
     assert res.converged and "floor within 2 x" in res.message
+    # both starts (p = 0 and the unconstrained optimum) end at the same optimum
+    a, b = f["starts"]
+    assert a["feasible"] and b["feasible"] and a["cost"] == pytest.approx(b["cost"], rel=1e-5)
+    assert res.cost_final == pytest.approx(min(a["cost"], b["cost"]), rel=1e-9)
 
 
 def test_no_random_feasible_modification_beats_the_floor_limited_one(floor_limited):

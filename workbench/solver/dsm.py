@@ -355,14 +355,17 @@ def floor_constrained_modification(design: FeederDesign, first: DSMResult, ratio
         return _bounded_gradient(margin, y)
 
     best = None
+    ends = []
     for start in (zero, first.p):
         y0 = np.clip((start - lo) / span, 0.0, 1.0)
         r = minimize(fun, y0, jac=jac, method="SLSQP", bounds=[(0.0, 1.0)] * prob.n_p,
                      constraints=[{"type": "ineq", "fun": margin, "jac": margin_jac}], options={"maxiter": 200, "ftol": 1e-10})
         y = np.clip(r.x, 0.0, 1.0)
         ok = margin(y) >= -1e-6 * ratio
+        ends.append({"cost": float(fun(y) / scale), "feasible": bool(ok), "message": str(r.message)})
         if ok and (best is None or fun(y) < best[0]):
             best = (fun(y), y, r)
+    info["starts"] = ends  # from p = 0 and from the unconstrained optimum
     if best is None:
         msg = f"no modification found with a floor within {ratio:g} x the original's; the original design is kept"
         p, r = zero, None
