@@ -112,3 +112,32 @@ def test_the_worker_never_outlives_its_parent(tmp_path):
         time.sleep(0.2)
     os.kill(pid, signal.SIGKILL)
     pytest.fail("the worker outlived its killed parent")
+
+
+def _alive(pid: int) -> bool:
+    """Whether ``pid`` runs (a zombie waiting for its reaper counts as gone)."""
+    try:
+        with open(f"/proc/{pid}/stat") as fh:
+            return fh.read().rsplit(")", 1)[1].split()[0] != "Z"
+    except OSError:
+        return False
+
+
+def test_cancelling_a_study_leaves_no_helper_behind(runner):
+    """Cancel kills the worker while the study's forked helper solves the modified design;
+    the helper must end (its answer's pipe is closed), not wait forever on it."""
+    runner.start(TEXT, "study")
+    pid = runner.worker_pid
+    helpers, deadline = [], time.time() + 30
+    while time.time() < deadline and not helpers:
+        try:
+            helpers = [int(c) for c in open(f"/proc/{pid}/task/{pid}/children").read().split()]
+        except OSError:
+            pass
+        time.sleep(0.01)
+    assert helpers, "the study never forked its helper"
+    runner.cancel()
+    deadline = time.time() + 30
+    while time.time() < deadline and any(_alive(h) for h in helpers):
+        time.sleep(0.1)
+    assert not any(_alive(h) for h in helpers)

@@ -107,24 +107,19 @@ def test_floor_tradeoff_trades_uniformity_for_imposed_tracking(paper_design):
 
 def test_the_study_forks_only_from_the_main_thread():
     """Forking from a thread of a threaded program is unsafe: there the study runs
-    sequentially (no pool); from the main thread of this 2-core machine it forks."""
+    sequentially; from the main thread of a machine with two cores it forks."""
     import threading
 
-    from workbench.solver.study import _fork_pool
+    from workbench.solver.study import _can_fork, _Forked
 
     got = []
-    th = threading.Thread(target=lambda: got.append(_fork_pool()))
+    th = threading.Thread(target=lambda: got.append(_can_fork()))
     th.start()
     th.join()
-    assert got == [None]
-    if (os.cpu_count() or 1) < 2:
-        assert _fork_pool() is None
-        return
-    pool = _fork_pool()
-    try:
-        assert pool is not None and pool.submit(sum, [1, 2]).result() == 3
-    finally:
-        pool.shutdown()
+    assert got == [False]
+    assert _can_fork() == ((os.cpu_count() or 1) >= 2)
+    assert _Forked(sum, [1, 2]).result() == 3
+    assert _Forked(lambda: os._exit(3)).result() is None  # a child that dies answers None
 
 
 def test_our_modification_does_as_well_as_the_papers_table_1_design(study, paper_design):

@@ -29,12 +29,6 @@ def _worker_main(jobs, events) -> None:
     from workbench.runs import execute
 
     parent = mp.parent_process()
-    # The server starts this worker as a daemon (it must not outlive the server); inside,
-    # the study forks one short-lived helper to solve the modified design beside the
-    # original, which multiprocessing refuses to daemons.  Clearing the flag here changes
-    # nothing for the server (its own Process object still says daemon); a helper left by a
-    # killed worker ends with its one solve, when it finds its result pipe closed.
-    mp.current_process().daemon = False
     while True:
         try:
             job = jobs.get(timeout=1.0)

@@ -182,19 +182,54 @@ def _modified_half(design: FeederDesign):
     return solve(design), limit_nonuniformity(design)
 
 
-def _fork_pool():
-    """A one-process pool by fork (cheap: the solver is already imported), or None where
-    fork is unavailable, there is one core, or the caller is not the main thread (forking
-    from a thread of a threaded program is unsafe): the study then runs sequentially."""
-    import multiprocessing as mp
+def _can_fork() -> bool:
+    """Whether the study may fork a helper: POSIX, at least two cores, and the main thread
+    (forking from a thread of a threaded program is unsafe)."""
     import threading
-    from concurrent.futures import ProcessPoolExecutor
 
-    if "fork" not in mp.get_all_start_methods() or (os.cpu_count() or 1) < 2:
-        return None
-    if threading.current_thread() is not threading.main_thread():
-        return None
-    return ProcessPoolExecutor(1, mp_context=mp.get_context("fork"))
+    return hasattr(os, "fork") and (os.cpu_count() or 1) >= 2 and threading.current_thread() is threading.main_thread()
+
+
+class _Forked:
+    """``fn(*args)`` in a forked child; ``result()`` reads its pickled answer through a pipe.
+
+    The child closes its copy of the pipe's read end at once, so when this process dies
+    (a cancelled or killed worker) the child's write fails and it exits instead of waiting
+    on a pipe nobody reads; it leaves with ``os._exit`` (no cleanup of state it shares with
+    this process).  ``result()`` always reaps the child and returns None when it died or
+    failed: the caller then computes the answer itself.
+    """
+
+    def __init__(self, fn, *args):
+        import pickle
+
+        r, w = os.pipe()
+        pid = os.fork()
+        if pid == 0:  # the child
+            code = 0
+            try:
+                os.close(r)
+                data = pickle.dumps(fn(*args), protocol=pickle.HIGHEST_PROTOCOL)
+                with os.fdopen(w, "wb") as fh:
+                    fh.write(data)
+            except BaseException:  # noqa: BLE001 - nothing may escape a forked child
+                code = 1
+            finally:
+                os._exit(code)
+        os.close(w)
+        self.pid, self.fd = pid, r
+
+    def result(self):
+        import pickle
+
+        try:
+            with os.fdopen(self.fd, "rb") as fh:
+                data = fh.read()
+        finally:
+            _, status = os.waitpid(self.pid, 0)
+        if not data or status != 0:
+            return None
+        return pickle.loads(data)
 
 
 def run_study(design: FeederDesign, *, callback=None, methods=("causal",), parallel: bool = True) -> StudyResult:
@@ -210,22 +245,14 @@ def run_study(design: FeederDesign, *, callback=None, methods=("causal",), paral
         raise DesignError("study.methods", f"unknown method(s) {', '.join(sorted(bad))}: use causal, periodic, uniform")
     t0 = time.perf_counter()
     dsm = structural_modification(design, callback=callback)
-    pool = _fork_pool() if parallel else None
-    if pool is not None:
-        from concurrent.futures.process import BrokenProcessPool
-
-        with pool:
-            half = pool.submit(_modified_half, dsm.design)
-            original = solve(design)
-            limit_o = limit_nonuniformity(design)
-            try:
-                modified, limit_m = half.result()
-            except BrokenProcessPool:  # the helper died (killed, out of memory): do it here
-                modified, limit_m = _modified_half(dsm.design)
-    else:
+    helper = _Forked(_modified_half, dsm.design) if parallel and _can_fork() else None
+    try:
         original = solve(design)
         limit_o = limit_nonuniformity(design)
-        modified, limit_m = _modified_half(dsm.design)
+    finally:
+        half = helper.result() if helper is not None else None  # always reaps the child
+    # no helper, or it died (killed, out of memory) or failed: solve the modified design here
+    modified, limit_m = half if half is not None else _modified_half(dsm.design)
     t1 = table1(design, dsm)
     t2 = table2(original, modified, paper=design.name == "paper-feeder") if original.success and modified.success else []
     others = {m: (solve(design, method=m), solve(dsm.design, method=m)) for m in methods if m != "causal"}
