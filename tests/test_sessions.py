@@ -204,3 +204,18 @@ def test_shipped_paper_study_replays_identically():
     assert "identical within tolerance" in r.stdout
     s = load_session(ROOT / "sessions" / "paper-study")
     assert s.runs[0].kind == "study" and s.runs[0].summary["table2"]
+
+
+def test_a_tradeoff_run_is_saved_and_recomputes_identically(tmp_path):
+    from workbench.modelfile import load_model
+    from workbench.runs import execute
+    from workbench.sessions import Session, load_session, replay
+
+    model = Path(__file__).resolve().parents[1] / "models" / "paper-feeder.toml"
+    s = Session(name="tr", model_text=model.read_text(), model_source=str(model))
+    s.add_run("tradeoff", {"ratios": [3.0]}, *execute(load_model(model), "tradeoff", {"ratios": [3.0]}))
+    s.save(tmp_path)
+    back = load_session(tmp_path / "tr")
+    run = back.runs[0]
+    assert run.kind == "tradeoff" and run.status == "ok" and run.summary["tradeoff"][0]["floor_ratio"] <= 3.0 * (1 + 1e-6)
+    assert replay(back, recompute=True)[0]["differences"] == []

@@ -13,9 +13,11 @@ import numpy as np
 
 from .reports import dsm_report, solve_report
 
-__all__ = ["execute", "summarize_solve", "summarize_dsm", "summarize_study", "RUN_SETTINGS"]
+__all__ = ["execute", "summarize_solve", "summarize_dsm", "summarize_study", "summarize_tradeoff", "RUN_SETTINGS", "DEFAULT_RATIOS"]
 
-RUN_SETTINGS = {"solve": ("integrator", "method"), "dsm": ("max_floor_ratio",), "study": ("methods", "max_floor_ratio")}
+RUN_SETTINGS = {"solve": ("integrator", "method"), "dsm": ("max_floor_ratio",), "study": ("methods", "max_floor_ratio"),
+                "tradeoff": ("ratios",)}
+DEFAULT_RATIOS = (None, 4.0, 3.0, 2.0, 1.5)  # bounds on the modified design's NMP floor (x the original's)
 
 
 def _series(prefix: str, res) -> dict:
@@ -57,6 +59,14 @@ def summarize_study(design, st):
     return ("ok" if st.success else "failed"), message, timings, summary, arrays
 
 
+def summarize_tradeoff(design, rows, seconds: float):
+    """The session record of a floor trade-off (``study.floor_tradeoff``)."""
+    bad = [r for r in rows if not r["success"]]
+    message = (f"{len(rows)} bounds on the NMP floor" if not bad
+               else f"{len(bad)} of {len(rows)} bounds failed: " + "; ".join(str(r.get("message", "")) for r in bad))
+    return ("ok" if not bad else "failed"), message, {"tradeoff_s": seconds}, {"name": design.name, "tradeoff": rows}, {}
+
+
 def execute(design, kind: str, settings: dict | None = None, callback=None):
     """Run ``kind`` on ``design`` with ``settings``; never raises for a design that is valid."""
     settings = dict(settings or {})
@@ -71,6 +81,20 @@ def execute(design, kind: str, settings: dict | None = None, callback=None):
         if settings.get("integrator"):
             design = design.with_changes(simulation=replace(design.simulation, integrator=settings["integrator"]))
         return summarize_solve(solve(design, method=settings.get("method", "causal")))
+    if kind == "tradeoff":
+        import time
+
+        from .solver.study import floor_tradeoff
+
+        ratios = [None if r is None else float(r) for r in settings.get("ratios", DEFAULT_RATIOS)]
+        t0 = time.perf_counter()
+
+        def step(i, r, st):
+            if callback is not None:
+                callback(i, (i + 1) / len(ratios), st.dsm.cost_final, st.dsm.p)
+
+        rows = floor_tradeoff(design, ratios, callback=step)
+        return summarize_tradeoff(design, rows, time.perf_counter() - t0)
     if settings.get("max_floor_ratio") is not None:
         design = design.with_changes(dsm=replace(design.dsm, max_floor_ratio=float(settings["max_floor_ratio"])))
     if kind == "dsm":

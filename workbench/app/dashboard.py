@@ -82,7 +82,8 @@ class DashboardSession:
         self.errors = pn.pane.Alert("", alert_type="danger", visible=False, css_classes=["field-errors"])
         self.status = pn.pane.Markdown("Ready: the paper's feeder is loaded.", css_classes=["run-status"])
         self.progress = pn.indicators.Progress(value=0, max=100, sizing_mode="stretch_width", bar_color="primary")
-        self.buttons = {k: pn.widgets.Button(label=f"Run {k}", color="primary", css_classes=[f"run-{k}"]) for k in ("solve", "dsm", "study")}
+        self.buttons = {k: pn.widgets.Button(label=f"Run {k}", color="primary", css_classes=[f"run-{k}"])
+                        for k in ("solve", "dsm", "study", "tradeoff")}
         for k, b in self.buttons.items():
             b.on_click(lambda e, k=k: self.run(k))
         self.cancel_btn = pn.widgets.Button(label="Cancel", color="warning", css_classes=["run-cancel"])
@@ -173,6 +174,9 @@ class DashboardSession:
         elif kind == "dsm":
             self.table1_result.object = self._table1_html(summary["parameters"])
             docs = []
+        elif kind == "tradeoff" and summary.get("tradeoff"):
+            self.table2.object = self._tradeoff_html(summary["tradeoff"])
+            docs = []
         else:
             docs = []
         if docs:
@@ -255,6 +259,24 @@ class DashboardSession:
             note = (f"<p class='floor'>non-minimum-phase floor: e_eta RMS &ge; {floor['rms']:.3g} m for any causal forces from rest "
                     f"(RHP zero {floor['zeros'][0][0]:.4g} 1/s, alignment {floor['alignment'][0]:.3g}); this run {floor['achieved_rms']:.3g} m</p>")
         return (f"<table class='t2'><tr><th>{doc.get('method', 'causal')} solve</th><th>RMS</th><th>MAX</th></tr>{body}</table>{note}")
+
+    def _tradeoff_html(self, rows):
+        """Uniformity against imposed error, one row per bound on the modified design's NMP floor."""
+        keys = ("max_e_yt", "max_e_yni", "max_e_phi", "last_max_e_yt", "last_max_e_yni", "last_max_e_phi")
+        head = ("<tr><th>floor bound</th><th>floor</th><th>e_yt %</th><th>e_yni %</th><th>e_phi %</th><th>e_yt % (last period)</th>"
+                "<th>e_yni % (last)</th><th>e_phi % (last)</th><th>imposed error RMS [m]</th></tr>")
+        body = ""
+        for r in rows:
+            bound = "none" if r["max_floor_ratio"] is None else f"x{r['max_floor_ratio']:g}"
+            if not r["success"]:
+                body += f"<tr><td>{bound}</td><td colspan='8'>failed: {r.get('message', '')}</td></tr>"
+                continue
+            v = r["variation_pct"]
+            imp = ", ".join(f"{o} {e:.3g}" for o, e in r["imposed_rms"].items())
+            body += (f"<tr><td>{bound}</td><td>x{r['floor_ratio']:.2f}</td>" + "".join(f"<td>{v[k]:+.1f}</td>" for k in keys)
+                     + f"<td>{imp}</td></tr>")
+        return ("<p>Trade-off: the study for each bound on the modified design's non-minimum-phase floor "
+                "(variations against the original design).</p>" f"<table class='t2 tradeoff'>{head}{body}</table>")
 
     def _table1_html(self, params):
         body = "".join(f"<tr><td>{n}</td><td>{r['original']:.4g}</td><td>[{r['lower']:.4g}; {r['upper']:.4g}]</td><td>{r['modified']:.4g}</td>"

@@ -20,7 +20,7 @@ from param.parameterized import edit_constant
 
 __all__ = ["TaskRunner"]
 
-KINDS = ("solve", "dsm", "study")
+KINDS = ("solve", "dsm", "study", "tradeoff")
 
 
 def _worker_main(jobs, events) -> None:
@@ -43,8 +43,11 @@ def _worker_main(jobs, events) -> None:
             design = loads_model(model_text, "dashboard model")
             events.put((job_id, "progress", {"fraction": 0.05, "text": f"{kind} started"}))
 
-            def callback(k, lam, cost, p, job_id=job_id):
-                events.put((job_id, "progress", {"fraction": 0.05 + 0.45 * lam, "text": f"homotopy step {k}: lambda {lam:.2f}, cost {cost:.6g}"}))
+            def callback(k, lam, cost, p, job_id=job_id, kind=kind):
+                if kind == "tradeoff":  # one call per bound on the floor, lam = the share done
+                    events.put((job_id, "progress", {"fraction": 0.05 + 0.9 * lam, "text": f"trade-off: bound {k + 1} done, DSM cost {cost:.6g}"}))
+                else:
+                    events.put((job_id, "progress", {"fraction": 0.05 + 0.45 * lam, "text": f"homotopy step {k}: lambda {lam:.2f}, cost {cost:.6g}"}))
 
             record = execute(design, kind, settings, callback=callback)
             events.put((job_id, "done", record))
