@@ -474,7 +474,11 @@ def main(argv=None) -> int:
     except SystemExit as exc:  # argparse already printed its one-line usage error
         return EXIT_BAD_INPUT if exc.code else 0
     try:
-        return args.func(args)
+        from threadpoolctl import threadpool_limits
+
+        # the solver's matrices are small (N ~ 10-100): BLAS threads only contend
+        with threadpool_limits(1):
+            return args.func(args)
     except (ModelFileError, DesignError, CliError, SessionError) as exc:
         print(f"workbench {args.command}: error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT

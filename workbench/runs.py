@@ -68,7 +68,18 @@ def summarize_tradeoff(design, rows, seconds: float):
 
 
 def execute(design, kind: str, settings: dict | None = None, callback=None):
-    """Run ``kind`` on ``design`` with ``settings``; never raises for a design that is valid."""
+    """Run ``kind`` on ``design`` with ``settings``; never raises for a design that is valid.
+
+    Single-threaded BLAS throughout: the matrices are small, and the same floating-point
+    path wherever a run is made (CLI, worker, replay) keeps recomputations identical.
+    """
+    from threadpoolctl import threadpool_limits
+
+    with threadpool_limits(1):
+        return _execute(design, kind, settings, callback)
+
+
+def _execute(design, kind: str, settings: dict | None = None, callback=None):
     settings = dict(settings or {})
     if kind not in RUN_SETTINGS:
         raise ValueError(f"run kind {kind!r}: one of {', '.join(RUN_SETTINGS)}")

@@ -8,9 +8,12 @@ own figures stand beside ours.
 
 from __future__ import annotations
 
+import contextlib
 import os
 import time
 from dataclasses import dataclass
+
+from threadpoolctl import threadpool_limits
 
 from .assembly import assemble
 from .design import DesignError, FeederDesign
@@ -245,12 +248,16 @@ def run_study(design: FeederDesign, *, callback=None, methods=("causal",), paral
         raise DesignError("study.methods", f"unknown method(s) {', '.join(sorted(bad))}: use causal, periodic, uniform")
     t0 = time.perf_counter()
     dsm = structural_modification(design, callback=callback)
-    helper = _Forked(_modified_half, dsm.design) if parallel and _can_fork() else None
-    try:
-        original = solve(design)
-        limit_o = limit_nonuniformity(design)
-    finally:
-        half = helper.result() if helper is not None else None  # always reaps the child
+    fork = parallel and _can_fork()
+    # two processes each with a multithreaded BLAS on two cores spin against each other
+    # (measured: the study took 21.6 s instead of 1.1 s); these matrices gain nothing from it
+    with threadpool_limits(1) if fork else contextlib.nullcontext():
+        helper = _Forked(_modified_half, dsm.design) if fork else None
+        try:
+            original = solve(design)
+            limit_o = limit_nonuniformity(design)
+        finally:
+            half = helper.result() if helper is not None else None  # always reaps the child
     # no helper, or it died (killed, out of memory) or failed: solve the modified design here
     modified, limit_m = half if half is not None else _modified_half(dsm.design)
     t1 = table1(design, dsm)
