@@ -147,3 +147,23 @@ def test_edit_run_study_save_reload_open(server, browser, tmp_path):
     page.wait_for_selector(".table1-result >> text=4.8e+05", timeout=5000)
     print(f"\npage load {load_s:.2f} s, a second tab during the run {other_load_s:.2f} s, run-study click to Table 2 {run_s:.2f} s")
     page.close()
+
+
+def test_the_floor_bound_is_edited_checked_and_used(server, browser):
+    """The "Max floor ratio" field: a ratio below 1 is refused at the field, 3 reaches the DSM."""
+    url, root = server
+    page = browser.new_page(viewport={"width": 1500, "height": 1000})
+    page.goto(url)
+    page.wait_for_selector(".run-dsm", timeout=60000)
+    box = page.get_by_label("Max floor ratio")
+    box.fill("0.5")
+    box.press("Enter")
+    page.wait_for_selector(".field-errors >> text=dsm.max_floor_ratio", timeout=20000)
+    assert page.locator(".run-dsm button").is_disabled()
+    box.fill("3")
+    box.press("Enter")
+    playwright.expect(page.locator(".run-dsm button")).to_be_enabled(timeout=20000)
+    page.locator(".run-dsm button").click()
+    page.wait_for_selector(".run-status >> text=floor within 3 x the original's", timeout=120000)
+    page.wait_for_selector(".table1-result >> text=kx", timeout=20000)
+    page.close()
