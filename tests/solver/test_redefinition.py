@@ -73,14 +73,15 @@ def test_pole_derivatives_match_finite_differences(problem):
         fd = (lp[np.argmin(abs(lp - lam[i]))] - lm[np.argmin(abs(lm - lam[i]))]) / 2
         e = np.zeros(len(lam), complex)
         e[i] = 1.0
-        d_re = np.sum(prob.pole_sensitivity(St, e, vecs, eq9) * dD)
-        d_im = np.sum(prob.pole_sensitivity(St, -1j * e, vecs, eq9) * dD)
+        d_re = np.sum(prob.pole_sensitivity(e, vecs, eq9) * dD)
+        d_im = np.sum(prob.pole_sensitivity(-1j * e, vecs, eq9) * dD)
         assert abs(d_re + 1j * d_im - fd) <= 1e-5 * abs(fd) + 1e-12
 
 
 @pytest.mark.parametrize("sigma", [30.0, 200.0])
 def test_pole_penalty_gradient_matches_finite_differences(problem, sigma):
-    """With sigma = 200 the margin constraint is active on several poles."""
+    """The start map is unstable (a pole at +276 1/s): the margin term is active for both
+    margins, which scale it differently."""
     prob, St, *_ = problem
     old = prob.sigma
     prob.sigma = sigma
@@ -88,8 +89,7 @@ def test_pole_penalty_gradient_matches_finite_differences(problem, sigma):
         pen, _, g = prob.penalty(St, grad=True)
         dD = np.random.default_rng(13).normal(size=St.shape) * 1e-7
         fd = (prob.penalty(St + dD)[0] - prob.penalty(St - dD)[0]) / 2
-        if sigma > 100:
-            assert pen > 0
+        assert pen > 0
         assert abs(np.sum(g * dD) - fd) <= 1e-5 * abs(fd) + 1e-14
     finally:
         prob.sigma = old
@@ -128,12 +128,12 @@ def test_transient_term_gradient_matches_finite_differences(paper_design, proble
     J, g = prob.transient(St, grad=True)
     assert 0 < J < 1
     # the Gramian of a cascade with fast and slow modes carries a relative noise of ~1e-5 on J
-    # (measured): a step that moves J by ~0.6 %, where that noise is ~0.1 % of the difference
-    # and the truncation error (central against 4-point differences) is below it; a missing
-    # term in the adjoint would be off by far more than the 1 % allowed
-    dD = np.random.default_rng(13).normal(size=St.shape) * 3e-5
-    fd = (prob.transient(St + dD)[0] - prob.transient(St - dD)[0]) / 2
-    assert_allclose(np.sum(g * dD), fd, rtol=1e-2)
+    # (measured): a step that moves J by ~2 %, and 4-point differences so the truncation error
+    # stays below that noise (measured agreement 0.05 %)
+    dD = np.random.default_rng(13).normal(size=St.shape) * 1e-4
+    f = lambda h: prob.transient(St + h * dD)[0]
+    fd = (8 * (f(1) - f(-1)) - (f(2) - f(-2))) / 12
+    assert_allclose(np.sum(g * dD), fd, rtol=3e-3)
 
 
 def test_steady_state_plus_gramian_transient_predicts_the_time_domain_error(paper_solve):

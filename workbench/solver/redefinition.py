@@ -22,6 +22,7 @@ the predicted error per harmonic; a failure to reach the margin is reported, not
 
 from __future__ import annotations
 
+import copy
 import time
 from dataclasses import dataclass, field, replace
 
@@ -157,29 +158,47 @@ class _Problem:
         self.max_gain = float(max_force_gain) if max_force_gain is not None else 50.0 * self.total_mass
         # start-up transient (see ``transient``): the cascade of Eq. 9, the plan (Eqs. 6, 10)
         # and the plant (Eq. 1), and the maps from z~_k to its periodic state at t = 0
-        self.duration = duration
+        self._Fp, self._ZU, self._base = Fp, ZU, base
+        self.duration = None
         if duration is not None:
-            Ap, Bp = system.state_space()
-            self.Ap = Ap
-            T = GAi @ actual.Gamma_U
-            Binv = np.linalg.inv(part.B_A)
-            Maa, Mau, _ = part.M
-            Caa, Cau, _ = part.C
-            Kaa, Kau, _ = part.K
-            self.BpBinv = Bp @ Binv
-            self.Pm, self.Pkc = Mau - Maa @ T, np.hstack([Kau - Kaa @ T, Cau - Caa @ T])
-            self.Cc = np.hstack([np.zeros((na, 2 * (n - na))), -S, np.zeros_like(S)])
-            PF = np.einsum("hij,hjk->hik", PinvB, Fp)  # z_k = PF (base E + ZU z~)
-            ss_ = s[:, None, None]
-            QUT = np.broadcast_to(QU.T, (len(s), n - na, n))
-            self.L0 = np.concatenate([QUT, ss_ * QUT, PF @ ZU, ss_ * (PF @ ZU)], axis=1)  # [H x 2(nu+n) x N]
-            zb = np.einsum("hij,jk,hk->hi", PF, base, E)
-            self.c0 = np.real(np.sum(np.concatenate([np.zeros((len(s), 2 * (n - na))), zb, s[:, None] * zb], axis=1), axis=0))
-            self.signal_ms = float(np.sum(np.where(np.abs(s) == 0, 1.0, 0.5)[:, None] * np.abs(E) ** 2))
+            self._setup_transient(duration)
         self.sigma, self.max_pole = float(sigma), float(max_pole)
         self.min_damping = float(min_damping)
         self.fast_pole = float(fast_pole) if fast_pole is not None else 0.1 * self.max_pole
         self.evaluations = 0
+
+    def _setup_transient(self, duration: float) -> None:
+        """The cascade of Eq. 9, the plan (Eqs. 6, 10) and the plant (Eq. 1), and the maps
+        from z~_k to its periodic state at t = 0 (see ``transient``)."""
+        system, part, actual, S, s, E = self.system, self.part, self.actual, self.S, self.s, self.E
+        n, na = self.n, self.na
+        QU = part.Q[:, na:]
+        self.duration = duration
+        Ap, Bp = system.state_space()
+        self.Ap = Ap
+        T = np.linalg.inv(actual.Gamma_A) @ actual.Gamma_U
+        Maa, Mau, _ = part.M
+        Caa, Cau, _ = part.C
+        Kaa, Kau, _ = part.K
+        self.BpBinv = Bp @ np.linalg.inv(part.B_A)
+        self.Pm, self.Pkc = Mau - Maa @ T, np.hstack([Kau - Kaa @ T, Cau - Caa @ T])
+        self.Cc = np.hstack([np.zeros((na, 2 * (n - na))), -S, np.zeros_like(S)])
+        PF = np.einsum("hij,hjk->hik", self.PinvB, self._Fp)  # z_k = PF (base E + ZU z~)
+        ss_ = s[:, None, None]
+        QUT = np.broadcast_to(QU.T, (len(s), n - na, n))
+        PFZ = PF @ self._ZU
+        self.L0 = np.concatenate([QUT, ss_ * QUT, PFZ, ss_ * PFZ], axis=1)  # [H x 2(nu+n) x N]
+        zb = np.einsum("hij,jk,hk->hi", PF, self._base, E)
+        self.c0 = np.real(np.sum(np.concatenate([np.zeros((len(s), 2 * (n - na))), zb, s[:, None] * zb], axis=1), axis=0))
+        self.signal_ms = float(np.sum(np.where(np.abs(s) == 0, 1.0, 0.5)[:, None] * np.abs(E) ** 2))
+
+    def with_transient(self, duration: float) -> _Problem:
+        """The same problem with the start-up transient over ``duration`` in its cost (the
+        frequency-domain data are shared, not recomputed)."""
+        other = copy.copy(self)
+        other._setup_transient(duration)
+        other.evaluations = 0
+        return other
 
     # ------------------------------------------------------------------ pieces
     def _residual(self, W, E, a, R, St, grad):
@@ -223,7 +242,7 @@ class _Problem:
         XY = -sla.lu_solve(lu, np.hstack([Kuu - Kau.T @ T, Cuu - Cau.T @ T]), check_finite=False)
         return GA, T, lu, XY[:, :nu], XY[:, nu:]
 
-    def _backprop_eq9(self, St, GA9, eq9=None):
+    def _backprop_eq9(self, GA9, eq9):
         """dphi/dD for a scalar phi of Eq. 9's state matrix, given G = dphi/d[X, Y] (nu x 2 nu).
 
         X = -Mt~^-1 Kt~, Y = -Mt~^-1 Ct~ with Mt~ = M_UU - M_AU^T T~ (and likewise Kt~, Ct~),
@@ -231,7 +250,7 @@ class _Problem:
         """
         na = self.na
         nu = self.n - na
-        GA, T, lu, X, Y = eq9 if eq9 is not None else self._eq9(St)
+        GA, T, lu, X, Y = eq9
         _, Mau, _ = self.part.M
         _, Cau, _ = self.part.C
         _, Kau, _ = self.part.K
@@ -266,7 +285,7 @@ class _Problem:
             raise np.linalg.LinAlgError("singular internal dynamics")
         return lam, (vl, vr), eq9
 
-    def pole_sensitivity(self, St, w, vecs, eq9):
+    def pole_sensitivity(self, w, vecs, eq9):
         """d Re(sum_k w_k lambda_k) / dD for complex weights w_k.
 
         A simple eigenvalue of the companion matrix A_c moves by dlambda = u^H dA_c v /
@@ -277,12 +296,10 @@ class _Problem:
         vl, vr = vecs
         c = w / np.einsum("ik,ik->k", vl.conj(), vr)
         G = np.real((vl[nu:].conj() * c) @ vr.T)  # sum_k c_k conj(u_k) v_k^T, lower rows
-        return self._backprop_eq9(St, G, eq9)
+        return self._backprop_eq9(G, eq9)
 
     def penalty(self, St, grad=False, margin=1.05):
-        lam = self.poles(St)[0] if not grad else None
-        if grad:
-            lam, vecs, eq9 = self.poles(St, grad=True)
+        lam, vecs, eq9 = self.poles(St, grad)
         sig = self.sigma * margin
         scale = max(self.sigma, 1.0)
         rho = self.max_pole / margin
@@ -300,7 +317,7 @@ class _Problem:
         a, b = lam.real, lam.imag
         ga = 2 * h1 / scale + 2 * h2 / rho * a / absl + 2 * h3 * b * b / absl**3
         gb = 2 * h2 / rho * b / absl - 2 * h3 * a * b / absl**3
-        return pen, lam, self.pole_sensitivity(St, ga - 1j * gb, vecs, eq9)
+        return pen, lam, self.pole_sensitivity(ga - 1j * gb, vecs, eq9)
 
     def transient(self, St, grad=False):
         """Mean square of the start-up transient of the outputs' error over the run, relative.
@@ -345,7 +362,7 @@ class _Problem:
         P = U @ _trsyl(Ts, -np.outer(y0, y0), "N", "T") @ U.T
         GAc = 2.0 * Wg @ P
         GA9 = GAc[nu : 2 * nu, : 2 * nu] + (self.BpBinv @ self.Pm).T @ GAc[2 * nu :, : 2 * nu]
-        dD = self._backprop_eq9(St, GA9, (GA, T, lu, X, Y))
+        dD = self._backprop_eq9(GA9, (GA, T, lu, X, Y))
         # through x0 = c0 + Re sum_k L_k z~_k, z~_k = A_k^-1 [0; E_k]
         g = 2.0 * Wg @ x0
         mu = np.linalg.solve(np.conj(np.transpose(A, (0, 2, 1))), np.einsum("hji,j->hi", self.L0.conj(), g)[..., None])[..., 0]
@@ -533,22 +550,13 @@ def output_redefinition(
                 D0[i, j] = eps
             runs.append((Nb, D0))
     for Nb, D0 in runs:
-        m = Nb.shape[1]
-
-        def build(x, Nb=Nb, m=m):
-            D = np.zeros_like(S)
-            D[:, cols] = (amp[:, None] * (x.reshape(n_a, m) @ Nb.T)) / w[None, :]
-            return S + D
-
-        def fun(x, weight, build=build, Nb=Nb):
-            c, g = prob.cost(build(x), grad=True, weight=weight)
-            return c, ((amp[:, None] * g[:, cols] / w[None, :]) @ Nb).ravel()
-
-        x = ((D0[:, cols] * w[None, :] / amp[:, None]) @ Nb).ravel()
+        par = _Parametrization(S, cols, amp, w, Nb)
+        fun = par.objective(prob)
+        x = par.coordinates(S + D0)
         # exterior penalty, tightened until the candidate meets every constraint
         for weight in (1e3, 1e5, 1e7):
             x = so.minimize(fun, x, args=(weight,), jac=True, method="L-BFGS-B", options={"maxiter": max_iterations}).x
-            St = build(x)
+            St = par.build(x)
             ev = prob.evaluate(St)
             ok = ev is not None and prob.feasible(ev[1], St)
             if ok or ev is None:
@@ -573,8 +581,8 @@ def output_redefinition(
     J, St, ev = feasible[i]
     polished = None
     if polish_iterations > 0 and polish_duration is not None and duration is None:
-        pt = _Problem(system, part, actual, S, s, E, sigma, max_pole, force_weight, min_damping, fast_pole, max_force_gain, polish_duration)
-        St_p, ev_p = _polish(pt, S, St, cols, amp, w, polish_iterations)
+        pt = prob.with_transient(polish_duration)
+        St_p, ev_p = _polish(pt, _Parametrization(S, cols, amp, w, np.eye(len(cols))), St, polish_iterations)
         prob.evaluations += pt.evaluations
         if ev_p is not None:
             sc = select(St_p, ev_p[2]) if select is not None else pt.cost(St_p)
@@ -589,24 +597,42 @@ def output_redefinition(
     return replace(res, candidates=cands, chosen=len(cands) - 1 if polished and polished["accepted"] else i)
 
 
-def _polish(prob: _Problem, S, St, cols, amp, w, iterations: int):
-    """L-BFGS-B from ``St`` on ``prob`` (with its transient term) over the allowed columns;
-    the result and its evaluation when it is admissible, else (St, None)."""
-    n_a = S.shape[0]
+@dataclass(frozen=True)
+class _Parametrization:
+    """D restricted to the allowed columns ``cols`` and spanned by the basis ``Nb``, scaled
+    so that x = 1 means "output i moves by its amplitude ``amp_i`` through column j's typical
+    motion ``w_j``": S~ = S + D(x)."""
 
-    def build(x):
-        D = np.zeros_like(S)
-        D[:, cols] = amp[:, None] * x.reshape(n_a, len(cols)) / w[None, :]
-        return S + D
+    S: np.ndarray
+    cols: list
+    amp: np.ndarray
+    w: np.ndarray
+    Nb: np.ndarray
 
-    def fun(x, weight):
-        c, g = prob.cost(build(x), grad=True, weight=weight)
-        return c, (amp[:, None] * g[:, cols] / w[None, :]).ravel()
+    def build(self, x):
+        D = np.zeros_like(self.S)
+        D[:, self.cols] = (self.amp[:, None] * (x.reshape(self.S.shape[0], self.Nb.shape[1]) @ self.Nb.T)) / self.w[None, :]
+        return self.S + D
 
-    x = ((St - S)[:, cols] * w[None, :] / amp[:, None]).ravel()
+    def coordinates(self, St):
+        """x of a map St (its projection on the basis)."""
+        return (((St - self.S)[:, self.cols] * self.w[None, :] / self.amp[:, None]) @ self.Nb).ravel()
+
+    def objective(self, prob):
+        """(x, penalty weight) -> cost and gradient in x, for L-BFGS-B."""
+        def fun(x, weight):
+            c, g = prob.cost(self.build(x), grad=True, weight=weight)
+            return c, ((self.amp[:, None] * g[:, self.cols] / self.w[None, :]) @ self.Nb).ravel()
+        return fun
+
+
+def _polish(prob: _Problem, par: _Parametrization, St, iterations: int):
+    """L-BFGS-B from ``St`` on ``prob`` (with its transient term) in the parametrization
+    ``par``; the result and its evaluation when it is admissible, else (St, None)."""
     # from an admissible start a stiff penalty keeps the refinement admissible in one round
-    x = so.minimize(fun, x, args=(1e5,), jac=True, method="L-BFGS-B", options={"maxiter": iterations, "maxfun": 2 * iterations}).x
-    St_new = build(x)
+    x = so.minimize(par.objective(prob), par.coordinates(St), args=(1e5,), jac=True, method="L-BFGS-B",
+                    options={"maxiter": iterations, "maxfun": 2 * iterations}).x
+    St_new = par.build(x)
     ev = prob.evaluate(St_new)
     if ev is None or not prob.feasible(ev[1], St_new):
         return St, None
