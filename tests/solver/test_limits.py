@@ -6,7 +6,8 @@ import scipy.linalg as sla
 from numpy.testing import assert_allclose
 
 from workbench.solver import assemble
-from workbench.solver.limits import design_floor, laplace_of_periodic, zero_directions
+from workbench.solver.internal import rosenbrock_zeros
+from workbench.solver.limits import design_floor, laplace_of_periodic
 
 
 def test_laplace_of_a_periodic_shape_matches_the_closed_form():
@@ -26,7 +27,7 @@ def _siso():
 
 
 def test_zero_and_direction_of_an_analytic_system():
-    z, W = zero_directions(*_siso())
+    z, W = rosenbrock_zeros(*_siso(), directions=True)
     assert_allclose(z, [2.0], rtol=1e-10)
     assert_allclose(np.abs(W), [[1.0]])
 

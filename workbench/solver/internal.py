@@ -21,7 +21,7 @@ import scipy.linalg as sla
 from .assembly import MechanicalSystem
 from .partition import OutputMap, Partition
 
-__all__ = ["InternalDynamics", "finite_generalized_eigenvalues", "internal_dynamics", "transmission_zeros"]
+__all__ = ["InternalDynamics", "finite_generalized_eigenvalues", "internal_dynamics", "rosenbrock_zeros", "transmission_zeros"]
 
 _REGULAR_RCOND = 1e-10
 _INFINITE_TOL = 1e-9
@@ -71,19 +71,25 @@ class InternalDynamics:
         return s * s * self.Fm + s * self.Fc + self.Fk
 
 
-def finite_generalized_eigenvalues(A: np.ndarray, E: np.ndarray, scale: float = 1.0):
+def finite_generalized_eigenvalues(A: np.ndarray, E: np.ndarray, scale: float = 1.0, left: bool = False):
     """Finite eigenvalues of the pencil (A, E) (A v = lambda E v) and the count of infinite ones.
 
     ``scale`` is a typical magnitude of the finite eigenvalues: the pencil is solved for
-    lambda/scale so that the test |beta| > tol |alpha| is scale-free.
+    lambda/scale so that the test |beta| > tol |alpha| is scale-free.  With ``left`` also
+    the left eigenvectors u (u^H A = lambda u^H E) of the finite ones, as columns in the
+    same order.
     """
-    w = sla.eig(A / scale, E, right=False, homogeneous_eigvals=True)
+    out = sla.eig(A / scale, E, left=left, right=False, homogeneous_eigvals=True)
+    w, vl = (out[0], out[1]) if left else (out, None)
     alpha, beta = w[0], w[1]
     norm = np.hypot(np.abs(alpha), np.abs(beta))
     norm[norm == 0] = 1.0
     finite = np.abs(beta) / norm > _INFINITE_TOL
     lam = alpha[finite] / beta[finite] * scale
-    return lam[np.lexsort((lam.imag, lam.real))], int((~finite).sum())
+    order = np.lexsort((lam.imag, lam.real))
+    if left:
+        return lam[order], int((~finite).sum()), vl[:, finite][:, order]
+    return lam[order], int((~finite).sum())
 
 
 def _time_scale(Mx: np.ndarray, Kx: np.ndarray) -> float:
@@ -116,19 +122,29 @@ def internal_dynamics(part: Partition, omap: OutputMap) -> InternalDynamics:
     return InternalDynamics(Mt=Mt, Ct=Ct, Kt=Kt, Fm=Fm, Fc=Fc, Fk=Fk, regular=regular, poles=poles, n_infinite=ninf)
 
 
-def transmission_zeros(system: MechanicalSystem, S: np.ndarray) -> np.ndarray:
+def rosenbrock_zeros(A: np.ndarray, B: np.ndarray, C: np.ndarray, scale: float = 1.0, directions: bool = False):
+    """Finite zeros of (A, B, C) from the system pencil [[A - s I, B], [C, 0]]; with
+    ``directions`` also their unit output directions w (w^H C (z I - A)^-1 B = 0: the output
+    part of the left null vectors), as columns."""
+    n2, m = B.shape
+    p = C.shape[0]
+    P = np.block([[A, B], [C, np.zeros((p, m))]])
+    E = np.zeros_like(P)
+    E[:n2, :n2] = np.eye(n2)
+    if not directions:
+        return finite_generalized_eigenvalues(P, E, scale=scale)[0]
+    zeros, _, vl = finite_generalized_eigenvalues(P, E, scale=scale, left=True)
+    W = vl[n2:]
+    return zeros, W / np.maximum(np.linalg.norm(W, axis=0), 1e-300)
+
+
+def transmission_zeros(system: MechanicalSystem, S: np.ndarray, directions: bool = False):
     """Finite transmission zeros of (M, C, K, B, S) from the Rosenbrock system pencil.
 
     [[A - s I, B], [C_out, 0]] with the first-order form x = [z, z'], C_out = [S, 0].
     Independent of the QR partition; used to cross-check the internal-dynamics poles.
+    ``directions``: also the zeros' unit output directions (``rosenbrock_zeros``).
     """
     A, Bs = system.state_space()
-    n2, m = Bs.shape
-    p = S.shape[0]
     Cout = np.hstack([S, np.zeros_like(S)])
-    P = np.block([[A, Bs], [Cout, np.zeros((p, m))]])
-    E = np.zeros_like(P)
-    E[:n2, :n2] = np.eye(n2)
-    w0 = _time_scale(system.M, system.K)
-    zeros, _ = finite_generalized_eigenvalues(P, E, scale=w0)
-    return zeros
+    return rosenbrock_zeros(A, Bs, Cout, scale=_time_scale(system.M, system.K), directions=directions)

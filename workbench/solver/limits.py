@@ -28,13 +28,12 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.linalg as sla
 
 from .assembly import MechanicalSystem
-from .internal import _time_scale
+from .internal import transmission_zeros
 from .reference import Reference
 
-__all__ = ["NMPFloor", "design_floor", "laplace_of_periodic", "nmp_floor", "zero_directions"]
+__all__ = ["NMPFloor", "design_floor", "laplace_of_periodic", "nmp_floor"]
 
 
 @dataclass(frozen=True)
@@ -62,35 +61,6 @@ class NMPFloor:
         }
 
 
-def zero_directions(A, B, C, *, scale: float = 1.0, tol: float = 1e-9):
-    """Finite zeros of (A, B, C) with non-negative real part and their unit output directions.
-
-    Left null vectors [xi; w] of the Rosenbrock pencil [[A - z I, B], [C, 0]]; the pencil is
-    solved in time units of 1/``scale`` for conditioning.
-    """
-    n, m = B.shape
-    p = C.shape[0]
-    P = np.block([[A / scale, B], [C, np.zeros((p, m))]])
-    E = np.zeros_like(P)
-    E[:n, :n] = np.eye(n)
-    lam, vl = sla.eig(P, E, left=True, right=False)
-    fin = np.isfinite(lam) & (np.abs(lam) < 1e12)
-    lam = np.where(fin, lam, 0.0) * scale
-    keep = np.flatnonzero(fin & (lam.real > tol * max(1.0, scale)))
-    zeros, dirs = [], []
-    for i in keep:
-        w = vl[n:, i]
-        nw = np.linalg.norm(w)
-        if nw == 0:
-            continue
-        # a left null vector: [xi^H, w^H] P = z [xi^H, 0] E  (scipy: vl^H P = lam vl^H E)
-        zeros.append(lam[i])
-        dirs.append(w / nw)
-    if not zeros:
-        return np.zeros(0, complex), np.zeros((p, 0), complex)
-    return np.array(zeros), np.stack(dirs, axis=1)
-
-
 def laplace_of_periodic(h, period: float, s: np.ndarray, points: int = 4001) -> np.ndarray:
     """H(s) = integral_0^inf h(t) e^{-st} dt for a T-periodic h that starts at t = 0 (Re s > 0).
 
@@ -109,10 +79,9 @@ def laplace_of_periodic(h, period: float, s: np.ndarray, points: int = 4001) -> 
 
 def nmp_floor(system: MechanicalSystem, outputs, gains, shape, period: float, duration: float) -> NMPFloor:
     """The floor for outputs ``outputs`` that should move as ``gains * shape(t)``, period ``period``."""
-    A, B = system.state_space()
-    S = system.selection(tuple(outputs))
-    C = np.hstack([S, np.zeros_like(S)])
-    z, W = zero_directions(A, B, C, scale=_time_scale(system.M, system.K))
+    z, W = transmission_zeros(system, system.selection(tuple(outputs)), directions=True)
+    rhp = z.real > 1e-9 * np.maximum(1.0, np.abs(z))
+    z, W = z[rhp], W[:, rhp]
     g = np.asarray(gains, float)
     if z.size == 0:
         return NMPFloor(z, W, np.zeros(0), 0.0, 0.0, float(duration), tuple(outputs))
