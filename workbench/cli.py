@@ -258,16 +258,11 @@ def cmd_dsm(args) -> int:
 
 def _with_floor_ratio(design, args):
     """The design with ``--max-floor-ratio`` applied (validated like the model file's key)."""
-    if getattr(args, "max_floor_ratio", None) is None:
-        return design
-    from dataclasses import replace
-
-    return design.with_changes(dsm=replace(design.dsm, max_floor_ratio=args.max_floor_ratio))
+    return design if args.max_floor_ratio is None else design.with_floor_ratio(args.max_floor_ratio)
 
 
 def _floor_setting(args) -> dict:
-    r = getattr(args, "max_floor_ratio", None)
-    return {} if r is None else {"max_floor_ratio": r}
+    return {} if args.max_floor_ratio is None else {"max_floor_ratio": args.max_floor_ratio}
 
 
 def print_table2(rows) -> None:
@@ -321,20 +316,11 @@ def cmd_tradeoff(args) -> int:
             ratios.append(None if item in ("none", "") else float(item))
         except ValueError:
             raise CliError(f"--ratios: {item!r} is not a number or 'none'") from None
-    for r in ratios:
-        if r is not None:
-            from dataclasses import replace
-
-            replace(design.dsm, max_floor_ratio=r)  # validates, names the field
+    rows = floor_tradeoff(design, ratios)  # refuses a bad bound before the first study
     print("floor bound | floor | whole run: e_yt e_yni e_phi [%] | last period: e_yt e_yni e_phi [%] | imposed error RMS (modified) [m]")
-
-    def show(i, r, st):
-        if not st.success:
-            print(f"  x{r}: failed")
-
-    rows = floor_tradeoff(design, ratios, callback=show)
     for row in rows:
         if not row["success"]:
+            print(f"  x{row['max_floor_ratio']}: failed: {row['message']}")
             continue
         v = row["variation_pct"]
         bound = "none" if row["max_floor_ratio"] is None else f"x{row['max_floor_ratio']:g}"
@@ -420,19 +406,20 @@ def build_parser() -> argparse.ArgumentParser:
     dm = sub.add_parser("dsm", help="dynamic structural modification by homotopy (Table 1)")
     dm.add_argument("model", help="model file (TOML)")
     dm.add_argument("--json", metavar="FILE", help="write the results as JSON (SPEC §7)")
-    dm.add_argument("--max-floor-ratio", type=float, metavar="R", help="keep the modified design's NMP floor within R x the original's (dsm.max_floor_ratio)")
     dm.set_defaults(func=cmd_dsm)
     sd = sub.add_parser("study", help="DSM, then original against modified through the inverse dynamics (Tables 1 and 2)")
     sd.add_argument("model", help="model file (TOML)")
     sd.add_argument("--json", metavar="FILE", help="write the results as JSON (SPEC §7)")
     sd.add_argument("--methods", default="causal", help="comma-separated: causal, periodic, uniform (default causal)")
-    sd.add_argument("--max-floor-ratio", type=float, metavar="R", help="keep the modified design's NMP floor within R x the original's (dsm.max_floor_ratio)")
     sd.set_defaults(func=cmd_study)
     tr = sub.add_parser("tradeoff", help="the study for several bounds on the modified design's NMP floor: uniformity against imposed error")
     tr.add_argument("model", help="model file (TOML)")
     tr.add_argument("--ratios", default="none,4,3,2,1.5", help="comma-separated bounds (x the original's floor), 'none' for unbounded")
     tr.add_argument("--json", metavar="FILE", help="write the rows as JSON")
     tr.set_defaults(func=cmd_tradeoff)
+    for sp in (dm, sd):
+        sp.add_argument("--max-floor-ratio", type=float, metavar="R",
+                        help="keep the modified design's NMP floor within R x the original's (dsm.max_floor_ratio)")
     for sp in (sv, dm, sd):
         sp.add_argument("--session", metavar="NAME", help="record this run in session NAME (created if new)")
         sp.add_argument("--sessions-root", metavar="DIR", default="sessions", help="sessions folder (default: sessions)")

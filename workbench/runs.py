@@ -107,7 +107,7 @@ def _execute(design, kind: str, settings: dict | None = None, callback=None):
         rows = floor_tradeoff(design, ratios, callback=step)
         return summarize_tradeoff(design, rows, time.perf_counter() - t0)
     if settings.get("max_floor_ratio") is not None:
-        design = design.with_changes(dsm=replace(design.dsm, max_floor_ratio=float(settings["max_floor_ratio"])))
+        design = design.with_floor_ratio(settings["max_floor_ratio"])
     if kind == "dsm":
         from .solver.dsm import structural_modification
 

@@ -25,12 +25,8 @@ KINDS = ("solve", "dsm", "study", "tradeoff")
 
 def _worker_main(jobs, events) -> None:
     """Worker process: run jobs until told to stop; every outcome goes back as an event."""
-    from threadpoolctl import threadpool_limits
-
     from workbench.modelfile import loads_model
-    from workbench.runs import execute
-
-    threadpool_limits(1)  # small matrices: BLAS threads only contend (with the study's helper too)
+    from workbench.runs import execute  # single-threaded BLAS for every run
 
     parent = mp.parent_process()
     while True:

@@ -540,6 +540,10 @@ class FeederDesign:
         """A validated copy with some top-level fields replaced."""
         return replace(self, **changes)
 
+    def with_floor_ratio(self, ratio: float | None) -> FeederDesign:
+        """A copy whose DSM keeps the NMP floor within ``ratio`` x the original's (None: no bound)."""
+        return replace(self, dsm=replace(self.dsm, max_floor_ratio=None if ratio is None else float(ratio)))
+
     def with_modification(self, p) -> FeederDesign:
         """The design after the DSM changes ``p`` (one per ``dsm.variables``, Eq. 22)."""
         variables = self.dsm.variables

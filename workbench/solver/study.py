@@ -8,7 +8,6 @@ own figures stand beside ours.
 
 from __future__ import annotations
 
-import contextlib
 import os
 import time
 from dataclasses import dataclass
@@ -248,11 +247,11 @@ def run_study(design: FeederDesign, *, callback=None, methods=("causal",), paral
         raise DesignError("study.methods", f"unknown method(s) {', '.join(sorted(bad))}: use causal, periodic, uniform")
     t0 = time.perf_counter()
     dsm = structural_modification(design, callback=callback)
-    fork = parallel and _can_fork()
     # two processes each with a multithreaded BLAS on two cores spin against each other
-    # (measured: the study took 21.6 s instead of 1.1 s); these matrices gain nothing from it
-    with threadpool_limits(1) if fork else contextlib.nullcontext():
-        helper = _Forked(_modified_half, dsm.design) if fork else None
+    # (measured: the study took 21.6 s instead of 1.1 s); these matrices gain nothing from
+    # it, and one BLAS setting keeps the parallel and the sequential numbers the same
+    with threadpool_limits(1):
+        helper = _Forked(_modified_half, dsm.design) if parallel and _can_fork() else None
         try:
             original = solve(design)
             limit_o = limit_nonuniformity(design)
@@ -279,11 +278,10 @@ def floor_tradeoff(design: FeederDesign, ratios, *, callback=None) -> list:
     imposed outputs lose.  Per bound: the floor ratio reached, the DSM cost, the percent
     variation of the Table-2 rows in ``TRADEOFF_KEYS`` and the modified design's imposed
     error RMS per output."""
-    from dataclasses import replace
-
+    bounded = [design.with_floor_ratio(r) for r in ratios]  # every bound checked before the first study
     rows = []
-    for i, r in enumerate(ratios):
-        st = run_study(design.with_changes(dsm=replace(design.dsm, max_floor_ratio=r)))
+    for i, (r, d) in enumerate(zip(ratios, bounded, strict=True)):
+        st = run_study(d)
         if callback is not None:
             callback(i, r, st)
         if not st.success:
