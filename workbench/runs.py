@@ -7,6 +7,7 @@
 
 from __future__ import annotations
 
+import time
 from dataclasses import replace
 
 import numpy as np
@@ -93,8 +94,6 @@ def _execute(design, kind: str, settings: dict | None = None, callback=None):
             design = design.with_changes(simulation=replace(design.simulation, integrator=settings["integrator"]))
         return summarize_solve(solve(design, method=settings.get("method", "causal")))
     if kind == "tradeoff":
-        import time
-
         from .solver.study import floor_tradeoff
 
         ratios = [None if r is None else float(r) for r in settings.get("ratios", DEFAULT_RATIOS)]

@@ -271,6 +271,28 @@ class DSMResult:
     comparison: dict = field(default_factory=dict)
 
 
+def _active_bounds(prob: DSMProblem, p) -> dict:
+    """The variables on a bound: name -> "lower" or "upper"."""
+    tol = 1e-9 * np.maximum(prob.upper - prob.lower, 1e-300)
+    return {n: ("lower" if v <= lo + t else "upper") for n, v, lo, hi, t in zip(prob.names, p, prob.lower, prob.upper, tol, strict=True)
+            if v <= lo + t or v >= hi - t}
+
+
+def _modified(design: FeederDesign, p) -> dict:
+    """The modified design and its matrices (Eq. 22), as DSMResult fields."""
+    modified = design.with_modification(p)
+    base, mod = assemble(design), assemble(modified)
+    return {"design": modified, "M": mod.M, "K": mod.K, "dM": mod.M - base.M, "dK": mod.K - base.K}
+
+
+def _uniformity_cost(prob: DSMProblem, eq21_cost_at_zero: float):
+    """p -> s_u * uniformity_residual(p) + |Lambda p|^2, with s_u making the uniformity term
+    equal to Eq. 21's residual term at p = 0 (so Omega and Lambda keep their meaning)."""
+    u0 = uniformity_residual(prob, np.zeros(prob.n_p))
+    s_u = eq21_cost_at_zero / u0 if u0 > 0 else 1.0
+    return lambda p: s_u * uniformity_residual(prob, p) + float(np.sum((prob.Lambda * p) ** 2))
+
+
 def structural_modification(design: FeederDesign, *, steps: int | None = None, callback=None, max_nfev: int | None = None) -> DSMResult:
     """The DSM of ``design`` with the objective its settings choose (``dsm.objective``).
 
@@ -327,19 +349,23 @@ def floor_constrained_modification(design: FeederDesign, first: DSMResult, ratio
     lo, hi = prob.lower, prob.upper
     span = np.where(hi > lo, hi - lo, 1.0)
     zero = np.zeros(prob.n_p)
-    uniform = first.objective == "uniformity"
-    if uniform:
-        u0 = uniformity_residual(prob, zero)
-        s_u = first.cost_initial / u0 if u0 > 0 else 1.0
+    ucost = _uniformity_cost(prob, first.cost_initial) if first.objective == "uniformity" else None
     scale = 1.0 / max(first.cost_initial, 1e-300)
+    memo = {}
 
     def objective(y):
-        p = lo + y * span
-        if uniform:
-            return scale * (s_u * uniformity_residual(prob, p) + float(np.sum((prob.Lambda * p) ** 2))), None
-        x, c = prob.best_unassigned(p)
-        r, J = prob.residual(x, 1.0)
-        return scale * c, scale * 2.0 * (r @ J[:, : prob.n_p]) * span
+        key = y.tobytes()  # SLSQP asks for the value and the gradient at the same point
+        if key not in memo:
+            p = lo + y * span
+            if ucost is not None:
+                memo[key] = (scale * ucost(p), None)
+            else:
+                x, c = prob.best_unassigned(p)
+                r, J = prob.residual(x, 1.0)
+                memo[key] = (scale * c, scale * 2.0 * (r @ J[:, : prob.n_p]) * span)
+            if len(memo) > 64:
+                memo.pop(next(iter(memo)))
+        return memo[key]
 
     def fun(y):
         return objective(y)[0]
@@ -373,17 +399,14 @@ def floor_constrained_modification(design: FeederDesign, first: DSMResult, ratio
         p, r = lo + best[1] * span, best[2]
         msg = f"floor within {ratio:g} x the original's (SLSQP: {r.message})"
     x, c_final = prob.best_unassigned(p)
-    tol = 1e-9 * np.maximum(hi - lo, 1e-300)
-    active = {n: ("lower" if v <= a + t else "upper") for n, v, a, b, t in zip(prob.names, p, lo, hi, tol, strict=True) if v <= a + t or v >= b - t}
-    modified = design.with_modification(p)
-    base, mod = assemble(design), assemble(modified)
-    r_final = design_floor(mod, modified).rms / floor0
+    mod = _modified(design, p)
+    r_final = _floor_ratio(design, p, floor0)
     step = DSMStep(1.0, float(best[0] / scale) if best else c_final, c_final, p.copy(), best is not None and bool(r.success),
                    msg, int(r.nfev) if r is not None else 0)
     return replace(first, p=p, z_f=prob.split(x)[1], cost_final=c_final, steps=[*first.steps, step],
-                   converged=first.converged and step.success, message=f"{first.message}; {msg}", active=active, design=modified,
-                   M=mod.M, K=mod.K, dM=mod.M - base.M, dK=mod.K - base.K, seconds=first.seconds + time.perf_counter() - t0,
-                   comparison={**first.comparison, "floor": {**info, "modified": r_final * floor0, "ratio": r_final}})
+                   converged=first.converged and step.success, message=f"{first.message}; {msg}", active=_active_bounds(prob, p),
+                   seconds=first.seconds + time.perf_counter() - t0,
+                   comparison={**first.comparison, "floor": {**info, "modified": r_final * floor0, "ratio": r_final}}, **mod)
 
 
 def uniformity_modification(design: FeederDesign, eq21: DSMResult) -> DSMResult:
@@ -397,14 +420,12 @@ def uniformity_modification(design: FeederDesign, eq21: DSMResult) -> DSMResult:
     t0 = time.perf_counter()
     prob = eq21.problem
     zero = np.zeros(prob.n_p)
-    r21_0 = eq21.cost_initial
     u0 = uniformity_residual(prob, zero)
-    s_u = r21_0 / u0 if u0 > 0 else 1.0
     span = prob.scale()[: prob.n_p]
+    ucost = _uniformity_cost(prob, eq21.cost_initial)
 
     def cost(y):
-        p = y * span
-        return s_u * uniformity_residual(prob, p) + float(np.sum((prob.Lambda * p) ** 2))
+        return ucost(y * span)
 
     bounds = list(zip(prob.lower / span, prob.upper / span, strict=True))
     best = None
@@ -414,11 +435,6 @@ def uniformity_modification(design: FeederDesign, eq21: DSMResult) -> DSMResult:
             best = r
     p = np.clip(best.x * span, prob.lower, prob.upper)
     x, c_final = prob.best_unassigned(p)
-    tol = 1e-9 * np.maximum(prob.upper - prob.lower, 1e-300)
-    active = {n: ("lower" if v <= lo + t else "upper") for n, v, lo, hi, t in zip(prob.names, p, prob.lower, prob.upper, tol, strict=True)
-              if v <= lo + t or v >= hi - t}
-    modified = design.with_modification(p)
-    base, mod = assemble(design), assemble(modified)
     comparison = {
         "uniformity_residual": {"p=0": u0, "eq21": uniformity_residual(prob, eq21.p), "uniformity": uniformity_residual(prob, p)},
         "eq21_cost": {"p=0": eq21.cost_initial, "eq21": eq21.cost_final, "uniformity": c_final},
@@ -428,9 +444,9 @@ def uniformity_modification(design: FeederDesign, eq21: DSMResult) -> DSMResult:
     return DSMResult(
         names=prob.names, p=p, z_f=prob.split(x)[1], free_labels=prob.free_labels, cost_initial=eq21.cost_initial,
         cost_final=c_final, steps=[*eq21.steps, step], converged=eq21.converged and bool(best.success),
-        message=f"uniformity objective: {best.message}; Eq. 21 homotopy: {eq21.message}", active=active, design=modified,
-        M=mod.M, K=mod.K, dM=mod.M - base.M, dK=mod.K - base.K, seconds=eq21.seconds + time.perf_counter() - t0,
-        problem=prob, objective="uniformity", comparison=comparison,
+        message=f"uniformity objective: {best.message}; Eq. 21 homotopy: {eq21.message}", active=_active_bounds(prob, p),
+        seconds=eq21.seconds + time.perf_counter() - t0, problem=prob, objective="uniformity", comparison=comparison,
+        **_modified(design, p),
     )
 
 
@@ -474,10 +490,6 @@ def homotopy_modification(design: FeederDesign, *, steps: int | None = None, cal
             callback(i, float(lam), history[-1].cost, history[-1].p)
     p, zf = prob.split(x)
     _, c0 = prob.best_unassigned(np.zeros(prob.n_p))
-    tol = 1e-9 * np.maximum(prob.upper - prob.lower, 1e-300)
-    active = {name: ("lower" if v <= l + t else "upper") for name, v, l, u, t in zip(prob.names, p, prob.lower, prob.upper, tol) if v <= l + t or v >= u - t}
-    modified = design.with_modification(p)
-    base, mod = assemble(design), assemble(modified)
     converged = all(s.success for s in history)
     bad = [f"lambda={s.lam:.3g}: {s.message}" for s in history if not s.success]
     message = "converged at every homotopy step" if converged else "homotopy step(s) did not converge: " + "; ".join(bad)
@@ -491,12 +503,8 @@ def homotopy_modification(design: FeederDesign, *, steps: int | None = None, cal
         steps=history,
         converged=converged,
         message=message,
-        active=active,
-        design=modified,
-        M=mod.M,
-        K=mod.K,
-        dM=mod.M - base.M,
-        dK=mod.K - base.K,
+        active=_active_bounds(prob, p),
         seconds=time.perf_counter() - t0,
         problem=prob,
+        **_modified(design, p),
     )
