@@ -288,6 +288,13 @@ def cmd_study(args) -> int:
         print(f"{which}: {res.message}")
     if st.success:
         print_table2(st.table2)
+    for m, rows in (st.tables or {}).items():
+        o, mo = st.others[m]
+        print(f"Table 2 with the {m} forces ({o.message}):")
+        print_table2(rows)
+    for m, (o, mo) in (st.others or {}).items():
+        if not (o.success and mo.success):
+            print(f"{m}: original: {o.message} | modified: {mo.message}")
     print("distance to the limit (steady-state non-uniformity over the coordinates of interest, m):")
     for r in st.distance:
         print(f"  {r['method']:9s} {r['design']:9s} {r['nonuniformity_rms']:10.4g}   limit {r['limit']:10.4g}   x{r['ratio_to_limit']:.2f}")
@@ -400,8 +407,9 @@ def build_parser() -> argparse.ArgumentParser:
     sv.add_argument("--json", metavar="FILE", help="write the results as JSON (SPEC §7)")
     sv.add_argument("--series", metavar="FILE.npz", help="write the time series (t, forces, motion, errors)")
     sv.add_argument("--integrator", choices=("rk4", "exact"), help="override simulation.integrator")
-    sv.add_argument("--method", choices=("causal", "periodic", "uniform"), default="causal",
-                    help="causal (the paper's), periodic (exact periodic inverse) or uniform (best-uniformity forces)")
+    sv.add_argument("--method", choices=("causal", "periodic", "uniform", "optimal"), default="causal",
+                    help="causal (the paper's), periodic (exact periodic inverse), uniform (best-uniformity forces) "
+                         "or optimal (least-squares forces from rest)")
     sv.set_defaults(func=cmd_solve)
     dm = sub.add_parser("dsm", help="dynamic structural modification by homotopy (Table 1)")
     dm.add_argument("model", help="model file (TOML)")
@@ -410,7 +418,7 @@ def build_parser() -> argparse.ArgumentParser:
     sd = sub.add_parser("study", help="DSM, then original against modified through the inverse dynamics (Tables 1 and 2)")
     sd.add_argument("model", help="model file (TOML)")
     sd.add_argument("--json", metavar="FILE", help="write the results as JSON (SPEC §7)")
-    sd.add_argument("--methods", default="causal", help="comma-separated: causal, periodic, uniform (default causal)")
+    sd.add_argument("--methods", default="causal", help="comma-separated: causal, periodic, uniform, optimal (default causal)")
     sd.set_defaults(func=cmd_study)
     tr = sub.add_parser("tradeoff", help="the study for several bounds on the modified design's NMP floor: uniformity against imposed error")
     tr.add_argument("model", help="model file (TOML)")

@@ -91,7 +91,8 @@ SCHEMA = {
     "dsm": {"omega": (list, False), "unassigned_bound": (NUM, False), "homotopy_steps": (int, False), "variables": (list, False),
             "objective": (str, False), "max_floor_ratio": (NUM, False)},
     "yardsticks": {"tolerance": (NUM, False), "ramp_periods": (NUM, False), "force_penalty": (NUM, False),
-                   "force_rms_bound": (NUM, False), "rotation_length": (NUM, False)},
+                   "force_rms_bound": (NUM, False), "rotation_length": (NUM, False), "knot_spacing": (NUM, False),
+                   "optimal_force_weight": (NUM, False), "output_tolerances": (list, False), "force_bound": (NUM, False)},
     "dsm.variables": {
         "name": (str, True),
         "kind": (str, True),
@@ -464,11 +465,14 @@ def dumps_model(design: FeederDesign, samples_file: str | None = None) -> str:
               f"integrator = {_toml_value(sm.integrator)}", f"hold = {_toml_value(sm.hold)}"]
     ys = design.yardsticks
     lines += ["", "[yardsticks]", f"tolerance = {_toml_value(float(ys.tolerance))}", f"ramp_periods = {_toml_value(float(ys.ramp_periods))}",
-              f"force_penalty = {_toml_value(float(ys.force_penalty))}"]
-    for key in ("force_rms_bound", "rotation_length"):
+              f"force_penalty = {_toml_value(float(ys.force_penalty))}", f"knot_spacing = {_toml_value(float(ys.knot_spacing))}",
+              f"optimal_force_weight = {_toml_value(float(ys.optimal_force_weight))}"]
+    for key in ("force_rms_bound", "rotation_length", "force_bound"):
         v = getattr(ys, key)
         if v is not None:
             lines.append(f"{key} = {_toml_value(float(v))}")
+    if ys.output_tolerances is not None:
+        lines.append(f"output_tolerances = {_toml_value([float(v) for v in ys.output_tolerances])}")
     ds = design.dsm
     lines += ["", "[dsm]", f"omega = {_toml_value([float(w) for w in ds.omega])}", f"unassigned_bound = {_toml_value(float(ds.unassigned_bound))}",
               f"homotopy_steps = {ds.homotopy_steps}", f"objective = {_toml_value(ds.objective)}"]

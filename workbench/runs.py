@@ -54,6 +54,8 @@ def summarize_study(design, st):
     for m, (o, mo) in (st.others or {}).items():
         summary[f"{m}_original"] = solve_report(o)
         summary[f"{m}_modified"] = solve_report(mo)
+        if m in (st.tables or {}):
+            summary[f"{m}_table2"] = st.tables[m]
     arrays = {"p": st.dsm.p, "z_f": st.dsm.z_f, **_series("original_", st.original), **_series("modified_", st.modified)}
     message = "original: " + st.original.message + " | modified: " + st.modified.message
     timings = {"study_s": st.seconds, "dsm_s": st.dsm.seconds}

@@ -37,3 +37,24 @@ def test_a_tradeoff_runs_as_a_job_and_shows_its_table(dash, paper_design):
     html = dash._tradeoff_html(summary["tradeoff"])
     assert "<td>none</td>" in html and "<td>x3</td>" in html
     assert f"{bounded['variation_pct']['last_max_e_yt']:+.1f}" in html
+
+
+def test_a_study_with_the_optimal_forces_shows_both_tables(dash, paper_design):
+    """The controls ask the worker for the optimal forces beside the causal chain; the Tables
+    tab then shows the causal Table 2 and the optimal one, each with its own figures."""
+    from workbench.runs import execute
+
+    assert dash.run_settings("study") == {"methods": ["causal", "optimal"]}
+    dash.study_optimal.value = False
+    assert dash.run_settings("study") is None
+    dash.solve_method.value = "optimal"
+    assert dash.run_settings("solve") == {"method": "optimal"}
+    record = execute(paper_design, "study", {"methods": ["causal", "optimal"]})
+    summary = record[3]
+    assert record[0] == "ok" and summary["optimal_table2"]
+    dash.show("study", record)
+    html = dash.table2.object
+    assert html.count("<table class='t2'>") == 2 and "least-squares forces from rest" in html
+    opt = {r["key"]: r for r in summary["optimal_table2"]}
+    causal = {r["key"]: r for r in summary["table2"]}
+    assert f"{opt['max_e_yt']['variation_pct']:+.1f}" in html and f"{causal['max_e_yt']['variation_pct']:+.1f}" in html

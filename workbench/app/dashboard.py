@@ -21,6 +21,7 @@ from bokeh.plotting import figure
 from ..modelfile import load_model, loads_model
 from ..sessions import Session, SessionError, list_sessions, load_session, session_path
 from ..solver import Reference
+from ..solver.pipeline import METHODS
 from .runner import TaskRunner
 from .state import DesignState
 
@@ -86,6 +87,10 @@ class DashboardSession:
                         for k in ("solve", "dsm", "study", "tradeoff")}
         for k, b in self.buttons.items():
             b.on_click(lambda e, k=k: self.run(k))
+        self.solve_method = pn.widgets.Select(label="Solve method", options=list(METHODS), value="causal", css_classes=["solve-method"],
+                                              width=160)
+        self.study_optimal = pn.widgets.Checkbox(label="Study also with the least-squares forces from rest (optimal)", value=True,
+                                                 css_classes=["study-optimal"])
         self.cancel_btn = pn.widgets.Button(label="Cancel", color="warning", css_classes=["run-cancel"])
         self.cancel_btn.on_click(lambda e: self.cancel())
         self.session_name = pn.widgets.TextInput(label="Session name", value="my-study", css_classes=["session-name"])
@@ -136,8 +141,16 @@ class DashboardSession:
                 wid.styles = {"outline": "2px solid #d62728"} if bad else {}
 
     # ------------------------------------------------------------------- runs
+    def run_settings(self, kind) -> dict | None:
+        """The run settings the controls choose: the solve's method, the study's extra method."""
+        if kind == "solve" and self.solve_method.value != "causal":
+            return {"method": self.solve_method.value}
+        if kind == "study" and self.study_optimal.value:
+            return {"methods": ["causal", "optimal"]}
+        return None
+
     def run(self, kind):
-        if not self.state.submit(self.runner, kind):
+        if not self.state.submit(self.runner, kind, self.run_settings(kind)):
             self.status.object = "Fix the fields marked in red first."
             return
         self.status.object = f"Running {kind} in the worker process ..."
@@ -165,7 +178,11 @@ class DashboardSession:
         status, message, timings, summary, arrays = record
         tabs = [("Harmonics (Fig. 3b)", self._harmonics_plot())]
         if kind == "study" and summary.get("table2"):
-            self.table2.object = self._table2_html(summary["table2"])
+            html = self._table2_html(summary["table2"])
+            if summary.get("optimal_table2"):
+                html += ("<h4 class='t2-optimal'>Table 2 with the least-squares forces from rest (optimal, at the NMP floor)</h4>"
+                         f"<p>{summary['optimal_original'].get('message', '')}</p>" + self._table2_html(summary["optimal_table2"]))
+            self.table2.object = html
             self.table1_result.object = self._table1_html(summary["parameters"])
             docs = [("original", summary["original"], "original_"), ("modified", summary["modified"], "modified_")]
         elif kind == "solve" and "errors" in summary:
@@ -392,7 +409,7 @@ class DashboardSession:
 
     # ----------------------------------------------------------------- layout
     def layout(self):
-        controls = pn.Column(pn.Row(*self.buttons.values(), self.cancel_btn), self.progress, self.status, self.errors,
+        controls = pn.Column(pn.Row(*self.buttons.values(), self.cancel_btn), pn.Row(self.solve_method, self.study_optimal), self.progress, self.status, self.errors,
                              pn.Row(self.session_name, self.save_btn), pn.Row(self.open_select, self.open_btn), sizing_mode="stretch_width")
         main = pn.Column(controls, pn.Tabs(("Tables", pn.Row(self.table2, self.table1_result, sizing_mode="stretch_width")),
                                            ("Figures", self.plots), ("3D view", self.scene_pane),

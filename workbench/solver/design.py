@@ -402,6 +402,12 @@ class YardstickSettings:
     many harmonics the forces carry; ``ramp_periods``: length of the smooth ramp-in from rest;
     ``force_penalty`` (mu, [m^2/N^2]) or ``force_rms_bound`` [N] limit the best-uniformity
     forces; ``rotation_length`` [m] weighs rotations as displacements (default: element length).
+
+    The least-squares forces from rest (``optimal``): piecewise linear on knots every
+    ``knot_spacing`` [s]; ``optimal_force_weight`` the Tikhonov weight of their mean square
+    against that of the exact periodic inverse; ``output_tolerances`` (one per imposed output,
+    m or rad; default all equal) weigh each output's error by 1/tolerance; ``force_bound`` [N]
+    caps every force (default: no cap).
     """
 
     tolerance: float = 1e-7
@@ -409,6 +415,10 @@ class YardstickSettings:
     force_penalty: float = 0.0
     force_rms_bound: float | None = None
     rotation_length: float | None = None
+    knot_spacing: float = 1e-3
+    optimal_force_weight: float = 1e-6
+    output_tolerances: tuple[float, ...] | None = None
+    force_bound: float | None = None
 
     def __post_init__(self):
         t = _finite("yardsticks.tolerance", self.tolerance, positive=True)
@@ -420,6 +430,15 @@ class YardstickSettings:
             _finite("yardsticks.force_rms_bound", self.force_rms_bound, positive=True)
         if self.rotation_length is not None:
             _finite("yardsticks.rotation_length", self.rotation_length, positive=True)
+        _finite("yardsticks.knot_spacing", self.knot_spacing, positive=True)
+        _finite("yardsticks.optimal_force_weight", self.optimal_force_weight, nonnegative=True)
+        if self.force_bound is not None:
+            _finite("yardsticks.force_bound", self.force_bound, positive=True)
+        if self.output_tolerances is not None:
+            if isinstance(self.output_tolerances, (str, bytes)) or not hasattr(self.output_tolerances, "__len__"):
+                raise DesignError("yardsticks.output_tolerances", f"expected a list of numbers, got {self.output_tolerances!r}")
+            object.__setattr__(self, "output_tolerances", tuple(
+                _finite(f"yardsticks.output_tolerances[{i + 1}]", v, positive=True) for i, v in enumerate(self.output_tolerances)))
 
 
 @dataclass(frozen=True)
@@ -490,6 +509,9 @@ class FeederDesign:
                 raise DesignError("redefinition.matrix", f"must be {len(self.actuators)} x {len(labels)}")
         if len(self.dsm.omega) < 1:
             raise DesignError("dsm.omega", "needs at least one weight")
+        tols = self.yardsticks.output_tolerances
+        if tols is not None and len(tols) != len(self.outputs):
+            raise DesignError("yardsticks.output_tolerances", f"needs one value per imposed output ({len(self.outputs)}), got {len(tols)}")
         for v in self.dsm.variables:
             self._check_variable(v)
 

@@ -24,6 +24,7 @@ from .internal import internal_dynamics, transmission_zeros
 from .limits import NMPFloor, design_floor
 from .inversion import Inversion, causal_inversion
 from .metrics import Metrics, tracking_metrics
+from .optimal import optimal_forces, phasors_of_last_period
 from .partition import OutputMap, Partition, SingularOutputError, output_map, partition
 from .redefinition import Redefinition, output_redefinition
 from .reference import Reference
@@ -38,7 +39,10 @@ from .yardsticks import (
     uniformity_weights,
 )
 
-__all__ = ["SolveResult", "rk4_stable", "solve"]
+__all__ = ["METHODS", "SolveResult", "YARDSTICKS", "rk4_stable", "solve"]
+
+YARDSTICKS = ("periodic", "uniform", "optimal")
+METHODS = ("causal", *YARDSTICKS)
 
 
 @dataclass
@@ -78,14 +82,15 @@ def solve(design: FeederDesign, *, method: str = "causal", integrator: str | Non
     """Run the causal inverse dynamics of ``design`` and verify it by simulation.
 
     ``method``: ``"causal"`` (the paper's), or a yardstick: ``"periodic"`` (exact periodic
-    inverse) or ``"uniform"`` (best-uniformity forces), see ``solve_yardstick``.
+    inverse), ``"uniform"`` (best-uniformity forces) or ``"optimal"`` (least-squares forces
+    from rest), see ``solve_yardstick``.
     ``redefinition`` reuses a computed one; ``warm_start`` (a fictitious output map, e.g. the
     original design's) seeds the automatic redefinition of a nearby design.
     """
-    if method in ("periodic", "uniform"):
+    if method in YARDSTICKS:
         return solve_yardstick(design, method, integrator=integrator)
     if method != "causal":
-        raise ValueError(f"method: one of causal, periodic, uniform; got {method!r}")
+        raise ValueError(f"method: one of causal, {', '.join(YARDSTICKS)}; got {method!r}")
     timings = {}
     t0 = time.perf_counter()
     system = assemble(design)
@@ -227,8 +232,12 @@ def steady_state_figures(system: MechanicalSystem, design: FeederDesign, orders,
     labels = list(dict.fromkeys(list(design.outputs) + list(design.interest)))
     orders = np.asarray(orders)
     Zd = ref.phasors(labels, orders)
-    kw = np.where(orders == 0, 1.0, 0.5)[:, None]
-    e = z[:, [system.index(lab) for lab in labels]] - Zd
+    return _steady_from_errors(design, labels, orders, z[:, [system.index(lab) for lab in labels]] - Zd)
+
+
+def _steady_from_errors(design: FeederDesign, labels, orders, e) -> dict:
+    """``steady_state_figures`` from the error phasors ``e`` [orders x labels]."""
+    kw = np.where(np.asarray(orders) == 0, 1.0, 0.5)[:, None]
     ms = np.sum(kw * np.abs(e) ** 2, axis=0)
     deg = np.array([np.degrees(1.0) if lab.startswith("phi") else 1.0 for lab in labels])
     labs, w = uniformity_weights(design, design.yardsticks.rotation_length)
@@ -258,7 +267,8 @@ def _uniform_mu(system, design, K):
 
 def solve_yardstick(design: FeederDesign, method: str, *, integrator: str | None = None) -> SolveResult:
     """The exact periodic inverse (``periodic``) or best-uniformity forces (``uniform``),
-    ramped in from rest and verified by the same forward simulation and metrics."""
+    ramped in from rest, or the least-squares forces from rest (``optimal``, ``optimal.py``);
+    each verified by the same forward simulation and metrics."""
     t0 = time.perf_counter()
     system = assemble(design)
     sim = design.simulation
@@ -266,37 +276,62 @@ def solve_yardstick(design: FeederDesign, method: str, *, integrator: str | None
     res = SolveResult(design=design, success=False, message="", system=system, timings={}, method=method)
     ref = Reference(design.reference)
     K = harmonics_for_tolerance(ref, ys.tolerance)
+    t = np.arange(sim.steps + 1) * sim.ts
+    t1 = time.perf_counter()
     try:
         if method == "periodic":
             hf = periodic_inverse_forces(system, design, K)
-        else:
+        elif method == "uniform":
             hf = best_uniformity_forces(system, design, K, _uniform_mu(system, design, K), ys.rotation_length)
+        else:
+            scale = float(np.sqrt(np.mean(periodic_inverse_forces(system, design, K).force_rms() ** 2)))
+            of = optimal_forces(system, design.outputs, lambda tt: ref.desired(design.outputs, tt)[0], sim.duration, ref.period,
+                                knot_spacing=ys.knot_spacing, force_weight=ys.optimal_force_weight, force_scale=scale,
+                                weights=None if ys.output_tolerances is None else 1.0 / np.asarray(ys.output_tolerances),
+                                force_bound=ys.force_bound)
     except (np.linalg.LinAlgError, ValueError) as exc:
         res.message = f"{method} forces: {exc}"
         return res
-    t = np.arange(sim.steps + 1) * sim.ts
-    t1 = time.perf_counter()
-    f = ramp(t, ys.ramp_periods * ref.period)[:, None] * synthesize(hf, ref.omega, t)
-    zplan = synthesize(replace(hf, f=hf.z), ref.omega, t)
+    if method == "optimal":
+        f = of.at(t)
+        zplan = None
+    else:
+        f = ramp(t, ys.ramp_periods * ref.period)[:, None] * synthesize(hf, ref.omega, t)
+        zplan = synthesize(replace(hf, f=hf.z), ref.omega, t)
     res.timings["inversion_s"] = time.perf_counter() - t1
     res.inversion = Inversion(t=t, f=f, q_U=None, q_A=None, z_planned=zplan)
     t2 = time.perf_counter()
     res.simulation = simulate(system, f, sim.ts, integrator=integrator or sim.integrator, hold=sim.hold)
     res.timings["simulation_s"] = time.perf_counter() - t2
-    res.harmonic_forces = hf
     labels = tuple(dict.fromkeys(list(design.outputs) + list(design.interest) + [lab for lab in system.labels if lab[0] in "yp"]))
     dz, _, _ = ref.desired(labels, t)
     res.desired = {lab: dz[i] for i, lab in enumerate(labels)}
     res.metrics = tracking_metrics(t, res.simulation.z, system.labels, res.desired, design.outputs, design.interest, f, system.forces, ref.period)
     res.floor = design_floor(system, design)
-    E = ref.phasors(design.outputs, hf.orders)
-    res.last_period = last_period_check(res, ref, hf.orders, E - hf.z @ system.selection(design.outputs).T)
-    res.steady = steady_state_figures(system, design, hf.orders, hf.z)
+    if method == "optimal":
+        # not periodic: the steady figures are the Fourier series of the last period's errors
+        orders = np.arange(K + 1)
+        labs = list(dict.fromkeys(list(design.outputs) + list(design.interest)))
+        err = np.stack([res.desired[lab] - res.simulation.z[:, system.index(lab)] for lab in labs], axis=1)
+        e_last = phasors_of_last_period(t, err, ref.omega, orders)
+        res.last_period = last_period_check(res, ref, orders, e_last[:, : len(design.outputs)])
+        res.steady = _steady_from_errors(design, labs, orders, e_last)
+    else:
+        res.harmonic_forces = hf
+        E = ref.phasors(design.outputs, hf.orders)
+        res.last_period = last_period_check(res, ref, hf.orders, E - hf.z @ system.selection(design.outputs).T)
+        res.steady = steady_state_figures(system, design, hf.orders, hf.z)
     if method == "uniform":
         # the trade-off of non-uniformity against force RMS along the penalty mu [m^2/N^2]
         res.steady["tradeoff"] = tradeoff_curve(system, design, min(K, 60), [0.0, *np.logspace(-20, -10, 11)], ys.rotation_length)
     res.timings["total_s"] = time.perf_counter() - t0
     res.success = bool(np.all(np.isfinite(f)) and np.all(np.isfinite(res.simulation.z)))
-    res.message = (f"{method}: {K} harmonics (tail below {ys.tolerance:g}), ramp-in over {ys.ramp_periods:g} periods"
-                   + (f", force penalty {hf.mu:.3g}" if method == "uniform" else ""))
+    if method == "optimal":
+        res.message = (f"optimal: least-squares forces from rest on knots every {ys.knot_spacing:g} s over {of.horizon:.4g} s, "
+                       f"force weight {ys.optimal_force_weight:g}" + ("" if ys.force_bound is None else
+                       f", forces within {ys.force_bound:g} N ({of.on_bound} knot values on the bound)") + ("" if ys.output_tolerances is None else
+                       ", output tolerances " + ", ".join(f"{o} {v:g}" for o, v in zip(design.outputs, ys.output_tolerances, strict=True))))
+    else:
+        res.message = (f"{method}: {K} harmonics (tail below {ys.tolerance:g}), ramp-in over {ys.ramp_periods:g} periods"
+                       + (f", force penalty {hf.mu:.3g}" if method == "uniform" else ""))
     return res

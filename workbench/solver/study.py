@@ -18,7 +18,7 @@ from .assembly import assemble
 from .design import DesignError, FeederDesign
 from .dsm import DSMResult, structural_modification
 from .metrics import variation
-from .pipeline import SolveResult, solve, steady_state_figures
+from .pipeline import METHODS, SolveResult, solve, steady_state_figures
 from .reference import Reference
 from .yardsticks import best_uniformity_forces, harmonics_for_tolerance
 
@@ -56,7 +56,8 @@ PAPER_TABLE2 = {
 class StudyResult:
     """Both designs through the chain, the DSM and the two tables.
 
-    ``others[method] = (original, modified)`` for the yardstick methods asked for;
+    ``others[method] = (original, modified)`` for the yardstick methods asked for and
+    ``tables[method]`` their Table-2 rows (the same rows as the causal ``table2``);
     ``distance`` the "distance to the limit" rows: for every method and design the
     steady-state non-uniformity over the coordinates of interest against the best-uniformity
     forces' (the limit the mechanics leave to any forces).
@@ -71,6 +72,7 @@ class StudyResult:
     methods: tuple = ("causal",)
     others: dict = None
     distance: list = None
+    tables: dict = None
 
     @property
     def success(self) -> bool:
@@ -236,15 +238,16 @@ class _Forked:
 
 def run_study(design: FeederDesign, *, callback=None, methods=("causal",), parallel: bool = True) -> StudyResult:
     """DSM, then the causal inverse dynamics of the original and the modified design, and
-    the yardstick ``methods`` ("periodic", "uniform") beside it.
+    the yardstick ``methods`` ("periodic", "uniform", "optimal") beside it, each with its
+    own Table 2.
 
     The two designs are independent once the DSM is done: with ``parallel`` the modified one
     is solved in a forked process while this one solves the original (same code, same
     inputs, so the same numbers as the sequential run; a test checks it).
     """
-    bad = set(methods) - {"causal", "periodic", "uniform"}
+    bad = set(methods) - set(METHODS)
     if bad:
-        raise DesignError("study.methods", f"unknown method(s) {', '.join(sorted(bad))}: use causal, periodic, uniform")
+        raise DesignError("study.methods", f"unknown method(s) {', '.join(sorted(bad))}: use {', '.join(METHODS)}")
     t0 = time.perf_counter()
     dsm = structural_modification(design, callback=callback)
     # two processes each with a multithreaded BLAS on two cores spin against each other
@@ -260,12 +263,14 @@ def run_study(design: FeederDesign, *, callback=None, methods=("causal",), paral
     # no helper, or it died (killed, out of memory) or failed: solve the modified design here
     modified, limit_m = half if half is not None else _modified_half(dsm.design)
     t1 = table1(design, dsm)
-    t2 = table2(original, modified, paper=design.name == "paper-feeder") if original.success and modified.success else []
+    paper = design.name == "paper-feeder"
+    t2 = table2(original, modified, paper=paper) if original.success and modified.success else []
     others = {m: (solve(design, method=m), solve(dsm.design, method=m)) for m in methods if m != "causal"}
+    tables = {m: table2(o, mo, paper=paper) for m, (o, mo) in others.items() if o.success and mo.success}
     limits = {"original": limit_o, "modified": limit_m}
     distance = distance_rows({"causal": (original, modified), **others}, limits)
     return StudyResult(dsm=dsm, original=original, modified=modified, table1=t1, table2=t2, seconds=time.perf_counter() - t0,
-                       methods=tuple(dict.fromkeys(("causal", *methods))), others=others, distance=distance)
+                       methods=tuple(dict.fromkeys(("causal", *methods))), others=others, distance=distance, tables=tables)
 
 
 TRADEOFF_KEYS = ("max_e_yt", "max_e_yni", "max_e_phi", "last_max_e_yt", "last_max_e_yni", "last_max_e_phi",

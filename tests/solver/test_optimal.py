@@ -1,0 +1,158 @@
+"""Least-squares forces from rest: the quadratic program, the shifted-response matrix against
+direct simulation, the approach to the non-minimum-phase floor, and the study's Table 2."""
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+import scipy.optimize as so
+from numpy.testing import assert_allclose
+
+from workbench.modelfile import ModelFileError, loads_model
+from workbench.solver import DesignError, assemble
+from workbench.solver.optimal import box_qp, optimal_forces, phasors_of_last_period
+from workbench.solver.pipeline import solve
+from workbench.solver.reference import Reference
+from workbench.solver.simulation import simulate
+from workbench.solver.study import PAPER_TABLE2, run_study
+
+
+def test_box_qp_matches_bounded_least_squares_by_bvls():
+    """The active-set solution equals scipy's BVLS on the same bounded least squares, and the
+    KKT conditions hold: zero gradient on the free values, the right sign on the bound ones."""
+    rng = np.random.default_rng(3)
+    A = rng.normal(size=(120, 40))
+    b = 4.0 * rng.normal(size=120)
+    mu = 1e-3
+    N = A.T @ A + mu * np.eye(40)
+    g = A.T @ b
+    free = np.linalg.solve(N, g)
+    bound = 0.4 * np.abs(free).max()
+    c, active = box_qp(N, g, bound)
+    ref = so.lsq_linear(np.vstack([A, np.sqrt(mu) * np.eye(40)]), np.concatenate([b, np.zeros(40)]), bounds=(-bound, bound),
+                        method="bvls", lsq_solver="exact", tol=1e-14).x
+    assert active > 3
+    assert_allclose(c, ref, atol=1e-9 * bound)
+    r = N @ c - g
+    on_lo, on_hi = np.isclose(c, -bound), np.isclose(c, bound)
+    fr = ~(on_lo | on_hi)
+    assert np.all(np.abs(c) <= bound * (1 + 1e-12))
+    assert np.abs(r[fr]).max() <= 1e-8 * np.abs(g).max()
+    assert np.all(r[on_lo] >= -1e-8 * np.abs(g).max()) and np.all(r[on_hi] <= 1e-8 * np.abs(g).max())
+    # unbounded (or a loose bound): the plain solution
+    assert_allclose(box_qp(N, g, None)[0], free, rtol=1e-10)
+    assert box_qp(N, g, 2 * np.abs(free).max())[1] == 0
+
+
+def test_phasors_of_the_last_period_of_a_periodic_signal():
+    w = 2 * np.pi * 35.0
+    t = np.arange(0, 0.3 + 1e-12, 1e-5)
+    z = np.stack([0.3 + np.cos(w * t + 0.2) - 0.5 * np.sin(3 * w * t), np.sin(2 * w * t)], axis=1)
+    Z = phasors_of_last_period(t, z, w, np.arange(5))
+    expect = np.array([[0.3, 0], [np.exp(0.2j), 0], [0, -1j], [0.5j, 0], [0, 0]])
+    assert_allclose(Z, expect, atol=2e-3)
+
+
+def _coarse_run(design, of, substeps=5):
+    """The imposed outputs under the optimal forces, simulated directly on the error grid."""
+    system = assemble(design)
+    he = of.knot_spacing / substeps
+    te = np.arange(int(round(of.horizon / he)) + 1) * he
+    z = simulate(system, of.at(te), he, integrator="exact", hold="foh").z
+    return te, z @ system.selection(design.outputs).T
+
+
+def test_shifted_responses_reproduce_a_direct_simulation_and_the_optimum_is_a_minimum(paper_design):
+    """J at the optimum from the least-squares residual equals J from simulating Eq. 1 under
+    those forces (the matrix is built by shifting one response per actuator), and random
+    perturbations of the forces, simulated directly, never lower J."""
+    system = assemble(paper_design)
+    ref = Reference(paper_design.reference)
+    outs = paper_design.outputs
+
+    def eta(tt):
+        return ref.desired(outs, tt)[0]
+
+    of = optimal_forces(system, outs, eta, 0.06, ref.period, knot_spacing=2e-3, force_weight=1e-4, force_scale=6e4)
+    te, y = _coarse_run(paper_design, of)
+
+    def J(f_knots):
+        o = replace(of, f_knots=f_knots)
+        _, yy = _coarse_run(paper_design, o)
+        e = (eta(te).T - yy)[1:]
+        e_norm = float(np.sum(eta(te)[:, 1:] ** 2))
+        mu = 1e-4 * e_norm / (of.horizon * 6e4**2 / of.knot_spacing)
+        return float(np.sum(e**2)) / e_norm + mu * float(np.sum(f_knots[1:] ** 2)) / e_norm
+
+    j0 = J(of.f_knots)
+    assert j0 == pytest.approx(of.error_term + of.force_term, rel=1e-6)
+    rng = np.random.default_rng(0)
+    for _ in range(4):
+        d = rng.normal(size=of.f_knots.shape) * 0.02 * np.abs(of.f_knots).max()
+        d[0] = 0.0
+        assert J(of.f_knots + d) > j0
+    # from rest: no force at t = 0, and the response starts at zero
+    assert np.all(of.f_knots[0] == 0) and np.all(y[0] == 0)
+
+
+@pytest.mark.parametrize("modified", [False, True])
+def test_optimal_forces_approach_the_floor_from_above(paper_design, modified):
+    """The floor bounds every causal run from rest; equal weights, a small force weight and no
+    force bound bring the run's e_eta RMS within 25 % of it, closer as the knots get denser."""
+    d = paper_design
+    if modified:
+        d = d.with_modification([v.paper or 0.0 for v in d.dsm.variables])
+    got = []
+    for spacing in (4e-3, 2e-3, 1e-3):
+        ys = replace(d.yardsticks, output_tolerances=None, force_bound=None, optimal_force_weight=1e-8, knot_spacing=spacing)
+        r = solve(replace(d, yardsticks=ys), method="optimal")
+        assert r.success, r.message
+        got.append(r.metrics.summary["rms_e_eta"])
+    floor = r.floor.rms
+    assert floor < got[2] < got[1] < got[0], (got, floor)
+    assert got[2] < 1.25 * floor, (got, floor)
+
+
+@pytest.fixture(scope="module")
+def optimal_study(paper_design):
+    return run_study(paper_design, methods=("causal", "optimal"))
+
+
+def test_study_with_the_optimal_forces_reaches_the_issue_numbers(optimal_study, paper_design):
+    """With forces at the NMP floor (the paper's file: output tolerances = the paper's original
+    imposed RMS, forces within the paper's largest peak), the modified design cuts max e_yt and
+    max e_yni by 40 % and max e_phi by 35 % over the run, with every imposed RMS within the
+    paper's original figures."""
+    st = optimal_study
+    rows = {r["key"]: r for r in st.tables["optimal"]}
+    assert rows["max_e_yt"]["variation_pct"] <= -40
+    assert rows["max_e_yni"]["variation_pct"] <= -40
+    assert rows["max_e_phi"]["variation_pct"] <= -35
+    for o in paper_design.outputs:
+        assert rows[f"rms_{o}"]["modified"] <= PAPER_TABLE2[f"rms_{o}"][0]
+    bound = paper_design.yardsticks.force_bound
+    for res in st.others["optimal"]:
+        assert np.abs(res.inversion.f).max() <= bound * (1 + 1e-9)
+        # no causal forces from rest get below the floor
+        assert res.metrics.summary["rms_e_eta"] >= res.floor.rms
+    # the causal chain's figures are the same as without the yardstick
+    assert [r["key"] for r in st.table2] == [r["key"] for r in st.tables["optimal"]]
+
+
+def test_optimal_settings_are_checked_and_round_trip(paper_design):
+    from workbench.modelfile import dumps_model
+
+    text = dumps_model(paper_design)
+    back = loads_model(text)
+    assert back.yardsticks == paper_design.yardsticks
+    assert back.yardsticks.output_tolerances == (2.51e-5, 9.76e-5, 1.26e-4)
+    for key, value, reason in (("knot_spacing", "0.0", "must be positive"), ("force_bound", "-1.0", "must be positive"),
+                               ("output_tolerances", "[1e-5, 1e-5]", "one value per imposed output"),
+                               ("output_tolerances", "[1e-5, 0.0, 1e-5]", "must be positive")):
+        bad = text.replace("[yardsticks]", f"[yardsticks]\n{key} = {value}", 1)
+        bad = "\n".join(ln for ln in bad.splitlines() if not (ln.startswith(f"{key} =") and ln != f"{key} = {value}"))
+        with pytest.raises(ModelFileError) as exc:
+            loads_model(bad)
+        assert "yardsticks." + key in str(exc.value) and reason in str(exc.value)
+    with pytest.raises(DesignError, match="yardsticks.force_bound"):
+        replace(paper_design.yardsticks, force_bound=float("nan"))
