@@ -156,3 +156,32 @@ def test_optimal_settings_are_checked_and_round_trip(paper_design):
         assert "yardsticks." + key in str(exc.value) and reason in str(exc.value)
     with pytest.raises(DesignError, match="yardsticks.force_bound"):
         replace(paper_design.yardsticks, force_bound=float("nan"))
+
+
+def test_normal_equations_equal_those_of_the_matrix_built_column_by_column(paper_design):
+    """A^T A and A^T b from the running sums equal those of A assembled by simulating Eq. 1
+    once per knot and actuator (no time shift used)."""
+    from workbench.solver.optimal import _normal_equations
+
+    system = assemble(paper_design)
+    S = system.selection(paper_design.outputs)
+    nb, sub, he = 8, 4, 5e-4
+    ne = nb * sub
+    rng = np.random.default_rng(1)
+    w = np.array([1.0, 0.5, 2.0])
+    cols, rw = [], np.empty((system.n_inputs, ne + 1, 3))
+    for a in range(system.n_inputs):
+        for j in range(nb):
+            f = np.zeros((ne + 1, system.n_inputs))
+            k = np.arange(ne + 1)
+            f[:, a] = np.maximum(0.0, 1.0 - np.abs(k - (j + 1) * sub) / sub)
+            y = (simulate(system, f, he, integrator="exact", hold="foh").z @ S.T) * w
+            cols.append(y.ravel())
+            if j == 0:
+                rw[a] = y
+    A = np.stack(cols, axis=1)
+    bw = rng.normal(size=(ne + 1, 3))
+    bw[0] = 0.0
+    N, g = _normal_equations(rw, bw, nb, sub)
+    assert_allclose(N, A.T @ A, rtol=1e-9, atol=1e-12 * np.abs(A.T @ A).max())
+    assert_allclose(g, A.T @ bw.ravel(), rtol=1e-9, atol=1e-12 * np.abs(g).max())

@@ -87,26 +87,60 @@ def optimal_forces(system: MechanicalSystem, outputs, eta_fn, duration: float, p
         f = np.zeros((ne + 1, na))
         f[:, a] = hat
         resp[a] = simulate(system, f, he, integrator="exact", hold="foh").z @ S.T
-    # columns: (actuator a, knot j = 1..nb); knot j's hat is the first one shifted by (j - 1)
-    # knot intervals; rows: samples 1..ne of each output, weighted
-    A = np.zeros((ne, no, na, nb))
-    for j in range(nb):
-        sh = j * substeps
-        A[sh:, :, :, j] = np.transpose(resp[:, 1 : ne + 1 - sh, :], (1, 2, 0))
-    A = (A * w[None, :, None, None]).reshape(ne * no, na * nb)
-    b = (np.asarray(eta_fn(te[1:]), float).T * w[None, :]).ravel()
-    e_norm = float(b @ b) or 1.0
+    rw = resp * w[None, None, :]
+    bw = np.asarray(eta_fn(te), float).T * w[None, :]  # [ne+1 x no]; sample 0 (rest) carries no error
+    bw[0] = 0.0
+    N, g = _normal_equations(rw, bw, nb, substeps)
+    e_norm = float(np.sum(bw**2)) or 1.0
     f_norm = horizon * float(force_scale) ** 2 / knot_spacing  # sum of f_j^2 ~ int f^2 dt / knot_spacing
     mu = float(force_weight) * e_norm / f_norm
-    N = A.T @ A
     N[np.diag_indices_from(N)] += mu
-    g = A.T @ b
     c, active = box_qp(N, g, None if force_bound is None else float(force_bound))
-    r = b - A @ c
+    r = bw - _response(rw, c.reshape(na, nb), substeps)
     fk = np.vstack([np.zeros(na), c.reshape(na, nb).T])
     return OptimalForces(t_knots=np.arange(nb + 1) * knot_spacing, f_knots=fk, horizon=horizon, knot_spacing=float(knot_spacing),
-                         force_weight=float(force_weight), error_term=float(r @ r) / e_norm, force_term=mu * float(c @ c) / e_norm,
+                         force_weight=float(force_weight), error_term=float(np.sum(r**2)) / e_norm, force_term=mu * float(c @ c) / e_norm,
                          on_bound=active)
+
+
+def _normal_equations(rw, bw, nb: int, sub: int):
+    """A^T A and A^T b of the least squares without forming A.
+
+    Column (a, j) of A is actuator a's hat response ``rw[a]`` delayed by j knots (sh_j = j sub
+    samples), over samples 0..ne.  For i <= j and lag L = (j - i) sub the entry is
+    sum_{u=0}^{ne - sh_j} rw[a][u + L] . rw[b][u]: one running sum per lag and actuator pair.
+    """
+    na, n1, _ = rw.shape
+    ne = n1 - 1
+    N = np.zeros((na, nb, na, nb))
+    for k in range(nb):
+        L = k * sub
+        P = np.einsum("auo,buo->abu", rw[:, L:, :], rw[:, : n1 - L, :])
+        C = np.cumsum(P, axis=2)
+        i = np.arange(nb - k)
+        vals = C[:, :, ne - (i + k) * sub]  # [a, b, i]: N[(a, i), (b, i + k)]
+        N[:, i, :, i + k] = np.transpose(vals, (2, 0, 1))
+        if k:
+            N[:, i + k, :, i] = np.transpose(vals, (2, 1, 0))
+    g = np.empty((na, nb))
+    for j in range(nb):
+        sh = j * sub
+        g[:, j] = np.einsum("auo,uo->a", rw[:, : n1 - sh, :], bw[sh:, :])
+    return N.reshape(na * nb, na * nb), g.ravel()
+
+
+def _response(rw, c, sub: int):
+    """The weighted outputs [ne+1 x no] under knot values ``c`` [na x nb]: each actuator's
+    knot train convolved with its hat response."""
+    from scipy.signal import fftconvolve
+
+    na, n1, no = rw.shape
+    y = np.zeros((n1, no))
+    for a in range(na):
+        train = np.zeros(n1)
+        train[np.arange(c.shape[1]) * sub] = c[a]
+        y += fftconvolve(train[:, None], rw[a], axes=0)[:n1]
+    return y
 
 
 def box_qp(N, g, bound: float | None, max_iterations: int = 100):
