@@ -1,4 +1,4 @@
-"""Speed of the DSM (homotopy, Eqs. 11-23) and of the whole study (issue 4).
+"""Speed of the DSM (homotopy, Eqs. 11-23), of the whole study (issue 4) and of the optimal forces.
 
     .venv/bin/python benchmarks/bench_dsm.py [--repeat N]
 """
@@ -43,6 +43,20 @@ def main():
     t = time.perf_counter()
     run_study(d, parallel=False)
     print(f"whole study, sequential: {time.perf_counter() - t:.2f} s")
+    from workbench.solver.pipeline import solve
+
+    for name in ("paper-feeder", "long-feeder-8x2"):
+        dm = load_model(ROOT / "models" / f"{name}.toml")
+        ts = []
+        for _ in range(max(1, args.repeat // 2)):
+            r = solve(dm, method="optimal")
+            ts.append((r.timings["inversion_s"], r.timings["total_s"]))
+        inv, tot = min(ts)
+        print(f"least-squares forces from rest ({name}, {dm.simulation.duration:g} s, knots every {dm.yardsticks.knot_spacing:g} s): "
+              f"{inv:.3f} s for the forces, {tot:.3f} s with verification and metrics")
+    t = time.perf_counter()
+    run_study(d, methods=("causal", "optimal"))
+    print(f"whole study with the optimal forces beside the causal chain: {time.perf_counter() - t:.2f} s")
     from dataclasses import replace
 
     bounded = d.with_changes(dsm=replace(d.dsm, max_floor_ratio=2.0))

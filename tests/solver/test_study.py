@@ -141,21 +141,26 @@ _PARENT = os.getpid()
 _HERE = []
 
 
-def _dying_half(design):
-    """Stands in for the study's helper: dies in a child, works in the test's process."""
-    from workbench.solver.study import limit_nonuniformity, solve
+_REAL_HALF = None
 
+
+def _dying_half(design, methods=()):
+    """Stands in for the study's halves: dies in a child, works in the test's process."""
     if os.getpid() != _PARENT:
         os._exit(9)
-    _HERE.append(design.name)
-    return solve(design), limit_nonuniformity(design)
+    _HERE.append(design)
+    return _REAL_HALF(design, methods)
 
 
 def test_a_dead_helper_falls_back_to_this_process(paper_design, monkeypatch):
     """The forked helper dies before answering: the modified design is solved here instead."""
     from workbench.solver import study as study_mod
 
-    monkeypatch.setattr(study_mod, "_modified_half", _dying_half)
-    st = study_mod.run_study(paper_design)
-    assert st.success and st.table2
-    assert len(_HERE) == 1  # solved once here: after the helper died, or without a helper
+    global _REAL_HALF
+    _REAL_HALF = study_mod._half
+    monkeypatch.setattr(study_mod, "_half", _dying_half)
+    st = study_mod.run_study(paper_design, methods=("causal", "optimal"))
+    assert st.success and st.table2 and st.tables["optimal"]
+    # both halves solved here: the original, then the modified after the helper died
+    assert [d is paper_design for d in _HERE] == [True, False]
+    assert _HERE[1] == st.dsm.design

@@ -181,9 +181,10 @@ def distance_rows(results: dict, limits: dict) -> list:
     return rows
 
 
-def _modified_half(design: FeederDesign):
-    """The modified design's inversion and uniformity limit (run in a forked process)."""
-    return solve(design), limit_nonuniformity(design)
+def _half(design: FeederDesign, methods=()):
+    """One design's causal inversion, uniformity limit and yardstick runs (the modified
+    design's half runs in a forked process)."""
+    return solve(design), limit_nonuniformity(design), {m: solve(design, method=m) for m in methods if m != "causal"}
 
 
 def _can_fork() -> bool:
@@ -254,18 +255,17 @@ def run_study(design: FeederDesign, *, callback=None, methods=("causal",), paral
     # (measured: the study took 21.6 s instead of 1.1 s); these matrices gain nothing from
     # it, and one BLAS setting keeps the parallel and the sequential numbers the same
     with threadpool_limits(1):
-        helper = _Forked(_modified_half, dsm.design) if parallel and _can_fork() else None
+        helper = _Forked(_half, dsm.design, methods) if parallel and _can_fork() else None
         try:
-            original = solve(design)
-            limit_o = limit_nonuniformity(design)
+            original, limit_o, others_o = _half(design, methods)
         finally:
             half = helper.result() if helper is not None else None  # always reaps the child
-    # no helper, or it died (killed, out of memory) or failed: solve the modified design here
-    modified, limit_m = half if half is not None else _modified_half(dsm.design)
+        # no helper, or it died (killed, out of memory) or failed: solve the modified design here
+        modified, limit_m, others_m = half if half is not None else _half(dsm.design, methods)
     t1 = table1(design, dsm)
     paper = design.name == "paper-feeder"
     t2 = table2(original, modified, paper=paper) if original.success and modified.success else []
-    others = {m: (solve(design, method=m), solve(dsm.design, method=m)) for m in methods if m != "causal"}
+    others = {m: (others_o[m], others_m[m]) for m in others_o}
     tables = {m: table2(o, mo, paper=paper) for m, (o, mo) in others.items() if o.success and mo.success}
     limits = {"original": limit_o, "modified": limit_m}
     distance = distance_rows({"causal": (original, modified), **others}, limits)
