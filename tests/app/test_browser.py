@@ -108,6 +108,8 @@ def test_edit_run_study_save_reload_open(server, browser, tmp_path):
     run_s = time.monotonic() - t1
     assert other_load_s < 10
     page.wait_for_selector(".table1-result >> text=4.8e+05", timeout=5000)
+    # the study ran the least-squares forces from rest beside the causal chain (the default)
+    page.wait_for_selector(".table2 >> text=Table 2 with the least-squares forces from rest", timeout=5000)
     page.screenshot(path=str(tmp_path / "study.png"))
     # the embedded viser view: connected, and animating (two shots differ where the tray is)
     page.get_by_text("3D view", exact=True).click()
@@ -145,6 +147,7 @@ def test_edit_run_study_save_reload_open(server, browser, tmp_path):
     page.locator(".session-open button").click()
     page.wait_for_selector(".table2 >> text=max e_yni RMS", timeout=90000)
     page.wait_for_selector(".table1-result >> text=4.8e+05", timeout=5000)
+    page.wait_for_selector(".table2 >> text=Table 2 with the least-squares forces from rest", timeout=5000)
     print(f"\npage load {load_s:.2f} s, a second tab during the run {other_load_s:.2f} s, run-study click to Table 2 {run_s:.2f} s")
     page.close()
 
