@@ -89,7 +89,7 @@ SCHEMA = {
     },
     "simulation": {"duration": (NUM, False), "ts": (NUM, False), "integrator": (str, False), "hold": (str, False)},
     "dsm": {"omega": (list, False), "unassigned_bound": (NUM, False), "homotopy_steps": (int, False), "variables": (list, False),
-            "objective": (str, False), "max_floor_ratio": (NUM, False)},
+            "objective": (str, False), "max_floor_ratio": (NUM, False), "reduce_forces": (bool, False), "cost_slack": (NUM, False)},
     "yardsticks": {"tolerance": (NUM, False), "ramp_periods": (NUM, False), "force_penalty": (NUM, False),
                    "force_rms_bound": (NUM, False), "rotation_length": (NUM, False), "knot_spacing": (NUM, False),
                    "optimal_force_weight": (NUM, False), "output_tolerances": (list, False), "force_bound": (NUM, False)},
@@ -475,7 +475,8 @@ def dumps_model(design: FeederDesign, samples_file: str | None = None) -> str:
         lines.append(f"output_tolerances = {_toml_value([float(v) for v in ys.output_tolerances])}")
     ds = design.dsm
     lines += ["", "[dsm]", f"omega = {_toml_value([float(w) for w in ds.omega])}", f"unassigned_bound = {_toml_value(float(ds.unassigned_bound))}",
-              f"homotopy_steps = {ds.homotopy_steps}", f"objective = {_toml_value(ds.objective)}"]
+              f"homotopy_steps = {ds.homotopy_steps}", f"objective = {_toml_value(ds.objective)}",
+              f"reduce_forces = {_toml_value(ds.reduce_forces)}", f"cost_slack = {_toml_value(float(ds.cost_slack))}"]
     if ds.max_floor_ratio is not None:
         lines.append(f"max_floor_ratio = {_toml_value(float(ds.max_floor_ratio))}")
     for v in ds.variables:

@@ -89,7 +89,10 @@ def test_bounds_hold_and_costs_improve(result, paper_design):
     assert res.cost_final < res.cost_initial
     paper = np.array([v.paper for v in paper_design.dsm.variables])
     assert res.cost_final <= prob.best_unassigned(paper)[1]
-    assert res.converged and len(res.steps) == paper_design.dsm.homotopy_steps + 1
+    # every homotopy step, then the force reduction's (the paper's file asks for it)
+    assert paper_design.dsm.reduce_forces
+    assert res.converged and len(res.steps) == paper_design.dsm.homotopy_steps + 2
+    assert "drive force RMS" in res.steps[-1].message
     assert [s[1] for s in steps] == pytest.approx(np.linspace(0, 1, len(steps)))
     # Eq. 22: the modified matrices are the assembly of the modified design
     mod = assemble(res.design)
@@ -191,3 +194,67 @@ def test_floor_ratio_round_trips_through_the_model_file(paper_design):
     d2 = paper_design.with_changes(dsm=replace(paper_design.dsm, max_floor_ratio=2.5))
     assert loads_model(dumps_model(d2), "x").dsm.max_floor_ratio == 2.5
     assert loads_model(dumps_model(paper_design), "x").dsm.max_floor_ratio is None
+
+
+def test_drive_force_is_the_periodic_inverse_and_its_gradient_matches_differences(paper_design):
+    """drive_force_ms from the DSM's matrices (M0 + sum p_j dM_j) equals the periodic inverse
+    of the modified design assembled anew, over the DSM's harmonics; its analytic gradient
+    matches central differences."""
+    from workbench.solver.dsm import drive_force_ms, dsm_problem
+    from workbench.solver.yardsticks import periodic_inverse_forces
+
+    prob = dsm_problem(paper_design)
+    ms = drive_force_ms(paper_design, prob)
+    rng = np.random.default_rng(2)
+    p = prob.lower + rng.random(prob.n_p) * (prob.upper - prob.lower)
+    mod = paper_design.with_modification(p)
+    hf = periodic_inverse_forces(assemble(mod), mod, int(prob.orders.max()))
+    expect = 0.5 * float(np.sum(np.abs(hf.f[prob.orders]) ** 2))
+    F, g = ms(p, grad=True)
+    assert F == pytest.approx(expect, rel=1e-9)
+    span = prob.upper - prob.lower
+    for j in range(prob.n_p):
+        h = 1e-6 * span[j]
+        e = np.zeros(prob.n_p)
+        e[j] = h
+        fd = (ms(p + e) - ms(p - e)) / (2 * h)
+        assert g[j] == pytest.approx(fd, rel=1e-5, abs=1e-9 * abs(F) / span[j])
+
+
+def test_force_reduction_keeps_the_objective_and_beats_every_sampled_actuator_mass(result, paper_design):
+    """Eq. 21 does not see the actuator masses (the free strokes absorb them): the reduction
+    moves only them, the cost stays within the slack (and below the paper's Table-1 design's),
+    the drive force falls, and no random actuator masses within bounds need less force."""
+    from workbench.solver.dsm import drive_force_ms
+
+    res, _ = result
+    prob = res.problem
+    info = res.comparison["forces"]
+    assert info["reduced"] and info["variables"] == ["ma1", "ma2", "ma3"]
+    assert info["after"] < 0.7 * info["before"]
+    homotopy = [s for s in res.steps if s.stage == "homotopy"][-1]
+    assert res.cost_final <= homotopy.true_cost * (1 + paper_design.dsm.cost_slack)
+    ms = drive_force_ms(paper_design, prob)
+    assert ms(res.p) == pytest.approx(info["after"], rel=1e-12)
+    idx = [prob.names.index(n) for n in info["variables"]]
+    other = [j for j in range(prob.n_p) if j not in idx]
+    np.testing.assert_allclose(res.p[other], homotopy.p[other], rtol=0, atol=1e-12 * np.max(prob.upper - prob.lower))
+    rng = np.random.default_rng(7)
+    for _ in range(200):
+        q = res.p.copy()
+        q[idx] = prob.lower[idx] + rng.random(len(idx)) * (prob.upper[idx] - prob.lower[idx])
+        assert ms(q) >= info["after"] * (1 - 1e-9)
+        assert prob.best_unassigned(q)[1] <= homotopy.true_cost * (1 + paper_design.dsm.cost_slack)
+
+
+def test_force_reduction_settings_are_checked(paper_design):
+    from dataclasses import replace
+
+    from workbench.solver import DesignError
+
+    with pytest.raises(DesignError, match="dsm.cost_slack"):
+        replace(paper_design.dsm, cost_slack=0.0)
+    with pytest.raises(DesignError, match="dsm.reduce_forces"):
+        replace(paper_design.dsm, reduce_forces="yes")
+    off = structural_modification(paper_design.with_changes(dsm=replace(paper_design.dsm, reduce_forces=False)))
+    assert "forces" not in off.comparison and all(s.stage == "homotopy" for s in off.steps)

@@ -65,7 +65,8 @@ def test_study_document_follows_spec(study, paper_design):
     doc = json.loads(json.dumps(doc, allow_nan=False))
     assert set(doc["parameters"]["ma1"]) >= {"original", "modified", "lower", "upper"}
     assert doc["dsm"]["cost_final"] < doc["dsm"]["cost_initial"]
-    assert [s["lambda"] for s in doc["dsm"]["steps"]] == pytest.approx(np.linspace(0, 1, 11))
+    assert [s["lambda"] for s in doc["dsm"]["steps"] if s["stage"] == "homotopy"] == pytest.approx(np.linspace(0, 1, 11))
+    assert [s["stage"] for s in doc["dsm"]["steps"]][-1] == "forces"
     assert "errors" in doc["modified"] and "summary" in doc["original"]
 
 

@@ -367,6 +367,9 @@ class DSMSettings:
     ``max_floor_ratio``: when set, the modified design's non-minimum-phase floor (the least
     imposed error any causal forces from rest leave, ``limits``) may be at most this multiple
     of the original's; the objective's optimum is then refined under that constraint.
+    ``reduce_forces``: then, among the designs whose objective is within (1 + ``cost_slack``)
+    of that optimum, take the one that needs the least drive force (the objective leaves the
+    actuator masses almost free, and they set the forces).
     """
 
     variables: tuple[DesignVariable, ...] = ()
@@ -375,9 +378,14 @@ class DSMSettings:
     homotopy_steps: int = 10
     objective: str = "eq21"
     max_floor_ratio: float | None = None
+    reduce_forces: bool = False
+    cost_slack: float = 1e-10
 
     def __post_init__(self):
         _choice("dsm.objective", self.objective, ("eq21", "uniformity"))
+        if not isinstance(self.reduce_forces, bool):
+            raise DesignError("dsm.reduce_forces", f"expected true or false, got {self.reduce_forces!r}")
+        _finite("dsm.cost_slack", self.cost_slack, positive=True)
         if self.max_floor_ratio is not None:
             r = _finite("dsm.max_floor_ratio", self.max_floor_ratio, positive=True)
             if r < 1.0:

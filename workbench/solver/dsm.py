@@ -39,7 +39,8 @@ from .partition import partition
 from .reference import Reference
 from .yardsticks import uniformity_weights
 
-__all__ = ["DSMProblem", "DSMStep", "DSMResult", "dsm_problem", "floor_constrained_modification", "structural_modification",
+__all__ = ["DSMProblem", "DSMStep", "DSMResult", "drive_force_ms", "dsm_problem", "floor_constrained_modification",
+           "force_reduced_modification", "structural_modification",
            "homotopy_modification", "uniformity_modification", "uniformity_residual"]
 
 
@@ -228,7 +229,8 @@ def uniformity_residual(prob: DSMProblem, p) -> float:
 
 @dataclass(frozen=True)
 class DSMStep:
-    """One homotopy step: lambda, the homotopy cost, the true cost f_nc, p, solver status."""
+    """One homotopy step (or a refinement after it, ``stage``): lambda, the homotopy cost, the
+    true cost f_nc, p, solver status."""
 
     lam: float
     cost: float
@@ -237,6 +239,7 @@ class DSMStep:
     success: bool
     message: str
     evaluations: int
+    stage: str = "homotopy"  # or the refinement that made it: "uniformity", "floor", "forces"
 
 
 @dataclass(frozen=True)
@@ -299,12 +302,16 @@ def structural_modification(design: FeederDesign, *, steps: int | None = None, c
     ``"eq21"``: Eq. 21 by homotopy (``homotopy_modification``).  ``"uniformity"``: p minimises
     the residual the best-uniformity forces leave (``uniformity_modification``), started from
     Eq. 21's optimum and from p = 0; both objectives at both optima are in ``comparison``.
+    Then, when set, the floor bound (``floor_constrained_modification``) and the least drive
+    force within ``dsm.cost_slack`` of the objective (``force_reduced_modification``).
     """
     eq21 = homotopy_modification(design, steps=steps, callback=callback, max_nfev=max_nfev)
     res = eq21 if design.dsm.objective == "eq21" else uniformity_modification(design, eq21)
-    if design.dsm.max_floor_ratio is None:
-        return res
-    return floor_constrained_modification(design, res, design.dsm.max_floor_ratio)
+    if design.dsm.max_floor_ratio is not None:
+        res = floor_constrained_modification(design, res, design.dsm.max_floor_ratio)
+    if design.dsm.reduce_forces:
+        res = force_reduced_modification(design, res, design.dsm.cost_slack)
+    return res
 
 
 def _bounded_gradient(f, y, h: float = 1e-6):
@@ -317,6 +324,39 @@ def _bounded_gradient(f, y, h: float = 1e-6):
         ya[i], yb[i] = a, b
         g[i] = (f(yb) - f(ya)) / (b - a)
     return g
+
+
+def _scaled_objective(prob: DSMProblem, first: DSMResult, lo, span):
+    """The objective ``first`` minimised (Eq. 21 with the unassigned amplitudes at their best,
+    or the uniformity cost) over y in [0, 1]^n (p = lo + y span), divided by its value at
+    p = 0, with its gradient (Eq. 21: the partial one in p, by the envelope theorem; the
+    uniformity cost: finite differences).  Returns (fun, jac, scale)."""
+    ucost = _uniformity_cost(prob, first.cost_initial) if first.objective == "uniformity" else None
+    scale = 1.0 / max(first.cost_initial, 1e-300)
+    memo = {}
+
+    def objective(y):
+        key = y.tobytes()  # SLSQP asks for the value and the gradient at the same point
+        if key not in memo:
+            p = lo + y * span
+            if ucost is not None:
+                memo[key] = (scale * ucost(p), None)
+            else:
+                x, c = prob.best_unassigned(p)
+                r, J = prob.residual(x, 1.0)
+                memo[key] = (scale * c, scale * 2.0 * (r @ J[:, : prob.n_p]) * span)
+            if len(memo) > 64:
+                memo.pop(next(iter(memo)))
+        return memo[key]
+
+    def fun(y):
+        return objective(y)[0]
+
+    def jac(y):
+        g = objective(y)[1]
+        return g if g is not None else _bounded_gradient(fun, y)
+
+    return fun, jac, scale
 
 
 def _floor_ratio(design: FeederDesign, p, floor0: float) -> float:
@@ -349,30 +389,7 @@ def floor_constrained_modification(design: FeederDesign, first: DSMResult, ratio
     lo, hi = prob.lower, prob.upper
     span = np.where(hi > lo, hi - lo, 1.0)
     zero = np.zeros(prob.n_p)
-    ucost = _uniformity_cost(prob, first.cost_initial) if first.objective == "uniformity" else None
-    scale = 1.0 / max(first.cost_initial, 1e-300)
-    memo = {}
-
-    def objective(y):
-        key = y.tobytes()  # SLSQP asks for the value and the gradient at the same point
-        if key not in memo:
-            p = lo + y * span
-            if ucost is not None:
-                memo[key] = (scale * ucost(p), None)
-            else:
-                x, c = prob.best_unassigned(p)
-                r, J = prob.residual(x, 1.0)
-                memo[key] = (scale * c, scale * 2.0 * (r @ J[:, : prob.n_p]) * span)
-            if len(memo) > 64:
-                memo.pop(next(iter(memo)))
-        return memo[key]
-
-    def fun(y):
-        return objective(y)[0]
-
-    def jac(y):
-        g = objective(y)[1]
-        return g if g is not None else _bounded_gradient(fun, y)
+    fun, jac, scale = _scaled_objective(prob, first, lo, span)
 
     def margin(y):
         return ratio - _floor_ratio(design, lo + np.clip(y, 0.0, 1.0) * span, floor0)
@@ -402,11 +419,123 @@ def floor_constrained_modification(design: FeederDesign, first: DSMResult, ratio
     mod = _modified(design, p)
     r_final = _floor_ratio(design, p, floor0)
     step = DSMStep(1.0, float(best[0] / scale) if best else c_final, c_final, p.copy(), best is not None and bool(r.success),
-                   msg, int(r.nfev) if r is not None else 0)
+                   msg, int(r.nfev) if r is not None else 0, stage="floor")
     return replace(first, p=p, z_f=prob.split(x)[1], cost_final=c_final, steps=[*first.steps, step],
                    converged=first.converged and step.success, message=f"{first.message}; {msg}", active=_active_bounds(prob, p),
                    seconds=first.seconds + time.perf_counter() - t0,
                    comparison={**first.comparison, "floor": {**info, "modified": r_final * floor0, "ratio": r_final}}, **mod)
+
+
+def drive_force_ms(design: FeederDesign, prob: DSMProblem):
+    """p -> (F, dF/dp): F [N^2] the mean square of the forces that impose the outputs exactly
+    in steady state (the periodic inverse of the damped model) over the DSM's dominant
+    harmonics, for the design p.
+
+    f_k = G_k^-1 E_k with G_k = S P_k^-1 B and P_k = (1 + j w_k beta) K + (j w_k alpha - w_k^2) M;
+    dF/dp_j = sum_k Re(v_k^H dP_k,j x_k) with x_k = P_k^-1 B f_k and v_k = P_k^-H S^T G_k^-H f_k.
+    """
+    ref = Reference(design.reference)
+    S = assemble(design).selection(design.outputs)
+    E = np.outer(2.0 * np.abs(ref.shape_coefficients(int(prob.orders.max()))[prob.orders]), ref.gains(design.outputs)).astype(complex)
+
+    def ms(p, grad=False):
+        M = prob.M0 + np.tensordot(p, prob.dM, axes=1)
+        K = prob.K0 + np.tensordot(p, prob.dK, axes=1)
+        total, g = 0.0, np.zeros(prob.n_p)
+        for k, w in enumerate(prob.w):
+            a, b = 1 + 1j * w * prob.beta, 1j * w * prob.alpha - w * w
+            P = a * K + b * M
+            X = np.linalg.solve(P, prob.B)
+            G = S @ X
+            f = np.linalg.solve(G, E[k])
+            total += 0.5 * float(np.vdot(f, f).real)
+            if grad:
+                v = np.linalg.solve(P.conj().T, S.T @ np.linalg.solve(G.conj().T, f))
+                xf = X @ f
+                g += np.real(np.einsum("i,jik,k->j", v.conj(), a * prob.dK + b * prob.dM, xf))
+        return (total, g) if grad else total
+
+    return ms
+
+
+def force_reduced_modification(design: FeederDesign, first: DSMResult, slack: float) -> DSMResult:
+    """Within the objective's optimum, the design that needs the least drive force.
+
+    The objective (Eq. 21, or the uniformity cost) leaves some variables almost free: the
+    actuator masses, for one, hardly enter the internal dynamics that the harmonic problem
+    shapes (the free strokes absorb them), so Lambda alone sets them; yet they set the
+    forces.  This minimises ``drive_force_ms`` over the variables that the objective hardly
+    sees (across its whole range one changes the objective by less than ``slack`` times it,
+    by its gradient and curvature at ``first``'s p; the others stay), subject to the
+    objective staying within (1 + ``slack``) of ``first``'s (and, with
+    ``dsm.max_floor_ratio``, the floor bound): SLSQP in variables scaled to [0, 1] with the
+    analytic force gradient.  ``first`` is kept when nothing better is found.
+    """
+    from scipy.optimize import minimize
+
+    t0 = time.perf_counter()
+    prob = first.problem
+    lo, hi = prob.lower, prob.upper
+    span = np.where(hi > lo, hi - lo, 1.0)
+    fun, jac, scale = _scaled_objective(prob, first, lo, span)
+    y0 = np.clip((first.p - lo) / span, 0.0, 1.0)
+    c0 = fun(y0)
+    ms = drive_force_ms(design, prob)
+    f0 = ms(first.p)
+
+    # the variables the objective hardly sees: moving one across its whole range changes the
+    # objective by less than the slack (curvature from differences of its gradient)
+    h = 1e-4
+    curv = np.array([(jac(np.clip(y0 + h * e, 0, 1))[i] - jac(np.clip(y0 - h * e, 0, 1))[i])
+                     / (np.clip(y0 + h * e, 0, 1)[i] - np.clip(y0 - h * e, 0, 1)[i]) for i, e in enumerate(np.eye(prob.n_p))])
+    flat = np.flatnonzero(0.5 * np.abs(curv) + np.abs(jac(y0)) <= slack * c0)
+    info = {"before": f0, "slack": slack, "variables": [prob.names[i] for i in flat]}
+    if flat.size == 0:
+        msg = "drive forces: the objective sees every variable; kept"
+        return replace(first, message=f"{first.message}; {msg}", seconds=first.seconds + time.perf_counter() - t0,
+                       comparison={**first.comparison, "forces": {**info, "after": f0, "reduced": False}})
+
+    def full(a):
+        y = y0.copy()
+        y[flat] = np.clip(a, 0.0, 1.0)
+        return y
+
+    def force(a):
+        return ms(lo + full(a) * span) / f0
+
+    def force_jac(a):
+        return (ms(lo + full(a) * span, grad=True)[1] * span / f0)[flat]
+
+    def keep(a):  # >= 0: the objective within the slack, in units of the slack
+        return 1.0 - (fun(full(a)) - c0) / (slack * c0)
+
+    cons = [{"type": "ineq", "fun": keep, "jac": lambda a: -jac(full(a))[flat] / (slack * c0)}]
+    ratio = design.dsm.max_floor_ratio
+    if ratio is not None:
+        floor0 = design_floor(assemble(design), design).rms
+        if floor0 > 0.0:
+            def margin(a):
+                return ratio - _floor_ratio(design, lo + full(a) * span, floor0)
+            cons.append({"type": "ineq", "fun": margin, "jac": lambda a: _bounded_gradient(margin, a)})
+    r = minimize(force, y0[flat], jac=force_jac, method="SLSQP", bounds=[(0.0, 1.0)] * flat.size,
+                 constraints=cons, options={"maxiter": 200, "ftol": 1e-9})
+    a = np.clip(r.x, 0.0, 1.0)
+    y = full(a)
+    ok = all(c["fun"](a) >= -1e-6 for c in cons) and force(a) < 1.0
+    info["message"] = str(r.message)
+    if not ok:
+        msg = "drive forces: no design within the objective's slack needs less force; kept"
+        return replace(first, message=f"{first.message}; {msg}", seconds=first.seconds + time.perf_counter() - t0,
+                       comparison={**first.comparison, "forces": {**info, "after": f0, "reduced": False}})
+    p = lo + y * span
+    x, c_final = prob.best_unassigned(p) if first.objective == "eq21" else (None, fun(y) / scale)
+    f1 = ms(p)
+    msg = f"drive force RMS {np.sqrt(f1 / f0) * 100 - 100:+.1f} % within {slack:g} of the objective (SLSQP: {r.message})"
+    step = DSMStep(1.0, float(fun(y) / scale), float(c_final), p.copy(), bool(r.success), msg, int(r.nfev), stage="forces")
+    z_f = prob.split(x)[1] if x is not None else first.z_f
+    return replace(first, p=p, z_f=z_f, cost_final=float(c_final), steps=[*first.steps, step], converged=first.converged and step.success,
+                   message=f"{first.message}; {msg}", active=_active_bounds(prob, p), seconds=first.seconds + time.perf_counter() - t0,
+                   comparison={**first.comparison, "forces": {**info, "after": f1, "reduced": True}}, **_modified(design, p))
 
 
 def uniformity_modification(design: FeederDesign, eq21: DSMResult) -> DSMResult:
@@ -440,7 +569,7 @@ def uniformity_modification(design: FeederDesign, eq21: DSMResult) -> DSMResult:
         "eq21_cost": {"p=0": eq21.cost_initial, "eq21": eq21.cost_final, "uniformity": c_final},
         "eq21_p": {n: float(v) for n, v in zip(prob.names, eq21.p, strict=True)},
     }
-    step = DSMStep(1.0, float(best.fun), c_final, p.copy(), bool(best.success), str(best.message), int(best.nfev))
+    step = DSMStep(1.0, float(best.fun), c_final, p.copy(), bool(best.success), str(best.message), int(best.nfev), stage="uniformity")
     return DSMResult(
         names=prob.names, p=p, z_f=prob.split(x)[1], free_labels=prob.free_labels, cost_initial=eq21.cost_initial,
         cost_final=c_final, steps=[*eq21.steps, step], converged=eq21.converged and bool(best.success),
