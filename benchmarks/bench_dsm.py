@@ -26,7 +26,8 @@ def main():
     args = ap.parse_args()
     d = load_model(ROOT / "models" / "paper-feeder.toml")
     best = min(structural_modification(d).seconds for _ in range(args.repeat))
-    print(f"DSM (homotopy, {d.dsm.homotopy_steps} steps): {best * 1e3:.1f} ms best of {args.repeat} (target 0.5 s; paper 5.2 s)")
+    extra = ", then the force reduction" if d.dsm.reduce_forces else ""
+    print(f"DSM (homotopy, {d.dsm.homotopy_steps} steps{extra}): {best * 1e3:.1f} ms best of {args.repeat} (target 0.5 s; paper 5.2 s)")
     runs = []
     for _ in range(args.repeat):
         t = time.perf_counter()
