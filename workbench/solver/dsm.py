@@ -524,7 +524,8 @@ def force_reduced_modification(design: FeederDesign, first: DSMResult, slack: fl
     ok = all(c["fun"](a) >= -1e-6 for c in cons) and force(a) < 1.0
     info["message"] = str(r.message)
     if not ok:
-        msg = "drive forces: no design within the objective's slack needs less force; kept"
+        msg = ("drive forces: no design within the objective's slack" + (" and the floor bound" if ratio is not None else "")
+               + " needs less force; kept")
         return replace(first, message=f"{first.message}; {msg}", seconds=first.seconds + time.perf_counter() - t0,
                        comparison={**first.comparison, "forces": {**info, "after": f0, "reduced": False}})
     p = lo + y * span
