@@ -86,6 +86,7 @@ SCHEMA = {
         "candidates": (int, False),
         "max_iterations": (int, False),
         "polish_iterations": (int, False),
+        "score_tolerance": (NUM, False),
     },
     "simulation": {"duration": (NUM, False), "ts": (NUM, False), "integrator": (str, False), "hold": (str, False)},
     "dsm": {"omega": (list, False), "unassigned_bound": (NUM, False), "homotopy_steps": (int, False), "variables": (list, False),
@@ -451,7 +452,7 @@ def dumps_model(design: FeederDesign, samples_file: str | None = None) -> str:
               f"max_pole = {_toml_value(float(rd.max_pole))}", f"harmonics = {rd.harmonics}", f"force_weight = {_toml_value(float(rd.force_weight))}",
               f"min_damping = {_toml_value(float(rd.min_damping))}", f"transient = {_toml_value(rd.transient)}",
               f"candidates = {rd.candidates}", f"max_iterations = {rd.max_iterations}",
-              f"polish_iterations = {rd.polish_iterations}"]
+              f"polish_iterations = {rd.polish_iterations}", f"score_tolerance = {_toml_value(float(rd.score_tolerance))}"]
     for key in ("fast_pole", "max_force_gain"):
         v = getattr(rd, key)
         if v is not None:

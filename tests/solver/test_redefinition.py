@@ -170,3 +170,31 @@ def test_transient_aware_refinement_lowers_the_error_of_the_run_from_rest(paper_
     # the score's run uses the exact discretization, the reported run RK4 (the paper's): the
     # error energies agree to some percent (errors of 1e-5 m on a 5e-3 m motion)
     assert r.metrics.summary["rms_e_eta"] ** 2 == pytest.approx(last["score"], rel=0.15)
+
+
+def test_equally_good_candidates_are_split_by_their_forces(paper_study):
+    """Candidates whose run from rest tracks within the score tolerance of the best one are
+    equally good; the chosen one needs the least force among them."""
+    for res in (paper_study.original, paper_study.modified):
+        rd = res.redefinition
+        c = rd.candidates
+        tol = res.design.redefinition.score_tolerance
+        best = min(x["score"] for x in c)
+        tied = [k for k, x in enumerate(c) if x["score"] <= (1 + tol) * best]
+        assert rd.chosen == min(tied, key=lambda k: c[k]["force_ms"])
+        # the recorded force is that of the run (scored with the exact integrator, run with RK4)
+        assert c[rd.chosen]["force_ms"] == pytest.approx(float(np.mean(res.inversion.f**2)), rel=1e-3)
+
+
+def test_a_negligible_design_change_leaves_the_forces_where_they_were(paper_study):
+    """A leaf spring changed by 1e-3 N/m (2e-9 of it) moved the chosen candidate's force RMS by
+    a factor of two before candidates were split by force; now it stays within 15 %."""
+    from workbench.solver.pipeline import solve
+
+    d = paper_study.dsm
+    base = paper_study.modified.metrics.average_force_rms
+    for dp in (1e-3, -1e-3, 2e-3):
+        p = d.p.copy()
+        p[d.names.index("ka2")] += dp
+        r = solve(paper_study.original.design.with_modification(p))
+        assert r.metrics.average_force_rms == pytest.approx(base, rel=0.15), dp

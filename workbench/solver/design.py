@@ -261,6 +261,9 @@ class RedefinitionSettings:
     time for the chance of a better start-up transient.  ``polish_iterations``: a last
     refinement of the chosen candidate with the start-up transient in the objective
     (kept only when the run from rest scores better; 0: none; moot with ``transient``).
+    ``score_tolerance``: candidates whose run from rest tracks within (1 + this) of the best
+    one's mean square error count as equally good; of those the one whose forces have the
+    least mean square is taken (0: the best score alone decides).
     """
 
     mode: str = "auto"
@@ -277,9 +280,11 @@ class RedefinitionSettings:
     candidates: int = 2
     max_iterations: int = 150
     polish_iterations: int = 0
+    score_tolerance: float = 0.25
 
     def __post_init__(self):
         _integer("redefinition.polish_iterations", self.polish_iterations, minimum=0)
+        _finite("redefinition.score_tolerance", self.score_tolerance, nonnegative=True)
         _integer("redefinition.candidates", self.candidates, minimum=1)
         _integer("redefinition.max_iterations", self.max_iterations, minimum=1)
         if not isinstance(self.transient, bool):

@@ -118,11 +118,12 @@ def solve(design: FeederDesign, *, method: str = "causal", integrator: str | Non
     eta_des = eta_fn(t)[0].T
 
     def time_domain_score(S_tilde, chain):
-        """Mean square error of the imposed outputs over the simulated run from rest."""
+        """Mean square error of the imposed outputs over the simulated run from rest, and the
+        mean square of the forces of that run."""
         fmap = output_map(part, S_tilde, what="fictitious output")
         inv = causal_inversion(part, actual, internal_dynamics(part, fmap), eta_fn, t, integrator="exact")
         z = simulate(system, inv.f, h, integrator="exact", hold=sim.hold).z
-        return float(np.mean((eta_des - z[:, out_idx]) ** 2))
+        return float(np.mean((eta_des - z[:, out_idx]) ** 2)), float(np.mean(inv.f**2))
 
     if redefinition is None:
         redefinition = output_redefinition(
@@ -149,6 +150,7 @@ def solve(design: FeederDesign, *, method: str = "causal", integrator: str | Non
             max_iterations=rd.max_iterations,
             polish_duration=sim.duration,
             polish_iterations=rd.polish_iterations,
+            score_tolerance=rd.score_tolerance,
         )
     res.redefinition = redefinition
     timings["redefinition_s"] = redefinition.seconds

@@ -444,13 +444,16 @@ def output_redefinition(
     max_iterations: int = 300,
     polish_duration: float | None = None,
     polish_iterations: int = 0,
+    score_tolerance: float = 0.25,
 ) -> Redefinition:
     """Choose the fictitious output (Eq. 8) for the outputs ``actual`` (Eq. 5).
 
     ``gains`` [N_A] and ``shape_coefficients`` c_0..c_H of the reference shape give the
     output phasors E_k = 2 gains c_k (E_0 = gains c_0) used for the predicted error.
     ``select(S_tilde, chain)``, when given, scores each admissible candidate (lower is
-    better), typically by a time-domain run from rest; otherwise the objective decides.
+    better), typically by a time-domain run from rest; otherwise the objective decides.  It
+    may return (score, force mean square): then, of the candidates scoring within
+    (1 + ``score_tolerance``) of the best, the one with the least force is taken.
     The search stops after ``candidates`` admissible ones.  ``initial`` (an N_A x N map, say
     the fictitious output found for a nearby design) is tried first.  With
     ``polish_iterations`` and ``polish_duration`` (the run's length) the chosen candidate is
@@ -576,8 +579,13 @@ def output_redefinition(
         return result(False, "cannot reach the margin: best found has " + prob.describe(ev[1], St), St, ev)
     # candidates from different starts differ mostly in their start-up transient, which the
     # steady-state objective does not see: the caller's time-domain score picks among them
-    scores = [select(St, ev[2]) if select is not None else J for J, St, ev in feasible]
+    raw = [select(St, ev[2]) if select is not None else J for J, St, ev in feasible]
+    scores = [r[0] if isinstance(r, tuple) else r for r in raw]
+    forces = [r[1] if isinstance(r, tuple) else None for r in raw]
     i = int(np.argmin(scores))
+    if forces[i] is not None and score_tolerance > 0:
+        tied = [k for k, sc in enumerate(scores) if sc <= (1.0 + score_tolerance) * scores[i]]
+        i = min(tied, key=lambda k: forces[k])
     J, St, ev = feasible[i]
     polished = None
     if polish_iterations > 0 and polish_duration is not None and duration is None:
@@ -586,12 +594,14 @@ def output_redefinition(
         prob.evaluations += pt.evaluations
         if ev_p is not None:
             sc = select(St_p, ev_p[2]) if select is not None else pt.cost(St_p)
+            sc = sc[0] if isinstance(sc, tuple) else sc
             polished = {"objective": float(prob.error(St_p)[0]), "score": float(sc), "accepted": bool(sc < scores[i])}
             if sc < scores[i]:
                 St, ev = St_p, ev_p
     res = result(True, "stabilized: " + prob.describe(ev[1], St) + (" (transient-aware refinement kept)" if polished and polished["accepted"] else ""),
                  St, ev)
-    cands = [{"objective": float(c[0]), "score": float(sc)} for c, sc in zip(feasible, scores)]
+    cands = [{"objective": float(c[0]), "score": float(sc), **({} if fo is None else {"force_ms": float(fo)})}
+             for c, sc, fo in zip(feasible, scores, forces, strict=True)]
     if polished is not None:
         cands.append({**polished, "refinement_of": i})
     return replace(res, candidates=cands, chosen=len(cands) - 1 if polished and polished["accepted"] else i)
