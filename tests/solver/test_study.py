@@ -165,3 +165,18 @@ def test_a_dead_helper_falls_back_to_this_process(paper_design, monkeypatch):
     # both halves solved here: the original, then the modified after the helper died
     assert [d is paper_design for d in _HERE] == [True, False]
     assert _HERE[1] == st.dsm.design
+
+
+def test_y3_is_set_by_the_design_once_the_imposed_outputs_track(study, paper_design):
+    """Why the study cannot improve e_y3 as the paper does: with the imposed outputs tracked
+    exactly in steady state (the periodic inverse) the non-imposed motion is fixed by the
+    mechanics, and both our modification and the paper's Table-1 one move y3 further from
+    the desired motion than the original does, while y1 and y5 come much closer."""
+    from workbench.solver.pipeline import solve
+
+    paper_mod = paper_design.with_modification([v.paper or 0.0 for v in paper_design.dsm.variables])
+    orig = solve(paper_design, method="periodic").steady["errors_rms"]
+    for des in (study.dsm.design, paper_mod):
+        e = solve(des, method="periodic").steady["errors_rms"]
+        assert e["y3"] > 1.3 * orig["y3"]
+        assert e["y1"] < 0.5 * orig["y1"] and e["y5"] < 0.5 * orig["y5"]
