@@ -39,6 +39,9 @@ def test_box_qp_matches_bounded_least_squares_by_bvls():
     assert np.all(np.abs(c) <= bound * (1 + 1e-12))
     assert np.abs(r[fr]).max() <= 1e-8 * np.abs(g).max()
     assert np.all(r[on_lo] >= -1e-8 * np.abs(g).max()) and np.all(r[on_hi] <= 1e-8 * np.abs(g).max())
+    # a singular problem (zero force weight, a force pattern nothing sees) names the setting
+    with pytest.raises(np.linalg.LinAlgError, match="yardsticks.optimal_force_weight"):
+        box_qp(np.diag([1.0, 0.0]), np.ones(2), None)
     # unbounded (or a loose bound): the plain solution
     assert_allclose(box_qp(N, g, None)[0], free, rtol=1e-10)
     assert box_qp(N, g, 2 * np.abs(free).max())[1] == 0

@@ -151,7 +151,11 @@ def box_qp(N, g, bound: float | None, max_iterations: int = 100):
     multiplier has the wrong sign, until the sets repeat (the KKT conditions then hold
     exactly).  Returns c and the number of c_i on a bound.
     """
-    c = sla.cho_solve(sla.cho_factor(N, check_finite=False), g, check_finite=False)
+    try:
+        c = sla.cho_solve(sla.cho_factor(N, check_finite=False), g, check_finite=False)
+    except np.linalg.LinAlgError:
+        raise np.linalg.LinAlgError("yardsticks.optimal_force_weight: the least squares is singular (some force pattern moves "
+                                    "no imposed output); use a positive force weight") from None
     if bound is None or np.abs(c).max() <= bound:
         return c, 0
     lower, upper = c < -bound, c > bound
