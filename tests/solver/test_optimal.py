@@ -188,3 +188,11 @@ def test_normal_equations_equal_those_of_the_matrix_built_column_by_column(paper
     N, g = _normal_equations(rw, bw, nb, sub)
     assert_allclose(N, A.T @ A, rtol=1e-9, atol=1e-12 * np.abs(A.T @ A).max())
     assert_allclose(g, A.T @ bw.ravel(), rtol=1e-9, atol=1e-12 * np.abs(g).max())
+
+
+def test_too_many_knots_is_refused_with_the_field(paper_design):
+    """A spacing that would make the normal equations too large is a clear failure, not a
+    memory blow-up."""
+    ys = replace(paper_design.yardsticks, knot_spacing=1e-5)
+    r = solve(replace(paper_design, yardsticks=ys), method="optimal")
+    assert not r.success and "yardsticks.knot_spacing" in r.message and "at most 6000" in r.message

@@ -70,8 +70,10 @@ def optimal_forces(system: MechanicalSystem, outputs, eta_fn, duration: float, p
         raise ValueError(f"yardsticks.knot_spacing: must be a positive time, got {knot_spacing!r}")
     nb = int(np.ceil((float(duration) + float(period)) / knot_spacing - 1e-9))
     horizon = nb * float(knot_spacing)
-    if nb > 4000:
-        raise ValueError(f"yardsticks.knot_spacing: {knot_spacing:g} s gives {nb} knots per actuator over {horizon:g} s; at most 4000")
+    na_ = system.n_inputs
+    if na_ * nb > 6000:
+        raise ValueError(f"yardsticks.knot_spacing: {knot_spacing:g} s gives {nb} knots per actuator over {horizon:g} s, "
+                         f"{na_ * nb} unknowns with {na_} actuators; at most 6000 (a longer spacing or a shorter run)")
     he = knot_spacing / substeps
     ne = nb * substeps
     te = np.arange(ne + 1) * he
