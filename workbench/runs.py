@@ -57,6 +57,10 @@ def summarize_study(design, st):
         if m in (st.tables or {}):
             summary[f"{m}_table2"] = st.tables[m]
     arrays = {"p": st.dsm.p, "z_f": st.dsm.z_f, **_series("original_", st.original), **_series("modified_", st.modified)}
+    for m, pair in (st.others or {}).items():  # the yardsticks' forces (on the same time grid), for the figures
+        for which, res in zip(("original", "modified"), pair, strict=True):
+            if res.success and res.inversion is not None:
+                arrays[f"{m}_{which}_f"] = res.inversion.f.astype(np.float32)
     message = "original: " + st.original.message + " | modified: " + st.modified.message
     timings = {"study_s": st.seconds, "dsm_s": st.dsm.seconds}
     return ("ok" if st.success else "failed"), message, timings, summary, arrays

@@ -58,3 +58,7 @@ def test_a_study_with_the_optimal_forces_shows_both_tables(dash, paper_design):
     opt = {r["key"]: r for r in summary["optimal_table2"]}
     causal = {r["key"]: r for r in summary["table2"]}
     assert f"{opt['max_e_yt']['variation_pct']:+.1f}" in html and f"{causal['max_e_yt']['variation_pct']:+.1f}" in html
+    # the optimal forces of both designs have their own figure tab
+    arrays = record[4]
+    assert arrays["optimal_original_f"].shape == arrays["original_f"].shape
+    assert "Forces, optimal" in dash.plots._names

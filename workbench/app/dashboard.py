@@ -354,9 +354,27 @@ class DashboardSession:
                                             ("e_eta (vertical) [m]", np.sqrt(np.mean(ey[:, imp] ** 2, axis=1))), ("e_phi [deg] / 100", ephi / 100))):
                 pm.line(tt, val, color=PALETTE[j], legend_label=lab)
             figs["rms"].append(pm)
+        tabs = []
+        t0 = arrays.get(docs[0][2] + "t") if docs else None
+        for m in [k[: -len("_original_f")] for k in arrays if k.endswith("_original_f")]:
+            if t0 is None:
+                break
+            sl = _decimate(len(t0))
+            row = []
+            for which in ("original", "modified"):
+                f = arrays.get(f"{m}_{which}_f")
+                if f is None or len(f) != len(t0):
+                    continue
+                p = _fig(f"Forces, {m} ({which})", "t [s]", "f [N]")
+                for i in range(f.shape[1]):
+                    p.line(t0[sl], f[sl][:, i], color=PALETTE[i], legend_label=f"f{i + 1}")
+                row.append(pn.pane.Bokeh(p, sizing_mode="stretch_width"))
+            if row:
+                tabs.append((f"Forces, {m}", pn.Row(*row, sizing_mode="stretch_width")))
         names = {"forces": "Forces (Fig. 5)", "imposed": "Imposed (Fig. 6)", "nonimposed": "Non-imposed (Fig. 7)", "poles": "Poles (Fig. 4)",
                  "cartesian": "Tray nodes (Fig. 8)", "rotations": "Rotations (Fig. 9)", "rms": "RMS (Fig. 10)"}
-        return [(names[k], pn.Row(*[pn.pane.Bokeh(p, sizing_mode="stretch_width") for p in v], sizing_mode="stretch_width")) for k, v in figs.items() if v]
+        return [(names[k], pn.Row(*[pn.pane.Bokeh(p, sizing_mode="stretch_width") for p in v], sizing_mode="stretch_width"))
+                for k, v in figs.items() if v] + tabs
 
     def _harmonics_plot(self):
         d = self.state.to_design() if self.state.valid else self.base
