@@ -76,3 +76,14 @@ def test_the_floor_bound_is_edited_validated_and_carried_to_the_job(state):
     assert loads_model(state.model_text(), "state.toml").dsm.max_floor_ratio == 2.0
     state.max_floor_ratio = None
     assert state.valid and loads_model(state.model_text(), "state.toml").dsm.max_floor_ratio is None
+
+
+def test_the_force_bound_is_edited_validated_and_carried_to_the_job(state, paper_design):
+    assert state.force_bound == paper_design.yardsticks.force_bound == 4.3e5
+    state.force_bound = -1.0
+    assert not state.valid and "must be positive" in state.errors["yardsticks.force_bound"]
+    state.force_bound = 2.0e5
+    assert state.valid
+    assert loads_model(state.model_text(), "state.toml").yardsticks.force_bound == 2.0e5
+    state.force_bound = None
+    assert state.valid and loads_model(state.model_text(), "state.toml").yardsticks.force_bound is None

@@ -30,7 +30,7 @@ _EDITABLE = (
     "elements", "length", "EI", "rhoA", "alpha", "beta", "supports", "actuators", "nodal_masses", "outputs", "interest",
     "ref_kind", "frequency_hz", "rise_fraction", "amplitude", "ref_throw_angle_deg", "n_harmonics",
     "red_mode", "sigma", "max_pole", "min_damping", "red_harmonics", "duration", "ts", "integrator", "hold",
-    "omega", "dsm_table", "max_floor_ratio",
+    "omega", "dsm_table", "max_floor_ratio", "force_bound",
 )
 
 
@@ -67,6 +67,8 @@ class DesignState(param.Parameterized):
     omega = param.List(default=[1e5, 1e3, 1.0], doc="Omega: weight per harmonic")
     max_floor_ratio = param.Number(default=None, allow_None=True,
                                    doc="keep the modified design's NMP floor within this multiple of the original's (empty: no bound)")
+    force_bound = param.Number(default=None, allow_None=True,
+                               doc="the actuators' force limit [N] for the least-squares forces from rest (empty: none)")
     dsm_table = param.List(default=[], item_type=dict, doc="Table 1 rows: name, kind, target, lower, upper, weight (Lambda), paper")
     errors = param.Dict(default={}, constant=True, doc="field -> reason of the current edits")
     valid = param.Boolean(default=True, constant=True)
@@ -93,7 +95,7 @@ class DesignState(param.Parameterized):
                 ref_throw_angle_deg=r.throw_angle_deg, n_harmonics=r.harmonics_count or len(d.dsm.omega),
                 red_mode=rd.mode, sigma=rd.sigma, max_pole=rd.max_pole, min_damping=rd.min_damping, red_harmonics=rd.harmonics,
                 duration=sm.duration, ts=sm.ts, integrator=sm.integrator, hold=sm.hold,
-                omega=list(d.dsm.omega), max_floor_ratio=d.dsm.max_floor_ratio,
+                omega=list(d.dsm.omega), max_floor_ratio=d.dsm.max_floor_ratio, force_bound=d.yardsticks.force_bound,
                 dsm_table=[{"name": v.name, "kind": v.kind, "target": v.target, "lower": v.lower, "upper": v.upper, "weight": v.weight,
                             "paper": v.paper} for v in d.dsm.variables],
             )
@@ -127,6 +129,7 @@ class DesignState(param.Parameterized):
                                  harmonics=self.red_harmonics),
             simulation=replace(b.simulation, duration=self.duration, ts=self.ts, integrator=self.integrator, hold=self.hold),
             dsm=replace(b.dsm, omega=tuple(self.omega), variables=variables, max_floor_ratio=self.max_floor_ratio),
+            yardsticks=replace(b.yardsticks, force_bound=self.force_bound),
         )
 
     def model_text(self) -> str:
