@@ -80,6 +80,25 @@ def test_cli_solve_yardstick_methods(tmp_path, capsys):
     assert "internal_dynamics" not in doc and doc["steady_state"]["nonuniformity_rms"] > 0
 
 
+def test_cli_optimal_forces_solve_and_study(tmp_path, capsys):
+    model = str(ROOT / "models" / "paper-feeder.toml")
+    out = tmp_path / "o.json"
+    assert main(["solve", model, "--method", "optimal", "--json", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "method: optimal: least-squares forces from rest" in text and "forces within 430000 N" in text
+    doc = json.loads(out.read_text())
+    assert doc["method"] == "optimal" and "internal_dynamics" not in doc
+    assert doc["nmp_floor"]["rms"] <= doc["summary"]["rms_e_eta"] < 2 * doc["nmp_floor"]["rms"]
+    st = tmp_path / "s.json"
+    assert main(["study", model, "--methods", "causal,optimal", "--json", str(st)]) == 0
+    assert "Table 2 with the optimal forces" in capsys.readouterr().out
+    sdoc = json.loads(st.read_text())
+    assert [r["key"] for r in sdoc["optimal_table2"]] == [r["key"] for r in sdoc["table2"]]
+    assert sdoc["optimal_modified"]["method"] == "optimal"
+    assert main(["study", model, "--methods", "causal,best"]) == 2
+    assert "unknown method(s) best" in capsys.readouterr().err
+
+
 def test_cli_dsm_floor_ratio_is_checked_and_recorded(tmp_path, capsys):
     model = str(ROOT / "models" / "paper-feeder.toml")
     assert main(["dsm", model, "--max-floor-ratio", "0.5"]) == 2

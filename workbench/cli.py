@@ -137,6 +137,8 @@ def print_solve(doc, res) -> None:
             for p in rd.stabilized_poles:
                 print(f"  {_fmt_pole(p)}")
         print(f"redefinition: {rd.message}")
+    elif res.method != "causal":
+        print(f"method: {res.message}")
     if not res.success:
         return
     m = res.metrics
