@@ -364,6 +364,11 @@ def _floor_ratio(design: FeederDesign, p, floor0: float) -> float:
     return design_floor(assemble(modified), modified).rms / floor0
 
 
+def _floor_margin(design: FeederDesign, ratio: float, floor0: float, lo, span):
+    """y -> ratio - (floor of the design at p = lo + y span) / floor0: >= 0 within the bound."""
+    return lambda y: ratio - _floor_ratio(design, lo + np.clip(y, 0.0, 1.0) * span, floor0)
+
+
 def floor_constrained_modification(design: FeederDesign, first: DSMResult, ratio: float) -> DSMResult:
     """Refine ``first`` so that the modified design's non-minimum-phase floor stays within
     ``ratio`` times the original's (``limits``: the least imposed error any causal forces
@@ -390,9 +395,7 @@ def floor_constrained_modification(design: FeederDesign, first: DSMResult, ratio
     span = np.where(hi > lo, hi - lo, 1.0)
     zero = np.zeros(prob.n_p)
     fun, jac, scale = _scaled_objective(prob, first, lo, span)
-
-    def margin(y):
-        return ratio - _floor_ratio(design, lo + np.clip(y, 0.0, 1.0) * span, floor0)
+    margin = _floor_margin(design, ratio, floor0, lo, span)
 
     def margin_jac(y):
         return _bounded_gradient(margin, y)
@@ -436,7 +439,7 @@ def drive_force_ms(design: FeederDesign, prob: DSMProblem):
     """
     ref = Reference(design.reference)
     S = assemble(design).selection(design.outputs)
-    E = np.outer(2.0 * np.abs(ref.shape_coefficients(int(prob.orders.max()))[prob.orders]), ref.gains(design.outputs)).astype(complex)
+    E = ref.phasors(design.outputs, prob.orders).astype(complex)
 
     def ms(p, grad=False):
         M = prob.M0 + np.tensordot(p, prob.dM, axes=1)
@@ -485,9 +488,10 @@ def force_reduced_modification(design: FeederDesign, first: DSMResult, slack: fl
 
     # the variables the objective hardly sees: moving one across its whole range changes the
     # objective by less than the slack (curvature from differences of its gradient)
-    h = 1e-4
-    curv = np.array([(jac(np.clip(y0 + h * e, 0, 1))[i] - jac(np.clip(y0 - h * e, 0, 1))[i])
-                     / (np.clip(y0 + h * e, 0, 1)[i] - np.clip(y0 - h * e, 0, 1)[i]) for i, e in enumerate(np.eye(prob.n_p))])
+    curv = np.empty(prob.n_p)
+    for i, e in enumerate(np.eye(prob.n_p)):
+        yp, ym = np.clip(y0 + 1e-4 * e, 0.0, 1.0), np.clip(y0 - 1e-4 * e, 0.0, 1.0)
+        curv[i] = (jac(yp)[i] - jac(ym)[i]) / (yp[i] - ym[i])
     flat = np.flatnonzero(0.5 * np.abs(curv) + np.abs(jac(y0)) <= slack * c0)
     info = {"before": f0, "slack": slack, "variables": [prob.names[i] for i in flat]}
     if flat.size == 0:
@@ -514,8 +518,10 @@ def force_reduced_modification(design: FeederDesign, first: DSMResult, slack: fl
     if ratio is not None:
         floor0 = design_floor(assemble(design), design).rms
         if floor0 > 0.0:
+            margin_y = _floor_margin(design, ratio, floor0, lo, span)
+
             def margin(a):
-                return ratio - _floor_ratio(design, lo + full(a) * span, floor0)
+                return margin_y(full(a))
             cons.append({"type": "ineq", "fun": margin, "jac": lambda a: _bounded_gradient(margin, a)})
     r = minimize(force, y0[flat], jac=force_jac, method="SLSQP", bounds=[(0.0, 1.0)] * flat.size,
                  constraints=cons, options={"maxiter": 200, "ftol": 1e-9})

@@ -450,10 +450,10 @@ def output_redefinition(
 
     ``gains`` [N_A] and ``shape_coefficients`` c_0..c_H of the reference shape give the
     output phasors E_k = 2 gains c_k (E_0 = gains c_0) used for the predicted error.
-    ``select(S_tilde, chain)``, when given, scores each admissible candidate (lower is
-    better), typically by a time-domain run from rest; otherwise the objective decides.  It
-    may return (score, force mean square): then, of the candidates scoring within
-    (1 + ``score_tolerance``) of the best, the one with the least force is taken.
+    ``select(S_tilde, chain)``, when given, returns (score, force mean square) for each
+    admissible candidate, typically from a time-domain run from rest: of the candidates
+    scoring within (1 + ``score_tolerance``) of the best (lower is better), the one with the
+    least force is taken.  Without it the objective decides.
     The search stops after ``candidates`` admissible ones.  ``initial`` (an N_A x N map, say
     the fictitious output found for a nearby design) is tried first.  With
     ``polish_iterations`` and ``polish_duration`` (the run's length) the chosen candidate is
@@ -579,9 +579,7 @@ def output_redefinition(
         return result(False, "cannot reach the margin: best found has " + prob.describe(ev[1], St), St, ev)
     # candidates from different starts differ mostly in their start-up transient, which the
     # steady-state objective does not see: the caller's time-domain score picks among them
-    raw = [select(St, ev[2]) if select is not None else J for J, St, ev in feasible]
-    scores = [r[0] if isinstance(r, tuple) else r for r in raw]
-    forces = [r[1] if isinstance(r, tuple) else None for r in raw]
+    scores, forces = zip(*[select(St, ev[2]) if select is not None else (J, None) for J, St, ev in feasible], strict=True)
     i = int(np.argmin(scores))
     if forces[i] is not None and score_tolerance > 0:
         tied = [k for k, sc in enumerate(scores) if sc <= (1.0 + score_tolerance) * scores[i]]
@@ -593,8 +591,7 @@ def output_redefinition(
         St_p, ev_p = _polish(pt, _Parametrization(S, cols, amp, w, np.eye(len(cols))), St, polish_iterations)
         prob.evaluations += pt.evaluations
         if ev_p is not None:
-            sc = select(St_p, ev_p[2]) if select is not None else pt.cost(St_p)
-            sc = sc[0] if isinstance(sc, tuple) else sc
+            sc = select(St_p, ev_p[2])[0] if select is not None else pt.cost(St_p)
             polished = {"objective": float(prob.error(St_p)[0]), "score": float(sc), "accepted": bool(sc < scores[i])}
             if sc < scores[i]:
                 St, ev = St_p, ev_p
