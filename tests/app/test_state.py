@@ -68,22 +68,17 @@ def test_two_states_are_independent(paper_design):
     assert b.EI == paper_design.beam.EI
 
 
-def test_the_floor_bound_is_edited_validated_and_carried_to_the_job(state):
-    state.max_floor_ratio = 0.5
-    assert not state.valid and "must be at least 1" in state.errors["dsm.max_floor_ratio"]
-    state.max_floor_ratio = 2.0
-    assert state.valid
-    assert loads_model(state.model_text(), "state.toml").dsm.max_floor_ratio == 2.0
-    state.max_floor_ratio = None
-    assert state.valid and loads_model(state.model_text(), "state.toml").dsm.max_floor_ratio is None
-
-
-def test_the_force_bound_is_edited_validated_and_carried_to_the_job(state, paper_design):
-    assert state.force_bound == paper_design.yardsticks.force_bound == 4.3e5
-    state.force_bound = -1.0
-    assert not state.valid and "must be positive" in state.errors["yardsticks.force_bound"]
-    state.force_bound = 2.0e5
-    assert state.valid
-    assert loads_model(state.model_text(), "state.toml").yardsticks.force_bound == 2.0e5
-    state.force_bound = None
-    assert state.valid and loads_model(state.model_text(), "state.toml").yardsticks.force_bound is None
+@pytest.mark.parametrize("attr, section, bad, reason, good, loaded", [
+    ("max_floor_ratio", "dsm", 0.5, "must be at least 1", 2.0, None),
+    ("force_bound", "yardsticks", -1.0, "must be positive", 2.0e5, 4.3e5),
+])
+def test_an_optional_bound_is_edited_validated_and_carried_to_the_job(state, attr, section, bad, reason, good, loaded):
+    """The floor bound and the actuators' force limit: loaded from the file, a bad value named
+    by its field, a good one and an empty one (no bound) carried to the job's model text."""
+    assert getattr(state, attr) == loaded
+    setattr(state, attr, bad)
+    assert not state.valid and reason in state.errors[f"{section}.{attr}"]
+    for value in (good, None):
+        setattr(state, attr, value)
+        assert state.valid
+        assert getattr(getattr(loads_model(state.model_text(), "state.toml"), section), attr) == value
