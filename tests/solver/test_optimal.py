@@ -53,7 +53,9 @@ def test_phasors_of_the_last_period_of_a_periodic_signal():
     z = np.stack([0.3 + np.cos(w * t + 0.2) - 0.5 * np.sin(3 * w * t), np.sin(2 * w * t)], axis=1)
     Z = phasors_of_last_period(t, z, w, np.arange(5))
     expect = np.array([[0.3, 0], [np.exp(0.2j), 0], [0, -1j], [0.5j, 0], [0, 0]])
-    assert_allclose(Z, expect, atol=2e-3)
+    # the window falls short of a period by less than a step: error below ts / T = 3.5e-4
+    # of the amplitude (measured 7e-5)
+    assert_allclose(Z, expect, atol=3.5e-4)
 
 
 def _coarse_run(design, of, substeps=5):
@@ -121,7 +123,7 @@ def optimal_study(paper_design):
     return run_study(paper_design, methods=("causal", "optimal"))
 
 
-def test_study_with_the_optimal_forces_reaches_the_issue_numbers(optimal_study, paper_design):
+def test_study_with_the_optimal_forces_reaches_the_issue_numbers(optimal_study, paper_design, paper_study):
     """With forces at the NMP floor (the paper's file: output tolerances = the paper's original
     imposed RMS, forces within the paper's largest peak), the modified design cuts max e_yt and
     max e_yni by 40 % and max e_phi by 35 % over the run, with every imposed RMS within the
@@ -138,8 +140,9 @@ def test_study_with_the_optimal_forces_reaches_the_issue_numbers(optimal_study, 
         assert np.abs(res.inversion.f).max() <= bound * (1 + 1e-9)
         # no causal forces from rest get below the floor
         assert res.metrics.summary["rms_e_eta"] >= res.floor.rms
-    # the causal chain's figures are the same as without the yardstick
+    # the same rows, and the causal chain's figures are those of a study without the yardstick
     assert [r["key"] for r in st.table2] == [r["key"] for r in st.tables["optimal"]]
+    assert [(r["original"], r["modified"]) for r in st.table2] == [(r["original"], r["modified"]) for r in paper_study.table2]
 
 
 def test_optimal_settings_are_checked_and_round_trip(paper_design):
