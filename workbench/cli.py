@@ -328,11 +328,11 @@ def cmd_tradeoff(args) -> int:
     rows = floor_tradeoff(design, ratios)  # refuses a bad bound before the first study
     print("floor bound | floor | whole run: e_yt e_yni e_phi [%] | last period: e_yt e_yni e_phi [%] | imposed error RMS (modified) [m]")
     for row in rows:
+        bound = "none" if row["max_floor_ratio"] is None else f"x{row['max_floor_ratio']:g}"
         if not row["success"]:
-            print(f"  x{row['max_floor_ratio']}: failed: {row['message']}")
+            print(f"  {bound:>6s}   failed: {row['message']}")
             continue
         v = row["variation_pct"]
-        bound = "none" if row["max_floor_ratio"] is None else f"x{row['max_floor_ratio']:g}"
         print(f"  {bound:>6s}   x{row['floor_ratio']:5.2f}   " + " ".join(f"{v[k]:+6.1f}" for k in ("max_e_yt", "max_e_yni", "max_e_phi"))
               + "     " + " ".join(f"{v[k]:+6.1f}" for k in ("last_max_e_yt", "last_max_e_yni", "last_max_e_phi"))
               + "     " + " ".join(f"{o} {e:.3g}" for o, e in row["imposed_rms"].items()))
@@ -356,14 +356,13 @@ def cmd_record(args) -> int:
 # ----------------------------------------------------------------------- view
 def scene_entries(sess):
     """(name, design, t, z) of a session's latest solve or study run with time series."""
+    from .app.scene import run_entries
+
     design = sess.design()
     for run in reversed(sess.runs):
-        if run.kind == "study" and "original_t" in run.arrays:
-            modified = design.with_modification(run.arrays["p"])
-            return [("original", design, run.arrays["original_t"], run.arrays["original_z"]),
-                    ("modified", modified, run.arrays["modified_t"], run.arrays["modified_z"])]
-        if run.kind == "solve" and "t" in run.arrays:
-            return [(run.id, design, run.arrays["t"], run.arrays["z"])]
+        entries = run_entries(run.kind, run.arrays, design, name=run.id)
+        if entries:
+            return entries
     return []
 
 

@@ -198,7 +198,7 @@ class DashboardSession:
             docs = []
         if docs:
             tabs = self._series_tabs(docs, arrays) + tabs
-            self._show_scene(kind, summary, arrays)
+            self._show_scene(kind, arrays)
             self.latest = (kind, arrays)
             self.rerun_btn.disabled = False
         self.plots[:] = tabs
@@ -229,16 +229,13 @@ class DashboardSession:
                                   f'<iframe src="{url}" style="width:100%;height:620px;border:0" title="rerun"></iframe>')
         self.status.object = f"rerun viewer at {url}"
 
-    def _show_scene(self, kind, summary, arrays):
+    def _show_scene(self, kind, arrays):
         """The deformed tray of the latest result in the session's own viser server."""
-        from .scene import TrayScene
+        from .scene import TrayScene, run_entries
 
-        design = self.state.to_design()
-        if kind == "study":
-            entries = [("original", design, arrays["original_t"], arrays["original_z"]),
-                       ("modified", design.with_modification(arrays["p"]), arrays["modified_t"], arrays["modified_z"])]
-        else:
-            entries = [("design", design, arrays["t"], arrays["z"])]
+        entries = run_entries(kind, arrays, self.state.to_design())
+        if not entries:
+            return
         if self.scene is None:
             self.scene = TrayScene(host="127.0.0.1", port=8080)
         self.scene.show(entries)

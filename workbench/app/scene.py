@@ -19,10 +19,21 @@ import numpy as np
 from ..solver import Reference
 from ..solver.shapes import tray_shape
 
-__all__ = ["TrayScene"]
+__all__ = ["TrayScene", "run_entries"]
 
 COLORS = [(31, 119, 180), (214, 39, 40), (44, 160, 44)]
 GHOST = (170, 170, 170)
+
+
+def run_entries(kind: str, arrays, design, name: str = "design") -> list:
+    """(name, design, t, z) of one run's motion: a study's original and modified design, or a
+    solve's design; [] when the run carries no time series."""
+    if kind == "study" and "original_t" in arrays:
+        return [("original", design, arrays["original_t"], arrays["original_z"]),
+                ("modified", design.with_modification(arrays["p"]), arrays["modified_t"], arrays["modified_z"])]
+    if kind == "solve" and "t" in arrays:
+        return [(name, design, arrays["t"], arrays["z"])]
+    return []
 
 
 def _segments(x, y, z0):
