@@ -219,3 +219,19 @@ def test_a_tradeoff_run_is_saved_and_recomputes_identically(tmp_path):
     run = back.runs[0]
     assert run.kind == "tradeoff" and run.status == "ok" and run.summary["tradeoff"][0]["floor_ratio"] <= 3.0 * (1 + 1e-6)
     assert replay(back, recompute=True)[0]["differences"] == []
+
+
+def test_the_scene_shows_a_sessions_latest_run_with_motion():
+    """`workbench view` and the dashboard take a run's motion the same way: a study gives the
+    original and the modified design (its Table-1 changes applied), a solve its design."""
+    from workbench.app.scene import run_entries
+    from workbench.cli import scene_entries
+
+    s = load_session(ROOT / "sessions" / "paper-study")
+    (n0, d0, t0, z0), (n1, d1, t1, z1) = scene_entries(s)
+    run = s.runs[0]
+    assert (n0, n1) == ("original", "modified") and d0 == s.design()
+    assert d1 == s.design().with_modification(run.arrays["p"]) and d1 != d0
+    assert z1 is run.arrays["modified_z"] and len(t0) == len(z0)
+    assert run_entries("solve", {"t": t0, "z": z0}, d0, name="r") == [("r", d0, t0, z0)]
+    assert run_entries("dsm", run.arrays, d0) == []
