@@ -244,7 +244,7 @@ class Session:
                 run.arrays_file = _write_arrays(path / "runs", run.id, run.arrays)
         self.revision = (on_disk or 0) + 1 if on_disk is not None else max(self.revision, 0) + 1
         doc = self.manifest()
-        _write_json_atomic(man_path, doc)
+        write_json_atomic(man_path, doc, indent=1)
         self._loaded_revision = self.revision
         _collect_garbage(path, {r.arrays_file for r in self.runs if r.arrays_file})
         return path
@@ -259,10 +259,6 @@ def _write_arrays(folder: Path, run_id: str, arrays: dict) -> str:
     with atomic_path(folder / name) as tmp, open(tmp, "wb") as fh:
         np.savez_compressed(fh, **arrays)
     return f"runs/{name}"
-
-
-def _write_json_atomic(path: Path, doc) -> None:
-    write_json_atomic(path, doc, indent=1)
 
 
 def _collect_garbage(path: Path, keep: set) -> None:
