@@ -20,6 +20,26 @@ def long_design():
     return load_model(MODELS / "long-feeder-8x2.toml")
 
 
+def imposed_static(design):
+    """``design`` with the reference's static part imposed and no soft start: the motion of
+    SPEC §2 from rest, as the workbench ran it before the soft start (today's figures)."""
+    from dataclasses import replace
+
+    return replace(design, reference=replace(design.reference, static="imposed", soft_start_periods=0.0))
+
+
+@pytest.fixture(scope="session")
+def paper_imposed(paper_design):
+    return imposed_static(paper_design)
+
+
+@pytest.fixture(scope="session")
+def paper_imposed_solve(paper_imposed):
+    from workbench.solver.pipeline import solve
+
+    return solve(paper_imposed)
+
+
 @pytest.fixture(scope="session")
 def paper_solve(paper_design):
     from workbench.solver.pipeline import solve

@@ -88,7 +88,9 @@ def test_cli_optimal_forces_solve_and_study(tmp_path, capsys):
     assert "method: optimal: least-squares forces from rest" in text and "forces within 430000 N" in text
     doc = json.loads(out.read_text())
     assert doc["method"] == "optimal" and "internal_dynamics" not in doc
-    assert doc["nmp_floor"]["rms"] <= doc["summary"]["rms_e_eta"] < 2 * doc["nmp_floor"]["rms"]
+    assert doc["nmp_floor"]["rms"] <= doc["summary"]["rms_e_eta"]
+    for o, paper_rms in zip(("y2", "y4", "xt"), (2.51e-5, 9.76e-5, 1.26e-4), strict=True):
+        assert doc["errors"][o]["rms"] < paper_rms
     st = tmp_path / "s.json"
     assert main(["study", model, "--methods", "causal,optimal", "--json", str(st)]) == 0
     assert "Table 2 with the optimal forces" in capsys.readouterr().out
@@ -100,7 +102,10 @@ def test_cli_optimal_forces_solve_and_study(tmp_path, capsys):
 
 
 def test_cli_dsm_floor_ratio_is_checked_and_recorded(tmp_path, capsys):
-    model = str(ROOT / "models" / "paper-feeder.toml")
+    # the floor bound binds with the static part imposed (SPEC §2)
+    model = tmp_path / "imposed.toml"
+    model.write_text((ROOT / "models" / "paper-feeder.toml").read_text().replace('static = "free"', 'static = "imposed"'))
+    model = str(model)
     assert main(["dsm", model, "--max-floor-ratio", "0.5"]) == 2
     assert "dsm.max_floor_ratio: must be at least 1" in capsys.readouterr().err
     js = tmp_path / "dsm.json"

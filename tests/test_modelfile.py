@@ -135,7 +135,8 @@ def test_samples_reference_from_csv(tmp_path):
     rows = [(k * T / n, 0.5 * (1 - math.cos(2 * math.pi * k / n))) for k in range(n + 1)]
     csv = tmp_path / "shape.csv"
     write_csv(csv, rows)
-    text = TEXT.replace('kind = "rise-drop"', 'kind = "samples"\nsamples_file = "shape.csv"').replace("frequency_hz = 35.0   # T_F = 1/35 s\n", "")
+    text = TEXT.replace('kind = "rise-drop"', 'kind = "samples"\nsamples_file = "shape.csv"').replace("frequency_hz = 35.0   # T_F = 1/35 s\n", "").replace(
+        'static = "free"', 'static = "imposed"').replace("soft_start_periods = 3.0", "soft_start_periods = 0.0")
     d = loads_model(text, "m.toml", base=tmp_path)
     assert d.reference.frequency_hz == pytest.approx(35.0)
     h, _, _ = Reference(d.reference).shape(np.array([0.25 * T, 0.5 * T]))

@@ -21,7 +21,8 @@ FIXTURES = ROOT / "tests" / "data" / "sessions"
 TEXT = (ROOT / "models" / "paper-feeder.toml").read_text()
 QUICK = TEXT.replace('coordinates = ["y2", "y4", "xt"]', 'coordinates = ["s1", "s2", "s3"]').replace(
     'xt = "horizontal"', 'xt = "horizontal"\ns1 = "throw"\ns2 = "throw"\ns3 = "throw"').replace(
-    'mode = "auto"', 'mode = "none"').replace("sigma = 30.0 ", "sigma = 0.0 ").replace("duration = 0.3 ", "duration = 0.05")
+    'mode = "auto"', 'mode = "none"').replace("sigma = 30.0 ", "sigma = 0.0 ").replace("duration = 0.3 ", "duration = 0.05").replace(
+    "soft_start_periods = 3.0", "soft_start_periods = 0.5")
 
 
 @pytest.fixture

@@ -67,6 +67,8 @@ SCHEMA = {
         "amplitude": (NUM, False),
         "throw_angle_deg": (NUM, False),
         "samples_file": (str, False),
+        "static": (str, False),
+        "soft_start_periods": (NUM, False),
         "harmonics": (dict, False),
         "desired": (dict, False),
     },
@@ -438,7 +440,8 @@ def dumps_model(design: FeederDesign, samples_file: str | None = None) -> str:
     r = design.reference
     lines += ["", "[reference]", f"kind = {_toml_value(r.kind)}", f"frequency_hz = {_toml_value(float(r.frequency_hz))}",
               f"rise_fraction = {_toml_value(float(r.rise_fraction))}", f"amplitude = {_toml_value(float(r.amplitude))}",
-              f"throw_angle_deg = {_toml_value(float(r.throw_angle_deg))}"]
+              f"throw_angle_deg = {_toml_value(float(r.throw_angle_deg))}", f"static = {_toml_value(r.static)}",
+              f"soft_start_periods = {_toml_value(float(r.soft_start_periods))}"]
     if r.kind == "samples":
         if samples_file is None:
             raise ValueError("reference.samples_file: a sampled reference needs a CSV file name to write")

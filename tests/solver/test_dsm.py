@@ -126,10 +126,12 @@ def test_bad_dsm_input_is_refused(paper_design):
 
 # ---------------------------------------------------------------- floor-constrained DSM
 @pytest.fixture(scope="module")
-def floor_limited(paper_design):
-    free = structural_modification(paper_design)
-    d2 = paper_design.with_changes(dsm=replace(paper_design.dsm, max_floor_ratio=2.0))
-    return paper_design, free, d2, structural_modification(d2)
+def floor_limited(paper_imposed):
+    # the floor matters with the static part imposed: a stiffened kx turns the RHP zero towards
+    # the static step (with the zero-mean soft start the unconstrained ratio is only about 1.4)
+    free = structural_modification(paper_imposed)
+    d2 = paper_imposed.with_changes(dsm=replace(paper_imposed.dsm, max_floor_ratio=2.0))
+    return paper_imposed, free, d2, structural_modification(d2)
 
 
 def test_floor_constraint_holds_and_costs_what_it_must(floor_limited):
@@ -176,9 +178,9 @@ def test_no_random_feasible_modification_beats_the_floor_limited_one(floor_limit
     assert feasible >= 30
 
 
-def test_a_loose_floor_bound_keeps_the_unconstrained_optimum(paper_design):
-    free = structural_modification(paper_design)
-    loose = structural_modification(paper_design.with_changes(dsm=replace(paper_design.dsm, max_floor_ratio=10.0)))
+def test_a_loose_floor_bound_keeps_the_unconstrained_optimum(paper_imposed):
+    free = structural_modification(paper_imposed)
+    loose = structural_modification(paper_imposed.with_changes(dsm=replace(paper_imposed.dsm, max_floor_ratio=10.0)))
     np.testing.assert_array_equal(loose.p, free.p)
     assert loose.comparison["floor"]["ratio"] == pytest.approx(loose.comparison["floor"]["unconstrained_ratio"])
 

@@ -107,10 +107,11 @@ def test_no_causal_run_beats_the_floor(paper_study, which):
     assert design_floor(assemble(r.design), r.design).rms == pytest.approx(r.floor.rms, rel=1e-12)
 
 
-def test_stiffer_horizontal_support_turns_the_zero_towards_the_desired_motion(paper_design):
-    """The paper's modification (k_x up 4x) raises the floor: the zero's output direction
-    aligns with the desired motion, so the imposed outputs of the modified design cannot be
-    tracked from rest as well as the original's (see the study's imposed rows)."""
+def test_stiffer_horizontal_support_turns_the_zero_towards_the_desired_motion(paper_imposed):
+    """With the static part imposed, the paper's modification (k_x up 4x) raises the floor: the
+    zero's output direction aligns with the desired motion, so the imposed outputs of the
+    modified design cannot be tracked from rest as well as the original's."""
+    paper_design = paper_imposed
     p = [v.paper or 0.0 for v in paper_design.dsm.variables]
     mod = paper_design.with_modification(p)
     f0 = design_floor(assemble(paper_design), paper_design)

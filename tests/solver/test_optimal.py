@@ -67,10 +67,12 @@ def _coarse_run(design, of, substeps=5):
     return te, z @ system.selection(design.outputs).T
 
 
-def test_shifted_responses_reproduce_a_direct_simulation_and_the_optimum_is_a_minimum(paper_design):
+def test_shifted_responses_reproduce_a_direct_simulation_and_the_optimum_is_a_minimum(paper_imposed):
     """J at the optimum from the least-squares residual equals J from simulating Eq. 1 under
     those forces (the matrix is built by shifting one response per actuator), and random
-    perturbations of the forces, simulated directly, never lower J."""
+    perturbations of the forces, simulated directly, never lower J.  (The reference without
+    soft start: over this 0.06 s horizon the soft start would leave an error of 1e-9 m.)"""
+    paper_design = paper_imposed
     system = assemble(paper_design)
     ref = Reference(paper_design.reference)
     outs = paper_design.outputs
@@ -101,10 +103,12 @@ def test_shifted_responses_reproduce_a_direct_simulation_and_the_optimum_is_a_mi
 
 
 @pytest.mark.parametrize("modified", [False, True])
-def test_optimal_forces_approach_the_floor_from_above(paper_design, modified):
+def test_optimal_forces_approach_the_floor_from_above(paper_imposed, modified):
     """The floor bounds every causal run from rest; equal weights, a small force weight and no
-    force bound bring the run's e_eta RMS within 25 % of it, closer as the knots get denser."""
-    d = paper_design
+    force bound bring the run's e_eta RMS within 25 % of it, closer as the knots get denser.
+    (With the static part imposed: the soft start's floor, 2e-9 m, lies far below what 1 ms
+    knots resolve.)"""
+    d = paper_imposed
     if modified:
         d = d.with_modification([v.paper or 0.0 for v in d.dsm.variables])
     got = []

@@ -12,7 +12,9 @@ from workbench.solver.redefinition import _Problem
 
 
 @pytest.fixture(scope="module")
-def problem(paper_design):
+def problem(paper_imposed):
+    # the transient term (a Lyapunov Gramian) models a start at full amplitude: no soft start
+    paper_design = paper_imposed
     s = assemble(paper_design)
     part = partition(s)
     om = output_map(part, s.selection(paper_design.outputs))
@@ -121,7 +123,8 @@ def test_redefinition_result_reports_poles_spillover_and_prediction(paper_solve)
     assert np.all(D[:, [i for i in range(14) if i not in allowed]] == 0)
 
 
-def test_transient_term_gradient_matches_finite_differences(paper_design, problem, paper_solve):
+def test_transient_term_gradient_matches_finite_differences(paper_design, problem, paper_imposed_solve):
+    paper_solve = paper_imposed_solve
     _, _, s, part, om, E = problem
     prob = _Problem(s, part, om, om.S, harmonic_s(Reference(paper_design.reference).omega, np.arange(E.shape[0])), E, 30.0, 5e4, duration=0.3)
     St = paper_solve.redefinition.S_tilde  # stable: the Gramian needs a stable cascade
@@ -136,9 +139,10 @@ def test_transient_term_gradient_matches_finite_differences(paper_design, proble
     assert_allclose(np.sum(g * dD), fd, rtol=3e-3)
 
 
-def test_steady_state_plus_gramian_transient_predicts_the_time_domain_error(paper_solve):
-    """The frequency-domain steady state plus the Lyapunov transient against the simulation."""
-    r = paper_solve
+def test_steady_state_plus_gramian_transient_predicts_the_time_domain_error(paper_imposed_solve):
+    """The frequency-domain steady state plus the Lyapunov transient (of a start at full
+    amplitude, so the reference without soft start) against the simulation."""
+    r = paper_imposed_solve
     d = r.design
     ref = Reference(d.reference)
     H = d.redefinition.harmonics
@@ -152,7 +156,7 @@ def test_steady_state_plus_gramian_transient_predicts_the_time_domain_error(pape
     assert abs(predicted_ms / simulated_ms - 1) < 0.35, (predicted_ms, simulated_ms)
 
 
-def test_transient_aware_refinement_lowers_the_error_of_the_run_from_rest(paper_design, paper_solve):
+def test_transient_aware_refinement_lowers_the_error_of_the_run_from_rest(paper_imposed, paper_imposed_solve):
     """polish_iterations > 0: the chosen candidate refined with the start-up transient in the
     objective; kept only if the run from rest scores better, so the simulated run's imposed
     error falls against the unrefined solve (and is about the score the refinement reported)."""
@@ -160,6 +164,7 @@ def test_transient_aware_refinement_lowers_the_error_of_the_run_from_rest(paper_
 
     from workbench.solver.pipeline import solve
 
+    paper_design, paper_solve = paper_imposed, paper_imposed_solve
     d = paper_design.with_changes(redefinition=replace(paper_design.redefinition, polish_iterations=30))
     r = solve(d)
     assert r.success
@@ -187,9 +192,11 @@ def test_equally_good_candidates_are_split_by_their_forces(paper_study):
 
 
 def test_a_negligible_design_change_leaves_the_forces_where_they_were(paper_study):
-    """A leaf spring changed by a few 1e-3 N/m (1e-8 of it) moved the chosen candidate's force
-    RMS by up to 60 % before candidates were split by force (measured over eight such
-    changes); now by at most 19 % over those eight, so 25 % here."""
+    """A leaf spring changed by a few 1e-3 N/m (1e-8 of it) moves the chosen candidate's force.
+    With the soft-started zero-mean reference the candidates all track within 20 um RMS and
+    the paper's file ties those within 2x the best mean square (score_tolerance = 1): over
+    eight such changes the force RMS moved by -22 to +29 % (with 0.25: up to +209 %), so 30 %
+    over three here.  The multi-start search is what leaves this spread (see the README)."""
     from workbench.solver.pipeline import solve
 
     d = paper_study.dsm
@@ -198,4 +205,4 @@ def test_a_negligible_design_change_leaves_the_forces_where_they_were(paper_stud
         p = d.p.copy()
         p[d.names.index("ka2")] += dp
         r = solve(paper_study.original.design.with_modification(p))
-        assert r.metrics.average_force_rms == pytest.approx(base, rel=0.25), dp
+        assert r.metrics.average_force_rms == pytest.approx(base, rel=0.30), dp

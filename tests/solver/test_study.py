@@ -49,11 +49,17 @@ def test_modification_makes_the_tray_more_uniform(study):
     assert d["modified"]["nonuniformity_rms"] < 0.7 * d["original"]["nonuniformity_rms"]
 
 
-def test_the_imposed_rows_worsen_because_the_modification_raises_the_floor(study):
-    """Why the imposed rows do not improve as the paper's do: k_x at its upper bound turns the
-    RHP zero towards the desired motion, so the least imposed error any causal forces from
-    rest leave grows several times; the causal run stays within a few times its floor."""
-    rows = {r["key"]: r for r in study.table2}
+@pytest.fixture(scope="module")
+def imposed_study(paper_imposed):
+    return run_study(paper_imposed)
+
+
+def test_the_imposed_rows_worsen_because_the_modification_raises_the_floor(imposed_study):
+    """Why, with the static part imposed, the imposed rows do not improve as the paper's do: k_x
+    at its upper bound turns the RHP zero towards the desired motion, so the least imposed
+    error any causal forces from rest leave grows several times; the causal run stays within
+    a few times its floor."""
+    rows = {r["key"]: r for r in imposed_study.table2}
     assert rows["floor_e_eta"]["modified"] > 5 * rows["floor_e_eta"]["original"]
     for which in ("original", "modified"):
         assert rows["floor_e_eta"][which] <= rows["rms_e_eta"][which] <= 10 * rows["floor_e_eta"][which], which
@@ -93,12 +99,12 @@ def test_parallel_study_gives_the_sequential_numbers(study, paper_design):
     np.testing.assert_array_equal(study.modified.inversion.f, seq.modified.inversion.f)
 
 
-def test_floor_tradeoff_trades_uniformity_for_imposed_tracking(paper_design):
+def test_floor_tradeoff_trades_uniformity_for_imposed_tracking(paper_imposed):
     """Unbounded (the paper's Eq. 21 design) against a floor at most twice the original's:
     the bound holds, costs uniformity and buys imposed tracking."""
     from workbench.solver.study import floor_tradeoff
 
-    free, bounded = floor_tradeoff(paper_design, [None, 2.0])
+    free, bounded = floor_tradeoff(paper_imposed, [None, 2.0])
     assert free["success"] and bounded["success"]
     assert bounded["floor_ratio"] <= 2.0 * (1 + 1e-6) < 5 < free["floor_ratio"]
     assert free["variation_pct"]["last_max_e_yt"] < bounded["variation_pct"]["last_max_e_yt"] < -10
@@ -167,11 +173,12 @@ def test_a_dead_helper_falls_back_to_this_process(paper_design, monkeypatch):
     assert _HERE[1] == st.dsm.design
 
 
-def test_y3_is_set_by_the_design_once_the_imposed_outputs_track(study, paper_design):
-    """Why the study cannot improve e_y3 as the paper does: with the imposed outputs tracked
-    exactly in steady state (the periodic inverse) the non-imposed motion is fixed by the
-    mechanics, and both our modification and the paper's Table-1 one move y3 further from
-    the desired motion than the original does, while y1 and y5 come much closer."""
+def test_y3_is_set_by_the_design_once_the_imposed_outputs_track(imposed_study, paper_imposed):
+    """Why the static part must not be imposed: with the imposed outputs tracked exactly in
+    steady state (the periodic inverse) the non-imposed motion is fixed by the mechanics, and
+    both our modification and the paper's Table-1 one move y3 further from the desired motion
+    than the original does (a static bend), while y1 and y5 come much closer."""
+    study, paper_design = imposed_study, paper_imposed
     from workbench.solver.pipeline import solve
 
     paper_mod = paper_design.with_modification([v.paper or 0.0 for v in paper_design.dsm.variables])

@@ -28,7 +28,7 @@ def test_harmonic_count_meets_the_tolerance(setup):
     _, _, ref = setup
     K = harmonics_for_tolerance(ref, 1e-7)
     t = np.linspace(0, ref.period, 4001)
-    h, _, _ = ref.shape(t)
+    h, _, _ = ref.periodic_shape(t)  # the coefficients describe the steady periodic motion
     c = ref.shape_coefficients(K)
     k = np.arange(K + 1)
     rec = np.real(np.exp(1j * ref.omega * np.multiply.outer(t, k)) @ (np.where(k == 0, 1, 2) * c))

@@ -167,6 +167,7 @@ class Damping:
 
 
 REFERENCE_KINDS = ("rise-drop", "sine", "samples")
+STATIC_CHOICES = ("imposed", "free")
 
 
 @dataclass(frozen=True)
@@ -181,6 +182,13 @@ class ReferenceSettings:
     cos(pi - alpha), ``"throw"`` = amplitude, ``"zero"``, or a number [m or rad].
     Labels not listed default by kind: y -> vertical, phi -> zero, xt -> horizontal.
     ``harmonics_count`` or ``harmonics_energy`` selects the dominant harmonics (Eq. 11).
+
+    The static part (SPEC §2): h has a mean of about 1/2.  ``static = "imposed"`` commands
+    it (the motion gain * h(t) from rest); ``static = "free"`` commands the zero-mean motion
+    gain * (h(t) - mean h), which the DSM (Eq. 13 ff.) and a vibratory drive ignore anyway.
+    ``soft_start_periods`` > 0 multiplies the motion by a smooth envelope w(t) going 0 -> 1
+    over that many periods (the quintic 10u^3 - 15u^4 + 6u^5: w, w', w'' continuous, so the
+    chain's eta, eta', eta'' stay continuous); 0 starts at full amplitude.
     """
 
     kind: str = "rise-drop"
@@ -194,9 +202,15 @@ class ReferenceSettings:
     desired: Mapping[str, object] = field(default_factory=dict)
     harmonics_count: int | None = 3
     harmonics_energy: float | None = None
+    static: str = "imposed"
+    soft_start_periods: float = 0.0
 
     def __post_init__(self):
         _choice("reference.kind", self.kind, REFERENCE_KINDS)
+        _choice("reference.static", self.static, STATIC_CHOICES)
+        ns = _finite("reference.soft_start_periods", self.soft_start_periods, nonnegative=True)
+        if ns > 1000:
+            raise DesignError("reference.soft_start_periods", f"must be at most 1000 periods, got {ns:g}")
         _finite("reference.frequency_hz", self.frequency_hz, positive=True)
         r = _finite("reference.rise_fraction", self.rise_fraction)
         if not 0.0 < r < 1.0:
@@ -496,6 +510,11 @@ class FeederDesign:
                 _finite(f"nodal_masses[{i + 1}]", m, nonnegative=True)
         else:
             object.__setattr__(self, "nodal_masses", (0.0,) * nodes)
+        soft = self.reference.soft_start_periods / self.reference.frequency_hz
+        if soft > 0 and soft + 1.0 / self.reference.frequency_hz > self.simulation.duration + 1e-12:
+            raise DesignError("reference.soft_start_periods",
+                              f"the soft start ({soft:.4g} s) must end at least one period before the end of the simulated run "
+                              f"(simulation.duration = {self.simulation.duration:g} s)")
         labels = self.labels
         if len(self.outputs) != len(self.actuators):
             raise DesignError("outputs", f"needs as many outputs as actuators ({len(self.actuators)}), got {len(self.outputs)}")

@@ -17,7 +17,10 @@ The floor's size tells how much the outputs of a design "see" its zero: it falls
 the zero's output direction is orthogonal to the desired motion.
 
 For the reference's outputs eta_des = g h(t) (SPEC §2), Eta_des(s) = g H(s) with
-H(s) = H_T(s) / (1 - exp(-s T)) and H_T the transform of one period.  The floor is reported
+H(s) = H_T(s) / (1 - exp(-s T)) and H_T the transform of one period.  A soft-started motion
+h_cmd = w p (``reference``: envelope w over t_0 = N_s T, then the periodic p) has
+H(s) = integral_0^t0 w p e^{-st} dt + e^{-s t0} P_t0(s), with P_t0 the transform of the
+periodic p(t + t0) by the formula above (``laplace_of_reference``).  The floor is reported
 as the RMS over the run of e_eta(t) (RMS over the imposed outputs at each instant, SPEC §4).
 The energy after the run can only shift the condition by about sup|e| exp(-Re z_j T) / Re z_j
 (1e-10 of it for the paper's 0.3 s and z = 77 1/s), so the floor holds for the run as well.
@@ -33,7 +36,7 @@ from .assembly import MechanicalSystem
 from .internal import transmission_zeros
 from .reference import Reference
 
-__all__ = ["NMPFloor", "design_floor", "laplace_of_periodic", "nmp_floor"]
+__all__ = ["NMPFloor", "design_floor", "laplace_of_periodic", "laplace_of_reference", "nmp_floor"]
 
 
 @dataclass(frozen=True)
@@ -77,15 +80,36 @@ def laplace_of_periodic(h, period: float, s: np.ndarray, points: int = 4001) -> 
     return one / (1.0 - np.exp(-s * period))
 
 
+def laplace_of_reference(ref: Reference, s: np.ndarray, points_per_period: int = 4000) -> np.ndarray:
+    """H(s) of the commanded shape of ``ref`` (Re s > 0): the soft start's window by Simpson's
+    rule, then the periodic rest (``laplace_of_periodic``) delayed by the window's length."""
+    s = np.atleast_1d(np.asarray(s, complex))
+    t0 = ref.soft_start
+    if t0 <= 0:
+        return laplace_of_periodic(lambda t: ref.shape(t)[0], ref.period, s)
+    n = 2 * int(np.ceil(points_per_period * t0 / ref.period / 2)) + 1  # odd: Simpson
+    t = np.linspace(0.0, t0, n)
+    w = np.ones(n)
+    w[1:-1:2], w[2:-1:2] = 4.0, 2.0
+    w *= (t[1] - t[0]) / 3.0
+    window = np.exp(-np.multiply.outer(s, t)) @ (w * ref.shape(t)[0])
+    rest = laplace_of_periodic(lambda tt: ref.periodic_shape(tt + t0)[0], ref.period, s)
+    return window + np.exp(-s * t0) * rest
+
+
 def nmp_floor(system: MechanicalSystem, outputs, gains, shape, period: float, duration: float) -> NMPFloor:
-    """The floor for outputs ``outputs`` that should move as ``gains * shape(t)``, period ``period``."""
+    """The floor for outputs ``outputs`` that should move as ``gains * shape(t)``, period ``period``.
+
+    ``shape`` is either a T-periodic function of t started at t = 0, or a :class:`Reference`
+    (its commanded shape, soft start included)."""
     z, W = transmission_zeros(system, system.selection(tuple(outputs)), directions=True)
     rhp = z.real > 1e-9 * np.maximum(1.0, np.abs(z))
     z, W = z[rhp], W[:, rhp]
     g = np.asarray(gains, float)
     if z.size == 0:
         return NMPFloor(z, W, np.zeros(0), 0.0, 0.0, float(duration), tuple(outputs))
-    c = (W.conj().T @ g) * laplace_of_periodic(shape, period, z)
+    H = laplace_of_reference(shape, z) if isinstance(shape, Reference) else laplace_of_periodic(shape, period, z)
+    c = (W.conj().T @ g) * H
     G = (W.conj().T @ W) / (z[:, None] + z.conj()[None, :])  # G_ji = w_j^H w_i / (z_j + conj z_i)
     energy = float(np.real(c.conj() @ np.linalg.solve(G, c)))
     energy = max(energy, 0.0)
@@ -97,4 +121,4 @@ def nmp_floor(system: MechanicalSystem, outputs, gains, shape, period: float, du
 def design_floor(system: MechanicalSystem, design) -> NMPFloor:
     """The floor of a design's imposed outputs over its run (``system`` its assembly)."""
     ref = Reference(design.reference)
-    return nmp_floor(system, design.outputs, ref.gains(design.outputs), lambda t: ref.shape(t)[0], ref.period, design.simulation.duration)
+    return nmp_floor(system, design.outputs, ref.gains(design.outputs), ref, ref.period, design.simulation.duration)

@@ -234,17 +234,28 @@ def steady_state_figures(system: MechanicalSystem, design: FeederDesign, orders,
     labels = list(dict.fromkeys(list(design.outputs) + list(design.interest)))
     orders = np.asarray(orders)
     Zd = ref.phasors(labels, orders)
-    return _steady_from_errors(design, labels, orders, z[:, [system.index(lab) for lab in labels]] - Zd)
+    return _steady_from_errors(design, labels, orders, Zd - z[:, [system.index(lab) for lab in labels]])
 
 
 def _steady_from_errors(design: FeederDesign, labels, orders, e) -> dict:
-    """``steady_state_figures`` from the error phasors ``e`` [orders x labels]."""
-    kw = np.where(np.asarray(orders) == 0, 1.0, 0.5)[:, None]
+    """``steady_state_figures`` from the error phasors ``e`` = desired - achieved [orders x labels].
+
+    Besides the error RMS of each coordinate: its ``static_offset`` (the steady error's mean,
+    the order-0 phasor) and ``vibration_rms`` (the RMS of the steady error with its mean
+    removed, orders >= 1), in m, or deg for rotations (SPEC §2, §7).
+    """
+    orders = np.asarray(orders)
+    kw = np.where(orders == 0, 1.0, 0.5)[:, None]
     ms = np.sum(kw * np.abs(e) ** 2, axis=0)
+    ms_vib = np.sum(np.where(orders == 0, 0.0, 0.5)[:, None] * np.abs(e) ** 2, axis=0)
+    mean = np.real(e[orders == 0].sum(axis=0)) if np.any(orders == 0) else np.zeros(len(labels))
     deg = np.array([np.degrees(1.0) if lab.startswith("phi") else 1.0 for lab in labels])
     labs, w = uniformity_weights(design, design.yardsticks.rotation_length)
     nonu = float(np.sqrt(sum(wi * ms[labels.index(lab)] for lab, wi in zip(labs, w, strict=True))))
-    return {"errors_rms": {lab: float(np.sqrt(m) * d) for lab, m, d in zip(labels, ms, deg, strict=True)}, "nonuniformity_rms": nonu}
+    return {"errors_rms": {lab: float(np.sqrt(m) * d) for lab, m, d in zip(labels, ms, deg, strict=True)},
+            "static_offset": {lab: float(v * d) for lab, v, d in zip(labels, mean, deg, strict=True)},
+            "vibration_rms": {lab: float(np.sqrt(m) * d) for lab, m, d in zip(labels, ms_vib, deg, strict=True)},
+            "nonuniformity_rms": nonu}
 
 
 def _uniform_mu(system, design, K):
@@ -298,8 +309,13 @@ def solve_yardstick(design: FeederDesign, method: str, *, integrator: str | None
         f = of.at(t)
         zplan = None
     else:
-        f = ramp(t, ys.ramp_periods * ref.period)[:, None] * synthesize(hf, ref.omega, t)
+        # the reference's own soft start ramps the motion, and the forces with it; without
+        # one, the forces of the periodic motion are ramped in over ramp_periods
+        env = ref.envelope(t)[0] if ref.soft_start > 0 else ramp(t, ys.ramp_periods * ref.period)
+        f = env[:, None] * synthesize(hf, ref.omega, t)
         zplan = synthesize(replace(hf, f=hf.z), ref.omega, t)
+        if ref.soft_start > 0:
+            zplan = env[:, None] * zplan
     res.timings["inversion_s"] = time.perf_counter() - t1
     res.inversion = Inversion(t=t, f=f, q_U=None, q_A=None, z_planned=zplan)
     t2 = time.perf_counter()
@@ -334,6 +350,7 @@ def solve_yardstick(design: FeederDesign, method: str, *, integrator: str | None
                        f", forces within {ys.force_bound:g} N ({of.on_bound} knot values on the bound)") + ("" if ys.output_tolerances is None else
                        ", output tolerances " + ", ".join(f"{o} {v:g}" for o, v in zip(design.outputs, ys.output_tolerances, strict=True))))
     else:
-        res.message = (f"{method}: {K} harmonics (tail below {ys.tolerance:g}), ramp-in over {ys.ramp_periods:g} periods"
+        ramp_in = design.reference.soft_start_periods if ref.soft_start > 0 else ys.ramp_periods
+        res.message = (f"{method}: {K} harmonics (tail below {ys.tolerance:g}), ramp-in over {ramp_in:g} periods"
                        + (f", force penalty {hf.mu:.3g}" if method == "uniform" else ""))
     return res

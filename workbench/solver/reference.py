@@ -10,6 +10,18 @@ per period T_F and starts from rest at t = 0 (h = 0 for t < 0):
   series (spectral differentiation).
 
 Harmonics follow Eq. (11): h(t) = A_0 + sum_k A_k cos(k w t + phi_k).
+
+The static part (SPEC §2).  h has a mean A_0 (1/2 for rise-drop and sine).  With
+``static = "free"`` the commanded motion is the zero-mean p(t) = h(t) - A_0, otherwise
+p = h.  With ``soft_start_periods`` N_s > 0 it is multiplied by the envelope
+w(t) = q(t / (N_s T_F)) (q the quintic above, clipped to [0, 1]), so the shape the chain
+sees is
+
+    h_cmd(t) = w(t) p(t),   h_cmd' = w' p + w p',   h_cmd'' = w'' p + 2 w' p' + w p''
+
+(all analytic, zero for t < 0).  The harmonics (Eq. 11) and every steady-state figure
+describe the periodic motion p that h_cmd settles on once w = 1: its order-0 coefficient
+is A_0 when the static part is imposed and 0 when it is free.
 """
 
 from __future__ import annotations
@@ -67,6 +79,15 @@ class Reference:
         self._series = None
         if settings.kind == "samples":
             self._series = self._samples_series(np.asarray(settings.samples_h, float))
+        self.free_static = settings.static == "free"
+        self.soft_start = float(settings.soft_start_periods) * self.period  # [s]
+        self.mean_h = self._mean_of_h()
+
+    def _mean_of_h(self) -> float:
+        """A_0, the mean of h over a period (exact: 1/2 for rise-drop and sine)."""
+        if self._series is not None:
+            return float(self._series[0].real)
+        return 0.5
 
     @staticmethod
     def _samples_series(h: np.ndarray) -> np.ndarray:
@@ -79,7 +100,42 @@ class Reference:
 
     # ------------------------------------------------------------------ shape
     def shape(self, t):
-        """h, h', h'' at times ``t`` [s] (arrays of the shape of t)."""
+        """The commanded shape h_cmd = w p and its first two derivatives at times ``t`` [s]
+        (arrays of the shape of t; zero for t < 0)."""
+        t = np.asarray(t, dtype=float)
+        p, dp, ddp = self.periodic_shape(t)
+        if self.soft_start > 0:
+            w, dw, ddw = self.envelope(t)
+            p, dp, ddp = w * p, dw * p + w * dp, ddw * p + 2.0 * dw * dp + w * ddp
+        before = t < 0
+        if np.any(before):
+            p = np.where(before, 0.0, p)
+            dp = np.where(before, 0.0, dp)
+            ddp = np.where(before, 0.0, ddp)
+        return p, dp, ddp
+
+    def envelope(self, t):
+        """The soft-start envelope w(t) 0 -> 1 over ``soft_start`` [s] and its derivatives
+        (w = 1 for t >= 0 without a soft start)."""
+        t = np.asarray(t, dtype=float)
+        if self.soft_start <= 0:
+            one = np.where(t < 0, 0.0, 1.0)
+            return one, np.zeros_like(t), np.zeros_like(t)
+        u = np.clip(t / self.soft_start, 0.0, 1.0)
+        q, dq, ddq = _quintic(u)
+        inside = (t > 0) & (t < self.soft_start)
+        return q, np.where(inside, dq / self.soft_start, 0.0), np.where(inside, ddq / self.soft_start**2, 0.0)
+
+    def periodic_shape(self, t):
+        """p = h - A_0 (static part free) or h (imposed) and p', p'' at ``t`` [s], periodic
+        for all t (the steady motion the commanded shape settles on)."""
+        h, dh, ddh = self._h(t)
+        if self.free_static:
+            h = h - self.mean_h
+        return h, dh, ddh
+
+    def _h(self, t):
+        """h, h', h'' of SPEC §2 (periodic, for all t)."""
         t = np.asarray(t, dtype=float)
         kind = self.settings.kind
         T = self.period
@@ -107,11 +163,6 @@ class Reference:
             h = np.real(ph @ (wts * c))
             dh = np.real(ph @ (wts * c * jkw))
             ddh = np.real(ph @ (wts * c * jkw**2))
-        before = t < 0
-        if np.any(before):
-            h = np.where(before, 0.0, h)
-            dh = np.where(before, 0.0, dh)
-            ddh = np.where(before, 0.0, ddh)
         return h, dh, ddh
 
     # -------------------------------------------------------------- coordinates
@@ -127,17 +178,22 @@ class Reference:
 
     # ---------------------------------------------------------------- harmonics
     def shape_coefficients(self, n_harmonics: int) -> np.ndarray:
-        """Complex Fourier coefficients c_0..c_K of h: h = c_0 + 2 Re(sum_k c_k e^{jkwt})."""
+        """Complex Fourier coefficients c_0..c_K of the steady periodic shape p:
+        p = c_0 + 2 Re(sum_k c_k e^{jkwt}) (c_0 = 0 when the static part is free)."""
         if self._series is not None:
             c = self._series
             if n_harmonics + 1 <= len(c):
-                return c[: n_harmonics + 1].copy()
-            return np.concatenate([c, np.zeros(n_harmonics + 1 - len(c), complex)])
-        npts = max(_FFT_POINTS, 8 * (n_harmonics + 1))
-        t = np.arange(npts) * (self.period / npts)
-        h, _, _ = self.shape(t)
-        c = np.fft.rfft(h) / npts
-        return c[: n_harmonics + 1]
+                c = c[: n_harmonics + 1].copy()
+            else:
+                c = np.concatenate([c, np.zeros(n_harmonics + 1 - len(c), complex)])
+        else:
+            npts = max(_FFT_POINTS, 8 * (n_harmonics + 1))
+            t = np.arange(npts) * (self.period / npts)
+            h, _, _ = self._h(t)
+            c = np.fft.rfft(h)[: n_harmonics + 1] / npts
+        if self.free_static:
+            c[0] = 0.0
+        return c
 
     def available_harmonics(self) -> int | None:
         """Number of harmonics the reference has (None: unbounded, analytic)."""
