@@ -158,7 +158,12 @@ def print_solve(doc, res) -> None:
         print(f"non-minimum-phase floor: e_eta RMS over the run >= {fl.rms:.4g} m for any causal forces from rest "
               f"(right-half-plane zeros {zs}); this run {s['rms_e_eta']:.4g} m")
     if res.steady:
-        print(f"steady state ({res.method}): non-uniformity RMS {res.steady['nonuniformity_rms']:.4g} m over the coordinates of interest")
+        st = res.steady
+        print(f"steady state ({res.method}): non-uniformity RMS {st['nonuniformity_rms']:.4g} m over the coordinates of interest")
+        if "static_offset" in st:
+            print("  steady error:      RMS          static offset   vibration RMS   (m; deg for rotations)")
+            for lab, v in st["errors_rms"].items():
+                print(f"  {lab:6s}      {v:10.4g}   {st['static_offset'][lab]:13.4g}   {st['vibration_rms'][lab]:13.4g}")
     for row in res.steady.get("tradeoff", []):
         print(f"  trade-off mu {row['mu']:8.2g}: non-uniformity {row['nonuniformity_rms']:.4g} m, force RMS "
               + " ".join(f"{v:.3g}" for v in row["force_rms"]) + " N")
@@ -272,7 +277,8 @@ def print_table2(rows) -> None:
     print(f"  {'':28s} {'original':>10s} {'modified':>10s} {'var %':>7s}   {'paper orig':>10s} {'paper mod':>10s} {'var %':>7s}")
     for r in rows:
         pv = "" if r["paper_variation_pct"] is None else f"{r['paper_variation_pct']:+7.1f}"
-        print(f"  {r['label']:28s} {r['original']:10.3g} {r['modified']:10.3g} {r['variation_pct']:+7.1f}   {_g(r['paper_original']):>10s} {_g(r['paper_modified']):>10s} {pv:>7s}")
+        v = "" if r["variation_pct"] is None else f"{r['variation_pct']:+7.1f}"
+        print(f"  {r['label']:28s} {r['original']:10.3g} {r['modified']:10.3g} {v:>7s}   {_g(r['paper_original']):>10s} {_g(r['paper_modified']):>10s} {pv:>7s}")
 
 
 def cmd_study(args) -> int:

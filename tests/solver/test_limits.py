@@ -118,3 +118,16 @@ def test_stiffer_horizontal_support_turns_the_zero_towards_the_desired_motion(pa
     f1 = design_floor(assemble(mod), mod)
     assert f1.alignment[0] > 5 * f0.alignment[0]
     assert f1.rms > 5 * f0.rms
+
+
+def test_laplace_of_a_soft_started_reference_matches_direct_quadrature():
+    """The window-plus-periodic-tail transform of h_cmd = w (h - 1/2) against a fine
+    trapezoid over 1 s (e^{-sT} is below 1e-30 there for these s)."""
+    from workbench.solver import Reference, ReferenceSettings
+    from workbench.solver.limits import laplace_of_reference
+
+    ref = Reference(ReferenceSettings(static="free", soft_start_periods=2.5))
+    s = np.array([76.9, 150.0 + 30.0j])
+    t = np.linspace(0.0, 1.0, 2_000_001)
+    direct = np.array([np.trapezoid(ref.shape(t)[0] * np.exp(-sk * t), t) for sk in s])
+    assert_allclose(laplace_of_reference(ref, s), direct, rtol=1e-6)

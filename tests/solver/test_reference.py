@@ -110,3 +110,64 @@ def test_reference_settings_validate():
         ReferenceSettings(kind="square")
     with pytest.raises(DesignError, match="exactly one"):
         replace(ReferenceSettings(), harmonics_energy=0.9)
+
+
+# ------------------------------------------------------------- soft start and static part
+SOFT = ReferenceSettings(static="free", soft_start_periods=3.0)
+
+
+def test_soft_start_derivatives_match_finite_differences():
+    """h_cmd = w (h - 1/2) and its analytic derivatives (product rule) against central
+    differences, through the envelope and after it."""
+    ref = Reference(SOFT)
+    t = np.linspace(0.0005, 6 * T, 1733)
+    tau = np.mod(t, T)
+    keep = (np.abs(tau - 0.4 * T) > 1e-6) & (tau > 1e-6) & (T - tau > 1e-6) & (np.abs(t - 3 * T) > 1e-6)
+    t = t[keep]
+    eps = 1e-7
+    h, dh, ddh = ref.shape(t)
+    hp, dhp, _ = ref.shape(t + eps)
+    hm, dhm, _ = ref.shape(t - eps)
+    assert_allclose(dh, (hp - hm) / (2 * eps), atol=1e-6 * np.abs(dh).max())
+    assert_allclose(ddh, (dhp - dhm) / (2 * eps), atol=1e-5 * np.abs(ddh).max())
+
+
+def test_soft_start_starts_from_rest_and_settles_on_the_zero_mean_motion():
+    ref = Reference(SOFT)
+    imposed = Reference(ReferenceSettings())
+    # from rest: value, velocity and acceleration continuous at t = 0 (all zero)
+    a = ref.shape(np.array([-1e-9, 0.0, 1e-9]))
+    assert_allclose(np.concatenate(a[:2]), 0.0, atol=1e-9)
+    assert_allclose(a[2], 0.0, atol=1e-8 * np.abs(ref.shape(np.linspace(0, 5 * T, 2001))[2]).max())
+    # w, w', w'' continuous where the envelope ends
+    e = ref.envelope(np.array([3 * T - 1e-9, 3 * T + 1e-9]))
+    assert abs(e[0][0] - 1) < 1e-12 and abs(e[1][0]) < 1e-3 and abs(e[2][0]) < 1e-1
+    # after it: exactly the rise-drop motion minus its mean (1/2, by the quintic's symmetry)
+    t = np.linspace(3 * T, 5 * T, 801)
+    assert_allclose(ref.shape(t)[0], imposed.shape(t)[0] - 0.5, atol=1e-12)
+    assert_allclose(ref.shape(t)[1], imposed.shape(t)[1], atol=1e-9)
+    # the mean of one steady period by quadrature is 0, and the order-0 coefficient too
+    tt = np.linspace(3 * T, 4 * T, 20001)
+    assert abs(np.trapezoid(ref.shape(tt)[0], tt) / T) < 1e-9
+    assert ref.shape_coefficients(5)[0] == 0.0
+    assert_allclose(imposed.shape_coefficients(5)[0].real, 0.5, atol=1e-12)
+    # the harmonics of orders >= 1 do not depend on the static choice
+    assert_allclose(ref.shape_coefficients(40)[1:], imposed.shape_coefficients(40)[1:], atol=1e-15)
+
+
+def test_imposed_static_without_soft_start_is_the_motion_of_spec_2():
+    """The default settings command h(t) itself: checked against the quintic written out."""
+    ref = Reference(ReferenceSettings())
+    t = np.linspace(-0.01, 4 * T, 3001)
+    tau = np.mod(t, T) / T
+    u = np.where(tau < 0.4, tau / 0.4, (tau - 0.4) / 0.6)
+    q = 10 * u**3 - 15 * u**4 + 6 * u**5
+    h = np.where(t < 0, 0.0, np.where(tau < 0.4, q, 1 - q))
+    assert_allclose(ref.shape(t)[0], h, atol=1e-12)
+
+
+def test_static_and_soft_start_settings_are_checked():
+    with pytest.raises(DesignError, match="reference.static"):
+        ReferenceSettings(static="none")
+    with pytest.raises(DesignError, match="reference.soft_start_periods"):
+        ReferenceSettings(soft_start_periods=-1.0)

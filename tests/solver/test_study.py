@@ -22,7 +22,10 @@ def test_study_runs_both_designs_and_tabulates(study):
         assert k in keys
     for r in study.table2:
         assert (r["paper_original"] is not None) == (r["key"] in PAPER_TABLE2)
-        assert r["variation_pct"] == pytest.approx(100 * (r["modified"] - r["original"]) / abs(r["original"]))
+        if r["original"] != 0:
+            assert r["variation_pct"] == pytest.approx(100 * (r["modified"] - r["original"]) / abs(r["original"]))
+        else:  # no change from zero is 0 %, a change from zero has no percentage
+            assert r["variation_pct"] == (0.0 if r["modified"] == 0 else None)
     t1 = {r["name"]: r for r in study.table1}
     assert t1["ma1"]["original"] == 23.0 and t1["ma1"]["lower"] == 18.0 and t1["kx"]["upper"] == 7.2e5
     for r in study.table1:
@@ -187,3 +190,36 @@ def test_y3_is_set_by_the_design_once_the_imposed_outputs_track(imposed_study, p
         e = solve(des, method="periodic").steady["errors_rms"]
         assert e["y3"] > 1.3 * orig["y3"]
         assert e["y1"] < 0.5 * orig["y1"] and e["y5"] < 0.5 * orig["y5"]
+
+
+def test_the_papers_chain_reproduces_table_2_with_the_zero_mean_soft_start(study, paper_design):
+    """Issue 13 on the paper's file (static part free, 3-period soft start), causal chain:
+    max e_yt, e_yni, e_phi cut by at least 45 % (paper 49 / 50 / 46 %), e_y3 RMS by at least
+    55 % (paper 80 %), every y1/y3/y5 row improves, and every imposed RMS of both designs
+    stays within the paper's original figures."""
+    assert paper_design.reference.static == "free" and paper_design.reference.soft_start_periods > 0
+    rows = {r["key"]: r for r in study.table2}
+    for k in ("max_e_yt", "max_e_yni", "max_e_phi"):
+        assert rows[k]["variation_pct"] <= -45, (k, rows[k]["variation_pct"])
+    assert rows["rms_y3"]["variation_pct"] <= -55
+    for lab in ("y1", "y3", "y5"):
+        for kind in ("rms", "max"):
+            assert rows[f"{kind}_{lab}"]["modified"] < rows[f"{kind}_{lab}"]["original"], (kind, lab)
+    for o in paper_design.outputs:
+        for which in ("original", "modified"):
+            assert rows[f"rms_{o}"][which] <= PAPER_TABLE2[f"rms_{o}"][0], (o, which)
+    # the static offset row: a zero-mean motion leaves none in steady state
+    assert rows["static_offset_yt"]["original"] == 0 and rows["static_offset_yt"]["modified"] == 0
+
+
+def test_the_exact_periodic_inverse_vibration_falls_on_the_table_1_design(paper_design):
+    """Steady vibration (static part removed) of the non-imposed nodes under the exact periodic
+    inverse: the paper's Table-1 design cuts y3 by more than half and y1, y5 by about half
+    (SPEC §2; it was the static bend that made y3 look worse)."""
+    from workbench.solver.pipeline import solve
+
+    mod = paper_design.with_modification([v.paper or 0.0 for v in paper_design.dsm.variables])
+    o = solve(paper_design, method="periodic").steady["vibration_rms"]
+    m = solve(mod, method="periodic").steady["vibration_rms"]
+    assert m["y3"] < 0.5 * o["y3"]
+    assert m["y1"] < 0.6 * o["y1"] and m["y5"] < 0.6 * o["y5"]

@@ -134,3 +134,43 @@ def test_study_with_yardsticks_reports_the_distance_to_the_limit(paper_design):
         assert rows[("causal", w)]["ratio_to_limit"] > 1.0
     # the modification brings the limit itself down: the mechanics became more uniform
     assert rows[("uniform", "modified")]["limit"] < rows[("uniform", "original")]["limit"]
+
+
+def test_a_zero_mean_reference_needs_no_static_force(paper_design, paper_imposed):
+    """The exact periodic inverse's order-0 forces vanish when the static part is free, and
+    are the static forces of the imposed step otherwise (-163 / -124 / -163 N on the original:
+    the statics K z0 = B f0, checked here against a direct static solve)."""
+    system = assemble(paper_design)
+    free = periodic_inverse_forces(system, paper_design, 10)
+    assert np.all(free.f[0] == 0) and np.all(free.z[0] == 0)
+    imp = periodic_inverse_forces(system, paper_imposed, 10)
+    assert np.abs(imp.f[0]).max() > 100.0
+    assert_allclose(system.K @ imp.z[0], system.B @ imp.f[0], atol=1e-9 * np.abs(system.B @ imp.f[0]).max())
+    # the vibration (orders >= 1) is the same whichever static choice
+    assert_allclose(free.f[1:], imp.f[1:], rtol=1e-12, atol=1e-9)
+
+
+@pytest.mark.parametrize("static", ["imposed", "free"])
+def test_static_offset_and_vibration_match_the_simulated_last_period(paper_design, static):
+    """The steady static offset (order-0 error phasor) and the vibration RMS (orders >= 1) of the
+    periodic inverse against the mean and the mean-removed RMS of the simulated errors over
+    the last period (time domain against frequency domain)."""
+    from workbench.solver.pipeline import solve
+
+    d = replace(paper_design, reference=replace(paper_design.reference, static=static,
+                                                soft_start_periods=0.0 if static == "imposed" else 3.0),
+                simulation=replace(paper_design.simulation, duration=0.6, integrator="exact"))
+    d = d.with_modification([v.paper or 0.0 for v in d.dsm.variables])
+    r = solve(d, method="periodic")
+    t = r.simulation.t
+    last = t > t[-1] - Reference(d.reference).period + 1e-12
+    for lab in ("y1", "y3", "y5"):
+        e = r.desired[lab][last] - r.simulation.z[last, r.system.index(lab)]
+        scale = r.steady["errors_rms"][lab]
+        assert r.steady["static_offset"][lab] == pytest.approx(e.mean(), abs=0.01 * scale)
+        assert r.steady["vibration_rms"][lab] == pytest.approx(np.sqrt(np.mean((e - e.mean()) ** 2)), rel=0.01)
+        assert r.steady["errors_rms"][lab] ** 2 == pytest.approx(r.steady["static_offset"][lab] ** 2 + r.steady["vibration_rms"][lab] ** 2)
+    if static == "free":
+        assert all(v == 0 for v in r.steady["static_offset"].values())
+    else:  # the Table-1 design's static bend of y3 (SPEC §2: 0.45 mm)
+        assert r.steady["static_offset"]["y3"] > 3e-4

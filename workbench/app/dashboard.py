@@ -255,7 +255,7 @@ class DashboardSession:
         def g(x):
             return "-" if x is None else f"{x:.3g}"
         body = "".join(
-            f"<tr><td>{r['label']}</td><td>{g(r['original'])}</td><td>{g(r['modified'])}</td><td>{r['variation_pct']:+.1f}</td>"
+            f"<tr><td>{r['label']}</td><td>{g(r['original'])}</td><td>{g(r['modified'])}</td><td>{'-' if r['variation_pct'] is None else format(r['variation_pct'], '+.1f')}</td>"
             f"<td>{g(r['paper_original'])}</td><td>{g(r['paper_modified'])}</td></tr>" for r in rows)
         return ("<table class='t2'><tr><th>Table 2</th><th>original</th><th>modified</th><th>var. %</th><th>paper orig.</th>"
                 f"<th>paper mod.</th></tr>{body}</table>")

@@ -89,7 +89,8 @@ def tracking_metrics(t, z, labels_all, desired, outputs, interest, f, force_name
 
 
 def variation(original: float, modified: float) -> float:
-    """Percent variation of ``modified`` against ``original`` (Table 2)."""
+    """Percent variation of ``modified`` against ``original`` (Table 2): 0 when both are 0,
+    NaN when only the original is."""
     if original == 0:
-        return float("nan")
+        return 0.0 if modified == 0 else float("nan")
     return 100.0 * (modified - original) / abs(original)

@@ -8,6 +8,7 @@ own figures stand beside ours.
 
 from __future__ import annotations
 
+import math
 import os
 import time
 from dataclasses import dataclass
@@ -125,10 +126,19 @@ def _rows(res: SolveResult):
                        ("e_phi", "max e_phi RMS, last period")):
         if f"last_max_{key}" in m.summary:
             out.append((f"last_max_{key}", label, "deg" if key == "e_phi" else "m", m.summary[f"last_max_{key}"]))
+    # the static part (SPEC §2): the largest steady static offset of the tray's vertical motion
+    offs = res.steady.get("static_offset", {}) if res.steady else {}
+    tray = [abs(v) for lab, v in offs.items() if lab.startswith("y")]
+    if tray:
+        out.append(("static_offset_yt", "max static offset y, steady", "m", max(tray)))
     out.append(("rms_e_eta", "e_eta RMS over the run", "m", m.summary["rms_e_eta"]))
     if res.floor is not None:
         out.append(("floor_e_eta", "e_eta RMS floor (RHP zero)", "m", res.floor.rms))
     return out
+
+
+def _finite_or_none(x: float):
+    return x if math.isfinite(x) else None
 
 
 def table2(original: SolveResult, modified: SolveResult, paper: bool) -> list:
@@ -144,7 +154,7 @@ def table2(original: SolveResult, modified: SolveResult, paper: bool) -> list:
                 "unit": unit,
                 "original": va,
                 "modified": vb,
-                "variation_pct": variation(va, vb),
+                "variation_pct": _finite_or_none(variation(va, vb)),
                 "paper_original": pa[0] if pa else None,
                 "paper_modified": pa[1] if pa else None,
                 "paper_variation_pct": variation(*pa) if pa else None,
