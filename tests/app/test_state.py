@@ -82,3 +82,17 @@ def test_an_optional_bound_is_edited_validated_and_carried_to_the_job(state, att
         setattr(state, attr, value)
         assert state.valid
         assert getattr(getattr(loads_model(state.model_text(), "state.toml"), section), attr) == value
+
+
+def test_static_part_and_soft_start_are_edited_validated_and_sent(state):
+    """The reference's static choice and soft start (SPEC §2) are sidebar fields: loaded from
+    the model, written to the model text the worker gets, and a soft start too long for the
+    run is refused at its field."""
+    assert state.ref_static == "free" and state.soft_start_periods == 3.0
+    state.ref_static = "imposed"
+    state.soft_start_periods = 1.5
+    assert state.valid
+    d = loads_model(state.model_text(), "state.toml")
+    assert d.reference.static == "imposed" and d.reference.soft_start_periods == 1.5
+    state.soft_start_periods = 20.0  # 0.57 s of soft start in a 0.3 s run
+    assert not state.valid and "reference.soft_start_periods" in state.errors

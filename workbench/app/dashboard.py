@@ -28,7 +28,7 @@ from .state import DesignState
 __all__ = ["create_app", "serve"]
 
 SCALARS = ["elements", "length", "EI", "rhoA", "alpha", "beta", "frequency_hz", "rise_fraction", "amplitude", "ref_throw_angle_deg",
-           "n_harmonics", "red_mode", "sigma", "max_pole", "min_damping", "red_harmonics", "duration", "ts", "integrator", "hold",
+           "ref_static", "soft_start_periods", "n_harmonics", "red_mode", "sigma", "max_pole", "min_damping", "red_harmonics", "duration", "ts", "integrator", "hold",
            "max_floor_ratio", "force_bound"]
 PALETTE = ["#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e", "#8c564b", "#e377c2"]
 

@@ -28,7 +28,7 @@ __all__ = ["DesignState"]
 
 _EDITABLE = (
     "elements", "length", "EI", "rhoA", "alpha", "beta", "supports", "actuators", "nodal_masses", "outputs", "interest",
-    "ref_kind", "frequency_hz", "rise_fraction", "amplitude", "ref_throw_angle_deg", "n_harmonics",
+    "ref_kind", "frequency_hz", "rise_fraction", "amplitude", "ref_throw_angle_deg", "n_harmonics", "ref_static", "soft_start_periods",
     "red_mode", "sigma", "max_pole", "min_damping", "red_harmonics", "duration", "ts", "integrator", "hold",
     "omega", "dsm_table", "max_floor_ratio", "force_bound",
 )
@@ -55,6 +55,10 @@ class DesignState(param.Parameterized):
     amplitude = param.Number(default=5e-3, doc="s_max along the throw [m]")
     ref_throw_angle_deg = param.Number(default=20.0)
     n_harmonics = param.Integer(default=3, bounds=(1, None), doc="N_H dominant harmonics")
+    ref_static = param.Selector(default="imposed", objects=["imposed", "free"], label="Static part of the motion",
+                                doc="imposed: the motion from rest as written; free: its zero-mean part (SPEC §2)")
+    soft_start_periods = param.Number(default=0.0, bounds=(0, None), label="Soft start [periods]",
+                                      doc="the motion is ramped in over this many periods (0: none)")
     red_mode = param.Selector(default="auto", objects=["auto", "none", "manual"])
     sigma = param.Number(default=30.0, doc="stability margin [1/s]")
     max_pole = param.Number(default=5e4, doc="bound on |pole| [rad/s]")
@@ -93,6 +97,7 @@ class DesignState(param.Parameterized):
                 nodal_masses=list(d.nodal_masses), outputs=list(d.outputs), interest=list(d.interest),
                 ref_kind=r.kind, frequency_hz=r.frequency_hz, rise_fraction=r.rise_fraction, amplitude=r.amplitude,
                 ref_throw_angle_deg=r.throw_angle_deg, n_harmonics=r.harmonics_count or len(d.dsm.omega),
+                ref_static=r.static, soft_start_periods=r.soft_start_periods,
                 red_mode=rd.mode, sigma=rd.sigma, max_pole=rd.max_pole, min_damping=rd.min_damping, red_harmonics=rd.harmonics,
                 duration=sm.duration, ts=sm.ts, integrator=sm.integrator, hold=sm.hold,
                 omega=list(d.dsm.omega), max_floor_ratio=d.dsm.max_floor_ratio, force_bound=d.yardsticks.force_bound,
@@ -124,6 +129,7 @@ class DesignState(param.Parameterized):
             interest=tuple(self.interest),
             reference=replace(b.reference, kind=self.ref_kind, frequency_hz=self.frequency_hz, rise_fraction=self.rise_fraction,
                               amplitude=self.amplitude, throw_angle_deg=self.ref_throw_angle_deg, harmonics_count=self.n_harmonics,
+                              static=self.ref_static, soft_start_periods=self.soft_start_periods,
                               harmonics_energy=None),
             redefinition=replace(b.redefinition, mode=self.red_mode, sigma=self.sigma, max_pole=self.max_pole, min_damping=self.min_damping,
                                  harmonics=self.red_harmonics),
