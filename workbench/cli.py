@@ -28,21 +28,23 @@ class CliError(Exception):
 def record_run(args, kind, make_record, settings=None) -> None:
     """Append a run to the session ``args.session`` (created from the model file if new);
     ``make_record()`` gives (status, message, timings, summary, arrays)."""
-    if not getattr(args, "session", None):
+    if getattr(args, "session", None) is None:
         return
-    from .sessions import Session, load_session, session_path
+    from .sessions import append_run
 
-    path = session_path(args.sessions_root, args.session)
-    if (path / "manifest.json").exists():
-        sess = load_session(path)
-    else:
-        sess = Session(name=args.session, model_text=Path(args.model).read_text(encoding="utf-8"), model_source=str(args.model))
-    if Path(args.model).read_text(encoding="utf-8") != sess.model_text:
-        raise CliError(f"session {args.session!r} holds another model than {args.model}; choose another session name")
-    status, message, timings, summary, arrays = make_record()
-    run = sess.add_run(kind, settings or {}, status, message, timings, summary, arrays)
-    sess.save(args.sessions_root)
+    text = Path(args.model).read_text(encoding="utf-8")
+    # under the session's OS lock: re-read, append, save (concurrent runs into one session all land)
+    run, sess = append_run(args.sessions_root, args.session, text, str(args.model), kind, settings or {}, make_record())
     print(f"saved as {run.id} in session {sess.name} (revision {sess.revision})")
+
+
+def check_session_arg(args) -> None:
+    """``--session NAME`` is checked before any work: an empty or malformed name is refused."""
+    if getattr(args, "session", None) is not None:
+        from .sessions import check_name, session_path
+
+        check_name(args.session)
+        session_path(args.sessions_root, args.session)
 
 
 def cmd_sessions(args) -> int:
@@ -474,6 +476,7 @@ def main(argv=None) -> int:
 
         # the solver's matrices are small (N ~ 10-100): BLAS threads only contend
         with threadpool_limits(1):
+            check_session_arg(args)
             return args.func(args)
     except (ModelFileError, DesignError, CliError, SessionError) as exc:
         print(f"workbench {args.command}: error: {exc}", file=sys.stderr)

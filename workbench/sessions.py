@@ -15,16 +15,39 @@ atomic rename, so an interrupted save leaves the previous version whole.  A save
 overwrite a session whose revision changed since it was loaded.  Older schemas are brought
 up to date by an ordered chain of migrations; a newer schema is refused.  Names are plain
 (letters, digits, ``-``, ``_``, ``.``), stay inside the sessions folder and never follow links.
+
+Safety (issue 16):
+
+* every save, append and delete holds an OS lock (``fcntl.flock`` on ``ROOT/.NAME.lock``, a
+  file beside the session folder that is never deleted, so a delete cannot split the lock)
+  across read-check-write: the revision check happens inside the lock, so two processes can
+  never both think they saved; :func:`append_run` re-reads the session inside the lock and
+  appends, so concurrent appends all land.  The clean-up of unreferenced run files runs inside
+  the same lock, right after the manifest that is the only reference is written.
+* run ids match ``run-NNNN``; every path is built inside the session folder and checked
+  after resolving links (a linked ``runs/`` or ``recordings/`` folder is refused for reading
+  and writing; an export zips regular files only, never what a link points to).
+* an ``.npz`` member's shape, dtype and size are read from its header (and the zip's declared
+  sizes) before anything is decompressed: a member declaring more than
+  :data:`MAX_RUN_FILE_BYTES` in all, or more than its array needs, is refused.
+* the manifest is read with a size limit (:data:`MAX_MANIFEST_BYTES`) and a nesting limit
+  (:data:`MAX_MANIFEST_DEPTH`); a bad session is listed as bad, alone.
+* temporary files of a killed save (our own ``.manifest.json.*.tmp``/``.run-*.npz.*.tmp``
+  names, older than :data:`STALE_TMP_SECONDS`) are removed by the next save, under the lock.
 """
 
 from __future__ import annotations
 
 import datetime as _dt
+import fcntl
 import json
 import os
 import re
 import shutil
-import tempfile
+import stat
+import time
+import zipfile
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -44,12 +67,23 @@ __all__ = [
     "delete_session",
     "export_session",
     "session_path",
+    "session_file",
+    "session_lock",
+    "append_run",
     "replay",
 ]
 
 SCHEMA = 2
-NAME_RE = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._-]{0,63}$")
+NAME_RE = re.compile(r"[A-Za-z0-9][A-Za-z0-9._-]{0,63}")  # always used with fullmatch (``$`` accepts a final newline)
+RUN_ID_RE = re.compile(r"run-[0-9]{4,9}")
+ARRAYS_RE = re.compile(r"runs/[A-Za-z0-9][A-Za-z0-9._-]{0,80}\.npz")
+TMP_RE = re.compile(r"\.(manifest\.json|[A-Za-z0-9][A-Za-z0-9._-]{0,80}\.npz)\.[A-Za-z0-9_]{6,12}\.tmp")
 RUN_KINDS = ("solve", "dsm", "study", "tradeoff")
+MAX_MANIFEST_BYTES = 64 * 2**20  # the paper's study: 0.1 MB
+MAX_MANIFEST_DEPTH = 40  # nesting of the manifest's JSON (the deepest summary: about 8)
+MAX_RUN_FILE_BYTES = 2 * 2**30  # declared uncompressed size of one run's arrays (the paper's study: 30 MB)
+STALE_TMP_SECONDS = 60.0
+LOCK_TIMEOUT_S = 120.0
 
 
 class SessionError(ValueError):
@@ -65,7 +99,7 @@ def _now() -> str:
 
 
 def check_name(name: str) -> str:
-    if not isinstance(name, str) or not NAME_RE.match(name) or ".." in name:
+    if not isinstance(name, str) or not NAME_RE.fullmatch(name) or ".." in name:
         raise SessionError(f"session name {name!r}: use 1-64 letters, digits, '.', '-' or '_' (no path, no '..')")
     return name
 
@@ -82,6 +116,56 @@ def session_path(root, name: str) -> Path:
     if os.path.commonpath([os.path.realpath(root), os.path.realpath(p)]) != os.path.realpath(root):
         raise SessionError(f"session {name!r}: leaves the sessions folder")
     return p
+
+
+def _inside(base, p) -> bool:
+    base, p = os.path.realpath(base), os.path.realpath(p)
+    return os.path.commonpath([base, p]) == base
+
+
+def session_file(session_dir, folder: str, filename: str) -> Path:
+    """``session_dir/folder/filename``, refused unless it stays inside the session folder once
+    links are resolved: ``folder`` and ``filename`` are single plain names, neither a link."""
+    session_dir = Path(session_dir)
+    for part in (folder, filename):
+        if not isinstance(part, str) or not re.fullmatch(r"[A-Za-z0-9][A-Za-z0-9._-]{0,120}", part) or ".." in part:
+            raise SessionError(f"session {session_dir.name!r}: {part!r} is not a plain file name")
+    if session_dir.is_symlink():
+        raise SessionError(f"session {session_dir.name!r}: is a link, not a session folder")
+    sub = session_dir / folder
+    if sub.is_symlink() or (sub.exists() and not sub.is_dir()):
+        raise SessionError(f"session {session_dir.name!r}: {folder}/ is a link or not a folder; refused")
+    f = sub / filename
+    if f.is_symlink():
+        raise SessionError(f"session {session_dir.name!r}: {folder}/{filename} is a link; refused")
+    if not _inside(session_dir, f):
+        raise SessionError(f"session {session_dir.name!r}: {folder}/{filename} leaves the session folder")
+    return f
+
+
+@contextmanager
+def session_lock(root, name: str, timeout: float = LOCK_TIMEOUT_S):
+    """Hold the session's OS lock (``ROOT/.NAME.lock``, ``fcntl.flock``); yields ROOT/NAME."""
+    path = session_path(root, name)
+    root = Path(root)
+    root.mkdir(parents=True, exist_ok=True)
+    try:
+        fd = os.open(root / f".{name}.lock", os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW | os.O_CLOEXEC, 0o644)
+    except OSError as exc:
+        raise SessionError(f"session {name!r}: cannot open its lock file ({exc.strerror})") from None
+    try:
+        deadline = time.monotonic() + timeout
+        while True:
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+                break
+            except BlockingIOError:
+                if time.monotonic() > deadline:
+                    raise SessionError(f"session {name!r}: another process has held its lock for more than {timeout:g} s") from None
+                time.sleep(0.01)
+        yield path
+    finally:
+        os.close(fd)  # releases the lock
 
 
 # ------------------------------------------------------------------ migrations
@@ -220,11 +304,17 @@ class Session:
         }
 
     def save(self, root="sessions", *, force: bool = False) -> Path:
-        """Write the session atomically; refuse if it changed on disk since it was loaded."""
+        """Write the session atomically; refuse if it changed on disk since it was loaded.
+
+        The whole read-check-write holds the session's OS lock (:func:`session_lock`)."""
+        with session_lock(root, self.name):
+            return self._save_locked(root, force=force)
+
+    def _save_locked(self, root, *, force: bool = False) -> Path:
         path = session_path(root, self.name)
         man_path = path / "manifest.json"
         on_disk = None
-        if man_path.exists():
+        if man_path.exists() or man_path.is_symlink():
             try:
                 on_disk = _read_manifest(path)["revision"]
             except SessionError:
@@ -237,11 +327,18 @@ class Session:
                 f"session {self.name!r} changed on disk since it was loaded (revision {self._loaded_revision} -> {on_disk}); "
                 "reload it, or save under another name"
             )
+        for run in self.runs:
+            if not RUN_ID_RE.fullmatch(run.id):
+                raise SessionError(f"session {self.name!r}: run id {run.id!r} is not of the form run-NNNN")
         path.mkdir(parents=True, exist_ok=True)
-        (path / "runs").mkdir(exist_ok=True)
+        if man_path.is_symlink():
+            raise SessionError(f"session {self.name!r}: manifest.json is a link; refused")
+        runs_dir = session_file(path, "runs", "x").parent  # refuses a linked runs/
+        runs_dir.mkdir(exist_ok=True)
+        _clean_stale_tmp(path)
         for run in self.runs:
             if run.arrays_file is None and run.arrays:
-                run.arrays_file = _write_arrays(path / "runs", run.id, run.arrays)
+                run.arrays_file = _write_arrays(path, run.id, run.arrays)
         self.revision = (on_disk or 0) + 1 if on_disk is not None else max(self.revision, 0) + 1
         doc = self.manifest()
         write_json_atomic(man_path, doc, indent=1)
@@ -250,32 +347,89 @@ class Session:
         return path
 
 
-def _write_arrays(folder: Path, run_id: str, arrays: dict) -> str:
-    """A fresh file name for the run's arrays, written atomically."""
+def append_run(root, name: str, model_text: str, model_source: str, kind: str, settings: dict, record) -> tuple:
+    """Append one run to session ``name`` (created if new) under its lock, re-reading it there,
+    so that concurrent appends from several processes all land.  ``record`` is the
+    (status, message, timings, summary, arrays) of the run.  Returns (run, session)."""
+    with session_lock(root, name) as path:
+        if (path / "manifest.json").exists() or (path / "manifest.json").is_symlink():
+            sess = load_session(path)
+            if sess.model_text != model_text:
+                raise SessionError(f"session {name!r} holds another model than {model_source or 'this one'}; choose another session name")
+        else:
+            sess = Session(name=name, model_text=model_text, model_source=model_source)
+        run = sess.add_run(kind, settings, *record)
+        sess._save_locked(root)
+    return run, sess
+
+
+def _write_arrays(path: Path, run_id: str, arrays: dict) -> str:
+    """A fresh file name for the run's arrays in ``path/runs``, written atomically."""
     for n in range(1000):
         name = f"{run_id}.npz" if n == 0 else f"{run_id}-{n}.npz"
-        if not (folder / name).exists():
+        f = session_file(path, "runs", name)
+        if not f.exists():
             break
-    with atomic_path(folder / name) as tmp, open(tmp, "wb") as fh:
+    with atomic_path(f) as tmp, open(tmp, "wb") as fh:
         np.savez_compressed(fh, **arrays)
     return f"runs/{name}"
 
 
 def _collect_garbage(path: Path, keep: set) -> None:
-    """Remove run files no longer referenced (after the manifest that drops them is written)."""
-    for f in (path / "runs").glob("*.npz"):
-        if f"runs/{f.name}" not in keep:
-            f.unlink()
+    """Remove run files no longer referenced.  Called under the session's lock right after
+    the manifest was written, so ``keep`` is what the only manifest on disk refers to."""
+    runs = path / "runs"
+    if runs.is_symlink() or not runs.is_dir():
+        return
+    for f in runs.iterdir():
+        if f.name.endswith(".npz") and f"runs/{f.name}" not in keep and ARRAYS_RE.fullmatch(f"runs/{f.name}"):
+            if stat.S_ISREG(f.lstat().st_mode):
+                f.unlink()
+
+
+def _clean_stale_tmp(path: Path) -> None:
+    """Remove our own temporary files left by a killed save (under the lock, older than a while)."""
+    now = time.time()
+    for folder in (path, path / "runs"):
+        if folder.is_symlink() or not folder.is_dir():
+            continue
+        for f in folder.iterdir():
+            if TMP_RE.fullmatch(f.name):
+                try:
+                    st = f.lstat()
+                    if stat.S_ISREG(st.st_mode) and now - st.st_mtime > STALE_TMP_SECONDS:
+                        f.unlink()
+                except FileNotFoundError:
+                    pass
 
 
 # ------------------------------------------------------------------- loading
+def _depth(doc) -> int:
+    """Nesting depth of a JSON document, without recursion."""
+    deepest, stack = 0, [(doc, 1)]
+    while stack:
+        x, d = stack.pop()
+        deepest = max(deepest, d)
+        if deepest > MAX_MANIFEST_DEPTH:
+            break
+        if isinstance(x, dict):
+            stack.extend((v, d + 1) for v in x.values())
+        elif isinstance(x, list):
+            stack.extend((v, d + 1) for v in x)
+    return deepest
+
+
 def _read_manifest(path: Path) -> dict:
     man = path / "manifest.json"
     where = f"session {path.name!r}"
     if man.is_symlink():
         raise SessionError(f"{where}: manifest.json is a link")
     try:
-        text = man.read_text(encoding="utf-8")
+        with open(man, "rb") as fh:
+            raw = fh.read(MAX_MANIFEST_BYTES + 1)
+        if len(raw) > MAX_MANIFEST_BYTES:
+            raise SessionError(f"{where}: manifest.json is larger than {MAX_MANIFEST_BYTES // 2**20} MB; refused")
+        text = raw.decode("utf-8")
     except FileNotFoundError:
         raise SessionError(f"{where}: no manifest.json (not a session folder)") from None
     except (OSError, UnicodeDecodeError) as exc:
@@ -284,8 +438,12 @@ def _read_manifest(path: Path) -> dict:
         doc = json.loads(text)
     except json.JSONDecodeError as exc:
         raise SessionError(f"{where}: manifest.json is corrupt or truncated (line {exc.lineno}: {exc.msg})") from None
+    except RecursionError:
+        raise SessionError(f"{where}: manifest.json is nested deeper than {MAX_MANIFEST_DEPTH} levels; refused") from None
     if not isinstance(doc, dict):
         raise SessionError(f"{where}: manifest.json is not a JSON object")
+    if _depth(doc) > MAX_MANIFEST_DEPTH:
+        raise SessionError(f"{where}: manifest.json is nested deeper than {MAX_MANIFEST_DEPTH} levels; refused")
     doc = migrate(doc, where)
     for key, typ in (("name", str), ("revision", int), ("model", dict), ("runs", list), ("settings", dict)):
         if not isinstance(doc.get(key), typ) or isinstance(doc.get(key), bool):
@@ -295,15 +453,64 @@ def _read_manifest(path: Path) -> dict:
     return doc
 
 
+def _npz_headers(f: Path, where: str, rel: str) -> dict:
+    """{key: (shape, dtype)} of an .npz read from its members' headers, before decompressing
+    any array: refuses object arrays, members that declare more bytes than their array needs,
+    and files declaring more than :data:`MAX_RUN_FILE_BYTES` in all (a zip bomb)."""
+    from numpy.lib import format as npf
+
+    out, total = {}, 0
+    try:
+        with zipfile.ZipFile(f) as zf:
+            for info in zf.infolist():
+                if not info.filename.endswith(".npy") or "/" in info.filename:
+                    raise SessionError(f"{where}: array file {rel} has a member {info.filename!r} that is not an array")
+                key = info.filename[:-4]
+                with zf.open(info) as fh:
+                    version = npf.read_magic(fh)
+                    if version == (1, 0):
+                        shape, _, dtype = npf.read_array_header_1_0(fh)
+                    elif version in ((2, 0), (3, 0)):
+                        shape, _, dtype = npf.read_array_header_2_0(fh)
+                    else:
+                        raise SessionError(f"{where}: array file {rel}: member {key!r} has an unknown format {version}")
+                    header = fh.tell()
+                if dtype.hasobject:
+                    raise SessionError(f"{where}: array file {rel} holds objects that would need pickle: refused")
+                nbytes = dtype.itemsize
+                for n in shape:
+                    nbytes *= int(n)
+                if info.file_size > header + nbytes + 64:
+                    raise SessionError(f"{where}: array file {rel}: member {key!r} declares {info.file_size} bytes for a {nbytes}-byte array; refused")
+                total += nbytes
+                if total > MAX_RUN_FILE_BYTES:
+                    raise SessionError(f"{where}: array file {rel} declares more than {MAX_RUN_FILE_BYTES / 2**30:g} GB of arrays "
+                                       f"(member {key!r} shape {list(shape)}); refused before decompressing")
+                out[key] = (list(shape), dtype)
+    except SessionError:
+        raise
+    except (OSError, EOFError, ValueError, zipfile.BadZipFile, zipfile.LargeZipFile, RuntimeError) as exc:
+        raise SessionError(f"{where}: array file {rel} is corrupt ({type(exc).__name__})") from None
+    return out
+
+
 def _read_arrays(path: Path, entry: dict, where: str) -> dict:
     rel = entry.get("arrays")
     if rel is None:
         return {}
-    if not isinstance(rel, str) or not re.fullmatch(r"runs/[A-Za-z0-9._-]+\.npz", rel):
+    if not isinstance(rel, str) or not ARRAYS_RE.fullmatch(rel):
         raise SessionError(f"{where}: array file {rel!r} is not a run file of this session")
-    f = path / rel
-    if f.is_symlink() or not f.is_file():
+    f = session_file(path, "runs", rel.split("/", 1)[1])  # refuses a linked runs/ or file
+    if not f.is_file():
         raise SessionError(f"{where}: array file {rel} is missing")
+    headers = _npz_headers(f, where, rel)
+    shapes = entry.get("array_shapes")
+    if isinstance(shapes, dict):
+        for k, shp in shapes.items():
+            if k not in headers:
+                raise SessionError(f"{where}: array {k!r} is missing from {rel}")
+            if not isinstance(shp, list) or headers[k][0] != shp:
+                raise SessionError(f"{where}: array {k!r} in {rel} has shape {headers[k][0]}, the manifest says {shp}")
     try:
         with np.load(f, allow_pickle=False) as z:
             arrays = {k: z[k] for k in z.files}
@@ -311,14 +518,10 @@ def _read_arrays(path: Path, entry: dict, where: str) -> dict:
         raise SessionError(f"{where}: array file {rel} holds objects that would need pickle: refused ({exc})") from None
     except (OSError, EOFError, Exception) as exc:  # zipfile.BadZipFile and friends
         raise SessionError(f"{where}: array file {rel} is corrupt ({type(exc).__name__})") from None
-    shapes = entry.get("array_shapes")
-    if isinstance(shapes, dict):
-        for k, shp in shapes.items():
-            if k not in arrays:
-                raise SessionError(f"{where}: array {k!r} is missing from {rel}")
-            if list(arrays[k].shape) != list(shp):
-                raise SessionError(f"{where}: array {k!r} in {rel} has shape {list(arrays[k].shape)}, the manifest says {shp}")
     return arrays
+
+
+_RUN_FIELDS = (("settings", dict), ("timings", dict), ("summary", dict), ("status", str), ("message", str), ("created", str))
 
 
 def load_session(path) -> Session:
@@ -329,15 +532,26 @@ def load_session(path) -> Session:
     if not path.is_dir():
         raise SessionError(f"session {str(path)!r}: no such session folder")
     doc = _read_manifest(path)
-    s = Session(name=check_name(path.name), model_text=doc["model"]["text"], model_source=doc["model"].get("source", ""),
-                settings=doc["settings"], revision=doc["revision"], created=doc.get("created", ""),
-                workbench_version=doc.get("workbench_version", ""))
+    check_name(path.name)
+    s = Session(name=path.name, model_text=doc["model"]["text"], model_source=str(doc["model"].get("source", "")),
+                settings=doc["settings"], revision=doc["revision"], created=str(doc.get("created", "")),
+                workbench_version=str(doc.get("workbench_version", "")))
+    seen = set()
     for i, e in enumerate(doc["runs"]):
         where = f"session {path.name!r} run {i + 1}"
         if not isinstance(e, dict) or e.get("kind") not in RUN_KINDS:
             raise SessionError(f"{where}: not a run record (kind must be one of {', '.join(RUN_KINDS)})")
+        rid = e.get("id", f"run-{i + 1:04d}")
+        if not isinstance(rid, str) or not RUN_ID_RE.fullmatch(rid):
+            raise SessionError(f"{where}: run id {rid!r} is not of the form run-NNNN; refused")
+        if rid in seen:
+            raise SessionError(f"{where}: run id {rid} appears twice")
+        seen.add(rid)
+        for key, typ in _RUN_FIELDS:
+            if key in e and not isinstance(e[key], typ):
+                raise SessionError(f"{where}: field {key!r} is not a {typ.__name__}")
         arrays = _read_arrays(path, e, where)
-        s.runs.append(Run(id=str(e.get("id", f"run-{i + 1:04d}")), kind=e["kind"], settings=e.get("settings", {}), status=e.get("status", ""),
+        s.runs.append(Run(id=rid, kind=e["kind"], settings=e.get("settings", {}), status=e.get("status", ""),
                           message=e.get("message", ""), timings=e.get("timings", {}), summary=e.get("summary", {}), arrays=arrays,
                           created=e.get("created", ""), arrays_file=e.get("arrays")))
     s._loaded_revision = doc["revision"]
@@ -351,21 +565,23 @@ def list_sessions(root="sessions") -> list[dict]:
     if not root.is_dir():
         return out
     for p in sorted(root.iterdir()):
-        if p.is_symlink() or not p.is_dir() or not NAME_RE.match(p.name):
+        if p.is_symlink() or not p.is_dir() or not NAME_RE.fullmatch(p.name):
             continue
         try:
             doc = _read_manifest(p)
-            out.append({"name": p.name, "revision": doc["revision"], "runs": len(doc["runs"]), "modified": doc.get("modified", ""), "ok": True})
+            out.append({"name": p.name, "revision": doc["revision"], "runs": len(doc["runs"]), "modified": str(doc.get("modified", "")), "ok": True})
         except SessionError as exc:
             out.append({"name": p.name, "ok": False, "error": str(exc)})
+        except Exception as exc:  # noqa: BLE001 -- one bad session must never hide the others
+            out.append({"name": p.name, "ok": False, "error": f"session {p.name!r}: unreadable ({type(exc).__name__})"})
     return out
 
 
 def delete_session(root, name: str) -> None:
-    path = session_path(root, name)
-    if not (path / "manifest.json").is_file():
-        raise SessionError(f"session {name!r}: no such session")
-    shutil.rmtree(path)
+    with session_lock(root, name) as path:
+        if not (path / "manifest.json").is_file():
+            raise SessionError(f"session {name!r}: no such session")
+        shutil.rmtree(path)
 
 
 def export_session(root, name: str, dest) -> Path:
@@ -376,12 +592,15 @@ def export_session(root, name: str, dest) -> Path:
     if dest.suffix != ".zip":
         dest = dest.with_suffix(".zip")
     dest.parent.mkdir(parents=True, exist_ok=True)
-    tmpdir = Path(tempfile.mkdtemp(prefix=".export-", dir=dest.parent))
-    try:
-        base = shutil.make_archive(str(tmpdir / name), "zip", root_dir=path.parent, base_dir=name)
-        os.replace(base, dest)
-    finally:
-        shutil.rmtree(tmpdir, ignore_errors=True)
+    with atomic_path(dest) as tmp, zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as zf:
+        # regular files only, walked without following links: a link's target is never zipped
+        for folder, dirs, files in os.walk(path, followlinks=False):
+            dirs[:] = sorted(d for d in dirs if not os.path.islink(os.path.join(folder, d)))
+            for fn in sorted(files):
+                full = os.path.join(folder, fn)
+                if TMP_RE.fullmatch(fn) or not stat.S_ISREG(os.lstat(full).st_mode):
+                    continue
+                zf.write(full, arcname=os.path.join(name, os.path.relpath(full, path)))
     return dest
 
 

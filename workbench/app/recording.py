@@ -112,7 +112,7 @@ def read_recording(path) -> dict:
 
 def record_session(session_dir, run_id: str | None = None) -> list[Path]:
     """Write ``recordings/<run>.rrd`` beside the session for its solve and study runs."""
-    from ..sessions import load_session
+    from ..sessions import load_session, session_file
 
     sess = load_session(session_dir)
     design = sess.design()
@@ -122,5 +122,7 @@ def record_session(session_dir, run_id: str | None = None) -> list[Path]:
             continue
         series = run_series(run, design)
         if series:
-            written.append(write_recording(Path(session_dir) / "recordings" / f"{run.id}.rrd", series, recording_id=f"{sess.name}-{run.id}"))
+            # the run id was validated on load; the path is checked to stay inside the session folder
+            out = session_file(session_dir, "recordings", f"{run.id}.rrd")
+            written.append(write_recording(out, series, recording_id=f"{sess.name}-{run.id}"))
     return written
