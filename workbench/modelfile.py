@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import csv
 import json
+import math
 import re
 import tomllib
 from pathlib import Path
@@ -29,9 +30,32 @@ from .solver.design import (
     YardstickSettings,
 )
 
-__all__ = ["ModelFileError", "load_model", "loads_model", "dumps_model", "samples_csv", "read_samples_csv"]
+__all__ = ["ModelFileError", "load_model", "loads_model", "dumps_model", "samples_csv", "read_samples_csv", "read_limited"]
 
 NUM = (int, float)
+MAX_MODEL_BYTES = 4 * 2**20  # the paper's model file: 7 kB
+MAX_SAMPLES_BYTES = 32 * 2**20
+MAX_SAMPLES_ROWS = 1_000_000
+
+
+def read_limited(path, limit: int) -> str:
+    """The UTF-8 text of the regular file ``path``, refused above ``limit`` bytes (a device,
+    a FIFO or a huge file is never read whole)."""
+    import os
+    import stat as _stat
+
+    p = Path(path)
+    st = p.stat()  # FileNotFoundError for the caller
+    if not _stat.S_ISREG(st.st_mode):
+        raise OSError(f"{path}: not a regular file")
+    if st.st_size > limit:
+        raise OSError(f"{path}: {st.st_size} bytes is more than the {limit // 2**20} MB allowed")
+    fd = os.open(p, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0))
+    with os.fdopen(fd, "rb") as fh:
+        raw = fh.read(limit + 1)
+    if len(raw) > limit:
+        raise OSError(f"{path}: more than the {limit // 2**20} MB allowed")
+    return raw.decode("utf-8")
 
 
 class ModelFileError(ValueError):
@@ -173,6 +197,12 @@ def _check_table(table: dict, schema_key: str, prefix: str, err) -> None:
             if schema_key == "" and key in TOP_TABLES:
                 continue
             known = ", ".join(sorted(schema))
+            if schema_key == "":
+                known += "; tables: " + ", ".join(sorted(TOP_TABLES))
+            else:
+                subs = sorted(k.split(".", 1)[1] for k in SCHEMA if k.startswith(schema_key + "."))
+                if subs:
+                    known += "; tables: " + ", ".join(f"{schema_key}.{t}" for t in subs)
             err(name, f"unknown field (known here: {known})")
         types, _ = schema[key]
         if (isinstance(value, bool) and types is not bool) or not isinstance(value, types):
@@ -198,7 +228,7 @@ def read_samples_csv(path: Path, field: str = "reference.samples_file") -> tuple
     (t = T with h equal to the first row).  Returns (t, h) without the closing row.
     """
     try:
-        text = Path(path).read_text(encoding="utf-8")
+        text = read_limited(path, MAX_SAMPLES_BYTES)
     except (OSError, UnicodeDecodeError) as exc:
         raise DesignError(field, f"cannot read {path}: {exc}") from None
     rows = []
@@ -215,6 +245,10 @@ def read_samples_csv(path: Path, field: str = "reference.samples_file") -> tuple
             if first:
                 continue  # a header row
             raise DesignError(field, f"{path} line {lineno}: not a number: {','.join(row)}") from None
+        if not (math.isfinite(rows[-1][0]) and math.isfinite(rows[-1][1])):
+            raise DesignError(field, f"{path} line {lineno}: not a finite number: {','.join(row)}")
+        if len(rows) > MAX_SAMPLES_ROWS:
+            raise DesignError(field, f"{path}: more than {MAX_SAMPLES_ROWS} rows")
     if len(rows) < 5:
         raise DesignError(field, f"{path}: needs at least 5 rows (one closed period), got {len(rows)}")
     t = [r[0] for r in rows]
@@ -271,6 +305,9 @@ def loads_model(text: str, path: str = "<model>", base: Path | None = None) -> F
 
     try:
         design = _build(doc, base, err)
+        from .solver.budget import check_budget
+
+        check_budget(design)  # work, memory and numbers within bounds before anything runs
     except DesignError as exc:
         field = exc.field
         for design_name, file_name in (("outputs", "outputs.coordinates"), ("interest", "interest.coordinates"), ("nodal_masses", "nodal_masses.values")):
@@ -388,7 +425,7 @@ def load_model(path) -> FeederDesign:
     """Load and validate the model file at ``path``."""
     p = Path(path)
     try:
-        text = p.read_text(encoding="utf-8")
+        text = read_limited(p, MAX_MODEL_BYTES)
     except FileNotFoundError:
         raise ModelFileError(str(path), "file", "no such file") from None
     except (OSError, UnicodeDecodeError) as exc:

@@ -144,6 +144,9 @@ class DesignState(param.Parameterized):
         errors = {}
         try:
             d = self.to_design()
+            from ..solver.budget import check_budget
+
+            check_budget(d)  # the same work, memory and number bounds as a model file
             if len(d.dsm.omega) != self.n_harmonics:
                 raise DesignError("dsm.omega", f"needs one weight per harmonic ({self.n_harmonics}), got {len(d.dsm.omega)}")
         except (DesignError, ModelFileError) as exc:

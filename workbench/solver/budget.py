@@ -1,0 +1,194 @@
+"""Work and memory budget of a design, checked before anything is allocated (issue 16).
+
+One function, :func:`check_budget`, is called by the model-file loader (so by every CLI
+command, the dashboard's worker and a session's model), by the dashboard's validation of
+an edit, and may be called by any other entry point.  It refuses, with a
+:class:`~workbench.solver.design.DesignError` naming the setting and the figure:
+
+* counts above :data:`LIMITS` (``beam.elements``, ``redefinition.harmonics``,
+  ``redefinition.candidates``, ``redefinition.max_iterations``,
+  ``redefinition.polish_iterations``, ``reference.harmonics.count``, ``dsm.homotopy_steps``,
+  the number of DSM variables and the optimal method's knots);
+* a run whose time series would need more than :data:`MAX_SERIES_BYTES` (estimated as
+  steps x (states + forces) x 8 bytes x :data:`SERIES_COPIES`: the simulated motion, the
+  planned motion, the forces and the error histories of the two designs of a study; measured
+  on the paper's feeder, a solve keeps about 12 such copies);
+* physical values outside :data:`RANGES` (SI units: what a vibratory feeder can be, and what
+  double precision can invert: EI, rhoA, masses, stiffnesses, damping, frequency, amplitude);
+* meaningless runs: fewer than :data:`MIN_STEPS_PER_PERIOD` steps per period of the highest
+  harmonic the run uses (``redefinition.harmonics`` or ``reference.harmonics.count`` times
+  ``reference.frequency_hz``), a run shorter than one period, a desired motion that is zero on
+  every imposed output, a ``sine`` reference asked for more than its one harmonic;
+* a singular model: the mass matrix not positive definite, or a stiffness matrix (Eq. 1)
+  with a rigid-body mode (a zero leaf or support stiffness that frees a coordinate): the
+  inversion and the natural frequencies need K regular.
+
+Imports numpy and scipy only (solver package rule); no I/O.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .design import DesignError, FeederDesign
+
+__all__ = ["LIMITS", "RANGES", "MAX_SERIES_BYTES", "MIN_STEPS_PER_PERIOD", "estimate", "check_budget"]
+
+#: largest accepted value of each count setting
+LIMITS = {
+    "beam.elements": 200,
+    "redefinition.harmonics": 500,
+    "redefinition.candidates": 64,
+    "redefinition.max_iterations": 20000,
+    "redefinition.polish_iterations": 2000,
+    "reference.harmonics.count": 100,
+    "dsm.homotopy_steps": 1000,
+    "dsm.variables": 200,
+    "yardsticks.knots": 20000,  # duration / yardsticks.knot_spacing, the optimal method's unknowns per force
+}
+MAX_SERIES_BYTES = 4 * 2**30
+SERIES_COPIES = 32
+MIN_STEPS_PER_PERIOD = 10
+#: accepted (lowest, highest) magnitude of physical values [SI]; stiffnesses and nodal masses may also be 0
+RANGES = {
+    "length": (1e-3, 1e3),  # m
+    "EI": (1e-2, 1e12),  # N m^2
+    "rhoA": (1e-3, 1e6),  # kg/m
+    "mass": (1e-4, 1e6),  # kg
+    "stiffness": (1e-3, 1e12),  # N/m, N m/rad
+    "alpha": (0.0, 1e5),  # 1/s
+    "beta": (0.0, 10.0),  # s
+    "frequency_hz": (1e-3, 1e4),  # Hz
+    "amplitude": (0.0, 10.0),  # m
+    "ts": (1e-9, 1.0),  # s
+}
+
+
+def _range(field: str, kind: str, value: float, *, zero_ok: bool = False) -> None:
+    lo, hi = RANGES[kind]
+    v = abs(float(value))
+    if zero_ok and v == 0.0:
+        return
+    if not lo <= v <= hi:
+        raise DesignError(field, f"{value:g} is outside the range this tool computes with ({lo:g} .. {hi:g})")
+
+
+def estimate(design: FeederDesign) -> dict:
+    """The figures the budget is checked on: states, steps, series bytes, highest harmonic."""
+    n = design.n_dofs
+    na = len(design.actuators)
+    sim = design.simulation
+    steps = int(round(sim.duration / sim.ts)) + 1
+    ref = design.reference
+    k_max = max(design.redefinition.harmonics, ref.harmonics_count or 1)
+    f_max = k_max * ref.frequency_hz
+    return {
+        "states": n,
+        "forces": na,
+        "steps": steps,
+        "series_bytes": steps * (n + na) * 8 * SERIES_COPIES,
+        "highest_harmonic_hz": f_max,
+        "steps_per_period": 1.0 / (f_max * sim.ts),
+        "knots": sim.duration / design.yardsticks.knot_spacing,
+    }
+
+
+def _check_counts(design: FeederDesign) -> None:
+    rd, ref, dsm = design.redefinition, design.reference, design.dsm
+    counts = {
+        "beam.elements": design.beam.elements,
+        "redefinition.harmonics": rd.harmonics,
+        "redefinition.candidates": rd.candidates,
+        "redefinition.max_iterations": rd.max_iterations,
+        "redefinition.polish_iterations": rd.polish_iterations,
+        "dsm.homotopy_steps": dsm.homotopy_steps,
+        "dsm.variables": len(dsm.variables),
+    }
+    if ref.harmonics_count is not None:
+        counts["reference.harmonics.count"] = ref.harmonics_count
+    for name, value in counts.items():
+        if value > LIMITS[name]:
+            raise DesignError(name, f"{value} is more than the {LIMITS[name]} this tool allows (work grows with it)")
+
+
+def _check_ranges(design: FeederDesign) -> None:
+    b = design.beam
+    _range("beam.length", "length", b.length)
+    _range("beam.EI", "EI", b.EI)
+    _range("beam.rhoA", "rhoA", b.rhoA)
+    for s in design.supports:
+        _range(f"supports.{s.name}.stiffness", "stiffness", s.stiffness, zero_ok=True)
+    for a in design.actuators:
+        _range(f"actuators.{a.name}.mass", "mass", a.mass)
+        _range(f"actuators.{a.name}.stiffness", "stiffness", a.stiffness, zero_ok=True)
+    for i, m in enumerate(design.nodal_masses):
+        _range(f"nodal_masses[{i + 1}]", "mass", m, zero_ok=True)
+    _range("damping.alpha", "alpha", design.damping.alpha)
+    _range("damping.beta", "beta", design.damping.beta)
+    _range("reference.frequency_hz", "frequency_hz", design.reference.frequency_hz)
+    _range("reference.amplitude", "amplitude", design.reference.amplitude)
+    _range("simulation.ts", "ts", design.simulation.ts)
+    kinds = {"actuator_mass": "mass", "nodal_mass": "mass", "actuator_stiffness": "stiffness", "support_stiffness": "stiffness",
+             "EI": "EI", "rhoA": "rhoA"}
+    for v in design.dsm.variables:
+        base = design.parameter_value(v)
+        for end in ("lower", "upper"):
+            _range(f"dsm.variables.{v.name}.{end}", kinds[v.kind], base + getattr(v, end), zero_ok=v.kind.endswith(("stiffness", "nodal_mass")))
+
+
+def _check_run(design: FeederDesign, est: dict) -> None:
+    sim, ref = design.simulation, design.reference
+    if est["series_bytes"] > MAX_SERIES_BYTES:
+        raise DesignError("simulation.duration", f"{est['steps']:.3g} steps (duration {sim.duration:g} s / ts {sim.ts:g} s) x "
+                          f"{est['states']} states need about {est['series_bytes'] / 2**30:.3g} GB of time series, more than the "
+                          f"{MAX_SERIES_BYTES / 2**30:g} GB this tool allows")
+    if est["knots"] > LIMITS["yardsticks.knots"]:
+        raise DesignError("yardsticks.knot_spacing", f"{est['knots']:.3g} knots (duration / knot_spacing) is more than the "
+                          f"{LIMITS['yardsticks.knots']} this tool allows")
+    if est["steps_per_period"] < MIN_STEPS_PER_PERIOD:
+        raise DesignError("simulation.ts", f"{sim.ts:g} s gives {est['steps_per_period']:.3g} steps per period of the highest harmonic "
+                          f"used ({est['highest_harmonic_hz']:.4g} Hz); at least {MIN_STEPS_PER_PERIOD} are needed")
+    if sim.duration * ref.frequency_hz < 1.0:
+        raise DesignError("simulation.duration", f"{sim.duration:g} s is shorter than one period of the reference ({1 / ref.frequency_hz:.4g} s)")
+    if ref.kind == "sine" and ref.harmonics_count is not None and ref.harmonics_count > 1:
+        raise DesignError("reference.harmonics.count", f"{ref.harmonics_count} harmonics asked, the reference has only 1")
+    gains = [ref.gain(o) for o in design.outputs]
+    if all(g == 0.0 for g in gains):
+        why = "reference.amplitude is 0" if ref.amplitude == 0.0 else "every imposed output's desired gain is 0"
+        raise DesignError("reference.amplitude", f"the desired motion of every imposed output is zero ({why}): nothing to track")
+
+
+def _check_matrices(design: FeederDesign) -> None:
+    from scipy.linalg import LinAlgError, eigh
+
+    from .assembly import assemble
+
+    sys_ = assemble(design)
+    M, K = sys_.M, sys_.K
+    if not (np.all(np.isfinite(M)) and np.all(np.isfinite(K))):
+        raise DesignError("beam", "the mass or stiffness matrix has non-finite entries")
+    try:
+        np.linalg.cholesky(M)
+        w2 = eigh(K, M, eigvals_only=True)
+    except (LinAlgError, np.linalg.LinAlgError, ValueError):
+        raise DesignError("actuators", "the mass matrix (Eq. 1) is not positive definite") from None
+    top = float(np.max(np.abs(w2)))
+    if not math.isfinite(top) or top <= 0.0 or float(np.min(w2)) <= 1e-10 * top:
+        zero = [f"supports.{s.name}.stiffness" for s in design.supports if s.stiffness == 0.0]
+        zero += [f"actuators.{a.name}.stiffness" for a in design.actuators if a.stiffness == 0.0]
+        field = zero[0] if zero else "supports"
+        low = math.sqrt(max(float(np.min(w2)), 0.0)) / (2 * math.pi)
+        raise DesignError(field, f"the stiffness matrix is singular (a rigid-body mode: lowest natural frequency {low:.3g} Hz"
+                          + (f"; {', '.join(zero)} = 0" if zero else "") + "): the inversion needs every coordinate held by a spring")
+
+
+def check_budget(design: FeederDesign) -> dict:
+    """Refuse a design whose work, memory or numbers are out of bounds; returns :func:`estimate`."""
+    _check_counts(design)
+    _check_ranges(design)
+    est = estimate(design)
+    _check_run(design, est)
+    _check_matrices(design)
+    return est
