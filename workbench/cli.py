@@ -484,6 +484,11 @@ def main(argv=None) -> int:
     except OSError as exc:
         print(f"workbench {args.command}: error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
+    except (np.linalg.LinAlgError, FloatingPointError, OverflowError, RecursionError, MemoryError) as exc:
+        # a last net: numbers the budget (solver/budget.py) let through but the linear algebra cannot take
+        print(f"workbench {args.command}: error: numerical failure ({type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''}); "
+              "the model's numbers are probably out of scale", file=sys.stderr)
+        return EXIT_BAD_INPUT
 
 
 if __name__ == "__main__":

@@ -20,8 +20,9 @@ an edit, and may be called by any other entry point.  It refuses, with a
   ``reference.frequency_hz``), a run shorter than one period, a desired motion that is zero on
   every imposed output, a ``sine`` reference asked for more than its one harmonic;
 * a singular model: the mass matrix not positive definite, or a stiffness matrix (Eq. 1)
-  with a rigid-body mode (a zero leaf or support stiffness that frees a coordinate): the
-  inversion and the natural frequencies need K regular.
+  with a rigid-body mode (a zero leaf or support stiffness that frees a coordinate) or with
+  natural frequencies spanning more than 1e5 (w^2 ratio 1e-10): the inversion and the
+  natural frequencies need K regular.
 
 Imports numpy and scipy only (solver package rule); no I/O.
 """
@@ -178,10 +179,13 @@ def _check_matrices(design: FeederDesign) -> None:
     if not math.isfinite(top) or top <= 0.0 or float(np.min(w2)) <= 1e-10 * top:
         zero = [f"supports.{s.name}.stiffness" for s in design.supports if s.stiffness == 0.0]
         zero += [f"actuators.{a.name}.stiffness" for a in design.actuators if a.stiffness == 0.0]
-        field = zero[0] if zero else "supports"
         low = math.sqrt(max(float(np.min(w2)), 0.0)) / (2 * math.pi)
-        raise DesignError(field, f"the stiffness matrix is singular (a rigid-body mode: lowest natural frequency {low:.3g} Hz"
-                          + (f"; {', '.join(zero)} = 0" if zero else "") + "): the inversion needs every coordinate held by a spring")
+        high = math.sqrt(max(top, 0.0)) / (2 * math.pi)
+        if zero:
+            raise DesignError(zero[0], f"the stiffness matrix is singular ({', '.join(zero)} = 0 leaves a rigid-body mode, "
+                              f"lowest natural frequency {low:.3g} Hz): the inversion needs every coordinate held by a spring")
+        raise DesignError("beam", f"the stiffness matrix is singular or too ill-conditioned: natural frequencies from {low:.3g} to "
+                          f"{high:.3g} Hz span more than 1e5 (EI, rhoA, masses and springs out of scale with each other)")
 
 
 def check_budget(design: FeederDesign) -> dict:
