@@ -389,11 +389,48 @@ def cmd_view(args) -> int:
 
 
 # ---------------------------------------------------------------------- serve
+def _is_loopback(address: str) -> bool:
+    import ipaddress
+
+    if address == "localhost":
+        return True
+    try:
+        return ipaddress.ip_address(address).is_loopback
+    except ValueError:
+        return False  # a host name: treated as reachable from elsewhere
+
+
+def serve_password(args) -> str | None:
+    """The dashboard's password (``--password-file`` or ``WORKBENCH_PASSWORD``); required off
+    loopback, with a warning printed."""
+    import os
+
+    from .modelfile import read_limited
+
+    pw = None
+    if getattr(args, "password_file", None):
+        lines = read_limited(args.password_file, 4096).splitlines()
+        pw = lines[0].strip() if lines else ""
+    elif os.environ.get("WORKBENCH_PASSWORD") is not None:
+        pw = os.environ["WORKBENCH_PASSWORD"]
+    if pw is not None and len(pw) < 8:
+        raise CliError("serve: the password must have at least 8 characters")
+    if not _is_loopback(args.address):
+        if pw is None:
+            raise CliError(f"serve --address {args.address}: off loopback the dashboard needs a password "
+                           "(--password-file FILE or the WORKBENCH_PASSWORD environment variable)")
+        print(f"workbench serve: warning: serving on {args.address}: reachable from other machines; a password is asked "
+              "(Panel's basic auth) but the traffic is plain HTTP: use a trusted network or put TLS in front", file=sys.stderr)
+    return pw
+
+
 def cmd_serve(args) -> int:
+    password = serve_password(args)  # refused off loopback without one, before anything starts
     from .app.dashboard import serve
 
     load_model(args.model)  # a bad model file is refused before the server starts
-    serve(args.model, sessions_root=args.sessions_root, port=args.port, address=args.address, show=args.show)
+    kw = {"password": password} if password is not None else {}
+    serve(args.model, sessions_root=args.sessions_root, port=args.port, address=args.address, show=args.show, **kw)
     return 0
 
 
@@ -440,6 +477,9 @@ def build_parser() -> argparse.ArgumentParser:
     se.add_argument("--address", default="127.0.0.1", help="interface to bind (default 127.0.0.1)")
     se.add_argument("--sessions-root", metavar="DIR", default="sessions")
     se.add_argument("--show", action="store_true", help="open a browser")
+    se.add_argument("--password-file", metavar="FILE",
+                    help="ask for the password on this file's first line (Panel basic auth); or set WORKBENCH_PASSWORD; "
+                         "required with an --address off loopback")
     se.set_defaults(func=cmd_serve)
     ss = sub.add_parser("sessions", help="list, show, export or delete saved sessions")
     ss.add_argument("action", choices=("list", "show", "export", "delete"))

@@ -449,15 +449,22 @@ def create_app(model_path, sessions_root="sessions"):
     return page
 
 
-def serve(model_path, sessions_root="sessions", port=5006, address="127.0.0.1", show=False):
-    """Start the Panel server (binds ``address``, 127.0.0.1 by default)."""
+def serve(model_path, sessions_root="sessions", port=5006, address="127.0.0.1", show=False, password=None):
+    """Start the Panel server (binds ``address``, 127.0.0.1 by default); with ``password``
+    every page asks for it first (Panel's basic auth, cookies signed with a fresh secret)."""
+    import secrets
     import signal
+    import socket
     import sys
 
     # a terminated server runs its exit handlers (they stop the rerun viewers it started)
     signal.signal(signal.SIGTERM, lambda *_: sys.exit(0))
     pn.extension(notifications=False)
     origins = [f"{address}:{port}", f"localhost:{port}", f"127.0.0.1:{port}"]
+    auth = {}
+    if password is not None:
+        auth = {"basic_auth": password, "cookie_secret": secrets.token_urlsafe(32)}
+        origins += [f"{socket.gethostname()}:{port}", f"{socket.getfqdn()}:{port}"]
     print(f"feeder workbench at http://{address}:{port}", flush=True)
     pn.serve({"/": create_app(model_path, sessions_root)}, port=port, address=address, websocket_origin=origins, show=show,
-             title="Feeder workbench", threaded=False)
+             title="Feeder workbench", threaded=False, **auth)

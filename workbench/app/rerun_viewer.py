@@ -20,6 +20,8 @@ import weakref
 from pathlib import Path
 from urllib.parse import quote
 
+from .lifetime import preexec_die_with_parent
+
 __all__ = ["RerunViewer", "free_port"]
 
 
@@ -30,6 +32,16 @@ def free_port() -> int:
 
 
 def _rerun_cli() -> str:
+    """The viewer binary itself when it can be found (one process, which the parent-death
+    signal reaches), else the ``rerun`` entry point (which runs the binary as its child)."""
+    try:
+        import rerun_cli
+
+        binary = Path(rerun_cli.__file__).with_name("rerun")
+        if binary.is_file() and os.access(binary, os.X_OK):
+            return str(binary)
+    except ImportError:
+        pass
     local = Path(sys.executable).with_name("rerun")
     return str(local) if local.exists() else (shutil.which("rerun") or "rerun")
 
@@ -71,7 +83,8 @@ class RerunViewer:
         env = {**os.environ, "RERUN_ANALYTICS": "false"}
         self.proc = subprocess.Popen(
             [_rerun_cli(), "--serve-web", "--bind", "127.0.0.1", "--web-viewer-port", str(self.web_port), "--port", str(self.grpc_port), str(self.path)],
-            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env, start_new_session=True)
+            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env, start_new_session=True,
+            preexec_fn=preexec_die_with_parent)  # SIGKILL when the server dies, however it dies
         end = time.monotonic() + timeout
         while time.monotonic() < end:
             if self.proc.poll() is not None:

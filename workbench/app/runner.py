@@ -25,10 +25,17 @@ KINDS = ("solve", "dsm", "study", "tradeoff")
 
 def _worker_main(jobs, events) -> None:
     """Worker process: run jobs until told to stop; every outcome goes back as an event."""
+    from workbench.app.lifetime import die_with_parent
+
+    parent = mp.parent_process()
+    # never outlive the server, even killed: the kernel's parent-death signal, and a watchdog
+    # that does not wait for the queues' feeder threads (they may block on a pipe nobody reads)
+    die_with_parent(parent.pid if parent is not None else None)
+    events.cancel_join_thread()
+
     from workbench.modelfile import loads_model
     from workbench.runs import execute  # single-threaded BLAS for every run
 
-    parent = mp.parent_process()
     while True:
         try:
             job = jobs.get(timeout=1.0)
