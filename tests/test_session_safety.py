@@ -330,3 +330,30 @@ def test_cli_refuses_a_bad_session_name_before_any_work(tmp_path, name):
     assert r.returncode == 2 and "session name" in r.stderr and len(r.stderr.strip().splitlines()) == 1
     assert "homotopy step" not in r.stdout  # refused before the DSM started
     assert not (tmp_path / "s").exists() or not any((tmp_path / "s").iterdir())
+
+
+def test_the_dashboard_appends_under_the_lock_and_keeps_unsaved_runs(tmp_path):
+    """A save from the page re-reads the session under its lock (a CLI run saved meanwhile is
+    kept), and a refused save keeps the page's runs for another try."""
+    from workbench.app.dashboard import DashboardSession
+
+    ds = DashboardSession(ROOT / "models" / "paper-feeder.toml", tmp_path)
+    try:
+        text = ds.state.model_text()
+        append_run(tmp_path, "page", text, "cli", "dsm", {}, ("ok", "", {}, {"i": 1}, {"p": np.zeros(14)}))
+        ds.last = {"dsm": ("ok", "", {}, {"i": 2}, {"p": np.ones(14)})}
+        ds.session_name.value = "page"
+        ds.save()
+        assert "Saved session page" in ds.status.object and ds.last == {}
+        assert [r.summary["i"] for r in load_session(tmp_path / "page").runs] == [1, 2]
+        Session(name="other", model_text="name = 'another model'").save(tmp_path)
+        ds.last = {"dsm": ("ok", "", {}, {"i": 3}, {"p": np.ones(14)})}
+        ds.session_name.value = "other"
+        ds.save()
+        assert "Not saved" in ds.status.object and "another model" in ds.status.object
+        assert list(ds.last) == ["dsm"]  # not lost: a save under another name can follow
+        ds.session_name.value = "page"
+        ds.save()
+        assert [r.summary["i"] for r in load_session(tmp_path / "page").runs] == [1, 2, 3]
+    finally:
+        ds.close()

@@ -70,6 +70,7 @@ __all__ = [
     "session_file",
     "session_lock",
     "append_run",
+    "append_runs",
     "replay",
 ]
 
@@ -347,10 +348,11 @@ class Session:
         return path
 
 
-def append_run(root, name: str, model_text: str, model_source: str, kind: str, settings: dict, record) -> tuple:
-    """Append one run to session ``name`` (created if new) under its lock, re-reading it there,
-    so that concurrent appends from several processes all land.  ``record`` is the
-    (status, message, timings, summary, arrays) of the run.  Returns (run, session)."""
+def append_runs(root, name: str, model_text: str, model_source: str, runs) -> tuple:
+    """Append runs to session ``name`` (created if new) under its lock, re-reading it there,
+    so that concurrent appends from several processes all land.  ``runs`` is a list of
+    (kind, settings, record), a record being the (status, message, timings, summary, arrays)
+    of a run.  Returns (the new Run objects, the saved session)."""
     with session_lock(root, name) as path:
         if (path / "manifest.json").exists() or (path / "manifest.json").is_symlink():
             sess = load_session(path)
@@ -358,9 +360,15 @@ def append_run(root, name: str, model_text: str, model_source: str, kind: str, s
                 raise SessionError(f"session {name!r} holds another model than {model_source or 'this one'}; choose another session name")
         else:
             sess = Session(name=name, model_text=model_text, model_source=model_source)
-        run = sess.add_run(kind, settings, *record)
+        added = [sess.add_run(kind, settings, *record) for kind, settings, record in runs]
         sess._save_locked(root)
-    return run, sess
+    return added, sess
+
+
+def append_run(root, name: str, model_text: str, model_source: str, kind: str, settings: dict, record) -> tuple:
+    """:func:`append_runs` for one run; returns (run, session)."""
+    added, sess = append_runs(root, name, model_text, model_source, [(kind, settings, record)])
+    return added[0], sess
 
 
 def _write_arrays(path: Path, run_id: str, arrays: dict) -> str:

@@ -19,7 +19,7 @@ import param
 from bokeh.plotting import figure
 
 from ..modelfile import load_model, loads_model
-from ..sessions import Session, SessionError, list_sessions, load_session, session_path
+from ..sessions import SessionError, append_runs, list_sessions, load_session, session_path
 from ..solver import Reference
 from ..solver.pipeline import METHODS
 from .runner import TaskRunner
@@ -388,17 +388,9 @@ class DashboardSession:
         try:
             path = session_path(self.sessions_root, name)
             text = self.state.model_text()
-            if (path / "manifest.json").exists():
-                sess = load_session(path)
-                if sess.model_text != text:
-                    self.status.object = f"Session {name!r} holds another model: choose another name."
-                    return
-            else:
-                sess = Session(name=name, model_text=text, model_source="dashboard")
-            for kind, rec in self.last.items():
-                sess.add_run(kind, {}, *rec)
+            # under the session's lock: re-read, append, save; the runs stay here until saved
+            _, sess = append_runs(self.sessions_root, name, text, "dashboard", [(kind, {}, rec) for kind, rec in self.last.items()])
             self.last = {}
-            sess.save(self.sessions_root)
             from .recording import record_session
 
             record_session(path)  # the .rrd beside the session (regenerable output)
