@@ -28,21 +28,23 @@ class CliError(Exception):
 def record_run(args, kind, make_record, settings=None) -> None:
     """Append a run to the session ``args.session`` (created from the model file if new);
     ``make_record()`` gives (status, message, timings, summary, arrays)."""
-    if not getattr(args, "session", None):
+    if getattr(args, "session", None) is None:
         return
-    from .sessions import Session, load_session, session_path
+    from .sessions import append_run
 
-    path = session_path(args.sessions_root, args.session)
-    if (path / "manifest.json").exists():
-        sess = load_session(path)
-    else:
-        sess = Session(name=args.session, model_text=Path(args.model).read_text(encoding="utf-8"), model_source=str(args.model))
-    if Path(args.model).read_text(encoding="utf-8") != sess.model_text:
-        raise CliError(f"session {args.session!r} holds another model than {args.model}; choose another session name")
-    status, message, timings, summary, arrays = make_record()
-    run = sess.add_run(kind, settings or {}, status, message, timings, summary, arrays)
-    sess.save(args.sessions_root)
+    text = Path(args.model).read_text(encoding="utf-8")
+    # under the session's OS lock: re-read, append, save (concurrent runs into one session all land)
+    run, sess = append_run(args.sessions_root, args.session, text, str(args.model), kind, settings or {}, make_record())
     print(f"saved as {run.id} in session {sess.name} (revision {sess.revision})")
+
+
+def check_session_arg(args) -> None:
+    """``--session NAME`` is checked before any work: an empty or malformed name is refused."""
+    if getattr(args, "session", None) is not None:
+        from .sessions import check_name, session_path
+
+        check_name(args.session)
+        session_path(args.sessions_root, args.session)
 
 
 def cmd_sessions(args) -> int:
@@ -393,11 +395,48 @@ def cmd_view(args) -> int:
 
 
 # ---------------------------------------------------------------------- serve
+def _is_loopback(address: str) -> bool:
+    import ipaddress
+
+    if address == "localhost":
+        return True
+    try:
+        return ipaddress.ip_address(address).is_loopback
+    except ValueError:
+        return False  # a host name: treated as reachable from elsewhere
+
+
+def serve_password(args) -> str | None:
+    """The dashboard's password (``--password-file`` or ``WORKBENCH_PASSWORD``); required off
+    loopback, with a warning printed."""
+    import os
+
+    from .modelfile import read_limited
+
+    pw = None
+    if getattr(args, "password_file", None):
+        lines = read_limited(args.password_file, 4096).splitlines()
+        pw = lines[0].strip() if lines else ""
+    elif os.environ.get("WORKBENCH_PASSWORD") is not None:
+        pw = os.environ["WORKBENCH_PASSWORD"]
+    if pw is not None and len(pw) < 8:
+        raise CliError("serve: the password must have at least 8 characters")
+    if not _is_loopback(args.address):
+        if pw is None:
+            raise CliError(f"serve --address {args.address}: off loopback the dashboard needs a password "
+                           "(--password-file FILE or the WORKBENCH_PASSWORD environment variable)")
+        print(f"workbench serve: warning: serving on {args.address}: reachable from other machines; a password is asked "
+              "(Panel's basic auth) but the traffic is plain HTTP: use a trusted network or put TLS in front", file=sys.stderr)
+    return pw
+
+
 def cmd_serve(args) -> int:
+    password = serve_password(args)  # refused off loopback without one, before anything starts
     from .app.dashboard import serve
 
     load_model(args.model)  # a bad model file is refused before the server starts
-    serve(args.model, sessions_root=args.sessions_root, port=args.port, address=args.address, show=args.show)
+    kw = {"password": password} if password is not None else {}
+    serve(args.model, sessions_root=args.sessions_root, port=args.port, address=args.address, show=args.show, **kw)
     return 0
 
 
@@ -444,6 +483,9 @@ def build_parser() -> argparse.ArgumentParser:
     se.add_argument("--address", default="127.0.0.1", help="interface to bind (default 127.0.0.1)")
     se.add_argument("--sessions-root", metavar="DIR", default="sessions")
     se.add_argument("--show", action="store_true", help="open a browser")
+    se.add_argument("--password-file", metavar="FILE",
+                    help="ask for the password on this file's first line (Panel basic auth); or set WORKBENCH_PASSWORD; "
+                         "required with an --address off loopback")
     se.set_defaults(func=cmd_serve)
     ss = sub.add_parser("sessions", help="list, show, export or delete saved sessions")
     ss.add_argument("action", choices=("list", "show", "export", "delete"))
@@ -480,12 +522,18 @@ def main(argv=None) -> int:
 
         # the solver's matrices are small (N ~ 10-100): BLAS threads only contend
         with threadpool_limits(1):
+            check_session_arg(args)
             return args.func(args)
     except (ModelFileError, DesignError, CliError, SessionError) as exc:
         print(f"workbench {args.command}: error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except OSError as exc:
         print(f"workbench {args.command}: error: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except (np.linalg.LinAlgError, FloatingPointError, OverflowError, RecursionError, MemoryError) as exc:
+        # a last net: numbers the budget (solver/budget.py) let through but the linear algebra cannot take
+        print(f"workbench {args.command}: error: numerical failure ({type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''}); "
+              "the model's numbers are probably out of scale", file=sys.stderr)
         return EXIT_BAD_INPUT
 
 

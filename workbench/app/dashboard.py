@@ -19,7 +19,7 @@ import param
 from bokeh.plotting import figure
 
 from ..modelfile import load_model, loads_model
-from ..sessions import Session, SessionError, list_sessions, load_session, session_path
+from ..sessions import SessionError, append_runs, list_sessions, load_session, session_path
 from ..solver import Reference
 from ..solver.pipeline import METHODS
 from .runner import TaskRunner
@@ -388,17 +388,9 @@ class DashboardSession:
         try:
             path = session_path(self.sessions_root, name)
             text = self.state.model_text()
-            if (path / "manifest.json").exists():
-                sess = load_session(path)
-                if sess.model_text != text:
-                    self.status.object = f"Session {name!r} holds another model: choose another name."
-                    return
-            else:
-                sess = Session(name=name, model_text=text, model_source="dashboard")
-            for kind, rec in self.last.items():
-                sess.add_run(kind, {}, *rec)
+            # under the session's lock: re-read, append, save; the runs stay here until saved
+            _, sess = append_runs(self.sessions_root, name, text, "dashboard", [(kind, {}, rec) for kind, rec in self.last.items()])
             self.last = {}
-            sess.save(self.sessions_root)
             from .recording import record_session
 
             record_session(path)  # the .rrd beside the session (regenerable output)
@@ -449,15 +441,22 @@ def create_app(model_path, sessions_root="sessions"):
     return page
 
 
-def serve(model_path, sessions_root="sessions", port=5006, address="127.0.0.1", show=False):
-    """Start the Panel server (binds ``address``, 127.0.0.1 by default)."""
+def serve(model_path, sessions_root="sessions", port=5006, address="127.0.0.1", show=False, password=None):
+    """Start the Panel server (binds ``address``, 127.0.0.1 by default); with ``password``
+    every page asks for it first (Panel's basic auth, cookies signed with a fresh secret)."""
+    import secrets
     import signal
+    import socket
     import sys
 
     # a terminated server runs its exit handlers (they stop the rerun viewers it started)
     signal.signal(signal.SIGTERM, lambda *_: sys.exit(0))
     pn.extension(notifications=False)
     origins = [f"{address}:{port}", f"localhost:{port}", f"127.0.0.1:{port}"]
+    auth = {}
+    if password is not None:
+        auth = {"basic_auth": password, "cookie_secret": secrets.token_urlsafe(32)}
+        origins += [f"{socket.gethostname()}:{port}", f"{socket.getfqdn()}:{port}"]
     print(f"feeder workbench at http://{address}:{port}", flush=True)
     pn.serve({"/": create_app(model_path, sessions_root)}, port=port, address=address, websocket_origin=origins, show=show,
-             title="Feeder workbench", threaded=False)
+             title="Feeder workbench", threaded=False, **auth)
