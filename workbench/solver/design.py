@@ -511,7 +511,9 @@ class FeederDesign:
         else:
             object.__setattr__(self, "nodal_masses", (0.0,) * nodes)
         soft = self.reference.soft_start_periods / self.reference.frequency_hz
-        if soft > 0 and soft + 1.0 / self.reference.frequency_hz > self.simulation.duration + 1e-12:
+        period = 1.0 / self.reference.frequency_hz
+        # (a run shorter than one period is refused on its own, by the budget check)
+        if soft > 0 and self.simulation.duration >= period and soft + period > self.simulation.duration + 1e-12:
             raise DesignError("reference.soft_start_periods",
                               f"the soft start ({soft:.4g} s) must end at least one period before the end of the simulated run "
                               f"(simulation.duration = {self.simulation.duration:g} s)")
