@@ -1,0 +1,263 @@
+"""Robustness studies and design sweeps on Dask distributed (``workbench robustness | sweep``).
+
+The numerics are the solver's (``workbench.solver.robustness``: the sampler, the open-loop
+evaluation of one perturbed plant, the sweep point, the summaries); this module only spreads
+batches of them over processes, the way Dask's own documentation shows:
+
+* a ``Client`` on a ``LocalCluster(host="127.0.0.1", threads_per_worker=1, processes=True,
+  dashboard_address=None)`` by default, or ``Client(address)`` for a running cluster;
+* the problem (the nominal designs and their forces) is scattered once to every worker, and
+  the tasks are batches of samples, not one tiny task per sample;
+* ``as_completed`` collects the batches as they finish and drives a progress bar;
+* a failed sample comes back as a record with its parameters and the reason; a batch lost
+  with its worker is reported the same way for each of its samples, never dropped;
+* without a client the same batch function runs serially, in this process (the tests).
+
+Each task runs with single-threaded BLAS (the matrices are small; two workers on two cores
+with threaded BLAS each spin against each other).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import logging
+import math
+import os
+import sys
+import time
+from collections.abc import Callable, Iterator, Mapping, Sequence
+
+from .solver.design import DesignError, FeederDesign
+from .solver.robustness import (
+    OpenLoopDrive,
+    RobustnessProblem,
+    SweepProblem,
+    expand_tolerances,
+    robustness_batch,
+    summarize_robustness,
+    sweep_batch,
+    sweep_grid,
+)
+
+__all__ = ["Progress", "cluster", "map_batches", "nominal_drives", "robustness", "split", "sweep"]
+
+
+class Progress:
+    """A one-line text progress bar (``\\r``-rewritten) on ``stream`` (stderr by default)."""
+
+    def __init__(self, total: int, what: str = "samples", stream=None, width: int = 30):
+        self.total, self.what, self.width = total, what, width
+        self.stream = sys.stderr if stream is None else stream
+        self.t0 = time.perf_counter()
+        self.done = self.failed = 0
+
+    def __call__(self, done: int, failed: int = 0) -> None:
+        self.done, self.failed = done, failed
+        frac = done / self.total if self.total else 1.0
+        bar = "#" * int(round(frac * self.width))
+        el = time.perf_counter() - self.t0
+        eta = el / frac - el if frac > 0 else float("nan")
+        tail = f", {failed} failed" if failed else ""
+        self.stream.write(f"\r[{bar:<{self.width}s}] {done}/{self.total} {self.what}{tail}, {el:.1f} s"
+                          + (f", ~{eta:.0f} s left" if done < self.total and math.isfinite(eta) else "") + " ")
+        if done >= self.total:
+            self.stream.write("\n")
+        self.stream.flush()
+
+
+def split(n: int, batch_size: int) -> list[list[int]]:
+    """Indices 0..n-1 in consecutive batches of ``batch_size``."""
+    return [list(range(i, min(n, i + batch_size))) for i in range(0, n, batch_size)]
+
+
+def _run_task(fn: Callable, problem, indices: Sequence[int]) -> list:
+    """One task: ``fn(problem, indices)`` with single-threaded BLAS."""
+    from threadpoolctl import threadpool_limits
+
+    with threadpool_limits(1):
+        return fn(problem, indices)
+
+
+def _warm() -> int:
+    """Import the solver in a worker before the timed part (start-up, not sample work)."""
+    import workbench.solver.pipeline  # noqa: F401
+    import workbench.solver.robustness  # noqa: F401
+
+    return os.getpid()
+
+
+@contextlib.contextmanager
+def cluster(workers: int | None = None, scheduler: str | None = None) -> Iterator:
+    """A Dask ``Client``: on a running scheduler at ``scheduler`` (``tcp://host:port``), or
+    on a new ``LocalCluster`` of ``workers`` single-threaded worker processes on 127.0.0.1
+    (default: the machine's cores).  Closed (and the local cluster stopped) on exit."""
+    from distributed import Client, LocalCluster
+
+    if scheduler is not None:
+        if workers is not None:
+            raise DesignError("workers", "give either --workers (a local cluster) or --scheduler (a running one), not both")
+        client = Client(scheduler, timeout="20s")
+        try:
+            yield client
+        finally:
+            client.close()
+        return
+    n = (os.cpu_count() or 1) if workers is None else workers
+    if isinstance(n, bool) or not isinstance(n, int) or n < 1:
+        raise DesignError("workers", f"must be a positive integer, got {workers!r}")
+    lc = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1", dashboard_address=None,
+                      silence_logs=logging.ERROR)
+    client = Client(lc)
+    try:
+        yield client
+    finally:
+        client.close()
+        lc.close()
+
+
+def n_workers(client) -> int:
+    """How many workers the client's scheduler has."""
+    return len(client.scheduler_info().get("workers", {}))
+
+
+def map_batches(fn: Callable, problem, batches: Sequence[Sequence[int]], *, client=None,
+                failure: Callable[[Sequence[int], str], list] | None = None,
+                progress: Callable[[int, int], None] | None = None, is_failed: Callable[[dict], bool] | None = None) -> list:
+    """``fn(problem, batch)`` for every batch; the records of all batches (any order).
+
+    With a ``client`` the problem is scattered once (broadcast to every worker) and each
+    batch is one task; results are taken as they complete.  A task that raised (a worker
+    lost, a bug) gives ``failure(batch, reason)`` records for its samples.  ``progress(done,
+    failed)`` is called after each batch with the records so far.
+    """
+    records: list = []
+    failed = 0
+
+    def take(batch, recs):
+        nonlocal failed
+        records.extend(recs)
+        if is_failed is not None:
+            failed += sum(1 for r in recs if is_failed(r))
+        if progress is not None:
+            progress(len(records), failed)
+
+    if client is None:
+        for b in batches:
+            take(b, _run_task(fn, problem, b))
+        return records
+    from distributed import as_completed
+
+    shared = client.scatter(problem, broadcast=True, hash=False)
+    futures = {client.submit(_run_task, fn, shared, list(b), pure=False): b for b in batches}
+    for fut in as_completed(futures):
+        b = futures[fut]
+        try:
+            recs = fut.result()
+        except Exception as exc:  # noqa: BLE001 - reported per sample, never dropped
+            if failure is None:
+                raise
+            recs = failure(b, f"the task failed: {type(exc).__name__}: {exc}")
+        take(b, recs)
+        fut.release()
+    return records
+
+
+# ------------------------------------------------------------------ robustness
+def nominal_drives(design: FeederDesign, designs: Sequence[str] = ("original", "modified"), study=None) -> dict[str, OpenLoopDrive]:
+    """The nominal drives: the study's original and modified designs with their causal forces
+    (``study``, or ``run_study(design)`` when only the original is asked for, ``solve``)."""
+    bad = set(designs) - {"original", "modified"}
+    if bad or not designs:
+        raise DesignError("designs", f"one or both of original, modified; got {', '.join(designs) or 'none'}")
+    if study is None:
+        if "modified" in designs:
+            from .solver.study import run_study
+
+            study = run_study(design)
+        else:
+            from .solver.pipeline import solve
+
+            return {"original": OpenLoopDrive.from_solve("original", solve(design))}
+    pairs = {"original": study.original, "modified": study.modified}
+    for name in designs:
+        if not pairs[name].success:
+            raise DesignError(f"study.{name}", f"the nominal solve failed: {pairs[name].message}")
+    return {name: OpenLoopDrive.from_solve(name, pairs[name]) for name in designs}
+
+
+def _robustness_failure(problem: RobustnessProblem):
+    from .solver.robustness import perturbed, sample_deviations
+
+    def failure(batch, reason):
+        out = []
+        for i in batch:
+            dev = sample_deviations(problem.reference_design, problem.tolerances, problem.seed, i, problem.distribution)
+            out.append({"sample": i, "deviations": dev, "seconds": 0.0,
+                        "designs": {n: {"ok": False, "reason": reason, "parameters": perturbed(d.design, dev)[1]}
+                                    for n, d in problem.drives.items()}})
+        return out
+
+    return failure
+
+
+def _batch_size(n: int, workers: int, batch_size: int | None) -> int:
+    if batch_size is not None:
+        if isinstance(batch_size, bool) or not isinstance(batch_size, int) or batch_size < 1:
+            raise DesignError("batch_size", f"must be a positive integer, got {batch_size!r}")
+        return batch_size
+    return max(1, math.ceil(n / (8 * max(1, workers))))  # ~8 batches a worker: balance and a moving progress bar
+
+
+def robustness(drives: Mapping[str, OpenLoopDrive], tolerances: Mapping[str, float], *, samples: int = 100, seed: int = 0,
+               distribution: str = "normal", resolve: bool = False, client=None, batch_size: int | None = None,
+               progress: Callable[[int, int], None] | None = None) -> tuple[dict, list]:
+    """Monte Carlo robustness of the open-loop ``drives`` (``nominal_drives``).
+
+    ``tolerances``: relative, by parameter or group (``{"stiffness": 0.05, "kx": 0.02}``).
+    Runs on ``client`` (a Dask ``Client``, see ``cluster``) or serially in this process.
+    Returns the SPEC §7 document (``summarize_robustness`` plus ``workers``, ``seconds``,
+    ``sample_seconds``) and the sample records.
+    """
+    t0 = time.perf_counter()
+    tol = expand_tolerances([d.design for d in drives.values()], tolerances)
+    problem = RobustnessProblem(drives=dict(drives), tolerances=tol, seed=int(seed), distribution=distribution,
+                                samples=samples, resolve=resolve)
+    workers = 1 if client is None else n_workers(client)
+    batches = split(samples, _batch_size(samples, workers, batch_size))
+    if client is not None:
+        client.run(_warm)
+    t1 = time.perf_counter()
+    records = map_batches(robustness_batch, problem, batches, client=client, failure=_robustness_failure(problem),
+                          progress=progress, is_failed=lambda r: any(not e["ok"] for e in r["designs"].values()))
+    t2 = time.perf_counter()
+    doc = summarize_robustness(problem, records)
+    doc.update({"workers": workers, "batches": len(batches), "sample_seconds": t2 - t1, "seconds": time.perf_counter() - t0})
+    return doc, sorted(records, key=lambda r: r["sample"])
+
+
+# ----------------------------------------------------------------------- sweep
+def sweep(design: FeederDesign, vary: Sequence[tuple[str, float, float, int]], *, run: str = "solve", method: str = "causal",
+          client=None, progress: Callable[[int, int], None] | None = None) -> dict:
+    """Solve (or study) ``design`` at every point of the grid ``vary`` = [(name, lo, hi, n)].
+
+    Every point's design is built (and so validated) here before any work is sent.  Returns
+    ``{"points": [{"values", "success", "message", "summary", "seconds"}, ...], "seconds"}``
+    in grid order.
+    """
+    t0 = time.perf_counter()
+    points = tuple(sweep_grid(vary))
+    problem = SweepProblem(design=design, points=points, run=run, method=method)
+    for i in range(len(points)):
+        problem.design_at(i)  # a bad value is refused before the first solve
+    workers = 1 if client is None else n_workers(client)
+
+    def failure(batch, reason):
+        return [{"index": i, "values": dict(points[i]), "success": False, "message": reason, "seconds": 0.0} for i in batch]
+
+    t1 = time.perf_counter()
+    records = map_batches(sweep_batch, problem, split(len(points), 1), client=client, failure=failure, progress=progress,
+                          is_failed=lambda r: not r["success"])
+    t2 = time.perf_counter()
+    records.sort(key=lambda r: r["index"])
+    return {"name": design.name, "run": run, "method": method, "vary": [{"name": n, "lo": lo, "hi": hi, "n": k} for n, lo, hi, k in vary],
+            "points": records, "workers": workers, "point_seconds": t2 - t1, "seconds": time.perf_counter() - t0}

@@ -1,0 +1,459 @@
+"""Robustness of an open-loop drive to the plant's parameters, and design sweeps.
+
+The forces of Eq. 10 are computed on a model; the real feeder's springs, masses and damping
+differ from it by a few percent.  A Monte Carlo sample perturbs the physical parameters of
+the model (Eq. 1: EI and rho*A of the tray, the support springs k_l, k_r, k_x, the leaf
+springs k_ai and actuator masses m_ai, the nodal masses m_i, the Rayleigh coefficients
+alpha, beta), re-assembles M, C, K (``assembly``), drives the perturbed plant with the
+nominal design's forces (the open-loop case: nothing is re-identified), re-simulates Eq. 1
+(``simulation``, the nominal run's integrator and step) and computes the Table-2 figures
+with the same ``metrics`` code as the nominal solve.  With zero tolerance a sample is the
+nominal verification run, to the last bit.
+
+Sample i draws its relative deviations d_j from its own generator (``SeedSequence(seed,
+spawn_key=(i,))``), one draw per physical parameter of the model whether or not that
+parameter is perturbed, so a sample can be recomputed alone and a 2 % and a 5 % study of the
+same seed perturb in the same directions.  A parameter's sampled value is nominal * (1 + d_j),
+with d_j = tol_j * N(0, 1) (``normal``: tol is a standard deviation) or tol_j * U(-1, 1)
+(``uniform``: tol is a half-width).  The original and the modified design get the same d.
+
+The sensitivity of the spread to each parameter is Spearman's rank correlation of the
+sampled deviation d_j with each figure over the successful samples.
+
+A sweep runs the whole solve (SPEC §3) or the study (§5) at each point of a grid of settings
+or physical parameters (absolute values).
+
+Everything here is numpy and scipy; the distribution over processes is ``workbench.distributed``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import itertools
+import math
+import time
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, replace
+
+import numpy as np
+from scipy.stats import rankdata
+
+from .assembly import assemble
+from .design import DesignError, FeederDesign
+from .metrics import Metrics, tracking_metrics
+from .simulation import simulate
+
+__all__ = [
+    "DISTRIBUTIONS",
+    "GROUPS",
+    "OpenLoopDrive",
+    "RobustnessProblem",
+    "SweepProblem",
+    "expand_tolerances",
+    "physical_parameters",
+    "quantiles",
+    "rank_correlation",
+    "robustness_batch",
+    "sample_deviations",
+    "summarize_robustness",
+    "sweep_batch",
+    "sweep_grid",
+    "table2_figures",
+    "with_parameters",
+    "with_setting",
+]
+
+GROUPS = ("stiffness", "mass", "damping")
+DISTRIBUTIONS = ("normal", "uniform")
+QUANTILES = (("p5", 5.0), ("p50", 50.0), ("p95", 95.0))
+
+
+# ----------------------------------------------------------------- parameters
+def physical_parameters(design: FeederDesign) -> dict[str, tuple[float, str]]:
+    """The physical parameters of Eq. 1 by name: ``{name: (value, group)}``.
+
+    ``EI`` [N m^2], ``rhoA`` [kg/m], each support by its name (``kl``, ``kr``, ``kx``) [N/m],
+    ``k<actuator>`` and ``m<actuator>`` (``ka1``, ``ma1``) [N/m, kg], nodal masses ``m1``..
+    [kg], ``alpha`` [1/s] and ``beta`` [s]; groups ``stiffness``, ``mass``, ``damping``.
+    """
+    out: dict[str, tuple[float, str]] = {}
+
+    def put(name, value, group):
+        if name in out or name in GROUPS:
+            raise DesignError(name, "this name is given to two physical parameters (or to a group): rename a support or an actuator")
+        out[name] = (float(value), group)
+
+    put("EI", design.beam.EI, "stiffness")
+    put("rhoA", design.beam.rhoA, "mass")
+    for s in design.supports:
+        put(s.name, s.stiffness, "stiffness")
+    for a in design.actuators:
+        put(f"k{a.name}", a.stiffness, "stiffness")
+    for a in design.actuators:
+        put(f"m{a.name}", a.mass, "mass")
+    for i, m in enumerate(design.nodal_masses):
+        put(f"m{i + 1}", m, "mass")
+    put("alpha", design.damping.alpha, "damping")
+    put("beta", design.damping.beta, "damping")
+    return out
+
+
+def with_parameters(design: FeederDesign, values: Mapping[str, float]) -> FeederDesign:
+    """A validated copy of ``design`` with physical parameters (absolute values) replaced."""
+    known = physical_parameters(design)
+    for name in values:
+        if name not in known:
+            raise DesignError(name, f"names no physical parameter (parameters: {', '.join(known)})")
+    v = {k: float(x) for k, x in values.items()}
+    beam = replace(design.beam, EI=v.get("EI", design.beam.EI), rhoA=v.get("rhoA", design.beam.rhoA))
+    supports = tuple(replace(s, stiffness=v[s.name]) if s.name in v else s for s in design.supports)
+    actuators = tuple(replace(a, stiffness=v.get(f"k{a.name}", a.stiffness), mass=v.get(f"m{a.name}", a.mass)) for a in design.actuators)
+    nodal = tuple(v.get(f"m{i + 1}", m) for i, m in enumerate(design.nodal_masses))
+    damping = replace(design.damping, alpha=v.get("alpha", design.damping.alpha), beta=v.get("beta", design.damping.beta))
+    return replace(design, beam=beam, supports=supports, actuators=actuators, nodal_masses=nodal, damping=damping)
+
+
+def expand_tolerances(designs: Sequence[FeederDesign], tolerances: Mapping[str, float]) -> dict[str, float]:
+    """Per-parameter relative tolerances from ``{name or group: tol}`` (a fraction, 0.05 = 5 %).
+
+    A group gives its tolerance to each of its parameters that is non-zero in one of
+    ``designs`` (a zero nodal mass stays zero whatever its relative deviation); a parameter
+    named alone overrides its group.  The result follows the model's parameter order.
+    """
+    params = physical_parameters(designs[0])
+    for name, tol in tolerances.items():
+        if name not in params and name not in GROUPS:
+            raise DesignError(f"tolerance.{name}", f"names no physical parameter or group (parameters: {', '.join(params)}; "
+                                                   f"groups: {', '.join(GROUPS)})")
+        if isinstance(tol, bool) or not isinstance(tol, (int, float)) or not math.isfinite(tol) or tol < 0:
+            raise DesignError(f"tolerance.{name}", f"must be a finite non-negative fraction, got {tol!r}")
+    nonzero = {n for d in designs for n, (v, _) in physical_parameters(d).items() if v != 0.0}
+    out = {}
+    for name, (_, group) in params.items():
+        if name in tolerances:
+            out[name] = float(tolerances[name])
+        elif group in tolerances and name in nonzero:
+            out[name] = float(tolerances[group])
+    return out
+
+
+def sample_deviations(design: FeederDesign, tolerances: Mapping[str, float], seed: int, index: int,
+                      distribution: str = "normal") -> dict[str, float]:
+    """Relative deviations d_j of sample ``index`` for the parameters in ``tolerances``.
+
+    One draw per physical parameter of ``design`` from the sample's own generator, so the
+    deviations of a sample depend on (seed, index, tolerance) only.
+    """
+    if distribution not in DISTRIBUTIONS:
+        raise DesignError("distribution", f"must be one of {', '.join(DISTRIBUTIONS)}, got {distribution!r}")
+    names = list(physical_parameters(design))
+    rng = np.random.default_rng(np.random.SeedSequence(int(seed), spawn_key=(int(index),)))
+    z = rng.standard_normal(len(names)) if distribution == "normal" else rng.uniform(-1.0, 1.0, len(names))
+    return {n: float(tolerances[n] * z[j]) for j, n in enumerate(names) if n in tolerances}
+
+
+def perturbed(design: FeederDesign, deviations: Mapping[str, float]) -> tuple[FeederDesign, dict[str, float]]:
+    """The design with each parameter at nominal * (1 + d), and those values."""
+    params = physical_parameters(design)
+    values = {n: params[n][0] * (1.0 + d) for n, d in deviations.items()}
+    return with_parameters(design, values), values
+
+
+# ---------------------------------------------------------------------- figures
+def table2_figures(m: Metrics, outputs: Sequence[str], forces: bool = False) -> dict[str, float]:
+    """The Table-2 figures of a run (the keys of ``study.table2``): the maxima of the Fig. 10
+    histories (whole run and last period), e_eta RMS, RMS and MAX of each imposed output and
+    of each non-imposed vertical tray displacement, and with ``forces`` the force figures."""
+    out = {k: float(v) for k, v in m.summary.items()}
+    imposed = list(outputs)
+    others = [lab for lab in m.labels if lab.startswith("y") and lab not in imposed]
+    for kind in ("rms", "max"):
+        for lab in imposed + others:
+            out[f"{kind}_{lab}"] = float(m.errors[lab][kind])
+    if forces:
+        for kind in ("rms", "max"):
+            for f, v in m.forces.items():
+                out[f"{kind}_{f}"] = float(v[kind])
+        out["avg_rms_f"] = float(m.average_force_rms)
+    return out
+
+
+@dataclass(frozen=True)
+class OpenLoopDrive:
+    """A nominal design and the forces computed on it, as the samples replay them.
+
+    ``f`` [K+1 x N_A] sampled every ``ts`` [s] from t = 0, held by ``hold``, integrated by
+    ``integrator`` (the nominal verification run's); ``desired[label]`` the desired motion
+    over ``t``; ``period`` [s] the reference's; ``nominal`` the nominal run's Table-2
+    figures; ``S_tilde`` its fictitious output map (a warm start for ``resolve``).
+    """
+
+    name: str
+    design: FeederDesign
+    t: np.ndarray
+    f: np.ndarray
+    ts: float
+    integrator: str
+    hold: str
+    desired: Mapping[str, np.ndarray]
+    period: float
+    nominal: Mapping[str, float]
+    S_tilde: np.ndarray | None = None
+
+    @classmethod
+    def from_solve(cls, name: str, res) -> OpenLoopDrive:
+        """The drive of a successful :class:`SolveResult` (its forces, integrator and figures)."""
+        if not res.success:
+            raise ValueError(f"{name}: the nominal solve failed: {res.message}")
+        integrator, hold = res.simulation.integrator.split("-")
+        from .reference import Reference
+
+        return cls(name=name, design=res.design, t=res.simulation.t, f=res.inversion.f, ts=res.design.simulation.ts,
+                   integrator=integrator, hold=hold, desired=dict(res.desired), period=Reference(res.design.reference).period,
+                   nominal=table2_figures(res.metrics, res.design.outputs),
+                   S_tilde=None if res.redefinition is None else res.redefinition.S_tilde)
+
+    def figures(self, design: FeederDesign) -> dict[str, float]:
+        """Drive ``design`` (a perturbed copy of this one's) with the nominal forces; its figures."""
+        system = assemble(design)
+        sim = simulate(system, self.f, self.ts, integrator=self.integrator, hold=self.hold)
+        if not np.all(np.isfinite(sim.z)):
+            raise FloatingPointError("the simulation of the perturbed plant diverged")
+        m = tracking_metrics(self.t, sim.z, system.labels, self.desired, design.outputs, design.interest, self.f,
+                             system.forces, self.period)
+        return table2_figures(m, design.outputs)
+
+
+@dataclass(frozen=True)
+class RobustnessProblem:
+    """What every batch of samples needs (sent once to each worker).
+
+    ``drives`` by design name ("original", "modified"); ``tolerances`` the per-parameter
+    relative tolerances (``expand_tolerances``); ``resolve``: also re-solve each sample
+    (the whole chain of SPEC §3 on the perturbed plant, warm-started from the nominal
+    redefinition: what a perfectly identified plant would give).
+    """
+
+    drives: Mapping[str, OpenLoopDrive]
+    tolerances: Mapping[str, float]
+    seed: int = 0
+    distribution: str = "normal"
+    samples: int = 100
+    resolve: bool = False
+
+    def __post_init__(self):
+        if not self.drives:
+            raise DesignError("designs", "at least one nominal design is needed")
+        if isinstance(self.samples, bool) or not isinstance(self.samples, int) or self.samples < 1:
+            raise DesignError("samples", f"must be a positive integer, got {self.samples!r}")
+        if self.distribution not in DISTRIBUTIONS:
+            raise DesignError("distribution", f"must be one of {', '.join(DISTRIBUTIONS)}, got {self.distribution!r}")
+
+    @property
+    def reference_design(self) -> FeederDesign:
+        return next(iter(self.drives.values())).design
+
+
+def _sample(problem: RobustnessProblem, i: int) -> dict:
+    t0 = time.perf_counter()
+    dev = sample_deviations(problem.reference_design, problem.tolerances, problem.seed, i, problem.distribution)
+    out = {"sample": int(i), "deviations": dev, "designs": {}}
+    for name, drive in problem.drives.items():
+        values = None
+        try:
+            design, values = perturbed(drive.design, dev)
+            entry = {"ok": True, "figures": drive.figures(design)}
+            if problem.resolve:
+                from .pipeline import solve
+
+                res = solve(design, warm_start=drive.S_tilde)
+                entry["resolved"] = (table2_figures(res.metrics, design.outputs, forces=True) if res.success
+                                     else {"failed": res.message})
+        except Exception as exc:  # noqa: BLE001 - a failed sample is data, reported with its parameters
+            entry = {"ok": False, "reason": f"{type(exc).__name__}: {exc}",
+                     "parameters": values if values is not None else {n: physical_parameters(drive.design)[n][0] * (1 + d)
+                                                                      for n, d in dev.items()}}
+        out["designs"][name] = entry
+    out["seconds"] = time.perf_counter() - t0
+    return out
+
+
+def robustness_batch(problem: RobustnessProblem, indices: Sequence[int]) -> list[dict]:
+    """Evaluate samples ``indices``: one record per sample, failures included (never raises
+    for a bad sample).  The same function runs in a Dask worker or serially."""
+    return [_sample(problem, i) for i in indices]
+
+
+# ---------------------------------------------------------------------- summary
+def quantiles(values) -> dict[str, float]:
+    """min, p5, p50, p95, max of ``values`` (linear interpolation between order statistics)."""
+    v = np.asarray(values, float)
+    q = np.percentile(v, [p for _, p in QUANTILES])
+    return {"min": float(v.min()), **{k: float(x) for (k, _), x in zip(QUANTILES, q, strict=True)}, "max": float(v.max())}
+
+
+def rank_correlation(x, y) -> float | None:
+    """Spearman's rank correlation of ``x`` and ``y`` (average ranks for ties); None when
+    either is constant or there are fewer than 3 pairs."""
+    x, y = np.asarray(x, float), np.asarray(y, float)
+    if len(x) < 3:
+        return None
+    rx, ry = rankdata(x), rankdata(y)
+    rx, ry = rx - rx.mean(), ry - ry.mean()
+    den = math.sqrt(float(rx @ rx) * float(ry @ ry))
+    if den == 0.0:
+        return None
+    return float(rx @ ry / den)
+
+
+def summarize_robustness(problem: RobustnessProblem, records: Sequence[dict]) -> dict:
+    """The robustness document (SPEC §7) of the sample records (any order).
+
+    Per design: the nominal figures, the quantiles of every figure over the successful
+    samples, the relative spread (p95 - p5) / nominal, and per figure the parameters ranked by
+    |rank correlation| of their deviation with it.  ``failed`` lists every failed sample with
+    its design, parameters and reason.
+    """
+    records = sorted(records, key=lambda r: r["sample"])
+    params = physical_parameters(problem.reference_design)
+    names = list(problem.tolerances)
+    doc = {
+        "samples": problem.samples,
+        "seed": problem.seed,
+        "distribution": problem.distribution,
+        "tolerances": {n: {"tolerance": problem.tolerances[n], "group": params[n][1],
+                           **{d: physical_parameters(drive.design)[n][0] for d, drive in problem.drives.items()}} for n in names},
+        "failed": [],
+    }
+    for dname, drive in problem.drives.items():
+        ok = [r for r in records if r["designs"][dname]["ok"]]
+        for r in records:
+            e = r["designs"][dname]
+            if not e["ok"]:
+                doc["failed"].append({"sample": r["sample"], "design": dname, "parameters": e["parameters"],
+                                      "deviations": r["deviations"], "reason": e["reason"]})
+        block = {"nominal": dict(drive.nominal), "succeeded": len(ok), "metrics": {}, "relative_spread": {}, "sensitivity": {}}
+        if ok:
+            keys = list(ok[0]["designs"][dname]["figures"])
+            D = np.array([[r["deviations"][n] for n in names] for r in ok]).reshape(len(ok), len(names))
+            for k in keys:
+                v = np.array([r["designs"][dname]["figures"][k] for r in ok])
+                q = quantiles(v)
+                block["metrics"][k] = q
+                nom = drive.nominal.get(k)
+                block["relative_spread"][k] = (q["p95"] - q["p5"]) / nom if nom else None
+                corr = [(n, rank_correlation(D[:, j], v)) for j, n in enumerate(names)]
+                corr.sort(key=lambda c: -abs(c[1]) if c[1] is not None else 1.0)
+                block["sensitivity"][k] = [{"parameter": n, "rank_correlation": c} for n, c in corr]
+            resolved = [r["designs"][dname]["resolved"] for r in ok if "resolved" in r["designs"][dname]]
+            good = [x for x in resolved if "failed" not in x]
+            if resolved:
+                block["resolved"] = {"succeeded": len(good), "metrics": {k: quantiles([x[k] for x in good]) for k in (good[0] if good else {})}}
+        doc[dname] = block
+    doc["failed"].sort(key=lambda f: (f["sample"], f["design"]))
+    return doc
+
+
+# ------------------------------------------------------------------------ sweeps
+SETTING_ALIASES = {"frequency": "reference.frequency_hz", "amplitude": "reference.amplitude"}
+SETTING_SECTIONS = ("reference", "redefinition", "simulation", "dsm", "yardsticks", "beam", "damping")
+
+
+def with_setting(design: FeederDesign, name: str, value: float) -> FeederDesign:
+    """A validated copy with one setting (``section.field``, e.g. ``reference.frequency_hz``;
+    ``frequency`` and ``amplitude`` are short for the reference's) or one physical parameter
+    (``physical_parameters``' names, an absolute value) set to ``value``."""
+    name = SETTING_ALIASES.get(name, name)
+    if "." not in name:
+        return with_parameters(design, {name: value})
+    section, _, fieldname = name.partition(".")
+    if section not in SETTING_SECTIONS:
+        raise DesignError(name, f"unknown section {section!r} (one of {', '.join(SETTING_SECTIONS)}, or a physical parameter)")
+    sub = getattr(design, section)
+    fields = {f.name: f for f in dataclasses.fields(sub)}
+    if fieldname not in fields:
+        raise DesignError(name, f"no such setting (the {section} settings: {', '.join(fields)})")
+    current = getattr(sub, fieldname)
+    if isinstance(current, bool) or not (isinstance(current, (int, float)) or current is None):
+        raise DesignError(name, f"is not a number (it is {current!r}) and cannot be swept")
+    if isinstance(current, int) and not isinstance(current, bool):
+        if float(value) != round(float(value)):
+            raise DesignError(name, f"takes integers, got {value:g}")
+        value = int(round(float(value)))
+    else:
+        value = float(value)
+    return replace(design, **{section: replace(sub, **{fieldname: value})})
+
+
+def sweep_grid(vary: Sequence[tuple[str, float, float, int]]) -> list[dict[str, float]]:
+    """The Cartesian product of ``(name, lo, hi, n)`` ranges (n values from lo to hi
+    inclusive, evenly spaced), the first name varying slowest."""
+    axes = []
+    for name, lo, hi, n in vary:
+        if isinstance(n, bool) or not isinstance(n, int) or n < 1:
+            raise DesignError(f"vary.{name}", f"the number of points must be a positive integer, got {n!r}")
+        if n == 1 and lo != hi:
+            raise DesignError(f"vary.{name}", "one point needs LO = HI")
+        axes.append([(name, float(x)) for x in np.linspace(lo, hi, n)])
+    names = [a[0][0] for a in axes]
+    if len(set(names)) != len(names):
+        raise DesignError("vary", "a name is varied twice")
+    return [dict(p) for p in itertools.product(*axes)]
+
+
+@dataclass(frozen=True)
+class SweepProblem:
+    """A base design, the grid points and what runs at each: ``run`` ``"solve"`` (the causal
+    chain, or ``method``) or ``"study"`` (DSM, then original against modified)."""
+
+    design: FeederDesign
+    points: tuple
+    run: str = "solve"
+    method: str = "causal"
+
+    def __post_init__(self):
+        if self.run not in ("solve", "study"):
+            raise DesignError("run", f"must be 'solve' or 'study', got {self.run!r}")
+
+    def design_at(self, i: int) -> FeederDesign:
+        d = self.design
+        for name, v in self.points[i].items():
+            d = with_setting(d, name, v)
+        return d
+
+
+def _sweep_point(problem: SweepProblem, i: int) -> dict:
+    t0 = time.perf_counter()
+    out = {"index": int(i), "values": dict(problem.points[i])}
+    try:
+        design = problem.design_at(i)
+        if problem.run == "solve":
+            from .pipeline import solve
+
+            res = solve(design, method=problem.method)
+            out["success"], out["message"] = bool(res.success), res.message
+            if res.success:
+                out["summary"] = table2_figures(res.metrics, design.outputs, forces=True)
+                if res.floor is not None:
+                    out["summary"]["floor_e_eta"] = float(res.floor.rms)
+        else:
+            from .study import run_study
+
+            st = run_study(design)
+            out["success"] = st.success
+            out["message"] = "original: " + st.original.message + " | modified: " + st.modified.message
+            if st.success:
+                out["summary"] = {w: {r["key"]: r[w] for r in st.table2} for w in ("original", "modified")}
+                out["summary"]["variation_pct"] = {r["key"]: (None if not math.isfinite(r["variation_pct"]) else r["variation_pct"])
+                                                   for r in st.table2}
+                out["dsm_cost"] = st.dsm.cost_final
+                out["p"] = {n: float(v) for n, v in zip(st.dsm.names, st.dsm.p, strict=True)}
+    except Exception as exc:  # noqa: BLE001 - a failed point is data, reported with its values
+        out["success"], out["message"] = False, f"{type(exc).__name__}: {exc}"
+    out["seconds"] = time.perf_counter() - t0
+    return out
+
+
+def sweep_batch(problem: SweepProblem, indices: Sequence[int]) -> list[dict]:
+    """Run the sweep points ``indices``: one record per point, failures included."""
+    return [_sweep_point(problem, i) for i in indices]
