@@ -395,6 +395,294 @@ def cmd_serve(args) -> int:
     return 0
 
 
+# ---------------------------------------------------------- robustness/sweep
+def _parse_tolerances(items) -> dict:
+    """``NAME=PCT`` (``kx=5%``, ``stiffness=2``: percent) -> {NAME: fraction}."""
+    out = {}
+    for item in items or []:
+        name, eq, pct = item.partition("=")
+        name, pct = name.strip(), pct.strip().rstrip("%").strip()
+        if not eq or not name or not pct:
+            raise CliError(f"--tolerance: {item!r} is not NAME=PCT (e.g. kx=5% or stiffness=2%)")
+        try:
+            v = float(pct)
+        except ValueError:
+            raise CliError(f"--tolerance {name}: {pct!r} is not a percentage") from None
+        if not np.isfinite(v) or v < 0:
+            raise CliError(f"--tolerance {name}: must be a finite non-negative percentage, got {pct}")
+        if name in out:
+            raise CliError(f"--tolerance: {name} is given twice")
+        out[name] = v / 100.0
+    if not out:
+        raise CliError("--tolerance: give at least one NAME=PCT (a parameter such as kx, ka2, EI, or a group: stiffness, mass, damping)")
+    return out
+
+
+def _parse_vary(items) -> list:
+    """``NAME=LO:HI:N`` -> [(NAME, LO, HI, N)]."""
+    out = []
+    for item in items or []:
+        name, eq, rng = item.partition("=")
+        parts = rng.split(":")
+        if not eq or not name.strip() or len(parts) != 3:
+            raise CliError(f"--vary: {item!r} is not NAME=LO:HI:N (e.g. kx=1.2e5:2.4e5:5)")
+        try:
+            lo, hi, n = float(parts[0]), float(parts[1]), int(parts[2])
+        except ValueError:
+            raise CliError(f"--vary {name.strip()}: {rng!r}: LO and HI must be numbers and N an integer") from None
+        if not (np.isfinite(lo) and np.isfinite(hi)) or n < 1:
+            raise CliError(f"--vary {name.strip()}: LO and HI must be finite and N at least 1")
+        out.append((name.strip(), lo, hi, n))
+    if not out:
+        raise CliError("--vary: give at least one NAME=LO:HI:N")
+    return out
+
+
+def _cluster_args(args):
+    if args.workers is not None and args.scheduler is not None:
+        raise CliError("--workers and --scheduler: give one (a local cluster of W workers, or a running scheduler)")
+    if args.workers is not None and args.workers < 0:
+        raise CliError(f"--workers: must be at least 0 (0: in this process, without Dask), got {args.workers}")
+    return {"workers": args.workers, "scheduler": args.scheduler}
+
+
+def _open_cluster(stack, args):
+    """The Dask client for ``--workers``/``--scheduler``; a scheduler that cannot be reached is bad input."""
+    from .distributed import cluster
+
+    if args.workers == 0:
+        return None
+    try:
+        return stack.enter_context(cluster(**_cluster_args(args)))
+    except (OSError, TimeoutError) as exc:
+        raise CliError(f"--scheduler {args.scheduler}: cannot connect ({exc})" if args.scheduler else f"cannot start a local cluster: {exc}") from None
+
+
+ROBUSTNESS_PRINT = ("max_e_yt", "max_e_yni", "max_e_phi", "max_e_eta", "last_max_e_yt", "rms_e_eta")
+
+
+def print_robustness(doc, design) -> None:
+    tol = ", ".join(f"{n} {v['tolerance'] * 100:g}%" for n, v in doc["tolerances"].items())
+    print(f"robustness {design.name}: {doc['samples']} samples, {doc['distribution']} (seed {doc['seed']}); tolerances: {tol}")
+    keys = list(ROBUSTNESS_PRINT) + [f"rms_{o}" for o in design.outputs]
+    for which in ("original", "modified"):
+        b = doc.get(which)
+        if b is None:
+            continue
+        print(f"{which}: {b['succeeded']} of {doc['samples']} samples succeeded (m, deg)")
+        print(f"  {'':14s} {'nominal':>10s} {'min':>10s} {'p5':>10s} {'p50':>10s} {'p95':>10s} {'max':>10s} {'spread':>7s}  most sensitive to (rank correlation)")
+        for k in keys:
+            q = b["metrics"].get(k)
+            if q is None:
+                continue
+            sp = b["relative_spread"].get(k)
+            sens = "  ".join(f"{s['parameter']} {s['rank_correlation']:+.2f}" for s in b["sensitivity"][k][:3] if s["rank_correlation"] is not None)
+            print(f"  {k:14s} {b['nominal'][k]:10.4g} " + " ".join(f"{q[c]:10.4g}" for c in ("min", "p5", "p50", "p95", "max"))
+                  + f" {'-' if sp is None else f'{sp * 100:6.1f}%':>7s}  {sens}")
+        if "resolved" in b:
+            r = b["resolved"]
+            print(f"  re-solved ({r['succeeded']} succeeded): " + ", ".join(f"{k} p50 {q['p50']:.4g} p95 {q['p95']:.4g}" for k, q in r["metrics"].items() if k in ROBUSTNESS_PRINT[:3]))
+    if doc["failed"]:
+        print(f"failed: {len(doc['failed'])} sample run(s)")
+        for f in doc["failed"][:20]:
+            par = ", ".join(f"{n} {v:.4g}" for n, v in f["parameters"].items())
+            print(f"  sample {f['sample']} ({f['design']}): {f['reason']}  [{par}]")
+        if len(doc["failed"]) > 20:
+            print(f"  ... {len(doc['failed']) - 20} more in the JSON")
+    print(f"{doc['workers']} worker(s), {doc['batches']} batches: samples {doc['sample_seconds']:.2f} s, total {doc['seconds']:.2f} s")
+
+
+def cmd_robustness(args) -> int:
+    import contextlib
+    import time
+
+    from .distributed import Progress, nominal_drives, robustness
+    from .solver.robustness import DISTRIBUTIONS, expand_tolerances
+
+    t0 = time.perf_counter()
+    design = load_model(args.model)
+    if args.integrator:
+        design = design.with_changes(simulation=design.simulation.__class__(**{**design.simulation.__dict__, "integrator": args.integrator}))
+    tolerances = _parse_tolerances(args.tolerance)
+    expand_tolerances([design], tolerances)  # a bad name is refused before the study
+    designs = tuple(d.strip() for d in args.designs.split(",") if d.strip())
+    if not designs or set(designs) - {"original", "modified"}:
+        raise CliError(f"--designs: original, modified or both; got {args.designs!r}")
+    if args.samples < 1:
+        raise CliError(f"--samples: must be at least 1, got {args.samples}")
+    if args.distribution not in DISTRIBUTIONS:
+        raise CliError(f"--distribution: one of {', '.join(DISTRIBUTIONS)}")
+    if args.batch_size is not None and args.batch_size < 1:
+        raise CliError(f"--batch-size: must be at least 1, got {args.batch_size}")
+    _cluster_args(args)
+    drives = nominal_drives(design, designs)
+    with contextlib.ExitStack() as stack:
+        client = _open_cluster(stack, args)
+        doc, records = robustness(drives, tolerances, samples=args.samples, seed=args.seed, distribution=args.distribution,
+                                  resolve=args.resolve, client=client, batch_size=args.batch_size,
+                                  progress=None if args.quiet else Progress(args.samples))
+    doc["name"] = design.name
+    doc["seconds"] = time.perf_counter() - t0
+    print_robustness(doc, design)
+    if args.json:
+        write_json_atomic(args.json, doc)
+    from .runs import summarize_robustness_run
+
+    settings = {"samples": args.samples, "tolerances": tolerances, "seed": args.seed, "distribution": args.distribution,
+                "designs": list(designs)} | ({"integrator": args.integrator} if args.integrator else {}) | ({"resolve": True} if args.resolve else {})
+    record_run(args, "robustness", lambda: summarize_robustness_run(doc, records), settings)
+    return 0
+
+
+def print_sweep(doc, metrics) -> None:
+    names = [v["name"] for v in doc["vary"]]
+    study = doc["run"] == "study"
+    head = " ".join(f"{n:>12s}" for n in names)
+    cols = [f"{m} {w}" for m in metrics for w in (("orig", "mod", "var%") if study else ("",))]
+    print(f"sweep {doc['name']} ({doc['run']}{'' if study else ', ' + doc['method']}): {len(doc['points'])} points")
+    print(f"  {head} " + " ".join(f"{c.strip():>14s}" for c in cols))
+    for p in doc["points"]:
+        vals = " ".join(f"{p['values'][n]:12.5g}" for n in names)
+        if not p["success"]:
+            print(f"  {vals}  failed: {p['message']}")
+            continue
+        s = p["summary"]
+        cells = []
+        for m in metrics:
+            if study:
+                v = s["variation_pct"].get(m)
+                cells += [f"{s['original'].get(m, float('nan')):14.4g}", f"{s['modified'].get(m, float('nan')):14.4g}",
+                          f"{'-' if v is None else f'{v:+.1f}':>14s}"]
+            else:
+                cells.append(f"{s.get(m, float('nan')):14.4g}")
+        print(f"  {vals} " + " ".join(cells))
+    print(f"{doc['workers']} worker(s): points {doc['point_seconds']:.2f} s, total {doc['seconds']:.2f} s")
+
+
+def plot_sweep(doc, metrics, path) -> None:
+    """The chosen metrics against the first varied name, one curve per value of the others
+    (original and modified for a study, in the same colours everywhere)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from .atomic import atomic_path
+
+    names = [v["name"] for v in doc["vary"]]
+    x_name = names[0]
+    study = doc["run"] == "study"
+    groups = {}
+    for p in doc["points"]:
+        key = tuple((n, p["values"][n]) for n in names[1:])
+        groups.setdefault(key, []).append(p)
+    fig, axes = plt.subplots(len(metrics), 1, figsize=(6.4, 2.6 * len(metrics)), squeeze=False, sharex=True)
+    styles = ["-", "--", ":", "-."]
+    for ax, m in zip(axes[:, 0], metrics, strict=True):
+        for gi, (key, pts) in enumerate(groups.items()):
+            label = ", ".join(f"{n}={v:.4g}" for n, v in key)
+            ok = [p for p in pts if p["success"]]
+            xs = [p["values"][x_name] for p in ok]
+            series = (("original", "C0"), ("modified", "C1")) if study else ((None, "C0"),)
+            for which, colour in series:
+                ys = [(p["summary"][which] if which else p["summary"]).get(m, float("nan")) for p in ok]
+                lab = " ".join(t for t in (which, label) if t)
+                ax.plot(xs, ys, styles[gi % len(styles)], marker="osD^v"[gi % 5], color=colour, label=lab or None)
+        ax.set_ylabel(m + (" [deg]" if "phi" in m else " [N]" if m.endswith("_f") or "_f" in m[-3:] else " [m]"))
+        ax.grid(True, alpha=0.3)
+        if ax.get_legend_handles_labels()[0] and (study or len(groups) > 1):
+            ax.legend(fontsize=7)
+    axes[-1, 0].set_xlabel(x_name)
+    fig.suptitle(f"sweep of {doc['name']} ({doc['run']})", fontsize=9)
+    fig.tight_layout()
+    with atomic_path(path, suffix=".tmp.png") as tmp:
+        fig.savefig(tmp, dpi=110)
+    plt.close(fig)
+
+
+def cmd_sweep(args) -> int:
+    import contextlib
+    import time
+
+    from .distributed import Progress, sweep
+    from .solver.pipeline import METHODS
+    from .solver.robustness import SweepProblem, sweep_grid
+
+    t0 = time.perf_counter()
+    design = load_model(args.model)
+    vary = _parse_vary(args.vary)
+    if args.method not in METHODS:
+        raise CliError(f"--method: one of {', '.join(METHODS)}")
+    metrics = [m.strip() for m in args.metrics.split(",") if m.strip()]
+    if not metrics:
+        raise CliError("--metrics: give at least one metric (e.g. max_e_yt,max_e_eta)")
+    problem = SweepProblem(design=design, points=tuple(sweep_grid(vary)), run=args.run, method=args.method)
+    for i in range(len(problem.points)):
+        problem.design_at(i)  # every point checked before the cluster starts
+    _cluster_args(args)
+    with contextlib.ExitStack() as stack:
+        client = _open_cluster(stack, args)
+        doc = sweep(design, vary, run=args.run, method=args.method, client=client,
+                    progress=None if args.quiet else Progress(len(problem.points), "points"))
+    doc["seconds"] = time.perf_counter() - t0
+    known = set()
+    for p in doc["points"]:
+        if p["success"]:
+            known |= set(p["summary"]["original"] if args.run == "study" else p["summary"])
+    bad = [m for m in metrics if known and m not in known]
+    if bad:
+        raise CliError(f"--metrics: {', '.join(bad)} is not a figure of the run (figures: {', '.join(sorted(known))})")
+    print_sweep(doc, metrics)
+    if args.json:
+        write_json_atomic(args.json, doc)
+    if args.plot:
+        plot_sweep(doc, metrics, args.plot)
+        print(f"plot written to {args.plot}")
+    from .runs import summarize_sweep_run
+
+    settings = {"vary": [list(v) for v in vary], "run": args.run} | ({"method": args.method} if args.method != "causal" else {})
+    record_run(args, "sweep", lambda: summarize_sweep_run(doc), settings)
+    return 0 if any(p["success"] for p in doc["points"]) else EXIT_BAD_INPUT
+
+
+def add_distributed_parsers(sub) -> list:
+    """The ``robustness`` and ``sweep`` subcommands (Dask distributed, SPEC §7)."""
+    rb = sub.add_parser("robustness", help="Monte Carlo robustness of the open-loop drive to the plant's parameters (original and modified)")
+    rb.add_argument("model", help="model file (TOML)")
+    rb.add_argument("--samples", type=int, default=100, help="number of sampled plants (default 100)")
+    rb.add_argument("--tolerance", action="append", metavar="NAME=PCT",
+                    help="relative tolerance of a physical parameter (kx, ka2, ma1, EI, rhoA, m2, alpha, ...) or a group "
+                         "(stiffness, mass, damping), in percent: a standard deviation (normal) or half-width (uniform); repeatable")
+    rb.add_argument("--seed", type=int, default=0)
+    rb.add_argument("--distribution", default="normal", help="normal (default) or uniform")
+    rb.add_argument("--designs", default="original,modified", help="the study's designs to drive: original, modified or both (default)")
+    rb.add_argument("--integrator", choices=("rk4", "exact"), help="override simulation.integrator (nominal and samples)")
+    rb.add_argument("--resolve", action="store_true", help="also re-solve each sample (a perfectly identified plant; about 1 s a sample)")
+    rb.add_argument("--batch-size", type=int, help="samples per task (default: about 8 tasks per worker)")
+    rb.add_argument("--json", metavar="FILE", help="write the results as JSON (SPEC §7)")
+    rb.set_defaults(func=cmd_robustness)
+    sw = sub.add_parser("sweep", help="solve or study the design at each point of a grid of settings or physical parameters")
+    sw.add_argument("model", help="model file (TOML)")
+    sw.add_argument("--vary", action="append", metavar="NAME=LO:HI:N",
+                    help="a setting (reference.frequency_hz or frequency, amplitude, simulation.duration, ...) or a physical "
+                         "parameter (kx, ka2, EI, ...: absolute values) from LO to HI in N points; repeatable (a grid)")
+    sw.add_argument("--run", choices=("solve", "study"), default="solve", help="what runs at each point (default solve)")
+    sw.add_argument("--method", default="causal", help="solve method (causal, periodic, uniform, optimal)")
+    sw.add_argument("--metrics", default="max_e_yt,max_e_eta,rms_e_eta,avg_rms_f", help="figures in the table and the plot")
+    sw.add_argument("--plot", metavar="FILE.png", help="plot the metrics against the first varied name")
+    sw.add_argument("--json", metavar="FILE", help="write the points as JSON (SPEC §7)")
+    sw.set_defaults(func=cmd_sweep)
+    for sp in (rb, sw):
+        g = sp.add_mutually_exclusive_group()
+        g.add_argument("--workers", type=int, help="local cluster of W single-threaded worker processes on 127.0.0.1 (default: the cores; "
+                                                      "0: in this process, without Dask)")
+        g.add_argument("--scheduler", metavar="ADDRESS", help="send the work to a running Dask scheduler (tcp://host:port)")
+        sp.add_argument("--quiet", action="store_true", help="no progress bar on stderr")
+        sp.add_argument("--session", metavar="NAME", help="record this run in session NAME (created if new)")
+        sp.add_argument("--sessions-root", metavar="DIR", default="sessions", help="sessions folder (default: sessions)")
+    return [rb, sw]
+
+
 # ----------------------------------------------------------------------- main
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="workbench", description="Feeder workbench: inverse dynamics and DSM of linear vibratory feeders")
@@ -458,6 +746,7 @@ def build_parser() -> argparse.ArgumentParser:
     rp.add_argument("path", help="the session folder, e.g. sessions/paper-study")
     rp.add_argument("--recompute", action="store_true", help="recompute every run and report each difference beyond tolerance")
     rp.set_defaults(func=cmd_replay)
+    add_distributed_parsers(sub)
     return p
 
 

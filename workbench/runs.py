@@ -14,10 +14,12 @@ import numpy as np
 
 from .reports import dsm_report, solve_report
 
-__all__ = ["execute", "summarize_solve", "summarize_dsm", "summarize_study", "summarize_tradeoff", "RUN_SETTINGS", "DEFAULT_RATIOS"]
+__all__ = ["execute", "summarize_solve", "summarize_dsm", "summarize_study", "summarize_tradeoff", "summarize_robustness_run", "summarize_sweep_run", "RUN_SETTINGS", "DEFAULT_RATIOS"]
 
 RUN_SETTINGS = {"solve": ("integrator", "method"), "dsm": ("max_floor_ratio",), "study": ("methods", "max_floor_ratio"),
                 "tradeoff": ("ratios",)}
+RUN_SETTINGS["robustness"] = ("samples", "tolerances", "seed", "distribution", "designs", "integrator", "resolve")
+RUN_SETTINGS["sweep"] = ("vary", "run", "method")
 DEFAULT_RATIOS = (None, 4.0, 3.0, 2.0, 1.5)  # bounds on the modified design's NMP floor (x the original's)
 
 
@@ -74,6 +76,66 @@ def summarize_tradeoff(design, rows, seconds: float):
     return ("ok" if not bad else "failed"), message, {"tradeoff_s": seconds}, {"name": design.name, "tradeoff": rows}, {}
 
 
+ROBUSTNESS_TIMINGS = ("seconds", "sample_seconds", "workers", "batches")
+
+
+def summarize_robustness_run(doc: dict, records: list):
+    """The session record of a robustness run (``distributed.robustness``): the document
+    without its timings, and per design the figures of every sample (NaN where it failed)
+    beside the sampled relative deviations, for the distributions."""
+    summary = {k: v for k, v in doc.items() if k not in ROBUSTNESS_TIMINGS}
+    timings = {"robustness_s": doc["seconds"], "samples_s": doc["sample_seconds"], "workers": doc["workers"]}
+    names = list(doc["tolerances"])
+    arrays = {"sample": np.array([r["sample"] for r in records]), "parameter_names": np.array(names, dtype=str),
+              "deviations": np.array([[r["deviations"][n] for n in names] for r in records], float).reshape(len(records), len(names))}
+    for which in ("original", "modified"):
+        if which not in doc:
+            continue
+        keys = list(doc[which]["nominal"])
+        arrays[f"{which}_figure_names"] = np.array(keys, dtype=str)
+        arrays[f"{which}_figures"] = np.array([[r["designs"][which]["figures"][k] if r["designs"][which]["ok"] else np.nan for k in keys]
+                                               for r in records], float).reshape(len(records), len(keys))
+    n_failed = len(doc["failed"])
+    message = f"{doc['samples']} samples" + (f", {n_failed} failed sample run(s)" if n_failed else "")
+    return "ok", message, timings, summary, arrays  # failed samples are data (listed in the summary)
+
+
+def summarize_sweep_run(doc: dict):
+    """The session record of a sweep (``distributed.sweep``): the points without their
+    timings, and the grid's values and each point's figures as arrays."""
+    summary = {k: v for k, v in doc.items() if k not in ("seconds", "point_seconds", "workers")}
+    summary["points"] = [{k: v for k, v in p.items() if k != "seconds"} for p in doc["points"]]
+    names = [v["name"] for v in doc["vary"]]
+    arrays = {"vary_names": np.array(names, dtype=str),
+              "values": np.array([[p["values"][n] for n in names] for p in doc["points"]], float),
+              "success": np.array([p["success"] for p in doc["points"]], bool)}
+    bad = [p for p in doc["points"] if not p["success"]]
+    message = f"{len(doc['points'])} points" + (f", {len(bad)} failed" if bad else "")
+    timings = {"sweep_s": doc["seconds"], "points_s": doc["point_seconds"], "workers": doc["workers"]}
+    return ("ok" if len(bad) < len(doc["points"]) else "failed"), message, timings, summary, arrays
+
+
+def _execute_distributed(design, kind: str, settings: dict, callback=None):
+    """A robustness or sweep run, serially in this process (the same batch functions as on a cluster)."""
+    from .distributed import nominal_drives, robustness, sweep
+
+    if kind == "sweep":
+        vary = [(str(n), float(lo), float(hi), int(k)) for n, lo, hi, k in settings["vary"]]
+        return summarize_sweep_run(sweep(design, vary, run=settings.get("run", "solve"), method=settings.get("method", "causal")))
+    t0 = time.perf_counter()
+    if settings.get("integrator"):
+        design = design.with_changes(simulation=replace(design.simulation, integrator=settings["integrator"]))
+    drives = nominal_drives(design, tuple(settings.get("designs", ("original", "modified"))))
+    n = int(settings.get("samples", 100))
+    progress = None if callback is None else (lambda done, failed: callback(done, done / n, float(failed), None))
+    doc, records = robustness(drives, settings["tolerances"], samples=n, seed=int(settings.get("seed", 0)),
+                              distribution=settings.get("distribution", "normal"), resolve=bool(settings.get("resolve", False)),
+                              progress=progress)
+    doc["name"] = design.name
+    doc["seconds"] = time.perf_counter() - t0
+    return summarize_robustness_run(doc, records)
+
+
 def execute(design, kind: str, settings: dict | None = None, callback=None):
     """Run ``kind`` on ``design`` with ``settings``; never raises for a design that is valid.
 
@@ -93,6 +155,8 @@ def _execute(design, kind: str, settings: dict | None = None, callback=None):
     unknown = set(settings) - set(RUN_SETTINGS[kind])
     if unknown:
         raise ValueError(f"{kind} settings: unknown {', '.join(sorted(unknown))}")
+    if kind in ("robustness", "sweep"):
+        return _execute_distributed(design, kind, settings, callback)
     if kind == "solve":
         from .solver.pipeline import solve
 

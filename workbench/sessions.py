@@ -49,7 +49,7 @@ __all__ = [
 
 SCHEMA = 2
 NAME_RE = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._-]{0,63}$")
-RUN_KINDS = ("solve", "dsm", "study", "tradeoff")
+RUN_KINDS = ("solve", "dsm", "study", "tradeoff", "robustness", "sweep")
 
 
 class SessionError(ValueError):

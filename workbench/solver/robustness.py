@@ -153,10 +153,13 @@ def sample_deviations(design: FeederDesign, tolerances: Mapping[str, float], see
 
 
 def perturbed(design: FeederDesign, deviations: Mapping[str, float]) -> tuple[FeederDesign, dict[str, float]]:
-    """The design with each parameter at nominal * (1 + d), and those values."""
+    """The plant with each parameter at nominal * (1 + d), and those values.  The plant
+    carries no DSM variables: their bounds are about changing the nominal design, and would
+    refuse a sampled plant whose parameter lies near one."""
     params = physical_parameters(design)
     values = {n: params[n][0] * (1.0 + d) for n, d in deviations.items()}
-    return with_parameters(design, values), values
+    plant = replace(design, dsm=replace(design.dsm, variables=()))
+    return with_parameters(plant, values), values
 
 
 # ---------------------------------------------------------------------- figures
