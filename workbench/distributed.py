@@ -98,6 +98,10 @@ def cluster(workers: int | None = None, scheduler: str | None = None) -> Iterato
             raise DesignError("workers", "give either --workers (a local cluster) or --scheduler (a running one), not both")
         client = Client(scheduler, timeout="20s")
         try:
+            try:
+                client.wait_for_workers(1, timeout=60)
+            except TimeoutError:
+                raise DesignError("scheduler", f"no worker joined the scheduler at {scheduler} within 60 s") from None
             yield client
         finally:
             client.close()

@@ -82,17 +82,18 @@ ROBUSTNESS_TIMINGS = ("seconds", "sample_seconds", "workers", "batches")
 def summarize_robustness_run(doc: dict, records: list):
     """The session record of a robustness run (``distributed.robustness``): the document
     without its timings, and per design the figures of every sample (NaN where it failed)
-    beside the sampled relative deviations, for the distributions."""
+    beside the sampled relative deviations, for the distributions.  The columns follow the
+    summary: ``deviations`` the order of ``summary["tolerances"]``, ``<design>_figures``
+    that of ``summary[<design>]["nominal"]``."""
     summary = {k: v for k, v in doc.items() if k not in ROBUSTNESS_TIMINGS}
     timings = {"robustness_s": doc["seconds"], "samples_s": doc["sample_seconds"], "workers": doc["workers"]}
     names = list(doc["tolerances"])
-    arrays = {"sample": np.array([r["sample"] for r in records]), "parameter_names": np.array(names, dtype=str),
+    arrays = {"sample": np.array([r["sample"] for r in records]),
               "deviations": np.array([[r["deviations"][n] for n in names] for r in records], float).reshape(len(records), len(names))}
     for which in ("original", "modified"):
         if which not in doc:
             continue
         keys = list(doc[which]["nominal"])
-        arrays[f"{which}_figure_names"] = np.array(keys, dtype=str)
         arrays[f"{which}_figures"] = np.array([[r["designs"][which]["figures"][k] if r["designs"][which]["ok"] else np.nan for k in keys]
                                                for r in records], float).reshape(len(records), len(keys))
     n_failed = len(doc["failed"])
@@ -102,12 +103,11 @@ def summarize_robustness_run(doc: dict, records: list):
 
 def summarize_sweep_run(doc: dict):
     """The session record of a sweep (``distributed.sweep``): the points without their
-    timings, and the grid's values and each point's figures as arrays."""
+    timings, and the grid's values (columns in the order of ``summary["vary"]``) as arrays."""
     summary = {k: v for k, v in doc.items() if k not in ("seconds", "point_seconds", "workers")}
     summary["points"] = [{k: v for k, v in p.items() if k != "seconds"} for p in doc["points"]]
     names = [v["name"] for v in doc["vary"]]
-    arrays = {"vary_names": np.array(names, dtype=str),
-              "values": np.array([[p["values"][n] for n in names] for p in doc["points"]], float),
+    arrays = {"values": np.array([[p["values"][n] for n in names] for p in doc["points"]], float),
               "success": np.array([p["success"] for p in doc["points"]], bool)}
     bad = [p for p in doc["points"] if not p["success"]]
     message = f"{len(doc['points'])} points" + (f", {len(bad)} failed" if bad else "")
