@@ -166,3 +166,14 @@ def test_sweep_of_the_amplitude_scales_a_linear_drive(paper_design):
     bad = SweepProblem(design=paper_design, points=({"simulation.ts": 0.5},), method="periodic")
     with pytest.raises(DesignError, match="simulation.ts"):
         bad.design_at(0)
+
+
+def test_resolve_at_zero_tolerance_is_the_nominal_solve(drives, paper_study):
+    """``resolve`` runs the whole chain on the sampled plant: at zero tolerance, the nominal solve."""
+    one = {"original": drives["original"]}
+    doc, records = robustness(one, {"kx": 0.0}, samples=1, resolve=True)
+    r = records[0]["designs"]["original"]["resolved"]
+    m = paper_study.original.metrics
+    assert r["max_e_yt"] == m.summary["max_e_yt"] and r["rms_y2"] == m.errors["y2"]["rms"]
+    assert r["avg_rms_f"] == m.average_force_rms and r["rms_f2"] == m.forces["f2"]["rms"]
+    assert doc["original"]["resolved"]["succeeded"] == 1

@@ -188,7 +188,7 @@ class OpenLoopDrive:
     ``f`` [K+1 x N_A] sampled every ``ts`` [s] from t = 0, held by ``hold``, integrated by
     ``integrator`` (the nominal verification run's); ``desired[label]`` the desired motion
     over ``t``; ``period`` [s] the reference's; ``nominal`` the nominal run's Table-2
-    figures; ``S_tilde`` its fictitious output map (a warm start for ``resolve``).
+    figures; ``S_tilde`` its fictitious output map (Eq. 8).
     """
 
     name: str
@@ -233,8 +233,8 @@ class RobustnessProblem:
 
     ``drives`` by design name ("original", "modified"); ``tolerances`` the per-parameter
     relative tolerances (``expand_tolerances``); ``resolve``: also re-solve each sample
-    (the whole chain of SPEC §3 on the perturbed plant, warm-started from the nominal
-    redefinition: what a perfectly identified plant would give).
+    (the whole chain of SPEC §3 on the perturbed plant, as the nominal design was solved:
+    what a perfectly identified plant would give the causal method).
     """
 
     drives: Mapping[str, OpenLoopDrive]
@@ -269,7 +269,7 @@ def _sample(problem: RobustnessProblem, i: int) -> dict:
             if problem.resolve:
                 from .pipeline import solve
 
-                res = solve(design, warm_start=drive.S_tilde)
+                res = solve(design)  # from scratch: with zero tolerance it is the nominal solve
                 entry["resolved"] = (table2_figures(res.metrics, design.outputs, forces=True) if res.success
                                      else {"failed": res.message})
         except Exception as exc:  # noqa: BLE001 - a failed sample is data, reported with its parameters
