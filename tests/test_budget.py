@@ -181,3 +181,10 @@ def test_the_worker_path_refuses_too(paper_design):
     with pytest.raises(ModelFileError, match="redefinition.candidates"):
         loads_model(text, "dashboard model")
     assert replace(paper_design) == loads_model(dumps_model(paper_design), "x")
+
+
+def test_a_tradeoff_with_too_many_bounds_is_refused(tmp_path, capsys):
+    model = tmp_path / "m.toml"
+    model.write_text(TEXT)
+    assert main(["tradeoff", str(model), "--ratios", ",".join(["2"] * 500)]) == 2
+    assert "tradeoff.ratios: 500 is more than the 12" in capsys.readouterr().err

@@ -2,6 +2,7 @@
 bombs, names, stale temporary files.  Nothing lost, nothing written or read outside."""
 
 import json
+import re
 import os
 import subprocess
 import sys
@@ -357,3 +358,36 @@ def test_the_dashboard_appends_under_the_lock_and_keeps_unsaved_runs(tmp_path):
         assert [r.summary["i"] for r in load_session(tmp_path / "page").runs] == [1, 2, 3]
     finally:
         ds.close()
+
+
+QUICK = TEXT.replace('coordinates = ["y2", "y4", "xt"]', 'coordinates = ["s1", "s2", "s3"]').replace(
+    'xt = "horizontal"', 'xt = "horizontal"\ns1 = "throw"\ns2 = "throw"\ns3 = "throw"').replace(
+    'mode = "auto"', 'mode = "none"').replace("sigma = 30.0 ", "sigma = 0.0 ").replace("duration = 0.3 ", "duration = 0.05")
+
+
+def test_two_cli_solves_into_one_existing_session_at_once_both_land(tmp_path):
+    """The issue's own case: two `workbench solve MODEL --session X` at once on an existing X."""
+    model = tmp_path / "quick.toml"
+    model.write_text(QUICK)
+    args = [sys.executable, "-m", "workbench", "solve", str(model), "--session", "x", "--sessions-root", str(tmp_path / "s")]
+    assert subprocess.run(args, capture_output=True, env=ENV).returncode == 0
+    procs = [subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=ENV) for _ in range(2)]
+    outs = [p.communicate(timeout=300) for p in procs]
+    assert all(p.returncode == 0 for p in procs), outs
+    ids = sorted(re.search(r"saved as (run-\d+)", o).group(1) for o, _ in outs)
+    s = load_session(tmp_path / "s" / "x")
+    assert ids == ["run-0002", "run-0003"] and [r.id for r in s.runs] == ["run-0001", "run-0002", "run-0003"]
+    assert s.revision == 3 and all(r.arrays["f"].shape[1] == 3 for r in s.runs)
+
+
+def test_stale_recording_temporaries_are_removed_too(sess):
+    root, path = sess
+    (path / "recordings").mkdir()
+    stale = path / "recordings" / ".run-0001.rrd.abcd1234.tmp"
+    stale.write_bytes(b"x")
+    old = time.time() - 2 * S.STALE_TMP_SECONDS
+    os.utime(stale, (old, old))
+    s = load_session(path)
+    s.add_run("dsm", {}, *record(1))
+    s.save(root)
+    assert not stale.exists()

@@ -327,6 +327,9 @@ def cmd_tradeoff(args) -> int:
             ratios.append(None if item in ("none", "") else float(item))
         except ValueError:
             raise CliError(f"--ratios: {item!r} is not a number or 'none'") from None
+    from .solver.budget import check_count
+
+    check_count("tradeoff.ratios", len(ratios))
     rows = floor_tradeoff(design, ratios)  # refuses a bad bound before the first study
     print("floor bound | floor | whole run: e_yt e_yni e_phi [%] | last period: e_yt e_yni e_phi [%] | imposed error RMS (modified) [m]")
     for row in rows:

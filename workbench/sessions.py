@@ -78,7 +78,7 @@ SCHEMA = 2
 NAME_RE = re.compile(r"[A-Za-z0-9][A-Za-z0-9._-]{0,63}")  # always used with fullmatch (``$`` accepts a final newline)
 RUN_ID_RE = re.compile(r"run-[0-9]{4,9}")
 ARRAYS_RE = re.compile(r"runs/[A-Za-z0-9][A-Za-z0-9._-]{0,80}\.npz")
-TMP_RE = re.compile(r"\.(manifest\.json|[A-Za-z0-9][A-Za-z0-9._-]{0,80}\.npz)\.[A-Za-z0-9_]{6,12}\.tmp")
+TMP_RE = re.compile(r"\.(manifest\.json|[A-Za-z0-9][A-Za-z0-9._-]{0,80}\.(npz|rrd))\.[A-Za-z0-9_]{6,12}\.tmp")
 RUN_KINDS = ("solve", "dsm", "study", "tradeoff")
 MAX_MANIFEST_BYTES = 64 * 2**20  # the paper's study: 0.1 MB
 MAX_MANIFEST_DEPTH = 40  # nesting of the manifest's JSON (the deepest summary: about 8)
@@ -398,7 +398,7 @@ def _collect_garbage(path: Path, keep: set) -> None:
 def _clean_stale_tmp(path: Path) -> None:
     """Remove our own temporary files left by a killed save (under the lock, older than a while)."""
     now = time.time()
-    for folder in (path, path / "runs"):
+    for folder in (path, path / "runs", path / "recordings"):
         if folder.is_symlink() or not folder.is_dir():
             continue
         for f in folder.iterdir():

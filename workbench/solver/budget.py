@@ -35,7 +35,7 @@ import numpy as np
 
 from .design import DesignError, FeederDesign
 
-__all__ = ["LIMITS", "RANGES", "MAX_SERIES_BYTES", "MIN_STEPS_PER_PERIOD", "estimate", "check_budget"]
+__all__ = ["LIMITS", "RANGES", "MAX_SERIES_BYTES", "MIN_STEPS_PER_PERIOD", "estimate", "check_budget", "check_count"]
 
 #: largest accepted value of each count setting
 LIMITS = {
@@ -48,6 +48,7 @@ LIMITS = {
     "dsm.homotopy_steps": 1000,
     "dsm.variables": 200,
     "yardsticks.knots": 20000,  # duration / yardsticks.knot_spacing, the optimal method's unknowns per force
+    "tradeoff.ratios": 12,  # studies of one trade-off (each a DSM and four solves)
 }
 MAX_SERIES_BYTES = 4 * 2**30
 SERIES_COPIES = 32
@@ -96,6 +97,12 @@ def estimate(design: FeederDesign) -> dict:
     }
 
 
+def check_count(name: str, value: int) -> None:
+    """Refuse ``value`` above ``LIMITS[name]`` (for counts that come from elsewhere than the design)."""
+    if value > LIMITS[name]:
+        raise DesignError(name, f"{value} is more than the {LIMITS[name]} this tool allows (work grows with it)")
+
+
 def _check_counts(design: FeederDesign) -> None:
     rd, ref, dsm = design.redefinition, design.reference, design.dsm
     counts = {
@@ -110,8 +117,7 @@ def _check_counts(design: FeederDesign) -> None:
     if ref.harmonics_count is not None:
         counts["reference.harmonics.count"] = ref.harmonics_count
     for name, value in counts.items():
-        if value > LIMITS[name]:
-            raise DesignError(name, f"{value} is more than the {LIMITS[name]} this tool allows (work grows with it)")
+        check_count(name, value)
 
 
 def _check_ranges(design: FeederDesign) -> None:
