@@ -188,3 +188,10 @@ def test_a_tradeoff_with_too_many_bounds_is_refused(tmp_path, capsys):
     model.write_text(TEXT)
     assert main(["tradeoff", str(model), "--ratios", ",".join(["2"] * 500)]) == 2
     assert "tradeoff.ratios: 500 is more than the 12" in capsys.readouterr().err
+
+
+def test_a_deeply_nested_model_file_is_a_syntax_error(tmp_path, capsys):
+    model = tmp_path / "deep.toml"
+    model.write_text('name = "x"\ndescription = ' + "[" * 50000 + "]" * 50000 + "\n")
+    assert main(["model", str(model)]) == 2
+    assert "syntax: nested too deeply" in capsys.readouterr().err

@@ -279,6 +279,8 @@ def loads_model(text: str, path: str = "<model>", base: Path | None = None) -> F
     except tomllib.TOMLDecodeError as exc:
         m = re.search(r"line (\d+)", str(exc))
         raise ModelFileError(path, "syntax", str(exc), int(m.group(1)) if m else None) from None
+    except RecursionError:
+        raise ModelFileError(path, "syntax", "nested too deeply") from None
 
     _check_table(doc, "", "", err)
     for t in REQUIRED_TABLES:
