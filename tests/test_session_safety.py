@@ -391,3 +391,23 @@ def test_stale_recording_temporaries_are_removed_too(sess):
     s.add_run("dsm", {}, *record(1))
     s.save(root)
     assert not stale.exists()
+
+
+@pytest.mark.parametrize("how", ["huge-int", "bad-summary"])
+def test_replay_of_a_crafted_manifest_never_gives_a_traceback(sess, how):
+    root, path = sess
+    text = (path / "manifest.json").read_text()
+    if how == "huge-int":
+        text = text.replace('"revision": 1', '"revision": 1' + "0" * 5000)
+    else:
+        doc = json.loads(text)
+        doc["runs"][0]["summary"] = {"errors": {"y2": 3}, "outputs": ["y2"]}
+        doc["runs"].append(dict(doc["runs"][0], id="run-0002", kind="study", summary={"dsm": []}, arrays=None, array_shapes={}))
+        text = json.dumps(doc)
+    (path / "manifest.json").write_text(text)
+    r = subprocess.run([sys.executable, "-m", "workbench", "replay", str(path)], capture_output=True, text=True, env=ENV)
+    assert "Traceback" not in r.stderr
+    if how == "huge-int":
+        assert r.returncode == 2 and "corrupt" in r.stderr and len(r.stderr.strip().splitlines()) == 1
+    else:
+        assert r.returncode == 0 and r.stdout.count("saved summary incomplete") == 2

@@ -76,6 +76,20 @@ def cmd_sessions(args) -> int:
     return 0
 
 
+def _print_saved_summary(r) -> None:
+    """A run's saved figures; a summary missing what it should hold says so (one line)."""
+    doc = r.summary
+    try:
+        if r.kind == "solve" and "errors" in doc:
+            print("  imposed RMS: " + ", ".join(f"{o} {doc['errors'][o]['rms']:.4g}" for o in doc["outputs"]))
+        if r.kind in ("dsm", "study"):
+            print(f"  DSM cost {doc['dsm']['cost_initial']:.6g} -> {doc['dsm']['cost_final']:.6g}")
+        if r.kind == "study" and doc.get("table2"):
+            print_table2(doc["table2"])
+    except (KeyError, TypeError, ValueError, IndexError, AttributeError) as exc:
+        print(f"  saved summary incomplete ({type(exc).__name__}: {exc})")
+
+
 def cmd_replay(args) -> int:
     from .sessions import load_session, replay
 
@@ -85,13 +99,7 @@ def cmd_replay(args) -> int:
     for entry in replay(s, recompute=args.recompute):
         r = entry["run"]
         print(f"{r.id} {r.kind} [{r.status}] {r.message}")
-        doc = r.summary
-        if r.kind == "solve" and "errors" in doc:
-            print("  imposed RMS: " + ", ".join(f"{o} {doc['errors'][o]['rms']:.4g}" for o in doc["outputs"]))
-        if r.kind in ("dsm", "study"):
-            print(f"  DSM cost {doc['dsm']['cost_initial']:.6g} -> {doc['dsm']['cost_final']:.6g}")
-        if r.kind == "study" and doc.get("table2"):
-            print_table2(doc["table2"])
+        _print_saved_summary(r)
         if entry["differences"] is not None:
             if entry["differences"]:
                 failed += 1

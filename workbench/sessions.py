@@ -448,6 +448,8 @@ def _read_manifest(path: Path) -> dict:
         raise SessionError(f"{where}: manifest.json is corrupt or truncated (line {exc.lineno}: {exc.msg})") from None
     except RecursionError:
         raise SessionError(f"{where}: manifest.json is nested deeper than {MAX_MANIFEST_DEPTH} levels; refused") from None
+    except ValueError as exc:  # e.g. an integer of more digits than Python converts
+        raise SessionError(f"{where}: manifest.json is corrupt ({str(exc).splitlines()[0][:120]})") from None
     if not isinstance(doc, dict):
         raise SessionError(f"{where}: manifest.json is not a JSON object")
     if _depth(doc) > MAX_MANIFEST_DEPTH:
