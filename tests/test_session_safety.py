@@ -411,3 +411,12 @@ def test_replay_of_a_crafted_manifest_never_gives_a_traceback(sess, how):
         assert r.returncode == 2 and "corrupt" in r.stderr and len(r.stderr.strip().splitlines()) == 1
     else:
         assert r.returncode == 0 and r.stdout.count("saved summary incomplete") == 2
+
+
+def test_an_export_into_the_session_itself_is_refused(sess):
+    root, path = sess
+    with pytest.raises(SessionError, match="inside the session"):
+        S.export_session(root, "s1", path / "self.zip")
+    with pytest.raises(SessionError, match="inside the session"):
+        S.export_session(root, "s1", path / "runs" / "deeper" / "self.zip")
+    assert sorted(p.name for p in path.rglob("*")) == ["manifest.json", "run-0001.npz", "runs"]

@@ -595,12 +595,19 @@ def delete_session(root, name: str) -> None:
 
 
 def export_session(root, name: str, dest) -> Path:
-    """Copy a session into a zip archive at ``dest`` (written atomically)."""
-    path = session_path(root, name)
+    """Copy a session into a zip archive at ``dest`` (written atomically), under its lock so
+    that no save or clean-up changes it meanwhile."""
+    with session_lock(root, name) as path:
+        return _export_locked(path, name, dest)
+
+
+def _export_locked(path: Path, name: str, dest) -> Path:
     load_session(path)  # refuse to export a corrupt session
     dest = Path(dest)
     if dest.suffix != ".zip":
         dest = dest.with_suffix(".zip")
+    if _inside(path, dest):
+        raise SessionError(f"sessions export: the archive {dest} would be inside the session it zips; write it elsewhere")
     dest.parent.mkdir(parents=True, exist_ok=True)
     with atomic_path(dest) as tmp, zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as zf:
         # regular files only, walked without following links: a link's target is never zipped
