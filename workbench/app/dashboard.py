@@ -456,7 +456,12 @@ def serve(model_path, sessions_root="sessions", port=5006, address="127.0.0.1", 
     auth = {}
     if password is not None:
         auth = {"basic_auth": password, "cookie_secret": secrets.token_urlsafe(32)}
-        origins += [f"{socket.gethostname()}:{port}", f"{socket.getfqdn()}:{port}"]
+        hosts = {socket.gethostname(), socket.getfqdn()}
+        try:
+            hosts.update(socket.gethostbyname_ex(socket.gethostname())[2])
+        except OSError:
+            pass
+        origins += [f"{h}:{port}" for h in sorted(hosts)]  # the page reached by this machine's name or address
     print(f"feeder workbench at http://{address}:{port}", flush=True)
     pn.serve({"/": create_app(model_path, sessions_root)}, port=port, address=address, websocket_origin=origins, show=show,
              title="Feeder workbench", threaded=False, **auth)
