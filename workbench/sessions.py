@@ -78,7 +78,7 @@ SCHEMA = 2
 NAME_RE = re.compile(r"[A-Za-z0-9][A-Za-z0-9._-]{0,63}")  # always used with fullmatch (``$`` accepts a final newline)
 RUN_ID_RE = re.compile(r"run-[0-9]{4,9}")
 ARRAYS_RE = re.compile(r"runs/[A-Za-z0-9][A-Za-z0-9._-]{0,80}\.npz")
-TMP_RE = re.compile(r"\.(manifest\.json|[A-Za-z0-9][A-Za-z0-9._-]{0,80}\.npz)\.[A-Za-z0-9_]{6,12}\.tmp")
+TMP_RE = re.compile(r"\.(manifest\.json|[A-Za-z0-9][A-Za-z0-9._-]{0,80}\.(npz|rrd))\.[A-Za-z0-9_]{6,12}\.tmp")
 RUN_KINDS = ("solve", "dsm", "study", "tradeoff", "robustness", "sweep")
 MAX_MANIFEST_BYTES = 64 * 2**20  # the paper's study: 0.1 MB
 MAX_MANIFEST_DEPTH = 40  # nesting of the manifest's JSON (the deepest summary: about 8)
@@ -398,7 +398,7 @@ def _collect_garbage(path: Path, keep: set) -> None:
 def _clean_stale_tmp(path: Path) -> None:
     """Remove our own temporary files left by a killed save (under the lock, older than a while)."""
     now = time.time()
-    for folder in (path, path / "runs"):
+    for folder in (path, path / "runs", path / "recordings"):
         if folder.is_symlink() or not folder.is_dir():
             continue
         for f in folder.iterdir():
@@ -448,6 +448,8 @@ def _read_manifest(path: Path) -> dict:
         raise SessionError(f"{where}: manifest.json is corrupt or truncated (line {exc.lineno}: {exc.msg})") from None
     except RecursionError:
         raise SessionError(f"{where}: manifest.json is nested deeper than {MAX_MANIFEST_DEPTH} levels; refused") from None
+    except ValueError as exc:  # e.g. an integer of more digits than Python converts
+        raise SessionError(f"{where}: manifest.json is corrupt ({str(exc).splitlines()[0][:120]})") from None
     if not isinstance(doc, dict):
         raise SessionError(f"{where}: manifest.json is not a JSON object")
     if _depth(doc) > MAX_MANIFEST_DEPTH:
@@ -593,12 +595,19 @@ def delete_session(root, name: str) -> None:
 
 
 def export_session(root, name: str, dest) -> Path:
-    """Copy a session into a zip archive at ``dest`` (written atomically)."""
-    path = session_path(root, name)
+    """Copy a session into a zip archive at ``dest`` (written atomically), under its lock so
+    that no save or clean-up changes it meanwhile."""
+    with session_lock(root, name) as path:
+        return _export_locked(path, name, dest)
+
+
+def _export_locked(path: Path, name: str, dest) -> Path:
     load_session(path)  # refuse to export a corrupt session
     dest = Path(dest)
     if dest.suffix != ".zip":
         dest = dest.with_suffix(".zip")
+    if _inside(path, dest):
+        raise SessionError(f"sessions export: the archive {dest} would be inside the session it zips; write it elsewhere")
     dest.parent.mkdir(parents=True, exist_ok=True)
     with atomic_path(dest) as tmp, zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as zf:
         # regular files only, walked without following links: a link's target is never zipped
