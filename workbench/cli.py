@@ -285,10 +285,15 @@ def _floor_setting(args) -> dict:
 def print_table2(rows) -> None:
     print("Table 2: original against modified (m, deg, N)")
     print(f"  {'':28s} {'original':>10s} {'modified':>10s} {'var %':>7s}   {'paper orig':>10s} {'paper mod':>10s} {'var %':>7s}")
+    by_key = {r["key"]: r for r in rows}
     for r in rows:
         pv = "" if r["paper_variation_pct"] is None else f"{r['paper_variation_pct']:+7.1f}"
         v = "" if r["variation_pct"] is None else f"{r['variation_pct']:+7.1f}"
-        print(f"  {r['label']:28s} {r['original']:10.3g} {r['modified']:10.3g} {v:>7s}   {_g(r['paper_original']):>10s} {_g(r['paper_modified']):>10s} {pv:>7s}")
+        # the running feeder beside the whole run, so a start-up transient is not read as a design gain
+        last = by_key.get(f"last_{r['key']}")
+        steady = "" if last is None or last["variation_pct"] is None else (
+            f"   last period {last['original']:.3g} -> {last['modified']:.3g} ({last['variation_pct']:+.1f} %)")
+        print(f"  {r['label']:28s} {r['original']:10.3g} {r['modified']:10.3g} {v:>7s}   {_g(r['paper_original']):>10s} {_g(r['paper_modified']):>10s} {pv:>7s}{steady}")
 
 
 def cmd_study(args) -> int:
@@ -304,6 +309,8 @@ def cmd_study(args) -> int:
     print_table1(doc)
     for which, res in (("original", st.original), ("modified", st.modified)):
         print(f"{which}: {res.message}")
+    if st.selection:
+        print(f"DSM candidates: {st.selection['message']}")
     if st.success:
         print_table2(st.table2)
     for m, rows in (st.tables or {}).items():

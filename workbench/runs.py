@@ -53,6 +53,7 @@ def summarize_study(design, st):
     summary["modified"] = solve_report(st.modified)
     summary["table2"] = st.table2
     summary["distance_to_limit"] = st.distance
+    summary["selection"] = st.selection
     for m, (o, mo) in (st.others or {}).items():
         summary[f"{m}_original"] = solve_report(o)
         summary[f"{m}_modified"] = solve_report(mo)

@@ -210,21 +210,37 @@ def dsm_problem(design: FeederDesign, n_harmonics: int | None = None) -> DSMProb
     )
 
 
-def uniformity_residual(prob: DSMProblem, p) -> float:
+def uniformity_residual(prob: DSMProblem, p, grad: bool = False):
     """sum_k Omega_k min_f sum_d w_d |(P_k(p)^-1 B f)_d - z_d,k^des|^2: what the best-uniformity
-    forces (damped model, s = j k w_F) leave at each harmonic, for the modified design."""
+    forces (damped model, s = j k w_F) leave at each harmonic, for the modified design.
+
+    With ``grad`` also its gradient in p: by the envelope theorem (f optimal) dJ_k/dp_j =
+    -2 Re(y^H dP_j x), x = P^-1 B f, y = P^-H S_d^T (w_d r), dP_j = (1 + j w beta) dK_j +
+    (j w alpha - w^2) dM_j.
+    """
     M = prob.M0 + np.tensordot(p, prob.dM, axes=1)
     K = prob.K0 + np.tensordot(p, prob.dK, axes=1)
     total = 0.0
+    g = np.zeros(len(p))
     sw = np.sqrt(prob.interest_weights)
+    idx = prob.interest_idx
     for k, w in enumerate(prob.w):
         P = (1 + 1j * w * prob.beta) * K + (1j * w * prob.alpha - w * w) * M
-        H = np.linalg.solve(P, prob.B)[prob.interest_idx] * sw[:, None]
+        PB = np.linalg.solve(P, prob.B)
+        H = PB[idx] * sw[:, None]
         b = prob.zs_signed[k] * sw
         f, *_ = np.linalg.lstsq(H, b.astype(complex), rcond=None)
         r = H @ f - b
         total += prob.Omega[k] * float(np.vdot(r, r).real)
-    return total
+        if grad:
+            x = PB @ f
+            rhs = np.zeros(P.shape[0], complex)
+            rhs[idx] = sw * r
+            y = np.linalg.solve(P.conj().T, rhs)
+            yK = np.einsum("i,jik,k->j", y.conj(), prob.dK, x)
+            yM = np.einsum("i,jik,k->j", y.conj(), prob.dM, x)
+            g += prob.Omega[k] * -2.0 * np.real((1 + 1j * w * prob.beta) * yK + (1j * w * prob.alpha - w * w) * yM)
+    return (total, g) if grad else total
 
 
 @dataclass(frozen=True)
@@ -293,7 +309,14 @@ def _uniformity_cost(prob: DSMProblem, eq21_cost_at_zero: float):
     equal to Eq. 21's residual term at p = 0 (so Omega and Lambda keep their meaning)."""
     u0 = uniformity_residual(prob, np.zeros(prob.n_p))
     s_u = eq21_cost_at_zero / u0 if u0 > 0 else 1.0
-    return lambda p: s_u * uniformity_residual(prob, p) + float(np.sum((prob.Lambda * p) ** 2))
+
+    def cost(p, grad=False):
+        reg = float(np.sum((prob.Lambda * p) ** 2))
+        if not grad:
+            return s_u * uniformity_residual(prob, p) + reg
+        u, gu = uniformity_residual(prob, p, grad=True)
+        return s_u * u + reg, s_u * gu + 2.0 * prob.Lambda**2 * p
+    return cost
 
 
 def structural_modification(design: FeederDesign, *, steps: int | None = None, callback=None, max_nfev: int | None = None) -> DSMResult:
@@ -561,12 +584,13 @@ def uniformity_modification(design: FeederDesign, eq21: DSMResult) -> DSMResult:
     ucost = _uniformity_cost(prob, eq21.cost_initial)
 
     def cost(y):
-        return ucost(y * span)
+        c, g = ucost(y * span, grad=True)
+        return c, g * span
 
     bounds = list(zip(prob.lower / span, prob.upper / span, strict=True))
     best = None
     for start in (eq21.p, zero):
-        r = minimize(cost, np.clip(start / span, prob.lower / span, prob.upper / span), method="L-BFGS-B", bounds=bounds)
+        r = minimize(cost, np.clip(start / span, prob.lower / span, prob.upper / span), jac=True, method="L-BFGS-B", bounds=bounds)
         if best is None or r.fun < best.fun:
             best = r
     p = np.clip(best.x * span, prob.lower, prob.upper)

@@ -13,6 +13,7 @@ import os
 import time
 from dataclasses import dataclass
 
+import numpy as np
 from threadpoolctl import threadpool_limits
 
 from .assembly import assemble
@@ -21,7 +22,7 @@ from .dsm import DSMResult, structural_modification
 from .metrics import variation
 from .pipeline import METHODS, SolveResult, solve, steady_state_figures
 from .reference import Reference
-from .yardsticks import best_uniformity_forces, harmonics_for_tolerance
+from .yardsticks import best_uniformity_forces, harmonics_for_tolerance, periodic_inverse_forces
 
 __all__ = ["StudyResult", "floor_tradeoff", "run_study", "table1", "table2", "PAPER_TABLE2"]
 
@@ -61,7 +62,9 @@ class StudyResult:
     ``tables[method]`` their Table-2 rows (the same rows as the causal ``table2``);
     ``distance`` the "distance to the limit" rows: for every method and design the
     steady-state non-uniformity over the coordinates of interest against the best-uniformity
-    forces' (the limit the mechanics leave to any forces).
+    forces' (the limit the mechanics leave to any forces).  ``selection`` how the modified
+    design was chosen among the DSM's candidates (``select_modification``) and whether the
+    causal chain confirms it.
     """
 
     dsm: DSMResult
@@ -74,6 +77,7 @@ class StudyResult:
     others: dict = None
     distance: list = None
     tables: dict = None
+    selection: dict = None
 
     @property
     def success(self) -> bool:
@@ -172,6 +176,60 @@ def limit_nonuniformity(design: FeederDesign) -> float:
     return steady_state_figures(system, design, hf.orders, hf.z)["nonuniformity_rms"]
 
 
+def periodic_nonuniformity(design: FeederDesign) -> float:
+    """Steady-state non-uniformity [m] of the exact periodic inverse: what the causal chain
+    settles on when its imposed outputs track (the measure that ranks DSM candidates)."""
+    system = assemble(design)
+    K = harmonics_for_tolerance(Reference(design.reference), design.yardsticks.tolerance)
+    hf = periodic_inverse_forces(system, design, K)
+    return steady_state_figures(system, design, hf.orders, hf.z)["nonuniformity_rms"]
+
+
+def select_modification(design: FeederDesign, *, callback=None) -> tuple[DSMResult, dict]:
+    """The DSM's candidates, measured by the steady uniformity they give, the best one kept.
+
+    Eq. 21 is a proxy: it sees the undamped harmonic residuals, not the tray's motion, and
+    on a feeder other than the paper's its optimum can leave the tray less uniform.  So the
+    study tries the objectives it has (the model's own, then the other of "eq21" and
+    "uniformity"), measures each candidate and the original by the steady non-uniformity of
+    the exact periodic inverse (``periodic_nonuniformity``; beside it the best-uniformity
+    limit, ``limit_nonuniformity``) and keeps the best.  If none beats the original, the
+    original is kept (p = 0) and the record says so.
+    """
+    from dataclasses import replace
+
+    from .dsm import _modified
+
+    own = design.dsm.objective
+    objectives = (own, *[o for o in ("eq21", "uniformity") if o != own])
+    base_measure, base_limit = periodic_nonuniformity(design), limit_nonuniformity(design)
+    candidates, results = [], []
+    for i, obj in enumerate(objectives):
+        d = design if obj == own else replace(design, dsm=replace(design.dsm, objective=obj))
+        res = structural_modification(d, callback=callback if i == 0 else None)
+        results.append(res)
+        candidates.append({"objective": obj, "nonuniformity_rms": periodic_nonuniformity(res.design),
+                           "limit": limit_nonuniformity(res.design), "cost_final": res.cost_final, "converged": res.converged})
+    best = min(range(len(candidates)), key=lambda k: candidates[k]["nonuniformity_rms"])
+    gain = 100.0 * (candidates[best]["nonuniformity_rms"] / base_measure - 1.0)
+    record = {"measure": "steady non-uniformity RMS of the exact periodic inverse [m]", "original": base_measure,
+              "original_limit": base_limit, "candidates": candidates, "winner": candidates[best]["objective"],
+              "variation_pct": gain, "kept_original": False}
+    chosen = results[best]
+    if candidates[best]["nonuniformity_rms"] >= base_measure:
+        zero = np.zeros(len(chosen.p))
+        chosen = replace(chosen, p=zero, cost_final=chosen.cost_initial, active={}, **_modified(design, zero),
+                         message="no DSM candidate makes the tray more uniform than the original: the original is kept")
+        record.update(winner="original", variation_pct=0.0, kept_original=True)
+        record["message"] = (f"no candidate beats the original ({base_measure:.4g} m; best {candidates[best]['objective']} "
+                             f"{candidates[best]['nonuniformity_rms']:.4g} m): the original design is kept")
+    else:
+        others = ", ".join(f"{c['objective']} {c['nonuniformity_rms']:.4g} m" for c in candidates)
+        record["message"] = (f"{candidates[best]['objective']} wins: steady non-uniformity {base_measure:.4g} -> "
+                             f"{candidates[best]['nonuniformity_rms']:.4g} m ({gain:+.1f} %; candidates: {others})")
+    return chosen, record
+
+
 def distance_rows(results: dict, limits: dict) -> list:
     """Each method's steady non-uniformity and non-imposed errors against the limit."""
     rows = []
@@ -260,7 +318,7 @@ def run_study(design: FeederDesign, *, callback=None, methods=("causal",), paral
     if bad:
         raise DesignError("study.methods", f"unknown method(s) {', '.join(sorted(bad))}: use {', '.join(METHODS)}")
     t0 = time.perf_counter()
-    dsm = structural_modification(design, callback=callback)
+    dsm, selection = select_modification(design, callback=callback)
     # two processes each with a multithreaded BLAS on two cores spin against each other
     # (measured: the study took 21.6 s instead of 1.1 s); these matrices gain nothing from
     # it, and one BLAS setting keeps the parallel and the sequential numbers the same
@@ -279,8 +337,17 @@ def run_study(design: FeederDesign, *, callback=None, methods=("causal",), paral
     tables = {m: table2(o, mo, paper=paper) for m, (o, mo) in others.items() if o.success and mo.success}
     limits = {"original": limit_o, "modified": limit_m}
     distance = distance_rows({"causal": (original, modified), **others}, limits)
+    # the run's own check: the causal chain's steady non-uniformity, modified against original
+    if original.success and modified.success:
+        o, m = original.steady["nonuniformity_rms"], modified.steady["nonuniformity_rms"]
+        selection["causal_steady"] = {"original": o, "modified": m, "variation_pct": 100.0 * (m / o - 1.0)}
+        selection["worse"] = bool(m > o * (1 + 1e-9))
+        if selection["worse"]:
+            selection["message"] += (f"; WARNING: with the causal chain the modified design is less uniform in steady state "
+                                     f"({o:.4g} -> {m:.4g} m)")
     return StudyResult(dsm=dsm, original=original, modified=modified, table1=t1, table2=t2, seconds=time.perf_counter() - t0,
-                       methods=tuple(dict.fromkeys(("causal", *methods))), others=others, distance=distance, tables=tables)
+                       methods=tuple(dict.fromkeys(("causal", *methods))), others=others, distance=distance, tables=tables,
+                       selection=selection)
 
 
 TRADEOFF_KEYS = ("max_e_yt", "max_e_yni", "max_e_phi", "last_max_e_yt", "last_max_e_yni", "last_max_e_phi",
