@@ -16,6 +16,7 @@ from pathlib import Path
 
 from .solver.design import (
     Actuator,
+    ConveyingSettings,
     Beam,
     Damping,
     DesignError,
@@ -94,6 +95,9 @@ SCHEMA = {
     "yardsticks": {"tolerance": (NUM, False), "ramp_periods": (NUM, False), "force_penalty": (NUM, False),
                    "force_rms_bound": (NUM, False), "rotation_length": (NUM, False), "knot_spacing": (NUM, False),
                    "optimal_force_weight": (NUM, False), "output_tolerances": (list, False), "force_bound": (NUM, False)},
+    "conveying": {"enabled": (bool, False), "mu_s": (NUM, False), "mu_k": (NUM, False), "inclination_deg": (NUM, False),
+                  "restitution": (NUM, False), "gravity": (NUM, False), "nodes": (list, False), "steady_periods": (int, False),
+                  "direction": (str, False), "event_tolerance": (NUM, False), "velocity_tolerance": (NUM, False)},
     "dsm.variables": {
         "name": (str, True),
         "kind": (str, True),
@@ -104,7 +108,8 @@ SCHEMA = {
         "paper": (NUM, False),
     },
 }
-TOP_TABLES = {"beam", "supports", "actuators", "nodal_masses", "damping", "outputs", "interest", "reference", "redefinition", "simulation", "dsm", "yardsticks"}
+TOP_TABLES = {"beam", "supports", "actuators", "nodal_masses", "damping", "outputs", "interest", "reference", "redefinition", "simulation", "dsm", "yardsticks",
+              "conveying"}
 REQUIRED_TABLES = {"beam", "supports", "actuators", "damping", "outputs"}
 
 
@@ -250,7 +255,8 @@ def loads_model(text: str, path: str = "<model>", base: Path | None = None) -> F
     for t in REQUIRED_TABLES:
         if t not in doc:
             err(t, "missing required table")
-    for key in ("beam", "nodal_masses", "damping", "outputs", "interest", "reference", "redefinition", "simulation", "dsm", "yardsticks"):
+    for key in ("beam", "nodal_masses", "damping", "outputs", "interest", "reference", "redefinition", "simulation", "dsm", "yardsticks",
+                "conveying"):
         if key in doc:
             if not isinstance(doc[key], dict):
                 err(key, "expected a table")
@@ -359,6 +365,7 @@ def _build(doc: dict, base: Path | None, err) -> FeederDesign:
     variables = tuple(DesignVariable(**v) for v in dsm.get("variables", []))
     dsm_settings = DSMSettings(variables=variables, **dkw)
     yardsticks = YardstickSettings(**doc.get("yardsticks", {}))
+    conveying = _conveying_settings(doc.get("conveying", {}), err)
     return FeederDesign(
         name=doc["name"],
         description=doc.get("description", ""),
@@ -374,7 +381,16 @@ def _build(doc: dict, base: Path | None, err) -> FeederDesign:
         simulation=simulation,
         dsm=dsm_settings,
         yardsticks=yardsticks,
+        conveying=conveying,
     )
+
+
+def _conveying_settings(table: dict, err) -> ConveyingSettings:
+    """The [conveying] table (the parts on the tray, ``solver/conveying.py``)."""
+    kw = dict(table)
+    if "nodes" in kw:
+        kw["nodes"] = _number_list(kw["nodes"], "conveying.nodes", err, kind=int)
+    return ConveyingSettings(**kw)
 
 
 def _strings(value, name, err):
@@ -474,6 +490,7 @@ def dumps_model(design: FeederDesign, samples_file: str | None = None) -> str:
             lines.append(f"{key} = {_toml_value(float(v))}")
     if ys.output_tolerances is not None:
         lines.append(f"output_tolerances = {_toml_value([float(v) for v in ys.output_tolerances])}")
+    lines += _conveying_lines(design.conveying)
     ds = design.dsm
     lines += ["", "[dsm]", f"omega = {_toml_value([float(w) for w in ds.omega])}", f"unassigned_bound = {_toml_value(float(ds.unassigned_bound))}",
               f"homotopy_steps = {ds.homotopy_steps}", f"objective = {_toml_value(ds.objective)}",
@@ -488,6 +505,15 @@ def dumps_model(design: FeederDesign, samples_file: str | None = None) -> str:
         if v.paper is not None:
             lines.append(f"paper = {_toml_value(float(v.paper))}")
     return "\n".join(lines) + "\n"
+
+
+def _conveying_lines(c: ConveyingSettings) -> list[str]:
+    """The [conveying] table of ``dumps_model``."""
+    return ["", "[conveying]", f"enabled = {_toml_value(c.enabled)}", f"mu_s = {_toml_value(float(c.mu_s))}",
+            f"mu_k = {_toml_value(float(c.mu_k))}", f"inclination_deg = {_toml_value(float(c.inclination_deg))}",
+            f"restitution = {_toml_value(float(c.restitution))}", f"gravity = {_toml_value(float(c.gravity))}",
+            f"nodes = {_toml_value(list(c.nodes))}", f"steady_periods = {c.steady_periods}", f"direction = {_toml_value(c.direction)}",
+            f"event_tolerance = {_toml_value(float(c.event_tolerance))}", f"velocity_tolerance = {_toml_value(float(c.velocity_tolerance))}"]
 
 
 def samples_csv(design: FeederDesign) -> str:

@@ -22,6 +22,7 @@ from dataclasses import dataclass, field, replace
 __all__ = [
     "Actuator",
     "Beam",
+    "ConveyingSettings",
     "DSMSettings",
     "Damping",
     "DesignError",
@@ -455,6 +456,60 @@ class YardstickSettings:
 
 
 @dataclass(frozen=True)
+class ConveyingSettings:
+    """The conveyed parts (``conveying.py``): a point part on the tray surface at each node.
+
+    ``mu_s``, ``mu_k``: static and kinetic Coulomb friction coefficients (mu_k <= mu_s);
+    ``inclination_deg`` [deg]: the track's inclination, positive uphill in the conveying
+    direction; ``restitution``: the share of the normal relative velocity a landing part
+    keeps (0: it stays on the tray); ``gravity`` [m/s^2]; ``nodes``: the tray nodes
+    (1-based) that carry a part (empty: every node); ``steady_periods``: the last so many
+    reference periods of the run are the steady state the figures are taken over;
+    ``direction``: the conveying direction along the tray, ``"throw"`` (the horizontal sense
+    of the throw when the tray rises, from the reference's desired motion), ``"+x"`` or
+    ``"-x"``; ``event_tolerance`` [s]: how closely phase changes are located between samples;
+    ``velocity_tolerance`` [m/s]: a relative velocity below it counts as zero (a rebound
+    that small ends the bouncing); ``enabled``: compute the figures with every run.
+    """
+
+    enabled: bool = True
+    mu_s: float = 0.3
+    mu_k: float = 0.3
+    inclination_deg: float = 0.0
+    restitution: float = 0.0
+    gravity: float = 9.80665
+    nodes: tuple[int, ...] = ()
+    steady_periods: int = 3
+    direction: str = "throw"
+    event_tolerance: float = 1e-8
+    velocity_tolerance: float = 1e-6
+
+    def __post_init__(self):
+        if not isinstance(self.enabled, bool):
+            raise DesignError("conveying.enabled", f"expected true or false, got {self.enabled!r}")
+        ms = _finite("conveying.mu_s", self.mu_s, nonnegative=True)
+        mk = _finite("conveying.mu_k", self.mu_k, nonnegative=True)
+        if mk > ms:
+            raise DesignError("conveying.mu_k", f"the kinetic coefficient must not exceed the static one ({ms:g}), got {mk:g}")
+        inc = _finite("conveying.inclination_deg", self.inclination_deg)
+        if not -90.0 < inc < 90.0:
+            raise DesignError("conveying.inclination_deg", f"must lie strictly between -90 and 90, got {inc:g}")
+        e = _finite("conveying.restitution", self.restitution, nonnegative=True)
+        if e >= 1.0:
+            raise DesignError("conveying.restitution", f"must be below 1, got {e:g}")
+        _finite("conveying.gravity", self.gravity, positive=True)
+        if isinstance(self.nodes, (str, bytes)) or not hasattr(self.nodes, "__iter__"):
+            raise DesignError("conveying.nodes", f"expected a list of node numbers, got {self.nodes!r}")
+        object.__setattr__(self, "nodes", tuple(_integer(f"conveying.nodes[{i}]", n, minimum=1) for i, n in enumerate(self.nodes)))
+        if len(set(self.nodes)) != len(self.nodes):
+            raise DesignError("conveying.nodes", "a node is listed twice")
+        _integer("conveying.steady_periods", self.steady_periods, minimum=1)
+        _choice("conveying.direction", self.direction, ("throw", "+x", "-x"))
+        _finite("conveying.event_tolerance", self.event_tolerance, positive=True)
+        _finite("conveying.velocity_tolerance", self.velocity_tolerance, positive=True)
+
+
+@dataclass(frozen=True)
 class FeederDesign:
     """A whole feeder: mechanics, outputs, coordinates of interest and settings."""
 
@@ -472,6 +527,7 @@ class FeederDesign:
     dsm: DSMSettings = field(default_factory=DSMSettings)
     yardsticks: YardstickSettings = field(default_factory=YardstickSettings)
     description: str = ""
+    conveying: ConveyingSettings = field(default_factory=ConveyingSettings)
 
     def __post_init__(self):
         nodes = self.beam.nodes
@@ -527,6 +583,17 @@ class FeederDesign:
             raise DesignError("yardsticks.output_tolerances", f"needs one value per imposed output ({len(self.outputs)}), got {len(tols)}")
         for v in self.dsm.variables:
             self._check_variable(v)
+        self._check_conveying()
+
+    def _check_conveying(self) -> None:
+        """The conveying settings against the tray and the run (``ConveyingSettings``)."""
+        for i, n in enumerate(self.conveying.nodes):
+            if n > self.beam.nodes:
+                raise DesignError(f"conveying.nodes[{i}]", f"node {n} does not exist (the tray has {self.beam.nodes} nodes)")
+        window = self.conveying.steady_periods / self.reference.frequency_hz
+        if self.conveying.enabled and window > self.simulation.duration + 1e-12:
+            raise DesignError("conveying.steady_periods", f"{self.conveying.steady_periods} periods ({window:.4g} s) are longer "
+                              f"than the simulated run ({self.simulation.duration:.4g} s)")
 
     def _check_variable(self, v: DesignVariable) -> None:
         p = f"dsm.variables.{v.name}.target"

@@ -1,0 +1,473 @@
+"""What the parts do: a point part on the tray surface at each node (conveying speed).
+
+The paper's aim is uniform conveying along the tray; this module turns a computed tray motion
+into what a feeder engineer judges a drive by: how fast the parts travel, whether they hop,
+and whether they travel at the same speed all along the tray.
+
+Model
+-----
+At each node of interest a point part of mass m sits on the tray surface and is driven by
+that node's motion: the axially rigid tray's horizontal coordinate x_t, the node's vertical
+displacement y_i and its rotation phi_i (the local slope).  The feeder frame is inclined by
+the track inclination beta (positive uphill in the conveying direction); x is taken along the
+conveying direction (``direction`` d = +1 or -1 mirrors x_t and phi_i).  With the surface
+tangent t = (cos phi, sin phi) and normal n = (-sin phi, cos phi), the tray point's
+acceleration a = (d x_t'', y_i'') and gravity g = (-g sin beta, -g cos beta) in that frame,
+the part's motion relative to the surface point, u along t and w along n (w >= 0), obeys
+
+    m w'' = N - m P,        P = a.n - g.n = a_n + g cos(beta + phi)
+    m u'' = F - m Q,        Q = a.t - g.t = a_t + g sin(beta + phi)
+
+(the slope rotates slowly, phi' u' << P: the frame's rotation terms are dropped).  P is the
+normal load per unit mass the surface must carry for the part to follow it, Q the tangential
+force per unit mass that keeps it stuck.  Coulomb friction with static and kinetic
+coefficients mu_s >= mu_k gives four phases:
+
+* stuck (u' = 0, w = 0): N = m P, F = m Q, while P >= 0 and |Q| <= mu_s P;
+* sliding forward (u' > 0):  u'' = -mu_k P - Q;
+* sliding back (u' < 0):     u'' = +mu_k P - Q;
+* flight (the normal force would go negative, P < 0):  u'' = -Q,  w'' = -P.
+
+A slip ends when u' reaches 0 (stuck if the cone holds there, else sliding the other way);
+a flight ends when w returns to 0 (landing): the normal relative velocity w' becomes
+-e w' (restitution e, 0 by default: the part stays on the tray) and the tangential relative
+velocity is kept; a rebound slower than ``velocity_tolerance`` ends the bouncing.
+
+Numerics
+--------
+The tray motion is known at the simulation's samples; P and Q are interpolated linearly
+between them (the dense interpolant: on a step h the interpolation error is about
+h^2 omega^2 / 8 relative, 5e-6 for the 105 Hz harmonic at h = 10 us).  Within one phase the
+relative acceleration is then linear on every sample interval, so velocity and displacement
+are integrated exactly (quadratic and cubic pieces, summed over the samples).  Phase changes
+are detected at the samples and located between them exactly for the linear conditions
+(P = 0, |Q| = mu_s P) and by root finding (``scipy.optimize.brentq``, to
+``event_tolerance`` [s]) for u' = 0 and w = 0: no fixed step smears them.
+
+Outputs (over the steady periods, the last ``steady_periods`` reference periods of the run):
+the mean conveying speed (relative displacement along the conveying direction over the
+window divided by its length [m/s]), the share of each phase (shares sum to 1), the largest
+flight height [m] (at the samples), the first lift-off time [s]; for the tray the speed's
+spread from node to node (max - min [m/s], and relative to the mean speed's magnitude).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.optimize import brentq
+
+__all__ = ["PHASES", "ConveyingResult", "NodeConveying", "PartMotion", "conveying", "conveying_of_run", "part_motion",
+           "surface_loads", "throw_direction", "tray_accelerations"]
+
+STUCK, FORWARD, BACKWARD, FLIGHT = 0, 1, 2, 3
+PHASES = ("stuck", "forward", "backward", "flight")
+
+
+@dataclass(frozen=True)
+class PartMotion:
+    """One part's motion relative to the tray surface.
+
+    ``t`` [s] the samples; ``u`` [m] the displacement along the conveying direction, ``v``
+    [m/s] its rate, ``w`` [m] the height above the surface, all at the samples;
+    ``segment_start`` [s] and ``segment_phase`` (indices into ``PHASES``) the phase segments
+    in order (each lasts until the next one starts, the last one until ``t[-1]``).
+    """
+
+    t: np.ndarray
+    u: np.ndarray
+    v: np.ndarray
+    w: np.ndarray
+    segment_start: np.ndarray
+    segment_phase: np.ndarray
+
+    def shares(self, t0: float, t1: float) -> np.ndarray:
+        """Share of [t0, t1] spent in each phase (``PHASES`` order; sums to 1)."""
+        ends = np.append(self.segment_start[1:], self.t[-1])
+        d = np.clip(np.minimum(ends, t1) - np.maximum(self.segment_start, t0), 0.0, None)
+        out = np.bincount(self.segment_phase, weights=d, minlength=len(PHASES)).astype(float)
+        total = out.sum()
+        return out / total if total > 0 else np.array([1.0, 0.0, 0.0, 0.0])
+
+    @property
+    def first_flight(self) -> float | None:
+        """Time [s] of the first lift-off, None if the part never flies."""
+        i = np.flatnonzero(self.segment_phase == FLIGHT)
+        return float(self.segment_start[i[0]]) if i.size else None
+
+
+@dataclass(frozen=True)
+class NodeConveying:
+    """A node's part over the steady window: ``speed`` [m/s] (mean, along the conveying
+    direction, relative to the tray), ``shares`` (phase -> share of the window),
+    ``max_flight_height`` [m], ``first_flight`` [s] (None: no flight in the run)."""
+
+    node: int
+    speed: float
+    shares: dict
+    max_flight_height: float
+    first_flight: float | None
+
+
+@dataclass(frozen=True)
+class ConveyingResult:
+    """The parts on the tray of one run.
+
+    ``nodes`` per node (``NodeConveying``); ``window`` [s] the steady window the figures
+    are taken over; ``direction`` +1 or -1, the conveying direction along x_t; ``mean_speed``
+    [m/s] the mean over the nodes; ``spread`` [m/s] max - min of the nodes' speeds and
+    ``relative_spread`` that over |mean_speed| (None when the parts do not move);
+    ``parts`` the parts' motions (``PartMotion``); ``seconds`` the computing time.
+    """
+
+    nodes: tuple[NodeConveying, ...]
+    window: tuple[float, float]
+    direction: int
+    settings: object
+    parts: tuple[PartMotion, ...] = field(repr=False)
+    seconds: float = 0.0
+
+    @property
+    def speeds(self) -> np.ndarray:
+        return np.array([n.speed for n in self.nodes])
+
+    @property
+    def mean_speed(self) -> float:
+        return float(np.mean(self.speeds))
+
+    @property
+    def spread(self) -> float:
+        s = self.speeds
+        return float(s.max() - s.min())
+
+    @property
+    def relative_spread(self) -> float | None:
+        m = abs(self.mean_speed)
+        return self.spread / m if m > 0 else None
+
+    def as_dict(self) -> dict:
+        """The JSON ``conveying`` document (m/s, m, s; shares as fractions)."""
+        st = self.settings
+        return {
+            "direction": "+x" if self.direction > 0 else "-x",
+            "mu_s": st.mu_s, "mu_k": st.mu_k, "inclination_deg": st.inclination_deg, "restitution": st.restitution,
+            "steady_periods": st.steady_periods,
+            "window_s": [float(self.window[0]), float(self.window[1])],
+            "nodes": {f"node{n.node}": {"speed": n.speed, "shares": dict(n.shares), "max_flight_height": n.max_flight_height,
+                                        "first_flight_s": n.first_flight} for n in self.nodes},
+            "mean_speed": self.mean_speed,
+            "min_speed": float(self.speeds.min()),
+            "max_speed": float(self.speeds.max()),
+            "spread": self.spread,
+            "relative_spread": self.relative_spread,
+            "max_flight_height": float(max(n.max_flight_height for n in self.nodes)),
+        }
+
+
+# ---------------------------------------------------------------------- loads
+def surface_loads(a_x, a_y, phi, *, direction: int = 1, inclination_deg: float = 0.0, gravity: float = 9.80665):
+    """Normal load P and tangential demand Q per unit mass [m/s^2] at the samples.
+
+    ``a_x`` [m/s^2] the tray's horizontal acceleration (x_t''), ``a_y`` the node's vertical
+    one (y_i''), ``phi`` [rad] its rotation; see the module docstring for P and Q.
+    """
+    d = 1.0 if direction >= 0 else -1.0
+    ax = d * np.asarray(a_x, float)
+    ay = np.asarray(a_y, float)
+    ph = d * np.asarray(phi, float)
+    c, s = np.cos(ph), np.sin(ph)
+    beta = math.radians(inclination_deg)
+    a_t = ax * c + ay * s
+    a_n = -ax * s + ay * c
+    return a_n + gravity * np.cos(beta + ph), a_t + gravity * np.sin(beta + ph)
+
+
+# ------------------------------------------------------------- one part's run
+class _Piece:
+    """Motion on the sub-interval [s0, h] of sample interval i under a linear acceleration
+    ra -> rb, from velocity va and position xa (local time sigma in [0, L], L = h - s0)."""
+
+    __slots__ = ("L", "va", "xa", "ra", "rb")
+
+    def __init__(self, L, va, xa, ra, rb):
+        self.L, self.va, self.xa, self.ra, self.rb = L, va, xa, ra, rb
+
+    def acc(self, s):
+        return self.ra + (self.rb - self.ra) * s / self.L
+
+    def vel(self, s):
+        return self.va + self.ra * s + (self.rb - self.ra) * s * s / (2 * self.L)
+
+    def pos(self, s):
+        return self.xa + self.va * s + self.ra * s * s / 2 + (self.rb - self.ra) * s**3 / (6 * self.L)
+
+
+def _linear_root(ca: float, cb: float, L: float) -> float:
+    """Where a linear function going from ca >= 0 to cb < 0 over [0, L] crosses zero."""
+    if ca <= 0:
+        return 0.0
+    return min(L, L * ca / (ca - cb))
+
+
+def _root(fn, dfn, L: float, tol: float) -> float | None:
+    """First zero of fn on (0, L] where fn leaves its starting sign (fn(L) has the other sign
+    or is 0): from a positive start directly; from a zero start via the interior extremum
+    (dfn's zero) at which fn has moved off zero.  None: no resolvable crossing."""
+    f0, fL = fn(0.0), fn(L)
+    if fL == 0.0:
+        return L
+    lo = 0.0
+    if f0 == 0.0 or np.sign(f0) == np.sign(fL):
+        # leaves zero and comes back within the interval: bracket from the extremum
+        da, db = dfn(0.0), dfn(L)
+        if da == db or np.sign(da) == np.sign(db):
+            return None
+        se = L * da / (da - db)
+        if not 0.0 < se < L or np.sign(fn(se)) == np.sign(fL) or fn(se) == 0.0:
+            return None
+        lo = se
+    return brentq(fn, lo, L, xtol=tol, rtol=4 * np.finfo(float).eps)
+
+
+def part_motion(t, P, Q, *, mu_s: float, mu_k: float, restitution: float = 0.0, event_tolerance: float = 1e-8,
+                velocity_tolerance: float = 1e-6, chunk: int = 64) -> PartMotion:
+    """Integrate one part from rest relative to the tray, phase by phase (module docstring).
+
+    ``t`` [s] increasing samples; ``P``, ``Q`` [m/s^2] the normal load and tangential demand
+    per unit mass there (``surface_loads``).  The part starts at rest on the surface.
+    """
+    t = np.asarray(t, float)
+    P = np.asarray(P, float)
+    Q = np.asarray(Q, float)
+    n = t.size
+    if n < 2 or P.shape != (n,) or Q.shape != (n,):
+        raise ValueError("part_motion: t, P and Q must be 1-D arrays of the same length (at least 2)")
+    h = np.diff(t)
+    if not np.all(h > 0):
+        raise ValueError("part_motion: t must increase")
+    u = np.zeros(n)
+    v = np.zeros(n)
+    w = np.zeros(n)
+    seg_t: list[float] = []
+    seg_p: list[int] = []
+
+    def decide_contact(Pc, Qc, vc):
+        """Phase of a part in contact with relative velocity vc (0: from the friction cone)."""
+        if Pc < 0:
+            return FLIGHT
+        if vc > 0:
+            return FORWARD
+        if vc < 0:
+            return BACKWARD
+        if abs(Qc) <= mu_s * Pc:
+            return STUCK
+        return BACKWARD if Qc > 0 else FORWARD
+
+    # the state: interval k, offset s in it, phase, u, u', w, w'
+    k, s = 0, 0.0
+    uc = vc = wc = vwc = 0.0
+    phase = decide_contact(P[0], Q[0], 0.0)
+    seg_t.append(t[0])
+    seg_p.append(phase)
+    size = chunk
+    stalls = 0
+    while k < n - 1:
+        e = min(n - 1, k + size)
+        idx = np.arange(k + 1, e + 1)  # samples ahead
+        # start-of-interval values at the samples k..e-1 (interval k from offset s)
+        frac = s / h[k]
+        P0 = P[k] + (P[k + 1] - P[k]) * frac
+        Q0 = Q[k] + (Q[k + 1] - Q[k]) * frac
+        Ls = h[k:e].copy()
+        Ls[0] -= s
+        if phase == STUCK:
+            ok = (P[idx] >= 0) & (np.abs(Q[idx]) <= mu_s * P[idx])
+            bad = np.flatnonzero(~ok)
+            if bad.size == 0:
+                u[idx], v[idx], w[idx] = uc, 0.0, 0.0
+                k, s = e, 0.0
+                size = min(2 * size, 4096)
+                continue
+            j = int(bad[0])  # event in interval k + j
+            i = k + j
+            u[k + 1 : i + 1], v[k + 1 : i + 1], w[k + 1 : i + 1] = uc, 0.0, 0.0
+            s0 = s if j == 0 else 0.0
+            L = h[i] - s0
+            Pa = P0 if j == 0 else P[i]
+            Qa = Q0 if j == 0 else Q[i]
+            Pb, Qb = P[i + 1], Q[i + 1]
+            cands = []
+            if Pb < 0:
+                cands.append((_linear_root(Pa, Pb, L), FLIGHT))
+            if mu_s * Pb - Qb < 0:
+                cands.append((_linear_root(mu_s * Pa - Qa, mu_s * Pb - Qb, L), BACKWARD))
+            if mu_s * Pb + Qb < 0:
+                cands.append((_linear_root(mu_s * Pa + Qa, mu_s * Pb + Qb, L), FORWARD))
+            sig, new = min(cands, key=lambda c: (c[0], c[1] != FLIGHT))
+            vc, wc, vwc = 0.0, 0.0, 0.0
+        else:
+            if phase == FLIGHT:
+                Ru, Rw = -Q, -P
+            else:
+                sgn = 1.0 if phase == FORWARD else -1.0
+                Ru, Rw = -sgn * mu_k * P - Q, None
+                Ru0 = -sgn * mu_k * P0 - Q0
+            Ru0 = -Q0 if phase == FLIGHT else Ru0
+            # exact integration of the piecewise-linear acceleration over the samples ahead
+            ra = np.concatenate(([Ru0], Ru[k + 1 : e]))
+            rb = Ru[k + 1 : e + 1]
+            dv = Ls * (ra + rb) / 2
+            V = vc + np.cumsum(dv)
+            Va = np.concatenate(([vc], V[:-1]))
+            X = uc + np.cumsum(Va * Ls + Ls * Ls * (2 * ra + rb) / 6)
+            if phase == FLIGHT:
+                wa = np.concatenate(([-P0], Rw[k + 1 : e]))
+                wb = Rw[k + 1 : e + 1]
+                VW = vwc + np.cumsum(Ls * (wa + wb) / 2)
+                VWa = np.concatenate(([vwc], VW[:-1]))
+                W = wc + np.cumsum(VWa * Ls + Ls * Ls * (2 * wa + wb) / 6)
+                Xa = np.concatenate(([uc], X[:-1]))
+                Wa = np.concatenate(([wc], W[:-1]))
+                bad = np.flatnonzero(W <= 0)
+            else:
+                Xa = np.concatenate(([uc], X[:-1]))
+                bad = np.flatnonzero((sgn * V <= 0) | (P[idx] < 0))
+            if bad.size == 0:
+                u[idx], v[idx] = X, V
+                w[idx] = W if phase == FLIGHT else 0.0
+                uc, vc = X[-1], V[-1]
+                if phase == FLIGHT:
+                    wc, vwc = W[-1], VW[-1]
+                k, s = e, 0.0
+                size = min(2 * size, 4096)
+                continue
+            j = int(bad[0])
+            i = k + j
+            u[k + 1 : i + 1], v[k + 1 : i + 1] = X[:j], V[:j]
+            w[k + 1 : i + 1] = W[:j] if phase == FLIGHT else 0.0
+            L = Ls[j]
+            piece = _Piece(L, Va[j], Xa[j], ra[j], rb[j])
+            Pa = P0 if j == 0 else P[i]
+            Qa = Q0 if j == 0 else Q[i]
+            Pb, Qb = P[i + 1], Q[i + 1]
+            if phase == FLIGHT:
+                wp = _Piece(L, VWa[j], Wa[j], wa[j], wb[j])
+                sig = _root(wp.pos, wp.vel, L, event_tolerance)
+                if sig is None:
+                    sig = L
+                vw_hit = wp.vel(sig)
+                uc, vc = piece.pos(sig), piece.vel(sig)
+                Pc = Pa + (Pb - Pa) * sig / L
+                Qc = Qa + (Qb - Qa) * sig / L
+                rebound = -restitution * min(vw_hit, 0.0)
+                wc = 0.0
+                if rebound > velocity_tolerance:
+                    new, vwc = FLIGHT, rebound
+                else:
+                    vwc = 0.0
+                    if abs(vc) <= velocity_tolerance:
+                        vc = 0.0
+                    new = decide_contact(Pc, Qc, vc)
+            else:
+                cands = []
+                if Pb < 0:
+                    cands.append((_linear_root(Pa, Pb, L), FLIGHT))
+                if sgn * V[j] <= 0:
+                    sv = _root(lambda x: sgn * piece.vel(x), lambda x: sgn * piece.acc(x), L, event_tolerance)
+                    cands.append((L if sv is None else sv, STUCK))
+                sig, kind = min(cands, key=lambda c: (c[0], c[1] != FLIGHT))
+                uc = piece.pos(sig)
+                Pc = Pa + (Pb - Pa) * sig / L
+                Qc = Qa + (Qb - Qa) * sig / L
+                if kind == FLIGHT:
+                    vc, wc, vwc, new = piece.vel(sig), 0.0, 0.0, FLIGHT
+                else:
+                    vc, wc, vwc = 0.0, 0.0, 0.0
+                    new = decide_contact(Pc, Qc, 0.0)
+        # the event: at offset s0 + sig of interval i
+        s_new = (s if i == k else 0.0) + sig
+        stalls = stalls + 1 if (i == k and sig <= 0.0) else 0
+        if stalls > 4:  # no progress (a degenerate cone at the sample): step over the interval
+            s_new = h[i]
+            stalls = 0
+        if s_new >= h[i] * (1 - 1e-12):
+            k, s = i + 1, 0.0
+            u[k], v[k], w[k] = uc, vc, wc
+        else:
+            k, s = i, s_new
+        if new != phase or new == FLIGHT:
+            seg_t.append(t[k] + s)
+            seg_p.append(new)
+        phase = new
+        size = chunk
+    return PartMotion(t=t, u=u, v=v, w=w, segment_start=np.array(seg_t), segment_phase=np.array(seg_p, dtype=int))
+
+
+# ----------------------------------------------------------------- the tray
+def conveying(t, a_x, a_y, phi, period: float, settings, *, nodes=None, direction: int = 1) -> ConveyingResult:
+    """The parts at the tray nodes over a run: ``t`` [s] samples, ``a_x`` [m/s^2] the tray's
+    horizontal acceleration [len(t)], ``a_y`` the nodes' vertical accelerations and ``phi``
+    [rad] their rotations [len(t) x nodes], ``period`` [s] of the reference, ``settings`` a
+    ``ConveyingSettings``; ``nodes`` the node numbers of the columns (default 1..), and
+    ``direction`` (+1/-1) the conveying direction along x.  The figures are taken over the
+    last ``settings.steady_periods`` periods."""
+    import time
+
+    t0 = time.perf_counter()
+    t = np.asarray(t, float)
+    a_y = np.atleast_2d(np.asarray(a_y, float).T).T
+    phi = np.atleast_2d(np.asarray(phi, float).T).T
+    if a_y.shape[0] != t.size or phi.shape != a_y.shape or np.shape(a_x) != t.shape:
+        raise ValueError("conveying: a_x [len(t)], a_y and phi [len(t) x nodes] must match t")
+    nodes = tuple(range(1, a_y.shape[1] + 1)) if nodes is None else tuple(nodes)
+    window = settings.steady_periods * period
+    if window > t[-1] - t[0] + 1e-12:
+        raise ValueError(f"conveying.steady_periods: {settings.steady_periods} periods are longer than the run ({t[-1] - t[0]:.4g} s)")
+    i0 = int(np.argmin(np.abs(t - (t[-1] - window))))
+    ta, tb = float(t[i0]), float(t[-1])
+    parts, out = [], []
+    for j, node in enumerate(nodes):
+        P, Q = surface_loads(a_x, a_y[:, j], phi[:, j], direction=direction, inclination_deg=settings.inclination_deg,
+                             gravity=settings.gravity)
+        pm = part_motion(t, P, Q, mu_s=settings.mu_s, mu_k=settings.mu_k, restitution=settings.restitution,
+                         event_tolerance=settings.event_tolerance, velocity_tolerance=settings.velocity_tolerance)
+        parts.append(pm)
+        sh = pm.shares(ta, tb)
+        out.append(NodeConveying(node=int(node), speed=float((pm.u[-1] - pm.u[i0]) / (tb - ta)),
+                                 shares={p: float(x) for p, x in zip(PHASES, sh, strict=True)},
+                                 max_flight_height=float(pm.w[i0:].max()), first_flight=pm.first_flight))
+    return ConveyingResult(nodes=tuple(out), window=(ta, tb), direction=1 if direction >= 0 else -1, settings=settings,
+                           parts=tuple(parts), seconds=time.perf_counter() - t0)
+
+
+def tray_accelerations(system, z, zdot, f) -> np.ndarray:
+    """z'' [len(t) x N] of Eq. 1 at the samples: M z'' = B f - C z' - K z."""
+    rhs = np.asarray(f, float) @ system.B.T - np.asarray(zdot, float) @ system.C.T - np.asarray(z, float) @ system.K.T
+    return np.linalg.solve(system.M, rhs.T).T
+
+
+def throw_direction(design) -> int:
+    """The conveying direction the throw gives (+1: +x, -1: -x): the horizontal sense of the
+    desired tray motion when the tray rises (``reference`` gains of x_t and the y's)."""
+    gx = design.reference.gain("xt")
+    gy = sum(design.reference.gain(f"y{i}") for i in range(1, design.beam.nodes + 1))
+    return -1 if gx * gy < 0 else 1
+
+
+def conveying_of_run(res) -> ConveyingResult | None:
+    """The conveying figures of a simulated run (a ``pipeline.SolveResult``); None when the
+    design's ``conveying.enabled`` is off or the run has no simulation."""
+    design = res.design
+    st = design.conveying
+    if not st.enabled or res.simulation is None or res.inversion is None or res.system is None:
+        return None
+    sim, system = res.simulation, res.system
+    nodes = st.nodes or tuple(range(1, design.beam.nodes + 1))
+    zdd = tray_accelerations(system, sim.z, sim.zdot, res.inversion.f)
+    iy = [system.index(f"y{n}") for n in nodes]
+    ip = [system.index(f"phi{n}") for n in nodes]
+    d = {"throw": throw_direction(design), "+x": 1, "-x": -1}[st.direction]
+    return conveying(sim.t, zdd[:, system.index("xt")], zdd[:, iy], sim.z[:, ip], 1.0 / design.reference.frequency_hz, st,
+                     nodes=nodes, direction=d)
