@@ -165,8 +165,23 @@ def print_solve(doc, res) -> None:
     print("last period, RMS error: simulated vs frequency-domain prediction")
     for lab, v in res.last_period.items():
         print(f"  {lab:6s}      {v['simulated_rms']:10.4g}   {v['predicted_rms']:10.4g}")
+    if "conveying" in doc:
+        print_conveying(doc["conveying"])
     t = res.timings
     print(f"timings: redefinition {t.get('redefinition_s', 0):.3f} s, inversion {t.get('inversion_s', 0):.4f} s, simulation {t.get('simulation_s', 0):.4f} s")
+
+
+def print_conveying(c, title: str = "conveying") -> None:
+    """The parts on the tray (``solver/conveying.py``): speed, phase shares and hops per node."""
+    print(f"{title} (a part at each node; mu_s {c['mu_s']:g}, mu_k {c['mu_k']:g}, inclination {c['inclination_deg']:g} deg, "
+          f"towards {c['direction']}; over the last {c['steady_periods']} periods):")
+    print(f"  {'node':8s} {'speed [m/s]':>12s} {'stuck':>6s} {'fwd':>6s} {'back':>6s} {'flight':>6s} {'max hop [mm]':>13s}")
+    for name, n in c["nodes"].items():
+        sh = n["shares"]
+        print(f"  {name:8s} {n['speed']:12.4g} {sh['stuck']:6.1%} {sh['forward']:6.1%} {sh['backward']:6.1%} {sh['flight']:6.1%} "
+              f"{n['max_flight_height'] * 1e3:13.3g}")
+    rel = "-" if c["relative_spread"] is None else f"{100 * c['relative_spread']:.1f} % of the mean"
+    print(f"  mean {c['mean_speed']:.4g} m/s, spread along the tray {c['spread']:.4g} m/s ({rel})")
 
 
 def save_series(path, res) -> None:
@@ -197,6 +212,9 @@ def cmd_solve(args) -> int:
     if args.integrator:
         design = design.with_changes(simulation=design.simulation.__class__(**{**design.simulation.__dict__, "integrator": args.integrator}))
     res = solve(design, method=args.method)
+    from .runs import attach_conveying
+
+    attach_conveying(res)  # once, here; the session record below reuses it
     doc = solve_report(res)
     print_solve(doc, res)
     if args.json:
@@ -289,11 +307,14 @@ def cmd_study(args) -> int:
     for which, res in (("original", st.original), ("modified", st.modified)):
         print(f"{which}: {res.message}")
     if st.success:
-        print_table2(st.table2)
+        print_table2(doc["table2"])  # with the conveying row group
+    for which in ("original", "modified"):
+        if "conveying" in doc[which]:
+            print_conveying(doc[which]["conveying"], f"conveying, {which}")
     for m, rows in (st.tables or {}).items():
         o, mo = st.others[m]
         print(f"Table 2 with the {m} forces ({o.message}):")
-        print_table2(rows)
+        print_table2(doc.get(f"{m}_table2", rows))
     for m, (o, mo) in (st.others or {}).items():
         if not (o.success and mo.success):
             print(f"{m}: original: {o.message} | modified: {mo.message}")

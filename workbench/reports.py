@@ -91,7 +91,36 @@ def solve_report(res) -> dict:
         if m is not None:
             doc["nmp_floor"]["achieved_rms"] = m.summary["rms_e_eta"]
     doc["timings"] = {k: float(v) for k, v in res.timings.items()}
+    doc.update(conveying_report(res))
     return doc
+
+
+def conveying_report(res) -> dict:
+    """``{"conveying": ...}`` of a run whose conveying figures were computed (``runs.attach_conveying``), else {}."""
+    c = getattr(res, "conveying", None)
+    return {} if c is None else {"conveying": c.as_dict()}
+
+
+def conveying_rows(original, modified) -> list:
+    """The conveying row group of Table 2 (same row shape as ``study.table2``): mean speed,
+    spread (max - min and relative), the largest flight height and the speed per node [m/s]."""
+    from .solver.metrics import variation
+
+    a, b = getattr(original, "conveying", None), getattr(modified, "conveying", None)
+    if a is None or b is None:
+        return []
+    pairs = [("conveying_mean_speed", "conveying speed, mean [m/s]", "m/s", a.mean_speed, b.mean_speed),
+             ("conveying_spread", "conveying speed spread [m/s]", "m/s", a.spread, b.spread)]
+    if a.relative_spread is not None and b.relative_spread is not None:
+        pairs.append(("conveying_relative_spread", "conveying spread / mean [%]", "%", 100 * a.relative_spread, 100 * b.relative_spread))
+    pairs.append(("conveying_max_flight", "max flight height [m]", "m", max(n.max_flight_height for n in a.nodes),
+                  max(n.max_flight_height for n in b.nodes)))
+    nb = {n.node: n for n in b.nodes}
+    pairs += [(f"conveying_speed_node{n.node}", f"conveying speed, node {n.node} [m/s]", "m/s", n.speed, nb[n.node].speed)
+              for n in a.nodes if n.node in nb]
+    return [{"key": key, "label": label, "unit": unit, "original": va, "modified": vb, "variation_pct": variation(va, vb),
+             "paper_original": None, "paper_modified": None, "paper_variation_pct": None, "group": "conveying"}
+            for key, label, unit, va, vb in pairs]
 
 
 def dsm_report(design, dsm) -> dict:

@@ -12,7 +12,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from .reports import dsm_report, solve_report
+from .reports import conveying_rows, dsm_report, solve_report
 
 __all__ = ["execute", "summarize_solve", "summarize_dsm", "summarize_study", "summarize_tradeoff", "RUN_SETTINGS", "DEFAULT_RATIOS"]
 
@@ -34,8 +34,21 @@ def _series(prefix: str, res) -> dict:
     return out
 
 
+def attach_conveying(res):
+    """Compute the run's conveying figures once (``solver.conveying``) and keep them on the
+    result (``res.conveying``); the reports and the dashboard only read them."""
+    if res is not None and getattr(res, "conveying", None) is None and res.success:
+        from .solver.conveying import conveying_of_run
+
+        res.conveying = conveying_of_run(res)
+        if res.conveying is not None:
+            res.timings["conveying_s"] = res.conveying.seconds
+    return res
+
+
 def summarize_solve(res):
     """The session record of a :class:`SolveResult`."""
+    attach_conveying(res)
     return ("ok" if res.success else "failed"), res.message, dict(res.timings), solve_report(res), _series("", res)
 
 
@@ -46,16 +59,18 @@ def summarize_dsm(design, d):
 
 def summarize_study(design, st):
     """The session record of a :class:`StudyResult`."""
+    for res in (st.original, st.modified, *[r for pair in (st.others or {}).values() for r in pair]):
+        attach_conveying(res)
     summary = dsm_report(design, st.dsm)
     summary["original"] = solve_report(st.original)
     summary["modified"] = solve_report(st.modified)
-    summary["table2"] = st.table2
+    summary["table2"] = list(st.table2) + (conveying_rows(st.original, st.modified) if st.table2 else [])
     summary["distance_to_limit"] = st.distance
     for m, (o, mo) in (st.others or {}).items():
         summary[f"{m}_original"] = solve_report(o)
         summary[f"{m}_modified"] = solve_report(mo)
         if m in (st.tables or {}):
-            summary[f"{m}_table2"] = st.tables[m]
+            summary[f"{m}_table2"] = list(st.tables[m]) + conveying_rows(o, mo)
     arrays = {"p": st.dsm.p, "z_f": st.dsm.z_f, **_series("original_", st.original), **_series("modified_", st.modified)}
     for m, pair in (st.others or {}).items():  # the yardsticks' forces (on the same time grid), for the figures
         for which, res in zip(("original", "modified"), pair, strict=True):
@@ -63,6 +78,10 @@ def summarize_study(design, st):
                 arrays[f"{m}_{which}_f"] = res.inversion.f.astype(np.float32)
     message = "original: " + st.original.message + " | modified: " + st.modified.message
     timings = {"study_s": st.seconds, "dsm_s": st.dsm.seconds}
+    conv = [r.conveying.seconds for r in (st.original, st.modified, *[r for pair in (st.others or {}).values() for r in pair])
+            if getattr(r, "conveying", None) is not None]
+    if conv:
+        timings["conveying_s"] = float(sum(conv))
     return ("ok" if st.success else "failed"), message, timings, summary, arrays
 
 

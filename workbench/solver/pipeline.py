@@ -67,6 +67,7 @@ class SolveResult:
     steady: dict = field(default_factory=dict)
     harmonic_forces: object = None
     floor: NMPFloor | None = None
+    conveying: object = None  # conveying.ConveyingResult, computed once per run by runs.attach_conveying
 
 
 def rk4_stable(A: np.ndarray, h: float) -> tuple[bool, float]:
