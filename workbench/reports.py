@@ -118,9 +118,12 @@ def conveying_rows(original, modified) -> list:
     nb = {n.node: n for n in b.nodes}
     pairs += [(f"conveying_speed_node{n.node}", f"conveying speed, node {n.node} [m/s]", "m/s", n.speed, nb[n.node].speed)
               for n in a.nodes if n.node in nb]
-    return [{"key": key, "label": label, "unit": unit, "original": va, "modified": vb, "variation_pct": variation(va, vb),
+    # a row whose variation is undefined (from exactly 0, parts that never move) stays out of
+    # the table; the figures themselves are in each design's "conveying"
+    return [{"key": key, "label": label, "unit": unit, "original": va, "modified": vb,
+             "variation_pct": variation(va, vb) if va != 0 else 0.0,
              "paper_original": None, "paper_modified": None, "paper_variation_pct": None, "group": "conveying"}
-            for key, label, unit, va, vb in pairs]
+            for key, label, unit, va, vb in pairs if va != 0 or vb == 0]
 
 
 def dsm_report(design, dsm) -> dict:

@@ -1,0 +1,175 @@
+"""The parts on the tray (solver/conveying.py): closed forms, an independent fine fixed-step
+integration of the same equations, convergence, phase bookkeeping, and a run's figures."""
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from workbench.solver.conveying import PHASES, conveying, conveying_of_run, part_motion, surface_loads, tray_accelerations
+from workbench.solver.design import ConveyingSettings, DesignError
+
+F = 35.0
+W = 2 * math.pi * F
+T = 1 / F
+G = 9.80665
+ALPHA = math.radians(20.0)
+
+
+def rigid_throw(A, t):
+    """Accelerations of a rigid tray moving A sin(wt) along the throw (up and towards -x)."""
+    s = np.sin(W * t)
+    return A * math.cos(ALPHA) * W**2 * s, -A * math.sin(ALPHA) * W**2 * s
+
+
+def speed(pm, t, periods=3):
+    i0 = int(np.argmin(np.abs(t - (t[-1] - periods * T))))
+    return (pm.u[-1] - pm.u[i0]) / (t[-1] - t[i0]), pm.shares(t[i0], t[-1])
+
+
+def reference_speed(A, dt, periods, mu_s, mu_k, window=3):
+    """A separate fine fixed-step integration of the contact phases (stuck / sliding), no
+    event location: a slip ends in the step where the relative velocity changes sign."""
+    t = np.arange(0.0, periods * T + dt / 2, dt)
+    P, Q = surface_loads(*rigid_throw(A, t), 0 * t, direction=-1)
+    assert P.min() > 0, "the reference covers contact only"
+    u = v = 0.0
+    U = np.zeros(t.size)
+    stuck = True
+    for n in range(t.size - 1):
+        p, q = P[n], Q[n]
+        if stuck:
+            if abs(q) <= mu_s * p:
+                U[n + 1] = u
+                continue
+            stuck = False
+            sgn = -1.0 if q > 0 else 1.0
+        else:
+            sgn = 1.0 if v > 0 else -1.0
+        vn = v + (-sgn * mu_k * p - q) * dt
+        if v != 0 and np.sign(vn) != np.sign(v):
+            u += v * (v / (v - vn)) * dt / 2
+            vn, stuck = 0.0, True
+        else:
+            u += (v + vn) / 2 * dt
+        v = vn
+        U[n + 1] = u
+    i0 = int(np.argmin(np.abs(t - (t[-1] - window * T))))
+    return (U[-1] - U[i0]) / (t[-1] - t[i0])
+
+
+def test_below_the_friction_threshold_the_part_never_moves():
+    t = np.arange(0, 6 * T, 1e-5)
+    # horizontal acceleration amplitude a below mu_s (g - vertical amplitude): the cone always holds
+    ax = 2.0 * np.sin(W * t)
+    ay = 1.0 * np.sin(W * t)
+    P, Q = surface_loads(ax, ay, 0 * t)
+    assert np.max(np.abs(Q) / P) < 0.3
+    pm = part_motion(t, P, Q, mu_s=0.3, mu_k=0.2)
+    assert np.all(pm.u == 0.0) and np.all(pm.v == 0.0) and np.all(pm.w == 0.0)
+    v, sh = speed(pm, t)
+    assert v == 0.0 and sh[0] == 1.0
+    # just above the threshold it slides (the check could fail)
+    P2, Q2 = surface_loads(4.0 * np.sin(W * t), ay, 0 * t)
+    assert speed(part_motion(t, P2, Q2, mu_s=0.3, mu_k=0.2), t)[1][0] < 1.0
+
+
+@pytest.mark.parametrize("inclination", [0.0, 8.0])
+def test_first_flight_where_the_normal_acceleration_reaches_g_cos_inclination(inclination):
+    Y = 0.5e-3  # vertical amplitude [m]: Y w^2 = 24 m/s^2 > g
+    t = np.arange(0, 2 * T, 1e-5)
+    ay = -Y * W**2 * np.sin(W * t)
+    P, Q = surface_loads(0 * t, ay, 0 * t, inclination_deg=inclination)
+    pm = part_motion(t, P, Q, mu_s=0.5, mu_k=0.4)
+    analytic = math.asin(G * math.cos(math.radians(inclination)) / (Y * W**2)) / W
+    assert pm.first_flight == pytest.approx(analytic, abs=1e-7)
+    assert np.all(pm.w[t < analytic - 1e-5] == 0.0) and pm.w.max() > 0
+
+
+@pytest.mark.parametrize("A", [0.1e-3, 0.5e-3])
+def test_sliding_regime_matches_a_fine_fixed_step_integration(A):
+    t = np.arange(0, 6 * T + 5e-6, 1e-5)
+    P, Q = surface_loads(*rigid_throw(A, t), 0 * t, direction=-1)
+    assert P.min() > 0  # sliding regime: no flight
+    pm = part_motion(t, P, Q, mu_s=0.4, mu_k=0.3)
+    v, sh = speed(pm, t)
+    ref = reference_speed(A, 2e-6, 6, 0.4, 0.3)
+    assert v > 1e-3 and sh[3] == 0.0
+    assert v == pytest.approx(ref, rel=0.01)
+
+
+@pytest.mark.parametrize("A,e", [(0.5e-3, 0.0), (2e-3, 0.0), (2e-3, 0.4)])
+def test_tightening_the_tolerances_tenfold_changes_the_speed_by_less_than_half_a_percent(A, e):
+    t = np.arange(0, 8 * T + 5e-6, 1e-5)
+    P, Q = surface_loads(*rigid_throw(A, t), 0 * t, direction=-1)
+    kw = dict(mu_s=0.3, mu_k=0.25, restitution=e)
+    v1, _ = speed(part_motion(t, P, Q, event_tolerance=1e-8, velocity_tolerance=1e-5, **kw), t)
+    v2, _ = speed(part_motion(t, P, Q, event_tolerance=1e-9, velocity_tolerance=1e-6, **kw), t)
+    assert abs(v1) > 1e-3
+    assert abs(v2 - v1) < 0.005 * abs(v2)
+
+
+@pytest.mark.parametrize("A,e", [(0.05e-3, 0.0), (0.3e-3, 0.0), (1e-3, 0.0), (3e-3, 0.5)])
+def test_phase_shares_sum_to_one(A, e):
+    t = np.arange(0, 6 * T, 1e-5)
+    P, Q = surface_loads(*rigid_throw(A, t), 0 * t, direction=-1)
+    pm = part_motion(t, P, Q, mu_s=0.3, mu_k=0.3, restitution=e)
+    for t0, t1 in ((t[0], t[-1]), (t[-1] - 3 * T, t[-1]), (1.3 * T, 2.1 * T)):
+        sh = pm.shares(t0, t1)
+        assert sh.shape == (len(PHASES),) and np.all(sh >= 0)
+        assert sh.sum() == pytest.approx(1.0, abs=1e-12)
+    assert np.all(np.diff(pm.segment_start) >= 0) and np.all(pm.w >= -1e-12)
+
+
+def test_the_direction_mirrors_the_motion():
+    t = np.arange(0, 6 * T, 1e-5)
+    ax, ay = rigid_throw(1e-3, t)
+    phi = 1e-3 * np.cos(W * t)
+    st = ConveyingSettings(mu_s=0.3, mu_k=0.3)
+    a = conveying(t, ax, ay[:, None], phi[:, None], T, st, direction=-1)
+    b = conveying(t, -ax, ay[:, None], -phi[:, None], T, st, direction=+1)
+    assert a.nodes[0].speed > 0.01
+    assert a.nodes[0].speed == pytest.approx(b.nodes[0].speed, rel=1e-12)
+    assert conveying(t, ax, ay[:, None], phi[:, None], T, st, direction=+1).nodes[0].speed < 0
+
+
+def test_settings_are_checked():
+    with pytest.raises(DesignError, match="conveying.mu_k"):
+        ConveyingSettings(mu_s=0.2, mu_k=0.3)
+    with pytest.raises(DesignError, match="conveying.restitution"):
+        ConveyingSettings(restitution=1.0)
+    with pytest.raises(DesignError, match="conveying.direction"):
+        ConveyingSettings(direction="up")
+
+
+def test_model_file_table_and_node_check(paper_design):
+    from workbench.modelfile import ModelFileError, dumps_model, loads_model
+
+    d = paper_design.with_changes(conveying=ConveyingSettings(mu_s=0.4, mu_k=0.35, inclination_deg=3.0, nodes=(1, 3, 5), restitution=0.2))
+    text = dumps_model(d)
+    assert "[conveying]" in text
+    assert loads_model(text, "rt.toml") == d
+    with pytest.raises(ModelFileError, match=r"conveying.nodes\[1\]: node 9 does not exist"):
+        loads_model(text.replace("nodes = [1, 3, 5]", "nodes = [1, 9]"), "bad.toml")
+    with pytest.raises(ModelFileError, match="conveying.steady_periods"):
+        loads_model(text.replace("steady_periods = 3", "steady_periods = 40"), "bad.toml")
+
+
+def test_a_runs_figures(paper_solve):
+    """The paper's feeder: accelerations from Eq. 1, one part per node, a JSON-able document."""
+    res = paper_solve
+    c = conveying_of_run(res)
+    assert [n.node for n in c.nodes] == [1, 2, 3, 4, 5] and c.direction == -1  # the throw carries parts towards -x
+    # Eq. 1's accelerations at the samples agree with the motion's finite differences
+    sim = res.simulation
+    zdd = tray_accelerations(res.system, sim.z, sim.zdot, res.inversion.f)
+    fd = np.gradient(sim.zdot[:, res.system.index("y3")], sim.t)
+    i = res.system.index("y3")
+    assert np.max(np.abs(zdd[100:-100, i] - fd[100:-100])) < 1e-3 * np.max(np.abs(fd))
+    for n in c.nodes:
+        assert sum(n.shares.values()) == pytest.approx(1.0, abs=1e-12)
+    doc = json.loads(json.dumps(c.as_dict(), allow_nan=False))
+    assert set(doc["nodes"]) == {f"node{k}" for k in range(1, 6)}
+    assert doc["spread"] == pytest.approx(max(v["speed"] for v in doc["nodes"].values()) - min(v["speed"] for v in doc["nodes"].values()))
+    assert c.window[1] - c.window[0] == pytest.approx(3 * T, abs=1e-5)
