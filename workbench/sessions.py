@@ -407,8 +407,10 @@ def compare_summaries(old: dict, new: dict, rtol: float = 1e-6, atol: float = 1e
     a, b = _numbers(old), _numbers(new)
     diffs = []
     for k in sorted(set(a) | set(b)):
-        if k not in a or k not in b:
-            diffs.append(f"{k}: only in {'the saved run' if k in a else 'the recomputation'}")
+        if k not in a:
+            continue  # a figure newer than the saved run (e.g. its "conveying") is no difference
+        if k not in b:
+            diffs.append(f"{k}: only in the saved run")
             continue
         if not np.isclose(a[k], b[k], rtol=rtol, atol=atol):
             diffs.append(f"{k}: saved {a[k]:.9g}, recomputed {b[k]:.9g}")

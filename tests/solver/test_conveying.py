@@ -152,8 +152,8 @@ def test_model_file_table_and_node_check(paper_design):
     assert loads_model(text, "rt.toml") == d
     with pytest.raises(ModelFileError, match=r"conveying.nodes\[1\]: node 9 does not exist"):
         loads_model(text.replace("nodes = [1, 3, 5]", "nodes = [1, 9]"), "bad.toml")
-    with pytest.raises(ModelFileError, match="conveying.steady_periods"):
-        loads_model(text.replace("steady_periods = 3", "steady_periods = 40"), "bad.toml")
+    with pytest.raises(ModelFileError, match="conveying.mu_k"):
+        loads_model(text.replace("mu_k = 0.35", "mu_k = 0.5"), "bad.toml")
 
 
 def test_a_runs_figures(paper_solve):
@@ -173,3 +173,12 @@ def test_a_runs_figures(paper_solve):
     assert set(doc["nodes"]) == {f"node{k}" for k in range(1, 6)}
     assert doc["spread"] == pytest.approx(max(v["speed"] for v in doc["nodes"].values()) - min(v["speed"] for v in doc["nodes"].values()))
     assert c.window[1] - c.window[0] == pytest.approx(3 * T, abs=1e-5)
+
+
+def test_a_short_run_takes_its_whole_periods():
+    t = np.arange(0, 2.5 * T, 1e-5)
+    ax, ay = rigid_throw(1e-3, t)
+    c = conveying(t, ax, ay[:, None], 0 * ay[:, None], T, ConveyingSettings(steady_periods=5), direction=-1)
+    assert c.window[1] - c.window[0] == pytest.approx(2 * T, abs=1e-5)
+    c = conveying(t[t < 0.5 * T], ax[t < 0.5 * T], ay[t < 0.5 * T, None], 0 * ay[t < 0.5 * T, None], T, ConveyingSettings(), direction=-1)
+    assert c.window[0] == 0.0

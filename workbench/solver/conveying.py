@@ -412,7 +412,7 @@ def conveying(t, a_x, a_y, phi, period: float, settings, *, nodes=None, directio
     [rad] their rotations [len(t) x nodes], ``period`` [s] of the reference, ``settings`` a
     ``ConveyingSettings``; ``nodes`` the node numbers of the columns (default 1..), and
     ``direction`` (+1/-1) the conveying direction along x.  The figures are taken over the
-    last ``settings.steady_periods`` periods."""
+    last ``settings.steady_periods`` periods (fewer if the run is shorter)."""
     import time
 
     t0 = time.perf_counter()
@@ -422,9 +422,9 @@ def conveying(t, a_x, a_y, phi, period: float, settings, *, nodes=None, directio
     if a_y.shape[0] != t.size or phi.shape != a_y.shape or np.shape(a_x) != t.shape:
         raise ValueError("conveying: a_x [len(t)], a_y and phi [len(t) x nodes] must match t")
     nodes = tuple(range(1, a_y.shape[1] + 1)) if nodes is None else tuple(nodes)
-    window = settings.steady_periods * period
-    if window > t[-1] - t[0] + 1e-12:
-        raise ValueError(f"conveying.steady_periods: {settings.steady_periods} periods are longer than the run ({t[-1] - t[0]:.4g} s)")
+    # the last steady_periods periods; a shorter run: its whole periods, or all of it
+    periods = min(settings.steady_periods, math.floor((t[-1] - t[0]) / period + 1e-9))
+    window = periods * period if periods >= 1 else t[-1] - t[0]
     i0 = int(np.argmin(np.abs(t - (t[-1] - window))))
     ta, tb = float(t[i0]), float(t[-1])
     parts, out = [], []

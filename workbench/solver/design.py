@@ -464,7 +464,8 @@ class ConveyingSettings:
     direction; ``restitution``: the share of the normal relative velocity a landing part
     keeps (0: it stays on the tray); ``gravity`` [m/s^2]; ``nodes``: the tray nodes
     (1-based) that carry a part (empty: every node); ``steady_periods``: the last so many
-    reference periods of the run are the steady state the figures are taken over;
+    reference periods of the run are the steady state the figures are taken over (as many
+    whole periods as a shorter run has, or the whole run if shorter than a period);
     ``direction``: the conveying direction along the tray, ``"throw"`` (the horizontal sense
     of the throw when the tray rises, from the reference's desired motion), ``"+x"`` or
     ``"-x"``; ``event_tolerance`` [s]: how closely phase changes are located between samples;
@@ -590,10 +591,6 @@ class FeederDesign:
         for i, n in enumerate(self.conveying.nodes):
             if n > self.beam.nodes:
                 raise DesignError(f"conveying.nodes[{i}]", f"node {n} does not exist (the tray has {self.beam.nodes} nodes)")
-        window = self.conveying.steady_periods / self.reference.frequency_hz
-        if self.conveying.enabled and window > self.simulation.duration + 1e-12:
-            raise DesignError("conveying.steady_periods", f"{self.conveying.steady_periods} periods ({window:.4g} s) are longer "
-                              f"than the simulated run ({self.simulation.duration:.4g} s)")
 
     def _check_variable(self, v: DesignVariable) -> None:
         p = f"dsm.variables.{v.name}.target"
