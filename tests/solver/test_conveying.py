@@ -182,3 +182,46 @@ def test_a_short_run_takes_its_whole_periods():
     assert c.window[1] - c.window[0] == pytest.approx(2 * T, abs=1e-5)
     c = conveying(t[t < 0.5 * T], ax[t < 0.5 * T], ay[t < 0.5 * T, None], 0 * ay[t < 0.5 * T, None], T, ConveyingSettings(), direction=-1)
     assert c.window[0] == 0.0
+
+
+def test_a_study_has_its_conveying_rows_in_the_json_and_the_cli(paper_study, paper_design, capsys):
+    """Computed once in the run's record, then read: JSON per design, Table 2's row group, the CLI block."""
+    from workbench.cli import print_conveying, print_table2
+    from workbench.runs import summarize_study
+
+    status, _, timings, doc, _ = summarize_study(paper_design, paper_study)
+    assert status == "ok" and timings["conveying_s"] > 0
+    first = paper_study.original.conveying
+    summarize_study(paper_design, paper_study)
+    assert paper_study.original.conveying is first  # not recomputed
+    doc = json.loads(json.dumps(doc, allow_nan=False))
+    for which in ("original", "modified"):
+        c = doc[which]["conveying"]
+        assert set(c["nodes"]) == {f"node{k}" for k in range(1, 6)}
+        for n in c["nodes"].values():
+            assert sum(n["shares"].values()) == pytest.approx(1.0, abs=1e-12)
+    rows = {r["key"]: r for r in doc["table2"] if r.get("group") == "conveying"}
+    assert {"conveying_mean_speed", "conveying_spread", "conveying_speed_node3"} <= set(rows)
+    r = rows["conveying_spread"]
+    assert r["original"] == doc["original"]["conveying"]["spread"] and r["modified"] == doc["modified"]["conveying"]["spread"]
+    assert r["variation_pct"] == pytest.approx(100 * (r["modified"] - r["original"]) / r["original"])
+    print_table2(doc["table2"])
+    print_conveying(doc["original"]["conveying"], "conveying, original")
+    out = capsys.readouterr().out
+    assert "conveying speed spread [m/s]" in out and "conveying, original" in out and "node3" in out
+
+
+def test_cli_solve_prints_and_writes_the_conveying_block(tmp_path, capsys):
+    from pathlib import Path
+
+    from workbench.cli import main
+
+    model = Path(__file__).resolve().parents[2] / "models" / "paper-feeder.toml"
+    text = model.read_text().replace("duration = 0.3 ", "duration = 0.15 ")
+    (tmp_path / "m.toml").write_text(text + "\n[conveying]\nmu_s = 0.4\nmu_k = 0.3\nnodes = [2, 4]\n")
+    assert main(["solve", str(tmp_path / "m.toml"), "--json", str(tmp_path / "s.json")]) == 0
+    out = capsys.readouterr().out
+    assert "conveying (a part at each node; mu_s 0.4, mu_k 0.3" in out
+    doc = json.loads((tmp_path / "s.json").read_text())
+    assert set(doc["conveying"]["nodes"]) == {"node2", "node4"} and doc["conveying"]["mu_s"] == 0.4
+    assert "conveying_s" in doc["timings"]
