@@ -97,7 +97,8 @@ SCHEMA = {
                    "optimal_force_weight": (NUM, False), "output_tolerances": (list, False), "force_bound": (NUM, False)},
     "conveying": {"enabled": (bool, False), "mu_s": (NUM, False), "mu_k": (NUM, False), "inclination_deg": (NUM, False),
                   "restitution": (NUM, False), "gravity": (NUM, False), "nodes": (list, False), "steady_periods": (int, False),
-                  "direction": (str, False), "event_tolerance": (NUM, False), "velocity_tolerance": (NUM, False)},
+                  "direction": (str, False), "event_tolerance": (NUM, False), "velocity_tolerance": (NUM, False),
+                  "impact_friction": (bool, False)},
     "dsm.variables": {
         "name": (str, True),
         "kind": (str, True),
@@ -513,7 +514,8 @@ def _conveying_lines(c: ConveyingSettings) -> list[str]:
             f"mu_k = {_toml_value(float(c.mu_k))}", f"inclination_deg = {_toml_value(float(c.inclination_deg))}",
             f"restitution = {_toml_value(float(c.restitution))}", f"gravity = {_toml_value(float(c.gravity))}",
             f"nodes = {_toml_value(list(c.nodes))}", f"steady_periods = {c.steady_periods}", f"direction = {_toml_value(c.direction)}",
-            f"event_tolerance = {_toml_value(float(c.event_tolerance))}", f"velocity_tolerance = {_toml_value(float(c.velocity_tolerance))}"]
+            f"event_tolerance = {_toml_value(float(c.event_tolerance))}", f"velocity_tolerance = {_toml_value(float(c.velocity_tolerance))}",
+            f"impact_friction = {_toml_value(c.impact_friction)}"]
 
 
 def samples_csv(design: FeederDesign) -> str:

@@ -225,3 +225,15 @@ def test_cli_solve_prints_and_writes_the_conveying_block(tmp_path, capsys):
     doc = json.loads((tmp_path / "s.json").read_text())
     assert set(doc["conveying"]["nodes"]) == {"node2", "node4"} and doc["conveying"]["mu_s"] == 0.4
     assert "conveying_s" in doc["timings"]
+
+
+def test_period_speeds_average_to_the_speed():
+    t = np.arange(0, 6 * T + 5e-6, 1e-5)
+    for A, periodic in ((0.1e-3, True), (0.5e-3, False)):
+        ax, ay = rigid_throw(A, t)
+        c = conveying(t, ax, ay[:, None], 0 * ay[:, None], T, ConveyingSettings(mu_s=0.4), direction=-1)
+        n = c.nodes[0]
+        assert len(n.period_speeds) == 3 and n.speed > 1e-3
+        assert np.mean(n.period_speeds) == pytest.approx(n.speed, rel=1e-9)
+        # stick-slip: periodic from the first stick on; sliding throughout: a slow transient
+        assert (max(n.period_speeds) - min(n.period_speeds) < 1e-3 * n.speed) == periodic

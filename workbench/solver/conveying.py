@@ -30,8 +30,12 @@ coefficients mu_s >= mu_k gives four phases:
 
 A slip ends when u' reaches 0 (stuck if the cone holds there, else sliding the other way);
 a flight ends when w returns to 0 (landing): the normal relative velocity w' becomes
--e w' (restitution e, 0 by default: the part stays on the tray) and the tangential relative
-velocity is kept; a rebound slower than ``velocity_tolerance`` ends the bouncing.
+-e w' (restitution e, 0 by default: the part stays on the tray), a normal impulse
+m (1 + e) |w'|.  With ``impact_friction`` (the default) the impact's Coulomb impulse acts on
+the tangential relative velocity too: u' loses at most mu_k (1 + e) |w'| (it stops if that
+is enough), as in a frictional (Newton-Coulomb) impact; without it u' is kept.  A rebound
+slower than ``velocity_tolerance`` ends the bouncing.  (Friction at the landings matters:
+a part that is nearly always in flight meets friction only there.)
 
 Numerics
 --------
@@ -102,13 +106,16 @@ class PartMotion:
 class NodeConveying:
     """A node's part over the steady window: ``speed`` [m/s] (mean, along the conveying
     direction, relative to the tray), ``shares`` (phase -> share of the window),
-    ``max_flight_height`` [m], ``first_flight`` [s] (None: no flight in the run)."""
+    ``max_flight_height`` [m], ``first_flight`` [s] (None: no flight in the run),
+    ``period_speeds`` [m/s] the mean speed in each period of the window (equal when the
+    part's motion is periodic: how steady the figure is)."""
 
     node: int
     speed: float
     shares: dict
     max_flight_height: float
     first_flight: float | None
+    period_speeds: tuple = ()
 
 
 @dataclass(frozen=True)
@@ -153,10 +160,12 @@ class ConveyingResult:
         return {
             "direction": "+x" if self.direction > 0 else "-x",
             "mu_s": st.mu_s, "mu_k": st.mu_k, "inclination_deg": st.inclination_deg, "restitution": st.restitution,
+            "impact_friction": st.impact_friction,
             "steady_periods": st.steady_periods,
             "window_s": [float(self.window[0]), float(self.window[1])],
             "nodes": {f"node{n.node}": {"speed": n.speed, "shares": dict(n.shares), "max_flight_height": n.max_flight_height,
-                                        "first_flight_s": n.first_flight} for n in self.nodes},
+                                        "first_flight_s": n.first_flight,
+                                        "period_speeds": list(n.period_speeds)} for n in self.nodes},
             "mean_speed": self.mean_speed,
             "min_speed": float(self.speeds.min()),
             "max_speed": float(self.speeds.max()),
@@ -232,7 +241,7 @@ def _root(fn, dfn, L: float, tol: float) -> float | None:
 
 
 def part_motion(t, P, Q, *, mu_s: float, mu_k: float, restitution: float = 0.0, event_tolerance: float = 1e-8,
-                velocity_tolerance: float = 1e-6, chunk: int = 64) -> PartMotion:
+                velocity_tolerance: float = 1e-6, impact_friction: bool = True, chunk: int = 64) -> PartMotion:
     """Integrate one part from rest relative to the tray, phase by phase (module docstring).
 
     ``t`` [s] increasing samples; ``P``, ``Q`` [m/s^2] the normal load and tangential demand
@@ -362,6 +371,9 @@ def part_motion(t, P, Q, *, mu_s: float, mu_k: float, restitution: float = 0.0, 
                 Pc = Pa + (Pb - Pa) * sig / L
                 Qc = Qa + (Qb - Qa) * sig / L
                 rebound = -restitution * min(vw_hit, 0.0)
+                if impact_friction:  # the landing's Coulomb impulse on the tangential velocity
+                    dv = mu_k * (1.0 + restitution) * max(-vw_hit, 0.0)
+                    vc = 0.0 if abs(vc) <= dv else vc - math.copysign(dv, vc)
                 wc = 0.0
                 if rebound > velocity_tolerance:
                     new, vwc = FLIGHT, rebound
@@ -427,17 +439,20 @@ def conveying(t, a_x, a_y, phi, period: float, settings, *, nodes=None, directio
     window = periods * period if periods >= 1 else t[-1] - t[0]
     i0 = int(np.argmin(np.abs(t - (t[-1] - window))))
     ta, tb = float(t[i0]), float(t[-1])
+    cuts = [int(np.argmin(np.abs(t - (tb - k * period)))) for k in range(max(periods, 1), -1, -1)] if periods >= 1 else [i0, t.size - 1]
     parts, out = [], []
     for j, node in enumerate(nodes):
         P, Q = surface_loads(a_x, a_y[:, j], phi[:, j], direction=direction, inclination_deg=settings.inclination_deg,
                              gravity=settings.gravity)
         pm = part_motion(t, P, Q, mu_s=settings.mu_s, mu_k=settings.mu_k, restitution=settings.restitution,
-                         event_tolerance=settings.event_tolerance, velocity_tolerance=settings.velocity_tolerance)
+                         event_tolerance=settings.event_tolerance, velocity_tolerance=settings.velocity_tolerance,
+                         impact_friction=settings.impact_friction)
         parts.append(pm)
         sh = pm.shares(ta, tb)
         out.append(NodeConveying(node=int(node), speed=float((pm.u[-1] - pm.u[i0]) / (tb - ta)),
                                  shares={p: float(x) for p, x in zip(PHASES, sh, strict=True)},
-                                 max_flight_height=float(pm.w[i0:].max()), first_flight=pm.first_flight))
+                                 max_flight_height=float(pm.w[i0:].max()), first_flight=pm.first_flight,
+                                 period_speeds=tuple(float((pm.u[b] - pm.u[a]) / (t[b] - t[a])) for a, b in zip(cuts[:-1], cuts[1:]))))
     return ConveyingResult(nodes=tuple(out), window=(ta, tb), direction=1 if direction >= 0 else -1, settings=settings,
                            parts=tuple(parts), seconds=time.perf_counter() - t0)
 

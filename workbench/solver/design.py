@@ -470,7 +470,9 @@ class ConveyingSettings:
     of the throw when the tray rises, from the reference's desired motion), ``"+x"`` or
     ``"-x"``; ``event_tolerance`` [s]: how closely phase changes are located between samples;
     ``velocity_tolerance`` [m/s]: a relative velocity below it counts as zero (a rebound
-    that small ends the bouncing); ``enabled``: compute the figures with every run.
+    that small ends the bouncing); ``impact_friction``: a landing's Coulomb impulse
+    (mu_k times the normal one) also acts on the sliding velocity; ``enabled``: compute the
+    figures with every run.
     """
 
     enabled: bool = True
@@ -484,8 +486,11 @@ class ConveyingSettings:
     direction: str = "throw"
     event_tolerance: float = 1e-8
     velocity_tolerance: float = 1e-6
+    impact_friction: bool = True
 
     def __post_init__(self):
+        if not isinstance(self.impact_friction, bool):
+            raise DesignError("conveying.impact_friction", f"expected true or false, got {self.impact_friction!r}")
         if not isinstance(self.enabled, bool):
             raise DesignError("conveying.enabled", f"expected true or false, got {self.enabled!r}")
         ms = _finite("conveying.mu_s", self.mu_s, nonnegative=True)
