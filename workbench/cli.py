@@ -387,6 +387,17 @@ def scene_entries(sess):
     return []
 
 
+def scene_parts_of(sess) -> dict:
+    """The conveyed parts (issue 19) of the run ``scene_entries`` shows."""
+    from .app.scene import run_entries, scene_parts
+
+    design = sess.design()
+    for run in reversed(sess.runs):
+        if run_entries(run.kind, run.arrays, design, name=run.id):
+            return scene_parts(run.kind, run.arrays, name=run.id)
+    return {}
+
+
 def cmd_view(args) -> int:
     import time
 
@@ -398,6 +409,7 @@ def cmd_view(args) -> int:
         raise CliError(f"{args.path}: no solve or study run with time series to show")
     scene = TrayScene(host=args.address, port=args.port)
     scene.show(entries)
+    scene.show_parts(scene_parts_of(load_session(args.path)))  # issue 19: the conveyed parts of the same run
     print(f"3D view at {scene.url} (Ctrl-C to stop)", flush=True)
     try:
         while True:

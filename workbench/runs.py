@@ -46,10 +46,27 @@ def attach_conveying(res):
     return res
 
 
+def conveying_arrays(prefix: str, res, step: float = 1e-4) -> dict:
+    """The parts' motion relative to the tray (``res.conveying``), every ``step`` [s] or so,
+    for the 3D view and the rerun recording: ``conveying_t`` [s], ``conveying_u`` (travel along
+    the conveying direction) and ``conveying_w`` (height above the surface) [m], one column per
+    node of ``conveying_nodes``, and ``conveying_direction`` (+1/-1 along x_t)."""
+    c = getattr(res, "conveying", None)
+    if c is None or not c.parts:
+        return {}
+    t = c.parts[0].t
+    stride = max(1, int(round(step / max(t[1] - t[0], 1e-300)))) if t.size > 1 else 1
+    sl = slice(None, None, stride)
+    return {f"{prefix}conveying_t": t[sl], f"{prefix}conveying_u": np.stack([p.u[sl] for p in c.parts], 1).astype(np.float32),
+            f"{prefix}conveying_w": np.stack([p.w[sl] for p in c.parts], 1).astype(np.float32),
+            f"{prefix}conveying_nodes": np.array([n.node for n in c.nodes]), f"{prefix}conveying_direction": np.array([c.direction])}
+
+
 def summarize_solve(res):
     """The session record of a :class:`SolveResult`."""
     attach_conveying(res)
-    return ("ok" if res.success else "failed"), res.message, dict(res.timings), solve_report(res), _series("", res)
+    return (("ok" if res.success else "failed"), res.message, dict(res.timings), solve_report(res),
+            {**_series("", res), **conveying_arrays("", res)})
 
 
 def summarize_dsm(design, d):
@@ -72,6 +89,7 @@ def summarize_study(design, st):
         if m in (st.tables or {}):
             summary[f"{m}_table2"] = list(st.tables[m]) + conveying_rows(o, mo)
     arrays = {"p": st.dsm.p, "z_f": st.dsm.z_f, **_series("original_", st.original), **_series("modified_", st.modified)}
+    arrays.update({**conveying_arrays("original_", st.original), **conveying_arrays("modified_", st.modified)})
     for m, pair in (st.others or {}).items():  # the yardsticks' forces (on the same time grid), for the figures
         for which, res in zip(("original", "modified"), pair, strict=True):
             if res.success and res.inversion is not None:

@@ -428,8 +428,10 @@ def replay(session: Session, recompute: bool = False, rtol: float = 1e-6):
             status, message, timings, summary, arrays = execute(session.design(), run.kind, run.settings)
             entry["differences"] = compare_summaries(run.summary, summary, rtol=rtol)
             for k in sorted(set(run.arrays) | set(arrays)):
-                if k not in run.arrays or k not in arrays:
-                    entry["differences"].append(f"array {k}: only in {'the saved run' if k in run.arrays else 'the recomputation'}")
+                if k not in run.arrays:
+                    continue  # an array newer than the saved run (e.g. the parts' motion) is no difference
+                if k not in arrays:
+                    entry["differences"].append(f"array {k}: only in the saved run")
                     continue
                 a, b = np.asarray(run.arrays[k], float), np.asarray(arrays[k], float)
                 if a.shape != b.shape:

@@ -232,7 +232,7 @@ class DashboardSession:
 
     def _show_scene(self, kind, arrays):
         """The deformed tray of the latest result in the session's own viser server."""
-        from .scene import TrayScene, run_entries
+        from .scene import TrayScene, run_entries, scene_parts
 
         entries = run_entries(kind, arrays, self.state.to_design())
         if not entries:
@@ -240,6 +240,7 @@ class DashboardSession:
         if self.scene is None:
             self.scene = TrayScene(host="127.0.0.1", port=8080)
         self.scene.show(entries)
+        self.scene.show_parts(scene_parts(kind, arrays))  # issue 19: the conveyed parts
         self.scene_pane.object = (f'<iframe src="{self.scene.url}" style="width:100%;height:600px;border:0" '
                                   'title="3D view of the tray"></iframe>')
 

@@ -15,7 +15,7 @@ import numpy as np
 
 from ..atomic import atomic_path
 
-__all__ = ["run_series", "write_recording", "read_recording", "record_session"]
+__all__ = ["conveying_series", "run_series", "write_recording", "read_recording", "record_session"]
 
 TIMELINE = "time"
 
@@ -46,6 +46,29 @@ def run_series(run, design) -> dict:
         for lab in labels:
             if lab.startswith("y") or lab == "xt":
                 out[f"{root}/displacements/{lab}"] = (t, z[:, labels.index(lab)])
+    out.update(conveying_series(run, design))  # issue 19: the parts
+    return out
+
+
+def conveying_series(run, design) -> dict:
+    """The parts on the tray (issue 19), from the run's ``*conveying_*`` arrays: per node the
+    part's position along the tray, x = node position + x_t + travel (the travel along the
+    conveying direction), and its height above the surface [m]."""
+    prefixes = [""] if run.kind == "solve" else ["original_", "modified_"]
+    out = {}
+    for pre in prefixes:
+        if pre + "conveying_t" not in run.arrays or pre + "t" not in run.arrays:
+            continue
+        root = pre.rstrip("_") or "design"
+        t = np.asarray(run.arrays[pre + "conveying_t"], float)
+        u = np.asarray(run.arrays[pre + "conveying_u"], float)
+        w = np.asarray(run.arrays[pre + "conveying_w"], float)
+        d = float(np.asarray(run.arrays[pre + "conveying_direction"]).ravel()[0])
+        xt = np.interp(t, np.asarray(run.arrays[pre + "t"], float), np.asarray(run.arrays[pre + "z"], float)[:, list(design.labels).index("xt")])
+        spacing = design.beam.length / design.beam.elements
+        for j, node in enumerate(np.asarray(run.arrays[pre + "conveying_nodes"]).ravel()):
+            out[f"{root}/parts/position/node{int(node)}"] = (t, (int(node) - 1) * spacing + xt + d * u[:, j])
+            out[f"{root}/parts/height/node{int(node)}"] = (t, w[:, j])
     return out
 
 
@@ -60,6 +83,9 @@ def _blueprint(series):
             rrb.TimeSeriesView(origin=f"/{r}/errors/imposed", name=f"{r}: imposed errors [m]"),
             rrb.TimeSeriesView(origin=f"/{r}/errors/non_imposed", name=f"{r}: non-imposed errors [m]"),
             rrb.TimeSeriesView(origin=f"/{r}/displacements", name=f"{r}: displacements [m]"),
+            *([rrb.TimeSeriesView(origin=f"/{r}/parts/position", name=f"{r}: parts, position along the tray [m]"),
+               rrb.TimeSeriesView(origin=f"/{r}/parts/height", name=f"{r}: parts, height above the tray [m]")]
+              if any(k.startswith(f"{r}/parts/") for k in series) else []),
         ))
     return rrb.Blueprint(rrb.Horizontal(*cols), collapse_panels=True)
 

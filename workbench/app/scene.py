@@ -19,7 +19,7 @@ import numpy as np
 from ..solver import Reference
 from ..solver.shapes import tray_shape
 
-__all__ = ["TrayScene", "run_entries"]
+__all__ = ["TrayScene", "run_entries", "scene_parts"]
 
 COLORS = [(31, 119, 180), (214, 39, 40), (44, 160, 44)]
 GHOST = (170, 170, 170)
@@ -34,6 +34,15 @@ def run_entries(kind: str, arrays, design, name: str = "design") -> list:
     if kind == "solve" and "t" in arrays:
         return [(name, design, arrays["t"], arrays["z"])]
     return []
+
+
+def scene_parts(kind: str, arrays, name: str = "design") -> dict:
+    """Issue 19: the conveyed parts of a run for ``TrayScene.show_parts``: entry name ->
+    (t, travel u, height w [len(t) x nodes], nodes, direction), from its ``*conveying_*`` arrays."""
+    pres = {"original": "original_", "modified": "modified_"} if kind == "study" else {name: ""}
+    return {n: (arrays[p + "conveying_t"], arrays[p + "conveying_u"], arrays[p + "conveying_w"],
+                [int(k) for k in np.asarray(arrays[p + "conveying_nodes"]).ravel()], float(np.asarray(arrays[p + "conveying_direction"]).ravel()[0]))
+            for n, p in pres.items() if p + "conveying_t" in arrays}
 
 
 def _segments(x, y, z0):
@@ -135,6 +144,30 @@ class TrayScene:
                 pos = base + np.array([r * math.cos(th), r * math.sin(th), 0.0])
                 sphere.position = pos
                 spring.points = np.array([[base, pos]])
+            if "parts" in e:  # issue 19
+                self._frame_parts(e, time_s, sc, zk)
+
+    def show_parts(self, parts: dict) -> None:
+        """Issue 19: draw the conveyed parts (``scene_parts``) of the designs on show, a small
+        sphere per node riding on the tray: its travel along the tray at true scale, its height
+        above the surface at the deformation scale (as the tray's motion)."""
+        with self._lock:
+            for e in self.entries:
+                p = parts.get(e["name"])
+                if p is None:
+                    continue
+                t, u, w, nodes, d = p
+                spheres = [self.server.scene.add_icosphere(f"/{e['name']}/part_{n}", radius=0.025, color=(40, 40, 40)) for n in nodes]
+                e["handles"] += spheres
+                e["parts"] = (np.asarray(t, float), np.asarray(u, float), np.asarray(w, float), nodes, d, spheres)
+
+    def _frame_parts(self, e, time_s: float, sc: float, zk) -> None:
+        t, u, w, nodes, d, spheres = e["parts"]
+        k = int(np.clip(np.searchsorted(t, time_s), 0, len(t) - 1))
+        des = e["design"]
+        xn = np.linspace(0, des.beam.length, des.beam.nodes)
+        for j, (n, sphere) in enumerate(zip(nodes, spheres, strict=True)):
+            sphere.position = (xn[n - 1] + sc * zk[e["ixt"]] + d * u[k, j], sc * (zk[e["iy"][n - 1]] + w[k, j]) + 0.025, e["z0"])
 
     def _animate(self) -> None:
         last = time.monotonic()
