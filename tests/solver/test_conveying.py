@@ -237,3 +237,30 @@ def test_period_speeds_average_to_the_speed():
         assert np.mean(n.period_speeds) == pytest.approx(n.speed, rel=1e-9)
         # stick-slip: periodic from the first stick on; sliding throughout: a slow transient
         assert (max(n.period_speeds) - min(n.period_speeds) < 1e-3 * n.speed) == periodic
+
+
+def test_a_flight_is_the_ballistic_parabola_over_the_tray():
+    """Vertical rigid tray Y sin(wt): from lift-off the part flies freely, w = y_part - y_tray
+    with y_part the parabola from the tray's position and velocity at lift-off; it lands where
+    that difference returns to zero."""
+    Y = 0.5e-3
+    t = np.arange(0, 3 * T, 1e-5)
+    ay = -Y * W**2 * np.sin(W * t)
+    P, Q = surface_loads(0 * t, ay, 0 * t)
+    pm = part_motion(t, P, Q, mu_s=0.5, mu_k=0.4)
+    tl = pm.first_flight
+    i = int(np.flatnonzero(pm.segment_phase == 3)[0])
+    t_land = pm.segment_start[i + 1]
+    y0, v0 = Y * math.sin(W * tl), Y * W * math.cos(W * tl)
+    sel = (t > tl) & (t < t_land)
+    w_exact = y0 + v0 * (t[sel] - tl) - G / 2 * (t[sel] - tl) ** 2 - Y * np.sin(W * t[sel])
+    assert w_exact.max() > 1e-4
+    # the piecewise-linear interpolant of the acceleration: about (h w)^2 / 8 relative
+    np.testing.assert_allclose(pm.w[sel], w_exact, rtol=0, atol=1e-5 * w_exact.max())
+    # the landing: the parabola meets the tray again
+    from scipy.optimize import brentq
+
+    def gap(s):
+        return y0 + v0 * (s - tl) - G / 2 * (s - tl) ** 2 - Y * math.sin(W * s)
+
+    assert t_land == pytest.approx(brentq(gap, t[sel][np.argmax(w_exact)], t_land + 1e-4), abs=1e-7)
