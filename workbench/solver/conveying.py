@@ -241,7 +241,7 @@ def _root(fn, dfn, L: float, tol: float) -> float | None:
 
 
 def part_motion(t, P, Q, *, mu_s: float, mu_k: float, restitution: float = 0.0, event_tolerance: float = 1e-8,
-                velocity_tolerance: float = 1e-6, impact_friction: bool = True, chunk: int = 64) -> PartMotion:
+                velocity_tolerance: float = 1e-6, impact_friction: bool = True, chunk: int = 256) -> PartMotion:
     """Integrate one part from rest relative to the tray, phase by phase (module docstring).
 
     ``t`` [s] increasing samples; ``P``, ``Q`` [m/s^2] the normal load and tangential demand
