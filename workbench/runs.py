@@ -12,7 +12,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from .reports import dsm_report, solve_report
+from .reports import conveying_rows, dsm_report, solve_report
 
 __all__ = ["execute", "summarize_solve", "summarize_dsm", "summarize_study", "summarize_tradeoff", "summarize_robustness_run", "summarize_sweep_run", "RUN_SETTINGS", "DEFAULT_RATIOS"]
 
@@ -36,9 +36,39 @@ def _series(prefix: str, res) -> dict:
     return out
 
 
+def attach_conveying(res):
+    """Compute the run's conveying figures once (``solver.conveying``) and keep them on the
+    result (``res.conveying``); the reports and the dashboard only read them."""
+    if res is not None and getattr(res, "conveying", None) is None and res.success:
+        from .solver.conveying import conveying_of_run
+
+        res.conveying = conveying_of_run(res)
+        if res.conveying is not None:
+            res.timings["conveying_s"] = res.conveying.seconds
+    return res
+
+
+def conveying_arrays(prefix: str, res, step: float = 1e-4) -> dict:
+    """The parts' motion relative to the tray (``res.conveying``), every ``step`` [s] or so,
+    for the 3D view and the rerun recording: ``conveying_t`` [s], ``conveying_u`` (travel along
+    the conveying direction) and ``conveying_w`` (height above the surface) [m], one column per
+    node of ``conveying_nodes``, and ``conveying_direction`` (+1/-1 along x_t)."""
+    c = getattr(res, "conveying", None)
+    if c is None or not c.parts:
+        return {}
+    t = c.parts[0].t
+    stride = max(1, int(round(step / max(t[1] - t[0], 1e-300)))) if t.size > 1 else 1
+    sl = slice(None, None, stride)
+    return {f"{prefix}conveying_t": t[sl], f"{prefix}conveying_u": np.stack([p.u[sl] for p in c.parts], 1).astype(np.float32),
+            f"{prefix}conveying_w": np.stack([p.w[sl] for p in c.parts], 1).astype(np.float32),
+            f"{prefix}conveying_nodes": np.array([n.node for n in c.nodes]), f"{prefix}conveying_direction": np.array([c.direction])}
+
+
 def summarize_solve(res):
     """The session record of a :class:`SolveResult`."""
-    return ("ok" if res.success else "failed"), res.message, dict(res.timings), solve_report(res), _series("", res)
+    attach_conveying(res)
+    return (("ok" if res.success else "failed"), res.message, dict(res.timings), solve_report(res),
+            {**_series("", res), **conveying_arrays("", res)})
 
 
 def summarize_dsm(design, d):
@@ -48,24 +78,31 @@ def summarize_dsm(design, d):
 
 def summarize_study(design, st):
     """The session record of a :class:`StudyResult`."""
+    for res in (st.original, st.modified, *[r for pair in (st.others or {}).values() for r in pair]):
+        attach_conveying(res)
     summary = dsm_report(design, st.dsm)
     summary["original"] = solve_report(st.original)
     summary["modified"] = solve_report(st.modified)
-    summary["table2"] = st.table2
+    summary["table2"] = list(st.table2) + (conveying_rows(st.original, st.modified) if st.table2 else [])
     summary["distance_to_limit"] = st.distance
     summary["selection"] = st.selection
     for m, (o, mo) in (st.others or {}).items():
         summary[f"{m}_original"] = solve_report(o)
         summary[f"{m}_modified"] = solve_report(mo)
         if m in (st.tables or {}):
-            summary[f"{m}_table2"] = st.tables[m]
+            summary[f"{m}_table2"] = list(st.tables[m]) + conveying_rows(o, mo)
     arrays = {"p": st.dsm.p, "z_f": st.dsm.z_f, **_series("original_", st.original), **_series("modified_", st.modified)}
+    arrays.update({**conveying_arrays("original_", st.original), **conveying_arrays("modified_", st.modified)})
     for m, pair in (st.others or {}).items():  # the yardsticks' forces (on the same time grid), for the figures
         for which, res in zip(("original", "modified"), pair, strict=True):
             if res.success and res.inversion is not None:
                 arrays[f"{m}_{which}_f"] = res.inversion.f.astype(np.float32)
     message = "original: " + st.original.message + " | modified: " + st.modified.message
     timings = {"study_s": st.seconds, "dsm_s": st.dsm.seconds}
+    conv = [r.conveying.seconds for r in (st.original, st.modified, *[r for pair in (st.others or {}).values() for r in pair])
+            if getattr(r, "conveying", None) is not None]
+    if conv:
+        timings["conveying_s"] = float(sum(conv))
     return ("ok" if st.success else "failed"), message, timings, summary, arrays
 
 

@@ -643,8 +643,10 @@ def compare_summaries(old: dict, new: dict, rtol: float = 1e-6, atol: float = 1e
     a, b = _numbers(old), _numbers(new)
     diffs = []
     for k in sorted(set(a) | set(b)):
-        if k not in a or k not in b:
-            diffs.append(f"{k}: only in {'the saved run' if k in a else 'the recomputation'}")
+        if k not in a:
+            continue  # a figure newer than the saved run (e.g. its "conveying") is no difference
+        if k not in b:
+            diffs.append(f"{k}: only in the saved run")
             continue
         if not np.isclose(a[k], b[k], rtol=rtol, atol=atol):
             diffs.append(f"{k}: saved {a[k]:.9g}, recomputed {b[k]:.9g}")
@@ -662,8 +664,10 @@ def replay(session: Session, recompute: bool = False, rtol: float = 1e-6):
             status, message, timings, summary, arrays = execute(session.design(), run.kind, run.settings)
             entry["differences"] = compare_summaries(run.summary, summary, rtol=rtol)
             for k in sorted(set(run.arrays) | set(arrays)):
-                if k not in run.arrays or k not in arrays:
-                    entry["differences"].append(f"array {k}: only in {'the saved run' if k in run.arrays else 'the recomputation'}")
+                if k not in run.arrays:
+                    continue  # an array newer than the saved run (e.g. the parts' motion) is no difference
+                if k not in arrays:
+                    entry["differences"].append(f"array {k}: only in the saved run")
                     continue
                 a, b = np.asarray(run.arrays[k], float), np.asarray(arrays[k], float)
                 if a.shape != b.shape:
