@@ -1,4 +1,8 @@
-"""Shared fixtures: the model files shipped with the project."""
+"""Shared fixtures: the model files shipped with the project.
+
+Importing workbench (below) applies its single-threaded BLAS policy (workbench/blas.py) to the
+whole test run.
+"""
 
 from pathlib import Path
 
