@@ -54,17 +54,38 @@ def causal_inversion(
     else:
         x = integrate(exact_discretization(A, Bw, h, "foh"), w)
     nu = fictitious.Mt.shape[0]
-    qU, dqU = x[:, :nu], x[:, nu:]
-    ddqU = x @ A[nu:].T + w @ Bw[nu:].T
-    GA, GU = actual.Gamma_A, actual.Gamma_U
-    GAi = np.linalg.inv(GA)
-    qA = (e.T - qU @ GU.T) @ GAi.T
-    dqA = (de.T - dqU @ GU.T) @ GAi.T
-    ddqA = (dde.T - ddqU @ GU.T) @ GAi.T
+    Mx, Mw = _output_maps(part, actual, A, Bw)
+    out = x @ Mx + w @ Mw  # [K+1 x (N_A + N_A + N)]: f, q_A, z
+    na = e.shape[0]
+    return Inversion(t=t, f=out[:, :na], q_U=x[:, :nu], q_A=out[:, na : 2 * na], z_planned=out[:, 2 * na :])
+
+
+def _output_maps(part: Partition, actual: OutputMap, A: np.ndarray, Bw: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Maps from the internal state x = [q_U, q_U'] and w = [eta, eta', eta''] to the forces,
+    q_A and the planned motion z, so that [f, q_A, z] = x Mx + w Mw (row samples).
+
+    Every step is linear: q_U'' = A_low x + Bw_low w (Eq. 9), q_A and its derivatives from
+    Eq. 6 (q_A = Gamma_A^-1 (eta - Gamma_U q_U)), f from Eq. 10, z = Q [q_A; q_U]; composing
+    the maps once replaces a dozen products over all the samples by one.
+    """
+    nu = A.shape[0] // 2
+    na = actual.Gamma_A.shape[0]
+    nx, nw = 2 * nu, Bw.shape[1]
+    GAi = np.linalg.inv(actual.Gamma_A)
+    Tu = actual.Gamma_U.T @ GAi.T  # q_U -> Gamma_A^-1 Gamma_U q_U, as a right factor
+    # right factors acting on [x, w] stacked (rows of x first, then of w)
+    I_x, I_w = np.eye(nx + nw)[:, :nx], np.eye(nx + nw)[:, nx:]
+    S_qU, S_dqU = I_x[:, :nu], I_x[:, nu:]
+    S_e, S_de, S_dde = I_w[:, :na], I_w[:, na : 2 * na], I_w[:, 2 * na : 3 * na]
+    D = np.vstack([A[nu:].T, Bw[nu:].T])  # q_U''
+    qA = S_e @ GAi.T - S_qU @ Tu
+    dqA = S_de @ GAi.T - S_dqU @ Tu
+    ddqA = S_dde @ GAi.T - D @ Tu
     Maa, Mau, _ = part.M
     Caa, Cau, _ = part.C
     Kaa, Kau, _ = part.K
-    rhs = ddqA @ Maa.T + ddqU @ Mau.T + dqA @ Caa.T + dqU @ Cau.T + qA @ Kaa.T + qU @ Kau.T
-    f = np.linalg.solve(part.B_A, rhs.T).T
-    z = np.hstack([qA, qU]) @ part.Q.T
-    return Inversion(t=t, f=f, q_U=qU, q_A=qA, z_planned=z)
+    rhs = ddqA @ Maa.T + D @ Mau.T + dqA @ Caa.T + S_dqU @ Cau.T + qA @ Kaa.T + S_qU @ Kau.T
+    f = np.linalg.solve(part.B_A, rhs.T).T  # Eq. 10
+    z = np.hstack([qA, S_qU]) @ part.Q.T
+    M = np.hstack([f, qA, z])
+    return M[:nx], M[nx:]

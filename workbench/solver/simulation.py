@@ -10,14 +10,15 @@ Two integrators, both written as the linear recurrence they are for a linear sys
   (x+ = e^{hA} x + F0 u_k) or first-order (x+ = e^{hA} x + (F0 - F1) u_k + F1 u_{k+1}), from
   one matrix exponential of the augmented system.
 
-The recurrence is evaluated as a two-level scan (blocks of sqrt(K) steps advanced together,
-then chained): the same products as a plain loop, vectorised, so it is as accurate as the
-loop (kept as the reference, ``method="loop"``) and several times faster.
+The recurrence is evaluated as a two-level scan (blocks of about sqrt(K / 3) steps advanced
+together, then chained, the block starts' free responses added by one matrix product): the
+plain loop's sums grouped differently, vectorised, so it is as accurate as the loop (kept as
+the reference, ``method="loop"``) and tens of times faster.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 import scipy.linalg as sla
@@ -76,11 +77,12 @@ def exact_discretization(A: np.ndarray, Bu: np.ndarray, h: float, hold: str = "f
     return Discretization(Phi=Phi, G0=F0 - F1, G1=F1, Gm=None, h=h, method="exact-foh")
 
 
-def run_recurrence(Phi: np.ndarray, v: np.ndarray, x0: np.ndarray | None = None, *, method: str = "schur") -> np.ndarray:
+def run_recurrence(Phi: np.ndarray, v: np.ndarray, x0: np.ndarray | None = None, *, method: str = "blocked") -> np.ndarray:
     """x_{k+1} = Phi x_k + v_k for k = 0..K-1; returns x_0..x_K as [K+1 x n].
 
-    ``method``: ``"blocked"`` (two-level scan over blocks of length sqrt(K): the same
-    products as the loop, vectorised across blocks; stable whatever Phi's eigenvectors),
+    ``method``: ``"blocked"`` (two-level scan over blocks of about sqrt(K / 3) steps, see
+    ``_blocked_scan``: the loop's sums, vectorised across blocks; stable whatever Phi's
+    eigenvectors),
     ``"modal"`` (diagonalise Phi and filter each mode with ``lfilter``: only for
     well-conditioned eigenvectors) or ``"loop"`` (plain loop, the reference).
     """
@@ -98,33 +100,7 @@ def run_recurrence(Phi: np.ndarray, v: np.ndarray, x0: np.ndarray | None = None,
             Y[1:, i], _ = lfilter([1.0], [1.0, -lam[i]], w[:, i], zi=[lam[i] * y0[i]])
         return (Y @ V.T).real
     if method == "blocked":
-        # two-level scan: all blocks of length L advance together from a zero start, then
-        # the block starts are chained and their free responses Phi^j c_b added
-        L = max(1, int(np.ceil(np.sqrt(K))))
-        nb = -(-K // L)
-        pad = np.zeros((nb * L, n))
-        pad[:K] = v
-        V3 = pad.reshape(nb, L, n)
-        Y = np.empty((nb, L, n))
-        y = np.zeros((nb, n))
-        PhiT = Phi.T
-        for j in range(L):
-            y = y @ PhiT + V3[:, j]
-            Y[:, j] = y  # state after j+1 steps of each block, from zero
-        P = np.empty((L, n, n))  # P[j] = Phi^(j+1)
-        P[0] = Phi
-        for j in range(1, L):
-            P[j] = P[j - 1] @ Phi
-        C = np.empty((nb, n))  # state at each block start
-        c = x0
-        for b in range(nb):
-            C[b] = c
-            c = P[L - 1] @ c + Y[b, L - 1]
-        X = np.empty((K + 1, n))
-        X[0] = x0
-        Y += np.transpose(P @ C.T, (2, 0, 1))  # [nb x L x n]
-        X[1:] = Y.reshape(nb * L, n)[:K]
-        return X
+        return _blocked_scan(Phi, v, x0)
     if method != "loop":
         raise ValueError(f"unknown recurrence method {method!r}")
     X = np.empty((K + 1, n))
@@ -137,13 +113,65 @@ def run_recurrence(Phi: np.ndarray, v: np.ndarray, x0: np.ndarray | None = None,
     return X
 
 
+def _blocked_scan(Phi: np.ndarray, v: np.ndarray, x0: np.ndarray, block: int | None = None) -> np.ndarray:
+    """The recurrence as a two-level scan: blocks of length L advance together from zero
+    (L matrix products of [blocks x n] by Phi^T), the block starts are chained (one n x n
+    matrix-vector product per block), and the free responses Phi^(j+1) c_b of every block
+    start are added by one matrix product [blocks x n] @ [n x L n].
+
+    Each state is the loop's sum with its terms grouped differently, so it agrees with the
+    loop to rounding (stable whatever Phi's eigenvectors).  L ~ sqrt(K / 3) balances the
+    block products against the cheaper chain steps.
+    """
+    n = Phi.shape[0]
+    K = v.shape[0]
+    X = np.empty((K + 1, n))
+    X[0] = x0
+    if K == 0:
+        return X
+    L = block or max(1, int(np.ceil(np.sqrt(K / 3.0))))
+    nb = -(-K // L)
+    if nb * L == K:
+        V3 = v.reshape(nb, L, n)
+        Y = X[1:].reshape(nb, L, n)
+    else:
+        V3 = np.zeros((nb, L, n))
+        V3.reshape(nb * L, n)[:K] = v
+        Y = np.empty((nb, L, n))
+    PhiT = Phi.T
+    y = V3[:, 0].copy()
+    Y[:, 0] = y
+    for j in range(1, L):
+        y = y @ PhiT
+        y += V3[:, j]
+        Y[:, j] = y  # state after j+1 steps of each block, from zero
+    P = np.empty((L, n, n))  # P[j] = Phi^(j+1)
+    P[0] = Phi
+    for j in range(1, L):
+        np.matmul(P[j - 1], Phi, out=P[j])
+    C = np.empty((nb, n))  # state at each block start
+    c = x0
+    last = Y[:, L - 1]
+    PL = P[L - 1]
+    for b in range(nb):
+        C[b] = c
+        c = PL @ c + last[b]
+    Y += (C @ P.reshape(L * n, n).T).reshape(nb, L, n)
+    if nb * L != K:
+        X[1:] = Y.reshape(nb * L, n)[:K]
+    return X
+
+
 def _inputs(d: Discretization, u: np.ndarray, u_mid: np.ndarray | None) -> np.ndarray:
     """v_k = G0 u_k + Gm u_{k+1/2} + G1 u_{k+1} for samples u [K+1 x m]."""
-    if d.Gm is None:
-        return np.hstack([u[:-1], u[1:]]) @ np.vstack([d.G0.T, d.G1.T])
-    if u_mid is None:
-        raise ValueError("RK4 needs the input at the half steps")
-    return np.hstack([u[:-1], u_mid, u[1:]]) @ np.vstack([d.G0.T, d.Gm.T, d.G1.T])
+    n = d.Phi.shape[0]
+    V = u @ np.hstack([d.G0.T, d.G1.T])  # [K+1 x 2n]: G0 u_k and G1 u_k for every sample
+    v = V[:-1, :n] + V[1:, n:]
+    if d.Gm is not None:
+        if u_mid is None:
+            raise ValueError("RK4 needs the input at the half steps")
+        v += u_mid @ d.Gm.T
+    return v
 
 
 def integrate(d: Discretization, u: np.ndarray, u_mid: np.ndarray | None = None, x0=None, method="blocked") -> np.ndarray:
@@ -171,8 +199,8 @@ def simulate(system: MechanicalSystem, f: np.ndarray, ts: float, integrator: str
     A, Bs = system.state_space()
     if integrator == "rk4":
         d = rk4_discretization(A, Bs, ts)
-        if hold == "foh":
-            v = _inputs(d, f, 0.5 * (f[:-1] + f[1:]))
+        if hold == "foh":  # the half-step input is the mean of the samples: fold Gm into G0, G1
+            v = _inputs(replace(d, G0=d.G0 + 0.5 * d.Gm, G1=d.G1 + 0.5 * d.Gm, Gm=None), f, None)
         else:  # zero-order hold: every stage of step k sees f_k
             v = f[:-1] @ (d.G0 + d.Gm + d.G1).T
         name = f"rk4-{hold}"
