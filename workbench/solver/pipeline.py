@@ -78,7 +78,7 @@ def rk4_stable(A: np.ndarray, h: float) -> tuple[bool, float]:
 
 
 def solve(design: FeederDesign, *, method: str = "causal", integrator: str | None = None, redefinition: Redefinition | None = None,
-          warm_start=None) -> SolveResult:
+          warm_start=None, cache=None, progress=None) -> SolveResult:
     """Run the causal inverse dynamics of ``design`` and verify it by simulation.
 
     ``method``: ``"causal"`` (the paper's), or a yardstick: ``"periodic"`` (exact periodic
@@ -86,6 +86,9 @@ def solve(design: FeederDesign, *, method: str = "causal", integrator: str | Non
     from rest), see ``solve_yardstick``.
     ``redefinition`` reuses a computed one; ``warm_start`` (a fictitious output map, e.g. the
     original design's) seeds the automatic redefinition of a nearby design.
+    ``cache`` (a ``redefinition.RedefinitionCache``) returns the redefinition of a design
+    already solved and warm-starts the search of an edited one; ``progress(event)`` receives
+    the redefinition's progress events (``output_redefinition``).
     """
     if method in YARDSTICKS:
         return solve_yardstick(design, method, integrator=integrator)
@@ -151,6 +154,9 @@ def solve(design: FeederDesign, *, method: str = "causal", integrator: str | Non
             polish_duration=sim.duration,
             polish_iterations=rd.polish_iterations,
             score_tolerance=rd.score_tolerance,
+            cache=cache,
+            cache_context=(design.reference, design.outputs, h, n_steps, sim.hold),  # what time_domain_score sees
+            progress=progress,
         )
     res.redefinition = redefinition
     timings["redefinition_s"] = redefinition.seconds

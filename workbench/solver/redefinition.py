@@ -18,13 +18,23 @@ The paper gives no recipe for D (SPEC §3 item 4); ours is automatic:
 
 The result reports the poles before and after, the spillover on the stable exact poles and
 the predicted error per harmonic; a failure to reach the margin is reported, not raised.
+
+A what-if loop solves nearly the same design again and again: ``RedefinitionCache`` keeps the
+redefinitions already computed, keyed by a hash of the assembled matrices (Eq. 1), the
+outputs (Eq. 5), the reference's phasors and every setting, so a design seen is not solved
+again; and it keeps the last fictitious output and its candidates, from which the search for
+an edited design starts (warm start) before the cold starts.  ``progress`` receives one event
+per start and penalty round (the solver never touches a UI).
 """
 
 from __future__ import annotations
 
 import copy
+import hashlib
 import time
-from dataclasses import dataclass, field, replace
+from collections import OrderedDict
+from collections.abc import Mapping
+from dataclasses import dataclass, field, fields, is_dataclass, replace
 
 import numpy as np
 import scipy.linalg as sla
@@ -35,7 +45,7 @@ from .frequency import causal_chain, exact_inverse, harmonic_s, receptance_B
 from .internal import InternalDynamics, internal_dynamics
 from .partition import OutputMap, Partition, SingularOutputError, output_map
 
-__all__ = ["Redefinition", "default_allowed", "output_redefinition"]
+__all__ = ["Redefinition", "RedefinitionCache", "default_allowed", "output_redefinition", "redefinition_key"]
 
 
 @dataclass(frozen=True)
@@ -49,7 +59,10 @@ class Redefinition:
     ``predicted_error`` holds the steady-state error phasors of the real outputs per
     harmonic ``orders`` and ``predicted_rms`` their RMS per output [m or rad].
     ``candidates`` lists the admissible candidates found (objective, score), ``chosen`` the
-    index of the one used.
+    index of the one used, ``candidate_maps`` their fictitious output maps (same order; the
+    warm starts of a nearby design).  ``cached``: taken from a ``RedefinitionCache``
+    (``seconds`` is then the lookup's); ``warm_starts``: how many starts came from a
+    previous design.
     """
 
     success: bool
@@ -67,6 +80,9 @@ class Redefinition:
     evaluations: int = 0
     candidates: list = field(default_factory=list)
     chosen: int = 0
+    candidate_maps: tuple = ()
+    cached: bool = False
+    warm_starts: int = 0
 
     @property
     def exact_poles(self) -> np.ndarray:
@@ -419,6 +435,86 @@ class _Problem:
         return bool(ok and (St is None or self.force_gain(St)[0] <= self.max_gain))
 
 
+def _feed(h, obj) -> None:
+    """Feed ``obj``'s content to the hash ``h``: arrays by their bytes, dataclasses field by
+    field, mappings sorted by key, sequences item by item, scalars by ``repr`` (exact for
+    floats), each tagged by its type so that different structures cannot collide."""
+    if isinstance(obj, np.ndarray) or isinstance(obj, np.generic):
+        a = np.ascontiguousarray(obj)
+        h.update(f"<a{a.dtype.str}{a.shape}>".encode())
+        h.update(a.tobytes())
+    elif is_dataclass(obj) and not isinstance(obj, type):
+        h.update(f"<d{type(obj).__qualname__}>".encode())
+        for f in fields(obj):
+            h.update(f.name.encode())
+            _feed(h, getattr(obj, f.name))
+    elif isinstance(obj, Mapping):
+        h.update(f"<m{len(obj)}>".encode())
+        for k in sorted(obj, key=repr):
+            _feed(h, k)
+            _feed(h, obj[k])
+    elif isinstance(obj, (list, tuple)):
+        h.update(f"<s{len(obj)}>".encode())
+        for item in obj:
+            _feed(h, item)
+    else:
+        h.update(f"<{type(obj).__name__}:{obj!r}>".encode())
+
+
+def redefinition_key(system: MechanicalSystem, S: np.ndarray, omega: float, gains, shape_coefficients, settings: dict,
+                     context=None) -> str:
+    """Content hash (SHA-256, hex) of everything a redefinition depends on: M, C, K, B and
+    the labels (Eq. 1), the outputs' map S (Eq. 5), the reference's frequency, gains and
+    shape coefficients, the settings and ``context`` (what a caller's time-domain ``select``
+    depends on, e.g. the reference and the run's grid)."""
+    h = hashlib.sha256()
+    _feed(h, (system.M, system.C, system.K, system.B, system.labels, system.forces, S, float(omega), np.asarray(gains, float),
+              np.asarray(shape_coefficients), settings, context))
+    return h.hexdigest()
+
+
+class RedefinitionCache:
+    """Redefinitions already computed (at most ``size``, the least recently used dropped),
+    and the last one computed, whose fictitious output and candidates seed the next search
+    (``warm_starts``).  In memory only; one per process (the dashboard's worker keeps one
+    between jobs).  ``hits`` and ``misses`` count the lookups."""
+
+    def __init__(self, size: int = 64, warm: bool = True):
+        self.size, self.warm = int(size), bool(warm)
+        self._store: OrderedDict[str, Redefinition] = OrderedDict()
+        self.last: Redefinition | None = None
+        self.hits = self.misses = 0
+
+    def __len__(self) -> int:
+        return len(self._store)
+
+    def get(self, key: str) -> Redefinition | None:
+        red = self._store.get(key)
+        if red is None:
+            self.misses += 1
+            return None
+        self.hits += 1
+        self._store.move_to_end(key)
+        return red
+
+    def put(self, key: str, red: Redefinition) -> None:
+        self._store[key] = red
+        self._store.move_to_end(key)
+        while len(self._store) > self.size:
+            self._store.popitem(last=False)
+        if red.success:
+            self.last = red
+
+    def warm_starts(self, shape) -> list:
+        """The last successful redefinition's chosen map first, then its other candidates
+        (only when the shape N_A x N matches; empty without ``warm``)."""
+        last = self.last
+        if not self.warm or last is None or last.S_tilde.shape != tuple(shape):
+            return []
+        maps = [last.S_tilde] + [m for i, m in enumerate(last.candidate_maps) if i != last.chosen]
+        return [np.array(m, float) for m in maps if m.shape == tuple(shape)]
+
+
 def output_redefinition(
     system: MechanicalSystem,
     part: Partition,
@@ -445,6 +541,9 @@ def output_redefinition(
     polish_duration: float | None = None,
     polish_iterations: int = 0,
     score_tolerance: float = 0.25,
+    cache: RedefinitionCache | None = None,
+    cache_context=None,
+    progress=None,
 ) -> Redefinition:
     """Choose the fictitious output (Eq. 8) for the outputs ``actual`` (Eq. 5).
 
@@ -455,13 +554,49 @@ def output_redefinition(
     scoring within (1 + ``score_tolerance``) of the best (lower is better), the one with the
     least force is taken.  Without it the objective decides.
     The search stops after ``candidates`` admissible ones.  ``initial`` (an N_A x N map, say
-    the fictitious output found for a nearby design) is tried first.  With
+    the fictitious output found for a nearby design, or a list of them) is tried first.
+    ``cache`` (a ``RedefinitionCache``): a design already solved with the same settings and
+    ``cache_context`` (what ``select`` depends on) is returned from it; otherwise its last
+    redefinition's maps are the first starts (after ``initial``; these warm starts begin
+    with the stiff penalty and a fifth of the iterations, as they are admissible or nearly so)
+    and the result is stored.
+    ``progress(event)``, when given, receives a dict per start and penalty round:
+    ``stage`` ("start", "round", "select" or "done"), ``run``/``runs``, ``weight``,
+    ``found``/``needed`` (admissible candidates), ``evaluations``, ``fraction`` (an estimate
+    of the share done) and ``text``.  With
     ``polish_iterations`` and ``polish_duration`` (the run's length) the chosen candidate is
     refined once more with the start-up transient over that run added to the objective
     (``_Problem.transient``); the refinement is kept when it stays admissible and
     ``select`` scores it better.
     """
     t0 = time.perf_counter()
+    key = None
+    if cache is not None:
+        settings = dict(mode=mode, sigma=sigma, max_pole=max_pole, allowed=None if allowed is None else tuple(allowed),
+                        matrix=None if matrix is None else np.asarray(matrix, float), harmonics=harmonics,
+                        force_weight=force_weight, min_damping=min_damping, fast_pole=fast_pole, max_force_gain=max_force_gain,
+                        duration=duration, candidates=candidates, max_iterations=max_iterations, polish_duration=polish_duration,
+                        polish_iterations=polish_iterations, score_tolerance=score_tolerance, select=select is not None,
+                        initial=_as_maps(initial))
+        key = redefinition_key(system, actual.S, omega, gains, np.asarray(shape_coefficients)[: harmonics + 1], settings, cache_context)
+        hit = cache.get(key)
+        if hit is not None:
+            if progress is not None:
+                progress({"stage": "done", "fraction": 1.0, "evaluations": 0, "text": "redefinition: this design was solved before (cache)"})
+            return replace(hit, cached=True, seconds=time.perf_counter() - t0)
+        red = output_redefinition(system, part, actual, omega, gains, shape_coefficients, mode=mode, sigma=sigma, max_pole=max_pole,
+                                  allowed=allowed, matrix=matrix, harmonics=harmonics, force_weight=force_weight,
+                                  min_damping=min_damping, fast_pole=fast_pole, max_force_gain=max_force_gain, duration=duration,
+                                  select=select, initial=[*_as_maps(initial), *cache.warm_starts(actual.S.shape)] or None,
+                                  candidates=candidates, max_iterations=max_iterations, polish_duration=polish_duration,
+                                  polish_iterations=polish_iterations, score_tolerance=score_tolerance, progress=progress)
+        cache.put(key, red)
+        return red
+
+    def report(stage, **kw):
+        if progress is not None:
+            progress({"stage": stage, **kw})
+
     exact = internal_dynamics(part, actual)
     orders = np.arange(0, harmonics + 1)
     c = np.asarray(shape_coefficients)[: harmonics + 1]
@@ -544,24 +679,40 @@ def output_redefinition(
     eye = np.eye(len(cols))
     # each run: (basis, start D); a warm start (a nearby design's fictitious output) first
     runs = []
-    if initial is not None:
-        runs.append((eye, np.asarray(initial, float) - S))
+    warm = [m for m in _as_maps(initial) if m.shape == S.shape]
+    for m in warm:
+        runs.append((eye, m - S, True))
     for Nb in bases:
         for eps in starts:
             D0 = np.zeros_like(S)
             for i, j in enumerate(s_cols[:n_a]):
                 D0[i, j] = eps
-            runs.append((Nb, D0))
-    for Nb, D0 in runs:
+            runs.append((Nb, D0, False))
+
+    def share(done_rounds=0.0):
+        return min(0.95, (len(feasible) + done_rounds) / max(candidates, 1))
+
+    for r_i, (Nb, D0, is_warm) in enumerate(runs):
         par = _Parametrization(S, cols, amp, w, Nb)
         fun = par.objective(prob)
         x = par.coordinates(S + D0)
-        # exterior penalty, tightened until the candidate meets every constraint
-        for weight in (1e3, 1e5, 1e7):
-            x = so.minimize(fun, x, args=(weight,), jac=True, method="L-BFGS-B", options={"maxiter": max_iterations}).x
+        report("start", run=r_i + 1, runs=len(runs), warm=is_warm, found=len(feasible), needed=candidates,
+               evaluations=prob.evaluations, fraction=share(),
+               text=f"redefinition: {'warm ' if is_warm else ''}start {r_i + 1} of at most {len(runs)}, "
+                    f"{len(feasible)} of {candidates} candidates, {prob.evaluations} evaluations")
+        # exterior penalty, tightened until the candidate meets every constraint; a warm start
+        # (a nearby design's admissible map) begins stiff so that it stays admissible
+        weights = (1e5, 1e7) if is_warm else (1e3, 1e5, 1e7)
+        iters = max(10, max_iterations // WARM_ITERATION_SHARE) if is_warm else max_iterations
+        for k_w, weight in enumerate(weights):
+            x = so.minimize(fun, x, args=(weight,), jac=True, method="L-BFGS-B", options={"maxiter": iters}).x
             St = par.build(x)
             ev = prob.evaluate(St)
             ok = ev is not None and prob.feasible(ev[1], St)
+            report("round", run=r_i + 1, runs=len(runs), warm=is_warm, weight=weight, admissible=ok, found=len(feasible) + ok,
+                   needed=candidates, evaluations=prob.evaluations, fraction=share((k_w + 1) / len(weights) * 0.9),
+                   text=f"redefinition: start {r_i + 1}, penalty round {k_w + 1} (weight {weight:g}): "
+                        f"{'admissible' if ok else 'not yet admissible'}, {prob.evaluations} evaluations")
             if ok or ev is None:
                 break
         if ev is not None:
@@ -579,6 +730,8 @@ def output_redefinition(
         return result(False, "cannot reach the margin: best found has " + prob.describe(ev[1], St), St, ev)
     # candidates from different starts differ mostly in their start-up transient, which the
     # steady-state objective does not see: the caller's time-domain score picks among them
+    report("select", found=len(feasible), needed=candidates, evaluations=prob.evaluations, fraction=0.95,
+           text=f"redefinition: scoring {len(feasible)} candidates by a run from rest")
     scores, forces = zip(*[select(St, ev[2]) if select is not None else (J, None) for J, St, ev in feasible], strict=True)
     i = int(np.argmin(scores))
     if forces[i] is not None and score_tolerance > 0:
@@ -599,9 +752,28 @@ def output_redefinition(
                  St, ev)
     cands = [{"objective": float(c[0]), "score": float(sc), **({} if fo is None else {"force_ms": float(fo)})}
              for c, sc, fo in zip(feasible, scores, forces, strict=True)]
+    maps = [c[1] for c in feasible]
     if polished is not None:
         cands.append({**polished, "refinement_of": i})
-    return replace(res, candidates=cands, chosen=len(cands) - 1 if polished and polished["accepted"] else i)
+        maps.append(St if polished["accepted"] else feasible[i][1])
+    report("done", found=len(feasible), needed=candidates, evaluations=prob.evaluations, fraction=1.0,
+           text=f"redefinition: done, {len(feasible)} candidates, {prob.evaluations} evaluations")
+    return replace(res, candidates=cands, chosen=len(cands) - 1 if polished and polished["accepted"] else i,
+                   candidate_maps=tuple(np.array(m) for m in maps), warm_starts=len(warm))
+
+
+WARM_ITERATION_SHARE = 5  # a warm start (a nearby optimum) runs max_iterations / this per round
+
+
+def _as_maps(initial) -> list:
+    """``initial`` as a list of N_A x N maps (None: none; one map; or a sequence of them)."""
+    if initial is None:
+        return []
+    if isinstance(initial, np.ndarray) and initial.ndim == 2:
+        return [np.asarray(initial, float)]
+    if isinstance(initial, (list, tuple)) and initial and np.ndim(initial[0]) == 1:
+        return [np.asarray(initial, float)]
+    return [np.asarray(m, float) for m in initial]
 
 
 @dataclass(frozen=True)

@@ -163,15 +163,12 @@ def _blocked_scan(Phi: np.ndarray, v: np.ndarray, x0: np.ndarray, block: int | N
 
 
 def _inputs(d: Discretization, u: np.ndarray, u_mid: np.ndarray | None) -> np.ndarray:
-    """v_k = G0 u_k + Gm u_{k+1/2} + G1 u_{k+1} for samples u [K+1 x m]."""
-    n = d.Phi.shape[0]
-    V = u @ np.hstack([d.G0.T, d.G1.T])  # [K+1 x 2n]: G0 u_k and G1 u_k for every sample
-    v = V[:-1, :n] + V[1:, n:]
-    if d.Gm is not None:
-        if u_mid is None:
-            raise ValueError("RK4 needs the input at the half steps")
-        v += u_mid @ d.Gm.T
-    return v
+    """v_k = G0 u_k + Gm u_{k+1/2} + G1 u_{k+1} for samples u [K+1 x m] (one product)."""
+    if d.Gm is None:
+        return np.hstack([u[:-1], u[1:]]) @ np.vstack([d.G0.T, d.G1.T])
+    if u_mid is None:
+        raise ValueError("RK4 needs the input at the half steps")
+    return np.hstack([u[:-1], u_mid, u[1:]]) @ np.vstack([d.G0.T, d.Gm.T, d.G1.T])
 
 
 def integrate(d: Discretization, u: np.ndarray, u_mid: np.ndarray | None = None, x0=None, method="blocked") -> np.ndarray:
