@@ -190,13 +190,25 @@ def save_series(path, res) -> None:
         np.savez_compressed(tmp, **arrays)
 
 
+def _solve_progress(args):
+    """The redefinition's progress events as lines on stderr, with ``--progress`` or when
+    stderr is a terminal (so a pipeline's stderr keeps its one-line errors)."""
+    if not (getattr(args, "progress", False) or sys.stderr.isatty()):
+        return None
+
+    def show(event):
+        print(f"workbench {args.command}: {event['text']}", file=sys.stderr, flush=True)
+
+    return show
+
+
 def cmd_solve(args) -> int:
     from .solver.pipeline import solve
 
     design = load_model(args.model)
     if args.integrator:
         design = design.with_changes(simulation=design.simulation.__class__(**{**design.simulation.__dict__, "integrator": args.integrator}))
-    res = solve(design, method=args.method)
+    res = solve(design, method=args.method, progress=_solve_progress(args))
     doc = solve_report(res)
     print_solve(doc, res)
     if args.json:
@@ -411,6 +423,8 @@ def build_parser() -> argparse.ArgumentParser:
     sv.add_argument("--method", choices=("causal", "periodic", "uniform", "optimal"), default="causal",
                     help="causal (the paper's), periodic (exact periodic inverse), uniform (best-uniformity forces) "
                          "or optimal (least-squares forces from rest)")
+    sv.add_argument("--progress", action="store_true",
+                    help="print the redefinition's starts and rounds on stderr (default: only when stderr is a terminal)")
     sv.set_defaults(func=cmd_solve)
     dm = sub.add_parser("dsm", help="dynamic structural modification by homotopy (Table 1)")
     dm.add_argument("model", help="model file (TOML)")

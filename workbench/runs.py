@@ -74,19 +74,22 @@ def summarize_tradeoff(design, rows, seconds: float):
     return ("ok" if not bad else "failed"), message, {"tradeoff_s": seconds}, {"name": design.name, "tradeoff": rows}, {}
 
 
-def execute(design, kind: str, settings: dict | None = None, callback=None):
+def execute(design, kind: str, settings: dict | None = None, callback=None, *, cache=None, progress=None):
     """Run ``kind`` on ``design`` with ``settings``; never raises for a design that is valid.
 
     Single-threaded BLAS throughout: the matrices are small, and the same floating-point
     path wherever a run is made (CLI, worker, replay) keeps recomputations identical.
+    For a solve, ``cache`` (a ``solver.redefinition.RedefinitionCache``, kept by a caller
+    that runs many jobs) reuses and warm-starts redefinitions and ``progress(event)``
+    receives the redefinition's progress events (``event["fraction"]``, ``event["text"]``).
     """
     from threadpoolctl import threadpool_limits
 
     with threadpool_limits(1):
-        return _execute(design, kind, settings, callback)
+        return _execute(design, kind, settings, callback, cache=cache, progress=progress)
 
 
-def _execute(design, kind: str, settings: dict | None = None, callback=None):
+def _execute(design, kind: str, settings: dict | None = None, callback=None, *, cache=None, progress=None):
     settings = dict(settings or {})
     if kind not in RUN_SETTINGS:
         raise ValueError(f"run kind {kind!r}: one of {', '.join(RUN_SETTINGS)}")
@@ -98,7 +101,7 @@ def _execute(design, kind: str, settings: dict | None = None, callback=None):
 
         if settings.get("integrator"):
             design = design.with_changes(simulation=replace(design.simulation, integrator=settings["integrator"]))
-        return summarize_solve(solve(design, method=settings.get("method", "causal")))
+        return summarize_solve(solve(design, method=settings.get("method", "causal"), cache=cache, progress=progress))
     if kind == "tradeoff":
         from .solver.study import floor_tradeoff
 

@@ -27,7 +27,9 @@ def _worker_main(jobs, events) -> None:
     """Worker process: run jobs until told to stop; every outcome goes back as an event."""
     from workbench.modelfile import loads_model
     from workbench.runs import execute  # single-threaded BLAS for every run
+    from workbench.solver.redefinition import RedefinitionCache
 
+    cache = RedefinitionCache()  # kept between jobs: a design seen is not solved again, an edited one starts warm
     parent = mp.parent_process()
     while True:
         try:
@@ -49,7 +51,10 @@ def _worker_main(jobs, events) -> None:
                 else:
                     events.put((job_id, "progress", {"fraction": 0.05 + 0.45 * lam, "text": f"homotopy step {k}: lambda {lam:.2f}, cost {cost:.6g}"}))
 
-            record = execute(design, kind, settings, callback=callback)
+            def progress(event, job_id=job_id):  # the redefinition's starts and rounds (solve)
+                events.put((job_id, "progress", {"fraction": 0.05 + 0.9 * event["fraction"], "text": event["text"]}))
+
+            record = execute(design, kind, settings, callback=callback, cache=cache, progress=progress)
             events.put((job_id, "done", record))
         except Exception as exc:  # reported to the user, never raised into the server
             events.put((job_id, "error", f"{type(exc).__name__}: {exc}\n{traceback.format_exc(limit=3)}"))

@@ -505,6 +505,14 @@ class RedefinitionCache:
         if red.success:
             self.last = red
 
+    def last_score(self) -> float | None:
+        """The ``select`` score of the last successful redefinition's choice, if it has one."""
+        last = self.last
+        if last is None or not last.candidates or not (0 <= last.chosen < len(last.candidates)):
+            return None
+        sc = last.candidates[last.chosen].get("score")
+        return None if sc is None else float(sc)
+
     def warm_starts(self, shape) -> list:
         """The last successful redefinition's chosen map first, then its other candidates
         (only when the shape N_A x N matches; empty without ``warm``)."""
@@ -544,6 +552,7 @@ def output_redefinition(
     cache: RedefinitionCache | None = None,
     cache_context=None,
     progress=None,
+    initial_score: float | None = None,
 ) -> Redefinition:
     """Choose the fictitious output (Eq. 8) for the outputs ``actual`` (Eq. 5).
 
@@ -555,13 +564,18 @@ def output_redefinition(
     least force is taken.  Without it the objective decides.
     The search stops after ``candidates`` admissible ones.  ``initial`` (an N_A x N map, say
     the fictitious output found for a nearby design, or a list of them) is tried first.
+    Of the tied candidates, the one continued from the first of ``initial`` is taken when it
+    is among them (an edit then moves the forces a little).
+    ``initial_score``: the ``select`` score of the design ``initial`` came from; when none
+    of the warm candidates scores within (1 + ``score_tolerance``) of it, the cold starts
+    add ``candidates`` more before the choice.
     ``cache`` (a ``RedefinitionCache``): a design already solved with the same settings and
     ``cache_context`` (what ``select`` depends on) is returned from it; otherwise its last
     redefinition's maps are the first starts (after ``initial``; these warm starts begin
     with the stiff penalty and a fifth of the iterations, as they are admissible or nearly so)
     and the result is stored.
     ``progress(event)``, when given, receives a dict per start and penalty round:
-    ``stage`` ("start", "round", "select" or "done"), ``run``/``runs``, ``weight``,
+    ``stage`` ("start", "iterate" every 100 evaluations, "round", "select" or "done"), ``run``/``runs``, ``weight``,
     ``found``/``needed`` (admissible candidates), ``evaluations``, ``fraction`` (an estimate
     of the share done) and ``text``.  With
     ``polish_iterations`` and ``polish_duration`` (the run's length) the chosen candidate is
@@ -588,6 +602,7 @@ def output_redefinition(
                                   allowed=allowed, matrix=matrix, harmonics=harmonics, force_weight=force_weight,
                                   min_damping=min_damping, fast_pole=fast_pole, max_force_gain=max_force_gain, duration=duration,
                                   select=select, initial=[*_as_maps(initial), *cache.warm_starts(actual.S.shape)] or None,
+                                  initial_score=initial_score if initial is not None else cache.last_score(),
                                   candidates=candidates, max_iterations=max_iterations, polish_duration=polish_duration,
                                   polish_iterations=polish_iterations, score_tolerance=score_tolerance, progress=progress)
         cache.put(key, red)
@@ -689,12 +704,21 @@ def output_redefinition(
                 D0[i, j] = eps
             runs.append((Nb, D0, False))
 
+    need, checked, scored, lineage = candidates, False, {}, None
+
+    def score_of(k):
+        """(score, force mean square) of candidate k by ``select`` (each scored once)."""
+        if k not in scored:
+            J, St, ev = feasible[k]
+            scored[k] = select(St, ev[2]) if select is not None else (J, None)
+        return scored[k]
+
     def share(done_rounds=0.0):
         return min(0.95, (len(feasible) + done_rounds) / max(candidates, 1))
 
     for r_i, (Nb, D0, is_warm) in enumerate(runs):
         par = _Parametrization(S, cols, amp, w, Nb)
-        fun = par.objective(prob)
+        fun = par.objective(prob) if progress is None else _ticking(par.objective(prob), prob, report, r_i + 1, len(runs), share)
         x = par.coordinates(S + D0)
         report("start", run=r_i + 1, runs=len(runs), warm=is_warm, found=len(feasible), needed=candidates,
                evaluations=prob.evaluations, fraction=share(),
@@ -718,10 +742,24 @@ def output_redefinition(
         if ev is not None:
             J = prob.error(St)[0]
             if ok:
+                if is_warm and r_i == 0:
+                    lineage = len(feasible)  # the continuation of the previous design's choice
                 feasible.append((J, St, ev))
             elif best_infeasible is None or J < best_infeasible[0]:
                 best_infeasible = (J, St, ev)
-        if len(feasible) >= candidates:
+        if len(feasible) >= need:
+            if warm and not checked:
+                # the warm starts are done: keep them only when one tracks about as well as
+                # the previous design's choice did; else collect as many cold ones besides
+                checked = True
+                best = min(score_of(k)[0] for k in range(len(feasible)))
+                if initial_score is not None and select is not None and best > (1.0 + score_tolerance) * initial_score:
+                    need = len(feasible) + candidates
+                    report("start", run=r_i + 1, runs=len(runs), warm=False, found=len(feasible), needed=need,
+                           evaluations=prob.evaluations, fraction=share(),
+                           text=f"redefinition: the warm starts track worse than before ({best:.3g} against {initial_score:.3g}): "
+                                "cold starts too")
+                    continue
             break
     if not feasible:
         if best_infeasible is None:
@@ -732,11 +770,13 @@ def output_redefinition(
     # steady-state objective does not see: the caller's time-domain score picks among them
     report("select", found=len(feasible), needed=candidates, evaluations=prob.evaluations, fraction=0.95,
            text=f"redefinition: scoring {len(feasible)} candidates by a run from rest")
-    scores, forces = zip(*[select(St, ev[2]) if select is not None else (J, None) for J, St, ev in feasible], strict=True)
+    scores, forces = zip(*[score_of(k) for k in range(len(feasible))], strict=True)
     i = int(np.argmin(scores))
     if forces[i] is not None and score_tolerance > 0:
         tied = [k for k, sc in enumerate(scores) if sc <= (1.0 + score_tolerance) * scores[i]]
-        i = min(tied, key=lambda k: forces[k])
+        # after an edit, the continuation of the previous choice when it is as good: a small
+        # edit then moves the forces a little instead of jumping to another local optimum
+        i = lineage if lineage in tied else min(tied, key=lambda k: forces[k])
     J, St, ev = feasible[i]
     polished = None
     if polish_iterations > 0 and polish_duration is not None and duration is None:
@@ -760,6 +800,17 @@ def output_redefinition(
            text=f"redefinition: done, {len(feasible)} candidates, {prob.evaluations} evaluations")
     return replace(res, candidates=cands, chosen=len(cands) - 1 if polished and polished["accepted"] else i,
                    candidate_maps=tuple(np.array(m) for m in maps), warm_starts=len(warm))
+
+
+def _ticking(fun, prob, report, run, runs, share, every: int = 100):
+    """``fun`` that also reports an "iterate" event every ``every`` evaluations."""
+    def g(x, weight):
+        out = fun(x, weight)
+        if prob.evaluations % every == 0:
+            report("iterate", run=run, runs=runs, weight=weight, evaluations=prob.evaluations, fraction=share(0.3),
+                   text=f"redefinition: start {run}, weight {weight:g}: {prob.evaluations} evaluations")
+        return out
+    return g
 
 
 WARM_ITERATION_SHARE = 5  # a warm start (a nearby optimum) runs max_iterations / this per round
