@@ -84,3 +84,34 @@ def test_rk4_and_exact_agree_on_the_paper_feeder(paper_design):
     a = simulate(s, f, 1e-5, "rk4", "foh").z
     b = simulate(s, f, 1e-5, "exact", "foh").z
     assert np.abs(a - b).max(axis=0).max() <= 1e-6 * np.abs(b).max(axis=0).min()
+
+
+def test_composed_output_maps_equal_the_step_by_step_chain(paper_design, paper_solve):
+    """The inversion's one composed map [x, w] -> [f, q_A, z] against Eqs. 9, 6, 10 applied in turn."""
+    from workbench.solver.inversion import causal_inversion
+    from workbench.solver.reference import Reference
+    from workbench.solver.simulation import run_recurrence
+
+    r = paper_solve
+    ref = Reference(paper_design.reference)
+    t = np.arange(3001) * 1e-5
+    eta_fn = lambda tt: ref.desired(paper_design.outputs, tt)  # noqa: E731
+    inv = causal_inversion(r.partition, r.output_map, r.redefinition.internal, eta_fn, t, integrator="exact")
+    A, Bw = r.redefinition.internal.state_matrices()
+    e, de, dde = eta_fn(t)
+    w = np.vstack([e, de, dde]).T
+    d = exact_discretization(A, Bw, 1e-5, "foh")
+    x = run_recurrence(d.Phi, w[:-1] @ d.G0.T + w[1:] @ d.G1.T, method="loop")
+    nu = A.shape[0] // 2
+    qU, dqU = x[:, :nu], x[:, nu:]
+    ddqU = x @ A[nu:].T + w @ Bw[nu:].T
+    GAi = np.linalg.inv(r.output_map.Gamma_A)
+    GU = r.output_map.Gamma_U
+    qA, dqA, ddqA = ((y.T - q @ GU.T) @ GAi.T for y, q in ((e, qU), (de, dqU), (dde, ddqU)))
+    (Maa, Mau, _), (Caa, Cau, _), (Kaa, Kau, _) = r.partition.M, r.partition.C, r.partition.K
+    f = np.linalg.solve(r.partition.B_A, (ddqA @ Maa.T + ddqU @ Mau.T + dqA @ Caa.T + dqU @ Cau.T + qA @ Kaa.T + qU @ Kau.T).T).T
+    z = np.hstack([qA, qU]) @ r.partition.Q.T
+    # Eq. 10 sums stiffness and mass terms that cancel to a few parts in 1e7 of each: the
+    # former step-by-step code and the plain loop differed by 6e-8 of the peak force already
+    for got, want in ((inv.f, f), (inv.q_A, qA), (inv.z_planned, z), (inv.q_U, qU)):
+        assert_allclose(got, want, rtol=0, atol=2e-7 * np.abs(want).max())

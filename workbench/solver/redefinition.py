@@ -608,9 +608,12 @@ def output_redefinition(
         cache.put(key, red)
         return red
 
+    done = [0.0]
+
     def report(stage, **kw):
         if progress is not None:
-            progress({"stage": stage, **kw})
+            done[0] = max(done[0], kw.get("fraction", 0.0))  # the share done never goes back
+            progress({"stage": stage, **kw, "fraction": done[0]})
 
     exact = internal_dynamics(part, actual)
     orders = np.arange(0, harmonics + 1)

@@ -1,0 +1,122 @@
+"""The redefinition's cache, warm starts and progress events (issue 14).
+
+A design seen is returned from the cache with the cold solve's forces; an edited design is
+searched from the previous fictitious output and its candidates, in far fewer evaluations,
+and tracks and drives about as well as a cold solve; progress reaches its callback.
+"""
+
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from workbench.modelfile import load_model
+from workbench.runs import execute
+from workbench.solver.assembly import assemble
+from workbench.solver.pipeline import solve
+from workbench.solver.redefinition import RedefinitionCache, redefinition_key
+
+MODELS = Path(__file__).resolve().parents[2] / "models"
+
+
+def imposed_rms(r):
+    return np.array([np.sqrt(np.mean((r.desired[o] - r.simulation.z[:, r.system.index(o)]) ** 2)) for o in r.design.outputs])
+
+
+def force_rms(r):
+    return np.sqrt(np.mean(r.inversion.f**2, axis=0))
+
+
+def edited(design, factor, actuator=1):
+    """The design with one leaf spring's stiffness scaled (a one-parameter edit)."""
+    acts = list(design.actuators)
+    acts[actuator] = replace(acts[actuator], stiffness=acts[actuator].stiffness * factor)
+    return replace(design, actuators=tuple(acts))
+
+
+@pytest.fixture(scope="module")
+def cold_with_cache(paper_design):
+    cache = RedefinitionCache()
+    events = []
+    record = execute(paper_design, "solve", cache=cache, progress=events.append)
+    return cache, record, events
+
+
+def test_a_design_seen_is_not_solved_again_and_gives_the_cold_forces(paper_design, paper_solve, cold_with_cache):
+    cache, record, _ = cold_with_cache
+    assert record[0] == "ok" and cache.misses == 1 and len(cache) == 1
+    # the first solve through the cache is the plain cold one
+    first = cache.last
+    assert not first.cached and first.warm_starts == 0
+    np.testing.assert_array_equal(first.S_tilde, paper_solve.redefinition.S_tilde)
+    # the same content (the model file read again: new objects) is a hit, with the same forces
+    again = solve(load_model(MODELS / "paper-feeder.toml"), cache=cache)
+    assert again.redefinition.cached and cache.hits == 1 and again.redefinition.evaluations == first.evaluations
+    np.testing.assert_array_equal(again.inversion.f, paper_solve.inversion.f)
+    np.testing.assert_array_equal(again.simulation.z, paper_solve.simulation.z)
+    assert len(first.candidate_maps) == len(first.candidates)
+
+
+def test_the_key_follows_the_content(paper_design):
+    s = assemble(paper_design)
+    S = s.selection(paper_design.outputs)
+    args = (1.0, np.ones(3), np.ones(4), {"sigma": 30.0})
+    k = redefinition_key(s, S, *args, context=(paper_design.reference, 0.3))
+    assert k == redefinition_key(assemble(load_model(MODELS / "paper-feeder.toml")), S.copy(), *args, context=(paper_design.reference, 0.3))
+    assert k != redefinition_key(assemble(edited(paper_design, 1 + 1e-12)), S, *args, context=(paper_design.reference, 0.3))
+    assert k != redefinition_key(s, S, *args[:3], {"sigma": 30.000001}, context=(paper_design.reference, 0.3))
+    assert k != redefinition_key(s, S, *args, context=(paper_design.reference, 0.6))
+    ref2 = replace(paper_design.reference, samples_t=(0.0, 1.0), samples_h=(0.0, 1e-3))
+    assert k != redefinition_key(s, S, *args, context=(ref2, 0.3))
+
+
+def test_progress_reports_starts_rounds_and_the_choice(cold_with_cache):
+    _, _, events = cold_with_cache
+    stages = [e["stage"] for e in events]
+    assert stages[0] == "start" and stages[-1] == "done" and "round" in stages and "select" in stages
+    fractions = [e["fraction"] for e in events]
+    assert all(0.0 <= f <= 1.0 for f in fractions) and fractions == sorted(fractions) and fractions[-1] == 1.0
+    assert all(isinstance(e["text"], str) and e["text"] for e in events)
+    # never more than 100 evaluations between two events
+    ev = [e["evaluations"] for e in events if "evaluations" in e]
+    assert max(np.diff(ev)) <= 100 + 1
+
+
+def test_an_edit_starts_warm_and_stays_as_good_as_a_cold_solve(paper_design, paper_solve):
+    cache = RedefinitionCache()
+    cache.last = paper_solve.redefinition  # as after a cold solve of the unedited design
+    d2 = edited(paper_design, 1.05)
+    warm = solve(d2, cache=cache)
+    cold = solve(d2)
+    assert warm.success and cold.success
+    rw, rc = warm.redefinition, cold.redefinition
+    assert rw.warm_starts >= 1 and not rw.cached
+    assert rw.evaluations < rc.evaluations / 3
+    # imposed errors and forces about those of the cold solve (its multi-start lands in one
+    # of several equally good optima: the README's "best forces from rest")
+    assert np.all(imposed_rms(warm) <= 1.25 * imposed_rms(cold))
+    assert np.all(force_rms(warm) <= 1.25 * force_rms(cold))
+    # and the edited design is now in the cache
+    again = solve(d2, cache=cache)
+    assert again.redefinition.cached
+    np.testing.assert_array_equal(again.inversion.f, warm.inversion.f)
+
+
+def test_a_negligible_edit_of_the_long_feeder_keeps_its_figures(long_design, long_solve):
+    cache = RedefinitionCache()
+    cache.last = long_solve.redefinition
+    warm = solve(edited(long_design, 1 + 1e-6), cache=cache)
+    assert warm.success and warm.redefinition.warm_starts >= 1
+    assert warm.redefinition.evaluations < long_solve.redefinition.evaluations / 3
+    assert np.all(imposed_rms(warm) <= 1.25 * imposed_rms(long_solve))
+    assert np.all(force_rms(warm) <= 1.25 * force_rms(long_solve))
+
+
+def test_cli_solve_prints_the_progress_on_stderr(capsys):
+    from workbench.cli import main
+
+    assert main(["solve", str(MODELS / "paper-feeder.toml"), "--progress"]) == 0
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) >= 4 and all(line.startswith("workbench solve: redefinition: ") for line in err)
+    assert "done" in err[-1]
