@@ -1,0 +1,142 @@
+"""The what-if loop's figures (issue 14): whole causal solves against python-control.
+
+All in one run, on one core (the workbench's BLAS policy), best of ``--repeat``:
+
+* python-control's ``forced_response`` of the same 28-state system (Eq. 1, all states as
+  outputs) over the same 0.3 s at Ts = 1e-5 s, driven by the solve's forces: the yardstick;
+* the whole cold causal solve of the paper's feeder (assembly, redefinition, inversion,
+  verification, metrics; no cache), as a multiple of it (target <= 5x, aim 3x);
+* the same solve warm after a one-parameter edit (leaf spring k_a2 + 1 %: the cache holds
+  the unedited design's redefinition, so the search starts from its fictitious output and
+  candidates), and a design seen again (cache hit) (target <= 2x);
+* inversion + verification alone (target <= 0.2x);
+* scaling of the whole cold solve: N_b = 4, 8, 16, 32 elements with 3 actuators, and
+  N_A = 2, 3, 5 actuators on 8 elements (exact integrator; target N_b = 32, 3 actuators
+  <= 5 s).
+
+python-control is a benchmark-only dependency (``pip install control``; the workbench's
+``bench`` extra), never imported by the workbench itself.
+
+    .venv/bin/python benchmarks/bench_solve.py [--repeat N] [--no-scaling]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import time
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+import workbench  # noqa: F401  (the single-threaded BLAS policy, before numpy is used)
+from workbench.modelfile import load_model
+from workbench.solver.assembly import assemble
+from workbench.solver.pipeline import solve
+from workbench.solver.redefinition import RedefinitionCache
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def best_of(fn, repeat):
+    best, out = np.inf, None
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        out = fn()
+        best = min(best, time.perf_counter() - t0)
+    return best, out
+
+
+def forced_response_seconds(design, f, repeat):
+    import control
+
+    A, B = assemble(design).state_space()
+    n = A.shape[0]
+    sys_ = control.ss(A, B, np.eye(n), np.zeros((n, B.shape[1])))
+    t = np.arange(design.simulation.steps + 1) * design.simulation.ts
+    sec, _ = best_of(lambda: control.forced_response(sys_, t, f.T), repeat)
+    return sec, n
+
+
+def edited(design, factor=1.01, actuator=1):
+    acts = list(design.actuators)
+    acts[actuator] = replace(acts[actuator], stiffness=acts[actuator].stiffness * factor)
+    return replace(design, actuators=tuple(acts))
+
+
+def scaled_feeder(design, n_el, n_act):
+    """The paper's feeder meshed with ``n_el`` elements and ``n_act`` actuators spread
+    evenly between the supports; outputs: the tray's y at every actuator node but the middle
+    one, and x_t (the paper's y2, y4, xt for 4 elements and 3 actuators).  The redefinition
+    has the long feeder's sigma (8 1/s) and force gain bound (3e4 kg), |pole| <= 1e9 rad/s
+    (finer meshes have stiffer modes; the exact integrator follows any pole) and the paper's
+    search effort."""
+    nodes = [int(round(1 + (i + 1) * n_el / (n_act + 1))) for i in range(n_act)]
+    a0 = design.actuators[0]
+    acts = tuple(replace(a0, name=f"a{i + 1}", node=nd) for i, nd in enumerate(nodes))
+    sups = tuple(replace(s, node=n_el + 1) if s.node == design.beam.elements + 1 else s for s in design.supports)
+    drop = n_act // 2
+    outs = tuple(f"y{nd}" for i, nd in enumerate(nodes) if i != drop) + ("xt",)
+    interest = tuple(f"y{i}" for i in range(1, n_el + 2)) + tuple(f"phi{i}" for i in range(1, n_el + 2)) + ("xt",)
+    desired = {**{f"y{i}": "vertical" for i in range(1, n_el + 2)}, "xt": "horizontal"}
+    return replace(design, name=f"scaled-{n_el}x{n_act}", beam=replace(design.beam, elements=n_el), actuators=acts,
+                   supports=sups, outputs=outs, interest=interest, nodal_masses=(),
+                   reference=replace(design.reference, desired=desired),
+                   redefinition=replace(design.redefinition, sigma=8.0, max_pole=1e9, max_force_gain=3e4),
+                   yardsticks=replace(design.yardsticks, output_tolerances=None),
+                   simulation=replace(design.simulation, integrator="exact"), dsm=replace(design.dsm, variables=()))
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--no-scaling", action="store_true")
+    args = ap.parse_args()
+    t_start = time.perf_counter()
+    print(f"load average before: {' '.join(f'{x:.2f}' for x in os.getloadavg())} ({os.cpu_count()} cores)")
+    d = load_model(ROOT / "models" / "paper-feeder.toml")
+    cold_s, cold = best_of(lambda: solve(d), args.repeat)
+    assert cold.success, cold.message
+    fr, n = forced_response_seconds(d, cold.inversion.f, args.repeat)
+    print(f"paper feeder, {d.simulation.duration:g} s at Ts = {d.simulation.ts:g} s ({d.simulation.steps} steps), {n} states")
+    print(f"  python-control forced_response:       {fr * 1e3:8.1f} ms  (1.00x)")
+    print(f"  whole cold causal solve:              {cold_s * 1e3:8.1f} ms  ({cold_s / fr:5.2f}x; target <= 5x, aim 3x)"
+          f"  redefinition {cold.redefinition.seconds * 1e3:.0f} ms, {cold.redefinition.evaluations} evaluations")
+    d2 = edited(d)
+
+    def warm():
+        cache = RedefinitionCache()
+        cache.last = cold.redefinition  # as in the dashboard's worker after solving d
+        return solve(d2, cache=cache)
+
+    warm_s, w = best_of(warm, args.repeat)
+    print(f"  warm after an edit (k_a2 + 1 %):      {warm_s * 1e3:8.1f} ms  ({warm_s / fr:5.2f}x; target <= 2x)"
+          f"  redefinition {w.redefinition.seconds * 1e3:.0f} ms, {w.redefinition.evaluations} evaluations, "
+          f"{w.redefinition.warm_starts} warm starts")
+    cache = RedefinitionCache()
+    solve(d, cache=cache)
+    hit_s, _ = best_of(lambda: solve(d, cache=cache), args.repeat)
+    print(f"  the same design again (cache hit):    {hit_s * 1e3:8.1f} ms  ({hit_s / fr:5.2f}x)")
+    chain = []
+    for _ in range(max(args.repeat, 5)):
+        r = solve(d, redefinition=cold.redefinition)
+        chain.append(r.timings["inversion_s"] + r.timings["simulation_s"])
+    iv = min(chain)
+    print(f"  inversion + verification:             {iv * 1e3:8.1f} ms  ({iv / fr:5.2f}x; target <= 0.2x)"
+          f"  inversion {r.timings['inversion_s'] * 1e3:.1f} ms, simulation {r.timings['simulation_s'] * 1e3:.1f} ms")
+    if not args.no_scaling:
+        print("scaling, whole cold causal solve (exact integrator, 0.3 s at 1e-5 s):")
+        for n_el, n_act in ((4, 3), (8, 3), (16, 3), (32, 3), (8, 2), (8, 5)):
+            ds = scaled_feeder(d, n_el, n_act)
+            sec, rs = best_of(lambda ds=ds: solve(ds), 1)
+            tail = (f"redefinition {rs.redefinition.seconds:.2f} s ({rs.redefinition.evaluations} evaluations), "
+                    f"inversion + verification {(rs.timings.get('inversion_s', 0) + rs.timings.get('simulation_s', 0)) * 1e3:.0f} ms"
+                    if rs.success else rs.message[:100])
+            target = "  (target <= 5 s)" if (n_el, n_act) == (32, 3) else ""
+            print(f"  N_b = {n_el:2d}, N_A = {n_act}: {sec:6.2f} s  N = {rs.system.n:3d}  {tail}{target}")
+    print(f"load average after: {' '.join(f'{x:.2f}' for x in os.getloadavg())}; benchmark wall time {time.perf_counter() - t_start:.1f} s")
+
+
+if __name__ == "__main__":
+    main()
