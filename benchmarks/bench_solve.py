@@ -5,7 +5,9 @@ All in one run, on one core (the workbench's BLAS policy), best of ``--repeat``:
 * python-control's ``forced_response`` of the same 28-state system (Eq. 1, all states as
   outputs) over the same 0.3 s at Ts = 1e-5 s, driven by the solve's forces: the yardstick;
 * the whole cold causal solve of the paper's feeder (assembly, redefinition, inversion,
-  verification, metrics; no cache), as a multiple of it (target <= 5x, aim 3x);
+  verification, metrics; no cache), as a multiple of it (target <= 5x, aim 3x), sequential
+  and with the redefinition's starts two at a time (``parallel=True``, as the CLI and the
+  dashboard's worker run a lone solve; it needs the second core free);
 * the same solve warm after a one-parameter edit (leaf spring k_a2 + 1 %: the cache holds
   the unedited design's redefinition, so the search starts from its fictitious output and
   candidates), and a design seen again (cache hit) (target <= 2x);
@@ -103,6 +105,10 @@ def main():
     print(f"  python-control forced_response:       {fr * 1e3:8.1f} ms  (1.00x)")
     print(f"  whole cold causal solve:              {cold_s * 1e3:8.1f} ms  ({cold_s / fr:5.2f}x; target <= 5x, aim 3x)"
           f"  redefinition {cold.redefinition.seconds * 1e3:.0f} ms, {cold.redefinition.evaluations} evaluations")
+    par_s, par = best_of(lambda: solve(d, parallel=True), args.repeat)
+    assert np.array_equal(par.inversion.f, cold.inversion.f)
+    print(f"  the same, starts two at a time:       {par_s * 1e3:8.1f} ms  ({par_s / fr:5.2f}x)  (CLI and worker: a forked helper, "
+          f"the same forces)")
     d2 = edited(d)
 
     def warm():

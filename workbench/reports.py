@@ -77,6 +77,8 @@ def solve_report(res) -> dict:
                 ],
                 "candidates": rd.candidates,
                 "seconds": rd.seconds,
+                "cached": bool(rd.cached),  # taken from the worker's cache: a design solved before
+                "warm": bool(rd.warm_starts),  # searched from the previous design's fictitious outputs
             },
         }
     m = res.metrics

@@ -46,7 +46,8 @@ def cold_with_cache(paper_design):
 def test_a_design_seen_is_not_solved_again_and_gives_the_cold_forces(paper_design, paper_solve, cold_with_cache):
     cache, record, _ = cold_with_cache
     assert record[0] == "ok" and cache.misses == 1 and len(cache) == 1
-    # the first solve through the cache is the plain cold one
+    # the first solve through the cache is the plain cold one (its starts run two at a time:
+    # the same result as the sequential search of the fixture)
     first = cache.last
     assert not first.cached and first.warm_starts == 0
     np.testing.assert_array_equal(first.S_tilde, paper_solve.redefinition.S_tilde)
@@ -78,9 +79,11 @@ def test_progress_reports_starts_rounds_and_the_choice(cold_with_cache):
     fractions = [e["fraction"] for e in events]
     assert all(0.0 <= f <= 1.0 for f in fractions) and fractions == sorted(fractions) and fractions[-1] == 1.0
     assert all(isinstance(e["text"], str) and e["text"] for e in events)
-    # never more than 100 evaluations between two events
-    ev = [e["evaluations"] for e in events if "evaluations" in e]
-    assert max(np.diff(ev)) <= 100 + 1
+    # never more than 100 evaluations between two events, but for a start that ran in the
+    # helper beside the one reported (execute runs a lone solve's starts two at a time)
+    with_ev = [e for e in events if "evaluations" in e]
+    for prev, e in zip(with_ev, with_ev[1:]):
+        assert e["evaluations"] - prev["evaluations"] <= 101 or "beside" in e["text"], e["text"]
 
 
 def test_an_edit_starts_warm_and_stays_as_good_as_a_cold_solve(paper_design, paper_solve):

@@ -78,7 +78,7 @@ def rk4_stable(A: np.ndarray, h: float) -> tuple[bool, float]:
 
 
 def solve(design: FeederDesign, *, method: str = "causal", integrator: str | None = None, redefinition: Redefinition | None = None,
-          warm_start=None, cache=None, progress=None) -> SolveResult:
+          warm_start=None, cache=None, progress=None, parallel: bool = False) -> SolveResult:
     """Run the causal inverse dynamics of ``design`` and verify it by simulation.
 
     ``method``: ``"causal"`` (the paper's), or a yardstick: ``"periodic"`` (exact periodic
@@ -88,7 +88,8 @@ def solve(design: FeederDesign, *, method: str = "causal", integrator: str | Non
     original design's) seeds the automatic redefinition of a nearby design.
     ``cache`` (a ``redefinition.RedefinitionCache``) returns the redefinition of a design
     already solved and warm-starts the search of an edited one; ``progress(event)`` receives
-    the redefinition's progress events (``output_redefinition``).
+    the redefinition's progress events (``output_redefinition``); ``parallel`` runs its
+    starts two at a time (a forked helper; the same result).
     """
     if method in YARDSTICKS:
         return solve_yardstick(design, method, integrator=integrator)
@@ -157,6 +158,7 @@ def solve(design: FeederDesign, *, method: str = "causal", integrator: str | Non
             cache=cache,
             cache_context=(design.reference, design.outputs, h, n_steps, sim.hold),  # what time_domain_score sees
             progress=progress,
+            parallel=parallel,
         )
     res.redefinition = redefinition
     timings["redefinition_s"] = redefinition.seconds

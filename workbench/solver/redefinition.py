@@ -43,6 +43,7 @@ import scipy.optimize as so
 from .assembly import MechanicalSystem
 from .frequency import causal_chain, exact_inverse, harmonic_s, receptance_B
 from .internal import InternalDynamics, internal_dynamics
+from .forking import Forked, can_fork
 from .partition import OutputMap, Partition, SingularOutputError, output_map
 
 __all__ = ["Redefinition", "RedefinitionCache", "default_allowed", "output_redefinition", "redefinition_key"]
@@ -553,6 +554,7 @@ def output_redefinition(
     cache_context=None,
     progress=None,
     initial_score: float | None = None,
+    parallel: bool = False,
 ) -> Redefinition:
     """Choose the fictitious output (Eq. 8) for the outputs ``actual`` (Eq. 5).
 
@@ -574,6 +576,8 @@ def output_redefinition(
     redefinition's maps are the first starts (after ``initial``; these warm starts begin
     with the stiff penalty and a fifth of the iterations, as they are admissible or nearly so)
     and the result is stored.
+    ``parallel``: run the next start in a forked helper beside this one when it is needed
+    anyway (two cores; the same result as the sequential search).
     ``progress(event)``, when given, receives a dict per start and penalty round:
     ``stage`` ("start", "iterate" every 100 evaluations, "round", "select" or "done"), ``run``/``runs``, ``weight``,
     ``found``/``needed`` (admissible candidates), ``evaluations``, ``fraction`` (an estimate
@@ -603,6 +607,7 @@ def output_redefinition(
                                   min_damping=min_damping, fast_pole=fast_pole, max_force_gain=max_force_gain, duration=duration,
                                   select=select, initial=[*_as_maps(initial), *cache.warm_starts(actual.S.shape)] or None,
                                   initial_score=initial_score if initial is not None else cache.last_score(),
+                                  parallel=parallel,
                                   candidates=candidates, max_iterations=max_iterations, polish_duration=polish_duration,
                                   polish_iterations=polish_iterations, score_tolerance=score_tolerance, progress=progress)
         cache.put(key, red)
@@ -719,14 +724,14 @@ def output_redefinition(
     def share(done_rounds=0.0):
         return min(0.95, (len(feasible) + done_rounds) / max(candidates, 1))
 
-    for r_i, (Nb, D0, is_warm) in enumerate(runs):
+    def run_start(r_i, live=True):
+        """The penalty rounds of start ``r_i``: its final coordinates and evaluations used
+        (``live``: in this process, with progress; else in a helper, silent)."""
+        Nb, D0, is_warm = runs[r_i]
         par = _Parametrization(S, cols, amp, w, Nb)
-        fun = par.objective(prob) if progress is None else _ticking(par.objective(prob), prob, report, r_i + 1, len(runs), share)
+        fun = par.objective(prob) if (progress is None or not live) else _ticking(par.objective(prob), prob, report, r_i + 1, len(runs), share)
         x = par.coordinates(S + D0)
-        report("start", run=r_i + 1, runs=len(runs), warm=is_warm, found=len(feasible), needed=candidates,
-               evaluations=prob.evaluations, fraction=share(),
-               text=f"redefinition: {'warm ' if is_warm else ''}start {r_i + 1} of at most {len(runs)}, "
-                    f"{len(feasible)} of {candidates} candidates, {prob.evaluations} evaluations")
+        ev0 = prob.evaluations
         # exterior penalty, tightened until the candidate meets every constraint; a warm start
         # (a nearby design's admissible map) begins stiff so that it stays admissible
         weights = (1e5, 1e7) if is_warm else (1e3, 1e5, 1e7)
@@ -736,34 +741,66 @@ def output_redefinition(
             St = par.build(x)
             ev = prob.evaluate(St)
             ok = ev is not None and prob.feasible(ev[1], St)
-            report("round", run=r_i + 1, runs=len(runs), warm=is_warm, weight=weight, admissible=ok, found=len(feasible) + ok,
-                   needed=candidates, evaluations=prob.evaluations, fraction=share((k_w + 1) / len(weights) * 0.9),
-                   text=f"redefinition: start {r_i + 1}, penalty round {k_w + 1} (weight {weight:g}): "
-                        f"{'admissible' if ok else 'not yet admissible'}, {prob.evaluations} evaluations")
+            if live:
+                report("round", run=r_i + 1, runs=len(runs), warm=is_warm, weight=weight, admissible=ok, found=len(feasible) + ok,
+                       needed=need, evaluations=prob.evaluations, fraction=share((k_w + 1) / len(weights) * 0.9),
+                       text=f"redefinition: start {r_i + 1}, penalty round {k_w + 1} (weight {weight:g}): "
+                            f"{'admissible' if ok else 'not yet admissible'}, {prob.evaluations} evaluations")
             if ok or ev is None:
                 break
-        if ev is not None:
-            J = prob.error(St)[0]
-            if ok:
-                if is_warm and r_i == 0:
-                    lineage = len(feasible)  # the continuation of the previous design's choice
-                feasible.append((J, St, ev))
-            elif best_infeasible is None or J < best_infeasible[0]:
-                best_infeasible = (J, St, ev)
-        if len(feasible) >= need:
-            if warm and not checked:
-                # the warm starts are done: keep them only when one tracks about as well as
-                # the previous design's choice did; else collect as many cold ones besides
-                checked = True
-                best = min(score_of(k)[0] for k in range(len(feasible)))
-                if initial_score is not None and select is not None and best > (1.0 + score_tolerance) * initial_score:
-                    need = len(feasible) + candidates
-                    report("start", run=r_i + 1, runs=len(runs), warm=False, found=len(feasible), needed=need,
-                           evaluations=prob.evaluations, fraction=share(),
-                           text=f"redefinition: the warm starts track worse than before ({best:.3g} against {initial_score:.3g}): "
-                                "cold starts too")
-                    continue
-            break
+        return x, prob.evaluations - ev0
+
+    # with ``parallel`` the next start runs in a forked helper while this one runs here, when
+    # it is needed even if this one succeeds; the results are taken in order, so the outcome
+    # is the sequential one
+    helpers = {}
+    try:
+        for r_i in range(len(runs)):
+            Nb, D0, is_warm = runs[r_i]
+            report("start", run=r_i + 1, runs=len(runs), warm=is_warm, found=len(feasible), needed=need,
+                   evaluations=prob.evaluations, fraction=share(),
+                   text=f"redefinition: {'warm ' if is_warm else ''}start {r_i + 1} of at most {len(runs)}, "
+                        f"{len(feasible)} of {need} candidates, {prob.evaluations} evaluations")
+            nxt = r_i + 1
+            if parallel and nxt < len(runs) and nxt not in helpers and len(feasible) + 1 < need and can_fork():
+                helpers[nxt] = Forked(run_start, nxt, False)
+            got = helpers.pop(r_i).result() if r_i in helpers else None
+            if got is None:
+                x, _ = run_start(r_i)
+            else:
+                x, used = got
+                prob.evaluations += used
+                report("round", run=r_i + 1, runs=len(runs), warm=is_warm, found=len(feasible), needed=need,
+                       evaluations=prob.evaluations, fraction=share(0.9),
+                       text=f"redefinition: start {r_i + 1} (run beside the previous one): {prob.evaluations} evaluations")
+            St = _Parametrization(S, cols, amp, w, Nb).build(x)
+            ev = prob.evaluate(St)
+            ok = ev is not None and prob.feasible(ev[1], St)
+            if ev is not None:
+                J = prob.error(St)[0]
+                if ok:
+                    if is_warm and r_i == 0:
+                        lineage = len(feasible)  # the continuation of the previous design's choice
+                    feasible.append((J, St, ev))
+                elif best_infeasible is None or J < best_infeasible[0]:
+                    best_infeasible = (J, St, ev)
+            if len(feasible) >= need:
+                if warm and not checked:
+                    # the warm starts are done: keep them only when one tracks about as well as
+                    # the previous design's choice did; else collect as many cold ones besides
+                    checked = True
+                    best = min(score_of(k)[0] for k in range(len(feasible)))
+                    if initial_score is not None and select is not None and best > (1.0 + score_tolerance) * initial_score:
+                        need = len(feasible) + candidates
+                        report("start", run=r_i + 1, runs=len(runs), warm=False, found=len(feasible), needed=need,
+                               evaluations=prob.evaluations, fraction=share(),
+                               text=f"redefinition: the warm starts track worse than before ({best:.3g} against "
+                                    f"{initial_score:.3g}): cold starts too")
+                        continue
+                break
+    finally:
+        for h in helpers.values():
+            h.cancel()
     if not feasible:
         if best_infeasible is None:
             return result(False, "no fictitious output over the allowed coordinates makes the internal dynamics regular", S, None)

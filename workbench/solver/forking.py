@@ -1,0 +1,67 @@
+"""A computation in a forked child process, its answer read back through a pipe.
+
+Used to run independent pieces of a solve side by side on a second core (the redefinition's
+starts).  The child runs the same code on the same inputs with the same BLAS setting, so its
+answer is the one this process would have computed.  POSIX only; numpy and the standard
+library only (no I/O beyond the pipe).
+"""
+
+from __future__ import annotations
+
+import os
+import pickle
+import signal
+import threading
+
+__all__ = ["Forked", "can_fork"]
+
+
+def can_fork() -> bool:
+    """Whether a helper may be forked: POSIX, at least two cores, and the main thread
+    (forking from another thread of a threaded program is unsafe)."""
+    return hasattr(os, "fork") and (os.cpu_count() or 1) >= 2 and threading.current_thread() is threading.main_thread()
+
+
+class Forked:
+    """``fn(*args)`` in a forked child; ``result()`` reads its pickled answer.
+
+    The child closes its copy of the read end at once, so when this process dies its write
+    fails and it exits; it leaves with ``os._exit`` (no cleanup of state shared with this
+    process).  ``result()`` always reaps the child and returns None when it died or failed
+    (the caller then computes the answer itself); ``cancel()`` kills and reaps it.
+    """
+
+    def __init__(self, fn, *args):
+        r, w = os.pipe()
+        pid = os.fork()
+        if pid == 0:  # the child
+            code = 0
+            try:
+                os.close(r)
+                data = pickle.dumps(fn(*args), protocol=pickle.HIGHEST_PROTOCOL)
+                with os.fdopen(w, "wb") as fh:
+                    fh.write(data)
+            except BaseException:  # noqa: BLE001 - nothing may escape a forked child
+                code = 1
+            finally:
+                os._exit(code)
+        os.close(w)
+        self.pid, self.fd = pid, r
+
+    def result(self):
+        try:
+            with os.fdopen(self.fd, "rb") as fh:
+                data = fh.read()
+        finally:
+            _, status = os.waitpid(self.pid, 0)
+        if not data or status != 0:
+            return None
+        return pickle.loads(data)
+
+    def cancel(self) -> None:
+        try:
+            os.kill(self.pid, signal.SIGKILL)
+        except ProcessLookupError:
+            pass
+        os.close(self.fd)
+        os.waitpid(self.pid, 0)
