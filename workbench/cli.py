@@ -208,7 +208,7 @@ def cmd_solve(args) -> int:
     design = load_model(args.model)
     if args.integrator:
         design = design.with_changes(simulation=design.simulation.__class__(**{**design.simulation.__dict__, "integrator": args.integrator}))
-    res = solve(design, method=args.method, progress=_solve_progress(args), parallel=True)
+    res = solve(design, method=args.method, progress=_solve_progress(args), parallel="auto")
     doc = solve_report(res)
     print_solve(doc, res)
     if args.json:

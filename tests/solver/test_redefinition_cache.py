@@ -123,3 +123,10 @@ def test_cli_solve_prints_the_progress_on_stderr(capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) >= 4 and all(line.startswith("workbench solve: redefinition: ") for line in err)
     assert "done" in err[-1]
+
+
+def test_starts_two_at_a_time_give_the_sequential_result(paper_design, paper_solve):
+    par = solve(paper_design, parallel=True)  # the next start in a forked helper
+    assert par.redefinition.evaluations == paper_solve.redefinition.evaluations
+    np.testing.assert_array_equal(par.redefinition.S_tilde, paper_solve.redefinition.S_tilde)
+    np.testing.assert_array_equal(par.inversion.f, paper_solve.inversion.f)

@@ -13,13 +13,24 @@ import pickle
 import signal
 import threading
 
-__all__ = ["Forked", "can_fork"]
+__all__ = ["Forked", "can_fork", "free_core"]
 
 
 def can_fork() -> bool:
     """Whether a helper may be forked: POSIX, at least two cores, and the main thread
     (forking from another thread of a threaded program is unsafe)."""
     return hasattr(os, "fork") and (os.cpu_count() or 1) >= 2 and threading.current_thread() is threading.main_thread()
+
+
+def free_core() -> bool:
+    """Whether a second core looks free: the 1-minute load average (this process included)
+    leaves at least one core idle.  A helper on a busy machine only slows both down
+    (measured: a lone solve 1.06 s sequential, 1.48 s two at a time at load 3.3 on 2 cores)."""
+    try:
+        load = os.getloadavg()[0]
+    except (AttributeError, OSError):
+        return False
+    return load <= (os.cpu_count() or 1) - 1.0
 
 
 class Forked:

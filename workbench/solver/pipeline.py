@@ -78,7 +78,7 @@ def rk4_stable(A: np.ndarray, h: float) -> tuple[bool, float]:
 
 
 def solve(design: FeederDesign, *, method: str = "causal", integrator: str | None = None, redefinition: Redefinition | None = None,
-          warm_start=None, cache=None, progress=None, parallel: bool = False) -> SolveResult:
+          warm_start=None, cache=None, progress=None, parallel: bool | str = False) -> SolveResult:
     """Run the causal inverse dynamics of ``design`` and verify it by simulation.
 
     ``method``: ``"causal"`` (the paper's), or a yardstick: ``"periodic"`` (exact periodic
@@ -89,7 +89,7 @@ def solve(design: FeederDesign, *, method: str = "causal", integrator: str | Non
     ``cache`` (a ``redefinition.RedefinitionCache``) returns the redefinition of a design
     already solved and warm-starts the search of an edited one; ``progress(event)`` receives
     the redefinition's progress events (``output_redefinition``); ``parallel`` runs its
-    starts two at a time (a forked helper; the same result).
+    starts two at a time (a forked helper; the same result; ``"auto"``: when a core is free).
     """
     if method in YARDSTICKS:
         return solve_yardstick(design, method, integrator=integrator)

@@ -43,7 +43,7 @@ import scipy.optimize as so
 from .assembly import MechanicalSystem
 from .frequency import causal_chain, exact_inverse, harmonic_s, receptance_B
 from .internal import InternalDynamics, internal_dynamics
-from .forking import Forked, can_fork
+from .forking import Forked, can_fork, free_core
 from .partition import OutputMap, Partition, SingularOutputError, output_map
 
 __all__ = ["Redefinition", "RedefinitionCache", "default_allowed", "output_redefinition", "redefinition_key"]
@@ -554,7 +554,7 @@ def output_redefinition(
     cache_context=None,
     progress=None,
     initial_score: float | None = None,
-    parallel: bool = False,
+    parallel: bool | str = False,
 ) -> Redefinition:
     """Choose the fictitious output (Eq. 8) for the outputs ``actual`` (Eq. 5).
 
@@ -577,7 +577,8 @@ def output_redefinition(
     with the stiff penalty and a fifth of the iterations, as they are admissible or nearly so)
     and the result is stored.
     ``parallel``: run the next start in a forked helper beside this one when it is needed
-    anyway (two cores; the same result as the sequential search).
+    anyway (two cores; the same result as the sequential search); ``"auto"``: only when
+    the load average leaves a core free (``forking.free_core``).
     ``progress(event)``, when given, receives a dict per start and penalty round:
     ``stage`` ("start", "iterate" every 100 evaluations, "round", "select" or "done"), ``run``/``runs``, ``weight``,
     ``found``/``needed`` (admissible candidates), ``evaluations``, ``fraction`` (an estimate
@@ -752,8 +753,10 @@ def output_redefinition(
 
     # with ``parallel`` the next start runs in a forked helper while this one runs here, when
     # it is needed even if this one succeeds; the results are taken in order, so the outcome
-    # is the sequential one
+    # is the sequential one.  "auto": only while a second core looks free
     helpers = {}
+    if parallel == "auto":
+        parallel = can_fork() and free_core()
     try:
         for r_i in range(len(runs)):
             Nb, D0, is_warm = runs[r_i]
