@@ -107,8 +107,8 @@ def main():
           f"  redefinition {cold.redefinition.seconds * 1e3:.0f} ms, {cold.redefinition.evaluations} evaluations")
     par_s, par = best_of(lambda: solve(d, parallel=True), args.repeat)
     assert np.array_equal(par.inversion.f, cold.inversion.f)
-    print(f"  the same, starts two at a time:       {par_s * 1e3:8.1f} ms  ({par_s / fr:5.2f}x)  (CLI and worker: a forked helper, "
-          f"the same forces)")
+    print(f"  the same, starts two at a time:       {par_s * 1e3:8.1f} ms  ({par_s / fr:5.2f}x)  (CLI and worker when a core is free; "
+          f"a forked helper, the same forces)")
     d2 = edited(d)
 
     def warm():
