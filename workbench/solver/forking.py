@@ -23,14 +23,15 @@ def can_fork() -> bool:
 
 
 def free_core() -> bool:
-    """Whether a second core looks free: the 1-minute load average (this process included)
-    leaves at least one core idle.  A helper on a busy machine only slows both down
-    (measured: a lone solve 1.06 s sequential, 1.48 s two at a time at load 3.3 on 2 cores)."""
+    """Whether a second core looks free: the 1-minute load average (this process, busy,
+    counts about 1) is below the core count minus one half.  A helper on a busy machine only
+    slows both down (measured on 2 cores, the paper's cold solve: 894 -> 551 ms two at a
+    time at load 2.5, but 1058 -> 1478 ms at load 3.3)."""
     try:
         load = os.getloadavg()[0]
     except (AttributeError, OSError):
         return False
-    return load <= (os.cpu_count() or 1) - 1.0
+    return load < (os.cpu_count() or 1) - 0.5
 
 
 class Forked:
