@@ -102,7 +102,8 @@ def _execute(design, kind: str, settings: dict | None = None, callback=None, *, 
         if settings.get("integrator"):
             design = design.with_changes(simulation=replace(design.simulation, integrator=settings["integrator"]))
         # a lone solve may have the second core to itself: its redefinition's starts then run two at a time
-        return summarize_solve(solve(design, method=settings.get("method", "causal"), cache=cache, progress=progress, parallel="auto"))
+        return summarize_solve(solve(design, method=settings.get("method", "causal"), cache=cache, progress=progress,
+                                     parallel="auto"))
     if kind == "tradeoff":
         from .solver.study import floor_tradeoff
 

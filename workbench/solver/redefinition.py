@@ -580,9 +580,10 @@ def output_redefinition(
     anyway (two cores; the same result as the sequential search); ``"auto"``: only when
     the load average leaves a core free (``forking.free_core``).
     ``progress(event)``, when given, receives a dict per start and penalty round:
-    ``stage`` ("start", "iterate" every 100 evaluations, "round", "select" or "done"), ``run``/``runs``, ``weight``,
-    ``found``/``needed`` (admissible candidates), ``evaluations``, ``fraction`` (an estimate
-    of the share done) and ``text``.  With
+    ``stage`` ("start", "iterate" every 100 evaluations, "round", "select" or "done"),
+    ``run``/``runs``, ``weight``, ``found``/``needed`` (admissible candidates),
+    ``evaluations``, ``fraction`` (an estimate of the share done, never decreasing) and
+    ``text``.  With
     ``polish_iterations`` and ``polish_duration`` (the run's length) the chosen candidate is
     refined once more with the start-up transient over that run added to the objective
     (``_Problem.transient``); the refinement is kept when it stays admissible and
@@ -597,14 +598,16 @@ def output_redefinition(
                         duration=duration, candidates=candidates, max_iterations=max_iterations, polish_duration=polish_duration,
                         polish_iterations=polish_iterations, score_tolerance=score_tolerance, select=select is not None,
                         initial=_as_maps(initial))
-        key = redefinition_key(system, actual.S, omega, gains, np.asarray(shape_coefficients)[: harmonics + 1], settings, cache_context)
+        coeffs = np.asarray(shape_coefficients)[: harmonics + 1]
+        key = redefinition_key(system, actual.S, omega, gains, coeffs, settings, cache_context)
         hit = cache.get(key)
         if hit is not None:
             if progress is not None:
-                progress({"stage": "done", "fraction": 1.0, "evaluations": 0, "text": "redefinition: this design was solved before (cache)"})
+                progress({"stage": "done", "fraction": 1.0, "evaluations": 0,
+                          "text": "redefinition: this design was solved before (cache)"})
             return replace(hit, cached=True, seconds=time.perf_counter() - t0)
-        red = output_redefinition(system, part, actual, omega, gains, shape_coefficients, mode=mode, sigma=sigma, max_pole=max_pole,
-                                  allowed=allowed, matrix=matrix, harmonics=harmonics, force_weight=force_weight,
+        red = output_redefinition(system, part, actual, omega, gains, shape_coefficients, mode=mode, sigma=sigma,
+                                  max_pole=max_pole, allowed=allowed, matrix=matrix, harmonics=harmonics, force_weight=force_weight,
                                   min_damping=min_damping, fast_pole=fast_pole, max_force_gain=max_force_gain, duration=duration,
                                   select=select, initial=[*_as_maps(initial), *cache.warm_starts(actual.S.shape)] or None,
                                   initial_score=initial_score if initial is not None else cache.last_score(),
@@ -730,7 +733,9 @@ def output_redefinition(
         (``live``: in this process, with progress; else in a helper, silent)."""
         Nb, D0, is_warm = runs[r_i]
         par = _Parametrization(S, cols, amp, w, Nb)
-        fun = par.objective(prob) if (progress is None or not live) else _ticking(par.objective(prob), prob, report, r_i + 1, len(runs), share)
+        fun = par.objective(prob)
+        if progress is not None and live:
+            fun = _ticking(fun, prob, report, r_i + 1, len(runs), share)
         x = par.coordinates(S + D0)
         ev0 = prob.evaluations
         # exterior penalty, tightened until the candidate meets every constraint; a warm start
