@@ -174,19 +174,22 @@ def _execute_distributed(design, kind: str, settings: dict, callback=None):
     return summarize_robustness_run(doc, records)
 
 
-def execute(design, kind: str, settings: dict | None = None, callback=None):
+def execute(design, kind: str, settings: dict | None = None, callback=None, *, cache=None, progress=None):
     """Run ``kind`` on ``design`` with ``settings``; never raises for a design that is valid.
 
     Single-threaded BLAS throughout: the matrices are small, and the same floating-point
     path wherever a run is made (CLI, worker, replay) keeps recomputations identical.
+    For a solve, ``cache`` (a ``solver.redefinition.RedefinitionCache``, kept by a caller
+    that runs many jobs) reuses and warm-starts redefinitions and ``progress(event)``
+    receives the redefinition's progress events (``event["fraction"]``, ``event["text"]``).
     """
     from threadpoolctl import threadpool_limits
 
     with threadpool_limits(1):
-        return _execute(design, kind, settings, callback)
+        return _execute(design, kind, settings, callback, cache=cache, progress=progress)
 
 
-def _execute(design, kind: str, settings: dict | None = None, callback=None):
+def _execute(design, kind: str, settings: dict | None = None, callback=None, *, cache=None, progress=None):
     settings = dict(settings or {})
     if kind not in RUN_SETTINGS:
         raise ValueError(f"run kind {kind!r}: one of {', '.join(RUN_SETTINGS)}")
@@ -200,7 +203,9 @@ def _execute(design, kind: str, settings: dict | None = None, callback=None):
 
         if settings.get("integrator"):
             design = design.with_changes(simulation=replace(design.simulation, integrator=settings["integrator"]))
-        return summarize_solve(solve(design, method=settings.get("method", "causal")))
+        # a lone solve may have the second core to itself: its redefinition's starts then run two at a time
+        return summarize_solve(solve(design, method=settings.get("method", "causal"), cache=cache, progress=progress,
+                                     parallel="auto"))
     if kind == "tradeoff":
         from .solver.study import floor_tradeoff
 
