@@ -218,7 +218,9 @@ def test_cli_solve_prints_and_writes_the_conveying_block(tmp_path, capsys):
 
     model = Path(__file__).resolve().parents[2] / "models" / "paper-feeder.toml"
     text = model.read_text().replace("duration = 0.3 ", "duration = 0.15 ")
-    (tmp_path / "m.toml").write_text(text + "\n[conveying]\nmu_s = 0.4\nmu_k = 0.3\nnodes = [2, 4]\n")
+    text = text.replace("[conveying]\n", "[conveying]\nnodes = [2, 4]\n").replace("mu_s = 0.3 ", "mu_s = 0.4 ")
+    assert "nodes = [2, 4]" in text and "mu_s = 0.4" in text
+    (tmp_path / "m.toml").write_text(text)
     assert main(["solve", str(tmp_path / "m.toml"), "--json", str(tmp_path / "s.json")]) == 0
     out = capsys.readouterr().out
     assert "conveying (a part at each node; mu_s 0.4, mu_k 0.3" in out
