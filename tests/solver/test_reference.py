@@ -20,6 +20,15 @@ def test_rise_drop_shape_goes_0_1_0_from_rest():
     assert_allclose(ddh, 0, atol=1e-6)
 
 
+def _assert_derivatives_match_differences(ref, t, eps=1e-7):
+    """h' and h'' of ``ref.shape`` against central differences of h and h'."""
+    h, dh, ddh = ref.shape(t)
+    hp, dhp, _ = ref.shape(t + eps)
+    hm, dhm, _ = ref.shape(t - eps)
+    assert_allclose(dh, (hp - hm) / (2 * eps), atol=1e-6 * np.abs(dh).max())
+    assert_allclose(ddh, (dhp - dhm) / (2 * eps), atol=1e-5 * np.abs(ddh).max())
+
+
 @pytest.mark.parametrize("kind", ["rise-drop", "sine"])
 def test_derivatives_match_finite_differences(kind):
     ref = Reference(ReferenceSettings(kind=kind))
@@ -28,12 +37,7 @@ def test_derivatives_match_finite_differences(kind):
     # phase switches (every 0.4 T and T): keep 1e-6 s from them
     tau = np.mod(t, T)
     t = t[(np.abs(tau - 0.4 * T) > 1e-6) & (tau > 1e-6) & (T - tau > 1e-6)]
-    eps = 1e-7
-    h, dh, ddh = ref.shape(t)
-    hp, dhp, _ = ref.shape(t + eps)
-    hm, dhm, _ = ref.shape(t - eps)
-    assert_allclose(dh, (hp - hm) / (2 * eps), atol=1e-6 * np.abs(dh).max())
-    assert_allclose(ddh, (dhp - dhm) / (2 * eps), atol=1e-5 * np.abs(ddh).max())
+    _assert_derivatives_match_differences(ref, t)
 
 
 def test_velocity_and_acceleration_are_continuous_across_the_phase_switch():
@@ -124,12 +128,7 @@ def test_soft_start_derivatives_match_finite_differences():
     tau = np.mod(t, T)
     keep = (np.abs(tau - 0.4 * T) > 1e-6) & (tau > 1e-6) & (T - tau > 1e-6) & (np.abs(t - 3 * T) > 1e-6)
     t = t[keep]
-    eps = 1e-7
-    h, dh, ddh = ref.shape(t)
-    hp, dhp, _ = ref.shape(t + eps)
-    hm, dhm, _ = ref.shape(t - eps)
-    assert_allclose(dh, (hp - hm) / (2 * eps), atol=1e-6 * np.abs(dh).max())
-    assert_allclose(ddh, (dhp - dhm) / (2 * eps), atol=1e-5 * np.abs(ddh).max())
+    _assert_derivatives_match_differences(ref, t)
 
 
 def test_soft_start_starts_from_rest_and_settles_on_the_zero_mean_motion():

@@ -120,7 +120,8 @@ def test_the_study_forks_only_from_the_main_thread():
     sequentially; from the main thread of a machine with two cores it forks."""
     import threading
 
-    from workbench.solver.study import _can_fork, _Forked
+    from workbench.solver.forking import Forked as _Forked
+    from workbench.solver.forking import can_fork as _can_fork
 
     got = []
     th = threading.Thread(target=lambda: got.append(_can_fork()))
@@ -223,3 +224,43 @@ def test_the_exact_periodic_inverse_vibration_falls_on_the_table_1_design(paper_
     m = solve(mod, method="periodic").steady["vibration_rms"]
     assert m["y3"] < 0.5 * o["y3"]
     assert m["y1"] < 0.6 * o["y1"] and m["y5"] < 0.6 * o["y5"]
+
+
+def test_a_forked_helper_dies_with_its_parent(tmp_path):
+    """A process that forks a study helper is SIGKILLed: the helper goes too (the kernel's
+    parent-death signal), instead of computing for nobody."""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    pidfile = tmp_path / "helper.pid"
+    code = (
+        "import os, time\n"
+        "from workbench.solver.forking import Forked\n"
+        f"def work():\n    open({str(pidfile)!r}, 'w').write(str(os.getpid()))\n    time.sleep(60)\n"
+        "h = Forked(work)\n"
+        "time.sleep(60)\n"
+    )
+    parent = subprocess.Popen([sys.executable, "-c", code])
+    try:
+        for _ in range(200):
+            if pidfile.exists() and pidfile.read_text():
+                break
+            time.sleep(0.05)
+        child = int(pidfile.read_text())
+        os.kill(child, 0)  # alive
+        parent.send_signal(signal.SIGKILL)
+        parent.wait(10)
+        for _ in range(100):
+            try:
+                os.kill(child, 0)
+            except ProcessLookupError:
+                break
+            time.sleep(0.05)
+        else:
+            os.kill(child, signal.SIGKILL)
+            raise AssertionError("the helper outlived its parent")
+    finally:
+        if parent.poll() is None:
+            parent.kill()

@@ -34,6 +34,19 @@ def free_core() -> bool:
     return load < (os.cpu_count() or 1) - 0.5
 
 
+def _die_with_parent(parent: int) -> None:
+    """In a forked child: the kernel kills it when its parent dies (Linux PR_SET_PDEATHSIG), so
+    a killed worker never leaves a helper computing for nobody."""
+    try:
+        import ctypes
+
+        ctypes.CDLL(None, use_errno=True).prctl(1, int(signal.SIGKILL))  # 1 = PR_SET_PDEATHSIG
+    except (OSError, AttributeError):
+        pass
+    if os.getppid() != parent:  # the parent died before the signal was set
+        os._exit(1)
+
+
 class Forked:
     """``fn(*args)`` in a forked child; ``result()`` reads its pickled answer.
 
@@ -45,11 +58,13 @@ class Forked:
 
     def __init__(self, fn, *args):
         r, w = os.pipe()
+        parent = os.getpid()
         pid = os.fork()
         if pid == 0:  # the child
             code = 0
             try:
                 os.close(r)
+                _die_with_parent(parent)
                 data = pickle.dumps(fn(*args), protocol=pickle.HIGHEST_PROTOCOL)
                 with os.fdopen(w, "wb") as fh:
                     fh.write(data)

@@ -9,7 +9,6 @@ own figures stand beside ours.
 from __future__ import annotations
 
 import math
-import os
 import time
 from dataclasses import dataclass
 
@@ -19,6 +18,7 @@ from threadpoolctl import threadpool_limits
 from .assembly import assemble
 from .design import DesignError, FeederDesign
 from .dsm import DSMResult, structural_modification
+from .forking import Forked, can_fork
 from .metrics import variation
 from .pipeline import METHODS, SolveResult, solve, steady_state_figures
 from .reference import Reference
@@ -255,56 +255,6 @@ def _half(design: FeederDesign, methods=()):
     return solve(design), limit_nonuniformity(design), {m: solve(design, method=m) for m in methods if m != "causal"}
 
 
-def _can_fork() -> bool:
-    """Whether the study may fork a helper: POSIX, at least two cores, and the main thread
-    (forking from a thread of a threaded program is unsafe)."""
-    import threading
-
-    return hasattr(os, "fork") and (os.cpu_count() or 1) >= 2 and threading.current_thread() is threading.main_thread()
-
-
-class _Forked:
-    """``fn(*args)`` in a forked child; ``result()`` reads its pickled answer through a pipe.
-
-    The child closes its copy of the pipe's read end at once, so when this process dies
-    (a cancelled or killed worker) the child's write fails and it exits instead of waiting
-    on a pipe nobody reads; it leaves with ``os._exit`` (no cleanup of state it shares with
-    this process).  ``result()`` always reaps the child and returns None when it died or
-    failed: the caller then computes the answer itself.
-    """
-
-    def __init__(self, fn, *args):
-        import pickle
-
-        r, w = os.pipe()
-        pid = os.fork()
-        if pid == 0:  # the child
-            code = 0
-            try:
-                os.close(r)
-                data = pickle.dumps(fn(*args), protocol=pickle.HIGHEST_PROTOCOL)
-                with os.fdopen(w, "wb") as fh:
-                    fh.write(data)
-            except BaseException:  # noqa: BLE001 - nothing may escape a forked child
-                code = 1
-            finally:
-                os._exit(code)
-        os.close(w)
-        self.pid, self.fd = pid, r
-
-    def result(self):
-        import pickle
-
-        try:
-            with os.fdopen(self.fd, "rb") as fh:
-                data = fh.read()
-        finally:
-            _, status = os.waitpid(self.pid, 0)
-        if not data or status != 0:
-            return None
-        return pickle.loads(data)
-
-
 def run_study(design: FeederDesign, *, callback=None, methods=("causal",), parallel: bool = True) -> StudyResult:
     """DSM, then the causal inverse dynamics of the original and the modified design, and
     the yardstick ``methods`` ("periodic", "uniform", "optimal") beside it, each with its
@@ -323,7 +273,7 @@ def run_study(design: FeederDesign, *, callback=None, methods=("causal",), paral
     # (measured: the study took 21.6 s instead of 1.1 s); these matrices gain nothing from
     # it, and one BLAS setting keeps the parallel and the sequential numbers the same
     with threadpool_limits(1):
-        helper = _Forked(_half, dsm.design, methods) if parallel and _can_fork() else None
+        helper = Forked(_half, dsm.design, methods) if parallel and can_fork() else None
         try:
             original, limit_o, others_o = _half(design, methods)
         finally:
