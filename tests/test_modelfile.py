@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from workbench.cli import main
-from workbench.modelfile import ModelFileError, load_model, loads_model, read_samples_csv
+from workbench.modelfile import ModelFileError, dumps_model, load_model, loads_model, read_samples_csv
 from workbench.solver import DesignError, Reference, assemble
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -173,3 +173,15 @@ def test_dumps_model_round_trips(paper_design, long_design, tmp_path):
     back = loads_model(dumps_model(sampled, samples_file="shape.csv"), "rt.toml", base=tmp_path)
     np.testing.assert_allclose(back.reference.samples_h, h, atol=1e-15)
     assert back.reference.frequency_hz == pytest.approx(35.0)
+
+
+def test_published_figures_live_in_the_model_file_and_round_trip(tmp_path):
+    """The paper's Table 2 is data of the paper's model file, not code keyed on its name: a
+    renamed copy keeps them, a feeder without them has none, and they round-trip."""
+    d = load_model(PAPER)
+    assert d.published_table2["rms_y2"] == (2.51e-5, 1.43e-5) and len(d.published_table2) == 23
+    renamed = loads_model(TEXT.replace('name = "paper-feeder"', 'name = "my-feeder"'), "m.toml")
+    assert renamed.published_table2 == d.published_table2
+    assert loads_model(dumps_model(d), "x.toml") == d
+    with pytest.raises(ModelFileError, match=r"published\.table2\.rms_y2"):
+        loads_model(TEXT.replace("rms_y2 = [2.51e-5, 1.43e-5]", "rms_y2 = [2.51e-5]"), "m.toml")

@@ -283,7 +283,7 @@ def cmd_dsm(args) -> int:
 
     dsm = structural_modification(design, callback=progress)
     doc = dsm_report(design, dsm)
-    if design.name == "paper-feeder":
+    if design.dsm.variables and all(v.paper is not None for v in design.dsm.variables):  # a published design to compare with
         doc["dsm"]["cost_at_paper_values"] = dsm.problem.best_unassigned(np.array([v.paper for v in design.dsm.variables]))[1]
     print_table1(doc)
     c = dsm.comparison

@@ -125,6 +125,7 @@ SCHEMA = {
                   "restitution": (NUM, False), "gravity": (NUM, False), "nodes": (list, False), "steady_periods": (int, False),
                   "direction": (str, False), "event_tolerance": (NUM, False), "velocity_tolerance": (NUM, False),
                   "impact_friction": (bool, False)},
+    "published": {"table2": (dict, False)},
     "dsm.variables": {
         "name": (str, True),
         "kind": (str, True),
@@ -136,7 +137,7 @@ SCHEMA = {
     },
 }
 TOP_TABLES = {"beam", "supports", "actuators", "nodal_masses", "damping", "outputs", "interest", "reference", "redefinition", "simulation", "dsm", "yardsticks",
-              "conveying"}
+              "conveying", "published"}
 REQUIRED_TABLES = {"beam", "supports", "actuators", "damping", "outputs"}
 
 
@@ -295,7 +296,7 @@ def loads_model(text: str, path: str = "<model>", base: Path | None = None) -> F
         if t not in doc:
             err(t, "missing required table")
     for key in ("beam", "nodal_masses", "damping", "outputs", "interest", "reference", "redefinition", "simulation", "dsm", "yardsticks",
-                "conveying"):
+                "conveying", "published"):
         if key in doc:
             if not isinstance(doc[key], dict):
                 err(key, "expected a table")
@@ -408,6 +409,8 @@ def _build(doc: dict, base: Path | None, err) -> FeederDesign:
     dsm_settings = DSMSettings(variables=variables, **dkw)
     yardsticks = YardstickSettings(**doc.get("yardsticks", {}))
     conveying = _conveying_settings(doc.get("conveying", {}), err)
+    published = {str(k): tuple(_number_list(v, f"published.table2.{k}", err)) if isinstance(v, list) else v
+                 for k, v in doc.get("published", {}).get("table2", {}).items()}
     return FeederDesign(
         name=doc["name"],
         description=doc.get("description", ""),
@@ -424,6 +427,7 @@ def _build(doc: dict, base: Path | None, err) -> FeederDesign:
         dsm=dsm_settings,
         yardsticks=yardsticks,
         conveying=conveying,
+        published_table2=published,
     )
 
 
@@ -534,6 +538,8 @@ def dumps_model(design: FeederDesign, samples_file: str | None = None) -> str:
     if ys.output_tolerances is not None:
         lines.append(f"output_tolerances = {_toml_value([float(v) for v in ys.output_tolerances])}")
     lines += _conveying_lines(design.conveying)
+    if design.published_table2:
+        lines += ["", "[published.table2]"] + [f"{k} = {_toml_value([float(a), float(b)])}" for k, (a, b) in design.published_table2.items()]
     ds = design.dsm
     lines += ["", "[dsm]", f"omega = {_toml_value([float(w) for w in ds.omega])}", f"unassigned_bound = {_toml_value(float(ds.unassigned_bound))}",
               f"homotopy_steps = {ds.homotopy_steps}", f"objective = {_toml_value(ds.objective)}",

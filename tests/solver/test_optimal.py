@@ -14,7 +14,7 @@ from workbench.solver.optimal import box_qp, optimal_forces, phasors_of_last_per
 from workbench.solver.pipeline import solve
 from workbench.solver.reference import Reference
 from workbench.solver.simulation import simulate
-from workbench.solver.study import PAPER_TABLE2, run_study
+from workbench.solver.study import run_study
 
 
 def test_box_qp_matches_bounded_least_squares_by_bvls():
@@ -138,7 +138,7 @@ def test_study_with_the_optimal_forces_reaches_the_issue_numbers(optimal_study, 
     assert rows["max_e_yni"]["variation_pct"] <= -40
     assert rows["max_e_phi"]["variation_pct"] <= -35
     for o in paper_design.outputs:
-        assert rows[f"rms_{o}"]["modified"] <= PAPER_TABLE2[f"rms_{o}"][0]
+        assert rows[f"rms_{o}"]["modified"] <= paper_design.published_table2[f"rms_{o}"][0]
     bound = paper_design.yardsticks.force_bound
     for res in st.others["optimal"]:
         assert np.abs(res.inversion.f).max() <= bound * (1 + 1e-9)

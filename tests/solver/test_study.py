@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from workbench.cli import dsm_report, main, solve_report
-from workbench.solver.study import PAPER_TABLE2, run_study
+from workbench.solver.study import run_study
 
 
 @pytest.fixture(scope="module")
@@ -21,7 +21,7 @@ def test_study_runs_both_designs_and_tabulates(study):
     for k in ("max_e_yt", "max_e_eta", "max_e_yni", "max_e_phi", "rms_y2", "rms_y4", "rms_xt", "max_y1", "rms_y3", "rms_f1", "avg_rms_f"):
         assert k in keys
     for r in study.table2:
-        assert (r["paper_original"] is not None) == (r["key"] in PAPER_TABLE2)
+        assert (r["paper_original"] is not None) == (r["key"] in study.original.design.published_table2)
         if r["original"] != 0:
             assert r["variation_pct"] == pytest.approx(100 * (r["modified"] - r["original"]) / abs(r["original"]))
         else:  # no change from zero is 0 %, a change from zero has no percentage
@@ -142,7 +142,7 @@ def test_our_modification_does_as_well_as_the_papers_table_1_design(study, paper
 
     paper_mod = solve(paper_design.with_modification([v.paper or 0.0 for v in paper_design.dsm.variables]))
     ours = {r["key"]: r["modified"] for r in study.table2}
-    theirs = {r["key"]: r["modified"] for r in table2(study.original, paper_mod, paper=False)}
+    theirs = {r["key"]: r["modified"] for r in table2(study.original, paper_mod, published={})}
     for k in ("last_max_e_yt", "last_max_e_yni", "last_max_e_phi"):
         assert ours[k] <= 1.05 * theirs[k], (k, ours[k], theirs[k])
     assert study.modified.steady["nonuniformity_rms"] <= 1.05 * paper_mod.steady["nonuniformity_rms"]
@@ -208,7 +208,7 @@ def test_the_papers_chain_reproduces_table_2_with_the_zero_mean_soft_start(study
             assert rows[f"{kind}_{lab}"]["modified"] < rows[f"{kind}_{lab}"]["original"], (kind, lab)
     for o in paper_design.outputs:
         for which in ("original", "modified"):
-            assert rows[f"rms_{o}"][which] <= PAPER_TABLE2[f"rms_{o}"][0], (o, which)
+            assert rows[f"rms_{o}"][which] <= paper_design.published_table2[f"rms_{o}"][0], (o, which)
     # the static offset row: a zero-mean motion leaves none in steady state
     assert rows["static_offset_yt"]["original"] == 0 and rows["static_offset_yt"]["modified"] == 0
 

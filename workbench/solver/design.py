@@ -531,7 +531,11 @@ class ConveyingSettings:
 
 @dataclass(frozen=True)
 class FeederDesign:
-    """A whole feeder: mechanics, outputs, coordinates of interest and settings."""
+    """A whole feeder: mechanics, outputs, coordinates of interest and settings.
+
+    ``published_table2`` holds a publication's Table-2 figures for this feeder (row key ->
+    (original, modified), in m, deg or N), shown beside the study's own; empty for a feeder
+    nobody published."""
 
     name: str
     beam: Beam
@@ -548,8 +552,14 @@ class FeederDesign:
     yardsticks: YardstickSettings = field(default_factory=YardstickSettings)
     description: str = ""
     conveying: ConveyingSettings = field(default_factory=ConveyingSettings)
+    published_table2: Mapping[str, tuple[float, float]] = field(default_factory=dict)
 
     def __post_init__(self):
+        for key, pair in self.published_table2.items():
+            if isinstance(pair, (str, bytes)) or not hasattr(pair, "__len__") or len(pair) != 2:
+                raise DesignError(f"published.table2.{key}", "expected [original, modified]")
+            _finite(f"published.table2.{key}[1]", pair[0])
+            _finite(f"published.table2.{key}[2]", pair[1])
         nodes = self.beam.nodes
         if not self.actuators:
             raise DesignError("actuators", "at least one actuator is needed")

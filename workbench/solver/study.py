@@ -24,35 +24,7 @@ from .pipeline import METHODS, SolveResult, solve, steady_state_figures
 from .reference import Reference
 from .yardsticks import best_uniformity_forces, harmonics_for_tolerance, periodic_inverse_forces
 
-__all__ = ["StudyResult", "floor_tradeoff", "run_study", "table1", "table2", "PAPER_TABLE2"]
-
-# The paper's Table 2 (and forces from the text): original, modified, in m / deg / N.
-PAPER_TABLE2 = {
-    "max_e_yt": (1.60e-3, 0.81e-3),
-    "max_e_eta": (0.16e-3, 0.19e-3),
-    "max_e_yni": (2.00e-3, 1.00e-3),
-    "max_e_phi": (0.13, 0.07),
-    "rms_y2": (2.51e-5, 1.43e-5),
-    "rms_y4": (9.76e-5, 9.92e-5),
-    "rms_xt": (1.26e-4, 1.00e-4),
-    "max_y2": (3.74e-5, 2.86e-5),
-    "max_y4": (1.92e-4, 2.50e-4),
-    "max_xt": (2.74e-4, 2.37e-4),
-    "rms_y1": (1.40e-3, 0.59e-3),
-    "rms_y3": (0.59e-3, 0.12e-3),
-    "rms_y5": (1.50e-3, 0.61e-3),
-    "max_y1": (2.30e-3, 1.20e-3),
-    "max_y3": (1.00e-3, 0.30e-3),
-    "max_y5": (2.60e-3, 1.30e-3),
-    "rms_f1": (1.05e5, 7.94e4),
-    "rms_f2": (1.21e5, 1.81e5),
-    "rms_f3": (1.15e5, 8.17e4),
-    "max_f1": (4.30e5, 3.34e5),
-    "max_f2": (3.40e5, 4.92e5),
-    "max_f3": (3.40e5, 2.52e5),
-    "avg_rms_f": (1.15e5, 1.14e5),
-}
-
+__all__ = ["StudyResult", "floor_tradeoff", "run_study", "select_modification", "table1", "table2"]
 
 @dataclass
 class StudyResult:
@@ -145,12 +117,15 @@ def _finite_or_none(x: float):
     return x if math.isfinite(x) else None
 
 
-def table2(original: SolveResult, modified: SolveResult, paper: bool) -> list:
-    """Rows of Table 2 (and forces): original, modified, variation [%], the paper's figures."""
+def table2(original: SolveResult, modified: SolveResult, published=None) -> list:
+    """Rows of Table 2 (and forces): original, modified, variation [%], and a publication's
+    figures for the rows it has (``published``: key -> (original, modified); by default the
+    design's ``published_table2`` from its model file)."""
+    paper = original.design.published_table2 if published is None else published
     a, b = _rows(original), _rows(modified)
     rows = []
     for (key, label, unit, va), (_, _, _, vb) in zip(a, b, strict=True):
-        pa = PAPER_TABLE2.get(key) if paper else None
+        pa = paper.get(key)
         rows.append(
             {
                 "key": key,
@@ -281,10 +256,9 @@ def run_study(design: FeederDesign, *, callback=None, methods=("causal",), paral
         # no helper, or it died (killed, out of memory) or failed: solve the modified design here
         modified, limit_m, others_m = half if half is not None else _half(dsm.design, methods)
     t1 = table1(design, dsm)
-    paper = design.name == "paper-feeder"
-    t2 = table2(original, modified, paper=paper) if original.success and modified.success else []
+    t2 = table2(original, modified) if original.success and modified.success else []
     others = {m: (others_o[m], others_m[m]) for m in others_o}
-    tables = {m: table2(o, mo, paper=paper) for m, (o, mo) in others.items() if o.success and mo.success}
+    tables = {m: table2(o, mo) for m, (o, mo) in others.items() if o.success and mo.success}
     limits = {"original": limit_o, "modified": limit_m}
     distance = distance_rows({"causal": (original, modified), **others}, limits)
     # the run's own check: the causal chain's steady non-uniformity, modified against original
