@@ -583,7 +583,7 @@ def plot_sweep(doc, metrics, path) -> None:
             label = ", ".join(f"{n}={v:.4g}" for n, v in key)
             ok = [p for p in pts if p["success"]]
             xs = [p["values"][x_name] for p in ok]
-            series = (("original", "C0"), ("modified", "C1")) if study else ((None, "C0"),)
+            series = (("original", "#1f77b4"), ("modified", "#d62728")) if study else ((None, "#1f77b4"),)  # the dashboard's colours
             for which, colour in series:
                 ys = [(p["summary"][which] if which else p["summary"]).get(m, float("nan")) for p in ok]
                 lab = " ".join(t for t in (which, label) if t)

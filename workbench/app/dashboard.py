@@ -194,6 +194,14 @@ class DashboardSession:
         elif kind == "tradeoff" and summary.get("tradeoff"):
             self.table2.object = self._tradeoff_html(summary["tradeoff"])
             docs = []
+        elif kind in ("robustness", "sweep"):  # stored distributions and curves, beside the figures on show
+            from .distributions import robustness_tabs, sweep_tabs
+
+            extra = robustness_tabs(summary, arrays) if kind == "robustness" else sweep_tabs(summary)
+            keep = [(name, obj) for name, obj in zip(self.plots._names, self.plots.objects, strict=False)
+                    if name not in {n for n, _ in extra}]
+            self.plots[:] = extra + keep
+            return
         else:
             docs = []
         if docs:

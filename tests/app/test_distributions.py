@@ -1,0 +1,57 @@
+"""The dashboard's Robustness and Sweep tabs, built from stored run records (no browser)."""
+
+import numpy as np
+import pytest
+
+ROOT = __import__("pathlib").Path(__file__).resolve().parents[2]
+
+
+@pytest.fixture(scope="module")
+def robustness_record(paper_design, paper_study):
+    from workbench.distributed import nominal_drives, robustness
+    from workbench.runs import summarize_robustness_run
+
+    doc, records = robustness(nominal_drives(paper_design, study=paper_study), {"stiffness": 0.05}, samples=5, seed=9)
+    doc.update(name="paper-feeder")
+    return summarize_robustness_run(doc, records)
+
+
+def test_robustness_tab_shows_both_designs_from_the_stored_arrays(robustness_record):
+    from bokeh.models import Quad
+
+    from workbench.app.distributions import DESIGN_COLOURS, robustness_tabs
+
+    status, message, timings, summary, arrays = robustness_record
+    ((name, pane),) = robustness_tabs(summary, arrays)
+    assert name == "Robustness"
+    table = pane.objects[0].object
+    q = summary["modified"]["metrics"]["max_e_yt"]
+    assert f"{q['p95']:.3g}" in table and "most sensitive to" in table and "stiffness" not in table
+    hist = pane.objects[1].object  # max_e_yt: one histogram per design on shared bins
+    quads = [r for r in hist.renderers if isinstance(r.glyph, Quad)]
+    assert [r.glyph.fill_color for r in quads] == [DESIGN_COLOURS["original"], DESIGN_COLOURS["modified"]]
+    a, b = (r.data_source.data for r in quads)
+    assert np.array_equal(a["left"], b["left"]) and sum(a["top"]) == sum(b["top"]) == 5
+    col = list(summary["original"]["nominal"]).index("max_e_yt")
+    v = arrays["original_figures"][:, col]
+    assert a["left"][0] <= v.min() and v.max() <= a["right"][-1]
+
+
+def test_the_dashboard_shows_a_stored_robustness_run_and_a_sweep(robustness_record):
+    from workbench.app.dashboard import DashboardSession
+
+    d = DashboardSession(ROOT / "models" / "paper-feeder.toml", ROOT / "sessions")
+    try:
+        d.show("robustness", robustness_record)
+        assert "Robustness" in d.plots._names and "Harmonics (Fig. 3b)" in d.plots._names
+        sweep = {"name": "paper-feeder", "run": "solve", "method": "periodic", "vary": [{"name": "amplitude", "lo": 1e-3, "hi": 2e-3, "n": 2}],
+                 "points": [{"index": i, "values": {"amplitude": a}, "success": True, "message": "",
+                             "summary": {"max_e_yt": 0.1 * a, "max_e_eta": 0.2 * a, "rms_e_eta": 0.05 * a, "avg_rms_f": 1e7 * a}}
+                            for i, a in enumerate((1e-3, 2e-3))]}
+        d.show("sweep", ("ok", "", {}, sweep, {}))
+        assert d.plots._names[0] == "Sweep" and "Robustness" in d.plots._names
+        fig = d.plots.objects[0].objects[0].object
+        line = next(r for r in fig.renderers if hasattr(r.glyph, "line_dash") and r.glyph.__class__.__name__ == "Line")
+        assert list(line.data_source.data["y"]) == [1e-4, 2e-4]
+    finally:
+        d.close()
