@@ -55,3 +55,31 @@ def test_the_dashboard_shows_a_stored_robustness_run_and_a_sweep(robustness_reco
         assert list(line.data_source.data["y"]) == [1e-4, 2e-4]
     finally:
         d.close()
+
+
+def test_a_robustness_run_from_the_dashboard_goes_through_the_worker():
+    from workbench.app.dashboard import DashboardSession
+
+    d = DashboardSession(ROOT / "models" / "paper-feeder.toml", ROOT / "sessions")
+    try:
+        d.rb_tolerances.value = "springs=5%"
+        d.run_robustness()
+        assert "tolerance.springs: names no physical parameter or group" in d.status.object and d.runner.status != "running"
+        d.rb_tolerances.value = "kx=2%, ka2=2%"
+        d.rb_samples.value = 3
+        d.run_robustness()
+        assert d.runner.kind == "robustness"
+        import time
+
+        for _ in range(3000):  # the page's timer: poll until the job ends
+            d.poll()
+            if d.runner.status != "running":
+                break
+            time.sleep(0.1)
+        assert d.runner.status == "done", d.runner.message
+        assert any("robustness: 3 done" in s["text"] for s in d.runner.steps)
+        status, message, timings, summary, arrays = d.last["robustness"]
+        assert summary["samples"] == 3 and set(summary["tolerances"]) == {"kx", "ka2"} and arrays["deviations"].shape == (3, 2)
+        assert "Robustness" in d.plots._names
+    finally:
+        d.close()

@@ -111,6 +111,43 @@ class DashboardSession:
                                        sizing_mode="stretch_width", height=620)
         st.param.watch(self._show_errors, ["errors"])
         self._show_errors()
+        self._build_robustness()
+
+    def _build_robustness(self):
+        """The robustness run's controls: samples, tolerances (``NAME=PCT, ...``), seed."""
+        self.rb_samples = pn.widgets.IntInput(label="Samples", value=200, start=1, width=100, css_classes=["rb-samples"])
+        self.rb_tolerances = pn.widgets.TextInput(label="Tolerances (NAME=PCT, ...: kx, ka2, EI, ... or stiffness, mass, damping)",
+                                                  value="stiffness=5%", css_classes=["rb-tolerances"], width=360)
+        self.rb_seed = pn.widgets.IntInput(label="Seed", value=0, width=90, css_classes=["rb-seed"])
+        self.rb_button = pn.widgets.Button(label="Run robustness", color="primary", css_classes=["run-robustness"])
+        self.rb_button.on_click(lambda e: self.run_robustness())
+        self.robustness_row = pn.Row(self.rb_button, self.rb_samples, self.rb_tolerances, self.rb_seed)
+
+    def robustness_settings(self) -> dict:
+        """The robustness run's settings from its controls; a bad entry raises ValueError naming it."""
+        from ..cli import CliError, _parse_tolerances
+        from ..solver.robustness import expand_tolerances
+
+        try:
+            tol = _parse_tolerances([t for t in self.rb_tolerances.value.replace(";", ",").split(",") if t.strip()])
+        except CliError as exc:
+            raise ValueError(str(exc)) from None
+        expand_tolerances([self.state.to_design()], tol)  # DesignError (a ValueError) names the field
+        return {"samples": int(self.rb_samples.value), "tolerances": tol, "seed": int(self.rb_seed.value), "distribution": "normal",
+                "designs": ["original", "modified"]}
+
+    def run_robustness(self):
+        """The open-loop Monte Carlo of the study's two designs, in the worker (progress per batch)."""
+        try:
+            settings = self.robustness_settings()
+        except ValueError as exc:
+            self.status.object = f"Robustness: {exc}"
+            return
+        if not self.state.submit(self.runner, "robustness", settings):
+            self.status.object = "Fix the fields marked in red first."
+            return
+        self.status.object = "Running robustness in the worker process ..."
+        self.progress.value = 0
 
     def _session_names(self):
         return [r["name"] for r in list_sessions(self.sessions_root) if r.get("ok")]
@@ -434,6 +471,7 @@ class DashboardSession:
     def layout(self):
         controls = pn.Column(pn.Row(*self.buttons.values(), self.cancel_btn), pn.Row(self.solve_method, self.study_optimal), self.progress, self.status, self.errors,
                              pn.Row(self.session_name, self.save_btn), pn.Row(self.open_select, self.open_btn), sizing_mode="stretch_width")
+        controls.insert(2, self.robustness_row)
         main = pn.Column(controls, pn.Tabs(("Tables", pn.Row(self.table2, self.table1_result, sizing_mode="stretch_width")),
                                            ("Figures", self.plots), ("3D view", self.scene_pane),
                                            ("Time series (rerun)", pn.Column(self.rerun_btn, self.rerun_pane, sizing_mode="stretch_width")),

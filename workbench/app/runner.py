@@ -21,6 +21,7 @@ from param.parameterized import edit_constant
 __all__ = ["TaskRunner"]
 
 KINDS = ("solve", "dsm", "study", "tradeoff")
+KINDS = (*KINDS, "robustness", "sweep")  # run serially in the worker (workbench.runs); the CLI spreads them on Dask
 
 
 def _worker_main(jobs, events) -> None:
@@ -44,7 +45,9 @@ def _worker_main(jobs, events) -> None:
             events.put((job_id, "progress", {"fraction": 0.05, "text": f"{kind} started"}))
 
             def callback(k, lam, cost, p, job_id=job_id, kind=kind):
-                if kind == "tradeoff":  # one call per bound on the floor, lam = the share done
+                if kind in ("robustness", "sweep"):  # one call per batch: k done, lam the share done, cost the failed ones
+                    events.put((job_id, "progress", {"fraction": 0.05 + 0.9 * lam, "text": f"{kind}: {k} done, {int(cost)} failed"}))
+                elif kind == "tradeoff":  # one call per bound on the floor, lam = the share done
                     events.put((job_id, "progress", {"fraction": 0.05 + 0.9 * lam, "text": f"trade-off: bound {k + 1} done, DSM cost {cost:.6g}"}))
                 else:
                     events.put((job_id, "progress", {"fraction": 0.05 + 0.45 * lam, "text": f"homotopy step {k}: lambda {lam:.2f}, cost {cost:.6g}"}))
