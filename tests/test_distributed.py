@@ -118,8 +118,17 @@ def test_cli_robustness_document_and_session(tmp_path, serial, capsys):
 def test_cli_sweep_table_plot_and_json(tmp_path, capsys):
     js, png = tmp_path / "s.json", tmp_path / "s.png"
     code = main(["sweep", MODEL, "--vary", "amplitude=2.5e-3:5e-3:2", "--method", "periodic", "--workers", "0", "--quiet",
-                 "--metrics", "max_e_yt,avg_rms_f", "--json", str(js), "--plot", str(png)])
+                 "--metrics", "max_e_yt,avg_rms_f", "--json", str(js), "--plot", str(png),
+                 "--session", "sw", "--sessions-root", str(tmp_path / "s")])
     assert code == 0
+    from workbench.sessions import load_session, replay
+
+    sess = load_session(tmp_path / "s" / "sw")
+    assert sess.runs[-1].kind == "sweep" and sess.runs[-1].settings == {"vary": [["amplitude", 2.5e-3, 5e-3, 2]], "run": "solve",
+                                                                       "method": "periodic"}
+    assert sess.runs[-1].arrays["values"].tolist() == [[2.5e-3], [5e-3]]
+    (entry,) = replay(sess, recompute=True)
+    assert entry["differences"] == []
     doc = json.loads(js.read_text(encoding="utf-8"))
     assert [p["values"] for p in doc["points"]] == [{"amplitude": 2.5e-3}, {"amplitude": 5e-3}]
     a, b = (p["summary"]["max_e_yt"] for p in doc["points"])
