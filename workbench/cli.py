@@ -515,9 +515,13 @@ def cmd_robustness(args) -> int:
     if args.batch_size is not None and args.batch_size < 1:
         raise CliError(f"--batch-size: must be at least 1, got {args.batch_size}")
     _cluster_args(args)
-    drives = nominal_drives(design, designs)
     with contextlib.ExitStack() as stack:
-        client = _open_cluster(stack, args)
+        # a running scheduler is reached before the study (a bad address is bad input); a local
+        # cluster starts after it (the study forks a helper, better done before the client's threads)
+        client = _open_cluster(stack, args) if args.scheduler else None
+        drives = nominal_drives(design, designs)
+        if not args.scheduler:
+            client = _open_cluster(stack, args)
         doc, records = robustness(drives, tolerances, samples=args.samples, seed=args.seed, distribution=args.distribution,
                                   resolve=args.resolve, client=client, batch_size=args.batch_size,
                                   progress=None if args.quiet else Progress(args.samples))

@@ -118,7 +118,11 @@ def summarize_sweep_run(doc: dict):
 def _execute_distributed(design, kind: str, settings: dict, callback=None):
     """A robustness or sweep run, serially in this process (the same batch functions as on a cluster)."""
     from .distributed import nominal_drives, robustness, sweep
+    from .solver.design import DesignError
 
+    need = "vary" if kind == "sweep" else "tolerances"
+    if need not in settings:
+        raise DesignError(f"settings.{need}", f"a {kind} run needs it (a run recorded without its settings cannot be recomputed)")
     if kind == "sweep":
         vary = [(str(n), float(lo), float(hi), int(k)) for n, lo, hi, k in settings["vary"]]
         return summarize_sweep_run(sweep(design, vary, run=settings.get("run", "solve"), method=settings.get("method", "causal")))
