@@ -41,7 +41,7 @@ def main() -> int:
     args = ap.parse_args()
     from threadpoolctl import threadpool_limits
 
-    from workbench.distributed import cluster, nominal_drives, robustness
+    from workbench.distributed import cluster, nominal_drives, robustness, sensitivity_label
     from workbench.modelfile import load_model
 
     root = Path(__file__).resolve().parents[1]
@@ -82,8 +82,7 @@ def main() -> int:
                 b = doc[which]
                 q, nom = b["metrics"][k], b["nominal"][k]
                 cells.append(f"{nom:9.3g} {100 * (q['p95'] - q['p5']) / nom:6.1f}% x{q['p95'] / nom:5.3f}")
-                top = b["sensitivity"][k][0]
-                sens.append(f"{top['parameter']} {top['rank_correlation']:+.2f}")
+                sens.append(sensitivity_label(b["sensitivity"][k][0]))
             print(f"  {k:15s} {cells[0]:>26s}   {cells[1]:>26s}   {sens[0]} | {sens[1]}")
     return 0
 

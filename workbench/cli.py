@@ -462,6 +462,8 @@ ROBUSTNESS_PRINT = ("max_e_yt", "max_e_yni", "max_e_phi", "max_e_eta", "last_max
 
 
 def print_robustness(doc, design) -> None:
+    from .distributed import sensitivity_label
+
     tol = ", ".join(f"{n} {v['tolerance'] * 100:g}%" for n, v in doc["tolerances"].items())
     print(f"robustness {design.name}: {doc['samples']} samples, {doc['distribution']} (seed {doc['seed']}); tolerances: {tol}")
     keys = list(ROBUSTNESS_PRINT) + [f"rms_{o}" for o in design.outputs]
@@ -470,13 +472,13 @@ def print_robustness(doc, design) -> None:
         if b is None:
             continue
         print(f"{which}: {b['succeeded']} of {doc['samples']} samples succeeded (m, deg)")
-        print(f"  {'':14s} {'nominal':>10s} {'min':>10s} {'p5':>10s} {'p50':>10s} {'p95':>10s} {'max':>10s} {'spread':>7s}  most sensitive to (rank correlation)")
+        print(f"  {'':14s} {'nominal':>10s} {'min':>10s} {'p5':>10s} {'p50':>10s} {'p95':>10s} {'max':>10s} {'spread':>7s}  most sensitive to (rank correlation of d or |d|)")
         for k in keys:
             q = b["metrics"].get(k)
             if q is None:
                 continue
             sp = b["relative_spread"].get(k)
-            sens = "  ".join(f"{s['parameter']} {s['rank_correlation']:+.2f}" for s in b["sensitivity"][k][:3] if s["rank_correlation"] is not None)
+            sens = "  ".join(sensitivity_label(s) for s in b["sensitivity"][k][:3])
             print(f"  {k:14s} {b['nominal'][k]:10.4g} " + " ".join(f"{q[c]:10.4g}" for c in ("min", "p5", "p50", "p95", "max"))
                   + f" {'-' if sp is None else f'{sp * 100:6.1f}%':>7s}  {sens}")
         if "resolved" in b:

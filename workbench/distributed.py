@@ -39,7 +39,7 @@ from .solver.robustness import (
     sweep_grid,
 )
 
-__all__ = ["Progress", "cluster", "map_batches", "nominal_drives", "robustness", "split", "sweep"]
+__all__ = ["Progress", "cluster", "map_batches", "nominal_drives", "robustness", "sensitivity_label", "split", "sweep"]
 
 
 class Progress:
@@ -167,6 +167,15 @@ def map_batches(fn: Callable, problem, batches: Sequence[Sequence[int]], *, clie
 
 
 # ------------------------------------------------------------------ robustness
+def sensitivity_label(s: dict) -> str:
+    """``kx +0.85`` (monotonic) or ``kx |d| +0.85`` (either sign): the stronger of a
+    sensitivity row's two rank correlations."""
+    rc, ra = s["rank_correlation"], s["abs_rank_correlation"]
+    if ra is not None and (rc is None or abs(ra) > abs(rc)):
+        return f"{s['parameter']} |d| {ra:+.2f}"
+    return f"{s['parameter']} {rc:+.2f}" if rc is not None else f"{s['parameter']} -"
+
+
 def nominal_drives(design: FeederDesign, designs: Sequence[str] = ("original", "modified"), study=None) -> dict[str, OpenLoopDrive]:
     """The nominal drives: the study's original and modified designs with their causal forces
     (``study``, or ``run_study(design)`` when only the original is asked for, ``solve``)."""

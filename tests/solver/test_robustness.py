@@ -137,7 +137,12 @@ def test_sensitivity_is_the_rank_correlation(drives):
     v = [r["designs"]["original"]["figures"]["rms_xt"] for r in records]
     for s in sens:
         assert s["rank_correlation"] == pytest.approx(spearmanr(x[s["parameter"]], v).statistic, abs=1e-12)
-    assert abs(sens[0]["rank_correlation"]) >= abs(sens[1]["rank_correlation"])
+        assert s["abs_rank_correlation"] == pytest.approx(spearmanr(np.abs(x[s["parameter"]]), v).statistic, abs=1e-12)
+
+    def strength(s):
+        return max(abs(s["rank_correlation"]), abs(s["abs_rank_correlation"]))
+
+    assert strength(sens[0]) >= strength(sens[1])
     assert quantiles([3.0, 1.0, 2.0]) == {"min": 1.0, "p5": 1.1, "p50": 2.0, "p95": 2.9, "max": 3.0}
 
 

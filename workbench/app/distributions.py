@@ -11,6 +11,8 @@ import numpy as np
 import panel as pn
 from bokeh.plotting import figure
 
+from ..distributed import sensitivity_label
+
 __all__ = ["DESIGN_COLOURS", "robustness_tabs", "sweep_tabs"]
 
 DESIGN_COLOURS = {"original": "#1f77b4", "modified": "#d62728", None: "#1f77b4"}  # the same series, the same colour everywhere
@@ -59,8 +61,7 @@ def robustness_tabs(summary: dict, arrays: dict) -> list:
             q = summary[w]["metrics"].get(key)
             if q is None:
                 continue
-            sens = ", ".join(f"{s['parameter']} {s['rank_correlation']:+.2f}" for s in summary[w]["sensitivity"][key][:3]
-                             if s["rank_correlation"] is not None)
+            sens = ", ".join(sensitivity_label(s) for s in summary[w]["sensitivity"][key][:3])
             rows += (f"<tr><td>{key}</td><td style='color:{DESIGN_COLOURS[w]}'>{w}</td><td>{summary[w]['nominal'][key]:.3g}</td>"
                      + "".join(f"<td>{q[c]:.3g}</td>" for c in ("min", "p5", "p50", "p95", "max")) + f"<td>{html.escape(sens)}</td></tr>")
     failed = summary.get("failed", [])
@@ -69,7 +70,7 @@ def robustness_tabs(summary: dict, arrays: dict) -> list:
     table = pn.pane.HTML(f"<p>{summary['samples']} plants, {summary['distribution']} (seed {summary['seed']}); tolerances: {tol}. "
                          "Open loop: each plant driven by its nominal design's forces.</p>"
                          "<table class='t2 robustness'><tr><th>figure</th><th>design</th><th>nominal</th><th>min</th><th>p5</th>"
-                         "<th>p50</th><th>p95</th><th>max</th><th>most sensitive to (rank correlation)</th></tr>"
+                         "<th>p50</th><th>p95</th><th>max</th><th>most sensitive to (rank correlation of d or |d|)</th></tr>"
                          f"{rows}</table>{note}", sizing_mode="stretch_width")
     return [("Robustness", pn.Column(table, *plots, sizing_mode="stretch_width"))]
 

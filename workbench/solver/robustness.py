@@ -18,7 +18,8 @@ with d_j = tol_j * N(0, 1) (``normal``: tol is a standard deviation) or tol_j * 
 (``uniform``: tol is a half-width).  The original and the modified design get the same d.
 
 The sensitivity of the spread to each parameter is Spearman's rank correlation of the
-sampled deviation d_j with each figure over the successful samples.
+sampled deviation d_j, and of |d_j|, with each figure over the successful samples (the second
+catches a figure that grows whichever way the parameter moves).
 
 A sweep runs the whole solve (SPEC §3) or the study (§5) at each point of a grid of settings
 or physical parameters (absolute values).
@@ -54,6 +55,7 @@ __all__ = [
     "quantiles",
     "rank_correlation",
     "robustness_batch",
+    "sensitivity",
     "sample_deviations",
     "summarize_robustness",
     "sweep_batch",
@@ -309,6 +311,20 @@ def rank_correlation(x, y) -> float | None:
     return float(rx @ ry / den)
 
 
+def sensitivity(D: np.ndarray, v: np.ndarray, names: Sequence[str]) -> list[dict]:
+    """Per parameter j: the rank correlation of its deviation D[:, j] with the figure ``v``
+    (a monotonic effect: a stiffer spring, a larger error) and of |D[:, j]| with it (an
+    effect of either sign: the nominal forces are tuned to the nominal plant, so a figure
+    at its nominal optimum grows whichever way the parameter moves); sorted by the larger
+    of the two magnitudes."""
+    rows = []
+    for j, n in enumerate(names):
+        rc, ra = rank_correlation(D[:, j], v), rank_correlation(np.abs(D[:, j]), v)
+        rows.append({"parameter": n, "rank_correlation": rc, "abs_rank_correlation": ra})
+    rows.sort(key=lambda r: -max(abs(r["rank_correlation"] or 0.0), abs(r["abs_rank_correlation"] or 0.0)))
+    return rows
+
+
 def summarize_robustness(problem: RobustnessProblem, records: Sequence[dict]) -> dict:
     """The robustness document (SPEC §7) of the sample records (any order).
 
@@ -345,9 +361,7 @@ def summarize_robustness(problem: RobustnessProblem, records: Sequence[dict]) ->
                 block["metrics"][k] = q
                 nom = drive.nominal.get(k)
                 block["relative_spread"][k] = (q["p95"] - q["p5"]) / nom if nom else None
-                corr = [(n, rank_correlation(D[:, j], v)) for j, n in enumerate(names)]
-                corr.sort(key=lambda c: -abs(c[1]) if c[1] is not None else 1.0)
-                block["sensitivity"][k] = [{"parameter": n, "rank_correlation": c} for n, c in corr]
+                block["sensitivity"][k] = sensitivity(D, v, names)
             resolved = [r["designs"][dname]["resolved"] for r in ok if "resolved" in r["designs"][dname]]
             good = [x for x in resolved if "failed" not in x]
             if resolved:
