@@ -116,8 +116,9 @@ class DashboardSession:
     def _build_robustness(self):
         """The robustness run's controls: samples, tolerances (``NAME=PCT, ...``), seed."""
         self.rb_samples = pn.widgets.IntInput(label="Samples", value=200, start=1, width=100, css_classes=["rb-samples"])
-        self.rb_tolerances = pn.widgets.TextInput(label="Tolerances (NAME=PCT, ...: kx, ka2, EI, ... or stiffness, mass, damping)",
-                                                  value="stiffness=5%", css_classes=["rb-tolerances"], width=360)
+        self.rb_tolerances = pn.widgets.TextInput(label="Tolerances (NAME=PCT, ...)", value="stiffness=5%", css_classes=["rb-tolerances"],
+                                                  width=360, description="a parameter (kx, ka2, ma1, EI, ...) or a group (stiffness, "
+                                                                         "mass, damping) = percent: the standard deviation of a normal")
         self.rb_seed = pn.widgets.IntInput(label="Seed", value=0, width=90, css_classes=["rb-seed"])
         self.rb_button = pn.widgets.Button(label="Run robustness", color="primary", css_classes=["run-robustness"])
         self.rb_button.on_click(lambda e: self.run_robustness())
