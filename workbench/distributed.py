@@ -238,7 +238,10 @@ def robustness(drives: Mapping[str, OpenLoopDrive], tolerances: Mapping[str, flo
     workers = 1 if client is None else n_workers(client)
     batches = split(samples, _batch_size(samples, workers, batch_size))
     if client is not None:
-        client.run(_warm)
+        try:
+            client.run(_warm)
+        except Exception as exc:  # noqa: BLE001 - e.g. workers of a running cluster without this package
+            raise DesignError("scheduler", f"the workers cannot import the workbench solver: {type(exc).__name__}: {exc}") from None
     t1 = time.perf_counter()
     records = map_batches(robustness_batch, problem, batches, client=client, failure=_robustness_failure(problem),
                           progress=progress, is_failed=lambda r: any(not e["ok"] for e in r["designs"].values()))
