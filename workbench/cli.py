@@ -483,7 +483,10 @@ def print_robustness(doc, design) -> None:
                   + f" {'-' if sp is None else f'{sp * 100:6.1f}%':>7s}  {sens}")
         if "resolved" in b:
             r = b["resolved"]
-            print(f"  re-solved ({r['succeeded']} succeeded): " + ", ".join(f"{k} p50 {q['p50']:.4g} p95 {q['p95']:.4g}" for k, q in r["metrics"].items() if k in ROBUSTNESS_PRINT[:3]))
+            print(f"  re-solved ({r['succeeded']} succeeded): " + ", ".join(f"{k} p50 {q['p50']:.4g} p95 {q['p95']:.4g}" for k, q in r["metrics"].items()
+                                                                         if k in ("max_e_yt", "last_max_e_yt", "rms_e_eta", "avg_rms_f")))
+            for f in r["failed"][:10]:
+                print(f"    re-solve of sample {f['sample']} failed: {f['reason']}")
     if doc["failed"]:
         print(f"failed: {len(doc['failed'])} sample run(s)")
         for f in doc["failed"][:20]:

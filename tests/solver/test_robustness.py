@@ -182,3 +182,20 @@ def test_resolve_at_zero_tolerance_is_the_nominal_solve(drives, paper_study):
     assert r["max_e_yt"] == m.summary["max_e_yt"] and r["rms_y2"] == m.errors["y2"]["rms"]
     assert r["avg_rms_f"] == m.average_force_rms and r["rms_f2"] == m.forces["f2"]["rms"]
     assert doc["original"]["resolved"]["succeeded"] == 1
+
+
+def test_a_failed_resolve_is_reported_with_its_parameters(drives):
+    """A re-solve that fails (here the redefinition is asked for a margin beyond its pole bound)
+    is listed with the sample's parameters; the open-loop figures of the sample still count."""
+    from dataclasses import replace
+
+    d = drives["original"]
+    impossible = d.design.with_changes(redefinition=replace(d.design.redefinition, sigma=1e5))
+    doc, records = robustness({"original": replace(d, design=impossible)}, {"kx": 0.02}, samples=1, seed=1, resolve=True)
+    rs = doc["original"]["resolved"]
+    assert doc["original"]["succeeded"] == 1 and rs["succeeded"] == 0 and rs["metrics"] == {}
+    (f,) = rs["failed"]
+    assert f["sample"] == 0 and "output redefinition" in f["reason"]
+    kx = next(s.stiffness for s in d.design.supports if s.name == "kx")
+    assert f["parameters"]["kx"] == pytest.approx(kx * (1 + records[0]["deviations"]["kx"]), rel=1e-14)
+    assert records[0]["designs"]["original"]["figures"]["max_e_yt"] != d.nominal["max_e_yt"]

@@ -362,10 +362,14 @@ def summarize_robustness(problem: RobustnessProblem, records: Sequence[dict]) ->
                 nom = drive.nominal.get(k)
                 block["relative_spread"][k] = (q["p95"] - q["p5"]) / nom if nom else None
                 block["sensitivity"][k] = sensitivity(D, v, names)
-            resolved = [r["designs"][dname]["resolved"] for r in ok if "resolved" in r["designs"][dname]]
-            good = [x for x in resolved if "failed" not in x]
+            resolved = [(r, r["designs"][dname]["resolved"]) for r in ok if "resolved" in r["designs"][dname]]
+            good = [x for _, x in resolved if "failed" not in x]
             if resolved:
-                block["resolved"] = {"succeeded": len(good), "metrics": {k: quantiles([x[k] for x in good]) for k in (good[0] if good else {})}}
+                nominal = physical_parameters(drive.design)
+                block["resolved"] = {"succeeded": len(good), "metrics": {k: quantiles([x[k] for x in good]) for k in (good[0] if good else {})},
+                                     "failed": [{"sample": r["sample"], "reason": x["failed"],
+                                                 "parameters": {n: nominal[n][0] * (1 + d) for n, d in r["deviations"].items()}}
+                                                for r, x in resolved if "failed" in x]}
         doc[dname] = block
     doc["failed"].sort(key=lambda f: (f["sample"], f["design"]))
     return doc
