@@ -125,7 +125,12 @@ def _execute_distributed(design, kind: str, settings: dict, callback=None):
         raise DesignError(f"settings.{need}", f"a {kind} run needs it (a run recorded without its settings cannot be recomputed)")
     if kind == "sweep":
         vary = [(str(n), float(lo), float(hi), int(k)) for n, lo, hi, k in settings["vary"]]
-        return summarize_sweep_run(sweep(design, vary, run=settings.get("run", "solve"), method=settings.get("method", "causal")))
+        n = 1
+        for v in vary:
+            n *= v[3]
+        progress = None if callback is None else (lambda done, failed: callback(done, done / n, float(failed), None))
+        return summarize_sweep_run(sweep(design, vary, run=settings.get("run", "solve"), method=settings.get("method", "causal"),
+                                         progress=progress))
     t0 = time.perf_counter()
     if settings.get("integrator"):
         design = design.with_changes(simulation=replace(design.simulation, integrator=settings["integrator"]))

@@ -83,3 +83,30 @@ def test_a_robustness_run_from_the_dashboard_goes_through_the_worker():
         assert "Robustness" in d.plots._names
     finally:
         d.close()
+
+
+def test_a_sweep_from_the_dashboard_goes_through_the_worker():
+    import time
+
+    from workbench.app.dashboard import DashboardSession
+
+    d = DashboardSession(ROOT / "models" / "paper-feeder.toml", ROOT / "sessions")
+    try:
+        d.sw_vary.value = "amplitude=-1e-3:1e-3:2"
+        d.run_sweep()
+        assert "reference.amplitude: must not be negative" in d.status.object and d.runner.status != "running"
+        d.sw_vary.value = "amplitude=2.5e-3:5e-3:2"
+        d.solve_method.value = "periodic"
+        d.run_sweep()
+        for _ in range(3000):
+            d.poll()
+            if d.runner.status != "running":
+                break
+            time.sleep(0.1)
+        assert d.runner.status == "done", d.runner.message
+        summary = d.last["sweep"][3]
+        a, b = (p["summary"]["max_e_yt"] for p in summary["points"])
+        assert b == pytest.approx(2 * a, rel=1e-9) and summary["method"] == "periodic"
+        assert d.plots._names[0] == "Sweep"
+    finally:
+        d.close()

@@ -123,6 +123,41 @@ class DashboardSession:
         self.rb_button = pn.widgets.Button(label="Run robustness", color="primary", css_classes=["run-robustness"])
         self.rb_button.on_click(lambda e: self.run_robustness())
         self.robustness_row = pn.Row(self.rb_button, self.rb_samples, self.rb_tolerances, self.rb_seed)
+        self.sw_vary = pn.widgets.TextInput(label="Sweep (NAME=LO:HI:N, ...)", value="frequency=30:40:3", css_classes=["sw-vary"], width=360,
+                                            description="a setting (frequency, amplitude, section.field) or a physical parameter "
+                                                        "(kx, ka2, EI, ...: absolute values); several make a grid")
+        self.sw_run = pn.widgets.Select(label="Sweep runs", options=["solve", "study"], value="solve", css_classes=["sw-run"], width=120)
+        self.sw_button = pn.widgets.Button(label="Run sweep", color="primary", css_classes=["run-sweep"])
+        self.sw_button.on_click(lambda e: self.run_sweep())
+        self.robustness_row = pn.Column(self.robustness_row, pn.Row(self.sw_button, self.sw_vary, self.sw_run))
+
+    def sweep_settings(self) -> dict:
+        """The sweep's settings from its controls; a bad entry raises ValueError naming it."""
+        from ..cli import CliError, _parse_vary
+        from ..solver.robustness import SweepProblem, sweep_grid
+
+        try:
+            vary = _parse_vary([t for t in self.sw_vary.value.replace(";", ",").split(",") if t.strip()])
+        except CliError as exc:
+            raise ValueError(str(exc)) from None
+        problem = SweepProblem(design=self.state.to_design(), points=tuple(sweep_grid(vary)), run=self.sw_run.value,
+                               method=self.solve_method.value)
+        for i in range(len(problem.points)):
+            problem.design_at(i)  # every point checked before the worker starts
+        return {"vary": [list(v) for v in vary], "run": self.sw_run.value, "method": self.solve_method.value}
+
+    def run_sweep(self):
+        """The solve (with the chosen method) or the study at every point of the grid, in the worker."""
+        try:
+            settings = self.sweep_settings()
+        except ValueError as exc:
+            self.status.object = f"Sweep: {exc}"
+            return
+        if not self.state.submit(self.runner, "sweep", settings):
+            self.status.object = "Fix the fields marked in red first."
+            return
+        self.status.object = "Running the sweep in the worker process ..."
+        self.progress.value = 0
 
     def robustness_settings(self) -> dict:
         """The robustness run's settings from its controls; a bad entry raises ValueError naming it."""
