@@ -90,6 +90,11 @@ def cmd_replay(args) -> int:
             print(f"  DSM cost {doc['dsm']['cost_initial']:.6g} -> {doc['dsm']['cost_final']:.6g}")
         if r.kind == "study" and doc.get("table2"):
             print_table2(doc["table2"])
+        if r.kind == "robustness":
+            print("  " + "; ".join(f"{w} max e_yt p50 {doc[w]['metrics']['max_e_yt']['p50']:.4g} p95 {doc[w]['metrics']['max_e_yt']['p95']:.4g} m"
+                                  for w in ("original", "modified") if doc.get(w, {}).get("metrics")) + f"; {len(doc['failed'])} failed")
+        if r.kind == "sweep":
+            print(f"  {len(doc['points'])} points over " + ", ".join(v["name"] for v in doc["vary"]))
         if entry["differences"] is not None:
             if entry["differences"]:
                 failed += 1
@@ -443,7 +448,9 @@ def _cluster_args(args):
         raise CliError("--workers and --scheduler: give one (a local cluster of W workers, or a running scheduler)")
     if args.workers is not None and args.workers < 0:
         raise CliError(f"--workers: must be at least 0 (0: in this process, without Dask), got {args.workers}")
-    return {"workers": args.workers, "scheduler": args.scheduler}
+    if args.scheduler is not None and args.host != "127.0.0.1":
+        raise CliError("--host: only for a local cluster (a running scheduler binds where it was started)")
+    return {"workers": args.workers, "scheduler": args.scheduler} | ({} if args.scheduler else {"host": args.host})
 
 
 def _open_cluster(stack, args):
@@ -686,6 +693,7 @@ def add_distributed_parsers(sub) -> list:
         g.add_argument("--workers", type=int, help="local cluster of W single-threaded worker processes on 127.0.0.1 (default: the cores; "
                                                       "0: in this process, without Dask)")
         g.add_argument("--scheduler", metavar="ADDRESS", help="send the work to a running Dask scheduler (tcp://host:port)")
+        sp.add_argument("--host", default="127.0.0.1", help="interface the local cluster's scheduler and workers bind (default 127.0.0.1)")
         sp.add_argument("--quiet", action="store_true", help="no progress bar on stderr")
         sp.add_argument("--session", metavar="NAME", help="record this run in session NAME (created if new)")
         sp.add_argument("--sessions-root", metavar="DIR", default="sessions", help="sessions folder (default: sessions)")

@@ -87,10 +87,11 @@ def _warm() -> int:
 
 
 @contextlib.contextmanager
-def cluster(workers: int | None = None, scheduler: str | None = None) -> Iterator:
+def cluster(workers: int | None = None, scheduler: str | None = None, host: str = "127.0.0.1") -> Iterator:
     """A Dask ``Client``: on a running scheduler at ``scheduler`` (``tcp://host:port``), or
-    on a new ``LocalCluster`` of ``workers`` single-threaded worker processes on 127.0.0.1
-    (default: the machine's cores).  Closed (and the local cluster stopped) on exit."""
+    on a new ``LocalCluster`` of ``workers`` single-threaded worker processes whose scheduler
+    and workers bind ``host`` (127.0.0.1 unless asked otherwise; default size: the machine's
+    cores).  Closed (and the local cluster stopped) on exit."""
     from distributed import Client, LocalCluster
 
     if scheduler is not None:
@@ -109,7 +110,7 @@ def cluster(workers: int | None = None, scheduler: str | None = None) -> Iterato
     n = (os.cpu_count() or 1) if workers is None else workers
     if isinstance(n, bool) or not isinstance(n, int) or n < 1:
         raise DesignError("workers", f"must be a positive integer, got {workers!r}")
-    lc = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1", dashboard_address=None,
+    lc = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host=host, dashboard_address=None,
                       silence_logs=logging.ERROR)
     client = Client(lc)
     try:
