@@ -57,7 +57,7 @@ def test_the_dashboard_shows_a_stored_robustness_run_and_a_sweep(robustness_reco
         d.close()
 
 
-def test_a_robustness_run_from_the_dashboard_goes_through_the_worker():
+def test_a_robustness_run_from_the_dashboard_goes_through_the_worker(tmp_path):
     from workbench.app.dashboard import DashboardSession
 
     d = DashboardSession(ROOT / "models" / "paper-feeder.toml", ROOT / "sessions")
@@ -81,6 +81,17 @@ def test_a_robustness_run_from_the_dashboard_goes_through_the_worker():
         status, message, timings, summary, arrays = d.last["robustness"]
         assert summary["samples"] == 3 and set(summary["tolerances"]) == {"kx", "ka2"} and arrays["deviations"].shape == (3, 2)
         assert "Robustness" in d.plots._names
+        # saved from the page, the run keeps its settings and replays identically
+        from workbench.sessions import load_session, replay
+
+        d.sessions_root = tmp_path
+        d.session_name.value = "rb-page"
+        d.save()
+        assert "Saved session rb-page" in d.status.object, d.status.object
+        sess = load_session(tmp_path / "rb-page")
+        assert sess.runs[0].settings["tolerances"] == {"kx": 0.02, "ka2": 0.02}
+        (entry,) = replay(sess, recompute=True)
+        assert entry["differences"] == []
     finally:
         d.close()
 

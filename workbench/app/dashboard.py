@@ -115,6 +115,7 @@ class DashboardSession:
 
     def _build_robustness(self):
         """The robustness run's controls: samples, tolerances (``NAME=PCT, ...``), seed."""
+        self.distributed_settings = {}  # kind -> the settings of the last robustness / sweep submitted
         self.rb_samples = pn.widgets.IntInput(label="Samples", value=200, start=1, width=100, css_classes=["rb-samples"])
         self.rb_tolerances = pn.widgets.TextInput(label="Tolerances (NAME=PCT, ...)", value="stiffness=5%", css_classes=["rb-tolerances"],
                                                   width=360, description="a parameter (kx, ka2, ma1, EI, ...) or a group (stiffness, "
@@ -156,6 +157,7 @@ class DashboardSession:
         if not self.state.submit(self.runner, "sweep", settings):
             self.status.object = "Fix the fields marked in red first."
             return
+        self.distributed_settings["sweep"] = settings
         self.status.object = "Running the sweep in the worker process ..."
         self.progress.value = 0
 
@@ -182,6 +184,7 @@ class DashboardSession:
         if not self.state.submit(self.runner, "robustness", settings):
             self.status.object = "Fix the fields marked in red first."
             return
+        self.distributed_settings["robustness"] = settings  # kept with the run when the session is saved (replay needs them)
         self.status.object = "Running robustness in the worker process ..."
         self.progress.value = 0
 
@@ -477,7 +480,7 @@ class DashboardSession:
             else:
                 sess = Session(name=name, model_text=text, model_source="dashboard")
             for kind, rec in self.last.items():
-                sess.add_run(kind, {}, *rec)
+                sess.add_run(kind, self.distributed_settings.get(kind, {}) if kind in ("robustness", "sweep") else {}, *rec)
             self.last = {}
             sess.save(self.sessions_root)
             from .recording import record_session
