@@ -177,7 +177,8 @@ def sensitivity_label(s: dict) -> str:
     return f"{s['parameter']} {rc:+.2f}" if rc is not None else f"{s['parameter']} -"
 
 
-def nominal_drives(design: FeederDesign, designs: Sequence[str] = ("original", "modified"), study=None) -> dict[str, OpenLoopDrive]:
+def nominal_drives(design: FeederDesign, designs: Sequence[str] = ("original", "modified"),
+                   study=None) -> dict[str, OpenLoopDrive]:
     """The nominal drives: the study's original and modified designs with their causal forces
     (``study``, or ``run_study(design)`` when only the original is asked for, ``solve``)."""
     bad = set(designs) - {"original", "modified"}
@@ -242,7 +243,8 @@ def robustness(drives: Mapping[str, OpenLoopDrive], tolerances: Mapping[str, flo
         try:
             client.run(_warm)
         except Exception as exc:  # noqa: BLE001 - e.g. workers of a running cluster without this package
-            raise DesignError("scheduler", f"the workers cannot import the workbench solver: {type(exc).__name__}: {exc}") from None
+            raise DesignError("scheduler", f"the workers cannot import the workbench solver: "
+                                           f"{type(exc).__name__}: {exc}") from None
     t1 = time.perf_counter()
     records = map_batches(robustness_batch, problem, batches, client=client, failure=_robustness_failure(problem),
                           progress=progress, is_failed=lambda r: any(not e["ok"] for e in r["designs"].values()))
@@ -276,5 +278,6 @@ def sweep(design: FeederDesign, vary: Sequence[tuple[str, float, float, int]], *
                           is_failed=lambda r: not r["success"])
     t2 = time.perf_counter()
     records.sort(key=lambda r: r["index"])
-    return {"name": design.name, "run": run, "method": method, "vary": [{"name": n, "lo": lo, "hi": hi, "n": k} for n, lo, hi, k in vary],
+    return {"name": design.name, "run": run, "method": method,
+            "vary": [{"name": n, "lo": lo, "hi": hi, "n": k} for n, lo, hi, k in vary],
             "points": records, "workers": workers, "point_seconds": t2 - t1, "seconds": time.perf_counter() - t0}

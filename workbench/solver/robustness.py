@@ -82,7 +82,8 @@ def physical_parameters(design: FeederDesign) -> dict[str, tuple[float, str]]:
 
     def put(name, value, group):
         if name in out or name in GROUPS:
-            raise DesignError(name, "this name is given to two physical parameters (or to a group): rename a support or an actuator")
+            raise DesignError(name, "this name is given to two physical parameters (or to a group): "
+                                    "rename a support or an actuator")
         out[name] = (float(value), group)
 
     put("EI", design.beam.EI, "stiffness")
@@ -109,7 +110,8 @@ def with_parameters(design: FeederDesign, values: Mapping[str, float]) -> Feeder
     v = {k: float(x) for k, x in values.items()}
     beam = replace(design.beam, EI=v.get("EI", design.beam.EI), rhoA=v.get("rhoA", design.beam.rhoA))
     supports = tuple(replace(s, stiffness=v[s.name]) if s.name in v else s for s in design.supports)
-    actuators = tuple(replace(a, stiffness=v.get(f"k{a.name}", a.stiffness), mass=v.get(f"m{a.name}", a.mass)) for a in design.actuators)
+    actuators = tuple(replace(a, stiffness=v.get(f"k{a.name}", a.stiffness), mass=v.get(f"m{a.name}", a.mass))
+                      for a in design.actuators)
     nodal = tuple(v.get(f"m{i + 1}", m) for i, m in enumerate(design.nodal_masses))
     damping = replace(design.damping, alpha=v.get("alpha", design.damping.alpha), beta=v.get("beta", design.damping.beta))
     return replace(design, beam=beam, supports=supports, actuators=actuators, nodal_masses=nodal, damping=damping)
@@ -366,7 +368,8 @@ def summarize_robustness(problem: RobustnessProblem, records: Sequence[dict]) ->
             good = [x for _, x in resolved if "failed" not in x]
             if resolved:
                 nominal = physical_parameters(drive.design)
-                block["resolved"] = {"succeeded": len(good), "metrics": {k: quantiles([x[k] for x in good]) for k in (good[0] if good else {})},
+                block["resolved"] = {"succeeded": len(good),
+                                     "metrics": {k: quantiles([x[k] for x in good]) for k in (good[0] if good else {})},
                                      "failed": [{"sample": r["sample"], "reason": x["failed"],
                                                  "parameters": {n: nominal[n][0] * (1 + d) for n, d in r["deviations"].items()}}
                                                 for r, x in resolved if "failed" in x]}
@@ -465,8 +468,8 @@ def _sweep_point(problem: SweepProblem, i: int) -> dict:
             out["message"] = "original: " + st.original.message + " | modified: " + st.modified.message
             if st.success:
                 out["summary"] = {w: {r["key"]: r[w] for r in st.table2} for w in ("original", "modified")}
-                out["summary"]["variation_pct"] = {r["key"]: (None if not math.isfinite(r["variation_pct"]) else r["variation_pct"])
-                                                   for r in st.table2}
+                out["summary"]["variation_pct"] = {
+                    r["key"]: (None if not math.isfinite(r["variation_pct"]) else r["variation_pct"]) for r in st.table2}
                 out["dsm_cost"] = st.dsm.cost_final
                 out["p"] = {n: float(v) for n, v in zip(st.dsm.names, st.dsm.p, strict=True)}
     except Exception as exc:  # noqa: BLE001 - a failed point is data, reported with its values
