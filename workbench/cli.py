@@ -86,6 +86,11 @@ def _print_saved_summary(r) -> None:
             print(f"  DSM cost {doc['dsm']['cost_initial']:.6g} -> {doc['dsm']['cost_final']:.6g}")
         if r.kind == "study" and doc.get("table2"):
             print_table2(doc["table2"])
+        if r.kind == "robustness":
+            print("  " + "; ".join(f"{w} max e_yt p50 {doc[w]['metrics']['max_e_yt']['p50']:.4g} p95 {doc[w]['metrics']['max_e_yt']['p95']:.4g} m"
+                                  for w in ("original", "modified") if doc.get(w, {}).get("metrics")) + f"; {len(doc['failed'])} failed")
+        if r.kind == "sweep":
+            print(f"  {len(doc['points'])} points over " + ", ".join(v["name"] for v in doc["vary"]))
     except (KeyError, TypeError, ValueError, IndexError, AttributeError) as exc:
         print(f"  saved summary incomplete ({type(exc).__name__}: {exc})")
 
@@ -551,7 +556,9 @@ def _cluster_args(args):
         raise CliError("--workers and --scheduler: give one (a local cluster of W workers, or a running scheduler)")
     if args.workers is not None and args.workers < 0:
         raise CliError(f"--workers: must be at least 0 (0: in this process, without Dask), got {args.workers}")
-    return {"workers": args.workers, "scheduler": args.scheduler}
+    if args.scheduler is not None and args.host != "127.0.0.1":
+        raise CliError("--host: only for a local cluster (a running scheduler binds where it was started)")
+    return {"workers": args.workers, "scheduler": args.scheduler} | ({} if args.scheduler else {"host": args.host})
 
 
 def _open_cluster(stack, args):
@@ -570,6 +577,8 @@ ROBUSTNESS_PRINT = ("max_e_yt", "max_e_yni", "max_e_phi", "max_e_eta", "last_max
 
 
 def print_robustness(doc, design) -> None:
+    from .distributed import sensitivity_label
+
     tol = ", ".join(f"{n} {v['tolerance'] * 100:g}%" for n, v in doc["tolerances"].items())
     print(f"robustness {design.name}: {doc['samples']} samples, {doc['distribution']} (seed {doc['seed']}); tolerances: {tol}")
     keys = list(ROBUSTNESS_PRINT) + [f"rms_{o}" for o in design.outputs]
@@ -578,18 +587,21 @@ def print_robustness(doc, design) -> None:
         if b is None:
             continue
         print(f"{which}: {b['succeeded']} of {doc['samples']} samples succeeded (m, deg)")
-        print(f"  {'':14s} {'nominal':>10s} {'min':>10s} {'p5':>10s} {'p50':>10s} {'p95':>10s} {'max':>10s} {'spread':>7s}  most sensitive to (rank correlation)")
+        print(f"  {'':14s} {'nominal':>10s} {'min':>10s} {'p5':>10s} {'p50':>10s} {'p95':>10s} {'max':>10s} {'spread':>7s}  most sensitive to (rank correlation of d or |d|)")
         for k in keys:
             q = b["metrics"].get(k)
             if q is None:
                 continue
             sp = b["relative_spread"].get(k)
-            sens = "  ".join(f"{s['parameter']} {s['rank_correlation']:+.2f}" for s in b["sensitivity"][k][:3] if s["rank_correlation"] is not None)
+            sens = "  ".join(sensitivity_label(s) for s in b["sensitivity"][k][:3])
             print(f"  {k:14s} {b['nominal'][k]:10.4g} " + " ".join(f"{q[c]:10.4g}" for c in ("min", "p5", "p50", "p95", "max"))
                   + f" {'-' if sp is None else f'{sp * 100:6.1f}%':>7s}  {sens}")
         if "resolved" in b:
             r = b["resolved"]
-            print(f"  re-solved ({r['succeeded']} succeeded): " + ", ".join(f"{k} p50 {q['p50']:.4g} p95 {q['p95']:.4g}" for k, q in r["metrics"].items() if k in ROBUSTNESS_PRINT[:3]))
+            print(f"  re-solved ({r['succeeded']} succeeded): " + ", ".join(f"{k} p50 {q['p50']:.4g} p95 {q['p95']:.4g}" for k, q in r["metrics"].items()
+                                                                         if k in ("max_e_yt", "last_max_e_yt", "rms_e_eta", "avg_rms_f")))
+            for f in r["failed"][:10]:
+                print(f"    re-solve of sample {f['sample']} failed: {f['reason']}")
     if doc["failed"]:
         print(f"failed: {len(doc['failed'])} sample run(s)")
         for f in doc["failed"][:20]:
@@ -623,9 +635,13 @@ def cmd_robustness(args) -> int:
     if args.batch_size is not None and args.batch_size < 1:
         raise CliError(f"--batch-size: must be at least 1, got {args.batch_size}")
     _cluster_args(args)
-    drives = nominal_drives(design, designs)
     with contextlib.ExitStack() as stack:
-        client = _open_cluster(stack, args)
+        # a running scheduler is reached before the study (a bad address is bad input); a local
+        # cluster starts after it (the study forks a helper, better done before the client's threads)
+        client = _open_cluster(stack, args) if args.scheduler else None
+        drives = nominal_drives(design, designs)
+        if not args.scheduler:
+            client = _open_cluster(stack, args)
         doc, records = robustness(drives, tolerances, samples=args.samples, seed=args.seed, distribution=args.distribution,
                                   resolve=args.resolve, client=client, batch_size=args.batch_size,
                                   progress=None if args.quiet else Progress(args.samples))
@@ -691,7 +707,7 @@ def plot_sweep(doc, metrics, path) -> None:
             label = ", ".join(f"{n}={v:.4g}" for n, v in key)
             ok = [p for p in pts if p["success"]]
             xs = [p["values"][x_name] for p in ok]
-            series = (("original", "C0"), ("modified", "C1")) if study else ((None, "C0"),)
+            series = (("original", "#1f77b4"), ("modified", "#d62728")) if study else ((None, "#1f77b4"),)  # the dashboard's colours
             for which, colour in series:
                 ys = [(p["summary"][which] if which else p["summary"]).get(m, float("nan")) for p in ok]
                 lab = " ".join(t for t in (which, label) if t)
@@ -785,6 +801,7 @@ def add_distributed_parsers(sub) -> list:
         g.add_argument("--workers", type=int, help="local cluster of W single-threaded worker processes on 127.0.0.1 (default: the cores; "
                                                       "0: in this process, without Dask)")
         g.add_argument("--scheduler", metavar="ADDRESS", help="send the work to a running Dask scheduler (tcp://host:port)")
+        sp.add_argument("--host", default="127.0.0.1", help="interface the local cluster's scheduler and workers bind (default 127.0.0.1)")
         sp.add_argument("--quiet", action="store_true", help="no progress bar on stderr")
         sp.add_argument("--session", metavar="NAME", help="record this run in session NAME (created if new)")
         sp.add_argument("--sessions-root", metavar="DIR", default="sessions", help="sessions folder (default: sessions)")

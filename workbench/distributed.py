@@ -39,7 +39,7 @@ from .solver.robustness import (
     sweep_grid,
 )
 
-__all__ = ["Progress", "cluster", "map_batches", "nominal_drives", "robustness", "split", "sweep"]
+__all__ = ["Progress", "cluster", "map_batches", "nominal_drives", "robustness", "sensitivity_label", "split", "sweep"]
 
 
 class Progress:
@@ -87,10 +87,11 @@ def _warm() -> int:
 
 
 @contextlib.contextmanager
-def cluster(workers: int | None = None, scheduler: str | None = None) -> Iterator:
+def cluster(workers: int | None = None, scheduler: str | None = None, host: str = "127.0.0.1") -> Iterator:
     """A Dask ``Client``: on a running scheduler at ``scheduler`` (``tcp://host:port``), or
-    on a new ``LocalCluster`` of ``workers`` single-threaded worker processes on 127.0.0.1
-    (default: the machine's cores).  Closed (and the local cluster stopped) on exit."""
+    on a new ``LocalCluster`` of ``workers`` single-threaded worker processes whose scheduler
+    and workers bind ``host`` (127.0.0.1 unless asked otherwise; default size: the machine's
+    cores).  Closed (and the local cluster stopped) on exit."""
     from distributed import Client, LocalCluster
 
     if scheduler is not None:
@@ -109,7 +110,7 @@ def cluster(workers: int | None = None, scheduler: str | None = None) -> Iterato
     n = (os.cpu_count() or 1) if workers is None else workers
     if isinstance(n, bool) or not isinstance(n, int) or n < 1:
         raise DesignError("workers", f"must be a positive integer, got {workers!r}")
-    lc = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1", dashboard_address=None,
+    lc = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host=host, dashboard_address=None,
                       silence_logs=logging.ERROR)
     client = Client(lc)
     try:
@@ -167,7 +168,17 @@ def map_batches(fn: Callable, problem, batches: Sequence[Sequence[int]], *, clie
 
 
 # ------------------------------------------------------------------ robustness
-def nominal_drives(design: FeederDesign, designs: Sequence[str] = ("original", "modified"), study=None) -> dict[str, OpenLoopDrive]:
+def sensitivity_label(s: dict) -> str:
+    """``kx +0.85`` (monotonic) or ``kx |d| +0.85`` (either sign): the stronger of a
+    sensitivity row's two rank correlations."""
+    rc, ra = s["rank_correlation"], s["abs_rank_correlation"]
+    if ra is not None and (rc is None or abs(ra) > abs(rc)):
+        return f"{s['parameter']} |d| {ra:+.2f}"
+    return f"{s['parameter']} {rc:+.2f}" if rc is not None else f"{s['parameter']} -"
+
+
+def nominal_drives(design: FeederDesign, designs: Sequence[str] = ("original", "modified"),
+                   study=None) -> dict[str, OpenLoopDrive]:
     """The nominal drives: the study's original and modified designs with their causal forces
     (``study``, or ``run_study(design)`` when only the original is asked for, ``solve``)."""
     bad = set(designs) - {"original", "modified"}
@@ -229,7 +240,11 @@ def robustness(drives: Mapping[str, OpenLoopDrive], tolerances: Mapping[str, flo
     workers = 1 if client is None else n_workers(client)
     batches = split(samples, _batch_size(samples, workers, batch_size))
     if client is not None:
-        client.run(_warm)
+        try:
+            client.run(_warm)
+        except Exception as exc:  # noqa: BLE001 - e.g. workers of a running cluster without this package
+            raise DesignError("scheduler", f"the workers cannot import the workbench solver: "
+                                           f"{type(exc).__name__}: {exc}") from None
     t1 = time.perf_counter()
     records = map_batches(robustness_batch, problem, batches, client=client, failure=_robustness_failure(problem),
                           progress=progress, is_failed=lambda r: any(not e["ok"] for e in r["designs"].values()))
@@ -263,5 +278,6 @@ def sweep(design: FeederDesign, vary: Sequence[tuple[str, float, float, int]], *
                           is_failed=lambda r: not r["success"])
     t2 = time.perf_counter()
     records.sort(key=lambda r: r["index"])
-    return {"name": design.name, "run": run, "method": method, "vary": [{"name": n, "lo": lo, "hi": hi, "n": k} for n, lo, hi, k in vary],
+    return {"name": design.name, "run": run, "method": method,
+            "vary": [{"name": n, "lo": lo, "hi": hi, "n": k} for n, lo, hi, k in vary],
             "points": records, "workers": workers, "point_seconds": t2 - t1, "seconds": time.perf_counter() - t0}

@@ -137,7 +137,12 @@ def test_sensitivity_is_the_rank_correlation(drives):
     v = [r["designs"]["original"]["figures"]["rms_xt"] for r in records]
     for s in sens:
         assert s["rank_correlation"] == pytest.approx(spearmanr(x[s["parameter"]], v).statistic, abs=1e-12)
-    assert abs(sens[0]["rank_correlation"]) >= abs(sens[1]["rank_correlation"])
+        assert s["abs_rank_correlation"] == pytest.approx(spearmanr(np.abs(x[s["parameter"]]), v).statistic, abs=1e-12)
+
+    def strength(s):
+        return max(abs(s["rank_correlation"]), abs(s["abs_rank_correlation"]))
+
+    assert strength(sens[0]) >= strength(sens[1])
     assert quantiles([3.0, 1.0, 2.0]) == {"min": 1.0, "p5": 1.1, "p50": 2.0, "p95": 2.9, "max": 3.0}
 
 
@@ -177,3 +182,20 @@ def test_resolve_at_zero_tolerance_is_the_nominal_solve(drives, paper_study):
     assert r["max_e_yt"] == m.summary["max_e_yt"] and r["rms_y2"] == m.errors["y2"]["rms"]
     assert r["avg_rms_f"] == m.average_force_rms and r["rms_f2"] == m.forces["f2"]["rms"]
     assert doc["original"]["resolved"]["succeeded"] == 1
+
+
+def test_a_failed_resolve_is_reported_with_its_parameters(drives):
+    """A re-solve that fails (here the redefinition is asked for a margin beyond its pole bound)
+    is listed with the sample's parameters; the open-loop figures of the sample still count."""
+    from dataclasses import replace
+
+    d = drives["original"]
+    impossible = d.design.with_changes(redefinition=replace(d.design.redefinition, sigma=1e5))
+    doc, records = robustness({"original": replace(d, design=impossible)}, {"kx": 0.02}, samples=1, seed=1, resolve=True)
+    rs = doc["original"]["resolved"]
+    assert doc["original"]["succeeded"] == 1 and rs["succeeded"] == 0 and rs["metrics"] == {}
+    (f,) = rs["failed"]
+    assert f["sample"] == 0 and "output redefinition" in f["reason"]
+    kx = next(s.stiffness for s in d.design.supports if s.name == "kx")
+    assert f["parameters"]["kx"] == pytest.approx(kx * (1 + records[0]["deviations"]["kx"]), rel=1e-14)
+    assert records[0]["designs"]["original"]["figures"]["max_e_yt"] != d.nominal["max_e_yt"]

@@ -111,6 +111,82 @@ class DashboardSession:
                                        sizing_mode="stretch_width", height=620)
         st.param.watch(self._show_errors, ["errors"])
         self._show_errors()
+        self._build_robustness()
+
+    def _build_robustness(self):
+        """The robustness run's controls: samples, tolerances (``NAME=PCT, ...``), seed."""
+        self.distributed_settings = {}  # kind -> the settings of the last robustness / sweep submitted
+        self.rb_samples = pn.widgets.IntInput(label="Samples", value=200, start=1, width=100, css_classes=["rb-samples"])
+        self.rb_tolerances = pn.widgets.TextInput(label="Tolerances (NAME=PCT, ...)", value="stiffness=5%", css_classes=["rb-tolerances"],
+                                                  width=360, description="a parameter (kx, ka2, ma1, EI, ...) or a group (stiffness, "
+                                                                         "mass, damping) = percent: the standard deviation of a normal")
+        self.rb_seed = pn.widgets.IntInput(label="Seed", value=0, width=90, css_classes=["rb-seed"])
+        self.rb_button = pn.widgets.Button(label="Run robustness", color="primary", css_classes=["run-robustness"])
+        self.rb_button.on_click(lambda e: self.run_robustness())
+        self.robustness_row = pn.Row(self.rb_button, self.rb_samples, self.rb_tolerances, self.rb_seed)
+        self.sw_vary = pn.widgets.TextInput(label="Sweep (NAME=LO:HI:N, ...)", value="frequency=30:40:3", css_classes=["sw-vary"], width=360,
+                                            description="a setting (frequency, amplitude, section.field) or a physical parameter "
+                                                        "(kx, ka2, EI, ...: absolute values); several make a grid")
+        self.sw_run = pn.widgets.Select(label="Sweep runs", options=["solve", "study"], value="solve", css_classes=["sw-run"], width=120)
+        self.sw_button = pn.widgets.Button(label="Run sweep", color="primary", css_classes=["run-sweep"])
+        self.sw_button.on_click(lambda e: self.run_sweep())
+        self.robustness_row = pn.Column(self.robustness_row, pn.Row(self.sw_button, self.sw_vary, self.sw_run))
+
+    def sweep_settings(self) -> dict:
+        """The sweep's settings from its controls; a bad entry raises ValueError naming it."""
+        from ..cli import CliError, _parse_vary
+        from ..solver.robustness import SweepProblem, sweep_grid
+
+        try:
+            vary = _parse_vary([t for t in self.sw_vary.value.replace(";", ",").split(",") if t.strip()])
+        except CliError as exc:
+            raise ValueError(str(exc)) from None
+        problem = SweepProblem(design=self.state.to_design(), points=tuple(sweep_grid(vary)), run=self.sw_run.value,
+                               method=self.solve_method.value)
+        for i in range(len(problem.points)):
+            problem.design_at(i)  # every point checked before the worker starts
+        return {"vary": [list(v) for v in vary], "run": self.sw_run.value, "method": self.solve_method.value}
+
+    def run_sweep(self):
+        """The solve (with the chosen method) or the study at every point of the grid, in the worker."""
+        try:
+            settings = self.sweep_settings()
+        except ValueError as exc:
+            self.status.object = f"Sweep: {exc}"
+            return
+        if not self.state.submit(self.runner, "sweep", settings):
+            self.status.object = "Fix the fields marked in red first."
+            return
+        self.distributed_settings["sweep"] = settings
+        self.status.object = "Running the sweep in the worker process ..."
+        self.progress.value = 0
+
+    def robustness_settings(self) -> dict:
+        """The robustness run's settings from its controls; a bad entry raises ValueError naming it."""
+        from ..cli import CliError, _parse_tolerances
+        from ..solver.robustness import expand_tolerances
+
+        try:
+            tol = _parse_tolerances([t for t in self.rb_tolerances.value.replace(";", ",").split(",") if t.strip()])
+        except CliError as exc:
+            raise ValueError(str(exc)) from None
+        expand_tolerances([self.state.to_design()], tol)  # DesignError (a ValueError) names the field
+        return {"samples": int(self.rb_samples.value), "tolerances": tol, "seed": int(self.rb_seed.value), "distribution": "normal",
+                "designs": ["original", "modified"]}
+
+    def run_robustness(self):
+        """The open-loop Monte Carlo of the study's two designs, in the worker (progress per batch)."""
+        try:
+            settings = self.robustness_settings()
+        except ValueError as exc:
+            self.status.object = f"Robustness: {exc}"
+            return
+        if not self.state.submit(self.runner, "robustness", settings):
+            self.status.object = "Fix the fields marked in red first."
+            return
+        self.distributed_settings["robustness"] = settings  # kept with the run when the session is saved (replay needs them)
+        self.status.object = "Running robustness in the worker process ..."
+        self.progress.value = 0
 
     def _session_names(self):
         return [r["name"] for r in list_sessions(self.sessions_root) if r.get("ok")]
@@ -194,6 +270,14 @@ class DashboardSession:
         elif kind == "tradeoff" and summary.get("tradeoff"):
             self.table2.object = self._tradeoff_html(summary["tradeoff"])
             docs = []
+        elif kind in ("robustness", "sweep"):  # stored distributions and curves, beside the figures on show
+            from .distributions import robustness_tabs, sweep_tabs
+
+            extra = robustness_tabs(summary, arrays) if kind == "robustness" else sweep_tabs(summary)
+            keep = [(name, obj) for name, obj in zip(self.plots._names, self.plots.objects, strict=False)
+                    if name not in {n for n, _ in extra}]
+            self.plots[:] = extra + keep
+            return
         else:
             docs = []
         if docs:
@@ -391,7 +475,9 @@ class DashboardSession:
             path = session_path(self.sessions_root, name)
             text = self.state.model_text()
             # under the session's lock: re-read, append, save; the runs stay here until saved
-            _, sess = append_runs(self.sessions_root, name, text, "dashboard", [(kind, {}, rec) for kind, rec in self.last.items()])
+            _, sess = append_runs(self.sessions_root, name, text, "dashboard",
+                                  [(kind, self.distributed_settings.get(kind, {}) if kind in ("robustness", "sweep") else {}, rec)
+                                   for kind, rec in self.last.items()])
             self.last = {}
             from .recording import record_session
 
@@ -420,6 +506,7 @@ class DashboardSession:
     def layout(self):
         controls = pn.Column(pn.Row(*self.buttons.values(), self.cancel_btn), pn.Row(self.solve_method, self.study_optimal), self.progress, self.status, self.errors,
                              pn.Row(self.session_name, self.save_btn), pn.Row(self.open_select, self.open_btn), sizing_mode="stretch_width")
+        controls.insert(2, self.robustness_row)
         main = pn.Column(controls, pn.Tabs(("Tables", pn.Row(self.table2, self.table1_result, sizing_mode="stretch_width")),
                                            ("Figures", self.plots), ("3D view", self.scene_pane),
                                            ("Time series (rerun)", pn.Column(self.rerun_btn, self.rerun_pane, sizing_mode="stretch_width")),

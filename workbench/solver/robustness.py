@@ -18,7 +18,8 @@ with d_j = tol_j * N(0, 1) (``normal``: tol is a standard deviation) or tol_j * 
 (``uniform``: tol is a half-width).  The original and the modified design get the same d.
 
 The sensitivity of the spread to each parameter is Spearman's rank correlation of the
-sampled deviation d_j with each figure over the successful samples.
+sampled deviation d_j, and of |d_j|, with each figure over the successful samples (the second
+catches a figure that grows whichever way the parameter moves).
 
 A sweep runs the whole solve (SPEC §3) or the study (§5) at each point of a grid of settings
 or physical parameters (absolute values).
@@ -54,6 +55,7 @@ __all__ = [
     "quantiles",
     "rank_correlation",
     "robustness_batch",
+    "sensitivity",
     "sample_deviations",
     "summarize_robustness",
     "sweep_batch",
@@ -80,7 +82,8 @@ def physical_parameters(design: FeederDesign) -> dict[str, tuple[float, str]]:
 
     def put(name, value, group):
         if name in out or name in GROUPS:
-            raise DesignError(name, "this name is given to two physical parameters (or to a group): rename a support or an actuator")
+            raise DesignError(name, "this name is given to two physical parameters (or to a group): "
+                                    "rename a support or an actuator")
         out[name] = (float(value), group)
 
     put("EI", design.beam.EI, "stiffness")
@@ -107,7 +110,8 @@ def with_parameters(design: FeederDesign, values: Mapping[str, float]) -> Feeder
     v = {k: float(x) for k, x in values.items()}
     beam = replace(design.beam, EI=v.get("EI", design.beam.EI), rhoA=v.get("rhoA", design.beam.rhoA))
     supports = tuple(replace(s, stiffness=v[s.name]) if s.name in v else s for s in design.supports)
-    actuators = tuple(replace(a, stiffness=v.get(f"k{a.name}", a.stiffness), mass=v.get(f"m{a.name}", a.mass)) for a in design.actuators)
+    actuators = tuple(replace(a, stiffness=v.get(f"k{a.name}", a.stiffness), mass=v.get(f"m{a.name}", a.mass))
+                      for a in design.actuators)
     nodal = tuple(v.get(f"m{i + 1}", m) for i, m in enumerate(design.nodal_masses))
     damping = replace(design.damping, alpha=v.get("alpha", design.damping.alpha), beta=v.get("beta", design.damping.beta))
     return replace(design, beam=beam, supports=supports, actuators=actuators, nodal_masses=nodal, damping=damping)
@@ -309,6 +313,20 @@ def rank_correlation(x, y) -> float | None:
     return float(rx @ ry / den)
 
 
+def sensitivity(D: np.ndarray, v: np.ndarray, names: Sequence[str]) -> list[dict]:
+    """Per parameter j: the rank correlation of its deviation D[:, j] with the figure ``v``
+    (a monotonic effect: a stiffer spring, a larger error) and of |D[:, j]| with it (an
+    effect of either sign: the nominal forces are tuned to the nominal plant, so a figure
+    at its nominal optimum grows whichever way the parameter moves); sorted by the larger
+    of the two magnitudes."""
+    rows = []
+    for j, n in enumerate(names):
+        rc, ra = rank_correlation(D[:, j], v), rank_correlation(np.abs(D[:, j]), v)
+        rows.append({"parameter": n, "rank_correlation": rc, "abs_rank_correlation": ra})
+    rows.sort(key=lambda r: -max(abs(r["rank_correlation"] or 0.0), abs(r["abs_rank_correlation"] or 0.0)))
+    return rows
+
+
 def summarize_robustness(problem: RobustnessProblem, records: Sequence[dict]) -> dict:
     """The robustness document (SPEC §7) of the sample records (any order).
 
@@ -345,13 +363,16 @@ def summarize_robustness(problem: RobustnessProblem, records: Sequence[dict]) ->
                 block["metrics"][k] = q
                 nom = drive.nominal.get(k)
                 block["relative_spread"][k] = (q["p95"] - q["p5"]) / nom if nom else None
-                corr = [(n, rank_correlation(D[:, j], v)) for j, n in enumerate(names)]
-                corr.sort(key=lambda c: -abs(c[1]) if c[1] is not None else 1.0)
-                block["sensitivity"][k] = [{"parameter": n, "rank_correlation": c} for n, c in corr]
-            resolved = [r["designs"][dname]["resolved"] for r in ok if "resolved" in r["designs"][dname]]
-            good = [x for x in resolved if "failed" not in x]
+                block["sensitivity"][k] = sensitivity(D, v, names)
+            resolved = [(r, r["designs"][dname]["resolved"]) for r in ok if "resolved" in r["designs"][dname]]
+            good = [x for _, x in resolved if "failed" not in x]
             if resolved:
-                block["resolved"] = {"succeeded": len(good), "metrics": {k: quantiles([x[k] for x in good]) for k in (good[0] if good else {})}}
+                nominal = physical_parameters(drive.design)
+                block["resolved"] = {"succeeded": len(good),
+                                     "metrics": {k: quantiles([x[k] for x in good]) for k in (good[0] if good else {})},
+                                     "failed": [{"sample": r["sample"], "reason": x["failed"],
+                                                 "parameters": {n: nominal[n][0] * (1 + d) for n, d in r["deviations"].items()}}
+                                                for r, x in resolved if "failed" in x]}
         doc[dname] = block
     doc["failed"].sort(key=lambda f: (f["sample"], f["design"]))
     return doc
@@ -447,8 +468,8 @@ def _sweep_point(problem: SweepProblem, i: int) -> dict:
             out["message"] = "original: " + st.original.message + " | modified: " + st.modified.message
             if st.success:
                 out["summary"] = {w: {r["key"]: r[w] for r in st.table2} for w in ("original", "modified")}
-                out["summary"]["variation_pct"] = {r["key"]: (None if not math.isfinite(r["variation_pct"]) else r["variation_pct"])
-                                                   for r in st.table2}
+                out["summary"]["variation_pct"] = {
+                    r["key"]: (None if not math.isfinite(r["variation_pct"]) else r["variation_pct"]) for r in st.table2}
                 out["dsm_cost"] = st.dsm.cost_final
                 out["p"] = {n: float(v) for n, v in zip(st.dsm.names, st.dsm.p, strict=True)}
     except Exception as exc:  # noqa: BLE001 - a failed point is data, reported with its values
