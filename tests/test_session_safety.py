@@ -362,7 +362,8 @@ def test_the_dashboard_appends_under_the_lock_and_keeps_unsaved_runs(tmp_path):
 
 QUICK = TEXT.replace('coordinates = ["y2", "y4", "xt"]', 'coordinates = ["s1", "s2", "s3"]').replace(
     'xt = "horizontal"', 'xt = "horizontal"\ns1 = "throw"\ns2 = "throw"\ns3 = "throw"').replace(
-    'mode = "auto"', 'mode = "none"').replace("sigma = 30.0 ", "sigma = 0.0 ").replace("duration = 0.3 ", "duration = 0.05")
+    'mode = "auto"', 'mode = "none"').replace("sigma = 30.0 ", "sigma = 0.0 ").replace("duration = 0.3 ", "duration = 0.05").replace(
+    "soft_start_periods = 3.0", "soft_start_periods = 0.5")
 
 
 def test_two_cli_solves_into_one_existing_session_at_once_both_land(tmp_path):
