@@ -153,7 +153,8 @@ def test_edit_run_study_save_reload_open(server, browser, tmp_path):
 
 
 def test_the_floor_bound_is_edited_checked_and_used(server, browser):
-    """The "Max floor ratio" field: a ratio below 1 is refused at the field, 3 reaches the DSM."""
+    """The "Max floor ratio" field: a ratio below 1 is refused at the field, 1.2 reaches the DSM
+    (with the soft-started reference the unbounded DSM's floor ratio is about 1.4: 1.2 binds)."""
     url, root = server
     page = browser.new_page(viewport={"width": 1500, "height": 1000})
     page.goto(url)
@@ -163,10 +164,10 @@ def test_the_floor_bound_is_edited_checked_and_used(server, browser):
     box.press("Enter")
     page.wait_for_selector(".field-errors >> text=dsm.max_floor_ratio", timeout=20000)
     assert page.locator(".run-dsm button").is_disabled()
-    box.fill("3")
+    box.fill("1.2")
     box.press("Enter")
     playwright.expect(page.locator(".run-dsm button")).to_be_enabled(timeout=20000)
     page.locator(".run-dsm button").click()
-    page.wait_for_selector(".run-status >> text=floor within 3 x the original's", timeout=120000)
+    page.wait_for_selector(".run-status >> text=floor within 1.2 x the original's", timeout=120000)
     page.wait_for_selector(".table1-result >> text=kx", timeout=20000)
     page.close()
