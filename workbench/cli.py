@@ -173,19 +173,10 @@ def save_series(path, res) -> None:
     """Time series of a run as .npz (no pickle): t, forces, z, desired and error series."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    m = res.metrics
-    arrays = {
-        "t": res.simulation.t,
-        "f": res.inversion.f,
-        "z": res.simulation.z,
-        "z_planned": res.inversion.z_planned,
-        "dofs": np.array(res.system.labels),
-        "forces": np.array(res.system.forces),
-        "error_labels": np.array(m.labels),
-        "errors": m.error_series,
-    }
-    for k, v in m.histories.items():
-        arrays[k] = v
+    from .runs import series_arrays
+
+    arrays = series_arrays(res, dtype=np.float64)  # the schema the sessions and the dashboard read
+    arrays.update({"z_planned": res.inversion.z_planned, "dofs": np.array(res.system.labels), "forces": np.array(res.system.forces)})
     with atomic_path(path, suffix=".tmp.npz") as tmp:
         np.savez_compressed(tmp, **arrays)
 

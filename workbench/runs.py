@@ -14,22 +14,42 @@ import numpy as np
 
 from .reports import dsm_report, solve_report
 
-__all__ = ["execute", "summarize_solve", "summarize_dsm", "summarize_study", "summarize_tradeoff", "RUN_SETTINGS", "DEFAULT_RATIOS"]
+__all__ = ["execute", "series_arrays", "SERIES_KEYS", "summarize_solve", "summarize_dsm", "summarize_study", "summarize_tradeoff", "RUN_SETTINGS", "DEFAULT_RATIOS"]
 
 RUN_SETTINGS = {"solve": ("integrator", "method"), "dsm": ("max_floor_ratio",), "study": ("methods", "max_floor_ratio"),
                 "tradeoff": ("ratios",)}
 DEFAULT_RATIOS = (None, 4.0, 3.0, 2.0, 1.5)  # bounds on the modified design's NMP floor (x the original's)
 
 
-def _series(prefix: str, res) -> dict:
+SERIES_KEYS = ("t", "f", "z", "errors", "error_labels", "e_eta", "e_yni", "e_phi", "e_yt")
+"""One schema for a run's time series, wherever it is stored (runs, sessions, ``solve --series``):
+``t`` [s]; ``f`` [len(t) x N_A] forces [N]; ``z`` [len(t) x N] the simulated motion (m, rad);
+``errors`` [len(t) x len(error_labels)] e_i = desired - achieved (m; deg for rotations) and
+the Fig. 10 histories ``e_eta``, ``e_yni``, ``e_yt`` [m], ``e_phi`` [deg], all as computed by
+``solver.metrics.tracking_metrics`` for Table 2 (never recomputed by a view)."""
+
+
+def series_arrays(res, prefix: str = "", dtype=np.float32) -> dict:
+    """A run's series in the one schema of ``SERIES_KEYS`` (``prefix`` + key); {} without a simulation."""
     if res.simulation is None:
         return {}
     out = {
-        f"{prefix}t": res.simulation.t,
-        f"{prefix}f": res.inversion.f.astype(np.float32),
-        f"{prefix}z": res.simulation.z.astype(np.float32),
+        f"{prefix}t": np.asarray(res.simulation.t, float),
+        f"{prefix}f": res.inversion.f.astype(dtype),
+        f"{prefix}z": res.simulation.z.astype(dtype),
     }
-    if res.redefinition is not None:
+    m = res.metrics
+    if m is not None:
+        out[f"{prefix}errors"] = np.asarray(m.error_series).astype(dtype)
+        out[f"{prefix}error_labels"] = np.array(m.labels)
+        for k, v in m.histories.items():
+            out[f"{prefix}{k}"] = np.asarray(v).astype(dtype)
+    return out
+
+
+def _series(prefix: str, res) -> dict:
+    out = series_arrays(res, prefix)
+    if out and res.redefinition is not None:
         out[f"{prefix}S_tilde"] = res.redefinition.S_tilde
     return out
 

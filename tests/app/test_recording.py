@@ -14,8 +14,22 @@ from workbench.sessions import load_session
 ROOT = Path(__file__).resolve().parents[2]
 
 
-def test_paper_study_recording_reads_back(tmp_path):
-    shutil.copytree(ROOT / "sessions" / "paper-study", tmp_path / "paper-study")
+@pytest.fixture(scope="module")
+def study_session(tmp_path_factory, paper_design):
+    """A study session saved with the run series schema (the shipped one may predate it)."""
+    from workbench.modelfile import dumps_model
+    from workbench.runs import execute
+    from workbench.sessions import Session
+
+    root = tmp_path_factory.mktemp("rec")
+    s = Session(name="paper-study", model_text=dumps_model(paper_design))
+    s.add_run("study", {}, *execute(paper_design, "study"))
+    s.save(root)
+    return root / "paper-study"
+
+
+def test_paper_study_recording_reads_back(tmp_path, study_session):
+    shutil.copytree(study_session, tmp_path / "paper-study")
     assert main(["record", str(tmp_path / "paper-study")]) == 0
     rrd = tmp_path / "paper-study" / "recordings" / "run-0001.rrd"
     assert rrd.is_file()
@@ -23,12 +37,18 @@ def test_paper_study_recording_reads_back(tmp_path):
     sess = load_session(tmp_path / "paper-study")
     expected = run_series(sess.runs[0], sess.design())
     assert set(back) == set(expected)
-    assert {"original/forces/f1", "modified/errors/imposed/y2", "modified/errors/non_imposed/y3", "original/displacements/xt"} <= set(back)
+    assert {"original/forces/f1", "modified/errors/imposed/y2", "modified/errors/non_imposed/y3", "original/displacements/xt",
+            "modified/rms_histories/e_yt"} <= set(back)
     for k, (t, v) in expected.items():
         tb, vb = back[k]
         assert len(tb) == len(t) == 30001, k
         np.testing.assert_allclose(tb, t, atol=1e-9)
         np.testing.assert_allclose(vb, v, rtol=0, atol=1e-12 * max(np.abs(v).max(), 1e-300))
+    # the recording holds the errors Table 2 was computed from (stored, not recomputed)
+    summary = sess.runs[0].summary
+    for which in ("original", "modified"):
+        np.testing.assert_allclose(np.abs(back[f"{which}/errors/imposed/y2"][1]).max(), summary[which]["errors"]["y2"]["max"], rtol=1e-6)
+        np.testing.assert_allclose(back[f"{which}/rms_histories/e_yt"][1].max(), summary[which]["summary"]["max_e_yt"], rtol=1e-6)
     # the session itself is untouched (recordings are outputs beside it)
     assert load_session(tmp_path / "paper-study").revision == sess.revision
 

@@ -20,11 +20,16 @@ __all__ = ["run_series", "write_recording", "read_recording", "record_session"]
 TIMELINE = "time"
 
 
-def run_series(run, design) -> dict:
-    """Entity path -> (t [s], values) for a solve or study run of a session."""
-    from ..solver import Reference
+# one colour per series name (f1, y2, e_eta, ...), the same in every design's panels
+COLORS = [(31, 119, 180), (214, 39, 40), (44, 160, 44), (148, 103, 189), (255, 127, 14), (140, 86, 75), (227, 119, 194),
+          (127, 127, 127), (188, 189, 34), (23, 190, 207)]
+ROOTS = ("original", "modified", "design")  # columns left to right
 
-    ref = Reference(design.reference)
+
+def run_series(run, design) -> dict:
+    """Entity path -> (t [s], values) for a solve or study run, read from its stored series
+    (``runs.SERIES_KEYS``: the errors and histories Table 2 was computed from, never recomputed
+    here).  A run stored before the series schema has no errors: only its forces and motion."""
     labels = list(design.labels)
     prefixes = [""] if run.kind == "solve" else ["original_", "modified_"]
     out = {}
@@ -37,42 +42,63 @@ def run_series(run, design) -> dict:
         z = np.asarray(run.arrays[pre + "z"], float)
         for i in range(f.shape[1]):
             out[f"{root}/forces/f{i + 1}"] = (t, f[:, i])
-        ys = [lab for lab in labels if lab.startswith("y")]
-        group = list(design.outputs) + [lab for lab in ys if lab not in design.outputs]
-        des, _, _ = ref.desired(group, t)
-        for j, lab in enumerate(group):
-            kind = "imposed" if lab in design.outputs else "non_imposed"
-            out[f"{root}/errors/{kind}/{lab}"] = (t, des[j] - z[:, labels.index(lab)])
+        if pre + "errors" in run.arrays:
+            elabels = [str(x) for x in run.arrays[pre + "error_labels"]]
+            E = np.asarray(run.arrays[pre + "errors"], float)
+            ys = [lab for lab in labels if lab.startswith("y")]
+            group = list(design.outputs) + [lab for lab in ys if lab not in design.outputs]
+            for lab in group:
+                if lab in elabels:
+                    kind = "imposed" if lab in design.outputs else "non_imposed"
+                    out[f"{root}/errors/{kind}/{lab}"] = (t, E[:, elabels.index(lab)])
+            for k in ("e_eta", "e_yni", "e_yt"):
+                if pre + k in run.arrays:
+                    out[f"{root}/rms_histories/{k}"] = (t, np.asarray(run.arrays[pre + k], float))
         for lab in labels:
             if lab.startswith("y") or lab == "xt":
                 out[f"{root}/displacements/{lab}"] = (t, z[:, labels.index(lab)])
     return out
 
 
+def _colours(series) -> dict:
+    """Entity -> RGB: the n-th series name of a group has the n-th colour in every design."""
+    names: dict = {}
+    out = {}
+    for entity in series:
+        group, leaf = entity.split("/", 1)[1].rsplit("/", 1) if entity.count("/") >= 2 else ("", entity)
+        seen = names.setdefault(group, [])
+        if leaf not in seen:
+            seen.append(leaf)
+        out[entity] = COLORS[seen.index(leaf) % len(COLORS)]
+    return out
+
+
 def _blueprint(series):
     import rerun.blueprint as rrb
 
-    roots = sorted({k.split("/")[0] for k in series})
+    present = {k.split("/")[0] for k in series}
+    roots = [r for r in ROOTS if r in present] + sorted(present - set(ROOTS))
+    views = (("forces", "forces [N]"), ("errors/imposed", "imposed errors [m]"), ("errors/non_imposed", "non-imposed errors [m]"),
+             ("rms_histories", "RMS error histories [m]"), ("displacements", "displacements [m]"))
     cols = []
     for r in roots:
-        cols.append(rrb.Vertical(
-            rrb.TimeSeriesView(origin=f"/{r}/forces", name=f"{r}: forces [N]"),
-            rrb.TimeSeriesView(origin=f"/{r}/errors/imposed", name=f"{r}: imposed errors [m]"),
-            rrb.TimeSeriesView(origin=f"/{r}/errors/non_imposed", name=f"{r}: non-imposed errors [m]"),
-            rrb.TimeSeriesView(origin=f"/{r}/displacements", name=f"{r}: displacements [m]"),
-        ))
+        cols.append(rrb.Vertical(*[rrb.TimeSeriesView(origin=f"/{r}/{o}", name=f"{r}: {title}")
+                                   for o, title in views if any(k.startswith(f"{r}/{o}/") for k in series)]))
     return rrb.Blueprint(rrb.Horizontal(*cols), collapse_panels=True)
 
 
 def write_recording(path, series: dict, *, application_id: str = "feeder-workbench", recording_id: str = "run") -> Path:
-    """Log every series with ``send_columns`` and save an .rrd (atomically, via a sibling)."""
+    """Log every series with ``send_columns`` (its colour and name once, static) and save an
+    .rrd (atomically, via a sibling)."""
     import rerun as rr
 
     path = Path(path)
     rec = rr.RecordingStream(application_id, recording_id=recording_id)
+    colours = _colours(series)
     with atomic_path(path) as tmp:
         rec.save(str(tmp))
         for entity, (t, v) in series.items():
+            rec.log(entity, rr.SeriesLines(colors=[colours[entity]], names=[entity.rsplit("/", 1)[-1]]), static=True)
             rec.send_columns(entity, indexes=[rr.TimeColumn(TIMELINE, duration=np.asarray(t, float))],
                              columns=rr.Scalars.columns(scalars=np.asarray(v, float)))
         rec.send_blueprint(_blueprint(series))
