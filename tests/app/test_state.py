@@ -82,3 +82,29 @@ def test_an_optional_bound_is_edited_validated_and_carried_to_the_job(state, att
         setattr(state, attr, value)
         assert state.valid
         assert getattr(getattr(loads_model(state.model_text(), "state.toml"), section), attr) == value
+
+
+def test_every_bad_scalar_is_listed_at_once(paper_design):
+    s = DesignState(paper_design)
+    s.param.update(ts=1.0, EI=-5.0)
+    assert set(s.errors) == {"beam.EI", "simulation.ts"} and not s.valid
+    assert "positive" in s.errors["beam.EI"] and "shorter than the duration" in s.errors["simulation.ts"]
+    s.param.update(ts=1e-5, EI=1.93e5)
+    assert s.errors == {} and s.valid
+
+
+def test_outputs_the_actuators_cannot_impose_are_refused_before_the_worker(paper_design):
+    import numpy as np
+
+    from workbench.solver import assemble
+
+    s = DesignState(paper_design)
+    s.outputs = ["y2", "y4", "y1"]
+    assert "Gamma_A is singular" in s.errors["outputs"] and not s.valid
+    # independently: Gamma_A = S Q_A with Q_A an orthonormal basis of range(B) has rank < N_A
+    system = assemble(s.to_design())
+    Q, _ = np.linalg.qr(system.B)
+    assert np.linalg.matrix_rank(system.selection(["y2", "y4", "y1"]) @ Q, tol=1e-8) < system.B.shape[1]
+    assert np.linalg.matrix_rank(system.selection(["y2", "y4", "xt"]) @ Q, tol=1e-8) == system.B.shape[1]
+    s.outputs = ["y2", "y4", "xt"]
+    assert s.valid
