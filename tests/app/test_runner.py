@@ -63,7 +63,7 @@ def test_a_killed_worker_is_reported_and_replaced(runner):
     time.sleep(1.0)
     os.kill(runner.worker_pid, signal.SIGKILL)
     assert runner.wait(60) == "failed"
-    assert "worker process died" in runner.message
+    assert "worker process was killed (SIGKILL)" in runner.message
     runner.start(TEXT, "dsm")
     assert runner.wait(120) == "done"
 

@@ -55,6 +55,19 @@ def _worker_main(jobs, events) -> None:
             events.put((job_id, "error", f"{type(exc).__name__}: {exc}\n{traceback.format_exc(limit=3)}"))
 
 
+def _death(code) -> str:
+    """How the worker ended, for the user: killed by a signal, or exited with a code."""
+    if code is not None and code < 0:
+        import signal
+
+        try:
+            name = signal.Signals(-code).name
+        except ValueError:
+            name = f"signal {-code}"
+        return f"the worker process was killed ({name}); a new one starts with the next run"
+    return f"the worker process died (exit code {code}); a new one starts with the next run"
+
+
 class TaskRunner(param.Parameterized):
     """Runs one job at a time in its own worker process."""
 
@@ -128,7 +141,7 @@ class TaskRunner(param.Parameterized):
         if self._proc is not None and not self._proc.is_alive():
             code = self._proc.exitcode
             self._proc = None
-            self._set(status="failed", message=f"the worker process died (exit code {code}); a new one starts with the next run")
+            self._set(status="failed", message=_death(code))
             return False
         return True
 
