@@ -381,9 +381,64 @@ def cmd_view(args) -> int:
 def cmd_serve(args) -> int:
     from .app.dashboard import serve
 
+    from .app.dashboard import USER_SESSIONS
+
     load_model(args.model)  # a bad model file is refused before the server starts
-    serve(args.model, sessions_root=args.sessions_root, port=args.port, address=args.address, show=args.show)
+    serve(args.model, sessions_root=args.sessions_root or USER_SESSIONS, port=args.port, address=args.address, show=args.show)
     return 0
+
+
+# -------------------------------------------------------------- export-forces
+def cmd_export_forces(args) -> int:
+    """A run's forces as a drive signal (CSV): from a session's run, or a fresh solve of a model."""
+    from .drive import forces_csv, resample_forces
+
+    src = Path(args.source)
+    if src.is_file():  # a model file: the causal solve, its forces
+        from .runs import series_arrays
+        from .solver.pipeline import solve
+
+        design = load_model(src)
+        res = solve(design, method=args.method)
+        if not res.success:
+            raise CliError(f"{src}: the solve failed: {res.message}")
+        arrays, pre = series_arrays(res, dtype=np.float64), ""
+    else:
+        from .sessions import load_session
+
+        sess = load_session(src)
+        design = sess.design()
+        runs = [r for r in sess.runs if r.kind in ("solve", "study") and (args.run is None or r.id == args.run)]
+        if not runs:
+            raise CliError(f"{src}: no solve or study run with forces" + (f" with id {args.run}" if args.run else ""))
+        run = runs[-1]
+        arrays = run.arrays
+        pre = "" if run.kind == "solve" else f"{args.design}_"
+        if pre + "f" not in arrays:
+            raise CliError(f"{src}: run {run.id} holds no forces for {args.design!r}")
+    try:
+        t, f = resample_forces(arrays[pre + "t"], arrays[pre + "f"], args.rate, args.span, 1.0 / design.reference.frequency_hz)
+    except ValueError as exc:
+        raise CliError(str(exc)) from None
+    text = forces_csv(t, f, [f"f{i + 1}" for i in range(f.shape[1])])
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    with atomic_path(out, suffix=".tmp.csv") as tmp:
+        Path(tmp).write_text(text, encoding="utf-8")
+    print(f"wrote {len(t)} samples of {f.shape[1]} forces ({args.span}, {args.rate:g} Hz) to {out}")
+    return 0
+
+
+def add_export_forces_parser(sub) -> None:
+    ex = sub.add_parser("export-forces", help="a run's forces as a drive signal (CSV: one steady period or the whole run, at a chosen rate)")
+    ex.add_argument("source", help="a session folder (its latest solve or study run) or a model file (solved with --method)")
+    ex.add_argument("--out", required=True, metavar="FILE.csv", help="the CSV to write: t [s], f1 [N], ...")
+    ex.add_argument("--rate", type=float, default=14000.0, metavar="HZ", help="samples per second (default 14000)")
+    ex.add_argument("--span", choices=("period", "run"), default="period", help="the last full period (default) or the whole run")
+    ex.add_argument("--design", choices=("original", "modified"), default="modified", help="a study's design (default modified)")
+    ex.add_argument("--run", metavar="ID", help="a session's run id (default: its latest solve or study)")
+    ex.add_argument("--method", choices=("causal", "periodic", "uniform", "optimal"), default="causal", help="for a model file")
+    ex.set_defaults(func=cmd_export_forces)
 
 
 # ----------------------------------------------------------------------- main
@@ -427,7 +482,8 @@ def build_parser() -> argparse.ArgumentParser:
     se.add_argument("--model", default="models/paper-feeder.toml", help="model file loaded at start (default: the paper's feeder)")
     se.add_argument("--port", type=int, default=5006)
     se.add_argument("--address", default="127.0.0.1", help="interface to bind (default 127.0.0.1)")
-    se.add_argument("--sessions-root", metavar="DIR", default="sessions")
+    se.add_argument("--sessions-root", metavar="DIR", default=None,
+                    help="where the dashboard saves sessions (default: user-sessions, ignored by git); sessions/ is listed too")
     se.add_argument("--show", action="store_true", help="open a browser")
     se.set_defaults(func=cmd_serve)
     ss = sub.add_parser("sessions", help="list, show, export or delete saved sessions")
@@ -449,6 +505,7 @@ def build_parser() -> argparse.ArgumentParser:
     rp.add_argument("path", help="the session folder, e.g. sessions/paper-study")
     rp.add_argument("--recompute", action="store_true", help="recompute every run and report each difference beyond tolerance")
     rp.set_defaults(func=cmd_replay)
+    add_export_forces_parser(sub)
     return p
 
 

@@ -1,5 +1,6 @@
 """Dashboard views built from run documents, without a browser."""
 
+import numpy as np
 import pytest
 
 from workbench.reports import solve_report
@@ -19,9 +20,17 @@ def dash():
 def test_a_solve_shows_its_errors_forces_and_floor(dash, paper_solve):
     doc = solve_report(paper_solve)
     html = dash._solve_html(doc)
-    assert "y2 (imposed)" in html and "f1 [N]" in html and "max e yt" in html
-    assert "non-minimum-phase floor" in html and f"{doc['nmp_floor']['rms']:.3g}" in html
-    assert f"{doc['errors']['y3']['rms']:.3g}" in html
+    from workbench.app.format import eng
+
+    assert "e_y2 (imposed)" in html and "<td>f1</td>" in html and "max e_yt" in html
+    assert "non-minimum-phase floor" in html and eng(doc["nmp_floor"]["rms"], "m") in html
+    assert f"<td>{eng(doc['errors']['y3']['rms'], 'm')}</td>" in html
+    # engineering notation with units: 3 significant figures, an SI prefix
+    rms = doc["errors"]["y3"]["rms"]
+    text = eng(rms, "m")
+    value, unit = text.split()
+    assert unit in ("m", "mm", "µm", "nm") and len(value.replace(".", "").lstrip("0")) == 3
+    np.testing.assert_allclose(float(value) * {"m": 1, "mm": 1e-3, "µm": 1e-6, "nm": 1e-9}[unit], rms, rtol=5e-3)
 
 
 def test_a_tradeoff_runs_as_a_job_and_shows_its_table(dash, paper_design):
@@ -36,7 +45,7 @@ def test_a_tradeoff_runs_as_a_job_and_shows_its_table(dash, paper_design):
     assert bounded["floor_ratio"] <= 3.0 * (1 + 1e-6) < free["floor_ratio"]
     html = dash._tradeoff_html(summary["tradeoff"])
     assert "<td>none</td>" in html and "<td>x3</td>" in html
-    assert f"{bounded['variation_pct']['last_max_e_yt']:+.1f}" in html
+    assert f"{bounded['variation_pct']['last_max_e_yt']:+.1f} %" in html
 
 
 def test_a_study_with_the_optimal_forces_shows_both_tables(dash, paper_design):
@@ -62,3 +71,37 @@ def test_a_study_with_the_optimal_forces_shows_both_tables(dash, paper_design):
     arrays = record[4]
     assert arrays["optimal_original_f"].shape == arrays["original_f"].shape
     assert "Forces, optimal" in dash.plots._names
+
+
+def test_numbers_read_as_an_engineer_writes_them():
+    from workbench.app.format import eng, snap
+
+    assert eng(1.71e-05, "m") == "17.1 µm"
+    assert eng(4.7e-20, "kg") == "0 kg"  # round-off, not a mass
+    assert eng(540000.0, "N/m") == "540 kN/m"
+    assert eng(999.7, "m") == "1.00 km"  # rounding carries to the next prefix
+    assert eng(0.0806, "deg") == "0.0806 deg" and eng(-36.68, "%") == "-36.7 %"
+    assert eng(1e5) == "100e3"
+    assert snap(18.0 + 1e-12, 18.0, 28.0) == 18.0 and snap(18.5, 18.0, 28.0) == 18.5
+
+
+def test_forces_resampled_for_a_drive(paper_solve):
+    """One steady period and the whole run at a chosen rate, against the simulation grid."""
+    from workbench.drive import forces_csv, resample_forces
+
+    t, f = paper_solve.simulation.t, paper_solve.inversion.f
+    period = 1.0 / paper_solve.design.reference.frequency_hz
+    tk, fk = resample_forces(t, f, 14000.0, "period", period)
+    assert len(tk) == 400 and fk.shape == (400, f.shape[1])  # 14 kHz x 1/35 s, whole
+    # the period's samples carry the last period's force RMS (computed on the simulation grid)
+    last = t >= t[-1] - period
+    np.testing.assert_allclose(np.sqrt(np.mean(fk**2, axis=0)), np.sqrt(np.mean(np.asarray(f)[last] ** 2, axis=0)), rtol=5e-3)
+    np.testing.assert_allclose(tk[1] - tk[0], 1 / 14000.0) and np.testing.assert_allclose(tk[0], 0.0)
+    tr, fr = resample_forces(t, f, 1000.0, "run")
+    assert len(tr) == int(round(t[-1] * 1000)) + 1
+    np.testing.assert_allclose(fr[::10], np.asarray(f)[::1000][: len(fr[::10])], rtol=0, atol=1e-6 * np.abs(f).max())
+    text = forces_csv(tk, fk, ["f1", "f2", "f3"])
+    lines = text.splitlines()
+    assert lines[0] == "t [s],f1 [N],f2 [N],f3 [N]" and len(lines) == 401
+    with pytest.raises(ValueError, match="rate"):
+        resample_forces(t, f, -1.0, "period", period)

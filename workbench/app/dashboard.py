@@ -3,51 +3,101 @@
 ``create_app(model_path, sessions_root)`` builds one page per browser session, each with its
 own state and its own worker process (closed when the session ends).  Views: the design
 parameters, Table 1 (bounds and weights, editable), run buttons with progress and cancel,
-Table 2 (original against modified), the force histories (Fig. 5), the imposed and
-non-imposed tracking errors (Figs. 6, 7), the pole maps (Fig. 4), the Cartesian displacements
-(Fig. 8), the nodal rotations (Fig. 9), the RMS histories (Fig. 10), the reference harmonics
-(Fig. 3b); sessions are saved and opened from the page.
+Table 2 (original against modified), the trade-off table and curve, the force histories
+(Fig. 5), the imposed and non-imposed tracking errors (Figs. 6, 7), the pole maps (Fig. 4),
+the Cartesian displacements (Fig. 8), the nodal rotations (Fig. 9), the RMS histories
+(Fig. 10), the reference harmonics (Fig. 3b); sessions are saved and opened from the page,
+and a run's forces are exported as a drive signal (CSV).
+
+What the page shows is read from the stored run (``runs.SERIES_KEYS``: the errors and
+histories Table 2 was computed from), for the design that run was computed with; an edit
+after it marks the results stale.  Numbers carry units, in engineering notation
+(``app.format``); the two designs share axes, with one colour per series.
 """
 
 from __future__ import annotations
 
+import io
 from pathlib import Path
 
 import numpy as np
 import panel as pn
 import param
+from bokeh.models import BasicTickFormatter, ColumnDataSource, LabelSet, Legend, Span
 from bokeh.plotting import figure
 
+from ..drive import forces_csv, resample_forces
 from ..modelfile import load_model, loads_model
 from ..sessions import Session, SessionError, list_sessions, load_session, session_path
 from ..solver import Reference
 from ..solver.pipeline import METHODS
+from .format import eng, snap
 from .runner import TaskRunner
-from .state import DesignState
+from .state import _EDITABLE, FIELD_ATTRS, DesignState
 
-__all__ = ["create_app", "serve"]
+__all__ = ["create_app", "serve", "SHIPPED_SESSIONS", "USER_SESSIONS"]
 
 SCALARS = ["elements", "length", "EI", "rhoA", "alpha", "beta", "frequency_hz", "rise_fraction", "amplitude", "ref_throw_angle_deg",
            "n_harmonics", "red_mode", "sigma", "max_pole", "min_damping", "red_harmonics", "duration", "ts", "integrator", "hold",
            "max_floor_ratio", "force_bound"]
-PALETTE = ["#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e", "#8c564b", "#e377c2"]
+PALETTE = ["#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e", "#8c564b", "#e377c2", "#7f7f7f", "#bcbd22", "#17becf"]
+DASH = {"original": "solid", "design": "solid", "modified": "dashed"}
+KIND_UNIT = {"actuator_mass": "kg", "nodal_mass": "kg", "actuator_stiffness": "N/m", "support_stiffness": "N/m", "EI": "N m^2",
+             "rhoA": "kg/m"}
+SHIPPED_SESSIONS = Path(__file__).resolve().parents[2] / "sessions"  # sessions shipped with the project (read-only here)
+USER_SESSIONS = "user-sessions"  # where the dashboard saves (git ignores it)
+RUN_KINDS = ("solve", "dsm", "study", "tradeoff")
 
 
-def _decimate(n: int, target: int = 2500) -> slice:
-    return slice(None, None, max(1, n // target))
+def _pick(n: int, v=None, target: int = 2500) -> np.ndarray:
+    """Indices of a decimated curve that keep its peak (so a figure's maximum is the run's)."""
+    step = max(1, n // target)
+    idx = np.arange(0, n, step)
+    if step > 1 and v is not None and n:
+        idx = np.union1d(idx, [int(np.argmax(np.abs(v)))])
+    return idx
 
 
-def _fig(title, x_label, y_label, height=260):
-    return figure(title=title, x_axis_label=x_label, y_axis_label=y_label, height=height, sizing_mode="stretch_width",
-                  tools="pan,wheel_zoom,box_zoom,reset,save")
+def _fig(title, x_label, y_label, height=430, legend=True):
+    p = figure(title=title, x_axis_label=x_label, y_axis_label=y_label, height=height, sizing_mode="stretch_width",
+               tools="pan,wheel_zoom,box_zoom,reset,save")
+    for ax in (p.xaxis, p.yaxis):
+        ax.formatter = BasicTickFormatter(use_scientific=False)
+    if legend:  # beside the plot, never over the data; a click hides a series
+        p.add_layout(Legend(click_policy="hide", label_text_font_size="9pt"), "right")
+    return p
+
+
+def _line(p, x, y, color, label, design, name=None):
+    p.line(x, y, color=color, line_dash=DASH.get(design, "solid"), line_width=1.7, legend_label=label, name=name or label)
+
+
+def _ratios(text: str):
+    """The trade-off's floor bounds from the text field: 'none, 4, 2' -> [None, 4.0, 2.0]."""
+    out = []
+    for part in text.replace(";", ",").split(","):
+        part = part.strip().lower()
+        if not part:
+            continue
+        if part in ("none", "-", "inf"):
+            out.append(None)
+            continue
+        v = float(part)  # ValueError names nothing: the caller says which field
+        if not v >= 1:
+            raise ValueError(f"{part}: a bound is at least 1 (x the original's floor)")
+        out.append(v)
+    if not out:
+        raise ValueError("give at least one bound")
+    return out
 
 
 class DashboardSession:
     """Everything one browser session owns."""
 
-    def __init__(self, model_path, sessions_root):
+    def __init__(self, model_path, sessions_root, shipped_root=None):
         self.model_path = Path(model_path)
         self.sessions_root = Path(sessions_root)
+        self.shipped_root = Path(shipped_root) if shipped_root is not None else None
         self.base = load_model(self.model_path)
         self.state = DesignState(self.base)
         self.runner = TaskRunner()
@@ -55,65 +105,109 @@ class DashboardSession:
         self.session = None
         self.scene = None
         self.viewer = None
-        self.latest = None  # (kind, arrays) of the result on show
+        self.latest = None  # (kind, arrays, design) of the result on show
+        self.shown_text = None  # the model text the results on show were computed with
+        self._submitted = None  # the model text of the running job
         self._tmp = None
         self._build()
 
     # --------------------------------------------------------------- widgets
     def _build(self):
         st = self.state
-        self.params = pn.Param(st, parameters=SCALARS, show_name=False, sizing_mode="stretch_width")
+        self.params = pn.Param(st, parameters=SCALARS, show_name=False, sizing_mode="stretch_width",
+                               widgets={n: {"css_classes": [f"f-{n}"]} for n in SCALARS})
         labels = list(self.base.labels)
         self.outputs_w = pn.widgets.MultiChoice(label="Imposed outputs (Eq. 5)", options=labels, value=list(st.outputs), css_classes=["outputs"])
         self.outputs_w.param.watch(lambda e: setattr(st, "outputs", list(e.new)), "value")
-        self.omega_w = pn.widgets.TextInput(label="Omega (one weight per harmonic)", value=", ".join(f"{w:g}" for w in st.omega), css_classes=["omega"])
+        self.omega_w = pn.widgets.TextInput(label="Omega: one weight per harmonic [-]", value=self._omega_text(), css_classes=["omega"])
         self.omega_w.param.watch(self._edit_omega, "value")
-        self.table1_inputs = []
-        rows = [pn.Row(pn.pane.Markdown("**variable**", width=70), pn.pane.Markdown("**lower**", width=110),
-                       pn.pane.Markdown("**upper**", width=110), pn.pane.Markdown("**Lambda**", width=100))]
-        for i, v in enumerate(st.dsm_table):
-            lo = pn.widgets.FloatInput(value=float(v["lower"]), width=110, css_classes=[f"t1-{v['name']}-lower"], label="")
-            hi = pn.widgets.FloatInput(value=float(v["upper"]), width=110, css_classes=[f"t1-{v['name']}-upper"], label="")
-            w = pn.widgets.FloatInput(value=float(v["weight"]), width=100, css_classes=[f"t1-{v['name']}-weight"], label="")
-            for col, wid in (("lower", lo), ("upper", hi), ("weight", w)):
-                wid.param.watch(lambda e, i=i, col=col: self._edit_row(i, col, e.new), "value")
-            self.table1_inputs.append((lo, hi, w))
-            rows.append(pn.Row(pn.pane.Markdown(v["name"], width=70), lo, hi, w))
-        self.table1 = pn.Column(*rows, name="Table 1")
+        self.table1 = pn.Column(name="Table 1")
+        self._build_table1()
         self.errors = pn.pane.Alert("", alert_type="danger", visible=False, css_classes=["field-errors"])
-        self.status = pn.pane.Markdown("Ready: the paper's feeder is loaded.", css_classes=["run-status"])
+        self.status = pn.pane.Markdown("Ready: the paper's feeder is loaded.", css_classes=["run-status"], sizing_mode="stretch_width")
+        self.stale = pn.pane.Alert("", alert_type="warning", visible=False, css_classes=["stale"], sizing_mode="stretch_width")
         self.progress = pn.indicators.Progress(value=0, max=100, sizing_mode="stretch_width", bar_color="primary")
-        self.buttons = {k: pn.widgets.Button(label=f"Run {k}", color="primary", css_classes=[f"run-{k}"])
-                        for k in ("solve", "dsm", "study", "tradeoff")}
+        self.buttons = {k: pn.widgets.Button(label=f"Run {k}", color="primary", css_classes=[f"run-{k}"]) for k in RUN_KINDS}
         for k, b in self.buttons.items():
             b.on_click(lambda e, k=k: self.run(k))
         self.solve_method = pn.widgets.Select(label="Solve method", options=list(METHODS), value="causal", css_classes=["solve-method"],
                                               width=160)
         self.study_optimal = pn.widgets.Checkbox(label="Study also with the least-squares forces from rest (optimal)", value=True,
                                                  css_classes=["study-optimal"])
-        self.cancel_btn = pn.widgets.Button(label="Cancel", color="warning", css_classes=["run-cancel"])
+        self.tradeoff_ratios = pn.widgets.TextInput(label="Trade-off: bounds on the floor [x original]", value="none, 4, 3, 2, 1.5",
+                                                    css_classes=["tradeoff-ratios"], width=260)
+        self.cancel_btn = pn.widgets.Button(label="Cancel", color="default", css_classes=["run-cancel"], disabled=True)
         self.cancel_btn.on_click(lambda e: self.cancel())
         self.session_name = pn.widgets.TextInput(label="Session name", value="my-study", css_classes=["session-name"])
         self.save_btn = pn.widgets.Button(label="Save session", css_classes=["session-save"])
         self.save_btn.on_click(lambda e: self.save())
-        self.open_select = pn.widgets.Select(label="Saved sessions", options=self._session_names(), css_classes=["session-select"])
+        self.open_select = pn.widgets.Select(label="Saved sessions", options=self._session_options(), css_classes=["session-select"])
         self.open_btn = pn.widgets.Button(label="Open session", css_classes=["session-open"])
         self.open_btn.on_click(lambda e: self.open())
         self.table2 = pn.pane.HTML("<p>Run the study to compare the original and the modified design.</p>", css_classes=["table2"],
                                    sizing_mode="stretch_width")
         self.table1_result = pn.pane.HTML("", css_classes=["table1-result"], sizing_mode="stretch_width")
-        self.plots = pn.Tabs(("Harmonics (Fig. 3b)", self._harmonics_plot()), dynamic=False, sizing_mode="stretch_width")
+        self.tradeoff_pane = pn.Column(css_classes=["tradeoff"], sizing_mode="stretch_width")
+        self.plots = pn.Tabs(("Harmonics (Fig. 3b)", self._harmonics_plot()), dynamic=False, sizing_mode="stretch_width",
+                             tabs_location="left", css_classes=["figure-tabs"])
         self.rerun_btn = pn.widgets.Button(label="Open the time series in rerun", css_classes=["rerun-open"], disabled=True)
         self.rerun_btn.on_click(lambda e: self.open_rerun())
         self.rerun_pane = pn.pane.HTML("<p>Run a solve or a study, then open its forces and errors in rerun's viewer.</p>",
-                                       css_classes=["rerun-frame"], sizing_mode="stretch_width", height=660)
+                                       css_classes=["rerun-frame"], sizing_mode="stretch_width", height=760)
         self.scene_pane = pn.pane.HTML("<p>The 3D view appears after a solve or a study.</p>", css_classes=["scene-frame"],
-                                       sizing_mode="stretch_width", height=620)
+                                       sizing_mode="stretch_width", height=640)
+        # the forces of the run on show as a drive signal (CSV)
+        self.export_design = pn.widgets.Select(label="Forces of", options=[], width=120, css_classes=["export-design"])
+        self.export_span = pn.widgets.Select(label="Span", options={"one steady period": "period", "the whole run": "run"}, width=150,
+                                             css_classes=["export-span"])
+        self.export_rate = pn.widgets.FloatInput(label="Sample rate [Hz]", value=14000.0, start=1.0, width=130, css_classes=["export-rate"])
+        self.export_btn = pn.widgets.FileDownload(callback=self._export_csv, filename="forces.csv", label="Download forces (CSV)",
+                                                  color="default", css_classes=["export-forces"], disabled=True, embed=False)
+        for w in (self.export_design, self.export_span, self.export_rate):
+            w.param.watch(self._export_name, "value")
         st.param.watch(self._show_errors, ["errors"])
+        st.param.watch(self._mark_stale, list(_EDITABLE))
         self._show_errors()
 
-    def _session_names(self):
-        return [r["name"] for r in list_sessions(self.sessions_root) if r.get("ok")]
+    def _omega_text(self):
+        return ", ".join(f"{w:g}" for w in self.state.omega)
+
+    def _build_table1(self):
+        """The sidebar's Table 1: bounds as changes from the original value, and Lambda."""
+        self.table1_inputs = []
+        rows = [pn.pane.HTML("<p class='t1-note'>Bounds are <b>changes from the original</b> value (its unit beside the name); "
+                             "the results' Table 1 shows absolute values.</p>", sizing_mode="stretch_width"),
+                pn.Row(pn.pane.HTML("<b>variable</b>", width=92), pn.pane.HTML("<b>lower change</b>", width=110),
+                       pn.pane.HTML("<b>upper change</b>", width=110), pn.pane.HTML("<b>Lambda [-]</b>", width=90))]
+        for i, v in enumerate(self.state.dsm_table):
+            lo = pn.widgets.FloatInput(value=float(v["lower"]), width=110, css_classes=[f"t1-{v['name']}-lower"], label="")
+            hi = pn.widgets.FloatInput(value=float(v["upper"]), width=110, css_classes=[f"t1-{v['name']}-upper"], label="")
+            w = pn.widgets.FloatInput(value=float(v["weight"]), width=90, css_classes=[f"t1-{v['name']}-weight"], label="")
+            for col, wid in (("lower", lo), ("upper", hi), ("weight", w)):
+                wid.param.watch(lambda e, i=i, col=col: self._edit_row(i, col, e.new), "value")
+            self.table1_inputs.append((lo, hi, w))
+            rows.append(pn.Row(pn.pane.HTML(f"{v['name']} <small>[{KIND_UNIT.get(v['kind'], '')}]</small>", width=92), lo, hi, w))
+        self.table1.objects = rows
+
+    def _sync_widgets(self):
+        """Show the state's values in the widgets that are not ``pn.Param``'s (after a load)."""
+        st = self.state
+        self.outputs_w.options = list(st._base.labels)
+        self.outputs_w.value = list(st.outputs)
+        self.omega_w.value = self._omega_text()
+        if [r["name"] for r in st.dsm_table] != [lo.css_classes[0][3:-6] for lo, _, _ in self.table1_inputs]:
+            self._build_table1()
+        for v, (lo, hi, w) in zip(st.dsm_table, self.table1_inputs, strict=True):
+            lo.value, hi.value, w.value = float(v["lower"]), float(v["upper"]), float(v["weight"])
+
+    def _session_options(self):
+        """Label -> (root, name): the user's sessions, then the shipped ones not shadowed."""
+        opts = {r["name"]: (str(self.sessions_root), r["name"]) for r in list_sessions(self.sessions_root) if r.get("ok")}
+        if self.shipped_root is not None and self.shipped_root.resolve() != self.sessions_root.resolve():
+            for r in list_sessions(self.shipped_root):
+                if r.get("ok") and r["name"] not in opts:
+                    opts[f"{r['name']} (shipped)"] = (str(self.shipped_root), r["name"])
+        return opts
 
     def _edit_omega(self, event):
         try:
@@ -126,6 +220,8 @@ class DashboardSession:
 
     def _edit_row(self, i, col, value):
         rows = [dict(r) for r in self.state.dsm_table]
+        if rows[i][col] == value:
+            return
         rows[i][col] = value
         self.state.dsm_table = rows
 
@@ -133,75 +229,163 @@ class DashboardSession:
         errs = self.state.errors
         self.errors.object = "<br>".join(f"<b>{k}</b>: {v}" for k, v in errs.items())
         self.errors.visible = bool(errs)
-        for b in self.buttons.values():
-            b.disabled = bool(errs)
+        bad_attrs = {FIELD_ATTRS.get(k, "omega" if k.startswith("dsm.omega") else None) for k in errs}
+        outline = {"outline": "2px solid #d62728", "outline-offset": "1px"}
+        for n in SCALARS:
+            wid = self.params._widgets.get(n)
+            if wid is not None:
+                wid.styles = outline if n in bad_attrs else {}
+        self.outputs_w.styles = outline if "outputs" in bad_attrs else {}
+        self.omega_w.styles = outline if "omega" in bad_attrs else {}
         for v, (lo, hi, w) in zip(self.state.dsm_table, self.table1_inputs, strict=False):
             for col, wid in (("lower", lo), ("upper", hi), ("weight", w)):
-                bad = f"dsm.variables.{v['name']}.{col}" in errs
-                wid.styles = {"outline": "2px solid #d62728"} if bad else {}
+                wid.styles = outline if f"dsm.variables.{v['name']}.{col}" in errs else {}
+        self._refresh_buttons()
+
+    def _refresh_buttons(self):
+        """Run buttons: off while a job runs or a field is bad; Cancel: on only while a job runs."""
+        running = self.runner.status == "running"
+        for b in self.buttons.values():
+            b.disabled = running or bool(self.state.errors)
+        self.cancel_btn.disabled = not running
+        self.cancel_btn.color = "warning" if running else "default"
+
+    def _mark_stale(self, *_):
+        if self.shown_text is None:
+            return
+        try:
+            same = self.state.valid and self.state.model_text() == self.shown_text
+        except Exception:  # an edit the model file cannot hold yet
+            same = False
+        self.stale.object = ("**Stale:** the design was edited after these results were computed; they show the design as it was "
+                             "run. Run again to update them.")
+        self.stale.visible = not same
 
     # ------------------------------------------------------------------- runs
     def run_settings(self, kind) -> dict | None:
-        """The run settings the controls choose: the solve's method, the study's extra method."""
+        """The run settings the controls choose: the solve's method, the study's extra method,
+        the trade-off's bounds."""
         if kind == "solve" and self.solve_method.value != "causal":
             return {"method": self.solve_method.value}
         if kind == "study" and self.study_optimal.value:
             return {"methods": ["causal", "optimal"]}
+        if kind == "tradeoff":
+            return {"ratios": _ratios(self.tradeoff_ratios.value)}
         return None
 
     def run(self, kind):
-        if not self.state.submit(self.runner, kind, self.run_settings(kind)):
+        if self.runner.status == "running":
+            self.status.object = f"A {self.runner.kind} is running: wait for it or cancel it."
+            return
+        try:
+            settings = self.run_settings(kind)
+        except ValueError as exc:
+            self.status.object = f"Trade-off bounds: {exc}"
+            return
+        text = self.state.model_text() if self.state.valid else None
+        if not self.state.submit(self.runner, kind, settings):
             self.status.object = "Fix the fields marked in red first."
             return
-        self.status.object = f"Running {kind} in the worker process ..."
+        self._submitted = text
+        pid = self.runner.worker_pid
+        self.status.object = f"Running {kind} in the worker process (pid {pid}) ..."
         self.progress.value = 0
+        self._refresh_buttons()
 
     def cancel(self):
         self.runner.cancel()
         self.status.object = self.runner.message
+        self.progress.value = 0
+        self._refresh_buttons()
 
     def poll(self):
         was = self.runner.status == "running"
         running = self.runner.poll()
         if running:
-            self.progress.value = int(100 * self.runner.progress)
-            self.status.object = f"{self.runner.kind}: {self.runner.message}"
+            frac, msg, kind = self.runner.progress, self.runner.message, self.runner.kind
+            if kind == "solve" or (kind == "study" and frac >= 0.5 - 1e-9):
+                # no intermediate events from here: an indeterminate bar, and what is being done
+                self.progress.value = -1
+                msg = ("inverting and simulating the design (no intermediate progress)" if kind == "solve"
+                       else f"DSM done ({msg}); inverting and simulating the original and the modified design")
+            else:
+                self.progress.value = int(100 * frac)
+            self.status.object = f"{kind} (worker pid {self.runner.worker_pid}): {msg}"
         elif was:
             self.progress.value = 100 if self.runner.status == "done" else 0
             if self.runner.result is not None:
                 self.last[self.runner.kind] = self.runner.result
-                self.show(self.runner.kind, self.runner.result)
-            self.status.object = f"{self.runner.kind} {self.runner.status}: {self.runner.message.splitlines()[0][:300]}"
+                self.show(self.runner.kind, self.runner.result, model_text=self._submitted)
+            self.status.object = f"{self.runner.kind} {self.runner.status}: {self.runner.message}"
+            self._refresh_buttons()
 
     # ------------------------------------------------------------------ views
-    def show(self, kind, record):
+    def show(self, kind, record, model_text=None):
+        """Show a run's record; ``model_text`` is the model it was computed with (the state's
+        when not given)."""
         status, message, timings, summary, arrays = record
-        tabs = [("Harmonics (Fig. 3b)", self._harmonics_plot())]
+        if model_text is None:
+            model_text = self.state.model_text()
+        design = loads_model(model_text, "shown run")
+        tabs = [("Harmonics (Fig. 3b)", self._harmonics_plot(design))]
+        if model_text != self.shown_text:  # nothing of another design's runs stays beside this one
+            self.table2.object = "<p>Run the study to compare the original and the modified design.</p>"
+            self.table1_result.object = ""
+            self.tradeoff_pane.objects = []
+            self.plots[:] = tabs
+            self.latest = None
+            self.rerun_btn.disabled = self.export_btn.disabled = True
         if kind == "study" and summary.get("table2"):
             html = self._table2_html(summary["table2"])
             if summary.get("optimal_table2"):
                 html += ("<h4 class='t2-optimal'>Table 2 with the least-squares forces from rest (optimal, at the NMP floor)</h4>"
                          f"<p>{summary['optimal_original'].get('message', '')}</p>" + self._table2_html(summary["optimal_table2"]))
             self.table2.object = html
-            self.table1_result.object = self._table1_html(summary["parameters"])
+            self.table1_result.object = self._table1_html(summary["parameters"], design)
             docs = [("original", summary["original"], "original_"), ("modified", summary["modified"], "modified_")]
         elif kind == "solve" and "errors" in summary:
             docs = [("design", summary, "")]
             self.table2.object = self._solve_html(summary)
         elif kind == "dsm":
-            self.table1_result.object = self._table1_html(summary["parameters"])
+            self.table1_result.object = self._table1_html(summary["parameters"], design)
             docs = []
         elif kind == "tradeoff" and summary.get("tradeoff"):
-            self.table2.object = self._tradeoff_html(summary["tradeoff"])
+            # beside the study's Table 2, never in its place
+            self.tradeoff_pane.objects = [pn.pane.HTML(self._tradeoff_html(summary["tradeoff"]), sizing_mode="stretch_width"),
+                                          self._tradeoff_plot(summary["tradeoff"])]
             docs = []
         else:
             docs = []
+        self.shown_text = model_text
+        self._mark_stale()
         if docs:
-            tabs = self._series_tabs(docs, arrays) + tabs
-            self._show_scene(kind, arrays)
-            self.latest = (kind, arrays)
+            tabs = self._series_tabs(docs, arrays, design) + tabs
+            self._show_scene(kind, arrays, design)
+            self.latest = (kind, arrays, design)
             self.rerun_btn.disabled = False
-        self.plots[:] = tabs
+            self.export_design.options = [d[0] for d in docs]
+            self.export_btn.disabled = False
+            self._export_name()
+            self.plots[:] = tabs
+
+    def _export_name(self, *_):
+        self.export_btn.filename = (f"forces-{self.export_design.value}-{self.export_span.value}-"
+                                    f"{self.export_rate.value:g}Hz.csv")
+
+    def _export_csv(self):
+        """The forces of the run on show, resampled (``drive.resample_forces``), as CSV."""
+        if self.latest is None:
+            return io.StringIO("")
+        kind, arrays, design = self.latest
+        pre = "" if kind == "solve" else f"{self.export_design.value}_"
+        try:
+            t, f = resample_forces(arrays[pre + "t"], arrays[pre + "f"], float(self.export_rate.value or 0), self.export_span.value,
+                                   1.0 / design.reference.frequency_hz)
+        except (ValueError, KeyError) as exc:
+            self.status.object = f"Forces not exported: {exc}"
+            return io.StringIO("")
+        self.status.object = f"Exported {len(t)} samples of {f.shape[1]} forces ({self.export_span.value}, {self.export_rate.value:g} Hz)."
+        return io.StringIO(forces_csv(t, f, [f"f{i + 1}" for i in range(f.shape[1])]))
 
     def open_rerun(self):
         """Record the latest result and serve it with a local rerun web viewer (127.0.0.1)."""
@@ -213,10 +397,10 @@ class DashboardSession:
 
         if self.latest is None:
             return
-        kind, arrays = self.latest
+        kind, arrays, design = self.latest
         if self._tmp is None:
             self._tmp = tempfile.TemporaryDirectory(prefix="feeder-rerun-")
-        series = run_series(SimpleNamespace(kind=kind, arrays=arrays), self.state.to_design())
+        series = run_series(SimpleNamespace(kind=kind, arrays=arrays), design)
         path = write_recording(Path(self._tmp.name) / f"{kind}.rrd", series)
         if self.viewer is None:
             self.viewer = RerunViewer()
@@ -226,20 +410,20 @@ class DashboardSession:
             self.status.object = f"rerun viewer: {exc}"
             return
         self.rerun_pane.object = (f'<p><a href="{url}" target="_blank">open in a new tab</a></p>'
-                                  f'<iframe src="{url}" style="width:100%;height:620px;border:0" title="rerun"></iframe>')
+                                  f'<iframe src="{url}" style="width:100%;height:720px;border:0" title="rerun"></iframe>')
         self.status.object = f"rerun viewer at {url}"
 
-    def _show_scene(self, kind, arrays):
+    def _show_scene(self, kind, arrays, design):
         """The deformed tray of the latest result in the session's own viser server."""
         from .scene import TrayScene, run_entries
 
-        entries = run_entries(kind, arrays, self.state.to_design())
+        entries = run_entries(kind, arrays, design)
         if not entries:
             return
         if self.scene is None:
             self.scene = TrayScene(host="127.0.0.1", port=8080)
         self.scene.show(entries)
-        self.scene_pane.object = (f'<iframe src="{self.scene.url}" style="width:100%;height:600px;border:0" '
+        self.scene_pane.object = (f'<iframe src="{self.scene.url}" style="width:100%;height:620px;border:0" '
                                   'title="3D view of the tray"></iframe>')
 
     def close(self):
@@ -251,134 +435,208 @@ class DashboardSession:
         if self._tmp is not None:
             self._tmp.cleanup()
 
+    # ----------------------------------------------------------------- tables
     def _table2_html(self, rows):
-        def g(x):
-            return "-" if x is None else f"{x:.3g}"
+        def pct(x):
+            return "-" if x is None else f"{x:+.1f} %"
+
         body = "".join(
-            f"<tr><td>{r['label']}</td><td>{g(r['original'])}</td><td>{g(r['modified'])}</td><td>{r['variation_pct']:+.1f}</td>"
-            f"<td>{g(r['paper_original'])}</td><td>{g(r['paper_modified'])}</td></tr>" for r in rows)
-        return ("<table class='t2'><tr><th>Table 2</th><th>original</th><th>modified</th><th>var. %</th><th>paper orig.</th>"
-                f"<th>paper mod.</th></tr>{body}</table>")
+            f"<tr><td>{r['label']}</td><td>{eng(r['original'], r.get('unit', ''))}</td><td>{eng(r['modified'], r.get('unit', ''))}</td>"
+            f"<td>{pct(r['variation_pct'])}</td><td>{eng(r['paper_original'], r.get('unit', ''))}</td>"
+            f"<td>{eng(r['paper_modified'], r.get('unit', ''))}</td></tr>" for r in rows)
+        return ("<table class='t2'><tr><th>Table 2</th><th>original</th><th>modified</th><th>variation</th><th>paper original</th>"
+                f"<th>paper modified</th></tr>{body}</table>")
 
     def _solve_html(self, doc):
         """One run's figures: errors per coordinate, the Fig. 10 maxima, forces, the NMP floor."""
         outs = set(doc["outputs"])
-        body = "".join(f"<tr><td>{lab}{' (imposed)' if lab in outs else ''}</td><td>{v['rms']:.3g}</td><td>{v['max']:.3g}</td></tr>"
-                       for lab, v in doc["errors"].items())
-        body += "".join(f"<tr><td>{k.replace('_', ' ')}</td><td></td><td>{v:.3g}</td></tr>" for k, v in doc["summary"].items())
-        body += "".join(f"<tr><td>{f} [N]</td><td>{v['rms']:.3g}</td><td>{v['max']:.3g}</td></tr>" for f, v in doc["forces"].items())
+
+        def unit(lab):
+            return "deg" if "phi" in lab else "m"
+
+        body = "".join(f"<tr><td>e_{lab}{' (imposed)' if lab in outs else ''}</td><td>{eng(v['rms'], unit(lab))}</td>"
+                       f"<td>{eng(v['max'], unit(lab))}</td></tr>" for lab, v in doc["errors"].items())
+        body += "".join(f"<tr><td>{k.replace('_', ' ', 1).replace('_e_', ' e_')}</td><td></td><td>{eng(v, unit(k))}</td></tr>"
+                        for k, v in doc["summary"].items())
+        body += "".join(f"<tr><td>{f}</td><td>{eng(v['rms'], 'N')}</td><td>{eng(v['max'], 'N')}</td></tr>" for f, v in doc["forces"].items())
         floor = doc.get("nmp_floor")
         note = ""
         if floor and floor["zeros"]:
-            note = (f"<p class='floor'>non-minimum-phase floor: e_eta RMS &ge; {floor['rms']:.3g} m for any causal forces from rest "
-                    f"(RHP zero {floor['zeros'][0][0]:.4g} 1/s, alignment {floor['alignment'][0]:.3g}); this run {floor['achieved_rms']:.3g} m</p>")
+            note = (f"<p class='floor'>non-minimum-phase floor: e_eta RMS &ge; {eng(floor['rms'], 'm')} for any causal forces from rest "
+                    f"(RHP zero {eng(floor['zeros'][0][0], '1/s')}, alignment {floor['alignment'][0]:.3g}); this run "
+                    f"{eng(floor['achieved_rms'], 'm')}</p>")
         return (f"<table class='t2'><tr><th>{doc.get('method', 'causal')} solve</th><th>RMS</th><th>MAX</th></tr>{body}</table>{note}")
 
     def _tradeoff_html(self, rows):
         """Uniformity against imposed error, one row per bound on the modified design's NMP floor."""
         keys = ("max_e_yt", "max_e_yni", "max_e_phi", "last_max_e_yt", "last_max_e_yni", "last_max_e_phi")
-        head = ("<tr><th>floor bound</th><th>floor</th><th>e_yt %</th><th>e_yni %</th><th>e_phi %</th><th>e_yt % (last period)</th>"
-                "<th>e_yni % (last)</th><th>e_phi % (last)</th><th>imposed error RMS [m]</th></tr>")
+        outs = list(next((r["imposed_rms"] for r in rows if r["success"]), {}))
+        head = ("<tr><th>floor bound</th><th>floor</th><th>e_yt</th><th>e_yni</th><th>e_phi</th><th>e_yt (last period)</th>"
+                "<th>e_yni (last)</th><th>e_phi (last)</th>" + "".join(f"<th>e_{o} RMS</th>" for o in outs) + "</tr>")
         body = ""
         for r in rows:
             bound = "none" if r["max_floor_ratio"] is None else f"x{r['max_floor_ratio']:g}"
             if not r["success"]:
-                body += f"<tr><td>{bound}</td><td colspan='8'>failed: {r.get('message', '')}</td></tr>"
+                body += f"<tr><td>{bound}</td><td colspan='{8 + len(outs)}'>failed: {r.get('message', '')}</td></tr>"
                 continue
             v = r["variation_pct"]
-            imp = ", ".join(f"{o} {e:.3g}" for o, e in r["imposed_rms"].items())
-            body += (f"<tr><td>{bound}</td><td>x{r['floor_ratio']:.2f}</td>" + "".join(f"<td>{v[k]:+.1f}</td>" for k in keys)
-                     + f"<td>{imp}</td></tr>")
+            body += (f"<tr><td>{bound}</td><td>x{r['floor_ratio']:.2f}</td>" + "".join(f"<td>{v[k]:+.1f} %</td>" for k in keys)
+                     + "".join(f"<td>{eng(r['imposed_rms'][o], 'm')}</td>" for o in outs) + "</tr>")
         return ("<p>Trade-off: the study for each bound on the modified design's non-minimum-phase floor "
-                "(variations against the original design).</p>" f"<table class='t2 tradeoff'>{head}{body}</table>")
+                "(variations of the modified design against the original; imposed errors of the modified design).</p>"
+                f"<table class='t2 tradeoff-table' style='white-space:nowrap'>{head}{body}</table>")
 
-    def _table1_html(self, params):
-        body = "".join(f"<tr><td>{n}</td><td>{r['original']:.4g}</td><td>[{r['lower']:.4g}; {r['upper']:.4g}]</td><td>{r['modified']:.4g}</td>"
-                       f"<td>{'-' if r['paper_modified'] is None else format(r['paper_modified'], '.4g')}</td></tr>" for n, r in params.items())
-        return ("<table class='t1'><tr><th>Table 1</th><th>original</th><th>bounds</th><th>modified</th><th>paper</th></tr>"
-                f"{body}</table>")
+    def _tradeoff_plot(self, rows):
+        """The trade-off curve: the tray's non-uniformity (last period) against the imposed error."""
+        ok = [r for r in rows if r["success"]]
+        p = _fig("Trade-off: uniformity against imposed error", "imposed error RMS of the modified design [µm]",
+                 "variation of max e_yt [%]", height=380)
+        if ok:
+            x = [1e6 * float(np.sqrt(np.mean(np.square(list(r["imposed_rms"].values()))))) for r in ok]
+            lab = ["none" if r["max_floor_ratio"] is None else f"x{r['max_floor_ratio']:g}" for r in ok]
+            o = np.argsort(x)
+            for key, color, name in (("last_max_e_yt", PALETTE[0], "last period"), ("max_e_yt", PALETTE[1], "whole run")):
+                y = [r["variation_pct"][key] for r in ok]
+                src = ColumnDataSource({"x": [x[i] for i in o], "y": [y[i] for i in o], "label": [lab[i] for i in o]})
+                p.line("x", "y", source=src, color=color, line_width=2, legend_label=name)
+                p.scatter("x", "y", source=src, color=color, size=8, legend_label=name)
+                p.add_layout(LabelSet(x="x", y="y", text="label", source=src, x_offset=6, y_offset=4, text_font_size="9pt"))
+        return pn.pane.Bokeh(p, sizing_mode="stretch_width", css_classes=["tradeoff-plot"])
 
-    def _series_tabs(self, docs, arrays):
-        figs = {k: [] for k in ("forces", "imposed", "nonimposed", "poles", "cartesian", "rotations", "rms")}
-        design = self.state.to_design()
+    def _table1_html(self, params, design=None):
+        kinds = {v.name: v.kind for v in design.dsm.variables} if design is not None else {}
+        body = ""
+        for n, r in params.items():
+            u = KIND_UNIT.get(kinds.get(n, ""), "")
+            mod = snap(r["modified"], r["lower"], r["upper"], r["original"])
+            at = r.get("active")
+            body += (f"<tr><td>{n}</td><td>{eng(r['original'], u, 4)}</td><td>{eng(r['lower'], u, 4)}</td><td>{eng(r['upper'], u, 4)}</td>"
+                     f"<td>{eng(mod, u, 4)}{' (at ' + at + ' bound)' if at else ''}</td><td>{eng(r['paper_modified'], u, 4)}</td></tr>")
+        return ("<table class='t1'><tr><th>Table 1 (absolute values)</th><th>original</th><th>lower bound</th><th>upper bound</th>"
+                f"<th>modified</th><th>paper</th></tr>{body}</table>")
+
+    # ---------------------------------------------------------------- figures
+    def _series_tabs(self, docs, arrays, design):
+        """The figures of a run, from its stored series (``runs.SERIES_KEYS``), both designs on
+        the same axes (original solid, modified dashed), one colour per series."""
         labels = list(design.labels)
-        ref = Reference(design.reference)
-        for name, doc, prefix in docs:
-            t = arrays.get(prefix + "t")
+        ys = [lab for lab in labels if lab.startswith("y")]
+        phis = [lab for lab in labels if lab.startswith("phi")]
+        outputs = list(design.outputs)
+        nonimp = [lab for lab in ys if lab not in outputs]
+        names = [d[0] for d in docs if d[2] + "t" in arrays]
+        title = " and ".join(names)
+        fig = {
+            "forces": _fig(f"Forces, {title} (Fig. 5)", "t [s]", "f [kN]"),
+            "imposed": _fig(f"Imposed errors, {title} (Fig. 6)", "t [s]", "e [mm]" + (" | [deg]" if any("phi" in o for o in outputs) else "")),
+            "nonimposed": _fig(f"Non-imposed errors, {title} (Fig. 7)", "t [s]", "e [mm]"),
+            "poles": _fig(f"Poles of the internal dynamics, {title} (Fig. 4)", "Re [1/s]", "Im [rad/s]"),
+            "cartesian": _fig(f"Cartesian displacements of the tray nodes, {title} (Fig. 8)", "x [mm]", "y [mm]"),
+            "rotations": _fig(f"Nodal rotations, {title} (Fig. 9)", "t [s]", "phi [deg]"),
+            "rms": _fig(f"RMS error histories, {title} (Fig. 10)", "t [s]", "RMS [mm]"),
+            "rms_phi": _fig(f"RMS of the nodal rotations e_phi(t), {title} (Fig. 10)", "t [s]", "e_phi [deg]", height=300),
+        }
+        missing = []
+        for name, doc, pre in docs:
+            t = arrays.get(pre + "t")
             if t is None:
                 continue
-            sl = _decimate(len(t))
-            tt = t[sl]
-            f = arrays[prefix + "f"][sl]
-            z = arrays[prefix + "z"][sl].astype(float)
-            p = _fig(f"Forces ({name})", "t [s]", "f [N]")
+            t = np.asarray(t, float)
+            f = np.asarray(arrays[pre + "f"], float)
+            z = np.asarray(arrays[pre + "z"], float)
             for i in range(f.shape[1]):
-                p.line(tt, f[:, i], color=PALETTE[i], legend_label=f"f{i + 1}")
-            figs["forces"].append(p)
-            for key, group, title in (("imposed", list(design.outputs), "Imposed errors"),
-                                      ("nonimposed", [lab for lab in labels if lab.startswith("y") and lab not in design.outputs], "Non-imposed errors")):
-                p = _fig(f"{title} ({name})", "t [s]", "e [m]")
-                des, _, _ = ref.desired(group, tt)
-                for i, lab in enumerate(group):
-                    p.line(tt, des[i] - z[:, labels.index(lab)], color=PALETTE[i % 7], legend_label=f"e_{lab}")
-                figs[key].append(p)
-            pp = _fig(f"Poles of the internal dynamics ({name})", "Re [1/s]", "Im [rad/s]")
-            idyn = doc.get("internal_dynamics", {})
-            for key, color, mark in (("exact_poles", "#d62728", "x"), ("stabilized_poles", "#1f77b4", "circle")):
-                pts = np.array(idyn.get(key, []), float).reshape(-1, 2)
-                pts = pts[np.abs(pts[:, 0]) < 2000] if pts.size else pts
-                if pts.size:
-                    pp.scatter(pts[:, 0], pts[:, 1], marker=mark, size=9, color=color, legend_label=key.replace("_", " "))
-            figs["poles"].append(pp)
-            pc = _fig(f"Cartesian displacements of the tray nodes ({name})", "x [mm]", "y [mm]")
+                k = _pick(len(t), f[:, i])
+                _line(fig["forces"], t[k], f[k, i] / 1e3, PALETTE[i % 10], f"f{i + 1} {name}", name)
+            if pre + "errors" in arrays:
+                elabels = [str(x) for x in arrays[pre + "error_labels"]]
+                E = np.asarray(arrays[pre + "errors"], float)
+                for key, group in (("imposed", outputs), ("nonimposed", nonimp)):
+                    for i, lab in enumerate(group):
+                        e = E[:, elabels.index(lab)] * (1.0 if lab.startswith("phi") else 1e3)
+                        k = _pick(len(t), e)
+                        _line(fig[key], t[k], e[k], PALETTE[i % 10], f"e_{lab} {name}", name)
+                for j, h in enumerate(("e_yt", "e_yni", "e_eta")):
+                    v = np.asarray(arrays[pre + h], float) * 1e3
+                    k = _pick(len(t), v)
+                    _line(fig["rms"], t[k], v[k], PALETTE[j], f"{h} {name}", name)
+                v = np.asarray(arrays[pre + "e_phi"], float)
+                k = _pick(len(t), v)
+                _line(fig["rms_phi"], t[k], v[k], PALETTE[3], f"e_phi {name}", name)
+            else:
+                missing.append(name)
+            self._poles(fig["poles"], doc, name, design)
             xt = z[:, labels.index("xt")] * 1e3
-            for i, lab in enumerate([lab for lab in labels if lab.startswith("y")]):
-                pc.line(xt, z[:, labels.index(lab)] * 1e3, color=PALETTE[i % 7], legend_label=lab)
-            figs["cartesian"].append(pc)
-            pr = _fig(f"Nodal rotations ({name})", "t [s]", "phi [deg]")
-            for i, lab in enumerate([lab for lab in labels if lab.startswith("phi")]):
-                pr.line(tt, np.degrees(z[:, labels.index(lab)]), color=PALETTE[i % 7], legend_label=lab)
-            figs["rotations"].append(pr)
-            pm = _fig(f"RMS error histories ({name})", "t [s]", "RMS [m | deg]")
-            ys = [lab for lab in labels if lab.startswith("y")]
-            dy, _, _ = ref.desired(ys, tt)
-            ey = dy.T - z[:, [labels.index(lab) for lab in ys]]
-            imp = [ys.index(o) for o in design.outputs if o in ys]
-            ni = [i for i in range(len(ys)) if ys[i] not in design.outputs]
-            phis = [labels.index(lab) for lab in labels if lab.startswith("phi")]
-            ephi = np.sqrt(np.mean(np.degrees(z[:, phis]) ** 2, axis=1))
-            for j, (lab, val) in enumerate((("e_yt [m]", np.sqrt(np.mean(ey**2, axis=1))), ("e_yni [m]", np.sqrt(np.mean(ey[:, ni] ** 2, axis=1))),
-                                            ("e_eta (vertical) [m]", np.sqrt(np.mean(ey[:, imp] ** 2, axis=1))), ("e_phi [deg] / 100", ephi / 100))):
-                pm.line(tt, val, color=PALETTE[j], legend_label=lab)
-            figs["rms"].append(pm)
-        tabs = []
+            k = _pick(len(t))
+            for i, lab in enumerate(ys):
+                _line(fig["cartesian"], xt[k], z[k, labels.index(lab)] * 1e3, PALETTE[i % 10], f"{lab} {name}", name)
+            for i, lab in enumerate(phis):
+                r = np.degrees(z[:, labels.index(lab)])
+                kk = _pick(len(t), r)
+                _line(fig["rotations"], t[kk], r[kk], PALETTE[i % 10], f"{lab} {name}", name)
+        sigma = design.redefinition.sigma
+        fig["poles"].add_layout(Span(location=-sigma, dimension="height", line_color="#555555", line_dash="dotted", line_width=2))
+        fig["poles"].add_layout(Span(location=0, dimension="height", line_color="#999999", line_width=1))
+        note = ""
+        if missing:
+            note = (f"<p class='series-missing'>The {' and '.join(missing)} run was stored before runs kept their error series: "
+                    "its error figures are not shown (they are never recomputed here). Run it again, or recompute the session with "
+                    "<code>workbench replay --recompute</code>.</p>")
+
+        def pane(*figs):
+            items = [pn.pane.Bokeh(p, sizing_mode="stretch_width") for p in figs]
+            if note:
+                items.insert(0, pn.pane.HTML(note, sizing_mode="stretch_width"))
+            return pn.Column(*items, sizing_mode="stretch_width")
+
+        tabs = [("Forces (Fig. 5)", pane(fig["forces"])), ("Imposed (Fig. 6)", pane(fig["imposed"])),
+                ("Non-imposed (Fig. 7)", pane(fig["nonimposed"])),
+                ("Poles (Fig. 4)", pn.Column(pn.pane.HTML(
+                    f"<p>x exact poles of Eq. 7, o after the output redefinition; the dotted line is -sigma = {eng(-sigma, '1/s')}; "
+                    "a pole right of 0 (unstable) is ringed and labelled. Every finite pole is drawn (zoom out for the fast ones).</p>",
+                    sizing_mode="stretch_width"), pn.pane.Bokeh(fig["poles"], sizing_mode="stretch_width"), sizing_mode="stretch_width")),
+                ("Tray nodes (Fig. 8)", pane(fig["cartesian"])), ("Rotations (Fig. 9)", pane(fig["rotations"])),
+                ("RMS (Fig. 10)", pane(fig["rms"], fig["rms_phi"]))]
         t0 = arrays.get(docs[0][2] + "t") if docs else None
         for m in [k[: -len("_original_f")] for k in arrays if k.endswith("_original_f")]:
             if t0 is None:
                 break
-            sl = _decimate(len(t0))
-            row = []
+            p = _fig(f"Forces, {m}: original and modified", "t [s]", "f [kN]")
             for which in ("original", "modified"):
                 f = arrays.get(f"{m}_{which}_f")
                 if f is None or len(f) != len(t0):
                     continue
-                p = _fig(f"Forces, {m} ({which})", "t [s]", "f [N]")
+                f = np.asarray(f, float)
                 for i in range(f.shape[1]):
-                    p.line(t0[sl], f[sl][:, i], color=PALETTE[i], legend_label=f"f{i + 1}")
-                row.append(pn.pane.Bokeh(p, sizing_mode="stretch_width"))
-            if row:
-                tabs.append((f"Forces, {m}", pn.Row(*row, sizing_mode="stretch_width")))
-        names = {"forces": "Forces (Fig. 5)", "imposed": "Imposed (Fig. 6)", "nonimposed": "Non-imposed (Fig. 7)", "poles": "Poles (Fig. 4)",
-                 "cartesian": "Tray nodes (Fig. 8)", "rotations": "Rotations (Fig. 9)", "rms": "RMS (Fig. 10)"}
-        return [(names[k], pn.Row(*[pn.pane.Bokeh(p, sizing_mode="stretch_width") for p in v], sizing_mode="stretch_width"))
-                for k, v in figs.items() if v] + tabs
+                    k = _pick(len(t0), f[:, i])
+                    _line(p, np.asarray(t0)[k], f[k, i] / 1e3, PALETTE[i % 10], f"f{i + 1} {which}", which)
+            tabs.append((f"Forces, {m}", pn.pane.Bokeh(p, sizing_mode="stretch_width")))
+        return tabs
 
-    def _harmonics_plot(self):
-        d = self.state.to_design() if self.state.valid else self.base
+    @staticmethod
+    def _poles(p, doc, name, design):
+        """Every finite pole of a design on the map; an unstable one ringed and labelled."""
+        idyn = doc.get("internal_dynamics", {})
+        filled = name == "modified"
+        for key, color, mark in (("exact_poles", "#d62728", "x"), ("stabilized_poles", "#1f77b4", "circle")):
+            pts = np.array(idyn.get(key, []), float).reshape(-1, 2)
+            if not pts.size:
+                continue
+            marker = {"x": "x" if not filled else "cross", "circle": "circle" if not filled else "triangle"}[mark]
+            p.scatter(pts[:, 0], pts[:, 1], marker=marker, size=10, color=color, fill_alpha=0.0 if not filled else 0.5,
+                      line_width=2, legend_label=f"{key.split('_')[0]} poles, {name}", name=f"{key} {name}")
+            bad = pts[pts[:, 0] > 0]
+            if bad.size:
+                p.scatter(bad[:, 0], bad[:, 1], marker="circle", size=22, fill_alpha=0.0, line_color="#000000", line_width=2,
+                          legend_label=f"unstable, {name}", name=f"unstable {key} {name}")
+                src = ColumnDataSource({"x": bad[:, 0], "y": bad[:, 1], "t": [f"unstable {eng(v, '1/s')}" for v in bad[:, 0]]})
+                p.add_layout(LabelSet(x="x", y="y", text="t", source=src, x_offset=12, y_offset=8, text_font_size="10pt"))
+
+    def _harmonics_plot(self, design=None):
+        d = design or (self.state.to_design() if self.state.valid else self.base)
         ref = Reference(d.reference)
         k = np.arange(1, 16)
         amp = 2 * np.abs(ref.shape_coefficients(15)[1:]) * abs(ref.gains([d.outputs[0]])[0]) * 1e3
-        p = _fig("Harmonics of the reference (Fig. 3b)", "f [Hz]", f"amplitude of {d.outputs[0]} [mm]")
+        p = _fig("Harmonics of the reference (Fig. 3b)", "f [Hz]", f"amplitude of {d.outputs[0]} [mm]", legend=False)
         p.vbar(x=k * ref.frequency_hz, top=amp, width=ref.frequency_hz * 0.6, color=PALETTE[0])
         return pn.pane.Bokeh(p, sizing_mode="stretch_width")
 
@@ -398,6 +656,7 @@ class DashboardSession:
             for kind, rec in self.last.items():
                 sess.add_run(kind, {}, *rec)
             self.last = {}
+            self.sessions_root.mkdir(parents=True, exist_ok=True)
             sess.save(self.sessions_root)
             from .recording import record_session
 
@@ -405,43 +664,60 @@ class DashboardSession:
         except SessionError as exc:
             self.status.object = f"Not saved: {exc}"
             return
-        self.open_select.options = self._session_names()
-        self.status.object = f"Saved session {name} (revision {sess.revision}, {len(sess.runs)} run(s))."
+        self.open_select.options = self._session_options()
+        self.open_select.value = (str(self.sessions_root), name)  # the session just saved
+        self.status.object = f"Saved session {name} in {self.sessions_root} (revision {sess.revision}, {len(sess.runs)} run(s))."
 
     def open(self):
-        name = self.open_select.value
+        if not self.open_select.value:
+            self.status.object = "No saved session to open."
+            return
+        root, name = self.open_select.value
         try:
-            sess = load_session(session_path(self.sessions_root, name))
+            sess = load_session(session_path(root, name))
             design = loads_model(sess.model_text, f"session {name}")
         except (SessionError, ValueError) as exc:
             self.status.object = f"Cannot open: {exc}"
             return
         self.state.load(design)
+        self._sync_widgets()
+        self._show_errors()
+        self.shown_text = None
+        text = self.state.model_text()
         for run in sess.runs:
-            self.show(run.kind, (run.status, run.message, run.timings, run.summary, run.arrays))
+            self.show(run.kind, (run.status, run.message, run.timings, run.summary, run.arrays), model_text=text)
+        self.shown_text = text if sess.runs else None
+        self._mark_stale()
         self.session_name.value = name
         self.status.object = f"Opened session {name}: {len(sess.runs)} run(s), revision {sess.revision}."
 
     # ----------------------------------------------------------------- layout
     def layout(self):
-        controls = pn.Column(pn.Row(*self.buttons.values(), self.cancel_btn), pn.Row(self.solve_method, self.study_optimal), self.progress, self.status, self.errors,
+        export = pn.Row(self.export_design, self.export_span, self.export_rate, self.export_btn, sizing_mode="stretch_width")
+        controls = pn.Column(pn.Row(*self.buttons.values(), self.cancel_btn), pn.Row(self.solve_method, self.study_optimal, self.tradeoff_ratios),
+                             self.progress, self.status, self.errors, self.stale,
                              pn.Row(self.session_name, self.save_btn), pn.Row(self.open_select, self.open_btn), sizing_mode="stretch_width")
-        main = pn.Column(controls, pn.Tabs(("Tables", pn.Row(self.table2, self.table1_result, sizing_mode="stretch_width")),
-                                           ("Figures", self.plots), ("3D view", self.scene_pane),
+        tables = pn.Column(pn.Row(self.table2, self.table1_result, sizing_mode="stretch_width"), self.tradeoff_pane, sizing_mode="stretch_width")
+        main = pn.Column(controls, pn.Tabs(("Tables", tables), ("Figures", self.plots), ("3D view", self.scene_pane),
                                            ("Time series (rerun)", pn.Column(self.rerun_btn, self.rerun_pane, sizing_mode="stretch_width")),
+                                           ("Export forces", pn.Column(pn.pane.Markdown(
+                                               "The forces of the run on show as a drive signal: one steady period (the last full "
+                                               "period, seamless when rate x period is whole, e.g. 14 kHz at 35 Hz) or the whole "
+                                               "run, linearly interpolated at the chosen rate. CLI: `workbench export-forces`."),
+                                               export, sizing_mode="stretch_width")),
                                            # only the active tab is in the page: a hidden 3D or rerun view (WebGL) would
                                            # keep rendering and take the CPU the server and the worker need
                                            dynamic=True, sizing_mode="stretch_width"), sizing_mode="stretch_width")
         sidebar = pn.Column(pn.pane.Markdown("### Design"), self.outputs_w, self.params, pn.pane.Markdown("### Table 1: DSM bounds and weights"),
                             self.omega_w, self.table1)
-        return pn.template.FastListTemplate(title="Feeder workbench", sidebar=[sidebar], main=[main], sidebar_width=430)
+        return pn.template.FastListTemplate(title="Feeder workbench", sidebar=[sidebar], main=[main], sidebar_width=460)
 
 
-def create_app(model_path, sessions_root="sessions"):
+def create_app(model_path, sessions_root=USER_SESSIONS, shipped_root=SHIPPED_SESSIONS):
     """A page factory for ``pn.serve``: one DashboardSession per browser session."""
 
     def page():
-        ds = DashboardSession(model_path, sessions_root)
+        ds = DashboardSession(model_path, sessions_root, shipped_root)
         cb = pn.state.add_periodic_callback(ds.poll, period=200)
         pn.state.on_session_destroyed(lambda ctx: (cb.stop(), ds.close()))
         return ds.layout()
@@ -449,8 +725,9 @@ def create_app(model_path, sessions_root="sessions"):
     return page
 
 
-def serve(model_path, sessions_root="sessions", port=5006, address="127.0.0.1", show=False):
-    """Start the Panel server (binds ``address``, 127.0.0.1 by default)."""
+def serve(model_path, sessions_root=USER_SESSIONS, port=5006, address="127.0.0.1", show=False, shipped_root=SHIPPED_SESSIONS):
+    """Start the Panel server (binds ``address``, 127.0.0.1 by default).  Sessions are saved in
+    ``sessions_root``; the shipped ones (``shipped_root``) are listed beside them."""
     import signal
     import sys
 
@@ -459,5 +736,5 @@ def serve(model_path, sessions_root="sessions", port=5006, address="127.0.0.1", 
     pn.extension(notifications=False)
     origins = [f"{address}:{port}", f"localhost:{port}", f"127.0.0.1:{port}"]
     print(f"feeder workbench at http://{address}:{port}", flush=True)
-    pn.serve({"/": create_app(model_path, sessions_root)}, port=port, address=address, websocket_origin=origins, show=show,
+    pn.serve({"/": create_app(model_path, sessions_root, shipped_root)}, port=port, address=address, websocket_origin=origins, show=show,
              title="Feeder workbench", threaded=False)

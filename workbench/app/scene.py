@@ -3,7 +3,10 @@
 The tray is one line-segment node drawn with the Hermite shape functions between the nodes
 (``solver.shapes``), the actuator masses are spheres on their leaf springs along the throw
 direction theta_f, the supports are short posts, and the desired rigid motion is a grey
-ghost.  Several designs (original and modified) stand side by side.  Scene nodes are created
+ghost.  Several designs (original and modified) stand side by side along x, each labelled
+above its own tray.  The deformation scale magnifies the tray's motion; the actuator strokes
+s_i are drawn at true scale on the magnified tray (scaled too, the masses would leave the
+view at large scales).  Scene nodes are created
 once and updated inside ``server.atomic()``; GUI: play/pause, speed, deformation scale and a
 time slider.  The port is the one viser actually got (it moves on when one is taken).
 """
@@ -76,18 +79,22 @@ class TrayScene:
                     h.remove()
             self.entries = []
             t_end = 0.0
+            gap = 1.2
+            x0 = 0.0
             for i, (name, design, t, z) in enumerate(entries):
                 labels = list(design.labels)
-                z0 = -1.2 * i
+                z0 = 0.0
                 ref = Reference(design.reference)
                 L = design.beam.length
                 sc = self.server.scene
                 handles = []
                 rest_x, rest_y, _ = tray_shape(np.zeros(design.beam.nodes), np.zeros(design.beam.nodes), L)
-                tray = sc.add_line_segments(f"/{name}/tray", _segments(rest_x, rest_y, z0), COLORS[i % 3], thickness=0.02)
-                ghost = sc.add_line_segments(f"/{name}/desired", _segments(rest_x, rest_y, z0), GHOST, thickness=0.008)
-                handles += [tray, ghost, sc.add_label(f"/{name}/label", name, position=(0.0, 0.45, z0))]
-                xn = np.linspace(0, L, design.beam.nodes)
+                rest_x = rest_x + x0
+                tray = sc.add_line_segments(f"/{name}/tray", _segments(rest_x, rest_y, z0), COLORS[i % 3], thickness=0.07)
+                ghost = sc.add_line_segments(f"/{name}/desired", _segments(rest_x, rest_y, z0), GHOST, thickness=0.025)
+                handles += [tray, ghost, sc.add_label(f"/{name}/label", name, position=(x0 + L / 2, 0.55, z0), anchor="bottom-center",
+                                                      font_screen_scale=1.6)]
+                xn = x0 + np.linspace(0, L, design.beam.nodes)
                 for s in design.supports:
                     if s.direction == "y":
                         handles.append(sc.add_line_segments(f"/{name}/support_{s.name}",
@@ -103,14 +110,15 @@ class TrayScene:
                 gy = ref.gains(["y1"])[0]
                 gx = ref.gains(["xt"])[0]
                 h, _, _ = ref.shape(t)
-                self.entries.append({"name": name, "design": design, "t": np.asarray(t), "z": np.asarray(z), "iy": iy, "ip": ip,
+                self.entries.append({"name": name, "design": design, "t": np.asarray(t), "z": np.asarray(z), "iy": iy, "ip": ip, "x0": x0,
                                      "ixt": labels.index("xt"), "tray": tray, "ghost": ghost, "acts": acts, "z0": z0, "x": rest_x,
                                      "des_y": gy * h, "des_x": gx * h, "handles": handles, "labels": labels})
                 t_end = max(t_end, float(t[-1]))
+                x0 += L + gap
             if entries:
-                L = entries[0][1].beam.length
-                self.server.initial_camera.position = (L / 2, 0.6, 3.2)
-                self.server.initial_camera.look_at = (L / 2, 0.0, -0.6 * (len(entries) - 1))
+                width = x0 - gap
+                self.server.initial_camera.position = (width / 2, 0.4, 0.75 * width + 1.0)
+                self.server.initial_camera.look_at = (width / 2, 0.0, 0.0)
             self.slider.max = max(t_end, 1e-3)
             self.slider.value = 0.0
             self.status.content = "showing " + ", ".join(e[0] for e in entries)
@@ -121,17 +129,17 @@ class TrayScene:
             k = int(np.clip(np.searchsorted(e["t"], time_s), 0, len(e["t"]) - 1))
             zk = e["z"][k]
             d = e["design"]
-            x, y, _ = tray_shape(zk[e["iy"]], zk[e["ip"]], d.beam.length)
+            x, y, _ = tray_shape(sc * zk[e["iy"]], sc * zk[e["ip"]], d.beam.length)
             xt = zk[e["ixt"]]
-            e["tray"].points = _segments(x + sc * xt, sc * y, e["z0"])
+            e["tray"].points = _segments(e["x0"] + x + sc * xt, y, e["z0"])
             e["ghost"].points = _segments(e["x"] + sc * e["des_x"][k], np.full_like(e["x"], sc * e["des_y"][k]), e["z0"])
-            xn = np.linspace(0, d.beam.length, d.beam.nodes)
+            xn = e["x0"] + np.linspace(0, d.beam.length, d.beam.nodes)
             for a, j, sphere, spring in e["acts"]:
                 th = a.theta_f
                 n = a.node - 1
                 base = np.array([xn[n] + sc * xt, sc * zk[e["iy"][n]], e["z0"]])
                 s = zk[e["labels"].index(f"s{j + 1}")]
-                r = 0.3 + sc * s
+                r = 0.3 + s  # true scale: the stroke is not magnified with the tray
                 pos = base + np.array([r * math.cos(th), r * math.sin(th), 0.0])
                 sphere.position = pos
                 spring.points = np.array([[base, pos]])
