@@ -1,12 +1,16 @@
 """The dashboard in a real browser: Debian chromium driven by Playwright against the real server."""
 
+import json
 import os
+import re
 import shutil
+import signal
 import socket
 import subprocess
 import sys
 import time
 from pathlib import Path
+from urllib.parse import urlsplit
 
 import pytest
 
@@ -28,8 +32,20 @@ def free_port():
         return s.getsockname()[1]
 
 
+def untracked():
+    """The checkout's untracked files (git), or None without git."""
+    if not shutil.which("git") or not (ROOT / ".git").exists():
+        return None
+    return subprocess.run(["git", "status", "--porcelain", "--untracked-files=all"], cwd=ROOT, capture_output=True, text=True).stdout
+
+
 @pytest.fixture(scope="module")
-def server(tmp_path_factory):
+def untracked_before():
+    return untracked()
+
+
+@pytest.fixture(scope="module")
+def server(tmp_path_factory, untracked_before):
     root = tmp_path_factory.mktemp("sessions")
     port = free_port()
     log = open(root.parent / "server.log", "w")  # a file, not a pipe nobody reads (it would fill and block the server)
@@ -78,9 +94,32 @@ def set_input(page, css, value):
     box.press("Enter")
 
 
+def offline_page(browser, viewport=(1500, 1000)):
+    """A page whose requests to anything but this machine are blocked and recorded, with its
+    console errors (the dashboard must work on an offline machine)."""
+    ctx = browser.new_context(viewport={"width": viewport[0], "height": viewport[1]})
+    seen = {"external": [], "errors": []}
+
+    def route(r):
+        host = urlsplit(r.request.url).hostname
+        if r.request.url.startswith(("data:", "blob:")) or host in ("127.0.0.1", "localhost"):
+            r.continue_()
+        else:
+            seen["external"].append(r.request.url)
+            r.abort()
+
+    ctx.route("**/*", route)
+    page = ctx.new_page()
+    page.on("console", lambda m: seen["errors"].append(m.text) if m.type == "error" else None)
+    page.on("pageerror", lambda e: seen["errors"].append(str(e)))
+    return page, seen
+
+
 def test_edit_run_study_save_reload_open(server, browser, tmp_path):
+    """The whole page offline: no request leaves the machine and the console stays clean
+    through a study, the 3D view, the rerun viewer and a save."""
     url, root = server
-    page = browser.new_page(viewport={"width": 1500, "height": 1000})
+    page, seen = offline_page(browser)
     t0 = time.monotonic()
     page.goto(url)
     page.wait_for_selector(".run-study", timeout=60000)
@@ -89,7 +128,7 @@ def test_edit_run_study_save_reload_open(server, browser, tmp_path):
     # an impossible bound shows at its field and blocks the run
     set_input(page, ".t1-kx-upper", -2e5)
     page.wait_for_selector(".field-errors >> text=dsm.variables.kx", timeout=20000)
-    assert page.locator(".run-study button").is_disabled()
+    playwright.expect(page.locator(".run-study button")).to_be_disabled(timeout=10000)
     # a possible one: k_x may grow by 3e5 N/m at most (it ends on that bound)
     set_input(page, ".t1-kx-upper", 3e5)
     playwright.expect(page.locator(".run-study button")).to_be_enabled(timeout=20000)
@@ -107,7 +146,7 @@ def test_edit_run_study_save_reload_open(server, browser, tmp_path):
     page.wait_for_selector(".table2 >> text=max e_yni RMS", timeout=180000)
     run_s = time.monotonic() - t1
     assert other_load_s < 10
-    page.wait_for_selector(".table1-result >> text=4.8e+05", timeout=5000)
+    page.wait_for_selector(".table1-result >> text=480.0 kN/m", timeout=5000)
     # the study ran the least-squares forces from rest beside the causal chain (the default)
     page.wait_for_selector(".table2 >> text=Table 2 with the least-squares forces from rest", timeout=5000)
     page.screenshot(path=str(tmp_path / "study.png"))
@@ -146,10 +185,12 @@ def test_edit_run_study_save_reload_open(server, browser, tmp_path):
     page.locator(".session-select select").select_option("browser-study")
     page.locator(".session-open button").click()
     page.wait_for_selector(".table2 >> text=max e_yni RMS", timeout=90000)
-    page.wait_for_selector(".table1-result >> text=4.8e+05", timeout=5000)
+    page.wait_for_selector(".table1-result >> text=480.0 kN/m", timeout=5000)
     page.wait_for_selector(".table2 >> text=Table 2 with the least-squares forces from rest", timeout=5000)
     print(f"\npage load {load_s:.2f} s, a second tab during the run {other_load_s:.2f} s, run-study click to Table 2 {run_s:.2f} s")
-    page.close()
+    assert seen["external"] == [], seen["external"]
+    assert seen["errors"] == [], seen["errors"]
+    page.context.close()
 
 
 def test_the_floor_bound_is_edited_checked_and_used(server, browser):
@@ -162,7 +203,7 @@ def test_the_floor_bound_is_edited_checked_and_used(server, browser):
     box.fill("0.5")
     box.press("Enter")
     page.wait_for_selector(".field-errors >> text=dsm.max_floor_ratio", timeout=20000)
-    assert page.locator(".run-dsm button").is_disabled()
+    playwright.expect(page.locator(".run-dsm button")).to_be_disabled(timeout=10000)
     box.fill("3")
     box.press("Enter")
     playwright.expect(page.locator(".run-dsm button")).to_be_enabled(timeout=20000)
@@ -170,3 +211,192 @@ def test_the_floor_bound_is_edited_checked_and_used(server, browser):
     page.wait_for_selector(".run-status >> text=floor within 3 x the original's", timeout=120000)
     page.wait_for_selector(".table1-result >> text=kx", timeout=20000)
     page.close()
+
+
+# --------------------------------------------------------------- issue 15: what it shows is what was computed
+def open_page(browser, url):
+    page = browser.new_page(viewport={"width": 1600, "height": 1000})
+    page.goto(url)
+    page.wait_for_selector(".run-study", timeout=60000)
+    page.wait_for_selector(".table2 >> text=Run the study", timeout=20000)
+    return page
+
+
+def value_of(page, css):
+    return page.locator(f"{css} input").first.input_value()
+
+
+def renderer_peak(page, name):
+    """max |y| of the Bokeh renderer called ``name`` on the page (what the figure draws)."""
+    return page.evaluate("""(name) => {
+        for (const doc of Bokeh.documents) for (const m of doc.all_models) {
+            if (m.name === name && m.data_source !== undefined) {
+                return Math.max(...Array.from(m.data_source.data.y, Math.abs)); } }
+        return null; }""", name)
+
+
+def test_a_reopened_session_loads_every_input_and_the_next_dsm_uses_them(server, browser):
+    """Defect 1: bounds, Lambda and Omega come back into the sidebar, and the next DSM runs with them."""
+    url, root = server
+    page = open_page(browser, url)
+    set_input(page, ".t1-kx-upper", 400000)
+    set_input(page, ".t1-ma1-weight", 0.01)
+    box = page.locator(".omega input").first
+    box.fill("1e5, 1e4, 1")
+    box.press("Enter")
+    playwright.expect(page.locator(".run-dsm button")).to_be_enabled(timeout=20000)
+    page.locator(".run-dsm button").click()
+    page.wait_for_selector(".run-status >> text=dsm done", timeout=120000)
+    set_input(page, ".session-name", "inputs")
+    page.locator(".session-save button").click()
+    page.wait_for_selector(".run-status >> text=Saved session inputs", timeout=60000)
+    # the list selects the session just saved (defect 5)
+    assert page.locator(".session-select select").first.evaluate("s => s.options[s.selectedIndex].text") == "inputs"
+    page.close()
+    from workbench.modelfile import loads_model
+
+    saved = loads_model(json.loads((root / "inputs" / "manifest.json").read_text())["model"]["text"], "saved")
+    var = {v.name: v for v in saved.dsm.variables}
+    assert var["kx"].upper == 4e5 and var["ma1"].weight == 0.01 and saved.dsm.omega == (1e5, 1e4, 1.0)
+    # a new browser session: defaults first, then the saved session
+    page = open_page(browser, url)
+    assert float(value_of(page, ".t1-kx-upper")) != 400000
+    page.locator(".session-select select").select_option("inputs")
+    page.locator(".session-open button").click()
+    page.wait_for_selector(".run-status >> text=Opened session inputs", timeout=60000)
+    playwright.expect(page.locator(".t1-kx-upper input").first).to_have_value(re.compile(r"^400000(\.0*)?$"), timeout=10000)
+    assert float(value_of(page, ".t1-ma1-weight")) == 0.01
+    assert [float(x) for x in page.locator(".omega input").first.input_value().split(",")] == [1e5, 1e4, 1.0]
+    # the next DSM: k_x bounds are the original 1.8e5 N/m plus the changes shown
+    page.locator(".run-dsm button").click()
+    page.wait_for_selector(".run-status >> text=dsm done", timeout=120000)
+    row = page.locator(".table1-result tr", has_text="kx").first.inner_text()
+    assert "580.0 kN/m" in row, row
+    page.close()
+
+
+@pytest.fixture(scope="module")
+def study_session(server):
+    """A study session in the server's folder, saved by the entry point the worker uses."""
+    from workbench.modelfile import load_model
+    from workbench.runs import execute
+    from workbench.sessions import Session
+
+    url, root = server
+    design = load_model(ROOT / "models" / "paper-feeder.toml")
+    s = Session(name="series", model_text=(ROOT / "models" / "paper-feeder.toml").read_text())
+    s.add_run("study", {}, *execute(design, "study"))
+    s.save(root)
+    return "series", s.runs[-1].summary
+
+
+def test_figures_draw_the_stored_errors_of_table2(server, browser, study_session):
+    """Defect 2: the Figures' error histories are the run's stored ones, the same as Table 2's maxima."""
+    url, root = server
+    name, summary = study_session
+    page = open_page(browser, url)
+    page.locator(".session-select select").select_option(name)
+    page.locator(".session-open button").click()
+    page.wait_for_selector(".table2 >> text=max e_yni RMS", timeout=60000)
+    page.get_by_text("Figures", exact=True).click()
+    page.wait_for_selector("text=RMS (Fig. 10)", timeout=20000)
+    page.wait_for_function("() => Bokeh.documents.length > 0", timeout=20000)
+    for which in ("original", "modified"):
+        s = summary[which]["summary"]
+        e = summary[which]["errors"]
+        for name, value in ((f"e_eta {which}", 1e3 * s["max_e_eta"]), (f"e_yt {which}", 1e3 * s["max_e_yt"]),
+                            (f"e_yni {which}", 1e3 * s["max_e_yni"]), (f"e_phi {which}", s["max_e_phi"]),
+                            (f"e_xt {which}", 1e3 * e["xt"]["max"]), (f"e_y3 {which}", 1e3 * e["y3"]["max"])):
+            drawn = renderer_peak(page, name)
+            assert drawn is not None, name
+            assert abs(drawn - value) <= 1e-6 * value, (name, drawn, value)
+    page.close()
+
+
+def test_tradeoff_keeps_table2_and_draws_its_curve(server, browser):
+    """Defect 4: the trade-off goes beside the study's Table 2, with a curve."""
+    url, root = server
+    page = open_page(browser, url)
+    page.locator(".session-select select").select_option("paper-study (shipped)")  # the shipped session is listed
+    page.locator(".session-open button").click()
+    page.wait_for_selector(".table2 >> text=max e_yni RMS", timeout=60000)
+    set_input(page, ".tradeoff-ratios", "none, 2")
+    page.locator(".run-tradeoff button").click()
+    page.wait_for_selector(".run-status >> text=tradeoff done", timeout=150000)
+    page.wait_for_selector(".tradeoff >> text=x2", timeout=10000)
+    assert page.locator(".table2 >> text=max e_yni RMS").count() >= 1
+    page.wait_for_function("""() => { for (const doc of Bokeh.documents) for (const m of doc.all_models)
+        if (m.name === 'tradeoff last period') return m.data_source.data.x.length === 2; return false; }""", timeout=20000)
+    page.close()
+
+
+def test_buttons_follow_the_job_a_killed_worker_is_reported_and_edits_mark_results_stale(server, browser):
+    """Defects 3 and 5: run buttons off during a job, Cancel on only then; a killed worker is
+    reported as killed; an edit after a run marks its results stale."""
+    url, root = server
+    page = open_page(browser, url)
+    cancel = page.locator(".run-cancel button")
+    playwright.expect(cancel).to_be_disabled(timeout=10000)
+    page.locator(".run-tradeoff button").click()
+    for k in ("solve", "dsm", "study", "tradeoff"):
+        playwright.expect(page.locator(f".run-{k} button")).to_be_disabled(timeout=10000)
+    playwright.expect(cancel).to_be_enabled(timeout=10000)
+    status = page.locator(".run-status >> text=/pid [0-9]+/").first
+    pid = int(re.search(r"pid (\d+)", status.text_content()).group(1))
+    os.kill(pid, signal.SIGKILL)
+    page.wait_for_selector(".run-status >> text=was killed (SIGKILL)", timeout=30000)
+    playwright.expect(cancel).to_be_disabled(timeout=10000)
+    for k in ("solve", "dsm", "study", "tradeoff"):
+        playwright.expect(page.locator(f".run-{k} button")).to_be_enabled(timeout=10000)
+    # a new worker serves the next run; an edit after it marks the results stale
+    page.locator(".run-dsm button").click()
+    page.wait_for_selector(".run-status >> text=dsm done", timeout=120000)
+    stale = page.locator(".stale >> text=Stale")
+    assert stale.count() == 0 or not stale.first.is_visible()
+    set_input(page, ".f-EI", 2.0e5)
+    playwright.expect(stale.first).to_be_visible(timeout=10000)
+    set_input(page, ".f-EI", 1.93e5)  # back to what was run: no longer stale
+    playwright.expect(stale.first).to_be_hidden(timeout=10000)
+    page.close()
+
+
+def test_every_bad_field_is_listed_and_outlined_and_bad_outputs_refused(server, browser):
+    """Defect 6: all scalar errors at once, each field outlined; outputs with a singular Gamma_A
+    are refused in the form."""
+    url, root = server
+    page = open_page(browser, url)
+    set_input(page, ".f-ts", 1)
+    set_input(page, ".f-EI", -5)
+    page.wait_for_selector(".field-errors >> text=beam.EI", timeout=20000)
+    page.wait_for_selector(".field-errors >> text=simulation.ts", timeout=20000)
+    for css in (".f-EI", ".f-ts"):
+        assert "solid" in page.locator(css).first.evaluate("e => getComputedStyle(e).outline"), css
+    assert "solid" not in page.locator(".f-length").first.evaluate("e => getComputedStyle(e).outline")
+    playwright.expect(page.locator(".run-solve button")).to_be_disabled(timeout=10000)
+    set_input(page, ".f-ts", 1e-5)
+    set_input(page, ".f-EI", 1.93e5)
+    playwright.expect(page.locator(".run-solve button")).to_be_enabled(timeout=20000)
+    page.locator(".outputs .choices__button").nth(2).click()  # drop xt ...
+    box = page.locator(".outputs input.choices__input").first
+    box.click()
+    box.fill("y1")  # ... and impose y1 instead
+    box.press("Enter")
+    page.wait_for_selector(".field-errors >> text=Gamma_A is singular", timeout=20000)
+    playwright.expect(page.locator(".run-solve button")).to_be_disabled(timeout=10000)
+    assert "solid" in page.locator(".outputs").first.evaluate("e => getComputedStyle(e).outline")
+    page.close()
+
+
+def test_the_dashboard_saves_where_git_does_not_look():
+    """Sessions saved from the page go to user-sessions/ (ignored by git), not into sessions/."""
+    from workbench.app.dashboard import SHIPPED_SESSIONS, USER_SESSIONS
+
+    assert SHIPPED_SESSIONS == ROOT / "sessions" and (SHIPPED_SESSIONS / "paper-study" / "manifest.json").is_file()
+    if shutil.which("git") and (ROOT / ".git").exists():
+        r = subprocess.run(["git", "check-ignore", "-q", f"{USER_SESSIONS}/any/manifest.json"], cwd=ROOT)
+        assert r.returncode == 0
+
+
+def test_the_server_left_no_untracked_files(server, untracked_before):
+    """Runs, saves, recordings and viewers of the tests above wrote nothing into the checkout."""
+    assert untracked() == untracked_before

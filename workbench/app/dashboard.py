@@ -42,6 +42,8 @@ SCALARS = ["elements", "length", "EI", "rhoA", "alpha", "beta", "frequency_hz", 
            "max_floor_ratio", "force_bound"]
 PALETTE = ["#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e", "#8c564b", "#e377c2", "#7f7f7f", "#bcbd22", "#17becf"]
 DASH = {"original": "solid", "design": "solid", "modified": "dashed"}
+TABLE_CSS = ("table {border-collapse: collapse; font-variant-numeric: tabular-nums;} th, td {white-space: nowrap; padding: 2px 9px;} "
+             "td:not(:first-child) {text-align: right;} tr:nth-child(even) td {background: #f4f6f8;} th {text-align: center;}")
 KIND_UNIT = {"actuator_mass": "kg", "nodal_mass": "kg", "actuator_stiffness": "N/m", "support_stiffness": "N/m", "EI": "N m^2",
              "rhoA": "kg/m"}
 SHIPPED_SESSIONS = Path(__file__).resolve().parents[2] / "sessions"  # sessions shipped with the project (read-only here)
@@ -91,6 +93,21 @@ def _ratios(text: str):
     return out
 
 
+def _offline_design():
+    """Panel's Fast design without its web font (Google Fonts): nothing on the page may come
+    from the internet (the machine may be offline); the system's sans-serif is used instead."""
+    from panel.theme.fast import Fast
+
+    global _OFFLINE
+    if _OFFLINE is None:
+        _OFFLINE = type("Fast", (Fast,), {"_resources": {k: v for k, v in Fast._resources.items() if k != "font"},
+                                          "__module__": Fast.__module__})  # same name: its bundled files resolve
+    return _OFFLINE
+
+
+_OFFLINE = None
+
+
 class DashboardSession:
     """Everything one browser session owns."""
 
@@ -109,6 +126,7 @@ class DashboardSession:
         self.shown_text = None  # the model text the results on show were computed with
         self._submitted = None  # the model text of the running job
         self._tmp = None
+        self._proxy = None
         self._build()
 
     # --------------------------------------------------------------- widgets
@@ -145,8 +163,8 @@ class DashboardSession:
         self.open_btn = pn.widgets.Button(label="Open session", css_classes=["session-open"])
         self.open_btn.on_click(lambda e: self.open())
         self.table2 = pn.pane.HTML("<p>Run the study to compare the original and the modified design.</p>", css_classes=["table2"],
-                                   sizing_mode="stretch_width")
-        self.table1_result = pn.pane.HTML("", css_classes=["table1-result"], sizing_mode="stretch_width")
+                                   sizing_mode="stretch_width", stylesheets=[TABLE_CSS])
+        self.table1_result = pn.pane.HTML("", css_classes=["table1-result"], sizing_mode="stretch_width", stylesheets=[TABLE_CSS])
         self.tradeoff_pane = pn.Column(css_classes=["tradeoff"], sizing_mode="stretch_width")
         self.plots = pn.Tabs(("Harmonics (Fig. 3b)", self._harmonics_plot()), dynamic=False, sizing_mode="stretch_width",
                              tabs_location="left", css_classes=["figure-tabs"])
@@ -351,7 +369,8 @@ class DashboardSession:
             docs = []
         elif kind == "tradeoff" and summary.get("tradeoff"):
             # beside the study's Table 2, never in its place
-            self.tradeoff_pane.objects = [pn.pane.HTML(self._tradeoff_html(summary["tradeoff"]), sizing_mode="stretch_width"),
+            self.tradeoff_pane.objects = [pn.pane.HTML(self._tradeoff_html(summary["tradeoff"]), sizing_mode="stretch_width",
+                                                       stylesheets=[TABLE_CSS]),
                                           self._tradeoff_plot(summary["tradeoff"])]
             docs = []
         else:
@@ -409,6 +428,12 @@ class DashboardSession:
         except (RuntimeError, TimeoutError, OSError) as exc:
             self.status.object = f"rerun viewer: {exc}"
             return
+        from .offline_proxy import OfflineProxy
+
+        if self._proxy is not None:
+            self._proxy.stop()
+        self._proxy = OfflineProxy(self.viewer.web_port)  # the viewer's page links a web font: keep it offline
+        url = self._proxy.rewrite(url) + "&hide_welcome_screen"
         self.rerun_pane.object = (f'<p><a href="{url}" target="_blank">open in a new tab</a></p>'
                                   f'<iframe src="{url}" style="width:100%;height:720px;border:0" title="rerun"></iframe>')
         self.status.object = f"rerun viewer at {url}"
@@ -432,6 +457,8 @@ class DashboardSession:
             self.scene.stop()
         if self.viewer is not None:
             self.viewer.stop()
+        if self._proxy is not None:
+            self._proxy.stop()
         if self._tmp is not None:
             self._tmp.cleanup()
 
@@ -498,7 +525,7 @@ class DashboardSession:
             for key, color, name in (("last_max_e_yt", PALETTE[0], "last period"), ("max_e_yt", PALETTE[1], "whole run")):
                 y = [r["variation_pct"][key] for r in ok]
                 src = ColumnDataSource({"x": [x[i] for i in o], "y": [y[i] for i in o], "label": [lab[i] for i in o]})
-                p.line("x", "y", source=src, color=color, line_width=2, legend_label=name)
+                p.line("x", "y", source=src, color=color, line_width=2, legend_label=name, name=f"tradeoff {name}")
                 p.scatter("x", "y", source=src, color=color, size=8, legend_label=name)
                 p.add_layout(LabelSet(x="x", y="y", text="label", source=src, x_offset=6, y_offset=4, text_font_size="9pt"))
         return pn.pane.Bokeh(p, sizing_mode="stretch_width", css_classes=["tradeoff-plot"])
@@ -530,13 +557,15 @@ class DashboardSession:
             "forces": _fig(f"Forces, {title} (Fig. 5)", "t [s]", "f [kN]"),
             "imposed": _fig(f"Imposed errors, {title} (Fig. 6)", "t [s]", "e [mm]" + (" | [deg]" if any("phi" in o for o in outputs) else "")),
             "nonimposed": _fig(f"Non-imposed errors, {title} (Fig. 7)", "t [s]", "e [mm]"),
-            "poles": _fig(f"Poles of the internal dynamics, {title} (Fig. 4)", "Re [1/s]", "Im [rad/s]"),
+            "poles": _fig(f"Poles of the internal dynamics near the imaginary axis, {title} (Fig. 4)", "Re [1/s]", "Im [rad/s]"),
+            "poles_all": _fig(f"All finite poles, {title}", "Re [1/s]", "Im [rad/s]", height=320),
             "cartesian": _fig(f"Cartesian displacements of the tray nodes, {title} (Fig. 8)", "x [mm]", "y [mm]"),
             "rotations": _fig(f"Nodal rotations, {title} (Fig. 9)", "t [s]", "phi [deg]"),
             "rms": _fig(f"RMS error histories, {title} (Fig. 10)", "t [s]", "RMS [mm]"),
             "rms_phi": _fig(f"RMS of the nodal rotations e_phi(t), {title} (Fig. 10)", "t [s]", "e_phi [deg]", height=300),
         }
         missing = []
+        pole_re, pole_im, beyond = [], [], 0
         for name, doc, pre in docs:
             t = arrays.get(pre + "t")
             if t is None:
@@ -565,6 +594,15 @@ class DashboardSession:
             else:
                 missing.append(name)
             self._poles(fig["poles"], doc, name, design)
+            self._poles(fig["poles_all"], doc, name, design)
+            idyn = doc.get("internal_dynamics", {})
+            for key in ("exact_poles", "stabilized_poles"):
+                pts = np.array(idyn.get(key, []), float).reshape(-1, 2)
+                if pts.size:
+                    slow = np.abs(pts[:, 0]) < 2000
+                    pole_re.extend(pts[slow, 0])
+                    pole_im.extend(pts[slow, 1])
+                    beyond += int((~slow).sum())
             xt = z[:, labels.index("xt")] * 1e3
             k = _pick(len(t))
             for i, lab in enumerate(ys):
@@ -574,8 +612,17 @@ class DashboardSession:
                 kk = _pick(len(t), r)
                 _line(fig["rotations"], t[kk], r[kk], PALETTE[i % 10], f"{lab} {name}", name)
         sigma = design.redefinition.sigma
-        fig["poles"].add_layout(Span(location=-sigma, dimension="height", line_color="#555555", line_dash="dotted", line_width=2))
-        fig["poles"].add_layout(Span(location=0, dimension="height", line_color="#999999", line_width=1))
+        for key in ("poles", "poles_all"):
+            fig[key].add_layout(Span(location=-sigma, dimension="height", line_color="#555555", line_dash="dotted", line_width=2))
+            fig[key].add_layout(Span(location=0, dimension="height", line_color="#999999", line_width=1))
+        if pole_re:  # the upper map shows the slow poles; the lower one every pole
+            from bokeh.models import Range1d
+
+            lo, hi = min(min(pole_re), -2 * sigma), max(max(pole_re), 0.0)
+            pad = 0.08 * (hi - lo)
+            fig["poles"].x_range = Range1d(lo - pad, hi + 3 * pad)
+            ymax = max(np.abs(pole_im).max(), 1.0) * 1.1
+            fig["poles"].y_range = Range1d(-ymax, ymax)
         note = ""
         if missing:
             note = (f"<p class='series-missing'>The {' and '.join(missing)} run was stored before runs kept their error series: "
@@ -592,8 +639,11 @@ class DashboardSession:
                 ("Non-imposed (Fig. 7)", pane(fig["nonimposed"])),
                 ("Poles (Fig. 4)", pn.Column(pn.pane.HTML(
                     f"<p>x exact poles of Eq. 7, o after the output redefinition; the dotted line is -sigma = {eng(-sigma, '1/s')}; "
-                    "a pole right of 0 (unstable) is ringed and labelled. Every finite pole is drawn (zoom out for the fast ones).</p>",
-                    sizing_mode="stretch_width"), pn.pane.Bokeh(fig["poles"], sizing_mode="stretch_width"), sizing_mode="stretch_width")),
+                    "a pole right of 0 (unstable) is ringed and labelled.</p>",
+                    sizing_mode="stretch_width"), pn.pane.Bokeh(fig["poles"], sizing_mode="stretch_width"),
+                    pn.pane.HTML(f"<p class='poles-beyond'>{beyond} pole(s) with |Re| &ge; 2000 1/s lie outside the map above; "
+                                 "all of them are in the map below.</p>" if beyond else "", sizing_mode="stretch_width"),
+                    pn.pane.Bokeh(fig["poles_all"], sizing_mode="stretch_width"), sizing_mode="stretch_width")),
                 ("Tray nodes (Fig. 8)", pane(fig["cartesian"])), ("Rotations (Fig. 9)", pane(fig["rotations"])),
                 ("RMS (Fig. 10)", pane(fig["rms"], fig["rms_phi"]))]
         t0 = arrays.get(docs[0][2] + "t") if docs else None
@@ -710,7 +760,9 @@ class DashboardSession:
                                            dynamic=True, sizing_mode="stretch_width"), sizing_mode="stretch_width")
         sidebar = pn.Column(pn.pane.Markdown("### Design"), self.outputs_w, self.params, pn.pane.Markdown("### Table 1: DSM bounds and weights"),
                             self.omega_w, self.table1)
-        return pn.template.FastListTemplate(title="Feeder workbench", sidebar=[sidebar], main=[main], sidebar_width=460)
+        # no web font: the page must work offline (the template would fetch Open Sans from Google)
+        return pn.template.FastListTemplate(title="Feeder workbench", sidebar=[sidebar], main=[main], sidebar_width=460, font_url="",
+                                            font="system-ui, \"DejaVu Sans\", sans-serif", design=_offline_design())
 
 
 def create_app(model_path, sessions_root=USER_SESSIONS, shipped_root=SHIPPED_SESSIONS):
