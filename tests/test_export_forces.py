@@ -1,0 +1,81 @@
+"""`workbench export-forces` and the one run series schema shared by `solve --series` and sessions."""
+
+from pathlib import Path
+
+import numpy as np
+
+from workbench.cli import main
+from workbench.runs import SERIES_KEYS
+from workbench.sessions import load_session
+
+ROOT = Path(__file__).resolve().parents[1]
+MODEL = str(ROOT / "models" / "paper-feeder.toml")
+
+
+def test_series_schema_and_force_export(tmp_path, capsys):
+    series = tmp_path / "run.npz"
+    assert main(["solve", MODEL, "--series", str(series), "--session", "s", "--sessions-root", str(tmp_path / "sess")]) == 0
+    run = load_session(tmp_path / "sess" / "s").runs[-1]
+    with np.load(series, allow_pickle=False) as z:
+        for k in SERIES_KEYS:  # one schema: the same keys and values (the session stores float32)
+            assert k in z.files and k in run.arrays, k
+            if k == "error_labels":
+                assert list(z[k]) == list(run.arrays[k])
+            else:
+                np.testing.assert_allclose(run.arrays[k], z[k], rtol=1e-6, atol=1e-7 * np.abs(z[k]).max())
+        # the stored histories are Table 2's: their maxima are the run's summary
+        assert np.isclose(z["e_yt"].max(), run.summary["summary"]["max_e_yt"], rtol=1e-12)
+        t, f = z["t"], z["f"]
+    out = tmp_path / "period.csv"
+    assert main(["export-forces", str(tmp_path / "sess" / "s"), "--out", str(out), "--rate", "7000"]) == 0
+    data = np.loadtxt(out, delimiter=",", skiprows=1)
+    assert out.read_text().splitlines()[0] == "t [s],f1 [N],f2 [N],f3 [N]"
+    assert data.shape == (200, 4)  # 7 kHz x 1/35 s
+    np.testing.assert_allclose(np.diff(data[:, 0]), 1 / 7000, rtol=1e-6)
+    # each sample is the run's force at that instant of its last period (linear between steps)
+    tk = t[-1] - 1 / 35 + data[:, 0]
+    for i in range(3):
+        np.testing.assert_allclose(data[:, i + 1], np.interp(tk, t, f[:, i]), rtol=0, atol=1e-6 * np.abs(f).max())  # float32 in the session
+    whole = tmp_path / "run.csv"
+    assert main(["export-forces", str(tmp_path / "sess" / "s"), "--out", str(whole), "--rate", "1000", "--span", "run"]) == 0
+    data = np.loadtxt(whole, delimiter=",", skiprows=1)
+    assert data.shape == (301, 4)
+    np.testing.assert_allclose(data[:, 1:], f[::100], rtol=0, atol=1e-6 * np.abs(f).max())  # 1 ms = 100 steps: the grid's own samples
+    capsys.readouterr()
+    assert main(["export-forces", str(tmp_path / "sess" / "s"), "--out", str(whole), "--rate", "-3"]) == 2
+    assert "rate" in capsys.readouterr().err
+
+
+def test_offline_proxy_strips_external_links_and_passes_the_rest(tmp_path):
+    import threading
+    import urllib.request
+    from http.server import SimpleHTTPRequestHandler, ThreadingHTTPServer
+
+    from workbench.app.offline_proxy import OfflineProxy
+
+    (tmp_path / "index.html").write_text('<html><head><link rel="preconnect" href="https://fonts.googleapis.com" />\n'
+                                         '<link\n href="https://fonts.googleapis.com/css2?family=Inter" rel="stylesheet" />'
+                                         '<link rel="icon" href="favicon.ico" /></head><body>ok</body></html>')
+    blob = bytes(range(256)) * 100
+    (tmp_path / "a.wasm").write_bytes(blob)
+
+    class Quiet(SimpleHTTPRequestHandler):
+        def __init__(self, *a, **k):
+            super().__init__(*a, directory=str(tmp_path), **k)
+
+        def log_message(self, *a):
+            pass
+
+    up = ThreadingHTTPServer(("127.0.0.1", 0), Quiet)
+    threading.Thread(target=up.serve_forever, daemon=True).start()
+    proxy = OfflineProxy(up.server_address[1])
+    try:
+        base = f"http://127.0.0.1:{proxy.port}"
+        html = urllib.request.urlopen(base + "/index.html", timeout=10).read().decode()
+        assert "googleapis" not in html and 'href="favicon.ico"' in html and "<body>ok</body>" in html
+        assert html.index("<script>") < html.index("favicon")  # the guard comes first
+        assert urllib.request.urlopen(base + "/a.wasm", timeout=10).read() == blob
+        assert proxy.rewrite(f"http://127.0.0.1:{up.server_address[1]}/?url=x") == base + "/?url=x"
+    finally:
+        proxy.stop()
+        up.shutdown()
