@@ -105,3 +105,35 @@ def test_forces_resampled_for_a_drive(paper_solve):
     assert lines[0] == "t [s],f1 [N],f2 [N],f3 [N]" and len(lines) == 401
     with pytest.raises(ValueError, match="rate"):
         resample_forces(t, f, -1.0, "period", period)
+
+
+def test_opening_a_session_shows_every_saved_input(tmp_path):
+    """Headless twin of the browser test: the widgets that are not pn.Param's follow the load."""
+    from workbench.app.dashboard import DashboardSession
+
+    a = DashboardSession(ROOT / "models" / "paper-feeder.toml", tmp_path, shipped_root=ROOT / "sessions")
+    try:
+        names = [r["name"] for r in a.state.dsm_table]
+        lo, hi, w = a.table1_inputs[names.index("kx")]
+        hi.value = 400000.0
+        a.table1_inputs[names.index("ma1")][2].value = 0.01
+        a.omega_w.value = "1e5, 1e4, 1"
+        assert a.state.valid
+        a.session_name.value = "inputs"
+        a.save()
+        assert a.open_select.value == (str(tmp_path), "inputs")  # the session just saved is selected
+        assert "paper-study (shipped)" in a.open_select.options
+    finally:
+        a.close()
+    b = DashboardSession(ROOT / "models" / "paper-feeder.toml", tmp_path, shipped_root=ROOT / "sessions")
+    try:
+        assert b.table1_inputs[names.index("kx")][1].value != 400000.0
+        b.open_select.value = (str(tmp_path), "inputs")
+        b.open()
+        assert b.table1_inputs[names.index("kx")][1].value == 400000.0
+        assert b.table1_inputs[names.index("ma1")][2].value == 0.01
+        assert [float(x) for x in b.omega_w.value.split(",")] == [1e5, 1e4, 1.0]
+        kx = {r["name"]: r for r in b.state.dsm_table}["kx"]
+        assert kx["upper"] == 400000.0 and b.state.omega == [1e5, 1e4, 1.0]
+    finally:
+        b.close()
