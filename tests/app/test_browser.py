@@ -365,8 +365,10 @@ def test_every_bad_field_is_listed_and_outlined_and_bad_outputs_refused(server, 
     are refused in the form."""
     url, root = server
     page = open_page(browser, url)
-    set_input(page, ".f-ts", 1)
-    set_input(page, ".f-EI", -5)
+    for label, value in ((r"\bTs\b", 1), (r"\bEI\b", -5)):  # by their labels (they carry units now)
+        box = page.get_by_label(re.compile(label)).first
+        box.fill(str(value))
+        box.press("Enter")
     page.wait_for_selector(".field-errors >> text=beam.EI", timeout=20000)
     page.wait_for_selector(".field-errors >> text=simulation.ts", timeout=20000)
     for css in (".f-EI", ".f-ts"):
