@@ -4,9 +4,9 @@
 
 Starts the dashboard on a free loopback port (sessions in a temporary folder), drives Debian's
 chromium with Playwright through a solve and a study, and writes one screenshot per tab.  With
-the rerun tab open it then samples the CPU time of the rerun viewer's processes (the
-``rerun --serve-web`` process group) and of the browser for ``--cpu-seconds``: with the page
-on the rerun tab, then with the page on another tab (the iframe is then not in the page).
+the rerun tab open it then samples the CPU time of the dashboard server (its children
+included: workers, and any rerun process) and of the browser for ``--cpu-seconds``: with the
+page on the rerun tab, then with the page on another tab (the iframe is then not in the page).
 Prints the figures; they depend on the machine's load.
 """
 
@@ -107,13 +107,15 @@ def main():
             time.sleep(12)
             page.screenshot(path=str(out / "dashboard-rerun.png"))
             server_ps = psutil.Process(server.pid)
-            viewers = [c for c in server_ps.children(recursive=True) if "rerun" in " ".join(c.cmdline())]
+            rerun_ps = [c for c in server_ps.children(recursive=True) if "rerun" in " ".join(c.cmdline())]
             browser_ps = [q for q in psutil.process_iter(["name"]) if (q.info["name"] or "").startswith("chrom")]
-            shown_v, shown_b = cpu_share(viewers, args.cpu_seconds), cpu_share(browser_ps, args.cpu_seconds)
+            shown_v, shown_b = cpu_share([server_ps], args.cpu_seconds), cpu_share(browser_ps, args.cpu_seconds)
             page.get_by_text("Tables", exact=True).click()
             time.sleep(2)
-            hidden_v, hidden_b = cpu_share(viewers, args.cpu_seconds), cpu_share(browser_ps, args.cpu_seconds)
-            print(f"rerun viewer process group: {100 * shown_v:.1f} % of a core with its tab shown, {100 * hidden_v:.1f} % with another tab")
+            hidden_v, hidden_b = cpu_share([server_ps], args.cpu_seconds), cpu_share(browser_ps, args.cpu_seconds)
+            print(f"rerun processes running beside the server: {len(rerun_ps)}")
+            print(f"dashboard server (with its workers, serving the viewer): {100 * shown_v:.1f} % of a core with the rerun tab shown, "
+                  f"{100 * hidden_v:.1f} % with another tab")
             print(f"chromium (all its processes): {100 * shown_b:.1f} % of a core with the rerun tab shown, {100 * hidden_b:.1f} % with another tab")
             print(f"load average during the measurement: {psutil.getloadavg()}")
             b.close()

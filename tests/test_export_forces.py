@@ -46,36 +46,30 @@ def test_series_schema_and_force_export(tmp_path, capsys):
     assert "rate" in capsys.readouterr().err
 
 
-def test_offline_proxy_strips_external_links_and_passes_the_rest(tmp_path):
-    import threading
+def test_the_rerun_page_is_served_offline_without_a_rerun_process(tmp_path):
     import urllib.request
-    from http.server import SimpleHTTPRequestHandler, ThreadingHTTPServer
 
-    from workbench.app.offline_proxy import OfflineProxy
+    import psutil
 
-    (tmp_path / "index.html").write_text('<html><head><link rel="preconnect" href="https://fonts.googleapis.com" />\n'
-                                         '<link\n href="https://fonts.googleapis.com/css2?family=Inter" rel="stylesheet" />'
-                                         '<link rel="icon" href="favicon.ico" /></head><body>ok</body></html>')
-    blob = bytes(range(256)) * 100
-    (tmp_path / "a.wasm").write_bytes(blob)
+    from workbench.app.recording import write_recording
+    from workbench.app.rerun_page import RecordingPage, strip_external_links
 
-    class Quiet(SimpleHTTPRequestHandler):
-        def __init__(self, *a, **k):
-            super().__init__(*a, directory=str(tmp_path), **k)
-
-        def log_message(self, *a):
-            pass
-
-    up = ThreadingHTTPServer(("127.0.0.1", 0), Quiet)
-    threading.Thread(target=up.serve_forever, daemon=True).start()
-    proxy = OfflineProxy(up.server_address[1])
+    html = strip_external_links('<html><head><link rel="preconnect" href="https://fonts.googleapis.com" />\n'
+                                '<link\n href="https://fonts.googleapis.com/css2?family=Inter" rel="stylesheet" />'
+                                '<link rel="icon" href="favicon.ico" /></head><body>ok</body></html>')
+    assert "googleapis" not in html and 'href="favicon.ico"' in html and "<body>ok</body>" in html
+    assert html.index("<script>") < html.index("favicon")  # the guard comes first
+    rrd = write_recording(tmp_path / "r.rrd", {"a/f1": (np.arange(10) * 1e-3, np.arange(10.0))})
+    page = RecordingPage()
     try:
-        base = f"http://127.0.0.1:{proxy.port}"
-        html = urllib.request.urlopen(base + "/index.html", timeout=10).read().decode()
-        assert "googleapis" not in html and 'href="favicon.ico"' in html and "<body>ok</body>" in html
-        assert html.index("<script>") < html.index("favicon")  # the guard comes first
-        assert urllib.request.urlopen(base + "/a.wasm", timeout=10).read() == blob
-        assert proxy.rewrite(f"http://127.0.0.1:{up.server_address[1]}/?url=x") == base + "/?url=x"
+        url = page.show(rrd)
+        assert url.startswith(f"http://127.0.0.1:{page.port}/?url=")
+        base = f"http://127.0.0.1:{page.port}"
+        index = urllib.request.urlopen(base + "/", timeout=10).read().decode()
+        assert "fonts.googleapis" not in index and "re_viewer.js" in index
+        assert urllib.request.urlopen(base + "/recording.rrd", timeout=10).read() == rrd.read_bytes()
+        assert len(urllib.request.urlopen(base + "/re_viewer_bg.wasm", timeout=30).read()) > 1e6
+        # no rerun process keeps running beside it (rerun --serve-web spins a core while idle)
+        assert not [c for c in psutil.Process().children(recursive=True) if "rerun" in " ".join(c.cmdline())]
     finally:
-        proxy.stop()
-        up.shutdown()
+        page.stop()

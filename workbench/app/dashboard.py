@@ -126,7 +126,6 @@ class DashboardSession:
         self.shown_text = None  # the model text the results on show were computed with
         self._submitted = None  # the model text of the running job
         self._tmp = None
-        self._proxy = None
         self._build()
 
     # --------------------------------------------------------------- widgets
@@ -412,7 +411,7 @@ class DashboardSession:
         from types import SimpleNamespace
 
         from .recording import run_series, write_recording
-        from .rerun_viewer import RerunViewer
+        from .rerun_page import RecordingPage
 
         if self.latest is None:
             return
@@ -421,19 +420,13 @@ class DashboardSession:
             self._tmp = tempfile.TemporaryDirectory(prefix="feeder-rerun-")
         series = run_series(SimpleNamespace(kind=kind, arrays=arrays), design)
         path = write_recording(Path(self._tmp.name) / f"{kind}.rrd", series)
-        if self.viewer is None:
-            self.viewer = RerunViewer()
-        try:
-            url = self.viewer.start(path)
+        try:  # the viewer's files and the recording from this process: no idle rerun process, nothing from outside
+            if self.viewer is None:
+                self.viewer = RecordingPage()
+            url = self.viewer.show(path)
         except (RuntimeError, TimeoutError, OSError) as exc:
             self.status.object = f"rerun viewer: {exc}"
             return
-        from .offline_proxy import OfflineProxy
-
-        if self._proxy is not None:
-            self._proxy.stop()
-        self._proxy = OfflineProxy(self.viewer.web_port)  # the viewer's page links a web font: keep it offline
-        url = self._proxy.rewrite(url) + "&hide_welcome_screen"
         self.rerun_pane.object = (f'<p><a href="{url}" target="_blank">open in a new tab</a></p>'
                                   f'<iframe src="{url}" style="width:100%;height:720px;border:0" title="rerun"></iframe>')
         self.status.object = f"rerun viewer at {url}"
@@ -457,8 +450,6 @@ class DashboardSession:
             self.scene.stop()
         if self.viewer is not None:
             self.viewer.stop()
-        if self._proxy is not None:
-            self._proxy.stop()
         if self._tmp is not None:
             self._tmp.cleanup()
 

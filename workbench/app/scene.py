@@ -51,6 +51,7 @@ class TrayScene:
         import viser
 
         self.server = viser.ViserServer(host=host, port=port, verbose=False)
+        self.server.scene.set_up_direction("+y")  # the tray's vertical is y
         self.host = host
         self.port = self.server.get_port()
         gui = self.server.gui
@@ -117,7 +118,7 @@ class TrayScene:
                 x0 += L + gap
             if entries:
                 width = x0 - gap
-                self.server.initial_camera.position = (width / 2, 0.4, 0.75 * width + 1.0)
+                self.server.initial_camera.position = (width / 2, 0.35, 0.42 * width + 0.3)  # in front: x to the right
                 self.server.initial_camera.look_at = (width / 2, 0.0, 0.0)
             self.slider.max = max(t_end, 1e-3)
             self.slider.value = 0.0
