@@ -163,7 +163,8 @@ def test_edit_run_study_save_reload_open(server, browser, tmp_path):
     assert differing_pixels(a, b) > 200
     # the time series in a local rerun web viewer, started on demand
     page.get_by_text("Time series (rerun)", exact=True).click()
-    page.locator(".rerun-open button").click()
+    with page.expect_request_finished(lambda r: "recording.rrd" in r.url, timeout=90000):  # the viewer loaded and read it
+        page.locator(".rerun-open button").click()
     page.wait_for_selector(".run-status >> text=rerun viewer at http://127.0.0.1", timeout=60000)
     rr_frame = page.locator(".rerun-frame iframe")
     playwright.expect(rr_frame).to_be_visible(timeout=20000)

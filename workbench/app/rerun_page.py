@@ -124,7 +124,10 @@ class RecordingPage:
                 self.send_header("Cache-Control", "no-store")
                 self.send_header("Content-Length", str(len(body)))
                 self.end_headers()
-                self.wfile.write(body)
+                try:
+                    self.wfile.write(body)
+                except (BrokenPipeError, ConnectionResetError):
+                    pass  # the page left (its tab closed) before the download ended
 
             def log_message(self, *args):  # quiet
                 pass
