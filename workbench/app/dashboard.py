@@ -670,7 +670,9 @@ class DashboardSession:
                 p.scatter(bad[:, 0], bad[:, 1], marker="circle", size=22, fill_alpha=0.0, line_color="#000000", line_width=2,
                           legend_label=f"unstable, {name}", name=f"unstable {key} {name}")
                 src = ColumnDataSource({"x": bad[:, 0], "y": bad[:, 1], "t": [f"unstable {eng(v, '1/s')}" for v in bad[:, 0]]})
-                p.add_layout(LabelSet(x="x", y="y", text="t", source=src, x_offset=12, y_offset=8, text_font_size="10pt"))
+                p.add_layout(LabelSet(x="x", y="y", text="t", source=src, x_offset=14, y_offset=8 if not filled else -22,
+                                      text_font_size="10pt"))
+                src.data["t"] = [f"{name}: {x}" for x in src.data["t"]]
 
     def _harmonics_plot(self, design=None):
         d = design or (self.state.to_design() if self.state.valid else self.base)
@@ -738,7 +740,7 @@ class DashboardSession:
         controls = pn.Column(pn.Row(*self.buttons.values(), self.cancel_btn), pn.Row(self.solve_method, self.study_optimal, self.tradeoff_ratios),
                              self.progress, self.status, self.errors, self.stale,
                              pn.Row(self.session_name, self.save_btn), pn.Row(self.open_select, self.open_btn), sizing_mode="stretch_width")
-        tables = pn.Column(pn.Row(self.table2, self.table1_result, sizing_mode="stretch_width"), self.tradeoff_pane, sizing_mode="stretch_width")
+        tables = pn.Column(self.table2, self.table1_result, self.tradeoff_pane, sizing_mode="stretch_width")
         main = pn.Column(controls, pn.Tabs(("Tables", tables), ("Figures", self.plots), ("3D view", self.scene_pane),
                                            ("Time series (rerun)", pn.Column(self.rerun_btn, self.rerun_pane, sizing_mode="stretch_width")),
                                            ("Export forces", pn.Column(pn.pane.Markdown(
