@@ -429,6 +429,10 @@ def replay(session: Session, recompute: bool = False, rtol: float = 1e-6):
                 if k not in run.arrays or k not in arrays:
                     entry["differences"].append(f"array {k}: only in {'the saved run' if k in run.arrays else 'the recomputation'}")
                     continue
+                if np.asarray(arrays[k]).dtype.kind in "USO":  # labels (e.g. error_labels): equal or not
+                    if [str(x) for x in np.ravel(run.arrays[k])] != [str(x) for x in np.ravel(arrays[k])]:
+                        entry["differences"].append(f"array {k}: saved {list(np.ravel(run.arrays[k]))}, recomputed {list(np.ravel(arrays[k]))}")
+                    continue
                 a, b = np.asarray(run.arrays[k], float), np.asarray(arrays[k], float)
                 if a.shape != b.shape:
                     entry["differences"].append(f"array {k}: saved shape {a.shape}, recomputed {b.shape}")
