@@ -425,7 +425,11 @@ def replay(session: Session, recompute: bool = False, rtol: float = 1e-6):
         if recompute:
             status, message, timings, summary, arrays = execute(session.design(), run.kind, run.settings)
             entry["differences"] = compare_summaries(run.summary, summary, rtol=rtol)
+            from .runs import SERIES_KEYS
+
             for k in sorted(set(run.arrays) | set(arrays)):
+                if k not in run.arrays and k in arrays and any(k == p + s for p in ("", "original_", "modified_") for s in SERIES_KEYS):
+                    continue  # a series a run saved before the series schema does not hold: not a difference
                 if k not in run.arrays or k not in arrays:
                     entry["differences"].append(f"array {k}: only in {'the saved run' if k in run.arrays else 'the recomputation'}")
                     continue
