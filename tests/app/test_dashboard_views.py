@@ -71,6 +71,14 @@ def test_a_study_with_the_optimal_forces_shows_both_tables(dash, paper_design):
     arrays = record[4]
     assert arrays["optimal_original_f"].shape == arrays["original_f"].shape
     assert "Forces, optimal" in dash.plots._names
+    # the Export forces tab: the modified design's last period at 7 kHz, from the run on show
+    assert dash.export_design.value == "modified" and not dash.export_btn.disabled
+    dash.export_rate.value = 7000.0
+    text = dash._export_csv().getvalue().splitlines()
+    assert text[0] == "t [s],f1 [N],f2 [N],f3 [N]" and len(text) == 201
+    t, f = arrays["modified_t"], np.asarray(arrays["modified_f"], float)
+    row = [float(x) for x in text[1].split(",")]
+    np.testing.assert_allclose(row[1:], [np.interp(t[-1] - 1 / 35, t, f[:, i]) for i in range(3)], rtol=1e-7)
 
 
 def test_numbers_read_as_an_engineer_writes_them():

@@ -382,6 +382,7 @@ class DashboardSession:
             self.latest = (kind, arrays, design)
             self.rerun_btn.disabled = False
             self.export_design.options = [d[0] for d in docs]
+            self.export_design.value = docs[-1][0]  # the modified design of a study, the design of a solve
             self.export_btn.disabled = False
             self._export_name()
             self.plots[:] = tabs
