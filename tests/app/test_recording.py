@@ -47,8 +47,10 @@ def test_paper_study_recording_reads_back(tmp_path, study_session):
     # the recording holds the errors Table 2 was computed from (stored, not recomputed)
     summary = sess.runs[0].summary
     for which in ("original", "modified"):
-        np.testing.assert_allclose(np.abs(back[f"{which}/errors/imposed/y2"][1]).max(), summary[which]["errors"]["y2"]["max"], rtol=1e-6)
-        np.testing.assert_allclose(back[f"{which}/rms_histories/e_yt"][1].max(), summary[which]["summary"]["max_e_yt"], rtol=1e-6)
+        # (in mm: short tick labels in the viewer)
+        np.testing.assert_allclose(np.abs(back[f"{which}/errors/imposed/y2"][1]).max(), 1e3 * summary[which]["errors"]["y2"]["max"], rtol=1e-6)
+        np.testing.assert_allclose(back[f"{which}/rms_histories/e_yt"][1].max(), 1e3 * summary[which]["summary"]["max_e_yt"], rtol=1e-6)
+        np.testing.assert_allclose(back[f"{which}/forces/f1"][1], sess.runs[0].arrays[f"{which}_f"][:, 0] / 1e3, rtol=1e-6)
     # the session itself is untouched (recordings are outputs beside it)
     assert load_session(tmp_path / "paper-study").revision == sess.revision
 

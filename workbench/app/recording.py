@@ -29,7 +29,8 @@ ROOTS = ("original", "modified", "design")  # columns left to right
 def run_series(run, design) -> dict:
     """Entity path -> (t [s], values) for a solve or study run, read from its stored series
     (``runs.SERIES_KEYS``: the errors and histories Table 2 was computed from, never recomputed
-    here).  A run stored before the series schema has no errors: only its forces and motion."""
+    here), forces in kN and errors and displacements in mm (short tick labels in the viewer's
+    small panels; rotations in deg).  A run stored before the series schema has no errors: only its forces and motion."""
     labels = list(design.labels)
     prefixes = [""] if run.kind == "solve" else ["original_", "modified_"]
     out = {}
@@ -41,7 +42,7 @@ def run_series(run, design) -> dict:
         f = np.asarray(run.arrays[pre + "f"], float)
         z = np.asarray(run.arrays[pre + "z"], float)
         for i in range(f.shape[1]):
-            out[f"{root}/forces/f{i + 1}"] = (t, f[:, i])
+            out[f"{root}/forces/f{i + 1}"] = (t, f[:, i] / 1e3)
         if pre + "errors" in run.arrays:
             elabels = [str(x) for x in run.arrays[pre + "error_labels"]]
             E = np.asarray(run.arrays[pre + "errors"], float)
@@ -50,13 +51,13 @@ def run_series(run, design) -> dict:
             for lab in group:
                 if lab in elabels:
                     kind = "imposed" if lab in design.outputs else "non_imposed"
-                    out[f"{root}/errors/{kind}/{lab}"] = (t, E[:, elabels.index(lab)])
+                    out[f"{root}/errors/{kind}/{lab}"] = (t, E[:, elabels.index(lab)] * (1.0 if lab.startswith("phi") else 1e3))
             for k in ("e_eta", "e_yni", "e_yt"):
                 if pre + k in run.arrays:
-                    out[f"{root}/rms_histories/{k}"] = (t, np.asarray(run.arrays[pre + k], float))
+                    out[f"{root}/rms_histories/{k}"] = (t, 1e3 * np.asarray(run.arrays[pre + k], float))
         for lab in labels:
             if lab.startswith("y") or lab == "xt":
-                out[f"{root}/displacements/{lab}"] = (t, z[:, labels.index(lab)])
+                out[f"{root}/displacements/{lab}"] = (t, 1e3 * z[:, labels.index(lab)])
     return out
 
 
@@ -78,8 +79,8 @@ def _blueprint(series):
 
     present = {k.split("/")[0] for k in series}
     roots = [r for r in ROOTS if r in present] + sorted(present - set(ROOTS))
-    views = (("forces", "forces [N]"), ("errors/imposed", "imposed errors [m]"), ("errors/non_imposed", "non-imposed errors [m]"),
-             ("rms_histories", "RMS error histories [m]"), ("displacements", "displacements [m]"))
+    views = (("forces", "forces [kN]"), ("errors/imposed", "imposed errors [mm]"), ("errors/non_imposed", "non-imposed errors [mm]"),
+             ("rms_histories", "RMS error histories [mm]"), ("displacements", "displacements [mm]"))
     cols = []
     for r in roots:
         cols.append(rrb.Vertical(*[rrb.TimeSeriesView(origin=f"/{r}/{o}", name=f"{r}: {title}")
