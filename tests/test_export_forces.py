@@ -67,7 +67,8 @@ def test_the_rerun_page_is_served_offline_without_a_rerun_process(tmp_path):
         base = f"http://127.0.0.1:{page.port}"
         index = urllib.request.urlopen(base + "/", timeout=10).read().decode()
         assert "fonts.googleapis" not in index and "re_viewer.js" in index
-        assert urllib.request.urlopen(base + "/recording.rrd", timeout=10).read() == rrd.read_bytes()
+        assert urllib.request.urlopen(base + page.rrd_url_path, timeout=10).read() == rrd.read_bytes()
+        assert page.rrd_url_path.endswith(".rrd") and page.rrd_url_path.replace("/", "%2F") in url
         assert len(urllib.request.urlopen(base + "/re_viewer_bg.wasm", timeout=30).read()) > 1e6
         # no rerun process keeps running beside it (rerun --serve-web spins a core while idle)
         assert not [c for c in psutil.Process().children(recursive=True) if "rerun" in " ".join(c.cmdline())]

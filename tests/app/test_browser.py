@@ -112,6 +112,10 @@ def offline_page(browser, viewport=(1500, 1000)):
     page = ctx.new_page()
     page.on("console", lambda m: seen["errors"].append(m.text) if m.type == "error" else None)
     page.on("pageerror", lambda e: seen["errors"].append(str(e)))
+    seen["inflight"] = {}
+    page.on("request", lambda r: seen["inflight"].__setitem__(id(r), r.url))
+    page.on("requestfinished", lambda r: seen["inflight"].pop(id(r), None))
+    page.on("requestfailed", lambda r: (seen["inflight"].pop(id(r), None), seen.setdefault("failed", []).append((r.url, r.failure))))
     return page, seen
 
 
@@ -163,7 +167,7 @@ def test_edit_run_study_save_reload_open(server, browser, tmp_path):
     assert differing_pixels(a, b) > 200
     # the time series in a local rerun web viewer, started on demand
     page.get_by_text("Time series (rerun)", exact=True).click()
-    with page.expect_request_finished(lambda r: "recording.rrd" in r.url, timeout=90000):  # the viewer loaded and read it
+    with page.expect_request_finished(lambda r: re.search(r"recording-[0-9]+[.]rrd", r.url) is not None, timeout=90000):  # the viewer loaded and read it
         page.locator(".rerun-open button").click()
     page.wait_for_selector(".run-status >> text=rerun viewer at http://127.0.0.1", timeout=60000)
     rr_frame = page.locator(".rerun-frame iframe")
@@ -172,6 +176,13 @@ def test_edit_run_study_save_reload_open(server, browser, tmp_path):
 
     with urllib.request.urlopen(rr_frame.get_attribute("src"), timeout=20) as r:
         assert r.status == 200
+    # let the viewer finish loading (leaving its tab earlier aborts its fetches: console errors)
+    end = time.monotonic() + 60
+    quiet_since = time.monotonic()
+    while time.monotonic() < end and time.monotonic() - quiet_since < 1.5:
+        page.wait_for_timeout(250)
+        if any("recording-" in u or "re_viewer" in u for u in seen["inflight"].values()):
+            quiet_since = time.monotonic()
     # leave the (software-rendered, CPU-hungry) viewers' tabs before going on
     page.get_by_text("Tables", exact=True).click()
     # save, reload the page (a new browser session), open the session again
@@ -190,7 +201,7 @@ def test_edit_run_study_save_reload_open(server, browser, tmp_path):
     page.wait_for_selector(".table2 >> text=Table 2 with the least-squares forces from rest", timeout=5000)
     print(f"\npage load {load_s:.2f} s, a second tab during the run {other_load_s:.2f} s, run-study click to Table 2 {run_s:.2f} s")
     assert seen["external"] == [], seen["external"]
-    assert seen["errors"] == [], seen["errors"]
+    assert seen["errors"] == [], (seen["errors"], seen.get("failed"))
     page.context.close()
 
 

@@ -107,7 +107,7 @@ class RecordingPage:
         class Handler(BaseHTTPRequestHandler):
             def do_GET(self):  # noqa: N802 (http.server's name)
                 path = self.path.split("?", 1)[0]
-                if path == "/recording.rrd" and page.path is not None:
+                if path == page.rrd_url_path and page.path is not None:
                     try:
                         headers, body = {"Content-Type": "application/octet-stream"}, page.path.read_bytes()
                     except OSError:
@@ -133,6 +133,8 @@ class RecordingPage:
                 pass
 
         self.path = None
+        self.rrd_url_path = None
+        self._shown = 0
         self.server = ThreadingHTTPServer(("127.0.0.1", 0), Handler)
         self.server.daemon_threads = True
         self.port = self.server.server_address[1]
@@ -145,7 +147,9 @@ class RecordingPage:
         from urllib.parse import quote
 
         self.path = Path(rrd_path)
-        rec = quote(f"http://127.0.0.1:{self.port}/recording.rrd?v={self.path.stat().st_mtime_ns}", safe="")
+        self._shown += 1  # a fresh name per recording (the viewer caches by address); it must end in .rrd
+        self.rrd_url_path = f"/recording-{self._shown}.rrd"
+        rec = quote(f"http://127.0.0.1:{self.port}{self.rrd_url_path}", safe="")
         return f"http://127.0.0.1:{self.port}/?url={rec}&hide_welcome_screen&persist=0"
 
     def stop(self) -> None:
