@@ -663,11 +663,17 @@ def replay(session: Session, recompute: bool = False, rtol: float = 1e-6):
         if recompute:
             status, message, timings, summary, arrays = execute(session.design(), run.kind, run.settings)
             entry["differences"] = compare_summaries(run.summary, summary, rtol=rtol)
+            from .runs import SERIES_KEYS
+
             for k in sorted(set(run.arrays) | set(arrays)):
                 if k not in run.arrays:
                     continue  # an array newer than the saved run (e.g. the parts' motion) is no difference
                 if k not in arrays:
                     entry["differences"].append(f"array {k}: only in the saved run")
+                    continue
+                if np.asarray(arrays[k]).dtype.kind in "USO":  # labels (e.g. error_labels): equal or not
+                    if [str(x) for x in np.ravel(run.arrays[k])] != [str(x) for x in np.ravel(arrays[k])]:
+                        entry["differences"].append(f"array {k}: saved {list(np.ravel(run.arrays[k]))}, recomputed {list(np.ravel(arrays[k]))}")
                     continue
                 a, b = np.asarray(run.arrays[k], float), np.asarray(arrays[k], float)
                 if a.shape != b.shape:
