@@ -81,6 +81,7 @@ def conveying_series(run, design) -> dict:
         for j, node in enumerate(np.asarray(run.arrays[pre + "conveying_nodes"]).ravel()):
             out[f"{root}/parts/position/node{int(node)}"] = (t, (int(node) - 1) * spacing + xt + d * u[:, j])
             out[f"{root}/parts/height/node{int(node)}"] = (t, w[:, j])
+    return out
 
 
 def _colours(series) -> dict:
