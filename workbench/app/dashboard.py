@@ -455,6 +455,7 @@ class DashboardSession:
             keep = [(name, obj) for name, obj in zip(self.plots._names, self.plots.objects, strict=False)
                     if name not in {n for n, _ in extra}]
             self.plots[:] = extra + keep
+            self.shown_text = model_text  # the design these runs belong to: a next run of it keeps them
             return
         else:
             docs = []
