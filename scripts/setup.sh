@@ -4,12 +4,15 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 PY=${PYTHON:-python3}
 if [ ! -x .venv/bin/python ]; then
+  echo "setup: creating the virtual environment .venv with $("$PY" --version) ..."
   "$PY" -m venv .venv
 fi
 stamp=.venv/.installed-$(cat pyproject.toml | sha1sum | cut -c1-12)
 if [ ! -f "$stamp" ]; then
+  echo "setup: installing the workbench and its dependencies into .venv (the first time takes a few minutes) ..."
   .venv/bin/python -m pip install --quiet --upgrade pip
   .venv/bin/python -m pip install --quiet -e '.[test]'
   rm -f .venv/.installed-*
   touch "$stamp"
+  echo "setup: done"
 fi
