@@ -76,3 +76,13 @@ def test_the_6x3_feeder_study_improves_the_steady_uniformity_by_10_percent():
     assert sel["variation_pct"] <= -10 and not sel["kept_original"]
     assert sel["causal_steady"]["variation_pct"] <= -10 and not sel["worse"]
     assert st.modified.steady["nonuniformity_rms"] < 0.9 * st.original.steady["nonuniformity_rms"]
+
+
+def test_the_study_reports_the_limits_the_selection_measured(paper_study, paper_design):
+    """The study reuses the selection's best-uniformity limits: they equal a fresh computation
+    on each design."""
+    from workbench.solver.study import limit_nonuniformity
+
+    lim = {r["design"]: r["limit"] for r in paper_study.distance if r["method"] == "causal"}
+    assert lim["original"] == pytest.approx(limit_nonuniformity(paper_design), rel=1e-12)
+    assert lim["modified"] == pytest.approx(limit_nonuniformity(paper_study.dsm.design), rel=1e-12)

@@ -224,10 +224,12 @@ def distance_rows(results: dict, limits: dict) -> list:
     return rows
 
 
-def _half(design: FeederDesign, methods=()):
-    """One design's causal inversion, uniformity limit and yardstick runs (the modified
-    design's half runs in a forked process)."""
-    return solve(design), limit_nonuniformity(design), {m: solve(design, method=m) for m in methods if m != "causal"}
+def _half(design: FeederDesign, methods=(), limit: float | None = None):
+    """One design's causal inversion, uniformity limit (``limit`` when the DSM's selection
+    already measured it) and yardstick runs (the modified design's half runs in a forked
+    process)."""
+    return (solve(design), limit_nonuniformity(design) if limit is None else limit,
+            {m: solve(design, method=m) for m in methods if m != "causal"})
 
 
 def run_study(design: FeederDesign, *, callback=None, methods=("causal",), parallel: bool = True) -> StudyResult:
@@ -248,13 +250,16 @@ def run_study(design: FeederDesign, *, callback=None, methods=("causal",), paral
     # (measured: the study took 21.6 s instead of 1.1 s); these matrices gain nothing from
     # it, and one BLAS setting keeps the parallel and the sequential numbers the same
     with threadpool_limits(1):
-        helper = Forked(_half, dsm.design, methods) if parallel and can_fork() else None
+        lim_o = selection["original_limit"]
+        lim_m = lim_o if selection["kept_original"] else next(c["limit"] for c in selection["candidates"]
+                                                              if c["objective"] == selection["winner"])
+        helper = Forked(_half, dsm.design, methods, lim_m) if parallel and can_fork() else None
         try:
-            original, limit_o, others_o = _half(design, methods)
+            original, limit_o, others_o = _half(design, methods, lim_o)
         finally:
             half = helper.result() if helper is not None else None  # always reaps the child
         # no helper, or it died (killed, out of memory) or failed: solve the modified design here
-        modified, limit_m, others_m = half if half is not None else _half(dsm.design, methods)
+        modified, limit_m, others_m = half if half is not None else _half(dsm.design, methods, lim_m)
     t1 = table1(design, dsm)
     t2 = table2(original, modified) if original.success and modified.success else []
     others = {m: (others_o[m], others_m[m]) for m in others_o}
