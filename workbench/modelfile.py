@@ -114,6 +114,8 @@ SCHEMA = {
         "max_iterations": (int, False),
         "polish_iterations": (int, False),
         "score_tolerance": (NUM, False),
+        "fallback": (str, False),
+        "steady_tolerance": (NUM, False),
     },
     "simulation": {"duration": (NUM, False), "ts": (NUM, False), "integrator": (str, False), "hold": (str, False)},
     "dsm": {"omega": (list, False), "unassigned_bound": (NUM, False), "homotopy_steps": (int, False), "variables": (list, False),
@@ -508,11 +510,12 @@ def dumps_model(design: FeederDesign, samples_file: str | None = None) -> str:
         lines += ["", "[reference.desired]"] + [f"{k} = {_toml_value(v if isinstance(v, str) else float(v))}" for k, v in r.desired.items()]
     rd = design.redefinition
     lines += ["", "[redefinition]", f"mode = {_toml_value(rd.mode)}", f"sigma = {_toml_value(float(rd.sigma))}",
-              f"max_pole = {_toml_value(float(rd.max_pole))}", f"harmonics = {rd.harmonics}", f"force_weight = {_toml_value(float(rd.force_weight))}",
+              f"harmonics = {rd.harmonics}", f"force_weight = {_toml_value(float(rd.force_weight))}",
               f"min_damping = {_toml_value(float(rd.min_damping))}", f"transient = {_toml_value(rd.transient)}",
               f"candidates = {rd.candidates}", f"max_iterations = {rd.max_iterations}",
-              f"polish_iterations = {rd.polish_iterations}", f"score_tolerance = {_toml_value(float(rd.score_tolerance))}"]
-    for key in ("fast_pole", "max_force_gain"):
+              f"polish_iterations = {rd.polish_iterations}", f"score_tolerance = {_toml_value(float(rd.score_tolerance))}",
+              f"fallback = {_toml_value(rd.fallback)}", f"steady_tolerance = {_toml_value(float(rd.steady_tolerance))}"]
+    for key in ("max_pole", "fast_pole", "max_force_gain"):
         v = getattr(rd, key)
         if v is not None:
             lines.append(f"{key} = {_toml_value(float(v))}")

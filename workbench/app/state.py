@@ -61,7 +61,7 @@ class DesignState(param.Parameterized):
                                       doc="the motion is ramped in over this many periods (0: none)")
     red_mode = param.Selector(default="auto", objects=["auto", "none", "manual"])
     sigma = param.Number(default=30.0, doc="stability margin [1/s]")
-    max_pole = param.Number(default=5e4, doc="bound on |pole| [rad/s]")
+    max_pole = param.Number(default=None, allow_None=True, doc="bound on |pole| [rad/s] (None: from the step and the integrator)")
     min_damping = param.Number(default=0.3)
     red_harmonics = param.Integer(default=12, bounds=(1, None))
     duration = param.Number(default=0.3, doc="[s]")

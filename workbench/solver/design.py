@@ -265,7 +265,18 @@ class RedefinitionSettings:
     pole with real part > -sigma), ``"none"`` (exact inversion, refused when impossible) or
     ``"manual"`` (``matrix``: the N_A x N physical map of the fictitious output,
     eta~ = matrix @ z).  ``sigma`` [1/s]: every stabilized pole must have real part <=
-    -sigma.  ``max_pole`` [rad/s]: bound on |pole| so the integration step can follow.
+    -sigma.  ``max_pole`` [rad/s]: bound on |pole| so the integration step can follow;
+    None (the default): derived from ``simulation.ts`` and the integrator's stability region
+    (``redefinition.integrator_pole_bound``: 0.9 x RK4's real-axis limit 2.785 / ts).  A set
+    bound that no candidate meets is relaxed to the derived one, and the result says so.
+    ``fallback``: what the automatic search does when no candidate reaches the margin:
+    ``"collocated"`` (the default) takes the collocated fictitious output eta~ = B^T z, whose
+    internal dynamics is the structure with the actuator coordinates held (symmetric,
+    always regular, stable with any damping), driven by the exact periodic motion so that
+    the real outputs are tracked exactly in steady state; ``"none"``: refuse.  With
+    ``"collocated"`` that fallback is also taken when the search's candidate predicts a
+    steady error RMS above ``steady_tolerance`` (a share, default 5 %) of an imposed
+    output's desired RMS.
     ``allowed``: labels of the coordinates that may enter the fictitious output.
     ``harmonics``: how many harmonics of the reference the predicted error accounts for.
     ``force_weight``: weight of the forces' relative deviation from the exact periodic
@@ -283,7 +294,7 @@ class RedefinitionSettings:
 
     mode: str = "auto"
     sigma: float = 30.0
-    max_pole: float = 5.0e4
+    max_pole: float | None = None
     allowed: tuple[str, ...] | None = None
     matrix: tuple[tuple[float, ...], ...] | None = None
     harmonics: int = 12
@@ -296,8 +307,12 @@ class RedefinitionSettings:
     max_iterations: int = 150
     polish_iterations: int = 0
     score_tolerance: float = 0.25
+    fallback: str = "collocated"
+    steady_tolerance: float = 0.05
 
     def __post_init__(self):
+        _finite("redefinition.steady_tolerance", self.steady_tolerance, positive=True)
+        _choice("redefinition.fallback", self.fallback, ("collocated", "none"))
         _integer("redefinition.polish_iterations", self.polish_iterations, minimum=0)
         _finite("redefinition.score_tolerance", self.score_tolerance, nonnegative=True)
         _integer("redefinition.candidates", self.candidates, minimum=1)
@@ -314,7 +329,8 @@ class RedefinitionSettings:
         _finite("redefinition.force_weight", self.force_weight, nonnegative=True)
         _choice("redefinition.mode", self.mode, ("auto", "none", "manual"))
         _finite("redefinition.sigma", self.sigma, nonnegative=True)
-        _finite("redefinition.max_pole", self.max_pole, positive=True)
+        if self.max_pole is not None:
+            _finite("redefinition.max_pole", self.max_pole, positive=True)
         _integer("redefinition.harmonics", self.harmonics, minimum=1)
         if self.mode == "manual" and self.matrix is None:
             raise DesignError("redefinition.matrix", "required when mode = 'manual'")

@@ -19,14 +19,14 @@ import numpy as np
 
 from .assembly import MechanicalSystem, assemble
 from .design import FeederDesign
-from .frequency import causal_chain, harmonic_s
+from .frequency import causal_chain, exact_inverse, harmonic_s
 from .internal import internal_dynamics, transmission_zeros
 from .limits import NMPFloor, design_floor
 from .inversion import Inversion, causal_inversion
 from .metrics import Metrics, tracking_metrics
 from .optimal import optimal_forces, phasors_of_last_period
 from .partition import OutputMap, Partition, SingularOutputError, output_map, partition
-from .redefinition import Redefinition, output_redefinition
+from .redefinition import Redefinition, collocated_redefinition, integrator_pole_bound, output_redefinition, steady_chain
 from .reference import Reference
 from .simulation import SimulationResult, simulate
 from .yardsticks import (
@@ -130,8 +130,21 @@ def solve(design: FeederDesign, *, method: str = "causal", integrator: str | Non
         z = simulate(system, inv.f, h, integrator="exact", hold=sim.hold).z
         return float(np.mean((eta_des - z[:, out_idx]) ** 2)), float(np.mean(inv.f**2))
 
-    if redefinition is None:
-        redefinition = output_redefinition(
+    A_sys, _ = system.state_space()
+    plant_fastest = float(np.abs(np.linalg.eigvals(A_sys)).max())
+    if integrator == "rk4":
+        # no redefinition can make RK4 follow the feeder itself: say so before the search
+        ok, rho = rk4_stable(A_sys, h)
+        if not ok:
+            res.message = (f"simulation.ts: {h:g} s is too long for the feeder model (Eq. 1): its fastest pole is "
+                           f"{plant_fastest:.4g} rad/s and RK4 is unstable there (growth {rho:.4g} per step); use "
+                           f"ts <= {2.5 / plant_fastest:.3g} s or simulation.integrator = 'exact'")
+            return res
+    derived_bound = integrator_pole_bound(h, integrator, plant_fastest)
+    max_pole = derived_bound if rd.max_pole is None else float(rd.max_pole)
+
+    def search(bound):
+        return output_redefinition(
             system,
             part,
             actual,
@@ -140,7 +153,7 @@ def solve(design: FeederDesign, *, method: str = "causal", integrator: str | Non
             ref.shape_coefficients(rd.harmonics),
             mode=rd.mode,
             sigma=rd.sigma,
-            max_pole=rd.max_pole,
+            max_pole=bound,
             allowed=rd.allowed,
             matrix=rd.matrix,
             harmonics=rd.harmonics,
@@ -161,6 +174,9 @@ def solve(design: FeederDesign, *, method: str = "causal", integrator: str | Non
             progress=progress,
             parallel=parallel,
         )
+
+    if redefinition is None:
+        redefinition = _redefine(search, system, part, actual, ref, design, max_pole, derived_bound)
     res.redefinition = redefinition
     timings["redefinition_s"] = redefinition.seconds
     if not redefinition.success:
@@ -168,7 +184,6 @@ def solve(design: FeederDesign, *, method: str = "causal", integrator: str | Non
         return res
 
     A_int, _ = redefinition.internal.state_matrices()
-    A_sys, _ = system.state_space()
     if integrator == "rk4":
         for what, A in (("the stabilized internal dynamics (Eq. 9)", A_int), ("the feeder model (Eq. 1)", A_sys)):
             ok, rho = rk4_stable(A, h)
@@ -179,7 +194,12 @@ def solve(design: FeederDesign, *, method: str = "causal", integrator: str | Non
                 return res
 
     t1 = time.perf_counter()
-    inv = causal_inversion(part, actual, redefinition.internal, eta_fn, t, integrator=integrator)
+    if redefinition.drive == "motion":
+        # the fictitious output follows S~ z*(t): Eqs. 9, 6 and 10 with the fictitious map itself
+        drive = motion_drive(system, design, ref, actual, redefinition.S_tilde)
+        inv = causal_inversion(part, redefinition.fictitious_map, redefinition.internal, drive, t, integrator=integrator)
+    else:
+        inv = causal_inversion(part, actual, redefinition.internal, eta_fn, t, integrator=integrator)
     t2 = time.perf_counter()
     timings["inversion_s"] = t2 - t1
     if not np.all(np.isfinite(inv.f)):
@@ -201,14 +221,125 @@ def solve(design: FeederDesign, *, method: str = "causal", integrator: str | Non
     res.metrics = tracking_metrics(t, simres.z, system.labels, desired, design.outputs, design.interest, inv.f, system.forces, ref.period)
     res.floor = design_floor(system, design)
     res.last_period = last_period_check(res, ref)
-    chain = causal_chain(system, part, actual, redefinition.internal, redefinition.fictitious_map,
-                         harmonic_s(ref.omega, redefinition.orders), ref.phasors(design.outputs, redefinition.orders))
+    chain = steady_chain(system, part, actual, redefinition, harmonic_s(ref.omega, redefinition.orders),
+                         ref.phasors(design.outputs, redefinition.orders))
     res.steady = steady_state_figures(system, design, redefinition.orders, chain.z)
     timings["metrics_s"] = time.perf_counter() - t3
     timings["total_s"] = time.perf_counter() - t0
     res.success = True
     res.message = redefinition.message
     return res
+
+
+def _redefine(search, system, part, actual, ref: Reference, design: FeederDesign, max_pole: float, derived_bound: float) -> Redefinition:
+    """The output redefinition with its pole bound and fallbacks (issue 18).
+
+    1. The automatic search (``output_redefinition``) with ``max_pole`` (the set bound, or
+       the integrator's, ``integrator_pole_bound``).
+    2. A set bound below the integrator's that no candidate meets: the search again with the
+       integrator's bound; the result says that the set bound was exceeded and by how much.
+    3. Still none (mode "auto", ``fallback = "collocated"``): the collocated output
+       (``collocated_redefinition``), driven by the exact periodic motion.
+    A refusal remains only when the collocated output is not stabilizing either.
+    """
+    rd = design.redefinition
+    set_bound = rd.max_pole is not None
+    red = replace(search(max_pole), max_pole=max_pole, bound="set" if set_bound else "integrator")
+    if rd.mode != "auto":
+        return red
+    if red.success:
+        return _steady_check(red, system, part, actual, ref, design, max_pole)
+    first = red
+    bound = max_pole
+    if set_bound and derived_bound > max_pole:
+        bound = derived_bound
+        again = search(derived_bound)
+        if again.success:
+            fastest = float(np.abs(again.stabilized_poles).max())
+            note = (f"the set bound max_pole = {max_pole:g} rad/s could not be met ({first.message}); solved with the "
+                    f"integrator's bound {derived_bound:.4g} rad/s: fastest pole {fastest:.4g} rad/s, "
+                    f"{fastest / max_pole:.3g} x the set bound")
+            return _steady_check(replace(again, message=f"{again.message}; {note}", max_pole=derived_bound,
+                                         bound=f"integrator (the set bound {max_pole:g} rad/s could not be met)"),
+                                 system, part, actual, ref, design, derived_bound)
+        red = again
+    if rd.fallback != "collocated":
+        return red
+    fb = collocated_redefinition(system, part, actual, ref.omega, ref.gains(design.outputs), ref.shape_coefficients(rd.harmonics),
+                                 sigma=rd.sigma, max_pole=max(bound, max_pole), harmonics=rd.harmonics,
+                                 reason=f"the search failed ({red.message})")
+    bound_note = "set" if not set_bound or bound == max_pole else f"integrator (the set bound {max_pole:g} rad/s could not be met)"
+    return replace(fb, evaluations=red.evaluations, seconds=fb.seconds + red.seconds, bound=bound_note)
+
+
+def _steady_check(red: Redefinition, system, part, actual, ref: Reference, design: FeederDesign, bound: float) -> Redefinition:
+    """``red``, or the collocated fallback when ``red`` predicts a steady error RMS above
+    ``redefinition.steady_tolerance`` of an imposed output's desired RMS (and the fallback,
+    exact in steady state, is admissible)."""
+    rd = design.redefinition
+    if rd.fallback != "collocated" or red.drive == "motion":
+        return red
+    # the steady state over all the harmonics the yardsticks carry, not only the search's
+    # ``harmonics`` (the error of a candidate often sits in the higher ones)
+    orders = np.arange(min(harmonics_for_tolerance(ref, design.yardsticks.tolerance), 400) + 1)
+    E = ref.phasors(design.outputs, orders)
+    chain = steady_chain(system, part, actual, red, harmonic_s(ref.omega, orders), E)
+    kw = np.where(orders == 0, 1.0, 0.5)[:, None]
+    desired_rms = np.sqrt(np.sum(kw * np.abs(E) ** 2, axis=0))
+    rel = chain.error_rms() / np.maximum(desired_rms, 1e-300)
+    if not np.all(np.isfinite(rel)) or rel.max() <= rd.steady_tolerance:
+        return red
+    worst = int(np.argmax(rel))
+    why = (f"the search's best predicts (over {len(orders) - 1} harmonics) a steady error RMS of {100 * rel[worst]:.3g} % of {design.outputs[worst]}'s desired RMS "
+           f"(steady_tolerance {100 * rd.steady_tolerance:g} %)")
+    fb = collocated_redefinition(system, part, actual, ref.omega, ref.gains(design.outputs), ref.shape_coefficients(rd.harmonics),
+                                 sigma=rd.sigma, max_pole=bound, harmonics=rd.harmonics, reason=why)
+    if not fb.success:
+        return replace(red, message=f"{red.message}; {why}, and the collocated fallback is not admissible: {fb.message}")
+    return replace(fb, evaluations=red.evaluations, seconds=fb.seconds + red.seconds, bound=red.bound,
+                   candidates=red.candidates, candidate_maps=red.candidate_maps, chosen=red.chosen)
+
+
+def motion_drive(system: MechanicalSystem, design: FeederDesign, ref: Reference, actual: OutputMap, S_tilde: np.ndarray):
+    """eta~_des(t) = eta_des(t) + w(t) D z*_p(t) and its derivatives, with D = S~ - S.
+
+    z*_p is the exact periodic motion for eta_des (``frequency.exact_inverse``) over the
+    harmonics the yardsticks use (``yardsticks.tolerance``), w the reference's soft-start
+    envelope (or the yardsticks' ramp-in without one).  Since S z*_p = p-shaped eta_des,
+    this is S~ z*(t) with the analytic eta_des in place of its truncated series; the chain
+    driven by it settles on z* exactly.  Returns ``eta_fn(t) -> (eta~, eta~', eta~'')``.
+    """
+    K = min(harmonics_for_tolerance(ref, design.yardsticks.tolerance), 400)
+    orders = np.arange(K + 1)
+    s = harmonic_s(ref.omega, orders)
+    _, zstar = exact_inverse(system, actual.S, s, ref.phasors(design.outputs, orders))
+    P = zstar @ (np.asarray(S_tilde) - actual.S).T  # [K+1 x N_A] phasors of D z*_p
+    ramp_T = design.yardsticks.ramp_periods * ref.period
+
+    def envelope(t):
+        if ref.soft_start > 0:
+            return ref.envelope(t)
+        u = np.clip(t / ramp_T, 0.0, 1.0)
+        inside = (t > 0) & (t < ramp_T)
+        w = u**3 * (10 - 15 * u + 6 * u * u)
+        dw = np.where(inside, 30 * u**2 * (1 - u) ** 2 / ramp_T, 0.0)
+        ddw = np.where(inside, 60 * u * (1 - u) * (1 - 2 * u) / ramp_T**2, 0.0)
+        return w, dw, ddw
+
+    def fn(t):
+        t = np.asarray(t, float)
+        p = np.empty((P.shape[1], len(t)))
+        dp, ddp = np.empty_like(p), np.empty_like(p)
+        for a in range(0, len(t), 4096):  # chunks: no [len(t) x K] matrix over the whole run
+            ex = np.exp(np.multiply.outer(t[a : a + 4096], s))
+            p[:, a : a + 4096] = np.real(ex @ P).T
+            dp[:, a : a + 4096] = np.real(ex @ (s[:, None] * P)).T
+            ddp[:, a : a + 4096] = np.real(ex @ ((s * s)[:, None] * P)).T
+        w, dw, ddw = envelope(t)
+        e, de, dde = ref.desired(design.outputs, t)
+        return e + w * p, de + dw * p + w * dp, dde + ddw * p + 2 * dw * dp + w * ddp
+
+    return fn
 
 
 def last_period_check(res: SolveResult, ref: Reference, orders=None, predicted_error=None) -> dict:

@@ -46,7 +46,34 @@ from .internal import InternalDynamics, internal_dynamics
 from .forking import Forked, can_fork, free_core
 from .partition import OutputMap, Partition, SingularOutputError, output_map
 
-__all__ = ["Redefinition", "RedefinitionCache", "default_allowed", "output_redefinition", "redefinition_key"]
+__all__ = ["POLE_SAFETY", "RK4_REAL_LIMIT", "Redefinition", "RedefinitionCache", "collocated_redefinition", "default_allowed",
+           "drive_phasors", "integrator_pole_bound", "output_redefinition", "redefinition_key", "steady_chain"]
+
+RK4_REAL_LIMIT = 2.785  # RK4's stability region on the negative real axis: |h lambda| <= 2.785
+POLE_SAFETY = 0.9  # share of that limit a pole may use (the pipeline's RK4 check keeps the rest)
+
+
+def integrator_pole_bound(ts: float, integrator: str = "rk4", plant_fastest: float | None = None) -> float:
+    """Bound on |pole| [rad/s] of the stabilized internal dynamics that the step ``ts`` [s] follows.
+
+    ``"rk4"``: RK4 is stable on x' = lambda x for real h lambda >= -2.785 (and up to 2.83
+    along the imaginary axis; ``min_damping`` keeps fast poles off that axis); the bound
+    takes ``POLE_SAFETY`` = 0.9 of the real-axis limit, 0.9 x 2.785 / ts ~ 2.5 / ts (the
+    figure of the pipeline's "ts too long" message).
+    ``"exact"``: the zero-/first-order-hold discretization is stable for any pole, but the
+    grid resolves a pole only while it decays by at most e^(-2 pi) per step: 2 pi / ts; and
+    the internal dynamics need not be slower than the feeder itself, which that integrator
+    follows exactly: the bound is max(2 pi / ts, 1.01 x ``plant_fastest``) (the fastest
+    pole of Eq. 1, when given).
+    Halving ``ts`` doubles the bound.
+    """
+    if not ts > 0:
+        raise ValueError(f"simulation.ts: must be positive, got {ts!r}")
+    if integrator == "rk4":
+        return POLE_SAFETY * RK4_REAL_LIMIT / float(ts)
+    if integrator == "exact":
+        return max(2.0 * np.pi / float(ts), 1.01 * float(plant_fastest or 0.0))
+    raise ValueError(f"simulation.integrator: one of 'rk4', 'exact', got {integrator!r}")
 
 
 @dataclass(frozen=True)
@@ -84,6 +111,10 @@ class Redefinition:
     candidate_maps: tuple = ()
     cached: bool = False
     warm_starts: int = 0
+    drive: str = "outputs"
+    max_pole: float = float("nan")
+    bound: str = ""
+    fallback: str = ""
 
     @property
     def exact_poles(self) -> np.ndarray:
@@ -522,6 +553,102 @@ class RedefinitionCache:
             return []
         maps = [last.S_tilde] + [m for i, m in enumerate(last.candidate_maps) if i != last.chosen]
         return [np.array(m, float) for m in maps if m.shape == tuple(shape)]
+
+
+def collocated_redefinition(
+    system: MechanicalSystem,
+    part: Partition,
+    actual: OutputMap,
+    omega: float,
+    gains: np.ndarray,
+    shape_coefficients: np.ndarray,
+    *,
+    sigma: float = 30.0,
+    max_pole: float = 5e4,
+    harmonics: int = 12,
+    reason: str = "",
+) -> Redefinition:
+    """The collocated fictitious output eta~ = B^T z, driven by the exact periodic motion.
+
+    B^T z is each actuator mass's displacement along its throw (the coordinate its force
+    does work on: s_i + sin(theta) y_node + cos(theta) x_t with the force on the frame).  With
+    B = Q_A R (the QR of Eq. 2), B^T Q_U = 0, so Gamma~_U = 0 and Eq. 9 becomes the structure
+    with the actuator coordinates held, Mt~ = M_UU = Q_U^T M Q_U (likewise C, K): symmetric
+    positive definite, hence always regular, and stable whenever C restricted to that
+    subspace is positive definite (Rayleigh damping with alpha or beta > 0).  Its poles need
+    not reach -sigma (an overdamped slow mode lies near -omega_i^2 / alpha).
+
+    Driven by eta~_des = B^T z*(t) (z* the exact periodic motion for eta_des, Eq. 3 in the
+    frequency domain, ramped by the reference's soft start; ``drive = "motion"``), the
+    chain's unique periodic steady state is z*, so the real outputs are tracked exactly in
+    steady state (``predicted_error`` ~ 0 up to rounding); only the start-up transient,
+    which settles with the slowest pole, remains.  The map uses the coordinates s_i, the
+    actuator nodes' y and x_t, beyond the default ``allowed`` ones.
+    """
+    t0 = time.perf_counter()
+    exact = internal_dynamics(part, actual)
+    orders = np.arange(0, harmonics + 1)
+    c = np.asarray(shape_coefficients)[: harmonics + 1]
+    E = np.outer(np.where(orders == 0, 1.0, 2.0) * c, gains)
+    s = harmonic_s(omega, orders)
+    St = np.array(system.B, float).T
+    head = "collocated fallback (eta~ = B^T z, driven by the exact periodic motion; uses s_i, the actuator nodes' y and x_t)"
+    if reason:
+        head += f" after {reason}"
+
+    def out(success, message, fmap=None, idyn=None, chain=None):
+        err = np.full_like(E, np.nan) if chain is None else chain.error
+        rms = np.full(E.shape[1], np.nan) if chain is None else chain.error_rms()
+        poles = idyn.poles if idyn is not None else np.array([], complex)
+        return Redefinition(success=success, message=message, mode="auto", S_tilde=St, fictitious_map=fmap, internal=idyn,
+                            exact=exact, orders=orders, predicted_error=err, predicted_rms=rms,
+                            spillover=_spillover(exact.poles, poles), seconds=time.perf_counter() - t0, drive="motion",
+                            max_pole=float(max_pole), fallback=reason or "collocated")
+
+    try:
+        fmap = output_map(part, St, what="collocated output")
+        idyn = internal_dynamics(part, fmap)
+    except (SingularOutputError, np.linalg.LinAlgError) as exc:
+        return out(False, f"no stabilizing redefinition: the collocated output is singular ({exc})")
+    if not idyn.regular or not np.all(np.isfinite(idyn.poles)):
+        return out(False, "no stabilizing redefinition: the collocated output's internal dynamics is singular", fmap, idyn)
+    p = idyn.poles
+    re_max, fastest = float(p.real.max()) if p.size else -np.inf, float(np.abs(p).max()) if p.size else 0.0
+    figures = f"max real part {re_max:.4g} 1/s, max |pole| {fastest:.4g} rad/s (bound {max_pole:g})"
+    if re_max >= -1e-9 * max(fastest, 1.0):
+        return out(False, "no stabilizing redefinition: the search found none and the collocated output, whose internal "
+                          f"dynamics is stable whenever the structure is damped, leaves {figures}: the structure held at "
+                          "its actuators is undamped (damping alpha = beta = 0?) or has a free rigid-body motion",
+                   fmap, idyn)
+    PinvB = receptance_B(system, s)
+    _, zstar = exact_inverse(system, actual.S, s, E, PinvB)
+    chain = causal_chain(system, part, fmap, idyn, fmap, s, zstar @ St.T, PinvB)
+    chain = replace(chain, E=E, eta=chain.z @ actual.S.T)  # the real outputs against eta_des
+    if fastest > max_pole:
+        return out(False, f"{head}: its fastest pole exceeds the bound: {figures}; the feeder's own fastest pole is "
+                          "about as fast: shorten simulation.ts", fmap, idyn, chain)
+    note = "" if re_max <= -sigma else (f"; the margin -{sigma:g} 1/s is not reached (the start-up settles with a time "
+                                        f"constant of {1.0 / -re_max:.3g} s; the steady state is exact)")
+    return out(True, f"{head}: {figures}{note}", fmap, idyn, chain)
+
+
+def drive_phasors(system: MechanicalSystem, actual: OutputMap, red: Redefinition, s, E, PinvB=None) -> np.ndarray:
+    """Phasors of what the fictitious output follows at ``s`` for output phasors ``E``:
+    E itself for ``drive = "outputs"``, S~ z*_k (z* the exact periodic motion) for "motion"."""
+    if red.drive != "motion":
+        return np.asarray(E, complex)
+    _, zstar = exact_inverse(system, actual.S, np.asarray(s, complex), np.asarray(E, complex), PinvB)
+    return zstar @ red.S_tilde.T
+
+
+def steady_chain(system: MechanicalSystem, part: Partition, actual: OutputMap, red: Redefinition, s, E, PinvB=None):
+    """The causal chain's steady state (``frequency.causal_chain``) for ``red``'s drive; its
+    ``eta`` and ``error`` are those of the real outputs against ``E``."""
+    if red.drive != "motion":
+        return causal_chain(system, part, actual, red.internal, red.fictitious_map, s, E, PinvB)
+    Et = drive_phasors(system, actual, red, s, E, PinvB)
+    ch = causal_chain(system, part, red.fictitious_map, red.internal, red.fictitious_map, s, Et, PinvB)
+    return replace(ch, E=np.asarray(E, complex), eta=ch.z @ actual.S.T)
 
 
 def output_redefinition(
