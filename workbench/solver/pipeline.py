@@ -175,6 +175,7 @@ def solve(design: FeederDesign, *, method: str = "causal", integrator: str | Non
             parallel=parallel,
         )
 
+    reused = redefinition is not None
     if redefinition is None:
         redefinition = _redefine(search, system, part, actual, ref, design, max_pole, derived_bound)
     res.redefinition = redefinition
@@ -213,6 +214,33 @@ def solve(design: FeederDesign, *, method: str = "causal", integrator: str | Non
     if not np.all(np.isfinite(simres.z)):
         res.message = "the verification simulation diverged"
         return res
+    if not reused and rd.mode == "auto" and rd.fallback == "collocated" and redefinition.drive != "motion":
+        # the verification is the judge: a search candidate whose simulated last period misses
+        # steady_tolerance gives way to the collocated fallback when that one tracks better
+        rel = _last_period_relative(t, eta_des, simres.z[:, out_idx], ref.period)
+        if rel.max() > rd.steady_tolerance:
+            worst = int(np.argmax(rel))
+            why = (f"the verification: the search's candidate tracks {design.outputs[worst]} over the last period with an error "
+                   f"RMS of {100 * rel[worst]:.3g} % of its desired RMS (steady_tolerance {100 * rd.steady_tolerance:g} %)")
+            bound = redefinition.max_pole if np.isfinite(redefinition.max_pole) else derived_bound
+            fb = collocated_redefinition(system, part, actual, ref.omega, ref.gains(design.outputs),
+                                         ref.shape_coefficients(rd.harmonics), sigma=rd.sigma, max_pole=bound, harmonics=rd.harmonics,
+                                         reason=why)
+            if fb.success and (integrator != "rk4" or rk4_stable(fb.internal.state_matrices()[0], h)[0]):
+                drive = motion_drive(system, design, ref, actual, fb.S_tilde)
+                inv_b = causal_inversion(part, fb.fictitious_map, fb.internal, drive, t, integrator=integrator)
+                sim_b = simulate(system, inv_b.f, h, integrator=integrator, hold=sim.hold) if np.all(np.isfinite(inv_b.f)) else None
+                if sim_b is not None and np.all(np.isfinite(sim_b.z)):
+                    rel_b = _last_period_relative(t, eta_des, sim_b.z[:, out_idx], ref.period)
+                    if rel_b.max() < rel.max():
+                        redefinition = replace(fb, message=f"{fb.message}; verified last-period error {100 * rel_b.max():.3g} % "
+                                                           f"against {100 * rel.max():.3g} % for the search's candidate",
+                                               evaluations=redefinition.evaluations, seconds=redefinition.seconds + fb.seconds,
+                                               bound=redefinition.bound, candidates=redefinition.candidates,
+                                               candidate_maps=redefinition.candidate_maps, chosen=redefinition.chosen)
+                        res.redefinition, res.inversion, res.simulation = redefinition, inv_b, sim_b
+                        inv, simres = inv_b, sim_b
+        timings["simulation_s"] = time.perf_counter() - t2
 
     labels = tuple(dict.fromkeys(list(design.outputs) + list(design.interest) + [lab for lab in system.labels if lab[0] in "yp"]))
     dz, _, _ = ref.desired(labels, t)
@@ -270,6 +298,13 @@ def _redefine(search, system, part, actual, ref: Reference, design: FeederDesign
                                  reason=f"the search failed ({red.message})")
     bound_note = "set" if not set_bound or bound == max_pole else f"integrator (the set bound {max_pole:g} rad/s could not be met)"
     return replace(fb, evaluations=red.evaluations, seconds=fb.seconds + red.seconds, bound=bound_note)
+
+
+def _last_period_relative(t, desired, achieved, period: float) -> np.ndarray:
+    """Error RMS over the last period of each column, relative to the desired RMS there."""
+    last = t >= t[-1] - period + 1e-12
+    e = desired[last] - achieved[last]
+    return np.sqrt(np.mean(e**2, axis=0)) / np.maximum(np.sqrt(np.mean(desired[last] ** 2, axis=0)), 1e-300)
 
 
 def _steady_check(red: Redefinition, system, part, actual, ref: Reference, design: FeederDesign, bound: float) -> Redefinition:
