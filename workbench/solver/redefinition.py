@@ -616,10 +616,11 @@ def collocated_redefinition(
     re_max, fastest = float(p.real.max()) if p.size else -np.inf, float(np.abs(p).max()) if p.size else 0.0
     figures = f"max real part {re_max:.4g} 1/s, max |pole| {fastest:.4g} rad/s (bound {max_pole:g})"
     if re_max >= -1e-9 * max(fastest, 1.0):
+        why = ("the feeder is undamped (C = 0): the zeros of any position output then come in pairs +-s, so no "
+               "fictitious output can be stabilizing" if not np.any(system.C) else
+               "the structure held at its actuators is undamped in some mode, or has a free rigid-body motion")
         return out(False, "no stabilizing redefinition: the search found none and the collocated output, whose internal "
-                          f"dynamics is stable whenever the structure is damped, leaves {figures}: the structure held at "
-                          "its actuators is undamped (damping alpha = beta = 0?) or has a free rigid-body motion",
-                   fmap, idyn)
+                          f"dynamics is stable whenever the structure is damped, leaves {figures}: {why}", fmap, idyn)
     PinvB = receptance_B(system, s)
     _, zstar = exact_inverse(system, actual.S, s, E, PinvB)
     chain = causal_chain(system, part, fmap, idyn, fmap, s, zstar @ St.T, PinvB)
