@@ -116,6 +116,7 @@ SCHEMA = {
         "score_tolerance": (NUM, False),
         "fallback": (str, False),
         "steady_tolerance": (NUM, False),
+        "run_tolerance": (NUM, False),
     },
     "simulation": {"duration": (NUM, False), "ts": (NUM, False), "integrator": (str, False), "hold": (str, False)},
     "dsm": {"omega": (list, False), "unassigned_bound": (NUM, False), "homotopy_steps": (int, False), "variables": (list, False),
@@ -514,7 +515,8 @@ def dumps_model(design: FeederDesign, samples_file: str | None = None) -> str:
               f"min_damping = {_toml_value(float(rd.min_damping))}", f"transient = {_toml_value(rd.transient)}",
               f"candidates = {rd.candidates}", f"max_iterations = {rd.max_iterations}",
               f"polish_iterations = {rd.polish_iterations}", f"score_tolerance = {_toml_value(float(rd.score_tolerance))}",
-              f"fallback = {_toml_value(rd.fallback)}", f"steady_tolerance = {_toml_value(float(rd.steady_tolerance))}"]
+              f"fallback = {_toml_value(rd.fallback)}", f"steady_tolerance = {_toml_value(float(rd.steady_tolerance))}",
+              f"run_tolerance = {_toml_value(float(rd.run_tolerance))}"]
     for key in ("max_pole", "fast_pole", "max_force_gain"):
         v = getattr(rd, key)
         if v is not None:

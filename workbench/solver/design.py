@@ -276,7 +276,10 @@ class RedefinitionSettings:
     the real outputs are tracked exactly in steady state; ``"none"``: refuse.  With
     ``"collocated"`` that fallback is also taken when the search's candidate predicts a
     steady error RMS above ``steady_tolerance`` (a share, default 5 %) of an imposed
-    output's desired RMS.
+    output's desired RMS, or when the verification run of the search's candidate misses that
+    over its last period (the fallback is kept when its last period is better), or misses
+    ``run_tolerance`` (default 10 %) over the whole run (kept when its whole run is better
+    and its last period meets ``steady_tolerance``).
     ``allowed``: labels of the coordinates that may enter the fictitious output.
     ``harmonics``: how many harmonics of the reference the predicted error accounts for.
     ``force_weight``: weight of the forces' relative deviation from the exact periodic
@@ -309,8 +312,10 @@ class RedefinitionSettings:
     score_tolerance: float = 0.25
     fallback: str = "collocated"
     steady_tolerance: float = 0.05
+    run_tolerance: float = 0.1
 
     def __post_init__(self):
+        _finite("redefinition.run_tolerance", self.run_tolerance, positive=True)
         _finite("redefinition.steady_tolerance", self.steady_tolerance, positive=True)
         _choice("redefinition.fallback", self.fallback, ("collocated", "none"))
         _integer("redefinition.polish_iterations", self.polish_iterations, minimum=0)

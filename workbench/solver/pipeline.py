@@ -177,7 +177,7 @@ def solve(design: FeederDesign, *, method: str = "causal", integrator: str | Non
 
     reused = redefinition is not None
     if redefinition is None:
-        redefinition = _redefine(search, system, part, actual, ref, design, max_pole, derived_bound)
+        redefinition = _redefine(search, system, part, actual, ref, design, max_pole, derived_bound, plant_fastest)
     res.redefinition = redefinition
     timings["redefinition_s"] = redefinition.seconds
     if not redefinition.success:
@@ -217,12 +217,19 @@ def solve(design: FeederDesign, *, method: str = "causal", integrator: str | Non
     if not reused and rd.mode == "auto" and rd.fallback == "collocated" and redefinition.drive != "motion":
         # the verification is the judge: a search candidate whose simulated last period misses
         # steady_tolerance gives way to the collocated fallback when that one tracks better
+        # and so does one whose whole run (its start-up) misses run_tolerance, if the fallback's run is better
         rel = _last_period_relative(t, eta_des, simres.z[:, out_idx], ref.period)
-        if rel.max() > rd.steady_tolerance:
-            worst = int(np.argmax(rel))
-            why = (f"the verification: the search's candidate tracks {design.outputs[worst]} over the last period with an error "
-                   f"RMS of {100 * rel[worst]:.3g} % of its desired RMS (steady_tolerance {100 * rd.steady_tolerance:g} %)")
+        run = _last_period_relative(t, eta_des, simres.z[:, out_idx], t[-1] + 1.0)
+        steady_miss = rel.max() > rd.steady_tolerance
+        if steady_miss or run.max() > rd.run_tolerance:
+            worst = int(np.argmax(rel if steady_miss else run))
+            what, fig, tol = (("over the last period", rel, rd.steady_tolerance, ) if steady_miss else
+                              ("over the whole run", run, rd.run_tolerance))
+            why = (f"the verification: the search's candidate tracks {design.outputs[worst]} {what} with an error "
+                   f"RMS of {100 * fig[worst]:.3g} % of its desired RMS ({'steady' if steady_miss else 'run'}_tolerance "
+                   f"{100 * tol:g} %)")
             bound = redefinition.max_pole if np.isfinite(redefinition.max_pole) else derived_bound
+            bound = max(bound, 1.0001 * plant_fastest)  # not slower than the feeder itself (checked for RK4 below)
             fb = collocated_redefinition(system, part, actual, ref.omega, ref.gains(design.outputs),
                                          ref.shape_coefficients(rd.harmonics), sigma=rd.sigma, max_pole=bound, harmonics=rd.harmonics,
                                          reason=why)
@@ -232,9 +239,13 @@ def solve(design: FeederDesign, *, method: str = "causal", integrator: str | Non
                 sim_b = simulate(system, inv_b.f, h, integrator=integrator, hold=sim.hold) if np.all(np.isfinite(inv_b.f)) else None
                 if sim_b is not None and np.all(np.isfinite(sim_b.z)):
                     rel_b = _last_period_relative(t, eta_des, sim_b.z[:, out_idx], ref.period)
-                    if rel_b.max() < rel.max():
-                        redefinition = replace(fb, message=f"{fb.message}; verified last-period error {100 * rel_b.max():.3g} % "
-                                                           f"against {100 * rel.max():.3g} % for the search's candidate",
+                    run_b = _last_period_relative(t, eta_des, sim_b.z[:, out_idx], t[-1] + 1.0)
+                    better = rel_b.max() < rel.max() if steady_miss else (run_b.max() < run.max() and rel_b.max() <= rd.steady_tolerance)
+                    if better:
+                        redefinition = replace(fb, message=f"{fb.message}; verified error {100 * rel_b.max():.3g} % over the last "
+                                                           f"period, {100 * run_b.max():.3g} % over the run, against "
+                                                           f"{100 * rel.max():.3g} % and {100 * run.max():.3g} % for the search's "
+                                                           "candidate",
                                                evaluations=redefinition.evaluations, seconds=redefinition.seconds + fb.seconds,
                                                bound=redefinition.bound, candidates=redefinition.candidates,
                                                candidate_maps=redefinition.candidate_maps, chosen=redefinition.chosen)
@@ -259,7 +270,8 @@ def solve(design: FeederDesign, *, method: str = "causal", integrator: str | Non
     return res
 
 
-def _redefine(search, system, part, actual, ref: Reference, design: FeederDesign, max_pole: float, derived_bound: float) -> Redefinition:
+def _redefine(search, system, part, actual, ref: Reference, design: FeederDesign, max_pole: float, derived_bound: float,
+              plant_fastest: float = 0.0) -> Redefinition:
     """The output redefinition with its pole bound and fallbacks (issue 18).
 
     1. The automatic search (``output_redefinition``) with ``max_pole`` (the set bound, or
@@ -267,7 +279,10 @@ def _redefine(search, system, part, actual, ref: Reference, design: FeederDesign
     2. A set bound below the integrator's that no candidate meets: the search again with the
        integrator's bound; the result says that the set bound was exceeded and by how much.
     3. Still none (mode "auto", ``fallback = "collocated"``): the collocated output
-       (``collocated_redefinition``), driven by the exact periodic motion.
+       (``collocated_redefinition``), driven by the exact periodic motion, with the bound
+       raised to the feeder's own fastest pole if need be (that output's poles are those of
+       the structure held at its actuators, no faster than the feeder's; the integrator follows
+       the feeder already, and the pipeline's RK4 check still applies).
     A refusal remains only when the collocated output is not stabilizing either.
     """
     rd = design.redefinition
@@ -276,7 +291,7 @@ def _redefine(search, system, part, actual, ref: Reference, design: FeederDesign
     if rd.mode != "auto":
         return red
     if red.success:
-        return _steady_check(red, system, part, actual, ref, design, max_pole)
+        return _steady_check(red, system, part, actual, ref, design, max(max_pole, 1.0001 * plant_fastest))
     first = red
     bound = max_pole
     if set_bound and derived_bound > max_pole:
@@ -289,12 +304,12 @@ def _redefine(search, system, part, actual, ref: Reference, design: FeederDesign
                     f"{fastest / max_pole:.3g} x the set bound")
             return _steady_check(replace(again, message=f"{again.message}; {note}", max_pole=derived_bound,
                                          bound=f"integrator (the set bound {max_pole:g} rad/s could not be met)"),
-                                 system, part, actual, ref, design, derived_bound)
+                                 system, part, actual, ref, design, max(derived_bound, 1.0001 * plant_fastest))
         red = again
     if rd.fallback != "collocated":
         return red
     fb = collocated_redefinition(system, part, actual, ref.omega, ref.gains(design.outputs), ref.shape_coefficients(rd.harmonics),
-                                 sigma=rd.sigma, max_pole=max(bound, max_pole), harmonics=rd.harmonics,
+                                 sigma=rd.sigma, max_pole=max(bound, max_pole, 1.0001 * plant_fastest), harmonics=rd.harmonics,
                                  reason=f"the search failed ({red.message})")
     bound_note = "set" if not set_bound or bound == max_pole else f"integrator (the set bound {max_pole:g} rad/s could not be met)"
     return replace(fb, evaluations=red.evaluations, seconds=fb.seconds + red.seconds, bound=bound_note)
