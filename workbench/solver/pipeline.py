@@ -248,7 +248,8 @@ def solve(design: FeederDesign, *, method: str = "causal", integrator: str | Non
                                                            "candidate",
                                                evaluations=redefinition.evaluations, seconds=redefinition.seconds + fb.seconds,
                                                bound=redefinition.bound, candidates=redefinition.candidates,
-                                               candidate_maps=redefinition.candidate_maps, chosen=redefinition.chosen)
+                                               candidate_maps=redefinition.candidate_maps, chosen=redefinition.chosen,
+                                               warm_starts=redefinition.warm_starts)
                         res.redefinition, res.inversion, res.simulation = redefinition, inv_b, sim_b
                         inv, simres = inv_b, sim_b
         timings["simulation_s"] = time.perf_counter() - t2
@@ -312,7 +313,7 @@ def _redefine(search, system, part, actual, ref: Reference, design: FeederDesign
                                  sigma=rd.sigma, max_pole=max(bound, max_pole, 1.0001 * plant_fastest), harmonics=rd.harmonics,
                                  reason=f"the search failed ({red.message})")
     bound_note = "set" if not set_bound or bound == max_pole else f"integrator (the set bound {max_pole:g} rad/s could not be met)"
-    return replace(fb, evaluations=red.evaluations, seconds=fb.seconds + red.seconds, bound=bound_note)
+    return replace(fb, evaluations=red.evaluations, seconds=fb.seconds + red.seconds, bound=bound_note, warm_starts=red.warm_starts)
 
 
 def _last_period_relative(t, desired, achieved, period: float) -> np.ndarray:
@@ -347,7 +348,7 @@ def _steady_check(red: Redefinition, system, part, actual, ref: Reference, desig
     if not fb.success:
         return replace(red, message=f"{red.message}; {why}, and the collocated fallback is not admissible: {fb.message}")
     return replace(fb, evaluations=red.evaluations, seconds=fb.seconds + red.seconds, bound=red.bound,
-                   candidates=red.candidates, candidate_maps=red.candidate_maps, chosen=red.chosen)
+                   candidates=red.candidates, candidate_maps=red.candidate_maps, chosen=red.chosen, warm_starts=red.warm_starts)
 
 
 def motion_drive(system: MechanicalSystem, design: FeederDesign, ref: Reference, actual: OutputMap, S_tilde: np.ndarray):

@@ -551,7 +551,10 @@ class RedefinitionCache:
         last = self.last
         if not self.warm or last is None or last.S_tilde.shape != tuple(shape):
             return []
-        maps = [last.S_tilde] + [m for i, m in enumerate(last.candidate_maps) if i != last.chosen]
+        if last.drive == "motion":  # the collocated fallback: the candidates its search had found
+            maps = list(last.candidate_maps)
+        else:
+            maps = [last.S_tilde] + [m for i, m in enumerate(last.candidate_maps) if i != last.chosen]
         return [np.array(m, float) for m in maps if m.shape == tuple(shape)]
 
 
