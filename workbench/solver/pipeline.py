@@ -351,44 +351,76 @@ def _steady_check(red: Redefinition, system, part, actual, ref: Reference, desig
                    candidates=red.candidates, candidate_maps=red.candidate_maps, chosen=red.chosen, warm_starts=red.warm_starts)
 
 
-def motion_drive(system: MechanicalSystem, design: FeederDesign, ref: Reference, actual: OutputMap, S_tilde: np.ndarray):
-    """eta~_des(t) = eta_des(t) + w(t) D z*_p(t) and its derivatives, with D = S~ - S.
+# d^j z*/ds^j, j = 1..ENVELOPE_TERMS, in the soft start's motion (``motion_drive``).  Measured on
+# generated feeders 0 and 5 (worst output's whole-run error over its desired RMS): 0 terms
+# 9.1 % / 9.1 %, 1 term 1.4 % / 1.2 %, 2 terms 6.2 % / 3.1 %, 3 terms 9.0 % / 5.2 % (the higher
+# envelope derivatives jump at both ends of the quintic ramp, and their finite differences are
+# rougher): one term
+ENVELOPE_TERMS = 1
 
-    z*_p is the exact periodic motion for eta_des (``frequency.exact_inverse``) over the
-    harmonics the yardsticks use (``yardsticks.tolerance``), w the reference's soft-start
-    envelope (or the yardsticks' ramp-in without one).  Since S z*_p = p-shaped eta_des,
-    this is S~ z*(t) with the analytic eta_des in place of its truncated series; the chain
-    driven by it settles on z* exactly.  Returns ``eta_fn(t) -> (eta~, eta~', eta~'')``.
+
+def motion_drive(system: MechanicalSystem, design: FeederDesign, ref: Reference, actual: OutputMap, S_tilde: np.ndarray,
+                 terms: int = ENVELOPE_TERMS):
+    """eta~_des(t) = S~ z(t) and its two derivatives: what the collocated fallback follows.
+
+    z*(s) = P(s)^-1 B (S P(s)^-1 B)^-1 E is the exact motion for output phasors E at s
+    (``frequency.exact_inverse``; Eq. 1 in the frequency domain), over the harmonics the
+    yardsticks use (``yardsticks.tolerance``).  Under the soft start the outputs are
+    w(t) p(t), w the quintic envelope; for a polynomial envelope the exact particular motion is
+
+        z(t) = Re sum_k sum_j w^(j)(t) / j! d^j z*/ds^j (s_k) e^(s_k t)
+
+    (the response of a rational H(s) to w(t) e^(st) is sum_j w^(j) H^(j)(s) e^(st) / j!), and
+    since S z*(s) = E for every s, S d^j z*/ds^j = 0 for j >= 1: S z(t) = w(t) p(t) exactly.
+    The terms j = 1..``terms`` (finite differences of z* along the imaginary axis, at most 3)
+    make the start-up follow the envelope instead of lagging it; j = 0 alone is
+    w(t) z*_p(t).  The series stops at ``terms``: the rest is the start-up error, which the
+    stable internal dynamics then settles (see ``ENVELOPE_TERMS``).  With
+    eta_des analytic in place of its truncated series, eta~ = eta_des + (S~ - S) z.  Once
+    w = 1 the chain settles on z* exactly.  Without a soft start the envelope is the
+    yardsticks' ramp-in.  Returns ``eta_fn(t) -> (eta~, eta~', eta~'')``.
     """
     K = min(harmonics_for_tolerance(ref, design.yardsticks.tolerance), 400)
     orders = np.arange(K + 1)
     s = harmonic_s(ref.omega, orders)
-    _, zstar = exact_inverse(system, actual.S, s, ref.phasors(design.outputs, orders))
-    P = zstar @ (np.asarray(S_tilde) - actual.S).T  # [K+1 x N_A] phasors of D z*_p
-    ramp_T = design.yardsticks.ramp_periods * ref.period
+    E = ref.phasors(design.outputs, orders)
+    D = np.asarray(S_tilde) - actual.S
+    dw_ = min(1.0, 5e-3 * ref.omega)  # finite-difference step along the imaginary axis [rad/s]
+    zs = [exact_inverse(system, actual.S, s + 1j * m * dw_, E)[1] for m in (-2, -1, 0, 1, 2)]
+    # d^j/ds^j = (-i)^j d^j/domega^j, five-point stencils
+    d1 = (zs[0] - 8 * zs[1] + 8 * zs[3] - zs[4]) / (12 * dw_)
+    d2 = (-zs[0] + 16 * zs[1] - 30 * zs[2] + 16 * zs[3] - zs[4]) / (12 * dw_**2)
+    d3 = (-zs[0] + 2 * zs[1] - 2 * zs[3] + zs[4]) / (2 * dw_**3)
+    derivs = [zs[2], -1j * d1, -d2, 1j * d3][: terms + 1]
+    fact = [1.0, 1.0, 2.0, 6.0]
+    P = [(Z @ D.T) / fact[j] for j, Z in enumerate(derivs)]  # [K+1 x N_A] each
+    Ts = ref.soft_start if ref.soft_start > 0 else design.yardsticks.ramp_periods * ref.period
+    # the quintic 10u^3 - 15u^4 + 6u^5 and its derivatives in u
+    qd = [np.polynomial.Polynomial([0, 0, 0, 10, -15, 6]).deriv(m) for m in range(6)]
 
-    def envelope(t):
-        if ref.soft_start > 0:
-            return ref.envelope(t)
-        u = np.clip(t / ramp_T, 0.0, 1.0)
-        inside = (t > 0) & (t < ramp_T)
-        w = u**3 * (10 - 15 * u + 6 * u * u)
-        dw = np.where(inside, 30 * u**2 * (1 - u) ** 2 / ramp_T, 0.0)
-        ddw = np.where(inside, 60 * u * (1 - u) * (1 - 2 * u) / ramp_T**2, 0.0)
-        return w, dw, ddw
+    def envelope(t, m):
+        """d^m w / dt^m (w = 1 after the ramp, 0 before)."""
+        u = np.clip(t / Ts, 0.0, 1.0)
+        if m == 0:
+            return qd[0](u)
+        return np.where((t > 0) & (t < Ts), qd[m](u) / Ts**m, 0.0)
 
     def fn(t):
         t = np.asarray(t, float)
-        p = np.empty((P.shape[1], len(t)))
-        dp, ddp = np.empty_like(p), np.empty_like(p)
+        na = D.shape[0]
+        g = np.empty((len(P), 3, na, len(t)))  # g_j and its first two derivatives
         for a in range(0, len(t), 4096):  # chunks: no [len(t) x K] matrix over the whole run
             ex = np.exp(np.multiply.outer(t[a : a + 4096], s))
-            p[:, a : a + 4096] = np.real(ex @ P).T
-            dp[:, a : a + 4096] = np.real(ex @ (s[:, None] * P)).T
-            ddp[:, a : a + 4096] = np.real(ex @ ((s * s)[:, None] * P)).T
-        w, dw, ddw = envelope(t)
+            for j, Pj in enumerate(P):
+                for r in range(3):
+                    g[j, r, :, a : a + 4096] = np.real(ex @ ((s**r)[:, None] * Pj)).T
+        w = [envelope(t, m) for m in range(len(P) + 2)]
         e, de, dde = ref.desired(design.outputs, t)
-        return e + w * p, de + dw * p + w * dp, dde + ddw * p + 2 * dw * dp + w * ddp
+        for j in range(len(P)):
+            e = e + w[j] * g[j, 0]
+            de = de + w[j + 1] * g[j, 0] + w[j] * g[j, 1]
+            dde = dde + w[j + 2] * g[j, 0] + 2 * w[j + 1] * g[j, 1] + w[j] * g[j, 2]
+        return e, de, dde
 
     return fn
 
