@@ -278,7 +278,7 @@ class RedefinitionSettings:
     steady error RMS above ``steady_tolerance`` (a share, default 5 %) of an imposed
     output's desired RMS, or when the verification run of the search's candidate misses that
     over its last period (the fallback is kept when its last period is better), or misses
-    ``run_tolerance`` (default 10 %) over the whole run (kept when its whole run is better
+    ``run_tolerance`` (default 5 %) over the whole run (kept when its whole run is better
     and its last period meets ``steady_tolerance``).
     ``allowed``: labels of the coordinates that may enter the fictitious output.
     ``harmonics``: how many harmonics of the reference the predicted error accounts for.
@@ -312,7 +312,7 @@ class RedefinitionSettings:
     score_tolerance: float = 0.25
     fallback: str = "collocated"
     steady_tolerance: float = 0.05
-    run_tolerance: float = 0.1
+    run_tolerance: float = 0.05
 
     def __post_init__(self):
         _finite("redefinition.run_tolerance", self.run_tolerance, positive=True)
