@@ -118,10 +118,16 @@ SMALL = dict(elements=(4, 6), actuators=(2, 3))
 def test_generated_feeders_solve_within_the_steady_target(seed):
     d = random_feeder(seed, **SMALL)
     d = quick(replace(d, simulation=replace(d.simulation, integrator="exact")))
-    res = solve(d)
+    events = []
+    res = solve(d, progress=events.append)
     assert res.success, res.message
+    if res.redefinition.fallback:
+        # the fallback is announced to the progress listener, with the reason
+        assert events[-1]["stage"] == "fallback" and "collocated fallback" in events[-1]["text"]
     rel = imposed_relative(res, last_period=True)
     assert rel.max() <= 0.05, (res.message, rel)
+    # and over the whole run from rest, start-up included
+    assert imposed_relative(res, last_period=False).max() <= 0.05, res.message
     if res.redefinition.drive == "motion":
         # the collocated fallback tracks exactly in steady state: prediction ~0, run ~0
         assert "collocated fallback" in res.message

@@ -178,6 +178,9 @@ def solve(design: FeederDesign, *, method: str = "causal", integrator: str | Non
     reused = redefinition is not None
     if redefinition is None:
         redefinition = _redefine(search, system, part, actual, ref, design, max_pole, derived_bound, plant_fastest)
+        if progress is not None and (redefinition.fallback or redefinition.bound.startswith("integrator (")):
+            progress({"stage": "fallback", "fraction": 1.0, "evaluations": redefinition.evaluations,
+                      "text": f"redefinition: {redefinition.message}"})
     res.redefinition = redefinition
     timings["redefinition_s"] = redefinition.seconds
     if not redefinition.success:
@@ -252,6 +255,9 @@ def solve(design: FeederDesign, *, method: str = "causal", integrator: str | Non
                                                warm_starts=redefinition.warm_starts)
                         res.redefinition, res.inversion, res.simulation = redefinition, inv_b, sim_b
                         inv, simres = inv_b, sim_b
+                        if progress is not None:
+                            progress({"stage": "fallback", "fraction": 1.0, "evaluations": redefinition.evaluations,
+                                      "text": f"redefinition: {redefinition.message}"})
         timings["simulation_s"] = time.perf_counter() - t2
 
     labels = tuple(dict.fromkeys(list(design.outputs) + list(design.interest) + [lab for lab in system.labels if lab[0] in "yp"]))
