@@ -217,47 +217,51 @@ def solve(design: FeederDesign, *, method: str = "causal", integrator: str | Non
     if not np.all(np.isfinite(simres.z)):
         res.message = "the verification simulation diverged"
         return res
-    if not reused and rd.mode == "auto" and rd.fallback == "collocated" and redefinition.drive != "motion":
-        # the verification is the judge: a search candidate whose simulated last period misses
-        # steady_tolerance gives way to the collocated fallback when that one tracks better
-        # and so does one whose whole run (its start-up) misses run_tolerance, if the fallback's run is better
-        rel = _last_period_relative(t, eta_des, simres.z[:, out_idx], ref.period)
-        run = _last_period_relative(t, eta_des, simres.z[:, out_idx], t[-1] + 1.0)
-        steady_miss = rel.max() > rd.steady_tolerance
-        if steady_miss or run.max() > rd.run_tolerance:
-            worst = int(np.argmax(rel if steady_miss else run))
-            what, fig, tol = (("over the last period", rel, rd.steady_tolerance, ) if steady_miss else
-                              ("over the whole run", run, rd.run_tolerance))
-            why = (f"the verification: the search's candidate tracks {design.outputs[worst]} {what} with an error "
-                   f"RMS of {100 * fig[worst]:.3g} % of its desired RMS ({'steady' if steady_miss else 'run'}_tolerance "
-                   f"{100 * tol:g} %)")
-            bound = redefinition.max_pole if np.isfinite(redefinition.max_pole) else derived_bound
-            bound = max(bound, 1.0001 * plant_fastest)  # not slower than the feeder itself (checked for RK4 below)
-            fb = collocated_redefinition(system, part, actual, ref.omega, ref.gains(design.outputs),
-                                         ref.shape_coefficients(rd.harmonics), sigma=rd.sigma, max_pole=bound, harmonics=rd.harmonics,
-                                         reason=why)
-            if fb.success and (integrator != "rk4" or rk4_stable(fb.internal.state_matrices()[0], h)[0]):
-                drive = motion_drive(system, design, ref, actual, fb.S_tilde)
-                inv_b = causal_inversion(part, fb.fictitious_map, fb.internal, drive, t, integrator=integrator)
-                sim_b = simulate(system, inv_b.f, h, integrator=integrator, hold=sim.hold) if np.all(np.isfinite(inv_b.f)) else None
-                if sim_b is not None and np.all(np.isfinite(sim_b.z)):
-                    rel_b = _last_period_relative(t, eta_des, sim_b.z[:, out_idx], ref.period)
-                    run_b = _last_period_relative(t, eta_des, sim_b.z[:, out_idx], t[-1] + 1.0)
-                    better = rel_b.max() < rel.max() if steady_miss else (run_b.max() < run.max() and rel_b.max() <= rd.steady_tolerance)
-                    if better:
-                        redefinition = replace(fb, message=f"{fb.message}; verified error {100 * rel_b.max():.3g} % over the last "
-                                                           f"period, {100 * run_b.max():.3g} % over the run, against "
-                                                           f"{100 * rel.max():.3g} % and {100 * run.max():.3g} % for the search's "
-                                                           "candidate",
-                                               evaluations=redefinition.evaluations, seconds=redefinition.seconds + fb.seconds,
-                                               bound=redefinition.bound, candidates=redefinition.candidates,
-                                               candidate_maps=redefinition.candidate_maps, chosen=redefinition.chosen,
-                                               warm_starts=redefinition.warm_starts)
-                        res.redefinition, res.inversion, res.simulation = redefinition, inv_b, sim_b
-                        inv, simres = inv_b, sim_b
-                        if progress is not None:
-                            progress({"stage": "fallback", "fraction": 1.0, "evaluations": redefinition.evaluations,
-                                      "text": f"redefinition: {redefinition.message}"})
+    if not reused and rd.mode == "auto" and rd.fallback == "collocated":
+        # the verification is the judge: a search candidate whose run misses steady_tolerance
+        # (last period) or run_tolerance (whole run), and any fallback, is compared with the
+        # other ways the chain can go, each verified the same way: the search's map driven by
+        # the exact periodic motion, and the collocated output; the one that meets
+        # steady_tolerance with the smallest whole-run error is kept
+        def figures(z):
+            return (_last_period_relative(t, eta_des, z[:, out_idx], ref.period),
+                    _last_period_relative(t, eta_des, z[:, out_idx], t[-1] + 1.0))
+
+        def rank(fig):
+            return (bool(fig[0].max() > rd.steady_tolerance), float(fig[1].max()))
+
+        fig0 = figures(simres.z)
+        if redefinition.drive == "motion" or fig0[0].max() > rd.steady_tolerance or fig0[1].max() > rd.run_tolerance:
+            best = (rank(fig0), redefinition, inv, simres, fig0)
+            first = redefinition
+            for alt in _alternatives(system, part, actual, ref, design, redefinition, fig0,
+                                     max(redefinition.max_pole if np.isfinite(redefinition.max_pole) else derived_bound,
+                                         1.0001 * plant_fastest)):
+                if integrator == "rk4" and not rk4_stable(alt.internal.state_matrices()[0], h)[0]:
+                    continue
+                drive = motion_drive(system, design, ref, actual, alt.S_tilde)
+                inv_b = causal_inversion(part, alt.fictitious_map, alt.internal, drive, t, integrator=integrator)
+                if not np.all(np.isfinite(inv_b.f)):
+                    continue
+                sim_b = simulate(system, inv_b.f, h, integrator=integrator, hold=sim.hold)
+                if not np.all(np.isfinite(sim_b.z)):
+                    continue
+                fig = figures(sim_b.z)
+                if rank(fig) < best[0]:
+                    best = (rank(fig), alt, inv_b, sim_b, fig)
+            if best[1] is not first:
+                _, alt, inv, simres, fig = best
+                redefinition = replace(alt, message=f"{alt.message}; verified error {100 * fig[0].max():.3g} % over the last "
+                                                    f"period, {100 * fig[1].max():.3g} % over the run, against "
+                                                    f"{100 * fig0[0].max():.3g} % and {100 * fig0[1].max():.3g} % for "
+                                                    f"{'the collocated output' if first.drive == 'motion' else 'the search' + chr(39) + 's candidate'}",
+                                       evaluations=first.evaluations, seconds=first.seconds + alt.seconds, bound=first.bound,
+                                       candidates=first.candidates, candidate_maps=first.candidate_maps, chosen=first.chosen,
+                                       warm_starts=first.warm_starts)
+                res.redefinition, res.inversion, res.simulation = redefinition, inv, simres
+                if progress is not None:
+                    progress({"stage": "fallback", "fraction": 1.0, "evaluations": redefinition.evaluations,
+                              "text": f"redefinition: {redefinition.message}"})
         timings["simulation_s"] = time.perf_counter() - t2
 
     labels = tuple(dict.fromkeys(list(design.outputs) + list(design.interest) + [lab for lab in system.labels if lab[0] in "yp"]))
@@ -319,7 +323,51 @@ def _redefine(search, system, part, actual, ref: Reference, design: FeederDesign
                                  sigma=rd.sigma, max_pole=max(bound, max_pole, 1.0001 * plant_fastest), harmonics=rd.harmonics,
                                  reason=f"the search failed ({red.message})")
     bound_note = "set" if not set_bound or bound == max_pole else f"integrator (the set bound {max_pole:g} rad/s could not be met)"
-    return replace(fb, evaluations=red.evaluations, seconds=fb.seconds + red.seconds, bound=bound_note, warm_starts=red.warm_starts)
+    # the failed search's best map stays with the result (the verification tries it too)
+    best = () if red.fictitious_map is None else (np.array(red.S_tilde),)
+    return replace(fb, evaluations=red.evaluations, seconds=fb.seconds + red.seconds, bound=bound_note, warm_starts=red.warm_starts,
+                   candidate_maps=best, candidates=[{"admissible": False, "search_best": True}] if best else [], chosen=-1)
+
+
+def _alternatives(system, part, actual, ref: Reference, design: FeederDesign, red: Redefinition, fig, bound: float):
+    """Other stabilizing fictitious outputs for the verification to compare with ``red``
+    (whose run gave ``fig`` = last-period and whole-run relative errors), all driven by the
+    exact periodic motion (``drive = "motion"``: exact in steady state for any stable map):
+    the search's map (its chosen candidate, or its best one when none was admissible) and the
+    collocated output."""
+    rd = design.redefinition
+    out = []
+    maps = list(red.candidate_maps)
+    search_map = None
+    if red.drive == "outputs":
+        search_map = red.S_tilde
+    elif maps:
+        search_map = maps[red.chosen] if 0 <= red.chosen < len(maps) else maps[0]
+    if search_map is not None:
+        try:
+            fmap = output_map(part, search_map, what="fictitious output")
+            idyn = internal_dynamics(part, fmap)
+        except (SingularOutputError, np.linalg.LinAlgError):
+            idyn = None
+        if idyn is not None and idyn.regular and idyn.poles.size and idyn.poles.real.max() < 0 and np.abs(idyn.poles).max() <= bound:
+            p = idyn.poles
+            orders = np.arange(rd.harmonics + 1)
+            cand = replace(red, S_tilde=np.asarray(search_map), fictitious_map=fmap, internal=idyn, drive="motion", orders=orders,
+                           fallback="the verification", message=(
+                               "the search's fictitious output driven by the exact periodic motion (eta~_des = S~ z*(t), exact in "
+                               f"steady state) after the verification ({100 * fig[0].max():.3g} % over the last period, "
+                               f"{100 * fig[1].max():.3g} % over the run): max real part {p.real.max():.4g} 1/s (margin "
+                               f"-{rd.sigma:g}), max |pole| {np.abs(p).max():.4g} rad/s"))
+            chain = steady_chain(system, part, actual, cand, harmonic_s(ref.omega, orders), ref.phasors(design.outputs, orders))
+            out.append(replace(cand, predicted_error=chain.error, predicted_rms=chain.error_rms(), seconds=0.0))
+    if red.drive == "outputs" or red.S_tilde.shape != system.B.T.shape or not np.array_equal(red.S_tilde, system.B.T):
+        fb = collocated_redefinition(system, part, actual, ref.omega, ref.gains(design.outputs), ref.shape_coefficients(rd.harmonics),
+                                     sigma=rd.sigma, max_pole=bound, harmonics=rd.harmonics,
+                                     reason=f"the verification ({100 * fig[0].max():.3g} % over the last period, "
+                                            f"{100 * fig[1].max():.3g} % over the run)")
+        if fb.success:
+            out.append(fb)
+    return out
 
 
 def _last_period_relative(t, desired, achieved, period: float) -> np.ndarray:
