@@ -7,7 +7,7 @@ the step), and, when RK4 cannot follow the feeder itself at that step (its own f
 Eq. 1, beyond RK4's limit: the solver refuses before the redefinition and says so), with the
 exact integrator instead; the imposed outputs' error RMS over their desired RMS (the worst
 output) over the whole run and over the last period; how the redefinition went (search or the
-collocated fallback) and the time.  With the study: the steady non-uniformity of the exact
+collocated fallback, or "search+z*": the search's map driven by the exact periodic motion) and the time.  With the study: the steady non-uniformity of the exact
 periodic inverse, original against modified, which DSM objective won
 (``study.run_study(d).selection``) and the causal chain's steady variation (``causal_steady``).  Timings are wall-clock on a shared machine.
 """
@@ -72,7 +72,11 @@ def main():
         sec = time.perf_counter() - t0
         if res.success:
             whole, lastp = imposed_errors(res)
-            how = "collocated" if res.redefinition.drive == "motion" else ("exact" if res.redefinition.mode == "none" else "search")
+            red = res.redefinition
+            if red.drive == "motion":
+                how = "collocated" if np.array_equal(red.S_tilde, res.system.B.T) else "search+z*"
+            else:
+                how = "search"
             row = (f"{d.name:>9} {d.beam.elements:>3} {len(d.actuators):>3} {integ:>7} {'yes':>6} {100 * whole:8.2f} {100 * lastp:8.3f} "
                    f"{how:>12} {sec:6.1f}")
         else:
