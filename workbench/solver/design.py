@@ -278,8 +278,8 @@ class RedefinitionSettings:
     steady error RMS above ``steady_tolerance`` (a share, default 5 %) of an imposed
     output's desired RMS, or when the verification run of the search's candidate misses that
     over its last period (the fallback is kept when its last period is better), or misses
-    ``run_tolerance`` (default 5 %) over the whole run (kept when its whole run is better
-    and its last period meets ``steady_tolerance``).
+    ``run_tolerance`` (default 5 %) over the whole run under a soft start (kept when its
+    whole run is better and its last period meets ``steady_tolerance``).
     ``allowed``: labels of the coordinates that may enter the fictitious output.
     ``harmonics``: how many harmonics of the reference the predicted error accounts for.
     ``force_weight``: weight of the forces' relative deviation from the exact periodic

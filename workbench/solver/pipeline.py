@@ -231,7 +231,11 @@ def solve(design: FeederDesign, *, method: str = "causal", integrator: str | Non
             return (bool(fig[0].max() > rd.steady_tolerance), float(fig[1].max()))
 
         fig0 = figures(simres.z)
-        if redefinition.drive == "motion" or fig0[0].max() > rd.steady_tolerance or fig0[1].max() > rd.run_tolerance:
+        # run_tolerance only under a soft start: without one the reference starts at full
+        # amplitude and the motion drive's ramp-in is not the reference's (S z != eta_des
+        # while it ramps), so the whole run is no fair comparison
+        run_miss = ref.soft_start > 0 and fig0[1].max() > rd.run_tolerance
+        if redefinition.drive == "motion" or fig0[0].max() > rd.steady_tolerance or run_miss:
             best = (rank(fig0), redefinition, inv, simres, fig0)
             first = redefinition
             for alt in _alternatives(system, part, actual, ref, design, redefinition, fig0,
