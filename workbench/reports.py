@@ -79,6 +79,11 @@ def solve_report(res) -> dict:
                 "seconds": rd.seconds,
                 "cached": bool(rd.cached),  # taken from the worker's cache: a design solved before
                 "warm": bool(rd.warm_starts),  # searched from the previous design's fictitious outputs
+                # issue 18: what the fictitious output follows, the pole bound used and its source, the fallback's reason
+                "drive": getattr(rd, "drive", "outputs"),
+                "max_pole": float(rd.max_pole) if np.isfinite(getattr(rd, "max_pole", float("nan"))) else None,
+                "bound": getattr(rd, "bound", ""),
+                "fallback": getattr(rd, "fallback", ""),
             },
         }
     m = res.metrics
