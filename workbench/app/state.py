@@ -83,7 +83,8 @@ class DesignState(param.Parameterized):
                                       doc="the motion is ramped in over this many periods (0: none)")
     red_mode = param.Selector(default="auto", objects=["auto", "none", "manual"], label="Output redefinition")
     sigma = param.Number(default=30.0, label="Stability margin σ [1/s]", doc="stability margin [1/s]")
-    max_pole = param.Number(default=5e4, label="Bound on |pole| [rad/s]", doc="bound on |pole| [rad/s]")
+    max_pole = param.Number(default=None, allow_None=True, label="Bound on |pole| [rad/s]",
+                            doc="bound on |pole| [rad/s] (empty: from the step and the integrator)")
     min_damping = param.Number(default=0.3, label="Least damping of fast poles [-]")
     red_harmonics = param.Integer(default=12, bounds=(1, None), label="Redefinition harmonics")
     duration = param.Number(default=0.3, label="Simulated time [s]", doc="[s]")
