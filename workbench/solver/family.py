@@ -9,6 +9,8 @@ the vertical motion of N_A - 1 actuator nodes (the paper's pattern: eta = {y_2, 
 with actuators at 2, 3, 4); every tray node is of interest.  The DSM variables follow
 Table 1's kinds with bounds relative to the drawn values.
 
+The verification uses the exact discretization: 13 of seeds 0-19 have a mode beyond RK4's
+stability limit at the family's step (2.8e5 rad/s at 1e-5 s), which the solver refuses.
 The same seed always gives the same feeder (``numpy.random.default_rng``).
 """
 
@@ -77,6 +79,7 @@ def random_feeder(seed: int, *, elements: tuple[int, int] = (4, 12), actuators: 
         interest=interest,
         nodal_masses=nodal,
         reference=reference,
-        simulation=SimulationSettings(duration=max(0.3, 10.0 / freq), ts=1e-5),
+        # the exact discretization: stiff trays of this family have modes beyond RK4's reach at 1e-5 s
+        simulation=SimulationSettings(duration=max(0.3, 10.0 / freq), ts=1e-5, integrator="exact"),
         dsm=DSMSettings(variables=tuple(variables)),
     )
