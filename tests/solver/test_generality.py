@@ -138,6 +138,7 @@ def test_generated_feeders_solve_within_the_steady_target(seed):
 
 def test_a_feeder_rk4_cannot_follow_is_refused_before_the_search_with_the_step_that_would():
     d = random_feeder(0, **SMALL)
+    d = replace(d, simulation=replace(d.simulation, integrator="rk4"))  # the family verifies with the exact one
     res = solve(d)
     assert not res.success and res.redefinition is None
     assert "too long for the feeder model" in res.message and "integrator = 'exact'" in res.message

@@ -185,12 +185,13 @@ def test_resolve_at_zero_tolerance_is_the_nominal_solve(drives, paper_study):
 
 
 def test_a_failed_resolve_is_reported_with_its_parameters(drives):
-    """A re-solve that fails (here the redefinition is asked for a margin beyond its pole bound)
-    is listed with the sample's parameters; the open-loop figures of the sample still count."""
+    """A re-solve that fails (here the redefinition is asked for a margin beyond its pole bound,
+    without the collocated fallback) is listed with the sample's parameters; the open-loop
+    figures of the sample still count."""
     from dataclasses import replace
 
     d = drives["original"]
-    impossible = d.design.with_changes(redefinition=replace(d.design.redefinition, sigma=1e5))
+    impossible = d.design.with_changes(redefinition=replace(d.design.redefinition, sigma=1e5, fallback="none"))
     doc, records = robustness({"original": replace(d, design=impossible)}, {"kx": 0.02}, samples=1, seed=1, resolve=True)
     rs = doc["original"]["resolved"]
     assert doc["original"]["succeeded"] == 1 and rs["succeeded"] == 0 and rs["metrics"] == {}
