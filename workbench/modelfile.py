@@ -408,6 +408,10 @@ def _build(doc: dict, base: Path | None, err) -> FeederDesign:
     dkw.pop("variables", None)
     if "omega" in dkw:
         dkw["omega"] = _number_list(dkw["omega"], "dsm.omega", err)
+    else:  # weights that mean the same on any reference (solver.dsm.default_omega)
+        from .solver.dsm import default_omega
+
+        dkw["omega"] = default_omega(reference)
     variables = tuple(DesignVariable(**v) for v in dsm.get("variables", []))
     dsm_settings = DSMSettings(variables=variables, **dkw)
     yardsticks = YardstickSettings(**doc.get("yardsticks", {}))

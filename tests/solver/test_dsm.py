@@ -260,3 +260,26 @@ def test_force_reduction_settings_are_checked(paper_design):
         replace(paper_design.dsm, reduce_forces="yes")
     off = structural_modification(paper_design.with_changes(dsm=replace(paper_design.dsm, reduce_forces=False)))
     assert "forces" not in off.comparison and all(s.stage == "homotopy" for s in off.steps)
+
+
+def test_a_model_file_without_omega_gets_weights_from_its_own_reference(tmp_path):
+    """No [dsm] omega: one weight per dominant harmonic of the feeder's own reference,
+    Omega_k = 1e5 (k_1/k)^4 (the inertia-dominated residual grows as (k w)^2); with four
+    harmonics the DSM runs, where the paper's three weights would be refused."""
+    import re
+    from pathlib import Path
+
+    from workbench.modelfile import dumps_model, loads_model
+    from workbench.solver.dsm import default_omega
+    from workbench.solver.reference import Reference
+
+    text = (Path(__file__).resolve().parents[2] / "models" / "paper-feeder.toml").read_text()
+    text = re.sub(r"omega = \[.*\].*\n", "", text).replace("count = 3             # N_H", "count = 4             # N_H")
+    d = loads_model(text, "m.toml")
+    orders = Reference(d.reference).dominant_orders()
+    assert len(orders) == 4 and len(d.dsm.omega) == 4
+    np.testing.assert_allclose(d.dsm.omega, [1e5 * (orders[0] / k) ** 4 for k in orders], rtol=1e-15)
+    assert d.dsm.omega == default_omega(d.reference)
+    res = structural_modification(d)
+    assert res.converged and res.cost_final < res.cost_initial
+    assert loads_model(dumps_model(d), "rt.toml") == d

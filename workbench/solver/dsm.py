@@ -139,6 +139,22 @@ class DSMProblem:
         return x, self.cost(x, lam)
 
 
+def default_omega(reference) -> tuple[float, ...]:
+    """Harmonic weights Omega (Eq. 21) for a reference whose model file gives none.
+
+    The residual of harmonic k, Q_U^T (K - (k w_F)^2 M) z_k, is dominated by inertia at the
+    feeder's harmonics, so it grows as (k w_F)^2 times the amplitude of z_k.  The weight
+    Omega_k = Omega_1 (k_1 / k)^4 takes that growth out: each harmonic then counts by its share
+    of the desired displacement, whatever the feed frequency and whichever harmonics dominate.
+    Omega_1 = 1e5 is the paper's first weight, so Lambda (Table 1) keeps its meaning.  (The
+    paper's own 1e5, 1e3, 1 for 35, 70, 105 Hz fall faster: 1e5, 6.3e3, 1.2e3 here.)
+    """
+    from .reference import Reference
+
+    orders = Reference(reference).dominant_orders()
+    return tuple(float(1e5 * (orders[0] / k) ** 4) for k in orders)
+
+
 def dsm_problem(design: FeederDesign, n_harmonics: int | None = None) -> DSMProblem:
     """Build the harmonic DSM problem of ``design`` (its ``dsm`` settings and variables).
 
