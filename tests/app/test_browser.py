@@ -179,7 +179,7 @@ def test_edit_run_study_save_reload_open(server, browser, tmp_path):
     # let the viewer finish loading (leaving its tab earlier aborts its fetches: console errors)
     end = time.monotonic() + 60
     quiet_since = time.monotonic()
-    while time.monotonic() < end and time.monotonic() - quiet_since < 1.5:
+    while time.monotonic() < end and time.monotonic() - quiet_since < 4.0:
         page.wait_for_timeout(250)
         if any("recording-" in u or "re_viewer" in u for u in seen["inflight"].values()):
             quiet_since = time.monotonic()
@@ -201,7 +201,12 @@ def test_edit_run_study_save_reload_open(server, browser, tmp_path):
     page.wait_for_selector(".table2 >> text=Table 2 with the least-squares forces from rest", timeout=5000)
     print(f"\npage load {load_s:.2f} s, a second tab during the run {other_load_s:.2f} s, run-study click to Table 2 {run_s:.2f} s")
     assert seen["external"] == [], seen["external"]
-    assert seen["errors"] == [], (seen["errors"], seen.get("failed"))
+    # a fetch of the local recording that the viewer still had running when its tab was left is
+    # aborted by the browser, and the viewer logs that as a network error: not a missing resource
+    failed = seen.get("failed") or []
+    aborted_local = bool(failed) and all(u.startswith(url.rstrip("/")) and "recording-" in u and e == "net::ERR_ABORTED" for u, e in failed)
+    errors = [e for e in seen["errors"] if not (aborted_local and e == "TypeError: network error")]
+    assert errors == [], (seen["errors"], failed)
     page.context.close()
 
 
