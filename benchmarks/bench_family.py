@@ -77,23 +77,33 @@ def main():
                 how = "collocated" if np.array_equal(red.S_tilde, res.system.B.T) else "search+z*"
             else:
                 how = "search"
-            row = (f"{d.name:>9} {d.beam.elements:>3} {len(d.actuators):>3} {integ:>7} {'yes':>6} {100 * whole:8.2f} {100 * lastp:8.3f} "
-                   f"{how:>12} {sec:6.1f}")
+            row = (
+                f"{d.name:>9} {d.beam.elements:>3} {len(d.actuators):>3} {integ:>7} {'yes':>6} {100 * whole:8.2f} {100 * lastp:8.3f} "
+                f"{how:>12} {sec:6.1f}"
+            )
         else:
             row = f"{d.name:>9} {d.beam.elements:>3} {len(d.actuators):>3} {integ:>7} {'no':>6} {'':>8} {'':>8} {'':>12} {sec:6.1f}"
         if not args.no_study:
             t1 = time.perf_counter()
             sel = run_study(d, parallel=False).selection
-            modified = sel["original"] if sel["kept_original"] else min(c["nonuniformity_rms"] for c in sel["candidates"])
+            modified = (
+                sel["original"]
+                if sel["kept_original"]
+                else min(c["nonuniformity_rms"] for c in sel["candidates"])
+            )
             causal = sel.get("causal_steady")
             cv = f"{causal['variation_pct']:12.1f}" if causal else f"{'-':>12}"
-            row += (f" | {sel['original']:15.4g} {modified:12.4g} {sel['variation_pct']:7.1f} {sel['winner']:>11} {cv}"
-                    f" {time.perf_counter() - t1:7.1f}")
+            row += (
+                f" | {sel['original']:15.4g} {modified:12.4g} {sel['variation_pct']:7.1f} {sel['winner']:>11} {cv}"
+                f" {time.perf_counter() - t1:7.1f}"
+            )
         print(row, flush=True)
         if not res.success:
             print(f"{'':>9} refused: {res.message}")
-    print("* RK4 at the feeder's ts cannot follow the feeder itself (the solver refuses and names the step that would): "
-          "solved with simulation.integrator = 'exact'")
+    print(
+        "* RK4 at the feeder's ts cannot follow the feeder itself (the solver refuses and names the step that would): "
+        "solved with simulation.integrator = 'exact'"
+    )
 
 
 if __name__ == "__main__":

@@ -53,8 +53,14 @@ def scaled_beam(design, n_el):
     inversion runs without a redefinition, and the exact integrator keeps the fixed step
     stable however stiff the finer mesh is: the timing is that of the chain alone.
     """
-    acts = tuple(replace(a, node=int(round((a.node - 1) * n_el / design.beam.elements)) + 1) for a in design.actuators)
-    sups = tuple(replace(s, node=n_el + 1) if s.node == design.beam.elements + 1 else s for s in design.supports)
+    acts = tuple(
+        replace(a, node=int(round((a.node - 1) * n_el / design.beam.elements)) + 1)
+        for a in design.actuators
+    )
+    sups = tuple(
+        replace(s, node=n_el + 1) if s.node == design.beam.elements + 1 else s
+        for s in design.supports
+    )
     ref = replace(design.reference, desired={"s1": "throw", "s2": "throw", "s3": "throw"})
     return replace(
         design,
@@ -65,7 +71,9 @@ def scaled_beam(design, n_el):
         interest=tuple(f"y{i}" for i in range(1, n_el + 2)) + ("xt",),
         nodal_masses=(),
         reference=ref,
-        redefinition=replace(design.redefinition, mode="none", sigma=0.0, max_pole=1e12, min_damping=0.0),
+        redefinition=replace(
+            design.redefinition, mode="none", sigma=0.0, max_pole=1e12, min_damping=0.0
+        ),
         simulation=replace(design.simulation, integrator="exact"),
         dsm=replace(design.dsm, variables=()),
     )
@@ -79,18 +87,26 @@ def main():
     t0 = time.perf_counter()
     first = solve(d)
     print(f"paper feeder, 0.3 s at Ts = 1e-5 s ({d.simulation.steps} steps)")
-    print(f"  output redefinition (once): {first.redefinition.seconds:.3f} s, {first.redefinition.evaluations} evaluations")
+    print(
+        f"  output redefinition (once): {first.redefinition.seconds:.3f} s, {first.redefinition.evaluations} evaluations"
+    )
     rd = first.redefinition
     sec, r = chain_seconds(d, rd, args.repeat)
-    print(f"  inversion + verification simulation: {sec * 1e3:.1f} ms (best of {args.repeat}; target 50 ms; paper 1.7 s)")
-    print(f"     inversion {r.timings['inversion_s'] * 1e3:.1f} ms, simulation {r.timings['simulation_s'] * 1e3:.1f} ms, metrics {r.timings['metrics_s'] * 1e3:.1f} ms")
+    print(
+        f"  inversion + verification simulation: {sec * 1e3:.1f} ms (best of {args.repeat}; target 50 ms; paper 1.7 s)"
+    )
+    print(
+        f"     inversion {r.timings['inversion_s'] * 1e3:.1f} ms, simulation {r.timings['simulation_s'] * 1e3:.1f} ms, metrics {r.timings['metrics_s'] * 1e3:.1f} ms"
+    )
     print(f"  peak memory of one solve (tracemalloc): {peak_memory_mb(d, rd):.1f} MiB")
     print("duration scaling (same redefinition):")
     for k in (1, 2, 4):
         dk = replace(d, simulation=replace(d.simulation, duration=0.3 * k))
         s, _ = chain_seconds(dk, rd, max(1, args.repeat // 2))
         print(f"  {0.3 * k:.1f} s ({dk.simulation.steps} steps): {s * 1e3:8.1f} ms")
-    print("mesh scaling (N_b elements; exact inversion of the strokes, exact integrator, 0.3 s at 1e-5 s):")
+    print(
+        "mesh scaling (N_b elements; exact inversion of the strokes, exact integrator, 0.3 s at 1e-5 s):"
+    )
     for n_el in (4, 10, 20, 40):
         dn = scaled_beam(d, n_el)
         r0 = solve(dn)
@@ -105,8 +121,10 @@ def main():
         for _ in range(max(1, args.repeat // 2)):
             rr = solve(d, method=method)
             best = min(best, rr.timings["inversion_s"] + rr.timings["simulation_s"])
-        print(f"  {method:8s}: forces + verification {best * 1e3:7.1f} ms, whole solve {rr.timings['total_s']:.2f} s "
-              f"({rr.harmonic_forces.orders.max()} harmonics)")
+        print(
+            f"  {method:8s}: forces + verification {best * 1e3:7.1f} ms, whole solve {rr.timings['total_s']:.2f} s "
+            f"({rr.harmonic_forces.orders.max()} harmonics)"
+        )
     print(f"benchmark wall time {time.perf_counter() - t0:.1f} s")
 
 

@@ -1,6 +1,6 @@
 """Logging speed of a run into a rerun recording (issue 8): 30,000 samples x 20 series.
 
-    .venv/bin/python benchmarks/bench_recording.py [--repeat N]
+.venv/bin/python benchmarks/bench_recording.py [--repeat N]
 """
 
 from __future__ import annotations
@@ -29,8 +29,10 @@ def main():
             write_recording(Path(d) / f"b{k}.rrd", series)
             times.append(time.perf_counter() - t0)
         size = (Path(d) / "b0.rrd").stat().st_size
-    print(f"30,000 samples x 20 series with send_columns, saved to .rrd: best {min(times) * 1e3:.1f} ms, "
-          f"median {np.median(times) * 1e3:.1f} ms (target 200 ms); file {size / 2**20:.1f} MiB")
+    print(
+        f"30,000 samples x 20 series with send_columns, saved to .rrd: best {min(times) * 1e3:.1f} ms, "
+        f"median {np.median(times) * 1e3:.1f} ms (target 200 ms); file {size / 2**20:.1f} MiB"
+    )
 
 
 if __name__ == "__main__":

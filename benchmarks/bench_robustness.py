@@ -24,7 +24,17 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-KEYS = ("max_e_yt", "max_e_yni", "max_e_phi", "last_max_e_yt", "last_max_e_yni", "rms_e_eta", "rms_y2", "rms_y4", "rms_xt")
+KEYS = (
+    "max_e_yt",
+    "max_e_yni",
+    "max_e_phi",
+    "last_max_e_yt",
+    "last_max_e_yni",
+    "rms_e_eta",
+    "rms_y2",
+    "rms_y4",
+    "rms_xt",
+)
 
 
 def load() -> str:
@@ -34,8 +44,12 @@ def load() -> str:
 def main() -> int:
     ap = argparse.ArgumentParser()
     ap.add_argument("--samples", type=int, default=1000)
-    ap.add_argument("--integrator", choices=("exact", "rk4"), default="exact",
-                    help="integrator of the nominal verification run and of every sample (default exact)")
+    ap.add_argument(
+        "--integrator",
+        choices=("exact", "rk4"),
+        default="exact",
+        help="integrator of the nominal verification run and of every sample (default exact)",
+    )
     ap.add_argument("--seed", type=int, default=2026)
     ap.add_argument("--workers", default="1,2", help="cluster sizes to time (default 1,2)")
     args = ap.parse_args()
@@ -53,35 +67,51 @@ def main() -> int:
         t0 = time.perf_counter()
         drives = nominal_drives(design)
         study_s = time.perf_counter() - t0
-    print(f"nominal study (DSM + both designs solved): {study_s:.2f} s; {n} samples x 2 designs, "
-          f"{design.simulation.steps} steps each ({args.integrator})")
+    print(
+        f"nominal study (DSM + both designs solved): {study_s:.2f} s; {n} samples x 2 designs, "
+        f"{design.simulation.steps} steps each ({args.integrator})"
+    )
     docs = {}
     times = {}
     for w in [int(x) for x in args.workers.split(",")]:
         t1 = time.perf_counter()
         with cluster(workers=w) as client:
             t2 = time.perf_counter()
-            doc, _ = robustness(drives, {"stiffness": 0.05}, samples=n, seed=args.seed, client=client)
+            doc, _ = robustness(
+                drives, {"stiffness": 0.05}, samples=n, seed=args.seed, client=client
+            )
             if w == 2:
                 docs[0.05] = doc
-                docs[0.02], _ = robustness(drives, {"stiffness": 0.02}, samples=n, seed=args.seed, client=client)
+                docs[0.02], _ = robustness(
+                    drives, {"stiffness": 0.02}, samples=n, seed=args.seed, client=client
+                )
         start_s = t2 - t1
         times[w] = doc["sample_seconds"]
-        print(f"{w} worker(s): start-up {start_s:.2f} s, samples {doc['sample_seconds']:.2f} s "
-              f"({1e3 * doc['sample_seconds'] / (2 * n):.1f} ms a design-sample), whole run (study + start-up + samples) "
-              f"{study_s + start_s + doc['sample_seconds']:.2f} s; {len(doc['failed'])} failed")
+        print(
+            f"{w} worker(s): start-up {start_s:.2f} s, samples {doc['sample_seconds']:.2f} s "
+            f"({1e3 * doc['sample_seconds'] / (2 * n):.1f} ms a design-sample), whole run (study + start-up + samples) "
+            f"{study_s + start_s + doc['sample_seconds']:.2f} s; {len(doc['failed'])} failed"
+        )
     if 1 in times and 2 in times:
-        print(f"speed-up of 2 workers on the samples' part: x{times[1] / times[2]:.2f} (target x1.5)")
+        print(
+            f"speed-up of 2 workers on the samples' part: x{times[1] / times[2]:.2f} (target x1.5)"
+        )
     print(f"load average after: {load()}")
     for tol, doc in sorted(docs.items()):
-        print(f"\nstiffness {tol * 100:g} % (normal, seed {args.seed}): relative spread (p95 - p5) / nominal, and p95 / nominal")
-        print(f"  {'':15s} {'original':>26s}   {'modified':>26s}   most sensitive (original | modified)")
+        print(
+            f"\nstiffness {tol * 100:g} % (normal, seed {args.seed}): relative spread (p95 - p5) / nominal, and p95 / nominal"
+        )
+        print(
+            f"  {'':15s} {'original':>26s}   {'modified':>26s}   most sensitive (original | modified)"
+        )
         for k in KEYS:
             cells, sens = [], []
             for which in ("original", "modified"):
                 b = doc[which]
                 q, nom = b["metrics"][k], b["nominal"][k]
-                cells.append(f"{nom:9.3g} {100 * (q['p95'] - q['p5']) / nom:6.1f}% x{q['p95'] / nom:5.3f}")
+                cells.append(
+                    f"{nom:9.3g} {100 * (q['p95'] - q['p5']) / nom:6.1f}% x{q['p95'] / nom:5.3f}"
+                )
                 sens.append(sensitivity_label(b["sensitivity"][k][0]))
             print(f"  {k:15s} {cells[0]:>26s}   {cells[1]:>26s}   {sens[0]} | {sens[1]}")
     return 0

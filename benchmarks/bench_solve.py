@@ -77,17 +77,33 @@ def scaled_feeder(design, n_el, n_act):
     nodes = [int(round(1 + (i + 1) * n_el / (n_act + 1))) for i in range(n_act)]
     a0 = design.actuators[0]
     acts = tuple(replace(a0, name=f"a{i + 1}", node=nd) for i, nd in enumerate(nodes))
-    sups = tuple(replace(s, node=n_el + 1) if s.node == design.beam.elements + 1 else s for s in design.supports)
+    sups = tuple(
+        replace(s, node=n_el + 1) if s.node == design.beam.elements + 1 else s
+        for s in design.supports
+    )
     drop = n_act // 2
     outs = tuple(f"y{nd}" for i, nd in enumerate(nodes) if i != drop) + ("xt",)
-    interest = tuple(f"y{i}" for i in range(1, n_el + 2)) + tuple(f"phi{i}" for i in range(1, n_el + 2)) + ("xt",)
+    interest = (
+        tuple(f"y{i}" for i in range(1, n_el + 2))
+        + tuple(f"phi{i}" for i in range(1, n_el + 2))
+        + ("xt",)
+    )
     desired = {**{f"y{i}": "vertical" for i in range(1, n_el + 2)}, "xt": "horizontal"}
-    return replace(design, name=f"scaled-{n_el}x{n_act}", beam=replace(design.beam, elements=n_el), actuators=acts,
-                   supports=sups, outputs=outs, interest=interest, nodal_masses=(),
-                   reference=replace(design.reference, desired=desired),
-                   redefinition=replace(design.redefinition, sigma=8.0, max_pole=1e9, max_force_gain=3e4),
-                   yardsticks=replace(design.yardsticks, output_tolerances=None),
-                   simulation=replace(design.simulation, integrator="exact"), dsm=replace(design.dsm, variables=()))
+    return replace(
+        design,
+        name=f"scaled-{n_el}x{n_act}",
+        beam=replace(design.beam, elements=n_el),
+        actuators=acts,
+        supports=sups,
+        outputs=outs,
+        interest=interest,
+        nodal_masses=(),
+        reference=replace(design.reference, desired=desired),
+        redefinition=replace(design.redefinition, sigma=8.0, max_pole=1e9, max_force_gain=3e4),
+        yardsticks=replace(design.yardsticks, output_tolerances=None),
+        simulation=replace(design.simulation, integrator="exact"),
+        dsm=replace(design.dsm, variables=()),
+    )
 
 
 def main():
@@ -96,19 +112,27 @@ def main():
     ap.add_argument("--no-scaling", action="store_true")
     args = ap.parse_args()
     t_start = time.perf_counter()
-    print(f"load average before: {' '.join(f'{x:.2f}' for x in os.getloadavg())} ({os.cpu_count()} cores)")
+    print(
+        f"load average before: {' '.join(f'{x:.2f}' for x in os.getloadavg())} ({os.cpu_count()} cores)"
+    )
     d = load_model(ROOT / "models" / "paper-feeder.toml")
     cold_s, cold = best_of(lambda: solve(d), args.repeat)
     assert cold.success, cold.message
     fr, n = forced_response_seconds(d, cold.inversion.f, args.repeat)
-    print(f"paper feeder, {d.simulation.duration:g} s at Ts = {d.simulation.ts:g} s ({d.simulation.steps} steps), {n} states")
+    print(
+        f"paper feeder, {d.simulation.duration:g} s at Ts = {d.simulation.ts:g} s ({d.simulation.steps} steps), {n} states"
+    )
     print(f"  python-control forced_response:       {fr * 1e3:8.1f} ms  (1.00x)")
-    print(f"  whole cold causal solve:              {cold_s * 1e3:8.1f} ms  ({cold_s / fr:5.2f}x; target <= 5x, aim 3x)"
-          f"  redefinition {cold.redefinition.seconds * 1e3:.0f} ms, {cold.redefinition.evaluations} evaluations")
+    print(
+        f"  whole cold causal solve:              {cold_s * 1e3:8.1f} ms  ({cold_s / fr:5.2f}x; target <= 5x, aim 3x)"
+        f"  redefinition {cold.redefinition.seconds * 1e3:.0f} ms, {cold.redefinition.evaluations} evaluations"
+    )
     par_s, par = best_of(lambda: solve(d, parallel=True), args.repeat)
     assert np.array_equal(par.inversion.f, cold.inversion.f)
-    print(f"  the same, starts two at a time:       {par_s * 1e3:8.1f} ms  ({par_s / fr:5.2f}x)  (CLI and worker when a core is free; "
-          f"a forked helper, the same forces)")
+    print(
+        f"  the same, starts two at a time:       {par_s * 1e3:8.1f} ms  ({par_s / fr:5.2f}x)  (CLI and worker when a core is free; "
+        f"a forked helper, the same forces)"
+    )
     d2 = edited(d)
 
     def warm():
@@ -117,9 +141,11 @@ def main():
         return solve(d2, cache=cache)
 
     warm_s, w = best_of(warm, args.repeat)
-    print(f"  warm after an edit (k_a2 + 1 %):      {warm_s * 1e3:8.1f} ms  ({warm_s / fr:5.2f}x; target <= 2x)"
-          f"  redefinition {w.redefinition.seconds * 1e3:.0f} ms, {w.redefinition.evaluations} evaluations, "
-          f"{w.redefinition.warm_starts} warm starts")
+    print(
+        f"  warm after an edit (k_a2 + 1 %):      {warm_s * 1e3:8.1f} ms  ({warm_s / fr:5.2f}x; target <= 2x)"
+        f"  redefinition {w.redefinition.seconds * 1e3:.0f} ms, {w.redefinition.evaluations} evaluations, "
+        f"{w.redefinition.warm_starts} warm starts"
+    )
     cache = RedefinitionCache()
     solve(d, cache=cache)
     hit_s, _ = best_of(lambda: solve(d, cache=cache), args.repeat)
@@ -129,19 +155,28 @@ def main():
         r = solve(d, redefinition=cold.redefinition)
         chain.append(r.timings["inversion_s"] + r.timings["simulation_s"])
     iv = min(chain)
-    print(f"  inversion + verification:             {iv * 1e3:8.1f} ms  ({iv / fr:5.2f}x; target <= 0.2x)"
-          f"  inversion {r.timings['inversion_s'] * 1e3:.1f} ms, simulation {r.timings['simulation_s'] * 1e3:.1f} ms")
+    print(
+        f"  inversion + verification:             {iv * 1e3:8.1f} ms  ({iv / fr:5.2f}x; target <= 0.2x)"
+        f"  inversion {r.timings['inversion_s'] * 1e3:.1f} ms, simulation {r.timings['simulation_s'] * 1e3:.1f} ms"
+    )
     if not args.no_scaling:
         print("scaling, whole cold causal solve (exact integrator, 0.3 s at 1e-5 s):")
         for n_el, n_act in ((4, 3), (8, 3), (16, 3), (32, 3), (8, 2), (8, 5)):
             ds = scaled_feeder(d, n_el, n_act)
             sec, rs = best_of(lambda ds=ds: solve(ds), 1)
-            tail = (f"redefinition {rs.redefinition.seconds:.2f} s ({rs.redefinition.evaluations} evaluations), "
-                    f"inversion + verification {(rs.timings.get('inversion_s', 0) + rs.timings.get('simulation_s', 0)) * 1e3:.0f} ms"
-                    if rs.success else rs.message[:100])
+            tail = (
+                f"redefinition {rs.redefinition.seconds:.2f} s ({rs.redefinition.evaluations} evaluations), "
+                f"inversion + verification {(rs.timings.get('inversion_s', 0) + rs.timings.get('simulation_s', 0)) * 1e3:.0f} ms"
+                if rs.success
+                else rs.message[:100]
+            )
             target = "  (target <= 5 s)" if (n_el, n_act) == (32, 3) else ""
-            print(f"  N_b = {n_el:2d}, N_A = {n_act}: {sec:6.2f} s  N = {rs.system.n:3d}  {tail}{target}")
-    print(f"load average after: {' '.join(f'{x:.2f}' for x in os.getloadavg())}; benchmark wall time {time.perf_counter() - t_start:.1f} s")
+            print(
+                f"  N_b = {n_el:2d}, N_A = {n_act}: {sec:6.2f} s  N = {rs.system.n:3d}  {tail}{target}"
+            )
+    print(
+        f"load average after: {' '.join(f'{x:.2f}' for x in os.getloadavg())}; benchmark wall time {time.perf_counter() - t_start:.1f} s"
+    )
 
 
 if __name__ == "__main__":

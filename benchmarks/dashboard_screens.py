@@ -22,8 +22,15 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-ARGS = ["--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run", "--disable-background-networking",
-        "--disable-component-update", "--disable-sync"]
+ARGS = [
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-quic",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+]
 
 
 def free_port():
@@ -65,8 +72,21 @@ def main():
     tmp = Path(tempfile.mkdtemp(prefix="feeder-screens-"))
     port = free_port()
     log = open(tmp / "server.log", "w")
-    server = subprocess.Popen([sys.executable, "-m", "workbench", "serve", "--port", str(port), "--sessions-root", str(tmp / "sessions")],
-                              cwd=ROOT, stdout=log, stderr=subprocess.STDOUT)
+    server = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "workbench",
+            "serve",
+            "--port",
+            str(port),
+            "--sessions-root",
+            str(tmp / "sessions"),
+        ],
+        cwd=ROOT,
+        stdout=log,
+        stderr=subprocess.STDOUT,
+    )
     try:
         for _ in range(300):
             try:
@@ -75,7 +95,9 @@ def main():
             except OSError:
                 time.sleep(0.2)
         with sync_playwright() as p:
-            b = p.chromium.launch(executable_path=shutil.which("chromium"), args=ARGS, headless=True)
+            b = p.chromium.launch(
+                executable_path=shutil.which("chromium"), args=ARGS, headless=True
+            )
             page = b.new_page(viewport={"width": 1600, "height": 1000})
             page.goto(f"http://127.0.0.1:{port}/")
             page.wait_for_selector(".run-study", timeout=60000)
@@ -88,8 +110,12 @@ def main():
             time.sleep(1)
             page.screenshot(path=str(out / "dashboard-study.png"))
             page.get_by_text("Figures", exact=True).click()
-            for tab, name in (("Forces (Fig. 5)", "figures"), ("Non-imposed (Fig. 7)", "figures-nonimposed"),
-                              ("Poles (Fig. 4)", "figures-poles"), ("RMS (Fig. 10)", "figures-rms")):
+            for tab, name in (
+                ("Forces (Fig. 5)", "figures"),
+                ("Non-imposed (Fig. 7)", "figures-nonimposed"),
+                ("Poles (Fig. 4)", "figures-poles"),
+                ("RMS (Fig. 10)", "figures-rms"),
+            ):
                 page.get_by_text(tab, exact=True).click()
                 time.sleep(2)
                 page.screenshot(path=str(out / f"dashboard-{name}.png"))
@@ -103,20 +129,38 @@ def main():
             page.screenshot(path=str(out / "dashboard-export.png"))
             page.get_by_text("Time series (rerun)", exact=True).click()
             page.locator(".rerun-open button").click()
-            page.wait_for_selector(".run-status >> text=rerun viewer at http://127.0.0.1", timeout=90000)
+            page.wait_for_selector(
+                ".run-status >> text=rerun viewer at http://127.0.0.1", timeout=90000
+            )
             time.sleep(12)
             page.screenshot(path=str(out / "dashboard-rerun.png"))
             server_ps = psutil.Process(server.pid)
-            rerun_ps = [c for c in server_ps.children(recursive=True) if "rerun" in " ".join(c.cmdline())]
-            browser_ps = [q for q in psutil.process_iter(["name"]) if (q.info["name"] or "").startswith("chrom")]
-            shown_v, shown_b = cpu_share([server_ps], args.cpu_seconds), cpu_share(browser_ps, args.cpu_seconds)
+            rerun_ps = [
+                c for c in server_ps.children(recursive=True) if "rerun" in " ".join(c.cmdline())
+            ]
+            browser_ps = [
+                q
+                for q in psutil.process_iter(["name"])
+                if (q.info["name"] or "").startswith("chrom")
+            ]
+            shown_v, shown_b = (
+                cpu_share([server_ps], args.cpu_seconds),
+                cpu_share(browser_ps, args.cpu_seconds),
+            )
             page.get_by_text("Tables", exact=True).click()
             time.sleep(2)
-            hidden_v, hidden_b = cpu_share([server_ps], args.cpu_seconds), cpu_share(browser_ps, args.cpu_seconds)
+            hidden_v, hidden_b = (
+                cpu_share([server_ps], args.cpu_seconds),
+                cpu_share(browser_ps, args.cpu_seconds),
+            )
             print(f"rerun processes running beside the server: {len(rerun_ps)}")
-            print(f"dashboard server (with its workers, serving the viewer): {100 * shown_v:.1f} % of a core with the rerun tab shown, "
-                  f"{100 * hidden_v:.1f} % with another tab")
-            print(f"chromium (all its processes): {100 * shown_b:.1f} % of a core with the rerun tab shown, {100 * hidden_b:.1f} % with another tab")
+            print(
+                f"dashboard server (with its workers, serving the viewer): {100 * shown_v:.1f} % of a core with the rerun tab shown, "
+                f"{100 * hidden_v:.1f} % with another tab"
+            )
+            print(
+                f"chromium (all its processes): {100 * shown_b:.1f} % of a core with the rerun tab shown, {100 * hidden_b:.1f} % with another tab"
+            )
             print(f"load average during the measurement: {psutil.getloadavg()}")
             b.close()
     finally:

@@ -29,7 +29,9 @@ def imposed_static(design):
     SPEC §2 from rest, as the workbench ran it before the soft start (today's figures)."""
     from dataclasses import replace
 
-    return replace(design, reference=replace(design.reference, static="imposed", soft_start_periods=0.0))
+    return replace(
+        design, reference=replace(design.reference, static="imposed", soft_start_periods=0.0)
+    )
 
 
 @pytest.fixture(scope="session")
@@ -69,7 +71,10 @@ def min_phase_design(design, **sim):
     """The paper's feeder with the actuator strokes s_i as outputs: relative degree 2, minimum phase."""
     from dataclasses import replace
 
-    ref = replace(design.reference, desired={**design.reference.desired, "s1": "throw", "s2": "throw", "s3": "throw"})
+    ref = replace(
+        design.reference,
+        desired={**design.reference.desired, "s1": "throw", "s2": "throw", "s3": "throw"},
+    )
     return replace(
         design,
         outputs=("s1", "s2", "s3"),

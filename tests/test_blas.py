@@ -14,8 +14,17 @@ CODE = (
 
 
 def _threads(pre="", **env):
-    base = {k: v for k, v in os.environ.items() if not k.endswith("_NUM_THREADS") and k != "WORKBENCH_BLAS_THREADS"}
-    r = subprocess.run([sys.executable, "-c", CODE.format(pre=pre)], capture_output=True, text=True, env={**base, **env})
+    base = {
+        k: v
+        for k, v in os.environ.items()
+        if not k.endswith("_NUM_THREADS") and k != "WORKBENCH_BLAS_THREADS"
+    }
+    r = subprocess.run(
+        [sys.executable, "-c", CODE.format(pre=pre)],
+        capture_output=True,
+        text=True,
+        env={**base, **env},
+    )
     return r
 
 

@@ -18,7 +18,13 @@ from workbench.solver import budget
 
 ROOT = Path(__file__).resolve().parents[1]
 TEXT = (ROOT / "models" / "paper-feeder.toml").read_text()
-ENV = {**os.environ, "PYTHONPATH": str(ROOT), "OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
+ENV = {
+    **os.environ,
+    "PYTHONPATH": str(ROOT),
+    "OPENBLAS_NUM_THREADS": "1",
+    "OMP_NUM_THREADS": "1",
+    "MKL_NUM_THREADS": "1",
+}
 
 
 def edit(text=TEXT, **subs):
@@ -28,21 +34,28 @@ def edit(text=TEXT, **subs):
         start = text.index(f"[{table}]") if table else 0
         m = re.compile(rf"^{re.escape(key)}\s*=.*$", re.M).search(text, start)
         assert m, spec
-        text = text[: m.start()] + f"{key} = {value}" + text[m.end():]
+        text = text[: m.start()] + f"{key} = {value}" + text[m.end() :]
     return text
 
 
 NO_NODAL = re.sub(r"\[nodal_masses\]\nvalues = .*\n", "", TEXT)
-NO_NODAL = re.sub(r"\[\[dsm\.variables\]\]\nname = \"m\d\"\nkind = \"nodal_mass\"(\n[^\[\n].*)*\n", "", NO_NODAL)
+NO_NODAL = re.sub(
+    r"\[\[dsm\.variables\]\]\nname = \"m\d\"\nkind = \"nodal_mass\"(\n[^\[\n].*)*\n", "", NO_NODAL
+)
 NO_NODAL = NO_NODAL.replace("\n\n\n", "\n\n")
 
-NO_DSM = TEXT[: TEXT.index("[[dsm.variables]]")] + TEXT[TEXT.index("[yardsticks]"):]
+NO_DSM = TEXT[: TEXT.index("[[dsm.variables]]")] + TEXT[TEXT.index("[yardsticks]") :]
 
 CASES = [
     # (id, model text, field named, words in the reason)
     ("elements", edit(NO_NODAL, elements=10000), "beam.elements", "more than the 200"),
     ("duration", edit(duration=500), "simulation.duration", "GB of time series"),
-    ("red-harmonics", edit(redefinition__harmonics=100000), "redefinition.harmonics", "more than the 500"),
+    (
+        "red-harmonics",
+        edit(redefinition__harmonics=100000),
+        "redefinition.harmonics",
+        "more than the 500",
+    ),
     ("candidates", edit(candidates=1000000), "redefinition.candidates", "more than the 64"),
     ("homotopy-int", edit(homotopy_steps=100000000), "dsm.homotopy_steps", "more than the 1000"),
     ("homotopy-float", edit(homotopy_steps="1e8"), "dsm.homotopy_steps", "expected an integer"),
@@ -54,13 +67,24 @@ CASES = [
     ("alpha-huge", edit(alpha="1e300"), "damping.alpha", "outside the range"),
     ("beta-huge", edit(beta="1e300"), "damping.beta", "outside the range"),
     ("mass-tiny", edit(mass="1e-300", lower="0.0"), "actuators.a1.mass", "outside the range"),
-    ("support-zero", NO_DSM.replace('direction = "x"       # on x_t\nstiffness = 1.8e5', 'direction = "x"\nstiffness = 0.0'),
-     "supports.kx.stiffness", "singular"),
+    (
+        "support-zero",
+        NO_DSM.replace(
+            'direction = "x"       # on x_t\nstiffness = 1.8e5', 'direction = "x"\nstiffness = 0.0'
+        ),
+        "supports.kx.stiffness",
+        "singular",
+    ),
     ("leaf-zero", edit(NO_DSM, actuators__stiffness="0.0"), "actuators.a1.stiffness", "singular"),
     ("dsm-bound-huge", edit(upper="1e300"), "dsm.variables.ma1.upper", "outside the range"),
     ("frequency-huge", edit(frequency_hz="1e6"), "reference.frequency_hz", "outside the range"),
     ("steps-per-period", edit(frequency_hz="5000.0"), "simulation.ts", "steps per period"),
-    ("shorter-than-period", edit(frequency_hz="1.0", duration="0.3"), "simulation.duration", "shorter than one period"),
+    (
+        "shorter-than-period",
+        edit(frequency_hz="1.0", duration="0.3"),
+        "simulation.duration",
+        "shorter than one period",
+    ),
     ("sine-3", edit(kind='"sine"'), "reference.harmonics.count", "has only 1"),
     ("amplitude-zero", edit(amplitude="0.0"), "reference.amplitude", "nothing to track"),
     ("typo-table", TEXT.replace("[simulation]", "[simulaton]"), "simulaton", "tables: "),
@@ -83,27 +107,45 @@ def test_the_model_file_refuses_with_the_setting_and_the_figure(case, tmp_path, 
 def test_every_command_refuses_before_heavy_work(command, tmp_path, capsys):
     """``solve`` refuses a sine reference with 3 harmonics like ``model`` and ``dsm`` do;
     a run that would take hours (1e6 candidates) is refused at once."""
-    for text, words in ((edit(kind='"sine"'), "has only 1"), (edit(candidates=1000000), "redefinition.candidates")):
+    for text, words in (
+        (edit(kind='"sine"'), "has only 1"),
+        (edit(candidates=1000000), "redefinition.candidates"),
+    ):
         model = tmp_path / "m.toml"
         model.write_text(text)
         assert main([command, str(model)]) == 2
         out = capsys.readouterr()
-        assert words in out.err and "homotopy step" not in out.out and len(out.err.strip().splitlines()) == 1
+        assert (
+            words in out.err
+            and "homotopy step" not in out.out
+            and len(out.err.strip().splitlines()) == 1
+        )
 
 
 def test_the_shipped_models_are_within_the_budget(paper_design, long_design):
     for d in (paper_design, long_design):
         est = budget.check_budget(d)
-        assert est["series_bytes"] < budget.MAX_SERIES_BYTES and est["steps_per_period"] >= budget.MIN_STEPS_PER_PERIOD
+        assert (
+            est["series_bytes"] < budget.MAX_SERIES_BYTES
+            and est["steps_per_period"] >= budget.MIN_STEPS_PER_PERIOD
+        )
     est = budget.estimate(paper_design)
     # the figure is steps x (states + forces) x 8 bytes x copies, computed independently here
-    assert est["steps"] == 30001 and est["series_bytes"] == 30001 * (14 + 3) * 8 * budget.SERIES_COPIES
+    assert (
+        est["steps"] == 30001 and est["series_bytes"] == 30001 * (14 + 3) * 8 * budget.SERIES_COPIES
+    )
     assert est["steps_per_period"] == pytest.approx(1 / (12 * 35.0 * 1e-5))
 
 
 def _run(args, timeout=60):
     t0 = time.monotonic()
-    r = subprocess.run([sys.executable, "-m", "workbench", *args], capture_output=True, text=True, env=ENV, timeout=timeout)
+    r = subprocess.run(
+        [sys.executable, "-m", "workbench", *args],
+        capture_output=True,
+        text=True,
+        env=ENV,
+        timeout=timeout,
+    )
     return r, time.monotonic() - t0
 
 
@@ -124,7 +166,9 @@ def test_a_huge_model_file_is_refused_by_its_size(tmp_path, capsys):
 def _samples_model(tmp_path, rows, name="shape.csv"):
     csv = tmp_path / name
     csv.write_text("t,h\n" + "\n".join(f"{t!r},{h}" for t, h in rows) + "\n")
-    text = TEXT.replace('kind = "rise-drop"', f'kind = "samples"\nsamples_file = "{name}"').replace("frequency_hz = 35.0   # T_F = 1/35 s\n", "")
+    text = TEXT.replace('kind = "rise-drop"', f'kind = "samples"\nsamples_file = "{name}"').replace(
+        "frequency_hz = 35.0   # T_F = 1/35 s\n", ""
+    )
     model = tmp_path / "m.toml"
     model.write_text(text)
     return model
@@ -137,7 +181,11 @@ def test_nan_or_inf_in_a_samples_csv_is_refused(tmp_path, bad):
     rows[7] = (rows[7][0], bad)
     model = _samples_model(tmp_path, rows)
     r, _ = _run(["model", str(model)])
-    assert r.returncode == 2 and "reference.samples_file" in r.stderr and "line 9: not a finite number" in r.stderr
+    assert (
+        r.returncode == 2
+        and "reference.samples_file" in r.stderr
+        and "line 9: not a finite number" in r.stderr
+    )
     assert "Traceback" not in r.stderr and len(r.stderr.strip().splitlines()) == 1
 
 

@@ -12,9 +12,12 @@ from workbench.cli import main, solve_report
 ROOT = Path(__file__).resolve().parents[1]
 TEXT = (ROOT / "models" / "paper-feeder.toml").read_text()
 
-MIN_PHASE = TEXT.replace('coordinates = ["y2", "y4", "xt"]', 'coordinates = ["s1", "s2", "s3"]').replace(
-    'xt = "horizontal"', 'xt = "horizontal"\ns1 = "throw"\ns2 = "throw"\ns3 = "throw"').replace(
-    'mode = "auto"', 'mode = "none"').replace("sigma = 30.0 ", "sigma = 0.0 ")
+MIN_PHASE = (
+    TEXT.replace('coordinates = ["y2", "y4", "xt"]', 'coordinates = ["s1", "s2", "s3"]')
+    .replace('xt = "horizontal"', 'xt = "horizontal"\ns1 = "throw"\ns2 = "throw"\ns3 = "throw"')
+    .replace('mode = "auto"', 'mode = "none"')
+    .replace("sigma = 30.0 ", "sigma = 0.0 ")
+)
 
 
 def test_solve_document_has_the_spec_keys(paper_solve):
@@ -56,8 +59,22 @@ def test_cli_solve_writes_json_and_series(tmp_path, capsys):
 
 def test_cli_solve_refuses_unimposable_outputs_with_exit_2(tmp_path):
     model = tmp_path / "bad.toml"
-    model.write_text(TEXT.replace('coordinates = ["y2", "y4", "xt"]', 'coordinates = ["y1", "y5", "phi3"]'))
-    r = subprocess.run([sys.executable, "-m", "workbench", "solve", str(model), "--json", str(tmp_path / "b.json")], capture_output=True, text=True)
+    model.write_text(
+        TEXT.replace('coordinates = ["y2", "y4", "xt"]', 'coordinates = ["y1", "y5", "phi3"]')
+    )
+    r = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "workbench",
+            "solve",
+            str(model),
+            "--json",
+            str(tmp_path / "b.json"),
+        ],
+        capture_output=True,
+        text=True,
+    )
     assert r.returncode == 2
     assert "Gamma_A is singular" in r.stderr and "Traceback" not in r.stderr
     assert r.stderr.strip().count("\n") == 0
@@ -67,13 +84,27 @@ def test_cli_solve_refuses_unimposable_outputs_with_exit_2(tmp_path):
 def test_cli_solve_refuses_a_step_too_long(tmp_path):
     model = tmp_path / "coarse.toml"
     model.write_text(MIN_PHASE.replace("ts = 1.0e-5", "ts = 2.0e-4"))
-    r = subprocess.run([sys.executable, "-m", "workbench", "solve", str(model)], capture_output=True, text=True)
+    r = subprocess.run(
+        [sys.executable, "-m", "workbench", "solve", str(model)], capture_output=True, text=True
+    )
     assert r.returncode == 2 and "too long" in r.stderr and "Traceback" not in r.stderr
 
 
 def test_cli_solve_yardstick_methods(tmp_path, capsys):
     out = tmp_path / "p.json"
-    assert main(["solve", str(ROOT / "models" / "paper-feeder.toml"), "--method", "uniform", "--json", str(out)]) == 0
+    assert (
+        main(
+            [
+                "solve",
+                str(ROOT / "models" / "paper-feeder.toml"),
+                "--method",
+                "uniform",
+                "--json",
+                str(out),
+            ]
+        )
+        == 0
+    )
     assert "steady state (uniform)" in capsys.readouterr().out
     doc = json.loads(out.read_text())
     assert doc["method"] == "uniform" and doc["harmonic_forces"]["harmonics"] > 100
@@ -85,7 +116,10 @@ def test_cli_optimal_forces_solve_and_study(tmp_path, capsys):
     out = tmp_path / "o.json"
     assert main(["solve", model, "--method", "optimal", "--json", str(out)]) == 0
     text = capsys.readouterr().out
-    assert "method: optimal: least-squares forces from rest" in text and "forces within 430000 N" in text
+    assert (
+        "method: optimal: least-squares forces from rest" in text
+        and "forces within 430000 N" in text
+    )
     doc = json.loads(out.read_text())
     assert doc["method"] == "optimal" and "internal_dynamics" not in doc
     assert doc["nmp_floor"]["rms"] <= doc["summary"]["rms_e_eta"]
@@ -104,12 +138,32 @@ def test_cli_optimal_forces_solve_and_study(tmp_path, capsys):
 def test_cli_dsm_floor_ratio_is_checked_and_recorded(tmp_path, capsys):
     # the floor bound binds with the static part imposed (SPEC §2)
     model = tmp_path / "imposed.toml"
-    model.write_text((ROOT / "models" / "paper-feeder.toml").read_text().replace('static = "free"', 'static = "imposed"'))
+    model.write_text(
+        (ROOT / "models" / "paper-feeder.toml")
+        .read_text()
+        .replace('static = "free"', 'static = "imposed"')
+    )
     model = str(model)
     assert main(["dsm", model, "--max-floor-ratio", "0.5"]) == 2
     assert "dsm.max_floor_ratio: must be at least 1" in capsys.readouterr().err
     js = tmp_path / "dsm.json"
-    assert main(["dsm", model, "--max-floor-ratio", "3", "--json", str(js), "--sessions-root", str(tmp_path), "--session", "f3"]) == 0
+    assert (
+        main(
+            [
+                "dsm",
+                model,
+                "--max-floor-ratio",
+                "3",
+                "--json",
+                str(js),
+                "--sessions-root",
+                str(tmp_path),
+                "--session",
+                "f3",
+            ]
+        )
+        == 0
+    )
     out = capsys.readouterr().out
     assert "non-minimum-phase floor" in out and "bound x3" in out
     f = json.loads(js.read_text())["dsm"]["comparison"]["floor"]

@@ -10,7 +10,13 @@ import numpy as np
 import pytest
 
 from workbench.cli import main
-from workbench.modelfile import ModelFileError, dumps_model, load_model, loads_model, read_samples_csv
+from workbench.modelfile import (
+    ModelFileError,
+    dumps_model,
+    load_model,
+    loads_model,
+    read_samples_csv,
+)
 from workbench.solver import DesignError, Reference, assemble
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -21,7 +27,11 @@ TEXT = PAPER.read_text()
 def test_paper_feeder_has_the_papers_values(paper_design):
     d = paper_design
     assert (d.beam.elements, d.beam.length, d.beam.EI, d.beam.rhoA) == (4, 3.6, 1.93e5, 22.87)
-    assert [(a.node, a.mass, a.stiffness, a.throw_angle_deg) for a in d.actuators] == [(2, 23.0, 4.6e5, 20.0), (3, 23.0, 4.6e5, 20.0), (4, 23.0, 4.6e5, 20.0)]
+    assert [(a.node, a.mass, a.stiffness, a.throw_angle_deg) for a in d.actuators] == [
+        (2, 23.0, 4.6e5, 20.0),
+        (3, 23.0, 4.6e5, 20.0),
+        (4, 23.0, 4.6e5, 20.0),
+    ]
     assert {s.name: s.stiffness for s in d.supports} == {"kl": 1.8e5, "kr": 1.8e5, "kx": 1.8e5}
     assert (d.damping.alpha, d.damping.beta) == (100.0, 1e-3)
     assert d.outputs == ("y2", "y4", "xt") and len(d.interest) == 11
@@ -31,7 +41,12 @@ def test_paper_feeder_has_the_papers_values(paper_design):
     assert (v["ma1"].lower, v["ma1"].upper, v["ma1"].weight) == (-5.0, 5.0, 5e-3)
     assert (v["m2"].lower, v["m2"].upper, v["m2"].weight, v["m2"].paper) == (0.0, 3.0, 1.0, 1.18)
     assert (v["ka1"].lower, v["ka1"].upper, v["ka1"].weight) == (-2.3e5, 4.6e5, 1e3)
-    assert (v["kx"].lower, v["kx"].upper, v["kx"].weight, v["kx"].paper) == (-9e4, 5.4e5, 5e-3, 5.4e5)
+    assert (v["kx"].lower, v["kx"].upper, v["kx"].weight, v["kx"].paper) == (
+        -9e4,
+        5.4e5,
+        5e-3,
+        5.4e5,
+    )
     assert (v["kl"].weight, v["kr"].weight) == (1e-3, 1e-3)
     # the paper's modified design (Table 1): m_a = 18, 28, 18 kg, k_l = k_r = 3.6e5, k_x = 7.2e5
     mod = d.with_modification([x.paper for x in d.dsm.variables])
@@ -43,7 +58,11 @@ def test_paper_feeder_has_the_papers_values(paper_design):
 def test_modification_is_the_same_assembly(paper_design):
     """Delta M(p), Delta K(p) of Eq. 22 are linear in p: assembling twice gives the same change."""
     p = np.array([x.paper for x in paper_design.dsm.variables])
-    s0, s1, s2 = assemble(paper_design), assemble(paper_design.with_modification(p)), assemble(paper_design.with_modification(2 * p))
+    s0, s1, s2 = (
+        assemble(paper_design),
+        assemble(paper_design.with_modification(p)),
+        assemble(paper_design.with_modification(2 * p)),
+    )
     np.testing.assert_allclose(s2.M - s0.M, 2 * (s1.M - s0.M), atol=1e-12)
     np.testing.assert_allclose(s2.K - s0.K, 2 * (s1.K - s0.K), atol=1e-6)
 
@@ -68,15 +87,35 @@ def edit(old, new, count=1):
 
 
 BAD = [
-    (edit('EI = 1.93e5           # [N m^2]\n', ''), "beam.EI", "missing required field"),
+    (edit("EI = 1.93e5           # [N m^2]\n", ""), "beam.EI", "missing required field"),
     (edit("rhoA = 22.87", "rhoA = 22.87\nlenght = 3"), "beam.lenght", "unknown field"),
     (edit("elements = 4 ", 'elements = "four" '), "beam.elements", "expected an integer"),
-    (edit("mass = 23.0           # m_a1 [kg]", "mass = -23.0"), "actuators.a1.mass", "must be positive"),
-    (edit("stiffness = 1.8e5     # [N/m]", "stiffness = -1.0"), "supports.kl.stiffness", "must not be negative"),
+    (
+        edit("mass = 23.0           # m_a1 [kg]", "mass = -23.0"),
+        "actuators.a1.mass",
+        "must be positive",
+    ),
+    (
+        edit("stiffness = 1.8e5     # [N/m]", "stiffness = -1.0"),
+        "supports.kl.stiffness",
+        "must not be negative",
+    ),
     (edit("node = 2\n", "node = 9\n"), "actuators.a1.node", "does not exist"),
-    (edit("lower = -5.0\nupper = 5.0", "lower = 6.0\nupper = 5.0"), "dsm.variables.ma1.lower", "above the upper bound"),
-    (edit('coordinates = ["y2", "y4", "xt"]', 'coordinates = ["y2", "y7", "xt"]'), "outputs.coordinates", "names no coordinate"),
-    (edit('coordinates = ["y2", "y4", "xt"]', 'coordinates = ["y2", "xt"]'), "outputs.coordinates", "as many outputs as actuators"),
+    (
+        edit("lower = -5.0\nupper = 5.0", "lower = 6.0\nupper = 5.0"),
+        "dsm.variables.ma1.lower",
+        "above the upper bound",
+    ),
+    (
+        edit('coordinates = ["y2", "y4", "xt"]', 'coordinates = ["y2", "y7", "xt"]'),
+        "outputs.coordinates",
+        "names no coordinate",
+    ),
+    (
+        edit('coordinates = ["y2", "y4", "xt"]', 'coordinates = ["y2", "xt"]'),
+        "outputs.coordinates",
+        "as many outputs as actuators",
+    ),
     (edit("beta = 1.0e-3", "beta = 1.0e-3\n[damping]"), "syntax", ""),
     (edit("ts = 1.0e-5", "ts = 0.5"), "simulation.ts", "shorter than the duration"),
     (edit('kind = "rise-drop"', 'kind = "square"'), "reference.kind", "must be one of"),
@@ -102,12 +141,18 @@ def test_bad_model_files_name_the_field_and_line(text, field, reason):
 def test_cli_bad_model_exits_2_with_one_line_and_no_traceback(tmp_path):
     bad = tmp_path / "bad.toml"
     bad.write_text(BAD[3][0])
-    r = subprocess.run([sys.executable, "-m", "workbench", "model", str(bad)], capture_output=True, text=True)
+    r = subprocess.run(
+        [sys.executable, "-m", "workbench", "model", str(bad)], capture_output=True, text=True
+    )
     assert r.returncode == 2
     assert r.stdout == ""
     lines = r.stderr.strip().splitlines()
     assert len(lines) == 1 and "actuators.a1.mass" in lines[0] and "Traceback" not in r.stderr
-    r = subprocess.run([sys.executable, "-m", "workbench", "model", str(tmp_path / "missing.toml")], capture_output=True, text=True)
+    r = subprocess.run(
+        [sys.executable, "-m", "workbench", "model", str(tmp_path / "missing.toml")],
+        capture_output=True,
+        text=True,
+    )
     assert r.returncode == 2 and "no such file" in r.stderr
 
 
@@ -121,7 +166,9 @@ def test_cli_model_json_follows_spec(tmp_path, capsys):
     assert len(doc["natural_frequencies_hz"]) == 14
     assert [round(h["hz"]) for h in doc["harmonics"]] == [35, 70, 105]
     ref = Reference(load_model(PAPER).reference)
-    assert doc["harmonics"][0]["amplitude"]["y2"] == pytest.approx(2 * abs(ref.shape_coefficients(1)[1]) * 5e-3 * math.sin(math.radians(160)))
+    assert doc["harmonics"][0]["amplitude"]["y2"] == pytest.approx(
+        2 * abs(ref.shape_coefficients(1)[1]) * 5e-3 * math.sin(math.radians(160))
+    )
     assert set(doc["harmonics"][0]["amplitude"]) >= {"y2", "y4", "xt"}
 
 
@@ -135,8 +182,12 @@ def test_samples_reference_from_csv(tmp_path):
     rows = [(k * T / n, 0.5 * (1 - math.cos(2 * math.pi * k / n))) for k in range(n + 1)]
     csv = tmp_path / "shape.csv"
     write_csv(csv, rows)
-    text = TEXT.replace('kind = "rise-drop"', 'kind = "samples"\nsamples_file = "shape.csv"').replace("frequency_hz = 35.0   # T_F = 1/35 s\n", "").replace(
-        'static = "free"', 'static = "imposed"').replace("soft_start_periods = 3.0", "soft_start_periods = 0.0")
+    text = (
+        TEXT.replace('kind = "rise-drop"', 'kind = "samples"\nsamples_file = "shape.csv"')
+        .replace("frequency_hz = 35.0   # T_F = 1/35 s\n", "")
+        .replace('static = "free"', 'static = "imposed"')
+        .replace("soft_start_periods = 3.0", "soft_start_periods = 0.0")
+    )
     d = loads_model(text, "m.toml", base=tmp_path)
     assert d.reference.frequency_hz == pytest.approx(35.0)
     h, _, _ = Reference(d.reference).shape(np.array([0.25 * T, 0.5 * T]))
@@ -162,13 +213,20 @@ def test_dumps_model_round_trips(paper_design, long_design, tmp_path):
 
     from workbench.modelfile import dumps_model, samples_csv
 
-    for d in (paper_design, long_design, paper_design.with_modification([v.paper for v in paper_design.dsm.variables])):
+    for d in (
+        paper_design,
+        long_design,
+        paper_design.with_modification([v.paper for v in paper_design.dsm.variables]),
+    ):
         assert loads_model(dumps_model(d), "rt.toml") == d
     n = 16
     T = 1 / 35
     t = tuple(k * T / n for k in range(n))
     h = tuple(0.5 * (1 - math.cos(2 * math.pi * k / n)) for k in range(n))
-    sampled = replace(paper_design, reference=replace(paper_design.reference, kind="samples", samples_t=t, samples_h=h))
+    sampled = replace(
+        paper_design,
+        reference=replace(paper_design.reference, kind="samples", samples_t=t, samples_h=h),
+    )
     (tmp_path / "shape.csv").write_text(samples_csv(sampled))
     back = loads_model(dumps_model(sampled, samples_file="shape.csv"), "rt.toml", base=tmp_path)
     np.testing.assert_allclose(back.reference.samples_h, h, atol=1e-15)

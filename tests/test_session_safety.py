@@ -2,8 +2,8 @@
 bombs, names, stale temporary files.  Nothing lost, nothing written or read outside."""
 
 import json
-import re
 import os
+import re
 import subprocess
 import sys
 import time
@@ -18,12 +18,24 @@ from workbench.sessions import Session, SessionError, append_run, list_sessions,
 
 ROOT = Path(__file__).resolve().parents[1]
 TEXT = (ROOT / "models" / "paper-feeder.toml").read_text()
-ENV = {**os.environ, "PYTHONPATH": str(ROOT), "OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
+ENV = {
+    **os.environ,
+    "PYTHONPATH": str(ROOT),
+    "OPENBLAS_NUM_THREADS": "1",
+    "OMP_NUM_THREADS": "1",
+    "MKL_NUM_THREADS": "1",
+}
 
 
 def record(i=0, n=4):
     """A small stored result (no solving): status, message, timings, summary, arrays."""
-    return "ok", "stored", {"total_s": 0.0}, {"i": i}, {"f": np.arange(n, dtype=float) + i, "t": np.linspace(0, 1, n)}
+    return (
+        "ok",
+        "stored",
+        {"total_s": 0.0},
+        {"i": i},
+        {"f": np.arange(n, dtype=float) + i, "t": np.linspace(0, 1, n)},
+    )
 
 
 @pytest.fixture
@@ -68,8 +80,16 @@ def test_two_processes_saving_into_one_session_50_times_lose_nothing(sess, mode)
     root, path = sess
     (root / "model.toml").write_text(TEXT)
     go = root / "go"
-    procs = [subprocess.Popen([sys.executable, "-c", WORKER, str(root), "s1", tag, mode, "50", str(go)], env=ENV,
-                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True) for tag in ("a", "b")]
+    procs = [
+        subprocess.Popen(
+            [sys.executable, "-c", WORKER, str(root), "s1", tag, mode, "50", str(go)],
+            env=ENV,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
+        for tag in ("a", "b")
+    ]
     time.sleep(0.3)
     go.touch()
     outs = []
@@ -102,9 +122,16 @@ def test_the_cli_appends_under_the_lock(tmp_path):
     rec = record(1)
     append_run(tmp_path, "x", TEXT, str(model), "solve", {}, rec)
     with S.session_lock(tmp_path, "x"):  # a save in progress elsewhere: the appender waits for it
-        p = subprocess.Popen([sys.executable, "-c", f"from workbench.sessions import append_run; import numpy as np; "
-                              f"append_run({str(tmp_path)!r}, 'x', open({str(model)!r}).read(), 'm', 'dsm', {{}}, "
-                              "('ok', '', {}, {}, {'p': np.zeros(2)}))"], env=ENV)
+        p = subprocess.Popen(
+            [
+                sys.executable,
+                "-c",
+                f"from workbench.sessions import append_run; import numpy as np; "
+                f"append_run({str(tmp_path)!r}, 'x', open({str(model)!r}).read(), 'm', 'dsm', {{}}, "
+                "('ok', '', {}, {}, {'p': np.zeros(2)}))",
+            ],
+            env=ENV,
+        )
         time.sleep(1.0)
         assert p.poll() is None and len(load_session(tmp_path / "x").runs) == 1
     assert p.wait(timeout=60) == 0
@@ -126,7 +153,9 @@ def test_a_clean_up_never_deletes_a_referenced_file(sess):
 def test_stale_temporary_files_of_a_killed_save_are_removed_by_the_next_save(sess):
     root, path = sess
     stale = [path / ".manifest.json.abc123xy.tmp", path / "runs" / ".run-0002.npz.k1l2m3n4.tmp"]
-    fresh = path / "runs" / ".run-0003.npz.zzzzzzzz.tmp"  # younger than STALE_TMP_SECONDS: maybe a live save
+    fresh = (
+        path / "runs" / ".run-0003.npz.zzzzzzzz.tmp"
+    )  # younger than STALE_TMP_SECONDS: maybe a live save
     foreign = path / "runs" / "notes.tmp"  # not one of our names: never touched
     for f in [*stale, fresh, foreign]:
         f.write_bytes(b"half")
@@ -141,11 +170,13 @@ def test_stale_temporary_files_of_a_killed_save_are_removed_by_the_next_save(ses
 
 def test_a_killed_save_leaves_the_previous_version_and_the_next_save_recovers(sess):
     root, path = sess
-    script = ("import os, numpy as np\nfrom workbench import sessions as S, atomic\n"
-              "real = os.replace\n"
-              "def die(a, b):\n    if str(b).endswith('manifest.json'): os._exit(9)\n    return real(a, b)\n"
-              "atomic.os.replace = die\n"
-              f"s = S.load_session({str(path)!r}); s.add_run('dsm', {{}}, 'ok', '', {{}}, {{}}, {{'p': np.ones(2)}}); s.save({str(root)!r})\n")
+    script = (
+        "import os, numpy as np\nfrom workbench import sessions as S, atomic\n"
+        "real = os.replace\n"
+        "def die(a, b):\n    if str(b).endswith('manifest.json'): os._exit(9)\n    return real(a, b)\n"
+        "atomic.os.replace = die\n"
+        f"s = S.load_session({str(path)!r}); s.add_run('dsm', {{}}, 'ok', '', {{}}, {{}}, {{'p': np.ones(2)}}); s.save({str(root)!r})\n"
+    )
     assert subprocess.run([sys.executable, "-c", script], env=ENV).returncode == 9
     assert len(load_session(path).runs) == 1  # the previous version, whole
     leftovers = [f for f in path.rglob(".*.tmp")]
@@ -157,11 +188,15 @@ def test_a_killed_save_leaves_the_previous_version_and_the_next_save_recovers(se
     s.add_run("dsm", {}, *record(3))
     s.save(root)
     assert not list(path.rglob(".*.tmp"))
-    assert {f"runs/{f.name}" for f in (path / "runs").iterdir()} == {r.arrays_file for r in load_session(path).runs}
+    assert {f"runs/{f.name}" for f in (path / "runs").iterdir()} == {
+        r.arrays_file for r in load_session(path).runs
+    }
 
 
 # -------------------------------------------------------------------- run ids
-@pytest.mark.parametrize("rid", ["../../../x", "/tmp/abs", "run-0001/../../y", "run-1", "", 7, "run-0001\n"])
+@pytest.mark.parametrize(
+    "rid", ["../../../x", "/tmp/abs", "run-0001/../../y", "run-1", "", 7, "run-0001\n"]
+)
 def test_a_bad_run_id_is_refused_on_load(sess, rid):
     root, path = sess
     doc = json.loads((path / "manifest.json").read_text())
@@ -208,7 +243,9 @@ def test_a_linked_runs_folder_is_never_followed(sess, tmp_path_factory):
         s.save(root)
     assert sorted(f.name for f in target.iterdir()) == ["precious.npz", "run-0001.npz"]
     assert (target / "precious.npz").read_bytes() == b"keep me"
-    assert list_sessions(root)[0]["ok"] is True  # the manifest itself is fine: listed, opening refused
+    assert (
+        list_sessions(root)[0]["ok"] is True
+    )  # the manifest itself is fine: listed, opening refused
 
 
 def test_a_linked_array_file_is_refused(sess, tmp_path_factory):
@@ -237,8 +274,9 @@ def test_export_never_zips_what_a_link_points_to(sess, tmp_path_factory, tmp_pat
 def _bomb(path, shape, dtype="<f8"):
     """An .npz member whose header declares ``shape`` but whose body is a few bytes (or a
     highly compressible run of zeros): tiny on disk, huge if decompressed blindly."""
-    from numpy.lib import format as npf
     import io
+
+    from numpy.lib import format as npf
 
     hdr = io.BytesIO()
     npf.write_array_header_1_0(hdr, {"descr": dtype, "fortran_order": False, "shape": shape})
@@ -270,7 +308,9 @@ def test_a_member_declaring_more_bytes_than_its_array_is_refused(sess):
 
 def test_a_header_shape_against_the_manifest_is_checked_before_reading(sess):
     root, path = sess
-    _bomb(path / "runs" / "run-0001.npz", (131072,))  # exactly the body's size: a valid member, wrong shape
+    _bomb(
+        path / "runs" / "run-0001.npz", (131072,)
+    )  # exactly the body's size: a valid member, wrong shape
     with pytest.raises(SessionError, match="has shape"):
         load_session(path)
 
@@ -280,24 +320,38 @@ def test_a_deeply_nested_manifest_is_listed_as_bad_alone(sess):
     root, path = sess
     Session(name="good", model_text=TEXT).save(root)
     (root / "deep").mkdir()
-    (root / "deep" / "manifest.json").write_text('{"schema": 2, "x": ' + "[" * 100000 + "]" * 100000 + "}")
+    (root / "deep" / "manifest.json").write_text(
+        '{"schema": 2, "x": ' + "[" * 100000 + "]" * 100000 + "}"
+    )
     (root / "mid").mkdir()
     (root / "mid" / "manifest.json").write_text('{"schema": 2, "x": ' + "[" * 200 + "]" * 200 + "}")
     rows = {r["name"]: r for r in list_sessions(root)}
     assert rows["good"]["ok"] and rows["s1"]["ok"]
     assert not rows["deep"]["ok"] and "nested" in rows["deep"]["error"]
     assert not rows["mid"]["ok"] and "nested" in rows["mid"]["error"]
-    r = subprocess.run([sys.executable, "-m", "workbench", "sessions", "list", "--sessions-root", str(root)],
-                       capture_output=True, text=True, env=ENV)
-    assert r.returncode == 0 and "UNREADABLE" in r.stdout and "good" in r.stdout and "Traceback" not in r.stderr
+    r = subprocess.run(
+        [sys.executable, "-m", "workbench", "sessions", "list", "--sessions-root", str(root)],
+        capture_output=True,
+        text=True,
+        env=ENV,
+    )
+    assert (
+        r.returncode == 0
+        and "UNREADABLE" in r.stdout
+        and "good" in r.stdout
+        and "Traceback" not in r.stderr
+    )
 
 
-@pytest.mark.parametrize("patch,match", [
-    (lambda d: d["runs"][0].update(settings=[1]), "settings"),
-    (lambda d: d["runs"][0].update(summary="x"), "summary"),
-    (lambda d: d["runs"].append(dict(d["runs"][0])), "twice"),
-    (lambda d: d["runs"][0].update(arrays="runs/../../x.npz"), "not a run file"),
-])
+@pytest.mark.parametrize(
+    "patch,match",
+    [
+        (lambda d: d["runs"][0].update(settings=[1]), "settings"),
+        (lambda d: d["runs"][0].update(summary="x"), "summary"),
+        (lambda d: d["runs"].append(dict(d["runs"][0])), "twice"),
+        (lambda d: d["runs"][0].update(arrays="runs/../../x.npz"), "not a run file"),
+    ],
+)
 def test_crafted_run_records_are_refused(sess, patch, match):
     root, path = sess
     doc = json.loads((path / "manifest.json").read_text())
@@ -325,10 +379,26 @@ def test_names_with_whitespace_or_empty_are_refused(tmp_path, name):
 def test_cli_refuses_a_bad_session_name_before_any_work(tmp_path, name):
     model = tmp_path / "m.toml"
     model.write_text(TEXT)
-    t0 = time.monotonic()
-    r = subprocess.run([sys.executable, "-m", "workbench", "dsm", str(model), "--session", name, "--sessions-root", str(tmp_path / "s")],
-                       capture_output=True, text=True, env=ENV, timeout=120)
-    assert r.returncode == 2 and "session name" in r.stderr and len(r.stderr.strip().splitlines()) == 1
+    r = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "workbench",
+            "dsm",
+            str(model),
+            "--session",
+            name,
+            "--sessions-root",
+            str(tmp_path / "s"),
+        ],
+        capture_output=True,
+        text=True,
+        env=ENV,
+        timeout=120,
+    )
+    assert (
+        r.returncode == 2 and "session name" in r.stderr and len(r.stderr.strip().splitlines()) == 1
+    )
     assert "homotopy step" not in r.stdout  # refused before the DSM started
     assert not (tmp_path / "s").exists() or not any((tmp_path / "s").iterdir())
 
@@ -341,7 +411,9 @@ def test_the_dashboard_appends_under_the_lock_and_keeps_unsaved_runs(tmp_path):
     ds = DashboardSession(ROOT / "models" / "paper-feeder.toml", tmp_path)
     try:
         text = ds.state.model_text()
-        append_run(tmp_path, "page", text, "cli", "dsm", {}, ("ok", "", {}, {"i": 1}, {"p": np.zeros(14)}))
+        append_run(
+            tmp_path, "page", text, "cli", "dsm", {}, ("ok", "", {}, {"i": 1}, {"p": np.zeros(14)})
+        )
         ds.last = {"dsm": ("ok", "", {}, {"i": 2}, {"p": np.ones(14)})}
         ds.session_name.value = "page"
         ds.save()
@@ -360,24 +432,45 @@ def test_the_dashboard_appends_under_the_lock_and_keeps_unsaved_runs(tmp_path):
         ds.close()
 
 
-QUICK = TEXT.replace('coordinates = ["y2", "y4", "xt"]', 'coordinates = ["s1", "s2", "s3"]').replace(
-    'xt = "horizontal"', 'xt = "horizontal"\ns1 = "throw"\ns2 = "throw"\ns3 = "throw"').replace(
-    'mode = "auto"', 'mode = "none"').replace("sigma = 30.0 ", "sigma = 0.0 ").replace("duration = 0.3 ", "duration = 0.05").replace(
-    "soft_start_periods = 3.0", "soft_start_periods = 0.5")
+QUICK = (
+    TEXT.replace('coordinates = ["y2", "y4", "xt"]', 'coordinates = ["s1", "s2", "s3"]')
+    .replace('xt = "horizontal"', 'xt = "horizontal"\ns1 = "throw"\ns2 = "throw"\ns3 = "throw"')
+    .replace('mode = "auto"', 'mode = "none"')
+    .replace("sigma = 30.0 ", "sigma = 0.0 ")
+    .replace("duration = 0.3 ", "duration = 0.05")
+    .replace("soft_start_periods = 3.0", "soft_start_periods = 0.5")
+)
 
 
 def test_two_cli_solves_into_one_existing_session_at_once_both_land(tmp_path):
     """The issue's own case: two `workbench solve MODEL --session X` at once on an existing X."""
     model = tmp_path / "quick.toml"
     model.write_text(QUICK)
-    args = [sys.executable, "-m", "workbench", "solve", str(model), "--session", "x", "--sessions-root", str(tmp_path / "s")]
+    args = [
+        sys.executable,
+        "-m",
+        "workbench",
+        "solve",
+        str(model),
+        "--session",
+        "x",
+        "--sessions-root",
+        str(tmp_path / "s"),
+    ]
     assert subprocess.run(args, capture_output=True, env=ENV).returncode == 0
-    procs = [subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=ENV) for _ in range(2)]
+    procs = [
+        subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=ENV)
+        for _ in range(2)
+    ]
     outs = [p.communicate(timeout=300) for p in procs]
     assert all(p.returncode == 0 for p in procs), outs
     ids = sorted(re.search(r"saved as (run-\d+)", o).group(1) for o, _ in outs)
     s = load_session(tmp_path / "s" / "x")
-    assert ids == ["run-0002", "run-0003"] and [r.id for r in s.runs] == ["run-0001", "run-0002", "run-0003"]
+    assert ids == ["run-0002", "run-0003"] and [r.id for r in s.runs] == [
+        "run-0001",
+        "run-0002",
+        "run-0003",
+    ]
     assert s.revision == 3 and all(r.arrays["f"].shape[1] == 3 for r in s.runs)
 
 
@@ -403,13 +496,29 @@ def test_replay_of_a_crafted_manifest_never_gives_a_traceback(sess, how):
     else:
         doc = json.loads(text)
         doc["runs"][0]["summary"] = {"errors": {"y2": 3}, "outputs": ["y2"]}
-        doc["runs"].append(dict(doc["runs"][0], id="run-0002", kind="study", summary={"dsm": []}, arrays=None, array_shapes={}))
+        doc["runs"].append(
+            dict(
+                doc["runs"][0],
+                id="run-0002",
+                kind="study",
+                summary={"dsm": []},
+                arrays=None,
+                array_shapes={},
+            )
+        )
         text = json.dumps(doc)
     (path / "manifest.json").write_text(text)
-    r = subprocess.run([sys.executable, "-m", "workbench", "replay", str(path)], capture_output=True, text=True, env=ENV)
+    r = subprocess.run(
+        [sys.executable, "-m", "workbench", "replay", str(path)],
+        capture_output=True,
+        text=True,
+        env=ENV,
+    )
     assert "Traceback" not in r.stderr
     if how == "huge-int":
-        assert r.returncode == 2 and "corrupt" in r.stderr and len(r.stderr.strip().splitlines()) == 1
+        assert (
+            r.returncode == 2 and "corrupt" in r.stderr and len(r.stderr.strip().splitlines()) == 1
+        )
     else:
         assert r.returncode == 0 and r.stdout.count("saved summary incomplete") == 2
 

@@ -19,10 +19,14 @@ from workbench.sessions import Session, SessionConflict, SessionError, load_sess
 ROOT = Path(__file__).resolve().parents[1]
 FIXTURES = ROOT / "tests" / "data" / "sessions"
 TEXT = (ROOT / "models" / "paper-feeder.toml").read_text()
-QUICK = TEXT.replace('coordinates = ["y2", "y4", "xt"]', 'coordinates = ["s1", "s2", "s3"]').replace(
-    'xt = "horizontal"', 'xt = "horizontal"\ns1 = "throw"\ns2 = "throw"\ns3 = "throw"').replace(
-    'mode = "auto"', 'mode = "none"').replace("sigma = 30.0 ", "sigma = 0.0 ").replace("duration = 0.3 ", "duration = 0.05").replace(
-    "soft_start_periods = 3.0", "soft_start_periods = 0.5")
+QUICK = (
+    TEXT.replace('coordinates = ["y2", "y4", "xt"]', 'coordinates = ["s1", "s2", "s3"]')
+    .replace('xt = "horizontal"', 'xt = "horizontal"\ns1 = "throw"\ns2 = "throw"\ns3 = "throw"')
+    .replace('mode = "auto"', 'mode = "none"')
+    .replace("sigma = 30.0 ", "sigma = 0.0 ")
+    .replace("duration = 0.3 ", "duration = 0.05")
+    .replace("soft_start_periods = 3.0", "soft_start_periods = 0.5")
+)
 
 
 @pytest.fixture
@@ -37,19 +41,29 @@ def saved(tmp_path):
 def test_round_trip(saved):
     root, s = saved
     t = load_session(root / "what-if_1")
-    assert t.revision == 1 and t.model_text == QUICK and [r.kind for r in t.runs] == ["solve", "dsm"]
+    assert (
+        t.revision == 1 and t.model_text == QUICK and [r.kind for r in t.runs] == ["solve", "dsm"]
+    )
     for a, b in zip(s.runs, t.runs, strict=True):
         assert a.summary == json.loads(json.dumps(b.summary))
         assert set(a.arrays) == set(b.arrays)
         for k in a.arrays:
             np.testing.assert_array_equal(a.arrays[k], b.arrays[k])
     doc = json.loads((root / "what-if_1" / "manifest.json").read_text())
-    assert doc["schema"] == S.SCHEMA and doc["model"]["text"] == QUICK and "workbench_version" in doc
+    assert (
+        doc["schema"] == S.SCHEMA and doc["model"]["text"] == QUICK and "workbench_version" in doc
+    )
     # a second save bumps the revision and keeps the run files
-    t.add_run("solve", {"integrator": "exact"}, *execute(t.design(), "solve", {"integrator": "exact"}))
+    t.add_run(
+        "solve", {"integrator": "exact"}, *execute(t.design(), "solve", {"integrator": "exact"})
+    )
     t.save(root)
     u = load_session(root / "what-if_1")
-    assert u.revision == 2 and len(u.runs) == 3 and len(list((root / "what-if_1" / "runs").glob("*.npz"))) == 3
+    assert (
+        u.revision == 2
+        and len(u.runs) == 3
+        and len(list((root / "what-if_1" / "runs").glob("*.npz"))) == 3
+    )
 
 
 def test_replay_without_and_with_recompute(saved):
@@ -103,11 +117,20 @@ def corrupt(root, how):
     return p
 
 
-@pytest.mark.parametrize("how,match", [
-    ("truncated", "corrupt or truncated"), ("not-json", "corrupt or truncated"), ("future", "newer workbench"),
-    ("no-schema", "no integer schema"), ("missing-array", "missing"), ("mismatched-array", "has shape"),
-    ("foreign-array-path", "not a run file"), ("pickled-array", "pickle"), ("bad-run", "not a run record"),
-])
+@pytest.mark.parametrize(
+    "how,match",
+    [
+        ("truncated", "corrupt or truncated"),
+        ("not-json", "corrupt or truncated"),
+        ("future", "newer workbench"),
+        ("no-schema", "no integer schema"),
+        ("missing-array", "missing"),
+        ("mismatched-array", "has shape"),
+        ("foreign-array-path", "not a run file"),
+        ("pickled-array", "pickle"),
+        ("bad-run", "not a run record"),
+    ],
+)
 def test_bad_sessions_are_refused_with_a_reason(saved, how, match):
     root, _ = saved
     p = corrupt(root, how)
@@ -117,7 +140,9 @@ def test_bad_sessions_are_refused_with_a_reason(saved, how, match):
     assert before == {f: f.read_bytes() for f in p.rglob("*") if f.is_file()}  # nothing overwritten
 
 
-@pytest.mark.parametrize("name", ["../evil", "/abs", "a/b", "..", "spaces here", "x" * 65, "", "naïve", "-lead"])
+@pytest.mark.parametrize(
+    "name", ["../evil", "/abs", "a/b", "..", "spaces here", "x" * 65, "", "naïve", "-lead"]
+)
 def test_bad_names_are_refused(tmp_path, name):
     with pytest.raises(SessionError):
         S.session_path(tmp_path, name)
@@ -164,7 +189,9 @@ def test_a_failed_save_keeps_the_previous_version(saved, monkeypatch):
         s.save(root)
     monkeypatch.undo()
     assert (root / "what-if_1" / "manifest.json").read_bytes() == before
-    assert not [f for f in (root / "what-if_1").rglob(".*") if f.is_file()]  # no half-written file left
+    assert not [
+        f for f in (root / "what-if_1").rglob(".*") if f.is_file()
+    ]  # no half-written file left
     assert len(load_session(root / "what-if_1").runs) == 2
 
 
@@ -191,7 +218,17 @@ def test_cli_sessions_commands(saved, tmp_path, capsys):
 def test_cli_records_runs_into_a_session(tmp_path):
     model = tmp_path / "quick.toml"
     model.write_text(QUICK)
-    args = [sys.executable, "-m", "workbench", "solve", str(model), "--session", "cli-made", "--sessions-root", str(tmp_path / "s")]
+    args = [
+        sys.executable,
+        "-m",
+        "workbench",
+        "solve",
+        str(model),
+        "--session",
+        "cli-made",
+        "--sessions-root",
+        str(tmp_path / "s"),
+    ]
     for _ in range(2):
         assert subprocess.run(args, capture_output=True, text=True).returncode == 0
     s = load_session(tmp_path / "s" / "cli-made")
@@ -199,8 +236,19 @@ def test_cli_records_runs_into_a_session(tmp_path):
 
 
 def test_shipped_paper_study_replays_identically():
-    r = subprocess.run([sys.executable, "-m", "workbench", "replay", str(ROOT / "sessions" / "paper-study"), "--recompute"],
-                       capture_output=True, text=True, timeout=600)
+    r = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "workbench",
+            "replay",
+            str(ROOT / "sessions" / "paper-study"),
+            "--recompute",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
     assert r.returncode == 0, r.stdout[-3000:] + r.stderr
     assert "identical within tolerance" in r.stdout
     s = load_session(ROOT / "sessions" / "paper-study")
@@ -214,11 +262,17 @@ def test_a_tradeoff_run_is_saved_and_recomputes_identically(tmp_path):
 
     model = Path(__file__).resolve().parents[1] / "models" / "paper-feeder.toml"
     s = Session(name="tr", model_text=model.read_text(), model_source=str(model))
-    s.add_run("tradeoff", {"ratios": [3.0]}, *execute(load_model(model), "tradeoff", {"ratios": [3.0]}))
+    s.add_run(
+        "tradeoff", {"ratios": [3.0]}, *execute(load_model(model), "tradeoff", {"ratios": [3.0]})
+    )
     s.save(tmp_path)
     back = load_session(tmp_path / "tr")
     run = back.runs[0]
-    assert run.kind == "tradeoff" and run.status == "ok" and run.summary["tradeoff"][0]["floor_ratio"] <= 3.0 * (1 + 1e-6)
+    assert (
+        run.kind == "tradeoff"
+        and run.status == "ok"
+        and run.summary["tradeoff"][0]["floor_ratio"] <= 3.0 * (1 + 1e-6)
+    )
     assert replay(back, recompute=True)[0]["differences"] == []
 
 

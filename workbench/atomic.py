@@ -1,8 +1,8 @@
 """Atomic file writes: a temporary sibling, then a rename, so a reader never sees half a file.
 
-    with atomic_path(target) as tmp:
-        write(tmp)           # any writer that takes a path
-    # target now holds the new content; on an exception it is untouched and tmp is gone
+with atomic_path(target) as tmp:
+    write(tmp)           # any writer that takes a path
+# target now holds the new content; on an exception it is untouched and tmp is gone
 """
 
 from __future__ import annotations

@@ -23,7 +23,13 @@ import sys
 __all__ = ["ENV", "apply", "policy_threads"]
 
 ENV = "WORKBENCH_BLAS_THREADS"
-_VARS = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS", "BLIS_NUM_THREADS", "VECLIB_MAXIMUM_THREADS")
+_VARS = (
+    "OPENBLAS_NUM_THREADS",
+    "OMP_NUM_THREADS",
+    "MKL_NUM_THREADS",
+    "BLIS_NUM_THREADS",
+    "VECLIB_MAXIMUM_THREADS",
+)
 
 
 def policy_threads() -> int | None:

@@ -34,7 +34,9 @@ def record_run(args, kind, make_record, settings=None) -> None:
 
     text = Path(args.model).read_text(encoding="utf-8")
     # under the session's OS lock: re-read, append, save (concurrent runs into one session all land)
-    run, sess = append_run(args.sessions_root, args.session, text, str(args.model), kind, settings or {}, make_record())
+    run, sess = append_run(
+        args.sessions_root, args.session, text, str(args.model), kind, settings or {}, make_record()
+    )
     print(f"saved as {run.id} in session {sess.name} (revision {sess.revision})")
 
 
@@ -56,13 +58,19 @@ def cmd_sessions(args) -> int:
         if not rows:
             print(f"no sessions in {root}")
         for r in rows:
-            print(f"  {r['name']:24s} revision {r['revision']:3d}  {r['runs']} run(s)  {r['modified']}" if r["ok"] else f"  {r['name']:24s} UNREADABLE: {r['error']}")
+            print(
+                f"  {r['name']:24s} revision {r['revision']:3d}  {r['runs']} run(s)  {r['modified']}"
+                if r["ok"]
+                else f"  {r['name']:24s} UNREADABLE: {r['error']}"
+            )
         return 0
     if not args.name:
         raise CliError(f"sessions {args.action}: a session name is required")
     if args.action == "show":
         s = load_session(session_path(root, args.name))
-        print(f"session {s.name}: revision {s.revision}, written by workbench {s.workbench_version}, model from {s.model_source or '(inline)'}")
+        print(
+            f"session {s.name}: revision {s.revision}, written by workbench {s.workbench_version}, model from {s.model_source or '(inline)'}"
+        )
         for r in s.runs:
             print(f"  {r.id}  {r.kind:5s}  {r.status:6s}  {r.created}  {r.message[:100]}")
         return 0
@@ -81,16 +89,28 @@ def _print_saved_summary(r) -> None:
     doc = r.summary
     try:
         if r.kind == "solve" and "errors" in doc:
-            print("  imposed RMS: " + ", ".join(f"{o} {doc['errors'][o]['rms']:.4g}" for o in doc["outputs"]))
+            print(
+                "  imposed RMS: "
+                + ", ".join(f"{o} {doc['errors'][o]['rms']:.4g}" for o in doc["outputs"])
+            )
         if r.kind in ("dsm", "study"):
             print(f"  DSM cost {doc['dsm']['cost_initial']:.6g} -> {doc['dsm']['cost_final']:.6g}")
         if r.kind == "study" and doc.get("table2"):
             print_table2(doc["table2"])
         if r.kind == "robustness":
-            print("  " + "; ".join(f"{w} max e_yt p50 {doc[w]['metrics']['max_e_yt']['p50']:.4g} p95 {doc[w]['metrics']['max_e_yt']['p95']:.4g} m"
-                                  for w in ("original", "modified") if doc.get(w, {}).get("metrics")) + f"; {len(doc['failed'])} failed")
+            print(
+                "  "
+                + "; ".join(
+                    f"{w} max e_yt p50 {doc[w]['metrics']['max_e_yt']['p50']:.4g} p95 {doc[w]['metrics']['max_e_yt']['p95']:.4g} m"
+                    for w in ("original", "modified")
+                    if doc.get(w, {}).get("metrics")
+                )
+                + f"; {len(doc['failed'])} failed"
+            )
         if r.kind == "sweep":
-            print(f"  {len(doc['points'])} points over " + ", ".join(v["name"] for v in doc["vary"]))
+            print(
+                f"  {len(doc['points'])} points over " + ", ".join(v["name"] for v in doc["vary"])
+            )
     except (KeyError, TypeError, ValueError, IndexError, AttributeError) as exc:
         print(f"  saved summary incomplete ({type(exc).__name__}: {exc})")
 
@@ -123,7 +143,9 @@ def cmd_model(args) -> int:
     print(f"model {rep['name']}: {len(rep['dofs'])} coordinates, {len(rep['forces'])} actuators")
     print("coordinates: " + " ".join(rep["dofs"]))
     print("outputs:     " + " ".join(rep["outputs"]))
-    print("natural frequencies [Hz]: " + ", ".join(f"{f:.4g}" for f in rep["natural_frequencies_hz"]))
+    print(
+        "natural frequencies [Hz]: " + ", ".join(f"{f:.4g}" for f in rep["natural_frequencies_hz"])
+    )
     print("dominant harmonics of the reference (amplitude [mm] of each output):")
     for h in rep["harmonics"]:
         amps = "  ".join(f"{lab} {h['amplitude'][lab] * 1e3:.4f}" for lab in rep["outputs"])
@@ -148,7 +170,9 @@ def print_solve(doc, res) -> None:
         for p in rd.exact_poles:
             print(f"  {_fmt_pole(p)}{'   <- unstable' if p.real > 0 else ''}")
         if rd.internal is not None:
-            print(f"stabilized internal dynamics (Eq. 9): {len(rd.stabilized_poles)} poles, max real part {rd.internal.max_real:.4g} 1/s")
+            print(
+                f"stabilized internal dynamics (Eq. 9): {len(rd.stabilized_poles)} poles, max real part {rd.internal.max_real:.4g} 1/s"
+            )
             for p in rd.stabilized_poles:
                 print(f"  {_fmt_pole(p)}")
         print(f"redefinition: {rd.message}")
@@ -166,40 +190,63 @@ def print_solve(doc, res) -> None:
         tag = "imposed" if lab in res.design.outputs else ""
         print(f"  {lab:6s}      {v['rms']:10.4g}   {v['max']:10.4g}   {tag}")
     s = m.summary
-    print(f"max e_eta {s['max_e_eta']:.4g} m, max e_yni {s['max_e_yni']:.4g} m, max e_phi {s['max_e_phi']:.4g} deg, max e_yt {s['max_e_yt']:.4g} m")
+    print(
+        f"max e_eta {s['max_e_eta']:.4g} m, max e_yni {s['max_e_yni']:.4g} m, max e_phi {s['max_e_phi']:.4g} deg, max e_yt {s['max_e_yt']:.4g} m"
+    )
     if res.floor is not None and res.floor.zeros.size:
         fl = res.floor
-        zs = ", ".join(f"{_fmt_pole(z)} (alignment {a:.3g})" for z, a in zip(fl.zeros, fl.alignment))
-        print(f"non-minimum-phase floor: e_eta RMS over the run >= {fl.rms:.4g} m for any causal forces from rest "
-              f"(right-half-plane zeros {zs}); this run {s['rms_e_eta']:.4g} m")
+        zs = ", ".join(
+            f"{_fmt_pole(z)} (alignment {a:.3g})" for z, a in zip(fl.zeros, fl.alignment, strict=False)
+        )
+        print(
+            f"non-minimum-phase floor: e_eta RMS over the run >= {fl.rms:.4g} m for any causal forces from rest "
+            f"(right-half-plane zeros {zs}); this run {s['rms_e_eta']:.4g} m"
+        )
     if res.steady:
         st = res.steady
-        print(f"steady state ({res.method}): non-uniformity RMS {st['nonuniformity_rms']:.4g} m over the coordinates of interest")
+        print(
+            f"steady state ({res.method}): non-uniformity RMS {st['nonuniformity_rms']:.4g} m over the coordinates of interest"
+        )
         if "static_offset" in st:
-            print("  steady error:      RMS          static offset   vibration RMS   (m; deg for rotations)")
+            print(
+                "  steady error:      RMS          static offset   vibration RMS   (m; deg for rotations)"
+            )
             for lab, v in st["errors_rms"].items():
-                print(f"  {lab:6s}      {v:10.4g}   {st['static_offset'][lab]:13.4g}   {st['vibration_rms'][lab]:13.4g}")
+                print(
+                    f"  {lab:6s}      {v:10.4g}   {st['static_offset'][lab]:13.4g}   {st['vibration_rms'][lab]:13.4g}"
+                )
     for row in res.steady.get("tradeoff", []):
-        print(f"  trade-off mu {row['mu']:8.2g}: non-uniformity {row['nonuniformity_rms']:.4g} m, force RMS "
-              + " ".join(f"{v:.3g}" for v in row["force_rms"]) + " N")
+        print(
+            f"  trade-off mu {row['mu']:8.2g}: non-uniformity {row['nonuniformity_rms']:.4g} m, force RMS "
+            + " ".join(f"{v:.3g}" for v in row["force_rms"])
+            + " N"
+        )
     print("last period, RMS error: simulated vs frequency-domain prediction")
     for lab, v in res.last_period.items():
         print(f"  {lab:6s}      {v['simulated_rms']:10.4g}   {v['predicted_rms']:10.4g}")
     if "conveying" in doc:
         print_conveying(doc["conveying"])
     t = res.timings
-    print(f"timings: redefinition {t.get('redefinition_s', 0):.3f} s, inversion {t.get('inversion_s', 0):.4f} s, simulation {t.get('simulation_s', 0):.4f} s")
+    print(
+        f"timings: redefinition {t.get('redefinition_s', 0):.3f} s, inversion {t.get('inversion_s', 0):.4f} s, simulation {t.get('simulation_s', 0):.4f} s"
+    )
 
 
 def print_conveying(c, title: str = "conveying") -> None:
     """The parts on the tray (``solver/conveying.py``): speed, phase shares and hops per node."""
-    print(f"{title} (a part at each node; mu_s {c['mu_s']:g}, mu_k {c['mu_k']:g}, inclination {c['inclination_deg']:g} deg, "
-          f"towards {c['direction']}; over the last {c['steady_periods']} periods):")
-    print(f"  {'node':8s} {'speed [m/s]':>12s} {'stuck':>6s} {'fwd':>6s} {'back':>6s} {'flight':>6s} {'max hop [mm]':>13s}")
+    print(
+        f"{title} (a part at each node; mu_s {c['mu_s']:g}, mu_k {c['mu_k']:g}, inclination {c['inclination_deg']:g} deg, "
+        f"towards {c['direction']}; over the last {c['steady_periods']} periods):"
+    )
+    print(
+        f"  {'node':8s} {'speed [m/s]':>12s} {'stuck':>6s} {'fwd':>6s} {'back':>6s} {'flight':>6s} {'max hop [mm]':>13s}"
+    )
     for name, n in c["nodes"].items():
         sh = n["shares"]
-        print(f"  {name:8s} {n['speed']:12.4g} {sh['stuck']:6.1%} {sh['forward']:6.1%} {sh['backward']:6.1%} {sh['flight']:6.1%} "
-              f"{n['max_flight_height'] * 1e3:13.3g}")
+        print(
+            f"  {name:8s} {n['speed']:12.4g} {sh['stuck']:6.1%} {sh['forward']:6.1%} {sh['backward']:6.1%} {sh['flight']:6.1%} "
+            f"{n['max_flight_height'] * 1e3:13.3g}"
+        )
     rel = "-" if c["relative_spread"] is None else f"{100 * c['relative_spread']:.1f} % of the mean"
     print(f"  mean {c['mean_speed']:.4g} m/s, spread along the tray {c['spread']:.4g} m/s ({rel})")
 
@@ -211,7 +258,13 @@ def save_series(path, res) -> None:
     from .runs import series_arrays
 
     arrays = series_arrays(res, dtype=np.float64)  # the schema the sessions and the dashboard read
-    arrays.update({"z_planned": res.inversion.z_planned, "dofs": np.array(res.system.labels), "forces": np.array(res.system.forces)})
+    arrays.update(
+        {
+            "z_planned": res.inversion.z_planned,
+            "dofs": np.array(res.system.labels),
+            "forces": np.array(res.system.forces),
+        }
+    )
     with atomic_path(path, suffix=".tmp.npz") as tmp:
         np.savez_compressed(tmp, **arrays)
 
@@ -233,7 +286,11 @@ def cmd_solve(args) -> int:
 
     design = load_model(args.model)
     if args.integrator:
-        design = design.with_changes(simulation=design.simulation.__class__(**{**design.simulation.__dict__, "integrator": args.integrator}))
+        design = design.with_changes(
+            simulation=design.simulation.__class__(
+                **{**design.simulation.__dict__, "integrator": args.integrator}
+            )
+        )
     res = solve(design, method=args.method, progress=_solve_progress(args), parallel="auto")
     from .runs import attach_conveying
 
@@ -249,7 +306,11 @@ def cmd_solve(args) -> int:
         save_series(args.series, res)
     from .runs import summarize_solve
 
-    settings = {k: v for k, v in (("integrator", args.integrator), ("method", args.method)) if v and not (k == "method" and v == "causal")}
+    settings = {
+        k: v
+        for k, v in (("integrator", args.integrator), ("method", args.method))
+        if v and not (k == "method" and v == "causal")
+    }
     record_run(args, "solve", lambda: summarize_solve(res), settings)
     return 0
 
@@ -261,12 +322,18 @@ def _g(x, unit="") -> str:
 
 def print_table1(doc) -> None:
     print("Table 1: design variables (original, bounds, modified; the paper's modified value)")
-    print(f"  {'':6s} {'original':>11s} {'lower':>11s} {'upper':>11s} {'modified':>11s} {'paper':>11s}")
+    print(
+        f"  {'':6s} {'original':>11s} {'lower':>11s} {'upper':>11s} {'modified':>11s} {'paper':>11s}"
+    )
     for name, r in doc["parameters"].items():
         flag = f"  at {r['active']} bound" if r["active"] else ""
-        print(f"  {name:6s} {_g(r['original']):>11s} {_g(r['lower']):>11s} {_g(r['upper']):>11s} {_g(r['modified']):>11s} {_g(r['paper_modified']):>11s}{flag}")
+        print(
+            f"  {name:6s} {_g(r['original']):>11s} {_g(r['lower']):>11s} {_g(r['upper']):>11s} {_g(r['modified']):>11s} {_g(r['paper_modified']):>11s}{flag}"
+        )
     d = doc["dsm"]
-    print(f"DSM cost {d['cost_initial']:.6g} at p = 0 -> {d['cost_final']:.6g}; {d['message']}; {d['seconds']:.3f} s")
+    print(
+        f"DSM cost {d['cost_initial']:.6g} at p = 0 -> {d['cost_final']:.6g}; {d['message']}; {d['seconds']:.3f} s"
+    )
 
 
 def cmd_dsm(args) -> int:
@@ -279,18 +346,26 @@ def cmd_dsm(args) -> int:
 
     dsm = structural_modification(design, callback=progress)
     doc = dsm_report(design, dsm)
-    if design.dsm.variables and all(v.paper is not None for v in design.dsm.variables):  # a published design to compare with
-        doc["dsm"]["cost_at_paper_values"] = dsm.problem.best_unassigned(np.array([v.paper for v in design.dsm.variables]))[1]
+    if design.dsm.variables and all(
+        v.paper is not None for v in design.dsm.variables
+    ):  # a published design to compare with
+        doc["dsm"]["cost_at_paper_values"] = dsm.problem.best_unassigned(
+            np.array([v.paper for v in design.dsm.variables])
+        )[1]
     print_table1(doc)
     c = dsm.comparison
     if "uniformity_residual" in c:
         print("objective comparison (uniformity residual [m^2], Eq. 21 cost):")
         for k in ("p=0", "eq21", "uniformity"):
-            print(f"  at the {k:10s} optimum: {c['uniformity_residual'][k]:.6g}   {c['eq21_cost'][k]:.6g}")
+            print(
+                f"  at the {k:10s} optimum: {c['uniformity_residual'][k]:.6g}   {c['eq21_cost'][k]:.6g}"
+            )
     if "floor" in c:
         f = c["floor"]
-        print(f"non-minimum-phase floor: original {f['original']:.4g} m, modified {f['modified']:.4g} m (x{f['ratio']:.3g}; "
-              f"bound x{f['bound_ratio']:g}; unconstrained optimum x{f.get('unconstrained_ratio', f['ratio']):.3g})")
+        print(
+            f"non-minimum-phase floor: original {f['original']:.4g} m, modified {f['modified']:.4g} m (x{f['ratio']:.3g}; "
+            f"bound x{f['bound_ratio']:g}; unconstrained optimum x{f.get('unconstrained_ratio', f['ratio']):.3g})"
+        )
     if args.json:
         write_json_atomic(args.json, doc)
     from .runs import summarize_dsm
@@ -310,16 +385,25 @@ def _floor_setting(args) -> dict:
 
 def print_table2(rows) -> None:
     print("Table 2: original against modified (m, deg, N)")
-    print(f"  {'':28s} {'original':>10s} {'modified':>10s} {'var %':>7s}   {'paper orig':>10s} {'paper mod':>10s} {'var %':>7s}")
+    print(
+        f"  {'':28s} {'original':>10s} {'modified':>10s} {'var %':>7s}   {'paper orig':>10s} {'paper mod':>10s} {'var %':>7s}"
+    )
     by_key = {r["key"]: r for r in rows}
     for r in rows:
         pv = "" if r["paper_variation_pct"] is None else f"{r['paper_variation_pct']:+7.1f}"
         v = "" if r["variation_pct"] is None else f"{r['variation_pct']:+7.1f}"
         # the running feeder beside the whole run, so a start-up transient is not read as a design gain
         last = by_key.get(f"last_{r['key']}")
-        steady = "" if last is None or last["variation_pct"] is None else (
-            f"   last period {last['original']:.3g} -> {last['modified']:.3g} ({last['variation_pct']:+.1f} %)")
-        print(f"  {r['label']:28s} {r['original']:10.3g} {r['modified']:10.3g} {v:>7s}   {_g(r['paper_original']):>10s} {_g(r['paper_modified']):>10s} {pv:>7s}{steady}")
+        steady = (
+            ""
+            if last is None or last["variation_pct"] is None
+            else (
+                f"   last period {last['original']:.3g} -> {last['modified']:.3g} ({last['variation_pct']:+.1f} %)"
+            )
+        )
+        print(
+            f"  {r['label']:28s} {r['original']:10.3g} {r['modified']:10.3g} {v:>7s}   {_g(r['paper_original']):>10s} {_g(r['paper_modified']):>10s} {pv:>7s}{steady}"
+        )
 
 
 def cmd_study(args) -> int:
@@ -349,16 +433,24 @@ def cmd_study(args) -> int:
     for m, (o, mo) in (st.others or {}).items():
         if not (o.success and mo.success):
             print(f"{m}: original: {o.message} | modified: {mo.message}")
-    print("distance to the limit (steady-state non-uniformity over the coordinates of interest, m):")
+    print(
+        "distance to the limit (steady-state non-uniformity over the coordinates of interest, m):"
+    )
     for r in st.distance:
-        print(f"  {r['method']:9s} {r['design']:9s} {r['nonuniformity_rms']:10.4g}   limit {r['limit']:10.4g}   x{r['ratio_to_limit']:.2f}")
+        print(
+            f"  {r['method']:9s} {r['design']:9s} {r['nonuniformity_rms']:10.4g}   limit {r['limit']:10.4g}   x{r['ratio_to_limit']:.2f}"
+        )
     print(f"study: {st.seconds:.2f} s")
     if args.json:
         write_json_atomic(args.json, doc)
     from .runs import summarize_study
 
-    record_run(args, "study", lambda: summarize_study(design, st),
-               ({"methods": list(methods)} if methods != ("causal",) else {}) | _floor_setting(args))
+    record_run(
+        args,
+        "study",
+        lambda: summarize_study(design, st),
+        ({"methods": list(methods)} if methods != ("causal",) else {}) | _floor_setting(args),
+    )
     if not st.success:
         bad = st.original if not st.original.success else st.modified
         print(f"workbench study: error: {bad.message}", file=sys.stderr)
@@ -381,16 +473,25 @@ def cmd_tradeoff(args) -> int:
 
     check_count("tradeoff.ratios", len(ratios))
     rows = floor_tradeoff(design, ratios)  # refuses a bad bound before the first study
-    print("floor bound | floor | whole run: e_yt e_yni e_phi [%] | last period: e_yt e_yni e_phi [%] | imposed error RMS (modified) [m]")
+    print(
+        "floor bound | floor | whole run: e_yt e_yni e_phi [%] | last period: e_yt e_yni e_phi [%] | imposed error RMS (modified) [m]"
+    )
     for row in rows:
         bound = "none" if row["max_floor_ratio"] is None else f"x{row['max_floor_ratio']:g}"
         if not row["success"]:
             print(f"  {bound:>6s}   failed: {row['message']}")
             continue
         v = row["variation_pct"]
-        print(f"  {bound:>6s}   x{row['floor_ratio']:5.2f}   " + " ".join(f"{v[k]:+6.1f}" for k in ("max_e_yt", "max_e_yni", "max_e_phi"))
-              + "     " + " ".join(f"{v[k]:+6.1f}" for k in ("last_max_e_yt", "last_max_e_yni", "last_max_e_phi"))
-              + "     " + " ".join(f"{o} {e:.3g}" for o, e in row["imposed_rms"].items()))
+        print(
+            f"  {bound:>6s}   x{row['floor_ratio']:5.2f}   "
+            + " ".join(f"{v[k]:+6.1f}" for k in ("max_e_yt", "max_e_yni", "max_e_phi"))
+            + "     "
+            + " ".join(
+                f"{v[k]:+6.1f}" for k in ("last_max_e_yt", "last_max_e_yni", "last_max_e_phi")
+            )
+            + "     "
+            + " ".join(f"{o} {e:.3g}" for o, e in row["imposed_rms"].items())
+        )
     if args.json:
         write_json_atomic(args.json, {"name": design.name, "tradeoff": rows})
     return 0 if all(r["success"] for r in rows) else EXIT_BAD_INPUT
@@ -443,7 +544,9 @@ def cmd_view(args) -> int:
         raise CliError(f"{args.path}: no solve or study run with time series to show")
     scene = TrayScene(host=args.address, port=args.port)
     scene.show(entries)
-    scene.show_parts(scene_parts_of(load_session(args.path)))  # issue 19: the conveyed parts of the same run
+    scene.show_parts(
+        scene_parts_of(load_session(args.path))
+    )  # issue 19: the conveyed parts of the same run
     print(f"3D view at {scene.url} (Ctrl-C to stop)", flush=True)
     try:
         while True:
@@ -482,22 +585,32 @@ def serve_password(args) -> str | None:
         raise CliError("serve: the password must have at least 8 characters")
     if not _is_loopback(args.address):
         if pw is None:
-            raise CliError(f"serve --address {args.address}: off loopback the dashboard needs a password "
-                           "(--password-file FILE or the WORKBENCH_PASSWORD environment variable)")
-        print(f"workbench serve: warning: serving on {args.address}: reachable from other machines; a password is asked "
-              "(Panel's basic auth) but the traffic is plain HTTP: use a trusted network or put TLS in front", file=sys.stderr)
+            raise CliError(
+                f"serve --address {args.address}: off loopback the dashboard needs a password "
+                "(--password-file FILE or the WORKBENCH_PASSWORD environment variable)"
+            )
+        print(
+            f"workbench serve: warning: serving on {args.address}: reachable from other machines; a password is asked "
+            "(Panel's basic auth) but the traffic is plain HTTP: use a trusted network or put TLS in front",
+            file=sys.stderr,
+        )
     return pw
 
 
 def cmd_serve(args) -> int:
     password = serve_password(args)  # refused off loopback without one, before anything starts
-    from .app.dashboard import serve
-
-    from .app.dashboard import USER_SESSIONS
+    from .app.dashboard import USER_SESSIONS, serve
 
     load_model(args.model)  # a bad model file is refused before the server starts
     kw = {"password": password} if password is not None else {}
-    serve(args.model, sessions_root=args.sessions_root or USER_SESSIONS, port=args.port, address=args.address, show=args.show, **kw)
+    serve(
+        args.model,
+        sessions_root=args.sessions_root or USER_SESSIONS,
+        port=args.port,
+        address=args.address,
+        show=args.show,
+        **kw,
+    )
     return 0
 
 
@@ -515,12 +628,16 @@ def _parse_tolerances(items) -> dict:
         except ValueError:
             raise CliError(f"--tolerance {name}: {pct!r} is not a percentage") from None
         if not np.isfinite(v) or v < 0:
-            raise CliError(f"--tolerance {name}: must be a finite non-negative percentage, got {pct}")
+            raise CliError(
+                f"--tolerance {name}: must be a finite non-negative percentage, got {pct}"
+            )
         if name in out:
             raise CliError(f"--tolerance: {name} is given twice")
         out[name] = v / 100.0
     if not out:
-        raise CliError("--tolerance: give at least one NAME=PCT (a parameter such as kx, ka2, EI, or a group: stiffness, mass, damping)")
+        raise CliError(
+            "--tolerance: give at least one NAME=PCT (a parameter such as kx, ka2, EI, or a group: stiffness, mass, damping)"
+        )
     return out
 
 
@@ -535,7 +652,9 @@ def _parse_vary(items) -> list:
         try:
             lo, hi, n = float(parts[0]), float(parts[1]), int(parts[2])
         except ValueError:
-            raise CliError(f"--vary {name.strip()}: {rng!r}: LO and HI must be numbers and N an integer") from None
+            raise CliError(
+                f"--vary {name.strip()}: {rng!r}: LO and HI must be numbers and N an integer"
+            ) from None
         if not (np.isfinite(lo) and np.isfinite(hi)) or n < 1:
             raise CliError(f"--vary {name.strip()}: LO and HI must be finite and N at least 1")
         out.append((name.strip(), lo, hi, n))
@@ -546,12 +665,20 @@ def _parse_vary(items) -> list:
 
 def _cluster_args(args):
     if args.workers is not None and args.scheduler is not None:
-        raise CliError("--workers and --scheduler: give one (a local cluster of W workers, or a running scheduler)")
+        raise CliError(
+            "--workers and --scheduler: give one (a local cluster of W workers, or a running scheduler)"
+        )
     if args.workers is not None and args.workers < 0:
-        raise CliError(f"--workers: must be at least 0 (0: in this process, without Dask), got {args.workers}")
+        raise CliError(
+            f"--workers: must be at least 0 (0: in this process, without Dask), got {args.workers}"
+        )
     if args.scheduler is not None and args.host != "127.0.0.1":
-        raise CliError("--host: only for a local cluster (a running scheduler binds where it was started)")
-    return {"workers": args.workers, "scheduler": args.scheduler} | ({} if args.scheduler else {"host": args.host})
+        raise CliError(
+            "--host: only for a local cluster (a running scheduler binds where it was started)"
+        )
+    return {"workers": args.workers, "scheduler": args.scheduler} | (
+        {} if args.scheduler else {"host": args.host}
+    )
 
 
 def _open_cluster(stack, args):
@@ -563,7 +690,11 @@ def _open_cluster(stack, args):
     try:
         return stack.enter_context(cluster(**_cluster_args(args)))
     except (OSError, TimeoutError) as exc:
-        raise CliError(f"--scheduler {args.scheduler}: cannot connect ({exc})" if args.scheduler else f"cannot start a local cluster: {exc}") from None
+        raise CliError(
+            f"--scheduler {args.scheduler}: cannot connect ({exc})"
+            if args.scheduler
+            else f"cannot start a local cluster: {exc}"
+        ) from None
 
 
 ROBUSTNESS_PRINT = ("max_e_yt", "max_e_yni", "max_e_phi", "max_e_eta", "last_max_e_yt", "rms_e_eta")
@@ -573,26 +704,39 @@ def print_robustness(doc, design) -> None:
     from .distributed import sensitivity_label
 
     tol = ", ".join(f"{n} {v['tolerance'] * 100:g}%" for n, v in doc["tolerances"].items())
-    print(f"robustness {design.name}: {doc['samples']} samples, {doc['distribution']} (seed {doc['seed']}); tolerances: {tol}")
+    print(
+        f"robustness {design.name}: {doc['samples']} samples, {doc['distribution']} (seed {doc['seed']}); tolerances: {tol}"
+    )
     keys = list(ROBUSTNESS_PRINT) + [f"rms_{o}" for o in design.outputs]
     for which in ("original", "modified"):
         b = doc.get(which)
         if b is None:
             continue
         print(f"{which}: {b['succeeded']} of {doc['samples']} samples succeeded (m, deg)")
-        print(f"  {'':14s} {'nominal':>10s} {'min':>10s} {'p5':>10s} {'p50':>10s} {'p95':>10s} {'max':>10s} {'spread':>7s}  most sensitive to (rank correlation of d or |d|)")
+        print(
+            f"  {'':14s} {'nominal':>10s} {'min':>10s} {'p5':>10s} {'p50':>10s} {'p95':>10s} {'max':>10s} {'spread':>7s}  most sensitive to (rank correlation of d or |d|)"
+        )
         for k in keys:
             q = b["metrics"].get(k)
             if q is None:
                 continue
             sp = b["relative_spread"].get(k)
             sens = "  ".join(sensitivity_label(s) for s in b["sensitivity"][k][:3])
-            print(f"  {k:14s} {b['nominal'][k]:10.4g} " + " ".join(f"{q[c]:10.4g}" for c in ("min", "p5", "p50", "p95", "max"))
-                  + f" {'-' if sp is None else f'{sp * 100:6.1f}%':>7s}  {sens}")
+            print(
+                f"  {k:14s} {b['nominal'][k]:10.4g} "
+                + " ".join(f"{q[c]:10.4g}" for c in ("min", "p5", "p50", "p95", "max"))
+                + f" {'-' if sp is None else f'{sp * 100:6.1f}%':>7s}  {sens}"
+            )
         if "resolved" in b:
             r = b["resolved"]
-            print(f"  re-solved ({r['succeeded']} succeeded): " + ", ".join(f"{k} p50 {q['p50']:.4g} p95 {q['p95']:.4g}" for k, q in r["metrics"].items()
-                                                                         if k in ("max_e_yt", "last_max_e_yt", "rms_e_eta", "avg_rms_f")))
+            print(
+                f"  re-solved ({r['succeeded']} succeeded): "
+                + ", ".join(
+                    f"{k} p50 {q['p50']:.4g} p95 {q['p95']:.4g}"
+                    for k, q in r["metrics"].items()
+                    if k in ("max_e_yt", "last_max_e_yt", "rms_e_eta", "avg_rms_f")
+                )
+            )
             for f in r["failed"][:10]:
                 print(f"    re-solve of sample {f['sample']} failed: {f['reason']}")
     if doc["failed"]:
@@ -602,7 +746,9 @@ def print_robustness(doc, design) -> None:
             print(f"  sample {f['sample']} ({f['design']}): {f['reason']}  [{par}]")
         if len(doc["failed"]) > 20:
             print(f"  ... {len(doc['failed']) - 20} more in the JSON")
-    print(f"{doc['workers']} worker(s), {doc['batches']} batches: samples {doc['sample_seconds']:.2f} s, total {doc['seconds']:.2f} s")
+    print(
+        f"{doc['workers']} worker(s), {doc['batches']} batches: samples {doc['sample_seconds']:.2f} s, total {doc['seconds']:.2f} s"
+    )
 
 
 def cmd_robustness(args) -> int:
@@ -615,7 +761,11 @@ def cmd_robustness(args) -> int:
     t0 = time.perf_counter()
     design = load_model(args.model)
     if args.integrator:
-        design = design.with_changes(simulation=design.simulation.__class__(**{**design.simulation.__dict__, "integrator": args.integrator}))
+        design = design.with_changes(
+            simulation=design.simulation.__class__(
+                **{**design.simulation.__dict__, "integrator": args.integrator}
+            )
+        )
     tolerances = _parse_tolerances(args.tolerance)
     expand_tolerances([design], tolerances)  # a bad name is refused before the study
     designs = tuple(d.strip() for d in args.designs.split(",") if d.strip())
@@ -635,9 +785,17 @@ def cmd_robustness(args) -> int:
         drives = nominal_drives(design, designs)
         if not args.scheduler:
             client = _open_cluster(stack, args)
-        doc, records = robustness(drives, tolerances, samples=args.samples, seed=args.seed, distribution=args.distribution,
-                                  resolve=args.resolve, client=client, batch_size=args.batch_size,
-                                  progress=None if args.quiet else Progress(args.samples))
+        doc, records = robustness(
+            drives,
+            tolerances,
+            samples=args.samples,
+            seed=args.seed,
+            distribution=args.distribution,
+            resolve=args.resolve,
+            client=client,
+            batch_size=args.batch_size,
+            progress=None if args.quiet else Progress(args.samples),
+        )
     doc["name"] = design.name
     doc["seconds"] = time.perf_counter() - t0
     print_robustness(doc, design)
@@ -645,8 +803,17 @@ def cmd_robustness(args) -> int:
         write_json_atomic(args.json, doc)
     from .runs import summarize_robustness_run
 
-    settings = {"samples": args.samples, "tolerances": tolerances, "seed": args.seed, "distribution": args.distribution,
-                "designs": list(designs)} | ({"integrator": args.integrator} if args.integrator else {}) | ({"resolve": True} if args.resolve else {})
+    settings = (
+        {
+            "samples": args.samples,
+            "tolerances": tolerances,
+            "seed": args.seed,
+            "distribution": args.distribution,
+            "designs": list(designs),
+        }
+        | ({"integrator": args.integrator} if args.integrator else {})
+        | ({"resolve": True} if args.resolve else {})
+    )
     record_run(args, "robustness", lambda: summarize_robustness_run(doc, records), settings)
     return 0
 
@@ -656,7 +823,9 @@ def print_sweep(doc, metrics) -> None:
     study = doc["run"] == "study"
     head = " ".join(f"{n:>12s}" for n in names)
     cols = [f"{m} {w}" for m in metrics for w in (("orig", "mod", "var%") if study else ("",))]
-    print(f"sweep {doc['name']} ({doc['run']}{'' if study else ', ' + doc['method']}): {len(doc['points'])} points")
+    print(
+        f"sweep {doc['name']} ({doc['run']}{'' if study else ', ' + doc['method']}): {len(doc['points'])} points"
+    )
     print(f"  {head} " + " ".join(f"{c.strip():>14s}" for c in cols))
     for p in doc["points"]:
         vals = " ".join(f"{p['values'][n]:12.5g}" for n in names)
@@ -668,12 +837,17 @@ def print_sweep(doc, metrics) -> None:
         for m in metrics:
             if study:
                 v = s["variation_pct"].get(m)
-                cells += [f"{s['original'].get(m, float('nan')):14.4g}", f"{s['modified'].get(m, float('nan')):14.4g}",
-                          f"{'-' if v is None else f'{v:+.1f}':>14s}"]
+                cells += [
+                    f"{s['original'].get(m, float('nan')):14.4g}",
+                    f"{s['modified'].get(m, float('nan')):14.4g}",
+                    f"{'-' if v is None else f'{v:+.1f}':>14s}",
+                ]
             else:
                 cells.append(f"{s.get(m, float('nan')):14.4g}")
         print(f"  {vals} " + " ".join(cells))
-    print(f"{doc['workers']} worker(s): points {doc['point_seconds']:.2f} s, total {doc['seconds']:.2f} s")
+    print(
+        f"{doc['workers']} worker(s): points {doc['point_seconds']:.2f} s, total {doc['seconds']:.2f} s"
+    )
 
 
 def plot_sweep(doc, metrics, path) -> None:
@@ -693,19 +867,38 @@ def plot_sweep(doc, metrics, path) -> None:
     for p in doc["points"]:
         key = tuple((n, p["values"][n]) for n in names[1:])
         groups.setdefault(key, []).append(p)
-    fig, axes = plt.subplots(len(metrics), 1, figsize=(6.4, 2.6 * len(metrics)), squeeze=False, sharex=True)
+    fig, axes = plt.subplots(
+        len(metrics), 1, figsize=(6.4, 2.6 * len(metrics)), squeeze=False, sharex=True
+    )
     styles = ["-", "--", ":", "-."]
     for ax, m in zip(axes[:, 0], metrics, strict=True):
         for gi, (key, pts) in enumerate(groups.items()):
             label = ", ".join(f"{n}={v:.4g}" for n, v in key)
             ok = [p for p in pts if p["success"]]
             xs = [p["values"][x_name] for p in ok]
-            series = (("original", "#1f77b4"), ("modified", "#d62728")) if study else ((None, "#1f77b4"),)  # the dashboard's colours
+            series = (
+                (("original", "#1f77b4"), ("modified", "#d62728"))
+                if study
+                else ((None, "#1f77b4"),)
+            )  # the dashboard's colours
             for which, colour in series:
-                ys = [(p["summary"][which] if which else p["summary"]).get(m, float("nan")) for p in ok]
+                ys = [
+                    (p["summary"][which] if which else p["summary"]).get(m, float("nan"))
+                    for p in ok
+                ]
                 lab = " ".join(t for t in (which, label) if t)
-                ax.plot(xs, ys, styles[gi % len(styles)], marker="osD^v"[gi % 5], color=colour, label=lab or None)
-        ax.set_ylabel(m + (" [deg]" if "phi" in m else " [N]" if m.endswith("_f") or "_f" in m[-3:] else " [m]"))
+                ax.plot(
+                    xs,
+                    ys,
+                    styles[gi % len(styles)],
+                    marker="osD^v"[gi % 5],
+                    color=colour,
+                    label=lab or None,
+                )
+        ax.set_ylabel(
+            m
+            + (" [deg]" if "phi" in m else " [N]" if m.endswith("_f") or "_f" in m[-3:] else " [m]")
+        )
         ax.grid(True, alpha=0.3)
         if ax.get_legend_handles_labels()[0] and (study or len(groups) > 1):
             ax.legend(fontsize=7)
@@ -733,14 +926,22 @@ def cmd_sweep(args) -> int:
     metrics = [m.strip() for m in args.metrics.split(",") if m.strip()]
     if not metrics:
         raise CliError("--metrics: give at least one metric (e.g. max_e_yt,max_e_eta)")
-    problem = SweepProblem(design=design, points=tuple(sweep_grid(vary)), run=args.run, method=args.method)
+    problem = SweepProblem(
+        design=design, points=tuple(sweep_grid(vary)), run=args.run, method=args.method
+    )
     for i in range(len(problem.points)):
         problem.design_at(i)  # every point checked before the cluster starts
     _cluster_args(args)
     with contextlib.ExitStack() as stack:
         client = _open_cluster(stack, args)
-        doc = sweep(design, vary, run=args.run, method=args.method, client=client,
-                    progress=None if args.quiet else Progress(len(problem.points), "points"))
+        doc = sweep(
+            design,
+            vary,
+            run=args.run,
+            method=args.method,
+            client=client,
+            progress=None if args.quiet else Progress(len(problem.points), "points"),
+        )
     doc["seconds"] = time.perf_counter() - t0
     known = set()
     for p in doc["points"]:
@@ -748,7 +949,9 @@ def cmd_sweep(args) -> int:
             known |= set(p["summary"]["original"] if args.run == "study" else p["summary"])
     bad = [m for m in metrics if known and m not in known]
     if bad:
-        raise CliError(f"--metrics: {', '.join(bad)} is not a figure of the run (figures: {', '.join(sorted(known))})")
+        raise CliError(
+            f"--metrics: {', '.join(bad)} is not a figure of the run (figures: {', '.join(sorted(known))})"
+        )
     print_sweep(doc, metrics)
     if args.json:
         write_json_atomic(args.json, doc)
@@ -757,47 +960,111 @@ def cmd_sweep(args) -> int:
         print(f"plot written to {args.plot}")
     from .runs import summarize_sweep_run
 
-    settings = {"vary": [list(v) for v in vary], "run": args.run} | ({"method": args.method} if args.method != "causal" else {})
+    settings = {"vary": [list(v) for v in vary], "run": args.run} | (
+        {"method": args.method} if args.method != "causal" else {}
+    )
     record_run(args, "sweep", lambda: summarize_sweep_run(doc), settings)
     return 0 if any(p["success"] for p in doc["points"]) else EXIT_BAD_INPUT
 
 
 def add_distributed_parsers(sub) -> list:
     """The ``robustness`` and ``sweep`` subcommands (Dask distributed, SPEC §7)."""
-    rb = sub.add_parser("robustness", help="Monte Carlo robustness of the open-loop drive to the plant's parameters (original and modified)")
+    rb = sub.add_parser(
+        "robustness",
+        help="Monte Carlo robustness of the open-loop drive to the plant's parameters (original and modified)",
+    )
     rb.add_argument("model", help="model file (TOML)")
-    rb.add_argument("--samples", type=int, default=100, help="number of sampled plants (default 100)")
-    rb.add_argument("--tolerance", action="append", metavar="NAME=PCT",
-                    help="relative tolerance of a physical parameter (kx, ka2, ma1, EI, rhoA, m2, alpha, ...) or a group "
-                         "(stiffness, mass, damping), in percent: a standard deviation (normal) or half-width (uniform); repeatable")
+    rb.add_argument(
+        "--samples", type=int, default=100, help="number of sampled plants (default 100)"
+    )
+    rb.add_argument(
+        "--tolerance",
+        action="append",
+        metavar="NAME=PCT",
+        help="relative tolerance of a physical parameter (kx, ka2, ma1, EI, rhoA, m2, alpha, ...) or a group "
+        "(stiffness, mass, damping), in percent: a standard deviation (normal) or half-width (uniform); repeatable",
+    )
     rb.add_argument("--seed", type=int, default=0)
     rb.add_argument("--distribution", default="normal", help="normal (default) or uniform")
-    rb.add_argument("--designs", default="original,modified", help="the study's designs to drive: original, modified or both (default)")
-    rb.add_argument("--integrator", choices=("rk4", "exact"), help="override simulation.integrator (nominal and samples)")
-    rb.add_argument("--resolve", action="store_true", help="also re-solve each sample (a perfectly identified plant; about 1 s a sample)")
-    rb.add_argument("--batch-size", type=int, help="samples per task (default: about 8 tasks per worker)")
+    rb.add_argument(
+        "--designs",
+        default="original,modified",
+        help="the study's designs to drive: original, modified or both (default)",
+    )
+    rb.add_argument(
+        "--integrator",
+        choices=("rk4", "exact"),
+        help="override simulation.integrator (nominal and samples)",
+    )
+    rb.add_argument(
+        "--resolve",
+        action="store_true",
+        help="also re-solve each sample (a perfectly identified plant; about 1 s a sample)",
+    )
+    rb.add_argument(
+        "--batch-size", type=int, help="samples per task (default: about 8 tasks per worker)"
+    )
     rb.add_argument("--json", metavar="FILE", help="write the results as JSON (SPEC §7)")
     rb.set_defaults(func=cmd_robustness)
-    sw = sub.add_parser("sweep", help="solve or study the design at each point of a grid of settings or physical parameters")
+    sw = sub.add_parser(
+        "sweep",
+        help="solve or study the design at each point of a grid of settings or physical parameters",
+    )
     sw.add_argument("model", help="model file (TOML)")
-    sw.add_argument("--vary", action="append", metavar="NAME=LO:HI:N",
-                    help="a setting (reference.frequency_hz or frequency, amplitude, simulation.duration, ...) or a physical "
-                         "parameter (kx, ka2, EI, ...: absolute values) from LO to HI in N points; repeatable (a grid)")
-    sw.add_argument("--run", choices=("solve", "study"), default="solve", help="what runs at each point (default solve)")
-    sw.add_argument("--method", default="causal", help="solve method (causal, periodic, uniform, optimal)")
-    sw.add_argument("--metrics", default="max_e_yt,max_e_eta,rms_e_eta,avg_rms_f", help="figures in the table and the plot")
-    sw.add_argument("--plot", metavar="FILE.png", help="plot the metrics against the first varied name")
+    sw.add_argument(
+        "--vary",
+        action="append",
+        metavar="NAME=LO:HI:N",
+        help="a setting (reference.frequency_hz or frequency, amplitude, simulation.duration, ...) or a physical "
+        "parameter (kx, ka2, EI, ...: absolute values) from LO to HI in N points; repeatable (a grid)",
+    )
+    sw.add_argument(
+        "--run",
+        choices=("solve", "study"),
+        default="solve",
+        help="what runs at each point (default solve)",
+    )
+    sw.add_argument(
+        "--method", default="causal", help="solve method (causal, periodic, uniform, optimal)"
+    )
+    sw.add_argument(
+        "--metrics",
+        default="max_e_yt,max_e_eta,rms_e_eta,avg_rms_f",
+        help="figures in the table and the plot",
+    )
+    sw.add_argument(
+        "--plot", metavar="FILE.png", help="plot the metrics against the first varied name"
+    )
     sw.add_argument("--json", metavar="FILE", help="write the points as JSON (SPEC §7)")
     sw.set_defaults(func=cmd_sweep)
     for sp in (rb, sw):
         g = sp.add_mutually_exclusive_group()
-        g.add_argument("--workers", type=int, help="local cluster of W single-threaded worker processes on 127.0.0.1 (default: the cores; "
-                                                      "0: in this process, without Dask)")
-        g.add_argument("--scheduler", metavar="ADDRESS", help="send the work to a running Dask scheduler (tcp://host:port)")
-        sp.add_argument("--host", default="127.0.0.1", help="interface the local cluster's scheduler and workers bind (default 127.0.0.1)")
+        g.add_argument(
+            "--workers",
+            type=int,
+            help="local cluster of W single-threaded worker processes on 127.0.0.1 (default: the cores; "
+            "0: in this process, without Dask)",
+        )
+        g.add_argument(
+            "--scheduler",
+            metavar="ADDRESS",
+            help="send the work to a running Dask scheduler (tcp://host:port)",
+        )
+        sp.add_argument(
+            "--host",
+            default="127.0.0.1",
+            help="interface the local cluster's scheduler and workers bind (default 127.0.0.1)",
+        )
         sp.add_argument("--quiet", action="store_true", help="no progress bar on stderr")
-        sp.add_argument("--session", metavar="NAME", help="record this run in session NAME (created if new)")
-        sp.add_argument("--sessions-root", metavar="DIR", default="sessions", help="sessions folder (default: sessions)")
+        sp.add_argument(
+            "--session", metavar="NAME", help="record this run in session NAME (created if new)"
+        )
+        sp.add_argument(
+            "--sessions-root",
+            metavar="DIR",
+            default="sessions",
+            help="sessions folder (default: sessions)",
+        )
     return [rb, sw]
 
 
@@ -821,16 +1088,29 @@ def cmd_export_forces(args) -> int:
 
         sess = load_session(src)
         design = sess.design()
-        runs = [r for r in sess.runs if r.kind in ("solve", "study") and (args.run is None or r.id == args.run)]
+        runs = [
+            r
+            for r in sess.runs
+            if r.kind in ("solve", "study") and (args.run is None or r.id == args.run)
+        ]
         if not runs:
-            raise CliError(f"{src}: no solve or study run with forces" + (f" with id {args.run}" if args.run else ""))
+            raise CliError(
+                f"{src}: no solve or study run with forces"
+                + (f" with id {args.run}" if args.run else "")
+            )
         run = runs[-1]
         arrays = run.arrays
         pre = "" if run.kind == "solve" else f"{args.design}_"
         if pre + "f" not in arrays:
             raise CliError(f"{src}: run {run.id} holds no forces for {args.design!r}")
     try:
-        t, f = resample_forces(arrays[pre + "t"], arrays[pre + "f"], args.rate, args.span, 1.0 / design.reference.frequency_hz)
+        t, f = resample_forces(
+            arrays[pre + "t"],
+            arrays[pre + "f"],
+            args.rate,
+            args.span,
+            1.0 / design.reference.frequency_hz,
+        )
     except ValueError as exc:
         raise CliError(str(exc)) from None
     text = forces_csv(t, f, [f"f{i + 1}" for i in range(f.shape[1])])
@@ -843,66 +1123,149 @@ def cmd_export_forces(args) -> int:
 
 
 def add_export_forces_parser(sub) -> None:
-    ex = sub.add_parser("export-forces", help="a run's forces as a drive signal (CSV: one steady period or the whole run, at a chosen rate)")
-    ex.add_argument("source", help="a session folder (its latest solve or study run) or a model file (solved with --method)")
-    ex.add_argument("--out", required=True, metavar="FILE.csv", help="the CSV to write: t [s], f1 [N], ...")
-    ex.add_argument("--rate", type=float, default=14000.0, metavar="HZ", help="samples per second (default 14000)")
-    ex.add_argument("--span", choices=("period", "run"), default="period", help="the last full period (default) or the whole run")
-    ex.add_argument("--design", choices=("original", "modified"), default="modified", help="a study's design (default modified)")
-    ex.add_argument("--run", metavar="ID", help="a session's run id (default: its latest solve or study)")
-    ex.add_argument("--method", choices=("causal", "periodic", "uniform", "optimal"), default="causal", help="for a model file")
+    ex = sub.add_parser(
+        "export-forces",
+        help="a run's forces as a drive signal (CSV: one steady period or the whole run, at a chosen rate)",
+    )
+    ex.add_argument(
+        "source",
+        help="a session folder (its latest solve or study run) or a model file (solved with --method)",
+    )
+    ex.add_argument(
+        "--out", required=True, metavar="FILE.csv", help="the CSV to write: t [s], f1 [N], ..."
+    )
+    ex.add_argument(
+        "--rate",
+        type=float,
+        default=14000.0,
+        metavar="HZ",
+        help="samples per second (default 14000)",
+    )
+    ex.add_argument(
+        "--span",
+        choices=("period", "run"),
+        default="period",
+        help="the last full period (default) or the whole run",
+    )
+    ex.add_argument(
+        "--design",
+        choices=("original", "modified"),
+        default="modified",
+        help="a study's design (default modified)",
+    )
+    ex.add_argument(
+        "--run", metavar="ID", help="a session's run id (default: its latest solve or study)"
+    )
+    ex.add_argument(
+        "--method",
+        choices=("causal", "periodic", "uniform", "optimal"),
+        default="causal",
+        help="for a model file",
+    )
     ex.set_defaults(func=cmd_export_forces)
 
 
 # ----------------------------------------------------------------------- main
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="workbench", description="Feeder workbench: inverse dynamics and DSM of linear vibratory feeders")
+    p = argparse.ArgumentParser(
+        prog="workbench",
+        description="Feeder workbench: inverse dynamics and DSM of linear vibratory feeders",
+    )
     sub = p.add_subparsers(dest="command", required=True)
-    m = sub.add_parser("model", help="print the coordinates, natural frequencies and dominant harmonics of a model")
+    m = sub.add_parser(
+        "model", help="print the coordinates, natural frequencies and dominant harmonics of a model"
+    )
     m.add_argument("model", help="model file (TOML)")
     m.add_argument("--json", metavar="FILE", help="write the report as JSON (SPEC §7)")
     m.set_defaults(func=cmd_model)
-    sv = sub.add_parser("solve", help="causal inverse dynamics with output redefinition, verified by simulation")
+    sv = sub.add_parser(
+        "solve", help="causal inverse dynamics with output redefinition, verified by simulation"
+    )
     sv.add_argument("model", help="model file (TOML)")
     sv.add_argument("--json", metavar="FILE", help="write the results as JSON (SPEC §7)")
-    sv.add_argument("--series", metavar="FILE.npz", help="write the time series (t, forces, motion, errors)")
+    sv.add_argument(
+        "--series", metavar="FILE.npz", help="write the time series (t, forces, motion, errors)"
+    )
     sv.add_argument("--integrator", choices=("rk4", "exact"), help="override simulation.integrator")
-    sv.add_argument("--method", choices=("causal", "periodic", "uniform", "optimal"), default="causal",
-                    help="causal (the paper's), periodic (exact periodic inverse), uniform (best-uniformity forces) "
-                         "or optimal (least-squares forces from rest)")
-    sv.add_argument("--progress", action="store_true",
-                    help="print the redefinition's starts and rounds on stderr (default: only when stderr is a terminal)")
+    sv.add_argument(
+        "--method",
+        choices=("causal", "periodic", "uniform", "optimal"),
+        default="causal",
+        help="causal (the paper's), periodic (exact periodic inverse), uniform (best-uniformity forces) "
+        "or optimal (least-squares forces from rest)",
+    )
+    sv.add_argument(
+        "--progress",
+        action="store_true",
+        help="print the redefinition's starts and rounds on stderr (default: only when stderr is a terminal)",
+    )
     sv.set_defaults(func=cmd_solve)
     dm = sub.add_parser("dsm", help="dynamic structural modification by homotopy (Table 1)")
     dm.add_argument("model", help="model file (TOML)")
     dm.add_argument("--json", metavar="FILE", help="write the results as JSON (SPEC §7)")
     dm.set_defaults(func=cmd_dsm)
-    sd = sub.add_parser("study", help="DSM, then original against modified through the inverse dynamics (Tables 1 and 2)")
+    sd = sub.add_parser(
+        "study",
+        help="DSM, then original against modified through the inverse dynamics (Tables 1 and 2)",
+    )
     sd.add_argument("model", help="model file (TOML)")
     sd.add_argument("--json", metavar="FILE", help="write the results as JSON (SPEC §7)")
-    sd.add_argument("--methods", default="causal", help="comma-separated: causal, periodic, uniform, optimal (default causal)")
+    sd.add_argument(
+        "--methods",
+        default="causal",
+        help="comma-separated: causal, periodic, uniform, optimal (default causal)",
+    )
     sd.set_defaults(func=cmd_study)
-    tr = sub.add_parser("tradeoff", help="the study for several bounds on the modified design's NMP floor: uniformity against imposed error")
+    tr = sub.add_parser(
+        "tradeoff",
+        help="the study for several bounds on the modified design's NMP floor: uniformity against imposed error",
+    )
     tr.add_argument("model", help="model file (TOML)")
-    tr.add_argument("--ratios", default="none,4,3,2,1.5", help="comma-separated bounds (x the original's floor), 'none' for unbounded")
+    tr.add_argument(
+        "--ratios",
+        default="none,4,3,2,1.5",
+        help="comma-separated bounds (x the original's floor), 'none' for unbounded",
+    )
     tr.add_argument("--json", metavar="FILE", help="write the rows as JSON")
     tr.set_defaults(func=cmd_tradeoff)
     for sp in (dm, sd):
-        sp.add_argument("--max-floor-ratio", type=float, metavar="R",
-                        help="keep the modified design's NMP floor within R x the original's (dsm.max_floor_ratio)")
+        sp.add_argument(
+            "--max-floor-ratio",
+            type=float,
+            metavar="R",
+            help="keep the modified design's NMP floor within R x the original's (dsm.max_floor_ratio)",
+        )
     for sp in (sv, dm, sd):
-        sp.add_argument("--session", metavar="NAME", help="record this run in session NAME (created if new)")
-        sp.add_argument("--sessions-root", metavar="DIR", default="sessions", help="sessions folder (default: sessions)")
+        sp.add_argument(
+            "--session", metavar="NAME", help="record this run in session NAME (created if new)"
+        )
+        sp.add_argument(
+            "--sessions-root",
+            metavar="DIR",
+            default="sessions",
+            help="sessions folder (default: sessions)",
+        )
     se = sub.add_parser("serve", help="start the design dashboard (Panel) on http://127.0.0.1:5006")
-    se.add_argument("--model", default="models/paper-feeder.toml", help="model file loaded at start (default: the paper's feeder)")
+    se.add_argument(
+        "--model",
+        default="models/paper-feeder.toml",
+        help="model file loaded at start (default: the paper's feeder)",
+    )
     se.add_argument("--port", type=int, default=5006)
     se.add_argument("--address", default="127.0.0.1", help="interface to bind (default 127.0.0.1)")
-    se.add_argument("--sessions-root", metavar="DIR", default=None,
-                    help="where the dashboard saves sessions (default: user-sessions, ignored by git); sessions/ is listed too")
+    se.add_argument(
+        "--sessions-root",
+        metavar="DIR",
+        default=None,
+        help="where the dashboard saves sessions (default: user-sessions, ignored by git); sessions/ is listed too",
+    )
     se.add_argument("--show", action="store_true", help="open a browser")
-    se.add_argument("--password-file", metavar="FILE",
-                    help="ask for the password on this file's first line (Panel basic auth); or set WORKBENCH_PASSWORD; "
-                         "required with an --address off loopback")
+    se.add_argument(
+        "--password-file",
+        metavar="FILE",
+        help="ask for the password on this file's first line (Panel basic auth); or set WORKBENCH_PASSWORD; "
+        "required with an --address off loopback",
+    )
     se.set_defaults(func=cmd_serve)
     ss = sub.add_parser("sessions", help="list, show, export or delete saved sessions")
     ss.add_argument("action", choices=("list", "show", "export", "delete"))
@@ -915,19 +1278,23 @@ def build_parser() -> argparse.ArgumentParser:
     vw.add_argument("--port", type=int, default=8080)
     vw.add_argument("--address", default="127.0.0.1")
     vw.set_defaults(func=cmd_view)
-    rc = sub.add_parser("record", help="write a rerun recording (.rrd) of a session's runs beside it")
+    rc = sub.add_parser(
+        "record", help="write a rerun recording (.rrd) of a session's runs beside it"
+    )
     rc.add_argument("path", help="the session folder, e.g. sessions/paper-study")
     rc.add_argument("--run", help="only this run id")
     rc.set_defaults(func=cmd_record)
     rp = sub.add_parser("replay", help="print a saved session's results; --recompute checks them")
     rp.add_argument("path", help="the session folder, e.g. sessions/paper-study")
-    rp.add_argument("--recompute", action="store_true", help="recompute every run and report each difference beyond tolerance")
+    rp.add_argument(
+        "--recompute",
+        action="store_true",
+        help="recompute every run and report each difference beyond tolerance",
+    )
     rp.set_defaults(func=cmd_replay)
     add_distributed_parsers(sub)
     add_export_forces_parser(sub)
     return p
-
-
 
 
 def main(argv=None) -> int:
@@ -949,10 +1316,19 @@ def main(argv=None) -> int:
     except OSError as exc:
         print(f"workbench {args.command}: error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
-    except (np.linalg.LinAlgError, FloatingPointError, OverflowError, RecursionError, MemoryError) as exc:
+    except (
+        np.linalg.LinAlgError,
+        FloatingPointError,
+        OverflowError,
+        RecursionError,
+        MemoryError,
+    ) as exc:
         # a last net: numbers the budget (solver/budget.py) let through but the linear algebra cannot take
-        print(f"workbench {args.command}: error: numerical failure ({type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''}); "
-              "the model's numbers are probably out of scale", file=sys.stderr)
+        print(
+            f"workbench {args.command}: error: numerical failure ({type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''}); "
+            "the model's numbers are probably out of scale",
+            file=sys.stderr,
+        )
         return EXIT_BAD_INPUT
 
 

@@ -39,7 +39,16 @@ from .solver.robustness import (
     sweep_grid,
 )
 
-__all__ = ["Progress", "cluster", "map_batches", "nominal_drives", "robustness", "sensitivity_label", "split", "sweep"]
+__all__ = [
+    "Progress",
+    "cluster",
+    "map_batches",
+    "nominal_drives",
+    "robustness",
+    "sensitivity_label",
+    "split",
+    "sweep",
+]
 
 
 class Progress:
@@ -58,8 +67,11 @@ class Progress:
         el = time.perf_counter() - self.t0
         eta = el / frac - el if frac > 0 else float("nan")
         tail = f", {failed} failed" if failed else ""
-        self.stream.write(f"\r[{bar:<{self.width}s}] {done}/{self.total} {self.what}{tail}, {el:.1f} s"
-                          + (f", ~{eta:.0f} s left" if done < self.total and math.isfinite(eta) else "") + " ")
+        self.stream.write(
+            f"\r[{bar:<{self.width}s}] {done}/{self.total} {self.what}{tail}, {el:.1f} s"
+            + (f", ~{eta:.0f} s left" if done < self.total and math.isfinite(eta) else "")
+            + " "
+        )
         if done >= self.total:
             self.stream.write("\n")
         self.stream.flush()
@@ -87,7 +99,9 @@ def _warm() -> int:
 
 
 @contextlib.contextmanager
-def cluster(workers: int | None = None, scheduler: str | None = None, host: str = "127.0.0.1") -> Iterator:
+def cluster(
+    workers: int | None = None, scheduler: str | None = None, host: str = "127.0.0.1"
+) -> Iterator:
     """A Dask ``Client``: on a running scheduler at ``scheduler`` (``tcp://host:port``), or
     on a new ``LocalCluster`` of ``workers`` single-threaded worker processes whose scheduler
     and workers bind ``host`` (127.0.0.1 unless asked otherwise; default size: the machine's
@@ -96,13 +110,18 @@ def cluster(workers: int | None = None, scheduler: str | None = None, host: str 
 
     if scheduler is not None:
         if workers is not None:
-            raise DesignError("workers", "give either --workers (a local cluster) or --scheduler (a running one), not both")
+            raise DesignError(
+                "workers",
+                "give either --workers (a local cluster) or --scheduler (a running one), not both",
+            )
         client = Client(scheduler, timeout="20s")
         try:
             try:
                 client.wait_for_workers(1, timeout=60)
             except TimeoutError:
-                raise DesignError("scheduler", f"no worker joined the scheduler at {scheduler} within 60 s") from None
+                raise DesignError(
+                    "scheduler", f"no worker joined the scheduler at {scheduler} within 60 s"
+                ) from None
             yield client
         finally:
             client.close()
@@ -110,8 +129,14 @@ def cluster(workers: int | None = None, scheduler: str | None = None, host: str 
     n = (os.cpu_count() or 1) if workers is None else workers
     if isinstance(n, bool) or not isinstance(n, int) or n < 1:
         raise DesignError("workers", f"must be a positive integer, got {workers!r}")
-    lc = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host=host, dashboard_address=None,
-                      silence_logs=logging.ERROR)
+    lc = LocalCluster(
+        n_workers=n,
+        threads_per_worker=1,
+        processes=True,
+        host=host,
+        dashboard_address=None,
+        silence_logs=logging.ERROR,
+    )
     client = Client(lc)
     try:
         yield client
@@ -125,9 +150,16 @@ def n_workers(client) -> int:
     return len(client.scheduler_info().get("workers", {}))
 
 
-def map_batches(fn: Callable, problem, batches: Sequence[Sequence[int]], *, client=None,
-                failure: Callable[[Sequence[int], str], list] | None = None,
-                progress: Callable[[int, int], None] | None = None, is_failed: Callable[[dict], bool] | None = None) -> list:
+def map_batches(
+    fn: Callable,
+    problem,
+    batches: Sequence[Sequence[int]],
+    *,
+    client=None,
+    failure: Callable[[Sequence[int], str], list] | None = None,
+    progress: Callable[[int, int], None] | None = None,
+    is_failed: Callable[[dict], bool] | None = None,
+) -> list:
     """``fn(problem, batch)`` for every batch; the records of all batches (any order).
 
     With a ``client`` the problem is scattered once (broadcast to every worker) and each
@@ -177,13 +209,16 @@ def sensitivity_label(s: dict) -> str:
     return f"{s['parameter']} {rc:+.2f}" if rc is not None else f"{s['parameter']} -"
 
 
-def nominal_drives(design: FeederDesign, designs: Sequence[str] = ("original", "modified"),
-                   study=None) -> dict[str, OpenLoopDrive]:
+def nominal_drives(
+    design: FeederDesign, designs: Sequence[str] = ("original", "modified"), study=None
+) -> dict[str, OpenLoopDrive]:
     """The nominal drives: the study's original and modified designs with their causal forces
     (``study``, or ``run_study(design)`` when only the original is asked for, ``solve``)."""
     bad = set(designs) - {"original", "modified"}
     if bad or not designs:
-        raise DesignError("designs", f"one or both of original, modified; got {', '.join(designs) or 'none'}")
+        raise DesignError(
+            "designs", f"one or both of original, modified; got {', '.join(designs) or 'none'}"
+        )
     if study is None:
         if "modified" in designs:
             from .solver.study import run_study
@@ -206,10 +241,24 @@ def _robustness_failure(problem: RobustnessProblem):
     def failure(batch, reason):
         out = []
         for i in batch:
-            dev = sample_deviations(problem.reference_design, problem.tolerances, problem.seed, i, problem.distribution)
-            out.append({"sample": i, "deviations": dev, "seconds": 0.0,
-                        "designs": {n: {"ok": False, "reason": reason, "parameters": perturbed(d.design, dev)[1]}
-                                    for n, d in problem.drives.items()}})
+            dev = sample_deviations(
+                problem.reference_design, problem.tolerances, problem.seed, i, problem.distribution
+            )
+            out.append(
+                {
+                    "sample": i,
+                    "deviations": dev,
+                    "seconds": 0.0,
+                    "designs": {
+                        n: {
+                            "ok": False,
+                            "reason": reason,
+                            "parameters": perturbed(d.design, dev)[1],
+                        }
+                        for n, d in problem.drives.items()
+                    },
+                }
+            )
         return out
 
     return failure
@@ -220,12 +269,23 @@ def _batch_size(n: int, workers: int, batch_size: int | None) -> int:
         if isinstance(batch_size, bool) or not isinstance(batch_size, int) or batch_size < 1:
             raise DesignError("batch_size", f"must be a positive integer, got {batch_size!r}")
         return batch_size
-    return max(1, math.ceil(n / (8 * max(1, workers))))  # ~8 batches a worker: balance and a moving progress bar
+    return max(
+        1, math.ceil(n / (8 * max(1, workers)))
+    )  # ~8 batches a worker: balance and a moving progress bar
 
 
-def robustness(drives: Mapping[str, OpenLoopDrive], tolerances: Mapping[str, float], *, samples: int = 100, seed: int = 0,
-               distribution: str = "normal", resolve: bool = False, client=None, batch_size: int | None = None,
-               progress: Callable[[int, int], None] | None = None) -> tuple[dict, list]:
+def robustness(
+    drives: Mapping[str, OpenLoopDrive],
+    tolerances: Mapping[str, float],
+    *,
+    samples: int = 100,
+    seed: int = 0,
+    distribution: str = "normal",
+    resolve: bool = False,
+    client=None,
+    batch_size: int | None = None,
+    progress: Callable[[int, int], None] | None = None,
+) -> tuple[dict, list]:
     """Monte Carlo robustness of the open-loop ``drives`` (``nominal_drives``).
 
     ``tolerances``: relative, by parameter or group (``{"stiffness": 0.05, "kx": 0.02}``).
@@ -235,28 +295,57 @@ def robustness(drives: Mapping[str, OpenLoopDrive], tolerances: Mapping[str, flo
     """
     t0 = time.perf_counter()
     tol = expand_tolerances([d.design for d in drives.values()], tolerances)
-    problem = RobustnessProblem(drives=dict(drives), tolerances=tol, seed=int(seed), distribution=distribution,
-                                samples=samples, resolve=resolve)
+    problem = RobustnessProblem(
+        drives=dict(drives),
+        tolerances=tol,
+        seed=int(seed),
+        distribution=distribution,
+        samples=samples,
+        resolve=resolve,
+    )
     workers = 1 if client is None else n_workers(client)
     batches = split(samples, _batch_size(samples, workers, batch_size))
     if client is not None:
         try:
             client.run(_warm)
         except Exception as exc:  # noqa: BLE001 - e.g. workers of a running cluster without this package
-            raise DesignError("scheduler", f"the workers cannot import the workbench solver: "
-                                           f"{type(exc).__name__}: {exc}") from None
+            raise DesignError(
+                "scheduler",
+                f"the workers cannot import the workbench solver: {type(exc).__name__}: {exc}",
+            ) from None
     t1 = time.perf_counter()
-    records = map_batches(robustness_batch, problem, batches, client=client, failure=_robustness_failure(problem),
-                          progress=progress, is_failed=lambda r: any(not e["ok"] for e in r["designs"].values()))
+    records = map_batches(
+        robustness_batch,
+        problem,
+        batches,
+        client=client,
+        failure=_robustness_failure(problem),
+        progress=progress,
+        is_failed=lambda r: any(not e["ok"] for e in r["designs"].values()),
+    )
     t2 = time.perf_counter()
     doc = summarize_robustness(problem, records)
-    doc.update({"workers": workers, "batches": len(batches), "sample_seconds": t2 - t1, "seconds": time.perf_counter() - t0})
+    doc.update(
+        {
+            "workers": workers,
+            "batches": len(batches),
+            "sample_seconds": t2 - t1,
+            "seconds": time.perf_counter() - t0,
+        }
+    )
     return doc, sorted(records, key=lambda r: r["sample"])
 
 
 # ----------------------------------------------------------------------- sweep
-def sweep(design: FeederDesign, vary: Sequence[tuple[str, float, float, int]], *, run: str = "solve", method: str = "causal",
-          client=None, progress: Callable[[int, int], None] | None = None) -> dict:
+def sweep(
+    design: FeederDesign,
+    vary: Sequence[tuple[str, float, float, int]],
+    *,
+    run: str = "solve",
+    method: str = "causal",
+    client=None,
+    progress: Callable[[int, int], None] | None = None,
+) -> dict:
     """Solve (or study) ``design`` at every point of the grid ``vary`` = [(name, lo, hi, n)].
 
     Every point's design is built (and so validated) here before any work is sent.  Returns
@@ -271,13 +360,36 @@ def sweep(design: FeederDesign, vary: Sequence[tuple[str, float, float, int]], *
     workers = 1 if client is None else n_workers(client)
 
     def failure(batch, reason):
-        return [{"index": i, "values": dict(points[i]), "success": False, "message": reason, "seconds": 0.0} for i in batch]
+        return [
+            {
+                "index": i,
+                "values": dict(points[i]),
+                "success": False,
+                "message": reason,
+                "seconds": 0.0,
+            }
+            for i in batch
+        ]
 
     t1 = time.perf_counter()
-    records = map_batches(sweep_batch, problem, split(len(points), 1), client=client, failure=failure, progress=progress,
-                          is_failed=lambda r: not r["success"])
+    records = map_batches(
+        sweep_batch,
+        problem,
+        split(len(points), 1),
+        client=client,
+        failure=failure,
+        progress=progress,
+        is_failed=lambda r: not r["success"],
+    )
     t2 = time.perf_counter()
     records.sort(key=lambda r: r["index"])
-    return {"name": design.name, "run": run, "method": method,
-            "vary": [{"name": n, "lo": lo, "hi": hi, "n": k} for n, lo, hi, k in vary],
-            "points": records, "workers": workers, "point_seconds": t2 - t1, "seconds": time.perf_counter() - t0}
+    return {
+        "name": design.name,
+        "run": run,
+        "method": method,
+        "vary": [{"name": n, "lo": lo, "hi": hi, "n": k} for n, lo, hi, k in vary],
+        "points": records,
+        "workers": workers,
+        "point_seconds": t2 - t1,
+        "seconds": time.perf_counter() - t0,
+    }

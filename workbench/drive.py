@@ -29,7 +29,12 @@ def resample_forces(t, f, rate_hz: float, span: str = "period", period_s: float 
     f = np.asarray(f, float)
     if f.ndim == 1:
         f = f[:, None]
-    if isinstance(rate_hz, bool) or not isinstance(rate_hz, (int, float)) or not math.isfinite(rate_hz) or rate_hz <= 0:
+    if (
+        isinstance(rate_hz, bool)
+        or not isinstance(rate_hz, (int, float))
+        or not math.isfinite(rate_hz)
+        or rate_hz <= 0
+    ):
         raise ValueError(f"rate: must be a positive number of samples per second, got {rate_hz!r}")
     if span not in SPANS:
         raise ValueError(f"span: one of {', '.join(SPANS)}, got {span!r}")
@@ -43,10 +48,14 @@ def resample_forces(t, f, rate_hz: float, span: str = "period", period_s: float 
         if period_s is None or not period_s > 0:
             raise ValueError("span: one steady period needs the reference's period")
         if t[-1] - t[0] < period_s * (1 - 1e-9):
-            raise ValueError(f"span: the run ({t[-1] - t[0]:.4g} s) is shorter than one period ({period_s:.4g} s)")
+            raise ValueError(
+                f"span: the run ({t[-1] - t[0]:.4g} s) is shorter than one period ({period_s:.4g} s)"
+            )
         n = int(math.ceil(period_s * rate_hz - 1e-9))
         if n < 2:
-            raise ValueError(f"rate: {rate_hz:g} Hz gives fewer than 2 samples per period of {period_s:.6g} s")
+            raise ValueError(
+                f"rate: {rate_hz:g} Hz gives fewer than 2 samples per period of {period_s:.6g} s"
+            )
         rel = np.arange(n) / rate_hz
         tk = t[-1] - period_s + rel
     out = np.column_stack([np.interp(tk, t, f[:, i]) for i in range(f.shape[1])])

@@ -17,8 +17,8 @@ from pathlib import Path
 
 from .solver.design import (
     Actuator,
-    ConveyingSettings,
     Beam,
+    ConveyingSettings,
     Damping,
     DesignError,
     DesignVariable,
@@ -31,7 +31,15 @@ from .solver.design import (
     YardstickSettings,
 )
 
-__all__ = ["ModelFileError", "load_model", "loads_model", "dumps_model", "samples_csv", "read_samples_csv", "read_limited"]
+__all__ = [
+    "ModelFileError",
+    "load_model",
+    "loads_model",
+    "dumps_model",
+    "samples_csv",
+    "read_samples_csv",
+    "read_limited",
+]
 
 NUM = (int, float)
 MAX_MODEL_BYTES = 4 * 2**20  # the paper's model file: 7 kB
@@ -71,8 +79,18 @@ class ModelFileError(ValueError):
 # field -> (types, required)
 SCHEMA = {
     "": {"name": (str, True), "description": (str, False)},
-    "beam": {"elements": (int, True), "length": (NUM, True), "EI": (NUM, True), "rhoA": (NUM, True)},
-    "supports": {"name": (str, True), "node": (int, False), "direction": (str, True), "stiffness": (NUM, True)},
+    "beam": {
+        "elements": (int, True),
+        "length": (NUM, True),
+        "EI": (NUM, True),
+        "rhoA": (NUM, True),
+    },
+    "supports": {
+        "name": (str, True),
+        "node": (int, False),
+        "direction": (str, True),
+        "stiffness": (NUM, True),
+    },
     "actuators": {
         "name": (str, True),
         "node": (int, True),
@@ -118,16 +136,47 @@ SCHEMA = {
         "steady_tolerance": (NUM, False),
         "run_tolerance": (NUM, False),
     },
-    "simulation": {"duration": (NUM, False), "ts": (NUM, False), "integrator": (str, False), "hold": (str, False)},
-    "dsm": {"omega": (list, False), "unassigned_bound": (NUM, False), "homotopy_steps": (int, False), "variables": (list, False),
-            "objective": (str, False), "max_floor_ratio": (NUM, False), "reduce_forces": (bool, False), "cost_slack": (NUM, False)},
-    "yardsticks": {"tolerance": (NUM, False), "ramp_periods": (NUM, False), "force_penalty": (NUM, False),
-                   "force_rms_bound": (NUM, False), "rotation_length": (NUM, False), "knot_spacing": (NUM, False),
-                   "optimal_force_weight": (NUM, False), "output_tolerances": (list, False), "force_bound": (NUM, False)},
-    "conveying": {"enabled": (bool, False), "mu_s": (NUM, False), "mu_k": (NUM, False), "inclination_deg": (NUM, False),
-                  "restitution": (NUM, False), "gravity": (NUM, False), "nodes": (list, False), "steady_periods": (int, False),
-                  "direction": (str, False), "event_tolerance": (NUM, False), "velocity_tolerance": (NUM, False),
-                  "impact_friction": (bool, False)},
+    "simulation": {
+        "duration": (NUM, False),
+        "ts": (NUM, False),
+        "integrator": (str, False),
+        "hold": (str, False),
+    },
+    "dsm": {
+        "omega": (list, False),
+        "unassigned_bound": (NUM, False),
+        "homotopy_steps": (int, False),
+        "variables": (list, False),
+        "objective": (str, False),
+        "max_floor_ratio": (NUM, False),
+        "reduce_forces": (bool, False),
+        "cost_slack": (NUM, False),
+    },
+    "yardsticks": {
+        "tolerance": (NUM, False),
+        "ramp_periods": (NUM, False),
+        "force_penalty": (NUM, False),
+        "force_rms_bound": (NUM, False),
+        "rotation_length": (NUM, False),
+        "knot_spacing": (NUM, False),
+        "optimal_force_weight": (NUM, False),
+        "output_tolerances": (list, False),
+        "force_bound": (NUM, False),
+    },
+    "conveying": {
+        "enabled": (bool, False),
+        "mu_s": (NUM, False),
+        "mu_k": (NUM, False),
+        "inclination_deg": (NUM, False),
+        "restitution": (NUM, False),
+        "gravity": (NUM, False),
+        "nodes": (list, False),
+        "steady_periods": (int, False),
+        "direction": (str, False),
+        "event_tolerance": (NUM, False),
+        "velocity_tolerance": (NUM, False),
+        "impact_friction": (bool, False),
+    },
     "published": {"table2": (dict, False)},
     "dsm.variables": {
         "name": (str, True),
@@ -139,8 +188,22 @@ SCHEMA = {
         "paper": (NUM, False),
     },
 }
-TOP_TABLES = {"beam", "supports", "actuators", "nodal_masses", "damping", "outputs", "interest", "reference", "redefinition", "simulation", "dsm", "yardsticks",
-              "conveying", "published"}
+TOP_TABLES = {
+    "beam",
+    "supports",
+    "actuators",
+    "nodal_masses",
+    "damping",
+    "outputs",
+    "interest",
+    "reference",
+    "redefinition",
+    "simulation",
+    "dsm",
+    "yardsticks",
+    "conveying",
+    "published",
+}
 REQUIRED_TABLES = {"beam", "supports", "actuators", "damping", "outputs"}
 
 
@@ -149,7 +212,14 @@ def _typename(t) -> str:
         return "a number"
     if isinstance(t, tuple):
         return " or ".join(_typename(x) for x in t)
-    return {int: "an integer", str: "a string", list: "a list", dict: "a table", float: "a number", bool: "true or false"}[t]
+    return {
+        int: "an integer",
+        str: "a string",
+        list: "a list",
+        dict: "a table",
+        float: "a number",
+        bool: "true or false",
+    }[t]
 
 
 class _Lines:
@@ -233,7 +303,9 @@ def _number_list(value, name: str, err, *, kind=NUM) -> tuple:
     return tuple(out)
 
 
-def read_samples_csv(path: Path, field: str = "reference.samples_file") -> tuple[tuple[float, ...], tuple[float, ...]]:
+def read_samples_csv(
+    path: Path, field: str = "reference.samples_file"
+) -> tuple[tuple[float, ...], tuple[float, ...]]:
     """Read one closed period of a shape from a CSV with columns ``t,h``.
 
     The samples must be uniformly spaced from t = 0, and the last row must close the period
@@ -256,13 +328,17 @@ def read_samples_csv(path: Path, field: str = "reference.samples_file") -> tuple
         except ValueError:
             if first:
                 continue  # a header row
-            raise DesignError(field, f"{path} line {lineno}: not a number: {','.join(row)}") from None
+            raise DesignError(
+                field, f"{path} line {lineno}: not a number: {','.join(row)}"
+            ) from None
         if not (math.isfinite(rows[-1][0]) and math.isfinite(rows[-1][1])):
             raise DesignError(field, f"{path} line {lineno}: not a finite number: {','.join(row)}")
         if len(rows) > MAX_SAMPLES_ROWS:
             raise DesignError(field, f"{path}: more than {MAX_SAMPLES_ROWS} rows")
     if len(rows) < 5:
-        raise DesignError(field, f"{path}: needs at least 5 rows (one closed period), got {len(rows)}")
+        raise DesignError(
+            field, f"{path}: needs at least 5 rows (one closed period), got {len(rows)}"
+        )
     t = [r[0] for r in rows]
     h = [r[1] for r in rows]
     if abs(t[0]) > 1e-12:
@@ -270,12 +346,18 @@ def read_samples_csv(path: Path, field: str = "reference.samples_file") -> tuple
     dt = (t[-1] - t[0]) / (len(t) - 1)
     if dt <= 0:
         raise DesignError(field, f"{path}: times must increase")
-    for (ti, _, ln), k in zip(rows, range(len(rows))):
+    for (ti, _, ln), k in zip(rows, range(len(rows)), strict=False):
         if abs(ti - k * dt) > 1e-6 * dt + 1e-12:
-            raise DesignError(field, f"{path} line {ln}: samples must be uniformly spaced (expected t = {k * dt:.9g})")
+            raise DesignError(
+                field,
+                f"{path} line {ln}: samples must be uniformly spaced (expected t = {k * dt:.9g})",
+            )
     span = max(h) - min(h)
     if abs(h[-1] - h[0]) > 1e-6 * max(span, 1e-30):
-        raise DesignError(field, f"{path} line {rows[-1][2]}: not periodic: the last row (t = T) must repeat the first value ({h[0]:g}), got {h[-1]:g}")
+        raise DesignError(
+            field,
+            f"{path} line {rows[-1][2]}: not periodic: the last row (t = T) must repeat the first value ({h[0]:g}), got {h[-1]:g}",
+        )
     return tuple(t[:-1]), tuple(h[:-1])
 
 
@@ -298,8 +380,20 @@ def loads_model(text: str, path: str = "<model>", base: Path | None = None) -> F
     for t in REQUIRED_TABLES:
         if t not in doc:
             err(t, "missing required table")
-    for key in ("beam", "nodal_masses", "damping", "outputs", "interest", "reference", "redefinition", "simulation", "dsm", "yardsticks",
-                "conveying", "published"):
+    for key in (
+        "beam",
+        "nodal_masses",
+        "damping",
+        "outputs",
+        "interest",
+        "reference",
+        "redefinition",
+        "simulation",
+        "dsm",
+        "yardsticks",
+        "conveying",
+        "published",
+    ):
         if key in doc:
             if not isinstance(doc[key], dict):
                 err(key, "expected a table")
@@ -325,10 +419,16 @@ def loads_model(text: str, path: str = "<model>", base: Path | None = None) -> F
         check_budget(design)  # work, memory and numbers within bounds before anything runs
     except DesignError as exc:
         field = exc.field
-        for design_name, file_name in (("outputs", "outputs.coordinates"), ("interest", "interest.coordinates"), ("nodal_masses", "nodal_masses.values")):
+        for design_name, file_name in (
+            ("outputs", "outputs.coordinates"),
+            ("interest", "interest.coordinates"),
+            ("nodal_masses", "nodal_masses.values"),
+        ):
             if field == design_name or field.startswith(design_name + "["):
-                field = file_name + field[len(design_name):]
-        raise ModelFileError(path, field, exc.reason, lines.find(_field_to_file(field, doc))) from None
+                field = file_name + field[len(design_name) :]
+        raise ModelFileError(
+            path, field, exc.reason, lines.find(_field_to_file(field, doc))
+        ) from None
     return design
 
 
@@ -338,7 +438,9 @@ def _field_to_file(field: str, doc: dict) -> str:
     if not m:
         return field
     table, name, rest = m.groups()
-    items = doc.get("dsm", {}).get("variables", []) if table == "dsm.variables" else doc.get(table, [])
+    items = (
+        doc.get("dsm", {}).get("variables", []) if table == "dsm.variables" else doc.get(table, [])
+    )
     for i, item in enumerate(items):
         if isinstance(item, dict) and item.get("name") == name:
             return f"{table}[{i}].{rest}"
@@ -349,7 +451,10 @@ def _build(doc: dict, base: Path | None, err) -> FeederDesign:
     b = doc["beam"]
     beam = Beam(elements=b["elements"], length=b["length"], EI=b["EI"], rhoA=b["rhoA"])
     supports = tuple(
-        Support(name=s["name"], direction=s["direction"], stiffness=s["stiffness"], node=s.get("node")) for s in doc["supports"]
+        Support(
+            name=s["name"], direction=s["direction"], stiffness=s["stiffness"], node=s.get("node")
+        )
+        for s in doc["supports"]
     )
     actuators = tuple(
         Actuator(
@@ -368,7 +473,9 @@ def _build(doc: dict, base: Path | None, err) -> FeederDesign:
     d = doc["damping"]
     damping = Damping(alpha=d["alpha"], beta=d["beta"])
     outputs = tuple(_strings(doc["outputs"]["coordinates"], "outputs.coordinates", err))
-    interest = tuple(_strings(doc.get("interest", {}).get("coordinates", []), "interest.coordinates", err))
+    interest = tuple(
+        _strings(doc.get("interest", {}).get("coordinates", []), "interest.coordinates", err)
+    )
 
     r = dict(doc.get("reference", {}))
     h = r.pop("harmonics", {"count": 3})
@@ -401,7 +508,9 @@ def _build(doc: dict, base: Path | None, err) -> FeederDesign:
         rows = rd["matrix"]
         if not all(isinstance(row, list) for row in rows):
             err("redefinition.matrix", "expected a list of rows")
-        rd["matrix"] = tuple(_number_list(row, f"redefinition.matrix[{i}]", err) for i, row in enumerate(rows))
+        rd["matrix"] = tuple(
+            _number_list(row, f"redefinition.matrix[{i}]", err) for i, row in enumerate(rows)
+        )
     redefinition = RedefinitionSettings(**rd)
     simulation = SimulationSettings(**doc.get("simulation", {}))
     dkw = dict(dsm := doc.get("dsm", {}))
@@ -416,8 +525,10 @@ def _build(doc: dict, base: Path | None, err) -> FeederDesign:
     dsm_settings = DSMSettings(variables=variables, **dkw)
     yardsticks = YardstickSettings(**doc.get("yardsticks", {}))
     conveying = _conveying_settings(doc.get("conveying", {}), err)
-    published = {str(k): tuple(_number_list(v, f"published.table2.{k}", err)) if isinstance(v, list) else v
-                 for k, v in doc.get("published", {}).get("table2", {}).items()}
+    published = {
+        str(k): tuple(_number_list(v, f"published.table2.{k}", err)) if isinstance(v, list) else v
+        for k, v in doc.get("published", {}).get("table2", {}).items()
+    }
     return FeederDesign(
         name=doc["name"],
         description=doc.get("description", ""),
@@ -471,7 +582,11 @@ def _toml_value(v) -> str:
     if isinstance(v, int):
         return str(v)
     if isinstance(v, float):
-        return repr(v) if v == v and v not in (float("inf"), float("-inf")) else ("nan" if v != v else ("inf" if v > 0 else "-inf"))
+        return (
+            repr(v)
+            if v == v and v not in (float("inf"), float("-inf"))
+            else ("nan" if v != v else ("inf" if v > 0 else "-inf"))
+        )
     if isinstance(v, str):
         return json.dumps(v, ensure_ascii=False)
     if isinstance(v, (list, tuple)):
@@ -489,42 +604,93 @@ def dumps_model(design: FeederDesign, samples_file: str | None = None) -> str:
     if design.description:
         lines.append(f"description = {_toml_value(design.description)}")
     b = design.beam
-    lines += ["", "[beam]", f"elements = {b.elements}", f"length = {_toml_value(float(b.length))}", f"EI = {_toml_value(float(b.EI))}",
-              f"rhoA = {_toml_value(float(b.rhoA))}"]
+    lines += [
+        "",
+        "[beam]",
+        f"elements = {b.elements}",
+        f"length = {_toml_value(float(b.length))}",
+        f"EI = {_toml_value(float(b.EI))}",
+        f"rhoA = {_toml_value(float(b.rhoA))}",
+    ]
     for s in design.supports:
         lines += ["", "[[supports]]", f"name = {_toml_value(s.name)}"]
         if s.node is not None:
             lines.append(f"node = {s.node}")
-        lines += [f"direction = {_toml_value(s.direction)}", f"stiffness = {_toml_value(float(s.stiffness))}"]
+        lines += [
+            f"direction = {_toml_value(s.direction)}",
+            f"stiffness = {_toml_value(float(s.stiffness))}",
+        ]
     for a in design.actuators:
-        lines += ["", "[[actuators]]", f"name = {_toml_value(a.name)}", f"node = {a.node}", f"mass = {_toml_value(float(a.mass))}",
-                  f"stiffness = {_toml_value(float(a.stiffness))}", f"throw_angle_deg = {_toml_value(float(a.throw_angle_deg))}",
-                  f"force_on = {_toml_value(a.force_on)}"]
-    lines += ["", "[nodal_masses]", f"values = {_toml_value([float(m) for m in design.nodal_masses])}"]
-    lines += ["", "[damping]", f"alpha = {_toml_value(float(design.damping.alpha))}", f"beta = {_toml_value(float(design.damping.beta))}"]
+        lines += [
+            "",
+            "[[actuators]]",
+            f"name = {_toml_value(a.name)}",
+            f"node = {a.node}",
+            f"mass = {_toml_value(float(a.mass))}",
+            f"stiffness = {_toml_value(float(a.stiffness))}",
+            f"throw_angle_deg = {_toml_value(float(a.throw_angle_deg))}",
+            f"force_on = {_toml_value(a.force_on)}",
+        ]
+    lines += [
+        "",
+        "[nodal_masses]",
+        f"values = {_toml_value([float(m) for m in design.nodal_masses])}",
+    ]
+    lines += [
+        "",
+        "[damping]",
+        f"alpha = {_toml_value(float(design.damping.alpha))}",
+        f"beta = {_toml_value(float(design.damping.beta))}",
+    ]
     lines += ["", "[outputs]", f"coordinates = {_toml_value(list(design.outputs))}"]
     lines += ["", "[interest]", f"coordinates = {_toml_value(list(design.interest))}"]
     r = design.reference
-    lines += ["", "[reference]", f"kind = {_toml_value(r.kind)}", f"frequency_hz = {_toml_value(float(r.frequency_hz))}",
-              f"rise_fraction = {_toml_value(float(r.rise_fraction))}", f"amplitude = {_toml_value(float(r.amplitude))}",
-              f"throw_angle_deg = {_toml_value(float(r.throw_angle_deg))}", f"static = {_toml_value(r.static)}",
-              f"soft_start_periods = {_toml_value(float(r.soft_start_periods))}"]
+    lines += [
+        "",
+        "[reference]",
+        f"kind = {_toml_value(r.kind)}",
+        f"frequency_hz = {_toml_value(float(r.frequency_hz))}",
+        f"rise_fraction = {_toml_value(float(r.rise_fraction))}",
+        f"amplitude = {_toml_value(float(r.amplitude))}",
+        f"throw_angle_deg = {_toml_value(float(r.throw_angle_deg))}",
+        f"static = {_toml_value(r.static)}",
+        f"soft_start_periods = {_toml_value(float(r.soft_start_periods))}",
+    ]
     if r.kind == "samples":
         if samples_file is None:
-            raise ValueError("reference.samples_file: a sampled reference needs a CSV file name to write")
+            raise ValueError(
+                "reference.samples_file: a sampled reference needs a CSV file name to write"
+            )
         lines.append(f"samples_file = {_toml_value(samples_file)}")
     lines += ["", "[reference.harmonics]"]
-    lines.append(f"count = {r.harmonics_count}" if r.harmonics_count is not None else f"energy = {_toml_value(float(r.harmonics_energy))}")
+    lines.append(
+        f"count = {r.harmonics_count}"
+        if r.harmonics_count is not None
+        else f"energy = {_toml_value(float(r.harmonics_energy))}"
+    )
     if r.desired:
-        lines += ["", "[reference.desired]"] + [f"{k} = {_toml_value(v if isinstance(v, str) else float(v))}" for k, v in r.desired.items()]
+        lines += ["", "[reference.desired]"] + [
+            f"{k} = {_toml_value(v if isinstance(v, str) else float(v))}"
+            for k, v in r.desired.items()
+        ]
     rd = design.redefinition
-    lines += ["", "[redefinition]", f"mode = {_toml_value(rd.mode)}", f"sigma = {_toml_value(float(rd.sigma))}",
-              f"harmonics = {rd.harmonics}", f"force_weight = {_toml_value(float(rd.force_weight))}",
-              f"min_damping = {_toml_value(float(rd.min_damping))}", f"transient = {_toml_value(rd.transient)}",
-              f"candidates = {rd.candidates}", f"max_iterations = {rd.max_iterations}",
-              f"polish_iterations = {rd.polish_iterations}", f"score_tolerance = {_toml_value(float(rd.score_tolerance))}",
-              f"fallback = {_toml_value(rd.fallback)}", f"steady_tolerance = {_toml_value(float(rd.steady_tolerance))}",
-              f"run_tolerance = {_toml_value(float(rd.run_tolerance))}"]
+    lines += [
+        "",
+        "[redefinition]",
+        f"mode = {_toml_value(rd.mode)}",
+        f"sigma = {_toml_value(float(rd.sigma))}",
+        f"harmonics = {rd.harmonics}",
+        f"force_weight = {_toml_value(float(rd.force_weight))}",
+        f"min_damping = {_toml_value(float(rd.min_damping))}",
+        f"transient = {_toml_value(rd.transient)}",
+        f"candidates = {rd.candidates}",
+        f"max_iterations = {rd.max_iterations}",
+        f"polish_iterations = {rd.polish_iterations}",
+        f"score_tolerance = {_toml_value(float(rd.score_tolerance))}",
+        f"fallback = {_toml_value(rd.fallback)}",
+        f"steady_tolerance = {_toml_value(float(rd.steady_tolerance))}",
+        f"run_tolerance = {_toml_value(float(rd.run_tolerance))}",
+    ]
     for key in ("max_pole", "fast_pole", "max_force_gain"):
         v = getattr(rd, key)
         if v is not None:
@@ -532,14 +698,30 @@ def dumps_model(design: FeederDesign, samples_file: str | None = None) -> str:
     if rd.allowed is not None:
         lines.append(f"allowed = {_toml_value(list(rd.allowed))}")
     if rd.matrix is not None:
-        lines.append("matrix = [" + ", ".join(_toml_value([float(x) for x in row]) for row in rd.matrix) + "]")
+        lines.append(
+            "matrix = ["
+            + ", ".join(_toml_value([float(x) for x in row]) for row in rd.matrix)
+            + "]"
+        )
     sm = design.simulation
-    lines += ["", "[simulation]", f"duration = {_toml_value(float(sm.duration))}", f"ts = {_toml_value(float(sm.ts))}",
-              f"integrator = {_toml_value(sm.integrator)}", f"hold = {_toml_value(sm.hold)}"]
+    lines += [
+        "",
+        "[simulation]",
+        f"duration = {_toml_value(float(sm.duration))}",
+        f"ts = {_toml_value(float(sm.ts))}",
+        f"integrator = {_toml_value(sm.integrator)}",
+        f"hold = {_toml_value(sm.hold)}",
+    ]
     ys = design.yardsticks
-    lines += ["", "[yardsticks]", f"tolerance = {_toml_value(float(ys.tolerance))}", f"ramp_periods = {_toml_value(float(ys.ramp_periods))}",
-              f"force_penalty = {_toml_value(float(ys.force_penalty))}", f"knot_spacing = {_toml_value(float(ys.knot_spacing))}",
-              f"optimal_force_weight = {_toml_value(float(ys.optimal_force_weight))}"]
+    lines += [
+        "",
+        "[yardsticks]",
+        f"tolerance = {_toml_value(float(ys.tolerance))}",
+        f"ramp_periods = {_toml_value(float(ys.ramp_periods))}",
+        f"force_penalty = {_toml_value(float(ys.force_penalty))}",
+        f"knot_spacing = {_toml_value(float(ys.knot_spacing))}",
+        f"optimal_force_weight = {_toml_value(float(ys.optimal_force_weight))}",
+    ]
     for key in ("force_rms_bound", "rotation_length", "force_bound"):
         v = getattr(ys, key)
         if v is not None:
@@ -548,18 +730,37 @@ def dumps_model(design: FeederDesign, samples_file: str | None = None) -> str:
         lines.append(f"output_tolerances = {_toml_value([float(v) for v in ys.output_tolerances])}")
     lines += _conveying_lines(design.conveying)
     if design.published_table2:
-        lines += ["", "[published.table2]"] + [f"{k} = {_toml_value([float(a), float(b)])}" for k, (a, b) in design.published_table2.items()]
+        lines += ["", "[published.table2]"] + [
+            f"{k} = {_toml_value([float(a), float(b)])}"
+            for k, (a, b) in design.published_table2.items()
+        ]
     ds = design.dsm
-    lines += ["", "[dsm]", f"omega = {_toml_value([float(w) for w in ds.omega])}", f"unassigned_bound = {_toml_value(float(ds.unassigned_bound))}",
-              f"homotopy_steps = {ds.homotopy_steps}", f"objective = {_toml_value(ds.objective)}",
-              f"reduce_forces = {_toml_value(ds.reduce_forces)}", f"cost_slack = {_toml_value(float(ds.cost_slack))}"]
+    lines += [
+        "",
+        "[dsm]",
+        f"omega = {_toml_value([float(w) for w in ds.omega])}",
+        f"unassigned_bound = {_toml_value(float(ds.unassigned_bound))}",
+        f"homotopy_steps = {ds.homotopy_steps}",
+        f"objective = {_toml_value(ds.objective)}",
+        f"reduce_forces = {_toml_value(ds.reduce_forces)}",
+        f"cost_slack = {_toml_value(float(ds.cost_slack))}",
+    ]
     if ds.max_floor_ratio is not None:
         lines.append(f"max_floor_ratio = {_toml_value(float(ds.max_floor_ratio))}")
     for v in ds.variables:
-        lines += ["", "[[dsm.variables]]", f"name = {_toml_value(v.name)}", f"kind = {_toml_value(v.kind)}"]
+        lines += [
+            "",
+            "[[dsm.variables]]",
+            f"name = {_toml_value(v.name)}",
+            f"kind = {_toml_value(v.kind)}",
+        ]
         if v.target is not None:
             lines.append(f"target = {_toml_value(v.target)}")
-        lines += [f"lower = {_toml_value(float(v.lower))}", f"upper = {_toml_value(float(v.upper))}", f"weight = {_toml_value(float(v.weight))}"]
+        lines += [
+            f"lower = {_toml_value(float(v.lower))}",
+            f"upper = {_toml_value(float(v.upper))}",
+            f"weight = {_toml_value(float(v.weight))}",
+        ]
         if v.paper is not None:
             lines.append(f"paper = {_toml_value(float(v.paper))}")
     return "\n".join(lines) + "\n"
@@ -567,12 +768,22 @@ def dumps_model(design: FeederDesign, samples_file: str | None = None) -> str:
 
 def _conveying_lines(c: ConveyingSettings) -> list[str]:
     """The [conveying] table of ``dumps_model``."""
-    return ["", "[conveying]", f"enabled = {_toml_value(c.enabled)}", f"mu_s = {_toml_value(float(c.mu_s))}",
-            f"mu_k = {_toml_value(float(c.mu_k))}", f"inclination_deg = {_toml_value(float(c.inclination_deg))}",
-            f"restitution = {_toml_value(float(c.restitution))}", f"gravity = {_toml_value(float(c.gravity))}",
-            f"nodes = {_toml_value(list(c.nodes))}", f"steady_periods = {c.steady_periods}", f"direction = {_toml_value(c.direction)}",
-            f"event_tolerance = {_toml_value(float(c.event_tolerance))}", f"velocity_tolerance = {_toml_value(float(c.velocity_tolerance))}",
-            f"impact_friction = {_toml_value(c.impact_friction)}"]
+    return [
+        "",
+        "[conveying]",
+        f"enabled = {_toml_value(c.enabled)}",
+        f"mu_s = {_toml_value(float(c.mu_s))}",
+        f"mu_k = {_toml_value(float(c.mu_k))}",
+        f"inclination_deg = {_toml_value(float(c.inclination_deg))}",
+        f"restitution = {_toml_value(float(c.restitution))}",
+        f"gravity = {_toml_value(float(c.gravity))}",
+        f"nodes = {_toml_value(list(c.nodes))}",
+        f"steady_periods = {c.steady_periods}",
+        f"direction = {_toml_value(c.direction)}",
+        f"event_tolerance = {_toml_value(float(c.event_tolerance))}",
+        f"velocity_tolerance = {_toml_value(float(c.velocity_tolerance))}",
+        f"impact_friction = {_toml_value(c.impact_friction)}",
+    ]
 
 
 def samples_csv(design: FeederDesign) -> str:
@@ -580,5 +791,9 @@ def samples_csv(design: FeederDesign) -> str:
     r = design.reference
     t = list(r.samples_t)
     T = 1.0 / r.frequency_hz
-    rows = ["t,h"] + [f"{ti!r},{hi!r}" for ti, hi in zip(t, r.samples_h, strict=True)] + [f"{T!r},{r.samples_h[0]!r}"]
+    rows = (
+        ["t,h"]
+        + [f"{ti!r},{hi!r}" for ti, hi in zip(t, r.samples_h, strict=True)]
+        + [f"{T!r},{r.samples_h[0]!r}"]
+    )
     return "\n".join(rows) + "\n"

@@ -75,14 +75,20 @@ __all__ = [
 ]
 
 SCHEMA = 2
-NAME_RE = re.compile(r"[A-Za-z0-9][A-Za-z0-9._-]{0,63}")  # always used with fullmatch (``$`` accepts a final newline)
+NAME_RE = re.compile(
+    r"[A-Za-z0-9][A-Za-z0-9._-]{0,63}"
+)  # always used with fullmatch (``$`` accepts a final newline)
 RUN_ID_RE = re.compile(r"run-[0-9]{4,9}")
 ARRAYS_RE = re.compile(r"runs/[A-Za-z0-9][A-Za-z0-9._-]{0,80}\.npz")
-TMP_RE = re.compile(r"\.(manifest\.json|[A-Za-z0-9][A-Za-z0-9._-]{0,80}\.(npz|rrd))\.[A-Za-z0-9_]{6,12}\.tmp")
+TMP_RE = re.compile(
+    r"\.(manifest\.json|[A-Za-z0-9][A-Za-z0-9._-]{0,80}\.(npz|rrd))\.[A-Za-z0-9_]{6,12}\.tmp"
+)
 RUN_KINDS = ("solve", "dsm", "study", "tradeoff", "robustness", "sweep")
 MAX_MANIFEST_BYTES = 64 * 2**20  # the paper's study: 0.1 MB
 MAX_MANIFEST_DEPTH = 40  # nesting of the manifest's JSON (the deepest summary: about 8)
-MAX_RUN_FILE_BYTES = 2 * 2**30  # declared uncompressed size of one run's arrays (the paper's study: 30 MB)
+MAX_RUN_FILE_BYTES = (
+    2 * 2**30
+)  # declared uncompressed size of one run's arrays (the paper's study: 30 MB)
 STALE_TMP_SECONDS = 60.0
 LOCK_TIMEOUT_S = 120.0
 
@@ -96,12 +102,14 @@ class SessionConflict(SessionError):
 
 
 def _now() -> str:
-    return _dt.datetime.now(_dt.timezone.utc).replace(microsecond=0).isoformat()
+    return _dt.datetime.now(_dt.UTC).replace(microsecond=0).isoformat()
 
 
 def check_name(name: str) -> str:
     if not isinstance(name, str) or not NAME_RE.fullmatch(name) or ".." in name:
-        raise SessionError(f"session name {name!r}: use 1-64 letters, digits, '.', '-' or '_' (no path, no '..')")
+        raise SessionError(
+            f"session name {name!r}: use 1-64 letters, digits, '.', '-' or '_' (no path, no '..')"
+        )
     return name
 
 
@@ -129,18 +137,26 @@ def session_file(session_dir, folder: str, filename: str) -> Path:
     links are resolved: ``folder`` and ``filename`` are single plain names, neither a link."""
     session_dir = Path(session_dir)
     for part in (folder, filename):
-        if not isinstance(part, str) or not re.fullmatch(r"[A-Za-z0-9][A-Za-z0-9._-]{0,120}", part) or ".." in part:
+        if (
+            not isinstance(part, str)
+            or not re.fullmatch(r"[A-Za-z0-9][A-Za-z0-9._-]{0,120}", part)
+            or ".." in part
+        ):
             raise SessionError(f"session {session_dir.name!r}: {part!r} is not a plain file name")
     if session_dir.is_symlink():
         raise SessionError(f"session {session_dir.name!r}: is a link, not a session folder")
     sub = session_dir / folder
     if sub.is_symlink() or (sub.exists() and not sub.is_dir()):
-        raise SessionError(f"session {session_dir.name!r}: {folder}/ is a link or not a folder; refused")
+        raise SessionError(
+            f"session {session_dir.name!r}: {folder}/ is a link or not a folder; refused"
+        )
     f = sub / filename
     if f.is_symlink():
         raise SessionError(f"session {session_dir.name!r}: {folder}/{filename} is a link; refused")
     if not _inside(session_dir, f):
-        raise SessionError(f"session {session_dir.name!r}: {folder}/{filename} leaves the session folder")
+        raise SessionError(
+            f"session {session_dir.name!r}: {folder}/{filename} leaves the session folder"
+        )
     return f
 
 
@@ -151,9 +167,13 @@ def session_lock(root, name: str, timeout: float = LOCK_TIMEOUT_S):
     root = Path(root)
     root.mkdir(parents=True, exist_ok=True)
     try:
-        fd = os.open(root / f".{name}.lock", os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW | os.O_CLOEXEC, 0o644)
+        fd = os.open(
+            root / f".{name}.lock", os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW | os.O_CLOEXEC, 0o644
+        )
     except OSError as exc:
-        raise SessionError(f"session {name!r}: cannot open its lock file ({exc.strerror})") from None
+        raise SessionError(
+            f"session {name!r}: cannot open its lock file ({exc.strerror})"
+        ) from None
     try:
         deadline = time.monotonic() + timeout
         while True:
@@ -162,7 +182,9 @@ def session_lock(root, name: str, timeout: float = LOCK_TIMEOUT_S):
                 break
             except BlockingIOError:
                 if time.monotonic() > deadline:
-                    raise SessionError(f"session {name!r}: another process has held its lock for more than {timeout:g} s") from None
+                    raise SessionError(
+                        f"session {name!r}: another process has held its lock for more than {timeout:g} s"
+                    ) from None
                 time.sleep(0.01)
         yield path
     finally:
@@ -209,7 +231,9 @@ def migrate(doc: dict, where: str) -> dict:
     if isinstance(v, bool) or not isinstance(v, int):
         raise SessionError(f"{where}: manifest has no integer schema version")
     if v > SCHEMA:
-        raise SessionError(f"{where}: schema {v} was written by a newer workbench; this one reads schemas up to {SCHEMA}")
+        raise SessionError(
+            f"{where}: schema {v} was written by a newer workbench; this one reads schemas up to {SCHEMA}"
+        )
     while v < SCHEMA:
         if v not in MIGRATIONS:
             raise SessionError(f"{where}: no migration from schema {v}")
@@ -282,11 +306,29 @@ class Session:
             i += 1
         return f"run-{i:04d}"
 
-    def add_run(self, kind: str, settings: dict, status: str, message: str, timings: dict, summary: dict, arrays: dict) -> Run:
+    def add_run(
+        self,
+        kind: str,
+        settings: dict,
+        status: str,
+        message: str,
+        timings: dict,
+        summary: dict,
+        arrays: dict,
+    ) -> Run:
         if kind not in RUN_KINDS:
             raise SessionError(f"run kind {kind!r}: one of {', '.join(RUN_KINDS)}")
-        run = Run(id=self.new_run_id(), kind=kind, settings=dict(settings), status=status, message=message, timings=dict(timings),
-                  summary=summary, arrays={k: np.asarray(v) for k, v in arrays.items()}, created=_now())
+        run = Run(
+            id=self.new_run_id(),
+            kind=kind,
+            settings=dict(settings),
+            status=status,
+            message=message,
+            timings=dict(timings),
+            summary=summary,
+            arrays={k: np.asarray(v) for k, v in arrays.items()},
+            created=_now(),
+        )
         self.runs.append(run)
         return run
 
@@ -323,14 +365,18 @@ class Session:
                     raise
         if on_disk is not None and not force and on_disk != self._loaded_revision:
             if self._loaded_revision is None:
-                raise SessionConflict(f"session {self.name!r} already exists (revision {on_disk}); load it first or choose another name")
+                raise SessionConflict(
+                    f"session {self.name!r} already exists (revision {on_disk}); load it first or choose another name"
+                )
             raise SessionConflict(
                 f"session {self.name!r} changed on disk since it was loaded (revision {self._loaded_revision} -> {on_disk}); "
                 "reload it, or save under another name"
             )
         for run in self.runs:
             if not RUN_ID_RE.fullmatch(run.id):
-                raise SessionError(f"session {self.name!r}: run id {run.id!r} is not of the form run-NNNN")
+                raise SessionError(
+                    f"session {self.name!r}: run id {run.id!r} is not of the form run-NNNN"
+                )
         path.mkdir(parents=True, exist_ok=True)
         if man_path.is_symlink():
             raise SessionError(f"session {self.name!r}: manifest.json is a link; refused")
@@ -357,7 +403,9 @@ def append_runs(root, name: str, model_text: str, model_source: str, runs) -> tu
         if (path / "manifest.json").exists() or (path / "manifest.json").is_symlink():
             sess = load_session(path)
             if sess.model_text != model_text:
-                raise SessionError(f"session {name!r} holds another model than {model_source or 'this one'}; choose another session name")
+                raise SessionError(
+                    f"session {name!r} holds another model than {model_source or 'this one'}; choose another session name"
+                )
         else:
             sess = Session(name=name, model_text=model_text, model_source=model_source)
         added = [sess.add_run(kind, settings, *record) for kind, settings, record in runs]
@@ -365,7 +413,9 @@ def append_runs(root, name: str, model_text: str, model_source: str, runs) -> tu
     return added, sess
 
 
-def append_run(root, name: str, model_text: str, model_source: str, kind: str, settings: dict, record) -> tuple:
+def append_run(
+    root, name: str, model_text: str, model_source: str, kind: str, settings: dict, record
+) -> tuple:
     """:func:`append_runs` for one run; returns (run, session)."""
     added, sess = append_runs(root, name, model_text, model_source, [(kind, settings, record)])
     return added[0], sess
@@ -390,7 +440,11 @@ def _collect_garbage(path: Path, keep: set) -> None:
     if runs.is_symlink() or not runs.is_dir():
         return
     for f in runs.iterdir():
-        if f.name.endswith(".npz") and f"runs/{f.name}" not in keep and ARRAYS_RE.fullmatch(f"runs/{f.name}"):
+        if (
+            f.name.endswith(".npz")
+            and f"runs/{f.name}" not in keep
+            and ARRAYS_RE.fullmatch(f"runs/{f.name}")
+        ):
             if stat.S_ISREG(f.lstat().st_mode):
                 f.unlink()
 
@@ -436,7 +490,9 @@ def _read_manifest(path: Path) -> dict:
         with open(man, "rb") as fh:
             raw = fh.read(MAX_MANIFEST_BYTES + 1)
         if len(raw) > MAX_MANIFEST_BYTES:
-            raise SessionError(f"{where}: manifest.json is larger than {MAX_MANIFEST_BYTES // 2**20} MB; refused")
+            raise SessionError(
+                f"{where}: manifest.json is larger than {MAX_MANIFEST_BYTES // 2**20} MB; refused"
+            )
         text = raw.decode("utf-8")
     except FileNotFoundError:
         raise SessionError(f"{where}: no manifest.json (not a session folder)") from None
@@ -445,19 +501,35 @@ def _read_manifest(path: Path) -> dict:
     try:
         doc = json.loads(text)
     except json.JSONDecodeError as exc:
-        raise SessionError(f"{where}: manifest.json is corrupt or truncated (line {exc.lineno}: {exc.msg})") from None
+        raise SessionError(
+            f"{where}: manifest.json is corrupt or truncated (line {exc.lineno}: {exc.msg})"
+        ) from None
     except RecursionError:
-        raise SessionError(f"{where}: manifest.json is nested deeper than {MAX_MANIFEST_DEPTH} levels; refused") from None
+        raise SessionError(
+            f"{where}: manifest.json is nested deeper than {MAX_MANIFEST_DEPTH} levels; refused"
+        ) from None
     except ValueError as exc:  # e.g. an integer of more digits than Python converts
-        raise SessionError(f"{where}: manifest.json is corrupt ({str(exc).splitlines()[0][:120]})") from None
+        raise SessionError(
+            f"{where}: manifest.json is corrupt ({str(exc).splitlines()[0][:120]})"
+        ) from None
     if not isinstance(doc, dict):
         raise SessionError(f"{where}: manifest.json is not a JSON object")
     if _depth(doc) > MAX_MANIFEST_DEPTH:
-        raise SessionError(f"{where}: manifest.json is nested deeper than {MAX_MANIFEST_DEPTH} levels; refused")
+        raise SessionError(
+            f"{where}: manifest.json is nested deeper than {MAX_MANIFEST_DEPTH} levels; refused"
+        )
     doc = migrate(doc, where)
-    for key, typ in (("name", str), ("revision", int), ("model", dict), ("runs", list), ("settings", dict)):
+    for key, typ in (
+        ("name", str),
+        ("revision", int),
+        ("model", dict),
+        ("runs", list),
+        ("settings", dict),
+    ):
         if not isinstance(doc.get(key), typ) or isinstance(doc.get(key), bool):
-            raise SessionError(f"{where}: manifest field {key!r} is missing or not a {typ.__name__}")
+            raise SessionError(
+                f"{where}: manifest field {key!r} is missing or not a {typ.__name__}"
+            )
     if not isinstance(doc["model"].get("text"), str):
         raise SessionError(f"{where}: manifest field 'model.text' is missing")
     return doc
@@ -474,7 +546,9 @@ def _npz_headers(f: Path, where: str, rel: str) -> dict:
         with zipfile.ZipFile(f) as zf:
             for info in zf.infolist():
                 if not info.filename.endswith(".npy") or "/" in info.filename:
-                    raise SessionError(f"{where}: array file {rel} has a member {info.filename!r} that is not an array")
+                    raise SessionError(
+                        f"{where}: array file {rel} has a member {info.filename!r} that is not an array"
+                    )
                 key = info.filename[:-4]
                 with zf.open(info) as fh:
                     version = npf.read_magic(fh)
@@ -483,23 +557,38 @@ def _npz_headers(f: Path, where: str, rel: str) -> dict:
                     elif version in ((2, 0), (3, 0)):
                         shape, _, dtype = npf.read_array_header_2_0(fh)
                     else:
-                        raise SessionError(f"{where}: array file {rel}: member {key!r} has an unknown format {version}")
+                        raise SessionError(
+                            f"{where}: array file {rel}: member {key!r} has an unknown format {version}"
+                        )
                     header = fh.tell()
                 if dtype.hasobject:
-                    raise SessionError(f"{where}: array file {rel} holds objects that would need pickle: refused")
+                    raise SessionError(
+                        f"{where}: array file {rel} holds objects that would need pickle: refused"
+                    )
                 nbytes = dtype.itemsize
                 for n in shape:
                     nbytes *= int(n)
                 if info.file_size > header + nbytes + 64:
-                    raise SessionError(f"{where}: array file {rel}: member {key!r} declares {info.file_size} bytes for a {nbytes}-byte array; refused")
+                    raise SessionError(
+                        f"{where}: array file {rel}: member {key!r} declares {info.file_size} bytes for a {nbytes}-byte array; refused"
+                    )
                 total += nbytes
                 if total > MAX_RUN_FILE_BYTES:
-                    raise SessionError(f"{where}: array file {rel} declares more than {MAX_RUN_FILE_BYTES / 2**30:g} GB of arrays "
-                                       f"(member {key!r} shape {list(shape)}); refused before decompressing")
+                    raise SessionError(
+                        f"{where}: array file {rel} declares more than {MAX_RUN_FILE_BYTES / 2**30:g} GB of arrays "
+                        f"(member {key!r} shape {list(shape)}); refused before decompressing"
+                    )
                 out[key] = (list(shape), dtype)
     except SessionError:
         raise
-    except (OSError, EOFError, ValueError, zipfile.BadZipFile, zipfile.LargeZipFile, RuntimeError) as exc:
+    except (
+        OSError,
+        EOFError,
+        ValueError,
+        zipfile.BadZipFile,
+        zipfile.LargeZipFile,
+        RuntimeError,
+    ) as exc:
         raise SessionError(f"{where}: array file {rel} is corrupt ({type(exc).__name__})") from None
     return out
 
@@ -520,18 +609,29 @@ def _read_arrays(path: Path, entry: dict, where: str) -> dict:
             if k not in headers:
                 raise SessionError(f"{where}: array {k!r} is missing from {rel}")
             if not isinstance(shp, list) or headers[k][0] != shp:
-                raise SessionError(f"{where}: array {k!r} in {rel} has shape {headers[k][0]}, the manifest says {shp}")
+                raise SessionError(
+                    f"{where}: array {k!r} in {rel} has shape {headers[k][0]}, the manifest says {shp}"
+                )
     try:
         with np.load(f, allow_pickle=False) as z:
             arrays = {k: z[k] for k in z.files}
     except ValueError as exc:
-        raise SessionError(f"{where}: array file {rel} holds objects that would need pickle: refused ({exc})") from None
+        raise SessionError(
+            f"{where}: array file {rel} holds objects that would need pickle: refused ({exc})"
+        ) from None
     except (OSError, EOFError, Exception) as exc:  # zipfile.BadZipFile and friends
         raise SessionError(f"{where}: array file {rel} is corrupt ({type(exc).__name__})") from None
     return arrays
 
 
-_RUN_FIELDS = (("settings", dict), ("timings", dict), ("summary", dict), ("status", str), ("message", str), ("created", str))
+_RUN_FIELDS = (
+    ("settings", dict),
+    ("timings", dict),
+    ("summary", dict),
+    ("status", str),
+    ("message", str),
+    ("created", str),
+)
 
 
 def load_session(path) -> Session:
@@ -543,14 +643,22 @@ def load_session(path) -> Session:
         raise SessionError(f"session {str(path)!r}: no such session folder")
     doc = _read_manifest(path)
     check_name(path.name)
-    s = Session(name=path.name, model_text=doc["model"]["text"], model_source=str(doc["model"].get("source", "")),
-                settings=doc["settings"], revision=doc["revision"], created=str(doc.get("created", "")),
-                workbench_version=str(doc.get("workbench_version", "")))
+    s = Session(
+        name=path.name,
+        model_text=doc["model"]["text"],
+        model_source=str(doc["model"].get("source", "")),
+        settings=doc["settings"],
+        revision=doc["revision"],
+        created=str(doc.get("created", "")),
+        workbench_version=str(doc.get("workbench_version", "")),
+    )
     seen = set()
     for i, e in enumerate(doc["runs"]):
         where = f"session {path.name!r} run {i + 1}"
         if not isinstance(e, dict) or e.get("kind") not in RUN_KINDS:
-            raise SessionError(f"{where}: not a run record (kind must be one of {', '.join(RUN_KINDS)})")
+            raise SessionError(
+                f"{where}: not a run record (kind must be one of {', '.join(RUN_KINDS)})"
+            )
         rid = e.get("id", f"run-{i + 1:04d}")
         if not isinstance(rid, str) or not RUN_ID_RE.fullmatch(rid):
             raise SessionError(f"{where}: run id {rid!r} is not of the form run-NNNN; refused")
@@ -561,9 +669,20 @@ def load_session(path) -> Session:
             if key in e and not isinstance(e[key], typ):
                 raise SessionError(f"{where}: field {key!r} is not a {typ.__name__}")
         arrays = _read_arrays(path, e, where)
-        s.runs.append(Run(id=rid, kind=e["kind"], settings=e.get("settings", {}), status=e.get("status", ""),
-                          message=e.get("message", ""), timings=e.get("timings", {}), summary=e.get("summary", {}), arrays=arrays,
-                          created=e.get("created", ""), arrays_file=e.get("arrays")))
+        s.runs.append(
+            Run(
+                id=rid,
+                kind=e["kind"],
+                settings=e.get("settings", {}),
+                status=e.get("status", ""),
+                message=e.get("message", ""),
+                timings=e.get("timings", {}),
+                summary=e.get("summary", {}),
+                arrays=arrays,
+                created=e.get("created", ""),
+                arrays_file=e.get("arrays"),
+            )
+        )
     s._loaded_revision = doc["revision"]
     return s
 
@@ -579,11 +698,25 @@ def list_sessions(root="sessions") -> list[dict]:
             continue
         try:
             doc = _read_manifest(p)
-            out.append({"name": p.name, "revision": doc["revision"], "runs": len(doc["runs"]), "modified": str(doc.get("modified", "")), "ok": True})
+            out.append(
+                {
+                    "name": p.name,
+                    "revision": doc["revision"],
+                    "runs": len(doc["runs"]),
+                    "modified": str(doc.get("modified", "")),
+                    "ok": True,
+                }
+            )
         except SessionError as exc:
             out.append({"name": p.name, "ok": False, "error": str(exc)})
         except Exception as exc:  # noqa: BLE001 -- one bad session must never hide the others
-            out.append({"name": p.name, "ok": False, "error": f"session {p.name!r}: unreadable ({type(exc).__name__})"})
+            out.append(
+                {
+                    "name": p.name,
+                    "ok": False,
+                    "error": f"session {p.name!r}: unreadable ({type(exc).__name__})",
+                }
+            )
     return out
 
 
@@ -607,7 +740,9 @@ def _export_locked(path: Path, name: str, dest) -> Path:
     if dest.suffix != ".zip":
         dest = dest.with_suffix(".zip")
     if _inside(path, dest):
-        raise SessionError(f"sessions export: the archive {dest} would be inside the session it zips; write it elsewhere")
+        raise SessionError(
+            f"sessions export: the archive {dest} would be inside the session it zips; write it elsewhere"
+        )
     dest.parent.mkdir(parents=True, exist_ok=True)
     with atomic_path(dest) as tmp, zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as zf:
         # regular files only, walked without following links: a link's target is never zipped
@@ -661,9 +796,10 @@ def replay(session: Session, recompute: bool = False, rtol: float = 1e-6):
     for run in session.runs:
         entry = {"run": run, "differences": None}
         if recompute:
-            status, message, timings, summary, arrays = execute(session.design(), run.kind, run.settings)
+            status, message, timings, summary, arrays = execute(
+                session.design(), run.kind, run.settings
+            )
             entry["differences"] = compare_summaries(run.summary, summary, rtol=rtol)
-            from .runs import SERIES_KEYS
 
             for k in sorted(set(run.arrays) | set(arrays)):
                 if k not in run.arrays:
@@ -671,16 +807,28 @@ def replay(session: Session, recompute: bool = False, rtol: float = 1e-6):
                 if k not in arrays:
                     entry["differences"].append(f"array {k}: only in the saved run")
                     continue
-                if np.asarray(arrays[k]).dtype.kind in "USO":  # labels (e.g. error_labels): equal or not
-                    if [str(x) for x in np.ravel(run.arrays[k])] != [str(x) for x in np.ravel(arrays[k])]:
-                        entry["differences"].append(f"array {k}: saved {list(np.ravel(run.arrays[k]))}, recomputed {list(np.ravel(arrays[k]))}")
+                if (
+                    np.asarray(arrays[k]).dtype.kind in "USO"
+                ):  # labels (e.g. error_labels): equal or not
+                    if [str(x) for x in np.ravel(run.arrays[k])] != [
+                        str(x) for x in np.ravel(arrays[k])
+                    ]:
+                        entry["differences"].append(
+                            f"array {k}: saved {list(np.ravel(run.arrays[k]))}, recomputed {list(np.ravel(arrays[k]))}"
+                        )
                     continue
                 a, b = np.asarray(run.arrays[k], float), np.asarray(arrays[k], float)
                 if a.shape != b.shape:
-                    entry["differences"].append(f"array {k}: saved shape {a.shape}, recomputed {b.shape}")
+                    entry["differences"].append(
+                        f"array {k}: saved shape {a.shape}, recomputed {b.shape}"
+                    )
                 elif a.size and np.abs(a - b).max() > rtol * max(np.abs(b).max(), 1e-300) + 1e-12:
-                    entry["differences"].append(f"array {k}: differs by {np.abs(a - b).max():.3g} (peak {np.abs(b).max():.3g})")
+                    entry["differences"].append(
+                        f"array {k}: differs by {np.abs(a - b).max():.3g} (peak {np.abs(b).max():.3g})"
+                    )
             if status != run.status:
-                entry["differences"].insert(0, f"status: saved {run.status}, recomputed {status} ({message})")
+                entry["differences"].insert(
+                    0, f"status: saved {run.status}, recomputed {status} ({message})"
+                )
         results.append(entry)
     return results

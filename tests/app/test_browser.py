@@ -16,12 +16,21 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
-ARGS = ["--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run", "--disable-background-networking",
-        "--disable-component-update", "--disable-sync"]
+ARGS = [
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-quic",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+]
 
 if CHROMIUM is None:
     if os.environ.get("CI"):
-        raise RuntimeError("CI must provide Debian's chromium for the browser tests (.ci/run installs it)")
+        raise RuntimeError(
+            "CI must provide Debian's chromium for the browser tests (.ci/run installs it)"
+        )
     pytest.skip("no chromium on this machine", allow_module_level=True)
 playwright = pytest.importorskip("playwright.sync_api")
 
@@ -36,7 +45,12 @@ def untracked():
     """The checkout's untracked files (git), or None without git."""
     if not shutil.which("git") or not (ROOT / ".git").exists():
         return None
-    return subprocess.run(["git", "status", "--porcelain", "--untracked-files=all"], cwd=ROOT, capture_output=True, text=True).stdout
+    return subprocess.run(
+        ["git", "status", "--porcelain", "--untracked-files=all"],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+    ).stdout
 
 
 @pytest.fixture(scope="module")
@@ -48,9 +62,27 @@ def untracked_before():
 def server(tmp_path_factory, untracked_before):
     root = tmp_path_factory.mktemp("sessions")
     port = free_port()
-    log = open(root.parent / "server.log", "w")  # a file, not a pipe nobody reads (it would fill and block the server)
-    proc = subprocess.Popen([sys.executable, "-m", "workbench", "serve", "--port", str(port), "--sessions-root", str(root),
-                             "--model", str(ROOT / "models" / "paper-feeder.toml")], cwd=ROOT, stdout=log, stderr=subprocess.STDOUT, text=True)
+    log = open(
+        root.parent / "server.log", "w"
+    )  # a file, not a pipe nobody reads (it would fill and block the server)
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "workbench",
+            "serve",
+            "--port",
+            str(port),
+            "--sessions-root",
+            str(root),
+            "--model",
+            str(ROOT / "models" / "paper-feeder.toml"),
+        ],
+        cwd=ROOT,
+        stdout=log,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
     url = f"http://127.0.0.1:{port}/"
     deadline = time.monotonic() + 60
     while time.monotonic() < deadline:
@@ -61,12 +93,17 @@ def server(tmp_path_factory, untracked_before):
             time.sleep(0.2)
     else:
         proc.kill()
-        pytest.fail("the dashboard server did not start: " + (root.parent / "server.log").read_text())
+        pytest.fail(
+            "the dashboard server did not start: " + (root.parent / "server.log").read_text()
+        )
     yield url, root
     proc.terminate()
     proc.wait(10)
     log.close()
-    print("\n--- server log (tail) ---\n" + "\n".join((root.parent / "server.log").read_text().splitlines()[-30:]))
+    print(
+        "\n--- server log (tail) ---\n"
+        + "\n".join((root.parent / "server.log").read_text().splitlines()[-30:])
+    )
 
 
 @pytest.fixture(scope="module")
@@ -115,7 +152,13 @@ def offline_page(browser, viewport=(1500, 1000)):
     seen["inflight"] = {}
     page.on("request", lambda r: seen["inflight"].__setitem__(id(r), r.url))
     page.on("requestfinished", lambda r: seen["inflight"].pop(id(r), None))
-    page.on("requestfailed", lambda r: (seen["inflight"].pop(id(r), None), seen.setdefault("failed", []).append((r.url, r.failure))))
+    page.on(
+        "requestfailed",
+        lambda r: (
+            seen["inflight"].pop(id(r), None),
+            seen.setdefault("failed", []).append((r.url, r.failure)),
+        ),
+    )
     return page, seen
 
 
@@ -152,7 +195,9 @@ def test_edit_run_study_save_reload_open(server, browser, tmp_path):
     assert other_load_s < 10
     page.wait_for_selector(".table1-result >> text=480.0 kN/m", timeout=5000)
     # the study ran the least-squares forces from rest beside the causal chain (the default)
-    page.wait_for_selector(".table2 >> text=Table 2 with the least-squares forces from rest", timeout=5000)
+    page.wait_for_selector(
+        ".table2 >> text=Table 2 with the least-squares forces from rest", timeout=5000
+    )
     page.screenshot(path=str(tmp_path / "study.png"))
     # the embedded viser view: connected, and animating (two shots differ where the tray is)
     page.get_by_text("3D view", exact=True).click()
@@ -167,7 +212,9 @@ def test_edit_run_study_save_reload_open(server, browser, tmp_path):
     assert differing_pixels(a, b) > 200
     # the time series in a local rerun web viewer, started on demand
     page.get_by_text("Time series (rerun)", exact=True).click()
-    with page.expect_request_finished(lambda r: re.search(r"recording-[0-9]+[.]rrd", r.url) is not None, timeout=90000):  # the viewer loaded and read it
+    with page.expect_request_finished(
+        lambda r: re.search(r"recording-[0-9]+[.]rrd", r.url) is not None, timeout=90000
+    ):  # the viewer loaded and read it
         page.locator(".rerun-open button").click()
     page.wait_for_selector(".run-status >> text=rerun viewer at http://127.0.0.1", timeout=60000)
     rr_frame = page.locator(".rerun-frame iframe")
@@ -198,13 +245,20 @@ def test_edit_run_study_save_reload_open(server, browser, tmp_path):
     page.locator(".session-open button").click()
     page.wait_for_selector(".table2 >> text=max e_yni RMS", timeout=90000)
     page.wait_for_selector(".table1-result >> text=480.0 kN/m", timeout=5000)
-    page.wait_for_selector(".table2 >> text=Table 2 with the least-squares forces from rest", timeout=5000)
-    print(f"\npage load {load_s:.2f} s, a second tab during the run {other_load_s:.2f} s, run-study click to Table 2 {run_s:.2f} s")
+    page.wait_for_selector(
+        ".table2 >> text=Table 2 with the least-squares forces from rest", timeout=5000
+    )
+    print(
+        f"\npage load {load_s:.2f} s, a second tab during the run {other_load_s:.2f} s, run-study click to Table 2 {run_s:.2f} s"
+    )
     assert seen["external"] == [], seen["external"]
     # a fetch of the local recording that the viewer still had running when its tab was left is
     # aborted by the browser, and the viewer logs that as a network error: not a missing resource
     failed = seen.get("failed") or []
-    aborted_local = bool(failed) and all(u.startswith(url.rstrip("/")) and "recording-" in u and e == "net::ERR_ABORTED" for u, e in failed)
+    aborted_local = bool(failed) and all(
+        u.startswith(url.rstrip("/")) and "recording-" in u and e == "net::ERR_ABORTED"
+        for u, e in failed
+    )
     errors = [e for e in seen["errors"] if not (aborted_local and e == "TypeError: network error")]
     assert errors == [], (seen["errors"], failed)
     page.context.close()
@@ -246,11 +300,14 @@ def value_of(page, css):
 
 def renderer_peak(page, name):
     """max |y| of the Bokeh renderer called ``name`` on the page (what the figure draws)."""
-    return page.evaluate("""(name) => {
+    return page.evaluate(
+        """(name) => {
         for (const doc of Bokeh.documents) for (const m of doc.all_models) {
             if (m.name === name && m.data_source !== undefined) {
                 return Math.max(...Array.from(m.data_source.data.y, Math.abs)); } }
-        return null; }""", name)
+        return null; }""",
+        name,
+    )
 
 
 def test_a_reopened_session_loads_every_input_and_the_next_dsm_uses_them(server, browser):
@@ -269,22 +326,37 @@ def test_a_reopened_session_loads_every_input_and_the_next_dsm_uses_them(server,
     page.locator(".session-save button").click()
     page.wait_for_selector(".run-status >> text=Saved session inputs", timeout=60000)
     # the list selects the session just saved (defect 5)
-    assert page.locator(".session-select select").first.evaluate("s => s.options[s.selectedIndex].text") == "inputs"
+    assert (
+        page.locator(".session-select select").first.evaluate(
+            "s => s.options[s.selectedIndex].text"
+        )
+        == "inputs"
+    )
     page.close()
     from workbench.modelfile import loads_model
 
-    saved = loads_model(json.loads((root / "inputs" / "manifest.json").read_text())["model"]["text"], "saved")
+    saved = loads_model(
+        json.loads((root / "inputs" / "manifest.json").read_text())["model"]["text"], "saved"
+    )
     var = {v.name: v for v in saved.dsm.variables}
-    assert var["kx"].upper == 4e5 and var["ma1"].weight == 0.01 and saved.dsm.omega == (1e5, 1e4, 1.0)
+    assert (
+        var["kx"].upper == 4e5 and var["ma1"].weight == 0.01 and saved.dsm.omega == (1e5, 1e4, 1.0)
+    )
     # a new browser session: defaults first, then the saved session
     page = open_page(browser, url)
     assert float(value_of(page, ".t1-kx-upper")) != 400000
     page.locator(".session-select select").select_option("inputs")
     page.locator(".session-open button").click()
     page.wait_for_selector(".run-status >> text=Opened session inputs", timeout=60000)
-    playwright.expect(page.locator(".t1-kx-upper input").first).to_have_value(re.compile(r"^400000(\.0*)?$"), timeout=10000)
+    playwright.expect(page.locator(".t1-kx-upper input").first).to_have_value(
+        re.compile(r"^400000(\.0*)?$"), timeout=10000
+    )
     assert float(value_of(page, ".t1-ma1-weight")) == 0.01
-    assert [float(x) for x in page.locator(".omega input").first.input_value().split(",")] == [1e5, 1e4, 1.0]
+    assert [float(x) for x in page.locator(".omega input").first.input_value().split(",")] == [
+        1e5,
+        1e4,
+        1.0,
+    ]
     # the next DSM: k_x bounds are the original 1.8e5 N/m plus the changes shown
     page.locator(".run-dsm button").click()
     page.wait_for_selector(".run-status >> text=dsm done", timeout=120000)
@@ -322,9 +394,14 @@ def test_figures_draw_the_stored_errors_of_table2(server, browser, study_session
     for which in ("original", "modified"):
         s = summary[which]["summary"]
         e = summary[which]["errors"]
-        for name, value in ((f"e_eta {which}", 1e3 * s["max_e_eta"]), (f"e_yt {which}", 1e3 * s["max_e_yt"]),
-                            (f"e_yni {which}", 1e3 * s["max_e_yni"]), (f"e_phi {which}", s["max_e_phi"]),
-                            (f"e_xt {which}", 1e3 * e["xt"]["max"]), (f"e_y3 {which}", 1e3 * e["y3"]["max"])):
+        for name, value in (
+            (f"e_eta {which}", 1e3 * s["max_e_eta"]),
+            (f"e_yt {which}", 1e3 * s["max_e_yt"]),
+            (f"e_yni {which}", 1e3 * s["max_e_yni"]),
+            (f"e_phi {which}", s["max_e_phi"]),
+            (f"e_xt {which}", 1e3 * e["xt"]["max"]),
+            (f"e_y3 {which}", 1e3 * e["y3"]["max"]),
+        ):
             drawn = renderer_peak(page, name)
             assert drawn is not None, name
             assert abs(drawn - value) <= 1e-6 * value, (name, drawn, value)
@@ -335,7 +412,9 @@ def test_tradeoff_keeps_table2_and_draws_its_curve(server, browser):
     """Defect 4: the trade-off goes beside the study's Table 2, with a curve."""
     url, root = server
     page = open_page(browser, url)
-    page.locator(".session-select select").select_option("paper-study (shipped)")  # the shipped session is listed
+    page.locator(".session-select select").select_option(
+        "paper-study (shipped)"
+    )  # the shipped session is listed
     page.locator(".session-open button").click()
     page.wait_for_selector(".table2 >> text=max e_yni RMS", timeout=60000)
     set_input(page, ".tradeoff-ratios", "none, 2")
@@ -343,12 +422,17 @@ def test_tradeoff_keeps_table2_and_draws_its_curve(server, browser):
     page.wait_for_selector(".run-status >> text=tradeoff done", timeout=150000)
     page.wait_for_selector(".tradeoff >> text=x2", timeout=10000)
     assert page.locator(".table2 >> text=max e_yni RMS").count() >= 1
-    page.wait_for_function("""() => { for (const doc of Bokeh.documents) for (const m of doc.all_models)
-        if (m.name === 'tradeoff last period') return m.data_source.data.x.length === 2; return false; }""", timeout=20000)
+    page.wait_for_function(
+        """() => { for (const doc of Bokeh.documents) for (const m of doc.all_models)
+        if (m.name === 'tradeoff last period') return m.data_source.data.x.length === 2; return false; }""",
+        timeout=20000,
+    )
     page.close()
 
 
-def test_buttons_follow_the_job_a_killed_worker_is_reported_and_edits_mark_results_stale(server, browser):
+def test_buttons_follow_the_job_a_killed_worker_is_reported_and_edits_mark_results_stale(
+    server, browser
+):
     """Defects 3 and 5: run buttons off during a job, Cancel on only then; a killed worker is
     reported as killed; an edit after a run marks its results stale."""
     url, root = server
@@ -391,7 +475,9 @@ def test_every_bad_field_is_listed_and_outlined_and_bad_outputs_refused(server, 
     page.wait_for_selector(".field-errors >> text=simulation.ts", timeout=20000)
     for css in (".f-EI", ".f-ts"):
         assert "solid" in page.locator(css).first.evaluate("e => getComputedStyle(e).outline"), css
-    assert "solid" not in page.locator(".f-length").first.evaluate("e => getComputedStyle(e).outline")
+    assert "solid" not in page.locator(".f-length").first.evaluate(
+        "e => getComputedStyle(e).outline"
+    )
     playwright.expect(page.locator(".run-solve button")).to_be_disabled(timeout=10000)
     set_input(page, ".f-ts", 1e-5)
     set_input(page, ".f-EI", 1.93e5)
@@ -411,9 +497,14 @@ def test_the_dashboard_saves_where_git_does_not_look():
     """Sessions saved from the page go to user-sessions/ (ignored by git), not into sessions/."""
     from workbench.app.dashboard import SHIPPED_SESSIONS, USER_SESSIONS
 
-    assert SHIPPED_SESSIONS == ROOT / "sessions" and (SHIPPED_SESSIONS / "paper-study" / "manifest.json").is_file()
+    assert (
+        SHIPPED_SESSIONS == ROOT / "sessions"
+        and (SHIPPED_SESSIONS / "paper-study" / "manifest.json").is_file()
+    )
     if shutil.which("git") and (ROOT / ".git").exists():
-        r = subprocess.run(["git", "check-ignore", "-q", f"{USER_SESSIONS}/any/manifest.json"], cwd=ROOT)
+        r = subprocess.run(
+            ["git", "check-ignore", "-q", f"{USER_SESSIONS}/any/manifest.json"], cwd=ROOT
+        )
         assert r.returncode == 0
 
 

@@ -21,16 +21,23 @@ def test_a_study_shows_its_conveying_rows_and_the_speed_along_the_tray(paper_stu
         assert "Conveying" in names
     finally:
         dash.close()
-    docs = [("original", summary["original"], "original_"), ("modified", summary["modified"], "modified_")]
-    (name, view), = conveying_tabs(docs, paper_design)
+    docs = [
+        ("original", summary["original"], "original_"),
+        ("modified", summary["modified"], "modified_"),
+    ]
+    ((name, view),) = conveying_tabs(docs, paper_design)
     fig = view.objects[0].object
     xs = [r.data_source.data["x"] for r in fig.renderers]
     ys = [list(r.data_source.data["y"]) for r in fig.renderers]
     assert list(xs[0]) == [0.0, 0.9, 1.8, 2.7, 3.6]  # the nodes along the 3.6 m tray
     c = summary["modified"]["conveying"]
-    assert [c["nodes"][f"node{k}"]["speed"] for k in range(1, 6)] in ys  # both designs on the same axes
+    assert [
+        c["nodes"][f"node{k}"]["speed"] for k in range(1, 6)
+    ] in ys  # both designs on the same axes
     assert "flight %" in view.objects[1].object
-    assert conveying_tabs([("design", {"name": "x"}, "")], paper_design) == []  # an old run without the figures
+    assert (
+        conveying_tabs([("design", {"name": "x"}, "")], paper_design) == []
+    )  # an old run without the figures
 
 
 def _free_port():
@@ -41,13 +48,15 @@ def _free_port():
         return s.getsockname()[1]
 
 
-def test_the_parts_go_into_the_session_arrays_the_recording_and_the_3d_view(paper_study, paper_design, tmp_path):
+def test_the_parts_go_into_the_session_arrays_the_recording_and_the_3d_view(
+    paper_study, paper_design, tmp_path
+):
     import numpy as np
 
     from workbench.app.recording import read_recording, run_series, write_recording
     from workbench.app.scene import TrayScene, run_entries, scene_parts
-    from workbench.runs import summarize_study
     from workbench.modelfile import dumps_model
+    from workbench.runs import summarize_study
     from workbench.sessions import Session, load_session
 
     record = summarize_study(paper_design, paper_study)
@@ -55,7 +64,10 @@ def test_the_parts_go_into_the_session_arrays_the_recording_and_the_3d_view(pape
     c = paper_study.modified.conveying
     u = arrays["modified_conveying_u"]
     assert u.shape == (len(arrays["modified_conveying_t"]), 5) and u.dtype == np.float32
-    assert list(arrays["modified_conveying_nodes"]) == [1, 2, 3, 4, 5] and arrays["modified_conveying_direction"][0] == -1
+    assert (
+        list(arrays["modified_conveying_nodes"]) == [1, 2, 3, 4, 5]
+        and arrays["modified_conveying_direction"][0] == -1
+    )
     np.testing.assert_allclose(u[-1], [p.u[-1] for p in c.parts], rtol=1e-6)  # the last sample kept
     # through a saved session into the rerun recording
     sess = Session(name="conv", model_text=dumps_model(paper_design))
@@ -64,7 +76,13 @@ def test_the_parts_go_into_the_session_arrays_the_recording_and_the_3d_view(pape
     run = load_session(tmp_path / "conv").runs[0]
     series = run_series(run, paper_design)
     t, x = series["modified/parts/position/node3"]
-    travel = x - 1.8 - np.interp(t, arrays["modified_t"], arrays["modified_z"][:, paper_design.labels.index("xt")])
+    travel = (
+        x
+        - 1.8
+        - np.interp(
+            t, arrays["modified_t"], arrays["modified_z"][:, paper_design.labels.index("xt")]
+        )
+    )
     np.testing.assert_allclose(travel, -u[:, 2], atol=1e-6)  # towards -x
     write_recording(tmp_path / "r.rrd", series)
     back = read_recording(tmp_path / "r.rrd")
@@ -82,8 +100,15 @@ def test_the_parts_go_into_the_session_arrays_the_recording_and_the_3d_view(pape
         k = int(np.searchsorted(e["parts"][0], 0.25))
         sphere = e["parts"][5][2]
         zk = e["z"][int(np.searchsorted(e["t"], 0.25))]
-        expected = (1.8 + scene.scale.value * zk[e["ixt"]] - e["parts"][1][k, 2],  # travel towards -x at true scale
-                    scene.scale.value * (zk[e["iy"][2]] + e["parts"][2][k, 2]) + 0.025, e["z0"])
-        np.testing.assert_allclose(np.asarray(sphere.position, float), expected, rtol=1e-6, atol=1e-6)
+        expected = (
+            1.8
+            + scene.scale.value * zk[e["ixt"]]
+            - e["parts"][1][k, 2],  # travel towards -x at true scale
+            scene.scale.value * (zk[e["iy"][2]] + e["parts"][2][k, 2]) + 0.025,
+            e["z0"],
+        )
+        np.testing.assert_allclose(
+            np.asarray(sphere.position, float), expected, rtol=1e-6, atol=1e-6
+        )
     finally:
         scene.stop()

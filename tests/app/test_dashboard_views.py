@@ -30,7 +30,9 @@ def test_a_solve_shows_its_errors_forces_and_floor(dash, paper_solve):
     text = eng(rms, "m")
     value, unit = text.split()
     assert unit in ("m", "mm", "µm", "nm") and len(value.replace(".", "").lstrip("0")) == 3
-    np.testing.assert_allclose(float(value) * {"m": 1, "mm": 1e-3, "µm": 1e-6, "nm": 1e-9}[unit], rms, rtol=5e-3)
+    np.testing.assert_allclose(
+        float(value) * {"m": 1, "mm": 1e-3, "µm": 1e-6, "nm": 1e-9}[unit], rms, rtol=5e-3
+    )
 
 
 def test_a_tradeoff_runs_as_a_job_and_shows_its_table(dash, paper_design):
@@ -38,8 +40,12 @@ def test_a_tradeoff_runs_as_a_job_and_shows_its_table(dash, paper_design):
     from workbench.runs import execute
 
     seen = []
-    status, message, timings, summary, arrays = execute(paper_design, "tradeoff", {"ratios": [None, 3.0]},
-                                                        callback=lambda k, lam, cost, p: seen.append(lam))
+    status, message, timings, summary, arrays = execute(
+        paper_design,
+        "tradeoff",
+        {"ratios": [None, 3.0]},
+        callback=lambda k, lam, cost, p: seen.append(lam),
+    )
     assert status == "ok" and seen == [0.5, 1.0] and arrays == {}
     free, bounded = summary["tradeoff"]
     assert bounded["floor_ratio"] <= 3.0 * (1 + 1e-6) < free["floor_ratio"]
@@ -66,7 +72,10 @@ def test_a_study_with_the_optimal_forces_shows_both_tables(dash, paper_design):
     assert html.count("<table class='t2'>") == 2 and "least-squares forces from rest" in html
     opt = {r["key"]: r for r in summary["optimal_table2"]}
     causal = {r["key"]: r for r in summary["table2"]}
-    assert f"{opt['max_e_yt']['variation_pct']:+.1f}" in html and f"{causal['max_e_yt']['variation_pct']:+.1f}" in html
+    assert (
+        f"{opt['max_e_yt']['variation_pct']:+.1f}" in html
+        and f"{causal['max_e_yt']['variation_pct']:+.1f}" in html
+    )
     # the optimal forces of both designs have their own figure tab
     arrays = record[4]
     assert arrays["optimal_original_f"].shape == arrays["original_f"].shape
@@ -78,7 +87,9 @@ def test_a_study_with_the_optimal_forces_shows_both_tables(dash, paper_design):
     assert text[0] == "t [s],f1 [N],f2 [N],f3 [N]" and len(text) == 201
     t, f = arrays["modified_t"], np.asarray(arrays["modified_f"], float)
     row = [float(x) for x in text[1].split(",")]
-    np.testing.assert_allclose(row[1:], [np.interp(t[-1] - 1 / 35, t, f[:, i]) for i in range(3)], rtol=1e-7)
+    np.testing.assert_allclose(
+        row[1:], [np.interp(t[-1] - 1 / 35, t, f[:, i]) for i in range(3)], rtol=1e-7
+    )
 
 
 def test_numbers_read_as_an_engineer_writes_them():
@@ -103,11 +114,19 @@ def test_forces_resampled_for_a_drive(paper_solve):
     assert len(tk) == 400 and fk.shape == (400, f.shape[1])  # 14 kHz x 1/35 s, whole
     # the period's samples carry the last period's force RMS (computed on the simulation grid)
     last = t >= t[-1] - period
-    np.testing.assert_allclose(np.sqrt(np.mean(fk**2, axis=0)), np.sqrt(np.mean(np.asarray(f)[last] ** 2, axis=0)), rtol=5e-3)
-    np.testing.assert_allclose(tk[1] - tk[0], 1 / 14000.0) and np.testing.assert_allclose(tk[0], 0.0)
+    np.testing.assert_allclose(
+        np.sqrt(np.mean(fk**2, axis=0)),
+        np.sqrt(np.mean(np.asarray(f)[last] ** 2, axis=0)),
+        rtol=5e-3,
+    )
+    np.testing.assert_allclose(tk[1] - tk[0], 1 / 14000.0) and np.testing.assert_allclose(
+        tk[0], 0.0
+    )
     tr, fr = resample_forces(t, f, 1000.0, "run")
     assert len(tr) == int(round(t[-1] * 1000)) + 1
-    np.testing.assert_allclose(fr[::10], np.asarray(f)[::1000][: len(fr[::10])], rtol=0, atol=1e-6 * np.abs(f).max())
+    np.testing.assert_allclose(
+        fr[::10], np.asarray(f)[::1000][: len(fr[::10])], rtol=0, atol=1e-6 * np.abs(f).max()
+    )
     text = forces_csv(tk, fk, ["f1", "f2", "f3"])
     lines = text.splitlines()
     assert lines[0] == "t [s],f1 [N],f2 [N],f3 [N]" and len(lines) == 401
@@ -119,7 +138,9 @@ def test_opening_a_session_shows_every_saved_input(tmp_path):
     """Headless twin of the browser test: the widgets that are not pn.Param's follow the load."""
     from workbench.app.dashboard import DashboardSession
 
-    a = DashboardSession(ROOT / "models" / "paper-feeder.toml", tmp_path, shipped_root=ROOT / "sessions")
+    a = DashboardSession(
+        ROOT / "models" / "paper-feeder.toml", tmp_path, shipped_root=ROOT / "sessions"
+    )
     try:
         names = [r["name"] for r in a.state.dsm_table]
         lo, hi, w = a.table1_inputs[names.index("kx")]
@@ -129,11 +150,16 @@ def test_opening_a_session_shows_every_saved_input(tmp_path):
         assert a.state.valid
         a.session_name.value = "inputs"
         a.save()
-        assert a.open_select.value == (str(tmp_path), "inputs")  # the session just saved is selected
+        assert a.open_select.value == (
+            str(tmp_path),
+            "inputs",
+        )  # the session just saved is selected
         assert "paper-study (shipped)" in a.open_select.options
     finally:
         a.close()
-    b = DashboardSession(ROOT / "models" / "paper-feeder.toml", tmp_path, shipped_root=ROOT / "sessions")
+    b = DashboardSession(
+        ROOT / "models" / "paper-feeder.toml", tmp_path, shipped_root=ROOT / "sessions"
+    )
     try:
         assert b.table1_inputs[names.index("kx")][1].value != 400000.0
         b.open_select.value = (str(tmp_path), "inputs")

@@ -11,7 +11,9 @@ def robustness_record(paper_design, paper_study):
     from workbench.distributed import nominal_drives, robustness
     from workbench.runs import summarize_robustness_run
 
-    doc, records = robustness(nominal_drives(paper_design, study=paper_study), {"stiffness": 0.05}, samples=5, seed=9)
+    doc, records = robustness(
+        nominal_drives(paper_design, study=paper_study), {"stiffness": 0.05}, samples=5, seed=9
+    )
     doc.update(name="paper-feeder")
     return summarize_robustness_run(doc, records)
 
@@ -29,7 +31,10 @@ def test_robustness_tab_shows_both_designs_from_the_stored_arrays(robustness_rec
     assert f"{q['p95']:.3g}" in table and "most sensitive to" in table and "stiffness" not in table
     hist = pane.objects[1].object  # max_e_yt: one histogram per design on shared bins
     quads = [r for r in hist.renderers if isinstance(r.glyph, Quad)]
-    assert [r.glyph.fill_color for r in quads] == [DESIGN_COLOURS["original"], DESIGN_COLOURS["modified"]]
+    assert [r.glyph.fill_color for r in quads] == [
+        DESIGN_COLOURS["original"],
+        DESIGN_COLOURS["modified"],
+    ]
     a, b = (r.data_source.data for r in quads)
     assert np.array_equal(a["left"], b["left"]) and sum(a["top"]) == sum(b["top"]) == 5
     col = list(summary["original"]["nominal"]).index("max_e_yt")
@@ -44,14 +49,35 @@ def test_the_dashboard_shows_a_stored_robustness_run_and_a_sweep(robustness_reco
     try:
         d.show("robustness", robustness_record)
         assert "Robustness" in d.plots._names and "Harmonics (Fig. 3b)" in d.plots._names
-        sweep = {"name": "paper-feeder", "run": "solve", "method": "periodic", "vary": [{"name": "amplitude", "lo": 1e-3, "hi": 2e-3, "n": 2}],
-                 "points": [{"index": i, "values": {"amplitude": a}, "success": True, "message": "",
-                             "summary": {"max_e_yt": 0.1 * a, "max_e_eta": 0.2 * a, "rms_e_eta": 0.05 * a, "avg_rms_f": 1e7 * a}}
-                            for i, a in enumerate((1e-3, 2e-3))]}
+        sweep = {
+            "name": "paper-feeder",
+            "run": "solve",
+            "method": "periodic",
+            "vary": [{"name": "amplitude", "lo": 1e-3, "hi": 2e-3, "n": 2}],
+            "points": [
+                {
+                    "index": i,
+                    "values": {"amplitude": a},
+                    "success": True,
+                    "message": "",
+                    "summary": {
+                        "max_e_yt": 0.1 * a,
+                        "max_e_eta": 0.2 * a,
+                        "rms_e_eta": 0.05 * a,
+                        "avg_rms_f": 1e7 * a,
+                    },
+                }
+                for i, a in enumerate((1e-3, 2e-3))
+            ],
+        }
         d.show("sweep", ("ok", "", {}, sweep, {}))
         assert d.plots._names[0] == "Sweep" and "Robustness" in d.plots._names
         fig = d.plots.objects[0].objects[0].object
-        line = next(r for r in fig.renderers if hasattr(r.glyph, "line_dash") and r.glyph.__class__.__name__ == "Line")
+        line = next(
+            r
+            for r in fig.renderers
+            if hasattr(r.glyph, "line_dash") and r.glyph.__class__.__name__ == "Line"
+        )
         assert list(line.data_source.data["y"]) == [1e-4, 2e-4]
     finally:
         d.close()
@@ -64,7 +90,10 @@ def test_a_robustness_run_from_the_dashboard_goes_through_the_worker(tmp_path):
     try:
         d.rb_tolerances.value = "springs=5%"
         d.run_robustness()
-        assert "tolerance.springs: names no physical parameter or group" in d.status.object and d.runner.status != "running"
+        assert (
+            "tolerance.springs: names no physical parameter or group" in d.status.object
+            and d.runner.status != "running"
+        )
         d.rb_tolerances.value = "kx=2%, ka2=2%"
         d.rb_samples.value = 3
         d.run_robustness()
@@ -79,7 +108,11 @@ def test_a_robustness_run_from_the_dashboard_goes_through_the_worker(tmp_path):
         assert d.runner.status == "done", d.runner.message
         assert any("robustness: 3 done" in s["text"] for s in d.runner.steps)
         status, message, timings, summary, arrays = d.last["robustness"]
-        assert summary["samples"] == 3 and set(summary["tolerances"]) == {"kx", "ka2"} and arrays["deviations"].shape == (3, 2)
+        assert (
+            summary["samples"] == 3
+            and set(summary["tolerances"]) == {"kx", "ka2"}
+            and arrays["deviations"].shape == (3, 2)
+        )
         assert "Robustness" in d.plots._names
         # saved from the page, the run keeps its settings and replays identically
         from workbench.sessions import load_session, replay
@@ -105,7 +138,10 @@ def test_a_sweep_from_the_dashboard_goes_through_the_worker():
     try:
         d.sw_vary.value = "amplitude=-1e-3:1e-3:2"
         d.run_sweep()
-        assert "reference.amplitude: must not be negative" in d.status.object and d.runner.status != "running"
+        assert (
+            "reference.amplitude: must not be negative" in d.status.object
+            and d.runner.status != "running"
+        )
         d.sw_vary.value = "amplitude=2.5e-3:5e-3:2"
         d.solve_method.value = "periodic"
         d.run_sweep()

@@ -16,7 +16,13 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
-ENV = {**os.environ, "PYTHONPATH": str(ROOT), "OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
+ENV = {
+    **os.environ,
+    "PYTHONPATH": str(ROOT),
+    "OPENBLAS_NUM_THREADS": "1",
+    "OMP_NUM_THREADS": "1",
+    "MKL_NUM_THREADS": "1",
+}
 
 
 def _alive(pid: int) -> bool:
@@ -56,10 +62,16 @@ time.sleep(600)
 
 
 def test_a_server_killed_during_a_job_takes_its_worker_and_the_resource_tracker(tmp_path):
-    text = (ROOT / "models" / "paper-feeder.toml").read_text().replace("duration = 0.3 ", "duration = 1.0 ")
+    text = (
+        (ROOT / "models" / "paper-feeder.toml")
+        .read_text()
+        .replace("duration = 0.3 ", "duration = 1.0 ")
+    )
     model = tmp_path / "m.toml"
     model.write_text(text)
-    server = subprocess.Popen([sys.executable, "-c", SERVER, str(model)], stdout=subprocess.PIPE, text=True, env=ENV)
+    server = subprocess.Popen(
+        [sys.executable, "-c", SERVER, str(model)], stdout=subprocess.PIPE, text=True, env=ENV
+    )
     info = json.loads(server.stdout.readline())
     pids = [info["worker"], info["tracker"]]
     try:
@@ -83,7 +95,9 @@ import time; time.sleep(600)
 def test_the_watchdog_alone_ends_a_child_whose_parent_was_killed():
     """Without the parent-death signal (not Linux, or a parent thread that ended), the
     watchdog thread still notices the parent is gone."""
-    parent = subprocess.Popen([sys.executable, "-c", WATCHED], stdout=subprocess.PIPE, text=True, env=ENV)
+    parent = subprocess.Popen(
+        [sys.executable, "-c", WATCHED], stdout=subprocess.PIPE, text=True, env=ENV
+    )
     pid = int(parent.stdout.readline())
     try:
         assert _alive(pid)
@@ -130,7 +144,12 @@ def _group(pgid):
 
 
 def test_a_killed_server_takes_its_rerun_viewer(tmp_path):
-    parent = subprocess.Popen([sys.executable, "-c", VIEWER, str(tmp_path / "v.rrd")], stdout=subprocess.PIPE, text=True, env=ENV)
+    parent = subprocess.Popen(
+        [sys.executable, "-c", VIEWER, str(tmp_path / "v.rrd")],
+        stdout=subprocess.PIPE,
+        text=True,
+        env=ENV,
+    )
     info = json.loads(parent.stdout.readline())
     members = _group(info["pid"])  # the viewer runs in its own process group
     try:
@@ -156,10 +175,29 @@ def _free_port():
 @pytest.mark.parametrize("address", ["0.0.0.0", "::", "192.0.2.1"])
 def test_serve_off_loopback_without_a_password_is_refused(address):
     env = {k: v for k, v in ENV.items() if k != "WORKBENCH_PASSWORD"}
-    r = subprocess.run([sys.executable, "-m", "workbench", "serve", "--address", address, "--port", str(_free_port())],
-                       capture_output=True, text=True, env=env, timeout=60, cwd=ROOT)
+    r = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "workbench",
+            "serve",
+            "--address",
+            address,
+            "--port",
+            str(_free_port()),
+        ],
+        capture_output=True,
+        text=True,
+        env=env,
+        timeout=60,
+        cwd=ROOT,
+    )
     assert r.returncode == 2 and "Traceback" not in r.stderr
-    assert len(r.stderr.strip().splitlines()) == 1 and "password" in r.stderr and "loopback" in r.stderr
+    assert (
+        len(r.stderr.strip().splitlines()) == 1
+        and "password" in r.stderr
+        and "loopback" in r.stderr
+    )
 
 
 def test_serve_with_a_password_asks_for_it_before_the_page(tmp_path):
@@ -167,8 +205,23 @@ def test_serve_with_a_password_asks_for_it_before_the_page(tmp_path):
     pw = tmp_path / "pw"
     pw.write_text("correct horse battery\n")
     os.chmod(pw, 0o600)
-    server = subprocess.Popen([sys.executable, "-m", "workbench", "serve", "--port", str(port), "--password-file", str(pw)],
-                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=ENV, cwd=ROOT)
+    server = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "workbench",
+            "serve",
+            "--port",
+            str(port),
+            "--password-file",
+            str(pw),
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env=ENV,
+        cwd=ROOT,
+    )
     try:
         deadline = time.monotonic() + 60
         while time.monotonic() < deadline and not _port_open(port):

@@ -37,21 +37,44 @@ def test_paper_study_recording_reads_back(tmp_path, study_session):
     sess = load_session(tmp_path / "paper-study")
     expected = run_series(sess.runs[0], sess.design())
     assert set(back) == set(expected)
-    assert {"original/forces/f1", "modified/errors/imposed/y2", "modified/errors/non_imposed/y3", "original/displacements/xt",
-            "modified/rms_histories/e_yt"} <= set(back)
+    assert {
+        "original/forces/f1",
+        "modified/errors/imposed/y2",
+        "modified/errors/non_imposed/y3",
+        "original/displacements/xt",
+        "modified/rms_histories/e_yt",
+    } <= set(back)
     for k, (t, v) in expected.items():
         tb, vb = back[k]
         # the run's series on its 30001 samples; the parts' on the conveying model's own grid
-        assert len(tb) == len(t) == (30001 if "/parts/" not in k else len(sess.runs[0].arrays[k.split("/")[0] + "_conveying_t"])), k
+        assert (
+            len(tb)
+            == len(t)
+            == (
+                30001
+                if "/parts/" not in k
+                else len(sess.runs[0].arrays[k.split("/")[0] + "_conveying_t"])
+            )
+        ), k
         np.testing.assert_allclose(tb, t, atol=1e-9)
         np.testing.assert_allclose(vb, v, rtol=0, atol=1e-12 * max(np.abs(v).max(), 1e-300))
     # the recording holds the errors Table 2 was computed from (stored, not recomputed)
     summary = sess.runs[0].summary
     for which in ("original", "modified"):
         # (in mm: short tick labels in the viewer)
-        np.testing.assert_allclose(np.abs(back[f"{which}/errors/imposed/y2"][1]).max(), 1e3 * summary[which]["errors"]["y2"]["max"], rtol=1e-6)
-        np.testing.assert_allclose(back[f"{which}/rms_histories/e_yt"][1].max(), 1e3 * summary[which]["summary"]["max_e_yt"], rtol=1e-6)
-        np.testing.assert_allclose(back[f"{which}/forces/f1"][1], sess.runs[0].arrays[f"{which}_f"][:, 0] / 1e3, rtol=1e-6)
+        np.testing.assert_allclose(
+            np.abs(back[f"{which}/errors/imposed/y2"][1]).max(),
+            1e3 * summary[which]["errors"]["y2"]["max"],
+            rtol=1e-6,
+        )
+        np.testing.assert_allclose(
+            back[f"{which}/rms_histories/e_yt"][1].max(),
+            1e3 * summary[which]["summary"]["max_e_yt"],
+            rtol=1e-6,
+        )
+        np.testing.assert_allclose(
+            back[f"{which}/forces/f1"][1], sess.runs[0].arrays[f"{which}_f"][:, 0] / 1e3, rtol=1e-6
+        )
     # the session itself is untouched (recordings are outputs beside it)
     assert load_session(tmp_path / "paper-study").revision == sess.revision
 
@@ -76,7 +99,7 @@ def test_record_refuses_a_session_without_series(tmp_path, paper_design):
     s.save(tmp_path)
     assert main(["record", str(tmp_path / "dsm-only")]) == 2
     assert record_session(tmp_path / "dsm-only") == []
-    with pytest.raises(Exception):
+    with pytest.raises(Exception):  # noqa: B017 (rerun's own error type)
         read_recording(tmp_path / "missing.rrd")
 
 
@@ -111,7 +134,9 @@ def test_rerun_web_viewer_serves_on_loopback_and_stops(tmp_path):
             assert r.status == 200
         for port in (v.web_port, v.grpc_port):
             addrs = _listening(port)
-            assert addrs and all(a in ("0100007F", "00000000000000000000000001000000") for a in addrs), addrs
+            assert addrs and all(
+                a in ("0100007F", "00000000000000000000000001000000") for a in addrs
+            ), addrs
     finally:
         v.stop()
     assert not v.running and _listening(v.web_port) == []

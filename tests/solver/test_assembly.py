@@ -84,7 +84,9 @@ def test_force_matrix_has_the_pattern_of_eq_24(paper_design):
         B[10, i] = math.cos(th)
         B[11 + i, i] = 1.0
     assert_allclose(s.B, B, atol=1e-15)
-    tray = replace(paper_design, actuators=tuple(replace(a, force_on="tray") for a in paper_design.actuators))
+    tray = replace(
+        paper_design, actuators=tuple(replace(a, force_on="tray") for a in paper_design.actuators)
+    )
     assert_allclose(assemble(tray).B, np.vstack([np.zeros((11, 3)), np.eye(3)]))
 
 
@@ -102,7 +104,11 @@ def rigid_motions(s):
 
 
 def test_rigid_motion_of_tray_and_actuators_stores_no_elastic_energy(paper_design):
-    free = replace(paper_design, supports=tuple(replace(sp, stiffness=0.0) for sp in paper_design.supports), dsm=DSMSettings())
+    free = replace(
+        paper_design,
+        supports=tuple(replace(sp, stiffness=0.0) for sp in paper_design.supports),
+        dsm=DSMSettings(),
+    )
     s = assemble(free)
     for z in rigid_motions(s):
         assert abs(z @ s.K @ z) < 1e-9 * np.abs(s.K).max()
@@ -126,14 +132,21 @@ def test_kinetic_energy_couplings_of_the_actuators(paper_design):
     v[s.index("xt")] = math.cos(th)
     v[s.index("y2")] = math.sin(th)
     v[s.index("s1")] = -1.0
-    absolute = np.array([v[s.index("xt")] + v[s.index("s1")] * math.cos(th), v[s.index("y2")] + v[s.index("s1")] * math.sin(th)])
+    absolute = np.array(
+        [
+            v[s.index("xt")] + v[s.index("s1")] * math.cos(th),
+            v[s.index("y2")] + v[s.index("s1")] * math.sin(th),
+        ]
+    )
     assert_allclose(absolute, 0.0, atol=1e-15)
     ke = 0.5 * v @ s.M @ v
     Mt, _ = tray_matrices(paper_design.beam)
     vt = v[: s.index("xt")]
     # the still actuator adds nothing; the tray translates along x with its whole mass and
     # carries actuators 2 and 3 along x only
-    expected = 0.5 * vt @ Mt @ vt + 0.5 * m_tray * math.cos(th) ** 2 + 2 * 0.5 * 23.0 * math.cos(th) ** 2
+    expected = (
+        0.5 * vt @ Mt @ vt + 0.5 * m_tray * math.cos(th) ** 2 + 2 * 0.5 * 23.0 * math.cos(th) ** 2
+    )
     assert_allclose(ke, expected, rtol=1e-12)
 
 
@@ -145,8 +158,14 @@ def test_natural_frequencies_of_the_paper_feeder_are_positive_and_sorted(paper_d
 
 @pytest.mark.parametrize("n_el", [4, 8])
 def test_nodal_masses_enter_y_and_xt(paper_design, n_el):
-    d = replace(paper_design, beam=replace(paper_design.beam, elements=n_el), nodal_masses=(), interest=("xt",),
-                actuators=paper_design.actuators, outputs=paper_design.outputs)
+    d = replace(
+        paper_design,
+        beam=replace(paper_design.beam, elements=n_el),
+        nodal_masses=(),
+        interest=("xt",),
+        actuators=paper_design.actuators,
+        outputs=paper_design.outputs,
+    )
     nodal = tuple(float(i) for i in range(1, n_el + 2))
     s0, s1 = assemble(d), assemble(replace(d, nodal_masses=nodal))
     dM = s1.M - s0.M

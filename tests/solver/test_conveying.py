@@ -7,7 +7,14 @@ import math
 import numpy as np
 import pytest
 
-from workbench.solver.conveying import PHASES, conveying, conveying_of_run, part_motion, surface_loads, tray_accelerations
+from workbench.solver.conveying import (
+    PHASES,
+    conveying,
+    conveying_of_run,
+    part_motion,
+    surface_loads,
+    tray_accelerations,
+)
 from workbench.solver.design import ConveyingSettings, DesignError
 
 F = 35.0
@@ -146,7 +153,11 @@ def test_settings_are_checked():
 def test_model_file_table_and_node_check(paper_design):
     from workbench.modelfile import ModelFileError, dumps_model, loads_model
 
-    d = paper_design.with_changes(conveying=ConveyingSettings(mu_s=0.4, mu_k=0.35, inclination_deg=3.0, nodes=(1, 3, 5), restitution=0.2))
+    d = paper_design.with_changes(
+        conveying=ConveyingSettings(
+            mu_s=0.4, mu_k=0.35, inclination_deg=3.0, nodes=(1, 3, 5), restitution=0.2
+        )
+    )
     text = dumps_model(d)
     assert "[conveying]" in text
     assert loads_model(text, "rt.toml") == d
@@ -160,7 +171,13 @@ def test_a_runs_figures(paper_solve):
     """The paper's feeder: accelerations from Eq. 1, one part per node, a JSON-able document."""
     res = paper_solve
     c = conveying_of_run(res)
-    assert [n.node for n in c.nodes] == [1, 2, 3, 4, 5] and c.direction == -1  # the throw carries parts towards -x
+    assert [n.node for n in c.nodes] == [
+        1,
+        2,
+        3,
+        4,
+        5,
+    ] and c.direction == -1  # the throw carries parts towards -x
     # Eq. 1's accelerations at the samples agree with the motion's finite differences
     sim = res.simulation
     zdd = tray_accelerations(res.system, sim.z, sim.zdot, res.inversion.f)
@@ -171,16 +188,29 @@ def test_a_runs_figures(paper_solve):
         assert sum(n.shares.values()) == pytest.approx(1.0, abs=1e-12)
     doc = json.loads(json.dumps(c.as_dict(), allow_nan=False))
     assert set(doc["nodes"]) == {f"node{k}" for k in range(1, 6)}
-    assert doc["spread"] == pytest.approx(max(v["speed"] for v in doc["nodes"].values()) - min(v["speed"] for v in doc["nodes"].values()))
+    assert doc["spread"] == pytest.approx(
+        max(v["speed"] for v in doc["nodes"].values())
+        - min(v["speed"] for v in doc["nodes"].values())
+    )
     assert c.window[1] - c.window[0] == pytest.approx(3 * T, abs=1e-5)
 
 
 def test_a_short_run_takes_its_whole_periods():
     t = np.arange(0, 2.5 * T, 1e-5)
     ax, ay = rigid_throw(1e-3, t)
-    c = conveying(t, ax, ay[:, None], 0 * ay[:, None], T, ConveyingSettings(steady_periods=5), direction=-1)
+    c = conveying(
+        t, ax, ay[:, None], 0 * ay[:, None], T, ConveyingSettings(steady_periods=5), direction=-1
+    )
     assert c.window[1] - c.window[0] == pytest.approx(2 * T, abs=1e-5)
-    c = conveying(t[t < 0.5 * T], ax[t < 0.5 * T], ay[t < 0.5 * T, None], 0 * ay[t < 0.5 * T, None], T, ConveyingSettings(), direction=-1)
+    c = conveying(
+        t[t < 0.5 * T],
+        ax[t < 0.5 * T],
+        ay[t < 0.5 * T, None],
+        0 * ay[t < 0.5 * T, None],
+        T,
+        ConveyingSettings(),
+        direction=-1,
+    )
     assert c.window[0] == 0.0
 
 
@@ -203,8 +233,13 @@ def test_a_study_has_its_conveying_rows_in_the_json_and_the_cli(paper_study, pap
     rows = {r["key"]: r for r in doc["table2"] if r.get("group") == "conveying"}
     assert {"conveying_mean_speed", "conveying_spread", "conveying_speed_node3"} <= set(rows)
     r = rows["conveying_spread"]
-    assert r["original"] == doc["original"]["conveying"]["spread"] and r["modified"] == doc["modified"]["conveying"]["spread"]
-    assert r["variation_pct"] == pytest.approx(100 * (r["modified"] - r["original"]) / r["original"])
+    assert (
+        r["original"] == doc["original"]["conveying"]["spread"]
+        and r["modified"] == doc["modified"]["conveying"]["spread"]
+    )
+    assert r["variation_pct"] == pytest.approx(
+        100 * (r["modified"] - r["original"]) / r["original"]
+    )
     print_table2(doc["table2"])
     print_conveying(doc["original"]["conveying"], "conveying, original")
     out = capsys.readouterr().out
@@ -218,7 +253,9 @@ def test_cli_solve_prints_and_writes_the_conveying_block(tmp_path, capsys):
 
     model = Path(__file__).resolve().parents[2] / "models" / "paper-feeder.toml"
     text = model.read_text().replace("duration = 0.3 ", "duration = 0.15 ")
-    text = text.replace("[conveying]\n", "[conveying]\nnodes = [2, 4]\n").replace("mu_s = 0.3 ", "mu_s = 0.4 ")
+    text = text.replace("[conveying]\n", "[conveying]\nnodes = [2, 4]\n").replace(
+        "mu_s = 0.3 ", "mu_s = 0.4 "
+    )
     assert "nodes = [2, 4]" in text and "mu_s = 0.4" in text
     (tmp_path / "m.toml").write_text(text)
     assert main(["solve", str(tmp_path / "m.toml"), "--json", str(tmp_path / "s.json")]) == 0
@@ -233,7 +270,9 @@ def test_period_speeds_average_to_the_speed():
     t = np.arange(0, 6 * T + 5e-6, 1e-5)
     for A, periodic in ((0.1e-3, True), (0.5e-3, False)):
         ax, ay = rigid_throw(A, t)
-        c = conveying(t, ax, ay[:, None], 0 * ay[:, None], T, ConveyingSettings(mu_s=0.4), direction=-1)
+        c = conveying(
+            t, ax, ay[:, None], 0 * ay[:, None], T, ConveyingSettings(mu_s=0.4), direction=-1
+        )
         n = c.nodes[0]
         assert len(n.period_speeds) == 3 and n.speed > 1e-3
         assert np.mean(n.period_speeds) == pytest.approx(n.speed, rel=1e-9)

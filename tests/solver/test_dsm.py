@@ -14,7 +14,9 @@ from workbench.solver.limits import design_floor
 @pytest.fixture(scope="module")
 def result(paper_design):
     steps = []
-    res = structural_modification(paper_design, callback=lambda k, lam, c, p: steps.append((k, lam, c, p.copy())))
+    res = structural_modification(
+        paper_design, callback=lambda k, lam, c, p: steps.append((k, lam, c, p.copy()))
+    )
     return res, steps
 
 
@@ -42,7 +44,12 @@ def test_residual_is_the_unactuated_rows_of_the_modified_undamped_system(paper_d
 def test_jacobian_matches_finite_differences(paper_design):
     prob = dsm_problem(paper_design)
     rng = np.random.default_rng(3)
-    x = np.concatenate([prob.lower + rng.random(prob.n_p) * (prob.upper - prob.lower), rng.normal(size=prob.n_f) * 1e-3])
+    x = np.concatenate(
+        [
+            prob.lower + rng.random(prob.n_p) * (prob.upper - prob.lower),
+            rng.normal(size=prob.n_f) * 1e-3,
+        ]
+    )
     for lam in (0.0, 0.4, 1.0):
         r, J = prob.residual(x, lam)
         dx = rng.normal(size=x.size) * prob.scale() * 1e-7
@@ -63,7 +70,14 @@ def test_convex_start_is_solved_to_its_optimum(result):
         return 2 * (J * sc).T @ r
 
     y0 = np.clip(np.zeros(lo.size), lo / sc, hi / sc)
-    ind = minimize(f, y0, jac=grad, method="L-BFGS-B", bounds=list(zip(lo / sc, hi / sc, strict=True)), options={"maxiter": 20000, "ftol": 1e-15, "gtol": 1e-12})
+    ind = minimize(
+        f,
+        y0,
+        jac=grad,
+        method="L-BFGS-B",
+        bounds=list(zip(lo / sc, hi / sc, strict=True)),
+        options={"maxiter": 20000, "ftol": 1e-15, "gtol": 1e-12},
+    )
     assert res.steps[0].cost <= ind.fun * (1 + 1e-6)
     assert ind.fun <= res.steps[0].cost * (1 + 1e-3)
 
@@ -76,7 +90,14 @@ def test_homotopy_reaches_the_best_of_random_local_solves(result):
     best = np.inf
     for _ in range(12):
         x0 = lo + rng.random(lo.size) * (hi - lo)
-        sol = least_squares(lambda y: prob.residual(y, 1.0)[0], x0, jac=lambda y: prob.residual(y, 1.0)[1], bounds=(lo, hi), x_scale=prob.scale(), method="trf")
+        sol = least_squares(
+            lambda y: prob.residual(y, 1.0)[0],
+            x0,
+            jac=lambda y: prob.residual(y, 1.0)[1],
+            bounds=(lo, hi),
+            x_scale=prob.scale(),
+            method="trf",
+        )
         best = min(best, prob.cost(sol.x, 1.0))
     assert res.cost_final <= best * 1.01
 
@@ -100,7 +121,10 @@ def test_bounds_hold_and_costs_improve(result, paper_design):
     np.testing.assert_allclose(res.dK, mod.K - assemble(paper_design).K)
     for name, side in res.active.items():
         j = res.names.index(name)
-        assert res.p[j] == pytest.approx(prob.lower[j] if side == "lower" else prob.upper[j], abs=1e-6 * (prob.upper[j] - prob.lower[j]))
+        assert res.p[j] == pytest.approx(
+            prob.lower[j] if side == "lower" else prob.upper[j],
+            abs=1e-6 * (prob.upper[j] - prob.lower[j]),
+        )
 
 
 def test_a_step_that_does_not_converge_is_reported(paper_design):
@@ -110,7 +134,13 @@ def test_a_step_that_does_not_converge_is_reported(paper_design):
 
 
 def test_bad_dsm_input_is_refused(paper_design):
-    frozen = replace(paper_design, dsm=replace(paper_design.dsm, variables=tuple(replace(v, lower=0.0, upper=0.0) for v in paper_design.dsm.variables)))
+    frozen = replace(
+        paper_design,
+        dsm=replace(
+            paper_design.dsm,
+            variables=tuple(replace(v, lower=0.0, upper=0.0) for v in paper_design.dsm.variables),
+        ),
+    )
     with pytest.raises(DesignError, match="frozen"):
         dsm_problem(frozen)
     with pytest.raises(DesignError, match="one weight per harmonic"):
@@ -168,7 +198,11 @@ def test_no_random_feasible_modification_beats_the_floor_limited_one(floor_limit
     feasible = 0
     for i in range(300):
         # half the samples near the optimum, half anywhere in the box
-        y = rng.uniform(size=prob.n_p) if i % 2 else np.clip(y_opt + rng.normal(scale=0.05, size=prob.n_p), 0, 1)
+        y = (
+            rng.uniform(size=prob.n_p)
+            if i % 2
+            else np.clip(y_opt + rng.normal(scale=0.05, size=prob.n_p), 0, 1)
+        )
         p = prob.lower + y * (prob.upper - prob.lower)
         m = d.with_modification(p)
         if design_floor(assemble(m), m).rms > 2.0 * floor0:
@@ -180,9 +214,13 @@ def test_no_random_feasible_modification_beats_the_floor_limited_one(floor_limit
 
 def test_a_loose_floor_bound_keeps_the_unconstrained_optimum(paper_imposed):
     free = structural_modification(paper_imposed)
-    loose = structural_modification(paper_imposed.with_changes(dsm=replace(paper_imposed.dsm, max_floor_ratio=10.0)))
+    loose = structural_modification(
+        paper_imposed.with_changes(dsm=replace(paper_imposed.dsm, max_floor_ratio=10.0))
+    )
     np.testing.assert_array_equal(loose.p, free.p)
-    assert loose.comparison["floor"]["ratio"] == pytest.approx(loose.comparison["floor"]["unconstrained_ratio"])
+    assert loose.comparison["floor"]["ratio"] == pytest.approx(
+        loose.comparison["floor"]["unconstrained_ratio"]
+    )
 
 
 def test_floor_ratio_below_one_is_refused(paper_design):
@@ -223,7 +261,9 @@ def test_drive_force_is_the_periodic_inverse_and_its_gradient_matches_difference
         assert g[j] == pytest.approx(fd, rel=1e-5, abs=1e-9 * abs(F) / span[j])
 
 
-def test_force_reduction_keeps_the_objective_and_beats_every_sampled_actuator_mass(result, paper_design):
+def test_force_reduction_keeps_the_objective_and_beats_every_sampled_actuator_mass(
+    result, paper_design
+):
     """Eq. 21 does not see the actuator masses (the free strokes absorb them): the reduction
     moves only them, the cost stays within the slack (and below the paper's Table-1 design's),
     the drive force falls, and no random actuator masses within bounds need less force."""
@@ -240,7 +280,9 @@ def test_force_reduction_keeps_the_objective_and_beats_every_sampled_actuator_ma
     assert ms(res.p) == pytest.approx(info["after"], rel=1e-12)
     idx = [prob.names.index(n) for n in info["variables"]]
     other = [j for j in range(prob.n_p) if j not in idx]
-    np.testing.assert_allclose(res.p[other], homotopy.p[other], rtol=0, atol=1e-12 * np.max(prob.upper - prob.lower))
+    np.testing.assert_allclose(
+        res.p[other], homotopy.p[other], rtol=0, atol=1e-12 * np.max(prob.upper - prob.lower)
+    )
     rng = np.random.default_rng(7)
     for _ in range(200):
         q = res.p.copy()
@@ -258,7 +300,9 @@ def test_force_reduction_settings_are_checked(paper_design):
         replace(paper_design.dsm, cost_slack=0.0)
     with pytest.raises(DesignError, match="dsm.reduce_forces"):
         replace(paper_design.dsm, reduce_forces="yes")
-    off = structural_modification(paper_design.with_changes(dsm=replace(paper_design.dsm, reduce_forces=False)))
+    off = structural_modification(
+        paper_design.with_changes(dsm=replace(paper_design.dsm, reduce_forces=False))
+    )
     assert "forces" not in off.comparison and all(s.stage == "homotopy" for s in off.steps)
 
 
@@ -274,11 +318,15 @@ def test_a_model_file_without_omega_gets_weights_from_its_own_reference(tmp_path
     from workbench.solver.reference import Reference
 
     text = (Path(__file__).resolve().parents[2] / "models" / "paper-feeder.toml").read_text()
-    text = re.sub(r"omega = \[.*\].*\n", "", text).replace("count = 3             # N_H", "count = 4             # N_H")
+    text = re.sub(r"omega = \[.*\].*\n", "", text).replace(
+        "count = 3             # N_H", "count = 4             # N_H"
+    )
     d = loads_model(text, "m.toml")
     orders = Reference(d.reference).dominant_orders()
     assert len(orders) == 4 and len(d.dsm.omega) == 4
-    np.testing.assert_allclose(d.dsm.omega, [1e5 * (orders[0] / k) ** 4 for k in orders], rtol=1e-15)
+    np.testing.assert_allclose(
+        d.dsm.omega, [1e5 * (orders[0] / k) ** 4 for k in orders], rtol=1e-15
+    )
     assert d.dsm.omega == default_omega(d.reference)
     res = structural_modification(d)
     assert res.converged and res.cost_final < res.cost_initial

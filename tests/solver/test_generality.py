@@ -35,20 +35,40 @@ def variants():
     for f in (0.8, 1.2):
         out.append((f"EI x{f}", replace(d, beam=replace(d.beam, EI=d.beam.EI * f))))
         out.append((f"rhoA x{f}", replace(d, beam=replace(d.beam, rhoA=d.beam.rhoA * f))))
-        out.append((f"alpha x{f}", replace(d, damping=replace(d.damping, alpha=d.damping.alpha * f))))
+        out.append(
+            (f"alpha x{f}", replace(d, damping=replace(d.damping, alpha=d.damping.alpha * f)))
+        )
         out.append((f"beta x{f}", replace(d, damping=replace(d.damping, beta=d.damping.beta * f))))
         for s in d.supports:
-            sup = tuple(replace(x, stiffness=x.stiffness * f) if x.name == s.name else x for x in d.supports)
+            sup = tuple(
+                replace(x, stiffness=x.stiffness * f) if x.name == s.name else x for x in d.supports
+            )
             out.append((f"{s.name} x{f}", replace(d, supports=sup)))
-        out.append((f"leaf springs x{f}", replace(d, actuators=tuple(replace(a, stiffness=a.stiffness * f) for a in d.actuators))))
-        out.append((f"actuator masses x{f}", replace(d, actuators=tuple(replace(a, mass=a.mass * f) for a in d.actuators))))
+        out.append(
+            (
+                f"leaf springs x{f}",
+                replace(
+                    d, actuators=tuple(replace(a, stiffness=a.stiffness * f) for a in d.actuators)
+                ),
+            )
+        )
+        out.append(
+            (
+                f"actuator masses x{f}",
+                replace(d, actuators=tuple(replace(a, mass=a.mass * f) for a in d.actuators)),
+            )
+        )
     return out
 
 
 def imposed_relative(res, last_period: bool) -> np.ndarray:
     """Error RMS of each imposed output over its desired RMS (whole run or last period), from the run."""
     t = res.simulation.t
-    sel = t >= t[-1] - Reference(res.design.reference).period + 1e-12 if last_period else np.ones(len(t), bool)
+    sel = (
+        t >= t[-1] - Reference(res.design.reference).period + 1e-12
+        if last_period
+        else np.ones(len(t), bool)
+    )
     out = []
     for o in res.design.outputs:
         e = res.desired[o][sel]
@@ -62,7 +82,9 @@ def test_the_derived_pole_bound_follows_the_step():
     h = 1e-5
     assert integrator_pole_bound(h) == pytest.approx(0.9 * RK4_REAL_LIMIT / h)
     assert integrator_pole_bound(h / 2) == pytest.approx(2 * integrator_pole_bound(h))
-    assert integrator_pole_bound(h / 2, "exact") == pytest.approx(2 * integrator_pole_bound(h, "exact"))
+    assert integrator_pole_bound(h / 2, "exact") == pytest.approx(
+        2 * integrator_pole_bound(h, "exact")
+    )
     # RK4's amplification at the bound on the real axis is below 1, and above 1 past the limit
     for z, stable in ((-0.9 * RK4_REAL_LIMIT, True), (-1.01 * RK4_REAL_LIMIT, False)):
         R = 1 + z + z**2 / 2 + z**3 / 6 + z**4 / 24
@@ -88,7 +110,10 @@ def test_unset_bound_comes_from_the_step_and_halving_ts_doubles_it():
 
 def test_new_settings_round_trip_through_the_model_file():
     d = paper()
-    for rd in (replace(d.redefinition, max_pole=None, fallback="none", steady_tolerance=0.02), d.redefinition):
+    for rd in (
+        replace(d.redefinition, max_pole=None, fallback="none", steady_tolerance=0.02),
+        d.redefinition,
+    ):
         back = loads_model(dumps_model(replace(d, redefinition=rd)))
         assert back.redefinition == rd
 
@@ -131,14 +156,21 @@ def test_generated_feeders_solve_within_the_steady_target(seed):
     if res.redefinition.drive == "motion":
         # the collocated fallback tracks exactly in steady state: prediction ~0, run ~0
         assert "collocated fallback" in res.message
-        assert np.nanmax(res.redefinition.predicted_rms) <= 1e-9 * np.abs(Reference(d.reference).gains(d.outputs)).max()
+        assert (
+            np.nanmax(res.redefinition.predicted_rms)
+            <= 1e-9 * np.abs(Reference(d.reference).gains(d.outputs)).max()
+        )
         assert rel.max() <= 1e-3
-        assert res.redefinition.internal.regular and res.redefinition.stabilized_poles.real.max() < 0
+        assert (
+            res.redefinition.internal.regular and res.redefinition.stabilized_poles.real.max() < 0
+        )
 
 
 def test_a_feeder_rk4_cannot_follow_is_refused_before_the_search_with_the_step_that_would():
     d = random_feeder(0, **SMALL)
-    d = replace(d, simulation=replace(d.simulation, integrator="rk4"))  # the family verifies with the exact one
+    d = replace(
+        d, simulation=replace(d.simulation, integrator="rk4")
+    )  # the family verifies with the exact one
     res = solve(d)
     assert not res.success and res.redefinition is None
     assert "too long for the feeder model" in res.message and "integrator = 'exact'" in res.message
@@ -150,9 +182,12 @@ def test_a_feeder_rk4_cannot_follow_is_refused_before_the_search_with_the_step_t
 
 def test_an_undamped_feeder_has_no_stabilizing_redefinition_and_is_refused_with_the_reason():
     d = random_feeder(1, **SMALL)
-    d = replace(d, damping=replace(d.damping, alpha=0.0, beta=0.0),
-                redefinition=replace(d.redefinition, candidates=1, max_iterations=20),
-                simulation=replace(d.simulation, integrator="exact"))
+    d = replace(
+        d,
+        damping=replace(d.damping, alpha=0.0, beta=0.0),
+        redefinition=replace(d.redefinition, candidates=1, max_iterations=20),
+        simulation=replace(d.simulation, integrator="exact"),
+    )
     # independent check of the premise: without damping the zeros of a position output come
     # in pairs +-s, so none of them can all be stable
     zs = transmission_zeros(assemble(d), assemble(d).selection(d.outputs))

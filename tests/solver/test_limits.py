@@ -84,7 +84,9 @@ def test_floor_equals_the_best_bounded_causal_inverse_found_by_least_squares():
     assert 2 * got[1] - got[0] == pytest.approx(floor, rel=1e-3)
 
 
-def test_feeder_zero_is_the_unstable_internal_pole_and_its_direction_is_a_left_null_vector(paper_solve):
+def test_feeder_zero_is_the_unstable_internal_pole_and_its_direction_is_a_left_null_vector(
+    paper_solve,
+):
     r = paper_solve
     fl = r.floor
     rhp = r.redefinition.exact_poles[r.redefinition.exact_poles.real > 0]

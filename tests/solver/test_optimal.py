@@ -29,8 +29,14 @@ def test_box_qp_matches_bounded_least_squares_by_bvls():
     free = np.linalg.solve(N, g)
     bound = 0.4 * np.abs(free).max()
     c, active = box_qp(N, g, bound)
-    ref = so.lsq_linear(np.vstack([A, np.sqrt(mu) * np.eye(40)]), np.concatenate([b, np.zeros(40)]), bounds=(-bound, bound),
-                        method="bvls", lsq_solver="exact", tol=1e-14).x
+    ref = so.lsq_linear(
+        np.vstack([A, np.sqrt(mu) * np.eye(40)]),
+        np.concatenate([b, np.zeros(40)]),
+        bounds=(-bound, bound),
+        method="bvls",
+        lsq_solver="exact",
+        tol=1e-14,
+    ).x
     assert active > 3
     assert_allclose(c, ref, atol=1e-9 * bound)
     r = N @ c - g
@@ -38,7 +44,9 @@ def test_box_qp_matches_bounded_least_squares_by_bvls():
     fr = ~(on_lo | on_hi)
     assert np.all(np.abs(c) <= bound * (1 + 1e-12))
     assert np.abs(r[fr]).max() <= 1e-8 * np.abs(g).max()
-    assert np.all(r[on_lo] >= -1e-8 * np.abs(g).max()) and np.all(r[on_hi] <= 1e-8 * np.abs(g).max())
+    assert np.all(r[on_lo] >= -1e-8 * np.abs(g).max()) and np.all(
+        r[on_hi] <= 1e-8 * np.abs(g).max()
+    )
     # a singular problem (zero force weight, a force pattern nothing sees) names the setting
     with pytest.raises(np.linalg.LinAlgError, match="yardsticks.optimal_force_weight"):
         box_qp(np.diag([1.0, 0.0]), np.ones(2), None)
@@ -67,7 +75,9 @@ def _coarse_run(design, of, substeps=5):
     return te, z @ system.selection(design.outputs).T
 
 
-def test_shifted_responses_reproduce_a_direct_simulation_and_the_optimum_is_a_minimum(paper_imposed):
+def test_shifted_responses_reproduce_a_direct_simulation_and_the_optimum_is_a_minimum(
+    paper_imposed,
+):
     """J at the optimum from the least-squares residual equals J from simulating Eq. 1 under
     those forces (the matrix is built by shifting one response per actuator), and random
     perturbations of the forces, simulated directly, never lower J.  (The reference without
@@ -80,7 +90,9 @@ def test_shifted_responses_reproduce_a_direct_simulation_and_the_optimum_is_a_mi
     def eta(tt):
         return ref.desired(outs, tt)[0]
 
-    of = optimal_forces(system, outs, eta, 0.06, ref.period, knot_spacing=2e-3, force_weight=1e-4, force_scale=6e4)
+    of = optimal_forces(
+        system, outs, eta, 0.06, ref.period, knot_spacing=2e-3, force_weight=1e-4, force_scale=6e4
+    )
     te, y = _coarse_run(paper_design, of)
 
     def J(f_knots):
@@ -113,7 +125,13 @@ def test_optimal_forces_approach_the_floor_from_above(paper_imposed, modified):
         d = d.with_modification([v.paper or 0.0 for v in d.dsm.variables])
     got = []
     for spacing in (4e-3, 2e-3, 1e-3):
-        ys = replace(d.yardsticks, output_tolerances=None, force_bound=None, optimal_force_weight=1e-8, knot_spacing=spacing)
+        ys = replace(
+            d.yardsticks,
+            output_tolerances=None,
+            force_bound=None,
+            optimal_force_weight=1e-8,
+            knot_spacing=spacing,
+        )
         r = solve(replace(d, yardsticks=ys), method="optimal")
         assert r.success, r.message
         got.append(r.metrics.summary["rms_e_eta"])
@@ -127,7 +145,9 @@ def optimal_study(paper_design):
     return run_study(paper_design, methods=("causal", "optimal"))
 
 
-def test_study_with_the_optimal_forces_reaches_the_issue_numbers(optimal_study, paper_design, paper_study):
+def test_study_with_the_optimal_forces_reaches_the_issue_numbers(
+    optimal_study, paper_design, paper_study
+):
     """With forces at the NMP floor (the paper's file: output tolerances = the paper's original
     imposed RMS, forces within the paper's largest peak), the modified design cuts max e_yt and
     max e_yni by 40 % and max e_phi by 35 % over the run, with every imposed RMS within the
@@ -146,7 +166,9 @@ def test_study_with_the_optimal_forces_reaches_the_issue_numbers(optimal_study, 
         assert res.metrics.summary["rms_e_eta"] >= res.floor.rms
     # the same rows, and the causal chain's figures are those of a study without the yardstick
     assert [r["key"] for r in st.table2] == [r["key"] for r in st.tables["optimal"]]
-    assert [(r["original"], r["modified"]) for r in st.table2] == [(r["original"], r["modified"]) for r in paper_study.table2]
+    assert [(r["original"], r["modified"]) for r in st.table2] == [
+        (r["original"], r["modified"]) for r in paper_study.table2
+    ]
 
 
 def test_optimal_settings_are_checked_and_round_trip(paper_design):
@@ -156,11 +178,18 @@ def test_optimal_settings_are_checked_and_round_trip(paper_design):
     back = loads_model(text)
     assert back.yardsticks == paper_design.yardsticks
     assert back.yardsticks.output_tolerances == (2.51e-5, 9.76e-5, 1.26e-4)
-    for key, value, reason in (("knot_spacing", "0.0", "must be positive"), ("force_bound", "-1.0", "must be positive"),
-                               ("output_tolerances", "[1e-5, 1e-5]", "one value per imposed output"),
-                               ("output_tolerances", "[1e-5, 0.0, 1e-5]", "must be positive")):
+    for key, value, reason in (
+        ("knot_spacing", "0.0", "must be positive"),
+        ("force_bound", "-1.0", "must be positive"),
+        ("output_tolerances", "[1e-5, 1e-5]", "one value per imposed output"),
+        ("output_tolerances", "[1e-5, 0.0, 1e-5]", "must be positive"),
+    ):
         bad = text.replace("[yardsticks]", f"[yardsticks]\n{key} = {value}", 1)
-        bad = "\n".join(ln for ln in bad.splitlines() if not (ln.startswith(f"{key} =") and ln != f"{key} = {value}"))
+        bad = "\n".join(
+            ln
+            for ln in bad.splitlines()
+            if not (ln.startswith(f"{key} =") and ln != f"{key} = {value}")
+        )
         with pytest.raises(ModelFileError) as exc:
             loads_model(bad)
         assert "yardsticks." + key in str(exc.value) and reason in str(exc.value)

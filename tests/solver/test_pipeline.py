@@ -98,7 +98,10 @@ def test_a_redefinition_that_misses_the_margin_is_reported(paper_design):
     for i, j in enumerate((2, 6, 10)):
         S[i, j] = 1.0
         S[i, 11 + i] = 0.03  # regular, but leaves a pole in the right half plane
-    d = replace(paper_design, redefinition=replace(paper_design.redefinition, mode="manual", matrix=tuple(map(tuple, S))))
+    d = replace(
+        paper_design,
+        redefinition=replace(paper_design.redefinition, mode="manual", matrix=tuple(map(tuple, S))),
+    )
     r = solve(d)
     assert not r.success and "does not reach the margin" in r.message
     assert r.inversion is None and r.redefinition.internal.max_real > 0

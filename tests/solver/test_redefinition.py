@@ -21,7 +21,9 @@ def problem(paper_imposed):
     ref = Reference(paper_design.reference)
     H = 20
     k = np.arange(H + 1)
-    E = np.outer(np.where(k == 0, 1, 2) * ref.shape_coefficients(H), ref.gains(paper_design.outputs))
+    E = np.outer(
+        np.where(k == 0, 1, 2) * ref.shape_coefficients(H), ref.gains(paper_design.outputs)
+    )
     prob = _Problem(s, part, om, om.S, harmonic_s(ref.omega, k), E, 30.0, 5e4, force_weight=1e-3)
     rng = np.random.default_rng(7)
     St = om.S.copy()
@@ -103,7 +105,9 @@ def test_high_frequency_force_gain_is_the_limit_of_the_chain(problem):
     idyn = internal_dynamics(part, fmap)
     sbig = np.array([1j * 1e6])
     Eb = np.eye(3, dtype=complex)
-    f = np.stack([causal_chain(s, part, om, idyn, fmap, sbig, Eb[i : i + 1]).f[0] for i in range(3)], axis=1)
+    f = np.stack(
+        [causal_chain(s, part, om, idyn, fmap, sbig, Eb[i : i + 1]).f[0] for i in range(3)], axis=1
+    )
     G = f / sbig[0] ** 2
     assert_allclose(np.linalg.norm(G), prob.force_gain(St)[0], rtol=1e-4)
 
@@ -123,10 +127,22 @@ def test_redefinition_result_reports_poles_spillover_and_prediction(paper_solve)
     assert np.all(D[:, [i for i in range(14) if i not in allowed]] == 0)
 
 
-def test_transient_term_gradient_matches_finite_differences(paper_design, problem, paper_imposed_solve):
+def test_transient_term_gradient_matches_finite_differences(
+    paper_design, problem, paper_imposed_solve
+):
     paper_solve = paper_imposed_solve
     _, _, s, part, om, E = problem
-    prob = _Problem(s, part, om, om.S, harmonic_s(Reference(paper_design.reference).omega, np.arange(E.shape[0])), E, 30.0, 5e4, duration=0.3)
+    prob = _Problem(
+        s,
+        part,
+        om,
+        om.S,
+        harmonic_s(Reference(paper_design.reference).omega, np.arange(E.shape[0])),
+        E,
+        30.0,
+        5e4,
+        duration=0.3,
+    )
     St = paper_solve.redefinition.S_tilde  # stable: the Gramian needs a stable cascade
     J, g = prob.transient(St, grad=True)
     assert 0 < J < 1
@@ -148,7 +164,17 @@ def test_steady_state_plus_gramian_transient_predicts_the_time_domain_error(pape
     H = d.redefinition.harmonics
     k = np.arange(H + 1)
     E = np.outer(np.where(k == 0, 1, 2) * ref.shape_coefficients(H), ref.gains(d.outputs))
-    prob = _Problem(r.system, r.partition, r.output_map, r.output_map.S, harmonic_s(ref.omega, k), E, 30.0, 5e4, duration=d.simulation.duration)
+    prob = _Problem(
+        r.system,
+        r.partition,
+        r.output_map,
+        r.output_map.S,
+        harmonic_s(ref.omega, k),
+        E,
+        30.0,
+        5e4,
+        duration=d.simulation.duration,
+    )
     St = r.redefinition.S_tilde
     predicted_ms = (prob.error(St)[0] + prob.transient(St)[0]) * prob.signal_ms / 3
     simulated_ms = np.mean([r.metrics.errors[o]["rms"] ** 2 for o in d.outputs])
@@ -156,7 +182,9 @@ def test_steady_state_plus_gramian_transient_predicts_the_time_domain_error(pape
     assert abs(predicted_ms / simulated_ms - 1) < 0.35, (predicted_ms, simulated_ms)
 
 
-def test_transient_aware_refinement_lowers_the_error_of_the_run_from_rest(paper_imposed, paper_imposed_solve):
+def test_transient_aware_refinement_lowers_the_error_of_the_run_from_rest(
+    paper_imposed, paper_imposed_solve
+):
     """polish_iterations > 0: the chosen candidate refined with the start-up transient in the
     objective; kept only if the run from rest scores better, so the simulated run's imposed
     error falls against the unrefined solve (and is about the score the refinement reported)."""
@@ -165,7 +193,9 @@ def test_transient_aware_refinement_lowers_the_error_of_the_run_from_rest(paper_
     from workbench.solver.pipeline import solve
 
     paper_design, paper_solve = paper_imposed, paper_imposed_solve
-    d = paper_design.with_changes(redefinition=replace(paper_design.redefinition, polish_iterations=30))
+    d = paper_design.with_changes(
+        redefinition=replace(paper_design.redefinition, polish_iterations=30)
+    )
     r = solve(d)
     assert r.success
     last = r.redefinition.candidates[-1]
@@ -188,7 +218,9 @@ def test_equally_good_candidates_are_split_by_their_forces(paper_study):
         tied = [k for k, x in enumerate(c) if x["score"] <= (1 + tol) * best]
         assert rd.chosen == min(tied, key=lambda k: c[k]["force_ms"])
         # the recorded force is that of the run (scored with the exact integrator, run with RK4)
-        assert c[rd.chosen]["force_ms"] == pytest.approx(float(np.mean(res.inversion.f**2)), rel=1e-3)
+        assert c[rd.chosen]["force_ms"] == pytest.approx(
+            float(np.mean(res.inversion.f**2)), rel=1e-3
+        )
 
 
 def test_a_negligible_design_change_leaves_the_forces_where_they_were(paper_study):

@@ -21,7 +21,12 @@ MODELS = Path(__file__).resolve().parents[2] / "models"
 
 
 def imposed_rms(r):
-    return np.array([np.sqrt(np.mean((r.desired[o] - r.simulation.z[:, r.system.index(o)]) ** 2)) for o in r.design.outputs])
+    return np.array(
+        [
+            np.sqrt(np.mean((r.desired[o] - r.simulation.z[:, r.system.index(o)]) ** 2))
+            for o in r.design.outputs
+        ]
+    )
 
 
 def force_rms(r):
@@ -43,7 +48,9 @@ def cold_with_cache(paper_design):
     return cache, record, events
 
 
-def test_a_design_seen_is_not_solved_again_and_gives_the_cold_forces(paper_design, paper_solve, cold_with_cache):
+def test_a_design_seen_is_not_solved_again_and_gives_the_cold_forces(
+    paper_design, paper_solve, cold_with_cache
+):
     cache, record, _ = cold_with_cache
     assert record[0] == "ok" and cache.misses == 1 and len(cache) == 1
     # the first solve through the cache is the plain cold one (its starts run two at a time:
@@ -53,7 +60,11 @@ def test_a_design_seen_is_not_solved_again_and_gives_the_cold_forces(paper_desig
     np.testing.assert_array_equal(first.S_tilde, paper_solve.redefinition.S_tilde)
     # the same content (the model file read again: new objects) is a hit, with the same forces
     again = solve(load_model(MODELS / "paper-feeder.toml"), cache=cache)
-    assert again.redefinition.cached and cache.hits == 1 and again.redefinition.evaluations == first.evaluations
+    assert (
+        again.redefinition.cached
+        and cache.hits == 1
+        and again.redefinition.evaluations == first.evaluations
+    )
     np.testing.assert_array_equal(again.inversion.f, paper_solve.inversion.f)
     np.testing.assert_array_equal(again.simulation.z, paper_solve.simulation.z)
     assert len(first.candidate_maps) == len(first.candidates)
@@ -64,9 +75,18 @@ def test_the_key_follows_the_content(paper_design):
     S = s.selection(paper_design.outputs)
     args = (1.0, np.ones(3), np.ones(4), {"sigma": 30.0})
     k = redefinition_key(s, S, *args, context=(paper_design.reference, 0.3))
-    assert k == redefinition_key(assemble(load_model(MODELS / "paper-feeder.toml")), S.copy(), *args, context=(paper_design.reference, 0.3))
-    assert k != redefinition_key(assemble(edited(paper_design, 1 + 1e-12)), S, *args, context=(paper_design.reference, 0.3))
-    assert k != redefinition_key(s, S, *args[:3], {"sigma": 30.000001}, context=(paper_design.reference, 0.3))
+    assert k == redefinition_key(
+        assemble(load_model(MODELS / "paper-feeder.toml")),
+        S.copy(),
+        *args,
+        context=(paper_design.reference, 0.3),
+    )
+    assert k != redefinition_key(
+        assemble(edited(paper_design, 1 + 1e-12)), S, *args, context=(paper_design.reference, 0.3)
+    )
+    assert k != redefinition_key(
+        s, S, *args[:3], {"sigma": 30.000001}, context=(paper_design.reference, 0.3)
+    )
     assert k != redefinition_key(s, S, *args, context=(paper_design.reference, 0.6))
     ref2 = replace(paper_design.reference, samples_t=(0.0, 1.0), samples_h=(0.0, 1e-3))
     assert k != redefinition_key(s, S, *args, context=(ref2, 0.3))
@@ -75,21 +95,29 @@ def test_the_key_follows_the_content(paper_design):
 def test_progress_reports_starts_rounds_and_the_choice(cold_with_cache):
     _, _, events = cold_with_cache
     stages = [e["stage"] for e in events]
-    assert stages[0] == "start" and stages[-1] == "done" and "round" in stages and "select" in stages
+    assert (
+        stages[0] == "start" and stages[-1] == "done" and "round" in stages and "select" in stages
+    )
     fractions = [e["fraction"] for e in events]
-    assert all(0.0 <= f <= 1.0 for f in fractions) and fractions == sorted(fractions) and fractions[-1] == 1.0
+    assert (
+        all(0.0 <= f <= 1.0 for f in fractions)
+        and fractions == sorted(fractions)
+        and fractions[-1] == 1.0
+    )
     assert all(isinstance(e["text"], str) and e["text"] for e in events)
     # never more than 100 evaluations between two events, but for a start that ran in the
     # helper beside the one reported (execute runs a lone solve's starts two at a time)
     with_ev = [e for e in events if "evaluations" in e]
-    for prev, e in zip(with_ev, with_ev[1:]):
+    for prev, e in zip(with_ev, with_ev[1:], strict=False):
         assert e["evaluations"] - prev["evaluations"] <= 101 or "beside" in e["text"], e["text"]
 
 
 def test_an_edit_starts_warm_and_stays_as_good_as_a_cold_solve(paper_design, paper_solve):
     cache = RedefinitionCache()
     cache.last = paper_solve.redefinition  # as after a cold solve of the unedited design
-    d2 = edited(paper_design, 1.01)  # a 1 % edit of a leaf spring (5 % leaves the warm candidates behind: cold starts too)
+    d2 = edited(
+        paper_design, 1.01
+    )  # a 1 % edit of a leaf spring (5 % leaves the warm candidates behind: cold starts too)
     warm = solve(d2, cache=cache)
     cold = solve(d2)
     assert warm.success and cold.success

@@ -50,7 +50,9 @@ def test_velocity_and_acceleration_are_continuous_across_the_phase_switch():
 def test_desired_motion_follows_the_throw_direction():
     ref = Reference(ReferenceSettings())
     a = math.radians(20.0)
-    assert ref.gains(["y1", "xt", "phi3"]) == pytest.approx([5e-3 * math.sin(math.pi - a), 5e-3 * math.cos(math.pi - a), 0.0])
+    assert ref.gains(["y1", "xt", "phi3"]) == pytest.approx(
+        [5e-3 * math.sin(math.pi - a), 5e-3 * math.cos(math.pi - a), 0.0]
+    )
 
 
 def test_harmonics_reconstruct_the_signal():
@@ -61,7 +63,9 @@ def test_harmonics_reconstruct_the_signal():
     for K, tol in ((10, 1e-3), (30, 3e-5), (60, 4e-6)):
         c = ref.shape_coefficients(K)
         k = np.arange(K + 1)
-        rec = np.real(np.exp(1j * 2 * math.pi * 35 * np.multiply.outer(t, k)) @ (np.where(k == 0, 1, 2) * c))
+        rec = np.real(
+            np.exp(1j * 2 * math.pi * 35 * np.multiply.outer(t, k)) @ (np.where(k == 0, 1, 2) * c)
+        )
         assert np.abs(rec - h).max() < tol
 
 
@@ -72,7 +76,10 @@ def test_dominant_harmonics_of_the_paper_reference_are_35_70_105_hz():
     H = ref.harmonics(["y2", "xt"], orders)
     assert_allclose(H.hz, [35, 70, 105])
     # amplitudes scale with the gains, the phase flips with the sign of x
-    assert_allclose(H.amplitude[1] / H.amplitude[0], abs(math.cos(math.radians(160)) / math.sin(math.radians(160))))
+    assert_allclose(
+        H.amplitude[1] / H.amplitude[0],
+        abs(math.cos(math.radians(160)) / math.sin(math.radians(160))),
+    )
     # by energy: the first harmonic alone carries most of the AC energy, 99.9 % needs more
     assert list(ref.dominant_orders(energy=0.5)) == [1]
     assert len(ref.dominant_orders(energy=0.99999)) > 3
@@ -97,7 +104,9 @@ def test_sampled_reference_is_differentiated_spectrally():
     hh, dh, ddh = ref.shape(tt)
     assert_allclose(hh, 0.5 * (1 - np.cos(w * tt)) + 0.1 * np.sin(2 * w * tt), atol=1e-12)
     assert_allclose(dh, 0.5 * w * np.sin(w * tt) + 0.2 * w * np.cos(2 * w * tt), atol=1e-9 * w)
-    assert_allclose(ddh, 0.5 * w * w * np.cos(w * tt) - 0.4 * w * w * np.sin(2 * w * tt), atol=1e-9 * w * w)
+    assert_allclose(
+        ddh, 0.5 * w * w * np.cos(w * tt) - 0.4 * w * w * np.sin(2 * w * tt), atol=1e-9 * w * w
+    )
     assert ref.available_harmonics() == 31
 
 
@@ -126,7 +135,12 @@ def test_soft_start_derivatives_match_finite_differences():
     ref = Reference(SOFT)
     t = np.linspace(0.0005, 6 * T, 1733)
     tau = np.mod(t, T)
-    keep = (np.abs(tau - 0.4 * T) > 1e-6) & (tau > 1e-6) & (T - tau > 1e-6) & (np.abs(t - 3 * T) > 1e-6)
+    keep = (
+        (np.abs(tau - 0.4 * T) > 1e-6)
+        & (tau > 1e-6)
+        & (T - tau > 1e-6)
+        & (np.abs(t - 3 * T) > 1e-6)
+    )
     t = t[keep]
     _assert_derivatives_match_differences(ref, t)
 

@@ -11,6 +11,7 @@ from workbench.solver.design import DesignError
 from workbench.solver.metrics import tracking_metrics
 from workbench.solver.robustness import (
     RobustnessProblem,
+    SweepProblem,
     expand_tolerances,
     physical_parameters,
     quantiles,
@@ -18,7 +19,6 @@ from workbench.solver.robustness import (
     sample_deviations,
     sweep_batch,
     sweep_grid,
-    SweepProblem,
     with_parameters,
     with_setting,
 )
@@ -33,9 +33,13 @@ def drives(paper_design, paper_study):
 def test_parameters_by_name_and_group(paper_design):
     p = physical_parameters(paper_design)
     assert list(p)[:5] == ["EI", "rhoA", "kl", "kr", "kx"]
-    assert p["ka2"] == (4.6e5, "stiffness") and p["ma1"] == (23.0, "mass") and p["m3"] == (0.0, "mass")
+    assert (
+        p["ka2"] == (4.6e5, "stiffness") and p["ma1"] == (23.0, "mass") and p["m3"] == (0.0, "mass")
+    )
     assert p["alpha"] == (1e2, "damping") and p["beta"] == (1e-3, "damping")
-    d = with_parameters(paper_design, {"kx": 2.0e5, "ka2": 5.0e5, "EI": 2.0e5, "m2": 1.5, "beta": 2e-3})
+    d = with_parameters(
+        paper_design, {"kx": 2.0e5, "ka2": 5.0e5, "EI": 2.0e5, "m2": 1.5, "beta": 2e-3}
+    )
     assert next(s for s in d.supports if s.name == "kx").stiffness == 2.0e5
     assert d.actuators[1].stiffness == 5.0e5 and d.actuators[0].stiffness == 4.6e5
     assert d.beam.EI == 2.0e5 and d.nodal_masses[1] == 1.5 and d.damping.beta == 2e-3
@@ -44,8 +48,18 @@ def test_parameters_by_name_and_group(paper_design):
     # a group reaches its non-zero members only (a zero nodal mass stays zero anyway); a name overrides its group
     t = expand_tolerances([paper_design], {"mass": 0.02, "ma2": 0.05})
     assert t == {"rhoA": 0.02, "ma1": 0.02, "ma2": 0.05, "ma3": 0.02}
-    assert set(expand_tolerances([paper_design], {"stiffness": 0.05})) == {"EI", "kl", "kr", "kx", "ka1", "ka2", "ka3"}
-    with pytest.raises(DesignError, match="tolerance.springs: names no physical parameter or group"):
+    assert set(expand_tolerances([paper_design], {"stiffness": 0.05})) == {
+        "EI",
+        "kl",
+        "kr",
+        "kx",
+        "ka1",
+        "ka2",
+        "ka3",
+    }
+    with pytest.raises(
+        DesignError, match="tolerance.springs: names no physical parameter or group"
+    ):
         expand_tolerances([paper_design], {"springs": 0.05})
     with pytest.raises(DesignError, match="tolerance.kx: must be a finite non-negative"):
         expand_tolerances([paper_design], {"kx": -0.01})
@@ -53,14 +67,21 @@ def test_parameters_by_name_and_group(paper_design):
 
 def test_deviations_depend_on_seed_and_sample_only(paper_design):
     a = sample_deviations(paper_design, {"kx": 0.05}, seed=7, index=3)
-    b = sample_deviations(paper_design, expand_tolerances([paper_design], {"stiffness": 0.05}), seed=7, index=3)
+    b = sample_deviations(
+        paper_design, expand_tolerances([paper_design], {"stiffness": 0.05}), seed=7, index=3
+    )
     c = sample_deviations(paper_design, {"kx": 0.02}, seed=7, index=3)
     assert a["kx"] == b["kx"] and c["kx"] == pytest.approx(a["kx"] * 0.4, rel=1e-15)
     assert sample_deviations(paper_design, {"kx": 0.05}, seed=8, index=3)["kx"] != a["kx"]
     assert sample_deviations(paper_design, {"kx": 0.05}, seed=7, index=4)["kx"] != a["kx"]
-    u = [sample_deviations(paper_design, {"kl": 0.1}, seed=1, index=i, distribution="uniform")["kl"] for i in range(200)]
+    u = [
+        sample_deviations(paper_design, {"kl": 0.1}, seed=1, index=i, distribution="uniform")["kl"]
+        for i in range(200)
+    ]
     assert max(np.abs(u)) <= 0.1 and max(np.abs(u)) > 0.09  # a half-width
-    n = np.array([sample_deviations(paper_design, {"kl": 0.1}, seed=1, index=i)["kl"] for i in range(400)])
+    n = np.array(
+        [sample_deviations(paper_design, {"kl": 0.1}, seed=1, index=i)["kl"] for i in range(400)]
+    )
     assert abs(n.std() - 0.1) < 0.015 and abs(n.mean()) < 0.015  # a standard deviation
 
 
@@ -68,7 +89,14 @@ def test_zero_tolerance_reproduces_the_nominal_solve_exactly(drives, paper_study
     doc, _ = robustness(drives, {"stiffness": 0.0, "mass": 0.0, "damping": 0.0}, samples=2, seed=5)
     for which, res in (("original", paper_study.original), ("modified", paper_study.modified)):
         m = res.metrics
-        expected = {**m.summary, **{f"{k}_{lab}": m.errors[lab][k] for lab in ("y1", "y2", "y3", "y4", "y5", "xt") for k in ("rms", "max")}}
+        expected = {
+            **m.summary,
+            **{
+                f"{k}_{lab}": m.errors[lab][k]
+                for lab in ("y1", "y2", "y3", "y4", "y5", "xt")
+                for k in ("rms", "max")
+            },
+        }
         got = doc[which]["metrics"]
         assert set(got) == set(expected)
         for key, v in expected.items():
@@ -82,12 +110,19 @@ def test_seeded_quantiles_are_reproducible_whatever_the_batches(drives):
     b, rb = robustness(drives, tol, samples=6, seed=11, batch_size=1)
     c, _ = robustness(drives, tol, samples=6, seed=12)
     for which in ("original", "modified"):
-        assert a[which]["metrics"] == b[which]["metrics"] and a[which]["sensitivity"] == b[which]["sensitivity"]
+        assert (
+            a[which]["metrics"] == b[which]["metrics"]
+            and a[which]["sensitivity"] == b[which]["sensitivity"]
+        )
         assert a[which]["metrics"]["max_e_yt"] != c[which]["metrics"]["max_e_yt"]
         # the quantiles are those of the sample figures
         v = [r["designs"][which]["figures"]["max_e_yt"] for r in ra]
         q = a[which]["metrics"]["max_e_yt"]
-        assert q["min"] == min(v) and q["max"] == max(v) and q["p50"] == pytest.approx(np.median(v), rel=1e-14)
+        assert (
+            q["min"] == min(v)
+            and q["max"] == max(v)
+            and q["p50"] == pytest.approx(np.median(v), rel=1e-14)
+        )
         assert q["min"] < q["p5"] < q["p50"] < q["p95"] < q["max"]
         # 5 % on the springs moves the tray's error by more than round-off
         assert q["max"] - q["min"] > 1e-3 * drives[which].nominal["max_e_yt"]
@@ -104,18 +139,34 @@ def test_one_sample_recomputed_alone_gives_the_same_figures(drives, paper_design
     d = drives["modified"]
     dev = whole[3]["deviations"]
     nominal = physical_parameters(d.design)
-    plant = with_parameters(d.design.with_changes(dsm=d.design.dsm.__class__()), {n: nominal[n][0] * (1 + x) for n, x in dev.items()})
+    plant = with_parameters(
+        d.design.with_changes(dsm=d.design.dsm.__class__()),
+        {n: nominal[n][0] * (1 + x) for n, x in dev.items()},
+    )
     system = assemble(plant)
-    z = simulate(system, d.f, plant.simulation.ts, integrator=plant.simulation.integrator, hold=plant.simulation.hold).z
-    m = tracking_metrics(d.t, z, system.labels, d.desired, plant.outputs, plant.interest, d.f, system.forces, 1 / 35)
+    z = simulate(
+        system,
+        d.f,
+        plant.simulation.ts,
+        integrator=plant.simulation.integrator,
+        hold=plant.simulation.hold,
+    ).z
+    m = tracking_metrics(
+        d.t, z, system.labels, d.desired, plant.outputs, plant.interest, d.f, system.forces, 1 / 35
+    )
     got = whole[3]["designs"]["modified"]["figures"]
     assert got["max_e_yt"] == m.summary["max_e_yt"] and got["rms_y2"] == m.errors["y2"]["rms"]
     assert got["last_max_e_phi"] == m.summary["last_max_e_phi"]
 
 
 def test_a_failing_sample_is_reported_with_its_parameters(drives, paper_design):
-    doc, records = robustness(drives, {"ma1": 1.5, "kx": 0.02}, samples=12, seed=2, distribution="uniform")
-    devs = [sample_deviations(paper_design, {"ma1": 1.5, "kx": 0.02}, 2, i, "uniform") for i in range(12)]
+    doc, records = robustness(
+        drives, {"ma1": 1.5, "kx": 0.02}, samples=12, seed=2, distribution="uniform"
+    )
+    devs = [
+        sample_deviations(paper_design, {"ma1": 1.5, "kx": 0.02}, 2, i, "uniform")
+        for i in range(12)
+    ]
     bad = [i for i, d in enumerate(devs) if d["ma1"] <= -1.0]  # a non-positive actuator mass
     assert bad, "the seed must give at least one impossible plant"
     for which in ("original", "modified"):
@@ -125,7 +176,11 @@ def test_a_failing_sample_is_reported_with_its_parameters(drives, paper_design):
         for f in failed:
             assert "actuators.a1.mass: must be positive" in f["reason"]
             ma1 = drives[which].design.actuators[0].mass
-            assert f["parameters"]["ma1"] == pytest.approx(ma1 * (1 + devs[f["sample"]]["ma1"]), rel=1e-14) and f["parameters"]["ma1"] <= 0
+            assert (
+                f["parameters"]["ma1"]
+                == pytest.approx(ma1 * (1 + devs[f["sample"]]["ma1"]), rel=1e-14)
+                and f["parameters"]["ma1"] <= 0
+            )
             assert f["deviations"] == devs[f["sample"]]
     assert len(records) == 12
 
@@ -136,8 +191,12 @@ def test_sensitivity_is_the_rank_correlation(drives):
     x = {n: [r["deviations"][n] for r in records] for n in ("kx", "ka2")}
     v = [r["designs"]["original"]["figures"]["rms_xt"] for r in records]
     for s in sens:
-        assert s["rank_correlation"] == pytest.approx(spearmanr(x[s["parameter"]], v).statistic, abs=1e-12)
-        assert s["abs_rank_correlation"] == pytest.approx(spearmanr(np.abs(x[s["parameter"]]), v).statistic, abs=1e-12)
+        assert s["rank_correlation"] == pytest.approx(
+            spearmanr(x[s["parameter"]], v).statistic, abs=1e-12
+        )
+        assert s["abs_rank_correlation"] == pytest.approx(
+            spearmanr(np.abs(x[s["parameter"]]), v).statistic, abs=1e-12
+        )
 
     def strength(s):
         return max(abs(s["rank_correlation"]), abs(s["abs_rank_correlation"]))
@@ -158,12 +217,23 @@ def test_settings_and_grid(paper_design):
     with pytest.raises(DesignError, match="reference.amplitude: must not be negative"):
         with_setting(paper_design, "amplitude", -1.0)
     g = sweep_grid([("frequency", 30.0, 40.0, 3), ("kx", 1e5, 2e5, 2)])
-    assert [tuple(p.values()) for p in g] == [(30.0, 1e5), (30.0, 2e5), (35.0, 1e5), (35.0, 2e5), (40.0, 1e5), (40.0, 2e5)]
+    assert [tuple(p.values()) for p in g] == [
+        (30.0, 1e5),
+        (30.0, 2e5),
+        (35.0, 1e5),
+        (35.0, 2e5),
+        (40.0, 1e5),
+        (40.0, 2e5),
+    ]
 
 
 def test_sweep_of_the_amplitude_scales_a_linear_drive(paper_design):
     """Eq. 1 is linear: the periodic inverse's forces and errors scale with the amplitude."""
-    problem = SweepProblem(design=paper_design, points=tuple(sweep_grid([("amplitude", 2.5e-3, 5e-3, 2)])), method="periodic")
+    problem = SweepProblem(
+        design=paper_design,
+        points=tuple(sweep_grid([("amplitude", 2.5e-3, 5e-3, 2)])),
+        method="periodic",
+    )
     a, b = sweep_batch(problem, [0, 1])
     assert a["success"] and b["success"]
     for key in ("max_e_yt", "max_e_phi", "rms_y2", "avg_rms_f", "max_f2"):
@@ -191,12 +261,18 @@ def test_a_failed_resolve_is_reported_with_its_parameters(drives):
     from dataclasses import replace
 
     d = drives["original"]
-    impossible = d.design.with_changes(redefinition=replace(d.design.redefinition, sigma=1e5, fallback="none"))
-    doc, records = robustness({"original": replace(d, design=impossible)}, {"kx": 0.02}, samples=1, seed=1, resolve=True)
+    impossible = d.design.with_changes(
+        redefinition=replace(d.design.redefinition, sigma=1e5, fallback="none")
+    )
+    doc, records = robustness(
+        {"original": replace(d, design=impossible)}, {"kx": 0.02}, samples=1, seed=1, resolve=True
+    )
     rs = doc["original"]["resolved"]
     assert doc["original"]["succeeded"] == 1 and rs["succeeded"] == 0 and rs["metrics"] == {}
     (f,) = rs["failed"]
     assert f["sample"] == 0 and "output redefinition" in f["reason"]
     kx = next(s.stiffness for s in d.design.supports if s.name == "kx")
-    assert f["parameters"]["kx"] == pytest.approx(kx * (1 + records[0]["deviations"]["kx"]), rel=1e-14)
+    assert f["parameters"]["kx"] == pytest.approx(
+        kx * (1 + records[0]["deviations"]["kx"]), rel=1e-14
+    )
     assert records[0]["designs"]["original"]["figures"]["max_e_yt"] != d.nominal["max_e_yt"]

@@ -8,7 +8,6 @@ import pytest
 
 from workbench.solver.dsm import dsm_problem, uniformity_residual
 from workbench.solver.family import random_feeder
-from workbench.solver.pipeline import solve
 from workbench.solver.study import periodic_nonuniformity, select_modification
 
 
@@ -53,7 +52,12 @@ def test_eq_21_that_makes_a_feeder_worse_is_not_recommended():
 def test_nothing_better_keeps_the_original(paper_design):
     """Only the actuator mass ma1 may change: no candidate moves the steady motion, so the
     original design is kept (p = 0) and the record says so."""
-    d = replace(paper_design, dsm=replace(paper_design.dsm, variables=paper_design.dsm.variables[:1], reduce_forces=False))
+    d = replace(
+        paper_design,
+        dsm=replace(
+            paper_design.dsm, variables=paper_design.dsm.variables[:1], reduce_forces=False
+        ),
+    )
     res, rec = select_modification(d)
     assert rec["kept_original"] and rec["winner"] == "original"
     assert np.all(res.p == 0) and res.design == d

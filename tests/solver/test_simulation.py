@@ -6,7 +6,13 @@ from numpy.testing import assert_allclose
 from scipy.signal import cont2discrete
 
 from workbench.solver import assemble
-from workbench.solver.simulation import exact_discretization, integrate, rk4_discretization, run_recurrence, simulate
+from workbench.solver.simulation import (
+    exact_discretization,
+    integrate,
+    rk4_discretization,
+    run_recurrence,
+    simulate,
+)
 
 
 def rk4_reference(A, B, x, u0, um, u1, h):
@@ -25,8 +31,18 @@ def test_rk4_as_a_linear_map_equals_the_textbook_step():
     h = 1e-3
     d = rk4_discretization(A, B, h)
     for _ in range(5):
-        x, u0, um, u1 = rng.normal(size=6), rng.normal(size=2), rng.normal(size=2), rng.normal(size=2)
-        assert_allclose(d.Phi @ x + d.G0 @ u0 + d.Gm @ um + d.G1 @ u1, rk4_reference(A, B, x, u0, um, u1, h), rtol=1e-12, atol=1e-12)
+        x, u0, um, u1 = (
+            rng.normal(size=6),
+            rng.normal(size=2),
+            rng.normal(size=2),
+            rng.normal(size=2),
+        )
+        assert_allclose(
+            d.Phi @ x + d.G0 @ u0 + d.Gm @ um + d.G1 @ u1,
+            rk4_reference(A, B, x, u0, um, u1, h),
+            rtol=1e-12,
+            atol=1e-12,
+        )
 
 
 @pytest.mark.parametrize("hold", ["zoh", "foh"])
@@ -46,6 +62,7 @@ def test_exact_discretization_matches_scipy(hold):
         x = integrate(d, u)
         t = np.arange(50) * h
         from scipy.signal import StateSpace, lsim
+
         _, _, xs = lsim(StateSpace(A, B, np.eye(5), np.zeros((5, 2))), u, t, interp=True)
         assert_allclose(x[:50], xs, rtol=1e-8, atol=1e-10)
 
@@ -58,7 +75,9 @@ def test_recurrence_methods_agree():
     x0 = rng.normal(size=8)
     ref = run_recurrence(Phi, v, x0, method="loop")
     for m in ("blocked", "modal"):
-        assert_allclose(run_recurrence(Phi, v, x0, method=m), ref, rtol=1e-9, atol=1e-9 * np.abs(ref).max())
+        assert_allclose(
+            run_recurrence(Phi, v, x0, method=m), ref, rtol=1e-9, atol=1e-9 * np.abs(ref).max()
+        )
 
 
 def test_exact_integrator_reproduces_an_analytic_oscillator_response():
@@ -73,14 +92,18 @@ def test_exact_integrator_reproduces_an_analytic_oscillator_response():
     # particular solution t/w^2 - 2z/w^3 plus the homogeneous part that starts from rest
     c1 = 2 * z / w**3
     c2 = (-1 / w**2 + z * w * c1) / wd
-    exact = t / w**2 - 2 * z / w**3 + np.exp(-z * w * t) * (c1 * np.cos(wd * t) + c2 * np.sin(wd * t))
+    exact = (
+        t / w**2 - 2 * z / w**3 + np.exp(-z * w * t) * (c1 * np.cos(wd * t) + c2 * np.sin(wd * t))
+    )
     assert_allclose(x[:, 0], exact, atol=1e-12 * np.abs(exact).max() + 1e-15)
 
 
 def test_rk4_and_exact_agree_on_the_paper_feeder(paper_design):
     s = assemble(paper_design)
     t = np.arange(30001) * 1e-5
-    f = np.stack([1e5 * np.sin(2 * np.pi * 35 * t + p) * (1 - np.exp(-t / 0.01)) for p in (0, 1, 2)], axis=1)
+    f = np.stack(
+        [1e5 * np.sin(2 * np.pi * 35 * t + p) * (1 - np.exp(-t / 0.01)) for p in (0, 1, 2)], axis=1
+    )
     a = simulate(s, f, 1e-5, "rk4", "foh").z
     b = simulate(s, f, 1e-5, "exact", "foh").z
     assert np.abs(a - b).max(axis=0).max() <= 1e-6 * np.abs(b).max(axis=0).min()
@@ -96,7 +119,9 @@ def test_composed_output_maps_equal_the_step_by_step_chain(paper_design, paper_s
     ref = Reference(paper_design.reference)
     t = np.arange(3001) * 1e-5
     eta_fn = lambda tt: ref.desired(paper_design.outputs, tt)  # noqa: E731
-    inv = causal_inversion(r.partition, r.output_map, r.redefinition.internal, eta_fn, t, integrator="exact")
+    inv = causal_inversion(
+        r.partition, r.output_map, r.redefinition.internal, eta_fn, t, integrator="exact"
+    )
     A, Bw = r.redefinition.internal.state_matrices()
     e, de, dde = eta_fn(t)
     w = np.vstack([e, de, dde]).T
@@ -109,7 +134,10 @@ def test_composed_output_maps_equal_the_step_by_step_chain(paper_design, paper_s
     GU = r.output_map.Gamma_U
     qA, dqA, ddqA = ((y.T - q @ GU.T) @ GAi.T for y, q in ((e, qU), (de, dqU), (dde, ddqU)))
     (Maa, Mau, _), (Caa, Cau, _), (Kaa, Kau, _) = r.partition.M, r.partition.C, r.partition.K
-    f = np.linalg.solve(r.partition.B_A, (ddqA @ Maa.T + ddqU @ Mau.T + dqA @ Caa.T + dqU @ Cau.T + qA @ Kaa.T + qU @ Kau.T).T).T
+    f = np.linalg.solve(
+        r.partition.B_A,
+        (ddqA @ Maa.T + ddqU @ Mau.T + dqA @ Caa.T + dqU @ Cau.T + qA @ Kaa.T + qU @ Kau.T).T,
+    ).T
     z = np.hstack([qA, qU]) @ r.partition.Q.T
     # Eq. 10 sums stiffness and mass terms that cancel to a few parts in 1e7 of each: the
     # former step-by-step code and the plain loop differed by 6e-8 of the peak force already

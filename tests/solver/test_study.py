@@ -18,16 +18,34 @@ def study(paper_study):
 def test_study_runs_both_designs_and_tabulates(study):
     assert study.success, (study.original.message, study.modified.message)
     keys = [r["key"] for r in study.table2]
-    for k in ("max_e_yt", "max_e_eta", "max_e_yni", "max_e_phi", "rms_y2", "rms_y4", "rms_xt", "max_y1", "rms_y3", "rms_f1", "avg_rms_f"):
+    for k in (
+        "max_e_yt",
+        "max_e_eta",
+        "max_e_yni",
+        "max_e_phi",
+        "rms_y2",
+        "rms_y4",
+        "rms_xt",
+        "max_y1",
+        "rms_y3",
+        "rms_f1",
+        "avg_rms_f",
+    ):
         assert k in keys
     for r in study.table2:
-        assert (r["paper_original"] is not None) == (r["key"] in study.original.design.published_table2)
+        assert (r["paper_original"] is not None) == (
+            r["key"] in study.original.design.published_table2
+        )
         if r["original"] != 0:
-            assert r["variation_pct"] == pytest.approx(100 * (r["modified"] - r["original"]) / abs(r["original"]))
+            assert r["variation_pct"] == pytest.approx(
+                100 * (r["modified"] - r["original"]) / abs(r["original"])
+            )
         else:  # no change from zero is 0 %, a change from zero has no percentage
             assert r["variation_pct"] == (0.0 if r["modified"] == 0 else None)
     t1 = {r["name"]: r for r in study.table1}
-    assert t1["ma1"]["original"] == 23.0 and t1["ma1"]["lower"] == 18.0 and t1["kx"]["upper"] == 7.2e5
+    assert (
+        t1["ma1"]["original"] == 23.0 and t1["ma1"]["lower"] == 18.0 and t1["kx"]["upper"] == 7.2e5
+    )
     for r in study.table1:
         assert r["lower"] - 1e-9 <= r["modified"] <= r["upper"] + 1e-9
 
@@ -44,7 +62,16 @@ def test_modification_makes_the_tray_more_uniform(study):
     assert rows["last_max_e_yt"]["variation_pct"] <= -40
     assert rows["last_max_e_yni"]["variation_pct"] <= -40
     assert rows["last_max_e_phi"]["variation_pct"] <= -35
-    for k in ("max_e_yt", "max_e_yni", "max_e_phi", "rms_y1", "rms_y5", "max_y1", "max_y5", "max_y3"):
+    for k in (
+        "max_e_yt",
+        "max_e_yni",
+        "max_e_phi",
+        "rms_y1",
+        "rms_y5",
+        "max_y1",
+        "max_y5",
+        "max_y3",
+    ):
         assert rows[k]["modified"] < rows[k]["original"], k
     assert rows["max_e_yni"]["variation_pct"] < -30 and rows["max_e_yt"]["variation_pct"] < -30
     # the steady-state non-uniformity over the coordinates of interest falls too
@@ -65,7 +92,11 @@ def test_the_imposed_rows_worsen_because_the_modification_raises_the_floor(impos
     rows = {r["key"]: r for r in imposed_study.table2}
     assert rows["floor_e_eta"]["modified"] > 5 * rows["floor_e_eta"]["original"]
     for which in ("original", "modified"):
-        assert rows["floor_e_eta"][which] <= rows["rms_e_eta"][which] <= 10 * rows["floor_e_eta"][which], which
+        assert (
+            rows["floor_e_eta"][which]
+            <= rows["rms_e_eta"][which]
+            <= 10 * rows["floor_e_eta"][which]
+        ), which
 
 
 def test_study_document_follows_spec(study, paper_design):
@@ -74,7 +105,9 @@ def test_study_document_follows_spec(study, paper_design):
     doc = json.loads(json.dumps(doc, allow_nan=False))
     assert set(doc["parameters"]["ma1"]) >= {"original", "modified", "lower", "upper"}
     assert doc["dsm"]["cost_final"] < doc["dsm"]["cost_initial"]
-    assert [s["lambda"] for s in doc["dsm"]["steps"] if s["stage"] == "homotopy"] == pytest.approx(np.linspace(0, 1, 11))
+    assert [s["lambda"] for s in doc["dsm"]["steps"] if s["stage"] == "homotopy"] == pytest.approx(
+        np.linspace(0, 1, 11)
+    )
     assert [s["stage"] for s in doc["dsm"]["steps"]][-1] == "forces"
     assert "errors" in doc["modified"] and "summary" in doc["original"]
 
@@ -140,12 +173,16 @@ def test_our_modification_does_as_well_as_the_papers_table_1_design(study, paper
     from workbench.solver.pipeline import solve
     from workbench.solver.study import table2
 
-    paper_mod = solve(paper_design.with_modification([v.paper or 0.0 for v in paper_design.dsm.variables]))
+    paper_mod = solve(
+        paper_design.with_modification([v.paper or 0.0 for v in paper_design.dsm.variables])
+    )
     ours = {r["key"]: r["modified"] for r in study.table2}
     theirs = {r["key"]: r["modified"] for r in table2(study.original, paper_mod, published={})}
     for k in ("last_max_e_yt", "last_max_e_yni", "last_max_e_phi"):
         assert ours[k] <= 1.05 * theirs[k], (k, ours[k], theirs[k])
-    assert study.modified.steady["nonuniformity_rms"] <= 1.05 * paper_mod.steady["nonuniformity_rms"]
+    assert (
+        study.modified.steady["nonuniformity_rms"] <= 1.05 * paper_mod.steady["nonuniformity_rms"]
+    )
 
 
 _PARENT = os.getpid()
@@ -205,10 +242,16 @@ def test_the_papers_chain_reproduces_table_2_with_the_zero_mean_soft_start(study
     assert rows["rms_y3"]["variation_pct"] <= -55
     for lab in ("y1", "y3", "y5"):
         for kind in ("rms", "max"):
-            assert rows[f"{kind}_{lab}"]["modified"] < rows[f"{kind}_{lab}"]["original"], (kind, lab)
+            assert rows[f"{kind}_{lab}"]["modified"] < rows[f"{kind}_{lab}"]["original"], (
+                kind,
+                lab,
+            )
     for o in paper_design.outputs:
         for which in ("original", "modified"):
-            assert rows[f"rms_{o}"][which] <= paper_design.published_table2[f"rms_{o}"][0], (o, which)
+            assert rows[f"rms_{o}"][which] <= paper_design.published_table2[f"rms_{o}"][0], (
+                o,
+                which,
+            )
     # the static offset row: a zero-mean motion leaves none in steady state
     assert rows["static_offset_yt"]["original"] == 0 and rows["static_offset_yt"]["modified"] == 0
 

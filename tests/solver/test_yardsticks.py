@@ -117,10 +117,16 @@ def test_dsm_for_uniformity_beats_eq_21_on_its_own_objective(paper_design):
     d = replace(paper_design, dsm=replace(paper_design.dsm, objective="uniformity"))
     r = structural_modification(d)
     c = r.comparison
-    assert c["uniformity_residual"]["uniformity"] <= c["uniformity_residual"]["eq21"] <= c["uniformity_residual"]["p=0"]
+    assert (
+        c["uniformity_residual"]["uniformity"]
+        <= c["uniformity_residual"]["eq21"]
+        <= c["uniformity_residual"]["p=0"]
+    )
     assert c["eq21_cost"]["eq21"] <= c["eq21_cost"]["uniformity"]
     assert np.all(r.p >= r.problem.lower - 1e-12) and np.all(r.p <= r.problem.upper + 1e-12)
-    assert uniformity_residual(r.problem, r.p) == pytest.approx(c["uniformity_residual"]["uniformity"])
+    assert uniformity_residual(r.problem, r.p) == pytest.approx(
+        c["uniformity_residual"]["uniformity"]
+    )
 
 
 def test_study_with_yardsticks_reports_the_distance_to_the_limit(paper_design):
@@ -145,7 +151,9 @@ def test_a_zero_mean_reference_needs_no_static_force(paper_design, paper_imposed
     assert np.all(free.f[0] == 0) and np.all(free.z[0] == 0)
     imp = periodic_inverse_forces(system, paper_imposed, 10)
     assert np.abs(imp.f[0]).max() > 100.0
-    assert_allclose(system.K @ imp.z[0], system.B @ imp.f[0], atol=1e-9 * np.abs(system.B @ imp.f[0]).max())
+    assert_allclose(
+        system.K @ imp.z[0], system.B @ imp.f[0], atol=1e-9 * np.abs(system.B @ imp.f[0]).max()
+    )
     # the vibration (orders >= 1) is the same whichever static choice
     assert_allclose(free.f[1:], imp.f[1:], rtol=1e-12, atol=1e-9)
 
@@ -157,9 +165,15 @@ def test_static_offset_and_vibration_match_the_simulated_last_period(paper_desig
     the last period (time domain against frequency domain)."""
     from workbench.solver.pipeline import solve
 
-    d = replace(paper_design, reference=replace(paper_design.reference, static=static,
-                                                soft_start_periods=0.0 if static == "imposed" else 3.0),
-                simulation=replace(paper_design.simulation, duration=0.6, integrator="exact"))
+    d = replace(
+        paper_design,
+        reference=replace(
+            paper_design.reference,
+            static=static,
+            soft_start_periods=0.0 if static == "imposed" else 3.0,
+        ),
+        simulation=replace(paper_design.simulation, duration=0.6, integrator="exact"),
+    )
     d = d.with_modification([v.paper or 0.0 for v in d.dsm.variables])
     r = solve(d, method="periodic")
     t = r.simulation.t
@@ -168,8 +182,12 @@ def test_static_offset_and_vibration_match_the_simulated_last_period(paper_desig
         e = r.desired[lab][last] - r.simulation.z[last, r.system.index(lab)]
         scale = r.steady["errors_rms"][lab]
         assert r.steady["static_offset"][lab] == pytest.approx(e.mean(), abs=0.01 * scale)
-        assert r.steady["vibration_rms"][lab] == pytest.approx(np.sqrt(np.mean((e - e.mean()) ** 2)), rel=0.01)
-        assert r.steady["errors_rms"][lab] ** 2 == pytest.approx(r.steady["static_offset"][lab] ** 2 + r.steady["vibration_rms"][lab] ** 2)
+        assert r.steady["vibration_rms"][lab] == pytest.approx(
+            np.sqrt(np.mean((e - e.mean()) ** 2)), rel=0.01
+        )
+        assert r.steady["errors_rms"][lab] ** 2 == pytest.approx(
+            r.steady["static_offset"][lab] ** 2 + r.steady["vibration_rms"][lab] ** 2
+        )
     if static == "free":
         assert all(v == 0 for v in r.steady["static_offset"].values())
     else:  # the Table-1 design's static bend of y3 (SPEC §2: 0.45 mm)

@@ -37,16 +37,60 @@ from .state import _EDITABLE, FIELD_ATTRS, DesignState
 
 __all__ = ["create_app", "serve", "SHIPPED_SESSIONS", "USER_SESSIONS"]
 
-SCALARS = ["elements", "length", "EI", "rhoA", "alpha", "beta", "frequency_hz", "rise_fraction", "amplitude", "ref_throw_angle_deg",
-           "ref_static", "soft_start_periods", "n_harmonics", "red_mode", "sigma", "max_pole", "min_damping", "red_harmonics", "duration", "ts", "integrator", "hold",
-           "max_floor_ratio", "force_bound"]
-PALETTE = ["#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e", "#8c564b", "#e377c2", "#7f7f7f", "#bcbd22", "#17becf"]
+SCALARS = [
+    "elements",
+    "length",
+    "EI",
+    "rhoA",
+    "alpha",
+    "beta",
+    "frequency_hz",
+    "rise_fraction",
+    "amplitude",
+    "ref_throw_angle_deg",
+    "ref_static",
+    "soft_start_periods",
+    "n_harmonics",
+    "red_mode",
+    "sigma",
+    "max_pole",
+    "min_damping",
+    "red_harmonics",
+    "duration",
+    "ts",
+    "integrator",
+    "hold",
+    "max_floor_ratio",
+    "force_bound",
+]
+PALETTE = [
+    "#1f77b4",
+    "#d62728",
+    "#2ca02c",
+    "#9467bd",
+    "#ff7f0e",
+    "#8c564b",
+    "#e377c2",
+    "#7f7f7f",
+    "#bcbd22",
+    "#17becf",
+]
 DASH = {"original": "solid", "design": "solid", "modified": "dashed"}
-TABLE_CSS = ("table {border-collapse: collapse; font-variant-numeric: tabular-nums;} th, td {white-space: nowrap; padding: 2px 9px;} "
-             "td:not(:first-child) {text-align: right;} tr:nth-child(even) td {background: #f4f6f8;} th {text-align: center;}")
-KIND_UNIT = {"actuator_mass": "kg", "nodal_mass": "kg", "actuator_stiffness": "N/m", "support_stiffness": "N/m", "EI": "N m^2",
-             "rhoA": "kg/m"}
-SHIPPED_SESSIONS = Path(__file__).resolve().parents[2] / "sessions"  # sessions shipped with the project (read-only here)
+TABLE_CSS = (
+    "table {border-collapse: collapse; font-variant-numeric: tabular-nums;} th, td {white-space: nowrap; padding: 2px 9px;} "
+    "td:not(:first-child) {text-align: right;} tr:nth-child(even) td {background: #f4f6f8;} th {text-align: center;}"
+)
+KIND_UNIT = {
+    "actuator_mass": "kg",
+    "nodal_mass": "kg",
+    "actuator_stiffness": "N/m",
+    "support_stiffness": "N/m",
+    "EI": "N m^2",
+    "rhoA": "kg/m",
+}
+SHIPPED_SESSIONS = (
+    Path(__file__).resolve().parents[2] / "sessions"
+)  # sessions shipped with the project (read-only here)
 USER_SESSIONS = "user-sessions"  # where the dashboard saves (git ignores it)
 RUN_KINDS = ("solve", "dsm", "study", "tradeoff")
 
@@ -61,8 +105,14 @@ def _pick(n: int, v=None, target: int = 2500) -> np.ndarray:
 
 
 def _fig(title, x_label, y_label, height=430, legend=True):
-    p = figure(title=title, x_axis_label=x_label, y_axis_label=y_label, height=height, sizing_mode="stretch_width",
-               tools="pan,wheel_zoom,box_zoom,reset,save")
+    p = figure(
+        title=title,
+        x_axis_label=x_label,
+        y_axis_label=y_label,
+        height=height,
+        sizing_mode="stretch_width",
+        tools="pan,wheel_zoom,box_zoom,reset,save",
+    )
     for ax in (p.xaxis, p.yaxis):
         ax.formatter = BasicTickFormatter(use_scientific=False)
     if legend:  # beside the plot, never over the data; a click hides a series
@@ -71,7 +121,15 @@ def _fig(title, x_label, y_label, height=430, legend=True):
 
 
 def _line(p, x, y, color, label, design, name=None):
-    p.line(x, y, color=color, line_dash=DASH.get(design, "solid"), line_width=1.7, legend_label=label, name=name or label)
+    p.line(
+        x,
+        y,
+        color=color,
+        line_dash=DASH.get(design, "solid"),
+        line_width=1.7,
+        legend_label=label,
+        name=name or label,
+    )
 
 
 def _ratios(text: str):
@@ -100,8 +158,14 @@ def _offline_design():
 
     global _OFFLINE
     if _OFFLINE is None:
-        _OFFLINE = type("Fast", (Fast,), {"_resources": {k: v for k, v in Fast._resources.items() if k != "font"},
-                                          "__module__": Fast.__module__})  # same name: its bundled files resolve
+        _OFFLINE = type(
+            "Fast",
+            (Fast,),
+            {
+                "_resources": {k: v for k, v in Fast._resources.items() if k != "font"},
+                "__module__": Fast.__module__,
+            },
+        )  # same name: its bundled files resolve
     return _OFFLINE
 
 
@@ -131,55 +195,144 @@ class DashboardSession:
     # --------------------------------------------------------------- widgets
     def _build(self):
         st = self.state
-        self.params = pn.Param(st, parameters=SCALARS, show_name=False, sizing_mode="stretch_width",
-                               widgets={n: {"css_classes": [f"f-{n}"]} for n in SCALARS})
+        self.params = pn.Param(
+            st,
+            parameters=SCALARS,
+            show_name=False,
+            sizing_mode="stretch_width",
+            widgets={n: {"css_classes": [f"f-{n}"]} for n in SCALARS},
+        )
         labels = list(self.base.labels)
-        self.outputs_w = pn.widgets.MultiChoice(label="Imposed outputs (Eq. 5)", options=labels, value=list(st.outputs), css_classes=["outputs"])
+        self.outputs_w = pn.widgets.MultiChoice(
+            label="Imposed outputs (Eq. 5)",
+            options=labels,
+            value=list(st.outputs),
+            css_classes=["outputs"],
+        )
         self.outputs_w.param.watch(lambda e: setattr(st, "outputs", list(e.new)), "value")
-        self.omega_w = pn.widgets.TextInput(label="Omega: one weight per harmonic [-]", value=self._omega_text(), css_classes=["omega"])
+        self.omega_w = pn.widgets.TextInput(
+            label="Omega: one weight per harmonic [-]",
+            value=self._omega_text(),
+            css_classes=["omega"],
+        )
         self.omega_w.param.watch(self._edit_omega, "value")
         self.table1 = pn.Column(name="Table 1")
         self._build_table1()
-        self.errors = pn.pane.Alert("", alert_type="danger", visible=False, css_classes=["field-errors"])
-        self.status = pn.pane.Markdown("Ready: the paper's feeder is loaded.", css_classes=["run-status"], sizing_mode="stretch_width")
-        self.stale = pn.pane.Alert("", alert_type="warning", visible=False, css_classes=["stale"], sizing_mode="stretch_width")
-        self.progress = pn.indicators.Progress(value=0, max=100, sizing_mode="stretch_width", bar_color="primary")
-        self.buttons = {k: pn.widgets.Button(label=f"Run {k}", color="primary", css_classes=[f"run-{k}"]) for k in RUN_KINDS}
+        self.errors = pn.pane.Alert(
+            "", alert_type="danger", visible=False, css_classes=["field-errors"]
+        )
+        self.status = pn.pane.Markdown(
+            "Ready: the paper's feeder is loaded.",
+            css_classes=["run-status"],
+            sizing_mode="stretch_width",
+        )
+        self.stale = pn.pane.Alert(
+            "",
+            alert_type="warning",
+            visible=False,
+            css_classes=["stale"],
+            sizing_mode="stretch_width",
+        )
+        self.progress = pn.indicators.Progress(
+            value=0, max=100, sizing_mode="stretch_width", bar_color="primary"
+        )
+        self.buttons = {
+            k: pn.widgets.Button(label=f"Run {k}", color="primary", css_classes=[f"run-{k}"])
+            for k in RUN_KINDS
+        }
         for k, b in self.buttons.items():
             b.on_click(lambda e, k=k: self.run(k))
-        self.solve_method = pn.widgets.Select(label="Solve method", options=list(METHODS), value="causal", css_classes=["solve-method"],
-                                              width=160)
-        self.study_optimal = pn.widgets.Checkbox(label="Study also with the least-squares forces from rest (optimal)", value=True,
-                                                 css_classes=["study-optimal"])
-        self.tradeoff_ratios = pn.widgets.TextInput(label="Trade-off: bounds on the floor [x original]", value="none, 4, 3, 2, 1.5",
-                                                    css_classes=["tradeoff-ratios"], width=260)
-        self.cancel_btn = pn.widgets.Button(label="Cancel", color="default", css_classes=["run-cancel"], disabled=True)
+        self.solve_method = pn.widgets.Select(
+            label="Solve method",
+            options=list(METHODS),
+            value="causal",
+            css_classes=["solve-method"],
+            width=160,
+        )
+        self.study_optimal = pn.widgets.Checkbox(
+            label="Study also with the least-squares forces from rest (optimal)",
+            value=True,
+            css_classes=["study-optimal"],
+        )
+        self.tradeoff_ratios = pn.widgets.TextInput(
+            label="Trade-off: bounds on the floor [x original]",
+            value="none, 4, 3, 2, 1.5",
+            css_classes=["tradeoff-ratios"],
+            width=260,
+        )
+        self.cancel_btn = pn.widgets.Button(
+            label="Cancel", color="default", css_classes=["run-cancel"], disabled=True
+        )
         self.cancel_btn.on_click(lambda e: self.cancel())
-        self.session_name = pn.widgets.TextInput(label="Session name", value="my-study", css_classes=["session-name"])
+        self.session_name = pn.widgets.TextInput(
+            label="Session name", value="my-study", css_classes=["session-name"]
+        )
         self.save_btn = pn.widgets.Button(label="Save session", css_classes=["session-save"])
         self.save_btn.on_click(lambda e: self.save())
-        self.open_select = pn.widgets.Select(label="Saved sessions", options=self._session_options(), css_classes=["session-select"])
+        self.open_select = pn.widgets.Select(
+            label="Saved sessions", options=self._session_options(), css_classes=["session-select"]
+        )
         self.open_btn = pn.widgets.Button(label="Open session", css_classes=["session-open"])
         self.open_btn.on_click(lambda e: self.open())
-        self.table2 = pn.pane.HTML("<p>Run the study to compare the original and the modified design.</p>", css_classes=["table2"],
-                                   sizing_mode="stretch_width", stylesheets=[TABLE_CSS])
-        self.table1_result = pn.pane.HTML("", css_classes=["table1-result"], sizing_mode="stretch_width", stylesheets=[TABLE_CSS])
+        self.table2 = pn.pane.HTML(
+            "<p>Run the study to compare the original and the modified design.</p>",
+            css_classes=["table2"],
+            sizing_mode="stretch_width",
+            stylesheets=[TABLE_CSS],
+        )
+        self.table1_result = pn.pane.HTML(
+            "", css_classes=["table1-result"], sizing_mode="stretch_width", stylesheets=[TABLE_CSS]
+        )
         self.tradeoff_pane = pn.Column(css_classes=["tradeoff"], sizing_mode="stretch_width")
-        self.plots = pn.Tabs(("Harmonics (Fig. 3b)", self._harmonics_plot()), dynamic=False, sizing_mode="stretch_width",
-                             tabs_location="left", css_classes=["figure-tabs"])
-        self.rerun_btn = pn.widgets.Button(label="Open the time series in rerun", css_classes=["rerun-open"], disabled=True)
+        self.plots = pn.Tabs(
+            ("Harmonics (Fig. 3b)", self._harmonics_plot()),
+            dynamic=False,
+            sizing_mode="stretch_width",
+            tabs_location="left",
+            css_classes=["figure-tabs"],
+        )
+        self.rerun_btn = pn.widgets.Button(
+            label="Open the time series in rerun", css_classes=["rerun-open"], disabled=True
+        )
         self.rerun_btn.on_click(lambda e: self.open_rerun())
-        self.rerun_pane = pn.pane.HTML("<p>Run a solve or a study, then open its forces and errors in rerun's viewer.</p>",
-                                       css_classes=["rerun-frame"], sizing_mode="stretch_width", height=760)
-        self.scene_pane = pn.pane.HTML("<p>The 3D view appears after a solve or a study.</p>", css_classes=["scene-frame"],
-                                       sizing_mode="stretch_width", height=640)
+        self.rerun_pane = pn.pane.HTML(
+            "<p>Run a solve or a study, then open its forces and errors in rerun's viewer.</p>",
+            css_classes=["rerun-frame"],
+            sizing_mode="stretch_width",
+            height=760,
+        )
+        self.scene_pane = pn.pane.HTML(
+            "<p>The 3D view appears after a solve or a study.</p>",
+            css_classes=["scene-frame"],
+            sizing_mode="stretch_width",
+            height=640,
+        )
         # the forces of the run on show as a drive signal (CSV)
-        self.export_design = pn.widgets.Select(label="Forces of", options=[], width=120, css_classes=["export-design"])
-        self.export_span = pn.widgets.Select(label="Span", options={"one steady period": "period", "the whole run": "run"}, width=150,
-                                             css_classes=["export-span"])
-        self.export_rate = pn.widgets.FloatInput(label="Sample rate [Hz]", value=14000.0, start=1.0, width=130, css_classes=["export-rate"])
-        self.export_btn = pn.widgets.FileDownload(callback=self._export_csv, filename="forces.csv", label="Download forces (CSV)",
-                                                  color="default", css_classes=["export-forces"], disabled=True, embed=False)
+        self.export_design = pn.widgets.Select(
+            label="Forces of", options=[], width=120, css_classes=["export-design"]
+        )
+        self.export_span = pn.widgets.Select(
+            label="Span",
+            options={"one steady period": "period", "the whole run": "run"},
+            width=150,
+            css_classes=["export-span"],
+        )
+        self.export_rate = pn.widgets.FloatInput(
+            label="Sample rate [Hz]",
+            value=14000.0,
+            start=1.0,
+            width=130,
+            css_classes=["export-rate"],
+        )
+        self.export_btn = pn.widgets.FileDownload(
+            callback=self._export_csv,
+            filename="forces.csv",
+            label="Download forces (CSV)",
+            color="default",
+            css_classes=["export-forces"],
+            disabled=True,
+            embed=False,
+        )
         for w in (self.export_design, self.export_span, self.export_rate):
             w.param.watch(self._export_name, "value")
         st.param.watch(self._show_errors, ["errors"])
@@ -190,21 +343,47 @@ class DashboardSession:
     def _build_robustness(self):
         """The robustness run's controls: samples, tolerances (``NAME=PCT, ...``), seed."""
         self.distributed_settings = {}  # kind -> the settings of the last robustness / sweep submitted
-        self.rb_samples = pn.widgets.IntInput(label="Samples", value=200, start=1, width=100, css_classes=["rb-samples"])
-        self.rb_tolerances = pn.widgets.TextInput(label="Tolerances (NAME=PCT, ...)", value="stiffness=5%", css_classes=["rb-tolerances"],
-                                                  width=360, description="a parameter (kx, ka2, ma1, EI, ...) or a group (stiffness, "
-                                                                         "mass, damping) = percent: the standard deviation of a normal")
+        self.rb_samples = pn.widgets.IntInput(
+            label="Samples", value=200, start=1, width=100, css_classes=["rb-samples"]
+        )
+        self.rb_tolerances = pn.widgets.TextInput(
+            label="Tolerances (NAME=PCT, ...)",
+            value="stiffness=5%",
+            css_classes=["rb-tolerances"],
+            width=360,
+            description="a parameter (kx, ka2, ma1, EI, ...) or a group (stiffness, "
+            "mass, damping) = percent: the standard deviation of a normal",
+        )
         self.rb_seed = pn.widgets.IntInput(label="Seed", value=0, width=90, css_classes=["rb-seed"])
-        self.rb_button = pn.widgets.Button(label="Run robustness", color="primary", css_classes=["run-robustness"])
+        self.rb_button = pn.widgets.Button(
+            label="Run robustness", color="primary", css_classes=["run-robustness"]
+        )
         self.rb_button.on_click(lambda e: self.run_robustness())
-        self.robustness_row = pn.Row(self.rb_button, self.rb_samples, self.rb_tolerances, self.rb_seed)
-        self.sw_vary = pn.widgets.TextInput(label="Sweep (NAME=LO:HI:N, ...)", value="frequency=30:40:3", css_classes=["sw-vary"], width=360,
-                                            description="a setting (frequency, amplitude, section.field) or a physical parameter "
-                                                        "(kx, ka2, EI, ...: absolute values); several make a grid")
-        self.sw_run = pn.widgets.Select(label="Sweep runs", options=["solve", "study"], value="solve", css_classes=["sw-run"], width=120)
-        self.sw_button = pn.widgets.Button(label="Run sweep", color="primary", css_classes=["run-sweep"])
+        self.robustness_row = pn.Row(
+            self.rb_button, self.rb_samples, self.rb_tolerances, self.rb_seed
+        )
+        self.sw_vary = pn.widgets.TextInput(
+            label="Sweep (NAME=LO:HI:N, ...)",
+            value="frequency=30:40:3",
+            css_classes=["sw-vary"],
+            width=360,
+            description="a setting (frequency, amplitude, section.field) or a physical parameter "
+            "(kx, ka2, EI, ...: absolute values); several make a grid",
+        )
+        self.sw_run = pn.widgets.Select(
+            label="Sweep runs",
+            options=["solve", "study"],
+            value="solve",
+            css_classes=["sw-run"],
+            width=120,
+        )
+        self.sw_button = pn.widgets.Button(
+            label="Run sweep", color="primary", css_classes=["run-sweep"]
+        )
         self.sw_button.on_click(lambda e: self.run_sweep())
-        self.robustness_row = pn.Column(self.robustness_row, pn.Row(self.sw_button, self.sw_vary, self.sw_run))
+        self.robustness_row = pn.Column(
+            self.robustness_row, pn.Row(self.sw_button, self.sw_vary, self.sw_run)
+        )
 
     def sweep_settings(self) -> dict:
         """The sweep's settings from its controls; a bad entry raises ValueError naming it."""
@@ -212,14 +391,24 @@ class DashboardSession:
         from ..solver.robustness import SweepProblem, sweep_grid
 
         try:
-            vary = _parse_vary([t for t in self.sw_vary.value.replace(";", ",").split(",") if t.strip()])
+            vary = _parse_vary(
+                [t for t in self.sw_vary.value.replace(";", ",").split(",") if t.strip()]
+            )
         except CliError as exc:
             raise ValueError(str(exc)) from None
-        problem = SweepProblem(design=self.state.to_design(), points=tuple(sweep_grid(vary)), run=self.sw_run.value,
-                               method=self.solve_method.value)
+        problem = SweepProblem(
+            design=self.state.to_design(),
+            points=tuple(sweep_grid(vary)),
+            run=self.sw_run.value,
+            method=self.solve_method.value,
+        )
         for i in range(len(problem.points)):
             problem.design_at(i)  # every point checked before the worker starts
-        return {"vary": [list(v) for v in vary], "run": self.sw_run.value, "method": self.solve_method.value}
+        return {
+            "vary": [list(v) for v in vary],
+            "run": self.sw_run.value,
+            "method": self.solve_method.value,
+        }
 
     def run_sweep(self):
         """The solve (with the chosen method) or the study at every point of the grid, in the worker."""
@@ -241,12 +430,21 @@ class DashboardSession:
         from ..solver.robustness import expand_tolerances
 
         try:
-            tol = _parse_tolerances([t for t in self.rb_tolerances.value.replace(";", ",").split(",") if t.strip()])
+            tol = _parse_tolerances(
+                [t for t in self.rb_tolerances.value.replace(";", ",").split(",") if t.strip()]
+            )
         except CliError as exc:
             raise ValueError(str(exc)) from None
-        expand_tolerances([self.state.to_design()], tol)  # DesignError (a ValueError) names the field
-        return {"samples": int(self.rb_samples.value), "tolerances": tol, "seed": int(self.rb_seed.value), "distribution": "normal",
-                "designs": ["original", "modified"]}
+        expand_tolerances(
+            [self.state.to_design()], tol
+        )  # DesignError (a ValueError) names the field
+        return {
+            "samples": int(self.rb_samples.value),
+            "tolerances": tol,
+            "seed": int(self.rb_seed.value),
+            "distribution": "normal",
+            "designs": ["original", "modified"],
+        }
 
     def run_robustness(self):
         """The open-loop Monte Carlo of the study's two designs, in the worker (progress per batch)."""
@@ -258,7 +456,9 @@ class DashboardSession:
         if not self.state.submit(self.runner, "robustness", settings):
             self.status.object = "Fix the fields marked in red first."
             return
-        self.distributed_settings["robustness"] = settings  # kept with the run when the session is saved (replay needs them)
+        self.distributed_settings["robustness"] = (
+            settings  # kept with the run when the session is saved (replay needs them)
+        )
         self.status.object = "Running robustness in the worker process ..."
         self.progress.value = 0
 
@@ -268,18 +468,42 @@ class DashboardSession:
     def _build_table1(self):
         """The sidebar's Table 1: bounds as changes from the original value, and Lambda."""
         self.table1_inputs = []
-        rows = [pn.pane.HTML("<p class='t1-note'>Bounds are <b>changes from the original</b> value (its unit beside the name); "
-                             "the results' Table 1 shows absolute values.</p>", sizing_mode="stretch_width"),
-                pn.Row(pn.pane.HTML("<b>variable</b>", width=92), pn.pane.HTML("<b>lower change</b>", width=110),
-                       pn.pane.HTML("<b>upper change</b>", width=110), pn.pane.HTML("<b>Lambda [-]</b>", width=90))]
+        rows = [
+            pn.pane.HTML(
+                "<p class='t1-note'>Bounds are <b>changes from the original</b> value (its unit beside the name); "
+                "the results' Table 1 shows absolute values.</p>",
+                sizing_mode="stretch_width",
+            ),
+            pn.Row(
+                pn.pane.HTML("<b>variable</b>", width=92),
+                pn.pane.HTML("<b>lower change</b>", width=110),
+                pn.pane.HTML("<b>upper change</b>", width=110),
+                pn.pane.HTML("<b>Lambda [-]</b>", width=90),
+            ),
+        ]
         for i, v in enumerate(self.state.dsm_table):
-            lo = pn.widgets.FloatInput(value=float(v["lower"]), width=110, css_classes=[f"t1-{v['name']}-lower"], label="")
-            hi = pn.widgets.FloatInput(value=float(v["upper"]), width=110, css_classes=[f"t1-{v['name']}-upper"], label="")
-            w = pn.widgets.FloatInput(value=float(v["weight"]), width=90, css_classes=[f"t1-{v['name']}-weight"], label="")
+            lo = pn.widgets.FloatInput(
+                value=float(v["lower"]), width=110, css_classes=[f"t1-{v['name']}-lower"], label=""
+            )
+            hi = pn.widgets.FloatInput(
+                value=float(v["upper"]), width=110, css_classes=[f"t1-{v['name']}-upper"], label=""
+            )
+            w = pn.widgets.FloatInput(
+                value=float(v["weight"]), width=90, css_classes=[f"t1-{v['name']}-weight"], label=""
+            )
             for col, wid in (("lower", lo), ("upper", hi), ("weight", w)):
                 wid.param.watch(lambda e, i=i, col=col: self._edit_row(i, col, e.new), "value")
             self.table1_inputs.append((lo, hi, w))
-            rows.append(pn.Row(pn.pane.HTML(f"{v['name']} <small>[{KIND_UNIT.get(v['kind'], '')}]</small>", width=92), lo, hi, w))
+            rows.append(
+                pn.Row(
+                    pn.pane.HTML(
+                        f"{v['name']} <small>[{KIND_UNIT.get(v['kind'], '')}]</small>", width=92
+                    ),
+                    lo,
+                    hi,
+                    w,
+                )
+            )
         self.table1.objects = rows
 
     def _sync_widgets(self):
@@ -288,15 +512,24 @@ class DashboardSession:
         self.outputs_w.options = list(st._base.labels)
         self.outputs_w.value = list(st.outputs)
         self.omega_w.value = self._omega_text()
-        if [r["name"] for r in st.dsm_table] != [lo.css_classes[0][3:-6] for lo, _, _ in self.table1_inputs]:
+        if [r["name"] for r in st.dsm_table] != [
+            lo.css_classes[0][3:-6] for lo, _, _ in self.table1_inputs
+        ]:
             self._build_table1()
         for v, (lo, hi, w) in zip(st.dsm_table, self.table1_inputs, strict=True):
             lo.value, hi.value, w.value = float(v["lower"]), float(v["upper"]), float(v["weight"])
 
     def _session_options(self):
         """Label -> (root, name): the user's sessions, then the shipped ones not shadowed."""
-        opts = {r["name"]: (str(self.sessions_root), r["name"]) for r in list_sessions(self.sessions_root) if r.get("ok")}
-        if self.shipped_root is not None and self.shipped_root.resolve() != self.sessions_root.resolve():
+        opts = {
+            r["name"]: (str(self.sessions_root), r["name"])
+            for r in list_sessions(self.sessions_root)
+            if r.get("ok")
+        }
+        if (
+            self.shipped_root is not None
+            and self.shipped_root.resolve() != self.sessions_root.resolve()
+        ):
             for r in list_sessions(self.shipped_root):
                 if r.get("ok") and r["name"] not in opts:
                     opts[f"{r['name']} (shipped)"] = (str(self.shipped_root), r["name"])
@@ -307,7 +540,13 @@ class DashboardSession:
             values = [float(x) for x in event.new.replace(";", ",").split(",") if x.strip()]
         except ValueError:
             with param.parameterized.edit_constant(self.state):
-                self.state.param.update(errors={**self.state.errors, "dsm.omega": f"not a list of numbers: {event.new!r}"}, valid=False)
+                self.state.param.update(
+                    errors={
+                        **self.state.errors,
+                        "dsm.omega": f"not a list of numbers: {event.new!r}",
+                    },
+                    valid=False,
+                )
             return
         self.state.omega = values
 
@@ -322,7 +561,9 @@ class DashboardSession:
         errs = self.state.errors
         self.errors.object = "<br>".join(f"<b>{k}</b>: {v}" for k, v in errs.items())
         self.errors.visible = bool(errs)
-        bad_attrs = {FIELD_ATTRS.get(k, "omega" if k.startswith("dsm.omega") else None) for k in errs}
+        bad_attrs = {
+            FIELD_ATTRS.get(k, "omega" if k.startswith("dsm.omega") else None) for k in errs
+        }
         outline = {"outline": "2px solid #d62728", "outline-offset": "1px"}
         for n in SCALARS:
             wid = self.params._widgets.get(n)
@@ -350,8 +591,10 @@ class DashboardSession:
             same = self.state.valid and self.state.model_text() == self.shown_text
         except Exception:  # an edit the model file cannot hold yet
             same = False
-        self.stale.object = ("**Stale:** the design was edited after these results were computed; they show the design as it was "
-                             "run. Run again to update them.")
+        self.stale.object = (
+            "**Stale:** the design was edited after these results were computed; they show the design as it was "
+            "run. Run again to update them."
+        )
         self.stale.visible = not same
 
     # ------------------------------------------------------------------- runs
@@ -399,8 +642,11 @@ class DashboardSession:
             if kind == "solve" or (kind == "study" and frac >= 0.5 - 1e-9):
                 # no intermediate events from here: an indeterminate bar, and what is being done
                 self.progress.value = -1
-                msg = ("inverting and simulating the design (no intermediate progress)" if kind == "solve"
-                       else f"DSM done ({msg}); inverting and simulating the original and the modified design")
+                msg = (
+                    "inverting and simulating the design (no intermediate progress)"
+                    if kind == "solve"
+                    else f"DSM done ({msg}); inverting and simulating the original and the modified design"
+                )
             else:
                 self.progress.value = int(100 * frac)
             self.status.object = f"{kind} (worker pid {self.runner.worker_pid}): {msg}"
@@ -422,7 +668,9 @@ class DashboardSession:
         design = loads_model(model_text, "shown run")
         tabs = [("Harmonics (Fig. 3b)", self._harmonics_plot(design))]
         if model_text != self.shown_text:  # nothing of another design's runs stays beside this one
-            self.table2.object = "<p>Run the study to compare the original and the modified design.</p>"
+            self.table2.object = (
+                "<p>Run the study to compare the original and the modified design.</p>"
+            )
             self.table1_result.object = ""
             self.tradeoff_pane.objects = []
             self.plots[:] = tabs
@@ -431,11 +679,17 @@ class DashboardSession:
         if kind == "study" and summary.get("table2"):
             html = self._table2_html(summary["table2"])
             if summary.get("optimal_table2"):
-                html += ("<h4 class='t2-optimal'>Table 2 with the least-squares forces from rest (optimal, at the NMP floor)</h4>"
-                         f"<p>{summary['optimal_original'].get('message', '')}</p>" + self._table2_html(summary["optimal_table2"]))
+                html += (
+                    "<h4 class='t2-optimal'>Table 2 with the least-squares forces from rest (optimal, at the NMP floor)</h4>"
+                    f"<p>{summary['optimal_original'].get('message', '')}</p>"
+                    + self._table2_html(summary["optimal_table2"])
+                )
             self.table2.object = html
             self.table1_result.object = self._table1_html(summary["parameters"], design)
-            docs = [("original", summary["original"], "original_"), ("modified", summary["modified"], "modified_")]
+            docs = [
+                ("original", summary["original"], "original_"),
+                ("modified", summary["modified"], "modified_"),
+            ]
         elif kind == "solve" and "errors" in summary:
             docs = [("design", summary, "")]
             self.table2.object = self._solve_html(summary)
@@ -444,18 +698,33 @@ class DashboardSession:
             docs = []
         elif kind == "tradeoff" and summary.get("tradeoff"):
             # beside the study's Table 2, never in its place
-            self.tradeoff_pane.objects = [pn.pane.HTML(self._tradeoff_html(summary["tradeoff"]), sizing_mode="stretch_width",
-                                                       stylesheets=[TABLE_CSS]),
-                                          self._tradeoff_plot(summary["tradeoff"])]
+            self.tradeoff_pane.objects = [
+                pn.pane.HTML(
+                    self._tradeoff_html(summary["tradeoff"]),
+                    sizing_mode="stretch_width",
+                    stylesheets=[TABLE_CSS],
+                ),
+                self._tradeoff_plot(summary["tradeoff"]),
+            ]
             docs = []
-        elif kind in ("robustness", "sweep"):  # stored distributions and curves, beside the figures on show
+        elif kind in (
+            "robustness",
+            "sweep",
+        ):  # stored distributions and curves, beside the figures on show
             from .distributions import robustness_tabs, sweep_tabs
 
-            extra = robustness_tabs(summary, arrays) if kind == "robustness" else sweep_tabs(summary)
-            keep = [(name, obj) for name, obj in zip(self.plots._names, self.plots.objects, strict=False)
-                    if name not in {n for n, _ in extra}]
+            extra = (
+                robustness_tabs(summary, arrays) if kind == "robustness" else sweep_tabs(summary)
+            )
+            keep = [
+                (name, obj)
+                for name, obj in zip(self.plots._names, self.plots.objects, strict=False)
+                if name not in {n for n, _ in extra}
+            ]
             self.plots[:] = extra + keep
-            self.shown_text = model_text  # the design these runs belong to: a next run of it keeps them
+            self.shown_text = (
+                model_text  # the design these runs belong to: a next run of it keeps them
+            )
             return
         else:
             docs = []
@@ -468,14 +737,18 @@ class DashboardSession:
             self.latest = (kind, arrays, design)
             self.rerun_btn.disabled = False
             self.export_design.options = [d[0] for d in docs]
-            self.export_design.value = docs[-1][0]  # the modified design of a study, the design of a solve
+            self.export_design.value = docs[-1][
+                0
+            ]  # the modified design of a study, the design of a solve
             self.export_btn.disabled = False
             self._export_name()
             self.plots[:] = tabs
 
     def _export_name(self, *_):
-        self.export_btn.filename = (f"forces-{self.export_design.value}-{self.export_span.value}-"
-                                    f"{self.export_rate.value:g}Hz.csv")
+        self.export_btn.filename = (
+            f"forces-{self.export_design.value}-{self.export_span.value}-"
+            f"{self.export_rate.value:g}Hz.csv"
+        )
 
     def _export_csv(self):
         """The forces of the run on show, resampled (``drive.resample_forces``), as CSV."""
@@ -484,8 +757,13 @@ class DashboardSession:
         kind, arrays, design = self.latest
         pre = "" if kind == "solve" else f"{self.export_design.value}_"
         try:
-            t, f = resample_forces(arrays[pre + "t"], arrays[pre + "f"], float(self.export_rate.value or 0), self.export_span.value,
-                                   1.0 / design.reference.frequency_hz)
+            t, f = resample_forces(
+                arrays[pre + "t"],
+                arrays[pre + "f"],
+                float(self.export_rate.value or 0),
+                self.export_span.value,
+                1.0 / design.reference.frequency_hz,
+            )
         except (ValueError, KeyError) as exc:
             self.status.object = f"Forces not exported: {exc}"
             return io.StringIO("")
@@ -514,8 +792,10 @@ class DashboardSession:
         except (RuntimeError, TimeoutError, OSError) as exc:
             self.status.object = f"rerun viewer: {exc}"
             return
-        self.rerun_pane.object = (f'<p><a href="{url}" target="_blank">open in a new tab</a></p>'
-                                  f'<iframe src="{url}" style="width:100%;height:720px;border:0" title="rerun"></iframe>')
+        self.rerun_pane.object = (
+            f'<p><a href="{url}" target="_blank">open in a new tab</a></p>'
+            f'<iframe src="{url}" style="width:100%;height:720px;border:0" title="rerun"></iframe>'
+        )
         self.status.object = f"rerun viewer at {url}"
 
     def _show_scene(self, kind, arrays, design):
@@ -529,8 +809,10 @@ class DashboardSession:
             self.scene = TrayScene(host="127.0.0.1", port=8080)
         self.scene.show(entries)
         self.scene.show_parts(scene_parts(kind, arrays))  # issue 19: the conveyed parts
-        self.scene_pane.object = (f'<iframe src="{self.scene.url}" style="width:100%;height:620px;border:0" '
-                                  'title="3D view of the tray"></iframe>')
+        self.scene_pane.object = (
+            f'<iframe src="{self.scene.url}" style="width:100%;height:620px;border:0" '
+            'title="3D view of the tray"></iframe>'
+        )
 
     def close(self):
         self.runner.close()
@@ -549,9 +831,13 @@ class DashboardSession:
         body = "".join(
             f"<tr><td>{r['label']}</td><td>{eng(r['original'], r.get('unit', ''))}</td><td>{eng(r['modified'], r.get('unit', ''))}</td>"
             f"<td>{pct(r['variation_pct'])}</td><td>{eng(r['paper_original'], r.get('unit', ''))}</td>"
-            f"<td>{eng(r['paper_modified'], r.get('unit', ''))}</td></tr>" for r in rows)
-        return ("<table class='t2'><tr><th>Table 2</th><th>original</th><th>modified</th><th>variation</th><th>paper original</th>"
-                f"<th>paper modified</th></tr>{body}</table>")
+            f"<td>{eng(r['paper_modified'], r.get('unit', ''))}</td></tr>"
+            for r in rows
+        )
+        return (
+            "<table class='t2'><tr><th>Table 2</th><th>original</th><th>modified</th><th>variation</th><th>paper original</th>"
+            f"<th>paper modified</th></tr>{body}</table>"
+        )
 
     def _solve_html(self, doc):
         """One run's figures: errors per coordinate, the Fig. 10 maxima, forces, the NMP floor."""
@@ -560,25 +846,46 @@ class DashboardSession:
         def unit(lab):
             return "deg" if "phi" in lab else "m"
 
-        body = "".join(f"<tr><td>e_{lab}{' (imposed)' if lab in outs else ''}</td><td>{eng(v['rms'], unit(lab))}</td>"
-                       f"<td>{eng(v['max'], unit(lab))}</td></tr>" for lab, v in doc["errors"].items())
-        body += "".join(f"<tr><td>{k.replace('_', ' ', 1).replace('_e_', ' e_')}</td><td></td><td>{eng(v, unit(k))}</td></tr>"
-                        for k, v in doc["summary"].items())
-        body += "".join(f"<tr><td>{f}</td><td>{eng(v['rms'], 'N')}</td><td>{eng(v['max'], 'N')}</td></tr>" for f, v in doc["forces"].items())
+        body = "".join(
+            f"<tr><td>e_{lab}{' (imposed)' if lab in outs else ''}</td><td>{eng(v['rms'], unit(lab))}</td>"
+            f"<td>{eng(v['max'], unit(lab))}</td></tr>"
+            for lab, v in doc["errors"].items()
+        )
+        body += "".join(
+            f"<tr><td>{k.replace('_', ' ', 1).replace('_e_', ' e_')}</td><td></td><td>{eng(v, unit(k))}</td></tr>"
+            for k, v in doc["summary"].items()
+        )
+        body += "".join(
+            f"<tr><td>{f}</td><td>{eng(v['rms'], 'N')}</td><td>{eng(v['max'], 'N')}</td></tr>"
+            for f, v in doc["forces"].items()
+        )
         floor = doc.get("nmp_floor")
         note = ""
         if floor and floor["zeros"]:
-            note = (f"<p class='floor'>non-minimum-phase floor: e_eta RMS &ge; {eng(floor['rms'], 'm')} for any causal forces from rest "
-                    f"(RHP zero {eng(floor['zeros'][0][0], '1/s')}, alignment {floor['alignment'][0]:.3g}); this run "
-                    f"{eng(floor['achieved_rms'], 'm')}</p>")
-        return (f"<table class='t2'><tr><th>{doc.get('method', 'causal')} solve</th><th>RMS</th><th>MAX</th></tr>{body}</table>{note}")
+            note = (
+                f"<p class='floor'>non-minimum-phase floor: e_eta RMS &ge; {eng(floor['rms'], 'm')} for any causal forces from rest "
+                f"(RHP zero {eng(floor['zeros'][0][0], '1/s')}, alignment {floor['alignment'][0]:.3g}); this run "
+                f"{eng(floor['achieved_rms'], 'm')}</p>"
+            )
+        return f"<table class='t2'><tr><th>{doc.get('method', 'causal')} solve</th><th>RMS</th><th>MAX</th></tr>{body}</table>{note}"
 
     def _tradeoff_html(self, rows):
         """Uniformity against imposed error, one row per bound on the modified design's NMP floor."""
-        keys = ("max_e_yt", "max_e_yni", "max_e_phi", "last_max_e_yt", "last_max_e_yni", "last_max_e_phi")
+        keys = (
+            "max_e_yt",
+            "max_e_yni",
+            "max_e_phi",
+            "last_max_e_yt",
+            "last_max_e_yni",
+            "last_max_e_phi",
+        )
         outs = list(next((r["imposed_rms"] for r in rows if r["success"]), {}))
-        head = ("<tr><th>floor bound</th><th>floor</th><th>e_yt</th><th>e_yni</th><th>e_phi</th><th>e_yt (last period)</th>"
-                "<th>e_yni (last)</th><th>e_phi (last)</th>" + "".join(f"<th>e_{o} RMS</th>" for o in outs) + "</tr>")
+        head = (
+            "<tr><th>floor bound</th><th>floor</th><th>e_yt</th><th>e_yni</th><th>e_phi</th><th>e_yt (last period)</th>"
+            "<th>e_yni (last)</th><th>e_phi (last)</th>"
+            + "".join(f"<th>e_{o} RMS</th>" for o in outs)
+            + "</tr>"
+        )
         body = ""
         for r in rows:
             bound = "none" if r["max_floor_ratio"] is None else f"x{r['max_floor_ratio']:g}"
@@ -586,27 +893,65 @@ class DashboardSession:
                 body += f"<tr><td>{bound}</td><td colspan='{8 + len(outs)}'>failed: {r.get('message', '')}</td></tr>"
                 continue
             v = r["variation_pct"]
-            body += (f"<tr><td>{bound}</td><td>x{r['floor_ratio']:.2f}</td>" + "".join(f"<td>{v[k]:+.1f} %</td>" for k in keys)
-                     + "".join(f"<td>{eng(r['imposed_rms'][o], 'm')}</td>" for o in outs) + "</tr>")
-        return ("<p>Trade-off: the study for each bound on the modified design's non-minimum-phase floor "
-                "(variations of the modified design against the original; imposed errors of the modified design).</p>"
-                f"<table class='t2 tradeoff-table' style='white-space:nowrap'>{head}{body}</table>")
+            body += (
+                f"<tr><td>{bound}</td><td>x{r['floor_ratio']:.2f}</td>"
+                + "".join(f"<td>{v[k]:+.1f} %</td>" for k in keys)
+                + "".join(f"<td>{eng(r['imposed_rms'][o], 'm')}</td>" for o in outs)
+                + "</tr>"
+            )
+        return (
+            "<p>Trade-off: the study for each bound on the modified design's non-minimum-phase floor "
+            "(variations of the modified design against the original; imposed errors of the modified design).</p>"
+            f"<table class='t2 tradeoff-table' style='white-space:nowrap'>{head}{body}</table>"
+        )
 
     def _tradeoff_plot(self, rows):
         """The trade-off curve: the tray's non-uniformity (last period) against the imposed error."""
         ok = [r for r in rows if r["success"]]
-        p = _fig("Trade-off: uniformity against imposed error", "imposed error RMS of the modified design [µm]",
-                 "variation of max e_yt [%]", height=380)
+        p = _fig(
+            "Trade-off: uniformity against imposed error",
+            "imposed error RMS of the modified design [µm]",
+            "variation of max e_yt [%]",
+            height=380,
+        )
         if ok:
-            x = [1e6 * float(np.sqrt(np.mean(np.square(list(r["imposed_rms"].values()))))) for r in ok]
-            lab = ["none" if r["max_floor_ratio"] is None else f"x{r['max_floor_ratio']:g}" for r in ok]
+            x = [
+                1e6 * float(np.sqrt(np.mean(np.square(list(r["imposed_rms"].values())))))
+                for r in ok
+            ]
+            lab = [
+                "none" if r["max_floor_ratio"] is None else f"x{r['max_floor_ratio']:g}" for r in ok
+            ]
             o = np.argsort(x)
-            for key, color, name in (("last_max_e_yt", PALETTE[0], "last period"), ("max_e_yt", PALETTE[1], "whole run")):
+            for key, color, name in (
+                ("last_max_e_yt", PALETTE[0], "last period"),
+                ("max_e_yt", PALETTE[1], "whole run"),
+            ):
                 y = [r["variation_pct"][key] for r in ok]
-                src = ColumnDataSource({"x": [x[i] for i in o], "y": [y[i] for i in o], "label": [lab[i] for i in o]})
-                p.line("x", "y", source=src, color=color, line_width=2, legend_label=name, name=f"tradeoff {name}")
+                src = ColumnDataSource(
+                    {"x": [x[i] for i in o], "y": [y[i] for i in o], "label": [lab[i] for i in o]}
+                )
+                p.line(
+                    "x",
+                    "y",
+                    source=src,
+                    color=color,
+                    line_width=2,
+                    legend_label=name,
+                    name=f"tradeoff {name}",
+                )
                 p.scatter("x", "y", source=src, color=color, size=8, legend_label=name)
-                p.add_layout(LabelSet(x="x", y="y", text="label", source=src, x_offset=6, y_offset=4, text_font_size="9pt"))
+                p.add_layout(
+                    LabelSet(
+                        x="x",
+                        y="y",
+                        text="label",
+                        source=src,
+                        x_offset=6,
+                        y_offset=4,
+                        text_font_size="9pt",
+                    )
+                )
         return pn.pane.Bokeh(p, sizing_mode="stretch_width", css_classes=["tradeoff-plot"])
 
     def _table1_html(self, params, design=None):
@@ -616,10 +961,14 @@ class DashboardSession:
             u = KIND_UNIT.get(kinds.get(n, ""), "")
             mod = snap(r["modified"], r["lower"], r["upper"], r["original"])
             at = r.get("active")
-            body += (f"<tr><td>{n}</td><td>{eng(r['original'], u, 4)}</td><td>{eng(r['lower'], u, 4)}</td><td>{eng(r['upper'], u, 4)}</td>"
-                     f"<td>{eng(mod, u, 4)}{' (at ' + at + ' bound)' if at else ''}</td><td>{eng(r['paper_modified'], u, 4)}</td></tr>")
-        return ("<table class='t1'><tr><th>Table 1 (absolute values)</th><th>original</th><th>lower bound</th><th>upper bound</th>"
-                f"<th>modified</th><th>paper</th></tr>{body}</table>")
+            body += (
+                f"<tr><td>{n}</td><td>{eng(r['original'], u, 4)}</td><td>{eng(r['lower'], u, 4)}</td><td>{eng(r['upper'], u, 4)}</td>"
+                f"<td>{eng(mod, u, 4)}{' (at ' + at + ' bound)' if at else ''}</td><td>{eng(r['paper_modified'], u, 4)}</td></tr>"
+            )
+        return (
+            "<table class='t1'><tr><th>Table 1 (absolute values)</th><th>original</th><th>lower bound</th><th>upper bound</th>"
+            f"<th>modified</th><th>paper</th></tr>{body}</table>"
+        )
 
     # ---------------------------------------------------------------- figures
     def _series_tabs(self, docs, arrays, design):
@@ -634,14 +983,29 @@ class DashboardSession:
         title = " and ".join(names)
         fig = {
             "forces": _fig(f"Forces, {title} (Fig. 5)", "t [s]", "f [kN]"),
-            "imposed": _fig(f"Imposed errors, {title} (Fig. 6)", "t [s]", "e [mm]" + (" | [deg]" if any("phi" in o for o in outputs) else "")),
+            "imposed": _fig(
+                f"Imposed errors, {title} (Fig. 6)",
+                "t [s]",
+                "e [mm]" + (" | [deg]" if any("phi" in o for o in outputs) else ""),
+            ),
             "nonimposed": _fig(f"Non-imposed errors, {title} (Fig. 7)", "t [s]", "e [mm]"),
-            "poles": _fig(f"Poles of the internal dynamics near the imaginary axis, {title} (Fig. 4)", "Re [1/s]", "Im [rad/s]"),
+            "poles": _fig(
+                f"Poles of the internal dynamics near the imaginary axis, {title} (Fig. 4)",
+                "Re [1/s]",
+                "Im [rad/s]",
+            ),
             "poles_all": _fig(f"All finite poles, {title}", "Re [1/s]", "Im [rad/s]", height=320),
-            "cartesian": _fig(f"Cartesian displacements of the tray nodes, {title} (Fig. 8)", "x [mm]", "y [mm]"),
+            "cartesian": _fig(
+                f"Cartesian displacements of the tray nodes, {title} (Fig. 8)", "x [mm]", "y [mm]"
+            ),
             "rotations": _fig(f"Nodal rotations, {title} (Fig. 9)", "t [s]", "phi [deg]"),
             "rms": _fig(f"RMS error histories, {title} (Fig. 10)", "t [s]", "RMS [mm]"),
-            "rms_phi": _fig(f"RMS of the nodal rotations e_phi(t), {title} (Fig. 10)", "t [s]", "e_phi [deg]", height=300),
+            "rms_phi": _fig(
+                f"RMS of the nodal rotations e_phi(t), {title} (Fig. 10)",
+                "t [s]",
+                "e_phi [deg]",
+                height=300,
+            ),
         }
         missing = []
         pole_re, pole_im, beyond = [], [], 0
@@ -685,15 +1049,32 @@ class DashboardSession:
             xt = z[:, labels.index("xt")] * 1e3
             k = _pick(len(t))
             for i, lab in enumerate(ys):
-                _line(fig["cartesian"], xt[k], z[k, labels.index(lab)] * 1e3, PALETTE[i % 10], f"{lab} {name}", name)
+                _line(
+                    fig["cartesian"],
+                    xt[k],
+                    z[k, labels.index(lab)] * 1e3,
+                    PALETTE[i % 10],
+                    f"{lab} {name}",
+                    name,
+                )
             for i, lab in enumerate(phis):
                 r = np.degrees(z[:, labels.index(lab)])
                 kk = _pick(len(t), r)
                 _line(fig["rotations"], t[kk], r[kk], PALETTE[i % 10], f"{lab} {name}", name)
         sigma = design.redefinition.sigma
         for key in ("poles", "poles_all"):
-            fig[key].add_layout(Span(location=-sigma, dimension="height", line_color="#555555", line_dash="dotted", line_width=2))
-            fig[key].add_layout(Span(location=0, dimension="height", line_color="#999999", line_width=1))
+            fig[key].add_layout(
+                Span(
+                    location=-sigma,
+                    dimension="height",
+                    line_color="#555555",
+                    line_dash="dotted",
+                    line_width=2,
+                )
+            )
+            fig[key].add_layout(
+                Span(location=0, dimension="height", line_color="#999999", line_width=1)
+            )
         if pole_re:  # the upper map shows the slow poles; the lower one every pole
             from bokeh.models import Range1d
 
@@ -704,9 +1085,11 @@ class DashboardSession:
             fig["poles"].y_range = Range1d(-ymax, ymax)
         note = ""
         if missing:
-            note = (f"<p class='series-missing'>The {' and '.join(missing)} run was stored before runs kept their error series: "
-                    "its error figures are not shown (they are never recomputed here). Run it again, or recompute the session with "
-                    "<code>workbench replay --recompute</code>.</p>")
+            note = (
+                f"<p class='series-missing'>The {' and '.join(missing)} run was stored before runs kept their error series: "
+                "its error figures are not shown (they are never recomputed here). Run it again, or recompute the session with "
+                "<code>workbench replay --recompute</code>.</p>"
+            )
 
         def pane(*figs):
             items = [pn.pane.Bokeh(p, sizing_mode="stretch_width") for p in figs]
@@ -714,17 +1097,34 @@ class DashboardSession:
                 items.insert(0, pn.pane.HTML(note, sizing_mode="stretch_width"))
             return pn.Column(*items, sizing_mode="stretch_width")
 
-        tabs = [("Forces (Fig. 5)", pane(fig["forces"])), ("Imposed (Fig. 6)", pane(fig["imposed"])),
-                ("Non-imposed (Fig. 7)", pane(fig["nonimposed"])),
-                ("Poles (Fig. 4)", pn.Column(pn.pane.HTML(
-                    f"<p>x exact poles of Eq. 7, o after the output redefinition; the dotted line is -sigma = {eng(-sigma, '1/s')}; "
-                    "a pole right of 0 (unstable) is ringed and labelled.</p>",
-                    sizing_mode="stretch_width"), pn.pane.Bokeh(fig["poles"], sizing_mode="stretch_width"),
-                    pn.pane.HTML(f"<p class='poles-beyond'>{beyond} pole(s) with |Re| &ge; 2000 1/s lie outside the map above; "
-                                 "all of them are in the map below.</p>" if beyond else "", sizing_mode="stretch_width"),
-                    pn.pane.Bokeh(fig["poles_all"], sizing_mode="stretch_width"), sizing_mode="stretch_width")),
-                ("Tray nodes (Fig. 8)", pane(fig["cartesian"])), ("Rotations (Fig. 9)", pane(fig["rotations"])),
-                ("RMS (Fig. 10)", pane(fig["rms"], fig["rms_phi"]))]
+        tabs = [
+            ("Forces (Fig. 5)", pane(fig["forces"])),
+            ("Imposed (Fig. 6)", pane(fig["imposed"])),
+            ("Non-imposed (Fig. 7)", pane(fig["nonimposed"])),
+            (
+                "Poles (Fig. 4)",
+                pn.Column(
+                    pn.pane.HTML(
+                        f"<p>x exact poles of Eq. 7, o after the output redefinition; the dotted line is -sigma = {eng(-sigma, '1/s')}; "
+                        "a pole right of 0 (unstable) is ringed and labelled.</p>",
+                        sizing_mode="stretch_width",
+                    ),
+                    pn.pane.Bokeh(fig["poles"], sizing_mode="stretch_width"),
+                    pn.pane.HTML(
+                        f"<p class='poles-beyond'>{beyond} pole(s) with |Re| &ge; 2000 1/s lie outside the map above; "
+                        "all of them are in the map below.</p>"
+                        if beyond
+                        else "",
+                        sizing_mode="stretch_width",
+                    ),
+                    pn.pane.Bokeh(fig["poles_all"], sizing_mode="stretch_width"),
+                    sizing_mode="stretch_width",
+                ),
+            ),
+            ("Tray nodes (Fig. 8)", pane(fig["cartesian"])),
+            ("Rotations (Fig. 9)", pane(fig["rotations"])),
+            ("RMS (Fig. 10)", pane(fig["rms"], fig["rms_phi"])),
+        ]
         t0 = arrays.get(docs[0][2] + "t") if docs else None
         for m in [k[: -len("_original_f")] for k in arrays if k.endswith("_original_f")]:
             if t0 is None:
@@ -737,7 +1137,14 @@ class DashboardSession:
                 f = np.asarray(f, float)
                 for i in range(f.shape[1]):
                     k = _pick(len(t0), f[:, i])
-                    _line(p, np.asarray(t0)[k], f[k, i] / 1e3, PALETTE[i % 10], f"f{i + 1} {which}", which)
+                    _line(
+                        p,
+                        np.asarray(t0)[k],
+                        f[k, i] / 1e3,
+                        PALETTE[i % 10],
+                        f"f{i + 1} {which}",
+                        which,
+                    )
             tabs.append((f"Forces, {m}", pn.pane.Bokeh(p, sizing_mode="stretch_width")))
         return tabs
 
@@ -746,20 +1153,59 @@ class DashboardSession:
         """Every finite pole of a design on the map; an unstable one ringed and labelled."""
         idyn = doc.get("internal_dynamics", {})
         filled = name == "modified"
-        for key, color, mark in (("exact_poles", "#d62728", "x"), ("stabilized_poles", "#1f77b4", "circle")):
+        for key, color, mark in (
+            ("exact_poles", "#d62728", "x"),
+            ("stabilized_poles", "#1f77b4", "circle"),
+        ):
             pts = np.array(idyn.get(key, []), float).reshape(-1, 2)
             if not pts.size:
                 continue
-            marker = {"x": "x" if not filled else "cross", "circle": "circle" if not filled else "triangle"}[mark]
-            p.scatter(pts[:, 0], pts[:, 1], marker=marker, size=10, color=color, fill_alpha=0.0 if not filled else 0.5,
-                      line_width=2, legend_label=f"{key.split('_')[0]} poles, {name}", name=f"{key} {name}")
+            marker = {
+                "x": "x" if not filled else "cross",
+                "circle": "circle" if not filled else "triangle",
+            }[mark]
+            p.scatter(
+                pts[:, 0],
+                pts[:, 1],
+                marker=marker,
+                size=10,
+                color=color,
+                fill_alpha=0.0 if not filled else 0.5,
+                line_width=2,
+                legend_label=f"{key.split('_')[0]} poles, {name}",
+                name=f"{key} {name}",
+            )
             bad = pts[pts[:, 0] > 0]
             if bad.size:
-                p.scatter(bad[:, 0], bad[:, 1], marker="circle", size=22, fill_alpha=0.0, line_color="#000000", line_width=2,
-                          legend_label=f"unstable, {name}", name=f"unstable {key} {name}")
-                src = ColumnDataSource({"x": bad[:, 0], "y": bad[:, 1], "t": [f"unstable {eng(v, '1/s')}" for v in bad[:, 0]]})
-                p.add_layout(LabelSet(x="x", y="y", text="t", source=src, x_offset=14, y_offset=8 if not filled else -22,
-                                      text_font_size="10pt"))
+                p.scatter(
+                    bad[:, 0],
+                    bad[:, 1],
+                    marker="circle",
+                    size=22,
+                    fill_alpha=0.0,
+                    line_color="#000000",
+                    line_width=2,
+                    legend_label=f"unstable, {name}",
+                    name=f"unstable {key} {name}",
+                )
+                src = ColumnDataSource(
+                    {
+                        "x": bad[:, 0],
+                        "y": bad[:, 1],
+                        "t": [f"unstable {eng(v, '1/s')}" for v in bad[:, 0]],
+                    }
+                )
+                p.add_layout(
+                    LabelSet(
+                        x="x",
+                        y="y",
+                        text="t",
+                        source=src,
+                        x_offset=14,
+                        y_offset=8 if not filled else -22,
+                        text_font_size="10pt",
+                    )
+                )
                 src.data["t"] = [f"{name}: {x}" for x in src.data["t"]]
 
     def _harmonics_plot(self, design=None):
@@ -767,7 +1213,12 @@ class DashboardSession:
         ref = Reference(d.reference)
         k = np.arange(1, 16)
         amp = 2 * np.abs(ref.shape_coefficients(15)[1:]) * abs(ref.gains([d.outputs[0]])[0]) * 1e3
-        p = _fig("Harmonics of the reference (Fig. 3b)", "f [Hz]", f"amplitude of {d.outputs[0]} [mm]", legend=False)
+        p = _fig(
+            "Harmonics of the reference (Fig. 3b)",
+            "f [Hz]",
+            f"amplitude of {d.outputs[0]} [mm]",
+            legend=False,
+        )
         p.vbar(x=k * ref.frequency_hz, top=amp, width=ref.frequency_hz * 0.6, color=PALETTE[0])
         return pn.pane.Bokeh(p, sizing_mode="stretch_width")
 
@@ -779,9 +1230,22 @@ class DashboardSession:
             text = self.state.model_text()
             # under the session's lock: re-read, append, save; the runs stay here until saved
             self.sessions_root.mkdir(parents=True, exist_ok=True)
-            _, sess = append_runs(self.sessions_root, name, text, "dashboard",
-                                  [(kind, self.distributed_settings.get(kind, {}) if kind in ("robustness", "sweep") else {}, rec)
-                                   for kind, rec in self.last.items()])
+            _, sess = append_runs(
+                self.sessions_root,
+                name,
+                text,
+                "dashboard",
+                [
+                    (
+                        kind,
+                        self.distributed_settings.get(kind, {})
+                        if kind in ("robustness", "sweep")
+                        else {},
+                        rec,
+                    )
+                    for kind, rec in self.last.items()
+                ],
+            )
             self.last = {}
             from .recording import record_session
 
@@ -810,35 +1274,89 @@ class DashboardSession:
         self.shown_text = None
         text = self.state.model_text()
         for run in sess.runs:
-            self.show(run.kind, (run.status, run.message, run.timings, run.summary, run.arrays), model_text=text)
+            self.show(
+                run.kind,
+                (run.status, run.message, run.timings, run.summary, run.arrays),
+                model_text=text,
+            )
         self.shown_text = text if sess.runs else None
         self._mark_stale()
         self.session_name.value = name
-        self.status.object = f"Opened session {name}: {len(sess.runs)} run(s), revision {sess.revision}."
+        self.status.object = (
+            f"Opened session {name}: {len(sess.runs)} run(s), revision {sess.revision}."
+        )
 
     # ----------------------------------------------------------------- layout
     def layout(self):
-        export = pn.Row(self.export_design, self.export_span, self.export_rate, self.export_btn, sizing_mode="stretch_width")
-        controls = pn.Column(pn.Row(*self.buttons.values(), self.cancel_btn), pn.Row(self.solve_method, self.study_optimal, self.tradeoff_ratios),
-                             self.progress, self.status, self.errors, self.stale,
-                             pn.Row(self.session_name, self.save_btn), pn.Row(self.open_select, self.open_btn), sizing_mode="stretch_width")
+        export = pn.Row(
+            self.export_design,
+            self.export_span,
+            self.export_rate,
+            self.export_btn,
+            sizing_mode="stretch_width",
+        )
+        controls = pn.Column(
+            pn.Row(*self.buttons.values(), self.cancel_btn),
+            pn.Row(self.solve_method, self.study_optimal, self.tradeoff_ratios),
+            self.progress,
+            self.status,
+            self.errors,
+            self.stale,
+            pn.Row(self.session_name, self.save_btn),
+            pn.Row(self.open_select, self.open_btn),
+            sizing_mode="stretch_width",
+        )
         controls.insert(2, self.robustness_row)
-        tables = pn.Column(self.table2, self.table1_result, self.tradeoff_pane, sizing_mode="stretch_width")
-        main = pn.Column(controls, pn.Tabs(("Tables", tables), ("Figures", self.plots), ("3D view", self.scene_pane),
-                                           ("Time series (rerun)", pn.Column(self.rerun_btn, self.rerun_pane, sizing_mode="stretch_width")),
-                                           ("Export forces", pn.Column(pn.pane.Markdown(
-                                               "The forces of the run on show as a drive signal: one steady period (the last full "
-                                               "period, seamless when rate x period is whole, e.g. 14 kHz at 35 Hz) or the whole "
-                                               "run, linearly interpolated at the chosen rate. CLI: `workbench export-forces`."),
-                                               export, sizing_mode="stretch_width")),
-                                           # only the active tab is in the page: a hidden 3D or rerun view (WebGL) would
-                                           # keep rendering and take the CPU the server and the worker need
-                                           dynamic=True, sizing_mode="stretch_width"), sizing_mode="stretch_width")
-        sidebar = pn.Column(pn.pane.Markdown("### Design"), self.outputs_w, self.params, pn.pane.Markdown("### Table 1: DSM bounds and weights"),
-                            self.omega_w, self.table1)
+        tables = pn.Column(
+            self.table2, self.table1_result, self.tradeoff_pane, sizing_mode="stretch_width"
+        )
+        main = pn.Column(
+            controls,
+            pn.Tabs(
+                ("Tables", tables),
+                ("Figures", self.plots),
+                ("3D view", self.scene_pane),
+                (
+                    "Time series (rerun)",
+                    pn.Column(self.rerun_btn, self.rerun_pane, sizing_mode="stretch_width"),
+                ),
+                (
+                    "Export forces",
+                    pn.Column(
+                        pn.pane.Markdown(
+                            "The forces of the run on show as a drive signal: one steady period (the last full "
+                            "period, seamless when rate x period is whole, e.g. 14 kHz at 35 Hz) or the whole "
+                            "run, linearly interpolated at the chosen rate. CLI: `workbench export-forces`."
+                        ),
+                        export,
+                        sizing_mode="stretch_width",
+                    ),
+                ),
+                # only the active tab is in the page: a hidden 3D or rerun view (WebGL) would
+                # keep rendering and take the CPU the server and the worker need
+                dynamic=True,
+                sizing_mode="stretch_width",
+            ),
+            sizing_mode="stretch_width",
+        )
+        sidebar = pn.Column(
+            pn.pane.Markdown("### Design"),
+            self.outputs_w,
+            self.params,
+            pn.pane.Markdown("### Table 1: DSM bounds and weights"),
+            self.omega_w,
+            self.table1,
+        )
         # no web font: the page must work offline (the template would fetch Open Sans from Google)
-        return pn.template.FastListTemplate(title="Feeder workbench", sidebar=[sidebar], main=[main], sidebar_width=460, font_url="",
-                                            font="system-ui, \"DejaVu Sans\", sans-serif", design=_offline_design())
+        return pn.template.FastListTemplate(
+            title="Feeder workbench",
+            sidebar=[sidebar],
+            main=[main],
+            sidebar_width=460,
+            font_url="",
+            font='system-ui, "DejaVu Sans", sans-serif',
+            design=_offline_design(),
+        )
 
 
 def conveying_tabs(docs, design) -> list:
@@ -849,30 +1367,50 @@ def conveying_tabs(docs, design) -> list:
     if not docs:
         return []
     spacing = design.beam.length / design.beam.elements
-    p = _fig("Conveying speed along the tray (a part at each node, steady periods)", "position along the tray [m]", "mean speed [m/s]",
-             height=320)
+    p = _fig(
+        "Conveying speed along the tray (a part at each node, steady periods)",
+        "position along the tray [m]",
+        "mean speed [m/s]",
+        height=320,
+    )
     rows = ""
     for j, (name, c) in enumerate(docs):
-        nodes = [int(k[len("node"):]) for k in c["nodes"]]
+        nodes = [int(k[len("node") :]) for k in c["nodes"]]
         x = [(n - 1) * spacing for n in nodes]
         v = [c["nodes"][f"node{n}"]["speed"] for n in nodes]
         color = PALETTE[j % len(PALETTE)]
-        p.line(x, v, color=color, line_width=2, legend_label=f"{name}: mean {c['mean_speed']:.3g} m/s, spread {c['spread']:.3g} m/s")
+        p.line(
+            x,
+            v,
+            color=color,
+            line_width=2,
+            legend_label=f"{name}: mean {c['mean_speed']:.3g} m/s, spread {c['spread']:.3g} m/s",
+        )
         p.scatter(x, v, color=color, size=8)
         for n in nodes:
             d = c["nodes"][f"node{n}"]
             sh = d["shares"]
-            rows += (f"<tr><td>{name}</td><td>{n}</td><td>{d['speed']:.3g}</td><td>{100 * sh['stuck']:.1f}</td>"
-                     f"<td>{100 * sh['forward']:.1f}</td><td>{100 * sh['backward']:.1f}</td><td>{100 * sh['flight']:.1f}</td>"
-                     f"<td>{1e3 * d['max_flight_height']:.3g}</td></tr>")
+            rows += (
+                f"<tr><td>{name}</td><td>{n}</td><td>{d['speed']:.3g}</td><td>{100 * sh['stuck']:.1f}</td>"
+                f"<td>{100 * sh['forward']:.1f}</td><td>{100 * sh['backward']:.1f}</td><td>{100 * sh['flight']:.1f}</td>"
+                f"<td>{1e3 * d['max_flight_height']:.3g}</td></tr>"
+            )
     p.legend.location = "top_left"
     c0 = docs[0][1]
-    head = (f"<p>mu_s {c0['mu_s']:g}, mu_k {c0['mu_k']:g}, inclination {c0['inclination_deg']:g} deg, restitution "
-            f"{c0['restitution']:g}; conveying towards {c0['direction']}; over the last {c0['steady_periods']} periods.</p>")
-    table = ("<table class='t2 conveying-table'><tr><th>design</th><th>node</th><th>speed [m/s]</th><th>stuck %</th><th>forward %</th>"
-             f"<th>back %</th><th>flight %</th><th>max hop [mm]</th></tr>{rows}</table>")
-    view = pn.Column(pn.pane.Bokeh(p, sizing_mode="stretch_width"), pn.pane.HTML(head + table, sizing_mode="stretch_width"),
-                     css_classes=["conveying-view"], sizing_mode="stretch_width")
+    head = (
+        f"<p>mu_s {c0['mu_s']:g}, mu_k {c0['mu_k']:g}, inclination {c0['inclination_deg']:g} deg, restitution "
+        f"{c0['restitution']:g}; conveying towards {c0['direction']}; over the last {c0['steady_periods']} periods.</p>"
+    )
+    table = (
+        "<table class='t2 conveying-table'><tr><th>design</th><th>node</th><th>speed [m/s]</th><th>stuck %</th><th>forward %</th>"
+        f"<th>back %</th><th>flight %</th><th>max hop [mm]</th></tr>{rows}</table>"
+    )
+    view = pn.Column(
+        pn.pane.Bokeh(p, sizing_mode="stretch_width"),
+        pn.pane.HTML(head + table, sizing_mode="stretch_width"),
+        css_classes=["conveying-view"],
+        sizing_mode="stretch_width",
+    )
     return [("Conveying", view)]
 
 
@@ -888,7 +1426,15 @@ def create_app(model_path, sessions_root=USER_SESSIONS, shipped_root=SHIPPED_SES
     return page
 
 
-def serve(model_path, sessions_root=USER_SESSIONS, port=5006, address="127.0.0.1", show=False, password=None, shipped_root=SHIPPED_SESSIONS):
+def serve(
+    model_path,
+    sessions_root=USER_SESSIONS,
+    port=5006,
+    address="127.0.0.1",
+    show=False,
+    password=None,
+    shipped_root=SHIPPED_SESSIONS,
+):
     """Start the Panel server (binds ``address``, 127.0.0.1 by default); with ``password``
     every page asks for it first (Panel's basic auth, cookies signed with a fresh secret).
     Sessions are saved in ``sessions_root``; the shipped ones (``shipped_root``) are listed
@@ -910,7 +1456,17 @@ def serve(model_path, sessions_root=USER_SESSIONS, port=5006, address="127.0.0.1
             hosts.update(socket.gethostbyname_ex(socket.gethostname())[2])
         except OSError:
             pass
-        origins += [f"{h}:{port}" for h in sorted(hosts)]  # the page reached by this machine's name or address
+        origins += [
+            f"{h}:{port}" for h in sorted(hosts)
+        ]  # the page reached by this machine's name or address
     print(f"feeder workbench at http://{address}:{port}", flush=True)
-    pn.serve({"/": create_app(model_path, sessions_root, shipped_root)}, port=port, address=address, websocket_origin=origins, show=show,
-             title="Feeder workbench", threaded=False, **auth)
+    pn.serve(
+        {"/": create_app(model_path, sessions_root, shipped_root)},
+        port=port,
+        address=address,
+        websocket_origin=origins,
+        show=show,
+        title="Feeder workbench",
+        threaded=False,
+        **auth,
+    )

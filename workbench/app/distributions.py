@@ -15,7 +15,11 @@ from ..distributed import sensitivity_label
 
 __all__ = ["DESIGN_COLOURS", "robustness_tabs", "sweep_tabs"]
 
-DESIGN_COLOURS = {"original": "#1f77b4", "modified": "#d62728", None: "#1f77b4"}  # the same series, the same colour everywhere
+DESIGN_COLOURS = {
+    "original": "#1f77b4",
+    "modified": "#d62728",
+    None: "#1f77b4",
+}  # the same series, the same colour everywhere
 KEYS = ("max_e_yt", "max_e_yni", "max_e_phi", "last_max_e_yt", "rms_e_eta")
 
 
@@ -24,8 +28,14 @@ def _unit(key: str) -> str:
 
 
 def _fig(title, x_label, y_label, height=240):
-    return figure(title=title, x_axis_label=x_label, y_axis_label=y_label, height=height, sizing_mode="stretch_width",
-                  tools="pan,wheel_zoom,box_zoom,reset,save")
+    return figure(
+        title=title,
+        x_axis_label=x_label,
+        y_axis_label=y_label,
+        height=height,
+        sizing_mode="stretch_width",
+        tools="pan,wheel_zoom,box_zoom,reset,save",
+    )
 
 
 def robustness_tabs(summary: dict, arrays: dict) -> list:
@@ -36,7 +46,11 @@ def robustness_tabs(summary: dict, arrays: dict) -> list:
         return []
     plots = []
     for key in KEYS:
-        cols = {w: list(summary[w]["nominal"]).index(key) for w in designs if key in summary[w]["nominal"]}
+        cols = {
+            w: list(summary[w]["nominal"]).index(key)
+            for w in designs
+            if key in summary[w]["nominal"]
+        }
         vals = {w: np.asarray(arrays[f"{w}_figures"], float)[:, j] for w, j in cols.items()}
         vals = {w: v[np.isfinite(v)] for w, v in vals.items()}
         allv = np.concatenate([v for v in vals.values() if v.size] or [np.zeros(0)])
@@ -45,35 +59,67 @@ def robustness_tabs(summary: dict, arrays: dict) -> list:
         noms = [summary[w]["nominal"][key] for w in cols]
         lo, hi = min(allv.min(), *noms), max(allv.max(), *noms)
         edges = np.linspace(lo, hi if hi > lo else lo + abs(lo) * 1e-6 + 1e-30, 31)
-        p = _fig(f"{key} over {summary['samples']} sampled plants", f"{key} [{_unit(key)}]", "samples")
+        p = _fig(
+            f"{key} over {summary['samples']} sampled plants", f"{key} [{_unit(key)}]", "samples"
+        )
         for w, v in vals.items():
             counts, _ = np.histogram(v, bins=edges)
-            p.quad(left=edges[:-1], right=edges[1:], bottom=0, top=counts, fill_color=DESIGN_COLOURS[w], fill_alpha=0.45,
-                   line_color=DESIGN_COLOURS[w], legend_label=w)
+            p.quad(
+                left=edges[:-1],
+                right=edges[1:],
+                bottom=0,
+                top=counts,
+                fill_color=DESIGN_COLOURS[w],
+                fill_alpha=0.45,
+                line_color=DESIGN_COLOURS[w],
+                legend_label=w,
+            )
             nom = summary[w]["nominal"][key]
-            p.line([nom, nom], [0, max(1, counts.max())], color=DESIGN_COLOURS[w], line_dash="dashed", line_width=2,
-                   legend_label=f"{w} nominal")
+            p.line(
+                [nom, nom],
+                [0, max(1, counts.max())],
+                color=DESIGN_COLOURS[w],
+                line_dash="dashed",
+                line_width=2,
+                legend_label=f"{w} nominal",
+            )
         plots.append(pn.pane.Bokeh(p, sizing_mode="stretch_width"))
-    tol = ", ".join(f"{html.escape(n)} {v['tolerance'] * 100:g} %" for n, v in summary["tolerances"].items())
+    tol = ", ".join(
+        f"{html.escape(n)} {v['tolerance'] * 100:g} %" for n, v in summary["tolerances"].items()
+    )
     rows = ""
-    for key in (*KEYS, *[k for k in summary[designs[0]]["metrics"] if k.startswith("rms_") and k != "rms_e_eta"][:3]):
+    for key in (
+        *KEYS,
+        *[k for k in summary[designs[0]]["metrics"] if k.startswith("rms_") and k != "rms_e_eta"][
+            :3
+        ],
+    ):
         for w in designs:
             q = summary[w]["metrics"].get(key)
             if q is None:
                 continue
             sens = ", ".join(sensitivity_label(s) for s in summary[w]["sensitivity"][key][:3])
-            rows += (f"<tr><td>{key}</td><td style='color:{DESIGN_COLOURS[w]}'>{w}</td><td>{summary[w]['nominal'][key]:.3g}</td>"
-                     + "".join(f"<td>{q[c]:.3g}</td>" for c in ("min", "p5", "p50", "p95", "max"))
-                     + f"<td>{html.escape(sens)}</td></tr>")
+            rows += (
+                f"<tr><td>{key}</td><td style='color:{DESIGN_COLOURS[w]}'>{w}</td><td>{summary[w]['nominal'][key]:.3g}</td>"
+                + "".join(f"<td>{q[c]:.3g}</td>" for c in ("min", "p5", "p50", "p95", "max"))
+                + f"<td>{html.escape(sens)}</td></tr>"
+            )
     failed = summary.get("failed", [])
-    note = (f"<p class='robustness-failed'>{len(failed)} failed sample run(s), e.g. sample {failed[0]['sample']} "
-            f"({failed[0]['design']}): {html.escape(failed[0]['reason'])}</p>" if failed else "")
-    table = pn.pane.HTML(f"<p>{summary['samples']} plants, {summary['distribution']} (seed {summary['seed']}); "
-                         f"tolerances: {tol}. "
-                         "Open loop: each plant driven by its nominal design's forces.</p>"
-                         "<table class='t2 robustness'><tr><th>figure</th><th>design</th><th>nominal</th><th>min</th><th>p5</th>"
-                         "<th>p50</th><th>p95</th><th>max</th><th>most sensitive to (rank correlation of d or |d|)</th></tr>"
-                         f"{rows}</table>{note}", sizing_mode="stretch_width")
+    note = (
+        f"<p class='robustness-failed'>{len(failed)} failed sample run(s), e.g. sample {failed[0]['sample']} "
+        f"({failed[0]['design']}): {html.escape(failed[0]['reason'])}</p>"
+        if failed
+        else ""
+    )
+    table = pn.pane.HTML(
+        f"<p>{summary['samples']} plants, {summary['distribution']} (seed {summary['seed']}); "
+        f"tolerances: {tol}. "
+        "Open loop: each plant driven by its nominal design's forces.</p>"
+        "<table class='t2 robustness'><tr><th>figure</th><th>design</th><th>nominal</th><th>min</th><th>p5</th>"
+        "<th>p50</th><th>p95</th><th>max</th><th>most sensitive to (rank correlation of d or |d|)</th></tr>"
+        f"{rows}</table>{note}",
+        sizing_mode="stretch_width",
+    )
     return [("Robustness", pn.Column(table, *plots, sizing_mode="stretch_width"))]
 
 
@@ -95,12 +141,21 @@ def sweep_tabs(summary: dict, keys=("max_e_yt", "max_e_eta", "rms_e_eta", "avg_r
         drawn = False
         for gi, (g, pts) in enumerate(groups.items()):
             xs = [q["values"][names[0]] for q in pts]
-            for which in (("original", "modified") if study else (None,)):
+            for which in ("original", "modified") if study else (None,):
                 ys = [(q["summary"][which] if which else q["summary"]).get(key) for q in pts]
                 if any(y is None for y in ys):
                     continue
-                label = " ".join(t for t in (which, ", ".join(f"{n}={v:.4g}" for n, v in g)) if t) or key
-                p.line(xs, ys, color=DESIGN_COLOURS[which], line_dash=dashes[gi % 4], legend_label=label)
+                label = (
+                    " ".join(t for t in (which, ", ".join(f"{n}={v:.4g}" for n, v in g)) if t)
+                    or key
+                )
+                p.line(
+                    xs,
+                    ys,
+                    color=DESIGN_COLOURS[which],
+                    line_dash=dashes[gi % 4],
+                    legend_label=label,
+                )
                 p.scatter(xs, ys, color=DESIGN_COLOURS[which], size=6, legend_label=label)
                 drawn = True
         if drawn:

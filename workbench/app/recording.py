@@ -21,8 +21,18 @@ TIMELINE = "time"
 
 
 # one colour per series name (f1, y2, e_eta, ...), the same in every design's panels
-COLORS = [(31, 119, 180), (214, 39, 40), (44, 160, 44), (148, 103, 189), (255, 127, 14), (140, 86, 75), (227, 119, 194),
-          (127, 127, 127), (188, 189, 34), (23, 190, 207)]
+COLORS = [
+    (31, 119, 180),
+    (214, 39, 40),
+    (44, 160, 44),
+    (148, 103, 189),
+    (255, 127, 14),
+    (140, 86, 75),
+    (227, 119, 194),
+    (127, 127, 127),
+    (188, 189, 34),
+    (23, 190, 207),
+]
 ROOTS = ("original", "modified", "design")  # columns left to right
 
 
@@ -51,10 +61,16 @@ def run_series(run, design) -> dict:
             for lab in group:
                 if lab in elabels:
                     kind = "imposed" if lab in design.outputs else "non_imposed"
-                    out[f"{root}/errors/{kind}/{lab}"] = (t, E[:, elabels.index(lab)] * (1.0 if lab.startswith("phi") else 1e3))
+                    out[f"{root}/errors/{kind}/{lab}"] = (
+                        t,
+                        E[:, elabels.index(lab)] * (1.0 if lab.startswith("phi") else 1e3),
+                    )
             for k in ("e_eta", "e_yni", "e_yt"):
                 if pre + k in run.arrays:
-                    out[f"{root}/rms_histories/{k}"] = (t, 1e3 * np.asarray(run.arrays[pre + k], float))
+                    out[f"{root}/rms_histories/{k}"] = (
+                        t,
+                        1e3 * np.asarray(run.arrays[pre + k], float),
+                    )
         for lab in labels:
             if lab.startswith("y") or lab == "xt":
                 out[f"{root}/displacements/{lab}"] = (t, 1e3 * z[:, labels.index(lab)])
@@ -76,10 +92,17 @@ def conveying_series(run, design) -> dict:
         u = np.asarray(run.arrays[pre + "conveying_u"], float)
         w = np.asarray(run.arrays[pre + "conveying_w"], float)
         d = float(np.asarray(run.arrays[pre + "conveying_direction"]).ravel()[0])
-        xt = np.interp(t, np.asarray(run.arrays[pre + "t"], float), np.asarray(run.arrays[pre + "z"], float)[:, list(design.labels).index("xt")])
+        xt = np.interp(
+            t,
+            np.asarray(run.arrays[pre + "t"], float),
+            np.asarray(run.arrays[pre + "z"], float)[:, list(design.labels).index("xt")],
+        )
         spacing = design.beam.length / design.beam.elements
         for j, node in enumerate(np.asarray(run.arrays[pre + "conveying_nodes"]).ravel()):
-            out[f"{root}/parts/position/node{int(node)}"] = (t, (int(node) - 1) * spacing + xt + d * u[:, j])
+            out[f"{root}/parts/position/node{int(node)}"] = (
+                t,
+                (int(node) - 1) * spacing + xt + d * u[:, j],
+            )
             out[f"{root}/parts/height/node{int(node)}"] = (t, w[:, j])
     return out
 
@@ -89,7 +112,9 @@ def _colours(series) -> dict:
     names: dict = {}
     out = {}
     for entity in series:
-        group, leaf = entity.split("/", 1)[1].rsplit("/", 1) if entity.count("/") >= 2 else ("", entity)
+        group, leaf = (
+            entity.split("/", 1)[1].rsplit("/", 1) if entity.count("/") >= 2 else ("", entity)
+        )
         seen = names.setdefault(group, [])
         if leaf not in seen:
             seen.append(leaf)
@@ -102,17 +127,32 @@ def _blueprint(series):
 
     present = {k.split("/")[0] for k in series}
     roots = [r for r in ROOTS if r in present] + sorted(present - set(ROOTS))
-    views = (("forces", "forces [kN]"), ("errors/imposed", "imposed errors [mm]"), ("errors/non_imposed", "non-imposed errors [mm]"),
-             ("rms_histories", "RMS error histories [mm]"), ("displacements", "displacements [mm]"),
-             ("parts/position", "parts, position along the tray [m]"), ("parts/height", "parts, height above the tray [m]"))
+    views = (
+        ("forces", "forces [kN]"),
+        ("errors/imposed", "imposed errors [mm]"),
+        ("errors/non_imposed", "non-imposed errors [mm]"),
+        ("rms_histories", "RMS error histories [mm]"),
+        ("displacements", "displacements [mm]"),
+        ("parts/position", "parts, position along the tray [m]"),
+        ("parts/height", "parts, height above the tray [m]"),
+    )
     cols = []
     for r in roots:
-        cols.append(rrb.Vertical(*[rrb.TimeSeriesView(origin=f"/{r}/{o}", name=f"{r}: {title}")
-                                   for o, title in views if any(k.startswith(f"{r}/{o}/") for k in series)]))
+        cols.append(
+            rrb.Vertical(
+                *[
+                    rrb.TimeSeriesView(origin=f"/{r}/{o}", name=f"{r}: {title}")
+                    for o, title in views
+                    if any(k.startswith(f"{r}/{o}/") for k in series)
+                ]
+            )
+        )
     return rrb.Blueprint(rrb.Horizontal(*cols), collapse_panels=True)
 
 
-def write_recording(path, series: dict, *, application_id: str = "feeder-workbench", recording_id: str = "run") -> Path:
+def write_recording(
+    path, series: dict, *, application_id: str = "feeder-workbench", recording_id: str = "run"
+) -> Path:
     """Log every series with ``send_columns`` (its colour and name once, static) and save an
     .rrd (atomically, via a sibling)."""
     import rerun as rr
@@ -123,9 +163,16 @@ def write_recording(path, series: dict, *, application_id: str = "feeder-workben
     with atomic_path(path) as tmp:
         rec.save(str(tmp))
         for entity, (t, v) in series.items():
-            rec.log(entity, rr.SeriesLines(colors=[colours[entity]], names=[entity.rsplit("/", 1)[-1]]), static=True)
-            rec.send_columns(entity, indexes=[rr.TimeColumn(TIMELINE, duration=np.asarray(t, float))],
-                             columns=rr.Scalars.columns(scalars=np.asarray(v, float)))
+            rec.log(
+                entity,
+                rr.SeriesLines(colors=[colours[entity]], names=[entity.rsplit("/", 1)[-1]]),
+                static=True,
+            )
+            rec.send_columns(
+                entity,
+                indexes=[rr.TimeColumn(TIMELINE, duration=np.asarray(t, float))],
+                columns=rr.Scalars.columns(scalars=np.asarray(v, float)),
+            )
         rec.send_blueprint(_blueprint(series))
         rec.flush()
         rec.disconnect()
@@ -149,7 +196,10 @@ def read_recording(path) -> dict:
         names = rb.schema.names
         if TIMELINE not in names or "Scalars:scalars" not in names:
             continue
-        t = rb.column(names.index(TIMELINE)).to_numpy().astype("timedelta64[ns]").astype(np.int64) * 1e-9
+        t = (
+            rb.column(names.index(TIMELINE)).to_numpy().astype("timedelta64[ns]").astype(np.int64)
+            * 1e-9
+        )
         v = np.array([x[0] for x in rb.column(names.index("Scalars:scalars")).to_pylist()], float)
         parts.setdefault(chunk.entity_path.lstrip("/"), []).append((t, v))
     out = {}

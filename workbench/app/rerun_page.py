@@ -47,7 +47,7 @@ def strip_external_links(html: str) -> str:
     guard script first in its head."""
     html = _LINK.sub("", html)
     i = html.lower().find("<head>")
-    return html[: i + 6] + _GUARD + html[i + 6:] if i >= 0 else _GUARD + html
+    return html[: i + 6] + _GUARD + html[i + 6 :] if i >= 0 else _GUARD + html
 
 
 _ASSETS: dict | None = None
@@ -79,13 +79,24 @@ def viewer_assets() -> dict:
                 assets = {}
                 with urllib.request.urlopen(base + "/", timeout=30) as r:
                     page = r.read().decode("utf-8", "replace")
-                assets["/"] = ({"Content-Type": "text/html; charset=utf-8"}, strip_external_links(page).encode("utf-8"))
-                for name in dict.fromkeys(["re_viewer.js", "re_viewer_bg.wasm", *_REF.findall(page)]):
+                assets["/"] = (
+                    {"Content-Type": "text/html; charset=utf-8"},
+                    strip_external_links(page).encode("utf-8"),
+                )
+                for name in dict.fromkeys(
+                    ["re_viewer.js", "re_viewer_bg.wasm", *_REF.findall(page)]
+                ):
                     try:
                         with urllib.request.urlopen(f"{base}/{name}", timeout=60) as r:
-                            assets["/" + name] = ({k: v for k, v in r.headers.items() if k.lower() not in _HOP}, r.read())
+                            assets["/" + name] = (
+                                {k: v for k, v in r.headers.items() if k.lower() not in _HOP},
+                                r.read(),
+                            )
                     except urllib.error.HTTPError:
-                        assets["/" + name] = ({}, b"")  # an icon the viewer does not have: empty, not a 404
+                        assets["/" + name] = (
+                            {},
+                            b"",
+                        )  # an icon the viewer does not have: empty, not a 404
             finally:
                 viewer.stop()
         _ASSETS = assets
@@ -109,7 +120,10 @@ class RecordingPage:
                 path = self.path.split("?", 1)[0]
                 if path == page.rrd_url_path and page.path is not None:
                     try:
-                        headers, body = {"Content-Type": "application/octet-stream"}, page.path.read_bytes()
+                        headers, body = (
+                            {"Content-Type": "application/octet-stream"},
+                            page.path.read_bytes(),
+                        )
                     except OSError:
                         self.send_error(404)
                         return
@@ -138,7 +152,9 @@ class RecordingPage:
         self.server = ThreadingHTTPServer(("127.0.0.1", 0), Handler)
         self.server.daemon_threads = True
         self.port = self.server.server_address[1]
-        self._thread = threading.Thread(target=self.server.serve_forever, daemon=True, name="rerun-page")
+        self._thread = threading.Thread(
+            target=self.server.serve_forever, daemon=True, name="rerun-page"
+        )
         self._thread.start()
 
     def show(self, rrd_path) -> str:
@@ -147,7 +163,9 @@ class RecordingPage:
         from urllib.parse import quote
 
         self.path = Path(rrd_path)
-        self._shown += 1  # a fresh name per recording (the viewer caches by address); it must end in .rrd
+        self._shown += (
+            1  # a fresh name per recording (the viewer caches by address); it must end in .rrd
+        )
         self.rrd_url_path = f"/recording-{self._shown}.rrd"
         rec = quote(f"http://127.0.0.1:{self.port}{self.rrd_url_path}", safe="")
         return f"http://127.0.0.1:{self.port}/?url={rec}&hide_welcome_screen&persist=0"

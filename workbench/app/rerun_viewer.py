@@ -46,7 +46,7 @@ def _rerun_cli() -> str:
     return str(local) if local.exists() else (shutil.which("rerun") or "rerun")
 
 
-_LIVE: "weakref.WeakSet[RerunViewer]" = weakref.WeakSet()
+_LIVE: weakref.WeakSet[RerunViewer] = weakref.WeakSet()
 
 
 @atexit.register
@@ -82,9 +82,23 @@ class RerunViewer:
         self.web_port, self.grpc_port = free_port(), free_port()
         env = {**os.environ, "RERUN_ANALYTICS": "false"}
         self.proc = subprocess.Popen(
-            [_rerun_cli(), "--serve-web", "--bind", "127.0.0.1", "--web-viewer-port", str(self.web_port), "--port", str(self.grpc_port), str(self.path)],
-            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env, start_new_session=True,
-            preexec_fn=preexec_die_with_parent)  # SIGKILL when the server dies, however it dies
+            [
+                _rerun_cli(),
+                "--serve-web",
+                "--bind",
+                "127.0.0.1",
+                "--web-viewer-port",
+                str(self.web_port),
+                "--port",
+                str(self.grpc_port),
+                str(self.path),
+            ],
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+            env=env,
+            start_new_session=True,
+            preexec_fn=preexec_die_with_parent,
+        )  # SIGKILL when the server dies, however it dies
         end = time.monotonic() + timeout
         while time.monotonic() < end:
             if self.proc.poll() is not None:

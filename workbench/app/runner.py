@@ -21,7 +21,11 @@ from param.parameterized import edit_constant
 __all__ = ["TaskRunner"]
 
 KINDS = ("solve", "dsm", "study", "tradeoff")
-KINDS = (*KINDS, "robustness", "sweep")  # run serially in the worker (workbench.runs); the CLI spreads them on Dask
+KINDS = (
+    *KINDS,
+    "robustness",
+    "sweep",
+)  # run serially in the worker (workbench.runs); the CLI spreads them on Dask
 
 
 def _worker_main(jobs, events) -> None:
@@ -38,7 +42,9 @@ def _worker_main(jobs, events) -> None:
     from workbench.runs import execute  # single-threaded BLAS for every run
     from workbench.solver.redefinition import RedefinitionCache
 
-    cache = RedefinitionCache()  # kept between jobs: a design seen is not solved again, an edited one starts warm
+    cache = (
+        RedefinitionCache()
+    )  # kept between jobs: a design seen is not solved again, an edited one starts warm
     while True:
         try:
             job = jobs.get(timeout=1.0)
@@ -54,20 +60,60 @@ def _worker_main(jobs, events) -> None:
             events.put((job_id, "progress", {"fraction": 0.05, "text": f"{kind} started"}))
 
             def callback(k, lam, cost, p, job_id=job_id, kind=kind):
-                if kind in ("robustness", "sweep"):  # one call per batch: k done, lam the share done, cost the failed ones
-                    events.put((job_id, "progress", {"fraction": 0.05 + 0.9 * lam, "text": f"{kind}: {k} done, {int(cost)} failed"}))
+                if kind in (
+                    "robustness",
+                    "sweep",
+                ):  # one call per batch: k done, lam the share done, cost the failed ones
+                    events.put(
+                        (
+                            job_id,
+                            "progress",
+                            {
+                                "fraction": 0.05 + 0.9 * lam,
+                                "text": f"{kind}: {k} done, {int(cost)} failed",
+                            },
+                        )
+                    )
                 elif kind == "tradeoff":  # one call per bound on the floor, lam = the share done
-                    events.put((job_id, "progress", {"fraction": 0.05 + 0.9 * lam, "text": f"trade-off: bound {k + 1} done, DSM cost {cost:.6g}"}))
+                    events.put(
+                        (
+                            job_id,
+                            "progress",
+                            {
+                                "fraction": 0.05 + 0.9 * lam,
+                                "text": f"trade-off: bound {k + 1} done, DSM cost {cost:.6g}",
+                            },
+                        )
+                    )
                 else:
-                    events.put((job_id, "progress", {"fraction": 0.05 + 0.45 * lam, "text": f"homotopy step {k}: lambda {lam:.2f}, cost {cost:.6g}"}))
+                    events.put(
+                        (
+                            job_id,
+                            "progress",
+                            {
+                                "fraction": 0.05 + 0.45 * lam,
+                                "text": f"homotopy step {k}: lambda {lam:.2f}, cost {cost:.6g}",
+                            },
+                        )
+                    )
 
             def progress(event, job_id=job_id):  # the redefinition's starts and rounds (solve)
-                events.put((job_id, "progress", {"fraction": 0.05 + 0.9 * event["fraction"], "text": event["text"]}))
+                events.put(
+                    (
+                        job_id,
+                        "progress",
+                        {"fraction": 0.05 + 0.9 * event["fraction"], "text": event["text"]},
+                    )
+                )
 
-            record = execute(design, kind, settings, callback=callback, cache=cache, progress=progress)
+            record = execute(
+                design, kind, settings, callback=callback, cache=cache, progress=progress
+            )
             events.put((job_id, "done", record))
         except Exception as exc:  # reported to the user, never raised into the server
-            events.put((job_id, "error", f"{type(exc).__name__}: {exc}\n{traceback.format_exc(limit=3)}"))
+            events.put(
+                (job_id, "error", f"{type(exc).__name__}: {exc}\n{traceback.format_exc(limit=3)}")
+            )
 
 
 def _death(code) -> str:
@@ -86,11 +132,17 @@ def _death(code) -> str:
 class TaskRunner(param.Parameterized):
     """Runs one job at a time in its own worker process."""
 
-    status = param.Selector(objects=["idle", "running", "done", "failed", "cancelled"], default="idle", constant=True)
+    status = param.Selector(
+        objects=["idle", "running", "done", "failed", "cancelled"], default="idle", constant=True
+    )
     progress = param.Number(default=0.0, bounds=(0.0, 1.0), constant=True)
     message = param.String(default="", constant=True)
     kind = param.String(default="", constant=True)
-    result = param.Parameter(default=None, constant=True, doc="(status, message, timings, summary, arrays) of the last job")
+    result = param.Parameter(
+        default=None,
+        constant=True,
+        doc="(status, message, timings, summary, arrays) of the last job",
+    )
     steps = param.List(default=[], constant=True, doc="progress events of the running job")
 
     def __init__(self, **params):
@@ -107,7 +159,9 @@ class TaskRunner(param.Parameterized):
             return
         self._jobs = self._ctx.Queue()
         self._events = self._ctx.Queue()
-        self._proc = self._ctx.Process(target=_worker_main, args=(self._jobs, self._events), daemon=True, name="feeder-worker")
+        self._proc = self._ctx.Process(
+            target=_worker_main, args=(self._jobs, self._events), daemon=True, name="feeder-worker"
+        )
         self._proc.start()
 
     @property
@@ -127,7 +181,14 @@ class TaskRunner(param.Parameterized):
             raise RuntimeError("a job is already running: wait for it or cancel it")
         self._ensure_worker()
         self._job_id += 1
-        self._set(status="running", progress=0.0, message=f"{kind} queued", kind=kind, result=None, steps=[])
+        self._set(
+            status="running",
+            progress=0.0,
+            message=f"{kind} queued",
+            kind=kind,
+            result=None,
+            steps=[],
+        )
         self._jobs.put((self._job_id, model_text, kind, dict(settings or {})))
         return self._job_id
 
@@ -145,13 +206,24 @@ class TaskRunner(param.Parameterized):
             if job_id != self._job_id:
                 continue  # a cancelled job's late events
             if what == "progress":
-                self._set(progress=min(payload["fraction"], 0.99), message=payload["text"], steps=[*self.steps, payload])
+                self._set(
+                    progress=min(payload["fraction"], 0.99),
+                    message=payload["text"],
+                    steps=[*self.steps, payload],
+                )
             elif what == "done":
                 status, msg = payload[0], payload[1]
-                self._set(status="done" if status == "ok" else "failed", progress=1.0, message=msg, result=payload)
+                self._set(
+                    status="done" if status == "ok" else "failed",
+                    progress=1.0,
+                    message=msg,
+                    result=payload,
+                )
                 return False
             else:
-                self._set(status="failed", progress=1.0, message=payload.splitlines()[0], result=None)
+                self._set(
+                    status="failed", progress=1.0, message=payload.splitlines()[0], result=None
+                )
                 return False
         if self._proc is not None and not self._proc.is_alive():
             code = self._proc.exitcode

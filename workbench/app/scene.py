@@ -32,8 +32,15 @@ def run_entries(kind: str, arrays, design, name: str = "design") -> list:
     """(name, design, t, z) of one run's motion: a study's original and modified design, or a
     solve's design; [] when the run carries no time series."""
     if kind == "study" and "original_t" in arrays:
-        return [("original", design, arrays["original_t"], arrays["original_z"]),
-                ("modified", design.with_modification(arrays["p"]), arrays["modified_t"], arrays["modified_z"])]
+        return [
+            ("original", design, arrays["original_t"], arrays["original_z"]),
+            (
+                "modified",
+                design.with_modification(arrays["p"]),
+                arrays["modified_t"],
+                arrays["modified_z"],
+            ),
+        ]
     if kind == "solve" and "t" in arrays:
         return [(name, design, arrays["t"], arrays["z"])]
     return []
@@ -43,9 +50,17 @@ def scene_parts(kind: str, arrays, name: str = "design") -> dict:
     """Issue 19: the conveyed parts of a run for ``TrayScene.show_parts``: entry name ->
     (t, travel u, height w [len(t) x nodes], nodes, direction), from its ``*conveying_*`` arrays."""
     pres = {"original": "original_", "modified": "modified_"} if kind == "study" else {name: ""}
-    return {n: (arrays[p + "conveying_t"], arrays[p + "conveying_u"], arrays[p + "conveying_w"],
-                [int(k) for k in np.asarray(arrays[p + "conveying_nodes"]).ravel()], float(np.asarray(arrays[p + "conveying_direction"]).ravel()[0]))
-            for n, p in pres.items() if p + "conveying_t" in arrays}
+    return {
+        n: (
+            arrays[p + "conveying_t"],
+            arrays[p + "conveying_u"],
+            arrays[p + "conveying_w"],
+            [int(k) for k in np.asarray(arrays[p + "conveying_nodes"]).ravel()],
+            float(np.asarray(arrays[p + "conveying_direction"]).ravel()[0]),
+        )
+        for n, p in pres.items()
+        if p + "conveying_t" in arrays
+    }
 
 
 def _segments(x, y, z0):
@@ -98,21 +113,53 @@ class TrayScene:
                 L = design.beam.length
                 sc = self.server.scene
                 handles = []
-                rest_x, rest_y, _ = tray_shape(np.zeros(design.beam.nodes), np.zeros(design.beam.nodes), L)
+                rest_x, rest_y, _ = tray_shape(
+                    np.zeros(design.beam.nodes), np.zeros(design.beam.nodes), L
+                )
                 rest_x = rest_x + x0
-                tray = sc.add_line_segments(f"/{name}/tray", _segments(rest_x, rest_y, z0), COLORS[i % 3], thickness=0.07)
-                ghost = sc.add_line_segments(f"/{name}/desired", _segments(rest_x, rest_y, z0), GHOST, thickness=0.025)
-                handles += [tray, ghost, sc.add_label(f"/{name}/label", name, position=(x0 + L / 2, 0.55, z0), anchor="bottom-center",
-                                                      font_screen_scale=1.6)]
+                tray = sc.add_line_segments(
+                    f"/{name}/tray", _segments(rest_x, rest_y, z0), COLORS[i % 3], thickness=0.07
+                )
+                ghost = sc.add_line_segments(
+                    f"/{name}/desired", _segments(rest_x, rest_y, z0), GHOST, thickness=0.025
+                )
+                handles += [
+                    tray,
+                    ghost,
+                    sc.add_label(
+                        f"/{name}/label",
+                        name,
+                        position=(x0 + L / 2, 0.55, z0),
+                        anchor="bottom-center",
+                        font_screen_scale=1.6,
+                    ),
+                ]
                 xn = x0 + np.linspace(0, L, design.beam.nodes)
                 for s in design.supports:
                     if s.direction == "y":
-                        handles.append(sc.add_line_segments(f"/{name}/support_{s.name}",
-                                                            np.array([[[xn[s.node - 1], -0.35, z0], [xn[s.node - 1], -0.05, z0]]]), (90, 90, 90), thickness=0.01))
+                        handles.append(
+                            sc.add_line_segments(
+                                f"/{name}/support_{s.name}",
+                                np.array(
+                                    [[[xn[s.node - 1], -0.35, z0], [xn[s.node - 1], -0.05, z0]]]
+                                ),
+                                (90, 90, 90),
+                                thickness=0.01,
+                            )
+                        )
                 acts = []
                 for j, a in enumerate(design.actuators):
-                    sphere = sc.add_icosphere(f"/{name}/actuator_{a.name}", radius=0.045 * (a.mass / 23.0) ** (1 / 3), color=(240, 160, 30))
-                    spring = sc.add_line_segments(f"/{name}/spring_{a.name}", np.zeros((1, 2, 3)), (240, 160, 30), thickness=0.006)
+                    sphere = sc.add_icosphere(
+                        f"/{name}/actuator_{a.name}",
+                        radius=0.045 * (a.mass / 23.0) ** (1 / 3),
+                        color=(240, 160, 30),
+                    )
+                    spring = sc.add_line_segments(
+                        f"/{name}/spring_{a.name}",
+                        np.zeros((1, 2, 3)),
+                        (240, 160, 30),
+                        thickness=0.006,
+                    )
                     acts.append((a, j, sphere, spring))
                     handles += [sphere, spring]
                 iy = [labels.index(f"y{k}") for k in range(1, design.beam.nodes + 1)]
@@ -120,14 +167,36 @@ class TrayScene:
                 gy = ref.gains(["y1"])[0]
                 gx = ref.gains(["xt"])[0]
                 h, _, _ = ref.shape(t)
-                self.entries.append({"name": name, "design": design, "t": np.asarray(t), "z": np.asarray(z), "iy": iy, "ip": ip, "x0": x0,
-                                     "ixt": labels.index("xt"), "tray": tray, "ghost": ghost, "acts": acts, "z0": z0, "x": rest_x,
-                                     "des_y": gy * h, "des_x": gx * h, "handles": handles, "labels": labels})
+                self.entries.append(
+                    {
+                        "name": name,
+                        "design": design,
+                        "t": np.asarray(t),
+                        "z": np.asarray(z),
+                        "iy": iy,
+                        "ip": ip,
+                        "x0": x0,
+                        "ixt": labels.index("xt"),
+                        "tray": tray,
+                        "ghost": ghost,
+                        "acts": acts,
+                        "z0": z0,
+                        "x": rest_x,
+                        "des_y": gy * h,
+                        "des_x": gx * h,
+                        "handles": handles,
+                        "labels": labels,
+                    }
+                )
                 t_end = max(t_end, float(t[-1]))
                 x0 += L + gap
             if entries:
                 width = x0 - gap
-                self.server.initial_camera.position = (width / 2, 0.35, 0.42 * width + 0.3)  # in front: x to the right
+                self.server.initial_camera.position = (
+                    width / 2,
+                    0.35,
+                    0.42 * width + 0.3,
+                )  # in front: x to the right
                 self.server.initial_camera.look_at = (width / 2, 0.0, 0.0)
             self.slider.max = max(t_end, 1e-3)
             self.slider.value = 0.0
@@ -142,7 +211,9 @@ class TrayScene:
             x, y, _ = tray_shape(sc * zk[e["iy"]], sc * zk[e["ip"]], d.beam.length)
             xt = zk[e["ixt"]]
             e["tray"].points = _segments(e["x0"] + x + sc * xt, y, e["z0"])
-            e["ghost"].points = _segments(e["x"] + sc * e["des_x"][k], np.full_like(e["x"], sc * e["des_y"][k]), e["z0"])
+            e["ghost"].points = _segments(
+                e["x"] + sc * e["des_x"][k], np.full_like(e["x"], sc * e["des_y"][k]), e["z0"]
+            )
             xn = e["x0"] + np.linspace(0, d.beam.length, d.beam.nodes)
             for a, j, sphere, spring in e["acts"]:
                 th = a.theta_f
@@ -166,9 +237,21 @@ class TrayScene:
                 if p is None:
                     continue
                 t, u, w, nodes, d = p
-                spheres = [self.server.scene.add_icosphere(f"/{e['name']}/part_{n}", radius=0.025, color=(40, 40, 40)) for n in nodes]
+                spheres = [
+                    self.server.scene.add_icosphere(
+                        f"/{e['name']}/part_{n}", radius=0.025, color=(40, 40, 40)
+                    )
+                    for n in nodes
+                ]
                 e["handles"] += spheres
-                e["parts"] = (np.asarray(t, float), np.asarray(u, float), np.asarray(w, float), nodes, d, spheres)
+                e["parts"] = (
+                    np.asarray(t, float),
+                    np.asarray(u, float),
+                    np.asarray(w, float),
+                    nodes,
+                    d,
+                    spheres,
+                )
 
     def _frame_parts(self, e, time_s: float, sc: float, zk) -> None:
         t, u, w, nodes, d, spheres = e["parts"]
@@ -176,7 +259,11 @@ class TrayScene:
         des = e["design"]
         xn = np.linspace(0, des.beam.length, des.beam.nodes)
         for j, (n, sphere) in enumerate(zip(nodes, spheres, strict=True)):
-            sphere.position = (xn[n - 1] + sc * zk[e["ixt"]] + d * u[k, j], sc * (zk[e["iy"][n - 1]] + w[k, j]) + 0.025, e["z0"])
+            sphere.position = (
+                xn[n - 1] + sc * zk[e["ixt"]] + d * u[k, j],
+                sc * (zk[e["iy"][n - 1]] + w[k, j]) + 0.025,
+                e["z0"],
+            )
 
     def _animate(self) -> None:
         last = time.monotonic()

@@ -23,7 +23,13 @@ import numpy as np
 
 from .design import FeederDesign
 
-__all__ = ["MechanicalSystem", "assemble", "element_matrices", "natural_frequencies", "tray_matrices"]
+__all__ = [
+    "MechanicalSystem",
+    "assemble",
+    "element_matrices",
+    "natural_frequencies",
+    "tray_matrices",
+]
 
 
 def _readonly(a: np.ndarray) -> np.ndarray:
@@ -86,21 +92,30 @@ class MechanicalSystem:
 def element_matrices(length: float, EI: float, rhoA: float) -> tuple[np.ndarray, np.ndarray]:
     """Consistent mass and bending stiffness of one Hermite beam element on (y1, phi1, y2, phi2)."""
     l = length
-    k = EI / l**3 * np.array(
-        [
-            [12.0, 6 * l, -12.0, 6 * l],
-            [6 * l, 4 * l * l, -6 * l, 2 * l * l],
-            [-12.0, -6 * l, 12.0, -6 * l],
-            [6 * l, 2 * l * l, -6 * l, 4 * l * l],
-        ]
+    k = (
+        EI
+        / l**3
+        * np.array(
+            [
+                [12.0, 6 * l, -12.0, 6 * l],
+                [6 * l, 4 * l * l, -6 * l, 2 * l * l],
+                [-12.0, -6 * l, 12.0, -6 * l],
+                [6 * l, 2 * l * l, -6 * l, 4 * l * l],
+            ]
+        )
     )
-    m = rhoA * l / 420.0 * np.array(
-        [
-            [156.0, 22 * l, 54.0, -13 * l],
-            [22 * l, 4 * l * l, 13 * l, -3 * l * l],
-            [54.0, 13 * l, 156.0, -22 * l],
-            [-13 * l, -3 * l * l, -22 * l, 4 * l * l],
-        ]
+    m = (
+        rhoA
+        * l
+        / 420.0
+        * np.array(
+            [
+                [156.0, 22 * l, 54.0, -13 * l],
+                [22 * l, 4 * l * l, 13 * l, -3 * l * l],
+                [54.0, 13 * l, 156.0, -22 * l],
+                [-13 * l, -3 * l * l, -22 * l, 4 * l * l],
+            ]
+        )
     )
     return m, k
 
@@ -159,7 +174,14 @@ def assemble(design: FeederDesign) -> MechanicalSystem:
             B[jy, i] = sn
             B[ixt, i] = c
     C = design.damping.alpha * M + design.damping.beta * K
-    return MechanicalSystem(M=M, C=C, K=K, B=B, labels=labels, forces=tuple(f"f{i + 1}" for i in range(len(design.actuators))))
+    return MechanicalSystem(
+        M=M,
+        C=C,
+        K=K,
+        B=B,
+        labels=labels,
+        forces=tuple(f"f{i + 1}" for i in range(len(design.actuators))),
+    )
 
 
 def natural_frequencies(system: MechanicalSystem) -> np.ndarray:

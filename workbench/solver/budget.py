@@ -35,7 +35,15 @@ import numpy as np
 
 from .design import DesignError, FeederDesign
 
-__all__ = ["LIMITS", "RANGES", "MAX_SERIES_BYTES", "MIN_STEPS_PER_PERIOD", "estimate", "check_budget", "check_count"]
+__all__ = [
+    "LIMITS",
+    "RANGES",
+    "MAX_SERIES_BYTES",
+    "MIN_STEPS_PER_PERIOD",
+    "estimate",
+    "check_budget",
+    "check_count",
+]
 
 #: largest accepted value of each count setting
 LIMITS = {
@@ -74,7 +82,9 @@ def _range(field: str, kind: str, value: float, *, zero_ok: bool = False) -> Non
     if zero_ok and v == 0.0:
         return
     if not lo <= v <= hi:
-        raise DesignError(field, f"{value:g} is outside the range this tool computes with ({lo:g} .. {hi:g})")
+        raise DesignError(
+            field, f"{value:g} is outside the range this tool computes with ({lo:g} .. {hi:g})"
+        )
 
 
 def estimate(design: FeederDesign) -> dict:
@@ -100,7 +110,9 @@ def estimate(design: FeederDesign) -> dict:
 def check_count(name: str, value: int) -> None:
     """Refuse ``value`` above ``LIMITS[name]`` (for counts that come from elsewhere than the design)."""
     if value > LIMITS[name]:
-        raise DesignError(name, f"{value} is more than the {LIMITS[name]} this tool allows (work grows with it)")
+        raise DesignError(
+            name, f"{value} is more than the {LIMITS[name]} this tool allows (work grows with it)"
+        )
 
 
 def _check_counts(design: FeederDesign) -> None:
@@ -137,34 +149,67 @@ def _check_ranges(design: FeederDesign) -> None:
     _range("reference.frequency_hz", "frequency_hz", design.reference.frequency_hz)
     _range("reference.amplitude", "amplitude", design.reference.amplitude)
     _range("simulation.ts", "ts", design.simulation.ts)
-    kinds = {"actuator_mass": "mass", "nodal_mass": "mass", "actuator_stiffness": "stiffness", "support_stiffness": "stiffness",
-             "EI": "EI", "rhoA": "rhoA"}
+    kinds = {
+        "actuator_mass": "mass",
+        "nodal_mass": "mass",
+        "actuator_stiffness": "stiffness",
+        "support_stiffness": "stiffness",
+        "EI": "EI",
+        "rhoA": "rhoA",
+    }
     for v in design.dsm.variables:
         base = design.parameter_value(v)
         for end in ("lower", "upper"):
-            _range(f"dsm.variables.{v.name}.{end}", kinds[v.kind], base + getattr(v, end), zero_ok=v.kind.endswith(("stiffness", "nodal_mass")))
+            _range(
+                f"dsm.variables.{v.name}.{end}",
+                kinds[v.kind],
+                base + getattr(v, end),
+                zero_ok=v.kind.endswith(("stiffness", "nodal_mass")),
+            )
 
 
 def _check_run(design: FeederDesign, est: dict) -> None:
     sim, ref = design.simulation, design.reference
     if est["series_bytes"] > MAX_SERIES_BYTES:
-        raise DesignError("simulation.duration", f"{est['steps']:.3g} steps (duration {sim.duration:g} s / ts {sim.ts:g} s) x "
-                          f"{est['states']} states need about {est['series_bytes'] / 2**30:.3g} GB of time series, more than the "
-                          f"{MAX_SERIES_BYTES / 2**30:g} GB this tool allows")
+        raise DesignError(
+            "simulation.duration",
+            f"{est['steps']:.3g} steps (duration {sim.duration:g} s / ts {sim.ts:g} s) x "
+            f"{est['states']} states need about {est['series_bytes'] / 2**30:.3g} GB of time series, more than the "
+            f"{MAX_SERIES_BYTES / 2**30:g} GB this tool allows",
+        )
     if est["knots"] > LIMITS["yardsticks.knots"]:
-        raise DesignError("yardsticks.knot_spacing", f"{est['knots']:.3g} knots (duration / knot_spacing) is more than the "
-                          f"{LIMITS['yardsticks.knots']} this tool allows")
+        raise DesignError(
+            "yardsticks.knot_spacing",
+            f"{est['knots']:.3g} knots (duration / knot_spacing) is more than the "
+            f"{LIMITS['yardsticks.knots']} this tool allows",
+        )
     if est["steps_per_period"] < MIN_STEPS_PER_PERIOD:
-        raise DesignError("simulation.ts", f"{sim.ts:g} s gives {est['steps_per_period']:.3g} steps per period of the highest harmonic "
-                          f"used ({est['highest_harmonic_hz']:.4g} Hz); at least {MIN_STEPS_PER_PERIOD} are needed")
+        raise DesignError(
+            "simulation.ts",
+            f"{sim.ts:g} s gives {est['steps_per_period']:.3g} steps per period of the highest harmonic "
+            f"used ({est['highest_harmonic_hz']:.4g} Hz); at least {MIN_STEPS_PER_PERIOD} are needed",
+        )
     if sim.duration * ref.frequency_hz < 1.0:
-        raise DesignError("simulation.duration", f"{sim.duration:g} s is shorter than one period of the reference ({1 / ref.frequency_hz:.4g} s)")
+        raise DesignError(
+            "simulation.duration",
+            f"{sim.duration:g} s is shorter than one period of the reference ({1 / ref.frequency_hz:.4g} s)",
+        )
     if ref.kind == "sine" and ref.harmonics_count is not None and ref.harmonics_count > 1:
-        raise DesignError("reference.harmonics.count", f"{ref.harmonics_count} harmonics asked, the reference has only 1")
+        raise DesignError(
+            "reference.harmonics.count",
+            f"{ref.harmonics_count} harmonics asked, the reference has only 1",
+        )
     gains = [ref.gain(o) for o in design.outputs]
     if all(g == 0.0 for g in gains):
-        why = "reference.amplitude is 0" if ref.amplitude == 0.0 else "every imposed output's desired gain is 0"
-        raise DesignError("reference.amplitude", f"the desired motion of every imposed output is zero ({why}): nothing to track")
+        why = (
+            "reference.amplitude is 0"
+            if ref.amplitude == 0.0
+            else "every imposed output's desired gain is 0"
+        )
+        raise DesignError(
+            "reference.amplitude",
+            f"the desired motion of every imposed output is zero ({why}): nothing to track",
+        )
 
 
 def _check_matrices(design: FeederDesign) -> None:
@@ -188,10 +233,16 @@ def _check_matrices(design: FeederDesign) -> None:
         low = math.sqrt(max(float(np.min(w2)), 0.0)) / (2 * math.pi)
         high = math.sqrt(max(top, 0.0)) / (2 * math.pi)
         if zero:
-            raise DesignError(zero[0], f"the stiffness matrix is singular ({', '.join(zero)} = 0 leaves a rigid-body mode, "
-                              f"lowest natural frequency {low:.3g} Hz): the inversion needs every coordinate held by a spring")
-        raise DesignError("beam", f"the stiffness matrix is singular or too ill-conditioned: natural frequencies from {low:.3g} to "
-                          f"{high:.3g} Hz span more than 1e5 (EI, rhoA, masses and springs out of scale with each other)")
+            raise DesignError(
+                zero[0],
+                f"the stiffness matrix is singular ({', '.join(zero)} = 0 leaves a rigid-body mode, "
+                f"lowest natural frequency {low:.3g} Hz): the inversion needs every coordinate held by a spring",
+            )
+        raise DesignError(
+            "beam",
+            f"the stiffness matrix is singular or too ill-conditioned: natural frequencies from {low:.3g} to "
+            f"{high:.3g} Hz span more than 1e5 (EI, rhoA, masses and springs out of scale with each other)",
+        )
 
 
 def check_budget(design: FeederDesign) -> dict:

@@ -63,8 +63,18 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.optimize import brentq
 
-__all__ = ["PHASES", "ConveyingResult", "NodeConveying", "PartMotion", "conveying", "conveying_of_run", "part_motion",
-           "surface_loads", "throw_direction", "tray_accelerations"]
+__all__ = [
+    "PHASES",
+    "ConveyingResult",
+    "NodeConveying",
+    "PartMotion",
+    "conveying",
+    "conveying_of_run",
+    "part_motion",
+    "surface_loads",
+    "throw_direction",
+    "tray_accelerations",
+]
 
 STUCK, FORWARD, BACKWARD, FLIGHT = 0, 1, 2, 3
 PHASES = ("stuck", "forward", "backward", "flight")
@@ -159,13 +169,23 @@ class ConveyingResult:
         st = self.settings
         return {
             "direction": "+x" if self.direction > 0 else "-x",
-            "mu_s": st.mu_s, "mu_k": st.mu_k, "inclination_deg": st.inclination_deg, "restitution": st.restitution,
+            "mu_s": st.mu_s,
+            "mu_k": st.mu_k,
+            "inclination_deg": st.inclination_deg,
+            "restitution": st.restitution,
             "impact_friction": st.impact_friction,
             "steady_periods": st.steady_periods,
             "window_s": [float(self.window[0]), float(self.window[1])],
-            "nodes": {f"node{n.node}": {"speed": n.speed, "shares": dict(n.shares), "max_flight_height": n.max_flight_height,
-                                        "first_flight_s": n.first_flight,
-                                        "period_speeds": list(n.period_speeds)} for n in self.nodes},
+            "nodes": {
+                f"node{n.node}": {
+                    "speed": n.speed,
+                    "shares": dict(n.shares),
+                    "max_flight_height": n.max_flight_height,
+                    "first_flight_s": n.first_flight,
+                    "period_speeds": list(n.period_speeds),
+                }
+                for n in self.nodes
+            },
             "mean_speed": self.mean_speed,
             "min_speed": float(self.speeds.min()),
             "max_speed": float(self.speeds.max()),
@@ -176,7 +196,9 @@ class ConveyingResult:
 
 
 # ---------------------------------------------------------------------- loads
-def surface_loads(a_x, a_y, phi, *, direction: int = 1, inclination_deg: float = 0.0, gravity: float = 9.80665):
+def surface_loads(
+    a_x, a_y, phi, *, direction: int = 1, inclination_deg: float = 0.0, gravity: float = 9.80665
+):
     """Normal load P and tangential demand Q per unit mass [m/s^2] at the samples.
 
     ``a_x`` [m/s^2] the tray's horizontal acceleration (x_t''), ``a_y`` the node's vertical
@@ -210,7 +232,9 @@ class _Piece:
         return self.va + self.ra * s + (self.rb - self.ra) * s * s / (2 * self.L)
 
     def pos(self, s):
-        return self.xa + self.va * s + self.ra * s * s / 2 + (self.rb - self.ra) * s**3 / (6 * self.L)
+        return (
+            self.xa + self.va * s + self.ra * s * s / 2 + (self.rb - self.ra) * s**3 / (6 * self.L)
+        )
 
 
 def _linear_root(ca: float, cb: float, L: float) -> float:
@@ -240,8 +264,19 @@ def _root(fn, dfn, L: float, tol: float) -> float | None:
     return brentq(fn, lo, L, xtol=tol, rtol=4 * np.finfo(float).eps)
 
 
-def part_motion(t, P, Q, *, mu_s: float, mu_k: float, restitution: float = 0.0, event_tolerance: float = 1e-8,
-                velocity_tolerance: float = 1e-6, impact_friction: bool = True, chunk: int = 256) -> PartMotion:
+def part_motion(
+    t,
+    P,
+    Q,
+    *,
+    mu_s: float,
+    mu_k: float,
+    restitution: float = 0.0,
+    event_tolerance: float = 1e-8,
+    velocity_tolerance: float = 1e-6,
+    impact_friction: bool = True,
+    chunk: int = 256,
+) -> PartMotion:
     """Integrate one part from rest relative to the tray, phase by phase (module docstring).
 
     ``t`` [s] increasing samples; ``P``, ``Q`` [m/s^2] the normal load and tangential demand
@@ -252,7 +287,9 @@ def part_motion(t, P, Q, *, mu_s: float, mu_k: float, restitution: float = 0.0, 
     Q = np.asarray(Q, float)
     n = t.size
     if n < 2 or P.shape != (n,) or Q.shape != (n,):
-        raise ValueError("part_motion: t, P and Q must be 1-D arrays of the same length (at least 2)")
+        raise ValueError(
+            "part_motion: t, P and Q must be 1-D arrays of the same length (at least 2)"
+        )
     h = np.diff(t)
     if not np.all(h > 0):
         raise ValueError("part_motion: t must increase")
@@ -387,7 +424,12 @@ def part_motion(t, P, Q, *, mu_s: float, mu_k: float, restitution: float = 0.0, 
                 if Pb < 0:
                     cands.append((_linear_root(Pa, Pb, L), FLIGHT))
                 if sgn * V[j] <= 0:
-                    sv = _root(lambda x: sgn * piece.vel(x), lambda x: sgn * piece.acc(x), L, event_tolerance)
+                    sv = _root(
+                        lambda x: sgn * piece.vel(x),  # noqa: B023 (called here, in this iteration)
+                        lambda x: sgn * piece.acc(x),  # noqa: B023
+                        L,
+                        event_tolerance,
+                    )
                     cands.append((L if sv is None else sv, STUCK))
                 sig, kind = min(cands, key=lambda c: (c[0], c[1] != FLIGHT))
                 uc = piece.pos(sig)
@@ -414,11 +456,15 @@ def part_motion(t, P, Q, *, mu_s: float, mu_k: float, restitution: float = 0.0, 
             seg_p.append(new)
         phase = new
         size = chunk
-    return PartMotion(t=t, u=u, v=v, w=w, segment_start=np.array(seg_t), segment_phase=np.array(seg_p, dtype=int))
+    return PartMotion(
+        t=t, u=u, v=v, w=w, segment_start=np.array(seg_t), segment_phase=np.array(seg_p, dtype=int)
+    )
 
 
 # ----------------------------------------------------------------- the tray
-def conveying(t, a_x, a_y, phi, period: float, settings, *, nodes=None, direction: int = 1) -> ConveyingResult:
+def conveying(
+    t, a_x, a_y, phi, period: float, settings, *, nodes=None, direction: int = 1
+) -> ConveyingResult:
     """The parts at the tray nodes over a run: ``t`` [s] samples, ``a_x`` [m/s^2] the tray's
     horizontal acceleration [len(t)], ``a_y`` the nodes' vertical accelerations and ``phi``
     [rad] their rotations [len(t) x nodes], ``period`` [s] of the reference, ``settings`` a
@@ -439,27 +485,63 @@ def conveying(t, a_x, a_y, phi, period: float, settings, *, nodes=None, directio
     window = periods * period if periods >= 1 else t[-1] - t[0]
     i0 = int(np.argmin(np.abs(t - (t[-1] - window))))
     ta, tb = float(t[i0]), float(t[-1])
-    cuts = [int(np.argmin(np.abs(t - (tb - k * period)))) for k in range(max(periods, 1), -1, -1)] if periods >= 1 else [i0, t.size - 1]
+    cuts = (
+        [int(np.argmin(np.abs(t - (tb - k * period)))) for k in range(max(periods, 1), -1, -1)]
+        if periods >= 1
+        else [i0, t.size - 1]
+    )
     parts, out = [], []
     for j, node in enumerate(nodes):
-        P, Q = surface_loads(a_x, a_y[:, j], phi[:, j], direction=direction, inclination_deg=settings.inclination_deg,
-                             gravity=settings.gravity)
-        pm = part_motion(t, P, Q, mu_s=settings.mu_s, mu_k=settings.mu_k, restitution=settings.restitution,
-                         event_tolerance=settings.event_tolerance, velocity_tolerance=settings.velocity_tolerance,
-                         impact_friction=settings.impact_friction)
+        P, Q = surface_loads(
+            a_x,
+            a_y[:, j],
+            phi[:, j],
+            direction=direction,
+            inclination_deg=settings.inclination_deg,
+            gravity=settings.gravity,
+        )
+        pm = part_motion(
+            t,
+            P,
+            Q,
+            mu_s=settings.mu_s,
+            mu_k=settings.mu_k,
+            restitution=settings.restitution,
+            event_tolerance=settings.event_tolerance,
+            velocity_tolerance=settings.velocity_tolerance,
+            impact_friction=settings.impact_friction,
+        )
         parts.append(pm)
         sh = pm.shares(ta, tb)
-        out.append(NodeConveying(node=int(node), speed=float((pm.u[-1] - pm.u[i0]) / (tb - ta)),
-                                 shares={p: float(x) for p, x in zip(PHASES, sh, strict=True)},
-                                 max_flight_height=float(pm.w[i0:].max()), first_flight=pm.first_flight,
-                                 period_speeds=tuple(float((pm.u[b] - pm.u[a]) / (t[b] - t[a])) for a, b in zip(cuts[:-1], cuts[1:]))))
-    return ConveyingResult(nodes=tuple(out), window=(ta, tb), direction=1 if direction >= 0 else -1, settings=settings,
-                           parts=tuple(parts), seconds=time.perf_counter() - t0)
+        out.append(
+            NodeConveying(
+                node=int(node),
+                speed=float((pm.u[-1] - pm.u[i0]) / (tb - ta)),
+                shares={p: float(x) for p, x in zip(PHASES, sh, strict=True)},
+                max_flight_height=float(pm.w[i0:].max()),
+                first_flight=pm.first_flight,
+                period_speeds=tuple(
+                    float((pm.u[b] - pm.u[a]) / (t[b] - t[a])) for a, b in zip(cuts[:-1], cuts[1:], strict=False)
+                ),
+            )
+        )
+    return ConveyingResult(
+        nodes=tuple(out),
+        window=(ta, tb),
+        direction=1 if direction >= 0 else -1,
+        settings=settings,
+        parts=tuple(parts),
+        seconds=time.perf_counter() - t0,
+    )
 
 
 def tray_accelerations(system, z, zdot, f) -> np.ndarray:
     """z'' [len(t) x N] of Eq. 1 at the samples: M z'' = B f - C z' - K z."""
-    rhs = np.asarray(f, float) @ system.B.T - np.asarray(zdot, float) @ system.C.T - np.asarray(z, float) @ system.K.T
+    rhs = (
+        np.asarray(f, float) @ system.B.T
+        - np.asarray(zdot, float) @ system.C.T
+        - np.asarray(z, float) @ system.K.T
+    )
     return np.linalg.solve(system.M, rhs.T).T
 
 
@@ -484,5 +566,13 @@ def conveying_of_run(res) -> ConveyingResult | None:
     iy = [system.index(f"y{n}") for n in nodes]
     ip = [system.index(f"phi{n}") for n in nodes]
     d = {"throw": throw_direction(design), "+x": 1, "-x": -1}[st.direction]
-    return conveying(sim.t, zdd[:, system.index("xt")], zdd[:, iy], sim.z[:, ip], 1.0 / design.reference.frequency_hz, st,
-                     nodes=nodes, direction=d)
+    return conveying(
+        sim.t,
+        zdd[:, system.index("xt")],
+        zdd[:, iy],
+        sim.z[:, ip],
+        1.0 / design.reference.frequency_hz,
+        st,
+        nodes=nodes,
+        direction=d,
+    )

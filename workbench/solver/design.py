@@ -68,7 +68,9 @@ def _integer(fieldname: str, value, *, minimum: int | None = None) -> int:
 
 def _choice(fieldname: str, value, choices) -> str:
     if value not in choices:
-        raise DesignError(fieldname, f"must be one of {', '.join(map(repr, choices))}, got {value!r}")
+        raise DesignError(
+            fieldname, f"must be one of {', '.join(map(repr, choices))}, got {value!r}"
+        )
     return value
 
 
@@ -211,15 +213,21 @@ class ReferenceSettings:
         _choice("reference.static", self.static, STATIC_CHOICES)
         ns = _finite("reference.soft_start_periods", self.soft_start_periods, nonnegative=True)
         if ns > 1000:
-            raise DesignError("reference.soft_start_periods", f"must be at most 1000 periods, got {ns:g}")
+            raise DesignError(
+                "reference.soft_start_periods", f"must be at most 1000 periods, got {ns:g}"
+            )
         _finite("reference.frequency_hz", self.frequency_hz, positive=True)
         r = _finite("reference.rise_fraction", self.rise_fraction)
         if not 0.0 < r < 1.0:
-            raise DesignError("reference.rise_fraction", f"must lie strictly between 0 and 1, got {r:g}")
+            raise DesignError(
+                "reference.rise_fraction", f"must lie strictly between 0 and 1, got {r:g}"
+            )
         _finite("reference.amplitude", self.amplitude, nonnegative=True)
         _finite("reference.throw_angle_deg", self.throw_angle_deg)
         if self.kind == "samples" and len(self.samples_h) < 4:
-            raise DesignError("reference.samples", "a sampled reference needs at least 4 samples per period")
+            raise DesignError(
+                "reference.samples", "a sampled reference needs at least 4 samples per period"
+            )
         if self.harmonics_count is not None:
             _integer("reference.harmonics.count", self.harmonics_count, minimum=1)
         if self.harmonics_energy is not None:
@@ -230,7 +238,9 @@ class ReferenceSettings:
             raise DesignError("reference.harmonics", "give exactly one of 'count' or 'energy'")
         for label, spec in self.desired.items():
             if isinstance(spec, str):
-                _choice(f"reference.desired.{label}", spec, ("vertical", "horizontal", "throw", "zero"))
+                _choice(
+                    f"reference.desired.{label}", spec, ("vertical", "horizontal", "throw", "zero")
+                )
             else:
                 _finite(f"reference.desired.{label}", spec)
 
@@ -245,7 +255,10 @@ class ReferenceSettings:
             elif label == "xt":
                 spec = "horizontal"
             else:
-                raise DesignError(f"reference.desired.{label}", "no default desired motion for this coordinate; give one")
+                raise DesignError(
+                    f"reference.desired.{label}",
+                    "no default desired motion for this coordinate; give one",
+                )
         if not isinstance(spec, str):
             return float(spec)
         a = math.radians(self.throw_angle_deg)
@@ -323,7 +336,9 @@ class RedefinitionSettings:
         _integer("redefinition.candidates", self.candidates, minimum=1)
         _integer("redefinition.max_iterations", self.max_iterations, minimum=1)
         if not isinstance(self.transient, bool):
-            raise DesignError("redefinition.transient", f"expected true or false, got {self.transient!r}")
+            raise DesignError(
+                "redefinition.transient", f"expected true or false, got {self.transient!r}"
+            )
         if self.max_force_gain is not None:
             _finite("redefinition.max_force_gain", self.max_force_gain, positive=True)
         d = _finite("redefinition.min_damping", self.min_damping, nonnegative=True)
@@ -358,9 +373,13 @@ class SimulationSettings:
         d = _finite("simulation.duration", self.duration, positive=True)
         ts = _finite("simulation.ts", self.ts, positive=True)
         if ts >= d:
-            raise DesignError("simulation.ts", f"must be shorter than the duration ({d:g} s), got {ts:g}")
+            raise DesignError(
+                "simulation.ts", f"must be shorter than the duration ({d:g} s), got {ts:g}"
+            )
         if d / ts > 5e7:
-            raise DesignError("simulation.ts", f"{d / ts:.3g} steps is more than the 5e7 this tool allows")
+            raise DesignError(
+                "simulation.ts", f"{d / ts:.3g} steps is more than the 5e7 this tool allows"
+            )
         _choice("simulation.integrator", self.integrator, ("rk4", "exact"))
         _choice("simulation.hold", self.hold, ("foh", "zoh"))
 
@@ -369,7 +388,14 @@ class SimulationSettings:
         return int(round(self.duration / self.ts))
 
 
-VARIABLE_KINDS = ("actuator_mass", "actuator_stiffness", "nodal_mass", "support_stiffness", "EI", "rhoA")
+VARIABLE_KINDS = (
+    "actuator_mass",
+    "actuator_stiffness",
+    "nodal_mass",
+    "support_stiffness",
+    "EI",
+    "rhoA",
+)
 
 
 @dataclass(frozen=True)
@@ -425,12 +451,17 @@ class DSMSettings:
     def __post_init__(self):
         _choice("dsm.objective", self.objective, ("eq21", "uniformity"))
         if not isinstance(self.reduce_forces, bool):
-            raise DesignError("dsm.reduce_forces", f"expected true or false, got {self.reduce_forces!r}")
+            raise DesignError(
+                "dsm.reduce_forces", f"expected true or false, got {self.reduce_forces!r}"
+            )
         _finite("dsm.cost_slack", self.cost_slack, positive=True)
         if self.max_floor_ratio is not None:
             r = _finite("dsm.max_floor_ratio", self.max_floor_ratio, positive=True)
             if r < 1.0:
-                raise DesignError("dsm.max_floor_ratio", f"must be at least 1 (the original design itself has ratio 1), got {r:g}")
+                raise DesignError(
+                    "dsm.max_floor_ratio",
+                    f"must be at least 1 (the original design itself has ratio 1), got {r:g}",
+                )
         if not self.omega:
             raise DesignError("dsm.omega", "needs one weight per harmonic")
         for i, w in enumerate(self.omega):
@@ -484,10 +515,21 @@ class YardstickSettings:
         if self.force_bound is not None:
             _finite("yardsticks.force_bound", self.force_bound, positive=True)
         if self.output_tolerances is not None:
-            if isinstance(self.output_tolerances, (str, bytes)) or not hasattr(self.output_tolerances, "__len__"):
-                raise DesignError("yardsticks.output_tolerances", f"expected a list of numbers, got {self.output_tolerances!r}")
-            object.__setattr__(self, "output_tolerances", tuple(
-                _finite(f"yardsticks.output_tolerances[{i + 1}]", v, positive=True) for i, v in enumerate(self.output_tolerances)))
+            if isinstance(self.output_tolerances, (str, bytes)) or not hasattr(
+                self.output_tolerances, "__len__"
+            ):
+                raise DesignError(
+                    "yardsticks.output_tolerances",
+                    f"expected a list of numbers, got {self.output_tolerances!r}",
+                )
+            object.__setattr__(
+                self,
+                "output_tolerances",
+                tuple(
+                    _finite(f"yardsticks.output_tolerances[{i + 1}]", v, positive=True)
+                    for i, v in enumerate(self.output_tolerances)
+                ),
+            )
 
 
 @dataclass(frozen=True)
@@ -525,23 +567,38 @@ class ConveyingSettings:
 
     def __post_init__(self):
         if not isinstance(self.impact_friction, bool):
-            raise DesignError("conveying.impact_friction", f"expected true or false, got {self.impact_friction!r}")
+            raise DesignError(
+                "conveying.impact_friction", f"expected true or false, got {self.impact_friction!r}"
+            )
         if not isinstance(self.enabled, bool):
             raise DesignError("conveying.enabled", f"expected true or false, got {self.enabled!r}")
         ms = _finite("conveying.mu_s", self.mu_s, nonnegative=True)
         mk = _finite("conveying.mu_k", self.mu_k, nonnegative=True)
         if mk > ms:
-            raise DesignError("conveying.mu_k", f"the kinetic coefficient must not exceed the static one ({ms:g}), got {mk:g}")
+            raise DesignError(
+                "conveying.mu_k",
+                f"the kinetic coefficient must not exceed the static one ({ms:g}), got {mk:g}",
+            )
         inc = _finite("conveying.inclination_deg", self.inclination_deg)
         if not -90.0 < inc < 90.0:
-            raise DesignError("conveying.inclination_deg", f"must lie strictly between -90 and 90, got {inc:g}")
+            raise DesignError(
+                "conveying.inclination_deg", f"must lie strictly between -90 and 90, got {inc:g}"
+            )
         e = _finite("conveying.restitution", self.restitution, nonnegative=True)
         if e >= 1.0:
             raise DesignError("conveying.restitution", f"must be below 1, got {e:g}")
         _finite("conveying.gravity", self.gravity, positive=True)
         if isinstance(self.nodes, (str, bytes)) or not hasattr(self.nodes, "__iter__"):
-            raise DesignError("conveying.nodes", f"expected a list of node numbers, got {self.nodes!r}")
-        object.__setattr__(self, "nodes", tuple(_integer(f"conveying.nodes[{i}]", n, minimum=1) for i, n in enumerate(self.nodes)))
+            raise DesignError(
+                "conveying.nodes", f"expected a list of node numbers, got {self.nodes!r}"
+            )
+        object.__setattr__(
+            self,
+            "nodes",
+            tuple(
+                _integer(f"conveying.nodes[{i}]", n, minimum=1) for i, n in enumerate(self.nodes)
+            ),
+        )
         if len(set(self.nodes)) != len(self.nodes):
             raise DesignError("conveying.nodes", "a node is listed twice")
         _integer("conveying.steady_periods", self.steady_periods, minimum=1)
@@ -589,16 +646,25 @@ class FeederDesign:
             raise DesignError("actuators", "actuator names must be unique")
         for a in self.actuators:
             if a.node > nodes:
-                raise DesignError(f"actuators.{a.name}.node", f"node {a.node} does not exist (the tray has {nodes} nodes)")
+                raise DesignError(
+                    f"actuators.{a.name}.node",
+                    f"node {a.node} does not exist (the tray has {nodes} nodes)",
+                )
         snames = [s.name for s in self.supports]
         if len(set(snames)) != len(snames):
             raise DesignError("supports", "support names must be unique")
         for s in self.supports:
             if s.node is not None and s.node > nodes:
-                raise DesignError(f"supports.{s.name}.node", f"node {s.node} does not exist (the tray has {nodes} nodes)")
+                raise DesignError(
+                    f"supports.{s.name}.node",
+                    f"node {s.node} does not exist (the tray has {nodes} nodes)",
+                )
         if self.nodal_masses:
             if len(self.nodal_masses) != nodes:
-                raise DesignError("nodal_masses", f"needs {nodes} values (one per node), got {len(self.nodal_masses)}")
+                raise DesignError(
+                    "nodal_masses",
+                    f"needs {nodes} values (one per node), got {len(self.nodal_masses)}",
+                )
             for i, m in enumerate(self.nodal_masses):
                 _finite(f"nodal_masses[{i + 1}]", m, nonnegative=True)
         else:
@@ -606,21 +672,34 @@ class FeederDesign:
         soft = self.reference.soft_start_periods / self.reference.frequency_hz
         period = 1.0 / self.reference.frequency_hz
         # (a run shorter than one period is refused on its own, by the budget check)
-        if soft > 0 and self.simulation.duration >= period and soft + period > self.simulation.duration + 1e-12:
-            raise DesignError("reference.soft_start_periods",
-                              f"the soft start ({soft:.4g} s) must end at least one period before the end of the simulated run "
-                              f"(simulation.duration = {self.simulation.duration:g} s)")
+        if (
+            soft > 0
+            and self.simulation.duration >= period
+            and soft + period > self.simulation.duration + 1e-12
+        ):
+            raise DesignError(
+                "reference.soft_start_periods",
+                f"the soft start ({soft:.4g} s) must end at least one period before the end of the simulated run "
+                f"(simulation.duration = {self.simulation.duration:g} s)",
+            )
         labels = self.labels
         if len(self.outputs) != len(self.actuators):
-            raise DesignError("outputs", f"needs as many outputs as actuators ({len(self.actuators)}), got {len(self.outputs)}")
+            raise DesignError(
+                "outputs",
+                f"needs as many outputs as actuators ({len(self.actuators)}), got {len(self.outputs)}",
+            )
         for o in self.outputs:
             if o not in labels:
-                raise DesignError("outputs", f"{o!r} names no coordinate (coordinates: {', '.join(labels)})")
+                raise DesignError(
+                    "outputs", f"{o!r} names no coordinate (coordinates: {', '.join(labels)})"
+                )
         if len(set(self.outputs)) != len(self.outputs):
             raise DesignError("outputs", "an output is listed twice")
         for c in self.interest:
             if c not in labels:
-                raise DesignError("interest", f"{c!r} names no coordinate (coordinates: {', '.join(labels)})")
+                raise DesignError(
+                    "interest", f"{c!r} names no coordinate (coordinates: {', '.join(labels)})"
+                )
         for label in self.reference.desired:
             if label not in labels:
                 raise DesignError(f"reference.desired.{label}", "names no coordinate")
@@ -633,12 +712,17 @@ class FeederDesign:
         if self.redefinition.matrix is not None:
             m = self.redefinition.matrix
             if len(m) != len(self.actuators) or any(len(r) != len(labels) for r in m):
-                raise DesignError("redefinition.matrix", f"must be {len(self.actuators)} x {len(labels)}")
+                raise DesignError(
+                    "redefinition.matrix", f"must be {len(self.actuators)} x {len(labels)}"
+                )
         if len(self.dsm.omega) < 1:
             raise DesignError("dsm.omega", "needs at least one weight")
         tols = self.yardsticks.output_tolerances
         if tols is not None and len(tols) != len(self.outputs):
-            raise DesignError("yardsticks.output_tolerances", f"needs one value per imposed output ({len(self.outputs)}), got {len(tols)}")
+            raise DesignError(
+                "yardsticks.output_tolerances",
+                f"needs one value per imposed output ({len(self.outputs)}), got {len(tols)}",
+            )
         for v in self.dsm.variables:
             self._check_variable(v)
         self._check_conveying()
@@ -647,7 +731,10 @@ class FeederDesign:
         """The conveying settings against the tray and the run (``ConveyingSettings``)."""
         for i, n in enumerate(self.conveying.nodes):
             if n > self.beam.nodes:
-                raise DesignError(f"conveying.nodes[{i}]", f"node {n} does not exist (the tray has {self.beam.nodes} nodes)")
+                raise DesignError(
+                    f"conveying.nodes[{i}]",
+                    f"node {n} does not exist (the tray has {self.beam.nodes} nodes)",
+                )
 
     def _check_variable(self, v: DesignVariable) -> None:
         p = f"dsm.variables.{v.name}.target"
@@ -657,20 +744,34 @@ class FeederDesign:
             a = self.actuators[self.actuator_index(v.target)]
             base = a.mass if v.kind == "actuator_mass" else a.stiffness
             if v.kind == "actuator_mass" and base + v.lower <= 0:
-                raise DesignError(f"dsm.variables.{v.name}.lower", f"would make the mass of {a.name} non-positive")
+                raise DesignError(
+                    f"dsm.variables.{v.name}.lower", f"would make the mass of {a.name} non-positive"
+                )
             if v.kind == "actuator_stiffness" and base + v.lower < 0:
-                raise DesignError(f"dsm.variables.{v.name}.lower", f"would make the stiffness of {a.name} negative")
+                raise DesignError(
+                    f"dsm.variables.{v.name}.lower",
+                    f"would make the stiffness of {a.name} negative",
+                )
         elif v.kind == "nodal_mass":
-            if isinstance(v.target, bool) or not isinstance(v.target, int) or not 1 <= v.target <= self.beam.nodes:
+            if (
+                isinstance(v.target, bool)
+                or not isinstance(v.target, int)
+                or not 1 <= v.target <= self.beam.nodes
+            ):
                 raise DesignError(p, f"{v.target!r} is not a tray node (1..{self.beam.nodes})")
             if self.nodal_masses[v.target - 1] + v.lower < 0:
-                raise DesignError(f"dsm.variables.{v.name}.lower", "would make a nodal mass negative")
+                raise DesignError(
+                    f"dsm.variables.{v.name}.lower", "would make a nodal mass negative"
+                )
         elif v.kind == "support_stiffness":
             if v.target not in [s.name for s in self.supports]:
                 raise DesignError(p, f"{v.target!r} names no support")
             s = next(s for s in self.supports if s.name == v.target)
             if s.stiffness + v.lower < 0:
-                raise DesignError(f"dsm.variables.{v.name}.lower", f"would make the stiffness of {s.name} negative")
+                raise DesignError(
+                    f"dsm.variables.{v.name}.lower",
+                    f"would make the stiffness of {s.name} negative",
+                )
         elif v.kind == "EI":
             if self.beam.EI + v.lower <= 0:
                 raise DesignError(f"dsm.variables.{v.name}.lower", "would make EI non-positive")
@@ -698,7 +799,9 @@ class FeederDesign:
 
     def with_floor_ratio(self, ratio: float | None) -> FeederDesign:
         """A copy whose DSM keeps the NMP floor within ``ratio`` x the original's (None: no bound)."""
-        return replace(self, dsm=replace(self.dsm, max_floor_ratio=None if ratio is None else float(ratio)))
+        return replace(
+            self, dsm=replace(self.dsm, max_floor_ratio=None if ratio is None else float(ratio))
+        )
 
     def with_modification(self, p) -> FeederDesign:
         """The design after the DSM changes ``p`` (one per ``dsm.variables``, Eq. 22)."""
@@ -709,7 +812,7 @@ class FeederDesign:
         sups = list(self.supports)
         nodal = list(self.nodal_masses)
         beam = self.beam
-        for v, dv in zip(variables, p):
+        for v, dv in zip(variables, p, strict=False):
             dv = float(dv)
             if v.kind == "actuator_mass":
                 i = self.actuator_index(v.target)
@@ -726,7 +829,9 @@ class FeederDesign:
                 beam = replace(beam, EI=beam.EI + dv)
             elif v.kind == "rhoA":
                 beam = replace(beam, rhoA=beam.rhoA + dv)
-        return replace(self, actuators=tuple(acts), supports=tuple(sups), nodal_masses=tuple(nodal), beam=beam)
+        return replace(
+            self, actuators=tuple(acts), supports=tuple(sups), nodal_masses=tuple(nodal), beam=beam
+        )
 
     def parameter_value(self, v: DesignVariable) -> float:
         """Current value of the model parameter that variable ``v`` changes."""

@@ -39,9 +39,19 @@ from .partition import partition
 from .reference import Reference
 from .yardsticks import uniformity_weights
 
-__all__ = ["DSMProblem", "DSMStep", "DSMResult", "drive_force_ms", "dsm_problem", "floor_constrained_modification",
-           "force_reduced_modification", "structural_modification",
-           "homotopy_modification", "uniformity_modification", "uniformity_residual"]
+__all__ = [
+    "DSMProblem",
+    "DSMStep",
+    "DSMResult",
+    "drive_force_ms",
+    "dsm_problem",
+    "floor_constrained_modification",
+    "force_reduced_modification",
+    "structural_modification",
+    "homotopy_modification",
+    "uniformity_modification",
+    "uniformity_residual",
+]
 
 
 @dataclass(frozen=True)
@@ -89,7 +99,9 @@ class DSMProblem:
         return lo, hi
 
     def scale(self):
-        span = np.where(self.upper > self.lower, self.upper - self.lower, np.maximum(np.abs(self.upper), 1.0))
+        span = np.where(
+            self.upper > self.lower, self.upper - self.lower, np.maximum(np.abs(self.upper), 1.0)
+        )
         return np.concatenate([span, np.full(self.n_f, self.zf_bound)])
 
     def residual(self, x, lam: float):
@@ -101,7 +113,9 @@ class DSMProblem:
         for k in range(nH):
             z = self.zs[k].copy()
             z[self.free] = zf[k]
-            dGz_s = np.einsum("jun,n->uj", self.dG[k], self.zs[k])  # d r / d p on the prescribed part
+            dGz_s = np.einsum(
+                "jun,n->uj", self.dG[k], self.zs[k]
+            )  # d r / d p on the prescribed part
             dGz_f = np.einsum("jun,n->uj", self.dG[k][:, :, self.free], zf[k])
             Gk = self.G[k]
             Gp = Gk + np.einsum("j,jun->un", p, self.dG[k])
@@ -134,7 +148,9 @@ class DSMProblem:
         r0, J = self.residual(x0, lam)
         A = J[:, self.n_p :]
         s = np.full(self.n_f, self.zf_bound)
-        sol = lsq_linear(A * s, -r0, bounds=(-np.ones(self.n_f), np.ones(self.n_f)), method="bvls", tol=1e-14)
+        sol = lsq_linear(
+            A * s, -r0, bounds=(-np.ones(self.n_f), np.ones(self.n_f)), method="bvls", tol=1e-14
+        )
         x = np.concatenate([p, sol.x * s])
         return x, self.cost(x, lam)
 
@@ -168,11 +184,18 @@ def dsm_problem(design: FeederDesign, n_harmonics: int | None = None) -> DSMProb
     lower = np.array([v.lower for v in variables])
     upper = np.array([v.upper for v in variables])
     if np.all(lower == upper):
-        raise DesignError("dsm.variables", "every design variable is frozen (lower == upper): nothing to modify")
+        raise DesignError(
+            "dsm.variables", "every design variable is frozen (lower == upper): nothing to modify"
+        )
     ref = Reference(design.reference)
-    orders = ref.dominant_orders(count=n_harmonics) if n_harmonics is not None else ref.dominant_orders()
+    orders = (
+        ref.dominant_orders(count=n_harmonics) if n_harmonics is not None else ref.dominant_orders()
+    )
     if len(settings.omega) != len(orders):
-        raise DesignError("dsm.omega", f"needs one weight per harmonic: {len(orders)} harmonics, {len(settings.omega)} weights")
+        raise DesignError(
+            "dsm.omega",
+            f"needs one weight per harmonic: {len(orders)} harmonics, {len(settings.omega)} weights",
+        )
     base = assemble(design)
     part = partition(base)
     na = base.n_inputs
@@ -255,7 +278,11 @@ def uniformity_residual(prob: DSMProblem, p, grad: bool = False):
             y = np.linalg.solve(P.conj().T, rhs)
             yK = np.einsum("i,jik,k->j", y.conj(), prob.dK, x)
             yM = np.einsum("i,jik,k->j", y.conj(), prob.dM, x)
-            g += prob.Omega[k] * -2.0 * np.real((1 + 1j * w * prob.beta) * yK + (1j * w * prob.alpha - w * w) * yM)
+            g += (
+                prob.Omega[k]
+                * -2.0
+                * np.real((1 + 1j * w * prob.beta) * yK + (1j * w * prob.alpha - w * w) * yM)
+            )
     return (total, g) if grad else total
 
 
@@ -309,8 +336,11 @@ class DSMResult:
 def _active_bounds(prob: DSMProblem, p) -> dict:
     """The variables on a bound: name -> "lower" or "upper"."""
     tol = 1e-9 * np.maximum(prob.upper - prob.lower, 1e-300)
-    return {n: ("lower" if v <= lo + t else "upper") for n, v, lo, hi, t in zip(prob.names, p, prob.lower, prob.upper, tol, strict=True)
-            if v <= lo + t or v >= hi - t}
+    return {
+        n: ("lower" if v <= lo + t else "upper")
+        for n, v, lo, hi, t in zip(prob.names, p, prob.lower, prob.upper, tol, strict=True)
+        if v <= lo + t or v >= hi - t
+    }
 
 
 def _modified(design: FeederDesign, p) -> dict:
@@ -332,10 +362,13 @@ def _uniformity_cost(prob: DSMProblem, eq21_cost_at_zero: float):
             return s_u * uniformity_residual(prob, p) + reg
         u, gu = uniformity_residual(prob, p, grad=True)
         return s_u * u + reg, s_u * gu + 2.0 * prob.Lambda**2 * p
+
     return cost
 
 
-def structural_modification(design: FeederDesign, *, steps: int | None = None, callback=None, max_nfev: int | None = None) -> DSMResult:
+def structural_modification(
+    design: FeederDesign, *, steps: int | None = None, callback=None, max_nfev: int | None = None
+) -> DSMResult:
     """The DSM of ``design`` with the objective its settings choose (``dsm.objective``).
 
     ``"eq21"``: Eq. 21 by homotopy (``homotopy_modification``).  ``"uniformity"``: p minimises
@@ -408,7 +441,9 @@ def _floor_margin(design: FeederDesign, ratio: float, floor0: float, lo, span):
     return lambda y: ratio - _floor_ratio(design, lo + np.clip(y, 0.0, 1.0) * span, floor0)
 
 
-def floor_constrained_modification(design: FeederDesign, first: DSMResult, ratio: float) -> DSMResult:
+def floor_constrained_modification(
+    design: FeederDesign, first: DSMResult, ratio: float
+) -> DSMResult:
     """Refine ``first`` so that the modified design's non-minimum-phase floor stays within
     ``ratio`` times the original's (``limits``: the least imposed error any causal forces
     from rest leave).
@@ -425,11 +460,23 @@ def floor_constrained_modification(design: FeederDesign, first: DSMResult, ratio
     prob = first.problem
     floor0 = design_floor(assemble(design), design).rms
     if floor0 <= 0.0:
-        return replace(first, comparison={**first.comparison, "floor": {"original": floor0, "modified": 0.0, "bound_ratio": ratio}})
+        return replace(
+            first,
+            comparison={
+                **first.comparison,
+                "floor": {"original": floor0, "modified": 0.0, "bound_ratio": ratio},
+            },
+        )
     r_first = _floor_ratio(design, first.p, floor0)
     info = {"original": floor0, "unconstrained_ratio": r_first, "bound_ratio": ratio}
     if r_first <= ratio:
-        return replace(first, comparison={**first.comparison, "floor": {**info, "modified": r_first * floor0, "ratio": r_first}})
+        return replace(
+            first,
+            comparison={
+                **first.comparison,
+                "floor": {**info, "modified": r_first * floor0, "ratio": r_first},
+            },
+        )
     lo, hi = prob.lower, prob.upper
     span = np.where(hi > lo, hi - lo, 1.0)
     zero = np.zeros(prob.n_p)
@@ -443,11 +490,20 @@ def floor_constrained_modification(design: FeederDesign, first: DSMResult, ratio
     ends = []
     for start in (zero, first.p):
         y0 = np.clip((start - lo) / span, 0.0, 1.0)
-        r = minimize(fun, y0, jac=jac, method="SLSQP", bounds=[(0.0, 1.0)] * prob.n_p,
-                     constraints=[{"type": "ineq", "fun": margin, "jac": margin_jac}], options={"maxiter": 200, "ftol": 1e-10})
+        r = minimize(
+            fun,
+            y0,
+            jac=jac,
+            method="SLSQP",
+            bounds=[(0.0, 1.0)] * prob.n_p,
+            constraints=[{"type": "ineq", "fun": margin, "jac": margin_jac}],
+            options={"maxiter": 200, "ftol": 1e-10},
+        )
         y = np.clip(r.x, 0.0, 1.0)
         ok = margin(y) >= -1e-6 * ratio
-        ends.append({"cost": float(fun(y) / scale), "feasible": bool(ok), "message": str(r.message)})
+        ends.append(
+            {"cost": float(fun(y) / scale), "feasible": bool(ok), "message": str(r.message)}
+        )
         if ok and (best is None or fun(y) < best[0]):
             best = (fun(y), y, r)
     info["starts"] = ends  # from p = 0 and from the unconstrained optimum
@@ -460,12 +516,32 @@ def floor_constrained_modification(design: FeederDesign, first: DSMResult, ratio
     x, c_final = prob.best_unassigned(p)
     mod = _modified(design, p)
     r_final = _floor_ratio(design, p, floor0)
-    step = DSMStep(1.0, float(best[0] / scale) if best else c_final, c_final, p.copy(), best is not None and bool(r.success),
-                   msg, int(r.nfev) if r is not None else 0, stage="floor")
-    return replace(first, p=p, z_f=prob.split(x)[1], cost_final=c_final, steps=[*first.steps, step],
-                   converged=first.converged and step.success, message=f"{first.message}; {msg}", active=_active_bounds(prob, p),
-                   seconds=first.seconds + time.perf_counter() - t0,
-                   comparison={**first.comparison, "floor": {**info, "modified": r_final * floor0, "ratio": r_final}}, **mod)
+    step = DSMStep(
+        1.0,
+        float(best[0] / scale) if best else c_final,
+        c_final,
+        p.copy(),
+        best is not None and bool(r.success),
+        msg,
+        int(r.nfev) if r is not None else 0,
+        stage="floor",
+    )
+    return replace(
+        first,
+        p=p,
+        z_f=prob.split(x)[1],
+        cost_final=c_final,
+        steps=[*first.steps, step],
+        converged=first.converged and step.success,
+        message=f"{first.message}; {msg}",
+        active=_active_bounds(prob, p),
+        seconds=first.seconds + time.perf_counter() - t0,
+        comparison={
+            **first.comparison,
+            "floor": {**info, "modified": r_final * floor0, "ratio": r_final},
+        },
+        **mod,
+    )
 
 
 def drive_force_ms(design: FeederDesign, prob: DSMProblem):
@@ -535,8 +611,12 @@ def force_reduced_modification(design: FeederDesign, first: DSMResult, slack: fl
     info = {"before": f0, "slack": slack, "variables": [prob.names[i] for i in flat]}
     if flat.size == 0:
         msg = "drive forces: the objective sees every variable; kept"
-        return replace(first, message=f"{first.message}; {msg}", seconds=first.seconds + time.perf_counter() - t0,
-                       comparison={**first.comparison, "forces": {**info, "after": f0, "reduced": False}})
+        return replace(
+            first,
+            message=f"{first.message}; {msg}",
+            seconds=first.seconds + time.perf_counter() - t0,
+            comparison={**first.comparison, "forces": {**info, "after": f0, "reduced": False}},
+        )
 
     def full(a):
         y = y0.copy()
@@ -561,27 +641,63 @@ def force_reduced_modification(design: FeederDesign, first: DSMResult, slack: fl
 
             def margin(a):
                 return margin_y(full(a))
-            cons.append({"type": "ineq", "fun": margin, "jac": lambda a: _bounded_gradient(margin, a)})
-    r = minimize(force, y0[flat], jac=force_jac, method="SLSQP", bounds=[(0.0, 1.0)] * flat.size,
-                 constraints=cons, options={"maxiter": 200, "ftol": 1e-9})
+
+            cons.append(
+                {"type": "ineq", "fun": margin, "jac": lambda a: _bounded_gradient(margin, a)}
+            )
+    r = minimize(
+        force,
+        y0[flat],
+        jac=force_jac,
+        method="SLSQP",
+        bounds=[(0.0, 1.0)] * flat.size,
+        constraints=cons,
+        options={"maxiter": 200, "ftol": 1e-9},
+    )
     a = np.clip(r.x, 0.0, 1.0)
     y = full(a)
     ok = all(c["fun"](a) >= -1e-6 for c in cons) and force(a) < 1.0
     info["message"] = str(r.message)
     if not ok:
-        msg = ("drive forces: no design within the objective's slack" + (" and the floor bound" if ratio is not None else "")
-               + " needs less force; kept")
-        return replace(first, message=f"{first.message}; {msg}", seconds=first.seconds + time.perf_counter() - t0,
-                       comparison={**first.comparison, "forces": {**info, "after": f0, "reduced": False}})
+        msg = (
+            "drive forces: no design within the objective's slack"
+            + (" and the floor bound" if ratio is not None else "")
+            + " needs less force; kept"
+        )
+        return replace(
+            first,
+            message=f"{first.message}; {msg}",
+            seconds=first.seconds + time.perf_counter() - t0,
+            comparison={**first.comparison, "forces": {**info, "after": f0, "reduced": False}},
+        )
     p = lo + y * span
     x, c_final = prob.best_unassigned(p) if first.objective == "eq21" else (None, fun(y) / scale)
     f1 = ms(p)
     msg = f"drive force RMS {np.sqrt(f1 / f0) * 100 - 100:+.1f} % within {slack:g} of the objective (SLSQP: {r.message})"
-    step = DSMStep(1.0, float(fun(y) / scale), float(c_final), p.copy(), bool(r.success), msg, int(r.nfev), stage="forces")
+    step = DSMStep(
+        1.0,
+        float(fun(y) / scale),
+        float(c_final),
+        p.copy(),
+        bool(r.success),
+        msg,
+        int(r.nfev),
+        stage="forces",
+    )
     z_f = prob.split(x)[1] if x is not None else first.z_f
-    return replace(first, p=p, z_f=z_f, cost_final=float(c_final), steps=[*first.steps, step], converged=first.converged and step.success,
-                   message=f"{first.message}; {msg}", active=_active_bounds(prob, p), seconds=first.seconds + time.perf_counter() - t0,
-                   comparison={**first.comparison, "forces": {**info, "after": f1, "reduced": True}}, **_modified(design, p))
+    return replace(
+        first,
+        p=p,
+        z_f=z_f,
+        cost_final=float(c_final),
+        steps=[*first.steps, step],
+        converged=first.converged and step.success,
+        message=f"{first.message}; {msg}",
+        active=_active_bounds(prob, p),
+        seconds=first.seconds + time.perf_counter() - t0,
+        comparison={**first.comparison, "forces": {**info, "after": f1, "reduced": True}},
+        **_modified(design, p),
+    )
 
 
 def uniformity_modification(design: FeederDesign, eq21: DSMResult) -> DSMResult:
@@ -606,27 +722,58 @@ def uniformity_modification(design: FeederDesign, eq21: DSMResult) -> DSMResult:
     bounds = list(zip(prob.lower / span, prob.upper / span, strict=True))
     best = None
     for start in (eq21.p, zero):
-        r = minimize(cost, np.clip(start / span, prob.lower / span, prob.upper / span), jac=True, method="L-BFGS-B", bounds=bounds)
+        r = minimize(
+            cost,
+            np.clip(start / span, prob.lower / span, prob.upper / span),
+            jac=True,
+            method="L-BFGS-B",
+            bounds=bounds,
+        )
         if best is None or r.fun < best.fun:
             best = r
     p = np.clip(best.x * span, prob.lower, prob.upper)
     x, c_final = prob.best_unassigned(p)
     comparison = {
-        "uniformity_residual": {"p=0": u0, "eq21": uniformity_residual(prob, eq21.p), "uniformity": uniformity_residual(prob, p)},
+        "uniformity_residual": {
+            "p=0": u0,
+            "eq21": uniformity_residual(prob, eq21.p),
+            "uniformity": uniformity_residual(prob, p),
+        },
         "eq21_cost": {"p=0": eq21.cost_initial, "eq21": eq21.cost_final, "uniformity": c_final},
         "eq21_p": {n: float(v) for n, v in zip(prob.names, eq21.p, strict=True)},
     }
-    step = DSMStep(1.0, float(best.fun), c_final, p.copy(), bool(best.success), str(best.message), int(best.nfev), stage="uniformity")
+    step = DSMStep(
+        1.0,
+        float(best.fun),
+        c_final,
+        p.copy(),
+        bool(best.success),
+        str(best.message),
+        int(best.nfev),
+        stage="uniformity",
+    )
     return DSMResult(
-        names=prob.names, p=p, z_f=prob.split(x)[1], free_labels=prob.free_labels, cost_initial=eq21.cost_initial,
-        cost_final=c_final, steps=[*eq21.steps, step], converged=eq21.converged and bool(best.success),
-        message=f"uniformity objective: {best.message}; Eq. 21 homotopy: {eq21.message}", active=_active_bounds(prob, p),
-        seconds=eq21.seconds + time.perf_counter() - t0, problem=prob, objective="uniformity", comparison=comparison,
+        names=prob.names,
+        p=p,
+        z_f=prob.split(x)[1],
+        free_labels=prob.free_labels,
+        cost_initial=eq21.cost_initial,
+        cost_final=c_final,
+        steps=[*eq21.steps, step],
+        converged=eq21.converged and bool(best.success),
+        message=f"uniformity objective: {best.message}; Eq. 21 homotopy: {eq21.message}",
+        active=_active_bounds(prob, p),
+        seconds=eq21.seconds + time.perf_counter() - t0,
+        problem=prob,
+        objective="uniformity",
+        comparison=comparison,
         **_modified(design, p),
     )
 
 
-def homotopy_modification(design: FeederDesign, *, steps: int | None = None, callback=None, max_nfev: int | None = None) -> DSMResult:
+def homotopy_modification(
+    design: FeederDesign, *, steps: int | None = None, callback=None, max_nfev: int | None = None
+) -> DSMResult:
     """Solve the DSM problem of ``design`` by homotopy (Eq. 23).
 
     ``callback(step, lam, cost, p)`` is called after every step (progress).  ``steps``
@@ -643,7 +790,17 @@ def homotopy_modification(design: FeederDesign, *, steps: int | None = None, cal
     r0, J0 = prob.residual(x_zero, 0.0)
     sol = lsq_linear(J0 * scale, -r0, bounds=(lo / scale, hi / scale), method="bvls", tol=1e-14)
     x = np.clip(sol.x * scale, lo, hi)
-    history = [DSMStep(0.0, prob.cost(x, 0.0), prob.cost(x, 1.0), x[: prob.n_p].copy(), bool(sol.success), str(sol.message), int(sol.nit))]
+    history = [
+        DSMStep(
+            0.0,
+            prob.cost(x, 0.0),
+            prob.cost(x, 1.0),
+            x[: prob.n_p].copy(),
+            bool(sol.success),
+            str(sol.message),
+            int(sol.nit),
+        )
+    ]
     if callback is not None:
         callback(0, 0.0, history[-1].cost, history[-1].p)
     for i, lam in enumerate(lams[1:], start=1):
@@ -661,14 +818,28 @@ def homotopy_modification(design: FeederDesign, *, steps: int | None = None, cal
         )
         x = np.clip(res.x, lo, hi)
         ok = bool(res.success) and res.status > 0
-        history.append(DSMStep(float(lam), prob.cost(x, lam), prob.cost(x, 1.0), x[: prob.n_p].copy(), ok, str(res.message), int(res.nfev)))
+        history.append(
+            DSMStep(
+                float(lam),
+                prob.cost(x, lam),
+                prob.cost(x, 1.0),
+                x[: prob.n_p].copy(),
+                ok,
+                str(res.message),
+                int(res.nfev),
+            )
+        )
         if callback is not None:
             callback(i, float(lam), history[-1].cost, history[-1].p)
     p, zf = prob.split(x)
     _, c0 = prob.best_unassigned(np.zeros(prob.n_p))
     converged = all(s.success for s in history)
     bad = [f"lambda={s.lam:.3g}: {s.message}" for s in history if not s.success]
-    message = "converged at every homotopy step" if converged else "homotopy step(s) did not converge: " + "; ".join(bad)
+    message = (
+        "converged at every homotopy step"
+        if converged
+        else "homotopy step(s) did not converge: " + "; ".join(bad)
+    )
     return DSMResult(
         names=prob.names,
         p=p.copy(),

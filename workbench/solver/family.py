@@ -33,15 +33,21 @@ from .design import (
 __all__ = ["random_feeder"]
 
 
-def random_feeder(seed: int, *, elements: tuple[int, int] = (4, 12), actuators: tuple[int, int] = (2, 5)) -> FeederDesign:
+def random_feeder(
+    seed: int, *, elements: tuple[int, int] = (4, 12), actuators: tuple[int, int] = (2, 5)
+) -> FeederDesign:
     """One feeder drawn with ``seed``; ``elements`` and ``actuators`` are inclusive ranges."""
     rng = np.random.default_rng(seed)
     nb = int(rng.integers(elements[0], elements[1] + 1))
     nodes = nb + 1
     na = int(rng.integers(actuators[0], min(actuators[1], nb - 1) + 1))
     length = float(np.round(rng.uniform(0.45, 0.6) * nb, 2))
-    beam = Beam(elements=nb, length=length, EI=float(np.round(rng.uniform(1.2e5, 4.0e5), -3)),
-                rhoA=float(np.round(rng.uniform(18.0, 32.0), 2)))
+    beam = Beam(
+        elements=nb,
+        length=length,
+        EI=float(np.round(rng.uniform(1.2e5, 4.0e5), -3)),
+        rhoA=float(np.round(rng.uniform(18.0, 32.0), 2)),
+    )
     k_support = float(np.round(rng.uniform(1.2e5, 3.0e5), -3))
     supports = [Support("kl", "y", k_support, 1), Support("kr", "y", k_support, nodes)]
     if nb >= 8 and rng.random() < 0.4:
@@ -57,24 +63,56 @@ def random_feeder(seed: int, *, elements: tuple[int, int] = (4, 12), actuators: 
     na = len(acts)
     imposed = [at[i] for i in np.linspace(0, na - 1, max(na - 1, 1)).round().astype(int)][: na - 1]
     outputs = tuple(f"y{n}" for n in imposed) + ("xt",)
-    interest = tuple(f"y{i}" for i in range(1, nodes + 1)) + tuple(f"phi{i}" for i in range(1, nodes + 1)) + ("xt",)
-    nodal = tuple(float(np.round(rng.uniform(0.0, 2.0), 2)) if rng.random() < 0.3 else 0.0 for _ in range(nodes))
+    interest = (
+        tuple(f"y{i}" for i in range(1, nodes + 1))
+        + tuple(f"phi{i}" for i in range(1, nodes + 1))
+        + ("xt",)
+    )
+    nodal = tuple(
+        float(np.round(rng.uniform(0.0, 2.0), 2)) if rng.random() < 0.3 else 0.0
+        for _ in range(nodes)
+    )
     freq = float(np.round(rng.uniform(25.0, 50.0), 1))
-    reference = ReferenceSettings(frequency_hz=freq, rise_fraction=float(np.round(rng.uniform(0.35, 0.5), 2)),
-                                  amplitude=float(np.round(rng.uniform(3e-3, 6e-3), 4)), throw_angle_deg=throw,
-                                  static="free", soft_start_periods=3.0)
-    variables = [DesignVariable(f"ma{i + 1}", "actuator_mass", -0.2 * mass, 0.2 * mass, 5e-3, a.name) for i, a in enumerate(acts)]
-    variables += [DesignVariable(f"m{n}", "nodal_mass", 0.0, 3.0, 1.0, n) for n in range(1, nodes + 1)]
-    variables += [DesignVariable(f"k{a.name}", "actuator_stiffness", -0.5 * leaf, leaf, 1e3, a.name) for a in acts]
-    variables += [DesignVariable(s.name, "support_stiffness", -0.5 * s.stiffness, 3.0 * s.stiffness if s.direction == "x" else s.stiffness,
-                                 5e-3 if s.direction == "x" else 1e-3, s.name) for s in supports]
+    reference = ReferenceSettings(
+        frequency_hz=freq,
+        rise_fraction=float(np.round(rng.uniform(0.35, 0.5), 2)),
+        amplitude=float(np.round(rng.uniform(3e-3, 6e-3), 4)),
+        throw_angle_deg=throw,
+        static="free",
+        soft_start_periods=3.0,
+    )
+    variables = [
+        DesignVariable(f"ma{i + 1}", "actuator_mass", -0.2 * mass, 0.2 * mass, 5e-3, a.name)
+        for i, a in enumerate(acts)
+    ]
+    variables += [
+        DesignVariable(f"m{n}", "nodal_mass", 0.0, 3.0, 1.0, n) for n in range(1, nodes + 1)
+    ]
+    variables += [
+        DesignVariable(f"k{a.name}", "actuator_stiffness", -0.5 * leaf, leaf, 1e3, a.name)
+        for a in acts
+    ]
+    variables += [
+        DesignVariable(
+            s.name,
+            "support_stiffness",
+            -0.5 * s.stiffness,
+            3.0 * s.stiffness if s.direction == "x" else s.stiffness,
+            5e-3 if s.direction == "x" else 1e-3,
+            s.name,
+        )
+        for s in supports
+    ]
     return FeederDesign(
         name=f"family-{seed}",
         description=f"generated feeder (seed {seed}): {nb} elements over {length:g} m, {na} actuators at nodes {at}",
         beam=beam,
         supports=tuple(supports),
         actuators=acts,
-        damping=Damping(alpha=float(np.round(rng.uniform(50.0, 150.0), 1)), beta=float(np.round(rng.uniform(2e-4, 1e-3), 5))),
+        damping=Damping(
+            alpha=float(np.round(rng.uniform(50.0, 150.0), 1)),
+            beta=float(np.round(rng.uniform(2e-4, 1e-3), 5)),
+        ),
         outputs=outputs,
         interest=interest,
         nodal_masses=nodal,

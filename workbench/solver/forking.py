@@ -19,7 +19,11 @@ __all__ = ["Forked", "can_fork", "free_core"]
 def can_fork() -> bool:
     """Whether a helper may be forked: POSIX, at least two cores, and the main thread
     (forking from another thread of a threaded program is unsafe)."""
-    return hasattr(os, "fork") and (os.cpu_count() or 1) >= 2 and threading.current_thread() is threading.main_thread()
+    return (
+        hasattr(os, "fork")
+        and (os.cpu_count() or 1) >= 2
+        and threading.current_thread() is threading.main_thread()
+    )
 
 
 def free_core() -> bool:

@@ -21,7 +21,13 @@ import scipy.linalg as sla
 from .assembly import MechanicalSystem
 from .partition import OutputMap, Partition
 
-__all__ = ["InternalDynamics", "finite_generalized_eigenvalues", "internal_dynamics", "rosenbrock_zeros", "transmission_zeros"]
+__all__ = [
+    "InternalDynamics",
+    "finite_generalized_eigenvalues",
+    "internal_dynamics",
+    "rosenbrock_zeros",
+    "transmission_zeros",
+]
 
 _REGULAR_RCOND = 1e-10
 _INFINITE_TOL = 1e-9
@@ -52,10 +58,17 @@ class InternalDynamics:
     def state_matrices(self):
         """x' = A x + Bw w with x = [q_U, q_U'] and w = [eta, eta', eta''] (regular case only)."""
         if not self.regular:
-            raise np.linalg.LinAlgError("the internal dynamics is singular (descriptor): no explicit state form")
+            raise np.linalg.LinAlgError(
+                "the internal dynamics is singular (descriptor): no explicit state form"
+            )
         n = self.Mt.shape[0]
         lu = sla.lu_factor(self.Mt)
-        A = np.block([[np.zeros((n, n)), np.eye(n)], [-sla.lu_solve(lu, self.Kt), -sla.lu_solve(lu, self.Ct)]])
+        A = np.block(
+            [
+                [np.zeros((n, n)), np.eye(n)],
+                [-sla.lu_solve(lu, self.Kt), -sla.lu_solve(lu, self.Ct)],
+            ]
+        )
         F = np.hstack([self.Fk, self.Fc, self.Fm])
         Bw = np.vstack([np.zeros((n, F.shape[1])), -sla.lu_solve(lu, F)])
         return A, Bw
@@ -71,7 +84,9 @@ class InternalDynamics:
         return s * s * self.Fm + s * self.Fc + self.Fk
 
 
-def finite_generalized_eigenvalues(A: np.ndarray, E: np.ndarray, scale: float = 1.0, left: bool = False):
+def finite_generalized_eigenvalues(
+    A: np.ndarray, E: np.ndarray, scale: float = 1.0, left: bool = False
+):
     """Finite eigenvalues of the pencil (A, E) (A v = lambda E v) and the count of infinite ones.
 
     ``scale`` is a typical magnitude of the finite eigenvalues: the pencil is solved for
@@ -112,17 +127,23 @@ def internal_dynamics(part: Partition, omap: OutputMap) -> InternalDynamics:
     w0 = _time_scale(Muu, Kuu)
     if regular:
         lu = sla.lu_factor(Mt)
-        A = np.block([[np.zeros((n, n)), np.eye(n)], [-sla.lu_solve(lu, Kt), -sla.lu_solve(lu, Ct)]])
+        A = np.block(
+            [[np.zeros((n, n)), np.eye(n)], [-sla.lu_solve(lu, Kt), -sla.lu_solve(lu, Ct)]]
+        )
         lam = np.linalg.eigvals(A)
         poles, ninf = lam[np.lexsort((lam.imag, lam.real))], 0
     else:
         A = np.block([[np.zeros((n, n)), np.eye(n)], [-Kt, -Ct]])
         E = np.block([[np.eye(n), np.zeros((n, n))], [np.zeros((n, n)), Mt]])
         poles, ninf = finite_generalized_eigenvalues(A, E, scale=w0)
-    return InternalDynamics(Mt=Mt, Ct=Ct, Kt=Kt, Fm=Fm, Fc=Fc, Fk=Fk, regular=regular, poles=poles, n_infinite=ninf)
+    return InternalDynamics(
+        Mt=Mt, Ct=Ct, Kt=Kt, Fm=Fm, Fc=Fc, Fk=Fk, regular=regular, poles=poles, n_infinite=ninf
+    )
 
 
-def rosenbrock_zeros(A: np.ndarray, B: np.ndarray, C: np.ndarray, scale: float = 1.0, directions: bool = False):
+def rosenbrock_zeros(
+    A: np.ndarray, B: np.ndarray, C: np.ndarray, scale: float = 1.0, directions: bool = False
+):
     """Finite zeros of (A, B, C) from the system pencil [[A - s I, B], [C, 0]]; with
     ``directions`` also their unit output directions w (w^H C (z I - A)^-1 B = 0: the output
     part of the left null vectors), as columns."""
@@ -147,4 +168,6 @@ def transmission_zeros(system: MechanicalSystem, S: np.ndarray, directions: bool
     """
     A, Bs = system.state_space()
     Cout = np.hstack([S, np.zeros_like(S)])
-    return rosenbrock_zeros(A, Bs, Cout, scale=_time_scale(system.M, system.K), directions=directions)
+    return rosenbrock_zeros(
+        A, Bs, Cout, scale=_time_scale(system.M, system.K), directions=directions
+    )

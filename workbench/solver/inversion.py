@@ -57,10 +57,14 @@ def causal_inversion(
     Mx, Mw = _output_maps(part, actual, A, Bw)
     out = x @ Mx + w @ Mw  # [K+1 x (N_A + N_A + N)]: f, q_A, z
     na = e.shape[0]
-    return Inversion(t=t, f=out[:, :na], q_U=x[:, :nu], q_A=out[:, na : 2 * na], z_planned=out[:, 2 * na :])
+    return Inversion(
+        t=t, f=out[:, :na], q_U=x[:, :nu], q_A=out[:, na : 2 * na], z_planned=out[:, 2 * na :]
+    )
 
 
-def _output_maps(part: Partition, actual: OutputMap, A: np.ndarray, Bw: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def _output_maps(
+    part: Partition, actual: OutputMap, A: np.ndarray, Bw: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
     """Maps from the internal state x = [q_U, q_U'] and w = [eta, eta', eta''] to the forces,
     q_A and the planned motion z, so that [f, q_A, z] = x Mx + w Mw (row samples).
 

@@ -80,7 +80,9 @@ def laplace_of_periodic(h, period: float, s: np.ndarray, points: int = 4001) -> 
     return one / (1.0 - np.exp(-s * period))
 
 
-def laplace_of_reference(ref: Reference, s: np.ndarray, points_per_period: int = 4000) -> np.ndarray:
+def laplace_of_reference(
+    ref: Reference, s: np.ndarray, points_per_period: int = 4000
+) -> np.ndarray:
     """H(s) of the commanded shape of ``ref`` (Re s > 0): the soft start's window by Simpson's
     rule, then the periodic rest (``laplace_of_periodic``) delayed by the window's length."""
     s = np.atleast_1d(np.asarray(s, complex))
@@ -97,7 +99,9 @@ def laplace_of_reference(ref: Reference, s: np.ndarray, points_per_period: int =
     return window + np.exp(-s * t0) * rest
 
 
-def nmp_floor(system: MechanicalSystem, outputs, gains, shape, period: float, duration: float) -> NMPFloor:
+def nmp_floor(
+    system: MechanicalSystem, outputs, gains, shape, period: float, duration: float
+) -> NMPFloor:
     """The floor for outputs ``outputs`` that should move as ``gains * shape(t)``, period ``period``.
 
     ``shape`` is either a T-periodic function of t started at t = 0, or a :class:`Reference`
@@ -108,7 +112,11 @@ def nmp_floor(system: MechanicalSystem, outputs, gains, shape, period: float, du
     g = np.asarray(gains, float)
     if z.size == 0:
         return NMPFloor(z, W, np.zeros(0), 0.0, 0.0, float(duration), tuple(outputs))
-    H = laplace_of_reference(shape, z) if isinstance(shape, Reference) else laplace_of_periodic(shape, period, z)
+    H = (
+        laplace_of_reference(shape, z)
+        if isinstance(shape, Reference)
+        else laplace_of_periodic(shape, period, z)
+    )
     c = (W.conj().T @ g) * H
     G = (W.conj().T @ W) / (z[:, None] + z.conj()[None, :])  # G_ji = w_j^H w_i / (z_j + conj z_i)
     energy = float(np.real(c.conj() @ np.linalg.solve(G, c)))
@@ -121,4 +129,11 @@ def nmp_floor(system: MechanicalSystem, outputs, gains, shape, period: float, du
 def design_floor(system: MechanicalSystem, design) -> NMPFloor:
     """The floor of a design's imposed outputs over its run (``system`` its assembly)."""
     ref = Reference(design.reference)
-    return nmp_floor(system, design.outputs, ref.gains(design.outputs), ref, ref.period, design.simulation.duration)
+    return nmp_floor(
+        system,
+        design.outputs,
+        ref.gains(design.outputs),
+        ref,
+        ref.period,
+        design.simulation.duration,
+    )

@@ -48,7 +48,9 @@ class Metrics:
     average_force_rms: float
 
 
-def tracking_metrics(t, z, labels_all, desired, outputs, interest, f, force_names, period: float | None = None) -> Metrics:
+def tracking_metrics(
+    t, z, labels_all, desired, outputs, interest, f, force_names, period: float | None = None
+) -> Metrics:
     """Metrics of the motion ``z`` [len(t) x N] against ``desired[label]`` (arrays over t);
     with ``period`` also the histories' maxima over the last period."""
     idx = {lab: i for i, lab in enumerate(labels_all)}
@@ -62,7 +64,10 @@ def tracking_metrics(t, z, labels_all, desired, outputs, interest, f, force_name
     for j, lab in enumerate(labels):
         E[:, j] = (desired[lab] - z[:, idx[lab]]) * _deg(lab)
     col = {lab: j for j, lab in enumerate(labels)}
-    errors = {lab: {"rms": float(rms(E[:, j])), "max": float(np.max(np.abs(E[:, j])))} for lab, j in col.items()}
+    errors = {
+        lab: {"rms": float(rms(E[:, j])), "max": float(np.max(np.abs(E[:, j])))}
+        for lab, j in col.items()
+    }
 
     def group_rms(group):
         if not group:
@@ -83,9 +88,21 @@ def tracking_metrics(t, z, labels_all, desired, outputs, interest, f, force_name
         last = t >= t[-1] - period + 1e-12
         summary.update({f"last_max_{k}": float(v[last].max()) for k, v in histories.items()})
     f = np.asarray(f, float)
-    forces = {n: {"rms": float(rms(f[:, i])), "max": float(np.max(np.abs(f[:, i])))} for i, n in enumerate(force_names)}
+    forces = {
+        n: {"rms": float(rms(f[:, i])), "max": float(np.max(np.abs(f[:, i])))}
+        for i, n in enumerate(force_names)
+    }
     avg = float(np.mean([v["rms"] for v in forces.values()]))
-    return Metrics(t=np.asarray(t), labels=labels, error_series=E, errors=errors, histories=histories, summary=summary, forces=forces, average_force_rms=avg)
+    return Metrics(
+        t=np.asarray(t),
+        labels=labels,
+        error_series=E,
+        errors=errors,
+        histories=histories,
+        summary=summary,
+        forces=forces,
+        average_force_rms=avg,
+    )
 
 
 def variation(original: float, modified: float) -> float:

@@ -55,12 +55,29 @@ class OptimalForces:
     def at(self, t) -> np.ndarray:
         """The forces at times ``t`` [len(t) x N_A] (linear between knots, 0 after the horizon)."""
         t = np.asarray(t, float)
-        return np.stack([np.interp(t, self.t_knots, self.f_knots[:, a], right=0.0) for a in range(self.f_knots.shape[1])], axis=1)
+        return np.stack(
+            [
+                np.interp(t, self.t_knots, self.f_knots[:, a], right=0.0)
+                for a in range(self.f_knots.shape[1])
+            ],
+            axis=1,
+        )
 
 
-def optimal_forces(system: MechanicalSystem, outputs, eta_fn, duration: float, period: float, *, knot_spacing: float = 1e-3,
-                   substeps: int = 5, force_weight: float = 1e-6, force_scale: float = 1.0, weights=None,
-                   force_bound: float | None = None) -> OptimalForces:
+def optimal_forces(
+    system: MechanicalSystem,
+    outputs,
+    eta_fn,
+    duration: float,
+    period: float,
+    *,
+    knot_spacing: float = 1e-3,
+    substeps: int = 5,
+    force_weight: float = 1e-6,
+    force_scale: float = 1.0,
+    weights=None,
+    force_bound: float | None = None,
+) -> OptimalForces:
     """Least-squares forces from rest for ``outputs`` to follow ``eta_fn(t)`` [len(outputs) x len(t)].
 
     ``substeps``: error samples per knot interval (the error integral is sampled every
@@ -72,8 +89,10 @@ def optimal_forces(system: MechanicalSystem, outputs, eta_fn, duration: float, p
     horizon = nb * float(knot_spacing)
     na_ = system.n_inputs
     if na_ * nb > 6000:
-        raise ValueError(f"yardsticks.knot_spacing: {knot_spacing:g} s gives {nb} knots per actuator over {horizon:g} s, "
-                         f"{na_ * nb} unknowns with {na_} actuators; at most 6000 (a longer spacing or a shorter run)")
+        raise ValueError(
+            f"yardsticks.knot_spacing: {knot_spacing:g} s gives {nb} knots per actuator over {horizon:g} s, "
+            f"{na_ * nb} unknowns with {na_} actuators; at most 6000 (a longer spacing or a shorter run)"
+        )
     he = knot_spacing / substeps
     ne = nb * substeps
     te = np.arange(ne + 1) * he
@@ -90,19 +109,30 @@ def optimal_forces(system: MechanicalSystem, outputs, eta_fn, duration: float, p
         f[:, a] = hat
         resp[a] = simulate(system, f, he, integrator="exact", hold="foh").z @ S.T
     rw = resp * w[None, None, :]
-    bw = np.asarray(eta_fn(te), float).T * w[None, :]  # [ne+1 x no]; sample 0 (rest) carries no error
+    bw = (
+        np.asarray(eta_fn(te), float).T * w[None, :]
+    )  # [ne+1 x no]; sample 0 (rest) carries no error
     bw[0] = 0.0
     N, g = _normal_equations(rw, bw, nb, substeps)
     e_norm = float(np.sum(bw**2)) or 1.0
-    f_norm = horizon * float(force_scale) ** 2 / knot_spacing  # sum of f_j^2 ~ int f^2 dt / knot_spacing
+    f_norm = (
+        horizon * float(force_scale) ** 2 / knot_spacing
+    )  # sum of f_j^2 ~ int f^2 dt / knot_spacing
     mu = float(force_weight) * e_norm / f_norm
     N[np.diag_indices_from(N)] += mu
     c, active = box_qp(N, g, None if force_bound is None else float(force_bound))
     r = bw - _response(rw, c.reshape(na, nb), substeps)
     fk = np.vstack([np.zeros(na), c.reshape(na, nb).T])
-    return OptimalForces(t_knots=np.arange(nb + 1) * knot_spacing, f_knots=fk, horizon=horizon, knot_spacing=float(knot_spacing),
-                         force_weight=float(force_weight), error_term=float(np.sum(r**2)) / e_norm, force_term=mu * float(c @ c) / e_norm,
-                         on_bound=active)
+    return OptimalForces(
+        t_knots=np.arange(nb + 1) * knot_spacing,
+        f_knots=fk,
+        horizon=horizon,
+        knot_spacing=float(knot_spacing),
+        force_weight=float(force_weight),
+        error_term=float(np.sum(r**2)) / e_norm,
+        force_term=mu * float(c @ c) / e_norm,
+        on_bound=active,
+    )
 
 
 def _normal_equations(rw, bw, nb: int, sub: int):
@@ -156,8 +186,10 @@ def box_qp(N, g, bound: float | None, max_iterations: int = 100):
     try:
         c = sla.cho_solve(sla.cho_factor(N, check_finite=False), g, check_finite=False)
     except np.linalg.LinAlgError:
-        raise np.linalg.LinAlgError("yardsticks.optimal_force_weight: the least squares is singular (some force pattern moves "
-                                    "no imposed output); use a positive force weight") from None
+        raise np.linalg.LinAlgError(
+            "yardsticks.optimal_force_weight: the least squares is singular (some force pattern moves "
+            "no imposed output); use a positive force weight"
+        ) from None
     if bound is None or np.abs(c).max() <= bound:
         return c, 0
     lower, upper = c < -bound, c > bound
@@ -168,14 +200,20 @@ def box_qp(N, g, bound: float | None, max_iterations: int = 100):
         c = cb.copy()
         if free.any():
             rhs = g[free] - N[np.ix_(free, fixed)] @ cb[fixed]
-            c[free] = sla.cho_solve(sla.cho_factor(N[np.ix_(free, free)], check_finite=False), rhs, check_finite=False)
-        r = N @ c - g  # the multipliers of the bound ones: r >= 0 at the lower bound, r <= 0 at the upper
+            c[free] = sla.cho_solve(
+                sla.cho_factor(N[np.ix_(free, free)], check_finite=False), rhs, check_finite=False
+            )
+        r = (
+            N @ c - g
+        )  # the multipliers of the bound ones: r >= 0 at the lower bound, r <= 0 at the upper
         new_lower = (free & (c < -bound)) | (lower & (r >= 0))
         new_upper = (free & (c > bound)) | (upper & (r <= 0))
         if np.array_equal(new_lower, lower) and np.array_equal(new_upper, upper):
             return c, int(fixed.sum())
         lower, upper = new_lower, new_upper
-    raise np.linalg.LinAlgError(f"force bound: the active-set iteration did not settle in {max_iterations} steps")
+    raise np.linalg.LinAlgError(
+        f"force bound: the active-set iteration did not settle in {max_iterations} steps"
+    )
 
 
 def phasors_of_last_period(t, z, omega: float, orders) -> np.ndarray:

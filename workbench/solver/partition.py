@@ -63,15 +63,25 @@ def partition(system: MechanicalSystem) -> Partition:
     B_A = R[:na]
     d = np.abs(np.diag(B_A))
     if d.min() <= 1e-12 * max(d.max(), 1e-300):
-        raise SingularOutputError("B does not have full column rank: two actuators act on the same combination of coordinates")
-    return Partition(Q=Q, B_A=B_A, M=_split(system.M, Q, na), C=_split(system.C, Q, na), K=_split(system.K, Q, na))
+        raise SingularOutputError(
+            "B does not have full column rank: two actuators act on the same combination of coordinates"
+        )
+    return Partition(
+        Q=Q,
+        B_A=B_A,
+        M=_split(system.M, Q, na),
+        C=_split(system.C, Q, na),
+        K=_split(system.K, Q, na),
+    )
 
 
 def output_map(part: Partition, S: np.ndarray, *, what: str = "outputs") -> OutputMap:
     """Gamma_A, Gamma_U of the output eta = S z; refuses a singular Gamma_A."""
     S = np.asarray(S, dtype=float)
     if S.shape != (part.n_a, part.Q.shape[0]):
-        raise ValueError(f"{what}: the output map must be {part.n_a} x {part.Q.shape[0]}, got {S.shape}")
+        raise ValueError(
+            f"{what}: the output map must be {part.n_a} x {part.Q.shape[0]}, got {S.shape}"
+        )
     G = S @ part.Q
     GA, GU = G[:, : part.n_a], G[:, part.n_a :]
     sv = np.linalg.svd(GA, compute_uv=False)

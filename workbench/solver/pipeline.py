@@ -19,14 +19,20 @@ import numpy as np
 
 from .assembly import MechanicalSystem, assemble
 from .design import FeederDesign
-from .frequency import causal_chain, exact_inverse, harmonic_s
+from .frequency import exact_inverse, harmonic_s
 from .internal import internal_dynamics, transmission_zeros
-from .limits import NMPFloor, design_floor
 from .inversion import Inversion, causal_inversion
+from .limits import NMPFloor, design_floor
 from .metrics import Metrics, tracking_metrics
 from .optimal import optimal_forces, phasors_of_last_period
 from .partition import OutputMap, Partition, SingularOutputError, output_map, partition
-from .redefinition import Redefinition, collocated_redefinition, integrator_pole_bound, output_redefinition, steady_chain
+from .redefinition import (
+    Redefinition,
+    collocated_redefinition,
+    integrator_pole_bound,
+    output_redefinition,
+    steady_chain,
+)
 from .reference import Reference
 from .simulation import SimulationResult, simulate
 from .yardsticks import (
@@ -67,7 +73,9 @@ class SolveResult:
     steady: dict = field(default_factory=dict)
     harmonic_forces: object = None
     floor: NMPFloor | None = None
-    conveying: object = None  # conveying.ConveyingResult, computed once per run by runs.attach_conveying
+    conveying: object = (
+        None  # conveying.ConveyingResult, computed once per run by runs.attach_conveying
+    )
 
 
 def rk4_stable(A: np.ndarray, h: float) -> tuple[bool, float]:
@@ -78,8 +86,17 @@ def rk4_stable(A: np.ndarray, h: float) -> tuple[bool, float]:
     return rho <= 1.0 + 1e-12, rho
 
 
-def solve(design: FeederDesign, *, method: str = "causal", integrator: str | None = None, redefinition: Redefinition | None = None,
-          warm_start=None, cache=None, progress=None, parallel: bool | str = False) -> SolveResult:
+def solve(
+    design: FeederDesign,
+    *,
+    method: str = "causal",
+    integrator: str | None = None,
+    redefinition: Redefinition | None = None,
+    warm_start=None,
+    cache=None,
+    progress=None,
+    parallel: bool | str = False,
+) -> SolveResult:
     """Run the causal inverse dynamics of ``design`` and verify it by simulation.
 
     ``method``: ``"causal"`` (the paper's), or a yardstick: ``"periodic"`` (exact periodic
@@ -126,7 +143,9 @@ def solve(design: FeederDesign, *, method: str = "causal", integrator: str | Non
         """Mean square error of the imposed outputs over the simulated run from rest, and the
         mean square of the forces of that run."""
         fmap = output_map(part, S_tilde, what="fictitious output")
-        inv = causal_inversion(part, actual, internal_dynamics(part, fmap), eta_fn, t, integrator="exact")
+        inv = causal_inversion(
+            part, actual, internal_dynamics(part, fmap), eta_fn, t, integrator="exact"
+        )
         z = simulate(system, inv.f, h, integrator="exact", hold=sim.hold).z
         return float(np.mean((eta_des - z[:, out_idx]) ** 2)), float(np.mean(inv.f**2))
 
@@ -136,9 +155,11 @@ def solve(design: FeederDesign, *, method: str = "causal", integrator: str | Non
         # no redefinition can make RK4 follow the feeder itself: say so before the search
         ok, rho = rk4_stable(A_sys, h)
         if not ok:
-            res.message = (f"simulation.ts: {h:g} s is too long for the feeder model (Eq. 1): its fastest pole is "
-                           f"{plant_fastest:.4g} rad/s and RK4 is unstable there (growth {rho:.4g} per step); use "
-                           f"ts <= {2.5 / plant_fastest:.3g} s or simulation.integrator = 'exact'")
+            res.message = (
+                f"simulation.ts: {h:g} s is too long for the feeder model (Eq. 1): its fastest pole is "
+                f"{plant_fastest:.4g} rad/s and RK4 is unstable there (growth {rho:.4g} per step); use "
+                f"ts <= {2.5 / plant_fastest:.3g} s or simulation.integrator = 'exact'"
+            )
             return res
     derived_bound = integrator_pole_bound(h, integrator, plant_fastest)
     max_pole = derived_bound if rd.max_pole is None else float(rd.max_pole)
@@ -170,17 +191,33 @@ def solve(design: FeederDesign, *, method: str = "causal", integrator: str | Non
             polish_iterations=rd.polish_iterations,
             score_tolerance=rd.score_tolerance,
             cache=cache,
-            cache_context=(design.reference, design.outputs, h, n_steps, sim.hold),  # what time_domain_score sees
+            cache_context=(
+                design.reference,
+                design.outputs,
+                h,
+                n_steps,
+                sim.hold,
+            ),  # what time_domain_score sees
             progress=progress,
             parallel=parallel,
         )
 
     reused = redefinition is not None
     if redefinition is None:
-        redefinition = _redefine(search, system, part, actual, ref, design, max_pole, derived_bound, plant_fastest)
-        if progress is not None and (redefinition.fallback or redefinition.bound.startswith("integrator (")):
-            progress({"stage": "fallback", "fraction": 1.0, "evaluations": redefinition.evaluations,
-                      "text": f"redefinition: {redefinition.message}"})
+        redefinition = _redefine(
+            search, system, part, actual, ref, design, max_pole, derived_bound, plant_fastest
+        )
+        if progress is not None and (
+            redefinition.fallback or redefinition.bound.startswith("integrator (")
+        ):
+            progress(
+                {
+                    "stage": "fallback",
+                    "fraction": 1.0,
+                    "evaluations": redefinition.evaluations,
+                    "text": f"redefinition: {redefinition.message}",
+                }
+            )
     res.redefinition = redefinition
     timings["redefinition_s"] = redefinition.seconds
     if not redefinition.success:
@@ -189,21 +226,35 @@ def solve(design: FeederDesign, *, method: str = "causal", integrator: str | Non
 
     A_int, _ = redefinition.internal.state_matrices()
     if integrator == "rk4":
-        for what, A in (("the stabilized internal dynamics (Eq. 9)", A_int), ("the feeder model (Eq. 1)", A_sys)):
+        for what, A in (
+            ("the stabilized internal dynamics (Eq. 9)", A_int),
+            ("the feeder model (Eq. 1)", A_sys),
+        ):
             ok, rho = rk4_stable(A, h)
             if not ok:
                 fastest = float(np.abs(np.linalg.eigvals(A)).max())
-                res.message = (f"simulation.ts: {h:g} s is too long for {what}: its fastest pole is {fastest:.4g} rad/s "
-                               f"and RK4 is unstable there (growth {rho:.4g} per step); use ts <= {2.5 / fastest:.3g} s")
+                res.message = (
+                    f"simulation.ts: {h:g} s is too long for {what}: its fastest pole is {fastest:.4g} rad/s "
+                    f"and RK4 is unstable there (growth {rho:.4g} per step); use ts <= {2.5 / fastest:.3g} s"
+                )
                 return res
 
     t1 = time.perf_counter()
     if redefinition.drive == "motion":
         # the fictitious output follows S~ z*(t): Eqs. 9, 6 and 10 with the fictitious map itself
         drive = motion_drive(system, design, ref, actual, redefinition.S_tilde)
-        inv = causal_inversion(part, redefinition.fictitious_map, redefinition.internal, drive, t, integrator=integrator)
+        inv = causal_inversion(
+            part,
+            redefinition.fictitious_map,
+            redefinition.internal,
+            drive,
+            t,
+            integrator=integrator,
+        )
     else:
-        inv = causal_inversion(part, actual, redefinition.internal, eta_fn, t, integrator=integrator)
+        inv = causal_inversion(
+            part, actual, redefinition.internal, eta_fn, t, integrator=integrator
+        )
     t2 = time.perf_counter()
     timings["inversion_s"] = t2 - t1
     if not np.all(np.isfinite(inv.f)):
@@ -224,8 +275,10 @@ def solve(design: FeederDesign, *, method: str = "causal", integrator: str | Non
         # the exact periodic motion, and the collocated output; the one that meets
         # steady_tolerance with the smallest whole-run error is kept
         def figures(z):
-            return (_last_period_relative(t, eta_des, z[:, out_idx], ref.period),
-                    _last_period_relative(t, eta_des, z[:, out_idx], t[-1] + 1.0))
+            return (
+                _last_period_relative(t, eta_des, z[:, out_idx], ref.period),
+                _last_period_relative(t, eta_des, z[:, out_idx], t[-1] + 1.0),
+            )
 
         def rank(fig):
             return (bool(fig[0].max() > rd.steady_tolerance), float(fig[1].max()))
@@ -238,13 +291,25 @@ def solve(design: FeederDesign, *, method: str = "causal", integrator: str | Non
         if redefinition.drive == "motion" or fig0[0].max() > rd.steady_tolerance or run_miss:
             best = (rank(fig0), redefinition, inv, simres, fig0)
             first = redefinition
-            for alt in _alternatives(system, part, actual, ref, design, redefinition, fig0,
-                                     max(redefinition.max_pole if np.isfinite(redefinition.max_pole) else derived_bound,
-                                         1.0001 * plant_fastest)):
+            for alt in _alternatives(
+                system,
+                part,
+                actual,
+                ref,
+                design,
+                redefinition,
+                fig0,
+                max(
+                    redefinition.max_pole if np.isfinite(redefinition.max_pole) else derived_bound,
+                    1.0001 * plant_fastest,
+                ),
+            ):
                 if integrator == "rk4" and not rk4_stable(alt.internal.state_matrices()[0], h)[0]:
                     continue
                 drive = motion_drive(system, design, ref, actual, alt.S_tilde)
-                inv_b = causal_inversion(part, alt.fictitious_map, alt.internal, drive, t, integrator=integrator)
+                inv_b = causal_inversion(
+                    part, alt.fictitious_map, alt.internal, drive, t, integrator=integrator
+                )
                 if not np.all(np.isfinite(inv_b.f)):
                     continue
                 sim_b = simulate(system, inv_b.f, h, integrator=integrator, hold=sim.hold)
@@ -255,28 +320,63 @@ def solve(design: FeederDesign, *, method: str = "causal", integrator: str | Non
                     best = (rank(fig), alt, inv_b, sim_b, fig)
             if best[1] is not first:
                 _, alt, inv, simres, fig = best
-                redefinition = replace(alt, message=f"{alt.message}; verified error {100 * fig[0].max():.3g} % over the last "
-                                                    f"period, {100 * fig[1].max():.3g} % over the run, against "
-                                                    f"{100 * fig0[0].max():.3g} % and {100 * fig0[1].max():.3g} % for "
-                                                    f"{'the collocated output' if first.drive == 'motion' else 'the search' + chr(39) + 's candidate'}",
-                                       evaluations=first.evaluations, seconds=first.seconds + alt.seconds, bound=first.bound,
-                                       candidates=first.candidates, candidate_maps=first.candidate_maps, chosen=first.chosen,
-                                       warm_starts=first.warm_starts)
+                redefinition = replace(
+                    alt,
+                    message=f"{alt.message}; verified error {100 * fig[0].max():.3g} % over the last "
+                    f"period, {100 * fig[1].max():.3g} % over the run, against "
+                    f"{100 * fig0[0].max():.3g} % and {100 * fig0[1].max():.3g} % for "
+                    f"{'the collocated output' if first.drive == 'motion' else 'the search' + chr(39) + 's candidate'}",
+                    evaluations=first.evaluations,
+                    seconds=first.seconds + alt.seconds,
+                    bound=first.bound,
+                    candidates=first.candidates,
+                    candidate_maps=first.candidate_maps,
+                    chosen=first.chosen,
+                    warm_starts=first.warm_starts,
+                )
                 res.redefinition, res.inversion, res.simulation = redefinition, inv, simres
                 if progress is not None:
-                    progress({"stage": "fallback", "fraction": 1.0, "evaluations": redefinition.evaluations,
-                              "text": f"redefinition: {redefinition.message}"})
+                    progress(
+                        {
+                            "stage": "fallback",
+                            "fraction": 1.0,
+                            "evaluations": redefinition.evaluations,
+                            "text": f"redefinition: {redefinition.message}",
+                        }
+                    )
         timings["simulation_s"] = time.perf_counter() - t2
 
-    labels = tuple(dict.fromkeys(list(design.outputs) + list(design.interest) + [lab for lab in system.labels if lab[0] in "yp"]))
+    labels = tuple(
+        dict.fromkeys(
+            list(design.outputs)
+            + list(design.interest)
+            + [lab for lab in system.labels if lab[0] in "yp"]
+        )
+    )
     dz, _, _ = ref.desired(labels, t)
     desired = {lab: dz[i] for i, lab in enumerate(labels)}
     res.desired = desired
-    res.metrics = tracking_metrics(t, simres.z, system.labels, desired, design.outputs, design.interest, inv.f, system.forces, ref.period)
+    res.metrics = tracking_metrics(
+        t,
+        simres.z,
+        system.labels,
+        desired,
+        design.outputs,
+        design.interest,
+        inv.f,
+        system.forces,
+        ref.period,
+    )
     res.floor = design_floor(system, design)
     res.last_period = last_period_check(res, ref)
-    chain = steady_chain(system, part, actual, redefinition, harmonic_s(ref.omega, redefinition.orders),
-                         ref.phasors(design.outputs, redefinition.orders))
+    chain = steady_chain(
+        system,
+        part,
+        actual,
+        redefinition,
+        harmonic_s(ref.omega, redefinition.orders),
+        ref.phasors(design.outputs, redefinition.orders),
+    )
     res.steady = steady_state_figures(system, design, redefinition.orders, chain.z)
     timings["metrics_s"] = time.perf_counter() - t3
     timings["total_s"] = time.perf_counter() - t0
@@ -285,8 +385,17 @@ def solve(design: FeederDesign, *, method: str = "causal", integrator: str | Non
     return res
 
 
-def _redefine(search, system, part, actual, ref: Reference, design: FeederDesign, max_pole: float, derived_bound: float,
-              plant_fastest: float = 0.0) -> Redefinition:
+def _redefine(
+    search,
+    system,
+    part,
+    actual,
+    ref: Reference,
+    design: FeederDesign,
+    max_pole: float,
+    derived_bound: float,
+    plant_fastest: float = 0.0,
+) -> Redefinition:
     """The output redefinition with its pole bound and fallbacks (issue 18).
 
     1. The automatic search (``output_redefinition``) with ``max_pole`` (the set bound, or
@@ -306,7 +415,9 @@ def _redefine(search, system, part, actual, ref: Reference, design: FeederDesign
     if rd.mode != "auto":
         return red
     if red.success:
-        return _steady_check(red, system, part, actual, ref, design, max(max_pole, 1.0001 * plant_fastest))
+        return _steady_check(
+            red, system, part, actual, ref, design, max(max_pole, 1.0001 * plant_fastest)
+        )
     first = red
     bound = max_pole
     if set_bound and derived_bound > max_pole:
@@ -314,26 +425,62 @@ def _redefine(search, system, part, actual, ref: Reference, design: FeederDesign
         again = search(derived_bound)
         if again.success:
             fastest = float(np.abs(again.stabilized_poles).max())
-            note = (f"the set bound max_pole = {max_pole:g} rad/s could not be met ({first.message}); solved with the "
-                    f"integrator's bound {derived_bound:.4g} rad/s: fastest pole {fastest:.4g} rad/s, "
-                    f"{fastest / max_pole:.3g} x the set bound")
-            return _steady_check(replace(again, message=f"{again.message}; {note}", max_pole=derived_bound,
-                                         bound=f"integrator (the set bound {max_pole:g} rad/s could not be met)"),
-                                 system, part, actual, ref, design, max(derived_bound, 1.0001 * plant_fastest))
+            note = (
+                f"the set bound max_pole = {max_pole:g} rad/s could not be met ({first.message}); solved with the "
+                f"integrator's bound {derived_bound:.4g} rad/s: fastest pole {fastest:.4g} rad/s, "
+                f"{fastest / max_pole:.3g} x the set bound"
+            )
+            return _steady_check(
+                replace(
+                    again,
+                    message=f"{again.message}; {note}",
+                    max_pole=derived_bound,
+                    bound=f"integrator (the set bound {max_pole:g} rad/s could not be met)",
+                ),
+                system,
+                part,
+                actual,
+                ref,
+                design,
+                max(derived_bound, 1.0001 * plant_fastest),
+            )
         red = again
     if rd.fallback != "collocated":
         return red
-    fb = collocated_redefinition(system, part, actual, ref.omega, ref.gains(design.outputs), ref.shape_coefficients(rd.harmonics),
-                                 sigma=rd.sigma, max_pole=max(bound, max_pole, 1.0001 * plant_fastest), harmonics=rd.harmonics,
-                                 reason=f"the search failed ({red.message})")
-    bound_note = "set" if not set_bound or bound == max_pole else f"integrator (the set bound {max_pole:g} rad/s could not be met)"
+    fb = collocated_redefinition(
+        system,
+        part,
+        actual,
+        ref.omega,
+        ref.gains(design.outputs),
+        ref.shape_coefficients(rd.harmonics),
+        sigma=rd.sigma,
+        max_pole=max(bound, max_pole, 1.0001 * plant_fastest),
+        harmonics=rd.harmonics,
+        reason=f"the search failed ({red.message})",
+    )
+    bound_note = (
+        "set"
+        if not set_bound or bound == max_pole
+        else f"integrator (the set bound {max_pole:g} rad/s could not be met)"
+    )
     # the failed search's best map stays with the result (the verification tries it too)
     best = () if red.fictitious_map is None else (np.array(red.S_tilde),)
-    return replace(fb, evaluations=red.evaluations, seconds=fb.seconds + red.seconds, bound=bound_note, warm_starts=red.warm_starts,
-                   candidate_maps=best, candidates=[{"admissible": False, "search_best": True}] if best else [], chosen=-1)
+    return replace(
+        fb,
+        evaluations=red.evaluations,
+        seconds=fb.seconds + red.seconds,
+        bound=bound_note,
+        warm_starts=red.warm_starts,
+        candidate_maps=best,
+        candidates=[{"admissible": False, "search_best": True}] if best else [],
+        chosen=-1,
+    )
 
 
-def _alternatives(system, part, actual, ref: Reference, design: FeederDesign, red: Redefinition, fig, bound: float):
+def _alternatives(
+    system, part, actual, ref: Reference, design: FeederDesign, red: Redefinition, fig, bound: float
+):
     """Other stabilizing fictitious outputs for the verification to compare with ``red``
     (whose run gave ``fig`` = last-period and whole-run relative errors), all driven by the
     exact periodic motion (``drive = "motion"``: exact in steady state for any stable map):
@@ -353,22 +500,61 @@ def _alternatives(system, part, actual, ref: Reference, design: FeederDesign, re
             idyn = internal_dynamics(part, fmap)
         except (SingularOutputError, np.linalg.LinAlgError):
             idyn = None
-        if idyn is not None and idyn.regular and idyn.poles.size and idyn.poles.real.max() < 0 and np.abs(idyn.poles).max() <= bound:
+        if (
+            idyn is not None
+            and idyn.regular
+            and idyn.poles.size
+            and idyn.poles.real.max() < 0
+            and np.abs(idyn.poles).max() <= bound
+        ):
             p = idyn.poles
             orders = np.arange(rd.harmonics + 1)
-            cand = replace(red, S_tilde=np.asarray(search_map), fictitious_map=fmap, internal=idyn, drive="motion", orders=orders,
-                           fallback="the verification", message=(
-                               "the search's fictitious output driven by the exact periodic motion (eta~_des = S~ z*(t), exact in "
-                               f"steady state) after the verification ({100 * fig[0].max():.3g} % over the last period, "
-                               f"{100 * fig[1].max():.3g} % over the run): max real part {p.real.max():.4g} 1/s (margin "
-                               f"-{rd.sigma:g}), max |pole| {np.abs(p).max():.4g} rad/s"))
-            chain = steady_chain(system, part, actual, cand, harmonic_s(ref.omega, orders), ref.phasors(design.outputs, orders))
-            out.append(replace(cand, predicted_error=chain.error, predicted_rms=chain.error_rms(), seconds=0.0))
-    if red.drive == "outputs" or red.S_tilde.shape != system.B.T.shape or not np.array_equal(red.S_tilde, system.B.T):
-        fb = collocated_redefinition(system, part, actual, ref.omega, ref.gains(design.outputs), ref.shape_coefficients(rd.harmonics),
-                                     sigma=rd.sigma, max_pole=bound, harmonics=rd.harmonics,
-                                     reason=f"the verification ({100 * fig[0].max():.3g} % over the last period, "
-                                            f"{100 * fig[1].max():.3g} % over the run)")
+            cand = replace(
+                red,
+                S_tilde=np.asarray(search_map),
+                fictitious_map=fmap,
+                internal=idyn,
+                drive="motion",
+                orders=orders,
+                fallback="the verification",
+                message=(
+                    "the search's fictitious output driven by the exact periodic motion (eta~_des = S~ z*(t), exact in "
+                    f"steady state) after the verification ({100 * fig[0].max():.3g} % over the last period, "
+                    f"{100 * fig[1].max():.3g} % over the run): max real part {p.real.max():.4g} 1/s (margin "
+                    f"-{rd.sigma:g}), max |pole| {np.abs(p).max():.4g} rad/s"
+                ),
+            )
+            chain = steady_chain(
+                system,
+                part,
+                actual,
+                cand,
+                harmonic_s(ref.omega, orders),
+                ref.phasors(design.outputs, orders),
+            )
+            out.append(
+                replace(
+                    cand, predicted_error=chain.error, predicted_rms=chain.error_rms(), seconds=0.0
+                )
+            )
+    if (
+        red.drive == "outputs"
+        or red.S_tilde.shape != system.B.T.shape
+        or not np.array_equal(red.S_tilde, system.B.T)
+    ):
+        fb = collocated_redefinition(
+            system,
+            part,
+            actual,
+            ref.omega,
+            ref.gains(design.outputs),
+            ref.shape_coefficients(rd.harmonics),
+            sigma=rd.sigma,
+            max_pole=bound,
+            harmonics=rd.harmonics,
+            reason=f"the verification ({100 * fig[0].max():.3g} % over the last period, "
+            f"{100 * fig[1].max():.3g} % over the run)",
+        )
         if fb.success:
             out.append(fb)
     return out
@@ -378,10 +564,14 @@ def _last_period_relative(t, desired, achieved, period: float) -> np.ndarray:
     """Error RMS over the last period of each column, relative to the desired RMS there."""
     last = t >= t[-1] - period + 1e-12
     e = desired[last] - achieved[last]
-    return np.sqrt(np.mean(e**2, axis=0)) / np.maximum(np.sqrt(np.mean(desired[last] ** 2, axis=0)), 1e-300)
+    return np.sqrt(np.mean(e**2, axis=0)) / np.maximum(
+        np.sqrt(np.mean(desired[last] ** 2, axis=0)), 1e-300
+    )
 
 
-def _steady_check(red: Redefinition, system, part, actual, ref: Reference, design: FeederDesign, bound: float) -> Redefinition:
+def _steady_check(
+    red: Redefinition, system, part, actual, ref: Reference, design: FeederDesign, bound: float
+) -> Redefinition:
     """``red``, or the collocated fallback when ``red`` predicts a steady error RMS above
     ``redefinition.steady_tolerance`` of an imposed output's desired RMS (and the fallback,
     exact in steady state, is admissible)."""
@@ -399,14 +589,37 @@ def _steady_check(red: Redefinition, system, part, actual, ref: Reference, desig
     if not np.all(np.isfinite(rel)) or rel.max() <= rd.steady_tolerance:
         return red
     worst = int(np.argmax(rel))
-    why = (f"the search's best predicts (over {len(orders) - 1} harmonics) a steady error RMS of {100 * rel[worst]:.3g} % of {design.outputs[worst]}'s desired RMS "
-           f"(steady_tolerance {100 * rd.steady_tolerance:g} %)")
-    fb = collocated_redefinition(system, part, actual, ref.omega, ref.gains(design.outputs), ref.shape_coefficients(rd.harmonics),
-                                 sigma=rd.sigma, max_pole=bound, harmonics=rd.harmonics, reason=why)
+    why = (
+        f"the search's best predicts (over {len(orders) - 1} harmonics) a steady error RMS of {100 * rel[worst]:.3g} % of {design.outputs[worst]}'s desired RMS "
+        f"(steady_tolerance {100 * rd.steady_tolerance:g} %)"
+    )
+    fb = collocated_redefinition(
+        system,
+        part,
+        actual,
+        ref.omega,
+        ref.gains(design.outputs),
+        ref.shape_coefficients(rd.harmonics),
+        sigma=rd.sigma,
+        max_pole=bound,
+        harmonics=rd.harmonics,
+        reason=why,
+    )
     if not fb.success:
-        return replace(red, message=f"{red.message}; {why}, and the collocated fallback is not admissible: {fb.message}")
-    return replace(fb, evaluations=red.evaluations, seconds=fb.seconds + red.seconds, bound=red.bound,
-                   candidates=red.candidates, candidate_maps=red.candidate_maps, chosen=red.chosen, warm_starts=red.warm_starts)
+        return replace(
+            red,
+            message=f"{red.message}; {why}, and the collocated fallback is not admissible: {fb.message}",
+        )
+    return replace(
+        fb,
+        evaluations=red.evaluations,
+        seconds=fb.seconds + red.seconds,
+        bound=red.bound,
+        candidates=red.candidates,
+        candidate_maps=red.candidate_maps,
+        chosen=red.chosen,
+        warm_starts=red.warm_starts,
+    )
 
 
 # d^j z*/ds^j, j = 1..ENVELOPE_TERMS, in the soft start's motion (``motion_drive``).  Measured on
@@ -417,8 +630,14 @@ def _steady_check(red: Redefinition, system, part, actual, ref: Reference, desig
 ENVELOPE_TERMS = 1
 
 
-def motion_drive(system: MechanicalSystem, design: FeederDesign, ref: Reference, actual: OutputMap, S_tilde: np.ndarray,
-                 terms: int = ENVELOPE_TERMS):
+def motion_drive(
+    system: MechanicalSystem,
+    design: FeederDesign,
+    ref: Reference,
+    actual: OutputMap,
+    S_tilde: np.ndarray,
+    terms: int = ENVELOPE_TERMS,
+):
     """eta~_des(t) = S~ z(t) and its two derivatives: what the collocated fallback follows.
 
     z*(s) = P(s)^-1 B (S P(s)^-1 B)^-1 E is the exact motion for output phasors E at s
@@ -503,8 +722,11 @@ def last_period_check(res: SolveResult, ref: Reference, orders=None, predicted_e
     out = {}
     for j, lab in enumerate(res.design.outputs):
         sim_e = res.desired[lab][sel] - res.simulation.z[sel, res.system.index(lab)]
-        out[lab] = {"simulated_rms": float(np.sqrt(np.mean(sim_e**2))), "predicted_rms": float(np.sqrt(np.mean(pred[:, j] ** 2))),
-                    "max_difference": float(np.max(np.abs(sim_e - pred[:, j])))}
+        out[lab] = {
+            "simulated_rms": float(np.sqrt(np.mean(sim_e**2))),
+            "predicted_rms": float(np.sqrt(np.mean(pred[:, j] ** 2))),
+            "max_difference": float(np.max(np.abs(sim_e - pred[:, j]))),
+        }
     return out
 
 
@@ -515,7 +737,9 @@ def steady_state_figures(system: MechanicalSystem, design: FeederDesign, orders,
     labels = list(dict.fromkeys(list(design.outputs) + list(design.interest)))
     orders = np.asarray(orders)
     Zd = ref.phasors(labels, orders)
-    return _steady_from_errors(design, labels, orders, Zd - z[:, [system.index(lab) for lab in labels]])
+    return _steady_from_errors(
+        design, labels, orders, Zd - z[:, [system.index(lab) for lab in labels]]
+    )
 
 
 def _steady_from_errors(design: FeederDesign, labels, orders, e) -> dict:
@@ -533,10 +757,16 @@ def _steady_from_errors(design: FeederDesign, labels, orders, e) -> dict:
     deg = np.array([np.degrees(1.0) if lab.startswith("phi") else 1.0 for lab in labels])
     labs, w = uniformity_weights(design, design.yardsticks.rotation_length)
     nonu = float(np.sqrt(sum(wi * ms[labels.index(lab)] for lab, wi in zip(labs, w, strict=True))))
-    return {"errors_rms": {lab: float(np.sqrt(m) * d) for lab, m, d in zip(labels, ms, deg, strict=True)},
-            "static_offset": {lab: float(v * d) for lab, v, d in zip(labels, mean, deg, strict=True)},
-            "vibration_rms": {lab: float(np.sqrt(m) * d) for lab, m, d in zip(labels, ms_vib, deg, strict=True)},
-            "nonuniformity_rms": nonu}
+    return {
+        "errors_rms": {
+            lab: float(np.sqrt(m) * d) for lab, m, d in zip(labels, ms, deg, strict=True)
+        },
+        "static_offset": {lab: float(v * d) for lab, v, d in zip(labels, mean, deg, strict=True)},
+        "vibration_rms": {
+            lab: float(np.sqrt(m) * d) for lab, m, d in zip(labels, ms_vib, deg, strict=True)
+        },
+        "nonuniformity_rms": nonu,
+    }
 
 
 def _uniform_mu(system, design, K):
@@ -544,8 +774,12 @@ def _uniform_mu(system, design, K):
     ys = design.yardsticks
     if ys.force_rms_bound is None:
         return ys.force_penalty
+
     def peak(mu):
-        return float(best_uniformity_forces(system, design, K, mu, ys.rotation_length).force_rms().max())
+        return float(
+            best_uniformity_forces(system, design, K, mu, ys.rotation_length).force_rms().max()
+        )
+
     if peak(ys.force_penalty) <= ys.force_rms_bound:
         return ys.force_penalty
     lo, hi = -30.0, -30.0
@@ -559,7 +793,9 @@ def _uniform_mu(system, design, K):
     return 10**hi
 
 
-def solve_yardstick(design: FeederDesign, method: str, *, integrator: str | None = None) -> SolveResult:
+def solve_yardstick(
+    design: FeederDesign, method: str, *, integrator: str | None = None
+) -> SolveResult:
     """The exact periodic inverse (``periodic``) or best-uniformity forces (``uniform``),
     ramped in from rest, or the least-squares forces from rest (``optimal``, ``optimal.py``);
     each verified by the same forward simulation and metrics."""
@@ -567,7 +803,9 @@ def solve_yardstick(design: FeederDesign, method: str, *, integrator: str | None
     system = assemble(design)
     sim = design.simulation
     ys = design.yardsticks
-    res = SolveResult(design=design, success=False, message="", system=system, timings={}, method=method)
+    res = SolveResult(
+        design=design, success=False, message="", system=system, timings={}, method=method
+    )
     ref = Reference(design.reference)
     K = harmonics_for_tolerance(ref, ys.tolerance)
     t = np.arange(sim.steps + 1) * sim.ts
@@ -576,13 +814,27 @@ def solve_yardstick(design: FeederDesign, method: str, *, integrator: str | None
         if method == "periodic":
             hf = periodic_inverse_forces(system, design, K)
         elif method == "uniform":
-            hf = best_uniformity_forces(system, design, K, _uniform_mu(system, design, K), ys.rotation_length)
+            hf = best_uniformity_forces(
+                system, design, K, _uniform_mu(system, design, K), ys.rotation_length
+            )
         else:
-            scale = float(np.sqrt(np.mean(periodic_inverse_forces(system, design, K).force_rms() ** 2)))
-            of = optimal_forces(system, design.outputs, lambda tt: ref.desired(design.outputs, tt)[0], sim.duration, ref.period,
-                                knot_spacing=ys.knot_spacing, force_weight=ys.optimal_force_weight, force_scale=scale,
-                                weights=None if ys.output_tolerances is None else 1.0 / np.asarray(ys.output_tolerances),
-                                force_bound=ys.force_bound)
+            scale = float(
+                np.sqrt(np.mean(periodic_inverse_forces(system, design, K).force_rms() ** 2))
+            )
+            of = optimal_forces(
+                system,
+                design.outputs,
+                lambda tt: ref.desired(design.outputs, tt)[0],
+                sim.duration,
+                ref.period,
+                knot_spacing=ys.knot_spacing,
+                force_weight=ys.optimal_force_weight,
+                force_scale=scale,
+                weights=None
+                if ys.output_tolerances is None
+                else 1.0 / np.asarray(ys.output_tolerances),
+                force_bound=ys.force_bound,
+            )
     except (np.linalg.LinAlgError, ValueError) as exc:
         res.message = f"{method} forces: {exc}"
         return res
@@ -600,38 +852,77 @@ def solve_yardstick(design: FeederDesign, method: str, *, integrator: str | None
     res.timings["inversion_s"] = time.perf_counter() - t1
     res.inversion = Inversion(t=t, f=f, q_U=None, q_A=None, z_planned=zplan)
     t2 = time.perf_counter()
-    res.simulation = simulate(system, f, sim.ts, integrator=integrator or sim.integrator, hold=sim.hold)
+    res.simulation = simulate(
+        system, f, sim.ts, integrator=integrator or sim.integrator, hold=sim.hold
+    )
     res.timings["simulation_s"] = time.perf_counter() - t2
-    labels = tuple(dict.fromkeys(list(design.outputs) + list(design.interest) + [lab for lab in system.labels if lab[0] in "yp"]))
+    labels = tuple(
+        dict.fromkeys(
+            list(design.outputs)
+            + list(design.interest)
+            + [lab for lab in system.labels if lab[0] in "yp"]
+        )
+    )
     dz, _, _ = ref.desired(labels, t)
     res.desired = {lab: dz[i] for i, lab in enumerate(labels)}
-    res.metrics = tracking_metrics(t, res.simulation.z, system.labels, res.desired, design.outputs, design.interest, f, system.forces, ref.period)
+    res.metrics = tracking_metrics(
+        t,
+        res.simulation.z,
+        system.labels,
+        res.desired,
+        design.outputs,
+        design.interest,
+        f,
+        system.forces,
+        ref.period,
+    )
     res.floor = design_floor(system, design)
     if method == "optimal":
         # not periodic: the steady figures are the Fourier series of the last period's errors
         orders = np.arange(K + 1)
         labs = list(dict.fromkeys(list(design.outputs) + list(design.interest)))
-        err = np.stack([res.desired[lab] - res.simulation.z[:, system.index(lab)] for lab in labs], axis=1)
+        err = np.stack(
+            [res.desired[lab] - res.simulation.z[:, system.index(lab)] for lab in labs], axis=1
+        )
         e_last = phasors_of_last_period(t, err, ref.omega, orders)
         res.last_period = last_period_check(res, ref, orders, e_last[:, : len(design.outputs)])
         res.steady = _steady_from_errors(design, labs, orders, e_last)
     else:
         res.harmonic_forces = hf
         E = ref.phasors(design.outputs, hf.orders)
-        res.last_period = last_period_check(res, ref, hf.orders, E - hf.z @ system.selection(design.outputs).T)
+        res.last_period = last_period_check(
+            res, ref, hf.orders, E - hf.z @ system.selection(design.outputs).T
+        )
         res.steady = steady_state_figures(system, design, hf.orders, hf.z)
     if method == "uniform":
         # the trade-off of non-uniformity against force RMS along the penalty mu [m^2/N^2]
-        res.steady["tradeoff"] = tradeoff_curve(system, design, min(K, 60), [0.0, *np.logspace(-20, -10, 11)], ys.rotation_length)
+        res.steady["tradeoff"] = tradeoff_curve(
+            system, design, min(K, 60), [0.0, *np.logspace(-20, -10, 11)], ys.rotation_length
+        )
     res.timings["total_s"] = time.perf_counter() - t0
     res.success = bool(np.all(np.isfinite(f)) and np.all(np.isfinite(res.simulation.z)))
     if method == "optimal":
-        res.message = (f"optimal: least-squares forces from rest on knots every {ys.knot_spacing:g} s over {of.horizon:.4g} s, "
-                       f"force weight {ys.optimal_force_weight:g}" + ("" if ys.force_bound is None else
-                       f", forces within {ys.force_bound:g} N ({of.on_bound} knot values on the bound)") + ("" if ys.output_tolerances is None else
-                       ", output tolerances " + ", ".join(f"{o} {v:g}" for o, v in zip(design.outputs, ys.output_tolerances, strict=True))))
+        res.message = (
+            f"optimal: least-squares forces from rest on knots every {ys.knot_spacing:g} s over {of.horizon:.4g} s, "
+            f"force weight {ys.optimal_force_weight:g}"
+            + (
+                ""
+                if ys.force_bound is None
+                else f", forces within {ys.force_bound:g} N ({of.on_bound} knot values on the bound)"
+            )
+            + (
+                ""
+                if ys.output_tolerances is None
+                else ", output tolerances "
+                + ", ".join(
+                    f"{o} {v:g}" for o, v in zip(design.outputs, ys.output_tolerances, strict=True)
+                )
+            )
+        )
     else:
         ramp_in = design.reference.soft_start_periods if ref.soft_start > 0 else ys.ramp_periods
-        res.message = (f"{method}: {K} harmonics (tail below {ys.tolerance:g}), ramp-in over {ramp_in:g} periods"
-                       + (f", force penalty {hf.mu:.3g}" if method == "uniform" else ""))
+        res.message = (
+            f"{method}: {K} harmonics (tail below {ys.tolerance:g}), ramp-in over {ramp_in:g} periods"
+            + (f", force penalty {hf.mu:.3g}" if method == "uniform" else "")
+        )
     return res

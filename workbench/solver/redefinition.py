@@ -41,19 +41,32 @@ import scipy.linalg as sla
 import scipy.optimize as so
 
 from .assembly import MechanicalSystem
+from .forking import Forked, can_fork, free_core
 from .frequency import causal_chain, exact_inverse, harmonic_s, receptance_B
 from .internal import InternalDynamics, internal_dynamics
-from .forking import Forked, can_fork, free_core
 from .partition import OutputMap, Partition, SingularOutputError, output_map
 
-__all__ = ["POLE_SAFETY", "RK4_REAL_LIMIT", "Redefinition", "RedefinitionCache", "collocated_redefinition", "default_allowed",
-           "drive_phasors", "integrator_pole_bound", "output_redefinition", "redefinition_key", "steady_chain"]
+__all__ = [
+    "POLE_SAFETY",
+    "RK4_REAL_LIMIT",
+    "Redefinition",
+    "RedefinitionCache",
+    "collocated_redefinition",
+    "default_allowed",
+    "drive_phasors",
+    "integrator_pole_bound",
+    "output_redefinition",
+    "redefinition_key",
+    "steady_chain",
+]
 
 RK4_REAL_LIMIT = 2.785  # RK4's stability region on the negative real axis: |h lambda| <= 2.785
 POLE_SAFETY = 0.9  # share of that limit a pole may use (the pipeline's RK4 check keeps the rest)
 
 
-def integrator_pole_bound(ts: float, integrator: str = "rk4", plant_fastest: float | None = None) -> float:
+def integrator_pole_bound(
+    ts: float, integrator: str = "rk4", plant_fastest: float | None = None
+) -> float:
     """Bound on |pole| [rad/s] of the stabilized internal dynamics that the step ``ts`` [s] follows.
 
     ``"rk4"``: RK4 is stable on x' = lambda x for real h lambda >= -2.785 (and up to 2.83
@@ -144,7 +157,13 @@ def _spillover(exact_poles: np.ndarray, stabilized: np.ndarray) -> list:
         if p.real >= 0 or stabilized.size == 0:
             continue
         j = int(np.argmin(np.abs(stabilized - p)))
-        out.append({"exact": complex(p), "stabilized": complex(stabilized[j]), "relative_shift": float(abs(stabilized[j] - p) / abs(p))})
+        out.append(
+            {
+                "exact": complex(p),
+                "stabilized": complex(stabilized[j]),
+                "relative_shift": float(abs(stabilized[j] - p) / abs(p)),
+            }
+        )
     return out
 
 
@@ -160,7 +179,22 @@ class _Problem:
     with respect to D follow from the left and right eigenvectors.
     """
 
-    def __init__(self, system, part, actual, S, s, E, sigma, max_pole, force_weight=0.0, min_damping=0.3, fast_pole=None, max_force_gain=None, duration=None):
+    def __init__(
+        self,
+        system,
+        part,
+        actual,
+        S,
+        s,
+        E,
+        sigma,
+        max_pole,
+        force_weight=0.0,
+        min_damping=0.3,
+        fast_pole=None,
+        max_force_gain=None,
+        duration=None,
+    ):
         self.system, self.part, self.actual, self.S = system, part, actual, S
         self.s, self.E = s, E
         n, na = system.n, S.shape[0]
@@ -202,8 +236,14 @@ class _Problem:
         self.E_inf = eye.astype(complex)
         self.a_inf = (Fi @ base @ eye).T.astype(complex)
         self.R_inf = np.broadcast_to(Fi @ ZU, (na, na, n)).astype(complex)
-        self.total_mass = float(M[system.index("xt"), system.index("xt")]) if "xt" in system.labels else float(np.trace(M))
-        self.max_gain = float(max_force_gain) if max_force_gain is not None else 50.0 * self.total_mass
+        self.total_mass = (
+            float(M[system.index("xt"), system.index("xt")])
+            if "xt" in system.labels
+            else float(np.trace(M))
+        )
+        self.max_gain = (
+            float(max_force_gain) if max_force_gain is not None else 50.0 * self.total_mass
+        )
         # start-up transient (see ``transient``): the cascade of Eq. 9, the plan (Eqs. 6, 10)
         # and the plant (Eq. 1), and the maps from z~_k to its periodic state at t = 0
         self._Fp, self._ZU, self._base = Fp, ZU, base
@@ -237,7 +277,12 @@ class _Problem:
         PFZ = PF @ self._ZU
         self.L0 = np.concatenate([QUT, ss_ * QUT, PFZ, ss_ * PFZ], axis=1)  # [H x 2(nu+n) x N]
         zb = np.einsum("hij,jk,hk->hi", PF, self._base, E)
-        self.c0 = np.real(np.sum(np.concatenate([np.zeros((len(s), 2 * (n - na))), zb, s[:, None] * zb], axis=1), axis=0))
+        self.c0 = np.real(
+            np.sum(
+                np.concatenate([np.zeros((len(s), 2 * (n - na))), zb, s[:, None] * zb], axis=1),
+                axis=0,
+            )
+        )
         self.signal_ms = float(np.sum(np.where(np.abs(s) == 0, 1.0, 0.5)[:, None] * np.abs(E) ** 2))
 
     def with_transient(self, duration: float) -> _Problem:
@@ -413,7 +458,10 @@ class _Problem:
         dD = self._backprop_eq9(GA9, (GA, T, lu, X, Y))
         # through x0 = c0 + Re sum_k L_k z~_k, z~_k = A_k^-1 [0; E_k]
         g = 2.0 * Wg @ x0
-        mu = np.linalg.solve(np.conj(np.transpose(A, (0, 2, 1))), np.einsum("hji,j->hi", self.L0.conj(), g)[..., None])[..., 0]
+        mu = np.linalg.solve(
+            np.conj(np.transpose(A, (0, 2, 1))),
+            np.einsum("hji,j->hi", self.L0.conj(), g)[..., None],
+        )[..., 0]
         dD = dD - np.real(np.einsum("hi,hj->ij", mu[:, nu:].conj(), zt))
         return J, dD * scale
 
@@ -445,7 +493,9 @@ class _Problem:
             return None
         if not idyn.regular or not np.all(np.isfinite(idyn.poles)):
             return None
-        chain = causal_chain(self.system, self.part, self.actual, idyn, fmap, self.s, self.E, self.PinvB)
+        chain = causal_chain(
+            self.system, self.part, self.actual, idyn, fmap, self.s, self.E, self.PinvB
+        )
         return fmap, idyn, chain
 
     def describe(self, idyn, St) -> str:
@@ -454,10 +504,12 @@ class _Problem:
         r = np.abs(p)
         fast = r > self.fast_pole
         zeta = float(np.min(-p.real[fast] / r[fast])) if fast.any() else 1.0
-        return (f"max real part {idyn.max_real:.4g} 1/s (required <= {-self.sigma:g}), "
-                f"max |pole| {r.max():.4g} rad/s (bound {self.max_pole:g}), "
-                f"least damping above {self.fast_pole:g} rad/s {zeta:.3g} (required >= {self.min_damping:g}), "
-                f"force gain {self.force_gain(St)[0]:.4g} kg (bound {self.max_gain:.4g})")
+        return (
+            f"max real part {idyn.max_real:.4g} 1/s (required <= {-self.sigma:g}), "
+            f"max |pole| {r.max():.4g} rad/s (bound {self.max_pole:g}), "
+            f"least damping above {self.fast_pole:g} rad/s {zeta:.3g} (required >= {self.min_damping:g}), "
+            f"force gain {self.force_gain(St)[0]:.4g} kg (bound {self.max_gain:.4g})"
+        )
 
     def feasible(self, idyn, St=None) -> bool:
         p = idyn.poles
@@ -493,15 +545,37 @@ def _feed(h, obj) -> None:
         h.update(f"<{type(obj).__name__}:{obj!r}>".encode())
 
 
-def redefinition_key(system: MechanicalSystem, S: np.ndarray, omega: float, gains, shape_coefficients, settings: dict,
-                     context=None) -> str:
+def redefinition_key(
+    system: MechanicalSystem,
+    S: np.ndarray,
+    omega: float,
+    gains,
+    shape_coefficients,
+    settings: dict,
+    context=None,
+) -> str:
     """Content hash (SHA-256, hex) of everything a redefinition depends on: M, C, K, B and
     the labels (Eq. 1), the outputs' map S (Eq. 5), the reference's frequency, gains and
     shape coefficients, the settings and ``context`` (what a caller's time-domain ``select``
     depends on, e.g. the reference and the run's grid)."""
     h = hashlib.sha256()
-    _feed(h, (system.M, system.C, system.K, system.B, system.labels, system.forces, S, float(omega), np.asarray(gains, float),
-              np.asarray(shape_coefficients), settings, context))
+    _feed(
+        h,
+        (
+            system.M,
+            system.C,
+            system.K,
+            system.B,
+            system.labels,
+            system.forces,
+            S,
+            float(omega),
+            np.asarray(gains, float),
+            np.asarray(shape_coefficients),
+            settings,
+            context,
+        ),
+    )
     return h.hexdigest()
 
 
@@ -554,7 +628,9 @@ class RedefinitionCache:
         if last.drive == "motion":  # the collocated fallback: the candidates its search had found
             maps = list(last.candidate_maps)
         else:
-            maps = [last.S_tilde] + [m for i, m in enumerate(last.candidate_maps) if i != last.chosen]
+            maps = [last.S_tilde] + [
+                m for i, m in enumerate(last.candidate_maps) if i != last.chosen
+            ]
         return [np.array(m, float) for m in maps if m.shape == tuple(shape)]
 
 
@@ -603,10 +679,23 @@ def collocated_redefinition(
         err = np.full_like(E, np.nan) if chain is None else chain.error
         rms = np.full(E.shape[1], np.nan) if chain is None else chain.error_rms()
         poles = idyn.poles if idyn is not None else np.array([], complex)
-        return Redefinition(success=success, message=message, mode="auto", S_tilde=St, fictitious_map=fmap, internal=idyn,
-                            exact=exact, orders=orders, predicted_error=err, predicted_rms=rms,
-                            spillover=_spillover(exact.poles, poles), seconds=time.perf_counter() - t0, drive="motion",
-                            max_pole=float(max_pole), fallback=reason or "collocated")
+        return Redefinition(
+            success=success,
+            message=message,
+            mode="auto",
+            S_tilde=St,
+            fictitious_map=fmap,
+            internal=idyn,
+            exact=exact,
+            orders=orders,
+            predicted_error=err,
+            predicted_rms=rms,
+            spillover=_spillover(exact.poles, poles),
+            seconds=time.perf_counter() - t0,
+            drive="motion",
+            max_pole=float(max_pole),
+            fallback=reason or "collocated",
+        )
 
     try:
         fmap = output_map(part, St, what="collocated output")
@@ -614,44 +703,86 @@ def collocated_redefinition(
     except (SingularOutputError, np.linalg.LinAlgError) as exc:
         return out(False, f"no stabilizing redefinition: the collocated output is singular ({exc})")
     if not idyn.regular or not np.all(np.isfinite(idyn.poles)):
-        return out(False, "no stabilizing redefinition: the collocated output's internal dynamics is singular", fmap, idyn)
+        return out(
+            False,
+            "no stabilizing redefinition: the collocated output's internal dynamics is singular",
+            fmap,
+            idyn,
+        )
     p = idyn.poles
-    re_max, fastest = float(p.real.max()) if p.size else -np.inf, float(np.abs(p).max()) if p.size else 0.0
+    re_max, fastest = (
+        float(p.real.max()) if p.size else -np.inf,
+        float(np.abs(p).max()) if p.size else 0.0,
+    )
     figures = f"max real part {re_max:.4g} 1/s, max |pole| {fastest:.4g} rad/s (bound {max_pole:g})"
     if re_max >= -1e-9 * max(fastest, 1.0):
-        why = ("the feeder is undamped (C = 0): the zeros of any position output then come in pairs +-s, so no "
-               "fictitious output can be stabilizing" if not np.any(system.C) else
-               "the structure held at its actuators is undamped in some mode, or has a free rigid-body motion")
-        return out(False, "no stabilizing redefinition: the search found none and the collocated output, whose internal "
-                          f"dynamics is stable whenever the structure is damped, leaves {figures}: {why}", fmap, idyn)
+        why = (
+            "the feeder is undamped (C = 0): the zeros of any position output then come in pairs +-s, so no "
+            "fictitious output can be stabilizing"
+            if not np.any(system.C)
+            else "the structure held at its actuators is undamped in some mode, or has a free rigid-body motion"
+        )
+        return out(
+            False,
+            "no stabilizing redefinition: the search found none and the collocated output, whose internal "
+            f"dynamics is stable whenever the structure is damped, leaves {figures}: {why}",
+            fmap,
+            idyn,
+        )
     PinvB = receptance_B(system, s)
     _, zstar = exact_inverse(system, actual.S, s, E, PinvB)
     chain = causal_chain(system, part, fmap, idyn, fmap, s, zstar @ St.T, PinvB)
     chain = replace(chain, E=E, eta=chain.z @ actual.S.T)  # the real outputs against eta_des
     if fastest > max_pole:
-        return out(False, f"{head}: its fastest pole exceeds the bound: {figures}; the feeder's own fastest pole is "
-                          "about as fast: shorten simulation.ts", fmap, idyn, chain)
-    note = "" if re_max <= -sigma else (f"; the margin -{sigma:g} 1/s is not reached (the start-up settles with a time "
-                                        f"constant of {1.0 / -re_max:.3g} s; the steady state is exact)")
+        return out(
+            False,
+            f"{head}: its fastest pole exceeds the bound: {figures}; the feeder's own fastest pole is "
+            "about as fast: shorten simulation.ts",
+            fmap,
+            idyn,
+            chain,
+        )
+    note = (
+        ""
+        if re_max <= -sigma
+        else (
+            f"; the margin -{sigma:g} 1/s is not reached (the start-up settles with a time "
+            f"constant of {1.0 / -re_max:.3g} s; the steady state is exact)"
+        )
+    )
     return out(True, f"{head}: {figures}{note}", fmap, idyn, chain)
 
 
-def drive_phasors(system: MechanicalSystem, actual: OutputMap, red: Redefinition, s, E, PinvB=None) -> np.ndarray:
+def drive_phasors(
+    system: MechanicalSystem, actual: OutputMap, red: Redefinition, s, E, PinvB=None
+) -> np.ndarray:
     """Phasors of what the fictitious output follows at ``s`` for output phasors ``E``:
     E itself for ``drive = "outputs"``, S~ z*_k (z* the exact periodic motion) for "motion"."""
     if red.drive != "motion":
         return np.asarray(E, complex)
-    _, zstar = exact_inverse(system, actual.S, np.asarray(s, complex), np.asarray(E, complex), PinvB)
+    _, zstar = exact_inverse(
+        system, actual.S, np.asarray(s, complex), np.asarray(E, complex), PinvB
+    )
     return zstar @ red.S_tilde.T
 
 
-def steady_chain(system: MechanicalSystem, part: Partition, actual: OutputMap, red: Redefinition, s, E, PinvB=None):
+def steady_chain(
+    system: MechanicalSystem,
+    part: Partition,
+    actual: OutputMap,
+    red: Redefinition,
+    s,
+    E,
+    PinvB=None,
+):
     """The causal chain's steady state (``frequency.causal_chain``) for ``red``'s drive; its
     ``eta`` and ``error`` are those of the real outputs against ``E``."""
     if red.drive != "motion":
         return causal_chain(system, part, actual, red.internal, red.fictitious_map, s, E, PinvB)
     Et = drive_phasors(system, actual, red, s, E, PinvB)
-    ch = causal_chain(system, part, red.fictitious_map, red.internal, red.fictitious_map, s, Et, PinvB)
+    ch = causal_chain(
+        system, part, red.fictitious_map, red.internal, red.fictitious_map, s, Et, PinvB
+    )
     return replace(ch, E=np.asarray(E, complex), eta=ch.z @ actual.S.T)
 
 
@@ -723,28 +854,69 @@ def output_redefinition(
     t0 = time.perf_counter()
     key = None
     if cache is not None:
-        settings = dict(mode=mode, sigma=sigma, max_pole=max_pole, allowed=None if allowed is None else tuple(allowed),
-                        matrix=None if matrix is None else np.asarray(matrix, float), harmonics=harmonics,
-                        force_weight=force_weight, min_damping=min_damping, fast_pole=fast_pole, max_force_gain=max_force_gain,
-                        duration=duration, candidates=candidates, max_iterations=max_iterations, polish_duration=polish_duration,
-                        polish_iterations=polish_iterations, score_tolerance=score_tolerance, select=select is not None,
-                        initial=_as_maps(initial))
+        settings = dict(
+            mode=mode,
+            sigma=sigma,
+            max_pole=max_pole,
+            allowed=None if allowed is None else tuple(allowed),
+            matrix=None if matrix is None else np.asarray(matrix, float),
+            harmonics=harmonics,
+            force_weight=force_weight,
+            min_damping=min_damping,
+            fast_pole=fast_pole,
+            max_force_gain=max_force_gain,
+            duration=duration,
+            candidates=candidates,
+            max_iterations=max_iterations,
+            polish_duration=polish_duration,
+            polish_iterations=polish_iterations,
+            score_tolerance=score_tolerance,
+            select=select is not None,
+            initial=_as_maps(initial),
+        )
         coeffs = np.asarray(shape_coefficients)[: harmonics + 1]
         key = redefinition_key(system, actual.S, omega, gains, coeffs, settings, cache_context)
         hit = cache.get(key)
         if hit is not None:
             if progress is not None:
-                progress({"stage": "done", "fraction": 1.0, "evaluations": 0,
-                          "text": "redefinition: this design was solved before (cache)"})
+                progress(
+                    {
+                        "stage": "done",
+                        "fraction": 1.0,
+                        "evaluations": 0,
+                        "text": "redefinition: this design was solved before (cache)",
+                    }
+                )
             return replace(hit, cached=True, seconds=time.perf_counter() - t0)
-        red = output_redefinition(system, part, actual, omega, gains, shape_coefficients, mode=mode, sigma=sigma,
-                                  max_pole=max_pole, allowed=allowed, matrix=matrix, harmonics=harmonics, force_weight=force_weight,
-                                  min_damping=min_damping, fast_pole=fast_pole, max_force_gain=max_force_gain, duration=duration,
-                                  select=select, initial=[*_as_maps(initial), *cache.warm_starts(actual.S.shape)] or None,
-                                  initial_score=initial_score if initial is not None else cache.last_score(),
-                                  parallel=parallel,
-                                  candidates=candidates, max_iterations=max_iterations, polish_duration=polish_duration,
-                                  polish_iterations=polish_iterations, score_tolerance=score_tolerance, progress=progress)
+        red = output_redefinition(
+            system,
+            part,
+            actual,
+            omega,
+            gains,
+            shape_coefficients,
+            mode=mode,
+            sigma=sigma,
+            max_pole=max_pole,
+            allowed=allowed,
+            matrix=matrix,
+            harmonics=harmonics,
+            force_weight=force_weight,
+            min_damping=min_damping,
+            fast_pole=fast_pole,
+            max_force_gain=max_force_gain,
+            duration=duration,
+            select=select,
+            initial=[*_as_maps(initial), *cache.warm_starts(actual.S.shape)] or None,
+            initial_score=initial_score if initial is not None else cache.last_score(),
+            parallel=parallel,
+            candidates=candidates,
+            max_iterations=max_iterations,
+            polish_duration=polish_duration,
+            polish_iterations=polish_iterations,
+            score_tolerance=score_tolerance,
+            progress=progress,
+        )
         cache.put(key, red)
         return red
 
@@ -761,7 +933,21 @@ def output_redefinition(
     E = np.outer(np.where(orders == 0, 1.0, 2.0) * c, gains)  # [H+1 x N_A]
     s = harmonic_s(omega, orders)
     S = actual.S
-    prob = _Problem(system, part, actual, S, s, E, sigma, max_pole, force_weight, min_damping, fast_pole, max_force_gain, duration)
+    prob = _Problem(
+        system,
+        part,
+        actual,
+        S,
+        s,
+        E,
+        sigma,
+        max_pole,
+        force_weight,
+        min_damping,
+        fast_pole,
+        max_force_gain,
+        duration,
+    )
 
     def result(success, message, S_tilde, ev):
         if ev is None:
@@ -788,27 +974,54 @@ def output_redefinition(
     if mode == "none" or (mode == "auto" and exact.regular and prob.feasible(exact)):
         ev = prob.evaluate(S)
         if ev is None:
-            return result(False, "the exact internal dynamics is singular (a descriptor system); an exact causal inversion "
-                          "is impossible: use redefinition.mode = 'auto'", S, ev)
+            return result(
+                False,
+                "the exact internal dynamics is singular (a descriptor system); an exact causal inversion "
+                "is impossible: use redefinition.mode = 'auto'",
+                S,
+                ev,
+            )
         if not prob.feasible(ev[1]):
-            return result(False, "the exact internal dynamics misses the settings: " + prob.describe(ev[1], S)
-                          + "; use redefinition.mode = 'auto' or relax them", S, ev)
-        return result(True, "exact inversion: the internal dynamics is regular and stable with the required margin", S, ev)
+            return result(
+                False,
+                "the exact internal dynamics misses the settings: "
+                + prob.describe(ev[1], S)
+                + "; use redefinition.mode = 'auto' or relax them",
+                S,
+                ev,
+            )
+        return result(
+            True,
+            "exact inversion: the internal dynamics is regular and stable with the required margin",
+            S,
+            ev,
+        )
 
     if mode == "manual":
         St = np.asarray(matrix, float)
         ev = prob.evaluate(St)
         if ev is None:
-            return result(False, "the given fictitious output leaves the internal dynamics singular", St, None)
+            return result(
+                False, "the given fictitious output leaves the internal dynamics singular", St, None
+            )
         ok = prob.feasible(ev[1], St)
-        head = "the given fictitious output is admissible: " if ok else "the given fictitious output does not reach the margin: "
+        head = (
+            "the given fictitious output is admissible: "
+            if ok
+            else "the given fictitious output does not reach the margin: "
+        )
         return result(ok, head + prob.describe(ev[1], St), St, ev)
 
     labels = system.labels
     allowed = tuple(allowed) if allowed is not None else default_allowed(labels)
     cols = [labels.index(lab) for lab in allowed]
     if not cols:
-        return result(False, "redefinition.allowed is empty: no coordinate may enter the fictitious output", S, None)
+        return result(
+            False,
+            "redefinition.allowed is empty: no coordinate may enter the fictitious output",
+            S,
+            None,
+        )
     n_a = S.shape[0]
     # basis of the corrections D (restricted to the allowed columns) that annihilate the
     # exact steady-state motion of the dominant harmonic
@@ -874,15 +1087,27 @@ def output_redefinition(
         weights = (1e5, 1e7) if is_warm else (1e3, 1e5, 1e7)
         iters = max(10, max_iterations // WARM_ITERATION_SHARE) if is_warm else max_iterations
         for k_w, weight in enumerate(weights):
-            x = so.minimize(fun, x, args=(weight,), jac=True, method="L-BFGS-B", options={"maxiter": iters}).x
+            x = so.minimize(
+                fun, x, args=(weight,), jac=True, method="L-BFGS-B", options={"maxiter": iters}
+            ).x
             St = par.build(x)
             ev = prob.evaluate(St)
             ok = ev is not None and prob.feasible(ev[1], St)
             if live:
-                report("round", run=r_i + 1, runs=len(runs), warm=is_warm, weight=weight, admissible=ok, found=len(feasible) + ok,
-                       needed=need, evaluations=prob.evaluations, fraction=share((k_w + 1) / len(weights) * 0.9),
-                       text=f"redefinition: start {r_i + 1}, penalty round {k_w + 1} (weight {weight:g}): "
-                            f"{'admissible' if ok else 'not yet admissible'}, {prob.evaluations} evaluations")
+                report(
+                    "round",
+                    run=r_i + 1,
+                    runs=len(runs),
+                    warm=is_warm,
+                    weight=weight,
+                    admissible=ok,
+                    found=len(feasible) + ok,
+                    needed=need,
+                    evaluations=prob.evaluations,
+                    fraction=share((k_w + 1) / len(weights) * 0.9),
+                    text=f"redefinition: start {r_i + 1}, penalty round {k_w + 1} (weight {weight:g}): "
+                    f"{'admissible' if ok else 'not yet admissible'}, {prob.evaluations} evaluations",
+                )
             if ok or ev is None:
                 break
         return x, prob.evaluations - ev0
@@ -896,12 +1121,26 @@ def output_redefinition(
     try:
         for r_i in range(len(runs)):
             Nb, D0, is_warm = runs[r_i]
-            report("start", run=r_i + 1, runs=len(runs), warm=is_warm, found=len(feasible), needed=need,
-                   evaluations=prob.evaluations, fraction=share(),
-                   text=f"redefinition: {'warm ' if is_warm else ''}start {r_i + 1} of at most {len(runs)}, "
-                        f"{len(feasible)} of {need} candidates, {prob.evaluations} evaluations")
+            report(
+                "start",
+                run=r_i + 1,
+                runs=len(runs),
+                warm=is_warm,
+                found=len(feasible),
+                needed=need,
+                evaluations=prob.evaluations,
+                fraction=share(),
+                text=f"redefinition: {'warm ' if is_warm else ''}start {r_i + 1} of at most {len(runs)}, "
+                f"{len(feasible)} of {need} candidates, {prob.evaluations} evaluations",
+            )
             nxt = r_i + 1
-            if parallel and nxt < len(runs) and nxt not in helpers and len(feasible) + 1 < need and can_fork():
+            if (
+                parallel
+                and nxt < len(runs)
+                and nxt not in helpers
+                and len(feasible) + 1 < need
+                and can_fork()
+            ):
                 helpers[nxt] = Forked(run_start, nxt, False)
             got = helpers.pop(r_i).result() if r_i in helpers else None
             if got is None:
@@ -909,9 +1148,17 @@ def output_redefinition(
             else:
                 x, used = got
                 prob.evaluations += used
-                report("round", run=r_i + 1, runs=len(runs), warm=is_warm, found=len(feasible), needed=need,
-                       evaluations=prob.evaluations, fraction=share(0.9),
-                       text=f"redefinition: start {r_i + 1} (run beside the previous one): {prob.evaluations} evaluations")
+                report(
+                    "round",
+                    run=r_i + 1,
+                    runs=len(runs),
+                    warm=is_warm,
+                    found=len(feasible),
+                    needed=need,
+                    evaluations=prob.evaluations,
+                    fraction=share(0.9),
+                    text=f"redefinition: start {r_i + 1} (run beside the previous one): {prob.evaluations} evaluations",
+                )
             St = _Parametrization(S, cols, amp, w, Nb).build(x)
             ev = prob.evaluate(St)
             ok = ev is not None and prob.feasible(ev[1], St)
@@ -929,12 +1176,24 @@ def output_redefinition(
                     # the previous design's choice did; else collect as many cold ones besides
                     checked = True
                     best = min(score_of(k)[0] for k in range(len(feasible)))
-                    if initial_score is not None and select is not None and best > (1.0 + score_tolerance) * initial_score:
+                    if (
+                        initial_score is not None
+                        and select is not None
+                        and best > (1.0 + score_tolerance) * initial_score
+                    ):
                         need = len(feasible) + candidates
-                        report("start", run=r_i + 1, runs=len(runs), warm=False, found=len(feasible), needed=need,
-                               evaluations=prob.evaluations, fraction=share(),
-                               text=f"redefinition: the warm starts track worse than before ({best:.3g} against "
-                                    f"{initial_score:.3g}): cold starts too")
+                        report(
+                            "start",
+                            run=r_i + 1,
+                            runs=len(runs),
+                            warm=False,
+                            found=len(feasible),
+                            needed=need,
+                            evaluations=prob.evaluations,
+                            fraction=share(),
+                            text=f"redefinition: the warm starts track worse than before ({best:.3g} against "
+                            f"{initial_score:.3g}): cold starts too",
+                        )
                         continue
                 break
     finally:
@@ -942,13 +1201,26 @@ def output_redefinition(
             h.cancel()
     if not feasible:
         if best_infeasible is None:
-            return result(False, "no fictitious output over the allowed coordinates makes the internal dynamics regular", S, None)
+            return result(
+                False,
+                "no fictitious output over the allowed coordinates makes the internal dynamics regular",
+                S,
+                None,
+            )
         _, St, ev = best_infeasible
-        return result(False, "cannot reach the margin: best found has " + prob.describe(ev[1], St), St, ev)
+        return result(
+            False, "cannot reach the margin: best found has " + prob.describe(ev[1], St), St, ev
+        )
     # candidates from different starts differ mostly in their start-up transient, which the
     # steady-state objective does not see: the caller's time-domain score picks among them
-    report("select", found=len(feasible), needed=candidates, evaluations=prob.evaluations, fraction=0.95,
-           text=f"redefinition: scoring {len(feasible)} candidates by a run from rest")
+    report(
+        "select",
+        found=len(feasible),
+        needed=candidates,
+        evaluations=prob.evaluations,
+        fraction=0.95,
+        text=f"redefinition: scoring {len(feasible)} candidates by a run from rest",
+    )
     scores, forces = zip(*[score_of(k) for k in range(len(feasible))], strict=True)
     i = int(np.argmin(scores))
     if forces[i] is not None and score_tolerance > 0:
@@ -960,35 +1232,73 @@ def output_redefinition(
     polished = None
     if polish_iterations > 0 and polish_duration is not None and duration is None:
         pt = prob.with_transient(polish_duration)
-        St_p, ev_p = _polish(pt, _Parametrization(S, cols, amp, w, np.eye(len(cols))), St, polish_iterations)
+        St_p, ev_p = _polish(
+            pt, _Parametrization(S, cols, amp, w, np.eye(len(cols))), St, polish_iterations
+        )
         prob.evaluations += pt.evaluations
         if ev_p is not None:
             sc = select(St_p, ev_p[2])[0] if select is not None else pt.cost(St_p)
-            polished = {"objective": float(prob.error(St_p)[0]), "score": float(sc), "accepted": bool(sc < scores[i])}
+            polished = {
+                "objective": float(prob.error(St_p)[0]),
+                "score": float(sc),
+                "accepted": bool(sc < scores[i]),
+            }
             if sc < scores[i]:
                 St, ev = St_p, ev_p
-    res = result(True, "stabilized: " + prob.describe(ev[1], St) + (" (transient-aware refinement kept)" if polished and polished["accepted"] else ""),
-                 St, ev)
-    cands = [{"objective": float(c[0]), "score": float(sc), **({} if fo is None else {"force_ms": float(fo)})}
-             for c, sc, fo in zip(feasible, scores, forces, strict=True)]
+    res = result(
+        True,
+        "stabilized: "
+        + prob.describe(ev[1], St)
+        + (" (transient-aware refinement kept)" if polished and polished["accepted"] else ""),
+        St,
+        ev,
+    )
+    cands = [
+        {
+            "objective": float(c[0]),
+            "score": float(sc),
+            **({} if fo is None else {"force_ms": float(fo)}),
+        }
+        for c, sc, fo in zip(feasible, scores, forces, strict=True)
+    ]
     maps = [c[1] for c in feasible]
     if polished is not None:
         cands.append({**polished, "refinement_of": i})
         maps.append(St if polished["accepted"] else feasible[i][1])
-    report("done", found=len(feasible), needed=candidates, evaluations=prob.evaluations, fraction=1.0,
-           text=f"redefinition: done, {len(feasible)} candidates, {prob.evaluations} evaluations")
-    return replace(res, candidates=cands, chosen=len(cands) - 1 if polished and polished["accepted"] else i,
-                   candidate_maps=tuple(np.array(m) for m in maps), warm_starts=len(warm))
+    report(
+        "done",
+        found=len(feasible),
+        needed=candidates,
+        evaluations=prob.evaluations,
+        fraction=1.0,
+        text=f"redefinition: done, {len(feasible)} candidates, {prob.evaluations} evaluations",
+    )
+    return replace(
+        res,
+        candidates=cands,
+        chosen=len(cands) - 1 if polished and polished["accepted"] else i,
+        candidate_maps=tuple(np.array(m) for m in maps),
+        warm_starts=len(warm),
+    )
 
 
 def _ticking(fun, prob, report, run, runs, share, every: int = 100):
     """``fun`` that also reports an "iterate" event every ``every`` evaluations."""
+
     def g(x, weight):
         out = fun(x, weight)
         if prob.evaluations % every == 0:
-            report("iterate", run=run, runs=runs, weight=weight, evaluations=prob.evaluations, fraction=share(0.3),
-                   text=f"redefinition: start {run}, weight {weight:g}: {prob.evaluations} evaluations")
+            report(
+                "iterate",
+                run=run,
+                runs=runs,
+                weight=weight,
+                evaluations=prob.evaluations,
+                fraction=share(0.3),
+                text=f"redefinition: start {run}, weight {weight:g}: {prob.evaluations} evaluations",
+            )
         return out
+
     return g
 
 
@@ -1020,18 +1330,24 @@ class _Parametrization:
 
     def build(self, x):
         D = np.zeros_like(self.S)
-        D[:, self.cols] = (self.amp[:, None] * (x.reshape(self.S.shape[0], self.Nb.shape[1]) @ self.Nb.T)) / self.w[None, :]
+        D[:, self.cols] = (
+            self.amp[:, None] * (x.reshape(self.S.shape[0], self.Nb.shape[1]) @ self.Nb.T)
+        ) / self.w[None, :]
         return self.S + D
 
     def coordinates(self, St):
         """x of a map St (its projection on the basis)."""
-        return (((St - self.S)[:, self.cols] * self.w[None, :] / self.amp[:, None]) @ self.Nb).ravel()
+        return (
+            ((St - self.S)[:, self.cols] * self.w[None, :] / self.amp[:, None]) @ self.Nb
+        ).ravel()
 
     def objective(self, prob):
         """(x, penalty weight) -> cost and gradient in x, for L-BFGS-B."""
+
         def fun(x, weight):
             c, g = prob.cost(self.build(x), grad=True, weight=weight)
             return c, ((self.amp[:, None] * g[:, self.cols] / self.w[None, :]) @ self.Nb).ravel()
+
         return fun
 
 
@@ -1039,8 +1355,14 @@ def _polish(prob: _Problem, par: _Parametrization, St, iterations: int):
     """L-BFGS-B from ``St`` on ``prob`` (with its transient term) in the parametrization
     ``par``; the result and its evaluation when it is admissible, else (St, None)."""
     # from an admissible start a stiff penalty keeps the refinement admissible in one round
-    x = so.minimize(par.objective(prob), par.coordinates(St), args=(1e5,), jac=True, method="L-BFGS-B",
-                    options={"maxiter": iterations, "maxfun": 2 * iterations}).x
+    x = so.minimize(
+        par.objective(prob),
+        par.coordinates(St),
+        args=(1e5,),
+        jac=True,
+        method="L-BFGS-B",
+        options={"maxiter": iterations, "maxfun": 2 * iterations},
+    ).x
     St_new = par.build(x)
     ev = prob.evaluate(St_new)
     if ev is None or not prob.feasible(ev[1], St_new):

@@ -124,7 +124,11 @@ class Reference:
         u = np.clip(t / self.soft_start, 0.0, 1.0)
         q, dq, ddq = _quintic(u)
         inside = (t > 0) & (t < self.soft_start)
-        return q, np.where(inside, dq / self.soft_start, 0.0), np.where(inside, ddq / self.soft_start**2, 0.0)
+        return (
+            q,
+            np.where(inside, dq / self.soft_start, 0.0),
+            np.where(inside, ddq / self.soft_start**2, 0.0),
+        )
 
     def periodic_shape(self, t):
         """p = h - A_0 (static part free) or h (imposed) and p', p'' at ``t`` [s], periodic
@@ -203,7 +207,9 @@ class Reference:
             return len(self._series) - 1
         return None
 
-    def dominant_orders(self, count: int | None = None, energy: float | None = None, search: int = 200) -> np.ndarray:
+    def dominant_orders(
+        self, count: int | None = None, energy: float | None = None, search: int = 200
+    ) -> np.ndarray:
         """Harmonic orders k >= 1 of the dominant harmonics of h, by amplitude.
 
         ``count``: the ``count`` largest; ``energy``: the fewest whose energy is at least that
@@ -213,7 +219,10 @@ class Reference:
             count, energy = self.settings.harmonics_count, self.settings.harmonics_energy
         avail = self.available_harmonics()
         if count is not None and avail is not None and count > avail:
-            raise DesignError("reference.harmonics.count", f"{count} harmonics asked, the reference has only {avail}")
+            raise DesignError(
+                "reference.harmonics.count",
+                f"{count} harmonics asked, the reference has only {avail}",
+            )
         c = self.shape_coefficients(search if avail is None else avail)[1:]
         amp = 2.0 * np.abs(c)
         if self.settings.kind == "sine":

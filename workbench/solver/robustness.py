@@ -82,8 +82,11 @@ def physical_parameters(design: FeederDesign) -> dict[str, tuple[float, str]]:
 
     def put(name, value, group):
         if name in out or name in GROUPS:
-            raise DesignError(name, "this name is given to two physical parameters (or to a group): "
-                                    "rename a support or an actuator")
+            raise DesignError(
+                name,
+                "this name is given to two physical parameters (or to a group): "
+                "rename a support or an actuator",
+            )
         out[name] = (float(value), group)
 
     put("EI", design.beam.EI, "stiffness")
@@ -108,16 +111,33 @@ def with_parameters(design: FeederDesign, values: Mapping[str, float]) -> Feeder
         if name not in known:
             raise DesignError(name, f"names no physical parameter (parameters: {', '.join(known)})")
     v = {k: float(x) for k, x in values.items()}
-    beam = replace(design.beam, EI=v.get("EI", design.beam.EI), rhoA=v.get("rhoA", design.beam.rhoA))
+    beam = replace(
+        design.beam, EI=v.get("EI", design.beam.EI), rhoA=v.get("rhoA", design.beam.rhoA)
+    )
     supports = tuple(replace(s, stiffness=v[s.name]) if s.name in v else s for s in design.supports)
-    actuators = tuple(replace(a, stiffness=v.get(f"k{a.name}", a.stiffness), mass=v.get(f"m{a.name}", a.mass))
-                      for a in design.actuators)
+    actuators = tuple(
+        replace(a, stiffness=v.get(f"k{a.name}", a.stiffness), mass=v.get(f"m{a.name}", a.mass))
+        for a in design.actuators
+    )
     nodal = tuple(v.get(f"m{i + 1}", m) for i, m in enumerate(design.nodal_masses))
-    damping = replace(design.damping, alpha=v.get("alpha", design.damping.alpha), beta=v.get("beta", design.damping.beta))
-    return replace(design, beam=beam, supports=supports, actuators=actuators, nodal_masses=nodal, damping=damping)
+    damping = replace(
+        design.damping,
+        alpha=v.get("alpha", design.damping.alpha),
+        beta=v.get("beta", design.damping.beta),
+    )
+    return replace(
+        design,
+        beam=beam,
+        supports=supports,
+        actuators=actuators,
+        nodal_masses=nodal,
+        damping=damping,
+    )
 
 
-def expand_tolerances(designs: Sequence[FeederDesign], tolerances: Mapping[str, float]) -> dict[str, float]:
+def expand_tolerances(
+    designs: Sequence[FeederDesign], tolerances: Mapping[str, float]
+) -> dict[str, float]:
     """Per-parameter relative tolerances from ``{name or group: tol}`` (a fraction, 0.05 = 5 %).
 
     A group gives its tolerance to each of its parameters that is non-zero in one of
@@ -127,10 +147,20 @@ def expand_tolerances(designs: Sequence[FeederDesign], tolerances: Mapping[str, 
     params = physical_parameters(designs[0])
     for name, tol in tolerances.items():
         if name not in params and name not in GROUPS:
-            raise DesignError(f"tolerance.{name}", f"names no physical parameter or group (parameters: {', '.join(params)}; "
-                                                   f"groups: {', '.join(GROUPS)})")
-        if isinstance(tol, bool) or not isinstance(tol, (int, float)) or not math.isfinite(tol) or tol < 0:
-            raise DesignError(f"tolerance.{name}", f"must be a finite non-negative fraction, got {tol!r}")
+            raise DesignError(
+                f"tolerance.{name}",
+                f"names no physical parameter or group (parameters: {', '.join(params)}; "
+                f"groups: {', '.join(GROUPS)})",
+            )
+        if (
+            isinstance(tol, bool)
+            or not isinstance(tol, (int, float))
+            or not math.isfinite(tol)
+            or tol < 0
+        ):
+            raise DesignError(
+                f"tolerance.{name}", f"must be a finite non-negative fraction, got {tol!r}"
+            )
     nonzero = {n for d in designs for n, (v, _) in physical_parameters(d).items() if v != 0.0}
     out = {}
     for name, (_, group) in params.items():
@@ -141,22 +171,35 @@ def expand_tolerances(designs: Sequence[FeederDesign], tolerances: Mapping[str, 
     return out
 
 
-def sample_deviations(design: FeederDesign, tolerances: Mapping[str, float], seed: int, index: int,
-                      distribution: str = "normal") -> dict[str, float]:
+def sample_deviations(
+    design: FeederDesign,
+    tolerances: Mapping[str, float],
+    seed: int,
+    index: int,
+    distribution: str = "normal",
+) -> dict[str, float]:
     """Relative deviations d_j of sample ``index`` for the parameters in ``tolerances``.
 
     One draw per physical parameter of ``design`` from the sample's own generator, so the
     deviations of a sample depend on (seed, index, tolerance) only.
     """
     if distribution not in DISTRIBUTIONS:
-        raise DesignError("distribution", f"must be one of {', '.join(DISTRIBUTIONS)}, got {distribution!r}")
+        raise DesignError(
+            "distribution", f"must be one of {', '.join(DISTRIBUTIONS)}, got {distribution!r}"
+        )
     names = list(physical_parameters(design))
     rng = np.random.default_rng(np.random.SeedSequence(int(seed), spawn_key=(int(index),)))
-    z = rng.standard_normal(len(names)) if distribution == "normal" else rng.uniform(-1.0, 1.0, len(names))
+    z = (
+        rng.standard_normal(len(names))
+        if distribution == "normal"
+        else rng.uniform(-1.0, 1.0, len(names))
+    )
     return {n: float(tolerances[n] * z[j]) for j, n in enumerate(names) if n in tolerances}
 
 
-def perturbed(design: FeederDesign, deviations: Mapping[str, float]) -> tuple[FeederDesign, dict[str, float]]:
+def perturbed(
+    design: FeederDesign, deviations: Mapping[str, float]
+) -> tuple[FeederDesign, dict[str, float]]:
     """The plant with each parameter at nominal * (1 + d), and those values.  The plant
     carries no DSM variables: their bounds are about changing the nominal design, and would
     refuse a sampled plant whose parameter lies near one."""
@@ -215,10 +258,19 @@ class OpenLoopDrive:
         integrator, hold = res.simulation.integrator.split("-")
         from .reference import Reference
 
-        return cls(name=name, design=res.design, t=res.simulation.t, f=res.inversion.f, ts=res.design.simulation.ts,
-                   integrator=integrator, hold=hold, desired=dict(res.desired), period=Reference(res.design.reference).period,
-                   nominal=table2_figures(res.metrics, res.design.outputs),
-                   S_tilde=None if res.redefinition is None else res.redefinition.S_tilde)
+        return cls(
+            name=name,
+            design=res.design,
+            t=res.simulation.t,
+            f=res.inversion.f,
+            ts=res.design.simulation.ts,
+            integrator=integrator,
+            hold=hold,
+            desired=dict(res.desired),
+            period=Reference(res.design.reference).period,
+            nominal=table2_figures(res.metrics, res.design.outputs),
+            S_tilde=None if res.redefinition is None else res.redefinition.S_tilde,
+        )
 
     def figures(self, design: FeederDesign) -> dict[str, float]:
         """Drive ``design`` (a perturbed copy of this one's) with the nominal forces; its figures."""
@@ -226,8 +278,17 @@ class OpenLoopDrive:
         sim = simulate(system, self.f, self.ts, integrator=self.integrator, hold=self.hold)
         if not np.all(np.isfinite(sim.z)):
             raise FloatingPointError("the simulation of the perturbed plant diverged")
-        m = tracking_metrics(self.t, sim.z, system.labels, self.desired, design.outputs, design.interest, self.f,
-                             system.forces, self.period)
+        m = tracking_metrics(
+            self.t,
+            sim.z,
+            system.labels,
+            self.desired,
+            design.outputs,
+            design.interest,
+            self.f,
+            system.forces,
+            self.period,
+        )
         return table2_figures(m, design.outputs)
 
 
@@ -254,7 +315,10 @@ class RobustnessProblem:
         if isinstance(self.samples, bool) or not isinstance(self.samples, int) or self.samples < 1:
             raise DesignError("samples", f"must be a positive integer, got {self.samples!r}")
         if self.distribution not in DISTRIBUTIONS:
-            raise DesignError("distribution", f"must be one of {', '.join(DISTRIBUTIONS)}, got {self.distribution!r}")
+            raise DesignError(
+                "distribution",
+                f"must be one of {', '.join(DISTRIBUTIONS)}, got {self.distribution!r}",
+            )
 
     @property
     def reference_design(self) -> FeederDesign:
@@ -263,7 +327,9 @@ class RobustnessProblem:
 
 def _sample(problem: RobustnessProblem, i: int) -> dict:
     t0 = time.perf_counter()
-    dev = sample_deviations(problem.reference_design, problem.tolerances, problem.seed, i, problem.distribution)
+    dev = sample_deviations(
+        problem.reference_design, problem.tolerances, problem.seed, i, problem.distribution
+    )
     out = {"sample": int(i), "deviations": dev, "designs": {}}
     for name, drive in problem.drives.items():
         values = None
@@ -274,12 +340,19 @@ def _sample(problem: RobustnessProblem, i: int) -> dict:
                 from .pipeline import solve
 
                 res = solve(design)  # from scratch: with zero tolerance it is the nominal solve
-                entry["resolved"] = (table2_figures(res.metrics, design.outputs, forces=True) if res.success
-                                     else {"failed": res.message})
+                entry["resolved"] = (
+                    table2_figures(res.metrics, design.outputs, forces=True)
+                    if res.success
+                    else {"failed": res.message}
+                )
         except Exception as exc:  # noqa: BLE001 - a failed sample is data, reported with its parameters
-            entry = {"ok": False, "reason": f"{type(exc).__name__}: {exc}",
-                     "parameters": values if values is not None else {n: physical_parameters(drive.design)[n][0] * (1 + d)
-                                                                      for n, d in dev.items()}}
+            entry = {
+                "ok": False,
+                "reason": f"{type(exc).__name__}: {exc}",
+                "parameters": values
+                if values is not None
+                else {n: physical_parameters(drive.design)[n][0] * (1 + d) for n, d in dev.items()},
+            }
         out["designs"][name] = entry
     out["seconds"] = time.perf_counter() - t0
     return out
@@ -296,7 +369,11 @@ def quantiles(values) -> dict[str, float]:
     """min, p5, p50, p95, max of ``values`` (linear interpolation between order statistics)."""
     v = np.asarray(values, float)
     q = np.percentile(v, [p for _, p in QUANTILES])
-    return {"min": float(v.min()), **{k: float(x) for (k, _), x in zip(QUANTILES, q, strict=True)}, "max": float(v.max())}
+    return {
+        "min": float(v.min()),
+        **{k: float(x) for (k, _), x in zip(QUANTILES, q, strict=True)},
+        "max": float(v.max()),
+    }
 
 
 def rank_correlation(x, y) -> float | None:
@@ -323,7 +400,9 @@ def sensitivity(D: np.ndarray, v: np.ndarray, names: Sequence[str]) -> list[dict
     for j, n in enumerate(names):
         rc, ra = rank_correlation(D[:, j], v), rank_correlation(np.abs(D[:, j]), v)
         rows.append({"parameter": n, "rank_correlation": rc, "abs_rank_correlation": ra})
-    rows.sort(key=lambda r: -max(abs(r["rank_correlation"] or 0.0), abs(r["abs_rank_correlation"] or 0.0)))
+    rows.sort(
+        key=lambda r: -max(abs(r["rank_correlation"] or 0.0), abs(r["abs_rank_correlation"] or 0.0))
+    )
     return rows
 
 
@@ -342,8 +421,17 @@ def summarize_robustness(problem: RobustnessProblem, records: Sequence[dict]) ->
         "samples": problem.samples,
         "seed": problem.seed,
         "distribution": problem.distribution,
-        "tolerances": {n: {"tolerance": problem.tolerances[n], "group": params[n][1],
-                           **{d: physical_parameters(drive.design)[n][0] for d, drive in problem.drives.items()}} for n in names},
+        "tolerances": {
+            n: {
+                "tolerance": problem.tolerances[n],
+                "group": params[n][1],
+                **{
+                    d: physical_parameters(drive.design)[n][0]
+                    for d, drive in problem.drives.items()
+                },
+            }
+            for n in names
+        },
         "failed": [],
     }
     for dname, drive in problem.drives.items():
@@ -351,12 +439,27 @@ def summarize_robustness(problem: RobustnessProblem, records: Sequence[dict]) ->
         for r in records:
             e = r["designs"][dname]
             if not e["ok"]:
-                doc["failed"].append({"sample": r["sample"], "design": dname, "parameters": e["parameters"],
-                                      "deviations": r["deviations"], "reason": e["reason"]})
-        block = {"nominal": dict(drive.nominal), "succeeded": len(ok), "metrics": {}, "relative_spread": {}, "sensitivity": {}}
+                doc["failed"].append(
+                    {
+                        "sample": r["sample"],
+                        "design": dname,
+                        "parameters": e["parameters"],
+                        "deviations": r["deviations"],
+                        "reason": e["reason"],
+                    }
+                )
+        block = {
+            "nominal": dict(drive.nominal),
+            "succeeded": len(ok),
+            "metrics": {},
+            "relative_spread": {},
+            "sensitivity": {},
+        }
         if ok:
             keys = list(ok[0]["designs"][dname]["figures"])
-            D = np.array([[r["deviations"][n] for n in names] for r in ok]).reshape(len(ok), len(names))
+            D = np.array([[r["deviations"][n] for n in names] for r in ok]).reshape(
+                len(ok), len(names)
+            )
             for k in keys:
                 v = np.array([r["designs"][dname]["figures"][k] for r in ok])
                 q = quantiles(v)
@@ -364,15 +467,31 @@ def summarize_robustness(problem: RobustnessProblem, records: Sequence[dict]) ->
                 nom = drive.nominal.get(k)
                 block["relative_spread"][k] = (q["p95"] - q["p5"]) / nom if nom else None
                 block["sensitivity"][k] = sensitivity(D, v, names)
-            resolved = [(r, r["designs"][dname]["resolved"]) for r in ok if "resolved" in r["designs"][dname]]
+            resolved = [
+                (r, r["designs"][dname]["resolved"])
+                for r in ok
+                if "resolved" in r["designs"][dname]
+            ]
             good = [x for _, x in resolved if "failed" not in x]
             if resolved:
                 nominal = physical_parameters(drive.design)
-                block["resolved"] = {"succeeded": len(good),
-                                     "metrics": {k: quantiles([x[k] for x in good]) for k in (good[0] if good else {})},
-                                     "failed": [{"sample": r["sample"], "reason": x["failed"],
-                                                 "parameters": {n: nominal[n][0] * (1 + d) for n, d in r["deviations"].items()}}
-                                                for r, x in resolved if "failed" in x]}
+                block["resolved"] = {
+                    "succeeded": len(good),
+                    "metrics": {
+                        k: quantiles([x[k] for x in good]) for k in (good[0] if good else {})
+                    },
+                    "failed": [
+                        {
+                            "sample": r["sample"],
+                            "reason": x["failed"],
+                            "parameters": {
+                                n: nominal[n][0] * (1 + d) for n, d in r["deviations"].items()
+                            },
+                        }
+                        for r, x in resolved
+                        if "failed" in x
+                    ],
+                }
         doc[dname] = block
     doc["failed"].sort(key=lambda f: (f["sample"], f["design"]))
     return doc
@@ -380,7 +499,15 @@ def summarize_robustness(problem: RobustnessProblem, records: Sequence[dict]) ->
 
 # ------------------------------------------------------------------------ sweeps
 SETTING_ALIASES = {"frequency": "reference.frequency_hz", "amplitude": "reference.amplitude"}
-SETTING_SECTIONS = ("reference", "redefinition", "simulation", "dsm", "yardsticks", "beam", "damping")
+SETTING_SECTIONS = (
+    "reference",
+    "redefinition",
+    "simulation",
+    "dsm",
+    "yardsticks",
+    "beam",
+    "damping",
+)
 
 
 def with_setting(design: FeederDesign, name: str, value: float) -> FeederDesign:
@@ -392,7 +519,10 @@ def with_setting(design: FeederDesign, name: str, value: float) -> FeederDesign:
         return with_parameters(design, {name: value})
     section, _, fieldname = name.partition(".")
     if section not in SETTING_SECTIONS:
-        raise DesignError(name, f"unknown section {section!r} (one of {', '.join(SETTING_SECTIONS)}, or a physical parameter)")
+        raise DesignError(
+            name,
+            f"unknown section {section!r} (one of {', '.join(SETTING_SECTIONS)}, or a physical parameter)",
+        )
     sub = getattr(design, section)
     fields = {f.name: f for f in dataclasses.fields(sub)}
     if fieldname not in fields:
@@ -415,7 +545,9 @@ def sweep_grid(vary: Sequence[tuple[str, float, float, int]]) -> list[dict[str, 
     axes = []
     for name, lo, hi, n in vary:
         if isinstance(n, bool) or not isinstance(n, int) or n < 1:
-            raise DesignError(f"vary.{name}", f"the number of points must be a positive integer, got {n!r}")
+            raise DesignError(
+                f"vary.{name}", f"the number of points must be a positive integer, got {n!r}"
+            )
         if n == 1 and lo != hi:
             raise DesignError(f"vary.{name}", "one point needs LO = HI")
         axes.append([(name, float(x)) for x in np.linspace(lo, hi, n)])
@@ -465,11 +597,19 @@ def _sweep_point(problem: SweepProblem, i: int) -> dict:
 
             st = run_study(design)
             out["success"] = st.success
-            out["message"] = "original: " + st.original.message + " | modified: " + st.modified.message
+            out["message"] = (
+                "original: " + st.original.message + " | modified: " + st.modified.message
+            )
             if st.success:
-                out["summary"] = {w: {r["key"]: r[w] for r in st.table2} for w in ("original", "modified")}
+                out["summary"] = {
+                    w: {r["key"]: r[w] for r in st.table2} for w in ("original", "modified")
+                }
                 out["summary"]["variation_pct"] = {
-                    r["key"]: (None if not math.isfinite(r["variation_pct"]) else r["variation_pct"]) for r in st.table2}
+                    r["key"]: (
+                        None if not math.isfinite(r["variation_pct"]) else r["variation_pct"]
+                    )
+                    for r in st.table2
+                }
                 out["dsm_cost"] = st.dsm.cost_final
                 out["p"] = {n: float(v) for n, v in zip(st.dsm.names, st.dsm.p, strict=True)}
     except Exception as exc:  # noqa: BLE001 - a failed point is data, reported with its values

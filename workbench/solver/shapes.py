@@ -19,8 +19,12 @@ __all__ = ["hermite_basis", "tray_shape"]
 def hermite_basis(u):
     """H1..H4 and their derivatives d/du at local coordinates ``u`` [len(u) x 4] each."""
     u = np.asarray(u, float)
-    H = np.stack([1 - 3 * u**2 + 2 * u**3, u - 2 * u**2 + u**3, 3 * u**2 - 2 * u**3, -(u**2) + u**3], axis=-1)
-    dH = np.stack([-6 * u + 6 * u**2, 1 - 4 * u + 3 * u**2, 6 * u - 6 * u**2, -2 * u + 3 * u**2], axis=-1)
+    H = np.stack(
+        [1 - 3 * u**2 + 2 * u**3, u - 2 * u**2 + u**3, 3 * u**2 - 2 * u**3, -(u**2) + u**3], axis=-1
+    )
+    dH = np.stack(
+        [-6 * u + 6 * u**2, 1 - 4 * u + 3 * u**2, 6 * u - 6 * u**2, -2 * u + 3 * u**2], axis=-1
+    )
     return H, dH
 
 
@@ -38,7 +42,9 @@ def tray_shape(y, phi, length: float, points_per_element: int = 16):
     H, dH = hermite_basis(u)
     xs, ys, ss = [], [], []
     for e in range(ne):
-        dof = np.stack([y[..., e], le * phi[..., e], y[..., e + 1], le * phi[..., e + 1]], axis=-1)  # [..., 4]
+        dof = np.stack(
+            [y[..., e], le * phi[..., e], y[..., e + 1], le * phi[..., e + 1]], axis=-1
+        )  # [..., 4]
         xs.append(e * le + u * le)
         ys.append(dof @ H.T)
         ss.append(dof @ dH.T / le)

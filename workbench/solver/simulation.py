@@ -36,7 +36,6 @@ __all__ = [
 ]
 
 
-
 @dataclass(frozen=True)
 class Discretization:
     """x_{k+1} = Phi x_k + G0 u_k + Gm u_{k+1/2} + G1 u_{k+1} (Gm None when unused)."""
@@ -63,7 +62,9 @@ def rk4_discretization(A: np.ndarray, Bu: np.ndarray, h: float) -> Discretizatio
     return Discretization(Phi=Phi, G0=G0, G1=G1, Gm=Gm, h=h, method="rk4")
 
 
-def exact_discretization(A: np.ndarray, Bu: np.ndarray, h: float, hold: str = "foh") -> Discretization:
+def exact_discretization(
+    A: np.ndarray, Bu: np.ndarray, h: float, hold: str = "foh"
+) -> Discretization:
     """Exact discretization of x' = A x + Bu u for a zero- or first-order-held input."""
     n, m = Bu.shape
     Maug = np.zeros((n + 2 * m, n + 2 * m))
@@ -73,11 +74,15 @@ def exact_discretization(A: np.ndarray, Bu: np.ndarray, h: float, hold: str = "f
     E = sla.expm(Maug)
     Phi, F0, F1 = E[:n, :n], E[:n, n : n + m], E[:n, n + m :]
     if hold == "zoh":
-        return Discretization(Phi=Phi, G0=F0, G1=np.zeros_like(F0), Gm=None, h=h, method="exact-zoh")
+        return Discretization(
+            Phi=Phi, G0=F0, G1=np.zeros_like(F0), Gm=None, h=h, method="exact-zoh"
+        )
     return Discretization(Phi=Phi, G0=F0 - F1, G1=F1, Gm=None, h=h, method="exact-foh")
 
 
-def run_recurrence(Phi: np.ndarray, v: np.ndarray, x0: np.ndarray | None = None, *, method: str = "blocked") -> np.ndarray:
+def run_recurrence(
+    Phi: np.ndarray, v: np.ndarray, x0: np.ndarray | None = None, *, method: str = "blocked"
+) -> np.ndarray:
     """x_{k+1} = Phi x_k + v_k for k = 0..K-1; returns x_0..x_K as [K+1 x n].
 
     ``method``: ``"blocked"`` (two-level scan over blocks of about sqrt(K / 3) steps, see
@@ -113,7 +118,9 @@ def run_recurrence(Phi: np.ndarray, v: np.ndarray, x0: np.ndarray | None = None,
     return X
 
 
-def _blocked_scan(Phi: np.ndarray, v: np.ndarray, x0: np.ndarray, block: int | None = None) -> np.ndarray:
+def _blocked_scan(
+    Phi: np.ndarray, v: np.ndarray, x0: np.ndarray, block: int | None = None
+) -> np.ndarray:
     """The recurrence as a two-level scan: blocks of length L advance together from zero
     (L matrix products of [blocks x n] by Phi^T), the block starts are chained (one n x n
     matrix-vector product per block), and the free responses Phi^(j+1) c_b of every block
@@ -171,7 +178,9 @@ def _inputs(d: Discretization, u: np.ndarray, u_mid: np.ndarray | None) -> np.nd
     return np.hstack([u[:-1], u_mid, u[1:]]) @ np.vstack([d.G0.T, d.Gm.T, d.G1.T])
 
 
-def integrate(d: Discretization, u: np.ndarray, u_mid: np.ndarray | None = None, x0=None, method="blocked") -> np.ndarray:
+def integrate(
+    d: Discretization, u: np.ndarray, u_mid: np.ndarray | None = None, x0=None, method="blocked"
+) -> np.ndarray:
     """States x_0..x_K of the discretized system driven by samples u [K+1 x m]."""
     return run_recurrence(d.Phi, _inputs(d, u, u_mid), x0, method=method)
 
@@ -186,7 +195,14 @@ class SimulationResult:
     integrator: str
 
 
-def simulate(system: MechanicalSystem, f: np.ndarray, ts: float, integrator: str = "rk4", hold: str = "foh", method="blocked") -> SimulationResult:
+def simulate(
+    system: MechanicalSystem,
+    f: np.ndarray,
+    ts: float,
+    integrator: str = "rk4",
+    hold: str = "foh",
+    method="blocked",
+) -> SimulationResult:
     """Simulate M z'' + C z' + K z = B f(t) from rest under forces sampled at ``ts``.
 
     ``f`` [K+1 x N_A] holds f(k ts); between samples it is held linearly (``foh``) or

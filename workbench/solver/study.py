@@ -26,6 +26,7 @@ from .yardsticks import best_uniformity_forces, harmonics_for_tolerance, periodi
 
 __all__ = ["StudyResult", "floor_tradeoff", "run_study", "select_modification", "table1", "table2"]
 
+
 @dataclass
 class StudyResult:
     """Both designs through the chain, the DSM and the two tables.
@@ -90,18 +91,38 @@ def _rows(res: SolveResult):
     imposed = list(d.outputs)
     others = [lab for lab in m.labels if lab.startswith("y") and lab not in imposed]
     for kind in ("rms", "max"):
-        out += [(f"{kind}_{lab}", f"e_{lab} {kind.upper()} (imposed)", "deg" if lab.startswith("phi") else "m", m.errors[lab][kind]) for lab in imposed]
+        out += [
+            (
+                f"{kind}_{lab}",
+                f"e_{lab} {kind.upper()} (imposed)",
+                "deg" if lab.startswith("phi") else "m",
+                m.errors[lab][kind],
+            )
+            for lab in imposed
+        ]
     for kind in ("rms", "max"):
-        out += [(f"{kind}_{lab}", f"e_{lab} {kind.upper()}", "m", m.errors[lab][kind]) for lab in others]
+        out += [
+            (f"{kind}_{lab}", f"e_{lab} {kind.upper()}", "m", m.errors[lab][kind]) for lab in others
+        ]
     for kind in ("rms", "max"):
         out += [(f"{kind}_{f}", f"{f} {kind.upper()}", "N", v[kind]) for f, v in m.forces.items()]
     out.append(("avg_rms_f", "average force RMS", "N", m.average_force_rms))
     # beside the paper: the running feeder (last period, free of the start-up) and the
     # imposed outputs against the least error any causal forces from rest can leave
-    for key, label in (("e_yt", "max e_yt RMS, last period"), ("e_yni", "max e_yni RMS, last period"),
-                       ("e_phi", "max e_phi RMS, last period")):
+    for key, label in (
+        ("e_yt", "max e_yt RMS, last period"),
+        ("e_yni", "max e_yni RMS, last period"),
+        ("e_phi", "max e_phi RMS, last period"),
+    ):
         if f"last_max_{key}" in m.summary:
-            out.append((f"last_max_{key}", label, "deg" if key == "e_phi" else "m", m.summary[f"last_max_{key}"]))
+            out.append(
+                (
+                    f"last_max_{key}",
+                    label,
+                    "deg" if key == "e_phi" else "m",
+                    m.summary[f"last_max_{key}"],
+                )
+            )
     # the static part (SPEC §2): the largest steady static offset of the tray's vertical motion
     offs = res.steady.get("static_offset", {}) if res.steady else {}
     tray = [abs(v) for lab, v in offs.items() if lab.startswith("y")]
@@ -183,25 +204,48 @@ def select_modification(design: FeederDesign, *, callback=None) -> tuple[DSMResu
         d = design if obj == own else replace(design, dsm=replace(design.dsm, objective=obj))
         res = structural_modification(d, callback=callback if i == 0 else None)
         results.append(res)
-        candidates.append({"objective": obj, "nonuniformity_rms": periodic_nonuniformity(res.design),
-                           "limit": limit_nonuniformity(res.design), "cost_final": res.cost_final, "converged": res.converged})
+        candidates.append(
+            {
+                "objective": obj,
+                "nonuniformity_rms": periodic_nonuniformity(res.design),
+                "limit": limit_nonuniformity(res.design),
+                "cost_final": res.cost_final,
+                "converged": res.converged,
+            }
+        )
     best = min(range(len(candidates)), key=lambda k: candidates[k]["nonuniformity_rms"])
     gain = 100.0 * (candidates[best]["nonuniformity_rms"] / base_measure - 1.0)
-    record = {"measure": "steady non-uniformity RMS of the exact periodic inverse [m]", "original": base_measure,
-              "original_limit": base_limit, "candidates": candidates, "winner": candidates[best]["objective"],
-              "variation_pct": gain, "kept_original": False}
+    record = {
+        "measure": "steady non-uniformity RMS of the exact periodic inverse [m]",
+        "original": base_measure,
+        "original_limit": base_limit,
+        "candidates": candidates,
+        "winner": candidates[best]["objective"],
+        "variation_pct": gain,
+        "kept_original": False,
+    }
     chosen = results[best]
     if candidates[best]["nonuniformity_rms"] >= base_measure:
         zero = np.zeros(len(chosen.p))
-        chosen = replace(chosen, p=zero, cost_final=chosen.cost_initial, active={}, **_modified(design, zero),
-                         message="no DSM candidate makes the tray more uniform than the original: the original is kept")
+        chosen = replace(
+            chosen,
+            p=zero,
+            cost_final=chosen.cost_initial,
+            active={},
+            **_modified(design, zero),
+            message="no DSM candidate makes the tray more uniform than the original: the original is kept",
+        )
         record.update(winner="original", variation_pct=0.0, kept_original=True)
-        record["message"] = (f"no candidate beats the original ({base_measure:.4g} m; best {candidates[best]['objective']} "
-                             f"{candidates[best]['nonuniformity_rms']:.4g} m): the original design is kept")
+        record["message"] = (
+            f"no candidate beats the original ({base_measure:.4g} m; best {candidates[best]['objective']} "
+            f"{candidates[best]['nonuniformity_rms']:.4g} m): the original design is kept"
+        )
     else:
         others = ", ".join(f"{c['objective']} {c['nonuniformity_rms']:.4g} m" for c in candidates)
-        record["message"] = (f"{candidates[best]['objective']} wins: steady non-uniformity {base_measure:.4g} -> "
-                             f"{candidates[best]['nonuniformity_rms']:.4g} m ({gain:+.1f} %; candidates: {others})")
+        record["message"] = (
+            f"{candidates[best]['objective']} wins: steady non-uniformity {base_measure:.4g} -> "
+            f"{candidates[best]['nonuniformity_rms']:.4g} m ({gain:+.1f} %; candidates: {others})"
+        )
     return chosen, record
 
 
@@ -213,14 +257,18 @@ def distance_rows(results: dict, limits: dict) -> list:
             if not res.success:
                 continue
             st = res.steady
-            rows.append({
-                "method": method,
-                "design": which,
-                "nonuniformity_rms": st["nonuniformity_rms"],
-                "limit": limits[which],
-                "ratio_to_limit": st["nonuniformity_rms"] / limits[which],
-                "non_imposed_rms": {k: v for k, v in st["errors_rms"].items() if k not in res.design.outputs},
-            })
+            rows.append(
+                {
+                    "method": method,
+                    "design": which,
+                    "nonuniformity_rms": st["nonuniformity_rms"],
+                    "limit": limits[which],
+                    "ratio_to_limit": st["nonuniformity_rms"] / limits[which],
+                    "non_imposed_rms": {
+                        k: v for k, v in st["errors_rms"].items() if k not in res.design.outputs
+                    },
+                }
+            )
     return rows
 
 
@@ -228,11 +276,16 @@ def _half(design: FeederDesign, methods=(), limit: float | None = None):
     """One design's causal inversion, uniformity limit (``limit`` when the DSM's selection
     already measured it) and yardstick runs (the modified design's half runs in a forked
     process)."""
-    return (solve(design), limit_nonuniformity(design) if limit is None else limit,
-            {m: solve(design, method=m) for m in methods if m != "causal"})
+    return (
+        solve(design),
+        limit_nonuniformity(design) if limit is None else limit,
+        {m: solve(design, method=m) for m in methods if m != "causal"},
+    )
 
 
-def run_study(design: FeederDesign, *, callback=None, methods=("causal",), parallel: bool = True) -> StudyResult:
+def run_study(
+    design: FeederDesign, *, callback=None, methods=("causal",), parallel: bool = True
+) -> StudyResult:
     """DSM, then the causal inverse dynamics of the original and the modified design, and
     the yardstick ``methods`` ("periodic", "uniform", "optimal") beside it, each with its
     own Table 2.
@@ -243,7 +296,9 @@ def run_study(design: FeederDesign, *, callback=None, methods=("causal",), paral
     """
     bad = set(methods) - set(METHODS)
     if bad:
-        raise DesignError("study.methods", f"unknown method(s) {', '.join(sorted(bad))}: use {', '.join(METHODS)}")
+        raise DesignError(
+            "study.methods", f"unknown method(s) {', '.join(sorted(bad))}: use {', '.join(METHODS)}"
+        )
     t0 = time.perf_counter()
     dsm, selection = select_modification(design, callback=callback)
     # two processes each with a multithreaded BLAS on two cores spin against each other
@@ -251,15 +306,22 @@ def run_study(design: FeederDesign, *, callback=None, methods=("causal",), paral
     # it, and one BLAS setting keeps the parallel and the sequential numbers the same
     with threadpool_limits(1):
         lim_o = selection["original_limit"]
-        lim_m = lim_o if selection["kept_original"] else next(c["limit"] for c in selection["candidates"]
-                                                              if c["objective"] == selection["winner"])
+        lim_m = (
+            lim_o
+            if selection["kept_original"]
+            else next(
+                c["limit"] for c in selection["candidates"] if c["objective"] == selection["winner"]
+            )
+        )
         helper = Forked(_half, dsm.design, methods, lim_m) if parallel and can_fork() else None
         try:
             original, limit_o, others_o = _half(design, methods, lim_o)
         finally:
             half = helper.result() if helper is not None else None  # always reaps the child
         # no helper, or it died (killed, out of memory) or failed: solve the modified design here
-        modified, limit_m, others_m = half if half is not None else _half(dsm.design, methods, lim_m)
+        modified, limit_m, others_m = (
+            half if half is not None else _half(dsm.design, methods, lim_m)
+        )
     t1 = table1(design, dsm)
     t2 = table2(original, modified) if original.success and modified.success else []
     others = {m: (others_o[m], others_m[m]) for m in others_o}
@@ -269,18 +331,43 @@ def run_study(design: FeederDesign, *, callback=None, methods=("causal",), paral
     # the run's own check: the causal chain's steady non-uniformity, modified against original
     if original.success and modified.success:
         o, m = original.steady["nonuniformity_rms"], modified.steady["nonuniformity_rms"]
-        selection["causal_steady"] = {"original": o, "modified": m, "variation_pct": 100.0 * (m / o - 1.0)}
+        selection["causal_steady"] = {
+            "original": o,
+            "modified": m,
+            "variation_pct": 100.0 * (m / o - 1.0),
+        }
         selection["worse"] = bool(m > o * (1 + 1e-9))
         if selection["worse"]:
-            selection["message"] += (f"; WARNING: with the causal chain the modified design is less uniform in steady state "
-                                     f"({o:.4g} -> {m:.4g} m)")
-    return StudyResult(dsm=dsm, original=original, modified=modified, table1=t1, table2=t2, seconds=time.perf_counter() - t0,
-                       methods=tuple(dict.fromkeys(("causal", *methods))), others=others, distance=distance, tables=tables,
-                       selection=selection)
+            selection["message"] += (
+                f"; WARNING: with the causal chain the modified design is less uniform in steady state "
+                f"({o:.4g} -> {m:.4g} m)"
+            )
+    return StudyResult(
+        dsm=dsm,
+        original=original,
+        modified=modified,
+        table1=t1,
+        table2=t2,
+        seconds=time.perf_counter() - t0,
+        methods=tuple(dict.fromkeys(("causal", *methods))),
+        others=others,
+        distance=distance,
+        tables=tables,
+        selection=selection,
+    )
 
 
-TRADEOFF_KEYS = ("max_e_yt", "max_e_yni", "max_e_phi", "last_max_e_yt", "last_max_e_yni", "last_max_e_phi",
-                 "rms_e_eta", "floor_e_eta", "avg_rms_f")
+TRADEOFF_KEYS = (
+    "max_e_yt",
+    "max_e_yni",
+    "max_e_phi",
+    "last_max_e_yt",
+    "last_max_e_yni",
+    "last_max_e_phi",
+    "rms_e_eta",
+    "floor_e_eta",
+    "avg_rms_f",
+)
 
 
 def floor_tradeoff(design: FeederDesign, ratios, *, callback=None) -> list:
@@ -289,25 +376,36 @@ def floor_tradeoff(design: FeederDesign, ratios, *, callback=None) -> list:
     imposed outputs lose.  Per bound: the floor ratio reached, the DSM cost, the percent
     variation of the Table-2 rows in ``TRADEOFF_KEYS`` and the modified design's imposed
     error RMS per output."""
-    bounded = [design.with_floor_ratio(r) for r in ratios]  # every bound checked before the first study
+    bounded = [
+        design.with_floor_ratio(r) for r in ratios
+    ]  # every bound checked before the first study
     rows = []
     for i, (r, d) in enumerate(zip(ratios, bounded, strict=True)):
         st = run_study(d)
         if callback is not None:
             callback(i, r, st)
         if not st.success:
-            rows.append({"max_floor_ratio": r, "success": False,
-                         "message": st.original.message if not st.original.success else st.modified.message})
+            rows.append(
+                {
+                    "max_floor_ratio": r,
+                    "success": False,
+                    "message": st.original.message
+                    if not st.original.success
+                    else st.modified.message,
+                }
+            )
             continue
         t2 = {row["key"]: row for row in st.table2}
-        rows.append({
-            "max_floor_ratio": r,
-            "success": True,
-            "floor_ratio": t2["floor_e_eta"]["modified"] / t2["floor_e_eta"]["original"],
-            "dsm_cost": st.dsm.cost_final,
-            "variation_pct": {k: t2[k]["variation_pct"] for k in TRADEOFF_KEYS},
-            "imposed_rms": {o: st.modified.metrics.errors[o]["rms"] for o in design.outputs},
-            "p": {n: float(v) for n, v in zip(st.dsm.names, st.dsm.p, strict=True)},
-            "seconds": st.seconds,
-        })
+        rows.append(
+            {
+                "max_floor_ratio": r,
+                "success": True,
+                "floor_ratio": t2["floor_e_eta"]["modified"] / t2["floor_e_eta"]["original"],
+                "dsm_cost": st.dsm.cost_final,
+                "variation_pct": {k: t2[k]["variation_pct"] for k in TRADEOFF_KEYS},
+                "imposed_rms": {o: st.modified.metrics.errors[o]["rms"] for o in design.outputs},
+                "p": {n: float(v) for n, v in zip(st.dsm.names, st.dsm.p, strict=True)},
+                "seconds": st.seconds,
+            }
+        )
     return rows

@@ -69,7 +69,9 @@ def _phasors(ref: Reference, labels, K: int):
     return orders, harmonic_s(ref.omega, orders), ref.phasors(labels, orders)
 
 
-def periodic_inverse_forces(system: MechanicalSystem, design: FeederDesign, K: int) -> HarmonicForces:
+def periodic_inverse_forces(
+    system: MechanicalSystem, design: FeederDesign, K: int
+) -> HarmonicForces:
     """Exact periodic inverse of the imposed outputs over harmonics 0..K."""
     ref = Reference(design.reference)
     orders, s, E = _phasors(ref, design.outputs, K)
@@ -78,15 +80,23 @@ def periodic_inverse_forces(system: MechanicalSystem, design: FeederDesign, K: i
     return HarmonicForces(orders=orders, s=s, f=f, z=z, method="periodic")
 
 
-def uniformity_weights(design: FeederDesign, rotation_length: float | None = None) -> tuple[list, np.ndarray]:
+def uniformity_weights(
+    design: FeederDesign, rotation_length: float | None = None
+) -> tuple[list, np.ndarray]:
     """Coordinates of interest and their weights: 1 per m, rotations as m over ``rotation_length``."""
-    L = rotation_length if rotation_length is not None else design.beam.length / design.beam.elements
+    L = (
+        rotation_length
+        if rotation_length is not None
+        else design.beam.length / design.beam.elements
+    )
     labels = list(dict.fromkeys(design.interest))
     w = np.array([L * L if lab.startswith("phi") else 1.0 for lab in labels])
     return labels, w
 
 
-def best_uniformity_forces(system: MechanicalSystem, design: FeederDesign, K: int, mu: float = 0.0, rotation_length=None) -> HarmonicForces:
+def best_uniformity_forces(
+    system: MechanicalSystem, design: FeederDesign, K: int, mu: float = 0.0, rotation_length=None
+) -> HarmonicForces:
     """Per harmonic, the forces that make the coordinates of interest as uniform as possible."""
     ref = Reference(design.reference)
     labels, w = uniformity_weights(design, rotation_length)
@@ -107,7 +117,9 @@ def best_uniformity_forces(system: MechanicalSystem, design: FeederDesign, K: in
     return HarmonicForces(orders=orders, s=s, f=f, z=z, method="uniform", mu=float(mu))
 
 
-def uniformity_cost(system: MechanicalSystem, design: FeederDesign, hf: HarmonicForces, rotation_length=None) -> float:
+def uniformity_cost(
+    system: MechanicalSystem, design: FeederDesign, hf: HarmonicForces, rotation_length=None
+) -> float:
     """Steady-state weighted mean square non-uniformity sum_d w_d MS(z_d - z_d^des) [m^2]."""
     ref = Reference(design.reference)
     labels, w = uniformity_weights(design, rotation_length)
@@ -123,14 +135,25 @@ def tradeoff_curve(system, design, K: int, mus, rotation_length=None) -> list:
     out = []
     for mu in mus:
         hf = best_uniformity_forces(system, design, K, mu, rotation_length)
-        out.append({"mu": float(mu), "nonuniformity_rms": float(np.sqrt(uniformity_cost(system, design, hf, rotation_length))),
-                    "force_rms": [float(v) for v in hf.force_rms()]})
+        out.append(
+            {
+                "mu": float(mu),
+                "nonuniformity_rms": float(
+                    np.sqrt(uniformity_cost(system, design, hf, rotation_length))
+                ),
+                "force_rms": [float(v) for v in hf.force_rms()],
+            }
+        )
     return out
 
 
 def ramp(t, duration: float):
     """Smooth ramp 0 -> 1 over [0, duration] (quintic, zero slope and curvature at both ends)."""
-    u = np.clip(np.asarray(t, float) / duration, 0.0, 1.0) if duration > 0 else np.ones_like(np.asarray(t, float))
+    u = (
+        np.clip(np.asarray(t, float) / duration, 0.0, 1.0)
+        if duration > 0
+        else np.ones_like(np.asarray(t, float))
+    )
     return u * u * u * (10 - 15 * u + 6 * u * u)
 
 
