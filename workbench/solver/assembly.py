@@ -62,24 +62,47 @@ class MechanicalSystem:
 
     @property
     def n(self) -> int:
+        """N, the number of coordinates of z (Eq. 1)."""
         return len(self.labels)
 
     @property
     def n_inputs(self) -> int:
+        """N_A, the number of actuation forces f (Eq. 1)."""
         return len(self.forces)
 
     def index(self, label: str) -> int:
+        """Position of coordinate ``label`` (``"y2"``, ``"phi3"``, ``"xt"``, ``"s1"``) in z."""
         return self.labels.index(label)
 
     def selection(self, labels) -> np.ndarray:
-        """Rows of the identity picking ``labels`` out of z."""
+        """Rows of the identity picking ``labels`` out of z.
+
+        Parameters
+        ----------
+        labels : sequence of str
+            Coordinate labels, e.g. the imposed outputs eta = (y2, y4, xt).
+
+        Returns
+        -------
+        S : ndarray, shape (len(labels), N)
+            0/1 matrix with ``S @ z`` the chosen coordinates (the physical output map that
+            Eq. 5 rewrites as eta = Gamma_A q_A + Gamma_U q_U).
+        """
         S = np.zeros((len(labels), self.n))
         for r, lab in enumerate(labels):
             S[r, self.index(lab)] = 1.0
         return S
 
     def state_space(self):
-        """First-order form x' = A x + Bs f with x = [z, z']."""
+        """First-order form of Eq. 1, x' = A x + Bs f with x = [z, z'].
+
+        Returns
+        -------
+        A : ndarray, shape (2N, 2N)
+            [[0, I], [-M^-1 K, -M^-1 C]] [1/s^2, 1/s].
+        Bs : ndarray, shape (2N, N_A)
+            [[0], [M^-1 B]] [1/kg].
+        """
         n = self.n
         Minv_K = np.linalg.solve(self.M, self.K)
         Minv_C = np.linalg.solve(self.M, self.C)
@@ -90,7 +113,24 @@ class MechanicalSystem:
 
 
 def element_matrices(length: float, EI: float, rhoA: float) -> tuple[np.ndarray, np.ndarray]:
-    """Consistent mass and bending stiffness of one Hermite beam element on (y1, phi1, y2, phi2)."""
+    """Consistent mass and bending stiffness of one Hermite beam element (the tray of Eq. 1).
+
+    Parameters
+    ----------
+    length : float
+        Element length l [m].
+    EI : float
+        Bending stiffness [N m^2].
+    rhoA : float
+        Mass per unit length [kg/m].
+
+    Returns
+    -------
+    m : ndarray, shape (4, 4)
+        Consistent mass matrix rho A l / 420 [...] on (y1, phi1, y2, phi2) [kg, kg m, kg m^2].
+    k : ndarray, shape (4, 4)
+        Bending stiffness EI / l^3 [...] on the same coordinates [N/m, N, N m].
+    """
     l = length
     k = (
         EI
@@ -121,7 +161,19 @@ def element_matrices(length: float, EI: float, rhoA: float) -> tuple[np.ndarray,
 
 
 def tray_matrices(beam) -> tuple[np.ndarray, np.ndarray]:
-    """Mass and bending stiffness of the tray alone on (y_1, phi_1, ..., y_{Nb+1}, phi_{Nb+1})."""
+    """Mass and bending stiffness of the tray alone (the beam part of Eq. 1).
+
+    Parameters
+    ----------
+    beam : Beam
+        ``elements`` N_b equal elements over ``length`` [m], with ``EI`` and ``rhoA``.
+
+    Returns
+    -------
+    M, K : ndarray, shape (2 (N_b + 1), 2 (N_b + 1))
+        The assembled element matrices on (y_1, phi_1, ..., y_{Nb+1}, phi_{Nb+1}), without
+        supports, nodal masses or actuators.
+    """
     n = 2 * beam.nodes
     M = np.zeros((n, n))
     K = np.zeros((n, n))
@@ -134,7 +186,20 @@ def tray_matrices(beam) -> tuple[np.ndarray, np.ndarray]:
 
 
 def assemble(design: FeederDesign) -> MechanicalSystem:
-    """Assemble M, C, K, B of Eq. (1) for ``design`` (SPEC §1)."""
+    """Assemble M, C, K, B of Eq. 1, M z'' + C z' + K z = B f, for ``design`` (SPEC §1).
+
+    Parameters
+    ----------
+    design : FeederDesign
+        The tray (beam), supports, actuators (node, mass, leaf spring, throw angle, how the
+        force enters), nodal masses and Rayleigh damping (alpha, beta).
+
+    Returns
+    -------
+    MechanicalSystem
+        M, C = alpha M + beta K, K [N x N] on z = [y_1, phi_1, ..., x_t, s_1, ..., s_NA] and
+        B [N x N_A] as in Eq. 24, read-only, with the coordinate and force labels.
+    """
     beam = design.beam
     labels = design.labels
     n = len(labels)
@@ -185,7 +250,18 @@ def assemble(design: FeederDesign) -> MechanicalSystem:
 
 
 def natural_frequencies(system: MechanicalSystem) -> np.ndarray:
-    """Undamped natural frequencies [Hz] of (M, K), ascending (rigid modes give 0)."""
+    """Undamped natural frequencies of Eq. 1, from the generalized eigenproblem K v = w^2 M v.
+
+    Parameters
+    ----------
+    system : MechanicalSystem
+        The assembled model (C is not used).
+
+    Returns
+    -------
+    ndarray, shape (N,)
+        Frequencies w / (2 pi) [Hz], ascending (rigid-body modes give 0).
+    """
     from scipy.linalg import eigh
 
     w2 = eigh(system.K, system.M, eigvals_only=True)

@@ -55,13 +55,15 @@ LIMITS = {
     "reference.harmonics.count": 100,
     "dsm.homotopy_steps": 1000,
     "dsm.variables": 200,
-    "yardsticks.knots": 20000,  # duration / yardsticks.knot_spacing, the optimal method's unknowns per force
+    # duration / yardsticks.knot_spacing, the optimal method's unknowns per force
+    "yardsticks.knots": 20000,
     "tradeoff.ratios": 12,  # studies of one trade-off (each a DSM and four solves)
 }
 MAX_SERIES_BYTES = 4 * 2**30
 SERIES_COPIES = 32
 MIN_STEPS_PER_PERIOD = 10
-#: accepted (lowest, highest) magnitude of physical values [SI]; stiffnesses and nodal masses may also be 0
+#: accepted (lowest, highest) magnitude of physical values [SI];
+#: stiffnesses and nodal masses may also be 0
 RANGES = {
     "length": (1e-3, 1e3),  # m
     "EI": (1e-2, 1e12),  # N m^2
@@ -88,7 +90,23 @@ def _range(field: str, kind: str, value: float, *, zero_ok: bool = False) -> Non
 
 
 def estimate(design: FeederDesign) -> dict:
-    """The figures the budget is checked on: states, steps, series bytes, highest harmonic."""
+    """The figures the budget is checked on, computed from the settings alone (no assembly).
+
+    Parameters
+    ----------
+    design : FeederDesign
+        The design whose run (Eq. 1 simulated over ``simulation.duration`` at
+        ``simulation.ts``) is estimated.
+
+    Returns
+    -------
+    dict
+        ``states`` N and ``forces`` N_A of Eq. 1; ``steps`` duration / ts + 1;
+        ``series_bytes`` steps x (N + N_A) x 8 x :data:`SERIES_COPIES`;
+        ``highest_harmonic_hz`` the highest harmonic the run uses (the larger of
+        ``redefinition.harmonics`` and ``reference.harmonics.count``, times f_F, Eq. 11) and
+        ``steps_per_period`` of it; ``knots`` duration / ``yardsticks.knot_spacing``.
+    """
     n = design.n_dofs
     na = len(design.actuators)
     sim = design.simulation
@@ -108,7 +126,20 @@ def estimate(design: FeederDesign) -> dict:
 
 
 def check_count(name: str, value: int) -> None:
-    """Refuse ``value`` above ``LIMITS[name]`` (for counts that come from elsewhere than the design)."""
+    """Refuse a count above its limit (also for counts that come from elsewhere than the design).
+
+    Parameters
+    ----------
+    name : str
+        A key of :data:`LIMITS` (the setting's name, e.g. ``"tradeoff.ratios"``).
+    value : int
+        The count asked for.
+
+    Raises
+    ------
+    DesignError
+        Naming ``name``, when ``value > LIMITS[name]``.
+    """
     if value > LIMITS[name]:
         raise DesignError(
             name, f"{value} is more than the {LIMITS[name]} this tool allows (work grows with it)"
@@ -174,8 +205,8 @@ def _check_run(design: FeederDesign, est: dict) -> None:
         raise DesignError(
             "simulation.duration",
             f"{est['steps']:.3g} steps (duration {sim.duration:g} s / ts {sim.ts:g} s) x "
-            f"{est['states']} states need about {est['series_bytes'] / 2**30:.3g} GB of time series, more than the "
-            f"{MAX_SERIES_BYTES / 2**30:g} GB this tool allows",
+            f"{est['states']} states need about {est['series_bytes'] / 2**30:.3g} GB of time "
+            f"series, more than the {MAX_SERIES_BYTES / 2**30:g} GB this tool allows",
         )
     if est["knots"] > LIMITS["yardsticks.knots"]:
         raise DesignError(
@@ -186,13 +217,15 @@ def _check_run(design: FeederDesign, est: dict) -> None:
     if est["steps_per_period"] < MIN_STEPS_PER_PERIOD:
         raise DesignError(
             "simulation.ts",
-            f"{sim.ts:g} s gives {est['steps_per_period']:.3g} steps per period of the highest harmonic "
-            f"used ({est['highest_harmonic_hz']:.4g} Hz); at least {MIN_STEPS_PER_PERIOD} are needed",
+            f"{sim.ts:g} s gives {est['steps_per_period']:.3g} steps per period of the "
+            f"highest harmonic used ({est['highest_harmonic_hz']:.4g} Hz); "
+            f"at least {MIN_STEPS_PER_PERIOD} are needed",
         )
     if sim.duration * ref.frequency_hz < 1.0:
         raise DesignError(
             "simulation.duration",
-            f"{sim.duration:g} s is shorter than one period of the reference ({1 / ref.frequency_hz:.4g} s)",
+            f"{sim.duration:g} s is shorter than one period of the reference "
+            f"({1 / ref.frequency_hz:.4g} s)",
         )
     if ref.kind == "sine" and ref.harmonics_count is not None and ref.harmonics_count > 1:
         raise DesignError(
@@ -235,18 +268,42 @@ def _check_matrices(design: FeederDesign) -> None:
         if zero:
             raise DesignError(
                 zero[0],
-                f"the stiffness matrix is singular ({', '.join(zero)} = 0 leaves a rigid-body mode, "
-                f"lowest natural frequency {low:.3g} Hz): the inversion needs every coordinate held by a spring",
+                f"the stiffness matrix is singular ({', '.join(zero)} = 0 leaves a rigid-body "
+                f"mode, lowest natural frequency {low:.3g} Hz): the inversion needs every "
+                f"coordinate held by a spring",
             )
         raise DesignError(
             "beam",
-            f"the stiffness matrix is singular or too ill-conditioned: natural frequencies from {low:.3g} to "
-            f"{high:.3g} Hz span more than 1e5 (EI, rhoA, masses and springs out of scale with each other)",
+            f"the stiffness matrix is singular or too ill-conditioned: natural frequencies "
+            f"from {low:.3g} to {high:.3g} Hz span more than 1e5 (EI, rhoA, masses and "
+            f"springs out of scale with each other)",
         )
 
 
 def check_budget(design: FeederDesign) -> dict:
-    """Refuse a design whose work, memory or numbers are out of bounds; returns :func:`estimate`."""
+    """Refuse a design whose work, memory or numbers are out of bounds (module docstring).
+
+    Checked in order, cheapest first: the counts (:data:`LIMITS`), the physical values
+    (:data:`RANGES`), the run (series memory, knots, steps per period of the highest
+    harmonic, duration, desired motion), then M and K of Eq. 1 (M positive definite, K
+    regular and not too ill-conditioned: its natural frequencies span at most 1e5).
+
+    Parameters
+    ----------
+    design : FeederDesign
+        The design to check.
+
+    Returns
+    -------
+    dict
+        :func:`estimate` of ``design``.
+
+    Raises
+    ------
+    DesignError
+        The first violation, naming the setting (``beam.elements``, ``simulation.ts``,
+        ``supports.kx.stiffness``, ...) and the figure.
+    """
     _check_counts(design)
     _check_ranges(design)
     est = estimate(design)

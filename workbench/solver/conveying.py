@@ -98,7 +98,18 @@ class PartMotion:
     segment_phase: np.ndarray
 
     def shares(self, t0: float, t1: float) -> np.ndarray:
-        """Share of [t0, t1] spent in each phase (``PHASES`` order; sums to 1)."""
+        """Share of a time window spent in each phase.
+
+        Parameters
+        ----------
+        t0, t1 : float
+            The window [s].
+
+        Returns
+        -------
+        ndarray, shape (4,)
+            Shares in ``PHASES`` order (stuck, forward, backward, flight); sum 1.
+        """
         ends = np.append(self.segment_start[1:], self.t[-1])
         d = np.clip(np.minimum(ends, t1) - np.maximum(self.segment_start, t0), 0.0, None)
         out = np.bincount(self.segment_phase, weights=d, minlength=len(PHASES)).astype(float)
@@ -199,10 +210,31 @@ class ConveyingResult:
 def surface_loads(
     a_x, a_y, phi, *, direction: int = 1, inclination_deg: float = 0.0, gravity: float = 9.80665
 ):
-    """Normal load P and tangential demand Q per unit mass [m/s^2] at the samples.
+    """Normal load P and tangential demand Q per unit mass at the samples (module docstring).
 
-    ``a_x`` [m/s^2] the tray's horizontal acceleration (x_t''), ``a_y`` the node's vertical
-    one (y_i''), ``phi`` [rad] its rotation; see the module docstring for P and Q.
+    P = a_n + g cos(beta + phi), Q = a_t + g sin(beta + phi), with the tray point's
+    acceleration resolved on the surface's normal and tangent (the paper has no equation for
+    the parts: this is the contact model the conveying figures rest on).
+
+    Parameters
+    ----------
+    a_x : array_like
+        The tray's horizontal acceleration x_t'' [m/s^2] (Eq. 1's z'').
+    a_y : array_like
+        The node's vertical acceleration y_i'' [m/s^2].
+    phi : array_like
+        The node's rotation phi_i [rad] (the local slope).
+    direction : int, optional
+        +1 or -1: the conveying direction along x (mirrors x_t and phi).
+    inclination_deg : float, optional
+        Track inclination beta [deg], positive uphill in the conveying direction.
+    gravity : float, optional
+        g [m/s^2].
+
+    Returns
+    -------
+    P, Q : ndarray
+        Normal load and tangential demand per unit mass [m/s^2], shape of ``a_x``.
     """
     d = 1.0 if direction >= 0 else -1.0
     ax = d * np.asarray(a_x, float)
@@ -279,8 +311,36 @@ def part_motion(
 ) -> PartMotion:
     """Integrate one part from rest relative to the tray, phase by phase (module docstring).
 
-    ``t`` [s] increasing samples; ``P``, ``Q`` [m/s^2] the normal load and tangential demand
-    per unit mass there (``surface_loads``).  The part starts at rest on the surface.
+    Parameters
+    ----------
+    t : array_like, shape (T,)
+        Increasing sample times [s], T >= 2.
+    P, Q : array_like, shape (T,)
+        Normal load and tangential demand per unit mass [m/s^2] (:func:`surface_loads`),
+        linear between the samples.
+    mu_s, mu_k : float
+        Static and kinetic Coulomb coefficients (mu_s >= mu_k).
+    restitution : float, optional
+        e: a landing's normal relative velocity becomes -e times itself.
+    event_tolerance : float, optional
+        Root-finding tolerance [s] of the events located between samples.
+    velocity_tolerance : float, optional
+        Rebounds and slip velocities below this [m/s] end.
+    impact_friction : bool, optional
+        Apply the landing's Coulomb impulse to the tangential velocity too.
+    chunk : int, optional
+        Samples integrated per vectorised block (grows while no event occurs).
+
+    Returns
+    -------
+    PartMotion
+        u, u', w at the samples and the phase segments.  The part starts at rest on the
+        surface.
+
+    Raises
+    ------
+    ValueError
+        ``t``, ``P``, ``Q`` not 1-D of one length >= 2, or ``t`` not increasing.
     """
     t = np.asarray(t, float)
     P = np.asarray(P, float)
@@ -465,12 +525,39 @@ def part_motion(
 def conveying(
     t, a_x, a_y, phi, period: float, settings, *, nodes=None, direction: int = 1
 ) -> ConveyingResult:
-    """The parts at the tray nodes over a run: ``t`` [s] samples, ``a_x`` [m/s^2] the tray's
-    horizontal acceleration [len(t)], ``a_y`` the nodes' vertical accelerations and ``phi``
-    [rad] their rotations [len(t) x nodes], ``period`` [s] of the reference, ``settings`` a
-    ``ConveyingSettings``; ``nodes`` the node numbers of the columns (default 1..), and
-    ``direction`` (+1/-1) the conveying direction along x.  The figures are taken over the
-    last ``settings.steady_periods`` periods (fewer if the run is shorter)."""
+    """The parts at the tray nodes over a run (module docstring).
+
+    Parameters
+    ----------
+    t : array_like, shape (T,)
+        Sample times [s].
+    a_x : array_like, shape (T,)
+        The tray's horizontal acceleration x_t'' [m/s^2].
+    a_y : array_like, shape (T, n)
+        The nodes' vertical accelerations y_i'' [m/s^2].
+    phi : array_like, shape (T, n)
+        The nodes' rotations phi_i [rad].
+    period : float
+        T_F [s] of the reference.
+    settings : ConveyingSettings
+        Friction, inclination, restitution, tolerances, ``steady_periods``.
+    nodes : sequence of int, optional
+        The node numbers of the columns (default 1..n).
+    direction : int, optional
+        +1 or -1, the conveying direction along x.
+
+    Returns
+    -------
+    ConveyingResult
+        Per node the mean speed [m/s], phase shares, largest hop [m], first lift-off [s] and
+        per-period speeds over the last ``settings.steady_periods`` periods (fewer if the
+        run is shorter); the speed's spread along the tray.
+
+    Raises
+    ------
+    ValueError
+        Shapes that do not match ``t``.
+    """
     import time
 
     t0 = time.perf_counter()
@@ -521,7 +608,8 @@ def conveying(
                 max_flight_height=float(pm.w[i0:].max()),
                 first_flight=pm.first_flight,
                 period_speeds=tuple(
-                    float((pm.u[b] - pm.u[a]) / (t[b] - t[a])) for a, b in zip(cuts[:-1], cuts[1:], strict=False)
+                    float((pm.u[b] - pm.u[a]) / (t[b] - t[a]))
+                    for a, b in zip(cuts[:-1], cuts[1:], strict=False)
                 ),
             )
         )
@@ -536,7 +624,22 @@ def conveying(
 
 
 def tray_accelerations(system, z, zdot, f) -> np.ndarray:
-    """z'' [len(t) x N] of Eq. 1 at the samples: M z'' = B f - C z' - K z."""
+    """Accelerations of Eq. 1 at the samples: z'' = M^-1 (B f - C z' - K z).
+
+    Parameters
+    ----------
+    system : MechanicalSystem
+        M, C, K, B of Eq. 1.
+    z, zdot : array_like, shape (T, N)
+        Positions and velocities at the samples.
+    f : array_like, shape (T, N_A)
+        Forces [N] at the samples.
+
+    Returns
+    -------
+    ndarray, shape (T, N)
+        z'' [m/s^2, rad/s^2].
+    """
     rhs = (
         np.asarray(f, float) @ system.B.T
         - np.asarray(zdot, float) @ system.C.T
@@ -546,16 +649,38 @@ def tray_accelerations(system, z, zdot, f) -> np.ndarray:
 
 
 def throw_direction(design) -> int:
-    """The conveying direction the throw gives (+1: +x, -1: -x): the horizontal sense of the
-    desired tray motion when the tray rises (``reference`` gains of x_t and the y's)."""
+    """The conveying direction the throw gives: the horizontal sense of the desired tray
+    motion when the tray rises.
+
+    Parameters
+    ----------
+    design : FeederDesign
+        Its ``reference`` gains of x_t and of the nodes' y.
+
+    Returns
+    -------
+    int
+        +1 (towards +x) or -1 (towards -x).
+    """
     gx = design.reference.gain("xt")
     gy = sum(design.reference.gain(f"y{i}") for i in range(1, design.beam.nodes + 1))
     return -1 if gx * gy < 0 else 1
 
 
 def conveying_of_run(res) -> ConveyingResult | None:
-    """The conveying figures of a simulated run (a ``pipeline.SolveResult``); None when the
-    design's ``conveying.enabled`` is off or the run has no simulation."""
+    """The conveying figures of a simulated run.
+
+    Parameters
+    ----------
+    res : SolveResult
+        A solve with its system, inversion (forces, Eq. 10) and verification simulation
+        (Eq. 1); the design's ``[conveying]`` settings choose nodes and direction.
+
+    Returns
+    -------
+    ConveyingResult or None
+        None when ``conveying.enabled`` is off or the run has no simulation.
+    """
     design = res.design
     st = design.conveying
     if not st.enabled or res.simulation is None or res.inversion is None or res.system is None:

@@ -36,7 +36,27 @@ __all__ = ["random_feeder"]
 def random_feeder(
     seed: int, *, elements: tuple[int, int] = (4, 12), actuators: tuple[int, int] = (2, 5)
 ) -> FeederDesign:
-    """One feeder drawn with ``seed``; ``elements`` and ``actuators`` are inclusive ranges."""
+    """One feeder of the model of Eq. 1 drawn with ``seed`` (module docstring).
+
+    Parameters
+    ----------
+    seed : int
+        Seed of ``numpy.random.default_rng``: the same seed always gives the same feeder.
+    elements : (int, int), optional
+        Inclusive range of the number of beam elements N_b.
+    actuators : (int, int), optional
+        Inclusive range of the number of actuators N_A (at most N_b - 1: at distinct inner
+        nodes).
+
+    Returns
+    -------
+    FeederDesign
+        Named ``family-<seed>``: imposed outputs x_t and N_A - 1 actuator nodes' y (the
+        paper's pattern for Gamma_A of Eq. 5), every tray coordinate of interest (Eqs. 12-19), the
+        rise-drop reference with its static part free and a soft start, the exact
+        discretization, and Table 1's kinds of DSM variables with bounds relative to the
+        drawn values.
+    """
     rng = np.random.default_rng(seed)
     nb = int(rng.integers(elements[0], elements[1] + 1))
     nodes = nb + 1
@@ -105,7 +125,10 @@ def random_feeder(
     ]
     return FeederDesign(
         name=f"family-{seed}",
-        description=f"generated feeder (seed {seed}): {nb} elements over {length:g} m, {na} actuators at nodes {at}",
+        description=(
+            f"generated feeder (seed {seed}): {nb} elements over {length:g} m, "
+            f"{na} actuators at nodes {at}"
+        ),
         beam=beam,
         supports=tuple(supports),
         actuators=acts,
@@ -117,7 +140,8 @@ def random_feeder(
         interest=interest,
         nodal_masses=nodal,
         reference=reference,
-        # the exact discretization: stiff trays of this family have modes beyond RK4's reach at 1e-5 s
+        # the exact discretization: stiff trays of this family have modes beyond RK4's reach
+        # at 1e-5 s
         simulation=SimulationSettings(duration=max(0.3, 10.0 / freq), ts=1e-5, integrator="exact"),
         dsm=DSMSettings(variables=tuple(variables)),
     )

@@ -69,7 +69,26 @@ class Harmonics:
 
 
 class Reference:
-    """The desired motion of a design's coordinates (SPEC §2)."""
+    """The desired motion of a design's coordinates (SPEC §2, Eq. 11, Fig. 3).
+
+    Parameters
+    ----------
+    settings : ReferenceSettings
+        The shape (``kind``: rise-drop, sine or samples), ``frequency_hz`` f_F, the desired
+        gains of the coordinates, the static part (``static``: imposed or free) and the
+        soft start (``soft_start_periods``), and the choice of dominant harmonics.
+
+    Attributes
+    ----------
+    period : float
+        T_F = 1 / f_F [s].
+    omega : float
+        w_F = 2 pi f_F [rad/s].
+    soft_start : float
+        The envelope's length N_s T_F [s] (0: no soft start).
+    mean_h : float
+        A_0, the mean of h over a period.
+    """
 
     def __init__(self, settings: ReferenceSettings):
         self.settings = settings
@@ -91,7 +110,8 @@ class Reference:
 
     @staticmethod
     def _samples_series(h: np.ndarray) -> np.ndarray:
-        """Complex Fourier coefficients c_k (k = 0..K) of one period of samples (closing sample excluded)."""
+        """Complex Fourier coefficients c_k (k = 0..K) of one period of samples (closing
+        sample excluded)."""
         n = len(h)
         c = np.fft.rfft(h) / n
         if n % 2 == 0:
@@ -100,8 +120,18 @@ class Reference:
 
     # ------------------------------------------------------------------ shape
     def shape(self, t):
-        """The commanded shape h_cmd = w p and its first two derivatives at times ``t`` [s]
-        (arrays of the shape of t; zero for t < 0)."""
+        """The commanded shape h_cmd = w p and its first two derivatives (SPEC §2).
+
+        Parameters
+        ----------
+        t : array_like
+            Times [s].
+
+        Returns
+        -------
+        h, dh, ddh : ndarray, shape of ``t``
+            h_cmd [-], h_cmd' [1/s], h_cmd'' [1/s^2]; zero for t < 0 (from rest).
+        """
         t = np.asarray(t, dtype=float)
         p, dp, ddp = self.periodic_shape(t)
         if self.soft_start > 0:
@@ -115,8 +145,18 @@ class Reference:
         return p, dp, ddp
 
     def envelope(self, t):
-        """The soft-start envelope w(t) 0 -> 1 over ``soft_start`` [s] and its derivatives
-        (w = 1 for t >= 0 without a soft start)."""
+        """The soft-start envelope w(t), 0 -> 1 over ``soft_start`` [s] (a quintic).
+
+        Parameters
+        ----------
+        t : array_like
+            Times [s].
+
+        Returns
+        -------
+        w, dw, ddw : ndarray, shape of ``t``
+            w, w' [1/s], w'' [1/s^2]; w = 1 for t >= 0 without a soft start, 0 for t < 0.
+        """
         t = np.asarray(t, dtype=float)
         if self.soft_start <= 0:
             one = np.where(t < 0, 0.0, 1.0)
@@ -131,8 +171,18 @@ class Reference:
         )
 
     def periodic_shape(self, t):
-        """p = h - A_0 (static part free) or h (imposed) and p', p'' at ``t`` [s], periodic
-        for all t (the steady motion the commanded shape settles on)."""
+        """The steady periodic shape the commanded one settles on (SPEC §2).
+
+        Parameters
+        ----------
+        t : array_like
+            Times [s] (periodic for all t, also t < 0).
+
+        Returns
+        -------
+        p, dp, ddp : ndarray, shape of ``t``
+            p = h - A_0 (static part free) or h (imposed), and p', p''.
+        """
         h, dh, ddh = self._h(t)
         if self.free_static:
             h = h - self.mean_h
@@ -171,19 +221,55 @@ class Reference:
 
     # -------------------------------------------------------------- coordinates
     def gains(self, labels) -> np.ndarray:
-        """Gains of the coordinates ``labels``: desired z_j(t) = gain_j h(t)."""
+        """Gains of the coordinates: desired z_j(t) = gain_j h_cmd(t).
+
+        Parameters
+        ----------
+        labels : sequence of str
+            Coordinate labels (``"y1"``, ``"phi1"``, ``"xt"``, ...).
+
+        Returns
+        -------
+        ndarray, shape (len(labels),)
+            Gains [m or rad] (0 for a coordinate without desired motion).
+        """
         return np.array([self.settings.gain(lab) for lab in labels])
 
     def desired(self, labels, t):
-        """Desired values, velocities and accelerations [len(labels) x len(t)]."""
+        """The desired motion of coordinates, eta_des and its derivatives (SPEC §2).
+
+        Parameters
+        ----------
+        labels : sequence of str
+            Coordinate labels (the imposed outputs eta, or any coordinate of interest).
+        t : array_like, shape (T,)
+            Times [s].
+
+        Returns
+        -------
+        z, dz, ddz : ndarray, shape (len(labels), T)
+            Desired values [m, rad], velocities and accelerations (gain times h_cmd, h_cmd',
+            h_cmd'').
+        """
         g = self.gains(labels)[:, None]
         h, dh, ddh = self.shape(t)
         return g * h[None, :], g * dh[None, :], g * ddh[None, :]
 
     # ---------------------------------------------------------------- harmonics
     def shape_coefficients(self, n_harmonics: int) -> np.ndarray:
-        """Complex Fourier coefficients c_0..c_K of the steady periodic shape p:
-        p = c_0 + 2 Re(sum_k c_k e^{jkwt}) (c_0 = 0 when the static part is free)."""
+        """Complex Fourier coefficients of the steady periodic shape p (Eq. 11).
+
+        Parameters
+        ----------
+        n_harmonics : int
+            K, the highest order returned.
+
+        Returns
+        -------
+        c : ndarray of complex, shape (K + 1,)
+            c_0..c_K with p = c_0 + 2 Re(sum_k c_k e^{j k w_F t}) (c_0 = 0 when the static
+            part is free; orders beyond a samples reference's content are 0).
+        """
         if self._series is not None:
             c = self._series
             if n_harmonics + 1 <= len(c):
@@ -200,7 +286,8 @@ class Reference:
         return c
 
     def available_harmonics(self) -> int | None:
-        """Number of harmonics the reference has (None: unbounded, analytic)."""
+        """Number of harmonics the reference has: 1 for ``sine``, the samples' count for
+        ``samples``, None (unbounded, analytic) for ``rise-drop``."""
         if self.settings.kind == "sine":
             return 1
         if self._series is not None:
@@ -210,10 +297,27 @@ class Reference:
     def dominant_orders(
         self, count: int | None = None, energy: float | None = None, search: int = 200
     ) -> np.ndarray:
-        """Harmonic orders k >= 1 of the dominant harmonics of h, by amplitude.
+        """Harmonic orders k >= 1 of the dominant harmonics of h, by amplitude (Eq. 11, N_H).
 
-        ``count``: the ``count`` largest; ``energy``: the fewest whose energy is at least that
-        fraction of the AC energy.  Defaults to the settings' choice.  Returned ascending.
+        Parameters
+        ----------
+        count : int, optional
+            Take the ``count`` largest.
+        energy : float, optional
+            Take the fewest whose energy is at least this fraction of the AC energy.
+            Without ``count`` and ``energy``, the settings' choice.
+        search : int, optional
+            Highest order considered for an analytic (unbounded) shape.
+
+        Returns
+        -------
+        ndarray of int
+            The chosen orders, ascending (35, 70, 105 Hz are 1, 2, 3 on the paper's feeder).
+
+        Raises
+        ------
+        DesignError
+            ``reference.harmonics.count`` larger than the harmonics the reference has.
         """
         if count is None and energy is None:
             count, energy = self.settings.harmonics_count, self.settings.harmonics_energy
@@ -237,14 +341,41 @@ class Reference:
         return np.sort(chosen) + 1
 
     def phasors(self, labels, orders) -> np.ndarray:
-        """Complex phasors E [len(orders) x len(labels)]: z_des(t) = Re(sum_k E_k e^{j k w t})
-        (the k = 0 row is the mean, counted once)."""
+        """Complex phasors of the desired motion of coordinates at harmonic orders (Eq. 11).
+
+        Parameters
+        ----------
+        labels : sequence of str
+            Coordinate labels.
+        orders : array_like of int
+            Harmonic orders k (0 is the mean).
+
+        Returns
+        -------
+        E : ndarray of complex, shape (len(orders), len(labels))
+            z_des(t) = Re(sum_k E_k e^{j k w_F t}) over the steady periodic motion (the k = 0
+            row is the mean, counted once).
+        """
         orders = np.asarray(orders, dtype=int)
         c = self.shape_coefficients(int(orders.max()))[orders]
         return np.outer(np.where(orders == 0, 1.0, 2.0) * c, self.gains(labels))
 
     def harmonics(self, labels, orders) -> Harmonics:
-        """Amplitude and phase (Eq. 11) of the coordinates ``labels`` at harmonic ``orders``."""
+        """Amplitude and phase (Eq. 11) of the coordinates' desired motion.
+
+        Parameters
+        ----------
+        labels : sequence of str
+            Coordinate labels.
+        orders : array_like of int
+            Harmonic orders k >= 1.
+
+        Returns
+        -------
+        Harmonics
+            A_{j,k} [m or rad] and phi_{j,k} [rad] per harmonic and coordinate, with the
+            orders and their frequencies k f_F [Hz].
+        """
         orders = np.asarray(orders, dtype=int)
         c = self.shape_coefficients(int(orders.max()))[orders]
         ph = 2.0 * np.multiply.outer(self.gains(labels), c)

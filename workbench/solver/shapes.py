@@ -17,7 +17,20 @@ __all__ = ["hermite_basis", "tray_shape"]
 
 
 def hermite_basis(u):
-    """H1..H4 and their derivatives d/du at local coordinates ``u`` [len(u) x 4] each."""
+    """The Hermite cubics H1..H4 of the beam element of Eq. 1 and their derivatives.
+
+    Parameters
+    ----------
+    u : array_like
+        Local coordinates x / l in [0, 1] along an element.
+
+    Returns
+    -------
+    H : ndarray, shape (len(u), 4)
+        H1..H4 at ``u`` (module docstring; multiply H2, H4 by l for the rotations' terms).
+    dH : ndarray, shape (len(u), 4)
+        dH/du at ``u`` (divide by l for d/dx).
+    """
     u = np.asarray(u, float)
     H = np.stack(
         [1 - 3 * u**2 + 2 * u**3, u - 2 * u**2 + u**3, 3 * u**2 - 2 * u**3, -(u**2) + u**3], axis=-1
@@ -29,10 +42,27 @@ def hermite_basis(u):
 
 
 def tray_shape(y, phi, length: float, points_per_element: int = 16):
-    """Positions along the tray and the interpolated vertical displacement.
+    """The tray's deflection between the nodes, interpolated as the beam elements of Eq. 1.
 
-    ``y``, ``phi``: nodal values [..., N_b + 1] (any leading shape, e.g. time);
-    returns x [M] (0..L) and y(x) [..., M] and its slope [..., M], M = N_b * ppe + 1.
+    Parameters
+    ----------
+    y : array_like, shape (..., N_b + 1)
+        Nodal vertical displacements y_1..y_{Nb+1} [m] (any leading shape, e.g. time).
+    phi : array_like, shape (..., N_b + 1)
+        Nodal rotations phi_1..phi_{Nb+1} [rad] (phi = dy/dx).
+    length : float
+        Tray length L [m], split into N_b equal elements.
+    points_per_element : int, optional
+        Points drawn per element (the element's far node is the next one's first).
+
+    Returns
+    -------
+    x : ndarray, shape (M,)
+        Positions 0..L [m], M = N_b * points_per_element + 1.
+    y : ndarray, shape (..., M)
+        Vertical displacement y(x) [m], equal to the nodal values at the nodes.
+    slope : ndarray, shape (..., M)
+        dy/dx [rad], equal to the nodal rotations at the nodes.
     """
     y = np.asarray(y, float)
     phi = np.asarray(phi, float)
