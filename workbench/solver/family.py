@@ -56,7 +56,22 @@ def random_feeder(
         rise-drop reference with its static part free and a soft start, the exact
         discretization, and Table 1's kinds of DSM variables with bounds relative to the
         drawn values.
+
+    Raises
+    ------
+    ValueError
+        Naming ``elements`` or ``actuators`` when a range is empty or asks for more
+        actuators than some drawn tray has inner nodes.
     """
+    if not 2 <= elements[0] <= elements[1]:
+        raise ValueError(f"elements: {elements} is not a range of at least 2 elements")
+    if not 1 <= actuators[0] <= actuators[1]:
+        raise ValueError(f"actuators: {actuators} is not a range of at least 1 actuator")
+    if actuators[0] > elements[0] - 1:
+        raise ValueError(
+            f"actuators: {actuators[0]} actuators at distinct inner nodes need at least "
+            f"{actuators[0] + 1} elements, and elements starts at {elements[0]}"
+        )
     rng = np.random.default_rng(seed)
     nb = int(rng.integers(elements[0], elements[1] + 1))
     nodes = nb + 1
