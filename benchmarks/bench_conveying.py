@@ -51,12 +51,14 @@ def main():
     med_off, med_on = times["off"][len(times["off"]) // 2], times["on"][len(times["on"]) // 2]
     n_runs = 2 * len(settings["methods"])
     print(
-        f"study ({', '.join(settings['methods'])}) of {d.name}, {args.repeat} repeats: without conveying {best_off:.2f} s best, "
+        f"study ({', '.join(settings['methods'])}) of {d.name}, {args.repeat} repeats: without "
+        f"conveying {best_off:.2f} s best, "
         f"{med_off:.2f} s median; with {best_on:.2f} s best, {med_on:.2f} s median"
     )
     print(
         f"conveying figures of the {n_runs} runs: {min(conv) * 1e3:.0f} ms (best), "
-        f"{100 * min(conv) / best_off:.1f} % of the study; whole study {100 * (best_on - best_off) / best_off:+.1f} % best, "
+        f"{100 * min(conv) / best_off:.1f} % of the study; whole study "
+        f"{100 * (best_on - best_off) / best_off:+.1f} % best, "
         f"{100 * (med_on - med_off) / med_off:+.1f} % median (target: at most +20 %)"
     )
 

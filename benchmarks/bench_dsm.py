@@ -28,7 +28,8 @@ def main():
     best = min(structural_modification(d).seconds for _ in range(args.repeat))
     extra = ", then the force reduction" if d.dsm.reduce_forces else ""
     print(
-        f"DSM (homotopy, {d.dsm.homotopy_steps} steps{extra}): {best * 1e3:.1f} ms best of {args.repeat} (target 0.5 s; paper 5.2 s)"
+        f"DSM (homotopy, {d.dsm.homotopy_steps} steps{extra}): {best * 1e3:.1f} ms best of "
+        f"{args.repeat} (target 0.5 s; paper 5.2 s)"
     )
     runs = []
     for _ in range(args.repeat):
@@ -40,10 +41,13 @@ def main():
     median = runs[len(runs) // 2][0]
     o, m = st.original.timings, st.modified.timings
     print(
-        f"whole study: {total:.2f} s best, {median:.2f} s median of {args.repeat} (target 1.5 s; the modified design in a forked "
+        f"whole study: {total:.2f} s best, {median:.2f} s median of {args.repeat} (target 1.5 s; "
+        "the modified design in a forked "
         f"process beside the original): DSM {st.dsm.seconds:.3f} s, "
-        f"original redefinition {o['redefinition_s']:.2f} s + chain {o['inversion_s'] + o['simulation_s']:.3f} s, "
-        f"modified redefinition {m['redefinition_s']:.2f} s + chain {m['inversion_s'] + m['simulation_s']:.3f} s"
+        f"original redefinition {o['redefinition_s']:.2f} s + chain "
+        f"{o['inversion_s'] + o['simulation_s']:.3f} s, "
+        f"modified redefinition {m['redefinition_s']:.2f} s + chain "
+        f"{m['inversion_s'] + m['simulation_s']:.3f} s"
     )
     t = time.perf_counter()
     run_study(d, parallel=False)
@@ -58,20 +62,23 @@ def main():
             ts.append((r.timings["inversion_s"], r.timings["total_s"]))
         inv, tot = min(ts)
         print(
-            f"least-squares forces from rest ({name}, {dm.simulation.duration:g} s, knots every {dm.yardsticks.knot_spacing:g} s): "
+            f"least-squares forces from rest ({name}, {dm.simulation.duration:g} s, knots every "
+            f"{dm.yardsticks.knot_spacing:g} s): "
             f"{inv:.3f} s for the forces, {tot:.3f} s with verification and metrics"
         )
     t = time.perf_counter()
     run_study(d, methods=("causal", "optimal"))
     print(
-        f"whole study with the optimal forces beside the causal chain: {time.perf_counter() - t:.2f} s"
+        "whole study with the optimal forces beside the causal chain: "
+        f"{time.perf_counter() - t:.2f} s"
     )
     from dataclasses import replace
 
     bounded = d.with_changes(dsm=replace(d.dsm, max_floor_ratio=2.0))
     r = structural_modification(bounded)
     print(
-        f"DSM with the NMP floor bounded at 2 x the original's: {r.seconds:.2f} s (floor x{r.comparison['floor']['ratio']:.3f})"
+        f"DSM with the NMP floor bounded at 2 x the original's: {r.seconds:.2f} s (floor "
+        f"x{r.comparison['floor']['ratio']:.3f})"
     )
 
 

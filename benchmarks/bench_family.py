@@ -1,4 +1,5 @@
-"""The generated feeder family (``solver.family.random_feeder``) through the chain and the study (issue 18).
+"""The generated feeder family (``solver.family.random_feeder``) through the chain and the
+study (issue 18).
 
     .venv/bin/python benchmarks/bench_family.py [--seeds 0-19] [--no-study]
 
@@ -7,9 +8,11 @@ the step), and, when RK4 cannot follow the feeder itself at that step (its own f
 Eq. 1, beyond RK4's limit: the solver refuses before the redefinition and says so), with the
 exact integrator instead; the imposed outputs' error RMS over their desired RMS (the worst
 output) over the whole run and over the last period; how the redefinition went (search or the
-collocated fallback, or "search+z*": the search's map driven by the exact periodic motion) and the time.  With the study: the steady non-uniformity of the exact
-periodic inverse, original against modified, which DSM objective won
-(``study.run_study(d).selection``) and the causal chain's steady variation (``causal_steady``).  Timings are wall-clock on a shared machine.
+collocated fallback, or "search+z*": the search's map driven by the exact periodic motion)
+and the time.  With the study: the steady non-uniformity of the exact periodic inverse,
+original against modified, which DSM objective won (``study.run_study(d).selection``) and the
+causal chain's steady variation (``causal_steady``).  Timings are wall-clock on a shared
+machine.
 """
 
 from __future__ import annotations
@@ -56,9 +59,15 @@ def main():
     ap.add_argument("--seeds", default="0-19")
     ap.add_argument("--no-study", action="store_true")
     args = ap.parse_args()
-    head = f"{'feeder':>9} {'N_e':>3} {'N_A':>3} {'integr.':>7} {'solved':>6} {'whole %':>8} {'last %':>8} {'redefinition':>12} {'s':>6}"
+    head = (
+        f"{'feeder':>9} {'N_e':>3} {'N_A':>3} {'integr.':>7} {'solved':>6} {'whole %':>8} "
+        f"{'last %':>8} {'redefinition':>12} {'s':>6}"
+    )
     if not args.no_study:
-        head += f" | {'steady orig [m]':>15} {'modified [m]':>12} {'var %':>7} {'winner':>11} {'causal var %':>12} {'study s':>7}"
+        head += (
+            f" | {'steady orig [m]':>15} {'modified [m]':>12} {'var %':>7} {'winner':>11} "
+            f"{'causal var %':>12} {'study s':>7}"
+        )
     print(head)
     for seed in seeds(args.seeds):
         d = random_feeder(seed)
@@ -78,11 +87,15 @@ def main():
             else:
                 how = "search"
             row = (
-                f"{d.name:>9} {d.beam.elements:>3} {len(d.actuators):>3} {integ:>7} {'yes':>6} {100 * whole:8.2f} {100 * lastp:8.3f} "
+                f"{d.name:>9} {d.beam.elements:>3} {len(d.actuators):>3} {integ:>7} {'yes':>6} "
+                f"{100 * whole:8.2f} {100 * lastp:8.3f} "
                 f"{how:>12} {sec:6.1f}"
             )
         else:
-            row = f"{d.name:>9} {d.beam.elements:>3} {len(d.actuators):>3} {integ:>7} {'no':>6} {'':>8} {'':>8} {'':>12} {sec:6.1f}"
+            row = (
+                f"{d.name:>9} {d.beam.elements:>3} {len(d.actuators):>3} {integ:>7} {'no':>6} "
+                f"{'':>8} {'':>8} {'':>12} {sec:6.1f}"
+            )
         if not args.no_study:
             t1 = time.perf_counter()
             sel = run_study(d, parallel=False).selection
@@ -94,14 +107,16 @@ def main():
             causal = sel.get("causal_steady")
             cv = f"{causal['variation_pct']:12.1f}" if causal else f"{'-':>12}"
             row += (
-                f" | {sel['original']:15.4g} {modified:12.4g} {sel['variation_pct']:7.1f} {sel['winner']:>11} {cv}"
+                f" | {sel['original']:15.4g} {modified:12.4g} {sel['variation_pct']:7.1f} "
+                f"{sel['winner']:>11} {cv}"
                 f" {time.perf_counter() - t1:7.1f}"
             )
         print(row, flush=True)
         if not res.success:
             print(f"{'':>9} refused: {res.message}")
     print(
-        "* RK4 at the feeder's ts cannot follow the feeder itself (the solver refuses and names the step that would): "
+        "* RK4 at the feeder's ts cannot follow the feeder itself (the solver refuses and names "
+        "the step that would): "
         "solved with simulation.integrator = 'exact'"
     )
 

@@ -30,7 +30,8 @@ def main():
             times.append(time.perf_counter() - t0)
         size = (Path(d) / "b0.rrd").stat().st_size
     print(
-        f"30,000 samples x 20 series with send_columns, saved to .rrd: best {min(times) * 1e3:.1f} ms, "
+        f"30,000 samples x 20 series with send_columns, saved to .rrd: best {min(times) * 1e3:.1f} "
+        "ms, "
         f"median {np.median(times) * 1e3:.1f} ms (target 200 ms); file {size / 2**20:.1f} MiB"
     )
 

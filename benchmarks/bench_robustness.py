@@ -7,7 +7,8 @@ whole run (study + start-up + samples, what `workbench robustness` takes), the s
 what the study finds: the spread of the Table-2 figures of the original and the modified
 design at 2 % and at 5 % on the stiffnesses.
 
-    OPENBLAS_NUM_THREADS=1 .venv/bin/python benchmarks/bench_robustness.py [--samples 1000] [--integrator exact|rk4]
+    OPENBLAS_NUM_THREADS=1 .venv/bin/python benchmarks/bench_robustness.py \
+        [--samples 1000] [--integrator exact|rk4]
 
 Targets (issue 17): the 2-worker run within 60 s; the samples' part with 2 workers at
 least 1.5x faster than with 1.
@@ -89,7 +90,8 @@ def main() -> int:
         times[w] = doc["sample_seconds"]
         print(
             f"{w} worker(s): start-up {start_s:.2f} s, samples {doc['sample_seconds']:.2f} s "
-            f"({1e3 * doc['sample_seconds'] / (2 * n):.1f} ms a design-sample), whole run (study + start-up + samples) "
+            f"({1e3 * doc['sample_seconds'] / (2 * n):.1f} ms a design-sample), whole run (study + "
+            "start-up + samples) "
             f"{study_s + start_s + doc['sample_seconds']:.2f} s; {len(doc['failed'])} failed"
         )
     if 1 in times and 2 in times:
@@ -99,10 +101,12 @@ def main() -> int:
     print(f"load average after: {load()}")
     for tol, doc in sorted(docs.items()):
         print(
-            f"\nstiffness {tol * 100:g} % (normal, seed {args.seed}): relative spread (p95 - p5) / nominal, and p95 / nominal"
+            f"\nstiffness {tol * 100:g} % (normal, seed {args.seed}): relative spread (p95 - p5) / "
+            "nominal, and p95 / nominal"
         )
         print(
-            f"  {'':15s} {'original':>26s}   {'modified':>26s}   most sensitive (original | modified)"
+            f"  {'':15s} {'original':>26s}   {'modified':>26s}   most sensitive (original | "
+            "modified)"
         )
         for k in KEYS:
             cells, sens = [], []

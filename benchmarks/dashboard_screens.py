@@ -1,6 +1,7 @@
 """Screenshots of the dashboard's tabs (docs/dashboard-*.png) and the rerun viewer's CPU.
 
-    OPENBLAS_NUM_THREADS=1 .venv/bin/python benchmarks/dashboard_screens.py [--out docs] [--cpu-seconds 10]
+    OPENBLAS_NUM_THREADS=1 .venv/bin/python benchmarks/dashboard_screens.py \
+        [--out docs] [--cpu-seconds 10]
 
 Starts the dashboard on a free loopback port (sessions in a temporary folder), drives Debian's
 chromium with Playwright through a solve and a study, and writes one screenshot per tab.  With
@@ -40,7 +41,8 @@ def free_port():
 
 
 def cpu_share(procs, seconds):
-    """CPU time of ``procs`` (and their children) over ``seconds`` of wall time, as a share of one core."""
+    """CPU time of ``procs`` (and their children) over ``seconds`` of wall time, as a share of
+    one core."""
     import psutil
 
     def total():
@@ -155,11 +157,13 @@ def main():
             )
             print(f"rerun processes running beside the server: {len(rerun_ps)}")
             print(
-                f"dashboard server (with its workers, serving the viewer): {100 * shown_v:.1f} % of a core with the rerun tab shown, "
+                f"dashboard server (with its workers, serving the viewer): {100 * shown_v:.1f} % "
+                "of a core with the rerun tab shown, "
                 f"{100 * hidden_v:.1f} % with another tab"
             )
             print(
-                f"chromium (all its processes): {100 * shown_b:.1f} % of a core with the rerun tab shown, {100 * hidden_b:.1f} % with another tab"
+                f"chromium (all its processes): {100 * shown_b:.1f} % of a core with the rerun tab "
+                f"shown, {100 * hidden_b:.1f} % with another tab"
             )
             print(f"load average during the measurement: {psutil.getloadavg()}")
             b.close()

@@ -100,13 +100,15 @@ def robustness_tabs(summary: dict, arrays: dict) -> list:
                 continue
             sens = ", ".join(sensitivity_label(s) for s in summary[w]["sensitivity"][key][:3])
             rows += (
-                f"<tr><td>{key}</td><td style='color:{DESIGN_COLOURS[w]}'>{w}</td><td>{summary[w]['nominal'][key]:.3g}</td>"
+                f"<tr><td>{key}</td><td style='color:{DESIGN_COLOURS[w]}'>{w}</td>"
+                f"<td>{summary[w]['nominal'][key]:.3g}</td>"
                 + "".join(f"<td>{q[c]:.3g}</td>" for c in ("min", "p5", "p50", "p95", "max"))
                 + f"<td>{html.escape(sens)}</td></tr>"
             )
     failed = summary.get("failed", [])
     note = (
-        f"<p class='robustness-failed'>{len(failed)} failed sample run(s), e.g. sample {failed[0]['sample']} "
+        f"<p class='robustness-failed'>{len(failed)} failed sample run(s), e.g. sample "
+        f"{failed[0]['sample']} "
         f"({failed[0]['design']}): {html.escape(failed[0]['reason'])}</p>"
         if failed
         else ""
@@ -115,8 +117,10 @@ def robustness_tabs(summary: dict, arrays: dict) -> list:
         f"<p>{summary['samples']} plants, {summary['distribution']} (seed {summary['seed']}); "
         f"tolerances: {tol}. "
         "Open loop: each plant driven by its nominal design's forces.</p>"
-        "<table class='t2 robustness'><tr><th>figure</th><th>design</th><th>nominal</th><th>min</th><th>p5</th>"
-        "<th>p50</th><th>p95</th><th>max</th><th>most sensitive to (rank correlation of d or |d|)</th></tr>"
+        "<table class='t2 "
+        "robustness'><tr><th>figure</th><th>design</th><th>nominal</th><th>min</th><th>p5</th>"
+        "<th>p50</th><th>p95</th><th>max</th><th>most sensitive to (rank correlation of d or "
+        "|d|)</th></tr>"
         f"{rows}</table>{note}",
         sizing_mode="stretch_width",
     )

@@ -32,7 +32,8 @@ def _digits(m: float, sig: int) -> str:
 
 
 def eng(x, unit: str = "", sig: int = 3, zero: float = 1e-15) -> str:
-    """``x`` with ``sig`` significant figures, an SI prefix (or an engineering exponent) and its unit.
+    """``x`` with ``sig`` significant figures, an SI prefix (or an engineering exponent) and its
+    unit.
 
     ``zero``: |x| below it prints as ``0`` (round-off, not a value).
     """

@@ -26,19 +26,25 @@ _HOP = {"connection", "keep-alive", "transfer-encoding", "content-length", "cont
 
 # answers requests to other hosts locally: nothing leaves the machine, nothing is logged as failed
 _GUARD = """<script>(function () {
-  function local(u) { try { var h = new URL(u, location.href).hostname; return h === "127.0.0.1" || h === "localhost"; }
-                      catch (e) { return true; } }
+  function local(u) {
+    try { var h = new URL(u, location.href).hostname;
+          return h === "127.0.0.1" || h === "localhost"; }
+    catch (e) { return true; }
+  }
   var f = window.fetch ? window.fetch.bind(window) : null;
   if (f) window.fetch = function (input, init) {
     var u = typeof input === "string" ? input : (input && input.url) || String(input);
     if (local(u)) return f(input, init);
-    return Promise.resolve(new Response(/[.]json([?#]|$)/.test(u) ? "[]" : "", {status: 200, headers: {"Content-Type": "text/plain"}}));
+    return Promise.resolve(new Response(/[.]json([?#]|$)/.test(u) ? "[]" : "",
+                                        {status: 200, headers: {"Content-Type": "text/plain"}}));
   };
   if (navigator.sendBeacon) { var b = navigator.sendBeacon.bind(navigator);
     navigator.sendBeacon = function (u, d) { return local(u) ? b(u, d) : true; }; }
   var open = XMLHttpRequest.prototype.open, send = XMLHttpRequest.prototype.send;
-  XMLHttpRequest.prototype.open = function (m, u) { this.__offline = !local(u); return open.apply(this, arguments); };
-  XMLHttpRequest.prototype.send = function () { if (this.__offline) { return; } return send.apply(this, arguments); };
+  XMLHttpRequest.prototype.open = function (m, u) {
+    this.__offline = !local(u); return open.apply(this, arguments); };
+  XMLHttpRequest.prototype.send = function () {
+    if (this.__offline) { return; } return send.apply(this, arguments); };
 })();</script>"""
 
 
