@@ -68,7 +68,8 @@ def paper_study(paper_design):
 
 
 def min_phase_design(design, **sim):
-    """The paper's feeder with the actuator strokes s_i as outputs: relative degree 2, minimum phase."""
+    """The paper's feeder with the actuator strokes s_i as outputs: relative degree 2, minimum
+    phase."""
     from dataclasses import replace
 
     ref = replace(

@@ -249,7 +249,8 @@ def test_edit_run_study_save_reload_open(server, browser, tmp_path):
         ".table2 >> text=Table 2 with the least-squares forces from rest", timeout=5000
     )
     print(
-        f"\npage load {load_s:.2f} s, a second tab during the run {other_load_s:.2f} s, run-study click to Table 2 {run_s:.2f} s"
+        f"\npage load {load_s:.2f} s, a second tab during the run {other_load_s:.2f} s, run-study "
+        f"click to Table 2 {run_s:.2f} s"
     )
     assert seen["external"] == [], seen["external"]
     # a fetch of the local recording that the viewer still had running when its tab was left is
@@ -285,7 +286,7 @@ def test_the_floor_bound_is_edited_checked_and_used(server, browser):
     page.close()
 
 
-# --------------------------------------------------------------- issue 15: what it shows is what was computed
+# ---------------------------------------------------- issue 15: what it shows is what was computed
 def open_page(browser, url):
     page = browser.new_page(viewport={"width": 1600, "height": 1000})
     page.goto(url)
@@ -311,7 +312,8 @@ def renderer_peak(page, name):
 
 
 def test_a_reopened_session_loads_every_input_and_the_next_dsm_uses_them(server, browser):
-    """Defect 1: bounds, Lambda and Omega come back into the sidebar, and the next DSM runs with them."""
+    """Defect 1: bounds, Lambda and Omega come back into the sidebar, and the next DSM runs
+    with them."""
     url, root = server
     page = open_page(browser, url)
     set_input(page, ".t1-kx-upper", 400000)
@@ -381,7 +383,8 @@ def study_session(server):
 
 
 def test_figures_draw_the_stored_errors_of_table2(server, browser, study_session):
-    """Defect 2: the Figures' error histories are the run's stored ones, the same as Table 2's maxima."""
+    """Defect 2: the Figures' error histories are the run's stored ones, the same as Table 2's
+    maxima."""
     url, root = server
     name, summary = study_session
     page = open_page(browser, url)
@@ -424,7 +427,8 @@ def test_tradeoff_keeps_table2_and_draws_its_curve(server, browser):
     assert page.locator(".table2 >> text=max e_yni RMS").count() >= 1
     page.wait_for_function(
         """() => { for (const doc of Bokeh.documents) for (const m of doc.all_models)
-        if (m.name === 'tradeoff last period') return m.data_source.data.x.length === 2; return false; }""",
+        if (m.name === 'tradeoff last period') return m.data_source.data.x.length === 2;
+        return false; }""",
         timeout=20000,
     )
     page.close()

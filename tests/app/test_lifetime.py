@@ -56,7 +56,8 @@ r = TaskRunner()
 r.start(text, "solve")
 while r.poll() and not r.steps:  # the worker has the job and has started it
     time.sleep(0.02)
-print(json.dumps({"worker": r.worker_pid, "tracker": resource_tracker._resource_tracker._pid, "status": r.status}), flush=True)
+tracker = resource_tracker._resource_tracker._pid
+print(json.dumps({"worker": r.worker_pid, "tracker": tracker, "status": r.status}), flush=True)
 time.sleep(600)
 """
 
@@ -85,7 +86,8 @@ def test_a_server_killed_during_a_job_takes_its_worker_and_the_resource_tracker(
 
 WATCHED = r"""
 import os, subprocess, sys
-code = "import os, time, sys\nfrom workbench.app.lifetime import watch_parent\nwatch_parent(os.getppid())\nprint(os.getpid(), flush=True)\ntime.sleep(600)\n"
+code = ("import os, time, sys\nfrom workbench.app.lifetime import watch_parent\n"
+        "watch_parent(os.getppid())\nprint(os.getpid(), flush=True)\ntime.sleep(600)\n")
 child = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True)
 print(child.stdout.readline().strip(), flush=True)
 import time; time.sleep(600)

@@ -62,7 +62,8 @@ def variants():
 
 
 def imposed_relative(res, last_period: bool) -> np.ndarray:
-    """Error RMS of each imposed output over its desired RMS (whole run or last period), from the run."""
+    """Error RMS of each imposed output over its desired RMS (whole run or last period), from
+    the run."""
     t = res.simulation.t
     sel = (
         t >= t[-1] - Reference(res.design.reference).period + 1e-12
