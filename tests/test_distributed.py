@@ -14,6 +14,8 @@ import pytest
 from workbench.cli import main
 from workbench.distributed import cluster, nominal_drives, robustness
 
+pytestmark = pytest.mark.slow  # see pyproject: `pytest -m "not slow"`
+
 ROOT = Path(__file__).resolve().parents[1]
 MODEL = str(ROOT / "models" / "paper-feeder.toml")
 TOL = {"stiffness": 0.05, "ma2": 0.02}

@@ -2,7 +2,7 @@
 refused just past it, naming the setting), the estimate against figures SPEC §1 and §3 give,
 and the conditioning check against an independent eigenvalue computation.
 
-(The model-file and CLI side of the same limits is tests/test_budget.py.)"""
+(The model-file, CLI and dashboard side of the same limits is tests/test_budget_refusals.py.)"""
 
 from dataclasses import replace
 

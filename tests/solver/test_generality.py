@@ -17,6 +17,8 @@ from workbench.solver.pipeline import solve
 from workbench.solver.redefinition import RK4_REAL_LIMIT, integrator_pole_bound
 from workbench.solver.reference import Reference
 
+pytestmark = pytest.mark.slow  # see pyproject: `pytest -m "not slow"`
+
 ROOT = Path(__file__).resolve().parents[2]
 
 

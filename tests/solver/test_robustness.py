@@ -24,6 +24,8 @@ from workbench.solver.robustness import (
 )
 from workbench.solver.simulation import simulate
 
+pytestmark = pytest.mark.slow  # see pyproject: `pytest -m "not slow"`
+
 
 @pytest.fixture(scope="module")
 def drives(paper_design, paper_study):

@@ -9,6 +9,8 @@ import pytest
 from workbench.cli import dsm_report, main, solve_report
 from workbench.solver.study import run_study
 
+pytestmark = pytest.mark.slow  # see pyproject: `pytest -m "not slow"`
+
 
 @pytest.fixture(scope="module")
 def study(paper_study):
