@@ -2,6 +2,8 @@
 
 from pathlib import Path
 
+pytestmark = __import__("pytest").mark.slow  # see pyproject: `pytest -m "not slow"`
+
 ROOT = Path(__file__).resolve().parents[2]
 
 

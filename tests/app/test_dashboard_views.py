@@ -5,6 +5,8 @@ import pytest
 
 from workbench.reports import solve_report
 
+pytestmark = pytest.mark.slow  # see pyproject: `pytest -m "not slow"`
+
 ROOT = __import__("pathlib").Path(__file__).resolve().parents[2]
 
 
