@@ -16,6 +16,8 @@ import pytest
 from workbench import sessions as S
 from workbench.sessions import Session, SessionError, append_run, list_sessions, load_session
 
+pytestmark = pytest.mark.slow  # see pyproject: `pytest -m "not slow"`
+
 ROOT = Path(__file__).resolve().parents[1]
 TEXT = (ROOT / "models" / "paper-feeder.toml").read_text()
 ENV = {

@@ -15,6 +15,8 @@ from pathlib import Path
 
 import pytest
 
+pytestmark = pytest.mark.slow  # see pyproject: `pytest -m "not slow"`
+
 ROOT = Path(__file__).resolve().parents[2]
 ENV = {
     **os.environ,

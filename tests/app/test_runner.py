@@ -9,6 +9,8 @@ import pytest
 
 from workbench.app.runner import TaskRunner
 
+pytestmark = pytest.mark.slow  # see pyproject: `pytest -m "not slow"`
+
 TEXT = (Path(__file__).resolve().parents[2] / "models" / "paper-feeder.toml").read_text()
 
 
