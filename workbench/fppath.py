@@ -66,6 +66,8 @@ def describe() -> str:
     """The floating-point path in effect: BLAS kernels and numpy's dispatch (for run records)."""
     parts = []
     try:
+        import numpy  # noqa: F401  (its BLAS and scipy's are loaded to be described)
+        import scipy.linalg  # noqa: F401
         from threadpoolctl import threadpool_info
 
         archs = sorted(
