@@ -163,3 +163,78 @@ def test_starts_two_at_a_time_give_the_sequential_result(paper_design, paper_sol
     assert par.redefinition.evaluations == paper_solve.redefinition.evaluations
     np.testing.assert_array_equal(par.redefinition.S_tilde, paper_solve.redefinition.S_tilde)
     np.testing.assert_array_equal(par.inversion.f, paper_solve.inversion.f)
+
+
+class _ThreadSpawn:
+    """A spawn of the convention ``spawn(fn, *args) -> handle``, ``handle.result()``: a
+    thread (not a forked process), so the test sees the search's use of ``spawn`` alone."""
+
+    def __init__(self):
+        self.calls = 0
+
+    def __call__(self, fn, *args):
+        import threading
+
+        self.calls += 1
+        out = {}
+
+        def run():
+            try:
+                out["value"] = fn(*args)
+            except BaseException as exc:  # noqa: BLE001 - handed back by result()
+                out["error"] = exc
+
+        th = threading.Thread(target=run)
+        th.start()
+
+        class Handle:
+            def result(self):
+                th.join()
+                if "error" in out:
+                    raise out["error"]
+                return out["value"]
+
+        return Handle()
+
+
+def _search_inputs(design):
+    from workbench.solver import Reference
+    from workbench.solver.partition import output_map, partition
+
+    s = assemble(design)
+    part = partition(s)
+    actual = output_map(part, s.selection(design.outputs))
+    ref = Reference(design.reference)
+    rd = design.redefinition
+    return (
+        s,
+        part,
+        actual,
+        ref.omega,
+        ref.gains(design.outputs),
+        ref.shape_coefficients(rd.harmonics),
+    )
+
+
+def test_a_spawned_start_gives_the_inline_result_and_the_settings_object_is_used(paper_design):
+    from workbench.solver.redefinition import output_redefinition
+
+    args = _search_inputs(paper_design)
+    rd = replace(paper_design.redefinition, candidates=3)  # three: a start runs beside another
+    inline = output_redefinition(*args, rd, max_pole=5e4)
+    spawn = _ThreadSpawn()
+    beside = output_redefinition(*args, rd, max_pole=5e4, spawn=spawn)
+    assert inline.success and beside.success and spawn.calls >= 1
+    assert beside.evaluations == inline.evaluations
+    np.testing.assert_array_equal(beside.S_tilde, inline.S_tilde)
+    # a setting reaches the search through the object: another margin, other poles
+    other = output_redefinition(*args, replace(rd, sigma=60.0, candidates=1), max_pole=5e4)
+    assert other.stabilized_poles.real.max() <= -60.0 < inline.stabilized_poles.real.max()
+
+
+def test_an_unset_pole_bound_is_refused_with_the_field(paper_design):
+    from workbench.solver.redefinition import output_redefinition
+
+    rd = replace(paper_design.redefinition, max_pole=None)
+    with pytest.raises(ValueError, match="redefinition.max_pole"):
+        output_redefinition(*_search_inputs(paper_design), rd)

@@ -172,34 +172,15 @@ def solve(
             ref.omega,
             ref.gains(design.outputs),
             ref.shape_coefficients(rd.harmonics),
-            mode=rd.mode,
-            sigma=rd.sigma,
+            rd,
             max_pole=bound,
-            allowed=rd.allowed,
-            matrix=rd.matrix,
-            harmonics=rd.harmonics,
-            force_weight=rd.force_weight,
-            min_damping=rd.min_damping,
-            fast_pole=rd.fast_pole,
-            max_force_gain=rd.max_force_gain,
-            duration=sim.duration if rd.transient else None,
+            duration=sim.duration,
             select=time_domain_score,
             initial=warm_start,
-            candidates=rd.candidates,
-            max_iterations=rd.max_iterations,
-            polish_duration=sim.duration,
-            polish_iterations=rd.polish_iterations,
-            score_tolerance=rd.score_tolerance,
             cache=cache,
-            cache_context=(
-                design.reference,
-                design.outputs,
-                h,
-                n_steps,
-                sim.hold,
-            ),  # what time_domain_score sees
+            cache_context=(design.reference, design.outputs, h, n_steps, sim.hold),
             progress=progress,
-            parallel=parallel,
+            spawn=_fork_spawn(parallel),
         )
 
     reused = redefinition is not None
@@ -383,6 +364,31 @@ def solve(
     res.success = True
     res.message = redefinition.message
     return res
+
+
+def _fork_spawn(parallel):
+    """``parallel`` as the redefinition's ``spawn``: a forked helper (``forking.Forked``)
+    for True, or for "auto" while a second core looks free; None (inline) otherwise.
+    (Until ``workbench.forking.fork_spawn`` replaces it.)"""
+    from .forking import Forked, can_fork, free_core
+
+    if not (parallel is True or (parallel == "auto" and free_core())) or not can_fork():
+        return None
+
+    class _Handle:
+        def __init__(self, fn, *args):
+            self._forked = Forked(fn, *args)
+
+        def result(self):
+            out = self._forked.result()
+            if out is None:
+                raise RuntimeError("the forked helper failed")
+            return out
+
+        def cancel(self):
+            self._forked.cancel()
+
+    return _Handle
 
 
 def _redefine(

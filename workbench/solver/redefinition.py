@@ -41,7 +41,7 @@ import scipy.linalg as sla
 import scipy.optimize as so
 
 from .assembly import MechanicalSystem
-from .forking import Forked, can_fork, free_core
+from .design import RedefinitionSettings
 from .frequency import causal_chain, exact_inverse, harmonic_s, receptance_B
 from .internal import InternalDynamics, internal_dynamics
 from .partition import OutputMap, Partition, SingularOutputError, output_map
@@ -793,68 +793,112 @@ def output_redefinition(
     omega: float,
     gains: np.ndarray,
     shape_coefficients: np.ndarray,
+    settings: RedefinitionSettings | None = None,
     *,
-    mode: str = "auto",
-    sigma: float = 30.0,
-    max_pole: float = 5e4,
-    allowed=None,
-    matrix=None,
-    harmonics: int = 30,
-    force_weight: float = 0.0,
-    min_damping: float = 0.3,
-    fast_pole: float | None = None,
-    max_force_gain: float | None = None,
+    max_pole: float | None = None,
     duration: float | None = None,
     select=None,
     initial=None,
-    candidates: int = 4,
-    max_iterations: int = 300,
-    polish_duration: float | None = None,
-    polish_iterations: int = 0,
-    score_tolerance: float = 0.25,
+    initial_score: float | None = None,
     cache: RedefinitionCache | None = None,
     cache_context=None,
     progress=None,
-    initial_score: float | None = None,
-    parallel: bool | str = False,
+    spawn=None,
 ) -> Redefinition:
-    """Choose the fictitious output (Eq. 8) for the outputs ``actual`` (Eq. 5).
+    """Choose the fictitious output eta~ = S~ z (Eq. 8) that makes Eq. 9 regular and stable.
 
-    ``gains`` [N_A] and ``shape_coefficients`` c_0..c_H of the reference shape give the
-    output phasors E_k = 2 gains c_k (E_0 = gains c_0) used for the predicted error.
-    ``select(S_tilde, chain)``, when given, returns (score, force mean square) for each
-    admissible candidate, typically from a time-domain run from rest: of the candidates
-    scoring within (1 + ``score_tolerance``) of the best (lower is better), the one with the
-    least force is taken.  Without it the objective decides.
-    The search stops after ``candidates`` admissible ones.  ``initial`` (an N_A x N map, say
-    the fictitious output found for a nearby design, or a list of them) is tried first.
-    Of the tied candidates, the one continued from the first of ``initial`` is taken when it
-    is among them (an edit then moves the forces a little).
-    ``initial_score``: the ``select`` score of the design ``initial`` came from; when none
-    of the warm candidates scores within (1 + ``score_tolerance``) of it, the cold starts
-    add ``candidates`` more before the choice.
-    ``cache`` (a ``RedefinitionCache``): a design already solved with the same settings and
-    ``cache_context`` (what ``select`` depends on) is returned from it; otherwise its last
-    redefinition's maps are the first starts (after ``initial``; these warm starts begin
-    with the stiff penalty and a fifth of the iterations, as they are admissible or nearly so)
-    and the result is stored.
-    ``parallel``: run the next start in a forked helper beside this one when it is needed
-    anyway (two cores; the same result as the sequential search); ``"auto"``: only when
-    the load average leaves a core free (``forking.free_core``).
-    ``progress(event)``, when given, receives a dict per start and penalty round:
-    ``stage`` ("start", "iterate" every 100 evaluations, "round", "select" or "done"),
-    ``run``/``runs``, ``weight``, ``found``/``needed`` (admissible candidates),
-    ``evaluations``, ``fraction`` (an estimate of the share done, never decreasing) and
-    ``text``.  With
-    ``polish_iterations`` and ``polish_duration`` (the run's length) the chosen candidate is
-    refined once more with the start-up transient over that run added to the objective
+    Parameters
+    ----------
+    system, part, actual : MechanicalSystem, Partition, OutputMap
+        The feeder (Eq. 1), its QR partition (Eqs. 2-3) and the real outputs' map
+        eta = Gamma_A q_A + Gamma_U q_U (Eq. 5).
+    omega : float
+        The reference's fundamental [rad/s].
+    gains : ndarray [N_A]
+        Amplitude of each output's desired motion.
+    shape_coefficients : ndarray
+        Fourier coefficients c_0..c_H of the reference shape (Eq. 11); the output phasors
+        are E_k = 2 gains c_k (E_0 = gains c_0), the first ``settings.harmonics`` of them
+        enter the predicted error.
+    settings : RedefinitionSettings, optional
+        ``mode`` ("auto", "none", "manual" with ``matrix``), the margin ``sigma``, the
+        coordinates ``allowed`` in D, ``harmonics``, ``force_weight``, ``min_damping``,
+        ``fast_pole``, ``max_force_gain``, ``transient``, the search effort (``candidates``,
+        ``max_iterations``, ``polish_iterations``) and ``score_tolerance``; the defaults
+        of ``RedefinitionSettings`` when None.  ``fallback``, ``steady_tolerance`` and
+        ``run_tolerance`` are the pipeline's (not used here).
+    max_pole : float, optional
+        Bound on |pole| of Eq. 9 [rad/s]; None: ``settings.max_pole``, which must then be
+        set (the pipeline passes the integrator's bound, ``integrator_pole_bound``).
+    duration : float, optional
+        Length of the run from rest [s]: the start-up transient's horizon in the objective
+        (with ``settings.transient``) and in the refinement (``polish_iterations``).
+    select : callable, optional
+        ``select(S_tilde, chain) -> (score, force mean square)`` of an admissible candidate,
+        typically from a time-domain run from rest: of the candidates scoring within
+        (1 + ``score_tolerance``) of the best (lower is better), the one with the least
+        force is taken.  Without it the objective decides.
+    initial : ndarray or sequence of ndarray, optional
+        N_A x N maps tried first (say the fictitious output of a nearby design); of the
+        tied candidates the one continued from the first of them is taken when it is among
+        them (an edit then moves the forces a little).
+    initial_score : float, optional
+        The ``select`` score of the design ``initial`` came from; when none of the warm
+        candidates scores within (1 + ``score_tolerance``) of it, the cold starts add
+        ``candidates`` more before the choice.
+    cache : RedefinitionCache, optional
+        A design already solved with the same settings and ``cache_context`` (what
+        ``select`` depends on) is returned from it; otherwise its last redefinition's maps
+        are the first starts (after ``initial``; they begin with the stiff penalty and a
+        fifth of the iterations) and the result is stored.
+    progress : callable, optional
+        ``progress(event)`` receives a dict per start and penalty round: ``stage``
+        ("start", "iterate" every 100 evaluations, "round", "select" or "done"),
+        ``run``/``runs``, ``weight``, ``found``/``needed`` (admissible candidates),
+        ``evaluations``, ``fraction`` (an estimate of the share done, never decreasing)
+        and ``text``.
+    spawn : callable, optional
+        ``spawn(fn, *args) -> handle`` with ``handle.result()`` returning ``fn(*args)``
+        (re-raising its exception): the next start runs through it beside this one when
+        it is needed anyway (the same result as the sequential search, which ``None``
+        runs: inline).  A handle whose ``result()`` fails is run inline again.
+
+    Returns
+    -------
+    Redefinition
+        S~ (Eq. 8), the internal dynamics of Eq. 9 for it and the exact one (Eq. 7), the
+        predicted steady-state error per harmonic (Eqs. 9, 6, 10 and 1 in the frequency
+        domain), the spillover on the stable exact poles, the candidates and the search's
+        figures.  A failure to reach the margin is reported (``success`` False), not
+        raised.
+
+    Notes
+    -----
+    With ``polish_iterations`` and ``duration`` the chosen candidate is refined once more
+    with the start-up transient over that run added to the objective
     (``_Problem.transient``); the refinement is kept when it stays admissible and
     ``select`` scores it better.
     """
     t0 = time.perf_counter()
+    st = settings if settings is not None else RedefinitionSettings()
+    if max_pole is None:
+        max_pole = st.max_pole
+    if max_pole is None:
+        raise ValueError(
+            "redefinition.max_pole: not set; pass the bound the integrator follows "
+            "(redefinition.integrator_pole_bound)"
+        )
+    max_pole = float(max_pole)
+    mode, sigma, allowed, matrix = st.mode, st.sigma, st.allowed, st.matrix
+    harmonics, force_weight, min_damping = st.harmonics, st.force_weight, st.min_damping
+    fast_pole, max_force_gain = st.fast_pole, st.max_force_gain
+    candidates, max_iterations = st.candidates, st.max_iterations
+    polish_iterations, score_tolerance = st.polish_iterations, st.score_tolerance
+    polish_duration = duration
+    duration = duration if st.transient else None
     key = None
     if cache is not None:
-        settings = dict(
+        used = dict(
             mode=mode,
             sigma=sigma,
             max_pole=max_pole,
@@ -875,7 +919,7 @@ def output_redefinition(
             initial=_as_maps(initial),
         )
         coeffs = np.asarray(shape_coefficients)[: harmonics + 1]
-        key = redefinition_key(system, actual.S, omega, gains, coeffs, settings, cache_context)
+        key = redefinition_key(system, actual.S, omega, gains, coeffs, used, cache_context)
         hit = cache.get(key)
         if hit is not None:
             if progress is not None:
@@ -895,27 +939,14 @@ def output_redefinition(
             omega,
             gains,
             shape_coefficients,
-            mode=mode,
-            sigma=sigma,
+            st,
             max_pole=max_pole,
-            allowed=allowed,
-            matrix=matrix,
-            harmonics=harmonics,
-            force_weight=force_weight,
-            min_damping=min_damping,
-            fast_pole=fast_pole,
-            max_force_gain=max_force_gain,
-            duration=duration,
+            duration=polish_duration,
             select=select,
             initial=[*_as_maps(initial), *cache.warm_starts(actual.S.shape)] or None,
             initial_score=initial_score if initial is not None else cache.last_score(),
-            parallel=parallel,
-            candidates=candidates,
-            max_iterations=max_iterations,
-            polish_duration=polish_duration,
-            polish_iterations=polish_iterations,
-            score_tolerance=score_tolerance,
             progress=progress,
+            spawn=spawn,
         )
         cache.put(key, red)
         return red
@@ -1076,12 +1107,15 @@ def output_redefinition(
         """The penalty rounds of start ``r_i``: its final coordinates and evaluations used
         (``live``: in this process, with progress; else in a helper, silent)."""
         Nb, D0, is_warm = runs[r_i]
+        # a start run through ``spawn`` counts its evaluations on its own copy (a thread
+        # would otherwise share the counter); the arrays are only read
+        pr = prob if live else copy.copy(prob)
         par = _Parametrization(S, cols, amp, w, Nb)
-        fun = par.objective(prob)
+        fun = par.objective(pr)
         if progress is not None and live:
-            fun = _ticking(fun, prob, report, r_i + 1, len(runs), share)
+            fun = _ticking(fun, pr, report, r_i + 1, len(runs), share)
         x = par.coordinates(S + D0)
-        ev0 = prob.evaluations
+        ev0 = pr.evaluations
         # exterior penalty, tightened until the candidate meets every constraint; a warm start
         # (a nearby design's admissible map) begins stiff so that it stays admissible
         weights = (1e5, 1e7) if is_warm else (1e3, 1e5, 1e7)
@@ -1091,8 +1125,8 @@ def output_redefinition(
                 fun, x, args=(weight,), jac=True, method="L-BFGS-B", options={"maxiter": iters}
             ).x
             St = par.build(x)
-            ev = prob.evaluate(St)
-            ok = ev is not None and prob.feasible(ev[1], St)
+            ev = pr.evaluate(St)
+            ok = ev is not None and pr.feasible(ev[1], St)
             if live:
                 report(
                     "round",
@@ -1103,21 +1137,20 @@ def output_redefinition(
                     admissible=ok,
                     found=len(feasible) + ok,
                     needed=need,
-                    evaluations=prob.evaluations,
+                    evaluations=pr.evaluations,
                     fraction=share((k_w + 1) / len(weights) * 0.9),
-                    text=f"redefinition: start {r_i + 1}, penalty round {k_w + 1} (weight {weight:g}): "
-                    f"{'admissible' if ok else 'not yet admissible'}, {prob.evaluations} evaluations",
+                    text=f"redefinition: start {r_i + 1}, penalty round {k_w + 1} "
+                    f"(weight {weight:g}): {'admissible' if ok else 'not yet admissible'}, "
+                    f"{pr.evaluations} evaluations",
                 )
             if ok or ev is None:
                 break
-        return x, prob.evaluations - ev0
+        return x, pr.evaluations - ev0
 
-    # with ``parallel`` the next start runs in a forked helper while this one runs here, when
-    # it is needed even if this one succeeds; the results are taken in order, so the outcome
-    # is the sequential one.  "auto": only while a second core looks free
+    # with ``spawn`` the next start runs beside this one (say in a forked helper) when it is
+    # needed even if this one succeeds; the results are taken in order, so the outcome is the
+    # sequential one
     helpers = {}
-    if parallel == "auto":
-        parallel = can_fork() and free_core()
     try:
         for r_i in range(len(runs)):
             Nb, D0, is_warm = runs[r_i]
@@ -1130,19 +1163,23 @@ def output_redefinition(
                 needed=need,
                 evaluations=prob.evaluations,
                 fraction=share(),
-                text=f"redefinition: {'warm ' if is_warm else ''}start {r_i + 1} of at most {len(runs)}, "
-                f"{len(feasible)} of {need} candidates, {prob.evaluations} evaluations",
+                text=f"redefinition: {'warm ' if is_warm else ''}start {r_i + 1} of at most "
+                f"{len(runs)}, {len(feasible)} of {need} candidates, {prob.evaluations} evaluations",
             )
             nxt = r_i + 1
             if (
-                parallel
+                spawn is not None
                 and nxt < len(runs)
                 and nxt not in helpers
                 and len(feasible) + 1 < need
-                and can_fork()
             ):
-                helpers[nxt] = Forked(run_start, nxt, False)
-            got = helpers.pop(r_i).result() if r_i in helpers else None
+                helpers[nxt] = spawn(run_start, nxt, False)
+            got = None
+            if r_i in helpers:
+                try:
+                    got = helpers.pop(r_i).result()
+                except Exception:  # noqa: BLE001 - the helper failed or died: run it here
+                    got = None
             if got is None:
                 x, _ = run_start(r_i)
             else:
@@ -1157,7 +1194,8 @@ def output_redefinition(
                     needed=need,
                     evaluations=prob.evaluations,
                     fraction=share(0.9),
-                    text=f"redefinition: start {r_i + 1} (run beside the previous one): {prob.evaluations} evaluations",
+                    text=f"redefinition: start {r_i + 1} (run beside the previous one): "
+                    f"{prob.evaluations} evaluations",
                 )
             St = _Parametrization(S, cols, amp, w, Nb).build(x)
             ev = prob.evaluate(St)
@@ -1197,8 +1235,10 @@ def output_redefinition(
                         continue
                 break
     finally:
-        for h in helpers.values():
-            h.cancel()
+        for h in helpers.values():  # started but not needed: stopped when the handle can be
+            cancel = getattr(h, "cancel", None)
+            if cancel is not None:
+                cancel()
     if not feasible:
         if best_infeasible is None:
             return result(
