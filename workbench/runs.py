@@ -391,7 +391,7 @@ def _execute(
             if callback is not None:
                 callback(i, (i + 1) / len(ratios), st.dsm.cost_final, st.dsm.p)
 
-        rows = floor_tradeoff(design, ratios, callback=step)
+        rows = floor_tradeoff(design, ratios, callback=step, cache=cache)
         return summarize_tradeoff(design, rows, time.perf_counter() - t0)
     if settings.get("max_floor_ratio") is not None:
         design = design.with_floor_ratio(settings["max_floor_ratio"])
@@ -403,5 +403,10 @@ def _execute(
 
     return summarize_study(
         design,
-        run_study(design, callback=callback, methods=tuple(settings.get("methods", ("causal",)))),
+        run_study(
+            design,
+            callback=callback,
+            methods=tuple(settings.get("methods", ("causal",))),
+            cache=cache,
+        ),
     )

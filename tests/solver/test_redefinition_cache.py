@@ -238,3 +238,24 @@ def test_an_unset_pole_bound_is_refused_with_the_field(paper_design):
     rd = replace(paper_design.redefinition, max_pole=None)
     with pytest.raises(ValueError, match="redefinition.max_pole"):
         output_redefinition(*_search_inputs(paper_design), rd)
+
+
+def test_a_study_seen_again_takes_both_redefinitions_from_the_cache(paper_design, paper_study):
+    from workbench.solver.study import run_study
+
+    cache = RedefinitionCache()
+    first = run_study(paper_design, cache=cache)  # the modified half in a forked helper
+    orig, mod = cache.view("study original"), cache.view("study modified")
+    # both designs stored (the helper's entry travelled back), each line's own last one
+    assert len(cache) == 2 and orig.last is not None and mod.last is not None
+    assert not first.original.redefinition.cached and not first.modified.redefinition.cached
+    # an empty cache changes nothing: the forces of the study without one
+    np.testing.assert_array_equal(first.original.inversion.f, paper_study.original.inversion.f)
+    np.testing.assert_array_equal(first.modified.inversion.f, paper_study.modified.inversion.f)
+    again = run_study(paper_design, cache=cache, parallel=False)
+    assert again.original.redefinition.cached and again.modified.redefinition.cached
+    assert orig.hits == 1 and mod.hits == 1
+    np.testing.assert_array_equal(again.modified.inversion.f, first.modified.inversion.f)
+    assert [r["key"] for r in again.table2] == [r["key"] for r in first.table2]
+    for a, b in zip(again.table2, first.table2, strict=True):
+        assert a["modified"] == b["modified"] and a["original"] == b["original"]

@@ -583,13 +583,26 @@ class RedefinitionCache:
     """Redefinitions already computed (at most ``size``, the least recently used dropped),
     and the last one computed, whose fictitious output and candidates seed the next search
     (``warm_starts``).  In memory only; one per process (the dashboard's worker keeps one
-    between jobs).  ``hits`` and ``misses`` count the lookups."""
+    between jobs).  ``hits`` and ``misses`` count the lookups.  ``view(lineage)``: the same
+    store with its own ``last``, for a caller that solves several lines of designs in turn
+    (a study's original and modified designs: each warm-starts from its own previous one)."""
 
     def __init__(self, size: int = 64, warm: bool = True):
         self.size, self.warm = int(size), bool(warm)
         self._store: OrderedDict[str, Redefinition] = OrderedDict()
         self.last: Redefinition | None = None
         self.hits = self.misses = 0
+        self._views: dict[str, RedefinitionCache] = {}
+
+    def view(self, lineage: str) -> RedefinitionCache:
+        """A cache sharing this one's store, with its own ``last`` (and counters); the same
+        object for the same ``lineage``."""
+        v = self._views.get(lineage)
+        if v is None:
+            v = RedefinitionCache(self.size, self.warm)
+            v._store = self._store
+            self._views[lineage] = v
+        return v
 
     def __len__(self) -> int:
         return len(self._store)
@@ -610,6 +623,22 @@ class RedefinitionCache:
             self._store.popitem(last=False)
         if red.success:
             self.last = red
+
+    def keys(self) -> list:
+        """The keys held, least recently used first."""
+        return list(self._store)
+
+    def entries(self, exclude=()) -> list:
+        """(key, redefinition) pairs held, least recently used first, but those in
+        ``exclude`` (say the keys a forked helper's copy held at its start)."""
+        skip = set(exclude)
+        return [(k, r) for k, r in self._store.items() if k not in skip]
+
+    def absorb(self, entries) -> None:
+        """Store ``entries`` ((key, redefinition) pairs, e.g. a helper's new ones) in order,
+        as ``put`` does (the last successful one becomes ``last``)."""
+        for k, r in entries:
+            self.put(k, r)
 
     def last_score(self) -> float | None:
         """The ``select`` score of the last successful redefinition's choice, if it has one."""

@@ -272,19 +272,31 @@ def distance_rows(results: dict, limits: dict) -> list:
     return rows
 
 
-def _half(design: FeederDesign, methods=(), limit: float | None = None):
+def _half(design: FeederDesign, methods=(), limit: float | None = None, cache=None):
     """One design's causal inversion, uniformity limit (``limit`` when the DSM's selection
     already measured it) and yardstick runs (the modified design's half runs in a forked
-    process)."""
+    process).  ``cache``: the redefinition's (``redefinition.RedefinitionCache``)."""
     return (
-        solve(design),
+        solve(design, cache=cache),
         limit_nonuniformity(design) if limit is None else limit,
         {m: solve(design, method=m) for m in methods if m != "causal"},
     )
 
 
+def _cached_half(cache, *args):
+    """``_half`` with ``cache`` in a forked helper: also the cache entries it added, which
+    the parent stores (the child's cache is a copy)."""
+    held = cache.keys()
+    return _half(*args, cache=cache), cache.entries(exclude=held)
+
+
 def run_study(
-    design: FeederDesign, *, callback=None, methods=("causal",), parallel: bool = True
+    design: FeederDesign,
+    *,
+    callback=None,
+    methods=("causal",),
+    parallel: bool = True,
+    cache=None,
 ) -> StudyResult:
     """DSM, then the causal inverse dynamics of the original and the modified design, and
     the yardstick ``methods`` ("periodic", "uniform", "optimal") beside it, each with its
@@ -293,6 +305,8 @@ def run_study(
     The two designs are independent once the DSM is done: with ``parallel`` the modified one
     is solved in a forked process while this one solves the original (same code, same
     inputs, so the same numbers as the sequential run; a test checks it).
+    ``cache`` (a ``redefinition.RedefinitionCache``) serves and keeps both designs'
+    redefinitions (a study seen again re-solves neither).
     """
     bad = set(methods) - set(METHODS)
     if bad:
@@ -304,6 +318,10 @@ def run_study(
     # two processes each with a multithreaded BLAS on two cores spin against each other
     # (measured: the study took 21.6 s instead of 1.1 s); these matrices gain nothing from
     # it, and one BLAS setting keeps the parallel and the sequential numbers the same
+    # each design warm-starts from its own previous one (the last study's original or
+    # modified), so the sequential and the parallel run stay the same
+    cache_o = None if cache is None else cache.view("study original")
+    cache_m = None if cache is None else cache.view("study modified")
     with threadpool_limits(1):
         lim_o = selection["original_limit"]
         lim_m = (
@@ -313,14 +331,23 @@ def run_study(
                 c["limit"] for c in selection["candidates"] if c["objective"] == selection["winner"]
             )
         )
-        helper = Forked(_half, dsm.design, methods, lim_m) if parallel and can_fork() else None
+        helper = None
+        if parallel and can_fork():
+            helper = (
+                Forked(_half, dsm.design, methods, lim_m)
+                if cache is None
+                else Forked(_cached_half, cache_m, dsm.design, methods, lim_m)
+            )
         try:
-            original, limit_o, others_o = _half(design, methods, lim_o)
+            original, limit_o, others_o = _half(design, methods, lim_o, cache_o)
         finally:
             half = helper.result() if helper is not None else None  # always reaps the child
+        if half is not None and cache is not None:
+            half, added = half
+            cache_m.absorb(added)
         # no helper, or it died (killed, out of memory) or failed: solve the modified design here
         modified, limit_m, others_m = (
-            half if half is not None else _half(dsm.design, methods, lim_m)
+            half if half is not None else _half(dsm.design, methods, lim_m, cache_m)
         )
     t1 = table1(design, dsm)
     t2 = table2(original, modified) if original.success and modified.success else []
@@ -370,18 +397,19 @@ TRADEOFF_KEYS = (
 )
 
 
-def floor_tradeoff(design: FeederDesign, ratios, *, callback=None) -> list:
+def floor_tradeoff(design: FeederDesign, ratios, *, callback=None, cache=None) -> list:
     """The study for each bound on the modified design's NMP floor (``dsm.max_floor_ratio``;
     ``None`` is the unbounded objective): what the tray's uniformity gains against what the
     imposed outputs lose.  Per bound: the floor ratio reached, the DSM cost, the percent
     variation of the Table-2 rows in ``TRADEOFF_KEYS`` and the modified design's imposed
-    error RMS per output."""
+    error RMS per output.  ``cache``: the redefinitions' (``run_study``); the original
+    design is the same for every bound, so it is solved once."""
     bounded = [
         design.with_floor_ratio(r) for r in ratios
     ]  # every bound checked before the first study
     rows = []
     for i, (r, d) in enumerate(zip(ratios, bounded, strict=True)):
-        st = run_study(d)
+        st = run_study(d, cache=cache)
         if callback is not None:
             callback(i, r, st)
         if not st.success:
