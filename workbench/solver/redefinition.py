@@ -151,6 +151,51 @@ def _trsyl(T, C, trana, tranb):
     return x / scale
 
 
+try:  # the work size scipy.linalg.eig computes for dgeev (see ``_eig_lr``)
+    from scipy.linalg.lapack import _compute_lwork
+except ImportError:  # pragma: no cover - other scipy versions
+    _compute_lwork = None
+_GEEV_LWORK: dict[int, int] = {}
+
+
+def _eig_lr(A: np.ndarray):
+    """Eigenvalues and left and right eigenvectors of a real square ``A``: LAPACK dgeev called
+    exactly as ``scipy.linalg.eig(A, left=True, right=True)`` calls it (same work size, so
+    the same numbers), without its per-call checks and with the complex eigenvectors of
+    conjugate pairs assembled at once instead of column by column."""
+    n = A.shape[0]
+    if _compute_lwork is None:  # a scipy without it: its own eig
+        return sla.eig(A, left=True, right=True, check_finite=False)
+    geev, geev_lwork = sla.get_lapack_funcs(("geev", "geev_lwork"), (A,))
+    lwork = _GEEV_LWORK.get(n)
+    if lwork is None:
+        lwork = _GEEV_LWORK[n] = _compute_lwork(geev_lwork, n, compute_vl=True, compute_vr=True)
+    wr, wi, vl, vr, info = geev(A, lwork=lwork, compute_vl=True, compute_vr=True, overwrite_a=False)
+    if info != 0:
+        raise np.linalg.LinAlgError(f"dgeev: info {info}")
+    w = wr + 1j * wi
+    return w, _complex_eigvecs(wi, vl), _complex_eigvecs(wi, vr)
+
+
+def _complex_eigvecs(wi: np.ndarray, vin: np.ndarray) -> np.ndarray:
+    """dgeev's real eigenvector columns as complex ones: for a pair (wi > 0, then < 0) the
+    columns j, j+1 hold the real and imaginary parts (``scipy.linalg._decomp``'s rule)."""
+    v = vin.astype(complex)
+    if not np.any(wi != 0.0):
+        return v
+    m = wi > 0
+    m[:-1] |= wi[1:] < 0
+    idx = np.flatnonzero(m)
+    if idx.size > 1 and np.any(np.diff(idx) == 1):  # not disjoint pairs: scipy's loop
+        for i in idx:
+            v.imag[:, i] = vin[:, i + 1]
+            np.conj(v[:, i], v[:, i + 1])
+        return v
+    v.imag[:, idx] = vin[:, idx + 1]
+    v[:, idx + 1] = np.conj(v[:, idx])
+    return v
+
+
 def _spillover(exact_poles: np.ndarray, stabilized: np.ndarray) -> list:
     out = []
     for p in exact_poles:
@@ -373,7 +418,7 @@ class _Problem:
             if not np.all(np.isfinite(lam)):
                 raise np.linalg.LinAlgError("singular internal dynamics")
             return lam, None, None
-        lam, vl, vr = sla.eig(Ac, left=True, right=True, check_finite=False)
+        lam, vl, vr = _eig_lr(Ac)
         if not np.all(np.isfinite(lam)):
             raise np.linalg.LinAlgError("singular internal dynamics")
         return lam, (vl, vr), eq9

@@ -290,6 +290,11 @@ def _cached_half(cache, *args):
     return _half(*args, cache=cache), cache.entries(exclude=held)
 
 
+def _with_cache(cache) -> dict:
+    """``_half``'s cache keyword, only when there is a cache."""
+    return {} if cache is None else {"cache": cache}
+
+
 def run_study(
     design: FeederDesign,
     *,
@@ -339,7 +344,7 @@ def run_study(
                 else Forked(_cached_half, cache_m, dsm.design, methods, lim_m)
             )
         try:
-            original, limit_o, others_o = _half(design, methods, lim_o, cache_o)
+            original, limit_o, others_o = _half(design, methods, lim_o, **_with_cache(cache_o))
         finally:
             half = helper.result() if helper is not None else None  # always reaps the child
         if half is not None and cache is not None:
@@ -347,7 +352,7 @@ def run_study(
             cache_m.absorb(added)
         # no helper, or it died (killed, out of memory) or failed: solve the modified design here
         modified, limit_m, others_m = (
-            half if half is not None else _half(dsm.design, methods, lim_m, cache_m)
+            half if half is not None else _half(dsm.design, methods, lim_m, **_with_cache(cache_m))
         )
     t1 = table1(design, dsm)
     t2 = table2(original, modified) if original.success and modified.success else []

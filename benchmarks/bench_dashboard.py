@@ -1,0 +1,156 @@
+"""Dashboard, click to result (issue 14), in a real browser: solve, study and trade-off.
+
+    OPENBLAS_NUM_THREADS=1 .venv/bin/python benchmarks/bench_dashboard.py [--repeat N]
+
+Starts the dashboard on a free loopback port (sessions in a temporary folder), drives
+Debian's chromium with Playwright and times each click on a run button until the status
+line says that run is done (the result tables are filled in the same update).  In order:
+
+1. solve with a fresh worker (its start and imports included: the first click of a session);
+2. solve after a one-parameter edit (EI + 1 %: warm worker, the redefinition warm-started
+   from the previous design's; target <= 1 s);
+3. solve of a design seen (EI back: the worker's cache);
+4. study (warm worker; the original design is in the cache, the modified one is not;
+   target <= 2 s), then the same study again (both in the cache);
+5. trade-off over the dashboard's default bounds (target <= 10 s), then again.
+
+Prints each figure with the load average; they depend on the machine's load (2 cores shared
+here).  Targets: issue 14 (a quiet machine).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import shutil
+import socket
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+ARGS = [
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-quic",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+]
+
+
+def free_port():
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def load():
+    return " ".join(f"{x:.2f}" for x in os.getloadavg())
+
+
+def click_to_result(page, kind, timeout=600.0):
+    """Seconds from the click on ``Run kind`` to the status line's "<kind> done"."""
+    status = page.locator(".run-status").first
+    before = status.inner_text()
+    t0 = time.perf_counter()
+    page.locator(f".run-{kind} button").click()
+    while True:
+        text = status.inner_text()
+        if text != before and (f"{kind} done" in text or f"{kind} failed" in text):
+            if f"{kind} failed" in text:
+                raise RuntimeError(text)
+            return time.perf_counter() - t0
+        if time.perf_counter() - t0 > timeout:
+            raise TimeoutError(f"{kind}: no result within {timeout:g} s ({text!r})")
+        time.sleep(0.02)
+
+
+def set_input(page, css, value):
+    box = page.locator(f"{css} input").first
+    box.fill(str(value))
+    box.press("Enter")
+    time.sleep(0.5)  # the field's change reaches the server before the click
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--repeat", type=int, default=1, help="rounds of the edit/study/trade-off")
+    args = ap.parse_args()
+    from playwright.sync_api import sync_playwright
+
+    tmp = Path(tempfile.mkdtemp(prefix="feeder-bench-dashboard-"))
+    port = free_port()
+    log = open(tmp / "server.log", "w")
+    env = {**os.environ, "OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1"}
+    server = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "workbench",
+            "serve",
+            "--port",
+            str(port),
+            "--sessions-root",
+            str(tmp / "sessions"),
+        ],
+        cwd=ROOT,
+        stdout=log,
+        stderr=subprocess.STDOUT,
+        env=env,
+    )
+    rows = []
+
+    def note(what, sec, target=None):
+        tail = (
+            f"  (target <= {target:g} s: {'met' if sec <= target else 'NOT met'})" if target else ""
+        )
+        rows.append((what, sec))
+        print(f"  {what:<58s} {sec:7.2f} s   load {load()}{tail}", flush=True)
+
+    try:
+        for _ in range(300):
+            try:
+                socket.create_connection(("127.0.0.1", port), timeout=1).close()
+                break
+            except OSError:
+                time.sleep(0.2)
+        print(f"load average before: {load()} ({os.cpu_count()} cores)")
+        with sync_playwright() as p:
+            b = p.chromium.launch(
+                executable_path=shutil.which("chromium"), args=ARGS, headless=True
+            )
+            page = b.new_page(viewport={"width": 1600, "height": 1000})
+            page.goto(f"http://127.0.0.1:{port}/")
+            page.wait_for_selector(".run-study", timeout=120000)
+            note("solve, fresh worker (first click)", click_to_result(page, "solve"))
+            for r in range(args.repeat):
+                ei = 1.93e5 * (1.01 + 0.01 * r)
+                set_input(page, ".f-EI", f"{ei:.6g}")
+                note(
+                    f"solve after an edit (EI = {ei:.4g}), warm worker",
+                    click_to_result(page, "solve"),
+                    1.0,
+                )
+                set_input(page, ".f-EI", "1.93e5")
+                note("solve of a design seen (cache)", click_to_result(page, "solve"), 1.0)
+                note("study, warm worker", click_to_result(page, "study"), 2.0)
+                note("the same study again (cache)", click_to_result(page, "study"), 2.0)
+                note(
+                    "trade-off (bounds none, 4, 3, 2, 1.5)", click_to_result(page, "tradeoff"), 10.0
+                )
+                note("the same trade-off again (cache)", click_to_result(page, "tradeoff"), 10.0)
+            b.close()
+    finally:
+        server.terminate()
+        server.wait(20)
+        log.close()
+        shutil.rmtree(tmp, ignore_errors=True)
+    print(f"load average after: {load()}")
+
+
+if __name__ == "__main__":
+    main()
