@@ -56,7 +56,20 @@ class InternalDynamics:
         return float(np.max(self.poles.real)) if self.poles.size else -np.inf
 
     def state_matrices(self):
-        """x' = A x + Bw w with x = [q_U, q_U'] and w = [eta, eta', eta''] (regular case only)."""
+        """First-order form of Eq. 7 (or Eq. 9): x' = A x + Bw w (regular case only).
+
+        Returns
+        -------
+        A : ndarray [2 n_U x 2 n_U]
+            [[0, I], [-Mt^-1 Kt, -Mt^-1 Ct]] for x = [q_U, q_U'].
+        Bw : ndarray [2 n_U x 3 N_A]
+            [0; -Mt^-1 [Fk, Fc, Fm]] for w = [eta, eta', eta''].
+
+        Raises
+        ------
+        numpy.linalg.LinAlgError
+            When Mt is singular (a descriptor system: no explicit state form).
+        """
         if not self.regular:
             raise np.linalg.LinAlgError(
                 "the internal dynamics is singular (descriptor): no explicit state form"
@@ -74,12 +87,34 @@ class InternalDynamics:
         return A, Bw
 
     def pencil(self, s):
-        """P(s) = Mt s^2 + Ct s + Kt for an array of s (batched, [len(s) x n x n])."""
+        """The pencil of Eq. 7, P(s) = Mt s^2 + Ct s + Kt.
+
+        Parameters
+        ----------
+        s : array_like [H]
+            Complex frequencies [1/s].
+
+        Returns
+        -------
+        ndarray [H x n_U x n_U]
+            P(s_k) for each s_k.
+        """
         s = np.asarray(s)[:, None, None]
         return s * s * self.Mt + s * self.Ct + self.Kt
 
     def forcing(self, s):
-        """F(s) = Fm s^2 + Fc s + Fk: the right-hand side is -F(s) eta."""
+        """The forcing of Eq. 7, F(s) = Fm s^2 + Fc s + Fk (the right-hand side is -F(s) eta).
+
+        Parameters
+        ----------
+        s : array_like [H]
+            Complex frequencies [1/s].
+
+        Returns
+        -------
+        ndarray [H x n_U x N_A]
+            F(s_k) for each s_k.
+        """
         s = np.asarray(s)[:, None, None]
         return s * s * self.Fm + s * self.Fc + self.Fk
 
@@ -89,10 +124,27 @@ def finite_generalized_eigenvalues(
 ):
     """Finite eigenvalues of the pencil (A, E) (A v = lambda E v) and the count of infinite ones.
 
-    ``scale`` is a typical magnitude of the finite eigenvalues: the pencil is solved for
-    lambda/scale so that the test |beta| > tol |alpha| is scale-free.  With ``left`` also
-    the left eigenvectors u (u^H A = lambda u^H E) of the finite ones, as columns in the
-    same order.
+    The poles of a descriptor Eq. 7 (singular Mt, SPEC §1) and the Rosenbrock zeros are
+    computed this way.
+
+    Parameters
+    ----------
+    A, E : ndarray [m x m]
+        The pencil.
+    scale : float
+        A typical magnitude of the finite eigenvalues: the pencil is solved for
+        lambda / scale so that the test |beta| > tol |alpha| is scale-free.
+    left : bool
+        Also return the left eigenvectors u (u^H A = lambda u^H E) of the finite ones.
+
+    Returns
+    -------
+    lam : ndarray
+        The finite eigenvalues, sorted by real part, then imaginary part.
+    n_infinite : int
+        How many are infinite.
+    vl : ndarray [m x len(lam)]
+        Only with ``left``: their left eigenvectors, as columns in the same order.
     """
     out = sla.eig(A / scale, E, left=left, right=False, homogeneous_eigvals=True)
     w, vl = (out[0], out[1]) if left else (out, None)
@@ -113,7 +165,23 @@ def _time_scale(Mx: np.ndarray, Kx: np.ndarray) -> float:
 
 
 def internal_dynamics(part: Partition, omap: OutputMap) -> InternalDynamics:
-    """Eq. 7 for the output map ``omap`` (Eq. 9 when ``omap`` is a fictitious output)."""
+    """The internal dynamics of Eq. 7 for the output map ``omap`` (Eq. 9 for a fictitious one).
+
+    Parameters
+    ----------
+    part : Partition
+        The QR partition of Eq. 1 (Eqs. 2-3): M, C, K in the (q_A, q_U) blocks.
+    omap : OutputMap
+        eta = Gamma_A q_A + Gamma_U q_U (Eq. 5, or Eq. 8 for eta~), Gamma_A invertible.
+
+    Returns
+    -------
+    InternalDynamics
+        Mt = M_UU - M_AU^T Gamma_A^-1 Gamma_U (likewise Ct, Kt), Fm = M_AU^T Gamma_A^-1
+        (likewise Fc, Fk), whether Mt is regular, and the finite poles: eigenvalues of the
+        companion form when regular, else the finite generalized eigenvalues of the
+        descriptor pencil (with their count of infinite ones).
+    """
     Maa, Mau, Muu = part.M
     Caa, Cau, Cuu = part.C
     Kaa, Kau, Kuu = part.K
@@ -144,9 +212,25 @@ def internal_dynamics(part: Partition, omap: OutputMap) -> InternalDynamics:
 def rosenbrock_zeros(
     A: np.ndarray, B: np.ndarray, C: np.ndarray, scale: float = 1.0, directions: bool = False
 ):
-    """Finite zeros of (A, B, C) from the system pencil [[A - s I, B], [C, 0]]; with
-    ``directions`` also their unit output directions w (w^H C (z I - A)^-1 B = 0: the output
-    part of the left null vectors), as columns."""
+    """Finite zeros of (A, B, C) from the Rosenbrock system pencil [[A - s I, B], [C, 0]].
+
+    Parameters
+    ----------
+    A, B, C : ndarray
+        A first-order system x' = A x + B u, y = C x.
+    scale : float
+        Typical magnitude of the zeros (``finite_generalized_eigenvalues``).
+    directions : bool
+        Also return the zeros' unit output directions.
+
+    Returns
+    -------
+    zeros : ndarray
+        The finite zeros, sorted by real part.
+    W : ndarray [p x len(zeros)]
+        Only with ``directions``: unit output directions w (w^H C (z I - A)^-1 B = 0, the
+        output part of the left null vectors), as columns.
+    """
     n2, m = B.shape
     p = C.shape[0]
     P = np.block([[A, B], [C, np.zeros((p, m))]])
@@ -160,11 +244,25 @@ def rosenbrock_zeros(
 
 
 def transmission_zeros(system: MechanicalSystem, S: np.ndarray, directions: bool = False):
-    """Finite transmission zeros of (M, C, K, B, S) from the Rosenbrock system pencil.
+    """Finite transmission zeros of (M, C, K, B, S): the poles Eq. 7 must have.
 
-    [[A - s I, B], [C_out, 0]] with the first-order form x = [z, z'], C_out = [S, 0].
-    Independent of the QR partition; used to cross-check the internal-dynamics poles.
-    ``directions``: also the zeros' unit output directions (``rosenbrock_zeros``).
+    From the Rosenbrock pencil [[A - s I, B], [C_out, 0]] of the first-order form
+    x = [z, z'] of Eq. 1 with C_out = [S, 0]; independent of the QR partition, so it
+    cross-checks the internal-dynamics poles (SPEC §1).
+
+    Parameters
+    ----------
+    system : MechanicalSystem
+        M, C, K, B of Eq. 1.
+    S : ndarray [N_A x N]
+        The outputs' physical map (Eq. 5: eta = S z).
+    directions : bool
+        Also return the zeros' unit output directions (``rosenbrock_zeros``).
+
+    Returns
+    -------
+    ndarray, or (ndarray, ndarray) with ``directions``
+        The zeros [1/s] (and their output directions).
     """
     A, Bs = system.state_space()
     Cout = np.hstack([S, np.zeros_like(S)])

@@ -40,7 +40,30 @@ def causal_inversion(
 ) -> Inversion:
     """Forces on the uniform grid ``t`` that make eta follow ``eta_fn`` (causal, from rest).
 
-    ``eta_fn(t)`` returns (eta, eta', eta'') as [N_A x len(t)] arrays.
+    Eq. 9 (the internal dynamics of ``fictitious``) is integrated forward from rest driven
+    by eta_des; q_A follows from the actual map (Eq. 6) and the forces from Eq. 10.
+
+    Parameters
+    ----------
+    part : Partition
+        The QR partition (Eqs. 2-3).
+    actual : OutputMap
+        The map whose outputs follow ``eta_fn`` in Eq. 6 (the real outputs, or the
+        fictitious map itself for a drive by S~ z*(t)).
+    fictitious : InternalDynamics
+        Eq. 9 for the fictitious output (regular and stable).
+    eta_fn : callable
+        ``eta_fn(t)`` returns (eta, eta', eta'') as [N_A x len(t)] arrays (analytic, also at
+        RK4's half steps).
+    t : ndarray [K+1]
+        Uniform grid from 0 [s].
+    integrator : {"rk4", "exact"}
+        RK4 (the paper's ODE4) or the exact first-order-hold discretization.
+
+    Returns
+    -------
+    Inversion
+        f [K+1 x N_A] (Eq. 10), q_U, q_A and the planned motion z = Q [q_A; q_U].
     """
     t = np.asarray(t, float)
     h = float(t[1] - t[0])

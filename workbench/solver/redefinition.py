@@ -67,8 +67,24 @@ POLE_SAFETY = 0.9  # share of that limit a pole may use (the pipeline's RK4 chec
 def integrator_pole_bound(
     ts: float, integrator: str = "rk4", plant_fastest: float | None = None
 ) -> float:
-    """Bound on |pole| [rad/s] of the stabilized internal dynamics that the step ``ts`` [s] follows.
+    """Bound on |pole| [rad/s] of the stabilized internal dynamics (Eq. 9) the step follows.
 
+    Parameters
+    ----------
+    ts : float
+        The integration step [s] (positive).
+    integrator : {"rk4", "exact"}
+        The integrator of the inversion and the verification.
+    plant_fastest : float, optional
+        The fastest pole |lambda| of Eq. 1 [rad/s] (used by "exact").
+
+    Returns
+    -------
+    float
+        The bound [rad/s].
+
+    Notes
+    -----
     ``"rk4"``: RK4 is stable on x' = lambda x for real h lambda >= -2.785 (and up to 2.83
     along the imaginary axis; ``min_damping`` keeps fast poles off that axis); the bound
     takes ``POLE_SAFETY`` = 0.9 of the real-axis limit, 0.9 x 2.785 / ts ~ 2.5 / ts (the
@@ -139,7 +155,18 @@ class Redefinition:
 
 
 def default_allowed(labels) -> tuple[str, ...]:
-    """Coordinates that may enter the fictitious output by default: actuator strokes and rotations."""
+    """Coordinates that may enter the fictitious output (Eq. 8) by default.
+
+    Parameters
+    ----------
+    labels : sequence of str
+        The coordinates' labels (``MechanicalSystem.labels``).
+
+    Returns
+    -------
+    tuple of str
+        The actuator strokes s_i and the nodal rotations phi_i.
+    """
     return tuple(lab for lab in labels if lab.startswith("s") or lab.startswith("phi"))
 
 
@@ -368,7 +395,8 @@ class _Problem:
         return g, (None if dJ is None else dJ / (2 * max(g, 1e-300)))
 
     def _eq9(self, St):
-        """Gamma~_A, T~ = Gamma~_A^-1 Gamma~_U, LU of Mt~ and X = -Mt~^-1 Kt~, Y = -Mt~^-1 Ct~ (Eq. 9)."""
+        """Gamma~_A, T~ = Gamma~_A^-1 Gamma~_U, LU of Mt~ and X = -Mt~^-1 Kt~,
+        Y = -Mt~^-1 Ct~ (Eq. 9)."""
         G = St @ self.part.Q
         GA, GU = G[:, : self.na], G[:, self.na :]
         T = np.linalg.solve(GA, GU)
@@ -552,7 +580,8 @@ class _Problem:
         return (
             f"max real part {idyn.max_real:.4g} 1/s (required <= {-self.sigma:g}), "
             f"max |pole| {r.max():.4g} rad/s (bound {self.max_pole:g}), "
-            f"least damping above {self.fast_pole:g} rad/s {zeta:.3g} (required >= {self.min_damping:g}), "
+            f"least damping above {self.fast_pole:g} rad/s {zeta:.3g} "
+            f"(required >= {self.min_damping:g}), "
             f"force gain {self.force_gain(St)[0]:.4g} kg (bound {self.max_gain:.4g})"
         )
 
@@ -599,10 +628,27 @@ def redefinition_key(
     settings: dict,
     context=None,
 ) -> str:
-    """Content hash (SHA-256, hex) of everything a redefinition depends on: M, C, K, B and
-    the labels (Eq. 1), the outputs' map S (Eq. 5), the reference's frequency, gains and
-    shape coefficients, the settings and ``context`` (what a caller's time-domain ``select``
-    depends on, e.g. the reference and the run's grid)."""
+    """Content hash of everything a redefinition (Eqs. 8-9) depends on.
+
+    Parameters
+    ----------
+    system : MechanicalSystem
+        M, C, K, B and the labels (Eq. 1).
+    S : ndarray [N_A x N]
+        The outputs' map (Eq. 5).
+    omega, gains, shape_coefficients
+        The reference's fundamental [rad/s], amplitudes and shape coefficients (Eq. 11).
+    settings : dict
+        The search's settings.
+    context : object, optional
+        What a caller's time-domain ``select`` depends on (e.g. the reference and the
+        run's grid).
+
+    Returns
+    -------
+    str
+        SHA-256, hex: arrays by their bytes, dataclasses field by field, floats exactly.
+    """
     h = hashlib.sha256()
     _feed(
         h,
@@ -737,6 +783,27 @@ def collocated_redefinition(
     steady state (``predicted_error`` ~ 0 up to rounding); only the start-up transient,
     which settles with the slowest pole, remains.  The map uses the coordinates s_i, the
     actuator nodes' y and x_t, beyond the default ``allowed`` ones.
+
+    Parameters
+    ----------
+    system, part, actual : MechanicalSystem, Partition, OutputMap
+        Eq. 1, its partition (Eqs. 2-3) and the real outputs (Eq. 5).
+    omega, gains, shape_coefficients
+        The reference's fundamental [rad/s], amplitudes and shape coefficients (Eq. 11).
+    sigma : float
+        The margin [1/s] the poles are reported against (not required of this output).
+    max_pole : float
+        Bound on |pole| [rad/s]; a faster pole fails.
+    harmonics : int
+        Harmonics of the predicted steady error.
+    reason : str
+        Why the fallback is taken (for the message).
+
+    Returns
+    -------
+    Redefinition
+        ``drive = "motion"``, S~ = B^T, Eq. 9 for it, the predicted error (about zero) and
+        ``success`` False with the reason when its internal dynamics is not stable.
     """
     t0 = time.perf_counter()
     exact = internal_dynamics(part, actual)
@@ -745,7 +812,10 @@ def collocated_redefinition(
     E = np.outer(np.where(orders == 0, 1.0, 2.0) * c, gains)
     s = harmonic_s(omega, orders)
     St = np.array(system.B, float).T
-    head = "collocated fallback (eta~ = B^T z, driven by the exact periodic motion; uses s_i, the actuator nodes' y and x_t)"
+    head = (
+        "collocated fallback (eta~ = B^T z, driven by the exact periodic motion; uses s_i, "
+        "the actuator nodes' y and x_t)"
+    )
     if reason:
         head += f" after {reason}"
 
@@ -791,14 +861,17 @@ def collocated_redefinition(
     figures = f"max real part {re_max:.4g} 1/s, max |pole| {fastest:.4g} rad/s (bound {max_pole:g})"
     if re_max >= -1e-9 * max(fastest, 1.0):
         why = (
-            "the feeder is undamped (C = 0): the zeros of any position output then come in pairs +-s, so no "
+            "the feeder is undamped (C = 0): the zeros of any position output then come in "
+            "pairs +-s, so no "
             "fictitious output can be stabilizing"
             if not np.any(system.C)
-            else "the structure held at its actuators is undamped in some mode, or has a free rigid-body motion"
+            else "the structure held at its actuators is undamped in some mode, or has a free "
+            "rigid-body motion"
         )
         return out(
             False,
-            "no stabilizing redefinition: the search found none and the collocated output, whose internal "
+            "no stabilizing redefinition: the search found none and the collocated output, "
+            "whose internal "
             f"dynamics is stable whenever the structure is damped, leaves {figures}: {why}",
             fmap,
             idyn,
@@ -810,7 +883,8 @@ def collocated_redefinition(
     if fastest > max_pole:
         return out(
             False,
-            f"{head}: its fastest pole exceeds the bound: {figures}; the feeder's own fastest pole is "
+            f"{head}: its fastest pole exceeds the bound: {figures}; the feeder's own fastest "
+            "pole is "
             "about as fast: shorten simulation.ts",
             fmap,
             idyn,
@@ -830,8 +904,29 @@ def collocated_redefinition(
 def drive_phasors(
     system: MechanicalSystem, actual: OutputMap, red: Redefinition, s, E, PinvB=None
 ) -> np.ndarray:
-    """Phasors of what the fictitious output follows at ``s`` for output phasors ``E``:
-    E itself for ``drive = "outputs"``, S~ z*_k (z* the exact periodic motion) for "motion"."""
+    """Phasors of what the fictitious output follows, harmonic by harmonic.
+
+    Parameters
+    ----------
+    system : MechanicalSystem
+        Eq. 1.
+    actual : OutputMap
+        The real outputs (Eq. 5).
+    red : Redefinition
+        Its ``drive`` and S~ (Eq. 8).
+    s : array_like [H]
+        Harmonic frequencies [1/s].
+    E : array_like [H x N_A]
+        The real outputs' phasors.
+    PinvB : ndarray, optional
+        P(s_k)^-1 B, when already computed (``frequency.receptance_B``).
+
+    Returns
+    -------
+    ndarray [H x N_A]
+        E itself for ``drive = "outputs"``; S~ z*_k (z* the exact periodic motion, Eq. 3 in
+        the frequency domain) for ``"motion"``.
+    """
     if red.drive != "motion":
         return np.asarray(E, complex)
     _, zstar = exact_inverse(
@@ -849,8 +944,27 @@ def steady_chain(
     E,
     PinvB=None,
 ):
-    """The causal chain's steady state (``frequency.causal_chain``) for ``red``'s drive; its
-    ``eta`` and ``error`` are those of the real outputs against ``E``."""
+    """The causal chain's periodic steady state (Eqs. 9, 6, 10 and 1, harmonic by harmonic).
+
+    Parameters
+    ----------
+    system, part, actual : MechanicalSystem, Partition, OutputMap
+        Eq. 1, its partition (Eqs. 2-3) and the real outputs (Eq. 5).
+    red : Redefinition
+        The fictitious output (Eq. 8), its internal dynamics (Eq. 9) and its drive.
+    s : array_like [H]
+        Harmonic frequencies [1/s].
+    E : array_like [H x N_A]
+        The real outputs' desired phasors.
+    PinvB : ndarray, optional
+        P(s_k)^-1 B, when already computed.
+
+    Returns
+    -------
+    frequency.ChainResponse
+        ``frequency.causal_chain``'s result for ``red``'s drive; its ``eta`` and ``error``
+        are those of the real outputs against ``E``.
+    """
     if red.drive != "motion":
         return causal_chain(system, part, actual, red.internal, red.fictitious_map, s, E, PinvB)
     Et = drive_phasors(system, actual, red, s, E, PinvB)
@@ -1081,7 +1195,8 @@ def output_redefinition(
         if ev is None:
             return result(
                 False,
-                "the exact internal dynamics is singular (a descriptor system); an exact causal inversion "
+                "the exact internal dynamics is singular (a descriptor system); an exact causal "
+                "inversion "
                 "is impossible: use redefinition.mode = 'auto'",
                 S,
                 ev,
@@ -1238,7 +1353,8 @@ def output_redefinition(
                 evaluations=prob.evaluations,
                 fraction=share(),
                 text=f"redefinition: {'warm ' if is_warm else ''}start {r_i + 1} of at most "
-                f"{len(runs)}, {len(feasible)} of {need} candidates, {prob.evaluations} evaluations",
+                f"{len(runs)}, {len(feasible)} of {need} candidates, "
+                f"{prob.evaluations} evaluations",
             )
             nxt = r_i + 1
             if (
@@ -1303,7 +1419,8 @@ def output_redefinition(
                             needed=need,
                             evaluations=prob.evaluations,
                             fraction=share(),
-                            text=f"redefinition: the warm starts track worse than before ({best:.3g} against "
+                            text="redefinition: the warm starts track worse than before "
+                            f"({best:.3g} against "
                             f"{initial_score:.3g}): cold starts too",
                         )
                         continue
@@ -1317,7 +1434,8 @@ def output_redefinition(
         if best_infeasible is None:
             return result(
                 False,
-                "no fictitious output over the allowed coordinates makes the internal dynamics regular",
+                "no fictitious output over the allowed coordinates makes the internal "
+                "dynamics regular",
                 S,
                 None,
             )
@@ -1409,7 +1527,8 @@ def _ticking(fun, prob, report, run, runs, share, every: int = 100):
                 weight=weight,
                 evaluations=prob.evaluations,
                 fraction=share(0.3),
-                text=f"redefinition: start {run}, weight {weight:g}: {prob.evaluations} evaluations",
+                text=f"redefinition: start {run}, weight {weight:g}: "
+                f"{prob.evaluations} evaluations",
             )
         return out
 

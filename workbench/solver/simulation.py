@@ -49,7 +49,22 @@ class Discretization:
 
 
 def rk4_discretization(A: np.ndarray, Bu: np.ndarray, h: float) -> Discretization:
-    """One RK4 step of x' = A x + Bu u as a linear map (stage inputs at t, t+h/2, t+h)."""
+    """One RK4 step of x' = A x + Bu u as a linear map (stage inputs at t, t+h/2, t+h).
+
+    Parameters
+    ----------
+    A : ndarray [n x n]
+        State matrix (Eq. 1 in first-order form, or Eq. 9).
+    Bu : ndarray [n x m]
+        Input matrix.
+    h : float
+        Step [s].
+
+    Returns
+    -------
+    Discretization
+        Phi, G0, Gm, G1 of x+ = Phi x + G0 u(t) + Gm u(t + h/2) + G1 u(t + h).
+    """
     n = A.shape[0]
     I = np.eye(n)
     hA = h * A
@@ -65,7 +80,24 @@ def rk4_discretization(A: np.ndarray, Bu: np.ndarray, h: float) -> Discretizatio
 def exact_discretization(
     A: np.ndarray, Bu: np.ndarray, h: float, hold: str = "foh"
 ) -> Discretization:
-    """Exact discretization of x' = A x + Bu u for a zero- or first-order-held input."""
+    """Exact discretization of x' = A x + Bu u for a zero- or first-order-held input.
+
+    Parameters
+    ----------
+    A : ndarray [n x n]
+        State matrix (Eq. 1 in first-order form, or Eq. 9).
+    Bu : ndarray [n x m]
+        Input matrix.
+    h : float
+        Step [s].
+    hold : {"foh", "zoh"}
+        Input held linearly or constant between samples.
+
+    Returns
+    -------
+    Discretization
+        Phi = e^{hA} and G0, G1 from one matrix exponential of the augmented system.
+    """
     n, m = Bu.shape
     Maug = np.zeros((n + 2 * m, n + 2 * m))
     Maug[:n, :n] = A * h
@@ -83,13 +115,27 @@ def exact_discretization(
 def run_recurrence(
     Phi: np.ndarray, v: np.ndarray, x0: np.ndarray | None = None, *, method: str = "blocked"
 ) -> np.ndarray:
-    """x_{k+1} = Phi x_k + v_k for k = 0..K-1; returns x_0..x_K as [K+1 x n].
+    """The linear recurrence x_{k+1} = Phi x_k + v_k for k = 0..K-1.
 
-    ``method``: ``"blocked"`` (two-level scan over blocks of about sqrt(K / 3) steps, see
-    ``_blocked_scan``: the loop's sums, vectorised across blocks; stable whatever Phi's
-    eigenvectors),
-    ``"modal"`` (diagonalise Phi and filter each mode with ``lfilter``: only for
-    well-conditioned eigenvectors) or ``"loop"`` (plain loop, the reference).
+    Parameters
+    ----------
+    Phi : ndarray [n x n]
+        One step's state map.
+    v : ndarray [K x n]
+        The inputs' contribution to each step.
+    x0 : ndarray [n], optional
+        Initial state (zero: from rest).
+    method : {"blocked", "modal", "loop"}
+        ``"blocked"``: a two-level scan over blocks of about sqrt(K / 3) steps
+        (``_blocked_scan``: the loop's sums, vectorised across blocks; stable whatever
+        Phi's eigenvectors); ``"modal"``: Phi diagonalised, each mode filtered with
+        ``lfilter`` (only for well-conditioned eigenvectors); ``"loop"``: the plain loop
+        (the reference).
+
+    Returns
+    -------
+    ndarray [K+1 x n]
+        x_0..x_K.
     """
     n = Phi.shape[0]
     K = v.shape[0]
@@ -181,7 +227,26 @@ def _inputs(d: Discretization, u: np.ndarray, u_mid: np.ndarray | None) -> np.nd
 def integrate(
     d: Discretization, u: np.ndarray, u_mid: np.ndarray | None = None, x0=None, method="blocked"
 ) -> np.ndarray:
-    """States x_0..x_K of the discretized system driven by samples u [K+1 x m]."""
+    """States of a discretized system driven by input samples.
+
+    Parameters
+    ----------
+    d : Discretization
+        From ``rk4_discretization`` or ``exact_discretization``.
+    u : ndarray [K+1 x m]
+        Input samples u(k h).
+    u_mid : ndarray [K x m], optional
+        The inputs at the half steps (RK4 only).
+    x0 : ndarray [n], optional
+        Initial state (zero: from rest).
+    method : str
+        As in ``run_recurrence``.
+
+    Returns
+    -------
+    ndarray [K+1 x n]
+        x_0..x_K.
+    """
     return run_recurrence(d.Phi, _inputs(d, u, u_mid), x0, method=method)
 
 
@@ -203,10 +268,27 @@ def simulate(
     hold: str = "foh",
     method="blocked",
 ) -> SimulationResult:
-    """Simulate M z'' + C z' + K z = B f(t) from rest under forces sampled at ``ts``.
+    """The verification of SPEC §3 item 6: M z'' + C z' + K z = B f(t) (Eq. 1) from rest.
 
-    ``f`` [K+1 x N_A] holds f(k ts); between samples it is held linearly (``foh``) or
-    constant (``zoh``).  ``integrator`` is ``"rk4"`` or ``"exact"``.
+    Parameters
+    ----------
+    system : MechanicalSystem
+        M, C, K, B of Eq. 1.
+    f : ndarray [K+1 x N_A]
+        Forces f(k ts) (Eq. 10's).
+    ts : float
+        Sampling step [s].
+    integrator : {"rk4", "exact"}
+        RK4 (the paper's ODE4) or the exact discretization; they must agree.
+    hold : {"foh", "zoh"}
+        Between samples the forces are held linearly or constant.
+    method : str
+        The recurrence's evaluation (``run_recurrence``).
+
+    Returns
+    -------
+    SimulationResult
+        t, z and z' [K+1 x N].
     """
     f = np.asarray(f, float)
     A, Bs = system.state_space()
