@@ -88,15 +88,19 @@ def main():
     first = solve(d)
     print(f"paper feeder, 0.3 s at Ts = 1e-5 s ({d.simulation.steps} steps)")
     print(
-        f"  output redefinition (once): {first.redefinition.seconds:.3f} s, {first.redefinition.evaluations} evaluations"
+        f"  output redefinition (once): {first.redefinition.seconds:.3f} s, "
+        f"{first.redefinition.evaluations} evaluations"
     )
     rd = first.redefinition
     sec, r = chain_seconds(d, rd, args.repeat)
     print(
-        f"  inversion + verification simulation: {sec * 1e3:.1f} ms (best of {args.repeat}; target 50 ms; paper 1.7 s)"
+        f"  inversion + verification simulation: {sec * 1e3:.1f} ms (best of {args.repeat}; "
+        "target 50 ms; paper 1.7 s)"
     )
     print(
-        f"     inversion {r.timings['inversion_s'] * 1e3:.1f} ms, simulation {r.timings['simulation_s'] * 1e3:.1f} ms, metrics {r.timings['metrics_s'] * 1e3:.1f} ms"
+        f"     inversion {r.timings['inversion_s'] * 1e3:.1f} ms, "
+        f"simulation {r.timings['simulation_s'] * 1e3:.1f} ms, "
+        f"metrics {r.timings['metrics_s'] * 1e3:.1f} ms"
     )
     print(f"  peak memory of one solve (tracemalloc): {peak_memory_mb(d, rd):.1f} MiB")
     print("duration scaling (same redefinition):")
@@ -105,7 +109,8 @@ def main():
         s, _ = chain_seconds(dk, rd, max(1, args.repeat // 2))
         print(f"  {0.3 * k:.1f} s ({dk.simulation.steps} steps): {s * 1e3:8.1f} ms")
     print(
-        "mesh scaling (N_b elements; exact inversion of the strokes, exact integrator, 0.3 s at 1e-5 s):"
+        "mesh scaling (N_b elements; exact inversion of the strokes, exact integrator, "
+        "0.3 s at 1e-5 s):"
     )
     for n_el in (4, 10, 20, 40):
         dn = scaled_beam(d, n_el)
@@ -122,7 +127,8 @@ def main():
             rr = solve(d, method=method)
             best = min(best, rr.timings["inversion_s"] + rr.timings["simulation_s"])
         print(
-            f"  {method:8s}: forces + verification {best * 1e3:7.1f} ms, whole solve {rr.timings['total_s']:.2f} s "
+            f"  {method:8s}: forces + verification {best * 1e3:7.1f} ms, "
+            f"whole solve {rr.timings['total_s']:.2f} s "
             f"({rr.harmonic_forces.orders.max()} harmonics)"
         )
     print(f"benchmark wall time {time.perf_counter() - t0:.1f} s")

@@ -19,7 +19,7 @@ All in one run, on one core (the workbench's BLAS policy), best of ``--repeat``:
 python-control is a benchmark-only dependency (``pip install control``; the workbench's
 ``bench`` extra), never imported by the workbench itself.
 
-    .venv/bin/python benchmarks/bench_solve.py [--repeat N] [--no-scaling]
+    .venv/bin/python benchmarks/bench_solve.py [--repeat N] [--no-scaling | --scaling-only]
 """
 
 from __future__ import annotations
@@ -106,32 +106,51 @@ def scaled_feeder(design, n_el, n_act):
     )
 
 
+def load():
+    return " ".join(f"{x:.2f}" for x in os.getloadavg())
+
+
+def verdict(value, target):
+    return "met" if value <= target else "NOT met"
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--no-scaling", action="store_true")
+    ap.add_argument("--scaling-only", action="store_true")
     args = ap.parse_args()
     t_start = time.perf_counter()
-    print(
-        f"load average before: {' '.join(f'{x:.2f}' for x in os.getloadavg())} ({os.cpu_count()} cores)"
-    )
+    print(f"load average before: {load()} ({os.cpu_count()} cores)")
     d = load_model(ROOT / "models" / "paper-feeder.toml")
-    cold_s, cold = best_of(lambda: solve(d), args.repeat)
+    if not args.scaling_only:
+        paper(d, args.repeat)
+    if not args.no_scaling:
+        scaling(d)
+    wall = time.perf_counter() - t_start
+    print(f"load average after: {load()}; benchmark wall time {wall:.1f} s")
+
+
+def paper(d, repeat):
+    """The paper's feeder: cold, two at a time, warm, cache hit, inversion + verification."""
+    cold_s, cold = best_of(lambda: solve(d), repeat)
     assert cold.success, cold.message
-    fr, n = forced_response_seconds(d, cold.inversion.f, args.repeat)
-    print(
-        f"paper feeder, {d.simulation.duration:g} s at Ts = {d.simulation.ts:g} s ({d.simulation.steps} steps), {n} states"
-    )
+    fr, n = forced_response_seconds(d, cold.inversion.f, repeat)
+    sim = d.simulation
+    print(f"paper feeder, {sim.duration:g} s at Ts = {sim.ts:g} s ({sim.steps} steps), {n} states")
     print(f"  python-control forced_response:       {fr * 1e3:8.1f} ms  (1.00x)")
+    red = cold.redefinition
+    x = cold_s / fr
     print(
-        f"  whole cold causal solve:              {cold_s * 1e3:8.1f} ms  ({cold_s / fr:5.2f}x; target <= 5x, aim 3x)"
-        f"  redefinition {cold.redefinition.seconds * 1e3:.0f} ms, {cold.redefinition.evaluations} evaluations"
+        f"  whole cold causal solve:              {cold_s * 1e3:8.1f} ms  ({x:5.2f}x; target <= 5x "
+        f"{verdict(x, 5)}, aim 3x {verdict(x, 3)})  redefinition {red.seconds * 1e3:.0f} ms, "
+        f"{red.evaluations} evaluations"
     )
-    par_s, par = best_of(lambda: solve(d, parallel=True), args.repeat)
+    par_s, par = best_of(lambda: solve(d, parallel=True), repeat)
     assert np.array_equal(par.inversion.f, cold.inversion.f)
     print(
-        f"  the same, starts two at a time:       {par_s * 1e3:8.1f} ms  ({par_s / fr:5.2f}x)  (CLI and worker when a core is free; "
-        f"a forked helper, the same forces)"
+        f"  the same, starts two at a time:       {par_s * 1e3:8.1f} ms  ({par_s / fr:5.2f}x)  "
+        "(a forked helper, the same forces; pays when a core is free)"
     )
     d2 = edited(d)
 
@@ -140,43 +159,53 @@ def main():
         cache.last = cold.redefinition  # as in the dashboard's worker after solving d
         return solve(d2, cache=cache)
 
-    warm_s, w = best_of(warm, args.repeat)
+    warm_s, w = best_of(warm, repeat)
+    x = warm_s / fr
+    wr = w.redefinition
     print(
-        f"  warm after an edit (k_a2 + 1 %):      {warm_s * 1e3:8.1f} ms  ({warm_s / fr:5.2f}x; target <= 2x)"
-        f"  redefinition {w.redefinition.seconds * 1e3:.0f} ms, {w.redefinition.evaluations} evaluations, "
-        f"{w.redefinition.warm_starts} warm starts"
+        f"  warm after an edit (k_a2 + 1 %):      {warm_s * 1e3:8.1f} ms  ({x:5.2f}x; target <= 2x "
+        f"{verdict(x, 2)})  redefinition {wr.seconds * 1e3:.0f} ms, {wr.evaluations} evaluations, "
+        f"{wr.warm_starts} warm starts"
     )
     cache = RedefinitionCache()
     solve(d, cache=cache)
-    hit_s, _ = best_of(lambda: solve(d, cache=cache), args.repeat)
+    hit_s, _ = best_of(lambda: solve(d, cache=cache), repeat)
     print(f"  the same design again (cache hit):    {hit_s * 1e3:8.1f} ms  ({hit_s / fr:5.2f}x)")
     chain = []
-    for _ in range(max(args.repeat, 5)):
+    for _ in range(max(repeat, 5)):
         r = solve(d, redefinition=cold.redefinition)
         chain.append(r.timings["inversion_s"] + r.timings["simulation_s"])
     iv = min(chain)
+    x = iv / fr
     print(
-        f"  inversion + verification:             {iv * 1e3:8.1f} ms  ({iv / fr:5.2f}x; target <= 0.2x)"
-        f"  inversion {r.timings['inversion_s'] * 1e3:.1f} ms, simulation {r.timings['simulation_s'] * 1e3:.1f} ms"
+        f"  inversion + verification:             {iv * 1e3:8.1f} ms  ({x:5.2f}x; target <= 0.2x "
+        f"{verdict(x, 0.2)})  inversion {r.timings['inversion_s'] * 1e3:.1f} ms, "
+        f"simulation {r.timings['simulation_s'] * 1e3:.1f} ms"
     )
-    if not args.no_scaling:
-        print("scaling, whole cold causal solve (exact integrator, 0.3 s at 1e-5 s):")
-        for n_el, n_act in ((4, 3), (8, 3), (16, 3), (32, 3), (8, 2), (8, 5)):
-            ds = scaled_feeder(d, n_el, n_act)
-            sec, rs = best_of(lambda ds=ds: solve(ds), 1)
+
+
+def scaling(d):
+    """The whole cold solve for N_b = 4, 8, 16, 32 (3 actuators) and N_A = 2, 3, 5 (8 elements)."""
+    print("scaling, whole cold causal solve (exact integrator, 0.3 s at 1e-5 s):")
+    for n_el, n_act in ((4, 3), (8, 3), (16, 3), (32, 3), (8, 2), (8, 5)):
+        ds = scaled_feeder(d, n_el, n_act)
+        sec, rs = best_of(lambda ds=ds: solve(ds), 1)
+        if rs.success:
+            tm = rs.timings
+            iv = (tm.get("inversion_s", 0) + tm.get("simulation_s", 0)) * 1e3
+            red = rs.redefinition
             tail = (
-                f"redefinition {rs.redefinition.seconds:.2f} s ({rs.redefinition.evaluations} evaluations), "
-                f"inversion + verification {(rs.timings.get('inversion_s', 0) + rs.timings.get('simulation_s', 0)) * 1e3:.0f} ms"
-                if rs.success
-                else rs.message[:100]
+                f"redefinition {red.seconds:.2f} s ({red.evaluations} evaluations"
+                f"{', ' + red.fallback[:40] + ' -> collocated' if red.fallback else ''}), "
+                f"inversion + verification {iv:.0f} ms"
             )
-            target = "  (target <= 5 s)" if (n_el, n_act) == (32, 3) else ""
-            print(
-                f"  N_b = {n_el:2d}, N_A = {n_act}: {sec:6.2f} s  N = {rs.system.n:3d}  {tail}{target}"
-            )
-    print(
-        f"load average after: {' '.join(f'{x:.2f}' for x in os.getloadavg())}; benchmark wall time {time.perf_counter() - t_start:.1f} s"
-    )
+        else:
+            tail = rs.message[:100]
+        target = f"  (target <= 5 s: {verdict(sec, 5)})" if (n_el, n_act) == (32, 3) else ""
+        print(
+            f"  N_b = {n_el:2d}, N_A = {n_act}: {sec:6.2f} s  N = {rs.system.n:3d}  {tail}{target}",
+            flush=True,
+        )
 
 
 if __name__ == "__main__":

@@ -238,3 +238,35 @@ def test_a_negligible_design_change_leaves_the_forces_where_they_were(paper_stud
         p[d.names.index("ka2")] += dp
         r = solve(paper_study.original.design.with_modification(p))
         assert r.metrics.average_force_rms == pytest.approx(base, rel=0.30), dp
+
+
+def test_the_reduced_evaluation_equals_the_full_one(problem, paper_imposed_solve):
+    """Through the null spaces of W(s_k) (N_A x N_A systems) and with the eigenvectors of
+    the active poles only (``reduced``, from N = REDUCED_FROM on): the same objective, force
+    gain, pole penalty, transient and gradients as the full N x N solves, to rounding."""
+    prob, St, s, part, om, E = problem
+    full = _Problem(s, part, om, om.S, prob.s, E, 30.0, 5e4, force_weight=1e-3, reduced=False)
+    red = _Problem(s, part, om, om.S, prob.s, E, 30.0, 5e4, force_weight=1e-3, reduced=True)
+    assert red.Z is not None and full.Z is None
+    for name in ("error", "force_gain"):
+        (a, ga), (b, gb) = getattr(red, name)(St, grad=True), getattr(full, name)(St, grad=True)
+        assert_allclose(a, b, rtol=1e-10)
+        assert_allclose(ga, gb, rtol=1e-8, atol=1e-10 * np.abs(gb).max())
+    (pa, la, ga), (pb, lb, gb) = red.penalty(St, grad=True), full.penalty(St, grad=True)
+    assert pa > 0  # the start map is unstable: the margin term is active
+    assert_allclose(pa, pb, rtol=1e-10)
+    assert_allclose(np.sort_complex(la), np.sort_complex(lb), rtol=1e-10)
+    assert_allclose(ga, gb, rtol=1e-7, atol=1e-9 * np.abs(gb).max())
+    # every pole's sensitivity (the full eigendecomposition path of _Eigenvectors)
+    _, vr, eq9r = red.poles(St, grad=True)
+    _, vf, eq9f = full.poles(St, grad=True)
+    w = np.ones(len(la), complex)
+    gr, gf = red.pole_sensitivity(w, vr, eq9r), full.pole_sensitivity(w, vf, eq9f)
+    assert_allclose(gr, gf, rtol=1e-6, atol=1e-8 * np.abs(gf).max())
+    # the transient (on a stable map; the Gramian of its fast and slow modes carries a
+    # relative noise of about 1e-5, see the finite-difference test above)
+    St2 = paper_imposed_solve.redefinition.S_tilde
+    tr = red.with_transient(0.3).transient(St2, grad=True)
+    tf = full.with_transient(0.3).transient(St2, grad=True)
+    assert_allclose(tr[0], tf[0], rtol=1e-6)
+    assert_allclose(tr[1], tf[1], rtol=1e-4, atol=1e-6 * np.abs(tf[1]).max())

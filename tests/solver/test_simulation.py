@@ -110,7 +110,8 @@ def test_rk4_and_exact_agree_on_the_paper_feeder(paper_design):
 
 
 def test_composed_output_maps_equal_the_step_by_step_chain(paper_design, paper_solve):
-    """The inversion's one composed map [x, w] -> [f, q_A, z] against Eqs. 9, 6, 10 applied in turn."""
+    """The inversion's one composed map [x, w] -> [f, q_A, z] against Eqs. 9, 6, 10 applied
+    in turn."""
     from workbench.solver.inversion import causal_inversion
     from workbench.solver.reference import Reference
     from workbench.solver.simulation import run_recurrence

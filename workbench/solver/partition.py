@@ -64,7 +64,8 @@ def partition(system: MechanicalSystem) -> Partition:
     d = np.abs(np.diag(B_A))
     if d.min() <= 1e-12 * max(d.max(), 1e-300):
         raise SingularOutputError(
-            "B does not have full column rank: two actuators act on the same combination of coordinates"
+            "B does not have full column rank: two actuators act on the same combination of "
+            "coordinates"
         )
     return Partition(
         Q=Q,

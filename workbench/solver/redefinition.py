@@ -60,6 +60,9 @@ __all__ = [
     "steady_chain",
 ]
 
+# N from which _Problem evaluates through null spaces (``reduced``): beyond the shipped feeders
+# and the generated family (N <= 32), whose figures stay those of the full solves
+REDUCED_FROM = 34
 RK4_REAL_LIMIT = 2.785  # RK4's stability region on the negative real axis: |h lambda| <= 2.785
 POLE_SAFETY = 0.9  # share of that limit a pole may use (the pipeline's RK4 check keeps the rest)
 
@@ -266,6 +269,7 @@ class _Problem:
         fast_pole=None,
         max_force_gain=None,
         duration=None,
+        reduced=None,
     ):
         self.system, self.part, self.actual, self.S = system, part, actual, S
         self.s, self.E = s, E
@@ -308,6 +312,18 @@ class _Problem:
         self.E_inf = eye.astype(complex)
         self.a_inf = (Fi @ base @ eye).T.astype(complex)
         self.R_inf = np.broadcast_to(Fi @ ZU, (na, na, n)).astype(complex)
+        # [W(s_k); S~] z~ = [0; E_k] has z~ = Z_k (S~ Z_k)^-1 E_k with Z_k the null space of
+        # W(s_k) (N x N_A, independent of D): every evaluation then solves N_A x N_A systems
+        # (the reduced evaluation from N = REDUCED_FROM on, ``reduced``; below it the full
+        # solves, whose rounding the shipped sessions' recomputation reproduces exactly)
+        self.reduced = n >= REDUCED_FROM if reduced is None else bool(reduced)
+        self.Z = self.RZ = self.Z_inf = self.RZ_inf = None
+        if self.reduced:
+            self.Z, self.RZ = _null_space(self.W, self.R)
+            self.Z_inf, self.RZ_inf = _null_space(self.W_inf[:1], self.R_inf[:1])
+        if self.Z_inf is not None:
+            self.Z_inf = np.broadcast_to(self.Z_inf, (na, n, na))
+            self.RZ_inf = self.R_inf @ self.Z_inf
         self.total_mass = (
             float(M[system.index("xt"), system.index("xt")])
             if "xt" in system.labels
@@ -366,8 +382,24 @@ class _Problem:
         return other
 
     # ------------------------------------------------------------------ pieces
-    def _residual(self, W, E, a, R, St, grad):
-        """sum |a + R z~|^2 with [W; St] z~ = [0; E] per row, and its gradient in D."""
+    def _residual(self, W, E, a, R, St, grad, Z=None, RZ=None):
+        """sum |a + R z~|^2 with [W; St] z~ = [0; E] per row, and its gradient in D.
+
+        With the null spaces Z of W (``_null_space``), z~ = Z y with (St Z) y = E, so the
+        residual is a + (R Z) y and its adjoint mu solves (St Z)^H mu = (R Z)^H r: N_A x N_A
+        systems.  Without them (W rank-deficient at some s_k), the full N x N solves.
+        """
+        if Z is not None:
+            G = St @ Z  # [H x NA x NA]
+            y = np.linalg.solve(G, E[..., None])
+            r = a + (RZ @ y)[..., 0]
+            J = float(np.sum(r.real**2 + r.imag**2))
+            if not grad:
+                return J, None
+            g = np.conj(np.swapaxes(RZ, 1, 2)) @ r[..., None]
+            mu = np.linalg.solve(np.conj(np.swapaxes(G, 1, 2)), g)[..., 0]
+            zt = (Z @ y)[..., 0]
+            return J, -2.0 * np.real(mu.T.conj() @ zt)
         h, nu = W.shape[0], W.shape[1]
         A = np.empty((h, self.n, self.n), complex)
         A[:, :nu] = W
@@ -386,11 +418,13 @@ class _Problem:
 
     def error(self, St, grad=False):
         """J = relative predicted error energy plus the weighted force term, and dJ/dD."""
-        return self._residual(self.W, self.E, self.a, self.R, St, grad)
+        return self._residual(self.W, self.E, self.a, self.R, St, grad, self.Z, self.RZ)
 
     def force_gain(self, St, grad=False):
         """||G_inf||_F [kg]: high-frequency gain from eta~'' to the forces, and its gradient."""
-        J, dJ = self._residual(self.W_inf, self.E_inf, self.a_inf, self.R_inf, St, grad)
+        J, dJ = self._residual(
+            self.W_inf, self.E_inf, self.a_inf, self.R_inf, St, grad, self.Z_inf, self.RZ_inf
+        )
         g = np.sqrt(J)
         return g, (None if dJ is None else dJ / (2 * max(g, 1e-300)))
 
@@ -439,13 +473,15 @@ class _Problem:
 
     def poles(self, St, grad=False):
         """Finite poles of Eq. 9 for eta~ = St z (eigenvalues of its companion form) and,
-        with ``grad``, the left and right eigenvectors for ``pole_sensitivity``."""
+        with ``grad``, the eigenvectors for ``pole_sensitivity``: left and right ones of
+        every pole, or with ``reduced`` an ``_Eigenvectors`` that computes those of the
+        poles a sensitivity is asked of only."""
         Ac, eq9 = self._companion(St)
-        if not grad:
+        if not grad or self.reduced:
             lam = np.linalg.eigvals(Ac)
             if not np.all(np.isfinite(lam)):
                 raise np.linalg.LinAlgError("singular internal dynamics")
-            return lam, None, None
+            return (lam, None, None) if not grad else (lam, _Eigenvectors(Ac, lam), eq9)
         lam, vl, vr = _eig_lr(Ac)
         if not np.all(np.isfinite(lam)):
             raise np.linalg.LinAlgError("singular internal dynamics")
@@ -459,6 +495,14 @@ class _Problem:
         depends on D, and ``_backprop_eq9`` carries the sensitivity to D.
         """
         nu = self.n - self.na
+        if isinstance(vecs, _Eigenvectors):  # only the poles with w_k != 0 need vectors
+            w = np.asarray(w, complex)
+            active = np.flatnonzero(w)
+            G = np.zeros((nu, 2 * nu))
+            if active.size:
+                U, V = vecs.pairs(active)  # u_k^H v_k = 1
+                G = np.real((U[nu:].conj() * w[active]) @ V.T)
+            return self._backprop_eq9(G, eq9)
         vl, vr = vecs
         c = w / np.einsum("ik,ik->k", vl.conj(), vr)
         G = np.real((vl[nu:].conj() * c) @ vr.T)  # sum_k c_k conj(u_k) v_k^T, lower rows
@@ -497,12 +541,16 @@ class _Problem:
         n, na = self.n, self.na
         nu = n - na
         h = len(self.s)
-        A = np.empty((h, n, n), complex)
-        A[:, :nu] = self.W
-        A[:, nu:] = St
-        rhs = np.zeros((h, n), complex)
-        rhs[:, nu:] = self.E
-        zt = np.linalg.solve(A, rhs[..., None])[..., 0]
+        if self.Z is not None:
+            Gz = St @ self.Z
+            zt = (self.Z @ np.linalg.solve(Gz, self.E[..., None]))[..., 0]
+        else:
+            A = np.empty((h, n, n), complex)
+            A[:, :nu] = self.W
+            A[:, nu:] = St
+            rhs = np.zeros((h, n), complex)
+            rhs[:, nu:] = self.E
+            zt = np.linalg.solve(A, rhs[..., None])[..., 0]
         x0 = self.c0 + np.real(np.einsum("hij,hj->i", self.L0, zt))
         GA, T, lu, X, Y = self._eq9(St)
         A9b = np.hstack([X, Y])
@@ -531,11 +579,14 @@ class _Problem:
         dD = self._backprop_eq9(GA9, (GA, T, lu, X, Y))
         # through x0 = c0 + Re sum_k L_k z~_k, z~_k = A_k^-1 [0; E_k]
         g = 2.0 * Wg @ x0
-        mu = np.linalg.solve(
-            np.conj(np.transpose(A, (0, 2, 1))),
-            np.einsum("hji,j->hi", self.L0.conj(), g)[..., None],
-        )[..., 0]
-        dD = dD - np.real(np.einsum("hi,hj->ij", mu[:, nu:].conj(), zt))
+        b = np.einsum("hji,j->hi", self.L0.conj(), g)
+        if self.Z is not None:
+            b = (np.conj(np.swapaxes(self.Z, 1, 2)) @ b[..., None])[..., 0]
+            mu = np.linalg.solve(np.conj(np.swapaxes(Gz, 1, 2)), b[..., None])[..., 0]
+        else:
+            mu = np.linalg.solve(np.conj(np.transpose(A, (0, 2, 1))), b[..., None])[..., 0]
+            mu = mu[:, nu:]
+        dD = dD - np.real(np.einsum("hi,hj->ij", mu.conj(), zt))
         return J, dD * scale
 
     def cost(self, St, grad=False, weight=1e3):
@@ -591,6 +642,77 @@ class _Problem:
         damped = np.all((r <= self.fast_pole) | (-p.real >= self.min_damping * r))
         ok = idyn.regular and p.real.max() <= -self.sigma and r.max() <= self.max_pole and damped
         return bool(ok and (St is None or self.force_gain(St)[0] <= self.max_gain))
+
+
+def _null_space(W: np.ndarray, R: np.ndarray):
+    """Null spaces Z_k (N x N_A, orthonormal) of W_k [H x (N - N_A) x N] and R_k Z_k, or
+    (None, None) when some W_k is rank-deficient (the callers then solve the full systems)."""
+    nu, n = W.shape[1], W.shape[2]
+    _, sv, Vh = np.linalg.svd(W)
+    if sv.size == 0 or np.any(sv[:, -1] <= 1e-12 * sv[:, 0]):
+        return None, None
+    Z = np.conj(np.swapaxes(Vh[:, nu:, :], 1, 2))  # [H x N x N_A]
+    if Z.shape[2] != n - nu:
+        return None, None
+    return Z, R @ Z
+
+
+class _Eigenvectors:
+    """Right and left eigenvectors of the companion matrix ``Ac`` for chosen eigenvalues of
+    ``lam``, normalised so that u_k^H v_k = 1.
+
+    A few poles (the active constraints): inverse iteration, one complex LU of Ac - lambda_k I
+    per conjugate pair (the pair's second member is the conjugate); many: one full
+    eigendecomposition, the left vectors from V^-1."""
+
+    def __init__(self, Ac: np.ndarray, lam: np.ndarray):
+        self.Ac, self.lam = Ac, lam
+        self._full = None
+        self._one = {}
+
+    def _inverse_iteration(self, k):
+        lam, m = self.lam[k], self.Ac.shape[0]
+        scale = max(np.abs(lam), 1.0)
+        shifted = self.Ac - (lam + 1e-12 * scale * (1 + 1j)) * np.eye(m)
+        lu = sla.lu_factor(shifted, check_finite=False)
+        start = np.full(m, 1.0 / np.sqrt(m), complex) + 1e-3j * np.arange(m) / m
+        v, u = start, start
+        for _ in range(2):
+            v = sla.lu_solve(lu, v, check_finite=False)
+            v /= np.linalg.norm(v)
+            u = sla.lu_solve(lu, u, trans=2, check_finite=False)
+            u /= np.linalg.norm(u)
+        return u / np.conj(np.vdot(u, v)), v
+
+    def pairs(self, idx):
+        """(U, V): columns u_k, v_k for the eigenvalues ``idx``."""
+        idx = np.asarray(idx)
+        m = self.Ac.shape[0]
+        if self._full is None and idx.size > max(4, m // 8):
+            lam, V = np.linalg.eig(self.Ac)
+            # match the ordering of self.lam (np.linalg.eig and eigvals agree; guard anyway)
+            order = [int(np.argmin(np.abs(lam - x))) for x in self.lam]
+            V = V[:, order]
+            Ui = np.linalg.inv(V).conj().T  # columns u_k with u_k^H v_k = 1
+            self._full = (Ui, V)
+        if self._full is not None:
+            return self._full[0][:, idx], self._full[1][:, idx]
+        U = np.empty((m, idx.size), complex)
+        V = np.empty((m, idx.size), complex)
+        for j, k in enumerate(idx):
+            k = int(k)
+            if k not in self._one:
+                lam = self.lam[k]
+                if lam.imag < 0:
+                    partner = int(np.argmin(np.abs(self.lam - np.conj(lam))))
+                    if partner not in self._one:
+                        self._one[partner] = self._inverse_iteration(partner)
+                    u, v = self._one[partner]
+                    self._one[k] = (np.conj(u), np.conj(v))
+                else:
+                    self._one[k] = self._inverse_iteration(k)
+            U[:, j], V[:, j] = self._one[k]
+        return U, V
 
 
 def _feed(h, obj) -> None:
