@@ -52,18 +52,31 @@ def load():
     return " ".join(f"{x:.2f}" for x in os.getloadavg())
 
 
+# the status pane's text, its shadow roots included (Panel renders into them)
+DEEP_TEXT = """el => {
+  const walk = n => (n.shadowRoot ? walk(n.shadowRoot) : '') +
+    Array.from(n.childNodes).map(c => c.nodeType === 3 ? c.textContent :
+      (c.tagName === 'STYLE' ? '' : walk(c))).join('');
+  return walk(el);
+}"""
+
+
 def click_to_result(page, kind, timeout=600.0):
     """Seconds from the click on ``Run kind`` to the status line's "<kind> done"."""
     status = page.locator(".run-status").first
-    before = status.inner_text()
+    before = status.evaluate(DEEP_TEXT)
     t0 = time.perf_counter()
     page.locator(f".run-{kind} button").click()
+    changed = False  # the click's "Running ..." first: a result may read as the last one did
     while True:
-        text = status.inner_text()
-        if text != before and (f"{kind} done" in text or f"{kind} failed" in text):
+        text = status.evaluate(DEEP_TEXT)
+        changed = changed or text != before
+        if changed and (f"{kind} done" in text or f"{kind} failed" in text):
             if f"{kind} failed" in text:
                 raise RuntimeError(text)
             return time.perf_counter() - t0
+        if os.environ.get("BENCH_DEBUG") and int(time.perf_counter() - t0) % 5 == 0:
+            print(f"    [{time.perf_counter() - t0:.0f} s] status: {text[:160]!r}", flush=True)
         if time.perf_counter() - t0 > timeout:
             raise TimeoutError(f"{kind}: no result within {timeout:g} s ({text!r})")
         time.sleep(0.02)
