@@ -133,9 +133,17 @@ def main():
 
 def paper(d, repeat):
     """The paper's feeder: cold, two at a time, warm, cache hit, inversion + verification."""
-    cold_s, cold = best_of(lambda: solve(d), repeat)
+    cold = solve(d)
     assert cold.success, cold.message
-    fr, n = forced_response_seconds(d, cold.inversion.f, repeat)
+    # the solve and the yardstick alternate, so that both see the same load (2 shared cores)
+    pairs = []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        solve(d)
+        pairs.append((time.perf_counter() - t0, forced_response_seconds(d, cold.inversion.f, 1)[0]))
+    cold_s, fr = min(p[0] for p in pairs), min(p[1] for p in pairs)
+    n = 2 * cold.system.n
+    ratios = sorted(a / b for a, b in pairs)
     sim = d.simulation
     print(f"paper feeder, {sim.duration:g} s at Ts = {sim.ts:g} s ({sim.steps} steps), {n} states")
     print(f"  python-control forced_response:       {fr * 1e3:8.1f} ms  (1.00x)")
@@ -146,6 +154,7 @@ def paper(d, repeat):
         f"{verdict(x, 5)}, aim 3x {verdict(x, 3)})  redefinition {red.seconds * 1e3:.0f} ms, "
         f"{red.evaluations} evaluations"
     )
+    print(f"    per alternating pair: {', '.join(f'{r:.2f}x' for r in ratios)}")
     par_s, par = best_of(lambda: solve(d, parallel=True), repeat)
     assert np.array_equal(par.inversion.f, cold.inversion.f)
     print(
