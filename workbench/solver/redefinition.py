@@ -41,7 +41,7 @@ import scipy.linalg as sla
 import scipy.optimize as so
 
 from .assembly import MechanicalSystem
-from .forking import Forked, can_fork, free_core
+from .design import RedefinitionSettings
 from .frequency import causal_chain, exact_inverse, harmonic_s, receptance_B
 from .internal import InternalDynamics, internal_dynamics
 from .partition import OutputMap, Partition, SingularOutputError, output_map
@@ -60,6 +60,9 @@ __all__ = [
     "steady_chain",
 ]
 
+# N from which _Problem evaluates through null spaces (``reduced``): beyond the shipped feeders
+# and the generated family (N <= 32), whose figures stay those of the full solves
+REDUCED_FROM = 34
 RK4_REAL_LIMIT = 2.785  # RK4's stability region on the negative real axis: |h lambda| <= 2.785
 POLE_SAFETY = 0.9  # share of that limit a pole may use (the pipeline's RK4 check keeps the rest)
 
@@ -67,8 +70,24 @@ POLE_SAFETY = 0.9  # share of that limit a pole may use (the pipeline's RK4 chec
 def integrator_pole_bound(
     ts: float, integrator: str = "rk4", plant_fastest: float | None = None
 ) -> float:
-    """Bound on |pole| [rad/s] of the stabilized internal dynamics that the step ``ts`` [s] follows.
+    """Bound on |pole| [rad/s] of the stabilized internal dynamics (Eq. 9) the step follows.
 
+    Parameters
+    ----------
+    ts : float
+        The integration step [s] (positive).
+    integrator : {"rk4", "exact"}
+        The integrator of the inversion and the verification.
+    plant_fastest : float, optional
+        The fastest pole |lambda| of Eq. 1 [rad/s] (used by "exact").
+
+    Returns
+    -------
+    float
+        The bound [rad/s].
+
+    Notes
+    -----
     ``"rk4"``: RK4 is stable on x' = lambda x for real h lambda >= -2.785 (and up to 2.83
     along the imaginary axis; ``min_damping`` keeps fast poles off that axis); the bound
     takes ``POLE_SAFETY`` = 0.9 of the real-axis limit, 0.9 x 2.785 / ts ~ 2.5 / ts (the
@@ -139,7 +158,18 @@ class Redefinition:
 
 
 def default_allowed(labels) -> tuple[str, ...]:
-    """Coordinates that may enter the fictitious output by default: actuator strokes and rotations."""
+    """Coordinates that may enter the fictitious output (Eq. 8) by default.
+
+    Parameters
+    ----------
+    labels : sequence of str
+        The coordinates' labels (``MechanicalSystem.labels``).
+
+    Returns
+    -------
+    tuple of str
+        The actuator strokes s_i and the nodal rotations phi_i.
+    """
     return tuple(lab for lab in labels if lab.startswith("s") or lab.startswith("phi"))
 
 
@@ -149,6 +179,51 @@ def _trsyl(T, C, trana, tranb):
     if info < 0:
         raise np.linalg.LinAlgError(f"dtrsyl: illegal argument {-info}")
     return x / scale
+
+
+try:  # the work size scipy.linalg.eig computes for dgeev (see ``_eig_lr``)
+    from scipy.linalg.lapack import _compute_lwork
+except ImportError:  # pragma: no cover - other scipy versions
+    _compute_lwork = None
+_GEEV_LWORK: dict[int, int] = {}
+
+
+def _eig_lr(A: np.ndarray):
+    """Eigenvalues and left and right eigenvectors of a real square ``A``: LAPACK dgeev called
+    exactly as ``scipy.linalg.eig(A, left=True, right=True)`` calls it (same work size, so
+    the same numbers), without its per-call checks and with the complex eigenvectors of
+    conjugate pairs assembled at once instead of column by column."""
+    n = A.shape[0]
+    if _compute_lwork is None:  # a scipy without it: its own eig
+        return sla.eig(A, left=True, right=True, check_finite=False)
+    geev, geev_lwork = sla.get_lapack_funcs(("geev", "geev_lwork"), (A,))
+    lwork = _GEEV_LWORK.get(n)
+    if lwork is None:
+        lwork = _GEEV_LWORK[n] = _compute_lwork(geev_lwork, n, compute_vl=True, compute_vr=True)
+    wr, wi, vl, vr, info = geev(A, lwork=lwork, compute_vl=True, compute_vr=True, overwrite_a=False)
+    if info != 0:
+        raise np.linalg.LinAlgError(f"dgeev: info {info}")
+    w = wr + 1j * wi
+    return w, _complex_eigvecs(wi, vl), _complex_eigvecs(wi, vr)
+
+
+def _complex_eigvecs(wi: np.ndarray, vin: np.ndarray) -> np.ndarray:
+    """dgeev's real eigenvector columns as complex ones: for a pair (wi > 0, then < 0) the
+    columns j, j+1 hold the real and imaginary parts (``scipy.linalg._decomp``'s rule)."""
+    v = vin.astype(complex)
+    if not np.any(wi != 0.0):
+        return v
+    m = wi > 0
+    m[:-1] |= wi[1:] < 0
+    idx = np.flatnonzero(m)
+    if idx.size > 1 and np.any(np.diff(idx) == 1):  # not disjoint pairs: scipy's loop
+        for i in idx:
+            v.imag[:, i] = vin[:, i + 1]
+            np.conj(v[:, i], v[:, i + 1])
+        return v
+    v.imag[:, idx] = vin[:, idx + 1]
+    v[:, idx + 1] = np.conj(v[:, idx])
+    return v
 
 
 def _spillover(exact_poles: np.ndarray, stabilized: np.ndarray) -> list:
@@ -194,6 +269,7 @@ class _Problem:
         fast_pole=None,
         max_force_gain=None,
         duration=None,
+        reduced=None,
     ):
         self.system, self.part, self.actual, self.S = system, part, actual, S
         self.s, self.E = s, E
@@ -236,6 +312,18 @@ class _Problem:
         self.E_inf = eye.astype(complex)
         self.a_inf = (Fi @ base @ eye).T.astype(complex)
         self.R_inf = np.broadcast_to(Fi @ ZU, (na, na, n)).astype(complex)
+        # [W(s_k); S~] z~ = [0; E_k] has z~ = Z_k (S~ Z_k)^-1 E_k with Z_k the null space of
+        # W(s_k) (N x N_A, independent of D): every evaluation then solves N_A x N_A systems
+        # (the reduced evaluation from N = REDUCED_FROM on, ``reduced``; below it the full
+        # solves, whose rounding the shipped sessions' recomputation reproduces exactly)
+        self.reduced = n >= REDUCED_FROM if reduced is None else bool(reduced)
+        self.Z = self.RZ = self.Z_inf = self.RZ_inf = None
+        if self.reduced:
+            self.Z, self.RZ = _null_space(self.W, self.R)
+            self.Z_inf, self.RZ_inf = _null_space(self.W_inf[:1], self.R_inf[:1])
+        if self.Z_inf is not None:
+            self.Z_inf = np.broadcast_to(self.Z_inf, (na, n, na))
+            self.RZ_inf = self.R_inf @ self.Z_inf
         self.total_mass = (
             float(M[system.index("xt"), system.index("xt")])
             if "xt" in system.labels
@@ -294,8 +382,24 @@ class _Problem:
         return other
 
     # ------------------------------------------------------------------ pieces
-    def _residual(self, W, E, a, R, St, grad):
-        """sum |a + R z~|^2 with [W; St] z~ = [0; E] per row, and its gradient in D."""
+    def _residual(self, W, E, a, R, St, grad, Z=None, RZ=None):
+        """sum |a + R z~|^2 with [W; St] z~ = [0; E] per row, and its gradient in D.
+
+        With the null spaces Z of W (``_null_space``), z~ = Z y with (St Z) y = E, so the
+        residual is a + (R Z) y and its adjoint mu solves (St Z)^H mu = (R Z)^H r: N_A x N_A
+        systems.  Without them (W rank-deficient at some s_k), the full N x N solves.
+        """
+        if Z is not None:
+            G = St @ Z  # [H x NA x NA]
+            y = np.linalg.solve(G, E[..., None])
+            r = a + (RZ @ y)[..., 0]
+            J = float(np.sum(r.real**2 + r.imag**2))
+            if not grad:
+                return J, None
+            g = np.conj(np.swapaxes(RZ, 1, 2)) @ r[..., None]
+            mu = np.linalg.solve(np.conj(np.swapaxes(G, 1, 2)), g)[..., 0]
+            zt = (Z @ y)[..., 0]
+            return J, -2.0 * np.real(mu.T.conj() @ zt)
         h, nu = W.shape[0], W.shape[1]
         A = np.empty((h, self.n, self.n), complex)
         A[:, :nu] = W
@@ -314,16 +418,19 @@ class _Problem:
 
     def error(self, St, grad=False):
         """J = relative predicted error energy plus the weighted force term, and dJ/dD."""
-        return self._residual(self.W, self.E, self.a, self.R, St, grad)
+        return self._residual(self.W, self.E, self.a, self.R, St, grad, self.Z, self.RZ)
 
     def force_gain(self, St, grad=False):
         """||G_inf||_F [kg]: high-frequency gain from eta~'' to the forces, and its gradient."""
-        J, dJ = self._residual(self.W_inf, self.E_inf, self.a_inf, self.R_inf, St, grad)
+        J, dJ = self._residual(
+            self.W_inf, self.E_inf, self.a_inf, self.R_inf, St, grad, self.Z_inf, self.RZ_inf
+        )
         g = np.sqrt(J)
         return g, (None if dJ is None else dJ / (2 * max(g, 1e-300)))
 
     def _eq9(self, St):
-        """Gamma~_A, T~ = Gamma~_A^-1 Gamma~_U, LU of Mt~ and X = -Mt~^-1 Kt~, Y = -Mt~^-1 Ct~ (Eq. 9)."""
+        """Gamma~_A, T~ = Gamma~_A^-1 Gamma~_U, LU of Mt~ and X = -Mt~^-1 Kt~,
+        Y = -Mt~^-1 Ct~ (Eq. 9)."""
         G = St @ self.part.Q
         GA, GU = G[:, : self.na], G[:, self.na :]
         T = np.linalg.solve(GA, GU)
@@ -366,14 +473,16 @@ class _Problem:
 
     def poles(self, St, grad=False):
         """Finite poles of Eq. 9 for eta~ = St z (eigenvalues of its companion form) and,
-        with ``grad``, the left and right eigenvectors for ``pole_sensitivity``."""
+        with ``grad``, the eigenvectors for ``pole_sensitivity``: left and right ones of
+        every pole, or with ``reduced`` an ``_Eigenvectors`` that computes those of the
+        poles a sensitivity is asked of only."""
         Ac, eq9 = self._companion(St)
-        if not grad:
+        if not grad or self.reduced:
             lam = np.linalg.eigvals(Ac)
             if not np.all(np.isfinite(lam)):
                 raise np.linalg.LinAlgError("singular internal dynamics")
-            return lam, None, None
-        lam, vl, vr = sla.eig(Ac, left=True, right=True, check_finite=False)
+            return (lam, None, None) if not grad else (lam, _Eigenvectors(Ac, lam), eq9)
+        lam, vl, vr = _eig_lr(Ac)
         if not np.all(np.isfinite(lam)):
             raise np.linalg.LinAlgError("singular internal dynamics")
         return lam, (vl, vr), eq9
@@ -386,6 +495,14 @@ class _Problem:
         depends on D, and ``_backprop_eq9`` carries the sensitivity to D.
         """
         nu = self.n - self.na
+        if isinstance(vecs, _Eigenvectors):  # only the poles with w_k != 0 need vectors
+            w = np.asarray(w, complex)
+            active = np.flatnonzero(w)
+            G = np.zeros((nu, 2 * nu))
+            if active.size:
+                U, V = vecs.pairs(active)  # u_k^H v_k = 1
+                G = np.real((U[nu:].conj() * w[active]) @ V.T)
+            return self._backprop_eq9(G, eq9)
         vl, vr = vecs
         c = w / np.einsum("ik,ik->k", vl.conj(), vr)
         G = np.real((vl[nu:].conj() * c) @ vr.T)  # sum_k c_k conj(u_k) v_k^T, lower rows
@@ -424,12 +541,16 @@ class _Problem:
         n, na = self.n, self.na
         nu = n - na
         h = len(self.s)
-        A = np.empty((h, n, n), complex)
-        A[:, :nu] = self.W
-        A[:, nu:] = St
-        rhs = np.zeros((h, n), complex)
-        rhs[:, nu:] = self.E
-        zt = np.linalg.solve(A, rhs[..., None])[..., 0]
+        if self.Z is not None:
+            Gz = St @ self.Z
+            zt = (self.Z @ np.linalg.solve(Gz, self.E[..., None]))[..., 0]
+        else:
+            A = np.empty((h, n, n), complex)
+            A[:, :nu] = self.W
+            A[:, nu:] = St
+            rhs = np.zeros((h, n), complex)
+            rhs[:, nu:] = self.E
+            zt = np.linalg.solve(A, rhs[..., None])[..., 0]
         x0 = self.c0 + np.real(np.einsum("hij,hj->i", self.L0, zt))
         GA, T, lu, X, Y = self._eq9(St)
         A9b = np.hstack([X, Y])
@@ -458,11 +579,14 @@ class _Problem:
         dD = self._backprop_eq9(GA9, (GA, T, lu, X, Y))
         # through x0 = c0 + Re sum_k L_k z~_k, z~_k = A_k^-1 [0; E_k]
         g = 2.0 * Wg @ x0
-        mu = np.linalg.solve(
-            np.conj(np.transpose(A, (0, 2, 1))),
-            np.einsum("hji,j->hi", self.L0.conj(), g)[..., None],
-        )[..., 0]
-        dD = dD - np.real(np.einsum("hi,hj->ij", mu[:, nu:].conj(), zt))
+        b = np.einsum("hji,j->hi", self.L0.conj(), g)
+        if self.Z is not None:
+            b = (np.conj(np.swapaxes(self.Z, 1, 2)) @ b[..., None])[..., 0]
+            mu = np.linalg.solve(np.conj(np.swapaxes(Gz, 1, 2)), b[..., None])[..., 0]
+        else:
+            mu = np.linalg.solve(np.conj(np.transpose(A, (0, 2, 1))), b[..., None])[..., 0]
+            mu = mu[:, nu:]
+        dD = dD - np.real(np.einsum("hi,hj->ij", mu.conj(), zt))
         return J, dD * scale
 
     def cost(self, St, grad=False, weight=1e3):
@@ -507,7 +631,8 @@ class _Problem:
         return (
             f"max real part {idyn.max_real:.4g} 1/s (required <= {-self.sigma:g}), "
             f"max |pole| {r.max():.4g} rad/s (bound {self.max_pole:g}), "
-            f"least damping above {self.fast_pole:g} rad/s {zeta:.3g} (required >= {self.min_damping:g}), "
+            f"least damping above {self.fast_pole:g} rad/s {zeta:.3g} "
+            f"(required >= {self.min_damping:g}), "
             f"force gain {self.force_gain(St)[0]:.4g} kg (bound {self.max_gain:.4g})"
         )
 
@@ -517,6 +642,77 @@ class _Problem:
         damped = np.all((r <= self.fast_pole) | (-p.real >= self.min_damping * r))
         ok = idyn.regular and p.real.max() <= -self.sigma and r.max() <= self.max_pole and damped
         return bool(ok and (St is None or self.force_gain(St)[0] <= self.max_gain))
+
+
+def _null_space(W: np.ndarray, R: np.ndarray):
+    """Null spaces Z_k (N x N_A, orthonormal) of W_k [H x (N - N_A) x N] and R_k Z_k, or
+    (None, None) when some W_k is rank-deficient (the callers then solve the full systems)."""
+    nu, n = W.shape[1], W.shape[2]
+    _, sv, Vh = np.linalg.svd(W)
+    if sv.size == 0 or np.any(sv[:, -1] <= 1e-12 * sv[:, 0]):
+        return None, None
+    Z = np.conj(np.swapaxes(Vh[:, nu:, :], 1, 2))  # [H x N x N_A]
+    if Z.shape[2] != n - nu:
+        return None, None
+    return Z, R @ Z
+
+
+class _Eigenvectors:
+    """Right and left eigenvectors of the companion matrix ``Ac`` for chosen eigenvalues of
+    ``lam``, normalised so that u_k^H v_k = 1.
+
+    A few poles (the active constraints): inverse iteration, one complex LU of Ac - lambda_k I
+    per conjugate pair (the pair's second member is the conjugate); many: one full
+    eigendecomposition, the left vectors from V^-1."""
+
+    def __init__(self, Ac: np.ndarray, lam: np.ndarray):
+        self.Ac, self.lam = Ac, lam
+        self._full = None
+        self._one = {}
+
+    def _inverse_iteration(self, k):
+        lam, m = self.lam[k], self.Ac.shape[0]
+        scale = max(np.abs(lam), 1.0)
+        shifted = self.Ac - (lam + 1e-12 * scale * (1 + 1j)) * np.eye(m)
+        lu = sla.lu_factor(shifted, check_finite=False)
+        start = np.full(m, 1.0 / np.sqrt(m), complex) + 1e-3j * np.arange(m) / m
+        v, u = start, start
+        for _ in range(2):
+            v = sla.lu_solve(lu, v, check_finite=False)
+            v /= np.linalg.norm(v)
+            u = sla.lu_solve(lu, u, trans=2, check_finite=False)
+            u /= np.linalg.norm(u)
+        return u / np.conj(np.vdot(u, v)), v
+
+    def pairs(self, idx):
+        """(U, V): columns u_k, v_k for the eigenvalues ``idx``."""
+        idx = np.asarray(idx)
+        m = self.Ac.shape[0]
+        if self._full is None and idx.size > max(4, m // 8):
+            lam, V = np.linalg.eig(self.Ac)
+            # match the ordering of self.lam (np.linalg.eig and eigvals agree; guard anyway)
+            order = [int(np.argmin(np.abs(lam - x))) for x in self.lam]
+            V = V[:, order]
+            Ui = np.linalg.inv(V).conj().T  # columns u_k with u_k^H v_k = 1
+            self._full = (Ui, V)
+        if self._full is not None:
+            return self._full[0][:, idx], self._full[1][:, idx]
+        U = np.empty((m, idx.size), complex)
+        V = np.empty((m, idx.size), complex)
+        for j, k in enumerate(idx):
+            k = int(k)
+            if k not in self._one:
+                lam = self.lam[k]
+                if lam.imag < 0:
+                    partner = int(np.argmin(np.abs(self.lam - np.conj(lam))))
+                    if partner not in self._one:
+                        self._one[partner] = self._inverse_iteration(partner)
+                    u, v = self._one[partner]
+                    self._one[k] = (np.conj(u), np.conj(v))
+                else:
+                    self._one[k] = self._inverse_iteration(k)
+            U[:, j], V[:, j] = self._one[k]
+        return U, V
 
 
 def _feed(h, obj) -> None:
@@ -554,10 +750,27 @@ def redefinition_key(
     settings: dict,
     context=None,
 ) -> str:
-    """Content hash (SHA-256, hex) of everything a redefinition depends on: M, C, K, B and
-    the labels (Eq. 1), the outputs' map S (Eq. 5), the reference's frequency, gains and
-    shape coefficients, the settings and ``context`` (what a caller's time-domain ``select``
-    depends on, e.g. the reference and the run's grid)."""
+    """Content hash of everything a redefinition (Eqs. 8-9) depends on.
+
+    Parameters
+    ----------
+    system : MechanicalSystem
+        M, C, K, B and the labels (Eq. 1).
+    S : ndarray [N_A x N]
+        The outputs' map (Eq. 5).
+    omega, gains, shape_coefficients
+        The reference's fundamental [rad/s], amplitudes and shape coefficients (Eq. 11).
+    settings : dict
+        The search's settings.
+    context : object, optional
+        What a caller's time-domain ``select`` depends on (e.g. the reference and the
+        run's grid).
+
+    Returns
+    -------
+    str
+        SHA-256, hex: arrays by their bytes, dataclasses field by field, floats exactly.
+    """
     h = hashlib.sha256()
     _feed(
         h,
@@ -583,13 +796,26 @@ class RedefinitionCache:
     """Redefinitions already computed (at most ``size``, the least recently used dropped),
     and the last one computed, whose fictitious output and candidates seed the next search
     (``warm_starts``).  In memory only; one per process (the dashboard's worker keeps one
-    between jobs).  ``hits`` and ``misses`` count the lookups."""
+    between jobs).  ``hits`` and ``misses`` count the lookups.  ``view(lineage)``: the same
+    store with its own ``last``, for a caller that solves several lines of designs in turn
+    (a study's original and modified designs: each warm-starts from its own previous one)."""
 
     def __init__(self, size: int = 64, warm: bool = True):
         self.size, self.warm = int(size), bool(warm)
         self._store: OrderedDict[str, Redefinition] = OrderedDict()
         self.last: Redefinition | None = None
         self.hits = self.misses = 0
+        self._views: dict[str, RedefinitionCache] = {}
+
+    def view(self, lineage: str) -> RedefinitionCache:
+        """A cache sharing this one's store, with its own ``last`` (and counters); the same
+        object for the same ``lineage``."""
+        v = self._views.get(lineage)
+        if v is None:
+            v = RedefinitionCache(self.size, self.warm)
+            v._store = self._store
+            self._views[lineage] = v
+        return v
 
     def __len__(self) -> int:
         return len(self._store)
@@ -610,6 +836,22 @@ class RedefinitionCache:
             self._store.popitem(last=False)
         if red.success:
             self.last = red
+
+    def keys(self) -> list:
+        """The keys held, least recently used first."""
+        return list(self._store)
+
+    def entries(self, exclude=()) -> list:
+        """(key, redefinition) pairs held, least recently used first, but those in
+        ``exclude`` (say the keys a forked helper's copy held at its start)."""
+        skip = set(exclude)
+        return [(k, r) for k, r in self._store.items() if k not in skip]
+
+    def absorb(self, entries) -> None:
+        """Store ``entries`` ((key, redefinition) pairs, e.g. a helper's new ones) in order,
+        as ``put`` does (the last successful one becomes ``last``)."""
+        for k, r in entries:
+            self.put(k, r)
 
     def last_score(self) -> float | None:
         """The ``select`` score of the last successful redefinition's choice, if it has one."""
@@ -663,6 +905,27 @@ def collocated_redefinition(
     steady state (``predicted_error`` ~ 0 up to rounding); only the start-up transient,
     which settles with the slowest pole, remains.  The map uses the coordinates s_i, the
     actuator nodes' y and x_t, beyond the default ``allowed`` ones.
+
+    Parameters
+    ----------
+    system, part, actual : MechanicalSystem, Partition, OutputMap
+        Eq. 1, its partition (Eqs. 2-3) and the real outputs (Eq. 5).
+    omega, gains, shape_coefficients
+        The reference's fundamental [rad/s], amplitudes and shape coefficients (Eq. 11).
+    sigma : float
+        The margin [1/s] the poles are reported against (not required of this output).
+    max_pole : float
+        Bound on |pole| [rad/s]; a faster pole fails.
+    harmonics : int
+        Harmonics of the predicted steady error.
+    reason : str
+        Why the fallback is taken (for the message).
+
+    Returns
+    -------
+    Redefinition
+        ``drive = "motion"``, S~ = B^T, Eq. 9 for it, the predicted error (about zero) and
+        ``success`` False with the reason when its internal dynamics is not stable.
     """
     t0 = time.perf_counter()
     exact = internal_dynamics(part, actual)
@@ -671,7 +934,10 @@ def collocated_redefinition(
     E = np.outer(np.where(orders == 0, 1.0, 2.0) * c, gains)
     s = harmonic_s(omega, orders)
     St = np.array(system.B, float).T
-    head = "collocated fallback (eta~ = B^T z, driven by the exact periodic motion; uses s_i, the actuator nodes' y and x_t)"
+    head = (
+        "collocated fallback (eta~ = B^T z, driven by the exact periodic motion; uses s_i, "
+        "the actuator nodes' y and x_t)"
+    )
     if reason:
         head += f" after {reason}"
 
@@ -717,14 +983,17 @@ def collocated_redefinition(
     figures = f"max real part {re_max:.4g} 1/s, max |pole| {fastest:.4g} rad/s (bound {max_pole:g})"
     if re_max >= -1e-9 * max(fastest, 1.0):
         why = (
-            "the feeder is undamped (C = 0): the zeros of any position output then come in pairs +-s, so no "
+            "the feeder is undamped (C = 0): the zeros of any position output then come in "
+            "pairs +-s, so no "
             "fictitious output can be stabilizing"
             if not np.any(system.C)
-            else "the structure held at its actuators is undamped in some mode, or has a free rigid-body motion"
+            else "the structure held at its actuators is undamped in some mode, or has a free "
+            "rigid-body motion"
         )
         return out(
             False,
-            "no stabilizing redefinition: the search found none and the collocated output, whose internal "
+            "no stabilizing redefinition: the search found none and the collocated output, "
+            "whose internal "
             f"dynamics is stable whenever the structure is damped, leaves {figures}: {why}",
             fmap,
             idyn,
@@ -736,7 +1005,8 @@ def collocated_redefinition(
     if fastest > max_pole:
         return out(
             False,
-            f"{head}: its fastest pole exceeds the bound: {figures}; the feeder's own fastest pole is "
+            f"{head}: its fastest pole exceeds the bound: {figures}; the feeder's own fastest "
+            "pole is "
             "about as fast: shorten simulation.ts",
             fmap,
             idyn,
@@ -756,8 +1026,29 @@ def collocated_redefinition(
 def drive_phasors(
     system: MechanicalSystem, actual: OutputMap, red: Redefinition, s, E, PinvB=None
 ) -> np.ndarray:
-    """Phasors of what the fictitious output follows at ``s`` for output phasors ``E``:
-    E itself for ``drive = "outputs"``, S~ z*_k (z* the exact periodic motion) for "motion"."""
+    """Phasors of what the fictitious output follows, harmonic by harmonic.
+
+    Parameters
+    ----------
+    system : MechanicalSystem
+        Eq. 1.
+    actual : OutputMap
+        The real outputs (Eq. 5).
+    red : Redefinition
+        Its ``drive`` and S~ (Eq. 8).
+    s : array_like [H]
+        Harmonic frequencies [1/s].
+    E : array_like [H x N_A]
+        The real outputs' phasors.
+    PinvB : ndarray, optional
+        P(s_k)^-1 B, when already computed (``frequency.receptance_B``).
+
+    Returns
+    -------
+    ndarray [H x N_A]
+        E itself for ``drive = "outputs"``; S~ z*_k (z* the exact periodic motion, Eq. 3 in
+        the frequency domain) for ``"motion"``.
+    """
     if red.drive != "motion":
         return np.asarray(E, complex)
     _, zstar = exact_inverse(
@@ -775,8 +1066,27 @@ def steady_chain(
     E,
     PinvB=None,
 ):
-    """The causal chain's steady state (``frequency.causal_chain``) for ``red``'s drive; its
-    ``eta`` and ``error`` are those of the real outputs against ``E``."""
+    """The causal chain's periodic steady state (Eqs. 9, 6, 10 and 1, harmonic by harmonic).
+
+    Parameters
+    ----------
+    system, part, actual : MechanicalSystem, Partition, OutputMap
+        Eq. 1, its partition (Eqs. 2-3) and the real outputs (Eq. 5).
+    red : Redefinition
+        The fictitious output (Eq. 8), its internal dynamics (Eq. 9) and its drive.
+    s : array_like [H]
+        Harmonic frequencies [1/s].
+    E : array_like [H x N_A]
+        The real outputs' desired phasors.
+    PinvB : ndarray, optional
+        P(s_k)^-1 B, when already computed.
+
+    Returns
+    -------
+    frequency.ChainResponse
+        ``frequency.causal_chain``'s result for ``red``'s drive; its ``eta`` and ``error``
+        are those of the real outputs against ``E``.
+    """
     if red.drive != "motion":
         return causal_chain(system, part, actual, red.internal, red.fictitious_map, s, E, PinvB)
     Et = drive_phasors(system, actual, red, s, E, PinvB)
@@ -793,68 +1103,112 @@ def output_redefinition(
     omega: float,
     gains: np.ndarray,
     shape_coefficients: np.ndarray,
+    settings: RedefinitionSettings | None = None,
     *,
-    mode: str = "auto",
-    sigma: float = 30.0,
-    max_pole: float = 5e4,
-    allowed=None,
-    matrix=None,
-    harmonics: int = 30,
-    force_weight: float = 0.0,
-    min_damping: float = 0.3,
-    fast_pole: float | None = None,
-    max_force_gain: float | None = None,
+    max_pole: float | None = None,
     duration: float | None = None,
     select=None,
     initial=None,
-    candidates: int = 4,
-    max_iterations: int = 300,
-    polish_duration: float | None = None,
-    polish_iterations: int = 0,
-    score_tolerance: float = 0.25,
+    initial_score: float | None = None,
     cache: RedefinitionCache | None = None,
     cache_context=None,
     progress=None,
-    initial_score: float | None = None,
-    parallel: bool | str = False,
+    spawn=None,
 ) -> Redefinition:
-    """Choose the fictitious output (Eq. 8) for the outputs ``actual`` (Eq. 5).
+    """Choose the fictitious output eta~ = S~ z (Eq. 8) that makes Eq. 9 regular and stable.
 
-    ``gains`` [N_A] and ``shape_coefficients`` c_0..c_H of the reference shape give the
-    output phasors E_k = 2 gains c_k (E_0 = gains c_0) used for the predicted error.
-    ``select(S_tilde, chain)``, when given, returns (score, force mean square) for each
-    admissible candidate, typically from a time-domain run from rest: of the candidates
-    scoring within (1 + ``score_tolerance``) of the best (lower is better), the one with the
-    least force is taken.  Without it the objective decides.
-    The search stops after ``candidates`` admissible ones.  ``initial`` (an N_A x N map, say
-    the fictitious output found for a nearby design, or a list of them) is tried first.
-    Of the tied candidates, the one continued from the first of ``initial`` is taken when it
-    is among them (an edit then moves the forces a little).
-    ``initial_score``: the ``select`` score of the design ``initial`` came from; when none
-    of the warm candidates scores within (1 + ``score_tolerance``) of it, the cold starts
-    add ``candidates`` more before the choice.
-    ``cache`` (a ``RedefinitionCache``): a design already solved with the same settings and
-    ``cache_context`` (what ``select`` depends on) is returned from it; otherwise its last
-    redefinition's maps are the first starts (after ``initial``; these warm starts begin
-    with the stiff penalty and a fifth of the iterations, as they are admissible or nearly so)
-    and the result is stored.
-    ``parallel``: run the next start in a forked helper beside this one when it is needed
-    anyway (two cores; the same result as the sequential search); ``"auto"``: only when
-    the load average leaves a core free (``forking.free_core``).
-    ``progress(event)``, when given, receives a dict per start and penalty round:
-    ``stage`` ("start", "iterate" every 100 evaluations, "round", "select" or "done"),
-    ``run``/``runs``, ``weight``, ``found``/``needed`` (admissible candidates),
-    ``evaluations``, ``fraction`` (an estimate of the share done, never decreasing) and
-    ``text``.  With
-    ``polish_iterations`` and ``polish_duration`` (the run's length) the chosen candidate is
-    refined once more with the start-up transient over that run added to the objective
+    Parameters
+    ----------
+    system, part, actual : MechanicalSystem, Partition, OutputMap
+        The feeder (Eq. 1), its QR partition (Eqs. 2-3) and the real outputs' map
+        eta = Gamma_A q_A + Gamma_U q_U (Eq. 5).
+    omega : float
+        The reference's fundamental [rad/s].
+    gains : ndarray [N_A]
+        Amplitude of each output's desired motion.
+    shape_coefficients : ndarray
+        Fourier coefficients c_0..c_H of the reference shape (Eq. 11); the output phasors
+        are E_k = 2 gains c_k (E_0 = gains c_0), the first ``settings.harmonics`` of them
+        enter the predicted error.
+    settings : RedefinitionSettings, optional
+        ``mode`` ("auto", "none", "manual" with ``matrix``), the margin ``sigma``, the
+        coordinates ``allowed`` in D, ``harmonics``, ``force_weight``, ``min_damping``,
+        ``fast_pole``, ``max_force_gain``, ``transient``, the search effort (``candidates``,
+        ``max_iterations``, ``polish_iterations``) and ``score_tolerance``; the defaults
+        of ``RedefinitionSettings`` when None.  ``fallback``, ``steady_tolerance`` and
+        ``run_tolerance`` are the pipeline's (not used here).
+    max_pole : float, optional
+        Bound on |pole| of Eq. 9 [rad/s]; None: ``settings.max_pole``, which must then be
+        set (the pipeline passes the integrator's bound, ``integrator_pole_bound``).
+    duration : float, optional
+        Length of the run from rest [s]: the start-up transient's horizon in the objective
+        (with ``settings.transient``) and in the refinement (``polish_iterations``).
+    select : callable, optional
+        ``select(S_tilde, chain) -> (score, force mean square)`` of an admissible candidate,
+        typically from a time-domain run from rest: of the candidates scoring within
+        (1 + ``score_tolerance``) of the best (lower is better), the one with the least
+        force is taken.  Without it the objective decides.
+    initial : ndarray or sequence of ndarray, optional
+        N_A x N maps tried first (say the fictitious output of a nearby design); of the
+        tied candidates the one continued from the first of them is taken when it is among
+        them (an edit then moves the forces a little).
+    initial_score : float, optional
+        The ``select`` score of the design ``initial`` came from; when none of the warm
+        candidates scores within (1 + ``score_tolerance``) of it, the cold starts add
+        ``candidates`` more before the choice.
+    cache : RedefinitionCache, optional
+        A design already solved with the same settings and ``cache_context`` (what
+        ``select`` depends on) is returned from it; otherwise its last redefinition's maps
+        are the first starts (after ``initial``; they begin with the stiff penalty and a
+        fifth of the iterations) and the result is stored.
+    progress : callable, optional
+        ``progress(event)`` receives a dict per start and penalty round: ``stage``
+        ("start", "iterate" every 100 evaluations, "round", "select" or "done"),
+        ``run``/``runs``, ``weight``, ``found``/``needed`` (admissible candidates),
+        ``evaluations``, ``fraction`` (an estimate of the share done, never decreasing)
+        and ``text``.
+    spawn : callable, optional
+        ``spawn(fn, *args) -> handle`` with ``handle.result()`` returning ``fn(*args)``
+        (re-raising its exception): the next start runs through it beside this one when
+        it is needed anyway (the same result as the sequential search, which ``None``
+        runs: inline).  A handle whose ``result()`` fails is run inline again.
+
+    Returns
+    -------
+    Redefinition
+        S~ (Eq. 8), the internal dynamics of Eq. 9 for it and the exact one (Eq. 7), the
+        predicted steady-state error per harmonic (Eqs. 9, 6, 10 and 1 in the frequency
+        domain), the spillover on the stable exact poles, the candidates and the search's
+        figures.  A failure to reach the margin is reported (``success`` False), not
+        raised.
+
+    Notes
+    -----
+    With ``polish_iterations`` and ``duration`` the chosen candidate is refined once more
+    with the start-up transient over that run added to the objective
     (``_Problem.transient``); the refinement is kept when it stays admissible and
     ``select`` scores it better.
     """
     t0 = time.perf_counter()
+    st = settings if settings is not None else RedefinitionSettings()
+    if max_pole is None:
+        max_pole = st.max_pole
+    if max_pole is None:
+        raise ValueError(
+            "redefinition.max_pole: not set; pass the bound the integrator follows "
+            "(redefinition.integrator_pole_bound)"
+        )
+    max_pole = float(max_pole)
+    mode, sigma, allowed, matrix = st.mode, st.sigma, st.allowed, st.matrix
+    harmonics, force_weight, min_damping = st.harmonics, st.force_weight, st.min_damping
+    fast_pole, max_force_gain = st.fast_pole, st.max_force_gain
+    candidates, max_iterations = st.candidates, st.max_iterations
+    polish_iterations, score_tolerance = st.polish_iterations, st.score_tolerance
+    polish_duration = duration
+    duration = duration if st.transient else None
     key = None
     if cache is not None:
-        settings = dict(
+        used = dict(
             mode=mode,
             sigma=sigma,
             max_pole=max_pole,
@@ -875,7 +1229,7 @@ def output_redefinition(
             initial=_as_maps(initial),
         )
         coeffs = np.asarray(shape_coefficients)[: harmonics + 1]
-        key = redefinition_key(system, actual.S, omega, gains, coeffs, settings, cache_context)
+        key = redefinition_key(system, actual.S, omega, gains, coeffs, used, cache_context)
         hit = cache.get(key)
         if hit is not None:
             if progress is not None:
@@ -895,27 +1249,14 @@ def output_redefinition(
             omega,
             gains,
             shape_coefficients,
-            mode=mode,
-            sigma=sigma,
+            st,
             max_pole=max_pole,
-            allowed=allowed,
-            matrix=matrix,
-            harmonics=harmonics,
-            force_weight=force_weight,
-            min_damping=min_damping,
-            fast_pole=fast_pole,
-            max_force_gain=max_force_gain,
-            duration=duration,
+            duration=polish_duration,
             select=select,
             initial=[*_as_maps(initial), *cache.warm_starts(actual.S.shape)] or None,
             initial_score=initial_score if initial is not None else cache.last_score(),
-            parallel=parallel,
-            candidates=candidates,
-            max_iterations=max_iterations,
-            polish_duration=polish_duration,
-            polish_iterations=polish_iterations,
-            score_tolerance=score_tolerance,
             progress=progress,
+            spawn=spawn,
         )
         cache.put(key, red)
         return red
@@ -976,7 +1317,8 @@ def output_redefinition(
         if ev is None:
             return result(
                 False,
-                "the exact internal dynamics is singular (a descriptor system); an exact causal inversion "
+                "the exact internal dynamics is singular (a descriptor system); an exact causal "
+                "inversion "
                 "is impossible: use redefinition.mode = 'auto'",
                 S,
                 ev,
@@ -1076,12 +1418,15 @@ def output_redefinition(
         """The penalty rounds of start ``r_i``: its final coordinates and evaluations used
         (``live``: in this process, with progress; else in a helper, silent)."""
         Nb, D0, is_warm = runs[r_i]
+        # a start run through ``spawn`` counts its evaluations on its own copy (a thread
+        # would otherwise share the counter); the arrays are only read
+        pr = prob if live else copy.copy(prob)
         par = _Parametrization(S, cols, amp, w, Nb)
-        fun = par.objective(prob)
+        fun = par.objective(pr)
         if progress is not None and live:
-            fun = _ticking(fun, prob, report, r_i + 1, len(runs), share)
+            fun = _ticking(fun, pr, report, r_i + 1, len(runs), share)
         x = par.coordinates(S + D0)
-        ev0 = prob.evaluations
+        ev0 = pr.evaluations
         # exterior penalty, tightened until the candidate meets every constraint; a warm start
         # (a nearby design's admissible map) begins stiff so that it stays admissible
         weights = (1e5, 1e7) if is_warm else (1e3, 1e5, 1e7)
@@ -1091,8 +1436,8 @@ def output_redefinition(
                 fun, x, args=(weight,), jac=True, method="L-BFGS-B", options={"maxiter": iters}
             ).x
             St = par.build(x)
-            ev = prob.evaluate(St)
-            ok = ev is not None and prob.feasible(ev[1], St)
+            ev = pr.evaluate(St)
+            ok = ev is not None and pr.feasible(ev[1], St)
             if live:
                 report(
                     "round",
@@ -1103,21 +1448,20 @@ def output_redefinition(
                     admissible=ok,
                     found=len(feasible) + ok,
                     needed=need,
-                    evaluations=prob.evaluations,
+                    evaluations=pr.evaluations,
                     fraction=share((k_w + 1) / len(weights) * 0.9),
-                    text=f"redefinition: start {r_i + 1}, penalty round {k_w + 1} (weight {weight:g}): "
-                    f"{'admissible' if ok else 'not yet admissible'}, {prob.evaluations} evaluations",
+                    text=f"redefinition: start {r_i + 1}, penalty round {k_w + 1} "
+                    f"(weight {weight:g}): {'admissible' if ok else 'not yet admissible'}, "
+                    f"{pr.evaluations} evaluations",
                 )
             if ok or ev is None:
                 break
-        return x, prob.evaluations - ev0
+        return x, pr.evaluations - ev0
 
-    # with ``parallel`` the next start runs in a forked helper while this one runs here, when
-    # it is needed even if this one succeeds; the results are taken in order, so the outcome
-    # is the sequential one.  "auto": only while a second core looks free
+    # with ``spawn`` the next start runs beside this one (say in a forked helper) when it is
+    # needed even if this one succeeds; the results are taken in order, so the outcome is the
+    # sequential one
     helpers = {}
-    if parallel == "auto":
-        parallel = can_fork() and free_core()
     try:
         for r_i in range(len(runs)):
             Nb, D0, is_warm = runs[r_i]
@@ -1130,19 +1474,24 @@ def output_redefinition(
                 needed=need,
                 evaluations=prob.evaluations,
                 fraction=share(),
-                text=f"redefinition: {'warm ' if is_warm else ''}start {r_i + 1} of at most {len(runs)}, "
-                f"{len(feasible)} of {need} candidates, {prob.evaluations} evaluations",
+                text=f"redefinition: {'warm ' if is_warm else ''}start {r_i + 1} of at most "
+                f"{len(runs)}, {len(feasible)} of {need} candidates, "
+                f"{prob.evaluations} evaluations",
             )
             nxt = r_i + 1
             if (
-                parallel
+                spawn is not None
                 and nxt < len(runs)
                 and nxt not in helpers
                 and len(feasible) + 1 < need
-                and can_fork()
             ):
-                helpers[nxt] = Forked(run_start, nxt, False)
-            got = helpers.pop(r_i).result() if r_i in helpers else None
+                helpers[nxt] = spawn(run_start, nxt, False)
+            got = None
+            if r_i in helpers:
+                try:
+                    got = helpers.pop(r_i).result()
+                except Exception:  # noqa: BLE001 - the helper failed or died: run it here
+                    got = None
             if got is None:
                 x, _ = run_start(r_i)
             else:
@@ -1157,7 +1506,8 @@ def output_redefinition(
                     needed=need,
                     evaluations=prob.evaluations,
                     fraction=share(0.9),
-                    text=f"redefinition: start {r_i + 1} (run beside the previous one): {prob.evaluations} evaluations",
+                    text=f"redefinition: start {r_i + 1} (run beside the previous one): "
+                    f"{prob.evaluations} evaluations",
                 )
             St = _Parametrization(S, cols, amp, w, Nb).build(x)
             ev = prob.evaluate(St)
@@ -1191,19 +1541,23 @@ def output_redefinition(
                             needed=need,
                             evaluations=prob.evaluations,
                             fraction=share(),
-                            text=f"redefinition: the warm starts track worse than before ({best:.3g} against "
+                            text="redefinition: the warm starts track worse than before "
+                            f"({best:.3g} against "
                             f"{initial_score:.3g}): cold starts too",
                         )
                         continue
                 break
     finally:
-        for h in helpers.values():
-            h.cancel()
+        for h in helpers.values():  # started but not needed: stopped when the handle can be
+            cancel = getattr(h, "cancel", None)
+            if cancel is not None:
+                cancel()
     if not feasible:
         if best_infeasible is None:
             return result(
                 False,
-                "no fictitious output over the allowed coordinates makes the internal dynamics regular",
+                "no fictitious output over the allowed coordinates makes the internal "
+                "dynamics regular",
                 S,
                 None,
             )
@@ -1295,7 +1649,8 @@ def _ticking(fun, prob, report, run, runs, share, every: int = 100):
                 weight=weight,
                 evaluations=prob.evaluations,
                 fraction=share(0.3),
-                text=f"redefinition: start {run}, weight {weight:g}: {prob.evaluations} evaluations",
+                text=f"redefinition: start {run}, weight {weight:g}: "
+                f"{prob.evaluations} evaluations",
             )
         return out
 
