@@ -14,7 +14,7 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 from workbench.modelfile import load_model  # noqa: E402
-from workbench.solver.dsm import structural_modification  # noqa: E402
+from workbench.solver.modification import structural_modification  # noqa: E402
 from workbench.solver.study import run_study  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]

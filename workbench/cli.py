@@ -337,7 +337,7 @@ def print_table1(doc) -> None:
 
 
 def cmd_dsm(args) -> int:
-    from .solver.dsm import structural_modification
+    from .solver.modification import structural_modification
 
     design = _with_floor_ratio(load_model(args.model), args)
 

@@ -396,7 +396,7 @@ def _execute(
     if settings.get("max_floor_ratio") is not None:
         design = design.with_floor_ratio(settings["max_floor_ratio"])
     if kind == "dsm":
-        from .solver.dsm import structural_modification
+        from .solver.modification import structural_modification
 
         return summarize_dsm(design, structural_modification(design, callback=callback))
     from .solver.study import run_study

@@ -7,7 +7,8 @@ import pytest
 from scipy.optimize import least_squares, minimize
 
 from workbench.solver import DesignError, assemble
-from workbench.solver.dsm import dsm_problem, structural_modification
+from workbench.solver.dsm import dsm_problem
+from workbench.solver.modification import damped_model, structural_modification
 from workbench.solver.limits import design_floor
 
 
@@ -240,11 +241,11 @@ def test_drive_force_is_the_periodic_inverse_and_its_gradient_matches_difference
     """drive_force_ms from the DSM's matrices (M0 + sum p_j dM_j) equals the periodic inverse
     of the modified design assembled anew, over the DSM's harmonics; its analytic gradient
     matches central differences."""
-    from workbench.solver.dsm import drive_force_ms, dsm_problem
+    from workbench.solver.modification import drive_force_ms
     from workbench.solver.yardsticks import periodic_inverse_forces
 
     prob = dsm_problem(paper_design)
-    ms = drive_force_ms(paper_design, prob)
+    ms = drive_force_ms(damped_model(paper_design, prob))
     rng = np.random.default_rng(2)
     p = prob.lower + rng.random(prob.n_p) * (prob.upper - prob.lower)
     mod = paper_design.with_modification(p)
@@ -267,7 +268,7 @@ def test_force_reduction_keeps_the_objective_and_beats_every_sampled_actuator_ma
     """Eq. 21 does not see the actuator masses (the free strokes absorb them): the reduction
     moves only them, the cost stays within the slack (and below the paper's Table-1 design's),
     the drive force falls, and no random actuator masses within bounds need less force."""
-    from workbench.solver.dsm import drive_force_ms
+    from workbench.solver.modification import drive_force_ms
 
     res, _ = result
     prob = res.problem
@@ -276,7 +277,7 @@ def test_force_reduction_keeps_the_objective_and_beats_every_sampled_actuator_ma
     assert info["after"] < 0.7 * info["before"]
     homotopy = [s for s in res.steps if s.stage == "homotopy"][-1]
     assert res.cost_final <= homotopy.true_cost * (1 + paper_design.dsm.cost_slack)
-    ms = drive_force_ms(paper_design, prob)
+    ms = drive_force_ms(damped_model(paper_design, prob))
     assert ms(res.p) == pytest.approx(info["after"], rel=1e-12)
     idx = [prob.names.index(n) for n in info["variables"]]
     other = [j for j in range(prob.n_p) if j not in idx]

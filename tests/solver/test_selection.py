@@ -6,22 +6,24 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from workbench.solver.dsm import dsm_problem, uniformity_residual
+from workbench.solver.dsm import dsm_problem
+from workbench.solver.modification import damped_model, uniformity_residual
 from workbench.solver.family import random_feeder
 from workbench.solver.study import periodic_nonuniformity, select_modification
 
 
 def test_uniformity_residual_gradient_matches_finite_differences(paper_design):
     prob = dsm_problem(paper_design)
+    model = damped_model(paper_design, prob)
     rng = np.random.default_rng(5)
     p = 0.3 * (prob.lower + (prob.upper - prob.lower) * rng.random(prob.n_p))
-    u, g = uniformity_residual(prob, p, grad=True)
-    assert u == pytest.approx(uniformity_residual(prob, p), rel=1e-12)
+    u, g = uniformity_residual(model, p, grad=True)
+    assert u == pytest.approx(uniformity_residual(model, p), rel=1e-12)
     for j in rng.choice(prob.n_p, 5, replace=False):
         h = 1e-5 * (prob.upper[j] - prob.lower[j])
         e = np.zeros(prob.n_p)
         e[j] = h
-        fd = (uniformity_residual(prob, p + e) - uniformity_residual(prob, p - e)) / (2 * h)
+        fd = (uniformity_residual(model, p + e) - uniformity_residual(model, p - e)) / (2 * h)
         assert g[j] == pytest.approx(fd, rel=1e-4, abs=1e-8 * abs(u) / h)
 
 

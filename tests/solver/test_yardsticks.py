@@ -112,7 +112,11 @@ def test_force_rms_bound_is_met(paper_design):
 
 
 def test_dsm_for_uniformity_beats_eq_21_on_its_own_objective(paper_design):
-    from workbench.solver.dsm import structural_modification, uniformity_residual
+    from workbench.solver.modification import (
+        damped_model,
+        structural_modification,
+        uniformity_residual,
+    )
 
     d = replace(paper_design, dsm=replace(paper_design.dsm, objective="uniformity"))
     r = structural_modification(d)
@@ -124,7 +128,7 @@ def test_dsm_for_uniformity_beats_eq_21_on_its_own_objective(paper_design):
     )
     assert c["eq21_cost"]["eq21"] <= c["eq21_cost"]["uniformity"]
     assert np.all(r.p >= r.problem.lower - 1e-12) and np.all(r.p <= r.problem.upper + 1e-12)
-    assert uniformity_residual(r.problem, r.p) == pytest.approx(
+    assert uniformity_residual(damped_model(d, r.problem), r.p) == pytest.approx(
         c["uniformity_residual"]["uniformity"]
     )
 

@@ -27,36 +27,87 @@ least-squares solver with the analytic Jacobian.  M_mod = M + Delta M(p), K_mod 
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 
 import numpy as np
 from scipy.optimize import least_squares, lsq_linear
 
-from .assembly import assemble
+from .assembly import MechanicalSystem, assemble
 from .design import DesignError, FeederDesign
-from .limits import design_floor
 from .partition import partition
 from .reference import Reference
-from .yardsticks import uniformity_weights
 
 __all__ = [
     "DSMProblem",
-    "DSMStep",
     "DSMResult",
-    "drive_force_ms",
+    "DSMStep",
+    "ModificationBasis",
+    "active_bounds",
+    "default_omega",
     "dsm_problem",
-    "floor_constrained_modification",
-    "force_reduced_modification",
-    "structural_modification",
     "homotopy_modification",
-    "uniformity_modification",
-    "uniformity_residual",
+    "modification_basis",
+    "modified_design",
 ]
 
 
 @dataclass(frozen=True)
+class ModificationBasis:
+    """Delta M and Delta K for a unit change of each design variable (Eqs. 15-16).
+
+    The assembly is linear in every modifiable parameter, so M(p) = M + sum_j p_j dM_j and
+    K(p) = K + sum_j p_j dK_j (Eq. 22).  ``system`` is the original design's assembly.
+    """
+
+    system: MechanicalSystem
+    dM: np.ndarray  # [N_p x N x N]
+    dK: np.ndarray  # [N_p x N x N]
+
+
+def modification_basis(design: FeederDesign, system: MechanicalSystem) -> ModificationBasis:
+    """The unit modifications of ``design``'s DSM variables (Eqs. 15-16).
+
+    Parameters
+    ----------
+    design : FeederDesign
+        The original design; its ``dsm.variables`` are the N_p design variables.
+    system : MechanicalSystem
+        Its assembly (Eq. 1).
+
+    Returns
+    -------
+    ModificationBasis
+        dM_j = M(e_j) - M, dK_j = K(e_j) - K for each unit vector e_j.
+    """
+    _variable_bounds(design)  # refused before the assemblies
+    n = len(design.dsm.variables)
+    dM, dK = [], []
+    for j in range(n):
+        e = np.zeros(n)
+        e[j] = 1.0
+        s1 = assemble(design.with_modification(e))
+        dM.append(s1.M - system.M)
+        dK.append(s1.K - system.K)
+    return ModificationBasis(system=system, dM=np.array(dM), dK=np.array(dK))
+
+
+def _variable_bounds(design: FeederDesign) -> tuple[np.ndarray, np.ndarray]:
+    """The variables' lower and upper changes; a one-line error when there is nothing to vary."""
+    variables = design.dsm.variables
+    if not variables:
+        raise DesignError("dsm.variables", "no design variable is defined")
+    lower = np.array([v.lower for v in variables])
+    upper = np.array([v.upper for v in variables])
+    if np.all(lower == upper):
+        raise DesignError(
+            "dsm.variables", "every design variable is frozen (lower == upper): nothing to modify"
+        )
+    return lower, upper
+
+
+@dataclass(frozen=True)
 class DSMProblem:
-    """Data of the harmonic DSM problem: everything the cost needs, nothing else."""
+    """Data of the harmonic DSM problem (Eqs. 17-21): everything the cost needs, nothing else."""
 
     names: tuple[str, ...]
     lower: np.ndarray
@@ -71,16 +122,6 @@ class DSMProblem:
     free: np.ndarray  # indices of the unassigned coordinates
     zf_bound: float
     free_labels: tuple[str, ...]
-    M0: np.ndarray = None
-    K0: np.ndarray = None
-    dM: np.ndarray = None  # [N_p x N x N]: Delta M for a unit change of each variable
-    dK: np.ndarray = None
-    B: np.ndarray = None
-    alpha: float = 0.0
-    beta: float = 0.0
-    interest_idx: np.ndarray = None
-    interest_weights: np.ndarray = None
-    zs_signed: np.ndarray = None  # [N_H x N_d] desired amplitudes of the coordinates of interest
 
     @property
     def n_p(self) -> int:
@@ -164,59 +205,86 @@ def default_omega(reference) -> tuple[float, ...]:
     of the desired displacement, whatever the feed frequency and whichever harmonics dominate.
     Omega_1 = 1e5 is the paper's first weight, so Lambda (Table 1) keeps its meaning.  (The
     paper's own 1e5, 1e3, 1 for 35, 70, 105 Hz fall faster: 1e5, 6.3e3, 1.2e3 here.)
-    """
-    from .reference import Reference
 
-    orders = Reference(reference).dominant_orders()
+    Parameters
+    ----------
+    reference : ReferenceSettings or Reference
+        The reference settings (or the sampled reference built from them).
+
+    Returns
+    -------
+    tuple of float
+        One weight Omega_k per dominant harmonic k (Eqs. 11, 21).
+    """
+    ref = reference if isinstance(reference, Reference) else Reference(reference)
+    orders = ref.dominant_orders()
     return tuple(float(1e5 * (orders[0] / k) ** 4) for k in orders)
 
 
-def dsm_problem(design: FeederDesign, n_harmonics: int | None = None) -> DSMProblem:
-    """Build the harmonic DSM problem of ``design`` (its ``dsm`` settings and variables).
+def dsm_problem(
+    design: FeederDesign,
+    n_harmonics: int | None = None,
+    *,
+    ref: Reference | None = None,
+    basis: ModificationBasis | None = None,
+) -> DSMProblem:
+    """Build the harmonic DSM problem of ``design`` (Eqs. 11-21).
 
     The N_H harmonics are the reference's dominant ones (``reference.harmonics``, by count
-    or energy); ``dsm.omega`` must give one weight for each.
+    or energy; Eq. 11); ``dsm.omega`` must give one weight for each (Eq. 21).
+
+    Parameters
+    ----------
+    design : FeederDesign
+        The original design: its ``dsm`` settings and variables, outputs and coordinates of
+        interest.
+    n_harmonics : int, optional
+        The number of dominant harmonics N_H instead of the reference's own choice.
+    ref : Reference, optional
+        ``design``'s reference, when the caller has built it already.
+    basis : ModificationBasis, optional
+        The unit modifications (Eqs. 15-16) and the original assembly, when already built.
+
+    Returns
+    -------
+    DSMProblem
+        G_k = Q_U^T (K - w_k^2 M) and dG_k,j = Q_U^T (dK_j - w_k^2 dM_j) (Eqs. 17-20), the
+        desired amplitudes z_s,k^des, the bounds and weights of Eq. 21.
+
+    Raises
+    ------
+    DesignError
+        No design variable, all of them frozen, a weight count that differs from N_H, or no
+        coordinates of interest.
     """
     settings = design.dsm
     variables = settings.variables
-    if not variables:
-        raise DesignError("dsm.variables", "no design variable is defined")
-    lower = np.array([v.lower for v in variables])
-    upper = np.array([v.upper for v in variables])
-    if np.all(lower == upper):
-        raise DesignError(
-            "dsm.variables", "every design variable is frozen (lower == upper): nothing to modify"
-        )
-    ref = Reference(design.reference)
+    lower, upper = _variable_bounds(design)
+    ref = Reference(design.reference) if ref is None else ref
     orders = (
         ref.dominant_orders(count=n_harmonics) if n_harmonics is not None else ref.dominant_orders()
     )
     if len(settings.omega) != len(orders):
         raise DesignError(
             "dsm.omega",
-            f"needs one weight per harmonic: {len(orders)} harmonics, {len(settings.omega)} weights",
+            f"needs one weight per harmonic: {len(orders)} harmonics, "
+            f"{len(settings.omega)} weights",
         )
-    base = assemble(design)
+    interest = list(dict.fromkeys(design.interest))
+    if basis is None:
+        basis = modification_basis(design, assemble(design))
+    base = basis.system
     part = partition(base)
     na = base.n_inputs
     QU = part.Q[:, na:]
     w = ref.omega * orders
-    dM, dK = [], []
-    for j in range(len(variables)):
-        e = np.zeros(len(variables))
-        e[j] = 1.0
-        s1 = assemble(design.with_modification(e))
-        dM.append(s1.M - base.M)
-        dK.append(s1.K - base.K)
-    dM, dK = np.array(dM), np.array(dK)
+    dM, dK = basis.dM, basis.dK
     G = np.array([QU.T @ (base.K - wk * wk * base.M) for wk in w])
     dG = np.array([np.einsum("ij,pjk->pik", QU.T, dK - wk * wk * dM) for wk in w])
     labels = base.labels
-    interest = list(dict.fromkeys(design.interest))
     if not interest:
         raise DesignError("interest.coordinates", "the DSM needs coordinates of interest")
-    c = ref.shape_coefficients(int(orders.max()))[orders]
-    amp = 2.0 * np.abs(c)
+    amp = desired_amplitudes(ref, orders)
     gains = ref.gains(interest)
     zs = np.zeros((len(orders), len(labels)))
     for i, lab in enumerate(interest):
@@ -236,54 +304,14 @@ def dsm_problem(design: FeederDesign, n_harmonics: int | None = None) -> DSMProb
         free=free,
         zf_bound=float(settings.unassigned_bound),
         free_labels=tuple(labels[i] for i in free),
-        M0=base.M,
-        K0=base.K,
-        dM=dM,
-        dK=dK,
-        B=base.B,
-        alpha=design.damping.alpha,
-        beta=design.damping.beta,
-        interest_idx=np.array([labels.index(lab) for lab in interest]),
-        interest_weights=uniformity_weights(design, design.yardsticks.rotation_length)[1],
-        zs_signed=np.array([[gains[i] * a for i in range(len(interest))] for a in amp]),
     )
 
 
-def uniformity_residual(prob: DSMProblem, p, grad: bool = False):
-    """sum_k Omega_k min_f sum_d w_d |(P_k(p)^-1 B f)_d - z_d,k^des|^2: what the best-uniformity
-    forces (damped model, s = j k w_F) leave at each harmonic, for the modified design.
-
-    With ``grad`` also its gradient in p: by the envelope theorem (f optimal) dJ_k/dp_j =
-    -2 Re(y^H dP_j x), x = P^-1 B f, y = P^-H S_d^T (w_d r), dP_j = (1 + j w beta) dK_j +
-    (j w alpha - w^2) dM_j.
-    """
-    M = prob.M0 + np.tensordot(p, prob.dM, axes=1)
-    K = prob.K0 + np.tensordot(p, prob.dK, axes=1)
-    total = 0.0
-    g = np.zeros(len(p))
-    sw = np.sqrt(prob.interest_weights)
-    idx = prob.interest_idx
-    for k, w in enumerate(prob.w):
-        P = (1 + 1j * w * prob.beta) * K + (1j * w * prob.alpha - w * w) * M
-        PB = np.linalg.solve(P, prob.B)
-        H = PB[idx] * sw[:, None]
-        b = prob.zs_signed[k] * sw
-        f, *_ = np.linalg.lstsq(H, b.astype(complex), rcond=None)
-        r = H @ f - b
-        total += prob.Omega[k] * float(np.vdot(r, r).real)
-        if grad:
-            x = PB @ f
-            rhs = np.zeros(P.shape[0], complex)
-            rhs[idx] = sw * r
-            y = np.linalg.solve(P.conj().T, rhs)
-            yK = np.einsum("i,jik,k->j", y.conj(), prob.dK, x)
-            yM = np.einsum("i,jik,k->j", y.conj(), prob.dM, x)
-            g += (
-                prob.Omega[k]
-                * -2.0
-                * np.real((1 + 1j * w * prob.beta) * yK + (1j * w * prob.alpha - w * w) * yM)
-            )
-    return (total, g) if grad else total
+def desired_amplitudes(ref: Reference, orders) -> np.ndarray:
+    """2 |c_k| of the reference's shape h(t) at harmonics ``orders`` (Eq. 11, amplitudes only:
+    every desired motion is gain * h(t))."""
+    c = ref.shape_coefficients(int(np.max(orders)))[orders]
+    return 2.0 * np.abs(c)
 
 
 @dataclass(frozen=True)
@@ -333,7 +361,7 @@ class DSMResult:
     comparison: dict = field(default_factory=dict)
 
 
-def _active_bounds(prob: DSMProblem, p) -> dict:
+def active_bounds(prob: DSMProblem, p) -> dict:
     """The variables on a bound: name -> "lower" or "upper"."""
     tol = 1e-9 * np.maximum(prob.upper - prob.lower, 1e-300)
     return {
@@ -343,444 +371,74 @@ def _active_bounds(prob: DSMProblem, p) -> dict:
     }
 
 
-def _modified(design: FeederDesign, p) -> dict:
-    """The modified design and its matrices (Eq. 22), as DSMResult fields."""
+def modified_design(design: FeederDesign, system: MechanicalSystem, p) -> dict:
+    """The modified design and its matrices (Eq. 22), as :class:`DSMResult` fields.
+
+    Parameters
+    ----------
+    design : FeederDesign
+        The original design.
+    system : MechanicalSystem
+        Its assembly.
+    p : array_like
+        The changes, one per ``design.dsm.variables``.
+
+    Returns
+    -------
+    dict
+        ``design`` the modified design, ``M``, ``K`` its matrices, ``dM``, ``dK`` their
+        differences from the original's (Eq. 22).
+    """
     modified = design.with_modification(p)
-    base, mod = assemble(design), assemble(modified)
-    return {"design": modified, "M": mod.M, "K": mod.K, "dM": mod.M - base.M, "dK": mod.K - base.K}
-
-
-def _uniformity_cost(prob: DSMProblem, eq21_cost_at_zero: float):
-    """p -> s_u * uniformity_residual(p) + |Lambda p|^2, with s_u making the uniformity term
-    equal to Eq. 21's residual term at p = 0 (so Omega and Lambda keep their meaning)."""
-    u0 = uniformity_residual(prob, np.zeros(prob.n_p))
-    s_u = eq21_cost_at_zero / u0 if u0 > 0 else 1.0
-
-    def cost(p, grad=False):
-        reg = float(np.sum((prob.Lambda * p) ** 2))
-        if not grad:
-            return s_u * uniformity_residual(prob, p) + reg
-        u, gu = uniformity_residual(prob, p, grad=True)
-        return s_u * u + reg, s_u * gu + 2.0 * prob.Lambda**2 * p
-
-    return cost
-
-
-def structural_modification(
-    design: FeederDesign, *, steps: int | None = None, callback=None, max_nfev: int | None = None
-) -> DSMResult:
-    """The DSM of ``design`` with the objective its settings choose (``dsm.objective``).
-
-    ``"eq21"``: Eq. 21 by homotopy (``homotopy_modification``).  ``"uniformity"``: p minimises
-    the residual the best-uniformity forces leave (``uniformity_modification``), started from
-    Eq. 21's optimum and from p = 0; both objectives at both optima are in ``comparison``.
-    Then, when set, the floor bound (``floor_constrained_modification``) and the least drive
-    force within ``dsm.cost_slack`` of the objective (``force_reduced_modification``).
-    """
-    eq21 = homotopy_modification(design, steps=steps, callback=callback, max_nfev=max_nfev)
-    res = eq21 if design.dsm.objective == "eq21" else uniformity_modification(design, eq21)
-    if design.dsm.max_floor_ratio is not None:
-        res = floor_constrained_modification(design, res, design.dsm.max_floor_ratio)
-    if design.dsm.reduce_forces:
-        res = force_reduced_modification(design, res, design.dsm.cost_slack)
-    return res
-
-
-def _bounded_gradient(f, y, h: float = 1e-6):
-    """Finite differences in [0, 1]^n: central inside, one-sided at a bound."""
-    y = np.clip(y, 0.0, 1.0)
-    g = np.empty(len(y))
-    for i in range(len(y)):
-        a, b = max(y[i] - h, 0.0), min(y[i] + h, 1.0)
-        ya, yb = y.copy(), y.copy()
-        ya[i], yb[i] = a, b
-        g[i] = (f(yb) - f(ya)) / (b - a)
-    return g
-
-
-def _scaled_objective(prob: DSMProblem, first: DSMResult, lo, span):
-    """The objective ``first`` minimised (Eq. 21 with the unassigned amplitudes at their best,
-    or the uniformity cost) over y in [0, 1]^n (p = lo + y span), divided by its value at
-    p = 0, with its gradient (Eq. 21: the partial one in p, by the envelope theorem; the
-    uniformity cost: finite differences).  Returns (fun, jac, scale)."""
-    ucost = _uniformity_cost(prob, first.cost_initial) if first.objective == "uniformity" else None
-    scale = 1.0 / max(first.cost_initial, 1e-300)
-    memo = {}
-
-    def objective(y):
-        key = y.tobytes()  # SLSQP asks for the value and the gradient at the same point
-        if key not in memo:
-            p = lo + y * span
-            if ucost is not None:
-                memo[key] = (scale * ucost(p), None)
-            else:
-                x, c = prob.best_unassigned(p)
-                r, J = prob.residual(x, 1.0)
-                memo[key] = (scale * c, scale * 2.0 * (r @ J[:, : prob.n_p]) * span)
-            if len(memo) > 64:
-                memo.pop(next(iter(memo)))
-        return memo[key]
-
-    def fun(y):
-        return objective(y)[0]
-
-    def jac(y):
-        g = objective(y)[1]
-        return g if g is not None else _bounded_gradient(fun, y)
-
-    return fun, jac, scale
-
-
-def _floor_ratio(design: FeederDesign, p, floor0: float) -> float:
-    modified = design.with_modification(p)
-    return design_floor(assemble(modified), modified).rms / floor0
-
-
-def _floor_margin(design: FeederDesign, ratio: float, floor0: float, lo, span):
-    """y -> ratio - (floor of the design at p = lo + y span) / floor0: >= 0 within the bound."""
-    return lambda y: ratio - _floor_ratio(design, lo + np.clip(y, 0.0, 1.0) * span, floor0)
-
-
-def floor_constrained_modification(
-    design: FeederDesign, first: DSMResult, ratio: float
-) -> DSMResult:
-    """Refine ``first`` so that the modified design's non-minimum-phase floor stays within
-    ``ratio`` times the original's (``limits``: the least imposed error any causal forces
-    from rest leave).
-
-    The objective is the one ``first`` minimised (Eq. 21 with the unassigned amplitudes at
-    their best, whose gradient in p is the partial one by the envelope theorem, or the
-    uniformity cost); the floor's gradient is by central differences.  SLSQP, in variables
-    scaled to [0, 1], from p = 0 (always feasible) and from ``first``'s p; the best feasible
-    end point is kept.  Already feasible: ``first`` is returned with the figures recorded.
-    """
-    from scipy.optimize import minimize
-
-    t0 = time.perf_counter()
-    prob = first.problem
-    floor0 = design_floor(assemble(design), design).rms
-    if floor0 <= 0.0:
-        return replace(
-            first,
-            comparison={
-                **first.comparison,
-                "floor": {"original": floor0, "modified": 0.0, "bound_ratio": ratio},
-            },
-        )
-    r_first = _floor_ratio(design, first.p, floor0)
-    info = {"original": floor0, "unconstrained_ratio": r_first, "bound_ratio": ratio}
-    if r_first <= ratio:
-        return replace(
-            first,
-            comparison={
-                **first.comparison,
-                "floor": {**info, "modified": r_first * floor0, "ratio": r_first},
-            },
-        )
-    lo, hi = prob.lower, prob.upper
-    span = np.where(hi > lo, hi - lo, 1.0)
-    zero = np.zeros(prob.n_p)
-    fun, jac, scale = _scaled_objective(prob, first, lo, span)
-    margin = _floor_margin(design, ratio, floor0, lo, span)
-
-    def margin_jac(y):
-        return _bounded_gradient(margin, y)
-
-    best = None
-    ends = []
-    for start in (zero, first.p):
-        y0 = np.clip((start - lo) / span, 0.0, 1.0)
-        r = minimize(
-            fun,
-            y0,
-            jac=jac,
-            method="SLSQP",
-            bounds=[(0.0, 1.0)] * prob.n_p,
-            constraints=[{"type": "ineq", "fun": margin, "jac": margin_jac}],
-            options={"maxiter": 200, "ftol": 1e-10},
-        )
-        y = np.clip(r.x, 0.0, 1.0)
-        ok = margin(y) >= -1e-6 * ratio
-        ends.append(
-            {"cost": float(fun(y) / scale), "feasible": bool(ok), "message": str(r.message)}
-        )
-        if ok and (best is None or fun(y) < best[0]):
-            best = (fun(y), y, r)
-    info["starts"] = ends  # from p = 0 and from the unconstrained optimum
-    if best is None:
-        msg = f"no modification found with a floor within {ratio:g} x the original's; the original design is kept"
-        p, r = zero, None
-    else:
-        p, r = lo + best[1] * span, best[2]
-        msg = f"floor within {ratio:g} x the original's (SLSQP: {r.message})"
-    x, c_final = prob.best_unassigned(p)
-    mod = _modified(design, p)
-    r_final = _floor_ratio(design, p, floor0)
-    step = DSMStep(
-        1.0,
-        float(best[0] / scale) if best else c_final,
-        c_final,
-        p.copy(),
-        best is not None and bool(r.success),
-        msg,
-        int(r.nfev) if r is not None else 0,
-        stage="floor",
-    )
-    return replace(
-        first,
-        p=p,
-        z_f=prob.split(x)[1],
-        cost_final=c_final,
-        steps=[*first.steps, step],
-        converged=first.converged and step.success,
-        message=f"{first.message}; {msg}",
-        active=_active_bounds(prob, p),
-        seconds=first.seconds + time.perf_counter() - t0,
-        comparison={
-            **first.comparison,
-            "floor": {**info, "modified": r_final * floor0, "ratio": r_final},
-        },
-        **mod,
-    )
-
-
-def drive_force_ms(design: FeederDesign, prob: DSMProblem):
-    """p -> (F, dF/dp): F [N^2] the mean square of the forces that impose the outputs exactly
-    in steady state (the periodic inverse of the damped model) over the DSM's dominant
-    harmonics, for the design p.
-
-    f_k = G_k^-1 E_k with G_k = S P_k^-1 B and P_k = (1 + j w_k beta) K + (j w_k alpha - w_k^2) M;
-    dF/dp_j = sum_k Re(v_k^H dP_k,j x_k) with x_k = P_k^-1 B f_k and v_k = P_k^-H S^T G_k^-H f_k.
-    """
-    ref = Reference(design.reference)
-    S = assemble(design).selection(design.outputs)
-    E = ref.phasors(design.outputs, prob.orders).astype(complex)
-
-    def ms(p, grad=False):
-        M = prob.M0 + np.tensordot(p, prob.dM, axes=1)
-        K = prob.K0 + np.tensordot(p, prob.dK, axes=1)
-        total, g = 0.0, np.zeros(prob.n_p)
-        for k, w in enumerate(prob.w):
-            a, b = 1 + 1j * w * prob.beta, 1j * w * prob.alpha - w * w
-            P = a * K + b * M
-            X = np.linalg.solve(P, prob.B)
-            G = S @ X
-            f = np.linalg.solve(G, E[k])
-            total += 0.5 * float(np.vdot(f, f).real)
-            if grad:
-                v = np.linalg.solve(P.conj().T, S.T @ np.linalg.solve(G.conj().T, f))
-                xf = X @ f
-                g += np.real(np.einsum("i,jik,k->j", v.conj(), a * prob.dK + b * prob.dM, xf))
-        return (total, g) if grad else total
-
-    return ms
-
-
-def force_reduced_modification(design: FeederDesign, first: DSMResult, slack: float) -> DSMResult:
-    """Within the objective's optimum, the design that needs the least drive force.
-
-    The objective (Eq. 21, or the uniformity cost) leaves some variables almost free: the
-    actuator masses, for one, hardly enter the internal dynamics that the harmonic problem
-    shapes (the free strokes absorb them), so Lambda alone sets them; yet they set the
-    forces.  This minimises ``drive_force_ms`` over the variables that the objective hardly
-    sees (across its whole range one changes the objective by less than ``slack`` times it,
-    by its gradient and curvature at ``first``'s p; the others stay), subject to the
-    objective staying within (1 + ``slack``) of ``first``'s (and, with
-    ``dsm.max_floor_ratio``, the floor bound): SLSQP in variables scaled to [0, 1] with the
-    analytic force gradient.  ``first`` is kept when nothing better is found.
-    """
-    from scipy.optimize import minimize
-
-    t0 = time.perf_counter()
-    prob = first.problem
-    lo, hi = prob.lower, prob.upper
-    span = np.where(hi > lo, hi - lo, 1.0)
-    fun, jac, scale = _scaled_objective(prob, first, lo, span)
-    y0 = np.clip((first.p - lo) / span, 0.0, 1.0)
-    c0 = fun(y0)
-    ms = drive_force_ms(design, prob)
-    f0 = ms(first.p)
-
-    # the variables the objective hardly sees: moving one across its whole range changes the
-    # objective by less than the slack (curvature from differences of its gradient)
-    curv = np.empty(prob.n_p)
-    for i, e in enumerate(np.eye(prob.n_p)):
-        yp, ym = np.clip(y0 + 1e-4 * e, 0.0, 1.0), np.clip(y0 - 1e-4 * e, 0.0, 1.0)
-        curv[i] = (jac(yp)[i] - jac(ym)[i]) / (yp[i] - ym[i])
-    flat = np.flatnonzero(0.5 * np.abs(curv) + np.abs(jac(y0)) <= slack * c0)
-    info = {"before": f0, "slack": slack, "variables": [prob.names[i] for i in flat]}
-    if flat.size == 0:
-        msg = "drive forces: the objective sees every variable; kept"
-        return replace(
-            first,
-            message=f"{first.message}; {msg}",
-            seconds=first.seconds + time.perf_counter() - t0,
-            comparison={**first.comparison, "forces": {**info, "after": f0, "reduced": False}},
-        )
-
-    def full(a):
-        y = y0.copy()
-        y[flat] = np.clip(a, 0.0, 1.0)
-        return y
-
-    def force(a):
-        return ms(lo + full(a) * span) / f0
-
-    def force_jac(a):
-        return (ms(lo + full(a) * span, grad=True)[1] * span / f0)[flat]
-
-    def keep(a):  # >= 0: the objective within the slack, in units of the slack
-        return 1.0 - (fun(full(a)) - c0) / (slack * c0)
-
-    cons = [{"type": "ineq", "fun": keep, "jac": lambda a: -jac(full(a))[flat] / (slack * c0)}]
-    ratio = design.dsm.max_floor_ratio
-    if ratio is not None:
-        floor0 = design_floor(assemble(design), design).rms
-        if floor0 > 0.0:
-            margin_y = _floor_margin(design, ratio, floor0, lo, span)
-
-            def margin(a):
-                return margin_y(full(a))
-
-            cons.append(
-                {"type": "ineq", "fun": margin, "jac": lambda a: _bounded_gradient(margin, a)}
-            )
-    r = minimize(
-        force,
-        y0[flat],
-        jac=force_jac,
-        method="SLSQP",
-        bounds=[(0.0, 1.0)] * flat.size,
-        constraints=cons,
-        options={"maxiter": 200, "ftol": 1e-9},
-    )
-    a = np.clip(r.x, 0.0, 1.0)
-    y = full(a)
-    ok = all(c["fun"](a) >= -1e-6 for c in cons) and force(a) < 1.0
-    info["message"] = str(r.message)
-    if not ok:
-        msg = (
-            "drive forces: no design within the objective's slack"
-            + (" and the floor bound" if ratio is not None else "")
-            + " needs less force; kept"
-        )
-        return replace(
-            first,
-            message=f"{first.message}; {msg}",
-            seconds=first.seconds + time.perf_counter() - t0,
-            comparison={**first.comparison, "forces": {**info, "after": f0, "reduced": False}},
-        )
-    p = lo + y * span
-    x, c_final = prob.best_unassigned(p) if first.objective == "eq21" else (None, fun(y) / scale)
-    f1 = ms(p)
-    msg = f"drive force RMS {np.sqrt(f1 / f0) * 100 - 100:+.1f} % within {slack:g} of the objective (SLSQP: {r.message})"
-    step = DSMStep(
-        1.0,
-        float(fun(y) / scale),
-        float(c_final),
-        p.copy(),
-        bool(r.success),
-        msg,
-        int(r.nfev),
-        stage="forces",
-    )
-    z_f = prob.split(x)[1] if x is not None else first.z_f
-    return replace(
-        first,
-        p=p,
-        z_f=z_f,
-        cost_final=float(c_final),
-        steps=[*first.steps, step],
-        converged=first.converged and step.success,
-        message=f"{first.message}; {msg}",
-        active=_active_bounds(prob, p),
-        seconds=first.seconds + time.perf_counter() - t0,
-        comparison={**first.comparison, "forces": {**info, "after": f1, "reduced": True}},
-        **_modified(design, p),
-    )
-
-
-def uniformity_modification(design: FeederDesign, eq21: DSMResult) -> DSMResult:
-    """Minimise s_u * uniformity_residual(p) + |Lambda p|^2 within the bounds.
-
-    s_u makes the uniformity term equal to Eq. 21's residual term at p = 0, so the Omega and
-    Lambda of the model file keep their relative meaning.
-    """
-    from scipy.optimize import minimize
-
-    t0 = time.perf_counter()
-    prob = eq21.problem
-    zero = np.zeros(prob.n_p)
-    u0 = uniformity_residual(prob, zero)
-    span = prob.scale()[: prob.n_p]
-    ucost = _uniformity_cost(prob, eq21.cost_initial)
-
-    def cost(y):
-        c, g = ucost(y * span, grad=True)
-        return c, g * span
-
-    bounds = list(zip(prob.lower / span, prob.upper / span, strict=True))
-    best = None
-    for start in (eq21.p, zero):
-        r = minimize(
-            cost,
-            np.clip(start / span, prob.lower / span, prob.upper / span),
-            jac=True,
-            method="L-BFGS-B",
-            bounds=bounds,
-        )
-        if best is None or r.fun < best.fun:
-            best = r
-    p = np.clip(best.x * span, prob.lower, prob.upper)
-    x, c_final = prob.best_unassigned(p)
-    comparison = {
-        "uniformity_residual": {
-            "p=0": u0,
-            "eq21": uniformity_residual(prob, eq21.p),
-            "uniformity": uniformity_residual(prob, p),
-        },
-        "eq21_cost": {"p=0": eq21.cost_initial, "eq21": eq21.cost_final, "uniformity": c_final},
-        "eq21_p": {n: float(v) for n, v in zip(prob.names, eq21.p, strict=True)},
+    mod = assemble(modified)
+    return {
+        "design": modified,
+        "M": mod.M,
+        "K": mod.K,
+        "dM": mod.M - system.M,
+        "dK": mod.K - system.K,
     }
-    step = DSMStep(
-        1.0,
-        float(best.fun),
-        c_final,
-        p.copy(),
-        bool(best.success),
-        str(best.message),
-        int(best.nfev),
-        stage="uniformity",
-    )
-    return DSMResult(
-        names=prob.names,
-        p=p,
-        z_f=prob.split(x)[1],
-        free_labels=prob.free_labels,
-        cost_initial=eq21.cost_initial,
-        cost_final=c_final,
-        steps=[*eq21.steps, step],
-        converged=eq21.converged and bool(best.success),
-        message=f"uniformity objective: {best.message}; Eq. 21 homotopy: {eq21.message}",
-        active=_active_bounds(prob, p),
-        seconds=eq21.seconds + time.perf_counter() - t0,
-        problem=prob,
-        objective="uniformity",
-        comparison=comparison,
-        **_modified(design, p),
-    )
 
 
 def homotopy_modification(
-    design: FeederDesign, *, steps: int | None = None, callback=None, max_nfev: int | None = None
+    design: FeederDesign,
+    *,
+    steps: int | None = None,
+    callback=None,
+    max_nfev: int | None = None,
+    ref: Reference | None = None,
+    basis: ModificationBasis | None = None,
 ) -> DSMResult:
     """Solve the DSM problem of ``design`` by homotopy (Eq. 23).
 
-    ``callback(step, lam, cost, p)`` is called after every step (progress).  ``steps``
-    overrides ``design.dsm.homotopy_steps``; ``max_nfev`` bounds each step's evaluations.
+    f = (1 - lambda) f_c + lambda f_nc for lambda = 0, 1/n, ..., 1: lambda = 0 (the convex
+    relaxation) by bounded linear least squares, each later step by a bounded trust-region
+    solver warm-started from the previous one (Eqs. 21, 23).
+
+    Parameters
+    ----------
+    design : FeederDesign
+        The original design (``dsm`` settings and variables).
+    steps : int, optional
+        The number of homotopy steps n instead of ``design.dsm.homotopy_steps``.
+    callback : callable, optional
+        ``callback(step, lam, cost, p)`` after every step (progress).
+    max_nfev : int, optional
+        A bound on each step's evaluations.
+    ref : Reference, optional
+        ``design``'s reference, when already built.
+    basis : ModificationBasis, optional
+        The unit modifications and the original assembly (Eqs. 15-16), when already built.
+
+    Returns
+    -------
+    DSMResult
+        The optimum p of Eq. 21 at lambda = 1, every step, and the modified design (Eq. 22).
     """
     t0 = time.perf_counter()
-    prob = dsm_problem(design)
+    if basis is None:
+        basis = modification_basis(design, assemble(design))
+    prob = dsm_problem(design, ref=ref, basis=basis)
     n = steps if steps is not None else design.dsm.homotopy_steps
     lams = np.linspace(0.0, 1.0, n + 1)
     lo, hi = prob.bounds()
@@ -850,8 +508,8 @@ def homotopy_modification(
         steps=history,
         converged=converged,
         message=message,
-        active=_active_bounds(prob, p),
+        active=active_bounds(prob, p),
         seconds=time.perf_counter() - t0,
         problem=prob,
-        **_modified(design, p),
+        **modified_design(design, basis.system, p),
     )

@@ -126,9 +126,25 @@ def nmp_floor(
     return NMPFloor(z, W, align, energy, rms, float(duration), tuple(outputs))
 
 
-def design_floor(system: MechanicalSystem, design) -> NMPFloor:
-    """The floor of a design's imposed outputs over its run (``system`` its assembly)."""
-    ref = Reference(design.reference)
+def design_floor(system: MechanicalSystem, design, ref: Reference | None = None) -> NMPFloor:
+    """The floor of a design's imposed outputs over its run.
+
+    Parameters
+    ----------
+    system : MechanicalSystem
+        The design's assembly (Eq. 1).
+    design : FeederDesign
+        The design: its outputs and run duration (``simulation.duration``).
+    ref : Reference, optional
+        Its reference, when the caller has built it already.
+
+    Returns
+    -------
+    NMPFloor
+        ``nmp_floor`` of the outputs ``design.outputs`` moving as their gains times the
+        reference's commanded shape (soft start included).
+    """
+    ref = Reference(design.reference) if ref is None else ref
     return nmp_floor(
         system,
         design.outputs,

@@ -17,9 +17,10 @@ from threadpoolctl import threadpool_limits
 
 from .assembly import assemble
 from .design import DesignError, FeederDesign
-from .dsm import DSMResult, structural_modification
+from .dsm import DSMResult, modified_design
 from .forking import Forked, can_fork
 from .metrics import variation
+from .modification import structural_modification
 from .pipeline import METHODS, SolveResult, solve, steady_state_figures
 from .reference import Reference
 from .yardsticks import best_uniformity_forces, harmonics_for_tolerance, periodic_inverse_forces
@@ -194,8 +195,6 @@ def select_modification(design: FeederDesign, *, callback=None) -> tuple[DSMResu
     """
     from dataclasses import replace
 
-    from .dsm import _modified
-
     own = design.dsm.objective
     objectives = (own, *[o for o in ("eq21", "uniformity") if o != own])
     base_measure, base_limit = periodic_nonuniformity(design), limit_nonuniformity(design)
@@ -232,7 +231,7 @@ def select_modification(design: FeederDesign, *, callback=None) -> tuple[DSMResu
             p=zero,
             cost_final=chosen.cost_initial,
             active={},
-            **_modified(design, zero),
+            **modified_design(design, assemble(design), zero),
             message="no DSM candidate makes the tray more uniform than the original: the original is kept",
         )
         record.update(winner="original", variation_pct=0.0, kept_original=True)

@@ -1,0 +1,644 @@
+"""The refinements of the structural modification, after the homotopy (``dsm``, Eqs. 21-23).
+
+The homotopy minimises Eq. 21, the undamped harmonic residuals of the internal dynamics.
+Three refinements of its optimum use the damped model M(p) = M + sum_j p_j dM_j,
+K(p) = K + sum_j p_j dK_j (Eqs. 15-16, 22) with the Rayleigh damping C = alpha M + beta K
+of Eq. 1, P_k(p) = (1 + j w_k beta) K(p) + (j w_k alpha - w_k^2) M(p), s = j k w_F:
+
+* ``uniformity_modification``: the objective "uniformity": p minimises what the
+  best-uniformity forces (``yardsticks``) leave of the desired motion of the coordinates of
+  interest, ``uniformity_residual``, plus |Lambda p|^2 of Eq. 21;
+* ``floor_constrained_modification``: the modified design's non-minimum-phase floor
+  (``limits``) within a bound relative to the original's;
+* ``force_reduced_modification``: within a slack of the objective, the least drive force
+  (the periodic inverse's, ``drive_force_ms``) over the variables the objective hardly sees.
+
+``structural_modification`` is the DSM the study and the CLI run: the homotopy, the
+objective the settings choose, then the refinements they ask for.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from .assembly import MechanicalSystem, assemble
+from .design import FeederDesign
+from .dsm import (
+    DSMProblem,
+    DSMResult,
+    DSMStep,
+    ModificationBasis,
+    active_bounds,
+    desired_amplitudes,
+    homotopy_modification,
+    modification_basis,
+    modified_design,
+)
+from .limits import design_floor
+from .reference import Reference
+from .yardsticks import uniformity_weights
+
+__all__ = [
+    "DampedModel",
+    "damped_model",
+    "drive_force_ms",
+    "floor_constrained_modification",
+    "force_reduced_modification",
+    "structural_modification",
+    "uniformity_modification",
+    "uniformity_residual",
+]
+
+
+@dataclass(frozen=True)
+class DampedModel:
+    """What the refinements need besides the DSM problem: the damped model of Eq. 1 as a
+    function of p (Eqs. 15-16, 22), the coordinates of interest with their uniformity weights
+    and signed desired amplitudes, and the imposed outputs' selection and phasors."""
+
+    problem: DSMProblem
+    basis: ModificationBasis
+    ref: Reference
+    alpha: float
+    beta: float
+    interest_idx: np.ndarray
+    interest_weights: np.ndarray
+    zs_signed: np.ndarray  # [N_H x N_d] desired amplitudes of the coordinates of interest
+    S: np.ndarray  # [N_A x N] selection of the imposed outputs
+    E: np.ndarray  # [N_H x N_A] their desired phasors at the DSM's harmonics
+
+    @property
+    def system(self) -> MechanicalSystem:
+        return self.basis.system
+
+    @property
+    def M0(self) -> np.ndarray:
+        return self.basis.system.M
+
+    @property
+    def K0(self) -> np.ndarray:
+        return self.basis.system.K
+
+    @property
+    def B(self) -> np.ndarray:
+        return self.basis.system.B
+
+    @property
+    def dM(self) -> np.ndarray:
+        return self.basis.dM
+
+    @property
+    def dK(self) -> np.ndarray:
+        return self.basis.dK
+
+    @property
+    def w(self) -> np.ndarray:
+        return self.problem.w
+
+    @property
+    def Omega(self) -> np.ndarray:
+        return self.problem.Omega
+
+    @property
+    def Lambda(self) -> np.ndarray:
+        return self.problem.Lambda
+
+    @property
+    def n_p(self) -> int:
+        return self.problem.n_p
+
+
+def damped_model(
+    design: FeederDesign,
+    problem: DSMProblem,
+    *,
+    ref: Reference | None = None,
+    basis: ModificationBasis | None = None,
+) -> DampedModel:
+    """The damped model of ``design`` beside its DSM problem ``problem``.
+
+    Parameters
+    ----------
+    design : FeederDesign
+        The original design (damping alpha, beta of Eq. 1; outputs, coordinates of interest).
+    problem : DSMProblem
+        Its DSM problem (``dsm.dsm_problem``): the harmonics w_k, weights Omega and Lambda.
+    ref : Reference, optional
+        ``design``'s reference, when already built.
+    basis : ModificationBasis, optional
+        The original assembly and the unit modifications (Eqs. 15-16), when already built.
+
+    Returns
+    -------
+    DampedModel
+    """
+    ref = Reference(design.reference) if ref is None else ref
+    basis = modification_basis(design, assemble(design)) if basis is None else basis
+    system = basis.system
+    interest = list(dict.fromkeys(design.interest))
+    gains = ref.gains(interest)
+    amp = desired_amplitudes(ref, problem.orders)
+    return DampedModel(
+        problem=problem,
+        basis=basis,
+        ref=ref,
+        alpha=design.damping.alpha,
+        beta=design.damping.beta,
+        interest_idx=np.array([system.labels.index(lab) for lab in interest]),
+        interest_weights=uniformity_weights(design, design.yardsticks.rotation_length)[1],
+        zs_signed=np.array([[gains[i] * a for i in range(len(interest))] for a in amp]),
+        S=system.selection(design.outputs),
+        E=ref.phasors(design.outputs, problem.orders).astype(complex),
+    )
+
+
+def structural_modification(
+    design: FeederDesign, *, steps: int | None = None, callback=None, max_nfev: int | None = None
+) -> DSMResult:
+    """The DSM of ``design`` with the objective its settings choose (``dsm.objective``).
+
+    ``"eq21"``: Eq. 21 by homotopy (Eq. 23, ``dsm.homotopy_modification``).
+    ``"uniformity"``: p minimises the residual the best-uniformity forces leave
+    (``uniformity_modification``), started from Eq. 21's optimum and from p = 0; both
+    objectives at both optima are in ``comparison``.  Then, when set, the floor bound
+    (``floor_constrained_modification``) and the least drive force within ``dsm.cost_slack``
+    of the objective (``force_reduced_modification``).  The original design is assembled and
+    its reference built once, here, for all of them.
+
+    Parameters
+    ----------
+    design : FeederDesign
+        The original design.
+    steps : int, optional
+        The number of homotopy steps instead of ``design.dsm.homotopy_steps``.
+    callback : callable, optional
+        ``callback(step, lam, cost, p)`` after every homotopy step.
+    max_nfev : int, optional
+        A bound on each homotopy step's evaluations.
+
+    Returns
+    -------
+    DSMResult
+        The modified design (Eq. 22), every step (the refinements' with their ``stage``) and
+        the refinements' figures in ``comparison``.
+    """
+    ref = Reference(design.reference)
+    basis = modification_basis(design, assemble(design))
+    eq21 = homotopy_modification(
+        design, steps=steps, callback=callback, max_nfev=max_nfev, ref=ref, basis=basis
+    )
+    model = damped_model(design, eq21.problem, ref=ref, basis=basis)
+    res = eq21 if design.dsm.objective == "eq21" else uniformity_modification(design, eq21, model)
+    if design.dsm.max_floor_ratio is not None:
+        res = floor_constrained_modification(design, res, design.dsm.max_floor_ratio, model)
+    if design.dsm.reduce_forces:
+        res = force_reduced_modification(design, res, design.dsm.cost_slack, model)
+    return res
+
+
+def uniformity_residual(model: DampedModel, p, grad: bool = False):
+    """sum_k Omega_k min_f sum_d w_d |(P_k(p)^-1 B f)_d - z_d,k^des|^2: what the best-uniformity
+    forces (damped model, s = j k w_F) leave at each harmonic, for the modified design.
+
+    With ``grad`` also its gradient in p: by the envelope theorem (f optimal) dJ_k/dp_j =
+    -2 Re(y^H dP_j x), x = P^-1 B f, y = P^-H S_d^T (w_d r), dP_j = (1 + j w beta) dK_j +
+    (j w alpha - w^2) dM_j.
+    """
+    M = model.M0 + np.tensordot(p, model.dM, axes=1)
+    K = model.K0 + np.tensordot(p, model.dK, axes=1)
+    total = 0.0
+    g = np.zeros(len(p))
+    sw = np.sqrt(model.interest_weights)
+    idx = model.interest_idx
+    for k, w in enumerate(model.w):
+        P = (1 + 1j * w * model.beta) * K + (1j * w * model.alpha - w * w) * M
+        PB = np.linalg.solve(P, model.B)
+        H = PB[idx] * sw[:, None]
+        b = model.zs_signed[k] * sw
+        f, *_ = np.linalg.lstsq(H, b.astype(complex), rcond=None)
+        r = H @ f - b
+        total += model.Omega[k] * float(np.vdot(r, r).real)
+        if grad:
+            x = PB @ f
+            rhs = np.zeros(P.shape[0], complex)
+            rhs[idx] = sw * r
+            y = np.linalg.solve(P.conj().T, rhs)
+            yK = np.einsum("i,jik,k->j", y.conj(), model.dK, x)
+            yM = np.einsum("i,jik,k->j", y.conj(), model.dM, x)
+            g += (
+                model.Omega[k]
+                * -2.0
+                * np.real((1 + 1j * w * model.beta) * yK + (1j * w * model.alpha - w * w) * yM)
+            )
+    return (total, g) if grad else total
+
+
+def _uniformity_cost(model: DampedModel, eq21_cost_at_zero: float):
+    """p -> s_u * uniformity_residual(p) + |Lambda p|^2, with s_u making the uniformity term
+    equal to Eq. 21's residual term at p = 0 (so Omega and Lambda keep their meaning)."""
+    u0 = uniformity_residual(model, np.zeros(model.n_p))
+    s_u = eq21_cost_at_zero / u0 if u0 > 0 else 1.0
+
+    def cost(p, grad=False):
+        reg = float(np.sum((model.Lambda * p) ** 2))
+        if not grad:
+            return s_u * uniformity_residual(model, p) + reg
+        u, gu = uniformity_residual(model, p, grad=True)
+        return s_u * u + reg, s_u * gu + 2.0 * model.Lambda**2 * p
+
+    return cost
+
+
+def _bounded_gradient(f, y, h: float = 1e-6):
+    """Finite differences in [0, 1]^n: central inside, one-sided at a bound."""
+    y = np.clip(y, 0.0, 1.0)
+    g = np.empty(len(y))
+    for i in range(len(y)):
+        a, b = max(y[i] - h, 0.0), min(y[i] + h, 1.0)
+        ya, yb = y.copy(), y.copy()
+        ya[i], yb[i] = a, b
+        g[i] = (f(yb) - f(ya)) / (b - a)
+    return g
+
+
+def _scaled_objective(model: DampedModel, first: DSMResult, lo, span):
+    """The objective ``first`` minimised (Eq. 21 with the unassigned amplitudes at their best,
+    or the uniformity cost) over y in [0, 1]^n (p = lo + y span), divided by its value at
+    p = 0, with its gradient (Eq. 21: the partial one in p, by the envelope theorem; the
+    uniformity cost: finite differences).  Returns (fun, jac, scale)."""
+    prob = model.problem
+    ucost = _uniformity_cost(model, first.cost_initial) if first.objective == "uniformity" else None
+    scale = 1.0 / max(first.cost_initial, 1e-300)
+    memo = {}
+
+    def objective(y):
+        key = y.tobytes()  # SLSQP asks for the value and the gradient at the same point
+        if key not in memo:
+            p = lo + y * span
+            if ucost is not None:
+                memo[key] = (scale * ucost(p), None)
+            else:
+                x, c = prob.best_unassigned(p)
+                r, J = prob.residual(x, 1.0)
+                memo[key] = (scale * c, scale * 2.0 * (r @ J[:, : prob.n_p]) * span)
+            if len(memo) > 64:
+                memo.pop(next(iter(memo)))
+        return memo[key]
+
+    def fun(y):
+        return objective(y)[0]
+
+    def jac(y):
+        g = objective(y)[1]
+        return g if g is not None else _bounded_gradient(fun, y)
+
+    return fun, jac, scale
+
+
+def _floor_ratio(design: FeederDesign, ref: Reference, p, floor0: float) -> float:
+    """The floor of the design at p over the original's ``floor0``."""
+    modified = design.with_modification(p)
+    return design_floor(assemble(modified), modified, ref).rms / floor0
+
+
+def _floor_margin(design: FeederDesign, ref: Reference, ratio: float, floor0: float, lo, span):
+    """y -> ratio - (floor of the design at p = lo + y span) / floor0: >= 0 within the bound."""
+    return lambda y: ratio - _floor_ratio(design, ref, lo + np.clip(y, 0.0, 1.0) * span, floor0)
+
+
+def floor_constrained_modification(
+    design: FeederDesign, first: DSMResult, ratio: float, model: DampedModel | None = None
+) -> DSMResult:
+    """Refine ``first`` so that the modified design's non-minimum-phase floor stays within
+    ``ratio`` times the original's (``limits``: the least imposed error any causal forces
+    from rest leave).
+
+    The objective is the one ``first`` minimised (Eq. 21 with the unassigned amplitudes at
+    their best, whose gradient in p is the partial one by the envelope theorem, or the
+    uniformity cost); the floor's gradient is by central differences.  SLSQP, in variables
+    scaled to [0, 1], from p = 0 (always feasible) and from ``first``'s p; the best feasible
+    end point is kept.  Already feasible: ``first`` is returned with the figures recorded.
+    """
+    from scipy.optimize import minimize
+
+    t0 = time.perf_counter()
+    prob = first.problem
+    model = damped_model(design, prob) if model is None else model
+    floor0 = design_floor(model.system, design, model.ref).rms
+    if floor0 <= 0.0:
+        return replace(
+            first,
+            comparison={
+                **first.comparison,
+                "floor": {"original": floor0, "modified": 0.0, "bound_ratio": ratio},
+            },
+        )
+    r_first = _floor_ratio(design, model.ref, first.p, floor0)
+    info = {"original": floor0, "unconstrained_ratio": r_first, "bound_ratio": ratio}
+    if r_first <= ratio:
+        return replace(
+            first,
+            comparison={
+                **first.comparison,
+                "floor": {**info, "modified": r_first * floor0, "ratio": r_first},
+            },
+        )
+    lo, hi = prob.lower, prob.upper
+    span = np.where(hi > lo, hi - lo, 1.0)
+    zero = np.zeros(prob.n_p)
+    fun, jac, scale = _scaled_objective(model, first, lo, span)
+    margin = _floor_margin(design, model.ref, ratio, floor0, lo, span)
+
+    def margin_jac(y):
+        return _bounded_gradient(margin, y)
+
+    best = None
+    ends = []
+    for start in (zero, first.p):
+        y0 = np.clip((start - lo) / span, 0.0, 1.0)
+        r = minimize(
+            fun,
+            y0,
+            jac=jac,
+            method="SLSQP",
+            bounds=[(0.0, 1.0)] * prob.n_p,
+            constraints=[{"type": "ineq", "fun": margin, "jac": margin_jac}],
+            options={"maxiter": 200, "ftol": 1e-10},
+        )
+        y = np.clip(r.x, 0.0, 1.0)
+        ok = margin(y) >= -1e-6 * ratio
+        ends.append(
+            {"cost": float(fun(y) / scale), "feasible": bool(ok), "message": str(r.message)}
+        )
+        if ok and (best is None or fun(y) < best[0]):
+            best = (fun(y), y, r)
+    info["starts"] = ends  # from p = 0 and from the unconstrained optimum
+    if best is None:
+        msg = f"no modification found with a floor within {ratio:g} x the original's; the original design is kept"
+        p, r = zero, None
+    else:
+        p, r = lo + best[1] * span, best[2]
+        msg = f"floor within {ratio:g} x the original's (SLSQP: {r.message})"
+    x, c_final = prob.best_unassigned(p)
+    mod = modified_design(design, model.system, p)
+    r_final = _floor_ratio(design, model.ref, p, floor0)
+    step = DSMStep(
+        1.0,
+        float(best[0] / scale) if best else c_final,
+        c_final,
+        p.copy(),
+        best is not None and bool(r.success),
+        msg,
+        int(r.nfev) if r is not None else 0,
+        stage="floor",
+    )
+    return replace(
+        first,
+        p=p,
+        z_f=prob.split(x)[1],
+        cost_final=c_final,
+        steps=[*first.steps, step],
+        converged=first.converged and step.success,
+        message=f"{first.message}; {msg}",
+        active=active_bounds(prob, p),
+        seconds=first.seconds + time.perf_counter() - t0,
+        comparison={
+            **first.comparison,
+            "floor": {**info, "modified": r_final * floor0, "ratio": r_final},
+        },
+        **mod,
+    )
+
+
+def drive_force_ms(model: DampedModel):
+    """p -> (F, dF/dp): F [N^2] the mean square of the forces that impose the outputs exactly
+    in steady state (the periodic inverse of the damped model) over the DSM's dominant
+    harmonics, for the design p.
+
+    f_k = G_k^-1 E_k with G_k = S P_k^-1 B and P_k = (1 + j w_k beta) K + (j w_k alpha - w_k^2) M;
+    dF/dp_j = sum_k Re(v_k^H dP_k,j x_k) with x_k = P_k^-1 B f_k and v_k = P_k^-H S^T G_k^-H f_k.
+    """
+    S, E = model.S, model.E
+
+    def ms(p, grad=False):
+        M = model.M0 + np.tensordot(p, model.dM, axes=1)
+        K = model.K0 + np.tensordot(p, model.dK, axes=1)
+        total, g = 0.0, np.zeros(model.n_p)
+        for k, w in enumerate(model.w):
+            a, b = 1 + 1j * w * model.beta, 1j * w * model.alpha - w * w
+            P = a * K + b * M
+            X = np.linalg.solve(P, model.B)
+            G = S @ X
+            f = np.linalg.solve(G, E[k])
+            total += 0.5 * float(np.vdot(f, f).real)
+            if grad:
+                v = np.linalg.solve(P.conj().T, S.T @ np.linalg.solve(G.conj().T, f))
+                xf = X @ f
+                g += np.real(np.einsum("i,jik,k->j", v.conj(), a * model.dK + b * model.dM, xf))
+        return (total, g) if grad else total
+
+    return ms
+
+
+def force_reduced_modification(
+    design: FeederDesign, first: DSMResult, slack: float, model: DampedModel | None = None
+) -> DSMResult:
+    """Within the objective's optimum, the design that needs the least drive force.
+
+    The objective (Eq. 21, or the uniformity cost) leaves some variables almost free: the
+    actuator masses, for one, hardly enter the internal dynamics that the harmonic problem
+    shapes (the free strokes absorb them), so Lambda alone sets them; yet they set the
+    forces.  This minimises ``drive_force_ms`` over the variables that the objective hardly
+    sees (across its whole range one changes the objective by less than ``slack`` times it,
+    by its gradient and curvature at ``first``'s p; the others stay), subject to the
+    objective staying within (1 + ``slack``) of ``first``'s (and, with
+    ``dsm.max_floor_ratio``, the floor bound): SLSQP in variables scaled to [0, 1] with the
+    analytic force gradient.  ``first`` is kept when nothing better is found.
+    """
+    from scipy.optimize import minimize
+
+    t0 = time.perf_counter()
+    prob = first.problem
+    model = damped_model(design, prob) if model is None else model
+    lo, hi = prob.lower, prob.upper
+    span = np.where(hi > lo, hi - lo, 1.0)
+    fun, jac, scale = _scaled_objective(model, first, lo, span)
+    y0 = np.clip((first.p - lo) / span, 0.0, 1.0)
+    c0 = fun(y0)
+    ms = drive_force_ms(model)
+    f0 = ms(first.p)
+
+    # the variables the objective hardly sees: moving one across its whole range changes the
+    # objective by less than the slack (curvature from differences of its gradient)
+    curv = np.empty(prob.n_p)
+    for i, e in enumerate(np.eye(prob.n_p)):
+        yp, ym = np.clip(y0 + 1e-4 * e, 0.0, 1.0), np.clip(y0 - 1e-4 * e, 0.0, 1.0)
+        curv[i] = (jac(yp)[i] - jac(ym)[i]) / (yp[i] - ym[i])
+    flat = np.flatnonzero(0.5 * np.abs(curv) + np.abs(jac(y0)) <= slack * c0)
+    info = {"before": f0, "slack": slack, "variables": [prob.names[i] for i in flat]}
+    if flat.size == 0:
+        msg = "drive forces: the objective sees every variable; kept"
+        return replace(
+            first,
+            message=f"{first.message}; {msg}",
+            seconds=first.seconds + time.perf_counter() - t0,
+            comparison={**first.comparison, "forces": {**info, "after": f0, "reduced": False}},
+        )
+
+    def full(a):
+        y = y0.copy()
+        y[flat] = np.clip(a, 0.0, 1.0)
+        return y
+
+    def force(a):
+        return ms(lo + full(a) * span) / f0
+
+    def force_jac(a):
+        return (ms(lo + full(a) * span, grad=True)[1] * span / f0)[flat]
+
+    def keep(a):  # >= 0: the objective within the slack, in units of the slack
+        return 1.0 - (fun(full(a)) - c0) / (slack * c0)
+
+    cons = [{"type": "ineq", "fun": keep, "jac": lambda a: -jac(full(a))[flat] / (slack * c0)}]
+    ratio = design.dsm.max_floor_ratio
+    if ratio is not None:
+        floor0 = design_floor(model.system, design, model.ref).rms
+        if floor0 > 0.0:
+            margin_y = _floor_margin(design, model.ref, ratio, floor0, lo, span)
+
+            def margin(a):
+                return margin_y(full(a))
+
+            cons.append(
+                {"type": "ineq", "fun": margin, "jac": lambda a: _bounded_gradient(margin, a)}
+            )
+    r = minimize(
+        force,
+        y0[flat],
+        jac=force_jac,
+        method="SLSQP",
+        bounds=[(0.0, 1.0)] * flat.size,
+        constraints=cons,
+        options={"maxiter": 200, "ftol": 1e-9},
+    )
+    a = np.clip(r.x, 0.0, 1.0)
+    y = full(a)
+    ok = all(c["fun"](a) >= -1e-6 for c in cons) and force(a) < 1.0
+    info["message"] = str(r.message)
+    if not ok:
+        msg = (
+            "drive forces: no design within the objective's slack"
+            + (" and the floor bound" if ratio is not None else "")
+            + " needs less force; kept"
+        )
+        return replace(
+            first,
+            message=f"{first.message}; {msg}",
+            seconds=first.seconds + time.perf_counter() - t0,
+            comparison={**first.comparison, "forces": {**info, "after": f0, "reduced": False}},
+        )
+    p = lo + y * span
+    x, c_final = prob.best_unassigned(p) if first.objective == "eq21" else (None, fun(y) / scale)
+    f1 = ms(p)
+    msg = f"drive force RMS {np.sqrt(f1 / f0) * 100 - 100:+.1f} % within {slack:g} of the objective (SLSQP: {r.message})"
+    step = DSMStep(
+        1.0,
+        float(fun(y) / scale),
+        float(c_final),
+        p.copy(),
+        bool(r.success),
+        msg,
+        int(r.nfev),
+        stage="forces",
+    )
+    z_f = prob.split(x)[1] if x is not None else first.z_f
+    return replace(
+        first,
+        p=p,
+        z_f=z_f,
+        cost_final=float(c_final),
+        steps=[*first.steps, step],
+        converged=first.converged and step.success,
+        message=f"{first.message}; {msg}",
+        active=active_bounds(prob, p),
+        seconds=first.seconds + time.perf_counter() - t0,
+        comparison={**first.comparison, "forces": {**info, "after": f1, "reduced": True}},
+        **modified_design(design, model.system, p),
+    )
+
+
+def uniformity_modification(
+    design: FeederDesign, eq21: DSMResult, model: DampedModel | None = None
+) -> DSMResult:
+    """Minimise s_u * uniformity_residual(p) + |Lambda p|^2 within the bounds.
+
+    s_u makes the uniformity term equal to Eq. 21's residual term at p = 0, so the Omega and
+    Lambda of the model file keep their relative meaning.
+    """
+    from scipy.optimize import minimize
+
+    t0 = time.perf_counter()
+    prob = eq21.problem
+    model = damped_model(design, prob) if model is None else model
+    zero = np.zeros(prob.n_p)
+    u0 = uniformity_residual(model, zero)
+    span = prob.scale()[: prob.n_p]
+    ucost = _uniformity_cost(model, eq21.cost_initial)
+
+    def cost(y):
+        c, g = ucost(y * span, grad=True)
+        return c, g * span
+
+    bounds = list(zip(prob.lower / span, prob.upper / span, strict=True))
+    best = None
+    for start in (eq21.p, zero):
+        r = minimize(
+            cost,
+            np.clip(start / span, prob.lower / span, prob.upper / span),
+            jac=True,
+            method="L-BFGS-B",
+            bounds=bounds,
+        )
+        if best is None or r.fun < best.fun:
+            best = r
+    p = np.clip(best.x * span, prob.lower, prob.upper)
+    x, c_final = prob.best_unassigned(p)
+    comparison = {
+        "uniformity_residual": {
+            "p=0": u0,
+            "eq21": uniformity_residual(model, eq21.p),
+            "uniformity": uniformity_residual(model, p),
+        },
+        "eq21_cost": {"p=0": eq21.cost_initial, "eq21": eq21.cost_final, "uniformity": c_final},
+        "eq21_p": {n: float(v) for n, v in zip(prob.names, eq21.p, strict=True)},
+    }
+    step = DSMStep(
+        1.0,
+        float(best.fun),
+        c_final,
+        p.copy(),
+        bool(best.success),
+        str(best.message),
+        int(best.nfev),
+        stage="uniformity",
+    )
+    return DSMResult(
+        names=prob.names,
+        p=p,
+        z_f=prob.split(x)[1],
+        free_labels=prob.free_labels,
+        cost_initial=eq21.cost_initial,
+        cost_final=c_final,
+        steps=[*eq21.steps, step],
+        converged=eq21.converged and bool(best.success),
+        message=f"uniformity objective: {best.message}; Eq. 21 homotopy: {eq21.message}",
+        active=active_bounds(prob, p),
+        seconds=eq21.seconds + time.perf_counter() - t0,
+        problem=prob,
+        objective="uniformity",
+        comparison=comparison,
+        **modified_design(design, model.system, p),
+    )
