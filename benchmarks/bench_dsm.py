@@ -46,7 +46,7 @@ def main():
         f"modified redefinition {m['redefinition_s']:.2f} s + chain {m['inversion_s'] + m['simulation_s']:.3f} s"
     )
     t = time.perf_counter()
-    run_study(d, parallel=False)
+    run_study(d)
     print(f"whole study, sequential: {time.perf_counter() - t:.2f} s")
     from workbench.solver.pipeline import solve
 

@@ -85,7 +85,7 @@ def main():
             row = f"{d.name:>9} {d.beam.elements:>3} {len(d.actuators):>3} {integ:>7} {'no':>6} {'':>8} {'':>8} {'':>12} {sec:6.1f}"
         if not args.no_study:
             t1 = time.perf_counter()
-            sel = run_study(d, parallel=False).selection
+            sel = run_study(d).selection
             modified = (
                 sel["original"]
                 if sel["kept_original"]

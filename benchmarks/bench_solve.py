@@ -33,6 +33,7 @@ from pathlib import Path
 import numpy as np
 
 import workbench  # noqa: F401  (the single-threaded BLAS policy, before numpy is used)
+from workbench.forking import fork_spawn
 from workbench.modelfile import load_model
 from workbench.solver.assembly import assemble
 from workbench.solver.pipeline import solve
@@ -127,7 +128,7 @@ def main():
         f"  whole cold causal solve:              {cold_s * 1e3:8.1f} ms  ({cold_s / fr:5.2f}x; target <= 5x, aim 3x)"
         f"  redefinition {cold.redefinition.seconds * 1e3:.0f} ms, {cold.redefinition.evaluations} evaluations"
     )
-    par_s, par = best_of(lambda: solve(d, parallel=True), args.repeat)
+    par_s, par = best_of(lambda: solve(d, spawn=fork_spawn), args.repeat)
     assert np.array_equal(par.inversion.f, cold.inversion.f)
     print(
         f"  the same, starts two at a time:       {par_s * 1e3:8.1f} ms  ({par_s / fr:5.2f}x)  (CLI and worker when a core is free; "

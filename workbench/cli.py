@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from .atomic import atomic_path, write_json_atomic
+from .forking import auto_spawn, fork_spawn
 from .modelfile import ModelFileError, load_model
 from .reports import dsm_report, model_report, solve_report
 from .sessions import SessionError
@@ -291,10 +292,10 @@ def cmd_solve(args) -> int:
                 **{**design.simulation.__dict__, "integrator": args.integrator}
             )
         )
-    res = solve(design, method=args.method, progress=_solve_progress(args), parallel="auto")
+    res = solve(design, method=args.method, progress=_solve_progress(args), spawn=auto_spawn())
     from .runs import attach_conveying
 
-    attach_conveying(res)  # once, here; the session record below reuses it
+    res = attach_conveying(res)  # once, here; the session record below reuses it
     doc = solve_report(res)
     print_solve(doc, res)
     if args.json:
@@ -411,7 +412,7 @@ def cmd_study(args) -> int:
 
     design = _with_floor_ratio(load_model(args.model), args)
     methods = tuple(m.strip() for m in args.methods.split(",") if m.strip())
-    st = run_study(design, methods=methods)
+    st = run_study(design, methods=methods, spawn=fork_spawn)
     from .runs import summarize_study
 
     doc = summarize_study(design, st)[3]
@@ -472,7 +473,7 @@ def cmd_tradeoff(args) -> int:
     from .solver.budget import check_count
 
     check_count("tradeoff.ratios", len(ratios))
-    rows = floor_tradeoff(design, ratios)  # refuses a bad bound before the first study
+    rows = floor_tradeoff(design, ratios, spawn=fork_spawn)  # refuses a bad bound before the first study
     print(
         "floor bound | floor | whole run: e_yt e_yni e_phi [%] | last period: e_yt e_yni e_phi [%] | imposed error RMS (modified) [m]"
     )

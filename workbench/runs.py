@@ -12,6 +12,7 @@ from dataclasses import replace
 
 import numpy as np
 
+from .forking import auto_spawn, fork_spawn
 from .reports import conveying_rows, dsm_report, solve_report
 
 __all__ = [
@@ -92,9 +93,9 @@ def attach_conveying(res):
     if res is not None and getattr(res, "conveying", None) is None and res.success:
         from .solver.conveying import conveying_of_run
 
-        res.conveying = conveying_of_run(res)
-        if res.conveying is not None:
-            res.timings["conveying_s"] = res.conveying.seconds
+        conv = conveying_of_run(res)
+        if conv is not None:  # a frozen SolveResult: a new one with the figures
+            res = replace(res, conveying=conv, timings={**res.timings, "conveying_s": conv.seconds})
     return res
 
 
@@ -120,7 +121,7 @@ def conveying_arrays(prefix: str, res, step: float = 1e-4) -> dict:
 
 def summarize_solve(res):
     """The session record of a :class:`SolveResult`."""
-    attach_conveying(res)
+    res = attach_conveying(res)
     return (
         ("ok" if res.success else "failed"),
         res.message,
@@ -143,12 +144,12 @@ def summarize_dsm(design, d):
 
 def summarize_study(design, st):
     """The session record of a :class:`StudyResult`."""
-    for res in (
-        st.original,
-        st.modified,
-        *[r for pair in (st.others or {}).values() for r in pair],
-    ):
-        attach_conveying(res)
+    st = replace(
+        st,
+        original=attach_conveying(st.original),
+        modified=attach_conveying(st.modified),
+        others={m: tuple(map(attach_conveying, p)) for m, p in (st.others or {}).items()},
+    )
     summary = dsm_report(design, st.dsm)
     summary["original"] = solve_report(st.original)
     summary["modified"] = solve_report(st.modified)
@@ -378,7 +379,7 @@ def _execute(
                 method=settings.get("method", "causal"),
                 cache=cache,
                 progress=progress,
-                parallel="auto",
+                spawn=auto_spawn(),
             )
         )
     if kind == "tradeoff":
@@ -391,7 +392,7 @@ def _execute(
             if callback is not None:
                 callback(i, (i + 1) / len(ratios), st.dsm.cost_final, st.dsm.p)
 
-        rows = floor_tradeoff(design, ratios, callback=step)
+        rows = floor_tradeoff(design, ratios, callback=step, spawn=fork_spawn)
         return summarize_tradeoff(design, rows, time.perf_counter() - t0)
     if settings.get("max_floor_ratio") is not None:
         design = design.with_floor_ratio(settings["max_floor_ratio"])
@@ -403,5 +404,10 @@ def _execute(
 
     return summarize_study(
         design,
-        run_study(design, callback=callback, methods=tuple(settings.get("methods", ("causal",)))),
+        run_study(
+            design,
+            callback=callback,
+            methods=tuple(settings.get("methods", ("causal",))),
+            spawn=fork_spawn,
+        ),
     )

@@ -13,3 +13,44 @@ def test_solver_imports_no_ui_or_io_modules():
     )
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert r.stdout.strip() == ""
+
+
+def test_solver_has_no_process_or_blas_policy():
+    """Process and BLAS policy live outside the solver (``workbench.forking``, ``runs``): no
+    module of workbench/solver imports threadpoolctl, multiprocessing or forks, and importing
+    the solver loads neither."""
+    import ast
+    from pathlib import Path
+
+    import workbench.solver
+
+    root = Path(workbench.solver.__file__).parent
+    found = []
+    for path in sorted(root.glob("*.py")):
+        for node in ast.walk(ast.parse(path.read_text(), str(path))):
+            names = []
+            if isinstance(node, ast.Import):
+                names = [a.name for a in node.names]
+            elif isinstance(node, ast.ImportFrom):
+                names = [node.module or ""] if node.level == 0 else []
+                names += [a.name for a in node.names if node.module == "os"]
+            elif isinstance(node, ast.Attribute) and isinstance(node.value, ast.Name):
+                if node.value.id == "os" and node.attr in ("fork", "forkpty", "register_at_fork"):
+                    names = [f"os.{node.attr}"]
+            for n in names:
+                top = n.split(".")[0]
+                if top in ("threadpoolctl", "multiprocessing", "concurrent") or n in (
+                    "fork",
+                    "forkpty",
+                    "os.fork",
+                    "os.forkpty",
+                    "os.register_at_fork",
+                ):
+                    found.append(f"{path.name}: {n}")
+    assert found == []
+    code = (
+        "import sys, workbench.solver.pipeline, workbench.solver.study\n"
+        "print(','.join(m for m in ('threadpoolctl', 'multiprocessing') if m in sys.modules))\n"
+    )
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert r.stdout.strip() == ""

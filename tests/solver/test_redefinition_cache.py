@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from workbench.forking import fork_spawn
 from workbench.modelfile import load_model
 from workbench.runs import execute
 from workbench.solver.assembly import assemble
@@ -159,7 +160,7 @@ def test_cli_solve_prints_the_progress_on_stderr(capsys):
 
 
 def test_starts_two_at_a_time_give_the_sequential_result(paper_design, paper_solve):
-    par = solve(paper_design, parallel=True)  # the next start in a forked helper
+    par = solve(paper_design, spawn=fork_spawn)  # the next start in a forked helper
     assert par.redefinition.evaluations == paper_solve.redefinition.evaluations
     np.testing.assert_array_equal(par.redefinition.S_tilde, paper_solve.redefinition.S_tilde)
     np.testing.assert_array_equal(par.inversion.f, paper_solve.inversion.f)

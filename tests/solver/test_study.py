@@ -1,7 +1,6 @@
 """Original against modified: Table 1 and Table 2 (the study) and the dsm/study documents."""
 
 import json
-import os
 
 import numpy as np
 import pytest
@@ -124,15 +123,25 @@ def test_cli_dsm(tmp_path, capsys):
     assert doc["dsm"]["cost_final"] <= doc["dsm"]["cost_at_paper_values"]
 
 
-def test_parallel_study_gives_the_sequential_numbers(study, paper_design):
-    """The modified design solved in a forked process: the same figures as in this one."""
-    seq = run_study(paper_design, parallel=False)
-    a = {r["key"]: (r["original"], r["modified"]) for r in study.table2}
-    b = {r["key"]: (r["original"], r["modified"]) for r in seq.table2}
+def test_a_spawned_half_gives_the_sequential_numbers(study, paper_design):
+    """The modified design solved through ``spawn`` (here a forked process): the same figures
+    as the sequential study's, and ``spawn`` was asked for exactly that half."""
+    from workbench.forking import fork_spawn
+
+    asked = []
+
+    def spawn(fn, *args):
+        asked.append(args[0])
+        return fork_spawn(fn, *args)
+
+    par = run_study(paper_design, spawn=spawn)
+    assert asked == [par.dsm.design]
+    a = {r["key"]: (r["original"], r["modified"]) for r in par.table2}
+    b = {r["key"]: (r["original"], r["modified"]) for r in study.table2}
     assert a.keys() == b.keys()
     for k in a:
         assert a[k] == pytest.approx(b[k], rel=1e-12, abs=0.0), k
-    np.testing.assert_array_equal(study.modified.inversion.f, seq.modified.inversion.f)
+    np.testing.assert_array_equal(study.modified.inversion.f, par.modified.inversion.f)
 
 
 def test_floor_tradeoff_trades_uniformity_for_imposed_tracking(paper_imposed):
@@ -146,24 +155,6 @@ def test_floor_tradeoff_trades_uniformity_for_imposed_tracking(paper_imposed):
     assert free["variation_pct"]["last_max_e_yt"] < bounded["variation_pct"]["last_max_e_yt"] < -10
     assert bounded["variation_pct"]["rms_e_eta"] < 0.5 * free["variation_pct"]["rms_e_eta"]
     assert bounded["dsm_cost"] > free["dsm_cost"]
-
-
-def test_the_study_forks_only_from_the_main_thread():
-    """Forking from a thread of a threaded program is unsafe: there the study runs
-    sequentially; from the main thread of a machine with two cores it forks."""
-    import threading
-
-    from workbench.solver.forking import Forked as _Forked
-    from workbench.solver.forking import can_fork as _can_fork
-
-    got = []
-    th = threading.Thread(target=lambda: got.append(_can_fork()))
-    th.start()
-    th.join()
-    assert got == [False]
-    assert _can_fork() == ((os.cpu_count() or 1) >= 2)
-    assert _Forked(sum, [1, 2]).result() == 3
-    assert _Forked(lambda: os._exit(3)).result() is None  # a child that dies answers None
 
 
 def test_our_modification_does_as_well_as_the_papers_table_1_design(study, paper_design):
@@ -183,35 +174,6 @@ def test_our_modification_does_as_well_as_the_papers_table_1_design(study, paper
     assert (
         study.modified.steady["nonuniformity_rms"] <= 1.05 * paper_mod.steady["nonuniformity_rms"]
     )
-
-
-_PARENT = os.getpid()
-_HERE = []
-
-
-_REAL_HALF = None
-
-
-def _dying_half(design, methods=(), limit=None):
-    """Stands in for the study's halves: dies in a child, works in the test's process."""
-    if os.getpid() != _PARENT:
-        os._exit(9)
-    _HERE.append(design)
-    return _REAL_HALF(design, methods, limit)
-
-
-def test_a_dead_helper_falls_back_to_this_process(paper_design, monkeypatch):
-    """The forked helper dies before answering: the modified design is solved here instead."""
-    from workbench.solver import study as study_mod
-
-    global _REAL_HALF
-    _REAL_HALF = study_mod._half
-    monkeypatch.setattr(study_mod, "_half", _dying_half)
-    st = study_mod.run_study(paper_design, methods=("causal", "optimal"))
-    assert st.success and st.table2 and st.tables["optimal"]
-    # both halves solved here: the original, then the modified after the helper died
-    assert [d is paper_design for d in _HERE] == [True, False]
-    assert _HERE[1] == st.dsm.design
 
 
 def test_y3_is_set_by_the_design_once_the_imposed_outputs_track(imposed_study, paper_imposed):
@@ -267,43 +229,3 @@ def test_the_exact_periodic_inverse_vibration_falls_on_the_table_1_design(paper_
     m = solve(mod, method="periodic").steady["vibration_rms"]
     assert m["y3"] < 0.5 * o["y3"]
     assert m["y1"] < 0.6 * o["y1"] and m["y5"] < 0.6 * o["y5"]
-
-
-def test_a_forked_helper_dies_with_its_parent(tmp_path):
-    """A process that forks a study helper is SIGKILLed: the helper goes too (the kernel's
-    parent-death signal), instead of computing for nobody."""
-    import signal
-    import subprocess
-    import sys
-    import time
-
-    pidfile = tmp_path / "helper.pid"
-    code = (
-        "import os, time\n"
-        "from workbench.solver.forking import Forked\n"
-        f"def work():\n    open({str(pidfile)!r}, 'w').write(str(os.getpid()))\n    time.sleep(60)\n"
-        "h = Forked(work)\n"
-        "time.sleep(60)\n"
-    )
-    parent = subprocess.Popen([sys.executable, "-c", code])
-    try:
-        for _ in range(200):
-            if pidfile.exists() and pidfile.read_text():
-                break
-            time.sleep(0.05)
-        child = int(pidfile.read_text())
-        os.kill(child, 0)  # alive
-        parent.send_signal(signal.SIGKILL)
-        parent.wait(10)
-        for _ in range(100):
-            try:
-                os.kill(child, 0)
-            except ProcessLookupError:
-                break
-            time.sleep(0.05)
-        else:
-            os.kill(child, signal.SIGKILL)
-            raise AssertionError("the helper outlived its parent")
-    finally:
-        if parent.poll() is None:
-            parent.kill()

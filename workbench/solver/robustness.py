@@ -256,8 +256,6 @@ class OpenLoopDrive:
         if not res.success:
             raise ValueError(f"{name}: the nominal solve failed: {res.message}")
         integrator, hold = res.simulation.integrator.split("-")
-        from .reference import Reference
-
         return cls(
             name=name,
             design=res.design,
@@ -267,7 +265,7 @@ class OpenLoopDrive:
             integrator=integrator,
             hold=hold,
             desired=dict(res.desired),
-            period=Reference(res.design.reference).period,
+            period=res.reference.period,
             nominal=table2_figures(res.metrics, res.design.outputs),
             S_tilde=None if res.redefinition is None else res.redefinition.S_tilde,
         )

@@ -13,16 +13,15 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
-from threadpoolctl import threadpool_limits
 
-from .assembly import assemble
+from .assembly import MechanicalSystem, assemble
 from .design import DesignError, FeederDesign
 from .dsm import DSMResult, modified_design
-from .forking import Forked, can_fork
 from .metrics import variation
 from .modification import structural_modification
-from .pipeline import METHODS, SolveResult, solve, steady_state_figures
+from .pipeline import METHODS, SolveResult, solve
 from .reference import Reference
+from .verification import steady_state_figures
 from .yardsticks import best_uniformity_forces, harmonics_for_tolerance, periodic_inverse_forces
 
 __all__ = ["StudyResult", "floor_tradeoff", "run_study", "select_modification", "table1", "table2"]
@@ -164,22 +163,63 @@ def table2(original: SolveResult, modified: SolveResult, published=None) -> list
     return rows
 
 
-def limit_nonuniformity(design: FeederDesign) -> float:
-    """Steady-state non-uniformity [m] of the best-uniformity forces (no force penalty)."""
-    system = assemble(design)
+def limit_nonuniformity(
+    design: FeederDesign, system: MechanicalSystem | None = None, ref: Reference | None = None
+) -> float:
+    """Steady-state non-uniformity [m] of the best-uniformity forces (no force penalty).
+
+    Parameters
+    ----------
+    design : FeederDesign
+        The design.
+    system, ref : MechanicalSystem, Reference, optional
+        Its assembly (Eq. 1) and reference, when already built.
+
+    Returns
+    -------
+    float
+        ``nonuniformity_rms`` of ``steady_state_figures`` for ``best_uniformity_forces`` with
+        mu = 0 over the harmonics ``yardsticks.tolerance`` asks for: the limit the mechanics
+        leave to any forces.
+    """
+    system = assemble(design) if system is None else system
+    ref = Reference(design.reference) if ref is None else ref
     ys = design.yardsticks
-    K = harmonics_for_tolerance(Reference(design.reference), ys.tolerance)
-    hf = best_uniformity_forces(system, design, K, 0.0, ys.rotation_length)
-    return steady_state_figures(system, design, hf.orders, hf.z)["nonuniformity_rms"]
+    K = harmonics_for_tolerance(ref, ys.tolerance)
+    hf = best_uniformity_forces(system, design, K, 0.0, ys.rotation_length, ref=ref)
+    return steady_state_figures(system, design, hf.orders, hf.z, ref)["nonuniformity_rms"]
 
 
-def periodic_nonuniformity(design: FeederDesign) -> float:
+def periodic_nonuniformity(
+    design: FeederDesign, system: MechanicalSystem | None = None, ref: Reference | None = None
+) -> float:
     """Steady-state non-uniformity [m] of the exact periodic inverse: what the causal chain
-    settles on when its imposed outputs track (the measure that ranks DSM candidates)."""
-    system = assemble(design)
-    K = harmonics_for_tolerance(Reference(design.reference), design.yardsticks.tolerance)
-    hf = periodic_inverse_forces(system, design, K)
-    return steady_state_figures(system, design, hf.orders, hf.z)["nonuniformity_rms"]
+    settles on when its imposed outputs track (the measure that ranks DSM candidates).
+
+    Parameters
+    ----------
+    design : FeederDesign
+        The design.
+    system, ref : MechanicalSystem, Reference, optional
+        Its assembly (Eq. 1) and reference, when already built.
+
+    Returns
+    -------
+    float
+        ``nonuniformity_rms`` of ``steady_state_figures`` for ``periodic_inverse_forces``.
+    """
+    system = assemble(design) if system is None else system
+    ref = Reference(design.reference) if ref is None else ref
+    K = harmonics_for_tolerance(ref, design.yardsticks.tolerance)
+    hf = periodic_inverse_forces(system, design, K, ref=ref)
+    return steady_state_figures(system, design, hf.orders, hf.z, ref)["nonuniformity_rms"]
+
+
+def _uniformity_measures(design: FeederDesign) -> tuple[float, float]:
+    """``periodic_nonuniformity`` and ``limit_nonuniformity`` of ``design``, assembled and its
+    reference built once for both."""
+    system, ref = assemble(design), Reference(design.reference)
+    return periodic_nonuniformity(design, system, ref), limit_nonuniformity(design, system, ref)
 
 
 def select_modification(design: FeederDesign, *, callback=None) -> tuple[DSMResult, dict]:
@@ -197,17 +237,18 @@ def select_modification(design: FeederDesign, *, callback=None) -> tuple[DSMResu
 
     own = design.dsm.objective
     objectives = (own, *[o for o in ("eq21", "uniformity") if o != own])
-    base_measure, base_limit = periodic_nonuniformity(design), limit_nonuniformity(design)
+    base_measure, base_limit = _uniformity_measures(design)
     candidates, results = [], []
     for i, obj in enumerate(objectives):
         d = design if obj == own else replace(design, dsm=replace(design.dsm, objective=obj))
         res = structural_modification(d, callback=callback if i == 0 else None)
         results.append(res)
+        measure, limit = _uniformity_measures(res.design)
         candidates.append(
             {
                 "objective": obj,
-                "nonuniformity_rms": periodic_nonuniformity(res.design),
-                "limit": limit_nonuniformity(res.design),
+                "nonuniformity_rms": measure,
+                "limit": limit,
                 "cost_final": res.cost_final,
                 "converged": res.converged,
             }
@@ -273,8 +314,8 @@ def distance_rows(results: dict, limits: dict) -> list:
 
 def _half(design: FeederDesign, methods=(), limit: float | None = None):
     """One design's causal inversion, uniformity limit (``limit`` when the DSM's selection
-    already measured it) and yardstick runs (the modified design's half runs in a forked
-    process)."""
+    already measured it) and yardstick runs (the modified design's half may run beside the
+    original's, ``run_study``'s ``spawn``)."""
     return (
         solve(design),
         limit_nonuniformity(design) if limit is None else limit,
@@ -283,15 +324,36 @@ def _half(design: FeederDesign, methods=(), limit: float | None = None):
 
 
 def run_study(
-    design: FeederDesign, *, callback=None, methods=("causal",), parallel: bool = True
+    design: FeederDesign, *, callback=None, methods=("causal",), spawn=None
 ) -> StudyResult:
     """DSM, then the causal inverse dynamics of the original and the modified design, and
-    the yardstick ``methods`` ("periodic", "uniform", "optimal") beside it, each with its
-    own Table 2.
+    the yardstick ``methods`` beside it, each with its own Table 2 (SPEC §4-§6).
 
-    The two designs are independent once the DSM is done: with ``parallel`` the modified one
-    is solved in a forked process while this one solves the original (same code, same
-    inputs, so the same numbers as the sequential run; a test checks it).
+    Parameters
+    ----------
+    design : FeederDesign
+        The original design.
+    callback : callable, optional
+        ``callback(step, lam, cost, p)`` after every homotopy step of the DSM (Eq. 23).
+    methods : sequence of str
+        Among ``"causal"``, ``"periodic"``, ``"uniform"`` and ``"optimal"``
+        (``pipeline.METHODS``); the causal chain always runs.
+    spawn : callable, optional
+        ``spawn(fn, *args) -> handle``, ``handle.result()`` returning ``fn(*args)``: the two
+        designs are independent once the DSM is done, and the modified design's half runs
+        through it while this process solves the original (same code, same inputs, so the
+        same numbers as the sequential run; a test checks it).  None: one after the other.
+
+    Returns
+    -------
+    StudyResult
+        The DSM (Eqs. 11-23) and its selection, both designs through the chain, Table 1 and
+        Table 2 (and one per yardstick) and the distance-to-the-limit rows.
+
+    Raises
+    ------
+    DesignError
+        An unknown method, before any work.
     """
     bad = set(methods) - set(METHODS)
     if bad:
@@ -300,27 +362,24 @@ def run_study(
         )
     t0 = time.perf_counter()
     dsm, selection = select_modification(design, callback=callback)
-    # two processes each with a multithreaded BLAS on two cores spin against each other
-    # (measured: the study took 21.6 s instead of 1.1 s); these matrices gain nothing from
-    # it, and one BLAS setting keeps the parallel and the sequential numbers the same
-    with threadpool_limits(1):
-        lim_o = selection["original_limit"]
-        lim_m = (
-            lim_o
-            if selection["kept_original"]
-            else next(
-                c["limit"] for c in selection["candidates"] if c["objective"] == selection["winner"]
-            )
+    lim_o = selection["original_limit"]
+    lim_m = (
+        lim_o
+        if selection["kept_original"]
+        else next(
+            c["limit"] for c in selection["candidates"] if c["objective"] == selection["winner"]
         )
-        helper = Forked(_half, dsm.design, methods, lim_m) if parallel and can_fork() else None
-        try:
-            original, limit_o, others_o = _half(design, methods, lim_o)
-        finally:
-            half = helper.result() if helper is not None else None  # always reaps the child
-        # no helper, or it died (killed, out of memory) or failed: solve the modified design here
-        modified, limit_m, others_m = (
-            half if half is not None else _half(dsm.design, methods, lim_m)
-        )
+    )
+    helper = spawn(_half, dsm.design, methods, lim_m) if spawn is not None else None
+    try:
+        original, limit_o, others_o = _half(design, methods, lim_o)
+    except BaseException:
+        if helper is not None and hasattr(helper, "cancel"):
+            helper.cancel()  # reaps a child that would otherwise compute for nobody
+        raise
+    modified, limit_m, others_m = (
+        helper.result() if helper is not None else _half(dsm.design, methods, lim_m)
+    )
     t1 = table1(design, dsm)
     t2 = table2(original, modified) if original.success and modified.success else []
     others = {m: (others_o[m], others_m[m]) for m in others_o}
@@ -369,7 +428,7 @@ TRADEOFF_KEYS = (
 )
 
 
-def floor_tradeoff(design: FeederDesign, ratios, *, callback=None) -> list:
+def floor_tradeoff(design: FeederDesign, ratios, *, callback=None, spawn=None) -> list:
     """The study for each bound on the modified design's NMP floor (``dsm.max_floor_ratio``;
     ``None`` is the unbounded objective): what the tray's uniformity gains against what the
     imposed outputs lose.  Per bound: the floor ratio reached, the DSM cost, the percent
@@ -380,7 +439,7 @@ def floor_tradeoff(design: FeederDesign, ratios, *, callback=None) -> list:
     ]  # every bound checked before the first study
     rows = []
     for i, (r, d) in enumerate(zip(ratios, bounded, strict=True)):
-        st = run_study(d)
+        st = run_study(d, spawn=spawn)
         if callback is not None:
             callback(i, r, st)
         if not st.success:

@@ -69,11 +69,35 @@ def _phasors(ref: Reference, labels, K: int):
     return orders, harmonic_s(ref.omega, orders), ref.phasors(labels, orders)
 
 
+def _reference(design: FeederDesign, ref: Reference | None) -> Reference:
+    """``ref``, or ``design``'s reference built here when the caller has none."""
+    return Reference(design.reference) if ref is None else ref
+
+
 def periodic_inverse_forces(
-    system: MechanicalSystem, design: FeederDesign, K: int
+    system: MechanicalSystem, design: FeederDesign, K: int, *, ref: Reference | None = None
 ) -> HarmonicForces:
-    """Exact periodic inverse of the imposed outputs over harmonics 0..K."""
-    ref = Reference(design.reference)
+    """Exact periodic inverse of the imposed outputs over harmonics 0..K.
+
+    f_k = (S P(s_k)^-1 B)^-1 E_k at s_k = j k w_F, P(s) = M s^2 + C s + K (Eq. 1).
+
+    Parameters
+    ----------
+    system : MechanicalSystem
+        The assembly (Eq. 1).
+    design : FeederDesign
+        The design: its imposed outputs (Eq. 5) and reference.
+    K : int
+        The highest harmonic (``harmonics_for_tolerance``).
+    ref : Reference, optional
+        ``design``'s reference, when already built.
+
+    Returns
+    -------
+    HarmonicForces
+        The force phasors and the steady motion they give, harmonics 0..K.
+    """
+    ref = _reference(design, ref)
     orders, s, E = _phasors(ref, design.outputs, K)
     PB = receptance_B(system, s)
     f, z = exact_inverse(system, system.selection(design.outputs), s, E, PB)
@@ -95,10 +119,40 @@ def uniformity_weights(
 
 
 def best_uniformity_forces(
-    system: MechanicalSystem, design: FeederDesign, K: int, mu: float = 0.0, rotation_length=None
+    system: MechanicalSystem,
+    design: FeederDesign,
+    K: int,
+    mu: float = 0.0,
+    rotation_length=None,
+    *,
+    ref: Reference | None = None,
 ) -> HarmonicForces:
-    """Per harmonic, the forces that make the coordinates of interest as uniform as possible."""
-    ref = Reference(design.reference)
+    """Per harmonic, the forces that make the coordinates of interest as uniform as possible.
+
+    min_f sum_d w_d |(P(s_k)^-1 B f)_d - z_d,k^des|^2 + mu |f|^2 at s_k = j k w_F (Eq. 1 in
+    the frequency domain), solved by its normal equations.
+
+    Parameters
+    ----------
+    system : MechanicalSystem
+        The assembly (Eq. 1).
+    design : FeederDesign
+        The design: its coordinates of interest and reference.
+    K : int
+        The highest harmonic.
+    mu : float
+        The force penalty [m^2/N^2], >= 0.
+    rotation_length : float, optional
+        The length [m] that weighs rotations as displacements (``uniformity_weights``).
+    ref : Reference, optional
+        ``design``'s reference, when already built.
+
+    Returns
+    -------
+    HarmonicForces
+        The force phasors and the steady motion they give, harmonics 0..K.
+    """
+    ref = _reference(design, ref)
     labels, w = uniformity_weights(design, rotation_length)
     orders, s, Zd = _phasors(ref, labels, K)
     PB = receptance_B(system, s)
@@ -118,10 +172,15 @@ def best_uniformity_forces(
 
 
 def uniformity_cost(
-    system: MechanicalSystem, design: FeederDesign, hf: HarmonicForces, rotation_length=None
+    system: MechanicalSystem,
+    design: FeederDesign,
+    hf: HarmonicForces,
+    rotation_length=None,
+    *,
+    ref: Reference | None = None,
 ) -> float:
     """Steady-state weighted mean square non-uniformity sum_d w_d MS(z_d - z_d^des) [m^2]."""
-    ref = Reference(design.reference)
+    ref = _reference(design, ref)
     labels, w = uniformity_weights(design, rotation_length)
     _, _, Zd = _phasors(ref, labels, len(hf.orders) - 1)
     idx = [system.index(lab) for lab in labels]
@@ -130,16 +189,17 @@ def uniformity_cost(
     return float(np.sum(kw * w[None, :] * np.abs(e) ** 2))
 
 
-def tradeoff_curve(system, design, K: int, mus, rotation_length=None) -> list:
+def tradeoff_curve(system, design, K: int, mus, rotation_length=None, *, ref=None) -> list:
     """(mu, non-uniformity RMS [m], force RMS per actuator [N]) along the penalty sweep."""
+    ref = _reference(design, ref)
     out = []
     for mu in mus:
-        hf = best_uniformity_forces(system, design, K, mu, rotation_length)
+        hf = best_uniformity_forces(system, design, K, mu, rotation_length, ref=ref)
         out.append(
             {
                 "mu": float(mu),
                 "nonuniformity_rms": float(
-                    np.sqrt(uniformity_cost(system, design, hf, rotation_length))
+                    np.sqrt(uniformity_cost(system, design, hf, rotation_length, ref=ref))
                 ),
                 "force_rms": [float(v) for v in hf.force_rms()],
             }

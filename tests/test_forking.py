@@ -1,0 +1,104 @@
+"""workbench/forking.py: the forked helper and the solver's ``spawn`` convention on it."""
+
+import os
+
+import pytest
+
+from workbench.forking import Forked, can_fork, fork_spawn
+
+
+def test_forks_only_from_the_main_thread():
+    """Forking from a thread of a threaded program is unsafe: there ``fork_spawn`` runs
+    inline; from the main thread of a machine with two cores it forks."""
+    import threading
+
+    got = []
+    th = threading.Thread(target=lambda: got.append(can_fork()))
+    th.start()
+    th.join()
+    assert got == [False]
+    assert can_fork() == ((os.cpu_count() or 1) >= 2)
+    assert Forked(sum, [1, 2]).result() == 3
+    assert Forked(lambda: os._exit(3)).result() is None  # a child that dies answers None
+
+
+def test_fork_spawn_keeps_the_spawn_convention():
+    """``handle.result()`` is ``fn(*args)``: a None answer stays None, an exception is raised
+    in this process (the child fails, the computation here raises it), in and out of a fork."""
+    assert fork_spawn(sum, [1, 2]).result() == 3
+    assert fork_spawn(lambda: None).result() is None
+
+    def boom(x):
+        raise ValueError(f"bad {x}")
+
+    with pytest.raises(ValueError, match="bad 7"):
+        fork_spawn(boom, 7).result()
+
+
+_PARENT = os.getpid()
+_HERE = []
+
+
+_REAL_HALF = None
+
+
+def _dying_half(design, methods=(), limit=None):
+    """Stands in for the study's halves: dies in a child, works in the test's process."""
+    if os.getpid() != _PARENT:
+        os._exit(9)
+    _HERE.append(design)
+    return _REAL_HALF(design, methods, limit)
+
+
+def test_a_dead_helper_falls_back_to_this_process(paper_design, monkeypatch):
+    """The forked helper dies before answering: the modified design is solved here instead."""
+    from workbench.solver import study as study_mod
+
+    global _REAL_HALF
+    _REAL_HALF = study_mod._half
+    monkeypatch.setattr(study_mod, "_half", _dying_half)
+    st = study_mod.run_study(paper_design, methods=("causal", "optimal"), spawn=fork_spawn)
+    assert st.success and st.table2 and st.tables["optimal"]
+    # both halves solved here: the original, then the modified after the helper died
+    assert [d is paper_design for d in _HERE] == [True, False]
+    assert _HERE[1] == st.dsm.design
+
+
+def test_a_forked_helper_dies_with_its_parent(tmp_path):
+    """A process that forks a study helper is SIGKILLed: the helper goes too (the kernel's
+    parent-death signal), instead of computing for nobody."""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    pidfile = tmp_path / "helper.pid"
+    code = (
+        "import os, time\n"
+        "from workbench.forking import Forked\n"
+        f"def work():\n    open({str(pidfile)!r}, 'w').write(str(os.getpid()))\n    time.sleep(60)\n"
+        "h = Forked(work)\n"
+        "time.sleep(60)\n"
+    )
+    parent = subprocess.Popen([sys.executable, "-c", code])
+    try:
+        for _ in range(200):
+            if pidfile.exists() and pidfile.read_text():
+                break
+            time.sleep(0.05)
+        child = int(pidfile.read_text())
+        os.kill(child, 0)  # alive
+        parent.send_signal(signal.SIGKILL)
+        parent.wait(10)
+        for _ in range(100):
+            try:
+                os.kill(child, 0)
+            except ProcessLookupError:
+                break
+            time.sleep(0.05)
+        else:
+            os.kill(child, signal.SIGKILL)
+            raise AssertionError("the helper outlived its parent")
+    finally:
+        if parent.poll() is None:
+            parent.kill()

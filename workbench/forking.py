@@ -1,0 +1,172 @@
+"""The workbench's process policy: a computation in a forked child, read back through a pipe.
+
+The solver (``workbench.solver``) stays pure: a solver function that can run independent
+pieces side by side (the redefinition's starts, the study's two designs) takes an optional
+``spawn`` argument, ``spawn(fn, *args) -> handle`` with ``handle.result()`` returning
+``fn(*args)`` (re-raising its exception); ``spawn=None`` runs inline.  This module provides
+the spawn the entry points pass (the CLI, ``runs``, the dashboard's worker):
+
+* ``fork_spawn`` runs ``fn(*args)`` in a forked child (``Forked``) when this process may fork
+  (``can_fork``), else inline when its result is asked for;
+* ``auto_spawn()`` is ``fork_spawn`` while a second core looks free (``free_core``), else None.
+
+The child runs the same code on the same inputs with the same BLAS setting, so its answer is
+the one this process would have computed; a child that dies or fails is replaced by the
+computation in this process.  POSIX only; the standard library only (no I/O beyond the pipe).
+"""
+
+from __future__ import annotations
+
+import os
+import pickle
+import signal
+import threading
+
+__all__ = ["Forked", "auto_spawn", "can_fork", "fork_spawn", "free_core"]
+
+
+def can_fork() -> bool:
+    """Whether a helper may be forked: POSIX, at least two cores, and the main thread
+    (forking from another thread of a threaded program is unsafe)."""
+    return (
+        hasattr(os, "fork")
+        and (os.cpu_count() or 1) >= 2
+        and threading.current_thread() is threading.main_thread()
+    )
+
+
+def free_core() -> bool:
+    """Whether a second core looks free: the 1-minute load average (this process, busy,
+    counts about 1) is below the core count minus one half.  A helper on a busy machine only
+    slows both down (measured on 2 cores, the paper's cold solve: 894 -> 551 ms two at a
+    time at load 2.5, but 1058 -> 1478 ms at load 3.3)."""
+    try:
+        load = os.getloadavg()[0]
+    except (AttributeError, OSError):
+        return False
+    return load < (os.cpu_count() or 1) - 0.5
+
+
+def _die_with_parent(parent: int) -> None:
+    """In a forked child: the kernel kills it when its parent dies (Linux PR_SET_PDEATHSIG), so
+    a killed worker never leaves a helper computing for nobody."""
+    try:
+        import ctypes
+
+        ctypes.CDLL(None, use_errno=True).prctl(1, int(signal.SIGKILL))  # 1 = PR_SET_PDEATHSIG
+    except (OSError, AttributeError):
+        pass
+    if os.getppid() != parent:  # the parent died before the signal was set
+        os._exit(1)
+
+
+class Forked:
+    """``fn(*args)`` in a forked child; ``result()`` reads its pickled answer.
+
+    The child closes its copy of the read end at once, so when this process dies its write
+    fails and it exits; it leaves with ``os._exit`` (no cleanup of state shared with this
+    process).  ``result()`` always reaps the child and returns None when it died or failed
+    (the caller then computes the answer itself); ``cancel()`` kills and reaps it.
+    """
+
+    def __init__(self, fn, *args):
+        r, w = os.pipe()
+        parent = os.getpid()
+        pid = os.fork()
+        if pid == 0:  # the child
+            code = 0
+            try:
+                os.close(r)
+                _die_with_parent(parent)
+                data = pickle.dumps(fn(*args), protocol=pickle.HIGHEST_PROTOCOL)
+                with os.fdopen(w, "wb") as fh:
+                    fh.write(data)
+            except BaseException:  # noqa: BLE001 - nothing may escape a forked child
+                code = 1
+            finally:
+                os._exit(code)
+        os.close(w)
+        self.pid, self.fd = pid, r
+
+    def result(self):
+        try:
+            with os.fdopen(self.fd, "rb") as fh:
+                data = fh.read()
+        finally:
+            _, status = os.waitpid(self.pid, 0)
+        if not data or status != 0:
+            return None
+        return pickle.loads(data)
+
+    def cancel(self) -> None:
+        try:
+            os.kill(self.pid, signal.SIGKILL)
+        except ProcessLookupError:
+            pass
+        os.close(self.fd)
+        os.waitpid(self.pid, 0)
+
+
+class _ForkHandle:
+    """``fn(*args)`` running in a forked child; ``result()`` its answer, or, when the child
+    died or failed, ``fn(*args)`` computed here (so an exception is raised here, as inline)."""
+
+    def __init__(self, fn, args):
+        self.fn, self.args = fn, args
+        self.child = Forked(_answer, fn, *args)
+
+    def result(self):
+        got = self.child.result()
+        if got is None:  # died (killed, out of memory) or failed: compute it here
+            return self.fn(*self.args)
+        return got[0]
+
+    def cancel(self) -> None:
+        self.child.cancel()
+
+
+class _InlineHandle:
+    """``fn(*args)`` computed in this process when its result is asked for."""
+
+    def __init__(self, fn, args):
+        self.fn, self.args = fn, args
+
+    def result(self):
+        return self.fn(*self.args)
+
+    def cancel(self) -> None:
+        pass
+
+
+def _answer(fn, *args):
+    """In the child: the answer wrapped, so that a None answer is told from a failure."""
+    return (fn(*args),)
+
+
+def fork_spawn(fn, *args):
+    """The solver's ``spawn`` convention on a forked child.
+
+    Parameters
+    ----------
+    fn : callable
+        The computation; its answer must pickle.
+    *args
+        Its arguments (the child gets them by the fork, not by pickling).
+
+    Returns
+    -------
+    handle
+        ``handle.result()`` returns ``fn(*args)``, from the child, or computed in this process
+        when the child died or failed, or when this process may not fork (``can_fork``);
+        ``handle.cancel()`` kills and reaps the child.  A child's side effects stay in the
+        child; computed here, they happen here.
+    """
+    if can_fork():
+        return _ForkHandle(fn, args)
+    return _InlineHandle(fn, args)
+
+
+def auto_spawn():
+    """``fork_spawn`` when a second core looks free (``free_core``) and this process may fork,
+    else None (inline): what a lone solve asks for."""
+    return fork_spawn if can_fork() and free_core() else None
