@@ -430,7 +430,8 @@ def _redefine(
         if again.success:
             fastest = float(np.abs(again.stabilized_poles).max())
             note = (
-                f"the set bound max_pole = {max_pole:g} rad/s could not be met ({first.message}); solved with the "
+                f"the set bound max_pole = {max_pole:g} rad/s could not be met ({first.message}); "
+                "solved with the "
                 f"integrator's bound {derived_bound:.4g} rad/s: fastest pole {fastest:.4g} rad/s, "
                 f"{fastest / max_pole:.3g} x the set bound"
             )
@@ -522,9 +523,11 @@ def _alternatives(
                 orders=orders,
                 fallback="the verification",
                 message=(
-                    "the search's fictitious output driven by the exact periodic motion (eta~_des = S~ z*(t), exact in "
-                    f"steady state) after the verification ({100 * fig[0].max():.3g} % over the last period, "
-                    f"{100 * fig[1].max():.3g} % over the run): max real part {p.real.max():.4g} 1/s (margin "
+                    "the search's fictitious output driven by the exact periodic motion "
+                    "(eta~_des = S~ z*(t), exact in steady state) after the verification "
+                    f"({100 * fig[0].max():.3g} % over the last period, "
+                    f"{100 * fig[1].max():.3g} % over the run): max real part "
+                    f"{p.real.max():.4g} 1/s (margin "
                     f"-{rd.sigma:g}), max |pole| {np.abs(p).max():.4g} rad/s"
                 ),
             )
@@ -594,7 +597,8 @@ def _steady_check(
         return red
     worst = int(np.argmax(rel))
     why = (
-        f"the search's best predicts (over {len(orders) - 1} harmonics) a steady error RMS of {100 * rel[worst]:.3g} % of {design.outputs[worst]}'s desired RMS "
+        f"the search's best predicts (over {len(orders) - 1} harmonics) a steady error RMS of "
+        f"{100 * rel[worst]:.3g} % of {design.outputs[worst]}'s desired RMS "
         f"(steady_tolerance {100 * rd.steady_tolerance:g} %)"
     )
     fb = collocated_redefinition(
@@ -612,7 +616,8 @@ def _steady_check(
     if not fb.success:
         return replace(
             red,
-            message=f"{red.message}; {why}, and the collocated fallback is not admissible: {fb.message}",
+            message=f"{red.message}; {why}, and the collocated fallback is not admissible: "
+            f"{fb.message}",
         )
     return replace(
         fb,

@@ -6,7 +6,8 @@ undamped problem), the internal dynamics for harmonic motion (Eqs. 12-14) is the
 unactuated rows of Eq. 3 at s = j k w_F without damping.  Written in physical coordinates
 (Q is orthonormal, so this is Eq. 17 multiplied through):
 
-    r_k(p, z_f) = Q_U^T [K - (k w_F)^2 M + Delta G_k(p)] z_k,    z_k = [z_s,k^des ; z_f,k]  (Eqs. 17-20)
+    r_k(p, z_f) = Q_U^T [K - (k w_F)^2 M + Delta G_k(p)] z_k,
+    z_k = [z_s,k^des ; z_f,k]                                            (Eqs. 17-20)
 
 with Delta G_k(p) = Delta K(p) - (k w_F)^2 Delta M(p) (Eqs. 15-16, 18) linear in p because the
 assembly is linear in every modifiable parameter, z_s,k^des the desired amplitudes of the

@@ -4,8 +4,8 @@ A right-half-plane transmission zero z_j of the outputs eta = S z (the unstable 
 exact internal dynamics, Eq. 7) with output direction w_j (w_j^H [C (z_j I - A)^-1 B] = 0)
 forces, for every input that starts at t = 0 from rest and stays bounded (a feeder's drive
 runs on; over a finite window an input growing like exp(z_j t) could track exactly), the
-interpolation condition w_j^H Eta(z_j) = 0 on the Laplace transform of the achieved outputs.  The error
-e = eta_des - eta therefore satisfies
+interpolation condition w_j^H Eta(z_j) = 0 on the Laplace transform of the achieved outputs.
+The error e = eta_des - eta therefore satisfies
 
     integral_0^inf w_j^H e(t) exp(-z_j t) dt = w_j^H Eta_des(z_j) = c_j    for every j,
 
@@ -102,7 +102,8 @@ def laplace_of_reference(
 def nmp_floor(
     system: MechanicalSystem, outputs, gains, shape, period: float, duration: float
 ) -> NMPFloor:
-    """The floor for outputs ``outputs`` that should move as ``gains * shape(t)``, period ``period``.
+    """The floor for outputs ``outputs`` that should move as ``gains * shape(t)``, period
+    ``period``.
 
     ``shape`` is either a T-periodic function of t started at t = 0, or a :class:`Reference`
     (its commanded shape, soft start included)."""

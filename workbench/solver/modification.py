@@ -377,7 +377,10 @@ def floor_constrained_modification(
             best = (fun(y), y, r)
     info["starts"] = ends  # from p = 0 and from the unconstrained optimum
     if best is None:
-        msg = f"no modification found with a floor within {ratio:g} x the original's; the original design is kept"
+        msg = (
+            f"no modification found with a floor within {ratio:g} x the original's; the "
+            "original design is kept"
+        )
         p, r = zero, None
     else:
         p, r = lo + best[1] * span, best[2]
@@ -543,7 +546,10 @@ def force_reduced_modification(
     p = lo + y * span
     x, c_final = prob.best_unassigned(p) if first.objective == "eq21" else (None, fun(y) / scale)
     f1 = ms(p)
-    msg = f"drive force RMS {np.sqrt(f1 / f0) * 100 - 100:+.1f} % within {slack:g} of the objective (SLSQP: {r.message})"
+    msg = (
+        f"drive force RMS {np.sqrt(f1 / f0) * 100 - 100:+.1f} % within {slack:g} of the "
+        f"objective (SLSQP: {r.message})"
+    )
     step = DSMStep(
         1.0,
         float(fun(y) / scale),

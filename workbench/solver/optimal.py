@@ -78,7 +78,8 @@ def optimal_forces(
     weights=None,
     force_bound: float | None = None,
 ) -> OptimalForces:
-    """Least-squares forces from rest for ``outputs`` to follow ``eta_fn(t)`` [len(outputs) x len(t)].
+    """Least-squares forces from rest for ``outputs`` to follow ``eta_fn(t)``
+    [len(outputs) x len(t)].
 
     ``substeps``: error samples per knot interval (the error integral is sampled every
     ``knot_spacing / substeps``); ``force_scale`` [N] the force that ``force_weight`` refers to.
@@ -90,8 +91,9 @@ def optimal_forces(
     na_ = system.n_inputs
     if na_ * nb > 6000:
         raise ValueError(
-            f"yardsticks.knot_spacing: {knot_spacing:g} s gives {nb} knots per actuator over {horizon:g} s, "
-            f"{na_ * nb} unknowns with {na_} actuators; at most 6000 (a longer spacing or a shorter run)"
+            f"yardsticks.knot_spacing: {knot_spacing:g} s gives {nb} knots per actuator over "
+            f"{horizon:g} s, {na_ * nb} unknowns with {na_} actuators; at most 6000 (a longer "
+            "spacing or a shorter run)"
         )
     he = knot_spacing / substeps
     ne = nb * substeps
@@ -187,8 +189,8 @@ def box_qp(N, g, bound: float | None, max_iterations: int = 100):
         c = sla.cho_solve(sla.cho_factor(N, check_finite=False), g, check_finite=False)
     except np.linalg.LinAlgError:
         raise np.linalg.LinAlgError(
-            "yardsticks.optimal_force_weight: the least squares is singular (some force pattern moves "
-            "no imposed output); use a positive force weight"
+            "yardsticks.optimal_force_weight: the least squares is singular (some force pattern "
+            "moves no imposed output); use a positive force weight"
         ) from None
     if bound is None or np.abs(c).max() <= bound:
         return c, 0

@@ -271,7 +271,8 @@ class OpenLoopDrive:
         )
 
     def figures(self, design: FeederDesign) -> dict[str, float]:
-        """Drive ``design`` (a perturbed copy of this one's) with the nominal forces; its figures."""
+        """Drive ``design`` (a perturbed copy of this one's) with the nominal forces; its
+        figures."""
         system = assemble(design)
         sim = simulate(system, self.f, self.ts, integrator=self.integrator, hold=self.hold)
         if not np.all(np.isfinite(sim.z)):
@@ -519,7 +520,8 @@ def with_setting(design: FeederDesign, name: str, value: float) -> FeederDesign:
     if section not in SETTING_SECTIONS:
         raise DesignError(
             name,
-            f"unknown section {section!r} (one of {', '.join(SETTING_SECTIONS)}, or a physical parameter)",
+            f"unknown section {section!r} (one of {', '.join(SETTING_SECTIONS)}, or a physical "
+            "parameter)",
         )
     sub = getattr(design, section)
     fields = {f.name: f for f in dataclasses.fields(sub)}

@@ -273,11 +273,13 @@ def select_modification(design: FeederDesign, *, callback=None) -> tuple[DSMResu
             cost_final=chosen.cost_initial,
             active={},
             **modified_design(design, assemble(design), zero),
-            message="no DSM candidate makes the tray more uniform than the original: the original is kept",
+            message="no DSM candidate makes the tray more uniform than the original: the original "
+            "is kept",
         )
         record.update(winner="original", variation_pct=0.0, kept_original=True)
         record["message"] = (
-            f"no candidate beats the original ({base_measure:.4g} m; best {candidates[best]['objective']} "
+            f"no candidate beats the original ({base_measure:.4g} m; best "
+            f"{candidates[best]['objective']} "
             f"{candidates[best]['nonuniformity_rms']:.4g} m): the original design is kept"
         )
     else:
@@ -397,7 +399,8 @@ def run_study(
         selection["worse"] = bool(m > o * (1 + 1e-9))
         if selection["worse"]:
             selection["message"] += (
-                f"; WARNING: with the causal chain the modified design is less uniform in steady state "
+                "; WARNING: with the causal chain the modified design is less uniform in steady "
+                "state "
                 f"({o:.4g} -> {m:.4g} m)"
             )
     return StudyResult(

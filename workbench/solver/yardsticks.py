@@ -56,7 +56,23 @@ class HarmonicForces:
 
 
 def harmonics_for_tolerance(ref: Reference, tol: float, k_max: int = 4000) -> int:
-    """Fewest harmonics K whose omitted tail sum_{k>K} 2|c_k| is below ``tol`` (relative to h's peak 1)."""
+    """Fewest harmonics K whose omitted tail sum_{k>K} 2|c_k| is below ``tol`` (relative to h's
+    peak 1; Eq. 11's harmonics of eta_des).
+
+    Parameters
+    ----------
+    ref : Reference
+        The reference (its shape's Fourier coefficients c_k).
+    tol : float
+        The tolerance on the omitted tail.
+    k_max : int
+        The most harmonics considered.
+
+    Returns
+    -------
+    int
+        K, or ``k_max`` when no K below it meets ``tol``.
+    """
     c = ref.shape_coefficients(k_max)
     tail = np.cumsum((2 * np.abs(c[1:]))[::-1])[::-1]  # tail[K] = sum_{k > K} for K = 0.., shifted
     tail = np.append(tail, 0.0)
@@ -107,7 +123,8 @@ def periodic_inverse_forces(
 def uniformity_weights(
     design: FeederDesign, rotation_length: float | None = None
 ) -> tuple[list, np.ndarray]:
-    """Coordinates of interest and their weights: 1 per m, rotations as m over ``rotation_length``."""
+    """Coordinates of interest and their weights: 1 per m, rotations as m over
+    ``rotation_length`` (by default the beam element's length)."""
     L = (
         rotation_length
         if rotation_length is not None
