@@ -302,7 +302,7 @@ def solve_causal(
         harmonic_s(ref.omega, redefinition.orders),
         ref.phasors(design.outputs, redefinition.orders),
     )
-    parts["steady"] = steady_state_figures(system, design, redefinition.orders, chain.z, ref)
+    parts["steady"] = steady_state_figures(system, design, ref, redefinition.orders, chain.z)
     timings["metrics_s"] = time.perf_counter() - t3
     timings["total_s"] = time.perf_counter() - t0
     return result(True, redefinition.message)

@@ -407,8 +407,8 @@ def homotopy_modification(
     steps: int | None = None,
     callback=None,
     max_nfev: int | None = None,
-    ref: Reference | None = None,
-    basis: ModificationBasis | None = None,
+    ref: Reference,
+    basis: ModificationBasis,
 ) -> DSMResult:
     """Solve the DSM problem of ``design`` by homotopy (Eq. 23).
 
@@ -426,10 +426,11 @@ def homotopy_modification(
         ``callback(step, lam, cost, p)`` after every step (progress).
     max_nfev : int, optional
         A bound on each step's evaluations.
-    ref : Reference, optional
-        ``design``'s reference, when already built.
-    basis : ModificationBasis, optional
-        The unit modifications and the original assembly (Eqs. 15-16), when already built.
+    ref : Reference
+        ``design``'s reference.
+    basis : ModificationBasis
+        The unit modifications and the original assembly (Eqs. 15-16,
+        ``modification_basis``).
 
     Returns
     -------
@@ -437,8 +438,6 @@ def homotopy_modification(
         The optimum p of Eq. 21 at lambda = 1, every step, and the modified design (Eq. 22).
     """
     t0 = time.perf_counter()
-    if basis is None:
-        basis = modification_basis(design, assemble(design))
     prob = dsm_problem(design, ref=ref, basis=basis)
     n = steps if steps is not None else design.dsm.homotopy_steps
     lams = np.linspace(0.0, 1.0, n + 1)

@@ -310,7 +310,7 @@ def _floor_margin(design: FeederDesign, ref: Reference, ratio: float, floor0: fl
 
 
 def floor_constrained_modification(
-    design: FeederDesign, first: DSMResult, ratio: float, model: DampedModel | None = None
+    design: FeederDesign, first: DSMResult, ratio: float, model: DampedModel
 ) -> DSMResult:
     """Refine ``first`` so that the modified design's non-minimum-phase floor stays within
     ``ratio`` times the original's (``limits``: the least imposed error any causal forces
@@ -326,7 +326,6 @@ def floor_constrained_modification(
 
     t0 = time.perf_counter()
     prob = first.problem
-    model = damped_model(design, prob) if model is None else model
     floor0 = design_floor(model.system, design, model.ref).rms
     if floor0 <= 0.0:
         return replace(
@@ -447,7 +446,7 @@ def drive_force_ms(model: DampedModel):
 
 
 def force_reduced_modification(
-    design: FeederDesign, first: DSMResult, slack: float, model: DampedModel | None = None
+    design: FeederDesign, first: DSMResult, slack: float, model: DampedModel
 ) -> DSMResult:
     """Within the objective's optimum, the design that needs the least drive force.
 
@@ -465,7 +464,6 @@ def force_reduced_modification(
 
     t0 = time.perf_counter()
     prob = first.problem
-    model = damped_model(design, prob) if model is None else model
     lo, hi = prob.lower, prob.upper
     span = np.where(hi > lo, hi - lo, 1.0)
     fun, jac, scale = _scaled_objective(model, first, lo, span)
@@ -576,9 +574,7 @@ def force_reduced_modification(
     )
 
 
-def uniformity_modification(
-    design: FeederDesign, eq21: DSMResult, model: DampedModel | None = None
-) -> DSMResult:
+def uniformity_modification(design: FeederDesign, eq21: DSMResult, model: DampedModel) -> DSMResult:
     """Minimise s_u * uniformity_residual(p) + |Lambda p|^2 within the bounds.
 
     s_u makes the uniformity term equal to Eq. 21's residual term at p = 0, so the Omega and
@@ -588,7 +584,6 @@ def uniformity_modification(
 
     t0 = time.perf_counter()
     prob = eq21.problem
-    model = damped_model(design, prob) if model is None else model
     zero = np.zeros(prob.n_p)
     u0 = uniformity_residual(model, zero)
     span = prob.scale()[: prob.n_p]

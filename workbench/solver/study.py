@@ -187,7 +187,7 @@ def limit_nonuniformity(
     ys = design.yardsticks
     K = harmonics_for_tolerance(ref, ys.tolerance)
     hf = best_uniformity_forces(system, design, K, 0.0, ys.rotation_length, ref=ref)
-    return steady_state_figures(system, design, hf.orders, hf.z, ref)["nonuniformity_rms"]
+    return steady_state_figures(system, design, ref, hf.orders, hf.z)["nonuniformity_rms"]
 
 
 def periodic_nonuniformity(
@@ -212,13 +212,11 @@ def periodic_nonuniformity(
     ref = Reference(design.reference) if ref is None else ref
     K = harmonics_for_tolerance(ref, design.yardsticks.tolerance)
     hf = periodic_inverse_forces(system, design, K, ref=ref)
-    return steady_state_figures(system, design, hf.orders, hf.z, ref)["nonuniformity_rms"]
+    return steady_state_figures(system, design, ref, hf.orders, hf.z)["nonuniformity_rms"]
 
 
-def _uniformity_measures(design: FeederDesign) -> tuple[float, float]:
-    """``periodic_nonuniformity`` and ``limit_nonuniformity`` of ``design``, assembled and its
-    reference built once for both."""
-    system, ref = assemble(design), Reference(design.reference)
+def _uniformity_measures(design: FeederDesign, system: MechanicalSystem, ref: Reference):
+    """``periodic_nonuniformity`` and ``limit_nonuniformity`` of ``design``."""
     return periodic_nonuniformity(design, system, ref), limit_nonuniformity(design, system, ref)
 
 
@@ -237,13 +235,15 @@ def select_modification(design: FeederDesign, *, callback=None) -> tuple[DSMResu
 
     own = design.dsm.objective
     objectives = (own, *[o for o in ("eq21", "uniformity") if o != own])
-    base_measure, base_limit = _uniformity_measures(design)
+    system, ref = assemble(design), Reference(design.reference)
+    base_measure, base_limit = _uniformity_measures(design, system, ref)
     candidates, results = [], []
     for i, obj in enumerate(objectives):
         d = design if obj == own else replace(design, dsm=replace(design.dsm, objective=obj))
         res = structural_modification(d, callback=callback if i == 0 else None)
         results.append(res)
-        measure, limit = _uniformity_measures(res.design)
+        # the modified design: its own assembly, the same reference settings
+        measure, limit = _uniformity_measures(res.design, assemble(res.design), ref)
         candidates.append(
             {
                 "objective": obj,
@@ -272,7 +272,7 @@ def select_modification(design: FeederDesign, *, callback=None) -> tuple[DSMResu
             p=zero,
             cost_final=chosen.cost_initial,
             active={},
-            **modified_design(design, assemble(design), zero),
+            **modified_design(design, system, zero),
             message="no DSM candidate makes the tray more uniform than the original: the original "
             "is kept",
         )

@@ -200,7 +200,7 @@ def last_period_check(
 
 
 def steady_state_figures(
-    system: MechanicalSystem, design: FeederDesign, orders, z, ref: Reference | None = None
+    system: MechanicalSystem, design: FeederDesign, ref: Reference, orders, z
 ) -> dict:
     """Steady-state figures of the outputs and coordinates of interest from motion phasors.
 
@@ -210,20 +210,19 @@ def steady_state_figures(
         The assembly (coordinate indices).
     design : FeederDesign
         The design (outputs, coordinates of interest, ``yardsticks.rotation_length``).
+    ref : Reference
+        Its reference.
     orders : array_like of int
         The harmonics k of ``z``.
     z : ndarray
         [len(orders) x N] the steady motion phasors at s = j k w_F (Eq. 1 in the frequency
         domain), k = 0 counted once.
-    ref : Reference, optional
-        ``design``'s reference, when already built.
 
     Returns
     -------
     dict
         ``steady_from_errors`` of the error phasors desired - ``z``.
     """
-    ref = Reference(design.reference) if ref is None else ref
     labels = list(dict.fromkeys(list(design.outputs) + list(design.interest)))
     orders = np.asarray(orders)
     Zd = ref.phasors(labels, orders)

@@ -115,7 +115,7 @@ def _ramped(
             hf.orders,
             E - hf.z @ system.selection(design.outputs).T,
         )
-        figures = steady_state_figures(system, design, hf.orders, hf.z, ref)
+        figures = steady_state_figures(system, design, ref, hf.orders, hf.z)
         if method == "uniform":
             # the trade-off of non-uniformity against force RMS along the penalty mu [m^2/N^2]
             figures["tradeoff"] = tradeoff_curve(
