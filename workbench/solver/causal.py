@@ -659,12 +659,32 @@ def motion_drive(
     (the response of a rational H(s) to w(t) e^(st) is sum_j w^(j) H^(j)(s) e^(st) / j!), and
     since S z*(s) = E for every s, S d^j z*/ds^j = 0 for j >= 1: S z(t) = w(t) p(t) exactly.
     The terms j = 1..``terms`` (finite differences of z* along the imaginary axis, at most 3)
-    make the start-up follow the envelope instead of lagging it; j = 0 alone is
-    w(t) z*_p(t).  The series stops at ``terms``: the rest is the start-up error, which the
-    stable internal dynamics then settles (see ``ENVELOPE_TERMS``).  With
-    eta_des analytic in place of its truncated series, eta~ = eta_des + (S~ - S) z.  Once
-    w = 1 the chain settles on z* exactly.  Without a soft start the envelope is the
-    yardsticks' ramp-in.  Returns ``eta_fn(t) -> (eta~, eta~', eta~'')``.
+    make the start-up follow the envelope instead of lagging it; j = 0 alone is w(t) z*_p(t).
+    The series stops at ``terms``: the rest is the start-up error, which the stable internal
+    dynamics then settles (see ``ENVELOPE_TERMS``).  With eta_des analytic in place of its
+    truncated series, eta~ = eta_des + (S~ - S) z.  Once w = 1 the chain settles on z* exactly.
+    Without a soft start the envelope is the yardsticks' ramp-in.
+
+    Parameters
+    ----------
+    system : MechanicalSystem
+        The assembly (Eq. 1).
+    design : FeederDesign
+        The design (outputs, ``yardsticks.tolerance`` and ``ramp_periods``).
+    ref : Reference
+        Its reference.
+    actual : OutputMap
+        The imposed outputs' map S (Eq. 5).
+    S_tilde : ndarray
+        The fictitious output map S~ (Eq. 8).
+    terms : int
+        The envelope derivatives kept, 0 to 3.
+
+    Returns
+    -------
+    callable
+        ``eta_fn(t) -> (eta~, eta~', eta~'')``, each [N_A x len(t)], for the causal inversion
+        (Eqs. 9, 6, 10) with the fictitious map itself.
     """
     K = min(harmonics_for_tolerance(ref, design.yardsticks.tolerance), 400)
     orders = np.arange(K + 1)

@@ -309,8 +309,23 @@ def dsm_problem(
 
 
 def desired_amplitudes(ref: Reference, orders) -> np.ndarray:
-    """2 |c_k| of the reference's shape h(t) at harmonics ``orders`` (Eq. 11, amplitudes only:
-    every desired motion is gain * h(t))."""
+    """2 |c_k| of the reference's shape h(t) at harmonics ``orders`` (Eq. 11).
+
+    Every desired motion is gain * h(t), so harmonic k of all of them shares one phase, which
+    drops out of the undamped problem: amplitudes only.
+
+    Parameters
+    ----------
+    ref : Reference
+        The reference.
+    orders : array_like of int
+        The harmonics k.
+
+    Returns
+    -------
+    ndarray
+        [len(orders)] the amplitudes of h's harmonics (h's peak is 1).
+    """
     c = ref.shape_coefficients(int(np.max(orders)))[orders]
     return 2.0 * np.abs(c)
 
@@ -363,7 +378,20 @@ class DSMResult:
 
 
 def active_bounds(prob: DSMProblem, p) -> dict:
-    """The variables on a bound: name -> "lower" or "upper"."""
+    """The variables on a bound of Eq. 21's box.
+
+    Parameters
+    ----------
+    prob : DSMProblem
+        The problem (names and bounds).
+    p : array_like
+        The changes.
+
+    Returns
+    -------
+    dict
+        name -> ``"lower"`` or ``"upper"`` for each variable within 1e-9 of its range from a bound.
+    """
     tol = 1e-9 * np.maximum(prob.upper - prob.lower, 1e-300)
     return {
         n: ("lower" if v <= lo + t else "upper")

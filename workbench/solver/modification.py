@@ -200,12 +200,27 @@ def structural_modification(
 
 
 def uniformity_residual(model: DampedModel, p, grad: bool = False):
-    """sum_k Omega_k min_f sum_d w_d |(P_k(p)^-1 B f)_d - z_d,k^des|^2: what the best-uniformity
-    forces (damped model, s = j k w_F) leave at each harmonic, for the modified design.
+    """What the best-uniformity forces leave of the desired motion, for the design at p.
 
-    With ``grad`` also its gradient in p: by the envelope theorem (f optimal) dJ_k/dp_j =
-    -2 Re(y^H dP_j x), x = P^-1 B f, y = P^-H S_d^T (w_d r), dP_j = (1 + j w beta) dK_j +
-    (j w alpha - w^2) dM_j.
+    sum_k Omega_k min_f sum_d w_d |(P_k(p)^-1 B f)_d - z_d,k^des|^2 with the damped model
+    P_k(p) = (1 + j w_k beta) K(p) + (j w_k alpha - w_k^2) M(p) (Eqs. 1, 15-16, 22) at
+    s = j k w_F, Omega_k the weights of Eq. 21.  Its gradient in p is by the envelope theorem (f
+    optimal): dJ_k/dp_j = -2 Re(y^H dP_j x), x = P^-1 B f, y = P^-H S_d^T (w_d r),
+    dP_j = (1 + j w beta) dK_j + (j w alpha - w^2) dM_j.
+
+    Parameters
+    ----------
+    model : DampedModel
+        The damped model and the DSM problem (``damped_model``).
+    p : ndarray
+        The changes, one per design variable.
+    grad : bool
+        Also return the gradient.
+
+    Returns
+    -------
+    float, or (float, ndarray)
+        The residual [m^2, weighted], and with ``grad`` its gradient in p.
     """
     M = model.M0 + np.tensordot(p, model.dM, axes=1)
     K = model.K0 + np.tensordot(p, model.dK, axes=1)
@@ -313,14 +328,30 @@ def floor_constrained_modification(
     design: FeederDesign, first: DSMResult, ratio: float, model: DampedModel
 ) -> DSMResult:
     """Refine ``first`` so that the modified design's non-minimum-phase floor stays within
-    ``ratio`` times the original's (``limits``: the least imposed error any causal forces
-    from rest leave).
+    ``ratio`` times the original's (``limits``: the least imposed error any causal forces from
+    rest leave).
 
     The objective is the one ``first`` minimised (Eq. 21 with the unassigned amplitudes at
     their best, whose gradient in p is the partial one by the envelope theorem, or the
     uniformity cost); the floor's gradient is by central differences.  SLSQP, in variables
-    scaled to [0, 1], from p = 0 (always feasible) and from ``first``'s p; the best feasible
-    end point is kept.  Already feasible: ``first`` is returned with the figures recorded.
+    scaled to [0, 1], from p = 0 (always feasible) and from ``first``'s p; the best feasible end
+    point is kept.  Already feasible: ``first`` is returned with the figures recorded.
+
+    Parameters
+    ----------
+    design : FeederDesign
+        The original design.
+    first : DSMResult
+        The optimum to refine (the homotopy's, Eq. 23, or the uniformity objective's).
+    ratio : float
+        The bound on the modified design's floor over the original's.
+    model : DampedModel
+        The damped model of ``design`` (``damped_model``).
+
+    Returns
+    -------
+    DSMResult
+        ``first`` with the refined p, a step of stage ``"floor"`` and ``comparison["floor"]``.
     """
     from scipy.optimize import minimize
 
@@ -416,12 +447,23 @@ def floor_constrained_modification(
 
 
 def drive_force_ms(model: DampedModel):
-    """p -> (F, dF/dp): F [N^2] the mean square of the forces that impose the outputs exactly
-    in steady state (the periodic inverse of the damped model) over the DSM's dominant
-    harmonics, for the design p.
+    """The drive force's mean square as a function of p, with its gradient.
 
-    f_k = G_k^-1 E_k with G_k = S P_k^-1 B and P_k = (1 + j w_k beta) K + (j w_k alpha - w_k^2) M;
-    dF/dp_j = sum_k Re(v_k^H dP_k,j x_k) with x_k = P_k^-1 B f_k and v_k = P_k^-H S^T G_k^-H f_k.
+    F(p) [N^2] is the mean square of the forces that impose the outputs exactly in steady state
+    (the periodic inverse of the damped model, Eq. 1 at s = j k w_F) over the DSM's dominant
+    harmonics: f_k = G_k^-1 E_k with G_k = S P_k^-1 B and P_k = (1 + j w_k beta) K(p) +
+    (j w_k alpha - w_k^2) M(p) (Eqs. 15-16, 22); dF/dp_j = sum_k Re(v_k^H dP_k,j x_k) with
+    x_k = P_k^-1 B f_k and v_k = P_k^-H S^T G_k^-H f_k.
+
+    Parameters
+    ----------
+    model : DampedModel
+        The damped model, with the outputs' selection S and phasors E.
+
+    Returns
+    -------
+    callable
+        ``ms(p, grad=False)`` -> F, or (F, dF/dp) with ``grad``.
     """
     S, E = model.S, model.E
 
@@ -452,13 +494,30 @@ def force_reduced_modification(
 
     The objective (Eq. 21, or the uniformity cost) leaves some variables almost free: the
     actuator masses, for one, hardly enter the internal dynamics that the harmonic problem
-    shapes (the free strokes absorb them), so Lambda alone sets them; yet they set the
-    forces.  This minimises ``drive_force_ms`` over the variables that the objective hardly
-    sees (across its whole range one changes the objective by less than ``slack`` times it,
-    by its gradient and curvature at ``first``'s p; the others stay), subject to the
-    objective staying within (1 + ``slack``) of ``first``'s (and, with
-    ``dsm.max_floor_ratio``, the floor bound): SLSQP in variables scaled to [0, 1] with the
-    analytic force gradient.  ``first`` is kept when nothing better is found.
+    shapes (the free strokes absorb them), so Lambda alone sets them; yet they set the forces.
+    This minimises ``drive_force_ms`` over the variables that the objective hardly sees (across
+    its whole range one changes the objective by less than ``slack`` times it, by its gradient
+    and curvature at ``first``'s p; the others stay), subject to the objective staying within
+    (1 + ``slack``) of ``first``'s (and, with ``dsm.max_floor_ratio``, the floor bound): SLSQP in
+    variables scaled to [0, 1] with the analytic force gradient.  ``first`` is kept when nothing
+    better is found.
+
+    Parameters
+    ----------
+    design : FeederDesign
+        The original design.
+    first : DSMResult
+        The optimum to refine.
+    slack : float
+        The relative increase of the objective allowed (``dsm.cost_slack``).
+    model : DampedModel
+        The damped model of ``design`` (``damped_model``).
+
+    Returns
+    -------
+    DSMResult
+        ``first`` with the reduced forces' p and a step of stage ``"forces"``, or ``first``
+        kept; ``comparison["forces"]`` either way.
     """
     from scipy.optimize import minimize
 
@@ -575,10 +634,26 @@ def force_reduced_modification(
 
 
 def uniformity_modification(design: FeederDesign, eq21: DSMResult, model: DampedModel) -> DSMResult:
-    """Minimise s_u * uniformity_residual(p) + |Lambda p|^2 within the bounds.
+    """Minimise s_u * uniformity_residual(p) + |Lambda p|^2 within the bounds of Eq. 21.
 
     s_u makes the uniformity term equal to Eq. 21's residual term at p = 0, so the Omega and
-    Lambda of the model file keep their relative meaning.
+    Lambda of the model file keep their relative meaning.  L-BFGS-B from Eq. 21's optimum and
+    from p = 0, the better end kept.
+
+    Parameters
+    ----------
+    design : FeederDesign
+        The original design.
+    eq21 : DSMResult
+        The homotopy's optimum of Eq. 21 (Eq. 23).
+    model : DampedModel
+        The damped model of ``design`` (``damped_model``).
+
+    Returns
+    -------
+    DSMResult
+        The uniformity objective's optimum (``objective`` ``"uniformity"``), both objectives at
+        p = 0 and at both optima in ``comparison``.
     """
     from scipy.optimize import minimize
 

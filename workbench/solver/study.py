@@ -58,7 +58,21 @@ class StudyResult:
 
 
 def table1(design: FeederDesign, dsm: DSMResult) -> list:
-    """Rows of Table 1: parameter, original value, bounds (absolute), modified, the paper's."""
+    """Rows of the paper's Table 1: the DSM's design variables before and after (Eq. 22).
+
+    Parameters
+    ----------
+    design : FeederDesign
+        The original design.
+    dsm : DSMResult
+        Its structural modification.
+
+    Returns
+    -------
+    list of dict
+        Per variable: name, kind, original value, bounds (absolute), modified value, change,
+        the paper's modified value (when the model file gives it) and the active bound.
+    """
     rows = []
     for v, p in zip(design.dsm.variables, dsm.p, strict=True):
         base = design.parameter_value(v)
@@ -139,9 +153,22 @@ def _finite_or_none(x: float):
 
 
 def table2(original: SolveResult, modified: SolveResult, published=None) -> list:
-    """Rows of Table 2 (and forces): original, modified, variation [%], and a publication's
-    figures for the rows it has (``published``: key -> (original, modified); by default the
-    design's ``published_table2`` from its model file)."""
+    """Rows of the paper's Table 2 (and the forces) for two solves (SPEC §4).
+
+    Parameters
+    ----------
+    original, modified : SolveResult
+        The two designs' solves by the same method.
+    published : dict, optional
+        key -> (original, modified): a publication's figures for the rows it has; by default
+        the design's ``published_table2`` from its model file.
+
+    Returns
+    -------
+    list of dict
+        Per row: key, label, unit, original, modified, variation [%] and the publication's
+        figures.
+    """
     paper = original.design.published_table2 if published is None else published
     a, b = _rows(original), _rows(modified)
     rows = []
@@ -223,13 +250,27 @@ def _uniformity_measures(design: FeederDesign, system: MechanicalSystem, ref: Re
 def select_modification(design: FeederDesign, *, callback=None) -> tuple[DSMResult, dict]:
     """The DSM's candidates, measured by the steady uniformity they give, the best one kept.
 
-    Eq. 21 is a proxy: it sees the undamped harmonic residuals, not the tray's motion, and
-    on a feeder other than the paper's its optimum can leave the tray less uniform.  So the
-    study tries the objectives it has (the model's own, then the other of "eq21" and
-    "uniformity"), measures each candidate and the original by the steady non-uniformity of
-    the exact periodic inverse (``periodic_nonuniformity``; beside it the best-uniformity
-    limit, ``limit_nonuniformity``) and keeps the best.  If none beats the original, the
-    original is kept (p = 0) and the record says so.
+    Eq. 21 is a proxy: it sees the undamped harmonic residuals, not the tray's motion, and on a
+    feeder other than the paper's its optimum can leave the tray less uniform.  So the study
+    tries the objectives it has (the model's own, then the other of "eq21" and "uniformity"),
+    measures each candidate and the original by the steady non-uniformity of the exact periodic
+    inverse (``periodic_nonuniformity``; beside it the best-uniformity limit,
+    ``limit_nonuniformity``) and keeps the best.  If none beats the original, the original is
+    kept (p = 0) and the record says so.
+
+    Parameters
+    ----------
+    design : FeederDesign
+        The original design.
+    callback : callable, optional
+        ``callback(step, lam, cost, p)`` after every homotopy step of the first objective.
+
+    Returns
+    -------
+    dsm : DSMResult
+        The chosen modification (Eqs. 21-23).
+    record : dict
+        The measures of the original and of every candidate, the winner and why.
     """
     from dataclasses import replace
 
@@ -292,7 +333,21 @@ def select_modification(design: FeederDesign, *, callback=None) -> tuple[DSMResu
 
 
 def distance_rows(results: dict, limits: dict) -> list:
-    """Each method's steady non-uniformity and non-imposed errors against the limit."""
+    """Each method's steady non-uniformity and non-imposed errors against the limit.
+
+    Parameters
+    ----------
+    results : dict
+        method -> (original, modified) :class:`SolveResult`.
+    limits : dict
+        ``"original"`` and ``"modified"`` -> ``limit_nonuniformity`` [m].
+
+    Returns
+    -------
+    list of dict
+        Per successful solve: method, design, non-uniformity, limit, their ratio and the
+        non-imposed coordinates' steady error RMS.
+    """
     rows = []
     for method, pair in results.items():
         for which, res in zip(("original", "modified"), pair, strict=True):
@@ -432,11 +487,29 @@ TRADEOFF_KEYS = (
 
 
 def floor_tradeoff(design: FeederDesign, ratios, *, callback=None, spawn=None) -> list:
-    """The study for each bound on the modified design's NMP floor (``dsm.max_floor_ratio``;
-    ``None`` is the unbounded objective): what the tray's uniformity gains against what the
-    imposed outputs lose.  Per bound: the floor ratio reached, the DSM cost, the percent
-    variation of the Table-2 rows in ``TRADEOFF_KEYS`` and the modified design's imposed
-    error RMS per output."""
+    """The study for each bound on the modified design's NMP floor (``dsm.max_floor_ratio``).
+
+    What the tray's uniformity gains against what the imposed outputs lose (``limits``): per
+    bound, the floor ratio reached, the DSM cost (Eq. 21), the percent variation of the Table-2
+    rows in ``TRADEOFF_KEYS`` and the modified design's imposed error RMS per output.
+
+    Parameters
+    ----------
+    design : FeederDesign
+        The original design.
+    ratios : sequence of float or None
+        The bounds; ``None`` is the unbounded objective.  Every bound is checked before the
+        first study.
+    callback : callable, optional
+        ``callback(i, ratio, study)`` after each study.
+    spawn : callable, optional
+        Passed to ``run_study``.
+
+    Returns
+    -------
+    list of dict
+        One row per bound.
+    """
     bounded = [
         design.with_floor_ratio(r) for r in ratios
     ]  # every bound checked before the first study

@@ -137,13 +137,55 @@ def _ramped(
 
 
 def periodic_forces(system, design, ref, t, K) -> YardstickForces:
-    """The exact periodic inverse over harmonics 0..K, ramped in from rest."""
+    """The exact periodic inverse over harmonics 0..K, ramped in from rest.
+
+    Parameters
+    ----------
+    system : MechanicalSystem
+        The assembly (Eq. 1).
+    design : FeederDesign
+        The design (outputs, ``yardsticks``).
+    ref : Reference
+        Its reference.
+    t : ndarray
+        The run's time grid [s].
+    K : int
+        The highest harmonic (``yardsticks.harmonics_for_tolerance``).
+
+    Returns
+    -------
+    YardstickForces
+    """
     hf = periodic_inverse_forces(system, design, K, ref=ref)
     return _ramped("periodic", hf, system, design, ref, t, K)
 
 
 def uniform_forces(system, design, ref, t, K) -> YardstickForces:
-    """The best-uniformity forces over harmonics 0..K (penalty ``_uniform_mu``), ramped in."""
+    """The best-uniformity forces over harmonics 0..K (penalty ``_uniform_mu``), ramped in.
+
+    Parameters
+    ----------
+    system : MechanicalSystem
+        The assembly (Eq. 1).
+    design : FeederDesign
+        The design (coordinates of interest, ``yardsticks``).
+    ref : Reference
+        Its reference.
+    t : ndarray
+        The run's time grid [s].
+    K : int
+        The highest harmonic.
+
+    Returns
+    -------
+    YardstickForces
+        With the trade-off curve along mu in the steady figures.
+
+    Raises
+    ------
+    ValueError
+        No force penalty meets ``yardsticks.force_rms_bound``.
+    """
     ys = design.yardsticks
     mu = _uniform_mu(system, design, ref, K)
     hf = best_uniformity_forces(system, design, K, mu, ys.rotation_length, ref=ref)
@@ -151,9 +193,28 @@ def uniform_forces(system, design, ref, t, K) -> YardstickForces:
 
 
 def least_squares_forces(system, design, ref, t, K) -> YardstickForces:
-    """The least-squares forces from rest (``optimal.optimal_forces``), scaled by the periodic
-    inverse's force RMS; not periodic, so the steady figures are the Fourier series of the
-    last period's errors."""
+    """The least-squares forces from rest (``optimal.optimal_forces``).
+
+    Scaled by the periodic inverse's force RMS; not periodic, so the steady figures are the
+    Fourier series of the last period's errors.
+
+    Parameters
+    ----------
+    system : MechanicalSystem
+        The assembly (Eq. 1).
+    design : FeederDesign
+        The design (outputs, ``yardsticks``, ``simulation.duration``).
+    ref : Reference
+        Its reference.
+    t : ndarray
+        The run's time grid [s].
+    K : int
+        The harmonics of the steady figures.
+
+    Returns
+    -------
+    YardstickForces
+    """
     ys = design.yardsticks
     sim = design.simulation
     periodic = periodic_inverse_forces(system, design, K, ref=ref)
