@@ -69,6 +69,22 @@ def laplace_of_periodic(h, period: float, s: np.ndarray, points: int = 4001) -> 
 
     One period by the composite Simpson rule on ``points`` samples, then the geometric sum
     1 / (1 - e^{-sT}) over all periods.
+
+    Parameters
+    ----------
+    h : callable
+        h(t), T-periodic.
+    period : float
+        T [s].
+    s : ndarray
+        The points, Re s > 0 (the right-half-plane zeros).
+    points : int
+        Simpson samples over one period (odd).
+
+    Returns
+    -------
+    ndarray
+        H(s), complex, one per ``s``.
     """
     s = np.atleast_1d(np.asarray(s, complex))
     t = np.linspace(0.0, period, points)
@@ -83,8 +99,25 @@ def laplace_of_periodic(h, period: float, s: np.ndarray, points: int = 4001) -> 
 def laplace_of_reference(
     ref: Reference, s: np.ndarray, points_per_period: int = 4000
 ) -> np.ndarray:
-    """H(s) of the commanded shape of ``ref`` (Re s > 0): the soft start's window by Simpson's
-    rule, then the periodic rest (``laplace_of_periodic``) delayed by the window's length."""
+    """H(s) of the commanded shape of ``ref`` (Re s > 0).
+
+    The soft start's window by Simpson's rule, then the periodic rest
+    (``laplace_of_periodic``) delayed by the window's length.
+
+    Parameters
+    ----------
+    ref : Reference
+        The reference (its shape and soft start, SPEC §2).
+    s : ndarray
+        The points, Re s > 0.
+    points_per_period : int
+        Simpson samples per period.
+
+    Returns
+    -------
+    ndarray
+        H(s), complex, one per ``s``.
+    """
     s = np.atleast_1d(np.asarray(s, complex))
     t0 = ref.soft_start
     if t0 <= 0:
@@ -102,11 +135,34 @@ def laplace_of_reference(
 def nmp_floor(
     system: MechanicalSystem, outputs, gains, shape, period: float, duration: float
 ) -> NMPFloor:
-    """The floor for outputs ``outputs`` that should move as ``gains * shape(t)``, period
-    ``period``.
+    """The floor for outputs ``outputs`` that should move as ``gains * shape(t)``.
 
-    ``shape`` is either a T-periodic function of t started at t = 0, or a :class:`Reference`
-    (its commanded shape, soft start included)."""
+    The right-half-plane transmission zeros z_j of the outputs (Eq. 7's unstable poles) and
+    their output directions w_j give the least error energy c^H G^-1 c of the module's
+    docstring, with c_j = w_j^H g H(z_j).
+
+    Parameters
+    ----------
+    system : MechanicalSystem
+        The assembly (Eq. 1).
+    outputs : sequence of str
+        The imposed outputs (Eq. 5).
+    gains : array_like
+        g, one gain per output.
+    shape : callable or Reference
+        A T-periodic function of t started at t = 0, or a :class:`Reference` (its commanded
+        shape, soft start included).
+    period : float
+        T [s].
+    duration : float
+        The run's length [s]: the floor is an RMS over it.
+
+    Returns
+    -------
+    NMPFloor
+        The zeros, directions, alignments, energy [m^2 s] and RMS floor [m]; zero when there is
+        no right-half-plane zero.
+    """
     z, W = transmission_zeros(system, system.selection(tuple(outputs)), directions=True)
     rhp = z.real > 1e-9 * np.maximum(1.0, np.abs(z))
     z, W = z[rhp], W[:, rhp]

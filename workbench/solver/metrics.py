@@ -21,6 +21,20 @@ __all__ = ["Metrics", "rms", "tracking_metrics", "variation"]
 
 
 def rms(x, axis=0):
+    """Root mean square along ``axis``.
+
+    Parameters
+    ----------
+    x : array_like
+        The samples.
+    axis : int
+        The axis to average over.
+
+    Returns
+    -------
+    ndarray or float
+        sqrt(mean(x^2)) along ``axis``.
+    """
     x = np.asarray(x, float)
     return np.sqrt(np.mean(x * x, axis=axis))
 
@@ -51,8 +65,37 @@ class Metrics:
 def tracking_metrics(
     t, z, labels_all, desired, outputs, interest, f, force_names, period: float | None = None
 ) -> Metrics:
-    """Metrics of the motion ``z`` [len(t) x N] against ``desired[label]`` (arrays over t);
-    with ``period`` also the histories' maxima over the last period."""
+    """The Table-2 metrics of a simulated run (SPEC §4; Fig. 10's histories).
+
+    Parameters
+    ----------
+    t : ndarray
+        The run's time grid [s].
+    z : ndarray
+        [len(t) x N] the simulated motion (Eq. 1).
+    labels_all : sequence of str
+        The labels of ``z``'s columns.
+    desired : dict
+        label -> desired motion over ``t``, for the outputs, the coordinates of interest and
+        every tray coordinate (y, phi).
+    outputs : sequence of str
+        The imposed outputs (Eq. 5).
+    interest : sequence of str
+        The coordinates of interest.
+    f : ndarray
+        [len(t) x N_A] the forces.
+    force_names : sequence of str
+        The actuators' names.
+    period : float, optional
+        The reference's period T: with it also the histories' maxima over the last period.
+
+    Returns
+    -------
+    Metrics
+        Per coordinate the error RMS and MAX (rotations in deg), the histories e_eta, e_yni,
+        e_phi, e_yt and their maxima (Table 2), ``rms_e_eta``, the forces' RMS and MAX and their
+        average RMS.
+    """
     idx = {lab: i for i, lab in enumerate(labels_all)}
     labels = tuple(dict.fromkeys(list(outputs) + list(interest)))
     tray_y = [lab for lab in labels_all if lab.startswith("y")]
@@ -106,8 +149,18 @@ def tracking_metrics(
 
 
 def variation(original: float, modified: float) -> float:
-    """Percent variation of ``modified`` against ``original`` (Table 2): 0 when both are 0,
-    NaN when only the original is."""
+    """Percent variation of ``modified`` against ``original`` (Table 2's last column).
+
+    Parameters
+    ----------
+    original, modified : float
+        The two figures.
+
+    Returns
+    -------
+    float
+        100 (modified / original - 1); 0 when both are 0, NaN when only the original is.
+    """
     if original == 0:
         return 0.0 if modified == 0 else float("nan")
     return 100.0 * (modified - original) / abs(original)

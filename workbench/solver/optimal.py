@@ -78,11 +78,49 @@ def optimal_forces(
     weights=None,
     force_bound: float | None = None,
 ) -> OptimalForces:
-    """Least-squares forces from rest for ``outputs`` to follow ``eta_fn(t)``
-    [len(outputs) x len(t)].
+    """Least-squares forces from rest for ``outputs`` to follow ``eta_fn(t)``.
 
-    ``substeps``: error samples per knot interval (the error integral is sampled every
-    ``knot_spacing / substeps``); ``force_scale`` [N] the force that ``force_weight`` refers to.
+    Minimises J(f) of the module's docstring (the error of eta = S z, z from Eq. 1 from rest,
+    plus the Tikhonov force term) over piecewise-linear forces on knots every ``knot_spacing``
+    with f(0) = 0, over the horizon H = ``duration`` + ``period``.
+
+    Parameters
+    ----------
+    system : MechanicalSystem
+        The assembly (Eq. 1).
+    outputs : sequence of str
+        The imposed outputs (Eq. 5).
+    eta_fn : callable
+        ``eta_fn(t)`` -> [len(outputs) x len(t)] the desired outputs.
+    duration : float
+        The run's length [s].
+    period : float
+        The reference's period T [s]: the horizon runs one period past the run.
+    knot_spacing : float
+        The knots' spacing [s].
+    substeps : int
+        Error samples per knot interval (the error integral is sampled every
+        ``knot_spacing / substeps``).
+    force_weight : float
+        mu, the force term's weight.
+    force_scale : float
+        f_scale [N], the force that ``force_weight`` refers to.
+    weights : array_like, optional
+        W, one weight per output (e.g. 1 / tolerance).
+    force_bound : float, optional
+        Every force within +- this [N] (``box_qp``).
+
+    Returns
+    -------
+    OptimalForces
+        The knot forces and the two terms of J at the optimum.
+
+    Raises
+    ------
+    ValueError
+        Too many unknowns (more than 6000) for the knot spacing.
+    numpy.linalg.LinAlgError
+        A singular least squares (some force pattern moves no imposed output, mu = 0).
     """
     if knot_spacing <= 0 or not np.isfinite(knot_spacing):
         raise ValueError(f"yardsticks.knot_spacing: must be a positive time, got {knot_spacing!r}")
@@ -180,10 +218,27 @@ def _response(rw, c, sub: int):
 def box_qp(N, g, bound: float | None, max_iterations: int = 100):
     """min 1/2 c^T N c - g^T c subject to |c_i| <= bound (N symmetric positive definite).
 
-    Primal-dual active set: guess which c_i sit on a bound, solve the free ones exactly,
-    then move to the bound every free one beyond it and free every bound one whose
-    multiplier has the wrong sign, until the sets repeat (the KKT conditions then hold
-    exactly).  Returns c and the number of c_i on a bound.
+    Primal-dual active set: guess which c_i sit on a bound, solve the free ones exactly, then
+    move to the bound every free one beyond it and free every bound one whose multiplier has the
+    wrong sign, until the sets repeat (the KKT conditions then hold exactly).
+
+    Parameters
+    ----------
+    N : ndarray
+        The normal matrix.
+    g : ndarray
+        The right-hand side.
+    bound : float or None
+        The box; None: unconstrained.
+    max_iterations : int
+        The most active-set changes.
+
+    Returns
+    -------
+    c : ndarray
+        The minimiser.
+    on_bound : int
+        How many c_i are on a bound.
     """
     try:
         c = sla.cho_solve(sla.cho_factor(N, check_finite=False), g, check_finite=False)
@@ -219,8 +274,27 @@ def box_qp(N, g, bound: float | None, max_iterations: int = 100):
 
 
 def phasors_of_last_period(t, z, omega: float, orders) -> np.ndarray:
-    """Fourier phasors Z_k (z ~ Re sum_k Z_k e^{j k omega t}, Z_0 the mean) of the samples
-    ``z`` [len(t) x n] over the last full period of ``t`` (trapezoidal rule)."""
+    """Fourier phasors Z_k of the samples ``z`` over the last full period of ``t``.
+
+    z ~ Re sum_k Z_k e^{j k omega t}, Z_0 the mean (trapezoidal rule): the steady state of a run
+    that is not periodic by construction, for the steady figures.
+
+    Parameters
+    ----------
+    t : ndarray
+        The time grid [s].
+    z : ndarray
+        [len(t) x n] the samples.
+    omega : float
+        w_F [rad/s].
+    orders : array_like of int
+        The harmonics k.
+
+    Returns
+    -------
+    ndarray
+        [len(orders) x n] complex phasors.
+    """
     t = np.asarray(t, float)
     T = 2 * np.pi / omega
     sel = t >= t[-1] - T - 1e-12

@@ -123,8 +123,23 @@ def periodic_inverse_forces(
 def uniformity_weights(
     design: FeederDesign, rotation_length: float | None = None
 ) -> tuple[list, np.ndarray]:
-    """Coordinates of interest and their weights: 1 per m, rotations as m over
-    ``rotation_length`` (by default the beam element's length)."""
+    """Coordinates of interest and their weights in the uniformity measure.
+
+    Parameters
+    ----------
+    design : FeederDesign
+        The design (coordinates of interest, beam).
+    rotation_length : float, optional
+        The length [m] that weighs rotations as displacements; by default the beam element's
+        length.
+
+    Returns
+    -------
+    labels : list of str
+        The coordinates of interest, each once.
+    weights : ndarray
+        1 per displacement, ``rotation_length``^2 per rotation.
+    """
     L = (
         rotation_length
         if rotation_length is not None
@@ -196,7 +211,26 @@ def uniformity_cost(
     *,
     ref: Reference | None = None,
 ) -> float:
-    """Steady-state weighted mean square non-uniformity sum_d w_d MS(z_d - z_d^des) [m^2]."""
+    """Steady-state weighted mean square non-uniformity sum_d w_d MS(z_d - z_d^des) [m^2].
+
+    Parameters
+    ----------
+    system : MechanicalSystem
+        The assembly (coordinate indices).
+    design : FeederDesign
+        The design (coordinates of interest).
+    hf : HarmonicForces
+        The forces and the steady motion they give (Eq. 1 at s = j k w_F).
+    rotation_length : float, optional
+        See ``uniformity_weights``.
+    ref : Reference, optional
+        ``design``'s reference, when already built.
+
+    Returns
+    -------
+    float
+        The weighted mean square over one period [m^2].
+    """
     ref = _reference(design, ref)
     labels, w = uniformity_weights(design, rotation_length)
     _, _, Zd = _phasors(ref, labels, len(hf.orders) - 1)
@@ -207,7 +241,28 @@ def uniformity_cost(
 
 
 def tradeoff_curve(system, design, K: int, mus, rotation_length=None, *, ref=None) -> list:
-    """(mu, non-uniformity RMS [m], force RMS per actuator [N]) along the penalty sweep."""
+    """Non-uniformity against force along the penalty sweep of ``best_uniformity_forces``.
+
+    Parameters
+    ----------
+    system : MechanicalSystem
+        The assembly (Eq. 1).
+    design : FeederDesign
+        The design.
+    K : int
+        The highest harmonic.
+    mus : sequence of float
+        The penalties mu [m^2/N^2].
+    rotation_length : float, optional
+        See ``uniformity_weights``.
+    ref : Reference, optional
+        ``design``'s reference, when already built.
+
+    Returns
+    -------
+    list of dict
+        Per mu: ``mu``, ``nonuniformity_rms`` [m] and ``force_rms`` per actuator [N].
+    """
     ref = _reference(design, ref)
     out = []
     for mu in mus:
@@ -225,7 +280,22 @@ def tradeoff_curve(system, design, K: int, mus, rotation_length=None, *, ref=Non
 
 
 def ramp(t, duration: float):
-    """Smooth ramp 0 -> 1 over [0, duration] (quintic, zero slope and curvature at both ends)."""
+    """Smooth ramp 0 -> 1 over [0, duration]: the quintic 10u^3 - 15u^4 + 6u^5.
+
+    Zero slope and curvature at both ends: periodic forces multiplied by it start from rest.
+
+    Parameters
+    ----------
+    t : array_like
+        Times [s].
+    duration : float
+        The ramp's length [s]; 0 or less: no ramp (1 throughout).
+
+    Returns
+    -------
+    ndarray
+        The ramp at ``t``.
+    """
     u = (
         np.clip(np.asarray(t, float) / duration, 0.0, 1.0)
         if duration > 0
@@ -235,7 +305,22 @@ def ramp(t, duration: float):
 
 
 def synthesize(hf: HarmonicForces, omega: float, t: np.ndarray) -> np.ndarray:
-    """Re(sum_k f_k e^{j k w t}) on ``t`` [len(t) x N_A] by recurrence over k (no big matrix)."""
+    """Re(sum_k f_k e^{j k w t}) on ``t`` by recurrence over k (no big matrix).
+
+    Parameters
+    ----------
+    hf : HarmonicForces
+        The phasors (``hf.f``; k = 0 counted once).
+    omega : float
+        w_F [rad/s].
+    t : ndarray
+        Times [s].
+
+    Returns
+    -------
+    ndarray
+        [len(t) x N_A] the periodic signal.
+    """
     t = np.asarray(t, float)
     z1 = np.exp(1j * omega * t)
     zk = np.ones_like(z1)
