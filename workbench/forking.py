@@ -26,8 +26,15 @@ __all__ = ["Forked", "auto_spawn", "can_fork", "fork_spawn", "free_core"]
 
 
 def can_fork() -> bool:
-    """Whether a helper may be forked: POSIX, at least two cores, and the main thread
-    (forking from another thread of a threaded program is unsafe)."""
+    """Whether a helper may be forked.
+
+    POSIX, at least two cores, and the main thread (forking from another thread of a threaded
+    program is unsafe).
+
+    Returns
+    -------
+    bool
+    """
     return (
         hasattr(os, "fork")
         and (os.cpu_count() or 1) >= 2
@@ -36,10 +43,16 @@ def can_fork() -> bool:
 
 
 def free_core() -> bool:
-    """Whether a second core looks free: the 1-minute load average (this process, busy,
-    counts about 1) is below the core count minus one half.  A helper on a busy machine only
-    slows both down (measured on 2 cores, the paper's cold solve: 894 -> 551 ms two at a
-    time at load 2.5, but 1058 -> 1478 ms at load 3.3)."""
+    """Whether a second core looks free.
+
+    The 1-minute load average (this process, busy, counts about 1) is below the core count minus
+    one half.  A helper on a busy machine only slows both down (measured on 2 cores, the paper's
+    cold solve: 894 -> 551 ms two at a time at load 2.5, but 1058 -> 1478 ms at load 3.3).
+
+    Returns
+    -------
+    bool
+    """
     try:
         load = os.getloadavg()[0]
     except (AttributeError, OSError):
@@ -167,6 +180,12 @@ def fork_spawn(fn, *args):
 
 
 def auto_spawn():
-    """``fork_spawn`` when a second core looks free (``free_core``) and this process may fork,
-    else None (inline): what a lone solve asks for."""
+    """The spawn for a lone solve: ``fork_spawn`` while a second core looks free.
+
+    Returns
+    -------
+    callable or None
+        ``fork_spawn`` when this process may fork (``can_fork``) and a core looks free
+        (``free_core``), else None (inline).
+    """
     return fork_spawn if can_fork() and free_core() else None

@@ -77,6 +77,16 @@ def physical_parameters(design: FeederDesign) -> dict[str, tuple[float, str]]:
     ``EI`` [N m^2], ``rhoA`` [kg/m], each support by its name (``kl``, ``kr``, ``kx``) [N/m],
     ``k<actuator>`` and ``m<actuator>`` (``ka1``, ``ma1``) [N/m, kg], nodal masses ``m1``..
     [kg], ``alpha`` [1/s] and ``beta`` [s]; groups ``stiffness``, ``mass``, ``damping``.
+
+    Parameters
+    ----------
+    design : FeederDesign
+        The design.
+
+    Returns
+    -------
+    dict
+        name -> (value, group), in the model's order.
     """
     out: dict[str, tuple[float, str]] = {}
 
@@ -105,7 +115,20 @@ def physical_parameters(design: FeederDesign) -> dict[str, tuple[float, str]]:
 
 
 def with_parameters(design: FeederDesign, values: Mapping[str, float]) -> FeederDesign:
-    """A validated copy of ``design`` with physical parameters (absolute values) replaced."""
+    """A validated copy of ``design`` with physical parameters (absolute values) replaced.
+
+    Parameters
+    ----------
+    design : FeederDesign
+        The design.
+    values : mapping
+        name (``physical_parameters``) -> absolute value.
+
+    Returns
+    -------
+    FeederDesign
+        The copy (M, C, K of Eq. 1 follow from it by ``assemble``).
+    """
     known = physical_parameters(design)
     for name in values:
         if name not in known:
@@ -142,7 +165,19 @@ def expand_tolerances(
 
     A group gives its tolerance to each of its parameters that is non-zero in one of
     ``designs`` (a zero nodal mass stays zero whatever its relative deviation); a parameter
-    named alone overrides its group.  The result follows the model's parameter order.
+    named alone overrides its group.
+
+    Parameters
+    ----------
+    designs : sequence of FeederDesign
+        The designs the tolerances apply to (the original and the modified).
+    tolerances : mapping
+        name or group -> relative tolerance.
+
+    Returns
+    -------
+    dict
+        parameter name -> tolerance, in the model's parameter order.
     """
     params = physical_parameters(designs[0])
     for name, tol in tolerances.items():
@@ -180,8 +215,27 @@ def sample_deviations(
 ) -> dict[str, float]:
     """Relative deviations d_j of sample ``index`` for the parameters in ``tolerances``.
 
-    One draw per physical parameter of ``design`` from the sample's own generator, so the
-    deviations of a sample depend on (seed, index, tolerance) only.
+    One draw per physical parameter of ``design`` from the sample's own generator
+    (``SeedSequence(seed, spawn_key=(index,))``), so the deviations of a sample depend on
+    (seed, index, tolerance) only.
+
+    Parameters
+    ----------
+    design : FeederDesign
+        The nominal design (its parameter order).
+    tolerances : mapping
+        parameter -> relative tolerance (``expand_tolerances``).
+    seed : int
+        The study's seed.
+    index : int
+        The sample.
+    distribution : str
+        ``"normal"`` (tol a standard deviation) or ``"uniform"`` (tol a half-width).
+
+    Returns
+    -------
+    dict
+        parameter -> d_j.
     """
     if distribution not in DISTRIBUTIONS:
         raise DesignError(
@@ -200,9 +254,25 @@ def sample_deviations(
 def perturbed(
     design: FeederDesign, deviations: Mapping[str, float]
 ) -> tuple[FeederDesign, dict[str, float]]:
-    """The plant with each parameter at nominal * (1 + d), and those values.  The plant
-    carries no DSM variables: their bounds are about changing the nominal design, and would
-    refuse a sampled plant whose parameter lies near one."""
+    """The plant with each parameter at nominal * (1 + d), and those values.
+
+    The plant carries no DSM variables: their bounds are about changing the nominal design, and
+    would refuse a sampled plant whose parameter lies near one.
+
+    Parameters
+    ----------
+    design : FeederDesign
+        The nominal design.
+    deviations : mapping
+        parameter -> relative deviation d.
+
+    Returns
+    -------
+    plant : FeederDesign
+        The perturbed plant (Eq. 1's parameters).
+    values : dict
+        parameter -> its sampled absolute value.
+    """
     params = physical_parameters(design)
     values = {n: params[n][0] * (1.0 + d) for n, d in deviations.items()}
     plant = replace(design, dsm=replace(design.dsm, variables=()))
@@ -211,9 +281,26 @@ def perturbed(
 
 # ---------------------------------------------------------------------- figures
 def table2_figures(m: Metrics, outputs: Sequence[str], forces: bool = False) -> dict[str, float]:
-    """The Table-2 figures of a run (the keys of ``study.table2``): the maxima of the Fig. 10
-    histories (whole run and last period), e_eta RMS, RMS and MAX of each imposed output and
-    of each non-imposed vertical tray displacement, and with ``forces`` the force figures."""
+    """The Table-2 figures of a run (the keys of ``study.table2``).
+
+    The maxima of the Fig. 10 histories (whole run and last period), e_eta RMS, RMS and MAX of
+    each imposed output and of each non-imposed vertical tray displacement, and with ``forces``
+    the force figures.
+
+    Parameters
+    ----------
+    m : Metrics
+        The run's metrics (``metrics.tracking_metrics``).
+    outputs : sequence of str
+        The imposed outputs.
+    forces : bool
+        Add the forces' RMS and MAX.
+
+    Returns
+    -------
+    dict
+        key -> figure [m, deg or N].
+    """
     out = {k: float(v) for k, v in m.summary.items()}
     imposed = list(outputs)
     others = [lab for lab in m.labels if lab.startswith("y") and lab not in imposed]
@@ -358,14 +445,40 @@ def _sample(problem: RobustnessProblem, i: int) -> dict:
 
 
 def robustness_batch(problem: RobustnessProblem, indices: Sequence[int]) -> list[dict]:
-    """Evaluate samples ``indices``: one record per sample, failures included (never raises
-    for a bad sample).  The same function runs in a Dask worker or serially."""
+    """Evaluate samples ``indices``: one record per sample, failures included.
+
+    Never raises for a bad sample.  The same function runs in a Dask worker or serially.
+
+    Parameters
+    ----------
+    problem : RobustnessProblem
+        The nominal drives, tolerances, seed and distribution.
+    indices : sequence of int
+        The samples.
+
+    Returns
+    -------
+    list of dict
+        Per sample: its index, design, deviations, figures (Table 2 of the perturbed plant
+        driven by the nominal forces, Eq. 1) or the reason it failed.
+    """
     return [_sample(problem, i) for i in indices]
 
 
 # ---------------------------------------------------------------------- summary
 def quantiles(values) -> dict[str, float]:
-    """min, p5, p50, p95, max of ``values`` (linear interpolation between order statistics)."""
+    """min, p5, p50, p95, max of ``values`` (linear interpolation between order statistics).
+
+    Parameters
+    ----------
+    values : array_like
+        The figures.
+
+    Returns
+    -------
+    dict
+        ``min``, ``p5``, ``p50``, ``p95``, ``max``.
+    """
     v = np.asarray(values, float)
     q = np.percentile(v, [p for _, p in QUANTILES])
     return {
@@ -376,8 +489,18 @@ def quantiles(values) -> dict[str, float]:
 
 
 def rank_correlation(x, y) -> float | None:
-    """Spearman's rank correlation of ``x`` and ``y`` (average ranks for ties); None when
-    either is constant or there are fewer than 3 pairs."""
+    """Spearman's rank correlation of ``x`` and ``y`` (average ranks for ties).
+
+    Parameters
+    ----------
+    x, y : array_like
+        The paired samples.
+
+    Returns
+    -------
+    float or None
+        The correlation; None when either is constant or there are fewer than 3 pairs.
+    """
     x, y = np.asarray(x, float), np.asarray(y, float)
     if len(x) < 3:
         return None
@@ -390,11 +513,27 @@ def rank_correlation(x, y) -> float | None:
 
 
 def sensitivity(D: np.ndarray, v: np.ndarray, names: Sequence[str]) -> list[dict]:
-    """Per parameter j: the rank correlation of its deviation D[:, j] with the figure ``v``
-    (a monotonic effect: a stiffer spring, a larger error) and of |D[:, j]| with it (an
-    effect of either sign: the nominal forces are tuned to the nominal plant, so a figure
-    at its nominal optimum grows whichever way the parameter moves); sorted by the larger
-    of the two magnitudes."""
+    """Per parameter, how the figure ``v`` follows its deviation.
+
+    Per parameter j: the rank correlation of its deviation D[:, j] with the figure ``v`` (a
+    monotonic effect: a stiffer spring, a larger error) and of |D[:, j]| with it (an effect of
+    either sign: the nominal forces are tuned to the nominal plant, so a figure at its nominal
+    optimum grows whichever way the parameter moves).
+
+    Parameters
+    ----------
+    D : ndarray
+        [samples x parameters] the deviations.
+    v : ndarray
+        [samples] the figure.
+    names : sequence of str
+        The parameters.
+
+    Returns
+    -------
+    list of dict
+        Per parameter both correlations, sorted by the larger of the two magnitudes.
+    """
     rows = []
     for j, n in enumerate(names):
         rc, ra = rank_correlation(D[:, j], v), rank_correlation(np.abs(D[:, j]), v)
@@ -408,10 +547,22 @@ def sensitivity(D: np.ndarray, v: np.ndarray, names: Sequence[str]) -> list[dict
 def summarize_robustness(problem: RobustnessProblem, records: Sequence[dict]) -> dict:
     """The robustness document (SPEC §7) of the sample records (any order).
 
-    Per design: the nominal figures, the quantiles of every figure over the successful
-    samples, the relative spread (p95 - p5) / nominal, and per figure the parameters ranked by
-    |rank correlation| of their deviation with it.  ``failed`` lists every failed sample with
-    its design, parameters and reason.
+    Per design: the nominal figures, the quantiles of every figure over the successful samples,
+    the relative spread (p95 - p5) / nominal, and per figure the parameters ranked by |rank
+    correlation| of their deviation with it.  ``failed`` lists every failed sample with its
+    design, parameters and reason.
+
+    Parameters
+    ----------
+    problem : RobustnessProblem
+        The problem the records come from.
+    records : sequence of dict
+        ``robustness_batch``'s records.
+
+    Returns
+    -------
+    dict
+        The document.
     """
     records = sorted(records, key=lambda r: r["sample"])
     params = physical_parameters(problem.reference_design)
@@ -510,9 +661,29 @@ SETTING_SECTIONS = (
 
 
 def with_setting(design: FeederDesign, name: str, value: float) -> FeederDesign:
-    """A validated copy with one setting (``section.field``, e.g. ``reference.frequency_hz``;
-    ``frequency`` and ``amplitude`` are short for the reference's) or one physical parameter
-    (``physical_parameters``' names, an absolute value) set to ``value``."""
+    """A validated copy with one setting or one physical parameter set to ``value``.
+
+    Parameters
+    ----------
+    design : FeederDesign
+        The design.
+    name : str
+        ``section.field`` (e.g. ``reference.frequency_hz``; ``frequency`` and ``amplitude`` are
+        short for the reference's) or a physical parameter (``physical_parameters``' names, an
+        absolute value).
+    value : float
+        The value.
+
+    Returns
+    -------
+    FeederDesign
+        The copy.
+
+    Raises
+    ------
+    DesignError
+        An unknown name or an invalid value, naming the field.
+    """
     name = SETTING_ALIASES.get(name, name)
     if "." not in name:
         return with_parameters(design, {name: value})
@@ -540,8 +711,18 @@ def with_setting(design: FeederDesign, name: str, value: float) -> FeederDesign:
 
 
 def sweep_grid(vary: Sequence[tuple[str, float, float, int]]) -> list[dict[str, float]]:
-    """The Cartesian product of ``(name, lo, hi, n)`` ranges (n values from lo to hi
-    inclusive, evenly spaced), the first name varying slowest."""
+    """The Cartesian product of ``(name, lo, hi, n)`` ranges, the first name varying slowest.
+
+    Parameters
+    ----------
+    vary : sequence of (str, float, float, int)
+        Per setting: its name, n values from lo to hi inclusive, evenly spaced.
+
+    Returns
+    -------
+    list of dict
+        One ``{name: value}`` per grid point.
+    """
     axes = []
     for name, lo, hi, n in vary:
         if isinstance(n, bool) or not isinstance(n, int) or n < 1:
@@ -619,5 +800,19 @@ def _sweep_point(problem: SweepProblem, i: int) -> dict:
 
 
 def sweep_batch(problem: SweepProblem, indices: Sequence[int]) -> list[dict]:
-    """Run the sweep points ``indices``: one record per point, failures included."""
+    """Run the sweep points ``indices``: one record per point, failures included.
+
+    Parameters
+    ----------
+    problem : SweepProblem
+        The reference design, the grid and what to run at each point (the solve, SPEC §3, or
+        the study, §5).
+    indices : sequence of int
+        The points.
+
+    Returns
+    -------
+    list of dict
+        Per point: its settings and figures, or the reason it failed.
+    """
     return [_sweep_point(problem, i) for i in indices]
