@@ -459,8 +459,8 @@ def robustness_batch(problem: RobustnessProblem, indices: Sequence[int]) -> list
     Returns
     -------
     list of dict
-        Per sample: its index, design, deviations, figures (Table 2 of the perturbed plant
-        driven by the nominal forces, Eq. 1) or the reason it failed.
+        Per sample: its index, deviations and, per design, the figures (Table 2 of the
+        perturbed plant driven by the nominal forces, Eq. 1) or the reason it failed.
     """
     return [_sample(problem, i) for i in indices]
 
