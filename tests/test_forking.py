@@ -76,7 +76,9 @@ def test_a_forked_helper_dies_with_its_parent(tmp_path):
     code = (
         "import os, time\n"
         "from workbench.forking import Forked\n"
-        f"def work():\n    open({str(pidfile)!r}, 'w').write(str(os.getpid()))\n    time.sleep(60)\n"
+        "def work():\n"
+        f"    open({str(pidfile)!r}, 'w').write(str(os.getpid()))\n"
+        "    time.sleep(60)\n"
         "h = Forked(work)\n"
         "time.sleep(60)\n"
     )

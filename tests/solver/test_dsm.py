@@ -8,8 +8,8 @@ from scipy.optimize import least_squares, minimize
 
 from workbench.solver import DesignError, assemble
 from workbench.solver.dsm import dsm_problem
-from workbench.solver.modification import damped_model, structural_modification
 from workbench.solver.limits import design_floor
+from workbench.solver.modification import damped_model, structural_modification
 
 
 @pytest.fixture(scope="module")

@@ -131,3 +131,23 @@ def test_metrics_histories_are_consistent(which, paper_solve, long_solve):
     f = r.inversion.f
     for i, name in enumerate(r.system.forces):
         assert m.forces[name]["rms"] == pytest.approx(np.sqrt(np.mean(f[:, i] ** 2)))
+
+
+def test_a_solve_result_is_built_once_and_hands_on_its_system_and_reference(paper_solve):
+    """The result is frozen (a later step adds to it with ``dataclasses.replace``) and carries
+    the one assembly and the one reference the solve built and handed to every step."""
+    import dataclasses
+
+    from workbench.solver import Reference, assemble
+
+    r = paper_solve
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        r.success = False
+    assert r.reference.period == pytest.approx(1.0 / r.design.reference.frequency_hz)
+    np.testing.assert_array_equal(r.system.K, assemble(r.design).K)
+    t = r.simulation.t
+    np.testing.assert_array_equal(
+        r.desired["y2"], Reference(r.design.reference).desired(("y2",), t)[0][0]
+    )
+    added = dataclasses.replace(r, timings={**r.timings, "conveying_s": 0.0})
+    assert "conveying_s" not in r.timings and added.inversion is r.inversion

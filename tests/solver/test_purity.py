@@ -7,7 +7,8 @@ import sys
 def test_solver_imports_no_ui_or_io_modules():
     code = (
         "import sys, workbench.solver, workbench.solver.pipeline\n"
-        "bad = [m for m in sys.modules if m.split('.')[0] in ('panel', 'bokeh', 'param', 'viser', 'rerun')"
+        "bad = [m for m in sys.modules"
+        " if m.split('.')[0] in ('panel', 'bokeh', 'param', 'viser', 'rerun')"
         " or m in ('workbench.cli', 'workbench.modelfile')]\n"
         "print(','.join(bad))\n"
     )
