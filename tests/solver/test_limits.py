@@ -1,4 +1,5 @@
-"""The non-minimum-phase floor: analytic transform, a finite-horizon least-squares inverse, the feeder."""
+"""The non-minimum-phase floor: analytic transform, a finite-horizon least-squares inverse, the
+feeder."""
 
 import numpy as np
 import pytest

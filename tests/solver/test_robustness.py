@@ -45,7 +45,8 @@ def test_parameters_by_name_and_group(paper_design):
     assert d.beam.EI == 2.0e5 and d.nodal_masses[1] == 1.5 and d.damping.beta == 2e-3
     with pytest.raises(DesignError, match="kz: names no physical parameter"):
         with_parameters(paper_design, {"kz": 1.0})
-    # a group reaches its non-zero members only (a zero nodal mass stays zero anyway); a name overrides its group
+    # a group reaches its non-zero members only (a zero nodal mass stays zero anyway); a name
+    # overrides its group
     t = expand_tolerances([paper_design], {"mass": 0.02, "ma2": 0.05})
     assert t == {"rhoA": 0.02, "ma1": 0.02, "ma2": 0.05, "ma3": 0.02}
     assert set(expand_tolerances([paper_design], {"stiffness": 0.05})) == {
@@ -135,7 +136,8 @@ def test_one_sample_recomputed_alone_gives_the_same_figures(drives, paper_design
     alone = robustness_batch(problem, [3])[0]
     assert alone["deviations"] == whole[3]["deviations"]
     assert alone["designs"]["original"]["figures"] == whole[3]["designs"]["original"]["figures"]
-    # and by hand: the plant at nominal * (1 + d), driven by the nominal forces, the metrics of Table 2
+    # and by hand: the plant at nominal * (1 + d), driven by the nominal forces, the metrics of
+    # Table 2
     d = drives["modified"]
     dev = whole[3]["deviations"]
     nominal = physical_parameters(d.design)
@@ -244,7 +246,8 @@ def test_sweep_of_the_amplitude_scales_a_linear_drive(paper_design):
 
 
 def test_resolve_at_zero_tolerance_is_the_nominal_solve(drives, paper_study):
-    """``resolve`` runs the whole chain on the sampled plant: at zero tolerance, the nominal solve."""
+    """``resolve`` runs the whole chain on the sampled plant: at zero tolerance, the nominal
+    solve."""
     one = {"original": drives["original"]}
     doc, records = robustness(one, {"kx": 0.0}, samples=1, resolve=True)
     r = records[0]["designs"]["original"]["resolved"]
