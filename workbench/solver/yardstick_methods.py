@@ -115,23 +115,11 @@ def _ramped(
             hf.orders,
             E - hf.z @ system.selection(design.outputs).T,
         )
-        figures = steady_state_figures(system, design, ref, hf.orders, hf.z)
-        if method == "uniform":
-            # the trade-off of non-uniformity against force RMS along the penalty mu [m^2/N^2]
-            figures["tradeoff"] = tradeoff_curve(
-                system,
-                design,
-                min(K, 60),
-                [0.0, *np.logspace(-20, -10, 11)],
-                ys.rotation_length,
-                ref=ref,
-            )
-        return last, figures
+        return last, steady_state_figures(system, design, ref, hf.orders, hf.z)
 
     ramp_in = design.reference.soft_start_periods if ref.soft_start > 0 else ys.ramp_periods
     message = (
-        f"{method}: {K} harmonics (tail below {ys.tolerance:g}), ramp-in over {ramp_in:g} "
-        "periods" + (f", force penalty {hf.mu:.3g}" if method == "uniform" else "")
+        f"{method}: {K} harmonics (tail below {ys.tolerance:g}), ramp-in over {ramp_in:g} periods"
     )
     return YardstickForces(f, zplan, hf, message, steady)
 
@@ -189,7 +177,22 @@ def uniform_forces(system, design, ref, t, K) -> YardstickForces:
     ys = design.yardsticks
     mu = _uniform_mu(system, design, ref, K)
     hf = best_uniformity_forces(system, design, K, mu, ys.rotation_length, ref=ref)
-    return _ramped("uniform", hf, system, design, ref, t, K)
+    ramped = _ramped("uniform", hf, system, design, ref, t, K)
+
+    def steady(sim, desired):
+        last, figures = ramped.steady(sim, desired)
+        # the trade-off of non-uniformity against force RMS along the penalty mu [m^2/N^2]
+        figures["tradeoff"] = tradeoff_curve(
+            system,
+            design,
+            min(K, 60),
+            [0.0, *np.logspace(-20, -10, 11)],
+            ys.rotation_length,
+            ref=ref,
+        )
+        return last, figures
+
+    return replace(ramped, message=f"{ramped.message}, force penalty {hf.mu:.3g}", steady=steady)
 
 
 def least_squares_forces(system, design, ref, t, K) -> YardstickForces:
