@@ -147,16 +147,6 @@ def solve_causal(
     out_idx = [system.index(o) for o in design.outputs]
     eta_des = eta_fn(t)[0].T
 
-    def time_domain_score(S_tilde, chain):
-        """Mean square error of the imposed outputs over the simulated run from rest, and the
-        mean square of the forces of that run."""
-        fmap = output_map(part, S_tilde, what="fictitious output")
-        inv = causal_inversion(
-            part, actual, internal_dynamics(part, fmap), eta_fn, t, integrator="exact"
-        )
-        z = simulate(system, inv.f, h, integrator="exact", hold=sim.hold).z
-        return float(np.mean((eta_des - z[:, out_idx]) ** 2)), float(np.mean(inv.f**2))
-
     A_sys, _ = system.state_space()
     plant_fastest = float(np.abs(np.linalg.eigvals(A_sys)).max())
     if integrator == "rk4":
@@ -176,38 +166,21 @@ def solve_causal(
     derived_bound = integrator_pole_bound(h, integrator, plant_fastest)
     max_pole = derived_bound if rd.max_pole is None else float(rd.max_pole)
 
-    def search(bound):
-        return output_redefinition(
-            system,
-            part,
-            actual,
-            ref.omega,
-            ref.gains(design.outputs),
-            ref.shape_coefficients(rd.harmonics),
-            mode=rd.mode,
-            sigma=rd.sigma,
-            max_pole=bound,
-            allowed=rd.allowed,
-            matrix=rd.matrix,
-            harmonics=rd.harmonics,
-            force_weight=rd.force_weight,
-            min_damping=rd.min_damping,
-            fast_pole=rd.fast_pole,
-            max_force_gain=rd.max_force_gain,
-            duration=sim.duration if rd.transient else None,
-            select=time_domain_score,
-            initial=warm_start,
-            candidates=rd.candidates,
-            max_iterations=rd.max_iterations,
-            polish_duration=sim.duration,
-            polish_iterations=rd.polish_iterations,
-            score_tolerance=rd.score_tolerance,
-            cache=cache,
-            # what time_domain_score sees
-            cache_context=(design.reference, design.outputs, h, n_steps, sim.hold),
-            progress=progress,
-            spawn=spawn,
-        )
+    search = _search_function(
+        design,
+        system,
+        part,
+        actual,
+        ref,
+        t,
+        eta_fn,
+        eta_des,
+        out_idx,
+        warm_start=warm_start,
+        cache=cache,
+        progress=progress,
+        spawn=spawn,
+    )
 
     reused = redefinition is not None
     if redefinition is None:
@@ -306,6 +279,77 @@ def solve_causal(
     timings["metrics_s"] = time.perf_counter() - t3
     timings["total_s"] = time.perf_counter() - t0
     return result(True, redefinition.message)
+
+
+def _search_function(
+    design: FeederDesign,
+    system: MechanicalSystem,
+    part,
+    actual: OutputMap,
+    ref: Reference,
+    t: np.ndarray,
+    eta_fn,
+    eta_des: np.ndarray,
+    out_idx: list,
+    *,
+    warm_start=None,
+    cache=None,
+    progress=None,
+    spawn=None,
+):
+    """The automatic output redefinition (Eqs. 8-9) as a function of the pole bound:
+    ``redefinition.output_redefinition`` with the design's redefinition settings, its
+    admissible candidates scored by a time-domain run from rest (the inversion, Eqs. 9, 6, 10,
+    and the simulation of Eq. 1, both exact)."""
+    sim = design.simulation
+    rd = design.redefinition
+    h = sim.ts
+    n_steps = sim.steps
+
+    def time_domain_score(S_tilde, chain):
+        """Mean square error of the imposed outputs over the simulated run from rest, and the
+        mean square of the forces of that run."""
+        fmap = output_map(part, S_tilde, what="fictitious output")
+        inv = causal_inversion(
+            part, actual, internal_dynamics(part, fmap), eta_fn, t, integrator="exact"
+        )
+        z = simulate(system, inv.f, h, integrator="exact", hold=sim.hold).z
+        return float(np.mean((eta_des - z[:, out_idx]) ** 2)), float(np.mean(inv.f**2))
+
+    def search(bound):
+        return output_redefinition(
+            system,
+            part,
+            actual,
+            ref.omega,
+            ref.gains(design.outputs),
+            ref.shape_coefficients(rd.harmonics),
+            mode=rd.mode,
+            sigma=rd.sigma,
+            max_pole=bound,
+            allowed=rd.allowed,
+            matrix=rd.matrix,
+            harmonics=rd.harmonics,
+            force_weight=rd.force_weight,
+            min_damping=rd.min_damping,
+            fast_pole=rd.fast_pole,
+            max_force_gain=rd.max_force_gain,
+            duration=sim.duration if rd.transient else None,
+            select=time_domain_score,
+            initial=warm_start,
+            candidates=rd.candidates,
+            max_iterations=rd.max_iterations,
+            polish_duration=sim.duration,
+            polish_iterations=rd.polish_iterations,
+            score_tolerance=rd.score_tolerance,
+            cache=cache,
+            # what time_domain_score sees
+            cache_context=(design.reference, design.outputs, h, n_steps, sim.hold),
+            progress=progress,
+            spawn=spawn,
+        )
+
+    return search
 
 
 def _judge(
