@@ -473,7 +473,8 @@ def cmd_tradeoff(args) -> int:
     from .solver.budget import check_count
 
     check_count("tradeoff.ratios", len(ratios))
-    rows = floor_tradeoff(design, ratios, spawn=fork_spawn)  # refuses a bad bound before the first study
+    # refuses a bad bound before the first study
+    rows = floor_tradeoff(design, ratios, spawn=fork_spawn)
     print(
         "floor bound | floor | whole run: e_yt e_yni e_phi [%] | last period: e_yt e_yni e_phi [%] | imposed error RMS (modified) [m]"
     )
