@@ -56,12 +56,12 @@ def test_the_parts_go_into_the_session_arrays_the_recording_and_the_3d_view(
     from workbench.app.recording import read_recording, run_series, write_recording
     from workbench.app.scene import TrayScene, run_entries, scene_parts
     from workbench.modelfile import dumps_model
-    from workbench.runs import summarize_study
+    from workbench.runs import attach_conveying, summarize_study
     from workbench.sessions import Session, load_session
 
     record = summarize_study(paper_design, paper_study)
     arrays = record[4]
-    c = paper_study.modified.conveying
+    c = attach_conveying(paper_study.modified).conveying  # a frozen result: a new one
     u = arrays["modified_conveying_u"]
     assert u.shape == (len(arrays["modified_conveying_t"]), 5) and u.dtype == np.float32
     assert (
