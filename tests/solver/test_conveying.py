@@ -217,13 +217,12 @@ def test_a_short_run_takes_its_whole_periods():
 def test_a_study_has_its_conveying_rows_in_the_json_and_the_cli(paper_study, paper_design, capsys):
     """Computed once in the run's record, then read: JSON per design, Table 2's row group, the CLI block."""
     from workbench.cli import print_conveying, print_table2
-    from workbench.runs import summarize_study
+    from workbench.runs import attach_conveying, summarize_study
 
     status, _, timings, doc, _ = summarize_study(paper_design, paper_study)
     assert status == "ok" and timings["conveying_s"] > 0
-    first = paper_study.original.conveying
-    summarize_study(paper_design, paper_study)
-    assert paper_study.original.conveying is first  # not recomputed
+    first = attach_conveying(paper_study.original)  # a frozen result: a new one, with them
+    assert first.conveying is not None and attach_conveying(first) is first  # not recomputed
     doc = json.loads(json.dumps(doc, allow_nan=False))
     for which in ("original", "modified"):
         c = doc[which]["conveying"]
