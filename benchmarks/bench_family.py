@@ -98,7 +98,7 @@ def main():
             )
         if not args.no_study:
             t1 = time.perf_counter()
-            sel = run_study(d, parallel=False).selection
+            sel = run_study(d).selection
             modified = (
                 sel["original"]
                 if sel["kept_original"]

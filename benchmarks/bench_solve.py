@@ -6,7 +6,7 @@ All in one run, on one core (the workbench's BLAS policy), best of ``--repeat``:
   outputs) over the same 0.3 s at Ts = 1e-5 s, driven by the solve's forces: the yardstick;
 * the whole cold causal solve of the paper's feeder (assembly, redefinition, inversion,
   verification, metrics; no cache), as a multiple of it (target <= 5x, aim 3x), sequential
-  and with the redefinition's starts two at a time (``parallel=True``, as the CLI and the
+  and with the redefinition's starts two at a time (``spawn=fork_spawn``, as the CLI and the
   dashboard's worker run a lone solve; it needs the second core free);
 * the same solve warm after a one-parameter edit (leaf spring k_a2 + 1 %: the cache holds
   the unedited design's redefinition, so the search starts from its fictitious output and
@@ -33,6 +33,7 @@ from pathlib import Path
 import numpy as np
 
 import workbench  # noqa: F401  (the single-threaded BLAS policy, before numpy is used)
+from workbench.forking import fork_spawn
 from workbench.modelfile import load_model
 from workbench.solver.assembly import assemble
 from workbench.solver.pipeline import solve
@@ -155,7 +156,7 @@ def paper(d, repeat):
         f"{red.evaluations} evaluations"
     )
     print(f"    per alternating pair: {', '.join(f'{r:.2f}x' for r in ratios)}")
-    par_s, par = best_of(lambda: solve(d, parallel=True), repeat)
+    par_s, par = best_of(lambda: solve(d, spawn=fork_spawn), repeat)
     assert np.array_equal(par.inversion.f, cold.inversion.f)
     print(
         f"  the same, starts two at a time:       {par_s * 1e3:8.1f} ms  ({par_s / fr:5.2f}x)  "

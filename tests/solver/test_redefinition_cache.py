@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from workbench.forking import fork_spawn
 from workbench.modelfile import load_model
 from workbench.runs import execute
 from workbench.solver.assembly import assemble
@@ -159,7 +160,7 @@ def test_cli_solve_prints_the_progress_on_stderr(capsys):
 
 
 def test_starts_two_at_a_time_give_the_sequential_result(paper_design, paper_solve):
-    par = solve(paper_design, parallel=True)  # the next start in a forked helper
+    par = solve(paper_design, spawn=fork_spawn)  # the next start in a forked helper
     assert par.redefinition.evaluations == paper_solve.redefinition.evaluations
     np.testing.assert_array_equal(par.redefinition.S_tilde, paper_solve.redefinition.S_tilde)
     np.testing.assert_array_equal(par.inversion.f, paper_solve.inversion.f)
@@ -244,7 +245,9 @@ def test_a_study_seen_again_takes_both_redefinitions_from_the_cache(paper_design
     from workbench.solver.study import run_study
 
     cache = RedefinitionCache()
-    first = run_study(paper_design, cache=cache)  # the modified half in a forked helper
+    from workbench.forking import fork_spawn
+
+    first = run_study(paper_design, cache=cache, spawn=fork_spawn)  # modified half forked
     orig, mod = cache.view("study original"), cache.view("study modified")
     # both designs stored (the helper's entry travelled back), each line's own last one
     assert len(cache) == 2 and orig.last is not None and mod.last is not None
@@ -252,7 +255,7 @@ def test_a_study_seen_again_takes_both_redefinitions_from_the_cache(paper_design
     # an empty cache changes nothing: the forces of the study without one
     np.testing.assert_array_equal(first.original.inversion.f, paper_study.original.inversion.f)
     np.testing.assert_array_equal(first.modified.inversion.f, paper_study.modified.inversion.f)
-    again = run_study(paper_design, cache=cache, parallel=False)
+    again = run_study(paper_design, cache=cache)
     assert again.original.redefinition.cached and again.modified.redefinition.cached
     assert orig.hits == 1 and mod.hits == 1
     np.testing.assert_array_equal(again.modified.inversion.f, first.modified.inversion.f)

@@ -13,15 +13,15 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
-from threadpoolctl import threadpool_limits
 
-from .assembly import assemble
+from .assembly import MechanicalSystem, assemble
 from .design import DesignError, FeederDesign
-from .dsm import DSMResult, structural_modification
-from .forking import Forked, can_fork
+from .dsm import DSMResult, modified_design
 from .metrics import variation
-from .pipeline import METHODS, SolveResult, solve, steady_state_figures
+from .modification import structural_modification
+from .pipeline import METHODS, SolveResult, solve
 from .reference import Reference
+from .verification import steady_state_figures
 from .yardsticks import best_uniformity_forces, harmonics_for_tolerance, periodic_inverse_forces
 
 __all__ = ["StudyResult", "floor_tradeoff", "run_study", "select_modification", "table1", "table2"]
@@ -58,7 +58,21 @@ class StudyResult:
 
 
 def table1(design: FeederDesign, dsm: DSMResult) -> list:
-    """Rows of Table 1: parameter, original value, bounds (absolute), modified, the paper's."""
+    """Rows of the paper's Table 1: the DSM's design variables before and after (Eq. 22).
+
+    Parameters
+    ----------
+    design : FeederDesign
+        The original design.
+    dsm : DSMResult
+        Its structural modification.
+
+    Returns
+    -------
+    list of dict
+        Per variable: name, kind, original value, bounds (absolute), modified value, change,
+        the paper's modified value (when the model file gives it) and the active bound.
+    """
     rows = []
     for v, p in zip(design.dsm.variables, dsm.p, strict=True):
         base = design.parameter_value(v)
@@ -139,9 +153,22 @@ def _finite_or_none(x: float):
 
 
 def table2(original: SolveResult, modified: SolveResult, published=None) -> list:
-    """Rows of Table 2 (and forces): original, modified, variation [%], and a publication's
-    figures for the rows it has (``published``: key -> (original, modified); by default the
-    design's ``published_table2`` from its model file)."""
+    """Rows of the paper's Table 2 (and the forces) for two solves (SPEC §4).
+
+    Parameters
+    ----------
+    original, modified : SolveResult
+        The two designs' solves by the same method.
+    published : dict, optional
+        key -> (original, modified): a publication's figures for the rows it has; by default
+        the design's ``published_table2`` from its model file.
+
+    Returns
+    -------
+    list of dict
+        Per row: key, label, unit, original, modified, variation [%] and the publication's
+        figures.
+    """
     paper = original.design.published_table2 if published is None else published
     a, b = _rows(original), _rows(modified)
     rows = []
@@ -163,52 +190,106 @@ def table2(original: SolveResult, modified: SolveResult, published=None) -> list
     return rows
 
 
-def limit_nonuniformity(design: FeederDesign) -> float:
-    """Steady-state non-uniformity [m] of the best-uniformity forces (no force penalty)."""
-    system = assemble(design)
+def limit_nonuniformity(
+    design: FeederDesign, system: MechanicalSystem | None = None, ref: Reference | None = None
+) -> float:
+    """Steady-state non-uniformity [m] of the best-uniformity forces (no force penalty).
+
+    Parameters
+    ----------
+    design : FeederDesign
+        The design.
+    system, ref : MechanicalSystem, Reference, optional
+        Its assembly (Eq. 1) and reference, when already built.
+
+    Returns
+    -------
+    float
+        ``nonuniformity_rms`` of ``steady_state_figures`` for ``best_uniformity_forces`` with
+        mu = 0 over the harmonics ``yardsticks.tolerance`` asks for: the limit the mechanics
+        leave to any forces.
+    """
+    system = assemble(design) if system is None else system
+    ref = Reference(design.reference) if ref is None else ref
     ys = design.yardsticks
-    K = harmonics_for_tolerance(Reference(design.reference), ys.tolerance)
-    hf = best_uniformity_forces(system, design, K, 0.0, ys.rotation_length)
-    return steady_state_figures(system, design, hf.orders, hf.z)["nonuniformity_rms"]
+    K = harmonics_for_tolerance(ref, ys.tolerance)
+    hf = best_uniformity_forces(system, design, K, 0.0, ys.rotation_length, ref=ref)
+    return steady_state_figures(system, design, ref, hf.orders, hf.z)["nonuniformity_rms"]
 
 
-def periodic_nonuniformity(design: FeederDesign) -> float:
+def periodic_nonuniformity(
+    design: FeederDesign, system: MechanicalSystem | None = None, ref: Reference | None = None
+) -> float:
     """Steady-state non-uniformity [m] of the exact periodic inverse: what the causal chain
-    settles on when its imposed outputs track (the measure that ranks DSM candidates)."""
-    system = assemble(design)
-    K = harmonics_for_tolerance(Reference(design.reference), design.yardsticks.tolerance)
-    hf = periodic_inverse_forces(system, design, K)
-    return steady_state_figures(system, design, hf.orders, hf.z)["nonuniformity_rms"]
+    settles on when its imposed outputs track (the measure that ranks DSM candidates).
+
+    Parameters
+    ----------
+    design : FeederDesign
+        The design.
+    system, ref : MechanicalSystem, Reference, optional
+        Its assembly (Eq. 1) and reference, when already built.
+
+    Returns
+    -------
+    float
+        ``nonuniformity_rms`` of ``steady_state_figures`` for ``periodic_inverse_forces``.
+    """
+    system = assemble(design) if system is None else system
+    ref = Reference(design.reference) if ref is None else ref
+    K = harmonics_for_tolerance(ref, design.yardsticks.tolerance)
+    hf = periodic_inverse_forces(system, design, K, ref=ref)
+    return steady_state_figures(system, design, ref, hf.orders, hf.z)["nonuniformity_rms"]
+
+
+def _uniformity_measures(design: FeederDesign, system: MechanicalSystem, ref: Reference):
+    """``periodic_nonuniformity`` and ``limit_nonuniformity`` of ``design``."""
+    return periodic_nonuniformity(design, system, ref), limit_nonuniformity(design, system, ref)
 
 
 def select_modification(design: FeederDesign, *, callback=None) -> tuple[DSMResult, dict]:
     """The DSM's candidates, measured by the steady uniformity they give, the best one kept.
 
-    Eq. 21 is a proxy: it sees the undamped harmonic residuals, not the tray's motion, and
-    on a feeder other than the paper's its optimum can leave the tray less uniform.  So the
-    study tries the objectives it has (the model's own, then the other of "eq21" and
-    "uniformity"), measures each candidate and the original by the steady non-uniformity of
-    the exact periodic inverse (``periodic_nonuniformity``; beside it the best-uniformity
-    limit, ``limit_nonuniformity``) and keeps the best.  If none beats the original, the
-    original is kept (p = 0) and the record says so.
+    Eq. 21 is a proxy: it sees the undamped harmonic residuals, not the tray's motion, and on a
+    feeder other than the paper's its optimum can leave the tray less uniform.  So the study
+    tries the objectives it has (the model's own, then the other of "eq21" and "uniformity"),
+    measures each candidate and the original by the steady non-uniformity of the exact periodic
+    inverse (``periodic_nonuniformity``; beside it the best-uniformity limit,
+    ``limit_nonuniformity``) and keeps the best.  If none beats the original, the original is
+    kept (p = 0) and the record says so.
+
+    Parameters
+    ----------
+    design : FeederDesign
+        The original design.
+    callback : callable, optional
+        ``callback(step, lam, cost, p)`` after every homotopy step of the first objective.
+
+    Returns
+    -------
+    dsm : DSMResult
+        The chosen modification (Eqs. 21-23).
+    record : dict
+        The measures of the original and of every candidate, the winner and why.
     """
     from dataclasses import replace
 
-    from .dsm import _modified
-
     own = design.dsm.objective
     objectives = (own, *[o for o in ("eq21", "uniformity") if o != own])
-    base_measure, base_limit = periodic_nonuniformity(design), limit_nonuniformity(design)
+    system, ref = assemble(design), Reference(design.reference)
+    base_measure, base_limit = _uniformity_measures(design, system, ref)
     candidates, results = [], []
     for i, obj in enumerate(objectives):
         d = design if obj == own else replace(design, dsm=replace(design.dsm, objective=obj))
         res = structural_modification(d, callback=callback if i == 0 else None)
         results.append(res)
+        # the modified design: its own assembly, the same reference settings
+        measure, limit = _uniformity_measures(res.design, assemble(res.design), ref)
         candidates.append(
             {
                 "objective": obj,
-                "nonuniformity_rms": periodic_nonuniformity(res.design),
-                "limit": limit_nonuniformity(res.design),
+                "nonuniformity_rms": measure,
+                "limit": limit,
                 "cost_final": res.cost_final,
                 "converged": res.converged,
             }
@@ -232,12 +313,14 @@ def select_modification(design: FeederDesign, *, callback=None) -> tuple[DSMResu
             p=zero,
             cost_final=chosen.cost_initial,
             active={},
-            **_modified(design, zero),
-            message="no DSM candidate makes the tray more uniform than the original: the original is kept",
+            **modified_design(design, system, zero),
+            message="no DSM candidate makes the tray more uniform than the original: the original "
+            "is kept",
         )
         record.update(winner="original", variation_pct=0.0, kept_original=True)
         record["message"] = (
-            f"no candidate beats the original ({base_measure:.4g} m; best {candidates[best]['objective']} "
+            f"no candidate beats the original ({base_measure:.4g} m; best "
+            f"{candidates[best]['objective']} "
             f"{candidates[best]['nonuniformity_rms']:.4g} m): the original design is kept"
         )
     else:
@@ -250,7 +333,21 @@ def select_modification(design: FeederDesign, *, callback=None) -> tuple[DSMResu
 
 
 def distance_rows(results: dict, limits: dict) -> list:
-    """Each method's steady non-uniformity and non-imposed errors against the limit."""
+    """Each method's steady non-uniformity and non-imposed errors against the limit.
+
+    Parameters
+    ----------
+    results : dict
+        method -> (original, modified) :class:`SolveResult`.
+    limits : dict
+        ``"original"`` and ``"modified"`` -> ``limit_nonuniformity`` [m].
+
+    Returns
+    -------
+    list of dict
+        Per successful solve: method, design, non-uniformity, limit, their ratio and the
+        non-imposed coordinates' steady error RMS.
+    """
     rows = []
     for method, pair in results.items():
         for which, res in zip(("original", "modified"), pair, strict=True):
@@ -274,8 +371,9 @@ def distance_rows(results: dict, limits: dict) -> list:
 
 def _half(design: FeederDesign, methods=(), limit: float | None = None, cache=None):
     """One design's causal inversion, uniformity limit (``limit`` when the DSM's selection
-    already measured it) and yardstick runs (the modified design's half runs in a forked
-    process).  ``cache``: the redefinition's (``redefinition.RedefinitionCache``)."""
+    already measured it) and yardstick runs (the modified design's half may run beside the
+    original's, ``run_study``'s ``spawn``).  ``cache``: the redefinition's
+    (``redefinition.RedefinitionCache``)."""
     return (
         solve(design, cache=cache),
         limit_nonuniformity(design) if limit is None else limit,
@@ -284,8 +382,8 @@ def _half(design: FeederDesign, methods=(), limit: float | None = None, cache=No
 
 
 def _cached_half(cache, *args):
-    """``_half`` with ``cache`` in a forked helper: also the cache entries it added, which
-    the parent stores (the child's cache is a copy)."""
+    """``_half`` with ``cache``, run through ``spawn``: also the cache entries it added, which
+    the parent stores (a forked child's cache is a copy)."""
     held = cache.keys()
     return _half(*args, cache=cache), cache.entries(exclude=held)
 
@@ -296,22 +394,40 @@ def _with_cache(cache) -> dict:
 
 
 def run_study(
-    design: FeederDesign,
-    *,
-    callback=None,
-    methods=("causal",),
-    parallel: bool = True,
-    cache=None,
+    design: FeederDesign, *, callback=None, methods=("causal",), spawn=None, cache=None
 ) -> StudyResult:
     """DSM, then the causal inverse dynamics of the original and the modified design, and
-    the yardstick ``methods`` ("periodic", "uniform", "optimal") beside it, each with its
-    own Table 2.
+    the yardstick ``methods`` beside it, each with its own Table 2 (SPEC §4-§6).
 
-    The two designs are independent once the DSM is done: with ``parallel`` the modified one
-    is solved in a forked process while this one solves the original (same code, same
-    inputs, so the same numbers as the sequential run; a test checks it).
-    ``cache`` (a ``redefinition.RedefinitionCache``) serves and keeps both designs'
-    redefinitions (a study seen again re-solves neither).
+    Parameters
+    ----------
+    design : FeederDesign
+        The original design.
+    callback : callable, optional
+        ``callback(step, lam, cost, p)`` after every homotopy step of the DSM (Eq. 23).
+    methods : sequence of str
+        Among ``"causal"``, ``"periodic"``, ``"uniform"`` and ``"optimal"``
+        (``pipeline.METHODS``); the causal chain always runs.
+    spawn : callable, optional
+        ``spawn(fn, *args) -> handle``, ``handle.result()`` returning ``fn(*args)``: the two
+        designs are independent once the DSM is done, and the modified design's half runs
+        through it while this process solves the original (same code, same inputs, so the
+        same numbers as the sequential run; a test checks it).  None: one after the other.
+    cache : RedefinitionCache, optional
+        Serves and keeps both designs' redefinitions (a study seen again re-solves neither);
+        each design warm-starts from its own previous one (the last study's original or
+        modified), so the sequential and the spawned runs stay the same.
+
+    Returns
+    -------
+    StudyResult
+        The DSM (Eqs. 11-23) and its selection, both designs through the chain, Table 1 and
+        Table 2 (and one per yardstick) and the distance-to-the-limit rows.
+
+    Raises
+    ------
+    DesignError
+        An unknown method, before any work.
     """
     bad = set(methods) - set(METHODS)
     if bad:
@@ -320,40 +436,37 @@ def run_study(
         )
     t0 = time.perf_counter()
     dsm, selection = select_modification(design, callback=callback)
-    # two processes each with a multithreaded BLAS on two cores spin against each other
-    # (measured: the study took 21.6 s instead of 1.1 s); these matrices gain nothing from
-    # it, and one BLAS setting keeps the parallel and the sequential numbers the same
-    # each design warm-starts from its own previous one (the last study's original or
-    # modified), so the sequential and the parallel run stay the same
+    lim_o = selection["original_limit"]
+    lim_m = (
+        lim_o
+        if selection["kept_original"]
+        else next(
+            c["limit"] for c in selection["candidates"] if c["objective"] == selection["winner"]
+        )
+    )
     cache_o = None if cache is None else cache.view("study original")
     cache_m = None if cache is None else cache.view("study modified")
-    with threadpool_limits(1):
-        lim_o = selection["original_limit"]
-        lim_m = (
-            lim_o
-            if selection["kept_original"]
-            else next(
-                c["limit"] for c in selection["candidates"] if c["objective"] == selection["winner"]
-            )
+    helper = None
+    if spawn is not None:
+        helper = (
+            spawn(_half, dsm.design, methods, lim_m)
+            if cache is None
+            else spawn(_cached_half, cache_m, dsm.design, methods, lim_m)
         )
-        helper = None
-        if parallel and can_fork():
-            helper = (
-                Forked(_half, dsm.design, methods, lim_m)
-                if cache is None
-                else Forked(_cached_half, cache_m, dsm.design, methods, lim_m)
-            )
-        try:
-            original, limit_o, others_o = _half(design, methods, lim_o, **_with_cache(cache_o))
-        finally:
-            half = helper.result() if helper is not None else None  # always reaps the child
-        if half is not None and cache is not None:
-            half, added = half
-            cache_m.absorb(added)
-        # no helper, or it died (killed, out of memory) or failed: solve the modified design here
-        modified, limit_m, others_m = (
-            half if half is not None else _half(dsm.design, methods, lim_m, **_with_cache(cache_m))
-        )
+    try:
+        original, limit_o, others_o = _half(design, methods, lim_o, **_with_cache(cache_o))
+    except BaseException:
+        if helper is not None and hasattr(helper, "cancel"):
+            helper.cancel()  # reaps a child that would otherwise compute for nobody
+        raise
+    if helper is None:
+        half = _half(dsm.design, methods, lim_m, **_with_cache(cache_m))
+    elif cache is None:
+        half = helper.result()
+    else:
+        half, added = helper.result()
+        cache_m.absorb(added)
+    modified, limit_m, others_m = half
     t1 = table1(design, dsm)
     t2 = table2(original, modified) if original.success and modified.success else []
     others = {m: (others_o[m], others_m[m]) for m in others_o}
@@ -371,7 +484,8 @@ def run_study(
         selection["worse"] = bool(m > o * (1 + 1e-9))
         if selection["worse"]:
             selection["message"] += (
-                f"; WARNING: with the causal chain the modified design is less uniform in steady state "
+                "; WARNING: with the causal chain the modified design is less uniform in steady "
+                "state "
                 f"({o:.4g} -> {m:.4g} m)"
             )
     return StudyResult(
@@ -402,19 +516,39 @@ TRADEOFF_KEYS = (
 )
 
 
-def floor_tradeoff(design: FeederDesign, ratios, *, callback=None, cache=None) -> list:
-    """The study for each bound on the modified design's NMP floor (``dsm.max_floor_ratio``;
-    ``None`` is the unbounded objective): what the tray's uniformity gains against what the
-    imposed outputs lose.  Per bound: the floor ratio reached, the DSM cost, the percent
-    variation of the Table-2 rows in ``TRADEOFF_KEYS`` and the modified design's imposed
-    error RMS per output.  ``cache``: the redefinitions' (``run_study``); the original
-    design is the same for every bound, so it is solved once."""
+def floor_tradeoff(design: FeederDesign, ratios, *, callback=None, spawn=None, cache=None) -> list:
+    """The study for each bound on the modified design's NMP floor (``dsm.max_floor_ratio``).
+
+    What the tray's uniformity gains against what the imposed outputs lose (``limits``): per
+    bound, the floor ratio reached, the DSM cost (Eq. 21), the percent variation of the Table-2
+    rows in ``TRADEOFF_KEYS`` and the modified design's imposed error RMS per output.
+
+    Parameters
+    ----------
+    design : FeederDesign
+        The original design.
+    ratios : sequence of float or None
+        The bounds; ``None`` is the unbounded objective.  Every bound is checked before the
+        first study.
+    callback : callable, optional
+        ``callback(i, ratio, study)`` after each study.
+    spawn : callable, optional
+        Passed to ``run_study``.
+    cache : RedefinitionCache, optional
+        The redefinitions' (``run_study``); the original design is the same for every bound,
+        so it is solved once.
+
+    Returns
+    -------
+    list of dict
+        One row per bound.
+    """
     bounded = [
         design.with_floor_ratio(r) for r in ratios
     ]  # every bound checked before the first study
     rows = []
     for i, (r, d) in enumerate(zip(ratios, bounded, strict=True)):
-        st = run_study(d, cache=cache)
+        st = run_study(d, spawn=spawn, cache=cache)
         if callback is not None:
             callback(i, r, st)
         if not st.success:

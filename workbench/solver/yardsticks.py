@@ -56,7 +56,23 @@ class HarmonicForces:
 
 
 def harmonics_for_tolerance(ref: Reference, tol: float, k_max: int = 4000) -> int:
-    """Fewest harmonics K whose omitted tail sum_{k>K} 2|c_k| is below ``tol`` (relative to h's peak 1)."""
+    """Fewest harmonics K whose omitted tail sum_{k>K} 2|c_k| is below ``tol`` (relative to h's
+    peak 1; Eq. 11's harmonics of eta_des).
+
+    Parameters
+    ----------
+    ref : Reference
+        The reference (its shape's Fourier coefficients c_k).
+    tol : float
+        The tolerance on the omitted tail.
+    k_max : int
+        The most harmonics considered.
+
+    Returns
+    -------
+    int
+        K, or ``k_max`` when no K below it meets ``tol``.
+    """
     c = ref.shape_coefficients(k_max)
     tail = np.cumsum((2 * np.abs(c[1:]))[::-1])[::-1]  # tail[K] = sum_{k > K} for K = 0.., shifted
     tail = np.append(tail, 0.0)
@@ -69,11 +85,35 @@ def _phasors(ref: Reference, labels, K: int):
     return orders, harmonic_s(ref.omega, orders), ref.phasors(labels, orders)
 
 
+def _reference(design: FeederDesign, ref: Reference | None) -> Reference:
+    """``ref``, or ``design``'s reference built here when the caller has none."""
+    return Reference(design.reference) if ref is None else ref
+
+
 def periodic_inverse_forces(
-    system: MechanicalSystem, design: FeederDesign, K: int
+    system: MechanicalSystem, design: FeederDesign, K: int, *, ref: Reference | None = None
 ) -> HarmonicForces:
-    """Exact periodic inverse of the imposed outputs over harmonics 0..K."""
-    ref = Reference(design.reference)
+    """Exact periodic inverse of the imposed outputs over harmonics 0..K.
+
+    f_k = (S P(s_k)^-1 B)^-1 E_k at s_k = j k w_F, P(s) = M s^2 + C s + K (Eq. 1).
+
+    Parameters
+    ----------
+    system : MechanicalSystem
+        The assembly (Eq. 1).
+    design : FeederDesign
+        The design: its imposed outputs (Eq. 5) and reference.
+    K : int
+        The highest harmonic (``harmonics_for_tolerance``).
+    ref : Reference, optional
+        ``design``'s reference, when already built.
+
+    Returns
+    -------
+    HarmonicForces
+        The force phasors and the steady motion they give, harmonics 0..K.
+    """
+    ref = _reference(design, ref)
     orders, s, E = _phasors(ref, design.outputs, K)
     PB = receptance_B(system, s)
     f, z = exact_inverse(system, system.selection(design.outputs), s, E, PB)
@@ -83,7 +123,23 @@ def periodic_inverse_forces(
 def uniformity_weights(
     design: FeederDesign, rotation_length: float | None = None
 ) -> tuple[list, np.ndarray]:
-    """Coordinates of interest and their weights: 1 per m, rotations as m over ``rotation_length``."""
+    """Coordinates of interest and their weights in the uniformity measure.
+
+    Parameters
+    ----------
+    design : FeederDesign
+        The design (coordinates of interest, beam).
+    rotation_length : float, optional
+        The length [m] that weighs rotations as displacements; by default the beam element's
+        length.
+
+    Returns
+    -------
+    labels : list of str
+        The coordinates of interest, each once.
+    weights : ndarray
+        1 per displacement, ``rotation_length``^2 per rotation.
+    """
     L = (
         rotation_length
         if rotation_length is not None
@@ -95,10 +151,40 @@ def uniformity_weights(
 
 
 def best_uniformity_forces(
-    system: MechanicalSystem, design: FeederDesign, K: int, mu: float = 0.0, rotation_length=None
+    system: MechanicalSystem,
+    design: FeederDesign,
+    K: int,
+    mu: float = 0.0,
+    rotation_length=None,
+    *,
+    ref: Reference | None = None,
 ) -> HarmonicForces:
-    """Per harmonic, the forces that make the coordinates of interest as uniform as possible."""
-    ref = Reference(design.reference)
+    """Per harmonic, the forces that make the coordinates of interest as uniform as possible.
+
+    min_f sum_d w_d |(P(s_k)^-1 B f)_d - z_d,k^des|^2 + mu |f|^2 at s_k = j k w_F (Eq. 1 in
+    the frequency domain), solved by its normal equations.
+
+    Parameters
+    ----------
+    system : MechanicalSystem
+        The assembly (Eq. 1).
+    design : FeederDesign
+        The design: its coordinates of interest and reference.
+    K : int
+        The highest harmonic.
+    mu : float
+        The force penalty [m^2/N^2], >= 0.
+    rotation_length : float, optional
+        The length [m] that weighs rotations as displacements (``uniformity_weights``).
+    ref : Reference, optional
+        ``design``'s reference, when already built.
+
+    Returns
+    -------
+    HarmonicForces
+        The force phasors and the steady motion they give, harmonics 0..K.
+    """
+    ref = _reference(design, ref)
     labels, w = uniformity_weights(design, rotation_length)
     orders, s, Zd = _phasors(ref, labels, K)
     PB = receptance_B(system, s)
@@ -118,10 +204,34 @@ def best_uniformity_forces(
 
 
 def uniformity_cost(
-    system: MechanicalSystem, design: FeederDesign, hf: HarmonicForces, rotation_length=None
+    system: MechanicalSystem,
+    design: FeederDesign,
+    hf: HarmonicForces,
+    rotation_length=None,
+    *,
+    ref: Reference | None = None,
 ) -> float:
-    """Steady-state weighted mean square non-uniformity sum_d w_d MS(z_d - z_d^des) [m^2]."""
-    ref = Reference(design.reference)
+    """Steady-state weighted mean square non-uniformity sum_d w_d MS(z_d - z_d^des) [m^2].
+
+    Parameters
+    ----------
+    system : MechanicalSystem
+        The assembly (coordinate indices).
+    design : FeederDesign
+        The design (coordinates of interest).
+    hf : HarmonicForces
+        The forces and the steady motion they give (Eq. 1 at s = j k w_F).
+    rotation_length : float, optional
+        See ``uniformity_weights``.
+    ref : Reference, optional
+        ``design``'s reference, when already built.
+
+    Returns
+    -------
+    float
+        The weighted mean square over one period [m^2].
+    """
+    ref = _reference(design, ref)
     labels, w = uniformity_weights(design, rotation_length)
     _, _, Zd = _phasors(ref, labels, len(hf.orders) - 1)
     idx = [system.index(lab) for lab in labels]
@@ -130,16 +240,38 @@ def uniformity_cost(
     return float(np.sum(kw * w[None, :] * np.abs(e) ** 2))
 
 
-def tradeoff_curve(system, design, K: int, mus, rotation_length=None) -> list:
-    """(mu, non-uniformity RMS [m], force RMS per actuator [N]) along the penalty sweep."""
+def tradeoff_curve(system, design, K: int, mus, rotation_length=None, *, ref=None) -> list:
+    """Non-uniformity against force along the penalty sweep of ``best_uniformity_forces``.
+
+    Parameters
+    ----------
+    system : MechanicalSystem
+        The assembly (Eq. 1).
+    design : FeederDesign
+        The design.
+    K : int
+        The highest harmonic.
+    mus : sequence of float
+        The penalties mu [m^2/N^2].
+    rotation_length : float, optional
+        See ``uniformity_weights``.
+    ref : Reference, optional
+        ``design``'s reference, when already built.
+
+    Returns
+    -------
+    list of dict
+        Per mu: ``mu``, ``nonuniformity_rms`` [m] and ``force_rms`` per actuator [N].
+    """
+    ref = _reference(design, ref)
     out = []
     for mu in mus:
-        hf = best_uniformity_forces(system, design, K, mu, rotation_length)
+        hf = best_uniformity_forces(system, design, K, mu, rotation_length, ref=ref)
         out.append(
             {
                 "mu": float(mu),
                 "nonuniformity_rms": float(
-                    np.sqrt(uniformity_cost(system, design, hf, rotation_length))
+                    np.sqrt(uniformity_cost(system, design, hf, rotation_length, ref=ref))
                 ),
                 "force_rms": [float(v) for v in hf.force_rms()],
             }
@@ -148,7 +280,22 @@ def tradeoff_curve(system, design, K: int, mus, rotation_length=None) -> list:
 
 
 def ramp(t, duration: float):
-    """Smooth ramp 0 -> 1 over [0, duration] (quintic, zero slope and curvature at both ends)."""
+    """Smooth ramp 0 -> 1 over [0, duration]: the quintic 10u^3 - 15u^4 + 6u^5.
+
+    Zero slope and curvature at both ends: periodic forces multiplied by it start from rest.
+
+    Parameters
+    ----------
+    t : array_like
+        Times [s].
+    duration : float
+        The ramp's length [s]; 0 or less: no ramp (1 throughout).
+
+    Returns
+    -------
+    ndarray
+        The ramp at ``t``.
+    """
     u = (
         np.clip(np.asarray(t, float) / duration, 0.0, 1.0)
         if duration > 0
@@ -158,7 +305,22 @@ def ramp(t, duration: float):
 
 
 def synthesize(hf: HarmonicForces, omega: float, t: np.ndarray) -> np.ndarray:
-    """Re(sum_k f_k e^{j k w t}) on ``t`` [len(t) x N_A] by recurrence over k (no big matrix)."""
+    """Re(sum_k f_k e^{j k w t}) on ``t`` by recurrence over k (no big matrix).
+
+    Parameters
+    ----------
+    hf : HarmonicForces
+        The phasors (``hf.f``; k = 0 counted once).
+    omega : float
+        w_F [rad/s].
+    t : ndarray
+        Times [s].
+
+    Returns
+    -------
+    ndarray
+        [len(t) x N_A] the periodic signal.
+    """
     t = np.asarray(t, float)
     z1 = np.exp(1j * omega * t)
     zk = np.ones_like(z1)
