@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 
 from workbench import sessions as S
+from workbench.runs import RunRecord
 from workbench.sessions import Session, SessionError, append_run, list_sessions, load_session
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -27,21 +28,23 @@ ENV = {
 }
 
 
-def record(i=0, n=4):
-    """A small stored result (no solving): status, message, timings, summary, arrays."""
-    return (
-        "ok",
-        "stored",
-        {"total_s": 0.0},
-        {"i": i},
-        {"f": np.arange(n, dtype=float) + i, "t": np.linspace(0, 1, n)},
+def record(i=0, n=4, kind="solve", settings=None):
+    """A small stored run record (no solving)."""
+    return RunRecord(
+        kind=kind,
+        settings=settings or {},
+        status="ok",
+        message="stored",
+        timings={"total_s": 0.0},
+        summary={"i": i},
+        arrays={"f": np.arange(n, dtype=float) + i, "t": np.linspace(0, 1, n)},
     )
 
 
 @pytest.fixture
 def sess(tmp_path):
     s = Session(name="s1", model_text=TEXT, model_source="paper-feeder.toml")
-    s.add_run("solve", {}, *record(0))
+    s.add_run(record(0, kind="solve"))
     s.save(tmp_path)
     return tmp_path, tmp_path / "s1"
 
@@ -51,6 +54,7 @@ WORKER = r"""
 import json, sys, time
 import numpy as np
 from pathlib import Path
+from workbench.runs import RunRecord
 from workbench.sessions import append_run, load_session, SessionConflict
 root, name, tag, mode, n, go = sys.argv[1], sys.argv[2], sys.argv[3], sys.argv[4], int(sys.argv[5]), Path(sys.argv[6])
 text = (Path(root) / "model.toml").read_text()
@@ -58,13 +62,13 @@ while not go.exists():
     time.sleep(0.001)
 saved, conflicts = [], 0
 for i in range(n):
-    rec = ("ok", "", {}, {"tag": tag, "i": i}, {"f": np.full(3, float(i))})
+    rec = RunRecord("solve", {"tag": tag, "i": i}, "ok", "", {}, {"tag": tag, "i": i}, {"f": np.full(3, float(i))})
     if mode == "append":
-        run, s = append_run(root, name, text, "m", "solve", {"tag": tag, "i": i}, rec)
+        run, s = append_run(root, name, text, "m", rec)
         saved.append([tag, i, run.id])
     else:  # load, add, save: the revision check must refuse a save that would drop the other's run
         s = load_session(Path(root) / name)
-        run = s.add_run("solve", {"tag": tag, "i": i}, *rec)
+        run = s.add_run(rec)
         time.sleep(0.002)
         try:
             s.save(root)
@@ -120,15 +124,16 @@ def test_the_cli_appends_under_the_lock(tmp_path):
     model = tmp_path / "m.toml"
     model.write_text(TEXT)
     rec = record(1)
-    append_run(tmp_path, "x", TEXT, str(model), "solve", {}, rec)
+    append_run(tmp_path, "x", TEXT, str(model), rec)
     with S.session_lock(tmp_path, "x"):  # a save in progress elsewhere: the appender waits for it
         p = subprocess.Popen(
             [
                 sys.executable,
                 "-c",
-                f"from workbench.sessions import append_run; import numpy as np; "
-                f"append_run({str(tmp_path)!r}, 'x', open({str(model)!r}).read(), 'm', 'dsm', {{}}, "
-                "('ok', '', {}, {}, {'p': np.zeros(2)}))",
+                "from workbench.sessions import append_run; import numpy as np; "
+                "from workbench.runs import RunRecord; "
+                f"append_run({str(tmp_path)!r}, 'x', open({str(model)!r}).read(), 'm', "
+                "RunRecord('dsm', arrays={'p': np.zeros(2)}))",
             ],
             env=ENV,
         )
@@ -141,9 +146,9 @@ def test_the_cli_appends_under_the_lock(tmp_path):
 def test_a_clean_up_never_deletes_a_referenced_file(sess):
     root, path = sess
     a, b = load_session(path), load_session(path)
-    a.add_run("dsm", {}, *record(1))
+    a.add_run(record(1, kind="dsm"))
     a.save(root)
-    b.add_run("dsm", {}, *record(2))
+    b.add_run(record(2, kind="dsm"))
     with pytest.raises(S.SessionConflict):
         b.save(root)
     s = load_session(path)  # a's files are all there
@@ -163,7 +168,7 @@ def test_stale_temporary_files_of_a_killed_save_are_removed_by_the_next_save(ses
     for f in stale:
         os.utime(f, (old, old))
     s = load_session(path)
-    s.add_run("dsm", {}, *record(1))
+    s.add_run(record(1, kind="dsm"))
     s.save(root)
     assert not any(f.exists() for f in stale) and fresh.exists() and foreign.exists()
 
@@ -172,10 +177,11 @@ def test_a_killed_save_leaves_the_previous_version_and_the_next_save_recovers(se
     root, path = sess
     script = (
         "import os, numpy as np\nfrom workbench import sessions as S, atomic\n"
+        "from workbench.runs import RunRecord\n"
         "real = os.replace\n"
         "def die(a, b):\n    if str(b).endswith('manifest.json'): os._exit(9)\n    return real(a, b)\n"
         "atomic.os.replace = die\n"
-        f"s = S.load_session({str(path)!r}); s.add_run('dsm', {{}}, 'ok', '', {{}}, {{}}, {{'p': np.ones(2)}}); s.save({str(root)!r})\n"
+        f"s = S.load_session({str(path)!r}); s.add_run(RunRecord('dsm', arrays={{'p': np.ones(2)}})); s.save({str(root)!r})\n"
     )
     assert subprocess.run([sys.executable, "-c", script], env=ENV).returncode == 9
     assert len(load_session(path).runs) == 1  # the previous version, whole
@@ -185,7 +191,7 @@ def test_a_killed_save_leaves_the_previous_version_and_the_next_save_recovers(se
     for f in leftovers:
         os.utime(f, (old, old))
     s = load_session(path)
-    s.add_run("dsm", {}, *record(3))
+    s.add_run(record(3, kind="dsm"))
     s.save(root)
     assert not list(path.rglob(".*.tmp"))
     assert {f"runs/{f.name}" for f in (path / "runs").iterdir()} == {
@@ -238,7 +244,7 @@ def test_a_linked_runs_folder_is_never_followed(sess, tmp_path_factory):
         load_session(path)
     s = Session(name="s1", model_text=TEXT)
     s._loaded_revision = 1
-    s.add_run("dsm", {}, *record(1))
+    s.add_run(record(1, kind="dsm"))
     with pytest.raises(SessionError, match="link"):  # no write through it, no clean-up in it
         s.save(root)
     assert sorted(f.name for f in target.iterdir()) == ["precious.npz", "run-0001.npz"]
@@ -412,15 +418,19 @@ def test_the_dashboard_appends_under_the_lock_and_keeps_unsaved_runs(tmp_path):
     try:
         text = ds.state.model_text()
         append_run(
-            tmp_path, "page", text, "cli", "dsm", {}, ("ok", "", {}, {"i": 1}, {"p": np.zeros(14)})
+            tmp_path,
+            "page",
+            text,
+            "cli",
+            RunRecord("dsm", summary={"i": 1}, arrays={"p": np.zeros(14)}),
         )
-        ds.last = {"dsm": ("ok", "", {}, {"i": 2}, {"p": np.ones(14)})}
+        ds.last = {"dsm": RunRecord("dsm", summary={"i": 2}, arrays={"p": np.ones(14)})}
         ds.session_name.value = "page"
         ds.save()
         assert "Saved session page" in ds.status.object and ds.last == {}
         assert [r.summary["i"] for r in load_session(tmp_path / "page").runs] == [1, 2]
         Session(name="other", model_text="name = 'another model'").save(tmp_path)
-        ds.last = {"dsm": ("ok", "", {}, {"i": 3}, {"p": np.ones(14)})}
+        ds.last = {"dsm": RunRecord("dsm", summary={"i": 3}, arrays={"p": np.ones(14)})}
         ds.session_name.value = "other"
         ds.save()
         assert "Not saved" in ds.status.object and "another model" in ds.status.object
@@ -482,7 +492,7 @@ def test_stale_recording_temporaries_are_removed_too(sess):
     old = time.time() - 2 * S.STALE_TMP_SECONDS
     os.utime(stale, (old, old))
     s = load_session(path)
-    s.add_run("dsm", {}, *record(1))
+    s.add_run(record(1, kind="dsm"))
     s.save(root)
     assert not stale.exists()
 

@@ -32,8 +32,8 @@ QUICK = (
 @pytest.fixture
 def saved(tmp_path):
     s = Session(name="what-if_1", model_text=QUICK, model_source="quick.toml")
-    s.add_run("solve", {}, *execute(s.design(), "solve"))
-    s.add_run("dsm", {}, *execute(s.design(), "dsm"))
+    s.add_run(execute(s.design(), "solve"))
+    s.add_run(execute(s.design(), "dsm"))
     s.save(tmp_path)
     return tmp_path, s
 
@@ -54,9 +54,7 @@ def test_round_trip(saved):
         doc["schema"] == S.SCHEMA and doc["model"]["text"] == QUICK and "workbench_version" in doc
     )
     # a second save bumps the revision and keeps the run files
-    t.add_run(
-        "solve", {"integrator": "exact"}, *execute(t.design(), "solve", {"integrator": "exact"})
-    )
+    t.add_run(execute(t.design(), "solve", {"integrator": "exact"}))
     t.save(root)
     u = load_session(root / "what-if_1")
     assert (
@@ -179,7 +177,7 @@ def test_a_failed_save_keeps_the_previous_version(saved, monkeypatch):
     root, _ = saved
     before = (root / "what-if_1" / "manifest.json").read_bytes()
     s = load_session(root / "what-if_1")
-    s.add_run("dsm", {}, *execute(s.design(), "dsm"))
+    s.add_run(execute(s.design(), "dsm"))
 
     def boom(*a, **k):
         raise OSError("disk full")
@@ -262,9 +260,7 @@ def test_a_tradeoff_run_is_saved_and_recomputes_identically(tmp_path):
 
     model = Path(__file__).resolve().parents[1] / "models" / "paper-feeder.toml"
     s = Session(name="tr", model_text=model.read_text(), model_source=str(model))
-    s.add_run(
-        "tradeoff", {"ratios": [3.0]}, *execute(load_model(model), "tradeoff", {"ratios": [3.0]})
-    )
+    s.add_run(execute(load_model(model), "tradeoff", {"ratios": [3.0]}))
     s.save(tmp_path)
     back = load_session(tmp_path / "tr")
     run = back.runs[0]

@@ -14,6 +14,7 @@ import numpy as np
 from .atomic import atomic_path, write_json_atomic
 from .modelfile import ModelFileError, load_model
 from .reports import dsm_report, model_report, solve_report
+from .runs import METHODS, RUN_KINDS
 from .sessions import SessionError
 from .solver.design import DesignError
 
@@ -25,18 +26,19 @@ class CliError(Exception):
 
 
 # ------------------------------------------------------------------- sessions
-def record_run(args, kind, make_record, settings=None) -> None:
-    """Append a run to the session ``args.session`` (created from the model file if new);
-    ``make_record()`` gives (status, message, timings, summary, arrays)."""
+def record_run(args, kind, design, result, settings=None) -> None:
+    """Append the run ``kind`` (``result`` computed on the prepared ``design`` with
+    ``settings``, ``runs.make_record``) to the session ``args.session`` (created from the
+    model file if new)."""
     if getattr(args, "session", None) is None:
         return
+    from .runs import make_record
     from .sessions import append_run
 
     text = Path(args.model).read_text(encoding="utf-8")
+    record = make_record(kind, design, result, settings)
     # under the session's OS lock: re-read, append, save (concurrent runs into one session all land)
-    run, sess = append_run(
-        args.sessions_root, args.session, text, str(args.model), kind, settings or {}, make_record()
-    )
+    run, sess = append_run(args.sessions_root, args.session, text, str(args.model), record)
     print(f"saved as {run.id} in session {sess.name} (revision {sess.revision})")
 
 
@@ -116,10 +118,12 @@ def _print_saved_summary(r) -> None:
 
 
 def cmd_replay(args) -> int:
-    from .sessions import load_session, replay
+    from .sessions import TOLERANCES, load_session, replay
 
     s = load_session(args.path)
     print(f"session {s.name}: revision {s.revision}, {len(s.runs)} run(s)")
+    if args.recompute:
+        print(f"recomputing every run; tolerances: {TOLERANCES}")
     failed = 0
     for entry in replay(s, recompute=args.recompute):
         r = entry["run"]
@@ -196,7 +200,8 @@ def print_solve(doc, res) -> None:
     if res.floor is not None and res.floor.zeros.size:
         fl = res.floor
         zs = ", ".join(
-            f"{_fmt_pole(z)} (alignment {a:.3g})" for z, a in zip(fl.zeros, fl.alignment, strict=False)
+            f"{_fmt_pole(z)} (alignment {a:.3g})"
+            for z, a in zip(fl.zeros, fl.alignment, strict=False)
         )
         print(
             f"non-minimum-phase floor: e_eta RMS over the run >= {fl.rms:.4g} m for any causal forces from rest "
@@ -282,18 +287,15 @@ def _solve_progress(args):
 
 
 def cmd_solve(args) -> int:
-    from .solver.pipeline import solve
+    from .runs import attach_conveying, compute_solve, prepare
 
-    design = load_model(args.model)
-    if args.integrator:
-        design = design.with_changes(
-            simulation=design.simulation.__class__(
-                **{**design.simulation.__dict__, "integrator": args.integrator}
-            )
-        )
-    res = solve(design, method=args.method, progress=_solve_progress(args), parallel="auto")
-    from .runs import attach_conveying
-
+    settings = {
+        k: v
+        for k, v in (("integrator", args.integrator), ("method", args.method))
+        if v and not (k == "method" and v == "causal")
+    }
+    design = prepare(load_model(args.model), settings)
+    res = compute_solve(design, settings, progress=_solve_progress(args))
     attach_conveying(res)  # once, here; the session record below reuses it
     doc = solve_report(res)
     print_solve(doc, res)
@@ -304,14 +306,7 @@ def cmd_solve(args) -> int:
         return EXIT_BAD_INPUT
     if args.series:
         save_series(args.series, res)
-    from .runs import summarize_solve
-
-    settings = {
-        k: v
-        for k, v in (("integrator", args.integrator), ("method", args.method))
-        if v and not (k == "method" and v == "causal")
-    }
-    record_run(args, "solve", lambda: summarize_solve(res), settings)
+    record_run(args, "solve", design, res, settings)
     return 0
 
 
@@ -337,14 +332,15 @@ def print_table1(doc) -> None:
 
 
 def cmd_dsm(args) -> int:
-    from .solver.dsm import structural_modification
+    from .runs import compute_dsm, prepare
 
-    design = _with_floor_ratio(load_model(args.model), args)
+    settings = _floor_setting(args)
+    design = prepare(load_model(args.model), settings)
 
     def progress(k, lam, cost, p):
         print(f"  homotopy step {k:2d}: lambda {lam:.2f}  cost {cost:.6g}")
 
-    dsm = structural_modification(design, callback=progress)
+    dsm = compute_dsm(design, settings, callback=progress)
     doc = dsm_report(design, dsm)
     if design.dsm.variables and all(
         v.paper is not None for v in design.dsm.variables
@@ -368,15 +364,8 @@ def cmd_dsm(args) -> int:
         )
     if args.json:
         write_json_atomic(args.json, doc)
-    from .runs import summarize_dsm
-
-    record_run(args, "dsm", lambda: summarize_dsm(design, dsm), _floor_setting(args))
+    record_run(args, "dsm", design, dsm, settings)
     return 0
-
-
-def _with_floor_ratio(design, args):
-    """The design with ``--max-floor-ratio`` applied (validated like the model file's key)."""
-    return design if args.max_floor_ratio is None else design.with_floor_ratio(args.max_floor_ratio)
 
 
 def _floor_setting(args) -> dict:
@@ -407,14 +396,13 @@ def print_table2(rows) -> None:
 
 
 def cmd_study(args) -> int:
-    from .solver.study import run_study
+    from .runs import compute_study, prepare, summarize_study
 
-    design = _with_floor_ratio(load_model(args.model), args)
     methods = tuple(m.strip() for m in args.methods.split(",") if m.strip())
-    st = run_study(design, methods=methods)
-    from .runs import summarize_study
-
-    doc = summarize_study(design, st)[3]
+    settings = ({"methods": list(methods)} if methods != ("causal",) else {}) | _floor_setting(args)
+    design = prepare(load_model(args.model), settings)
+    st = compute_study(design, settings)
+    doc = summarize_study(design, st)["summary"]
     doc["seconds"] = st.seconds
     print_table1(doc)
     for which, res in (("original", st.original), ("modified", st.modified)):
@@ -443,14 +431,7 @@ def cmd_study(args) -> int:
     print(f"study: {st.seconds:.2f} s")
     if args.json:
         write_json_atomic(args.json, doc)
-    from .runs import summarize_study
-
-    record_run(
-        args,
-        "study",
-        lambda: summarize_study(design, st),
-        ({"methods": list(methods)} if methods != ("causal",) else {}) | _floor_setting(args),
-    )
+    record_run(args, "study", design, st, settings)
     if not st.success:
         bad = st.original if not st.original.success else st.modified
         print(f"workbench study: error: {bad.message}", file=sys.stderr)
@@ -758,14 +739,10 @@ def cmd_robustness(args) -> int:
     from .distributed import Progress, nominal_drives, robustness
     from .solver.robustness import DISTRIBUTIONS, expand_tolerances
 
+    from .runs import with_integrator
+
     t0 = time.perf_counter()
-    design = load_model(args.model)
-    if args.integrator:
-        design = design.with_changes(
-            simulation=design.simulation.__class__(
-                **{**design.simulation.__dict__, "integrator": args.integrator}
-            )
-        )
+    design = with_integrator(load_model(args.model), args.integrator)
     tolerances = _parse_tolerances(args.tolerance)
     expand_tolerances([design], tolerances)  # a bad name is refused before the study
     designs = tuple(d.strip() for d in args.designs.split(",") if d.strip())
@@ -801,8 +778,6 @@ def cmd_robustness(args) -> int:
     print_robustness(doc, design)
     if args.json:
         write_json_atomic(args.json, doc)
-    from .runs import summarize_robustness_run
-
     settings = (
         {
             "samples": args.samples,
@@ -814,7 +789,7 @@ def cmd_robustness(args) -> int:
         | ({"integrator": args.integrator} if args.integrator else {})
         | ({"resolve": True} if args.resolve else {})
     )
-    record_run(args, "robustness", lambda: summarize_robustness_run(doc, records), settings)
+    record_run(args, "robustness", design, (doc, records), settings)
     return 0
 
 
@@ -915,7 +890,6 @@ def cmd_sweep(args) -> int:
     import time
 
     from .distributed import Progress, sweep
-    from .solver.pipeline import METHODS
     from .solver.robustness import SweepProblem, sweep_grid
 
     t0 = time.perf_counter()
@@ -958,12 +932,10 @@ def cmd_sweep(args) -> int:
     if args.plot:
         plot_sweep(doc, metrics, args.plot)
         print(f"plot written to {args.plot}")
-    from .runs import summarize_sweep_run
-
     settings = {"vary": [list(v) for v in vary], "run": args.run} | (
         {"method": args.method} if args.method != "causal" else {}
     )
-    record_run(args, "sweep", lambda: summarize_sweep_run(doc), settings)
+    record_run(args, "sweep", design, doc, settings)
     return 0 if any(p["success"] for p in doc["points"]) else EXIT_BAD_INPUT
 
 
@@ -1024,9 +996,7 @@ def add_distributed_parsers(sub) -> list:
         default="solve",
         help="what runs at each point (default solve)",
     )
-    sw.add_argument(
-        "--method", default="causal", help="solve method (causal, periodic, uniform, optimal)"
-    )
+    sw.add_argument("--method", default="causal", help=f"solve method ({', '.join(METHODS)})")
     sw.add_argument(
         "--metrics",
         default="max_e_yt,max_e_eta,rms_e_eta,avg_rms_f",
@@ -1071,15 +1041,14 @@ def add_distributed_parsers(sub) -> list:
 # -------------------------------------------------------------- export-forces
 def cmd_export_forces(args) -> int:
     """A run's forces as a drive signal (CSV): from a session's run, or a fresh solve of a model."""
-    from .drive import forces_csv, resample_forces
+    from .drive import forces_csv, resample_forces, stored_forces
 
     src = Path(args.source)
     if src.is_file():  # a model file: the causal solve, its forces
-        from .runs import series_arrays
-        from .solver.pipeline import solve
+        from .runs import compute_solve, series_arrays
 
         design = load_model(src)
-        res = solve(design, method=args.method)
+        res = compute_solve(design, {"method": args.method})
         if not res.success:
             raise CliError(f"{src}: the solve failed: {res.message}")
         arrays, pre = series_arrays(res, dtype=np.float64), ""
@@ -1091,7 +1060,7 @@ def cmd_export_forces(args) -> int:
         runs = [
             r
             for r in sess.runs
-            if r.kind in ("solve", "study") and (args.run is None or r.id == args.run)
+            if RUN_KINDS[r.kind].designs and (args.run is None or r.id == args.run)
         ]
         if not runs:
             raise CliError(
@@ -1100,13 +1069,13 @@ def cmd_export_forces(args) -> int:
             )
         run = runs[-1]
         arrays = run.arrays
-        pre = "" if run.kind == "solve" else f"{args.design}_"
+        names = RUN_KINDS[run.kind].design_names()  # {"design": ""} or a study's two
+        pre = names.get(args.design, names.get("design", ""))
         if pre + "f" not in arrays:
             raise CliError(f"{src}: run {run.id} holds no forces for {args.design!r}")
     try:
         t, f = resample_forces(
-            arrays[pre + "t"],
-            arrays[pre + "f"],
+            *stored_forces(arrays, pre, args.span),
             args.rate,
             args.span,
             1.0 / design.reference.frequency_hz,
@@ -1156,12 +1125,7 @@ def add_export_forces_parser(sub) -> None:
     ex.add_argument(
         "--run", metavar="ID", help="a session's run id (default: its latest solve or study)"
     )
-    ex.add_argument(
-        "--method",
-        choices=("causal", "periodic", "uniform", "optimal"),
-        default="causal",
-        help="for a model file",
-    )
+    ex.add_argument("--method", choices=tuple(METHODS), default="causal", help="for a model file")
     ex.set_defaults(func=cmd_export_forces)
 
 
@@ -1189,10 +1153,9 @@ def build_parser() -> argparse.ArgumentParser:
     sv.add_argument("--integrator", choices=("rk4", "exact"), help="override simulation.integrator")
     sv.add_argument(
         "--method",
-        choices=("causal", "periodic", "uniform", "optimal"),
+        choices=tuple(METHODS),
         default="causal",
-        help="causal (the paper's), periodic (exact periodic inverse), uniform (best-uniformity forces) "
-        "or optimal (least-squares forces from rest)",
+        help="; ".join(f"{m}: {what}" for m, what in METHODS.items()),
     )
     sv.add_argument(
         "--progress",

@@ -15,7 +15,7 @@ import math
 
 import numpy as np
 
-__all__ = ["resample_forces", "forces_csv", "SPANS"]
+__all__ = ["resample_forces", "forces_csv", "stored_forces", "SPANS"]
 
 SPANS = ("period", "run")
 
@@ -60,6 +60,19 @@ def resample_forces(t, f, rate_hz: float, span: str = "period", period_s: float 
         tk = t[-1] - period_s + rel
     out = np.column_stack([np.interp(tk, t, f[:, i]) for i in range(f.shape[1])])
     return rel, out
+
+
+def stored_forces(arrays, prefix: str = "", span: str = "period"):
+    """(t [s], f [N]) of a run's stored series (``runs.SERIES_KEYS``, design ``prefix``) for
+    ``span``: the last period at the run's own step (``period_t``, ``period_f``) when the run
+    holds it, else the series ``t``, ``f`` (a session's: at the views' resolution)."""
+    if span == "period" and prefix + "period_f" in arrays:
+        return arrays[prefix + "period_t"], arrays[prefix + "period_f"]
+    if prefix + "f" not in arrays:
+        raise ValueError(
+            f"forces: the run holds no forces for {prefix.rstrip('_') or 'its design'}"
+        )
+    return arrays[prefix + "t"], arrays[prefix + "f"]
 
 
 def forces_csv(t, f, names) -> str:

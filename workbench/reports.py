@@ -79,7 +79,11 @@ def solve_report(res) -> dict:
                 "success": bool(rd.success),
                 "message": rd.message,
                 "fictitious_output": {
-                    o: {lab: float(v) for lab, v in zip(design.labels, row, strict=False) if v != 0.0}
+                    o: {
+                        lab: float(v)
+                        for lab, v in zip(design.labels, row, strict=False)
+                        if v != 0.0
+                    }
                     for o, row in zip(design.outputs, rd.S_tilde, strict=False)
                 },
                 "spillover": [

@@ -55,6 +55,7 @@ import numpy as np
 
 from . import __version__
 from .atomic import atomic_path, write_json_atomic
+from .runs import RUN_KINDS
 
 __all__ = [
     "SCHEMA",
@@ -83,7 +84,6 @@ ARRAYS_RE = re.compile(r"runs/[A-Za-z0-9][A-Za-z0-9._-]{0,80}\.npz")
 TMP_RE = re.compile(
     r"\.(manifest\.json|[A-Za-z0-9][A-Za-z0-9._-]{0,80}\.(npz|rrd))\.[A-Za-z0-9_]{6,12}\.tmp"
 )
-RUN_KINDS = ("solve", "dsm", "study", "tradeoff", "robustness", "sweep")
 MAX_MANIFEST_BYTES = 64 * 2**20  # the paper's study: 0.1 MB
 MAX_MANIFEST_DEPTH = 40  # nesting of the manifest's JSON (the deepest summary: about 8)
 MAX_RUN_FILE_BYTES = (
@@ -275,6 +275,21 @@ class Run:
             "created": self.created,
         }
 
+    @property
+    def record(self):
+        """The run as a :class:`workbench.runs.RunRecord` (what the views read)."""
+        from .runs import RunRecord
+
+        return RunRecord(
+            kind=self.kind,
+            settings=self.settings,
+            status=self.status,
+            message=self.message,
+            timings=self.timings,
+            summary=self.summary,
+            arrays=self.arrays,
+        )
+
 
 @dataclass
 class Session:
@@ -306,27 +321,19 @@ class Session:
             i += 1
         return f"run-{i:04d}"
 
-    def add_run(
-        self,
-        kind: str,
-        settings: dict,
-        status: str,
-        message: str,
-        timings: dict,
-        summary: dict,
-        arrays: dict,
-    ) -> Run:
-        if kind not in RUN_KINDS:
-            raise SessionError(f"run kind {kind!r}: one of {', '.join(RUN_KINDS)}")
+    def add_run(self, record) -> Run:
+        """Append a :class:`workbench.runs.RunRecord` as a new run (a fresh id)."""
+        if record.kind not in RUN_KINDS:
+            raise SessionError(f"run kind {record.kind!r}: one of {', '.join(RUN_KINDS)}")
         run = Run(
             id=self.new_run_id(),
-            kind=kind,
-            settings=dict(settings),
-            status=status,
-            message=message,
-            timings=dict(timings),
-            summary=summary,
-            arrays={k: np.asarray(v) for k, v in arrays.items()},
+            kind=record.kind,
+            settings=dict(record.settings),
+            status=record.status,
+            message=record.message,
+            timings=dict(record.timings),
+            summary=record.summary,
+            arrays={k: np.asarray(v) for k, v in record.arrays.items()},
             created=_now(),
         )
         self.runs.append(run)
@@ -394,11 +401,10 @@ class Session:
         return path
 
 
-def append_runs(root, name: str, model_text: str, model_source: str, runs) -> tuple:
+def append_runs(root, name: str, model_text: str, model_source: str, records) -> tuple:
     """Append runs to session ``name`` (created if new) under its lock, re-reading it there,
-    so that concurrent appends from several processes all land.  ``runs`` is a list of
-    (kind, settings, record), a record being the (status, message, timings, summary, arrays)
-    of a run.  Returns (the new Run objects, the saved session)."""
+    so that concurrent appends from several processes all land.  ``records`` is a list of
+    :class:`workbench.runs.RunRecord`.  Returns (the new Run objects, the saved session)."""
     with session_lock(root, name) as path:
         if (path / "manifest.json").exists() or (path / "manifest.json").is_symlink():
             sess = load_session(path)
@@ -408,16 +414,14 @@ def append_runs(root, name: str, model_text: str, model_source: str, runs) -> tu
                 )
         else:
             sess = Session(name=name, model_text=model_text, model_source=model_source)
-        added = [sess.add_run(kind, settings, *record) for kind, settings, record in runs]
+        added = [sess.add_run(record) for record in records]
         sess._save_locked(root)
     return added, sess
 
 
-def append_run(
-    root, name: str, model_text: str, model_source: str, kind: str, settings: dict, record
-) -> tuple:
+def append_run(root, name: str, model_text: str, model_source: str, record) -> tuple:
     """:func:`append_runs` for one run; returns (run, session)."""
-    added, sess = append_runs(root, name, model_text, model_source, [(kind, settings, record)])
+    added, sess = append_runs(root, name, model_text, model_source, [record])
     return added[0], sess
 
 
@@ -773,9 +777,44 @@ def _numbers(doc, prefix=""):
     return out
 
 
-def compare_summaries(old: dict, new: dict, rtol: float = 1e-6, atol: float = 1e-12) -> list[str]:
-    """Differences beyond tolerance between two run summaries (paths and values)."""
+RTOL = 1e-6  # relative tolerance of the figures (costs, metrics, Table 2) and the arrays
+ATOL = 1e-12  # absolute tolerance of the figures (a figure that is 0 up to round-off)
+SPAN_TOL = 1e-3  # a DSM parameter's tolerance, as a share of its variable's bound span
+TOLERANCES = (
+    f"figures and costs within rtol {RTOL:g} (atol {ATOL:g}); DSM parameters within "
+    f"{SPAN_TOL:g} x each variable's bound span (upper - lower); arrays within rtol {RTOL:g} "
+    "of their peak, on the saved and recomputed series' common time grid"
+)
+_PARAMETER = re.compile(
+    r"(?:^|\.)(?:parameters\.([^.\[]+)\.(?:modified|change)|steps\[\d+\]\.p\.([^.\[]+))$"
+)
+
+
+def _spans(design) -> dict:
+    """{DSM variable name: its bound span (upper - lower)} of ``design``."""
+    if design is None or design.dsm is None:
+        return {}
+    return {v.name: float(v.upper) - float(v.lower) for v in design.dsm.variables}
+
+
+def compare_summaries(
+    old: dict,
+    new: dict,
+    rtol: float = RTOL,
+    atol: float = ATOL,
+    spans: dict | None = None,
+    span_tol: float = SPAN_TOL,
+) -> list[str]:
+    """Differences beyond tolerance between two run summaries (paths and values).
+
+    A DSM parameter (``parameters.<name>.modified`` or ``.change``, ``dsm.steps[i].p.<name>``)
+    whose variable has a span in ``spans`` is compared within ``span_tol`` x that span: the
+    homotopy's objective is nearly flat along some directions (the nodal masses, the actuator
+    masses that the free strokes absorb), so another CPU's rounding (another BLAS kernel)
+    moves the parameters along them while every step's cost agrees to 1e-14.  Everything else
+    (costs, metrics, Table 2) within ``rtol`` (and ``atol``)."""
     a, b = _numbers(old), _numbers(new)
+    spans = spans or {}
     diffs = []
     for k in sorted(set(a) | set(b)):
         if k not in a:
@@ -783,52 +822,116 @@ def compare_summaries(old: dict, new: dict, rtol: float = 1e-6, atol: float = 1e
         if k not in b:
             diffs.append(f"{k}: only in the saved run")
             continue
-        if not np.isclose(a[k], b[k], rtol=rtol, atol=atol):
+        m = _PARAMETER.search(k)
+        name = m and (m.group(1) or m.group(2))
+        if name in spans:
+            tol = span_tol * spans[name]
+            if abs(a[k] - b[k]) > tol:
+                diffs.append(
+                    f"{k}: saved {a[k]:.9g}, recomputed {b[k]:.9g} (beyond {tol:.3g}, "
+                    f"{span_tol:g} of its bound span)"
+                )
+        elif not np.isclose(a[k], b[k], rtol=rtol, atol=atol):
             diffs.append(f"{k}: saved {a[k]:.9g}, recomputed {b[k]:.9g}")
     return diffs
 
 
-def replay(session: Session, recompute: bool = False, rtol: float = 1e-6):
-    """Each run's saved summary, and with ``recompute`` the differences of a fresh computation."""
+def _common_grid(old: dict, new: dict, a, b):
+    """Indices into ``a`` and ``b`` at the times both series hold, when they were decimated
+    on different grids (a peak one sample apart), else None."""
+    if a.ndim == 0 or b.ndim == 0 or a.shape[1:] != b.shape[1:]:
+        return None
+    for tk in old:
+        if (tk == "t" or tk.endswith("_t")) and tk in new:
+            if len(old[tk]) == len(a) and len(new[tk]) == len(b):
+                _, ia, ib = np.intersect1d(
+                    np.asarray(old[tk], float), np.asarray(new[tk], float), return_indices=True
+                )
+                if len(ia) >= min(len(a), len(b)) // 2:
+                    return ia, ib
+    return None
+
+
+def compare_arrays(
+    old: dict,
+    new: dict,
+    rtol: float = RTOL,
+    order: list | None = None,
+    spans: dict | None = None,
+    span_tol: float = SPAN_TOL,
+) -> list[str]:
+    """Differences between a saved run's arrays and a recomputation's (both as the run
+    stores them: the same decimation).  ``p`` (the DSM changes, in the order of the variable
+    names ``order``) within ``span_tol`` of each variable's span; labels equal; the rest
+    within ``rtol`` of the recomputed peak."""
+    diffs = []
+    for k in sorted(set(old) | set(new)):
+        if k not in old:
+            continue  # an array newer than the saved run (e.g. the parts' motion)
+        if k not in new:
+            diffs.append(f"array {k}: only in the saved run")
+            continue
+        if np.asarray(new[k]).dtype.kind in "USO":  # labels (e.g. error_labels): equal or not
+            sa, sb = [str(x) for x in np.ravel(old[k])], [str(x) for x in np.ravel(new[k])]
+            if sa != sb:
+                diffs.append(f"array {k}: saved {sa}, recomputed {sb}")
+            continue
+        a, b = np.asarray(old[k], float), np.asarray(new[k], float)
+        if a.shape != b.shape:
+            idx = _common_grid(old, new, a, b)
+            if idx is None:
+                diffs.append(f"array {k}: saved shape {a.shape}, recomputed {b.shape}")
+                continue
+            a, b = a[idx[0]], b[idx[1]]
+        if not a.size:
+            continue
+        if k == "p" and order and spans and len(order) == a.size:
+            tol = np.array([span_tol * spans.get(n, np.inf) for n in order])
+            bad = [n for n, d, t in zip(order, np.abs(a - b), tol, strict=True) if d > t]
+            if bad:
+                diffs.append(f"array p: {', '.join(bad)} beyond {span_tol:g} of the bound span")
+        elif np.abs(a - b).max() > rtol * max(np.abs(b).max(), 1e-300) + 1e-12:
+            diffs.append(
+                f"array {k}: differs by {np.abs(a - b).max():.3g} (peak {np.abs(b).max():.3g})"
+            )
+    return diffs
+
+
+def replay(session: Session, recompute: bool = False, rtol: float = RTOL, span_tol=SPAN_TOL):
+    """Each run's saved record, and with ``recompute`` the differences of a fresh computation
+    (``runs.execute`` with the run's settings) beyond the tolerances (:data:`TOLERANCES`):
+
+    * figures (costs, every homotopy step's cost, metrics, Table 2, poles) within ``rtol``
+      (1e-6) relative, 1e-12 absolute;
+    * DSM parameters (Table 1's modified values and changes, the homotopy steps' ``p``, the
+      ``p`` array) within ``span_tol`` (1e-3) x each design variable's bound span
+      (upper - lower): the objective is nearly flat along some directions, and the
+      parameters move along them with another CPU's rounding while the costs agree;
+    * arrays as a run stores them (the series decimated the same way, ``runs.decimate``)
+      within ``rtol`` of their peak, compared on the saved and the recomputed series' common
+      samples (a peak kept one sample apart adds a sample to one grid, not a difference).
+
+    A solve's output redefinition is a non-convex search: on another CPU it can settle on
+    another fictitious output, and then every figure downstream differs; such differences
+    are reported, not hidden."""
     from .runs import execute
 
     results = []
+    design = session.design() if recompute else None
+    spans = _spans(design)
+    order = [v.name for v in design.dsm.variables] if design is not None and design.dsm else []
     for run in session.runs:
         entry = {"run": run, "differences": None}
         if recompute:
-            status, message, timings, summary, arrays = execute(
-                session.design(), run.kind, run.settings
+            rec = execute(design, run.kind, run.settings)
+            diffs = compare_summaries(
+                run.summary, rec.summary, rtol=rtol, spans=spans, span_tol=span_tol
             )
-            entry["differences"] = compare_summaries(run.summary, summary, rtol=rtol)
-
-            for k in sorted(set(run.arrays) | set(arrays)):
-                if k not in run.arrays:
-                    continue  # an array newer than the saved run (e.g. the parts' motion) is no difference
-                if k not in arrays:
-                    entry["differences"].append(f"array {k}: only in the saved run")
-                    continue
-                if (
-                    np.asarray(arrays[k]).dtype.kind in "USO"
-                ):  # labels (e.g. error_labels): equal or not
-                    if [str(x) for x in np.ravel(run.arrays[k])] != [
-                        str(x) for x in np.ravel(arrays[k])
-                    ]:
-                        entry["differences"].append(
-                            f"array {k}: saved {list(np.ravel(run.arrays[k]))}, recomputed {list(np.ravel(arrays[k]))}"
-                        )
-                    continue
-                a, b = np.asarray(run.arrays[k], float), np.asarray(arrays[k], float)
-                if a.shape != b.shape:
-                    entry["differences"].append(
-                        f"array {k}: saved shape {a.shape}, recomputed {b.shape}"
-                    )
-                elif a.size and np.abs(a - b).max() > rtol * max(np.abs(b).max(), 1e-300) + 1e-12:
-                    entry["differences"].append(
-                        f"array {k}: differs by {np.abs(a - b).max():.3g} (peak {np.abs(b).max():.3g})"
-                    )
-            if status != run.status:
-                entry["differences"].insert(
-                    0, f"status: saved {run.status}, recomputed {status} ({message})"
+            diffs += compare_arrays(run.arrays, rec.arrays, rtol, order, spans, span_tol)
+            if rec.status != run.status:
+                diffs.insert(
+                    0, f"status: saved {run.status}, recomputed {rec.status} ({rec.message})"
                 )
+            entry["differences"] = diffs
         results.append(entry)
     return results

@@ -375,7 +375,7 @@ def study_session(server):
     url, root = server
     design = load_model(ROOT / "models" / "paper-feeder.toml")
     s = Session(name="series", model_text=(ROOT / "models" / "paper-feeder.toml").read_text())
-    s.add_run("study", {}, *execute(design, "study"))
+    s.add_run(execute(design, "study"))
     s.save(root)
     return "series", s.runs[-1].summary
 

@@ -7,10 +7,10 @@ ROOT = Path(__file__).resolve().parents[2]
 
 def test_a_study_shows_its_conveying_rows_and_the_speed_along_the_tray(paper_study, paper_design):
     from workbench.app.dashboard import DashboardSession, conveying_tabs
-    from workbench.runs import summarize_study
+    from workbench.runs import make_record
 
-    record = summarize_study(paper_design, paper_study)
-    summary = record[3]
+    record = make_record("study", paper_design, paper_study)
+    summary = record.summary
     dash = DashboardSession(ROOT / "models" / "paper-feeder.toml", ROOT / "sessions")
     try:
         dash.show("study", record)
@@ -56,11 +56,11 @@ def test_the_parts_go_into_the_session_arrays_the_recording_and_the_3d_view(
     from workbench.app.recording import read_recording, run_series, write_recording
     from workbench.app.scene import TrayScene, run_entries, scene_parts
     from workbench.modelfile import dumps_model
-    from workbench.runs import summarize_study
+    from workbench.runs import make_record
     from workbench.sessions import Session, load_session
 
-    record = summarize_study(paper_design, paper_study)
-    arrays = record[4]
+    record = make_record("study", paper_design, paper_study)
+    arrays = record.arrays
     c = paper_study.modified.conveying
     u = arrays["modified_conveying_u"]
     assert u.shape == (len(arrays["modified_conveying_t"]), 5) and u.dtype == np.float32
@@ -71,7 +71,7 @@ def test_the_parts_go_into_the_session_arrays_the_recording_and_the_3d_view(
     np.testing.assert_allclose(u[-1], [p.u[-1] for p in c.parts], rtol=1e-6)  # the last sample kept
     # through a saved session into the rerun recording
     sess = Session(name="conv", model_text=dumps_model(paper_design))
-    sess.add_run("study", {}, *record)
+    sess.add_run(record)
     sess.save(tmp_path)
     run = load_session(tmp_path / "conv").runs[0]
     series = run_series(run, paper_design)

@@ -40,13 +40,16 @@ def test_a_tradeoff_runs_as_a_job_and_shows_its_table(dash, paper_design):
     from workbench.runs import execute
 
     seen = []
-    status, message, timings, summary, arrays = execute(
+    rec = execute(
         paper_design,
         "tradeoff",
         {"ratios": [None, 3.0]},
         callback=lambda k, lam, cost, p: seen.append(lam),
     )
-    assert status == "ok" and seen == [0.5, 1.0] and arrays == {}
+    summary, arrays = rec.summary, rec.arrays
+    assert (
+        rec.ok and rec.settings == {"ratios": [None, 3.0]} and seen == [0.5, 1.0] and arrays == {}
+    )
     free, bounded = summary["tradeoff"]
     assert bounded["floor_ratio"] <= 3.0 * (1 + 1e-6) < free["floor_ratio"]
     html = dash._tradeoff_html(summary["tradeoff"])
@@ -65,8 +68,8 @@ def test_a_study_with_the_optimal_forces_shows_both_tables(dash, paper_design):
     dash.solve_method.value = "optimal"
     assert dash.run_settings("solve") == {"method": "optimal"}
     record = execute(paper_design, "study", {"methods": ["causal", "optimal"]})
-    summary = record[3]
-    assert record[0] == "ok" and summary["optimal_table2"]
+    summary = record.summary
+    assert record.ok and summary["optimal_table2"]
     dash.show("study", record)
     html = dash.table2.object
     assert html.count("<table class='t2'>") == 2 and "least-squares forces from rest" in html
@@ -77,7 +80,7 @@ def test_a_study_with_the_optimal_forces_shows_both_tables(dash, paper_design):
         and f"{causal['max_e_yt']['variation_pct']:+.1f}" in html
     )
     # the optimal forces of both designs have their own figure tab
-    arrays = record[4]
+    arrays = record.arrays
     assert arrays["optimal_original_f"].shape == arrays["original_f"].shape
     assert "Forces, optimal" in dash.plots._names
     # the Export forces tab: the modified design's last period at 7 kHz, from the run on show

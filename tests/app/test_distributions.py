@@ -9,13 +9,13 @@ ROOT = __import__("pathlib").Path(__file__).resolve().parents[2]
 @pytest.fixture(scope="module")
 def robustness_record(paper_design, paper_study):
     from workbench.distributed import nominal_drives, robustness
-    from workbench.runs import summarize_robustness_run
+    from workbench.runs import make_record
 
     doc, records = robustness(
         nominal_drives(paper_design, study=paper_study), {"stiffness": 0.05}, samples=5, seed=9
     )
     doc.update(name="paper-feeder")
-    return summarize_robustness_run(doc, records)
+    return make_record("robustness", paper_design, (doc, records))
 
 
 def test_robustness_tab_shows_both_designs_from_the_stored_arrays(robustness_record):
@@ -23,7 +23,7 @@ def test_robustness_tab_shows_both_designs_from_the_stored_arrays(robustness_rec
 
     from workbench.app.distributions import DESIGN_COLOURS, robustness_tabs
 
-    status, message, timings, summary, arrays = robustness_record
+    summary, arrays = robustness_record.summary, robustness_record.arrays
     ((name, pane),) = robustness_tabs(summary, arrays)
     assert name == "Robustness"
     table = pane.objects[0].object
@@ -44,6 +44,7 @@ def test_robustness_tab_shows_both_designs_from_the_stored_arrays(robustness_rec
 
 def test_the_dashboard_shows_a_stored_robustness_run_and_a_sweep(robustness_record):
     from workbench.app.dashboard import DashboardSession
+    from workbench.runs import RunRecord
 
     d = DashboardSession(ROOT / "models" / "paper-feeder.toml", ROOT / "sessions")
     try:
@@ -70,7 +71,7 @@ def test_the_dashboard_shows_a_stored_robustness_run_and_a_sweep(robustness_reco
                 for i, a in enumerate((1e-3, 2e-3))
             ],
         }
-        d.show("sweep", ("ok", "", {}, sweep, {}))
+        d.show("sweep", RunRecord("sweep", summary=sweep))
         assert d.plots._names[0] == "Sweep" and "Robustness" in d.plots._names
         fig = d.plots.objects[0].objects[0].object
         line = next(
@@ -107,7 +108,7 @@ def test_a_robustness_run_from_the_dashboard_goes_through_the_worker(tmp_path):
             time.sleep(0.1)
         assert d.runner.status == "done", d.runner.message
         assert any("robustness: 3 done" in s["text"] for s in d.runner.steps)
-        status, message, timings, summary, arrays = d.last["robustness"]
+        summary, arrays = d.last["robustness"].summary, d.last["robustness"].arrays
         assert (
             summary["samples"] == 3
             and set(summary["tolerances"]) == {"kx", "ka2"}
@@ -151,7 +152,7 @@ def test_a_sweep_from_the_dashboard_goes_through_the_worker():
                 break
             time.sleep(0.1)
         assert d.runner.status == "done", d.runner.message
-        summary = d.last["sweep"][3]
+        summary = d.last["sweep"].summary
         a, b = (p["summary"]["max_e_yt"] for p in summary["points"])
         assert b == pytest.approx(2 * a, rel=1e-9) and summary["method"] == "periodic"
         assert d.plots._names[0] == "Sweep"

@@ -23,7 +23,7 @@ def study_session(tmp_path_factory, paper_design):
 
     root = tmp_path_factory.mktemp("rec")
     s = Session(name="paper-study", model_text=dumps_model(paper_design))
-    s.add_run("study", {}, *execute(paper_design, "study"))
+    s.add_run(execute(paper_design, "study"))
     s.save(root)
     return root / "paper-study"
 
@@ -95,7 +95,7 @@ def test_record_refuses_a_session_without_series(tmp_path, paper_design):
     from workbench.sessions import Session
 
     s = Session(name="dsm-only", model_text=dumps_model(paper_design))
-    s.add_run("dsm", {}, *execute(paper_design, "dsm"))
+    s.add_run(execute(paper_design, "dsm"))
     s.save(tmp_path)
     assert main(["record", str(tmp_path / "dsm-only")]) == 2
     assert record_session(tmp_path / "dsm-only") == []

@@ -23,8 +23,13 @@ def test_dsm_runs_in_a_worker_with_progress(runner):
     runner.start(TEXT, "dsm")
     assert runner.status == "running"
     assert runner.wait(120) == "done", runner.message
-    status, message, timings, summary, arrays = runner.result
-    assert status == "ok" and summary["dsm"]["cost_final"] < summary["dsm"]["cost_initial"]
+    rec = runner.result
+    summary, arrays = rec.summary, rec.arrays
+    assert (
+        rec.kind == "dsm"
+        and rec.ok
+        and summary["dsm"]["cost_final"] < summary["dsm"]["cost_initial"]
+    )
     assert arrays["p"].shape == (14,)
     steps = [s for s in runner.steps if "homotopy step" in s["text"]]
     assert len(steps) == 11 and runner.progress == 1.0
@@ -40,8 +45,8 @@ def test_a_study_runs_in_the_worker_with_its_forked_helper_and_leaves_no_process
     """The study solves the modified design in a helper forked from the (daemon) worker."""
     runner.start(TEXT, "study")
     assert runner.wait(120) == "done", runner.message
-    status, message, timings, summary, arrays = runner.result
-    assert status == "ok" and summary["table2"] and summary["modified"]["success"]
+    summary = runner.result.summary
+    assert runner.result.ok and summary["table2"] and summary["modified"]["success"]
     pid = runner.worker_pid
     children = open(f"/proc/{pid}/task/{pid}/children").read().split()
     assert children == []
@@ -83,7 +88,7 @@ def test_two_runners_never_share_a_worker():
         b.start(TEXT, "dsm")
         assert a.worker_pid != b.worker_pid
         assert a.wait(120) == "done" and b.wait(120) == "done"
-        assert a.result[3]["dsm"]["cost_final"] == b.result[3]["dsm"]["cost_final"]
+        assert a.result.summary["dsm"]["cost_final"] == b.result.summary["dsm"]["cost_final"]
     finally:
         a.close()
         b.close()

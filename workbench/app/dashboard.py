@@ -26,11 +26,12 @@ import param
 from bokeh.models import BasicTickFormatter, ColumnDataSource, LabelSet, Legend, Span
 from bokeh.plotting import figure
 
-from ..drive import forces_csv, resample_forces
+from ..drive import forces_csv, resample_forces, stored_forces
 from ..modelfile import load_model, loads_model
+from ..runs import METHODS, RUN_KINDS as _KINDS
+from ..runs import RunRecord
 from ..sessions import SessionError, append_runs, list_sessions, load_session, session_path
 from ..solver import Reference
-from ..solver.pipeline import METHODS
 from .format import eng, snap
 from .runner import TaskRunner
 from .state import _EDITABLE, FIELD_ATTRS, DesignState
@@ -92,7 +93,7 @@ SHIPPED_SESSIONS = (
     Path(__file__).resolve().parents[2] / "sessions"
 )  # sessions shipped with the project (read-only here)
 USER_SESSIONS = "user-sessions"  # where the dashboard saves (git ignores it)
-RUN_KINDS = ("solve", "dsm", "study", "tradeoff")
+RUN_KINDS = tuple(k for k, v in _KINDS.items() if v.button)  # a Run button each
 
 
 def _pick(n: int, v=None, target: int = 2500) -> np.ndarray:
@@ -182,7 +183,7 @@ class DashboardSession:
         self.base = load_model(self.model_path)
         self.state = DesignState(self.base)
         self.runner = TaskRunner()
-        self.last = {}  # kind -> (status, message, timings, summary, arrays)
+        self.last = {}  # kind -> the RunRecord of its latest run, until the session is saved
         self.session = None
         self.scene = None
         self.viewer = None
@@ -342,7 +343,6 @@ class DashboardSession:
 
     def _build_robustness(self):
         """The robustness run's controls: samples, tolerances (``NAME=PCT, ...``), seed."""
-        self.distributed_settings = {}  # kind -> the settings of the last robustness / sweep submitted
         self.rb_samples = pn.widgets.IntInput(
             label="Samples", value=200, start=1, width=100, css_classes=["rb-samples"]
         )
@@ -420,7 +420,6 @@ class DashboardSession:
         if not self.state.submit(self.runner, "sweep", settings):
             self.status.object = "Fix the fields marked in red first."
             return
-        self.distributed_settings["sweep"] = settings
         self.status.object = "Running the sweep in the worker process ..."
         self.progress.value = 0
 
@@ -456,9 +455,6 @@ class DashboardSession:
         if not self.state.submit(self.runner, "robustness", settings):
             self.status.object = "Fix the fields marked in red first."
             return
-        self.distributed_settings["robustness"] = (
-            settings  # kept with the run when the session is saved (replay needs them)
-        )
         self.status.object = "Running robustness in the worker process ..."
         self.progress.value = 0
 
@@ -659,10 +655,10 @@ class DashboardSession:
             self._refresh_buttons()
 
     # ------------------------------------------------------------------ views
-    def show(self, kind, record, model_text=None):
+    def show(self, kind, record: RunRecord, model_text=None):
         """Show a run's record; ``model_text`` is the model it was computed with (the state's
         when not given)."""
-        status, message, timings, summary, arrays = record
+        summary, arrays = record.summary, record.arrays
         if model_text is None:
             model_text = self.state.model_text()
         design = loads_model(model_text, "shown run")
@@ -755,11 +751,10 @@ class DashboardSession:
         if self.latest is None:
             return io.StringIO("")
         kind, arrays, design = self.latest
-        pre = "" if kind == "solve" else f"{self.export_design.value}_"
+        pre = _KINDS[kind].design_names().get(self.export_design.value, "")
         try:
             t, f = resample_forces(
-                arrays[pre + "t"],
-                arrays[pre + "f"],
+                *stored_forces(arrays, pre, self.export_span.value),
                 float(self.export_rate.value or 0),
                 self.export_span.value,
                 1.0 / design.reference.frequency_hz,
@@ -1235,16 +1230,7 @@ class DashboardSession:
                 name,
                 text,
                 "dashboard",
-                [
-                    (
-                        kind,
-                        self.distributed_settings.get(kind, {})
-                        if kind in ("robustness", "sweep")
-                        else {},
-                        rec,
-                    )
-                    for kind, rec in self.last.items()
-                ],
+                list(self.last.values()),  # each record keeps its settings (replay needs them)
             )
             self.last = {}
             from .recording import record_session
@@ -1274,11 +1260,7 @@ class DashboardSession:
         self.shown_text = None
         text = self.state.model_text()
         for run in sess.runs:
-            self.show(
-                run.kind,
-                (run.status, run.message, run.timings, run.summary, run.arrays),
-                model_text=text,
-            )
+            self.show(run.kind, run.record, model_text=text)
         self.shown_text = text if sess.runs else None
         self._mark_stale()
         self.session_name.value = name

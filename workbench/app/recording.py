@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from ..atomic import atomic_path
+from ..runs import RUN_KINDS
 
 __all__ = ["conveying_series", "run_series", "write_recording", "read_recording", "record_session"]
 
@@ -42,12 +43,10 @@ def run_series(run, design) -> dict:
     here), forces in kN and errors and displacements in mm (short tick labels in the viewer's
     small panels; rotations in deg).  A run stored before the series schema has no errors: only its forces and motion."""
     labels = list(design.labels)
-    prefixes = [""] if run.kind == "solve" else ["original_", "modified_"]
     out = {}
-    for pre in prefixes:
+    for root, pre in RUN_KINDS[run.kind].design_names().items():
         if pre + "t" not in run.arrays:
             continue
-        root = pre.rstrip("_") or "design"
         t = np.asarray(run.arrays[pre + "t"], float)
         f = np.asarray(run.arrays[pre + "f"], float)
         z = np.asarray(run.arrays[pre + "z"], float)
@@ -82,12 +81,10 @@ def conveying_series(run, design) -> dict:
     """The parts on the tray (issue 19), from the run's ``*conveying_*`` arrays: per node the
     part's position along the tray, x = node position + x_t + travel (the travel along the
     conveying direction), and its height above the surface [m]."""
-    prefixes = [""] if run.kind == "solve" else ["original_", "modified_"]
     out = {}
-    for pre in prefixes:
+    for root, pre in RUN_KINDS[run.kind].design_names().items():
         if pre + "conveying_t" not in run.arrays or pre + "t" not in run.arrays:
             continue
-        root = pre.rstrip("_") or "design"
         t = np.asarray(run.arrays[pre + "conveying_t"], float)
         u = np.asarray(run.arrays[pre + "conveying_u"], float)
         w = np.asarray(run.arrays[pre + "conveying_w"], float)

@@ -18,14 +18,13 @@ import traceback
 import param
 from param.parameterized import edit_constant
 
+from ..runs import RUN_KINDS, RunRecord
+
 __all__ = ["TaskRunner"]
 
-KINDS = ("solve", "dsm", "study", "tradeoff")
-KINDS = (
-    *KINDS,
-    "robustness",
-    "sweep",
-)  # run serially in the worker (workbench.runs); the CLI spreads them on Dask
+KINDS = tuple(
+    RUN_KINDS
+)  # robustness and sweep run serially in the worker; the CLI spreads them on Dask
 
 
 def _worker_main(jobs, events) -> None:
@@ -60,42 +59,8 @@ def _worker_main(jobs, events) -> None:
             events.put((job_id, "progress", {"fraction": 0.05, "text": f"{kind} started"}))
 
             def callback(k, lam, cost, p, job_id=job_id, kind=kind):
-                if kind in (
-                    "robustness",
-                    "sweep",
-                ):  # one call per batch: k done, lam the share done, cost the failed ones
-                    events.put(
-                        (
-                            job_id,
-                            "progress",
-                            {
-                                "fraction": 0.05 + 0.9 * lam,
-                                "text": f"{kind}: {k} done, {int(cost)} failed",
-                            },
-                        )
-                    )
-                elif kind == "tradeoff":  # one call per bound on the floor, lam = the share done
-                    events.put(
-                        (
-                            job_id,
-                            "progress",
-                            {
-                                "fraction": 0.05 + 0.9 * lam,
-                                "text": f"trade-off: bound {k + 1} done, DSM cost {cost:.6g}",
-                            },
-                        )
-                    )
-                else:
-                    events.put(
-                        (
-                            job_id,
-                            "progress",
-                            {
-                                "fraction": 0.05 + 0.45 * lam,
-                                "text": f"homotopy step {k}: lambda {lam:.2f}, cost {cost:.6g}",
-                            },
-                        )
-                    )
+                fraction, text = RUN_KINDS[kind].progress(k, lam, cost)
+                events.put((job_id, "progress", {"fraction": fraction, "text": text}))
 
             def progress(event, job_id=job_id):  # the redefinition's starts and rounds (solve)
                 events.put(
@@ -109,7 +74,7 @@ def _worker_main(jobs, events) -> None:
             record = execute(
                 design, kind, settings, callback=callback, cache=cache, progress=progress
             )
-            events.put((job_id, "done", record))
+            events.put((job_id, "done", record.as_dict()))  # plain values cross the queue
         except Exception as exc:  # reported to the user, never raised into the server
             events.put(
                 (job_id, "error", f"{type(exc).__name__}: {exc}\n{traceback.format_exc(limit=3)}")
@@ -141,7 +106,7 @@ class TaskRunner(param.Parameterized):
     result = param.Parameter(
         default=None,
         constant=True,
-        doc="(status, message, timings, summary, arrays) of the last job",
+        doc="the workbench.runs.RunRecord of the last job",
     )
     steps = param.List(default=[], constant=True, doc="progress events of the running job")
 
@@ -212,12 +177,12 @@ class TaskRunner(param.Parameterized):
                     steps=[*self.steps, payload],
                 )
             elif what == "done":
-                status, msg = payload[0], payload[1]
+                record = RunRecord.from_dict(payload)
                 self._set(
-                    status="done" if status == "ok" else "failed",
+                    status="done" if record.ok else "failed",
                     progress=1.0,
-                    message=msg,
-                    result=payload,
+                    message=record.message,
+                    result=record,
                 )
                 return False
             else:
