@@ -31,17 +31,31 @@ def test_series_schema_and_force_export(tmp_path, capsys):
     )
     run = load_session(tmp_path / "sess" / "s").runs[-1]
     with np.load(series, allow_pickle=False) as z:
-        for k in SERIES_KEYS:  # one schema: the same keys and values (the session stores float32)
-            assert k in z.files and k in run.arrays, k
-            if k == "error_labels":
-                assert list(z[k]) == list(run.arrays[k])
-            else:
-                np.testing.assert_allclose(
-                    run.arrays[k], z[k], rtol=1e-6, atol=1e-7 * np.abs(z[k]).max()
-                )
-        # the stored histories are Table 2's: their maxima are the run's summary
-        assert np.isclose(z["e_yt"].max(), run.summary["summary"]["max_e_yt"], rtol=1e-12)
-        t, f = z["t"], z["f"]
+        full = {k: z[k] for k in z.files}
+    # one schema: the same keys; --series at the run's step, the session at the views'
+    # resolution (every 20th step of 30001 and each column's peak), full resolution being a
+    # `replay --recompute` away
+    stored_t = run.arrays["t"]
+    idx = np.searchsorted(full["t"], stored_t)
+    assert np.array_equal(full["t"][idx], stored_t) and len(stored_t) < 1600 < len(full["t"])
+    assert set(np.arange(0, len(full["t"]), 20)) <= set(idx)
+    for k in SERIES_KEYS:
+        assert k in full and k in run.arrays, k
+        if k == "error_labels":
+            assert list(full[k]) == list(run.arrays[k])
+            continue
+        ref = full[k] if k.startswith("period_") else full[k][idx]
+        np.testing.assert_allclose(
+            run.arrays[k], ref, rtol=1e-6, atol=1e-7 * np.abs(full[k]).max()
+        )  # the session stores float32
+        if k not in ("t", "period_t"):  # each column's peak is kept: the figures' maxima
+            assert np.allclose(np.abs(run.arrays[k]).max(0), np.abs(full[k]).max(0), rtol=1e-6), k
+    # the stored histories are Table 2's: their maxima are the run's summary
+    assert np.isclose(run.arrays["e_yt"].max(), run.summary["summary"]["max_e_yt"], rtol=1e-6)
+    assert np.isclose(full["e_yt"].max(), run.summary["summary"]["max_e_yt"], rtol=1e-12)
+    t, f = full["t"], full["f"]
+    # the last period of the forces at the run's own step, for the drive
+    assert full["period_t"][-1] == t[-1] and full["period_t"][-1] - full["period_t"][0] >= 1 / 35
     out = tmp_path / "period.csv"
     assert (
         main(["export-forces", str(tmp_path / "sess" / "s"), "--out", str(out), "--rate", "7000"])
@@ -77,7 +91,7 @@ def test_series_schema_and_force_export(tmp_path, capsys):
     assert data.shape == (301, 4)
     np.testing.assert_allclose(
         data[:, 1:], f[::100], rtol=0, atol=1e-6 * np.abs(f).max()
-    )  # 1 ms = 100 steps: the grid's own samples
+    )  # 1 ms = 100 steps: samples the session's grid (every 20th step) holds
     capsys.readouterr()
     assert (
         main(["export-forces", str(tmp_path / "sess" / "s"), "--out", str(whole), "--rate", "-3"])

@@ -85,6 +85,71 @@ def test_older_schema_is_migrated(tmp_path):
     assert json.loads((tmp_path / "v1-dsm" / "manifest.json").read_text())["schema"] == S.SCHEMA
 
 
+def test_dsm_parameters_are_compared_within_their_bound_span_and_costs_strictly():
+    """Replay across machines: a DSM parameter moved within 1e-3 of its variable's bound
+    span (a nearly flat direction of Eq. 21, another CPU's rounding) is no difference; beyond
+    it, or a cost moved by 1e-5 relative, is one."""
+    s = load_session(FIXTURES / "v1-dsm")
+    design = s.design()
+    spans = S._spans(design)
+    assert spans["ma1"] == 10.0 and spans["m2"] == 3.0 and spans["kx"] == 630000.0
+    saved = s.runs[0].summary
+    order = [v.name for v in design.dsm.variables]
+
+    def moved(path, by):
+        doc = json.loads(json.dumps(saved))
+        node = doc
+        *head, last = path
+        for k in head:
+            node = node[k]
+        node[last] += by
+        return doc
+
+    assert S.compare_summaries(saved, json.loads(json.dumps(saved)), spans=spans) == []
+    for path, name in (
+        (("parameters", "ma1", "modified"), "ma1"),
+        (("parameters", "m2", "change"), "m2"),
+        (("dsm", "steps", 0, "p", "kx"), "kx"),
+    ):
+        within = moved(path, 0.5e-3 * spans[name])
+        assert S.compare_summaries(saved, within, spans=spans) == [], path
+        beyond = moved(path, 2e-3 * spans[name])
+        (d,) = S.compare_summaries(saved, beyond, spans=spans)
+        assert name in d and "bound span" in d
+        # without the spans the same change of a parameter is a difference (rtol 1e-6)
+        assert S.compare_summaries(saved, within) != []
+    cost = saved["dsm"]["cost_final"]
+    (d,) = S.compare_summaries(saved, moved(("dsm", "cost_final"), 1e-5 * cost), spans=spans)
+    assert d.startswith("dsm.cost_final:")
+    (d,) = S.compare_summaries(saved, moved(("dsm", "steps", 3, "cost"), 1e-5 * cost), spans=spans)
+    assert d.startswith("dsm.steps[3].cost:")
+    # the p array: per variable within its span
+    p = s.runs[0].arrays["p"]
+    q = p.copy()
+    q[order.index("ma1")] += 0.5e-3 * spans["ma1"]
+    assert S.compare_arrays({"p": p}, {"p": q}, order=order, spans=spans) == []
+    q[order.index("m2")] += 2e-3 * spans["m2"]
+    (d,) = S.compare_arrays({"p": p}, {"p": q}, order=order, spans=spans)
+    assert "m2" in d and "ma1" not in d
+
+
+def test_series_decimated_on_different_grids_are_compared_at_their_common_samples():
+    t = np.arange(30001) * 1e-5
+    f = np.sin(2 * np.pi * 35 * t)[:, None] * np.array([1.0, 2.0])
+    from workbench.runs import decimate
+
+    a = decimate({"t": t, "f": f}, ["t", "f"])
+    g = f.copy()
+    g[12345] = 3.0  # another peak: another sample kept on the recomputed grid
+    b = decimate({"t": t, "f": g}, ["t", "f"])
+    assert len(a["t"]) != len(b["t"]) and len(a["t"]) < 1600
+    assert S.compare_arrays(a, b) == []  # the samples both hold agree
+    assert S.compare_arrays(a, decimate({"t": t, "f": f}, ["t", "f"])) == []
+    c = decimate({"t": t, "f": f * (1 + 1e-4)}, ["t", "f"])
+    (d,) = S.compare_arrays(a, c)
+    assert d.startswith("array f: differs")
+
+
 def corrupt(root, how):
     p = root / "what-if_1"
     man = p / "manifest.json"

@@ -61,7 +61,8 @@ def cmd_sessions(args) -> int:
             print(f"no sessions in {root}")
         for r in rows:
             print(
-                f"  {r['name']:24s} revision {r['revision']:3d}  {r['runs']} run(s)  {r['modified']}"
+                f"  {r['name']:24s} revision {r['revision']:3d}  {r['runs']} run(s)  "
+                f"{r['modified']}"
                 if r["ok"]
                 else f"  {r['name']:24s} UNREADABLE: {r['error']}"
             )
@@ -71,7 +72,8 @@ def cmd_sessions(args) -> int:
     if args.action == "show":
         s = load_session(session_path(root, args.name))
         print(
-            f"session {s.name}: revision {s.revision}, written by workbench {s.workbench_version}, model from {s.model_source or '(inline)'}"
+            f"session {s.name}: revision {s.revision}, written by workbench {s.workbench_version}, "
+            f"model from {s.model_source or '(inline)'}"
         )
         for r in s.runs:
             print(f"  {r.id}  {r.kind:5s}  {r.status:6s}  {r.created}  {r.message[:100]}")
@@ -103,7 +105,8 @@ def _print_saved_summary(r) -> None:
             print(
                 "  "
                 + "; ".join(
-                    f"{w} max e_yt p50 {doc[w]['metrics']['max_e_yt']['p50']:.4g} p95 {doc[w]['metrics']['max_e_yt']['p95']:.4g} m"
+                    f"{w} max e_yt p50 {doc[w]['metrics']['max_e_yt']['p50']:.4g} p95 "
+                    f"{doc[w]['metrics']['max_e_yt']['p95']:.4g} m"
                     for w in ("original", "modified")
                     if doc.get(w, {}).get("metrics")
                 )
@@ -175,7 +178,8 @@ def print_solve(doc, res) -> None:
             print(f"  {_fmt_pole(p)}{'   <- unstable' if p.real > 0 else ''}")
         if rd.internal is not None:
             print(
-                f"stabilized internal dynamics (Eq. 9): {len(rd.stabilized_poles)} poles, max real part {rd.internal.max_real:.4g} 1/s"
+                f"stabilized internal dynamics (Eq. 9): {len(rd.stabilized_poles)} poles, max real "
+                f"part {rd.internal.max_real:.4g} 1/s"
             )
             for p in rd.stabilized_poles:
                 print(f"  {_fmt_pole(p)}")
@@ -195,7 +199,8 @@ def print_solve(doc, res) -> None:
         print(f"  {lab:6s}      {v['rms']:10.4g}   {v['max']:10.4g}   {tag}")
     s = m.summary
     print(
-        f"max e_eta {s['max_e_eta']:.4g} m, max e_yni {s['max_e_yni']:.4g} m, max e_phi {s['max_e_phi']:.4g} deg, max e_yt {s['max_e_yt']:.4g} m"
+        f"max e_eta {s['max_e_eta']:.4g} m, max e_yni {s['max_e_yni']:.4g} m, max e_phi "
+        f"{s['max_e_phi']:.4g} deg, max e_yt {s['max_e_yt']:.4g} m"
     )
     if res.floor is not None and res.floor.zeros.size:
         fl = res.floor
@@ -204,27 +209,30 @@ def print_solve(doc, res) -> None:
             for z, a in zip(fl.zeros, fl.alignment, strict=False)
         )
         print(
-            f"non-minimum-phase floor: e_eta RMS over the run >= {fl.rms:.4g} m for any causal forces from rest "
+            f"non-minimum-phase floor: e_eta RMS over the run >= {fl.rms:.4g} m for any causal "
+            "forces from rest "
             f"(right-half-plane zeros {zs}); this run {s['rms_e_eta']:.4g} m"
         )
     if res.steady:
         st = res.steady
         print(
-            f"steady state ({res.method}): non-uniformity RMS {st['nonuniformity_rms']:.4g} m over the coordinates of interest"
+            f"steady state ({res.method}): non-uniformity RMS {st['nonuniformity_rms']:.4g} m over "
+            "the coordinates of interest"
         )
         if "static_offset" in st:
             print(
-                "  steady error:      RMS          static offset   vibration RMS   (m; deg for rotations)"
+                "  steady error:      RMS          static offset   vibration RMS   (m; deg for "
+                "rotations)"
             )
             for lab, v in st["errors_rms"].items():
                 print(
-                    f"  {lab:6s}      {v:10.4g}   {st['static_offset'][lab]:13.4g}   {st['vibration_rms'][lab]:13.4g}"
+                    f"  {lab:6s}      {v:10.4g}   {st['static_offset'][lab]:13.4g}   "
+                    f"{st['vibration_rms'][lab]:13.4g}"
                 )
     for row in res.steady.get("tradeoff", []):
         print(
-            f"  trade-off mu {row['mu']:8.2g}: non-uniformity {row['nonuniformity_rms']:.4g} m, force RMS "
-            + " ".join(f"{v:.3g}" for v in row["force_rms"])
-            + " N"
+            f"  trade-off mu {row['mu']:8.2g}: non-uniformity {row['nonuniformity_rms']:.4g} m, "
+            "force RMS " + " ".join(f"{v:.3g}" for v in row["force_rms"]) + " N"
         )
     print("last period, RMS error: simulated vs frequency-domain prediction")
     for lab, v in res.last_period.items():
@@ -233,23 +241,27 @@ def print_solve(doc, res) -> None:
         print_conveying(doc["conveying"])
     t = res.timings
     print(
-        f"timings: redefinition {t.get('redefinition_s', 0):.3f} s, inversion {t.get('inversion_s', 0):.4f} s, simulation {t.get('simulation_s', 0):.4f} s"
+        f"timings: redefinition {t.get('redefinition_s', 0):.3f} s, inversion "
+        f"{t.get('inversion_s', 0):.4f} s, simulation {t.get('simulation_s', 0):.4f} s"
     )
 
 
 def print_conveying(c, title: str = "conveying") -> None:
     """The parts on the tray (``solver/conveying.py``): speed, phase shares and hops per node."""
     print(
-        f"{title} (a part at each node; mu_s {c['mu_s']:g}, mu_k {c['mu_k']:g}, inclination {c['inclination_deg']:g} deg, "
+        f"{title} (a part at each node; mu_s {c['mu_s']:g}, mu_k {c['mu_k']:g}, inclination "
+        f"{c['inclination_deg']:g} deg, "
         f"towards {c['direction']}; over the last {c['steady_periods']} periods):"
     )
     print(
-        f"  {'node':8s} {'speed [m/s]':>12s} {'stuck':>6s} {'fwd':>6s} {'back':>6s} {'flight':>6s} {'max hop [mm]':>13s}"
+        f"  {'node':8s} {'speed [m/s]':>12s} {'stuck':>6s} {'fwd':>6s} {'back':>6s} {'flight':>6s} "
+        f"{'max hop [mm]':>13s}"
     )
     for name, n in c["nodes"].items():
         sh = n["shares"]
         print(
-            f"  {name:8s} {n['speed']:12.4g} {sh['stuck']:6.1%} {sh['forward']:6.1%} {sh['backward']:6.1%} {sh['flight']:6.1%} "
+            f"  {name:8s} {n['speed']:12.4g} {sh['stuck']:6.1%} {sh['forward']:6.1%} "
+            f"{sh['backward']:6.1%} {sh['flight']:6.1%} "
             f"{n['max_flight_height'] * 1e3:13.3g}"
         )
     rel = "-" if c["relative_spread"] is None else f"{100 * c['relative_spread']:.1f} % of the mean"
@@ -318,16 +330,19 @@ def _g(x, unit="") -> str:
 def print_table1(doc) -> None:
     print("Table 1: design variables (original, bounds, modified; the paper's modified value)")
     print(
-        f"  {'':6s} {'original':>11s} {'lower':>11s} {'upper':>11s} {'modified':>11s} {'paper':>11s}"
+        f"  {'':6s} {'original':>11s} {'lower':>11s} {'upper':>11s} {'modified':>11s} "
+        f"{'paper':>11s}"
     )
     for name, r in doc["parameters"].items():
         flag = f"  at {r['active']} bound" if r["active"] else ""
         print(
-            f"  {name:6s} {_g(r['original']):>11s} {_g(r['lower']):>11s} {_g(r['upper']):>11s} {_g(r['modified']):>11s} {_g(r['paper_modified']):>11s}{flag}"
+            f"  {name:6s} {_g(r['original']):>11s} {_g(r['lower']):>11s} {_g(r['upper']):>11s} "
+            f"{_g(r['modified']):>11s} {_g(r['paper_modified']):>11s}{flag}"
         )
     d = doc["dsm"]
     print(
-        f"DSM cost {d['cost_initial']:.6g} at p = 0 -> {d['cost_final']:.6g}; {d['message']}; {d['seconds']:.3f} s"
+        f"DSM cost {d['cost_initial']:.6g} at p = 0 -> {d['cost_final']:.6g}; {d['message']}; "
+        f"{d['seconds']:.3f} s"
     )
 
 
@@ -354,13 +369,16 @@ def cmd_dsm(args) -> int:
         print("objective comparison (uniformity residual [m^2], Eq. 21 cost):")
         for k in ("p=0", "eq21", "uniformity"):
             print(
-                f"  at the {k:10s} optimum: {c['uniformity_residual'][k]:.6g}   {c['eq21_cost'][k]:.6g}"
+                f"  at the {k:10s} optimum: {c['uniformity_residual'][k]:.6g}   "
+                f"{c['eq21_cost'][k]:.6g}"
             )
     if "floor" in c:
         f = c["floor"]
         print(
-            f"non-minimum-phase floor: original {f['original']:.4g} m, modified {f['modified']:.4g} m (x{f['ratio']:.3g}; "
-            f"bound x{f['bound_ratio']:g}; unconstrained optimum x{f.get('unconstrained_ratio', f['ratio']):.3g})"
+            f"non-minimum-phase floor: original {f['original']:.4g} m, modified "
+            f"{f['modified']:.4g} m (x{f['ratio']:.3g}; "
+            f"bound x{f['bound_ratio']:g}; unconstrained optimum "
+            f"x{f.get('unconstrained_ratio', f['ratio']):.3g})"
         )
     if args.json:
         write_json_atomic(args.json, doc)
@@ -375,23 +393,26 @@ def _floor_setting(args) -> dict:
 def print_table2(rows) -> None:
     print("Table 2: original against modified (m, deg, N)")
     print(
-        f"  {'':28s} {'original':>10s} {'modified':>10s} {'var %':>7s}   {'paper orig':>10s} {'paper mod':>10s} {'var %':>7s}"
+        f"  {'':28s} {'original':>10s} {'modified':>10s} {'var %':>7s}   {'paper orig':>10s} "
+        f"{'paper mod':>10s} {'var %':>7s}"
     )
     by_key = {r["key"]: r for r in rows}
     for r in rows:
         pv = "" if r["paper_variation_pct"] is None else f"{r['paper_variation_pct']:+7.1f}"
         v = "" if r["variation_pct"] is None else f"{r['variation_pct']:+7.1f}"
-        # the running feeder beside the whole run, so a start-up transient is not read as a design gain
+        # the running feeder beside the whole run: a start-up transient is not a design gain
         last = by_key.get(f"last_{r['key']}")
         steady = (
             ""
             if last is None or last["variation_pct"] is None
             else (
-                f"   last period {last['original']:.3g} -> {last['modified']:.3g} ({last['variation_pct']:+.1f} %)"
+                f"   last period {last['original']:.3g} -> {last['modified']:.3g} "
+                f"({last['variation_pct']:+.1f} %)"
             )
         )
         print(
-            f"  {r['label']:28s} {r['original']:10.3g} {r['modified']:10.3g} {v:>7s}   {_g(r['paper_original']):>10s} {_g(r['paper_modified']):>10s} {pv:>7s}{steady}"
+            f"  {r['label']:28s} {r['original']:10.3g} {r['modified']:10.3g} {v:>7s}   "
+            f"{_g(r['paper_original']):>10s} {_g(r['paper_modified']):>10s} {pv:>7s}{steady}"
         )
 
 
@@ -426,7 +447,8 @@ def cmd_study(args) -> int:
     )
     for r in st.distance:
         print(
-            f"  {r['method']:9s} {r['design']:9s} {r['nonuniformity_rms']:10.4g}   limit {r['limit']:10.4g}   x{r['ratio_to_limit']:.2f}"
+            f"  {r['method']:9s} {r['design']:9s} {r['nonuniformity_rms']:10.4g}   limit "
+            f"{r['limit']:10.4g}   x{r['ratio_to_limit']:.2f}"
         )
     print(f"study: {st.seconds:.2f} s")
     if args.json:
@@ -455,7 +477,8 @@ def cmd_tradeoff(args) -> int:
     check_count("tradeoff.ratios", len(ratios))
     rows = floor_tradeoff(design, ratios)  # refuses a bad bound before the first study
     print(
-        "floor bound | floor | whole run: e_yt e_yni e_phi [%] | last period: e_yt e_yni e_phi [%] | imposed error RMS (modified) [m]"
+        "floor bound | floor | whole run: e_yt e_yni e_phi [%] | last period: e_yt e_yni e_phi [%] "
+        "| imposed error RMS (modified) [m]"
     )
     for row in rows:
         bound = "none" if row["max_floor_ratio"] is None else f"x{row['max_floor_ratio']:g}"
@@ -571,8 +594,10 @@ def serve_password(args) -> str | None:
                 "(--password-file FILE or the WORKBENCH_PASSWORD environment variable)"
             )
         print(
-            f"workbench serve: warning: serving on {args.address}: reachable from other machines; a password is asked "
-            "(Panel's basic auth) but the traffic is plain HTTP: use a trusted network or put TLS in front",
+            f"workbench serve: warning: serving on {args.address}: reachable from other machines; "
+            "a password is asked "
+            "(Panel's basic auth) but the traffic is plain HTTP: use a trusted network or put TLS "
+            "in front",
             file=sys.stderr,
         )
     return pw
@@ -617,7 +642,8 @@ def _parse_tolerances(items) -> dict:
         out[name] = v / 100.0
     if not out:
         raise CliError(
-            "--tolerance: give at least one NAME=PCT (a parameter such as kx, ka2, EI, or a group: stiffness, mass, damping)"
+            "--tolerance: give at least one NAME=PCT (a parameter such as kx, ka2, EI, or a group: "
+            "stiffness, mass, damping)"
         )
     return out
 
@@ -647,7 +673,8 @@ def _parse_vary(items) -> list:
 def _cluster_args(args):
     if args.workers is not None and args.scheduler is not None:
         raise CliError(
-            "--workers and --scheduler: give one (a local cluster of W workers, or a running scheduler)"
+            "--workers and --scheduler: give one (a local cluster of W workers, or a running "
+            "scheduler)"
         )
     if args.workers is not None and args.workers < 0:
         raise CliError(
@@ -663,7 +690,8 @@ def _cluster_args(args):
 
 
 def _open_cluster(stack, args):
-    """The Dask client for ``--workers``/``--scheduler``; a scheduler that cannot be reached is bad input."""
+    """The Dask client for ``--workers``/``--scheduler``; a scheduler that cannot be reached
+    is bad input."""
     from .distributed import cluster
 
     if args.workers == 0:
@@ -686,7 +714,8 @@ def print_robustness(doc, design) -> None:
 
     tol = ", ".join(f"{n} {v['tolerance'] * 100:g}%" for n, v in doc["tolerances"].items())
     print(
-        f"robustness {design.name}: {doc['samples']} samples, {doc['distribution']} (seed {doc['seed']}); tolerances: {tol}"
+        f"robustness {design.name}: {doc['samples']} samples, {doc['distribution']} (seed "
+        f"{doc['seed']}); tolerances: {tol}"
     )
     keys = list(ROBUSTNESS_PRINT) + [f"rms_{o}" for o in design.outputs]
     for which in ("original", "modified"):
@@ -695,7 +724,8 @@ def print_robustness(doc, design) -> None:
             continue
         print(f"{which}: {b['succeeded']} of {doc['samples']} samples succeeded (m, deg)")
         print(
-            f"  {'':14s} {'nominal':>10s} {'min':>10s} {'p5':>10s} {'p50':>10s} {'p95':>10s} {'max':>10s} {'spread':>7s}  most sensitive to (rank correlation of d or |d|)"
+            f"  {'':14s} {'nominal':>10s} {'min':>10s} {'p5':>10s} {'p50':>10s} {'p95':>10s} "
+            f"{'max':>10s} {'spread':>7s}  most sensitive to (rank correlation of d or |d|)"
         )
         for k in keys:
             q = b["metrics"].get(k)
@@ -728,7 +758,8 @@ def print_robustness(doc, design) -> None:
         if len(doc["failed"]) > 20:
             print(f"  ... {len(doc['failed']) - 20} more in the JSON")
     print(
-        f"{doc['workers']} worker(s), {doc['batches']} batches: samples {doc['sample_seconds']:.2f} s, total {doc['seconds']:.2f} s"
+        f"{doc['workers']} worker(s), {doc['batches']} batches: samples "
+        f"{doc['sample_seconds']:.2f} s, total {doc['seconds']:.2f} s"
     )
 
 
@@ -737,9 +768,8 @@ def cmd_robustness(args) -> int:
     import time
 
     from .distributed import Progress, nominal_drives, robustness
-    from .solver.robustness import DISTRIBUTIONS, expand_tolerances
-
     from .runs import with_integrator
+    from .solver.robustness import DISTRIBUTIONS, expand_tolerances
 
     t0 = time.perf_counter()
     design = with_integrator(load_model(args.model), args.integrator)
@@ -757,7 +787,7 @@ def cmd_robustness(args) -> int:
     _cluster_args(args)
     with contextlib.ExitStack() as stack:
         # a running scheduler is reached before the study (a bad address is bad input); a local
-        # cluster starts after it (the study forks a helper, better done before the client's threads)
+        # cluster starts after it (the study forks a helper: better before the client's threads)
         client = _open_cluster(stack, args) if args.scheduler else None
         drives = nominal_drives(design, designs)
         if not args.scheduler:
@@ -799,7 +829,8 @@ def print_sweep(doc, metrics) -> None:
     head = " ".join(f"{n:>12s}" for n in names)
     cols = [f"{m} {w}" for m in metrics for w in (("orig", "mod", "var%") if study else ("",))]
     print(
-        f"sweep {doc['name']} ({doc['run']}{'' if study else ', ' + doc['method']}): {len(doc['points'])} points"
+        f"sweep {doc['name']} ({doc['run']}{'' if study else ', ' + doc['method']}): "
+        f"{len(doc['points'])} points"
     )
     print(f"  {head} " + " ".join(f"{c.strip():>14s}" for c in cols))
     for p in doc["points"]:
@@ -821,7 +852,8 @@ def print_sweep(doc, metrics) -> None:
                 cells.append(f"{s.get(m, float('nan')):14.4g}")
         print(f"  {vals} " + " ".join(cells))
     print(
-        f"{doc['workers']} worker(s): points {doc['point_seconds']:.2f} s, total {doc['seconds']:.2f} s"
+        f"{doc['workers']} worker(s): points {doc['point_seconds']:.2f} s, total "
+        f"{doc['seconds']:.2f} s"
     )
 
 
@@ -924,7 +956,8 @@ def cmd_sweep(args) -> int:
     bad = [m for m in metrics if known and m not in known]
     if bad:
         raise CliError(
-            f"--metrics: {', '.join(bad)} is not a figure of the run (figures: {', '.join(sorted(known))})"
+            f"--metrics: {', '.join(bad)} is not a figure of the run (figures: "
+            f"{', '.join(sorted(known))})"
         )
     print_sweep(doc, metrics)
     if args.json:
@@ -943,7 +976,8 @@ def add_distributed_parsers(sub) -> list:
     """The ``robustness`` and ``sweep`` subcommands (Dask distributed, SPEC §7)."""
     rb = sub.add_parser(
         "robustness",
-        help="Monte Carlo robustness of the open-loop drive to the plant's parameters (original and modified)",
+        help="Monte Carlo robustness of the open-loop drive to the plant's parameters (original "
+        "and modified)",
     )
     rb.add_argument("model", help="model file (TOML)")
     rb.add_argument(
@@ -953,8 +987,10 @@ def add_distributed_parsers(sub) -> list:
         "--tolerance",
         action="append",
         metavar="NAME=PCT",
-        help="relative tolerance of a physical parameter (kx, ka2, ma1, EI, rhoA, m2, alpha, ...) or a group "
-        "(stiffness, mass, damping), in percent: a standard deviation (normal) or half-width (uniform); repeatable",
+        help="relative tolerance of a physical parameter (kx, ka2, ma1, EI, rhoA, m2, alpha, ...) "
+        "or a group "
+        "(stiffness, mass, damping), in percent: a standard deviation (normal) or half-width "
+        "(uniform); repeatable",
     )
     rb.add_argument("--seed", type=int, default=0)
     rb.add_argument("--distribution", default="normal", help="normal (default) or uniform")
@@ -987,8 +1023,10 @@ def add_distributed_parsers(sub) -> list:
         "--vary",
         action="append",
         metavar="NAME=LO:HI:N",
-        help="a setting (reference.frequency_hz or frequency, amplitude, simulation.duration, ...) or a physical "
-        "parameter (kx, ka2, EI, ...: absolute values) from LO to HI in N points; repeatable (a grid)",
+        help="a setting (reference.frequency_hz or frequency, amplitude, simulation.duration, ...) "
+        "or a physical "
+        "parameter (kx, ka2, EI, ...: absolute values) from LO to HI in N points; repeatable (a "
+        "grid)",
     )
     sw.add_argument(
         "--run",
@@ -1012,7 +1050,8 @@ def add_distributed_parsers(sub) -> list:
         g.add_argument(
             "--workers",
             type=int,
-            help="local cluster of W single-threaded worker processes on 127.0.0.1 (default: the cores; "
+            help="local cluster of W single-threaded worker processes on 127.0.0.1 (default: the "
+            "cores; "
             "0: in this process, without Dask)",
         )
         g.add_argument(
@@ -1094,11 +1133,13 @@ def cmd_export_forces(args) -> int:
 def add_export_forces_parser(sub) -> None:
     ex = sub.add_parser(
         "export-forces",
-        help="a run's forces as a drive signal (CSV: one steady period or the whole run, at a chosen rate)",
+        help="a run's forces as a drive signal (CSV: one steady period or the whole run, at a "
+        "chosen rate)",
     )
     ex.add_argument(
         "source",
-        help="a session folder (its latest solve or study run) or a model file (solved with --method)",
+        help="a session folder (its latest solve or study run) or a model file (solved with "
+        "--method)",
     )
     ex.add_argument(
         "--out", required=True, metavar="FILE.csv", help="the CSV to write: t [s], f1 [N], ..."
@@ -1160,7 +1201,8 @@ def build_parser() -> argparse.ArgumentParser:
     sv.add_argument(
         "--progress",
         action="store_true",
-        help="print the redefinition's starts and rounds on stderr (default: only when stderr is a terminal)",
+        help="print the redefinition's starts and rounds on stderr (default: only when stderr is a "
+        "terminal)",
     )
     sv.set_defaults(func=cmd_solve)
     dm = sub.add_parser("dsm", help="dynamic structural modification by homotopy (Table 1)")
@@ -1181,7 +1223,8 @@ def build_parser() -> argparse.ArgumentParser:
     sd.set_defaults(func=cmd_study)
     tr = sub.add_parser(
         "tradeoff",
-        help="the study for several bounds on the modified design's NMP floor: uniformity against imposed error",
+        help="the study for several bounds on the modified design's NMP floor: uniformity against "
+        "imposed error",
     )
     tr.add_argument("model", help="model file (TOML)")
     tr.add_argument(
@@ -1196,7 +1239,8 @@ def build_parser() -> argparse.ArgumentParser:
             "--max-floor-ratio",
             type=float,
             metavar="R",
-            help="keep the modified design's NMP floor within R x the original's (dsm.max_floor_ratio)",
+            help="keep the modified design's NMP floor within R x the original's "
+            "(dsm.max_floor_ratio)",
         )
     for sp in (sv, dm, sd):
         sp.add_argument(
@@ -1220,13 +1264,15 @@ def build_parser() -> argparse.ArgumentParser:
         "--sessions-root",
         metavar="DIR",
         default=None,
-        help="where the dashboard saves sessions (default: user-sessions, ignored by git); sessions/ is listed too",
+        help="where the dashboard saves sessions (default: user-sessions, ignored by git); "
+        "sessions/ is listed too",
     )
     se.add_argument("--show", action="store_true", help="open a browser")
     se.add_argument(
         "--password-file",
         metavar="FILE",
-        help="ask for the password on this file's first line (Panel basic auth); or set WORKBENCH_PASSWORD; "
+        help="ask for the password on this file's first line (Panel basic auth); or set "
+        "WORKBENCH_PASSWORD; "
         "required with an --address off loopback",
     )
     se.set_defaults(func=cmd_serve)
@@ -1286,9 +1332,11 @@ def main(argv=None) -> int:
         RecursionError,
         MemoryError,
     ) as exc:
-        # a last net: numbers the budget (solver/budget.py) let through but the linear algebra cannot take
+        # a last net: numbers the budget (solver/budget.py) let through but the linear algebra
+        # cannot take
         print(
-            f"workbench {args.command}: error: numerical failure ({type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''}); "
+            f"workbench {args.command}: error: numerical failure ({type(exc).__name__}: "
+            f"{str(exc).splitlines()[0] if str(exc) else ''}); "
             "the model's numbers are probably out of scale",
             file=sys.stderr,
         )

@@ -5,7 +5,9 @@ at its own rate: ``resample_forces`` interpolates them linearly (exact for the f
 hold the simulation applies between steps) onto ``t_k = k / rate`` over the whole run, or
 over the last full period of the reference (the steady drive, ``span="period"``, its time
 starting at 0, every sample before the period closes: it repeats without a seam when
-``rate * T_F`` is a whole number, e.g. 35 Hz at 7 kHz or 14 kHz).  ``forces_csv`` writes ``t [s], f1 [N], ...`` with 9 significant figures.
+``rate * T_F`` is a whole number, e.g. 35 Hz at 7 kHz or 14 kHz).  ``forces_csv`` writes
+``t [s], f1 [N], ...`` with 9 significant figures.  ``stored_forces`` picks the forces of a
+stored run (``runs.SERIES_KEYS``): the last period at the run's own step for ``"period"``.
 """
 
 from __future__ import annotations
@@ -49,7 +51,8 @@ def resample_forces(t, f, rate_hz: float, span: str = "period", period_s: float 
             raise ValueError("span: one steady period needs the reference's period")
         if t[-1] - t[0] < period_s * (1 - 1e-9):
             raise ValueError(
-                f"span: the run ({t[-1] - t[0]:.4g} s) is shorter than one period ({period_s:.4g} s)"
+                f"span: the run ({t[-1] - t[0]:.4g} s) is shorter than one period ({period_s:.4g} "
+                "s)"
             )
         n = int(math.ceil(period_s * rate_hz - 1e-9))
         if n < 2:

@@ -111,7 +111,8 @@ def solve_report(res) -> dict:
                 "warm": bool(
                     rd.warm_starts
                 ),  # searched from the previous design's fictitious outputs
-                # issue 18: what the fictitious output follows, the pole bound used and its source, the fallback's reason
+                # issue 18: what the fictitious output follows, the pole bound used and its
+                # source, the fallback's reason
                 "drive": getattr(rd, "drive", "outputs"),
                 "max_pole": float(rd.max_pole)
                 if np.isfinite(getattr(rd, "max_pole", float("nan")))
@@ -137,7 +138,8 @@ def solve_report(res) -> dict:
 
 
 def conveying_report(res) -> dict:
-    """``{"conveying": ...}`` of a run whose conveying figures were computed (``runs.attach_conveying``), else {}."""
+    """``{"conveying": ...}`` of a run whose conveying figures were computed
+    (``runs.attach_conveying``), else {}."""
     c = getattr(res, "conveying", None)
     return {} if c is None else {"conveying": c.as_dict()}
 

@@ -527,7 +527,8 @@ class RunKind:
     button: bool = True
 
     def design_names(self) -> dict:
-        """{design name: series prefix}: ``{"design": ""}`` or ``{"original": ..., "modified": ...}``."""
+        """{design name: series prefix}: ``{"design": ""}`` or a study's ``original_`` and
+        ``modified_``."""
         return {(p.rstrip("_") or "design"): p for p in self.designs}
 
 

@@ -183,7 +183,8 @@ def session_lock(root, name: str, timeout: float = LOCK_TIMEOUT_S):
             except BlockingIOError:
                 if time.monotonic() > deadline:
                     raise SessionError(
-                        f"session {name!r}: another process has held its lock for more than {timeout:g} s"
+                        f"session {name!r}: another process has held its lock for more than "
+                        f"{timeout:g} s"
                     ) from None
                 time.sleep(0.01)
         yield path
@@ -232,7 +233,8 @@ def migrate(doc: dict, where: str) -> dict:
         raise SessionError(f"{where}: manifest has no integer schema version")
     if v > SCHEMA:
         raise SessionError(
-            f"{where}: schema {v} was written by a newer workbench; this one reads schemas up to {SCHEMA}"
+            f"{where}: schema {v} was written by a newer workbench; this one reads schemas up to "
+            f"{SCHEMA}"
         )
     while v < SCHEMA:
         if v not in MIGRATIONS:
@@ -373,10 +375,12 @@ class Session:
         if on_disk is not None and not force and on_disk != self._loaded_revision:
             if self._loaded_revision is None:
                 raise SessionConflict(
-                    f"session {self.name!r} already exists (revision {on_disk}); load it first or choose another name"
+                    f"session {self.name!r} already exists (revision {on_disk}); load it first or "
+                    "choose another name"
                 )
             raise SessionConflict(
-                f"session {self.name!r} changed on disk since it was loaded (revision {self._loaded_revision} -> {on_disk}); "
+                f"session {self.name!r} changed on disk since it was loaded (revision "
+                f"{self._loaded_revision} -> {on_disk}); "
                 "reload it, or save under another name"
             )
         for run in self.runs:
@@ -410,7 +414,8 @@ def append_runs(root, name: str, model_text: str, model_source: str, records) ->
             sess = load_session(path)
             if sess.model_text != model_text:
                 raise SessionError(
-                    f"session {name!r} holds another model than {model_source or 'this one'}; choose another session name"
+                    f"session {name!r} holds another model than {model_source or 'this one'}; "
+                    "choose another session name"
                 )
         else:
             sess = Session(name=name, model_text=model_text, model_source=model_source)
@@ -551,7 +556,8 @@ def _npz_headers(f: Path, where: str, rel: str) -> dict:
             for info in zf.infolist():
                 if not info.filename.endswith(".npy") or "/" in info.filename:
                     raise SessionError(
-                        f"{where}: array file {rel} has a member {info.filename!r} that is not an array"
+                        f"{where}: array file {rel} has a member {info.filename!r} that is not an "
+                        "array"
                     )
                 key = info.filename[:-4]
                 with zf.open(info) as fh:
@@ -562,7 +568,8 @@ def _npz_headers(f: Path, where: str, rel: str) -> dict:
                         shape, _, dtype = npf.read_array_header_2_0(fh)
                     else:
                         raise SessionError(
-                            f"{where}: array file {rel}: member {key!r} has an unknown format {version}"
+                            f"{where}: array file {rel}: member {key!r} has an unknown format "
+                            f"{version}"
                         )
                     header = fh.tell()
                 if dtype.hasobject:
@@ -574,12 +581,14 @@ def _npz_headers(f: Path, where: str, rel: str) -> dict:
                     nbytes *= int(n)
                 if info.file_size > header + nbytes + 64:
                     raise SessionError(
-                        f"{where}: array file {rel}: member {key!r} declares {info.file_size} bytes for a {nbytes}-byte array; refused"
+                        f"{where}: array file {rel}: member {key!r} declares {info.file_size} "
+                        f"bytes for a {nbytes}-byte array; refused"
                     )
                 total += nbytes
                 if total > MAX_RUN_FILE_BYTES:
                     raise SessionError(
-                        f"{where}: array file {rel} declares more than {MAX_RUN_FILE_BYTES / 2**30:g} GB of arrays "
+                        f"{where}: array file {rel} declares more than "
+                        f"{MAX_RUN_FILE_BYTES / 2**30:g} GB of arrays "
                         f"(member {key!r} shape {list(shape)}); refused before decompressing"
                     )
                 out[key] = (list(shape), dtype)
@@ -614,7 +623,8 @@ def _read_arrays(path: Path, entry: dict, where: str) -> dict:
                 raise SessionError(f"{where}: array {k!r} is missing from {rel}")
             if not isinstance(shp, list) or headers[k][0] != shp:
                 raise SessionError(
-                    f"{where}: array {k!r} in {rel} has shape {headers[k][0]}, the manifest says {shp}"
+                    f"{where}: array {k!r} in {rel} has shape {headers[k][0]}, the manifest says "
+                    f"{shp}"
                 )
     try:
         with np.load(f, allow_pickle=False) as z:
@@ -745,7 +755,8 @@ def _export_locked(path: Path, name: str, dest) -> Path:
         dest = dest.with_suffix(".zip")
     if _inside(path, dest):
         raise SessionError(
-            f"sessions export: the archive {dest} would be inside the session it zips; write it elsewhere"
+            f"sessions export: the archive {dest} would be inside the session it zips; write it "
+            "elsewhere"
         )
     dest.parent.mkdir(parents=True, exist_ok=True)
     with atomic_path(dest) as tmp, zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as zf:

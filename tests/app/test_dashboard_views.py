@@ -88,7 +88,9 @@ def test_a_study_with_the_optimal_forces_shows_both_tables(dash, paper_design):
     dash.export_rate.value = 7000.0
     text = dash._export_csv().getvalue().splitlines()
     assert text[0] == "t [s],f1 [N],f2 [N],f3 [N]" and len(text) == 201
-    t, f = arrays["modified_t"], np.asarray(arrays["modified_f"], float)
+    # from the last period stored at the run's own step (runs.SERIES_KEYS: period_t, period_f)
+    t, f = arrays["modified_period_t"], np.asarray(arrays["modified_period_f"], float)
+    assert np.diff(t).max() < 1.1e-5 and t[-1] == arrays["modified_t"][-1]
     row = [float(x) for x in text[1].split(",")]
     np.testing.assert_allclose(
         row[1:], [np.interp(t[-1] - 1 / 35, t, f[:, i]) for i in range(3)], rtol=1e-7

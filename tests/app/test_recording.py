@@ -46,16 +46,11 @@ def test_paper_study_recording_reads_back(tmp_path, study_session):
     } <= set(back)
     for k, (t, v) in expected.items():
         tb, vb = back[k]
-        # the run's series on its 30001 samples; the parts' on the conveying model's own grid
-        assert (
-            len(tb)
-            == len(t)
-            == (
-                30001
-                if "/parts/" not in k
-                else len(sess.runs[0].arrays[k.split("/")[0] + "_conveying_t"])
-            )
-        ), k
+        # the run's series on its stored samples (the views' resolution: every 20th of the
+        # 30001 steps and each column's peak); the parts' on the conveying model's own grid
+        root = k.split("/")[0]
+        grid = "_conveying_t" if "/parts/" in k else "_t"
+        assert len(tb) == len(t) == len(sess.runs[0].arrays[root + grid]) < 1600, k
         np.testing.assert_allclose(tb, t, atol=1e-9)
         np.testing.assert_allclose(vb, v, rtol=0, atol=1e-12 * max(np.abs(v).max(), 1e-300))
     # the recording holds the errors Table 2 was computed from (stored, not recomputed)

@@ -28,8 +28,8 @@ from bokeh.plotting import figure
 
 from ..drive import forces_csv, resample_forces, stored_forces
 from ..modelfile import load_model, loads_model
-from ..runs import METHODS, RUN_KINDS as _KINDS
-from ..runs import RunRecord
+from ..runs import METHODS, RunRecord
+from ..runs import RUN_KINDS as _KINDS
 from ..sessions import SessionError, append_runs, list_sessions, load_session, session_path
 from ..solver import Reference
 from .format import eng, snap

@@ -41,7 +41,8 @@ def run_series(run, design) -> dict:
     """Entity path -> (t [s], values) for a solve or study run, read from its stored series
     (``runs.SERIES_KEYS``: the errors and histories Table 2 was computed from, never recomputed
     here), forces in kN and errors and displacements in mm (short tick labels in the viewer's
-    small panels; rotations in deg).  A run stored before the series schema has no errors: only its forces and motion."""
+    small panels; rotations in deg).  A run stored before the series schema has no errors:
+    only its forces and motion."""
     labels = list(design.labels)
     out = {}
     for root, pre in RUN_KINDS[run.kind].design_names().items():
@@ -220,7 +221,7 @@ def record_session(session_dir, run_id: str | None = None) -> list[Path]:
             continue
         series = run_series(run, design)
         if series:
-            # the run id was validated on load; the path is checked to stay inside the session folder
+            # the run id was validated on load; the path is checked to stay inside the session
             out = session_file(session_dir, "recordings", f"{run.id}.rrd")
             written.append(write_recording(out, series, recording_id=f"{sess.name}-{run.id}"))
     return written
