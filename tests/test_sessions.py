@@ -86,7 +86,7 @@ def test_older_schema_is_migrated(tmp_path):
 
 
 def test_dsm_parameters_are_compared_within_their_bound_span_and_costs_strictly():
-    """Replay across machines: a DSM parameter moved within 1e-3 of its variable's bound
+    """Replay across machines: a DSM parameter moved within SPAN_TOL of its variable's bound
     span (a nearly flat direction of Eq. 21, another CPU's rounding) is no difference; beyond
     it, or a cost moved by 1e-5 relative, is one."""
     s = load_session(FIXTURES / "v1-dsm")
@@ -111,9 +111,9 @@ def test_dsm_parameters_are_compared_within_their_bound_span_and_costs_strictly(
         (("parameters", "m2", "change"), "m2"),
         (("dsm", "steps", 0, "p", "kx"), "kx"),
     ):
-        within = moved(path, 0.5e-3 * spans[name])
+        within = moved(path, 0.5 * S.SPAN_TOL * spans[name])
         assert S.compare_summaries(saved, within, spans=spans) == [], path
-        beyond = moved(path, 2e-3 * spans[name])
+        beyond = moved(path, 2 * S.SPAN_TOL * spans[name])
         (d,) = S.compare_summaries(saved, beyond, spans=spans)
         assert name in d and "bound span" in d
         # without the spans the same change of a parameter is a difference (rtol 1e-6)
@@ -126,11 +126,27 @@ def test_dsm_parameters_are_compared_within_their_bound_span_and_costs_strictly(
     # the p array: per variable within its span
     p = s.runs[0].arrays["p"]
     q = p.copy()
-    q[order.index("ma1")] += 0.5e-3 * spans["ma1"]
+    q[order.index("ma1")] += 0.5 * S.SPAN_TOL * spans["ma1"]
     assert S.compare_arrays({"p": p}, {"p": q}, order=order, spans=spans) == []
-    q[order.index("m2")] += 2e-3 * spans["m2"]
+    q[order.index("m2")] += 2 * S.SPAN_TOL * spans["m2"]
     (d,) = S.compare_arrays({"p": p}, {"p": q}, order=order, spans=spans)
     assert "m2" in d and "ma1" not in d
+
+
+def test_the_v1_fixture_replays_within_tolerance_with_another_blas_kernel():
+    """Another CPU's rounding on this one: OpenBLAS's Sandybridge kernels move the DSM's
+    parameters along the flat directions (beyond rtol 1e-6, within the span tolerance) and
+    keep its costs; the replay says so without a difference."""
+    env = {**os.environ, "OPENBLAS_CORETYPE": "Sandybridge", "OPENBLAS_NUM_THREADS": "1"}
+    r = subprocess.run(
+        [sys.executable, "-m", "workbench", "replay", str(FIXTURES / "v1-dsm"), "--recompute"],
+        capture_output=True,
+        text=True,
+        timeout=600,
+        env=env,
+    )
+    assert r.returncode == 0, r.stdout[-3000:] + r.stderr
+    assert "identical within tolerance" in r.stdout and "bound span" in r.stdout
 
 
 def test_series_decimated_on_different_grids_are_compared_at_their_common_samples():

@@ -790,7 +790,10 @@ def _numbers(doc, prefix=""):
 
 RTOL = 1e-6  # relative tolerance of the figures (costs, metrics, Table 2) and the arrays
 ATOL = 1e-12  # absolute tolerance of the figures (a figure that is 0 up to round-off)
-SPAN_TOL = 1e-3  # a DSM parameter's tolerance, as a share of its variable's bound span
+# a DSM parameter's tolerance, as a share of its variable's bound span: the v1-dsm fixture
+# recomputed with three OpenBLAS kernels (Haswell, Sandybridge, Prescott) moves the actuator
+# masses by up to 1.3e-3 of their span while every homotopy step's cost agrees to 1.3e-14
+SPAN_TOL = 5e-3
 TOLERANCES = (
     f"figures and costs within rtol {RTOL:g} (atol {ATOL:g}); DSM parameters within "
     f"{SPAN_TOL:g} x each variable's bound span (upper - lower); arrays within rtol {RTOL:g} "
@@ -915,16 +918,22 @@ def replay(session: Session, recompute: bool = False, rtol: float = RTOL, span_t
     * figures (costs, every homotopy step's cost, metrics, Table 2, poles) within ``rtol``
       (1e-6) relative, 1e-12 absolute;
     * DSM parameters (Table 1's modified values and changes, the homotopy steps' ``p``, the
-      ``p`` array) within ``span_tol`` (1e-3) x each design variable's bound span
+      ``p`` array) within ``span_tol`` (5e-3) x each design variable's bound span
       (upper - lower): the objective is nearly flat along some directions, and the
       parameters move along them with another CPU's rounding while the costs agree;
     * arrays as a run stores them (the series decimated the same way, ``runs.decimate``)
       within ``rtol`` of their peak, compared on the saved and the recomputed series' common
       samples (a peak kept one sample apart adds a sample to one grid, not a difference).
 
-    A solve's output redefinition is a non-convex search: on another CPU it can settle on
-    another fictitious output, and then every figure downstream differs; such differences
-    are reported, not hidden."""
+    Measured: the v1-dsm fixture (made on another CPU) recomputed here with three OpenBLAS
+    kernels (``OPENBLAS_CORETYPE=Haswell``, ``Sandybridge``, ``Prescott``) keeps every
+    homotopy step's cost within 1.3e-14 and moves the actuator masses by up to 1.3e-3 of their
+    span.  A solve's output redefinition is a non-convex search: on another CPU (or kernel)
+    it can settle on another fictitious output, and then every figure downstream differs
+    (the paper's study: Table 2's max e_eta of the modified design 2.8e-5 m on one kernel,
+    5.9e-5 m on another); such differences are reported, not hidden.  So is the DSM's force
+    measure at the homotopy's own optimum (``dsm.comparison.forces.before``), a figure
+    evaluated on the flat valley (3e-4 relative), while the reduced one (``after``) agrees."""
     from .runs import execute
 
     results = []
