@@ -1,4 +1,4 @@
-"""`workbench export-forces` and the one run series schema shared by `solve --series` and sessions."""
+"""`workbench export-forces` and the one run series schema of `solve --series` and sessions."""
 
 from pathlib import Path
 

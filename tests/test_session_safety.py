@@ -56,13 +56,15 @@ import numpy as np
 from pathlib import Path
 from workbench.runs import RunRecord
 from workbench.sessions import append_run, load_session, SessionConflict
-root, name, tag, mode, n, go = sys.argv[1], sys.argv[2], sys.argv[3], sys.argv[4], int(sys.argv[5]), Path(sys.argv[6])
+root, name, tag, mode = sys.argv[1:5]
+n, go = int(sys.argv[5]), Path(sys.argv[6])
 text = (Path(root) / "model.toml").read_text()
 while not go.exists():
     time.sleep(0.001)
 saved, conflicts = [], 0
 for i in range(n):
-    rec = RunRecord("solve", {"tag": tag, "i": i}, "ok", "", {}, {"tag": tag, "i": i}, {"f": np.full(3, float(i))})
+    doc = {"tag": tag, "i": i}
+    rec = RunRecord("solve", doc, "ok", "", {}, doc, {"f": np.full(3, float(i))})
     if mode == "append":
         run, s = append_run(root, name, text, "m", rec)
         saved.append([tag, i, run.id])
@@ -104,7 +106,7 @@ def test_two_processes_saving_into_one_session_50_times_lose_nothing(sess, mode)
     final = load_session(path)  # opens: every referenced file is there
     kept = {(r.settings.get("tag"), r.settings.get("i")): r for r in final.runs[1:]}
     claimed = [tuple(x) for o in outs for x in o["saved"]]
-    # every save that reported success is in the session, with its own arrays, under the id it printed
+    # every save that reported success is in the session, with its arrays, under the id it printed
     for tag, i, rid in claimed:
         assert (tag, i) in kept, f"run {tag}{i} reported saved as {rid} but lost"
         assert kept[(tag, i)].id == rid
@@ -179,9 +181,11 @@ def test_a_killed_save_leaves_the_previous_version_and_the_next_save_recovers(se
         "import os, numpy as np\nfrom workbench import sessions as S, atomic\n"
         "from workbench.runs import RunRecord\n"
         "real = os.replace\n"
-        "def die(a, b):\n    if str(b).endswith('manifest.json'): os._exit(9)\n    return real(a, b)\n"
+        "def die(a, b):\n    if str(b).endswith('manifest.json'): os._exit(9)\n    return real(a, "
+        "b)\n"
         "atomic.os.replace = die\n"
-        f"s = S.load_session({str(path)!r}); s.add_run(RunRecord('dsm', arrays={{'p': np.ones(2)}})); s.save({str(root)!r})\n"
+        f"s = S.load_session({str(path)!r}); s.add_run(RunRecord('dsm', arrays={{'p': "
+        f"np.ones(2)}})); s.save({str(root)!r})\n"
     )
     assert subprocess.run([sys.executable, "-c", script], env=ENV).returncode == 9
     assert len(load_session(path).runs) == 1  # the previous version, whole

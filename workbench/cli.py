@@ -308,7 +308,7 @@ def cmd_solve(args) -> int:
     }
     design = prepare(load_model(args.model), settings)
     res = compute_solve(design, settings, progress=_solve_progress(args))
-    attach_conveying(res)  # once, here; the session record below reuses it
+    res = attach_conveying(res)  # once, here; the session record below reuses it
     doc = solve_report(res)
     print_solve(doc, res)
     if args.json:

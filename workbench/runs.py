@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field, fields, replace
+from dataclasses import FrozenInstanceError, dataclass, field, fields, replace
 
 import numpy as np
 
@@ -200,14 +200,22 @@ def _grid_keys(arrays: dict, prefixes, extra=()) -> list:
 
 
 def attach_conveying(res):
-    """Compute the run's conveying figures once (``solver.conveying``) and keep them on the
-    result (``res.conveying``); the reports and the dashboard only read them."""
-    if res is not None and getattr(res, "conveying", None) is None and res.success:
-        from .solver.conveying import conveying_of_run
+    """The result with its conveying figures (``solver.conveying``) computed once and kept
+    (``res.conveying``, its time in ``res.timings["conveying_s"]``); the reports and the
+    dashboard only read them.  A frozen result is copied (``dataclasses.replace``), so the
+    caller keeps what this returns."""
+    if res is None or getattr(res, "conveying", None) is not None or not res.success:
+        return res
+    from .solver.conveying import conveying_of_run
 
-        res.conveying = conveying_of_run(res)
-        if res.conveying is not None:
-            res.timings["conveying_s"] = res.conveying.seconds
+    conv = conveying_of_run(res)
+    if conv is None:
+        return res
+    timings = {**res.timings, "conveying_s": conv.seconds}
+    try:
+        res.conveying, res.timings = conv, timings
+    except FrozenInstanceError:
+        res = replace(res, conveying=conv, timings=timings)
     return res
 
 
@@ -235,7 +243,7 @@ def conveying_arrays(prefix: str, res, step: float = 1e-4) -> dict:
 # --------------------------------------------------------------- the summaries
 def summarize_solve(design, res) -> dict:
     """The record of a :class:`SolveResult`: its document and its series (decimated)."""
-    attach_conveying(res)
+    res = attach_conveying(res)
     arrays = _stored_series("", res)
     return {
         "status": "ok" if res.success else "failed",
@@ -260,16 +268,13 @@ def summarize_dsm(design, d) -> dict:
 def summarize_study(design, st) -> dict:
     """The record of a :class:`StudyResult`: Table 1 and 2, both designs' documents and
     series, and the yardsticks' forces on the same (decimated) time grid."""
-    others = st.others or {}
-    every = (st.original, st.modified, *[r for pair in others.values() for r in pair])
-    for res in every:
-        attach_conveying(res)
+    orig, mod = attach_conveying(st.original), attach_conveying(st.modified)
+    others = {m: tuple(attach_conveying(r) for r in pair) for m, pair in (st.others or {}).items()}
+    every = (orig, mod, *[r for pair in others.values() for r in pair])
     summary = dsm_report(design, st.dsm)
-    summary["original"] = solve_report(st.original)
-    summary["modified"] = solve_report(st.modified)
-    summary["table2"] = list(st.table2) + (
-        conveying_rows(st.original, st.modified) if st.table2 else []
-    )
+    summary["original"] = solve_report(orig)
+    summary["modified"] = solve_report(mod)
+    summary["table2"] = list(st.table2) + (conveying_rows(orig, mod) if st.table2 else [])
     summary["distance_to_limit"] = st.distance
     summary["selection"] = st.selection
     for m, (o, mo) in others.items():
@@ -280,8 +285,8 @@ def summarize_study(design, st) -> dict:
     arrays = {
         "p": st.dsm.p,
         "z_f": st.dsm.z_f,
-        **_stored_series("original_", st.original),
-        **_stored_series("modified_", st.modified),
+        **_stored_series("original_", orig),
+        **_stored_series("modified_", mod),
     }
     yard = []
     for m, pair in others.items():  # the yardsticks' forces (same time grid), for the figures
@@ -291,16 +296,14 @@ def summarize_study(design, st) -> dict:
                 yard.append(f"{m}_{which}_f")
     # one grid for both designs and the yardsticks: the figures draw them on the same axes
     arrays = decimate(arrays, _grid_keys(arrays, ("original_", "modified_"), yard))
-    arrays.update(
-        {**conveying_arrays("original_", st.original), **conveying_arrays("modified_", st.modified)}
-    )
+    arrays.update({**conveying_arrays("original_", orig), **conveying_arrays("modified_", mod)})
     timings = {"study_s": st.seconds, "dsm_s": st.dsm.seconds}
     conv = [r.conveying.seconds for r in every if getattr(r, "conveying", None) is not None]
     if conv:
         timings["conveying_s"] = float(sum(conv))
     return {
         "status": "ok" if st.success else "failed",
-        "message": f"original: {st.original.message} | modified: {st.modified.message}",
+        "message": f"original: {orig.message} | modified: {mod.message}",
         "timings": timings,
         "summary": summary,
         "arrays": arrays,
