@@ -40,7 +40,8 @@ def main():
     for _ in range(args.repeat):
         for key in ("off", "on"):  # interleaved, so that a change of the machine's load hits both
             t = time.perf_counter()
-            _, _, timings, summary, _ = execute(designs[key], "study", settings)
+            rec = execute(designs[key], "study", settings)
+            timings, summary = rec.timings, rec.summary
             times[key].append(time.perf_counter() - t)
             if key == "on":
                 conv.append(timings.get("conveying_s", 0.0))
