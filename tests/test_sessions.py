@@ -137,7 +137,12 @@ def test_the_v1_fixture_replays_within_tolerance_with_another_blas_kernel():
     """Another CPU's rounding on this one: OpenBLAS's Sandybridge kernels move the DSM's
     parameters along the flat directions (beyond rtol 1e-6, within the span tolerance) and
     keep its costs; the replay says so without a difference."""
-    env = {**os.environ, "OPENBLAS_CORETYPE": "Sandybridge", "OPENBLAS_NUM_THREADS": "1"}
+    env = {
+        **os.environ,
+        "WORKBENCH_FP_PATH": "native",  # else workbench/fppath.py pins the Haswell kernels
+        "OPENBLAS_CORETYPE": "Sandybridge",
+        "OPENBLAS_NUM_THREADS": "1",
+    }
     r = subprocess.run(
         [sys.executable, "-m", "workbench", "replay", str(FIXTURES / "v1-dsm"), "--recompute"],
         capture_output=True,
@@ -147,6 +152,7 @@ def test_the_v1_fixture_replays_within_tolerance_with_another_blas_kernel():
     )
     assert r.returncode == 0, r.stdout[-3000:] + r.stderr
     assert "identical within tolerance" in r.stdout and "bound span" in r.stdout
+    assert "Sandybridge" in r.stdout  # the path differs from the fixture's (not recorded)
 
 
 def test_series_decimated_on_different_grids_are_compared_at_their_common_samples():

@@ -132,6 +132,11 @@ def cmd_replay(args) -> int:
         r = entry["run"]
         print(f"{r.id} {r.kind} [{r.status}] {r.message}")
         _print_saved_summary(r)
+        if entry["differences"] is not None and r.fp_path != entry["fp_path"]:
+            print(
+                f"  saved on the floating-point path {r.fp_path or '(not recorded)'}, recomputed "
+                f"on {entry['fp_path']}: a redefinition may settle elsewhere (workbench/fppath.py)"
+            )
         if entry["differences"] is not None:
             if entry["differences"]:
                 failed += 1

@@ -101,6 +101,14 @@ class SessionConflict(SessionError):
     """The session on disk changed since it was loaded."""
 
 
+def _fp_path() -> str:
+    """The floating-point path of this process (BLAS kernels, numpy's dispatch), recorded
+    with each run so that a replay can tell another path from another result."""
+    from .fppath import describe
+
+    return describe()
+
+
 def _now() -> str:
     return _dt.datetime.now(_dt.UTC).replace(microsecond=0).isoformat()
 
@@ -262,6 +270,7 @@ class Run:
     arrays: dict = field(default_factory=dict)
     created: str = ""
     arrays_file: str | None = None
+    fp_path: str = ""  # the floating-point path it was computed on (``fppath.describe``)
 
     def manifest_entry(self) -> dict:
         return {
@@ -275,6 +284,7 @@ class Run:
             "arrays": self.arrays_file,
             "array_shapes": {k: list(np.shape(v)) for k, v in self.arrays.items()},
             "created": self.created,
+            "fp_path": self.fp_path,
         }
 
     @property
@@ -337,6 +347,7 @@ class Session:
             summary=record.summary,
             arrays={k: np.asarray(v) for k, v in record.arrays.items()},
             created=_now(),
+            fp_path=_fp_path(),
         )
         self.runs.append(run)
         return run
@@ -695,6 +706,7 @@ def load_session(path) -> Session:
                 arrays=arrays,
                 created=e.get("created", ""),
                 arrays_file=e.get("arrays"),
+                fp_path=str(e.get("fp_path", "")),
             )
         )
     s._loaded_revision = doc["revision"]
@@ -925,6 +937,9 @@ def replay(session: Session, recompute: bool = False, rtol: float = RTOL, span_t
       within ``rtol`` of their peak, compared on the saved and the recomputed series' common
       samples (a peak kept one sample apart adds a sample to one grid, not a difference).
 
+    ``entry["fp_path"]`` is this process's floating-point path (``fppath.describe``), to set
+    beside the run's own (``run.fp_path``, empty for a run saved before it was recorded).
+
     Measured: the v1-dsm fixture (made on another CPU) recomputed here with three OpenBLAS
     kernels (``OPENBLAS_CORETYPE=Haswell``, ``Sandybridge``, ``Prescott``) keeps every
     homotopy step's cost within 1.3e-14 and moves the actuator masses by up to 1.3e-3 of their
@@ -940,8 +955,9 @@ def replay(session: Session, recompute: bool = False, rtol: float = RTOL, span_t
     design = session.design() if recompute else None
     spans = _spans(design)
     order = [v.name for v in design.dsm.variables] if design is not None and design.dsm else []
+    here = _fp_path() if recompute else ""
     for run in session.runs:
-        entry = {"run": run, "differences": None}
+        entry = {"run": run, "differences": None, "fp_path": here}
         if recompute:
             rec = execute(design, run.kind, run.settings)
             diffs = compare_summaries(
