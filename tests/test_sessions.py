@@ -32,8 +32,8 @@ QUICK = (
 @pytest.fixture
 def saved(tmp_path):
     s = Session(name="what-if_1", model_text=QUICK, model_source="quick.toml")
-    s.add_run("solve", {}, *execute(s.design(), "solve"))
-    s.add_run("dsm", {}, *execute(s.design(), "dsm"))
+    s.add_run(execute(s.design(), "solve"))
+    s.add_run(execute(s.design(), "dsm"))
     s.save(tmp_path)
     return tmp_path, s
 
@@ -54,9 +54,7 @@ def test_round_trip(saved):
         doc["schema"] == S.SCHEMA and doc["model"]["text"] == QUICK and "workbench_version" in doc
     )
     # a second save bumps the revision and keeps the run files
-    t.add_run(
-        "solve", {"integrator": "exact"}, *execute(t.design(), "solve", {"integrator": "exact"})
-    )
+    t.add_run(execute(t.design(), "solve", {"integrator": "exact"}))
     t.save(root)
     u = load_session(root / "what-if_1")
     assert (
@@ -85,6 +83,93 @@ def test_older_schema_is_migrated(tmp_path):
     assert replay(s, recompute=True)[0]["differences"] == []
     s.save(tmp_path)  # saving writes the current schema
     assert json.loads((tmp_path / "v1-dsm" / "manifest.json").read_text())["schema"] == S.SCHEMA
+
+
+def test_dsm_parameters_are_compared_within_their_bound_span_and_costs_strictly():
+    """Replay across machines: a DSM parameter moved within SPAN_TOL of its variable's bound
+    span (a nearly flat direction of Eq. 21, another CPU's rounding) is no difference; beyond
+    it, or a cost moved by 1e-5 relative, is one."""
+    s = load_session(FIXTURES / "v1-dsm")
+    design = s.design()
+    spans = S._spans(design)
+    assert spans["ma1"] == 10.0 and spans["m2"] == 3.0 and spans["kx"] == 630000.0
+    saved = s.runs[0].summary
+    order = [v.name for v in design.dsm.variables]
+
+    def moved(path, by):
+        doc = json.loads(json.dumps(saved))
+        node = doc
+        *head, last = path
+        for k in head:
+            node = node[k]
+        node[last] += by
+        return doc
+
+    assert S.compare_summaries(saved, json.loads(json.dumps(saved)), spans=spans) == []
+    for path, name in (
+        (("parameters", "ma1", "modified"), "ma1"),
+        (("parameters", "m2", "change"), "m2"),
+        (("dsm", "steps", 0, "p", "kx"), "kx"),
+    ):
+        within = moved(path, 0.5 * S.SPAN_TOL * spans[name])
+        assert S.compare_summaries(saved, within, spans=spans) == [], path
+        beyond = moved(path, 2 * S.SPAN_TOL * spans[name])
+        (d,) = S.compare_summaries(saved, beyond, spans=spans)
+        assert name in d and "bound span" in d
+        # without the spans the same change of a parameter is a difference (rtol 1e-6)
+        assert S.compare_summaries(saved, within) != []
+    cost = saved["dsm"]["cost_final"]
+    (d,) = S.compare_summaries(saved, moved(("dsm", "cost_final"), 1e-5 * cost), spans=spans)
+    assert d.startswith("dsm.cost_final:")
+    (d,) = S.compare_summaries(saved, moved(("dsm", "steps", 3, "cost"), 1e-5 * cost), spans=spans)
+    assert d.startswith("dsm.steps[3].cost:")
+    # the p array: per variable within its span
+    p = s.runs[0].arrays["p"]
+    q = p.copy()
+    q[order.index("ma1")] += 0.5 * S.SPAN_TOL * spans["ma1"]
+    assert S.compare_arrays({"p": p}, {"p": q}, order=order, spans=spans) == []
+    q[order.index("m2")] += 2 * S.SPAN_TOL * spans["m2"]
+    (d,) = S.compare_arrays({"p": p}, {"p": q}, order=order, spans=spans)
+    assert "m2" in d and "ma1" not in d
+
+
+def test_the_v1_fixture_replays_within_tolerance_with_another_blas_kernel():
+    """Another CPU's rounding on this one: OpenBLAS's Sandybridge kernels move the DSM's
+    parameters along the flat directions (beyond rtol 1e-6, within the span tolerance) and
+    keep its costs; the replay says so without a difference."""
+    env = {
+        **os.environ,
+        "WORKBENCH_FP_PATH": "native",  # else workbench/fppath.py pins the Haswell kernels
+        "OPENBLAS_CORETYPE": "Sandybridge",
+        "OPENBLAS_NUM_THREADS": "1",
+    }
+    r = subprocess.run(
+        [sys.executable, "-m", "workbench", "replay", str(FIXTURES / "v1-dsm"), "--recompute"],
+        capture_output=True,
+        text=True,
+        timeout=600,
+        env=env,
+    )
+    assert r.returncode == 0, r.stdout[-3000:] + r.stderr
+    assert "identical within tolerance" in r.stdout and "bound span" in r.stdout
+    assert "Sandybridge" in r.stdout  # the path differs from the fixture's (not recorded)
+
+
+def test_series_decimated_on_different_grids_are_compared_at_their_common_samples():
+    t = np.arange(30001) * 1e-5
+    f = np.sin(2 * np.pi * 35 * t)[:, None] * np.array([1.0, 2.0])
+    from workbench.runs import decimate
+
+    a = decimate({"t": t, "f": f}, ["t", "f"])
+    g = f.copy()
+    g[12345] = 3.0  # another peak: another sample kept on the recomputed grid
+    b = decimate({"t": t, "f": g}, ["t", "f"])
+    assert len(a["t"]) != len(b["t"]) and len(a["t"]) < 1600
+    assert S.compare_arrays(a, b) == []  # the samples both hold agree
+    assert S.compare_arrays(a, decimate({"t": t, "f": f}, ["t", "f"])) == []
+    c = decimate({"t": t, "f": f * (1 + 1e-4)}, ["t", "f"])
+    (d,) = S.compare_arrays(a, c)
+    assert d.startswith("array f: differs")
 
 
 def corrupt(root, how):
@@ -179,7 +264,7 @@ def test_a_failed_save_keeps_the_previous_version(saved, monkeypatch):
     root, _ = saved
     before = (root / "what-if_1" / "manifest.json").read_bytes()
     s = load_session(root / "what-if_1")
-    s.add_run("dsm", {}, *execute(s.design(), "dsm"))
+    s.add_run(execute(s.design(), "dsm"))
 
     def boom(*a, **k):
         raise OSError("disk full")
@@ -262,9 +347,7 @@ def test_a_tradeoff_run_is_saved_and_recomputes_identically(tmp_path):
 
     model = Path(__file__).resolve().parents[1] / "models" / "paper-feeder.toml"
     s = Session(name="tr", model_text=model.read_text(), model_source=str(model))
-    s.add_run(
-        "tradeoff", {"ratios": [3.0]}, *execute(load_model(model), "tradeoff", {"ratios": [3.0]})
-    )
+    s.add_run(execute(load_model(model), "tradeoff", {"ratios": [3.0]}))
     s.save(tmp_path)
     back = load_session(tmp_path / "tr")
     run = back.runs[0]

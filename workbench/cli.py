@@ -12,9 +12,9 @@ from pathlib import Path
 import numpy as np
 
 from .atomic import atomic_path, write_json_atomic
-from .forking import auto_spawn, fork_spawn
 from .modelfile import ModelFileError, load_model
 from .reports import dsm_report, model_report, solve_report
+from .runs import METHODS, RUN_KINDS
 from .sessions import SessionError
 from .solver.design import DesignError
 
@@ -26,18 +26,19 @@ class CliError(Exception):
 
 
 # ------------------------------------------------------------------- sessions
-def record_run(args, kind, make_record, settings=None) -> None:
-    """Append a run to the session ``args.session`` (created from the model file if new);
-    ``make_record()`` gives (status, message, timings, summary, arrays)."""
+def record_run(args, kind, design, result, settings=None) -> None:
+    """Append the run ``kind`` (``result`` computed on the prepared ``design`` with
+    ``settings``, ``runs.make_record``) to the session ``args.session`` (created from the
+    model file if new)."""
     if getattr(args, "session", None) is None:
         return
+    from .runs import make_record
     from .sessions import append_run
 
     text = Path(args.model).read_text(encoding="utf-8")
+    record = make_record(kind, design, result, settings)
     # under the session's OS lock: re-read, append, save (concurrent runs into one session all land)
-    run, sess = append_run(
-        args.sessions_root, args.session, text, str(args.model), kind, settings or {}, make_record()
-    )
+    run, sess = append_run(args.sessions_root, args.session, text, str(args.model), record)
     print(f"saved as {run.id} in session {sess.name} (revision {sess.revision})")
 
 
@@ -60,7 +61,8 @@ def cmd_sessions(args) -> int:
             print(f"no sessions in {root}")
         for r in rows:
             print(
-                f"  {r['name']:24s} revision {r['revision']:3d}  {r['runs']} run(s)  {r['modified']}"
+                f"  {r['name']:24s} revision {r['revision']:3d}  {r['runs']} run(s)  "
+                f"{r['modified']}"
                 if r["ok"]
                 else f"  {r['name']:24s} UNREADABLE: {r['error']}"
             )
@@ -70,7 +72,8 @@ def cmd_sessions(args) -> int:
     if args.action == "show":
         s = load_session(session_path(root, args.name))
         print(
-            f"session {s.name}: revision {s.revision}, written by workbench {s.workbench_version}, model from {s.model_source or '(inline)'}"
+            f"session {s.name}: revision {s.revision}, written by workbench {s.workbench_version}, "
+            f"model from {s.model_source or '(inline)'}"
         )
         for r in s.runs:
             print(f"  {r.id}  {r.kind:5s}  {r.status:6s}  {r.created}  {r.message[:100]}")
@@ -102,7 +105,8 @@ def _print_saved_summary(r) -> None:
             print(
                 "  "
                 + "; ".join(
-                    f"{w} max e_yt p50 {doc[w]['metrics']['max_e_yt']['p50']:.4g} p95 {doc[w]['metrics']['max_e_yt']['p95']:.4g} m"
+                    f"{w} max e_yt p50 {doc[w]['metrics']['max_e_yt']['p50']:.4g} p95 "
+                    f"{doc[w]['metrics']['max_e_yt']['p95']:.4g} m"
                     for w in ("original", "modified")
                     if doc.get(w, {}).get("metrics")
                 )
@@ -117,15 +121,22 @@ def _print_saved_summary(r) -> None:
 
 
 def cmd_replay(args) -> int:
-    from .sessions import load_session, replay
+    from .sessions import TOLERANCES, load_session, replay
 
     s = load_session(args.path)
     print(f"session {s.name}: revision {s.revision}, {len(s.runs)} run(s)")
+    if args.recompute:
+        print(f"recomputing every run; tolerances: {TOLERANCES}")
     failed = 0
     for entry in replay(s, recompute=args.recompute):
         r = entry["run"]
         print(f"{r.id} {r.kind} [{r.status}] {r.message}")
         _print_saved_summary(r)
+        if entry["differences"] is not None and r.fp_path != entry["fp_path"]:
+            print(
+                f"  saved on the floating-point path {r.fp_path or '(not recorded)'}, recomputed "
+                f"on {entry['fp_path']}: a redefinition may settle elsewhere (workbench/fppath.py)"
+            )
         if entry["differences"] is not None:
             if entry["differences"]:
                 failed += 1
@@ -172,7 +183,8 @@ def print_solve(doc, res) -> None:
             print(f"  {_fmt_pole(p)}{'   <- unstable' if p.real > 0 else ''}")
         if rd.internal is not None:
             print(
-                f"stabilized internal dynamics (Eq. 9): {len(rd.stabilized_poles)} poles, max real part {rd.internal.max_real:.4g} 1/s"
+                f"stabilized internal dynamics (Eq. 9): {len(rd.stabilized_poles)} poles, max real "
+                f"part {rd.internal.max_real:.4g} 1/s"
             )
             for p in rd.stabilized_poles:
                 print(f"  {_fmt_pole(p)}")
@@ -192,35 +204,40 @@ def print_solve(doc, res) -> None:
         print(f"  {lab:6s}      {v['rms']:10.4g}   {v['max']:10.4g}   {tag}")
     s = m.summary
     print(
-        f"max e_eta {s['max_e_eta']:.4g} m, max e_yni {s['max_e_yni']:.4g} m, max e_phi {s['max_e_phi']:.4g} deg, max e_yt {s['max_e_yt']:.4g} m"
+        f"max e_eta {s['max_e_eta']:.4g} m, max e_yni {s['max_e_yni']:.4g} m, max e_phi "
+        f"{s['max_e_phi']:.4g} deg, max e_yt {s['max_e_yt']:.4g} m"
     )
     if res.floor is not None and res.floor.zeros.size:
         fl = res.floor
         zs = ", ".join(
-            f"{_fmt_pole(z)} (alignment {a:.3g})" for z, a in zip(fl.zeros, fl.alignment, strict=False)
+            f"{_fmt_pole(z)} (alignment {a:.3g})"
+            for z, a in zip(fl.zeros, fl.alignment, strict=False)
         )
         print(
-            f"non-minimum-phase floor: e_eta RMS over the run >= {fl.rms:.4g} m for any causal forces from rest "
+            f"non-minimum-phase floor: e_eta RMS over the run >= {fl.rms:.4g} m for any causal "
+            "forces from rest "
             f"(right-half-plane zeros {zs}); this run {s['rms_e_eta']:.4g} m"
         )
     if res.steady:
         st = res.steady
         print(
-            f"steady state ({res.method}): non-uniformity RMS {st['nonuniformity_rms']:.4g} m over the coordinates of interest"
+            f"steady state ({res.method}): non-uniformity RMS {st['nonuniformity_rms']:.4g} m over "
+            "the coordinates of interest"
         )
         if "static_offset" in st:
             print(
-                "  steady error:      RMS          static offset   vibration RMS   (m; deg for rotations)"
+                "  steady error:      RMS          static offset   vibration RMS   (m; deg for "
+                "rotations)"
             )
             for lab, v in st["errors_rms"].items():
                 print(
-                    f"  {lab:6s}      {v:10.4g}   {st['static_offset'][lab]:13.4g}   {st['vibration_rms'][lab]:13.4g}"
+                    f"  {lab:6s}      {v:10.4g}   {st['static_offset'][lab]:13.4g}   "
+                    f"{st['vibration_rms'][lab]:13.4g}"
                 )
     for row in res.steady.get("tradeoff", []):
         print(
-            f"  trade-off mu {row['mu']:8.2g}: non-uniformity {row['nonuniformity_rms']:.4g} m, force RMS "
-            + " ".join(f"{v:.3g}" for v in row["force_rms"])
-            + " N"
+            f"  trade-off mu {row['mu']:8.2g}: non-uniformity {row['nonuniformity_rms']:.4g} m, "
+            "force RMS " + " ".join(f"{v:.3g}" for v in row["force_rms"]) + " N"
         )
     print("last period, RMS error: simulated vs frequency-domain prediction")
     for lab, v in res.last_period.items():
@@ -229,23 +246,27 @@ def print_solve(doc, res) -> None:
         print_conveying(doc["conveying"])
     t = res.timings
     print(
-        f"timings: redefinition {t.get('redefinition_s', 0):.3f} s, inversion {t.get('inversion_s', 0):.4f} s, simulation {t.get('simulation_s', 0):.4f} s"
+        f"timings: redefinition {t.get('redefinition_s', 0):.3f} s, inversion "
+        f"{t.get('inversion_s', 0):.4f} s, simulation {t.get('simulation_s', 0):.4f} s"
     )
 
 
 def print_conveying(c, title: str = "conveying") -> None:
     """The parts on the tray (``solver/conveying.py``): speed, phase shares and hops per node."""
     print(
-        f"{title} (a part at each node; mu_s {c['mu_s']:g}, mu_k {c['mu_k']:g}, inclination {c['inclination_deg']:g} deg, "
+        f"{title} (a part at each node; mu_s {c['mu_s']:g}, mu_k {c['mu_k']:g}, inclination "
+        f"{c['inclination_deg']:g} deg, "
         f"towards {c['direction']}; over the last {c['steady_periods']} periods):"
     )
     print(
-        f"  {'node':8s} {'speed [m/s]':>12s} {'stuck':>6s} {'fwd':>6s} {'back':>6s} {'flight':>6s} {'max hop [mm]':>13s}"
+        f"  {'node':8s} {'speed [m/s]':>12s} {'stuck':>6s} {'fwd':>6s} {'back':>6s} {'flight':>6s} "
+        f"{'max hop [mm]':>13s}"
     )
     for name, n in c["nodes"].items():
         sh = n["shares"]
         print(
-            f"  {name:8s} {n['speed']:12.4g} {sh['stuck']:6.1%} {sh['forward']:6.1%} {sh['backward']:6.1%} {sh['flight']:6.1%} "
+            f"  {name:8s} {n['speed']:12.4g} {sh['stuck']:6.1%} {sh['forward']:6.1%} "
+            f"{sh['backward']:6.1%} {sh['flight']:6.1%} "
             f"{n['max_flight_height'] * 1e3:13.3g}"
         )
     rel = "-" if c["relative_spread"] is None else f"{100 * c['relative_spread']:.1f} % of the mean"
@@ -283,18 +304,15 @@ def _solve_progress(args):
 
 
 def cmd_solve(args) -> int:
-    from .solver.pipeline import solve
+    from .runs import attach_conveying, compute_solve, prepare
 
-    design = load_model(args.model)
-    if args.integrator:
-        design = design.with_changes(
-            simulation=design.simulation.__class__(
-                **{**design.simulation.__dict__, "integrator": args.integrator}
-            )
-        )
-    res = solve(design, method=args.method, progress=_solve_progress(args), spawn=auto_spawn())
-    from .runs import attach_conveying
-
+    settings = {
+        k: v
+        for k, v in (("integrator", args.integrator), ("method", args.method))
+        if v and not (k == "method" and v == "causal")
+    }
+    design = prepare(load_model(args.model), settings)
+    res = compute_solve(design, settings, progress=_solve_progress(args))
     res = attach_conveying(res)  # once, here; the session record below reuses it
     doc = solve_report(res)
     print_solve(doc, res)
@@ -305,14 +323,7 @@ def cmd_solve(args) -> int:
         return EXIT_BAD_INPUT
     if args.series:
         save_series(args.series, res)
-    from .runs import summarize_solve
-
-    settings = {
-        k: v
-        for k, v in (("integrator", args.integrator), ("method", args.method))
-        if v and not (k == "method" and v == "causal")
-    }
-    record_run(args, "solve", lambda: summarize_solve(res), settings)
+    record_run(args, "solve", design, res, settings)
     return 0
 
 
@@ -324,28 +335,32 @@ def _g(x, unit="") -> str:
 def print_table1(doc) -> None:
     print("Table 1: design variables (original, bounds, modified; the paper's modified value)")
     print(
-        f"  {'':6s} {'original':>11s} {'lower':>11s} {'upper':>11s} {'modified':>11s} {'paper':>11s}"
+        f"  {'':6s} {'original':>11s} {'lower':>11s} {'upper':>11s} {'modified':>11s} "
+        f"{'paper':>11s}"
     )
     for name, r in doc["parameters"].items():
         flag = f"  at {r['active']} bound" if r["active"] else ""
         print(
-            f"  {name:6s} {_g(r['original']):>11s} {_g(r['lower']):>11s} {_g(r['upper']):>11s} {_g(r['modified']):>11s} {_g(r['paper_modified']):>11s}{flag}"
+            f"  {name:6s} {_g(r['original']):>11s} {_g(r['lower']):>11s} {_g(r['upper']):>11s} "
+            f"{_g(r['modified']):>11s} {_g(r['paper_modified']):>11s}{flag}"
         )
     d = doc["dsm"]
     print(
-        f"DSM cost {d['cost_initial']:.6g} at p = 0 -> {d['cost_final']:.6g}; {d['message']}; {d['seconds']:.3f} s"
+        f"DSM cost {d['cost_initial']:.6g} at p = 0 -> {d['cost_final']:.6g}; {d['message']}; "
+        f"{d['seconds']:.3f} s"
     )
 
 
 def cmd_dsm(args) -> int:
-    from .solver.modification import structural_modification
+    from .runs import compute_dsm, prepare
 
-    design = _with_floor_ratio(load_model(args.model), args)
+    settings = _floor_setting(args)
+    design = prepare(load_model(args.model), settings)
 
     def progress(k, lam, cost, p):
         print(f"  homotopy step {k:2d}: lambda {lam:.2f}  cost {cost:.6g}")
 
-    dsm = structural_modification(design, callback=progress)
+    dsm = compute_dsm(design, settings, callback=progress)
     doc = dsm_report(design, dsm)
     if design.dsm.variables and all(
         v.paper is not None for v in design.dsm.variables
@@ -359,25 +374,21 @@ def cmd_dsm(args) -> int:
         print("objective comparison (uniformity residual [m^2], Eq. 21 cost):")
         for k in ("p=0", "eq21", "uniformity"):
             print(
-                f"  at the {k:10s} optimum: {c['uniformity_residual'][k]:.6g}   {c['eq21_cost'][k]:.6g}"
+                f"  at the {k:10s} optimum: {c['uniformity_residual'][k]:.6g}   "
+                f"{c['eq21_cost'][k]:.6g}"
             )
     if "floor" in c:
         f = c["floor"]
         print(
-            f"non-minimum-phase floor: original {f['original']:.4g} m, modified {f['modified']:.4g} m (x{f['ratio']:.3g}; "
-            f"bound x{f['bound_ratio']:g}; unconstrained optimum x{f.get('unconstrained_ratio', f['ratio']):.3g})"
+            f"non-minimum-phase floor: original {f['original']:.4g} m, modified "
+            f"{f['modified']:.4g} m (x{f['ratio']:.3g}; "
+            f"bound x{f['bound_ratio']:g}; unconstrained optimum "
+            f"x{f.get('unconstrained_ratio', f['ratio']):.3g})"
         )
     if args.json:
         write_json_atomic(args.json, doc)
-    from .runs import summarize_dsm
-
-    record_run(args, "dsm", lambda: summarize_dsm(design, dsm), _floor_setting(args))
+    record_run(args, "dsm", design, dsm, settings)
     return 0
-
-
-def _with_floor_ratio(design, args):
-    """The design with ``--max-floor-ratio`` applied (validated like the model file's key)."""
-    return design if args.max_floor_ratio is None else design.with_floor_ratio(args.max_floor_ratio)
 
 
 def _floor_setting(args) -> dict:
@@ -387,35 +398,37 @@ def _floor_setting(args) -> dict:
 def print_table2(rows) -> None:
     print("Table 2: original against modified (m, deg, N)")
     print(
-        f"  {'':28s} {'original':>10s} {'modified':>10s} {'var %':>7s}   {'paper orig':>10s} {'paper mod':>10s} {'var %':>7s}"
+        f"  {'':28s} {'original':>10s} {'modified':>10s} {'var %':>7s}   {'paper orig':>10s} "
+        f"{'paper mod':>10s} {'var %':>7s}"
     )
     by_key = {r["key"]: r for r in rows}
     for r in rows:
         pv = "" if r["paper_variation_pct"] is None else f"{r['paper_variation_pct']:+7.1f}"
         v = "" if r["variation_pct"] is None else f"{r['variation_pct']:+7.1f}"
-        # the running feeder beside the whole run, so a start-up transient is not read as a design gain
+        # the running feeder beside the whole run: a start-up transient is not a design gain
         last = by_key.get(f"last_{r['key']}")
         steady = (
             ""
             if last is None or last["variation_pct"] is None
             else (
-                f"   last period {last['original']:.3g} -> {last['modified']:.3g} ({last['variation_pct']:+.1f} %)"
+                f"   last period {last['original']:.3g} -> {last['modified']:.3g} "
+                f"({last['variation_pct']:+.1f} %)"
             )
         )
         print(
-            f"  {r['label']:28s} {r['original']:10.3g} {r['modified']:10.3g} {v:>7s}   {_g(r['paper_original']):>10s} {_g(r['paper_modified']):>10s} {pv:>7s}{steady}"
+            f"  {r['label']:28s} {r['original']:10.3g} {r['modified']:10.3g} {v:>7s}   "
+            f"{_g(r['paper_original']):>10s} {_g(r['paper_modified']):>10s} {pv:>7s}{steady}"
         )
 
 
 def cmd_study(args) -> int:
-    from .solver.study import run_study
+    from .runs import compute_study, prepare, summarize_study
 
-    design = _with_floor_ratio(load_model(args.model), args)
     methods = tuple(m.strip() for m in args.methods.split(",") if m.strip())
-    st = run_study(design, methods=methods, spawn=fork_spawn)
-    from .runs import summarize_study
-
-    doc = summarize_study(design, st)[3]
+    settings = ({"methods": list(methods)} if methods != ("causal",) else {}) | _floor_setting(args)
+    design = prepare(load_model(args.model), settings)
+    st = compute_study(design, settings)
+    doc = summarize_study(design, st)["summary"]
     doc["seconds"] = st.seconds
     print_table1(doc)
     for which, res in (("original", st.original), ("modified", st.modified)):
@@ -439,19 +452,13 @@ def cmd_study(args) -> int:
     )
     for r in st.distance:
         print(
-            f"  {r['method']:9s} {r['design']:9s} {r['nonuniformity_rms']:10.4g}   limit {r['limit']:10.4g}   x{r['ratio_to_limit']:.2f}"
+            f"  {r['method']:9s} {r['design']:9s} {r['nonuniformity_rms']:10.4g}   limit "
+            f"{r['limit']:10.4g}   x{r['ratio_to_limit']:.2f}"
         )
     print(f"study: {st.seconds:.2f} s")
     if args.json:
         write_json_atomic(args.json, doc)
-    from .runs import summarize_study
-
-    record_run(
-        args,
-        "study",
-        lambda: summarize_study(design, st),
-        ({"methods": list(methods)} if methods != ("causal",) else {}) | _floor_setting(args),
-    )
+    record_run(args, "study", design, st, settings)
     if not st.success:
         bad = st.original if not st.original.success else st.modified
         print(f"workbench study: error: {bad.message}", file=sys.stderr)
@@ -473,10 +480,10 @@ def cmd_tradeoff(args) -> int:
     from .solver.budget import check_count
 
     check_count("tradeoff.ratios", len(ratios))
-    # refuses a bad bound before the first study
-    rows = floor_tradeoff(design, ratios, spawn=fork_spawn)
+    rows = floor_tradeoff(design, ratios)  # refuses a bad bound before the first study
     print(
-        "floor bound | floor | whole run: e_yt e_yni e_phi [%] | last period: e_yt e_yni e_phi [%] | imposed error RMS (modified) [m]"
+        "floor bound | floor | whole run: e_yt e_yni e_phi [%] | last period: e_yt e_yni e_phi [%] "
+        "| imposed error RMS (modified) [m]"
     )
     for row in rows:
         bound = "none" if row["max_floor_ratio"] is None else f"x{row['max_floor_ratio']:g}"
@@ -592,8 +599,10 @@ def serve_password(args) -> str | None:
                 "(--password-file FILE or the WORKBENCH_PASSWORD environment variable)"
             )
         print(
-            f"workbench serve: warning: serving on {args.address}: reachable from other machines; a password is asked "
-            "(Panel's basic auth) but the traffic is plain HTTP: use a trusted network or put TLS in front",
+            f"workbench serve: warning: serving on {args.address}: reachable from other machines; "
+            "a password is asked "
+            "(Panel's basic auth) but the traffic is plain HTTP: use a trusted network or put TLS "
+            "in front",
             file=sys.stderr,
         )
     return pw
@@ -638,7 +647,8 @@ def _parse_tolerances(items) -> dict:
         out[name] = v / 100.0
     if not out:
         raise CliError(
-            "--tolerance: give at least one NAME=PCT (a parameter such as kx, ka2, EI, or a group: stiffness, mass, damping)"
+            "--tolerance: give at least one NAME=PCT (a parameter such as kx, ka2, EI, or a group: "
+            "stiffness, mass, damping)"
         )
     return out
 
@@ -668,7 +678,8 @@ def _parse_vary(items) -> list:
 def _cluster_args(args):
     if args.workers is not None and args.scheduler is not None:
         raise CliError(
-            "--workers and --scheduler: give one (a local cluster of W workers, or a running scheduler)"
+            "--workers and --scheduler: give one (a local cluster of W workers, or a running "
+            "scheduler)"
         )
     if args.workers is not None and args.workers < 0:
         raise CliError(
@@ -684,7 +695,8 @@ def _cluster_args(args):
 
 
 def _open_cluster(stack, args):
-    """The Dask client for ``--workers``/``--scheduler``; a scheduler that cannot be reached is bad input."""
+    """The Dask client for ``--workers``/``--scheduler``; a scheduler that cannot be reached
+    is bad input."""
     from .distributed import cluster
 
     if args.workers == 0:
@@ -707,7 +719,8 @@ def print_robustness(doc, design) -> None:
 
     tol = ", ".join(f"{n} {v['tolerance'] * 100:g}%" for n, v in doc["tolerances"].items())
     print(
-        f"robustness {design.name}: {doc['samples']} samples, {doc['distribution']} (seed {doc['seed']}); tolerances: {tol}"
+        f"robustness {design.name}: {doc['samples']} samples, {doc['distribution']} (seed "
+        f"{doc['seed']}); tolerances: {tol}"
     )
     keys = list(ROBUSTNESS_PRINT) + [f"rms_{o}" for o in design.outputs]
     for which in ("original", "modified"):
@@ -716,7 +729,8 @@ def print_robustness(doc, design) -> None:
             continue
         print(f"{which}: {b['succeeded']} of {doc['samples']} samples succeeded (m, deg)")
         print(
-            f"  {'':14s} {'nominal':>10s} {'min':>10s} {'p5':>10s} {'p50':>10s} {'p95':>10s} {'max':>10s} {'spread':>7s}  most sensitive to (rank correlation of d or |d|)"
+            f"  {'':14s} {'nominal':>10s} {'min':>10s} {'p5':>10s} {'p50':>10s} {'p95':>10s} "
+            f"{'max':>10s} {'spread':>7s}  most sensitive to (rank correlation of d or |d|)"
         )
         for k in keys:
             q = b["metrics"].get(k)
@@ -749,7 +763,8 @@ def print_robustness(doc, design) -> None:
         if len(doc["failed"]) > 20:
             print(f"  ... {len(doc['failed']) - 20} more in the JSON")
     print(
-        f"{doc['workers']} worker(s), {doc['batches']} batches: samples {doc['sample_seconds']:.2f} s, total {doc['seconds']:.2f} s"
+        f"{doc['workers']} worker(s), {doc['batches']} batches: samples "
+        f"{doc['sample_seconds']:.2f} s, total {doc['seconds']:.2f} s"
     )
 
 
@@ -758,16 +773,11 @@ def cmd_robustness(args) -> int:
     import time
 
     from .distributed import Progress, nominal_drives, robustness
+    from .runs import with_integrator
     from .solver.robustness import DISTRIBUTIONS, expand_tolerances
 
     t0 = time.perf_counter()
-    design = load_model(args.model)
-    if args.integrator:
-        design = design.with_changes(
-            simulation=design.simulation.__class__(
-                **{**design.simulation.__dict__, "integrator": args.integrator}
-            )
-        )
+    design = with_integrator(load_model(args.model), args.integrator)
     tolerances = _parse_tolerances(args.tolerance)
     expand_tolerances([design], tolerances)  # a bad name is refused before the study
     designs = tuple(d.strip() for d in args.designs.split(",") if d.strip())
@@ -782,7 +792,7 @@ def cmd_robustness(args) -> int:
     _cluster_args(args)
     with contextlib.ExitStack() as stack:
         # a running scheduler is reached before the study (a bad address is bad input); a local
-        # cluster starts after it (the study forks a helper, better done before the client's threads)
+        # cluster starts after it (the study forks a helper: better before the client's threads)
         client = _open_cluster(stack, args) if args.scheduler else None
         drives = nominal_drives(design, designs)
         if not args.scheduler:
@@ -803,8 +813,6 @@ def cmd_robustness(args) -> int:
     print_robustness(doc, design)
     if args.json:
         write_json_atomic(args.json, doc)
-    from .runs import summarize_robustness_run
-
     settings = (
         {
             "samples": args.samples,
@@ -816,7 +824,7 @@ def cmd_robustness(args) -> int:
         | ({"integrator": args.integrator} if args.integrator else {})
         | ({"resolve": True} if args.resolve else {})
     )
-    record_run(args, "robustness", lambda: summarize_robustness_run(doc, records), settings)
+    record_run(args, "robustness", design, (doc, records), settings)
     return 0
 
 
@@ -826,7 +834,8 @@ def print_sweep(doc, metrics) -> None:
     head = " ".join(f"{n:>12s}" for n in names)
     cols = [f"{m} {w}" for m in metrics for w in (("orig", "mod", "var%") if study else ("",))]
     print(
-        f"sweep {doc['name']} ({doc['run']}{'' if study else ', ' + doc['method']}): {len(doc['points'])} points"
+        f"sweep {doc['name']} ({doc['run']}{'' if study else ', ' + doc['method']}): "
+        f"{len(doc['points'])} points"
     )
     print(f"  {head} " + " ".join(f"{c.strip():>14s}" for c in cols))
     for p in doc["points"]:
@@ -848,7 +857,8 @@ def print_sweep(doc, metrics) -> None:
                 cells.append(f"{s.get(m, float('nan')):14.4g}")
         print(f"  {vals} " + " ".join(cells))
     print(
-        f"{doc['workers']} worker(s): points {doc['point_seconds']:.2f} s, total {doc['seconds']:.2f} s"
+        f"{doc['workers']} worker(s): points {doc['point_seconds']:.2f} s, total "
+        f"{doc['seconds']:.2f} s"
     )
 
 
@@ -917,7 +927,6 @@ def cmd_sweep(args) -> int:
     import time
 
     from .distributed import Progress, sweep
-    from .solver.pipeline import METHODS
     from .solver.robustness import SweepProblem, sweep_grid
 
     t0 = time.perf_counter()
@@ -952,7 +961,8 @@ def cmd_sweep(args) -> int:
     bad = [m for m in metrics if known and m not in known]
     if bad:
         raise CliError(
-            f"--metrics: {', '.join(bad)} is not a figure of the run (figures: {', '.join(sorted(known))})"
+            f"--metrics: {', '.join(bad)} is not a figure of the run (figures: "
+            f"{', '.join(sorted(known))})"
         )
     print_sweep(doc, metrics)
     if args.json:
@@ -960,12 +970,10 @@ def cmd_sweep(args) -> int:
     if args.plot:
         plot_sweep(doc, metrics, args.plot)
         print(f"plot written to {args.plot}")
-    from .runs import summarize_sweep_run
-
     settings = {"vary": [list(v) for v in vary], "run": args.run} | (
         {"method": args.method} if args.method != "causal" else {}
     )
-    record_run(args, "sweep", lambda: summarize_sweep_run(doc), settings)
+    record_run(args, "sweep", design, doc, settings)
     return 0 if any(p["success"] for p in doc["points"]) else EXIT_BAD_INPUT
 
 
@@ -973,7 +981,8 @@ def add_distributed_parsers(sub) -> list:
     """The ``robustness`` and ``sweep`` subcommands (Dask distributed, SPEC §7)."""
     rb = sub.add_parser(
         "robustness",
-        help="Monte Carlo robustness of the open-loop drive to the plant's parameters (original and modified)",
+        help="Monte Carlo robustness of the open-loop drive to the plant's parameters (original "
+        "and modified)",
     )
     rb.add_argument("model", help="model file (TOML)")
     rb.add_argument(
@@ -983,8 +992,10 @@ def add_distributed_parsers(sub) -> list:
         "--tolerance",
         action="append",
         metavar="NAME=PCT",
-        help="relative tolerance of a physical parameter (kx, ka2, ma1, EI, rhoA, m2, alpha, ...) or a group "
-        "(stiffness, mass, damping), in percent: a standard deviation (normal) or half-width (uniform); repeatable",
+        help="relative tolerance of a physical parameter (kx, ka2, ma1, EI, rhoA, m2, alpha, ...) "
+        "or a group "
+        "(stiffness, mass, damping), in percent: a standard deviation (normal) or half-width "
+        "(uniform); repeatable",
     )
     rb.add_argument("--seed", type=int, default=0)
     rb.add_argument("--distribution", default="normal", help="normal (default) or uniform")
@@ -1017,8 +1028,10 @@ def add_distributed_parsers(sub) -> list:
         "--vary",
         action="append",
         metavar="NAME=LO:HI:N",
-        help="a setting (reference.frequency_hz or frequency, amplitude, simulation.duration, ...) or a physical "
-        "parameter (kx, ka2, EI, ...: absolute values) from LO to HI in N points; repeatable (a grid)",
+        help="a setting (reference.frequency_hz or frequency, amplitude, simulation.duration, ...) "
+        "or a physical "
+        "parameter (kx, ka2, EI, ...: absolute values) from LO to HI in N points; repeatable (a "
+        "grid)",
     )
     sw.add_argument(
         "--run",
@@ -1026,9 +1039,7 @@ def add_distributed_parsers(sub) -> list:
         default="solve",
         help="what runs at each point (default solve)",
     )
-    sw.add_argument(
-        "--method", default="causal", help="solve method (causal, periodic, uniform, optimal)"
-    )
+    sw.add_argument("--method", default="causal", help=f"solve method ({', '.join(METHODS)})")
     sw.add_argument(
         "--metrics",
         default="max_e_yt,max_e_eta,rms_e_eta,avg_rms_f",
@@ -1044,7 +1055,8 @@ def add_distributed_parsers(sub) -> list:
         g.add_argument(
             "--workers",
             type=int,
-            help="local cluster of W single-threaded worker processes on 127.0.0.1 (default: the cores; "
+            help="local cluster of W single-threaded worker processes on 127.0.0.1 (default: the "
+            "cores; "
             "0: in this process, without Dask)",
         )
         g.add_argument(
@@ -1073,15 +1085,14 @@ def add_distributed_parsers(sub) -> list:
 # -------------------------------------------------------------- export-forces
 def cmd_export_forces(args) -> int:
     """A run's forces as a drive signal (CSV): from a session's run, or a fresh solve of a model."""
-    from .drive import forces_csv, resample_forces
+    from .drive import forces_csv, resample_forces, stored_forces
 
     src = Path(args.source)
     if src.is_file():  # a model file: the causal solve, its forces
-        from .runs import series_arrays
-        from .solver.pipeline import solve
+        from .runs import compute_solve, series_arrays
 
         design = load_model(src)
-        res = solve(design, method=args.method)
+        res = compute_solve(design, {"method": args.method})
         if not res.success:
             raise CliError(f"{src}: the solve failed: {res.message}")
         arrays, pre = series_arrays(res, dtype=np.float64), ""
@@ -1093,7 +1104,7 @@ def cmd_export_forces(args) -> int:
         runs = [
             r
             for r in sess.runs
-            if r.kind in ("solve", "study") and (args.run is None or r.id == args.run)
+            if RUN_KINDS[r.kind].designs and (args.run is None or r.id == args.run)
         ]
         if not runs:
             raise CliError(
@@ -1102,13 +1113,13 @@ def cmd_export_forces(args) -> int:
             )
         run = runs[-1]
         arrays = run.arrays
-        pre = "" if run.kind == "solve" else f"{args.design}_"
+        names = RUN_KINDS[run.kind].design_names()  # {"design": ""} or a study's two
+        pre = names.get(args.design, names.get("design", ""))
         if pre + "f" not in arrays:
             raise CliError(f"{src}: run {run.id} holds no forces for {args.design!r}")
     try:
         t, f = resample_forces(
-            arrays[pre + "t"],
-            arrays[pre + "f"],
+            *stored_forces(arrays, pre, args.span),
             args.rate,
             args.span,
             1.0 / design.reference.frequency_hz,
@@ -1127,11 +1138,13 @@ def cmd_export_forces(args) -> int:
 def add_export_forces_parser(sub) -> None:
     ex = sub.add_parser(
         "export-forces",
-        help="a run's forces as a drive signal (CSV: one steady period or the whole run, at a chosen rate)",
+        help="a run's forces as a drive signal (CSV: one steady period or the whole run, at a "
+        "chosen rate)",
     )
     ex.add_argument(
         "source",
-        help="a session folder (its latest solve or study run) or a model file (solved with --method)",
+        help="a session folder (its latest solve or study run) or a model file (solved with "
+        "--method)",
     )
     ex.add_argument(
         "--out", required=True, metavar="FILE.csv", help="the CSV to write: t [s], f1 [N], ..."
@@ -1158,12 +1171,7 @@ def add_export_forces_parser(sub) -> None:
     ex.add_argument(
         "--run", metavar="ID", help="a session's run id (default: its latest solve or study)"
     )
-    ex.add_argument(
-        "--method",
-        choices=("causal", "periodic", "uniform", "optimal"),
-        default="causal",
-        help="for a model file",
-    )
+    ex.add_argument("--method", choices=tuple(METHODS), default="causal", help="for a model file")
     ex.set_defaults(func=cmd_export_forces)
 
 
@@ -1191,15 +1199,15 @@ def build_parser() -> argparse.ArgumentParser:
     sv.add_argument("--integrator", choices=("rk4", "exact"), help="override simulation.integrator")
     sv.add_argument(
         "--method",
-        choices=("causal", "periodic", "uniform", "optimal"),
+        choices=tuple(METHODS),
         default="causal",
-        help="causal (the paper's), periodic (exact periodic inverse), uniform (best-uniformity forces) "
-        "or optimal (least-squares forces from rest)",
+        help="; ".join(f"{m}: {what}" for m, what in METHODS.items()),
     )
     sv.add_argument(
         "--progress",
         action="store_true",
-        help="print the redefinition's starts and rounds on stderr (default: only when stderr is a terminal)",
+        help="print the redefinition's starts and rounds on stderr (default: only when stderr is a "
+        "terminal)",
     )
     sv.set_defaults(func=cmd_solve)
     dm = sub.add_parser("dsm", help="dynamic structural modification by homotopy (Table 1)")
@@ -1220,7 +1228,8 @@ def build_parser() -> argparse.ArgumentParser:
     sd.set_defaults(func=cmd_study)
     tr = sub.add_parser(
         "tradeoff",
-        help="the study for several bounds on the modified design's NMP floor: uniformity against imposed error",
+        help="the study for several bounds on the modified design's NMP floor: uniformity against "
+        "imposed error",
     )
     tr.add_argument("model", help="model file (TOML)")
     tr.add_argument(
@@ -1235,7 +1244,8 @@ def build_parser() -> argparse.ArgumentParser:
             "--max-floor-ratio",
             type=float,
             metavar="R",
-            help="keep the modified design's NMP floor within R x the original's (dsm.max_floor_ratio)",
+            help="keep the modified design's NMP floor within R x the original's "
+            "(dsm.max_floor_ratio)",
         )
     for sp in (sv, dm, sd):
         sp.add_argument(
@@ -1259,13 +1269,15 @@ def build_parser() -> argparse.ArgumentParser:
         "--sessions-root",
         metavar="DIR",
         default=None,
-        help="where the dashboard saves sessions (default: user-sessions, ignored by git); sessions/ is listed too",
+        help="where the dashboard saves sessions (default: user-sessions, ignored by git); "
+        "sessions/ is listed too",
     )
     se.add_argument("--show", action="store_true", help="open a browser")
     se.add_argument(
         "--password-file",
         metavar="FILE",
-        help="ask for the password on this file's first line (Panel basic auth); or set WORKBENCH_PASSWORD; "
+        help="ask for the password on this file's first line (Panel basic auth); or set "
+        "WORKBENCH_PASSWORD; "
         "required with an --address off loopback",
     )
     se.set_defaults(func=cmd_serve)
@@ -1325,9 +1337,11 @@ def main(argv=None) -> int:
         RecursionError,
         MemoryError,
     ) as exc:
-        # a last net: numbers the budget (solver/budget.py) let through but the linear algebra cannot take
+        # a last net: numbers the budget (solver/budget.py) let through but the linear algebra
+        # cannot take
         print(
-            f"workbench {args.command}: error: numerical failure ({type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''}); "
+            f"workbench {args.command}: error: numerical failure ({type(exc).__name__}: "
+            f"{str(exc).splitlines()[0] if str(exc) else ''}); "
             "the model's numbers are probably out of scale",
             file=sys.stderr,
         )
