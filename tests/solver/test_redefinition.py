@@ -224,20 +224,29 @@ def test_equally_good_candidates_are_split_by_their_forces(paper_study):
 
 
 def test_a_negligible_design_change_leaves_the_forces_where_they_were(paper_study):
-    """A leaf spring changed by a few 1e-3 N/m (1e-8 of it) moves the chosen candidate's force.
-    With the soft-started zero-mean reference the candidates all track within 20 um RMS and
-    the paper's file ties those within 2x the best mean square (score_tolerance = 1): over
-    eight such changes the force RMS moved by -22 to +29 % (with 0.25: up to +209 %), so 30 %
-    over three here.  The multi-start search is what leaves this spread (see the README)."""
+    """A leaf spring changed by a few 1e-3 N/m (1e-8 of it), solved as the dashboard's what-if
+    loop solves it (the redefinition cache warm-starts from the previous design): the previous
+    fictitious output still meets every constraint and is kept, so the forces move by about as
+    little as the spring (measured 1e-6 to 7e-6 of their peak).  Solved cold, the multi-start
+    search picks again and the force RMS moved by -8 % to +170 % over such changes (the README
+    and docs/findings.md say so); the warm path is what makes an edit's effect readable."""
     from workbench.solver.pipeline import solve
+    from workbench.solver.redefinition import RedefinitionCache
 
     d = paper_study.dsm
-    base = paper_study.modified.metrics.average_force_rms
+    cache = RedefinitionCache()
+    base = solve(paper_study.modified.design, cache=cache)
+    np.testing.assert_array_equal(base.inversion.f, paper_study.modified.inversion.f)
+    peak = np.abs(base.inversion.f).max()
     for dp in (1e-3, -1e-3, 2e-3):
         p = d.p.copy()
         p[d.names.index("ka2")] += dp
-        r = solve(paper_study.original.design.with_modification(p))
-        assert r.metrics.average_force_rms == pytest.approx(base, rel=0.30), dp
+        r = solve(paper_study.original.design.with_modification(p), cache=cache)
+        assert r.success and not r.redefinition.cached
+        assert np.abs(r.inversion.f - base.inversion.f).max() < 1e-4 * peak, dp
+        assert r.metrics.average_force_rms == pytest.approx(
+            base.metrics.average_force_rms, rel=1e-4
+        )
 
 
 def test_the_reduced_evaluation_equals_the_full_one(problem, paper_imposed_solve):

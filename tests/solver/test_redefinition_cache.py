@@ -53,7 +53,7 @@ def test_a_design_seen_is_not_solved_again_and_gives_the_cold_forces(
     paper_design, paper_solve, cold_with_cache
 ):
     cache, record, _ = cold_with_cache
-    assert record[0] == "ok" and cache.misses == 1 and len(cache) == 1
+    assert record.status == "ok" and cache.misses == 1 and len(cache) == 1
     # the first solve through the cache is the plain cold one (its starts run two at a time:
     # the same result as the sequential search of the fixture)
     first = cache.last

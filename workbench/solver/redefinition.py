@@ -1427,6 +1427,15 @@ def output_redefinition(
             fun = _ticking(fun, pr, report, r_i + 1, len(runs), share)
         x = par.coordinates(S + D0)
         ev0 = pr.evaluations
+        if is_warm:
+            # a nearby design's map that still meets every constraint is taken as it is: a
+            # small edit then moves the forces by as little (a penalty round from it would
+            # end wherever its path meets admissibility, measured 5-8 % of the force RMS
+            # away after a change of 1e-8 of a spring)
+            St = par.build(x)
+            ev = pr.evaluate(St)
+            if ev is not None and pr.feasible(ev[1], St):
+                return x, pr.evaluations - ev0
         # exterior penalty, tightened until the candidate meets every constraint; a warm start
         # (a nearby design's admissible map) begins stiff so that it stays admissible
         weights = (1e5, 1e7) if is_warm else (1e3, 1e5, 1e7)
