@@ -7,8 +7,14 @@ impose (Eq. 5), the coordinates of interest with their desired motion (Eq. 20), 
 design variables with bounds and Tikhonov weights (Eq. 21, Table 1), and the reference,
 redefinition and simulation settings.
 
-Values are checked on construction; a bad value raises :class:`DesignError` naming the
-field, so that the model-file loader can add the file's line. Modified copies are made
+Each field of a settings class is defined once, by :func:`setting`: its type, default,
+unit, bounds or choices, label and help.  The model file's schema, reader and writer
+(``modelfile``), its reference (``docs/model-file.md``) and the dashboard's state and
+widgets (``app.state``, ``app.dashboard``) are derived from these definitions.
+
+Values are checked on construction, generically from the definitions (:func:`check_fields`)
+and by hand across fields; a bad value raises :class:`DesignError` naming the field, so that
+the model-file loader can add the file's line. Modified copies are made
 with :meth:`FeederDesign.with_changes` and :meth:`FeederDesign.with_modification`, never
 by mutation.
 """
@@ -17,7 +23,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass, field, replace
+from dataclasses import MISSING, dataclass, field, fields, replace
 
 __all__ = [
     "Actuator",
@@ -31,8 +37,16 @@ __all__ = [
     "RedefinitionSettings",
     "ReferenceSettings",
     "SimulationSettings",
+    "SETTINGS_TABLES",
     "Support",
+    "TABLES",
+    "check_fields",
+    "check_value",
     "coordinate_labels",
+    "field_default",
+    "field_key",
+    "setting",
+    "settings_fields",
 ]
 
 
@@ -43,6 +57,222 @@ class DesignError(ValueError):
         self.field = field
         self.reason = reason
         super().__init__(f"{field}: {reason}")
+
+
+# ---------------------------------------------------------------- field definitions
+#: the value types a setting can have (``setting(type=...)``), with their wording
+TYPES = {
+    "number": "number",
+    "integer": "integer",
+    "bool": "true or false",
+    "string": "string",
+    "choice": "one of the choices",
+    "numbers": "list of numbers",
+    "integers": "list of integers",
+    "strings": "list of strings",
+    "matrix": "list of rows of numbers",
+    "mapping": "table: label -> choice or number",
+    "records": "array of tables",
+    "name-or-node": "string or integer",
+}
+
+
+def _interval(text: str) -> tuple[float, float, bool, bool]:
+    """``"(0, 1]"`` -> (0.0, 1.0, lower open, upper open)."""
+    lo, hi = (x.strip() for x in text.strip()[1:-1].split(","))
+    return float(lo), float(hi), text.strip()[0] == "(", text.strip()[-1] == ")"
+
+
+def setting(
+    default=MISSING,
+    *,
+    type: str | None = None,
+    unit: str | None = None,
+    bounds: str | None = None,
+    choices: tuple[str, ...] | None = None,
+    label: str = "",
+    help: str = "",
+    ui: str | None = None,
+    attr: str | None = None,
+    key: str | None = None,
+    one_of: str | None = None,
+    write: str = "changed",
+    file: bool = True,
+    index_from: int = 0,
+    record: type | None = None,
+    optional: bool | None = None,
+):
+    """A dataclass field with its whole definition in ``metadata`` (the one place it is made).
+
+    ``type`` (one of :data:`TYPES`; found from the default when it says), ``unit``,
+    ``bounds`` (an interval, ``"(0, inf)"``: positive, ``"[0, 1)"``, ...: a number's value or
+    each entry of a list; an integer's least value), ``choices``, ``label`` and ``help``
+    (the dashboard's and the model-file reference's wording).  The model file: ``key`` the
+    spelling in its table (``"harmonics.count"``: a sub-table), ``one_of`` a group of
+    alternatives (giving one makes the others None), ``write`` ``"always"`` when absence
+    means something else than the default, ``file=False`` not in the file (derived),
+    ``index_from`` the first index in an entry's error name, ``optional`` None allowed (by
+    default when the default is None).  The dashboard: ``ui``
+    ``"sidebar"`` (a widget of the sidebar) or ``"state"`` (edited by the state, with a
+    widget of its own), ``attr`` the state's attribute (default: the field's name).
+    Generic checks (type, finite, bounds, choice, None when optional) are made from this by
+    :func:`check_fields`; only cross-field checks are written by hand."""
+    if type is None:
+        if choices is not None:
+            type = "choice"
+        elif isinstance(default, bool):
+            type = "bool"
+        elif isinstance(default, int):
+            type = "integer"
+        elif isinstance(default, float):
+            type = "number"
+        elif isinstance(default, str):
+            type = "string"
+        else:
+            raise TypeError(f"setting({default!r}): give its type")
+    if type not in TYPES:
+        raise TypeError(f"unknown setting type {type!r}")
+    md = {
+        "type": type,
+        "unit": unit,
+        "bounds": bounds,
+        "interval": _interval(bounds) if bounds else None,
+        "choices": tuple(choices) if choices else None,
+        "optional": default is None if optional is None else optional,
+        "label": label,
+        "help": " ".join(help.split()),
+        "ui": ui,
+        "attr": attr,
+        "key": key,
+        "one_of": one_of,
+        "write": write,
+        "file": file,
+        "index_from": index_from,
+        "record": record,
+    }
+    if isinstance(default, (dict, list)):
+        kind = dict if isinstance(default, dict) else tuple
+        return field(default_factory=kind, metadata=md)
+    return field(default=default, metadata=md)
+
+
+def settings_fields(cls) -> list:
+    """The dataclass fields of ``cls`` that carry a :func:`setting` definition."""
+    return [f for f in fields(cls) if "type" in f.metadata]
+
+
+def field_key(f) -> str:
+    """The field's spelling in its model-file table (and in its error names)."""
+    return f.metadata["key"] or f.name
+
+
+def field_default(f):
+    """The default value of a dataclass field."""
+    return (
+        f.default_factory()
+        if f.default is MISSING and f.default_factory is not MISSING
+        else (f.default)
+    )
+
+
+def _number(name: str, value, md) -> float:
+    v = _finite(name, value)
+    if md["interval"]:
+        lo, hi, lo_open, hi_open = md["interval"]
+        low = v <= lo if lo_open else v < lo
+        high = v >= hi if hi_open else v > hi
+        if low or high:
+            if math.isfinite(lo) and math.isfinite(hi):
+                reason = (
+                    f"must lie strictly between {lo:g} and {hi:g}"
+                    if lo_open and hi_open
+                    else f"must lie in {md['bounds']}"
+                )
+            elif low:
+                reason = {
+                    (0.0, True): "must be positive",
+                    (0.0, False): "must not be negative",
+                }.get((lo, lo_open), f"must be {'above' if lo_open else 'at least'} {lo:g}")
+            else:
+                reason = f"must be {'below' if hi_open else 'at most'} {hi:g}"
+            raise DesignError(name, f"{reason}, got {v:g}")
+    return v
+
+
+def _integral(name: str, value, md) -> int:
+    return _integer(name, value, minimum=int(md["interval"][0]) if md["interval"] else None)
+
+
+def _sequence(name: str, value, what: str) -> tuple:
+    if isinstance(value, (str, bytes, Mapping)) or not hasattr(value, "__iter__"):
+        raise DesignError(name, f"expected a list of {what}, got {value!r}")
+    return tuple(value)
+
+
+def check_value(name: str, value, md):
+    """``value`` checked against definition ``md`` (a field's metadata); returns it, a list
+    made a tuple.  Raises :class:`DesignError` naming ``name``."""
+    t = md["type"]
+    if value is None and md["optional"]:
+        return None
+    first = md["index_from"]
+    if t == "number":
+        _number(name, value, md)
+    elif t == "integer":
+        _integral(name, value, md)
+    elif t == "bool":
+        if not isinstance(value, bool):
+            raise DesignError(name, f"expected true or false, got {value!r}")
+    elif t == "string":
+        if not isinstance(value, str):
+            raise DesignError(name, f"expected a string, got {_tname(value)}")
+    elif t == "choice":
+        _choice(name, value, md["choices"])
+    elif t == "name-or-node":
+        if isinstance(value, bool) or not isinstance(value, (str, int)):
+            raise DesignError(name, f"expected a string or an integer, got {_tname(value)}")
+    elif t in ("numbers", "integers", "strings"):
+        value = _sequence(name, value, t)
+        one = {"numbers": _number, "integers": _integral}.get(t)
+        for i, v in enumerate(value):
+            if one is not None:
+                one(f"{name}[{i + first}]", v, md)
+            elif not isinstance(v, str):
+                raise DesignError(f"{name}[{i + first}]", f"expected a string, got {_tname(v)}")
+    elif t == "matrix":
+        rows = _sequence(name, value, "rows")
+        value = tuple(_sequence(f"{name}[{i}]", r, "numbers") for i, r in enumerate(rows))
+        for i, row in enumerate(value):
+            for j, v in enumerate(row):
+                _finite(f"{name}[{i}][{j}]", v)
+    elif t == "mapping":
+        if not isinstance(value, Mapping):
+            raise DesignError(name, f"expected a table, got {_tname(value)}")
+        for label, spec in value.items():
+            if isinstance(spec, str) and md["choices"]:
+                _choice(f"{name}.{label}", spec, md["choices"])
+            else:
+                _finite(f"{name}.{label}", spec)
+    elif t == "records":
+        value = _sequence(name, value, "tables")
+        for i, v in enumerate(value):
+            if not isinstance(v, md["record"]):
+                raise DesignError(f"{name}[{i}]", f"expected a {md['record'].__name__}")
+    return value
+
+
+def check_fields(obj, prefix: str) -> None:
+    """The generic checks of every :func:`setting` field of ``obj`` (errors named
+    ``prefix.key``); a list is stored as a tuple."""
+    for f in settings_fields(type(obj)):
+        value = getattr(obj, f.name)
+        checked = check_value(f"{prefix}.{field_key(f)}", value, f.metadata)
+        if checked is not value and isinstance(checked, tuple):
+            object.__setattr__(obj, f.name, checked)
+
+
+def _tname(value) -> str:
+    return type(value).__name__
 
 
 def _finite(fieldname: str, value, *, positive=False, nonnegative=False) -> float:
@@ -84,23 +314,47 @@ def coordinate_labels(n_elements: int, n_actuators: int) -> tuple[str, ...]:
     return tuple(labels)
 
 
+POSITIVE, NONNEGATIVE, AT_LEAST_1 = "(0, inf)", "[0, inf)", "[1, inf)"
+
+
 @dataclass(frozen=True)
 class Beam:
-    """The tray: ``elements`` Hermite beam elements over ``length`` [m].
+    """The tray: ``elements`` Hermite beam elements over ``length``."""
 
-    ``EI`` [N m^2] bending stiffness, ``rhoA`` [kg/m] mass per unit length.
-    """
-
-    elements: int
-    length: float
-    EI: float
-    rhoA: float
+    elements: int = setting(
+        type="integer",
+        bounds=AT_LEAST_1,
+        label="Beam elements N_b",
+        ui="sidebar",
+        help="N_b Hermite beam elements of the tray",
+    )
+    length: float = setting(
+        type="number",
+        unit="m",
+        bounds=POSITIVE,
+        label="Tray length L",
+        ui="sidebar",
+        help="length L of the tray",
+    )
+    EI: float = setting(
+        type="number",
+        unit="N m²",
+        bounds=POSITIVE,
+        ui="sidebar",
+        label="Bending stiffness EI",
+        help="bending stiffness of the tray",
+    )
+    rhoA: float = setting(
+        type="number",
+        unit="kg/m",
+        bounds=POSITIVE,
+        ui="sidebar",
+        label="Mass per length ρA",
+        help="mass per unit length of the tray",
+    )
 
     def __post_init__(self):
-        _integer("beam.elements", self.elements, minimum=1)
-        _finite("beam.length", self.length, positive=True)
-        _finite("beam.EI", self.EI, positive=True)
-        _finite("beam.rhoA", self.rhoA, positive=True)
+        check_fields(self, "beam")
 
     @property
     def nodes(self) -> int:
@@ -109,47 +363,48 @@ class Beam:
 
 @dataclass(frozen=True)
 class Support:
-    """A grounded spring [N/m or N m/rad] on ``y`` or ``phi`` of ``node``, or on ``x`` (x_t)."""
+    """A grounded spring on ``y`` or ``phi`` of ``node``, or on ``x`` (x_t)."""
 
-    name: str
-    direction: str
-    stiffness: float
-    node: int | None = None
+    name: str = setting(type="string", help="the support's name (a DSM variable's target)")
+    direction: str = setting(
+        choices=("y", "phi", "x"), help="the coordinate it acts on: y, phi of its node, or x_t"
+    )
+    stiffness: float = setting(
+        type="number", unit="N/m or N m/rad", bounds=NONNEGATIVE, help="spring stiffness"
+    )
+    node: int | None = setting(
+        None, type="integer", bounds=AT_LEAST_1, help="tray node (1-based); not for x"
+    )
 
     def __post_init__(self):
-        _choice(f"supports.{self.name}.direction", self.direction, ("y", "phi", "x"))
-        _finite(f"supports.{self.name}.stiffness", self.stiffness, nonnegative=True)
-        if self.direction != "x":
-            if self.node is None:
-                raise DesignError(f"supports.{self.name}.node", "required for a y or phi support")
-            _integer(f"supports.{self.name}.node", self.node, minimum=1)
+        check_fields(self, f"supports.{self.name}")
+        if self.direction != "x" and self.node is None:
+            raise DesignError(f"supports.{self.name}.node", "required for a y or phi support")
 
 
 @dataclass(frozen=True)
 class Actuator:
-    """A suspended actuator mass ``mass`` [kg] on a leaf spring ``stiffness`` [N/m].
+    """A suspended actuator mass on a leaf spring, hanging from a tray node along
+    theta_f = 2 pi - alpha_f (alpha_f = ``throw_angle_deg``)."""
 
-    It hangs from tray ``node`` along theta_f = 2 pi - alpha_f, alpha_f = ``throw_angle_deg``.
-    ``force_on`` says how the force enters: ``"frame"`` (SPEC §1, Eq. 24: from the frame on
-    the actuator mass) or ``"tray"`` (between tray and actuator mass: only the s row).
-    """
-
-    name: str
-    node: int
-    mass: float
-    stiffness: float
-    throw_angle_deg: float
-    force_on: str = "frame"
+    name: str = setting(type="string", help="the actuator's name")
+    node: int = setting(type="integer", bounds=AT_LEAST_1, help="tray node it hangs from")
+    mass: float = setting(type="number", unit="kg", bounds=POSITIVE, help="actuator mass m_a")
+    stiffness: float = setting(
+        type="number", unit="N/m", bounds=NONNEGATIVE, help="leaf-spring stiffness k_a"
+    )
+    throw_angle_deg: float = setting(
+        type="number", unit="deg", bounds="[0, 360)", help="throw angle alpha_f of the spring"
+    )
+    force_on: str = setting(
+        "frame",
+        choices=("frame", "tray"),
+        help="how the force enters: frame (SPEC §1, Eq. 24: from the frame on the actuator "
+        "mass) or tray (between tray and actuator mass: only the s row)",
+    )
 
     def __post_init__(self):
-        p = f"actuators.{self.name}"
-        _integer(f"{p}.node", self.node, minimum=1)
-        _finite(f"{p}.mass", self.mass, positive=True)
-        _finite(f"{p}.stiffness", self.stiffness, nonnegative=True)
-        a = _finite(f"{p}.throw_angle_deg", self.throw_angle_deg)
-        if not 0.0 <= a < 360.0:
-            raise DesignError(f"{p}.throw_angle_deg", f"must lie in [0, 360), got {a:g}")
-        _choice(f"{p}.force_on", self.force_on, ("frame", "tray"))
+        check_fields(self, f"actuators.{self.name}")
 
     @property
     def theta_f(self) -> float:
@@ -159,90 +414,154 @@ class Actuator:
 
 @dataclass(frozen=True)
 class Damping:
-    """Rayleigh damping C = alpha M + beta K, alpha [1/s], beta [s]."""
+    """Rayleigh damping C = alpha M + beta K."""
 
-    alpha: float
-    beta: float
+    alpha: float = setting(
+        type="number",
+        unit="1/s",
+        bounds=NONNEGATIVE,
+        label="Rayleigh α",
+        ui="sidebar",
+        help="mass-proportional Rayleigh coefficient",
+    )
+    beta: float = setting(
+        type="number",
+        unit="s",
+        bounds=NONNEGATIVE,
+        label="Rayleigh β",
+        ui="sidebar",
+        help="stiffness-proportional Rayleigh coefficient",
+    )
 
     def __post_init__(self):
-        _finite("damping.alpha", self.alpha, nonnegative=True)
-        _finite("damping.beta", self.beta, nonnegative=True)
+        check_fields(self, "damping")
 
 
 REFERENCE_KINDS = ("rise-drop", "sine", "samples")
 STATIC_CHOICES = ("imposed", "free")
+GAIN_SPECS = ("vertical", "horizontal", "throw", "zero")
 
 
 @dataclass(frozen=True)
 class ReferenceSettings:
-    """Reference motion (SPEC §2).
+    """Reference motion (SPEC §2): the desired motion of a coordinate is ``gain * h(t)``,
+    h going 0 -> 1 -> 0 each period; ``[reference.harmonics]`` selects the dominant
+    harmonics (Eq. 11)."""
 
-    The shape h(t) (0 -> 1 -> 0 each period) is ``"rise-drop"`` (quintic rise over
-    ``rise_fraction`` of the period, then quintic drop), ``"sine"`` (h = (1 - cos wt)/2)
-    or ``"samples"`` (one period given as samples, spectrally differentiated).
-    The desired motion of a coordinate is ``gain * h(t)``; ``desired`` maps labels to a
-    gain spec: ``"vertical"`` = amplitude sin(pi - alpha), ``"horizontal"`` = amplitude
-    cos(pi - alpha), ``"throw"`` = amplitude, ``"zero"``, or a number [m or rad].
-    Labels not listed default by kind: y -> vertical, phi -> zero, xt -> horizontal.
-    ``harmonics_count`` or ``harmonics_energy`` selects the dominant harmonics (Eq. 11).
-
-    The static part (SPEC §2): h has a mean of about 1/2.  ``static = "imposed"`` commands
-    it (the motion gain * h(t) from rest); ``static = "free"`` commands the zero-mean motion
-    gain * (h(t) - mean h), which the DSM (Eq. 13 ff.) and a vibratory drive ignore anyway.
-    ``soft_start_periods`` > 0 multiplies the motion by a smooth envelope w(t) going 0 -> 1
-    over that many periods (the quintic 10u^3 - 15u^4 + 6u^5: w, w', w'' continuous, so the
-    chain's eta, eta', eta'' stay continuous); 0 starts at full amplitude.
-    """
-
-    kind: str = "rise-drop"
-    frequency_hz: float = 35.0
-    rise_fraction: float = 0.4
-    amplitude: float = 5e-3
-    throw_angle_deg: float = 20.0
-    samples_t: tuple[float, ...] = ()
-    samples_h: tuple[float, ...] = ()
-    samples_file: str = ""
-    desired: Mapping[str, object] = field(default_factory=dict)
-    harmonics_count: int | None = 3
-    harmonics_energy: float | None = None
-    static: str = "imposed"
-    soft_start_periods: float = 0.0
+    kind: str = setting(
+        "rise-drop",
+        choices=REFERENCE_KINDS,
+        label="Reference shape",
+        ui="state",
+        attr="ref_kind",
+        help="the shape h(t): rise-drop (quintic rise over rise_fraction of the period, then "
+        "quintic drop), sine (h = (1 - cos wt)/2) or samples (one period given as samples in "
+        "samples_file, spectrally differentiated)",
+    )
+    frequency_hz: float = setting(
+        35.0,
+        unit="Hz",
+        bounds=POSITIVE,
+        label="Feed frequency 1/T_F",
+        ui="sidebar",
+        write="always",
+        help="the feed frequency; a sampled reference without it takes its period from the samples",
+    )
+    rise_fraction: float = setting(
+        0.4,
+        unit="-",
+        bounds="(0, 1)",
+        label="Rise share of the period",
+        ui="sidebar",
+        help="share of the period the rise of a rise-drop shape takes",
+    )
+    amplitude: float = setting(
+        5e-3,
+        unit="m",
+        bounds=NONNEGATIVE,
+        label="Throw amplitude s_max",
+        ui="sidebar",
+        help="s_max along the throw direction",
+    )
+    throw_angle_deg: float = setting(
+        20.0,
+        unit="deg",
+        label="Throw angle of the motion α_f",
+        ui="sidebar",
+        attr="ref_throw_angle_deg",
+        help="throw angle alpha of the desired motion",
+    )
+    samples_t: tuple[float, ...] = setting(
+        (), type="numbers", unit="s", file=False, help="sample times (from samples_file)"
+    )
+    samples_h: tuple[float, ...] = setting(
+        (), type="numbers", unit="-", file=False, help="sampled h (from samples_file)"
+    )
+    samples_file: str = setting(
+        "",
+        help="a CSV with columns t,h: one closed period, uniformly spaced from t = 0 (the last "
+        "row t = T repeats the first value); required with kind = samples; relative to the "
+        "model file",
+    )
+    desired: Mapping[str, object] = setting(
+        {},
+        type="mapping",
+        choices=GAIN_SPECS,
+        unit="m or rad",
+        help="coordinate label -> gain: vertical = amplitude sin(pi - alpha), horizontal = "
+        "amplitude cos(pi - alpha), throw = amplitude, zero, or a number; a label not listed "
+        "defaults by kind: y -> vertical, phi -> zero, xt -> horizontal",
+    )
+    harmonics_count: int | None = setting(
+        3,
+        type="integer",
+        bounds=AT_LEAST_1,
+        optional=True,
+        key="harmonics.count",
+        one_of="harmonics",
+        label="Dominant harmonics N_H",
+        ui="sidebar",
+        attr="n_harmonics",
+        help="N_H dominant harmonics (Eq. 11); give count or energy",
+    )
+    harmonics_energy: float | None = setting(
+        None,
+        type="number",
+        unit="-",
+        bounds="(0, 1]",
+        key="harmonics.energy",
+        one_of="harmonics",
+        help="the share of the reference's energy the dominant harmonics carry (instead of count)",
+    )
+    static: str = setting(
+        "imposed",
+        choices=STATIC_CHOICES,
+        label="Static part of the motion",
+        ui="sidebar",
+        attr="ref_static",
+        help="h has a mean of about 1/2: imposed commands it (the motion gain * h(t) from "
+        "rest); free commands the zero-mean motion gain * (h(t) - mean h), which the DSM "
+        "(Eq. 13 ff.) and a vibratory drive ignore anyway (SPEC §2)",
+    )
+    soft_start_periods: float = setting(
+        0.0,
+        unit="periods",
+        bounds="[0, 1000]",
+        label="Soft start",
+        ui="sidebar",
+        help="> 0: the motion is multiplied by a smooth envelope w(t) going 0 -> 1 over that "
+        "many periods (the quintic 10u^3 - 15u^4 + 6u^5: w, w', w'' continuous, so the chain's "
+        "eta, eta', eta'' stay continuous); 0 starts at full amplitude",
+    )
 
     def __post_init__(self):
-        _choice("reference.kind", self.kind, REFERENCE_KINDS)
-        _choice("reference.static", self.static, STATIC_CHOICES)
-        ns = _finite("reference.soft_start_periods", self.soft_start_periods, nonnegative=True)
-        if ns > 1000:
-            raise DesignError(
-                "reference.soft_start_periods", f"must be at most 1000 periods, got {ns:g}"
-            )
-        _finite("reference.frequency_hz", self.frequency_hz, positive=True)
-        r = _finite("reference.rise_fraction", self.rise_fraction)
-        if not 0.0 < r < 1.0:
-            raise DesignError(
-                "reference.rise_fraction", f"must lie strictly between 0 and 1, got {r:g}"
-            )
-        _finite("reference.amplitude", self.amplitude, nonnegative=True)
-        _finite("reference.throw_angle_deg", self.throw_angle_deg)
+        check_fields(self, "reference")
         if self.kind == "samples" and len(self.samples_h) < 4:
             raise DesignError(
                 "reference.samples", "a sampled reference needs at least 4 samples per period"
             )
-        if self.harmonics_count is not None:
-            _integer("reference.harmonics.count", self.harmonics_count, minimum=1)
-        if self.harmonics_energy is not None:
-            e = _finite("reference.harmonics.energy", self.harmonics_energy)
-            if not 0.0 < e <= 1.0:
-                raise DesignError("reference.harmonics.energy", f"must lie in (0, 1], got {e:g}")
         if (self.harmonics_count is None) == (self.harmonics_energy is None):
             raise DesignError("reference.harmonics", "give exactly one of 'count' or 'energy'")
-        for label, spec in self.desired.items():
-            if isinstance(spec, str):
-                _choice(
-                    f"reference.desired.{label}", spec, ("vertical", "horizontal", "throw", "zero")
-                )
-            else:
-                _finite(f"reference.desired.{label}", spec)
 
     def gain(self, label: str) -> float:
         """Gain of coordinate ``label``: its desired motion is gain * h(t)."""
@@ -272,106 +591,182 @@ class ReferenceSettings:
 
 @dataclass(frozen=True)
 class RedefinitionSettings:
-    """Output redefinition (Eqs. 8-9, SPEC §3 item 4).
+    """Output redefinition (Eqs. 8-9, SPEC §3 item 4): when the exact internal dynamics is
+    singular or too slow, a fictitious output eta~ = matrix @ z with a stable internal
+    dynamics is imposed instead."""
 
-    ``mode``: ``"auto"`` (redefine when the exact internal dynamics is singular or has a
-    pole with real part > -sigma), ``"none"`` (exact inversion, refused when impossible) or
-    ``"manual"`` (``matrix``: the N_A x N physical map of the fictitious output,
-    eta~ = matrix @ z).  ``sigma`` [1/s]: every stabilized pole must have real part <=
-    -sigma.  ``max_pole`` [rad/s]: bound on |pole| so the integration step can follow;
-    None (the default): derived from ``simulation.ts`` and the integrator's stability region
-    (``redefinition.integrator_pole_bound``: 0.9 x RK4's real-axis limit 2.785 / ts).  A set
-    bound that no candidate meets is relaxed to the derived one, and the result says so.
-    ``fallback``: what the automatic search does when no candidate reaches the margin:
-    ``"collocated"`` (the default) takes the collocated fictitious output eta~ = B^T z, whose
-    internal dynamics is the structure with the actuator coordinates held (symmetric,
-    always regular, stable with any damping), driven by the exact periodic motion so that
-    the real outputs are tracked exactly in steady state; ``"none"``: refuse.  With
-    ``"collocated"`` that fallback is also taken when the search's candidate predicts a
-    steady error RMS above ``steady_tolerance`` (a share, default 5 %) of an imposed
-    output's desired RMS, or when the verification run of the search's candidate misses that
-    over its last period (the fallback is kept when its last period is better), or misses
-    ``run_tolerance`` (default 5 %) over the whole run under a soft start (kept when its
-    whole run is better and its last period meets ``steady_tolerance``).
-    ``allowed``: labels of the coordinates that may enter the fictitious output.
-    ``harmonics``: how many harmonics of the reference the predicted error accounts for.
-    ``force_weight``: weight of the forces' relative deviation from the exact periodic
-    forces against the relative tracking error (keeps the forces free of content the
-    tray cannot follow).  ``candidates``: how many admissible fictitious outputs (from
-    different starts) the automatic search collects before a time-domain run from rest picks
-    one; ``max_iterations``: L-BFGS-B iterations per start and penalty round.  Both trade
-    time for the chance of a better start-up transient.  ``polish_iterations``: a last
-    refinement of the chosen candidate with the start-up transient in the objective
-    (kept only when the run from rest scores better; 0: none; moot with ``transient``).
-    ``score_tolerance``: candidates whose run from rest tracks within (1 + this) of the best
-    one's mean square error count as equally good; of those the one whose forces have the
-    least mean square is taken (0: the best score alone decides).
-    """
-
-    mode: str = "auto"
-    sigma: float = 30.0
-    max_pole: float | None = None
-    allowed: tuple[str, ...] | None = None
-    matrix: tuple[tuple[float, ...], ...] | None = None
-    harmonics: int = 12
-    force_weight: float = 0.0
-    min_damping: float = 0.3
-    fast_pole: float | None = None
-    max_force_gain: float | None = None
-    transient: bool = False
-    candidates: int = 2
-    max_iterations: int = 150
-    polish_iterations: int = 0
-    score_tolerance: float = 0.25
-    fallback: str = "collocated"
-    steady_tolerance: float = 0.05
-    run_tolerance: float = 0.05
+    mode: str = setting(
+        "auto",
+        choices=("auto", "none", "manual"),
+        label="Output redefinition",
+        ui="sidebar",
+        attr="red_mode",
+        help="auto (redefine when the exact internal dynamics is singular or has a pole with "
+        "real part > -sigma), none (exact inversion, refused when impossible) or manual "
+        "(matrix)",
+    )
+    sigma: float = setting(
+        30.0,
+        unit="1/s",
+        bounds=NONNEGATIVE,
+        label="Stability margin σ",
+        ui="sidebar",
+        help="every stabilized pole must have real part <= -sigma",
+    )
+    max_pole: float | None = setting(
+        None,
+        type="number",
+        unit="rad/s",
+        bounds=POSITIVE,
+        label="Bound on |pole|",
+        ui="sidebar",
+        help="bound on |pole| so the integration step can follow; empty: derived from "
+        "simulation.ts and the integrator's stability region (0.9 x RK4's real-axis limit "
+        "2.785 / ts); a set bound no candidate meets is relaxed to the derived one, and the "
+        "result says so",
+    )
+    allowed: tuple[str, ...] | None = setting(
+        None,
+        type="strings",
+        help="labels of the coordinates that may enter the fictitious output (empty: all)",
+    )
+    matrix: tuple[tuple[float, ...], ...] | None = setting(
+        None,
+        type="matrix",
+        help="mode = manual: the N_A x N physical map of the fictitious output, eta~ = matrix z",
+    )
+    harmonics: int = setting(
+        12,
+        bounds=AT_LEAST_1,
+        label="Redefinition harmonics",
+        ui="sidebar",
+        attr="red_harmonics",
+        help="how many harmonics of the reference the predicted error accounts for",
+    )
+    force_weight: float = setting(
+        0.0,
+        unit="-",
+        bounds=NONNEGATIVE,
+        help="weight of the forces' relative deviation from the exact periodic forces against "
+        "the relative tracking error (keeps the forces free of content the tray cannot follow)",
+    )
+    min_damping: float = setting(
+        0.3,
+        unit="-",
+        bounds="[0, 1)",
+        label="Least damping of fast poles",
+        ui="sidebar",
+        help="least damping ratio of the poles faster than fast_pole",
+    )
+    fast_pole: float | None = setting(
+        None,
+        type="number",
+        unit="rad/s",
+        bounds=POSITIVE,
+        help="poles faster than this need min_damping (empty: max_pole / 10)",
+    )
+    max_force_gain: float | None = setting(
+        None,
+        type="number",
+        unit="-",
+        bounds=POSITIVE,
+        help="bound on the forces' gain against the exact periodic ones (empty: none)",
+    )
+    transient: bool = setting(
+        False, help="the objective also counts the start-up transient (slower)"
+    )
+    candidates: int = setting(
+        2,
+        bounds=AT_LEAST_1,
+        help="how many admissible fictitious outputs (from different starts) the automatic "
+        "search collects before a time-domain run from rest picks one",
+    )
+    max_iterations: int = setting(
+        150, bounds=AT_LEAST_1, help="L-BFGS-B iterations per start and penalty round"
+    )
+    polish_iterations: int = setting(
+        0,
+        bounds="[0, inf)",
+        help="a last refinement of the chosen candidate with the start-up transient in the "
+        "objective (kept only when the run from rest scores better; 0: none; moot with "
+        "transient)",
+    )
+    score_tolerance: float = setting(
+        0.25,
+        unit="-",
+        bounds=NONNEGATIVE,
+        help="candidates whose run from rest tracks within (1 + this) of the best one's mean "
+        "square error count as equally good; of those the one whose forces have the least mean "
+        "square is taken (0: the best score alone decides)",
+    )
+    fallback: str = setting(
+        "collocated",
+        choices=("collocated", "none"),
+        help="what the automatic search does when no candidate reaches the margin: collocated "
+        "takes eta~ = B^T z (its internal dynamics is the structure with the actuator "
+        "coordinates held: always regular and stable), driven by the exact periodic motion; "
+        "none refuses.  With collocated the fallback is also taken when the search's candidate "
+        "misses steady_tolerance (predicted or over the verification run's last period) or "
+        "run_tolerance over a soft-started run",
+    )
+    steady_tolerance: float = setting(
+        0.05,
+        unit="-",
+        bounds=POSITIVE,
+        help="the steady error RMS, as a share of an imposed output's desired RMS, above which "
+        "the collocated fallback is taken",
+    )
+    run_tolerance: float = setting(
+        0.05,
+        unit="-",
+        bounds=POSITIVE,
+        help="the same share over the whole run under a soft start",
+    )
 
     def __post_init__(self):
-        _finite("redefinition.run_tolerance", self.run_tolerance, positive=True)
-        _finite("redefinition.steady_tolerance", self.steady_tolerance, positive=True)
-        _choice("redefinition.fallback", self.fallback, ("collocated", "none"))
-        _integer("redefinition.polish_iterations", self.polish_iterations, minimum=0)
-        _finite("redefinition.score_tolerance", self.score_tolerance, nonnegative=True)
-        _integer("redefinition.candidates", self.candidates, minimum=1)
-        _integer("redefinition.max_iterations", self.max_iterations, minimum=1)
-        if not isinstance(self.transient, bool):
-            raise DesignError(
-                "redefinition.transient", f"expected true or false, got {self.transient!r}"
-            )
-        if self.max_force_gain is not None:
-            _finite("redefinition.max_force_gain", self.max_force_gain, positive=True)
-        d = _finite("redefinition.min_damping", self.min_damping, nonnegative=True)
-        if d >= 1.0:
-            raise DesignError("redefinition.min_damping", f"must be below 1, got {d:g}")
-        if self.fast_pole is not None:
-            _finite("redefinition.fast_pole", self.fast_pole, positive=True)
-        _finite("redefinition.force_weight", self.force_weight, nonnegative=True)
-        _choice("redefinition.mode", self.mode, ("auto", "none", "manual"))
-        _finite("redefinition.sigma", self.sigma, nonnegative=True)
-        if self.max_pole is not None:
-            _finite("redefinition.max_pole", self.max_pole, positive=True)
-        _integer("redefinition.harmonics", self.harmonics, minimum=1)
+        check_fields(self, "redefinition")
         if self.mode == "manual" and self.matrix is None:
             raise DesignError("redefinition.matrix", "required when mode = 'manual'")
 
 
 @dataclass(frozen=True)
 class SimulationSettings:
-    """Verification simulation of Eq. 1: ``duration`` [s] from rest, step ``ts`` [s].
+    """Verification simulation of Eq. 1 from rest."""
 
-    ``integrator``: ``"rk4"`` (the paper's ODE4) or ``"exact"`` (exact discretization);
-    ``hold``: how the sampled force is held between samples (``"foh"`` linear, ``"zoh"``).
-    """
-
-    duration: float = 0.3
-    ts: float = 1e-5
-    integrator: str = "rk4"
-    hold: str = "foh"
+    duration: float = setting(
+        0.3,
+        unit="s",
+        bounds=POSITIVE,
+        label="Simulated time",
+        ui="sidebar",
+        help="simulated time from rest",
+    )
+    ts: float = setting(
+        1e-5,
+        unit="s",
+        bounds=POSITIVE,
+        label="Time step Ts",
+        ui="sidebar",
+        help="integration and force sampling step",
+    )
+    integrator: str = setting(
+        "rk4",
+        choices=("rk4", "exact"),
+        label="Integrator",
+        ui="sidebar",
+        help="rk4 (the paper's ODE4) or exact (exact discretization)",
+    )
+    hold: str = setting(
+        "foh",
+        choices=("foh", "zoh"),
+        label="Force hold between steps",
+        ui="sidebar",
+        help="how the sampled force is held between samples: foh linear, zoh constant",
+    )
 
     def __post_init__(self):
-        d = _finite("simulation.duration", self.duration, positive=True)
-        ts = _finite("simulation.ts", self.ts, positive=True)
+        check_fields(self, "simulation")
+        d, ts = float(self.duration), float(self.ts)
         if ts >= d:
             raise DesignError(
                 "simulation.ts", f"must be shorter than the duration ({d:g} s), got {ts:g}"
@@ -380,8 +775,6 @@ class SimulationSettings:
             raise DesignError(
                 "simulation.ts", f"{d / ts:.3g} steps is more than the 5e7 this tool allows"
             )
-        _choice("simulation.integrator", self.integrator, ("rk4", "exact"))
-        _choice("simulation.hold", self.hold, ("foh", "zoh"))
 
     @property
     def steps(self) -> int:
@@ -400,74 +793,81 @@ VARIABLE_KINDS = (
 
 @dataclass(frozen=True)
 class DesignVariable:
-    """One DSM design variable p_j (Table 1): a change added to a model parameter.
+    """One DSM design variable p_j (Table 1): a change added to a model parameter."""
 
-    ``kind`` and ``target`` name the parameter (actuator name, node number, support name;
-    none for EI and rhoA); ``lower``/``upper`` bound the change; ``weight`` is its Tikhonov
-    entry in Lambda (Eq. 21); ``paper`` is the paper's optimal change, for comparison.
-    """
-
-    name: str
-    kind: str
-    lower: float
-    upper: float
-    weight: float
-    target: object = None
-    paper: float | None = None
+    name: str = setting(type="string", help="the variable's name")
+    kind: str = setting(choices=VARIABLE_KINDS, help="the model parameter it changes")
+    lower: float = setting(type="number", help="lower bound of the change (the parameter's unit)")
+    upper: float = setting(type="number", help="upper bound of the change")
+    weight: float = setting(
+        type="number", bounds=NONNEGATIVE, help="its Tikhonov entry in Lambda (Eq. 21)"
+    )
+    target: object = setting(
+        None,
+        type="name-or-node",
+        help="actuator name, node number or support name (none for EI and rhoA)",
+    )
+    paper: float | None = setting(
+        None, type="number", help="the paper's optimal change, for comparison"
+    )
 
     def __post_init__(self):
         p = f"dsm.variables.{self.name}"
-        _choice(f"{p}.kind", self.kind, VARIABLE_KINDS)
-        lo = _finite(f"{p}.lower", self.lower)
-        hi = _finite(f"{p}.upper", self.upper)
-        if lo > hi:
-            raise DesignError(f"{p}.lower", f"lower bound {lo:g} is above the upper bound {hi:g}")
-        _finite(f"{p}.weight", self.weight, nonnegative=True)
-        if self.paper is not None:
-            _finite(f"{p}.paper", self.paper)
+        check_fields(self, p)
+        if self.lower > self.upper:
+            raise DesignError(
+                f"{p}.lower", f"lower bound {self.lower:g} is above the upper bound {self.upper:g}"
+            )
 
 
 @dataclass(frozen=True)
 class DSMSettings:
-    """DSM problem settings (Eqs. 11-23): variables, harmonic weights Omega, z_f bounds.
+    """DSM problem settings (Eqs. 11-23): variables, harmonic weights Omega, z_f bounds."""
 
-    ``max_floor_ratio``: when set, the modified design's non-minimum-phase floor (the least
-    imposed error any causal forces from rest leave, ``limits``) may be at most this multiple
-    of the original's; the objective's optimum is then refined under that constraint.
-    ``reduce_forces``: then, among the designs whose objective is within (1 + ``cost_slack``)
-    of that optimum, take the one that needs the least drive force (the objective leaves the
-    actuator masses almost free, and they set the forces).
-    """
-
-    variables: tuple[DesignVariable, ...] = ()
-    omega: tuple[float, ...] = (1e5, 1e3, 1.0)
-    unassigned_bound: float = 0.02
-    homotopy_steps: int = 10
-    objective: str = "eq21"
-    max_floor_ratio: float | None = None
-    reduce_forces: bool = False
-    cost_slack: float = 1e-10
+    variables: tuple[DesignVariable, ...] = setting(
+        (), type="records", record=DesignVariable, help="the design variables (Table 1)"
+    )
+    omega: tuple[float, ...] = setting(
+        (1e5, 1e3, 1.0),
+        type="numbers",
+        unit="-",
+        bounds=NONNEGATIVE,
+        label="Omega: one weight per harmonic",
+        ui="state",
+        write="always",
+        help="Omega: the weight of each harmonic's sub-problem; not given: weights that mean "
+        "the same on any reference (solver.dsm.default_omega)",
+    )
+    unassigned_bound: float = setting(
+        0.02, unit="m", bounds=POSITIVE, help="|z_f| bound on the unassigned amplitudes"
+    )
+    homotopy_steps: int = setting(10, bounds=AT_LEAST_1, help="steps of the homotopy")
+    objective: str = setting(
+        "eq21", choices=("eq21", "uniformity"), help="the DSM objective: Eq. 21 or uniformity"
+    )
+    max_floor_ratio: float | None = setting(
+        None,
+        type="number",
+        bounds="[1, inf)",
+        label="Max floor ratio",
+        ui="sidebar",
+        help="when set, the modified design's non-minimum-phase floor (the least imposed error "
+        "any causal forces from rest leave, limits) may be at most this multiple of the "
+        "original's; the optimum is then refined under that constraint (empty: no bound)",
+    )
+    reduce_forces: bool = setting(
+        False,
+        help="then, among the designs whose objective is within (1 + cost_slack) of that "
+        "optimum, take the one that needs the least drive force",
+    )
+    cost_slack: float = setting(
+        1e-10, unit="-", bounds=POSITIVE, help="the objective's slack for reduce_forces"
+    )
 
     def __post_init__(self):
-        _choice("dsm.objective", self.objective, ("eq21", "uniformity"))
-        if not isinstance(self.reduce_forces, bool):
-            raise DesignError(
-                "dsm.reduce_forces", f"expected true or false, got {self.reduce_forces!r}"
-            )
-        _finite("dsm.cost_slack", self.cost_slack, positive=True)
-        if self.max_floor_ratio is not None:
-            r = _finite("dsm.max_floor_ratio", self.max_floor_ratio, positive=True)
-            if r < 1.0:
-                raise DesignError(
-                    "dsm.max_floor_ratio",
-                    f"must be at least 1 (the original design itself has ratio 1), got {r:g}",
-                )
+        check_fields(self, "dsm")
         if not self.omega:
             raise DesignError("dsm.omega", "needs one weight per harmonic")
-        for i, w in enumerate(self.omega):
-            _finite(f"dsm.omega[{i}]", w, nonnegative=True)
-        _finite("dsm.unassigned_bound", self.unassigned_bound, positive=True)
-        _integer("dsm.homotopy_steps", self.homotopy_steps, minimum=1)
         names = [v.name for v in self.variables]
         dup = {n for n in names if names.count(n) > 1}
         if dup:
@@ -476,135 +876,169 @@ class DSMSettings:
 
 @dataclass(frozen=True)
 class YardstickSettings:
-    """Exact periodic inverse and best-uniformity forces (the yardsticks of the causal method).
+    """Exact periodic inverse, best-uniformity forces and the least-squares forces from rest
+    (``optimal``): the yardsticks of the causal method."""
 
-    ``tolerance``: the reference's omitted harmonic tail, relative to its peak, that sets how
-    many harmonics the forces carry; ``ramp_periods``: length of the smooth ramp-in from rest;
-    ``force_penalty`` (mu, [m^2/N^2]) or ``force_rms_bound`` [N] limit the best-uniformity
-    forces; ``rotation_length`` [m] weighs rotations as displacements (default: element length).
-
-    The least-squares forces from rest (``optimal``): piecewise linear on knots every
-    ``knot_spacing`` [s]; ``optimal_force_weight`` the Tikhonov weight of their mean square
-    against that of the exact periodic inverse; ``output_tolerances`` (one per imposed output,
-    m or rad; default all equal) weigh each output's error by 1/tolerance; ``force_bound`` [N]
-    caps every force (default: no cap).
-    """
-
-    tolerance: float = 1e-7
-    ramp_periods: float = 3.0
-    force_penalty: float = 0.0
-    force_rms_bound: float | None = None
-    rotation_length: float | None = None
-    knot_spacing: float = 1e-3
-    optimal_force_weight: float = 1e-6
-    output_tolerances: tuple[float, ...] | None = None
-    force_bound: float | None = None
+    tolerance: float = setting(
+        1e-7,
+        unit="-",
+        bounds="(0, 1)",
+        help="the reference's omitted harmonic tail, relative to its peak, that sets how many "
+        "harmonics the forces carry",
+    )
+    ramp_periods: float = setting(
+        3.0, unit="periods", bounds=POSITIVE, help="length of the smooth ramp-in from rest"
+    )
+    force_penalty: float = setting(
+        0.0,
+        unit="m²/N²",
+        bounds=NONNEGATIVE,
+        help="mu: limits the best-uniformity forces",
+    )
+    force_rms_bound: float | None = setting(
+        None,
+        type="number",
+        unit="N",
+        bounds=POSITIVE,
+        help="bound on the best-uniformity forces' RMS (empty: none)",
+    )
+    rotation_length: float | None = setting(
+        None,
+        type="number",
+        unit="m",
+        bounds=POSITIVE,
+        help="weighs rotations as displacements (empty: the element length)",
+    )
+    knot_spacing: float = setting(
+        1e-3,
+        unit="s",
+        bounds=POSITIVE,
+        help="the least-squares forces from rest are piecewise linear on knots this far apart",
+    )
+    optimal_force_weight: float = setting(
+        1e-6,
+        unit="-",
+        bounds=NONNEGATIVE,
+        help="Tikhonov weight of their mean square against that of the exact periodic inverse",
+    )
+    output_tolerances: tuple[float, ...] | None = setting(
+        None,
+        type="numbers",
+        unit="m or rad",
+        bounds=POSITIVE,
+        index_from=1,
+        help="one per imposed output: each output's error is weighed by 1/tolerance (empty: "
+        "all equal)",
+    )
+    force_bound: float | None = setting(
+        None,
+        type="number",
+        unit="N",
+        bounds=POSITIVE,
+        label="Force bound",
+        ui="sidebar",
+        help="the actuators' force limit for the least-squares forces from rest (empty: none)",
+    )
 
     def __post_init__(self):
-        t = _finite("yardsticks.tolerance", self.tolerance, positive=True)
-        if t >= 1:
-            raise DesignError("yardsticks.tolerance", f"must be below 1, got {t:g}")
-        _finite("yardsticks.ramp_periods", self.ramp_periods, positive=True)
-        _finite("yardsticks.force_penalty", self.force_penalty, nonnegative=True)
-        if self.force_rms_bound is not None:
-            _finite("yardsticks.force_rms_bound", self.force_rms_bound, positive=True)
-        if self.rotation_length is not None:
-            _finite("yardsticks.rotation_length", self.rotation_length, positive=True)
-        _finite("yardsticks.knot_spacing", self.knot_spacing, positive=True)
-        _finite("yardsticks.optimal_force_weight", self.optimal_force_weight, nonnegative=True)
-        if self.force_bound is not None:
-            _finite("yardsticks.force_bound", self.force_bound, positive=True)
-        if self.output_tolerances is not None:
-            if isinstance(self.output_tolerances, (str, bytes)) or not hasattr(
-                self.output_tolerances, "__len__"
-            ):
-                raise DesignError(
-                    "yardsticks.output_tolerances",
-                    f"expected a list of numbers, got {self.output_tolerances!r}",
-                )
-            object.__setattr__(
-                self,
-                "output_tolerances",
-                tuple(
-                    _finite(f"yardsticks.output_tolerances[{i + 1}]", v, positive=True)
-                    for i, v in enumerate(self.output_tolerances)
-                ),
-            )
+        check_fields(self, "yardsticks")
 
 
 @dataclass(frozen=True)
 class ConveyingSettings:
-    """The conveyed parts (``conveying.py``): a point part on the tray surface at each node.
+    """The conveyed parts (``conveying.py``): a point part on the tray surface at each node."""
 
-    ``mu_s``, ``mu_k``: static and kinetic Coulomb friction coefficients (mu_k <= mu_s);
-    ``inclination_deg`` [deg]: the track's inclination, positive uphill in the conveying
-    direction; ``restitution``: the share of the normal relative velocity a landing part
-    keeps (0: it stays on the tray); ``gravity`` [m/s^2]; ``nodes``: the tray nodes
-    (1-based) that carry a part (empty: every node); ``steady_periods``: the last so many
-    reference periods of the run are the steady state the figures are taken over (as many
-    whole periods as a shorter run has, or the whole run if shorter than a period);
-    ``direction``: the conveying direction along the tray, ``"throw"`` (the horizontal sense
-    of the throw when the tray rises, from the reference's desired motion), ``"+x"`` or
-    ``"-x"``; ``event_tolerance`` [s]: how closely phase changes are located between samples;
-    ``velocity_tolerance`` [m/s]: a relative velocity below it counts as zero (a rebound
-    that small ends the bouncing); ``impact_friction``: a landing's Coulomb impulse
-    (mu_k times the normal one) also acts on the sliding velocity; ``enabled``: compute the
-    figures with every run.
-    """
-
-    enabled: bool = True
-    mu_s: float = 0.3
-    mu_k: float = 0.3
-    inclination_deg: float = 0.0
-    restitution: float = 0.0
-    gravity: float = 9.80665
-    nodes: tuple[int, ...] = ()
-    steady_periods: int = 3
-    direction: str = "throw"
-    event_tolerance: float = 1e-8
-    velocity_tolerance: float = 1e-6
-    impact_friction: bool = True
+    enabled: bool = setting(True, help="compute the conveying figures with every run")
+    mu_s: float = setting(
+        0.3, unit="-", bounds=NONNEGATIVE, help="static Coulomb friction coefficient"
+    )
+    mu_k: float = setting(
+        0.3,
+        unit="-",
+        bounds=NONNEGATIVE,
+        help="kinetic Coulomb friction coefficient (at most mu_s)",
+    )
+    inclination_deg: float = setting(
+        0.0,
+        unit="deg",
+        bounds="(-90, 90)",
+        help="the track's inclination, positive uphill in the conveying direction",
+    )
+    restitution: float = setting(
+        0.0,
+        unit="-",
+        bounds="[0, 1)",
+        help="the share of the normal relative velocity a landing part keeps (0: it stays on "
+        "the tray)",
+    )
+    gravity: float = setting(9.80665, unit="m/s²", bounds=POSITIVE, help="gravity")
+    nodes: tuple[int, ...] = setting(
+        (),
+        type="integers",
+        bounds=AT_LEAST_1,
+        help="the tray nodes (1-based) that carry a part (empty: every node)",
+    )
+    steady_periods: int = setting(
+        3,
+        bounds=AT_LEAST_1,
+        help="the last so many reference periods of the run are the steady state the figures "
+        "are taken over (as many whole periods as a shorter run has, or the whole run if "
+        "shorter than a period)",
+    )
+    direction: str = setting(
+        "throw",
+        choices=("throw", "+x", "-x"),
+        help="the conveying direction along the tray: throw (the horizontal sense of the throw "
+        "when the tray rises, from the reference's desired motion), +x or -x",
+    )
+    event_tolerance: float = setting(
+        1e-8,
+        unit="s",
+        bounds=POSITIVE,
+        help="how closely phase changes are located between samples",
+    )
+    velocity_tolerance: float = setting(
+        1e-6,
+        unit="m/s",
+        bounds=POSITIVE,
+        help="a relative velocity below it counts as zero (a rebound that small ends the bouncing)",
+    )
+    impact_friction: bool = setting(
+        True,
+        help="a landing's Coulomb impulse (mu_k times the normal one) also acts on the sliding "
+        "velocity",
+    )
 
     def __post_init__(self):
-        if not isinstance(self.impact_friction, bool):
-            raise DesignError(
-                "conveying.impact_friction", f"expected true or false, got {self.impact_friction!r}"
-            )
-        if not isinstance(self.enabled, bool):
-            raise DesignError("conveying.enabled", f"expected true or false, got {self.enabled!r}")
-        ms = _finite("conveying.mu_s", self.mu_s, nonnegative=True)
-        mk = _finite("conveying.mu_k", self.mu_k, nonnegative=True)
-        if mk > ms:
+        check_fields(self, "conveying")
+        if self.mu_k > self.mu_s:
             raise DesignError(
                 "conveying.mu_k",
-                f"the kinetic coefficient must not exceed the static one ({ms:g}), got {mk:g}",
+                f"the kinetic coefficient must not exceed the static one ({self.mu_s:g}), "
+                f"got {self.mu_k:g}",
             )
-        inc = _finite("conveying.inclination_deg", self.inclination_deg)
-        if not -90.0 < inc < 90.0:
-            raise DesignError(
-                "conveying.inclination_deg", f"must lie strictly between -90 and 90, got {inc:g}"
-            )
-        e = _finite("conveying.restitution", self.restitution, nonnegative=True)
-        if e >= 1.0:
-            raise DesignError("conveying.restitution", f"must be below 1, got {e:g}")
-        _finite("conveying.gravity", self.gravity, positive=True)
-        if isinstance(self.nodes, (str, bytes)) or not hasattr(self.nodes, "__iter__"):
-            raise DesignError(
-                "conveying.nodes", f"expected a list of node numbers, got {self.nodes!r}"
-            )
-        object.__setattr__(
-            self,
-            "nodes",
-            tuple(
-                _integer(f"conveying.nodes[{i}]", n, minimum=1) for i, n in enumerate(self.nodes)
-            ),
-        )
         if len(set(self.nodes)) != len(self.nodes):
             raise DesignError("conveying.nodes", "a node is listed twice")
-        _integer("conveying.steady_periods", self.steady_periods, minimum=1)
-        _choice("conveying.direction", self.direction, ("throw", "+x", "-x"))
-        _finite("conveying.event_tolerance", self.event_tolerance, positive=True)
-        _finite("conveying.velocity_tolerance", self.velocity_tolerance, positive=True)
+
+
+#: the settings tables of a model file: table name -> class (the field ``FeederDesign.<name>``)
+SETTINGS_TABLES = {
+    "reference": ReferenceSettings,
+    "redefinition": RedefinitionSettings,
+    "simulation": SimulationSettings,
+    "dsm": DSMSettings,
+    "yardsticks": YardstickSettings,
+    "conveying": ConveyingSettings,
+}
+#: every table with field definitions: name -> (class, an array of tables?)
+TABLES = {
+    "beam": (Beam, False),
+    "supports": (Support, True),
+    "actuators": (Actuator, True),
+    "damping": (Damping, False),
+    **{k: (c, False) for k, c in SETTINGS_TABLES.items()},
+    "dsm.variables": (DesignVariable, True),
+}
 
 
 @dataclass(frozen=True)
@@ -679,14 +1113,16 @@ class FeederDesign:
         ):
             raise DesignError(
                 "reference.soft_start_periods",
-                f"the soft start ({soft:.4g} s) must end at least one period before the end of the simulated run "
+                f"the soft start ({soft:.4g} s) must end at least one period before the end "
+                "of the simulated run "
                 f"(simulation.duration = {self.simulation.duration:g} s)",
             )
         labels = self.labels
         if len(self.outputs) != len(self.actuators):
             raise DesignError(
                 "outputs",
-                f"needs as many outputs as actuators ({len(self.actuators)}), got {len(self.outputs)}",
+                f"needs as many outputs as actuators ({len(self.actuators)}), "
+                f"got {len(self.outputs)}",
             )
         for o in self.outputs:
             if o not in labels:
@@ -798,7 +1234,8 @@ class FeederDesign:
         return replace(self, **changes)
 
     def with_floor_ratio(self, ratio: float | None) -> FeederDesign:
-        """A copy whose DSM keeps the NMP floor within ``ratio`` x the original's (None: no bound)."""
+        """A copy whose DSM keeps the NMP floor within ``ratio`` x the original's (None: no
+        bound)."""
         return replace(
             self, dsm=replace(self.dsm, max_floor_ratio=None if ratio is None else float(ratio))
         )
