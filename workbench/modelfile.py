@@ -13,22 +13,23 @@ import json
 import math
 import re
 import tomllib
+from dataclasses import MISSING, replace
 from pathlib import Path
 
 from .solver.design import (
+    SETTINGS_TABLES,
+    TABLES,
     Actuator,
     Beam,
-    ConveyingSettings,
     Damping,
     DesignError,
-    DesignVariable,
     DSMSettings,
     FeederDesign,
-    RedefinitionSettings,
     ReferenceSettings,
-    SimulationSettings,
     Support,
-    YardstickSettings,
+    field_default,
+    field_key,
+    settings_fields,
 )
 
 __all__ = [
@@ -77,133 +78,56 @@ class ModelFileError(ValueError):
 
 
 # field -> (types, required)
-SCHEMA = {
-    "": {"name": (str, True), "description": (str, False)},
-    "beam": {
-        "elements": (int, True),
-        "length": (NUM, True),
-        "EI": (NUM, True),
-        "rhoA": (NUM, True),
-    },
-    "supports": {
-        "name": (str, True),
-        "node": (int, False),
-        "direction": (str, True),
-        "stiffness": (NUM, True),
-    },
-    "actuators": {
-        "name": (str, True),
-        "node": (int, True),
-        "mass": (NUM, True),
-        "stiffness": (NUM, True),
-        "throw_angle_deg": (NUM, True),
-        "force_on": (str, False),
-    },
-    "nodal_masses": {"values": (list, True)},
-    "damping": {"alpha": (NUM, True), "beta": (NUM, True)},
-    "outputs": {"coordinates": (list, True)},
-    "interest": {"coordinates": (list, True)},
-    "reference": {
-        "kind": (str, False),
-        "frequency_hz": (NUM, False),
-        "rise_fraction": (NUM, False),
-        "amplitude": (NUM, False),
-        "throw_angle_deg": (NUM, False),
-        "samples_file": (str, False),
-        "static": (str, False),
-        "soft_start_periods": (NUM, False),
-        "harmonics": (dict, False),
-        "desired": (dict, False),
-    },
-    "reference.harmonics": {"count": (int, False), "energy": (NUM, False)},
-    "redefinition": {
-        "mode": (str, False),
-        "sigma": (NUM, False),
-        "max_pole": (NUM, False),
-        "allowed": (list, False),
-        "matrix": (list, False),
-        "harmonics": (int, False),
-        "force_weight": (NUM, False),
-        "min_damping": (NUM, False),
-        "fast_pole": (NUM, False),
-        "max_force_gain": (NUM, False),
-        "transient": (bool, False),
-        "candidates": (int, False),
-        "max_iterations": (int, False),
-        "polish_iterations": (int, False),
-        "score_tolerance": (NUM, False),
-        "fallback": (str, False),
-        "steady_tolerance": (NUM, False),
-        "run_tolerance": (NUM, False),
-    },
-    "simulation": {
-        "duration": (NUM, False),
-        "ts": (NUM, False),
-        "integrator": (str, False),
-        "hold": (str, False),
-    },
-    "dsm": {
-        "omega": (list, False),
-        "unassigned_bound": (NUM, False),
-        "homotopy_steps": (int, False),
-        "variables": (list, False),
-        "objective": (str, False),
-        "max_floor_ratio": (NUM, False),
-        "reduce_forces": (bool, False),
-        "cost_slack": (NUM, False),
-    },
-    "yardsticks": {
-        "tolerance": (NUM, False),
-        "ramp_periods": (NUM, False),
-        "force_penalty": (NUM, False),
-        "force_rms_bound": (NUM, False),
-        "rotation_length": (NUM, False),
-        "knot_spacing": (NUM, False),
-        "optimal_force_weight": (NUM, False),
-        "output_tolerances": (list, False),
-        "force_bound": (NUM, False),
-    },
-    "conveying": {
-        "enabled": (bool, False),
-        "mu_s": (NUM, False),
-        "mu_k": (NUM, False),
-        "inclination_deg": (NUM, False),
-        "restitution": (NUM, False),
-        "gravity": (NUM, False),
-        "nodes": (list, False),
-        "steady_periods": (int, False),
-        "direction": (str, False),
-        "event_tolerance": (NUM, False),
-        "velocity_tolerance": (NUM, False),
-        "impact_friction": (bool, False),
-    },
-    "published": {"table2": (dict, False)},
-    "dsm.variables": {
-        "name": (str, True),
-        "kind": (str, True),
-        "target": ((str, int), False),
-        "lower": (NUM, True),
-        "upper": (NUM, True),
-        "weight": (NUM, True),
-        "paper": (NUM, False),
-    },
+#: a setting's type (``design.TYPES``) -> the TOML value types that hold it
+TOML_TYPES = {
+    "number": NUM,
+    "integer": int,
+    "bool": bool,
+    "string": str,
+    "choice": str,
+    "numbers": list,
+    "integers": list,
+    "strings": list,
+    "matrix": list,
+    "mapping": dict,
+    "records": list,
+    "name-or-node": (str, int),
 }
-TOP_TABLES = {
-    "beam",
-    "supports",
-    "actuators",
-    "nodal_masses",
-    "damping",
-    "outputs",
-    "interest",
-    "reference",
-    "redefinition",
-    "simulation",
-    "dsm",
-    "yardsticks",
-    "conveying",
-    "published",
-}
+
+
+def _required(f) -> bool:
+    return f.default is MISSING and f.default_factory is MISSING
+
+
+def _derive_schema() -> dict:
+    """table -> {key: (TOML types, required)}: the tables of ``design.TABLES`` from their
+    field definitions, plus the top level and the tables of plain lists."""
+    schema = {
+        "": {"name": (str, True), "description": (str, False)},
+        "nodal_masses": {"values": (list, True)},
+        "outputs": {"coordinates": (list, True)},
+        "interest": {"coordinates": (list, True)},
+        "published": {"table2": (dict, False)},
+    }
+    for table, (cls, _) in TABLES.items():
+        keys = schema.setdefault(table, {})
+        for f in settings_fields(cls):
+            if not f.metadata["file"]:
+                continue
+            entry = (TOML_TYPES[f.metadata["type"]], _required(f))
+            sub, _, key = field_key(f).rpartition(".")
+            if sub:
+                keys[sub] = (dict, False)
+                schema.setdefault(f"{table}.{sub}", {})[key] = entry
+            else:
+                keys[key] = entry
+    return schema
+
+
+# table -> {field: (types, required)}, derived from the field definitions (design.setting)
+SCHEMA = _derive_schema()
+TOP_TABLES = {t for t in SCHEMA if t and "." not in t}
+ARRAY_TABLES = {t for t, (_, array) in TABLES.items() if array}
 REQUIRED_TABLES = {"beam", "supports", "actuators", "damping", "outputs"}
 
 
@@ -294,6 +218,23 @@ def _check_table(table: dict, schema_key: str, prefix: str, err) -> None:
             err(f"{prefix}.{key}" if prefix else key, "missing required field")
 
 
+def _check_tables(value, schema_key: str, prefix: str, err) -> None:
+    """Check a table (or an array of tables) and its sub-tables against the schema."""
+    if schema_key in ARRAY_TABLES:
+        if not isinstance(value, list) or not all(isinstance(x, dict) for x in value):
+            err(prefix, "expected an array of tables ([[...]])")
+        items = [(f"{prefix}[{i}]", item) for i, item in enumerate(value)]
+    else:
+        if not isinstance(value, dict):
+            err(prefix, "expected a table")
+        items = [(prefix, value)]
+    for name, table in items:
+        _check_table(table, schema_key, name, err)
+        for key, sub in table.items():
+            if f"{schema_key}.{key}" in SCHEMA:
+                _check_tables(sub, f"{schema_key}.{key}", f"{name}.{key}", err)
+
+
 def _number_list(value, name: str, err, *, kind=NUM) -> tuple:
     out = []
     for i, v in enumerate(value):
@@ -356,7 +297,8 @@ def read_samples_csv(
     if abs(h[-1] - h[0]) > 1e-6 * max(span, 1e-30):
         raise DesignError(
             field,
-            f"{path} line {rows[-1][2]}: not periodic: the last row (t = T) must repeat the first value ({h[0]:g}), got {h[-1]:g}",
+            f"{path} line {rows[-1][2]}: not periodic: the last row (t = T) must repeat the "
+            f"first value ({h[0]:g}), got {h[-1]:g}",
         )
     return tuple(t[:-1]), tuple(h[:-1])
 
@@ -380,37 +322,9 @@ def loads_model(text: str, path: str = "<model>", base: Path | None = None) -> F
     for t in REQUIRED_TABLES:
         if t not in doc:
             err(t, "missing required table")
-    for key in (
-        "beam",
-        "nodal_masses",
-        "damping",
-        "outputs",
-        "interest",
-        "reference",
-        "redefinition",
-        "simulation",
-        "dsm",
-        "yardsticks",
-        "conveying",
-        "published",
-    ):
-        if key in doc:
-            if not isinstance(doc[key], dict):
-                err(key, "expected a table")
-            _check_table(doc[key], key, key, err)
-    for key in ("supports", "actuators"):
-        if not isinstance(doc[key], list) or not all(isinstance(x, dict) for x in doc[key]):
-            err(key, "expected an array of tables ([[...]])")
-        for i, item in enumerate(doc[key]):
-            _check_table(item, key, f"{key}[{i}]", err)
-    ref = doc.get("reference", {})
-    if "harmonics" in ref:
-        _check_table(ref["harmonics"], "reference.harmonics", "reference.harmonics", err)
-    dsm = doc.get("dsm", {})
-    for i, item in enumerate(dsm.get("variables", [])):
-        if not isinstance(item, dict):
-            err(f"dsm.variables[{i}]", "expected a table")
-        _check_table(item, "dsm.variables", f"dsm.variables[{i}]", err)
+    for key in SCHEMA:
+        if key and "." not in key and key in doc:
+            _check_tables(doc[key], key, key, err)
 
     try:
         design = _build(doc, base, err)
@@ -447,84 +361,58 @@ def _field_to_file(field: str, doc: dict) -> str:
     return field
 
 
+def _kwargs(cls, table: dict) -> dict:
+    """The keyword arguments of ``cls`` from its model-file table (already checked against
+    the schema): each field at its key, a sub-table's field under its sub-table, an array of
+    tables as its records; giving one of a ``one_of`` group makes the others None."""
+    kw, groups = {}, set()
+    for f in settings_fields(cls):
+        md = f.metadata
+        if not md["file"]:
+            continue
+        *subs, key = field_key(f).split(".")
+        src = table
+        for sub in subs:
+            src = src.get(sub, {})
+        if key not in src:
+            continue
+        value = src[key]
+        if md["type"] == "records":
+            value = tuple(md["record"](**_kwargs(md["record"], item)) for item in value)
+        kw[f.name] = value
+        if md["one_of"]:
+            groups.add(md["one_of"])
+    for f in settings_fields(cls):
+        if f.metadata["one_of"] in groups and f.name not in kw:
+            kw[f.name] = None
+    return kw
+
+
 def _build(doc: dict, base: Path | None, err) -> FeederDesign:
-    b = doc["beam"]
-    beam = Beam(elements=b["elements"], length=b["length"], EI=b["EI"], rhoA=b["rhoA"])
-    supports = tuple(
-        Support(
-            name=s["name"], direction=s["direction"], stiffness=s["stiffness"], node=s.get("node")
-        )
-        for s in doc["supports"]
-    )
-    actuators = tuple(
-        Actuator(
-            name=a["name"],
-            node=a["node"],
-            mass=a["mass"],
-            stiffness=a["stiffness"],
-            throw_angle_deg=a["throw_angle_deg"],
-            force_on=a.get("force_on", "frame"),
-        )
-        for a in doc["actuators"]
-    )
     nodal = ()
     if "nodal_masses" in doc:
         nodal = _number_list(doc["nodal_masses"]["values"], "nodal_masses.values", err)
-    d = doc["damping"]
-    damping = Damping(alpha=d["alpha"], beta=d["beta"])
-    outputs = tuple(_strings(doc["outputs"]["coordinates"], "outputs.coordinates", err))
-    interest = tuple(
-        _strings(doc.get("interest", {}).get("coordinates", []), "interest.coordinates", err)
-    )
-
-    r = dict(doc.get("reference", {}))
-    h = r.pop("harmonics", {"count": 3})
-    desired = r.pop("desired", {})
-    for k, v in desired.items():
-        if isinstance(v, bool) or not isinstance(v, (str, int, float)):
-            err(f"reference.desired.{k}", "expected a string or a number")
-    rkw = dict(r)
-    if r.get("kind") == "samples":
-        if "samples_file" not in r:
+    rkw = _kwargs(ReferenceSettings, doc.get("reference", {}))
+    if rkw.get("kind") == "samples":
+        if "samples_file" not in rkw:
             err("reference.samples_file", "required when kind = 'samples'")
-        p = Path(r["samples_file"])
+        p = Path(rkw["samples_file"])
         if not p.is_absolute() and base is not None:
             p = base / p
         t, hs = read_samples_csv(p)
         rkw["samples_t"], rkw["samples_h"] = t, hs
-        if "frequency_hz" not in r:
-            rkw["frequency_hz"] = 1.0 / (len(t) * (t[1] - t[0]))
-    reference = ReferenceSettings(
-        **rkw,
-        desired=desired,
-        harmonics_count=h.get("count", None if "energy" in h else 3),
-        harmonics_energy=h.get("energy"),
-    )
+        rkw.setdefault("frequency_hz", 1.0 / (len(t) * (t[1] - t[0])))
+    settings = {"reference": ReferenceSettings(**rkw)}
+    for table, cls in SETTINGS_TABLES.items():
+        if table in settings:
+            continue
+        kw = _kwargs(cls, doc.get(table, {}))
+        if cls is DSMSettings and "omega" not in kw:
+            # weights that mean the same on any reference (solver.dsm.default_omega)
+            from .solver.dsm import default_omega
 
-    rd = dict(doc.get("redefinition", {}))
-    if "allowed" in rd:
-        rd["allowed"] = tuple(_strings(rd["allowed"], "redefinition.allowed", err))
-    if "matrix" in rd:
-        rows = rd["matrix"]
-        if not all(isinstance(row, list) for row in rows):
-            err("redefinition.matrix", "expected a list of rows")
-        rd["matrix"] = tuple(
-            _number_list(row, f"redefinition.matrix[{i}]", err) for i, row in enumerate(rows)
-        )
-    redefinition = RedefinitionSettings(**rd)
-    simulation = SimulationSettings(**doc.get("simulation", {}))
-    dkw = dict(dsm := doc.get("dsm", {}))
-    dkw.pop("variables", None)
-    if "omega" in dkw:
-        dkw["omega"] = _number_list(dkw["omega"], "dsm.omega", err)
-    else:  # weights that mean the same on any reference (solver.dsm.default_omega)
-        from .solver.dsm import default_omega
-
-        dkw["omega"] = default_omega(reference)
-    variables = tuple(DesignVariable(**v) for v in dsm.get("variables", []))
-    dsm_settings = DSMSettings(variables=variables, **dkw)
-    yardsticks = YardstickSettings(**doc.get("yardsticks", {}))
-    conveying = _conveying_settings(doc.get("conveying", {}), err)
+            kw["omega"] = default_omega(settings["reference"])
+        settings[table] = cls(**kw)
     published = {
         str(k): tuple(_number_list(v, f"published.table2.{k}", err)) if isinstance(v, list) else v
         for k, v in doc.get("published", {}).get("table2", {}).items()
@@ -532,29 +420,18 @@ def _build(doc: dict, base: Path | None, err) -> FeederDesign:
     return FeederDesign(
         name=doc["name"],
         description=doc.get("description", ""),
-        beam=beam,
-        supports=supports,
-        actuators=actuators,
-        damping=damping,
-        outputs=outputs,
-        interest=interest,
+        beam=Beam(**_kwargs(Beam, doc["beam"])),
+        supports=tuple(Support(**_kwargs(Support, s)) for s in doc["supports"]),
+        actuators=tuple(Actuator(**_kwargs(Actuator, a)) for a in doc["actuators"]),
+        damping=Damping(**_kwargs(Damping, doc["damping"])),
+        outputs=tuple(_strings(doc["outputs"]["coordinates"], "outputs.coordinates", err)),
+        interest=tuple(
+            _strings(doc.get("interest", {}).get("coordinates", []), "interest.coordinates", err)
+        ),
         nodal_masses=nodal,
-        reference=reference,
-        redefinition=redefinition,
-        simulation=simulation,
-        dsm=dsm_settings,
-        yardsticks=yardsticks,
-        conveying=conveying,
         published_table2=published,
+        **settings,
     )
-
-
-def _conveying_settings(table: dict, err) -> ConveyingSettings:
-    """The [conveying] table (the parts on the tray, ``solver/conveying.py``)."""
-    kw = dict(table)
-    if "nodes" in kw:
-        kw["nodes"] = _number_list(kw["nodes"], "conveying.nodes", err, kind=int)
-    return ConveyingSettings(**kw)
 
 
 def _strings(value, name, err):
@@ -594,196 +471,91 @@ def _toml_value(v) -> str:
     raise TypeError(f"cannot write {type(v).__name__} to TOML")
 
 
-def dumps_model(design: FeederDesign, samples_file: str | None = None) -> str:
+def _value(v, t: str) -> str:
+    """A setting's value of type ``t`` as TOML (numbers written as floats)."""
+    if t == "number":
+        return _toml_value(float(v))
+    if t == "numbers":
+        return _toml_value([float(x) for x in v])
+    if t == "matrix":
+        return "[" + ", ".join(_toml_value([float(x) for x in row]) for row in v) + "]"
+    if t in ("integers", "strings"):
+        return _toml_value(list(v))
+    return _toml_value(v)
+
+
+def _table_lines(header: str, obj, defaults: bool) -> list[str]:
+    """The lines of the table ``header`` (``[name]`` or ``[[name]]``) holding ``obj``, from
+    its field definitions; None is not written, nor a default unless ``defaults``."""
+    name = header.strip("[]")
+    keys, subs, arrays = [], {}, []
+    for f in settings_fields(type(obj)):
+        md, v = f.metadata, getattr(obj, f.name)
+        if not md["file"] or v is None:
+            continue
+        if not (defaults or _required(f) or md["write"] == "always" or v != field_default(f)):
+            continue
+        sub, _, key = field_key(f).rpartition(".")
+        if md["type"] == "records":
+            for item in v:
+                arrays += _table_lines(f"[[{name}.{key}]]", item, defaults)
+        elif md["type"] == "mapping":
+            if v:
+                subs.setdefault(key, []).extend(
+                    f"{k} = {_toml_value(x if isinstance(x, str) else float(x))}"
+                    for k, x in v.items()
+                )
+        elif sub:
+            subs.setdefault(sub, []).append(f"{key} = {_value(v, md['type'])}")
+        else:
+            keys.append(f"{key} = {_value(v, md['type'])}")
+    if not (keys or subs or arrays or defaults):
+        return []
+    lines = ["", header, *keys]
+    for sub, body in subs.items():
+        lines += ["", f"[{name}.{sub}]", *body]
+    return lines + arrays
+
+
+def dumps_model(
+    design: FeederDesign, samples_file: str | None = None, *, defaults: bool = True
+) -> str:
     """The model file (TOML) of ``design``: ``loads_model(dumps_model(d)) == d``.
 
-    A sampled reference cannot be written inline: its samples go to ``samples_file`` (a CSV
-    the caller writes from ``samples_csv``), which the file names.
+    Every table is written from its field definitions (``design.setting``); ``defaults``
+    False leaves out the fields equal to their default.  A sampled reference cannot be
+    written inline: its samples go to ``samples_file`` (a CSV the caller writes from
+    ``samples_csv``; default: the design's own), which the file names.
     """
+    r = design.reference
+    if samples_file is not None:
+        r = replace(r, samples_file=samples_file)
+    if r.kind == "samples" and not r.samples_file:
+        raise ValueError(
+            "reference.samples_file: a sampled reference needs a CSV file name to write"
+        )
     lines = [f"name = {_toml_value(design.name)}"]
     if design.description:
         lines.append(f"description = {_toml_value(design.description)}")
-    b = design.beam
-    lines += [
-        "",
-        "[beam]",
-        f"elements = {b.elements}",
-        f"length = {_toml_value(float(b.length))}",
-        f"EI = {_toml_value(float(b.EI))}",
-        f"rhoA = {_toml_value(float(b.rhoA))}",
-    ]
+    lines += _table_lines("[beam]", design.beam, defaults)
     for s in design.supports:
-        lines += ["", "[[supports]]", f"name = {_toml_value(s.name)}"]
-        if s.node is not None:
-            lines.append(f"node = {s.node}")
-        lines += [
-            f"direction = {_toml_value(s.direction)}",
-            f"stiffness = {_toml_value(float(s.stiffness))}",
-        ]
+        lines += _table_lines("[[supports]]", s, defaults)
     for a in design.actuators:
-        lines += [
-            "",
-            "[[actuators]]",
-            f"name = {_toml_value(a.name)}",
-            f"node = {a.node}",
-            f"mass = {_toml_value(float(a.mass))}",
-            f"stiffness = {_toml_value(float(a.stiffness))}",
-            f"throw_angle_deg = {_toml_value(float(a.throw_angle_deg))}",
-            f"force_on = {_toml_value(a.force_on)}",
-        ]
-    lines += [
-        "",
-        "[nodal_masses]",
-        f"values = {_toml_value([float(m) for m in design.nodal_masses])}",
-    ]
-    lines += [
-        "",
-        "[damping]",
-        f"alpha = {_toml_value(float(design.damping.alpha))}",
-        f"beta = {_toml_value(float(design.damping.beta))}",
-    ]
+        lines += _table_lines("[[actuators]]", a, defaults)
+    values = [float(m) for m in design.nodal_masses]
+    lines += ["", "[nodal_masses]", f"values = {_toml_value(values)}"]
+    lines += _table_lines("[damping]", design.damping, defaults)
     lines += ["", "[outputs]", f"coordinates = {_toml_value(list(design.outputs))}"]
     lines += ["", "[interest]", f"coordinates = {_toml_value(list(design.interest))}"]
-    r = design.reference
-    lines += [
-        "",
-        "[reference]",
-        f"kind = {_toml_value(r.kind)}",
-        f"frequency_hz = {_toml_value(float(r.frequency_hz))}",
-        f"rise_fraction = {_toml_value(float(r.rise_fraction))}",
-        f"amplitude = {_toml_value(float(r.amplitude))}",
-        f"throw_angle_deg = {_toml_value(float(r.throw_angle_deg))}",
-        f"static = {_toml_value(r.static)}",
-        f"soft_start_periods = {_toml_value(float(r.soft_start_periods))}",
-    ]
-    if r.kind == "samples":
-        if samples_file is None:
-            raise ValueError(
-                "reference.samples_file: a sampled reference needs a CSV file name to write"
-            )
-        lines.append(f"samples_file = {_toml_value(samples_file)}")
-    lines += ["", "[reference.harmonics]"]
-    lines.append(
-        f"count = {r.harmonics_count}"
-        if r.harmonics_count is not None
-        else f"energy = {_toml_value(float(r.harmonics_energy))}"
-    )
-    if r.desired:
-        lines += ["", "[reference.desired]"] + [
-            f"{k} = {_toml_value(v if isinstance(v, str) else float(v))}"
-            for k, v in r.desired.items()
-        ]
-    rd = design.redefinition
-    lines += [
-        "",
-        "[redefinition]",
-        f"mode = {_toml_value(rd.mode)}",
-        f"sigma = {_toml_value(float(rd.sigma))}",
-        f"harmonics = {rd.harmonics}",
-        f"force_weight = {_toml_value(float(rd.force_weight))}",
-        f"min_damping = {_toml_value(float(rd.min_damping))}",
-        f"transient = {_toml_value(rd.transient)}",
-        f"candidates = {rd.candidates}",
-        f"max_iterations = {rd.max_iterations}",
-        f"polish_iterations = {rd.polish_iterations}",
-        f"score_tolerance = {_toml_value(float(rd.score_tolerance))}",
-        f"fallback = {_toml_value(rd.fallback)}",
-        f"steady_tolerance = {_toml_value(float(rd.steady_tolerance))}",
-        f"run_tolerance = {_toml_value(float(rd.run_tolerance))}",
-    ]
-    for key in ("max_pole", "fast_pole", "max_force_gain"):
-        v = getattr(rd, key)
-        if v is not None:
-            lines.append(f"{key} = {_toml_value(float(v))}")
-    if rd.allowed is not None:
-        lines.append(f"allowed = {_toml_value(list(rd.allowed))}")
-    if rd.matrix is not None:
-        lines.append(
-            "matrix = ["
-            + ", ".join(_toml_value([float(x) for x in row]) for row in rd.matrix)
-            + "]"
-        )
-    sm = design.simulation
-    lines += [
-        "",
-        "[simulation]",
-        f"duration = {_toml_value(float(sm.duration))}",
-        f"ts = {_toml_value(float(sm.ts))}",
-        f"integrator = {_toml_value(sm.integrator)}",
-        f"hold = {_toml_value(sm.hold)}",
-    ]
-    ys = design.yardsticks
-    lines += [
-        "",
-        "[yardsticks]",
-        f"tolerance = {_toml_value(float(ys.tolerance))}",
-        f"ramp_periods = {_toml_value(float(ys.ramp_periods))}",
-        f"force_penalty = {_toml_value(float(ys.force_penalty))}",
-        f"knot_spacing = {_toml_value(float(ys.knot_spacing))}",
-        f"optimal_force_weight = {_toml_value(float(ys.optimal_force_weight))}",
-    ]
-    for key in ("force_rms_bound", "rotation_length", "force_bound"):
-        v = getattr(ys, key)
-        if v is not None:
-            lines.append(f"{key} = {_toml_value(float(v))}")
-    if ys.output_tolerances is not None:
-        lines.append(f"output_tolerances = {_toml_value([float(v) for v in ys.output_tolerances])}")
-    lines += _conveying_lines(design.conveying)
+    for table in SETTINGS_TABLES:
+        obj = r if table == "reference" else getattr(design, table)
+        lines += _table_lines(f"[{table}]", obj, defaults)
     if design.published_table2:
         lines += ["", "[published.table2]"] + [
             f"{k} = {_toml_value([float(a), float(b)])}"
             for k, (a, b) in design.published_table2.items()
         ]
-    ds = design.dsm
-    lines += [
-        "",
-        "[dsm]",
-        f"omega = {_toml_value([float(w) for w in ds.omega])}",
-        f"unassigned_bound = {_toml_value(float(ds.unassigned_bound))}",
-        f"homotopy_steps = {ds.homotopy_steps}",
-        f"objective = {_toml_value(ds.objective)}",
-        f"reduce_forces = {_toml_value(ds.reduce_forces)}",
-        f"cost_slack = {_toml_value(float(ds.cost_slack))}",
-    ]
-    if ds.max_floor_ratio is not None:
-        lines.append(f"max_floor_ratio = {_toml_value(float(ds.max_floor_ratio))}")
-    for v in ds.variables:
-        lines += [
-            "",
-            "[[dsm.variables]]",
-            f"name = {_toml_value(v.name)}",
-            f"kind = {_toml_value(v.kind)}",
-        ]
-        if v.target is not None:
-            lines.append(f"target = {_toml_value(v.target)}")
-        lines += [
-            f"lower = {_toml_value(float(v.lower))}",
-            f"upper = {_toml_value(float(v.upper))}",
-            f"weight = {_toml_value(float(v.weight))}",
-        ]
-        if v.paper is not None:
-            lines.append(f"paper = {_toml_value(float(v.paper))}")
     return "\n".join(lines) + "\n"
-
-
-def _conveying_lines(c: ConveyingSettings) -> list[str]:
-    """The [conveying] table of ``dumps_model``."""
-    return [
-        "",
-        "[conveying]",
-        f"enabled = {_toml_value(c.enabled)}",
-        f"mu_s = {_toml_value(float(c.mu_s))}",
-        f"mu_k = {_toml_value(float(c.mu_k))}",
-        f"inclination_deg = {_toml_value(float(c.inclination_deg))}",
-        f"restitution = {_toml_value(float(c.restitution))}",
-        f"gravity = {_toml_value(float(c.gravity))}",
-        f"nodes = {_toml_value(list(c.nodes))}",
-        f"steady_periods = {c.steady_periods}",
-        f"direction = {_toml_value(c.direction)}",
-        f"event_tolerance = {_toml_value(float(c.event_tolerance))}",
-        f"velocity_tolerance = {_toml_value(float(c.velocity_tolerance))}",
-        f"impact_friction = {_toml_value(c.impact_friction)}",
-    ]
 
 
 def samples_csv(design: FeederDesign) -> str:
