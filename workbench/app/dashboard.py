@@ -33,36 +33,12 @@ from ..solver import Reference
 from ..solver.pipeline import METHODS
 from .format import eng, snap
 from .runner import TaskRunner
-from .state import _EDITABLE, FIELD_ATTRS, DesignState
+from .state import _EDITABLE, FIELD_ATTRS, SIDEBAR, STATE_FIELDS, DesignState, field_label
 
 __all__ = ["create_app", "serve", "SHIPPED_SESSIONS", "USER_SESSIONS"]
 
-SCALARS = [
-    "elements",
-    "length",
-    "EI",
-    "rhoA",
-    "alpha",
-    "beta",
-    "frequency_hz",
-    "rise_fraction",
-    "amplitude",
-    "ref_throw_angle_deg",
-    "ref_static",
-    "soft_start_periods",
-    "n_harmonics",
-    "red_mode",
-    "sigma",
-    "max_pole",
-    "min_damping",
-    "red_harmonics",
-    "duration",
-    "ts",
-    "integrator",
-    "hold",
-    "max_floor_ratio",
-    "force_bound",
-]
+# the sidebar's fields: those their definitions mark ui="sidebar" (design.setting), in order
+SCALARS = SIDEBAR
 PALETTE = [
     "#1f77b4",
     "#d62728",
@@ -93,6 +69,18 @@ SHIPPED_SESSIONS = (
 )  # sessions shipped with the project (read-only here)
 USER_SESSIONS = "user-sessions"  # where the dashboard saves (git ignores it)
 RUN_KINDS = ("solve", "dsm", "study", "tradeoff")
+
+
+def _sidebar_widget(p: param.Parameter, name: str) -> dict:
+    """The sidebar widget of a setting: its label with unit and its range come from the
+    parameter (``app.state``, from the field's definition); numbers are typed in (the range
+    marks the valid values, the design's check names a bad one)."""
+    kw = {"css_classes": [f"f-{name}"]}
+    if isinstance(p, param.Integer):
+        kw["type"] = pn.widgets.IntInput
+    elif isinstance(p, param.Number):
+        kw["type"] = pn.widgets.FloatInput
+    return kw
 
 
 def _pick(n: int, v=None, target: int = 2500) -> np.ndarray:
@@ -200,7 +188,7 @@ class DashboardSession:
             parameters=SCALARS,
             show_name=False,
             sizing_mode="stretch_width",
-            widgets={n: {"css_classes": [f"f-{n}"]} for n in SCALARS},
+            widgets={n: _sidebar_widget(st.param[n], n) for n in SCALARS},
         )
         labels = list(self.base.labels)
         self.outputs_w = pn.widgets.MultiChoice(
@@ -211,7 +199,7 @@ class DashboardSession:
         )
         self.outputs_w.param.watch(lambda e: setattr(st, "outputs", list(e.new)), "value")
         self.omega_w = pn.widgets.TextInput(
-            label="Omega: one weight per harmonic [-]",
+            label=field_label(next(f for t, f in STATE_FIELDS if t == "dsm" and f.name == "omega")),
             value=self._omega_text(),
             css_classes=["omega"],
         )

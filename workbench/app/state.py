@@ -3,59 +3,125 @@
 :class:`DesignState` holds every editable quantity of a model: the tray, supports, actuators,
 nodal masses, damping, the imposed outputs and coordinates of interest, the reference, the
 redefinition and simulation settings, Omega and the DSM bounds and weights (Table 1 as rows).
-Every edit is validated by building the :class:`FeederDesign`; the reasons land in
-``errors`` (field -> reason) and ``valid``, so a view can show them at their field, and
-``submit`` refuses to send an invalid design to the worker.
+The settings it edits, and their parameters (type, default, label with unit, bounds, doc),
+are those the field definitions (``design.setting``) mark with ``ui``; ``load`` and
+``to_design`` are derived from the same definitions.  Every edit is validated by building
+the :class:`FeederDesign`; the reasons land in ``errors`` (field -> reason) and ``valid``, so
+a view can show them at their field, and ``submit`` refuses to send an invalid design to the
+worker.
 """
 
 from __future__ import annotations
 
-from dataclasses import replace
+import math
+from dataclasses import MISSING, replace
 
 import param
 from param.parameterized import edit_constant
 
 from ..modelfile import ModelFileError, dumps_model
 from ..solver.design import (
+    TABLES,
     Actuator,
     DesignError,
     DesignVariable,
     FeederDesign,
     Support,
+    field_default,
+    field_key,
+    settings_fields,
 )
 
-__all__ = ["DesignState", "FIELD_ATTRS"]
+__all__ = ["DesignState", "FIELD_ATTRS", "STATE_FIELDS", "SIDEBAR", "field_attr", "field_label"]
+
+
+def field_attr(f) -> str:
+    """The state's attribute that edits field ``f``."""
+    return f.metadata["attr"] or f.name
+
+
+def field_label(f) -> str:
+    """A field's label with its unit: ``Feed frequency 1/T_F [Hz]``."""
+    md = f.metadata
+    return f"{md['label'] or f.name} [{md['unit']}]" if md["unit"] else md["label"] or f.name
+
+
+#: (table, field) of every setting the state edits, in the order of ``design.TABLES``
+STATE_FIELDS = [
+    (table, f)
+    for table, (cls, array) in TABLES.items()
+    if not array
+    for f in settings_fields(cls)
+    if f.metadata["ui"]
+]
+#: the attributes shown as the sidebar's widgets (``pn.Param``), in order
+SIDEBAR = [field_attr(f) for _, f in STATE_FIELDS if f.metadata["ui"] == "sidebar"]
 
 # the design's dotted field names (DesignError.field) -> the attribute that edits them
 FIELD_ATTRS = {
-    "beam.elements": "elements",
-    "beam.length": "length",
-    "beam.EI": "EI",
-    "beam.rhoA": "rhoA",
-    "damping.alpha": "alpha",
-    "damping.beta": "beta",
-    "reference.kind": "ref_kind",
-    "reference.frequency_hz": "frequency_hz",
-    "reference.rise_fraction": "rise_fraction",
-    "reference.amplitude": "amplitude",
-    "reference.throw_angle_deg": "ref_throw_angle_deg",
-    "reference.harmonics": "n_harmonics",
-    "reference.static": "ref_static",
-    "reference.soft_start_periods": "soft_start_periods",
-    "redefinition.mode": "red_mode",
-    "redefinition.sigma": "sigma",
-    "redefinition.max_pole": "max_pole",
-    "redefinition.min_damping": "min_damping",
-    "redefinition.harmonics": "red_harmonics",
-    "simulation.duration": "duration",
-    "simulation.ts": "ts",
-    "simulation.integrator": "integrator",
-    "simulation.hold": "hold",
-    "dsm.max_floor_ratio": "max_floor_ratio",
-    "yardsticks.force_bound": "force_bound",
-    "dsm.omega": "omega",
+    **{f"{t}.{field_key(f)}": field_attr(f) for t, f in STATE_FIELDS},
+    **{
+        f"{t}.{f.metadata['one_of']}": field_attr(f)
+        for t, f in STATE_FIELDS
+        if f.metadata["one_of"]
+    },
     "outputs": "outputs",
 }
+
+
+def _parameter(f) -> param.Parameter:
+    """The ``param`` parameter of a field, from its definition.  Its bounds are soft (the
+    widgets' range): a bad value is refused by the design's check, named at its field."""
+    md, default = f.metadata, field_default(f)
+    default = None if default is MISSING else default
+    kw = {"label": field_label(f), "doc": md["help"] or field_label(f)}
+    if md["optional"] or default is None:
+        kw["allow_None"] = True
+    if md["interval"] and md["type"] in ("number", "integer"):
+        kind = int if md["type"] == "integer" else float
+        kw["softbounds"] = tuple(kind(x) if math.isfinite(x) else None for x in md["interval"][:2])
+    t = md["type"]
+    if t == "number":
+        return param.Number(default=default, **kw)
+    if t == "integer":
+        return param.Integer(default=default, **kw)
+    if t == "choice":
+        return param.Selector(default=default, objects=list(md["choices"]), **kw)
+    if t == "bool":
+        return param.Boolean(default=default, **kw)
+    if t == "numbers":
+        return param.List(default=list(default or ()), **kw)
+    if t == "string":
+        return param.String(default=default, **kw)
+    raise TypeError(f"{f.name}: the state cannot edit a {t}")
+
+
+_ROWS = {"supports": Support, "actuators": Actuator, "dsm_table": DesignVariable}
+_EDITABLE = (
+    "supports",
+    "actuators",
+    "nodal_masses",
+    "outputs",
+    "interest",
+    "dsm_table",
+    *(field_attr(f) for _, f in STATE_FIELDS),
+)
+
+
+def _row(x) -> dict:
+    """A table row (supports, actuators, Table 1) of a record."""
+    return {f.name: getattr(x, f.name) for f in settings_fields(type(x))}
+
+
+def _record(cls, row: dict):
+    """The record of a table row; a missing column with a default takes it."""
+    kw = {}
+    for f in settings_fields(cls):
+        if f.name in row:
+            kw[f.name] = row[f.name]
+        elif f.default is MISSING and f.default_factory is MISSING:
+            raise DesignError("table", f"a row misses the column {f.name!r}")
+    return cls(**kw)
 
 
 class _Overlay:
@@ -68,60 +134,20 @@ class _Overlay:
         return self._over[name] if name in self._over else getattr(self._state, name)
 
 
-_EDITABLE = (
-    "elements",
-    "length",
-    "EI",
-    "rhoA",
-    "alpha",
-    "beta",
-    "supports",
-    "actuators",
-    "nodal_masses",
-    "outputs",
-    "interest",
-    "ref_kind",
-    "frequency_hz",
-    "rise_fraction",
-    "amplitude",
-    "ref_throw_angle_deg",
-    "n_harmonics",
-    "ref_static",
-    "soft_start_periods",
-    "red_mode",
-    "sigma",
-    "max_pole",
-    "min_damping",
-    "red_harmonics",
-    "duration",
-    "ts",
-    "integrator",
-    "hold",
-    "omega",
-    "dsm_table",
-    "max_floor_ratio",
-    "force_bound",
+_Settings = type(
+    "_Settings",
+    (param.Parameterized,),
+    {"__module__": __name__, **{field_attr(f): _parameter(f) for _, f in STATE_FIELDS}},
 )
 
 
-class DesignState(param.Parameterized):
-    """Every editable model quantity, validated on each change."""
+class DesignState(_Settings):
+    """Every editable model quantity, validated on each change (the settings' parameters
+    come from their field definitions, ``STATE_FIELDS``)."""
 
     model_name = param.String(default="feeder")
-    elements = param.Integer(
-        default=4, label="Beam elements N_b", bounds=(1, 400), doc="N_b beam elements"
-    )
-    length = param.Number(default=3.6, label="Tray length L [m]", doc="tray length L [m]")
-    EI = param.Number(
-        default=1.93e5, label="Bending stiffness EI [N m²]", doc="bending stiffness [N m^2]"
-    )
-    rhoA = param.Number(
-        default=22.87, label="Mass per length ρA [kg/m]", doc="mass per unit length [kg/m]"
-    )
-    alpha = param.Number(default=100.0, label="Rayleigh α [1/s]", doc="Rayleigh alpha [1/s]")
-    beta = param.Number(default=1e-3, label="Rayleigh β [s]", doc="Rayleigh beta [s]")
     supports = param.List(
-        default=[], item_type=dict, doc="rows: name, direction, node, stiffness [N/m]"
+        default=[], item_type=dict, doc="rows: name, direction, stiffness [N/m], node"
     )
     actuators = param.List(
         default=[],
@@ -131,63 +157,10 @@ class DesignState(param.Parameterized):
     nodal_masses = param.List(default=[], doc="m_1..m_{Nb+1} [kg]")
     outputs = param.List(default=[], item_type=str, doc="imposed outputs (Eq. 5)")
     interest = param.List(default=[], item_type=str, doc="coordinates of interest")
-    ref_kind = param.Selector(default="rise-drop", objects=["rise-drop", "sine", "samples"])
-    frequency_hz = param.Number(default=35.0, label="Feed frequency 1/T_F [Hz]")
-    rise_fraction = param.Number(default=0.4, label="Rise share of the period [-]")
-    amplitude = param.Number(
-        default=5e-3, label="Throw amplitude s_max [m]", doc="s_max along the throw [m]"
-    )
-    ref_throw_angle_deg = param.Number(default=20.0, label="Throw angle of the motion α_f [deg]")
-    n_harmonics = param.Integer(
-        default=3, label="Dominant harmonics N_H", bounds=(1, None), doc="N_H dominant harmonics"
-    )
-    ref_static = param.Selector(
-        default="imposed",
-        objects=["imposed", "free"],
-        label="Static part of the motion",
-        doc="imposed: the motion from rest as written; free: its zero-mean part (SPEC §2)",
-    )
-    soft_start_periods = param.Number(
-        default=0.0,
-        bounds=(0, None),
-        label="Soft start [periods]",
-        doc="the motion is ramped in over this many periods (0: none)",
-    )
-    red_mode = param.Selector(
-        default="auto", objects=["auto", "none", "manual"], label="Output redefinition"
-    )
-    sigma = param.Number(
-        default=30.0, label="Stability margin σ [1/s]", doc="stability margin [1/s]"
-    )
-    max_pole = param.Number(
-        default=None,
-        allow_None=True,
-        label="Bound on |pole| [rad/s]",
-        doc="bound on |pole| [rad/s] (empty: from the step and the integrator)",
-    )
-    min_damping = param.Number(default=0.3, label="Least damping of fast poles [-]")
-    red_harmonics = param.Integer(default=12, bounds=(1, None), label="Redefinition harmonics")
-    duration = param.Number(default=0.3, label="Simulated time [s]", doc="[s]")
-    ts = param.Number(default=1e-5, label="Time step Ts [s]", doc="[s]")
-    integrator = param.Selector(default="rk4", objects=["rk4", "exact"], label="Integrator")
-    hold = param.Selector(default="foh", objects=["foh", "zoh"], label="Force hold between steps")
-    omega = param.List(default=[1e5, 1e3, 1.0], doc="Omega: weight per harmonic")
-    max_floor_ratio = param.Number(
-        default=None,
-        allow_None=True,
-        label="Max floor ratio",
-        doc="keep the modified design's NMP floor within this multiple of the original's (empty: no bound)",
-    )
-    force_bound = param.Number(
-        default=None,
-        allow_None=True,
-        label="Force bound [N]",
-        doc="the actuators' force limit [N] for the least-squares forces from rest (empty: none)",
-    )
     dsm_table = param.List(
         default=[],
         item_type=dict,
-        doc="Table 1 rows: name, kind, target, lower, upper, weight (Lambda), paper",
+        doc="Table 1 rows: name, kind, lower, upper, weight (Lambda), target, paper",
     )
     errors = param.Dict(default={}, constant=True, doc="field -> reason of the current edits")
     valid = param.Boolean(default=True, constant=True)
@@ -201,71 +174,22 @@ class DesignState(param.Parameterized):
     def load(self, d: FeederDesign) -> None:
         """Show design ``d`` (replacing every editable value)."""
         self._base = d
-        r, rd, sm = d.reference, d.redefinition, d.simulation
+        values = {}
+        for table, f in STATE_FIELDS:
+            v = getattr(getattr(d, table), f.name)
+            values[field_attr(f)] = list(v) if f.metadata["type"] == "numbers" else v
+        if values.get("n_harmonics") is None:  # harmonics by energy: one per weight
+            values["n_harmonics"] = len(d.dsm.omega)
         with param.parameterized.discard_events(self):
             self.param.update(
                 model_name=d.name,
-                elements=d.beam.elements,
-                length=d.beam.length,
-                EI=d.beam.EI,
-                rhoA=d.beam.rhoA,
-                alpha=d.damping.alpha,
-                beta=d.damping.beta,
-                supports=[
-                    {
-                        "name": s.name,
-                        "direction": s.direction,
-                        "node": s.node,
-                        "stiffness": s.stiffness,
-                    }
-                    for s in d.supports
-                ],
-                actuators=[
-                    {
-                        "name": a.name,
-                        "node": a.node,
-                        "mass": a.mass,
-                        "stiffness": a.stiffness,
-                        "throw_angle_deg": a.throw_angle_deg,
-                        "force_on": a.force_on,
-                    }
-                    for a in d.actuators
-                ],
+                supports=[_row(s) for s in d.supports],
+                actuators=[_row(a) for a in d.actuators],
                 nodal_masses=list(d.nodal_masses),
                 outputs=list(d.outputs),
                 interest=list(d.interest),
-                ref_kind=r.kind,
-                frequency_hz=r.frequency_hz,
-                rise_fraction=r.rise_fraction,
-                amplitude=r.amplitude,
-                ref_throw_angle_deg=r.throw_angle_deg,
-                n_harmonics=r.harmonics_count or len(d.dsm.omega),
-                ref_static=r.static,
-                soft_start_periods=r.soft_start_periods,
-                red_mode=rd.mode,
-                sigma=rd.sigma,
-                max_pole=rd.max_pole,
-                min_damping=rd.min_damping,
-                red_harmonics=rd.harmonics,
-                duration=sm.duration,
-                ts=sm.ts,
-                integrator=sm.integrator,
-                hold=sm.hold,
-                omega=list(d.dsm.omega),
-                max_floor_ratio=d.dsm.max_floor_ratio,
-                force_bound=d.yardsticks.force_bound,
-                dsm_table=[
-                    {
-                        "name": v.name,
-                        "kind": v.kind,
-                        "target": v.target,
-                        "lower": v.lower,
-                        "upper": v.upper,
-                        "weight": v.weight,
-                        "paper": v.paper,
-                    }
-                    for v in d.dsm.variables
-                ],
+                dsm_table=[_row(v) for v in d.dsm.variables],
+                **values,
             )
         self._loaded = {a: getattr(self, a) for a in _EDITABLE}
         self.validate()
@@ -276,88 +200,27 @@ class DesignState(param.Parameterized):
         ``overrides``: attribute -> value used instead of the edited one (validation puts a
         bad field back to its loaded value to find the errors of the other fields)."""
         b = self._base
-        self = _Overlay(self, overrides or {})  # noqa: PLW0642 (read-only view of the edits)
-        try:
-            supports = tuple(
-                Support(
-                    name=s["name"],
-                    direction=s["direction"],
-                    stiffness=s["stiffness"],
-                    node=s.get("node"),
-                )
-                for s in self.supports
-            )
-            actuators = tuple(
-                Actuator(
-                    name=a["name"],
-                    node=a["node"],
-                    mass=a["mass"],
-                    stiffness=a["stiffness"],
-                    throw_angle_deg=a["throw_angle_deg"],
-                    force_on=a.get("force_on", "frame"),
-                )
-                for a in self.actuators
-            )
-            variables = tuple(
-                DesignVariable(
-                    name=v["name"],
-                    kind=v["kind"],
-                    lower=v["lower"],
-                    upper=v["upper"],
-                    weight=v["weight"],
-                    target=v.get("target"),
-                    paper=v.get("paper"),
-                )
-                for v in self.dsm_table
-            )
-        except KeyError as exc:
-            raise DesignError("table", f"a row misses the column {exc}") from None
+        view = _Overlay(self, overrides or {})
+        rows = {k: tuple(_record(cls, r) for r in getattr(view, k)) for k, cls in _ROWS.items()}
+        changes: dict[str, dict] = {"dsm": {"variables": rows["dsm_table"]}}
+        for table, f in STATE_FIELDS:
+            v = getattr(view, field_attr(f))
+            kw = changes.setdefault(table, {})
+            kw[f.name] = tuple(v) if f.metadata["type"] == "numbers" else v
+            if f.metadata["one_of"]:  # the edited one of a group of alternatives holds
+                cls = TABLES[table][0]
+                for g in settings_fields(cls):
+                    if g.metadata["one_of"] == f.metadata["one_of"] and g is not f:
+                        kw[g.name] = None
         return replace(
             b,
-            name=self.model_name,
-            beam=replace(
-                b.beam, elements=self.elements, length=self.length, EI=self.EI, rhoA=self.rhoA
-            ),
-            damping=replace(b.damping, alpha=self.alpha, beta=self.beta),
-            supports=supports,
-            actuators=actuators,
-            nodal_masses=tuple(self.nodal_masses),
-            outputs=tuple(self.outputs),
-            interest=tuple(self.interest),
-            reference=replace(
-                b.reference,
-                kind=self.ref_kind,
-                frequency_hz=self.frequency_hz,
-                rise_fraction=self.rise_fraction,
-                amplitude=self.amplitude,
-                throw_angle_deg=self.ref_throw_angle_deg,
-                harmonics_count=self.n_harmonics,
-                static=self.ref_static,
-                soft_start_periods=self.soft_start_periods,
-                harmonics_energy=None,
-            ),
-            redefinition=replace(
-                b.redefinition,
-                mode=self.red_mode,
-                sigma=self.sigma,
-                max_pole=self.max_pole,
-                min_damping=self.min_damping,
-                harmonics=self.red_harmonics,
-            ),
-            simulation=replace(
-                b.simulation,
-                duration=self.duration,
-                ts=self.ts,
-                integrator=self.integrator,
-                hold=self.hold,
-            ),
-            dsm=replace(
-                b.dsm,
-                omega=tuple(self.omega),
-                variables=variables,
-                max_floor_ratio=self.max_floor_ratio,
-            ),
-            yardsticks=replace(b.yardsticks, force_bound=self.force_bound),
+            name=view.model_name,
+            supports=rows["supports"],
+            actuators=rows["actuators"],
+            nodal_masses=tuple(view.nodal_masses),
+            outputs=tuple(view.outputs),
+            interest=tuple(view.interest),
+            **{table: replace(getattr(b, table), **kw) for table, kw in changes.items()},
         )
 
     def model_text(self) -> str:
@@ -384,7 +247,8 @@ class DesignState(param.Parameterized):
                 if len(d.dsm.omega) != self.n_harmonics:
                     raise DesignError(
                         "dsm.omega",
-                        f"needs one weight per harmonic ({self.n_harmonics}), got {len(d.dsm.omega)}",
+                        f"needs one weight per harmonic ({self.n_harmonics}), "
+                        f"got {len(d.dsm.omega)}",
                     )
                 self._check_outputs(d)
                 break
@@ -401,7 +265,8 @@ class DesignState(param.Parameterized):
         return not errors
 
     def _put_back(self, field: str, overrides: dict) -> bool:
-        """Use the loaded value of ``field`` in ``overrides``; False if it cannot be (or already is)."""
+        """Use the loaded value of ``field`` in ``overrides``; False if it cannot be (or
+        already is)."""
         attr = FIELD_ATTRS.get(field)
         if attr is None and field.startswith("dsm.omega["):
             attr = "omega"
