@@ -207,7 +207,10 @@ class DesignState(_Settings):
             v = getattr(view, field_attr(f))
             kw = changes.setdefault(table, {})
             kw[f.name] = tuple(v) if f.metadata["type"] == "numbers" else v
-            if f.metadata["one_of"]:  # the edited one of a group of alternatives holds
+            if f.metadata["one_of"]:  # an edited alternative holds, the others go
+                if v == self._loaded[field_attr(f)]:  # unedited: the loaded ones stay
+                    del kw[f.name]
+                    continue
                 cls = TABLES[table][0]
                 for g in settings_fields(cls):
                     if g.metadata["one_of"] == f.metadata["one_of"] and g is not f:
