@@ -53,8 +53,10 @@ PALETTE = [
 ]
 DASH = {"original": "solid", "design": "solid", "modified": "dashed"}
 TABLE_CSS = (
-    "table {border-collapse: collapse; font-variant-numeric: tabular-nums;} th, td {white-space: nowrap; padding: 2px 9px;} "
-    "td:not(:first-child) {text-align: right;} tr:nth-child(even) td {background: #f4f6f8;} th {text-align: center;}"
+    "table {border-collapse: collapse; font-variant-numeric: tabular-nums;} th, td "
+    "{white-space: nowrap; padding: 2px 9px;} "
+    "td:not(:first-child) {text-align: right;} tr:nth-child(even) td {background: #f4f6f8;} th "
+    "{text-align: center;}"
 )
 KIND_UNIT = {
     "actuator_mass": "kg",
@@ -330,7 +332,8 @@ class DashboardSession:
 
     def _build_robustness(self):
         """The robustness run's controls: samples, tolerances (``NAME=PCT, ...``), seed."""
-        self.distributed_settings = {}  # kind -> the settings of the last robustness / sweep submitted
+        # kind -> the settings of the last robustness / sweep submitted
+        self.distributed_settings = {}
         self.rb_samples = pn.widgets.IntInput(
             label="Samples", value=200, start=1, width=100, css_classes=["rb-samples"]
         )
@@ -399,7 +402,8 @@ class DashboardSession:
         }
 
     def run_sweep(self):
-        """The solve (with the chosen method) or the study at every point of the grid, in the worker."""
+        """The solve (with the chosen method) or the study at every point of the grid, in the
+        worker."""
         try:
             settings = self.sweep_settings()
         except ValueError as exc:
@@ -413,7 +417,8 @@ class DashboardSession:
         self.progress.value = 0
 
     def robustness_settings(self) -> dict:
-        """The robustness run's settings from its controls; a bad entry raises ValueError naming it."""
+        """The robustness run's settings from its controls; a bad entry raises ValueError naming
+        it."""
         from ..cli import CliError, _parse_tolerances
         from ..solver.robustness import expand_tolerances
 
@@ -435,7 +440,8 @@ class DashboardSession:
         }
 
     def run_robustness(self):
-        """The open-loop Monte Carlo of the study's two designs, in the worker (progress per batch)."""
+        """The open-loop Monte Carlo of the study's two designs, in the worker (progress per
+        batch)."""
         try:
             settings = self.robustness_settings()
         except ValueError as exc:
@@ -458,7 +464,8 @@ class DashboardSession:
         self.table1_inputs = []
         rows = [
             pn.pane.HTML(
-                "<p class='t1-note'>Bounds are <b>changes from the original</b> value (its unit beside the name); "
+                "<p class='t1-note'>Bounds are <b>changes from the original</b> value (its unit "
+                "beside the name); "
                 "the results' Table 1 shows absolute values.</p>",
                 sizing_mode="stretch_width",
             ),
@@ -580,7 +587,8 @@ class DashboardSession:
         except Exception:  # an edit the model file cannot hold yet
             same = False
         self.stale.object = (
-            "**Stale:** the design was edited after these results were computed; they show the design as it was "
+            "**Stale:** the design was edited after these results were computed; they show the "
+            "design as it was "
             "run. Run again to update them."
         )
         self.stale.visible = not same
@@ -633,7 +641,8 @@ class DashboardSession:
                 msg = (
                     "inverting and simulating the design (no intermediate progress)"
                     if kind == "solve"
-                    else f"DSM done ({msg}); inverting and simulating the original and the modified design"
+                    else f"DSM done ({msg}); inverting and simulating the original and the "
+                    "modified design"
                 )
             else:
                 self.progress.value = int(100 * frac)
@@ -668,7 +677,8 @@ class DashboardSession:
             html = self._table2_html(summary["table2"])
             if summary.get("optimal_table2"):
                 html += (
-                    "<h4 class='t2-optimal'>Table 2 with the least-squares forces from rest (optimal, at the NMP floor)</h4>"
+                    "<h4 class='t2-optimal'>Table 2 with the least-squares forces from rest "
+                    "(optimal, at the NMP floor)</h4>"
                     f"<p>{summary['optimal_original'].get('message', '')}</p>"
                     + self._table2_html(summary["optimal_table2"])
                 )
@@ -755,7 +765,10 @@ class DashboardSession:
         except (ValueError, KeyError) as exc:
             self.status.object = f"Forces not exported: {exc}"
             return io.StringIO("")
-        self.status.object = f"Exported {len(t)} samples of {f.shape[1]} forces ({self.export_span.value}, {self.export_rate.value:g} Hz)."
+        self.status.object = (
+            f"Exported {len(t)} samples of {f.shape[1]} forces ({self.export_span.value}, "
+            f"{self.export_rate.value:g} Hz)."
+        )
         return io.StringIO(forces_csv(t, f, [f"f{i + 1}" for i in range(f.shape[1])]))
 
     def open_rerun(self):
@@ -773,7 +786,9 @@ class DashboardSession:
             self._tmp = tempfile.TemporaryDirectory(prefix="feeder-rerun-")
         series = run_series(SimpleNamespace(kind=kind, arrays=arrays), design)
         path = write_recording(Path(self._tmp.name) / f"{kind}.rrd", series)
-        try:  # the viewer's files and the recording from this process: no idle rerun process, nothing from outside
+        # the viewer's files and the recording from this process: no idle rerun process,
+        # nothing from outside
+        try:
             if self.viewer is None:
                 self.viewer = RecordingPage()
             url = self.viewer.show(path)
@@ -817,13 +832,16 @@ class DashboardSession:
             return "-" if x is None else f"{x:+.1f} %"
 
         body = "".join(
-            f"<tr><td>{r['label']}</td><td>{eng(r['original'], r.get('unit', ''))}</td><td>{eng(r['modified'], r.get('unit', ''))}</td>"
-            f"<td>{pct(r['variation_pct'])}</td><td>{eng(r['paper_original'], r.get('unit', ''))}</td>"
+            f"<tr><td>{r['label']}</td><td>{eng(r['original'], r.get('unit', ''))}</td><td>"
+            f"{eng(r['modified'], r.get('unit', ''))}</td>"
+            f"<td>{pct(r['variation_pct'])}</td><td>"
+            f"{eng(r['paper_original'], r.get('unit', ''))}</td>"
             f"<td>{eng(r['paper_modified'], r.get('unit', ''))}</td></tr>"
             for r in rows
         )
         return (
-            "<table class='t2'><tr><th>Table 2</th><th>original</th><th>modified</th><th>variation</th><th>paper original</th>"
+            "<table class='t2'><tr><th>Table "
+            "2</th><th>original</th><th>modified</th><th>variation</th><th>paper original</th>"
             f"<th>paper modified</th></tr>{body}</table>"
         )
 
@@ -835,12 +853,14 @@ class DashboardSession:
             return "deg" if "phi" in lab else "m"
 
         body = "".join(
-            f"<tr><td>e_{lab}{' (imposed)' if lab in outs else ''}</td><td>{eng(v['rms'], unit(lab))}</td>"
+            f"<tr><td>e_{lab}{' (imposed)' if lab in outs else ''}</td><td>"
+            f"{eng(v['rms'], unit(lab))}</td>"
             f"<td>{eng(v['max'], unit(lab))}</td></tr>"
             for lab, v in doc["errors"].items()
         )
         body += "".join(
-            f"<tr><td>{k.replace('_', ' ', 1).replace('_e_', ' e_')}</td><td></td><td>{eng(v, unit(k))}</td></tr>"
+            f"<tr><td>{k.replace('_', ' ', 1).replace('_e_', ' e_')}</td><td></td><td>"
+            f"{eng(v, unit(k))}</td></tr>"
             for k, v in doc["summary"].items()
         )
         body += "".join(
@@ -851,14 +871,20 @@ class DashboardSession:
         note = ""
         if floor and floor["zeros"]:
             note = (
-                f"<p class='floor'>non-minimum-phase floor: e_eta RMS &ge; {eng(floor['rms'], 'm')} for any causal forces from rest "
-                f"(RHP zero {eng(floor['zeros'][0][0], '1/s')}, alignment {floor['alignment'][0]:.3g}); this run "
+                "<p class='floor'>non-minimum-phase floor: e_eta RMS &ge; "
+                f"{eng(floor['rms'], 'm')} for any causal forces from rest "
+                f"(RHP zero {eng(floor['zeros'][0][0], '1/s')}, alignment "
+                f"{floor['alignment'][0]:.3g}); this run "
                 f"{eng(floor['achieved_rms'], 'm')}</p>"
             )
-        return f"<table class='t2'><tr><th>{doc.get('method', 'causal')} solve</th><th>RMS</th><th>MAX</th></tr>{body}</table>{note}"
+        return (
+            f"<table class='t2'><tr><th>{doc.get('method', 'causal')} "
+            f"solve</th><th>RMS</th><th>MAX</th></tr>{body}</table>{note}"
+        )
 
     def _tradeoff_html(self, rows):
-        """Uniformity against imposed error, one row per bound on the modified design's NMP floor."""
+        """Uniformity against imposed error, one row per bound on the modified design's NMP
+        floor."""
         keys = (
             "max_e_yt",
             "max_e_yni",
@@ -869,7 +895,9 @@ class DashboardSession:
         )
         outs = list(next((r["imposed_rms"] for r in rows if r["success"]), {}))
         head = (
-            "<tr><th>floor bound</th><th>floor</th><th>e_yt</th><th>e_yni</th><th>e_phi</th><th>e_yt (last period)</th>"
+            "<tr><th>floor "
+            "bound</th><th>floor</th><th>e_yt</th><th>e_yni</th><th>e_phi</th><th>e_yt (last "
+            "period)</th>"
             "<th>e_yni (last)</th><th>e_phi (last)</th>"
             + "".join(f"<th>e_{o} RMS</th>" for o in outs)
             + "</tr>"
@@ -878,7 +906,10 @@ class DashboardSession:
         for r in rows:
             bound = "none" if r["max_floor_ratio"] is None else f"x{r['max_floor_ratio']:g}"
             if not r["success"]:
-                body += f"<tr><td>{bound}</td><td colspan='{8 + len(outs)}'>failed: {r.get('message', '')}</td></tr>"
+                body += (
+                    f"<tr><td>{bound}</td><td colspan='{8 + len(outs)}'>failed: "
+                    f"{r.get('message', '')}</td></tr>"
+                )
                 continue
             v = r["variation_pct"]
             body += (
@@ -888,13 +919,16 @@ class DashboardSession:
                 + "</tr>"
             )
         return (
-            "<p>Trade-off: the study for each bound on the modified design's non-minimum-phase floor "
-            "(variations of the modified design against the original; imposed errors of the modified design).</p>"
+            "<p>Trade-off: the study for each bound on the modified design's non-minimum-phase "
+            "floor "
+            "(variations of the modified design against the original; imposed errors of the "
+            "modified design).</p>"
             f"<table class='t2 tradeoff-table' style='white-space:nowrap'>{head}{body}</table>"
         )
 
     def _tradeoff_plot(self, rows):
-        """The trade-off curve: the tray's non-uniformity (last period) against the imposed error."""
+        """The trade-off curve: the tray's non-uniformity (last period) against the imposed
+        error."""
         ok = [r for r in rows if r["success"]]
         p = _fig(
             "Trade-off: uniformity against imposed error",
@@ -950,11 +984,14 @@ class DashboardSession:
             mod = snap(r["modified"], r["lower"], r["upper"], r["original"])
             at = r.get("active")
             body += (
-                f"<tr><td>{n}</td><td>{eng(r['original'], u, 4)}</td><td>{eng(r['lower'], u, 4)}</td><td>{eng(r['upper'], u, 4)}</td>"
-                f"<td>{eng(mod, u, 4)}{' (at ' + at + ' bound)' if at else ''}</td><td>{eng(r['paper_modified'], u, 4)}</td></tr>"
+                f"<tr><td>{n}</td><td>{eng(r['original'], u, 4)}</td><td>"
+                f"{eng(r['lower'], u, 4)}</td><td>{eng(r['upper'], u, 4)}</td>"
+                f"<td>{eng(mod, u, 4)}{' (at ' + at + ' bound)' if at else ''}</td><td>"
+                f"{eng(r['paper_modified'], u, 4)}</td></tr>"
             )
         return (
-            "<table class='t1'><tr><th>Table 1 (absolute values)</th><th>original</th><th>lower bound</th><th>upper bound</th>"
+            "<table class='t1'><tr><th>Table 1 (absolute values)</th><th>original</th><th>lower "
+            "bound</th><th>upper bound</th>"
             f"<th>modified</th><th>paper</th></tr>{body}</table>"
         )
 
@@ -1074,8 +1111,10 @@ class DashboardSession:
         note = ""
         if missing:
             note = (
-                f"<p class='series-missing'>The {' and '.join(missing)} run was stored before runs kept their error series: "
-                "its error figures are not shown (they are never recomputed here). Run it again, or recompute the session with "
+                f"<p class='series-missing'>The {' and '.join(missing)} run was stored before "
+                "runs kept their error series: "
+                "its error figures are not shown (they are never recomputed here). Run it again, "
+                "or recompute the session with "
                 "<code>workbench replay --recompute</code>.</p>"
             )
 
@@ -1093,13 +1132,15 @@ class DashboardSession:
                 "Poles (Fig. 4)",
                 pn.Column(
                     pn.pane.HTML(
-                        f"<p>x exact poles of Eq. 7, o after the output redefinition; the dotted line is -sigma = {eng(-sigma, '1/s')}; "
+                        "<p>x exact poles of Eq. 7, o after the output redefinition; the dotted "
+                        f"line is -sigma = {eng(-sigma, '1/s')}; "
                         "a pole right of 0 (unstable) is ringed and labelled.</p>",
                         sizing_mode="stretch_width",
                     ),
                     pn.pane.Bokeh(fig["poles"], sizing_mode="stretch_width"),
                     pn.pane.HTML(
-                        f"<p class='poles-beyond'>{beyond} pole(s) with |Re| &ge; 2000 1/s lie outside the map above; "
+                        f"<p class='poles-beyond'>{beyond} pole(s) with |Re| &ge; 2000 1/s lie "
+                        "outside the map above; "
                         "all of them are in the map below.</p>"
                         if beyond
                         else "",
@@ -1243,7 +1284,10 @@ class DashboardSession:
             return
         self.open_select.options = self._session_options()
         self.open_select.value = (str(self.sessions_root), name)  # the session just saved
-        self.status.object = f"Saved session {name} in {self.sessions_root} (revision {sess.revision}, {len(sess.runs)} run(s))."
+        self.status.object = (
+            f"Saved session {name} in {self.sessions_root} (revision {sess.revision}, "
+            f"{len(sess.runs)} run(s))."
+        )
 
     def open(self):
         if not self.open_select.value:
@@ -1312,9 +1356,12 @@ class DashboardSession:
                     "Export forces",
                     pn.Column(
                         pn.pane.Markdown(
-                            "The forces of the run on show as a drive signal: one steady period (the last full "
-                            "period, seamless when rate x period is whole, e.g. 14 kHz at 35 Hz) or the whole "
-                            "run, linearly interpolated at the chosen rate. CLI: `workbench export-forces`."
+                            "The forces of the run on show as a drive signal: one steady period "
+                            "(the last full "
+                            "period, seamless when rate x period is whole, e.g. 14 kHz at 35 Hz) "
+                            "or the whole "
+                            "run, linearly interpolated at the chosen rate. CLI: `workbench "
+                            "export-forces`."
                         ),
                         export,
                         sizing_mode="stretch_width",
@@ -1379,18 +1426,23 @@ def conveying_tabs(docs, design) -> list:
             d = c["nodes"][f"node{n}"]
             sh = d["shares"]
             rows += (
-                f"<tr><td>{name}</td><td>{n}</td><td>{d['speed']:.3g}</td><td>{100 * sh['stuck']:.1f}</td>"
-                f"<td>{100 * sh['forward']:.1f}</td><td>{100 * sh['backward']:.1f}</td><td>{100 * sh['flight']:.1f}</td>"
+                f"<tr><td>{name}</td><td>{n}</td><td>{d['speed']:.3g}</td><td>"
+                f"{100 * sh['stuck']:.1f}</td>"
+                f"<td>{100 * sh['forward']:.1f}</td><td>{100 * sh['backward']:.1f}</td><td>"
+                f"{100 * sh['flight']:.1f}</td>"
                 f"<td>{1e3 * d['max_flight_height']:.3g}</td></tr>"
             )
     p.legend.location = "top_left"
     c0 = docs[0][1]
     head = (
-        f"<p>mu_s {c0['mu_s']:g}, mu_k {c0['mu_k']:g}, inclination {c0['inclination_deg']:g} deg, restitution "
-        f"{c0['restitution']:g}; conveying towards {c0['direction']}; over the last {c0['steady_periods']} periods.</p>"
+        f"<p>mu_s {c0['mu_s']:g}, mu_k {c0['mu_k']:g}, inclination {c0['inclination_deg']:g} deg, "
+        "restitution "
+        f"{c0['restitution']:g}; conveying towards {c0['direction']}; over the last "
+        f"{c0['steady_periods']} periods.</p>"
     )
     table = (
-        "<table class='t2 conveying-table'><tr><th>design</th><th>node</th><th>speed [m/s]</th><th>stuck %</th><th>forward %</th>"
+        "<table class='t2 conveying-table'><tr><th>design</th><th>node</th><th>speed "
+        "[m/s]</th><th>stuck %</th><th>forward %</th>"
         f"<th>back %</th><th>flight %</th><th>max hop [mm]</th></tr>{rows}</table>"
     )
     view = pn.Column(
