@@ -74,14 +74,14 @@ RUN_KINDS = ("solve", "dsm", "study", "tradeoff")
 
 
 def _sidebar_widget(p: param.Parameter, name: str) -> dict:
-    """The sidebar widget of a setting: its label with unit and its range come from the
-    parameter (``app.state``, from the field's definition); numbers are typed in (the range
-    marks the valid values, the design's check names a bad one)."""
+    """The sidebar widget of a setting: its label with unit and its help come from the
+    parameter (``app.state``, from the field's definition).  Numbers are typed in, unclamped:
+    a value out of bounds is kept and named at its field by the design's check."""
     kw = {"css_classes": [f"f-{name}"]}
     if isinstance(p, param.Integer):
-        kw["type"] = pn.widgets.IntInput
+        kw.update(type=pn.widgets.IntInput, start=None, end=None)
     elif isinstance(p, param.Number):
-        kw["type"] = pn.widgets.FloatInput
+        kw.update(type=pn.widgets.FloatInput, start=None, end=None)
     return kw
 
 
