@@ -668,9 +668,10 @@ class RedefinitionSettings:
     max_force_gain: float | None = setting(
         None,
         type="number",
-        unit="-",
+        unit="kg",
         bounds=POSITIVE,
-        help="bound on the forces' gain against the exact periodic ones (empty: none)",
+        help="bound on the fictitious output's high-frequency force gain (empty: 50 x the "
+        "translating mass)",
     )
     transient: bool = setting(
         False, help="the objective also counts the start-up transient (slower)"
@@ -843,7 +844,10 @@ class DSMSettings:
     )
     homotopy_steps: int = setting(10, bounds=AT_LEAST_1, help="steps of the homotopy")
     objective: str = setting(
-        "eq21", choices=("eq21", "uniformity"), help="the DSM objective: Eq. 21 or uniformity"
+        "eq21",
+        choices=("eq21", "uniformity"),
+        help="eq21: Eq. 21 by homotopy; uniformity: p minimises the residual the "
+        "best-uniformity forces leave (started from Eq. 21's optimum and from p = 0)",
     )
     max_floor_ratio: float | None = setting(
         None,
