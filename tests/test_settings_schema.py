@@ -23,7 +23,6 @@ from workbench.modelfile import (
 )
 from workbench.solver.budget import check_budget
 from workbench.solver.design import (
-    SETTINGS_TABLES,
     TABLES,
     DesignError,
     check_value,
@@ -97,7 +96,8 @@ NOT_IN_FILE = {("reference", "samples_t"), ("reference", "samples_h")}  # read f
 
 
 def _candidates(f, current):
-    """Valid values of ``f`` other than its default and ``current``, most likely first."""
+    """Values of ``f`` to try (valid by its definition, most likely first); the caller keeps
+    the first one that differs from the default and builds a design."""
     md, default = f.metadata, field_default(f)
     t = md["type"]
     if t == "bool":
@@ -120,13 +120,6 @@ def _candidates(f, current):
     if t == "numbers":
         return [tuple(2.0 * x for x in (default or current))]
     return []
-
-
-def _sections(design):
-    return {t: getattr(design, t) for t in SETTINGS_TABLES} | {
-        "beam": design.beam,
-        "damping": design.damping,
-    }
 
 
 def _with(design, table, changes):
