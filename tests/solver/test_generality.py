@@ -17,6 +17,8 @@ from workbench.solver.pipeline import solve
 from workbench.solver.redefinition import RK4_REAL_LIMIT, integrator_pole_bound
 from workbench.solver.reference import Reference
 
+pytestmark = pytest.mark.slow  # see pyproject: `pytest -m "not slow"`
+
 ROOT = Path(__file__).resolve().parents[2]
 
 
@@ -62,7 +64,8 @@ def variants():
 
 
 def imposed_relative(res, last_period: bool) -> np.ndarray:
-    """Error RMS of each imposed output over its desired RMS (whole run or last period), from the run."""
+    """Error RMS of each imposed output over its desired RMS (whole run or last period), from
+    the run."""
     t = res.simulation.t
     sel = (
         t >= t[-1] - Reference(res.design.reference).period + 1e-12

@@ -163,3 +163,99 @@ def test_starts_two_at_a_time_give_the_sequential_result(paper_design, paper_sol
     assert par.redefinition.evaluations == paper_solve.redefinition.evaluations
     np.testing.assert_array_equal(par.redefinition.S_tilde, paper_solve.redefinition.S_tilde)
     np.testing.assert_array_equal(par.inversion.f, paper_solve.inversion.f)
+
+
+class _ThreadSpawn:
+    """A spawn of the convention ``spawn(fn, *args) -> handle``, ``handle.result()``: a
+    thread (not a forked process), so the test sees the search's use of ``spawn`` alone."""
+
+    def __init__(self):
+        self.calls = 0
+
+    def __call__(self, fn, *args):
+        import threading
+
+        self.calls += 1
+        out = {}
+
+        def run():
+            try:
+                out["value"] = fn(*args)
+            except BaseException as exc:  # noqa: BLE001 - handed back by result()
+                out["error"] = exc
+
+        th = threading.Thread(target=run)
+        th.start()
+
+        class Handle:
+            def result(self):
+                th.join()
+                if "error" in out:
+                    raise out["error"]
+                return out["value"]
+
+        return Handle()
+
+
+def _search_inputs(design):
+    from workbench.solver import Reference
+    from workbench.solver.partition import output_map, partition
+
+    s = assemble(design)
+    part = partition(s)
+    actual = output_map(part, s.selection(design.outputs))
+    ref = Reference(design.reference)
+    rd = design.redefinition
+    return (
+        s,
+        part,
+        actual,
+        ref.omega,
+        ref.gains(design.outputs),
+        ref.shape_coefficients(rd.harmonics),
+    )
+
+
+def test_a_spawned_start_gives_the_inline_result_and_the_settings_object_is_used(paper_design):
+    from workbench.solver.redefinition import output_redefinition
+
+    args = _search_inputs(paper_design)
+    rd = replace(paper_design.redefinition, candidates=3)  # three: a start runs beside another
+    inline = output_redefinition(*args, rd, max_pole=5e4)
+    spawn = _ThreadSpawn()
+    beside = output_redefinition(*args, rd, max_pole=5e4, spawn=spawn)
+    assert inline.success and beside.success and spawn.calls >= 1
+    assert beside.evaluations == inline.evaluations
+    np.testing.assert_array_equal(beside.S_tilde, inline.S_tilde)
+    # a setting reaches the search through the object: another margin, other poles
+    other = output_redefinition(*args, replace(rd, sigma=60.0, candidates=1), max_pole=5e4)
+    assert other.stabilized_poles.real.max() <= -60.0 < inline.stabilized_poles.real.max()
+
+
+def test_an_unset_pole_bound_is_refused_with_the_field(paper_design):
+    from workbench.solver.redefinition import output_redefinition
+
+    rd = replace(paper_design.redefinition, max_pole=None)
+    with pytest.raises(ValueError, match="redefinition.max_pole"):
+        output_redefinition(*_search_inputs(paper_design), rd)
+
+
+def test_a_study_seen_again_takes_both_redefinitions_from_the_cache(paper_design, paper_study):
+    from workbench.solver.study import run_study
+
+    cache = RedefinitionCache()
+    first = run_study(paper_design, cache=cache)  # the modified half in a forked helper
+    orig, mod = cache.view("study original"), cache.view("study modified")
+    # both designs stored (the helper's entry travelled back), each line's own last one
+    assert len(cache) == 2 and orig.last is not None and mod.last is not None
+    assert not first.original.redefinition.cached and not first.modified.redefinition.cached
+    # an empty cache changes nothing: the forces of the study without one
+    np.testing.assert_array_equal(first.original.inversion.f, paper_study.original.inversion.f)
+    np.testing.assert_array_equal(first.modified.inversion.f, paper_study.modified.inversion.f)
+    again = run_study(paper_design, cache=cache, parallel=False)
+    assert again.original.redefinition.cached and again.modified.redefinition.cached
+    assert orig.hits == 1 and mod.hits == 1
+    np.testing.assert_array_equal(again.modified.inversion.f, first.modified.inversion.f)
+    assert [r["key"] for r in again.table2] == [r["key"] for r in first.table2]
+    for a, b in zip(again.table2, first.table2, strict=True):
+        assert a["modified"] == b["modified"] and a["original"] == b["original"]
