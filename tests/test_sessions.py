@@ -373,3 +373,32 @@ def test_the_scene_shows_a_sessions_latest_run_with_motion():
     assert z1 is run.arrays["modified_z"] and len(t0) == len(z0)
     assert run_entries("solve", {"t": t0, "z": z0}, d0, name="r") == [("r", d0, t0, z0)]
     assert run_entries("dsm", run.arrays, d0) == []
+
+
+def test_appending_compares_the_designs_not_the_texts(saved):
+    """A session written by another version of the writer (keys in another order, defaults
+    left out or written) takes new runs of the same design; another design is refused."""
+    from workbench.modelfile import dumps_model, loads_model
+
+    root, s = saved
+    design = loads_model(QUICK)
+    from workbench.runs import RunRecord
+
+    record = s.runs[1]  # the dsm run, appended again
+
+    again = RunRecord(
+        kind=record.kind,
+        settings=record.settings,
+        status=record.status,
+        message=record.message,
+        timings=record.timings,
+        summary=record.summary,
+        arrays=record.arrays,
+    )
+    other_text = dumps_model(design, defaults=False)
+    assert other_text != QUICK
+    added, sess = S.append_runs(root, "what-if_1", other_text, "quick.toml", [again])
+    assert len(sess.runs) == 3 and added[0].kind == "dsm"
+    changed = dumps_model(design.with_changes(name="another"))
+    with pytest.raises(SessionError, match="holds another model"):
+        S.append_runs(root, "what-if_1", changed, "other.toml", [again])

@@ -416,6 +416,17 @@ class Session:
         return path
 
 
+def _same_model(a: str, b: str) -> bool:
+    """Whether two model texts describe the same design (the writer's key order and its
+    left-out defaults may differ between versions; the design is what a session holds)."""
+    from .modelfile import loads_model
+
+    try:
+        return loads_model(a) == loads_model(b)
+    except ValueError:  # ModelFileError and DesignError are ValueErrors
+        return False
+
+
 def append_runs(root, name: str, model_text: str, model_source: str, records) -> tuple:
     """Append runs to session ``name`` (created if new) under its lock, re-reading it there,
     so that concurrent appends from several processes all land.  ``records`` is a list of
@@ -423,7 +434,7 @@ def append_runs(root, name: str, model_text: str, model_source: str, records) ->
     with session_lock(root, name) as path:
         if (path / "manifest.json").exists() or (path / "manifest.json").is_symlink():
             sess = load_session(path)
-            if sess.model_text != model_text:
+            if sess.model_text != model_text and not _same_model(sess.model_text, model_text):
                 raise SessionError(
                     f"session {name!r} holds another model than {model_source or 'this one'}; "
                     "choose another session name"
