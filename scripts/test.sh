@@ -13,6 +13,9 @@ if ! command -v chromium >/dev/null 2>&1; then
     echo "note: no chromium and not root: the browser tests will be skipped" >&2
   fi
 fi
+echo "checking the code style (ruff check and ruff format --check, line length 100) ..."
+.venv/bin/ruff check --quiet .
+.venv/bin/ruff format --check --quiet .
 # two processes (one per core; tests of one file stay together, so their fixtures are built once)
 echo "running the test suite on $(nproc) core(s) ..."
 exec .venv/bin/python -m pytest -n auto --dist loadfile "$@"
