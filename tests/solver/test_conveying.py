@@ -220,8 +220,9 @@ def test_a_study_has_its_conveying_rows_in_the_json_and_the_cli(paper_study, pap
     from workbench.cli import print_conveying, print_table2
     from workbench.runs import attach_conveying, summarize_study
 
-    status, _, timings, doc, _ = summarize_study(paper_design, paper_study)
-    assert status == "ok" and timings["conveying_s"] > 0
+    rec = summarize_study(paper_design, paper_study)
+    doc = rec["summary"]
+    assert rec["status"] == "ok" and rec["timings"]["conveying_s"] > 0
     first = attach_conveying(paper_study.original)  # a frozen result: a new one, with them
     assert first.conveying is not None and attach_conveying(first) is first  # not recomputed
     doc = json.loads(json.dumps(doc, allow_nan=False))
