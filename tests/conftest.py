@@ -64,7 +64,9 @@ def long_solve(long_design):
 def paper_study(paper_design):
     from workbench.solver.study import run_study
 
-    return run_study(paper_design)
+    from workbench.forking import fork_spawn
+
+    return run_study(paper_design, spawn=fork_spawn)  # as the CLI runs it: the modified half forked
 
 
 def min_phase_design(design, **sim):

@@ -94,8 +94,10 @@ def test_the_parts_go_into_the_session_arrays_the_recording_and_the_3d_view(
     try:
         scene.show(run_entries("study", run.arrays, paper_design))
         scene.show_parts(parts)
-        scene.slider.value = 0.25
-        scene._frame(0.25)
+        with scene._lock:  # the animation thread paused, so it cannot move on past 0.25 s
+            scene.play.value = False
+            scene.slider.value = 0.25
+            scene._frame(0.25)
         e = scene.entries[1]
         k = int(np.searchsorted(e["parts"][0], 0.25))
         sphere = e["parts"][5][2]

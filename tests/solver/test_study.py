@@ -80,7 +80,9 @@ def test_modification_makes_the_tray_more_uniform(study):
 
 @pytest.fixture(scope="module")
 def imposed_study(paper_imposed):
-    return run_study(paper_imposed)
+    from workbench.forking import fork_spawn
+
+    return run_study(paper_imposed, spawn=fork_spawn)
 
 
 def test_the_imposed_rows_worsen_because_the_modification_raises_the_floor(imposed_study):
