@@ -62,9 +62,8 @@ def long_solve(long_design):
 
 @pytest.fixture(scope="session")
 def paper_study(paper_design):
-    from workbench.solver.study import run_study
-
     from workbench.forking import fork_spawn
+    from workbench.solver.study import run_study
 
     return run_study(paper_design, spawn=fork_spawn)  # as the CLI runs it: the modified half forked
 
