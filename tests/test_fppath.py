@@ -61,3 +61,21 @@ def test_the_path_is_inherited_by_child_processes():
         [sys.executable, "-c", code], capture_output=True, text=True, env=e, check=True
     ).stdout
     assert out.strip() == ("Haswell" if pinned_possible() else "None")
+
+
+@pytest.mark.skipif(not pinned_possible(), reason="not an x86-64 CPU with AVX2 and FMA")
+def test_the_test_processes_themselves_run_the_pinned_path():
+    """conftest imports the workbench before numpy, so every figure the suite checks was
+    computed on the pinned path (else a machine with AVX-512 would check other numbers)."""
+    import numpy  # noqa: F401
+    import scipy.linalg  # noqa: F401
+    from threadpoolctl import threadpool_info
+
+    if os.environ.get("WORKBENCH_FP_PATH", "").lower() == "native":
+        pytest.skip("the native path was asked for")
+    archs = {i.get("architecture") for i in threadpool_info() if i.get("architecture")}
+    assert archs == {"Haswell"}
+    from numpy._core._multiarray_umath import __cpu_features__
+
+    # (a feature named in NPY_DISABLE_CPU_FEATURES reads as absent)
+    assert not any(__cpu_features__.get(k) for k in ("X86_V4", "AVX512_ICL", "AVX512_SPR"))
