@@ -396,20 +396,30 @@ def test_figures_draw_the_stored_errors_of_table2(server, browser, study_session
     page.get_by_text("Figures", exact=True).click()
     page.wait_for_selector("text=RMS (Fig. 10)", timeout=20000)
     page.wait_for_function("() => Bokeh.documents.length > 0", timeout=20000)
-    for which in ("original", "modified"):
-        s = summary[which]["summary"]
-        e = summary[which]["errors"]
-        for name, value in (
-            (f"e_eta {which}", 1e3 * s["max_e_eta"]),
-            (f"e_yt {which}", 1e3 * s["max_e_yt"]),
-            (f"e_yni {which}", 1e3 * s["max_e_yni"]),
-            (f"e_phi {which}", s["max_e_phi"]),
-            (f"e_xt {which}", 1e3 * e["xt"]["max"]),
-            (f"e_y3 {which}", 1e3 * e["y3"]["max"]),
-        ):
-            drawn = renderer_peak(page, name)
-            assert drawn is not None, name
-            assert abs(drawn - value) <= 1e-6 * value, (name, drawn, value)
+    # a figure tab is built when it is first opened (issue 14): before, its series are not there
+    assert renderer_peak(page, "e_eta original") is None
+    for tab, name, value in [
+        (tab, name, value)
+        for which in ("original", "modified")
+        for tab, name, value in (
+            ("RMS (Fig. 10)", f"e_eta {which}", 1e3 * summary[which]["summary"]["max_e_eta"]),
+            ("RMS (Fig. 10)", f"e_yt {which}", 1e3 * summary[which]["summary"]["max_e_yt"]),
+            ("RMS (Fig. 10)", f"e_yni {which}", 1e3 * summary[which]["summary"]["max_e_yni"]),
+            ("RMS (Fig. 10)", f"e_phi {which}", summary[which]["summary"]["max_e_phi"]),
+            ("Imposed (Fig. 6)", f"e_xt {which}", 1e3 * summary[which]["errors"]["xt"]["max"]),
+            ("Non-imposed (Fig. 7)", f"e_y3 {which}", 1e3 * summary[which]["errors"]["y3"]["max"]),
+        )
+    ]:
+        page.get_by_text(tab, exact=True).click()
+        page.wait_for_function(
+            """(name) => { for (const doc of Bokeh.documents) for (const m of doc.all_models)
+            if (m.name === name) return true; return false; }""",
+            arg=name,
+            timeout=20000,
+        )
+        drawn = renderer_peak(page, name)
+        assert drawn is not None, name
+        assert abs(drawn - value) <= 1e-6 * value, (name, drawn, value)
     page.close()
 
 

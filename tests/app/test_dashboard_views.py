@@ -178,3 +178,47 @@ def test_opening_a_session_shows_every_saved_input(tmp_path):
         assert kx["upper"] == 400000.0 and b.state.omega == [1e5, 1e4, 1.0]
     finally:
         b.close()
+
+
+def test_a_figure_tab_is_built_when_first_opened(paper_study, paper_design):
+    """Issue 14: showing a result builds only the figure tab on show; the others are built
+    from the same stored series when opened, and drawing what the run stored."""
+    from workbench.app.dashboard import DashboardSession
+    from workbench.runs import make_record
+
+    record = make_record("study", paper_design, paper_study)
+    d = DashboardSession(ROOT / "models" / "paper-feeder.toml", ROOT / "sessions")
+    try:
+        d.layout()  # the page: the Tables tab is on show, so no figure is built yet
+        d.show("study", record)
+        names = list(d.plots._names)
+        assert names[:7] == [
+            "Forces (Fig. 5)",
+            "Imposed (Fig. 6)",
+            "Non-imposed (Fig. 7)",
+            "Poles (Fig. 4)",
+            "Tray nodes (Fig. 8)",
+            "Rotations (Fig. 9)",
+            "RMS (Fig. 10)",
+        ]
+        lazy = [c for c in d.plots.objects if "lazy-figure" in c.css_classes]
+        assert len(lazy) == 8 and not any(c.objects for c in lazy)  # and the harmonics
+        assert "Conveying" in names  # one small figure and a table, built at once
+        d.main_tabs.active = 1  # Figures: the active tab (Forces) is built, only it
+        built = [bool(col.objects) for col in lazy]
+        assert built[0] and not any(built[1:])
+        forces = d.plots.objects[0].objects[0].objects[0].object
+        assert {r.name for r in forces.renderers} == {
+            f"f{i} {w}" for i in (1, 2, 3) for w in ("original", "modified")
+        }
+        d.plots.active = names.index("RMS (Fig. 10)")
+        rms = d.plots.objects[d.plots.active].objects[0].objects[0].object
+        line = next(r for r in rms.renderers if r.name == "e_yt modified")
+        peak = float(np.max(np.abs(line.data_source.data["y"])))
+        want = 1e3 * record.summary["modified"]["summary"]["max_e_yt"]
+        assert abs(peak - want) <= 1e-6 * want
+        assert not d.plots.objects[1].objects  # the imposed errors: still not opened
+        d.build_all_figures()
+        assert all(c.objects for c in lazy)
+    finally:
+        d.close()

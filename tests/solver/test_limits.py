@@ -134,3 +134,10 @@ def test_laplace_of_a_soft_started_reference_matches_direct_quadrature():
     t = np.linspace(0.0, 1.0, 2_000_001)
     direct = np.array([np.trapezoid(ref.shape(t)[0] * np.exp(-sk * t), t) for sk in s])
     assert_allclose(laplace_of_reference(ref, s), direct, rtol=1e-6)
+    # the samples are kept on the reference (the DSM's floor constraint asks at every step):
+    # asked again, at other points, and on a fresh reference, the same numbers
+    assert_allclose(laplace_of_reference(ref, s[::-1]), direct[::-1], rtol=1e-6)
+    fresh = Reference(ReferenceSettings(static="free", soft_start_periods=2.5))
+    assert np.array_equal(laplace_of_reference(fresh, s), laplace_of_reference(ref, s))
+    other = Reference(ReferenceSettings(static="free", soft_start_periods=1.0))
+    assert not np.allclose(laplace_of_reference(other, s), direct, rtol=1e-3)

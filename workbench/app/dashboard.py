@@ -276,12 +276,15 @@ class DashboardSession:
         )
         self.tradeoff_pane = pn.Column(css_classes=["tradeoff"], sizing_mode="stretch_width")
         self.plots = pn.Tabs(
-            ("Harmonics (Fig. 3b)", self._harmonics_plot()),
             dynamic=False,
             sizing_mode="stretch_width",
             tabs_location="left",
             css_classes=["figure-tabs"],
         )
+        self._builders = {}  # id(placeholder column) -> builder of a tab not yet opened
+        self.main_tabs = None  # the page's tabs (``layout``); None headless
+        self.plots.param.watch(self._build_shown, "active")
+        self._set_plots([("Harmonics (Fig. 3b)", self._harmonics_plot)])
         self.rerun_btn = pn.widgets.Button(
             label="Open the time series in rerun", css_classes=["rerun-open"], disabled=True
         )
@@ -658,14 +661,14 @@ class DashboardSession:
         if model_text is None:
             model_text = self.state.model_text()
         design = loads_model(model_text, "shown run")
-        tabs = [("Harmonics (Fig. 3b)", self._harmonics_plot(design))]
+        tabs = [("Harmonics (Fig. 3b)", lambda: self._harmonics_plot(design))]
         if model_text != self.shown_text:  # nothing of another design's runs stays beside this one
             self.table2.object = (
                 "<p>Run the study to compare the original and the modified design.</p>"
             )
             self.table1_result.object = ""
             self.tradeoff_pane.objects = []
-            self.plots[:] = tabs
+            self._set_plots(tabs)
             self.latest = None
             self.rerun_btn.disabled = self.export_btn.disabled = True
         if kind == "study" and summary.get("table2"):
@@ -714,7 +717,7 @@ class DashboardSession:
                 for name, obj in zip(self.plots._names, self.plots.objects, strict=False)
                 if name not in {n for n, _ in extra}
             ]
-            self.plots[:] = extra + keep
+            self._set_plots(extra + keep)
             self.shown_text = (
                 model_text  # the design these runs belong to: a next run of it keeps them
             )
@@ -735,7 +738,45 @@ class DashboardSession:
             ]  # the modified design of a study, the design of a solve
             self.export_btn.disabled = False
             self._export_name()
-            self.plots[:] = tabs
+            self._set_plots(tabs)
+
+    def _set_plots(self, tabs):
+        """Put ``tabs`` -- ``(name, pane)`` or ``(name, builder)`` -- in the figure tabs.  A
+        builder's tab holds an empty column until it is first opened (and the Figures tab is on
+        show): only then are its Bokeh figures built and sent to the page."""
+        items = []
+        builders = {}
+        for name, obj in tabs:
+            if callable(obj) and not isinstance(obj, pn.viewable.Viewable):
+                holder = pn.Column(sizing_mode="stretch_width", css_classes=["lazy-figure"])
+                builders[id(holder)] = obj
+                obj = holder
+            elif id(obj) in self._builders:  # a tab kept from before, still unbuilt
+                builders[id(obj)] = self._builders[id(obj)]
+            items.append((name, obj))
+        self._builders = builders
+        self.plots[:] = items
+        if self.plots.active >= len(items):
+            self.plots.active = 0
+        self._build_shown()
+
+    def _build_shown(self, *_):
+        """Build the figure tab on show, if it is still a placeholder (``_set_plots``)."""
+        if self.main_tabs is not None and self.main_tabs.active != 1:
+            return  # the Figures tab is not open: nothing of it is seen
+        if not self.plots.objects:
+            return
+        holder = self.plots.objects[min(self.plots.active, len(self.plots.objects) - 1)]
+        builder = self._builders.pop(id(holder), None)
+        if builder is not None:
+            holder.objects = [builder()]
+
+    def build_all_figures(self):
+        """Build every figure tab now (headless use: exports, tests)."""
+        for holder in self.plots.objects:
+            builder = self._builders.pop(id(holder), None)
+            if builder is not None:
+                holder.objects = [builder()]
 
     def _export_name(self, *_):
         self.export_btn.filename = (
@@ -991,117 +1032,22 @@ class DashboardSession:
 
     # ---------------------------------------------------------------- figures
     def _series_tabs(self, docs, arrays, design):
-        """The figures of a run, from its stored series (``runs.SERIES_KEYS``), both designs on
-        the same axes (original solid, modified dashed), one colour per series."""
+        """The figure tabs of a run, from its stored series (``runs.SERIES_KEYS``), both designs
+        on the same axes (original solid, modified dashed), one colour per series.
+
+        Each tab is ``(name, builder)``: ``_set_plots`` builds a tab's Bokeh figures when it is
+        first opened (issue 14: building all of them took most of a result's display time)."""
         labels = list(design.labels)
         ys = [lab for lab in labels if lab.startswith("y")]
         phis = [lab for lab in labels if lab.startswith("phi")]
         outputs = list(design.outputs)
         nonimp = [lab for lab in ys if lab not in outputs]
-        names = [d[0] for d in docs if d[2] + "t" in arrays]
-        title = " and ".join(names)
-        fig = {
-            "forces": _fig(f"Forces, {title} (Fig. 5)", "t [s]", "f [kN]"),
-            "imposed": _fig(
-                f"Imposed errors, {title} (Fig. 6)",
-                "t [s]",
-                "e [mm]" + (" | [deg]" if any("phi" in o for o in outputs) else ""),
-            ),
-            "nonimposed": _fig(f"Non-imposed errors, {title} (Fig. 7)", "t [s]", "e [mm]"),
-            "poles": _fig(
-                f"Poles of the internal dynamics near the imaginary axis, {title} (Fig. 4)",
-                "Re [1/s]",
-                "Im [rad/s]",
-            ),
-            "poles_all": _fig(f"All finite poles, {title}", "Re [1/s]", "Im [rad/s]", height=320),
-            "cartesian": _fig(
-                f"Cartesian displacements of the tray nodes, {title} (Fig. 8)", "x [mm]", "y [mm]"
-            ),
-            "rotations": _fig(f"Nodal rotations, {title} (Fig. 9)", "t [s]", "phi [deg]"),
-            "rms": _fig(f"RMS error histories, {title} (Fig. 10)", "t [s]", "RMS [mm]"),
-            "rms_phi": _fig(
-                f"RMS of the nodal rotations e_phi(t), {title} (Fig. 10)",
-                "t [s]",
-                "e_phi [deg]",
-                height=300,
-            ),
-        }
-        missing = []
-        pole_re, pole_im, beyond = [], [], 0
+        runs = []  # (name, doc, pre, t) of the designs with stored series
         for name, doc, pre in docs:
-            t = arrays.get(pre + "t")
-            if t is None:
-                continue
-            t = np.asarray(t, float)
-            f = np.asarray(arrays[pre + "f"], float)
-            z = np.asarray(arrays[pre + "z"], float)
-            for i in range(f.shape[1]):
-                k = _pick(len(t), f[:, i])
-                _line(fig["forces"], t[k], f[k, i] / 1e3, PALETTE[i % 10], f"f{i + 1} {name}", name)
-            if pre + "errors" in arrays:
-                elabels = [str(x) for x in arrays[pre + "error_labels"]]
-                E = np.asarray(arrays[pre + "errors"], float)
-                for key, group in (("imposed", outputs), ("nonimposed", nonimp)):
-                    for i, lab in enumerate(group):
-                        e = E[:, elabels.index(lab)] * (1.0 if lab.startswith("phi") else 1e3)
-                        k = _pick(len(t), e)
-                        _line(fig[key], t[k], e[k], PALETTE[i % 10], f"e_{lab} {name}", name)
-                for j, h in enumerate(("e_yt", "e_yni", "e_eta")):
-                    v = np.asarray(arrays[pre + h], float) * 1e3
-                    k = _pick(len(t), v)
-                    _line(fig["rms"], t[k], v[k], PALETTE[j], f"{h} {name}", name)
-                v = np.asarray(arrays[pre + "e_phi"], float)
-                k = _pick(len(t), v)
-                _line(fig["rms_phi"], t[k], v[k], PALETTE[3], f"e_phi {name}", name)
-            else:
-                missing.append(name)
-            self._poles(fig["poles"], doc, name, design)
-            self._poles(fig["poles_all"], doc, name, design)
-            idyn = doc.get("internal_dynamics", {})
-            for key in ("exact_poles", "stabilized_poles"):
-                pts = np.array(idyn.get(key, []), float).reshape(-1, 2)
-                if pts.size:
-                    slow = np.abs(pts[:, 0]) < 2000
-                    pole_re.extend(pts[slow, 0])
-                    pole_im.extend(pts[slow, 1])
-                    beyond += int((~slow).sum())
-            xt = z[:, labels.index("xt")] * 1e3
-            k = _pick(len(t))
-            for i, lab in enumerate(ys):
-                _line(
-                    fig["cartesian"],
-                    xt[k],
-                    z[k, labels.index(lab)] * 1e3,
-                    PALETTE[i % 10],
-                    f"{lab} {name}",
-                    name,
-                )
-            for i, lab in enumerate(phis):
-                r = np.degrees(z[:, labels.index(lab)])
-                kk = _pick(len(t), r)
-                _line(fig["rotations"], t[kk], r[kk], PALETTE[i % 10], f"{lab} {name}", name)
-        sigma = design.redefinition.sigma
-        for key in ("poles", "poles_all"):
-            fig[key].add_layout(
-                Span(
-                    location=-sigma,
-                    dimension="height",
-                    line_color="#555555",
-                    line_dash="dotted",
-                    line_width=2,
-                )
-            )
-            fig[key].add_layout(
-                Span(location=0, dimension="height", line_color="#999999", line_width=1)
-            )
-        if pole_re:  # the upper map shows the slow poles; the lower one every pole
-            from bokeh.models import Range1d
-
-            lo, hi = min(min(pole_re), -2 * sigma), max(max(pole_re), 0.0)
-            pad = 0.08 * (hi - lo)
-            fig["poles"].x_range = Range1d(lo - pad, hi + 3 * pad)
-            ymax = max(np.abs(pole_im).max(), 1.0) * 1.1
-            fig["poles"].y_range = Range1d(-ymax, ymax)
+            if arrays.get(pre + "t") is not None:
+                runs.append((name, doc, pre, np.asarray(arrays[pre + "t"], float)))
+        title = " and ".join(r[0] for r in runs)
+        missing = [name for name, _, pre, _ in runs if pre + "errors" not in arrays]
         note = ""
         if missing:
             note = (
@@ -1118,40 +1064,133 @@ class DashboardSession:
                 items.insert(0, pn.pane.HTML(note, sizing_mode="stretch_width"))
             return pn.Column(*items, sizing_mode="stretch_width")
 
-        tabs = [
-            ("Forces (Fig. 5)", pane(fig["forces"])),
-            ("Imposed (Fig. 6)", pane(fig["imposed"])),
-            ("Non-imposed (Fig. 7)", pane(fig["nonimposed"])),
-            (
-                "Poles (Fig. 4)",
-                pn.Column(
-                    pn.pane.HTML(
-                        "<p>x exact poles of Eq. 7, o after the output redefinition; the dotted "
-                        f"line is -sigma = {eng(-sigma, '1/s')}; "
-                        "a pole right of 0 (unstable) is ringed and labelled.</p>",
-                        sizing_mode="stretch_width",
-                    ),
-                    pn.pane.Bokeh(fig["poles"], sizing_mode="stretch_width"),
-                    pn.pane.HTML(
-                        f"<p class='poles-beyond'>{beyond} pole(s) with |Re| &ge; 2000 1/s lie "
-                        "outside the map above; "
-                        "all of them are in the map below.</p>"
-                        if beyond
-                        else "",
-                        sizing_mode="stretch_width",
-                    ),
-                    pn.pane.Bokeh(fig["poles_all"], sizing_mode="stretch_width"),
+        def forces():
+            p = _fig(f"Forces, {title} (Fig. 5)", "t [s]", "f [kN]")
+            for name, _, pre, t in runs:
+                f = np.asarray(arrays[pre + "f"], float)
+                for i in range(f.shape[1]):
+                    k = _pick(len(t), f[:, i])
+                    _line(p, t[k], f[k, i] / 1e3, PALETTE[i % 10], f"f{i + 1} {name}", name)
+            return pane(p)
+
+        def errors(group, head, fig_no, y_label):
+            p = _fig(f"{head}, {title} ({fig_no})", "t [s]", y_label)
+            for name, _, pre, t in runs:
+                if pre + "errors" not in arrays:
+                    continue
+                elabels = [str(x) for x in arrays[pre + "error_labels"]]
+                E = np.asarray(arrays[pre + "errors"], float)
+                for i, lab in enumerate(group):
+                    e = E[:, elabels.index(lab)] * (1.0 if lab.startswith("phi") else 1e3)
+                    k = _pick(len(t), e)
+                    _line(p, t[k], e[k], PALETTE[i % 10], f"e_{lab} {name}", name)
+            return pane(p)
+
+        def rms():
+            p = _fig(f"RMS error histories, {title} (Fig. 10)", "t [s]", "RMS [mm]")
+            q = _fig(
+                f"RMS of the nodal rotations e_phi(t), {title} (Fig. 10)",
+                "t [s]",
+                "e_phi [deg]",
+                height=300,
+            )
+            for name, _, pre, t in runs:
+                if pre + "errors" not in arrays:
+                    continue
+                for j, h in enumerate(("e_yt", "e_yni", "e_eta")):
+                    v = np.asarray(arrays[pre + h], float) * 1e3
+                    k = _pick(len(t), v)
+                    _line(p, t[k], v[k], PALETTE[j], f"{h} {name}", name)
+                v = np.asarray(arrays[pre + "e_phi"], float)
+                k = _pick(len(t), v)
+                _line(q, t[k], v[k], PALETTE[3], f"e_phi {name}", name)
+            return pane(p, q)
+
+        def poles():
+            slow_map = _fig(
+                f"Poles of the internal dynamics near the imaginary axis, {title} (Fig. 4)",
+                "Re [1/s]",
+                "Im [rad/s]",
+            )
+            all_map = _fig(f"All finite poles, {title}", "Re [1/s]", "Im [rad/s]", height=320)
+            pole_re, pole_im, beyond = [], [], 0
+            for name, doc, _, _ in runs:
+                self._poles(slow_map, doc, name, design)
+                self._poles(all_map, doc, name, design)
+                idyn = doc.get("internal_dynamics", {})
+                for key in ("exact_poles", "stabilized_poles"):
+                    pts = np.array(idyn.get(key, []), float).reshape(-1, 2)
+                    if pts.size:
+                        slow = np.abs(pts[:, 0]) < 2000
+                        pole_re.extend(pts[slow, 0])
+                        pole_im.extend(pts[slow, 1])
+                        beyond += int((~slow).sum())
+            sigma = design.redefinition.sigma
+            for p in (slow_map, all_map):
+                p.add_layout(
+                    Span(
+                        location=-sigma,
+                        dimension="height",
+                        line_color="#555555",
+                        line_dash="dotted",
+                        line_width=2,
+                    )
+                )
+                p.add_layout(
+                    Span(location=0, dimension="height", line_color="#999999", line_width=1)
+                )
+            if pole_re:  # the upper map shows the slow poles; the lower one every pole
+                from bokeh.models import Range1d
+
+                lo, hi = min(min(pole_re), -2 * sigma), max(max(pole_re), 0.0)
+                pad = 0.08 * (hi - lo)
+                slow_map.x_range = Range1d(lo - pad, hi + 3 * pad)
+                ymax = max(np.abs(pole_im).max(), 1.0) * 1.1
+                slow_map.y_range = Range1d(-ymax, ymax)
+            return pn.Column(
+                pn.pane.HTML(
+                    "<p>x exact poles of Eq. 7, o after the output redefinition; the dotted "
+                    f"line is -sigma = {eng(-sigma, '1/s')}; "
+                    "a pole right of 0 (unstable) is ringed and labelled.</p>",
                     sizing_mode="stretch_width",
                 ),
-            ),
-            ("Tray nodes (Fig. 8)", pane(fig["cartesian"])),
-            ("Rotations (Fig. 9)", pane(fig["rotations"])),
-            ("RMS (Fig. 10)", pane(fig["rms"], fig["rms_phi"])),
-        ]
-        t0 = arrays.get(docs[0][2] + "t") if docs else None
-        for m in [k[: -len("_original_f")] for k in arrays if k.endswith("_original_f")]:
-            if t0 is None:
-                break
+                pn.pane.Bokeh(slow_map, sizing_mode="stretch_width"),
+                pn.pane.HTML(
+                    f"<p class='poles-beyond'>{beyond} pole(s) with |Re| &ge; 2000 1/s lie "
+                    "outside the map above; "
+                    "all of them are in the map below.</p>"
+                    if beyond
+                    else "",
+                    sizing_mode="stretch_width",
+                ),
+                pn.pane.Bokeh(all_map, sizing_mode="stretch_width"),
+                sizing_mode="stretch_width",
+            )
+
+        def cartesian():
+            p = _fig(
+                f"Cartesian displacements of the tray nodes, {title} (Fig. 8)", "x [mm]", "y [mm]"
+            )
+            for name, _, pre, t in runs:
+                z = np.asarray(arrays[pre + "z"], float)
+                xt = z[:, labels.index("xt")] * 1e3
+                k = _pick(len(t))
+                for i, lab in enumerate(ys):
+                    y = z[k, labels.index(lab)] * 1e3
+                    _line(p, xt[k], y, PALETTE[i % 10], f"{lab} {name}", name)
+            return pane(p)
+
+        def rotations():
+            p = _fig(f"Nodal rotations, {title} (Fig. 9)", "t [s]", "phi [deg]")
+            for name, _, pre, t in runs:
+                z = np.asarray(arrays[pre + "z"], float)
+                for i, lab in enumerate(phis):
+                    r = np.degrees(z[:, labels.index(lab)])
+                    k = _pick(len(t), r)
+                    _line(p, t[k], r[k], PALETTE[i % 10], f"{lab} {name}", name)
+            return pane(p)
+
+        def method_forces(m, t0):
             p = _fig(f"Forces, {m}: original and modified", "t [s]", "f [kN]")
             for which in ("original", "modified"):
                 f = arrays.get(f"{m}_{which}_f")
@@ -1160,15 +1199,28 @@ class DashboardSession:
                 f = np.asarray(f, float)
                 for i in range(f.shape[1]):
                     k = _pick(len(t0), f[:, i])
-                    _line(
-                        p,
-                        np.asarray(t0)[k],
-                        f[k, i] / 1e3,
-                        PALETTE[i % 10],
-                        f"f{i + 1} {which}",
-                        which,
-                    )
-            tabs.append((f"Forces, {m}", pn.pane.Bokeh(p, sizing_mode="stretch_width")))
+                    lab = f"f{i + 1} {which}"
+                    _line(p, np.asarray(t0)[k], f[k, i] / 1e3, PALETTE[i % 10], lab, which)
+            return pn.pane.Bokeh(p, sizing_mode="stretch_width")
+
+        ylab = "e [mm]" + (" | [deg]" if any("phi" in o for o in outputs) else "")
+        tabs = [
+            ("Forces (Fig. 5)", forces),
+            ("Imposed (Fig. 6)", lambda: errors(outputs, "Imposed errors", "Fig. 6", ylab)),
+            (
+                "Non-imposed (Fig. 7)",
+                lambda: errors(nonimp, "Non-imposed errors", "Fig. 7", "e [mm]"),
+            ),
+            ("Poles (Fig. 4)", poles),
+            ("Tray nodes (Fig. 8)", cartesian),
+            ("Rotations (Fig. 9)", rotations),
+            ("RMS (Fig. 10)", rms),
+        ]
+        t0 = arrays.get(docs[0][2] + "t") if docs else None
+        for m in [k[: -len("_original_f")] for k in arrays if k.endswith("_original_f")]:
+            if t0 is None:
+                break
+            tabs.append((f"Forces, {m}", lambda m=m: method_forces(m, t0)))
         return tabs
 
     @staticmethod
@@ -1323,38 +1375,36 @@ class DashboardSession:
         tables = pn.Column(
             self.table2, self.table1_result, self.tradeoff_pane, sizing_mode="stretch_width"
         )
-        main = pn.Column(
-            controls,
-            pn.Tabs(
-                ("Tables", tables),
-                ("Figures", self.plots),
-                ("3D view", self.scene_pane),
-                (
-                    "Time series (rerun)",
-                    pn.Column(self.rerun_btn, self.rerun_pane, sizing_mode="stretch_width"),
-                ),
-                (
-                    "Export forces",
-                    pn.Column(
-                        pn.pane.Markdown(
-                            "The forces of the run on show as a drive signal: one steady period "
-                            "(the last full "
-                            "period, seamless when rate x period is whole, e.g. 14 kHz at 35 Hz) "
-                            "or the whole "
-                            "run, linearly interpolated at the chosen rate. CLI: `workbench "
-                            "export-forces`."
-                        ),
-                        export,
-                        sizing_mode="stretch_width",
-                    ),
-                ),
-                # only the active tab is in the page: a hidden 3D or rerun view (WebGL) would
-                # keep rendering and take the CPU the server and the worker need
-                dynamic=True,
-                sizing_mode="stretch_width",
+        self.main_tabs = pn.Tabs(
+            ("Tables", tables),
+            ("Figures", self.plots),
+            ("3D view", self.scene_pane),
+            (
+                "Time series (rerun)",
+                pn.Column(self.rerun_btn, self.rerun_pane, sizing_mode="stretch_width"),
             ),
+            (
+                "Export forces",
+                pn.Column(
+                    pn.pane.Markdown(
+                        "The forces of the run on show as a drive signal: one steady period "
+                        "(the last full "
+                        "period, seamless when rate x period is whole, e.g. 14 kHz at 35 Hz) "
+                        "or the whole "
+                        "run, linearly interpolated at the chosen rate. CLI: `workbench "
+                        "export-forces`."
+                    ),
+                    export,
+                    sizing_mode="stretch_width",
+                ),
+            ),
+            # only the active tab is in the page: a hidden 3D or rerun view (WebGL) would
+            # keep rendering and take the CPU the server and the worker need
+            dynamic=True,
             sizing_mode="stretch_width",
         )
+        self.main_tabs.param.watch(self._build_shown, "active")
+        main = pn.Column(controls, self.main_tabs, sizing_mode="stretch_width")
         sidebar = pn.Column(
             pn.pane.Markdown("### Design"),
             self.outputs_w,

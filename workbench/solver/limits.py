@@ -87,13 +87,42 @@ def laplace_of_periodic(h, period: float, s: np.ndarray, points: int = 4001) -> 
         H(s), complex, one per ``s``.
     """
     s = np.atleast_1d(np.asarray(s, complex))
-    t = np.linspace(0.0, period, points)
+    t, wh = _simpson_samples(h, period, points)
+    return _periodic_transform(t, wh, period, s)
+
+
+def _simpson_samples(h, length: float, points: int):
+    """The ``points`` sample times over [0, length] and Simpson's weights times h there."""
+    t = np.linspace(0.0, length, points)
     ht = np.asarray(h(t), float)
     w = np.ones(points)
     w[1:-1:2], w[2:-1:2] = 4.0, 2.0
     w *= (t[1] - t[0]) / 3.0
-    one = np.exp(-np.multiply.outer(s, t)) @ (w * ht)
+    return t, w * ht
+
+
+def _periodic_transform(t, wh, period: float, s: np.ndarray) -> np.ndarray:
+    one = np.exp(-np.multiply.outer(s, t)) @ wh
     return one / (1.0 - np.exp(-s * period))
+
+
+def _reference_samples(ref: Reference, points_per_period: int):
+    """``laplace_of_reference``'s weighted samples of ``ref``'s commanded shape, computed once
+    per reference (the DSM's floor constraint evaluates the transform at every step's zeros;
+    the samples do not change with the design)."""
+    memo = ref.__dict__.setdefault("_laplace_samples", {})
+    hit = memo.get(points_per_period)
+    if hit is None:
+        t0 = ref.soft_start
+        if t0 <= 0:
+            hit = (None, _simpson_samples(lambda t: ref.shape(t)[0], ref.period, 4001))
+        else:
+            n = 2 * int(np.ceil(points_per_period * t0 / ref.period / 2)) + 1  # odd: Simpson
+            window = _simpson_samples(lambda t: ref.shape(t)[0], t0, n)
+            rest = _simpson_samples(lambda tt: ref.periodic_shape(tt + t0)[0], ref.period, 4001)
+            hit = (window, rest)
+        memo[points_per_period] = hit
+    return hit
 
 
 def laplace_of_reference(
@@ -119,17 +148,13 @@ def laplace_of_reference(
         H(s), complex, one per ``s``.
     """
     s = np.atleast_1d(np.asarray(s, complex))
-    t0 = ref.soft_start
-    if t0 <= 0:
-        return laplace_of_periodic(lambda t: ref.shape(t)[0], ref.period, s)
-    n = 2 * int(np.ceil(points_per_period * t0 / ref.period / 2)) + 1  # odd: Simpson
-    t = np.linspace(0.0, t0, n)
-    w = np.ones(n)
-    w[1:-1:2], w[2:-1:2] = 4.0, 2.0
-    w *= (t[1] - t[0]) / 3.0
-    window = np.exp(-np.multiply.outer(s, t)) @ (w * ref.shape(t)[0])
-    rest = laplace_of_periodic(lambda tt: ref.periodic_shape(tt + t0)[0], ref.period, s)
-    return window + np.exp(-s * t0) * rest
+    window, rest = _reference_samples(ref, points_per_period)
+    if window is None:
+        return _periodic_transform(*rest, ref.period, s)
+    t, wh = window
+    return np.exp(-np.multiply.outer(s, t)) @ wh + np.exp(-s * ref.soft_start) * (
+        _periodic_transform(*rest, ref.period, s)
+    )
 
 
 def nmp_floor(
