@@ -2,16 +2,53 @@
 
 Importing workbench (below) applies its single-threaded BLAS policy (workbench/blas.py) to the
 whole test run.
+
+The run shares one redefinition store (``workbench.store``, ``WORKBENCH_CACHE_DIR``) among
+all its processes -- the test workers, the CLI, dashboard and Dask processes they start --
+in a fresh folder of its own: a design's cold search is made once per test run, and every
+other test that meets that design reads its result (what a cold search gives, bitwise).
+Tests of the search itself pass their own caches or none; ``no_store`` takes the variable
+away for a test whose subprocess must search.
 """
 
+import os
+import shutil
+import tempfile
 from pathlib import Path
 
 import pytest
 
 from workbench.modelfile import load_model
+from workbench.store import ENV as STORE_ENV
 
 ROOT = Path(__file__).resolve().parents[1]
 MODELS = ROOT / "models"
+
+
+def pytest_configure(config):
+    # the controller (or a run without xdist) makes the folder; xdist workers inherit it
+    if not hasattr(config, "workerinput") and not os.environ.get(STORE_ENV):
+        config._store_dir = tempfile.mkdtemp(prefix="workbench-test-store-")
+        os.environ[STORE_ENV] = config._store_dir
+
+
+def pytest_unconfigure(config):
+    folder = getattr(config, "_store_dir", None)
+    if folder:
+        shutil.rmtree(folder, ignore_errors=True)
+        os.environ.pop(STORE_ENV, None)
+
+
+def _store():
+    from workbench.store import default_store
+
+    return default_store(warm=False)
+
+
+@pytest.fixture
+def no_store(monkeypatch):
+    """No shared store for this test (nor the processes it starts)."""
+    monkeypatch.delenv(STORE_ENV, raising=False)
 
 
 @pytest.fixture(scope="session")
@@ -43,21 +80,21 @@ def paper_imposed(paper_design):
 def paper_imposed_solve(paper_imposed):
     from workbench.solver.pipeline import solve
 
-    return solve(paper_imposed)
+    return solve(paper_imposed, cache=_store())
 
 
 @pytest.fixture(scope="session")
 def paper_solve(paper_design):
     from workbench.solver.pipeline import solve
 
-    return solve(paper_design)
+    return solve(paper_design, cache=_store())
 
 
 @pytest.fixture(scope="session")
 def long_solve(long_design):
     from workbench.solver.pipeline import solve
 
-    return solve(long_design)
+    return solve(long_design, cache=_store())
 
 
 @pytest.fixture(scope="session")
@@ -65,7 +102,8 @@ def paper_study(paper_design):
     from workbench.forking import fork_spawn
     from workbench.solver.study import run_study
 
-    return run_study(paper_design, spawn=fork_spawn)  # as the CLI runs it: the modified half forked
+    # as the CLI runs it: the modified half forked
+    return run_study(paper_design, spawn=fork_spawn, cache=_store())
 
 
 def min_phase_design(design, **sim):

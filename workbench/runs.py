@@ -408,6 +408,20 @@ def _batches(callback, n):
     return lambda done, failed: callback(done, done / n, float(failed), None)
 
 
+def run_cache(cache=None):
+    """``cache``, or for a run without one (the CLI's, a replay's) a cache without warm starts:
+    every search runs as a cold one, so the numbers are those of the run alone, but a design
+    met twice in one run (the trade-off's original, once per bound) is searched once, and with
+    ``WORKBENCH_CACHE_DIR`` set, once across runs and processes (``store``)."""
+    if cache is not None:
+        return cache
+    from .solver.redefinition import RedefinitionCache
+    from .store import default_store
+
+    store = default_store(warm=False)  # (an empty cache is falsy: tested against None)
+    return store if store is not None else RedefinitionCache(warm=False)
+
+
 def compute_solve(design, settings, callback=None, cache=None, progress=None):
     from .solver.pipeline import solve
 
@@ -416,7 +430,7 @@ def compute_solve(design, settings, callback=None, cache=None, progress=None):
     return solve(
         design,
         method=settings.get("method", "causal"),
-        cache=cache,
+        cache=run_cache(cache),
         progress=progress,
         spawn=auto_spawn(),
     )
@@ -432,7 +446,9 @@ def compute_study(design, settings, callback=None, cache=None, progress=None):
     from .solver.study import run_study
 
     methods = tuple(settings.get("methods", ("causal",)))
-    return run_study(design, callback=callback, methods=methods, spawn=fork_spawn, cache=cache)
+    return run_study(
+        design, callback=callback, methods=methods, spawn=fork_spawn, cache=run_cache(cache)
+    )
 
 
 def compute_tradeoff(design, settings, callback=None, cache=None, progress=None):
@@ -445,7 +461,7 @@ def compute_tradeoff(design, settings, callback=None, cache=None, progress=None)
         if callback is not None:
             callback(i, (i + 1) / len(ratios), st.dsm.cost_final, st.dsm.p)
 
-    rows = floor_tradeoff(design, ratios, callback=step, spawn=fork_spawn, cache=cache)
+    rows = floor_tradeoff(design, ratios, callback=step, spawn=fork_spawn, cache=run_cache(cache))
     return rows, time.perf_counter() - t0
 
 

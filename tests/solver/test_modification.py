@@ -172,3 +172,25 @@ def test_force_reduction_settings_are_checked(paper_design):
         paper_design.with_changes(dsm=replace(paper_design.dsm, reduce_forces=False))
     )
     assert "forces" not in off.comparison and all(s.stage == "homotopy" for s in off.steps)
+
+
+def test_a_modified_design_is_the_fully_checked_one_and_refuses_a_negative_value(paper_design):
+    """``with_modification`` skips the whole-design check (only values change): its result
+    equals the design built and checked field by field, and a change that makes a mass or a
+    stiffness negative is still refused by name."""
+    from workbench.solver.design import FeederDesign
+
+    d = paper_design
+    names = [v.kind for v in d.dsm.variables]
+    p = np.linspace(0.1, 0.3, len(names)) * [abs(d.parameter_value(v)) for v in d.dsm.variables]
+    fast = d.with_modification(p)
+    fields = {f: getattr(fast, f) for f in FeederDesign.__dataclass_fields__}
+    checked = FeederDesign(**fields)  # every check of __post_init__
+    assert checked == fast and fast != d
+    for v, dv in zip(d.dsm.variables, p, strict=True):
+        assert fast.parameter_value(v) == pytest.approx(d.parameter_value(v) + dv, rel=1e-15)
+    assert assemble(fast).K.shape == assemble(d).K.shape
+    bad = np.zeros(len(names))
+    bad[0] = -2.0 * abs(d.parameter_value(d.dsm.variables[0]))
+    with pytest.raises(DesignError):
+        d.with_modification(bad)

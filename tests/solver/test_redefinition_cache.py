@@ -150,7 +150,7 @@ def test_a_negligible_edit_of_the_long_feeder_keeps_its_figures(long_design, lon
     assert np.all(force_rms(warm) <= 1.25 * force_rms(long_solve))
 
 
-def test_cli_solve_prints_the_progress_on_stderr(capsys):
+def test_cli_solve_prints_the_progress_on_stderr(capsys, no_store):
     from workbench.cli import main
 
     assert main(["solve", str(MODELS / "paper-feeder.toml"), "--progress"]) == 0

@@ -40,10 +40,12 @@ def _worker_main(jobs, events) -> None:
     from workbench.modelfile import loads_model
     from workbench.runs import execute  # single-threaded BLAS for every run
     from workbench.solver.redefinition import RedefinitionCache
+    from workbench.store import default_store
 
-    cache = (
-        RedefinitionCache()
-    )  # kept between jobs: a design seen is not solved again, an edited one starts warm
+    # kept between jobs: a design seen is not solved again, an edited one starts warm; with
+    # WORKBENCH_CACHE_DIR set, the cold results of earlier workers and runs are read too
+    cache = default_store()
+    cache = cache if cache is not None else RedefinitionCache()
     while True:
         try:
             job = jobs.get(timeout=1.0)

@@ -21,6 +21,7 @@ by mutation.
 
 from __future__ import annotations
 
+import copy
 import math
 from collections.abc import Mapping
 from dataclasses import MISSING, dataclass, field, fields, replace
@@ -1270,9 +1271,21 @@ class FeederDesign:
                 beam = replace(beam, EI=beam.EI + dv)
             elif v.kind == "rhoA":
                 beam = replace(beam, rhoA=beam.rhoA + dv)
-        return replace(
-            self, actuators=tuple(acts), supports=tuple(sups), nodal_masses=tuple(nodal), beam=beam
-        )
+        # Only values change: each changed record checked its own (``replace``) and the nodal
+        # masses are checked here; what ``__post_init__`` checks of the whole (names, nodes,
+        # outputs, settings) holds as it did.  The DSM's floor constraint asks for a modified
+        # design at every step, and the whole check took most of that.
+        for i, m in enumerate(nodal):
+            _finite(f"nodal_masses[{i + 1}]", m, nonnegative=True)
+        new = copy.copy(self)
+        for name, value in (
+            ("actuators", tuple(acts)),
+            ("supports", tuple(sups)),
+            ("nodal_masses", tuple(nodal)),
+            ("beam", beam),
+        ):
+            object.__setattr__(new, name, value)
+        return new
 
     def parameter_value(self, v: DesignVariable) -> float:
         """Current value of the model parameter that variable ``v`` changes."""

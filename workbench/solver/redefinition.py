@@ -854,9 +854,15 @@ class RedefinitionCache:
             self.put(k, r)
 
     def last_score(self) -> float | None:
-        """The ``select`` score of the last successful redefinition's choice, if it has one."""
+        """The ``select`` score of the last successful redefinition's choice, if it has one
+        (never without ``warm``: every search then runs as a cold one)."""
         last = self.last
-        if last is None or not last.candidates or not (0 <= last.chosen < len(last.candidates)):
+        if (
+            not self.warm
+            or last is None
+            or not last.candidates
+            or not (0 <= last.chosen < len(last.candidates))
+        ):
             return None
         sc = last.candidates[last.chosen].get("score")
         return None if sc is None else float(sc)

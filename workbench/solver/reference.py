@@ -278,9 +278,13 @@ class Reference:
                 c = np.concatenate([c, np.zeros(n_harmonics + 1 - len(c), complex)])
         else:
             npts = max(_FFT_POINTS, 8 * (n_harmonics + 1))
-            t = np.arange(npts) * (self.period / npts)
-            h, _, _ = self._h(t)
-            c = np.fft.rfft(h)[: n_harmonics + 1] / npts
+            memo = self.__dict__.setdefault("_rfft", {})  # one transform per grid: the DSM asks
+            spectrum = memo.get(npts)  # at every step, and the shape never changes
+            if spectrum is None:
+                t = np.arange(npts) * (self.period / npts)
+                h, _, _ = self._h(t)
+                spectrum = memo[npts] = np.fft.rfft(h)
+            c = spectrum[: n_harmonics + 1] / npts
         if self.free_static:
             c[0] = 0.0
         return c

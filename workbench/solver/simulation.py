@@ -22,7 +22,6 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 import scipy.linalg as sla
-from scipy.signal import lfilter
 
 from .assembly import MechanicalSystem
 
@@ -46,6 +45,14 @@ class Discretization:
     Gm: np.ndarray | None
     h: float
     method: str
+
+
+def _lfilter(*args, **kw):
+    """``scipy.signal.lfilter``, imported when first used: ``scipy.signal`` takes about a
+    second to import (it loads ``scipy.stats``), which every process that solves would pay."""
+    from scipy.signal import lfilter
+
+    return lfilter(*args, **kw)
 
 
 def rk4_discretization(A: np.ndarray, Bu: np.ndarray, h: float) -> Discretization:
@@ -148,7 +155,7 @@ def run_recurrence(
         Y = np.empty((K + 1, n), dtype=complex)
         Y[0] = y0
         for i in range(n):
-            Y[1:, i], _ = lfilter([1.0], [1.0, -lam[i]], w[:, i], zi=[lam[i] * y0[i]])
+            Y[1:, i], _ = _lfilter([1.0], [1.0, -lam[i]], w[:, i], zi=[lam[i] * y0[i]])
         return (Y @ V.T).real
     if method == "blocked":
         return _blocked_scan(Phi, v, x0)

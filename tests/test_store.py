@@ -1,0 +1,135 @@
+"""The redefinition store (``workbench.store``): cold results kept on disk and read by the next
+process, the same numbers as a search; warm ones never kept; bad entries are misses."""
+
+import json
+import os
+import subprocess
+import sys
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from workbench.store import ENV, RedefinitionStore, code_version
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _cli_solve(tmp_path, store, name):
+    out = tmp_path / f"{name}.json"
+    env = {**os.environ, ENV: str(store)}
+    subprocess.run(
+        [sys.executable, "-m", "workbench", "solve", "models/paper-feeder.toml", "--json", out],
+        cwd=ROOT,
+        env=env,
+        check=True,
+        capture_output=True,
+        text=True,
+    )
+    return json.loads(out.read_text())
+
+
+def _without_timings(doc):
+    if isinstance(doc, dict):
+        return {
+            k: _without_timings(v)
+            for k, v in doc.items()
+            if k not in ("timings", "seconds", "cached")
+        }
+    if isinstance(doc, list):
+        return [_without_timings(v) for v in doc]
+    return doc
+
+
+def test_a_cold_solve_is_kept_and_the_next_process_reads_the_same_numbers(tmp_path):
+    store = tmp_path / "store"
+    first = _cli_solve(tmp_path, store, "first")
+    files = list(store.glob("*.redef"))
+    assert len(files) == 1 and oct(files[0].stat().st_mode & 0o777) == "0o600"
+    second = _cli_solve(tmp_path, store, "second")
+    assert first["internal_dynamics"]["redefinition"]["cached"] is False
+    assert second["internal_dynamics"]["redefinition"]["cached"] is True
+    assert second["timings"]["redefinition_s"] < 0.2 * first["timings"]["redefinition_s"]
+    # every figure of the run, exactly (forces' RMS and MAX, errors, poles, floor, ...)
+    assert _without_timings(second) == _without_timings(first)
+
+
+def test_a_warm_started_result_stays_in_memory(tmp_path, paper_design):
+    """An edited design's search starts from the previous one's: its result depends on that
+    history, so only the cold one goes to disk, and a new process searches the edit cold."""
+    from workbench.solver.pipeline import solve
+
+    store = RedefinitionStore(tmp_path)
+    solve(paper_design, cache=store)
+    assert store.disk_writes == 1
+    k = paper_design.actuators[1]
+    edited = replace(
+        paper_design,
+        actuators=tuple(
+            replace(a, stiffness=a.stiffness * 1.01) if a is k else a
+            for a in paper_design.actuators
+        ),
+    )
+    warm = solve(edited, cache=store)
+    assert warm.redefinition.warm_starts > 0 and store.disk_writes == 1
+    assert len(list(tmp_path.glob("*.redef"))) == 1
+    fresh = RedefinitionStore(tmp_path)
+    again = solve(paper_design, cache=fresh)
+    assert again.redefinition.cached and fresh.disk_hits == 1
+
+
+def test_bad_or_foreign_entries_are_misses_and_the_folder_is_bounded(tmp_path, paper_solve):
+    red = paper_solve.redefinition
+    for key in ("a", "b", "c"):  # each as a process's first (cold) search
+        store = RedefinitionStore(tmp_path, max_files=2)
+        store.put(key, red)
+        assert store.disk_writes == 1
+        store.put(key + "2", red)  # a search after another one: maybe warm-started, not kept
+        assert store.disk_writes == 1
+    assert len(list(tmp_path.glob("*.redef"))) == 2
+    cold = RedefinitionStore(tmp_path / "cold", warm=False)  # every search runs cold: all kept
+    cold.put("a", red)
+    cold.put("b", red)
+    assert cold.disk_writes == 2
+    reader = RedefinitionStore(tmp_path)
+    assert reader.get("c") is not None and reader.disk_hits == 1
+    np.testing.assert_array_equal(reader.get("c").S_tilde, red.S_tilde)
+    path = reader._file("c")
+    path.write_bytes(b"not a pickle")  # a crafted or truncated entry
+    assert RedefinitionStore(tmp_path).get("c") is None
+    import pickle
+
+    path.write_bytes(pickle.dumps({"S_tilde": [1, 2]}))  # not a redefinition
+    assert RedefinitionStore(tmp_path).get("c") is None
+    path.write_bytes(pickle.dumps(red))
+    os.chmod(path, 0o666)  # somebody else may have written it
+    assert RedefinitionStore(tmp_path).get("c") is None
+    os.chmod(path, 0o600)
+    assert RedefinitionStore(tmp_path).get("c") is not None
+
+
+def test_another_code_version_reads_nothing_of_this_one(tmp_path, paper_solve, monkeypatch):
+    import workbench.store as store_mod
+
+    store = RedefinitionStore(tmp_path)
+    store.put("k", paper_solve.redefinition)
+    assert RedefinitionStore(tmp_path).get("k") is not None
+    monkeypatch.setattr(store_mod, "_VERSION", code_version() + " edited")
+    assert RedefinitionStore(tmp_path).get("k") is None
+
+
+def test_an_unwritable_folder_keeps_the_result_in_memory(tmp_path, paper_solve):
+    blocker = tmp_path / "file"
+    blocker.write_text("")
+    store = RedefinitionStore(blocker / "store")  # its parent is a file: nothing can be made
+    store.put("k", paper_solve.redefinition)
+    assert store.disk_writes == 0 and store.get("k") is not None
+
+
+@pytest.mark.parametrize("value", ["", "   "])
+def test_no_folder_no_store(monkeypatch, value):
+    from workbench.store import default_store
+
+    monkeypatch.setenv(ENV, value)
+    assert default_store() is None

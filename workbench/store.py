@@ -1,0 +1,140 @@
+"""Redefinitions kept on disk: a design solved once is not searched again, in any process.
+
+The output redefinition's search (Eqs. 8-9, ``solver.redefinition``) is most of a causal
+solve.  :class:`RedefinitionStore` is a ``RedefinitionCache`` that also keeps its *cold*
+results -- searches that started from no previous design (no warm start, no previous score)
+-- as files in a folder, so another process (the next ``workbench solve`` of the same model,
+a new dashboard worker, a Dask worker, another test) reads them instead of searching again.
+A warm-started result stays in memory only: the search is sensitive to its starts (see
+``fppath``), so what is on disk is exactly what a cold search on this floating-point path
+gives, whichever process asks, in whatever order.
+
+The key is the search's own content hash (``redefinition_key``: the model's matrices, the
+outputs, the reference, every setting) together with :func:`code_version` (the solver's
+source, numpy's and scipy's versions, the floating-point path), so an edit of the solver or
+another library never reads an old result.  The folder is ``WORKBENCH_CACHE_DIR`` when set
+(:func:`default_store`); nothing is kept on disk otherwise.  Files are written atomically,
+readable by their owner only, at most ``max_files`` of them (the oldest dropped); a file
+that cannot be read, or that is not the owner's own, is a miss, never an error.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import pickle
+import stat
+from pathlib import Path
+
+from .atomic import atomic_path
+from .solver.redefinition import Redefinition, RedefinitionCache
+
+__all__ = ["ENV", "RedefinitionStore", "code_version", "default_store"]
+
+ENV = "WORKBENCH_CACHE_DIR"
+_VERSION: str | None = None
+
+
+def code_version() -> str:
+    """Hash of what a redefinition's numbers depend on beyond its inputs: the solver's source,
+    numpy's and scipy's versions and the floating-point path (``fppath.describe``)."""
+    global _VERSION
+    if _VERSION is None:
+        import numpy
+        import scipy
+
+        from . import fppath
+
+        h = hashlib.sha256()
+        root = Path(__file__).resolve().parent / "solver"
+        for path in sorted(root.glob("*.py")):
+            h.update(path.name.encode())
+            h.update(path.read_bytes())
+        h.update(f"numpy {numpy.__version__} scipy {scipy.__version__}".encode())
+        h.update(fppath.describe().encode())
+        _VERSION = h.hexdigest()
+    return _VERSION
+
+
+class RedefinitionStore(RedefinitionCache):
+    """A ``RedefinitionCache`` backed by the folder ``directory`` for its cold results."""
+
+    def __init__(self, directory, size: int = 64, warm: bool = True, max_files: int = 512):
+        super().__init__(size, warm)
+        self.directory = Path(directory)
+        self.max_files = int(max_files)
+        self.disk_hits = self.disk_writes = 0
+
+    def view(self, lineage: str) -> RedefinitionStore:
+        v = self._views.get(lineage)
+        if v is None:
+            v = RedefinitionStore(self.directory, self.size, self.warm, self.max_files)
+            v._store = self._store
+            self._views[lineage] = v
+        return v
+
+    def _file(self, key: str) -> Path:
+        name = hashlib.sha256(f"{code_version()} {key}".encode()).hexdigest()
+        return self.directory / f"{name}.redef"
+
+    def get(self, key: str) -> Redefinition | None:
+        red = super().get(key)
+        if red is not None:
+            return red
+        red = self._read(self._file(key))
+        if red is None:
+            return None
+        self.misses -= 1  # the memory's miss was the disk's hit
+        self.hits += 1
+        self.disk_hits += 1
+        self._store[key] = red
+        self._store.move_to_end(key)
+        while len(self._store) > self.size:
+            self._store.popitem(last=False)
+        return red
+
+    def put(self, key: str, red: Redefinition) -> None:
+        # what the search started from: nothing before it, or a cache that never warm-starts
+        cold = (not self.warm or self.last is None) and red.warm_starts == 0
+        super().put(key, red)
+        if cold and red.success:
+            self._write(self._file(key), red)
+
+    # ------------------------------------------------------------------ files
+    def _read(self, path: Path) -> Redefinition | None:
+        try:
+            st = path.stat()
+            # only the owner's own file, that nobody else may have written
+            if st.st_uid != os.getuid() or st.st_mode & (stat.S_IWGRP | stat.S_IWOTH):
+                return None
+            with open(path, "rb") as fh:
+                red = pickle.load(fh)
+        except (OSError, pickle.UnpicklingError, EOFError, AttributeError, ImportError):
+            return None
+        except Exception:  # noqa: BLE001 (an unreadable entry is a miss, never an error)
+            return None
+        return red if isinstance(red, Redefinition) else None
+
+    def _write(self, path: Path, red: Redefinition) -> None:
+        try:
+            self.directory.mkdir(parents=True, exist_ok=True, mode=0o700)
+            with atomic_path(path, mode=0o600) as tmp, open(tmp, "wb") as fh:
+                pickle.dump(red, fh, protocol=pickle.HIGHEST_PROTOCOL)
+            self.disk_writes += 1
+            self._trim()
+        except OSError:
+            pass  # a full or read-only disk: the result is still in memory
+
+    def _trim(self) -> None:
+        files = list(self.directory.glob("*.redef"))
+        if len(files) <= self.max_files:
+            return
+        files.sort(key=lambda p: p.stat().st_mtime)
+        for p in files[: len(files) - self.max_files]:
+            p.unlink(missing_ok=True)
+
+
+def default_store(**kw) -> RedefinitionCache | None:
+    """A :class:`RedefinitionStore` in ``$WORKBENCH_CACHE_DIR`` when it is set, else None."""
+    directory = os.environ.get(ENV, "").strip()
+    return RedefinitionStore(directory, **kw) if directory else None
