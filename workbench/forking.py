@@ -17,12 +17,15 @@ computation in this process.  POSIX only; the standard library only (no I/O beyo
 
 from __future__ import annotations
 
+import mmap
 import os
 import pickle
 import signal
 import threading
 
-__all__ = ["Forked", "auto_spawn", "can_fork", "fork_spawn", "free_core"]
+__all__ = ["Forked", "auto_spawn", "can_fork", "fork_spawn", "free_core", "when_parent_idle"]
+
+_PARENT_IDLE = None  # in a forked child: the flag its parent sets when it only waits
 
 
 def can_fork() -> bool:
@@ -83,13 +86,16 @@ class Forked:
     """
 
     def __init__(self, fn, *args):
+        global _PARENT_IDLE
         r, w = os.pipe()
         parent = os.getpid()
+        self.idle = mmap.mmap(-1, 1)  # shared with the child: 1 once this process waits
         pid = os.fork()
         if pid == 0:  # the child
             code = 0
             try:
                 os.close(r)
+                _PARENT_IDLE = self.idle
                 _die_with_parent(parent)
                 data = pickle.dumps(fn(*args), protocol=pickle.HIGHEST_PROTOCOL)
                 with os.fdopen(w, "wb") as fh:
@@ -110,6 +116,10 @@ class Forked:
         if not data or status != 0:
             return None
         return pickle.loads(data)
+
+    def parent_idle(self) -> None:
+        """Tell the child that this process only waits for it now (``when_parent_idle``)."""
+        self.idle[0] = 1
 
     def cancel(self) -> None:
         try:
@@ -133,6 +143,9 @@ class _ForkHandle:
         if got is None:  # died (killed, out of memory) or failed: compute it here
             return self.fn(*self.args)
         return got[0]
+
+    def parent_idle(self) -> None:
+        self.child.parent_idle()
 
     def cancel(self) -> None:
         self.child.cancel()
@@ -176,6 +189,19 @@ def fork_spawn(fn, *args):
     """
     if can_fork():
         return _ForkHandle(fn, args)
+    return _InlineHandle(fn, args)
+
+
+def when_parent_idle(fn, *args):
+    """A spawn for the work of a forked child (``Forked``): ``fork_spawn`` once its parent has
+    said it only waits (``handle.parent_idle()``: its core is free), else inline.
+
+    A study's modified design is solved in a helper while the study's process solves the
+    original; when the original was in the cache the process is soon idle, and the helper's
+    redefinition starts then run two at a time (the same numbers as one at a time).
+    """
+    if _PARENT_IDLE is not None and _PARENT_IDLE[0] == 1:
+        return fork_spawn(fn, *args)
     return _InlineHandle(fn, args)
 
 

@@ -29,7 +29,7 @@ from dataclasses import FrozenInstanceError, dataclass, field, fields, replace
 
 import numpy as np
 
-from .forking import auto_spawn, fork_spawn
+from .forking import auto_spawn, fork_spawn, when_parent_idle
 from .reports import conveying_rows, dsm_report, solve_report
 
 __all__ = [
@@ -447,7 +447,12 @@ def compute_study(design, settings, callback=None, cache=None, progress=None):
 
     methods = tuple(settings.get("methods", ("causal",)))
     return run_study(
-        design, callback=callback, methods=methods, spawn=fork_spawn, cache=run_cache(cache)
+        design,
+        callback=callback,
+        methods=methods,
+        spawn=fork_spawn,
+        cache=run_cache(cache),
+        starts_spawn=when_parent_idle,
     )
 
 
@@ -461,7 +466,14 @@ def compute_tradeoff(design, settings, callback=None, cache=None, progress=None)
         if callback is not None:
             callback(i, (i + 1) / len(ratios), st.dsm.cost_final, st.dsm.p)
 
-    rows = floor_tradeoff(design, ratios, callback=step, spawn=fork_spawn, cache=run_cache(cache))
+    rows = floor_tradeoff(
+        design,
+        ratios,
+        callback=step,
+        spawn=fork_spawn,
+        cache=run_cache(cache),
+        starts_spawn=when_parent_idle,
+    )
     return rows, time.perf_counter() - t0
 
 

@@ -222,3 +222,32 @@ def test_a_figure_tab_is_built_when_first_opened(paper_study, paper_design):
         assert all(c.objects for c in lazy)
     finally:
         d.close()
+
+
+def test_a_running_solve_shows_the_searchs_progress_never_an_animated_bar(no_store):
+    """Issue 14: the bar follows the redefinition's starts and rounds (determinate, at most
+    twice a second), and the page has no busy spinner (in a browser without a GPU their
+    animations took most of a core from the worker)."""
+    import time
+
+    from workbench.app.dashboard import DashboardSession
+
+    d = DashboardSession(ROOT / "models" / "paper-feeder.toml", ROOT / "sessions")
+    try:
+        assert d.layout().busy_indicator is None
+        d.run("solve")
+        values, texts = [], []
+        end = time.monotonic() + 120
+        while d.runner.status == "running" and time.monotonic() < end:
+            d.poll()
+            values.append(d.progress.value)
+            texts.append(d.status.object)
+            time.sleep(0.05)
+        d.poll()
+        assert d.runner.status == "done"
+        assert all(0 <= v <= 100 for v in values) and not d.progress.active
+        shown = [t for t in dict.fromkeys(texts) if "redefinition:" in t]
+        assert len(shown) >= 2, texts[-5:]  # the starts and rounds, as the worker reports them
+        assert len(set(values)) >= 3 and values == sorted(values)
+    finally:
+        d.close()

@@ -133,10 +133,18 @@ def test_a_spawned_half_gives_the_sequential_numbers(study, paper_design):
     asked = []
 
     def spawn(fn, *args):
-        asked.append(args[0])
+        asked.append(next(a for a in args if hasattr(a, "beam")))  # the design of that half
         return fork_spawn(fn, *args)
 
-    par = run_study(paper_design, spawn=spawn)
+    from workbench.forking import when_parent_idle
+    from workbench.solver.redefinition import RedefinitionCache
+
+    # with a cache that holds the original (a search of it first), so that this process is soon
+    # idle and the helper's redefinition runs its starts two at a time (``when_parent_idle``)
+    cache = RedefinitionCache(warm=False)
+    run_study(paper_design, cache=cache)
+    par = run_study(paper_design, spawn=spawn, cache=cache, starts_spawn=when_parent_idle)
+    assert par.original.redefinition.cached
     assert asked == [par.dsm.design]
     a = {r["key"]: (r["original"], r["modified"]) for r in par.table2}
     b = {r["key"]: (r["original"], r["modified"]) for r in study.table2}
@@ -149,10 +157,14 @@ def test_a_spawned_half_gives_the_sequential_numbers(study, paper_design):
 def test_floor_tradeoff_trades_uniformity_for_imposed_tracking(paper_imposed):
     """Unbounded (the paper's Eq. 21 design) against a floor at most twice the original's:
     the bound holds, costs uniformity and buys imposed tracking."""
-    from workbench.solver.study import floor_tradeoff
+    from workbench.forking import fork_spawn
+    from workbench.solver.study import floor_tradeoff, select_modification
 
-    free, bounded = floor_tradeoff(paper_imposed, [None, 2.0])
+    # as the CLI and the worker run it: the second bound's DSM in a forked helper
+    free, bounded = floor_tradeoff(paper_imposed, [None, 2.0], spawn=fork_spawn)
     assert free["success"] and bounded["success"]
+    dsm, _ = select_modification(paper_imposed.with_floor_ratio(2.0))  # here, alone
+    assert bounded["p"] == {n: float(v) for n, v in zip(dsm.names, dsm.p, strict=True)}
     assert bounded["floor_ratio"] <= 2.0 * (1 + 1e-6) < 5 < free["floor_ratio"]
     assert free["variation_pct"]["last_max_e_yt"] < bounded["variation_pct"]["last_max_e_yt"] < -10
     assert bounded["variation_pct"]["rms_e_eta"] < 0.5 * free["variation_pct"]["rms_e_eta"]

@@ -18,6 +18,7 @@ after it marks the results stale.  Numbers carry units, in engineering notation
 from __future__ import annotations
 
 import io
+import time
 from pathlib import Path
 
 import numpy as np
@@ -225,7 +226,7 @@ class DashboardSession:
             sizing_mode="stretch_width",
         )
         self.progress = pn.indicators.Progress(
-            value=0, max=100, sizing_mode="stretch_width", bar_color="primary"
+            value=0, max=100, sizing_mode="stretch_width", bar_color="primary", active=False
         )
         self.buttons = {
             k: pn.widgets.Button(label=f"Run {k}", color="primary", css_classes=[f"run-{k}"])
@@ -281,6 +282,7 @@ class DashboardSession:
             tabs_location="left",
             css_classes=["figure-tabs"],
         )
+        self._last_progress = 0.0  # when the progress was last shown (``poll``)
         self._builders = {}  # id(placeholder column) -> builder of a tab not yet opened
         self.main_tabs = None  # the page's tabs (``layout``); None headless
         self.plots.param.watch(self._build_shown, "active")
@@ -632,19 +634,24 @@ class DashboardSession:
         was = self.runner.status == "running"
         running = self.runner.poll()
         if running:
+            now = time.monotonic()
+            if now - self._last_progress < 0.5:
+                return  # twice a second is enough to read; each update costs the browser a layout
+            self._last_progress = now
             frac, msg, kind = self.runner.progress, self.runner.message, self.runner.kind
-            if kind == "solve" or (kind == "study" and frac >= 0.5 - 1e-9):
-                # no intermediate events from here: an indeterminate bar, and what is being done
-                self.progress.value = -1
+            if kind == "study" and frac >= 0.5 - 1e-9:  # no intermediate events from here
                 msg = (
-                    "inverting and simulating the design (no intermediate progress)"
-                    if kind == "solve"
-                    else f"DSM done ({msg}); inverting and simulating the original and the "
+                    f"DSM done ({msg}); inverting and simulating the original and the "
                     "modified design"
                 )
-            else:
-                self.progress.value = int(100 * frac)
-            self.status.object = f"{kind} (worker pid {self.runner.worker_pid}): {msg}"
+            # never the indeterminate (animated) bar: in a browser without a GPU its animation
+            # took most of a core from the worker (measured: 0.9 core during a run, 0.13 idle)
+            value = int(100 * frac)
+            if self.progress.value != value:
+                self.progress.value = value
+            text = f"{kind} (worker pid {self.runner.worker_pid}): {msg}"
+            if self.status.object != text:
+                self.status.object = text
         elif was:
             self.progress.value = 100 if self.runner.status == "done" else 0
             if self.runner.result is not None:
@@ -1420,6 +1427,10 @@ class DashboardSession:
             main=[main],
             sidebar_width=460,
             font_url="",
+            # the run's own progress bar says what is being done; the template's spinner, shown
+            # while any callback runs (the 200 ms poll too), only kept a browser without a GPU
+            # repainting
+            busy_indicator=None,
             font='system-ui, "DejaVu Sans", sans-serif',
             design=_offline_design(),
         )

@@ -369,23 +369,23 @@ def distance_rows(results: dict, limits: dict) -> list:
     return rows
 
 
-def _half(design: FeederDesign, methods=(), limit: float | None = None, cache=None):
+def _half(design: FeederDesign, methods=(), limit: float | None = None, cache=None, starts=None):
     """One design's causal inversion, uniformity limit (``limit`` when the DSM's selection
     already measured it) and yardstick runs (the modified design's half may run beside the
     original's, ``run_study``'s ``spawn``).  ``cache``: the redefinition's
-    (``redefinition.RedefinitionCache``)."""
+    (``redefinition.RedefinitionCache``); ``starts``: the redefinition's ``spawn``."""
     return (
-        solve(design, cache=cache),
+        solve(design, cache=cache, spawn=starts),
         limit_nonuniformity(design) if limit is None else limit,
         {m: solve(design, method=m) for m in methods if m != "causal"},
     )
 
 
-def _cached_half(cache, *args):
+def _cached_half(cache, design, methods, limit, starts=None):
     """``_half`` with ``cache``, run through ``spawn``: also the cache entries it added, which
     the parent stores (a forked child's cache is a copy)."""
     held = cache.keys()
-    return _half(*args, cache=cache), cache.entries(exclude=held)
+    return _half(design, methods, limit, cache=cache, starts=starts), cache.entries(exclude=held)
 
 
 def _with_cache(cache) -> dict:
@@ -394,7 +394,14 @@ def _with_cache(cache) -> dict:
 
 
 def run_study(
-    design: FeederDesign, *, callback=None, methods=("causal",), spawn=None, cache=None
+    design: FeederDesign,
+    *,
+    callback=None,
+    methods=("causal",),
+    spawn=None,
+    cache=None,
+    modification=None,
+    starts_spawn=None,
 ) -> StudyResult:
     """DSM, then the causal inverse dynamics of the original and the modified design, and
     the yardstick ``methods`` beside it, each with its own Table 2 (SPEC §4-§6).
@@ -417,6 +424,13 @@ def run_study(
         Serves and keeps both designs' redefinitions (a study seen again re-solves neither);
         each design warm-starts from its own previous one (the last study's original or
         modified), so the sequential and the spawned runs stay the same.
+    starts_spawn : callable, optional
+        The modified design's redefinition ``spawn`` in the helper (its starts two at a time,
+        e.g. ``forking.when_parent_idle``); the helper's handle is told when this process has
+        solved the original (``handle.parent_idle()``, when it has one).
+    modification : tuple, optional
+        ``select_modification(design)``'s ``(dsm, record)`` when the caller has it already
+        (``floor_tradeoff`` computes the next bound's beside this one's).
 
     Returns
     -------
@@ -435,7 +449,10 @@ def run_study(
             "study.methods", f"unknown method(s) {', '.join(sorted(bad))}: use {', '.join(METHODS)}"
         )
     t0 = time.perf_counter()
-    dsm, selection = select_modification(design, callback=callback)
+    if modification is None:
+        dsm, selection = select_modification(design, callback=callback)
+    else:
+        dsm, selection = modification[0], dict(modification[1])
     lim_o = selection["original_limit"]
     lim_m = (
         lim_o
@@ -449,9 +466,9 @@ def run_study(
     helper = None
     if spawn is not None:
         helper = (
-            spawn(_half, dsm.design, methods, lim_m)
+            spawn(_half, dsm.design, methods, lim_m, None, starts_spawn)
             if cache is None
-            else spawn(_cached_half, cache_m, dsm.design, methods, lim_m)
+            else spawn(_cached_half, cache_m, dsm.design, methods, lim_m, starts_spawn)
         )
     try:
         original, limit_o, others_o = _half(design, methods, lim_o, **_with_cache(cache_o))
@@ -459,6 +476,8 @@ def run_study(
         if helper is not None and hasattr(helper, "cancel"):
             helper.cancel()  # reaps a child that would otherwise compute for nobody
         raise
+    if helper is not None and hasattr(helper, "parent_idle"):
+        helper.parent_idle()  # this process only waits now: its core is the helper's
     if helper is None:
         half = _half(dsm.design, methods, lim_m, **_with_cache(cache_m))
     elif cache is None:
@@ -516,7 +535,24 @@ TRADEOFF_KEYS = (
 )
 
 
-def floor_tradeoff(design: FeederDesign, ratios, *, callback=None, spawn=None, cache=None) -> list:
+def _select_pair(designs, i, chosen, spawn) -> None:
+    """``chosen[i]`` and, through ``spawn`` beside it, ``chosen[i + 1]``: the DSM of each
+    bound depends on its design alone (not on the redefinitions' cache), so the next one can
+    run on the other core; the same code on the same inputs, so the sequential numbers."""
+    helper = spawn(select_modification, designs[i + 1]) if spawn and i + 1 < len(designs) else None
+    try:
+        chosen[i] = select_modification(designs[i])
+    except BaseException:
+        if helper is not None and hasattr(helper, "cancel"):
+            helper.cancel()
+        raise
+    if helper is not None:
+        chosen[i + 1] = helper.result()
+
+
+def floor_tradeoff(
+    design: FeederDesign, ratios, *, callback=None, spawn=None, cache=None, starts_spawn=None
+) -> list:
     """The study for each bound on the modified design's NMP floor (``dsm.max_floor_ratio``).
 
     What the tray's uniformity gains against what the imposed outputs lose (``limits``): per
@@ -532,8 +568,8 @@ def floor_tradeoff(design: FeederDesign, ratios, *, callback=None, spawn=None, c
         first study.
     callback : callable, optional
         ``callback(i, ratio, study)`` after each study.
-    spawn : callable, optional
-        Passed to ``run_study``.
+    spawn, starts_spawn : callable, optional
+        Passed to ``run_study``; ``spawn`` also computes the next bound's DSM beside this one's.
     cache : RedefinitionCache, optional
         The redefinitions' (``run_study``); the original design is the same for every bound,
         so it is solved once.
@@ -547,8 +583,14 @@ def floor_tradeoff(design: FeederDesign, ratios, *, callback=None, spawn=None, c
         design.with_floor_ratio(r) for r in ratios
     ]  # every bound checked before the first study
     rows = []
+    chosen = [None] * len(bounded)  # select_modification of each bound, two at a time
     for i, (r, d) in enumerate(zip(ratios, bounded, strict=True)):
-        st = run_study(d, spawn=spawn, cache=cache)
+        if chosen[i] is None:
+            _select_pair(bounded, i, chosen, spawn)
+        st = run_study(
+            d, spawn=spawn, cache=cache, modification=chosen[i], starts_spawn=starts_spawn
+        )
+        chosen[i] = None
         if callback is not None:
             callback(i, r, st)
         if not st.success:
