@@ -42,12 +42,12 @@ _HERE = []
 _REAL_HALF = None
 
 
-def _dying_half(design, methods=(), limit=None):
+def _dying_half(design, methods=(), limit=None, cache=None, starts=None):
     """Stands in for the study's halves: dies in a child, works in the test's process."""
     if os.getpid() != _PARENT:
         os._exit(9)
     _HERE.append(design)
-    return _REAL_HALF(design, methods, limit)
+    return _REAL_HALF(design, methods, limit, cache=cache, starts=starts)
 
 
 def test_a_dead_helper_falls_back_to_this_process(paper_design, monkeypatch):

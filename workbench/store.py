@@ -70,6 +70,7 @@ class RedefinitionStore(RedefinitionCache):
         if v is None:
             v = RedefinitionStore(self.directory, self.size, self.warm, self.max_files)
             v._store = self._store
+            v.modifications = self.modifications
             self._views[lineage] = v
         return v
 

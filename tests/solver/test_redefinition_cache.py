@@ -242,7 +242,10 @@ def test_an_unset_pole_bound_is_refused_with_the_field(paper_design):
 
 
 def test_a_study_seen_again_takes_both_redefinitions_from_the_cache(paper_design, paper_study):
-    from workbench.solver.study import run_study
+    from workbench.solver.study import cached_selection, run_study
+
+    def cached_dsm(design, cache):
+        return cached_selection(design, cache)[0]
 
     cache = RedefinitionCache()
     from workbench.forking import fork_spawn
@@ -255,9 +258,14 @@ def test_a_study_seen_again_takes_both_redefinitions_from_the_cache(paper_design
     # an empty cache changes nothing: the forces of the study without one
     np.testing.assert_array_equal(first.original.inversion.f, paper_study.original.inversion.f)
     np.testing.assert_array_equal(first.modified.inversion.f, paper_study.modified.inversion.f)
+    assert len(cache.modifications) == 1  # and the DSM's selection, by the design's content
     again = run_study(paper_design, cache=cache)
     assert again.original.redefinition.cached and again.modified.redefinition.cached
     assert orig.hits == 1 and mod.hits == 1
+    assert again.dsm is first.dsm and again.selection == first.selection
+    np.testing.assert_array_equal(first.dsm.p, paper_study.dsm.p)  # as computed alone
+    edited = paper_design.with_floor_ratio(1e6)  # another design: its own DSM
+    assert cached_dsm(edited, cache) is not first.dsm and len(cache.modifications) == 2
     np.testing.assert_array_equal(again.modified.inversion.f, first.modified.inversion.f)
     assert [r["key"] for r in again.table2] == [r["key"] for r in first.table2]
     for a, b in zip(again.table2, first.table2, strict=True):

@@ -806,6 +806,9 @@ class RedefinitionCache:
         self.last: Redefinition | None = None
         self.hits = self.misses = 0
         self._views: dict[str, RedefinitionCache] = {}
+        # beside the redefinitions, the study's DSM selections by design (``study``): the DSM
+        # has no warm start, so a design met again has the same modification
+        self.modifications: OrderedDict[str, object] = OrderedDict()
 
     def view(self, lineage: str) -> RedefinitionCache:
         """A cache sharing this one's store, with its own ``last`` (and counters); the same
@@ -814,6 +817,7 @@ class RedefinitionCache:
         if v is None:
             v = RedefinitionCache(self.size, self.warm)
             v._store = self._store
+            v.modifications = self.modifications
             self._views[lineage] = v
         return v
 

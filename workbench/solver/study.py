@@ -450,9 +450,8 @@ def run_study(
         )
     t0 = time.perf_counter()
     if modification is None:
-        dsm, selection = select_modification(design, callback=callback)
-    else:
-        dsm, selection = modification[0], dict(modification[1])
+        modification = cached_selection(design, cache, callback)
+    dsm, selection = modification[0], dict(modification[1])  # (a copy: the run adds to it)
     lim_o = selection["original_limit"]
     lim_m = (
         lim_o
@@ -535,19 +534,53 @@ TRADEOFF_KEYS = (
 )
 
 
-def _select_pair(designs, i, chosen, spawn) -> None:
+def _design_key(design: FeederDesign) -> str:
+    """Content hash of a design (its dataclasses' repr: every float exactly)."""
+    import hashlib
+
+    return hashlib.sha256(repr(design).encode()).hexdigest()
+
+
+def cached_selection(design: FeederDesign, cache=None, callback=None):
+    """``select_modification(design)``, kept in ``cache.modifications`` (a
+    ``RedefinitionCache``'s, at most 16): the DSM has no warm start, so a design seen again
+    (a study run twice, the trade-off's unbounded row after the study) has the same
+    modification without computing it again."""
+    memo = getattr(cache, "modifications", None)
+    if memo is None:
+        return select_modification(design, callback=callback)
+    key = _design_key(design)
+    hit = memo.get(key)
+    if hit is None:
+        hit = memo[key] = select_modification(design, callback=callback)
+        while len(memo) > 16:
+            memo.popitem(last=False)
+    memo.move_to_end(key)
+    return hit
+
+
+def _select_pair(designs, i, chosen, spawn, cache=None) -> None:
     """``chosen[i]`` and, through ``spawn`` beside it, ``chosen[i + 1]``: the DSM of each
     bound depends on its design alone (not on the redefinitions' cache), so the next one can
     run on the other core; the same code on the same inputs, so the sequential numbers."""
-    helper = spawn(select_modification, designs[i + 1]) if spawn and i + 1 < len(designs) else None
+    memo = getattr(cache, "modifications", None)
+
+    def seen(d):
+        return memo is not None and _design_key(d) in memo
+
+    helper = None
+    if spawn and i + 1 < len(designs) and not seen(designs[i + 1]) and not seen(designs[i]):
+        helper = spawn(select_modification, designs[i + 1])
     try:
-        chosen[i] = select_modification(designs[i])
+        chosen[i] = cached_selection(designs[i], cache)
     except BaseException:
         if helper is not None and hasattr(helper, "cancel"):
             helper.cancel()
         raise
     if helper is not None:
         chosen[i + 1] = helper.result()
+        if memo is not None:
+            memo[_design_key(designs[i + 1])] = chosen[i + 1]
 
 
 def floor_tradeoff(
@@ -586,7 +619,7 @@ def floor_tradeoff(
     chosen = [None] * len(bounded)  # select_modification of each bound, two at a time
     for i, (r, d) in enumerate(zip(ratios, bounded, strict=True)):
         if chosen[i] is None:
-            _select_pair(bounded, i, chosen, spawn)
+            _select_pair(bounded, i, chosen, spawn, cache)
         st = run_study(
             d, spawn=spawn, cache=cache, modification=chosen[i], starts_spawn=starts_spawn
         )
