@@ -202,8 +202,8 @@ def test_a_figure_tab_is_built_when_first_opened(paper_study, paper_design):
             "RMS (Fig. 10)",
         ]
         lazy = [c for c in d.plots.objects if "lazy-figure" in c.css_classes]
-        assert len(lazy) == 8 and not any(c.objects for c in lazy)  # and the harmonics
-        assert "Conveying" in names  # one small figure and a table, built at once
+        assert names[-2:] == ["Harmonics (Fig. 3b)", "Conveying"]
+        assert len(lazy) == len(names) == 9 and not any(c.objects for c in lazy)
         d.main_tabs.active = 1  # Figures: the active tab (Forces) is built, only it
         built = [bool(col.objects) for col in lazy]
         assert built[0] and not any(built[1:])

@@ -735,7 +735,8 @@ class DashboardSession:
         self._mark_stale()
         if docs:
             tabs = self._series_tabs(docs, arrays, design) + tabs
-            tabs += conveying_tabs(docs, design)  # issue 19
+            if any(doc.get("conveying") for _, doc, _ in docs):  # issue 19 (built when opened)
+                tabs.append(("Conveying", lambda: conveying_tabs(docs, design)[0][1]))
             self._show_scene(kind, arrays, design)
             self.latest = (kind, arrays, design)
             self.rerun_btn.disabled = False
@@ -1501,7 +1502,7 @@ def create_app(model_path, sessions_root=USER_SESSIONS, shipped_root=SHIPPED_SES
 
     def page():
         ds = DashboardSession(model_path, sessions_root, shipped_root)
-        cb = pn.state.add_periodic_callback(ds.poll, period=200)
+        cb = pn.state.add_periodic_callback(ds.poll, period=100)
         pn.state.on_session_destroyed(lambda ctx: (cb.stop(), ds.close()))
         return ds.layout()
 

@@ -270,6 +270,10 @@ class TrayScene:
         while not self._stop.is_set():
             now = time.monotonic()
             dt, last = now - last, now
+            if not self.server.get_clients():  # nobody watches: no frames (the CPU is the
+                time.sleep(0.2)  # worker's), the animation goes on where it was
+                last = time.monotonic()
+                continue
             with self._lock:
                 if self.entries:
                     if self.play.value:
