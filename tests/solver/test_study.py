@@ -248,3 +248,16 @@ def test_the_exact_periodic_inverse_vibration_falls_on_the_table_1_design(paper_
     m = solve(mod, method="periodic").steady["vibration_rms"]
     assert m["y3"] < 0.5 * o["y3"]
     assert m["y1"] < 0.6 * o["y1"] and m["y5"] < 0.6 * o["y5"]
+
+
+def test_the_dsm_objectives_side_by_side_give_the_sequential_choice(study, paper_design):
+    """``select_modification`` with the second objective in a forked helper: the same
+    candidates, measures and winner as one after the other (the study fixture's)."""
+    from workbench.forking import fork_spawn
+    from workbench.solver.study import select_modification
+
+    dsm, record = select_modification(paper_design, spawn=fork_spawn)
+    np.testing.assert_array_equal(dsm.p, study.dsm.p)
+    mine = {k: v for k, v in record.items() if k in ("candidates", "winner", "original")}
+    theirs = {k: v for k, v in study.selection.items() if k in mine}
+    assert mine == theirs and len(record["candidates"]) == 2

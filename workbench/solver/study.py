@@ -247,7 +247,17 @@ def _uniformity_measures(design: FeederDesign, system: MechanicalSystem, ref: Re
     return periodic_nonuniformity(design, system, ref), limit_nonuniformity(design, system, ref)
 
 
-def select_modification(design: FeederDesign, *, callback=None) -> tuple[DSMResult, dict]:
+def _candidate(design: FeederDesign, ref: Reference, callback=None):
+    """One objective's modification and the uniformity it gives (``select_modification``)."""
+    res = structural_modification(design, callback=callback)
+    # the modified design: its own assembly, the same reference settings
+    measure, limit = _uniformity_measures(res.design, assemble(res.design), ref)
+    return res, measure, limit
+
+
+def select_modification(
+    design: FeederDesign, *, callback=None, spawn=None
+) -> tuple[DSMResult, dict]:
     """The DSM's candidates, measured by the steady uniformity they give, the best one kept.
 
     Eq. 21 is a proxy: it sees the undamped harmonic residuals, not the tray's motion, and on a
@@ -264,6 +274,9 @@ def select_modification(design: FeederDesign, *, callback=None) -> tuple[DSMResu
         The original design.
     callback : callable, optional
         ``callback(step, lam, cost, p)`` after every homotopy step of the first objective.
+    spawn : callable, optional
+        ``spawn(fn, *args) -> handle``: the other objectives run through it while this process
+        runs the first (independent; the same numbers as one after the other).
 
     Returns
     -------
@@ -279,12 +292,24 @@ def select_modification(design: FeederDesign, *, callback=None) -> tuple[DSMResu
     system, ref = assemble(design), Reference(design.reference)
     base_measure, base_limit = _uniformity_measures(design, system, ref)
     candidates, results = [], []
+    designs = [
+        design if obj == own else replace(design, dsm=replace(design.dsm, objective=obj))
+        for obj in objectives
+    ]
+    helpers = [spawn(_candidate, d, ref) for d in designs[1:]] if spawn is not None else []
+    try:
+        first = _candidate(designs[0], ref, callback)
+    except BaseException:
+        for h in helpers:
+            if hasattr(h, "cancel"):
+                h.cancel()
+        raise
+    outcomes = [first] + [h.result() for h in helpers]
     for i, obj in enumerate(objectives):
-        d = design if obj == own else replace(design, dsm=replace(design.dsm, objective=obj))
-        res = structural_modification(d, callback=callback if i == 0 else None)
+        res, measure, limit = (
+            outcomes[i] if i < len(outcomes) else _candidate(designs[i], ref, None)
+        )
         results.append(res)
-        # the modified design: its own assembly, the same reference settings
-        measure, limit = _uniformity_measures(res.design, assemble(res.design), ref)
         candidates.append(
             {
                 "objective": obj,
@@ -450,7 +475,7 @@ def run_study(
         )
     t0 = time.perf_counter()
     if modification is None:
-        modification = cached_selection(design, cache, callback)
+        modification = cached_selection(design, cache, callback, spawn)
     dsm, selection = modification[0], dict(modification[1])  # (a copy: the run adds to it)
     lim_o = selection["original_limit"]
     lim_m = (
@@ -541,18 +566,18 @@ def _design_key(design: FeederDesign) -> str:
     return hashlib.sha256(repr(design).encode()).hexdigest()
 
 
-def cached_selection(design: FeederDesign, cache=None, callback=None):
+def cached_selection(design: FeederDesign, cache=None, callback=None, spawn=None):
     """``select_modification(design)``, kept in ``cache.modifications`` (a
     ``RedefinitionCache``'s, at most 16): the DSM has no warm start, so a design seen again
     (a study run twice, the trade-off's unbounded row after the study) has the same
     modification without computing it again."""
     memo = getattr(cache, "modifications", None)
     if memo is None:
-        return select_modification(design, callback=callback)
+        return select_modification(design, callback=callback, spawn=spawn)
     key = _design_key(design)
     hit = memo.get(key)
     if hit is None:
-        hit = memo[key] = select_modification(design, callback=callback)
+        hit = memo[key] = select_modification(design, callback=callback, spawn=spawn)
         while len(memo) > 16:
             memo.popitem(last=False)
     memo.move_to_end(key)
