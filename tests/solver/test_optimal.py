@@ -232,3 +232,34 @@ def test_too_many_knots_is_refused_with_the_field(paper_design):
     ys = replace(paper_design.yardsticks, knot_spacing=1e-5)
     r = solve(replace(paper_design, yardsticks=ys), method="optimal")
     assert not r.success and "yardsticks.knot_spacing" in r.message and "at most 6000" in r.message
+
+
+def test_the_knot_responses_convolve_as_scipy_signal_does_without_importing_it():
+    """``_fftconvolve0``: scipy.signal.fftconvolve's numbers, bit for bit, and a direct sum's
+    within rounding; the solver path never imports scipy.signal (a second per process)."""
+    import subprocess
+    import sys
+
+    from scipy.signal import fftconvolve
+
+    from workbench.solver.optimal import _fftconvolve0
+
+    rng = np.random.default_rng(3)
+    for n1, no in ((3001, 4), (777, 1)):
+        a = np.zeros((n1, 1))
+        a[::25, 0] = rng.standard_normal(len(a[::25]))
+        b = rng.standard_normal((n1, no))
+        got = _fftconvolve0(a, b)
+        assert np.array_equal(got, fftconvolve(a, b, axes=0))
+        direct = np.stack([np.convolve(a[:, 0], b[:, j]) for j in range(no)], axis=1)
+        np.testing.assert_allclose(got, direct, rtol=0, atol=1e-12 * np.abs(direct).max())
+    code = (
+        "import sys, workbench.solver.pipeline as p, workbench.modelfile as m\n"
+        "p.solve(m.load_model('models/paper-feeder.toml'), method='optimal')\n"
+        "print('scipy.signal' in sys.modules)\n"
+    )
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[2]
+    out = subprocess.run([sys.executable, "-c", code], cwd=root, capture_output=True, text=True)
+    assert out.stdout.strip() == "False", out.stderr[-500:]

@@ -204,15 +204,25 @@ def _normal_equations(rw, bw, nb: int, sub: int):
 def _response(rw, c, sub: int):
     """The weighted outputs [ne+1 x no] under knot values ``c`` [na x nb]: each actuator's
     knot train convolved with its hat response."""
-    from scipy.signal import fftconvolve
-
     na, n1, no = rw.shape
     y = np.zeros((n1, no))
     for a in range(na):
         train = np.zeros(n1)
         train[np.arange(c.shape[1]) * sub] = c[a]
-        y += fftconvolve(train[:, None], rw[a], axes=0)[:n1]
+        y += _fftconvolve0(train[:, None], rw[a])[:n1]
     return y
+
+
+def _fftconvolve0(a, b):
+    """``scipy.signal.fftconvolve(a, b, axes=0)`` (full) for real arrays, done as it does it
+    (``scipy.fft`` at its fast length), without importing ``scipy.signal`` (about a second,
+    in every process that runs the optimal forces)."""
+    import scipy.fft as sfft
+
+    n = a.shape[0] + b.shape[0] - 1
+    m = sfft.next_fast_len(n, True)
+    out = sfft.irfft(sfft.rfft(a, m, axis=0) * sfft.rfft(b, m, axis=0), m, axis=0)
+    return out[:n]
 
 
 def box_qp(N, g, bound: float | None, max_iterations: int = 100):
