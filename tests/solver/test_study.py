@@ -154,17 +154,18 @@ def test_a_spawned_half_gives_the_sequential_numbers(study, paper_design):
     np.testing.assert_array_equal(study.modified.inversion.f, par.modified.inversion.f)
 
 
-def test_floor_tradeoff_trades_uniformity_for_imposed_tracking(paper_imposed):
+def test_floor_tradeoff_trades_uniformity_for_imposed_tracking(paper_imposed, imposed_study):
     """Unbounded (the paper's Eq. 21 design) against a floor at most twice the original's:
     the bound holds, costs uniformity and buys imposed tracking."""
     from workbench.forking import fork_spawn
-    from workbench.solver.study import floor_tradeoff, select_modification
+    from workbench.solver.study import floor_tradeoff
 
-    # as the CLI and the worker run it: the second bound's DSM in a forked helper
-    free, bounded = floor_tradeoff(paper_imposed, [None, 2.0], spawn=fork_spawn)
+    # as the CLI and the worker run it: the second bound's DSM in a forked helper, here the
+    # unbounded one, whose modification is the study's (computed apart)
+    bounded, free = floor_tradeoff(paper_imposed, [2.0, None], spawn=fork_spawn)
     assert free["success"] and bounded["success"]
-    dsm, _ = select_modification(paper_imposed.with_floor_ratio(2.0))  # here, alone
-    assert bounded["p"] == {n: float(v) for n, v in zip(dsm.names, dsm.p, strict=True)}
+    dsm = imposed_study.dsm
+    assert free["p"] == {n: float(v) for n, v in zip(dsm.names, dsm.p, strict=True)}
     assert bounded["floor_ratio"] <= 2.0 * (1 + 1e-6) < 5 < free["floor_ratio"]
     assert free["variation_pct"]["last_max_e_yt"] < bounded["variation_pct"]["last_max_e_yt"] < -10
     assert bounded["variation_pct"]["rms_e_eta"] < 0.5 * free["variation_pct"]["rms_e_eta"]
