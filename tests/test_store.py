@@ -102,7 +102,7 @@ def test_bad_or_foreign_entries_are_misses_and_the_folder_is_bounded(tmp_path, p
 
     path.write_bytes(pickle.dumps({"S_tilde": [1, 2]}))  # not a redefinition
     assert RedefinitionStore(tmp_path).get("c") is None
-    path.write_bytes(pickle.dumps(red))
+    path.write_bytes(pickle.dumps((f"{code_version()} c", red)))  # what the store writes
     os.chmod(path, 0o666)  # somebody else may have written it
     assert RedefinitionStore(tmp_path).get("c") is None
     os.chmod(path, 0o600)
@@ -133,3 +133,45 @@ def test_no_folder_no_store(monkeypatch, value):
 
     monkeypatch.setenv(ENV, value)
     assert default_store() is None
+
+
+def test_a_shared_folder_a_renamed_file_and_a_killed_writer(tmp_path, paper_solve):
+    """Nothing read from or written into a folder others may write; a file renamed onto
+    another key's name is a miss; a writer's left-over temporary file goes after ten minutes;
+    a result that cannot be pickled stays in memory."""
+    import time
+
+    red = paper_solve.redefinition
+    shared = tmp_path / "shared"
+    shared.mkdir()
+    os.chmod(shared, 0o777)
+    s = RedefinitionStore(shared)
+    s.put("k", red)
+    assert s.disk_writes == 0 and not list(shared.iterdir()) and s.get("k") is not None
+    own = tmp_path / "own"
+    RedefinitionStore(own).put("a", red)
+    reader = RedefinitionStore(own)
+    os.rename(reader._file("a"), reader._file("b"))
+    assert reader.get("b") is None and reader.get("a") is None
+    stale = own / ".x.redef.abc.tmp"
+    stale.write_bytes(b"half")
+    os.utime(stale, (time.time() - 3600, time.time() - 3600))
+    RedefinitionStore(own).put("c", red)
+    assert not stale.exists() and RedefinitionStore(own).get("c") is not None
+    broken = replace(red, candidates=[lambda: None])  # a lambda does not pickle
+    w = RedefinitionStore(own)
+    w.put("d", broken)  # no error: kept in memory only
+    assert w.disk_writes == 0 and w.get("d") is broken
+
+
+def test_a_helpers_disk_hits_are_not_sent_back_as_its_results(tmp_path, paper_solve):
+    """A forked helper's store reads an entry from disk: ``entries`` (what the parent absorbs,
+    and so takes as its ``last``) leaves it out, as a hit in the parent never sets ``last``."""
+    red = paper_solve.redefinition
+    RedefinitionStore(tmp_path).put("k", red)
+    helper = RedefinitionStore(tmp_path)
+    held = helper.keys()
+    assert helper.get("k") is not None and helper.disk_hits == 1
+    assert helper.entries(exclude=held) == []
+    helper.put("new", red)
+    assert [k for k, _ in helper.entries(exclude=held)] == ["new"]

@@ -961,7 +961,11 @@ def replay(session: Session, recompute: bool = False, rtol: float = RTOL, span_t
     measure at the homotopy's own optimum (``dsm.comparison.forces.before``), a figure
     evaluated on the flat valley (3e-4 relative), while the reduced one (``after``) agrees."""
     from .runs import execute
+    from .solver.redefinition import RedefinitionCache
 
+    # recomputed here, never read from a redefinition store (WORKBENCH_CACHE_DIR): every search
+    # cold, a design met twice in the session searched once
+    cache = RedefinitionCache(warm=False)
     results = []
     design = session.design() if recompute else None
     spans = _spans(design)
@@ -970,7 +974,7 @@ def replay(session: Session, recompute: bool = False, rtol: float = RTOL, span_t
     for run in session.runs:
         entry = {"run": run, "differences": None, "fp_path": here}
         if recompute:
-            rec = execute(design, run.kind, run.settings)
+            rec = execute(design, run.kind, run.settings, cache=cache)
             diffs = compare_summaries(
                 run.summary, rec.summary, rtol=rtol, spans=spans, span_tol=span_tol
             )

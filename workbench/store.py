@@ -14,8 +14,11 @@ outputs, the reference, every setting) together with :func:`code_version` (the s
 source, numpy's and scipy's versions, the floating-point path), so an edit of the solver or
 another library never reads an old result.  The folder is ``WORKBENCH_CACHE_DIR`` when set
 (:func:`default_store`); nothing is kept on disk otherwise.  Files are written atomically,
-readable by their owner only, at most ``max_files`` of them (the oldest dropped); a file
-that cannot be read, or that is not the owner's own, is a miss, never an error.
+readable by their owner only, at most ``max_files`` of them (the oldest dropped), each with
+the key it holds.  Nothing is read from or written into a folder that anybody but its owner
+may write into; a file is opened without following links and checked on its descriptor; a
+file that cannot be read, that is not the owner's own or that holds another key is a miss,
+never an error, and so is a result that cannot be written.
 """
 
 from __future__ import annotations
@@ -24,6 +27,7 @@ import hashlib
 import os
 import pickle
 import stat
+import time
 from pathlib import Path
 
 from .atomic import atomic_path
@@ -61,9 +65,16 @@ class RedefinitionStore(RedefinitionCache):
 
     def __init__(self, directory, size: int = 64, warm: bool = True, max_files: int = 512):
         super().__init__(size, warm)
-        self.directory = Path(directory)
+        self.directory = Path(directory).expanduser()
         self.max_files = int(max_files)
         self.disk_hits = self.disk_writes = 0
+        self._from_disk: set[str] = set()  # keys read from the folder (shared with views)
+
+    def entries(self, exclude=()) -> list:
+        """As ``RedefinitionCache.entries``, without the entries read from the folder: a forked
+        helper's disk hits are not its results (the parent reads them itself), so absorbing
+        them would change the parent's ``last`` as a hit here never does."""
+        return [(k, r) for k, r in super().entries(exclude) if k not in self._from_disk]
 
     def view(self, lineage: str) -> RedefinitionStore:
         v = self._views.get(lineage)
@@ -71,6 +82,7 @@ class RedefinitionStore(RedefinitionCache):
             v = RedefinitionStore(self.directory, self.size, self.warm, self.max_files)
             v._store = self._store
             v.modifications = self.modifications
+            v._from_disk = self._from_disk
             self._views[lineage] = v
         return v
 
@@ -82,12 +94,13 @@ class RedefinitionStore(RedefinitionCache):
         red = super().get(key)
         if red is not None:
             return red
-        red = self._read(self._file(key))
+        red = self._read(self._file(key), key)
         if red is None:
             return None
         self.misses -= 1  # the memory's miss was the disk's hit
         self.hits += 1
         self.disk_hits += 1
+        self._from_disk.add(key)
         self._store[key] = red
         self._store.move_to_end(key)
         while len(self._store) > self.size:
@@ -98,35 +111,56 @@ class RedefinitionStore(RedefinitionCache):
         # what the search started from: nothing before it, or a cache that never warm-starts
         cold = (not self.warm or self.last is None) and red.warm_starts == 0
         super().put(key, red)
+        self._from_disk.discard(key)
         if cold and red.success:
-            self._write(self._file(key), red)
+            self._write(self._file(key), key, red)
 
     # ------------------------------------------------------------------ files
-    def _read(self, path: Path) -> Redefinition | None:
+    @staticmethod
+    def _private(st) -> bool:
+        """Owned by this user and writable by nobody else."""
+        return st.st_uid == os.getuid() and not st.st_mode & (stat.S_IWGRP | stat.S_IWOTH)
+
+    def _read(self, path: Path, key: str) -> Redefinition | None:
         try:
-            st = path.stat()
-            # only the owner's own file, that nobody else may have written
-            if st.st_uid != os.getuid() or st.st_mode & (stat.S_IWGRP | stat.S_IWOTH):
-                return None
-            with open(path, "rb") as fh:
-                red = pickle.load(fh)
-        except (OSError, pickle.UnpicklingError, EOFError, AttributeError, ImportError):
-            return None
+            if not self._private(os.stat(self.directory)):
+                return None  # a folder somebody else may write into: nothing in it is read
+            # the file as opened (no link followed), checked on its descriptor
+            fd = os.open(path, os.O_RDONLY | getattr(os, "O_NOFOLLOW", 0))
+            with os.fdopen(fd, "rb") as fh:
+                st = os.fstat(fh.fileno())
+                if not stat.S_ISREG(st.st_mode) or not self._private(st):
+                    return None
+                stored_key, red = pickle.load(fh)
         except Exception:  # noqa: BLE001 (an unreadable entry is a miss, never an error)
             return None
-        return red if isinstance(red, Redefinition) else None
+        # the file says which search it holds: a file renamed onto another key is a miss
+        if stored_key != f"{code_version()} {key}" or not isinstance(red, Redefinition):
+            return None
+        return red
 
-    def _write(self, path: Path, red: Redefinition) -> None:
+    def _write(self, path: Path, key: str, red: Redefinition) -> None:
         try:
             self.directory.mkdir(parents=True, exist_ok=True, mode=0o700)
+            if not self._private(os.stat(self.directory)):
+                return  # not into a folder somebody else may write into
             with atomic_path(path, mode=0o600) as tmp, open(tmp, "wb") as fh:
-                pickle.dump(red, fh, protocol=pickle.HIGHEST_PROTOCOL)
+                pickle.dump((f"{code_version()} {key}", red), fh, protocol=pickle.HIGHEST_PROTOCOL)
             self.disk_writes += 1
             self._trim()
-        except OSError:
-            pass  # a full or read-only disk: the result is still in memory
+        except Exception:  # noqa: BLE001 (a full disk, an unpicklable result: still in memory)
+            pass
 
     def _trim(self) -> None:
+        """At most ``max_files`` entries (the oldest written dropped), and no temporary file of
+        a writer killed mid-write left for more than ten minutes."""
+        now = time.time()
+        for p in self.directory.glob(".*.redef.*.tmp"):
+            try:
+                if now - p.stat().st_mtime > 600:
+                    p.unlink(missing_ok=True)
+            except OSError:
+                pass
         files = list(self.directory.glob("*.redef"))
         if len(files) <= self.max_files:
             return

@@ -251,3 +251,21 @@ def test_a_running_solve_shows_the_searchs_progress_never_an_animated_bar(no_sto
         assert len(set(values)) >= 3 and values == sorted(values)
     finally:
         d.close()
+
+
+def test_a_figure_that_cannot_be_drawn_says_so_in_its_tab():
+    from workbench.app.dashboard import DashboardSession
+
+    d = DashboardSession(ROOT / "models" / "paper-feeder.toml", ROOT / "sessions")
+    try:
+
+        def broken():
+            raise KeyError("modified_z")
+
+        d._set_plots([("Forces (Fig. 5)", broken), ("Harmonics (Fig. 3b)", d._harmonics_plot)])
+        (shown,) = d.plots.objects[0].objects
+        assert "could not be drawn" in shown.object and "modified_z" in shown.object
+        d.plots.active = 1  # the other tab still builds
+        assert d.plots.objects[1].objects[0].object.renderers
+    finally:
+        d.close()

@@ -774,17 +774,31 @@ class DashboardSession:
             return  # the Figures tab is not open: nothing of it is seen
         if not self.plots.objects:
             return
-        holder = self.plots.objects[min(self.plots.active, len(self.plots.objects) - 1)]
-        builder = self._builders.pop(id(holder), None)
-        if builder is not None:
+        self._fill_tab(self.plots.objects[min(self.plots.active, len(self.plots.objects) - 1)])
+
+    def _fill_tab(self, holder) -> None:
+        """Fill a placeholder tab with its figures; a builder that fails leaves a one-line
+        message in the tab (and is tried again when the tab is next opened)."""
+        builder = self._builders.get(id(holder))
+        if builder is None:
+            return
+        try:
             holder.objects = [builder()]
+        except Exception as exc:  # noqa: BLE001 (a figure that cannot be drawn says so)
+            holder.objects = [
+                pn.pane.HTML(
+                    f"<p class='figure-error'>This figure could not be drawn from the stored "
+                    f"run: {type(exc).__name__}: {exc}</p>",
+                    sizing_mode="stretch_width",
+                )
+            ]
+            return
+        self._builders.pop(id(holder), None)
 
     def build_all_figures(self):
         """Build every figure tab now (headless use: exports, tests)."""
-        for holder in self.plots.objects:
-            builder = self._builders.pop(id(holder), None)
-            if builder is not None:
-                holder.objects = [builder()]
+        for holder in list(self.plots.objects):
+            self._fill_tab(holder)
 
     def _export_name(self, *_):
         self.export_btn.filename = (

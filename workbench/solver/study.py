@@ -606,6 +606,8 @@ def _select_pair(designs, i, chosen, spawn, cache=None) -> None:
         chosen[i + 1] = helper.result()
         if memo is not None:
             memo[_design_key(designs[i + 1])] = chosen[i + 1]
+            while len(memo) > 16:
+                memo.popitem(last=False)
 
 
 def floor_tradeoff(
