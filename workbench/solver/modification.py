@@ -320,8 +320,24 @@ def _floor_ratio(design: FeederDesign, ref: Reference, p, floor0: float) -> floa
 
 
 def _floor_margin(design: FeederDesign, ref: Reference, ratio: float, floor0: float, lo, span):
-    """y -> ratio - (floor of the design at p = lo + y span) / floor0: >= 0 within the bound."""
-    return lambda y: ratio - _floor_ratio(design, ref, lo + np.clip(y, 0.0, 1.0) * span, floor0)
+    """y -> ratio - (floor of the design at p = lo + y span) / floor0: >= 0 within the bound.
+
+    Remembers its last values by y's bytes: SLSQP asks for the margin at the point whose
+    gradient it asks next, and a one-sided difference at a bound asks for that point again
+    (the same numbers, fewer floors)."""
+    memo: dict[bytes, float] = {}
+
+    def margin(y):
+        yc = np.clip(np.asarray(y, float), 0.0, 1.0)
+        key = yc.tobytes()
+        v = memo.get(key)
+        if v is None:
+            v = memo[key] = ratio - _floor_ratio(design, ref, lo + yc * span, floor0)
+            if len(memo) > 256:
+                memo.pop(next(iter(memo)))
+        return v
+
+    return margin
 
 
 def floor_constrained_modification(
