@@ -98,7 +98,9 @@ def main():
     tmp = Path(tempfile.mkdtemp(prefix="feeder-bench-dashboard-"))
     port = free_port()
     log = open(tmp / "server.log", "w")
+    # no redefinition store (workbench.store): the first solve is a fresh worker's cold one
     env = {**os.environ, "OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1"}
+    env["WORKBENCH_CACHE_DIR"] = ""
     server = subprocess.Popen(
         [
             sys.executable,

@@ -613,6 +613,15 @@ def cmd_serve(args) -> int:
     from .app.dashboard import USER_SESSIONS, serve
 
     load_model(args.model)  # a bad model file is refused before the server starts
+    # the workers keep their cold redefinitions in the user's cache (``store``): a design solved
+    # before, even by another server, is not searched again; WORKBENCH_CACHE_DIR="" turns it off
+    import os
+
+    from .store import ENV as STORE_ENV
+    from .store import user_cache_dir
+
+    if STORE_ENV not in os.environ:
+        os.environ[STORE_ENV] = str(user_cache_dir())
     kw = {"password": password} if password is not None else {}
     serve(
         args.model,

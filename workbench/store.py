@@ -13,12 +13,14 @@ The key is the search's own content hash (``redefinition_key``: the model's matr
 outputs, the reference, every setting) together with :func:`code_version` (the solver's
 source, numpy's and scipy's versions, the floating-point path), so an edit of the solver or
 another library never reads an old result.  The folder is ``WORKBENCH_CACHE_DIR`` when set
-(:func:`default_store`); nothing is kept on disk otherwise.  Files are written atomically,
-readable by their owner only, at most ``max_files`` of them (the oldest dropped), each with
-the key it holds.  Nothing is read from or written into a folder that anybody but its owner
-may write into; a file is opened without following links and checked on its descriptor; a
-file that cannot be read, that is not the owner's own or that holds another key is a miss,
-never an error, and so is a result that cannot be written.
+(:func:`default_store`); ``workbench serve`` sets it to :func:`user_cache_dir` when it is
+not set (an empty value turns the store off); nothing is kept on disk otherwise.
+
+Files are written atomically, readable by their owner only, at most ``max_files`` of them
+(the oldest dropped), each with the key it holds.  Nothing is read from or written into a
+folder that anybody but its owner may write into; a file is opened without following links
+and checked on its descriptor; a file that cannot be read, that is not the owner's own or
+that holds another key is a miss, never an error, and so is a result that cannot be written.
 """
 
 from __future__ import annotations
@@ -33,7 +35,7 @@ from pathlib import Path
 from .atomic import atomic_path
 from .solver.redefinition import Redefinition, RedefinitionCache
 
-__all__ = ["ENV", "RedefinitionStore", "code_version", "default_store"]
+__all__ = ["ENV", "RedefinitionStore", "code_version", "default_store", "user_cache_dir"]
 
 ENV = "WORKBENCH_CACHE_DIR"
 _VERSION: str | None = None
@@ -167,6 +169,13 @@ class RedefinitionStore(RedefinitionCache):
         files.sort(key=lambda p: p.stat().st_mtime)
         for p in files[: len(files) - self.max_files]:
             p.unlink(missing_ok=True)
+
+
+def user_cache_dir() -> Path:
+    """The user's cache folder for redefinitions: ``$XDG_CACHE_HOME/feeder-workbench/
+    redefinitions`` (``~/.cache/...`` without it)."""
+    base = os.environ.get("XDG_CACHE_HOME", "").strip() or os.path.join("~", ".cache")
+    return Path(base).expanduser() / "feeder-workbench" / "redefinitions"
 
 
 def default_store(**kw) -> RedefinitionCache | None:
