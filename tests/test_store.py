@@ -88,6 +88,12 @@ def test_bad_or_foreign_entries_are_misses_and_the_folder_is_bounded(tmp_path, p
         store.put(key + "2", red)  # a search after another one: maybe warm-started, not kept
         assert store.disk_writes == 1
     assert len(list(tmp_path.glob("*.redef"))) == 2
+    size = RedefinitionStore(tmp_path)._file("c").stat().st_size
+    small = RedefinitionStore(tmp_path / "small", max_bytes=int(2.5 * size))  # room for two
+    for key in ("a", "b", "c"):
+        RedefinitionStore(small.directory, max_bytes=small.max_bytes).put(key, red)
+    assert len(list(small.directory.glob("*.redef"))) == 2
+    assert small.get("a") is None and small.get("c") is not None  # the oldest went
     cold = RedefinitionStore(tmp_path / "cold", warm=False)  # every search runs cold: all kept
     cold.put("a", red)
     cold.put("b", red)

@@ -17,10 +17,11 @@ another library never reads an old result.  The folder is ``WORKBENCH_CACHE_DIR`
 not set (an empty value turns the store off); nothing is kept on disk otherwise.
 
 Files are written atomically, readable by their owner only, at most ``max_files`` of them
-(the oldest dropped), each with the key it holds.  Nothing is read from or written into a
-folder that anybody but its owner may write into; a file is opened without following links
-and checked on its descriptor; a file that cannot be read, that is not the owner's own or
-that holds another key is a miss, never an error, and so is a result that cannot be written.
+and ``max_bytes`` in all (256 MiB; the oldest dropped), each with the key it holds.  Nothing
+is read from or written into a folder that anybody but its owner may write into; a file is
+opened without following links and checked on its descriptor; a file that cannot be read,
+that is not the owner's own or that holds another key is a miss, never an error, and so is
+a result that cannot be written.
 """
 
 from __future__ import annotations
@@ -65,10 +66,18 @@ def code_version() -> str:
 class RedefinitionStore(RedefinitionCache):
     """A ``RedefinitionCache`` backed by the folder ``directory`` for its cold results."""
 
-    def __init__(self, directory, size: int = 64, warm: bool = True, max_files: int = 512):
+    def __init__(
+        self,
+        directory,
+        size: int = 64,
+        warm: bool = True,
+        max_files: int = 512,
+        max_bytes: int = 256 * 2**20,
+    ):
         super().__init__(size, warm)
         self.directory = Path(directory).expanduser()
         self.max_files = int(max_files)
+        self.max_bytes = int(max_bytes)
         self.disk_hits = self.disk_writes = 0
         self._from_disk: set[str] = set()  # keys read from the folder (shared with views)
 
@@ -81,7 +90,9 @@ class RedefinitionStore(RedefinitionCache):
     def view(self, lineage: str) -> RedefinitionStore:
         v = self._views.get(lineage)
         if v is None:
-            v = RedefinitionStore(self.directory, self.size, self.warm, self.max_files)
+            v = RedefinitionStore(
+                self.directory, self.size, self.warm, self.max_files, self.max_bytes
+            )
             v._store = self._store
             v.modifications = self.modifications
             v._from_disk = self._from_disk
@@ -154,8 +165,8 @@ class RedefinitionStore(RedefinitionCache):
             pass
 
     def _trim(self) -> None:
-        """At most ``max_files`` entries (the oldest written dropped), and no temporary file of
-        a writer killed mid-write left for more than ten minutes."""
+        """At most ``max_files`` entries and ``max_bytes`` bytes (the oldest written dropped),
+        and no temporary file of a writer killed mid-write left for more than ten minutes."""
         now = time.time()
         for p in self.directory.glob(".*.redef.*.tmp"):
             try:
@@ -163,12 +174,19 @@ class RedefinitionStore(RedefinitionCache):
                     p.unlink(missing_ok=True)
             except OSError:
                 pass
-        files = list(self.directory.glob("*.redef"))
-        if len(files) <= self.max_files:
-            return
-        files.sort(key=lambda p: p.stat().st_mtime)
-        for p in files[: len(files) - self.max_files]:
+        files = []
+        for p in self.directory.glob("*.redef"):
+            try:
+                st = p.stat()
+            except OSError:
+                continue
+            files.append((st.st_mtime, st.st_size, p))
+        files.sort()
+        total = sum(f[1] for f in files)
+        while files and (len(files) > self.max_files or total > self.max_bytes):
+            _, size, p = files.pop(0)  # the oldest written first
             p.unlink(missing_ok=True)
+            total -= size
 
 
 def user_cache_dir() -> Path:
