@@ -14,8 +14,10 @@ line says that run is done (the result tables are filled in the same update).  I
    target <= 2 s), then the same study again (both in the cache);
 5. trade-off over the dashboard's default bounds (target <= 10 s), then again.
 
-Prints each figure with the load average; they depend on the machine's load (2 cores shared
-here).  Targets: issue 14 (a quiet machine).
+Prints each figure with the load average and the browser's CPU over it (all chromium
+processes, from /proc: in a browser without a GPU, an animation on the page takes a core
+from the worker); they depend on the machine's load (2 cores shared here).  Targets: issue
+14 (a quiet machine).
 """
 
 from __future__ import annotations
@@ -61,6 +63,25 @@ DEEP_TEXT = """el => {
 }"""
 
 
+def browser_cpu() -> float:
+    """CPU seconds used so far by every chromium process (from /proc; 0 elsewhere)."""
+    total = 0.0
+    tick = os.sysconf("SC_CLK_TCK") if hasattr(os, "sysconf") else 100
+    for pid in os.listdir("/proc") if os.path.isdir("/proc") else []:
+        if not pid.isdigit():
+            continue
+        try:
+            with open(f"/proc/{pid}/comm") as fh:
+                if "chrom" not in fh.read():
+                    continue
+            with open(f"/proc/{pid}/stat") as fh:
+                fields = fh.read().rsplit(")", 1)[1].split()
+            total += (int(fields[11]) + int(fields[12])) / tick
+        except (OSError, IndexError, ValueError):
+            continue
+    return total
+
+
 def click_to_result(page, kind, timeout=600.0):
     """Seconds from the click on ``Run kind`` to the status line's "<kind> done"."""
     status = page.locator(".run-status").first
@@ -79,7 +100,7 @@ def click_to_result(page, kind, timeout=600.0):
             print(f"    [{time.perf_counter() - t0:.0f} s] status: {text[:160]!r}", flush=True)
         if time.perf_counter() - t0 > timeout:
             raise TimeoutError(f"{kind}: no result within {timeout:g} s ({text!r})")
-        time.sleep(0.02)
+        time.sleep(0.05)  # each look costs the browser CPU the worker could use
 
 
 def set_input(page, css, value):
@@ -119,12 +140,22 @@ def main():
     )
     rows = []
 
+    cpu_mark = [0.0]
+
     def note(what, sec, target=None):
         tail = (
             f"  (target <= {target:g} s: {'met' if sec <= target else 'NOT met'})" if target else ""
         )
         rows.append((what, sec))
-        print(f"  {what:<58s} {sec:7.2f} s   load {load()}{tail}", flush=True)
+        used = browser_cpu() - cpu_mark[0]  # since the click (``clicked``), the render included
+        print(
+            f"  {what:<58s} {sec:7.2f} s   load {load()}   browser {used / sec:.2f} core{tail}",
+            flush=True,
+        )
+
+    def clicked(kind):
+        cpu_mark[0] = browser_cpu()
+        return click_to_result(page, kind)
 
     try:
         for _ in range(300):
@@ -141,23 +172,25 @@ def main():
             page = b.new_page(viewport={"width": 1600, "height": 1000})
             page.goto(f"http://127.0.0.1:{port}/")
             page.wait_for_selector(".run-study", timeout=120000)
-            note("solve, fresh worker (first click)", click_to_result(page, "solve"))
+            time.sleep(2.0)
+            c0 = browser_cpu()
+            time.sleep(3.0)
+            print(f"  browser idle: {(browser_cpu() - c0) / 3.0:.3f} core", flush=True)
+            note("solve, fresh worker (first click)", clicked("solve"))
             for r in range(args.repeat):
                 ei = 1.93e5 * (1.01 + 0.01 * r)
                 set_input(page, ".f-EI", f"{ei:.6g}")
                 note(
                     f"solve after an edit (EI = {ei:.4g}), warm worker",
-                    click_to_result(page, "solve"),
+                    clicked("solve"),
                     1.0,
                 )
                 set_input(page, ".f-EI", "1.93e5")
-                note("solve of a design seen (cache)", click_to_result(page, "solve"), 1.0)
-                note("study, warm worker", click_to_result(page, "study"), 2.0)
-                note("the same study again (cache)", click_to_result(page, "study"), 2.0)
-                note(
-                    "trade-off (bounds none, 4, 3, 2, 1.5)", click_to_result(page, "tradeoff"), 10.0
-                )
-                note("the same trade-off again (cache)", click_to_result(page, "tradeoff"), 10.0)
+                note("solve of a design seen (cache)", clicked("solve"), 1.0)
+                note("study, warm worker", clicked("study"), 2.0)
+                note("the same study again (cache)", clicked("study"), 2.0)
+                note("trade-off (bounds none, 4, 3, 2, 1.5)", clicked("tradeoff"), 10.0)
+                note("the same trade-off again (cache)", clicked("tradeoff"), 10.0)
             b.close()
     finally:
         server.terminate()
