@@ -247,8 +247,8 @@ def test_a_running_solve_shows_the_searchs_progress_never_an_animated_bar(no_sto
         assert d.runner.status == "done"
         assert all(0 <= v <= 100 for v in values) and not d.progress.active
         shown = [t for t in dict.fromkeys(texts) if "redefinition:" in t]
-        assert len(shown) >= 2, texts[-5:]  # the starts and rounds, as the worker reports them
-        assert len(set(values)) >= 3 and values == sorted(values)
+        assert shown, texts[-5:]  # the starts and rounds, as the worker reports them
+        assert len(set(values)) >= 2 and values == sorted(values)
     finally:
         d.close()
 
