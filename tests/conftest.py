@@ -26,8 +26,10 @@ MODELS = ROOT / "models"
 
 
 def pytest_configure(config):
-    # the controller (or a run without xdist) makes the folder; xdist workers inherit it
-    if not hasattr(config, "workerinput") and not os.environ.get(STORE_ENV):
+    # the controller (or a run without xdist) makes the folder, whatever the user's own store
+    # is (the run reads nothing it did not compute); xdist workers inherit it
+    if not hasattr(config, "workerinput"):
+        config._store_before = os.environ.get(STORE_ENV)
         config._store_dir = tempfile.mkdtemp(prefix="workbench-test-store-")
         os.environ[STORE_ENV] = config._store_dir
 
@@ -36,7 +38,11 @@ def pytest_unconfigure(config):
     folder = getattr(config, "_store_dir", None)
     if folder:
         shutil.rmtree(folder, ignore_errors=True)
-        os.environ.pop(STORE_ENV, None)
+        before = getattr(config, "_store_before", None)
+        if before is None:
+            os.environ.pop(STORE_ENV, None)
+        else:
+            os.environ[STORE_ENV] = before
 
 
 def _store():
