@@ -1163,9 +1163,11 @@ def output_redefinition(
         tied candidates the one continued from the first of them is taken when it is among
         them (an edit then moves the forces a little).
     initial_score : float, optional
-        The ``select`` score of the design ``initial`` came from; when none of the warm
-        candidates scores within (1 + ``score_tolerance``) of it, the cold starts add
-        ``candidates`` more before the choice.
+        The ``select`` score of the design ``initial`` came from.  When the first warm start
+        (the previous choice, continued) ends admissible and scores within
+        (1 + ``score_tolerance``) of it, it is taken without running the other starts; when
+        none of the warm candidates does, the cold starts add ``candidates`` more before the
+        choice.
     cache : RedefinitionCache, optional
         A design already solved with the same settings and ``cache_context`` (what
         ``select`` depends on) is returned from it; otherwise its last redefinition's maps
@@ -1539,6 +1541,18 @@ def output_redefinition(
                     feasible.append((J, St, ev))
                 elif best_infeasible is None or J < best_infeasible[0]:
                     best_infeasible = (J, St, ev)
+            if (
+                lineage is not None
+                and r_i == 0
+                and select is not None
+                and initial_score is not None
+                and score_of(lineage)[0] <= (1.0 + score_tolerance) * initial_score
+            ):
+                # the previous design's choice, continued, tracks within the tolerance of its
+                # score there: it is kept without running the other warm starts (the tie rule
+                # below keeps it too unless one of them tracked better by more than the
+                # tolerance; an edit is to move the forces a little)
+                break
             if len(feasible) >= need:
                 if warm and not checked:
                     # the warm starts are done: keep them only when one tracks about as well as
