@@ -140,6 +140,32 @@ def test_an_edit_starts_warm_and_stays_as_good_as_a_cold_solve(paper_design, pap
     np.testing.assert_array_equal(again.inversion.f, warm.inversion.f)
 
 
+class _NoScoreCache(RedefinitionCache):
+    """A warm cache that does not hand on the previous choice's score: every warm start then
+    runs and the tie rule chooses among them (the search before the early stop)."""
+
+    def last_score(self):
+        return None
+
+
+def test_an_edit_that_keeps_the_previous_choice_runs_no_other_start(paper_design, paper_solve):
+    """The first warm start (the previous choice, continued) tracks within the tolerance of its
+    score there: it is taken at once, and it is what running every warm start chooses too."""
+    d2 = replace(paper_design, beam=replace(paper_design.beam, EI=paper_design.beam.EI * 1.01))
+    quick, full = RedefinitionCache(), _NoScoreCache()
+    quick.last = full.last = paper_solve.redefinition
+    a, b = solve(d2, cache=quick), solve(d2, cache=full)
+    ra, rb = a.redefinition, b.redefinition
+    assert ra.warm_starts == rb.warm_starts >= 2
+    previous = paper_solve.redefinition.candidates[paper_solve.redefinition.chosen]["score"]
+    tol = paper_design.redefinition.score_tolerance
+    assert len(ra.candidates) == 1 and ra.chosen == 0
+    assert ra.candidates[0]["score"] <= (1 + tol) * previous
+    assert len(rb.candidates) >= 2 and ra.evaluations < rb.evaluations
+    np.testing.assert_array_equal(ra.S_tilde, rb.S_tilde)
+    np.testing.assert_array_equal(a.inversion.f, b.inversion.f)
+
+
 def test_a_negligible_edit_of_the_long_feeder_keeps_its_figures(long_design, long_solve):
     cache = RedefinitionCache()
     cache.last = long_solve.redefinition
