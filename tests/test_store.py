@@ -200,3 +200,59 @@ def test_the_dashboard_server_keeps_its_workers_results_in_the_users_cache(tmp_p
     monkeypatch.setenv(ENV, "")
     assert main(["serve"]) == 0
     assert os.environ[ENV] == "" and default_store() is None
+
+
+_READ_SELECTION = """
+import json, sys
+import workbench.solver.study as study
+from workbench.modelfile import load_model
+from workbench.store import RedefinitionStore
+
+def refuse(*a, **k):
+    raise AssertionError("the DSM ran: the stored selection was not read")
+
+study.select_modification = refuse
+store = RedefinitionStore(sys.argv[1])
+dsm, record = study.cached_selection(load_model("models/paper-feeder.toml"), store)
+print(json.dumps({"p": dsm.p.tolist(), "winner": record["winner"]}))
+"""
+
+
+def test_a_studys_dsm_selection_is_kept_and_the_next_process_reads_it(tmp_path, paper_study):
+    """The study's DSM selection (the DSM has no warm start: every one is a cold one) goes to
+    the store by the design's content; another process reads it instead of running the DSM,
+    the same modification exactly; a file holding another key or another object is a miss."""
+    from workbench.modelfile import load_model
+    from workbench.solver.study import _design_key, cached_selection
+
+    design = load_model(ROOT / "models" / "paper-feeder.toml")
+    store = RedefinitionStore(tmp_path)
+    dsm, record = cached_selection(design, store)
+    (path,) = tmp_path.glob("*.dsm")
+    assert oct(path.stat().st_mode & 0o777) == "0o600" and store.disk_writes == 1
+    # the study's own modification, computed without the store (``paper_study``)
+    np.testing.assert_array_equal(dsm.p, paper_study.dsm.p)
+    out = subprocess.run(
+        [sys.executable, "-c", _READ_SELECTION, str(tmp_path)],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        check=True,
+    ).stdout
+    read = json.loads(out)
+    assert read["p"] == dsm.p.tolist() and read["winner"] == record["winner"]
+    key = _design_key(design)
+    assert RedefinitionStore(tmp_path).has_selection(key)
+    # renamed onto another design's key, or a redefinition in its place: a miss
+    other = replace(design, beam=replace(design.beam, EI=design.beam.EI * 1.01))
+    os.rename(path, store._file(f"dsm {_design_key(other)}", "dsm"))
+    assert RedefinitionStore(tmp_path).get_selection(_design_key(other)) is None
+    assert RedefinitionStore(tmp_path).get_selection(key) is None
+    import pickle
+
+    wrong = store._file(f"dsm {key}", "dsm")
+    wrong.write_bytes(pickle.dumps((f"{code_version()} dsm {key}", paper_study.original)))
+    os.chmod(wrong, 0o600)
+    assert RedefinitionStore(tmp_path).get_selection(key) is None
+    wrong.write_bytes(pickle.dumps((f"{code_version()} dsm {key}", (dsm, record))))
+    assert RedefinitionStore(tmp_path).get_selection(key)[0].p.tolist() == dsm.p.tolist()

@@ -7,7 +7,9 @@ results -- searches that started from no previous design (no warm start, no prev
 a new dashboard worker, a Dask worker, another test) reads them instead of searching again.
 A warm-started result stays in memory only: the search is sensitive to its starts (see
 ``fppath``), so what is on disk is exactly what a cold search on this floating-point path
-gives, whichever process asks, in whatever order.
+gives, whichever process asks, in whatever order.  Beside them it keeps the study's DSM
+selections (``study.cached_selection``: Eqs. 21-23 for each objective, the winner by the steady
+uniformity), by the design's content hash; the DSM has no warm start, so each is a cold one.
 
 The key is the search's own content hash (``redefinition_key``: the model's matrices, the
 outputs, the reference, every setting) together with :func:`code_version` (the solver's
@@ -99,9 +101,9 @@ class RedefinitionStore(RedefinitionCache):
             self._views[lineage] = v
         return v
 
-    def _file(self, key: str) -> Path:
+    def _file(self, key: str, suffix: str = "redef") -> Path:
         name = hashlib.sha256(f"{code_version()} {key}".encode()).hexdigest()
-        return self.directory / f"{name}.redef"
+        return self.directory / f"{name}.{suffix}"
 
     def get(self, key: str) -> Redefinition | None:
         red = super().get(key)
@@ -128,13 +130,31 @@ class RedefinitionStore(RedefinitionCache):
         if cold and red.success:
             self._write(self._file(key), key, red)
 
+    # ----------------------------------------------------- the study's DSM selections
+    def get_selection(self, key: str):
+        hit = super().get_selection(key)
+        if hit is not None:
+            return hit
+        hit = self._read(self._file(f"dsm {key}", "dsm"), f"dsm {key}", _is_selection)
+        if hit is not None:
+            super().put_selection(key, hit)
+        return hit
+
+    def has_selection(self, key: str) -> bool:
+        return super().has_selection(key) or self._file(f"dsm {key}", "dsm").is_file()
+
+    def put_selection(self, key: str, selection) -> None:
+        # the DSM has no warm start: every selection is what a cold one gives
+        super().put_selection(key, selection)
+        self._write(self._file(f"dsm {key}", "dsm"), f"dsm {key}", selection)
+
     # ------------------------------------------------------------------ files
     @staticmethod
     def _private(st) -> bool:
         """Owned by this user and writable by nobody else."""
         return st.st_uid == os.getuid() and not st.st_mode & (stat.S_IWGRP | stat.S_IWOTH)
 
-    def _read(self, path: Path, key: str) -> Redefinition | None:
+    def _read(self, path: Path, key: str, valid=None):
         try:
             if not self._private(os.stat(self.directory)):
                 return None  # a folder somebody else may write into: nothing in it is read
@@ -148,11 +168,11 @@ class RedefinitionStore(RedefinitionCache):
         except Exception:  # noqa: BLE001 (an unreadable entry is a miss, never an error)
             return None
         # the file says which search it holds: a file renamed onto another key is a miss
-        if stored_key != f"{code_version()} {key}" or not isinstance(red, Redefinition):
+        if stored_key != f"{code_version()} {key}" or not (valid or _is_redefinition)(red):
             return None
         return red
 
-    def _write(self, path: Path, key: str, red: Redefinition) -> None:
+    def _write(self, path: Path, key: str, red) -> None:
         try:
             self.directory.mkdir(parents=True, exist_ok=True, mode=0o700)
             if not self._private(os.stat(self.directory)):
@@ -168,14 +188,14 @@ class RedefinitionStore(RedefinitionCache):
         """At most ``max_files`` entries and ``max_bytes`` bytes (the oldest written dropped),
         and no temporary file of a writer killed mid-write left for more than ten minutes."""
         now = time.time()
-        for p in self.directory.glob(".*.redef.*.tmp"):
+        for p in [*self.directory.glob(".*.redef.*.tmp"), *self.directory.glob(".*.dsm.*.tmp")]:
             try:
                 if now - p.stat().st_mtime > 600:
                     p.unlink(missing_ok=True)
             except OSError:
                 pass
         files = []
-        for p in self.directory.glob("*.redef"):
+        for p in [*self.directory.glob("*.redef"), *self.directory.glob("*.dsm")]:
             try:
                 st = p.stat()
             except OSError:
@@ -187,6 +207,22 @@ class RedefinitionStore(RedefinitionCache):
             _, size, p = files.pop(0)  # the oldest written first
             p.unlink(missing_ok=True)
             total -= size
+
+
+def _is_redefinition(obj) -> bool:
+    return isinstance(obj, Redefinition)
+
+
+def _is_selection(obj) -> bool:
+    """``study.select_modification``'s (DSMResult, record) pair."""
+    from .solver.dsm import DSMResult
+
+    return (
+        isinstance(obj, tuple)
+        and len(obj) == 2
+        and isinstance(obj[0], DSMResult)
+        and isinstance(obj[1], dict)
+    )
 
 
 def user_cache_dir() -> Path:

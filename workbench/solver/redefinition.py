@@ -824,6 +824,26 @@ class RedefinitionCache:
     def __len__(self) -> int:
         return len(self._store)
 
+    # the study's DSM selections (``study.cached_selection``), by the design's content hash
+    SELECTIONS = 16
+
+    def get_selection(self, key: str):
+        """The DSM selection kept for the design whose content hash is ``key``, or None."""
+        hit = self.modifications.get(key)
+        if hit is not None:
+            self.modifications.move_to_end(key)
+        return hit
+
+    def has_selection(self, key: str) -> bool:
+        return key in self.modifications
+
+    def put_selection(self, key: str, selection) -> None:
+        """Keep ``selection`` (at most ``SELECTIONS``, the least recently used dropped)."""
+        self.modifications[key] = selection
+        self.modifications.move_to_end(key)
+        while len(self.modifications) > self.SELECTIONS:
+            self.modifications.popitem(last=False)
+
     def get(self, key: str) -> Redefinition | None:
         red = self._store.get(key)
         if red is None:

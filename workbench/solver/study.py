@@ -567,20 +567,18 @@ def _design_key(design: FeederDesign) -> str:
 
 
 def cached_selection(design: FeederDesign, cache=None, callback=None, spawn=None):
-    """``select_modification(design)``, kept in ``cache.modifications`` (a
-    ``RedefinitionCache``'s, at most 16): the DSM has no warm start, so a design seen again
-    (a study run twice, the trade-off's unbounded row after the study) has the same
-    modification without computing it again."""
-    memo = getattr(cache, "modifications", None)
-    if memo is None:
+    """``select_modification(design)``, kept in ``cache`` (a ``RedefinitionCache``'s
+    ``get_selection``/``put_selection``, by the design's content; a ``RedefinitionStore`` keeps
+    them on disk too): the DSM has no warm start, so a design seen again (a study run twice,
+    the trade-off's unbounded row after the study, another process) has the same modification
+    without computing it again."""
+    if not hasattr(cache, "get_selection"):
         return select_modification(design, callback=callback, spawn=spawn)
     key = _design_key(design)
-    hit = memo.get(key)
+    hit = cache.get_selection(key)
     if hit is None:
-        hit = memo[key] = select_modification(design, callback=callback, spawn=spawn)
-        while len(memo) > 16:
-            memo.popitem(last=False)
-    memo.move_to_end(key)
+        hit = select_modification(design, callback=callback, spawn=spawn)
+        cache.put_selection(key, hit)
     return hit
 
 
@@ -588,10 +586,10 @@ def _select_pair(designs, i, chosen, spawn, cache=None) -> None:
     """``chosen[i]`` and, through ``spawn`` beside it, ``chosen[i + 1]``: the DSM of each
     bound depends on its design alone (not on the redefinitions' cache), so the next one can
     run on the other core; the same code on the same inputs, so the sequential numbers."""
-    memo = getattr(cache, "modifications", None)
+    kept = hasattr(cache, "get_selection")
 
     def seen(d):
-        return memo is not None and _design_key(d) in memo
+        return kept and cache.has_selection(_design_key(d))
 
     helper = None
     if spawn and i + 1 < len(designs) and not seen(designs[i + 1]) and not seen(designs[i]):
@@ -604,10 +602,8 @@ def _select_pair(designs, i, chosen, spawn, cache=None) -> None:
         raise
     if helper is not None:
         chosen[i + 1] = helper.result()
-        if memo is not None:
-            memo[_design_key(designs[i + 1])] = chosen[i + 1]
-            while len(memo) > 16:
-                memo.popitem(last=False)
+        if kept:
+            cache.put_selection(_design_key(designs[i + 1]), chosen[i + 1])
 
 
 def floor_tradeoff(
