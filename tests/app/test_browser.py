@@ -228,7 +228,7 @@ def test_edit_run_study_save_reload_open(server, browser, tmp_path):
     # let the viewer finish loading (leaving its tab earlier aborts its fetches: console errors)
     end = time.monotonic() + 60
     quiet_since = time.monotonic()
-    while time.monotonic() < end and time.monotonic() - quiet_since < 4.0:
+    while time.monotonic() < end and time.monotonic() - quiet_since < 2.5:
         page.wait_for_timeout(250)
         if any("recording-" in u or "re_viewer" in u for u in seen["inflight"].values()):
             quiet_since = time.monotonic()
@@ -432,10 +432,12 @@ def test_tradeoff_keeps_table2_and_draws_its_curve(server, browser):
     )  # the shipped session is listed
     page.locator(".session-open button").click()
     page.wait_for_selector(".table2 >> text=max e_yni RMS", timeout=60000)
-    set_input(page, ".tradeoff-ratios", "none, 2")
+    # bound 3, as the sessions' and the views' trade-off tests: the suite's store then holds its
+    # DSM whichever of them runs first (what this test checks is the page, not the DSM)
+    set_input(page, ".tradeoff-ratios", "none, 3")
     page.locator(".run-tradeoff button").click()
     page.wait_for_selector(".run-status >> text=tradeoff done", timeout=150000)
-    page.wait_for_selector(".tradeoff >> text=x2", timeout=10000)
+    page.wait_for_selector(".tradeoff >> text=x3", timeout=10000)
     assert page.locator(".table2 >> text=max e_yni RMS").count() >= 1
     page.wait_for_function(
         """() => { for (const doc of Bokeh.documents) for (const m of doc.all_models)
