@@ -164,6 +164,16 @@ def test_an_edit_that_keeps_the_previous_choice_runs_no_other_start(paper_design
     assert len(rb.candidates) >= 2 and ra.evaluations < rb.evaluations
     np.testing.assert_array_equal(ra.S_tilde, rb.S_tilde)
     np.testing.assert_array_equal(a.inversion.f, b.inversion.f)
+    # the cold search anchors on its own choice; the continued choice carries that anchor on
+    assert paper_solve.redefinition.anchor_score == previous
+    assert ra.anchor_score == previous
+    # a chain of edits cannot drift by the tolerance each time: against an anchor the
+    # continued choice misses, every warm start runs again (and the tie rule chooses)
+    drifted = RedefinitionCache()
+    drifted.last = replace(paper_solve.redefinition, anchor_score=previous / 10)
+    c = solve(d2, cache=drifted)
+    assert len(c.redefinition.candidates) == len(rb.candidates)
+    np.testing.assert_array_equal(c.inversion.f, b.inversion.f)
 
 
 def test_a_negligible_edit_of_the_long_feeder_keeps_its_figures(long_design, long_solve):

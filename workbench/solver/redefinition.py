@@ -122,7 +122,9 @@ class Redefinition:
     index of the one used, ``candidate_maps`` their fictitious output maps (same order; the
     warm starts of a nearby design).  ``cached``: taken from a ``RedefinitionCache``
     (``seconds`` is then the lookup's); ``warm_starts``: how many starts came from a
-    previous design.
+    previous design.  ``anchor_score``: the run-from-rest score of the search this choice
+    descends from without a new choice (its own when it chose afresh), what the next edit's
+    early stop compares with, so a chain of edits cannot drift by the tolerance each time.
     """
 
     success: bool
@@ -147,6 +149,7 @@ class Redefinition:
     max_pole: float = float("nan")
     bound: str = ""
     fallback: str = ""
+    anchor_score: float | None = None
 
     @property
     def exact_poles(self) -> np.ndarray:
@@ -891,6 +894,13 @@ class RedefinitionCache:
         sc = last.candidates[last.chosen].get("score")
         return None if sc is None else float(sc)
 
+    def last_anchor(self) -> float | None:
+        """The last successful redefinition's ``anchor_score`` (None without ``warm``)."""
+        last = self.last
+        if not self.warm or last is None or last.anchor_score is None:
+            return None
+        return float(last.anchor_score)
+
     def warm_starts(self, shape) -> list:
         """The last successful redefinition's chosen map first, then its other candidates
         (only when the shape N_A x N matches; empty without ``warm``)."""
@@ -1140,6 +1150,7 @@ def output_redefinition(
     select=None,
     initial=None,
     initial_score: float | None = None,
+    anchor_score: float | None = None,
     cache: RedefinitionCache | None = None,
     cache_context=None,
     progress=None,
@@ -1188,6 +1199,9 @@ def output_redefinition(
         (1 + ``score_tolerance``) of it, it is taken without running the other starts; when
         none of the warm candidates does, the cold starts add ``candidates`` more before the
         choice.
+    anchor_score : float, optional
+        The ``anchor_score`` of the design ``initial`` came from: the early stop also needs
+        the continued choice within (1 + ``score_tolerance``) of it.
     cache : RedefinitionCache, optional
         A design already solved with the same settings and ``cache_context`` (what
         ``select`` depends on) is returned from it; otherwise its last redefinition's maps
@@ -1287,6 +1301,7 @@ def output_redefinition(
             select=select,
             initial=[*_as_maps(initial), *cache.warm_starts(actual.S.shape)] or None,
             initial_score=initial_score if initial is not None else cache.last_score(),
+            anchor_score=anchor_score if initial is not None else cache.last_anchor(),
             progress=progress,
             spawn=spawn,
         )
@@ -1435,6 +1450,10 @@ def output_redefinition(
             runs.append((Nb, D0, False))
 
     need, checked, scored, lineage = candidates, False, {}, None
+    # what the previous choice, continued, must track within the tolerance of to be kept at once
+    keep_limit = initial_score
+    if initial_score is not None and anchor_score is not None:
+        keep_limit = min(initial_score, anchor_score)
 
     def score_of(k):
         """(score, force mean square) of candidate k by ``select`` (each scored once)."""
@@ -1565,8 +1584,8 @@ def output_redefinition(
                 lineage is not None
                 and r_i == 0
                 and select is not None
-                and initial_score is not None
-                and score_of(lineage)[0] <= (1.0 + score_tolerance) * initial_score
+                and keep_limit is not None
+                and score_of(lineage)[0] <= (1.0 + score_tolerance) * keep_limit
             ):
                 # the previous design's choice, continued, tracks within the tolerance of its
                 # score there: it is kept without running the other warm starts (the tie rule
@@ -1680,12 +1699,17 @@ def output_redefinition(
         fraction=1.0,
         text=f"redefinition: done, {len(feasible)} candidates, {prob.evaluations} evaluations",
     )
+    chosen = len(cands) - 1 if polished and polished["accepted"] else i
+    # the previous choice continued: its anchor goes on; a new choice anchors on itself
+    continued = i == lineage and chosen == i and keep_limit is not None
+    anchor = keep_limit if continued else cands[chosen]["score"]
     return replace(
         res,
         candidates=cands,
-        chosen=len(cands) - 1 if polished and polished["accepted"] else i,
+        chosen=chosen,
         candidate_maps=tuple(np.array(m) for m in maps),
         warm_starts=len(warm),
+        anchor_score=float(anchor),
     )
 
 
