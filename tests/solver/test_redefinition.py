@@ -279,3 +279,29 @@ def test_the_reduced_evaluation_equals_the_full_one(problem, paper_imposed_solve
     tf = full.with_transient(0.3).transient(St2, grad=True)
     assert_allclose(tr[0], tf[0], rtol=1e-6)
     assert_allclose(tr[1], tf[1], rtol=1e-4, atol=1e-6 * np.abs(tf[1]).max())
+
+
+def test_the_eigen_decomposition_is_scipys_bit_for_bit():
+    """``_eig_lr`` calls LAPACK dgeev as ``scipy.linalg.eig(left=True, right=True)`` does and
+    assembles the complex eigenvectors itself: the same bits, for real spectra, conjugate
+    pairs and the companion matrices the search meets."""
+    import scipy.linalg as sla
+
+    from workbench.solver.redefinition import _eig_lr
+
+    rng = np.random.default_rng(3)
+    sym = rng.standard_normal((9, 9))
+    cases = [sym + sym.T, rng.standard_normal((12, 12)), rng.standard_normal((22, 22))]
+    nu = 11  # a companion [[0, I], [X, Y]] as in Eq. 9 (a lightly damped structure)
+    comp = np.zeros((2 * nu, 2 * nu))
+    comp[:nu, nu:] = np.eye(nu)
+    comp[nu:, :nu] = -np.diag(np.linspace(1.0, 1e4, nu)) + 1e-2 * rng.standard_normal((nu, nu))
+    comp[nu:, nu:] = -1e-3 * np.eye(nu)
+    cases.append(comp)
+    for A in cases:
+        w, vl, vr = _eig_lr(A)
+        w0, vl0, vr0 = sla.eig(A, left=True, right=True)
+        assert np.iscomplexobj(vl) and np.iscomplexobj(vr)
+        for a, b in ((w, w0), (vl, vl0), (vr, vr0)):  # (scipy's real vectors: imag +0)
+            assert a.tobytes() == np.asarray(b, complex).tobytes()
+    assert np.any(np.abs(_eig_lr(cases[1])[0].imag) > 0)  # pairs were among them

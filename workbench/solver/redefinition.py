@@ -207,25 +207,37 @@ def _eig_lr(A: np.ndarray):
     if info != 0:
         raise np.linalg.LinAlgError(f"dgeev: info {info}")
     w = wr + 1j * wi
-    return w, _complex_eigvecs(wi, vl), _complex_eigvecs(wi, vr)
+    idx = _pair_starts(wi)
+    return w, _complex_eigvecs(wi, vl, idx), _complex_eigvecs(wi, vr, idx)
 
 
-def _complex_eigvecs(wi: np.ndarray, vin: np.ndarray) -> np.ndarray:
-    """dgeev's real eigenvector columns as complex ones: for a pair (wi > 0, then < 0) the
-    columns j, j+1 hold the real and imaginary parts (``scipy.linalg._decomp``'s rule)."""
-    v = vin.astype(complex)
-    if not np.any(wi != 0.0):
-        return v
+def _pair_starts(wi: np.ndarray) -> np.ndarray:
+    """The first columns j of dgeev's conjugate pairs (wi[j] > 0, wi[j + 1] < 0)."""
     m = wi > 0
     m[:-1] |= wi[1:] < 0
-    idx = np.flatnonzero(m)
+    return np.flatnonzero(m)
+
+
+def _complex_eigvecs(wi: np.ndarray, vin: np.ndarray, idx: np.ndarray | None = None) -> np.ndarray:
+    """dgeev's real eigenvector columns as complex ones: for a pair (wi > 0, then < 0) the
+    columns j, j+1 hold the real and imaginary parts (``scipy.linalg._decomp``'s rule; the
+    same numbers bit for bit).  ``idx``: ``_pair_starts(wi)``, when already known."""
+    if idx is None:
+        idx = _pair_starts(wi)
+    v = np.empty(vin.shape, complex)
+    v.real = vin
+    v.imag = 0.0
+    if idx.size == 0:
+        return v
     if idx.size > 1 and np.any(np.diff(idx) == 1):  # not disjoint pairs: scipy's loop
         for i in idx:
             v.imag[:, i] = vin[:, i + 1]
             np.conj(v[:, i], v[:, i + 1])
         return v
-    v.imag[:, idx] = vin[:, idx + 1]
-    v[:, idx + 1] = np.conj(v[:, idx])
+    j = idx + 1
+    v.imag[:, idx] = vin[:, j]
+    v.real[:, j] = vin[:, idx]
+    v.imag[:, j] = -vin[:, j]  # the conjugate of column idx (its sign bit flipped, as conj)
     return v
 
 
