@@ -104,3 +104,38 @@ def test_a_forked_helper_dies_with_its_parent(tmp_path):
     finally:
         if parent.poll() is None:
             parent.kill()
+
+
+def _waits_for_a_free_core():
+    """In a forked child: a helper asked for before the parent is idle waits (pending), is
+    forked at the first poke after the parent's ``parent_idle()``, and answers from its own
+    process; one never poked is computed here."""
+    import time
+
+    from workbench.forking import when_parent_idle
+
+    me = os.getpid()
+    h = when_parent_idle(os.getpid)
+    first = h.pending
+    for _ in range(500):
+        if h.poke():
+            break
+        time.sleep(0.01)
+    other = h.result()
+    return first, h.pending, other != me, when_parent_idle(os.getpid).pending
+
+
+def test_a_helper_waits_for_its_parent_to_be_idle_then_forks():
+    from workbench.forking import _InlineHandle, when_parent_idle
+
+    if not can_fork():
+        pytest.skip("one core: no helper is forked")
+    assert isinstance(when_parent_idle(sum, [1]), _InlineHandle)  # not in a forked child
+    child = Forked(_waits_for_a_free_core)
+    import time
+
+    time.sleep(0.3)  # the child asks while this process still "computes"
+    child.parent_idle()
+    pending_first, pending_after, forked, pending_later = child.result()
+    assert pending_first and not pending_after and forked
+    assert not pending_later  # once idle, a new helper forks at once

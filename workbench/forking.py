@@ -192,16 +192,50 @@ def fork_spawn(fn, *args):
     return _InlineHandle(fn, args)
 
 
+class _DeferredHandle:
+    """``fn(*args)`` forked as soon as this (forked) process's parent only waits: at once when
+    it does already, else at a later ``poke()``; computed here when its result is asked for
+    before that (``pending``: not started)."""
+
+    def __init__(self, fn, args):
+        self.fn, self.args = fn, args
+        self.child = None
+        self.poke()
+
+    @property
+    def pending(self) -> bool:
+        return self.child is None
+
+    def poke(self) -> bool:
+        """Fork the child now if the parent has become idle; whether it runs."""
+        if self.child is None and _PARENT_IDLE is not None and _PARENT_IDLE[0] == 1:
+            if can_fork():
+                self.child = _ForkHandle(self.fn, self.args)
+        return self.child is not None
+
+    def result(self):
+        if self.child is not None:
+            return self.child.result()
+        return self.fn(*self.args)
+
+    def cancel(self) -> None:
+        if self.child is not None:
+            self.child.cancel()
+
+
 def when_parent_idle(fn, *args):
     """A spawn for the work of a forked child (``Forked``): ``fork_spawn`` once its parent has
     said it only waits (``handle.parent_idle()``: its core is free), else inline.
 
     A study's modified design is solved in a helper while the study's process solves the
     original; when the original was in the cache the process is soon idle, and the helper's
-    redefinition starts then run two at a time (the same numbers as one at a time).
+    redefinition starts then run two at a time (the same numbers as one at a time).  In a
+    forked child the handle waits for that moment: the caller's ``poke()`` (the redefinition
+    pokes its pending helpers while it runs a start) forks it then; asked for its result
+    before, it computes it inline.
     """
-    if _PARENT_IDLE is not None and _PARENT_IDLE[0] == 1:
-        return fork_spawn(fn, *args)
+    if _PARENT_IDLE is not None:
+        return _DeferredHandle(fn, args)
     return _InlineHandle(fn, args)
 
 

@@ -137,15 +137,21 @@ def test_a_spawned_half_gives_the_sequential_numbers(study, paper_design):
         return fork_spawn(fn, *args)
 
     from workbench.forking import when_parent_idle
+    from workbench.solver.pipeline import solve
     from workbench.solver.redefinition import RedefinitionCache
 
-    # with a cache that holds the original (a search of it first), so that this process is soon
-    # idle and the helper's redefinition runs its starts two at a time (``when_parent_idle``)
+    # with a cache that holds the original only (a solve of it first), so that this process is
+    # soon idle and the helper's redefinition runs its starts two at a time
+    # (``when_parent_idle``: the start it asked for before then forks at the next poke)
     cache = RedefinitionCache(warm=False)
-    run_study(paper_design, cache=cache)
+    solve(paper_design, cache=cache)
     par = run_study(paper_design, spawn=spawn, cache=cache, starts_spawn=when_parent_idle)
-    assert par.original.redefinition.cached
-    assert asked == [par.dsm.design]
+    assert par.original.redefinition.cached and not par.modified.redefinition.cached
+    # the DSM's other objective (beside this process's), then the modified design's half
+    assert asked[-1] == par.dsm.design
+    assert [a.dsm.objective for a in asked[:-1]] == [
+        o for o in ("eq21", "uniformity") if o != paper_design.dsm.objective
+    ]
     a = {r["key"]: (r["original"], r["modified"]) for r in par.table2}
     b = {r["key"]: (r["original"], r["modified"]) for r in study.table2}
     assert a.keys() == b.keys()

@@ -1488,6 +1488,8 @@ def output_redefinition(
         fun = par.objective(pr)
         if progress is not None and live:
             fun = _ticking(fun, pr, report, r_i + 1, len(runs), share)
+        if live and any(hasattr(h, "poke") for h in helpers.values()):
+            fun = _poking(fun, helpers)
         x = par.coordinates(S + D0)
         ev0 = pr.evaluations
         if is_warm:
@@ -1560,8 +1562,10 @@ def output_redefinition(
                 helpers[nxt] = spawn(run_start, nxt, False)
             got = None
             if r_i in helpers:
+                h = helpers.pop(r_i)
                 try:
-                    got = helpers.pop(r_i).result()
+                    # a helper that never found a free core: this start runs here, reported
+                    got = None if getattr(h, "pending", False) else h.result()
                 except Exception:  # noqa: BLE001 - the helper failed or died: run it here
                     got = None
             if got is None:
@@ -1723,6 +1727,22 @@ def output_redefinition(
         warm_starts=len(warm),
         anchor_score=float(anchor),
     )
+
+
+def _poking(fun, helpers, every: int = 10):
+    """``fun`` that also pokes the pending ``helpers`` (``forking.when_parent_idle``'s handles)
+    every ``every`` evaluations, so a start waiting for a free core begins once there is one."""
+    count = [0]
+
+    def wrapped(x, weight):
+        count[0] += 1
+        if count[0] % every == 0:
+            for h in helpers.values():
+                if getattr(h, "pending", False):
+                    h.poke()
+        return fun(x, weight)
+
+    return wrapped
 
 
 def _ticking(fun, prob, report, run, runs, share, every: int = 100):
