@@ -106,10 +106,10 @@ def test_a_forked_helper_dies_with_its_parent(tmp_path):
             parent.kill()
 
 
-def _waits_for_a_free_core():
+def _waits_for_a_free_core(asked_fd, go_fd):
     """In a forked child: a helper asked for before the parent is idle waits (pending), is
     forked at the first poke after the parent's ``parent_idle()``, and answers from its own
-    process; one never poked is computed here."""
+    process; once the parent is idle, a new helper forks at once."""
     import time
 
     from workbench.forking import when_parent_idle
@@ -117,12 +117,17 @@ def _waits_for_a_free_core():
     me = os.getpid()
     h = when_parent_idle(os.getpid)
     first = h.pending
+    os.write(asked_fd, b"x")  # the parent says it is idle only after this
+    os.read(go_fd, 1)
     for _ in range(500):
         if h.poke():
             break
         time.sleep(0.01)
     other = h.result()
-    return first, h.pending, other != me, when_parent_idle(os.getpid).pending
+    later = when_parent_idle(os.getpid)
+    later_pending = later.pending
+    later.result()  # (reaps that child)
+    return first, h.pending, other != me, later_pending
 
 
 def test_a_helper_waits_for_its_parent_to_be_idle_then_forks():
@@ -131,11 +136,16 @@ def test_a_helper_waits_for_its_parent_to_be_idle_then_forks():
     if not can_fork():
         pytest.skip("one core: no helper is forked")
     assert isinstance(when_parent_idle(sum, [1]), _InlineHandle)  # not in a forked child
-    child = Forked(_waits_for_a_free_core)
-    import time
-
-    time.sleep(0.3)  # the child asks while this process still "computes"
-    child.parent_idle()
-    pending_first, pending_after, forked, pending_later = child.result()
+    asked_r, asked_w = os.pipe()
+    go_r, go_w = os.pipe()
+    try:
+        child = Forked(_waits_for_a_free_core, asked_w, go_r)
+        assert os.read(asked_r, 1) == b"x"  # the child has asked while this process "computes"
+        child.parent_idle()
+        os.write(go_w, b"x")
+        pending_first, pending_after, forked, pending_later = child.result()
+    finally:
+        for fd in (asked_r, asked_w, go_r, go_w):
+            os.close(fd)
     assert pending_first and not pending_after and forked
-    assert not pending_later  # once idle, a new helper forks at once
+    assert not pending_later

@@ -256,3 +256,28 @@ def test_a_studys_dsm_selection_is_kept_and_the_next_process_reads_it(tmp_path, 
     assert RedefinitionStore(tmp_path).get_selection(key) is None
     wrong.write_bytes(pickle.dumps((f"{code_version()} dsm {key}", (dsm, record))))
     assert RedefinitionStore(tmp_path).get_selection(key)[0].p.tolist() == dsm.p.tolist()
+    wrong.write_bytes(pickle.dumps((np.arange(3), (dsm, record))))  # a key that is no string
+    assert RedefinitionStore(tmp_path).get_selection(key) is None
+    # ``has_selection`` (whether the trade-off computes a bound's DSM beside another): only a
+    # file ``get_selection`` would open counts, and it never raises
+    wrong.unlink()
+    elsewhere = tmp_path.parent / f"{tmp_path.name}-target"
+    elsewhere.write_bytes(pickle.dumps((f"{code_version()} dsm {key}", (dsm, record))))
+    os.symlink(elsewhere, wrong)  # a link is never followed
+    assert not RedefinitionStore(tmp_path).has_selection(key)
+    assert RedefinitionStore(tmp_path).get_selection(key) is None
+    wrong.unlink()
+    os.mkdir(wrong)  # a folder so named: no entry, and trimming goes past it
+    assert not RedefinitionStore(tmp_path).has_selection(key)
+    RedefinitionStore(tmp_path, max_files=0).put_selection("x", (dsm, record))
+    assert wrong.is_dir() and [p for p in tmp_path.glob("*.dsm") if p.is_file()] == []
+    assert not RedefinitionStore(tmp_path / "missing").has_selection(key)
+    os.rmdir(wrong)
+    RedefinitionStore(tmp_path).put_selection(key, (dsm, record))
+    assert RedefinitionStore(tmp_path).has_selection(key)
+    os.chmod(tmp_path, 0o777)  # a folder others may write into: nothing in it counts
+    try:
+        assert not RedefinitionStore(tmp_path).has_selection(key)
+        assert RedefinitionStore(tmp_path).get_selection(key) is None
+    finally:
+        os.chmod(tmp_path, 0o700)

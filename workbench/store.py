@@ -141,7 +141,18 @@ class RedefinitionStore(RedefinitionCache):
         return hit
 
     def has_selection(self, key: str) -> bool:
-        return super().has_selection(key) or self._file(f"dsm {key}", "dsm").is_file()
+        """Whether a selection is held: in memory, or a file that ``get_selection`` would
+        open (a regular file of the owner's in a folder only the owner may write; contents
+        unchecked).  Never raises."""
+        if super().has_selection(key):
+            return True
+        try:
+            if not self._private(os.stat(self.directory)):
+                return False
+            st = os.lstat(self._file(f"dsm {key}", "dsm"))
+        except OSError:
+            return False
+        return stat.S_ISREG(st.st_mode) and self._private(st)
 
     def put_selection(self, key: str, selection) -> None:
         # the DSM has no warm start: every selection is what a cold one gives
@@ -165,10 +176,12 @@ class RedefinitionStore(RedefinitionCache):
                 if not stat.S_ISREG(st.st_mode) or not self._private(st):
                     return None
                 stored_key, red = pickle.load(fh)
+            # the file says which search it holds: a file renamed onto another key is a miss
+            if not isinstance(stored_key, str) or stored_key != f"{code_version()} {key}":
+                return None
+            if not (valid or _is_redefinition)(red):
+                return None
         except Exception:  # noqa: BLE001 (an unreadable entry is a miss, never an error)
-            return None
-        # the file says which search it holds: a file renamed onto another key is a miss
-        if stored_key != f"{code_version()} {key}" or not (valid or _is_redefinition)(red):
             return None
         return red
 
@@ -197,15 +210,19 @@ class RedefinitionStore(RedefinitionCache):
         files = []
         for p in [*self.directory.glob("*.redef"), *self.directory.glob("*.dsm")]:
             try:
-                st = p.stat()
+                st = p.lstat()
             except OSError:
                 continue
-            files.append((st.st_mtime, st.st_size, p))
+            if stat.S_ISREG(st.st_mode):  # (a link or a folder so named is not an entry)
+                files.append((st.st_mtime, st.st_size, p))
         files.sort()
         total = sum(f[1] for f in files)
         while files and (len(files) > self.max_files or total > self.max_bytes):
             _, size, p = files.pop(0)  # the oldest written first
-            p.unlink(missing_ok=True)
+            try:
+                p.unlink(missing_ok=True)
+            except OSError:  # not ours to remove (a folder so named, no permission): skipped
+                pass
             total -= size
 
 

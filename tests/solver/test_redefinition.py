@@ -304,4 +304,7 @@ def test_the_eigen_decomposition_is_scipys_bit_for_bit():
         assert np.iscomplexobj(vl) and np.iscomplexobj(vr)
         for a, b in ((w, w0), (vl, vl0), (vr, vr0)):  # (scipy's real vectors: imag +0)
             assert a.tobytes() == np.asarray(b, complex).tobytes()
+        for a, b in ((vl, vl0), (vr, vr0)):  # and the layout (matrix kernels may follow it)
+            assert a.flags.f_contiguous == b.flags.f_contiguous
+            assert a.flags.c_contiguous == b.flags.c_contiguous
     assert np.any(np.abs(_eig_lr(cases[1])[0].imag) > 0)  # pairs were among them

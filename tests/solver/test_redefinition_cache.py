@@ -167,13 +167,15 @@ def test_an_edit_that_keeps_the_previous_choice_runs_no_other_start(paper_design
     # the cold search anchors on its own choice; the continued choice carries that anchor on
     assert paper_solve.redefinition.anchor_score == previous
     assert ra.anchor_score == previous
-    # a chain of edits cannot drift by the tolerance each time: against an anchor the
-    # continued choice misses, every warm start runs again (and the tie rule chooses)
+    # a chain of edits cannot drift by the tolerance each time: against an anchor that the
+    # warm candidates all miss, every warm start runs and the cold starts too, and the
+    # choice then anchors afresh on its own score
     drifted = RedefinitionCache()
     drifted.last = replace(paper_solve.redefinition, anchor_score=previous / 10)
-    c = solve(d2, cache=drifted)
-    assert len(c.redefinition.candidates) == len(rb.candidates)
-    np.testing.assert_array_equal(c.inversion.f, b.inversion.f)
+    rc = solve(d2, cache=drifted).redefinition
+    assert len(rc.candidates) >= len(rb.candidates) + paper_design.redefinition.candidates
+    assert rc.anchor_score == rc.candidates[rc.chosen]["score"]
+    assert rc.candidates[rc.chosen]["score"] <= (1 + tol) * min(c["score"] for c in rc.candidates)
 
 
 def test_a_negligible_edit_of_the_long_feeder_keeps_its_figures(long_design, long_solve):

@@ -681,7 +681,8 @@ class RedefinitionSettings:
         2,
         bounds=AT_LEAST_1,
         help="how many admissible fictitious outputs (from different starts) the automatic "
-        "search collects before a time-domain run from rest picks one",
+        "search collects before a time-domain run from rest picks one (after an edit, the "
+        "previous choice continued is kept alone when it tracks as well as before)",
     )
     max_iterations: int = setting(
         150, bounds=AT_LEAST_1, help="L-BFGS-B iterations per start and penalty round"

@@ -121,10 +121,12 @@ class Redefinition:
     ``candidates`` lists the admissible candidates found (objective, score), ``chosen`` the
     index of the one used, ``candidate_maps`` their fictitious output maps (same order; the
     warm starts of a nearby design).  ``cached``: taken from a ``RedefinitionCache``
-    (``seconds`` is then the lookup's); ``warm_starts``: how many starts came from a
-    previous design.  ``anchor_score``: the run-from-rest score of the search this choice
-    descends from without a new choice (its own when it chose afresh), what the next edit's
-    early stop compares with, so a chain of edits cannot drift by the tolerance each time.
+    (``seconds`` is then the lookup's); ``warm_starts``: how many starts from a
+    previous design were offered (the early stop may run fewer).  ``anchor_score``: the
+    least run-from-rest score along the line of edits that continued this choice (its own
+    score when it was chosen afresh, after cold starts or from a cold search): the next edit's
+    early stop and its check for cold starts compare with it, so a chain of edits cannot drift
+    by the tolerance each time.
     """
 
     success: bool
@@ -224,7 +226,7 @@ def _complex_eigvecs(wi: np.ndarray, vin: np.ndarray, idx: np.ndarray | None = N
     same numbers bit for bit).  ``idx``: ``_pair_starts(wi)``, when already known."""
     if idx is None:
         idx = _pair_starts(wi)
-    v = np.empty(vin.shape, complex)
+    v = np.empty(vin.shape, complex, order="F")  # dgeev's (and scipy's) column-major layout
     v.real = vin
     v.imag = 0.0
     if idx.size == 0:
@@ -907,9 +909,10 @@ class RedefinitionCache:
         return None if sc is None else float(sc)
 
     def last_anchor(self) -> float | None:
-        """The last successful redefinition's ``anchor_score`` (None without ``warm``)."""
+        """The last successful redefinition's ``anchor_score`` (None without ``warm``, and for
+        the collocated fallback, whose warm starts are its search's candidates, not a choice)."""
         last = self.last
-        if not self.warm or last is None or last.anchor_score is None:
+        if not self.warm or last is None or last.anchor_score is None or last.drive == "motion":
             return None
         return float(last.anchor_score)
 
@@ -1206,14 +1209,14 @@ def output_redefinition(
         tied candidates the one continued from the first of them is taken when it is among
         them (an edit then moves the forces a little).
     initial_score : float, optional
-        The ``select`` score of the design ``initial`` came from.  When the first warm start
-        (the previous choice, continued) ends admissible and scores within
-        (1 + ``score_tolerance``) of it, it is taken without running the other starts; when
-        none of the warm candidates does, the cold starts add ``candidates`` more before the
-        choice.
+        The ``select`` score of the design ``initial`` came from; when none of the warm
+        candidates scores within (1 + ``score_tolerance``) of it (and of ``anchor_score``),
+        the cold starts add ``candidates`` more before the choice.
     anchor_score : float, optional
-        The ``anchor_score`` of the design ``initial`` came from: the early stop also needs
-        the continued choice within (1 + ``score_tolerance``) of it.
+        The ``anchor_score`` of the design ``initial`` came from.  With it and
+        ``initial_score``, when the first warm start (the previous choice, continued) ends
+        admissible and scores within (1 + ``score_tolerance``) of both, it is taken without
+        running the other starts (and without a helper for the next one).
     cache : RedefinitionCache, optional
         A design already solved with the same settings and ``cache_context`` (what
         ``select`` depends on) is returned from it; otherwise its last redefinition's maps
@@ -1229,7 +1232,9 @@ def output_redefinition(
         ``spawn(fn, *args) -> handle`` with ``handle.result()`` returning ``fn(*args)``
         (re-raising its exception): the next start runs through it beside this one when
         it is needed anyway (the same result as the sequential search, which ``None``
-        runs: inline).  A handle whose ``result()`` fails is run inline again.
+        runs: inline).  A handle whose ``result()`` fails is run inline again; a handle
+        with ``pending`` and ``poke()`` (``forking.when_parent_idle``) is poked while this
+        process runs a start, and run here, reported, when still pending once needed.
 
     Returns
     -------
@@ -1463,9 +1468,12 @@ def output_redefinition(
 
     need, checked, scored, lineage = candidates, False, {}, None
     # what the previous choice, continued, must track within the tolerance of to be kept at once
+    # (and what the warm candidates must, else cold starts run too): the lineage's least score
     keep_limit = initial_score
     if initial_score is not None and anchor_score is not None:
         keep_limit = min(initial_score, anchor_score)
+    early = warm and select is not None and initial_score is not None and anchor_score is not None
+    cold_added = False
 
     def score_of(k):
         """(score, force mean square) of candidate k by ``select`` (each scored once)."""
@@ -1558,6 +1566,7 @@ def output_redefinition(
                 and nxt < len(runs)
                 and nxt not in helpers
                 and len(feasible) + 1 < need
+                and not (early and r_i == 0)  # the early stop may leave it unneeded
             ):
                 helpers[nxt] = spawn(run_start, nxt, False)
             got = None
@@ -1597,10 +1606,9 @@ def output_redefinition(
                 elif best_infeasible is None or J < best_infeasible[0]:
                     best_infeasible = (J, St, ev)
             if (
-                lineage is not None
+                early
+                and lineage is not None
                 and r_i == 0
-                and select is not None
-                and keep_limit is not None
                 and score_of(lineage)[0] <= (1.0 + score_tolerance) * keep_limit
             ):
                 # the previous design's choice, continued, tracks within the tolerance of its
@@ -1617,9 +1625,10 @@ def output_redefinition(
                     if (
                         initial_score is not None
                         and select is not None
-                        and best > (1.0 + score_tolerance) * initial_score
+                        and best > (1.0 + score_tolerance) * keep_limit
                     ):
                         need = len(feasible) + candidates
+                        cold_added = True
                         report(
                             "start",
                             run=r_i + 1,
@@ -1631,7 +1640,7 @@ def output_redefinition(
                             fraction=share(),
                             text="redefinition: the warm starts track worse than before "
                             f"({best:.3g} against "
-                            f"{initial_score:.3g}): cold starts too",
+                            f"{keep_limit:.3g}): cold starts too",
                         )
                         continue
                 break
@@ -1716,9 +1725,11 @@ def output_redefinition(
         text=f"redefinition: done, {len(feasible)} candidates, {prob.evaluations} evaluations",
     )
     chosen = len(cands) - 1 if polished and polished["accepted"] else i
-    # the previous choice continued: its anchor goes on; a new choice anchors on itself
-    continued = i == lineage and chosen == i and keep_limit is not None
-    anchor = keep_limit if continued else cands[chosen]["score"]
+    # the previous choice continued: the lineage's anchor goes on (a polish kept can only
+    # lower it); chosen afresh, or after cold starts (as good as a cold search): its own score
+    anchor = cands[chosen]["score"]
+    if i == lineage and keep_limit is not None and not cold_added:
+        anchor = min(keep_limit, anchor)
     return replace(
         res,
         candidates=cands,
