@@ -141,3 +141,60 @@ def test_laplace_of_a_soft_started_reference_matches_direct_quadrature():
     assert np.array_equal(laplace_of_reference(fresh, s), laplace_of_reference(ref, s))
     other = Reference(ReferenceSettings(static="free", soft_start_periods=1.0))
     assert not np.allclose(laplace_of_reference(other, s), direct, rtol=1e-3)
+
+
+@pytest.mark.parametrize("which", ["paper-imposed", "generated-4", "generated-6"])
+def test_the_floors_gradient_is_its_finite_differences(which, paper_imposed):
+    """``floor_gradient`` (the zeros' and directions' sensitivities) against central
+    differences of ``design_floor`` itself, at an interior point of the DSM's bounds, at a
+    step where the differences have converged (the floor is smooth there)."""
+    from workbench.solver.dsm import modification_basis
+    from workbench.solver.family import random_feeder
+    from workbench.solver.limits import floor_gradient
+    from workbench.solver.reference import Reference
+
+    if which == "paper-imposed":
+        d = paper_imposed
+    else:
+        d = random_feeder(int(which[-1]), elements=(4, 6), actuators=(2, 3))
+    ref = Reference(d.reference)
+    basis = modification_basis(d, assemble(d))
+    lo = np.array([v.lower for v in d.dsm.variables])
+    hi = np.array([v.upper for v in d.dsm.variables])
+    p = lo + (hi - lo) * np.random.default_rng(1).uniform(0.2, 0.8, len(lo))
+    at = d.with_modification(p)
+    fl, grad = floor_gradient(
+        assemble(at),
+        basis.dM,
+        basis.dK,
+        d.damping.alpha,
+        d.damping.beta,
+        d.outputs,
+        ref.gains(d.outputs),
+        ref,
+        d.simulation.duration,
+    )
+    assert fl.zeros.size >= 1 and fl.rms == design_floor(assemble(at), at, ref).rms
+
+    def floor(q):
+        m = d.with_modification(q)
+        return design_floor(assemble(m), m, ref).rms
+
+    # directional derivatives in the bounds' scaled coordinates (p = lo + y span): along the
+    # gradient itself and along two random directions, by Richardson's extrapolation of two
+    # central differences (steps of 1e-3: the floor bends within 1e-2 on some feeders, and
+    # carries about 1e-10 of relative noise, its zeros' and quadrature's)
+    span = hi - lo
+    gy = grad * span
+
+    def along(u, t=2e-3):
+        def central(h):
+            return (floor(p + h * u * span) - floor(p - h * u * span)) / (2 * h)
+
+        return (4 * central(t / 2) - central(t)) / 3
+
+    rng = np.random.default_rng(7)
+    directions = [gy / np.linalg.norm(gy), *(rng.standard_normal((2, len(p))))]
+    for u in directions:
+        u = u / np.linalg.norm(u)
+        assert along(u) == pytest.approx(gy @ u, abs=1e-4 * np.linalg.norm(gy))

@@ -24,6 +24,11 @@ periodic p(t + t0) by the formula above (``laplace_of_reference``).  The floor i
 as the RMS over the run of e_eta(t) (RMS over the imposed outputs at each instant, SPEC §4).
 The energy after the run can only shift the condition by about sup|e| exp(-Re z_j T) / Re z_j
 (1e-10 of it for the paper's 0.3 s and z = 77 1/s), so the floor holds for the run as well.
+
+A bounded DSM (``modification.floor_constrained_modification``) needs the floor's gradient in
+the design variables p (Eq. 22: M and K linear in p, Rayleigh C): ``floor_gradient`` carries
+each zero's sensitivity dz (the Rosenbrock matrix's left and right null vectors) and its output
+direction's (a bordered solve) through the energy c^H G^-1 c.
 """
 
 from __future__ import annotations
@@ -36,7 +41,14 @@ from .assembly import MechanicalSystem
 from .internal import transmission_zeros
 from .reference import Reference
 
-__all__ = ["NMPFloor", "design_floor", "laplace_of_periodic", "laplace_of_reference", "nmp_floor"]
+__all__ = [
+    "NMPFloor",
+    "design_floor",
+    "floor_gradient",
+    "laplace_of_periodic",
+    "laplace_of_reference",
+    "nmp_floor",
+]
 
 
 @dataclass(frozen=True)
@@ -235,3 +247,102 @@ def design_floor(system: MechanicalSystem, design, ref: Reference | None = None)
         ref.period,
         design.simulation.duration,
     )
+
+
+def floor_gradient(
+    system: MechanicalSystem,
+    dM: np.ndarray,
+    dK: np.ndarray,
+    alpha: float,
+    beta: float,
+    outputs,
+    gains,
+    ref: Reference,
+    duration: float,
+) -> tuple[NMPFloor, np.ndarray]:
+    """The floor (``nmp_floor``) and its gradient in p for M(p) = M + sum_i p_i dM_i,
+    K(p) = K + sum_i p_i dK_i and Rayleigh damping C = alpha M + beta K (Eq. 22), at p = 0 of
+    ``system`` (the design at the point asked about).
+
+    A right-half-plane zero z makes the second-order Rosenbrock matrix
+    R(s) = [[s^2 M + s C + K, B], [S, 0]] singular, with right and left null vectors r, l
+    (the output part of l is the zero's output direction w: w^H S P(z)^-1 B = 0).  For a simple
+    zero, dz = -l^H dR r / (l^H R'(z) r) with dR = [[dK + z dC + z^2 dM, 0], [0, 0]] and
+    R'(z) = [[2 z M + C, 0], [0, 0]]; the left null vector moves by the bordered solve
+    [[R^H, r], [l^H, 0]] [dl; mu] = [-(dR + R' dz)^H l; 0].  R is scaled to unit size first
+    (its null vectors come from an SVD).  The energy c^H G^-1 c (module docstring) does not
+    change when a direction w_j is scaled, so the output parts of l serve as the directions;
+    with y = G^-1 c, dE = 2 Re(y^H dc) - Re(y^H dG y) and d rms = dE / (2 rms duration N_A).
+    H'(z) by a central difference along the real axis (H is analytic there).
+
+    Returns
+    -------
+    floor : NMPFloor
+        ``nmp_floor`` of the outputs at ``system``.
+    grad : ndarray [N_p]
+        d floor.rms / dp_i [m].
+    """
+    fl = nmp_floor(system, outputs, gains, ref, ref.period, duration)
+    dM, dK = np.asarray(dM, float), np.asarray(dK, float)
+    n_p = len(dM)
+    grad = np.zeros(n_p)
+    if fl.zeros.size == 0 or fl.rms <= 0.0:
+        return fl, grad
+    M, C, K, B = system.M, system.C, system.K, system.B
+    S = system.selection(tuple(outputs))
+    n, m, q = M.shape[0], B.shape[1], S.shape[0]
+    dC = alpha * dM + beta * dK
+    z = fl.zeros
+    k = z.size
+    Wl = np.empty((q, k), complex)
+    dz = np.empty((k, n_p), complex)
+    dW = np.empty((q, k, n_p), complex)
+    for j, zj in enumerate(z):
+        P2 = zj * zj * M + zj * C + K
+        sc = float(np.abs(P2).max()) or 1.0
+        d = np.concatenate([np.full(n, sc**-0.5), np.full(m, sc**0.5)])  # R~ = D R D
+        R = np.zeros((n + q, n + m), complex)
+        R[:n, :n], R[:n, n:], R[n:, :n] = P2, B, S
+        Rs = d[: n + q, None] * R * d[None, : n + m]
+        U, sv, Vh = np.linalg.svd(Rs)
+        r, ell = d[: n + m] * Vh[-1].conj(), d[: n + q] * U[:, -1]  # R r = 0, l^H R = 0
+        dR = (dK + zj * dC + zj * zj * dM).astype(complex)  # [N_p x N x N], upper-left block
+        Rp = 2.0 * zj * M + C
+        den = ell[:n].conj() @ Rp @ r[:n]
+        dz[j] = -np.einsum("i,pij,j->p", ell[:n].conj(), dR, r[:n]) / den
+        # -(dR + R' dz)^H l, only its first N entries are nonzero
+        b = np.zeros((n + m, n_p), complex)
+        b[:n] = -(
+            np.einsum("pji,j->ip", dR.conj(), ell[:n])
+            + np.outer(Rp.conj().T @ ell[:n], dz[j].conj())
+        )
+        # in the scaled coordinates l = D l~: R~^H dl~ = D b, bordered by r~ and l~
+        rs, ls = r / d[: n + m], ell / d[: n + q]
+        Bord = np.zeros((n + m + 1, n + q + 1), complex)
+        Bord[: n + m, : n + q] = Rs.conj().T
+        Bord[: n + m, n + q] = rs
+        Bord[n + m, : n + q] = ls.conj()
+        rhs = np.zeros((n + m + 1, n_p), complex)
+        rhs[: n + m] = d[: n + m, None] * b
+        dls = np.linalg.solve(Bord, rhs)[: n + q]
+        Wl[:, j] = ell[n:]
+        dW[:, j, :] = d[n:, None] * dls[n:]
+    g = np.asarray(gains, float)
+    hz = laplace_of_reference(ref, z)
+    step = 1e-6 * np.maximum(np.abs(z), 1.0)
+    dH = (laplace_of_reference(ref, z + step) - laplace_of_reference(ref, z - step)) / (2 * step)
+    wg = Wl.conj().T @ g
+    c = wg * hz
+    den_g = z[:, None] + z.conj()[None, :]
+    G = (Wl.conj().T @ Wl) / den_g
+    y = np.linalg.solve(G, c)
+    for i in range(n_p):
+        dw = dW[:, :, i]
+        dzi = dz[:, i]
+        dc = (dw.conj().T @ g) * hz + wg * dH * dzi
+        dG = (dw.conj().T @ Wl + Wl.conj().T @ dw) / den_g - G * (
+            dzi[:, None] + dzi.conj()[None, :]
+        ) / den_g
+        dE = 2.0 * np.real(y.conj() @ dc) - np.real(y.conj() @ dG @ y)
+        grad[i] = dE / (2.0 * fl.rms * fl.duration * len(g))
+    return fl, grad

@@ -37,7 +37,7 @@ from .dsm import (
     modification_basis,
     modified_design,
 )
-from .limits import design_floor
+from .limits import design_floor, floor_gradient
 from .reference import Reference
 from .yardsticks import uniformity_weights
 
@@ -319,25 +319,53 @@ def _floor_ratio(design: FeederDesign, ref: Reference, p, floor0: float) -> floa
     return design_floor(assemble(modified), modified, ref).rms / floor0
 
 
-def _floor_margin(design: FeederDesign, ref: Reference, ratio: float, floor0: float, lo, span):
-    """y -> ratio - (floor of the design at p = lo + y span) / floor0: >= 0 within the bound.
+def _floor_margin(
+    design: FeederDesign, ref: Reference, ratio: float, floor0: float, lo, span, model=None
+):
+    """y -> ratio - (floor of the design at p = lo + y span) / floor0: >= 0 within the bound,
+    and, with ``model`` (its modification basis and Rayleigh coefficients), the margin's
+    analytic gradient in y (``limits.floor_gradient``: the zeros' and directions'
+    sensitivities).  Returns (margin, margin_jac); margin_jac is None without ``model``.
 
-    Remembers its last values by y's bytes: SLSQP asks for the margin at the point whose
-    gradient it asks next, and a one-sided difference at a bound asks for that point again
-    (the same numbers, fewer floors)."""
+    Remembers the margins by y's bytes: SLSQP asks for the margin at the point whose gradient
+    it asks next (the gradient's floor is the same computation, so it is kept as well)."""
     memo: dict[bytes, float] = {}
+
+    def keep(key, v):
+        memo[key] = v
+        if len(memo) > 256:
+            memo.pop(next(iter(memo)))
+        return v
 
     def margin(y):
         yc = np.clip(np.asarray(y, float), 0.0, 1.0)
         key = yc.tobytes()
         v = memo.get(key)
         if v is None:
-            v = memo[key] = ratio - _floor_ratio(design, ref, lo + yc * span, floor0)
-            if len(memo) > 256:
-                memo.pop(next(iter(memo)))
+            v = keep(key, ratio - _floor_ratio(design, ref, lo + yc * span, floor0))
         return v
 
-    return margin
+    if model is None:
+        return margin, None
+
+    def margin_jac(y):
+        yc = np.clip(np.asarray(y, float), 0.0, 1.0)
+        modified = design.with_modification(lo + yc * span)
+        fl, grad = floor_gradient(
+            assemble(modified),
+            model.basis.dM,
+            model.basis.dK,
+            model.alpha,
+            model.beta,
+            modified.outputs,
+            ref.gains(modified.outputs),
+            ref,
+            modified.simulation.duration,
+        )
+        keep(yc.tobytes(), ratio - fl.rms / floor0)
+        return -grad * span / floor0
+
+    return margin, margin_jac
 
 
 def floor_constrained_modification(
@@ -349,7 +377,8 @@ def floor_constrained_modification(
 
     The objective is the one ``first`` minimised (Eq. 21 with the unassigned amplitudes at
     their best, whose gradient in p is the partial one by the envelope theorem, or the
-    uniformity cost); the floor's gradient is by central differences.  SLSQP, in variables
+    uniformity cost); the floor's gradient is analytic (``limits.floor_gradient``: the
+    right-half-plane zeros' and their output directions' sensitivities to p).  SLSQP, in variables
     scaled to [0, 1], from p = 0 (always feasible) and from ``first``'s p; the best feasible end
     point is kept.  Already feasible: ``first`` is returned with the figures recorded.
 
@@ -396,10 +425,7 @@ def floor_constrained_modification(
     span = np.where(hi > lo, hi - lo, 1.0)
     zero = np.zeros(prob.n_p)
     fun, jac, scale = _scaled_objective(model, first, lo, span)
-    margin = _floor_margin(design, model.ref, ratio, floor0, lo, span)
-
-    def margin_jac(y):
-        return _bounded_gradient(margin, y)
+    margin, margin_jac = _floor_margin(design, model.ref, ratio, floor0, lo, span, model)
 
     best = None
     ends = []
@@ -583,14 +609,17 @@ def force_reduced_modification(
     if ratio is not None:
         floor0 = design_floor(model.system, design, model.ref).rms
         if floor0 > 0.0:
-            margin_y = _floor_margin(design, model.ref, ratio, floor0, lo, span)
+            margin_y, margin_jac_y = _floor_margin(
+                design, model.ref, ratio, floor0, lo, span, model
+            )
 
             def margin(a):
                 return margin_y(full(a))
 
-            cons.append(
-                {"type": "ineq", "fun": margin, "jac": lambda a: _bounded_gradient(margin, a)}
-            )
+            def margin_jac(a):
+                return margin_jac_y(full(a))[flat]
+
+            cons.append({"type": "ineq", "fun": margin, "jac": margin_jac})
     r = minimize(
         force,
         y0[flat],
