@@ -267,11 +267,23 @@ def _uniformity_cost(model: DampedModel, eq21_cost_at_zero: float):
     return cost
 
 
+def _bounded_gradient(f, y, h: float = 1e-6):
+    """Finite differences in [0, 1]^n: central inside, one-sided at a bound."""
+    y = np.clip(y, 0.0, 1.0)
+    g = np.empty(len(y))
+    for i in range(len(y)):
+        a, b = max(y[i] - h, 0.0), min(y[i] + h, 1.0)
+        ya, yb = y.copy(), y.copy()
+        ya[i], yb[i] = a, b
+        g[i] = (f(yb) - f(ya)) / (b - a)
+    return g
+
+
 def _scaled_objective(model: DampedModel, first: DSMResult, lo, span):
     """The objective ``first`` minimised (Eq. 21 with the unassigned amplitudes at their best,
     or the uniformity cost) over y in [0, 1]^n (p = lo + y span), divided by its value at
-    p = 0, with its gradient (both the partial one in p, by the envelope theorem:
-    ``uniformity_residual``'s for the uniformity cost).  Returns (fun, jac, scale)."""
+    p = 0, with its gradient (Eq. 21: the partial one in p, by the envelope theorem; the
+    uniformity cost: finite differences).  Returns (fun, jac, scale)."""
     prob = model.problem
     ucost = _uniformity_cost(model, first.cost_initial) if first.objective == "uniformity" else None
     scale = 1.0 / max(first.cost_initial, 1e-300)
@@ -282,8 +294,7 @@ def _scaled_objective(model: DampedModel, first: DSMResult, lo, span):
         if key not in memo:
             p = lo + y * span
             if ucost is not None:
-                c, g = ucost(p, grad=True)
-                memo[key] = (scale * c, scale * g * span)
+                memo[key] = (scale * ucost(p), None)
             else:
                 x, c = prob.best_unassigned(p)
                 r, J = prob.residual(x, 1.0)
@@ -296,7 +307,8 @@ def _scaled_objective(model: DampedModel, first: DSMResult, lo, span):
         return objective(y)[0]
 
     def jac(y):
-        return objective(y)[1]
+        g = objective(y)[1]
+        return g if g is not None else _bounded_gradient(fun, y)
 
     return fun, jac, scale
 
