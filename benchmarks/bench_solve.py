@@ -216,6 +216,13 @@ def scaling(d):
             f"  N_b = {n_el:2d}, N_A = {n_act}: {sec:6.2f} s  N = {rs.system.n:3d}  {tail}{target}",
             flush=True,
         )
+        if (n_el, n_act) == (32, 3):  # as `workbench solve` runs it on a free second core
+            par_s, _ = best_of(lambda ds=ds: solve(ds, spawn=fork_spawn), 1)
+            print(
+                f"  N_b = 32, N_A = 3, starts two at a time: {par_s:6.2f} s  "
+                f"(target <= 5 s: {verdict(par_s, 5)})",
+                flush=True,
+            )
 
 
 if __name__ == "__main__":
