@@ -308,3 +308,61 @@ def test_the_eigen_decomposition_is_scipys_bit_for_bit():
             assert a.flags.f_contiguous == b.flags.f_contiguous
             assert a.flags.c_contiguous == b.flags.c_contiguous
     assert np.any(np.abs(_eig_lr(cases[1])[0].imag) > 0)  # pairs were among them
+
+
+def test_the_lu_routines_are_scipys_bit_for_bit():
+    """``_lu_factor`` / ``_lu_solve`` call LAPACK getrf / getrs as ``scipy.linalg`` does: the
+    same bits, for each transpose, and a singular factor is refused rather than returned."""
+    import scipy.linalg as sla
+
+    from workbench.solver.redefinition import _lu_factor, _lu_solve
+
+    rng = np.random.default_rng(5)
+    a = rng.standard_normal((11, 11))
+    b = rng.standard_normal((11, 22))
+    lu, lu0 = _lu_factor(a), sla.lu_factor(a, check_finite=False)
+    assert lu[0].tobytes() == lu0[0].tobytes() and lu[1].tobytes() == lu0[1].tobytes()
+    for trans in (0, 1, 2):
+        for rhs in (b, b[:, 0], b + 1j * rng.standard_normal(b.shape)):
+            x = _lu_solve(lu, rhs, trans=trans)
+            assert x.tobytes() == sla.lu_solve(lu0, rhs, trans=trans).tobytes()
+    with pytest.raises(np.linalg.LinAlgError):
+        _lu_factor(np.zeros((3, 3)))
+
+
+@pytest.mark.parametrize("maxiter, maxfun", [(15000, 15000), (7, 15000), (200, 9)])
+def test_the_lbfgsb_driver_is_scipys_bit_for_bit(maxiter, maxfun):
+    """``_lbfgsb`` drives scipy's L-BFGS-B routine as ``scipy.optimize.minimize`` does: the
+    same final point bit for bit and the same number of evaluations, to convergence and when
+    stopped by ``maxiter`` or ``maxfun`` (here a weighted, non-convex Rosenbrock valley in
+    eight variables, the weight passed through ``args`` as the search passes its penalty)."""
+    import scipy.optimize as so
+
+    from workbench.solver.redefinition import _lbfgsb
+
+    def counted(calls):
+        def fun(x, weight):
+            calls.append(x.copy())
+            r = x[1:] - x[:-1] ** 2
+            c = float(weight * np.sum(r**2) + np.sum((1 - x[:-1]) ** 2))
+            g = np.zeros_like(x)
+            g[1:] += 2 * weight * r
+            g[:-1] += -4 * weight * r * x[:-1] - 2 * (1 - x[:-1])
+            return c, g
+
+        return fun
+
+    x0 = np.linspace(-1.2, 1.0, 8)
+    ours, theirs = [], []
+    x = _lbfgsb(counted(ours), x0, args=(30.0,), maxiter=maxiter, maxfun=maxfun)
+    res = so.minimize(
+        counted(theirs), x0, args=(30.0,), jac=True, method="L-BFGS-B",
+        options={"maxiter": maxiter, "maxfun": maxfun},
+    )
+    assert x.tobytes() == res.x.tobytes()
+    assert len(ours) == len(theirs) == res.nfev
+    assert all(a.tobytes() == b.tobytes() for a, b in zip(ours, theirs))
+    if maxiter == 15000:
+        assert res.success and np.max(np.abs(x - 1.0)) < 1e-3  # it did converge
+    else:
+        assert not res.success  # the stop was the limit's

@@ -210,7 +210,42 @@ def _eig_lr(A: np.ndarray):
         raise np.linalg.LinAlgError(f"dgeev: info {info}")
     w = wr + 1j * wi
     idx = _pair_starts(wi)
-    return w, _complex_eigvecs(wi, vl, idx), _complex_eigvecs(wi, vr, idx)
+    disjoint = idx.size < 2 or not bool(np.any(idx[1:] - idx[:-1] == 1))
+    return w, _complex_eigvecs(wi, vl, idx, disjoint), _complex_eigvecs(wi, vr, idx, disjoint)
+
+
+_LAPACK: dict = {}
+
+
+def _lapack(name: str, dtype) -> object:
+    """The LAPACK routine ``scipy.linalg.get_lapack_funcs`` picks for ``name`` and ``dtype``
+    (looked up once)."""
+    key = (name, np.dtype(dtype).char)
+    fn = _LAPACK.get(key)
+    if fn is None:
+        fn = _LAPACK[key] = sla.get_lapack_funcs((name,), (np.empty(0, dtype),))[0]
+    return fn
+
+
+def _lu_factor(a: np.ndarray):
+    """``scipy.linalg.lu_factor(a, check_finite=False)``: the same LAPACK getrf call on the
+    same array (so the same numbers), without the batch wrapper's per-call cost; a singular
+    factor is an error here (the search's evaluations treat it as inadmissible)."""
+    lu, piv, info = _lapack("getrf", a.dtype)(a, overwrite_a=False)
+    if info != 0:
+        raise np.linalg.LinAlgError(f"getrf: info {info}")
+    return lu, piv
+
+
+def _lu_solve(lu_piv, b: np.ndarray, trans: int = 0) -> np.ndarray:
+    """``scipy.linalg.lu_solve(lu_piv, b, trans, check_finite=False)``: the same LAPACK
+    getrs call (the same numbers), without the batch wrapper's per-call cost."""
+    lu, piv = lu_piv
+    dtype = np.result_type(lu.dtype, b.dtype)
+    x, info = _lapack("getrs", dtype)(lu, piv, b, trans=trans, overwrite_b=False)
+    if info != 0:
+        raise ValueError(f"getrs: illegal value in argument {-info}")
+    return x
 
 
 def _pair_starts(wi: np.ndarray) -> np.ndarray:
@@ -220,10 +255,13 @@ def _pair_starts(wi: np.ndarray) -> np.ndarray:
     return np.flatnonzero(m)
 
 
-def _complex_eigvecs(wi: np.ndarray, vin: np.ndarray, idx: np.ndarray | None = None) -> np.ndarray:
+def _complex_eigvecs(
+    wi: np.ndarray, vin: np.ndarray, idx: np.ndarray | None = None, disjoint: bool | None = None
+) -> np.ndarray:
     """dgeev's real eigenvector columns as complex ones: for a pair (wi > 0, then < 0) the
     columns j, j+1 hold the real and imaginary parts (``scipy.linalg._decomp``'s rule; the
-    same numbers bit for bit).  ``idx``: ``_pair_starts(wi)``, when already known."""
+    same numbers bit for bit).  ``idx``: ``_pair_starts(wi)``, and ``disjoint``: whether no
+    two of them are adjacent, when already known."""
     if idx is None:
         idx = _pair_starts(wi)
     v = np.empty(vin.shape, complex, order="F")  # dgeev's (and scipy's) column-major layout
@@ -231,7 +269,9 @@ def _complex_eigvecs(wi: np.ndarray, vin: np.ndarray, idx: np.ndarray | None = N
     v.imag = 0.0
     if idx.size == 0:
         return v
-    if idx.size > 1 and np.any(np.diff(idx) == 1):  # not disjoint pairs: scipy's loop
+    if disjoint is None:
+        disjoint = idx.size < 2 or not bool(np.any(idx[1:] - idx[:-1] == 1))
+    if not disjoint:  # scipy's loop
         for i in idx:
             v.imag[:, i] = vin[:, i + 1]
             np.conj(v[:, i], v[:, i + 1])
@@ -454,9 +494,9 @@ class _Problem:
         _, Mau, Muu = self.part.M
         _, Cau, Cuu = self.part.C
         _, Kau, Kuu = self.part.K
-        lu = sla.lu_factor(Muu - Mau.T @ T, check_finite=False)
+        lu = _lu_factor(Muu - Mau.T @ T)
         nu = Muu.shape[0]
-        XY = -sla.lu_solve(lu, np.hstack([Kuu - Kau.T @ T, Cuu - Cau.T @ T]), check_finite=False)
+        XY = -_lu_solve(lu, np.hstack([Kuu - Kau.T @ T, Cuu - Cau.T @ T]))
         return GA, T, lu, XY[:, :nu], XY[:, nu:]
 
     def _backprop_eq9(self, GA9, eq9):
@@ -471,7 +511,7 @@ class _Problem:
         _, Mau, _ = self.part.M
         _, Cau, _ = self.part.C
         _, Kau, _ = self.part.K
-        H = sla.lu_solve(lu, GA9, trans=1, check_finite=False)
+        H = _lu_solve(lu, GA9, trans=1)
         Hx, Hy = H[:, :nu], H[:, nu:]
         Tbar = Mau @ Hx @ X.T + Kau @ Hx + Mau @ Hy @ Y.T + Cau @ Hy
         Ubar = np.linalg.solve(GA.T, Tbar)
@@ -1514,9 +1554,7 @@ def output_redefinition(
         weights = (1e5, 1e7) if is_warm else (1e3, 1e5, 1e7)
         iters = max(10, max_iterations // WARM_ITERATION_SHARE) if is_warm else max_iterations
         for k_w, weight in enumerate(weights):
-            x = so.minimize(
-                fun, x, args=(weight,), jac=True, method="L-BFGS-B", options={"maxiter": iters}
-            ).x
+            x = _lbfgsb(fun, x, args=(weight,), maxiter=iters)
             St = par.build(x)
             ev = pr.evaluate(St)
             ok = ev is not None and pr.feasible(ev[1], St)
@@ -1740,6 +1778,69 @@ def output_redefinition(
     )
 
 
+try:  # scipy's L-BFGS-B routine itself (``_minimize_lbfgsb`` drives it; see ``_lbfgsb``)
+    from scipy.optimize import _lbfgsb as _LBFGSB
+except ImportError:  # pragma: no cover - other scipy versions
+    _LBFGSB = None
+
+
+def _lbfgsb(fun, x0, args=(), maxiter=15000, maxfun=15000):
+    """``scipy.optimize.minimize(fun, x0, args, jac=True, method="L-BFGS-B", options={
+    "maxiter": maxiter, "maxfun": maxfun}).x``, unbounded, with scipy's default options.
+
+    The same routine (``setulb``) driven by the same loop as scipy's ``_minimize_lbfgsb``,
+    on the same arrays, so the same iterates bit for bit (``test_redefinition``), and the
+    same stops: ``maxiter`` iterations, or more than ``maxfun`` distinct evaluations (a point
+    asked for again is not evaluated again, as scipy's memoisation does).  What it saves is
+    the wrapper's bookkeeping around each evaluation, about 60 us of the 0.8 ms of one of the
+    redefinition's.  A scipy without ``_lbfgsb.setulb`` takes scipy's own."""
+    if _LBFGSB is None or not hasattr(_LBFGSB, "setulb"):  # pragma: no cover
+        return so.minimize(
+            fun, x0, args=args, jac=True, method="L-BFGS-B",
+            options={"maxiter": maxiter, "maxfun": maxfun},
+        ).x
+    m, factr, pgtol, maxls = 10, 1e7, 1e-5, 20  # scipy's maxcor, ftol / eps, gtol, maxls
+    x = np.array(np.asarray(x0).ravel(), dtype=np.float64)
+    n = x.size
+    nbd = np.zeros(n, np.int32)
+    low = np.zeros(n, np.float64)
+    up = np.zeros(n, np.float64)
+    f = np.array(0.0, dtype=np.float64)
+    g = np.zeros((n,), dtype=np.float64)
+    wa = np.zeros(2 * m * n + 5 * n + 11 * m * m + 8 * m, np.float64)
+    iwa = np.zeros(3 * n, dtype=np.int32)
+    task = np.zeros(2, dtype=np.int32)
+    ln_task = np.zeros(2, dtype=np.int32)
+    lsave = np.zeros(4, dtype=np.int32)
+    isave = np.zeros(44, dtype=np.int32)
+    dsave = np.zeros(29, dtype=np.float64)
+    last_x, last = None, None
+    nfev = iterations = 0
+    while True:
+        g = g.astype(np.float64)
+        _LBFGSB.setulb(
+            m, x, low, up, nbd, f, g, factr, pgtol, wa, iwa, task, lsave, isave, dsave,
+            maxls, ln_task,
+        )
+        if task[0] == 3:  # evaluate at x
+            if last_x is None or not np.array_equal(x, last_x):
+                last_x = x.copy()
+                c, grad = fun(x.copy(), *args)
+                nfev += 1
+                if not np.isscalar(c):
+                    c = np.asarray(c).item()
+                last = (c, np.atleast_1d(grad))
+            f, g = last
+        elif task[0] == 1:  # a new iterate
+            iterations += 1
+            if iterations >= maxiter:
+                task[0], task[1] = 5, 504
+            elif nfev > maxfun:
+                task[0], task[1] = 5, 502
+        else:
+            return x
+
+
 def _poking(fun, helpers, every: int = 10):
     """``fun`` that also pokes the pending ``helpers`` (``forking.when_parent_idle``'s handles)
     every ``every`` evaluations, so a start waiting for a free core begins once there is one."""
@@ -1830,14 +1931,10 @@ def _polish(prob: _Problem, par: _Parametrization, St, iterations: int):
     """L-BFGS-B from ``St`` on ``prob`` (with its transient term) in the parametrization
     ``par``; the result and its evaluation when it is admissible, else (St, None)."""
     # from an admissible start a stiff penalty keeps the refinement admissible in one round
-    x = so.minimize(
-        par.objective(prob),
-        par.coordinates(St),
-        args=(1e5,),
-        jac=True,
-        method="L-BFGS-B",
-        options={"maxiter": iterations, "maxfun": 2 * iterations},
-    ).x
+    x = _lbfgsb(
+        par.objective(prob), par.coordinates(St), args=(1e5,), maxiter=iterations,
+        maxfun=2 * iterations,
+    )
     St_new = par.build(x)
     ev = prob.evaluate(St_new)
     if ev is None or not prob.feasible(ev[1], St_new):
