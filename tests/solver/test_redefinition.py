@@ -366,3 +366,22 @@ def test_the_lbfgsb_driver_is_scipys_bit_for_bit(maxiter, maxfun):
         assert res.success and np.max(np.abs(x - 1.0)) < 1e-3  # it did converge
     else:
         assert not res.success  # the stop was the limit's
+
+
+def test_the_small_solves_are_numpys_bit_for_bit():
+    """``_solve`` is ``np.linalg.solve`` without its wrapper: the same bits for real and
+    complex stacks (and a real right-hand side against a complex matrix), and LinAlgError
+    for a singular matrix."""
+    from workbench.solver.redefinition import _solve
+
+    rng = np.random.default_rng(7)
+    a = rng.standard_normal((3, 3))
+    b = rng.standard_normal((3, 11))
+    A = rng.standard_normal((13, 14, 14)) + 1j * rng.standard_normal((13, 14, 14))
+    B = rng.standard_normal((13, 14, 1))
+    for m, r in ((a, b), (A, B + 0j), (A, B), (A.real.copy(), B)):
+        x = _solve(m, r)
+        assert x.dtype == np.linalg.solve(m, r).dtype
+        assert x.tobytes() == np.linalg.solve(m, r).tobytes()
+    with pytest.raises(np.linalg.LinAlgError):
+        _solve(np.zeros((3, 3)), b)

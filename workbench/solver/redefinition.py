@@ -214,6 +214,28 @@ def _eig_lr(A: np.ndarray):
     return w, _complex_eigvecs(wi, vl, idx, disjoint), _complex_eigvecs(wi, vr, idx, disjoint)
 
 
+def _singular(err, flag):
+    raise np.linalg.LinAlgError("Singular matrix")
+
+
+try:  # the gufunc behind np.linalg.solve (see ``_solve``)
+    from numpy.linalg import _umath_linalg
+except ImportError:  # pragma: no cover - other numpy versions
+    _umath_linalg = None
+
+
+def _solve(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``np.linalg.solve(a, b)`` for float64 / complex128 stacks with ``b`` of shape
+    (..., M, K): the same gufunc under the same error state (so the same numbers, and
+    LinAlgError for a singular matrix), without the wrapper's type checks, a quarter of a
+    small solve's cost."""
+    if _umath_linalg is None:  # pragma: no cover
+        return np.linalg.solve(a, b)
+    sig = "DD->D" if a.dtype.kind == "c" or b.dtype.kind == "c" else "dd->d"
+    with np.errstate(call=_singular, invalid="call", over="ignore", divide="ignore", under="ignore"):
+        return _umath_linalg.solve(a, b, signature=sig)
+
+
 _LAPACK: dict = {}
 
 
@@ -448,13 +470,13 @@ class _Problem:
         """
         if Z is not None:
             G = St @ Z  # [H x NA x NA]
-            y = np.linalg.solve(G, E[..., None])
+            y = _solve(G, E[..., None])
             r = a + (RZ @ y)[..., 0]
             J = float(np.sum(r.real**2 + r.imag**2))
             if not grad:
                 return J, None
             g = np.conj(np.swapaxes(RZ, 1, 2)) @ r[..., None]
-            mu = np.linalg.solve(np.conj(np.swapaxes(G, 1, 2)), g)[..., 0]
+            mu = _solve(np.conj(np.swapaxes(G, 1, 2)), g)[..., 0]
             zt = (Z @ y)[..., 0]
             return J, -2.0 * np.real(mu.T.conj() @ zt)
         h, nu = W.shape[0], W.shape[1]
@@ -463,13 +485,13 @@ class _Problem:
         A[:, nu:] = St
         rhs = np.zeros((h, self.n), complex)
         rhs[:, nu:] = E
-        zt = np.linalg.solve(A, rhs[..., None])[..., 0]
+        zt = _solve(A, rhs[..., None])[..., 0]
         r = a + np.einsum("hij,hj->hi", R, zt)
         J = float(np.sum(np.abs(r) ** 2))
         if not grad:
             return J, None
         g = np.einsum("hji,hj->hi", R.conj(), r)  # R^H r
-        mu = np.linalg.solve(np.conj(np.transpose(A, (0, 2, 1))), g[..., None])[..., 0]
+        mu = _solve(np.conj(np.transpose(A, (0, 2, 1))), g[..., None])[..., 0]
         dJ = -2.0 * np.real(np.einsum("hi,hj->ij", mu[:, nu:].conj(), zt))
         return J, dJ
 
@@ -490,7 +512,7 @@ class _Problem:
         Y = -Mt~^-1 Ct~ (Eq. 9)."""
         G = St @ self.part.Q
         GA, GU = G[:, : self.na], G[:, self.na :]
-        T = np.linalg.solve(GA, GU)
+        T = _solve(GA, GU)
         _, Mau, Muu = self.part.M
         _, Cau, Cuu = self.part.C
         _, Kau, Kuu = self.part.K
@@ -514,7 +536,7 @@ class _Problem:
         H = _lu_solve(lu, GA9, trans=1)
         Hx, Hy = H[:, :nu], H[:, nu:]
         Tbar = Mau @ Hx @ X.T + Kau @ Hx + Mau @ Hy @ Y.T + Cau @ Hy
-        Ubar = np.linalg.solve(GA.T, Tbar)
+        Ubar = _solve(GA.T, Tbar)
         QA, QU = self.part.Q[:, :na], self.part.Q[:, na:]
         return Ubar @ QU.T - Ubar @ T.T @ QA.T
 
@@ -600,14 +622,14 @@ class _Problem:
         h = len(self.s)
         if self.Z is not None:
             Gz = St @ self.Z
-            zt = (self.Z @ np.linalg.solve(Gz, self.E[..., None]))[..., 0]
+            zt = (self.Z @ _solve(Gz, self.E[..., None]))[..., 0]
         else:
             A = np.empty((h, n, n), complex)
             A[:, :nu] = self.W
             A[:, nu:] = St
             rhs = np.zeros((h, n), complex)
             rhs[:, nu:] = self.E
-            zt = np.linalg.solve(A, rhs[..., None])[..., 0]
+            zt = _solve(A, rhs[..., None])[..., 0]
         x0 = self.c0 + np.real(np.einsum("hij,hj->i", self.L0, zt))
         GA, T, lu, X, Y = self._eq9(St)
         A9b = np.hstack([X, Y])
@@ -639,9 +661,9 @@ class _Problem:
         b = np.einsum("hji,j->hi", self.L0.conj(), g)
         if self.Z is not None:
             b = (np.conj(np.swapaxes(self.Z, 1, 2)) @ b[..., None])[..., 0]
-            mu = np.linalg.solve(np.conj(np.swapaxes(Gz, 1, 2)), b[..., None])[..., 0]
+            mu = _solve(np.conj(np.swapaxes(Gz, 1, 2)), b[..., None])[..., 0]
         else:
-            mu = np.linalg.solve(np.conj(np.transpose(A, (0, 2, 1))), b[..., None])[..., 0]
+            mu = _solve(np.conj(np.transpose(A, (0, 2, 1))), b[..., None])[..., 0]
             mu = mu[:, nu:]
         dD = dD - np.real(np.einsum("hi,hj->ij", mu.conj(), zt))
         return J, dD * scale
