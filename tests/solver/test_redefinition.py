@@ -257,6 +257,7 @@ def test_the_reduced_evaluation_equals_the_full_one(problem, paper_imposed_solve
     full = _Problem(s, part, om, om.S, prob.s, E, 30.0, 5e4, force_weight=1e-3, reduced=False)
     red = _Problem(s, part, om, om.S, prob.s, E, 30.0, 5e4, force_weight=1e-3, reduced=True)
     assert red.Z is not None and full.Z is None
+    assert red.rayleigh is not None and full.rayleigh is None  # poles from X (Rayleigh C)
     for name in ("error", "force_gain"):
         (a, ga), (b, gb) = getattr(red, name)(St, grad=True), getattr(full, name)(St, grad=True)
         assert_allclose(a, b, rtol=1e-10)
@@ -264,7 +265,10 @@ def test_the_reduced_evaluation_equals_the_full_one(problem, paper_imposed_solve
     (pa, la, ga), (pb, lb, gb) = red.penalty(St, grad=True), full.penalty(St, grad=True)
     assert pa > 0  # the start map is unstable: the margin term is active
     assert_allclose(pa, pb, rtol=1e-10)
-    assert_allclose(np.sort_complex(la), np.sort_complex(lb), rtol=1e-10)
+    assert la.shape == lb.shape  # the same poles (matched: a pair's order may differ)
+    for x, y in ((la, lb), (lb, la)):
+        near = np.min(np.abs(x[:, None] - y[None, :]), axis=1)
+        assert np.all(near <= 1e-10 * np.abs(x)), near.max()
     assert_allclose(ga, gb, rtol=1e-7, atol=1e-9 * np.abs(gb).max())
     # every pole's sensitivity (the full eigendecomposition path of _Eigenvectors)
     _, vr, eq9r = red.poles(St, grad=True)
@@ -385,3 +389,20 @@ def test_the_small_solves_are_numpys_bit_for_bit():
         assert x.tobytes() == np.linalg.solve(m, r).tobytes()
     with pytest.raises(np.linalg.LinAlgError):
         _solve(np.zeros((3, 3)), b)
+
+
+def test_proportional_damping_is_recognised_and_only_it(paper_design):
+    """``_rayleigh`` finds the design's (alpha, beta) in C = alpha M + beta K, and refuses a
+    C that is not of that form (the reduced evaluation then keeps the companion form)."""
+    from dataclasses import replace
+
+    from workbench.solver.redefinition import _rayleigh
+
+    design = paper_design
+    system = assemble(design)
+    alpha, beta = _rayleigh(system)
+    assert_allclose([alpha, beta], [design.damping.alpha, design.damping.beta], rtol=1e-9)
+    C = np.array(system.C)
+    C[0, 0] += 1e-6 * np.abs(C).max()
+    assert _rayleigh(replace(system, C=C)) is None
+    assert _rayleigh(replace(system, C=np.zeros_like(C))) == (0.0, 0.0)

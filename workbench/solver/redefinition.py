@@ -25,6 +25,12 @@ outputs (Eq. 5), the reference's phasors and every setting, so a design seen is 
 again; and it keeps the last fictitious output and its candidates, from which the search for
 an edited design starts (warm start) before the cold starts.  ``progress`` receives one event
 per start and penalty round (the solver never touches a UI).
+
+Each evaluation of the search solves Eq. 9 for the candidate (``_Problem``).  From
+N = ``REDUCED_FROM`` on it works through the null spaces of the unactuated rows of Eq. 3 and,
+with Rayleigh damping (C = alpha M + beta K, Eq. 1), takes Eq. 9's 2 N_U poles from the
+eigenvalues of its N_U x N_U stiffness block X (``_RayleighPoles``).  Below it the full
+solves run, called as numpy and scipy call LAPACK, so the shipped sessions replay bit for bit.
 """
 
 from __future__ import annotations
@@ -396,6 +402,9 @@ class _Problem:
         # (the reduced evaluation from N = REDUCED_FROM on, ``reduced``; below it the full
         # solves, whose rounding the shipped sessions' recomputation reproduces exactly)
         self.reduced = n >= REDUCED_FROM if reduced is None else bool(reduced)
+        # with proportional damping the reduced evaluation takes Eq. 9's poles from the
+        # N_U x N_U matrix X instead of the 2 N_U companion (``_rayleigh``, ``poles``)
+        self.rayleigh = _rayleigh(system) if self.reduced else None
         self.Z = self.RZ = self.Z_inf = self.RZ_inf = None
         if self.reduced:
             self.Z, self.RZ = _null_space(self.W, self.R)
@@ -507,22 +516,25 @@ class _Problem:
         g = np.sqrt(J)
         return g, (None if dJ is None else dJ / (2 * max(g, 1e-300)))
 
-    def _eq9(self, St):
+    def _eq9(self, St, need_y=True):
         """Gamma~_A, T~ = Gamma~_A^-1 Gamma~_U, LU of Mt~ and X = -Mt~^-1 Kt~,
-        Y = -Mt~^-1 Ct~ (Eq. 9)."""
+        Y = -Mt~^-1 Ct~ (Eq. 9; Y is None without ``need_y``)."""
         G = St @ self.part.Q
         GA, GU = G[:, : self.na], G[:, self.na :]
         T = _solve(GA, GU)
         _, Mau, Muu = self.part.M
-        _, Cau, Cuu = self.part.C
         _, Kau, Kuu = self.part.K
         lu = _lu_factor(Muu - Mau.T @ T)
+        if not need_y:
+            return GA, T, lu, -_lu_solve(lu, Kuu - Kau.T @ T), None
+        _, Cau, Cuu = self.part.C
         nu = Muu.shape[0]
         XY = -_lu_solve(lu, np.hstack([Kuu - Kau.T @ T, Cuu - Cau.T @ T]))
         return GA, T, lu, XY[:, :nu], XY[:, nu:]
 
     def _backprop_eq9(self, GA9, eq9):
-        """dphi/dD for a scalar phi of Eq. 9's state matrix, given G = dphi/d[X, Y] (nu x 2 nu).
+        """dphi/dD for a scalar phi of Eq. 9's state matrix, given G = dphi/d[X, Y] (nu x 2 nu),
+        or G = dphi/dX (nu x nu) for a phi of X alone.
 
         X = -Mt~^-1 Kt~, Y = -Mt~^-1 Ct~ with Mt~ = M_UU - M_AU^T T~ (and likewise Kt~, Ct~),
         T~ = Gamma~_A^-1 Gamma~_U and Gamma~ = (S + D) Q: the adjoint of that chain.
@@ -534,8 +546,11 @@ class _Problem:
         _, Cau, _ = self.part.C
         _, Kau, _ = self.part.K
         H = _lu_solve(lu, GA9, trans=1)
-        Hx, Hy = H[:, :nu], H[:, nu:]
-        Tbar = Mau @ Hx @ X.T + Kau @ Hx + Mau @ Hy @ Y.T + Cau @ Hy
+        if GA9.shape[1] == nu:  # a function of X alone (``_RayleighPoles``)
+            Tbar = Mau @ H @ X.T + Kau @ H
+        else:
+            Hx, Hy = H[:, :nu], H[:, nu:]
+            Tbar = Mau @ Hx @ X.T + Kau @ Hx + Mau @ Hy @ Y.T + Cau @ Hy
         Ubar = _solve(GA.T, Tbar)
         QA, QU = self.part.Q[:, :na], self.part.Q[:, na:]
         return Ubar @ QU.T - Ubar @ T.T @ QA.T
@@ -554,7 +569,14 @@ class _Problem:
         """Finite poles of Eq. 9 for eta~ = St z (eigenvalues of its companion form) and,
         with ``grad``, the eigenvectors for ``pole_sensitivity``: left and right ones of
         every pole, or with ``reduced`` an ``_Eigenvectors`` that computes those of the
-        poles a sensitivity is asked of only."""
+        poles a sensitivity is asked of only (with proportional damping a ``_RayleighPoles``,
+        whose poles come from X's eigenvalues)."""
+        if self.rayleigh is not None:
+            eq9 = self._eq9(St, need_y=False)
+            rp = _RayleighPoles(eq9[3], *self.rayleigh)
+            if not np.all(np.isfinite(rp.lam)):
+                raise np.linalg.LinAlgError("singular internal dynamics")
+            return (rp.lam, None, None) if not grad else (rp.lam, rp, eq9)
         Ac, eq9 = self._companion(St)
         if not grad or self.reduced:
             lam = np.linalg.eigvals(Ac)
@@ -574,6 +596,8 @@ class _Problem:
         depends on D, and ``_backprop_eq9`` carries the sensitivity to D.
         """
         nu = self.n - self.na
+        if isinstance(vecs, _RayleighPoles):
+            return self._backprop_eq9(vecs.sensitivity(w), eq9)
         if isinstance(vecs, _Eigenvectors):  # only the poles with w_k != 0 need vectors
             w = np.asarray(w, complex)
             active = np.flatnonzero(w)
@@ -734,6 +758,63 @@ def _null_space(W: np.ndarray, R: np.ndarray):
     if Z.shape[2] != n - nu:
         return None, None
     return Z, R @ Z
+
+
+def _rayleigh(system, rtol: float = 1e-10):
+    """(alpha, beta) when C = alpha M + beta K to ``rtol`` (Rayleigh damping, as
+    ``assembly.assemble`` builds it), else None."""
+    M, C, K = system.M, system.C, system.K
+    cn = float(np.linalg.norm(C))
+    if cn == 0.0:
+        return 0.0, 0.0
+    A = np.stack([M.ravel(), K.ravel()], axis=1)
+    (alpha, beta), *_ = np.linalg.lstsq(A, C.ravel(), rcond=None)
+    if np.linalg.norm(C - alpha * M - beta * K) > rtol * cn:
+        return None
+    return float(alpha), float(beta)
+
+
+class _RayleighPoles:
+    """Eq. 9's poles from the N_U x N_U matrix X = -Mt~^-1 Kt~ when C = alpha M + beta K.
+
+    Then Ct~ = alpha Mt~ + beta Kt~ (the same T~ enters all three), so Y = -alpha I + beta X
+    and every eigenvalue mu of X (omega = -mu, Kt~ v = omega Mt~ v) gives the two roots of
+    lambda^2 + (alpha + beta omega) lambda + omega = 0 (taken as q = -(b + sqrt(b^2 - 4 omega))
+    / 2 with the root's sign that avoids cancellation, and omega / q): the 2 N_U poles of the
+    companion form from an eigenproblem of half its size, an eighth of the work.  A
+    sensitivity d Re(sum w_k lambda_k) carries through dlambda / domega = -(beta lambda + 1) /
+    (2 lambda + b) to the eigenvalue derivatives of X (left and right vectors by
+    ``_Eigenvectors`` for the poles asked of only)."""
+
+    def __init__(self, X: np.ndarray, alpha: float, beta: float):
+        mu = np.linalg.eigvals(X)
+        om = -mu
+        b = alpha + beta * om
+        sq = np.sqrt(b * b - 4.0 * om + 0j)
+        sq = np.where(np.real(np.conj(b) * sq) < 0, -sq, sq)
+        q = -(b + sq) / 2.0
+        safe = np.where(q == 0, 1.0, q)
+        lam2 = np.where(q == 0, 0.0, om / safe)
+        self.X, self.mu, self.beta = X, mu, beta
+        self.lam = np.concatenate([q, lam2])  # lam[j], lam[j + N_U] belong to mu[j]
+        den = 2.0 * self.lam + np.concatenate([b, b])
+        tiny = 1e-12 * np.maximum(np.abs(self.lam), 1.0)
+        den = np.where(np.abs(den) < tiny, tiny, den)
+        self.dlam_dom = -(beta * self.lam + 1.0) / den
+        self._vecs = None
+
+    def sensitivity(self, w) -> np.ndarray:
+        """G = d Re(sum_k w_k lambda_k) / dX (N_U x N_U)."""
+        nu = self.mu.size
+        wl = np.asarray(w, complex) * self.dlam_dom
+        Wm = -(wl[:nu] + wl[nu:])  # d/dmu, as omega = -mu
+        active = np.flatnonzero(Wm)
+        if active.size == 0:
+            return np.zeros((nu, nu))
+        if self._vecs is None:
+            self._vecs = _Eigenvectors(self.X, self.mu)
+        U, V = self._vecs.pairs(active)  # u_k^H v_k = 1
+        return np.real((U.conj() * Wm[active]) @ V.T)
 
 
 class _Eigenvectors:
