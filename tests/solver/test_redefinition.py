@@ -360,12 +360,16 @@ def test_the_lbfgsb_driver_is_scipys_bit_for_bit(maxiter, maxfun):
     ours, theirs = [], []
     x = _lbfgsb(counted(ours), x0, args=(30.0,), maxiter=maxiter, maxfun=maxfun)
     res = so.minimize(
-        counted(theirs), x0, args=(30.0,), jac=True, method="L-BFGS-B",
+        counted(theirs),
+        x0,
+        args=(30.0,),
+        jac=True,
+        method="L-BFGS-B",
         options={"maxiter": maxiter, "maxfun": maxfun},
     )
     assert x.tobytes() == res.x.tobytes()
     assert len(ours) == len(theirs) == res.nfev
-    assert all(a.tobytes() == b.tobytes() for a, b in zip(ours, theirs))
+    assert all(a.tobytes() == b.tobytes() for a, b in zip(ours, theirs, strict=True))
     if maxiter == 15000:
         assert res.success and np.max(np.abs(x - 1.0)) < 1e-3  # it did converge
     else:

@@ -238,7 +238,9 @@ def _solve(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     if _umath_linalg is None:  # pragma: no cover
         return np.linalg.solve(a, b)
     sig = "DD->D" if a.dtype.kind == "c" or b.dtype.kind == "c" else "dd->d"
-    with np.errstate(call=_singular, invalid="call", over="ignore", divide="ignore", under="ignore"):
+    with np.errstate(
+        call=_singular, invalid="call", over="ignore", divide="ignore", under="ignore"
+    ):
         return _umath_linalg.solve(a, b, signature=sig)
 
 
@@ -1899,7 +1901,11 @@ def _lbfgsb(fun, x0, args=(), maxiter=15000, maxfun=15000):
     redefinition's.  A scipy without ``_lbfgsb.setulb`` takes scipy's own."""
     if _LBFGSB is None or not hasattr(_LBFGSB, "setulb"):  # pragma: no cover
         return so.minimize(
-            fun, x0, args=args, jac=True, method="L-BFGS-B",
+            fun,
+            x0,
+            args=args,
+            jac=True,
+            method="L-BFGS-B",
             options={"maxiter": maxiter, "maxfun": maxfun},
         ).x
     m, factr, pgtol, maxls = 10, 1e7, 1e-5, 20  # scipy's maxcor, ftol / eps, gtol, maxls
@@ -1922,8 +1928,23 @@ def _lbfgsb(fun, x0, args=(), maxiter=15000, maxfun=15000):
     while True:
         g = g.astype(np.float64)
         _LBFGSB.setulb(
-            m, x, low, up, nbd, f, g, factr, pgtol, wa, iwa, task, lsave, isave, dsave,
-            maxls, ln_task,
+            m,
+            x,
+            low,
+            up,
+            nbd,
+            f,
+            g,
+            factr,
+            pgtol,
+            wa,
+            iwa,
+            task,
+            lsave,
+            isave,
+            dsave,
+            maxls,
+            ln_task,
         )
         if task[0] == 3:  # evaluate at x
             if last_x is None or not np.array_equal(x, last_x):
@@ -2035,7 +2056,10 @@ def _polish(prob: _Problem, par: _Parametrization, St, iterations: int):
     ``par``; the result and its evaluation when it is admissible, else (St, None)."""
     # from an admissible start a stiff penalty keeps the refinement admissible in one round
     x = _lbfgsb(
-        par.objective(prob), par.coordinates(St), args=(1e5,), maxiter=iterations,
+        par.objective(prob),
+        par.coordinates(St),
+        args=(1e5,),
+        maxiter=iterations,
         maxfun=2 * iterations,
     )
     St_new = par.build(x)
