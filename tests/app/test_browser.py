@@ -168,7 +168,8 @@ def test_edit_run_study_save_reload_open(server, browser, tmp_path):
     """The whole page offline: no request leaves the machine and the console stays clean
     through a study, the 3D view, the rerun viewer and a save."""
     url, root = server
-    page, seen = offline_page(browser)
+    # a laptop-sized window: the software-rendered 3D and rerun views cost by the pixel
+    page, seen = offline_page(browser, viewport=(1100, 760))
     t0 = time.monotonic()
     page.goto(url)
     page.wait_for_selector(".run-study", timeout=60000)
@@ -207,10 +208,12 @@ def test_edit_run_study_save_reload_open(server, browser, tmp_path):
     playwright.expect(frame_el).to_be_visible(timeout=20000)
     frame = page.frame_locator(".scene-frame iframe")
     playwright.expect(frame.get_by_text("Connected")).to_be_visible(timeout=30000)
-    time.sleep(2.0)
     a = frame_el.screenshot()
-    time.sleep(0.8)
-    b = frame_el.screenshot()
+    for _ in range(8):  # until the tray has moved (each software-rendered shot takes ~1 s)
+        time.sleep(0.4)
+        b = frame_el.screenshot()
+        if differing_pixels(a, b) > 200:
+            break
     assert differing_pixels(a, b) > 200
     # the time series in a local rerun web viewer, started on demand
     page.get_by_text("Time series (rerun)", exact=True).click()
@@ -232,8 +235,9 @@ def test_edit_run_study_save_reload_open(server, browser, tmp_path):
         page.wait_for_timeout(250)
         if any("recording-" in u or "re_viewer" in u for u in seen["inflight"].values()):
             quiet_since = time.monotonic()
-    # leave the (software-rendered, CPU-hungry) viewers' tabs before going on
-    page.get_by_text("Tables", exact=True).click()
+    # leave the (software-rendered, CPU-hungry) viewers' tabs before going on (a plain click
+    # waits for the tab to hold still over animation frames the viewer is busy drawing: ~7 s)
+    page.get_by_text("Tables", exact=True).dispatch_event("click")
     # save, reload the page (a new browser session), open the session again
     set_input(page, ".session-name", "browser-study")
     page.locator(".session-save button").click()
