@@ -404,6 +404,7 @@ class _Problem:
         # (the reduced evaluation from N = REDUCED_FROM on, ``reduced``; below it the full
         # solves, whose rounding the shipped sessions' recomputation reproduces exactly)
         self.reduced = n >= REDUCED_FROM if reduced is None else bool(reduced)
+        self._full_systems = {}  # the full solves' constant rows, by "h" / "inf" (``_residual``)
         # with proportional damping the reduced evaluation takes Eq. 9's poles from the
         # N_U x N_U matrix X instead of the 2 N_U companion (``_rayleigh``, ``poles``)
         self.rayleigh = _rayleigh(system) if self.reduced else None
@@ -472,12 +473,13 @@ class _Problem:
         return other
 
     # ------------------------------------------------------------------ pieces
-    def _residual(self, W, E, a, R, St, grad, Z=None, RZ=None):
+    def _residual(self, W, E, a, R, St, grad, Z=None, RZ=None, tag=None):
         """sum |a + R z~|^2 with [W; St] z~ = [0; E] per row, and its gradient in D.
 
         With the null spaces Z of W (``_null_space``), z~ = Z y with (St Z) y = E, so the
         residual is a + (R Z) y and its adjoint mu solves (St Z)^H mu = (R Z)^H r: N_A x N_A
-        systems.  Without them (W rank-deficient at some s_k), the full N x N solves.
+        systems.  Without them (W rank-deficient at some s_k), the full N x N solves, whose
+        constant rows are kept under ``tag``.
         """
         if Z is not None:
             G = St @ Z  # [H x NA x NA]
@@ -491,12 +493,19 @@ class _Problem:
             zt = (Z @ y)[..., 0]
             return J, -2.0 * np.real(mu.T.conj() @ zt)
         h, nu = W.shape[0], W.shape[1]
-        A = np.empty((h, self.n, self.n), complex)
-        A[:, :nu] = W
+        pre = self._full_systems.get(tag) if tag is not None else None
+        if pre is None:  # [W; 0] and [0; E]: the same for every candidate
+            A0 = np.empty((h, self.n, self.n), complex)
+            A0[:, :nu] = W
+            A0[:, nu:] = 0.0
+            rhs = np.zeros((h, self.n), complex)
+            rhs[:, nu:] = E
+            pre = (A0, rhs[..., None])
+            if tag is not None:
+                self._full_systems[tag] = pre
+        A = pre[0].copy()
         A[:, nu:] = St
-        rhs = np.zeros((h, self.n), complex)
-        rhs[:, nu:] = E
-        zt = _solve(A, rhs[..., None])[..., 0]
+        zt = _solve(A, pre[1])[..., 0]
         r = a + np.einsum("hij,hj->hi", R, zt)
         J = float(np.sum(np.abs(r) ** 2))
         if not grad:
@@ -508,12 +517,12 @@ class _Problem:
 
     def error(self, St, grad=False):
         """J = relative predicted error energy plus the weighted force term, and dJ/dD."""
-        return self._residual(self.W, self.E, self.a, self.R, St, grad, self.Z, self.RZ)
+        return self._residual(self.W, self.E, self.a, self.R, St, grad, self.Z, self.RZ, "h")
 
     def force_gain(self, St, grad=False):
         """||G_inf||_F [kg]: high-frequency gain from eta~'' to the forces, and its gradient."""
         J, dJ = self._residual(
-            self.W_inf, self.E_inf, self.a_inf, self.R_inf, St, grad, self.Z_inf, self.RZ_inf
+            self.W_inf, self.E_inf, self.a_inf, self.R_inf, St, grad, self.Z_inf, self.RZ_inf, "inf"
         )
         g = np.sqrt(J)
         return g, (None if dJ is None else dJ / (2 * max(g, 1e-300)))
