@@ -410,3 +410,70 @@ def test_proportional_damping_is_recognised_and_only_it(paper_design):
     C[0, 0] += 1e-6 * np.abs(C).max()
     assert _rayleigh(replace(system, C=C)) is None
     assert _rayleigh(replace(system, C=np.zeros_like(C))) == (0.0, 0.0)
+
+
+def test_the_rayleigh_poles_and_their_sensitivity_match_the_companion_form():
+    """``_RayleighPoles``: the poles of [[0, I], [X, -alpha I + beta X]] from X's eigenvalues,
+    and d Re(sum w_k lambda_k) / dX against central differences; at a critically damped mode
+    (a double root, where each root alone is not differentiable) the pair's sum moves by its
+    exact -b'(omega) = beta mu' (here beta on the mode's diagonal entry)."""
+    from workbench.solver.redefinition import _RayleighPoles
+
+    rng = np.random.default_rng(11)
+    nu, alpha, beta = 6, 3.0, 2e-3
+    X = -np.diag(np.linspace(1.0, 4e3, nu)) + 5.0 * rng.standard_normal((nu, nu))
+    comp = np.block([[np.zeros((nu, nu)), np.eye(nu)], [X, -alpha * np.eye(nu) + beta * X]])
+    rp = _RayleighPoles(X, alpha, beta)
+    ref = np.linalg.eigvals(comp)
+    near = np.min(np.abs(rp.lam[:, None] - ref[None, :]), axis=1)
+    assert np.all(near <= 1e-11 * np.maximum(np.abs(rp.lam), 1.0)), near.max()
+    w = rng.standard_normal(2 * nu) + 1j * rng.standard_normal(2 * nu)
+    G = rp.sensitivity(w)
+    E = rng.standard_normal((nu, nu))
+    h = 1e-6
+
+    def phi(Xp):
+        lam = _RayleighPoles(Xp, alpha, beta).lam
+        order = [int(np.argmin(np.abs(lam - x))) for x in rp.lam]  # follow each pole
+        return float(np.real(np.sum(w * lam[order])))
+
+    fd = (phi(X + h * E) - phi(X - h * E)) / (2 * h)
+    assert fd == pytest.approx(float(np.sum(G * E)), rel=1e-6)
+    # a critically damped mode: omega = 4 with alpha = 2 sqrt(4) - 4 beta
+    beta = 0.1
+    Xc = np.diag([-4.0, -9.0])
+    rc = _RayleighPoles(Xc, 4.0 - 4.0 * beta, beta)
+    assert np.abs(rc.lam[0] - rc.lam[2]) < 1e-6  # the double root
+    Gc = rc.sensitivity(np.array([1.0, 0.0, 1.0, 0.0], complex))
+    assert np.all(np.isfinite(Gc))
+    assert_allclose(Gc, [[beta, 0.0], [0.0, 0.0]], atol=1e-9)
+
+
+def test_a_changed_private_routine_falls_back_to_the_public_one(monkeypatch):
+    """``_lbfgsb`` and ``_solve`` use scipy's and numpy's private routines; one that no longer
+    takes their arguments (a TypeError before any evaluation) is dropped for the public
+    ``scipy.optimize.minimize`` / ``np.linalg.solve``, with the same results."""
+    import types
+
+    import scipy.optimize as so
+
+    from workbench.solver import redefinition as rd
+
+    def changed(*args, **kwargs):
+        raise TypeError("setulb() takes other arguments")
+
+    monkeypatch.setattr(rd, "_LBFGSB", types.SimpleNamespace(setulb=changed))
+    monkeypatch.setattr(rd, "_umath_linalg", types.SimpleNamespace(solve=changed))
+
+    def fun(x, weight):
+        return float(weight * np.sum((x - 1.0) ** 4) + np.sum(x**2)), 4 * weight * (
+            x - 1.0
+        ) ** 3 + 2 * x
+
+    x0 = np.linspace(-1.0, 2.0, 5)
+    x = rd._lbfgsb(fun, x0, args=(3.0,), maxiter=50)
+    ref = so.minimize(fun, x0, args=(3.0,), jac=True, method="L-BFGS-B", options={"maxiter": 50})
+    assert x.tobytes() == ref.x.tobytes() and rd._LBFGSB is None
+    a, b = np.array([[2.0, 1.0], [1.0, 3.0]]), np.array([[1.0], [2.0]])
+    assert rd._solve(a, b).tobytes() == np.linalg.solve(a, b).tobytes()
+    assert rd._umath_linalg is None

@@ -235,13 +235,18 @@ def _solve(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     (..., M, K): the same gufunc under the same error state (so the same numbers, and
     LinAlgError for a singular matrix), without the wrapper's type checks, a quarter of a
     small solve's cost."""
+    global _umath_linalg
     if _umath_linalg is None:  # pragma: no cover
         return np.linalg.solve(a, b)
     sig = "DD->D" if a.dtype.kind == "c" or b.dtype.kind == "c" else "dd->d"
-    with np.errstate(
-        call=_singular, invalid="call", over="ignore", divide="ignore", under="ignore"
-    ):
-        return _umath_linalg.solve(a, b, signature=sig)
+    try:
+        with np.errstate(
+            call=_singular, invalid="call", over="ignore", divide="ignore", under="ignore"
+        ):
+            return _umath_linalg.solve(a, b, signature=sig)
+    except TypeError:  # a numpy whose private gufunc changed: the public one
+        _umath_linalg = None
+        return np.linalg.solve(a, b)
 
 
 _LAPACK: dict = {}
@@ -793,8 +798,8 @@ class _RayleighPoles:
     lambda^2 + (alpha + beta omega) lambda + omega = 0 (taken as q = -(b + sqrt(b^2 - 4 omega))
     / 2 with the root's sign that avoids cancellation, and omega / q): the 2 N_U poles of the
     companion form from an eigenproblem of half its size, an eighth of the work.  A
-    sensitivity d Re(sum w_k lambda_k) carries through dlambda / domega = -(beta lambda + 1) /
-    (2 lambda + b) to the eigenvalue derivatives of X (left and right vectors by
+    sensitivity d Re(sum w_k lambda_k) carries through each root pair's dlambda / domega
+    (``sensitivity``) to the eigenvalue derivatives of X (left and right vectors by
     ``_Eigenvectors`` for the poles asked of only)."""
 
     def __init__(self, X: np.ndarray, alpha: float, beta: float):
@@ -808,17 +813,26 @@ class _RayleighPoles:
         lam2 = np.where(q == 0, 0.0, om / safe)
         self.X, self.mu, self.beta = X, mu, beta
         self.lam = np.concatenate([q, lam2])  # lam[j], lam[j + N_U] belong to mu[j]
-        den = 2.0 * self.lam + np.concatenate([b, b])
-        tiny = 1e-12 * np.maximum(np.abs(self.lam), 1.0)
-        den = np.where(np.abs(den) < tiny, tiny, den)
-        self.dlam_dom = -(beta * self.lam + 1.0) / den
         self._vecs = None
 
     def sensitivity(self, w) -> np.ndarray:
-        """G = d Re(sum_k w_k lambda_k) / dX (N_U x N_U)."""
+        """G = d Re(sum_k w_k lambda_k) / dX (N_U x N_U).
+
+        A root pair (lambda_1, lambda_2) of one omega moves by dlambda_1 = -(1 + beta
+        lambda_1) / (lambda_1 - lambda_2) domega and dlambda_2 = (1 + beta lambda_2) /
+        (lambda_1 - lambda_2) domega (from lambda_1 + lambda_2 = -b, lambda_1 lambda_2 =
+        omega), so w_1 dlambda_1 + w_2 dlambda_2 = (w_2 (1 + beta lambda_2) - w_1 (1 + beta
+        lambda_1)) / (lambda_1 - lambda_2) domega; at a double root (critical damping, where
+        each root alone is not differentiable) the pair's weights are equal and that is
+        -beta (w_1 + w_2) / 2 domega."""
         nu = self.mu.size
-        wl = np.asarray(w, complex) * self.dlam_dom
-        Wm = -(wl[:nu] + wl[nu:])  # d/dmu, as omega = -mu
+        w = np.asarray(w, complex)
+        l1, l2, w1, w2 = self.lam[:nu], self.lam[nu:], w[:nu], w[nu:]
+        diff = l1 - l2
+        close = np.abs(diff) <= 1e-12 * np.maximum(np.maximum(np.abs(l1), np.abs(l2)), 1.0)
+        num = w2 * (1.0 + self.beta * l2) - w1 * (1.0 + self.beta * l1)
+        Wom = np.where(close, -self.beta * (w1 + w2) / 2.0, num / np.where(close, 1.0, diff))
+        Wm = -Wom  # d/dmu, as omega = -mu
         active = np.flatnonzero(Wm)
         if active.size == 0:
             return np.zeros((nu, nu))
@@ -1907,7 +1921,11 @@ def _lbfgsb(fun, x0, args=(), maxiter=15000, maxfun=15000):
     same stops: ``maxiter`` iterations, or more than ``maxfun`` distinct evaluations (a point
     asked for again is not evaluated again, as scipy's memoisation does).  What it saves is
     the wrapper's bookkeeping around each evaluation, about 60 us of the 0.8 ms of one of the
-    redefinition's.  A scipy without ``_lbfgsb.setulb`` takes scipy's own."""
+    redefinition's.  A scipy without ``_lbfgsb.setulb`` (or whose ``setulb`` takes other
+    arguments) takes scipy's own.  ``x0`` is taken as float64 (scipy would keep a float32
+    one's precision); a point with NaNs is evaluated once where scipy's memoisation evaluates
+    it twice (the same iterates)."""
+    global _LBFGSB
     if _LBFGSB is None or not hasattr(_LBFGSB, "setulb"):  # pragma: no cover
         return so.minimize(
             fun,
@@ -1936,25 +1954,31 @@ def _lbfgsb(fun, x0, args=(), maxiter=15000, maxfun=15000):
     nfev = iterations = 0
     while True:
         g = g.astype(np.float64)
-        _LBFGSB.setulb(
-            m,
-            x,
-            low,
-            up,
-            nbd,
-            f,
-            g,
-            factr,
-            pgtol,
-            wa,
-            iwa,
-            task,
-            lsave,
-            isave,
-            dsave,
-            maxls,
-            ln_task,
-        )
+        try:
+            _LBFGSB.setulb(
+                m,
+                x,
+                low,
+                up,
+                nbd,
+                f,
+                g,
+                factr,
+                pgtol,
+                wa,
+                iwa,
+                task,
+                lsave,
+                isave,
+                dsave,
+                maxls,
+                ln_task,
+            )
+        except TypeError:  # a scipy whose private routine changed
+            if nfev:
+                raise
+            _LBFGSB = None  # before any evaluation: scipy's own driver, from the start
+            return _lbfgsb(fun, x0, args, maxiter, maxfun)
         if task[0] == 3:  # evaluate at x
             if last_x is None or not np.array_equal(x, last_x):
                 last_x = x.copy()
