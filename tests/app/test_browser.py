@@ -133,7 +133,7 @@ def set_input(page, css, value):
     box.press("Enter")
 
 
-def offline_page(browser, viewport=(1500, 1000)):
+def offline_page(browser, viewport=(1280, 800)):
     """A page whose requests to anything but this machine are blocked and recorded, with its
     console errors (the dashboard must work on an offline machine)."""
     ctx = browser.new_context(viewport={"width": viewport[0], "height": viewport[1]})
@@ -275,7 +275,7 @@ def test_the_floor_bound_is_edited_checked_and_used(server, browser):
     """The "Max floor ratio" field: a ratio below 1 is refused at the field, 1.2 reaches the DSM
     (with the soft-started reference the unbounded DSM's floor ratio is about 1.4: 1.2 binds)."""
     url, root = server
-    page = browser.new_page(viewport={"width": 1500, "height": 1000})
+    page = browser.new_page(viewport={"width": 1280, "height": 800})
     page.goto(url)
     page.wait_for_selector(".run-dsm", timeout=60000)
     box = page.get_by_label("Max floor ratio")
@@ -294,7 +294,7 @@ def test_the_floor_bound_is_edited_checked_and_used(server, browser):
 
 # ---------------------------------------------------- issue 15: what it shows is what was computed
 def open_page(browser, url):
-    page = browser.new_page(viewport={"width": 1600, "height": 1000})
+    page = browser.new_page(viewport={"width": 1280, "height": 800})
     page.goto(url)
     page.wait_for_selector(".run-study", timeout=60000)
     page.wait_for_selector(".table2 >> text=Run the study", timeout=20000)
