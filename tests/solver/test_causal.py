@@ -59,3 +59,43 @@ def test_a_step_too_long_for_rk4_is_refused(paper_design):
 def test_exact_inversion_is_refused_when_the_internal_dynamics_is_singular(paper_design):
     r = solve(replace(paper_design, redefinition=replace(paper_design.redefinition, mode="none")))
     assert not r.success and "singular" in r.message
+
+
+def test_with_the_exact_integrator_the_chosen_runs_score_is_its_verification(
+    paper_design, monkeypatch
+):
+    """The run from rest that scored the chosen candidate (exact integrator) is its
+    verification: the solve simulates once, not twice, and its forces and motion are bit for
+    bit those of an inversion and a simulation computed afresh (Eqs. 9, 6, 10, 1)."""
+    import workbench.solver.causal as causal
+    from workbench.solver.inversion import causal_inversion
+    from workbench.solver.simulation import simulate
+
+    d = replace(
+        paper_design,
+        simulation=replace(paper_design.simulation, integrator="exact"),
+        redefinition=replace(paper_design.redefinition, candidates=1),
+    )
+    calls = []
+    real = causal.simulate
+
+    def counted(*args, **kwargs):
+        calls.append(kwargs.get("integrator"))
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(causal, "simulate", counted)
+    res = solve(d)
+    assert res.success and res.redefinition.drive == "outputs", res.message
+    assert calls == ["exact"]  # the score's run only
+    t = np.arange(d.simulation.steps + 1) * d.simulation.ts
+    inv = causal_inversion(
+        res.partition,
+        res.output_map,
+        res.redefinition.internal,
+        lambda tt: res.reference.desired(d.outputs, tt),
+        t,
+        integrator="exact",
+    )
+    z = simulate(res.system, inv.f, d.simulation.ts, integrator="exact", hold=d.simulation.hold).z
+    assert inv.f.tobytes() == res.inversion.f.tobytes()
+    assert z.tobytes() == res.simulation.z.tobytes()

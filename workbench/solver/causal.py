@@ -208,7 +208,16 @@ def solve_causal(
                 return result(False, _rk4_message(h, what, fastest, rho))
 
     t1 = time.perf_counter()
-    if redefinition.drive == "motion":
+    # with the exact integrator the chosen candidate's run from rest (its score) is its
+    # verification: taken as it is rather than computed again
+    again = (
+        search.scored_run(redefinition.S_tilde)
+        if integrator == "exact" and redefinition.drive == "outputs" and not reused
+        else None
+    )
+    if again is not None:
+        inv = again[0]
+    elif redefinition.drive == "motion":
         # the fictitious output follows S~ z*(t): Eqs. 9, 6 and 10 with the fictitious map itself
         drive = motion_drive(system, design, ref, actual, redefinition.S_tilde)
         inv = causal_inversion(
@@ -228,7 +237,11 @@ def solve_causal(
     if not np.all(np.isfinite(inv.f)):
         return result(False, "the inversion produced non-finite forces")
     parts["inversion"] = inv
-    simres = simulate(system, inv.f, h, integrator=integrator, hold=sim.hold)
+    simres = (
+        again[1]
+        if again is not None
+        else simulate(system, inv.f, h, integrator=integrator, hold=sim.hold)
+    )
     t3 = time.perf_counter()
     timings["simulation_s"] = t3 - t2
     parts["simulation"] = simres
@@ -306,6 +319,8 @@ def _search_function(
     h = sim.ts
     n_steps = sim.steps
 
+    scored = {}  # S~ bytes -> (score, inversion, simulation): the best two runs from rest
+
     def time_domain_score(S_tilde, chain):
         """Mean square error of the imposed outputs over the simulated run from rest, and the
         mean square of the forces of that run."""
@@ -313,8 +328,12 @@ def _search_function(
         inv = causal_inversion(
             part, actual, internal_dynamics(part, fmap), eta_fn, t, integrator="exact"
         )
-        z = simulate(system, inv.f, h, integrator="exact", hold=sim.hold).z
-        return float(np.mean((eta_des - z[:, out_idx]) ** 2)), float(np.mean(inv.f**2))
+        run = simulate(system, inv.f, h, integrator="exact", hold=sim.hold)
+        score = float(np.mean((eta_des - run.z[:, out_idx]) ** 2))
+        scored[np.ascontiguousarray(S_tilde).tobytes()] = (score, inv, run)
+        if len(scored) > 2:
+            del scored[max(scored, key=lambda k: scored[k][0])]
+        return score, float(np.mean(inv.f**2))
 
     def search(bound):
         return output_redefinition(
@@ -336,6 +355,14 @@ def _search_function(
             spawn=spawn,
         )
 
+    def scored_run(S_tilde):
+        """The (inversion, simulation) of a scored candidate's run from rest, or None: with
+        the exact integrator it is the verification of that candidate (Eqs. 9, 6, 10 and 1,
+        the same calls on the same inputs)."""
+        hit = scored.get(np.ascontiguousarray(S_tilde).tobytes())
+        return None if hit is None else hit[1:]
+
+    search.scored_run = scored_run
     return search
 
 
