@@ -99,3 +99,31 @@ def test_with_the_exact_integrator_the_chosen_runs_score_is_its_verification(
     z = simulate(res.system, inv.f, d.simulation.ts, integrator="exact", hold=d.simulation.hold).z
     assert inv.f.tobytes() == res.inversion.f.tobytes()
     assert z.tobytes() == res.simulation.z.tobytes()
+
+
+def test_the_verifications_alternatives_run_side_by_side_with_the_same_outcome():
+    """A feeder whose search candidate misses the verification (``_judge``): with ``spawn``
+    the alternatives after the first are verified in a forked helper beside it, and the
+    outcome is the sequential one bit for bit (map, message, forces, motion)."""
+    from workbench.forking import fork_spawn
+    from workbench.solver.family import random_feeder
+
+    d = random_feeder(3, elements=(4, 6), actuators=(2, 3))
+    d = replace(
+        d,
+        simulation=replace(d.simulation, integrator="exact"),
+        redefinition=replace(d.redefinition, candidates=1),
+    )
+    names = []
+
+    def spawn(fn, *args):
+        names.append(fn.__name__)
+        return fork_spawn(fn, *args)
+
+    seq, par = solve(d), solve(d, spawn=spawn)
+    assert "verified" in names  # the judge's alternatives went through the helper
+    assert seq.success and seq.redefinition.fallback, seq.message
+    assert seq.redefinition.message == par.redefinition.message
+    assert seq.redefinition.S_tilde.tobytes() == par.redefinition.S_tilde.tobytes()
+    assert seq.inversion.f.tobytes() == par.inversion.f.tobytes()
+    assert seq.simulation.z.tobytes() == par.simulation.z.tobytes()

@@ -266,6 +266,7 @@ def solve_causal(
                 1.0001 * plant_fastest,
             ),
             progress,
+            spawn,
         )
         parts.update(redefinition=redefinition, inversion=inv, simulation=simres)
         timings["simulation_s"] = time.perf_counter() - t2
@@ -381,13 +382,15 @@ def _judge(
     simres,
     bound: float,
     progress=None,
+    spawn=None,
 ):
     """The verification is the judge: a search candidate whose run misses steady_tolerance
     (last period) or run_tolerance (whole run), and any fallback, is compared with the other
     ways the chain can go (``_alternatives``), each verified the same way: the search's map
     driven by the exact periodic motion, and the collocated output; the one that meets
-    steady_tolerance with the smallest whole-run error is kept.  Returns the redefinition,
-    inversion and simulation kept."""
+    steady_tolerance with the smallest whole-run error is kept.  With ``spawn`` the
+    alternatives after the first are verified beside it (the same runs, so the same choice).
+    Returns the redefinition, inversion and simulation kept."""
     rd = design.redefinition
     sim = design.simulation
     h = sim.ts
@@ -410,19 +413,39 @@ def _judge(
         return redefinition, inv, simres
     best = (rank(fig0), redefinition, inv, simres, fig0)
     first = redefinition
-    for alt in _alternatives(system, part, actual, ref, design, redefinition, fig0, bound):
-        if integrator == "rk4" and not rk4_stable(alt.internal.state_matrices()[0], h)[0]:
-            continue
+
+    def verified(alt):
+        """(inversion, simulation, figures) of ``alt`` driven by the exact periodic motion,
+        or None when its run is not finite."""
         drive = motion_drive(system, design, ref, actual, alt.S_tilde)
         inv_b = causal_inversion(
             part, alt.fictitious_map, alt.internal, drive, t, integrator=integrator
         )
         if not np.all(np.isfinite(inv_b.f)):
-            continue
+            return None
         sim_b = simulate(system, inv_b.f, h, integrator=integrator, hold=sim.hold)
         if not np.all(np.isfinite(sim_b.z)):
+            return None
+        return inv_b, sim_b, figures(sim_b.z)
+
+    alts = [
+        alt
+        for alt in _alternatives(system, part, actual, ref, design, redefinition, fig0, bound)
+        if integrator != "rk4" or rk4_stable(alt.internal.state_matrices()[0], h)[0]
+    ]
+    helpers = [spawn(verified, alt) for alt in alts[1:]] if spawn is not None else []
+    try:
+        runs = [verified(alt) for alt in alts[: 1 if helpers else len(alts)]]
+    except BaseException:
+        for hd in helpers:
+            if hasattr(hd, "cancel"):
+                hd.cancel()  # reaps a child that would otherwise compute for nobody
+        raise
+    runs += [hd.result() for hd in helpers]
+    for alt, run in zip(alts, runs, strict=True):
+        if run is None:
             continue
-        fig = figures(sim_b.z)
+        inv_b, sim_b, fig = run
         if rank(fig) < best[0]:
             best = (rank(fig), alt, inv_b, sim_b, fig)
     if best[1] is first:
