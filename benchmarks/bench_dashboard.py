@@ -54,15 +54,6 @@ def load():
     return " ".join(f"{x:.2f}" for x in os.getloadavg())
 
 
-# the status pane's text, its shadow roots included (Panel renders into them)
-DEEP_TEXT = """el => {
-  const walk = n => (n.shadowRoot ? walk(n.shadowRoot) : '') +
-    Array.from(n.childNodes).map(c => c.nodeType === 3 ? c.textContent :
-      (c.tagName === 'STYLE' ? '' : walk(c))).join('');
-  return walk(el);
-}"""
-
-
 def browser_cpu() -> float:
     """CPU seconds used so far by every chromium process (from /proc; 0 elsewhere)."""
     total = 0.0
@@ -82,25 +73,61 @@ def browser_cpu() -> float:
     return total
 
 
+# arms window.__benchResult: a promise of the status text once it has changed and says
+# "<kind> done" or "failed", from MutationObservers on the status pane and its shadow roots,
+# so the page is not polled (a look every 50 ms from here, each a deep query of the page,
+# took CPU from the worker; a user's browser only waits)
+ARM_RESULT = """([el, kind, timeout]) => {
+  const walk = n => (n.shadowRoot ? walk(n.shadowRoot) : '') +
+    Array.from(n.childNodes).map(c => c.nodeType === 3 ? c.textContent :
+      (c.tagName === 'STYLE' ? '' : walk(c))).join('');
+  window.__benchResult = new Promise(resolve => {
+    const seen = new Set(), observers = [];
+    let changed = false, last = walk(el);
+    const roots = () => {
+      const out = [el], stack = [el];
+      while (stack.length) {
+        const x = stack.pop();
+        if (x.shadowRoot) { out.push(x.shadowRoot); stack.push(x.shadowRoot); }
+        for (const c of x.children || []) stack.push(c);
+      }
+      return out;
+    };
+    const done = text => { observers.forEach(o => o.disconnect()); resolve(text); };
+    const watch = () => {
+      for (const r of roots()) if (!seen.has(r)) {
+        seen.add(r);
+        const o = new MutationObserver(check);
+        o.observe(r, {subtree: true, childList: true, characterData: true});
+        observers.push(o);
+      }
+    };
+    function check() {
+      const text = walk(el);
+      changed = changed || text !== last;
+      last = text;
+      if (changed && (text.includes(kind + ' done') || text.includes(kind + ' failed'))) done(text);
+      else watch();  // a re-rendered pane brings new shadow roots
+    }
+    watch();
+    setTimeout(() => done('timeout: ' + walk(el)), timeout);
+  });
+}"""
+
+
 def click_to_result(page, kind, timeout=600.0):
     """Seconds from the click on ``Run kind`` to the status line's "<kind> done"."""
-    status = page.locator(".run-status").first
-    before = status.evaluate(DEEP_TEXT)
+    status = page.locator(".run-status").first.element_handle()
+    page.evaluate(ARM_RESULT, [status, kind, timeout * 1000])  # before the click
     t0 = time.perf_counter()
     page.locator(f".run-{kind} button").click()
-    changed = False  # the click's "Running ..." first: a result may read as the last one did
-    while True:
-        text = status.evaluate(DEEP_TEXT)
-        changed = changed or text != before
-        if changed and (f"{kind} done" in text or f"{kind} failed" in text):
-            if f"{kind} failed" in text:
-                raise RuntimeError(text)
-            return time.perf_counter() - t0
-        if os.environ.get("BENCH_DEBUG") and int(time.perf_counter() - t0) % 5 == 0:
-            print(f"    [{time.perf_counter() - t0:.0f} s] status: {text[:160]!r}", flush=True)
-        if time.perf_counter() - t0 > timeout:
-            raise TimeoutError(f"{kind}: no result within {timeout:g} s ({text!r})")
-        time.sleep(0.05)  # each look costs the browser CPU the worker could use
+    text = page.evaluate("() => window.__benchResult")  # awaits the promise
+    sec = time.perf_counter() - t0
+    if text.startswith("timeout: "):
+        raise TimeoutError(f"{kind}: no result within {timeout:g} s ({text!r})")
+    if f"{kind} failed" in text:
+        raise RuntimeError(text)
+    return sec
 
 
 def set_input(page, css, value):
