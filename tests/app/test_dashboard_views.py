@@ -269,3 +269,29 @@ def test_a_figure_that_cannot_be_drawn_says_so_in_its_tab():
         assert d.plots.objects[1].objects[0].object.renderers
     finally:
         d.close()
+
+
+def test_the_shown_run_says_where_its_fictitious_output_came_from(dash, paper_design):
+    """A cold search, a search from the previous design's choice (an edit in the worker's
+    cache) and a cache hit each say so under the solve's table, from the stored document:
+    a warm-started edit may differ from the CLI's cold solve of the same design."""
+    from dataclasses import replace
+
+    from workbench.solver.pipeline import solve
+    from workbench.solver.redefinition import RedefinitionCache
+
+    cache = RedefinitionCache()
+    cold = solve(paper_design, cache=cache)
+    edited = replace(paper_design, beam=replace(paper_design.beam, EI=paper_design.beam.EI * 1.01))
+    warm = solve(edited, cache=cache)
+    again = solve(edited, cache=cache)
+    assert not cold.redefinition.warm_starts and warm.redefinition.warm_starts
+    assert again.redefinition.cached
+    notes = [dash._solve_html(solve_report(r)) for r in (cold, warm, again)]
+    assert "design: searched cold." in notes[0]
+    assert "design: searched from the previous design's choice." in notes[1]
+    assert (
+        "from the cache (searched from the previous design's choice when first solved)"
+        in (notes[2])
+    )
+    assert all("a cold solve (the CLI's) may choose another" in n for n in notes)

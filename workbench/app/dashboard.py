@@ -164,6 +164,30 @@ def _offline_design():
 _OFFLINE = None
 
 
+def _search_note(docs: dict) -> str:
+    """Where each shown run's fictitious output (Eqs. 8-9) came from, from its stored
+    document: a cold search, a search from the previous design's choice (a warm start: the
+    worker keeps an edited design on that choice where it still tracks, so a cold solve of
+    the same design, the CLI's, may choose another and give other figures), or the cache."""
+    parts = []
+    for name, doc in docs.items():
+        rd = (doc or {}).get("internal_dynamics", {}).get("redefinition", {})
+        if "warm" not in rd:  # a document from before these were recorded: nothing to say
+            continue
+        how = "searched from the previous design's choice" if rd.get("warm") else "searched cold"
+        if rd.get("cached"):
+            how = f"from the cache ({how} when first solved)"
+        parts.append(f"{name}: {how}")
+    if not parts:
+        return ""
+    return (
+        "<p class='search-note'>Fictitious output: "
+        + "; ".join(parts)
+        + ". A warm start keeps an edited design on its previous choice; a cold solve (the "
+        "CLI's) may choose another.</p>"
+    )
+
+
 class DashboardSession:
     """Everything one browser session owns."""
 
@@ -687,6 +711,7 @@ class DashboardSession:
                     f"<p>{summary['optimal_original'].get('message', '')}</p>"
                     + self._table2_html(summary["optimal_table2"])
                 )
+            html += _search_note({"original": summary["original"], "modified": summary["modified"]})
             self.table2.object = html
             self.table1_result.object = self._table1_html(summary["parameters"], design)
             docs = [
@@ -937,6 +962,7 @@ class DashboardSession:
         return (
             f"<table class='t2'><tr><th>{doc.get('method', 'causal')} "
             f"solve</th><th>RMS</th><th>MAX</th></tr>{body}</table>{note}"
+            + _search_note({"design": doc})
         )
 
     def _tradeoff_html(self, rows):
