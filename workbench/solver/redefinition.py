@@ -750,7 +750,7 @@ class _Problem:
         return (
             f"max real part {idyn.max_real:.4g} 1/s (required <= {-self.sigma:g}), "
             f"max |pole| {r.max():.4g} rad/s (bound {self.max_pole:g}), "
-            f"least damping above {self.fast_pole:g} rad/s {zeta:.3g} "
+            f"least damping ratio {zeta:.3g} above {self.fast_pole:g} rad/s "
             f"(required >= {self.min_damping:g}), "
             f"force gain {self.force_gain(St)[0]:.4g} kg (bound {self.max_gain:.4g})"
         )
