@@ -99,6 +99,10 @@ def test_with_the_exact_integrator_the_chosen_runs_score_is_its_verification(
     z = simulate(res.system, inv.f, d.simulation.ts, integrator="exact", hold=d.simulation.hold).z
     assert inv.f.tobytes() == res.inversion.f.tobytes()
     assert z.tobytes() == res.simulation.z.tobytes()
+    # an RK4 design scores with the exact integrator and still verifies with its own
+    calls.clear()
+    rk4 = solve(replace(d, simulation=replace(d.simulation, integrator="rk4")))
+    assert rk4.success and calls == ["exact", "rk4"], (rk4.message, calls)
 
 
 def test_the_verifications_alternatives_run_side_by_side_with_the_same_outcome():

@@ -180,6 +180,7 @@ def solve_causal(
         cache=cache,
         progress=progress,
         spawn=spawn,
+        keep_runs=integrator == "exact",  # only then is a scored run a verification
     )
 
     reused = redefinition is not None
@@ -310,11 +311,13 @@ def _search_function(
     cache=None,
     progress=None,
     spawn=None,
+    keep_runs=False,
 ):
     """The automatic output redefinition (Eqs. 8-9) as a function of the pole bound:
     ``redefinition.output_redefinition`` with the design's redefinition settings, its
     admissible candidates scored by a time-domain run from rest (the inversion, Eqs. 9, 6, 10,
-    and the simulation of Eq. 1, both exact)."""
+    and the simulation of Eq. 1, both exact).  With ``keep_runs`` the two best-scoring runs
+    are kept for ``search.scored_run`` (the exact integrator's verification)."""
     sim = design.simulation
     rd = design.redefinition
     h = sim.ts
@@ -331,9 +334,10 @@ def _search_function(
         )
         run = simulate(system, inv.f, h, integrator="exact", hold=sim.hold)
         score = float(np.mean((eta_des - run.z[:, out_idx]) ** 2))
-        scored[np.ascontiguousarray(S_tilde).tobytes()] = (score, inv, run)
-        if len(scored) > 2:
-            del scored[max(scored, key=lambda k: scored[k][0])]
+        if keep_runs:
+            scored[np.ascontiguousarray(S_tilde).tobytes()] = (score, inv, run)
+            if len(scored) > 2:
+                del scored[max(scored, key=lambda k: scored[k][0])]
         return score, float(np.mean(inv.f**2))
 
     def search(bound):
@@ -359,8 +363,9 @@ def _search_function(
     def scored_run(S_tilde):
         """The (inversion, simulation) of a scored candidate's run from rest, or None: with
         the exact integrator it is the verification of that candidate (Eqs. 9, 6, 10 and 1,
-        the same calls on the same inputs)."""
+        the same calls on the same inputs).  The runs kept are released."""
         hit = scored.get(np.ascontiguousarray(S_tilde).tobytes())
+        scored.clear()
         return None if hit is None else hit[1:]
 
     search.scored_run = scored_run
