@@ -235,9 +235,11 @@ def test_edit_run_study_save_reload_open(server, browser, tmp_path):
         page.wait_for_timeout(250)
         if any("recording-" in u or "re_viewer" in u for u in seen["inflight"].values()):
             quiet_since = time.monotonic()
-    # leave the (software-rendered, CPU-hungry) viewers' tabs before going on (a plain click
-    # waits for the tab to hold still over animation frames the viewer is busy drawing: ~7 s)
-    page.get_by_text("Tables", exact=True).dispatch_event("click")
+    # leave the (software-rendered, CPU-hungry) viewers' tabs before going on (a plain click:
+    # it waits for the tab to hold still over the frames the viewer draws, and so for the
+    # viewer to finish loading; a dispatched click left while it still fetched, an aborted
+    # fetch and a console error once in a CI run)
+    page.get_by_text("Tables", exact=True).click()
     # save, reload the page (a new browser session), open the session again
     set_input(page, ".session-name", "browser-study")
     page.locator(".session-save button").click()
