@@ -12,9 +12,11 @@ from workbench.solver.metrics import tracking_metrics
 from workbench.solver.robustness import (
     RobustnessProblem,
     SweepProblem,
+    average_ranks,
     expand_tolerances,
     physical_parameters,
     quantiles,
+    rank_correlation,
     robustness_batch,
     sample_deviations,
     sweep_batch,
@@ -207,6 +209,39 @@ def test_sensitivity_is_the_rank_correlation(drives):
 
     assert strength(sens[0]) >= strength(sens[1])
     assert quantiles([3.0, 1.0, 2.0]) == {"min": 1.0, "p5": 1.1, "p50": 2.0, "p95": 2.9, "max": 3.0}
+
+
+def test_average_ranks_are_scipys_rankdata_ties_and_nan_included():
+    from scipy.stats import rankdata
+
+    rng = np.random.default_rng(5)
+    for x in (
+        rng.normal(size=40),
+        rng.integers(0, 5, size=40).astype(float),  # many ties
+        np.array([2.0, 2.0, 2.0]),
+        np.array([1.0]),
+        np.array([3.0, -0.0, 0.0, 1.0]),
+    ):
+        assert np.array_equal(average_ranks(x), rankdata(x))
+    assert np.isnan(average_ranks([1.0, np.nan, 2.0])).all()
+    assert np.isnan(rankdata([1.0, np.nan, 2.0])).all()
+    # ties in one of the samples: the correlation is spearmanr's
+    x, y = [1.0, 2.0, 2.0, 3.0, 5.0], [0.5, 0.1, 0.9, 0.9, 2.0]
+    assert rank_correlation(x, y) == pytest.approx(spearmanr(x, y).statistic, abs=1e-14)
+    assert rank_correlation([1.0, 1.0, 1.0], [1.0, 2.0, 3.0]) is None
+
+
+def test_the_robustness_module_does_not_import_scipy_stats():
+    """scipy.stats takes about 2 s to import; a Dask worker imports this module to warm up."""
+    import subprocess
+    import sys
+
+    code = (
+        "import sys, workbench.distributed, workbench.solver.robustness; "
+        "print('scipy.stats' in sys.modules)"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "False"
 
 
 def test_settings_and_grid(paper_design):

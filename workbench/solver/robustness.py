@@ -37,7 +37,6 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, replace
 
 import numpy as np
-from scipy.stats import rankdata
 
 from .assembly import assemble
 from .design import DesignError, FeederDesign
@@ -50,6 +49,7 @@ __all__ = [
     "OpenLoopDrive",
     "RobustnessProblem",
     "SweepProblem",
+    "average_ranks",
     "expand_tolerances",
     "physical_parameters",
     "quantiles",
@@ -488,6 +488,34 @@ def quantiles(values) -> dict[str, float]:
     }
 
 
+def average_ranks(x) -> np.ndarray:
+    """The ranks 1..n of ``x``, ties sharing their average rank (``scipy.stats.rankdata``'s
+    default, which is not imported here: ``scipy.stats`` takes about 2 s to import, which every
+    process running a robustness study, a Dask worker among them, would pay).
+
+    Parameters
+    ----------
+    x : array_like
+        One-dimensional samples.
+
+    Returns
+    -------
+    ndarray
+        The ranks (float); NaN everywhere when ``x`` holds a NaN (as rankdata propagates it).
+    """
+    x = np.asarray(x, float).ravel()
+    if np.isnan(x).any():
+        return np.full(x.shape, np.nan)
+    order = np.argsort(x, kind="mergesort")
+    xs = x[order]
+    first = np.r_[True, xs[1:] != xs[:-1]]  # the first of each group of equal values
+    group = np.cumsum(first) - 1  # each sorted value's group
+    bounds = np.r_[np.flatnonzero(first), len(x)]  # group g spans sorted places bounds[g:g+2]
+    ranks = np.empty(len(x))
+    ranks[order] = 0.5 * (bounds[group] + bounds[group + 1] + 1)
+    return ranks
+
+
 def rank_correlation(x, y) -> float | None:
     """Spearman's rank correlation of ``x`` and ``y`` (average ranks for ties).
 
@@ -504,7 +532,7 @@ def rank_correlation(x, y) -> float | None:
     x, y = np.asarray(x, float), np.asarray(y, float)
     if len(x) < 3:
         return None
-    rx, ry = rankdata(x), rankdata(y)
+    rx, ry = average_ranks(x), average_ranks(y)
     rx, ry = rx - rx.mean(), ry - ry.mean()
     den = math.sqrt(float(rx @ rx) * float(ry @ ry))
     if den == 0.0:
