@@ -109,6 +109,9 @@ def test_running_scheduler_and_worker_started_as_processes(tmp_path, serial):
                     "--host",
                     "127.0.0.1",
                     "--no-dashboard",
+                    # the worker process itself, without a nanny process to supervise it: the
+                    # nanny's graceful stop on SIGTERM took 8 s of this test's 15
+                    "--no-nanny",
                 ],
                 env=env,
                 stdout=log,

@@ -803,7 +803,9 @@ def cmd_robustness(args) -> int:
         # a running scheduler is reached before the study (a bad address is bad input); a local
         # cluster starts after it (the study forks a helper: better before the client's threads)
         client = _open_cluster(stack, args) if args.scheduler else None
-        drives = nominal_drives(design, designs)
+        from .runs import run_cache
+
+        drives = nominal_drives(design, designs, cache=run_cache())
         if not args.scheduler:
             client = _open_cluster(stack, args)
         doc, records = robustness(

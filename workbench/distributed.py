@@ -210,10 +210,16 @@ def sensitivity_label(s: dict) -> str:
 
 
 def nominal_drives(
-    design: FeederDesign, designs: Sequence[str] = ("original", "modified"), study=None
+    design: FeederDesign,
+    designs: Sequence[str] = ("original", "modified"),
+    study=None,
+    cache=None,
 ) -> dict[str, OpenLoopDrive]:
     """The nominal drives: the study's original and modified designs with their causal forces
-    (``study``, or ``run_study(design)`` when only the original is asked for, ``solve``)."""
+    (``study``, or ``run_study(design)`` when only the original is asked for, ``solve``).
+    ``cache``: the redefinition cache the study or the solve searches through (``runs.run_cache``:
+    a design already solved, by the CLI, the dashboard or an earlier run, is not searched again;
+    a cold search's result is the search's, bitwise)."""
     bad = set(designs) - {"original", "modified"}
     if bad or not designs:
         raise DesignError(
@@ -223,11 +229,11 @@ def nominal_drives(
         if "modified" in designs:
             from .solver.study import run_study
 
-            study = run_study(design)
+            study = run_study(design, cache=cache)
         else:
             from .solver.pipeline import solve
 
-            return {"original": OpenLoopDrive.from_solve("original", solve(design))}
+            return {"original": OpenLoopDrive.from_solve("original", solve(design, cache=cache))}
     pairs = {"original": study.original, "modified": study.modified}
     for name in designs:
         if not pairs[name].success:

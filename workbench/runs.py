@@ -493,7 +493,9 @@ def compute_robustness(design, settings, callback=None, cache=None, progress=Non
 
     _need("robustness", settings, "tolerances")
     t0 = time.perf_counter()
-    drives = nominal_drives(design, tuple(settings.get("designs", ("original", "modified"))))
+    drives = nominal_drives(
+        design, tuple(settings.get("designs", ("original", "modified"))), cache=run_cache(cache)
+    )
     n = int(settings.get("samples", 100))
     doc, records = robustness(
         drives,

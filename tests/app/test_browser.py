@@ -201,6 +201,9 @@ def test_edit_run_study_save_reload_open(server, browser, tmp_path):
     page.wait_for_selector(
         ".table2 >> text=Table 2 with the least-squares forces from rest", timeout=5000
     )
+    # issue 19: the study run from the page has its conveying rows in Table 2
+    page.wait_for_selector(".table2 >> text=conveying speed spread [m/s]", timeout=5000)
+    page.wait_for_selector(".table2 >> text=conveying speed, node 3 [m/s]", timeout=5000)
     page.screenshot(path=str(tmp_path / "study.png"))
     # the embedded viser view: connected, and animating (two shots differ where the tray is)
     page.get_by_text("3D view", exact=True).click()
@@ -426,6 +429,13 @@ def test_figures_draw_the_stored_errors_of_table2(server, browser, study_session
         drawn = renderer_peak(page, name)
         assert drawn is not None, name
         assert abs(drawn - value) <= 1e-6 * value, (name, drawn, value)
+    # issue 19: the speed along the tray, a row per design and node, and its plot
+    page.get_by_text("Conveying", exact=True).click()
+    page.wait_for_selector(".conveying-table >> text=flight %", timeout=30000)
+    playwright.expect(page.locator(".conveying-view canvas").first).to_be_visible(timeout=30000)
+    n_nodes = len(summary["original"]["conveying"]["nodes"])
+    assert n_nodes == 5  # the paper's feeder: nodes 1..5
+    assert page.locator(".conveying-table tr").count() == 1 + 2 * n_nodes  # header, both designs
     page.close()
 
 

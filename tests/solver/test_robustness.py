@@ -34,6 +34,29 @@ def drives(paper_design, paper_study):
     return nominal_drives(paper_design, study=paper_study)
 
 
+def test_a_robustness_runs_nominal_study_reads_the_cache_and_gives_the_same_drives(
+    paper_design, paper_study
+):
+    """A design already studied is not searched again for its robustness run (CLI, dashboard
+    worker): both halves come from the cache, with the forces of the study without one."""
+    from workbench.runs import compute_robustness
+    from workbench.solver.redefinition import RedefinitionCache
+    from workbench.solver.study import run_study
+
+    cache = RedefinitionCache(warm=False)
+    run_study(paper_design, cache=cache)
+    orig, mod = cache.view("study original"), cache.view("study modified")
+    assert (orig.hits, mod.hits) == (0, 0)
+    got = nominal_drives(paper_design, cache=cache)
+    assert (orig.hits, mod.hits) == (1, 1)
+    for name, drive in got.items():
+        np.testing.assert_array_equal(drive.f, getattr(paper_study, name).inversion.f)
+    doc, _ = compute_robustness(
+        paper_design, {"tolerances": {"kx": 0.02}, "samples": 2}, cache=cache
+    )
+    assert (orig.hits, mod.hits) == (2, 2) and doc["failed"] == []
+
+
 def test_parameters_by_name_and_group(paper_design):
     p = physical_parameters(paper_design)
     assert list(p)[:5] == ["EI", "rhoA", "kl", "kr", "kx"]
