@@ -51,6 +51,14 @@ def _store():
     return default_store(warm=False)
 
 
+@pytest.fixture(scope="session")
+def shared_store():
+    """The run's shared redefinition store, for a test that needs a design's solve or study but
+    does not test the search: the design's cold search is made once per run (its result is the
+    cold search's, bitwise)."""
+    return _store()
+
+
 @pytest.fixture
 def no_store(monkeypatch):
     """No shared store for this test (nor the processes it starts)."""

@@ -50,14 +50,16 @@ def _dying_half(design, methods=(), limit=None, cache=None, starts=None):
     return _REAL_HALF(design, methods, limit, cache=cache, starts=starts)
 
 
-def test_a_dead_helper_falls_back_to_this_process(paper_design, monkeypatch):
+def test_a_dead_helper_falls_back_to_this_process(paper_design, monkeypatch, shared_store):
     """The forked helper dies before answering: the modified design is solved here instead."""
     from workbench.solver import study as study_mod
 
     global _REAL_HALF
     _REAL_HALF = study_mod._half
     monkeypatch.setattr(study_mod, "_half", _dying_half)
-    st = study_mod.run_study(paper_design, methods=("causal", "optimal"), spawn=fork_spawn)
+    st = study_mod.run_study(
+        paper_design, methods=("causal", "optimal"), spawn=fork_spawn, cache=shared_store
+    )
     assert st.success and st.table2 and st.tables["optimal"]
     # both halves solved here: the original, then the modified after the helper died
     assert [d is paper_design for d in _HERE] == [True, False]

@@ -141,8 +141,8 @@ def test_optimal_forces_approach_the_floor_from_above(paper_imposed, modified):
 
 
 @pytest.fixture(scope="module")
-def optimal_study(paper_design):
-    return run_study(paper_design, methods=("causal", "optimal"))
+def optimal_study(paper_design, shared_store):
+    return run_study(paper_design, methods=("causal", "optimal"), cache=shared_store)
 
 
 def test_study_with_the_optimal_forces_reaches_the_issue_numbers(

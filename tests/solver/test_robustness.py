@@ -40,11 +40,10 @@ def test_a_robustness_runs_nominal_study_reads_the_cache_and_gives_the_same_driv
     """A design already studied is not searched again for its robustness run (CLI, dashboard
     worker): both halves come from the cache, with the forces of the study without one."""
     from workbench.runs import compute_robustness
-    from workbench.solver.redefinition import RedefinitionCache
-    from workbench.solver.study import run_study
+    from workbench.store import default_store
 
-    cache = RedefinitionCache(warm=False)
-    run_study(paper_design, cache=cache)
+    # a new store object on the run's folder, where the paper_study fixture left both halves
+    cache = default_store(warm=False)
     orig, mod = cache.view("study original"), cache.view("study modified")
     assert (orig.hits, mod.hits) == (0, 0)
     got = nominal_drives(paper_design, cache=cache)
@@ -324,8 +323,8 @@ def test_a_failed_resolve_is_reported_with_its_parameters(drives):
     from dataclasses import replace
 
     d = drives["original"]
-    impossible = d.design.with_changes(
-        redefinition=replace(d.design.redefinition, sigma=1e5, fallback="none")
+    impossible = d.design.with_changes(  # (short starts: none can succeed, they need not be long)
+        redefinition=replace(d.design.redefinition, sigma=1e5, fallback="none", max_iterations=20)
     )
     doc, records = robustness(
         {"original": replace(d, design=impossible)}, {"kx": 0.02}, samples=1, seed=1, resolve=True

@@ -79,10 +79,10 @@ def test_modification_makes_the_tray_more_uniform(study):
 
 
 @pytest.fixture(scope="module")
-def imposed_study(paper_imposed):
+def imposed_study(paper_imposed, shared_store):
     from workbench.forking import fork_spawn
 
-    return run_study(paper_imposed, spawn=fork_spawn)
+    return run_study(paper_imposed, spawn=fork_spawn, cache=shared_store)
 
 
 def test_the_imposed_rows_worsen_because_the_modification_raises_the_floor(imposed_study):

@@ -106,10 +106,10 @@ def test_dsm_for_uniformity_beats_eq_21_on_its_own_objective(paper_design):
     )
 
 
-def test_study_with_yardsticks_reports_the_distance_to_the_limit(paper_design):
+def test_study_with_yardsticks_reports_the_distance_to_the_limit(paper_design, shared_store):
     from workbench.solver.study import run_study
 
-    st = run_study(paper_design, methods=("causal", "uniform"))
+    st = run_study(paper_design, methods=("causal", "uniform"), cache=shared_store)
     rows = {(r["method"], r["design"]): r for r in st.distance}
     assert set(rows) == {(m, w) for m in ("causal", "uniform") for w in ("original", "modified")}
     for w in ("original", "modified"):
