@@ -168,7 +168,13 @@ def test_floor_tradeoff_trades_uniformity_for_imposed_tracking(paper_imposed, im
 
     # as the CLI and the worker run it: the second bound's DSM in a forked helper, here the
     # unbounded one, whose modification is the study's (computed apart)
-    bounded, free = floor_tradeoff(paper_imposed, [2.0, None], spawn=fork_spawn)
+    # (a cache of this trade-off's own, every search cold: its original, the same at both bounds,
+    # is searched once)
+    from workbench.solver.redefinition import RedefinitionCache
+
+    bounded, free = floor_tradeoff(
+        paper_imposed, [2.0, None], spawn=fork_spawn, cache=RedefinitionCache(warm=False)
+    )
     assert free["success"] and bounded["success"]
     dsm = imposed_study.dsm
     assert free["p"] == {n: float(v) for n, v in zip(dsm.names, dsm.p, strict=True)}
