@@ -151,16 +151,7 @@ def offline_page(browser, viewport=(1280, 800)):
     page = ctx.new_page()
     page.on("console", lambda m: seen["errors"].append(m.text) if m.type == "error" else None)
     page.on("pageerror", lambda e: seen["errors"].append(str(e)))
-    seen["inflight"] = {}
-    page.on("request", lambda r: seen["inflight"].__setitem__(id(r), r.url))
-    page.on("requestfinished", lambda r: seen["inflight"].pop(id(r), None))
-    page.on(
-        "requestfailed",
-        lambda r: (
-            seen["inflight"].pop(id(r), None),
-            seen.setdefault("failed", []).append((r.url, r.failure)),
-        ),
-    )
+    page.on("requestfailed", lambda r: seen.setdefault("failed", []).append((r.url, r.failure)))
     return page, seen
 
 
@@ -218,32 +209,8 @@ def test_edit_run_study_save_reload_open(server, browser, tmp_path):
         if differing_pixels(a, b) > 200:
             break
     assert differing_pixels(a, b) > 200
-    # the time series in a local rerun web viewer, started on demand
-    page.get_by_text("Time series (rerun)", exact=True).click()
-    with page.expect_request_finished(
-        lambda r: re.search(r"recording-[0-9]+[.]rrd", r.url) is not None, timeout=90000
-    ):  # the viewer loaded and read it
-        page.locator(".rerun-open button").click()
-    page.wait_for_selector(".run-status >> text=rerun viewer at http://127.0.0.1", timeout=60000)
-    rr_frame = page.locator(".rerun-frame iframe")
-    playwright.expect(rr_frame).to_be_visible(timeout=20000)
-    import urllib.request
-
-    with urllib.request.urlopen(rr_frame.get_attribute("src"), timeout=20) as r:
-        assert r.status == 200
-    # let the viewer finish loading (leaving its tab earlier aborts its fetches: console errors)
-    end = time.monotonic() + 60
-    quiet_since = time.monotonic()
-    while time.monotonic() < end and time.monotonic() - quiet_since < 2.5:
-        page.wait_for_timeout(250)
-        if any("recording-" in u or "re_viewer" in u for u in seen["inflight"].values()):
-            quiet_since = time.monotonic()
-    # leave the (software-rendered, CPU-hungry) viewers' tabs before going on (a plain click:
-    # it waits for the tab to hold still over the frames the viewer draws, and so for the
-    # viewer to finish loading; a dispatched click left while it still fetched, an aborted
-    # fetch and a console error once in a CI run)
-    page.get_by_text("Tables", exact=True).click()
-    # save, reload the page (a new browser session), open the session again
+    # save while the 3D view shows (the controls are above the tabs), reload the page (a new
+    # browser session), open the session again
     set_input(page, ".session-name", "browser-study")
     page.locator(".session-save button").click()
     page.wait_for_selector(".run-status >> text=Saved session browser-study", timeout=90000)
@@ -259,13 +226,27 @@ def test_edit_run_study_save_reload_open(server, browser, tmp_path):
     page.wait_for_selector(
         ".table2 >> text=Table 2 with the least-squares forces from rest", timeout=5000
     )
+    # the reopened run's time series in a local rerun web viewer, started on demand (last: the
+    # software-rendered viewer's tab is not left while it loads, which would abort its fetches)
+    page.get_by_text("Time series (rerun)", exact=True).click()
+    with page.expect_request_finished(
+        lambda r: re.search(r"recording-[0-9]+[.]rrd", r.url) is not None, timeout=90000
+    ):  # the viewer loaded and read it
+        page.locator(".rerun-open button").click()
+    page.wait_for_selector(".run-status >> text=rerun viewer at http://127.0.0.1", timeout=60000)
+    rr_frame = page.locator(".rerun-frame iframe")
+    playwright.expect(rr_frame).to_be_visible(timeout=20000)
+    import urllib.request
+
+    with urllib.request.urlopen(rr_frame.get_attribute("src"), timeout=20) as r:
+        assert r.status == 200
     print(
         f"\npage load {load_s:.2f} s, a second tab during the run {other_load_s:.2f} s, run-study "
         f"click to Table 2 {run_s:.2f} s"
     )
     assert seen["external"] == [], seen["external"]
-    # a fetch of the local recording that the viewer still had running when its tab was left is
-    # aborted by the browser, and the viewer logs that as a network error: not a missing resource
+    # a fetch of a local recording that the browser aborted (a page reloaded or a tab left during
+    # it) is logged by the viewer as a network error: not a missing resource
     failed = seen.get("failed") or []
     aborted_local = bool(failed) and all(
         u.startswith(url.rstrip("/")) and "recording-" in u and e == "net::ERR_ABORTED"

@@ -164,14 +164,12 @@ def test_floor_tradeoff_trades_uniformity_for_imposed_tracking(paper_imposed, im
     """Unbounded (the paper's Eq. 21 design) against a floor at most twice the original's:
     the bound holds, costs uniformity and buys imposed tracking."""
     from workbench.forking import fork_spawn
+    from workbench.solver.redefinition import RedefinitionCache
     from workbench.solver.study import floor_tradeoff
 
     # as the CLI and the worker run it: the second bound's DSM in a forked helper, here the
-    # unbounded one, whose modification is the study's (computed apart)
-    # (a cache of this trade-off's own, every search cold: its original, the same at both bounds,
-    # is searched once)
-    from workbench.solver.redefinition import RedefinitionCache
-
+    # unbounded one, whose modification is the study's (computed apart); with a cache of this
+    # trade-off's own, every search cold (its original, the same at both bounds, searched once)
     bounded, free = floor_tradeoff(
         paper_imposed, [2.0, None], spawn=fork_spawn, cache=RedefinitionCache(warm=False)
     )
