@@ -143,9 +143,10 @@ def test_running_scheduler_and_worker_started_as_processes(tmp_path, serial):
         assert doc["workers"] == 1
         _same(doc, serial[0])
     finally:
+        # the worker first, and gone before the scheduler stops: a worker whose scheduler went
+        # while it closed waited for it (20 s, once in a suite run)
         for p in reversed(procs):
             p.terminate()
-        for p in procs:
             try:
                 p.wait(timeout=20)
             except subprocess.TimeoutExpired:
