@@ -145,6 +145,33 @@ def test_the_cli_appends_under_the_lock(tmp_path):
     assert [r.kind for r in load_session(tmp_path / "x").runs] == ["solve", "dsm"]
 
 
+def test_an_append_leaves_the_saved_runs_files_and_entries_as_they_were(sess, monkeypatch):
+    """An append checks every run as a load does but decompresses none of the saved arrays:
+    their files and manifest entries (shapes included) stay as they were, and a load reads
+    them back."""
+    root, path = sess
+    before = json.loads((path / "manifest.json").read_text())["runs"][0]
+    data = (path / before["arrays"]).read_bytes()
+    loads = []
+    real = np.load
+    monkeypatch.setattr(S.np, "load", lambda *a, **k: loads.append(a[0]) or real(*a, **k))
+    run, saved = append_run(root, "s1", TEXT, "m", record(1, n=7, kind="dsm"))
+    assert loads == []  # nothing decompressed
+    assert saved.runs[0].arrays == {} and saved.runs[0].array_shapes == {"f": [4], "t": [4]}
+    monkeypatch.undo()
+    after = json.loads((path / "manifest.json").read_text())["runs"]
+    assert after[0] == before and (path / before["arrays"]).read_bytes() == data
+    assert after[1]["array_shapes"] == {"f": [7], "t": [7]}
+    back = load_session(path)
+    np.testing.assert_array_equal(back.runs[0].arrays["f"], np.arange(4.0))
+    np.testing.assert_array_equal(back.runs[1].arrays["f"], np.arange(7.0) + 1)
+    # a damaged saved run is still refused by the append, before anything is written
+    (path / before["arrays"]).write_bytes(b"not a zip")
+    with pytest.raises(SessionError, match="corrupt"):
+        append_run(root, "s1", TEXT, "m", record(2))
+    assert len(json.loads((path / "manifest.json").read_text())["runs"]) == 2
+
+
 def test_a_clean_up_never_deletes_a_referenced_file(sess):
     root, path = sess
     a, b = load_session(path), load_session(path)

@@ -271,6 +271,9 @@ class Run:
     created: str = ""
     arrays_file: str | None = None
     fp_path: str = ""  # the floating-point path it was computed on (``fppath.describe``)
+    # the shapes of its arrays on disk, for a run loaded without them (``load_session(...,
+    # arrays=False)``: an append re-writes its manifest entry, it never reads its arrays)
+    array_shapes: dict | None = None
 
     def manifest_entry(self) -> dict:
         return {
@@ -282,7 +285,11 @@ class Run:
             "timings": self.timings,
             "summary": self.summary,
             "arrays": self.arrays_file,
-            "array_shapes": {k: list(np.shape(v)) for k, v in self.arrays.items()},
+            "array_shapes": (
+                self.array_shapes
+                if self.array_shapes is not None and not self.arrays
+                else {k: list(np.shape(v)) for k, v in self.arrays.items()}
+            ),
             "created": self.created,
             "fp_path": self.fp_path,
         }
@@ -433,7 +440,9 @@ def append_runs(root, name: str, model_text: str, model_source: str, records) ->
     :class:`workbench.runs.RunRecord`.  Returns (the new Run objects, the saved session)."""
     with session_lock(root, name) as path:
         if (path / "manifest.json").exists() or (path / "manifest.json").is_symlink():
-            sess = load_session(path)
+            # every run checked as a load checks it, the arrays of the runs already saved left
+            # compressed on disk (an append only adds files and re-writes the manifest)
+            sess = load_session(path, arrays=False)
             if sess.model_text != model_text and not _same_model(sess.model_text, model_text):
                 raise SessionError(
                     f"session {name!r} holds another model than {model_source or 'this one'}; "
@@ -628,7 +637,8 @@ def _npz_headers(f: Path, where: str, rel: str) -> dict:
     return out
 
 
-def _read_arrays(path: Path, entry: dict, where: str) -> dict:
+def _read_arrays(path: Path, entry: dict, where: str, load: bool = True):
+    """The run's arrays (``load``), or after the same checks only their shapes on disk."""
     rel = entry.get("arrays")
     if rel is None:
         return {}
@@ -648,6 +658,8 @@ def _read_arrays(path: Path, entry: dict, where: str) -> dict:
                     f"{where}: array {k!r} in {rel} has shape {headers[k][0]}, the manifest says "
                     f"{shp}"
                 )
+    if not load:
+        return {k: list(shape) for k, (shape, _) in headers.items()}
     try:
         with np.load(f, allow_pickle=False) as z:
             arrays = {k: z[k] for k in z.files}
@@ -670,8 +682,12 @@ _RUN_FIELDS = (
 )
 
 
-def load_session(path) -> Session:
-    """Load the session folder ``path`` (migrating an older schema in memory)."""
+def load_session(path, arrays: bool = True) -> Session:
+    """Load the session folder ``path`` (migrating an older schema in memory).
+
+    ``arrays=False``: every run and array file checked as with them, but no array decompressed;
+    each run keeps its file and its arrays' shapes (``Run.array_shapes``), not the arrays (what
+    an append needs: it adds runs and re-writes the manifest)."""
     path = Path(path)
     if path.is_symlink():
         raise SessionError(f"session {path.name!r}: is a link, not a session folder")
@@ -704,7 +720,7 @@ def load_session(path) -> Session:
         for key, typ in _RUN_FIELDS:
             if key in e and not isinstance(e[key], typ):
                 raise SessionError(f"{where}: field {key!r} is not a {typ.__name__}")
-        arrays = _read_arrays(path, e, where)
+        got = _read_arrays(path, e, where, load=arrays)
         s.runs.append(
             Run(
                 id=rid,
@@ -714,10 +730,11 @@ def load_session(path) -> Session:
                 message=e.get("message", ""),
                 timings=e.get("timings", {}),
                 summary=e.get("summary", {}),
-                arrays=arrays,
+                arrays=got if arrays else {},
                 created=e.get("created", ""),
                 arrays_file=e.get("arrays"),
                 fp_path=str(e.get("fp_path", "")),
+                array_shapes=None if arrays else got,
             )
         )
     s._loaded_revision = doc["revision"]
