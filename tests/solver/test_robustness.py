@@ -254,7 +254,8 @@ def test_average_ranks_are_scipys_rankdata_ties_and_nan_included():
 
 
 def test_the_robustness_module_does_not_import_scipy_stats():
-    """scipy.stats takes about 2 s to import; a Dask worker imports this module to warm up."""
+    """scipy.stats and what it pulls in take about 0.7 s to import; every Dask worker imports
+    this module to warm up."""
     import subprocess
     import sys
 

@@ -490,8 +490,9 @@ def quantiles(values) -> dict[str, float]:
 
 def average_ranks(x) -> np.ndarray:
     """The ranks 1..n of ``x``, ties sharing their average rank (``scipy.stats.rankdata``'s
-    default, which is not imported here: ``scipy.stats`` takes about 2 s to import, which every
-    process running a robustness study, a Dask worker among them, would pay).
+    default, which is not imported here: importing ``workbench.distributed`` took 1.06 s with
+    ``scipy.stats``, 0.38 s without, which every process running a robustness study or a sweep,
+    a Dask worker among them, pays).
 
     Parameters
     ----------
