@@ -165,11 +165,23 @@ def test_an_append_leaves_the_saved_runs_files_and_entries_as_they_were(sess, mo
     back = load_session(path)
     np.testing.assert_array_equal(back.runs[0].arrays["f"], np.arange(4.0))
     np.testing.assert_array_equal(back.runs[1].arrays["f"], np.arange(7.0) + 1)
-    # a damaged saved run is still refused by the append, before anything is written
-    (path / before["arrays"]).write_bytes(b"not a zip")
-    with pytest.raises(SessionError, match="corrupt"):
-        append_run(root, "s1", TEXT, "m", record(2))
-    assert len(json.loads((path / "manifest.json").read_text())["runs"]) == 2
+    # a damaged saved run is still refused by the append, before anything is written: a file
+    # that is no zip, and one whose compressed data is damaged past the array headers (which a
+    # load refuses: the append must not report saved what cannot be opened again)
+    noise = np.random.default_rng(0).normal(size=20000)  # 160 kB that do not compress away
+    append_run(root, "s1", TEXT, "m", RunRecord("dsm", arrays={"p": noise}))
+    f = path / load_session(path).runs[2].arrays_file
+    good = f.read_bytes()
+    bad = bytearray(good)
+    i = len(good) // 2  # deep in the member's compressed data, far past its array header
+    bad[i : i + 40] = bytes(b ^ 0xFF for b in bad[i : i + 40])
+    for damaged in (b"not a zip", bytes(bad)):
+        f.write_bytes(damaged)
+        with pytest.raises(SessionError, match="corrupt"):
+            load_session(path)
+        with pytest.raises(SessionError, match="corrupt"):
+            append_run(root, "s1", TEXT, "m", record(2))
+        assert len(json.loads((path / "manifest.json").read_text())["runs"]) == 3
 
 
 def test_a_clean_up_never_deletes_a_referenced_file(sess):

@@ -493,8 +493,11 @@ def compute_robustness(design, settings, callback=None, cache=None, progress=Non
 
     _need("robustness", settings, "tolerances")
     t0 = time.perf_counter()
+    # the nominal study searched cold whatever cache the caller keeps (the dashboard worker's
+    # warm-starts): a cold result already on disk is read (``store``), bitwise a cold search's,
+    # so the record is what a replay recomputes
     drives = nominal_drives(
-        design, tuple(settings.get("designs", ("original", "modified"))), cache=run_cache(cache)
+        design, tuple(settings.get("designs", ("original", "modified"))), cache=run_cache()
     )
     n = int(settings.get("samples", 100))
     doc, records = robustness(

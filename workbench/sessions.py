@@ -575,10 +575,12 @@ def _read_manifest(path: Path) -> dict:
     return doc
 
 
-def _npz_headers(f: Path, where: str, rel: str) -> dict:
+def _npz_headers(f: Path, where: str, rel: str, verify: bool = False) -> dict:
     """{key: (shape, dtype)} of an .npz read from its members' headers, before decompressing
     any array: refuses object arrays, members that declare more bytes than their array needs,
-    and files declaring more than :data:`MAX_RUN_FILE_BYTES` in all (a zip bomb)."""
+    and files declaring more than :data:`MAX_RUN_FILE_BYTES` in all (a zip bomb).  ``verify``:
+    each member's data is then read through (streamed, within the sizes checked) and its CRC
+    checked, without building the array."""
     from numpy.lib import format as npf
 
     out, total = {}, 0
@@ -622,6 +624,10 @@ def _npz_headers(f: Path, where: str, rel: str) -> dict:
                         f"{MAX_RUN_FILE_BYTES / 2**30:g} GB of arrays "
                         f"(member {key!r} shape {list(shape)}); refused before decompressing"
                     )
+                if verify:  # zipfile checks the CRC at the member's end
+                    with zf.open(info) as fh:
+                        while fh.read(1 << 20):
+                            pass
                 out[key] = (list(shape), dtype)
     except SessionError:
         raise
@@ -647,7 +653,9 @@ def _read_arrays(path: Path, entry: dict, where: str, load: bool = True):
     f = session_file(path, "runs", rel.split("/", 1)[1])  # refuses a linked runs/ or file
     if not f.is_file():
         raise SessionError(f"{where}: array file {rel} is missing")
-    headers = _npz_headers(f, where, rel)
+    # without ``load`` every member is read through here (its CRC checked): a run an append
+    # leaves on disk opens again, or the append is refused as a load would be
+    headers = _npz_headers(f, where, rel, verify=not load)
     shapes = entry.get("array_shapes")
     if isinstance(shapes, dict):
         for k, shp in shapes.items():

@@ -50,10 +50,30 @@ def test_a_robustness_runs_nominal_study_reads_the_cache_and_gives_the_same_driv
     assert (orig.hits, mod.hits) == (1, 1)
     for name, drive in got.items():
         np.testing.assert_array_equal(drive.f, getattr(paper_study, name).inversion.f)
-    doc, _ = compute_robustness(
-        paper_design, {"tolerances": {"kx": 0.02}, "samples": 2}, cache=cache
+    # the dashboard worker's cache warm-starts each search from the last design it solved:
+    # the robustness run's nominal study stays cold (what a replay recomputes), read from the
+    # store's folder, never from that cache's warm results
+    from dataclasses import replace
+
+    from workbench.runs import ROBUSTNESS_TIMINGS
+    from workbench.solver.pipeline import solve
+    from workbench.solver.redefinition import RedefinitionCache
+
+    warm = RedefinitionCache()
+    other = replace(paper_design, reference=replace(paper_design.reference, frequency_hz=30.0))
+    solve(other, cache=warm)
+    assert warm.last is not None
+    settings = {"tolerances": {"kx": 0.02}, "samples": 2}
+    doc, records = compute_robustness(paper_design, settings, cache=warm)
+    cold, cold_records = compute_robustness(
+        paper_design, settings, cache=RedefinitionCache(warm=False)
     )
-    assert (orig.hits, mod.hits) == (2, 2) and doc["failed"] == []
+    assert doc["failed"] == [] and len(warm) == 1  # nothing searched or read through it
+    for k in ROBUSTNESS_TIMINGS + ("seconds",):
+        doc.pop(k, None), cold.pop(k, None)
+    for r in records + cold_records:
+        r.pop("seconds")
+    assert doc == cold and records == cold_records
 
 
 def test_parameters_by_name_and_group(paper_design):
