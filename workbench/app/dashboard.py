@@ -281,12 +281,15 @@ class DashboardSession:
         )
         self.cancel_btn.on_click(lambda e: self.cancel())
         self.session_name = pn.widgets.TextInput(
-            label="Session name", value="my-study", css_classes=["session-name"]
+            label="Session name", value="my-study", css_classes=["session-name"], width=210
         )
         self.save_btn = pn.widgets.Button(label="Save session", css_classes=["session-save"])
         self.save_btn.on_click(lambda e: self.save())
         self.open_select = pn.widgets.Select(
-            label="Saved sessions", options=self._session_options(), css_classes=["session-select"]
+            label="Saved sessions",
+            options=self._session_options(),
+            css_classes=["session-select"],
+            width=230,
         )
         self.open_btn = pn.widgets.Button(label="Open session", css_classes=["session-open"])
         self.open_btn.on_click(lambda e: self.open())
@@ -378,8 +381,13 @@ class DashboardSession:
             label="Run robustness", color="primary", css_classes=["run-robustness"]
         )
         self.rb_button.on_click(lambda e: self.run_robustness())
-        self.robustness_row = pn.Row(
-            self.rb_button, self.rb_samples, self.rb_tolerances, self.rb_seed
+        self.robustness_row = pn.FlexBox(
+            self.rb_button,
+            self.rb_samples,
+            self.rb_tolerances,
+            self.rb_seed,
+            flex_wrap="wrap",
+            align_items="end",
         )
         self.sw_vary = pn.widgets.TextInput(
             label="Sweep (NAME=LO:HI:N, ...)",
@@ -401,7 +409,11 @@ class DashboardSession:
         )
         self.sw_button.on_click(lambda e: self.run_sweep())
         self.robustness_row = pn.Column(
-            self.robustness_row, pn.Row(self.sw_button, self.sw_vary, self.sw_run)
+            self.robustness_row,
+            pn.FlexBox(
+                self.sw_button, self.sw_vary, self.sw_run, flex_wrap="wrap", align_items="end"
+            ),
+            sizing_mode="stretch_width",
         )
 
     def sweep_settings(self) -> dict:
@@ -1408,18 +1420,38 @@ class DashboardSession:
             self.export_btn,
             sizing_mode="stretch_width",
         )
+        # rows that wrap on a narrow window instead of running off its edge, and the robustness
+        # and sweep controls folded away until wanted: the results' tabs start higher up
         controls = pn.Column(
             pn.Row(*self.buttons.values(), self.cancel_btn),
-            pn.Row(self.solve_method, self.study_optimal, self.tradeoff_ratios),
+            pn.FlexBox(
+                self.solve_method,
+                self.study_optimal,
+                self.tradeoff_ratios,
+                flex_wrap="wrap",
+                align_items="end",
+            ),
+            pn.Card(
+                self.robustness_row,
+                title="Robustness (Monte Carlo) and sweeps",
+                collapsed=True,
+                sizing_mode="stretch_width",
+                css_classes=["distributions-card"],
+            ),
             self.progress,
             self.status,
             self.errors,
             self.stale,
-            pn.Row(self.session_name, self.save_btn),
-            pn.Row(self.open_select, self.open_btn),
+            pn.FlexBox(
+                self.session_name,
+                self.save_btn,
+                self.open_select,
+                self.open_btn,
+                flex_wrap="wrap",
+                align_items="end",
+            ),
             sizing_mode="stretch_width",
         )
-        controls.insert(2, self.robustness_row)
         tables = pn.Column(
             self.table2, self.table1_result, self.tradeoff_pane, sizing_mode="stretch_width"
         )
