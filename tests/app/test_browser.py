@@ -188,6 +188,15 @@ def test_edit_run_study_save_reload_open(server, browser, tmp_path):
     run_s = time.monotonic() - t1
     assert other_load_s < 10
     page.wait_for_selector(".table1-result >> text=480.0 kN/m", timeout=5000)
+    # the bound a variable ends on is marked in its row, and the paper's column is on the page
+    kx_row = page.locator(".table1-result tr", has_text="kx").first
+    assert "480.0 kN/m (at upper)" in kx_row.inner_text(), kx_row.inner_text()
+    # (in this narrow window by scrolling the table sideways: it is not cut off)
+    last = page.locator(".table1-result th").last
+    assert last.inner_text() == "paper"
+    last.scroll_into_view_if_needed()
+    pane, box = page.locator(".table1-result").first.bounding_box(), last.bounding_box()
+    assert pane["x"] <= box["x"] and box["x"] + box["width"] <= pane["x"] + pane["width"] + 1
     # the study ran the least-squares forces from rest beside the causal chain (the default)
     page.wait_for_selector(
         ".table2 >> text=Table 2 with the least-squares forces from rest", timeout=5000

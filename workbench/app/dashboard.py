@@ -55,8 +55,10 @@ PALETTE = [
 ]
 DASH = {"original": "solid", "design": "solid", "modified": "dashed"}
 TABLE_CSS = (
+    # a table wider than its pane scrolls sideways instead of losing its last columns
+    ":host {overflow-x: auto; max-width: 100%;} "
     "table {border-collapse: collapse; font-variant-numeric: tabular-nums;} th, td "
-    "{white-space: nowrap; padding: 2px 9px;} "
+    "{white-space: nowrap; padding: 2px 7px;} "
     "td:not(:first-child) {text-align: right;} tr:nth-child(even) td {background: #f4f6f8;} th "
     "{text-align: center;}"
 )
@@ -1081,7 +1083,7 @@ class DashboardSession:
             body += (
                 f"<tr><td>{n}</td><td>{eng(r['original'], u, 4)}</td><td>"
                 f"{eng(r['lower'], u, 4)}</td><td>{eng(r['upper'], u, 4)}</td>"
-                f"<td>{eng(mod, u, 4)}{' (at ' + at + ' bound)' if at else ''}</td><td>"
+                f"<td>{eng(mod, u, 4)}{' <small>(at ' + at + ')</small>' if at else ''}</td><td>"
                 f"{eng(r['paper_modified'], u, 4)}</td></tr>"
             )
         return (
