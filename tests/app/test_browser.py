@@ -127,6 +127,22 @@ def differing_pixels(png_a: bytes, png_b: bytes) -> int:
     return int((np.abs(a - b).sum(axis=-1) > 30).sum())
 
 
+def tray_columns(png: bytes):
+    """Which columns of a 3D-view screenshot hold the original's (blue) and the modified
+    design's (red) tray, in the band between the viewer's notice and its controls."""
+    import io
+
+    import numpy as np
+    from PIL import Image
+
+    a = np.asarray(Image.open(io.BytesIO(png)).convert("RGB"), int)
+    band = a[int(0.25 * len(a)) : int(0.68 * len(a))]
+    r, g, b = band[..., 0], band[..., 1], band[..., 2]
+    blue = (b > 140) & (r < 90)
+    red = (r > 170) & (g < 90) & (b < 90)
+    return blue.any(axis=0), red.any(axis=0)
+
+
 def set_input(page, css, value):
     box = page.locator(f"{css} input").first
     box.fill(str(value))
@@ -218,6 +234,18 @@ def test_edit_run_study_save_reload_open(server, browser, tmp_path):
         if differing_pixels(a, b) > 200:
             break
     assert differing_pixels(a, b) > 200
+    # both trays are whole in this narrow view: drawn, and clear of its left and right edges
+    blue, red = tray_columns(b)
+    assert blue.any() and red.any() and blue.argmax() < red.argmax()
+    assert not (blue[:4].any() or blue[-4:].any() or red[:4].any() or red[-4:].any())
+    # "play" off: the tray stands still (and the software-rendered view stops drawing)
+    play = frame.locator("input[type=checkbox]:visible").first  # (viser's settings: hidden)
+    play.click()
+    playwright.expect(play).not_to_be_checked(timeout=5000)
+    time.sleep(0.5)
+    c = frame_el.screenshot()
+    time.sleep(0.5)
+    assert differing_pixels(c, frame_el.screenshot()) == 0
     # save while the 3D view shows (the controls are above the tabs), reload the page (a new
     # browser session), open the session again
     set_input(page, ".session-name", "browser-study")

@@ -114,3 +114,41 @@ def test_the_parts_go_into_the_session_arrays_the_recording_and_the_3d_view(
         )
     finally:
         scene.stop()
+
+
+def test_the_camera_frames_the_whole_row_of_trays_in_any_canvas():
+    """The 3D view's camera (``fit_camera``) puts every corner of the designs' box inside the
+    view, checked by projecting the corners through a pinhole camera built independently
+    from the returned position and look-at point, and it does not stand needlessly far: the
+    box fills at least 80 % of the view in its limiting direction."""
+    import math
+
+    import numpy as np
+
+    from workbench.app.scene import fit_camera
+
+    up = np.array([0.0, 1.0, 0.0])
+    for extent in (((-0.1, 4.3), (-0.4, 0.75)), ((-0.1, 1.6), (-0.4, 0.75)), ((0, 12), (-1, 1))):
+        for aspect in (0.5, 0.87, 1.6, 3.0):
+            fov = math.radians(75)
+            position, look_at = fit_camera(extent, aspect, fov)
+            p, t = np.array(position), np.array(look_at)
+            f = (t - p) / np.linalg.norm(t - p)
+            r = np.cross(f, up)
+            r /= np.linalg.norm(r)
+            u = np.cross(r, f)
+            ndc = []
+            for x in extent[0]:
+                for y in extent[1]:
+                    v = np.array([x, y, 0.0]) - p
+                    depth = v @ f
+                    ndc.append(
+                        (
+                            (v @ r) / depth / (math.tan(fov / 2) * aspect),
+                            (v @ u) / depth / math.tan(fov / 2),
+                        )
+                    )
+            ndc = np.array(ndc)
+            assert np.abs(ndc).max() <= 1.0, (extent, aspect, ndc)
+            span = max(np.ptp(ndc[:, 0]) / 2, np.ptp(ndc[:, 1]) / 2)
+            assert span >= 0.8, (extent, aspect, span)

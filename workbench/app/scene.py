@@ -9,6 +9,13 @@ s_i are drawn at true scale on the magnified tray (scaled too, the masses would 
 view at large scales).  Scene nodes are created
 once and updated inside ``server.atomic()``; GUI: play/pause, speed, deformation scale and a
 time slider.  The port is the one viser actually got (it moves on when one is taken).
+
+Each browser's camera is framed to the designs on show from its own canvas's aspect ratio
+(``fit_camera``): the first camera report of a client, and every ``show``, put the whole row of
+trays in its view (a fixed camera cut the trays' ends off in a narrow canvas).  No environment
+map is loaded: the scene is lines and small spheres under the default lights, and without a
+GPU (software WebGL) the map's prefiltering held up the first frame by about 4 s (measured: the
+first screenshot of the view 6.3 -> 2.5 s after it connected).
 """
 
 from __future__ import annotations
@@ -22,7 +29,7 @@ import numpy as np
 from ..solver import Reference
 from ..solver.shapes import tray_shape
 
-__all__ = ["TrayScene", "run_entries", "scene_parts"]
+__all__ = ["TrayScene", "fit_camera", "run_entries", "scene_parts"]
 
 COLORS = [(31, 119, 180), (214, 39, 40), (44, 160, 44)]
 GHOST = (170, 170, 170)
@@ -63,6 +70,21 @@ def scene_parts(kind: str, arrays, name: str = "design") -> dict:
     }
 
 
+def fit_camera(extent, aspect: float, fov: float, elevation: float = 0.15, margin: float = 1.08):
+    """Camera (position, look_at) that shows the box ``extent`` = ((x0, x1), (y0, y1)) at
+    z = 0 whole, looking along -z from slightly above (``elevation``: rise per unit of
+    distance), for a canvas of width/height ``aspect`` and vertical field of view ``fov``
+    [rad]; ``margin`` > 1 leaves room at the edges."""
+    (x0, x1), (y0, y1) = extent
+    cx, cy = (x0 + x1) / 2, (y0 + y1) / 2
+    tan_v = math.tan(fov / 2)
+    tan_h = tan_v * max(aspect, 1e-3)
+    # far enough that half the width fits the horizontal half-angle and half the height
+    # (with the box's near edge tilted by the elevation) fits the vertical one
+    d = margin * max((x1 - x0) / 2 / tan_h, (y1 - y0) / 2 / tan_v + elevation * (y1 - y0) / 2)
+    return (cx, cy + elevation * d, d), (cx, cy, 0.0)
+
+
 def _segments(x, y, z0):
     pts = np.stack([x, y, np.full_like(x, z0)], axis=-1)
     return np.stack([pts[:-1], pts[1:]], axis=1)
@@ -76,6 +98,7 @@ class TrayScene:
 
         self.server = viser.ViserServer(host=host, port=port, verbose=False)
         self.server.scene.set_up_direction("+y")  # the tray's vertical is y
+        self.server.scene.configure_environment_map(None)  # see the module's docstring
         self.host = host
         self.port = self.server.get_port()
         gui = self.server.gui
@@ -88,8 +111,39 @@ class TrayScene:
         self.frames = 0
         self._lock = threading.Lock()
         self._stop = threading.Event()
+        self._extent = None  # ((x0, x1), (y0, y1)) of the designs on show
+        self._framed = set()  # clients whose camera shows the current designs
+        self._cameras = {}  # client id -> its camera, once it has reported its canvas
+        self.server.on_client_connect(self._client_connected)
+        self.server.on_client_disconnect(self._client_disconnected)
         self._thread = threading.Thread(target=self._animate, daemon=True, name="tray-animation")
         self._thread.start()
+
+    # ---------------------------------------------------------------- camera
+    def _client_connected(self, client) -> None:
+        client.camera.on_update(self._camera_reported)
+
+    def _client_disconnected(self, client) -> None:
+        with self._lock:
+            self._cameras.pop(client.client_id, None)
+            self._framed.discard(client.client_id)
+
+    def _camera_reported(self, camera) -> None:
+        """A client's camera state arrived: frame it once per ``show`` (the user's own moves
+        after that are left alone)."""
+        cid = camera.client.client_id
+        with self._lock:
+            self._cameras[cid] = camera
+            if cid in self._framed or self._extent is None:
+                return
+            self._framed.add(cid)
+            self._frame_camera(camera)
+
+    def _frame_camera(self, camera) -> None:
+        position, look_at = fit_camera(self._extent, camera.aspect, camera.fov)
+        with camera.client.atomic():  # position first: it moves the look-at point along
+            camera.position = position
+            camera.look_at = look_at
 
     @property
     def url(self) -> str:
@@ -191,13 +245,16 @@ class TrayScene:
                 t_end = max(t_end, float(t[-1]))
                 x0 += L + gap
             if entries:
-                width = x0 - gap
-                self.server.initial_camera.position = (
-                    width / 2,
-                    0.35,
-                    0.42 * width + 0.3,
-                )  # in front: x to the right
-                self.server.initial_camera.look_at = (width / 2, 0.0, 0.0)
+                # the trays, their labels above (0.55) and the support posts below (-0.35),
+                # seen from the front: x to the right
+                self._extent = ((-0.1, x0 - gap + 0.1), (-0.4, 0.75))
+                position, look_at = fit_camera(self._extent, 16 / 9, self.server.initial_camera.fov)
+                self.server.initial_camera.position = position  # until a client reports
+                self.server.initial_camera.look_at = look_at
+                self._framed = set()
+                for camera in self._cameras.values():  # the clients watching: the new designs
+                    self._framed.add(camera.client.client_id)
+                    self._frame_camera(camera)
             self.slider.max = max(t_end, 1e-3)
             self.slider.value = 0.0
             self.status.content = "showing " + ", ".join(e[0] for e in entries)
