@@ -152,3 +152,40 @@ def test_the_camera_frames_the_whole_row_of_trays_in_any_canvas():
             assert np.abs(ndc).max() <= 1.0, (extent, aspect, ndc)
             span = max(np.ptp(ndc[:, 0]) / 2, np.ptp(ndc[:, 1]) / 2)
             assert span >= 0.8, (extent, aspect, span)
+
+
+def test_the_view_draws_a_frame_only_when_what_it_shows_changed(paper_design, monkeypatch):
+    """Playing, each frame moves the tray; paused, nothing is drawn or sent until the time or
+    the deformation scale is changed, or other designs are shown (one frame each).  A watching
+    browser is stood in for (the walk-through checks a real one: paused, its view is still)."""
+    import time
+
+    import numpy as np
+
+    from workbench.app.scene import TrayScene
+
+    t = np.linspace(0.0, 0.1, 101)
+    z = 1e-4 * np.sin(2 * np.pi * 35 * t)[:, None] * np.ones(len(paper_design.labels))
+    scene = TrayScene(host="127.0.0.1", port=_free_port())
+    try:
+        monkeypatch.setattr(scene.server, "get_clients", lambda: {0: object()})
+        scene.show([("design", paper_design, t, z)])
+
+        def frames_in(seconds):
+            before = scene.frames
+            time.sleep(seconds)
+            return scene.frames - before
+
+        assert frames_in(0.5) >= 5  # playing at up to 30 frames a second
+        scene.play.value = False
+        time.sleep(0.1)  # a frame under way ends
+        assert frames_in(0.5) == 0
+        scene.slider.value = 0.05
+        assert frames_in(0.3) == 1
+        scene.scale.value = 120.0
+        assert frames_in(0.3) == 1
+        scene.show([("design", paper_design, t, z)])
+        assert frames_in(0.3) == 1
+        assert frames_in(0.3) == 0
+    finally:
+        scene.stop()

@@ -15,7 +15,9 @@ Each browser's camera is framed to the designs on show from its own canvas's asp
 trays in its view (a fixed camera cut the trays' ends off in a narrow canvas).  No environment
 map is loaded: the scene is lines and small spheres under the default lights, and without a
 GPU (software WebGL) the map's prefiltering held up the first frame by about 4 s (measured: the
-first screenshot of the view 6.3 -> 2.5 s after it connected).
+first screenshot of the view 6.3 -> 2.5 s after it connected).  A frame is drawn and sent
+only when what it shows changed (time, deformation scale, designs): paused, the view costs
+neither the server nor the browser anything.
 """
 
 from __future__ import annotations
@@ -113,6 +115,7 @@ class TrayScene:
         self._stop = threading.Event()
         self._extent = None  # ((x0, x1), (y0, y1)) of the designs on show
         self._framed = set()  # clients whose camera shows the current designs
+        self._drawn = None  # (time, scale) of the frame on show; None: draw the next one
         self._cameras = {}  # client id -> its camera, once it has reported its canvas
         self.server.on_client_connect(self._client_connected)
         self.server.on_client_disconnect(self._client_disconnected)
@@ -157,6 +160,7 @@ class TrayScene:
                 for h in e["handles"]:
                     h.remove()
             self.entries = []
+            self._drawn = None
             t_end = 0.0
             gap = 1.2
             x0 = 0.0
@@ -289,6 +293,7 @@ class TrayScene:
         sphere per node riding on the tray: its travel along the tray at true scale, its height
         above the surface at the deformation scale (as the tray's motion)."""
         with self._lock:
+            self._drawn = None  # the next frame places them
             for e in self.entries:
                 p = parts.get(e["name"])
                 if p is None:
@@ -336,9 +341,12 @@ class TrayScene:
                     if self.play.value:
                         v = self.slider.value + dt * self.speed.value
                         self.slider.value = v if v <= self.slider.max else 0.0
-                    with self.server.atomic():
-                        self._frame(self.slider.value)
-                    self.frames += 1
+                    shown = (self.slider.value, self.scale.value)
+                    if shown != self._drawn:  # paused and untouched: nothing to send
+                        with self.server.atomic():
+                            self._frame(self.slider.value)
+                        self._drawn = shown
+                        self.frames += 1
             time.sleep(1 / 30)
 
     def stop(self) -> None:
