@@ -1,6 +1,6 @@
 """Issue 16, processes: no child outlives a server killed with SIGKILL (the worker in the
-middle of a job, the multiprocessing resource tracker, the rerun viewer), and the dashboard
-is never served off loopback without a password."""
+middle of a job, the fork server it came from, the multiprocessing resource tracker, the rerun
+viewer), and the dashboard is never served off loopback without a password."""
 
 import json
 import os
@@ -58,8 +58,11 @@ r = TaskRunner()
 r.start(text, "solve")
 while r.poll() and not r.steps:  # the worker has the job and has started it
     time.sleep(0.02)
+from multiprocessing import forkserver
 tracker = resource_tracker._resource_tracker._pid
-print(json.dumps({"worker": r.worker_pid, "tracker": tracker, "status": r.status}), flush=True)
+fork_server = forkserver._forkserver._forkserver_pid  # the workers' fork server
+print(json.dumps({"worker": r.worker_pid, "tracker": tracker, "fork_server": fork_server,
+                  "status": r.status}), flush=True)
 time.sleep(600)
 """
 
@@ -76,7 +79,7 @@ def test_a_server_killed_during_a_job_takes_its_worker_and_the_resource_tracker(
         [sys.executable, "-c", SERVER, str(model)], stdout=subprocess.PIPE, text=True, env=ENV
     )
     info = json.loads(server.stdout.readline())
-    pids = [info["worker"], info["tracker"]]
+    pids = [info["worker"], info["tracker"], info["fork_server"]]
     try:
         assert info["status"] == "running" and all(_alive(p) for p in pids)
         os.kill(server.pid, signal.SIGKILL)

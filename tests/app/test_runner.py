@@ -148,3 +148,41 @@ def test_cancelling_a_study_leaves_no_helper_behind(runner):
     while time.time() < deadline and any(_alive(h) for h in helpers):
         time.sleep(0.1)
     assert not any(_alive(h) for h in helpers)
+
+
+def test_workers_come_from_the_fork_server_with_the_runners_environment_and_folder(
+    tmp_path, monkeypatch
+):
+    """A worker is forked from the fork server (the solver imported once), yet reads the
+    redefinition store's folder and the working folder the runner had when it started the
+    worker, as a spawned worker would: a relative store folder set after the fork server
+    started ends up under the folder the runner was in."""
+    from dataclasses import replace
+    from multiprocessing import forkserver
+
+    from workbench.modelfile import dumps_model
+    from workbench.solver.family import random_feeder
+    from workbench.store import ENV
+
+    first = TaskRunner()
+    try:
+        first._ensure_worker()  # the fork server runs, with this process's environment
+        server_pid = forkserver._forkserver._forkserver_pid
+        assert server_pid is not None
+    finally:
+        first.close()
+    d = random_feeder(1, elements=(4, 4), actuators=(2, 2))
+    d = replace(d, redefinition=replace(d.redefinition, candidates=1))
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setenv(ENV, "store-here")
+    r = TaskRunner()
+    try:
+        r.start(dumps_model(d), "solve")
+        with open(f"/proc/{r.worker_pid}/stat") as fh:
+            ppid = int(fh.read().rsplit(")", 1)[1].split()[1])
+        assert ppid == server_pid  # forked by the fork server, not by this process
+        assert r.wait(120) == "done", r.message
+    finally:
+        r.close()
+    kept = list((tmp_path / "store-here").glob("*.redef"))
+    assert len(kept) == 1, sorted(p.name for p in tmp_path.rglob("*"))

@@ -34,7 +34,7 @@ from ..runs import RUN_KINDS as _KINDS
 from ..sessions import SessionError, append_runs, list_sessions, load_session, session_path
 from ..solver import Reference
 from .format import eng, snap
-from .runner import TaskRunner
+from .runner import TaskRunner, start_fork_server
 from .state import _EDITABLE, FIELD_ATTRS, SIDEBAR, STATE_FIELDS, DesignState, field_label
 
 __all__ = ["create_app", "serve", "SHIPPED_SESSIONS", "USER_SESSIONS"]
@@ -1574,9 +1574,14 @@ def conveying_tabs(docs, design) -> list:
 def create_app(model_path, sessions_root=USER_SESSIONS, shipped_root=SHIPPED_SESSIONS):
     """A page factory for ``pn.serve``: one DashboardSession per browser session."""
 
+    from panel.io.callbacks import PeriodicCallback
+
     def page():
         ds = DashboardSession(model_path, sessions_root, shipped_root)
-        cb = pn.state.add_periodic_callback(ds.poll, period=100)
+        # the worker's events, 10 times a second: not a "busy" event of the page (that
+        # bookkeeping cost more than the poll) and not logged (10 log records a second)
+        cb = PeriodicCallback(callback=ds.poll, period=100, background=True, log=False)
+        cb.start()
         pn.state.on_session_destroyed(lambda ctx: (cb.stop(), ds.close()))
         return ds.layout()
 
@@ -1604,6 +1609,7 @@ def serve(
     # a terminated server runs its exit handlers (they stop the rerun viewers it started)
     signal.signal(signal.SIGTERM, lambda *_: sys.exit(0))
     pn.extension(notifications=False)
+    start_fork_server()  # the workers' fork server imports the solver while the page loads
     origins = [f"{address}:{port}", f"localhost:{port}", f"127.0.0.1:{port}"]
     auth = {}
     if password is not None:

@@ -7,7 +7,9 @@ Two mechanisms, both in the child:
   with :func:`preexec_die_with_parent` has it too.  (It fires when the parent *thread* that
   started the child ends: the dashboard starts its children from the server's main thread.)
 * a watchdog thread (:func:`watch_parent`, for our own Python children on any platform):
-  polls ``os.getppid()`` and ends the process when it changes (the parent is gone).
+  polls ``os.getppid()`` and ends the process when it changes (the parent is gone), and,
+  for a child that was forked by another process than the one it serves (the dashboard's
+  workers come from multiprocessing's fork server), whether that one is still alive.
 
 Nothing here kills by name: a child only ever ends itself.
 """
@@ -42,13 +44,14 @@ def preexec_die_with_parent() -> None:
     set_parent_death_signal(signal.SIGKILL)
 
 
-def watch_parent(parent_pid: int, interval: float = 0.5) -> threading.Thread:
+def watch_parent(parent_pid: int, interval: float = 0.5, alive=None) -> threading.Thread:
     """A daemon thread that ends this process (``os._exit``) once ``parent_pid`` is no longer
-    its parent; never blocks on queues or pipes that only this process still holds."""
+    its parent, or once ``alive()`` (when given) is False; never blocks on queues or pipes
+    that only this process still holds."""
 
     def run():
         while True:
-            if os.getppid() != parent_pid:
+            if os.getppid() != parent_pid or (alive is not None and not alive()):
                 os._exit(0)
             threading.Event().wait(interval)
 
@@ -57,10 +60,14 @@ def watch_parent(parent_pid: int, interval: float = 0.5) -> threading.Thread:
     return t
 
 
-def die_with_parent(parent_pid: int | None = None) -> None:
-    """Both mechanisms, for a Python child: call it first thing in the child."""
+def die_with_parent(parent_pid: int | None = None, alive=None) -> None:
+    """Both mechanisms, for a Python child: call it first thing in the child.  ``alive``:
+    whether the process this child serves still runs, when that is not its parent (a
+    multiprocessing child's ``parent_process().is_alive``)."""
     parent_pid = os.getppid() if parent_pid is None else parent_pid
     set_parent_death_signal(signal.SIGKILL)
     if os.getppid() != parent_pid:  # the parent died before the signal was armed
         os._exit(0)
-    watch_parent(parent_pid)
+    if alive is not None and not alive():
+        os._exit(0)
+    watch_parent(parent_pid, alive=alive)

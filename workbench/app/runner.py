@@ -2,15 +2,23 @@
 
 One :class:`TaskRunner` per browser session (never shared).  Its outputs -- ``status``,
 ``progress``, ``message``, ``result`` -- are constant parameters changed only inside it.  The
-work runs in a spawned process, so the server stays responsive; ``poll()`` (called by the UI
+work runs in a separate process, so the server stays responsive; ``poll()`` (called by the UI
 on a timer, or ``wait()`` headless) collects progress and results.  ``cancel()`` ends the
 worker; a crashed or killed worker is noticed, reported and replaced on the next start.
 The job travels as model-file text (no pickled objects of ours cross the boundary).
+
+Workers come from multiprocessing's fork server with the solver imported once
+(:func:`worker_context`): a new worker starts in milliseconds instead of the second its
+imports take (numpy, scipy, the solver), and ``workbench serve`` starts that server when it
+starts (:func:`start_fork_server`), so a page's first run does not wait for it either.  What
+a worker reads from the environment at run time (the redefinition store's folder) and the
+working folder are the runner's at the moment it starts the worker, as with a spawned one.
 """
 
 from __future__ import annotations
 
 import multiprocessing as mp
+import os
 import queue
 import time
 import traceback
@@ -19,23 +27,65 @@ import param
 from param.parameterized import edit_constant
 
 from ..runs import RUN_KINDS, RunRecord
+from ..store import ENV as STORE_ENV
 
-__all__ = ["TaskRunner"]
+__all__ = ["TaskRunner", "start_fork_server", "worker_context"]
+
+# imported once, by the fork server, for every worker (what _worker_main and a run import)
+PRELOAD = [
+    "workbench.app.lifetime",
+    "workbench.modelfile",
+    "workbench.runs",
+    "workbench.solver.redefinition",
+    "workbench.solver.study",
+    "workbench.store",
+]
+# what a worker reads from the environment after it started: passed as the runner sees it
+WORKER_ENV = (STORE_ENV, "XDG_CACHE_HOME")
+
+
+def worker_context():
+    """The multiprocessing context of the workers: the fork server, with :data:`PRELOAD`
+    imported in it (each worker is a fork of that single-threaded process, never of the
+    server and its threads)."""
+    ctx = mp.get_context("forkserver")
+    ctx.set_forkserver_preload(PRELOAD)
+    return ctx
+
+
+def start_fork_server() -> None:
+    """Start the workers' fork server now; it imports :data:`PRELOAD` in the background."""
+    from multiprocessing import forkserver
+
+    worker_context()
+    forkserver.ensure_running()
+
 
 KINDS = tuple(
     RUN_KINDS
 )  # robustness and sweep run serially in the worker; the CLI spreads them on Dask
 
 
-def _worker_main(jobs, events) -> None:
-    """Worker process: run jobs until told to stop; every outcome goes back as an event."""
+def _worker_main(jobs, events, env=None, cwd=None) -> None:
+    """Worker process: run jobs until told to stop; every outcome goes back as an event.
+    ``env`` ({name: value or None}) and ``cwd``: the runner's, when it started this worker."""
     from workbench.app.lifetime import die_with_parent
 
     parent = mp.parent_process()
-    # never outlive the server, even killed: the kernel's parent-death signal, and a watchdog
-    # that does not wait for the queues' feeder threads (they may block on a pipe nobody reads)
-    die_with_parent(parent.pid if parent is not None else None)
+    # never outlive the server, even killed: the kernel's parent-death signal (from the
+    # process that forked this one: the fork server, which ends when the server and its
+    # workers have), and a watchdog on the server itself (its end of the pipe this worker
+    # came through), neither waiting for the queues' feeder threads (they may block on a
+    # pipe nobody reads)
+    die_with_parent(alive=parent.is_alive if parent is not None else None)
     events.cancel_join_thread()
+    for name, value in (env or {}).items():
+        if value is None:
+            os.environ.pop(name, None)
+        else:
+            os.environ[name] = value
+    if cwd is not None:
+        os.chdir(cwd)
 
     from workbench.modelfile import loads_model
     from workbench.runs import execute  # single-threaded BLAS for every run
@@ -114,7 +164,7 @@ class TaskRunner(param.Parameterized):
 
     def __init__(self, **params):
         super().__init__(**params)
-        self._ctx = mp.get_context("spawn")
+        self._ctx = worker_context()
         self._proc = None
         self._jobs = None
         self._events = None
@@ -126,8 +176,12 @@ class TaskRunner(param.Parameterized):
             return
         self._jobs = self._ctx.Queue()
         self._events = self._ctx.Queue()
+        env = {name: os.environ.get(name) for name in WORKER_ENV}
         self._proc = self._ctx.Process(
-            target=_worker_main, args=(self._jobs, self._events), daemon=True, name="feeder-worker"
+            target=_worker_main,
+            args=(self._jobs, self._events, env, os.getcwd()),
+            daemon=True,
+            name="feeder-worker",
         )
         self._proc.start()
 
