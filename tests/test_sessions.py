@@ -340,14 +340,15 @@ def test_shipped_paper_study_replays_identically():
     assert s.runs[0].kind == "study" and s.runs[0].summary["table2"]
 
 
-def test_a_tradeoff_run_is_saved_and_recomputes_identically(tmp_path):
+def test_a_tradeoff_run_is_saved_and_recomputes_identically(tmp_path, shared_store):
     from workbench.modelfile import load_model
     from workbench.runs import execute
     from workbench.sessions import Session, load_session, replay
 
     model = Path(__file__).resolve().parents[1] / "models" / "paper-feeder.toml"
     s = Session(name="tr", model_text=model.read_text(), model_source=str(model))
-    s.add_run(execute(load_model(model), "tradeoff", {"ratios": [3.0]}))
+    # the run from the suite's store (its searches' cold results); the replay recomputes cold
+    s.add_run(execute(load_model(model), "tradeoff", {"ratios": [3.0]}, cache=shared_store))
     s.save(tmp_path)
     back = load_session(tmp_path / "tr")
     run = back.runs[0]

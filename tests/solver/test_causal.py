@@ -105,10 +105,12 @@ def test_with_the_exact_integrator_the_chosen_runs_score_is_its_verification(
     assert rk4.success and calls == ["exact", "rk4"], (rk4.message, calls)
 
 
-def test_the_verifications_alternatives_run_side_by_side_with_the_same_outcome():
+def test_the_verifications_alternatives_run_side_by_side_with_the_same_outcome(shared_store):
     """A feeder whose search candidate misses the verification (``_judge``): with ``spawn``
     the alternatives after the first are verified in a forked helper beside it, and the
-    outcome is the sequential one bit for bit (map, message, forces, motion)."""
+    outcome is the sequential one bit for bit (map, message, forces, motion).  Both take the
+    search's (cold) result from the suite's store: the search two at a time is tested in
+    test_redefinition_cache, what is tested here is the verification's."""
     from workbench.forking import fork_spawn
     from workbench.solver.family import random_feeder
 
@@ -124,7 +126,7 @@ def test_the_verifications_alternatives_run_side_by_side_with_the_same_outcome()
         names.append(fn.__name__)
         return fork_spawn(fn, *args)
 
-    seq, par = solve(d), solve(d, spawn=spawn)
+    seq, par = solve(d, cache=shared_store), solve(d, spawn=spawn, cache=shared_store)
     assert "verified" in names  # the judge's alternatives went through the helper
     assert seq.success and seq.redefinition.fallback, seq.message
     assert seq.redefinition.message == par.redefinition.message

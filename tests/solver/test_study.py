@@ -160,19 +160,18 @@ def test_a_spawned_half_gives_the_sequential_numbers(study, paper_design):
     np.testing.assert_array_equal(study.modified.inversion.f, par.modified.inversion.f)
 
 
-def test_floor_tradeoff_trades_uniformity_for_imposed_tracking(paper_imposed, imposed_study):
+def test_floor_tradeoff_trades_uniformity_for_imposed_tracking(
+    paper_imposed, imposed_study, shared_store
+):
     """Unbounded (the paper's Eq. 21 design) against a floor at most twice the original's:
     the bound holds, costs uniformity and buys imposed tracking."""
     from workbench.forking import fork_spawn
-    from workbench.solver.redefinition import RedefinitionCache
     from workbench.solver.study import floor_tradeoff
 
     # as the CLI and the worker run it: the second bound's DSM in a forked helper, here the
-    # unbounded one, whose modification is the study's (computed apart); with a cache of this
-    # trade-off's own, every search cold (its original, the same at both bounds, searched once)
-    bounded, free = floor_tradeoff(
-        paper_imposed, [2.0, None], spawn=fork_spawn, cache=RedefinitionCache(warm=False)
-    )
+    # unbounded one, whose modification is the study's (computed apart); every search's result
+    # a cold one, from the suite's store (the original and the unbounded design: the study's)
+    bounded, free = floor_tradeoff(paper_imposed, [2.0, None], spawn=fork_spawn, cache=shared_store)
     assert free["success"] and bounded["success"]
     dsm = imposed_study.dsm
     assert free["p"] == {n: float(v) for n, v in zip(dsm.names, dsm.p, strict=True)}
