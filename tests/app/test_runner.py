@@ -186,3 +186,41 @@ def test_workers_come_from_the_fork_server_with_the_runners_environment_and_fold
         r.close()
     kept = list((tmp_path / "store-here").glob("*.redef"))
     assert len(kept) == 1, sorted(p.name for p in tmp_path.rglob("*"))
+
+
+def test_the_worker_events_are_read_without_ever_blocking():
+    """The runner's end of the event pipe: an event is taken once its frame is whole, a big
+    one written while the runner reads, and half a frame (a worker killed while it wrote its
+    result) never makes the read wait for the rest (with a blocking read, the server's poll
+    hung there: seen with a worker killed while it sent a study's record)."""
+    import multiprocessing as mp
+    import pickle
+    import threading
+
+    import numpy as np
+
+    from workbench.app.runner import _FRAME, _Events, _frame_writer
+
+    reader, writer = mp.Pipe(duplex=False)
+    events, put = _Events(reader), _frame_writer(writer)
+    big = (1, "done", {"z": np.arange(2_000_000, dtype=float)})  # 16 MB: many pipe-fulls
+    t = threading.Thread(target=put, args=(big,))
+    t.start()
+    got, deadline = [], time.monotonic() + 30
+    while not got and time.monotonic() < deadline:
+        got = events.take()  # returns at once, whole or not
+    t.join(10)
+    assert len(got) == 1 and np.array_equal(got[0][2]["z"], big[2]["z"])
+    put((2, "progress", {"text": "a"}))
+    data = pickle.dumps((3, "done", {"x": 1.0}))
+    frame = _FRAME.pack(len(data)) + data
+    os.write(writer.fileno(), frame[: len(frame) // 2])  # the writer dies here
+    t0 = time.monotonic()
+    assert events.take() == [(2, "progress", {"text": "a"})]
+    assert events.take() == []
+    assert time.monotonic() - t0 < 1.0
+    os.write(writer.fileno(), frame[len(frame) // 2 :])  # (or the rest arrives)
+    assert events.take() == [(3, "done", {"x": 1.0})]
+    writer.close()
+    assert events.take() == []  # the writer gone: nothing, and no error
+    events.close()

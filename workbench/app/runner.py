@@ -5,7 +5,10 @@ One :class:`TaskRunner` per browser session (never shared).  Its outputs -- ``st
 work runs in a separate process, so the server stays responsive; ``poll()`` (called by the UI
 on a timer, or ``wait()`` headless) collects progress and results.  ``cancel()`` ends the
 worker; a crashed or killed worker is noticed, reported and replaced on the next start.
-The job travels as model-file text (no pickled objects of ours cross the boundary).
+The job travels as model-file text (no pickled objects of ours cross the boundary); the
+worker's events come back on a pipe of their own, each a length-prefixed frame that the runner
+reads without ever blocking (:class:`_Events`): a worker killed while it writes its result
+leaves half a frame, which is dropped, never a read that waits for the rest.
 
 Workers come from multiprocessing's fork server with the solver imported once
 (:func:`worker_context`): a new worker starts in milliseconds instead of the second its
@@ -19,7 +22,9 @@ from __future__ import annotations
 
 import multiprocessing as mp
 import os
+import pickle
 import queue
+import struct
 import time
 import traceback
 
@@ -66,19 +71,71 @@ KINDS = tuple(
 )  # robustness and sweep run serially in the worker; the CLI spreads them on Dask
 
 
+_FRAME = struct.Struct("!Q")  # an event's length in bytes, before its pickle
+
+
+class _Events:
+    """The runner's end of the worker's event pipe: frames are collected as they arrive and
+    an event is taken once its frame is whole; the read never blocks (the file descriptor is
+    non-blocking), so neither a slow nor a killed writer can hold up the server."""
+
+    def __init__(self, conn):
+        self.conn = conn
+        os.set_blocking(conn.fileno(), False)
+        self._buf = bytearray()
+
+    def take(self) -> list:
+        """The whole events written since the last call, oldest first."""
+        fd = self.conn.fileno()
+        while True:
+            try:
+                chunk = os.read(fd, 1 << 20)
+            except BlockingIOError:
+                break
+            except OSError:
+                break
+            if not chunk:
+                break  # every writer is gone
+            self._buf += chunk
+        out = []
+        while len(self._buf) >= _FRAME.size:
+            (n,) = _FRAME.unpack_from(self._buf)
+            if len(self._buf) < _FRAME.size + n:
+                break  # the rest of this frame is still on its way (or never comes)
+            out.append(pickle.loads(bytes(self._buf[_FRAME.size : _FRAME.size + n])))
+            del self._buf[: _FRAME.size + n]
+        return out
+
+    def close(self) -> None:
+        self.conn.close()
+
+
+def _frame_writer(conn):
+    """The worker's end: ``put(event)`` writes the event's frame whole (blocking)."""
+    fd = conn.fileno()
+
+    def put(event) -> None:
+        data = pickle.dumps(event, protocol=pickle.HIGHEST_PROTOCOL)
+        view = memoryview(_FRAME.pack(len(data)) + data)
+        while view:
+            view = view[os.write(fd, view) :]
+
+    return put
+
+
 def _worker_main(jobs, events, env=None, cwd=None) -> None:
-    """Worker process: run jobs until told to stop; every outcome goes back as an event.
-    ``env`` ({name: value or None}) and ``cwd``: the runner's, when it started this worker."""
+    """Worker process: run jobs until told to stop; every outcome goes back as an event on
+    the pipe ``events`` (a write-only connection).  ``env`` ({name: value or None}) and
+    ``cwd``: the runner's, when it started this worker."""
     from workbench.app.lifetime import die_with_parent
 
     parent = mp.parent_process()
     # never outlive the server, even killed: the kernel's parent-death signal (from the
     # process that forked this one: the fork server, which ends when the server and its
     # workers have), and a watchdog on the server itself (its end of the pipe this worker
-    # came through), neither waiting for the queues' feeder threads (they may block on a
-    # pipe nobody reads)
+    # came through), which does not wait for a write to a pipe nobody reads
     die_with_parent(alive=parent.is_alive if parent is not None else None)
-    events.cancel_join_thread()
+    put = _frame_writer(events)
     for name, value in (env or {}).items():
         if value is None:
             os.environ.pop(name, None)
@@ -108,14 +165,14 @@ def _worker_main(jobs, events, env=None, cwd=None) -> None:
         job_id, model_text, kind, settings = job
         try:
             design = loads_model(model_text, "dashboard model")
-            events.put((job_id, "progress", {"fraction": 0.05, "text": f"{kind} started"}))
+            put((job_id, "progress", {"fraction": 0.05, "text": f"{kind} started"}))
 
             def callback(k, lam, cost, p, job_id=job_id, kind=kind):
                 fraction, text = RUN_KINDS[kind].progress(k, lam, cost)
-                events.put((job_id, "progress", {"fraction": fraction, "text": text}))
+                put((job_id, "progress", {"fraction": fraction, "text": text}))
 
             def progress(event, job_id=job_id):  # the redefinition's starts and rounds (solve)
-                events.put(
+                put(
                     (
                         job_id,
                         "progress",
@@ -126,11 +183,9 @@ def _worker_main(jobs, events, env=None, cwd=None) -> None:
             record = execute(
                 design, kind, settings, callback=callback, cache=cache, progress=progress
             )
-            events.put((job_id, "done", record.as_dict()))  # plain values cross the queue
+            put((job_id, "done", record.as_dict()))  # plain values cross the pipe
         except Exception as exc:  # reported to the user, never raised into the server
-            events.put(
-                (job_id, "error", f"{type(exc).__name__}: {exc}\n{traceback.format_exc(limit=3)}")
-            )
+            put((job_id, "error", f"{type(exc).__name__}: {exc}\n{traceback.format_exc(limit=3)}"))
 
 
 def _death(code) -> str:
@@ -174,16 +229,20 @@ class TaskRunner(param.Parameterized):
     def _ensure_worker(self) -> None:
         if self._proc is not None and self._proc.is_alive():
             return
+        if self._events is not None:
+            self._events.close()  # a dead worker's pipe, and any half frame in it
         self._jobs = self._ctx.Queue()
-        self._events = self._ctx.Queue()
+        reader, writer = self._ctx.Pipe(duplex=False)
         env = {name: os.environ.get(name) for name in WORKER_ENV}
         self._proc = self._ctx.Process(
             target=_worker_main,
-            args=(self._jobs, self._events, env, os.getcwd()),
+            args=(self._jobs, writer, env, os.getcwd()),
             daemon=True,
             name="feeder-worker",
         )
         self._proc.start()
+        writer.close()  # the worker holds the write end
+        self._events = _Events(reader)
 
     @property
     def worker_pid(self) -> int | None:
@@ -217,13 +276,11 @@ class TaskRunner(param.Parameterized):
         """Collect the worker's events; True while the job is still running."""
         if self.status != "running":
             return False
-        while True:
-            try:
-                job_id, what, payload = self._events.get_nowait()
-            except queue.Empty:
-                break
-            except (EOFError, OSError):
-                break
+        events = self._events.take()
+        dead = self._proc is not None and not self._proc.is_alive()
+        if dead:
+            events += self._events.take()  # what it wrote before it ended
+        for job_id, what, payload in events:
             if job_id != self._job_id:
                 continue  # a cancelled job's late events
             if what == "progress":
@@ -246,7 +303,7 @@ class TaskRunner(param.Parameterized):
                     status="failed", progress=1.0, message=payload.splitlines()[0], result=None
                 )
                 return False
-        if self._proc is not None and not self._proc.is_alive():
+        if dead:
             code = self._proc.exitcode
             self._proc = None
             self._set(status="failed", message=_death(code))
@@ -284,3 +341,6 @@ class TaskRunner(param.Parameterized):
             self._jobs.put(None)
             self._proc.join(5)
         self._kill()
+        if self._events is not None:
+            self._events.close()
+            self._events = None
