@@ -224,3 +224,70 @@ def test_the_worker_events_are_read_without_ever_blocking():
     writer.close()
     assert events.take() == []  # the writer gone: nothing, and no error
     events.close()
+
+
+DECOY = r"""
+import sys
+from dataclasses import replace
+from workbench.app.runner import TaskRunner, start_fork_server
+from workbench.modelfile import dumps_model
+from workbench.solver.family import random_feeder
+
+if __name__ == "__main__":
+    start_fork_server()  # as `workbench serve` does, from a folder with a decoy workbench/
+    d = random_feeder(1, elements=(4, 4), actuators=(2, 2))
+    r = TaskRunner()
+    r.start(dumps_model(replace(d, redefinition=replace(d.redefinition, candidates=1))), "solve")
+    print(r.wait(120), r.message, flush=True)
+    r.close()
+"""
+
+
+def test_a_workbench_folder_where_the_server_starts_does_not_shadow_the_workers_code(tmp_path):
+    """Python 3.11's fork server ignores the server's module path and, started with -c, looks
+    in its working folder first: a ``workbench/`` there was what the workers imported (an
+    older copy ran old code; an empty folder left them without the package's set-up).  The
+    fork server gets the server's path, and a worker that still finds other code refuses."""
+    import subprocess
+    import sys
+
+    (tmp_path / "workbench").mkdir()
+    (tmp_path / "workbench" / "__init__.py").write_text(  # imports fine, and says it did
+        "import os\nopen(os.path.join(os.path.dirname(__file__), 'imported'), 'w').close()\n"
+    )
+    script = tmp_path / "run" / "server.py"  # its own folder first on the path, not the cwd
+    script.parent.mkdir()
+    script.write_text(DECOY)
+    out = subprocess.run(
+        [sys.executable, str(script)], cwd=tmp_path, capture_output=True, text=True, timeout=180
+    )
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert out.stdout.startswith("done"), (out.stdout, out.stderr[-2000:])
+    assert not (tmp_path / "workbench" / "imported").exists()  # nobody imported the decoy
+
+
+REFUSING = r"""
+import multiprocessing as mp
+from workbench.app.runner import _Events, _worker_main
+
+if __name__ == "__main__":
+    jobs = mp.Queue()
+    reader, writer = mp.Pipe(duplex=False)
+    jobs.put((7, "", "solve", {}))
+    jobs.put(None)
+    _worker_main(jobs, writer, None, "/elsewhere/workbench/__init__.py")
+    print(_Events(reader).take(), flush=True)
+"""
+
+
+def test_a_worker_that_runs_other_code_than_the_server_refuses_every_job(tmp_path):
+    import subprocess
+    import sys
+
+    script = tmp_path / "refusing.py"
+    script.write_text(REFUSING)
+    out = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=60)
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert out.stdout.startswith("[(7, 'error', ") and len(out.stdout.splitlines()) == 1
+    assert "the worker imported workbench from " in out.stdout, out.stdout
+    assert "the server runs /elsewhere/workbench/__init__.py" in out.stdout

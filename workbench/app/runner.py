@@ -15,7 +15,9 @@ Workers come from multiprocessing's fork server with the solver imported once
 imports take (numpy, scipy, the solver), and ``workbench serve`` starts that server when it
 starts (:func:`start_fork_server`), so a page's first run does not wait for it either.  What
 a worker reads from the environment at run time (the redefinition store's folder) and the
-working folder are the runner's at the moment it starts the worker, as with a spawned one.
+working folder are the runner's at the moment it starts the worker, as with a spawned one;
+the fork server is given the server's module path, and a worker that imported another copy
+of ``workbench`` than the server's refuses every job, saying so.
 """
 
 from __future__ import annotations
@@ -25,6 +27,8 @@ import os
 import pickle
 import queue
 import struct
+import sys
+import threading
 import time
 import traceback
 
@@ -46,7 +50,7 @@ PRELOAD = [
     "workbench.store",
 ]
 # what a worker reads from the environment after it started: passed as the runner sees it
-WORKER_ENV = (STORE_ENV, "XDG_CACHE_HOME")
+WORKER_ENV = (STORE_ENV, "XDG_CACHE_HOME", "PYTHONPATH", "PYTHONSAFEPATH")
 
 
 def worker_context():
@@ -58,12 +62,32 @@ def worker_context():
     return ctx
 
 
+_STARTING = threading.Lock()
+_ORIGIN = os.path.realpath(sys.modules["workbench"].__file__)
+
+
 def start_fork_server() -> None:
-    """Start the workers' fork server now; it imports :data:`PRELOAD` in the background."""
+    """Start the workers' fork server now (again, if it ended); it imports :data:`PRELOAD`
+    in the background.  It gets this process's module path: Python 3.11's fork server
+    ignores the ``sys.path`` it is handed and, started with ``-c``, would look in its working
+    folder first (a ``workbench/`` folder there would shadow the installed package), so it
+    starts with ``PYTHONSAFEPATH=1`` and ``PYTHONPATH`` = this ``sys.path`` (each worker then
+    gets the runner's own values back, :data:`WORKER_ENV`)."""
     from multiprocessing import forkserver
 
     worker_context()
-    forkserver.ensure_running()
+    with _STARTING:
+        saved = {name: os.environ.get(name) for name in ("PYTHONPATH", "PYTHONSAFEPATH")}
+        os.environ["PYTHONSAFEPATH"] = "1"
+        os.environ["PYTHONPATH"] = os.pathsep.join(os.path.abspath(p) for p in sys.path if p)
+        try:
+            forkserver.ensure_running()
+        finally:
+            for name, value in saved.items():
+                if value is None:
+                    os.environ.pop(name, None)
+                else:
+                    os.environ[name] = value
 
 
 KINDS = tuple(
@@ -123,10 +147,11 @@ def _frame_writer(conn):
     return put
 
 
-def _worker_main(jobs, events, env=None, cwd=None) -> None:
+def _worker_main(jobs, events, env=None, origin=None) -> None:
     """Worker process: run jobs until told to stop; every outcome goes back as an event on
-    the pipe ``events`` (a write-only connection).  ``env`` ({name: value or None}) and
-    ``cwd``: the runner's, when it started this worker."""
+    the pipe ``events`` (a write-only connection).  ``env`` ({name: value or None}): the
+    runner's, when it started this worker (its working folder is the runner's too);
+    ``origin``: the runner's ``workbench/__init__.py``, which this worker must run too."""
     from workbench.app.lifetime import die_with_parent
 
     parent = mp.parent_process()
@@ -141,8 +166,16 @@ def _worker_main(jobs, events, env=None, cwd=None) -> None:
             os.environ.pop(name, None)
         else:
             os.environ[name] = value
-    if cwd is not None:
-        os.chdir(cwd)
+    import workbench
+
+    if origin is not None and os.path.realpath(workbench.__file__ or "") != origin:
+        refusal = (
+            f"the worker imported workbench from {workbench.__file__}, the server runs "
+            f"{origin}: not running another version's code"
+        )
+        while (job := jobs.get()) is not None:
+            put((job[0], "error", refusal))
+        return
 
     from workbench.modelfile import loads_model
     from workbench.runs import execute  # single-threaded BLAS for every run
@@ -231,12 +264,13 @@ class TaskRunner(param.Parameterized):
             return
         if self._events is not None:
             self._events.close()  # a dead worker's pipe, and any half frame in it
+        start_fork_server()  # (a no-op while it runs)
         self._jobs = self._ctx.Queue()
         reader, writer = self._ctx.Pipe(duplex=False)
         env = {name: os.environ.get(name) for name in WORKER_ENV}
         self._proc = self._ctx.Process(
             target=_worker_main,
-            args=(self._jobs, writer, env, os.getcwd()),
+            args=(self._jobs, writer, env, _ORIGIN),
             daemon=True,
             name="feeder-worker",
         )
