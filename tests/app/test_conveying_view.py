@@ -171,21 +171,25 @@ def test_the_view_draws_a_frame_only_when_what_it_shows_changed(paper_design, mo
         monkeypatch.setattr(scene.server, "get_clients", lambda: {0: object()})
         scene.show([("design", paper_design, t, z)])
 
-        def frames_in(seconds):
+        def frames_after(change=None, settle=0.5):
+            """Frames drawn after ``change``: once the first of them is in (or 5 s have
+            gone: a loaded machine may hold the animation thread up), and ``settle`` s more."""
             before = scene.frames
-            time.sleep(seconds)
+            if change is not None:
+                change()
+            deadline = time.monotonic() + 5
+            while change is not None and scene.frames == before and time.monotonic() < deadline:
+                time.sleep(0.01)
+            time.sleep(settle)
             return scene.frames - before
 
-        assert frames_in(0.5) >= 5  # playing at up to 30 frames a second
+        assert frames_after(lambda: None, settle=1.0) >= 5  # playing: up to 30 a second
         scene.play.value = False
-        time.sleep(0.1)  # a frame under way ends
-        assert frames_in(0.5) == 0
-        scene.slider.value = 0.05
-        assert frames_in(0.3) == 1
-        scene.scale.value = 120.0
-        assert frames_in(0.3) == 1
-        scene.show([("design", paper_design, t, z)])
-        assert frames_in(0.3) == 1
-        assert frames_in(0.3) == 0
+        time.sleep(0.2)  # a frame under way ends
+        assert frames_after(settle=1.0) == 0
+        assert frames_after(lambda: setattr(scene.slider, "value", 0.05)) == 1
+        assert frames_after(lambda: setattr(scene.scale, "value", 120.0)) == 1
+        assert frames_after(lambda: scene.show([("design", paper_design, t, z)])) == 1
+        assert frames_after(settle=1.0) == 0
     finally:
         scene.stop()
