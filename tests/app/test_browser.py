@@ -491,6 +491,10 @@ def test_buttons_follow_the_job_a_killed_worker_is_reported_and_edits_mark_resul
     page = open_page(browser, url)
     cancel = page.locator(".run-cancel button")
     playwright.expect(cancel).to_be_disabled(timeout=10000)
+    # a design no other test solves: its trade-off searches cold, so it is still running when
+    # the worker is killed (the suite's store could serve the paper's within a second)
+    set_input(page, ".f-EI", 1.94e5)
+    playwright.expect(page.locator(".run-tradeoff button")).to_be_enabled(timeout=20000)
     page.locator(".run-tradeoff button").click()
     for k in ("solve", "dsm", "study", "tradeoff"):
         playwright.expect(page.locator(f".run-{k} button")).to_be_disabled(timeout=10000)
@@ -509,7 +513,7 @@ def test_buttons_follow_the_job_a_killed_worker_is_reported_and_edits_mark_resul
     assert stale.count() == 0 or not stale.first.is_visible()
     set_input(page, ".f-EI", 2.0e5)
     playwright.expect(stale.first).to_be_visible(timeout=10000)
-    set_input(page, ".f-EI", 1.93e5)  # back to what was run: no longer stale
+    set_input(page, ".f-EI", 1.94e5)  # back to what was run: no longer stale
     playwright.expect(stale.first).to_be_hidden(timeout=10000)
     page.close()
 

@@ -65,9 +65,12 @@ def test_a_second_start_while_running_is_refused_and_cancel_works(runner):
     assert runner.wait(120) == "done" and runner.worker_pid != pid
 
 
-def test_a_killed_worker_is_reported_and_replaced(runner):
+def test_a_killed_worker_is_reported_and_replaced(runner, no_store):
+    # killed in the middle of a study (searched cold: no store; a worker that starts at once
+    # could finish a study read from the store within a fixed wait)
     runner.start(TEXT, "study")
-    time.sleep(1.0)
+    while runner.poll() and not runner.steps:  # the worker has started the study
+        time.sleep(0.01)
     os.kill(runner.worker_pid, signal.SIGKILL)
     assert runner.wait(60) == "failed"
     assert "worker process was killed (SIGKILL)" in runner.message
@@ -130,7 +133,7 @@ def _alive(pid: int) -> bool:
         return False
 
 
-def test_cancelling_a_study_leaves_no_helper_behind(runner):
+def test_cancelling_a_study_leaves_no_helper_behind(runner, no_store):
     """Cancel kills the worker while the study's forked helper solves the modified design;
     the helper must end (its answer's pipe is closed), not wait forever on it."""
     runner.start(TEXT, "study")
