@@ -193,9 +193,10 @@ def test_workers_come_from_the_fork_server_with_the_runners_environment_and_fold
 
 def test_the_worker_events_are_read_without_ever_blocking():
     """The runner's end of the event pipe: an event is taken once its frame is whole, a big
-    one written while the runner reads, and half a frame (a worker killed while it wrote its
-    result) never makes the read wait for the rest (with a blocking read, the server's poll
-    hung there: seen with a worker killed while it sent a study's record)."""
+    one written while the runner reads, a record larger than the pipe in one call, and half a
+    frame (a worker killed while it wrote its result) never makes the read wait for the rest
+    (with a blocking read, the server's poll hung there: seen with a worker killed while it
+    sent a study's record)."""
     import multiprocessing as mp
     import pickle
     import threading
@@ -214,6 +215,14 @@ def test_the_worker_events_are_read_without_ever_blocking():
         got = events.take()  # returns at once, whole or not
     t.join(10)
     assert len(got) == 1 and np.array_equal(got[0][2]["z"], big[2]["z"])
+    # a run's record (a study's: megabytes) comes whole in one call, not a pipe-full a poll
+    record = (4, "done", {"z": np.arange(500_000, dtype=float)})
+    t = threading.Thread(target=put, args=(record,))
+    t.start()
+    time.sleep(0.05)  # the writer has filled the pipe and waits for it to drain
+    got = events.take(budget=10.0)
+    t.join(10)
+    assert len(got) == 1 and np.array_equal(got[0][2]["z"], record[2]["z"])
     put((2, "progress", {"text": "a"}))
     data = pickle.dumps((3, "done", {"x": 1.0}))
     frame = _FRAME.pack(len(data)) + data

@@ -7,8 +7,8 @@ on a timer, or ``wait()`` headless) collects progress and results.  ``cancel()``
 worker; a crashed or killed worker is noticed, reported and replaced on the next start.
 The job travels as model-file text (no pickled objects of ours cross the boundary); the
 worker's events come back on a pipe of their own, each a length-prefixed frame that the runner
-reads without ever blocking (:class:`_Events`): a worker killed while it writes its result
-leaves half a frame, which is dropped, never a read that waits for the rest.
+reads without blocking for more than 50 ms (:class:`_Events`): a worker killed while it writes
+its result leaves half a frame, which is dropped, never a read that waits for the rest.
 
 Workers come from multiprocessing's fork server with the solver imported once
 (:func:`worker_context`): a new worker starts in milliseconds instead of the second its
@@ -22,10 +22,12 @@ of ``workbench`` than the server's refuses every job, saying so.
 
 from __future__ import annotations
 
+import fcntl
 import multiprocessing as mp
 import os
 import pickle
 import queue
+import select
 import struct
 import sys
 import threading
@@ -100,27 +102,58 @@ _FRAME = struct.Struct("!Q")  # an event's length in bytes, before its pickle
 
 class _Events:
     """The runner's end of the worker's event pipe: frames are collected as they arrive and
-    an event is taken once its frame is whole; the read never blocks (the file descriptor is
-    non-blocking), so neither a slow nor a killed writer can hold up the server."""
+    an event is taken once its frame is whole; a read waits at most ``take``'s budget (the
+    file descriptor is non-blocking), so neither a slow nor a killed writer can hold up the
+    server."""
 
-    def __init__(self, conn):
+    def __init__(self, conn, pipe_size: int = 1 << 20):
         self.conn = conn
         os.set_blocking(conn.fileno(), False)
+        try:  # a result in fewer pieces (Linux: up to /proc/sys/fs/pipe-max-size, 1 MiB)
+            fcntl.fcntl(conn.fileno(), fcntl.F_SETPIPE_SZ, pipe_size)
+        except (AttributeError, OSError):
+            pass
         self._buf = bytearray()
 
-    def take(self) -> list:
-        """The whole events written since the last call, oldest first."""
+    def _pending(self) -> bool:
+        """Whether the buffer ends in a frame that is not whole yet."""
+        if not self._buf:
+            return False
+        if len(self._buf) < _FRAME.size:
+            return True
+        start = 0
+        while len(self._buf) - start >= _FRAME.size:
+            (n,) = _FRAME.unpack_from(self._buf, start)
+            if len(self._buf) - start < _FRAME.size + n:
+                return True
+            start += _FRAME.size + n
+        return start < len(self._buf)
+
+    def take(self, budget: float = 0.05) -> list:
+        """The whole events written since the last call, oldest first.  While a frame is
+        coming in, its rest is waited for up to ``budget`` seconds (a run's record is larger
+        than the pipe: without the wait it would come one pipe-full per poll)."""
         fd = self.conn.fileno()
+        deadline = time.monotonic() + budget
+        eof = False
         while True:
+            while True:
+                try:
+                    chunk = os.read(fd, 1 << 20)
+                except (BlockingIOError, OSError):
+                    break
+                if not chunk:
+                    eof = True  # every writer is gone: a half frame stays half
+                    break
+                self._buf += chunk
+            left = deadline - time.monotonic()
+            if eof or not self._pending() or left <= 0:
+                break
             try:
-                chunk = os.read(fd, 1 << 20)
-            except BlockingIOError:
+                if not select.select([fd], [], [], left)[0]:
+                    break
+            except (OSError, ValueError):
                 break
-            except OSError:
-                break
-            if not chunk:
-                break  # every writer is gone
-            self._buf += chunk
         out = []
         while len(self._buf) >= _FRAME.size:
             (n,) = _FRAME.unpack_from(self._buf)
