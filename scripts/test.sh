@@ -16,6 +16,10 @@ fi
 echo "checking the code style (ruff check and ruff format --check, line length 100) ..."
 .venv/bin/ruff check --quiet .
 .venv/bin/ruff format --check --quiet .
+# the suite starts some 140 Python processes (CLI runs, servers, workers, Dask): let them keep
+# the workbench's and the tests' compiled bytecode (in the __pycache__/ folders git ignores)
+# rather than each compiling the sources again, whatever PYTHONDONTWRITEBYTECODE says outside
+unset PYTHONDONTWRITEBYTECODE
 # two processes (one per core; tests of one file stay together, so their fixtures are built once)
 echo "running the test suite on $(nproc) core(s) ..."
 exec .venv/bin/python -m pytest -n auto --dist loadfile "$@"

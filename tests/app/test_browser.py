@@ -294,27 +294,6 @@ def test_edit_run_study_save_reload_open(server, browser, tmp_path):
     page.context.close()
 
 
-def test_the_floor_bound_is_edited_checked_and_used(server, browser):
-    """The "Max floor ratio" field: a ratio below 1 is refused at the field, 1.2 reaches the DSM
-    (with the soft-started reference the unbounded DSM's floor ratio is about 1.4: 1.2 binds)."""
-    url, root = server
-    page = browser.new_page(viewport={"width": 1280, "height": 800})
-    page.goto(url)
-    page.wait_for_selector(".run-dsm", timeout=60000)
-    box = page.get_by_label("Max floor ratio")
-    box.fill("0.5")
-    box.press("Enter")
-    page.wait_for_selector(".field-errors >> text=dsm.max_floor_ratio", timeout=20000)
-    playwright.expect(page.locator(".run-dsm button")).to_be_disabled(timeout=10000)
-    box.fill("1.2")
-    box.press("Enter")
-    playwright.expect(page.locator(".run-dsm button")).to_be_enabled(timeout=20000)
-    page.locator(".run-dsm button").click()
-    page.wait_for_selector(".run-status >> text=floor within 1.2 x the original's", timeout=120000)
-    page.wait_for_selector(".table1-result >> text=kx", timeout=20000)
-    page.close()
-
-
 # ---------------------------------------------------- issue 15: what it shows is what was computed
 def open_page(browser, url):
     page = browser.new_page(viewport={"width": 1280, "height": 800})
@@ -411,12 +390,18 @@ def study_session(server):
     return "series", s.runs[-1].summary
 
 
-def test_figures_draw_the_stored_errors_of_table2(server, browser, study_session):
+def test_figures_draw_the_stored_errors_of_table2_and_a_tradeoff_goes_beside_it(
+    server, browser, study_session
+):
     """Defect 2: the Figures' error histories are the run's stored ones, the same as Table 2's
-    maxima."""
+    maxima.  Defect 4, on the same page: the trade-off goes beside the study's Table 2, with a
+    curve."""
     url, root = server
     name, summary = study_session
     page = open_page(browser, url)
+    # the shipped session is listed beside the server's own
+    options = page.locator(".session-select select option").all_inner_texts()
+    assert "paper-study (shipped)" in options and name in options, options
     page.locator(".session-select select").select_option(name)
     page.locator(".session-open button").click()
     page.wait_for_selector(".table2 >> text=max e_yni RMS", timeout=60000)
@@ -454,20 +439,9 @@ def test_figures_draw_the_stored_errors_of_table2(server, browser, study_session
     n_nodes = len(summary["original"]["conveying"]["nodes"])
     assert n_nodes == 5  # the paper's feeder: nodes 1..5
     assert page.locator(".conveying-table tr").count() == 1 + 2 * n_nodes  # header, both designs
-    page.close()
-
-
-def test_tradeoff_keeps_table2_and_draws_its_curve(server, browser):
-    """Defect 4: the trade-off goes beside the study's Table 2, with a curve."""
-    url, root = server
-    page = open_page(browser, url)
-    page.locator(".session-select select").select_option(
-        "paper-study (shipped)"
-    )  # the shipped session is listed
-    page.locator(".session-open button").click()
-    page.wait_for_selector(".table2 >> text=max e_yni RMS", timeout=60000)
-    # bound 3, as the sessions' and the views' trade-off tests: the suite's store then holds its
-    # DSM whichever of them runs first (what this test checks is the page, not the DSM)
+    # the trade-off, bound 3 as the sessions' and the views' trade-off tests: the suite's store
+    # then holds its DSM whichever of them runs first (what this checks is the page, not the DSM)
+    page.get_by_text("Tables", exact=True).click()
     set_input(page, ".tradeoff-ratios", "none, 3")
     page.locator(".run-tradeoff button").click()
     page.wait_for_selector(".run-status >> text=tradeoff done", timeout=150000)
@@ -518,11 +492,27 @@ def test_buttons_follow_the_job_a_killed_worker_is_reported_and_edits_mark_resul
     page.close()
 
 
-def test_every_bad_field_is_listed_and_outlined_and_bad_outputs_refused(server, browser):
+def test_every_bad_field_is_listed_and_outlined_bad_outputs_refused_and_the_floor_bound_used(
+    server, browser
+):
     """Defect 6: all scalar errors at once, each field outlined; outputs with a singular Gamma_A
-    are refused in the form."""
+    are refused in the form.  First, on the same page, the "Max floor ratio" field: a ratio
+    below 1 is refused at the field, 1.2 reaches the DSM (with the soft-started reference the
+    unbounded DSM's floor ratio is about 1.4: 1.2 binds)."""
     url, root = server
     page = open_page(browser, url)
+    box = page.get_by_label("Max floor ratio")
+    box.fill("0.5")
+    box.press("Enter")
+    page.wait_for_selector(".field-errors >> text=dsm.max_floor_ratio", timeout=20000)
+    playwright.expect(page.locator(".run-dsm button")).to_be_disabled(timeout=10000)
+    box.fill("1.2")
+    box.press("Enter")
+    playwright.expect(page.locator(".run-dsm button")).to_be_enabled(timeout=20000)
+    page.locator(".run-dsm button").click()
+    page.wait_for_selector(".run-status >> text=floor within 1.2 x the original's", timeout=120000)
+    page.wait_for_selector(".table1-result >> text=kx", timeout=20000)
+    # then the scalar fields
     for label, value in ((r"\bTs\b", 1), (r"\bEI\b", -5)):  # by their labels (they carry units now)
         box = page.get_by_label(re.compile(label)).first
         box.fill(str(value))
