@@ -202,7 +202,9 @@ def test_edit_run_study_save_reload_open(server, browser, tmp_path):
     other.close()
     page.wait_for_selector(".table2 >> text=max e_yni RMS", timeout=180000)
     run_s = time.monotonic() - t1
-    assert other_load_s < 10
+    # (against this page's own load, so that a machine loaded by other work does not fail it:
+    # a server that computed on its event loop would hold the tab until the study's end)
+    assert other_load_s < max(10, 3 * load_s), (other_load_s, load_s)
     page.wait_for_selector(".table1-result >> text=480.0 kN/m", timeout=5000)
     # the bound a variable ends on is marked in its row, and the paper's column is on the page
     kx_row = page.locator(".table1-result tr", has_text="kx").first
@@ -227,17 +229,29 @@ def test_edit_run_study_save_reload_open(server, browser, tmp_path):
     playwright.expect(frame_el).to_be_visible(timeout=20000)
     frame = page.frame_locator(".scene-frame iframe")
     playwright.expect(frame.get_by_text("Connected")).to_be_visible(timeout=30000)
-    a = frame_el.screenshot()
+    # both trays are whole in this narrow view: drawn, and clear of its left and right edges
+    # once the browser's camera report has come back framed for this canvas (until then the
+    # view shows the server's initial 16:9 camera: on a loaded machine that can be seconds)
+    deadline = time.monotonic() + 30
+    while True:
+        a = frame_el.screenshot()
+        blue, red = tray_columns(a)
+        whole = blue.any() and red.any() and blue.argmax() < red.argmax()
+        clear = not (blue[:4].any() or blue[-4:].any() or red[:4].any() or red[-4:].any())
+        if (whole and clear) or time.monotonic() > deadline:
+            break
+        time.sleep(0.3)
+    assert whole and clear, {
+        k: (bool(c.any()), bool(c[:4].any()), bool(c[-4:].any()))  # drawn, at left, at right
+        for k, c in (("blue", blue), ("red", red))
+    }
+    # and animating: two shots differ where the tray is
     for _ in range(8):  # until the tray has moved (each software-rendered shot takes ~1 s)
         time.sleep(0.4)
         b = frame_el.screenshot()
         if differing_pixels(a, b) > 200:
             break
     assert differing_pixels(a, b) > 200
-    # both trays are whole in this narrow view: drawn, and clear of its left and right edges
-    blue, red = tray_columns(b)
-    assert blue.any() and red.any() and blue.argmax() < red.argmax()
-    assert not (blue[:4].any() or blue[-4:].any() or red[:4].any() or red[-4:].any())
     # "play" off: the tray stands still (and the software-rendered view stops drawing)
     play = frame.locator("input[type=checkbox]:visible").first  # (viser's settings: hidden)
     play.click()

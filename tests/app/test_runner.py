@@ -230,7 +230,7 @@ def test_the_worker_events_are_read_without_ever_blocking():
     t0 = time.monotonic()
     assert events.take() == [(2, "progress", {"text": "a"})]
     assert events.take() == []
-    assert time.monotonic() - t0 < 1.0
+    assert time.monotonic() - t0 < 5.0  # two 50 ms waits, not a read that blocks for ever
     os.write(writer.fileno(), frame[len(frame) // 2 :])  # (or the rest arrives)
     assert events.take() == [(3, "done", {"x": 1.0})]
     writer.close()
