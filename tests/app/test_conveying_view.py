@@ -154,6 +154,66 @@ def test_the_camera_frames_the_whole_row_of_trays_in_any_canvas():
             assert span >= 0.8, (extent, aspect, span)
 
 
+def test_each_browsers_camera_is_framed_even_when_its_first_report_came_before_the_callback(
+    paper_design,
+):
+    """viser runs a new client's first camera callbacks without waiting for its connect
+    callback, which registers ours: a client whose report came first, and whose canvas never
+    changed again, was never framed (the walk-through's trays cut off on a loaded machine).
+    The connect callback now frames it from the camera state viser holds; a canvas that
+    changes shape is framed again, a move that keeps it is left alone, an empty canvas (a
+    hidden tab) waits for a real one.  A real viser server, its client stood in for."""
+    import contextlib
+    import types
+
+    import numpy as np
+
+    from workbench.app.scene import TrayScene, fit_camera
+
+    class Camera:
+        """A client's camera as viser holds it: the reported canvas, and what we set."""
+
+        def __init__(self, cid, width, height):
+            self.client = types.SimpleNamespace(client_id=cid, atomic=contextlib.nullcontext)
+            self.image_width, self.image_height, self.fov = width, height, 1.3
+            self.position = self.look_at = None
+            self.callbacks = []
+
+        def on_update(self, cb):  # registered, and (the race) never called for this report
+            self.callbacks.append(cb)
+
+    t = np.linspace(0.0, 0.1, 11)
+    z = np.zeros((len(t), len(paper_design.labels)))
+    scene = TrayScene(host="127.0.0.1", port=_free_port())
+    try:
+        scene.show([("original", paper_design, t, z), ("modified", paper_design, t, z)])
+        narrow = Camera(1, 600, 700)
+        scene._client_connected(types.SimpleNamespace(client_id=1, camera=narrow))
+        assert narrow.callbacks  # later reports come through viser
+        assert narrow.position == fit_camera(scene._extent, 600 / 700, 1.3)[0]
+        # the user's own move keeps the canvas's shape: left alone
+        narrow.position = (9.0, 9.0, 9.0)
+        scene._camera_reported(narrow)
+        assert narrow.position == (9.0, 9.0, 9.0)
+        # a resize to a wide canvas: framed again for it
+        narrow.image_width, narrow.image_height = 1600, 600
+        scene._camera_reported(narrow)
+        assert narrow.position == fit_camera(scene._extent, 1600 / 600, 1.3)[0]
+        # a view in a hidden tab (empty canvas): no framing and no error, until it shows
+        hidden = Camera(2, 0, 0)
+        scene._client_connected(types.SimpleNamespace(client_id=2, camera=hidden))
+        assert hidden.position is None
+        hidden.image_width, hidden.image_height = 800, 500
+        scene._camera_reported(hidden)
+        assert hidden.position == fit_camera(scene._extent, 800 / 500, 1.3)[0]
+        # other designs shown: every watching client framed for them
+        scene.show([("original", paper_design, t, z)])
+        assert narrow.position == fit_camera(scene._extent, 1600 / 600, 1.3)[0]
+        assert hidden.position == fit_camera(scene._extent, 800 / 500, 1.3)[0]
+    finally:
+        scene.stop()
+
+
 def test_the_view_draws_a_frame_only_when_what_it_shows_changed(paper_design, monkeypatch):
     """Playing, each frame moves the tray; paused, nothing is drawn or sent until the time or
     the deformation scale is changed, or other designs are shown (one frame each).  A watching

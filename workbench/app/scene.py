@@ -11,8 +11,9 @@ once and updated inside ``server.atomic()``; GUI: play/pause, speed, deformation
 time slider.  The port is the one viser actually got (it moves on when one is taken).
 
 Each browser's camera is framed to the designs on show from its own canvas's aspect ratio
-(``fit_camera``): the first camera report of a client, and every ``show``, put the whole row of
-trays in its view (a fixed camera cut the trays' ends off in a narrow canvas).  No environment
+(``fit_camera``): the first camera report of a client, every ``show`` and every change of the
+canvas's shape put the whole row of trays in its view (a fixed camera cut the trays' ends off
+in a narrow canvas); the user's own moves are left alone.  No environment
 map is loaded: the scene is lines and small spheres under the default lights, and without a
 GPU (software WebGL) the map's prefiltering held up the first frame by about 4 s (measured: the
 first screenshot of the view 6.3 -> 2.5 s after it connected).  A frame is drawn and sent
@@ -114,7 +115,7 @@ class TrayScene:
         self._lock = threading.Lock()
         self._stop = threading.Event()
         self._extent = None  # ((x0, x1), (y0, y1)) of the designs on show
-        self._framed = set()  # clients whose camera shows the current designs
+        self._framed = {}  # client id -> the canvas aspect its camera was framed for
         self._drawn = None  # (time, scale) of the frame on show; None: draw the next one
         self._cameras = {}  # client id -> its camera, once it has reported its canvas
         self.server.on_client_connect(self._client_connected)
@@ -125,25 +126,46 @@ class TrayScene:
     # ---------------------------------------------------------------- camera
     def _client_connected(self, client) -> None:
         client.camera.on_update(self._camera_reported)
+        # viser calls this on its thread pool once the client's first camera message is in,
+        # and runs that message's camera callbacks without waiting for it: on a loaded
+        # machine the callback above came too late for it, and a canvas that never changes
+        # again never reported (never framed: the trays' ends cut off).  The first report is
+        # taken here, from the state viser already holds.
+        self._camera_reported(client.camera)
 
     def _client_disconnected(self, client) -> None:
         with self._lock:
             self._cameras.pop(client.client_id, None)
-            self._framed.discard(client.client_id)
+            self._framed.pop(client.client_id, None)
+
+    @staticmethod
+    def _aspect(camera) -> float | None:
+        """The reporting canvas's width / height; None before a report or for an empty canvas
+        (a view in a hidden tab)."""
+        try:
+            w, h = camera.image_width, camera.image_height
+        except AssertionError:  # (viser: no camera message from this client yet)
+            return None
+        return w / h if w > 0 and h > 0 else None
 
     def _camera_reported(self, camera) -> None:
-        """A client's camera state arrived: frame it once per ``show`` (the user's own moves
-        after that are left alone)."""
+        """A client's camera state arrived: frame it once per ``show`` and again when its
+        canvas changes shape (a resize, or a hidden view shown); the user's own moves, which
+        keep the shape, are left alone."""
         cid = camera.client.client_id
+        aspect = self._aspect(camera)
         with self._lock:
             self._cameras[cid] = camera
-            if cid in self._framed or self._extent is None:
+            if self._extent is None or aspect is None:
                 return
-            self._framed.add(cid)
-            self._frame_camera(camera)
+            framed = self._framed.get(cid)
+            if framed is not None and abs(aspect / framed - 1.0) <= 0.02:
+                return
+            self._frame_camera(camera, aspect)
 
-    def _frame_camera(self, camera) -> None:
-        position, look_at = fit_camera(self._extent, camera.aspect, camera.fov)
+    def _frame_camera(self, camera, aspect: float) -> None:
+        self._framed[camera.client.client_id] = aspect
+        position, look_at = fit_camera(self._extent, aspect, camera.fov)
         with camera.client.atomic():  # position first: it moves the look-at point along
             camera.position = position
             camera.look_at = look_at
@@ -255,10 +277,11 @@ class TrayScene:
                 position, look_at = fit_camera(self._extent, 16 / 9, self.server.initial_camera.fov)
                 self.server.initial_camera.position = position  # until a client reports
                 self.server.initial_camera.look_at = look_at
-                self._framed = set()
+                self._framed = {}
                 for camera in self._cameras.values():  # the clients watching: the new designs
-                    self._framed.add(camera.client.client_id)
-                    self._frame_camera(camera)
+                    aspect = self._aspect(camera)
+                    if aspect is not None:
+                        self._frame_camera(camera, aspect)
             self.slider.max = max(t_end, 1e-3)
             self.slider.value = 0.0
             self.status.content = "showing " + ", ".join(e[0] for e in entries)
