@@ -160,9 +160,10 @@ def test_each_browsers_camera_is_framed_even_when_its_first_report_came_before_t
     """viser runs a new client's first camera callbacks without waiting for its connect
     callback, which registers ours: a client whose report came first, and whose canvas never
     changed again, was never framed (the walk-through's trays cut off on a loaded machine).
-    The connect callback now frames it from the camera state viser holds; a canvas that
-    changes shape is framed again, a move that keeps it is left alone, an empty canvas (a
-    hidden tab) waits for a real one.  A real viser server, its client stood in for."""
+    The connect callback now frames it from the camera state viser holds; a client that went
+    back to the server's initial camera after that (it applies it asynchronously) and a canvas
+    that changes shape are framed again, a move that keeps the shape is left alone, an empty
+    canvas (a hidden tab) waits for a real one.  A real viser server, its client stood in for."""
     import contextlib
     import types
 
@@ -190,6 +191,11 @@ def test_each_browsers_camera_is_framed_even_when_its_first_report_came_before_t
         narrow = Camera(1, 600, 700)
         scene._client_connected(types.SimpleNamespace(client_id=1, camera=narrow))
         assert narrow.callbacks  # later reports come through viser
+        assert narrow.position == fit_camera(scene._extent, 600 / 700, 1.3)[0]
+        # the client applied the server's initial camera after our framing (a new client does
+        # so asynchronously: seen on a loaded machine): framed again
+        narrow.position = tuple(scene.server.initial_camera.position)
+        scene._camera_reported(narrow)
         assert narrow.position == fit_camera(scene._extent, 600 / 700, 1.3)[0]
         # the user's own move keeps the canvas's shape: left alone
         narrow.position = (9.0, 9.0, 9.0)

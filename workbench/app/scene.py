@@ -11,9 +11,10 @@ once and updated inside ``server.atomic()``; GUI: play/pause, speed, deformation
 time slider.  The port is the one viser actually got (it moves on when one is taken).
 
 Each browser's camera is framed to the designs on show from its own canvas's aspect ratio
-(``fit_camera``): the first camera report of a client, every ``show`` and every change of the
-canvas's shape put the whole row of trays in its view (a fixed camera cut the trays' ends off
-in a narrow canvas); the user's own moves are left alone.  No environment
+(``fit_camera``): the first camera report of a client, every ``show``, every change of the
+canvas's shape and a return to the server's initial camera put the whole row of trays in its
+view (a fixed camera cut the trays' ends off in a narrow canvas); the user's own moves are left
+alone.  No environment
 map is loaded: the scene is lines and small spheres under the default lights, and without a
 GPU (software WebGL) the map's prefiltering held up the first frame by about 4 s (measured: the
 first screenshot of the view 6.3 -> 2.5 s after it connected).  A frame is drawn and sent
@@ -115,7 +116,7 @@ class TrayScene:
         self._lock = threading.Lock()
         self._stop = threading.Event()
         self._extent = None  # ((x0, x1), (y0, y1)) of the designs on show
-        self._framed = {}  # client id -> the canvas aspect its camera was framed for
+        self._framed = {}  # client id -> (canvas aspect, camera position) it was framed with
         self._drawn = None  # (time, scale) of the frame on show; None: draw the next one
         self._cameras = {}  # client id -> its camera, once it has reported its canvas
         self.server.on_client_connect(self._client_connected)
@@ -149,9 +150,11 @@ class TrayScene:
         return w / h if w > 0 and h > 0 else None
 
     def _camera_reported(self, camera) -> None:
-        """A client's camera state arrived: frame it once per ``show`` and again when its
-        canvas changes shape (a resize, or a hidden view shown); the user's own moves, which
-        keep the shape, are left alone."""
+        """A client's camera state arrived: frame it once per ``show``, again when its canvas
+        changes shape (a resize, or a hidden view shown) and when it went back to the server's
+        initial camera (a new client applies that one asynchronously, and on a loaded machine
+        after our framing had arrived; or the user's "reset view"); the user's own moves,
+        which keep the shape, are left alone."""
         cid = camera.client.client_id
         aspect = self._aspect(camera)
         with self._lock:
@@ -159,13 +162,16 @@ class TrayScene:
             if self._extent is None or aspect is None:
                 return
             framed = self._framed.get(cid)
-            if framed is not None and abs(aspect / framed - 1.0) <= 0.02:
-                return
+            if framed is not None and abs(aspect / framed[0] - 1.0) <= 0.02:
+                initial = self.server.initial_camera.position
+                at_initial = np.allclose(camera.position, initial, rtol=0, atol=1e-3)
+                if not at_initial or np.allclose(framed[1], initial, rtol=0, atol=1e-3):
+                    return
             self._frame_camera(camera, aspect)
 
     def _frame_camera(self, camera, aspect: float) -> None:
-        self._framed[camera.client.client_id] = aspect
         position, look_at = fit_camera(self._extent, aspect, camera.fov)
+        self._framed[camera.client.client_id] = (aspect, position)
         with camera.client.atomic():  # position first: it moves the look-at point along
             camera.position = position
             camera.look_at = look_at
