@@ -395,6 +395,56 @@ def test_the_small_solves_are_numpys_bit_for_bit():
         _solve(np.zeros((3, 3)), b)
 
 
+def test_the_full_residual_with_its_work_arrays_is_the_plain_solve_bit_for_bit(problem):
+    """The full evaluation writes each candidate into work arrays kept by the problem (the
+    fictitious rows of [W; S~] and of its conjugate transpose): whatever candidate came
+    before, and on a copy (a start run beside another) interleaved with the original, the
+    error and force gain and their gradients are those of the plain solves, bit for bit; a
+    copy's work arrays are its own."""
+    import copy
+
+    prob, St0, *_ = problem
+    nu = prob.W.shape[1]
+
+    def plain(W, E, a, R, St):
+        h = W.shape[0]
+        A = np.zeros((h, prob.n, prob.n), complex)
+        A[:, :nu] = W
+        A[:, nu:] = St
+        rhs = np.zeros((h, prob.n, 1), complex)
+        rhs[:, nu:, 0] = E
+        zt = np.linalg.solve(A, rhs)[..., 0]
+        r = a + np.einsum("hij,hj->hi", R, zt)
+        g = np.einsum("hji,hj->hi", R.conj(), r)
+        mu = np.linalg.solve(np.conj(np.transpose(A, (0, 2, 1))), g[..., None])[..., 0]
+        return float(np.sum(np.abs(r) ** 2)), -2.0 * np.real(
+            np.einsum("hi,hj->ij", mu[:, nu:].conj(), zt)
+        )
+
+    def expected(St):
+        J, dJ = plain(prob.W, prob.E, prob.a, prob.R, St)
+        Ji, dJi = plain(prob.W_inf, prob.E_inf, prob.a_inf, prob.R_inf, St)
+        gi = np.sqrt(Ji)
+        return J, dJ, gi, dJi / (2 * gi)
+
+    rng = np.random.default_rng(5)
+    cands = [St0, St0 + 1e-3 * rng.standard_normal(St0.shape), St0]
+    other = copy.copy(prob)
+    for k, St in enumerate(cands):
+        for p in (prob, other) if k % 2 == 0 else (other, prob):
+            J, dJ = p.error(St, grad=True)
+            g, dg = p.force_gain(St, grad=True)
+            J0, dJ0, g0, dg0 = expected(St)
+            assert J == J0 and g == g0
+            assert dJ.tobytes() == dJ0.tobytes() and dg.tobytes() == dg0.tobytes()
+            assert p.error(St)[0] == J0  # without the gradient too
+    assert prob._full_systems and other._full_systems
+    for key, arrays in other._full_systems.items():
+        for x in arrays:
+            for y in prob._full_systems[key]:
+                assert not np.shares_memory(x, y)
+
+
 def test_proportional_damping_is_recognised_and_only_it(paper_design):
     """``_rayleigh`` finds the design's (alpha, beta) in C = alpha M + beta K, and refuses a
     C that is not of that form (the reduced evaluation then keeps the companion form)."""

@@ -299,9 +299,7 @@ def _complex_eigvecs(
     two of them are adjacent, when already known."""
     if idx is None:
         idx = _pair_starts(wi)
-    v = np.empty(vin.shape, complex, order="F")  # dgeev's (and scipy's) column-major layout
-    v.real = vin
-    v.imag = 0.0
+    v = vin.astype(complex, order="F")  # dgeev's (and scipy's) column-major layout, imag +0.0
     if idx.size == 0:
         return v
     if disjoint is None:
@@ -312,9 +310,10 @@ def _complex_eigvecs(
             np.conj(v[:, i], v[:, i + 1])
         return v
     j = idx + 1
-    v.imag[:, idx] = vin[:, j]
+    im = vin[:, j]
+    v.imag[:, idx] = im
     v.real[:, j] = vin[:, idx]
-    v.imag[:, j] = -vin[:, j]  # the conjugate of column idx (its sign bit flipped, as conj)
+    v.imag[:, j] = -im  # the conjugate of column idx (its sign bit flipped, as conj)
     return v
 
 
@@ -439,6 +438,14 @@ class _Problem:
         self.fast_pole = float(fast_pole) if fast_pole is not None else 0.1 * self.max_pole
         self.evaluations = 0
 
+    def __copy__(self) -> _Problem:
+        """A shallow copy with work arrays of its own (``_residual`` writes each candidate into
+        them; a start run beside this one, say in a thread, must not share them)."""
+        other = object.__new__(type(self))
+        other.__dict__.update(self.__dict__)
+        other._full_systems = {}
+        return other
+
     def _setup_transient(self, duration: float) -> None:
         """The cascade of Eq. 9, the plan (Eqs. 6, 10) and the plant (Eq. 1), and the maps
         from z~_k to its periodic state at t = 0 (see ``transient``)."""
@@ -499,24 +506,28 @@ class _Problem:
             return J, -2.0 * np.real(mu.T.conj() @ zt)
         h, nu = W.shape[0], W.shape[1]
         pre = self._full_systems.get(tag) if tag is not None else None
-        if pre is None:  # [W; 0] and [0; E]: the same for every candidate
-            A0 = np.empty((h, self.n, self.n), complex)
-            A0[:, :nu] = W
-            A0[:, nu:] = 0.0
+        if pre is None:  # [W; .], its conjugate transpose, [0; E] and R^H: the same every time
+            A = np.empty((h, self.n, self.n), complex)
+            A[:, :nu] = W
+            A[:, nu:] = 0.0
+            # the adjoint's matrix conj(A)^T: its last columns are St^T, real, so their
+            # imaginary parts stay -0.0 (what np.conj gives them) and only the real ones change
+            AH = np.conj(np.transpose(A, (0, 2, 1)))
             rhs = np.zeros((h, self.n), complex)
             rhs[:, nu:] = E
-            pre = (A0, rhs[..., None])
-            if tag is not None:
+            pre = (A, AH, rhs[..., None], R.conj())
+            if tag is not None:  # this problem's work arrays (``__copy__``: a copy has its own)
                 self._full_systems[tag] = pre
-        A = pre[0].copy()
+        A, AH, rhs, Rc = pre
         A[:, nu:] = St
-        zt = _solve(A, pre[1])[..., 0]
+        zt = _solve(A, rhs)[..., 0]
         r = a + np.einsum("hij,hj->hi", R, zt)
         J = float(np.sum(np.abs(r) ** 2))
         if not grad:
             return J, None
-        g = np.einsum("hji,hj->hi", R.conj(), r)  # R^H r
-        mu = _solve(np.conj(np.transpose(A, (0, 2, 1))), g[..., None])[..., 0]
+        g = np.einsum("hji,hj->hi", Rc, r)  # R^H r
+        AH.real[:, :, nu:] = St.T
+        mu = _solve(AH, g[..., None])[..., 0]
         dJ = -2.0 * np.real(np.einsum("hi,hj->ij", mu[:, nu:].conj(), zt))
         return J, dJ
 
@@ -571,14 +582,19 @@ class _Problem:
         QA, QU = self.part.Q[:, :na], self.part.Q[:, na:]
         return Ubar @ QU.T - Ubar @ T.T @ QA.T
 
-    def _companion(self, St):
+    def _companion(self, St, work=False):
+        """Eq. 9's companion matrix [[0, I], [X, Y]] and ``_eq9``; with ``work`` written into
+        this problem's work array (valid until the next call: for a caller that copies it)."""
         nu = self.n - self.na
         eq9 = self._eq9(St)
-        X, Y = eq9[3], eq9[4]
-        Ac = np.zeros((2 * nu, 2 * nu))
-        Ac[:nu, nu:] = np.eye(nu)
-        Ac[nu:, :nu] = X
-        Ac[nu:, nu:] = Y
+        Ac = self._full_systems.get("companion") if work else None
+        if Ac is None:
+            Ac = np.zeros((2 * nu, 2 * nu))
+            Ac[:nu, nu:] = np.eye(nu)
+            if work:
+                self._full_systems["companion"] = Ac
+        Ac[nu:, :nu] = eq9[3]
+        Ac[nu:, nu:] = eq9[4]
         return Ac, eq9
 
     def poles(self, St, grad=False):
@@ -593,7 +609,8 @@ class _Problem:
             if not np.all(np.isfinite(rp.lam)):
                 raise np.linalg.LinAlgError("singular internal dynamics")
             return (rp.lam, None, None) if not grad else (rp.lam, rp, eq9)
-        Ac, eq9 = self._companion(St)
+        # the full path's dgeev copies it: the work array serves
+        Ac, eq9 = self._companion(St, work=grad and not self.reduced)
         if not grad or self.reduced:
             lam = np.linalg.eigvals(Ac)
             if not np.all(np.isfinite(lam)):
@@ -644,8 +661,9 @@ class _Problem:
             return pen, lam, np.zeros_like(St)
         # d pen / d lambda as a real gradient over (Re, Im): d pen = Re(sum (ga - i gb) dlambda)
         a, b = lam.real, lam.imag
-        ga = 2 * h1 / scale + 2 * h2 / rho * a / absl + 2 * h3 * b * b / absl**3
-        gb = 2 * h2 / rho * b / absl - 2 * h3 * a * b / absl**3
+        h2r, h3x2, absl3 = 2 * h2 / rho, 2 * h3, absl**3  # each computed once
+        ga = 2 * h1 / scale + h2r * a / absl + h3x2 * b * b / absl3
+        gb = h2r * b / absl - h3x2 * a * b / absl3
         return pen, lam, self.pole_sensitivity(ga - 1j * gb, vecs, eq9)
 
     def transient(self, St, grad=False):
