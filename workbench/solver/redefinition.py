@@ -505,29 +505,39 @@ class _Problem:
             zt = (Z @ y)[..., 0]
             return J, -2.0 * np.real(mu.T.conj() @ zt)
         h, nu = W.shape[0], W.shape[1]
+        # the high-frequency gain's rows share one matrix (W_inf is one W repeated): one
+        # solve with h right-hand sides, which LAPACK's getrs answers column by column with
+        # the bits of h separate solves (``test_the_full_residual_...``)
         pre = self._full_systems.get(tag) if tag is not None else None
         if pre is None:  # [W; .], its conjugate transpose, [0; E] and R^H: the same every time
-            A = np.empty((h, self.n, self.n), complex)
-            A[:, :nu] = W
+            one = tag == "inf" and bool(np.all(W == W[:1]))
+            A = np.empty((1 if one else h, self.n, self.n), complex)
+            A[:, :nu] = W[:1] if one else W
             A[:, nu:] = 0.0
             # the adjoint's matrix conj(A)^T: its last columns are St^T, real, so their
             # imaginary parts stay -0.0 (what np.conj gives them) and only the real ones change
             AH = np.conj(np.transpose(A, (0, 2, 1)))
             rhs = np.zeros((h, self.n), complex)
             rhs[:, nu:] = E
-            pre = (A, AH, rhs[..., None], R.conj())
+            rhs = rhs.T.copy() if one else rhs[..., None]
+            if one:
+                A, AH = A[0], AH[0]
+            pre = (A, AH, rhs, R.conj(), one)
             if tag is not None:  # this problem's work arrays (``__copy__``: a copy has its own)
                 self._full_systems[tag] = pre
-        A, AH, rhs, Rc = pre
-        A[:, nu:] = St
-        zt = _solve(A, rhs)[..., 0]
+        A, AH, rhs, Rc, one = pre
+        A[..., nu:, :] = St
+        zt = np.ascontiguousarray(_solve(A, rhs).T) if one else _solve(A, rhs)[..., 0]
         r = a + np.einsum("hij,hj->hi", R, zt)
         J = float(np.sum(np.abs(r) ** 2))
         if not grad:
             return J, None
         g = np.einsum("hji,hj->hi", Rc, r)  # R^H r
-        AH.real[:, :, nu:] = St.T
-        mu = _solve(AH, g[..., None])[..., 0]
+        AH.real[..., nu:] = St.T
+        if one:
+            mu = np.ascontiguousarray(_solve(AH, g.T).T)
+        else:
+            mu = _solve(AH, g[..., None])[..., 0]
         dJ = -2.0 * np.real(np.einsum("hi,hj->ij", mu[:, nu:].conj(), zt))
         return J, dJ
 
