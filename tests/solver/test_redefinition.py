@@ -397,11 +397,10 @@ def test_the_small_solves_are_numpys_bit_for_bit():
 
 def test_the_full_residual_with_its_work_arrays_is_the_plain_solve_bit_for_bit(problem):
     """The full evaluation writes each candidate into work arrays kept by the problem (the
-    fictitious rows of [W; S~] and of its conjugate transpose; the high-frequency gain's
-    rows, which share one matrix, as one solve with several right-hand sides): whatever
+    fictitious rows of [W; S~] and of its conjugate transpose, Eq. 9's companion): whatever
     candidate came before, and on a copy (a start run beside another) interleaved with the
-    original, the error and force gain and their gradients are those of the plain solves, bit
-    for bit; a copy's work arrays are its own."""
+    original, the error, force gain and penalty and their gradients are those of the plain
+    solves and of a companion built afresh, bit for bit; a copy's work arrays are its own."""
     import copy
 
     prob, St0, *_ = problem
@@ -439,12 +438,20 @@ def test_the_full_residual_with_its_work_arrays_is_the_plain_solve_bit_for_bit(p
             assert J == J0 and g == g0
             assert dJ.tobytes() == dJ0.tobytes() and dg.tobytes() == dg0.tobytes()
             assert p.error(St)[0] == J0  # without the gradient too
-    assert prob._full_systems and other._full_systems
-    assert prob._full_systems["inf"][-1]  # the gain's rows were solved as one matrix
+            # the penalty through the kept companion against one built afresh
+            fresh = copy.copy(p)
+            pen, lam, dP = p.penalty(St, grad=True)
+            pen0, lam0, dP0 = fresh.penalty(St, grad=True)
+            assert pen == pen0 and lam.tobytes() == lam0.tobytes()
+            assert dP.tobytes() == dP0.tobytes()
+    assert {"h", "inf", "companion"} <= set(prob._full_systems) == set(other._full_systems)
     for key, arrays in other._full_systems.items():
-        for x in arrays:
-            for y in prob._full_systems[key]:
-                assert not isinstance(x, np.ndarray) or not np.shares_memory(x, y)
+        mine = prob._full_systems[key]
+        if isinstance(arrays, np.ndarray):  # the companion
+            arrays, mine = [arrays], [mine]
+        pairs = zip(arrays, mine, strict=True)
+        for x, y in pairs:
+            assert not np.shares_memory(x, y)
 
 
 def test_proportional_damping_is_recognised_and_only_it(paper_design):

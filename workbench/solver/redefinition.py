@@ -343,6 +343,9 @@ class _Problem:
     not depend on D: e_k = a_k + R_k q_U.  The poles of Eq. 9 are the finite eigenvalues of
     lambda^2 [Q_U^T M; 0] + lambda [Q_U^T C; 0] + [Q_U^T K; S + D]; their derivatives
     with respect to D follow from the left and right eigenvectors.
+
+    The full evaluation writes each candidate into work arrays the problem keeps: one object
+    per thread (``copy.copy`` gives a copy its own).
     """
 
     def __init__(
@@ -439,8 +442,9 @@ class _Problem:
         self.evaluations = 0
 
     def __copy__(self) -> _Problem:
-        """A shallow copy with work arrays of its own (``_residual`` writes each candidate into
-        them; a start run beside this one, say in a thread, must not share them)."""
+        """A shallow copy with work arrays of its own (``_residual`` and ``_companion`` write
+        each candidate into them): one object per thread, so a start run beside this one (say
+        in a thread) takes ``copy.copy`` of it, as ``run_start`` does."""
         other = object.__new__(type(self))
         other.__dict__.update(self.__dict__)
         other._full_systems = {}
@@ -505,39 +509,29 @@ class _Problem:
             zt = (Z @ y)[..., 0]
             return J, -2.0 * np.real(mu.T.conj() @ zt)
         h, nu = W.shape[0], W.shape[1]
-        # the high-frequency gain's rows share one matrix (W_inf is one W repeated): one
-        # solve with h right-hand sides, which LAPACK's getrs answers column by column with
-        # the bits of h separate solves (``test_the_full_residual_...``)
         pre = self._full_systems.get(tag) if tag is not None else None
         if pre is None:  # [W; .], its conjugate transpose, [0; E] and R^H: the same every time
-            one = tag == "inf" and bool(np.all(W == W[:1]))
-            A = np.empty((1 if one else h, self.n, self.n), complex)
-            A[:, :nu] = W[:1] if one else W
+            A = np.empty((h, self.n, self.n), complex)
+            A[:, :nu] = W
             A[:, nu:] = 0.0
             # the adjoint's matrix conj(A)^T: its last columns are St^T, real, so their
             # imaginary parts stay -0.0 (what np.conj gives them) and only the real ones change
             AH = np.conj(np.transpose(A, (0, 2, 1)))
             rhs = np.zeros((h, self.n), complex)
             rhs[:, nu:] = E
-            rhs = rhs.T.copy() if one else rhs[..., None]
-            if one:
-                A, AH = A[0], AH[0]
-            pre = (A, AH, rhs, R.conj(), one)
+            pre = (A, AH, rhs[..., None], R.conj())
             if tag is not None:  # this problem's work arrays (``__copy__``: a copy has its own)
                 self._full_systems[tag] = pre
-        A, AH, rhs, Rc, one = pre
-        A[..., nu:, :] = St
-        zt = np.ascontiguousarray(_solve(A, rhs).T) if one else _solve(A, rhs)[..., 0]
+        A, AH, rhs, Rc = pre
+        A[:, nu:] = St
+        zt = _solve(A, rhs)[..., 0]
         r = a + np.einsum("hij,hj->hi", R, zt)
         J = float(np.sum(np.abs(r) ** 2))
         if not grad:
             return J, None
         g = np.einsum("hji,hj->hi", Rc, r)  # R^H r
-        AH.real[..., nu:] = St.T
-        if one:
-            mu = np.ascontiguousarray(_solve(AH, g.T).T)
-        else:
-            mu = _solve(AH, g[..., None])[..., 0]
+        AH.real[:, :, nu:] = St.T
+        mu = _solve(AH, g[..., None])[..., 0]
         dJ = -2.0 * np.real(np.einsum("hi,hj->ij", mu[:, nu:].conj(), zt))
         return J, dJ
 
@@ -619,7 +613,8 @@ class _Problem:
             if not np.all(np.isfinite(rp.lam)):
                 raise np.linalg.LinAlgError("singular internal dynamics")
             return (rp.lam, None, None) if not grad else (rp.lam, rp, eq9)
-        # the full path's dgeev copies it: the work array serves
+        # the full path's dgeev copies it: the work array serves (not the reduced path, whose
+        # ``_Eigenvectors`` keeps the matrix it is given)
         Ac, eq9 = self._companion(St, work=grad and not self.reduced)
         if not grad or self.reduced:
             lam = np.linalg.eigvals(Ac)
