@@ -306,6 +306,21 @@ def read_samples_csv(
     return tuple(t[:-1]), tuple(h[:-1])
 
 
+# the multi-start search's settings, which the closed-form redefinition has no use for: a file
+# that still sets them loads (they are read and dropped)
+RETIRED = {
+    "redefinition": (
+        "allowed",
+        "force_weight",
+        "transient",
+        "candidates",
+        "max_iterations",
+        "polish_iterations",
+        "score_tolerance",
+    )
+}
+
+
 def loads_model(text: str, path: str = "<model>", base: Path | None = None) -> FeederDesign:
     """Parse and validate model-file ``text``; ``base`` resolves relative file names."""
     lines = _Lines(text)
@@ -321,6 +336,10 @@ def loads_model(text: str, path: str = "<model>", base: Path | None = None) -> F
     except RecursionError:
         raise ModelFileError(path, "syntax", "nested too deeply") from None
 
+    for table, keys in RETIRED.items():
+        if isinstance(doc.get(table), dict):
+            for k in keys:
+                doc[table].pop(k, None)
     _check_table(doc, "", "", err)
     for t in REQUIRED_TABLES:
         if t not in doc:

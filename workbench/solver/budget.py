@@ -6,8 +6,7 @@ an edit, and may be called by any other entry point.  It refuses, with a
 :class:`~workbench.solver.design.DesignError` naming the setting and the figure:
 
 * counts above :data:`LIMITS` (``beam.elements``, ``redefinition.harmonics``,
-  ``redefinition.candidates``, ``redefinition.max_iterations``,
-  ``redefinition.polish_iterations``, ``reference.harmonics.count``, ``dsm.homotopy_steps``,
+  ``reference.harmonics.count``, ``dsm.homotopy_steps``,
   the number of DSM variables and the optimal method's knots);
 * a run whose time series would need more than :data:`MAX_SERIES_BYTES` (estimated as
   steps x (states + forces) x 8 bytes x :data:`SERIES_COPIES`: the simulated motion, the
@@ -49,9 +48,6 @@ __all__ = [
 LIMITS = {
     "beam.elements": 200,
     "redefinition.harmonics": 500,
-    "redefinition.candidates": 64,
-    "redefinition.max_iterations": 20000,
-    "redefinition.polish_iterations": 2000,
     "reference.harmonics.count": 100,
     "dsm.homotopy_steps": 1000,
     "dsm.variables": 200,
@@ -151,9 +147,6 @@ def _check_counts(design: FeederDesign) -> None:
     counts = {
         "beam.elements": design.beam.elements,
         "redefinition.harmonics": rd.harmonics,
-        "redefinition.candidates": rd.candidates,
-        "redefinition.max_iterations": rd.max_iterations,
-        "redefinition.polish_iterations": rd.polish_iterations,
         "dsm.homotopy_steps": dsm.homotopy_steps,
         "dsm.variables": len(dsm.variables),
     }

@@ -68,7 +68,6 @@ def solve_causal(
     integrator: str,
     *,
     redefinition: Redefinition | None = None,
-    warm_start=None,
     cache=None,
     progress=None,
     spawn=None,
@@ -87,17 +86,14 @@ def solve_causal(
     integrator : str
         ``"exact"`` or ``"rk4"``, for the inversion (Eq. 9) and the verification (Eq. 1).
     redefinition : Redefinition, optional
-        A computed redefinition to reuse (no search).
-    warm_start : ndarray, optional
-        A fictitious output map (Eq. 8), say the original design's, that seeds the
-        automatic redefinition of a nearby design.
+        A computed redefinition to reuse.
     cache : RedefinitionCache, optional
-        Returns the redefinition of a design already solved and warm-starts an edited one.
+        Returns the redefinition of a design already solved (the same result).
     progress : callable, optional
         ``progress(event)`` receives the redefinition's progress events.
     spawn : callable, optional
-        ``spawn(fn, *args) -> handle`` (``handle.result()`` returns ``fn(*args)``) runs the
-        redefinition's starts side by side; None runs them inline (the same result).
+        ``spawn(fn, *args) -> handle`` (``handle.result()`` returns ``fn(*args)``) verifies
+        the fallback's alternatives side by side; None runs them inline (the same result).
 
     started : float, optional
         ``time.perf_counter()`` when the solve began (the assembly counts in ``total_s``).
@@ -150,7 +146,7 @@ def solve_causal(
     A_sys, _ = system.state_space()
     plant_fastest = float(np.abs(np.linalg.eigvals(A_sys)).max())
     if integrator == "rk4":
-        # no redefinition can make RK4 follow the feeder itself: say so before the search
+        # no redefinition can make RK4 follow the feeder itself: say so before the redefinition
         ok, rho = rk4_stable(A_sys, h)
         if not ok:
             return result(
@@ -166,27 +162,19 @@ def solve_causal(
     derived_bound = integrator_pole_bound(h, integrator, plant_fastest)
     max_pole = derived_bound if rd.max_pole is None else float(rd.max_pole)
 
-    search = _search_function(
-        design,
-        system,
-        part,
-        actual,
-        ref,
-        t,
-        eta_fn,
-        eta_des,
-        out_idx,
-        warm_start=warm_start,
-        cache=cache,
-        progress=progress,
-        spawn=spawn,
-        keep_runs=integrator == "exact",  # only then is a scored run a verification
-    )
-
     reused = redefinition is not None
     if redefinition is None:
         redefinition = _redefine(
-            search, system, part, actual, ref, design, max_pole, derived_bound, plant_fastest
+            system,
+            part,
+            actual,
+            ref,
+            design,
+            max_pole,
+            derived_bound,
+            plant_fastest,
+            cache=cache,
+            progress=progress,
         )
         if progress is not None and (
             redefinition.fallback or redefinition.bound.startswith("integrator (")
@@ -209,18 +197,16 @@ def solve_causal(
                 return result(False, _rk4_message(h, what, fastest, rho))
 
     t1 = time.perf_counter()
-    # with the exact integrator the chosen candidate's run from rest (its score) is its
-    # verification: taken as it is rather than computed again
-    again = (
-        search.scored_run(redefinition.S_tilde)
-        if integrator == "exact" and redefinition.drive == "outputs" and not reused
-        else None
-    )
-    if again is not None:
-        inv = again[0]
-    elif redefinition.drive == "motion":
+    if redefinition.drive == "motion":
         # the fictitious output follows S~ z*(t): Eqs. 9, 6 and 10 with the fictitious map itself
-        drive = motion_drive(system, design, ref, actual, redefinition.S_tilde)
+        drive = motion_drive(
+            system,
+            design,
+            ref,
+            actual,
+            redefinition.S_tilde,
+            harmonics=redefinition.drive_harmonics,
+        )
         inv = causal_inversion(
             part,
             redefinition.fictitious_map,
@@ -238,11 +224,7 @@ def solve_causal(
     if not np.all(np.isfinite(inv.f)):
         return result(False, "the inversion produced non-finite forces")
     parts["inversion"] = inv
-    simres = (
-        again[1]
-        if again is not None
-        else simulate(system, inv.f, h, integrator=integrator, hold=sim.hold)
-    )
+    simres = simulate(system, inv.f, h, integrator=integrator, hold=sim.hold)
     t3 = time.perf_counter()
     timings["simulation_s"] = t3 - t2
     parts["simulation"] = simres
@@ -296,82 +278,6 @@ def solve_causal(
     return result(True, redefinition.message)
 
 
-def _search_function(
-    design: FeederDesign,
-    system: MechanicalSystem,
-    part,
-    actual: OutputMap,
-    ref: Reference,
-    t: np.ndarray,
-    eta_fn,
-    eta_des: np.ndarray,
-    out_idx: list,
-    *,
-    warm_start=None,
-    cache=None,
-    progress=None,
-    spawn=None,
-    keep_runs=False,
-):
-    """The automatic output redefinition (Eqs. 8-9) as a function of the pole bound:
-    ``redefinition.output_redefinition`` with the design's redefinition settings, its
-    admissible candidates scored by a time-domain run from rest (the inversion, Eqs. 9, 6, 10,
-    and the simulation of Eq. 1, both exact).  With ``keep_runs`` the two best-scoring runs
-    are kept for ``search.scored_run`` (the exact integrator's verification)."""
-    sim = design.simulation
-    rd = design.redefinition
-    h = sim.ts
-    n_steps = sim.steps
-
-    scored = {}  # S~ bytes -> (score, inversion, simulation): the best two runs from rest
-
-    def time_domain_score(S_tilde, chain):
-        """Mean square error of the imposed outputs over the simulated run from rest, and the
-        mean square of the forces of that run."""
-        fmap = output_map(part, S_tilde, what="fictitious output")
-        inv = causal_inversion(
-            part, actual, internal_dynamics(part, fmap), eta_fn, t, integrator="exact"
-        )
-        run = simulate(system, inv.f, h, integrator="exact", hold=sim.hold)
-        score = float(np.mean((eta_des - run.z[:, out_idx]) ** 2))
-        if keep_runs:
-            scored[np.ascontiguousarray(S_tilde).tobytes()] = (score, inv, run)
-            if len(scored) > 2:
-                del scored[max(scored, key=lambda k: scored[k][0])]
-        return score, float(np.mean(inv.f**2))
-
-    def search(bound):
-        return output_redefinition(
-            system,
-            part,
-            actual,
-            ref.omega,
-            ref.gains(design.outputs),
-            ref.shape_coefficients(rd.harmonics),
-            rd,
-            max_pole=bound,
-            duration=sim.duration,
-            select=time_domain_score,
-            initial=warm_start,
-            cache=cache,
-            # what time_domain_score sees
-            cache_context=(design.reference, design.outputs, h, n_steps, sim.hold),
-            progress=progress,
-            spawn=spawn,
-        )
-
-    def scored_run(S_tilde):
-        """The (inversion, simulation) of a scored candidate's run from rest, or None: with
-        the exact integrator it is the verification of that candidate (Eqs. 9, 6, 10 and 1,
-        the same calls on the same inputs).  The runs kept are released."""
-        hit = scored.get(np.ascontiguousarray(S_tilde).tobytes())
-        scored.clear()
-        return None if hit is None else hit[1:]
-
-    search.scored_run = scored_run
-    return search
-
-
 def _judge(
     system,
     part,
@@ -389,9 +295,9 @@ def _judge(
     progress=None,
     spawn=None,
 ):
-    """The verification is the judge: a search candidate whose run misses steady_tolerance
+    """The verification is the judge: an assigned output whose run misses steady_tolerance
     (last period) or run_tolerance (whole run), and any fallback, is compared with the other
-    ways the chain can go (``_alternatives``), each verified the same way: the search's map
+    ways the chain can go (``_alternatives``), each verified the same way: the assigned map
     driven by the exact periodic motion, and the collocated output; the one that meets
     steady_tolerance with the smallest whole-run error is kept.  With ``spawn`` the
     alternatives after the first are verified beside it (the same runs, so the same choice).
@@ -414,7 +320,7 @@ def _judge(
     # amplitude and the motion drive's ramp-in is not the reference's (S z != eta_des
     # while it ramps), so the whole run is no fair comparison
     run_miss = ref.soft_start > 0 and fig0[1].max() > rd.run_tolerance
-    if not (redefinition.drive == "motion" or fig0[0].max() > rd.steady_tolerance or run_miss):
+    if not (redefinition.fallback or fig0[0].max() > rd.steady_tolerance or run_miss):
         return redefinition, inv, simres
     best = (rank(fig0), redefinition, inv, simres, fig0)
     first = redefinition
@@ -456,7 +362,7 @@ def _judge(
     if best[1] is first:
         return redefinition, inv, simres
     _, alt, inv, simres, fig = best
-    against = "the collocated output" if first.drive == "motion" else "the search's candidate"
+    against = "the collocated output" if first.drive == "motion" else "the assigned output"
     redefinition = replace(
         alt,
         message=f"{alt.message}; verified error {100 * fig[0].max():.3g} % over the last "
@@ -465,10 +371,6 @@ def _judge(
         evaluations=first.evaluations,
         seconds=first.seconds + alt.seconds,
         bound=first.bound,
-        candidates=first.candidates,
-        candidate_maps=first.candidate_maps,
-        chosen=first.chosen,
-        warm_starts=first.warm_starts,
     )
     if progress is not None:
         progress(_fallback_event(redefinition))
@@ -476,7 +378,6 @@ def _judge(
 
 
 def _redefine(
-    search,
     system,
     part,
     actual,
@@ -485,12 +386,15 @@ def _redefine(
     max_pole: float,
     derived_bound: float,
     plant_fastest: float = 0.0,
+    *,
+    cache=None,
+    progress=None,
 ) -> Redefinition:
-    """The output redefinition with its pole bound and fallbacks (issue 18).
+    """The output redefinition with its pole bound and fallbacks.
 
-    1. The automatic search (``output_redefinition``) with ``max_pole`` (the set bound, or
+    1. The zero assignment (``output_redefinition``) with ``max_pole`` (the set bound, or
        the integrator's, ``integrator_pole_bound``).
-    2. A set bound below the integrator's that no candidate meets: the search again with the
+    2. A set bound below the integrator's that cannot be met: the assignment again with the
        integrator's bound; the result says that the set bound was exceeded and by how much.
     3. Still none (mode "auto", ``fallback = "collocated"``): the collocated output
        (``collocated_redefinition``), driven by the exact periodic motion, with the bound
@@ -500,6 +404,21 @@ def _redefine(
     A refusal remains only when the collocated output is not stabilizing either.
     """
     rd = design.redefinition
+
+    def search(bound):
+        return output_redefinition(
+            system,
+            part,
+            actual,
+            ref.omega,
+            ref.gains(design.outputs),
+            ref.shape_coefficients(rd.harmonics),
+            rd,
+            max_pole=bound,
+            cache=cache,
+            progress=progress,
+        )
+
     set_bound = rd.max_pole is not None
     red = replace(search(max_pole), max_pole=max_pole, bound="set" if set_bound else "integrator")
     if rd.mode != "auto":
@@ -548,24 +467,19 @@ def _redefine(
         sigma=rd.sigma,
         max_pole=max(bound, max_pole, 1.0001 * plant_fastest),
         harmonics=rd.harmonics,
-        reason=f"the search failed ({red.message})",
+        reason=f"the zero assignment failed ({red.message})",
     )
     bound_note = (
         "set"
         if not set_bound or bound == max_pole
         else f"integrator (the set bound {max_pole:g} rad/s could not be met)"
     )
-    # the failed search's best map stays with the result (the verification tries it too)
-    best = () if red.fictitious_map is None else (np.array(red.S_tilde),)
     return replace(
         fb,
         evaluations=red.evaluations,
         seconds=fb.seconds + red.seconds,
         bound=bound_note,
-        warm_starts=red.warm_starts,
-        candidate_maps=best,
-        candidates=[{"admissible": False, "search_best": True}] if best else [],
-        chosen=-1,
+        zeros=red.zeros,
     )
 
 
@@ -575,16 +489,10 @@ def _alternatives(
     """Other stabilizing fictitious outputs for the verification to compare with ``red``
     (whose run gave ``fig`` = last-period and whole-run relative errors), all driven by the
     exact periodic motion (``drive = "motion"``: exact in steady state for any stable map):
-    the search's map (its chosen candidate, or its best one when none was admissible) and the
-    collocated output."""
+    the assigned map (when ``red`` is driven by the outputs) and the collocated output."""
     rd = design.redefinition
     out = []
-    maps = list(red.candidate_maps)
-    search_map = None
-    if red.drive == "outputs":
-        search_map = red.S_tilde
-    elif maps:
-        search_map = maps[red.chosen] if 0 <= red.chosen < len(maps) else maps[0]
+    search_map = red.S_tilde if red.drive == "outputs" else None
     if search_map is not None:
         try:
             fmap = output_map(part, search_map, what="fictitious output")
@@ -609,7 +517,7 @@ def _alternatives(
                 orders=orders,
                 fallback="the verification",
                 message=(
-                    "the search's fictitious output driven by the exact periodic motion "
+                    "the assigned fictitious output driven by the exact periodic motion "
                     "(eta~_des = S~ z*(t), exact in steady state) after the verification "
                     f"({100 * fig[0].max():.3g} % over the last period, "
                     f"{100 * fig[1].max():.3g} % over the run): max real part "
@@ -671,7 +579,7 @@ def _steady_check(
     rd = design.redefinition
     if rd.fallback != "collocated" or red.drive == "motion":
         return red
-    # the steady state over all the harmonics the yardsticks carry, not only the search's
+    # the steady state over all the harmonics the yardsticks carry, not only the redefinition's
     # ``harmonics`` (the error of a candidate often sits in the higher ones)
     orders = np.arange(min(harmonics_for_tolerance(ref, design.yardsticks.tolerance), 400) + 1)
     E = ref.phasors(design.outputs, orders)
@@ -683,7 +591,7 @@ def _steady_check(
         return red
     worst = int(np.argmax(rel))
     why = (
-        f"the search's best predicts (over {len(orders) - 1} harmonics) a steady error RMS of "
+        f"the assigned output predicts (over {len(orders) - 1} harmonics) a steady error RMS of "
         f"{100 * rel[worst]:.3g} % of {design.outputs[worst]}'s desired RMS "
         f"(steady_tolerance {100 * rd.steady_tolerance:g} %)"
     )
@@ -710,10 +618,7 @@ def _steady_check(
         evaluations=red.evaluations,
         seconds=fb.seconds + red.seconds,
         bound=red.bound,
-        candidates=red.candidates,
-        candidate_maps=red.candidate_maps,
-        chosen=red.chosen,
-        warm_starts=red.warm_starts,
+        zeros=red.zeros,
     )
 
 
@@ -732,6 +637,7 @@ def motion_drive(
     actual: OutputMap,
     S_tilde: np.ndarray,
     terms: int = ENVELOPE_TERMS,
+    harmonics: int | None = None,
 ):
     """eta~_des(t) = S~ z(t) and its two derivatives: what the collocated fallback follows.
 
@@ -765,6 +671,9 @@ def motion_drive(
         The fictitious output map S~ (Eq. 8).
     terms : int
         The envelope derivatives kept, 0 to 3.
+    harmonics : int, optional
+        How many harmonics z* follows exactly (the rest of eta_des drives eta~ as is); None:
+        those the yardsticks carry (``yardsticks.tolerance``).
 
     Returns
     -------
@@ -772,7 +681,7 @@ def motion_drive(
         ``eta_fn(t) -> (eta~, eta~', eta~'')``, each [N_A x len(t)], for the causal inversion
         (Eqs. 9, 6, 10) with the fictitious map itself.
     """
-    K = min(harmonics_for_tolerance(ref, design.yardsticks.tolerance), 400)
+    K = harmonics or min(harmonics_for_tolerance(ref, design.yardsticks.tolerance), 400)
     orders = np.arange(K + 1)
     s = harmonic_s(ref.omega, orders)
     E = ref.phasors(design.outputs, orders)

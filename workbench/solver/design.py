@@ -626,11 +626,6 @@ class RedefinitionSettings:
         "2.785 / ts); a set bound no candidate meets is relaxed to the derived one, and the "
         "result says so",
     )
-    allowed: tuple[str, ...] | None = setting(
-        None,
-        type="strings",
-        help="labels of the coordinates that may enter the fictitious output (empty: all)",
-    )
     matrix: tuple[tuple[float, ...], ...] | None = setting(
         None,
         type="matrix",
@@ -643,13 +638,6 @@ class RedefinitionSettings:
         ui="sidebar",
         attr="red_harmonics",
         help="how many harmonics of the reference the predicted error accounts for",
-    )
-    force_weight: float = setting(
-        0.0,
-        unit="-",
-        bounds=NONNEGATIVE,
-        help="weight of the forces' relative deviation from the exact periodic forces against "
-        "the relative tracking error (keeps the forces free of content the tray cannot follow)",
     )
     min_damping: float = setting(
         0.3,
@@ -672,44 +660,23 @@ class RedefinitionSettings:
         unit="kg",
         bounds=POSITIVE,
         help="bound on the fictitious output's high-frequency force gain (empty: 50 x the "
-        "translating mass)",
+        "translating mass); the infinite zeros go to the fastest w that meets it",
     )
-    transient: bool = setting(
-        False, help="the objective also counts the start-up transient (slower)"
-    )
-    candidates: int = setting(
-        2,
-        bounds=AT_LEAST_1,
-        help="how many admissible fictitious outputs (from different starts) the automatic "
-        "search collects before a time-domain run from rest picks one (after an edit, the "
-        "previous choice continued is kept alone when it tracks as well as before)",
-    )
-    max_iterations: int = setting(
-        150, bounds=AT_LEAST_1, help="L-BFGS-B iterations per start and penalty round"
-    )
-    polish_iterations: int = setting(
-        0,
-        bounds="[0, inf)",
-        help="a last refinement of the chosen candidate with the start-up transient in the "
-        "objective (kept only when the run from rest scores better; 0: none; moot with "
-        "transient)",
-    )
-    score_tolerance: float = setting(
-        0.25,
+    zero_spread: float = setting(
+        2.0,
         unit="-",
-        bounds=NONNEGATIVE,
-        help="candidates whose run from rest tracks within (1 + this) of the best one's mean "
-        "square error count as equally good; of those the one whose forces have the least mean "
-        "square is taken (0: the best score alone decides)",
+        bounds="[1.01, 100]",
+        help="ratio between the w (squared frequencies) the infinite zeros are assigned to, "
+        "spread about the value whose force gain meets max_force_gain",
     )
     fallback: str = setting(
         "collocated",
         choices=("collocated", "none"),
-        help="what the automatic search does when no candidate reaches the margin: collocated "
-        "takes eta~ = B^T z (its internal dynamics is the structure with the actuator "
-        "coordinates held: always regular and stable), driven by the exact periodic motion; "
-        "none refuses.  With collocated the fallback is also taken when the search's candidate "
-        "misses steady_tolerance (predicted or over the verification run's last period) or "
+        help="what the automatic redefinition does when the zeros cannot be assigned within the "
+        "limits: collocated takes eta~ = B^T z (its internal dynamics is the structure with the "
+        "actuator coordinates held: always regular and stable), driven by the exact periodic "
+        "motion; none refuses.  With collocated the fallback is also taken when the assigned "
+        "output misses steady_tolerance (predicted or over the verification run's last period) or "
         "run_tolerance over a soft-started run",
     )
     steady_tolerance: float = setting(
@@ -1147,10 +1114,6 @@ class FeederDesign:
                 raise DesignError(f"reference.desired.{label}", "names no coordinate")
         for o in tuple(self.outputs) + tuple(self.interest):
             self.reference.gain(o)
-        if self.redefinition.allowed is not None:
-            for c in self.redefinition.allowed:
-                if c not in labels:
-                    raise DesignError("redefinition.allowed", f"{c!r} names no coordinate")
         if self.redefinition.matrix is not None:
             m = self.redefinition.matrix
             if len(m) != len(self.actuators) or any(len(r) != len(labels) for r in m):

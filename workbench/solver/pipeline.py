@@ -55,7 +55,6 @@ def solve(
     method: str = "causal",
     integrator: str | None = None,
     redefinition: Redefinition | None = None,
-    warm_start=None,
     cache=None,
     progress=None,
     spawn=None,
@@ -74,19 +73,15 @@ def solve(
         ``"exact"`` or ``"rk4"`` instead of ``design.simulation.integrator``.
     redefinition : Redefinition, optional
         Causal only: a computed redefinition (Eqs. 8-9) to reuse.
-    warm_start : ndarray, optional
-        Causal only: a fictitious output map (e.g. the original design's) that seeds the
-        automatic redefinition of a nearby design.
     cache : RedefinitionCache, optional
-        Causal only: returns the redefinition of a design already solved and warm-starts
-        the search of an edited one.
+        Causal only: returns the redefinition of a design already solved (the same result).
     progress : callable, optional
         Causal only: ``progress(event)`` receives the redefinition's progress events
         (``redefinition.output_redefinition``).
     spawn : callable, optional
         Causal only: ``spawn(fn, *args) -> handle`` with ``handle.result()`` returning
-        ``fn(*args)`` (re-raising its exception) runs the redefinition's starts side by side
-        (the same result); None runs everything inline.  ``workbench.forking.fork_spawn`` is
+        ``fn(*args)`` (re-raising its exception) verifies the fallback's alternatives side by
+        side (the same result); None runs everything inline.  ``workbench.forking.fork_spawn`` is
         one.
 
     Returns
@@ -114,7 +109,6 @@ def solve(
         ref,
         integrator,
         redefinition=redefinition,
-        warm_start=warm_start,
         cache=cache,
         progress=progress,
         spawn=spawn,
