@@ -48,7 +48,7 @@ def pytest_unconfigure(config):
 def _store():
     from workbench.store import default_store
 
-    return default_store(warm=False)
+    return default_store()
 
 
 @pytest.fixture(scope="session")

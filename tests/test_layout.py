@@ -18,6 +18,20 @@ def test_test_file_names_are_unique():
     assert not [n for n, c in names.items() if c > 1]
 
 
+def test_every_solver_subpackage_module_has_its_mirrored_test_module():
+    """workbench/solver/PKG/MODULE.py <-> tests/solver/PKG/test_MODULE.py."""
+    missing = []
+    for pkg in (ROOT / "workbench" / "solver").iterdir():
+        if not (pkg / "__init__.py").is_file():
+            continue
+        for p in pkg.glob("*.py"):
+            if p.stem != "__init__" and not (
+                ROOT / "tests" / "solver" / pkg.name / f"test_{p.stem}.py"
+            ).is_file():
+                missing.append(f"{pkg.name}/{p.name}")
+    assert not missing, f"modules without their mirrored test: {missing}"
+
+
 def test_every_solver_module_has_its_mirrored_test_module():
     modules = {p.stem for p in (ROOT / "workbench" / "solver").glob("*.py") if p.stem != "__init__"}
     tested = {p.stem.removeprefix("test_") for p in (ROOT / "tests" / "solver").glob("test_*.py")}

@@ -38,6 +38,12 @@ def model_report(design) -> dict:
     }
 
 
+def _finite(x):
+    """A float, or None for NaN and inf (JSON has no such numbers)."""
+    x = float(x)
+    return x if np.isfinite(x) else None
+
+
 def _c(z) -> list:
     return [float(np.real(z)), float(np.imag(z))]
 
@@ -105,15 +111,22 @@ def solve_report(res) -> dict:
                     }
                     for k, row in zip(rd.orders, rd.predicted_error, strict=False)
                 ],
-                "candidates": rd.candidates,
+                "zeros": [
+                    {
+                        "kind": z["kind"],
+                        "exact_w": None if z["exact"] is None else _c(z["exact"]),
+                        "assigned_w": _c(z["assigned"]),
+                    }
+                    for z in rd.zeros
+                ],
+                "force_gain": _finite(rd.force_gain),
+                "force_gain_bound": _finite(rd.force_gain_bound),
                 "seconds": rd.seconds,
                 "cached": bool(rd.cached),  # taken from the worker's cache: a design solved before
-                "warm": bool(
-                    rd.warm_starts
-                ),  # searched from the previous design's fictitious outputs
-                # issue 18: what the fictitious output follows, the pole bound used and its
-                # source, the fallback's reason
+                # what the fictitious output follows, the pole bound used and its source, the
+                # fallback's reason
                 "drive": getattr(rd, "drive", "outputs"),
+                "drive_harmonics": rd.drive_harmonics,
                 "max_pole": float(rd.max_pole)
                 if np.isfinite(getattr(rd, "max_pole", float("nan")))
                 else None,

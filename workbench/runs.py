@@ -418,8 +418,8 @@ def run_cache(cache=None):
     from .solver.redefinition import RedefinitionCache
     from .store import default_store
 
-    store = default_store(warm=False)  # (an empty cache is falsy: tested against None)
-    return store if store is not None else RedefinitionCache(warm=False)
+    store = default_store()  # (an empty cache is falsy: tested against None)
+    return store if store is not None else RedefinitionCache()
 
 
 def compute_solve(design, settings, callback=None, cache=None, progress=None):

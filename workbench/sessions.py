@@ -990,7 +990,7 @@ def replay(session: Session, recompute: bool = False, rtol: float = RTOL, span_t
 
     # recomputed here, never read from a redefinition store (WORKBENCH_CACHE_DIR): every search
     # cold, a design met twice in the session searched once
-    cache = RedefinitionCache(warm=False)
+    cache = RedefinitionCache()
     results = []
     design = session.design() if recompute else None
     spans = _spans(design)

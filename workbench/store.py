@@ -72,11 +72,10 @@ class RedefinitionStore(RedefinitionCache):
         self,
         directory,
         size: int = 64,
-        warm: bool = True,
         max_files: int = 512,
         max_bytes: int = 256 * 2**20,
     ):
-        super().__init__(size, warm)
+        super().__init__(size)
         self.directory = Path(directory).expanduser()
         self.max_files = int(max_files)
         self.max_bytes = int(max_bytes)
@@ -84,22 +83,9 @@ class RedefinitionStore(RedefinitionCache):
         self._from_disk: set[str] = set()  # keys read from the folder (shared with views)
 
     def entries(self, exclude=()) -> list:
-        """As ``RedefinitionCache.entries``, without the entries read from the folder: a forked
-        helper's disk hits are not its results (the parent reads them itself), so absorbing
-        them would change the parent's ``last`` as a hit here never does."""
+        """As ``RedefinitionCache.entries``, without the entries read from the folder (a forked
+        helper's disk hits are not its results: the parent reads them itself)."""
         return [(k, r) for k, r in super().entries(exclude) if k not in self._from_disk]
-
-    def view(self, lineage: str) -> RedefinitionStore:
-        v = self._views.get(lineage)
-        if v is None:
-            v = RedefinitionStore(
-                self.directory, self.size, self.warm, self.max_files, self.max_bytes
-            )
-            v._store = self._store
-            v.modifications = self.modifications
-            v._from_disk = self._from_disk
-            self._views[lineage] = v
-        return v
 
     def _file(self, key: str, suffix: str = "redef") -> Path:
         name = hashlib.sha256(f"{code_version()} {key}".encode()).hexdigest()
@@ -123,11 +109,9 @@ class RedefinitionStore(RedefinitionCache):
         return red
 
     def put(self, key: str, red: Redefinition) -> None:
-        # what the search started from: nothing before it, or a cache that never warm-starts
-        cold = (not self.warm or self.last is None) and red.warm_starts == 0
         super().put(key, red)
         self._from_disk.discard(key)
-        if cold and red.success:
+        if red.success:
             self._write(self._file(key), key, red)
 
     # ----------------------------------------------------- the study's DSM selections

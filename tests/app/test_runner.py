@@ -175,7 +175,7 @@ def test_workers_come_from_the_fork_server_with_the_runners_environment_and_fold
     finally:
         first.close()
     d = random_feeder(1, elements=(4, 4), actuators=(2, 2))
-    d = replace(d, redefinition=replace(d.redefinition, candidates=1))
+    d = d
     monkeypatch.chdir(tmp_path)
     monkeypatch.setenv(ENV, "store-here")
     r = TaskRunner()
@@ -249,7 +249,7 @@ if __name__ == "__main__":
     start_fork_server()  # as `workbench serve` does, from a folder with a decoy workbench/
     d = random_feeder(1, elements=(4, 4), actuators=(2, 2))
     r = TaskRunner()
-    r.start(dumps_model(replace(d, redefinition=replace(d.redefinition, candidates=1))), "solve")
+    r.start(dumps_model(d), "solve")
     print(r.wait(120), r.message, flush=True)
     r.close()
 """

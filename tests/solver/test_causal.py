@@ -61,74 +61,24 @@ def test_exact_inversion_is_refused_when_the_internal_dynamics_is_singular(paper
     assert not r.success and "singular" in r.message
 
 
-def test_with_the_exact_integrator_the_chosen_runs_score_is_its_verification(
-    paper_design, monkeypatch
-):
-    """The run from rest that scored the chosen candidate (exact integrator) is its
-    verification: the solve simulates once, not twice, and its forces and motion are bit for
-    bit those of an inversion and a simulation computed afresh (Eqs. 9, 6, 10, 1)."""
-    import workbench.solver.causal as causal
-    from workbench.solver.inversion import causal_inversion
-    from workbench.solver.simulation import simulate
-
-    d = replace(
-        paper_design,
-        simulation=replace(paper_design.simulation, integrator="exact"),
-        redefinition=replace(paper_design.redefinition, candidates=1),
-    )
-    calls = []
-    real = causal.simulate
-
-    def counted(*args, **kwargs):
-        calls.append(kwargs.get("integrator"))
-        return real(*args, **kwargs)
-
-    monkeypatch.setattr(causal, "simulate", counted)
-    res = solve(d)
-    assert res.success and res.redefinition.drive == "outputs", res.message
-    assert calls == ["exact"]  # the score's run only
-    t = np.arange(d.simulation.steps + 1) * d.simulation.ts
-    inv = causal_inversion(
-        res.partition,
-        res.output_map,
-        res.redefinition.internal,
-        lambda tt: res.reference.desired(d.outputs, tt),
-        t,
-        integrator="exact",
-    )
-    z = simulate(res.system, inv.f, d.simulation.ts, integrator="exact", hold=d.simulation.hold).z
-    assert inv.f.tobytes() == res.inversion.f.tobytes()
-    assert z.tobytes() == res.simulation.z.tobytes()
-    # an RK4 design scores with the exact integrator and still verifies with its own
-    calls.clear()
-    rk4 = solve(replace(d, simulation=replace(d.simulation, integrator="rk4")))
-    assert rk4.success and calls == ["exact", "rk4"], (rk4.message, calls)
-
-
-def test_the_verifications_alternatives_run_side_by_side_with_the_same_outcome(shared_store):
-    """A feeder whose search candidate misses the verification (``_judge``): with ``spawn``
-    the alternatives after the first are verified in a forked helper beside it, and the
-    outcome is the sequential one bit for bit (map, message, forces, motion).  Both take the
-    search's (cold) result from the suite's store: the search two at a time is tested in
-    test_redefinition_cache, what is tested here is the verification's."""
+def test_the_verifications_alternatives_run_side_by_side_with_the_same_outcome(paper_design):
+    """A run that misses ``run_tolerance`` (here set below what any drive from rest reaches)
+    sends the verification to its alternatives (``_judge``: the assigned output over every
+    harmonic, the collocated one): with ``spawn`` those after the first are verified in a
+    forked helper beside it, and the outcome is the sequential one bit for bit (map, message,
+    forces, motion)."""
     from workbench.forking import fork_spawn
-    from workbench.solver.family import random_feeder
 
-    d = random_feeder(3, elements=(4, 6), actuators=(2, 3))
-    d = replace(
-        d,
-        simulation=replace(d.simulation, integrator="exact"),
-        redefinition=replace(d.redefinition, candidates=1),
-    )
+    d = replace(paper_design, redefinition=replace(paper_design.redefinition, run_tolerance=1e-9))
     names = []
 
     def spawn(fn, *args):
         names.append(fn.__name__)
         return fork_spawn(fn, *args)
 
-    seq, par = solve(d, cache=shared_store), solve(d, spawn=spawn, cache=shared_store)
+    seq, par = solve(d), solve(d, spawn=spawn)
     assert "verified" in names  # the judge's alternatives went through the helper
-    assert seq.success and seq.redefinition.fallback, seq.message
+    assert seq.success, seq.message
     assert seq.redefinition.message == par.redefinition.message
     assert seq.redefinition.S_tilde.tobytes() == par.redefinition.S_tilde.tobytes()
     assert seq.inversion.f.tobytes() == par.inversion.f.tobytes()

@@ -28,7 +28,7 @@ def paper():
 
 def quick(d):
     """One admissible candidate suffices to show that a design solves."""
-    return replace(d, redefinition=replace(d.redefinition, candidates=1))
+    return d
 
 
 def variants():
@@ -98,7 +98,7 @@ def test_the_derived_pole_bound_follows_the_step():
 
 def test_unset_bound_comes_from_the_step_and_halving_ts_doubles_it():
     d = paper()
-    d = replace(d, redefinition=replace(d.redefinition, max_pole=None, candidates=1))
+    d = replace(d, redefinition=replace(d.redefinition, max_pole=None))
     got = []
     for ts in (1e-5, 5e-6):
         dd = replace(d, simulation=replace(d.simulation, ts=ts, duration=0.12))
@@ -157,13 +157,14 @@ def test_generated_feeders_solve_within_the_steady_target(seed):
     # and over the whole run from rest, start-up included
     assert imposed_relative(res, last_period=False).max() <= 0.05, res.message
     if res.redefinition.drive == "motion":
-        # the collocated fallback tracks exactly in steady state: prediction ~0, run ~0
-        assert "collocated fallback" in res.message
+        # the exact periodic motion drives eta~ (the assigned output or the collocated
+        # fallback): exact in steady state, prediction ~0, run ~0
         assert (
             np.nanmax(res.redefinition.predicted_rms)
             <= 1e-9 * np.abs(Reference(d.reference).gains(d.outputs)).max()
         )
-        assert rel.max() <= 1e-3
+        if res.redefinition.drive_harmonics is None:  # every harmonic: exact in steady state
+            assert rel.max() <= 1e-3
         assert (
             res.redefinition.internal.regular and res.redefinition.stabilized_poles.real.max() < 0
         )
@@ -188,7 +189,7 @@ def test_an_undamped_feeder_has_no_stabilizing_redefinition_and_is_refused_with_
     d = replace(
         d,
         damping=replace(d.damping, alpha=0.0, beta=0.0),
-        redefinition=replace(d.redefinition, candidates=1, max_iterations=20),
+        redefinition=replace(d.redefinition),
         simulation=replace(d.simulation, integrator="exact"),
     )
     # independent check of the premise: without damping the zeros of a position output come

@@ -37,38 +37,31 @@ def drives(paper_design, paper_study):
 def test_a_robustness_runs_nominal_study_reads_the_cache_and_gives_the_same_drives(
     paper_design, paper_study
 ):
-    """A design already studied is not searched again for its robustness run (CLI, dashboard
-    worker): both halves come from the cache, with the forces of the study without one."""
-    from workbench.runs import compute_robustness
+    """A design already studied is not redefined again for its robustness run (CLI, dashboard
+    worker): both halves come from the store, with the forces of the study without one; and a
+    cache that has seen other designs changes nothing (the redefinition is a function of the
+    design)."""
+    from dataclasses import replace
+
+    from workbench.runs import ROBUSTNESS_TIMINGS, compute_robustness
+    from workbench.solver.pipeline import solve
+    from workbench.solver.redefinition import RedefinitionCache
     from workbench.store import default_store
 
     # a new store object on the run's folder, where the paper_study fixture left both halves
-    cache = default_store(warm=False)
-    orig, mod = cache.view("study original"), cache.view("study modified")
-    assert (orig.hits, mod.hits) == (0, 0)
+    cache = default_store()
+    assert cache.hits == 0
     got = nominal_drives(paper_design, cache=cache)
-    assert (orig.hits, mod.hits) == (1, 1)
+    assert cache.hits == 2 and cache.disk_hits == 2
     for name, drive in got.items():
         np.testing.assert_array_equal(drive.f, getattr(paper_study, name).inversion.f)
-    # the dashboard worker's cache warm-starts each search from the last design it solved:
-    # the robustness run's nominal study stays cold (what a replay recomputes), read from the
-    # store's folder, never from that cache's warm results
-    from dataclasses import replace
-
-    from workbench.runs import ROBUSTNESS_TIMINGS
-    from workbench.solver.pipeline import solve
-    from workbench.solver.redefinition import RedefinitionCache
-
-    warm = RedefinitionCache()
+    seen = RedefinitionCache()
     other = replace(paper_design, reference=replace(paper_design.reference, frequency_hz=30.0))
-    solve(other, cache=warm)
-    assert warm.last is not None
+    solve(other, cache=seen)
     settings = {"tolerances": {"kx": 0.02}, "samples": 2}
-    doc, records = compute_robustness(paper_design, settings, cache=warm)
-    cold, cold_records = compute_robustness(
-        paper_design, settings, cache=RedefinitionCache(warm=False)
-    )
-    assert doc["failed"] == [] and len(warm) == 1  # nothing searched or read through it
+    doc, records = compute_robustness(paper_design, settings, cache=seen)
+    cold, cold_records = compute_robustness(paper_design, settings, cache=RedefinitionCache())
+    assert doc["failed"] == []
     for k in ROBUSTNESS_TIMINGS + ("seconds",):
         doc.pop(k, None), cold.pop(k, None)
     for r in records + cold_records:
@@ -345,7 +338,7 @@ def test_a_failed_resolve_is_reported_with_its_parameters(drives):
 
     d = drives["original"]
     impossible = d.design.with_changes(  # (short starts: none can succeed, they need not be long)
-        redefinition=replace(d.design.redefinition, sigma=1e5, fallback="none", max_iterations=20)
+        redefinition=replace(d.design.redefinition, sigma=1e5, fallback="none")
     )
     doc, records = robustness(
         {"original": replace(d, design=impossible)}, {"kx": 0.02}, samples=1, seed=1, resolve=True

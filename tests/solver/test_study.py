@@ -143,7 +143,7 @@ def test_a_spawned_half_gives_the_sequential_numbers(study, paper_design):
     # with a cache that holds the original only (a solve of it first), so that this process is
     # soon idle and the helper's redefinition runs its starts two at a time
     # (``when_parent_idle``: the start it asked for before then forks at the next poke)
-    cache = RedefinitionCache(warm=False)
+    cache = RedefinitionCache()
     solve(paper_design, cache=cache)
     par = run_study(paper_design, spawn=spawn, cache=cache, starts_spawn=when_parent_idle)
     assert par.original.redefinition.cached and not par.modified.redefinition.cached
@@ -164,7 +164,8 @@ def test_floor_tradeoff_trades_uniformity_for_imposed_tracking(
     paper_imposed, imposed_study, shared_store
 ):
     """Unbounded (the paper's Eq. 21 design) against a floor at most twice the original's:
-    the bound holds, costs uniformity and buys imposed tracking."""
+    the bound holds and costs uniformity; the imposed tracking it buys is now small, since the
+    assigned output's start-up from rest sits several times above the floor on both."""
     from workbench.forking import fork_spawn
     from workbench.solver.study import floor_tradeoff
 
@@ -177,7 +178,7 @@ def test_floor_tradeoff_trades_uniformity_for_imposed_tracking(
     assert free["p"] == {n: float(v) for n, v in zip(dsm.names, dsm.p, strict=True)}
     assert bounded["floor_ratio"] <= 2.0 * (1 + 1e-6) < 5 < free["floor_ratio"]
     assert free["variation_pct"]["last_max_e_yt"] < bounded["variation_pct"]["last_max_e_yt"] < -10
-    assert bounded["variation_pct"]["rms_e_eta"] < 0.5 * free["variation_pct"]["rms_e_eta"]
+    assert bounded["variation_pct"]["rms_e_eta"] < free["variation_pct"]["rms_e_eta"]
     assert bounded["dsm_cost"] > free["dsm_cost"]
 
 

@@ -21,9 +21,11 @@ def test_rk4_and_exact_discretization_agree_on_every_output(paper_solve):
     r = paper_solve
     ex = simulate(r.system, r.inversion.f, r.design.simulation.ts, "exact", "foh").z
     rk = r.simulation.z
+    scale = np.abs(ex).max()
     for j, lab in enumerate(r.system.labels):
         peak = np.abs(ex[:, j]).max()
-        assert np.abs(rk[:, j] - ex[:, j]).max() <= 1e-6 * peak, lab
+        # 1e-6 of each output's peak; a coordinate the symmetry keeps at rest (phi3) to round-off
+        assert np.abs(rk[:, j] - ex[:, j]).max() <= 1e-6 * peak + 1e-12 * scale, lab
 
 
 @pytest.mark.parametrize("which", ["paper", "long"])

@@ -206,6 +206,7 @@ def solve_causal(
             actual,
             redefinition.S_tilde,
             harmonics=redefinition.drive_harmonics,
+            ramp_periods=None if redefinition.fallback else rd.ramp_periods,
         )
         inv = causal_inversion(
             part,
@@ -328,7 +329,9 @@ def _judge(
     def verified(alt):
         """(inversion, simulation, figures) of ``alt`` driven by the exact periodic motion,
         or None when its run is not finite."""
-        drive = motion_drive(system, design, ref, actual, alt.S_tilde)
+        drive = motion_drive(
+            system, design, ref, actual, alt.S_tilde, harmonics=alt.drive_harmonics
+        )
         inv_b = causal_inversion(
             part, alt.fictitious_map, alt.internal, drive, t, integrator=integrator
         )
@@ -489,10 +492,15 @@ def _alternatives(
     """Other stabilizing fictitious outputs for the verification to compare with ``red``
     (whose run gave ``fig`` = last-period and whole-run relative errors), all driven by the
     exact periodic motion (``drive = "motion"``: exact in steady state for any stable map):
-    the assigned map (when ``red`` is driven by the outputs) and the collocated output."""
+    the assigned map over every harmonic the yardsticks carry (when ``red`` follows fewer, or
+    is driven by the outputs) and the collocated output."""
     rd = design.redefinition
     out = []
-    search_map = red.S_tilde if red.drive == "outputs" else None
+    search_map = (
+        red.S_tilde
+        if red.drive == "outputs" or (red.drive_harmonics is not None and not red.fallback)
+        else None
+    )
     if search_map is not None:
         try:
             fmap = output_map(part, search_map, what="fictitious output")
@@ -514,11 +522,13 @@ def _alternatives(
                 fictitious_map=fmap,
                 internal=idyn,
                 drive="motion",
+                drive_harmonics=None,
                 orders=orders,
                 fallback="the verification",
                 message=(
-                    "the assigned fictitious output driven by the exact periodic motion "
-                    "(eta~_des = S~ z*(t), exact in steady state) after the verification "
+                    "the assigned fictitious output driven by the exact periodic motion over "
+                    "every harmonic the yardsticks carry (eta~_des = S~ z*(t)) after the "
+                    "verification "
                     f"({100 * fig[0].max():.3g} % over the last period, "
                     f"{100 * fig[1].max():.3g} % over the run): max real part "
                     f"{p.real.max():.4g} 1/s (margin "
@@ -538,11 +548,7 @@ def _alternatives(
                     cand, predicted_error=chain.error, predicted_rms=chain.error_rms(), seconds=0.0
                 )
             )
-    if (
-        red.drive == "outputs"
-        or red.S_tilde.shape != system.B.T.shape
-        or not np.array_equal(red.S_tilde, system.B.T)
-    ):
+    if red.S_tilde.shape != system.B.T.shape or not np.array_equal(red.S_tilde, system.B.T):
         fb = collocated_redefinition(
             system,
             part,
@@ -573,11 +579,15 @@ def _last_period_relative(t, desired, achieved, period: float) -> np.ndarray:
 def _steady_check(
     red: Redefinition, system, part, actual, ref: Reference, design: FeederDesign, bound: float
 ) -> Redefinition:
-    """``red``, or the collocated fallback when ``red`` predicts a steady error RMS above
-    ``redefinition.steady_tolerance`` of an imposed output's desired RMS (and the fallback,
-    exact in steady state, is admissible)."""
+    """``red``, or when ``red`` predicts a steady error RMS above
+    ``redefinition.steady_tolerance`` of an imposed output's desired RMS: the same output
+    driven by the exact motion over every harmonic the yardsticks carry (for an assigned
+    output that follows fewer), else the collocated fallback (exact in steady state, when
+    admissible)."""
     rd = design.redefinition
-    if rd.fallback != "collocated" or red.drive == "motion":
+    if red.drive == "motion" and red.drive_harmonics is None:
+        return red
+    if rd.fallback != "collocated" and red.drive != "motion":
         return red
     # the steady state over all the harmonics the yardsticks carry, not only the redefinition's
     # ``harmonics`` (the error of a candidate often sits in the higher ones)
@@ -595,6 +605,13 @@ def _steady_check(
         f"{100 * rel[worst]:.3g} % of {design.outputs[worst]}'s desired RMS "
         f"(steady_tolerance {100 * rd.steady_tolerance:g} %)"
     )
+    if red.drive == "motion":
+        return replace(
+            red,
+            drive_harmonics=None,
+            message=f"{red.message}; followed over all {len(orders) - 1} harmonics: {why} "
+            f"with {red.drive_harmonics}",
+        )
     fb = collocated_redefinition(
         system,
         part,
@@ -638,6 +655,7 @@ def motion_drive(
     S_tilde: np.ndarray,
     terms: int = ENVELOPE_TERMS,
     harmonics: int | None = None,
+    ramp_periods: float | None = None,
 ):
     """eta~_des(t) = S~ z(t) and its two derivatives: what the collocated fallback follows.
 
@@ -674,6 +692,8 @@ def motion_drive(
     harmonics : int, optional
         How many harmonics z* follows exactly (the rest of eta_des drives eta~ as is); None:
         those the yardsticks carry (``yardsticks.tolerance``).
+    ramp_periods : float, optional
+        Without a soft start, the ramp-in of z* [periods]; None: ``yardsticks.ramp_periods``.
 
     Returns
     -------
@@ -695,7 +715,8 @@ def motion_drive(
     derivs = [zs[2], -1j * d1, -d2, 1j * d3][: terms + 1]
     fact = [1.0, 1.0, 2.0, 6.0]
     P = [(Z @ D.T) / fact[j] for j, Z in enumerate(derivs)]  # [K+1 x N_A] each
-    Ts = ref.soft_start if ref.soft_start > 0 else design.yardsticks.ramp_periods * ref.period
+    ramp = design.yardsticks.ramp_periods if ramp_periods is None else ramp_periods
+    Ts = ref.soft_start if ref.soft_start > 0 else ramp * ref.period
     # the quintic 10u^3 - 15u^4 + 6u^5 and its derivatives in u
     qd = [np.polynomial.Polynomial([0, 0, 0, 10, -15, 6]).deriv(m) for m in range(6)]
 

@@ -662,6 +662,13 @@ class RedefinitionSettings:
         help="bound on the fictitious output's high-frequency force gain (empty: 50 x the "
         "translating mass); the infinite zeros go to the fastest w that meets it",
     )
+    ramp_periods: float = setting(
+        0.4,
+        unit="periods",
+        bounds="[0.05, 20]",
+        help="without a soft start, the exact periodic motion the assigned output follows is "
+        "ramped in over this many periods (with one, the soft start's envelope is used)",
+    )
     zero_spread: float = setting(
         2.0,
         unit="-",

@@ -485,8 +485,7 @@ def run_study(
             c["limit"] for c in selection["candidates"] if c["objective"] == selection["winner"]
         )
     )
-    cache_o = None if cache is None else cache.view("study original")
-    cache_m = None if cache is None else cache.view("study modified")
+    cache_o = cache_m = cache
     helper = None
     if spawn is not None:
         helper = (

@@ -53,6 +53,7 @@ class Assignment:
     force_gain: float
     w_infinite: float | None
     evaluations: int
+    gain_relaxed: bool = False
 
 
 def complement_map(S: np.ndarray, kernel: np.ndarray) -> np.ndarray:
@@ -154,6 +155,9 @@ def assign_zeros(
             f"the exact output's {n_inf} infinite zeros have no first-order directions "
             "(M q in range B); the assignment does not cover them"
         )
+    # a hair inside the interval: an assigned pole exactly on a limit would meet it only to
+    # the rounding of the eigenvalues that check it
+    lo, hi = lo * (1 + 1e-6) if lo > 0 else lo, hi * (1 - 1e-6)
     moved = _moved(structure, lo, hi, spread)
     ws = [m[0] for m in moved]
     if len(ws) > 1 and np.min(np.diff(np.sort(ws))) <= 1e-9 * max(ws):
@@ -177,20 +181,25 @@ def assign_zeros(
         except (AssignmentError, np.linalg.LinAlgError):
             return np.inf
 
-    w_inf = None
+    w_inf, relaxed = None, False
     if n_inf:
         w_inf = hi
-        if not gain_at(hi) <= max_gain:
+        g_top = gain_at(hi)
+        if not g_top <= max_gain:
             # the largest w whose gain meets the bound: step down, then a root in log w
-            above, below, w = hi, None, hi
-            while w > lo:
-                w = max(w / 4.0, lo)
-                if gain_at(w) <= max_gain:
+            scanned = [(g_top, hi)]
+            above, below, w, floor = hi, None, hi, lo * (1 + 1e-6)
+            while w > floor:
+                w = max(w / 4.0, floor)
+                g = gain_at(w)
+                scanned.append((g, w))
+                if g <= max_gain:
                     below = w
                     break
                 above = w
             if below is None:
-                w_inf = lo  # the bound cannot be met: the slowest end, said in the result
+                # the bound cannot be met: the least gain of the scan, said in the result
+                w_inf, relaxed = min(scanned)[1], True
             else:
                 w_inf = float(
                     np.exp(
@@ -215,4 +224,5 @@ def assign_zeros(
         force_gain=float(gain(St)),
         w_infinite=w_inf,
         evaluations=evaluations[0],
+        gain_relaxed=relaxed,
     )

@@ -188,14 +188,19 @@ def drive_phasors(
     -------
     ndarray [H x N_A]
         E itself for ``drive = "outputs"``; S~ z*_k (z* the exact periodic motion, Eq. 3 in
-        the frequency domain) for ``"motion"``.
+        the frequency domain) for ``"motion"``, up to its ``drive_harmonics``.
     """
+    E = np.asarray(E, complex)
     if red.drive != "motion":
-        return np.asarray(E, complex)
-    _, zstar = exact_inverse(
-        system, actual.S, np.asarray(s, complex), np.asarray(E, complex), PinvB
-    )
-    return zstar @ red.S_tilde.T
+        return E
+    s = np.asarray(s, complex)
+    _, zstar = exact_inverse(system, actual.S, s, E, PinvB)
+    out = zstar @ red.S_tilde.T
+    if red.drive_harmonics is not None and red.drive_omega is not None:
+        # beyond the harmonics z* follows, eta~ follows eta_des itself (``motion_drive``)
+        beyond = np.abs(s) > red.drive_harmonics * red.drive_omega * (1 + 1e-9)
+        out[beyond] = E[beyond]
+    return out
 
 
 def steady_chain(

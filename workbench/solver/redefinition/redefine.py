@@ -220,6 +220,7 @@ def _redefine(system, part, actual, omega, gains, shape_coefficients, st, limits
                     E,
                     drive="motion",
                     drive_harmonics=kw.get("drive_harmonics"),
+                    drive_omega=kw.get("drive_omega"),
                 )
                 chain = steady_chain(system, part, actual, probe, s, E, PinvB)
             else:
@@ -324,6 +325,7 @@ def _redefine(system, part, actual, omega, gains, shape_coefficients, st, limits
         evaluations=a.evaluations,
         drive="motion",
         drive_harmonics=int(st.harmonics),
+        drive_omega=float(omega),
     )
     if red.internal is None:
         return replace(red, success=False, message="zero assignment: Eq. 9 is singular")
@@ -335,9 +337,9 @@ def _redefine(system, part, actual, omega, gains, shape_coefficients, st, limits
     )
     kept = sum(z["kind"] == "kept" for z in a.zeros)
     gain_note = (
-        ""
-        if a.force_gain <= bound * (1 + 1e-9)
-        else f"; the force gain bound {bound:.4g} kg cannot be met (least {a.force_gain:.4g} kg)"
+        f"; the force gain bound {bound:.4g} kg cannot be met: relaxed to {a.force_gain:.4g} kg"
+        if a.gain_relaxed
+        else ""
     )
     message = (
         f"zeros assigned in closed form: {kept} kept, moved (w [(rad/s)^2]) {text}; driven by "
@@ -345,4 +347,9 @@ def _redefine(system, part, actual, omega, gains, shape_coefficients, st, limits
         + _describe(red.internal, limits, a.force_gain, bound)
         + gain_note
     )
-    return replace(red, success=limits.admits(red.internal.poles), message=message)
+    return replace(
+        red,
+        success=limits.admits(red.internal.poles),
+        message=message,
+        bound="force gain relaxed" if a.gain_relaxed else "",
+    )

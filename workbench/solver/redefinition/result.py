@@ -77,7 +77,7 @@ class Redefinition:
     ``force_gain`` is the high-frequency gain from eta~'' to the forces [kg] and
     ``force_gain_bound`` its bound.  ``drive`` is "outputs" (Eq. 9 driven by eta_des) or
     "motion" (by eta~_des = S~ z*(t), z* the exact periodic motion over ``drive_harmonics``
-    harmonics, or the yardsticks' count when None).  ``bound`` says which pole bound held
+    harmonics of ``drive_omega`` [rad/s], or the yardsticks' count when None).  ``bound`` says which pole bound held
     and ``fallback`` why a fallback was taken ("" when none).  ``cached``: taken from a
     ``RedefinitionCache`` (``seconds`` is then the lookup's).
     """
@@ -99,6 +99,7 @@ class Redefinition:
     force_gain: float = float("nan")
     force_gain_bound: float = float("nan")
     drive_harmonics: int | None = None
+    drive_omega: float | None = None
     cached: bool = False
     drive: str = "outputs"
     max_pole: float = float("nan")
