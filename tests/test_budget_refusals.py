@@ -56,7 +56,6 @@ CASES = [
         "redefinition.harmonics",
         "more than the 500",
     ),
-    ("candidates", edit(candidates=1000000), "redefinition.candidates", "more than the 64"),
     ("homotopy-int", edit(homotopy_steps=100000000), "dsm.homotopy_steps", "more than the 1000"),
     ("homotopy-float", edit(homotopy_steps="1e8"), "dsm.homotopy_steps", "expected an integer"),
     ("ref-harmonics", edit(count=5000), "reference.harmonics.count", "more than the 100"),
@@ -106,10 +105,10 @@ def test_the_model_file_refuses_with_the_setting_and_the_figure(case, tmp_path, 
 @pytest.mark.parametrize("command", ["solve", "dsm", "study"])
 def test_every_command_refuses_before_heavy_work(command, tmp_path, capsys):
     """``solve`` refuses a sine reference with 3 harmonics like ``model`` and ``dsm`` do;
-    a run that would take hours (1e6 candidates) is refused at once."""
+    a run that would take hours (1e5 harmonics in the prediction) is refused at once."""
     for text, words in (
         (edit(kind='"sine"'), "has only 1"),
-        (edit(candidates=1000000), "redefinition.candidates"),
+        (edit(redefinition__harmonics=100000), "redefinition.harmonics"),
     ):
         model = tmp_path / "m.toml"
         model.write_text(text)
@@ -225,8 +224,9 @@ def test_the_worker_path_refuses_too(paper_design):
 
     from workbench.modelfile import ModelFileError, dumps_model
 
-    text = dumps_model(paper_design).replace("candidates = 2", "candidates = 100000")
-    with pytest.raises(ModelFileError, match="redefinition.candidates"):
+    text = dumps_model(paper_design).replace("\nharmonics = 12", "\nharmonics = 100000")
+    assert "harmonics = 100000" in text
+    with pytest.raises(ModelFileError, match="redefinition.harmonics"):
         loads_model(text, "dashboard model")
     assert replace(paper_design) == loads_model(dumps_model(paper_design), "x")
 

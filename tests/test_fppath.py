@@ -1,81 +1,72 @@
-"""The pinned floating-point path (workbench/fppath.py): set before numpy loads, inherited by
-children, left alone on request or when numpy came first."""
+"""The floating-point path (workbench/fppath.py): importing the workbench leaves the kernels
+alone, the path is described for the run records, and a solve on other OpenBLAS kernels gives
+the same figures to round-off (the redefinition is a closed form)."""
 
+import json
 import os
 import subprocess
 import sys
 
 import pytest
 
-from workbench.fppath import pinned_possible
+from workbench.fppath import describe
 
 PROBE = (
-    "import {first}\n"
-    "import os, numpy, scipy.linalg\n"
-    "from threadpoolctl import threadpool_info\n"
-    "from numpy._core._multiarray_umath import __cpu_dispatch__, __cpu_features__\n"
-    "print(os.environ.get('OPENBLAS_CORETYPE'))\n"
-    "print(sorted({{i.get('architecture') for i in threadpool_info() if i.get('architecture')}}))\n"
-    "print(sorted(k for k in __cpu_dispatch__ if __cpu_features__.get(k)))\n"
+    "import os\n"
+    "before = {k: os.environ.get(k) for k in ('OPENBLAS_CORETYPE', 'NPY_DISABLE_CPU_FEATURES')}\n"
+    "import workbench, workbench.cli\n"
+    "after = {k: os.environ.get(k) for k in before}\n"
+    "print(before == after)\n"
 )
 
 
-def probe(first="workbench", **env):
-    e = {
-        k: v
-        for k, v in os.environ.items()
-        if k not in ("OPENBLAS_CORETYPE", "NPY_DISABLE_CPU_FEATURES")
-    }
-    e.update(env)
+def test_importing_the_workbench_pins_no_kernels():
+    env = {k: v for k, v in os.environ.items() if k != "OPENBLAS_CORETYPE"}
     r = subprocess.run(
-        [sys.executable, "-c", PROBE.format(first=first)],
-        capture_output=True,
-        text=True,
-        env=e,
-        check=True,
+        [sys.executable, "-c", PROBE], capture_output=True, text=True, env=env, check=True
     )
-    return r.stdout.splitlines()
+    assert r.stdout.strip() == "True"
 
 
-@pytest.mark.skipif(not pinned_possible(), reason="not an x86-64 CPU with AVX2 and FMA")
-def test_importing_workbench_first_pins_both_libraries_to_avx2():
-    core, archs, dispatch = probe()
-    assert core == "Haswell" and archs == "['Haswell']"
-    assert "X86_V4" not in dispatch and not any("AVX512" in d for d in dispatch)
+def test_the_path_is_described():
+    d = describe()
+    assert "blas " in d and "numpy " in d and "?" not in d.split("blas ")[1].split(",")[0]
 
 
-def test_native_and_numpy_first_leave_the_libraries_alone():
-    assert probe(WORKBENCH_FP_PATH="native")[0] == "None"
-    assert probe(first="numpy, workbench")[0] == "None"
+SOLVE = (
+    "import json, sys\n"
+    "from workbench.modelfile import load_model\n"
+    "from workbench.solver.pipeline import solve\n"
+    "r = solve(load_model(sys.argv[1]))\n"
+    "m = r.metrics\n"
+    "print(json.dumps({'e': {k: m.errors[k]['rms'] for k in ('y1', 'y2', 'y3', 'y4', 'xt')},\n"
+    "  'f': {k: v['rms'] for k, v in m.forces.items()}, 'yt': m.summary['max_e_yt'],\n"
+    "  'S': r.redefinition.S_tilde.ravel().tolist()}))\n"
+)
 
 
-def test_the_path_is_inherited_by_child_processes():
-    code = (
-        "import workbench, subprocess, sys\n"
-        "child = 'import os; print(os.environ.get(\"OPENBLAS_CORETYPE\"))'\n"
-        "r = subprocess.run([sys.executable, '-c', child], capture_output=True, text=True)\n"
-        "print(r.stdout.strip())\n"
-    )
-    e = {k: v for k, v in os.environ.items() if k != "OPENBLAS_CORETYPE"}
-    out = subprocess.run(
-        [sys.executable, "-c", code], capture_output=True, text=True, env=e, check=True
-    ).stdout
-    assert out.strip() == ("Haswell" if pinned_possible() else "None")
+@pytest.mark.skipif(
+    not os.uname().machine.startswith(("x86_64", "amd64")), reason="OpenBLAS x86 kernels"
+)
+def test_other_openblas_kernels_give_the_same_figures(paper_design):
+    from pathlib import Path
 
-
-@pytest.mark.skipif(not pinned_possible(), reason="not an x86-64 CPU with AVX2 and FMA")
-def test_the_test_processes_themselves_run_the_pinned_path():
-    """conftest imports the workbench before numpy, so every figure the suite checks was
-    computed on the pinned path (else a machine with AVX-512 would check other numbers)."""
-    import numpy  # noqa: F401
-    import scipy.linalg  # noqa: F401
-    from threadpoolctl import threadpool_info
-
-    if os.environ.get("WORKBENCH_FP_PATH", "").lower() == "native":
-        pytest.skip("the native path was asked for")
-    archs = {i.get("architecture") for i in threadpool_info() if i.get("architecture")}
-    assert archs == {"Haswell"}
-    from numpy._core._multiarray_umath import __cpu_features__
-
-    # (a feature named in NPY_DISABLE_CPU_FEATURES reads as absent)
-    assert not any(__cpu_features__.get(k) for k in ("X86_V4", "AVX512_ICL", "AVX512_SPR"))
+    model = str(Path(__file__).resolve().parents[1] / "models" / "paper-feeder.toml")
+    out = {}
+    for core in ("Haswell", "Sandybridge", "Prescott"):
+        env = {**os.environ, "OPENBLAS_CORETYPE": core, "OPENBLAS_NUM_THREADS": "1"}
+        r = subprocess.run(
+            [sys.executable, "-c", SOLVE, model], capture_output=True, text=True, env=env
+        )
+        assert r.returncode == 0, r.stderr[-2000:]
+        out[core] = json.loads(r.stdout)
+    ref = out["Haswell"]
+    amp = paper_design.reference.amplitude
+    for core, doc in out.items():
+        # an error is a small difference of motions: to 1e-8 of the motion's amplitude
+        for k, v in doc["e"].items():
+            assert v == pytest.approx(ref["e"][k], abs=1e-8 * amp), (core, k)
+        for k, v in doc["f"].items():
+            assert v == pytest.approx(ref["f"][k], rel=1e-6), (core, k)
+        assert doc["yt"] == pytest.approx(ref["yt"], rel=1e-6)
+        assert doc["S"] == pytest.approx(ref["S"], rel=1e-6, abs=1e-9), core

@@ -139,7 +139,6 @@ def test_the_v1_fixture_replays_within_tolerance_with_another_blas_kernel():
     keep its costs; the replay says so without a difference."""
     env = {
         **os.environ,
-        "WORKBENCH_FP_PATH": "native",  # else workbench/fppath.py pins the Haswell kernels
         "OPENBLAS_CORETYPE": "Sandybridge",
         "OPENBLAS_NUM_THREADS": "1",
     }

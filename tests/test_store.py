@@ -50,19 +50,17 @@ def test_a_cold_solve_is_kept_and_the_next_process_reads_the_same_numbers(tmp_pa
     second = _cli_solve(tmp_path, store, "second")
     assert first["internal_dynamics"]["redefinition"]["cached"] is False
     assert second["internal_dynamics"]["redefinition"]["cached"] is True
-    assert second["timings"]["redefinition_s"] < 0.2 * first["timings"]["redefinition_s"]
     # every figure of the run, exactly (forces' RMS and MAX, errors, poles, floor, ...)
     assert _without_timings(second) == _without_timings(first)
 
 
-def test_a_warm_started_result_stays_in_memory(tmp_path, paper_design):
-    """An edited design's search starts from the previous one's: its result depends on that
-    history, so only the cold one goes to disk, and a new process searches the edit cold."""
+def test_an_edited_designs_result_is_kept_too(tmp_path, paper_design):
+    """Every result is a function of its design (no warm start): an edit's result goes to
+    disk like the first one, and a new process reads both."""
     from workbench.solver.pipeline import solve
 
     store = RedefinitionStore(tmp_path)
     solve(paper_design, cache=store)
-    assert store.disk_writes == 1
     k = paper_design.actuators[1]
     edited = replace(
         paper_design,
@@ -71,21 +69,19 @@ def test_a_warm_started_result_stays_in_memory(tmp_path, paper_design):
             for a in paper_design.actuators
         ),
     )
-    warm = solve(edited, cache=store)
-    assert warm.redefinition.warm_starts > 0 and store.disk_writes == 1
-    assert len(list(tmp_path.glob("*.redef"))) == 1
+    first = solve(edited, cache=store)
+    assert store.disk_writes == 2 and len(list(tmp_path.glob("*.redef"))) == 2
     fresh = RedefinitionStore(tmp_path)
-    again = solve(paper_design, cache=fresh)
+    again = solve(edited, cache=fresh)
     assert again.redefinition.cached and fresh.disk_hits == 1
+    np.testing.assert_array_equal(again.inversion.f, first.inversion.f)
 
 
 def test_bad_or_foreign_entries_are_misses_and_the_folder_is_bounded(tmp_path, paper_solve):
     red = paper_solve.redefinition
-    for key in ("a", "b", "c"):  # each as a process's first (cold) search
+    for key in ("a", "b", "c"):
         store = RedefinitionStore(tmp_path, max_files=2)
         store.put(key, red)
-        assert store.disk_writes == 1
-        store.put(key + "2", red)  # a search after another one: maybe warm-started, not kept
         assert store.disk_writes == 1
     assert len(list(tmp_path.glob("*.redef"))) == 2
     size = RedefinitionStore(tmp_path)._file("c").stat().st_size
@@ -94,10 +90,10 @@ def test_bad_or_foreign_entries_are_misses_and_the_folder_is_bounded(tmp_path, p
         RedefinitionStore(small.directory, max_bytes=small.max_bytes).put(key, red)
     assert len(list(small.directory.glob("*.redef"))) == 2
     assert small.get("a") is None and small.get("c") is not None  # the oldest went
-    cold = RedefinitionStore(tmp_path / "cold", warm=False)  # every search runs cold: all kept
-    cold.put("a", red)
-    cold.put("b", red)
-    assert cold.disk_writes == 2
+    two = RedefinitionStore(tmp_path / "two")  # one process's results: all kept
+    two.put("a", red)
+    two.put("b", red)
+    assert two.disk_writes == 2
     reader = RedefinitionStore(tmp_path)
     assert reader.get("c") is not None and reader.disk_hits == 1
     np.testing.assert_array_equal(reader.get("c").S_tilde, red.S_tilde)
@@ -164,7 +160,7 @@ def test_a_shared_folder_a_renamed_file_and_a_killed_writer(tmp_path, paper_solv
     os.utime(stale, (time.time() - 3600, time.time() - 3600))
     RedefinitionStore(own).put("c", red)
     assert not stale.exists() and RedefinitionStore(own).get("c") is not None
-    broken = replace(red, candidates=[lambda: None])  # a lambda does not pickle
+    broken = replace(red, zeros=(lambda: None,))  # a lambda does not pickle
     w = RedefinitionStore(own)
     w.put("d", broken)  # no error: kept in memory only
     assert w.disk_writes == 0 and w.get("d") is broken

@@ -218,19 +218,15 @@ def test_y3_is_set_by_the_design_once_the_imposed_outputs_track(imposed_study, p
 
 
 def test_the_papers_chain_reproduces_table_2_with_the_zero_mean_soft_start(study, paper_design):
-    """Issue 13 on the paper's file (static part free, 3-period soft start), causal chain:
-    max e_yt, e_yni, e_phi cut by at least 35 % (paper 49 / 50 / 46 %), e_y3 RMS by at least
-    55 % (paper 80 %), every y1/y3/y5 row improves, and every imposed RMS of both designs
-    stays within the paper's original figures.
-
-    The 35 %: the redefinition's multi-start search picks among candidates that track within
-    20 um, and which it finds moves with the last bit of the arithmetic.  On the pinned AVX2
-    path (workbench/fppath.py) the file gives -41.2 %; eight changes of k_a2 by 1e-3..5e-3
-    N/m (1e-8 of it) gave -38.4 to -48.8 % (docs/findings.md); y3 stayed at -64 to -66 %."""
+    """The paper's file (static part free, 3-period soft start), causal chain: max e_yt,
+    e_yni, e_phi cut by at least 42 % (paper 49 / 50 / 46 %; the modified design's exact
+    periodic inverse gives -43.1 %, which the chain reaches with its imposed outputs tracked
+    to a micrometre), e_y3 RMS by at least 55 % (paper 80 %), every y1/y3/y5 row improves,
+    and every imposed RMS of both designs stays within the paper's original figures."""
     assert paper_design.reference.static == "free" and paper_design.reference.soft_start_periods > 0
     rows = {r["key"]: r for r in study.table2}
     for k in ("max_e_yt", "max_e_yni", "max_e_phi"):
-        assert rows[k]["variation_pct"] <= -35, (k, rows[k]["variation_pct"])
+        assert rows[k]["variation_pct"] <= -42, (k, rows[k]["variation_pct"])
     assert rows["rms_y3"]["variation_pct"] <= -55
     for lab in ("y1", "y3", "y5"):
         for kind in ("rms", "max"):
