@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .atomic import atomic_path, write_json_atomic
+from .atomic import OutputPathError, atomic_path, check_output_path, write_json_atomic
 from .modelfile import ModelFileError, load_model
 from .reports import dsm_report, model_report, solve_report
 from .runs import METHODS, RUN_KINDS
@@ -81,6 +81,10 @@ def cmd_sessions(args) -> int:
     if args.action == "export":
         if not args.dest:
             raise CliError("sessions export: a destination (.zip) is required")
+        if not str(args.dest).endswith(".zip"):
+            raise CliError(
+                f"sessions export: the destination must be a .zip file name, got {args.dest}"
+            )
         print(f"exported to {export_session(root, args.name, args.dest)}")
         return 0
     delete_session(root, args.name)
@@ -287,7 +291,7 @@ def save_series(path, res) -> None:
             "forces": np.array(res.system.forces),
         }
     )
-    with atomic_path(path, suffix=".tmp.npz") as tmp:
+    with atomic_path(path, suffix=".tmp.npz", what="--series") as tmp:
         np.savez_compressed(tmp, **arrays)
 
 
@@ -928,7 +932,7 @@ def plot_sweep(doc, metrics, path) -> None:
     axes[-1, 0].set_xlabel(x_name)
     fig.suptitle(f"sweep of {doc['name']} ({doc['run']})", fontsize=9)
     fig.tight_layout()
-    with atomic_path(path, suffix=".tmp.png") as tmp:
+    with atomic_path(path, suffix=".tmp.png", what="--plot") as tmp:
         fig.savefig(tmp, dpi=110)
     plt.close(fig)
 
@@ -1140,7 +1144,7 @@ def cmd_export_forces(args) -> int:
     text = forces_csv(t, f, [f"f{i + 1}" for i in range(f.shape[1])])
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    with atomic_path(out, suffix=".tmp.csv") as tmp:
+    with atomic_path(out, suffix=".tmp.csv", what="--out") as tmp:
         Path(tmp).write_text(text, encoding="utf-8")
     print(f"wrote {len(t)} samples of {f.shape[1]} forces ({args.span}, {args.rate:g} Hz) to {out}")
     return 0
@@ -1322,6 +1326,37 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+#: the output-path options (argparse ``dest``, flag): checked before any work
+OUTPUT_OPTIONS = (("json", "--json"), ("series", "--series"), ("plot", "--plot"), ("out", "--out"))
+
+
+def check_output_args(args) -> None:
+    """Every output path the command will write is absent or a regular file (atomic.py)."""
+    for dest, flag in OUTPUT_OPTIONS:
+        value = getattr(args, dest, None)
+        if value:
+            check_output_path(value, flag)
+    if args.command == "sessions" and getattr(args, "dest", None):
+        check_output_path(args.dest, "sessions export")
+
+
+def write_failure_json(args, message: str) -> None:
+    """A command refused or failed with ``--json FILE``: the file still says so (SPEC §7)."""
+    path = getattr(args, "json", None)
+    if not path:
+        return
+    try:
+        write_json_atomic(path, {"command": args.command, "success": False, "message": message})
+    except (OSError, ValueError):  # the path itself is what was refused
+        pass
+
+
+def _fail(args, message: str) -> int:
+    print(f"workbench {args.command}: error: {message}", file=sys.stderr)
+    write_failure_json(args, message)
+    return EXIT_BAD_INPUT
+
+
 def main(argv=None) -> int:
     parser = build_parser()
     try:
@@ -1333,30 +1368,36 @@ def main(argv=None) -> int:
 
         # the solver's matrices are small (N ~ 10-100): BLAS threads only contend
         with threadpool_limits(1):
+            check_output_args(args)
             check_session_arg(args)
             return args.func(args)
+    except OutputPathError as exc:
+        print(f"workbench {args.command}: error: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
     except (ModelFileError, DesignError, CliError, SessionError) as exc:
-        print(f"workbench {args.command}: error: {exc}", file=sys.stderr)
-        return EXIT_BAD_INPUT
+        return _fail(args, str(exc))
+    except MemoryError:
+        return _fail(
+            args,
+            f"out of memory while running {args.command}: the model or the arguments ask for more "
+            "memory than this process may use",
+        )
     except OSError as exc:
-        print(f"workbench {args.command}: error: {exc}", file=sys.stderr)
-        return EXIT_BAD_INPUT
+        return _fail(args, str(exc))
     except (
         np.linalg.LinAlgError,
         FloatingPointError,
         OverflowError,
         RecursionError,
-        MemoryError,
     ) as exc:
         # a last net: numbers the budget (solver/budget.py) let through but the linear algebra
         # cannot take
-        print(
-            f"workbench {args.command}: error: numerical failure ({type(exc).__name__}: "
+        return _fail(
+            args,
+            f"numerical failure ({type(exc).__name__}: "
             f"{str(exc).splitlines()[0] if str(exc) else ''}); "
             "the model's numbers are probably out of scale",
-            file=sys.stderr,
         )
-        return EXIT_BAD_INPUT
 
 
 if __name__ == "__main__":

@@ -417,7 +417,7 @@ class Session:
                 run.arrays_file = _write_arrays(path, run.id, run.arrays)
         self.revision = (on_disk or 0) + 1 if on_disk is not None else max(self.revision, 0) + 1
         doc = self.manifest()
-        write_json_atomic(man_path, doc, indent=1)
+        write_json_atomic(man_path, doc, indent=1, what=f"session {self.name!r}:")
         self._loaded_revision = self.revision
         _collect_garbage(path, {r.arrays_file for r in self.runs if r.arrays_file})
         return path
@@ -799,15 +799,18 @@ def export_session(root, name: str, dest) -> Path:
 def _export_locked(path: Path, name: str, dest) -> Path:
     load_session(path)  # refuse to export a corrupt session
     dest = Path(dest)
-    if dest.suffix != ".zip":
-        dest = dest.with_suffix(".zip")
+    if dest.suffix != ".zip":  # written under exactly the name given, so it must say zip
+        raise SessionError(f"sessions export: the destination must be a .zip file name, got {dest}")
     if _inside(path, dest):
         raise SessionError(
             f"sessions export: the archive {dest} would be inside the session it zips; write it "
             "elsewhere"
         )
     dest.parent.mkdir(parents=True, exist_ok=True)
-    with atomic_path(dest) as tmp, zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as zf:
+    with (
+        atomic_path(dest, what="sessions export") as tmp,
+        zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as zf,
+    ):
         # regular files only, walked without following links: a link's target is never zipped
         for folder, dirs, files in os.walk(path, followlinks=False):
             dirs[:] = sorted(d for d in dirs if not os.path.islink(os.path.join(folder, d)))
