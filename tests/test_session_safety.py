@@ -198,20 +198,24 @@ def test_a_clean_up_never_deletes_a_referenced_file(sess):
 
 def test_stale_temporary_files_of_a_killed_save_are_removed_by_the_next_save(sess):
     root, path = sess
+    # every save holds the lock: a manifest or run temporary found under it is a dead save's,
+    # whatever its age
     stale = [path / ".manifest.json.abc123xy.tmp", path / "runs" / ".run-0002.npz.k1l2m3n4.tmp"]
+    (path / "recordings").mkdir()
     fresh = (
-        path / "runs" / ".run-0003.npz.zzzzzzzz.tmp"
-    )  # younger than STALE_TMP_SECONDS: maybe a live save
+        path / "recordings" / ".run-0003.rrd.zzzzzzzz.tmp"
+    )  # a recording is written without the lock: young, it may be live
     foreign = path / "runs" / "notes.tmp"  # not one of our names: never touched
     for f in [*stale, fresh, foreign]:
         f.write_bytes(b"half")
-    old = time.time() - 2 * S.STALE_TMP_SECONDS
-    for f in stale:
-        os.utime(f, (old, old))
-    s = load_session(path)
+    with S.session_lock(root, path.name):  # a live holder: the load leaves them alone
+        load_session(path)
+    assert all(f.exists() for f in stale)
+    s = load_session(path)  # unlocked: the next open removes them
+    assert not any(f.exists() for f in stale) and fresh.exists() and foreign.exists()
     s.add_run(record(1, kind="dsm"))
     s.save(root)
-    assert not any(f.exists() for f in stale) and fresh.exists() and foreign.exists()
+    assert fresh.exists() and foreign.exists()
 
 
 def test_a_killed_save_leaves_the_previous_version_and_the_next_save_recovers(sess):
@@ -227,12 +231,10 @@ def test_a_killed_save_leaves_the_previous_version_and_the_next_save_recovers(se
         f"np.ones(2)}})); s.save({str(root)!r})\n"
     )
     assert subprocess.run([sys.executable, "-c", script], env=ENV).returncode == 9
-    assert len(load_session(path).runs) == 1  # the previous version, whole
     leftovers = [f for f in path.rglob(".*.tmp")]
     assert leftovers  # the kill left its temporary manifest
-    old = time.time() - 2 * S.STALE_TMP_SECONDS
-    for f in leftovers:
-        os.utime(f, (old, old))
+    assert len(load_session(path).runs) == 1  # the previous version, whole
+    assert not list(path.rglob(".*.tmp"))  # and that open removed the dead save's temporaries
     s = load_session(path)
     s.add_run(record(3, kind="dsm"))
     s.save(root)

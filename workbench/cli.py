@@ -127,7 +127,8 @@ def _print_saved_summary(r) -> None:
 def cmd_replay(args) -> int:
     from .sessions import TOLERANCES, load_session, replay
 
-    s = load_session(args.path)
+    # the saved summaries need no array: those are decompressed only to compare a recomputation
+    s = load_session(args.path, arrays=args.recompute, verify=False)
     print(f"session {s.name}: revision {s.revision}, {len(s.runs)} run(s)")
     if args.recompute:
         print(f"recomputing every run; tolerances: {TOLERANCES}")

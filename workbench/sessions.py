@@ -33,7 +33,11 @@ Safety (issue 16):
 * the manifest is read with a size limit (:data:`MAX_MANIFEST_BYTES`) and a nesting limit
   (:data:`MAX_MANIFEST_DEPTH`); a bad session is listed as bad, alone.
 * temporary files of a killed save (our own ``.manifest.json.*.tmp``/``.run-*.npz.*.tmp``
-  names, older than :data:`STALE_TMP_SECONDS`) are removed by the next save, under the lock.
+  names) are removed by the next save or load that gets the lock, whatever their age (every
+  save holds the lock, so none is live); a recording's once older than
+  :data:`STALE_TMP_SECONDS`.
+* files are opened without blocking and must be regular files (``atomic.open_regular``): a
+  FIFO named ``manifest.json`` is listed as a bad session, it never hangs the reader.
 """
 
 from __future__ import annotations
@@ -54,7 +58,7 @@ from pathlib import Path
 import numpy as np
 
 from . import __version__
-from .atomic import atomic_path, write_json_atomic
+from .atomic import NotRegularFileError, atomic_path, open_regular, write_json_atomic
 from .runs import RUN_KINDS
 
 __all__ = [
@@ -89,6 +93,9 @@ MAX_MANIFEST_DEPTH = 40  # nesting of the manifest's JSON (the deepest summary: 
 MAX_RUN_FILE_BYTES = (
     2 * 2**30
 )  # declared uncompressed size of one run's arrays (the paper's study: 30 MB)
+#: declared uncompressed size of all the runs' arrays a load decompresses (the paper's study:
+#: 30 MB); a few small files each declaring close to MAX_RUN_FILE_BYTES are refused together
+MAX_SESSION_ARRAY_BYTES = 2 * 2**30
 STALE_TMP_SECONDS = 60.0
 LOCK_TIMEOUT_S = 120.0
 
@@ -490,19 +497,43 @@ def _collect_garbage(path: Path, keep: set) -> None:
 
 
 def _clean_stale_tmp(path: Path) -> None:
-    """Remove our own temporary files left by a killed save (under the lock, older than a while)."""
+    """Remove our own temporary files left by a killed save.  Called under the session's lock:
+    a manifest or run temporary is then never a live save's (every save holds the lock), so
+    it goes whatever its age; a recording's (written without the lock) once older than
+    :data:`STALE_TMP_SECONDS`."""
     now = time.time()
-    for folder in (path, path / "runs", path / "recordings"):
+    for folder, min_age in ((path, 0.0), (path / "runs", 0.0), (path / "recordings", None)):
         if folder.is_symlink() or not folder.is_dir():
             continue
         for f in folder.iterdir():
             if TMP_RE.fullmatch(f.name):
                 try:
                     st = f.lstat()
-                    if stat.S_ISREG(st.st_mode) and now - st.st_mtime > STALE_TMP_SECONDS:
+                    age = STALE_TMP_SECONDS if min_age is None else min_age
+                    if stat.S_ISREG(st.st_mode) and now - st.st_mtime >= age:
                         f.unlink()
                 except FileNotFoundError:
                     pass
+
+
+def _has_tmp(path: Path) -> bool:
+    for folder in (path, path / "runs"):
+        if folder.is_dir() and not folder.is_symlink():
+            if any(TMP_RE.fullmatch(f.name) for f in folder.iterdir()):
+                return True
+    return False
+
+
+def _clean_at_open(path: Path) -> None:
+    """A killed save's temporaries removed when the session is next opened, if no process
+    holds its lock (read-only folders and busy sessions are left alone)."""
+    try:
+        if not NAME_RE.fullmatch(path.name) or not _has_tmp(path):
+            return
+        with session_lock(path.parent, path.name, timeout=0):
+            _clean_stale_tmp(path)
+    except (SessionError, OSError):
+        pass
 
 
 # ------------------------------------------------------------------- loading
@@ -527,7 +558,7 @@ def _read_manifest(path: Path) -> dict:
     if man.is_symlink():
         raise SessionError(f"{where}: manifest.json is a link")
     try:
-        with open(man, "rb") as fh:
+        with open_regular(man, "manifest.json") as fh:  # a FIFO here must not hang a listing
             raw = fh.read(MAX_MANIFEST_BYTES + 1)
         if len(raw) > MAX_MANIFEST_BYTES:
             raise SessionError(
@@ -536,6 +567,8 @@ def _read_manifest(path: Path) -> dict:
         text = raw.decode("utf-8")
     except FileNotFoundError:
         raise SessionError(f"{where}: no manifest.json (not a session folder)") from None
+    except NotRegularFileError as exc:
+        raise SessionError(f"{where}: {exc}; refused") from None
     except (OSError, UnicodeDecodeError) as exc:
         raise SessionError(f"{where}: cannot read manifest.json: {exc}") from None
     try:
@@ -575,12 +608,13 @@ def _read_manifest(path: Path) -> dict:
     return doc
 
 
-def _npz_headers(f: Path, where: str, rel: str, verify: bool = False) -> dict:
-    """{key: (shape, dtype)} of an .npz read from its members' headers, before decompressing
-    any array: refuses object arrays, members that declare more bytes than their array needs,
-    and files declaring more than :data:`MAX_RUN_FILE_BYTES` in all (a zip bomb).  ``verify``:
-    each member's data is then read through (streamed, within the sizes checked) and its CRC
-    checked, without building the array."""
+def _npz_headers(f, where: str, rel: str, verify: bool = False) -> tuple:
+    """({key: (shape, dtype)}, declared bytes in all) of an .npz read from its members'
+    headers, before decompressing any array: refuses object arrays, bad shapes, members that
+    declare more bytes than their array needs, and files declaring more than
+    :data:`MAX_RUN_FILE_BYTES` in all (a zip bomb).  ``verify``: each member's data is then
+    read through (streamed, within the sizes checked) and its CRC checked, without building
+    the array."""
     from numpy.lib import format as npf
 
     out, total = {}, 0
@@ -608,6 +642,13 @@ def _npz_headers(f: Path, where: str, rel: str, verify: bool = False) -> dict:
                 if dtype.hasobject:
                     raise SessionError(
                         f"{where}: array file {rel} holds objects that would need pickle: refused"
+                    )
+                if not isinstance(shape, tuple) or any(
+                    isinstance(n, bool) or not isinstance(n, int) or n < 0 for n in shape
+                ):
+                    raise SessionError(
+                        f"{where}: array file {rel}: member {key!r} has a bad array shape "
+                        f"{shape!r}; refused"
                     )
                 nbytes = dtype.itemsize
                 for n in shape:
@@ -640,22 +681,43 @@ def _npz_headers(f: Path, where: str, rel: str, verify: bool = False) -> dict:
         RuntimeError,
     ) as exc:
         raise SessionError(f"{where}: array file {rel} is corrupt ({type(exc).__name__})") from None
-    return out
+    return out, total
 
 
-def _read_arrays(path: Path, entry: dict, where: str, load: bool = True):
-    """The run's arrays (``load``), or after the same checks only their shapes on disk."""
+def _read_arrays(path: Path, entry: dict, where: str, load: bool = True, verify=None, budget=None):
+    """The run's arrays (``load``), or after the same checks only their shapes on disk
+    (``verify``: each member read through and its CRC checked; default: when not ``load``).
+    ``budget`` ({"left": bytes}): what the session's loads may still decompress."""
     rel = entry.get("arrays")
     if rel is None:
         return {}
     if not isinstance(rel, str) or not ARRAYS_RE.fullmatch(rel):
         raise SessionError(f"{where}: array file {rel!r} is not a run file of this session")
     f = session_file(path, "runs", rel.split("/", 1)[1])  # refuses a linked runs/ or file
-    if not f.is_file():
-        raise SessionError(f"{where}: array file {rel} is missing")
+    try:
+        fh = open_regular(f, f"array file {rel}")  # a FIFO or device is refused, never read
+    except FileNotFoundError:
+        raise SessionError(f"{where}: array file {rel} is missing") from None
+    except OSError as exc:
+        raise SessionError(f"{where}: {exc}") from None
+    with fh:
+        return _read_open_arrays(
+            fh, entry, where, rel, load, (not load) if verify is None else verify, budget
+        )
+
+
+def _read_open_arrays(f, entry: dict, where: str, rel: str, load: bool, verify: bool, budget):
     # without ``load`` every member is read through here (its CRC checked): a run an append
     # leaves on disk opens again, or the append is refused as a load would be
-    headers = _npz_headers(f, where, rel, verify=not load)
+    headers, declared = _npz_headers(f, where, rel, verify=verify)
+    if load and budget is not None:
+        if declared > budget["left"]:
+            raise SessionError(
+                f"{where}: array file {rel} declares {declared / 2**20:.4g} MB of arrays, more "
+                f"than the {MAX_SESSION_ARRAY_BYTES / 2**30:g} GB a session may hold in all "
+                "(with its other runs); refused before decompressing"
+            )
+        budget["left"] -= declared
     shapes = entry.get("array_shapes")
     if isinstance(shapes, dict):
         for k, shp in shapes.items():
@@ -669,11 +731,15 @@ def _read_arrays(path: Path, entry: dict, where: str, load: bool = True):
     if not load:
         return {k: list(shape) for k, (shape, _) in headers.items()}
     try:
+        f.seek(0)
         with np.load(f, allow_pickle=False) as z:
             arrays = {k: z[k] for k in z.files}
-    except ValueError as exc:
+    except MemoryError:
+        raise SessionError(f"{where}: out of memory while decompressing array file {rel}") from None
+    except ValueError as exc:  # headers were checked above: a member numpy cannot rebuild
         raise SessionError(
-            f"{where}: array file {rel} holds objects that would need pickle: refused ({exc})"
+            f"{where}: array file {rel} has a bad array header or shape: refused "
+            f"({str(exc).splitlines()[0][:120] if str(exc) else type(exc).__name__})"
         ) from None
     except (OSError, EOFError, Exception) as exc:  # zipfile.BadZipFile and friends
         raise SessionError(f"{where}: array file {rel} is corrupt ({type(exc).__name__})") from None
@@ -690,12 +756,14 @@ _RUN_FIELDS = (
 )
 
 
-def load_session(path, arrays: bool = True) -> Session:
+def load_session(path, arrays: bool = True, verify: bool | None = None) -> Session:
     """Load the session folder ``path`` (migrating an older schema in memory).
 
     ``arrays=False``: every run and array file checked as with them, but no array decompressed;
     each run keeps its file and its arrays' shapes (``Run.array_shapes``), not the arrays (what
-    an append needs: it adds runs and re-writes the manifest)."""
+    an append needs: it adds runs and re-writes the manifest).  ``verify=False`` skips reading
+    the members through for their CRC (a listing that prints summaries only).  All the runs'
+    arrays together may declare at most :data:`MAX_SESSION_ARRAY_BYTES`."""
     path = Path(path)
     if path.is_symlink():
         raise SessionError(f"session {path.name!r}: is a link, not a session folder")
@@ -703,6 +771,7 @@ def load_session(path, arrays: bool = True) -> Session:
         raise SessionError(f"session {str(path)!r}: no such session folder")
     doc = _read_manifest(path)
     check_name(path.name)
+    _clean_at_open(path)
     s = Session(
         name=path.name,
         model_text=doc["model"]["text"],
@@ -713,6 +782,7 @@ def load_session(path, arrays: bool = True) -> Session:
         workbench_version=str(doc.get("workbench_version", "")),
     )
     seen = set()
+    budget = {"left": MAX_SESSION_ARRAY_BYTES}
     for i, e in enumerate(doc["runs"]):
         where = f"session {path.name!r} run {i + 1}"
         if not isinstance(e, dict) or e.get("kind") not in RUN_KINDS:
@@ -728,7 +798,7 @@ def load_session(path, arrays: bool = True) -> Session:
         for key, typ in _RUN_FIELDS:
             if key in e and not isinstance(e[key], typ):
                 raise SessionError(f"{where}: field {key!r} is not a {typ.__name__}")
-        got = _read_arrays(path, e, where, load=arrays)
+        got = _read_arrays(path, e, where, load=arrays, verify=verify, budget=budget)
         s.runs.append(
             Run(
                 id=rid,
