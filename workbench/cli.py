@@ -640,6 +640,12 @@ def cmd_serve(args) -> int:
 
 
 # ---------------------------------------------------------- robustness/sweep
+def _budget():
+    from .solver import budget
+
+    return budget
+
+
 def _parse_tolerances(items) -> dict:
     """``NAME=PCT`` (``kx=5%``, ``stiffness=2``: percent) -> {NAME: fraction}."""
     out = {}
@@ -652,9 +658,10 @@ def _parse_tolerances(items) -> dict:
             v = float(pct)
         except ValueError:
             raise CliError(f"--tolerance {name}: {pct!r} is not a percentage") from None
-        if not np.isfinite(v) or v < 0:
+        lo, hi = _budget().CLI_LIMITS["--tolerance"]
+        if not np.isfinite(v) or not lo <= v <= hi:
             raise CliError(
-                f"--tolerance {name}: must be a finite non-negative percentage, got {pct}"
+                f"--tolerance {name}: must be a percentage in [{lo:g}, {hi:g}], got {pct}"
             )
         if name in out:
             raise CliError(f"--tolerance: {name} is given twice")
@@ -683,9 +690,16 @@ def _parse_vary(items) -> list:
             ) from None
         if not (np.isfinite(lo) and np.isfinite(hi)) or n < 1:
             raise CliError(f"--vary {name.strip()}: LO and HI must be finite and N at least 1")
+        top = _budget().CLI_LIMITS["--vary N"][1]
+        if n > top:
+            raise CliError(f"--vary {name.strip()}: N = {n} is more than the {top} points allowed")
         out.append((name.strip(), lo, hi, n))
     if not out:
         raise CliError("--vary: give at least one NAME=LO:HI:N")
+    points = int(np.prod([v[3] for v in out]))
+    top = _budget().CLI_LIMITS["sweep.points"][1]
+    if points > top:
+        raise CliError(f"--vary: the grid has {points} points, more than the {top} a sweep may run")
     return out
 
 
@@ -841,6 +855,14 @@ def cmd_robustness(args) -> int:
         | ({"resolve": True} if args.resolve else {})
     )
     record_run(args, "robustness", design, (doc, records), settings)
+    solved = [doc[w]["succeeded"] for w in designs if isinstance(doc.get(w), dict)]
+    if solved and not any(solved):
+        print(
+            f"workbench robustness: error: none of the {doc['samples']} samples could be "
+            "evaluated (the tolerances take the plants out of the model's ranges?)",
+            file=sys.stderr,
+        )
+        return EXIT_BAD_INPUT
     return 0
 
 
@@ -1108,6 +1130,7 @@ def cmd_export_forces(args) -> int:
         from .runs import compute_solve, series_arrays
 
         design = load_model(src)
+        _check_export_size(args, design)  # before the solve
         res = compute_solve(design, {"method": args.method})
         if not res.success:
             raise CliError(f"{src}: the solve failed: {res.message}")
@@ -1117,6 +1140,7 @@ def cmd_export_forces(args) -> int:
 
         sess = load_session(src)
         design = sess.design()
+        _check_export_size(args, design)
         runs = [
             r
             for r in sess.runs
@@ -1149,6 +1173,11 @@ def cmd_export_forces(args) -> int:
         Path(tmp).write_text(text, encoding="utf-8")
     print(f"wrote {len(t)} samples of {f.shape[1]} forces ({args.span}, {args.rate:g} Hz) to {out}")
     return 0
+
+
+def _check_export_size(args, design) -> None:
+    span = design.simulation.duration if args.span == "run" else 1.0 / design.reference.frequency_hz
+    _budget().check_export_samples(args.rate, span)
 
 
 def add_export_forces_parser(sub) -> None:
@@ -1341,6 +1370,31 @@ def check_output_args(args) -> None:
         check_output_path(args.dest, "sessions export")
 
 
+#: argparse ``dest`` -> the budget's name of a command-line number (solver/budget.CLI_LIMITS)
+NUMBER_OPTIONS = {
+    "rate": "--rate",
+    "samples": "--samples",
+    "batch_size": "--batch-size",
+    "seed": "--seed",
+    "port": "--port",
+    "max_floor_ratio": "--max-floor-ratio",
+}
+
+
+def check_number_args(args) -> None:
+    """Every command-line number within the budget's limits, before any work."""
+    import os
+
+    from .solver.budget import check_cli_number, max_workers
+
+    for dest, name in NUMBER_OPTIONS.items():
+        value = getattr(args, dest, None)
+        if value is not None:
+            check_cli_number(name, value)
+    if getattr(args, "workers", None) is not None:
+        check_cli_number("--workers", args.workers, hi=max_workers(os.cpu_count()))
+
+
 def write_failure_json(args, message: str) -> None:
     """A command refused or failed with ``--json FILE``: the file still says so (SPEC §7)."""
     path = getattr(args, "json", None)
@@ -1370,6 +1424,7 @@ def main(argv=None) -> int:
         # the solver's matrices are small (N ~ 10-100): BLAS threads only contend
         with threadpool_limits(1):
             check_output_args(args)
+            check_number_args(args)
             check_session_arg(args)
             return args.func(args)
     except OutputPathError as exc:

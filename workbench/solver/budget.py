@@ -43,6 +43,11 @@ __all__ = [
     "estimate",
     "check_budget",
     "check_count",
+    "CLI_LIMITS",
+    "EXPORT_MAX_SAMPLES",
+    "check_cli_number",
+    "check_export_samples",
+    "max_workers",
 ]
 
 #: largest accepted value of each count setting
@@ -73,9 +78,65 @@ RANGES = {
     "alpha": (0.0, 1e5),  # 1/s
     "beta": (0.0, 10.0),  # s
     "frequency_hz": (1e-3, 1e4),  # Hz
-    "amplitude": (0.0, 10.0),  # m
+    "amplitude": (1e-9, 10.0),  # m (0 is refused below: nothing to track)
     "ts": (1e-9, 1.0),  # s
 }
+
+
+#: (least, largest) accepted value of each command-line number, checked before any work; the
+#: options' own names (``sweep.points``: the grid's size, the product of the --vary counts)
+CLI_LIMITS = {
+    "--rate": (1.0, 1e6),  # Hz: a drive's sample rate
+    "--samples": (1, 100_000),  # robustness samples (about 10 ms each on one core)
+    "--batch-size": (1, 100_000),
+    "--tolerance": (0.0, 50.0),  # percent: beyond it most plants leave the model's ranges
+    "--vary N": (1, 10_000),
+    "sweep.points": (1, 10_000),  # each point is a solve or a study (0.1 s to 10 s)
+    "--seed": (0, 2**32 - 1),  # numpy's seed range
+    "--port": (0, 65535),  # 0: any free port
+    "--max-floor-ratio": (1.0, 1e6),
+}
+#: rows of a drive CSV (``export-forces``: rate x span), about 100 bytes a row
+EXPORT_MAX_SAMPLES = 10_000_000
+#: local Dask workers per core (each a process with its own copy of the problem)
+WORKERS_PER_CORE = 4
+
+
+def max_workers(cores: int | None) -> int:
+    """The largest ``--workers`` accepted on a machine of ``cores`` cores."""
+    return WORKERS_PER_CORE * max(1, cores or 1)
+
+
+def check_cli_number(name: str, value, hi=None) -> None:
+    """Refuse a command-line number outside :data:`CLI_LIMITS` (``hi``: another upper bound).
+
+    Raises
+    ------
+    DesignError
+        Naming the option, when ``value`` is not a finite number within its limits.
+    """
+    lo, top = CLI_LIMITS.get(name, (0, math.inf))
+    top = top if hi is None else hi
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise DesignError(name, f"expected a number, got {value!r}")
+    if not math.isfinite(value):
+        raise DesignError(name, f"must be a finite number, got {value!r}")
+    shown = str(value) if isinstance(value, int) else f"{value:g}"
+    if value < lo:
+        raise DesignError(name, f"must be at least {lo:g}, got {shown}")
+    if value > top:
+        raise DesignError(name, f"must be at most {top:g}, got {shown}")
+
+
+def check_export_samples(rate_hz: float, span_s: float) -> None:
+    """Refuse a drive signal of more than :data:`EXPORT_MAX_SAMPLES` rows."""
+    n = rate_hz * span_s
+    if n > EXPORT_MAX_SAMPLES:
+        raise DesignError(
+            "--rate",
+            f"{rate_hz:g} Hz over {span_s:.4g} s is {n:.3g} samples, more than the "
+            f"{EXPORT_MAX_SAMPLES:.0e} a drive file may hold",
+        )
 
 
 def _range(field: str, kind: str, value: float, *, zero_ok: bool = False) -> None:
@@ -178,7 +239,7 @@ def _check_ranges(design: FeederDesign) -> None:
     _range("damping.alpha", "alpha", design.damping.alpha)
     _range("damping.beta", "beta", design.damping.beta)
     _range("reference.frequency_hz", "frequency_hz", design.reference.frequency_hz)
-    _range("reference.amplitude", "amplitude", design.reference.amplitude)
+    _range("reference.amplitude", "amplitude", design.reference.amplitude, zero_ok=True)
     _range("simulation.ts", "ts", design.simulation.ts)
     kinds = {
         "actuator_mass": "mass",
@@ -226,6 +287,13 @@ def _check_run(design: FeederDesign, est: dict) -> None:
             "simulation.duration",
             f"{sim.duration:g} s is shorter than one period of the reference "
             f"({1 / ref.frequency_hz:.4g} s)",
+        )
+    omega = design.dsm.omega
+    if ref.harmonics_count is not None and len(omega) != ref.harmonics_count:
+        raise DesignError(
+            "dsm.omega",
+            f"{len(omega)} weights for {ref.harmonics_count} dominant harmonics "
+            "(reference.harmonics.count): give one weight per harmonic",
         )
     if ref.kind == "sine" and ref.harmonics_count is not None and ref.harmonics_count > 1:
         raise DesignError(

@@ -201,7 +201,10 @@ def _number(name: str, value, md) -> float:
 
 
 def _integral(name: str, value, md) -> int:
-    return _integer(name, value, minimum=int(md["interval"][0]) if md["interval"] else None)
+    v = _integer(name, value, minimum=int(md["interval"][0]) if md["interval"] else None)
+    if md["interval"] and v > md["interval"][1]:
+        raise DesignError(name, f"must be at most {md['interval'][1]:g}, got {v}")
+    return v
 
 
 def _sequence(name: str, value, what: str) -> tuple:
@@ -471,7 +474,7 @@ class ReferenceSettings:
     rise_fraction: float = setting(
         0.4,
         unit="-",
-        bounds="(0, 1)",
+        bounds="[0.01, 0.99]",
         label="Rise share of the period",
         ui="sidebar",
         help="share of the period the rise of a rise-drop shape takes",
@@ -487,6 +490,7 @@ class ReferenceSettings:
     throw_angle_deg: float = setting(
         20.0,
         unit="deg",
+        bounds="[-360, 360]",
         label="Throw angle of the motion α_f",
         ui="sidebar",
         attr="ref_throw_angle_deg",
@@ -609,7 +613,7 @@ class RedefinitionSettings:
     sigma: float = setting(
         30.0,
         unit="1/s",
-        bounds=NONNEGATIVE,
+        bounds="[0, 1e5]",
         label="Stability margin σ",
         ui="sidebar",
         help="every stabilized pole must have real part <= -sigma",
@@ -618,7 +622,7 @@ class RedefinitionSettings:
         None,
         type="number",
         unit="rad/s",
-        bounds=POSITIVE,
+        bounds="[1, 1e10]",
         label="Bound on |pole|",
         ui="sidebar",
         help="bound on |pole| so the integration step can follow; empty: derived from "
@@ -647,7 +651,7 @@ class RedefinitionSettings:
     force_weight: float = setting(
         0.0,
         unit="-",
-        bounds=NONNEGATIVE,
+        bounds="[0, 1e6]",
         help="weight of the forces' relative deviation from the exact periodic forces against "
         "the relative tracking error (keeps the forces free of content the tray cannot follow)",
     )
@@ -663,14 +667,14 @@ class RedefinitionSettings:
         None,
         type="number",
         unit="rad/s",
-        bounds=POSITIVE,
+        bounds="[1, 1e10]",
         help="poles faster than this need min_damping (empty: max_pole / 10)",
     )
     max_force_gain: float | None = setting(
         None,
         type="number",
         unit="kg",
-        bounds=POSITIVE,
+        bounds="(0, 1e12]",
         help="bound on the fictitious output's high-frequency force gain (empty: 50 x the "
         "translating mass)",
     )
@@ -697,7 +701,7 @@ class RedefinitionSettings:
     score_tolerance: float = setting(
         0.25,
         unit="-",
-        bounds=NONNEGATIVE,
+        bounds="[0, 100]",
         help="candidates whose run from rest tracks within (1 + this) of the best one's mean "
         "square error count as equally good; of those the one whose forces have the least mean "
         "square is taken (0: the best score alone decides)",
@@ -715,14 +719,14 @@ class RedefinitionSettings:
     steady_tolerance: float = setting(
         0.05,
         unit="-",
-        bounds=POSITIVE,
+        bounds="(0, 100]",
         help="the steady error RMS, as a share of an imposed output's desired RMS, above which "
         "the collocated fallback is taken",
     )
     run_tolerance: float = setting(
         0.05,
         unit="-",
-        bounds=POSITIVE,
+        bounds="(0, 100]",
         help="the same share over the whole run under a soft start",
     )
 
@@ -803,7 +807,7 @@ class DesignVariable:
     lower: float = setting(type="number", help="lower bound of the change (the parameter's unit)")
     upper: float = setting(type="number", help="upper bound of the change")
     weight: float = setting(
-        type="number", bounds=NONNEGATIVE, help="its Tikhonov entry in Lambda (Eq. 21)"
+        type="number", bounds="[0, 1e12]", help="its Tikhonov entry in Lambda (Eq. 21)"
     )
     target: object = setting(
         None,
@@ -834,7 +838,7 @@ class DSMSettings:
         (1e5, 1e3, 1.0),
         type="numbers",
         unit="-",
-        bounds=NONNEGATIVE,
+        bounds="[0, 1e12]",
         label="Omega: one weight per harmonic",
         ui="state",
         write="always",
@@ -842,7 +846,7 @@ class DSMSettings:
         "the same on any reference (solver.dsm.default_omega)",
     )
     unassigned_bound: float = setting(
-        0.02, unit="m", bounds=POSITIVE, help="|z_f| bound on the unassigned amplitudes"
+        0.02, unit="m", bounds="(0, 10]", help="|z_f| bound on the unassigned amplitudes"
     )
     homotopy_steps: int = setting(10, bounds=AT_LEAST_1, help="steps of the homotopy")
     objective: str = setting(
@@ -854,7 +858,7 @@ class DSMSettings:
     max_floor_ratio: float | None = setting(
         None,
         type="number",
-        bounds="[1, inf)",
+        bounds="[1, 1e6]",
         label="Max floor ratio",
         ui="sidebar",
         help="when set, the modified design's non-minimum-phase floor (the least imposed error "
@@ -867,7 +871,7 @@ class DSMSettings:
         "optimum, take the one that needs the least drive force",
     )
     cost_slack: float = setting(
-        1e-10, unit="-", bounds=POSITIVE, help="the objective's slack for reduce_forces"
+        1e-10, unit="-", bounds="(0, 1]", help="the objective's slack for reduce_forces"
     )
 
     def __post_init__(self):
@@ -893,26 +897,26 @@ class YardstickSettings:
         "harmonics the forces carry",
     )
     ramp_periods: float = setting(
-        3.0, unit="periods", bounds=POSITIVE, help="length of the smooth ramp-in from rest"
+        3.0, unit="periods", bounds="(0, 1000]", help="length of the smooth ramp-in from rest"
     )
     force_penalty: float = setting(
         0.0,
         unit="m²/N²",
-        bounds=NONNEGATIVE,
+        bounds="[0, 1e12]",
         help="mu: limits the best-uniformity forces",
     )
     force_rms_bound: float | None = setting(
         None,
         type="number",
         unit="N",
-        bounds=POSITIVE,
+        bounds="(0, 1e9]",
         help="bound on the best-uniformity forces' RMS (empty: none)",
     )
     rotation_length: float | None = setting(
         None,
         type="number",
         unit="m",
-        bounds=POSITIVE,
+        bounds="(0, 1000]",
         help="weighs rotations as displacements (empty: the element length)",
     )
     knot_spacing: float = setting(
@@ -924,14 +928,14 @@ class YardstickSettings:
     optimal_force_weight: float = setting(
         1e-6,
         unit="-",
-        bounds=NONNEGATIVE,
+        bounds="[0, 1e12]",
         help="Tikhonov weight of their mean square against that of the exact periodic inverse",
     )
     output_tolerances: tuple[float, ...] | None = setting(
         None,
         type="numbers",
         unit="m or rad",
-        bounds=POSITIVE,
+        bounds="(0, 10]",
         index_from=1,
         help="one per imposed output: each output's error is weighed by 1/tolerance (empty: "
         "all equal)",
@@ -940,7 +944,7 @@ class YardstickSettings:
         None,
         type="number",
         unit="N",
-        bounds=POSITIVE,
+        bounds="(0, 1e9]",
         label="Force bound",
         ui="sidebar",
         help="the actuators' force limit for the least-squares forces from rest (empty: none)",
@@ -956,12 +960,12 @@ class ConveyingSettings:
 
     enabled: bool = setting(True, help="compute the conveying figures with every run")
     mu_s: float = setting(
-        0.3, unit="-", bounds=NONNEGATIVE, help="static Coulomb friction coefficient"
+        0.3, unit="-", bounds="[0, 10]", help="static Coulomb friction coefficient"
     )
     mu_k: float = setting(
         0.3,
         unit="-",
-        bounds=NONNEGATIVE,
+        bounds="[0, 10]",
         help="kinetic Coulomb friction coefficient (at most mu_s)",
     )
     inclination_deg: float = setting(
@@ -977,7 +981,7 @@ class ConveyingSettings:
         help="the share of the normal relative velocity a landing part keeps (0: it stays on "
         "the tray)",
     )
-    gravity: float = setting(9.80665, unit="m/s²", bounds=POSITIVE, help="gravity")
+    gravity: float = setting(9.80665, unit="m/s²", bounds="(0, 1000]", help="gravity")
     nodes: tuple[int, ...] = setting(
         (),
         type="integers",
@@ -986,7 +990,7 @@ class ConveyingSettings:
     )
     steady_periods: int = setting(
         3,
-        bounds=AT_LEAST_1,
+        bounds="[1, 10000]",
         help="the last so many reference periods of the run are the steady state the figures "
         "are taken over (as many whole periods as a shorter run has, or the whole run if "
         "shorter than a period)",
@@ -1000,13 +1004,13 @@ class ConveyingSettings:
     event_tolerance: float = setting(
         1e-8,
         unit="s",
-        bounds=POSITIVE,
+        bounds="(0, 1]",
         help="how closely phase changes are located between samples",
     )
     velocity_tolerance: float = setting(
         1e-6,
         unit="m/s",
-        bounds=POSITIVE,
+        bounds="(0, 1000]",
         help="a relative velocity below it counts as zero (a rebound that small ends the bouncing)",
     )
     impact_friction: bool = setting(
