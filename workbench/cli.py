@@ -717,6 +717,12 @@ def _cluster_args(args):
         raise CliError(
             "--host: only for a local cluster (a running scheduler binds where it was started)"
         )
+    from .distributed import check_scheduler_address, local_security
+
+    if args.scheduler is not None:
+        check_scheduler_address(args.scheduler)  # a malformed address before any work
+    elif args.workers != 0:
+        local_security(args.host, warn=False)  # off loopback without TLS: before any work
     return {"workers": args.workers, "scheduler": args.scheduler} | (
         {} if args.scheduler else {"host": args.host}
     )

@@ -98,6 +98,147 @@ def _warm() -> int:
     return os.getpid()
 
 
+#: a Dask scheduler's first message (its handshake) is about 100 bytes
+MAX_HANDSHAKE_BYTES = 1 << 20
+#: the largest message this process reads from a running scheduler; dask config
+#: ``workbench.max-message-bytes`` changes it (the problem scattered and a batch's records
+#: are a few MB)
+MAX_MESSAGE_BYTES = 256 * 2**20
+CONNECT_TIMEOUT_S = 10.0
+
+
+def check_scheduler_address(address: str) -> tuple[str, str, int]:
+    """(protocol, host, port) of ``tcp://host:port`` or ``tls://host:port`` (``host:port``:
+    tcp); anything else (no port, another scheme, spaces) is refused naming ``--scheduler``."""
+    import re
+
+    m = re.fullmatch(r"(?:(tcp|tls)://)?(\[[0-9A-Fa-f:.]+\]|[A-Za-z0-9._-]+):([0-9]{1,5})", address)
+    if m is None:
+        raise DesignError(
+            "--scheduler",
+            f"{address!r} is not a scheduler address (tcp://HOST:PORT or tls://HOST:PORT)",
+        )
+    proto, host, port = m.group(1) or "tcp", m.group(2).strip("[]"), int(m.group(3))
+    if not 1 <= port <= 65535:
+        raise DesignError("--scheduler", f"port {port} is not in 1..65535")
+    return proto, host, port
+
+
+def probe_scheduler(address: str, timeout: float | None = None) -> str:
+    """Check, before Dask connects, that a Dask scheduler answers at ``address``: the TCP
+    connection within ``timeout`` and (tcp://) its handshake, a small first message, within
+    ``timeout`` more.  A peer that accepts and stays silent, or whose first message declares
+    an absurd size, is refused here, where Dask would wait or allocate.  Returns the address
+    with its protocol."""
+    import socket
+    import struct
+
+    timeout = CONNECT_TIMEOUT_S if timeout is None else timeout
+    proto, host, port = check_scheduler_address(address)
+    where = f"{proto}://{host}:{port}"
+    try:
+        sock = socket.create_connection((host, port), timeout=timeout)
+    except socket.gaierror as exc:
+        raise DesignError("--scheduler", f"cannot resolve {host!r} ({exc.strerror})") from None
+    except TimeoutError:
+        raise DesignError("--scheduler", f"no answer from {where} within {timeout:g} s") from None
+    except OSError as exc:
+        raise DesignError("--scheduler", f"cannot connect to {where} ({exc.strerror})") from None
+    with sock:
+        if proto != "tcp":
+            return where  # TLS: Dask's own handshake, under its timeouts
+        sock.settimeout(timeout)
+        try:
+            head = _recv_exactly(sock, 8)
+            (n,) = struct.unpack("<Q", head)
+            if n > MAX_HANDSHAKE_BYTES:
+                raise DesignError(
+                    "--scheduler",
+                    f"the peer at {where} is not a Dask scheduler (its first message declares "
+                    f"{n} bytes)",
+                )
+            _recv_exactly(sock, n)
+        except TimeoutError:
+            raise DesignError(
+                "--scheduler",
+                f"the peer at {where} accepted the connection but sent no Dask handshake within "
+                f"{timeout:g} s: not a Dask scheduler",
+            ) from None
+        except (ConnectionError, EOFError, OSError) as exc:
+            raise DesignError(
+                "--scheduler", f"the peer at {where} closed the connection ({exc})"
+            ) from None
+    return where
+
+
+def _recv_exactly(sock, n: int) -> bytes:
+    buf = bytearray()
+    while len(buf) < n:
+        chunk = sock.recv(min(n - len(buf), 1 << 16))
+        if not chunk:
+            raise EOFError(f"after {len(buf)} of {n} bytes")
+        buf += chunk
+    return bytes(buf)
+
+
+def limit_messages(limit: int | None = None) -> int:
+    """Make this process refuse a Dask TCP message larger than ``limit`` bytes (default: dask
+    config ``workbench.max-message-bytes``, else :data:`MAX_MESSAGE_BYTES`) before allocating
+    it: a peer's length prefix is otherwise trusted.  Returns the limit."""
+    import dask
+    from distributed.comm import tcp
+
+    if limit is None:
+        limit = int(dask.config.get("workbench.max-message-bytes", MAX_MESSAGE_BYTES))
+    real = getattr(tcp.read_bytes_rw, "__wrapped__", tcp.read_bytes_rw)
+
+    async def limited(stream, n):
+        if n > limit:
+            raise OSError(f"a Dask peer sent a {n}-byte message, more than the {limit} allowed")
+        return await real(stream, n)
+
+    limited.__wrapped__ = real
+    tcp.read_bytes_rw = limited
+    return limit
+
+
+def _is_loopback(host: str) -> bool:
+    import ipaddress
+    import socket
+
+    if host == "localhost":
+        return True
+    try:
+        infos = socket.getaddrinfo(host, None)
+    except socket.gaierror as exc:
+        raise DesignError("--host", f"cannot resolve {host!r} ({exc.strerror})") from None
+    return all(ipaddress.ip_address(i[4][0].split("%")[0]).is_loopback for i in infos)
+
+
+def local_security(host: str, warn: bool = True):
+    """The ``Security`` of a local cluster on ``host``: None on loopback; off it, Dask's TLS
+    settings (dask config ``distributed.comm.tls``) are required, with a plain warning."""
+    if _is_loopback(host):
+        return None
+    from distributed.security import Security
+
+    sec = Security()  # from dask config: distributed.comm.tls.*
+    if not (sec.tls_ca_file and sec.tls_scheduler_cert and sec.tls_worker_cert):
+        raise DesignError(
+            "--host",
+            f"{host} is off loopback: anyone who reaches the Dask scheduler can run code here. "
+            "Set Dask's TLS settings (distributed.comm.tls.ca-file, .scheduler.cert, "
+            ".worker.cert, .client.cert) or keep 127.0.0.1",
+        )
+    if warn:
+        print(
+            f"workbench: warning: the Dask scheduler and workers listen on {host} (TLS): reachable "
+            "from other machines that hold a certificate of that CA",
+            file=sys.stderr,
+        )
+    return sec
+
+
 @contextlib.contextmanager
 def cluster(
     workers: int | None = None, scheduler: str | None = None, host: str = "127.0.0.1"
@@ -105,8 +246,14 @@ def cluster(
     """A Dask ``Client``: on a running scheduler at ``scheduler`` (``tcp://host:port``), or
     on a new ``LocalCluster`` of ``workers`` single-threaded worker processes whose scheduler
     and workers bind ``host`` (127.0.0.1 unless asked otherwise; default size: the machine's
-    cores).  Closed (and the local cluster stopped) on exit."""
-    from distributed import Client, LocalCluster
+    cores).  Closed (and the local cluster stopped) on exit.
+
+    A running scheduler is checked first (:func:`probe_scheduler`: its address, an answer
+    within a timeout, a small handshake) and this process then refuses messages above
+    :func:`limit_messages`.  A local cluster off loopback needs Dask's TLS settings
+    (:func:`local_security`); its scratch space is a temporary folder removed on exit."""
+    import shutil
+    import tempfile
 
     if scheduler is not None:
         if workers is not None:
@@ -114,6 +261,10 @@ def cluster(
                 "workers",
                 "give either --workers (a local cluster) or --scheduler (a running one), not both",
             )
+        scheduler = probe_scheduler(scheduler)
+        limit_messages()
+        from distributed import Client
+
         client = Client(scheduler, timeout="20s")
         try:
             try:
@@ -129,20 +280,31 @@ def cluster(
     n = (os.cpu_count() or 1) if workers is None else workers
     if isinstance(n, bool) or not isinstance(n, int) or n < 1:
         raise DesignError("workers", f"must be a positive integer, got {workers!r}")
-    lc = LocalCluster(
-        n_workers=n,
-        threads_per_worker=1,
-        processes=True,
-        host=host,
-        dashboard_address=None,
-        silence_logs=logging.ERROR,
-    )
-    client = Client(lc)
+    security = local_security(host)
+    import dask
+    from distributed import Client, LocalCluster
+
+    scratch = tempfile.mkdtemp(prefix="workbench-dask-")
     try:
-        yield client
+        with dask.config.set({"temporary-directory": scratch}):
+            lc = LocalCluster(
+                n_workers=n,
+                threads_per_worker=1,
+                processes=True,
+                host=host,
+                dashboard_address=None,
+                silence_logs=logging.ERROR,
+                local_directory=scratch,
+                **({"security": security, "protocol": "tls://"} if security else {}),
+            )
+            client = Client(lc, **({"security": security} if security else {}))
+            try:
+                yield client
+            finally:
+                client.close()
+                lc.close()
     finally:
-        client.close()
-        lc.close()
+        shutil.rmtree(scratch, ignore_errors=True)
 
 
 def n_workers(client) -> int:
