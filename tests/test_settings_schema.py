@@ -35,7 +35,6 @@ ROOT = Path(__file__).resolve().parents[1]
 
 # values the generic choice below cannot find (a field whose other values need others)
 EXPLICIT = {
-    ("reference", "kind"): {"kind": "sine", "harmonics_count": 1},
     ("reference", "harmonics_energy"): {"harmonics_energy": 0.99, "harmonics_count": None},
     ("reference", "samples_file"): {"samples_file": "elsewhere.csv"},
     ("reference", "desired"): {"desired": {"y1": "throw", "xt": 1.5e-3, "phi3": "zero"}},
@@ -49,6 +48,21 @@ EXPLICIT = {
 }
 # edits that need other fields changed with them: (table, field) -> design -> (design, value)
 LINKED = {
+    # dsm.omega holds one weight per dominant harmonic (budget): the two change together
+    ("reference", "kind"): lambda d: _linked(
+        d,
+        "kind",
+        "sine",
+        reference=replace(d.reference, kind="sine", harmonics_count=1),
+        dsm=replace(d.dsm, omega=(1e5,)),
+    ),
+    ("reference", "harmonics_count"): lambda d: _linked(
+        d,
+        "harmonics_count",
+        4,
+        reference=replace(d.reference, harmonics_count=4),
+        dsm=replace(d.dsm, omega=(1e5, 1e3, 1.0, 0.1)),
+    ),
     ("beam", "elements"): lambda d: _linked(
         d, "elements", 5, beam=replace(d.beam, elements=5), nodal_masses=(0.0,) * 6
     ),

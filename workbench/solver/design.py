@@ -183,19 +183,15 @@ def _number(name: str, value, md) -> float:
         low = v <= lo if lo_open else v < lo
         high = v >= hi if hi_open else v > hi
         if low or high:
-            if math.isfinite(lo) and math.isfinite(hi):
-                reason = (
-                    f"must lie strictly between {lo:g} and {hi:g}"
-                    if lo_open and hi_open
-                    else f"must lie in {md['bounds']}"
-                )
-            elif low:
+            if low:
                 reason = {
                     (0.0, True): "must be positive",
                     (0.0, False): "must not be negative",
                 }.get((lo, lo_open), f"must be {'above' if lo_open else 'at least'} {lo:g}")
             else:
                 reason = f"must be {'below' if hi_open else 'at most'} {hi:g}"
+            if math.isfinite(lo) and math.isfinite(hi):
+                reason += f" (range {md['bounds']})"
             raise DesignError(name, f"{reason}, got {v:g}")
     return v
 
