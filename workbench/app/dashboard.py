@@ -1613,6 +1613,9 @@ def serve(
     origins = [f"{address}:{port}", f"localhost:{port}", f"127.0.0.1:{port}"]
     auth = {}
     if password is not None:
+        from .login import install
+
+        install(password)  # checked as a password (never a file name), failures rate-limited
         auth = {"basic_auth": password, "cookie_secret": secrets.token_urlsafe(32)}
         hosts = {socket.gethostname(), socket.getfqdn()}
         try:
