@@ -144,3 +144,22 @@ def test_replay_without_recompute_decompresses_no_array(tmp_path):
     r = cli("replay", path)
     assert r.returncode == 0, r.stderr
     assert "run-0001 solve [ok] stored" in r.stdout
+
+
+@pytest.mark.parametrize("run", [{"kind": "solve", "result": []}, ["not", "a", "table"]])
+def test_a_schema_1_run_that_is_not_a_table_is_a_session_error(tmp_path, run):
+    import json
+
+    path = tmp_path / "old"
+    path.mkdir()
+    doc = {"schema": 1, "name": "old", "model_toml": TEXT, "runs": [run]}
+    (path / "manifest.json").write_text(json.dumps(doc))
+    with pytest.raises(SessionError, match="schema 1 manifest is incomplete"):
+        load_session(path)
+
+
+def test_a_zero_dimensional_time_array_is_refused_by_the_drive():
+    from workbench.drive import resample_forces
+
+    with pytest.raises(ValueError, match="bad array shapes: t \\[\\]"):
+        resample_forces(np.array(0.5), np.ones((4, 3)), 1000.0, "run")

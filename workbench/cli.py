@@ -6,6 +6,7 @@ Every command exits 0 on success and 2 with a one-line reason on bad input.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import sys
 from pathlib import Path
 
@@ -512,10 +513,26 @@ def cmd_tradeoff(args) -> int:
 
 
 # --------------------------------------------------------------------- record
+@contextlib.contextmanager
+def _bad_arrays(where):
+    """A session's arrays that load but cannot be drawn or recorded (a crafted file: shapes
+    that do not fit the run) are bad input, said in one line."""
+    try:
+        yield
+    except (SessionError, CliError, DesignError, ModelFileError):
+        raise
+    except (ValueError, IndexError, TypeError, KeyError) as exc:
+        raise CliError(
+            f"{where}: a run's arrays have a bad array shape or content "
+            f"({type(exc).__name__}: {str(exc).splitlines()[0][:160] if str(exc) else ''})"
+        ) from None
+
+
 def cmd_record(args) -> int:
     from .app.recording import record_session
 
-    paths = record_session(args.path, args.run)
+    with _bad_arrays(args.path):
+        paths = record_session(args.path, args.run)
     if not paths:
         raise CliError(f"{args.path}: no solve or study run with time series to record")
     for p in paths:
@@ -553,7 +570,8 @@ def cmd_view(args) -> int:
     from .app.scene import TrayScene
     from .sessions import load_session
 
-    entries = scene_entries(load_session(args.path))
+    with _bad_arrays(args.path):
+        entries = scene_entries(load_session(args.path))
     if not entries:
         raise CliError(f"{args.path}: no solve or study run with time series to show")
     scene = TrayScene(host=args.address, port=args.port)

@@ -40,8 +40,11 @@ def resample_forces(t, f, rate_hz: float, span: str = "period", period_s: float 
         raise ValueError(f"rate: must be a positive number of samples per second, got {rate_hz!r}")
     if span not in SPANS:
         raise ValueError(f"span: one of {', '.join(SPANS)}, got {span!r}")
-    if len(t) < 2 or f.shape[0] != len(t):
-        raise ValueError("forces: the run holds no force history")
+    if t.ndim != 1 or f.ndim != 2 or len(t) < 2 or f.shape[0] != len(t):
+        raise ValueError(
+            f"forces: the run holds no force history (bad array shapes: t {list(t.shape)}, f "
+            f"{list(f.shape)})"
+        )
     if span == "run":
         n = int(math.floor((t[-1] - t[0]) * rate_hz + 1e-9)) + 1
         tk = t[0] + np.arange(n) / rate_hz

@@ -222,15 +222,18 @@ def _migrate_1_to_2(doc: dict) -> dict:
         "runs": [],
     }
     for i, r in enumerate(doc.get("runs", []), start=1):
+        res = r.get("result", {}) if isinstance(r, dict) else None
+        if not isinstance(res, dict):
+            raise TypeError(f"run {i}: not a table with a 'result' table")
         out["runs"].append(
             {
                 "id": f"run-{i:04d}",
                 "kind": r["kind"],
                 "settings": r.get("settings", {}),
-                "status": "ok" if r.get("result", {}).get("success", True) else "failed",
-                "message": r.get("result", {}).get("message", ""),
-                "timings": r.get("result", {}).get("timings", {}),
-                "summary": r.get("result", {}),
+                "status": "ok" if res.get("success", True) else "failed",
+                "message": res.get("message", ""),
+                "timings": res.get("timings", {}),
+                "summary": res,
                 "arrays": r.get("arrays"),
                 "created": doc.get("created", ""),
             }
@@ -256,7 +259,7 @@ def migrate(doc: dict, where: str) -> dict:
             raise SessionError(f"{where}: no migration from schema {v}")
         try:
             doc = MIGRATIONS[v](doc)
-        except (KeyError, TypeError) as exc:
+        except (KeyError, TypeError, AttributeError, ValueError) as exc:
             raise SessionError(f"{where}: schema {v} manifest is incomplete ({exc})") from None
         v = doc["schema"]
     return doc
