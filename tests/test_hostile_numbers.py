@@ -112,3 +112,25 @@ def test_the_limits_are_documented_in_one_table():
     check_cli_number("--port", 0)  # any free port
     with pytest.raises(DesignError, match="expected a number"):
         check_cli_number("--samples", True)
+
+
+def test_a_numeric_desired_gain_and_a_manual_matrix_are_bounded():
+    with pytest.raises(ValueError, match=r"reference.desired.y2: 1e\+300 is outside"):
+        check_budget(loads_model(put("reference.desired", "y2", "1e300")))
+    row = ", ".join(["1e300"] + ["0.0"] * 13)
+    text = put("redefinition", "mode", '"manual"')
+    text = put_in(text, "redefinition", "matrix", f"[[{row}], [{row}], [{row}]]")
+    with pytest.raises(ValueError, match=r"redefinition.matrix\[0\]\[0\]"):
+        check_budget(loads_model(text))
+
+
+def put_in(text, table, key, value):
+    head = f"[{table}]\n"
+    i = text.index(head) + len(head)
+    return text[:i] + f"{key} = {value}\n" + text[i:]
+
+
+def test_an_argparse_error_is_one_line_and_exit_2(capsys):
+    assert main(["robustness", MODEL, "--samples", "1e9"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err == "workbench robustness: error: argument --samples: invalid int value: '1e9'"

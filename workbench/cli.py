@@ -1245,8 +1245,15 @@ def add_export_forces_parser(sub) -> None:
 
 
 # ----------------------------------------------------------------------- main
+class _Parser(argparse.ArgumentParser):
+    """argparse with its usage errors on one line (exit 2), as every other refusal."""
+
+    def error(self, message):
+        self.exit(EXIT_BAD_INPUT, f"{self.prog}: error: {message.splitlines()[0]}\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(
+    p = _Parser(
         prog="workbench",
         description="Feeder workbench: inverse dynamics and DSM of linear vibratory feeders",
     )

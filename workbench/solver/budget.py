@@ -139,6 +139,10 @@ def check_export_samples(rate_hz: float, span_s: float) -> None:
         )
 
 
+#: largest |entry| of a manual fictitious output map (m per m, m per rad)
+MAX_OUTPUT_MAP = 1e6
+
+
 def _range(field: str, kind: str, value: float, *, zero_ok: bool = False) -> None:
     lo, hi = RANGES[kind]
     v = abs(float(value))
@@ -241,6 +245,18 @@ def _check_ranges(design: FeederDesign) -> None:
     _range("reference.frequency_hz", "frequency_hz", design.reference.frequency_hz)
     _range("reference.amplitude", "amplitude", design.reference.amplitude, zero_ok=True)
     _range("simulation.ts", "ts", design.simulation.ts)
+    for label, spec in design.reference.desired.items():
+        if not isinstance(spec, str):  # a gain in m (or rad): the motion's own range
+            _range(f"reference.desired.{label}", "amplitude", spec, zero_ok=True)
+    matrix = design.redefinition.matrix or ()
+    for i, row in enumerate(matrix):
+        for j, v in enumerate(row):
+            if abs(v) > MAX_OUTPUT_MAP:
+                raise DesignError(
+                    f"redefinition.matrix[{i}][{j}]",
+                    f"{v:g} is outside the range this tool computes with (|entry| <= "
+                    f"{MAX_OUTPUT_MAP:g})",
+                )
     kinds = {
         "actuator_mass": "mass",
         "nodal_mass": "mass",
