@@ -133,6 +133,12 @@ def test_the_local_cluster_binds_loopback_and_removes_its_scratch(monkeypatch, t
         info = client.scheduler_info()
         assert client.scheduler.address.startswith("tcp://127.0.0.1:")
         assert all(w.startswith("tcp://127.0.0.1:") for w in info["workers"])
+        http = client.run_on_scheduler(
+            lambda dask_scheduler: [
+                s.getsockname() for s in dask_scheduler.http_server._sockets.values()
+            ]
+        )
+        assert all(addr[0] == "127.0.0.1" and addr[1] != 8787 for addr in http)
         (scratch,) = [p for p in tmp_path.iterdir() if p.name.startswith("workbench-dask-")]
         dirs = client.run(lambda dask_worker: dask_worker.local_directory)
         assert all(Path(d).is_relative_to(scratch) for d in dirs.values())

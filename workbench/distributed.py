@@ -157,7 +157,7 @@ def probe_scheduler(address: str, timeout: float | None = None) -> str:
                     f"the peer at {where} is not a Dask scheduler (its first message declares "
                     f"{n} bytes)",
                 )
-            _recv_exactly(sock, n)
+            _check_handshake(_recv_exactly(sock, n), where)
         except TimeoutError:
             raise DesignError(
                 "--scheduler",
@@ -169,6 +169,31 @@ def probe_scheduler(address: str, timeout: float | None = None) -> str:
                 "--scheduler", f"the peer at {where} closed the connection ({exc})"
             ) from None
     return where
+
+
+def _check_handshake(data: bytes, where: str) -> None:
+    """A Dask handshake: frame count, frame lengths that add up, and a msgpack table that
+    names the peer's Python (what ``distributed.comm.core`` sends on every new connection)."""
+    import struct
+
+    import msgpack
+
+    bad = DesignError("--scheduler", f"the peer at {where} is not a Dask scheduler (no handshake)")
+    if len(data) < 16:
+        raise bad
+    (count,) = struct.unpack_from("<Q", data, 0)
+    if not 1 <= count <= 64 or len(data) < 8 * (1 + count):
+        raise bad
+    sizes = struct.unpack_from(f"<{count}Q", data, 8)
+    if 8 * (1 + count) + sum(sizes) != len(data):
+        raise bad
+    start = 8 * (1 + count)
+    try:
+        msg = msgpack.unpackb(data[start : start + sizes[0]], raw=False)
+    except Exception:  # noqa: BLE001 -- whatever the bytes, they are not a handshake
+        raise bad from None
+    if not isinstance(msg, dict) or "python" not in msg:
+        raise bad
 
 
 def _recv_exactly(sock, n: int) -> bytes:
@@ -265,7 +290,16 @@ def cluster(
         limit_messages()
         from distributed import Client
 
-        client = Client(scheduler, timeout="20s")
+        try:
+            client = Client(scheduler, timeout="20s")
+        except (OSError, TimeoutError, DesignError):
+            raise
+        except Exception as exc:  # noqa: BLE001 -- a peer that breaks the protocol after the probe
+            raise DesignError(
+                "--scheduler",
+                f"the peer at {scheduler} broke the Dask protocol ({type(exc).__name__}: "
+                f"{str(exc).splitlines()[0][:120] if str(exc) else ''})",
+            ) from None
         try:
             try:
                 client.wait_for_workers(1, timeout=60)
@@ -293,6 +327,9 @@ def cluster(
                 processes=True,
                 host=host,
                 dashboard_address=None,
+                # no dashboard, and the scheduler's HTTP routes on a free port of ``host``
+                # (by default Dask takes :8787, shared with anything else on the machine)
+                scheduler_kwargs={"dashboard": False, "dashboard_address": f"{host}:0"},
                 silence_logs=logging.ERROR,
                 local_directory=scratch,
                 **({"security": security, "protocol": "tls://"} if security else {}),
