@@ -750,6 +750,7 @@ def run_case(name, fn, timeout):
             start_new_session=True,
             preexec_fn=lambda: resource.setrlimit(resource.RLIMIT_AS, (AS_LIMIT, AS_LIMIT)),
         )
+        served = False
         try:
             out, err = proc.communicate(timeout=timeout)
             hung = False
@@ -757,7 +758,8 @@ def run_case(name, fn, timeout):
             os.killpg(proc.pid, signal.SIGKILL)
             out, err = proc.communicate()
             # a viewer or a server runs until stopped: serving its address is accepted
-            hung = b"http://127.0.0.1" not in out
+            served = b"http://127.0.0.1" in out
+            hung = not served
         took = time.monotonic() - t0
         try:
             os.killpg(proc.pid, signal.SIGKILL)  # anything it left running
@@ -771,6 +773,8 @@ def run_case(name, fn, timeout):
             outcome = "hang"
         elif "Traceback (most recent call last)" in err_text:
             outcome = "traceback"
+        elif served and rss <= RUNAWAY_RSS:
+            outcome = "accepted"
         elif rss > RUNAWAY_RSS or "out of memory" in err_text or proc.returncode < 0:
             outcome = "runaway"
         elif escape:
