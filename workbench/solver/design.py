@@ -618,7 +618,7 @@ class RedefinitionSettings:
         None,
         type="number",
         unit="rad/s",
-        bounds="[1, 1e10]",
+        bounds="[1, 1e15]",
         label="Bound on |pole|",
         ui="sidebar",
         help="bound on |pole| so the integration step can follow; empty: derived from "
@@ -663,7 +663,7 @@ class RedefinitionSettings:
         None,
         type="number",
         unit="rad/s",
-        bounds="[1, 1e10]",
+        bounds="[1, 1e15]",
         help="poles faster than this need min_damping (empty: max_pole / 10)",
     )
     max_force_gain: float | None = setting(
