@@ -84,7 +84,10 @@ def test_an_integer_setting_has_an_upper_bound_too():
         (["view", "sessions/paper-study", "--port", "-1"], "--port: must be at least 0"),
         (["export-forces", MODEL, "--out", "x.csv", "--rate", "1e9"], "--rate: must be at most"),
         (["export-forces", MODEL, "--out", "x.csv", "--rate", "nan"], "--rate: must be a finite"),
-        (["dsm", MODEL, "--max-floor-ratio", "1e300"], "--max-floor-ratio"),
+        (
+            ["dsm", MODEL, "--max-floor-ratio", "1e300"],
+            "dsm.max_floor_ratio: must be at most 1e+06",
+        ),
     ],
 )
 def test_cli_numbers_are_refused_before_any_work(argv, message, capsys, tmp_path, monkeypatch):

@@ -1408,7 +1408,6 @@ NUMBER_OPTIONS = {
     "batch_size": "--batch-size",
     "seed": "--seed",
     "port": "--port",
-    "max_floor_ratio": "--max-floor-ratio",
 }
 
 

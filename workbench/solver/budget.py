@@ -94,7 +94,6 @@ CLI_LIMITS = {
     "sweep.points": (1, 10_000),  # each point is a solve or a study (0.1 s to 10 s)
     "--seed": (0, 2**32 - 1),  # numpy's seed range
     "--port": (0, 65535),  # 0: any free port
-    "--max-floor-ratio": (1.0, 1e6),
 }
 #: rows of a drive CSV (``export-forces``: rate x span), about 100 bytes a row
 EXPORT_MAX_SAMPLES = 10_000_000
