@@ -25,9 +25,10 @@ def test_every_solver_subpackage_module_has_its_mirrored_test_module():
         if not (pkg / "__init__.py").is_file():
             continue
         for p in pkg.glob("*.py"):
-            if p.stem != "__init__" and not (
-                ROOT / "tests" / "solver" / pkg.name / f"test_{p.stem}.py"
-            ).is_file():
+            if (
+                p.stem != "__init__"
+                and not (ROOT / "tests" / "solver" / pkg.name / f"test_{p.stem}.py").is_file()
+            ):
                 missing.append(f"{pkg.name}/{p.name}")
     assert not missing, f"modules without their mirrored test: {missing}"
 

@@ -6,12 +6,13 @@ Every command exits 0 on success and 2 with a one-line reason on bad input.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import sys
 from pathlib import Path
 
 import numpy as np
 
-from .atomic import atomic_path, write_json_atomic
+from .atomic import OutputPathError, atomic_path, check_output_path, write_json_atomic
 from .modelfile import ModelFileError, load_model
 from .reports import dsm_report, model_report, solve_report
 from .runs import METHODS, RUN_KINDS
@@ -81,6 +82,10 @@ def cmd_sessions(args) -> int:
     if args.action == "export":
         if not args.dest:
             raise CliError("sessions export: a destination (.zip) is required")
+        if not str(args.dest).endswith(".zip"):
+            raise CliError(
+                f"sessions export: the destination must be a .zip file name, got {args.dest}"
+            )
         print(f"exported to {export_session(root, args.name, args.dest)}")
         return 0
     delete_session(root, args.name)
@@ -123,7 +128,8 @@ def _print_saved_summary(r) -> None:
 def cmd_replay(args) -> int:
     from .sessions import TOLERANCES, load_session, replay
 
-    s = load_session(args.path)
+    # the saved summaries need no array: those are decompressed only to compare a recomputation
+    s = load_session(args.path, arrays=args.recompute, verify=False)
     print(f"session {s.name}: revision {s.revision}, {len(s.runs)} run(s)")
     if args.recompute:
         print(f"recomputing every run; tolerances: {TOLERANCES}")
@@ -287,7 +293,7 @@ def save_series(path, res) -> None:
             "forces": np.array(res.system.forces),
         }
     )
-    with atomic_path(path, suffix=".tmp.npz") as tmp:
+    with atomic_path(path, suffix=".tmp.npz", what="--series") as tmp:
         np.savez_compressed(tmp, **arrays)
 
 
@@ -507,10 +513,26 @@ def cmd_tradeoff(args) -> int:
 
 
 # --------------------------------------------------------------------- record
+@contextlib.contextmanager
+def _bad_arrays(where):
+    """A session's arrays that load but cannot be drawn or recorded (a crafted file: shapes
+    that do not fit the run) are bad input, said in one line."""
+    try:
+        yield
+    except (SessionError, CliError, DesignError, ModelFileError):
+        raise
+    except (ValueError, IndexError, TypeError, KeyError) as exc:
+        raise CliError(
+            f"{where}: a run's arrays have a bad array shape or content "
+            f"({type(exc).__name__}: {str(exc).splitlines()[0][:160] if str(exc) else ''})"
+        ) from None
+
+
 def cmd_record(args) -> int:
     from .app.recording import record_session
 
-    paths = record_session(args.path, args.run)
+    with _bad_arrays(args.path):
+        paths = record_session(args.path, args.run)
     if not paths:
         raise CliError(f"{args.path}: no solve or study run with time series to record")
     for p in paths:
@@ -548,7 +570,8 @@ def cmd_view(args) -> int:
     from .app.scene import TrayScene
     from .sessions import load_session
 
-    entries = scene_entries(load_session(args.path))
+    with _bad_arrays(args.path):
+        entries = scene_entries(load_session(args.path))
     if not entries:
         raise CliError(f"{args.path}: no solve or study run with time series to show")
     scene = TrayScene(host=args.address, port=args.port)
@@ -635,6 +658,12 @@ def cmd_serve(args) -> int:
 
 
 # ---------------------------------------------------------- robustness/sweep
+def _budget():
+    from .solver import budget
+
+    return budget
+
+
 def _parse_tolerances(items) -> dict:
     """``NAME=PCT`` (``kx=5%``, ``stiffness=2``: percent) -> {NAME: fraction}."""
     out = {}
@@ -647,9 +676,10 @@ def _parse_tolerances(items) -> dict:
             v = float(pct)
         except ValueError:
             raise CliError(f"--tolerance {name}: {pct!r} is not a percentage") from None
-        if not np.isfinite(v) or v < 0:
+        lo, hi = _budget().CLI_LIMITS["--tolerance"]
+        if not np.isfinite(v) or not lo <= v <= hi:
             raise CliError(
-                f"--tolerance {name}: must be a finite non-negative percentage, got {pct}"
+                f"--tolerance {name}: must be a percentage in [{lo:g}, {hi:g}], got {pct}"
             )
         if name in out:
             raise CliError(f"--tolerance: {name} is given twice")
@@ -678,9 +708,16 @@ def _parse_vary(items) -> list:
             ) from None
         if not (np.isfinite(lo) and np.isfinite(hi)) or n < 1:
             raise CliError(f"--vary {name.strip()}: LO and HI must be finite and N at least 1")
+        top = _budget().CLI_LIMITS["--vary N"][1]
+        if n > top:
+            raise CliError(f"--vary {name.strip()}: N = {n} is more than the {top} points allowed")
         out.append((name.strip(), lo, hi, n))
     if not out:
         raise CliError("--vary: give at least one NAME=LO:HI:N")
+    points = int(np.prod([v[3] for v in out]))
+    top = _budget().CLI_LIMITS["sweep.points"][1]
+    if points > top:
+        raise CliError(f"--vary: the grid has {points} points, more than the {top} a sweep may run")
     return out
 
 
@@ -698,6 +735,12 @@ def _cluster_args(args):
         raise CliError(
             "--host: only for a local cluster (a running scheduler binds where it was started)"
         )
+    from .distributed import check_scheduler_address, local_security
+
+    if args.scheduler is not None:
+        check_scheduler_address(args.scheduler)  # a malformed address before any work
+    elif args.workers != 0:
+        local_security(args.host, warn=False)  # off loopback without TLS: before any work
     return {"workers": args.workers, "scheduler": args.scheduler} | (
         {} if args.scheduler else {"host": args.host}
     )
@@ -836,6 +879,14 @@ def cmd_robustness(args) -> int:
         | ({"resolve": True} if args.resolve else {})
     )
     record_run(args, "robustness", design, (doc, records), settings)
+    solved = [doc[w]["succeeded"] for w in designs if isinstance(doc.get(w), dict)]
+    if solved and not any(solved):
+        print(
+            f"workbench robustness: error: none of the {doc['samples']} samples could be "
+            "evaluated (the tolerances take the plants out of the model's ranges?)",
+            file=sys.stderr,
+        )
+        return EXIT_BAD_INPUT
     return 0
 
 
@@ -928,7 +979,7 @@ def plot_sweep(doc, metrics, path) -> None:
     axes[-1, 0].set_xlabel(x_name)
     fig.suptitle(f"sweep of {doc['name']} ({doc['run']})", fontsize=9)
     fig.tight_layout()
-    with atomic_path(path, suffix=".tmp.png") as tmp:
+    with atomic_path(path, suffix=".tmp.png", what="--plot") as tmp:
         fig.savefig(tmp, dpi=110)
     plt.close(fig)
 
@@ -1103,6 +1154,7 @@ def cmd_export_forces(args) -> int:
         from .runs import compute_solve, series_arrays
 
         design = load_model(src)
+        _check_export_size(args, design)  # before the solve
         res = compute_solve(design, {"method": args.method})
         if not res.success:
             raise CliError(f"{src}: the solve failed: {res.message}")
@@ -1112,6 +1164,7 @@ def cmd_export_forces(args) -> int:
 
         sess = load_session(src)
         design = sess.design()
+        _check_export_size(args, design)
         runs = [
             r
             for r in sess.runs
@@ -1140,10 +1193,15 @@ def cmd_export_forces(args) -> int:
     text = forces_csv(t, f, [f"f{i + 1}" for i in range(f.shape[1])])
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    with atomic_path(out, suffix=".tmp.csv") as tmp:
+    with atomic_path(out, suffix=".tmp.csv", what="--out") as tmp:
         Path(tmp).write_text(text, encoding="utf-8")
     print(f"wrote {len(t)} samples of {f.shape[1]} forces ({args.span}, {args.rate:g} Hz) to {out}")
     return 0
+
+
+def _check_export_size(args, design) -> None:
+    span = design.simulation.duration if args.span == "run" else 1.0 / design.reference.frequency_hz
+    _budget().check_export_samples(args.rate, span)
 
 
 def add_export_forces_parser(sub) -> None:
@@ -1187,8 +1245,15 @@ def add_export_forces_parser(sub) -> None:
 
 
 # ----------------------------------------------------------------------- main
+class _Parser(argparse.ArgumentParser):
+    """argparse with its usage errors on one line (exit 2), as every other refusal."""
+
+    def error(self, message):
+        self.exit(EXIT_BAD_INPUT, f"{self.prog}: error: {message.splitlines()[0]}\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(
+    p = _Parser(
         prog="workbench",
         description="Feeder workbench: inverse dynamics and DSM of linear vibratory feeders",
     )
@@ -1322,6 +1387,61 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+#: the output-path options (argparse ``dest``, flag): checked before any work
+OUTPUT_OPTIONS = (("json", "--json"), ("series", "--series"), ("plot", "--plot"), ("out", "--out"))
+
+
+def check_output_args(args) -> None:
+    """Every output path the command will write is absent or a regular file (atomic.py)."""
+    for dest, flag in OUTPUT_OPTIONS:
+        value = getattr(args, dest, None)
+        if value:
+            check_output_path(value, flag)
+    if args.command == "sessions" and getattr(args, "dest", None):
+        check_output_path(args.dest, "sessions export")
+
+
+#: argparse ``dest`` -> the budget's name of a command-line number (solver/budget.CLI_LIMITS)
+NUMBER_OPTIONS = {
+    "rate": "--rate",
+    "samples": "--samples",
+    "batch_size": "--batch-size",
+    "seed": "--seed",
+    "port": "--port",
+}
+
+
+def check_number_args(args) -> None:
+    """Every command-line number within the budget's limits, before any work."""
+    import os
+
+    from .solver.budget import check_cli_number, max_workers
+
+    for dest, name in NUMBER_OPTIONS.items():
+        value = getattr(args, dest, None)
+        if value is not None:
+            check_cli_number(name, value)
+    if getattr(args, "workers", None) is not None:
+        check_cli_number("--workers", args.workers, hi=max_workers(os.cpu_count()))
+
+
+def write_failure_json(args, message: str) -> None:
+    """A command refused or failed with ``--json FILE``: the file still says so (SPEC §7)."""
+    path = getattr(args, "json", None)
+    if not path:
+        return
+    try:
+        write_json_atomic(path, {"command": args.command, "success": False, "message": message})
+    except (OSError, ValueError):  # the path itself is what was refused
+        pass
+
+
+def _fail(args, message: str) -> int:
+    print(f"workbench {args.command}: error: {message}", file=sys.stderr)
+    write_failure_json(args, message)
+    return EXIT_BAD_INPUT
+
+
 def main(argv=None) -> int:
     parser = build_parser()
     try:
@@ -1333,30 +1453,37 @@ def main(argv=None) -> int:
 
         # the solver's matrices are small (N ~ 10-100): BLAS threads only contend
         with threadpool_limits(1):
+            check_output_args(args)
+            check_number_args(args)
             check_session_arg(args)
             return args.func(args)
+    except OutputPathError as exc:
+        print(f"workbench {args.command}: error: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
     except (ModelFileError, DesignError, CliError, SessionError) as exc:
-        print(f"workbench {args.command}: error: {exc}", file=sys.stderr)
-        return EXIT_BAD_INPUT
+        return _fail(args, str(exc))
+    except MemoryError:
+        return _fail(
+            args,
+            f"out of memory while running {args.command}: the model or the arguments ask for more "
+            "memory than this process may use",
+        )
     except OSError as exc:
-        print(f"workbench {args.command}: error: {exc}", file=sys.stderr)
-        return EXIT_BAD_INPUT
+        return _fail(args, str(exc))
     except (
         np.linalg.LinAlgError,
         FloatingPointError,
         OverflowError,
         RecursionError,
-        MemoryError,
     ) as exc:
         # a last net: numbers the budget (solver/budget.py) let through but the linear algebra
         # cannot take
-        print(
-            f"workbench {args.command}: error: numerical failure ({type(exc).__name__}: "
+        return _fail(
+            args,
+            f"numerical failure ({type(exc).__name__}: "
             f"{str(exc).splitlines()[0] if str(exc) else ''}); "
             "the model's numbers are probably out of scale",
-            file=sys.stderr,
         )
-        return EXIT_BAD_INPUT
 
 
 if __name__ == "__main__":

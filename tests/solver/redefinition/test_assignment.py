@@ -88,10 +88,7 @@ def test_the_infinite_zeros_sit_where_the_gain_meets_its_bound(paper_design):
 
     big = np.array([1j * 1e7])
     f = np.stack(
-        [
-            causal_chain(s, part, fmap, idyn, fmap, big, np.eye(3)[i : i + 1]).f[0]
-            for i in range(3)
-        ],
+        [causal_chain(s, part, fmap, idyn, fmap, big, np.eye(3)[i : i + 1]).f[0] for i in range(3)],
         axis=1,
     )
     np.testing.assert_allclose(np.linalg.norm(f / big[0] ** 2), res.force_gain, rtol=1e-4)

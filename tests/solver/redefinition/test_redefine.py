@@ -26,8 +26,13 @@ def _inputs(design):
     actual = output_map(part, s.selection(design.outputs))
     ref = Reference(design.reference)
     rd = design.redefinition
-    return s, part, actual, ref.omega, ref.gains(design.outputs), ref.shape_coefficients(
-        rd.harmonics
+    return (
+        s,
+        part,
+        actual,
+        ref.omega,
+        ref.gains(design.outputs),
+        ref.shape_coefficients(rd.harmonics),
     )
 
 
