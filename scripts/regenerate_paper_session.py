@@ -19,7 +19,9 @@ ROOT = Path(__file__).resolve().parents[1]
 
 def main() -> None:
     model = ROOT / "models" / "paper-feeder.toml"
-    s = Session(name="paper-study", model_text=model.read_text(), model_source="models/paper-feeder.toml")
+    s = Session(
+        name="paper-study", model_text=model.read_text(), model_source="models/paper-feeder.toml"
+    )
     record = execute(load_model(model), "study", {})
     assert record.status == "ok", record.message
     s.add_run(record)

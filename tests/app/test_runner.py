@@ -160,7 +160,6 @@ def test_workers_come_from_the_fork_server_with_the_runners_environment_and_fold
     redefinition store's folder and the working folder the runner had when it started the
     worker, as a spawned worker would: a relative store folder set after the fork server
     started ends up under the folder the runner was in."""
-    from dataclasses import replace
     from multiprocessing import forkserver
 
     from workbench.modelfile import dumps_model

@@ -623,8 +623,8 @@ class RedefinitionSettings:
         ui="sidebar",
         help="bound on |pole| so the integration step can follow; empty: derived from "
         "simulation.ts and the integrator's stability region (0.9 x RK4's real-axis limit "
-        "2.785 / ts); a set bound the assignment cannot meet is relaxed to the derived one, and the "
-        "result says so",
+        "2.785 / ts); a set bound the assignment cannot meet is relaxed to the derived one, and "
+        "the result says so",
     )
     matrix: tuple[tuple[float, ...], ...] | None = setting(
         None,

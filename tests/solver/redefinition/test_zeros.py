@@ -8,7 +8,7 @@ import scipy.linalg as sla
 
 from workbench.solver.assembly import assemble
 from workbench.solver.internal import transmission_zeros
-from workbench.solver.partition import output_map, partition
+from workbench.solver.partition import partition
 from workbench.solver.redefinition.zeros import (
     PoleLimits,
     exact_zeros,

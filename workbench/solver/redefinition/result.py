@@ -77,9 +77,9 @@ class Redefinition:
     ``force_gain`` is the high-frequency gain from eta~'' to the forces [kg] and
     ``force_gain_bound`` its bound.  ``drive`` is "outputs" (Eq. 9 driven by eta_des) or
     "motion" (by eta~_des = S~ z*(t), z* the exact periodic motion over ``drive_harmonics``
-    harmonics of ``drive_omega`` [rad/s], or the yardsticks' count when None).  ``bound`` says which pole bound held
-    and ``fallback`` why a fallback was taken ("" when none).  ``cached``: taken from a
-    ``RedefinitionCache`` (``seconds`` is then the lookup's).
+    harmonics of ``drive_omega`` [rad/s], or the yardsticks' count when None).  ``bound``
+    says which pole bound held and ``fallback`` why a fallback was taken ("" when none).
+    ``cached``: taken from a ``RedefinitionCache`` (``seconds`` is then the lookup's).
     """
 
     success: bool
