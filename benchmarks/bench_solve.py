@@ -1,20 +1,18 @@
-"""The what-if loop's figures (issue 14): whole causal solves against python-control.
+"""Whole causal solves against python-control.
 
 All in one run, on one core (the workbench's BLAS policy), best of ``--repeat``:
 
 * python-control's ``forced_response`` of the same 28-state system (Eq. 1, all states as
   outputs) over the same 0.3 s at Ts = 1e-5 s, driven by the solve's forces: the yardstick;
 * the whole cold causal solve of the paper's feeder (assembly, redefinition, inversion,
-  verification, metrics; no cache), as a multiple of it (target <= 5x, aim 3x), sequential
-  and with the redefinition's starts two at a time (``spawn=fork_spawn``, as the CLI and the
-  dashboard's worker run a lone solve; it needs the second core free);
-* the same solve warm after a one-parameter edit (leaf spring k_a2 + 1 %: the cache holds
-  the unedited design's redefinition, so the search starts from its fictitious output and
-  candidates), and a design seen again (cache hit) (target <= 2x);
-* inversion + verification alone (target <= 0.2x);
-* scaling of the whole cold solve: N_b = 4, 8, 16, 32 elements with 3 actuators, and
-  N_A = 2, 3, 5 actuators on 8 elements (exact integrator; target N_b = 32, 3 actuators
-  <= 5 s).
+  verification, metrics; no cache), as a multiple of it (target <= 1x), and the
+  redefinition alone (the closed form: a few milliseconds);
+* the same solve after an edit (leaf spring k_a2 + 1 %) through a cache that holds the
+  unedited design: the cold figures (a cache is only a cache), and a design seen again;
+* inversion + verification alone;
+* scaling of the whole cold solve: N_b = 4, 8, 16, 32, 48, 100 elements with 3 actuators,
+  and N_A = 2, 3, 5 actuators on 8 elements (exact integrator; targets N_b = 32 <= 1 s,
+  N_b = 100 <= 5 s).
 
 python-control is a benchmark-only dependency (``pip install control``; the workbench's
 ``bench`` extra), never imported by the workbench itself.
@@ -33,7 +31,6 @@ from pathlib import Path
 import numpy as np
 
 import workbench  # noqa: F401  (the single-threaded BLAS policy, before numpy is used)
-from workbench.forking import fork_spawn
 from workbench.modelfile import load_model
 from workbench.solver.assembly import assemble
 from workbench.solver.pipeline import solve
@@ -151,31 +148,29 @@ def paper(d, repeat):
     red = cold.redefinition
     x = cold_s / fr
     print(
-        f"  whole cold causal solve:              {cold_s * 1e3:8.1f} ms  ({x:5.2f}x; target <= 5x "
-        f"{verdict(x, 5)}, aim 3x {verdict(x, 3)})  redefinition {red.seconds * 1e3:.0f} ms, "
-        f"{red.evaluations} evaluations"
+        f"  whole cold causal solve:              {cold_s * 1e3:8.1f} ms  ({x:5.2f}x; target <= 1x "
+        f"{verdict(x, 1)})  redefinition {red.seconds * 1e3:.1f} ms, "
+        f"{red.evaluations} constructions"
     )
     print(f"    per alternating pair: {', '.join(f'{r:.2f}x' for r in ratios)}")
-    par_s, par = best_of(lambda: solve(d, spawn=fork_spawn), repeat)
-    assert np.array_equal(par.inversion.f, cold.inversion.f)
-    print(
-        f"  the same, starts two at a time:       {par_s * 1e3:8.1f} ms  ({par_s / fr:5.2f}x)  "
-        "(a forked helper, the same forces; pays when a core is free)"
-    )
     d2 = edited(d)
+    cold2 = solve(d2)
 
     def warm():
         cache = RedefinitionCache()
-        cache.last = cold.redefinition  # as in the dashboard's worker after solving d
-        return solve(d2, cache=cache)
+        solve(d, cache=cache)  # as in the dashboard's worker after solving d
+        t0 = time.perf_counter()
+        out = solve(d2, cache=cache)
+        return time.perf_counter() - t0, out
 
-    warm_s, w = best_of(warm, repeat)
-    x = warm_s / fr
-    wr = w.redefinition
+    warm_s, w = min((warm() for _ in range(repeat)), key=lambda p: p[0])
+    same = float(
+        np.max(np.abs(w.inversion.f - cold2.inversion.f)) / np.abs(cold2.inversion.f).max()
+    )
     print(
-        f"  warm after an edit (k_a2 + 1 %):      {warm_s * 1e3:8.1f} ms  ({x:5.2f}x; target <= 2x "
-        f"{verdict(x, 2)})  redefinition {wr.seconds * 1e3:.0f} ms, {wr.evaluations} evaluations, "
-        f"{wr.warm_starts} warm starts"
+        f"  after an edit (k_a2 + 1 %), cache of the unedited design: {warm_s * 1e3:8.1f} ms  "
+        f"({warm_s / fr:5.2f}x); forces against the edit's cold solve: {same:.1e} relative "
+        f"(target <= 1e-6 {verdict(same, 1e-6)})"
     )
     cache = RedefinitionCache()
     solve(d, cache=cache)
@@ -195,9 +190,10 @@ def paper(d, repeat):
 
 
 def scaling(d):
-    """The whole cold solve for N_b = 4, 8, 16, 32 (3 actuators) and N_A = 2, 3, 5 (8 elements)."""
+    """The whole cold solve for N_b = 4 .. 100 (3 actuators) and N_A = 2, 3, 5 (8 elements)."""
     print("scaling, whole cold causal solve (exact integrator, 0.3 s at 1e-5 s):")
-    for n_el, n_act in ((4, 3), (8, 3), (16, 3), (32, 3), (8, 2), (8, 5)):
+    targets = {(32, 3): 1.0, (100, 3): 5.0}
+    for n_el, n_act in ((4, 3), (8, 3), (16, 3), (32, 3), (48, 3), (100, 3), (8, 2), (8, 5)):
         ds = scaled_feeder(d, n_el, n_act)
         sec, rs = best_of(lambda ds=ds: solve(ds), 1)
         if rs.success:
@@ -205,24 +201,18 @@ def scaling(d):
             iv = (tm.get("inversion_s", 0) + tm.get("simulation_s", 0)) * 1e3
             red = rs.redefinition
             tail = (
-                f"redefinition {red.seconds:.2f} s ({red.evaluations} evaluations"
-                f"{', ' + red.fallback[:40] + ' -> collocated' if red.fallback else ''}), "
+                f"redefinition {red.seconds * 1e3:.0f} ms"
+                f"{' (' + red.fallback[:60] + ' -> collocated)' if red.fallback else ''}, "
                 f"inversion + verification {iv:.0f} ms"
             )
         else:
             tail = rs.message[:100]
-        target = f"  (target <= 5 s: {verdict(sec, 5)})" if (n_el, n_act) == (32, 3) else ""
+        t = targets.get((n_el, n_act))
+        target = f"  (target <= {t:g} s: {verdict(sec, t)})" if t else ""
         print(
-            f"  N_b = {n_el:2d}, N_A = {n_act}: {sec:6.2f} s  N = {rs.system.n:3d}  {tail}{target}",
+            f"  N_b = {n_el:3d}, N_A = {n_act}: {sec:6.2f} s  N = {rs.system.n:3d}  {tail}{target}",
             flush=True,
         )
-        if (n_el, n_act) == (32, 3):  # as `workbench solve` runs it on a free second core
-            par_s, _ = best_of(lambda ds=ds: solve(ds, spawn=fork_spawn), 1)
-            print(
-                f"  N_b = 32, N_A = 3, starts two at a time: {par_s:6.2f} s  "
-                f"(target <= 5 s: {verdict(par_s, 5)})",
-                flush=True,
-            )
 
 
 if __name__ == "__main__":

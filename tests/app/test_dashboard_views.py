@@ -224,10 +224,11 @@ def test_a_figure_tab_is_built_when_first_opened(paper_study, paper_design):
         d.close()
 
 
-def test_a_running_solve_shows_the_searchs_progress_never_an_animated_bar(no_store):
-    """Issue 14: the bar follows the redefinition's starts and rounds (determinate, at most
-    twice a second), and the page has no busy spinner (in a browser without a GPU their
-    animations took most of a core from the worker)."""
+def test_a_running_solve_shows_its_progress_never_an_animated_bar(no_store):
+    """The bar is determinate and never goes back, the status shows what the redefinition
+    did (its closed form's assignment, as the worker reports it), and the page has no busy
+    spinner (in a browser without a GPU its animation took most of a core from the
+    worker)."""
     import time
 
     from workbench.app.dashboard import DashboardSession
@@ -246,9 +247,9 @@ def test_a_running_solve_shows_the_searchs_progress_never_an_animated_bar(no_sto
         d.poll()
         assert d.runner.status == "done"
         assert all(0 <= v <= 100 for v in values) and not d.progress.active
-        shown = [t for t in dict.fromkeys(texts) if "redefinition:" in t]
-        assert shown, texts[-5:]  # the starts and rounds, as the worker reports them
-        assert len(set(values)) >= 2 and values == sorted(values)
+        shown = [t for t in dict.fromkeys(texts) if "zeros assigned in closed form" in t]
+        assert shown, texts[-5:]
+        assert values == sorted(values)
     finally:
         d.close()
 
@@ -272,9 +273,8 @@ def test_a_figure_that_cannot_be_drawn_says_so_in_its_tab():
 
 
 def test_the_shown_run_says_where_its_fictitious_output_came_from(dash, paper_design):
-    """A cold search, a search from the previous design's choice (an edit in the worker's
-    cache) and a cache hit each say so under the solve's table, from the stored document:
-    a warm-started edit may differ from the CLI's cold solve of the same design."""
+    """Under the solve's table, from the stored document: the zeros assigned (kept, moved,
+    infinite), or the fallback and why; a cache hit is the same result and says so."""
     from dataclasses import replace
 
     from workbench.solver.pipeline import solve
@@ -282,16 +282,10 @@ def test_the_shown_run_says_where_its_fictitious_output_came_from(dash, paper_de
 
     cache = RedefinitionCache()
     cold = solve(paper_design, cache=cache)
-    edited = replace(paper_design, beam=replace(paper_design.beam, EI=paper_design.beam.EI * 1.01))
-    warm = solve(edited, cache=cache)
-    again = solve(edited, cache=cache)
-    assert not cold.redefinition.warm_starts and warm.redefinition.warm_starts
+    again = solve(paper_design, cache=cache)
     assert again.redefinition.cached
-    notes = [dash._solve_html(solve_report(r)) for r in (cold, warm, again)]
-    assert "design: searched cold." in notes[0]
-    assert "design: searched from the previous design's choice." in notes[1]
-    assert (
-        "from the cache (searched from the previous design's choice when first solved)"
-        in (notes[2])
-    )
-    assert all("a cold solve (the CLI's) may choose another" in n for n in notes)
+    fb = solve(replace(paper_design, redefinition=replace(paper_design.redefinition, sigma=1e5)))
+    notes = [dash._solve_html(solve_report(r)) for r in (cold, again, fb)]
+    assert "design: zeros assigned in closed form (7 kept, 1 moved, 3 infinite)" in notes[0]
+    assert "from the cache: the same result" in notes[1] and "cache" not in notes[0]
+    assert "design: the collocated fallback" in notes[2]

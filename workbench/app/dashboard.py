@@ -167,27 +167,31 @@ _OFFLINE = None
 
 
 def _search_note(docs: dict) -> str:
-    """Where each shown run's fictitious output (Eqs. 8-9) came from, from its stored
-    document: a cold search, a search from the previous design's choice (a warm start: the
-    worker keeps an edited design on that choice where it still tracks, so a cold solve of
-    the same design, the CLI's, may choose another and give other figures), or the cache."""
+    """How each shown run's fictitious output (Eqs. 8-9) was made, from its stored document:
+    the zeros assigned in closed form (kept, moved, infinite), or the fallback and why."""
+    from html import escape
+
     parts = []
     for name, doc in docs.items():
         rd = (doc or {}).get("internal_dynamics", {}).get("redefinition", {})
-        if "warm" not in rd:  # a document from before these were recorded: nothing to say
+        if "zeros" not in rd:  # a document from before these were recorded: nothing to say
             continue
-        how = "searched from the previous design's choice" if rd.get("warm") else "searched cold"
+        if rd.get("fallback"):
+            how = f"the collocated fallback, after {rd['fallback']}"
+        elif rd["zeros"]:
+            kinds = [z["kind"] for z in rd["zeros"]]
+            how = (
+                f"zeros assigned in closed form ({kinds.count('kept')} kept, "
+                f"{kinds.count('moved')} moved, {kinds.count('infinite')} infinite)"
+            )
+        else:
+            how = "the exact output (no redefinition needed)"
         if rd.get("cached"):
-            how = f"from the cache ({how} when first solved)"
-        parts.append(f"{name}: {how}")
+            how += ", from the cache: the same result"
+        parts.append(f"{name}: {escape(how)}")
     if not parts:
         return ""
-    return (
-        "<p class='search-note'>Fictitious output: "
-        + "; ".join(parts)
-        + ". A warm start keeps an edited design on its previous choice; a cold solve (the "
-        "CLI's) may choose another.</p>"
-    )
+    return "<p class='search-note'>Fictitious output: " + "; ".join(parts) + ".</p>"
 
 
 class DashboardSession:

@@ -132,14 +132,13 @@ def test_modes_none_and_manual_and_an_unset_bound(paper_design, paper_solve):
 
 def test_an_inadmissible_assignment_is_said_plainly(paper_design):
     args = _inputs(paper_design)
-    red = output_redefinition(*args, replace(paper_design.redefinition, sigma=3e5))
+    rd = replace(paper_design.redefinition, sigma=1e5)  # below -1e5 and within |p| <= 5e4
+    red = output_redefinition(*args, rd)
     assert not red.success
     assert red.message.startswith("zero assignment: no real w meets the pole limits")
-    # the pipeline then names the collocated fallback and why
-    d = replace(paper_design, redefinition=replace(paper_design.redefinition, sigma=3e5))
-    res = solve(d)
-    assert "collocated fallback" in res.redefinition.message
-    assert "no real w meets the pole limits" in res.redefinition.message
+    # the pipeline then names the fallback and why
+    res = solve(replace(paper_design, redefinition=rd))
+    assert res.redefinition.fallback and "collocated fallback" in res.redefinition.message
 
 
 def test_a_damping_that_is_not_rayleigh_is_refused_by_name(paper_design):
