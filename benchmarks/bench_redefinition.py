@@ -56,13 +56,15 @@ def figures(design) -> dict:
 
 def kernel_run(core: str) -> dict | None:
     env = {**os.environ, "OPENBLAS_CORETYPE": core, "OPENBLAS_NUM_THREADS": "1"}
+    here = str(Path(__file__).parent)
     code = (
-        "import json, sys; sys.path.insert(0, %r)\n"
+        f"import json, sys; sys.path.insert(0, {here!r})\n"
         "from bench_redefinition import figures, MODEL\n"
         "from workbench.modelfile import load_model\n"
         "f = figures(load_model(MODEL))\n"
-        "print(json.dumps({k: v for k, v in f.items() if not k.startswith(('forces_', 'imp'))}))\n"
-    ) % str(Path(__file__).parent)
+        "skip = ('forces_', 'imp')\n"
+        "print(json.dumps({k: v for k, v in f.items() if not k.startswith(skip)}))\n"
+    )
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env)
     if r.returncode != 0:
         return None
@@ -88,18 +90,19 @@ def main() -> None:
                     figures(with_parameters(d, {name: v * (1 + sign * 1e-8)})),
                 )
             )
-    print(
-        f"cold studies of {MODEL.name}, one value changed by 1e-8 of itself ({len(rows) - 1} studies):"
-    )
-    print(
-        f"  {'case':16s} {'e_yt %':>9s} {'e_yni %':>9s} {'e_phi %':>9s} {'F orig kN':>10s} {'F mod kN':>10s}"
-    )
+    n = len(rows) - 1
+    print(f"cold studies of {MODEL.name}, one value changed by 1e-8 of itself ({n} studies):")
+    head = ("case", "e_yt %", "e_yni %", "e_phi %", "F orig kN", "F mod kN")
+    print("  " + " ".join(f"{h:>16s}" if i == 0 else f"{h:>10s}" for i, h in enumerate(head)))
+
+    def line(name, f):
+        fb = f.get("fallback_original") or f.get("fallback_modified") or ""
+        cells = [f[k] for k in CUTS] + [f["force_original"] / 1e3, f["force_modified"] / 1e3]
+        txt = " ".join(f"{c:10.4f}" for c in cells)
+        print(f"  {name:>16s} {txt}" + (f"  fallback: {fb}" if fb else ""))
+
     for name, f in rows:
-        print(
-            f"  {name:16s} {f['max_e_yt']:9.4f} {f['max_e_yni']:9.4f} {f['max_e_phi']:9.4f} "
-            f"{f['force_original'] / 1e3:10.4f} {f['force_modified'] / 1e3:10.4f}"
-            f"{'  fallback: ' + (f['fallback_original'] or f['fallback_modified']) if f['fallback_original'] or f['fallback_modified'] else ''}"
-        )
+        line(name, f)
     cores = ("Haswell", "Sandybridge", "Prescott", "Nehalem", "SkylakeX")
     kern = []
     flags = open("/proc/cpuinfo").read() if os.path.exists("/proc/cpuinfo") else ""
@@ -112,30 +115,29 @@ def main() -> None:
             print(f"  kernel {core}: could not run here")
             continue
         kern.append((f"kernel {core}", f))
-        print(
-            f"  {'kernel ' + core:16s} {f['max_e_yt']:9.4f} {f['max_e_yni']:9.4f} "
-            f"{f['max_e_phi']:9.4f} {f['force_original'] / 1e3:10.4f} {f['force_modified'] / 1e3:10.4f}"
-        )
+        line(f"kernel {core}", f)
     allf = [f for _, f in rows + kern]
+
+    def met(ok):
+        return "met" if ok else "NOT met"
+
     print("spread over all of them:")
     for k in CUTS:
         vals = [f[k] for f in allf]
         sp = max(vals) - min(vals)
         print(
-            f"  {k} cut: {min(vals):.5f} .. {max(vals):.5f} %, spread {sp:.2e} pp (target <= 0.2: {'met' if sp <= 0.2 else 'NOT met'})"
+            f"  {k} cut: {min(vals):.5f} .. {max(vals):.5f} %, spread {sp:.2e} pp "
+            f"(target <= 0.2: {met(sp <= 0.2)})"
         )
     for k in ("force_original", "force_modified"):
         vals = np.array([f[k] for f in allf])
         sp = (vals.max() - vals.min()) / vals.mean() * 100
-        print(
-            f"  average force RMS, {k[6:]}: spread {sp:.2e} % (target <= 1 %: {'met' if sp <= 1 else 'NOT met'})"
-        )
+        print(f"  average force RMS, {k[6:]}: spread {sp:.2e} % (target <= 1 %: {met(sp <= 1)})")
     print("Table 2 cuts of the file (target: each at least 50 %; the paper -49 / -50 / -46 %):")
     for k in CUTS:
-        ok = base[k] <= -50
         print(
-            f"  {k}: whole run {base[k]:.2f} %, last period {base['last_' + k]:.2f} %, exact periodic "
-            f"inverse {base['periodic'][k]:.2f} %  ({'met' if ok else 'NOT met'})"
+            f"  {k}: whole run {base[k]:.2f} %, last period {base['last_' + k]:.2f} %, "
+            f"exact periodic inverse {base['periodic'][k]:.2f} %  ({met(base[k] <= -50)})"
         )
     print("imposed RMS errors against the paper's original figures:")
     for name in ("original", "modified"):
@@ -144,9 +146,7 @@ def main() -> None:
             for o, v in base[f"imposed_{name}"].items()
         )
         print(f"  {name}: {txt}")
-    print(
-        "forces RMS / MAX [kN] against the paper's Table 2 original (105 / 121 / 115, 430 / 340 / 340):"
-    )
+    print("forces RMS / MAX [kN] against the paper's Table 2 original (105/121/115, 430/340/340):")
     for name in ("original", "modified"):
         txt = ", ".join(
             f"{k} {r / 1e3:.1f} / {m / 1e3:.1f}"
