@@ -4,10 +4,11 @@ With Rayleigh damping the poles of Eq. 9 for eta~ = S~ z depend on ker S~ alone 
 so the kernel is built from kernel vectors that assign admissible w:
 
 1. the exact output's admissible zeros stay (their eigenvectors are in the kernel);
-2. each inadmissible finite zero w_0 moves to w = clip(|w_0|, w_lo, w_hi) with its own input
-   direction u_0 ((K - w_0 M) q_0 = B u_0): a right-half-plane zero (w_0 < 0) to its mirror
-   in w, a too-slow or too-fast one to the nearest end of the admissible interval (a complex
-   pair to |w_0| and ``zero_spread`` |w_0| with the real and imaginary parts of u_0);
+2. each inadmissible finite zero w_0 moves to w = |w_0| with its own input direction u_0
+   ((K - w_0 M) q_0 = B u_0): a right-half-plane zero (w_0 < 0) to its mirror in w; a value
+   beyond an end of the admissible interval [w_lo, w_hi] is mirrored about that end in log w
+   (``mirror``: a too-fast zero w_0 > w_hi to w_hi^2 / w_0); a complex pair to |w_0| and
+   ``zero_spread`` |w_0| with the real and imaginary parts of u_0;
 3. the infinite zeros (the descriptor case of Eq. 7) all to one w_inf, with the kernel
    vectors (K - w_inf M)^-1 B U_inf, U_inf the span of their input directions (a subspace:
    no basis enters);
@@ -90,15 +91,24 @@ def _kernel(system, structure: ZeroStructure, moved, w_inf):
     return np.hstack(cols)
 
 
+def mirror(t: float, lo: float, hi: float) -> float:
+    """|w_0| brought into [lo, hi]: mirrored about the end it passed, in log w (hi^2 / t above,
+    lo^2 / t below), then clipped.  Continuous, equal to t at either end, and one-to-one
+    near the ends, so that zeros moved from beyond an end stay apart."""
+    if t > hi:
+        t = hi * hi / t
+    elif t < lo:
+        t = lo * lo / t if t > 0 else hi
+    return float(np.clip(t, lo, hi))
+
+
 def _moved(structure: ZeroStructure, lo: float, hi: float, spread: float):
     """(assigned w, kind, exact w, input u) of every moved finite zero."""
     out = []
     for w0, u0 in zip(structure.moved, structure.moved_inputs, strict=True):
-        out.append((float(np.clip(abs(w0), lo, hi)), "moved", w0, np.real(u0)))
+        out.append((mirror(abs(w0), lo, hi), "moved", w0, np.real(u0)))
         if w0.imag != 0:  # a conjugate pair needs two real directions
-            out.append(
-                (float(np.clip(abs(w0) * spread, lo, hi)), "moved", np.conj(w0), np.imag(u0))
-            )
+            out.append((mirror(abs(w0) * spread, lo, hi), "moved", np.conj(w0), np.imag(u0)))
     return out
 
 

@@ -140,8 +140,11 @@ def exact_zeros(
     N0 = sla.null_space(S)
     A = QU.T @ system.K @ N0
     E = QU.T @ system.M @ N0
-    (al, be), V = sla.eig(A, E, homogeneous_eigvals=True)
-    norm = np.hypot(np.abs(al), np.abs(be))
+    # scaled so that the finite/infinite test compares like with like (K ~ w M)
+    scale = np.linalg.norm(A, 1) / max(np.linalg.norm(E, 1), 1e-300)
+    (al, be), V = sla.eig(A / scale, E, homogeneous_eigvals=True)
+    al = al * scale
+    norm = np.hypot(np.abs(al) / scale, np.abs(be))
     norm[norm == 0] = 1.0
     finite = np.abs(be) / norm > _INFINITE_TOL
     w = np.full(al.shape, np.inf, complex)
@@ -174,7 +177,6 @@ def exact_zeros(
     n_inf = int((~finite).sum())
     U_inf = np.zeros((na, 0))
     if n_inf:
-        scale = np.linalg.norm(A, 1) / max(np.linalg.norm(E, 1), 1e-300)
         _, _, _, _, _, Z = sla.ordqz(
             A / scale,
             E,
