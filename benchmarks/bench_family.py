@@ -7,12 +7,12 @@ Per feeder: whether it solves with its own settings (RK4 at ts = 1e-5 s, the pol
 the step), and, when RK4 cannot follow the feeder itself at that step (its own fastest pole,
 Eq. 1, beyond RK4's limit: the solver refuses before the redefinition and says so), with the
 exact integrator instead; the imposed outputs' error RMS over their desired RMS (the worst
-output) over the whole run and over the last period; how the redefinition went (search or the
-collocated fallback, or "search+z*": the search's map driven by the exact periodic motion)
-and the time.  With the study: the steady non-uniformity of the exact periodic inverse,
-original against modified, which DSM objective won (``study.run_study(d).selection``) and the
-causal chain's steady variation (``causal_steady``).  Timings are wall-clock on a shared
-machine.
+output) over the whole run and over the last period; how the redefinition went (the zeros
+"assigned", followed over "all" harmonics, or the "collocated" fallback, its reason printed
+below the table) and the time.  With the study: the steady non-uniformity of the exact
+periodic inverse, original against modified, which DSM objective won
+(``study.run_study(d).selection``) and the causal chain's steady variation
+(``causal_steady``).  Timings are wall-clock on a shared machine.
 """
 
 from __future__ import annotations
@@ -69,6 +69,7 @@ def main():
             f"{'causal var %':>12} {'study s':>7}"
         )
     print(head)
+    reasons = []
     for seed in seeds(args.seeds):
         d = random_feeder(seed)
         t0 = time.perf_counter()
@@ -82,10 +83,13 @@ def main():
         if res.success:
             whole, lastp = imposed_errors(res)
             red = res.redefinition
-            if red.drive == "motion":
-                how = "collocated" if np.array_equal(red.S_tilde, res.system.B.T) else "search+z*"
+            if np.array_equal(red.S_tilde, res.system.B.T):
+                how = "collocated"
+                reasons.append(f"{d.name}: {red.fallback}")
+            elif red.drive == "motion":
+                how = "assigned" if red.drive_harmonics is not None else "assigned/all"
             else:
-                how = "search"
+                how = "outputs"
             row = (
                 f"{d.name:>9} {d.beam.elements:>3} {len(d.actuators):>3} {integ:>7} {'yes':>6} "
                 f"{100 * whole:8.2f} {100 * lastp:8.3f} "
@@ -119,6 +123,9 @@ def main():
         "the step that would): "
         "solved with simulation.integrator = 'exact'"
     )
+    print(f"collocated fallbacks ({len(reasons)}), with the reason each result gives:")
+    for r in reasons:
+        print(f"  {r}")
 
 
 if __name__ == "__main__":

@@ -199,22 +199,16 @@ def solve_causal(
     t1 = time.perf_counter()
     if redefinition.drive == "motion":
         # the fictitious output follows S~ z*(t): Eqs. 9, 6 and 10 with the fictitious map itself
-        drive = motion_drive(
+        inv = motion_inversion(
             system,
+            part,
             design,
             ref,
             actual,
-            redefinition.S_tilde,
-            harmonics=redefinition.drive_harmonics,
-            ramp_periods=None if redefinition.fallback else rd.ramp_periods,
-        )
-        inv = causal_inversion(
-            part,
-            redefinition.fictitious_map,
-            redefinition.internal,
-            drive,
+            redefinition,
             t,
-            integrator=integrator,
+            integrator,
+            ramp_periods=None if redefinition.fallback else rd.ramp_periods,
         )
     else:
         inv = causal_inversion(
@@ -329,12 +323,7 @@ def _judge(
     def verified(alt):
         """(inversion, simulation, figures) of ``alt`` driven by the exact periodic motion,
         or None when its run is not finite."""
-        drive = motion_drive(
-            system, design, ref, actual, alt.S_tilde, harmonics=alt.drive_harmonics
-        )
-        inv_b = causal_inversion(
-            part, alt.fictitious_map, alt.internal, drive, t, integrator=integrator
-        )
+        inv_b = motion_inversion(system, part, design, ref, actual, alt, t, integrator)
         if not np.all(np.isfinite(inv_b.f)):
             return None
         sim_b = simulate(system, inv_b.f, h, integrator=integrator, hold=sim.hold)
@@ -567,6 +556,64 @@ def _alternatives(
     return out
 
 
+def motion_inversion(
+    system: MechanicalSystem,
+    part,
+    design: FeederDesign,
+    ref: Reference,
+    actual: OutputMap,
+    red: Redefinition,
+    t: np.ndarray,
+    integrator: str,
+    ramp_periods: float | None = None,
+):
+    """The causal inversion (Eqs. 9, 6, 10) of a redefinition driven by the exact periodic
+    motion, by superposition: the ramped exact motion z_d(t) (``motion_drive`` with D = I),
+    whose forces B_A^-1 Q_A^T (M z_d'' + C z_d' + K z_d) (Eq. 10) are analytic, plus the
+    deviation integrated from rest through Eq. 9 with the fictitious map, driven by what z_d
+    leaves of eta_des (eta_des - S z_d: the harmonics beyond the drive's and the ramp) and by
+    what z_d leaves of the unactuated rows of Eq. 3 while it ramps in.  The same chain as
+    integrating the whole drive, but the time integration carries only the deviation, so an
+    ill-conditioned Eq. 9 (a stiff, non-normal companion form) costs its relative accuracy
+    on that small part alone."""
+    kw = dict(harmonics=red.drive_harmonics, ramp_periods=ramp_periods)
+    n = system.n
+    series = motion_drive(system, design, ref, actual, None, D=np.eye(n), with_desired=False, **kw)
+    seen = {}
+
+    def zd_fn(tt):
+        # each grid (the steps, RK4's half steps) is asked for twice: computed once
+        key = (len(tt), float(tt[0]), float(tt[-1]))
+        if key not in seen:
+            seen[key] = series(tt)
+        return seen[key]
+
+    S = actual.S
+
+    def rest(tt):
+        """eta_des - S z_d (and its derivatives)."""
+        e, de, dde = ref.desired(design.outputs, tt)
+        zz, dzz, ddzz = zd_fn(tt)
+        return e - S @ zz, de - S @ dzz, dde - S @ ddzz
+
+    na = part.n_a
+    QA, QU = part.Q[:, :na], part.Q[:, na:]
+    PU = [QU.T @ system.M, QU.T @ system.C, QU.T @ system.K]
+
+    def residual(tt):
+        """Q_U^T (M z_d'' + C z_d' + K z_d): zero once the ramp is over."""
+        zz, dzz, ddzz = zd_fn(tt)
+        return PU[0] @ ddzz + PU[1] @ dzz + PU[2] @ zz
+
+    dev = causal_inversion(
+        part, red.fictitious_map, red.internal, rest, t, integrator=integrator, unactuated=residual
+    )
+    z, dz, ddz = zd_fn(t)
+    fd = np.linalg.solve(part.B_A, QA.T @ (system.M @ ddz + system.C @ dz + system.K @ z))
+    zp = dev.z_planned + z.T
+    return replace(dev, f=dev.f + fd.T, z_planned=zp, q_A=zp @ QA, q_U=zp @ QU)
+
+
 def _last_period_relative(t, desired, achieved, period: float) -> np.ndarray:
     """Error RMS over the last period of each column, relative to the desired RMS there."""
     last = t >= t[-1] - period + 1e-12
@@ -656,6 +703,9 @@ def motion_drive(
     terms: int = ENVELOPE_TERMS,
     harmonics: int | None = None,
     ramp_periods: float | None = None,
+    *,
+    D: np.ndarray | None = None,
+    with_desired: bool = True,
 ):
     """eta~_des(t) = S~ z(t) and its two derivatives: what the collocated fallback follows.
 
@@ -694,6 +744,11 @@ def motion_drive(
         those the yardsticks carry (``yardsticks.tolerance``).
     ramp_periods : float, optional
         Without a soft start, the ramp-in of z* [periods]; None: ``yardsticks.ramp_periods``.
+    D : ndarray, optional
+        The map applied to the series instead of S~ - S (the identity gives the ramped exact
+        motion z(t) itself, [N x len(t)]; -S the part of eta_des the series leaves).
+    with_desired : bool
+        Add eta_des(t) (the drive); False returns the series alone.
 
     Returns
     -------
@@ -705,7 +760,7 @@ def motion_drive(
     orders = np.arange(K + 1)
     s = harmonic_s(ref.omega, orders)
     E = ref.phasors(design.outputs, orders)
-    D = np.asarray(S_tilde) - actual.S
+    D = np.asarray(S_tilde) - actual.S if D is None else np.asarray(D, float)
     dw_ = min(1.0, 5e-3 * ref.omega)  # finite-difference step along the imaginary axis [rad/s]
     zs = [exact_inverse(system, actual.S, s + 1j * m * dw_, E)[1] for m in (-2, -1, 0, 1, 2)]
     # d^j/ds^j = (-i)^j d^j/domega^j, five-point stencils
@@ -727,21 +782,28 @@ def motion_drive(
             return qd[0](u)
         return np.where((t > 0) & (t < Ts), qd[m](u) / Ts**m, 0.0)
 
+    na = D.shape[0]
+    # every term and derivative in one right factor: [K+1 x (terms * 3 * na)]
+    R = np.concatenate([(s**r)[:, None] * Pj for Pj in P for r in range(3)], axis=1)
+
     def fn(t):
         t = np.asarray(t, float)
-        na = D.shape[0]
-        g = np.empty((len(P), 3, na, len(t)))  # g_j and its first two derivatives
-        for a in range(0, len(t), 4096):  # chunks: no [len(t) x K] matrix over the whole run
-            ex = np.exp(np.multiply.outer(t[a : a + 4096], s))
-            for j, Pj in enumerate(P):
-                for r in range(3):
-                    g[j, r, :, a : a + 4096] = np.real(ex @ ((s**r)[:, None] * Pj)).T
-        w = [envelope(t, m) for m in range(len(P) + 2)]
-        e, de, dde = ref.desired(design.outputs, t)
+        g = np.empty((len(t), len(P), 3, na))  # g_j and its first two derivatives, time-major
+        flat = g.reshape(len(t), -1)
+        for a in range(0, len(t), 8192):  # chunks: no [len(t) x K] matrix over the whole run
+            ph = np.multiply.outer(t[a : a + 8192], s.imag)  # s = j k w_F: e^{st} = cos + j sin
+            flat[a : a + 8192] = np.cos(ph) @ R.real - np.sin(ph) @ R.imag
+        w = [envelope(t, m)[:, None] for m in range(len(P) + 2)]
+        e = np.zeros((len(t), na))
+        de, dde = e.copy(), e.copy()
         for j in range(len(P)):
-            e = e + w[j] * g[j, 0]
-            de = de + w[j + 1] * g[j, 0] + w[j] * g[j, 1]
-            dde = dde + w[j + 2] * g[j, 0] + 2 * w[j + 1] * g[j, 1] + w[j] * g[j, 2]
-        return e, de, dde
+            g0, g1, g2 = g[:, j, 0], g[:, j, 1], g[:, j, 2]
+            e += w[j] * g0
+            de += w[j + 1] * g0 + w[j] * g1
+            dde += w[j + 2] * g0 + 2 * w[j + 1] * g1 + w[j] * g2
+        if with_desired:
+            e0, de0, dde0 = ref.desired(design.outputs, t)
+            return e0 + e.T, de0 + de.T, dde0 + dde.T
+        return e.T, de.T, dde.T
 
     return fn

@@ -37,6 +37,7 @@ def causal_inversion(
     eta_fn,
     t: np.ndarray,
     integrator: str = "rk4",
+    unactuated=None,
 ) -> Inversion:
     """Forces on the uniform grid ``t`` that make eta follow ``eta_fn`` (causal, from rest).
 
@@ -59,6 +60,9 @@ def causal_inversion(
         Uniform grid from 0 [s].
     integrator : {"rk4", "exact"}
         RK4 (the paper's ODE4) or the exact first-order-hold discretization.
+    unactuated : callable, optional
+        ``unactuated(t)`` returns a force r_U [N_U x len(t)] on the unactuated rows of Eq. 3
+        (Q_U^T (M z'' + C z' + K z) + r_U = 0): Eq. 9 gains the term -r_U on its right.
 
     Returns
     -------
@@ -68,18 +72,27 @@ def causal_inversion(
     t = np.asarray(t, float)
     h = float(t[1] - t[0])
     A, Bw = fictitious.state_matrices()
-    e, de, dde = eta_fn(t)
-    w = np.vstack([e, de, dde]).T  # [K+1 x 3 N_A]
+
+    def inputs(tt):
+        rows = list(eta_fn(tt))
+        if unactuated is not None:
+            rows.append(unactuated(tt))
+        return np.vstack(rows).T
+
+    if unactuated is not None:
+        nu = fictitious.Mt.shape[0]
+        extra = np.vstack([np.zeros((nu, nu)), -np.linalg.solve(fictitious.Mt, np.eye(nu))])
+        Bw = np.hstack([Bw, extra])
+    w = inputs(t)  # [K+1 x 3 N_A (+ N_U)]
     if integrator == "rk4":
         d = rk4_discretization(A, Bw, h)
-        em, dem, ddem = eta_fn(t[:-1] + h / 2)
-        x = integrate(d, w, np.vstack([em, dem, ddem]).T)
+        x = integrate(d, w, inputs(t[:-1] + h / 2))
     else:
         x = integrate(exact_discretization(A, Bw, h, "foh"), w)
     nu = fictitious.Mt.shape[0]
     Mx, Mw = _output_maps(part, actual, A, Bw)
     out = x @ Mx + w @ Mw  # [K+1 x (N_A + N_A + N)]: f, q_A, z
-    na = e.shape[0]
+    na = part.n_a
     return Inversion(
         t=t, f=out[:, :na], q_U=x[:, :nu], q_A=out[:, na : 2 * na], z_planned=out[:, 2 * na :]
     )
