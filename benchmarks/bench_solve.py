@@ -97,7 +97,7 @@ def scaled_feeder(design, n_el, n_act):
         interest=interest,
         nodal_masses=(),
         reference=replace(design.reference, desired=desired),
-        redefinition=replace(design.redefinition, sigma=8.0, max_pole=1e9, max_force_gain=3e4),
+        redefinition=replace(design.redefinition, sigma=8.0, max_pole=None, max_force_gain=3e4),
         yardsticks=replace(design.yardsticks, output_tolerances=None),
         simulation=replace(design.simulation, integrator="exact"),
         dsm=replace(design.dsm, variables=()),

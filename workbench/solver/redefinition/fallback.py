@@ -122,7 +122,7 @@ def collocated_redefinition(
         float(np.abs(p).max()) if p.size else 0.0,
     )
     figures = f"max real part {re_max:.4g} 1/s, max |pole| {fastest:.4g} rad/s (bound {max_pole:g})"
-    if re_max >= -1e-9 * max(fastest, 1.0):
+    if re_max >= -1e-12 * max(fastest, 1.0):
         why = (
             "the feeder is undamped (C = 0): the zeros of any position output then come in "
             "pairs +-s, so no "
