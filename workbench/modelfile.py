@@ -554,7 +554,33 @@ def _strings(value, name, err):
 
 
 def load_model(path) -> FeederDesign:
-    """Load and validate the model file at ``path``."""
+    """Load and validate the model file at ``path``.
+
+    Parameters
+    ----------
+    path : str or Path
+        A model file (TOML, docs/model-file.md).
+
+    Returns
+    -------
+    FeederDesign
+        The frozen design.
+
+    Raises
+    ------
+    ModelFileError
+        A missing, unreadable or invalid file, naming the field and the reason.
+
+    Examples
+    --------
+    >>> d = load_model("models/paper-feeder.toml")
+    >>> d.beam.elements, d.outputs
+    (4, ('y2', 'y4', 'xt'))
+    >>> load_model("no-such.toml")
+    Traceback (most recent call last):
+    ...
+    workbench.modelfile.ModelFileError: no-such.toml: file: no such file
+    """
     p = Path(path)
     try:
         text = read_limited(p, MAX_MODEL_BYTES)

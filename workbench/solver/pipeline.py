@@ -94,6 +94,15 @@ def solve(
     ------
     ValueError
         An unknown ``method``.
+
+    Examples
+    --------
+    >>> from workbench.modelfile import load_model
+    >>> res = solve(load_model("models/paper-feeder.toml"))
+    >>> res.success, res.redefinition.drive
+    (True, 'motion')
+    >>> bool(res.metrics.errors["y2"]["rms"] < 2.51e-6)  # 10x below the paper's 2.51e-5 m
+    True
     """
     if method not in METHODS:
         raise ValueError(f"method: one of causal, {', '.join(YARDSTICKS)}; got {method!r}")

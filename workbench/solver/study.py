@@ -467,6 +467,14 @@ def run_study(
     ------
     DesignError
         An unknown method, before any work.
+
+    Examples
+    --------
+    >>> from workbench.modelfile import load_model
+    >>> st = run_study(load_model("models/paper-feeder.toml"))
+    >>> rows = {r["key"]: r for r in st.table2}
+    >>> bool(rows["max_e_yt"]["variation_pct"] < -40)  # Table 2: the tray more uniform
+    True
     """
     bad = set(methods) - set(METHODS)
     if bad:

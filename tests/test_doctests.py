@@ -1,0 +1,27 @@
+"""The examples in the solver API's docstrings run (load_model, solve, run_study, the
+redefinition), from the project's root as the README runs them."""
+
+import doctest
+import importlib
+import os
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+MODULES = [
+    "workbench.modelfile",
+    "workbench.solver.pipeline",
+    "workbench.solver.study",
+    "workbench.solver.redefinition.redefine",
+]
+
+
+@pytest.mark.parametrize("name", MODULES)
+def test_the_docstring_examples_run(name, monkeypatch):
+    monkeypatch.chdir(ROOT)
+    mod = importlib.import_module(name)
+    res = doctest.testmod(mod, optionflags=doctest.ELLIPSIS | doctest.IGNORE_EXCEPTION_DETAIL)
+    assert res.attempted > 0, f"{name} has no example"
+    assert res.failed == 0
+    assert os.getcwd() == str(ROOT)
