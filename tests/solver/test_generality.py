@@ -127,6 +127,9 @@ def test_every_20_percent_variant_of_the_paper_feeder_solves(name, design):
     res = solve(quick(design))
     assert res.success, f"{name}: {res.message}"
     red = res.redefinition
+    # the zeros are assigned (no fallback), the whole run within 1 % of the desired RMS
+    assert not red.fallback and red.zeros, f"{name}: {red.message}"
+    assert imposed_relative(res, last_period=False).max() <= 0.01
     fastest = float(np.abs(red.stabilized_poles).max())
     assert fastest <= red.max_pole
     if fastest > design.redefinition.max_pole:
@@ -136,6 +139,14 @@ def test_every_20_percent_variant_of_the_paper_feeder_solves(name, design):
     else:
         assert red.bound == "set"
     assert imposed_relative(res, last_period=True).max() <= design.redefinition.steady_tolerance
+
+
+@pytest.mark.parametrize("model", ["paper-feeder", "feeder-6x3", "long-feeder-8x2"])
+def test_the_shipped_feeders_keep_the_assigned_output(model):
+    res = solve(load_model(ROOT / "models" / f"{model}.toml"))
+    red = res.redefinition
+    assert res.success and not red.fallback and red.drive == "motion", red.message
+    assert imposed_relative(res, last_period=False).max() <= 0.01
 
 
 # ------------------------------------------------------------------ the generated family
