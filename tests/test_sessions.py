@@ -319,7 +319,13 @@ def test_cli_records_runs_into_a_session(tmp_path):
     assert s.revision == 2 and len(s.runs) == 2 and s.runs[1].arrays["f"].shape[1] == 3
 
 
-def test_shipped_paper_study_replays_identically():
+@pytest.mark.parametrize("kernel", [None, "Sandybridge"])
+def test_shipped_paper_study_replays_identically(kernel):
+    """On this machine's kernels and on OpenBLAS's Sandybridge ones: the same figures within
+    the stated tolerance (the closed-form redefinition moves with round-off only)."""
+    env = dict(os.environ)
+    if kernel:
+        env.update(OPENBLAS_CORETYPE=kernel, OPENBLAS_NUM_THREADS="1")
     r = subprocess.run(
         [
             sys.executable,
@@ -332,6 +338,7 @@ def test_shipped_paper_study_replays_identically():
         capture_output=True,
         text=True,
         timeout=600,
+        env=env,
     )
     assert r.returncode == 0, r.stdout[-3000:] + r.stderr
     assert "identical within tolerance" in r.stdout

@@ -918,8 +918,12 @@ ATOL = 1e-12  # absolute tolerance of the figures (a figure that is 0 up to roun
 # recomputed with three OpenBLAS kernels (Haswell, Sandybridge, Prescott) moves the actuator
 # masses by up to 1.3e-3 of their span while every homotopy step's cost agrees to 1.3e-14
 SPAN_TOL = 5e-3
+VARIATION_ATOL = 1e-3  # a Table-2 variation [percentage points]: the residuals' own noise
+SHIFT_ATOL = 1e-8  # a spillover's relative shift: 1e-12 is a pole that did not move
 TOLERANCES = (
-    f"figures and costs within rtol {RTOL:g} (atol {ATOL:g}); DSM parameters within "
+    f"figures and costs within rtol {RTOL:g} of the largest of their kind (atol {ATOL:g}; "
+    f"Table 2 variations within {VARIATION_ATOL:g} pp); DSM parameters, and the figures at a "
+    "homotopy's own optimum (its drive force, the selection's candidates), within "
     f"{SPAN_TOL:g} x each variable's bound span (upper - lower); arrays within rtol {RTOL:g} "
     "of their peak, on the saved and recomputed series' common time grid"
 )
@@ -954,6 +958,13 @@ def compare_summaries(
     a, b = _numbers(old), _numbers(new)
     spans = spans or {}
     diffs = []
+    # a figure is compared at the scale of its kind (its key with the indices and numbers
+    # dropped: every phi's error, every pole): a rotation the symmetry keeps at 1e-11 deg,
+    # or a triple pole split by round-off, is noise at the scale of its kind
+    group = {}
+    for k, v in b.items():
+        g = re.sub(r"\d+", "#", k)
+        group[g] = max(group.get(g, 0.0), abs(v))
     for k in sorted(set(a) | set(b)):
         if k not in a:
             continue  # a figure newer than the saved run (e.g. its "conveying") is no difference
@@ -969,9 +980,38 @@ def compare_summaries(
                     f"{k}: saved {a[k]:.9g}, recomputed {b[k]:.9g} (beyond {tol:.3g}, "
                     f"{span_tol:g} of its bound span)"
                 )
-        elif not np.isclose(a[k], b[k], rtol=rtol, atol=atol):
-            diffs.append(f"{k}: saved {a[k]:.9g}, recomputed {b[k]:.9g}")
+        else:
+            x, y = a[k], b[k]
+            if _IMAG_PART.search(k):  # a conjugate pair's order is round-off
+                x, y = abs(x), abs(y)
+            tol = max(atol, rtol * group.get(re.sub(r"\d+", "#", k), 0.0))
+            if k.endswith("variation_pct"):
+                tol = max(tol, VARIATION_ATOL)
+            elif ".comparison.forces.before" in k or k.startswith("selection.candidates["):
+                # evaluated at a homotopy's own optimum (the chosen one, or a candidate the
+                # selection measured), which moves along the flat directions as the DSM
+                # parameters do (SPAN_TOL): compared at that share
+                tol = max(tol, span_tol * abs(y))
+            elif k.endswith("relative_shift"):
+                tol = max(tol, SHIFT_ATOL)
+            if not np.isclose(x, y, rtol=rtol, atol=tol):
+                diffs.append(f"{k}: saved {a[k]:.9g}, recomputed {b[k]:.9g}")
     return diffs
+
+
+# the imaginary part of a pole or zero ([re, im] in the documents)
+_IMAG_PART = re.compile(r"(poles|zeros|exact|stabilized)(\[\d+\])?\[1\]$")
+
+
+def _same_grid(old: dict, new: dict, a) -> bool:
+    """False when ``a``'s time grid (a ``t`` or ``*_t`` series of its length) differs between
+    the two runs (a column's peak decimated one sample apart), else True."""
+    for tk in old:
+        if (tk == "t" or tk.endswith("_t")) and tk in new and np.ndim(a) >= 1:
+            ta, tb = np.asarray(old[tk], float), np.asarray(new[tk], float)
+            if len(ta) == len(a) and ta.shape == tb.shape and not np.array_equal(ta, tb):
+                return False
+    return True
 
 
 def _common_grid(old: dict, new: dict, a, b):
@@ -1015,7 +1055,7 @@ def compare_arrays(
                 diffs.append(f"array {k}: saved {sa}, recomputed {sb}")
             continue
         a, b = np.asarray(old[k], float), np.asarray(new[k], float)
-        if a.shape != b.shape:
+        if a.shape != b.shape or not _same_grid(old, new, a):
             idx = _common_grid(old, new, a, b)
             if idx is None:
                 diffs.append(f"array {k}: saved shape {a.shape}, recomputed {b.shape}")

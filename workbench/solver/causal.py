@@ -757,7 +757,7 @@ def motion_drive(
         (Eqs. 9, 6, 10) with the fictitious map itself.
     """
     K = harmonics or min(harmonics_for_tolerance(ref, design.yardsticks.tolerance), 400)
-    orders = np.arange(K + 1)
+    orders = np.arange(K + 1)  # consecutive: the series' exponentials by recurrence
     s = harmonic_s(ref.omega, orders)
     E = ref.phasors(design.outputs, orders)
     D = np.asarray(S_tilde) - actual.S if D is None else np.asarray(D, float)
@@ -786,21 +786,38 @@ def motion_drive(
     # every term and derivative in one right factor: [K+1 x (terms * 3 * na)]
     R = np.concatenate([(s**r)[:, None] * Pj for Pj in P for r in range(3)], axis=1)
 
-    def fn(t):
-        t = np.asarray(t, float)
-        g = np.empty((len(t), len(P), 3, na))  # g_j and its first two derivatives, time-major
+    R0 = R[:, : 3 * na]  # the j = 0 term alone: all there is once the ramp is over
+
+    def series(t, RR, nterms):
+        """g_j^(r)(t) for j < nterms, time-major [len(t) x nterms x 3 x na]."""
+        g = np.empty((len(t), nterms, 3, na))
         flat = g.reshape(len(t), -1)
         for a in range(0, len(t), 8192):  # chunks: no [len(t) x K] matrix over the whole run
-            ph = np.multiply.outer(t[a : a + 8192], s.imag)  # s = j k w_F: e^{st} = cos + j sin
-            flat[a : a + 8192] = np.cos(ph) @ R.real - np.sin(ph) @ R.imag
-        w = [envelope(t, m)[:, None] for m in range(len(P) + 2)]
-        e = np.zeros((len(t), na))
-        de, dde = e.copy(), e.copy()
-        for j in range(len(P)):
-            g0, g1, g2 = g[:, j, 0], g[:, j, 1], g[:, j, 2]
-            e += w[j] * g0
-            de += w[j + 1] * g0 + w[j] * g1
-            dde += w[j + 2] * g0 + 2 * w[j + 1] * g1 + w[j] * g2
+            # s = j k w_F, k = 0..K: e^{st} = (e^{j w_F t})^k, one cos and sin per sample
+            base = np.exp(1j * ref.omega * t[a : a + 8192])
+            ex = np.empty((len(base), len(s)), complex)
+            ex[:, 0] = 1.0
+            for k in range(1, len(s)):
+                ex[:, k] = ex[:, k - 1] * base
+            flat[a : a + 8192] = ex.real @ RR.real - ex.imag @ RR.imag
+        return g
+
+    def fn(t):
+        t = np.asarray(t, float)
+        e, de, dde = (np.zeros((len(t), na)) for _ in range(3))
+        ramp = t < Ts
+        if ramp.any():
+            tr = t[ramp]
+            g = series(tr, R, len(P))
+            w = [envelope(tr, m)[:, None] for m in range(len(P) + 2)]
+            for j in range(len(P)):
+                g0, g1, g2 = g[:, j, 0], g[:, j, 1], g[:, j, 2]
+                e[ramp] += w[j] * g0
+                de[ramp] += w[j + 1] * g0 + w[j] * g1
+                dde[ramp] += w[j + 2] * g0 + 2 * w[j + 1] * g1 + w[j] * g2
+        if (~ramp).any():  # w = 1, its derivatives 0
+            g = series(t[~ramp], R0, 1)
+            e[~ramp], de[~ramp], dde[~ramp] = g[:, 0, 0], g[:, 0, 1], g[:, 0, 2]
         if with_desired:
             e0, de0, dde0 = ref.desired(design.outputs, t)
             return e0 + e.T, de0 + de.T, dde0 + dde.T
