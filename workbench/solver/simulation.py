@@ -10,15 +10,23 @@ Two integrators, both written as the linear recurrence they are for a linear sys
   (x+ = e^{hA} x + F0 u_k) or first-order (x+ = e^{hA} x + (F0 - F1) u_k + F1 u_{k+1}), from
   one matrix exponential of the augmented system.
 
-The recurrence is evaluated as a two-level scan (blocks of about sqrt(K / 3) steps advanced
-together, then chained, the block starts' free responses added by one matrix product): the
-plain loop's sums grouped differently, vectorised, so it is as accurate as the loop (kept as
-the reference, ``method="loop"``) and tens of times faster.
+A general recurrence (``integrate``, ``run_recurrence``; the inversion's Eq. 9) is evaluated
+as a two-level scan (blocks of about sqrt(K / 3) steps advanced together, then chained, the
+block starts' free responses added by one matrix product): the plain loop's sums grouped
+differently, vectorised, so it is as accurate as the loop (kept as the reference,
+``method="loop"``) and tens of times faster.
+
+The verification of Eq. 1 (``simulate``) is block-lifted (``LiftedResponse``): with blocks of
+L steps, x_{bL+j} = Phi^j c_b + sum_i H_{j,i} u_{bL+i} (j = 1..L, i = 0..L) with the Markov
+parameters H_{j,i} = Phi^(j-1-i) G0 + Phi^(j-i) G1; the block starts c_b follow a recurrence
+of K / L steps (c_{b+1} = Phi^L c_b + sum_i H_{L,i} u_{bL+i}, the scan above), and every state
+is then one BLAS product [c_b, u_{bL..bL+L}] @ [Phi^j; H_{j,i}] over all blocks.  The powers
+and Markov parameters are computed once per plant and serve any input (``lifted_plant``).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 import numpy as np
 import scipy.linalg as sla
@@ -27,11 +35,14 @@ from .assembly import MechanicalSystem
 
 __all__ = [
     "Discretization",
+    "LiftedResponse",
     "SimulationResult",
     "exact_discretization",
+    "lifted_plant",
     "rk4_discretization",
     "run_recurrence",
     "simulate",
+    "simulate_positions",
 ]
 
 
@@ -258,6 +269,112 @@ def integrate(
 
 
 @dataclass(frozen=True)
+class LiftedResponse:
+    """x_{k+1} = Phi x_k + G0 u_k + G1 u_{k+1} lifted over blocks of ``block`` steps.
+
+    ``Phi_L`` = Phi^L maps one block start to the next; ``H_end`` [(L+1) m x n] the block's
+    inputs u_{bL..bL+L} (rows of a block, flattened) to its end state from rest (the last
+    Markov parameters H_{L,i}); ``W`` [(n + (L+1) m) x L p] maps [c_b, u_{bL..bL+L}] to the
+    block's states x_{bL+1..bL+L} restricted to ``columns`` (p of the n states): Phi^j on the
+    start, H_{j,i} = Phi^(j-1-i) G0 + Phi^(j-i) G1 on the inputs.  Built once per system by
+    :meth:`of`; :meth:`states` applies it to any input.
+    """
+
+    Phi: np.ndarray
+    Phi_L: np.ndarray
+    H_end: np.ndarray
+    W: np.ndarray
+    block: int
+    columns: np.ndarray
+
+    @classmethod
+    def of(cls, Phi: np.ndarray, G0: np.ndarray, G1: np.ndarray, block: int = 8, columns=None):
+        """The lifted form of a discretized system.
+
+        Parameters
+        ----------
+        Phi : ndarray [n x n]
+            One step's state map.
+        G0, G1 : ndarray [n x m]
+            The inputs at the step's start and end (G1 zero for a zero-order hold).
+        block : int
+            L, the steps of a block.
+        columns : sequence of int, optional
+            The states wanted (all by default).
+
+        Returns
+        -------
+        LiftedResponse
+        """
+        n, m = G0.shape
+        L = int(block)
+        P = np.empty((L + 1, n, n))  # P[j] = Phi^j
+        P[0] = np.eye(n)
+        for j in range(1, L + 1):
+            np.matmul(P[j - 1], Phi, out=P[j])
+        M0 = np.matmul(P[:L], G0).transpose(0, 2, 1)  # M0[k] = (Phi^k G0)^T
+        M1 = np.matmul(P[:L], G1).transpose(0, 2, 1)
+        T = np.zeros((L + 1, m, L, n))  # T[i, :, j - 1] = H_{j,i}^T
+        for j in range(1, L + 1):
+            T[:j, :, j - 1] += M0[j - 1 :: -1]
+            T[1 : j + 1, :, j - 1] += M1[j - 1 :: -1]
+        W = np.empty((n + (L + 1) * m, L, n))
+        W[:n] = P[1:].transpose(2, 0, 1)  # W[:n, j - 1] = (Phi^j)^T
+        W[n:] = T.reshape((L + 1) * m, L, n)
+        cols = np.arange(n) if columns is None else np.asarray(columns, int)
+        return cls(
+            Phi=np.asarray(Phi, float),
+            Phi_L=P[L].copy(),
+            H_end=W[n:, L - 1].copy(),
+            W=np.ascontiguousarray(W[:, :, cols]).reshape(W.shape[0], L * len(cols)),
+            block=L,
+            columns=cols,
+        )
+
+    def states(self, u: np.ndarray, x0: np.ndarray | None = None) -> np.ndarray:
+        """The chosen states x_0..x_K driven by the input samples u [K+1 x m].
+
+        Parameters
+        ----------
+        u : ndarray [K+1 x m]
+            Input samples u(k h).
+        x0 : ndarray [n], optional
+            Initial state (zero: from rest).
+
+        Returns
+        -------
+        ndarray [K+1 x p]
+            x_k restricted to ``columns``.
+        """
+        n = self.Phi.shape[0]
+        L = self.block
+        u = np.asarray(u, float)
+        K, m = u.shape[0] - 1, u.shape[1]
+        x0 = np.zeros(n) if x0 is None else np.asarray(x0, float)
+        p = len(self.columns)
+        out = np.empty((K + 1, p))
+        out[0] = x0[self.columns]
+        if K == 0:
+            return out
+        nb = -(-K // L)
+        if nb * L == K and u.flags.c_contiguous:
+            up = u
+        else:  # inputs past the last sample act on no state up to x_K
+            up = np.zeros((nb * L + 1, m))
+            up[: K + 1] = u
+        # block b's inputs u_{bL..bL+L}, overlapping views of the samples
+        U = np.lib.stride_tricks.as_strided(
+            up, shape=(nb, (L + 1) * m), strides=(L * m * up.itemsize, up.itemsize), writeable=False
+        )
+        starts = _blocked_scan(self.Phi_L, U @ self.H_end, x0)[:nb]
+        if nb * L == K:  # the product lands in the result's rows, without a copy
+            np.matmul(np.hstack([starts, U]), self.W, out=out[1:].reshape(nb, L * p))
+        else:
+            out[1:] = (np.hstack([starts, U]) @ self.W).reshape(nb * L, p)[:K]
+        return out
+
+
+@dataclass(frozen=True)
 class SimulationResult:
     """Forward simulation of Eq. 1: t [K+1], z and z' [K+1 x N] from rest."""
 
@@ -267,13 +384,95 @@ class SimulationResult:
     integrator: str
 
 
+def _plant_discretization(system: MechanicalSystem, ts: float, integrator: str, hold: str):
+    """Phi, G0, G1 of x_{k+1} = Phi x_k + G0 f_k + G1 f_{k+1} for Eq. 1 in first-order form,
+    and the integrator's name (RK4's half-step input folded in as the hold defines it)."""
+    A, Bs = system.state_space()
+    if integrator == "rk4":
+        d = rk4_discretization(A, Bs, ts)
+        if hold == "foh":  # the half-step input is the mean of the samples: fold Gm into G0, G1
+            return d.Phi, d.G0 + 0.5 * d.Gm, d.G1 + 0.5 * d.Gm, f"rk4-{hold}"
+        # zero-order hold: every stage of step k sees f_k
+        return d.Phi, d.G0 + d.Gm + d.G1, np.zeros_like(d.G1), f"rk4-{hold}"
+    if integrator == "exact":
+        d = exact_discretization(A, Bs, ts, hold)
+        return d.Phi, d.G0, d.G1, d.method
+    raise ValueError(f"simulation.integrator: unknown integrator {integrator!r}")
+
+
+def lifted_plant(
+    system: MechanicalSystem,
+    ts: float,
+    integrator: str = "rk4",
+    hold: str = "foh",
+    columns=None,
+    block: int = 8,
+) -> LiftedResponse:
+    """Eq. 1 discretized (RK4 or exact) and lifted over blocks, once per plant.
+
+    Parameters
+    ----------
+    system : MechanicalSystem
+        M, C, K, B of Eq. 1.
+    ts : float
+        Sampling step [s].
+    integrator : {"rk4", "exact"}
+        RK4 (the paper's ODE4) or the exact discretization.
+    hold : {"foh", "zoh"}
+        Between samples the forces are held linearly or constant.
+    columns : sequence of int, optional
+        The states of x = [z, z'] wanted (all by default).
+    block : int
+        Steps of a block.
+
+    Returns
+    -------
+    LiftedResponse
+        Its ``states(f)`` are the wanted states for the forces f [K+1 x N_A].
+    """
+    Phi, G0, G1, _ = _plant_discretization(system, ts, integrator, hold)
+    return LiftedResponse.of(Phi, G0, G1, block, columns)
+
+
+def simulate_positions(
+    system: MechanicalSystem,
+    f: np.ndarray,
+    ts: float,
+    labels,
+    integrator: str = "rk4",
+    hold: str = "foh",
+) -> np.ndarray:
+    """The coordinates ``labels`` of z (Eq. 1 from rest) under the forces ``f``.
+
+    Parameters
+    ----------
+    system : MechanicalSystem
+        M, C, K, B of Eq. 1.
+    f : ndarray [K+1 x N_A]
+        Forces f(k ts).
+    ts : float
+        Sampling step [s].
+    labels : sequence of str
+        The coordinates wanted.
+    integrator, hold : str
+        As in :func:`simulate`.
+
+    Returns
+    -------
+    ndarray [K+1 x len(labels)]
+        Those columns of ``simulate(...).z``, to the bit.
+    """
+    cols = [system.index(lab) for lab in labels]
+    return lifted_plant(system, ts, integrator, hold, cols).states(f)
+
+
 def simulate(
     system: MechanicalSystem,
     f: np.ndarray,
     ts: float,
     integrator: str = "rk4",
     hold: str = "foh",
-    method="blocked",
+    method: str = "lifted",
 ) -> SimulationResult:
     """The verification of SPEC §3 item 6: M z'' + C z' + K z = B f(t) (Eq. 1) from rest.
 
@@ -290,7 +489,8 @@ def simulate(
     hold : {"foh", "zoh"}
         Between samples the forces are held linearly or constant.
     method : str
-        The recurrence's evaluation (``run_recurrence``).
+        ``"lifted"`` (``LiftedResponse``) or one of ``run_recurrence``'s (``"loop"``: the
+        step-by-step reference).
 
     Returns
     -------
@@ -298,20 +498,11 @@ def simulate(
         t, z and z' [K+1 x N].
     """
     f = np.asarray(f, float)
-    A, Bs = system.state_space()
-    if integrator == "rk4":
-        d = rk4_discretization(A, Bs, ts)
-        if hold == "foh":  # the half-step input is the mean of the samples: fold Gm into G0, G1
-            v = _inputs(replace(d, G0=d.G0 + 0.5 * d.Gm, G1=d.G1 + 0.5 * d.Gm, Gm=None), f, None)
-        else:  # zero-order hold: every stage of step k sees f_k
-            v = f[:-1] @ (d.G0 + d.Gm + d.G1).T
-        name = f"rk4-{hold}"
-    elif integrator == "exact":
-        d = exact_discretization(A, Bs, ts, hold)
-        v = _inputs(d, f, None)
-        name = d.method
+    Phi, G0, G1, name = _plant_discretization(system, ts, integrator, hold)
+    if method == "lifted":
+        x = LiftedResponse.of(Phi, G0, G1).states(f)
     else:
-        raise ValueError(f"simulation.integrator: unknown integrator {integrator!r}")
-    x = run_recurrence(d.Phi, v, method=method)
+        v = np.hstack([f[:-1], f[1:]]) @ np.vstack([G0.T, G1.T])
+        x = run_recurrence(Phi, v, method=method)
     n = system.n
     return SimulationResult(t=np.arange(len(f)) * ts, z=x[:, :n], zdot=x[:, n:], integrator=name)
