@@ -100,42 +100,41 @@ def tracking_metrics(
     labels = tuple(dict.fromkeys(list(outputs) + list(interest)))
     tray_y = [lab for lab in labels_all if lab.startswith("y")]
     tray_phi = [lab for lab in labels_all if lab.startswith("phi")]
-    for lab in tray_y + tray_phi:
-        if lab not in labels:
-            labels += (lab,)
-    E = np.empty((len(t), len(labels)))
-    for j, lab in enumerate(labels):
-        E[:, j] = (desired[lab] - z[:, idx[lab]]) * _deg(lab)
+    labels += tuple(lab for lab in tray_y + tray_phi if lab not in labels)
     col = {lab: j for j, lab in enumerate(labels)}
-    errors = {
-        lab: {"rms": float(rms(E[:, j])), "max": float(np.max(np.abs(E[:, j])))}
-        for lab, j in col.items()
-    }
-
-    def group_rms(group):
-        if not group:
-            return np.zeros(len(t))
-        return rms(E[:, [col[g] for g in group]], axis=1)
-
+    n_t = len(t)
+    # the errors one coordinate a row, so that each row's reductions run over contiguous memory
+    ET = np.empty((len(labels), n_t))
+    for j, lab in enumerate(labels):
+        ET[j] = desired[lab]
+    ET -= np.asarray(z)[:, [idx[lab] for lab in labels]].T
+    ET *= np.array([_deg(lab) for lab in labels])[:, None]
+    E2 = ET * ET
+    ms = E2.mean(axis=1)
+    mx = np.abs(ET).max(axis=1)
+    errors = {lab: {"rms": float(np.sqrt(ms[j])), "max": float(mx[j])} for lab, j in col.items()}
     yni = [lab for lab in tray_y if lab not in outputs]
-    histories = {
-        "e_eta": group_rms(list(outputs)),
-        "e_yni": group_rms(yni),
-        "e_phi": group_rms(tray_phi),
-        "e_yt": group_rms(tray_y),
-    }
-    summary = {f"max_{k}": float(v.max()) for k, v in histories.items()}
-    summary["rms_e_eta"] = float(rms(histories["e_eta"]))
+    groups = {"e_eta": list(outputs), "e_yni": yni, "e_phi": tray_phi, "e_yt": tray_y}
+    # Fig. 10's histories: each group's mean square at every instant, one product for all four
+    G = np.zeros((len(groups), len(labels)))
+    for g, members in enumerate(groups.values()):
+        G[g, [col[lab] for lab in members]] = 1.0 / max(len(members), 1)
+    H = np.sqrt(G @ E2)
+    histories = dict(zip(groups, H, strict=True))
+    hmax = H.max(axis=1) if n_t else np.zeros(len(groups))
+    summary = {f"max_{k}": float(v) for k, v in zip(groups, hmax, strict=True)}
+    summary["rms_e_eta"] = float(np.sqrt(np.mean(H[0] * H[0])))
     t = np.asarray(t)
     if period is not None and t[-1] - t[0] >= period:
-        last = t >= t[-1] - period + 1e-12
-        summary.update({f"last_max_{k}": float(v[last].max()) for k, v in histories.items()})
+        first = int(np.searchsorted(t, t[-1] - period + 1e-12, side="left"))
+        lmax = H[:, first:].max(axis=1)
+        summary.update({f"last_max_{k}": float(v) for k, v in zip(groups, lmax, strict=True)})
     f = np.asarray(f, float)
-    forces = {
-        n: {"rms": float(rms(f[:, i])), "max": float(np.max(np.abs(f[:, i])))}
-        for i, n in enumerate(force_names)
-    }
+    frms = np.sqrt(np.mean(f * f, axis=0))
+    fmax = np.abs(f).max(axis=0)
+    forces = {n: {"rms": float(frms[i]), "max": float(fmax[i])} for i, n in enumerate(force_names)}
     avg = float(np.mean([v["rms"] for v in forces.values()]))
+    E = ET.T
     return Metrics(
         t=np.asarray(t),
         labels=labels,
