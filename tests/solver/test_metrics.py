@@ -127,3 +127,39 @@ def test_random_runs_and_an_empty_group_equal_the_previous_implementation(output
     z2 = z.copy()
     z2[100, 0] += 1.0
     assert tracking_metrics(t, z2, *args[2:]).errors["y1"]["max"] > 0.9
+
+
+def test_the_studys_figures_are_those_of_the_step_by_step_reference_path(paper_study):
+    """The study's Table-2 figures (lifted simulation, vectorized metrics) against the plain
+    step-by-step recurrence and the per-coordinate metrics, original and modified: within
+    1e-7 relative (the new path moves them by about 1e-12)."""
+    from workbench.solver.simulation import simulate
+
+    for res in (paper_study.original, paper_study.modified):
+        integrator, hold = res.simulation.integrator.split("-")
+        ref = simulate(
+            res.system, res.inversion.f, res.design.simulation.ts, integrator, hold, method="loop"
+        )
+        scale = np.abs(ref.z).max(axis=0)
+        assert np.all(np.abs(res.simulation.z - ref.z).max(axis=0) <= 1e-9 * scale)
+        want = previous_tracking_metrics(
+            ref.t,
+            ref.z,
+            res.system.labels,
+            res.desired,
+            res.design.outputs,
+            res.design.interest,
+            res.inversion.f,
+            res.system.forces,
+            res.reference.period,
+        )
+        got = res.metrics
+        assert set(got.summary) == set(want["summary"])
+        for k, v in want["summary"].items():
+            assert_allclose(got.summary[k], v, rtol=1e-7, atol=0, err_msg=k)
+        for lab, v in want["errors"].items():
+            for kind in ("rms", "max"):
+                assert_allclose(got.errors[lab][kind], v[kind], rtol=1e-7, atol=0, err_msg=lab)
+        for n, v in want["forces"].items():  # the inversion's forces themselves are unchanged
+            assert got.forces[n]["max"] == v["max"]
+            assert_allclose(got.forces[n]["rms"], v["rms"], rtol=1e-13, atol=0)
