@@ -200,7 +200,7 @@ def test_the_lifted_recurrence_equals_the_loop_on_a_random_stable_system(make):
         for K in (1, 7, 1000):
             u = rng.normal(size=(K + 1, m))
             ref = run_recurrence(d.Phi, u[:-1] @ G0.T + u[1:] @ G1.T, x0, method="loop")[:, cols]
-            got = lifted.states(u, x0)
+            got = lifted.states(u, x0)[0]
             assert got.shape == ref.shape
             assert_allclose(got, ref, rtol=0, atol=1e-9 * np.abs(ref).max())
 
@@ -217,4 +217,36 @@ def test_positions_are_the_simulations_columns_to_the_bit(paper_design):
     lifted = lifted_plant(s, 1e-5, "exact", columns=[s.index("xt")])
     for scale in (1.0, -2.0):
         want = simulate(s, scale * f, 1e-5, "exact").z[:, s.index("xt")]
-        assert_allclose(lifted.states(scale * f)[:, 0], want, rtol=0, atol=1e-12 * abs(want).max())
+        assert_allclose(
+            lifted.states(scale * f)[0, :, 0], want, rtol=0, atol=1e-12 * abs(want).max()
+        )
+
+
+@pytest.mark.parametrize("integrator", ["rk4", "exact"])
+def test_a_stack_of_plants_gives_each_plants_own_simulation_to_the_bit(paper_design, integrator):
+    """Plants simulated together (one stack, the same forces) are each what ``simulate`` of
+    that plant alone gives, to the bit, whatever else is in the stack."""
+    from dataclasses import replace
+
+    from workbench.solver.simulation import simulate_many_positions
+
+    t = np.arange(2401) * 1e-5
+    f = _forces(t)
+    plants = [
+        assemble(
+            replace(paper_design, beam=replace(paper_design.beam, EI=paper_design.beam.EI * c))
+        )
+        for c in (1.0, 1.07, 0.9)
+    ]
+    cols = [plants[0].index(lab) for lab in ("y1", "y3", "phi5", "xt")]
+    stack = {k: np.stack([getattr(p, k) for p in plants]) for k in ("M", "C", "K")}
+    Z = simulate_many_positions(
+        stack["M"], stack["C"], stack["K"], plants[0].B, f, 1e-5, cols, integrator
+    )
+    alone = simulate_many_positions(
+        stack["M"][1:2], stack["C"][1:2], stack["K"][1:2], plants[0].B, f, 1e-5, cols, integrator
+    )
+    for s, p in enumerate(plants):
+        assert np.array_equal(Z[s], simulate(p, f, 1e-5, integrator).z[:, cols])
+    assert np.array_equal(alone[0], Z[1])
+    assert not np.array_equal(Z[0], Z[1])

@@ -268,19 +268,59 @@ def integrate(
     return run_recurrence(d.Phi, _inputs(d, u, u_mid), x0, method=method)
 
 
+def _scan_many(Phi: np.ndarray, v: np.ndarray, x0: np.ndarray) -> np.ndarray:
+    """``_blocked_scan`` for a stack of systems: x_{k+1} = Phi_s x_k + v_{s,k} for each s.
+
+    Phi [S x n x n], v [S x K x n], x0 [S x n]; returns [S x K+1 x n].  Every operation acts
+    on the stack at once, slice by slice the single system's, so one system's states do not
+    depend on the others in the stack.
+    """
+    S, K, n = v.shape
+    X = np.empty((S, K + 1, n))
+    X[:, 0] = x0
+    if K == 0:
+        return X
+    L = max(1, int(np.ceil(np.sqrt(K / 3.0))))
+    nb = -(-K // L)
+    V3 = np.zeros((S, nb, L, n))
+    V3.reshape(S, nb * L, n)[:, :K] = v
+    Y = np.empty((S, nb, L, n))
+    PhiT = Phi.transpose(0, 2, 1)
+    y = V3[:, :, 0].copy()
+    Y[:, :, 0] = y
+    for j in range(1, L):
+        y = y @ PhiT
+        y += V3[:, :, j]
+        Y[:, :, j] = y  # state after j+1 steps of each block, from zero
+    P = np.empty((S, L, n, n))  # P[:, j] = Phi^(j+1)
+    P[:, 0] = Phi
+    for j in range(1, L):
+        np.matmul(P[:, j - 1], Phi, out=P[:, j])
+    C = np.empty((S, nb, n))  # state at each block start
+    c = np.asarray(x0, float)[:, None, :]
+    last = Y[:, :, L - 1]
+    PLT = P[:, L - 1].transpose(0, 2, 1)
+    for b in range(nb):
+        C[:, b] = c[:, 0]
+        c = c @ PLT + last[:, b : b + 1]
+    Y += (C @ P.reshape(S, L * n, n).transpose(0, 2, 1)).reshape(S, nb, L, n)
+    X[:, 1:] = Y.reshape(S, nb * L, n)[:, :K]
+    return X
+
+
 @dataclass(frozen=True)
 class LiftedResponse:
-    """x_{k+1} = Phi x_k + G0 u_k + G1 u_{k+1} lifted over blocks of ``block`` steps.
+    """x_{k+1} = Phi x_k + G0 u_k + G1 u_{k+1} lifted over blocks of ``block`` steps, for a
+    stack of S systems driven by the same input.
 
-    ``Phi_L`` = Phi^L maps one block start to the next; ``H_end`` [(L+1) m x n] the block's
-    inputs u_{bL..bL+L} (rows of a block, flattened) to its end state from rest (the last
-    Markov parameters H_{L,i}); ``W`` [(n + (L+1) m) x L p] maps [c_b, u_{bL..bL+L}] to the
-    block's states x_{bL+1..bL+L} restricted to ``columns`` (p of the n states): Phi^j on the
-    start, H_{j,i} = Phi^(j-1-i) G0 + Phi^(j-i) G1 on the inputs.  Built once per system by
-    :meth:`of`; :meth:`states` applies it to any input.
+    ``Phi_L`` [S x n x n] = Phi^L maps one block start to the next; ``H_end``
+    [S x (L+1) m x n] the block's inputs u_{bL..bL+L} (flattened) to its end state from rest
+    (the last Markov parameters H_{L,i}); ``W`` [S x (n + (L+1) m) x L p] maps
+    [c_b, u_{bL..bL+L}] to the block's states x_{bL+1..bL+L} restricted to ``columns`` (p of
+    the n states): Phi^j on the start, H_{j,i} = Phi^(j-1-i) G0 + Phi^(j-i) G1 on the inputs.
+    Built once per system by :meth:`of`; :meth:`states` applies it to any input.
     """
 
-    Phi: np.ndarray
     Phi_L: np.ndarray
     H_end: np.ndarray
     W: np.ndarray
@@ -289,13 +329,13 @@ class LiftedResponse:
 
     @classmethod
     def of(cls, Phi: np.ndarray, G0: np.ndarray, G1: np.ndarray, block: int = 8, columns=None):
-        """The lifted form of a discretized system.
+        """The lifted form of discretized systems.
 
         Parameters
         ----------
-        Phi : ndarray [n x n]
-            One step's state map.
-        G0, G1 : ndarray [n x m]
+        Phi : ndarray [n x n] or [S x n x n]
+            One step's state map (of each system).
+        G0, G1 : ndarray [n x m] or [S x n x m]
             The inputs at the step's start and end (G1 zero for a zero-order hold).
         block : int
             L, the steps of a block.
@@ -306,54 +346,58 @@ class LiftedResponse:
         -------
         LiftedResponse
         """
-        n, m = G0.shape
+        n = np.shape(Phi)[-1]
+        Phi = np.asarray(Phi, float).reshape(-1, n, n)
+        G0 = np.asarray(G0, float).reshape(-1, n, np.shape(G0)[-1])
+        G1 = np.asarray(G1, float).reshape(G0.shape)
+        S, n, m = G0.shape
         L = int(block)
-        P = np.empty((L + 1, n, n))  # P[j] = Phi^j
-        P[0] = np.eye(n)
+        P = np.empty((S, L + 1, n, n))  # P[:, j] = Phi^j
+        P[:, 0] = np.eye(n)
         for j in range(1, L + 1):
-            np.matmul(P[j - 1], Phi, out=P[j])
-        M0 = np.matmul(P[:L], G0).transpose(0, 2, 1)  # M0[k] = (Phi^k G0)^T
-        M1 = np.matmul(P[:L], G1).transpose(0, 2, 1)
-        T = np.zeros((L + 1, m, L, n))  # T[i, :, j - 1] = H_{j,i}^T
+            np.matmul(P[:, j - 1], Phi, out=P[:, j])
+        M0 = np.matmul(P[:, :L], G0[:, None]).transpose(0, 1, 3, 2)  # M0[:, k] = (Phi^k G0)^T
+        M1 = np.matmul(P[:, :L], G1[:, None]).transpose(0, 1, 3, 2)
+        T = np.zeros((S, L + 1, m, L, n))  # T[:, i, :, j - 1] = H_{j,i}^T
         for j in range(1, L + 1):
-            T[:j, :, j - 1] += M0[j - 1 :: -1]
-            T[1 : j + 1, :, j - 1] += M1[j - 1 :: -1]
-        W = np.empty((n + (L + 1) * m, L, n))
-        W[:n] = P[1:].transpose(2, 0, 1)  # W[:n, j - 1] = (Phi^j)^T
-        W[n:] = T.reshape((L + 1) * m, L, n)
+            T[:, :j, :, j - 1] += M0[:, j - 1 :: -1]
+            T[:, 1 : j + 1, :, j - 1] += M1[:, j - 1 :: -1]
+        rows = n + (L + 1) * m
+        W = np.empty((S, rows, L, n))
+        W[:, :n] = P[:, 1:].transpose(0, 3, 1, 2)  # W[:, :n, j - 1] = (Phi^j)^T
+        W[:, n:] = T.reshape(S, (L + 1) * m, L, n)
         cols = np.arange(n) if columns is None else np.asarray(columns, int)
         return cls(
-            Phi=np.asarray(Phi, float),
-            Phi_L=P[L].copy(),
-            H_end=W[n:, L - 1].copy(),
-            W=np.ascontiguousarray(W[:, :, cols]).reshape(W.shape[0], L * len(cols)),
+            Phi_L=P[:, L].copy(),
+            H_end=W[:, n:, L - 1].copy(),
+            W=np.ascontiguousarray(W[..., cols]).reshape(S, rows, L * len(cols)),
             block=L,
             columns=cols,
         )
 
     def states(self, u: np.ndarray, x0: np.ndarray | None = None) -> np.ndarray:
-        """The chosen states x_0..x_K driven by the input samples u [K+1 x m].
+        """The chosen states x_0..x_K of every system driven by the input samples u.
 
         Parameters
         ----------
         u : ndarray [K+1 x m]
-            Input samples u(k h).
-        x0 : ndarray [n], optional
+            Input samples u(k h), the same for every system.
+        x0 : ndarray [n] or [S x n], optional
             Initial state (zero: from rest).
 
         Returns
         -------
-        ndarray [K+1 x p]
+        ndarray [S x K+1 x p]
             x_k restricted to ``columns``.
         """
-        n = self.Phi.shape[0]
+        S, n = self.Phi_L.shape[:2]
         L = self.block
         u = np.asarray(u, float)
         K, m = u.shape[0] - 1, u.shape[1]
-        x0 = np.zeros(n) if x0 is None else np.asarray(x0, float)
+        x0 = np.zeros((S, n)) if x0 is None else np.broadcast_to(np.asarray(x0, float), (S, n))
         p = len(self.columns)
-        out = np.empty((K + 1, p))
-        out[0] = x0[self.columns]
+        out = np.empty((S, K + 1, p))
+        out[:, 0] = x0[:, self.columns]
         if K == 0:
             return out
         nb = -(-K // L)
@@ -366,11 +410,14 @@ class LiftedResponse:
         U = np.lib.stride_tricks.as_strided(
             up, shape=(nb, (L + 1) * m), strides=(L * m * up.itemsize, up.itemsize), writeable=False
         )
-        starts = _blocked_scan(self.Phi_L, U @ self.H_end, x0)[:nb]
+        starts = _scan_many(self.Phi_L, U @ self.H_end, x0)[:, :nb]
+        H = np.empty((S, nb, n + (L + 1) * m))
+        H[:, :, :n] = starts
+        H[:, :, n:] = U
         if nb * L == K:  # the product lands in the result's rows, without a copy
-            np.matmul(np.hstack([starts, U]), self.W, out=out[1:].reshape(nb, L * p))
+            np.matmul(H, self.W, out=out[:, 1:].reshape(S, nb, L * p))
         else:
-            out[1:] = (np.hstack([starts, U]) @ self.W).reshape(nb * L, p)[:K]
+            out[:, 1:] = (H @ self.W).reshape(S, nb * L, p)[:, :K]
         return out
 
 
@@ -384,20 +431,70 @@ class SimulationResult:
     integrator: str
 
 
-def _plant_discretization(system: MechanicalSystem, ts: float, integrator: str, hold: str):
-    """Phi, G0, G1 of x_{k+1} = Phi x_k + G0 f_k + G1 f_{k+1} for Eq. 1 in first-order form,
-    and the integrator's name (RK4's half-step input folded in as the hold defines it)."""
-    A, Bs = system.state_space()
+def plant_discretizations(M, C, K, B, ts: float, integrator: str = "rk4", hold: str = "foh"):
+    """Eq. 1 of a stack of plants discretized: x_{k+1} = Phi x_k + G0 f_k + G1 f_{k+1}.
+
+    Parameters
+    ----------
+    M, C, K : ndarray [S x N x N]
+        Mass, damping and stiffness of each plant (Eq. 1).
+    B : ndarray [S x N x N_A] or [N x N_A]
+        The force input.
+    ts : float
+        Sampling step [s].
+    integrator : {"rk4", "exact"}
+        RK4 (the paper's ODE4, its half-step input folded in as the hold defines it) or the
+        exact discretization of the held forces.
+    hold : {"foh", "zoh"}
+        Between samples the forces are held linearly or constant.
+
+    Returns
+    -------
+    Phi : ndarray [S x 2N x 2N]
+    G0, G1 : ndarray [S x 2N x N_A]
+    name : str
+        The integrator's name (``rk4-foh``, ``exact-zoh``, ...).
+    """
+    M = np.asarray(M, float)
+    S, n = M.shape[0], M.shape[-1]
+    B = np.broadcast_to(np.asarray(B, float), (S, n, np.shape(B)[-1]))
+    m = B.shape[-1]
+    # x = [z, z']: A = [[0, I], [-M^-1 K, -M^-1 C]], Bs = [[0], [M^-1 B]] (as state_space)
+    A = np.zeros((S, 2 * n, 2 * n))
+    A[:, :n, n:] = np.eye(n)
+    A[:, n:, :n] = -np.linalg.solve(M, K)
+    A[:, n:, n:] = -np.linalg.solve(M, C)
+    Bs = np.zeros((S, 2 * n, m))
+    Bs[:, n:] = np.linalg.solve(M, B)
+    I = np.eye(2 * n)
     if integrator == "rk4":
-        d = rk4_discretization(A, Bs, ts)
-        if hold == "foh":  # the half-step input is the mean of the samples: fold Gm into G0, G1
-            return d.Phi, d.G0 + 0.5 * d.Gm, d.G1 + 0.5 * d.Gm, f"rk4-{hold}"
+        hA = ts * A
+        hA2 = hA @ hA
+        hA3 = hA2 @ hA
+        Phi = I + hA + hA2 / 2 + hA3 / 6 + hA3 @ hA / 24
+        G0 = ts / 6 * (I + hA + hA2 / 2 + hA3 / 4) @ Bs
+        Gm = ts / 6 * (4 * I + 2 * hA + hA2 / 2) @ Bs
+        G1 = ts / 6 * Bs
+        if hold == "foh":  # the half-step input is the mean of the samples
+            return Phi, G0 + 0.5 * Gm, G1 + 0.5 * Gm, f"rk4-{hold}"
         # zero-order hold: every stage of step k sees f_k
-        return d.Phi, d.G0 + d.Gm + d.G1, np.zeros_like(d.G1), f"rk4-{hold}"
-    if integrator == "exact":
-        d = exact_discretization(A, Bs, ts, hold)
-        return d.Phi, d.G0, d.G1, d.method
-    raise ValueError(f"simulation.integrator: unknown integrator {integrator!r}")
+        return Phi, G0 + Gm + G1, np.zeros_like(G1), f"rk4-{hold}"
+    if integrator != "exact":
+        raise ValueError(f"simulation.integrator: unknown integrator {integrator!r}")
+    N = 2 * n
+    Maug = np.zeros((S, N + 2 * m, N + 2 * m))
+    Maug[:, :N, :N] = A * ts
+    Maug[:, :N, N : N + m] = Bs * ts
+    Maug[:, N : N + m, N + m :] = np.eye(m)
+    E = sla.expm(Maug)
+    Phi, F0, F1 = E[:, :N, :N], E[:, :N, N : N + m], E[:, :N, N + m :]
+    if hold == "zoh":
+        return Phi, F0, np.zeros_like(F0), "exact-zoh"
+    return Phi, F0 - F1, F1, "exact-foh"
+
+
+def _stack(system: MechanicalSystem):
+    return tuple(getattr(system, k)[None] for k in ("M", "C", "K", "B"))
 
 
 def lifted_plant(
@@ -428,9 +525,9 @@ def lifted_plant(
     Returns
     -------
     LiftedResponse
-        Its ``states(f)`` are the wanted states for the forces f [K+1 x N_A].
+        Its ``states(f)[0]`` are the wanted states for the forces f [K+1 x N_A].
     """
-    Phi, G0, G1, _ = _plant_discretization(system, ts, integrator, hold)
+    Phi, G0, G1, _ = plant_discretizations(*_stack(system), ts, integrator, hold)
     return LiftedResponse.of(Phi, G0, G1, block, columns)
 
 
@@ -460,10 +557,40 @@ def simulate_positions(
     Returns
     -------
     ndarray [K+1 x len(labels)]
-        Those columns of ``simulate(...).z``, to the bit.
+        Those columns of ``simulate(...).z``.
     """
     cols = [system.index(lab) for lab in labels]
-    return lifted_plant(system, ts, integrator, hold, cols).states(f)
+    return lifted_plant(system, ts, integrator, hold, cols).states(f)[0]
+
+
+def simulate_many_positions(
+    M, C, K, B, f: np.ndarray, ts: float, columns, integrator: str = "rk4", hold: str = "foh"
+) -> np.ndarray:
+    """Coordinates ``columns`` of z for a stack of plants driven by the same forces (Eq. 1
+    from rest): what a Monte Carlo sample of the open-loop drive simulates.
+
+    Parameters
+    ----------
+    M, C, K : ndarray [S x N x N]
+        The plants (Eq. 1).
+    B : ndarray [N x N_A] or [S x N x N_A]
+        The force input.
+    f : ndarray [K+1 x N_A]
+        Forces f(k ts).
+    ts : float
+        Sampling step [s].
+    columns : sequence of int
+        The coordinates of z wanted.
+    integrator, hold : str
+        As in :func:`simulate`.
+
+    Returns
+    -------
+    ndarray [S x K+1 x len(columns)]
+        Plant s's coordinates, those of ``simulate`` of that plant alone.
+    """
+    Phi, G0, G1, _ = plant_discretizations(M, C, K, B, ts, integrator, hold)
+    return LiftedResponse.of(Phi, G0, G1, 8, columns).states(f)
 
 
 def simulate(
@@ -498,11 +625,11 @@ def simulate(
         t, z and z' [K+1 x N].
     """
     f = np.asarray(f, float)
-    Phi, G0, G1, name = _plant_discretization(system, ts, integrator, hold)
+    Phi, G0, G1, name = plant_discretizations(*_stack(system), ts, integrator, hold)
     if method == "lifted":
-        x = LiftedResponse.of(Phi, G0, G1).states(f)
+        x = LiftedResponse.of(Phi, G0, G1).states(f)[0]
     else:
-        v = np.hstack([f[:-1], f[1:]]) @ np.vstack([G0.T, G1.T])
-        x = run_recurrence(Phi, v, method=method)
+        v = np.hstack([f[:-1], f[1:]]) @ np.vstack([G0[0].T, G1[0].T])
+        x = run_recurrence(Phi[0], v, method=method)
     n = system.n
     return SimulationResult(t=np.arange(len(f)) * ts, z=x[:, :n], zdot=x[:, n:], integrator=name)
