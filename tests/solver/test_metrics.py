@@ -163,3 +163,20 @@ def test_the_studys_figures_are_those_of_the_step_by_step_reference_path(paper_s
         for n, v in want["forces"].items():  # the inversion's forces themselves are unchanged
             assert got.forces[n]["max"] == v["max"]
             assert_allclose(got.forces[n]["rms"], v["rms"], rtol=1e-13, atol=0)
+
+
+def test_the_figures_of_many_runs_are_each_runs_own_to_the_bit():
+    from workbench.solver.metrics import tracking_figures_many
+
+    rng = np.random.default_rng(9)
+    labels_all = ("y1", "phi1", "y2", "phi2", "y3", "phi3", "xt")
+    t = np.arange(1201) * 1e-4
+    Z = rng.normal(size=(3, len(t), len(labels_all))) * 1e-3
+    desired = {lab: rng.normal(size=len(t)) * 1e-3 for lab in labels_all}
+    out, interest = ("y2", "xt"), ("y1", "y3", "phi2")
+    many = tracking_figures_many(t, Z, labels_all, desired, out, interest, 0.02)
+    assert len(many) == 3
+    for s in range(3):
+        m = tracking_metrics(t, Z[s], labels_all, desired, out, interest, Z[s, :, :1], ("f",), 0.02)
+        assert many[s] == (m.errors, m.summary)
+    assert many[0] != many[1]

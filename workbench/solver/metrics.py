@@ -17,7 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["Metrics", "rms", "tracking_metrics", "variation"]
+__all__ = ["Metrics", "rms", "tracking_figures_many", "tracking_metrics", "variation"]
 
 
 def rms(x, axis=0):
@@ -62,6 +62,61 @@ class Metrics:
     average_force_rms: float
 
 
+def _layout(labels_all, outputs, interest):
+    """The error labels (outputs, coordinates of interest, then every tray y and phi) and the
+    Fig. 10 groups' weights G [4 x labels] (each row 1/|group| on its members)."""
+    labels = tuple(dict.fromkeys(list(outputs) + list(interest)))
+    tray_y = [lab for lab in labels_all if lab.startswith("y")]
+    tray_phi = [lab for lab in labels_all if lab.startswith("phi")]
+    labels += tuple(lab for lab in tray_y + tray_phi if lab not in labels)
+    col = {lab: j for j, lab in enumerate(labels)}
+    yni = [lab for lab in tray_y if lab not in outputs]
+    groups = {"e_eta": list(outputs), "e_yni": yni, "e_phi": tray_phi, "e_yt": tray_y}
+    G = np.zeros((len(groups), len(labels)))
+    for g, members in enumerate(groups.values()):
+        G[g, [col[lab] for lab in members]] = 1.0 / max(len(members), 1)
+    return labels, tuple(groups), G
+
+
+def _error_figures(Z, z_labels, labels, desired, G, t, period):
+    """The errors and their figures of S runs at once (every pass over whole arrays).
+
+    Z [S x len(t) x len(z_labels)]; returns ET [S x labels x len(t)] (e = desired - z, in deg
+    for rotations, one coordinate a row so that each row's reductions run over contiguous
+    memory), its mean square and maximum per row, the histories H [S x 4 x len(t)] (Fig. 10),
+    their maxima, the run RMS of e_eta and the maxima over the last period (None without one).
+    """
+    idx = {lab: i for i, lab in enumerate(z_labels)}
+    S, n_t = Z.shape[0], Z.shape[1]
+    D = np.empty((len(labels), n_t))
+    for j, lab in enumerate(labels):
+        D[j] = desired[lab]
+    ET = np.empty((S, len(labels), n_t))
+    np.subtract(D, Z[:, :, [idx[lab] for lab in labels]].transpose(0, 2, 1), out=ET)
+    rot = [j for j, lab in enumerate(labels) if _deg(lab) != 1.0]
+    ET[:, rot] *= np.degrees(1.0)  # the other rows' factor is 1
+    E2 = ET * ET
+    ms = E2.mean(axis=-1)
+    mx = np.maximum(ET.max(axis=-1), -ET.min(axis=-1))
+    H = np.sqrt(G @ E2)  # each group's mean square at every instant, one product for all four
+    hmax = H.max(axis=-1) if n_t else np.zeros(H.shape[:2])
+    rms_eta = np.sqrt(np.mean(H[:, 0] * H[:, 0], axis=-1))
+    t = np.asarray(t)
+    lmax = None
+    if period is not None and t[-1] - t[0] >= period:
+        first = int(np.searchsorted(t, t[-1] - period + 1e-12, side="left"))
+        lmax = H[:, :, first:].max(axis=-1)
+    return ET, ms, mx, H, hmax, rms_eta, lmax
+
+
+def _summary(groups, hmax, rms_eta, lmax) -> dict:
+    summary = {f"max_{k}": float(v) for k, v in zip(groups, hmax, strict=True)}
+    summary["rms_e_eta"] = float(rms_eta)
+    if lmax is not None:
+        summary.update({f"last_max_{k}": float(v) for k, v in zip(groups, lmax, strict=True)})
+    return summary
+
+
 def tracking_metrics(
     t, z, labels_all, desired, outputs, interest, f, force_names, period: float | None = None
 ) -> Metrics:
@@ -96,55 +151,70 @@ def tracking_metrics(
         e_phi, e_yt and their maxima (Table 2), ``rms_e_eta``, the forces' RMS and MAX and their
         average RMS.
     """
-    idx = {lab: i for i, lab in enumerate(labels_all)}
-    labels = tuple(dict.fromkeys(list(outputs) + list(interest)))
-    tray_y = [lab for lab in labels_all if lab.startswith("y")]
-    tray_phi = [lab for lab in labels_all if lab.startswith("phi")]
-    labels += tuple(lab for lab in tray_y + tray_phi if lab not in labels)
-    col = {lab: j for j, lab in enumerate(labels)}
-    n_t = len(t)
-    # the errors one coordinate a row, so that each row's reductions run over contiguous memory
-    ET = np.empty((len(labels), n_t))
-    for j, lab in enumerate(labels):
-        ET[j] = desired[lab]
-    ET -= np.asarray(z)[:, [idx[lab] for lab in labels]].T
-    ET *= np.array([_deg(lab) for lab in labels])[:, None]
-    E2 = ET * ET
-    ms = E2.mean(axis=1)
-    mx = np.abs(ET).max(axis=1)
-    errors = {lab: {"rms": float(np.sqrt(ms[j])), "max": float(mx[j])} for lab, j in col.items()}
-    yni = [lab for lab in tray_y if lab not in outputs]
-    groups = {"e_eta": list(outputs), "e_yni": yni, "e_phi": tray_phi, "e_yt": tray_y}
-    # Fig. 10's histories: each group's mean square at every instant, one product for all four
-    G = np.zeros((len(groups), len(labels)))
-    for g, members in enumerate(groups.values()):
-        G[g, [col[lab] for lab in members]] = 1.0 / max(len(members), 1)
-    H = np.sqrt(G @ E2)
-    histories = dict(zip(groups, H, strict=True))
-    hmax = H.max(axis=1) if n_t else np.zeros(len(groups))
-    summary = {f"max_{k}": float(v) for k, v in zip(groups, hmax, strict=True)}
-    summary["rms_e_eta"] = float(np.sqrt(np.mean(H[0] * H[0])))
-    t = np.asarray(t)
-    if period is not None and t[-1] - t[0] >= period:
-        first = int(np.searchsorted(t, t[-1] - period + 1e-12, side="left"))
-        lmax = H[:, first:].max(axis=1)
-        summary.update({f"last_max_{k}": float(v) for k, v in zip(groups, lmax, strict=True)})
-    f = np.asarray(f, float)
-    frms = np.sqrt(np.mean(f * f, axis=0))
-    fmax = np.abs(f).max(axis=0)
+    labels, groups, G = _layout(labels_all, outputs, interest)
+    ET, ms, mx, H, hmax, rms_eta, lmax = _error_figures(
+        np.asarray(z)[None], labels_all, labels, desired, G, t, period
+    )
+    errors = {
+        lab: {"rms": float(np.sqrt(ms[0, j])), "max": float(mx[0, j])}
+        for j, lab in enumerate(labels)
+    }
+    histories = dict(zip(groups, H[0], strict=True))
+    summary = _summary(groups, hmax[0], rms_eta[0], None if lmax is None else lmax[0])
+    fT = np.array(np.asarray(f, float).T, order="C")  # one force a row: contiguous reductions
+    frms = np.sqrt(np.mean(fT * fT, axis=1))
+    fmax = np.maximum(fT.max(axis=1, initial=0.0), -fT.min(axis=1, initial=0.0))
     forces = {n: {"rms": float(frms[i]), "max": float(fmax[i])} for i, n in enumerate(force_names)}
     avg = float(np.mean([v["rms"] for v in forces.values()]))
-    E = ET.T
     return Metrics(
         t=np.asarray(t),
         labels=labels,
-        error_series=E,
+        error_series=ET[0].T,
         errors=errors,
         histories=histories,
         summary=summary,
         forces=forces,
         average_force_rms=avg,
     )
+
+
+def tracking_figures_many(
+    t, Z, z_labels, desired, outputs, interest, period: float | None = None
+) -> list[tuple[dict, dict]]:
+    """The error figures of :func:`tracking_metrics` for S runs on one grid at once.
+
+    Parameters
+    ----------
+    t : ndarray
+        The runs' time grid [s].
+    Z : ndarray
+        [S x len(t) x len(z_labels)] the simulated motions (Eq. 1), e.g. the perturbed plants
+        of a robustness study driven by the same forces.
+    z_labels : sequence of str
+        The labels of Z's columns, in the system's order; every tray y and phi among them.
+    desired, outputs, interest, period
+        As in :func:`tracking_metrics`.
+
+    Returns
+    -------
+    list of (errors, summary)
+        Per run, ``Metrics.errors`` and ``Metrics.summary`` as ``tracking_metrics`` gives them
+        for that run alone (to the bit).
+    """
+    labels, groups, G = _layout(z_labels, outputs, interest)
+    _, ms, mx, _, hmax, rms_eta, lmax = _error_figures(
+        np.asarray(Z), z_labels, labels, desired, G, t, period
+    )
+    rms = np.sqrt(ms)
+    out = []
+    for s in range(len(rms)):
+        errors = {
+            lab: {"rms": float(rms[s, j]), "max": float(mx[s, j])} for j, lab in enumerate(labels)
+        }
+        out.append(
+            (errors, _summary(groups, hmax[s], rms_eta[s], None if lmax is None else lmax[s]))
+        )
+    return out
 
 
 def variation(original: float, modified: float) -> float:
