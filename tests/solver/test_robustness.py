@@ -203,8 +203,24 @@ def test_one_sample_recomputed_alone_gives_the_same_figures(drives, paper_design
         d.t, z, system.labels, d.desired, plant.outputs, plant.interest, d.f, system.forces, 1 / 35
     )
     got = whole[3]["designs"]["modified"]["figures"]
-    assert got["max_e_yt"] == m.summary["max_e_yt"] and got["rms_y2"] == m.errors["y2"]["rms"]
-    assert got["last_max_e_phi"] == m.summary["last_max_e_phi"]
+    # the batch builds M and K from the nominal assembly and its derivatives (round-off apart
+    # from assembling the plant anew)
+    for key, want in (
+        ("max_e_yt", m.summary["max_e_yt"]),
+        ("rms_y2", m.errors["y2"]["rms"]),
+        ("last_max_e_phi", m.summary["last_max_e_phi"]),
+        ("max_xt", m.errors["xt"]["max"]),
+    ):
+        assert got[key] == pytest.approx(want, rel=1e-10, abs=0), key
+    # and the plant's own design path gives the figures to the bit
+    assert d.figures(plant) == {
+        **{k: v for k, v in m.summary.items()},
+        **{
+            f"{kind}_{lab}": m.errors[lab][kind]
+            for kind in ("rms", "max")
+            for lab in ("y2", "y4", "xt", "y1", "y3", "y5")
+        },
+    }
 
 
 def test_a_failing_sample_is_reported_with_its_parameters(drives, paper_design):

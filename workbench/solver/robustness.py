@@ -40,8 +40,8 @@ import numpy as np
 
 from .assembly import assemble
 from .design import DesignError, FeederDesign
-from .metrics import Metrics, tracking_metrics
-from .simulation import simulate
+from .metrics import Metrics, tracking_figures_many
+from .simulation import simulate_many_positions
 
 __all__ = [
     "DISTRIBUTIONS",
@@ -280,6 +280,18 @@ def perturbed(
 
 
 # ---------------------------------------------------------------------- figures
+def _table2(errors: Mapping, summary: Mapping, outputs: Sequence[str]) -> dict[str, float]:
+    """The Table-2 error figures from a run's ``errors`` (in the metrics' label order) and
+    ``summary``."""
+    out = {k: float(v) for k, v in summary.items()}
+    imposed = list(outputs)
+    others = [lab for lab in errors if lab.startswith("y") and lab not in imposed]
+    for kind in ("rms", "max"):
+        for lab in imposed + others:
+            out[f"{kind}_{lab}"] = float(errors[lab][kind])
+    return out
+
+
 def table2_figures(m: Metrics, outputs: Sequence[str], forces: bool = False) -> dict[str, float]:
     """The Table-2 figures of a run (the keys of ``study.table2``).
 
@@ -301,12 +313,7 @@ def table2_figures(m: Metrics, outputs: Sequence[str], forces: bool = False) -> 
     dict
         key -> figure [m, deg or N].
     """
-    out = {k: float(v) for k, v in m.summary.items()}
-    imposed = list(outputs)
-    others = [lab for lab in m.labels if lab.startswith("y") and lab not in imposed]
-    for kind in ("rms", "max"):
-        for lab in imposed + others:
-            out[f"{kind}_{lab}"] = float(m.errors[lab][kind])
+    out = _table2(m.errors, m.summary, outputs)
     if forces:
         for kind in ("rms", "max"):
             for f, v in m.forces.items():
@@ -357,25 +364,50 @@ class OpenLoopDrive:
             S_tilde=None if res.redefinition is None else res.redefinition.S_tilde,
         )
 
+    def position_labels(self, system) -> list[str]:
+        """The coordinates the figures need (outputs, coordinates of interest, every tray y and
+        phi), in the system's order."""
+        need = set(self.design.outputs) | set(self.design.interest)
+        return [lab for lab in system.labels if lab in need or lab.startswith(("y", "phi"))]
+
+    def figures_of_plants(self, M, C, K, B, labels) -> list[dict[str, float]]:
+        """Drive a stack of plants [S x N x N] (Eq. 1) with the nominal forces; their Table-2
+        figures, each plant's as if simulated alone.
+
+        Raises
+        ------
+        FloatingPointError
+            A plant's simulation diverged (the message names the first).
+        """
+        system_index = {lab: i for i, lab in enumerate(self.design.labels)}
+        cols = [system_index[lab] for lab in labels]
+        Z = simulate_many_positions(
+            M, C, K, B, self.f, self.ts, cols, integrator=self.integrator, hold=self.hold
+        )
+        bad = ~np.isfinite(Z).all(axis=(1, 2))
+        if bad.any():
+            raise FloatingPointError(
+                f"the simulation of the perturbed plant diverged (plant {int(np.argmax(bad))})"
+            )
+        many = tracking_figures_many(
+            self.t, Z, labels, self.desired, self.design.outputs, self.design.interest, self.period
+        )
+        return [_table2(e, sm, self.design.outputs) for e, sm in many]
+
     def figures(self, design: FeederDesign) -> dict[str, float]:
         """Drive ``design`` (a perturbed copy of this one's) with the nominal forces; its
         figures."""
         system = assemble(design)
-        sim = simulate(system, self.f, self.ts, integrator=self.integrator, hold=self.hold)
-        if not np.all(np.isfinite(sim.z)):
-            raise FloatingPointError("the simulation of the perturbed plant diverged")
-        m = tracking_metrics(
-            self.t,
-            sim.z,
-            system.labels,
-            self.desired,
-            design.outputs,
-            design.interest,
-            self.f,
-            system.forces,
-            self.period,
-        )
-        return table2_figures(m, design.outputs)
+        try:
+            return self.figures_of_plants(
+                system.M[None],
+                system.C[None],
+                system.K[None],
+                system.B,
+                self.position_labels(system),
+            )[0]
+        except FloatingPointError:
+            raise FloatingPointError("the simulation of the perturbed plant diverged") from None
 
 
 @dataclass(frozen=True)
@@ -462,7 +494,125 @@ def robustness_batch(problem: RobustnessProblem, indices: Sequence[int]) -> list
         Per sample: its index, deviations and, per design, the figures (Table 2 of the
         perturbed plant driven by the nominal forces, Eq. 1) or the reason it failed.
     """
-    return [_sample(problem, i) for i in indices]
+    t0 = time.perf_counter()
+    indices = [int(i) for i in indices]
+    if problem.resolve:  # each sample's own solve dominates: one at a time
+        return [_sample(problem, i) for i in indices]
+    devs = [
+        sample_deviations(
+            problem.reference_design, problem.tolerances, problem.seed, i, problem.distribution
+        )
+        for i in indices
+    ]
+    records = [
+        {"sample": i, "deviations": d, "designs": {}} for i, d in zip(indices, devs, strict=True)
+    ]
+    for name, drive in problem.drives.items():
+        for rec, entry in zip(records, _open_loop_entries(drive, devs), strict=True):
+            rec["designs"][name] = entry
+    each = (time.perf_counter() - t0) / max(len(records), 1)
+    for rec in records:
+        rec["seconds"] = each
+    return records
+
+
+PLANTS_TOGETHER = 16  # plants simulated as one stack: the stack's Python steps shared, cache-sized
+
+
+def _admissible(design: FeederDesign) -> dict[str, tuple]:
+    """Per physical parameter the interval its field admits (lo, hi, lo_open, hi_open)."""
+
+    def interval(obj, name):
+        f = {f.name: f for f in dataclasses.fields(obj)}[name]
+        return f.metadata.get("interval") or (-math.inf, math.inf, True, True)
+
+    out = {"EI": interval(design.beam, "EI"), "rhoA": interval(design.beam, "rhoA")}
+    for sup in design.supports:
+        out[sup.name] = interval(sup, "stiffness")
+    for a in design.actuators:
+        out[f"k{a.name}"] = interval(a, "stiffness")
+        out[f"m{a.name}"] = interval(a, "mass")
+    for i in range(len(design.nodal_masses)):
+        out[f"m{i + 1}"] = (0.0, math.inf, False, True)
+    out["alpha"] = interval(design.damping, "alpha")
+    out["beta"] = interval(design.damping, "beta")
+    return out
+
+
+def _open_loop_entries(drive: OpenLoopDrive, devs: Sequence[Mapping[str, float]]) -> list[dict]:
+    """The samples' entries of one drive: the plants' M, K built in bulk from the nominal
+    assembly and its derivatives (Eq. 1's matrices are linear in each physical parameter),
+    C = alpha M + beta K as ``assemble`` forms it, simulated and evaluated a stack at a time.
+
+    A sample whose values lie outside their fields' intervals is built as a design (its
+    ``DesignError`` is the reason it failed); a stack that fails is evaluated plant by plant,
+    so that a failure is the failing sample's alone.
+    """
+    design = drive.design
+    params = physical_parameters(design)
+    names = sorted({n for d in devs for n in d}, key=list(params).index)
+    nominal = np.array([params[n][0] for n in names])
+    D = np.array([[d.get(n, 0.0) for n in names] for d in devs]).reshape(len(devs), len(names))
+    V = nominal * (1.0 + D)  # the sampled values, as ``perturbed`` makes them
+    entries: list = [None] * len(devs)
+    lims = _admissible(design)
+    ok = np.isfinite(V).all(axis=1)
+    for j, n in enumerate(names):
+        lo, hi, lo_open, hi_open = lims[n]
+        ok &= (V[:, j] > lo) if lo_open else (V[:, j] >= lo)
+        ok &= (V[:, j] < hi) if hi_open else (V[:, j] <= hi)
+    for s in np.flatnonzero(~ok):
+        entries[s] = _entry_of_design(drive, devs[s])
+    good = np.flatnonzero(ok)
+    if good.size == 0:
+        return entries
+    plant0 = replace(design, dsm=replace(design.dsm, variables=()))
+    s0 = assemble(plant0)
+    labels = drive.position_labels(s0)
+    structural = [j for j, n in enumerate(names) if n not in ("alpha", "beta")]
+    dM = np.zeros((len(structural), s0.n, s0.n))
+    dK = np.zeros_like(dM)
+    for r, j in enumerate(structural):
+        step = nominal[j] if nominal[j] != 0.0 else 1.0
+        s1 = assemble(with_parameters(plant0, {names[j]: nominal[j] + step}))
+        dM[r], dK[r] = (s1.M - s0.M) / step, (s1.K - s0.K) / step
+    dV = (V - nominal)[:, structural]  # exactly 0 for an unperturbed parameter
+    ia = names.index("alpha") if "alpha" in names else None
+    ib = names.index("beta") if "beta" in names else None
+    for c in range(0, good.size, PLANTS_TOGETHER):
+        sel = good[c : c + PLANTS_TOGETHER]
+        M = s0.M + np.einsum("sj,jab->sab", dV[sel], dM)
+        K = s0.K + np.einsum("sj,jab->sab", dV[sel], dK)
+        alpha = V[sel, ia] if ia is not None else np.full(len(sel), design.damping.alpha)
+        beta = V[sel, ib] if ib is not None else np.full(len(sel), design.damping.beta)
+        C = alpha[:, None, None] * M + beta[:, None, None] * K
+        try:
+            figs = drive.figures_of_plants(M, C, K, s0.B, labels)
+        except Exception:  # noqa: BLE001 - one plant at a time finds the sample that failed
+            figs = None
+        for r, s in enumerate(sel):
+            entries[s] = (
+                {"ok": True, "figures": figs[r]}
+                if figs is not None
+                else _entry_of_design(drive, devs[s])
+            )
+    return entries
+
+
+def _entry_of_design(drive: OpenLoopDrive, dev: Mapping[str, float]) -> dict:
+    """One sample's entry through its own design (validated) and assembly."""
+    values = None
+    try:
+        design, values = perturbed(drive.design, dev)
+        return {"ok": True, "figures": drive.figures(design)}
+    except Exception as exc:  # noqa: BLE001 - a failed sample is data, reported with its parameters
+        return {
+            "ok": False,
+            "reason": f"{type(exc).__name__}: {exc}",
+            "parameters": values
+            if values is not None
+            else {n: physical_parameters(drive.design)[n][0] * (1 + d) for n, d in dev.items()},
+        }
 
 
 # ---------------------------------------------------------------------- summary

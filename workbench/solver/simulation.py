@@ -268,41 +268,39 @@ def integrate(
     return run_recurrence(d.Phi, _inputs(d, u, u_mid), x0, method=method)
 
 
-def _scan_many(Phi: np.ndarray, v: np.ndarray, x0: np.ndarray) -> np.ndarray:
-    """``_blocked_scan`` for a stack of systems: x_{k+1} = Phi_s x_k + v_{s,k} for each s.
+def _scan_many(Phi: np.ndarray, v: np.ndarray, x0: np.ndarray, block: int = 16) -> np.ndarray:
+    """x_{k+1} = Phi_s x_k + v_{s,k} for a stack of systems s, as a recursive blocked scan.
 
-    Phi [S x n x n], v [S x K x n], x0 [S x n]; returns [S x K+1 x n].  Every operation acts
-    on the stack at once, slice by slice the single system's, so one system's states do not
-    depend on the others in the stack.
+    Phi [S x n x n], v [S x K x n], x0 [S x n]; returns [S x K+1 x n].  Blocks of ``block``
+    steps advance together from zero (one product of the whole stack of blocks per step),
+    their starts follow the same recurrence with Phi^L (solved by this function again), and
+    the starts' free responses are added by one product: the plain loop's sums grouped
+    differently.  Every operation acts on the stack slice by slice as on one system, so one
+    system's states do not depend on the others in the stack.
     """
     S, K, n = v.shape
     X = np.empty((S, K + 1, n))
     X[:, 0] = x0
-    if K == 0:
+    PhiT = Phi.transpose(0, 2, 1)
+    if K <= 2 * block:  # short: step by step
+        x = np.asarray(x0, float)[:, None, :]
+        for k in range(K):
+            x = x @ PhiT + v[:, k : k + 1]
+            X[:, k + 1] = x[:, 0]
         return X
-    L = max(1, int(np.ceil(np.sqrt(K / 3.0))))
+    L = block
     nb = -(-K // L)
     V3 = np.zeros((S, nb, L, n))
     V3.reshape(S, nb * L, n)[:, :K] = v
     Y = np.empty((S, nb, L, n))
-    PhiT = Phi.transpose(0, 2, 1)
-    y = V3[:, :, 0].copy()
-    Y[:, :, 0] = y
-    for j in range(1, L):
-        y = y @ PhiT
-        y += V3[:, :, j]
-        Y[:, :, j] = y  # state after j+1 steps of each block, from zero
+    Y[:, :, 0] = V3[:, :, 0]
+    for j in range(1, L):  # state after j+1 steps of each block, from zero
+        np.add(Y[:, :, j - 1] @ PhiT, V3[:, :, j], out=Y[:, :, j])
     P = np.empty((S, L, n, n))  # P[:, j] = Phi^(j+1)
     P[:, 0] = Phi
     for j in range(1, L):
         np.matmul(P[:, j - 1], Phi, out=P[:, j])
-    C = np.empty((S, nb, n))  # state at each block start
-    c = np.asarray(x0, float)[:, None, :]
-    last = Y[:, :, L - 1]
-    PLT = P[:, L - 1].transpose(0, 2, 1)
-    for b in range(nb):
-        C[:, b] = c[:, 0]
-        c = c @ PLT + last[:, b : b + 1]
+    C = _scan_many(P[:, L - 1], Y[:, :, L - 1], x0, block)[:, :nb]  # the block starts
     Y += (C @ P.reshape(S, L * n, n).transpose(0, 2, 1)).reshape(S, nb, L, n)
     X[:, 1:] = Y.reshape(S, nb * L, n)[:, :K]
     return X
@@ -414,10 +412,7 @@ class LiftedResponse:
         H = np.empty((S, nb, n + (L + 1) * m))
         H[:, :, :n] = starts
         H[:, :, n:] = U
-        if nb * L == K:  # the product lands in the result's rows, without a copy
-            np.matmul(H, self.W, out=out[:, 1:].reshape(S, nb, L * p))
-        else:
-            out[:, 1:] = (H @ self.W).reshape(S, nb * L, p)[:, :K]
+        out[:, 1:] = (H @ self.W).reshape(S, nb * L, p)[:, :K]
         return out
 
 
