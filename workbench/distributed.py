@@ -83,11 +83,29 @@ def split(n: int, batch_size: int) -> list[list[int]]:
 
 
 def _run_task(fn: Callable, problem, indices: Sequence[int]) -> list:
-    """One task: ``fn(problem, indices)`` with single-threaded BLAS."""
+    """One task: ``fn(problem, indices)`` with single-threaded BLAS and freed memory kept for
+    the next arrays (``keep_freed_memory``)."""
     from threadpoolctl import threadpool_limits
 
+    keep_freed_memory()
     with threadpool_limits(1):
         return fn(problem, indices)
+
+
+def keep_freed_memory() -> bool:
+    """glibc's allocator told to serve large arrays from its heap and to keep up to 256 MiB
+    it freed, so that a batch's many short-lived work arrays (megabytes for every sample) reuse
+    pages instead of mapping and faulting in fresh ones for each (Dask's workers trim at 64 KiB,
+    which maps every array above 128 KiB anew).  Returns whether the allocator took it (False
+    where there is no ``mallopt``)."""
+    import ctypes
+
+    try:
+        mallopt = ctypes.CDLL(None).mallopt
+    except (OSError, AttributeError):
+        return False
+    m_trim_threshold, m_mmap_threshold = -1, -3
+    return bool(mallopt(m_trim_threshold, 256 << 20)) and bool(mallopt(m_mmap_threshold, 32 << 20))
 
 
 def _warm() -> int:

@@ -375,3 +375,15 @@ def test_a_failed_resolve_is_reported_with_its_parameters(drives):
         kx * (1 + records[0]["deviations"]["kx"]), rel=1e-14
     )
     assert records[0]["designs"]["original"]["figures"]["max_e_yt"] != d.nominal["max_e_yt"]
+
+
+def test_a_batch_task_keeps_the_memory_it_frees():
+    """The batch task tells glibc's allocator to keep freed memory (a sample's work arrays
+    are megabytes, allocated and freed many times a batch), and still returns the batch."""
+    import platform
+
+    from workbench.distributed import _run_task, keep_freed_memory
+
+    if platform.system() == "Linux" and platform.libc_ver()[0] == "glibc":
+        assert keep_freed_memory() is True
+    assert _run_task(lambda p, idx: [p * i for i in idx], 3, [1, 2]) == [3, 6]

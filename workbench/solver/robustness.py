@@ -516,7 +516,7 @@ def robustness_batch(problem: RobustnessProblem, indices: Sequence[int]) -> list
     return records
 
 
-PLANTS_TOGETHER = 16  # plants simulated as one stack: the stack's Python steps shared, cache-sized
+PLANTS_TOGETHER = 2  # plants simulated as one stack: the Python steps shared, the arrays still in cache
 
 
 def _admissible(design: FeederDesign) -> dict[str, tuple]:
