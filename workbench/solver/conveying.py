@@ -45,8 +45,9 @@ h^2 omega^2 / 8 relative, 5e-6 for the 105 Hz harmonic at h = 10 us).  Within on
 relative acceleration is then linear on every sample interval, so velocity and displacement
 are integrated exactly (quadratic and cubic pieces, summed over the samples).  Phase changes
 are detected at the samples and located between them exactly for the linear conditions
-(P = 0, |Q| = mu_s P) and by root finding (``scipy.optimize.brentq``, to
-``event_tolerance`` [s]) for u' = 0 and w = 0: no fixed step smears them.
+(P = 0, |Q| = mu_s P) and by root finding (Brent's method, as ``scipy.optimize.brentq``, to
+``event_tolerance`` [s]) for u' = 0 and w = 0: no fixed step smears them.  The part's run is
+compiled (``conveying_kernel``, numba; compiled once, then loaded from numba's cache).
 
 Outputs (over the steady periods, the last ``steady_periods`` reference periods of the run):
 the mean conveying speed (relative displacement along the conveying direction over the
@@ -61,7 +62,6 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.optimize import brentq
 
 __all__ = [
     "PHASES",
@@ -244,58 +244,12 @@ def surface_loads(
     beta = math.radians(inclination_deg)
     a_t = ax * c + ay * s
     a_n = -ax * s + ay * c
-    return a_n + gravity * np.cos(beta + ph), a_t + gravity * np.sin(beta + ph)
+    # a level track: beta + phi is phi itself, its cosine and sine those above
+    cb, sb = (c, s) if beta == 0.0 else (np.cos(beta + ph), np.sin(beta + ph))
+    return a_n + gravity * cb, a_t + gravity * sb
 
 
 # ------------------------------------------------------------- one part's run
-class _Piece:
-    """Motion on the sub-interval [s0, h] of sample interval i under a linear acceleration
-    ra -> rb, from velocity va and position xa (local time sigma in [0, L], L = h - s0)."""
-
-    __slots__ = ("L", "va", "xa", "ra", "rb")
-
-    def __init__(self, L, va, xa, ra, rb):
-        self.L, self.va, self.xa, self.ra, self.rb = L, va, xa, ra, rb
-
-    def acc(self, s):
-        return self.ra + (self.rb - self.ra) * s / self.L
-
-    def vel(self, s):
-        return self.va + self.ra * s + (self.rb - self.ra) * s * s / (2 * self.L)
-
-    def pos(self, s):
-        return (
-            self.xa + self.va * s + self.ra * s * s / 2 + (self.rb - self.ra) * s**3 / (6 * self.L)
-        )
-
-
-def _linear_root(ca: float, cb: float, L: float) -> float:
-    """Where a linear function going from ca >= 0 to cb < 0 over [0, L] crosses zero."""
-    if ca <= 0:
-        return 0.0
-    return min(L, L * ca / (ca - cb))
-
-
-def _root(fn, dfn, L: float, tol: float) -> float | None:
-    """First zero of fn on (0, L] where fn leaves its starting sign (fn(L) has the other sign
-    or is 0): from a positive start directly; from a zero start via the interior extremum
-    (dfn's zero) at which fn has moved off zero.  None: no resolvable crossing."""
-    f0, fL = fn(0.0), fn(L)
-    if fL == 0.0:
-        return L
-    lo = 0.0
-    if f0 == 0.0 or np.sign(f0) == np.sign(fL):
-        # leaves zero and comes back within the interval: bracket from the extremum
-        da, db = dfn(0.0), dfn(L)
-        if da == db or np.sign(da) == np.sign(db):
-            return None
-        se = L * da / (da - db)
-        if not 0.0 < se < L or np.sign(fn(se)) == np.sign(fL) or fn(se) == 0.0:
-            return None
-        lo = se
-    return brentq(fn, lo, L, xtol=tol, rtol=4 * np.finfo(float).eps)
-
-
 def part_motion(
     t,
     P,
@@ -329,7 +283,8 @@ def part_motion(
     impact_friction : bool, optional
         Apply the landing's Coulomb impulse to the tangential velocity too.
     chunk : int, optional
-        Samples integrated per vectorised block (grows while no event occurs).
+        Samples advanced together after an event (doubling up to 4096 while none occurs);
+        the sums over the samples are grouped by these chunks.
 
     Returns
     -------
@@ -353,172 +308,21 @@ def part_motion(
     h = np.diff(t)
     if not np.all(h > 0):
         raise ValueError("part_motion: t must increase")
-    u = np.zeros(n)
-    v = np.zeros(n)
-    w = np.zeros(n)
-    seg_t: list[float] = []
-    seg_p: list[int] = []
+    from .conveying_kernel import part_motion_kernel  # compiled on first use, then cached
 
-    def decide_contact(Pc, Qc, vc):
-        """Phase of a part in contact with relative velocity vc (0: from the friction cone)."""
-        if Pc < 0:
-            return FLIGHT
-        if vc > 0:
-            return FORWARD
-        if vc < 0:
-            return BACKWARD
-        if abs(Qc) <= mu_s * Pc:
-            return STUCK
-        return BACKWARD if Qc > 0 else FORWARD
-
-    # the state: interval k, offset s in it, phase, u, u', w, w'
-    k, s = 0, 0.0
-    uc = vc = wc = vwc = 0.0
-    phase = decide_contact(P[0], Q[0], 0.0)
-    seg_t.append(t[0])
-    seg_p.append(phase)
-    size = chunk
-    stalls = 0
-    while k < n - 1:
-        e = min(n - 1, k + size)
-        idx = np.arange(k + 1, e + 1)  # samples ahead
-        # start-of-interval values at the samples k..e-1 (interval k from offset s)
-        frac = s / h[k]
-        P0 = P[k] + (P[k + 1] - P[k]) * frac
-        Q0 = Q[k] + (Q[k + 1] - Q[k]) * frac
-        Ls = h[k:e].copy()
-        Ls[0] -= s
-        if phase == STUCK:
-            ok = (P[idx] >= 0) & (np.abs(Q[idx]) <= mu_s * P[idx])
-            bad = np.flatnonzero(~ok)
-            if bad.size == 0:
-                u[idx], v[idx], w[idx] = uc, 0.0, 0.0
-                k, s = e, 0.0
-                size = min(2 * size, 4096)
-                continue
-            j = int(bad[0])  # event in interval k + j
-            i = k + j
-            u[k + 1 : i + 1], v[k + 1 : i + 1], w[k + 1 : i + 1] = uc, 0.0, 0.0
-            s0 = s if j == 0 else 0.0
-            L = h[i] - s0
-            Pa = P0 if j == 0 else P[i]
-            Qa = Q0 if j == 0 else Q[i]
-            Pb, Qb = P[i + 1], Q[i + 1]
-            cands = []
-            if Pb < 0:
-                cands.append((_linear_root(Pa, Pb, L), FLIGHT))
-            if mu_s * Pb - Qb < 0:
-                cands.append((_linear_root(mu_s * Pa - Qa, mu_s * Pb - Qb, L), BACKWARD))
-            if mu_s * Pb + Qb < 0:
-                cands.append((_linear_root(mu_s * Pa + Qa, mu_s * Pb + Qb, L), FORWARD))
-            sig, new = min(cands, key=lambda c: (c[0], c[1] != FLIGHT))
-            vc, wc, vwc = 0.0, 0.0, 0.0
-        else:
-            if phase == FLIGHT:
-                Ru, Rw = -Q, -P
-            else:
-                sgn = 1.0 if phase == FORWARD else -1.0
-                Ru, Rw = -sgn * mu_k * P - Q, None
-                Ru0 = -sgn * mu_k * P0 - Q0
-            Ru0 = -Q0 if phase == FLIGHT else Ru0
-            # exact integration of the piecewise-linear acceleration over the samples ahead
-            ra = np.concatenate(([Ru0], Ru[k + 1 : e]))
-            rb = Ru[k + 1 : e + 1]
-            dv = Ls * (ra + rb) / 2
-            V = vc + np.cumsum(dv)
-            Va = np.concatenate(([vc], V[:-1]))
-            X = uc + np.cumsum(Va * Ls + Ls * Ls * (2 * ra + rb) / 6)
-            if phase == FLIGHT:
-                wa = np.concatenate(([-P0], Rw[k + 1 : e]))
-                wb = Rw[k + 1 : e + 1]
-                VW = vwc + np.cumsum(Ls * (wa + wb) / 2)
-                VWa = np.concatenate(([vwc], VW[:-1]))
-                W = wc + np.cumsum(VWa * Ls + Ls * Ls * (2 * wa + wb) / 6)
-                Xa = np.concatenate(([uc], X[:-1]))
-                Wa = np.concatenate(([wc], W[:-1]))
-                bad = np.flatnonzero(W <= 0)
-            else:
-                Xa = np.concatenate(([uc], X[:-1]))
-                bad = np.flatnonzero((sgn * V <= 0) | (P[idx] < 0))
-            if bad.size == 0:
-                u[idx], v[idx] = X, V
-                w[idx] = W if phase == FLIGHT else 0.0
-                uc, vc = X[-1], V[-1]
-                if phase == FLIGHT:
-                    wc, vwc = W[-1], VW[-1]
-                k, s = e, 0.0
-                size = min(2 * size, 4096)
-                continue
-            j = int(bad[0])
-            i = k + j
-            u[k + 1 : i + 1], v[k + 1 : i + 1] = X[:j], V[:j]
-            w[k + 1 : i + 1] = W[:j] if phase == FLIGHT else 0.0
-            L = Ls[j]
-            piece = _Piece(L, Va[j], Xa[j], ra[j], rb[j])
-            Pa = P0 if j == 0 else P[i]
-            Qa = Q0 if j == 0 else Q[i]
-            Pb, Qb = P[i + 1], Q[i + 1]
-            if phase == FLIGHT:
-                wp = _Piece(L, VWa[j], Wa[j], wa[j], wb[j])
-                sig = _root(wp.pos, wp.vel, L, event_tolerance)
-                if sig is None:
-                    sig = L
-                vw_hit = wp.vel(sig)
-                uc, vc = piece.pos(sig), piece.vel(sig)
-                Pc = Pa + (Pb - Pa) * sig / L
-                Qc = Qa + (Qb - Qa) * sig / L
-                rebound = -restitution * min(vw_hit, 0.0)
-                if impact_friction:  # the landing's Coulomb impulse on the tangential velocity
-                    dv = mu_k * (1.0 + restitution) * max(-vw_hit, 0.0)
-                    vc = 0.0 if abs(vc) <= dv else vc - math.copysign(dv, vc)
-                wc = 0.0
-                if rebound > velocity_tolerance:
-                    new, vwc = FLIGHT, rebound
-                else:
-                    vwc = 0.0
-                    if abs(vc) <= velocity_tolerance:
-                        vc = 0.0
-                    new = decide_contact(Pc, Qc, vc)
-            else:
-                cands = []
-                if Pb < 0:
-                    cands.append((_linear_root(Pa, Pb, L), FLIGHT))
-                if sgn * V[j] <= 0:
-                    sv = _root(
-                        lambda x: sgn * piece.vel(x),  # noqa: B023 (called here, in this iteration)
-                        lambda x: sgn * piece.acc(x),  # noqa: B023
-                        L,
-                        event_tolerance,
-                    )
-                    cands.append((L if sv is None else sv, STUCK))
-                sig, kind = min(cands, key=lambda c: (c[0], c[1] != FLIGHT))
-                uc = piece.pos(sig)
-                Pc = Pa + (Pb - Pa) * sig / L
-                Qc = Qa + (Qb - Qa) * sig / L
-                if kind == FLIGHT:
-                    vc, wc, vwc, new = piece.vel(sig), 0.0, 0.0, FLIGHT
-                else:
-                    vc, wc, vwc = 0.0, 0.0, 0.0
-                    new = decide_contact(Pc, Qc, 0.0)
-        # the event: at offset s0 + sig of interval i
-        s_new = (s if i == k else 0.0) + sig
-        stalls = stalls + 1 if (i == k and sig <= 0.0) else 0
-        if stalls > 4:  # no progress (a degenerate cone at the sample): step over the interval
-            s_new = h[i]
-            stalls = 0
-        if s_new >= h[i] * (1 - 1e-12):
-            k, s = i + 1, 0.0
-            u[k], v[k], w[k] = uc, vc, wc
-        else:
-            k, s = i, s_new
-        if new != phase or new == FLIGHT:
-            seg_t.append(t[k] + s)
-            seg_p.append(new)
-        phase = new
-        size = chunk
-    return PartMotion(
-        t=t, u=u, v=v, w=w, segment_start=np.array(seg_t), segment_phase=np.array(seg_p, dtype=int)
+    u, v, w, seg_t, seg_p = part_motion_kernel(
+        np.ascontiguousarray(t),
+        np.ascontiguousarray(P),
+        np.ascontiguousarray(Q),
+        float(mu_s),
+        float(mu_k),
+        float(restitution),
+        float(event_tolerance),
+        float(velocity_tolerance),
+        bool(impact_friction),
+        int(chunk),
     )
+    return PartMotion(t=t, u=u, v=v, w=w, segment_start=seg_t, segment_phase=seg_p.astype(int))
 
 
 # ----------------------------------------------------------------- the tray
@@ -578,19 +382,20 @@ def conveying(
         else [i0, t.size - 1]
     )
     parts, out = [], []
+    # every node's loads at once, one node a row
+    PP, QQ = surface_loads(
+        np.asarray(a_x, float),
+        np.ascontiguousarray(a_y.T),
+        np.ascontiguousarray(phi.T),
+        direction=direction,
+        inclination_deg=settings.inclination_deg,
+        gravity=settings.gravity,
+    )
     for j, node in enumerate(nodes):
-        P, Q = surface_loads(
-            a_x,
-            a_y[:, j],
-            phi[:, j],
-            direction=direction,
-            inclination_deg=settings.inclination_deg,
-            gravity=settings.gravity,
-        )
         pm = part_motion(
             t,
-            P,
-            Q,
+            PP[j],
+            QQ[j],
             mu_s=settings.mu_s,
             mu_k=settings.mu_k,
             restitution=settings.restitution,
@@ -623,7 +428,7 @@ def conveying(
     )
 
 
-def tray_accelerations(system, z, zdot, f) -> np.ndarray:
+def tray_accelerations(system, z, zdot, f, rows=None) -> np.ndarray:
     """Accelerations of Eq. 1 at the samples: z'' = M^-1 (B f - C z' - K z).
 
     Parameters
@@ -634,18 +439,22 @@ def tray_accelerations(system, z, zdot, f) -> np.ndarray:
         Positions and velocities at the samples.
     f : array_like, shape (T, N_A)
         Forces [N] at the samples.
+    rows : sequence of str, optional
+        Only these coordinates' accelerations (all by default).
 
     Returns
     -------
-    ndarray, shape (T, N)
+    ndarray, shape (T, N) or (T, len(rows))
         z'' [m/s^2, rad/s^2].
     """
-    rhs = (
-        np.asarray(f, float) @ system.B.T
-        - np.asarray(zdot, float) @ system.C.T
-        - np.asarray(z, float) @ system.K.T
-    )
-    return np.linalg.solve(system.M, rhs.T).T
+    rows = slice(None) if rows is None else [system.index(lab) for lab in rows]
+    # M^-1 [B, C, K] once, then three products over the samples (no solve per sample)
+    n, m = system.n, system.n_inputs
+    inv = np.linalg.solve(system.M, np.hstack([system.B, system.C, system.K]))[rows]
+    out = np.asarray(f, float) @ inv[:, :m].T
+    out -= np.asarray(zdot, float) @ inv[:, m : m + n].T
+    out -= np.asarray(z, float) @ inv[:, m + n :].T
+    return out
 
 
 def throw_direction(design) -> int:
@@ -687,14 +496,15 @@ def conveying_of_run(res) -> ConveyingResult | None:
         return None
     sim, system = res.simulation, res.system
     nodes = st.nodes or tuple(range(1, design.beam.nodes + 1))
-    zdd = tray_accelerations(system, sim.z, sim.zdot, res.inversion.f)
-    iy = [system.index(f"y{n}") for n in nodes]
+    zdd = tray_accelerations(
+        system, sim.z, sim.zdot, res.inversion.f, ["xt"] + [f"y{n}" for n in nodes]
+    )
     ip = [system.index(f"phi{n}") for n in nodes]
     d = {"throw": throw_direction(design), "+x": 1, "-x": -1}[st.direction]
     return conveying(
         sim.t,
-        zdd[:, system.index("xt")],
-        zdd[:, iy],
+        zdd[:, 0],
+        zdd[:, 1:],
         sim.z[:, ip],
         1.0 / design.reference.frequency_hz,
         st,
