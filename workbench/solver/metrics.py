@@ -17,7 +17,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["Metrics", "rms", "tracking_figures_many", "tracking_metrics", "variation"]
+__all__ = [
+    "Metrics",
+    "desired_matrix",
+    "error_labels",
+    "rms",
+    "tracking_figures_many",
+    "tracking_metrics",
+    "variation",
+]
 
 
 def rms(x, axis=0):
@@ -78,35 +86,55 @@ def _layout(labels_all, outputs, interest):
     return labels, tuple(groups), G
 
 
+def _column_max(X: np.ndarray) -> np.ndarray:
+    """max over axis 1 of X [S x K x p], the samples taken in blocks so that every reduction
+    runs over long contiguous rows (a maximum does not depend on the order)."""
+    S, K, p = X.shape
+    if K == 0:
+        return np.zeros((S, p))
+    B = 64
+    Kb = K // B * B
+    parts = [X[:, Kb:].max(axis=1)] if Kb < K else []
+    if Kb:
+        parts.append(X[:, :Kb].reshape(S, Kb // B, B * p).max(axis=1).reshape(S, B, p).max(axis=1))
+    return np.maximum.reduce(parts) if len(parts) > 1 else parts[0]
+
+
+def desired_matrix(desired, labels) -> np.ndarray:
+    """The desired motions of ``labels`` as the columns of one array [len(t) x labels]."""
+    return np.column_stack([np.asarray(desired[lab], float) for lab in labels])
+
+
 def _error_figures(Z, z_labels, labels, desired, G, t, period):
     """The errors and their figures of S runs at once (every pass over whole arrays).
 
-    Z [S x len(t) x len(z_labels)]; returns ET [S x labels x len(t)] (e = desired - z, in deg
-    for rotations, one coordinate a row so that each row's reductions run over contiguous
-    memory), its mean square and maximum per row, the histories H [S x 4 x len(t)] (Fig. 10),
-    their maxima, the run RMS of e_eta and the maxima over the last period (None without one).
+    Z [S x len(t) x len(z_labels)]; ``desired`` a mapping or ``desired_matrix(.., labels)``.
+    Returns E [S x len(t) x labels] (e = desired - z, in deg for rotations), its mean square
+    and maximum per coordinate, the histories H [S x len(t) x 4] (Fig. 10), their maxima, the
+    run RMS of e_eta and the maxima over the last period (None without one).  The sums over
+    the samples are BLAS products with a vector of ones.
     """
     idx = {lab: i for i, lab in enumerate(z_labels)}
-    S, n_t = Z.shape[0], Z.shape[1]
-    D = np.empty((len(labels), n_t))
-    for j, lab in enumerate(labels):
-        D[j] = desired[lab]
-    ET = np.empty((S, len(labels), n_t))
-    np.subtract(D, Z[:, :, [idx[lab] for lab in labels]].transpose(0, 2, 1), out=ET)
-    rot = [j for j, lab in enumerate(labels) if _deg(lab) != 1.0]
-    ET[:, rot] *= np.degrees(1.0)  # the other rows' factor is 1
-    E2 = ET * ET
-    ms = E2.mean(axis=-1)
-    mx = np.maximum(ET.max(axis=-1), -ET.min(axis=-1))
-    H = np.sqrt(G @ E2)  # each group's mean square at every instant, one product for all four
-    hmax = H.max(axis=-1) if n_t else np.zeros(H.shape[:2])
-    rms_eta = np.sqrt(np.mean(H[:, 0] * H[:, 0], axis=-1))
+    n_t = Z.shape[1]
+    D = desired if isinstance(desired, np.ndarray) else desired_matrix(desired, labels)
+    cols = [idx[lab] for lab in labels]
+    E = D - (Z if cols == list(range(Z.shape[2])) else Z[:, :, cols])
+    if any(lab.startswith("phi") for lab in labels):
+        E *= np.array([_deg(lab) for lab in labels])  # rotations in degrees (others times 1)
+    E2 = E * E
+    ones = np.ones(n_t)
+    ms = (ones @ E2) / max(n_t, 1)
+    mx = _column_max(np.abs(E))
+    H = np.sqrt(E2 @ G.T)  # each group's mean square at every instant, one product for all four
+    hmax = _column_max(H)
+    h0 = H[:, :, :1]  # each run's sum the same BLAS call, however many runs
+    rms_eta = np.sqrt((ones @ (h0 * h0))[:, 0] / max(n_t, 1))
     t = np.asarray(t)
     lmax = None
     if period is not None and t[-1] - t[0] >= period:
         first = int(np.searchsorted(t, t[-1] - period + 1e-12, side="left"))
-        lmax = H[:, :, first:].max(axis=-1)
-    return ET, ms, mx, H, hmax, rms_eta, lmax
+        lmax = _column_max(H[:, first:])
+    return E, ms, mx, H, hmax, rms_eta, lmax
 
 
 def _summary(groups, hmax, rms_eta, lmax) -> dict:
@@ -152,14 +180,14 @@ def tracking_metrics(
         average RMS.
     """
     labels, groups, G = _layout(labels_all, outputs, interest)
-    ET, ms, mx, H, hmax, rms_eta, lmax = _error_figures(
+    E, ms, mx, H, hmax, rms_eta, lmax = _error_figures(
         np.asarray(z)[None], labels_all, labels, desired, G, t, period
     )
     errors = {
         lab: {"rms": float(np.sqrt(ms[0, j])), "max": float(mx[0, j])}
         for j, lab in enumerate(labels)
     }
-    histories = dict(zip(groups, H[0], strict=True))
+    histories = dict(zip(groups, np.ascontiguousarray(H[0].T), strict=True))
     summary = _summary(groups, hmax[0], rms_eta[0], None if lmax is None else lmax[0])
     fT = np.array(np.asarray(f, float).T, order="C")  # one force a row: contiguous reductions
     frms = np.sqrt(np.mean(fT * fT, axis=1))
@@ -169,7 +197,7 @@ def tracking_metrics(
     return Metrics(
         t=np.asarray(t),
         labels=labels,
-        error_series=ET[0].T,
+        error_series=E[0],
         errors=errors,
         histories=histories,
         summary=summary,
@@ -178,8 +206,21 @@ def tracking_metrics(
     )
 
 
+def error_labels(labels_all, outputs, interest) -> tuple[str, ...]:
+    """The coordinates whose errors the metrics take, in their order (the outputs, the
+    coordinates of interest, then every other tray y and phi of ``labels_all``)."""
+    return _layout(labels_all, outputs, interest)[0]
+
+
 def tracking_figures_many(
-    t, Z, z_labels, desired, outputs, interest, period: float | None = None
+    t,
+    Z,
+    z_labels,
+    desired,
+    outputs,
+    interest,
+    period: float | None = None,
+    labels_all=None,
 ) -> list[tuple[dict, dict]]:
     """The error figures of :func:`tracking_metrics` for S runs on one grid at once.
 
@@ -191,9 +232,15 @@ def tracking_figures_many(
         [S x len(t) x len(z_labels)] the simulated motions (Eq. 1), e.g. the perturbed plants
         of a robustness study driven by the same forces.
     z_labels : sequence of str
-        The labels of Z's columns, in the system's order; every tray y and phi among them.
-    desired, outputs, interest, period
+        The labels of Z's columns; every tray y and phi among them.  In the order of
+        ``error_labels`` the columns are taken as they are.
+    desired : mapping or ndarray
+        As in :func:`tracking_metrics`, or ``desired_matrix(desired, error_labels(...))``.
+    outputs, interest, period
         As in :func:`tracking_metrics`.
+    labels_all : sequence of str, optional
+        The system's labels in its order (``z_labels`` by default), the order of the tray
+        coordinates' errors.
 
     Returns
     -------
@@ -201,7 +248,7 @@ def tracking_figures_many(
         Per run, ``Metrics.errors`` and ``Metrics.summary`` as ``tracking_metrics`` gives them
         for that run alone (to the bit).
     """
-    labels, groups, G = _layout(z_labels, outputs, interest)
+    labels, groups, G = _layout(z_labels if labels_all is None else labels_all, outputs, interest)
     _, ms, mx, _, hmax, rms_eta, lmax = _error_figures(
         np.asarray(Z), z_labels, labels, desired, G, t, period
     )

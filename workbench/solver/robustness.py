@@ -40,7 +40,7 @@ import numpy as np
 
 from .assembly import assemble
 from .design import DesignError, FeederDesign
-from .metrics import Metrics, tracking_figures_many
+from .metrics import Metrics, desired_matrix, error_labels, tracking_figures_many
 from .simulation import simulate_many_positions
 
 __all__ = [
@@ -370,29 +370,34 @@ class OpenLoopDrive:
         need = set(self.design.outputs) | set(self.design.interest)
         return [lab for lab in system.labels if lab in need or lab.startswith(("y", "phi"))]
 
-    def figures_of_plants(self, M, C, K, B, labels) -> list[dict[str, float]]:
+    def figures_of_plants(self, M, C, K, B, labels, desired=None) -> list[dict[str, float]]:
         """Drive a stack of plants [S x N x N] (Eq. 1) with the nominal forces; their Table-2
         figures, each plant's as if simulated alone.
+
+        ``labels``: ``position_labels``; ``desired``: ``desired_matrix`` of the desired motion
+        in ``error_labels`` order (built here when not given).
 
         Raises
         ------
         FloatingPointError
             A plant's simulation diverged (the message names the first).
         """
-        system_index = {lab: i for i, lab in enumerate(self.design.labels)}
-        cols = [system_index[lab] for lab in labels]
+        d = self.design
+        errs = error_labels(labels, d.outputs, d.interest)
+        index = {lab: i for i, lab in enumerate(d.labels)}
         Z = simulate_many_positions(
-            M, C, K, B, self.f, self.ts, cols, integrator=self.integrator, hold=self.hold
+            M, C, K, B, self.f, self.ts, [index[lab] for lab in errs], self.integrator, self.hold
         )
         bad = ~np.isfinite(Z).all(axis=(1, 2))
         if bad.any():
             raise FloatingPointError(
                 f"the simulation of the perturbed plant diverged (plant {int(np.argmax(bad))})"
             )
+        D = desired_matrix(self.desired, errs) if desired is None else desired
         many = tracking_figures_many(
-            self.t, Z, labels, self.desired, self.design.outputs, self.design.interest, self.period
+            self.t, Z, errs, D, d.outputs, d.interest, self.period, labels_all=labels
         )
-        return [_table2(e, sm, self.design.outputs) for e, sm in many]
+        return [_table2(e, sm, d.outputs) for e, sm in many]
 
     def figures(self, design: FeederDesign) -> dict[str, float]:
         """Drive ``design`` (a perturbed copy of this one's) with the nominal forces; its
@@ -516,7 +521,9 @@ def robustness_batch(problem: RobustnessProblem, indices: Sequence[int]) -> list
     return records
 
 
-PLANTS_TOGETHER = 2  # plants simulated as one stack: the Python steps shared, the arrays still in cache
+PLANTS_TOGETHER = (
+    2  # plants simulated as one stack: the Python steps shared, the arrays still in cache
+)
 
 
 def _admissible(design: FeederDesign) -> dict[str, tuple]:
@@ -579,6 +586,7 @@ def _open_loop_entries(drive: OpenLoopDrive, devs: Sequence[Mapping[str, float]]
     dV = (V - nominal)[:, structural]  # exactly 0 for an unperturbed parameter
     ia = names.index("alpha") if "alpha" in names else None
     ib = names.index("beta") if "beta" in names else None
+    D = desired_matrix(drive.desired, error_labels(labels, design.outputs, design.interest))
     for c in range(0, good.size, PLANTS_TOGETHER):
         sel = good[c : c + PLANTS_TOGETHER]
         M = s0.M + np.einsum("sj,jab->sab", dV[sel], dM)
@@ -587,7 +595,7 @@ def _open_loop_entries(drive: OpenLoopDrive, devs: Sequence[Mapping[str, float]]
         beta = V[sel, ib] if ib is not None else np.full(len(sel), design.damping.beta)
         C = alpha[:, None, None] * M + beta[:, None, None] * K
         try:
-            figs = drive.figures_of_plants(M, C, K, s0.B, labels)
+            figs = drive.figures_of_plants(M, C, K, s0.B, labels, D)
         except Exception:  # noqa: BLE001 - one plant at a time finds the sample that failed
             figs = None
         for r, s in enumerate(sel):

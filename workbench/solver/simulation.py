@@ -394,9 +394,9 @@ class LiftedResponse:
         K, m = u.shape[0] - 1, u.shape[1]
         x0 = np.zeros((S, n)) if x0 is None else np.broadcast_to(np.asarray(x0, float), (S, n))
         p = len(self.columns)
-        out = np.empty((S, K + 1, p))
-        out[:, 0] = x0[:, self.columns]
         if K == 0:
+            out = np.empty((S, 1, p))
+            out[:, 0] = x0[:, self.columns]
             return out
         nb = -(-K // L)
         if nb * L == K and u.flags.c_contiguous:
@@ -412,8 +412,11 @@ class LiftedResponse:
         H = np.empty((S, nb, n + (L + 1) * m))
         H[:, :, :n] = starts
         H[:, :, n:] = U
-        out[:, 1:] = (H @ self.W).reshape(S, nb * L, p)[:, :K]
-        return out
+        out = np.empty((S, nb * L + 1, p))
+        out[:, 0] = x0[:, self.columns]
+        for s in range(S):  # each product lands in the plant's rows of the result, no copy
+            np.matmul(H[s], self.W[s], out=out[s, 1:].reshape(nb, L * p))
+        return out[:, : K + 1]
 
 
 @dataclass(frozen=True)
