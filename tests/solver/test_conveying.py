@@ -385,3 +385,16 @@ def test_the_runs_conveying_figures_are_the_reference_paths(paper_solve):
         rtol=0,
         atol=1e-9 * np.abs(zdd).max(),
     )
+
+
+def test_importing_the_solver_compiles_and_loads_no_numba():
+    """numba (and its compiled kernel) load at the first part's run, not with the solver."""
+    import subprocess
+    import sys
+
+    code = (
+        "import sys, workbench.solver.pipeline, workbench.solver.conveying\n"
+        "print('numba' in sys.modules, 'workbench.solver.conveying_kernel' in sys.modules)\n"
+    )
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert r.stdout.split() == ["False", "False"]
