@@ -129,10 +129,23 @@ def test_random_runs_and_an_empty_group_equal_the_previous_implementation(output
     assert tracking_metrics(t, z2, *args[2:]).errors["y1"]["max"] > 0.9
 
 
+def _within_1e7(got, want):
+    """Table-2 figures within 1e-7 relative of the reference's; the forces' as they are."""
+    assert set(got.summary) == set(want["summary"])
+    for k, v in want["summary"].items():
+        assert_allclose(got.summary[k], v, rtol=1e-7, atol=0, err_msg=k)
+    for lab, v in want["errors"].items():
+        for kind in ("rms", "max"):
+            assert_allclose(got.errors[lab][kind], v[kind], rtol=1e-7, atol=0, err_msg=lab)
+    for n, v in want["forces"].items():  # the inversion's forces themselves are unchanged
+        assert got.forces[n]["max"] == v["max"]
+        assert_allclose(got.forces[n]["rms"], v["rms"], rtol=1e-13, atol=0)
+
+
 def test_the_studys_figures_are_those_of_the_step_by_step_reference_path(paper_study):
-    """The study's Table-2 figures (lifted simulation, vectorized metrics) against the plain
-    step-by-step recurrence and the per-coordinate metrics, original and modified: within
-    1e-7 relative (the new path moves them by about 1e-12)."""
+    """The study's Table-2 figures (vectorized metrics) and those of the lifted simulation
+    against the plain step-by-step recurrence and the per-coordinate metrics, original and
+    modified: within 1e-7 relative (the new path moves them by about 1e-12)."""
     from workbench.solver.simulation import simulate
 
     for res in (paper_study.original, paper_study.modified):
@@ -153,16 +166,25 @@ def test_the_studys_figures_are_those_of_the_step_by_step_reference_path(paper_s
             res.system.forces,
             res.reference.period,
         )
-        got = res.metrics
-        assert set(got.summary) == set(want["summary"])
-        for k, v in want["summary"].items():
-            assert_allclose(got.summary[k], v, rtol=1e-7, atol=0, err_msg=k)
-        for lab, v in want["errors"].items():
-            for kind in ("rms", "max"):
-                assert_allclose(got.errors[lab][kind], v[kind], rtol=1e-7, atol=0, err_msg=lab)
-        for n, v in want["forces"].items():  # the inversion's forces themselves are unchanged
-            assert got.forces[n]["max"] == v["max"]
-            assert_allclose(got.forces[n]["rms"], v["rms"], rtol=1e-13, atol=0)
+        lifted = simulate(
+            res.system, res.inversion.f, res.design.simulation.ts, integrator, hold, "lifted"
+        )
+        assert np.all(np.abs(lifted.z - ref.z).max(axis=0) <= 1e-9 * scale)
+        for got in (
+            res.metrics,
+            tracking_metrics(
+                ref.t,
+                lifted.z,
+                res.system.labels,
+                res.desired,
+                res.design.outputs,
+                res.design.interest,
+                res.inversion.f,
+                res.system.forces,
+                res.reference.period,
+            ),
+        ):
+            _within_1e7(got, want)
 
 
 def test_the_figures_of_many_runs_are_each_runs_own_to_the_bit():

@@ -132,7 +132,7 @@ def test_deviations_depend_on_seed_and_sample_only(paper_design):
     assert abs(n.std() - 0.1) < 0.015 and abs(n.mean()) < 0.015  # a standard deviation
 
 
-def test_zero_tolerance_reproduces_the_nominal_solve_exactly(drives, paper_study):
+def test_zero_tolerance_reproduces_the_nominal_solve(drives, paper_study):
     doc, _ = robustness(drives, {"stiffness": 0.0, "mass": 0.0, "damping": 0.0}, samples=2, seed=5)
     for which, res in (("original", paper_study.original), ("modified", paper_study.modified)):
         m = res.metrics
@@ -147,7 +147,11 @@ def test_zero_tolerance_reproduces_the_nominal_solve_exactly(drives, paper_study
         got = doc[which]["metrics"]
         assert set(got) == set(expected)
         for key, v in expected.items():
-            assert got[key] == {"min": v, "p5": v, "p50": v, "p95": v, "max": v}, key
+            # every sample the same plant (to the bit), simulated lifted: the nominal run's
+            # figures to round-off
+            q = got[key]
+            assert q["min"] == q["max"], key
+            assert q["p50"] == pytest.approx(v, rel=1e-10, abs=0), key
     assert doc["failed"] == []
 
 
@@ -212,15 +216,19 @@ def test_one_sample_recomputed_alone_gives_the_same_figures(drives, paper_design
         ("max_xt", m.errors["xt"]["max"]),
     ):
         assert got[key] == pytest.approx(want, rel=1e-10, abs=0), key
-    # and the plant's own design path gives the figures to the bit
-    assert d.figures(plant) == {
-        **{k: v for k, v in m.summary.items()},
+    # and the plant's own design path gives the same figures (lifted: to round-off)
+    want = {
+        **dict(m.summary),
         **{
             f"{kind}_{lab}": m.errors[lab][kind]
             for kind in ("rms", "max")
             for lab in ("y2", "y4", "xt", "y1", "y3", "y5")
         },
     }
+    alone = d.figures(plant)
+    assert set(alone) == set(want)
+    for key, v in want.items():
+        assert alone[key] == pytest.approx(v, rel=1e-10, abs=0), key
 
 
 def test_a_failing_sample_is_reported_with_its_parameters(drives, paper_design):

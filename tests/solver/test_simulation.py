@@ -171,7 +171,7 @@ def test_the_lifted_simulation_equals_the_step_by_step_loop_on_the_paper_feeder(
     s = assemble(paper_design)
     t = np.arange(5004) * 1e-5
     f = _forces(t)
-    got = simulate(s, f, 1e-5, integrator, hold)
+    got = simulate(s, f, 1e-5, integrator, hold, method="lifted")
     ref = simulate(s, f, 1e-5, integrator, hold, method="loop")
     assert got.integrator == ref.integrator
     for a, b in ((got.z, ref.z), (got.zdot, ref.zdot)):
@@ -211,12 +211,14 @@ def test_positions_are_the_simulations_columns_to_the_bit(paper_design):
     f = _forces(t)
     labels = ["y1", "phi3", "xt", "y5"]
     for integrator in ("rk4", "exact"):
-        full = simulate(s, f, 1e-5, integrator).z[:, [s.index(lab) for lab in labels]]
+        full = simulate(s, f, 1e-5, integrator, method="lifted").z[
+            :, [s.index(lab) for lab in labels]
+        ]
         assert np.array_equal(simulate_positions(s, f, 1e-5, labels, integrator), full)
     # the lifted factors are made once per plant and serve any input
     lifted = lifted_plant(s, 1e-5, "exact", columns=[s.index("xt")])
     for scale in (1.0, -2.0):
-        want = simulate(s, scale * f, 1e-5, "exact").z[:, s.index("xt")]
+        want = simulate(s, scale * f, 1e-5, "exact", method="lifted").z[:, s.index("xt")]
         assert_allclose(
             lifted.states(scale * f)[0, :, 0], want, rtol=0, atol=1e-12 * abs(want).max()
         )
@@ -247,6 +249,6 @@ def test_a_stack_of_plants_gives_each_plants_own_simulation_to_the_bit(paper_des
         stack["M"][1:2], stack["C"][1:2], stack["K"][1:2], plants[0].B, f, 1e-5, cols, integrator
     )
     for s, p in enumerate(plants):
-        assert np.array_equal(Z[s], simulate(p, f, 1e-5, integrator).z[:, cols])
+        assert np.array_equal(Z[s], simulate(p, f, 1e-5, integrator, method="lifted").z[:, cols])
     assert np.array_equal(alone[0], Z[1])
     assert not np.array_equal(Z[0], Z[1])

@@ -7,8 +7,10 @@ springs k_ai and actuator masses m_ai, the nodal masses m_i, the Rayleigh coeffi
 alpha, beta), re-assembles M, C, K (``assembly``), drives the perturbed plant with the
 nominal design's forces (the open-loop case: nothing is re-identified), re-simulates Eq. 1
 (``simulation``, the nominal run's integrator and step) and computes the Table-2 figures
-with the same ``metrics`` code as the nominal solve.  With zero tolerance a sample is the
-nominal verification run, to the last bit.
+with the same ``metrics`` code as the nominal solve.  A batch builds its plants' matrices in
+bulk and simulates them block-lifted, a stack at a time (``simulate_many_positions``); with
+zero tolerance a sample is the nominal plant to the bit and its figures the nominal run's to
+round-off.
 
 Sample i draws its relative deviations d_j from its own generator (``SeedSequence(seed,
 spawn_key=(i,))``), one draw per physical parameter of the model whether or not that

@@ -16,7 +16,8 @@ block starts' free responses added by one matrix product): the plain loop's sums
 differently, vectorised, so it is as accurate as the loop (kept as the reference,
 ``method="loop"``) and tens of times faster.
 
-The verification of Eq. 1 (``simulate``) is block-lifted (``LiftedResponse``): with blocks of
+The plants of a robustness study (``simulate_many_positions``, and ``simulate`` with
+``method="lifted"``) are block-lifted (``LiftedResponse``): with blocks of
 L steps, x_{bL+j} = Phi^j c_b + sum_i H_{j,i} u_{bL+i} (j = 1..L, i = 0..L) with the Markov
 parameters H_{j,i} = Phi^(j-1-i) G0 + Phi^(j-i) G1; the block starts c_b follow a recurrence
 of K / L steps (c_{b+1} = Phi^L c_b + sum_i H_{L,i} u_{bL+i}, the scan above), and every state
@@ -597,7 +598,7 @@ def simulate(
     ts: float,
     integrator: str = "rk4",
     hold: str = "foh",
-    method: str = "lifted",
+    method: str = "blocked",
 ) -> SimulationResult:
     """The verification of SPEC §3 item 6: M z'' + C z' + K z = B f(t) (Eq. 1) from rest.
 
@@ -614,8 +615,10 @@ def simulate(
     hold : {"foh", "zoh"}
         Between samples the forces are held linearly or constant.
     method : str
-        ``"lifted"`` (``LiftedResponse``) or one of ``run_recurrence``'s (``"loop"``: the
-        step-by-step reference).
+        ``"lifted"`` (``LiftedResponse``: the same states to round-off, about twice as fast) or
+        one of ``run_recurrence``'s: ``"blocked"`` (the default, the shipped results' rounding:
+        the least-squares yardstick amplifies a change of it to 1e-5 of its figures) or
+        ``"loop"`` (the step-by-step reference).
 
     Returns
     -------
