@@ -74,16 +74,31 @@ def in_process(repeat: int, label: str, state: dict) -> None:
             ),
             repeat,
         )
-        sim_ms, sim = best_ms(
-            lambda integ=integ, inv=inv: simulate(system, inv.f, ts, integ, design.simulation.hold),
-            repeat,
-        )
-        print(
-            f"[{label}] {integ:5s}: inversion {inv_ms:6.2f} ms + verification {sim_ms:6.2f} ms "
-            f"= {inv_ms + sim_ms:6.2f} ms = {(inv_ms + sim_ms) / fr:.3f}x forced_response "
-            "(target 0.05x)"
-        )
-    sim_ms, sim = best_ms(lambda: simulate(system, f, ts, "rk4", design.simulation.hold), repeat)
+        for method in ("lifted", "blocked"):
+            sim_ms, sim = best_ms(
+                lambda integ=integ, inv=inv, method=method: simulate(
+                    system, inv.f, ts, integ, design.simulation.hold, method
+                ),
+                repeat,
+            )
+            print(
+                f"[{label}] {integ:5s}: inversion {inv_ms:6.2f} ms + verification ({method}) "
+                f"{sim_ms:6.2f} ms = {inv_ms + sim_ms:6.2f} ms = "
+                f"{(inv_ms + sim_ms) / fr:.3f}x forced_response (target 0.05x)"
+            )
+    sims = {
+        m: best_ms(lambda m=m: simulate(system, f, ts, "rk4", design.simulation.hold, m), repeat)[0]
+        for m in ("lifted", "blocked", "loop")
+    }
+    from workbench.solver.simulation import simulate_positions
+
+    labels = [lab for lab in system.labels if lab[0] in "yp" or lab == "xt"]
+    pos_ms, _ = best_ms(lambda: simulate_positions(system, f, ts, labels, "rk4"), repeat)
+    print(
+        f"[{label}] simulation of Eq. 1 (RK4): lifted {sims['lifted']:.2f} ms, blocked scan "
+        f"{sims['blocked']:.2f} ms, step by step {sims['loop']:.1f} ms; the {len(labels)} "
+        f"coordinates the metrics need, lifted: {pos_ms:.2f} ms"
+    )
     met_ms, _ = best_ms(
         lambda: verified_figures(design, system, ref, res.simulation, res.inversion.f), repeat
     )
@@ -105,7 +120,7 @@ def in_process(repeat: int, label: str, state: dict) -> None:
     )
     conv_ms, _ = best_ms(lambda: conveying_of_run(res), repeat)
     print(
-        f"[{label}] simulation alone (RK4) {sim_ms:.2f} ms; metrics {tm_ms:.2f} ms "
+        f"[{label}] metrics {tm_ms:.2f} ms "
         f"(with the desired motion and the NMP floor, verified_figures: {met_ms:.2f} ms); "
         f"conveying (5 nodes) {conv_ms:.2f} ms"
     )
