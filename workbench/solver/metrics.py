@@ -100,6 +100,17 @@ def _column_max(X: np.ndarray) -> np.ndarray:
     return np.maximum.reduce(parts) if len(parts) > 1 else parts[0]
 
 
+def _scale_columns(E: np.ndarray, scale: np.ndarray) -> None:
+    """E[..., j] *= scale[j] in place (E C-contiguous), over rows of 64 samples' columns so
+    that every multiplication runs over a long contiguous row."""
+    flat = E.reshape(-1)
+    p = scale.size
+    B = 64 * p
+    n = flat.size // B * B
+    flat[:n].reshape(-1, B).__imul__(np.tile(scale, 64))
+    flat[n:].reshape(-1, p).__imul__(scale)
+
+
 def desired_matrix(desired, labels) -> np.ndarray:
     """The desired motions of ``labels`` as the columns of one array [len(t) x labels]."""
     return np.column_stack([np.asarray(desired[lab], float) for lab in labels])
@@ -119,8 +130,8 @@ def _error_figures(Z, z_labels, labels, desired, G, t, period):
     D = desired if isinstance(desired, np.ndarray) else desired_matrix(desired, labels)
     cols = [idx[lab] for lab in labels]
     E = D - (Z if cols == list(range(Z.shape[2])) else Z[:, :, cols])
-    if any(lab.startswith("phi") for lab in labels):
-        E *= np.array([_deg(lab) for lab in labels])  # rotations in degrees (others times 1)
+    if any(lab.startswith("phi") for lab in labels):  # rotations in degrees (others times 1)
+        _scale_columns(E, np.array([_deg(lab) for lab in labels]))
     E2 = E * E
     ones = np.ones(n_t)
     ms = (ones @ E2) / max(n_t, 1)
