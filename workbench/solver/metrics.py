@@ -116,36 +116,59 @@ def desired_matrix(desired, labels) -> np.ndarray:
     return np.column_stack([np.asarray(desired[lab], float) for lab in labels])
 
 
-def _error_figures(Z, z_labels, labels, desired, G, t, period):
-    """The errors and their figures of S runs at once (every pass over whole arrays).
+CHUNK = 8192  # samples evaluated together: the chunk's work arrays stay in the cache
+
+
+def _error_figures(Z, z_labels, labels, desired, G, t, period, keep=True):
+    """The errors and their figures of S runs at once, the samples in chunks of ``CHUNK``.
 
     Z [S x len(t) x len(z_labels)]; ``desired`` a mapping or ``desired_matrix(.., labels)``.
-    Returns E [S x len(t) x labels] (e = desired - z, in deg for rotations), its mean square
-    and maximum per coordinate, the histories H [S x len(t) x 4] (Fig. 10), their maxima, the
-    run RMS of e_eta and the maxima over the last period (None without one).  The sums over
-    the samples are BLAS products with a vector of ones.
+    Returns E [S x len(t) x labels] (e = desired - z, in deg for rotations; None unless
+    ``keep``), its mean square and maximum per coordinate, the histories H [S x len(t) x 4]
+    (Fig. 10; None unless ``keep``), their maxima, the run RMS of e_eta and the maxima over the
+    last period (None without one).  The sums over the samples are BLAS products with a vector
+    of ones, chunk by chunk.
     """
     idx = {lab: i for i, lab in enumerate(z_labels)}
-    n_t = Z.shape[1]
+    S, n_t = Z.shape[0], Z.shape[1]
+    p, g = len(labels), G.shape[0]
     D = desired if isinstance(desired, np.ndarray) else desired_matrix(desired, labels)
     cols = [idx[lab] for lab in labels]
-    E = D - (Z if cols == list(range(Z.shape[2])) else Z[:, :, cols])
-    if any(lab.startswith("phi") for lab in labels):  # rotations in degrees (others times 1)
-        _scale_columns(E, np.array([_deg(lab) for lab in labels]))
-    E2 = E * E
-    ones = np.ones(n_t)
-    ms = (ones @ E2) / max(n_t, 1)
-    mx = _column_max(np.abs(E))
-    H = np.sqrt(E2 @ G.T)  # each group's mean square at every instant, one product for all four
-    hmax = _column_max(H)
-    h0 = H[:, :, :1]  # each run's sum the same BLAS call, however many runs
-    rms_eta = np.sqrt((ones @ (h0 * h0))[:, 0] / max(n_t, 1))
+    Zc = Z if cols == list(range(Z.shape[2])) else Z[:, :, cols]
+    scale = np.array([_deg(lab) for lab in labels])
+    rotations = bool((scale != 1.0).any())
     t = np.asarray(t)
-    lmax = None
-    if period is not None and t[-1] - t[0] >= period:
+    first = None
+    if period is not None and n_t and t[-1] - t[0] >= period:
         first = int(np.searchsorted(t, t[-1] - period + 1e-12, side="left"))
-        lmax = _column_max(H[:, first:])
-    return E, ms, mx, H, hmax, rms_eta, lmax
+    E_all = np.empty((S, n_t, p)) if keep else None
+    H_all = np.empty((S, n_t, g)) if keep else None
+    sq = np.zeros((S, p))
+    mx = np.zeros((S, p))
+    hmax = np.zeros((S, g))
+    h0sq = np.zeros(S)
+    lmax = None if first is None else np.zeros((S, g))
+    for a in range(0, n_t, CHUNK):
+        b = min(n_t, a + CHUNK)
+        E = D[a:b] - Zc[:, a:b]
+        if rotations:  # rotations in degrees (others times 1)
+            _scale_columns(E, scale)
+        E2 = E * E
+        ones = np.ones(b - a)
+        sq += ones @ E2
+        np.maximum(mx, _column_max(np.abs(E)), out=mx)
+        H = np.sqrt(E2 @ G.T)  # each group's mean square at every instant, one product
+        np.maximum(hmax, _column_max(H), out=hmax)
+        h0 = H[:, :, :1]  # each run's sum the same BLAS call, however many runs
+        h0sq += (ones @ (h0 * h0))[:, 0]
+        if first is not None and b > first:
+            np.maximum(lmax, _column_max(H[:, max(first - a, 0) :]), out=lmax)
+        if keep:
+            E_all[:, a:b] = E
+            H_all[:, a:b] = H
+    ms = sq / max(n_t, 1)
+    rms_eta = np.sqrt(h0sq / max(n_t, 1))
+    return E_all, ms, mx, H_all, hmax, rms_eta, lmax
 
 
 def _summary(groups, hmax, rms_eta, lmax) -> dict:
@@ -261,7 +284,7 @@ def tracking_figures_many(
     """
     labels, groups, G = _layout(z_labels if labels_all is None else labels_all, outputs, interest)
     _, ms, mx, _, hmax, rms_eta, lmax = _error_figures(
-        np.asarray(Z), z_labels, labels, desired, G, t, period
+        np.asarray(Z), z_labels, labels, desired, G, t, period, keep=False
     )
     rms = np.sqrt(ms)
     out = []
