@@ -693,8 +693,18 @@ def rank_correlation(x, y) -> float | None:
     x, y = np.asarray(x, float), np.asarray(y, float)
     if len(x) < 3:
         return None
-    rx, ry = average_ranks(x), average_ranks(y)
-    rx, ry = rx - rx.mean(), ry - ry.mean()
+    return _ranked_correlation(_centred_ranks(x), _centred_ranks(y))
+
+
+def _centred_ranks(x) -> np.ndarray:
+    r = average_ranks(x)
+    return r - r.mean()
+
+
+def _ranked_correlation(rx: np.ndarray, ry: np.ndarray) -> float | None:
+    """Pearson's correlation of centred ranks; None when either is constant."""
+    if len(rx) < 3:
+        return None
     den = math.sqrt(float(rx @ rx) * float(ry @ ry))
     if den == 0.0:
         return None
@@ -723,9 +733,16 @@ def sensitivity(D: np.ndarray, v: np.ndarray, names: Sequence[str]) -> list[dict
     list of dict
         Per parameter both correlations, sorted by the larger of the two magnitudes.
     """
+    ranks = [(_centred_ranks(D[:, j]), _centred_ranks(np.abs(D[:, j]))) for j in range(len(names))]
+    return _sensitivity_of_ranks(ranks, _centred_ranks(v), names)
+
+
+def _sensitivity_of_ranks(ranks, rv: np.ndarray, names: Sequence[str]) -> list[dict]:
+    """``sensitivity`` from the centred ranks of each deviation and its magnitude (computed
+    once per study) and of the figure."""
     rows = []
-    for j, n in enumerate(names):
-        rc, ra = rank_correlation(D[:, j], v), rank_correlation(np.abs(D[:, j]), v)
+    for (rd, rabs), n in zip(ranks, names, strict=True):
+        rc, ra = _ranked_correlation(rd, rv), _ranked_correlation(rabs, rv)
         rows.append({"parameter": n, "rank_correlation": rc, "abs_rank_correlation": ra})
     rows.sort(
         key=lambda r: -max(abs(r["rank_correlation"] or 0.0), abs(r["abs_rank_correlation"] or 0.0))
@@ -799,13 +816,17 @@ def summarize_robustness(problem: RobustnessProblem, records: Sequence[dict]) ->
             D = np.array([[r["deviations"][n] for n in names] for r in ok]).reshape(
                 len(ok), len(names)
             )
+            ranks = [
+                (_centred_ranks(D[:, j]), _centred_ranks(np.abs(D[:, j])))
+                for j in range(len(names))
+            ]
             for k in keys:
                 v = np.array([r["designs"][dname]["figures"][k] for r in ok])
                 q = quantiles(v)
                 block["metrics"][k] = q
                 nom = drive.nominal.get(k)
                 block["relative_spread"][k] = (q["p95"] - q["p5"]) / nom if nom else None
-                block["sensitivity"][k] = sensitivity(D, v, names)
+                block["sensitivity"][k] = _sensitivity_of_ranks(ranks, _centred_ranks(v), names)
             resolved = [
                 (r, r["designs"][dname]["resolved"])
                 for r in ok
