@@ -269,7 +269,7 @@ def integrate(
     return run_recurrence(d.Phi, _inputs(d, u, u_mid), x0, method=method)
 
 
-def _scan_many(Phi: np.ndarray, v: np.ndarray, x0: np.ndarray, block: int = 16) -> np.ndarray:
+def _scan_many(Phi: np.ndarray, v: np.ndarray, x0: np.ndarray, block: int = 8) -> np.ndarray:
     """x_{k+1} = Phi_s x_k + v_{s,k} for a stack of systems s, as a recursive blocked scan.
 
     Phi [S x n x n], v [S x K x n], x0 [S x n]; returns [S x K+1 x n].  Blocks of ``block``
@@ -291,9 +291,13 @@ def _scan_many(Phi: np.ndarray, v: np.ndarray, x0: np.ndarray, block: int = 16) 
         return X
     L = block
     nb = -(-K // L)
-    V3 = np.zeros((S, nb, L, n))
-    V3.reshape(S, nb * L, n)[:, :K] = v
-    Y = np.empty((S, nb, L, n))
+    if nb * L == K:  # the blocks are views of the inputs and of the result's rows
+        V3 = np.ascontiguousarray(v).reshape(S, nb, L, n)
+        Y = X[:, 1:].reshape(S, nb, L, n)
+    else:
+        V3 = np.zeros((S, nb, L, n))
+        V3.reshape(S, nb * L, n)[:, :K] = v
+        Y = np.empty((S, nb, L, n))
     Y[:, :, 0] = V3[:, :, 0]
     for j in range(1, L):  # state after j+1 steps of each block, from zero
         np.add(Y[:, :, j - 1] @ PhiT, V3[:, :, j], out=Y[:, :, j])
@@ -303,7 +307,8 @@ def _scan_many(Phi: np.ndarray, v: np.ndarray, x0: np.ndarray, block: int = 16) 
         np.matmul(P[:, j - 1], Phi, out=P[:, j])
     C = _scan_many(P[:, L - 1], Y[:, :, L - 1], x0, block)[:, :nb]  # the block starts
     Y += (C @ P.reshape(S, L * n, n).transpose(0, 2, 1)).reshape(S, nb, L, n)
-    X[:, 1:] = Y.reshape(S, nb * L, n)[:, :K]
+    if nb * L != K:
+        X[:, 1:] = Y.reshape(S, nb * L, n)[:, :K]
     return X
 
 
