@@ -125,7 +125,7 @@ def test_deviations_depend_on_seed_and_sample_only(paper_design):
     assert abs(n.std() - 0.1) < 0.015 and abs(n.mean()) < 0.015  # a standard deviation
 
 
-def test_zero_tolerance_reproduces_the_nominal_solve_exactly(drives, paper_study):
+def test_zero_tolerance_reproduces_the_nominal_solve(drives, paper_study):
     doc, _ = robustness(drives, {"stiffness": 0.0, "mass": 0.0, "damping": 0.0}, samples=2, seed=5)
     for which, res in (("original", paper_study.original), ("modified", paper_study.modified)):
         m = res.metrics
@@ -140,7 +140,11 @@ def test_zero_tolerance_reproduces_the_nominal_solve_exactly(drives, paper_study
         got = doc[which]["metrics"]
         assert set(got) == set(expected)
         for key, v in expected.items():
-            assert got[key] == {"min": v, "p5": v, "p50": v, "p95": v, "max": v}, key
+            # every sample the same plant (to the bit), simulated lifted: the nominal run's
+            # figures to round-off
+            q = got[key]
+            assert q["min"] == q["max"], key
+            assert q["p50"] == pytest.approx(v, rel=1e-10, abs=0), key
     assert doc["failed"] == []
 
 
@@ -196,8 +200,28 @@ def test_one_sample_recomputed_alone_gives_the_same_figures(drives, paper_design
         d.t, z, system.labels, d.desired, plant.outputs, plant.interest, d.f, system.forces, 1 / 35
     )
     got = whole[3]["designs"]["modified"]["figures"]
-    assert got["max_e_yt"] == m.summary["max_e_yt"] and got["rms_y2"] == m.errors["y2"]["rms"]
-    assert got["last_max_e_phi"] == m.summary["last_max_e_phi"]
+    # the batch builds M and K from the nominal assembly and its derivatives (round-off apart
+    # from assembling the plant anew)
+    for key, want in (
+        ("max_e_yt", m.summary["max_e_yt"]),
+        ("rms_y2", m.errors["y2"]["rms"]),
+        ("last_max_e_phi", m.summary["last_max_e_phi"]),
+        ("max_xt", m.errors["xt"]["max"]),
+    ):
+        assert got[key] == pytest.approx(want, rel=1e-10, abs=0), key
+    # and the plant's own design path gives the same figures (lifted: to round-off)
+    want = {
+        **dict(m.summary),
+        **{
+            f"{kind}_{lab}": m.errors[lab][kind]
+            for kind in ("rms", "max")
+            for lab in ("y2", "y4", "xt", "y1", "y3", "y5")
+        },
+    }
+    alone = d.figures(plant)
+    assert set(alone) == set(want)
+    for key, v in want.items():
+        assert alone[key] == pytest.approx(v, rel=1e-10, abs=0), key
 
 
 def test_a_failing_sample_is_reported_with_its_parameters(drives, paper_design):
@@ -352,3 +376,15 @@ def test_a_failed_resolve_is_reported_with_its_parameters(drives):
         kx * (1 + records[0]["deviations"]["kx"]), rel=1e-14
     )
     assert records[0]["designs"]["original"]["figures"]["max_e_yt"] != d.nominal["max_e_yt"]
+
+
+def test_a_batch_task_keeps_the_memory_it_frees():
+    """The batch task tells glibc's allocator to keep freed memory (a sample's work arrays
+    are megabytes, allocated and freed many times a batch), and still returns the batch."""
+    import platform
+
+    from workbench.distributed import _run_task, keep_freed_memory
+
+    if platform.system() == "Linux" and platform.libc_ver()[0] == "glibc":
+        assert keep_freed_memory() is True
+    assert _run_task(lambda p, idx: [p * i for i in idx], 3, [1, 2]) == [3, 6]
