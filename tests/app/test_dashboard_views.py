@@ -144,6 +144,9 @@ def test_forces_resampled_for_a_drive(paper_solve):
 def test_opening_a_session_shows_every_saved_input(tmp_path):
     """Headless twin of the browser test: the widgets that are not pn.Param's follow the load."""
     from workbench.app.dashboard import DashboardSession
+    from workbench.app.state import SIDEBAR
+    from workbench.modelfile import loads_model
+    from workbench.sessions import load_session
 
     a = DashboardSession(
         ROOT / "models" / "paper-feeder.toml", tmp_path, shipped_root=ROOT / "sessions"
@@ -154,6 +157,8 @@ def test_opening_a_session_shows_every_saved_input(tmp_path):
         hi.value = 400000.0
         a.table1_inputs[names.index("ma1")][2].value = 0.01
         a.omega_w.value = "1e5, 1e4, 1"
+        side = a.params._widgets  # issue 31: the sidebar's own widgets (pn.Param's)
+        side["frequency_hz"].value, side["EI"].value, side["amplitude"].value = 36.0, 2e5, 0.004
         assert a.state.valid
         a.session_name.value = "inputs"
         a.save()
@@ -173,6 +178,16 @@ def test_opening_a_session_shows_every_saved_input(tmp_path):
         b.open()
         assert b.table1_inputs[names.index("kx")][1].value == 400000.0
         assert b.table1_inputs[names.index("ma1")][2].value == 0.01
+        side = b.params._widgets
+        assert (side["frequency_hz"].value, side["EI"].value, side["amplitude"].value) == (
+            36.0,
+            2e5,
+            0.004,
+        )
+        stored = loads_model(load_session(tmp_path / "inputs").model_text)
+        for n in SIDEBAR:  # every sidebar field shows the stored state
+            assert side[n].value == getattr(b.state, n), n
+        assert b.state.to_design() == stored
         assert [float(x) for x in b.omega_w.value.split(",")] == [1e5, 1e4, 1.0]
         kx = {r["name"]: r for r in b.state.dsm_table}["kx"]
         assert kx["upper"] == 400000.0 and b.state.omega == [1e5, 1e4, 1.0]

@@ -192,7 +192,9 @@ class DesignState(_Settings):
                 **values,
             )
         self._loaded = {a: getattr(self, a) for a in _EDITABLE}
-        self.validate()
+        # events were held back so no half-loaded design is validated; the views (pn.Param's
+        # widgets) and the validation now see every loaded value at once
+        self.param.trigger(*_EDITABLE)
 
     def to_design(self, overrides: dict | None = None) -> FeederDesign:
         """The edited design; raises :class:`DesignError` naming the field on a bad value.
