@@ -402,3 +402,57 @@ def test_appending_compares_the_designs_not_the_texts(saved):
     changed = dumps_model(design.with_changes(name="another"))
     with pytest.raises(SessionError, match="holds another model"):
         S.append_runs(root, "what-if_1", changed, "other.toml", [again])
+
+
+def test_every_run_keeps_its_own_design_in_order_and_replays_with_it(tmp_path):
+    """Issue 31: a notebook's runs each carry the design they were computed with; the
+    session's model is the one being edited; replay recomputes each run with its own design
+    (with the session's model, the first run would differ) and a run is deleted on purpose."""
+    other = QUICK.replace("frequency_hz = 35.0", "frequency_hz = 36.0")
+    edited = QUICK.replace("EI = 1.93e5 ", "EI = 2.0e5 ")
+    assert other != QUICK and edited != QUICK
+    solve_a = execute(Session(name="a", model_text=QUICK).design(), "solve")
+    solve_b = execute(Session(name="b", model_text=other).design(), "solve")
+    S.append_runs(
+        tmp_path, "nb", edited, "page", [solve_a, solve_b], models=[QUICK, other]
+    )  # two runs of one kind: both kept, in order
+    s = load_session(tmp_path / "nb")
+    assert s.model_text == edited
+    assert [(r.id, r.kind, r.model_text) for r in s.runs] == [
+        ("run-0001", "solve", QUICK),
+        ("run-0002", "solve", other),
+    ]
+    manifest = json.loads((tmp_path / "nb" / "manifest.json").read_text())
+    assert manifest["schema"] == S.SCHEMA == 3
+    assert manifest["runs"][1]["model"]["text"] == other
+    r = subprocess.run(
+        [sys.executable, "-m", "workbench", "replay", str(tmp_path / "nb"), "--recompute"],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert r.returncode == 0, r.stdout[-3000:] + r.stderr
+    assert r.stdout.count("identical within tolerance") == 2
+    # a session holding another model is refused unless the page that opened it saves
+    with pytest.raises(SessionError, match="another model"):
+        S.append_runs(tmp_path, "nb", QUICK, "cli", [solve_a])
+    S.delete_run(tmp_path, "nb", "run-0001")
+    s = load_session(tmp_path / "nb")
+    assert [r.id for r in s.runs] == ["run-0002"] and s.runs[0].model_text == other
+    assert [p.name for p in (tmp_path / "nb" / "runs").iterdir()] == ["run-0002.npz"]
+    with pytest.raises(SessionError, match="no run 'run-0001'"):
+        S.delete_run(tmp_path, "nb", "run-0001")
+
+
+def test_a_schema_2_session_is_migrated_each_run_taking_the_sessions_model(tmp_path):
+    """The v2-dsm fixture was written by the schema-2 workbench: its run gets the session's
+    model as its own design, replays identically, and a save writes schema 3."""
+    shutil.copytree(FIXTURES / "v2-dsm", tmp_path / "v2-dsm")
+    raw = json.loads((tmp_path / "v2-dsm" / "manifest.json").read_text())
+    assert raw["schema"] == 2 and "model" not in raw["runs"][0]
+    s = load_session(tmp_path / "v2-dsm")
+    assert s.runs[0].model_text == raw["model"]["text"] == s.model_text
+    assert replay(s, recompute=True)[0]["differences"] == []
+    s.save(tmp_path)
+    doc = json.loads((tmp_path / "v2-dsm" / "manifest.json").read_text())
+    assert doc["schema"] == 3 and doc["runs"][0]["model"]["text"] == s.model_text

@@ -3,8 +3,10 @@
 A session is a folder ``ROOT/NAME/`` holding ``manifest.json`` and ``runs/<id>.npz``:
 
 * the manifest (UTF-8 JSON) has an integer ``schema``, the ``workbench_version`` that wrote
-  it, a ``revision`` counter, the model itself (its TOML text, not a path), the session's
-  settings and a list of runs (``solve``, ``dsm`` or ``study``), each with its settings,
+  it, a ``revision`` counter, the model itself (its TOML text, not a path: the design being
+  edited), the session's settings and the list of every run in the order they were made
+  (``solve``, ``dsm``, ``study``, ...), each with the model it was computed with (its own
+  ``model.text``: a run belongs to its design, not to the session's latest edit), its settings,
   status, message, timings and result summary (the CLI's JSON documents);
 * each run's arrays (time series, forces, motion, DSM changes) live in their own ``.npz``,
   read with ``allow_pickle=False``; run files are written once under a fresh name and never
@@ -76,10 +78,11 @@ __all__ = [
     "session_lock",
     "append_run",
     "append_runs",
+    "delete_run",
     "replay",
 ]
 
-SCHEMA = 2
+SCHEMA = 3
 NAME_RE = re.compile(
     r"[A-Za-z0-9][A-Za-z0-9._-]{0,63}"
 )  # always used with fullmatch (``$`` accepts a final newline)
@@ -241,7 +244,18 @@ def _migrate_1_to_2(doc: dict) -> dict:
     return out
 
 
-MIGRATIONS = {1: _migrate_1_to_2}
+def _migrate_2_to_3(doc: dict) -> dict:
+    """Schema 2 kept one model for the session: its runs were computed with it (the only
+    design a schema-2 session names), so each run takes a copy as its own."""
+    out = dict(doc, schema=3, runs=[])
+    for r in doc["runs"]:
+        out["runs"].append(
+            dict(r, model={"text": doc["model"]["text"]}) if isinstance(r, dict) else r
+        )
+    return out
+
+
+MIGRATIONS = {1: _migrate_1_to_2, 2: _migrate_2_to_3}
 
 
 def migrate(doc: dict, where: str) -> dict:
@@ -284,11 +298,19 @@ class Run:
     # the shapes of its arrays on disk, for a run loaded without them (``load_session(...,
     # arrays=False)``: an append re-writes its manifest entry, it never reads its arrays)
     array_shapes: dict | None = None
+    model_text: str = ""  # the model (TOML) it was computed with
+
+    def design(self):
+        """The design this run was computed with (validated)."""
+        from .modelfile import loads_model
+
+        return loads_model(self.model_text, f"run {self.id} (model)")
 
     def manifest_entry(self) -> dict:
         return {
             "id": self.id,
             "kind": self.kind,
+            "model": {"text": self.model_text},
             "settings": self.settings,
             "status": self.status,
             "message": self.message,
@@ -350,8 +372,9 @@ class Session:
             i += 1
         return f"run-{i:04d}"
 
-    def add_run(self, record) -> Run:
-        """Append a :class:`workbench.runs.RunRecord` as a new run (a fresh id)."""
+    def add_run(self, record, model_text: str | None = None) -> Run:
+        """Append a :class:`workbench.runs.RunRecord` as a new run (a fresh id), computed with
+        ``model_text`` (the session's model when not given)."""
         if record.kind not in RUN_KINDS:
             raise SessionError(f"run kind {record.kind!r}: one of {', '.join(RUN_KINDS)}")
         run = Run(
@@ -365,9 +388,17 @@ class Session:
             arrays={k: np.asarray(v) for k, v in record.arrays.items()},
             created=_now(),
             fp_path=_fp_path(),
+            model_text=self.model_text if model_text is None else model_text,
         )
         self.runs.append(run)
         return run
+
+    def delete_run(self, run_id: str) -> Run:
+        """Remove run ``run_id`` (its arrays go with the next save); the others keep their ids."""
+        for i, r in enumerate(self.runs):
+            if r.id == run_id:
+                return self.runs.pop(i)
+        raise SessionError(f"session {self.name!r}: no run {run_id!r}")
 
     # ------------------------------------------------------------------ save
     def manifest(self) -> dict:
@@ -444,25 +475,55 @@ def _same_model(a: str, b: str) -> bool:
         return False
 
 
-def append_runs(root, name: str, model_text: str, model_source: str, records) -> tuple:
+def append_runs(
+    root,
+    name: str,
+    model_text: str,
+    model_source: str,
+    records,
+    models=None,
+    replace_model: bool = False,
+) -> tuple:
     """Append runs to session ``name`` (created if new) under its lock, re-reading it there,
     so that concurrent appends from several processes all land.  ``records`` is a list of
-    :class:`workbench.runs.RunRecord`.  Returns (the new Run objects, the saved session)."""
+    :class:`workbench.runs.RunRecord`.  Returns (the new Run objects, the saved session).
+
+    ``models``: the model text each record was computed with (``model_text`` for all when
+    not given).  A session holding another model than ``model_text`` is refused, unless
+    ``replace_model`` (the page that opened it saves its edits: ``model_text`` becomes the
+    session's model, and every run keeps its own)."""
     with session_lock(root, name) as path:
         if (path / "manifest.json").exists() or (path / "manifest.json").is_symlink():
             # every run checked as a load checks it, the arrays of the runs already saved left
             # compressed on disk (an append only adds files and re-writes the manifest)
             sess = load_session(path, arrays=False)
-            if sess.model_text != model_text and not _same_model(sess.model_text, model_text):
+            if replace_model:
+                sess.model_text, sess.model_source = model_text, model_source
+            elif sess.model_text != model_text and not _same_model(sess.model_text, model_text):
                 raise SessionError(
                     f"session {name!r} holds another model than {model_source or 'this one'}; "
                     "choose another session name"
                 )
         else:
             sess = Session(name=name, model_text=model_text, model_source=model_source)
-        added = [sess.add_run(record) for record in records]
+        models = [model_text] * len(records) if models is None else list(models)
+        if len(models) != len(records):
+            raise ValueError("append_runs: one model text per record")
+        added = [sess.add_run(r, m) for r, m in zip(records, models, strict=True)]
         sess._save_locked(root)
     return added, sess
+
+
+def delete_run(root, name: str, run_id: str) -> Session:
+    """Delete run ``run_id`` of session ``name`` on purpose, under its lock (its arrays are
+    removed once the manifest no longer names them).  Returns the saved session."""
+    with session_lock(root, name) as path:
+        if not (path / "manifest.json").is_file():
+            raise SessionError(f"session {name!r}: no such session")
+        sess = load_session(path, arrays=False)
+        sess.delete_run(run_id)
+        sess._save_locked(root)
+    return sess
 
 
 def append_run(root, name: str, model_text: str, model_source: str, record) -> tuple:
@@ -802,6 +863,9 @@ def load_session(path, arrays: bool = True, verify: bool | None = None) -> Sessi
             if key in e and not isinstance(e[key], typ):
                 raise SessionError(f"{where}: field {key!r} is not a {typ.__name__}")
         got = _read_arrays(path, e, where, load=arrays, verify=verify, budget=budget)
+        model = e.get("model")
+        if not isinstance(model, dict) or not isinstance(model.get("text"), str):
+            raise SessionError(f"{where}: field 'model.text' (the run's design) is missing")
         s.runs.append(
             Run(
                 id=rid,
@@ -816,6 +880,7 @@ def load_session(path, arrays: bool = True, verify: bool | None = None) -> Sessi
                 arrays_file=e.get("arrays"),
                 fp_path=str(e.get("fp_path", "")),
                 array_shapes=None if arrays else got,
+                model_text=model["text"],
             )
         )
     s._loaded_revision = doc["revision"]
@@ -1037,7 +1102,8 @@ def compare_arrays(
 
 def replay(session: Session, recompute: bool = False, rtol: float = RTOL, span_tol=SPAN_TOL):
     """Each run's saved record, and with ``recompute`` the differences of a fresh computation
-    (``runs.execute`` with the run's settings) beyond the tolerances (:data:`TOLERANCES`):
+    (``runs.execute`` with the run's own design and settings) beyond the tolerances
+    (:data:`TOLERANCES`):
 
     * figures (costs, every homotopy step's cost, metrics, Table 2, poles) within ``rtol``
       (1e-6) relative, 1e-12 absolute;
@@ -1068,13 +1134,17 @@ def replay(session: Session, recompute: bool = False, rtol: float = RTOL, span_t
     # cold, a design met twice in the session searched once
     cache = RedefinitionCache()
     results = []
-    design = session.design() if recompute else None
-    spans = _spans(design)
-    order = [v.name for v in design.dsm.variables] if design is not None and design.dsm else []
+    designs: dict = {}  # model text -> design: each run recomputed with its own design
     here = _fp_path() if recompute else ""
     for run in session.runs:
         entry = {"run": run, "differences": None, "fp_path": here}
         if recompute:
+            text = run.model_text or session.model_text
+            if text not in designs:
+                designs[text] = run.design() if run.model_text else session.design()
+            design = designs[text]
+            spans = _spans(design)
+            order = [v.name for v in design.dsm.variables] if design.dsm else []
             rec = execute(design, run.kind, run.settings, cache=cache)
             diffs = compare_summaries(
                 run.summary, rec.summary, rtol=rtol, spans=spans, span_tol=span_tol

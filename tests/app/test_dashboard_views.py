@@ -304,3 +304,70 @@ def test_the_shown_run_says_where_its_fictitious_output_came_from(dash, paper_de
     assert "design: zeros assigned in closed form (7 kept, 1 moved, 3 infinite)" in notes[0]
     assert "from the cache: the same result" in notes[1] and "cache" not in notes[0]
     assert "design: the collocated fallback" in notes[2]
+
+
+def _finish(d, timeout=120):
+    import time
+
+    end = time.monotonic() + timeout
+    d.poll()
+    while d.runner.status == "running" and time.monotonic() < end:
+        time.sleep(0.05)
+        d.poll()
+    assert d.runner.status == "done", d.runner.message
+
+
+def test_a_session_saved_from_the_page_is_a_lab_notebook(tmp_path):
+    """Issue 31, item 2: two solves of two designs are both kept, each with its own design,
+    though the sidebar was edited after them; replay recomputes both (exit 0); reopened, the
+    page shows the stale banner and which run its results are from; a run is deleted."""
+    import subprocess
+    import sys
+
+    from workbench.app.dashboard import DashboardSession
+    from workbench.sessions import load_session
+
+    a = DashboardSession(ROOT / "models" / "paper-feeder.toml", tmp_path)
+    try:
+        side = a.params._widgets
+        side["duration"].value = 0.15  # short runs
+        first = a.state.model_text()
+        a.run("solve")
+        _finish(a)
+        assert "unsaved run 1" in a.provenance.object
+        side["frequency_hz"].value = 36.0
+        second = a.state.model_text()
+        a.run("solve")
+        _finish(a)
+        side["EI"].value = 2e5  # edited after the runs: they keep their own designs
+        assert a.stale.visible
+        a.session_name.value = "nb"
+        a.save()
+        assert "2 run(s)" in a.status.object, a.status.object
+        assert "run-0002 of session nb" in a.provenance.object
+        edited = a.state.model_text()
+    finally:
+        a.close()
+    s = load_session(tmp_path / "nb")
+    assert [r.model_text for r in s.runs] == [first, second] and s.model_text == edited
+    r = subprocess.run(
+        [sys.executable, "-m", "workbench", "replay", str(tmp_path / "nb"), "--recompute"],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert r.returncode == 0, r.stdout[-3000:] + r.stderr
+    b = DashboardSession(ROOT / "models" / "paper-feeder.toml", tmp_path)
+    try:
+        b.open_select.value = (str(tmp_path), "nb")
+        b.open()
+        assert b.state.EI == 2e5 and b.params._widgets["EI"].value == 2e5
+        assert b.stale.visible  # the results on show are run-0002's, not the edited design's
+        assert "solve from run-0002" in b.provenance.object
+        assert list(b.runs_select.options.values()) == ["run-0002", "run-0001"]
+        b.runs_select.value = "run-0001"
+        b.delete_run()
+        assert "Deleted run-0001" in b.status.object
+        assert [r.id for r in load_session(tmp_path / "nb").runs] == ["run-0002"]
+    finally:
+        b.close()

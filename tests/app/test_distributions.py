@@ -110,7 +110,7 @@ def test_a_robustness_run_from_the_dashboard_goes_through_the_worker(tmp_path):
             time.sleep(0.1)
         assert d.runner.status == "done", d.runner.message
         assert any("robustness: 3 done" in s["text"] for s in d.runner.steps)
-        summary, arrays = d.last["robustness"].summary, d.last["robustness"].arrays
+        summary, arrays = d.pending[-1][0].summary, d.pending[-1][0].arrays
         assert (
             summary["samples"] == 3
             and set(summary["tolerances"]) == {"kx", "ka2"}
@@ -154,7 +154,7 @@ def test_a_sweep_from_the_dashboard_goes_through_the_worker():
                 break
             time.sleep(0.1)
         assert d.runner.status == "done", d.runner.message
-        summary = d.last["sweep"].summary
+        summary = d.pending[-1][0].summary
         a, b = (p["summary"]["max_e_yt"] for p in summary["points"])
         assert b == pytest.approx(2 * a, rel=1e-9) and summary["method"] == "periodic"
         assert d.plots._names[0] == "Sweep"

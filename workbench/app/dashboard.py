@@ -31,7 +31,14 @@ from ..drive import forces_csv, resample_forces, stored_forces
 from ..modelfile import load_model, loads_model
 from ..runs import METHODS, RunRecord
 from ..runs import RUN_KINDS as _KINDS
-from ..sessions import SessionError, append_runs, list_sessions, load_session, session_path
+from ..sessions import (
+    SessionError,
+    append_runs,
+    delete_run,
+    list_sessions,
+    load_session,
+    session_path,
+)
 from ..solver import Reference
 from .format import eng, snap
 from .runner import TaskRunner, start_fork_server
@@ -204,7 +211,10 @@ class DashboardSession:
         self.base = load_model(self.model_path)
         self.state = DesignState(self.base)
         self.runner = TaskRunner()
-        self.last = {}  # kind -> the RunRecord of its latest run, until the session is saved
+        # (RunRecord, model text it was computed with) of every run since the last save, in order
+        self.pending = []
+        self.opened = None  # (root, name) of the session this page opened or saved
+        self.shown_from = {}  # kind -> (label, record): which run each result on show is from
         self.session = None
         self.scene = None
         self.viewer = None
@@ -299,6 +309,16 @@ class DashboardSession:
         )
         self.open_btn = pn.widgets.Button(label="Open session", css_classes=["session-open"])
         self.open_btn.on_click(lambda e: self.open())
+        self.runs_select = pn.widgets.Select(
+            label="Runs of the open session", options={}, css_classes=["session-runs"], width=300
+        )
+        self.delete_run_btn = pn.widgets.Button(
+            label="Delete run", css_classes=["session-delete-run"], disabled=True
+        )
+        self.delete_run_btn.on_click(lambda e: self.delete_run())
+        self.provenance = pn.pane.Markdown(
+            "", css_classes=["run-provenance"], sizing_mode="stretch_width", visible=False
+        )
         self.table2 = pn.pane.HTML(
             "<p>Run the study to compare the original and the modified design.</p>",
             css_classes=["table2"],
@@ -697,21 +717,27 @@ class DashboardSession:
         elif was:
             self.progress.value = 100 if self.runner.status == "done" else 0
             if self.runner.result is not None:
-                self.last[self.runner.kind] = self.runner.result
-                self.show(self.runner.kind, self.runner.result, model_text=self._submitted)
+                self.pending.append((self.runner.result, self._submitted))
+                self.show(
+                    self.runner.kind,
+                    self.runner.result,
+                    model_text=self._submitted,
+                    label=f"unsaved run {len(self.pending)} of this page",
+                )
             self.status.object = f"{self.runner.kind} {self.runner.status}: {self.runner.message}"
             self._refresh_buttons()
 
     # ------------------------------------------------------------------ views
-    def show(self, kind, record: RunRecord, model_text=None):
+    def show(self, kind, record: RunRecord, model_text=None, label=None):
         """Show a run's record; ``model_text`` is the model it was computed with (the state's
-        when not given)."""
+        when not given), ``label`` says which run it is (shown beside the results)."""
         summary, arrays = record.summary, record.arrays
         if model_text is None:
             model_text = self.state.model_text()
         design = loads_model(model_text, "shown run")
         tabs = [("Harmonics (Fig. 3b)", lambda: self._harmonics_plot(design))]
         if model_text != self.shown_text:  # nothing of another design's runs stays beside this one
+            self.shown_from = {}
             self.table2.object = (
                 "<p>Run the study to compare the original and the modified design.</p>"
             )
@@ -720,6 +746,8 @@ class DashboardSession:
             self._set_plots(tabs)
             self.latest = None
             self.rerun_btn.disabled = self.export_btn.disabled = True
+        self.shown_from[kind] = (label or f"a {kind} run", record)
+        self._show_provenance()
         if kind == "study" and summary.get("table2"):
             html = self._table2_html(summary["table2"])
             if summary.get("optimal_table2"):
@@ -790,6 +818,13 @@ class DashboardSession:
             self.export_btn.disabled = False
             self._export_name()
             self._set_plots(tabs)
+
+    def _show_provenance(self):
+        """Which run each result on show belongs to."""
+        self.provenance.object = "**On show:** " + "; ".join(
+            f"{kind} from {label}" for kind, (label, _) in self.shown_from.items()
+        )
+        self.provenance.visible = bool(self.shown_from)
 
     def _set_plots(self, tabs):
         """Put ``tabs`` -- ``(name, pane)`` or ``(name, builder)`` -- in the figure tabs.  A
@@ -1366,25 +1401,38 @@ class DashboardSession:
     # --------------------------------------------------------------- sessions
     def save(self):
         name = self.session_name.value.strip()
+        if not self.state.validate():  # the session's model is the sidebar's: it must build
+            bad = "; ".join(f"{k}: {v}" for k, v in self.state.errors.items())
+            self.status.object = f"Not saved: fix the fields marked in red first ({bad})."
+            return
         try:
             path = session_path(self.sessions_root, name)
             text = self.state.model_text()
             # under the session's lock: re-read, append, save; the runs stay here until saved
             self.sessions_root.mkdir(parents=True, exist_ok=True)
-            _, sess = append_runs(
+            added, sess = append_runs(
                 self.sessions_root,
                 name,
                 text,
                 "dashboard",
-                list(self.last.values()),  # each record keeps its settings (replay needs them)
+                [r for r, _ in self.pending],  # each record keeps its settings (replay needs them)
+                models=[m for _, m in self.pending],  # and the design it was computed with
+                replace_model=self.opened == (str(self.sessions_root), name),
             )
-            self.last = {}
+            saved = {id(r): run.id for (r, _), run in zip(self.pending, added, strict=True)}
+            self.pending = []
+            for kind, (_, rec) in list(self.shown_from.items()):
+                if id(rec) in saved:
+                    self.shown_from[kind] = (f"{saved[id(rec)]} of session {name}", rec)
+            self._show_provenance()
             from .recording import record_session
 
             record_session(path)  # the .rrd beside the session (regenerable output)
-        except SessionError as exc:
+        except (SessionError, OSError) as exc:
             self.status.object = f"Not saved: {exc}"
             return
+        self.opened = (str(self.sessions_root), name)
+        self._list_runs(sess)
         self.open_select.options = self._session_options()
         self.open_select.value = (str(self.sessions_root), name)  # the session just saved
         self.status.object = (
@@ -1400,6 +1448,7 @@ class DashboardSession:
         try:
             sess = load_session(session_path(root, name))
             design = loads_model(sess.model_text, f"session {name}")
+            texts = {r.id: self._canonical(r.model_text) for r in sess.runs}
         except (SessionError, ValueError) as exc:
             self.status.object = f"Cannot open: {exc}"
             return
@@ -1407,15 +1456,59 @@ class DashboardSession:
         self._sync_widgets()
         self._show_errors()
         self.shown_text = None
-        text = self.state.model_text()
-        for run in sess.runs:
-            self.show(run.kind, run.record, model_text=text)
-        self.shown_text = text if sess.runs else None
+        self.shown_from = {}
+        for run in sess.runs:  # each run with its own design: a later design's runs replace
+            self.show(run.kind, run.record, model_text=texts[run.id], label=run.id)
         self._mark_stale()
+        self.opened = (str(root), name)
+        self._list_runs(sess)
         self.session_name.value = name
         self.status.object = (
             f"Opened session {name}: {len(sess.runs)} run(s), revision {sess.revision}."
         )
+
+    @staticmethod
+    def _canonical(text: str) -> str:
+        """A model text as the page writes it (a run saved by the CLI or an older schema holds
+        the model file's own text): equal designs then compare equal as texts."""
+        from ..modelfile import dumps_model
+
+        d = loads_model(text, "saved run")
+        return dumps_model(d, samples_file=d.reference.samples_file or None)
+
+    def _list_runs(self, sess):
+        self.runs_select.options = {
+            f"{r.id} {r.kind} {r.status} {r.created}": r.id for r in reversed(sess.runs)
+        }
+        self.delete_run_btn.disabled = not sess.runs or self._read_only()
+
+    def _read_only(self) -> bool:
+        return (
+            self.opened is not None
+            and self.shipped_root is not None
+            and Path(self.opened[0]).resolve() == self.shipped_root.resolve()
+            and self.shipped_root.resolve() != self.sessions_root.resolve()
+        )
+
+    def delete_run(self):
+        """Delete the chosen run of the open session on purpose, then show what is left."""
+        if self.opened is None or not self.runs_select.value:
+            self.status.object = "Open a session and choose one of its runs first."
+            return
+        if self._read_only():
+            self.status.object = "Shipped sessions are read-only: save it under your own name."
+            return
+        root, name = self.opened
+        rid = self.runs_select.value
+        try:
+            delete_run(root, name, rid)
+        except SessionError as exc:
+            self.status.object = f"Not deleted: {exc}"
+            return
+        self.open_select.options = self._session_options()
+        self.open_select.value = (root, name)
+        self.open()
+        self.status.object = f"Deleted {rid} from session {name}. " + self.status.object
 
     # ----------------------------------------------------------------- layout
     def layout(self):
@@ -1448,11 +1541,14 @@ class DashboardSession:
             self.status,
             self.errors,
             self.stale,
+            self.provenance,
             pn.FlexBox(
                 self.session_name,
                 self.save_btn,
                 self.open_select,
                 self.open_btn,
+                self.runs_select,
+                self.delete_run_btn,
                 flex_wrap="wrap",
                 align_items="end",
             ),
