@@ -545,9 +545,8 @@ def scene_entries(sess):
     """(name, design, t, z) of a session's latest solve or study run with time series."""
     from .app.scene import run_entries
 
-    design = sess.design()
     for run in reversed(sess.runs):
-        entries = run_entries(run.kind, run.arrays, design, name=run.id)
+        entries = run_entries(run.kind, run.arrays, run.design(), name=run.id)
         if entries:
             return entries
     return []
@@ -557,9 +556,8 @@ def scene_parts_of(sess) -> dict:
     """The conveyed parts (issue 19) of the run ``scene_entries`` shows."""
     from .app.scene import run_entries, scene_parts
 
-    design = sess.design()
     for run in reversed(sess.runs):
-        if run_entries(run.kind, run.arrays, design, name=run.id):
+        if run_entries(run.kind, run.arrays, run.design(), name=run.id):
             return scene_parts(run.kind, run.arrays, name=run.id)
     return {}
 
@@ -1176,6 +1174,7 @@ def cmd_export_forces(args) -> int:
                 + (f" with id {args.run}" if args.run else "")
             )
         run = runs[-1]
+        design = run.design()  # the period of the design the forces were computed with
         arrays = run.arrays
         names = RUN_KINDS[run.kind].design_names()  # {"design": ""} or a study's two
         pre = names.get(args.design, names.get("design", ""))

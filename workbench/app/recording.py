@@ -214,12 +214,11 @@ def record_session(session_dir, run_id: str | None = None) -> list[Path]:
     from ..sessions import load_session, session_file
 
     sess = load_session(session_dir)
-    design = sess.design()
     written = []
     for run in sess.runs:
         if run_id is not None and run.id != run_id:
             continue
-        series = run_series(run, design)
+        series = run_series(run, run.design())  # each run with the design it was computed with
         if series:
             # the run id was validated on load; the path is checked to stay inside the session
             out = session_file(session_dir, "recordings", f"{run.id}.rrd")
