@@ -94,7 +94,7 @@ def test_a_robustness_run_from_the_dashboard_goes_through_the_worker(tmp_path):
         d.rb_tolerances.value = "springs=5%"
         d.run_robustness()
         assert (
-            "tolerance.springs: names no physical parameter or group" in d.status.object
+            "tolerance.springs: names no physical parameter or group" in d.notice.object
             and d.runner.status != "running"
         )
         d.rb_tolerances.value = "kx=2%, ka2=2%"
@@ -142,7 +142,7 @@ def test_a_sweep_from_the_dashboard_goes_through_the_worker():
         d.sw_vary.value = "amplitude=-1e-3:1e-3:2"
         d.run_sweep()
         assert (
-            "reference.amplitude: must not be negative" in d.status.object
+            "reference.amplitude: must not be negative" in d.notice.object
             and d.runner.status != "running"
         )
         d.sw_vary.value = "amplitude=2.5e-3:5e-3:2"

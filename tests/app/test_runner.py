@@ -302,3 +302,37 @@ def test_a_worker_that_runs_other_code_than_the_server_refuses_every_job(tmp_pat
     assert out.stdout.startswith("[(7, 'error', ") and len(out.stdout.splitlines()) == 1
     assert "the worker imported workbench from " in out.stdout, out.stdout
     assert "the server runs /elsewhere/workbench/__init__.py" in out.stdout
+
+
+def test_robustness_and_sweep_runs_are_cancellable_and_a_refusal_stays():
+    """Issue 31, item 4: every job kind has the same run state: while a robustness or sweep
+    runs, every run button is off and Cancel on; a refused click says why, and the message
+    outlives the job's progress updates until the next action."""
+    from workbench.app.dashboard import DashboardSession
+
+    root = Path(__file__).resolve().parents[2]
+    d = DashboardSession(root / "models" / "paper-feeder.toml", root / "sessions")
+    try:
+        for start, kind in ((d.run_robustness, "robustness"), (d.run_sweep, "sweep")):
+            d.rb_samples.value = 5000
+            d.sw_vary.value = "frequency=30:40:40"
+            start()
+            assert d.runner.status == "running" and d.runner.kind == kind
+            assert all(b.disabled for b in d.job_buttons.values()), kind
+            assert not d.cancel_btn.disabled
+            d.run("study")  # refused: one job at a time
+            assert d.runner.kind == kind and d.notice.visible
+            refusal = d.notice.object
+            assert f"A {kind} is running" in refusal
+            end = time.monotonic() + 1.2  # the status line is rewritten twice a second
+            while time.monotonic() < end:
+                d.poll()
+                time.sleep(0.05)
+            assert d.notice.visible and d.notice.object == refusal
+            assert d.runner.status == "running"
+            d.cancel()
+            assert d.runner.status == "cancelled" and not d.notice.visible
+            assert not any(b.disabled for b in d.job_buttons.values())
+            assert d.cancel_btn.disabled
+    finally:
+        d.close()

@@ -258,6 +258,11 @@ class DashboardSession:
             css_classes=["run-status"],
             sizing_mode="stretch_width",
         )
+        # a refused click's reason: kept until the user's next action (the status line is the
+        # running job's, rewritten twice a second)
+        self.notice = pn.pane.Alert(
+            "", alert_type="warning", visible=False, css_classes=["run-notice"]
+        )
         self.stale = pn.pane.Alert(
             "",
             alert_type="warning",
@@ -384,10 +389,11 @@ class DashboardSession:
         )
         for w in (self.export_design, self.export_span, self.export_rate):
             w.param.watch(self._export_name, "value")
+        self._build_robustness()
         st.param.watch(self._show_errors, ["errors"])
         st.param.watch(self._mark_stale, list(_EDITABLE))
+        st.param.watch(lambda *_: self._notify(""), list(_EDITABLE))  # an edit is an action
         self._show_errors()
-        self._build_robustness()
 
     def _build_robustness(self):
         """The robustness run's controls: samples, tolerances (``NAME=PCT, ...``), seed."""
@@ -434,6 +440,8 @@ class DashboardSession:
             label="Run sweep", color="primary", css_classes=["run-sweep"]
         )
         self.sw_button.on_click(lambda e: self.run_sweep())
+        # every job kind's button follows the one runner (and the fields' validity)
+        self.job_buttons = {**self.buttons, "robustness": self.rb_button, "sweep": self.sw_button}
         self.robustness_row = pn.Column(
             self.robustness_row,
             pn.FlexBox(
@@ -470,16 +478,14 @@ class DashboardSession:
     def run_sweep(self):
         """The solve (with the chosen method) or the study at every point of the grid, in the
         worker."""
+        if self._busy():
+            return
         try:
             settings = self.sweep_settings()
         except ValueError as exc:
-            self.status.object = f"Sweep: {exc}"
+            self._notify(f"Sweep: {exc}")
             return
-        if not self.state.submit(self.runner, "sweep", settings):
-            self.status.object = "Fix the fields marked in red first."
-            return
-        self.status.object = "Running the sweep in the worker process ..."
-        self.progress.value = 0
+        self._submit("sweep", settings)
 
     def robustness_settings(self) -> dict:
         """The robustness run's settings from its controls; a bad entry raises ValueError naming
@@ -507,16 +513,14 @@ class DashboardSession:
     def run_robustness(self):
         """The open-loop Monte Carlo of the study's two designs, in the worker (progress per
         batch)."""
+        if self._busy():
+            return
         try:
             settings = self.robustness_settings()
         except ValueError as exc:
-            self.status.object = f"Robustness: {exc}"
+            self._notify(f"Robustness: {exc}")
             return
-        if not self.state.submit(self.runner, "robustness", settings):
-            self.status.object = "Fix the fields marked in red first."
-            return
-        self.status.object = "Running robustness in the worker process ..."
-        self.progress.value = 0
+        self._submit("robustness", settings)
 
     def _omega_text(self):
         return ", ".join(f"{w:g}" for w in self.state.omega)
@@ -636,7 +640,7 @@ class DashboardSession:
     def _refresh_buttons(self):
         """Run buttons: off while a job runs or a field is bad; Cancel: on only while a job runs."""
         running = self.runner.status == "running"
-        for b in self.buttons.values():
+        for b in self.job_buttons.values():
             b.disabled = running or bool(self.state.errors)
         self.cancel_btn.disabled = not running
         self.cancel_btn.color = "warning" if running else "default"
@@ -667,26 +671,47 @@ class DashboardSession:
             return {"ratios": _ratios(self.tradeoff_ratios.value)}
         return None
 
-    def run(self, kind):
+    def _notify(self, text: str) -> None:
+        """Show (or with "" clear) the reason a click was refused."""
+        if self.notice.object != text:
+            self.notice.object = text
+        self.notice.visible = bool(text)
+
+    def _busy(self) -> bool:
+        """A new click is a new action: the last refusal goes; refused while a job runs."""
+        self._notify("")
         if self.runner.status == "running":
-            self.status.object = f"A {self.runner.kind} is running: wait for it or cancel it."
-            return
-        try:
-            settings = self.run_settings(kind)
-        except ValueError as exc:
-            self.status.object = f"Trade-off bounds: {exc}"
-            return
-        text = self.state.model_text() if self.state.valid else None
+            self._notify(
+                f"A {self.runner.kind} is running: wait for it to finish or cancel it first."
+            )
+            return True
+        return False
+
+    def _submit(self, kind, settings) -> bool:
+        """Send ``kind`` to the worker with the edited design, or say why not."""
+        text = self.state.model_text() if self.state.validate() else None
         if not self.state.submit(self.runner, kind, settings):
-            self.status.object = "Fix the fields marked in red first."
-            return
+            self._notify("Fix the fields marked in red first.")
+            return False
         self._submitted = text
         pid = self.runner.worker_pid
         self.status.object = f"Running {kind} in the worker process (pid {pid}) ..."
         self.progress.value = 0
         self._refresh_buttons()
+        return True
+
+    def run(self, kind):
+        if self._busy():
+            return
+        try:
+            settings = self.run_settings(kind)
+        except ValueError as exc:
+            self._notify(f"Trade-off bounds: {exc}")
+            return
+        self._submit(kind, settings)
 
     def cancel(self):
+        self._notify("")
         self.runner.cancel()
         self.status.object = self.runner.message
         self.progress.value = 0
@@ -1400,6 +1425,7 @@ class DashboardSession:
 
     # --------------------------------------------------------------- sessions
     def save(self):
+        self._notify("")
         name = self.session_name.value.strip()
         if not self.state.validate():  # the session's model is the sidebar's: it must build
             bad = "; ".join(f"{k}: {v}" for k, v in self.state.errors.items())
@@ -1441,6 +1467,7 @@ class DashboardSession:
         )
 
     def open(self):
+        self._notify("")
         if not self.open_select.value:
             self.status.object = "No saved session to open."
             return
@@ -1539,6 +1566,7 @@ class DashboardSession:
             ),
             self.progress,
             self.status,
+            self.notice,
             self.errors,
             self.stale,
             self.provenance,
