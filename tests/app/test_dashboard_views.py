@@ -371,3 +371,52 @@ def test_a_session_saved_from_the_page_is_a_lab_notebook(tmp_path):
         assert [r.id for r in load_session(tmp_path / "nb").runs] == ["run-0002"]
     finally:
         b.close()
+
+
+def test_validation_clears_when_fixed_and_speaks_the_users_words(tmp_path):
+    """Issue 31, item 5: each field's outline and message go when it is fixed; Omega's text
+    restored after an error clears it (and re-enables the runs); a failed save says so on the
+    page; a too long simulated time is marked at the simulated time; the controls' errors name
+    the field and the reason, never a parse error or an option of the command line."""
+    from workbench.app.dashboard import DashboardSession
+
+    d = DashboardSession(ROOT / "models" / "paper-feeder.toml", tmp_path)
+    try:
+        side, red = d.params._widgets, "2px solid #d62728"
+        side["EI"].value = -1.0
+        assert side["EI"].styles["outline"] == red and d.buttons["solve"].disabled
+        assert d.errors.visible and d.state.param["EI"].label in d.errors.object
+        side["EI"].value = 2e5
+        assert side["EI"].styles["outline"] == "none" and not d.errors.visible
+        assert not d.buttons["solve"].disabled and not d.rb_button.disabled
+        original = d.omega_w.value
+        d.omega_w.value = "1e5, x"
+        assert d.omega_w.styles["outline"] == red and d.buttons["solve"].disabled
+        side["EI"].value = 1.93e5  # another edit keeps the unread text's error
+        assert "dsm.omega" in d.state.errors and d.buttons["study"].disabled
+        d.session_name.value = "bad"
+        d.save()
+        assert d.status.object.startswith("Not saved: fix the fields marked in red")
+        assert "not a list of numbers" in d.status.object and not (tmp_path / "bad").exists()
+        d.omega_w.value = original
+        assert d.state.errors == {} and d.omega_w.styles["outline"] == "none"
+        assert not any(b.disabled for b in d.job_buttons.values())
+        side["duration"].value = 1e9  # too many steps: the simulated time was edited, not ts
+        assert list(d.state.errors) == ["simulation.duration"]
+        assert side["duration"].styles["outline"] == red
+        assert side["ts"].styles["outline"] == "none"
+        side["duration"].value = 0.3
+        assert d.state.valid
+        d.tradeoff_ratios.value = "none, x"
+        d.run("tradeoff")
+        assert "'x' is not a number" in d.notice.object
+        assert "could not convert" not in d.notice.object
+        d.sw_vary.value = "frequency=30:40"
+        d.run_sweep()
+        assert d.notice.object.startswith("Sweep: 'frequency=30:40' is not NAME=LO:HI:N")
+        d.rb_tolerances.value = "kx=-5%"
+        d.run_robustness()
+        assert d.notice.object == "Robustness: kx: must be a percentage in [0, 50], got -5"
+        assert d.runner.status != "running"
+    finally:
+        d.close()

@@ -143,13 +143,23 @@ def _ratios(text: str):
         if part in ("none", "-", "inf"):
             out.append(None)
             continue
-        v = float(part)  # ValueError names nothing: the caller says which field
+        try:
+            v = float(part)
+        except ValueError:
+            raise ValueError(f"{part!r} is not a number (give 'none' or numbers >= 1)") from None
         if not v >= 1:
             raise ValueError(f"{part}: a bound is at least 1 (x the original's floor)")
         out.append(v)
     if not out:
         raise ValueError("give at least one bound")
     return out
+
+
+def _in_words(exc: Exception) -> str:
+    """A controls' parse error without the command line's option names (the page has none)."""
+    import re
+
+    return re.sub(r"--(vary|tolerance)\b:?\s*", "", str(exc))
 
 
 def _offline_design():
@@ -460,7 +470,7 @@ class DashboardSession:
                 [t for t in self.sw_vary.value.replace(";", ",").split(",") if t.strip()]
             )
         except CliError as exc:
-            raise ValueError(str(exc)) from None
+            raise ValueError(_in_words(exc)) from None
         problem = SweepProblem(
             design=self.state.to_design(),
             points=tuple(sweep_grid(vary)),
@@ -498,7 +508,7 @@ class DashboardSession:
                 [t for t in self.rb_tolerances.value.replace(";", ",").split(",") if t.strip()]
             )
         except CliError as exc:
-            raise ValueError(str(exc)) from None
+            raise ValueError(_in_words(exc)) from None
         expand_tolerances(
             [self.state.to_design()], tol
         )  # DesignError (a ValueError) names the field
@@ -600,15 +610,12 @@ class DashboardSession:
         try:
             values = [float(x) for x in event.new.replace(";", ",").split(",") if x.strip()]
         except ValueError:
-            with param.parameterized.edit_constant(self.state):
-                self.state.param.update(
-                    errors={
-                        **self.state.errors,
-                        "dsm.omega": f"not a list of numbers: {event.new!r}",
-                    },
-                    valid=False,
-                )
+            self.state.set_input_error(
+                "dsm.omega", f"{event.new!r} is not a list of numbers separated by commas"
+            )
             return
+        # validated even when the values are the ones before the error (no change event then)
+        self.state.set_input_error("dsm.omega", None)
         self.state.omega = values
 
     def _edit_row(self, i, col, value):
@@ -620,21 +627,27 @@ class DashboardSession:
 
     def _show_errors(self, *_):
         errs = self.state.errors
-        self.errors.object = "<br>".join(f"<b>{k}</b>: {v}" for k, v in errs.items())
+        self.errors.object = "<br>".join(
+            # the field's label, then its key in the model file (where a TOML edit goes)
+            f"<b>{self.state.describe(k)}</b> <small>({k})</small>: {v}"
+            for k, v in errs.items()
+        )
         self.errors.visible = bool(errs)
         bad_attrs = {
             FIELD_ATTRS.get(k, "omega" if k.startswith("dsm.omega") else None) for k in errs
         }
         outline = {"outline": "2px solid #d62728", "outline-offset": "1px"}
+        # cleared by explicit values: an emptied style may leave the old one on the element
+        clear = {"outline": "none", "outline-offset": "0px"}
         for n in SCALARS:
             wid = self.params._widgets.get(n)
             if wid is not None:
-                wid.styles = outline if n in bad_attrs else {}
-        self.outputs_w.styles = outline if "outputs" in bad_attrs else {}
-        self.omega_w.styles = outline if "omega" in bad_attrs else {}
+                wid.styles = outline if n in bad_attrs else clear
+        self.outputs_w.styles = outline if "outputs" in bad_attrs else clear
+        self.omega_w.styles = outline if "omega" in bad_attrs else clear
         for v, (lo, hi, w) in zip(self.state.dsm_table, self.table1_inputs, strict=False):
             for col, wid in (("lower", lo), ("upper", hi), ("weight", w)):
-                wid.styles = outline if f"dsm.variables.{v['name']}.{col}" in errs else {}
+                wid.styles = outline if f"dsm.variables.{v['name']}.{col}" in errs else clear
         self._refresh_buttons()
 
     def _refresh_buttons(self):

@@ -69,6 +69,10 @@ FIELD_ATTRS = {
 }
 
 
+# a check of a pair of fields names one of them: the error goes to the one the user edited
+_PAIRED = {"simulation.ts": "simulation.duration", "simulation.duration": "simulation.ts"}
+
+
 def _parameter(f) -> param.Parameter:
     """The ``param`` parameter of a field, from its definition.  Its bounds are soft (the
     widgets' range): a bad value is refused by the design's check, named at its field."""
@@ -168,7 +172,31 @@ class DesignState(_Settings):
     def __init__(self, base: FeederDesign, **params):
         super().__init__(**params)
         self._base = base
+        self._input_errors: dict = {}  # field -> reason of a text a widget could not read
         self.load(base)
+
+    def describe(self, field: str) -> str:
+        """A field's name as the page shows it (its label with unit), from a design's dotted
+        field name (``DesignError.field``)."""
+        attr = FIELD_ATTRS.get(field)
+        if attr is None and field.startswith("dsm.omega"):
+            attr = "omega"
+        if attr is not None and attr in self.param:
+            return self.param[attr].label or attr
+        parts = field.split(".")
+        if len(parts) == 4 and parts[:2] == ["dsm", "variables"]:
+            col = {"lower": "lower change", "upper": "upper change", "weight": "Lambda"}
+            return f"Table 1, {parts[2]}, {col.get(parts[3], parts[3])}"
+        return {"outputs": "Imposed outputs", "model": "Model"}.get(field, field)
+
+    def set_input_error(self, field: str, reason: str | None) -> bool:
+        """Record (or with None clear) that a widget's text for ``field`` could not be read,
+        then validate: the error stays until that text is fixed, whatever else is edited."""
+        if reason is None:
+            self._input_errors.pop(field, None)
+        else:
+            self._input_errors[field] = reason
+        return self.validate()
 
     # ------------------------------------------------------------- conversion
     def load(self, d: FeederDesign) -> None:
@@ -192,6 +220,7 @@ class DesignState(_Settings):
                 **values,
             )
         self._loaded = {a: getattr(self, a) for a in _EDITABLE}
+        self._input_errors = {}
         # events were held back so no half-loaded design is validated; the views (pn.Param's
         # widgets) and the validation now see every loaded value at once
         self.param.trigger(*_EDITABLE)
@@ -241,7 +270,7 @@ class DesignState(_Settings):
         Every bad field is listed at once: a field found bad is put back to its loaded value
         and the design rebuilt, until it builds (or a bad field cannot be put back).  The
         imposed outputs are checked as the worker would: Gamma_A of Eq. 5 must be regular."""
-        errors = {}
+        errors = dict(getattr(self, "_input_errors", {}))
         overrides: dict = {}
         for _ in range(len(_EDITABLE) + 8):
             try:
@@ -258,7 +287,7 @@ class DesignState(_Settings):
                 self._check_outputs(d)
                 break
             except (DesignError, ModelFileError) as exc:
-                field = getattr(exc, "field", "model")
+                field = self._edited(getattr(exc, "field", "model"), overrides)
                 errors.setdefault(field, getattr(exc, "reason", str(exc)))
                 if not self._put_back(field, overrides):
                     break
@@ -268,6 +297,16 @@ class DesignState(_Settings):
         with edit_constant(self):
             self.param.update(errors=errors, valid=not errors)
         return not errors
+
+    def _edited(self, field: str, overrides: dict) -> str:
+        """``field``, or its pair's other field when only that one was edited."""
+        other = _PAIRED.get(field)
+        a, b = FIELD_ATTRS.get(field), FIELD_ATTRS.get(other or "")
+        if a is None or b is None or a in overrides or b in overrides:
+            return field
+        if getattr(self, a) == self._loaded[a] and getattr(self, b) != self._loaded[b]:
+            return other
+        return field
 
     def _put_back(self, field: str, overrides: dict) -> bool:
         """Use the loaded value of ``field`` in ``overrides``; False if it cannot be (or
