@@ -456,3 +456,24 @@ def test_a_schema_2_session_is_migrated_each_run_taking_the_sessions_model(tmp_p
     s.save(tmp_path)
     doc = json.loads((tmp_path / "v2-dsm" / "manifest.json").read_text())
     assert doc["schema"] == 3 and doc["runs"][0]["model"]["text"] == s.model_text
+
+
+def test_cli_sessions_look_where_the_dashboard_saves_and_delete_a_run(
+    saved, tmp_path, monkeypatch, capsys
+):
+    """Issue 31, item 8: `workbench sessions list` reads user-sessions/ by default (serve's
+    --sessions-root default) and shows the shipped sessions apart; delete-run removes one run."""
+    root, _ = saved
+    work = tmp_path / "work"
+    work.mkdir()
+    shutil.copytree(root / "what-if_1", work / "user-sessions" / "what-if_1")
+    monkeypatch.chdir(work)
+    assert main(["sessions", "list"]) == 0
+    out = capsys.readouterr().out
+    mine, shipped = out.index("what-if_1"), out.index("paper-study")
+    assert mine < out.index("(shipped") < shipped
+    assert main(["sessions", "delete-run", "what-if_1", "run-0001"]) == 0
+    assert "deleted run-0001 from session what-if_1 (1 run(s) left)" in capsys.readouterr().out
+    assert [r.id for r in load_session(work / "user-sessions" / "what-if_1").runs] == ["run-0002"]
+    assert main(["sessions", "delete-run", "what-if_1"]) == 2
+    assert "a run id" in capsys.readouterr().err

@@ -53,20 +53,35 @@ def check_session_arg(args) -> None:
 
 
 def cmd_sessions(args) -> int:
-    from .sessions import delete_session, export_session, list_sessions, load_session, session_path
+    from .sessions import (
+        SHIPPED_SESSIONS,
+        USER_SESSIONS,
+        delete_run,
+        delete_session,
+        export_session,
+        list_sessions,
+        load_session,
+        session_path,
+    )
 
-    root = args.sessions_root
+    root = args.sessions_root or USER_SESSIONS  # the dashboard's default (serve --sessions-root)
     if args.action == "list":
-        rows = list_sessions(root)
-        if not rows:
-            print(f"no sessions in {root}")
-        for r in rows:
-            print(
-                f"  {r['name']:24s} revision {r['revision']:3d}  {r['runs']} run(s)  "
-                f"{r['modified']}"
-                if r["ok"]
-                else f"  {r['name']:24s} UNREADABLE: {r['error']}"
-            )
+        folders = [(root, "")]
+        if args.sessions_root is None and Path(SHIPPED_SESSIONS).resolve() != Path(root).resolve():
+            folders.append((SHIPPED_SESSIONS, " (shipped; --sessions-root sessions)"))
+        for folder, note in folders:
+            rows = list_sessions(folder)
+            if not rows:
+                print(f"no sessions in {folder}")
+            elif note:
+                print(f"in {folder}{note}:")
+            for r in rows:
+                print(
+                    f"  {r['name']:24s} revision {r['revision']:3d}  {r['runs']} run(s)  "
+                    f"{r['modified']}"
+                    if r["ok"]
+                    else f"  {r['name']:24s} UNREADABLE: {r['error']}"
+                )
         return 0
     if not args.name:
         raise CliError(f"sessions {args.action}: a session name is required")
@@ -87,6 +102,12 @@ def cmd_sessions(args) -> int:
                 f"sessions export: the destination must be a .zip file name, got {args.dest}"
             )
         print(f"exported to {export_session(root, args.name, args.dest)}")
+        return 0
+    if args.action == "delete-run":
+        if not args.dest:
+            raise CliError("sessions delete-run: a run id (run-NNNN) is required")
+        sess = delete_run(root, args.name, args.dest)
+        print(f"deleted {args.dest} from session {args.name} ({len(sess.runs)} run(s) left)")
         return 0
     delete_session(root, args.name)
     print(f"deleted session {args.name}")
@@ -631,7 +652,7 @@ def serve_password(args) -> str | None:
 
 def cmd_serve(args) -> int:
     password = serve_password(args)  # refused off loopback without one, before anything starts
-    from .app.dashboard import USER_SESSIONS, serve
+    from .app.dashboard import USER_SESSIONS, PortInUse, serve
 
     load_model(args.model)  # a bad model file is refused before the server starts
     # the workers keep their cold redefinitions in the user's cache (``store``): a design solved
@@ -644,14 +665,17 @@ def cmd_serve(args) -> int:
     if STORE_ENV not in os.environ:
         os.environ[STORE_ENV] = str(user_cache_dir())
     kw = {"password": password} if password is not None else {}
-    serve(
-        args.model,
-        sessions_root=args.sessions_root or USER_SESSIONS,
-        port=args.port,
-        address=args.address,
-        show=args.show,
-        **kw,
-    )
+    try:
+        serve(
+            args.model,
+            sessions_root=args.sessions_root or USER_SESSIONS,
+            port=args.port,
+            address=args.address,
+            show=args.show,
+            **kw,
+        )
+    except PortInUse as exc:
+        raise CliError(str(exc)) from None
     return 0
 
 
@@ -1356,11 +1380,19 @@ def build_parser() -> argparse.ArgumentParser:
         "required with an --address off loopback",
     )
     se.set_defaults(func=cmd_serve)
-    ss = sub.add_parser("sessions", help="list, show, export or delete saved sessions")
-    ss.add_argument("action", choices=("list", "show", "export", "delete"))
+    ss = sub.add_parser(
+        "sessions", help="list, show, export or delete saved sessions, or delete one run"
+    )
+    ss.add_argument("action", choices=("list", "show", "export", "delete", "delete-run"))
     ss.add_argument("name", nargs="?")
-    ss.add_argument("dest", nargs="?", help="export: the .zip to write")
-    ss.add_argument("--sessions-root", metavar="DIR", default="sessions")
+    ss.add_argument("dest", nargs="?", help="export: the .zip to write; delete-run: the run id")
+    ss.add_argument(
+        "--sessions-root",
+        metavar="DIR",
+        default=None,
+        help="sessions folder (default: user-sessions, where the dashboard saves; list also "
+        "shows the shipped sessions/)",
+    )
     ss.set_defaults(func=cmd_sessions)
     vw = sub.add_parser("view", help="the deformed tray of a session's latest run in 3D (viser)")
     vw.add_argument("path", help="the session folder, e.g. sessions/paper-study")

@@ -83,6 +83,8 @@ __all__ = [
 ]
 
 SCHEMA = 3
+USER_SESSIONS = "user-sessions"  # where the dashboard saves (git ignores it), the CLI's default
+SHIPPED_SESSIONS = Path(__file__).resolve().parents[1] / "sessions"  # shipped, read-only
 NAME_RE = re.compile(
     r"[A-Za-z0-9][A-Za-z0-9._-]{0,63}"
 )  # always used with fullmatch (``$`` accepts a final newline)

@@ -420,3 +420,39 @@ def test_validation_clears_when_fixed_and_speaks_the_users_words(tmp_path):
         assert d.runner.status != "running"
     finally:
         d.close()
+
+
+def test_a_shipped_name_is_refused_and_a_busy_port_named_in_one_line(tmp_path, capsys):
+    """Issue 31, item 8: saving as a shipped session's name would hide it (refused, saying
+    why and what to do; opening a shipped session proposes another name); a busy port is one
+    line with a --port hint, before the server announces an address."""
+    import socket
+
+    from workbench.app.dashboard import DashboardSession
+    from workbench.cli import main
+
+    d = DashboardSession(
+        ROOT / "models" / "paper-feeder.toml", tmp_path, shipped_root=ROOT / "sessions"
+    )
+    try:
+        d.session_name.value = "paper-study"
+        d.save()
+        assert "shipped with the workbench" in d.status.object and "paper-study-mine" in (
+            d.status.object
+        )
+        assert not (tmp_path / "paper-study").exists()
+        d.open_select.value = (str(ROOT / "sessions"), "paper-study")
+        d.open()
+        assert d.session_name.value == "paper-study-mine" and d.delete_run_btn.disabled
+    finally:
+        d.close()
+    with socket.socket() as busy:
+        busy.bind(("127.0.0.1", 0))
+        busy.listen()
+        port = busy.getsockname()[1]
+        model = str(ROOT / "models" / "paper-feeder.toml")
+        assert main(["serve", "--model", model, "--port", str(port)]) == 2
+    out, err = capsys.readouterr()
+    assert "feeder workbench at" not in out
+    assert err.count("\n") == 1 and f"port {port} on 127.0.0.1 is in use" in err
+    assert f"--port {port + 1}" in err

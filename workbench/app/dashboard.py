@@ -32,6 +32,8 @@ from ..modelfile import load_model, loads_model
 from ..runs import METHODS, RunRecord
 from ..runs import RUN_KINDS as _KINDS
 from ..sessions import (
+    SHIPPED_SESSIONS,
+    USER_SESSIONS,
     SessionError,
     append_runs,
     delete_run,
@@ -44,7 +46,7 @@ from .format import eng, snap
 from .runner import TaskRunner, start_fork_server
 from .state import _EDITABLE, FIELD_ATTRS, SIDEBAR, STATE_FIELDS, DesignState, field_label
 
-__all__ = ["create_app", "serve", "SHIPPED_SESSIONS", "USER_SESSIONS"]
+__all__ = ["create_app", "serve", "check_port", "PortInUse", "SHIPPED_SESSIONS", "USER_SESSIONS"]
 
 # the sidebar's fields: those their definitions mark ui="sidebar" (design.setting), in order
 SCALARS = SIDEBAR
@@ -77,10 +79,6 @@ KIND_UNIT = {
     "EI": "N m^2",
     "rhoA": "kg/m",
 }
-SHIPPED_SESSIONS = (
-    Path(__file__).resolve().parents[2] / "sessions"
-)  # sessions shipped with the project (read-only here)
-USER_SESSIONS = "user-sessions"  # where the dashboard saves (git ignores it)
 RUN_KINDS = tuple(k for k, v in _KINDS.items() if v.button)  # a Run button each
 
 
@@ -1440,6 +1438,13 @@ class DashboardSession:
     def save(self):
         self._notify("")
         name = self.session_name.value.strip()
+        if self._shadows_shipped(name):
+            self.status.object = (
+                f"Not saved: {name!r} is the name of a session shipped with the workbench, "
+                f"and a session of yours by that name would hide it; choose another name, "
+                f"e.g. {name}-mine."
+            )
+            return
         if not self.state.validate():  # the session's model is the sidebar's: it must build
             bad = "; ".join(f"{k}: {v}" for k, v in self.state.errors.items())
             self.status.object = f"Not saved: fix the fields marked in red first ({bad})."
@@ -1502,7 +1507,8 @@ class DashboardSession:
         self._mark_stale()
         self.opened = (str(root), name)
         self._list_runs(sess)
-        self.session_name.value = name
+        # a shipped session's name is not the user's to save under (it would hide it)
+        self.session_name.value = f"{name}-mine" if self._read_only() else name
         self.status.object = (
             f"Opened session {name}: {len(sess.runs)} run(s), revision {sess.revision}."
         )
@@ -1521,6 +1527,12 @@ class DashboardSession:
             f"{r.id} {r.kind} {r.status} {r.created}": r.id for r in reversed(sess.runs)
         }
         self.delete_run_btn.disabled = not sess.runs or self._read_only()
+
+    def _shadows_shipped(self, name: str) -> bool:
+        """Whether saving ``name`` in the user's folder would hide a shipped session."""
+        if self.shipped_root is None or self.shipped_root.resolve() == self.sessions_root.resolve():
+            return False
+        return any(r["name"] == name for r in list_sessions(self.shipped_root))
 
     def _read_only(self) -> bool:
         return (
@@ -1729,6 +1741,35 @@ def create_app(model_path, sessions_root=USER_SESSIONS, shipped_root=SHIPPED_SES
     return page
 
 
+class PortInUse(RuntimeError):
+    """The server's port is taken; the message says which and how to choose another."""
+
+
+def check_port(address: str, port: int) -> None:
+    """Refuse a port another process listens on, before anything is started or announced."""
+    import errno
+    import socket
+
+    if not port:
+        return
+    try:
+        infos = socket.getaddrinfo(address, port, type=socket.SOCK_STREAM)
+    except OSError:
+        return  # an address that does not resolve: the server's own error says so
+    family, _, _, _, sockaddr = infos[0]
+    with socket.socket(family, socket.SOCK_STREAM) as s:
+        s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)  # as the server binds
+        try:
+            s.bind(sockaddr)
+        except OSError as exc:
+            if exc.errno == errno.EADDRINUSE:
+                raise PortInUse(
+                    f"port {port} on {address} is in use (another workbench?); start this one "
+                    f"on another port, e.g. --port {port + 1 if port < 65535 else 5007}"
+                ) from None
+            raise
+
+
 def serve(
     model_path,
     sessions_root=USER_SESSIONS,
@@ -1747,6 +1788,7 @@ def serve(
     import socket
     import sys
 
+    check_port(address, port)
     # a terminated server runs its exit handlers (they stop the rerun viewers it started)
     signal.signal(signal.SIGTERM, lambda *_: sys.exit(0))
     pn.extension(notifications=False)
