@@ -144,6 +144,9 @@ def test_forces_resampled_for_a_drive(paper_solve):
 def test_opening_a_session_shows_every_saved_input(tmp_path):
     """Headless twin of the browser test: the widgets that are not pn.Param's follow the load."""
     from workbench.app.dashboard import DashboardSession
+    from workbench.app.state import SIDEBAR
+    from workbench.modelfile import loads_model
+    from workbench.sessions import load_session
 
     a = DashboardSession(
         ROOT / "models" / "paper-feeder.toml", tmp_path, shipped_root=ROOT / "sessions"
@@ -154,6 +157,8 @@ def test_opening_a_session_shows_every_saved_input(tmp_path):
         hi.value = 400000.0
         a.table1_inputs[names.index("ma1")][2].value = 0.01
         a.omega_w.value = "1e5, 1e4, 1"
+        side = a.params._widgets  # issue 31: the sidebar's own widgets (pn.Param's)
+        side["frequency_hz"].value, side["EI"].value, side["amplitude"].value = 36.0, 2e5, 0.004
         assert a.state.valid
         a.session_name.value = "inputs"
         a.save()
@@ -173,6 +178,16 @@ def test_opening_a_session_shows_every_saved_input(tmp_path):
         b.open()
         assert b.table1_inputs[names.index("kx")][1].value == 400000.0
         assert b.table1_inputs[names.index("ma1")][2].value == 0.01
+        side = b.params._widgets
+        assert (side["frequency_hz"].value, side["EI"].value, side["amplitude"].value) == (
+            36.0,
+            2e5,
+            0.004,
+        )
+        stored = loads_model(load_session(tmp_path / "inputs").model_text)
+        for n in SIDEBAR:  # every sidebar field shows the stored state
+            assert side[n].value == getattr(b.state, n), n
+        assert b.state.to_design() == stored
         assert [float(x) for x in b.omega_w.value.split(",")] == [1e5, 1e4, 1.0]
         kx = {r["name"]: r for r in b.state.dsm_table}["kx"]
         assert kx["upper"] == 400000.0 and b.state.omega == [1e5, 1e4, 1.0]
@@ -289,3 +304,155 @@ def test_the_shown_run_says_where_its_fictitious_output_came_from(dash, paper_de
     assert "design: zeros assigned in closed form (7 kept, 1 moved, 3 infinite)" in notes[0]
     assert "from the cache: the same result" in notes[1] and "cache" not in notes[0]
     assert "design: the collocated fallback" in notes[2]
+
+
+def _finish(d, timeout=120):
+    import time
+
+    end = time.monotonic() + timeout
+    d.poll()
+    while d.runner.status == "running" and time.monotonic() < end:
+        time.sleep(0.05)
+        d.poll()
+    assert d.runner.status == "done", d.runner.message
+
+
+def test_a_session_saved_from_the_page_is_a_lab_notebook(tmp_path):
+    """Issue 31, item 2: two solves of two designs are both kept, each with its own design,
+    though the sidebar was edited after them; replay recomputes both (exit 0); reopened, the
+    page shows the stale banner and which run its results are from; a run is deleted."""
+    import subprocess
+    import sys
+
+    from workbench.app.dashboard import DashboardSession
+    from workbench.sessions import load_session
+
+    a = DashboardSession(ROOT / "models" / "paper-feeder.toml", tmp_path)
+    try:
+        side = a.params._widgets
+        side["duration"].value = 0.15  # short runs
+        first = a.state.model_text()
+        a.run("solve")
+        _finish(a)
+        assert "unsaved run 1" in a.provenance.object
+        side["frequency_hz"].value = 36.0
+        second = a.state.model_text()
+        a.run("solve")
+        _finish(a)
+        side["EI"].value = 2e5  # edited after the runs: they keep their own designs
+        assert a.stale.visible
+        a.session_name.value = "nb"
+        a.save()
+        assert "2 run(s)" in a.status.object, a.status.object
+        assert "run-0002 of session nb" in a.provenance.object
+        edited = a.state.model_text()
+    finally:
+        a.close()
+    s = load_session(tmp_path / "nb")
+    assert [r.model_text for r in s.runs] == [first, second] and s.model_text == edited
+    r = subprocess.run(
+        [sys.executable, "-m", "workbench", "replay", str(tmp_path / "nb"), "--recompute"],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert r.returncode == 0, r.stdout[-3000:] + r.stderr
+    b = DashboardSession(ROOT / "models" / "paper-feeder.toml", tmp_path)
+    try:
+        b.open_select.value = (str(tmp_path), "nb")
+        b.open()
+        assert b.state.EI == 2e5 and b.params._widgets["EI"].value == 2e5
+        assert b.stale.visible  # the results on show are run-0002's, not the edited design's
+        assert "solve from run-0002" in b.provenance.object
+        assert list(b.runs_select.options.values()) == ["run-0002", "run-0001"]
+        b.runs_select.value = "run-0001"
+        b.delete_run()
+        assert "Deleted run-0001" in b.status.object
+        assert [r.id for r in load_session(tmp_path / "nb").runs] == ["run-0002"]
+    finally:
+        b.close()
+
+
+def test_validation_clears_when_fixed_and_speaks_the_users_words(tmp_path):
+    """Issue 31, item 5: each field's outline and message go when it is fixed; Omega's text
+    restored after an error clears it (and re-enables the runs); a failed save says so on the
+    page; a too long simulated time is marked at the simulated time; the controls' errors name
+    the field and the reason, never a parse error or an option of the command line."""
+    from workbench.app.dashboard import DashboardSession
+
+    d = DashboardSession(ROOT / "models" / "paper-feeder.toml", tmp_path)
+    try:
+        side, red = d.params._widgets, "2px solid #d62728"
+        side["EI"].value = -1.0
+        assert side["EI"].styles["outline"] == red and d.buttons["solve"].disabled
+        assert d.errors.visible and d.state.param["EI"].label in d.errors.object
+        side["EI"].value = 2e5
+        assert side["EI"].styles["outline"] == "none" and not d.errors.visible
+        assert not d.buttons["solve"].disabled and not d.rb_button.disabled
+        original = d.omega_w.value
+        d.omega_w.value = "1e5, x"
+        assert d.omega_w.styles["outline"] == red and d.buttons["solve"].disabled
+        side["EI"].value = 1.93e5  # another edit keeps the unread text's error
+        assert "dsm.omega" in d.state.errors and d.buttons["study"].disabled
+        d.session_name.value = "bad"
+        d.save()
+        assert d.status.object.startswith("Not saved: fix the fields marked in red")
+        assert "not a list of numbers" in d.status.object and not (tmp_path / "bad").exists()
+        d.omega_w.value = original
+        assert d.state.errors == {} and d.omega_w.styles["outline"] == "none"
+        assert not any(b.disabled for b in d.job_buttons.values())
+        side["duration"].value = 1e9  # too many steps: the simulated time was edited, not ts
+        assert list(d.state.errors) == ["simulation.duration"]
+        assert side["duration"].styles["outline"] == red
+        assert side["ts"].styles["outline"] == "none"
+        side["duration"].value = 0.3
+        assert d.state.valid
+        d.tradeoff_ratios.value = "none, x"
+        d.run("tradeoff")
+        assert "'x' is not a number" in d.notice.object
+        assert "could not convert" not in d.notice.object
+        d.sw_vary.value = "frequency=30:40"
+        d.run_sweep()
+        assert d.notice.object.startswith("Sweep: 'frequency=30:40' is not NAME=LO:HI:N")
+        d.rb_tolerances.value = "kx=-5%"
+        d.run_robustness()
+        assert d.notice.object == "Robustness: kx: must be a percentage in [0, 50], got -5"
+        assert d.runner.status != "running"
+    finally:
+        d.close()
+
+
+def test_a_shipped_name_is_refused_and_a_busy_port_named_in_one_line(tmp_path, capsys):
+    """Issue 31, item 8: saving as a shipped session's name would hide it (refused, saying
+    why and what to do; opening a shipped session proposes another name); a busy port is one
+    line with a --port hint, before the server announces an address."""
+    import socket
+
+    from workbench.app.dashboard import DashboardSession
+    from workbench.cli import main
+
+    d = DashboardSession(
+        ROOT / "models" / "paper-feeder.toml", tmp_path, shipped_root=ROOT / "sessions"
+    )
+    try:
+        d.session_name.value = "paper-study"
+        d.save()
+        assert "shipped with the workbench" in d.status.object and "paper-study-mine" in (
+            d.status.object
+        )
+        assert not (tmp_path / "paper-study").exists()
+        d.open_select.value = (str(ROOT / "sessions"), "paper-study")
+        d.open()
+        assert d.session_name.value == "paper-study-mine" and d.delete_run_btn.disabled
+    finally:
+        d.close()
+    with socket.socket() as busy:
+        busy.bind(("127.0.0.1", 0))
+        busy.listen()
+        port = busy.getsockname()[1]
+        model = str(ROOT / "models" / "paper-feeder.toml")
+        assert main(["serve", "--model", model, "--port", str(port)]) == 2
+    out, err = capsys.readouterr()
+    assert "feeder workbench at" not in out
+    assert err.count("\n") == 1 and f"port {port} on 127.0.0.1 is in use" in err
+    assert f"--port {port + 1}" in err

@@ -94,7 +94,7 @@ def test_a_robustness_run_from_the_dashboard_goes_through_the_worker(tmp_path):
         d.rb_tolerances.value = "springs=5%"
         d.run_robustness()
         assert (
-            "tolerance.springs: names no physical parameter or group" in d.status.object
+            "tolerance.springs: names no physical parameter or group" in d.notice.object
             and d.runner.status != "running"
         )
         d.rb_tolerances.value = "kx=2%, ka2=2%"
@@ -110,7 +110,7 @@ def test_a_robustness_run_from_the_dashboard_goes_through_the_worker(tmp_path):
             time.sleep(0.1)
         assert d.runner.status == "done", d.runner.message
         assert any("robustness: 3 done" in s["text"] for s in d.runner.steps)
-        summary, arrays = d.last["robustness"].summary, d.last["robustness"].arrays
+        summary, arrays = d.pending[-1][0].summary, d.pending[-1][0].arrays
         assert (
             summary["samples"] == 3
             and set(summary["tolerances"]) == {"kx", "ka2"}
@@ -142,7 +142,7 @@ def test_a_sweep_from_the_dashboard_goes_through_the_worker():
         d.sw_vary.value = "amplitude=-1e-3:1e-3:2"
         d.run_sweep()
         assert (
-            "reference.amplitude: must not be negative" in d.status.object
+            "reference.amplitude: must not be negative" in d.notice.object
             and d.runner.status != "running"
         )
         d.sw_vary.value = "amplitude=2.5e-3:5e-3:2"
@@ -154,7 +154,7 @@ def test_a_sweep_from_the_dashboard_goes_through_the_worker():
                 break
             time.sleep(0.1)
         assert d.runner.status == "done", d.runner.message
-        summary = d.last["sweep"].summary
+        summary = d.pending[-1][0].summary
         a, b = (p["summary"]["max_e_yt"] for p in summary["points"])
         assert b == pytest.approx(2 * a, rel=1e-9) and summary["method"] == "periodic"
         assert d.plots._names[0] == "Sweep"

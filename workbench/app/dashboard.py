@@ -31,13 +31,22 @@ from ..drive import forces_csv, resample_forces, stored_forces
 from ..modelfile import load_model, loads_model
 from ..runs import METHODS, RunRecord
 from ..runs import RUN_KINDS as _KINDS
-from ..sessions import SessionError, append_runs, list_sessions, load_session, session_path
+from ..sessions import (
+    SHIPPED_SESSIONS,
+    USER_SESSIONS,
+    SessionError,
+    append_runs,
+    delete_run,
+    list_sessions,
+    load_session,
+    session_path,
+)
 from ..solver import Reference
 from .format import eng, snap
 from .runner import TaskRunner, start_fork_server
 from .state import _EDITABLE, FIELD_ATTRS, SIDEBAR, STATE_FIELDS, DesignState, field_label
 
-__all__ = ["create_app", "serve", "SHIPPED_SESSIONS", "USER_SESSIONS"]
+__all__ = ["create_app", "serve", "check_port", "PortInUse", "SHIPPED_SESSIONS", "USER_SESSIONS"]
 
 # the sidebar's fields: those their definitions mark ui="sidebar" (design.setting), in order
 SCALARS = SIDEBAR
@@ -70,10 +79,6 @@ KIND_UNIT = {
     "EI": "N m^2",
     "rhoA": "kg/m",
 }
-SHIPPED_SESSIONS = (
-    Path(__file__).resolve().parents[2] / "sessions"
-)  # sessions shipped with the project (read-only here)
-USER_SESSIONS = "user-sessions"  # where the dashboard saves (git ignores it)
 RUN_KINDS = tuple(k for k, v in _KINDS.items() if v.button)  # a Run button each
 
 
@@ -136,13 +141,23 @@ def _ratios(text: str):
         if part in ("none", "-", "inf"):
             out.append(None)
             continue
-        v = float(part)  # ValueError names nothing: the caller says which field
+        try:
+            v = float(part)
+        except ValueError:
+            raise ValueError(f"{part!r} is not a number (give 'none' or numbers >= 1)") from None
         if not v >= 1:
             raise ValueError(f"{part}: a bound is at least 1 (x the original's floor)")
         out.append(v)
     if not out:
         raise ValueError("give at least one bound")
     return out
+
+
+def _in_words(exc: Exception) -> str:
+    """A controls' parse error without the command line's option names (the page has none)."""
+    import re
+
+    return re.sub(r"--(vary|tolerance)\b:?\s*", "", str(exc))
 
 
 def _offline_design():
@@ -204,7 +219,10 @@ class DashboardSession:
         self.base = load_model(self.model_path)
         self.state = DesignState(self.base)
         self.runner = TaskRunner()
-        self.last = {}  # kind -> the RunRecord of its latest run, until the session is saved
+        # (RunRecord, model text it was computed with) of every run since the last save, in order
+        self.pending = []
+        self.opened = None  # (root, name) of the session this page opened or saved
+        self.shown_from = {}  # kind -> (label, record): which run each result on show is from
         self.session = None
         self.scene = None
         self.viewer = None
@@ -247,6 +265,11 @@ class DashboardSession:
             "Ready: the paper's feeder is loaded.",
             css_classes=["run-status"],
             sizing_mode="stretch_width",
+        )
+        # a refused click's reason: kept until the user's next action (the status line is the
+        # running job's, rewritten twice a second)
+        self.notice = pn.pane.Alert(
+            "", alert_type="warning", visible=False, css_classes=["run-notice"]
         )
         self.stale = pn.pane.Alert(
             "",
@@ -299,6 +322,16 @@ class DashboardSession:
         )
         self.open_btn = pn.widgets.Button(label="Open session", css_classes=["session-open"])
         self.open_btn.on_click(lambda e: self.open())
+        self.runs_select = pn.widgets.Select(
+            label="Runs of the open session", options={}, css_classes=["session-runs"], width=300
+        )
+        self.delete_run_btn = pn.widgets.Button(
+            label="Delete run", css_classes=["session-delete-run"], disabled=True
+        )
+        self.delete_run_btn.on_click(lambda e: self.delete_run())
+        self.provenance = pn.pane.Markdown(
+            "", css_classes=["run-provenance"], sizing_mode="stretch_width", visible=False
+        )
         self.table2 = pn.pane.HTML(
             "<p>Run the study to compare the original and the modified design.</p>",
             css_classes=["table2"],
@@ -364,10 +397,11 @@ class DashboardSession:
         )
         for w in (self.export_design, self.export_span, self.export_rate):
             w.param.watch(self._export_name, "value")
+        self._build_robustness()
         st.param.watch(self._show_errors, ["errors"])
         st.param.watch(self._mark_stale, list(_EDITABLE))
+        st.param.watch(lambda *_: self._notify(""), list(_EDITABLE))  # an edit is an action
         self._show_errors()
-        self._build_robustness()
 
     def _build_robustness(self):
         """The robustness run's controls: samples, tolerances (``NAME=PCT, ...``), seed."""
@@ -414,6 +448,8 @@ class DashboardSession:
             label="Run sweep", color="primary", css_classes=["run-sweep"]
         )
         self.sw_button.on_click(lambda e: self.run_sweep())
+        # every job kind's button follows the one runner (and the fields' validity)
+        self.job_buttons = {**self.buttons, "robustness": self.rb_button, "sweep": self.sw_button}
         self.robustness_row = pn.Column(
             self.robustness_row,
             pn.FlexBox(
@@ -432,7 +468,7 @@ class DashboardSession:
                 [t for t in self.sw_vary.value.replace(";", ",").split(",") if t.strip()]
             )
         except CliError as exc:
-            raise ValueError(str(exc)) from None
+            raise ValueError(_in_words(exc)) from None
         problem = SweepProblem(
             design=self.state.to_design(),
             points=tuple(sweep_grid(vary)),
@@ -450,16 +486,14 @@ class DashboardSession:
     def run_sweep(self):
         """The solve (with the chosen method) or the study at every point of the grid, in the
         worker."""
+        if self._busy():
+            return
         try:
             settings = self.sweep_settings()
         except ValueError as exc:
-            self.status.object = f"Sweep: {exc}"
+            self._notify(f"Sweep: {exc}")
             return
-        if not self.state.submit(self.runner, "sweep", settings):
-            self.status.object = "Fix the fields marked in red first."
-            return
-        self.status.object = "Running the sweep in the worker process ..."
-        self.progress.value = 0
+        self._submit("sweep", settings)
 
     def robustness_settings(self) -> dict:
         """The robustness run's settings from its controls; a bad entry raises ValueError naming
@@ -472,7 +506,7 @@ class DashboardSession:
                 [t for t in self.rb_tolerances.value.replace(";", ",").split(",") if t.strip()]
             )
         except CliError as exc:
-            raise ValueError(str(exc)) from None
+            raise ValueError(_in_words(exc)) from None
         expand_tolerances(
             [self.state.to_design()], tol
         )  # DesignError (a ValueError) names the field
@@ -487,16 +521,14 @@ class DashboardSession:
     def run_robustness(self):
         """The open-loop Monte Carlo of the study's two designs, in the worker (progress per
         batch)."""
+        if self._busy():
+            return
         try:
             settings = self.robustness_settings()
         except ValueError as exc:
-            self.status.object = f"Robustness: {exc}"
+            self._notify(f"Robustness: {exc}")
             return
-        if not self.state.submit(self.runner, "robustness", settings):
-            self.status.object = "Fix the fields marked in red first."
-            return
-        self.status.object = "Running robustness in the worker process ..."
-        self.progress.value = 0
+        self._submit("robustness", settings)
 
     def _omega_text(self):
         return ", ".join(f"{w:g}" for w in self.state.omega)
@@ -576,15 +608,12 @@ class DashboardSession:
         try:
             values = [float(x) for x in event.new.replace(";", ",").split(",") if x.strip()]
         except ValueError:
-            with param.parameterized.edit_constant(self.state):
-                self.state.param.update(
-                    errors={
-                        **self.state.errors,
-                        "dsm.omega": f"not a list of numbers: {event.new!r}",
-                    },
-                    valid=False,
-                )
+            self.state.set_input_error(
+                "dsm.omega", f"{event.new!r} is not a list of numbers separated by commas"
+            )
             return
+        # validated even when the values are the ones before the error (no change event then)
+        self.state.set_input_error("dsm.omega", None)
         self.state.omega = values
 
     def _edit_row(self, i, col, value):
@@ -596,27 +625,33 @@ class DashboardSession:
 
     def _show_errors(self, *_):
         errs = self.state.errors
-        self.errors.object = "<br>".join(f"<b>{k}</b>: {v}" for k, v in errs.items())
+        self.errors.object = "<br>".join(
+            # the field's label, then its key in the model file (where a TOML edit goes)
+            f"<b>{self.state.describe(k)}</b> <small>({k})</small>: {v}"
+            for k, v in errs.items()
+        )
         self.errors.visible = bool(errs)
         bad_attrs = {
             FIELD_ATTRS.get(k, "omega" if k.startswith("dsm.omega") else None) for k in errs
         }
         outline = {"outline": "2px solid #d62728", "outline-offset": "1px"}
+        # cleared by explicit values: an emptied style may leave the old one on the element
+        clear = {"outline": "none", "outline-offset": "0px"}
         for n in SCALARS:
             wid = self.params._widgets.get(n)
             if wid is not None:
-                wid.styles = outline if n in bad_attrs else {}
-        self.outputs_w.styles = outline if "outputs" in bad_attrs else {}
-        self.omega_w.styles = outline if "omega" in bad_attrs else {}
+                wid.styles = outline if n in bad_attrs else clear
+        self.outputs_w.styles = outline if "outputs" in bad_attrs else clear
+        self.omega_w.styles = outline if "omega" in bad_attrs else clear
         for v, (lo, hi, w) in zip(self.state.dsm_table, self.table1_inputs, strict=False):
             for col, wid in (("lower", lo), ("upper", hi), ("weight", w)):
-                wid.styles = outline if f"dsm.variables.{v['name']}.{col}" in errs else {}
+                wid.styles = outline if f"dsm.variables.{v['name']}.{col}" in errs else clear
         self._refresh_buttons()
 
     def _refresh_buttons(self):
         """Run buttons: off while a job runs or a field is bad; Cancel: on only while a job runs."""
         running = self.runner.status == "running"
-        for b in self.buttons.values():
+        for b in self.job_buttons.values():
             b.disabled = running or bool(self.state.errors)
         self.cancel_btn.disabled = not running
         self.cancel_btn.color = "warning" if running else "default"
@@ -647,26 +682,47 @@ class DashboardSession:
             return {"ratios": _ratios(self.tradeoff_ratios.value)}
         return None
 
-    def run(self, kind):
+    def _notify(self, text: str) -> None:
+        """Show (or with "" clear) the reason a click was refused."""
+        if self.notice.object != text:
+            self.notice.object = text
+        self.notice.visible = bool(text)
+
+    def _busy(self) -> bool:
+        """A new click is a new action: the last refusal goes; refused while a job runs."""
+        self._notify("")
         if self.runner.status == "running":
-            self.status.object = f"A {self.runner.kind} is running: wait for it or cancel it."
-            return
-        try:
-            settings = self.run_settings(kind)
-        except ValueError as exc:
-            self.status.object = f"Trade-off bounds: {exc}"
-            return
-        text = self.state.model_text() if self.state.valid else None
+            self._notify(
+                f"A {self.runner.kind} is running: wait for it to finish or cancel it first."
+            )
+            return True
+        return False
+
+    def _submit(self, kind, settings) -> bool:
+        """Send ``kind`` to the worker with the edited design, or say why not."""
+        text = self.state.model_text() if self.state.validate() else None
         if not self.state.submit(self.runner, kind, settings):
-            self.status.object = "Fix the fields marked in red first."
-            return
+            self._notify("Fix the fields marked in red first.")
+            return False
         self._submitted = text
         pid = self.runner.worker_pid
         self.status.object = f"Running {kind} in the worker process (pid {pid}) ..."
         self.progress.value = 0
         self._refresh_buttons()
+        return True
+
+    def run(self, kind):
+        if self._busy():
+            return
+        try:
+            settings = self.run_settings(kind)
+        except ValueError as exc:
+            self._notify(f"Trade-off bounds: {exc}")
+            return
+        self._submit(kind, settings)
 
     def cancel(self):
+        self._notify("")
         self.runner.cancel()
         self.status.object = self.runner.message
         self.progress.value = 0
@@ -697,21 +753,27 @@ class DashboardSession:
         elif was:
             self.progress.value = 100 if self.runner.status == "done" else 0
             if self.runner.result is not None:
-                self.last[self.runner.kind] = self.runner.result
-                self.show(self.runner.kind, self.runner.result, model_text=self._submitted)
+                self.pending.append((self.runner.result, self._submitted))
+                self.show(
+                    self.runner.kind,
+                    self.runner.result,
+                    model_text=self._submitted,
+                    label=f"unsaved run {len(self.pending)} of this page",
+                )
             self.status.object = f"{self.runner.kind} {self.runner.status}: {self.runner.message}"
             self._refresh_buttons()
 
     # ------------------------------------------------------------------ views
-    def show(self, kind, record: RunRecord, model_text=None):
+    def show(self, kind, record: RunRecord, model_text=None, label=None):
         """Show a run's record; ``model_text`` is the model it was computed with (the state's
-        when not given)."""
+        when not given), ``label`` says which run it is (shown beside the results)."""
         summary, arrays = record.summary, record.arrays
         if model_text is None:
             model_text = self.state.model_text()
         design = loads_model(model_text, "shown run")
         tabs = [("Harmonics (Fig. 3b)", lambda: self._harmonics_plot(design))]
         if model_text != self.shown_text:  # nothing of another design's runs stays beside this one
+            self.shown_from = {}
             self.table2.object = (
                 "<p>Run the study to compare the original and the modified design.</p>"
             )
@@ -720,6 +782,8 @@ class DashboardSession:
             self._set_plots(tabs)
             self.latest = None
             self.rerun_btn.disabled = self.export_btn.disabled = True
+        self.shown_from[kind] = (label or f"a {kind} run", record)
+        self._show_provenance()
         if kind == "study" and summary.get("table2"):
             html = self._table2_html(summary["table2"])
             if summary.get("optimal_table2"):
@@ -790,6 +854,13 @@ class DashboardSession:
             self.export_btn.disabled = False
             self._export_name()
             self._set_plots(tabs)
+
+    def _show_provenance(self):
+        """Which run each result on show belongs to."""
+        self.provenance.object = "**On show:** " + "; ".join(
+            f"{kind} from {label}" for kind, (label, _) in self.shown_from.items()
+        )
+        self.provenance.visible = bool(self.shown_from)
 
     def _set_plots(self, tabs):
         """Put ``tabs`` -- ``(name, pane)`` or ``(name, builder)`` -- in the figure tabs.  A
@@ -1365,26 +1436,47 @@ class DashboardSession:
 
     # --------------------------------------------------------------- sessions
     def save(self):
+        self._notify("")
         name = self.session_name.value.strip()
+        if self._shadows_shipped(name):
+            self.status.object = (
+                f"Not saved: {name!r} is the name of a session shipped with the workbench, "
+                f"and a session of yours by that name would hide it; choose another name, "
+                f"e.g. {name}-mine."
+            )
+            return
+        if not self.state.validate():  # the session's model is the sidebar's: it must build
+            bad = "; ".join(f"{k}: {v}" for k, v in self.state.errors.items())
+            self.status.object = f"Not saved: fix the fields marked in red first ({bad})."
+            return
         try:
             path = session_path(self.sessions_root, name)
             text = self.state.model_text()
             # under the session's lock: re-read, append, save; the runs stay here until saved
             self.sessions_root.mkdir(parents=True, exist_ok=True)
-            _, sess = append_runs(
+            added, sess = append_runs(
                 self.sessions_root,
                 name,
                 text,
                 "dashboard",
-                list(self.last.values()),  # each record keeps its settings (replay needs them)
+                [r for r, _ in self.pending],  # each record keeps its settings (replay needs them)
+                models=[m for _, m in self.pending],  # and the design it was computed with
+                replace_model=self.opened == (str(self.sessions_root), name),
             )
-            self.last = {}
+            saved = {id(r): run.id for (r, _), run in zip(self.pending, added, strict=True)}
+            self.pending = []
+            for kind, (_, rec) in list(self.shown_from.items()):
+                if id(rec) in saved:
+                    self.shown_from[kind] = (f"{saved[id(rec)]} of session {name}", rec)
+            self._show_provenance()
             from .recording import record_session
 
             record_session(path)  # the .rrd beside the session (regenerable output)
-        except SessionError as exc:
+        except (SessionError, OSError) as exc:
             self.status.object = f"Not saved: {exc}"
             return
+        self.opened = (str(self.sessions_root), name)
+        self._list_runs(sess)
         self.open_select.options = self._session_options()
         self.open_select.value = (str(self.sessions_root), name)  # the session just saved
         self.status.object = (
@@ -1393,6 +1485,7 @@ class DashboardSession:
         )
 
     def open(self):
+        self._notify("")
         if not self.open_select.value:
             self.status.object = "No saved session to open."
             return
@@ -1400,6 +1493,7 @@ class DashboardSession:
         try:
             sess = load_session(session_path(root, name))
             design = loads_model(sess.model_text, f"session {name}")
+            texts = {r.id: self._canonical(r.model_text) for r in sess.runs}
         except (SessionError, ValueError) as exc:
             self.status.object = f"Cannot open: {exc}"
             return
@@ -1407,15 +1501,66 @@ class DashboardSession:
         self._sync_widgets()
         self._show_errors()
         self.shown_text = None
-        text = self.state.model_text()
-        for run in sess.runs:
-            self.show(run.kind, run.record, model_text=text)
-        self.shown_text = text if sess.runs else None
+        self.shown_from = {}
+        for run in sess.runs:  # each run with its own design: a later design's runs replace
+            self.show(run.kind, run.record, model_text=texts[run.id], label=run.id)
         self._mark_stale()
-        self.session_name.value = name
+        self.opened = (str(root), name)
+        self._list_runs(sess)
+        # a shipped session's name is not the user's to save under (it would hide it)
+        self.session_name.value = f"{name}-mine" if self._read_only() else name
         self.status.object = (
             f"Opened session {name}: {len(sess.runs)} run(s), revision {sess.revision}."
         )
+
+    @staticmethod
+    def _canonical(text: str) -> str:
+        """A model text as the page writes it (a run saved by the CLI or an older schema holds
+        the model file's own text): equal designs then compare equal as texts."""
+        from ..modelfile import dumps_model
+
+        d = loads_model(text, "saved run")
+        return dumps_model(d, samples_file=d.reference.samples_file or None)
+
+    def _list_runs(self, sess):
+        self.runs_select.options = {
+            f"{r.id} {r.kind} {r.status} {r.created}": r.id for r in reversed(sess.runs)
+        }
+        self.delete_run_btn.disabled = not sess.runs or self._read_only()
+
+    def _shadows_shipped(self, name: str) -> bool:
+        """Whether saving ``name`` in the user's folder would hide a shipped session."""
+        if self.shipped_root is None or self.shipped_root.resolve() == self.sessions_root.resolve():
+            return False
+        return any(r["name"] == name for r in list_sessions(self.shipped_root))
+
+    def _read_only(self) -> bool:
+        return (
+            self.opened is not None
+            and self.shipped_root is not None
+            and Path(self.opened[0]).resolve() == self.shipped_root.resolve()
+            and self.shipped_root.resolve() != self.sessions_root.resolve()
+        )
+
+    def delete_run(self):
+        """Delete the chosen run of the open session on purpose, then show what is left."""
+        if self.opened is None or not self.runs_select.value:
+            self.status.object = "Open a session and choose one of its runs first."
+            return
+        if self._read_only():
+            self.status.object = "Shipped sessions are read-only: save it under your own name."
+            return
+        root, name = self.opened
+        rid = self.runs_select.value
+        try:
+            delete_run(root, name, rid)
+        except SessionError as exc:
+            self.status.object = f"Not deleted: {exc}"
+            return
+        self.open_select.options = self._session_options()
+        self.open_select.value = (root, name)
+        self.open()
+        self.status.object = f"Deleted {rid} from session {name}. " + self.status.object
 
     # ----------------------------------------------------------------- layout
     def layout(self):
@@ -1446,13 +1591,17 @@ class DashboardSession:
             ),
             self.progress,
             self.status,
+            self.notice,
             self.errors,
             self.stale,
+            self.provenance,
             pn.FlexBox(
                 self.session_name,
                 self.save_btn,
                 self.open_select,
                 self.open_btn,
+                self.runs_select,
+                self.delete_run_btn,
                 flex_wrap="wrap",
                 align_items="end",
             ),
@@ -1592,6 +1741,35 @@ def create_app(model_path, sessions_root=USER_SESSIONS, shipped_root=SHIPPED_SES
     return page
 
 
+class PortInUse(RuntimeError):
+    """The server's port is taken; the message says which and how to choose another."""
+
+
+def check_port(address: str, port: int) -> None:
+    """Refuse a port another process listens on, before anything is started or announced."""
+    import errno
+    import socket
+
+    if not port:
+        return
+    try:
+        infos = socket.getaddrinfo(address, port, type=socket.SOCK_STREAM)
+    except OSError:
+        return  # an address that does not resolve: the server's own error says so
+    family, _, _, _, sockaddr = infos[0]
+    with socket.socket(family, socket.SOCK_STREAM) as s:
+        s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)  # as the server binds
+        try:
+            s.bind(sockaddr)
+        except OSError as exc:
+            if exc.errno == errno.EADDRINUSE:
+                raise PortInUse(
+                    f"port {port} on {address} is in use (another workbench?); start this one "
+                    f"on another port, e.g. --port {port + 1 if port < 65535 else 5007}"
+                ) from None
+            raise
+
+
 def serve(
     model_path,
     sessions_root=USER_SESSIONS,
@@ -1610,6 +1788,7 @@ def serve(
     import socket
     import sys
 
+    check_port(address, port)
     # a terminated server runs its exit handlers (they stop the rerun viewers it started)
     signal.signal(signal.SIGTERM, lambda *_: sys.exit(0))
     pn.extension(notifications=False)
