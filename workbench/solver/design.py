@@ -481,7 +481,8 @@ class ReferenceSettings:
         bounds=NONNEGATIVE,
         label="Throw amplitude s_max",
         ui="sidebar",
-        help="s_max along the throw direction",
+        help="s_max: the motion's peak along the throw direction (an amplitude from rest, not "
+        "peak-to-peak: the shape h goes 0 -> 1 -> 0)",
     )
     throw_angle_deg: float = setting(
         20.0,
