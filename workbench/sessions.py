@@ -838,6 +838,15 @@ def load_session(path, arrays: bool = True, verify: bool | None = None) -> Sessi
     doc = _read_manifest(path)
     check_name(path.name)
     _clean_at_open(path)
+    from .modelfile import check_toml_shape
+
+    # a crafted model text is refused before anything parses it (the parser is quadratic in a
+    # key's depth), whether the session's or a run's
+    check_toml_shape(doc["model"]["text"], f"session {path.name!r} model")
+    for i, e in enumerate(doc["runs"]):
+        m = e.get("model") if isinstance(e, dict) else None
+        if isinstance(m, dict) and isinstance(m.get("text"), str):
+            check_toml_shape(m["text"], f"session {path.name!r} run {i + 1} model")
     s = Session(
         name=path.name,
         model_text=doc["model"]["text"],

@@ -134,9 +134,16 @@ def _within_1e7(got, want):
     assert set(got.summary) == set(want["summary"])
     for k, v in want["summary"].items():
         assert_allclose(got.summary[k], v, rtol=1e-7, atol=0, err_msg=k)
+    # an error of a coordinate the symmetry keeps at rest (phi3) is round-off: compared at
+    # 1e-12 of the largest error of its kind
+    top = {
+        k: max(v[k] for lab, v in want["errors"].items() if lab.startswith("phi"))
+        for k in ("rms", "max")
+    }
     for lab, v in want["errors"].items():
         for kind in ("rms", "max"):
-            assert_allclose(got.errors[lab][kind], v[kind], rtol=1e-7, atol=0, err_msg=lab)
+            floor = 1e-12 * top[kind] if lab.startswith("phi") else 0.0
+            assert_allclose(got.errors[lab][kind], v[kind], rtol=1e-7, atol=floor, err_msg=lab)
     for n, v in want["forces"].items():  # the inversion's forces themselves are unchanged
         assert got.forces[n]["max"] == v["max"]
         assert_allclose(got.forces[n]["rms"], v["rms"], rtol=1e-13, atol=0)
@@ -154,7 +161,9 @@ def test_the_studys_figures_are_those_of_the_step_by_step_reference_path(paper_s
             res.system, res.inversion.f, res.design.simulation.ts, integrator, hold, method="loop"
         )
         scale = np.abs(ref.z).max(axis=0)
-        assert np.all(np.abs(res.simulation.z - ref.z).max(axis=0) <= 1e-9 * scale)
+        # a coordinate the symmetry keeps at rest (phi3, 1e-13 rad) to round-off of the motion
+        tol = 1e-9 * scale + 1e-12 * scale.max()
+        assert np.all(np.abs(res.simulation.z - ref.z).max(axis=0) <= tol)
         want = previous_tracking_metrics(
             ref.t,
             ref.z,
@@ -169,7 +178,7 @@ def test_the_studys_figures_are_those_of_the_step_by_step_reference_path(paper_s
         lifted = simulate(
             res.system, res.inversion.f, res.design.simulation.ts, integrator, hold, "lifted"
         )
-        assert np.all(np.abs(lifted.z - ref.z).max(axis=0) <= 1e-9 * scale)
+        assert np.all(np.abs(lifted.z - ref.z).max(axis=0) <= tol)
         for got in (
             res.metrics,
             tracking_metrics(
