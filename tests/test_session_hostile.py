@@ -163,3 +163,39 @@ def test_a_zero_dimensional_time_array_is_refused_by_the_drive():
 
     with pytest.raises(ValueError, match="bad array shapes: t \\[\\]"):
         resample_forces(np.array(0.5), np.ones((4, 3)), 1000.0, "run")
+
+
+def test_a_first_save_on_a_full_disk_leaves_no_half_made_session(tmp_path, monkeypatch):
+    """ENOSPC while the run files are written: no empty runs/ folder, no session folder; a
+    session saved before keeps all it had."""
+    import errno
+
+    make(tmp_path, "kept")
+    before = sorted(p.relative_to(tmp_path) for p in (tmp_path / "kept").rglob("*"))
+    real = S._write_arrays
+    calls = []
+
+    def full(path, run_id, arrays):
+        calls.append(run_id)
+        if len(calls) > 1:  # the first run's file lands, the second meets the full disk
+            raise OSError(errno.ENOSPC, "No space left on device")
+        return real(path, run_id, arrays)
+
+    monkeypatch.setattr(S, "_write_arrays", full)
+    with pytest.raises(OSError, match="No space left"):
+        make(tmp_path, "new", runs=2)
+    assert not (tmp_path / "new").exists()
+    with pytest.raises(OSError, match="No space left"):
+        s = load_session(tmp_path / "kept")
+        s.add_run(record(5))
+        s.add_run(record(6))
+        s.save(tmp_path)
+    assert (
+        sorted(
+            p.relative_to(tmp_path)
+            for p in (tmp_path / "kept").rglob("*")
+            if ".lock" not in p.name and not p.name.endswith(".tmp")
+        )
+        >= before
+    )
+    assert len(load_session(tmp_path / "kept").runs) == 1

@@ -449,18 +449,33 @@ class Session:
                 raise SessionError(
                     f"session {self.name!r}: run id {run.id!r} is not of the form run-NNNN"
                 )
+        new_folder = not path.exists()
         path.mkdir(parents=True, exist_ok=True)
         if man_path.is_symlink():
             raise SessionError(f"session {self.name!r}: manifest.json is a link; refused")
         runs_dir = session_file(path, "runs", "x").parent  # refuses a linked runs/
         runs_dir.mkdir(exist_ok=True)
         _clean_stale_tmp(path)
-        for run in self.runs:
-            if run.arrays_file is None and run.arrays:
-                run.arrays_file = _write_arrays(path, run.id, run.arrays)
-        self.revision = (on_disk or 0) + 1 if on_disk is not None else max(self.revision, 0) + 1
-        doc = self.manifest()
-        write_json_atomic(man_path, doc, indent=1, what=f"session {self.name!r}:")
+        try:
+            for run in self.runs:
+                if run.arrays_file is None and run.arrays:
+                    run.arrays_file = _write_arrays(path, run.id, run.arrays)
+            self.revision = (on_disk or 0) + 1 if on_disk is not None else max(self.revision, 0) + 1
+            doc = self.manifest()
+            write_json_atomic(man_path, doc, indent=1, what=f"session {self.name!r}:")
+        except BaseException:
+            if new_folder and not man_path.exists():
+                # a first save that failed (a full disk): no session left half made
+                for run in self.runs:
+                    if run.arrays_file:
+                        (path / run.arrays_file).unlink(missing_ok=True)
+                        run.arrays_file = None
+                for d in (runs_dir, path):
+                    try:
+                        d.rmdir()  # only when empty: nothing else is removed
+                    except OSError:
+                        pass
+            raise
         self._loaded_revision = self.revision
         _collect_garbage(path, {r.arrays_file for r in self.runs if r.arrays_file})
         return path
