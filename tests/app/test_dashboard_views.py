@@ -109,6 +109,28 @@ def test_numbers_read_as_an_engineer_writes_them():
     assert eng(0.0806, "deg") == "0.0806 deg" and eng(-36.68, "%") == "-36.7 %"
     assert eng(1e5) == "100e3"
     assert snap(18.0 + 1e-12, 18.0, 28.0) == 18.0 and snap(18.5, 18.0, 28.0) == 18.5
+    from workbench.app.format import noise_free
+
+    assert noise_free([0.0377, 4.3e-12, 0.027]) == [0.0377, 0.0, 0.027]
+    assert noise_free([1e-3, 2e-12]) == [1e-3, 2e-12]  # 2e-9 of the largest: a value
+
+
+def test_round_off_reads_as_zero_on_the_page(dash, paper_solve, paper_study, paper_design):
+    """A symmetric tray's phi3 error (1e-12 deg) and a DSM optimum 1e-7 of the bound span
+    from its bound (a nodal mass at 9e-7 kg) print as 0, not as noise."""
+    doc = solve_report(paper_solve)
+    assert 0 < doc["errors"]["phi3"]["rms"] < 1e-9 * doc["errors"]["phi1"]["rms"]
+    html = dash._solve_html(doc)
+    assert "<td>e_phi3</td><td>0 deg</td><td>0 deg</td>" in html
+    from workbench.reports import dsm_report
+
+    params = dsm_report(paper_design, paper_study.dsm)["parameters"]
+    tiny = [n for n, r in params.items() if 0 < abs(r["modified"] - r["lower"]) < 1e-6 * 3]
+    assert tiny, "no parameter within round-off of its bound: nothing tested"
+    html = dash._table1_html(params, paper_design)
+    for n in tiny:
+        row = html.split(f"<tr><td>{n}</td>")[1].split("</tr>")[0]
+        assert "e-9" not in row and "e-6" not in row and ">0 kg" in row, row
 
 
 def test_forces_resampled_for_a_drive(paper_solve):

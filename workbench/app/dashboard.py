@@ -42,7 +42,7 @@ from ..sessions import (
     session_path,
 )
 from ..solver import Reference
-from .format import eng, snap
+from .format import eng, noise_free, snap
 from .runner import TaskRunner, start_fork_server
 from .state import _EDITABLE, FIELD_ATTRS, SIDEBAR, STATE_FIELDS, DesignState, field_label
 
@@ -1023,11 +1023,18 @@ class DashboardSession:
         def unit(lab):
             return "deg" if "phi" in lab else "m"
 
+        # each kind's round-off as 0 (a symmetric tray's phi3 at 1e-12 deg)
+        shown = {lab: dict(v) for lab, v in doc["errors"].items()}
+        for u in ("m", "deg"):
+            labs = [lab for lab in shown if unit(lab) == u]
+            for k in ("rms", "max"):
+                for lab, x in zip(labs, noise_free([shown[lab][k] for lab in labs]), strict=True):
+                    shown[lab][k] = x
         body = "".join(
             f"<tr><td>e_{lab}{' (imposed)' if lab in outs else ''}</td><td>"
             f"{eng(v['rms'], unit(lab))}</td>"
             f"<td>{eng(v['max'], unit(lab))}</td></tr>"
-            for lab, v in doc["errors"].items()
+            for lab, v in shown.items()
         )
         body += "".join(
             f"<tr><td>{k.replace('_', ' ', 1).replace('_e_', ' e_')}</td><td></td><td>"
@@ -1153,7 +1160,12 @@ class DashboardSession:
         body = ""
         for n, r in params.items():
             u = KIND_UNIT.get(kinds.get(n, ""), "")
+            # the DSM's optimum within 1e-6 of the bound span of a bound is that bound (the
+            # optimizer's tolerance, not a design: 9.3e-7 kg of a 0-3 kg nodal mass)
+            span = abs(r["upper"] - r["lower"]) if None not in (r["upper"], r["lower"]) else 0.0
             mod = snap(r["modified"], r["lower"], r["upper"], r["original"])
+            if span and min(abs(mod - b) for b in (r["lower"], r["upper"])) <= 1e-6 * span:
+                mod = min((r["lower"], r["upper"]), key=lambda b: abs(mod - b))
             at = r.get("active")
             body += (
                 f"<tr><td>{n}</td><td>{eng(r['original'], u, 4)}</td><td>"

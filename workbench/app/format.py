@@ -11,7 +11,11 @@ from __future__ import annotations
 
 import math
 
-__all__ = ["eng", "snap", "PREFIXED"]
+__all__ = ["NOISE", "eng", "noise_free", "snap", "PREFIXED"]
+
+# a figure below this share of the largest of its kind (every phi's error, say) is round-off:
+# the rotation a symmetric tray keeps at 1e-12 deg prints as 0
+NOISE = 1e-9
 
 PREFIXED = ("m", "N", "s", "N/m", "N m^2", "N m²", "Hz")
 _PREFIX = {-12: "p", -9: "n", -6: "µ", -3: "m", 0: "", 3: "k", 6: "M", 9: "G"}
@@ -55,6 +59,13 @@ def eng(x, unit: str = "", sig: int = 3, zero: float = 1e-15) -> str:
     else:
         text = f"{_digits(m, sig)}e{e3}"
     return text + (f" {unit}" if unit else "")
+
+
+def noise_free(values, share: float = NOISE) -> list:
+    """``values`` with those below ``share`` of their largest |value| set to 0."""
+    vals = [float(v) for v in values]
+    top = max((abs(v) for v in vals if math.isfinite(v)), default=0.0)
+    return [0.0 if math.isfinite(v) and abs(v) < share * top else v for v in vals]
 
 
 def snap(value: float, *bounds: float, rtol: float = 1e-9) -> float:
