@@ -185,12 +185,14 @@ def solve_causal(
     if not redefinition.success:
         return result(False, f"output redefinition: {redefinition.message}")
 
-    A_int, _ = redefinition.internal.state_matrices()
+    # an assigned output's Eq. 9 is run mode by mode and exactly (``motion_inversion``):
+    # RK4's region then bounds the feeder alone
+    checks = [("the feeder model (Eq. 1)", A_sys)]
+    if redefinition.modes is None:
+        A_int, _ = redefinition.internal.state_matrices()
+        checks.insert(0, ("the stabilized internal dynamics (Eq. 9)", A_int))
     if integrator == "rk4":
-        for what, A in (
-            ("the stabilized internal dynamics (Eq. 9)", A_int),
-            ("the feeder model (Eq. 1)", A_sys),
-        ):
+        for what, A in checks:
             ok, rho = rk4_stable(A, h)
             if not ok:
                 fastest = float(np.abs(np.linalg.eigvals(A)).max())
@@ -334,7 +336,9 @@ def _judge(
     alts = [
         alt
         for alt in _alternatives(system, part, actual, ref, design, redefinition, fig0, bound)
-        if integrator != "rk4" or rk4_stable(alt.internal.state_matrices()[0], h)[0]
+        if integrator != "rk4"
+        or alt.modes is not None
+        or rk4_stable(alt.internal.state_matrices()[0], h)[0]
     ]
     helpers = [spawn(verified, alt) for alt in alts[1:]] if spawn is not None else []
     try:
@@ -600,18 +604,115 @@ def motion_inversion(
     QA, QU = part.Q[:, :na], part.Q[:, na:]
     PU = [QU.T @ system.M, QU.T @ system.C, QU.T @ system.K]
 
-    def residual(tt):
-        """Q_U^T (M z_d'' + C z_d' + K z_d): zero once the ramp is over."""
-        zz, dzz, ddzz = zd_fn(tt)
-        return PU[0] @ ddzz + PU[1] @ dzz + PU[2] @ zz
-
-    dev = causal_inversion(
-        part, red.fictitious_map, red.internal, rest, t, integrator=integrator, unactuated=residual
+    ramp_end = (
+        ref.soft_start
+        if ref.soft_start > 0
+        else (
+            (design.yardsticks.ramp_periods if ramp_periods is None else ramp_periods) * ref.period
+        )
     )
+
+    def residual(tt):
+        """Q_U^T (M z_d'' + C z_d' + K z_d): z* meets the unactuated rows, so only the ramp
+        leaves a residual (computed there alone)."""
+        zz, dzz, ddzz = zd_fn(tt)
+        out = np.zeros((PU[0].shape[0], len(tt)))
+        on = tt < ramp_end * (1 + 1e-12)
+        out[:, on] = PU[0] @ ddzz[:, on] + PU[1] @ dzz[:, on] + PU[2] @ zz[:, on]
+        return out
+
+    ab = _rayleigh_of(system) if red.modes is not None else None
+    if ab is not None:
+        dev = _modal_deviation(system, part, red, rest, residual, t, *ab)
+    else:
+        dev = causal_inversion(
+            part,
+            red.fictitious_map,
+            red.internal,
+            rest,
+            t,
+            integrator=integrator,
+            unactuated=residual,
+        )
     z, dz, ddz = zd_fn(t)
-    fd = np.linalg.solve(part.B_A, QA.T @ (system.M @ ddz + system.C @ dz + system.K @ z))
+    F = [np.linalg.solve(part.B_A, QA.T @ X) for X in (system.M, system.C, system.K)]
+    fd = F[0] @ ddz + F[1] @ dz + F[2] @ z  # Eq. 10 on z_d, rows of the actuated part only
     zp = dev.z_planned + z.T
     return replace(dev, f=dev.f + fd.T, z_planned=zp, q_A=zp @ QA, q_U=zp @ QU)
+
+
+def _rayleigh_of(system):
+    from .redefinition import rayleigh
+
+    return rayleigh(system)
+
+
+def _modal_deviation(system, part, red, rest, residual, t, alpha: float, beta: float):
+    """Eq. 9 for the deviation in the assigned kernel's own modes (Rayleigh damping).
+
+    With delta = N x + Pi e (N the kernel's eigenvectors, ``red.modes``; Pi a right inverse
+    of S~; e what the fictitious output must follow), the unactuated rows of Eq. 3 read
+    G (x'' + (alpha + beta W) x' + W x) = b with G = Q_U^T M N and W = diag(w): one scalar
+    second-order equation per mode, each discretized exactly (first-order hold) and run as
+    a second-order filter.  The companion form of Eq. 9 mixes modes a million times apart in
+    speed (its eigenvectors' condition reaches 1e9 on long trays); the modes do not.  Exact
+    in time whatever ``simulation.integrator`` (which the verification keeps)."""
+    import scipy.linalg as sla
+
+    from .inversion import Inversion
+    from .simulation import _blocked_scan, exact_discretization
+
+    h = float(t[1] - t[0])
+    na = part.n_a
+    QA, QU = part.Q[:, :na], part.Q[:, na:]
+    M, C, K = system.M, system.C, system.K
+    St = red.S_tilde
+    Pi = St.T @ np.linalg.inv(St @ St.T)
+    e, de, dde = rest(t)
+    b = -residual(t) - QU.T @ (M @ (Pi @ dde) + C @ (Pi @ de) + K @ (Pi @ e))
+    N, W = red.modes, red.modal_w
+    phi = np.linalg.solve(QU.T @ M @ N, b.astype(complex))  # [N_U x len(t)]
+    # a real mode: its state [x, x']; a complex pair: the member with Im w > 0 alone, its
+    # state realified [Re x, Re x', Im x, Im x'] (the other member is its conjugate)
+    tol = 1e-12 * np.abs(W).max()
+    real = [j for j, w in enumerate(W) if abs(w.imag) <= tol]
+    cplx = [j for j, w in enumerate(W) if w.imag > tol]
+    blocks, G0s, G1s = [], [], []
+    for group, cx in ((real, False), (cplx, True)):
+        for j in group:
+            w = W[j]
+            Ac = np.array([[0.0, 1.0], [-w, -(alpha + beta * w)]])
+            if cx:
+                A = np.block([[Ac.real, -Ac.imag], [Ac.imag, Ac.real]])
+                Bu = np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 0.0], [0.0, 1.0]])
+            else:
+                A, Bu = Ac.real, np.array([[0.0], [1.0]])
+            d = exact_discretization(A, Bu, h, "foh")
+            blocks.append(d.Phi)
+            G0s.append(d.G0)
+            G1s.append(d.G1)
+    Phi, G0, G1 = sla.block_diag(*blocks), sla.block_diag(*G0s), sla.block_diag(*G1s)
+    u = np.vstack(
+        [phi[real].real] + [np.vstack([phi[j].real, phi[j].imag]) for j in cplx]
+    ).T  # [len(t) x inputs], the modes' order: the real ones, then each pair's re, im
+    X = _blocked_scan(Phi, u[:-1] @ G0.T + u[1:] @ G1.T, np.zeros(Phi.shape[0]))
+    nr = len(real)
+    xr, dxr = X[:, 0 : 2 * nr : 2].T, X[:, 1 : 2 * nr : 2].T  # real modes
+    xc = (X[:, 2 * nr :: 4] + 1j * X[:, 2 * nr + 2 :: 4]).T  # pairs
+    dxc = (X[:, 2 * nr + 1 :: 4] + 1j * X[:, 2 * nr + 3 :: 4]).T
+    wr, wc = W[real].real[:, None], W[cplx][:, None]
+    ddxr = phi[real].real - (alpha + beta * wr) * dxr - wr * xr
+    ddxc = phi[cplx] - (alpha + beta * wc) * dxc - wc * xc
+    Nr, Nc = N[:, real].real, 2.0 * N[:, cplx]  # a pair: N_j x_j plus its conjugate
+
+    def motion(er, xr_, xc_):
+        return Pi @ er + Nr @ xr_ + np.real(Nc @ xc_)
+
+    dz0, dz1, dz2 = motion(e, xr, xc), motion(de, dxr, dxc), motion(dde, ddxr, ddxc)
+    F = [np.linalg.solve(part.B_A, QA.T @ X) for X in (M, C, K)]
+    f = F[0] @ dz2 + F[1] @ dz1 + F[2] @ dz0  # Eq. 10, its actuated rows only
+    zp = dz0.T
+    return Inversion(t=t, f=f.T, q_U=zp @ QU, q_A=zp @ QA, z_planned=zp)
 
 
 def _last_period_relative(t, desired, achieved, period: float) -> np.ndarray:

@@ -55,6 +55,8 @@ class Assignment:
     w_infinite: float | None
     evaluations: int
     gain_relaxed: bool = False
+    modes: np.ndarray | None = None
+    modal_w: np.ndarray | None = None
 
 
 def complement_map(S: np.ndarray, kernel: np.ndarray) -> np.ndarray:
@@ -225,6 +227,18 @@ def assign_zeros(
                 if not gain_at(w_inf) <= max_gain * (1 + 1e-9):
                     w_inf = below
     St = build(w_inf)
+    # the eigenvectors of Eq. 9's pencil and their w, one per kernel vector: its modes
+    cols = [structure.kept_modes]
+    ws = list(structure.kept_w)
+    for w, _, _, u in moved:
+        v = kernel_block(system, w) @ u
+        cols.append((v / np.linalg.norm(v))[:, None])
+        ws.append(complex(w))
+    if n_inf:
+        blk = kernel_block(system, w_inf) @ structure.infinite_directions
+        cols.append(blk / np.linalg.norm(blk, axis=0))
+        ws += [complex(w_inf)] * n_inf
+    modes = np.hstack([c.astype(complex) for c in cols])
     zeros = [{"exact": w, "assigned": w, "kind": "kept"} for w in structure.kept_w]
     zeros += [{"exact": m[2], "assigned": complex(m[0]), "kind": "moved"} for m in moved]
     zeros += [{"exact": None, "assigned": complex(w_inf), "kind": "infinite"}] * n_inf
@@ -235,4 +249,6 @@ def assign_zeros(
         w_infinite=w_inf,
         evaluations=evaluations[0],
         gain_relaxed=relaxed,
+        modes=modes,
+        modal_w=np.array(ws, complex),
     )

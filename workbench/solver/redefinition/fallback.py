@@ -9,7 +9,7 @@ from dataclasses import replace
 import numpy as np
 
 from ..assembly import MechanicalSystem
-from ..frequency import causal_chain, exact_inverse, harmonic_s, receptance_B
+from ..frequency import ChainResponse, causal_chain, exact_inverse, harmonic_s, receptance_B
 from ..internal import internal_dynamics
 from ..partition import OutputMap, Partition, SingularOutputError, output_map
 from .result import Redefinition, spillover
@@ -235,8 +235,17 @@ def steady_chain(
     """
     if red.drive != "motion":
         return causal_chain(system, part, actual, red.internal, red.fictitious_map, s, E, PinvB)
+    s = np.asarray(s, complex)
+    E = np.asarray(E, complex)
+    if PinvB is None:
+        PinvB = receptance_B(system, s)
     Et = drive_phasors(system, actual, red, s, E, PinvB)
-    ch = causal_chain(
-        system, part, red.fictitious_map, red.internal, red.fictitious_map, s, Et, PinvB
-    )
-    return replace(ch, E=np.asarray(E, complex), eta=ch.z @ actual.S.T)
+    # with Eq. 6 on the fictitious map the planned motion is the fictitious one, z = G g with
+    # G = P(s)^-1 B and S~ z = eta~: g = (S~ G)^-1 eta~ are the forces and z the motion
+    # (Eqs. 9, 6, 10 and 1 in one; no matrix of Eq. 9's q_U form, ill-conditioned on long trays)
+    SG = np.einsum("ij,hjk->hik", red.S_tilde, PinvB)
+    g = np.linalg.solve(SG, Et[..., None])[..., 0]
+    z = np.einsum("hnk,hk->hn", PinvB, g)
+    na = part.n_a
+    q = z @ part.Q
+    return ChainResponse(s=s, E=E, q_U=q[:, na:], q_A=q[:, :na], f=g, z=z, eta=z @ actual.S.T)

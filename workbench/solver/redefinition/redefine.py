@@ -23,7 +23,7 @@ from .assignment import AssignmentError, assign_zeros
 from .cache import RedefinitionCache, redefinition_key
 from .fallback import steady_chain
 from .result import Redefinition, spillover
-from .zeros import PoleLimits, exact_zeros, rayleigh
+from .zeros import PoleLimits, exact_zeros, pair_poles, rayleigh
 
 __all__ = ["force_gain", "motion_gain", "output_redefinition", "translating_mass"]
 
@@ -65,13 +65,13 @@ def motion_gain(system: MechanicalSystem, S_tilde) -> float:
         return float("inf")
 
 
-def _describe(idyn: InternalDynamics, limits: PoleLimits, gain: float, bound: float) -> str:
-    p = idyn.poles
+def _describe(poles, limits: PoleLimits, gain: float, bound: float) -> str:
+    p = np.asarray(poles if not isinstance(poles, InternalDynamics) else poles.poles, complex)
     r = np.abs(p)
     fast = r > limits.fast_pole
     zeta = float(np.min(-p.real[fast] / r[fast])) if fast.any() else 1.0
     return (
-        f"max real part {idyn.max_real:.4g} 1/s (required <= {-limits.sigma:g}), "
+        f"max real part {p.real.max():.4g} 1/s (required <= {-limits.sigma:g}), "
         f"max |pole| {r.max():.4g} rad/s (bound {limits.max_pole:g}), "
         f"least damping ratio {zeta:.3g} above {limits.fast_pole:g} rad/s "
         f"(required >= {limits.min_damping:g}), force gain {gain:.4g} kg (bound {bound:.4g})"
@@ -200,12 +200,22 @@ def _redefine(system, part, actual, omega, gains, shape_coefficients, st, limits
     def result(success, message, S_tilde, **kw):
         fmap = idyn = None
         err, rms = np.full_like(E, np.nan), np.full(E.shape[1], np.nan)
+        modal = kw.get("modal_w")
         try:
             fmap = output_map(part, S_tilde, what="fictitious output")
             idyn = internal_dynamics(part, fmap)
         except (SingularOutputError, np.linalg.LinAlgError):
-            success = False
-        if idyn is not None and idyn.regular and np.all(np.isfinite(idyn.poles)):
+            idyn = None
+            if modal is None or fmap is None:
+                success = False
+        if idyn is not None and not (idyn.regular and np.all(np.isfinite(idyn.poles))):
+            idyn = None  # the q_U form of Eq. 9 (ill-conditioned on long trays): not needed
+        if modal is not None:
+            ab = rayleigh(system)
+            lam = np.array([p for w in modal for p in pair_poles(w, *ab)], complex)
+            kw["modal_poles"] = lam[np.lexsort((lam.imag, lam.real))]
+        usable = fmap is not None and (idyn is not None or modal is not None)
+        if usable:
             if kw.get("drive") == "motion":
                 probe = Redefinition(
                     True,
@@ -226,11 +236,13 @@ def _redefine(system, part, actual, omega, gains, shape_coefficients, st, limits
             else:
                 chain = causal_chain(system, part, actual, idyn, fmap, s, E, PinvB)
             err, rms = chain.error, chain.error_rms()
-        else:
-            idyn = None if idyn is None or not idyn.regular else idyn
-        poles = idyn.poles if idyn is not None else np.array([], complex)
+        poles = (
+            kw["modal_poles"]
+            if modal is not None
+            else (idyn.poles if idyn is not None else np.array([], complex))
+        )
         return Redefinition(
-            success=bool(success) and idyn is not None,
+            success=bool(success) and usable,
             message=message,
             mode=st.mode,
             S_tilde=np.asarray(S_tilde, float),
@@ -326,9 +338,11 @@ def _redefine(system, part, actual, omega, gains, shape_coefficients, st, limits
         drive="motion",
         drive_harmonics=int(st.harmonics),
         drive_omega=float(omega),
+        modes=a.modes,
+        modal_w=a.modal_w,
     )
-    if red.internal is None:
-        return replace(red, success=False, message="zero assignment: Eq. 9 is singular")
+    if red.fictitious_map is None:
+        return replace(red, success=False, message="zero assignment: Gamma~_A is singular")
     moved = [z for z in a.zeros if z["kind"] != "kept"]
     text = ", ".join(
         f"{'inf' if z['exact'] is None else format(z['exact'].real, '.4g')} -> "
@@ -344,12 +358,12 @@ def _redefine(system, part, actual, omega, gains, shape_coefficients, st, limits
     message = (
         f"zeros assigned in closed form: {kept} kept, moved (w [(rad/s)^2]) {text}; driven by "
         f"the exact periodic motion over {st.harmonics} harmonics; "
-        + _describe(red.internal, limits, a.force_gain, bound)
+        + _describe(red.stabilized_poles, limits, a.force_gain, bound)
         + gain_note
     )
     return replace(
         red,
-        success=limits.admits(red.internal.poles),
+        success=limits.admits(red.stabilized_poles),
         message=message,
         bound="force gain relaxed" if a.gain_relaxed else "",
     )

@@ -80,6 +80,8 @@ class Redefinition:
     harmonics of ``drive_omega`` [rad/s], or the yardsticks' count when None).  ``bound``
     says which pole bound held and ``fallback`` why a fallback was taken ("" when none).
     ``cached``: taken from a ``RedefinitionCache`` (``seconds`` is then the lookup's).
+    ``modes`` (N x N_U) and ``modal_w``: the assigned kernel's eigenvectors and their w, in
+    which Eq. 9 decouples into scalar modes (None for the exact, manual and collocated maps).
     """
 
     success: bool
@@ -100,6 +102,8 @@ class Redefinition:
     force_gain_bound: float = float("nan")
     drive_harmonics: int | None = None
     drive_omega: float | None = None
+    modes: np.ndarray | None = None
+    modal_w: np.ndarray | None = None
     cached: bool = False
     drive: str = "outputs"
     max_pole: float = float("nan")
@@ -110,8 +114,14 @@ class Redefinition:
     def exact_poles(self) -> np.ndarray:
         return self.exact.poles
 
+    modal_poles: np.ndarray | None = None
+
     @property
     def stabilized_poles(self) -> np.ndarray:
+        """Eq. 9's poles: the assigned pairs when the zeros were assigned (exact by
+        construction), else those of its q_U form."""
+        if self.modal_poles is not None:
+            return self.modal_poles
         return self.internal.poles if self.internal is not None else np.array([], complex)
 
 

@@ -107,7 +107,9 @@ class ZeroStructure:
     """The exact output's zeros as pencil eigenvalues w and what the assignment does with them.
 
     ``w``: every eigenvalue (inf for infinite ones), ``kept``: which are admissible and stay;
-    ``kept_basis``: an orthonormal real basis (N x n_kept) of their eigenvectors in ker S;
+    ``kept_basis``: an orthonormal real basis (N x n_kept) of their eigenvectors in ker S,
+    ``kept_modes`` the eigenvectors themselves (unit norm, complex for a complex w, in the
+    order of ``kept_w``);
     ``moved``: the inadmissible finite ones (complex ones once per conjugate pair) and
     ``moved_inputs`` their inputs u ((K - w M) q = B u, complex for a complex w),
     ``n_infinite`` the infinite ones and ``infinite_directions`` (N_A x n_infinite, orthonormal)
@@ -118,6 +120,7 @@ class ZeroStructure:
     kept: np.ndarray
     kept_basis: np.ndarray
     kept_w: tuple
+    kept_modes: np.ndarray
     moved: tuple
     moved_inputs: tuple
     n_infinite: int
@@ -165,6 +168,9 @@ def exact_zeros(
         elif w[j].imag > 0:  # a conjugate pair: its real two-dimensional invariant subspace
             vecs += [q.real, q.imag]
     basis = sla.orth(np.column_stack(vecs), rcond=1e-10) if vecs else np.zeros((S.shape[1], 0))
+    # each kept zero's own eigenvector (complex for a complex w), unit norm: the modes of Eq. 9
+    modes = [N0 @ V[:, j] for j in np.flatnonzero(kept)]
+    modes = [q / np.linalg.norm(q) for q in modes]
     idx = [j for j in range(len(w)) if finite[j] and not kept[j] and w[j].imag >= 0]
     moved = tuple(complex(w[j]) for j in idx)
     QA = part.Q[:, :na]
@@ -192,6 +198,7 @@ def exact_zeros(
         kept=kept,
         kept_basis=basis,
         kept_w=tuple(complex(x) for x in w[kept]),
+        kept_modes=np.column_stack(modes) if modes else np.zeros((S.shape[1], 0), complex),
         moved=moved,
         moved_inputs=tuple(inputs),
         n_infinite=n_inf,
