@@ -221,7 +221,9 @@ def solve_causal(
     if not np.all(np.isfinite(inv.f)):
         return result(False, "the inversion produced non-finite forces")
     parts["inversion"] = inv
-    simres = simulate(system, inv.f, h, integrator=integrator, hold=sim.hold)
+    simres = simulate(
+        system, inv.f, h, integrator=integrator, hold=sim.hold, method=_sim_method(system)
+    )
     t3 = time.perf_counter()
     timings["simulation_s"] = t3 - t2
     parts["simulation"] = simres
@@ -328,7 +330,9 @@ def _judge(
         inv_b = motion_inversion(system, part, design, ref, actual, alt, t, integrator)
         if not np.all(np.isfinite(inv_b.f)):
             return None
-        sim_b = simulate(system, inv_b.f, h, integrator=integrator, hold=sim.hold)
+        sim_b = simulate(
+            system, inv_b.f, h, integrator=integrator, hold=sim.hold, method=_sim_method(system)
+        )
         if not np.all(np.isfinite(sim_b.z)):
             return None
         return inv_b, sim_b, figures(sim_b.z)
@@ -641,6 +645,16 @@ def motion_inversion(
     return replace(dev, f=dev.f + fd.T, z_planned=zp, q_A=zp @ QA, q_U=zp @ QU)
 
 
+# coordinates from which the verification takes the lifted response (a 100-element tray's
+# 412 states: 0.65 s against the blocked scan's 1.56 s); below, the blocked scan the shipped
+# session was made with (the two agree to round-off, tested in test_simulation)
+LIFTED_FROM = 60
+
+
+def _sim_method(system) -> str:
+    return "lifted" if system.n >= LIFTED_FROM else "blocked"
+
+
 def _rayleigh_of(system):
     from .redefinition import rayleigh
 
@@ -671,7 +685,11 @@ def _modal_deviation(system, part, red, rest, residual, t, alpha: float, beta: f
     e, de, dde = rest(t)
     b = -residual(t) - QU.T @ (M @ (Pi @ dde) + C @ (Pi @ de) + K @ (Pi @ e))
     N, W = red.modes, red.modal_w
-    phi = np.linalg.solve(QU.T @ M @ N, b.astype(complex))  # [N_U x len(t)]
+    GM = QU.T @ M @ N
+    if np.abs(N.imag).max() == 0.0:  # every mode real: real arithmetic, a quarter the work
+        phi = np.linalg.solve(GM.real, b).astype(complex)
+    else:
+        phi = np.linalg.solve(GM, b.astype(complex))  # [N_U x len(t)]
     # a real mode: its state [x, x']; a complex pair: the member with Im w > 0 alone, its
     # state realified [Re x, Re x', Im x, Im x'] (the other member is its conjugate)
     tol = 1e-12 * np.abs(W).max()
@@ -691,11 +709,18 @@ def _modal_deviation(system, part, red, rest, residual, t, alpha: float, beta: f
             blocks.append(d.Phi)
             G0s.append(d.G0)
             G1s.append(d.G1)
-    Phi, G0, G1 = sla.block_diag(*blocks), sla.block_diag(*G0s), sla.block_diag(*G1s)
+    Phi = sla.block_diag(*blocks)
     u = np.vstack(
         [phi[real].real] + [np.vstack([phi[j].real, phi[j].imag]) for j in cplx]
     ).T  # [len(t) x inputs], the modes' order: the real ones, then each pair's re, im
-    X = _blocked_scan(Phi, u[:-1] @ G0.T + u[1:] @ G1.T, np.zeros(Phi.shape[0]))
+    # block-diagonal G0, G1: each block's input enters its own states only
+    v = np.empty((u.shape[0] - 1, Phi.shape[0]))
+    r0 = c0 = 0
+    for g0, g1 in zip(G0s, G1s, strict=True):
+        r, c = g0.shape
+        v[:, r0 : r0 + r] = u[:-1, c0 : c0 + c] @ g0.T + u[1:, c0 : c0 + c] @ g1.T
+        r0, c0 = r0 + r, c0 + c
+    X = _blocked_scan(Phi, v, np.zeros(Phi.shape[0]))
     nr = len(real)
     xr, dxr = X[:, 0 : 2 * nr : 2].T, X[:, 1 : 2 * nr : 2].T  # real modes
     xc = (X[:, 2 * nr :: 4] + 1j * X[:, 2 * nr + 2 :: 4]).T  # pairs
