@@ -28,6 +28,7 @@ from .redefinition import (
     collocated_redefinition,
     integrator_pole_bound,
     output_redefinition,
+    rayleigh,
     steady_chain,
 )
 from .reference import Reference
@@ -457,17 +458,14 @@ def _redefine(
         red = again
     if rd.fallback != "collocated":
         return red
-    fb = collocated_redefinition(
+    fb = _collocated(
         system,
         part,
         actual,
-        ref.omega,
-        ref.gains(design.outputs),
-        ref.shape_coefficients(rd.harmonics),
-        sigma=rd.sigma,
-        max_pole=max(bound, max_pole, 1.0001 * plant_fastest),
-        harmonics=rd.harmonics,
-        reason=f"the zero assignment failed ({red.message})",
+        ref,
+        design,
+        max(bound, max_pole, 1.0001 * plant_fastest),
+        f"the zero assignment failed ({red.message})",
     )
     bound_note = (
         "set"
@@ -480,6 +478,23 @@ def _redefine(
         seconds=fb.seconds + red.seconds,
         bound=bound_note,
         zeros=red.zeros,
+    )
+
+
+def _collocated(system, part, actual, ref: Reference, design: FeederDesign, bound, reason):
+    """``collocated_redefinition`` with the design's reference and redefinition settings."""
+    rd = design.redefinition
+    return collocated_redefinition(
+        system,
+        part,
+        actual,
+        ref.omega,
+        ref.gains(design.outputs),
+        ref.shape_coefficients(rd.harmonics),
+        sigma=rd.sigma,
+        max_pole=bound,
+        harmonics=rd.harmonics,
+        reason=reason,
     )
 
 
@@ -546,17 +561,14 @@ def _alternatives(
                 )
             )
     if red.S_tilde.shape != system.B.T.shape or not np.array_equal(red.S_tilde, system.B.T):
-        fb = collocated_redefinition(
+        fb = _collocated(
             system,
             part,
             actual,
-            ref.omega,
-            ref.gains(design.outputs),
-            ref.shape_coefficients(rd.harmonics),
-            sigma=rd.sigma,
-            max_pole=bound,
-            harmonics=rd.harmonics,
-            reason=f"the verification ({100 * fig[0].max():.3g} % over the last period, "
+            ref,
+            design,
+            bound,
+            f"the verification ({100 * fig[0].max():.3g} % over the last period, "
             f"{100 * fig[1].max():.3g} % over the run)",
         )
         if fb.success:
@@ -608,13 +620,7 @@ def motion_inversion(
     QA, QU = part.Q[:, :na], part.Q[:, na:]
     PU = [QU.T @ system.M, QU.T @ system.C, QU.T @ system.K]
 
-    ramp_end = (
-        ref.soft_start
-        if ref.soft_start > 0
-        else (
-            (design.yardsticks.ramp_periods if ramp_periods is None else ramp_periods) * ref.period
-        )
-    )
+    ramp_end = ramp_seconds(design, ref, ramp_periods)
 
     def residual(tt):
         """Q_U^T (M z_d'' + C z_d' + K z_d): z* meets the unactuated rows, so only the ramp
@@ -625,7 +631,7 @@ def motion_inversion(
         out[:, on] = PU[0] @ ddzz[:, on] + PU[1] @ dzz[:, on] + PU[2] @ zz[:, on]
         return out
 
-    ab = _rayleigh_of(system) if red.modes is not None else None
+    ab = rayleigh(system) if red.modes is not None else None
     if ab is not None:
         dev = _modal_deviation(system, part, red, rest, residual, t, *ab)
     else:
@@ -653,12 +659,6 @@ LIFTED_FROM = 60
 
 def _sim_method(system) -> str:
     return "lifted" if system.n >= LIFTED_FROM else "blocked"
-
-
-def _rayleigh_of(system):
-    from .redefinition import rayleigh
-
-    return rayleigh(system)
 
 
 def _modal_deviation(system, part, red, rest, residual, t, alpha: float, beta: float):
@@ -785,18 +785,7 @@ def _steady_check(
             message=f"{red.message}; followed over all {len(orders) - 1} harmonics: {why} "
             f"with {red.drive_harmonics}",
         )
-    fb = collocated_redefinition(
-        system,
-        part,
-        actual,
-        ref.omega,
-        ref.gains(design.outputs),
-        ref.shape_coefficients(rd.harmonics),
-        sigma=rd.sigma,
-        max_pole=bound,
-        harmonics=rd.harmonics,
-        reason=why,
-    )
+    fb = _collocated(system, part, actual, ref, design, bound, why)
     if not fb.success:
         return replace(
             red,
@@ -818,6 +807,15 @@ def _steady_check(
 # envelope derivatives jump at both ends of the quintic ramp, and their finite differences are
 # rougher): one term
 ENVELOPE_TERMS = 1
+
+
+def ramp_seconds(design: FeederDesign, ref: Reference, ramp_periods: float | None = None) -> float:
+    """How long the exact motion takes to ramp in [s]: the soft start's envelope, or without
+    one ``ramp_periods`` (None: ``yardsticks.ramp_periods``) periods."""
+    if ref.soft_start > 0:
+        return ref.soft_start
+    ramp = design.yardsticks.ramp_periods if ramp_periods is None else ramp_periods
+    return ramp * ref.period
 
 
 def motion_drive(
@@ -896,8 +894,7 @@ def motion_drive(
     derivs = [zs[2], -1j * d1, -d2, 1j * d3][: terms + 1]
     fact = [1.0, 1.0, 2.0, 6.0]
     P = [(Z @ D.T) / fact[j] for j, Z in enumerate(derivs)]  # [K+1 x N_A] each
-    ramp = design.yardsticks.ramp_periods if ramp_periods is None else ramp_periods
-    Ts = ref.soft_start if ref.soft_start > 0 else ramp * ref.period
+    Ts = ramp_seconds(design, ref, ramp_periods)
     # the quintic 10u^3 - 15u^4 + 6u^5 and its derivatives in u
     qd = [np.polynomial.Polynomial([0, 0, 0, 10, -15, 6]).deriv(m) for m in range(6)]
 
