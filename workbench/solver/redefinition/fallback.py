@@ -14,7 +14,7 @@ from ..internal import internal_dynamics
 from ..partition import OutputMap, Partition, SingularOutputError, output_map
 from .result import Redefinition, spillover
 
-__all__ = ["collocated_redefinition", "drive_phasors", "steady_chain"]
+__all__ = ["collocated_redefinition", "drive_phasors", "motion_chain", "steady_chain"]
 
 
 def collocated_redefinition(
@@ -190,15 +190,22 @@ def drive_phasors(
         E itself for ``drive = "outputs"``; S~ z*_k (z* the exact periodic motion, Eq. 3 in
         the frequency domain) for ``"motion"``, up to its ``drive_harmonics``.
     """
-    E = np.asarray(E, complex)
     if red.drive != "motion":
-        return E
+        return np.asarray(E, complex)
+    return _motion_phasors(
+        system, actual, red.S_tilde, s, E, PinvB, red.drive_harmonics, red.drive_omega
+    )
+
+
+def _motion_phasors(system, actual, S_tilde, s, E, PinvB, harmonics, omega) -> np.ndarray:
+    """S~ z*_k up to ``harmonics`` of ``omega`` (all when None), E_k beyond."""
+    E = np.asarray(E, complex)
     s = np.asarray(s, complex)
     _, zstar = exact_inverse(system, actual.S, s, E, PinvB)
-    out = zstar @ red.S_tilde.T
-    if red.drive_harmonics is not None and red.drive_omega is not None:
+    out = zstar @ np.asarray(S_tilde).T
+    if harmonics is not None and omega is not None:
         # beyond the harmonics z* follows, eta~ follows eta_des itself (``motion_drive``)
-        beyond = np.abs(s) > red.drive_harmonics * red.drive_omega * (1 + 1e-9)
+        beyond = np.abs(s) > harmonics * omega * (1 + 1e-9)
         out[beyond] = E[beyond]
     return out
 
@@ -235,15 +242,35 @@ def steady_chain(
     """
     if red.drive != "motion":
         return causal_chain(system, part, actual, red.internal, red.fictitious_map, s, E, PinvB)
+    return motion_chain(
+        system, part, actual, red.S_tilde, s, E, PinvB, red.drive_harmonics, red.drive_omega
+    )
+
+
+def motion_chain(
+    system: MechanicalSystem,
+    part: Partition,
+    actual: OutputMap,
+    S_tilde,
+    s,
+    E,
+    PinvB=None,
+    harmonics: int | None = None,
+    omega: float | None = None,
+):
+    """The steady state of the chain driven by the exact periodic motion (``drive =
+    "motion"``) for the fictitious map ``S_tilde``: z* followed up to ``harmonics`` of
+    ``omega`` (all when None), eta_des beyond; a ``frequency.ChainResponse`` whose ``eta``
+    and ``error`` are the real outputs' against ``E``."""
     s = np.asarray(s, complex)
     E = np.asarray(E, complex)
     if PinvB is None:
         PinvB = receptance_B(system, s)
-    Et = drive_phasors(system, actual, red, s, E, PinvB)
+    Et = _motion_phasors(system, actual, S_tilde, s, E, PinvB, harmonics, omega)
     # with Eq. 6 on the fictitious map the planned motion is the fictitious one, z = G g with
     # G = P(s)^-1 B and S~ z = eta~: g = (S~ G)^-1 eta~ are the forces and z the motion
     # (Eqs. 9, 6, 10 and 1 in one; no matrix of Eq. 9's q_U form, ill-conditioned on long trays)
-    SG = np.einsum("ij,hjk->hik", red.S_tilde, PinvB)
+    SG = np.einsum("ij,hjk->hik", np.asarray(S_tilde), PinvB)
     g = np.linalg.solve(SG, Et[..., None])[..., 0]
     z = np.einsum("hnk,hk->hn", PinvB, g)
     na = part.n_a

@@ -21,7 +21,7 @@ from ..internal import InternalDynamics, internal_dynamics
 from ..partition import OutputMap, Partition, SingularOutputError, output_map
 from .assignment import AssignmentError, assign_zeros
 from .cache import RedefinitionCache, redefinition_key
-from .fallback import steady_chain
+from .fallback import motion_chain
 from .result import Redefinition, spillover
 from .zeros import PoleLimits, exact_zeros, pair_poles, rayleigh
 
@@ -217,22 +217,17 @@ def _redefine(system, part, actual, omega, gains, shape_coefficients, st, limits
         usable = fmap is not None and (idyn is not None or modal is not None)
         if usable:
             if kw.get("drive") == "motion":
-                probe = Redefinition(
-                    True,
-                    "",
-                    st.mode,
-                    np.asarray(S_tilde, float),
-                    fmap,
-                    idyn,
-                    exact,
-                    orders,
+                chain = motion_chain(
+                    system,
+                    part,
+                    actual,
+                    S_tilde,
+                    s,
                     E,
-                    E,
-                    drive="motion",
-                    drive_harmonics=kw.get("drive_harmonics"),
-                    drive_omega=kw.get("drive_omega"),
+                    PinvB,
+                    kw.get("drive_harmonics"),
+                    kw.get("drive_omega"),
                 )
-                chain = steady_chain(system, part, actual, probe, s, E, PinvB)
             else:
                 chain = causal_chain(system, part, actual, idyn, fmap, s, E, PinvB)
             err, rms = chain.error, chain.error_rms()
