@@ -87,7 +87,7 @@ def complement_map(S: np.ndarray, kernel: np.ndarray) -> np.ndarray:
 
 def _kernel(system, structure: ZeroStructure, moved, w_inf):
     cols = [structure.kept_basis]
-    cols += [kernel_block(system, w)[:, :] @ u[:, None] for w, _, _, u in moved]
+    cols += [kernel_block(system, w) @ u[:, None] for w, _, _, u in moved]
     if structure.n_infinite:
         cols.append(kernel_block(system, w_inf) @ structure.infinite_directions)
     return np.hstack(cols)
@@ -183,9 +183,13 @@ def assign_zeros(
             )
     evaluations = [0]
 
+    built = {}  # w_inf -> S~: the root's last iterate is the map returned
+
     def build(w_inf):
-        evaluations[0] += 1
-        return complement_map(actual.S, _kernel(system, structure, moved, w_inf))
+        if w_inf not in built:
+            evaluations[0] += 1
+            built[w_inf] = complement_map(actual.S, _kernel(system, structure, moved, w_inf))
+        return built[w_inf]
 
     def gain_at(w):
         try:
