@@ -7,6 +7,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 import scipy.linalg as sla
+from test_zeros import assert_same_roots
 
 from workbench.solver.assembly import assemble
 from workbench.solver.internal import internal_dynamics
@@ -18,17 +19,6 @@ from workbench.solver.redefinition.assignment import (
     complement_map,
 )
 from workbench.solver.redefinition.zeros import PoleLimits, exact_zeros, pair_poles, rayleigh
-
-
-def assert_same_roots(got, want, rtol):
-    """Two multisets of complex numbers equal to ``rtol`` (conjugates in any order)."""
-    got, want = list(np.asarray(got, complex)), list(np.asarray(want, complex))
-    assert len(got) == len(want)
-    for g in got:
-        d = [abs(g - w) for w in want]
-        j = int(np.argmin(d))
-        assert d[j] <= rtol * max(abs(g), 1e-300), (g, want[j])
-        want.pop(j)
 
 
 def _assign(design, **limits):

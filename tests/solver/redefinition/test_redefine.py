@@ -142,8 +142,6 @@ def test_an_inadmissible_assignment_is_said_plainly(paper_design):
 
 
 def test_a_damping_that_is_not_rayleigh_is_refused_by_name(paper_design):
-    from workbench.solver.redefinition.redefine import _redefine  # noqa: F401
-
     s, part, actual, *rest = _inputs(paper_design)
     C = s.C.copy()
     C[0, 0] *= 2
