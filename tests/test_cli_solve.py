@@ -7,7 +7,8 @@ from pathlib import Path
 
 import numpy as np
 
-from workbench.cli import main, solve_report
+from workbench.cli import main
+from workbench.reports import solve_report
 
 ROOT = Path(__file__).resolve().parents[1]
 TEXT = (ROOT / "models" / "paper-feeder.toml").read_text()

@@ -370,7 +370,7 @@ def test_the_scene_shows_a_sessions_latest_run_with_motion():
     """`workbench view` and the dashboard take a run's motion the same way: a study gives the
     original and the modified design (its Table-1 changes applied), a solve its design."""
     from workbench.app.scene import run_entries
-    from workbench.cli import scene_entries
+    from workbench.commands.serve import scene_entries
 
     s = load_session(ROOT / "sessions" / "paper-study")
     (n0, d0, t0, z0), (n1, d1, t1, z1) = scene_entries(s)

@@ -217,7 +217,8 @@ def test_a_short_run_takes_its_whole_periods():
 def test_a_study_has_its_conveying_rows_in_the_json_and_the_cli(paper_study, paper_design, capsys):
     """Computed once in the run's record, then read: JSON per design, Table 2's row group, the
     CLI block."""
-    from workbench.cli import print_conveying, print_table2
+    from workbench.commands.solve import print_conveying
+    from workbench.commands.study import print_table2
     from workbench.runs import attach_conveying, summarize_study
 
     rec = summarize_study(paper_design, paper_study)

@@ -5,7 +5,8 @@ import json
 import numpy as np
 import pytest
 
-from workbench.cli import dsm_report, main, solve_report
+from workbench.cli import main
+from workbench.reports import dsm_report, solve_report
 from workbench.solver.study import run_study
 
 

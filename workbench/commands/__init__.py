@@ -1,0 +1,1 @@
+"""The ``workbench`` subcommands, one module per group (the parser is ``workbench.cli``)."""
