@@ -124,12 +124,12 @@ def test_a_negative_shape_is_a_bad_array_shape_not_pickle(tmp_path):
 
 def test_the_runs_of_a_session_share_one_array_budget(tmp_path, monkeypatch):
     path = make(tmp_path, runs=3, n=20_000)  # 3 runs of 2 x 160 kB declared
-    monkeypatch.setattr(S, "MAX_SESSION_ARRAY_BYTES", 700_000)  # two runs fit, not three
+    monkeypatch.setattr("workbench.sessions.loading.MAX_SESSION_ARRAY_BYTES", 700_000)  # two runs fit, not three
     with pytest.raises(SessionError, match="run 3: .* a session may hold in all"):
         load_session(path)
     s = load_session(path, arrays=False)  # shapes only: nothing decompressed, no budget spent
     assert [r.array_shapes["f"] for r in s.runs] == [[20_000]] * 3
-    monkeypatch.setattr(S, "MAX_SESSION_ARRAY_BYTES", 2_000_000)
+    monkeypatch.setattr("workbench.sessions.loading.MAX_SESSION_ARRAY_BYTES", 2_000_000)
     assert len(load_session(path).runs) == 3
 
 
@@ -172,7 +172,7 @@ def test_a_first_save_on_a_full_disk_leaves_no_half_made_session(tmp_path, monke
 
     make(tmp_path, "kept")
     before = sorted(p.relative_to(tmp_path) for p in (tmp_path / "kept").rglob("*"))
-    real = S._write_arrays
+    real = S.objects._write_arrays
     calls = []
 
     def full(path, run_id, arrays):
@@ -181,7 +181,7 @@ def test_a_first_save_on_a_full_disk_leaves_no_half_made_session(tmp_path, monke
             raise OSError(errno.ENOSPC, "No space left on device")
         return real(path, run_id, arrays)
 
-    monkeypatch.setattr(S, "_write_arrays", full)
+    monkeypatch.setattr(S.objects, "_write_arrays", full)
     with pytest.raises(OSError, match="No space left"):
         make(tmp_path, "new", runs=2)
     assert not (tmp_path / "new").exists()

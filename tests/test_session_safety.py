@@ -154,7 +154,7 @@ def test_an_append_leaves_the_saved_runs_files_and_entries_as_they_were(sess, mo
     data = (path / before["arrays"]).read_bytes()
     loads = []
     real = np.load
-    monkeypatch.setattr(S.np, "load", lambda *a, **k: loads.append(a[0]) or real(*a, **k))
+    monkeypatch.setattr(np, "load", lambda *a, **k: loads.append(a[0]) or real(*a, **k))
     run, saved = append_run(root, "s1", TEXT, "m", record(1, n=7, kind="dsm"))
     assert loads == []  # nothing decompressed
     assert saved.runs[0].arrays == {} and saved.runs[0].array_shapes == {"f": [4], "t": [4]}
@@ -414,7 +414,7 @@ def test_crafted_run_records_are_refused(sess, patch, match):
 
 def test_a_huge_manifest_is_refused_by_size(sess, monkeypatch):
     root, path = sess
-    monkeypatch.setattr(S, "MAX_MANIFEST_BYTES", 1000)
+    monkeypatch.setattr(S.files, "MAX_MANIFEST_BYTES", 1000)
     with pytest.raises(SessionError, match="larger than"):
         load_session(path)
 

@@ -268,7 +268,7 @@ def test_a_failed_save_keeps_the_previous_version(saved, monkeypatch):
     def boom(*a, **k):
         raise OSError("disk full")
 
-    monkeypatch.setattr(S.json, "dump", boom)
+    monkeypatch.setattr(json, "dump", boom)
     with pytest.raises(OSError):
         s.save(root)
     monkeypatch.undo()
