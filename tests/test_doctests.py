@@ -10,7 +10,7 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 MODULES = [
-    "workbench.modelfile",
+    "workbench.modelfile.loading",
     "workbench.solver.pipeline",
     "workbench.solver.study",
     "workbench.solver.redefinition.redefine",
