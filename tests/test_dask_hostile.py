@@ -12,8 +12,8 @@ from pathlib import Path
 
 import pytest
 
-from workbench import distributed as wd
 from workbench.cli import main
+from workbench.distributed import clusters as wd
 from workbench.solver.design import DesignError
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -309,7 +309,8 @@ def test_batch_lost_is_reported_per_sample(client, drives):
     failed record per sample of its batch, with its parameters."""
     from dataclasses import replace
 
-    from workbench.distributed import _robustness_failure, map_batches
+    from workbench.distributed import map_batches
+    from workbench.distributed.robustness_runs import _robustness_failure
     from workbench.solver.robustness import RobustnessProblem, robustness_batch
 
     problem = RobustnessProblem(drives=drives, tolerances={"kx": 0.02}, seed=1, samples=3)

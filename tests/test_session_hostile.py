@@ -124,7 +124,8 @@ def test_a_negative_shape_is_a_bad_array_shape_not_pickle(tmp_path):
 
 def test_the_runs_of_a_session_share_one_array_budget(tmp_path, monkeypatch):
     path = make(tmp_path, runs=3, n=20_000)  # 3 runs of 2 x 160 kB declared
-    monkeypatch.setattr("workbench.sessions.loading.MAX_SESSION_ARRAY_BYTES", 700_000)  # two runs fit, not three
+    # two runs fit, not three
+    monkeypatch.setattr("workbench.sessions.loading.MAX_SESSION_ARRAY_BYTES", 700_000)
     with pytest.raises(SessionError, match="run 3: .* a session may hold in all"):
         load_session(path)
     s = load_session(path, arrays=False)  # shapes only: nothing decompressed, no budget spent

@@ -383,7 +383,7 @@ def test_a_batch_task_keeps_the_memory_it_frees():
     are megabytes, allocated and freed many times a batch), and still returns the batch."""
     import platform
 
-    from workbench.distributed import _run_task, keep_freed_memory
+    from workbench.distributed.clusters import _run_task, keep_freed_memory
 
     if platform.system() == "Linux" and platform.libc_ver()[0] == "glibc":
         assert keep_freed_memory() is True

@@ -45,7 +45,7 @@ Safety (issue 16):
 
 from __future__ import annotations
 
-from .compare import (
+from .comparing import (
     ATOL,
     RTOL,
     SHIFT_ATOL,
@@ -57,7 +57,7 @@ from .compare import (
     compare_summaries,
 )
 from .loading import list_sessions, load_session
-from .migrate import MIGRATIONS, migrate
+from .migrating import MIGRATIONS, migrate
 from .objects import Run, Session
 from .paths import (
     LOCK_TIMEOUT_S,
@@ -76,7 +76,7 @@ from .paths import (
     session_lock,
     session_path,
 )
-from .replay import replay
+from .replaying import replay
 from .saving import append_run, append_runs, delete_run, delete_session, export_session
 
 __all__ = [

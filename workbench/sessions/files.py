@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from ..atomic import NotRegularFileError, atomic_path, open_regular
-from .migrate import migrate
+from .migrating import migrate
 from .paths import (
     ARRAYS_RE,
     MAX_MANIFEST_BYTES,

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from .compare import RTOL, SPAN_TOL, _spans, compare_arrays, compare_summaries
+from .comparing import RTOL, SPAN_TOL, _spans, compare_arrays, compare_summaries
 from .objects import Session
 from .paths import _fp_path
 
