@@ -9,7 +9,6 @@ class CliError(Exception):
     """Bad input detected by a command: printed as one line, exit code 2."""
 
 
-
 def _budget():
     from .solver import budget
 
@@ -71,4 +70,3 @@ def _parse_vary(items) -> list:
     if points > top:
         raise CliError(f"--vary: the grid has {points} points, more than the {top} a sweep may run")
     return out
-

@@ -61,4 +61,3 @@ def plot_sweep(doc, metrics, path) -> None:
     with atomic_path(path, suffix=".tmp.png", what="--plot") as tmp:
         fig.savefig(tmp, dpi=110)
     plt.close(fig)
-

@@ -93,4 +93,3 @@ def _open_cluster(stack, args):
             if args.scheduler
             else f"cannot start a local cluster: {exc}"
         ) from None
-

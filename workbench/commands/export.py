@@ -70,5 +70,3 @@ def cmd_export_forces(args) -> int:
 def _check_export_size(args, design) -> None:
     span = design.simulation.duration if args.span == "run" else 1.0 / design.reference.frequency_hz
     _budget().check_export_samples(args.rate, span)
-
-

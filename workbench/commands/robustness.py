@@ -134,4 +134,3 @@ def cmd_robustness(args) -> int:
         )
         return EXIT_BAD_INPUT
     return 0
-

@@ -137,5 +137,3 @@ def cmd_serve(args) -> int:
     except PortInUse as exc:
         raise CliError(str(exc)) from None
     return 0
-
-

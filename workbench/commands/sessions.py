@@ -129,5 +129,3 @@ def cmd_replay(args) -> int:
             else:
                 print("  recomputed: identical within tolerance")
     return 1 if failed else 0
-
-

@@ -189,5 +189,3 @@ def cmd_solve(args) -> int:
         save_series(args.series, res)
     record_run(args, "solve", design, res, settings)
     return 0
-
-

@@ -190,5 +190,3 @@ def cmd_tradeoff(args) -> int:
     if args.json:
         write_json_atomic(args.json, {"name": design.name, "tradeoff": rows})
     return 0 if all(r["success"] for r in rows) else EXIT_BAD_INPUT
-
-

@@ -97,4 +97,3 @@ def cmd_sweep(args) -> int:
     )
     record_run(args, "sweep", design, doc, settings)
     return 0 if any(p["success"] for p in doc["points"]) else EXIT_BAD_INPUT
-

@@ -17,7 +17,6 @@ Each task runs with single-threaded BLAS (the matrices are small; two workers on
 with threaded BLAS each spin against each other).
 """
 
-
 from __future__ import annotations
 
 from .clusters import (
@@ -53,4 +52,3 @@ __all__ = [
     "n_workers",
     "probe_scheduler",
 ]
-

@@ -376,5 +376,3 @@ def map_batches(
         take(b, recs)
         fut.release()
     return records
-
-

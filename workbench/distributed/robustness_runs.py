@@ -157,5 +157,3 @@ def robustness(
         }
     )
     return doc, sorted(records, key=lambda r: r["sample"])
-
-

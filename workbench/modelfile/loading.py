@@ -215,5 +215,3 @@ def load_model(path) -> FeederDesign:
     except (OSError, UnicodeDecodeError) as exc:
         raise ModelFileError(str(path), "file", f"cannot read: {exc}") from None
     return loads_model(text, str(path), base=p.parent)
-
-

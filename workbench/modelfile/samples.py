@@ -75,6 +75,7 @@ def read_samples_csv(
 # the multi-start search's settings, which the closed-form redefinition has no use for: a file
 # that still sets them loads (they are read and dropped)
 
+
 def samples_csv(design: FeederDesign) -> str:
     """The CSV of a sampled reference (one closed period), for ``dumps_model``."""
     r = design.reference
@@ -86,5 +87,3 @@ def samples_csv(design: FeederDesign) -> str:
         + [f"{T!r},{r.samples_h[0]!r}"]
     )
     return "\n".join(rows) + "\n"
-
-

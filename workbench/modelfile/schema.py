@@ -175,5 +175,3 @@ def _number_list(value, name: str, err, *, kind=NUM) -> tuple:
             err(f"{name}[{i}]", f"expected {_typename(kind)}, got {type(v).__name__}")
         out.append(v)
     return tuple(out)
-
-

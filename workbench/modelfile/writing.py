@@ -122,7 +122,6 @@ def dumps_model(
     return "\n".join(lines) + "\n"
 
 
-
 def _md(text: str) -> str:
     return str(text).replace("|", "\\|")
 
@@ -194,4 +193,3 @@ def reference_markdown() -> str:
                 f"| {_md(limits)} | {_md(help_text)} |"
             )
     return "\n".join(out) + "\n"
-

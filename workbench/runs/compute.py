@@ -137,5 +137,3 @@ def compute_sweep(design, settings, callback=None, cache=None, progress=None):
         method=settings.get("method", "causal"),
         progress=_batches(callback, n),
     )
-
-

@@ -46,4 +46,3 @@ class RunRecord:
     @classmethod
     def from_dict(cls, doc: dict) -> RunRecord:
         return cls(**{f.name: doc[f.name] for f in fields(cls) if f.name in doc})
-

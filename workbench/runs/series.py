@@ -150,5 +150,3 @@ def conveying_arrays(prefix: str, res, step: float = 1e-4) -> dict:
         f"{prefix}conveying_direction": np.array([c.direction]),
     }
     return decimate(out, [f"{prefix}conveying_{k}" for k in "tuw"])
-
-

@@ -164,5 +164,3 @@ def summarize_sweep(design, doc) -> dict:
             "success": np.array([p["success"] for p in doc["points"]], bool),
         },
     }
-
-

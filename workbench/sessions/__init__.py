@@ -42,7 +42,6 @@ Safety (issue 16):
   FIFO named ``manifest.json`` is listed as a bad session, it never hangs the reader.
 """
 
-
 from __future__ import annotations
 
 from .comparing import (

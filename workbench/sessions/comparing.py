@@ -184,4 +184,3 @@ def compare_arrays(
                 f"array {k}: differs by {np.abs(a - b).max():.3g} (peak {np.abs(b).max():.3g})"
             )
     return diffs
-

@@ -95,7 +95,6 @@ def _clean_at_open(path: Path) -> None:
         pass
 
 
-
 def _depth(doc) -> int:
     """Nesting depth of a JSON document, without recursion."""
     deepest, stack = 0, [(doc, 1)]
@@ -303,5 +302,3 @@ def _read_open_arrays(f, entry: dict, where: str, rel: str, load: bool, verify: 
     except (OSError, EOFError, Exception) as exc:  # zipfile.BadZipFile and friends
         raise SessionError(f"{where}: array file {rel} is corrupt ({type(exc).__name__})") from None
     return arrays
-
-

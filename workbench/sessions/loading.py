@@ -126,4 +126,3 @@ def list_sessions(root="sessions") -> list[dict]:
                 }
             )
     return out
-

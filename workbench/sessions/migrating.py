@@ -72,4 +72,3 @@ def migrate(doc: dict, where: str) -> dict:
             raise SessionError(f"{where}: schema {v} manifest is incomplete ({exc})") from None
         v = doc["schema"]
     return doc
-

@@ -222,4 +222,3 @@ class Session:
         self._loaded_revision = self.revision
         _collect_garbage(path, {r.arrays_file for r in self.runs if r.arrays_file})
         return path
-

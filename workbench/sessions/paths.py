@@ -138,4 +138,3 @@ def session_lock(root, name: str, timeout: float = LOCK_TIMEOUT_S):
         yield path
     finally:
         os.close(fd)  # releases the lock
-

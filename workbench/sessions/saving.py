@@ -82,7 +82,6 @@ def append_run(root, name: str, model_text: str, model_source: str, record) -> t
     return added[0], sess
 
 
-
 def delete_session(root, name: str) -> None:
     with session_lock(root, name) as path:
         if not (path / "manifest.json").is_file():
@@ -121,5 +120,3 @@ def _export_locked(path: Path, name: str, dest) -> Path:
                     continue
                 zf.write(full, arcname=os.path.join(name, os.path.relpath(full, path)))
     return dest
-
-
