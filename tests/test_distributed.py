@@ -181,8 +181,13 @@ def test_cli_robustness_document_and_session(tmp_path, serial, capsys):
     )
     assert code == 0
     text = capsys.readouterr().out
-    assert "most sensitive to" in text and "max_e_yt" in text and "saved as" in text
+    assert "most sensitive to" in text and "saved as" in text
     doc = json.loads(out.read_text(encoding="utf-8"))
+    # the figures in words and engineering units (the JSON keeps the keys and raw SI)
+    from workbench.format import eng
+
+    assert "max e_yt, last period" in text and "last_max_e_yt" not in text
+    assert eng(doc["original"]["metrics"]["max_e_yt"]["p50"], "m") in text
     # SPEC §7
     assert (
         doc["samples"] == 6 and doc["workers"] == 1 and doc["seconds"] >= doc["sample_seconds"] > 0
@@ -251,7 +256,13 @@ def test_cli_sweep_table_plot_and_json(tmp_path, capsys):
     a, b = (p["summary"]["max_e_yt"] for p in doc["points"])
     assert b == pytest.approx(2 * a, rel=1e-9) and doc["seconds"] > 0
     assert png.stat().st_size > 1000 and png.read_bytes()[:4] == b"\x89PNG"
-    assert "max_e_yt" in capsys.readouterr().out
+    text = capsys.readouterr().out
+    from workbench.format import eng
+
+    # the axis with its unit, each figure in words and engineering units
+    assert "max e_yt" in text and "average force RMS" in text and "max_e_yt" not in text
+    assert "2.500 mm" in text and "5.000 mm" in text
+    assert eng(a, "m") in text and eng(b, "m") in text
 
 
 @pytest.mark.parametrize(

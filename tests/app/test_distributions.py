@@ -24,14 +24,19 @@ def test_robustness_tab_shows_both_designs_from_the_stored_arrays(robustness_rec
     from bokeh.models import Quad
 
     from workbench.app.distributions import DESIGN_COLOURS, robustness_tabs
+    from workbench.format import eng
 
     summary, arrays = robustness_record.summary, robustness_record.arrays
     ((name, pane),) = robustness_tabs(summary, arrays)
     assert name == "Robustness"
     table = pane.objects[0].object
     q = summary["modified"]["metrics"]["max_e_yt"]
-    assert f"{q['p95']:.3g}" in table and "most sensitive to" in table and "stiffness" not in table
+    assert eng(q["p95"], "m") in table and "most sensitive to" in table and "stiffness" not in table
+    # figures in words with units, never the internal keys or raw SI
+    assert ">max e_yt, last period<" in table and ">last_max_e_yt<" not in table
+    assert f"{q['p95']:.3g}<" not in table and " µm<" in table
     hist = pane.objects[1].object  # max_e_yt: one histogram per design on shared bins
+    assert hist.xaxis[0].axis_label == "max e_yt [µm]"
     quads = [r for r in hist.renderers if isinstance(r.glyph, Quad)]
     assert [r.glyph.fill_color for r in quads] == [
         DESIGN_COLOURS["original"],
@@ -41,7 +46,17 @@ def test_robustness_tab_shows_both_designs_from_the_stored_arrays(robustness_rec
     assert np.array_equal(a["left"], b["left"]) and sum(a["top"]) == sum(b["top"]) == 5
     col = list(summary["original"]["nominal"]).index("max_e_yt")
     v = arrays["original_figures"][:, col]
-    assert a["left"][0] <= v.min() and v.max() <= a["right"][-1]
+    # drawn in µm: the bins hold the stored figures [m] times 1e6
+    assert a["left"][0] <= 1e6 * v.min() and 1e6 * v.max() <= a["right"][-1]
+    assert 1e-6 * a["right"][-1] == pytest.approx(
+        max(
+            v.max(),
+            summary["original"]["nominal"]["max_e_yt"],
+            arrays["modified_figures"][:, col].max(),
+            summary["modified"]["nominal"]["max_e_yt"],
+        ),
+        rel=1e-12,
+    )
 
 
 def test_the_dashboard_shows_a_stored_robustness_run_and_a_sweep(robustness_record):
@@ -81,7 +96,11 @@ def test_the_dashboard_shows_a_stored_robustness_run_and_a_sweep(robustness_reco
             for r in fig.renderers
             if hasattr(r.glyph, "line_dash") and r.glyph.__class__.__name__ == "Line"
         )
-        assert list(line.data_source.data["y"]) == [1e-4, 2e-4]
+        # in the units of the axis labels: amplitude 1 and 2 mm, max e_yt 100 and 200 µm
+        assert list(line.data_source.data["y"]) == pytest.approx([100.0, 200.0], rel=1e-12)
+        assert list(line.data_source.data["x"]) == pytest.approx([1.0, 2.0], rel=1e-12)
+        assert fig.xaxis[0].axis_label == "amplitude [mm]"
+        assert fig.yaxis[0].axis_label == "max e_yt [µm]"
     finally:
         d.close()
 

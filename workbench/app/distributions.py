@@ -12,6 +12,8 @@ import panel as pn
 from bokeh.plotting import figure
 
 from ..distributed import sensitivity_label
+from ..format import eng_all, scaled
+from ..glossary import axis_unit, label, unit, words
 
 __all__ = ["DESIGN_COLOURS", "robustness_tabs", "sweep_tabs"]
 
@@ -21,10 +23,6 @@ DESIGN_COLOURS = {
     None: "#1f77b4",
 }  # the same series, the same colour everywhere
 KEYS = ("max_e_yt", "max_e_yni", "max_e_phi", "last_max_e_yt", "rms_e_eta")
-
-
-def _unit(key: str) -> str:
-    return "deg" if "phi" in key else "N" if key.endswith("_f") or "_f" in key[-3:] else "m"
 
 
 def _fig(title, x_label, y_label, height=240):
@@ -57,12 +55,18 @@ def robustness_tabs(summary: dict, arrays: dict) -> list:
         if not allv.size:
             continue
         noms = [summary[w]["nominal"][key] for w in cols]
+        # one SI prefix for the axis: the values drawn in it (µm, not 0.000705 m)
+        k, _ = scaled(list(allv) + noms, unit(key))
+        allv, noms = allv * k, [n * k for n in noms]
+        vals = {w: v * k for w, v in vals.items()}
         lo, hi = min(allv.min(), *noms), max(allv.max(), *noms)
         edges = np.linspace(lo, hi if hi > lo else lo + abs(lo) * 1e-6 + 1e-30, 31)
         p = _fig(
-            f"{key} over {summary['samples']} sampled plants", f"{key} [{_unit(key)}]", "samples"
+            f"{words(key)} over {summary['samples']} sampled plants",
+            label(key, list(allv / k)),
+            "samples",
         )
-        for w, v in vals.items():
+        for (w, v), nom in zip(vals.items(), noms, strict=True):
             counts, _ = np.histogram(v, bins=edges)
             p.quad(
                 left=edges[:-1],
@@ -74,7 +78,6 @@ def robustness_tabs(summary: dict, arrays: dict) -> list:
                 line_color=DESIGN_COLOURS[w],
                 legend_label=w,
             )
-            nom = summary[w]["nominal"][key]
             p.line(
                 [nom, nom],
                 [0, max(1, counts.max())],
@@ -99,10 +102,14 @@ def robustness_tabs(summary: dict, arrays: dict) -> list:
             if q is None:
                 continue
             sens = ", ".join(sensitivity_label(s) for s in summary[w]["sensitivity"][key][:3])
+            cells = eng_all(
+                [summary[w]["nominal"][key]] + [q[c] for c in ("min", "p5", "p50", "p95", "max")],
+                unit(key),
+            )
             rows += (
-                f"<tr><td>{key}</td><td style='color:{DESIGN_COLOURS[w]}'>{w}</td>"
-                f"<td>{summary[w]['nominal'][key]:.3g}</td>"
-                + "".join(f"<td>{q[c]:.3g}</td>" for c in ("min", "p5", "p50", "p95", "max"))
+                f"<tr><td title='{key}'>{html.escape(words(key))}</td>"
+                f"<td style='color:{DESIGN_COLOURS[w]}'>{w}</td>"
+                + "".join(f"<td>{c}</td>" for c in cells)
                 + f"<td>{html.escape(sens)}</td></tr>"
             )
     failed = summary.get("failed", [])
@@ -134,33 +141,43 @@ def sweep_tabs(summary: dict, keys=("max_e_yt", "max_e_eta", "rms_e_eta", "avg_r
     if not points:
         return []
     names = [v["name"] for v in summary["vary"]]
+    x_unit = summary["vary"][0].get("unit", axis_unit(names[0]))
+    x_scale, x_prefixed = scaled([q["values"][names[0]] for q in points], x_unit)
+    x_label = f"{names[0]} [{x_prefixed}]" if x_unit else names[0]
     study = summary.get("run") == "study"
     groups = {}
     for p in points:
         groups.setdefault(tuple((n, p["values"][n]) for n in names[1:]), []).append(p)
     dashes = ["solid", "dashed", "dotted", "dashdot"]
     plots = []
+    whiches = ("original", "modified") if study else (None,)
     for key in keys:
-        p = _fig(f"{key} against {names[0]}", names[0], f"{key} [{_unit(key)}]")
+        got = [(q["summary"][w] if w else q["summary"]).get(key) for q in points for w in whiches]
+        k, _ = scaled([y for y in got if y is not None], unit(key))
+        p = _fig(
+            f"{words(key)} against {names[0]}",
+            x_label,
+            label(key, [y for y in got if y is not None]),
+        )
         drawn = False
         for gi, (g, pts) in enumerate(groups.items()):
-            xs = [q["values"][names[0]] for q in pts]
-            for which in ("original", "modified") if study else (None,):
+            xs = [x_scale * q["values"][names[0]] for q in pts]
+            for which in whiches:
                 ys = [(q["summary"][which] if which else q["summary"]).get(key) for q in pts]
                 if any(y is None for y in ys):
                     continue
-                label = (
-                    " ".join(t for t in (which, ", ".join(f"{n}={v:.4g}" for n, v in g)) if t)
-                    or key
-                )
+                ys = [k * y for y in ys]
+                legend = " ".join(
+                    t for t in (which, ", ".join(f"{n}={v:.4g}" for n, v in g)) if t
+                ) or words(key)
                 p.line(
                     xs,
                     ys,
                     color=DESIGN_COLOURS[which],
                     line_dash=dashes[gi % 4],
-                    legend_label=label,
+                    legend_label=legend,
                 )
-                p.scatter(xs, ys, color=DESIGN_COLOURS[which], size=6, legend_label=label)
+                p.scatter(xs, ys, color=DESIGN_COLOURS[which], size=6, legend_label=legend)
                 drawn = True
         if drawn:
             plots.append(pn.pane.Bokeh(p, sizing_mode="stretch_width"))

@@ -5,6 +5,8 @@ from __future__ import annotations
 import sys
 
 from ..atomic import write_json_atomic
+from ..format import eng, eng_all
+from ..glossary import unit, words
 from ..modelfile import load_model
 from ..parsing import CliError, _parse_tolerances
 from .common import EXIT_BAD_INPUT, _cluster_args, _open_cluster, record_run
@@ -12,41 +14,49 @@ from .common import EXIT_BAD_INPUT, _cluster_args, _open_cluster, record_run
 ROBUSTNESS_PRINT = ("max_e_yt", "max_e_yni", "max_e_phi", "max_e_eta", "last_max_e_yt", "rms_e_eta")
 
 
+def _quantiles(b, key) -> list[str]:
+    """nominal, min, p5, p50, p95 and max of figure ``key``, in its unit (``glossary``)."""
+    q = b["metrics"][key]
+    return eng_all(
+        [b["nominal"][key]] + [q[c] for c in ("min", "p5", "p50", "p95", "max")], unit(key)
+    )
+
+
 def print_robustness(doc, design) -> None:
     from ..distributed import sensitivity_label
 
-    tol = ", ".join(f"{n} {v['tolerance'] * 100:g}%" for n, v in doc["tolerances"].items())
+    tol = ", ".join(f"{n} {v['tolerance'] * 100:g} %" for n, v in doc["tolerances"].items())
     print(
         f"robustness {design.name}: {doc['samples']} samples, {doc['distribution']} (seed "
         f"{doc['seed']}); tolerances: {tol}"
     )
     keys = list(ROBUSTNESS_PRINT) + [f"rms_{o}" for o in design.outputs]
+    width = max(len(words(k)) for k in keys)
     for which in ("original", "modified"):
         b = doc.get(which)
         if b is None:
             continue
-        print(f"{which}: {b['succeeded']} of {doc['samples']} samples succeeded (m, deg)")
+        print(f"{which}: {b['succeeded']} of {doc['samples']} samples succeeded")
         print(
-            f"  {'':14s} {'nominal':>10s} {'min':>10s} {'p5':>10s} {'p50':>10s} {'p95':>10s} "
-            f"{'max':>10s} {'spread':>7s}  most sensitive to (rank correlation of d or |d|)"
+            f"  {'':{width}s} {'nominal':>10s} {'min':>10s} {'p5':>10s} {'p50':>10s} {'p95':>10s} "
+            f"{'max':>10s} {'spread':>8s}  most sensitive to (rank correlation of d or |d|)"
         )
         for k in keys:
-            q = b["metrics"].get(k)
-            if q is None:
+            if b["metrics"].get(k) is None:
                 continue
             sp = b["relative_spread"].get(k)
             sens = "  ".join(sensitivity_label(s) for s in b["sensitivity"][k][:3])
             print(
-                f"  {k:14s} {b['nominal'][k]:10.4g} "
-                + " ".join(f"{q[c]:10.4g}" for c in ("min", "p5", "p50", "p95", "max"))
-                + f" {'-' if sp is None else f'{sp * 100:6.1f}%':>7s}  {sens}"
+                f"  {words(k):{width}s} "
+                + " ".join(f"{c:>10s}" for c in _quantiles(b, k))
+                + f" {'-' if sp is None else f'{sp * 100:.1f} %':>8s}  {sens}"
             )
         if "resolved" in b:
             r = b["resolved"]
             print(
                 f"  re-solved ({r['succeeded']} succeeded): "
                 + ", ".join(
-                    f"{k} p50 {q['p50']:.4g} p95 {q['p95']:.4g}"
+                    f"{words(k)} p50 {eng(q['p50'], unit(k))} p95 {eng(q['p95'], unit(k))}"
                     for k, q in r["metrics"].items()
                     if k in ("max_e_yt", "last_max_e_yt", "rms_e_eta", "avg_rms_f")
                 )
@@ -62,7 +72,7 @@ def print_robustness(doc, design) -> None:
             print(f"  ... {len(doc['failed']) - 20} more in the JSON")
     print(
         f"{doc['workers']} worker(s), {doc['batches']} batches: samples "
-        f"{doc['sample_seconds']:.2f} s, total {doc['seconds']:.2f} s"
+        f"{eng(doc['sample_seconds'], 's')}, total {eng(doc['seconds'], 's')}"
     )
 
 

@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from ..atomic import atomic_path, write_json_atomic
+from ..format import eng, eng_all
 from ..modelfile import load_model
 from ..reports import model_report, solve_report
 from .common import EXIT_BAD_INPUT, record_run
@@ -20,12 +21,19 @@ def cmd_model(args) -> int:
     print("coordinates: " + " ".join(rep["dofs"]))
     print("outputs:     " + " ".join(rep["outputs"]))
     print(
-        "natural frequencies [Hz]: " + ", ".join(f"{f:.4g}" for f in rep["natural_frequencies_hz"])
+        "natural frequencies: " + ", ".join(eng(f, "Hz", 4) for f in rep["natural_frequencies_hz"])
     )
-    print("dominant harmonics of the reference (amplitude [mm] of each output):")
+    print("dominant harmonics of the reference (amplitude of each output):")
     for h in rep["harmonics"]:
-        amps = "  ".join(f"{lab} {h['amplitude'][lab] * 1e3:.4f}" for lab in rep["outputs"])
-        print(f"  {h['hz']:8.2f} Hz (k={h['order']}):  {amps}")
+        amps = "  ".join(
+            f"{lab} {a}"
+            for lab, a in zip(
+                rep["outputs"],
+                eng_all([h["amplitude"][lab] for lab in rep["outputs"]], "m", 4),
+                strict=True,
+            )
+        )
+        print(f"  {eng(h['hz'], 'Hz', 4):>10s} (k={h['order']}):  {amps}")
     if args.json:
         write_json_atomic(args.json, rep)
     return 0
@@ -33,7 +41,24 @@ def cmd_model(args) -> int:
 
 # ---------------------------------------------------------------------- solve
 def _fmt_pole(p) -> str:
-    return f"{p.real:10.4g} {'+' if p.imag >= 0 else '-'} {abs(p.imag):.4g}j"
+    """A pole or zero [1/s] as ``re +/- im j`` in engineering notation."""
+    return f"{eng(p.real, sig=4):>9s} {'+' if p.imag >= 0 else '-'} {eng(abs(p.imag), sig=4)}j"
+
+
+def _unit_of(label: str) -> str:
+    return "deg" if label.startswith("phi") else "m"
+
+
+def _columns(rows: dict, keys) -> dict:
+    """{label: [text per key]}: each coordinate's figures with its unit, the round-off below
+    ``format.NOISE`` of the largest figure of its unit (m or deg) shown as 0."""
+    out = {lab: [""] * len(keys) for lab in rows}
+    for u in ("m", "deg"):
+        labs = [lab for lab in rows if _unit_of(lab) == u]
+        flat = eng_all([rows[lab][k] for lab in labs for k in keys], u)
+        for i, lab in enumerate(labs):
+            out[lab] = flat[i * len(keys) : (i + 1) * len(keys)]
+    return out
 
 
 def print_solve(doc, res) -> None:
@@ -48,7 +73,7 @@ def print_solve(doc, res) -> None:
         if rd.internal is not None:
             print(
                 f"stabilized internal dynamics (Eq. 9): {len(rd.stabilized_poles)} poles, max real "
-                f"part {rd.internal.max_real:.4g} 1/s"
+                f"part {eng(rd.internal.max_real, '1/s', 4)}"
             )
             for p in rd.stabilized_poles:
                 print(f"  {_fmt_pole(p)}")
@@ -58,83 +83,123 @@ def print_solve(doc, res) -> None:
     if not res.success:
         return
     m = res.metrics
-    print("forces:            RMS [N]      MAX [N]")
+    print(f"forces:       {'RMS':>10s}   {'MAX':>10s}")
     for k, v in m.forces.items():
-        print(f"  {k:6s}      {v['rms']:10.4g}   {v['max']:10.4g}")
-    print(f"  average RMS {m.average_force_rms:.4g} N")
-    print("tracking errors:   RMS          MAX          (m; deg for rotations)")
-    for lab, v in m.errors.items():
+        print(f"  {k:6s}      {eng(v['rms'], 'N'):>10s}   {eng(v['max'], 'N'):>10s}")
+    print(f"  average RMS {eng(m.average_force_rms, 'N')}")
+    print(f"tracking errors: {'RMS':>7s}   {'MAX':>10s}")
+    cells = _columns(m.errors, ("rms", "max"))
+    for lab, (rms, mx) in cells.items():
         tag = "imposed" if lab in res.design.outputs else ""
-        print(f"  {lab:6s}      {v['rms']:10.4g}   {v['max']:10.4g}   {tag}")
+        print(f"  {lab:6s}      {rms:>10s}   {mx:>10s}   {tag}".rstrip())
     s = m.summary
     print(
-        f"max e_eta {s['max_e_eta']:.4g} m, max e_yni {s['max_e_yni']:.4g} m, max e_phi "
-        f"{s['max_e_phi']:.4g} deg, max e_yt {s['max_e_yt']:.4g} m"
+        f"max e_eta {eng(s['max_e_eta'], 'm')}, max e_yni {eng(s['max_e_yni'], 'm')}, max e_phi "
+        f"{eng(s['max_e_phi'], 'deg')}, max e_yt {eng(s['max_e_yt'], 'm')}"
     )
     if res.floor is not None and res.floor.zeros.size:
         fl = res.floor
         zs = ", ".join(
-            f"{_fmt_pole(z)} (alignment {a:.3g})"
+            f"{_fmt_pole(z).strip()} (alignment {a:.3g})"
             for z, a in zip(fl.zeros, fl.alignment, strict=False)
         )
         print(
-            f"non-minimum-phase floor: e_eta RMS over the run >= {fl.rms:.4g} m for any causal "
+            f"non-minimum-phase floor: e_eta RMS over the run >= {eng(fl.rms, 'm')} for any causal "
             "forces from rest "
-            f"(right-half-plane zeros {zs}); this run {s['rms_e_eta']:.4g} m"
+            f"(right-half-plane zeros {zs}); this run {eng(s['rms_e_eta'], 'm')}"
         )
     if res.steady:
         st = res.steady
         print(
-            f"steady state ({res.method}): non-uniformity RMS {st['nonuniformity_rms']:.4g} m over "
-            "the coordinates of interest"
+            f"steady state ({res.method}): non-uniformity RMS {eng(st['nonuniformity_rms'], 'm')} "
+            "over the coordinates of interest"
         )
         if "static_offset" in st:
-            print(
-                "  steady error:      RMS          static offset   vibration RMS   (m; deg for "
-                "rotations)"
-            )
-            for lab, v in st["errors_rms"].items():
-                print(
-                    f"  {lab:6s}      {v:10.4g}   {st['static_offset'][lab]:13.4g}   "
-                    f"{st['vibration_rms'][lab]:13.4g}"
-                )
+            print(f"  steady error:  {'RMS':>8s}   {'static offset':>13s}   {'vibration RMS':>13s}")
+            rows = {
+                lab: {"rms": v, "offset": st["static_offset"][lab], "vib": st["vibration_rms"][lab]}
+                for lab, v in st["errors_rms"].items()
+            }
+            for lab, (rms, off, vib) in _columns(rows, ("rms", "offset", "vib")).items():
+                print(f"  {lab:6s}      {rms:>10s}   {off:>13s}   {vib:>13s}")
     for row in res.steady.get("tradeoff", []):
         print(
-            f"  trade-off mu {row['mu']:8.2g}: non-uniformity {row['nonuniformity_rms']:.4g} m, "
-            "force RMS " + " ".join(f"{v:.3g}" for v in row["force_rms"]) + " N"
+            f"  trade-off mu {row['mu']:8.2g}: non-uniformity "
+            f"{eng(row['nonuniformity_rms'], 'm')}, force RMS "
+            + " ".join(eng(v, "N") for v in row["force_rms"])
         )
     print("last period, RMS error: simulated vs frequency-domain prediction")
-    for lab, v in res.last_period.items():
-        print(f"  {lab:6s}      {v['simulated_rms']:10.4g}   {v['predicted_rms']:10.4g}")
+    rows = {
+        lab: {"sim": v["simulated_rms"], "pred": v["predicted_rms"]}
+        for lab, v in res.last_period.items()
+    }
+    for lab, (sim, pred) in _columns(rows, ("sim", "pred")).items():
+        print(f"  {lab:6s}      {sim:>10s}   {pred:>10s}")
     if "conveying" in doc:
         print_conveying(doc["conveying"])
+    if "actuators" in doc:
+        print_actuators(doc["actuators"])
     t = res.timings
     print(
-        f"timings: redefinition {t.get('redefinition_s', 0):.3f} s, inversion "
-        f"{t.get('inversion_s', 0):.4f} s, simulation {t.get('simulation_s', 0):.4f} s"
+        f"timings: redefinition {eng(t.get('redefinition_s', 0), 's')}, inversion "
+        f"{eng(t.get('inversion_s', 0), 's')}, simulation {eng(t.get('simulation_s', 0), 's')}"
     )
 
 
+def _pct(share) -> str:
+    """A share as a percentage with one decimal, the conveying tables' one convention."""
+    return "-" if share is None else f"{100 * share:.1f} %"
+
+
 def print_conveying(c, title: str = "conveying") -> None:
-    """The parts on the tray (``solver/conveying.py``): speed, phase shares and hops per node."""
+    """The parts on the tray (``solver/conveying.py``): speed, phase shares, hops and the throw
+    number per node."""
     print(
         f"{title} (a part at each node; mu_s {c['mu_s']:g}, mu_k {c['mu_k']:g}, inclination "
         f"{c['inclination_deg']:g} deg, "
         f"towards {c['direction']}; over the last {c['steady_periods']} periods):"
     )
+    throw = any("throw_number" in n for n in c["nodes"].values())
     print(
-        f"  {'node':8s} {'speed [m/s]':>12s} {'stuck':>6s} {'fwd':>6s} {'back':>6s} {'flight':>6s} "
-        f"{'max hop [mm]':>13s}"
+        f"  {'node':8s} {'speed':>11s} {'stuck':>7s} {'fwd':>7s} {'back':>7s} {'flight':>7s} "
+        f"{'max hop':>9s}" + (f" {'throw no.':>9s}" if throw else "")
     )
     for name, n in c["nodes"].items():
         sh = n["shares"]
         print(
-            f"  {name:8s} {n['speed']:12.4g} {sh['stuck']:6.1%} {sh['forward']:6.1%} "
-            f"{sh['backward']:6.1%} {sh['flight']:6.1%} "
-            f"{n['max_flight_height'] * 1e3:13.3g}"
+            f"  {name:8s} {eng(n['speed'], 'm/s'):>11s} {_pct(sh['stuck']):>7s} "
+            f"{_pct(sh['forward']):>7s} {_pct(sh['backward']):>7s} {_pct(sh['flight']):>7s} "
+            f"{eng(n['max_flight_height'], 'm'):>9s}"
+            + (f" {n['throw_number']:9.2f}" if throw and "throw_number" in n else "")
         )
-    rel = "-" if c["relative_spread"] is None else f"{100 * c['relative_spread']:.1f} % of the mean"
-    print(f"  mean {c['mean_speed']:.4g} m/s, spread along the tray {c['spread']:.4g} m/s ({rel})")
+    rel = "-" if c["relative_spread"] is None else f"{_pct(c['relative_spread'])} of the mean"
+    print(
+        f"  mean {eng(c['mean_speed'], 'm/s')}, spread along the tray {eng(c['spread'], 'm/s')} "
+        f"({rel})"
+    )
+    if throw:
+        print(
+            "  throw number Gamma: the tray's peak normal acceleration over g cos(inclination + "
+            "slope); above 1 the part lifts off"
+        )
+
+
+def print_actuators(rows) -> None:
+    """Each actuator's stroke, peak force and mean power against its ratings."""
+    print(
+        f"actuators:  {'stroke':>9s} {'rating':>9s} {'peak force':>11s} {'rating':>9s} "
+        f"{'mean power':>11s}"
+    )
+    for name, a in rows.items():
+        flags = [
+            w for w, over in (("stroke", a["stroke_over"]), ("force", a["force_over"])) if over
+        ]
+        print(
+            f"  {name:6s}  {eng(a['stroke'], 'm'):>9s} {eng(a['stroke_rating'], 'm'):>9s} "
+            f"{eng(a['peak_force'], 'N'):>11s} {eng(a['force_rating'], 'N'):>9s} "
+            f"{eng(a['mean_power'], 'W'):>11s}"
+            + (f"   over the {' and '.join(flags)} rating" if flags else "")
+        )
 
 
 def save_series(path, res) -> None:

@@ -7,6 +7,8 @@ import sys
 import numpy as np
 
 from ..atomic import write_json_atomic
+from ..format import dsm_value, eng
+from ..glossary import KIND_UNITS
 from ..modelfile import load_model
 from ..parsing import CliError
 from ..reports import dsm_report
@@ -14,26 +16,27 @@ from .common import EXIT_BAD_INPUT, record_run
 from .solve import print_conveying
 
 
-def _g(x, unit="") -> str:
-    return "-" if x is None else f"{x:.4g}{unit}"
-
-
-def print_table1(doc) -> None:
+def print_table1(doc, design=None) -> None:
+    """Table 1 with each variable's unit (``glossary.KIND_UNITS``); a modified value within
+    ``format.SPAN_NOISE`` of its bound span from a bound is that bound."""
+    kinds = {v.name: v.kind for v in design.dsm.variables} if design is not None else {}
     print("Table 1: design variables (original, bounds, modified; the paper's modified value)")
     print(
-        f"  {'':6s} {'original':>11s} {'lower':>11s} {'upper':>11s} {'modified':>11s} "
-        f"{'paper':>11s}"
+        f"  {'':6s} {'original':>12s} {'lower':>12s} {'upper':>12s} {'modified':>12s} "
+        f"{'paper':>12s}"
     )
     for name, r in doc["parameters"].items():
+        u = KIND_UNITS.get(kinds.get(name, ""), "")
         flag = f"  at {r['active']} bound" if r["active"] else ""
-        print(
-            f"  {name:6s} {_g(r['original']):>11s} {_g(r['lower']):>11s} {_g(r['upper']):>11s} "
-            f"{_g(r['modified']):>11s} {_g(r['paper_modified']):>11s}{flag}"
-        )
+        cells = [
+            eng(x, u, 4)
+            for x in (r["original"], r["lower"], r["upper"], dsm_value(r), r["paper_modified"])
+        ]
+        print(f"  {name:6s} " + " ".join(f"{c:>12s}" for c in cells) + flag)
     d = doc["dsm"]
     print(
         f"DSM cost {d['cost_initial']:.6g} at p = 0 -> {d['cost_final']:.6g}; {d['message']}; "
-        f"{d['seconds']:.3f} s"
+        f"{eng(d['seconds'], 's')}"
     )
 
 
@@ -54,7 +57,7 @@ def cmd_dsm(args) -> int:
         doc["dsm"]["cost_at_paper_values"] = dsm.problem.best_unassigned(
             np.array([v.paper for v in design.dsm.variables])
         )[1]
-    print_table1(doc)
+    print_table1(doc, design)
     c = dsm.comparison
     if "uniformity_residual" in c:
         print("objective comparison (uniformity residual [m^2], Eq. 21 cost):")
@@ -66,8 +69,8 @@ def cmd_dsm(args) -> int:
     if "floor" in c:
         f = c["floor"]
         print(
-            f"non-minimum-phase floor: original {f['original']:.4g} m, modified "
-            f"{f['modified']:.4g} m (x{f['ratio']:.3g}; "
+            f"non-minimum-phase floor: original {eng(f['original'], 'm')}, modified "
+            f"{eng(f['modified'], 'm')} (x{f['ratio']:.3g}; "
             f"bound x{f['bound_ratio']:g}; unconstrained optimum "
             f"x{f.get('unconstrained_ratio', f['ratio']):.3g})"
         )
@@ -81,29 +84,35 @@ def _floor_setting(args) -> dict:
     return {} if args.max_floor_ratio is None else {"max_floor_ratio": args.max_floor_ratio}
 
 
+def _variation(v) -> str:
+    return "" if v is None else f"{v:+.1f} %"
+
+
 def print_table2(rows) -> None:
-    print("Table 2: original against modified (m, deg, N)")
+    """Table 2 in engineering units (each row's own), the paper's figures beside."""
+    print("Table 2: original against modified (the paper's beside)")
     print(
-        f"  {'':28s} {'original':>10s} {'modified':>10s} {'var %':>7s}   {'paper orig':>10s} "
-        f"{'paper mod':>10s} {'var %':>7s}"
+        f"  {'':30s} {'original':>10s} {'modified':>10s} {'var':>8s}   {'paper orig':>10s} "
+        f"{'paper mod':>10s} {'var':>8s}"
     )
     by_key = {r["key"]: r for r in rows}
     for r in rows:
-        pv = "" if r["paper_variation_pct"] is None else f"{r['paper_variation_pct']:+7.1f}"
-        v = "" if r["variation_pct"] is None else f"{r['variation_pct']:+7.1f}"
+        u = r.get("unit", "")
         # the running feeder beside the whole run: a start-up transient is not a design gain
         last = by_key.get(f"last_{r['key']}")
         steady = (
             ""
             if last is None or last["variation_pct"] is None
             else (
-                f"   last period {last['original']:.3g} -> {last['modified']:.3g} "
-                f"({last['variation_pct']:+.1f} %)"
+                f"   last period {eng(last['original'], u)} -> {eng(last['modified'], u)} "
+                f"({_variation(last['variation_pct'])})"
             )
         )
         print(
-            f"  {r['label']:28s} {r['original']:10.3g} {r['modified']:10.3g} {v:>7s}   "
-            f"{_g(r['paper_original']):>10s} {_g(r['paper_modified']):>10s} {pv:>7s}{steady}"
+            f"  {r['label']:30s} {eng(r['original'], u):>10s} {eng(r['modified'], u):>10s} "
+            f"{_variation(r['variation_pct']):>8s}   {eng(r['paper_original'], u):>10s} "
+            f"{eng(r['paper_modified'], u):>10s} {_variation(r['paper_variation_pct']):>8s}"
+            f"{steady}"
         )
 
 
@@ -116,7 +125,7 @@ def cmd_study(args) -> int:
     st = compute_study(design, settings)
     doc = summarize_study(design, st)["summary"]
     doc["seconds"] = st.seconds
-    print_table1(doc)
+    print_table1(doc, design)
     for which, res in (("original", st.original), ("modified", st.modified)):
         print(f"{which}: {res.message}")
     if st.selection:
@@ -133,15 +142,13 @@ def cmd_study(args) -> int:
     for m, (o, mo) in (st.others or {}).items():
         if not (o.success and mo.success):
             print(f"{m}: original: {o.message} | modified: {mo.message}")
-    print(
-        "distance to the limit (steady-state non-uniformity over the coordinates of interest, m):"
-    )
+    print("distance to the limit (steady-state non-uniformity over the coordinates of interest):")
     for r in st.distance:
         print(
-            f"  {r['method']:9s} {r['design']:9s} {r['nonuniformity_rms']:10.4g}   limit "
-            f"{r['limit']:10.4g}   x{r['ratio_to_limit']:.2f}"
+            f"  {r['method']:9s} {r['design']:9s} {eng(r['nonuniformity_rms'], 'm'):>10s}   limit "
+            f"{eng(r['limit'], 'm'):>10s}   x{r['ratio_to_limit']:.2f}"
         )
-    print(f"study: {st.seconds:.2f} s")
+    print(f"study: {eng(st.seconds, 's')}")
     if args.json:
         write_json_atomic(args.json, doc)
     record_run(args, "study", design, st, settings)
@@ -169,7 +176,7 @@ def cmd_tradeoff(args) -> int:
     rows = floor_tradeoff(design, ratios)  # refuses a bad bound before the first study
     print(
         "floor bound | floor | whole run: e_yt e_yni e_phi [%] | last period: e_yt e_yni e_phi [%] "
-        "| imposed error RMS (modified) [m]"
+        "| imposed error RMS (modified)"
     )
     for row in rows:
         bound = "none" if row["max_floor_ratio"] is None else f"x{row['max_floor_ratio']:g}"
@@ -185,7 +192,7 @@ def cmd_tradeoff(args) -> int:
                 f"{v[k]:+6.1f}" for k in ("last_max_e_yt", "last_max_e_yni", "last_max_e_phi")
             )
             + "     "
-            + " ".join(f"{o} {e:.3g}" for o, e in row["imposed_rms"].items())
+            + " ".join(f"{o} {eng(e, 'm')}" for o, e in row["imposed_rms"].items())
         )
     if args.json:
         write_json_atomic(args.json, {"name": design.name, "tradeoff": rows})

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 from ..atomic import write_json_atomic
+from ..format import eng
+from ..glossary import axis_unit, unit, words
 from ..modelfile import load_model
 from ..parsing import CliError, _parse_vary
 from ..plots import plot_sweep
@@ -10,37 +12,51 @@ from ..runs import METHODS
 from .common import EXIT_BAD_INPUT, _cluster_args, _open_cluster, record_run
 
 
-def print_sweep(doc, metrics) -> None:
+def print_sweep(doc, metrics, design=None) -> None:
+    """The sweep's points: the varied names with their units, each metric in words and units
+    (``glossary``); a study's original, modified and variation."""
     names = [v["name"] for v in doc["vary"]]
     study = doc["run"] == "study"
-    head = " ".join(f"{n:>12s}" for n in names)
-    cols = [f"{m} {w}" for m in metrics for w in (("orig", "mod", "var%") if study else ("",))]
+    units = [v.get("unit", axis_unit(v["name"], design)) for v in doc["vary"]]
+    wide = 11
     print(
         f"sweep {doc['name']} ({doc['run']}{'' if study else ', ' + doc['method']}): "
         f"{len(doc['points'])} points"
     )
-    print(f"  {head} " + " ".join(f"{c.strip():>14s}" for c in cols))
+    head = " ".join(f"{n:>14s}" for n in names)
+    if study:  # a metric's words over its three columns: original, modified, variation
+        group = 3 * wide + 2
+        print(f"  {'':{len(head)}s} " + " ".join(f"{words(m):^{group}s}" for m in metrics))
+        sub = " ".join(
+            f"{'original':>{wide}s} {'modified':>{wide}s} {'var':>{wide}s}" for _ in metrics
+        )
+        print(f"  {head} {sub}")
+    else:
+        print(f"  {head} " + " ".join(f"{words(m):>{max(wide, len(words(m)))}s}" for m in metrics))
     for p in doc["points"]:
-        vals = " ".join(f"{p['values'][n]:12.5g}" for n in names)
+        vals = " ".join(
+            f"{eng(p['values'][n], u, 4):>14s}" for n, u in zip(names, units, strict=True)
+        )
         if not p["success"]:
             print(f"  {vals}  failed: {p['message']}")
             continue
         s = p["summary"]
         cells = []
         for m in metrics:
+            u = unit(m)
             if study:
                 v = s["variation_pct"].get(m)
                 cells += [
-                    f"{s['original'].get(m, float('nan')):14.4g}",
-                    f"{s['modified'].get(m, float('nan')):14.4g}",
-                    f"{'-' if v is None else f'{v:+.1f}':>14s}",
+                    eng(s["original"].get(m, float("nan")), u),
+                    eng(s["modified"].get(m, float("nan")), u),
+                    "-" if v is None else f"{v:+.1f} %",
                 ]
             else:
-                cells.append(f"{s.get(m, float('nan')):14.4g}")
-        print(f"  {vals} " + " ".join(cells))
+                cells.append(eng(s.get(m, float("nan")), u).rjust(max(wide, len(words(m)))))
+        print(f"  {vals} " + " ".join(f"{c:>{wide}s}" for c in cells))
     print(
-        f"{doc['workers']} worker(s): points {doc['point_seconds']:.2f} s, total "
-        f"{doc['seconds']:.2f} s"
+        f"{doc['workers']} worker(s): points {eng(doc['point_seconds'], 's')}, total "
+        f"{eng(doc['seconds'], 's')}"
     )
 
 
@@ -86,11 +102,11 @@ def cmd_sweep(args) -> int:
             f"--metrics: {', '.join(bad)} is not a figure of the run (figures: "
             f"{', '.join(sorted(known))})"
         )
-    print_sweep(doc, metrics)
+    print_sweep(doc, metrics, design)
     if args.json:
         write_json_atomic(args.json, doc)
     if args.plot:
-        plot_sweep(doc, metrics, args.plot)
+        plot_sweep(doc, metrics, args.plot, design)
         print(f"plot written to {args.plot}")
     settings = {"vary": [list(v) for v in vary], "run": args.run} | (
         {"method": args.method} if args.method != "causal" else {}

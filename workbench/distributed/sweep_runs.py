@@ -5,6 +5,7 @@ from __future__ import annotations
 import time
 from collections.abc import Callable, Sequence
 
+from ..glossary import axis_unit
 from ..solver.design import FeederDesign
 from ..solver.robustness import (
     SweepProblem,
@@ -64,7 +65,10 @@ def sweep(
         "name": design.name,
         "run": run,
         "method": method,
-        "vary": [{"name": n, "lo": lo, "hi": hi, "n": k} for n, lo, hi, k in vary],
+        "vary": [
+            {"name": n, "lo": lo, "hi": hi, "n": k, "unit": axis_unit(n, design)}
+            for n, lo, hi, k in vary
+        ],
         "points": records,
         "workers": workers,
         "point_seconds": t2 - t1,
