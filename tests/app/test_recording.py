@@ -7,7 +7,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from workbench.app.recording import read_recording, record_session, run_series, write_recording
+from workbench.app.recording import (
+    group_of,
+    group_units,
+    read_recording,
+    record_session,
+    run_series,
+    write_recording,
+)
 from workbench.cli import main
 from workbench.sessions import load_session
 
@@ -35,7 +42,8 @@ def test_paper_study_recording_reads_back(tmp_path, study_session):
     assert rrd.is_file()
     back = read_recording(rrd)
     sess = load_session(tmp_path / "paper-study")
-    expected = run_series(sess.runs[0], sess.design())
+    expected = run_series(sess.runs[0], sess.design())  # SI
+    units = group_units(expected)
     assert set(back) == set(expected)
     assert {
         "original/forces/f1",
@@ -44,6 +52,11 @@ def test_paper_study_recording_reads_back(tmp_path, study_session):
         "original/displacements/xt",
         "modified/rms_histories/e_yt",
     } <= set(back)
+    # one SI prefix per group, for both designs: forces in kN, the imposed errors (about
+    # 1 µm) in µm, the non-imposed (about 1 mm) in µm or mm as their peak asks
+    assert units["forces"] == (1e-3, "kN") and units["errors/imposed"] == (1e6, "µm")
+    peak = max(np.abs(v).max() for k, (_, v) in expected.items() if "/non_imposed/" in k)
+    assert units["errors/non_imposed"][1] == ("mm" if peak >= 1e-3 else "µm")
     for k, (t, v) in expected.items():
         tb, vb = back[k]
         # the run's series on its stored samples (the views' resolution: every 20th of the
@@ -52,19 +65,19 @@ def test_paper_study_recording_reads_back(tmp_path, study_session):
         grid = "_conveying_t" if "/parts/" in k else "_t"
         assert len(tb) == len(t) == len(sess.runs[0].arrays[root + grid]) < 1600, k
         np.testing.assert_allclose(tb, t, atol=1e-9)
-        np.testing.assert_allclose(vb, v, rtol=0, atol=1e-12 * max(np.abs(v).max(), 1e-300))
+        w = units[group_of(k)][0] * v
+        np.testing.assert_allclose(vb, w, rtol=0, atol=1e-6 * max(np.abs(w).max(), 1e-300))
     # the recording holds the errors Table 2 was computed from (stored, not recomputed)
     summary = sess.runs[0].summary
     for which in ("original", "modified"):
-        # (in mm: short tick labels in the viewer)
         np.testing.assert_allclose(
             np.abs(back[f"{which}/errors/imposed/y2"][1]).max(),
-            1e3 * summary[which]["errors"]["y2"]["max"],
+            1e6 * summary[which]["errors"]["y2"]["max"],
             rtol=1e-6,
         )
         np.testing.assert_allclose(
             back[f"{which}/rms_histories/e_yt"][1].max(),
-            1e3 * summary[which]["summary"]["max_e_yt"],
+            units["rms_histories"][0] * summary[which]["summary"]["max_e_yt"],
             rtol=1e-6,
         )
         np.testing.assert_allclose(
@@ -72,6 +85,48 @@ def test_paper_study_recording_reads_back(tmp_path, study_session):
         )
     # the session itself is untouched (recordings are outputs beside it)
     assert load_session(tmp_path / "paper-study").revision == sess.revision
+
+
+def _visible_views(item) -> list:
+    """The views shown at once: a tab container shows one child, the others all of theirs."""
+    import rerun.blueprint as rrb
+
+    if isinstance(item, rrb.TimeSeriesView):
+        return [item]
+    children = [_visible_views(c) for c in item.contents]
+    if isinstance(item, rrb.Tabs):
+        return max(children, key=len, default=[])
+    return [v for c in children for v in c]
+
+
+def _all_views(item) -> list:
+    import rerun.blueprint as rrb
+
+    if isinstance(item, rrb.TimeSeriesView):
+        return [item]
+    return [v for c in item.contents for v in _all_views(c)]
+
+
+def test_the_blueprint_has_few_tall_panels_named_in_words_and_units(study_session):
+    """A study's recording: one tab per group, its two designs side by side (14 panels of
+    about 80 px stacked before), each panel titled in words with the unit it is drawn in."""
+    from workbench.app.recording import GROUPS, _blueprint
+
+    sess = load_session(study_session)
+    series = run_series(sess.runs[0], sess.design())
+    units = group_units(series)
+    bp = _blueprint(series, units)
+    root = bp.root_container
+    groups = {group_of(k) for k in series}
+    assert len(root.contents) == len(groups) <= len(GROUPS)  # one tab per group
+    assert len(_visible_views(root)) == 2  # original and modified, full height
+    views = _all_views(root)
+    assert len(views) == 2 * len(groups)
+    names = [str(v.name) for v in views]
+    assert "original: actuator forces [kN]" in names
+    assert "modified: imposed errors [µm]" in names
+    for name in names:
+        assert name.endswith("]") and "_" not in name.split(":", 1)[1].replace("non-", ""), name
 
 
 def test_logging_is_fast_enough_for_a_run(tmp_path):
