@@ -22,7 +22,7 @@ from .commands.sweep import cmd_sweep
 from .modelfile import ModelFileError
 from .parsing import CliError, _parse_tolerances, _parse_vary
 from .runs import METHODS
-from .sessions import SessionError
+from .sessions import USER_SESSIONS, SessionError
 from .solver.design import DesignError
 
 # the dashboard's parsers, importable from here as before
@@ -128,8 +128,8 @@ def add_distributed_parsers(sub) -> list:
         sp.add_argument(
             "--sessions-root",
             metavar="DIR",
-            default="sessions",
-            help="sessions folder (default: sessions)",
+            default=USER_SESSIONS,
+            help="sessions folder (default: user-sessions, where the dashboard saves)",
         )
     return [rb, sw]
 
@@ -260,8 +260,8 @@ def build_parser() -> argparse.ArgumentParser:
         sp.add_argument(
             "--sessions-root",
             metavar="DIR",
-            default="sessions",
-            help="sessions folder (default: sessions)",
+            default=USER_SESSIONS,
+            help="sessions folder (default: user-sessions, where the dashboard saves)",
         )
     se = sub.add_parser("serve", help="start the design dashboard (Panel) on http://127.0.0.1:5006")
     se.add_argument(

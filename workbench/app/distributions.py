@@ -14,6 +14,7 @@ from bokeh.plotting import figure
 from ..distributed import sensitivity_label
 from ..format import eng_all, scaled
 from ..glossary import axis_unit, label, unit, words
+from ..runs import failed_runs
 
 __all__ = ["DESIGN_COLOURS", "robustness_tabs", "sweep_tabs"]
 
@@ -114,7 +115,7 @@ def robustness_tabs(summary: dict, arrays: dict) -> list:
             )
     failed = summary.get("failed", [])
     note = (
-        f"<p class='robustness-failed'>{len(failed)} failed sample run(s), e.g. sample "
+        f"<p class='robustness-failed'>{failed_runs(summary)}, e.g. sample "
         f"{failed[0]['sample']} "
         f"({failed[0]['design']}): {html.escape(failed[0]['reason'])}</p>"
         if failed

@@ -9,6 +9,7 @@ from ..format import eng, eng_all
 from ..glossary import unit, words
 from ..modelfile import load_model
 from ..parsing import CliError, _parse_tolerances
+from ..runs import failed_runs
 from .common import EXIT_BAD_INPUT, _cluster_args, _open_cluster, record_run
 
 ROBUSTNESS_PRINT = ("max_e_yt", "max_e_yni", "max_e_phi", "max_e_eta", "last_max_e_yt", "rms_e_eta")
@@ -64,7 +65,7 @@ def print_robustness(doc, design) -> None:
             for f in r["failed"][:10]:
                 print(f"    re-solve of sample {f['sample']} failed: {f['reason']}")
     if doc["failed"]:
-        print(f"failed: {len(doc['failed'])} sample run(s)")
+        print(f"failed: {failed_runs(doc)}")
         for f in doc["failed"][:20]:
             par = ", ".join(f"{n} {v:.4g}" for n, v in f["parameters"].items())
             print(f"  sample {f['sample']} ({f['design']}): {f['reason']}  [{par}]")

@@ -4,7 +4,9 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from ..format import eng
 from ..parsing import CliError
+from ..runs import failed_runs
 from .study import print_table2
 
 
@@ -77,7 +79,10 @@ def _print_saved_summary(r) -> None:
         if r.kind == "solve" and "errors" in doc:
             print(
                 "  imposed RMS: "
-                + ", ".join(f"{o} {doc['errors'][o]['rms']:.4g}" for o in doc["outputs"])
+                + ", ".join(
+                    f"{o} {eng(doc['errors'][o]['rms'], 'deg' if o.startswith('phi') else 'm')}"
+                    for o in doc["outputs"]
+                )
             )
         if r.kind in ("dsm", "study"):
             print(f"  DSM cost {doc['dsm']['cost_initial']:.6g} -> {doc['dsm']['cost_final']:.6g}")
@@ -87,12 +92,12 @@ def _print_saved_summary(r) -> None:
             print(
                 "  "
                 + "; ".join(
-                    f"{w} max e_yt p50 {doc[w]['metrics']['max_e_yt']['p50']:.4g} p95 "
-                    f"{doc[w]['metrics']['max_e_yt']['p95']:.4g} m"
+                    f"{w} max e_yt p50 {eng(doc[w]['metrics']['max_e_yt']['p50'], 'm')} p95 "
+                    f"{eng(doc[w]['metrics']['max_e_yt']['p95'], 'm')}"
                     for w in ("original", "modified")
                     if doc.get(w, {}).get("metrics")
                 )
-                + f"; {len(doc['failed'])} failed"
+                + (f"; {failed_runs(doc)}" if doc["failed"] else "; none failed")
             )
         if r.kind == "sweep":
             print(

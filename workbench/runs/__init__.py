@@ -52,6 +52,7 @@ from .series import (
 )
 from .summaries import (
     ROBUSTNESS_TIMINGS,
+    failed_runs,
     summarize_dsm,
     summarize_robustness,
     summarize_solve,
@@ -85,6 +86,7 @@ __all__ = [
     "compute_tradeoff",
     "run_cache",
     "ROBUSTNESS_TIMINGS",
+    "failed_runs",
     "summarize_dsm",
     "summarize_robustness",
     "summarize_solve",

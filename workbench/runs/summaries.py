@@ -99,6 +99,17 @@ def summarize_tradeoff(design, result) -> dict:
 ROBUSTNESS_TIMINGS = ("seconds", "sample_seconds", "workers", "batches")
 
 
+def failed_runs(doc) -> str:
+    """``"398 of 400 sample runs failed (200 samples x 2 designs)"``: a failure is one design
+    on one sample, so the count is set against the runs, not the samples."""
+    designs = [w for w in ("original", "modified") if isinstance(doc.get(w), dict)]
+    runs = doc["samples"] * max(len(designs), 1)
+    return (
+        f"{len(doc['failed'])} of {runs} sample runs failed ({doc['samples']} samples x "
+        f"{len(designs)} design{'s' if len(designs) != 1 else ''})"
+    )
+
+
 def summarize_robustness(design, result) -> dict:
     """The record of a robustness run (``distributed.robustness``): ``result`` (document,
     records).  The summary is the document without its timings; the arrays per design the
@@ -128,11 +139,9 @@ def summarize_robustness(design, result) -> dict:
             ],
             float,
         ).reshape(len(records), len(keys))
-    n_failed = len(doc["failed"])
     return {
         "status": "ok",
-        "message": f"{doc['samples']} samples"
-        + (f", {n_failed} failed sample run(s)" if n_failed else ""),
+        "message": f"{doc['samples']} samples" + (f", {failed_runs(doc)}" if doc["failed"] else ""),
         "timings": {
             "robustness_s": doc["seconds"],
             "samples_s": doc["sample_seconds"],
