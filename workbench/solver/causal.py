@@ -668,13 +668,11 @@ def _modal_deviation(system, part, red, rest, residual, t, alpha: float, beta: f
     of S~; e what the fictitious output must follow), the unactuated rows of Eq. 3 read
     G (x'' + (alpha + beta W) x' + W x) = b with G = Q_U^T M N and W = diag(w): one scalar
     second-order equation per mode, each discretized exactly (first-order hold) and run as
-    a second-order filter.  The companion form of Eq. 9 mixes modes a million times apart in
-    speed (its eigenvectors' condition reaches 1e9 on long trays); the modes do not.  Exact
-    in time whatever ``simulation.integrator`` (which the verification keeps)."""
-    import scipy.linalg as sla
-
+    its own small recurrence.  The companion form of Eq. 9 mixes modes a million times apart
+    in speed (its eigenvectors' condition reaches 1e9 on long trays); the modes do not.
+    Exact in time whatever ``simulation.integrator`` (which the verification keeps)."""
     from .inversion import Inversion
-    from .simulation import _blocked_scan, exact_discretization
+    from .simulation import _scan_many
 
     h = float(t[1] - t[0])
     na = part.n_a
@@ -683,7 +681,8 @@ def _modal_deviation(system, part, red, rest, residual, t, alpha: float, beta: f
     St = red.S_tilde
     Pi = St.T @ np.linalg.inv(St @ St.T)
     e, de, dde = rest(t)
-    b = -residual(t) - QU.T @ (M @ (Pi @ dde) + C @ (Pi @ de) + K @ (Pi @ e))
+    # the small maps first: every product with a [n x len(t)] array is one thin product
+    b = -residual(t) - (QU.T @ M @ Pi) @ dde - (QU.T @ C @ Pi) @ de - (QU.T @ K @ Pi) @ e
     N, W = red.modes, red.modal_w
     GM = QU.T @ M @ N
     if np.abs(N.imag).max() == 0.0:  # every mode real: real arithmetic, a quarter the work
@@ -693,51 +692,61 @@ def _modal_deviation(system, part, red, rest, residual, t, alpha: float, beta: f
     # a real mode: its state [x, x']; a complex pair: the member with Im w > 0 alone, its
     # state realified [Re x, Re x', Im x, Im x'] (the other member is its conjugate)
     tol = 1e-12 * np.abs(W).max()
-    real = [j for j, w in enumerate(W) if abs(w.imag) <= tol]
-    cplx = [j for j, w in enumerate(W) if w.imag > tol]
-    blocks, G0s, G1s = [], [], []
-    for group, cx in ((real, False), (cplx, True)):
-        for j in group:
-            w = W[j]
-            Ac = np.array([[0.0, 1.0], [-w, -(alpha + beta * w)]])
-            if cx:
-                A = np.block([[Ac.real, -Ac.imag], [Ac.imag, Ac.real]])
-                Bu = np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 0.0], [0.0, 1.0]])
-            else:
-                A, Bu = Ac.real, np.array([[0.0], [1.0]])
-            d = exact_discretization(A, Bu, h, "foh")
-            blocks.append(d.Phi)
-            G0s.append(d.G0)
-            G1s.append(d.G1)
-    Phi = sla.block_diag(*blocks)
-    u = np.vstack(
-        [phi[real].real] + [np.vstack([phi[j].real, phi[j].imag]) for j in cplx]
-    ).T  # [len(t) x inputs], the modes' order: the real ones, then each pair's re, im
-    # block-diagonal G0, G1: each block's input enters its own states only
-    v = np.empty((u.shape[0] - 1, Phi.shape[0]))
-    r0 = c0 = 0
-    for g0, g1 in zip(G0s, G1s, strict=True):
-        r, c = g0.shape
-        v[:, r0 : r0 + r] = u[:-1, c0 : c0 + c] @ g0.T + u[1:, c0 : c0 + c] @ g1.T
-        r0, c0 = r0 + r, c0 + c
-    X = _blocked_scan(Phi, v, np.zeros(Phi.shape[0]))
-    nr = len(real)
-    xr, dxr = X[:, 0 : 2 * nr : 2].T, X[:, 1 : 2 * nr : 2].T  # real modes
-    xc = (X[:, 2 * nr :: 4] + 1j * X[:, 2 * nr + 2 :: 4]).T  # pairs
-    dxc = (X[:, 2 * nr + 1 :: 4] + 1j * X[:, 2 * nr + 3 :: 4]).T
+    real = np.array([j for j, w in enumerate(W) if abs(w.imag) <= tol], dtype=int)
+    cplx = np.array([j for j, w in enumerate(W) if w.imag > tol], dtype=int)
+    xr, dxr = _mode_states(W[real].real, phi[real].real[:, :, None], alpha, beta, h, _scan_many)
+    uc = np.stack([phi[cplx].real, phi[cplx].imag], axis=2)
+    Xc, dXc = _mode_states(W[cplx], uc, alpha, beta, h, _scan_many)
+    xc, dxc = Xc[0] + 1j * Xc[1], dXc[0] + 1j * dXc[1]
     wr, wc = W[real].real[:, None], W[cplx][:, None]
     ddxr = phi[real].real - (alpha + beta * wr) * dxr - wr * xr
     ddxc = phi[cplx] - (alpha + beta * wc) * dxc - wc * xc
     Nr, Nc = N[:, real].real, 2.0 * N[:, cplx]  # a pair: N_j x_j plus its conjugate
-
-    def motion(er, xr_, xc_):
-        return Pi @ er + Nr @ xr_ + np.real(Nc @ xc_)
-
-    dz0, dz1, dz2 = motion(e, xr, xc), motion(de, dxr, dxc), motion(dde, ddxr, ddxc)
     F = [np.linalg.solve(part.B_A, QA.T @ X) for X in (M, C, K)]
-    f = F[0] @ dz2 + F[1] @ dz1 + F[2] @ dz0  # Eq. 10, its actuated rows only
-    zp = dz0.T
+
+    def through(Amap, er, xr_, xc_):
+        """Amap (Pi e + N_r x_r + Re(N_c x_c)), the maps multiplied first."""
+        Nc_ = Amap @ Nc
+        return (Amap @ Pi) @ er + (Amap @ Nr) @ xr_ + Nc_.real @ xc_.real - Nc_.imag @ xc_.imag
+
+    I = np.eye(system.n)
+    # Eq. 10, its actuated rows only: the forces from the modes, never from dz', dz''
+    f = through(F[0], dde, ddxr, ddxc) + through(F[1], de, dxr, dxc) + through(F[2], e, xr, xc)
+    zp = through(I, e, xr, xc).T
     return Inversion(t=t, f=f.T, q_U=zp @ QU, q_A=zp @ QA, z_planned=zp)
+
+
+def _mode_states(w, u, alpha, beta, h, scan):
+    """x, x' of the modes x'' + (alpha + beta w) x' + w x = u from rest, each mode exactly
+    discretized (first-order hold) and run as its own recurrence in one stacked scan.
+
+    ``w`` [S] real, or complex with the state realified; ``u`` [S x len(t) x m] (m = 1
+    real, 2 the real and imaginary parts).  Returns x, x' [S x len(t)], or for complex w
+    [2 x S x len(t)] each (real, imaginary)."""
+    from .simulation import exact_discretization
+
+    S, K1, m = u.shape
+    if S == 0:
+        z = np.zeros((0, K1))
+        return (z, z) if m == 1 else (np.zeros((2, 0, K1)), np.zeros((2, 0, K1)))
+    n = 2 * m
+    Phi = np.empty((S, n, n))
+    G0 = np.empty((S, n, m))
+    G1 = np.empty((S, n, m))
+    for s, wj in enumerate(w):
+        Ac = np.array([[0.0, 1.0], [-wj, -(alpha + beta * wj)]])
+        if m == 2:
+            A = np.block([[Ac.real, -Ac.imag], [Ac.imag, Ac.real]])
+            Bu = np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 0.0], [0.0, 1.0]])
+        else:
+            A, Bu = Ac.real, np.array([[0.0], [1.0]])
+        d = exact_discretization(A, Bu, h, "foh")
+        Phi[s], G0[s], G1[s] = d.Phi, d.G0, d.G1
+    v = u[:, :-1] @ G0.transpose(0, 2, 1) + u[:, 1:] @ G1.transpose(0, 2, 1)
+    X = scan(Phi, v, np.zeros((S, n)), 32)  # [S x len(t) x n]; long blocks suit tiny n
+    if m == 1:
+        return X[:, :, 0], X[:, :, 1]
+    return X[:, :, [0, 2]].transpose(2, 0, 1), X[:, :, [1, 3]].transpose(2, 0, 1)
 
 
 def _last_period_relative(t, desired, achieved, period: float) -> np.ndarray:
