@@ -1,4 +1,4 @@
-"""The generated feeder family (``solver.family.random_feeder``) through the chain and the
+"""The generated feeder family (``solver.model.family.random_feeder``) through the chain and the
 study (issue 18).
 
     .venv/bin/python benchmarks/bench_family.py [--seeds 0-19] [--no-study]
@@ -27,9 +27,9 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 import numpy as np  # noqa: E402
 
-from workbench.solver.family import random_feeder  # noqa: E402
+from workbench.solver.model.family import random_feeder
+from workbench.solver.model.reference import Reference
 from workbench.solver.pipeline import solve  # noqa: E402
-from workbench.solver.reference import Reference  # noqa: E402
 from workbench.solver.study import run_study  # noqa: E402
 
 

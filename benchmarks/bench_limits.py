@@ -171,8 +171,8 @@ def main() -> int:
 
     from workbench.distributed import keep_freed_memory
     from workbench.modelfile import load_model
+    from workbench.solver.model.reference import Reference
     from workbench.solver.pipeline import solve
-    from workbench.solver.reference import Reference
 
     print(f"load average: {' '.join(f'{x:.2f}' for x in os.getloadavg())} ({os.cpu_count()} cores)")
     design = load_model(ROOT / "models" / "paper-feeder.toml")

@@ -32,7 +32,7 @@ import numpy as np
 
 import workbench  # noqa: F401  (the single-threaded BLAS policy, before numpy is used)
 from workbench.modelfile import load_model
-from workbench.solver.assembly import assemble
+from workbench.solver.model.assembly import assemble
 from workbench.solver.pipeline import solve
 from workbench.solver.redefinition import RedefinitionCache
 

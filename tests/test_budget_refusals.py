@@ -14,7 +14,7 @@ import pytest
 
 from workbench.cli import main
 from workbench.modelfile import loads_model
-from workbench.solver import budget
+from workbench.solver.model import budget
 
 ROOT = Path(__file__).resolve().parents[1]
 TEXT = (ROOT / "models" / "paper-feeder.toml").read_text()

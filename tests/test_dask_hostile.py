@@ -14,7 +14,7 @@ import pytest
 
 from workbench import distributed as wd
 from workbench.cli import main
-from workbench.solver.design import DesignError
+from workbench.solver.model.schema import DesignError
 
 ROOT = Path(__file__).resolve().parents[1]
 MODEL = str(ROOT / "models" / "paper-feeder.toml")

@@ -9,8 +9,8 @@ import pytest
 
 from workbench.cli import main
 from workbench.modelfile import loads_model
-from workbench.solver.budget import CLI_LIMITS, check_budget, check_cli_number
-from workbench.solver.design import DesignError
+from workbench.solver.model.budget import CLI_LIMITS, check_budget, check_cli_number
+from workbench.solver.model.schema import DesignError
 
 ROOT = Path(__file__).resolve().parents[1]
 MODEL = str(ROOT / "models" / "paper-feeder.toml")

@@ -10,7 +10,7 @@ ROOT = Path(__file__).resolve().parents[1]
 
 # solver modules that have no mirrored test module yet (their behaviour is tested through
 # the modules that use them); a new module comes with its test, and this list only shrinks
-WITHOUT_OWN_TEST = {"design", "forking", "frequency", "inversion", "metrics", "partition"}
+WITHOUT_OWN_TEST = {"frequency", "inversion", "metrics", "partition"}
 
 
 def test_test_file_names_are_unique():

@@ -12,6 +12,7 @@ from pathlib import Path
 
 import pytest
 
+from workbench.app.fields import EDITED
 from workbench.app.state import FIELD_ATTRS, SIDEBAR, STATE_FIELDS, DesignState, field_attr
 from workbench.modelfile import (
     SCHEMA,
@@ -21,9 +22,9 @@ from workbench.modelfile import (
     reference_markdown,
     samples_csv,
 )
-from workbench.solver.budget import check_budget
-from workbench.solver.design import (
-    TABLES,
+from workbench.solver.model.budget import check_budget
+from workbench.solver.model.design import TABLES
+from workbench.solver.model.schema import (
     DesignError,
     check_value,
     field_default,
@@ -210,11 +211,11 @@ def test_every_field_round_trips_through_the_file_and_the_state(paper_design, ta
     assert state.to_design() == design
     edited = [(t, g) for t, g in STATE_FIELDS if t == table and g.name == f.name]
     if edited:
-        shown = getattr(state, field_attr(f))
+        shown = getattr(state, field_attr(table, f))
         assert (tuple(shown) if isinstance(shown, list) else shown) == value
         fresh = DesignState(paper_design)
         with_it = {"nodal_masses": [0.0] * 6} if f.name == "elements" else {}
-        with_it[field_attr(f)] = list(value) if isinstance(value, tuple) else value
+        with_it[field_attr(table, f)] = list(value) if isinstance(value, tuple) else value
         fresh.param.update(**with_it)
         assert getattr(getattr(fresh.to_design(), table), f.name) == value
 
@@ -236,21 +237,22 @@ def test_a_sampled_reference_round_trips_with_its_csv(paper_design, tmp_path):
         np.testing.assert_allclose(back.reference.samples_h, h, atol=1e-15)
 
 
-def test_the_state_edits_exactly_the_fields_marked_for_it():
-    marked = {
-        (t, f.name)
+def test_the_state_edits_exactly_the_fields_the_app_names():
+    settings = {
+        f"{t}.{f.name}"
         for t, (cls, array) in TABLES.items()
+        if not array
         for f in settings_fields(cls)
-        if f.metadata["ui"]
     }
-    assert {(t, f.name) for t, f in STATE_FIELDS} == marked
-    attrs = [field_attr(f) for _, f in STATE_FIELDS]
+    assert set(EDITED) <= settings, sorted(set(EDITED) - settings)  # each names a setting
+    assert {f"{t}.{f.name}" for t, f in STATE_FIELDS} == set(EDITED)
+    attrs = [field_attr(t, f) for t, f in STATE_FIELDS]
     assert len(set(attrs)) == len(attrs)  # one attribute per field
     assert set(SIDEBAR) <= set(attrs) and "omega" not in SIDEBAR and "ref_kind" not in SIDEBAR
     # the CSS classes the browser tests and the docs use (f-<attr>)
     assert {"sigma", "ref_static", "soft_start_periods", "EI", "ts", "length"} <= set(SIDEBAR)
     for t, f in STATE_FIELDS:
-        assert FIELD_ATTRS[f"{t}.{field_key(f)}"] == field_attr(f)
+        assert FIELD_ATTRS[f"{t}.{field_key(f)}"] == field_attr(t, f)
 
 
 def test_every_field_has_a_definition_and_its_default_passes_its_checks():
@@ -261,8 +263,9 @@ def test_every_field_has_a_definition_and_its_default_passes_its_checks():
         for f in settings_fields(cls):
             md = f.metadata
             assert md["help"], f"{table}.{f.name} has no help text"
-            if md["ui"]:
+            if f"{table}.{f.name}" in EDITED:
                 assert md["label"], f"{table}.{f.name} is shown without a label"
+            assert "ui" not in md and "attr" not in md  # the dashboard's own is in app.fields
             if f.default is not MISSING or f.default_factory is not MISSING:
                 check_value(f"{table}.{f.name}", field_default(f), md)
 

@@ -17,7 +17,7 @@ from .modelfile import ModelFileError, load_model
 from .reports import dsm_report, model_report, solve_report
 from .runs import METHODS, RUN_KINDS
 from .sessions import SessionError
-from .solver.design import DesignError
+from .solver.model.schema import DesignError
 
 EXIT_BAD_INPUT = 2
 
@@ -504,7 +504,7 @@ def cmd_tradeoff(args) -> int:
             ratios.append(None if item in ("none", "") else float(item))
         except ValueError:
             raise CliError(f"--ratios: {item!r} is not a number or 'none'") from None
-    from .solver.budget import check_count
+    from .solver.model.budget import check_count
 
     check_count("tradeoff.ratios", len(ratios))
     rows = floor_tradeoff(design, ratios)  # refuses a bad bound before the first study
@@ -681,7 +681,7 @@ def cmd_serve(args) -> int:
 
 # ---------------------------------------------------------- robustness/sweep
 def _budget():
-    from .solver import budget
+    from .solver.model import budget
 
     return budget
 
@@ -1446,7 +1446,7 @@ def check_number_args(args) -> None:
     """Every command-line number within the budget's limits, before any work."""
     import os
 
-    from .solver.budget import check_cli_number, max_workers
+    from .solver.model.budget import check_cli_number, max_workers
 
     for dest, name in NUMBER_OPTIONS.items():
         value = getattr(args, dest, None)
@@ -1507,7 +1507,7 @@ def main(argv=None) -> int:
         OverflowError,
         RecursionError,
     ) as exc:
-        # a last net: numbers the budget (solver/budget.py) let through but the linear algebra
+        # a last net: numbers the budget (solver/model/budget.py) let through but the linear algebra
         # cannot take
         return _fail(
             args,

@@ -27,7 +27,8 @@ import sys
 import time
 from collections.abc import Callable, Iterator, Mapping, Sequence
 
-from .solver.design import DesignError, FeederDesign
+from .solver.model.design import FeederDesign
+from .solver.model.schema import DesignError
 from .solver.robustness import (
     OpenLoopDrive,
     RobustnessProblem,

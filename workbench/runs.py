@@ -478,7 +478,7 @@ def compute_tradeoff(design, settings, callback=None, cache=None, progress=None)
 
 
 def _need(kind, settings, key):
-    from .solver.design import DesignError
+    from .solver.model.schema import DesignError
 
     if key not in settings:
         raise DesignError(

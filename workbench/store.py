@@ -56,8 +56,8 @@ def code_version() -> str:
 
         h = hashlib.sha256()
         root = Path(__file__).resolve().parent / "solver"
-        for path in sorted(root.glob("*.py")):
-            h.update(path.name.encode())
+        for path in sorted(root.rglob("*.py")):
+            h.update(path.relative_to(root).as_posix().encode())
             h.update(path.read_bytes())
         h.update(f"numpy {numpy.__version__} scipy {scipy.__version__}".encode())
         h.update(fppath.describe().encode())

@@ -163,7 +163,7 @@ def test_workers_come_from_the_fork_server_with_the_runners_environment_and_fold
     from multiprocessing import forkserver
 
     from workbench.modelfile import dumps_model
-    from workbench.solver.family import random_feeder
+    from workbench.solver.model.family import random_feeder
     from workbench.store import ENV
 
     first = TaskRunner()
@@ -242,7 +242,7 @@ import sys
 from dataclasses import replace
 from workbench.app.runner import TaskRunner, start_fork_server
 from workbench.modelfile import dumps_model
-from workbench.solver.family import random_feeder
+from workbench.solver.model.family import random_feeder
 
 if __name__ == "__main__":
     start_fork_server()  # as `workbench serve` does, from a folder with a decoy workbench/

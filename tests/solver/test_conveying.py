@@ -15,7 +15,8 @@ from workbench.solver.conveying import (
     surface_loads,
     tray_accelerations,
 )
-from workbench.solver.design import ConveyingSettings, DesignError
+from workbench.solver.model.schema import DesignError
+from workbench.solver.model.settings import ConveyingSettings
 
 F = 35.0
 W = 2 * math.pi * F

@@ -164,7 +164,7 @@ def test_a_model_file_without_omega_gets_weights_from_its_own_reference(tmp_path
 
     from workbench.modelfile import dumps_model, loads_model
     from workbench.solver.dsm import default_omega
-    from workbench.solver.reference import Reference
+    from workbench.solver.model.reference import Reference
 
     text = (Path(__file__).resolve().parents[2] / "models" / "paper-feeder.toml").read_text()
     text = re.sub(r"omega = \[.*\].*\n", "", text).replace(

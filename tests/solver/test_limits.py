@@ -149,9 +149,9 @@ def test_the_floors_gradient_is_its_finite_differences(which, paper_imposed):
     differences of ``design_floor`` itself, at an interior point of the DSM's bounds, at a
     step where the differences have converged (the floor is smooth there)."""
     from workbench.solver.dsm import modification_basis
-    from workbench.solver.family import random_feeder
     from workbench.solver.limits import floor_gradient
-    from workbench.solver.reference import Reference
+    from workbench.solver.model.family import random_feeder
+    from workbench.solver.model.reference import Reference
 
     if which == "paper-imposed":
         d = paper_imposed

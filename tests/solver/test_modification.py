@@ -178,7 +178,7 @@ def test_a_modified_design_is_the_fully_checked_one_and_refuses_a_negative_value
     """``with_modification`` skips the whole-design check (only values change): its result
     equals the design built and checked field by field, and a change that makes a mass or a
     stiffness negative is still refused by name."""
-    from workbench.solver.design import FeederDesign
+    from workbench.solver.model.design import FeederDesign
 
     d = paper_design
     names = [v.kind for v in d.dsm.variables]

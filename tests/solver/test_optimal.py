@@ -10,9 +10,9 @@ from numpy.testing import assert_allclose
 
 from workbench.modelfile import ModelFileError, loads_model
 from workbench.solver import DesignError, assemble
+from workbench.solver.model.reference import Reference
 from workbench.solver.optimal import box_qp, optimal_forces, phasors_of_last_period
 from workbench.solver.pipeline import solve
-from workbench.solver.reference import Reference
 from workbench.solver.simulation import simulate
 from workbench.solver.study import run_study
 

@@ -27,7 +27,7 @@ def test_solver_has_no_process_or_blas_policy():
 
     root = Path(workbench.solver.__file__).parent
     found = []
-    for path in sorted(root.glob("*.py")):
+    for path in sorted(root.rglob("*.py")):
         for node in ast.walk(ast.parse(path.read_text(), str(path))):
             names = []
             if isinstance(node, ast.Import):
@@ -47,7 +47,7 @@ def test_solver_has_no_process_or_blas_policy():
                     "os.forkpty",
                     "os.register_at_fork",
                 ):
-                    found.append(f"{path.name}: {n}")
+                    found.append(f"{path.relative_to(root)}: {n}")
     assert found == []
     code = (
         "import sys, workbench.solver.pipeline, workbench.solver.study\n"

@@ -6,9 +6,9 @@ import pytest
 from scipy.stats import spearmanr
 
 from workbench.distributed import nominal_drives, robustness, split
-from workbench.solver.assembly import assemble
-from workbench.solver.design import DesignError
 from workbench.solver.metrics import tracking_metrics
+from workbench.solver.model.assembly import assemble
+from workbench.solver.model.schema import DesignError
 from workbench.solver.robustness import (
     RobustnessProblem,
     SweepProblem,

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from workbench.solver.dsm import dsm_problem
-from workbench.solver.family import random_feeder
+from workbench.solver.model.family import random_feeder
 from workbench.solver.modification import damped_model, uniformity_residual
 from workbench.solver.study import periodic_nonuniformity, select_modification
 

@@ -116,7 +116,7 @@ def test_composed_output_maps_equal_the_step_by_step_chain(paper_design, paper_s
     """The inversion's one composed map [x, w] -> [f, q_A, z] against Eqs. 9, 6, 10 applied
     in turn."""
     from workbench.solver.inversion import causal_inversion
-    from workbench.solver.reference import Reference
+    from workbench.solver.model.reference import Reference
     from workbench.solver.simulation import run_recurrence
 
     r = paper_solve

@@ -1,7 +1,7 @@
 """Live 3D view of the deformed tray (viser), served on 127.0.0.1.
 
 The tray is one line-segment node drawn with the Hermite shape functions between the nodes
-(``solver.shapes``), the actuator masses are spheres on their leaf springs along the throw
+(``solver.model.shapes``), the actuator masses are spheres on their leaf springs along the throw
 direction theta_f, the supports are short posts, and the desired rigid motion is a grey
 ghost.  Several designs (original and modified) stand side by side along x, each labelled
 above its own tray.  The deformation scale magnifies the tray's motion; the actuator strokes
@@ -31,7 +31,7 @@ import time
 import numpy as np
 
 from ..solver import Reference
-from ..solver.shapes import tray_shape
+from ..solver.model.shapes import tray_shape
 
 __all__ = ["TrayScene", "fit_camera", "run_entries", "scene_parts"]
 

@@ -4,8 +4,9 @@
 nodal masses, damping, the imposed outputs and coordinates of interest, the reference, the
 redefinition and simulation settings, Omega and the DSM bounds and weights (Table 1 as rows).
 The settings it edits, and their parameters (type, default, label with unit, bounds, doc),
-are those the field definitions (``design.setting``) mark with ``ui``; ``load`` and
-``to_design`` are derived from the same definitions.  Every edit is validated by building
+are those ``app.fields.EDITED`` names, defined by the solver's settings
+(``solver.model.schema.setting``); ``load`` and ``to_design`` are derived from the same
+definitions.  Every edit is validated by building
 the :class:`FeederDesign`; the reasons land in ``errors`` (field -> reason) and ``valid``, so
 a view can show them at their field, and ``submit`` refuses to send an invalid design to the
 worker.
@@ -20,24 +21,18 @@ import param
 from param.parameterized import edit_constant
 
 from ..modelfile import ModelFileError, dumps_model
-from ..solver.design import (
-    TABLES,
-    Actuator,
-    DesignError,
-    DesignVariable,
-    FeederDesign,
-    Support,
-    field_default,
-    field_key,
-    settings_fields,
-)
+from ..solver.model.design import TABLES, FeederDesign
+from ..solver.model.schema import DesignError, field_default, field_key, settings_fields
+from ..solver.model.settings import DesignVariable
+from ..solver.model.structure import Actuator, Support
+from .fields import EDITED
 
 __all__ = ["DesignState", "FIELD_ATTRS", "STATE_FIELDS", "SIDEBAR", "field_attr", "field_label"]
 
 
-def field_attr(f) -> str:
-    """The state's attribute that edits field ``f``."""
-    return f.metadata["attr"] or f.name
+def field_attr(table: str, f) -> str:
+    """The state's attribute that edits field ``f`` of ``table``."""
+    return EDITED[f"{table}.{f.name}"][1] or f.name
 
 
 def field_label(f) -> str:
@@ -52,16 +47,16 @@ STATE_FIELDS = [
     for table, (cls, array) in TABLES.items()
     if not array
     for f in settings_fields(cls)
-    if f.metadata["ui"]
+    if f"{table}.{f.name}" in EDITED
 ]
 #: the attributes shown as the sidebar's widgets (``pn.Param``), in order
-SIDEBAR = [field_attr(f) for _, f in STATE_FIELDS if f.metadata["ui"] == "sidebar"]
+SIDEBAR = [field_attr(t, f) for t, f in STATE_FIELDS if EDITED[f"{t}.{f.name}"][0] == "sidebar"]
 
 # the design's dotted field names (DesignError.field) -> the attribute that edits them
 FIELD_ATTRS = {
-    **{f"{t}.{field_key(f)}": field_attr(f) for t, f in STATE_FIELDS},
+    **{f"{t}.{field_key(f)}": field_attr(t, f) for t, f in STATE_FIELDS},
     **{
-        f"{t}.{f.metadata['one_of']}": field_attr(f)
+        f"{t}.{f.metadata['one_of']}": field_attr(t, f)
         for t, f in STATE_FIELDS
         if f.metadata["one_of"]
     },
@@ -108,7 +103,7 @@ _EDITABLE = (
     "outputs",
     "interest",
     "dsm_table",
-    *(field_attr(f) for _, f in STATE_FIELDS),
+    *(field_attr(t, f) for t, f in STATE_FIELDS),
 )
 
 
@@ -141,7 +136,7 @@ class _Overlay:
 _Settings = type(
     "_Settings",
     (param.Parameterized,),
-    {"__module__": __name__, **{field_attr(f): _parameter(f) for _, f in STATE_FIELDS}},
+    {"__module__": __name__, **{field_attr(t, f): _parameter(f) for t, f in STATE_FIELDS}},
 )
 
 
@@ -205,7 +200,7 @@ class DesignState(_Settings):
         values = {}
         for table, f in STATE_FIELDS:
             v = getattr(getattr(d, table), f.name)
-            values[field_attr(f)] = list(v) if f.metadata["type"] == "numbers" else v
+            values[field_attr(table, f)] = list(v) if f.metadata["type"] == "numbers" else v
         if values.get("n_harmonics") is None:  # harmonics by energy: one per weight
             values["n_harmonics"] = len(d.dsm.omega)
         with param.parameterized.discard_events(self):
@@ -235,11 +230,11 @@ class DesignState(_Settings):
         rows = {k: tuple(_record(cls, r) for r in getattr(view, k)) for k, cls in _ROWS.items()}
         changes: dict[str, dict] = {"dsm": {"variables": rows["dsm_table"]}}
         for table, f in STATE_FIELDS:
-            v = getattr(view, field_attr(f))
+            v = getattr(view, field_attr(table, f))
             kw = changes.setdefault(table, {})
             kw[f.name] = tuple(v) if f.metadata["type"] == "numbers" else v
             if f.metadata["one_of"]:  # an edited alternative holds, the others go
-                if v == self._loaded[field_attr(f)]:  # unedited: the loaded ones stay
+                if v == self._loaded[field_attr(table, f)]:  # unedited: the loaded ones stay
                     del kw[f.name]
                     continue
                 cls = TABLES[table][0]
@@ -275,7 +270,7 @@ class DesignState(_Settings):
         for _ in range(len(_EDITABLE) + 8):
             try:
                 d = self.to_design(overrides)
-                from ..solver.budget import check_budget
+                from ..solver.model.budget import check_budget
 
                 check_budget(d)  # the same work, memory and number bounds as a model file
                 if len(d.dsm.omega) != self.n_harmonics:

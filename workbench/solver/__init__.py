@@ -5,22 +5,18 @@ FeederDesign -> assemble() -> MechanicalSystem -> Partition -> InternalDynamics
 -> Redefinition -> Inversion -> Simulation -> Metrics.
 """
 
-from .assembly import MechanicalSystem, assemble, element_matrices, natural_frequencies
-from .design import (
-    Actuator,
-    Beam,
-    Damping,
-    DesignError,
+from .model.assembly import MechanicalSystem, assemble, element_matrices, natural_frequencies
+from .model.design import FeederDesign
+from .model.reference import Harmonics, Reference
+from .model.schema import DesignError
+from .model.settings import (
     DesignVariable,
     DSMSettings,
-    FeederDesign,
     RedefinitionSettings,
     ReferenceSettings,
     SimulationSettings,
-    Support,
-    coordinate_labels,
 )
-from .reference import Harmonics, Reference
+from .model.structure import Actuator, Beam, Damping, Support, coordinate_labels
 
 __all__ = [
     "Actuator",

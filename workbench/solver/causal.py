@@ -17,11 +17,12 @@ from dataclasses import replace
 
 import numpy as np
 
-from .assembly import MechanicalSystem
-from .design import FeederDesign
 from .frequency import exact_inverse, harmonic_s
 from .internal import internal_dynamics, transmission_zeros
 from .inversion import causal_inversion
+from .model.assembly import MechanicalSystem
+from .model.design import FeederDesign
+from .model.reference import Reference
 from .partition import OutputMap, SingularOutputError, output_map, partition
 from .redefinition import (
     Redefinition,
@@ -31,7 +32,6 @@ from .redefinition import (
     rayleigh,
     steady_chain,
 )
-from .reference import Reference
 from .simulation import simulate
 from .verification import (
     SolveResult,

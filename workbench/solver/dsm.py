@@ -33,10 +33,11 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.optimize import least_squares, lsq_linear
 
-from .assembly import MechanicalSystem, assemble
-from .design import DesignError, FeederDesign
+from .model.assembly import MechanicalSystem, assemble
+from .model.design import FeederDesign
+from .model.reference import Reference
+from .model.schema import DesignError
 from .partition import partition
-from .reference import Reference
 
 __all__ = [
     "DSMProblem",

@@ -19,8 +19,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .assembly import MechanicalSystem
 from .internal import InternalDynamics
+from .model.assembly import MechanicalSystem
 from .partition import OutputMap, Partition
 
 __all__ = ["ChainResponse", "causal_chain", "exact_inverse", "harmonic_s", "receptance_B"]

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg as sla
 
-from .assembly import MechanicalSystem
+from .model.assembly import MechanicalSystem
 from .partition import OutputMap, Partition
 
 __all__ = [

@@ -37,9 +37,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .assembly import MechanicalSystem
 from .internal import transmission_zeros
-from .reference import Reference
+from .model.assembly import MechanicalSystem
+from .model.reference import Reference
 
 __all__ = [
     "NMPFloor",

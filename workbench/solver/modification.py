@@ -24,8 +24,6 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from .assembly import MechanicalSystem, assemble
-from .design import FeederDesign
 from .dsm import (
     DSMProblem,
     DSMResult,
@@ -38,7 +36,9 @@ from .dsm import (
     modified_design,
 )
 from .limits import design_floor, floor_gradient
-from .reference import Reference
+from .model.assembly import MechanicalSystem, assemble
+from .model.design import FeederDesign
+from .model.reference import Reference
 from .yardsticks import uniformity_weights
 
 __all__ = [

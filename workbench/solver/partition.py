@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .assembly import MechanicalSystem
+from .model.assembly import MechanicalSystem
 
 __all__ = ["OutputMap", "Partition", "SingularOutputError", "output_map", "partition"]
 

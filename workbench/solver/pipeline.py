@@ -18,11 +18,11 @@ from __future__ import annotations
 
 import time
 
-from .assembly import assemble
 from .causal import motion_drive, solve_causal
-from .design import FeederDesign
+from .model.assembly import assemble
+from .model.design import FeederDesign
+from .model.reference import Reference
 from .redefinition import Redefinition
-from .reference import Reference
 from .verification import (
     SolveResult,
     last_period_check,

@@ -40,9 +40,10 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from .assembly import assemble
-from .design import DesignError, FeederDesign
 from .metrics import Metrics, desired_matrix, error_labels, tracking_figures_many
+from .model.assembly import assemble
+from .model.design import FeederDesign
+from .model.schema import DesignError
 from .simulation import simulate_many_positions
 
 __all__ = [

@@ -32,7 +32,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg as sla
 
-from .assembly import MechanicalSystem
+from .model.assembly import MechanicalSystem
 
 __all__ = [
     "Discretization",

@@ -14,13 +14,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .assembly import MechanicalSystem, assemble
-from .design import DesignError, FeederDesign
 from .dsm import DSMResult, modified_design
 from .metrics import variation
+from .model.assembly import MechanicalSystem, assemble
+from .model.design import FeederDesign
+from .model.reference import Reference
+from .model.schema import DesignError
 from .modification import structural_modification
 from .pipeline import METHODS, SolveResult, solve
-from .reference import Reference
 from .verification import steady_state_figures
 from .yardsticks import best_uniformity_forces, harmonics_for_tolerance, periodic_inverse_forces
 

@@ -14,15 +14,15 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .assembly import MechanicalSystem
-from .design import FeederDesign
 from .frequency import harmonic_s
 from .inversion import Inversion
 from .limits import NMPFloor, design_floor
 from .metrics import Metrics, tracking_metrics
+from .model.assembly import MechanicalSystem
+from .model.design import FeederDesign
+from .model.reference import Reference
 from .partition import OutputMap, Partition
 from .redefinition import Redefinition
-from .reference import Reference
 from .simulation import SimulationResult
 from .yardsticks import uniformity_weights
 

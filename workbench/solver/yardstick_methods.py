@@ -19,11 +19,11 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from .assembly import MechanicalSystem
-from .design import FeederDesign
 from .inversion import Inversion
+from .model.assembly import MechanicalSystem
+from .model.design import FeederDesign
+from .model.reference import Reference
 from .optimal import optimal_forces, phasors_of_last_period
-from .reference import Reference
 from .simulation import SimulationResult, simulate
 from .verification import (
     SolveResult,

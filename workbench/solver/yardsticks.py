@@ -21,10 +21,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .assembly import MechanicalSystem
-from .design import FeederDesign
 from .frequency import exact_inverse, harmonic_s, receptance_B
-from .reference import Reference
+from .model.assembly import MechanicalSystem
+from .model.design import FeederDesign
+from .model.reference import Reference
 
 __all__ = [
     "HarmonicForces",

@@ -9,8 +9,8 @@ import pytest
 import scipy.linalg as sla
 from test_zeros import assert_same_roots
 
-from workbench.solver.assembly import assemble
 from workbench.solver.internal import internal_dynamics
+from workbench.solver.model.assembly import assemble
 from workbench.solver.partition import output_map, partition
 from workbench.solver.redefinition import motion_gain, translating_mass
 from workbench.solver.redefinition.assignment import (

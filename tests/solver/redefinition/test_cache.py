@@ -5,7 +5,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from workbench.solver.assembly import assemble
+from workbench.solver.model.assembly import assemble
 from workbench.solver.redefinition import RedefinitionCache, redefinition_key
 
 

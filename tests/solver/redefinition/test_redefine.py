@@ -7,8 +7,9 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from workbench.solver.assembly import assemble
 from workbench.solver.frequency import harmonic_s
+from workbench.solver.model.assembly import assemble
+from workbench.solver.model.reference import Reference
 from workbench.solver.partition import output_map, partition
 from workbench.solver.pipeline import solve
 from workbench.solver.redefinition import (
@@ -16,7 +17,6 @@ from workbench.solver.redefinition import (
     output_redefinition,
     steady_chain,
 )
-from workbench.solver.reference import Reference
 from workbench.solver.robustness import physical_parameters, with_parameters
 
 

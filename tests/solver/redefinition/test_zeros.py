@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 import scipy.linalg as sla
 
-from workbench.solver.assembly import assemble
 from workbench.solver.internal import transmission_zeros
+from workbench.solver.model.assembly import assemble
 from workbench.solver.partition import partition
 from workbench.solver.redefinition.zeros import (
     PoleLimits,

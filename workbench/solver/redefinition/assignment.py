@@ -34,7 +34,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.optimize as so
 
-from ..assembly import MechanicalSystem
+from ..model.assembly import MechanicalSystem
 from ..partition import OutputMap, Partition
 from .zeros import PoleLimits, ZeroStructure, kernel_block, pair_poles
 

@@ -10,7 +10,7 @@ from dataclasses import fields, is_dataclass
 
 import numpy as np
 
-from ..assembly import MechanicalSystem
+from ..model.assembly import MechanicalSystem
 from .result import Redefinition
 
 __all__ = ["RedefinitionCache", "redefinition_key"]

@@ -8,9 +8,9 @@ from dataclasses import replace
 
 import numpy as np
 
-from ..assembly import MechanicalSystem
 from ..frequency import ChainResponse, causal_chain, exact_inverse, harmonic_s, receptance_B
 from ..internal import internal_dynamics
+from ..model.assembly import MechanicalSystem
 from ..partition import OutputMap, Partition, SingularOutputError, output_map
 from .result import Redefinition, spillover
 

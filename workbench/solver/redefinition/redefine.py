@@ -14,10 +14,10 @@ from dataclasses import replace
 
 import numpy as np
 
-from ..assembly import MechanicalSystem
-from ..design import RedefinitionSettings
 from ..frequency import causal_chain, harmonic_s, receptance_B
 from ..internal import InternalDynamics, internal_dynamics
+from ..model.assembly import MechanicalSystem
+from ..model.settings import RedefinitionSettings
 from ..partition import OutputMap, Partition, SingularOutputError, output_map
 from .assignment import AssignmentError, assign_zeros
 from .cache import RedefinitionCache, redefinition_key
@@ -123,9 +123,9 @@ def output_redefinition(
     Examples
     --------
     >>> from workbench.modelfile import load_model
-    >>> from workbench.solver.assembly import assemble
+    >>> from workbench.solver.model.assembly import assemble
     >>> from workbench.solver.partition import partition, output_map
-    >>> from workbench.solver.reference import Reference
+    >>> from workbench.solver.model.reference import Reference
     >>> d = load_model("models/paper-feeder.toml")
     >>> sys_, ref = assemble(d), Reference(d.reference)
     >>> part = partition(sys_)

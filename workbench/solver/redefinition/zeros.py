@@ -21,7 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg as sla
 
-from ..assembly import MechanicalSystem
+from ..model.assembly import MechanicalSystem
 from ..partition import Partition
 
 __all__ = [

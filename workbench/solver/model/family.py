@@ -18,17 +18,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from .design import (
-    Actuator,
-    Beam,
-    Damping,
-    DesignVariable,
-    DSMSettings,
-    FeederDesign,
-    ReferenceSettings,
-    SimulationSettings,
-    Support,
-)
+from .design import FeederDesign
+from .settings import DesignVariable, DSMSettings, ReferenceSettings, SimulationSettings
+from .structure import Actuator, Beam, Damping, Support
 
 __all__ = ["random_feeder"]
 

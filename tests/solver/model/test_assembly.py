@@ -9,7 +9,7 @@ from numpy.testing import assert_allclose
 from scipy.linalg import eigh
 
 from workbench.solver import Beam, DSMSettings, assemble, natural_frequencies
-from workbench.solver.assembly import tray_matrices
+from workbench.solver.model.assembly import tray_matrices
 
 EI, RHOA, L = 1.93e5, 22.87, 3.6
 

@@ -1,19 +1,20 @@
-"""Work and memory budget of a design, checked before anything is allocated (issue 16).
+"""Work and memory budget of a design, checked before anything is allocated.
 
 One function, :func:`check_budget`, is called by the model-file loader (so by every CLI
 command, the dashboard's worker and a session's model), by the dashboard's validation of
 an edit, and may be called by any other entry point.  It refuses, with a
-:class:`~workbench.solver.design.DesignError` naming the setting and the figure:
+:class:`~.schema.DesignError` naming the setting and the figure:
 
-* counts above :data:`LIMITS` (``beam.elements``, ``redefinition.harmonics``,
-  ``reference.harmonics.count``, ``dsm.homotopy_steps``,
-  the number of DSM variables and the optimal method's knots);
+* counts above :data:`LIMITS` (each count setting's ``limit``: ``beam.elements``,
+  ``redefinition.harmonics``, ``reference.harmonics.count``, ``dsm.homotopy_steps``, the
+  number of DSM variables; and the optimal method's knots);
 * a run whose time series would need more than :data:`MAX_SERIES_BYTES` (estimated as
   steps x (states + forces) x 8 bytes x :data:`SERIES_COPIES`: the simulated motion, the
-  planned motion, the forces and the error histories of the two designs of a study; measured
-  on the paper's feeder, a solve keeps about 12 such copies);
-* physical values outside :data:`RANGES` (SI units: what a vibratory feeder can be, and what
-  double precision can invert: EI, rhoA, masses, stiffnesses, damping, frequency, amplitude);
+  planned motion, the forces and the error histories of the two designs of a study, with
+  room: a solve of the paper's feeder keeps about 12 such copies);
+* physical values outside :data:`RANGES` (each setting's ``magnitude``; SI units: what a
+  vibratory feeder can be, and what double precision can invert: EI, rhoA, masses,
+  stiffnesses, damping, frequency, amplitude);
 * meaningless runs: fewer than :data:`MIN_STEPS_PER_PERIOD` steps per period of the highest
   harmonic the run uses (``redefinition.harmonics`` or ``reference.harmonics.count`` times
   ``reference.frequency_hz``), a run shorter than one period, a desired motion that is zero on
@@ -32,7 +33,10 @@ import math
 
 import numpy as np
 
-from .design import DesignError, FeederDesign
+from .design import TABLES, FeederDesign
+from .schema import DesignError, field_key, settings_fields
+from .settings import ReferenceSettings, SimulationSettings
+from .structure import Actuator, Beam, Damping, Support
 
 __all__ = [
     "LIMITS",
@@ -49,13 +53,15 @@ __all__ = [
     "max_workers",
 ]
 
-#: largest accepted value of each count setting
+#: largest accepted value of each count: the settings' own (``setting(limit=...)``), and two
+#: counts that are no setting
 LIMITS = {
-    "beam.elements": 200,
-    "redefinition.harmonics": 500,
-    "reference.harmonics.count": 100,
-    "dsm.homotopy_steps": 1000,
-    "dsm.variables": 200,
+    **{
+        f"{table}.{field_key(f)}": f.metadata["limit"]
+        for table, (cls, _) in TABLES.items()
+        for f in settings_fields(cls)
+        if f.metadata["limit"] is not None
+    },
     # duration / yardsticks.knot_spacing, the optimal method's unknowns per force
     "yardsticks.knots": 20000,
     "tradeoff.ratios": 12,  # studies of one trade-off (each a DSM and four solves)
@@ -63,19 +69,26 @@ LIMITS = {
 MAX_SERIES_BYTES = 4 * 2**30
 SERIES_COPIES = 32
 MIN_STEPS_PER_PERIOD = 10
-#: accepted (lowest, highest) magnitude of physical values [SI];
-#: stiffnesses and nodal masses may also be 0
+
+
+def _magnitude(cls, name: str) -> tuple[float, float]:
+    return next(f for f in settings_fields(cls) if f.name == name).metadata["magnitude"]
+
+
+#: accepted (lowest, highest) magnitude of physical values [SI], read from the settings
+#: (``setting(magnitude=...)``); stiffnesses and nodal masses may also be 0
 RANGES = {
-    "length": (1e-3, 1e3),  # m
-    "EI": (1e-2, 1e12),  # N m^2
-    "rhoA": (1e-3, 1e6),  # kg/m
-    "mass": (1e-4, 1e6),  # kg
-    "stiffness": (1e-3, 1e12),  # N/m, N m/rad
-    "alpha": (0.0, 1e5),  # 1/s
-    "beta": (0.0, 10.0),  # s
-    "frequency_hz": (1e-3, 1e4),  # Hz
-    "amplitude": (1e-9, 10.0),  # m (0 is refused below: nothing to track)
-    "ts": (1e-9, 1.0),  # s
+    "length": _magnitude(Beam, "length"),
+    "EI": _magnitude(Beam, "EI"),
+    "rhoA": _magnitude(Beam, "rhoA"),
+    "mass": _magnitude(Actuator, "mass"),
+    "stiffness": _magnitude(Actuator, "stiffness"),
+    "support_stiffness": _magnitude(Support, "stiffness"),
+    "alpha": _magnitude(Damping, "alpha"),
+    "beta": _magnitude(Damping, "beta"),
+    "frequency_hz": _magnitude(ReferenceSettings, "frequency_hz"),
+    "amplitude": _magnitude(ReferenceSettings, "amplitude"),  # 0 is refused below
+    "ts": _magnitude(SimulationSettings, "ts"),
 }
 
 
@@ -226,7 +239,7 @@ def _check_ranges(design: FeederDesign) -> None:
     _range("beam.EI", "EI", b.EI)
     _range("beam.rhoA", "rhoA", b.rhoA)
     for s in design.supports:
-        _range(f"supports.{s.name}.stiffness", "stiffness", s.stiffness, zero_ok=True)
+        _range(f"supports.{s.name}.stiffness", "support_stiffness", s.stiffness, zero_ok=True)
     for a in design.actuators:
         _range(f"actuators.{a.name}.mass", "mass", a.mass)
         _range(f"actuators.{a.name}.stiffness", "stiffness", a.stiffness, zero_ok=True)
@@ -253,7 +266,7 @@ def _check_ranges(design: FeederDesign) -> None:
         "actuator_mass": "mass",
         "nodal_mass": "mass",
         "actuator_stiffness": "stiffness",
-        "support_stiffness": "stiffness",
+        "support_stiffness": "support_stiffness",
         "EI": "EI",
         "rhoA": "rhoA",
     }

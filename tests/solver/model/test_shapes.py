@@ -3,7 +3,7 @@
 import numpy as np
 from numpy.testing import assert_allclose
 
-from workbench.solver.shapes import tray_shape
+from workbench.solver.model.shapes import tray_shape
 
 
 def test_interpolation_matches_nodal_values_and_slopes():
@@ -32,8 +32,8 @@ def test_the_element_matrices_of_eq_1_are_the_integrals_of_these_shapes():
     """m = rhoA int N^T N dx and k = EI int N''^T N'' dx with N = [H1, l H2, H3, l H4]: the
     drawn tray and the model share one interpolation (Gauss-Legendre, exact for these
     polynomials; N'' from a quadratic fit of the returned dH/du, exact too)."""
-    from workbench.solver.assembly import element_matrices
-    from workbench.solver.shapes import hermite_basis
+    from workbench.solver.model.assembly import element_matrices
+    from workbench.solver.model.shapes import hermite_basis
 
     l, EI, rhoA = 0.9, 1.93e5, 22.87
     g, w = np.polynomial.legendre.leggauss(5)

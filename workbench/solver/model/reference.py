@@ -31,7 +31,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .design import DesignError, ReferenceSettings
+from .schema import DesignError
+from .settings import ReferenceSettings
 
 __all__ = ["Harmonics", "Reference"]
 

@@ -1,4 +1,4 @@
-"""solver/family.py: the generated feeders are reproducible, have the structure the module
+"""solver/model/family.py: the generated feeders are reproducible, have the structure the module
 promises, and are physically valid models of Eq. 1 whose imposed outputs the actuators can
 impose (Gamma_A of Eq. 5 regular, checked against its closed form)."""
 
@@ -7,9 +7,9 @@ import math
 import numpy as np
 import pytest
 
-from workbench.solver.assembly import assemble
-from workbench.solver.budget import check_budget
-from workbench.solver.family import random_feeder
+from workbench.solver.model.assembly import assemble
+from workbench.solver.model.budget import check_budget
+from workbench.solver.model.family import random_feeder
 from workbench.solver.partition import output_map, partition
 
 SEEDS = range(40)

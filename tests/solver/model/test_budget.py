@@ -1,4 +1,4 @@
-"""solver/budget.py called directly: each refusal at its documented boundary (accepted on it,
+"""solver/model/budget.py called directly: each refusal at its documented boundary (accepted on it,
 refused just past it, naming the setting), the estimate against figures SPEC §1 and §3 give,
 and the conditioning check against an independent eigenvalue computation.
 
@@ -11,8 +11,8 @@ import pytest
 from scipy.linalg import eigh
 
 from workbench.solver import DesignError
-from workbench.solver.assembly import assemble
-from workbench.solver.budget import (
+from workbench.solver.model.assembly import assemble
+from workbench.solver.model.budget import (
     LIMITS,
     MAX_SERIES_BYTES,
     MIN_STEPS_PER_PERIOD,
@@ -145,3 +145,19 @@ def test_a_zero_spring_is_named_as_the_rigid_body_mode(paper_design):
     err = refused(with_support(paper_design, "kx", 0.0))
     assert err.field == "supports.kx.stiffness"
     assert "rigid-body mode" in err.reason and "lowest natural frequency" in err.reason
+
+
+def test_the_budget_reads_its_limits_and_ranges_from_the_settings():
+    """Each count's limit and each value's range is declared once, in its ``setting``."""
+    from dataclasses import fields
+
+    from workbench.solver.model.budget import RANGES
+    from workbench.solver.model.structure import Beam, Support
+
+    def md(cls, name):
+        return next(f for f in fields(cls) if f.name == name).metadata
+
+    assert LIMITS["beam.elements"] == md(Beam, "elements")["limit"] == 200
+    assert RANGES["EI"] == md(Beam, "EI")["magnitude"] == (1e-2, 1e12)
+    assert RANGES["support_stiffness"] == md(Support, "stiffness")["magnitude"]
+    assert {"dsm.variables", "reference.harmonics.count", "redefinition.harmonics"} <= set(LIMITS)
