@@ -14,8 +14,8 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 from workbench.modelfile import load_model  # noqa: E402
-from workbench.solver.modification import structural_modification  # noqa: E402
-from workbench.solver.study import run_study  # noqa: E402
+from workbench.solver.dsm.modification import structural_modification
+from workbench.solver.dsm.study import run_study
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -52,7 +52,7 @@ def main():
     t = time.perf_counter()
     run_study(d)
     print(f"whole study, sequential: {time.perf_counter() - t:.2f} s")
-    from workbench.solver.pipeline import solve
+    from workbench.solver.pipeline.solve import solve
 
     for name in ("paper-feeder", "long-feeder-8x2"):
         dm = load_model(ROOT / "models" / f"{name}.toml")

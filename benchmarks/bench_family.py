@@ -27,10 +27,10 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 import numpy as np  # noqa: E402
 
+from workbench.solver.dsm.study import run_study
 from workbench.solver.model.family import random_feeder
 from workbench.solver.model.reference import Reference
-from workbench.solver.pipeline import solve  # noqa: E402
-from workbench.solver.study import run_study  # noqa: E402
+from workbench.solver.pipeline.solve import solve
 
 
 def seeds(spec: str) -> list[int]:

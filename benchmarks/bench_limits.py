@@ -53,10 +53,10 @@ def best_ms(fn, repeat):
 def in_process(repeat: int, label: str, state: dict) -> None:
     import control
 
-    from workbench.solver.conveying import conveying_of_run
-    from workbench.solver.inversion import causal_inversion
-    from workbench.solver.simulation import simulate
-    from workbench.solver.verification import verified_figures
+    from workbench.solver.analysis.conveying import conveying_of_run
+    from workbench.solver.inverse.inversion import causal_inversion
+    from workbench.solver.inverse.simulation import simulate
+    from workbench.solver.pipeline.verification import verified_figures
 
     res, design, ref = state["res"], state["design"], state["ref"]
     system, t, ts = res.system, res.simulation.t, design.simulation.ts
@@ -90,7 +90,7 @@ def in_process(repeat: int, label: str, state: dict) -> None:
         m: best_ms(lambda m=m: simulate(system, f, ts, "rk4", design.simulation.hold, m), repeat)[0]
         for m in ("lifted", "blocked", "loop")
     }
-    from workbench.solver.simulation import simulate_positions
+    from workbench.solver.inverse.simulation import simulate_positions
 
     labels = [lab for lab in system.labels if lab[0] in "yp" or lab == "xt"]
     pos_ms, _ = best_ms(lambda: simulate_positions(system, f, ts, labels, "rk4"), repeat)
@@ -102,7 +102,7 @@ def in_process(repeat: int, label: str, state: dict) -> None:
     met_ms, _ = best_ms(
         lambda: verified_figures(design, system, ref, res.simulation, res.inversion.f), repeat
     )
-    from workbench.solver.metrics import tracking_metrics
+    from workbench.solver.pipeline.metrics import tracking_metrics
 
     tm_ms, _ = best_ms(
         lambda: tracking_metrics(
@@ -172,7 +172,7 @@ def main() -> int:
     from workbench.distributed import keep_freed_memory
     from workbench.modelfile import load_model
     from workbench.solver.model.reference import Reference
-    from workbench.solver.pipeline import solve
+    from workbench.solver.pipeline.solve import solve
 
     print(f"load average: {' '.join(f'{x:.2f}' for x in os.getloadavg())} ({os.cpu_count()} cores)")
     design = load_model(ROOT / "models" / "paper-feeder.toml")

@@ -26,10 +26,12 @@ from pathlib import Path
 
 import numpy as np
 
-import workbench  # noqa: F401  (the single-threaded BLAS policy, before numpy is used)
+from workbench import blas
 from workbench.modelfile import load_model
-from workbench.solver.robustness import physical_parameters, with_parameters
-from workbench.solver.study import run_study
+from workbench.solver.analysis.perturbation import physical_parameters, with_parameters
+from workbench.solver.dsm.study import run_study
+
+blas.apply()  # an entry point: the workbench's single-threaded BLAS
 
 ROOT = Path(__file__).resolve().parents[1]
 MODEL = ROOT / "models" / "paper-feeder.toml"

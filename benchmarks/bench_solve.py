@@ -30,11 +30,13 @@ from pathlib import Path
 
 import numpy as np
 
-import workbench  # noqa: F401  (the single-threaded BLAS policy, before numpy is used)
+from workbench import blas
 from workbench.modelfile import load_model
+from workbench.solver.inverse.redefinition import RedefinitionCache
 from workbench.solver.model.assembly import assemble
-from workbench.solver.pipeline import solve
-from workbench.solver.redefinition import RedefinitionCache
+from workbench.solver.pipeline.solve import solve
+
+blas.apply()  # an entry point: the workbench's single-threaded BLAS
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -10,6 +10,7 @@ import shutil
 import tempfile
 from pathlib import Path
 
+from workbench import blas
 from workbench.modelfile import load_model
 from workbench.runs import execute
 from workbench.sessions import Session
@@ -18,6 +19,7 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def main() -> None:
+    blas.apply()  # an entry point: the workbench's single-threaded BLAS
     model = ROOT / "models" / "paper-feeder.toml"
     s = Session(
         name="paper-study", model_text=model.read_text(), model_source="models/paper-feeder.toml"

@@ -1,7 +1,7 @@
 """Shared fixtures: the model files shipped with the project.
 
-Importing workbench (below) applies its single-threaded BLAS policy (workbench/blas.py) to the
-whole test run.
+The test run is an entry point: it applies the workbench's single-threaded BLAS policy
+(workbench/blas.py), for itself and the processes it starts.
 
 The run shares one redefinition store (``workbench.store``, ``WORKBENCH_CACHE_DIR``) among
 all its processes -- the test workers, the CLI, dashboard and Dask processes they start --
@@ -18,8 +18,11 @@ from pathlib import Path
 
 import pytest
 
+from workbench import blas
 from workbench.modelfile import load_model
 from workbench.store import ENV as STORE_ENV
+
+blas.apply()
 
 ROOT = Path(__file__).resolve().parents[1]
 MODELS = ROOT / "models"
@@ -92,21 +95,21 @@ def paper_imposed(paper_design):
 
 @pytest.fixture(scope="session")
 def paper_imposed_solve(paper_imposed):
-    from workbench.solver.pipeline import solve
+    from workbench.solver.pipeline.solve import solve
 
     return solve(paper_imposed, cache=_store())
 
 
 @pytest.fixture(scope="session")
 def paper_solve(paper_design):
-    from workbench.solver.pipeline import solve
+    from workbench.solver.pipeline.solve import solve
 
     return solve(paper_design, cache=_store())
 
 
 @pytest.fixture(scope="session")
 def long_solve(long_design):
-    from workbench.solver.pipeline import solve
+    from workbench.solver.pipeline.solve import solve
 
     return solve(long_design, cache=_store())
 
@@ -114,7 +117,7 @@ def long_solve(long_design):
 @pytest.fixture(scope="session")
 def paper_study(paper_design):
     from workbench.forking import fork_spawn
-    from workbench.solver.study import run_study
+    from workbench.solver.dsm.study import run_study
 
     # as the CLI runs it: the modified half forked
     return run_study(paper_design, spawn=fork_spawn, cache=_store())

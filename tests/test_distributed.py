@@ -310,7 +310,7 @@ def test_batch_lost_is_reported_per_sample(client, drives):
     from dataclasses import replace
 
     from workbench.distributed import _robustness_failure, map_batches
-    from workbench.solver.robustness import RobustnessProblem, robustness_batch
+    from workbench.solver.analysis.robustness import RobustnessProblem, robustness_batch
 
     problem = RobustnessProblem(drives=drives, tolerances={"kx": 0.02}, seed=1, samples=3)
 

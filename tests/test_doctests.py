@@ -11,9 +11,9 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 MODULES = [
     "workbench.modelfile",
-    "workbench.solver.pipeline",
-    "workbench.solver.study",
-    "workbench.solver.redefinition.redefine",
+    "workbench.solver.pipeline.solve",
+    "workbench.solver.dsm.study",
+    "workbench.solver.inverse.redefinition.redefine",
 ]
 
 

@@ -11,8 +11,11 @@ from workbench.runs import RUN_KINDS, RunRecord, decimate
 
 def test_the_methods_are_the_pipelines_and_every_kind_is_registered_once():
     from workbench.solver.pipeline import METHODS
+    from workbench.solver.pipeline import methods as yardsticks
+    from workbench.solver.pipeline.solve import YARDSTICKS
 
-    assert tuple(runs.METHODS) == tuple(METHODS)
+    assert runs.METHODS is METHODS  # one registry
+    assert set(yardsticks.METHODS) == set(YARDSTICKS) == set(METHODS) - {"causal"}
     assert tuple(RUN_KINDS) == ("solve", "dsm", "study", "tradeoff", "robustness", "sweep")
     assert [k for k, v in RUN_KINDS.items() if v.button] == ["solve", "dsm", "study", "tradeoff"]
     assert RUN_KINDS["solve"].design_names() == {"design": ""}

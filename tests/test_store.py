@@ -57,7 +57,7 @@ def test_a_cold_solve_is_kept_and_the_next_process_reads_the_same_numbers(tmp_pa
 def test_an_edited_designs_result_is_kept_too(tmp_path, paper_design):
     """Every result is a function of its design (no warm start): an edit's result goes to
     disk like the first one, and a new process reads both."""
-    from workbench.solver.pipeline import solve
+    from workbench.solver.pipeline.solve import solve
 
     store = RedefinitionStore(tmp_path)
     solve(paper_design, cache=store)
@@ -200,7 +200,7 @@ def test_the_dashboard_server_keeps_its_workers_results_in_the_users_cache(tmp_p
 
 _READ_SELECTION = """
 import json, sys
-import workbench.solver.study as study
+import workbench.solver.dsm.study as study
 from workbench.modelfile import load_model
 from workbench.store import RedefinitionStore
 
@@ -219,7 +219,8 @@ def test_a_studys_dsm_selection_is_kept_and_the_next_process_reads_it(tmp_path, 
     the store by the design's content; another process reads it instead of running the DSM,
     the same modification exactly; a file holding another key or another object is a miss."""
     from workbench.modelfile import load_model
-    from workbench.solver.study import _design_key, cached_selection
+    from workbench.solver.dsm.selection import cached_selection
+    from workbench.solver.model.content import content_hash
 
     design = load_model(ROOT / "models" / "paper-feeder.toml")
     store = RedefinitionStore(tmp_path)
@@ -237,12 +238,12 @@ def test_a_studys_dsm_selection_is_kept_and_the_next_process_reads_it(tmp_path, 
     ).stdout
     read = json.loads(out)
     assert read["p"] == dsm.p.tolist() and read["winner"] == record["winner"]
-    key = _design_key(design)
+    key = content_hash(design)
     assert RedefinitionStore(tmp_path).has_selection(key)
     # renamed onto another design's key, or a redefinition in its place: a miss
     other = replace(design, beam=replace(design.beam, EI=design.beam.EI * 1.01))
-    os.rename(path, store._file(f"dsm {_design_key(other)}", "dsm"))
-    assert RedefinitionStore(tmp_path).get_selection(_design_key(other)) is None
+    os.rename(path, store._file(f"dsm {content_hash(other)}", "dsm"))
+    assert RedefinitionStore(tmp_path).get_selection(content_hash(other)) is None
     assert RedefinitionStore(tmp_path).get_selection(key) is None
     import pickle
 

@@ -2,10 +2,11 @@
 
 The solver's matrices are small (N ~ 10-100 coordinates, batches of 10-30 harmonics): a
 threaded BLAS gains nothing on them and, with anything else running (the study's forked
-helper, a dashboard worker, another process), its threads spin against each other
-(measured on two cores: the paper's solve 14.6 s instead of 1.2 s).  The policy is applied
-when the ``workbench`` package is imported, so the CLI, the dashboard's worker, a plain
-``import workbench...`` from Python and the tests all get it:
+helper, a dashboard worker, another process), its threads spin against each other (on two
+cores the paper's solve takes ten times as long).  Importing ``workbench`` changes nothing in
+the process; the entry points apply the policy (:func:`apply`): the CLI's ``main`` (so
+``workbench serve`` and the fork server of its workers), a dashboard worker at its start and
+a Dask worker before its first task:
 
 * the usual environment variables are set, for BLAS/OpenMP libraries loaded later in this
   process and for child processes (spawned workers inherit them);

@@ -12,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
+from . import blas
 from .atomic import OutputPathError, atomic_path, check_output_path, write_json_atomic
 from .modelfile import ModelFileError, load_model
 from .reports import dsm_report, model_report, solve_report
@@ -494,7 +495,7 @@ def cmd_study(args) -> int:
 
 
 def cmd_tradeoff(args) -> int:
-    from .solver.study import floor_tradeoff
+    from .solver.dsm.study import floor_tradeoff
 
     design = load_model(args.model)
     ratios = []
@@ -848,7 +849,7 @@ def cmd_robustness(args) -> int:
 
     from .distributed import Progress, nominal_drives, robustness
     from .runs import with_integrator
-    from .solver.robustness import DISTRIBUTIONS, expand_tolerances
+    from .solver.analysis.perturbation import DISTRIBUTIONS, expand_tolerances
 
     t0 = time.perf_counter()
     design = with_integrator(load_model(args.model), args.integrator)
@@ -1011,7 +1012,7 @@ def cmd_sweep(args) -> int:
     import time
 
     from .distributed import Progress, sweep
-    from .solver.robustness import SweepProblem, sweep_grid
+    from .solver.analysis.sweeps import SweepProblem, sweep_grid
 
     t0 = time.perf_counter()
     design = load_model(args.model)
@@ -1474,6 +1475,7 @@ def _fail(args, message: str) -> int:
 
 
 def main(argv=None) -> int:
+    blas.apply()  # the process policy, for this process and the ones it starts (workbench/blas.py)
     parser = build_parser()
     try:
         args = parser.parse_args(argv)

@@ -1,6 +1,6 @@
 """Robustness studies and design sweeps on Dask distributed (``workbench robustness | sweep``).
 
-The numerics are the solver's (``workbench.solver.robustness``: the sampler, the open-loop
+The numerics are the solver's (``workbench.solver.analysis.robustness``: the sampler, the open-loop
 evaluation of one perturbed plant, the sweep point, the summaries); this module only spreads
 batches of them over processes, the way Dask's own documentation shows:
 
@@ -27,18 +27,12 @@ import sys
 import time
 from collections.abc import Callable, Iterator, Mapping, Sequence
 
+from .solver.analysis.perturbation import expand_tolerances
+from .solver.analysis.robustness import OpenLoopDrive, RobustnessProblem, robustness_batch
+from .solver.analysis.statistics import summarize_robustness
+from .solver.analysis.sweeps import SweepProblem, sweep_batch, sweep_grid
 from .solver.model.design import FeederDesign
 from .solver.model.schema import DesignError
-from .solver.robustness import (
-    OpenLoopDrive,
-    RobustnessProblem,
-    SweepProblem,
-    expand_tolerances,
-    robustness_batch,
-    summarize_robustness,
-    sweep_batch,
-    sweep_grid,
-)
 
 __all__ = [
     "Progress",
@@ -110,9 +104,12 @@ def keep_freed_memory() -> bool:
 
 
 def _warm() -> int:
-    """Import the solver in a worker before the timed part (start-up, not sample work)."""
-    import workbench.solver.pipeline  # noqa: F401
-    import workbench.solver.robustness  # noqa: F401
+    """Set a Dask worker up before the timed part: the BLAS policy, the solver imported."""
+    import workbench.solver.analysis.robustness  # noqa: F401
+    import workbench.solver.pipeline.solve  # noqa: F401
+    from workbench import blas
+
+    blas.apply()
 
     return os.getpid()
 
@@ -445,11 +442,11 @@ def nominal_drives(
         )
     if study is None:
         if "modified" in designs:
-            from .solver.study import run_study
+            from .solver.dsm.study import run_study
 
             study = run_study(design, cache=cache)
         else:
-            from .solver.pipeline import solve
+            from .solver.pipeline.solve import solve
 
             return {"original": OpenLoopDrive.from_solve("original", solve(design, cache=cache))}
     pairs = {"original": study.original, "modified": study.modified}
@@ -460,7 +457,7 @@ def nominal_drives(
 
 
 def _robustness_failure(problem: RobustnessProblem):
-    from .solver.robustness import perturbed, sample_deviations
+    from .solver.analysis.perturbation import perturbed, sample_deviations
 
     def failure(batch, reason):
         out = []

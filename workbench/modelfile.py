@@ -508,8 +508,8 @@ def _build(doc: dict, base: Path | None, err) -> FeederDesign:
             continue
         kw = _kwargs(cls, doc.get(table, {}))
         if cls is DSMSettings and "omega" not in kw:
-            # weights that mean the same on any reference (solver.dsm.default_omega)
-            from .solver.dsm import default_omega
+            # weights that mean the same on any reference (solver.dsm.problem.default_omega)
+            from .solver.dsm.problem import default_omega
 
             kw["omega"] = default_omega(settings["reference"])
         settings[table] = cls(**kw)

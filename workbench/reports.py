@@ -160,7 +160,7 @@ def conveying_report(res) -> dict:
 def conveying_rows(original, modified) -> list:
     """The conveying row group of Table 2 (same row shape as ``study.table2``): mean speed,
     spread (max - min and relative), the largest flight height and the speed per node [m/s]."""
-    from .solver.metrics import variation
+    from .solver.pipeline.metrics import variation
 
     a, b = getattr(original, "conveying", None), getattr(modified, "conveying", None)
     if a is None or b is None:
@@ -221,7 +221,7 @@ def conveying_rows(original, modified) -> list:
 
 
 def dsm_report(design, dsm) -> dict:
-    from .solver.study import table1
+    from .solver.dsm.tables import table1
 
     return {
         "parameters": {

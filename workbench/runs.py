@@ -31,6 +31,7 @@ import numpy as np
 
 from .forking import auto_spawn, fork_spawn, when_parent_idle
 from .reports import conveying_rows, dsm_report, solve_report
+from .solver.pipeline import METHODS as _SOLVE_METHODS
 
 __all__ = [
     "RunRecord",
@@ -53,13 +54,8 @@ __all__ = [
 # bounds on the modified design's NMP floor (x the original's) of a trade-off
 DEFAULT_RATIOS = (None, 4.0, 3.0, 2.0, 1.5)
 
-METHODS = {
-    "causal": "the paper's: output redefinition, then the causal inverse from rest",
-    "periodic": "exact periodic inverse (a yardstick: not causal)",
-    "uniform": "best-uniformity periodic forces (a yardstick)",
-    "optimal": "least-squares forces from rest (a yardstick at the NMP floor)",
-}
-"""The solve methods (``solver.pipeline.METHODS``, in its order) and what each one is."""
+METHODS = _SOLVE_METHODS
+"""The solve methods and what each one is (the solver's registry, ``solver.pipeline``)."""
 
 
 # ------------------------------------------------------------------ the record
@@ -207,7 +203,7 @@ def attach_conveying(res):
     caller keeps what this returns."""
     if res is None or getattr(res, "conveying", None) is not None or not res.success:
         return res
-    from .solver.conveying import conveying_of_run
+    from .solver.analysis.conveying import conveying_of_run
 
     conv = conveying_of_run(res)
     if conv is None:
@@ -415,7 +411,7 @@ def run_cache(cache=None):
     ``WORKBENCH_CACHE_DIR`` set, once across runs and processes (``store``)."""
     if cache is not None:
         return cache
-    from .solver.redefinition import RedefinitionCache
+    from .solver.inverse.redefinition import RedefinitionCache
     from .store import default_store
 
     store = default_store()  # (an empty cache is falsy: tested against None)
@@ -423,7 +419,7 @@ def run_cache(cache=None):
 
 
 def compute_solve(design, settings, callback=None, cache=None, progress=None):
-    from .solver.pipeline import solve
+    from .solver.pipeline.solve import solve
 
     # a lone solve may have the second core to itself: its redefinition's starts then run
     # two at a time (the outcome is the sequential one)
@@ -437,13 +433,13 @@ def compute_solve(design, settings, callback=None, cache=None, progress=None):
 
 
 def compute_dsm(design, settings, callback=None, cache=None, progress=None):
-    from .solver.modification import structural_modification
+    from .solver.dsm.modification import structural_modification
 
     return structural_modification(design, callback=callback)
 
 
 def compute_study(design, settings, callback=None, cache=None, progress=None):
-    from .solver.study import run_study
+    from .solver.dsm.study import run_study
 
     methods = tuple(settings.get("methods", ("causal",)))
     return run_study(
@@ -457,7 +453,7 @@ def compute_study(design, settings, callback=None, cache=None, progress=None):
 
 
 def compute_tradeoff(design, settings, callback=None, cache=None, progress=None):
-    from .solver.study import floor_tradeoff
+    from .solver.dsm.study import floor_tradeoff
 
     ratios = [None if r is None else float(r) for r in settings.get("ratios", DEFAULT_RATIOS)]
     t0 = time.perf_counter()

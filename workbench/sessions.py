@@ -1194,7 +1194,7 @@ def replay(session: Session, recompute: bool = False, rtol: float = RTOL, span_t
     measure at the homotopy's own optimum (``dsm.comparison.forces.before``), a figure
     evaluated on the flat valley (3e-4 relative), while the reduced one (``after``) agrees."""
     from .runs import execute
-    from .solver.redefinition import RedefinitionCache
+    from .solver.inverse.redefinition import RedefinitionCache
 
     # recomputed here, never read from a redefinition store (WORKBENCH_CACHE_DIR): every search
     # cold, a design met twice in the session searched once

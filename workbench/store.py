@@ -36,7 +36,7 @@ import time
 from pathlib import Path
 
 from .atomic import atomic_path
-from .solver.redefinition import Redefinition, RedefinitionCache
+from .solver.inverse.redefinition import Redefinition, RedefinitionCache
 
 __all__ = ["ENV", "RedefinitionStore", "code_version", "default_store", "user_cache_dir"]
 
@@ -216,7 +216,7 @@ def _is_redefinition(obj) -> bool:
 
 def _is_selection(obj) -> bool:
     """``study.select_modification``'s (DSMResult, record) pair."""
-    from .solver.dsm import DSMResult
+    from .solver.dsm.homotopy import DSMResult
 
     return (
         isinstance(obj, tuple)

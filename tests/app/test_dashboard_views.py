@@ -314,8 +314,8 @@ def test_the_shown_run_says_where_its_fictitious_output_came_from(dash, paper_de
     infinite), or the fallback and why; a cache hit is the same result and says so."""
     from dataclasses import replace
 
-    from workbench.solver.pipeline import solve
-    from workbench.solver.redefinition import RedefinitionCache
+    from workbench.solver.inverse.redefinition import RedefinitionCache
+    from workbench.solver.pipeline.solve import solve
 
     cache = RedefinitionCache()
     cold = solve(paper_design, cache=cache)

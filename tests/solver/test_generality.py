@@ -10,12 +10,12 @@ import numpy as np
 import pytest
 
 from workbench.modelfile import dumps_model, load_model, loads_model
-from workbench.solver.internal import transmission_zeros
+from workbench.solver.inverse.internal import transmission_zeros
+from workbench.solver.inverse.redefinition import RK4_REAL_LIMIT, integrator_pole_bound
 from workbench.solver.model.assembly import assemble
 from workbench.solver.model.family import random_feeder
 from workbench.solver.model.reference import Reference
-from workbench.solver.pipeline import solve
-from workbench.solver.redefinition import RK4_REAL_LIMIT, integrator_pole_bound
+from workbench.solver.pipeline.solve import solve
 
 pytestmark = pytest.mark.slow  # see pyproject: `pytest -m "not slow"`
 

@@ -461,7 +461,7 @@ class DashboardSession:
     def sweep_settings(self) -> dict:
         """The sweep's settings from its controls; a bad entry raises ValueError naming it."""
         from ..cli import CliError, _parse_vary
-        from ..solver.robustness import SweepProblem, sweep_grid
+        from ..solver.analysis.sweeps import SweepProblem, sweep_grid
 
         try:
             vary = _parse_vary(
@@ -499,7 +499,7 @@ class DashboardSession:
         """The robustness run's settings from its controls; a bad entry raises ValueError naming
         it."""
         from ..cli import CliError, _parse_tolerances
-        from ..solver.robustness import expand_tolerances
+        from ..solver.analysis.perturbation import expand_tolerances
 
         try:
             tol = _parse_tolerances(

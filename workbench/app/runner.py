@@ -47,8 +47,8 @@ PRELOAD = [
     "workbench.app.lifetime",
     "workbench.modelfile",
     "workbench.runs",
-    "workbench.solver.redefinition",
-    "workbench.solver.study",
+    "workbench.solver.inverse.redefinition",
+    "workbench.solver.dsm.study",
     "workbench.store",
 ]
 # what a worker reads from the environment after it started: passed as the runner sees it
@@ -200,6 +200,9 @@ def _worker_main(jobs, events, env=None, origin=None) -> None:
         else:
             os.environ[name] = value
     import workbench
+    from workbench import blas
+
+    blas.apply()  # a worker is an entry point: single-threaded BLAS for its runs
 
     if origin is not None and os.path.realpath(workbench.__file__ or "") != origin:
         refusal = (
@@ -212,7 +215,7 @@ def _worker_main(jobs, events, env=None, origin=None) -> None:
 
     from workbench.modelfile import loads_model
     from workbench.runs import execute  # single-threaded BLAS for every run
-    from workbench.solver.redefinition import RedefinitionCache
+    from workbench.solver.inverse.redefinition import RedefinitionCache
     from workbench.store import default_store
 
     # kept between jobs: a design seen is not solved again, an edited one starts warm; with

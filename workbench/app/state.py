@@ -337,7 +337,7 @@ class DesignState(_Settings):
     def _check_outputs(d: FeederDesign) -> None:
         """The imposed outputs must be independently imposable (Gamma_A of Eq. 5 regular)."""
         from ..solver import assemble
-        from ..solver.partition import SingularOutputError, output_map, partition
+        from ..solver.inverse.partition import SingularOutputError, output_map, partition
 
         try:
             system = assemble(d)

@@ -7,10 +7,10 @@ import math
 import numpy as np
 import pytest
 
+from workbench.solver.inverse.partition import output_map, partition
 from workbench.solver.model.assembly import assemble
 from workbench.solver.model.budget import check_budget
 from workbench.solver.model.family import random_feeder
-from workbench.solver.partition import output_map, partition
 
 SEEDS = range(40)
 

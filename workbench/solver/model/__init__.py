@@ -7,5 +7,6 @@
 - ``assembly``: M, C, K, B of Eq. 1; ``shapes``: the deformed tray between the nodes;
 - ``reference``: eta_des(t) and its harmonics (Eq. 11);
 - ``budget``: the work and memory a design asks for, refused before any heavy work;
-- ``family``: seeded families of generated feeders.
+- ``family``: seeded families of generated feeders;
+- ``content``: the one content hash of designs and inputs (the caches' keys).
 """

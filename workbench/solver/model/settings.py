@@ -387,7 +387,7 @@ class DSMSettings:
         label="Omega: one weight per harmonic",
         write="always",
         help="Omega: the weight of each harmonic's sub-problem; not given: weights that mean "
-        "the same on any reference (solver.dsm.default_omega)",
+        "the same on any reference (solver.dsm.problem.default_omega)",
     )
     unassigned_bound: float = setting(
         0.02, unit="m", bounds="(0, 10]", help="|z_f| bound on the unassigned amplitudes"

@@ -1,0 +1,60 @@
+"""The alternatives of the causal chain: each one stabilizing within the bound and driven by the
+exact periodic motion, the collocated output B^T z, and the relative error of a run."""
+
+import numpy as np
+import pytest
+
+from workbench.solver.pipeline.alternatives import (
+    Plant,
+    alternatives,
+    collocated,
+    last_period_relative,
+)
+
+
+@pytest.fixture(scope="module")
+def plant(paper_solve):
+    r = paper_solve
+    return Plant(
+        design=r.design, system=r.system, ref=r.reference, part=r.partition, actual=r.output_map
+    )
+
+
+def test_the_collocated_output_is_b_transpose_and_stabilizing(plant):
+    bound = 1e5
+    red = collocated(plant, bound, "a test")
+    assert red.success, red.message
+    np.testing.assert_array_equal(red.S_tilde, plant.system.B.T)
+    poles = red.stabilized_poles
+    assert poles.real.max() < 0 and np.abs(poles).max() <= bound
+
+
+def test_every_alternative_is_stabilizing_within_the_bound_and_driven_by_the_motion(
+    plant, paper_solve
+):
+    bound = 1e5
+    fig = (np.array([0.5]), np.array([0.5]))
+    alts = alternatives(plant, paper_solve.redefinition, fig, bound)
+    assert alts, "the verification has something to compare with"
+    for alt in alts:
+        assert alt.success and alt.drive == "motion", alt.message
+        poles = alt.stabilized_poles
+        assert poles.real.max() < 0 and np.abs(poles).max() <= bound * (1 + 1e-12)
+    collocated_ones = [
+        a
+        for a in alts
+        if a.S_tilde.shape == plant.system.B.T.shape and np.array_equal(a.S_tilde, plant.system.B.T)
+    ]
+    first_is_collocated = np.array_equal(paper_solve.redefinition.S_tilde, plant.system.B.T)
+    assert len(collocated_ones) == (0 if first_is_collocated else 1)
+
+
+def test_the_relative_error_over_the_last_period_against_a_direct_computation():
+    t = np.linspace(0.0, 1.0, 1001)
+    desired = np.stack([np.sin(2 * np.pi * 4 * t), np.cos(2 * np.pi * 4 * t)], axis=1)
+    achieved = desired * np.array([0.9, 1.0]) + np.array([0.0, 0.01])
+    rel = last_period_relative(t, desired, achieved, 0.25)
+    last = t > 0.75  # the last period, its first instant belonging to the one before
+    want0 = np.sqrt(np.mean((0.1 * desired[last, 0]) ** 2) / np.mean(desired[last, 0] ** 2))
+    want1 = 0.01 / np.sqrt(np.mean(desired[last, 1] ** 2))
+    np.testing.assert_allclose(rel, [want0, want1], rtol=1e-12)

@@ -1,0 +1,557 @@
+"""The refinements of the structural modification, after the homotopy (``dsm``, Eqs. 21-23).
+
+The homotopy minimises Eq. 21, the undamped harmonic residuals of the internal dynamics.
+Three refinements of its optimum use the damped model M(p) = M + sum_j p_j dM_j,
+K(p) = K + sum_j p_j dK_j (Eqs. 15-16, 22) with the Rayleigh damping C = alpha M + beta K
+of Eq. 1, P_k(p) = (1 + j w_k beta) K(p) + (j w_k alpha - w_k^2) M(p), s = j k w_F:
+
+* ``uniformity_modification``: the objective "uniformity": p minimises what the
+  best-uniformity forces (``yardsticks``) leave of the desired motion of the coordinates of
+  interest, ``uniformity_residual``, plus |Lambda p|^2 of Eq. 21;
+* ``floor_constrained_modification``: the modified design's non-minimum-phase floor
+  (``limits``) within a bound relative to the original's;
+* ``force_reduced_modification``: within a slack of the objective, the least drive force
+  (the periodic inverse's, ``drive_force_ms``) over the variables the objective hardly sees.
+
+``structural_modification`` is the DSM the study and the CLI run: the homotopy, the
+objective the settings choose, then the refinements they ask for.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import replace
+
+import numpy as np
+
+from ..model.assembly import assemble
+from ..model.design import FeederDesign
+from ..model.reference import Reference
+from ..yardsticks.limits import design_floor, floor_gradient
+from .damped import DampedModel, damped_model, drive_force_ms, uniformity_residual
+from .homotopy import DSMResult, DSMStep, active_bounds, homotopy_modification, modified_design
+from .problem import modification_basis
+
+__all__ = [
+    "floor_constrained_modification",
+    "force_reduced_modification",
+    "structural_modification",
+    "uniformity_modification",
+]
+
+
+def structural_modification(
+    design: FeederDesign, *, steps: int | None = None, callback=None, max_nfev: int | None = None
+) -> DSMResult:
+    """The DSM of ``design`` with the objective its settings choose (``dsm.objective``).
+
+    ``"eq21"``: Eq. 21 by homotopy (Eq. 23, ``dsm.homotopy_modification``).
+    ``"uniformity"``: p minimises the residual the best-uniformity forces leave
+    (``uniformity_modification``), started from Eq. 21's optimum and from p = 0; both
+    objectives at both optima are in ``comparison``.  Then, when set, the floor bound
+    (``floor_constrained_modification``) and the least drive force within ``dsm.cost_slack``
+    of the objective (``force_reduced_modification``).  The original design is assembled and
+    its reference built once, here, for all of them.
+
+    Parameters
+    ----------
+    design : FeederDesign
+        The original design.
+    steps : int, optional
+        The number of homotopy steps instead of ``design.dsm.homotopy_steps``.
+    callback : callable, optional
+        ``callback(step, lam, cost, p)`` after every homotopy step.
+    max_nfev : int, optional
+        A bound on each homotopy step's evaluations.
+
+    Returns
+    -------
+    DSMResult
+        The modified design (Eq. 22), every step (the refinements' with their ``stage``) and
+        the refinements' figures in ``comparison``.
+    """
+    ref = Reference(design.reference)
+    basis = modification_basis(design, assemble(design))
+    eq21 = homotopy_modification(
+        design, steps=steps, callback=callback, max_nfev=max_nfev, ref=ref, basis=basis
+    )
+    model = damped_model(design, eq21.problem, ref=ref, basis=basis)
+    res = eq21 if design.dsm.objective == "eq21" else uniformity_modification(design, eq21, model)
+    if design.dsm.max_floor_ratio is not None:
+        res = floor_constrained_modification(design, res, design.dsm.max_floor_ratio, model)
+    if design.dsm.reduce_forces:
+        res = force_reduced_modification(design, res, design.dsm.cost_slack, model)
+    return res
+
+
+def _uniformity_cost(model: DampedModel, eq21_cost_at_zero: float):
+    """p -> s_u * uniformity_residual(p) + |Lambda p|^2, with s_u making the uniformity term
+    equal to Eq. 21's residual term at p = 0 (so Omega and Lambda keep their meaning)."""
+    u0 = uniformity_residual(model, np.zeros(model.n_p))
+    s_u = eq21_cost_at_zero / u0 if u0 > 0 else 1.0
+
+    def cost(p, grad=False):
+        reg = float(np.sum((model.Lambda * p) ** 2))
+        if not grad:
+            return s_u * uniformity_residual(model, p) + reg
+        u, gu = uniformity_residual(model, p, grad=True)
+        return s_u * u + reg, s_u * gu + 2.0 * model.Lambda**2 * p
+
+    return cost
+
+
+def _bounded_gradient(f, y, h: float = 1e-6):
+    """Finite differences in [0, 1]^n: central inside, one-sided at a bound."""
+    y = np.clip(y, 0.0, 1.0)
+    g = np.empty(len(y))
+    for i in range(len(y)):
+        a, b = max(y[i] - h, 0.0), min(y[i] + h, 1.0)
+        ya, yb = y.copy(), y.copy()
+        ya[i], yb[i] = a, b
+        g[i] = (f(yb) - f(ya)) / (b - a)
+    return g
+
+
+def _scaled_objective(model: DampedModel, first: DSMResult, lo, span):
+    """The objective ``first`` minimised (Eq. 21 with the unassigned amplitudes at their best,
+    or the uniformity cost) over y in [0, 1]^n (p = lo + y span), divided by its value at
+    p = 0, with its gradient (Eq. 21: the partial one in p, by the envelope theorem; the
+    uniformity cost: finite differences).  Returns (fun, jac, scale)."""
+    prob = model.problem
+    ucost = _uniformity_cost(model, first.cost_initial) if first.objective == "uniformity" else None
+    scale = 1.0 / max(first.cost_initial, 1e-300)
+    memo = {}
+
+    def objective(y):
+        key = y.tobytes()  # SLSQP asks for the value and the gradient at the same point
+        if key not in memo:
+            p = lo + y * span
+            if ucost is not None:
+                memo[key] = (scale * ucost(p), None)
+            else:
+                x, c = prob.best_unassigned(p)
+                r, J = prob.residual(x, 1.0)
+                memo[key] = (scale * c, scale * 2.0 * (r @ J[:, : prob.n_p]) * span)
+            if len(memo) > 64:
+                memo.pop(next(iter(memo)))
+        return memo[key]
+
+    def fun(y):
+        return objective(y)[0]
+
+    def jac(y):
+        g = objective(y)[1]
+        return g if g is not None else _bounded_gradient(fun, y)
+
+    return fun, jac, scale
+
+
+def _floor_ratio(design: FeederDesign, ref: Reference, p, floor0: float) -> float:
+    """The floor of the design at p over the original's ``floor0``."""
+    modified = design.with_modification(p)
+    return design_floor(assemble(modified), modified, ref).rms / floor0
+
+
+def _floor_margin(
+    design: FeederDesign, ref: Reference, ratio: float, floor0: float, lo, span, model=None
+):
+    """y -> ratio - (floor of the design at p = lo + y span) / floor0: >= 0 within the bound,
+    and, with ``model`` (its modification basis and Rayleigh coefficients), the margin's
+    analytic gradient in y (``limits.floor_gradient``: the zeros' and directions'
+    sensitivities).  Returns (margin, margin_jac); margin_jac is None without ``model``.
+
+    Remembers the margins by y's bytes: SLSQP asks for the margin at the point whose gradient
+    it asks next (the gradient's floor is the same computation, so it is kept as well)."""
+    memo: dict[bytes, float] = {}
+
+    def keep(key, v):
+        memo[key] = v
+        if len(memo) > 256:
+            memo.pop(next(iter(memo)))
+        return v
+
+    def margin(y):
+        yc = np.clip(np.asarray(y, float), 0.0, 1.0)
+        key = yc.tobytes()
+        v = memo.get(key)
+        if v is None:
+            v = keep(key, ratio - _floor_ratio(design, ref, lo + yc * span, floor0))
+        return v
+
+    if model is None:
+        return margin, None
+
+    def margin_jac(y):
+        yc = np.clip(np.asarray(y, float), 0.0, 1.0)
+        modified = design.with_modification(lo + yc * span)
+        fl, grad = floor_gradient(
+            assemble(modified),
+            model.basis.dM,
+            model.basis.dK,
+            model.alpha,
+            model.beta,
+            modified.outputs,
+            ref.gains(modified.outputs),
+            ref,
+            modified.simulation.duration,
+        )
+        keep(yc.tobytes(), ratio - fl.rms / floor0)
+        return -grad * span / floor0
+
+    return margin, margin_jac
+
+
+def floor_constrained_modification(
+    design: FeederDesign, first: DSMResult, ratio: float, model: DampedModel
+) -> DSMResult:
+    """Refine ``first`` so that the modified design's non-minimum-phase floor stays within
+    ``ratio`` times the original's (``limits``: the least imposed error any causal forces from
+    rest leave).
+
+    The objective is the one ``first`` minimised (Eq. 21 with the unassigned amplitudes at
+    their best, whose gradient in p is the partial one by the envelope theorem, or the
+    uniformity cost); the floor's gradient is analytic (``limits.floor_gradient``: the
+    right-half-plane zeros' and their output directions' sensitivities to p).  SLSQP, in variables
+    scaled to [0, 1], from p = 0 (always feasible) and from ``first``'s p; the best feasible end
+    point is kept.  Already feasible: ``first`` is returned with the figures recorded.
+
+    Parameters
+    ----------
+    design : FeederDesign
+        The original design.
+    first : DSMResult
+        The optimum to refine (the homotopy's, Eq. 23, or the uniformity objective's).
+    ratio : float
+        The bound on the modified design's floor over the original's.
+    model : DampedModel
+        The damped model of ``design`` (``damped_model``).
+
+    Returns
+    -------
+    DSMResult
+        ``first`` with the refined p, a step of stage ``"floor"`` and ``comparison["floor"]``.
+    """
+    from scipy.optimize import minimize
+
+    t0 = time.perf_counter()
+    prob = first.problem
+    floor0 = design_floor(model.system, design, model.ref).rms
+    if floor0 <= 0.0:
+        return replace(
+            first,
+            comparison={
+                **first.comparison,
+                "floor": {"original": floor0, "modified": 0.0, "bound_ratio": ratio},
+            },
+        )
+    r_first = _floor_ratio(design, model.ref, first.p, floor0)
+    info = {"original": floor0, "unconstrained_ratio": r_first, "bound_ratio": ratio}
+    if r_first <= ratio:
+        return replace(
+            first,
+            comparison={
+                **first.comparison,
+                "floor": {**info, "modified": r_first * floor0, "ratio": r_first},
+            },
+        )
+    lo, hi = prob.lower, prob.upper
+    span = np.where(hi > lo, hi - lo, 1.0)
+    zero = np.zeros(prob.n_p)
+    fun, jac, scale = _scaled_objective(model, first, lo, span)
+    margin, margin_jac = _floor_margin(design, model.ref, ratio, floor0, lo, span, model)
+
+    best = None
+    ends = []
+    for start in (zero, first.p):
+        y0 = np.clip((start - lo) / span, 0.0, 1.0)
+        r = minimize(
+            fun,
+            y0,
+            jac=jac,
+            method="SLSQP",
+            bounds=[(0.0, 1.0)] * prob.n_p,
+            constraints=[{"type": "ineq", "fun": margin, "jac": margin_jac}],
+            options={"maxiter": 200, "ftol": 1e-10},
+        )
+        y = np.clip(r.x, 0.0, 1.0)
+        ok = margin(y) >= -1e-6 * ratio
+        ends.append(
+            {"cost": float(fun(y) / scale), "feasible": bool(ok), "message": str(r.message)}
+        )
+        if ok and (best is None or fun(y) < best[0]):
+            best = (fun(y), y, r)
+    info["starts"] = ends  # from p = 0 and from the unconstrained optimum
+    if best is None:
+        msg = (
+            f"no modification found with a floor within {ratio:g} x the original's; the "
+            "original design is kept"
+        )
+        p, r = zero, None
+    else:
+        p, r = lo + best[1] * span, best[2]
+        msg = f"floor within {ratio:g} x the original's (SLSQP: {r.message})"
+    x, c_final = prob.best_unassigned(p)
+    mod = modified_design(design, model.system, p)
+    r_final = _floor_ratio(design, model.ref, p, floor0)
+    step = DSMStep(
+        1.0,
+        float(best[0] / scale) if best else c_final,
+        c_final,
+        p.copy(),
+        best is not None and bool(r.success),
+        msg,
+        int(r.nfev) if r is not None else 0,
+        stage="floor",
+    )
+    return replace(
+        first,
+        p=p,
+        z_f=prob.split(x)[1],
+        cost_final=c_final,
+        steps=[*first.steps, step],
+        converged=first.converged and step.success,
+        message=f"{first.message}; {msg}",
+        active=active_bounds(prob, p),
+        seconds=first.seconds + time.perf_counter() - t0,
+        comparison={
+            **first.comparison,
+            "floor": {**info, "modified": r_final * floor0, "ratio": r_final},
+        },
+        **mod,
+    )
+
+
+def force_reduced_modification(
+    design: FeederDesign, first: DSMResult, slack: float, model: DampedModel
+) -> DSMResult:
+    """Within the objective's optimum, the design that needs the least drive force.
+
+    The objective (Eq. 21, or the uniformity cost) leaves some variables almost free: the
+    actuator masses, for one, hardly enter the internal dynamics that the harmonic problem
+    shapes (the free strokes absorb them), so Lambda alone sets them; yet they set the forces.
+    This minimises ``drive_force_ms`` over the variables that the objective hardly sees (across
+    its whole range one changes the objective by less than ``slack`` times it, by its gradient
+    and curvature at ``first``'s p; the others stay), subject to the objective staying within
+    (1 + ``slack``) of ``first``'s (and, with ``dsm.max_floor_ratio``, the floor bound): SLSQP in
+    variables scaled to [0, 1] with the analytic force gradient.  ``first`` is kept when nothing
+    better is found.
+
+    Parameters
+    ----------
+    design : FeederDesign
+        The original design.
+    first : DSMResult
+        The optimum to refine.
+    slack : float
+        The relative increase of the objective allowed (``dsm.cost_slack``).
+    model : DampedModel
+        The damped model of ``design`` (``damped_model``).
+
+    Returns
+    -------
+    DSMResult
+        ``first`` with the reduced forces' p and a step of stage ``"forces"``, or ``first``
+        kept; ``comparison["forces"]`` either way.
+    """
+    from scipy.optimize import minimize
+
+    t0 = time.perf_counter()
+    prob = first.problem
+    lo, hi = prob.lower, prob.upper
+    span = np.where(hi > lo, hi - lo, 1.0)
+    fun, jac, scale = _scaled_objective(model, first, lo, span)
+    y0 = np.clip((first.p - lo) / span, 0.0, 1.0)
+    c0 = fun(y0)
+    ms = drive_force_ms(model)
+    f0 = ms(first.p)
+
+    # the variables the objective hardly sees: moving one across its whole range changes the
+    # objective by less than the slack (curvature from differences of its gradient)
+    curv = np.empty(prob.n_p)
+    for i, e in enumerate(np.eye(prob.n_p)):
+        yp, ym = np.clip(y0 + 1e-4 * e, 0.0, 1.0), np.clip(y0 - 1e-4 * e, 0.0, 1.0)
+        curv[i] = (jac(yp)[i] - jac(ym)[i]) / (yp[i] - ym[i])
+    flat = np.flatnonzero(0.5 * np.abs(curv) + np.abs(jac(y0)) <= slack * c0)
+    info = {"before": f0, "slack": slack, "variables": [prob.names[i] for i in flat]}
+    if flat.size == 0:
+        msg = "drive forces: the objective sees every variable; kept"
+        return replace(
+            first,
+            message=f"{first.message}; {msg}",
+            seconds=first.seconds + time.perf_counter() - t0,
+            comparison={**first.comparison, "forces": {**info, "after": f0, "reduced": False}},
+        )
+
+    def full(a):
+        y = y0.copy()
+        y[flat] = np.clip(a, 0.0, 1.0)
+        return y
+
+    def force(a):
+        return ms(lo + full(a) * span) / f0
+
+    def force_jac(a):
+        return (ms(lo + full(a) * span, grad=True)[1] * span / f0)[flat]
+
+    def keep(a):  # >= 0: the objective within the slack, in units of the slack
+        return 1.0 - (fun(full(a)) - c0) / (slack * c0)
+
+    cons = [{"type": "ineq", "fun": keep, "jac": lambda a: -jac(full(a))[flat] / (slack * c0)}]
+    ratio = design.dsm.max_floor_ratio
+    if ratio is not None:
+        floor0 = design_floor(model.system, design, model.ref).rms
+        if floor0 > 0.0:
+            margin_y, margin_jac_y = _floor_margin(
+                design, model.ref, ratio, floor0, lo, span, model
+            )
+
+            def margin(a):
+                return margin_y(full(a))
+
+            def margin_jac(a):
+                return margin_jac_y(full(a))[flat]
+
+            cons.append({"type": "ineq", "fun": margin, "jac": margin_jac})
+    r = minimize(
+        force,
+        y0[flat],
+        jac=force_jac,
+        method="SLSQP",
+        bounds=[(0.0, 1.0)] * flat.size,
+        constraints=cons,
+        options={"maxiter": 200, "ftol": 1e-9},
+    )
+    a = np.clip(r.x, 0.0, 1.0)
+    y = full(a)
+    ok = all(c["fun"](a) >= -1e-6 for c in cons) and force(a) < 1.0
+    info["message"] = str(r.message)
+    if not ok:
+        msg = (
+            "drive forces: no design within the objective's slack"
+            + (" and the floor bound" if ratio is not None else "")
+            + " needs less force; kept"
+        )
+        return replace(
+            first,
+            message=f"{first.message}; {msg}",
+            seconds=first.seconds + time.perf_counter() - t0,
+            comparison={**first.comparison, "forces": {**info, "after": f0, "reduced": False}},
+        )
+    p = lo + y * span
+    x, c_final = prob.best_unassigned(p) if first.objective == "eq21" else (None, fun(y) / scale)
+    f1 = ms(p)
+    msg = (
+        f"drive force RMS {np.sqrt(f1 / f0) * 100 - 100:+.1f} % within {slack:g} of the "
+        f"objective (SLSQP: {r.message})"
+    )
+    step = DSMStep(
+        1.0,
+        float(fun(y) / scale),
+        float(c_final),
+        p.copy(),
+        bool(r.success),
+        msg,
+        int(r.nfev),
+        stage="forces",
+    )
+    z_f = prob.split(x)[1] if x is not None else first.z_f
+    return replace(
+        first,
+        p=p,
+        z_f=z_f,
+        cost_final=float(c_final),
+        steps=[*first.steps, step],
+        converged=first.converged and step.success,
+        message=f"{first.message}; {msg}",
+        active=active_bounds(prob, p),
+        seconds=first.seconds + time.perf_counter() - t0,
+        comparison={**first.comparison, "forces": {**info, "after": f1, "reduced": True}},
+        **modified_design(design, model.system, p),
+    )
+
+
+def uniformity_modification(design: FeederDesign, eq21: DSMResult, model: DampedModel) -> DSMResult:
+    """Minimise s_u * uniformity_residual(p) + |Lambda p|^2 within the bounds of Eq. 21.
+
+    s_u makes the uniformity term equal to Eq. 21's residual term at p = 0, so the Omega and
+    Lambda of the model file keep their relative meaning.  L-BFGS-B from Eq. 21's optimum and
+    from p = 0, the better end kept.
+
+    Parameters
+    ----------
+    design : FeederDesign
+        The original design.
+    eq21 : DSMResult
+        The homotopy's optimum of Eq. 21 (Eq. 23).
+    model : DampedModel
+        The damped model of ``design`` (``damped_model``).
+
+    Returns
+    -------
+    DSMResult
+        The uniformity objective's optimum (``objective`` ``"uniformity"``), both objectives at
+        p = 0 and at both optima in ``comparison``.
+    """
+    from scipy.optimize import minimize
+
+    t0 = time.perf_counter()
+    prob = eq21.problem
+    zero = np.zeros(prob.n_p)
+    u0 = uniformity_residual(model, zero)
+    span = prob.scale()[: prob.n_p]
+    ucost = _uniformity_cost(model, eq21.cost_initial)
+
+    def cost(y):
+        c, g = ucost(y * span, grad=True)
+        return c, g * span
+
+    bounds = list(zip(prob.lower / span, prob.upper / span, strict=True))
+    best = None
+    for start in (eq21.p, zero):
+        r = minimize(
+            cost,
+            np.clip(start / span, prob.lower / span, prob.upper / span),
+            jac=True,
+            method="L-BFGS-B",
+            bounds=bounds,
+        )
+        if best is None or r.fun < best.fun:
+            best = r
+    p = np.clip(best.x * span, prob.lower, prob.upper)
+    x, c_final = prob.best_unassigned(p)
+    comparison = {
+        "uniformity_residual": {
+            "p=0": u0,
+            "eq21": uniformity_residual(model, eq21.p),
+            "uniformity": uniformity_residual(model, p),
+        },
+        "eq21_cost": {"p=0": eq21.cost_initial, "eq21": eq21.cost_final, "uniformity": c_final},
+        "eq21_p": {n: float(v) for n, v in zip(prob.names, eq21.p, strict=True)},
+    }
+    step = DSMStep(
+        1.0,
+        float(best.fun),
+        c_final,
+        p.copy(),
+        bool(best.success),
+        str(best.message),
+        int(best.nfev),
+        stage="uniformity",
+    )
+    return DSMResult(
+        names=prob.names,
+        p=p,
+        z_f=prob.split(x)[1],
+        free_labels=prob.free_labels,
+        cost_initial=eq21.cost_initial,
+        cost_final=c_final,
+        steps=[*eq21.steps, step],
+        converged=eq21.converged and bool(best.success),
+        message=f"uniformity objective: {best.message}; Eq. 21 homotopy: {eq21.message}",
+        active=active_bounds(prob, p),
+        seconds=eq21.seconds + time.perf_counter() - t0,
+        problem=prob,
+        objective="uniformity",
+        comparison=comparison,
+        **modified_design(design, model.system, p),
+    )

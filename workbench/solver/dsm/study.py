@@ -1,0 +1,318 @@
+"""Original against modified design (the paper's Table 1 and Table 2, SPEC §4-§6).
+
+``run_study`` solves the DSM (Eqs. 11-23), then runs the whole inverse-dynamics chain
+(SPEC §3) on the original and on the modified design, and tabulates every row of the paper's
+Table 2 (plus the forces) with the variation in percent.  For the paper's feeder the paper's
+own figures stand beside ours.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+from ..model.content import content_hash
+from ..model.design import FeederDesign
+from ..model.schema import DesignError
+from ..pipeline.solve import METHODS, SolveResult, solve
+from .homotopy import DSMResult
+from .selection import cached_selection, limit_nonuniformity, select_modification
+from .tables import distance_rows, table1, table2
+
+__all__ = ["StudyResult", "floor_tradeoff", "run_study"]
+
+
+@dataclass
+class StudyResult:
+    """Both designs through the chain, the DSM and the two tables.
+
+    ``others[method] = (original, modified)`` for the yardstick methods asked for and
+    ``tables[method]`` their Table-2 rows (the same rows as the causal ``table2``);
+    ``distance`` the "distance to the limit" rows: for every method and design the
+    steady-state non-uniformity over the coordinates of interest against the best-uniformity
+    forces' (the limit the mechanics leave to any forces).  ``selection`` how the modified
+    design was chosen among the DSM's candidates (``select_modification``) and whether the
+    causal chain confirms it.
+    """
+
+    dsm: DSMResult
+    original: SolveResult
+    modified: SolveResult
+    table1: list
+    table2: list
+    seconds: float
+    methods: tuple = ("causal",)
+    others: dict = None
+    distance: list = None
+    tables: dict = None
+    selection: dict = None
+
+    @property
+    def success(self) -> bool:
+        return bool(self.original.success and self.modified.success)
+
+
+def _half(design: FeederDesign, methods=(), limit: float | None = None, cache=None, starts=None):
+    """One design's causal inversion, uniformity limit (``limit`` when the DSM's selection
+    already measured it) and yardstick runs (the modified design's half may run beside the
+    original's, ``run_study``'s ``spawn``).  ``cache``: the redefinition's
+    (``redefinition.RedefinitionCache``); ``starts``: the redefinition's ``spawn``."""
+    return (
+        solve(design, cache=cache, spawn=starts),
+        limit_nonuniformity(design) if limit is None else limit,
+        {m: solve(design, method=m) for m in methods if m != "causal"},
+    )
+
+
+def _cached_half(cache, design, methods, limit, starts=None):
+    """``_half`` with ``cache``, run through ``spawn``: also the cache entries it added, which
+    the parent stores (a forked child's cache is a copy)."""
+    held = cache.keys()
+    return _half(design, methods, limit, cache=cache, starts=starts), cache.entries(exclude=held)
+
+
+def _with_cache(cache) -> dict:
+    """``_half``'s cache keyword, only when there is a cache."""
+    return {} if cache is None else {"cache": cache}
+
+
+def run_study(
+    design: FeederDesign,
+    *,
+    callback=None,
+    methods=("causal",),
+    spawn=None,
+    cache=None,
+    modification=None,
+    starts_spawn=None,
+) -> StudyResult:
+    """DSM, then the causal inverse dynamics of the original and the modified design, and
+    the yardstick ``methods`` beside it, each with its own Table 2 (SPEC §4-§6).
+
+    Parameters
+    ----------
+    design : FeederDesign
+        The original design.
+    callback : callable, optional
+        ``callback(step, lam, cost, p)`` after every homotopy step of the DSM (Eq. 23).
+    methods : sequence of str
+        Among ``"causal"``, ``"periodic"``, ``"uniform"`` and ``"optimal"``
+        (``pipeline.METHODS``); the causal chain always runs.
+    spawn : callable, optional
+        ``spawn(fn, *args) -> handle``, ``handle.result()`` returning ``fn(*args)``: the two
+        designs are independent once the DSM is done, and the modified design's half runs
+        through it while this process solves the original (same code, same inputs, so the
+        same numbers as the sequential run; a test checks it).  None: one after the other.
+    cache : RedefinitionCache, optional
+        Serves and keeps both designs' redefinitions (a study seen again re-solves neither);
+        each design warm-starts from its own previous one (the last study's original or
+        modified), so the sequential and the spawned runs stay the same.
+    starts_spawn : callable, optional
+        The modified design's redefinition ``spawn`` in the helper (its starts two at a time,
+        e.g. ``forking.when_parent_idle``); the helper's handle is told when this process has
+        solved the original (``handle.parent_idle()``, when it has one).
+    modification : tuple, optional
+        ``select_modification(design)``'s ``(dsm, record)`` when the caller has it already
+        (``floor_tradeoff`` computes the next bound's beside this one's).
+
+    Returns
+    -------
+    StudyResult
+        The DSM (Eqs. 11-23) and its selection, both designs through the chain, Table 1 and
+        Table 2 (and one per yardstick) and the distance-to-the-limit rows.
+
+    Raises
+    ------
+    DesignError
+        An unknown method, before any work.
+
+    Examples
+    --------
+    >>> from workbench.modelfile import load_model
+    >>> st = run_study(load_model("models/paper-feeder.toml"))
+    >>> rows = {r["key"]: r for r in st.table2}
+    >>> bool(rows["max_e_yt"]["variation_pct"] < -40)  # Table 2: the tray more uniform
+    True
+    """
+    bad = set(methods) - set(METHODS)
+    if bad:
+        raise DesignError(
+            "study.methods", f"unknown method(s) {', '.join(sorted(bad))}: use {', '.join(METHODS)}"
+        )
+    t0 = time.perf_counter()
+    if modification is None:
+        modification = cached_selection(design, cache, callback, spawn)
+    dsm, selection = modification[0], dict(modification[1])  # (a copy: the run adds to it)
+    lim_o = selection["original_limit"]
+    lim_m = (
+        lim_o
+        if selection["kept_original"]
+        else next(
+            c["limit"] for c in selection["candidates"] if c["objective"] == selection["winner"]
+        )
+    )
+    cache_o = cache_m = cache
+    helper = None
+    if spawn is not None:
+        helper = (
+            spawn(_half, dsm.design, methods, lim_m, None, starts_spawn)
+            if cache is None
+            else spawn(_cached_half, cache_m, dsm.design, methods, lim_m, starts_spawn)
+        )
+    try:
+        original, limit_o, others_o = _half(design, methods, lim_o, **_with_cache(cache_o))
+    except BaseException:
+        if helper is not None and hasattr(helper, "cancel"):
+            helper.cancel()  # reaps a child that would otherwise compute for nobody
+        raise
+    if helper is not None and hasattr(helper, "parent_idle"):
+        helper.parent_idle()  # this process only waits now: its core is the helper's
+    if helper is None:
+        half = _half(dsm.design, methods, lim_m, **_with_cache(cache_m))
+    elif cache is None:
+        half = helper.result()
+    else:
+        half, added = helper.result()
+        cache_m.absorb(added)
+    modified, limit_m, others_m = half
+    t1 = table1(design, dsm)
+    t2 = table2(original, modified) if original.success and modified.success else []
+    others = {m: (others_o[m], others_m[m]) for m in others_o}
+    tables = {m: table2(o, mo) for m, (o, mo) in others.items() if o.success and mo.success}
+    limits = {"original": limit_o, "modified": limit_m}
+    distance = distance_rows({"causal": (original, modified), **others}, limits)
+    # the run's own check: the causal chain's steady non-uniformity, modified against original
+    if original.success and modified.success:
+        o, m = original.steady["nonuniformity_rms"], modified.steady["nonuniformity_rms"]
+        selection["causal_steady"] = {
+            "original": o,
+            "modified": m,
+            "variation_pct": 100.0 * (m / o - 1.0),
+        }
+        selection["worse"] = bool(m > o * (1 + 1e-9))
+        if selection["worse"]:
+            selection["message"] += (
+                "; WARNING: with the causal chain the modified design is less uniform in steady "
+                "state "
+                f"({o:.4g} -> {m:.4g} m)"
+            )
+    return StudyResult(
+        dsm=dsm,
+        original=original,
+        modified=modified,
+        table1=t1,
+        table2=t2,
+        seconds=time.perf_counter() - t0,
+        methods=tuple(dict.fromkeys(("causal", *methods))),
+        others=others,
+        distance=distance,
+        tables=tables,
+        selection=selection,
+    )
+
+
+TRADEOFF_KEYS = (
+    "max_e_yt",
+    "max_e_yni",
+    "max_e_phi",
+    "last_max_e_yt",
+    "last_max_e_yni",
+    "last_max_e_phi",
+    "rms_e_eta",
+    "floor_e_eta",
+    "avg_rms_f",
+)
+
+
+def _select_pair(designs, i, chosen, spawn, cache=None) -> None:
+    """``chosen[i]`` and, through ``spawn`` beside it, ``chosen[i + 1]``: the DSM of each
+    bound depends on its design alone (not on the redefinitions' cache), so the next one can
+    run on the other core; the same code on the same inputs, so the sequential numbers."""
+    kept = hasattr(cache, "get_selection")
+
+    def seen(d):
+        return kept and cache.has_selection(content_hash(d))
+
+    helper = None
+    if spawn and i + 1 < len(designs) and not seen(designs[i + 1]) and not seen(designs[i]):
+        helper = spawn(select_modification, designs[i + 1])
+    try:
+        chosen[i] = cached_selection(designs[i], cache)
+    except BaseException:
+        if helper is not None and hasattr(helper, "cancel"):
+            helper.cancel()
+        raise
+    if helper is not None:
+        chosen[i + 1] = helper.result()
+        if kept:
+            cache.put_selection(content_hash(designs[i + 1]), chosen[i + 1])
+
+
+def floor_tradeoff(
+    design: FeederDesign, ratios, *, callback=None, spawn=None, cache=None, starts_spawn=None
+) -> list:
+    """The study for each bound on the modified design's NMP floor (``dsm.max_floor_ratio``).
+
+    What the tray's uniformity gains against what the imposed outputs lose (``limits``): per
+    bound, the floor ratio reached, the DSM cost (Eq. 21), the percent variation of the Table-2
+    rows in ``TRADEOFF_KEYS`` and the modified design's imposed error RMS per output.
+
+    Parameters
+    ----------
+    design : FeederDesign
+        The original design.
+    ratios : sequence of float or None
+        The bounds; ``None`` is the unbounded objective.  Every bound is checked before the
+        first study.
+    callback : callable, optional
+        ``callback(i, ratio, study)`` after each study.
+    spawn, starts_spawn : callable, optional
+        Passed to ``run_study``; ``spawn`` also computes the next bound's DSM beside this one's.
+    cache : RedefinitionCache, optional
+        The redefinitions' (``run_study``); the original design is the same for every bound,
+        so it is solved once.
+
+    Returns
+    -------
+    list of dict
+        One row per bound.
+    """
+    bounded = [
+        design.with_floor_ratio(r) for r in ratios
+    ]  # every bound checked before the first study
+    rows = []
+    chosen = [None] * len(bounded)  # select_modification of each bound, two at a time
+    for i, (r, d) in enumerate(zip(ratios, bounded, strict=True)):
+        if chosen[i] is None:
+            _select_pair(bounded, i, chosen, spawn, cache)
+        st = run_study(
+            d, spawn=spawn, cache=cache, modification=chosen[i], starts_spawn=starts_spawn
+        )
+        chosen[i] = None
+        if callback is not None:
+            callback(i, r, st)
+        if not st.success:
+            rows.append(
+                {
+                    "max_floor_ratio": r,
+                    "success": False,
+                    "message": st.original.message
+                    if not st.original.success
+                    else st.modified.message,
+                }
+            )
+            continue
+        t2 = {row["key"]: row for row in st.table2}
+        rows.append(
+            {
+                "max_floor_ratio": r,
+                "success": True,
+                "floor_ratio": t2["floor_e_eta"]["modified"] / t2["floor_e_eta"]["original"],
+                "dsm_cost": st.dsm.cost_final,
+                "variation_pct": {k: t2[k]["variation_pct"] for k in TRADEOFF_KEYS},
+                "imposed_rms": {o: st.modified.metrics.errors[o]["rms"] for o in design.outputs},
+                "p": {n: float(v) for n, v in zip(st.dsm.names, st.dsm.p, strict=True)},
+                "seconds": st.seconds,
+            }
+        )
+    return rows

@@ -1,0 +1,10 @@
+"""The inverse dynamics of one design (Eqs. 2-10): partition, internal dynamics, redefinition.
+
+- ``partition``: the QR of B and the output map (Eqs. 2-5);
+- ``internal``: the internal dynamics, its poles and the transmission zeros (Eq. 7);
+- ``frequency``: the chain and the exact inverse harmonic by harmonic;
+- ``redefinition/``: the fictitious output that makes Eq. 9 regular and stable (Eqs. 8-9);
+- ``inversion``: the causal inversion (Eqs. 9, 6, 10);
+- ``discretization``: RK4 and the exact discretization, and their recurrences;
+- ``simulation``: the run of Eq. 1 from rest, one plant or many lifted.
+"""

@@ -1,0 +1,19 @@
+"""One solve of one design: the causal chain or a yardstick, verified (SPEC §3-5, Fig. 2).
+
+- ``solve``: builds the system and the reference once, then dispatches to a method;
+- ``causal``: the causal chain, its alternatives verified and the pick made;
+- ``alternatives``: the ways the chain can go (assigned, relaxed bound, collocated);
+- ``motion``: the exact periodic motion as the drive, inverted mode by mode;
+- ``methods``: the yardsticks' forces as methods;
+- ``verification``: what every method shares: the run, the prediction, the figures;
+- ``metrics``: Table 2's errors and histories.
+
+:data:`METHODS` is the one registry of the solve methods (name -> what it is, in order).
+"""
+
+METHODS = {
+    "causal": "the paper's: output redefinition, then the causal inverse from rest",
+    "periodic": "exact periodic inverse (a yardstick: not causal)",
+    "uniform": "best-uniformity periodic forces (a yardstick)",
+    "optimal": "least-squares forces from rest (a yardstick at the NMP floor)",
+}
