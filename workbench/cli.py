@@ -10,6 +10,7 @@ import sys
 
 import numpy as np
 
+from . import blas
 from .atomic import OutputPathError, check_output_path, write_json_atomic
 from .commands.common import EXIT_BAD_INPUT, check_session_arg
 from .commands.export import cmd_export_forces
@@ -23,7 +24,7 @@ from .modelfile import ModelFileError
 from .parsing import CliError, _parse_tolerances, _parse_vary
 from .runs import METHODS
 from .sessions import USER_SESSIONS, SessionError
-from .solver.design import DesignError
+from .solver.model.schema import DesignError
 
 # the dashboard's parsers, importable from here as before
 __all__ = ["CliError", "_parse_tolerances", "_parse_vary", "build_parser", "main"]
@@ -353,7 +354,7 @@ def check_number_args(args) -> None:
     """Every command-line number within the budget's limits, before any work."""
     import os
 
-    from .solver.budget import check_cli_number, max_workers
+    from .solver.model.budget import check_cli_number, max_workers
 
     for dest, name in NUMBER_OPTIONS.items():
         value = getattr(args, dest, None)
@@ -381,6 +382,7 @@ def _fail(args, message: str) -> int:
 
 
 def main(argv=None) -> int:
+    blas.apply()  # the process policy, for this process and the ones it starts (workbench/blas.py)
     parser = build_parser()
     try:
         args = parser.parse_args(argv)
@@ -414,7 +416,7 @@ def main(argv=None) -> int:
         OverflowError,
         RecursionError,
     ) as exc:
-        # a last net: numbers the budget (solver/budget.py) let through but the linear algebra
+        # a last net: numbers the budget (solver/model/budget.py) let through but the linear algebra
         # cannot take
         return _fail(
             args,

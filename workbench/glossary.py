@@ -1,7 +1,7 @@
 """The figures' names in words with their units, one place for the CLI, the page and recordings.
 
 A run stores its figures under short keys (``last_max_e_yt``, ``rms_y2``, ``avg_rms_f``: the
-keys of ``solver.robustness.table2_figures`` and of Table 2, SPEC §4); a person reads them as
+keys of ``solver.analysis.robustness.table2_figures`` and of Table 2, SPEC §4); a person reads them as
 "max e_yt, last period [µm]".  :func:`words` and :func:`unit` say what a key means,
 :func:`label` puts the two together with the unit scaled to the values shown
 (``format.scaled``), and :func:`axis_label` names a sweep's varied setting or physical
@@ -37,7 +37,7 @@ FIGURES = {
     "conveying_relative_spread": ("conveying spread / mean", "%"),
     "conveying_max_flight": ("max flight height", "m"),
 }
-#: a DSM design variable's kind (``solver.design``) -> its unit (Table 1)
+#: a DSM design variable's kind (``solver.model.design``) -> its unit (Table 1)
 KIND_UNITS = {
     "actuator_mass": "kg",
     "nodal_mass": "kg",
@@ -53,7 +53,7 @@ _PATTERNS = (
     (re.compile(r"(rms|max)_(f\d+)"), "force {1} {0}", "N"),
     (re.compile(r"conveying_speed_(node\d+)"), "conveying speed, {0}", "m/s"),
 )
-# the physical parameters' units by name (``solver.robustness.physical_parameters``)
+# the physical parameters' units by name (``solver.analysis.perturbation.physical_parameters``)
 _PARAMETER_UNITS = {"EI": "N m²", "rhoA": "kg/m", "alpha": "1/s", "beta": "s"}
 _ALIASES = {"frequency": "reference.frequency_hz", "amplitude": "reference.amplitude"}
 
@@ -106,7 +106,8 @@ def axis_unit(name: str, design=None) -> str:
     """The SI unit of a sweep's varied name ("" when it has none or is unknown)."""
     full = _ALIASES.get(name, name)
     if "." in full:
-        from .solver.design import TABLES, settings_fields
+        from .solver.model.design import TABLES
+        from .solver.model.schema import settings_fields
 
         section, _, field = full.partition(".")
         cls = TABLES.get(section, (None, True))
@@ -121,7 +122,7 @@ def axis_unit(name: str, design=None) -> str:
         return _PARAMETER_UNITS[name]
     if design is None:
         return ""
-    from .solver.robustness import physical_parameters
+    from .solver.analysis.perturbation import physical_parameters
 
     try:
         group = physical_parameters(design).get(name, (None, None))[1]

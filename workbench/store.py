@@ -36,7 +36,7 @@ import time
 from pathlib import Path
 
 from .atomic import atomic_path
-from .solver.redefinition import Redefinition, RedefinitionCache
+from .solver.inverse.redefinition import Redefinition, RedefinitionCache
 
 __all__ = ["ENV", "RedefinitionStore", "code_version", "default_store", "user_cache_dir"]
 
@@ -56,8 +56,8 @@ def code_version() -> str:
 
         h = hashlib.sha256()
         root = Path(__file__).resolve().parent / "solver"
-        for path in sorted(root.glob("*.py")):
-            h.update(path.name.encode())
+        for path in sorted(root.rglob("*.py")):
+            h.update(path.relative_to(root).as_posix().encode())
             h.update(path.read_bytes())
         h.update(f"numpy {numpy.__version__} scipy {scipy.__version__}".encode())
         h.update(fppath.describe().encode())
@@ -216,7 +216,7 @@ def _is_redefinition(obj) -> bool:
 
 def _is_selection(obj) -> bool:
     """``study.select_modification``'s (DSMResult, record) pair."""
-    from .solver.dsm import DSMResult
+    from .solver.dsm.homotopy import DSMResult
 
     return (
         isinstance(obj, tuple)

@@ -8,7 +8,7 @@ from pathlib import Path
 from ..modelfile import ModelFileError
 from ..parsing import CliError
 from ..sessions import SessionError
-from ..solver.design import DesignError
+from ..solver.model.schema import DesignError
 
 EXIT_BAD_INPUT = 2
 

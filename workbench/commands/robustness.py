@@ -83,7 +83,7 @@ def cmd_robustness(args) -> int:
 
     from ..distributed import Progress, nominal_drives, robustness
     from ..runs import with_integrator
-    from ..solver.robustness import DISTRIBUTIONS, expand_tolerances
+    from ..solver.analysis.perturbation import DISTRIBUTIONS, expand_tolerances
 
     t0 = time.perf_counter()
     design = with_integrator(load_model(args.model), args.integrator)

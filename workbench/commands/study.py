@@ -160,7 +160,7 @@ def cmd_study(args) -> int:
 
 
 def cmd_tradeoff(args) -> int:
-    from ..solver.study import floor_tradeoff
+    from ..solver.dsm.study import floor_tradeoff
 
     design = load_model(args.model)
     ratios = []
@@ -170,7 +170,7 @@ def cmd_tradeoff(args) -> int:
             ratios.append(None if item in ("none", "") else float(item))
         except ValueError:
             raise CliError(f"--ratios: {item!r} is not a number or 'none'") from None
-    from ..solver.budget import check_count
+    from ..solver.model.budget import check_count
 
     check_count("tradeoff.ratios", len(ratios))
     rows = floor_tradeoff(design, ratios)  # refuses a bad bound before the first study

@@ -65,7 +65,7 @@ def cmd_sweep(args) -> int:
     import time
 
     from ..distributed import Progress, sweep
-    from ..solver.robustness import SweepProblem, sweep_grid
+    from ..solver.analysis.sweeps import SweepProblem, sweep_grid
 
     t0 = time.perf_counter()
     design = load_model(args.model)

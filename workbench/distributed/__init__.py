@@ -1,6 +1,6 @@
 """Robustness studies and design sweeps on Dask distributed (``workbench robustness | sweep``).
 
-The numerics are the solver's (``workbench.solver.robustness``: the sampler, the open-loop
+The numerics are the solver's (``workbench.solver.analysis``: the sampler, the open-loop
 evaluation of one perturbed plant, the sweep point, the summaries); this module only spreads
 batches of them over processes, the way Dask's own documentation shows:
 

@@ -10,7 +10,7 @@ import sys
 import time
 from collections.abc import Callable, Iterator, Sequence
 
-from ..solver.design import DesignError
+from ..solver.model.schema import DesignError
 
 
 class Progress:
@@ -71,9 +71,12 @@ def keep_freed_memory() -> bool:
 
 
 def _warm() -> int:
-    """Import the solver in a worker before the timed part (start-up, not sample work)."""
-    import workbench.solver.pipeline  # noqa: F401
-    import workbench.solver.robustness  # noqa: F401
+    """Set a Dask worker up before the timed part: the BLAS policy, the solver imported."""
+    import workbench.solver.analysis.robustness  # noqa: F401
+    import workbench.solver.pipeline.solve  # noqa: F401
+    from workbench import blas
+
+    blas.apply()
 
     return os.getpid()
 

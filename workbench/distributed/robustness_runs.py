@@ -6,14 +6,11 @@ import math
 import time
 from collections.abc import Callable, Mapping, Sequence
 
-from ..solver.design import DesignError, FeederDesign
-from ..solver.robustness import (
-    OpenLoopDrive,
-    RobustnessProblem,
-    expand_tolerances,
-    robustness_batch,
-    summarize_robustness,
-)
+from ..solver.analysis.perturbation import expand_tolerances
+from ..solver.analysis.robustness import OpenLoopDrive, RobustnessProblem, robustness_batch
+from ..solver.analysis.statistics import summarize_robustness
+from ..solver.model.design import FeederDesign
+from ..solver.model.schema import DesignError
 from .clusters import _warm, map_batches, n_workers, split
 
 
@@ -44,11 +41,11 @@ def nominal_drives(
         )
     if study is None:
         if "modified" in designs:
-            from ..solver.study import run_study
+            from ..solver.dsm.study import run_study
 
             study = run_study(design, cache=cache)
         else:
-            from ..solver.pipeline import solve
+            from ..solver.pipeline.solve import solve
 
             return {"original": OpenLoopDrive.from_solve("original", solve(design, cache=cache))}
     pairs = {"original": study.original, "modified": study.modified}
@@ -59,7 +56,7 @@ def nominal_drives(
 
 
 def _robustness_failure(problem: RobustnessProblem):
-    from ..solver.robustness import perturbed, sample_deviations
+    from ..solver.analysis.perturbation import perturbed, sample_deviations
 
     def failure(batch, reason):
         out = []

@@ -6,12 +6,8 @@ import time
 from collections.abc import Callable, Sequence
 
 from ..glossary import axis_unit
-from ..solver.design import FeederDesign
-from ..solver.robustness import (
-    SweepProblem,
-    sweep_batch,
-    sweep_grid,
-)
+from ..solver.analysis.sweeps import SweepProblem, sweep_batch, sweep_grid
+from ..solver.model.design import FeederDesign
 from .clusters import map_batches, n_workers, split
 
 

@@ -1,4 +1,4 @@
-"""Feeder model files (TOML): read into :class:`~workbench.solver.design.FeederDesign`.
+"""Feeder model files (TOML): read into :class:`~workbench.solver.model.design.FeederDesign`.
 
 Every field of the file is checked against a schema: a missing required field, an unknown
 field or a wrong type raises :class:`ModelFileError` whose message names the field and, when

@@ -6,19 +6,10 @@ import re
 import tomllib
 from pathlib import Path
 
-from ..solver.design import (
-    SETTINGS_TABLES,
-    Actuator,
-    Beam,
-    Damping,
-    DesignError,
-    DSMSettings,
-    FeederDesign,
-    ReferenceSettings,
-    Support,
-    field_key,
-    settings_fields,
-)
+from ..solver.model.design import FeederDesign
+from ..solver.model.schema import DesignError, field_key, settings_fields
+from ..solver.model.settings import SETTINGS_TABLES, DSMSettings, ReferenceSettings
+from ..solver.model.structure import Actuator, Beam, Damping, Support
 from .limits import MAX_MODEL_BYTES, ModelFileError, check_toml_shape, read_limited
 from .samples import read_samples_csv
 from .schema import REQUIRED_TABLES, SCHEMA, _check_table, _check_tables, _Lines, _number_list
@@ -66,7 +57,7 @@ def loads_model(text: str, path: str = "<model>", base: Path | None = None) -> F
 
     try:
         design = _build(doc, base, err)
-        from ..solver.budget import check_budget
+        from ..solver.model.budget import check_budget
 
         check_budget(design)  # work, memory and numbers within bounds before anything runs
     except DesignError as exc:
@@ -146,8 +137,8 @@ def _build(doc: dict, base: Path | None, err) -> FeederDesign:
             continue
         kw = _kwargs(cls, doc.get(table, {}))
         if cls is DSMSettings and "omega" not in kw:
-            # weights that mean the same on any reference (solver.dsm.default_omega)
-            from ..solver.dsm import default_omega
+            # weights that mean the same on any reference (solver.dsm.problem.default_omega)
+            from ..solver.dsm.problem import default_omega
 
             kw["omega"] = default_omega(settings["reference"])
         settings[table] = cls(**kw)

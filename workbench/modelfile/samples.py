@@ -6,10 +6,8 @@ import csv
 import math
 from pathlib import Path
 
-from ..solver.design import (
-    DesignError,
-    FeederDesign,
-)
+from ..solver.model.design import FeederDesign
+from ..solver.model.schema import DesignError
 from .limits import MAX_SAMPLES_BYTES, MAX_SAMPLES_ROWS, read_limited
 
 

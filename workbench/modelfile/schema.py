@@ -5,11 +5,8 @@ from __future__ import annotations
 import re
 from dataclasses import MISSING
 
-from ..solver.design import (
-    TABLES,
-    field_key,
-    settings_fields,
-)
+from ..solver.model.design import TABLES
+from ..solver.model.schema import field_key, settings_fields
 from .limits import NUM
 
 TOML_TYPES = {

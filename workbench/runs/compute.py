@@ -24,7 +24,7 @@ def run_cache(cache=None):
     ``WORKBENCH_CACHE_DIR`` set, once across runs and processes (``store``)."""
     if cache is not None:
         return cache
-    from ..solver.redefinition import RedefinitionCache
+    from ..solver.inverse.redefinition.cache import RedefinitionCache
     from ..store import default_store
 
     store = default_store()  # (an empty cache is falsy: tested against None)
@@ -32,7 +32,7 @@ def run_cache(cache=None):
 
 
 def compute_solve(design, settings, callback=None, cache=None, progress=None):
-    from ..solver.pipeline import solve
+    from ..solver.pipeline.solve import solve
 
     # a lone solve may have the second core to itself: its redefinition's starts then run
     # two at a time (the outcome is the sequential one)
@@ -46,13 +46,13 @@ def compute_solve(design, settings, callback=None, cache=None, progress=None):
 
 
 def compute_dsm(design, settings, callback=None, cache=None, progress=None):
-    from ..solver.modification import structural_modification
+    from ..solver.dsm.modification import structural_modification
 
     return structural_modification(design, callback=callback)
 
 
 def compute_study(design, settings, callback=None, cache=None, progress=None):
-    from ..solver.study import run_study
+    from ..solver.dsm.study import run_study
 
     methods = tuple(settings.get("methods", ("causal",)))
     return run_study(
@@ -66,7 +66,7 @@ def compute_study(design, settings, callback=None, cache=None, progress=None):
 
 
 def compute_tradeoff(design, settings, callback=None, cache=None, progress=None):
-    from ..solver.study import floor_tradeoff
+    from ..solver.dsm.study import floor_tradeoff
 
     ratios = [None if r is None else float(r) for r in settings.get("ratios", DEFAULT_RATIOS)]
     t0 = time.perf_counter()
@@ -87,7 +87,7 @@ def compute_tradeoff(design, settings, callback=None, cache=None, progress=None)
 
 
 def _need(kind, settings, key):
-    from ..solver.design import DesignError
+    from ..solver.model.schema import DesignError
 
     if key not in settings:
         raise DesignError(

@@ -4,16 +4,13 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field, fields
 
+from ..solver.pipeline import METHODS as _SOLVE_METHODS
+
 # bounds on the modified design's NMP floor (x the original's) of a trade-off
 DEFAULT_RATIOS = (None, 4.0, 3.0, 2.0, 1.5)
 
-METHODS = {
-    "causal": "the paper's: output redefinition, then the causal inverse from rest",
-    "periodic": "exact periodic inverse (a yardstick: not causal)",
-    "uniform": "best-uniformity periodic forces (a yardstick)",
-    "optimal": "least-squares forces from rest (a yardstick at the NMP floor)",
-}
-"""The solve methods (``solver.pipeline.METHODS``, in its order) and what each one is."""
+METHODS = _SOLVE_METHODS
+"""The solve methods and what each one is (the solver's registry, ``solver.pipeline``)."""
 
 
 # ------------------------------------------------------------------ the record

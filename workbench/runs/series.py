@@ -112,13 +112,13 @@ def _grid_keys(arrays: dict, prefixes, extra=()) -> list:
 
 
 def attach_conveying(res):
-    """The result with its conveying figures (``solver.conveying``) computed once and kept
+    """The result with its conveying figures (``solver.analysis.conveying``) computed once and kept
     (``res.conveying``, its time in ``res.timings["conveying_s"]``); the reports and the
     dashboard only read them.  A frozen result is copied (``dataclasses.replace``), so the
     caller keeps what this returns."""
     if res is None or getattr(res, "conveying", None) is not None or not res.success:
         return res
-    from ..solver.conveying import conveying_of_run
+    from ..solver.analysis.conveying import conveying_of_run
 
     conv = conveying_of_run(res)
     if conv is None:
