@@ -1,8 +1,8 @@
 """The figures' names in words with their units, one place for the CLI, the page and recordings.
 
 A run stores its figures under short keys (``last_max_e_yt``, ``rms_y2``, ``avg_rms_f``: the
-keys of ``solver.analysis.robustness.table2_figures`` and of Table 2, SPEC §4); a person reads them as
-"max e_yt, last period [µm]".  :func:`words` and :func:`unit` say what a key means,
+keys of ``solver.analysis.robustness.table2_figures`` and of Table 2, SPEC §4); a person
+reads them as "max e_yt, last period [µm]".  :func:`words` and :func:`unit` say what a key means,
 :func:`label` puts the two together with the unit scaled to the values shown
 (``format.scaled``), and :func:`axis_label` names a sweep's varied setting or physical
 parameter with its unit.  Per-coordinate keys (``rms_<label>``, ``max_<label>``) are read

@@ -147,7 +147,23 @@ def solve_report(res) -> dict:
             doc["nmp_floor"]["achieved_rms"] = m.summary["rms_e_eta"]
     doc["timings"] = {k: float(v) for k, v in res.timings.items()}
     doc.update(conveying_report(res))
+    doc.update(actuator_report(res))
     return doc
+
+
+def actuator_report(res) -> dict:
+    """``{"actuators": {"f1": ...}}``: each actuator's stroke, peak force and mean power
+    against its ratings (``solver.analysis.actuators``), for a run with a simulation."""
+    if res.metrics is None or res.system is None:
+        return {}
+    from .solver.analysis.actuators import actuator_duty_of_run
+
+    duty = actuator_duty_of_run(res)
+    return (
+        {"actuators": {f: d.as_dict() for f, d in zip(res.system.forces, duty, strict=True)}}
+        if duty
+        else {}
+    )
 
 
 def conveying_report(res) -> dict:

@@ -184,21 +184,33 @@ def print_conveying(c, title: str = "conveying") -> None:
         )
 
 
+def _share(x) -> str:
+    return "not rated" if x is None else f"{100 * x:.1f} %"
+
+
 def print_actuators(rows) -> None:
-    """Each actuator's stroke, peak force and mean power against its ratings."""
+    """Each actuator's stroke, peak force and mean power against its ratings (the model
+    file's ``max_stroke`` and ``max_force``)."""
     print(
-        f"actuators:  {'stroke':>9s} {'rating':>9s} {'peak force':>11s} {'rating':>9s} "
-        f"{'mean power':>11s}"
+        "actuators (stroke and peak force over the run, against the ratings; mean power over "
+        "the last period):"
+    )
+    print(
+        f"  {'':6s} {'stroke':>9s} {'rating':>9s} {'share':>9s}   {'peak force':>10s} "
+        f"{'rating':>9s} {'share':>9s}   {'mean power':>10s}"
     )
     for name, a in rows.items():
-        flags = [
-            w for w, over in (("stroke", a["stroke_over"]), ("force", a["force_over"])) if over
+        over = [
+            w
+            for w, share in (("stroke", a["stroke_share"]), ("force", a["force_share"]))
+            if share is not None and share > 1.0
         ]
         print(
-            f"  {name:6s}  {eng(a['stroke'], 'm'):>9s} {eng(a['stroke_rating'], 'm'):>9s} "
-            f"{eng(a['peak_force'], 'N'):>11s} {eng(a['force_rating'], 'N'):>9s} "
-            f"{eng(a['mean_power'], 'W'):>11s}"
-            + (f"   over the {' and '.join(flags)} rating" if flags else "")
+            f"  {name:6s} {eng(a['stroke'], 'm'):>9s} {eng(a['max_stroke'], 'm'):>9s} "
+            f"{_share(a['stroke_share']):>9s}   {eng(a['peak_force'], 'N'):>10s} "
+            f"{eng(a['max_force'], 'N'):>9s} {_share(a['force_share']):>9s}   "
+            f"{eng(a['mean_power'], 'W'):>10s}"
+            + (f"   OVER the {' and '.join(over)} rating{'s' * (len(over) > 1)}" if over else "")
         )
 
 

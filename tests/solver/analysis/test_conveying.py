@@ -322,3 +322,48 @@ def test_importing_the_solver_compiles_and_loads_no_numba():
     )
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert r.stdout.split() == ["False", "False"]
+
+
+@pytest.mark.parametrize("Y, inclination", [(0.5e-3, 0.0), (0.5e-3, 8.0), (0.15e-3, 0.0)])
+def test_the_throw_number_against_the_harmonic_formula(Y, inclination):
+    """A harmonic vertical motion Y sin(wt): Gamma = Y w^2 / (g cos beta), the classical
+    throw number; the part flies exactly when Gamma > 1."""
+    t = np.arange(0, 6 * T + 5e-6, 1e-5)
+    ay = -Y * W**2 * np.sin(W * t)
+    st = ConveyingSettings(mu_s=0.5, mu_k=0.4, inclination_deg=inclination)
+    c = conveying(t, 0 * t, ay, 0 * t, T, st)
+    (node,) = c.nodes
+    hand = Y * W**2 / (G * math.cos(math.radians(inclination)))
+    # the samples every 1e-5 s catch the peak of sin to 1 - (w dt)^2 / 8 (6e-6)
+    assert node.throw_number == pytest.approx(hand, rel=1e-5)
+    assert (node.shares["flight"] > 0) == (hand > 1)
+    assert c.as_dict()["nodes"]["node1"]["throw_number"] == node.throw_number
+
+
+def test_the_paper_solves_throw_numbers_are_stored_and_printed(paper_solve, capsys):
+    """The solve's conveying block holds Gamma per node; each node's Gamma from its own
+    tray accelerations (an independent evaluation of -a_n / (g cos phi))."""
+    from workbench.commands.solve import print_conveying
+    from workbench.reports import solve_report
+    from workbench.runs import attach_conveying
+    from workbench.solver.analysis.conveying import tray_accelerations
+
+    res = attach_conveying(paper_solve)
+    doc = solve_report(res)
+    sim, sys_ = res.simulation, res.system
+    zdd = tray_accelerations(sys_, sim.z, sim.zdot, res.inversion.f)
+    i0 = int(np.searchsorted(sim.t, res.conveying.window[0]))
+    d = -1.0  # the paper's parts travel towards -x
+    for k in range(1, 6):
+        ax, ay = d * zdd[i0:, sys_.index("xt")], zdd[i0:, sys_.index(f"y{k}")]
+        ph = d * sim.z[i0:, sys_.index(f"phi{k}")]
+        a_n = -ax * np.sin(ph) + ay * np.cos(ph)
+        hand = np.max(-a_n / (G * np.cos(ph)))
+        assert doc["conveying"]["nodes"][f"node{k}"]["throw_number"] == pytest.approx(
+            hand, rel=1e-9
+        )
+    print_conveying(doc["conveying"])
+    out = capsys.readouterr().out
+    assert "throw no." in out and "above 1 the part lifts off" in out
+    g2 = doc["conveying"]["nodes"]["node2"]["throw_number"]
+    assert f"{g2:.2f}" in out and g2 > 1

@@ -53,7 +53,11 @@ Outputs (over the steady periods, the last ``steady_periods`` reference periods 
 the mean conveying speed (relative displacement along the conveying direction over the
 window divided by its length [m/s]), the share of each phase (shares sum to 1), the largest
 flight height [m] (at the samples), the first lift-off time [s]; for the tray the speed's
-spread from node to node (max - min [m/s], and relative to the mean speed's magnitude).
+spread from node to node (max - min [m/s], and relative to the mean speed's magnitude); and
+per node the throw number Gamma = max over the window of -a_n / (g cos(beta + phi)), the
+tray's downward normal acceleration over the normal share of gravity (the classical
+A w^2 sin(alpha) / (g cos beta) of a harmonic throw): P < 0, flight, happens exactly where
+that ratio exceeds 1, so a part lifts off iff Gamma > 1.
 """
 
 from __future__ import annotations
@@ -129,7 +133,8 @@ class NodeConveying:
     direction, relative to the tray), ``shares`` (phase -> share of the window),
     ``max_flight_height`` [m], ``first_flight`` [s] (None: no flight in the run),
     ``period_speeds`` [m/s] the mean speed in each period of the window (equal when the
-    part's motion is periodic: how steady the figure is)."""
+    part's motion is periodic: how steady the figure is), ``throw_number`` Gamma (module
+    docstring: above 1 the part lifts off)."""
 
     node: int
     speed: float
@@ -137,6 +142,7 @@ class NodeConveying:
     max_flight_height: float
     first_flight: float | None
     period_speeds: tuple = ()
+    throw_number: float = float("nan")
 
 
 @dataclass(frozen=True)
@@ -194,6 +200,7 @@ class ConveyingResult:
                     "max_flight_height": n.max_flight_height,
                     "first_flight_s": n.first_flight,
                     "period_speeds": list(n.period_speeds),
+                    "throw_number": n.throw_number,
                 }
                 for n in self.nodes
             },
@@ -354,8 +361,8 @@ def conveying(
     -------
     ConveyingResult
         Per node the mean speed [m/s], phase shares, largest hop [m], first lift-off [s] and
-        per-period speeds over the last ``settings.steady_periods`` periods (fewer if the
-        run is shorter); the speed's spread along the tray.
+        per-period speeds and throw number over the last ``settings.steady_periods`` periods
+        (fewer if the run is shorter); the speed's spread along the tray.
 
     Raises
     ------
@@ -391,6 +398,9 @@ def conveying(
         inclination_deg=settings.inclination_deg,
         gravity=settings.gravity,
     )
+    # the normal share of gravity g cos(beta + phi) at each node (direction d mirrors phi)
+    d = 1.0 if direction >= 0 else -1.0
+    g_n = settings.gravity * np.cos(math.radians(settings.inclination_deg) + d * phi.T)
     for j, node in enumerate(nodes):
         pm = part_motion(
             t,
@@ -416,6 +426,8 @@ def conveying(
                     float((pm.u[b] - pm.u[a]) / (t[b] - t[a]))
                     for a, b in zip(cuts[:-1], cuts[1:], strict=False)
                 ),
+                # -a_n / g_n = (g_n - P) / g_n: above 1 exactly where P < 0 (flight)
+                throw_number=float(np.max(1.0 - PP[j, i0:] / g_n[j, i0:])),
             )
         )
     return ConveyingResult(

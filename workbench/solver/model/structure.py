@@ -120,6 +120,24 @@ class Actuator:
         help="how the force enters: frame (SPEC §1, Eq. 24: from the frame on the actuator "
         "mass) or tray (between tray and actuator mass: only the s row)",
     )
+    # the drive's ratings, read against a run's peak force and stroke (analysis.actuators)
+    max_force: float | None = setting(
+        None,
+        type="number",
+        unit="N",
+        bounds="(0, inf)",
+        label="Force rating",
+        help="the actuator's rated peak force |f| (empty: not rated)",
+    )
+    max_stroke: float | None = setting(
+        None,
+        type="number",
+        unit="m",
+        bounds="(0, inf)",
+        label="Stroke rating",
+        help="the rated stroke: the largest |s|, the actuator mass's displacement relative to "
+        "the tray along the spring, from rest (empty: not rated)",
+    )
 
     def __post_init__(self):
         check_fields(self, f"actuators.{self.name}")
