@@ -469,18 +469,25 @@ def test_the_dashboard_appends_under_the_lock_and_keeps_unsaved_runs(tmp_path):
             "cli",
             RunRecord("dsm", summary={"i": 1}, arrays={"p": np.zeros(14)}),
         )
-        ds.pending = [(RunRecord("dsm", summary={"i": 2}, arrays={"p": np.ones(14)}), text)]
-        ds.session_name.value = "page"
+        ds.session_panel.pending = [
+            (RunRecord("dsm", summary={"i": 2}, arrays={"p": np.ones(14)}), text)
+        ]
+        ds.session_panel.session_name.value = "page"
         ds.save()
-        assert "Saved session page" in ds.status.object and ds.pending == []
+        assert "Saved session page" in ds.run_panel.status.object and ds.session_panel.pending == []
         assert [r.summary["i"] for r in load_session(tmp_path / "page").runs] == [1, 2]
         Session(name="other", model_text="name = 'another model'").save(tmp_path)
-        ds.pending = [(RunRecord("dsm", summary={"i": 3}, arrays={"p": np.ones(14)}), text)]
-        ds.session_name.value = "other"
+        ds.session_panel.pending = [
+            (RunRecord("dsm", summary={"i": 3}, arrays={"p": np.ones(14)}), text)
+        ]
+        ds.session_panel.session_name.value = "other"
         ds.save()
-        assert "Not saved" in ds.status.object and "another model" in ds.status.object
-        assert len(ds.pending) == 1  # not lost: a save under another name can follow
-        ds.session_name.value = "page"
+        assert (
+            "Not saved" in ds.run_panel.status.object
+            and "another model" in ds.run_panel.status.object
+        )
+        assert len(ds.session_panel.pending) == 1  # not lost: a save under another name can follow
+        ds.session_panel.session_name.value = "page"
         ds.save()
         assert [r.summary["i"] for r in load_session(tmp_path / "page").runs] == [1, 2, 3]
     finally:

@@ -182,11 +182,11 @@ def test_a_helpers_disk_hits_are_not_sent_back_as_its_results(tmp_path, paper_so
 def test_the_dashboard_server_keeps_its_workers_results_in_the_users_cache(tmp_path, monkeypatch):
     """``workbench serve`` without WORKBENCH_CACHE_DIR gives its workers the user's cache
     folder; an empty value (as the benchmarks set) keeps the store off."""
-    import workbench.app.dashboard as dash
+    import workbench.app.server as server
     from workbench.cli import main
     from workbench.store import default_store, user_cache_dir
 
-    monkeypatch.setattr(dash, "serve", lambda *a, **k: None)
+    monkeypatch.setattr(server, "serve", lambda *a, **k: None)
     monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "xdg"))
     monkeypatch.delenv(ENV, raising=False)
     assert main(["serve"]) == 0

@@ -6,7 +6,8 @@ ROOT = Path(__file__).resolve().parents[2]
 
 
 def test_a_study_shows_its_conveying_rows_and_the_speed_along_the_tray(paper_study, paper_design):
-    from workbench.app.dashboard import DashboardSession, conveying_tabs
+    from workbench.app.conveying_view import conveying_tabs
+    from workbench.app.dashboard import DashboardSession
     from workbench.runs import make_record
 
     record = make_record("study", paper_design, paper_study)
@@ -14,10 +15,10 @@ def test_a_study_shows_its_conveying_rows_and_the_speed_along_the_tray(paper_stu
     dash = DashboardSession(ROOT / "models" / "paper-feeder.toml", ROOT / "sessions")
     try:
         dash.show("study", record)
-        html = dash.table2.object
+        html = dash.results.table2.object
         spread = next(r for r in summary["table2"] if r["key"] == "conveying_spread")
         assert "conveying speed spread [m/s]" in html and f"{spread['variation_pct']:+.1f}" in html
-        names = list(dash.plots._names)
+        names = list(dash.results.figures.plots._names)
         assert "Conveying" in names
     finally:
         dash.close()

@@ -3,6 +3,8 @@
 import numpy as np
 import pytest
 
+from workbench.app.tables import solve_html, table1_html
+from workbench.app.tradeoff_view import tradeoff_html
 from workbench.reports import solve_report
 
 pytestmark = pytest.mark.slow  # see pyproject: `pytest -m "not slow"`
@@ -21,7 +23,7 @@ def dash():
 
 def test_a_solve_shows_its_errors_forces_and_floor(dash, paper_solve):
     doc = solve_report(paper_solve)
-    html = dash._solve_html(doc)
+    html = solve_html(doc)
     from workbench.app.format import eng
 
     assert "e_y2 (imposed)" in html and "<td>f1</td>" in html and "max e_yt" in html
@@ -54,7 +56,7 @@ def test_a_tradeoff_runs_as_a_job_and_shows_its_table(dash, paper_design):
     )
     free, bounded = summary["tradeoff"]
     assert bounded["floor_ratio"] <= 3.0 * (1 + 1e-6) < free["floor_ratio"]
-    html = dash._tradeoff_html(summary["tradeoff"])
+    html = tradeoff_html(summary["tradeoff"])
     assert "<td>none</td>" in html and "<td>x3</td>" in html
     assert f"{bounded['variation_pct']['last_max_e_yt']:+.1f} %" in html
 
@@ -64,16 +66,16 @@ def test_a_study_with_the_optimal_forces_shows_both_tables(dash, paper_design):
     tab then shows the causal Table 2 and the optimal one, each with its own figures."""
     from workbench.runs import execute
 
-    assert dash.run_settings("study") == {"methods": ["causal", "optimal"]}
-    dash.study_optimal.value = False
-    assert dash.run_settings("study") is None
-    dash.solve_method.value = "optimal"
-    assert dash.run_settings("solve") == {"method": "optimal"}
+    assert dash.run_panel.run_settings("study") == {"methods": ["causal", "optimal"]}
+    dash.run_panel.study_optimal.value = False
+    assert dash.run_panel.run_settings("study") is None
+    dash.run_panel.solve_method.value = "optimal"
+    assert dash.run_panel.run_settings("solve") == {"method": "optimal"}
     record = execute(paper_design, "study", {"methods": ["causal", "optimal"]})
     summary = record.summary
     assert record.ok and summary["optimal_table2"]
     dash.show("study", record)
-    html = dash.table2.object
+    html = dash.results.table2.object
     assert html.count("<table class='t2'>") == 2 and "least-squares forces from rest" in html
     opt = {r["key"]: r for r in summary["optimal_table2"]}
     causal = {r["key"]: r for r in summary["table2"]}
@@ -84,11 +86,11 @@ def test_a_study_with_the_optimal_forces_shows_both_tables(dash, paper_design):
     # the optimal forces of both designs have their own figure tab
     arrays = record.arrays
     assert arrays["optimal_original_f"].shape == arrays["original_f"].shape
-    assert "Forces, optimal" in dash.plots._names
+    assert "Forces, optimal" in dash.results.figures.plots._names
     # the Export forces tab: the modified design's last period at 7 kHz, from the run on show
-    assert dash.export_design.value == "modified" and not dash.export_btn.disabled
-    dash.export_rate.value = 7000.0
-    text = dash._export_csv().getvalue().splitlines()
+    assert dash.outputs.export_design.value == "modified" and not dash.outputs.export_btn.disabled
+    dash.outputs.export_rate.value = 7000.0
+    text = dash.outputs._export_csv().getvalue().splitlines()
     assert text[0] == "t [s],f1 [N],f2 [N],f3 [N]" and len(text) == 201
     # from the last period stored at the run's own step (runs.SERIES_KEYS: period_t, period_f)
     t, f = arrays["modified_period_t"], np.asarray(arrays["modified_period_f"], float)
@@ -120,14 +122,14 @@ def test_round_off_reads_as_zero_on_the_page(dash, paper_solve, paper_study, pap
     from its bound (a nodal mass at 9e-7 kg) print as 0, not as noise."""
     doc = solve_report(paper_solve)
     assert 0 < doc["errors"]["phi3"]["rms"] < 1e-9 * doc["errors"]["phi1"]["rms"]
-    html = dash._solve_html(doc)
+    html = solve_html(doc)
     assert "<td>e_phi3</td><td>0 deg</td><td>0 deg</td>" in html
     from workbench.reports import dsm_report
 
     params = dsm_report(paper_design, paper_study.dsm)["parameters"]
     tiny = [n for n, r in params.items() if 0 < abs(r["modified"] - r["lower"]) < 1e-6 * 3]
     assert tiny, "no parameter within round-off of its bound: nothing tested"
-    html = dash._table1_html(params, paper_design)
+    html = table1_html(params, paper_design)
     for n in tiny:
         row = html.split(f"<tr><td>{n}</td>")[1].split("</tr>")[0]
         assert "e-9" not in row and "e-6" not in row and ">0 kg" in row, row
@@ -175,32 +177,32 @@ def test_opening_a_session_shows_every_saved_input(tmp_path):
     )
     try:
         names = [r["name"] for r in a.state.dsm_table]
-        lo, hi, w = a.table1_inputs[names.index("kx")]
+        lo, hi, w = a.sidebar.table1_inputs[names.index("kx")]
         hi.value = 400000.0
-        a.table1_inputs[names.index("ma1")][2].value = 0.01
-        a.omega_w.value = "1e5, 1e4, 1"
-        side = a.params._widgets  # issue 31: the sidebar's own widgets (pn.Param's)
+        a.sidebar.table1_inputs[names.index("ma1")][2].value = 0.01
+        a.sidebar.omega_w.value = "1e5, 1e4, 1"
+        side = a.sidebar.params._widgets  # issue 31: the sidebar's own widgets (pn.Param's)
         side["frequency_hz"].value, side["EI"].value, side["amplitude"].value = 36.0, 2e5, 0.004
         assert a.state.valid
-        a.session_name.value = "inputs"
+        a.session_panel.session_name.value = "inputs"
         a.save()
-        assert a.open_select.value == (
+        assert a.session_panel.open_select.value == (
             str(tmp_path),
             "inputs",
         )  # the session just saved is selected
-        assert "paper-study (shipped)" in a.open_select.options
+        assert "paper-study (shipped)" in a.session_panel.open_select.options
     finally:
         a.close()
     b = DashboardSession(
         ROOT / "models" / "paper-feeder.toml", tmp_path, shipped_root=ROOT / "sessions"
     )
     try:
-        assert b.table1_inputs[names.index("kx")][1].value != 400000.0
-        b.open_select.value = (str(tmp_path), "inputs")
+        assert b.sidebar.table1_inputs[names.index("kx")][1].value != 400000.0
+        b.session_panel.open_select.value = (str(tmp_path), "inputs")
         b.open()
-        assert b.table1_inputs[names.index("kx")][1].value == 400000.0
-        assert b.table1_inputs[names.index("ma1")][2].value == 0.01
-        side = b.params._widgets
+        assert b.sidebar.table1_inputs[names.index("kx")][1].value == 400000.0
+        assert b.sidebar.table1_inputs[names.index("ma1")][2].value == 0.01
+        side = b.sidebar.params._widgets
         assert (side["frequency_hz"].value, side["EI"].value, side["amplitude"].value) == (
             36.0,
             2e5,
@@ -210,7 +212,7 @@ def test_opening_a_session_shows_every_saved_input(tmp_path):
         for n in SIDEBAR:  # every sidebar field shows the stored state
             assert side[n].value == getattr(b.state, n), n
         assert b.state.to_design() == stored
-        assert [float(x) for x in b.omega_w.value.split(",")] == [1e5, 1e4, 1.0]
+        assert [float(x) for x in b.sidebar.omega_w.value.split(",")] == [1e5, 1e4, 1.0]
         kx = {r["name"]: r for r in b.state.dsm_table}["kx"]
         assert kx["upper"] == 400000.0 and b.state.omega == [1e5, 1e4, 1.0]
     finally:
@@ -228,7 +230,7 @@ def test_a_figure_tab_is_built_when_first_opened(paper_study, paper_design):
     try:
         d.layout()  # the page: the Tables tab is on show, so no figure is built yet
         d.show("study", record)
-        names = list(d.plots._names)
+        names = list(d.results.figures.plots._names)
         assert names[:7] == [
             "Forces (Fig. 5)",
             "Imposed (Fig. 6)",
@@ -238,23 +240,30 @@ def test_a_figure_tab_is_built_when_first_opened(paper_study, paper_design):
             "Rotations (Fig. 9)",
             "RMS (Fig. 10)",
         ]
-        lazy = [c for c in d.plots.objects if "lazy-figure" in c.css_classes]
+        lazy = [c for c in d.results.figures.plots.objects if "lazy-figure" in c.css_classes]
         assert names[-2:] == ["Harmonics (Fig. 3b)", "Conveying"]
         assert len(lazy) == len(names) == 9 and not any(c.objects for c in lazy)
         d.main_tabs.active = 1  # Figures: the active tab (Forces) is built, only it
         built = [bool(col.objects) for col in lazy]
         assert built[0] and not any(built[1:])
-        forces = d.plots.objects[0].objects[0].objects[0].object
+        forces = d.results.figures.plots.objects[0].objects[0].objects[0].object
         assert {r.name for r in forces.renderers} == {
             f"f{i} {w}" for i in (1, 2, 3) for w in ("original", "modified")
         }
-        d.plots.active = names.index("RMS (Fig. 10)")
-        rms = d.plots.objects[d.plots.active].objects[0].objects[0].object
+        d.results.figures.plots.active = names.index("RMS (Fig. 10)")
+        rms = (
+            d.results.figures.plots.objects[d.results.figures.plots.active]
+            .objects[0]
+            .objects[0]
+            .object
+        )
         line = next(r for r in rms.renderers if r.name == "e_yt modified")
         peak = float(np.max(np.abs(line.data_source.data["y"])))
         want = 1e3 * record.summary["modified"]["summary"]["max_e_yt"]
         assert abs(peak - want) <= 1e-6 * want
-        assert not d.plots.objects[1].objects  # the imposed errors: still not opened
+        assert not d.results.figures.plots.objects[
+            1
+        ].objects  # the imposed errors: still not opened
         d.build_all_figures()
         assert all(c.objects for c in lazy)
     finally:
@@ -278,12 +287,12 @@ def test_a_running_solve_shows_its_progress_never_an_animated_bar(no_store):
         end = time.monotonic() + 120
         while d.runner.status == "running" and time.monotonic() < end:
             d.poll()
-            values.append(d.progress.value)
-            texts.append(d.status.object)
+            values.append(d.run_panel.progress.value)
+            texts.append(d.run_panel.status.object)
             time.sleep(0.05)
         d.poll()
         assert d.runner.status == "done"
-        assert all(0 <= v <= 100 for v in values) and not d.progress.active
+        assert all(0 <= v <= 100 for v in values) and not d.run_panel.progress.active
         shown = [t for t in dict.fromkeys(texts) if "zeros assigned in closed form" in t]
         assert shown, texts[-5:]
         assert values == sorted(values)
@@ -300,11 +309,13 @@ def test_a_figure_that_cannot_be_drawn_says_so_in_its_tab():
         def broken():
             raise KeyError("modified_z")
 
-        d._set_plots([("Forces (Fig. 5)", broken), ("Harmonics (Fig. 3b)", d._harmonics_plot)])
-        (shown,) = d.plots.objects[0].objects
+        d.results.figures.set(
+            [("Forces (Fig. 5)", broken), ("Harmonics (Fig. 3b)", d.results.harmonics)]
+        )
+        (shown,) = d.results.figures.plots.objects[0].objects
         assert "could not be drawn" in shown.object and "modified_z" in shown.object
-        d.plots.active = 1  # the other tab still builds
-        assert d.plots.objects[1].objects[0].object.renderers
+        d.results.figures.plots.active = 1  # the other tab still builds
+        assert d.results.figures.plots.objects[1].objects[0].object.renderers
     finally:
         d.close()
 
@@ -322,7 +333,7 @@ def test_the_shown_run_says_where_its_fictitious_output_came_from(dash, paper_de
     again = solve(paper_design, cache=cache)
     assert again.redefinition.cached
     fb = solve(replace(paper_design, redefinition=replace(paper_design.redefinition, sigma=1e5)))
-    notes = [dash._solve_html(solve_report(r)) for r in (cold, again, fb)]
+    notes = [solve_html(solve_report(r)) for r in (cold, again, fb)]
     assert "design: zeros assigned in closed form (7 kept, 1 moved, 3 infinite)" in notes[0]
     assert "from the cache: the same result" in notes[1] and "cache" not in notes[0]
     assert "design: the collocated fallback" in notes[2]
@@ -351,22 +362,22 @@ def test_a_session_saved_from_the_page_is_a_lab_notebook(tmp_path):
 
     a = DashboardSession(ROOT / "models" / "paper-feeder.toml", tmp_path)
     try:
-        side = a.params._widgets
+        side = a.sidebar.params._widgets
         side["duration"].value = 0.15  # short runs
         first = a.state.model_text()
         a.run("solve")
         _finish(a)
-        assert "unsaved run 1" in a.provenance.object
+        assert "unsaved run 1" in a.results.provenance.object
         side["frequency_hz"].value = 36.0
         second = a.state.model_text()
         a.run("solve")
         _finish(a)
         side["EI"].value = 2e5  # edited after the runs: they keep their own designs
-        assert a.stale.visible
-        a.session_name.value = "nb"
+        assert a.results.stale.visible
+        a.session_panel.session_name.value = "nb"
         a.save()
-        assert "2 run(s)" in a.status.object, a.status.object
-        assert "run-0002 of session nb" in a.provenance.object
+        assert "2 run(s)" in a.run_panel.status.object, a.run_panel.status.object
+        assert "run-0002 of session nb" in a.results.provenance.object
         edited = a.state.model_text()
     finally:
         a.close()
@@ -381,15 +392,17 @@ def test_a_session_saved_from_the_page_is_a_lab_notebook(tmp_path):
     assert r.returncode == 0, r.stdout[-3000:] + r.stderr
     b = DashboardSession(ROOT / "models" / "paper-feeder.toml", tmp_path)
     try:
-        b.open_select.value = (str(tmp_path), "nb")
+        b.session_panel.open_select.value = (str(tmp_path), "nb")
         b.open()
-        assert b.state.EI == 2e5 and b.params._widgets["EI"].value == 2e5
-        assert b.stale.visible  # the results on show are run-0002's, not the edited design's
-        assert "solve from run-0002" in b.provenance.object
-        assert list(b.runs_select.options.values()) == ["run-0002", "run-0001"]
-        b.runs_select.value = "run-0001"
+        assert b.state.EI == 2e5 and b.sidebar.params._widgets["EI"].value == 2e5
+        assert (
+            b.results.stale.visible
+        )  # the results on show are run-0002's, not the edited design's
+        assert "solve from run-0002" in b.results.provenance.object
+        assert list(b.session_panel.runs_select.options.values()) == ["run-0002", "run-0001"]
+        b.session_panel.runs_select.value = "run-0001"
         b.delete_run()
-        assert "Deleted run-0001" in b.status.object
+        assert "Deleted run-0001" in b.run_panel.status.object
         assert [r.id for r in load_session(tmp_path / "nb").runs] == ["run-0002"]
     finally:
         b.close()
@@ -404,41 +417,45 @@ def test_validation_clears_when_fixed_and_speaks_the_users_words(tmp_path):
 
     d = DashboardSession(ROOT / "models" / "paper-feeder.toml", tmp_path)
     try:
-        side, red = d.params._widgets, "2px solid #d62728"
+        side, red = d.sidebar.params._widgets, "2px solid #d62728"
         side["EI"].value = -1.0
-        assert side["EI"].styles["outline"] == red and d.buttons["solve"].disabled
-        assert d.errors.visible and d.state.param["EI"].label in d.errors.object
+        assert side["EI"].styles["outline"] == red and d.run_panel.buttons["solve"].disabled
+        assert d.sidebar.errors.visible and d.state.param["EI"].label in d.sidebar.errors.object
         side["EI"].value = 2e5
-        assert side["EI"].styles["outline"] == "none" and not d.errors.visible
-        assert not d.buttons["solve"].disabled and not d.rb_button.disabled
-        original = d.omega_w.value
-        d.omega_w.value = "1e5, x"
-        assert d.omega_w.styles["outline"] == red and d.buttons["solve"].disabled
+        assert side["EI"].styles["outline"] == "none" and not d.sidebar.errors.visible
+        assert not d.run_panel.buttons["solve"].disabled and not d.run_panel.rb_button.disabled
+        original = d.sidebar.omega_w.value
+        d.sidebar.omega_w.value = "1e5, x"
+        assert d.sidebar.omega_w.styles["outline"] == red and d.run_panel.buttons["solve"].disabled
         side["EI"].value = 1.93e5  # another edit keeps the unread text's error
-        assert "dsm.omega" in d.state.errors and d.buttons["study"].disabled
-        d.session_name.value = "bad"
+        assert "dsm.omega" in d.state.errors and d.run_panel.buttons["study"].disabled
+        d.session_panel.session_name.value = "bad"
         d.save()
-        assert d.status.object.startswith("Not saved: fix the fields marked in red")
-        assert "not a list of numbers" in d.status.object and not (tmp_path / "bad").exists()
-        d.omega_w.value = original
-        assert d.state.errors == {} and d.omega_w.styles["outline"] == "none"
-        assert not any(b.disabled for b in d.job_buttons.values())
+        assert d.run_panel.status.object.startswith("Not saved: fix the fields marked in red")
+        assert (
+            "not a list of numbers" in d.run_panel.status.object and not (tmp_path / "bad").exists()
+        )
+        d.sidebar.omega_w.value = original
+        assert d.state.errors == {} and d.sidebar.omega_w.styles["outline"] == "none"
+        assert not any(b.disabled for b in d.run_panel.job_buttons.values())
         side["duration"].value = 1e9  # too many steps: the simulated time was edited, not ts
         assert list(d.state.errors) == ["simulation.duration"]
         assert side["duration"].styles["outline"] == red
         assert side["ts"].styles["outline"] == "none"
         side["duration"].value = 0.3
         assert d.state.valid
-        d.tradeoff_ratios.value = "none, x"
+        d.run_panel.tradeoff_ratios.value = "none, x"
         d.run("tradeoff")
-        assert "'x' is not a number" in d.notice.object
-        assert "could not convert" not in d.notice.object
-        d.sw_vary.value = "frequency=30:40"
+        assert "'x' is not a number" in d.run_panel.notice.object
+        assert "could not convert" not in d.run_panel.notice.object
+        d.run_panel.sw_vary.value = "frequency=30:40"
         d.run_sweep()
-        assert d.notice.object.startswith("Sweep: 'frequency=30:40' is not NAME=LO:HI:N")
-        d.rb_tolerances.value = "kx=-5%"
+        assert d.run_panel.notice.object.startswith("Sweep: 'frequency=30:40' is not NAME=LO:HI:N")
+        d.run_panel.rb_tolerances.value = "kx=-5%"
         d.run_robustness()
-        assert d.notice.object == "Robustness: kx: must be a percentage in [0, 50], got -5"
+        assert (
+            d.run_panel.notice.object == "Robustness: kx: must be a percentage in [0, 50], got -5"
+        )
         assert d.runner.status != "running"
     finally:
         d.close()
@@ -457,15 +474,18 @@ def test_a_shipped_name_is_refused_and_a_busy_port_named_in_one_line(tmp_path, c
         ROOT / "models" / "paper-feeder.toml", tmp_path, shipped_root=ROOT / "sessions"
     )
     try:
-        d.session_name.value = "paper-study"
+        d.session_panel.session_name.value = "paper-study"
         d.save()
-        assert "shipped with the workbench" in d.status.object and "paper-study-mine" in (
-            d.status.object
+        assert "shipped with the workbench" in d.run_panel.status.object and "paper-study-mine" in (
+            d.run_panel.status.object
         )
         assert not (tmp_path / "paper-study").exists()
-        d.open_select.value = (str(ROOT / "sessions"), "paper-study")
+        d.session_panel.open_select.value = (str(ROOT / "sessions"), "paper-study")
         d.open()
-        assert d.session_name.value == "paper-study-mine" and d.delete_run_btn.disabled
+        assert (
+            d.session_panel.session_name.value == "paper-study-mine"
+            and d.session_panel.delete_run_btn.disabled
+        )
     finally:
         d.close()
     with socket.socket() as busy:

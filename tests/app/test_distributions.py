@@ -51,7 +51,10 @@ def test_the_dashboard_shows_a_stored_robustness_run_and_a_sweep(robustness_reco
     d = DashboardSession(ROOT / "models" / "paper-feeder.toml", ROOT / "sessions")
     try:
         d.show("robustness", robustness_record)
-        assert "Robustness" in d.plots._names and "Harmonics (Fig. 3b)" in d.plots._names
+        assert (
+            "Robustness" in d.results.figures.plots._names
+            and "Harmonics (Fig. 3b)" in d.results.figures.plots._names
+        )
         sweep = {
             "name": "paper-feeder",
             "run": "solve",
@@ -74,8 +77,11 @@ def test_the_dashboard_shows_a_stored_robustness_run_and_a_sweep(robustness_reco
             ],
         }
         d.show("sweep", RunRecord("sweep", summary=sweep))
-        assert d.plots._names[0] == "Sweep" and "Robustness" in d.plots._names
-        fig = d.plots.objects[0].objects[0].object
+        assert (
+            d.results.figures.plots._names[0] == "Sweep"
+            and "Robustness" in d.results.figures.plots._names
+        )
+        fig = d.results.figures.plots.objects[0].objects[0].object
         line = next(
             r
             for r in fig.renderers
@@ -91,14 +97,14 @@ def test_a_robustness_run_from_the_dashboard_goes_through_the_worker(tmp_path):
 
     d = DashboardSession(ROOT / "models" / "paper-feeder.toml", ROOT / "sessions")
     try:
-        d.rb_tolerances.value = "springs=5%"
+        d.run_panel.rb_tolerances.value = "springs=5%"
         d.run_robustness()
         assert (
-            "tolerance.springs: names no physical parameter or group" in d.notice.object
+            "tolerance.springs: names no physical parameter or group" in d.run_panel.notice.object
             and d.runner.status != "running"
         )
-        d.rb_tolerances.value = "kx=2%, ka2=2%"
-        d.rb_samples.value = 3
+        d.run_panel.rb_tolerances.value = "kx=2%, ka2=2%"
+        d.run_panel.rb_samples.value = 3
         d.run_robustness()
         assert d.runner.kind == "robustness"
         import time
@@ -110,20 +116,23 @@ def test_a_robustness_run_from_the_dashboard_goes_through_the_worker(tmp_path):
             time.sleep(0.1)
         assert d.runner.status == "done", d.runner.message
         assert any("robustness: 3 done" in s["text"] for s in d.runner.steps)
-        summary, arrays = d.pending[-1][0].summary, d.pending[-1][0].arrays
+        summary, arrays = (
+            d.session_panel.pending[-1][0].summary,
+            d.session_panel.pending[-1][0].arrays,
+        )
         assert (
             summary["samples"] == 3
             and set(summary["tolerances"]) == {"kx", "ka2"}
             and arrays["deviations"].shape == (3, 2)
         )
-        assert "Robustness" in d.plots._names
+        assert "Robustness" in d.results.figures.plots._names
         # saved from the page, the run keeps its settings and replays identically
         from workbench.sessions import load_session, replay
 
-        d.sessions_root = tmp_path
-        d.session_name.value = "rb-page"
+        d.session_panel.sessions_root = tmp_path
+        d.session_panel.session_name.value = "rb-page"
         d.save()
-        assert "Saved session rb-page" in d.status.object, d.status.object
+        assert "Saved session rb-page" in d.run_panel.status.object, d.run_panel.status.object
         sess = load_session(tmp_path / "rb-page")
         assert sess.runs[0].settings["tolerances"] == {"kx": 0.02, "ka2": 0.02}
         (entry,) = replay(sess, recompute=True)
@@ -139,14 +148,14 @@ def test_a_sweep_from_the_dashboard_goes_through_the_worker():
 
     d = DashboardSession(ROOT / "models" / "paper-feeder.toml", ROOT / "sessions")
     try:
-        d.sw_vary.value = "amplitude=-1e-3:1e-3:2"
+        d.run_panel.sw_vary.value = "amplitude=-1e-3:1e-3:2"
         d.run_sweep()
         assert (
-            "reference.amplitude: must not be negative" in d.notice.object
+            "reference.amplitude: must not be negative" in d.run_panel.notice.object
             and d.runner.status != "running"
         )
-        d.sw_vary.value = "amplitude=2.5e-3:5e-3:2"
-        d.solve_method.value = "periodic"
+        d.run_panel.sw_vary.value = "amplitude=2.5e-3:5e-3:2"
+        d.run_panel.solve_method.value = "periodic"
         d.run_sweep()
         for _ in range(3000):
             d.poll()
@@ -154,9 +163,9 @@ def test_a_sweep_from_the_dashboard_goes_through_the_worker():
                 break
             time.sleep(0.1)
         assert d.runner.status == "done", d.runner.message
-        summary = d.pending[-1][0].summary
+        summary = d.session_panel.pending[-1][0].summary
         a, b = (p["summary"]["max_e_yt"] for p in summary["points"])
         assert b == pytest.approx(2 * a, rel=1e-9) and summary["method"] == "periodic"
-        assert d.plots._names[0] == "Sweep"
+        assert d.results.figures.plots._names[0] == "Sweep"
     finally:
         d.close()

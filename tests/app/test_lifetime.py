@@ -256,7 +256,7 @@ def test_serve_warns_off_loopback(tmp_path, capsys, monkeypatch):
     from workbench import cli
 
     seen = {}
-    monkeypatch.setattr("workbench.app.dashboard.serve", lambda *a, **k: seen.update(k))
+    monkeypatch.setattr("workbench.app.server.serve", lambda *a, **k: seen.update(k))
     monkeypatch.setenv("WORKBENCH_PASSWORD", "a long enough secret")
     model = str(ROOT / "models" / "paper-feeder.toml")
     assert cli.main(["serve", "--address", "0.0.0.0", "--port", "1", "--model", model]) == 0

@@ -314,25 +314,25 @@ def test_robustness_and_sweep_runs_are_cancellable_and_a_refusal_stays():
     d = DashboardSession(root / "models" / "paper-feeder.toml", root / "sessions")
     try:
         for start, kind in ((d.run_robustness, "robustness"), (d.run_sweep, "sweep")):
-            d.rb_samples.value = 5000
-            d.sw_vary.value = "frequency=30:40:40"
+            d.run_panel.rb_samples.value = 5000
+            d.run_panel.sw_vary.value = "frequency=30:40:40"
             start()
             assert d.runner.status == "running" and d.runner.kind == kind
-            assert all(b.disabled for b in d.job_buttons.values()), kind
-            assert not d.cancel_btn.disabled
+            assert all(b.disabled for b in d.run_panel.job_buttons.values()), kind
+            assert not d.run_panel.cancel_btn.disabled
             d.run("study")  # refused: one job at a time
-            assert d.runner.kind == kind and d.notice.visible
-            refusal = d.notice.object
+            assert d.runner.kind == kind and d.run_panel.notice.visible
+            refusal = d.run_panel.notice.object
             assert f"A {kind} is running" in refusal
             end = time.monotonic() + 1.2  # the status line is rewritten twice a second
             while time.monotonic() < end:
                 d.poll()
                 time.sleep(0.05)
-            assert d.notice.visible and d.notice.object == refusal
+            assert d.run_panel.notice.visible and d.run_panel.notice.object == refusal
             assert d.runner.status == "running"
             d.cancel()
-            assert d.runner.status == "cancelled" and not d.notice.visible
-            assert not any(b.disabled for b in d.job_buttons.values())
-            assert d.cancel_btn.disabled
+            assert d.runner.status == "cancelled" and not d.run_panel.notice.visible
+            assert not any(b.disabled for b in d.run_panel.job_buttons.values())
+            assert d.run_panel.cancel_btn.disabled
     finally:
         d.close()

@@ -1,0 +1,69 @@
+"""The Conveying tab: the parts' speed along the tray and each node's phases, from the runs."""
+
+from __future__ import annotations
+
+import panel as pn
+
+from .plotting import PALETTE, fig
+
+__all__ = ["conveying_tabs"]
+
+
+def conveying_tabs(docs, design) -> list:
+    """The "Conveying" tab: the parts' mean speed along the tray for every design
+    on shared axes (the same colour per design as elsewhere), and each node's phase shares
+    and largest hop, read from the runs' stored ``conveying`` documents (never recomputed)."""
+    docs = [(name, doc["conveying"]) for name, doc, _ in docs if doc.get("conveying")]
+    if not docs:
+        return []
+    spacing = design.beam.length / design.beam.elements
+    p = fig(
+        "Conveying speed along the tray (a part at each node, steady periods)",
+        "position along the tray [m]",
+        "mean speed [m/s]",
+        height=320,
+    )
+    rows = ""
+    for j, (name, c) in enumerate(docs):
+        nodes = [int(k[len("node") :]) for k in c["nodes"]]
+        x = [(n - 1) * spacing for n in nodes]
+        v = [c["nodes"][f"node{n}"]["speed"] for n in nodes]
+        color = PALETTE[j % len(PALETTE)]
+        p.line(
+            x,
+            v,
+            color=color,
+            line_width=2,
+            legend_label=f"{name}: mean {c['mean_speed']:.3g} m/s, spread {c['spread']:.3g} m/s",
+        )
+        p.scatter(x, v, color=color, size=8)
+        for n in nodes:
+            d = c["nodes"][f"node{n}"]
+            sh = d["shares"]
+            rows += (
+                f"<tr><td>{name}</td><td>{n}</td><td>{d['speed']:.3g}</td><td>"
+                f"{100 * sh['stuck']:.1f}</td>"
+                f"<td>{100 * sh['forward']:.1f}</td><td>{100 * sh['backward']:.1f}</td><td>"
+                f"{100 * sh['flight']:.1f}</td>"
+                f"<td>{1e3 * d['max_flight_height']:.3g}</td></tr>"
+            )
+    p.legend.location = "top_left"
+    c0 = docs[0][1]
+    head = (
+        f"<p>mu_s {c0['mu_s']:g}, mu_k {c0['mu_k']:g}, inclination {c0['inclination_deg']:g} deg, "
+        "restitution "
+        f"{c0['restitution']:g}; conveying towards {c0['direction']}; over the last "
+        f"{c0['steady_periods']} periods.</p>"
+    )
+    table = (
+        "<table class='t2 conveying-table'><tr><th>design</th><th>node</th><th>speed "
+        "[m/s]</th><th>stuck %</th><th>forward %</th>"
+        f"<th>back %</th><th>flight %</th><th>max hop [mm]</th></tr>{rows}</table>"
+    )
+    view = pn.Column(
+        pn.pane.Bokeh(p, sizing_mode="stretch_width"),
+        pn.pane.HTML(head + table, sizing_mode="stretch_width"),
+        css_classes=["conveying-view"],
+        sizing_mode="stretch_width",
+    )
+    return [("Conveying", view)]

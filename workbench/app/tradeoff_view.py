@@ -1,0 +1,125 @@
+"""The trade-off's views: its floor bounds parsed from the page, its table and its curve."""
+
+from __future__ import annotations
+
+import numpy as np
+import panel as pn
+from bokeh.models import ColumnDataSource, LabelSet
+
+from .format import eng
+from .plotting import PALETTE, fig
+
+__all__ = ["ratios", "tradeoff_html", "tradeoff_plot"]
+
+
+def ratios(text: str):
+    """The trade-off's floor bounds from the text field: 'none, 4, 2' -> [None, 4.0, 2.0]."""
+    out = []
+    for part in text.replace(";", ",").split(","):
+        part = part.strip().lower()
+        if not part:
+            continue
+        if part in ("none", "-", "inf"):
+            out.append(None)
+            continue
+        try:
+            v = float(part)
+        except ValueError:
+            raise ValueError(f"{part!r} is not a number (give 'none' or numbers >= 1)") from None
+        if not v >= 1:
+            raise ValueError(f"{part}: a bound is at least 1 (x the original's floor)")
+        out.append(v)
+    if not out:
+        raise ValueError("give at least one bound")
+    return out
+
+
+def tradeoff_html(rows):
+    """Uniformity against imposed error, one row per bound on the modified design's NMP
+    floor."""
+    keys = (
+        "max_e_yt",
+        "max_e_yni",
+        "max_e_phi",
+        "last_max_e_yt",
+        "last_max_e_yni",
+        "last_max_e_phi",
+    )
+    outs = list(next((r["imposed_rms"] for r in rows if r["success"]), {}))
+    head = (
+        "<tr><th>floor "
+        "bound</th><th>floor</th><th>e_yt</th><th>e_yni</th><th>e_phi</th><th>e_yt (last "
+        "period)</th>"
+        "<th>e_yni (last)</th><th>e_phi (last)</th>"
+        + "".join(f"<th>e_{o} RMS</th>" for o in outs)
+        + "</tr>"
+    )
+    body = ""
+    for r in rows:
+        bound = "none" if r["max_floor_ratio"] is None else f"x{r['max_floor_ratio']:g}"
+        if not r["success"]:
+            body += (
+                f"<tr><td>{bound}</td><td colspan='{8 + len(outs)}'>failed: "
+                f"{r.get('message', '')}</td></tr>"
+            )
+            continue
+        v = r["variation_pct"]
+        body += (
+            f"<tr><td>{bound}</td><td>x{r['floor_ratio']:.2f}</td>"
+            + "".join(f"<td>{v[k]:+.1f} %</td>" for k in keys)
+            + "".join(f"<td>{eng(r['imposed_rms'][o], 'm')}</td>" for o in outs)
+            + "</tr>"
+        )
+    return (
+        "<p>Trade-off: the study for each bound on the modified design's non-minimum-phase "
+        "floor "
+        "(variations of the modified design against the original; imposed errors of the "
+        "modified design).</p>"
+        f"<table class='t2 tradeoff-table' style='white-space:nowrap'>{head}{body}</table>"
+    )
+
+
+def tradeoff_plot(rows):
+    """The trade-off curve: the tray's non-uniformity (last period) against the imposed
+    error."""
+    ok = [r for r in rows if r["success"]]
+    p = fig(
+        "Trade-off: uniformity against imposed error",
+        "imposed error RMS of the modified design [µm]",
+        "variation of max e_yt [%]",
+        height=380,
+    )
+    if ok:
+        x = [1e6 * float(np.sqrt(np.mean(np.square(list(r["imposed_rms"].values()))))) for r in ok]
+        lab = ["none" if r["max_floor_ratio"] is None else f"x{r['max_floor_ratio']:g}" for r in ok]
+        o = np.argsort(x)
+        for key, color, name in (
+            ("last_max_e_yt", PALETTE[0], "last period"),
+            ("max_e_yt", PALETTE[1], "whole run"),
+        ):
+            y = [r["variation_pct"][key] for r in ok]
+            src = ColumnDataSource(
+                {"x": [x[i] for i in o], "y": [y[i] for i in o], "label": [lab[i] for i in o]}
+            )
+            p.line(
+                "x",
+                "y",
+                source=src,
+                color=color,
+                line_width=2,
+                legend_label=name,
+                name=f"tradeoff {name}",
+            )
+            p.scatter("x", "y", source=src, color=color, size=8, legend_label=name)
+            p.add_layout(
+                LabelSet(
+                    x="x",
+                    y="y",
+                    text="label",
+                    source=src,
+                    x_offset=6,
+                    y_offset=4,
+                    text_font_size="9pt",
+                )
+            )
+    return pn.pane.Bokeh(p, sizing_mode="stretch_width", css_classes=["tradeoff-plot"])
