@@ -246,10 +246,11 @@ def test_a_figure_tab_is_built_when_first_opened(paper_study, paper_design):
         d.main_tabs.active = 1  # Figures: the active tab (Forces) is built, only it
         built = [bool(col.objects) for col in lazy]
         assert built[0] and not any(built[1:])
-        forces = d.results.figures.plots.objects[0].objects[0].objects[0].object
-        assert {r.name for r in forces.renderers} == {
-            f"f{i} {w}" for i in (1, 2, 3) for w in ("original", "modified")
-        }
+        # one subplot per actuator (after the zoom buttons), both designs on each
+        subplots = d.results.figures.plots.objects[0].objects[0].objects[1:]
+        assert [{r.name for r in p.object.renderers} for p in subplots] == [
+            {f"f{i} {w}" for w in ("original", "modified")} for i in (1, 2, 3)
+        ]
         d.results.figures.plots.active = names.index("RMS (Fig. 10)")
         rms = (
             d.results.figures.plots.objects[d.results.figures.plots.active]

@@ -6,6 +6,7 @@ import numpy as np
 import panel as pn
 
 from ..solver import Reference
+from .forces_view import forces_view
 from .plotting import PALETTE, fig, line, pick
 from .poles import pole_view
 
@@ -23,6 +24,8 @@ def series_tabs(docs, arrays, design):
     phis = [lab for lab in labels if lab.startswith("phi")]
     outputs = list(design.outputs)
     nonimp = [lab for lab in ys if lab not in outputs]
+    period = 1.0 / design.reference.frequency_hz
+    actuators = [a.name for a in design.actuators]
     runs = []  # (name, doc, pre, t) of the designs with stored series
     for name, doc, pre in docs:
         if arrays.get(pre + "t") is not None:
@@ -46,13 +49,9 @@ def series_tabs(docs, arrays, design):
         return pn.Column(*items, sizing_mode="stretch_width")
 
     def forces():
-        p = fig(f"Forces, {title} (Fig. 5)", "t [s]", "f [kN]")
-        for name, _, pre, t in runs:
-            f = np.asarray(arrays[pre + "f"], float)
-            for i in range(f.shape[1]):
-                k = pick(len(t), f[:, i])
-                line(p, t[k], f[k, i] / 1e3, PALETTE[i % 10], f"f{i + 1} {name}", name)
-        return pane(p)
+        series = [(name, t, arrays[pre + "f"]) for name, _, pre, t in runs]
+        view = forces_view(series, period, title, actuators)
+        return pn.Column(pn.pane.HTML(note), view) if note else view
 
     def errors(group, head, fig_no, y_label):
         p = fig(f"{head}, {title} ({fig_no})", "t [s]", y_label)
@@ -109,17 +108,12 @@ def series_tabs(docs, arrays, design):
         return pane(p)
 
     def method_forces(m, t0):
-        p = fig(f"Forces, {m}: original and modified", "t [s]", "f [kN]")
-        for which in ("original", "modified"):
-            f = arrays.get(f"{m}_{which}_f")
-            if f is None or len(f) != len(t0):
-                continue
-            f = np.asarray(f, float)
-            for i in range(f.shape[1]):
-                k = pick(len(t0), f[:, i])
-                lab = f"f{i + 1} {which}"
-                line(p, np.asarray(t0)[k], f[k, i] / 1e3, PALETTE[i % 10], lab, which)
-        return pn.pane.Bokeh(p, sizing_mode="stretch_width")
+        series = [
+            (which, t0, arrays[f"{m}_{which}_f"])
+            for which in ("original", "modified")
+            if arrays.get(f"{m}_{which}_f") is not None
+        ]
+        return forces_view(series, period, f"{m}: original and modified", actuators)
 
     ylab = "e [mm]" + (" | [deg]" if any("phi" in o for o in outputs) else "")
     tabs = [
