@@ -27,14 +27,10 @@ def _offline_design():
     return _OFFLINE
 
 
-def page_layout(ds):
-    """The page of DashboardSession ``ds``; sets ``ds.main_tabs`` (the figures are built only
-    while their tab is open)."""
-    runs, results, outputs = ds.run_panel, ds.results, ds.outputs
-    # rows that wrap on a narrow window instead of running off its edge, and the robustness
-    # and sweep controls folded away until wanted: the results' tabs start higher up
-    controls = pn.Column(
-        pn.Row(*runs.buttons.values(), runs.cancel_btn),
+def _toolbar(runs):
+    """One row: every job's button, Cancel and a toggle of the run settings,
+    which stay folded below it until wanted (the plots get the screen)."""
+    settings = pn.Column(
         pn.FlexBox(
             runs.solve_method,
             runs.study_optimal,
@@ -42,20 +38,44 @@ def page_layout(ds):
             flex_wrap="wrap",
             align_items="end",
         ),
-        pn.Card(
-            runs.robustness_row,
-            title="Robustness (Monte Carlo) and sweeps",
-            collapsed=True,
-            sizing_mode="stretch_width",
-            css_classes=["distributions-card"],
+        pn.FlexBox(
+            runs.rb_samples, runs.rb_tolerances, runs.rb_seed, flex_wrap="wrap", align_items="end"
         ),
-        runs.progress,
-        runs.status,
+        pn.FlexBox(runs.sw_vary, runs.sw_run, flex_wrap="wrap", align_items="end"),
+        visible=False,
+        sizing_mode="stretch_width",
+        css_classes=["run-settings"],
+        styles={"border": "1px solid #ddd", "border-radius": "4px"},
+    )
+    toggle = pn.widgets.Toggle(
+        name="Run settings", value=False, css_classes=["run-settings-toggle"], width=120
+    )
+    toggle.link(settings, value="visible")
+    buttons = pn.FlexBox(
+        *runs.job_buttons.values(),
+        runs.cancel_btn,
+        toggle,
+        flex_wrap="wrap",
+        align_items="center",
+        css_classes=["toolbar"],
+    )
+    return buttons, settings
+
+
+def page_layout(ds):
+    """The page of DashboardSession ``ds``; sets ``ds.main_tabs`` (the figures are built only
+    while their tab is open)."""
+    runs, results, outputs = ds.run_panel, ds.results, ds.outputs
+    buttons, settings = _toolbar(runs)
+    # the messages below the status line are shown only while they have something to say
+    controls = pn.Column(
+        buttons,
+        settings,
+        pn.Row(runs.progress, runs.status, sizing_mode="stretch_width"),
         runs.notice,
         ds.sidebar.errors,
         results.stale,
         results.provenance,
-        ds.session_panel.row(),
         sizing_mode="stretch_width",
     )
     tables = pn.Column(
@@ -77,10 +97,16 @@ def page_layout(ds):
     )
     ds.main_tabs.param.watch(results.figures.build_shown, "active")
     main = pn.Column(controls, ds.main_tabs, sizing_mode="stretch_width")
+    sidebar = pn.Column(
+        pn.pane.Markdown("### Session"),
+        ds.session_panel.row(),
+        ds.sidebar.panel(),
+        sizing_mode="stretch_width",
+    )
     # no web font: the page must work offline (the template would fetch Open Sans from Google)
     return pn.template.FastListTemplate(
         title="Feeder workbench",
-        sidebar=[ds.sidebar.panel()],
+        sidebar=[sidebar],
         main=[main],
         sidebar_width=460,
         font_url="",

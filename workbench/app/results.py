@@ -35,7 +35,11 @@ class ResultsView:
             sizing_mode="stretch_width",
         )
         self.provenance = pn.pane.Markdown(
-            "", css_classes=["run-provenance"], sizing_mode="stretch_width", visible=False
+            "",
+            css_classes=["run-provenance"],
+            sizing_mode="stretch_width",
+            visible=False,
+            stylesheets=[":host p {margin: 0 0 4px 0; font-size: 90%;}"],
         )
         self.table2 = pn.pane.HTML(
             NO_STUDY,

@@ -15,6 +15,12 @@ from .tradeoff_view import ratios
 __all__ = ["RunPanel", "RUN_KINDS"]
 
 RUN_KINDS = tuple(k for k, v in _KINDS.items() if v.button)  # a Run button each
+LABELS = {"solve": "Solve", "dsm": "DSM", "study": "Study", "tradeoff": "Trade-off"}
+# one line, cut with an ellipsis; the whole text while the pointer is on it
+STATUS_CSS = (
+    ":host p {margin: 4px 0; white-space: nowrap; overflow: hidden; text-overflow: ellipsis;} "
+    ":host(:hover) p {white-space: normal;}"
+)
 
 
 def _in_words(exc: Exception) -> str:
@@ -30,10 +36,12 @@ class RunPanel:
         self.state, self.runner, self.on_result = state, runner, on_result
         self._submitted = None  # the model text of the running job
         self._last_progress = 0.0  # when the progress was last shown (``poll``)
+        self._started = time.monotonic()  # when the running (or last) job was sent
         self.status = pn.pane.Markdown(
             "Ready: the paper's feeder is loaded.",
             css_classes=["run-status"],
             sizing_mode="stretch_width",
+            stylesheets=[STATUS_CSS],
         )
         # a refused click's reason: kept until the user's next action (the status line is the
         # running job's, rewritten twice a second)
@@ -41,10 +49,14 @@ class RunPanel:
             "", alert_type="warning", visible=False, css_classes=["run-notice"]
         )
         self.progress = pn.indicators.Progress(
-            value=0, max=100, sizing_mode="stretch_width", bar_color="primary", active=False
+            value=0, max=100, width=100, bar_color="primary", active=False, align="center"
         )
         self.buttons = {
-            k: pn.widgets.Button(label=f"Run {k}", color="primary", css_classes=[f"run-{k}"])
+            k: pn.widgets.Button(
+                label=LABELS.get(k, k.capitalize()),
+                color="primary",
+                css_classes=[f"run-{k}"],
+            )
             for k in RUN_KINDS
         }
         for k, b in self.buttons.items():
@@ -95,17 +107,9 @@ class RunPanel:
         )
         self.rb_seed = pn.widgets.IntInput(label="Seed", value=0, width=90, css_classes=["rb-seed"])
         self.rb_button = pn.widgets.Button(
-            label="Run robustness", color="primary", css_classes=["run-robustness"]
+            label="Robustness", color="primary", css_classes=["run-robustness"]
         )
         self.rb_button.on_click(lambda e: self.run_robustness())
-        self.robustness_row = pn.FlexBox(
-            self.rb_button,
-            self.rb_samples,
-            self.rb_tolerances,
-            self.rb_seed,
-            flex_wrap="wrap",
-            align_items="end",
-        )
         self.sw_vary = pn.widgets.TextInput(
             label="Sweep (NAME=LO:HI:N, ...)",
             value="frequency=30:40:3",
@@ -122,18 +126,11 @@ class RunPanel:
             width=120,
         )
         self.sw_button = pn.widgets.Button(
-            label="Run sweep", color="primary", css_classes=["run-sweep"]
+            label="Sweep", color="primary", css_classes=["run-sweep"]
         )
         self.sw_button.on_click(lambda e: self.run_sweep())
         # every job kind's button follows the one runner (and the fields' validity)
         self.job_buttons = {**self.buttons, "robustness": self.rb_button, "sweep": self.sw_button}
-        self.robustness_row = pn.Column(
-            self.robustness_row,
-            pn.FlexBox(
-                self.sw_button, self.sw_vary, self.sw_run, flex_wrap="wrap", align_items="end"
-            ),
-            sizing_mode="stretch_width",
-        )
 
     def sweep_settings(self) -> dict:
         """The sweep's settings from its controls; a bad entry raises ValueError naming it."""
@@ -250,7 +247,8 @@ class RunPanel:
             return False
         self._submitted = text
         pid = self.runner.worker_pid
-        self.status.object = f"Running {kind} in the worker process (pid {pid}) ..."
+        self._started = time.monotonic()
+        self.status.object = f"{kind} started in the worker process (pid {pid}) ..."
         self.progress.value = 0
         self.refresh_buttons()
         return True
@@ -290,16 +288,21 @@ class RunPanel:
                     "modified design"
                 )
             # never the indeterminate (animated) bar: in a browser without a GPU its animation
-            # took most of a core from the worker (measured: 0.9 core during a run, 0.13 idle)
+            # takes most of a core from the worker
             value = int(100 * frac)
             if self.progress.value != value:
                 self.progress.value = value
-            text = f"{kind} (worker pid {self.runner.worker_pid}): {msg}"
+            text = (
+                f"{kind} {now - self._started:.1f} s (worker pid {self.runner.worker_pid}): {msg}"
+            )
             if self.status.object != text:
                 self.status.object = text
         elif was:
             self.progress.value = 100 if self.runner.status == "done" else 0
             if self.runner.result is not None:
                 self.on_result(self.runner.kind, self.runner.result, self._submitted)
-            self.status.object = f"{self.runner.kind} {self.runner.status}: {self.runner.message}"
+            took = time.monotonic() - self._started
+            self.status.object = (
+                f"{self.runner.kind} {self.runner.status} in {took:.1f} s: {self.runner.message}"
+            )
             self.refresh_buttons()
