@@ -14,9 +14,7 @@ import numpy as np
 
 from .atomic import OutputPathError, atomic_path, check_output_path, write_json_atomic
 from .modelfile import ModelFileError, load_model
-from .parsing import CliError
-from .parsing import parse_tolerances as _parse_tolerances
-from .parsing import parse_vary as _parse_vary
+from .parsing import CliError, _parse_tolerances, _parse_vary
 from .reports import dsm_report, model_report, solve_report
 from .runs import METHODS, RUN_KINDS
 from .sessions import SessionError

@@ -1,11 +1,8 @@
-"""The command line's parsers of run options shared with the dashboard (``NAME=PCT``,
-``NAME=LO:HI:N``), apart from both so that neither imports the other."""
+"""The command-line values the CLI and the dashboard both parse: tolerances and sweep grids."""
 
 from __future__ import annotations
 
 import numpy as np
-
-__all__ = ["CliError", "parse_tolerances", "parse_vary"]
 
 
 class CliError(Exception):
@@ -18,7 +15,7 @@ def _budget():
     return budget
 
 
-def parse_tolerances(items) -> dict:
+def _parse_tolerances(items) -> dict:
     """``NAME=PCT`` (``kx=5%``, ``stiffness=2``: percent) -> {NAME: fraction}."""
     out = {}
     for item in items or []:
@@ -46,7 +43,7 @@ def parse_tolerances(items) -> dict:
     return out
 
 
-def parse_vary(items) -> list:
+def _parse_vary(items) -> list:
     """``NAME=LO:HI:N`` -> [(NAME, LO, HI, N)]."""
     out = []
     for item in items or []:

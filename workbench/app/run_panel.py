@@ -134,11 +134,11 @@ class RunPanel:
 
     def sweep_settings(self) -> dict:
         """The sweep's settings from its controls; a bad entry raises ValueError naming it."""
-        from ..parsing import CliError, parse_vary
+        from ..parsing import CliError, _parse_vary
         from ..solver.robustness import SweepProblem, sweep_grid
 
         try:
-            vary = parse_vary(
+            vary = _parse_vary(
                 [t for t in self.sw_vary.value.replace(";", ",").split(",") if t.strip()]
             )
         except CliError as exc:
@@ -172,11 +172,11 @@ class RunPanel:
     def robustness_settings(self) -> dict:
         """The robustness run's settings from its controls; a bad entry raises ValueError naming
         it."""
-        from ..parsing import CliError, parse_tolerances
+        from ..parsing import CliError, _parse_tolerances
         from ..solver.robustness import expand_tolerances
 
         try:
-            tol = parse_tolerances(
+            tol = _parse_tolerances(
                 [t for t in self.rb_tolerances.value.replace(";", ",").split(",") if t.strip()]
             )
         except CliError as exc:
