@@ -10,7 +10,7 @@ class CliError(Exception):
 
 
 def _budget():
-    from .solver import budget
+    from .solver.model import budget
 
     return budget
 

@@ -48,7 +48,7 @@ def _toolbar(runs):
         styles={"border": "1px solid #ddd", "border-radius": "4px"},
     )
     toggle = pn.widgets.Toggle(
-        name="Run settings", value=False, css_classes=["run-settings-toggle"], width=120
+        label="Run settings", value=False, css_classes=["run-settings-toggle"], width=120
     )
     toggle.link(settings, value="visible")
     buttons = pn.FlexBox(
