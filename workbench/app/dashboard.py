@@ -4,7 +4,8 @@ Each browser session gets a :class:`DashboardSession`: its own state, its own wo
 (closed when the session ends) and these rooms: the sidebar's design editor (``sidebar``),
 the run panel (``run_panel``), what is on show (``results``: Tables 1-2, the trade-off, the
 figure tabs), the forces export, rerun and 3D views (``outputs``) and the session panel
-(``session_panel``); ``layout`` puts them on the page.
+(``session_panel``), and the feeder's own fields with the model file (``editor``);
+``layout`` puts them on the page.
 
 What the page shows is read from the stored run (``runs.SERIES_KEYS``: the errors and
 histories Table 2 was computed from), for the design that run was computed with; an edit
@@ -19,6 +20,7 @@ from pathlib import Path
 from ..modelfile import load_model
 from ..runs import RunRecord
 from ..sessions import SHIPPED_SESSIONS, USER_SESSIONS
+from .design_editor import DesignEditor
 from .exports import RunOutputs
 from .layout import page_layout
 from .results import ResultsView
@@ -56,6 +58,7 @@ class DashboardSession:
             sessions_root,
             shipped_root,
         )
+        self.editor = DesignEditor(st, self._uploaded)
         st.param.watch(self.results.mark_stale, list(_EDITABLE))
 
     # ---------------------------------------------------------------- actions
@@ -113,6 +116,12 @@ class DashboardSession:
         """A job's result: kept until the next save, and shown."""
         label = self.session_panel.add(record, model_text)
         self.results.show(kind, record, model_text=model_text, label=label)
+
+    def _uploaded(self, design, name):
+        """A model file from the page: every field from it; the results on show are stale."""
+        self._load(design)
+        self.results.mark_stale()
+        self.run_panel.say(f"Loaded the model {design.name} from {name}.")
 
     def _load(self, design):
         """Every field from ``design`` (a session opened)."""

@@ -100,7 +100,7 @@ def page_layout(ds):
     sidebar = pn.Column(
         pn.pane.Markdown("### Session"),
         ds.session_panel.row(),
-        ds.sidebar.panel(),
+        ds.sidebar.panel(ds.editor.panel()),
         sizing_mode="stretch_width",
     )
     # no web font: the page must work offline (the template would fetch Open Sans from Google)

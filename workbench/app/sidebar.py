@@ -5,6 +5,7 @@ from __future__ import annotations
 import panel as pn
 import param
 
+from ..solver.model.structure import coordinate_labels
 from .state import FIELD_ATTRS, SIDEBAR, STATE_FIELDS, field_label
 from .tables import KIND_UNIT
 
@@ -55,14 +56,16 @@ class Sidebar:
             "", alert_type="danger", visible=False, css_classes=["field-errors"]
         )
         st.param.watch(self.show_errors, ["errors"])
+        st.param.watch(self._show_outputs, ["outputs", "elements", "actuators"])
         self.show_errors()
 
-    def panel(self):
-        """The sidebar's column."""
+    def panel(self, *extra):
+        """The sidebar's column, with ``extra`` panes between the settings and Table 1."""
         return pn.Column(
             pn.pane.Markdown("### Design"),
             self.outputs_w,
             self.params,
+            *extra,
             pn.pane.Markdown("### Table 1: DSM bounds and weights"),
             self.omega_w,
             self.table1,
@@ -113,6 +116,17 @@ class Sidebar:
                 )
             )
         self.table1.objects = rows
+
+    def _show_outputs(self, *_):
+        """The outputs' choices are the coordinates of the edited mesh (a new N_b renames
+        them); the chosen ones are the state's."""
+        st = self.state
+        if isinstance(st.elements, int) and st.elements >= 1:
+            labels = list(coordinate_labels(st.elements, len(st.actuators)))
+            if self.outputs_w.options != labels:
+                self.outputs_w.options = labels
+        if self.outputs_w.value != list(st.outputs):
+            self.outputs_w.value = list(st.outputs)
 
     def sync_widgets(self):
         """Show the state's values in the widgets that are not ``pn.Param``'s (after a load)."""

@@ -26,6 +26,7 @@ from ..solver.model.schema import DesignError, field_default, field_key, setting
 from ..solver.model.settings import DesignVariable
 from ..solver.model.structure import Actuator, Support
 from .fields import EDITED
+from .renode import renoded
 
 __all__ = ["DesignState", "FIELD_ATTRS", "STATE_FIELDS", "SIDEBAR", "field_attr", "field_label"]
 
@@ -96,6 +97,7 @@ def _parameter(f) -> param.Parameter:
 
 
 _ROWS = {"supports": Support, "actuators": Actuator, "dsm_table": DesignVariable}
+_NODE_BOUND = ("supports", "actuators", "nodal_masses", "outputs", "interest", "dsm_table")
 _EDITABLE = (
     "supports",
     "actuators",
@@ -182,6 +184,10 @@ class DesignState(_Settings):
         if len(parts) == 4 and parts[:2] == ["dsm", "variables"]:
             col = {"lower": "lower change", "upper": "upper change", "weight": "Lambda"}
             return f"Table 1, {parts[2]}, {col.get(parts[3], parts[3])}"
+        if len(parts) == 3 and parts[0] in ("supports", "actuators"):
+            return f"{parts[0][:-1].capitalize()} {parts[1]}, {parts[2].replace('_', ' ')}"
+        if field.startswith("nodal_masses"):
+            return "Nodal mass " + field[len("nodal_masses") :].strip("[]") + " [kg]"
         return {"outputs": "Imposed outputs", "model": "Model"}.get(field, field)
 
     def set_input_error(self, field: str, reason: str | None) -> bool:
@@ -215,10 +221,21 @@ class DesignState(_Settings):
                 **values,
             )
         self._loaded = {a: getattr(self, a) for a in _EDITABLE}
+        self._elements = d.beam.elements  # the mesh the node-bound entries are on
         self._input_errors = {}
         # events were held back so no half-loaded design is validated; the views (pn.Param's
         # widgets) and the validation now see every loaded value at once
         self.param.trigger(*_EDITABLE)
+
+    @param.depends("elements", watch=True)
+    def _renode(self) -> None:
+        """A new N_b: supports, actuators, nodal masses, outputs, interest and the DSM's nodal
+        masses move to the nodes nearest their places (``app.renode``), in one event."""
+        old, new = self._elements, self.elements
+        if not isinstance(new, int) or new < 1 or new == old:
+            return
+        self._elements = new
+        self.param.update(**renoded({k: getattr(self, k) for k in _NODE_BOUND}, old, new))
 
     def to_design(self, overrides: dict | None = None) -> FeederDesign:
         """The edited design; raises :class:`DesignError` naming the field on a bad value.
@@ -315,6 +332,25 @@ class DesignState(_Settings):
             overrides[attr] = self._loaded[attr]
             return True
         parts = field.split(".")
+        if field.startswith("nodal_masses["):  # that entry back (0 on a new mesh)
+            masses = list(overrides.get("nodal_masses", self.nodal_masses))
+            i, loaded = int(field[len("nodal_masses[") : -1]) - 1, self._loaded["nodal_masses"]
+            back = loaded[i] if len(loaded) == len(masses) else 0.0
+            if not 0 <= i < len(masses) or masses[i] == back:
+                return False
+            masses[i] = back
+            overrides["nodal_masses"] = masses
+            return True
+        if len(parts) == 3 and parts[0] in ("supports", "actuators"):
+            key, name, col = parts
+            rows = [dict(r) for r in overrides.get(key, getattr(self, key))]
+            base = {r["name"]: r for r in self._loaded[key]}
+            for r in rows:
+                if r.get("name") == name and name in base and r.get(col) != base[name].get(col):
+                    r[col] = base[name].get(col)
+                    overrides[key] = rows
+                    return True
+            return False
         if len(parts) == 4 and parts[:2] == ["dsm", "variables"]:
             rows = [dict(r) for r in overrides.get("dsm_table", self.dsm_table)]
             base = {r["name"]: r for r in self._loaded["dsm_table"]}
