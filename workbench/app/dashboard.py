@@ -4,8 +4,8 @@ Each browser session gets a :class:`DashboardSession`: its own state, its own wo
 (closed when the session ends) and these rooms: the sidebar's design editor (``sidebar``),
 the run panel (``run_panel``), what is on show (``results``: Tables 1-2, the trade-off, the
 figure tabs), the forces export, rerun and 3D views (``outputs``) and the session panel
-(``session_panel``), and the feeder's own fields with the model file (``editor``);
-``layout`` puts them on the page.
+(``session_panel``), the feeder's own fields with the model file (``editor``) and
+two runs side by side (``compare``); ``layout`` puts them on the page.
 
 What the page shows is read from the stored run (``runs.SERIES_KEYS``: the errors and
 histories Table 2 was computed from), for the design that run was computed with; an edit
@@ -20,6 +20,7 @@ from pathlib import Path
 from ..modelfile import load_model
 from ..runs import RunRecord
 from ..sessions import SHIPPED_SESSIONS, USER_SESSIONS
+from .compare_view import ComparePanel
 from .design_editor import DesignEditor
 from .exports import RunOutputs
 from .layout import page_layout
@@ -59,6 +60,8 @@ class DashboardSession:
             shipped_root,
         )
         self.editor = DesignEditor(st, self._uploaded)
+        self.compare = ComparePanel(self.session_panel.runs)
+        self.session_panel.on_runs = self.compare.refresh
         st.param.watch(self.results.mark_stale, list(_EDITABLE))
 
     # ---------------------------------------------------------------- actions

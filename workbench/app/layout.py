@@ -89,6 +89,7 @@ def page_layout(ds):
             "Time series (rerun)",
             pn.Column(outputs.rerun_btn, outputs.rerun_pane, sizing_mode="stretch_width"),
         ),
+        ("Compare runs", ds.compare.panel()),
         ("Export forces", outputs.export_panel()),
         # only the active tab is in the page: a hidden 3D or rerun view (WebGL) would
         # keep rendering and take the CPU the server and the worker need

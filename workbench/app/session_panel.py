@@ -33,6 +33,8 @@ class SessionPanel:
         # (RunRecord, model text it was computed with) of every run since the last save, in order
         self.pending = []
         self.opened = None  # (root, name) of the session this page opened or saved
+        self.session_runs = []  # the runs of the open (or just saved) session, in order
+        self.on_runs = lambda: None  # told when the runs of the page or the session change
         self.session_name = pn.widgets.TextInput(
             label="Session name", value="my-study", css_classes=["session-name"], width=210
         )
@@ -61,7 +63,16 @@ class SessionPanel:
     def add(self, record, model_text) -> str:
         """Keep a finished run of this page until the next save; its label on the page."""
         self.pending.append((record, model_text))
+        self.on_runs()
         return f"unsaved run {len(self.pending)} of this page"
+
+    def runs(self) -> dict:
+        """label -> (kind, record, model text) of every run on hand: the open session's,
+        then this page's unsaved ones, in order."""
+        out = {f"{r.id} {r.kind}": (r.kind, r.record, r.model_text) for r in self.session_runs}
+        for i, (rec, text) in enumerate(self.pending, start=1):
+            out[f"unsaved {i} {rec.kind}"] = (rec.kind, rec, text)
+        return out
 
     def row(self):
         """The panel's widgets in a row that wraps."""
@@ -183,6 +194,8 @@ class SessionPanel:
             f"{r.id} {r.kind} {r.status} {r.created}": r.id for r in reversed(sess.runs)
         }
         self.delete_run_btn.disabled = not sess.runs or self._read_only()
+        self.session_runs = list(sess.runs)
+        self.on_runs()
 
     def _shadows_shipped(self, name: str) -> bool:
         """Whether saving ``name`` in the user's folder would hide a shipped session."""
