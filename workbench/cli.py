@@ -21,13 +21,12 @@ from .commands.solve import cmd_model, cmd_solve
 from .commands.study import cmd_dsm, cmd_study, cmd_tradeoff
 from .commands.sweep import cmd_sweep
 from .modelfile import ModelFileError
-from .parsing import CliError, _parse_tolerances, _parse_vary
+from .parsing import CliError
 from .runs import METHODS
 from .sessions import USER_SESSIONS, SessionError
 from .solver.model.schema import DesignError
 
-# the dashboard's parsers, importable from here as before
-__all__ = ["CliError", "_parse_tolerances", "_parse_vary", "build_parser", "main"]
+__all__ = ["build_parser", "main"]
 
 
 def add_distributed_parsers(sub) -> list:

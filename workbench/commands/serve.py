@@ -112,7 +112,7 @@ def serve_password(args) -> str | None:
 
 def cmd_serve(args) -> int:
     password = serve_password(args)  # refused off loopback without one, before anything starts
-    from ..app.dashboard import USER_SESSIONS, PortInUse, serve
+    from ..app.server import USER_SESSIONS, PortInUse, serve
 
     load_model(args.model)  # a bad model file is refused before the server starts
     # the workers keep their cold redefinitions in the user's cache (``store``): a design solved
