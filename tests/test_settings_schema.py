@@ -214,10 +214,12 @@ def test_every_field_round_trips_through_the_file_and_the_state(paper_design, ta
         shown = getattr(state, field_attr(table, f))
         assert (tuple(shown) if isinstance(shown, list) else shown) == value
         fresh = DesignState(paper_design)
-        with_it = {"nodal_masses": [0.0] * 6} if f.name == "elements" else {}
-        with_it[field_attr(table, f)] = list(value) if isinstance(value, tuple) else value
+        # a new N_b regenerates the nodal fields itself (DesignState._renode)
+        with_it = {field_attr(table, f): list(value) if isinstance(value, tuple) else value}
         fresh.param.update(**with_it)
         assert getattr(getattr(fresh.to_design(), table), f.name) == value
+        if f.name == "elements":
+            assert len(fresh.nodal_masses) == value + 1
 
 
 def test_a_sampled_reference_round_trips_with_its_csv(paper_design, tmp_path):

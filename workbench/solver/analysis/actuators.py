@@ -8,7 +8,7 @@ over a steady period the actuators' mean powers add up to what the damping C dis
 Per actuator: the stroke max |s_i(t)| and the peak force max |f_i(t)| over the whole run (a
 rating holds from the start), the mean power over the last full reference period (the
 running feeder), and each figure's share of its rating (``Actuator.max_force``,
-``max_stroke``; None when the model file rates none).
+``max_stroke``; None for an actuator given without ratings).
 """
 
 from __future__ import annotations
