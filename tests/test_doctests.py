@@ -14,6 +14,7 @@ MODULES = [
     "workbench.solver.pipeline.solve",
     "workbench.solver.dsm.study",
     "workbench.solver.inverse.redefinition.redefine",
+    "workbench.solver.model.content",
 ]
 
 

@@ -52,7 +52,7 @@ def _dying_half(design, methods=(), limit=None, cache=None, starts=None):
 
 def test_a_dead_helper_falls_back_to_this_process(paper_design, monkeypatch, shared_store):
     """The forked helper dies before answering: the modified design is solved here instead."""
-    from workbench.solver.dsm.homotopy import study as study_mod
+    from workbench.solver.dsm import study as study_mod
 
     global _REAL_HALF
     _REAL_HALF = study_mod._half

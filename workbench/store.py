@@ -1,6 +1,6 @@
 """Redefinitions kept on disk: a design solved once is not searched again, in any process.
 
-The output redefinition's search (Eqs. 8-9, ``solver.redefinition``) is most of a causal
+The output redefinition's search (Eqs. 8-9, ``solver.inverse.redefinition``) is most of a causal
 solve.  :class:`RedefinitionStore` is a ``RedefinitionCache`` that also keeps its *cold*
 results -- searches that started from no previous design (no warm start, no previous score)
 -- as files in a folder, so another process (the next ``workbench solve`` of the same model,

@@ -1,4 +1,4 @@
-"""The refinements of the structural modification, after the homotopy (``dsm``, Eqs. 21-23).
+"""The refinements of the structural modification after the homotopy (``homotopy``, Eqs. 21-23).
 
 The homotopy minimises Eq. 21, the undamped harmonic residuals of the internal dynamics.
 Three refinements of its optimum use the damped model M(p) = M + sum_j p_j dM_j,
@@ -6,7 +6,7 @@ K(p) = K + sum_j p_j dK_j (Eqs. 15-16, 22) with the Rayleigh damping C = alpha M
 of Eq. 1, P_k(p) = (1 + j w_k beta) K(p) + (j w_k alpha - w_k^2) M(p), s = j k w_F:
 
 * ``uniformity_modification``: the objective "uniformity": p minimises what the
-  best-uniformity forces (``yardsticks``) leave of the desired motion of the coordinates of
+  best-uniformity forces (``yardsticks.periodic``) leave of the desired motion of the coordinates of
   interest, ``uniformity_residual``, plus |Lambda p|^2 of Eq. 21;
 * ``floor_constrained_modification``: the modified design's non-minimum-phase floor
   (``limits``) within a bound relative to the original's;

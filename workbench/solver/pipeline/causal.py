@@ -5,9 +5,14 @@ poles (Eq. 7) -> output redefinition (Eqs. 8-9, with its pole bound and fallback
 inversion (Eqs. 9, 6, 10) -> verification simulation (Eq. 1) -> metrics (Table 2,
 ``verification``) and the frequency-domain prediction of the steady state.
 
+The plant (``alternatives.Plant``) is built once and passed down.  The redefinition takes the
+first of its ways that succeeds (``alternatives.redefine``); when its verified run misses the
+tolerances, every alternative (``alternatives.alternatives``) is verified once, and
+``_pick`` keeps one, in this one place.
+
 ``solve_causal`` never raises for a design that is valid but cannot be inverted (singular
 output map, unreachable margin, too long a step): it returns a result with ``success`` False
-and the reason in ``message``.  ``pipeline.solve`` is its entry point.
+and the reason in ``message``.  ``solve.solve`` is its entry point.
 """
 
 from __future__ import annotations

@@ -1,8 +1,8 @@
 """The yardstick methods, each verified like the causal chain (SPEC §5, §7).
 
-* ``periodic``: the exact periodic inverse (``yardsticks.periodic_inverse_forces``, Eq. 1 in
+* ``periodic``: the exact periodic inverse (``periodic.periodic_inverse_forces``, Eq. 1 in
   the frequency domain at s = j k w_F), ramped in from rest;
-* ``uniform``: the best-uniformity forces (``yardsticks.best_uniformity_forces``), ramped in,
+* ``uniform``: the best-uniformity forces (``periodic.best_uniformity_forces``), ramped in,
   with the trade-off of non-uniformity against force along the penalty mu;
 * ``optimal``: the least-squares forces from rest (``optimal.optimal_forces``).
 

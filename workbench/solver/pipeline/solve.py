@@ -6,7 +6,7 @@ SPEC §2) once and hands them to the method asked for:
 * ``"causal"``, the paper's chain (``causal.solve_causal``): output redefinition
   (Eqs. 8-9) -> causal inversion (Eqs. 9, 6, 10) -> verification simulation (Eq. 1) ->
   metrics (Table 2);
-* a yardstick (``yardstick_methods.solve_yardstick``): the exact periodic inverse
+* a yardstick (``methods.solve_yardstick``): the exact periodic inverse
   (``"periodic"``), the best-uniformity forces (``"uniform"``) or the least-squares forces
   from rest (``"optimal"``), verified the same way.
 

@@ -1,7 +1,7 @@
 """Least-squares forces from rest: the best open-loop forces for the imposed outputs over the run.
 
 A yardstick for the causal inverse dynamics (Eqs. 9, 6, 10), beside the exact periodic inverse
-and the best-uniformity forces (``yardsticks``).  The whole reference is known before the
+and the best-uniformity forces (``periodic``).  The whole reference is known before the
 feeder starts, so open-loop forces may be planned over the whole run at once: among forces
 that start from rest (f(0) = 0, z(0) = z'(0) = 0) and are piecewise linear on knots every
 ``knot_spacing``, find the ones that minimise
@@ -71,9 +71,9 @@ def optimal_forces(
     duration: float,
     period: float,
     *,
-    knot_spacing: float = 1e-3,
+    knot_spacing: float,
+    force_weight: float,
     substeps: int = 5,
-    force_weight: float = 1e-6,
     force_scale: float = 1.0,
     weights=None,
     force_bound: float | None = None,
@@ -97,12 +97,12 @@ def optimal_forces(
     period : float
         The reference's period T [s]: the horizon runs one period past the run.
     knot_spacing : float
-        The knots' spacing [s].
+        The knots' spacing [s] (the setting ``yardsticks.knot_spacing``).
     substeps : int
         Error samples per knot interval (the error integral is sampled every
         ``knot_spacing / substeps``).
     force_weight : float
-        mu, the force term's weight.
+        mu, the force term's weight (the setting ``yardsticks.optimal_force_weight``).
     force_scale : float
         f_scale [N], the force that ``force_weight`` refers to.
     weights : array_like, optional

@@ -27,9 +27,9 @@ def collocated_redefinition(
     gains: np.ndarray,
     shape_coefficients: np.ndarray,
     *,
-    sigma: float = 30.0,
-    max_pole: float = 5e4,
-    harmonics: int = 12,
+    sigma: float,
+    max_pole: float,
+    harmonics: int,
     reason: str = "",
 ) -> Redefinition:
     """The collocated fictitious output eta~ = B^T z, driven by the exact periodic motion.
@@ -56,11 +56,12 @@ def collocated_redefinition(
     omega, gains, shape_coefficients
         The reference's fundamental [rad/s], amplitudes and shape coefficients (Eq. 11).
     sigma : float
-        The margin [1/s] the poles are reported against (not required of this output).
+        The margin [1/s] the poles are reported against (not required of this output;
+        ``redefinition.sigma``).
     max_pole : float
         Bound on |pole| [rad/s]; a faster pole fails.
     harmonics : int
-        Harmonics of the predicted steady error.
+        Harmonics of the predicted steady error (``redefinition.harmonics``).
     reason : str
         Why the fallback is taken (for the message).
 
