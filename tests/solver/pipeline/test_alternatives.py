@@ -58,3 +58,46 @@ def test_the_relative_error_over_the_last_period_against_a_direct_computation():
     want0 = np.sqrt(np.mean((0.1 * desired[last, 0]) ** 2) / np.mean(desired[last, 0] ** 2))
     want1 = 0.01 / np.sqrt(np.mean(desired[last, 1] ** 2))
     np.testing.assert_allclose(rel, [want0, want1], rtol=1e-12)
+
+
+def _failing_search(plant, paper_solve, monkeypatch, seen):
+    from dataclasses import replace
+
+    import workbench.solver.pipeline.alternatives as alt_mod
+
+    failed = replace(paper_solve.redefinition, success=False, message="no zeros", evaluations=7)
+
+    def search(*args, max_pole, **kw):
+        seen.append(max_pole)
+        return replace(failed, message=f"no zeros under {max_pole:g}")
+
+    monkeypatch.setattr(alt_mod, "output_redefinition", search)
+
+
+def _with(plant, **rd):
+    from dataclasses import replace
+
+    d = plant.design
+    design = d.with_changes(redefinition=replace(d.redefinition, **rd))
+    return replace(plant, design=design)
+
+
+def test_the_ways_are_tried_in_order_and_the_collocated_output_comes_last(
+    plant, paper_solve, monkeypatch
+):
+    from workbench.solver.pipeline.alternatives import redefine
+
+    seen = []
+    _failing_search(plant, paper_solve, monkeypatch, seen)
+    # a set bound below the integrator's: assigned, relaxed, then the collocated output
+    red = redefine(_with(plant, max_pole=1e3), 1e3, 5e4, 10.0)
+    assert seen == [1e3, 5e4]
+    assert red.success and np.array_equal(red.S_tilde, plant.system.B.T)
+    assert "the zero assignment failed (no zeros under 50000)" in red.fallback
+    assert red.bound.startswith("integrator (the set bound 1000 rad/s")
+    assert red.evaluations == 7 and red.max_pole == 5e4
+    # no set bound: no relaxed way; without the fallback the last failure is the answer
+    seen.clear()
+    red = redefine(_with(plant, max_pole=None, fallback="none"), 5e4, 5e4, 10.0)
+    assert seen == [5e4] and not red.success and red.message == "no zeros under 50000"
+    assert red.bound == "integrator"

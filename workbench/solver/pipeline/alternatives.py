@@ -95,54 +95,57 @@ def redefine(
         )
 
     set_bound = rd.max_pole is not None
-    red = replace(search(max_pole), max_pole=max_pole, bound="set" if set_bound else "integrator")
+    first = replace(search(max_pole), max_pole=max_pole, bound="set" if set_bound else "integrator")
     if rd.mode != "auto":
-        return red
-    if red.success:
-        return steady_check(red, plant, max(max_pole, 1.0001 * plant_fastest))
-    first = red
-    bound = max_pole
-    if set_bound and derived_bound > max_pole:
-        bound = derived_bound
+        return first
+    relax = set_bound and derived_bound > max_pole
+    relaxed_note = f"integrator (the set bound {max_pole:g} rad/s could not be met)"
+
+    def assigned(_failed):
+        return first
+
+    def relaxed(failed):
         again = search(derived_bound)
-        if again.success:
-            fastest = float(np.abs(again.stabilized_poles).max())
-            note = (
-                f"the set bound max_pole = {max_pole:g} rad/s could not be met ({first.message}); "
-                "solved with the "
-                f"integrator's bound {derived_bound:.4g} rad/s: fastest pole {fastest:.4g} rad/s, "
-                f"{fastest / max_pole:.3g} x the set bound"
-            )
-            return steady_check(
-                replace(
-                    again,
-                    message=f"{again.message}; {note}",
-                    max_pole=derived_bound,
-                    bound=f"integrator (the set bound {max_pole:g} rad/s could not be met)",
-                ),
-                plant,
-                max(derived_bound, 1.0001 * plant_fastest),
-            )
-        red = again
-    if rd.fallback != "collocated":
-        return red
-    fb = collocated(
-        plant,
-        max(bound, max_pole, 1.0001 * plant_fastest),
-        f"the zero assignment failed ({red.message})",
-    )
-    bound_note = (
-        "set"
-        if not set_bound or bound == max_pole
-        else f"integrator (the set bound {max_pole:g} rad/s could not be met)"
-    )
-    return replace(
-        fb,
-        evaluations=red.evaluations,
-        seconds=fb.seconds + red.seconds,
-        bound=bound_note,
-        zeros=red.zeros,
-    )
+        if not again.success:
+            return again
+        fastest = float(np.abs(again.stabilized_poles).max())
+        note = (
+            f"the set bound max_pole = {max_pole:g} rad/s could not be met ({failed.message}); "
+            "solved with the "
+            f"integrator's bound {derived_bound:.4g} rad/s: fastest pole {fastest:.4g} rad/s, "
+            f"{fastest / max_pole:.3g} x the set bound"
+        )
+        return replace(
+            again, message=f"{again.message}; {note}", max_pole=derived_bound, bound=relaxed_note
+        )
+
+    def collocated_output(failed):
+        fb = collocated(
+            plant,
+            max(derived_bound if relax else max_pole, max_pole, 1.0001 * plant_fastest),
+            f"the zero assignment failed ({failed.message})",
+        )
+        return replace(
+            fb,
+            evaluations=failed.evaluations,
+            seconds=fb.seconds + failed.seconds,
+            bound=relaxed_note if relax else "set",
+            zeros=failed.zeros,
+        )
+
+    # the ways, in order, each with the bound its steady check takes (None: none); a way is
+    # built only when the ones before it failed, and the first that succeeds is the pick
+    ways = [(assigned, max(max_pole, 1.0001 * plant_fastest))]
+    if relax:
+        ways.append((relaxed, max(derived_bound, 1.0001 * plant_fastest)))
+    if rd.fallback == "collocated":
+        ways.append((collocated_output, None))
+    red = None
+    for build, steady_bound in ways:
+        red = build(red)
+        if red.success:
+            return red if steady_bound is None else steady_check(red, plant, steady_bound)
+    return red
 
 
 def collocated(plant: Plant, bound: float, reason: str) -> Redefinition:
