@@ -14,7 +14,7 @@ MAX_LINES = 600
 
 # solver modules tested only through the modules that use them; a new module comes with its
 # test, and this list only shrinks
-WITHOUT_OWN_TEST = {"inverse/frequency", "inverse/inversion", "inverse/partition"}
+WITHOUT_OWN_TEST: set[str] = set()
 
 
 def _modules():
