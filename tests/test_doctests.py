@@ -14,6 +14,8 @@ MODULES = [
     "workbench.solver.pipeline.solve",
     "workbench.solver.dsm.study",
     "workbench.solver.inverse.redefinition.redefine",
+    "workbench.solver.model.content",
+    "workbench.solver.analysis.actuators",
 ]
 
 

@@ -54,7 +54,7 @@ def _derive_schema() -> dict:
     return schema
 
 
-# table -> {field: (types, required)}, derived from the field definitions (design.setting)
+# table -> {field: (types, required)}, derived from the field definitions (solver's ``setting``)
 SCHEMA = _derive_schema()
 TOP_TABLES = {t for t in SCHEMA if t and "." not in t}
 ARRAY_TABLES = {t for t, (_, array) in TABLES.items() if array}

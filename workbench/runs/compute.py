@@ -24,7 +24,7 @@ def run_cache(cache=None):
     ``WORKBENCH_CACHE_DIR`` set, once across runs and processes (``store``)."""
     if cache is not None:
         return cache
-    from ..solver.inverse.redefinition.cache import RedefinitionCache
+    from ..solver.inverse.redefinition import RedefinitionCache
     from ..store import default_store
 
     store = default_store()  # (an empty cache is falsy: tested against None)
