@@ -57,6 +57,19 @@ def test_a_session_run_against_an_edited_copy_of_it_on_the_page(tmp_path):
         assert {r.name for r in forces.renderers} == {
             f"f1 {t} {w}" for t in "AB" for w in ("original", "modified")
         }
+        # a solve lines up with a study's original design (the design as edited)
+        from workbench.runs import RunRecord
+
+        solve = RunRecord("solve", summary=copy.deepcopy(rec.summary["original"]))
+        d._finished("solve", solve, text)
+        d.compare.a.value, d.compare.b.value = "run-0001 study", "unsaved 2 solve"
+        d.compare.compare()
+        html = d.compare.table.object
+        original = html.split("errors, original")[1].split("cmp-group")[0]
+        assert original.count("<td>+0.0 %</td>") > 10
+        assert original.count("<td>+0.0 %</td>") == sum(
+            1 for g, _, _, v in rows if g == "errors, original" and v
+        )
         assert d.main_tabs._names.index("Compare runs") > d.main_tabs._names.index("Figures")
     finally:
         d.close()

@@ -22,8 +22,25 @@ from .tables import KIND_UNIT, TABLE_CSS
 __all__ = ["figures_of", "compare_html", "ComparePanel"]
 
 
-def figures_of(kind: str, summary: dict, design) -> list:
-    """``(group, quantity, unit, value)`` of every figure a stored run of ``kind`` holds."""
+def _doc_rows(doc: dict, name: str) -> list:
+    """A solved design's errors (RMS, MAX, the Fig. 10 maxima) and forces."""
+    out = []
+    for lab, v in doc.get("errors", {}).items():
+        u = "deg" if "phi" in lab else "m"
+        out += [(f"errors, {name}", f"e_{lab} {k.upper()}", u, v[k]) for k in ("rms", "max")]
+    out += [
+        (f"errors, {name}", k.replace("_", " "), "deg" if "phi" in k else "m", v)
+        for k, v in doc.get("summary", {}).items()
+    ]
+    for f, v in doc.get("forces", {}).items():
+        out += [(f"forces, {name}", f"{f} {k.upper()}", "N", v[k]) for k in ("rms", "max")]
+    return out
+
+
+def figures_of(kind: str, summary: dict, design, solved_as: str = "design") -> list:
+    """``(group, quantity, unit, value)`` of every figure a stored run of ``kind`` holds; a
+    solve's design is called ``solved_as`` (``"original"`` beside a study: the design as
+    edited, which a study modifies)."""
     out = []
     if kind == "study" and summary.get("table2"):
         for which in ("original", "modified"):
@@ -37,16 +54,11 @@ def figures_of(kind: str, summary: dict, design) -> list:
             ("Table 1, modified", n, KIND_UNIT.get(kinds.get(n, ""), ""), r["modified"])
             for n, r in summary["parameters"].items()
         ]
+    if kind == "study":
+        for which in ("original", "modified"):
+            out += _doc_rows(summary.get(which) or {}, which)
     if kind == "solve" and "errors" in summary:
-        for lab, v in summary["errors"].items():
-            u = "deg" if "phi" in lab else "m"
-            out += [("errors", f"e_{lab} {k.upper()}", u, v[k]) for k in ("rms", "max")]
-        out += [
-            ("errors", k.replace("_", " "), "deg" if "phi" in k else "m", v)
-            for k, v in summary["summary"].items()
-        ]
-        for f, v in summary["forces"].items():
-            out += [("forces", f"{f} {k.upper()}", "N", v[k]) for k in ("rms", "max")]
+        out += _doc_rows(summary, solved_as)
     return out
 
 
@@ -182,7 +194,10 @@ class ComparePanel:
             return
         (ka, ra, ta), (kb, rb, tb) = runs[self.a.value], runs[self.b.value]
         da, db = loads_model(ta, "run A"), loads_model(tb, "run B")
-        rows_a, rows_b = figures_of(ka, ra.summary, da), figures_of(kb, rb.summary, db)
+        mixed = {ka, kb} == {"solve", "study"}  # a solve lines up with the study's original
+        named = "original" if mixed else "design"
+        rows_a = figures_of(ka, ra.summary, da, named)
+        rows_b = figures_of(kb, rb.summary, db, named)
         if not rows_a and not rows_b:
             self.table.object = (
                 "<p>Neither run holds a table to compare (a solve, a DSM or a study does).</p>"

@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import panel as pn
 
+from .format import eng
 from .plotting import PALETTE, fig
+from .tables import TABLE_CSS
 
 __all__ = ["conveying_tabs"]
 
@@ -18,7 +20,7 @@ def conveying_tabs(docs, design) -> list:
         return []
     spacing = design.beam.length / design.beam.elements
     p = fig(
-        "Conveying speed along the tray (a part at each node, steady periods)",
+        "Conveying speed along the tray (steady periods)",
         "position along the tray [m]",
         "mean speed [m/s]",
         height=320,
@@ -34,35 +36,39 @@ def conveying_tabs(docs, design) -> list:
             v,
             color=color,
             line_width=2,
-            legend_label=f"{name}: mean {c['mean_speed']:.3g} m/s, spread {c['spread']:.3g} m/s",
+            legend_label=name,
         )
         p.scatter(x, v, color=color, size=8)
         for n in nodes:
             d = c["nodes"][f"node{n}"]
             sh = d["shares"]
             rows += (
-                f"<tr><td>{name}</td><td>{n}</td><td>{d['speed']:.3g}</td><td>"
+                f"<tr><td>{name}</td><td>{n}</td><td>{eng(d['speed'], 'm/s')}</td><td>"
                 f"{100 * sh['stuck']:.1f}</td>"
                 f"<td>{100 * sh['forward']:.1f}</td><td>{100 * sh['backward']:.1f}</td><td>"
                 f"{100 * sh['flight']:.1f}</td>"
-                f"<td>{1e3 * d['max_flight_height']:.3g}</td></tr>"
+                f"<td>{eng(d['max_flight_height'], 'm')}</td></tr>"
             )
-    p.legend.location = "top_left"
     c0 = docs[0][1]
+    means = "; ".join(
+        f"{name}: mean {eng(c['mean_speed'], 'm/s')}, spread {eng(c['spread'], 'm/s')}"
+        for name, c in docs
+    )
     head = (
-        f"<p>mu_s {c0['mu_s']:g}, mu_k {c0['mu_k']:g}, inclination {c0['inclination_deg']:g} deg, "
+        f"<p>{means}.</p><p>mu_s {c0['mu_s']:g}, mu_k {c0['mu_k']:g}, "
+        f"inclination {c0['inclination_deg']:g} deg, "
         "restitution "
         f"{c0['restitution']:g}; conveying towards {c0['direction']}; over the last "
         f"{c0['steady_periods']} periods.</p>"
     )
     table = (
-        "<table class='t2 conveying-table'><tr><th>design</th><th>node</th><th>speed "
-        "[m/s]</th><th>stuck %</th><th>forward %</th>"
-        f"<th>back %</th><th>flight %</th><th>max hop [mm]</th></tr>{rows}</table>"
+        "<table class='t2 conveying-table'><tr><th>design</th><th>node</th><th>speed</th>"
+        "<th>stuck %</th><th>forward %</th>"
+        f"<th>back %</th><th>flight %</th><th>max hop</th></tr>{rows}</table>"
     )
     view = pn.Column(
         pn.pane.Bokeh(p, sizing_mode="stretch_width"),
-        pn.pane.HTML(head + table, sizing_mode="stretch_width"),
+        pn.pane.HTML(head + table, sizing_mode="stretch_width", stylesheets=[TABLE_CSS]),
         css_classes=["conveying-view"],
         sizing_mode="stretch_width",
     )

@@ -123,7 +123,7 @@ def series_tabs(docs, arrays, design):
             "Non-imposed (Fig. 7)",
             lambda: errors(nonimp, "Non-imposed errors", "Fig. 7", "e [mm]"),
         ),
-        ("Poles (Fig. 4)", lambda: pole_view(runs, design, title)),
+        ("Poles (Fig. 4)", lambda: pole_view(runs, design)),
         ("Tray nodes (Fig. 8)", cartesian),
         ("Rotations (Fig. 9)", rotations),
         ("RMS (Fig. 10)", rms),

@@ -12,15 +12,15 @@ from .plotting import fig
 __all__ = ["pole_view", "mark_poles"]
 
 
-def pole_view(runs, design, title):
+def pole_view(runs, design):
     """The pole maps of Fig. 4 (the slow poles, then every finite pole) of ``runs`` -- ``(name,
     doc, prefix, t)`` -- with -sigma marked."""
     slow_map = fig(
-        f"Poles of the internal dynamics near the imaginary axis, {title} (Fig. 4)",
+        "Internal dynamics near the imaginary axis (Fig. 4)",
         "Re [1/s]",
         "Im [rad/s]",
     )
-    all_map = fig(f"All finite poles, {title}", "Re [1/s]", "Im [rad/s]", height=320)
+    all_map = fig("All finite poles of the internal dynamics", "Re [1/s]", "Im [rad/s]", height=320)
     pole_re, pole_im, beyond = [], [], 0
     for name, doc, _, _ in runs:
         mark_poles(slow_map, doc, name, design)
@@ -124,8 +124,10 @@ def mark_poles(p, doc, name, design):
                     y="y",
                     text="t",
                     source=src,
-                    x_offset=14,
+                    # leftwards, into the map: an unstable pole sits at its right edge
+                    x_offset=-14,
                     y_offset=8 if not filled else -22,
+                    text_align="right",
                     text_font_size="10pt",
                 )
             )

@@ -89,6 +89,8 @@ def tradeoff_plot(rows):
         "variation of max e_yt [%]",
         height=380,
     )
+    # room around the points for their labels (the outermost ones were cut at the frame)
+    p.x_range.range_padding, p.y_range.range_padding = 0.15, 0.25
     if ok:
         x = [1e6 * float(np.sqrt(np.mean(np.square(list(r["imposed_rms"].values()))))) for r in ok]
         lab = ["none" if r["max_floor_ratio"] is None else f"x{r['max_floor_ratio']:g}" for r in ok]
