@@ -147,7 +147,23 @@ def solve_report(res) -> dict:
             doc["nmp_floor"]["achieved_rms"] = m.summary["rms_e_eta"]
     doc["timings"] = {k: float(v) for k, v in res.timings.items()}
     doc.update(conveying_report(res))
+    doc.update(actuator_report(res))
     return doc
+
+
+def actuator_report(res) -> dict:
+    """``{"actuators": {"f1": ...}}``: each actuator's stroke, peak force and mean power
+    against its ratings (``solver.analysis.actuators``), for a run with a simulation."""
+    if res.metrics is None or res.system is None:
+        return {}
+    from .solver.analysis.actuators import actuator_duty_of_run
+
+    duty = actuator_duty_of_run(res)
+    return (
+        {"actuators": {f: d.as_dict() for f, d in zip(res.system.forces, duty, strict=True)}}
+        if duty
+        else {}
+    )
 
 
 def conveying_report(res) -> dict:
@@ -160,7 +176,7 @@ def conveying_report(res) -> dict:
 def conveying_rows(original, modified) -> list:
     """The conveying row group of Table 2 (same row shape as ``study.table2``): mean speed,
     spread (max - min and relative), the largest flight height and the speed per node [m/s]."""
-    from .solver.metrics import variation
+    from .solver.pipeline.metrics import variation
 
     a, b = getattr(original, "conveying", None), getattr(modified, "conveying", None)
     if a is None or b is None:
@@ -221,7 +237,7 @@ def conveying_rows(original, modified) -> list:
 
 
 def dsm_report(design, dsm) -> dict:
-    from .solver.study import table1
+    from .solver.dsm.tables import table1
 
     return {
         "parameters": {

@@ -135,7 +135,7 @@ class RunPanel:
     def sweep_settings(self) -> dict:
         """The sweep's settings from its controls; a bad entry raises ValueError naming it."""
         from ..parsing import CliError, _parse_vary
-        from ..solver.robustness import SweepProblem, sweep_grid
+        from ..solver.analysis.sweeps import SweepProblem, sweep_grid
 
         try:
             vary = _parse_vary(
@@ -173,7 +173,7 @@ class RunPanel:
         """The robustness run's settings from its controls; a bad entry raises ValueError naming
         it."""
         from ..parsing import CliError, _parse_tolerances
-        from ..solver.robustness import expand_tolerances
+        from ..solver.analysis.perturbation import expand_tolerances
 
         try:
             tol = _parse_tolerances(
