@@ -8,6 +8,7 @@ ROOT = Path(__file__).resolve().parents[2]
 def test_a_study_shows_its_conveying_rows_and_the_speed_along_the_tray(paper_study, paper_design):
     from workbench.app.conveying_view import conveying_tabs
     from workbench.app.dashboard import DashboardSession
+    from workbench.app.format import eng
     from workbench.runs import make_record
 
     record = make_record("study", paper_design, paper_study)
@@ -36,6 +37,11 @@ def test_a_study_shows_its_conveying_rows_and_the_speed_along_the_tray(paper_stu
         c["nodes"][f"node{k}"]["speed"] for k in range(1, 6)
     ] in ys  # both designs on the same axes
     assert "flight %" in view.objects[1].object
+    # each node's throw number Gamma, as stored (above 1 a part lifts off)
+    gamma = eng(c["nodes"]["node3"]["throw_number"])
+    assert "throw number Gamma" in view.objects[1].object
+    row = view.objects[1].object.split("<td>modified</td><td>3</td>")[1].split("</tr>")[0]
+    assert row.endswith(f"<td>{gamma}</td>"), row
     assert (
         conveying_tabs([("design", {"name": "x"}, "")], paper_design) == []
     )  # an old run without the figures

@@ -47,7 +47,8 @@ def conveying_tabs(docs, design) -> list:
                 f"{100 * sh['stuck']:.1f}</td>"
                 f"<td>{100 * sh['forward']:.1f}</td><td>{100 * sh['backward']:.1f}</td><td>"
                 f"{100 * sh['flight']:.1f}</td>"
-                f"<td>{eng(d['max_flight_height'], 'm')}</td></tr>"
+                f"<td>{eng(d['max_flight_height'], 'm')}</td>"
+                f"<td>{eng(d.get('throw_number'))}</td></tr>"
             )
     c0 = docs[0][1]
     means = "; ".join(
@@ -64,7 +65,10 @@ def conveying_tabs(docs, design) -> list:
     table = (
         "<table class='t2 conveying-table'><tr><th>design</th><th>node</th><th>speed</th>"
         "<th>stuck %</th><th>forward %</th>"
-        f"<th>back %</th><th>flight %</th><th>max hop</th></tr>{rows}</table>"
+        f"<th>back %</th><th>flight %</th><th>max hop</th>"
+        "<th title='the tray's downward normal acceleration over the normal share of gravity: "
+        "above 1 a part lifts off'>throw number Gamma</th></tr>"
+        f"{rows}</table>"
     )
     view = pn.Column(
         pn.pane.Bokeh(p, sizing_mode="stretch_width"),

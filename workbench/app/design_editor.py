@@ -49,7 +49,8 @@ def _widget(f, value, css: str):
         return pn.widgets.Select(options=list(md["choices"]), value=value, width=95, **kw)
     if md["type"] == "integer":
         return pn.widgets.IntInput(value=value, width=80, **kw)
-    return pn.widgets.FloatInput(value=float(value), width=140, **kw)
+    # an optional number (a rating) may be empty: None, not rated
+    return pn.widgets.FloatInput(value=None if value is None else float(value), width=140, **kw)
 
 
 class DesignEditor:

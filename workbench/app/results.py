@@ -9,7 +9,7 @@ from ..runs import RunRecord
 from .conveying_view import conveying_tabs
 from .figure_tabs import FigureTabs
 from .figures import harmonics_plot, series_tabs
-from .tables import TABLE_CSS, search_note, solve_html, table1_html, table2_html
+from .tables import TABLE_CSS, actuators_html, search_note, solve_html, table1_html, table2_html
 from .tradeoff_view import tradeoff_html, tradeoff_plot
 
 __all__ = ["ResultsView"]
@@ -89,7 +89,8 @@ class ResultsView:
                     f"<p>{summary['optimal_original'].get('message', '')}</p>"
                     + table2_html(summary["optimal_table2"])
                 )
-            html += search_note({"original": summary["original"], "modified": summary["modified"]})
+            both = {"original": summary["original"], "modified": summary["modified"]}
+            html += search_note(both) + actuators_html(both)
             self.table2.object = html
             self.table1_result.object = table1_html(summary["parameters"], design)
             docs = [

@@ -6,7 +6,15 @@ from html import escape
 
 from .format import eng, noise_free, snap
 
-__all__ = ["TABLE_CSS", "KIND_UNIT", "table1_html", "table2_html", "solve_html", "search_note"]
+__all__ = [
+    "TABLE_CSS",
+    "KIND_UNIT",
+    "table1_html",
+    "table2_html",
+    "solve_html",
+    "search_note",
+    "actuators_html",
+]
 
 TABLE_CSS = (
     # a table wider than its pane scrolls sideways instead of losing its last columns
@@ -88,6 +96,7 @@ def solve_html(doc):
         f"<table class='t2'><tr><th>{doc.get('method', 'causal')} "
         f"solve</th><th>RMS</th><th>MAX</th></tr>{body}</table>{note}"
         + search_note({"design": doc})
+        + actuators_html({"design": doc})
     )
 
 
@@ -140,3 +149,37 @@ def search_note(docs: dict) -> str:
     if not parts:
         return ""
     return "<p class='search-note'>Fictitious output: " + "; ".join(parts) + ".</p>"
+
+
+def actuators_html(docs: dict) -> str:
+    """Each actuator's stroke, peak force and mean power against its ratings, for every
+    design of ``docs`` (name -> stored solve document); "" for runs stored without them."""
+
+    def share(x):
+        return "not rated" if x is None else f"{100 * x:.1f} %"
+
+    body = ""
+    for name, doc in docs.items():
+        for f, a in (doc or {}).get("actuators", {}).items():
+            over = [
+                w
+                for w, x in (("stroke", a["stroke_share"]), ("force", a["force_share"]))
+                if x is not None and x > 1.0
+            ]
+            flag = f" <b class='over'>over the {' and '.join(over)} rating</b>" if over else ""
+            body += (
+                f"<tr><td>{escape(name)}</td><td>{escape(f)} ({escape(a['actuator'])})</td>"
+                f"<td>{eng(a['stroke'], 'm')}</td><td>{eng(a['max_stroke'], 'm')}</td>"
+                f"<td>{share(a['stroke_share'])}</td><td>{eng(a['peak_force'], 'N')}</td>"
+                f"<td>{eng(a['max_force'], 'N')}</td><td>{share(a['force_share'])}</td>"
+                f"<td>{eng(a['mean_power'], 'W')}{flag}</td></tr>"
+            )
+    if not body:
+        return ""
+    return (
+        "<h4>Actuators: stroke and peak force over the run against their ratings, mean power "
+        "over the last period</h4><table class='t2 actuators-table'><tr><th>design</th>"
+        "<th>force</th><th>stroke</th><th>rating</th><th>share</th><th>peak force</th>"
+        "<th>rating</th><th>share</th><th>mean power</th></tr>"
+        f"{body}</table>"
+    )
