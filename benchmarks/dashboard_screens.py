@@ -146,13 +146,14 @@ def shoot_all(page, out, size):
     time.sleep(10)
     shot("rerun")
     tab_of(page, "Tables").click()
-    for card in ("Actuators", "Supports", "Nodal masses"):
-        page.get_by_text(card, exact=True).first.click()
+    cards = (("act-card", "Actuators"), ("sup-card", "Supports"), ("nm-card", "Nodal masses"))
+    for css, title in cards:
+        page.locator(f".{css}").get_by_text(title).first.click()
     page.locator(".act-card").first.scroll_into_view_if_needed()
     time.sleep(1)
     shot("sidebar-feeder")
-    for card in ("Actuators", "Supports", "Nodal masses"):
-        page.get_by_text(card, exact=True).first.click()
+    for css, title in cards:
+        page.locator(f".{css}").get_by_text(title).first.click()
 
 
 def main():

@@ -33,12 +33,10 @@ CLEAR = {"outline": "none", "outline-offset": "0px"}
 def _label(f) -> str:
     """A record field's label with its unit (``stiffness [N/m]``)."""
     md = f.metadata
-    return (
-        field_label(f)
-        if md["label"]
-        else f.name.replace("_deg", "").replace("_", " ")
-        + (f" [{md['unit']}]" if md["unit"] else "")
-    )
+    if md["label"]:
+        return field_label(f)
+    name = f.name.replace("_deg", "").replace("_", " ")  # the unit says degrees
+    return f"{name} [{md['unit']}]" if md["unit"] else name
 
 
 def _widget(f, value, css: str):
@@ -245,11 +243,8 @@ class DesignEditor:
             self._say(f"{name}: not a text file (UTF-8)")
             return
         except (ModelFileError, DesignError, ValueError, TypeError) as exc:
-            self._say(
-                " ".join(f"{name}: {exc}".split())
-                if name not in str(exc)
-                else " ".join(str(exc).split())
-            )
+            text = str(exc) if str(exc).startswith(name) else f"{name}: {exc}"
+            self._say(" ".join(text.split()))  # one line, whatever the reason's layout
             return
         self._say("")
         self.on_model(design, name)

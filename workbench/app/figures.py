@@ -69,7 +69,7 @@ def series_tabs(docs, arrays, design):
     def rms():
         p = fig(f"RMS error histories, {title} (Fig. 10)", "t [s]", "RMS [mm]")
         q = fig(
-            f"RMS of the nodal rotations e_phi(t), {title} (Fig. 10)",
+            f"RMS of the rotations e_phi(t), {title} (Fig. 10)",
             "t [s]",
             "e_phi [deg]",
             height=300,
@@ -87,7 +87,7 @@ def series_tabs(docs, arrays, design):
         return pane(p, q)
 
     def cartesian():
-        p = fig(f"Cartesian displacements of the tray nodes, {title} (Fig. 8)", "x [mm]", "y [mm]")
+        p = fig(f"Tray nodes in the x-y plane, {title} (Fig. 8)", "x [mm]", "y [mm]")
         for name, _, pre, t in runs:
             z = np.asarray(arrays[pre + "z"], float)
             xt = z[:, labels.index("xt")] * 1e3
