@@ -68,7 +68,7 @@ class DesignEditor:
             css_classes=["model-download"],
             embed=False,
         )
-        self.upload = pn.widgets.FileInput(accept=".toml", css_classes=["model-upload"])
+        self.upload = pn.widgets.FileInput(accept=".toml", css_classes=["model-upload"], width=230)
         self.upload.param.watch(self._uploaded, "value")
         self.message = pn.pane.Alert(
             "", alert_type="danger", visible=False, css_classes=["model-message"]

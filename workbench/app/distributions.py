@@ -9,12 +9,12 @@ import html
 
 import numpy as np
 import panel as pn
-from bokeh.plotting import figure
 
 from ..distributed import sensitivity_label
 from ..format import eng_all, scaled
 from ..glossary import axis_unit, label, unit, words
 from ..runs import failed_runs
+from .plotting import fig
 
 __all__ = ["DESIGN_COLOURS", "robustness_tabs", "sweep_tabs"]
 
@@ -27,14 +27,8 @@ KEYS = ("max_e_yt", "max_e_yni", "max_e_phi", "last_max_e_yt", "rms_e_eta")
 
 
 def _fig(title, x_label, y_label, height=240):
-    return figure(
-        title=title,
-        x_axis_label=x_label,
-        y_axis_label=y_label,
-        height=height,
-        sizing_mode="stretch_width",
-        tools="pan,wheel_zoom,box_zoom,reset,save",
-    )
+    """The dashboard's figure (``plotting.fig``): its legend beside the plot, off the data."""
+    return fig(title, x_label, y_label, height=height)
 
 
 def robustness_tabs(summary: dict, arrays: dict) -> list:
@@ -131,6 +125,8 @@ def robustness_tabs(summary: dict, arrays: dict) -> list:
         "|d|)</th></tr>"
         f"{rows}</table>{note}",
         sizing_mode="stretch_width",
+        # a number and its unit on one line (the sensitivity column may wrap)
+        stylesheets=["td:not(:last-child) {white-space: nowrap;}"],
     )
     return [("Robustness", pn.Column(table, *plots, sizing_mode="stretch_width"))]
 

@@ -45,7 +45,11 @@ def forces_view(series, period: float, title: str, actuators=(), height=210):
             )
         figs.append(p)
     zoom = pn.widgets.RadioButtonGroup(
-        options=list(ZOOMS), value=ZOOMS[0], css_classes=["forces-zoom"]
+        options=list(ZOOMS),
+        value=ZOOMS[0],
+        css_classes=["forces-zoom"],
+        color="primary",
+        variant="outline",
     )
 
     def rezoom(event):

@@ -129,6 +129,8 @@ def mark_poles(p, doc, name, design):
                     y_offset=8 if not filled else -22,
                     text_align="right",
                     text_font_size="10pt",
+                    background_fill_color="white",
+                    background_fill_alpha=0.8,
                 )
             )
             src.data["t"] = [f"{name}: {x}" for x in src.data["t"]]

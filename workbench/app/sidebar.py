@@ -86,21 +86,21 @@ class Sidebar:
                 sizing_mode="stretch_width",
             ),
             pn.Row(
-                pn.pane.HTML("<b>variable</b>", width=92),
-                pn.pane.HTML("<b>lower change</b>", width=110),
-                pn.pane.HTML("<b>upper change</b>", width=110),
-                pn.pane.HTML("<b>Lambda [-]</b>", width=90),
+                pn.pane.HTML("<b>variable</b>", width=80),
+                pn.pane.HTML("<b>lower change</b>", width=100),
+                pn.pane.HTML("<b>upper change</b>", width=100),
+                pn.pane.HTML("<b>Lambda [-]</b>", width=85),
             ),
         ]
         for i, v in enumerate(self.state.dsm_table):
             lo = pn.widgets.FloatInput(
-                value=float(v["lower"]), width=110, css_classes=[f"t1-{v['name']}-lower"], label=""
+                value=float(v["lower"]), width=100, css_classes=[f"t1-{v['name']}-lower"], label=""
             )
             hi = pn.widgets.FloatInput(
-                value=float(v["upper"]), width=110, css_classes=[f"t1-{v['name']}-upper"], label=""
+                value=float(v["upper"]), width=100, css_classes=[f"t1-{v['name']}-upper"], label=""
             )
             w = pn.widgets.FloatInput(
-                value=float(v["weight"]), width=90, css_classes=[f"t1-{v['name']}-weight"], label=""
+                value=float(v["weight"]), width=85, css_classes=[f"t1-{v['name']}-weight"], label=""
             )
             for col, wid in (("lower", lo), ("upper", hi), ("weight", w)):
                 wid.param.watch(lambda e, i=i, col=col: self._edit_row(i, col, e.new), "value")
@@ -108,7 +108,7 @@ class Sidebar:
             rows.append(
                 pn.Row(
                     pn.pane.HTML(
-                        f"{v['name']} <small>[{KIND_UNIT.get(v['kind'], '')}]</small>", width=92
+                        f"{v['name']} <small>[{KIND_UNIT.get(v['kind'], '')}]</small>", width=80
                     ),
                     lo,
                     hi,
