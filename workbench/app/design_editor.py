@@ -33,12 +33,10 @@ CLEAR = {"outline": "none", "outline-offset": "0px"}
 def _label(f) -> str:
     """A record field's label with its unit (``stiffness [N/m]``)."""
     md = f.metadata
-    return (
-        field_label(f)
-        if md["label"]
-        else f.name.replace("_deg", "").replace("_", " ")
-        + (f" [{md['unit']}]" if md["unit"] else "")
-    )
+    if md["label"]:
+        return field_label(f)
+    name = f.name.replace("_deg", "").replace("_", " ")  # the unit says degrees
+    return f"{name} [{md['unit']}]" if md["unit"] else name
 
 
 def _widget(f, value, css: str):
@@ -49,7 +47,8 @@ def _widget(f, value, css: str):
         return pn.widgets.Select(options=list(md["choices"]), value=value, width=95, **kw)
     if md["type"] == "integer":
         return pn.widgets.IntInput(value=value, width=80, **kw)
-    return pn.widgets.FloatInput(value=float(value), width=140, **kw)
+    # an optional number (a rating) may be empty: None, not rated
+    return pn.widgets.FloatInput(value=None if value is None else float(value), width=140, **kw)
 
 
 class DesignEditor:
@@ -69,7 +68,7 @@ class DesignEditor:
             css_classes=["model-download"],
             embed=False,
         )
-        self.upload = pn.widgets.FileInput(accept=".toml", css_classes=["model-upload"])
+        self.upload = pn.widgets.FileInput(accept=".toml", css_classes=["model-upload"], width=230)
         self.upload.param.watch(self._uploaded, "value")
         self.message = pn.pane.Alert(
             "", alert_type="danger", visible=False, css_classes=["model-message"]
@@ -244,11 +243,8 @@ class DesignEditor:
             self._say(f"{name}: not a text file (UTF-8)")
             return
         except (ModelFileError, DesignError, ValueError, TypeError) as exc:
-            self._say(
-                " ".join(f"{name}: {exc}".split())
-                if name not in str(exc)
-                else " ".join(str(exc).split())
-            )
+            text = str(exc) if str(exc).startswith(name) else f"{name}: {exc}"
+            self._say(" ".join(text.split()))  # one line, whatever the reason's layout
             return
         self._say("")
         self.on_model(design, name)

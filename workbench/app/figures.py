@@ -69,7 +69,7 @@ def series_tabs(docs, arrays, design):
     def rms():
         p = fig(f"RMS error histories, {title} (Fig. 10)", "t [s]", "RMS [mm]")
         q = fig(
-            f"RMS of the nodal rotations e_phi(t), {title} (Fig. 10)",
+            f"RMS of the rotations e_phi(t), {title} (Fig. 10)",
             "t [s]",
             "e_phi [deg]",
             height=300,
@@ -87,7 +87,7 @@ def series_tabs(docs, arrays, design):
         return pane(p, q)
 
     def cartesian():
-        p = fig(f"Cartesian displacements of the tray nodes, {title} (Fig. 8)", "x [mm]", "y [mm]")
+        p = fig(f"Tray nodes in the x-y plane, {title} (Fig. 8)", "x [mm]", "y [mm]")
         for name, _, pre, t in runs:
             z = np.asarray(arrays[pre + "z"], float)
             xt = z[:, labels.index("xt")] * 1e3
@@ -123,7 +123,7 @@ def series_tabs(docs, arrays, design):
             "Non-imposed (Fig. 7)",
             lambda: errors(nonimp, "Non-imposed errors", "Fig. 7", "e [mm]"),
         ),
-        ("Poles (Fig. 4)", lambda: pole_view(runs, design, title)),
+        ("Poles (Fig. 4)", lambda: pole_view(runs, design)),
         ("Tray nodes (Fig. 8)", cartesian),
         ("Rotations (Fig. 9)", rotations),
         ("RMS (Fig. 10)", rms),
