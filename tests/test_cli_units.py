@@ -110,14 +110,14 @@ def test_cli_solve_prints_engineering_units_and_the_ratings(tmp_path, capsys):
     for f, a in acts.items():
         assert a["stroke_share"] == pytest.approx(a["stroke"] / 20e-3, rel=1e-12)
         assert a["peak_force"] == pytest.approx(doc["forces"][f]["max"], rel=1e-12)
-    assert acts["f2"]["max_force"] == 2e5 and acts["f1"]["max_force"] == 5e5  # the default
-    assert acts["f1"]["force_share"] == pytest.approx(acts["f1"]["peak_force"] / 5e5, rel=1e-12)
+    assert acts["f2"]["max_force"] == 2e5 and acts["f1"]["max_force"] is None  # not rated
+    assert acts["f1"]["force_share"] is None
     assert acts["f2"]["force_share"] == pytest.approx(acts["f2"]["peak_force"] / 2e5, rel=1e-12)
     line2 = next(x for x in out.splitlines() if x.strip().startswith("f2") and "rating" in x)
     assert "OVER the force rating" in line2 and eng(acts["f2"]["mean_power"], "W") in line2
     line1 = next(x for x in out.splitlines() if x.strip().startswith("f1 ") and "kW" in x)
     assert f"{100 * acts['f1']['stroke_share']:.1f} %" in line1 and "OVER" not in line1
-    assert f"{100 * acts['f1']['force_share']:.1f} %" in line1
+    assert "not rated" in line1
     # the throw number per node, stored and printed
     g = doc["conveying"]["nodes"]["node2"]["throw_number"]
     assert g > 1 and f"{g:.2f}" in out
@@ -127,11 +127,11 @@ def test_the_ratings_are_model_settings_with_one_line_errors(tmp_path, capsys):
     from workbench.modelfile import dumps_model, load_model, loads_model
 
     d = load_model(short_model(tmp_path))
-    assert d.actuators[1].max_force == 2e5 and d.actuators[0].max_force == 5e5
+    assert d.actuators[1].max_force == 2e5 and d.actuators[0].max_force is None
     assert all(a.max_stroke == 20e-3 for a in d.actuators)
     assert loads_model(dumps_model(d)) == d  # written back and read again
-    paper = load_model(MODEL).actuators[0]  # the defaults: 500 kN, 20 mm
-    assert (paper.max_force, paper.max_stroke) == (5e5, 0.02)
+    paper = load_model(MODEL).actuators[0]  # the paper gives no ratings: not rated
+    assert (paper.max_force, paper.max_stroke) == (None, None)
     bad = short_model(tmp_path).read_text().replace("max_force = 2e5", "max_force = -1.0")
     (tmp_path / "bad.toml").write_text(bad)
     assert main(["solve", str(tmp_path / "bad.toml")]) == 2

@@ -8,7 +8,7 @@ over a steady period the actuators' mean powers add up to what the damping C dis
 Per actuator: the stroke max |s_i(t)| and the peak force max |f_i(t)| over the whole run (a
 rating holds from the start), the mean power over the last full reference period (the
 running feeder), and each figure's share of its rating (``Actuator.max_force``,
-``max_stroke``; None for an actuator given without ratings).
+``max_stroke``; None when the model file rates none).
 """
 
 from __future__ import annotations
@@ -91,7 +91,7 @@ def actuator_duty(t, z, zdot, f, B, stroke_rows, period: float, actuators=()) ->
     >>> zd = (A * w * np.cos(w * t))[:, None]
     >>> f = (F * np.sin(w * t + phi))[:, None]
     >>> (d,) = actuator_duty(t, z, zd, f, np.ones((1, 1)), [0], 0.1)
-    >>> hand = F * A * w * np.sin(phi) / 2
+    >>> hand = float(F * A * w * np.sin(phi) / 2)
     >>> round(d.stroke, 6), round(d.peak_force, 3), round(d.mean_power / hand, 4)
     (0.002, 100.0, 1.0)
     """

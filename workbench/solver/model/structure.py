@@ -121,21 +121,23 @@ class Actuator:
         "mass) or tray (between tray and actuator mass: only the s row)",
     )
     # the drive's ratings, read against a run's peak force and stroke (analysis.actuators);
-    # the defaults stand in for a data sheet the paper does not give
-    max_force: float = setting(
-        5e5,
+    # the paper gives none, so an actuator is not rated unless its model file says
+    max_force: float | None = setting(
+        None,
+        type="number",
         unit="N",
         bounds="(0, inf)",
         label="Force rating",
-        help="the actuator's rated peak force |f| (a default of 500 kN: set the drive's)",
+        help="the actuator's rated peak force |f| (empty: not rated)",
     )
-    max_stroke: float = setting(
-        0.02,
+    max_stroke: float | None = setting(
+        None,
+        type="number",
         unit="m",
         bounds="(0, inf)",
         label="Stroke rating",
         help="the rated stroke: the largest |s|, the actuator mass's displacement relative to "
-        "the tray along the spring, from rest (a default of 20 mm: set the drive's)",
+        "the tray along the spring, from rest (empty: not rated)",
     )
 
     def __post_init__(self):
