@@ -54,7 +54,9 @@ def test_the_cli_entry_point_gives_single_threaded_blas_here_and_to_its_children
     assert counts and all(int(c) == 1 for c in counts.split(","))
 
 
-@pytest.mark.parametrize("entry", ["workbench.distributed._warm()", "workbench.blas.apply()"])
+@pytest.mark.parametrize(
+    "entry", ["workbench.distributed.clusters._warm()", "workbench.blas.apply()"]
+)
 def test_a_worker_setup_gives_single_threaded_blas(entry):
     code = f"import numpy, workbench.blas, workbench.distributed\n{entry}\n" + THREADS
     r = _run(code)

@@ -456,6 +456,7 @@ def test_figures_draw_the_stored_errors_of_table2_and_a_tradeoff_goes_beside_it(
     # the trade-off, bound 3 as the sessions' and the views' trade-off tests: the suite's store
     # then holds its DSM whichever of them runs first (what this checks is the page, not the DSM)
     page.get_by_text("Tables", exact=True).click()
+    page.locator(".run-settings-toggle button").click()  # the run settings, folded by default
     set_input(page, ".tradeoff-ratios", "none, 3")
     page.locator(".run-tradeoff button").click()
     page.wait_for_selector(".run-status >> text=tradeoff done", timeout=150000)

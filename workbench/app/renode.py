@@ -47,10 +47,13 @@ def renoded(values: dict, old: int, new: int) -> dict:
             {**r, "node": renode(r["node"], old, new)} if r.get("node") is not None else dict(r)
             for r in values[key]
         ]
-    masses = [0.0] * (new + 1)
-    for n, m in enumerate(values["nodal_masses"], start=1):
-        masses[renode(n, old, new) - 1] += float(m)
-    out["nodal_masses"] = masses
+    masses = list(values["nodal_masses"])
+    if len(masses) == old + 1:  # one per old node (a list already for the new mesh stays)
+        out["nodal_masses"] = [0.0] * (new + 1)
+        for n, m in enumerate(masses, start=1):
+            out["nodal_masses"][renode(n, old, new) - 1] += float(m)
+    else:
+        out["nodal_masses"] = masses
     out["outputs"] = [relabel(x, old, new) for x in values["outputs"]]
     interest = list(values["interest"])
     if _every(interest, old):  # every node's y (phi) of interest: every new node's
