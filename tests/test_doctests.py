@@ -1,5 +1,6 @@
-"""The examples in the solver API's docstrings run (load_model, solve, run_study, the
-redefinition), from the project's root as the README runs them."""
+"""The examples in the solver API's docstrings run (load_model, assemble, Reference, the
+redefinition, solve, run_study, robustness), from the project's root as the README runs
+them."""
 
 import doctest
 import importlib
@@ -11,10 +12,14 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 MODULES = [
     "workbench.modelfile.loading",
+    "workbench.solver.model.assembly",
+    "workbench.solver.model.reference",
+    "workbench.solver.model.content",
+    "workbench.solver.inverse.redefinition.redefine",
     "workbench.solver.pipeline.solve",
     "workbench.solver.dsm.study",
-    "workbench.solver.inverse.redefinition.redefine",
-    "workbench.solver.model.content",
+    "workbench.solver.analysis.robustness",
+    "workbench.distributed.robustness_runs",
 ]
 
 

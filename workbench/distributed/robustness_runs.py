@@ -106,12 +106,45 @@ def robustness(
     batch_size: int | None = None,
     progress: Callable[[int, int], None] | None = None,
 ) -> tuple[dict, list]:
-    """Monte Carlo robustness of the open-loop ``drives`` (``nominal_drives``).
+    """Monte Carlo robustness of the open-loop ``drives`` (SPEC §7).
 
-    ``tolerances``: relative, by parameter or group (``{"stiffness": 0.05, "kx": 0.02}``).
-    Runs on ``client`` (a Dask ``Client``, see ``cluster``) or serially in this process.
-    Returns the SPEC §7 document (``summarize_robustness`` plus ``workers``, ``seconds``,
-    ``sample_seconds``) and the sample records.
+    Parameters
+    ----------
+    drives : mapping of str to OpenLoopDrive
+        The nominal designs and their forces by name (``nominal_drives``).
+    tolerances : mapping of str to float
+        Relative, by parameter or group (``{"stiffness": 0.05, "kx": 0.02}``).
+    samples, seed, distribution : int, int, str
+        How many samples, their seed, ``"normal"`` or ``"uniform"``.
+    resolve : bool
+        Also re-solve each perturbed plant by the whole chain.
+    client : distributed.Client, optional
+        Runs the batches on it (``cluster``); None: serially in this process.
+    batch_size : int, optional
+        Samples per task; None: about eight tasks a worker.
+    progress : callable, optional
+        ``progress(done, failed)`` after each batch.
+
+    Returns
+    -------
+    doc : dict
+        ``summarize_robustness``'s document plus ``workers``, ``batches``, ``seconds`` and
+        ``sample_seconds``.
+    records : list of dict
+        The samples' records (``robustness_batch``), by sample index.
+
+    Examples
+    --------
+    >>> import dataclasses
+    >>> from workbench.modelfile import load_model
+    >>> d = load_model("models/paper-feeder.toml")
+    >>> d = dataclasses.replace(d, simulation=dataclasses.replace(d.simulation, duration=0.2))
+    >>> doc, recs = robustness(nominal_drives(d, ["original"]), {"stiffness": 0.02}, samples=4)
+    >>> doc["workers"], doc["original"]["succeeded"], [r["sample"] for r in recs]
+    (1, 4, [0, 1, 2, 3])
+    >>> spread = doc["original"]["metrics"]["max_e_eta"]  # a 2 % plant error beats the model's
+    >>> bool(spread["min"] > doc["original"]["nominal"]["max_e_eta"])
+    True
     """
     t0 = time.perf_counter()
     tol = expand_tolerances([d.design for d in drives.values()], tolerances)

@@ -28,7 +28,39 @@ RETIRED = {
 
 
 def loads_model(text: str, path: str = "<model>", base: Path | None = None) -> FeederDesign:
-    """Parse and validate model-file ``text``; ``base`` resolves relative file names."""
+    """Parse and validate model-file ``text`` (the TOML of docs/model-file.md).
+
+    Parameters
+    ----------
+    text : str
+        The model file's content.
+    path : str, optional
+        The name the errors give the file.
+    base : Path, optional
+        The folder relative file names (``reference.samples_file``) are read from.
+
+    Returns
+    -------
+    FeederDesign
+        The frozen design.
+
+    Raises
+    ------
+    ModelFileError
+        Invalid TOML or content, naming the field, the reason and the line.
+
+    Examples
+    --------
+    >>> from pathlib import Path
+    >>> text = Path("models/paper-feeder.toml").read_text()
+    >>> loads_model(text).beam.elements
+    4
+    >>> try:
+    ...     loads_model(text.replace("elements = 4", "elements = -4"), "feeder.toml")
+    ... except ModelFileError as exc:
+    ...     print(exc)
+    feeder.toml:9: beam.elements: must be at least 1, got -4
+    """
     lines = _Lines(text)
 
     def err(field, reason):
@@ -193,10 +225,11 @@ def load_model(path) -> FeederDesign:
     >>> d = load_model("models/paper-feeder.toml")
     >>> d.beam.elements, d.outputs
     (4, ('y2', 'y4', 'xt'))
-    >>> load_model("no-such.toml")
-    Traceback (most recent call last):
-    ...
-    workbench.modelfile.ModelFileError: no-such.toml: file: no such file
+    >>> try:
+    ...     load_model("no-such.toml")
+    ... except ModelFileError as exc:
+    ...     print(exc)
+    no-such.toml: file: no such file
     """
     p = Path(path)
     try:

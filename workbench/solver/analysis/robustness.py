@@ -274,6 +274,21 @@ def robustness_batch(problem: RobustnessProblem, indices: Sequence[int]) -> list
     list of dict
         Per sample: its index, deviations and, per design, the figures (Table 2 of the
         perturbed plant driven by the nominal forces, Eq. 1) or the reason it failed.
+
+    Examples
+    --------
+    >>> from workbench.modelfile import load_model
+    >>> from workbench.solver.pipeline.solve import solve
+    >>> d = load_model("models/paper-feeder.toml")
+    >>> d = replace(d, simulation=replace(d.simulation, duration=0.2))
+    >>> drive = OpenLoopDrive.from_solve("original", solve(d))
+    >>> (rec,) = robustness_batch(RobustnessProblem({"original": drive}, {}), [0])
+    >>> fig = rec["designs"]["original"]["figures"]  # nothing perturbed: the nominal run
+    >>> bool(np.allclose([fig[k] for k in drive.nominal], list(drive.nominal.values())))
+    True
+    >>> recs = robustness_batch(RobustnessProblem({"original": drive}, {"kx": 0.05}), [0, 1])
+    >>> [r["designs"]["original"]["figures"]["max_e_eta"] > fig["max_e_eta"] for r in recs]
+    [True, True]
     """
     t0 = time.perf_counter()
     indices = [int(i) for i in indices]

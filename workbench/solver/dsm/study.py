@@ -128,11 +128,16 @@ def run_study(
 
     Examples
     --------
+    >>> import dataclasses
     >>> from workbench.modelfile import load_model
-    >>> st = run_study(load_model("models/paper-feeder.toml"))
+    >>> d = load_model("models/paper-feeder.toml")
+    >>> d = dataclasses.replace(d, simulation=dataclasses.replace(d.simulation, duration=0.15))
+    >>> st = run_study(d)
+    >>> st.original.success, st.modified.success
+    (True, True)
     >>> rows = {r["key"]: r for r in st.table2}
-    >>> bool(rows["max_e_yt"]["variation_pct"] < -40)  # Table 2: the tray more uniform
-    True
+    >>> round(rows["max_e_yt"]["variation_pct"])  # Table 2: the tray more uniform
+    -43
     """
     bad = set(methods) - set(METHODS)
     if bad:

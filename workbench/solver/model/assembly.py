@@ -199,6 +199,18 @@ def assemble(design: FeederDesign) -> MechanicalSystem:
     MechanicalSystem
         M, C = alpha M + beta K, K [N x N] on z = [y_1, phi_1, ..., x_t, s_1, ..., s_NA] and
         B [N x N_A] as in Eq. 24, read-only, with the coordinate and force labels.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from workbench.modelfile import load_model
+    >>> s = assemble(load_model("models/paper-feeder.toml"))
+    >>> s.M.shape, s.B.shape, s.labels[-4:]
+    ((14, 14), (14, 3), ('xt', 's1', 's2', 's3'))
+    >>> bool(np.allclose(s.M, s.M.T) and np.linalg.eigvalsh(s.M).min() > 0)
+    True
+    >>> s.B[s.index("s1")]  # f1 drives its own actuator's stroke only
+    array([1., 0., 0.])
     """
     beam = design.beam
     labels = design.labels

@@ -89,6 +89,24 @@ class Reference:
         The envelope's length N_s T_F [s] (0: no soft start).
     mean_h : float
         A_0, the mean of h over a period.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from workbench.modelfile import load_model
+    >>> d = load_model("models/paper-feeder.toml")
+    >>> ref = Reference(d.reference)
+    >>> round(ref.omega, 2), ref.free_static
+    (219.91, True)
+    >>> g = ref.gains(["y2", "xt"])  # amplitude 5 mm along the 20 degree throw
+    >>> bool(np.allclose(g, [0.005 * np.sin(np.radians(20)), -0.005 * np.cos(np.radians(20))]))
+    True
+    >>> t = ref.soft_start + np.linspace(0.0, ref.period, 64, endpoint=False)
+    >>> h, dh, ddh = ref.shape(t)  # settled: the periodic shape, zero-mean
+    >>> bool(np.allclose(h, ref.periodic_shape(t)[0])), bool(abs(h.mean()) < 1e-6)
+    (True, True)
+    >>> ref.desired(d.outputs, t)[0].shape
+    (3, 64)
     """
 
     def __init__(self, settings: ReferenceSettings):
