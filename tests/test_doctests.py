@@ -16,6 +16,7 @@ MODULES = [
     "workbench.solver.model.reference",
     "workbench.solver.model.content",
     "workbench.solver.inverse.redefinition.redefine",
+    "workbench.solver.pipeline.executor",
     "workbench.solver.pipeline.solve",
     "workbench.solver.dsm.study",
     "workbench.solver.analysis.robustness",

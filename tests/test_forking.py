@@ -151,3 +151,40 @@ def test_a_helper_waits_for_its_parent_to_be_idle_then_forks():
             os.close(fd)
     assert pending_first and not pending_after and forked
     assert not pending_later
+
+
+def test_the_spawns_handles_are_the_solvers_handle():
+    """``fork_spawn``'s handles (forked, or inline when this process may not fork),
+    ``when_parent_idle``'s and ``Forked`` implement the solver's executor protocol."""
+    import threading
+
+    from workbench.forking import when_parent_idle
+    from workbench.solver.pipeline.executor import Handle
+
+    forked = fork_spawn(sum, [1, 2])
+    deferred = when_parent_idle(sum, [3])  # not in a forked child: inline
+    raw = Forked(sum, [4])
+    got = []
+    th = threading.Thread(target=lambda: got.append(fork_spawn(sum, [5])))  # may not fork here
+    th.start()
+    th.join()
+    handles = [forked, deferred, raw, got[0]]
+    assert all(isinstance(h, Handle) for h in handles)
+    for h in (deferred, got[0]):
+        h.parent_idle()  # nothing waits: a no-op
+    assert [h.result() for h in handles] == [3, 3, 4, 5]
+
+
+def test_cancelling_a_forked_handle_kills_and_reaps_its_child():
+    import time
+
+    if not can_fork():
+        pytest.skip("one core: no helper is forked")
+    h = fork_spawn(time.sleep, 60)
+    pid = h.child.pid
+    os.kill(pid, 0)  # running
+    t0 = time.perf_counter()
+    h.cancel()
+    assert time.perf_counter() - t0 < 5
+    with pytest.raises(ChildProcessError):  # reaped: no zombie left to wait for
+        os.waitpid(pid, os.WNOHANG)

@@ -1,10 +1,11 @@
 """The workbench's process policy: a computation in a forked child, read back through a pipe.
 
 The solver (``workbench.solver``) stays pure: a solver function that can run independent
-pieces side by side (the redefinition's starts, the study's two designs) takes an optional
-``spawn`` argument, ``spawn(fn, *args) -> handle`` with ``handle.result()`` returning
-``fn(*args)`` (re-raising its exception); ``spawn=None`` runs inline.  This module provides
-the spawn the entry points pass (the CLI, ``runs``, the dashboard's worker):
+pieces side by side (the causal chain's alternatives, the study's two designs) takes an
+optional ``spawn(fn, *args) -> Handle`` (``workbench.solver.pipeline.executor``: ``result()``,
+``cancel()``, ``parent_idle()``); ``spawn=None`` runs inline.  This module provides the spawns
+the entry points pass (the CLI, ``runs``, the dashboard's worker), whose handles implement that
+protocol:
 
 * ``fork_spawn`` runs ``fn(*args)`` in a forked child (``Forked``) when this process may fork
   (``can_fork``), else inline when its result is asked for;
@@ -161,7 +162,10 @@ class _InlineHandle:
         return self.fn(*self.args)
 
     def cancel(self) -> None:
-        pass
+        pass  # nothing runs before result()
+
+    def parent_idle(self) -> None:
+        pass  # nothing waits for this process
 
 
 def _answer(fn, *args):
@@ -181,7 +185,7 @@ def fork_spawn(fn, *args):
 
     Returns
     -------
-    handle
+    Handle
         ``handle.result()`` returns ``fn(*args)``, from the child, or computed in this process
         when the child died or failed, or when this process may not fork (``can_fork``);
         ``handle.cancel()`` kills and reaps the child.  A child's side effects stay in the
@@ -221,6 +225,10 @@ class _DeferredHandle:
     def cancel(self) -> None:
         if self.child is not None:
             self.child.cancel()
+
+    def parent_idle(self) -> None:
+        if self.child is not None:
+            self.child.parent_idle()
 
 
 def when_parent_idle(fn, *args):

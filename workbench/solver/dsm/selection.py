@@ -8,6 +8,7 @@ from ..model.assembly import MechanicalSystem, assemble
 from ..model.content import content_hash
 from ..model.design import FeederDesign
 from ..model.reference import Reference
+from ..pipeline.executor import Spawn
 from ..pipeline.verification import steady_state_figures
 from ..yardsticks.periodic import (
     best_uniformity_forces,
@@ -86,7 +87,7 @@ def _candidate(design: FeederDesign, ref: Reference, callback=None):
 
 
 def select_modification(
-    design: FeederDesign, *, callback=None, spawn=None
+    design: FeederDesign, *, callback=None, spawn: Spawn | None = None
 ) -> tuple[DSMResult, dict]:
     """The DSM's candidates, measured by the steady uniformity they give, the best one kept.
 
@@ -104,9 +105,10 @@ def select_modification(
         The original design.
     callback : callable, optional
         ``callback(step, lam, cost, p)`` after every homotopy step of the first objective.
-    spawn : callable, optional
-        ``spawn(fn, *args) -> handle``: the other objectives run through it while this process
-        runs the first (independent; the same numbers as one after the other).
+    spawn : Spawn, optional
+        ``spawn(fn, *args) -> Handle`` (``pipeline.executor``): the other objectives run
+        through it while this process runs the first (independent; the same numbers as one
+        after the other).
 
     Returns
     -------
@@ -131,8 +133,7 @@ def select_modification(
         first = _candidate(designs[0], ref, callback)
     except BaseException:
         for h in helpers:
-            if hasattr(h, "cancel"):
-                h.cancel()
+            h.cancel()
         raise
     outcomes = [first] + [h.result() for h in helpers]
     for i, obj in enumerate(objectives):
@@ -187,7 +188,7 @@ def select_modification(
     return chosen, record
 
 
-def cached_selection(design: FeederDesign, cache=None, callback=None, spawn=None):
+def cached_selection(design: FeederDesign, cache=None, callback=None, spawn: Spawn | None = None):
     """``select_modification(design)``, kept in ``cache`` (a ``RedefinitionCache``'s
     ``get_selection``/``put_selection``, by the design's content; a ``RedefinitionStore`` keeps
     them on disk too): the DSM has no warm start, so a design seen again (a study run twice,

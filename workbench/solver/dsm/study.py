@@ -14,6 +14,7 @@ from dataclasses import dataclass
 from ..model.content import content_hash
 from ..model.design import FeederDesign
 from ..model.schema import DesignError
+from ..pipeline.executor import Handle, Spawn
 from ..pipeline.solve import METHODS, SolveResult, solve
 from .homotopy import DSMResult
 from .selection import cached_selection, limit_nonuniformity, select_modification
@@ -52,7 +53,13 @@ class StudyResult:
         return bool(self.original.success and self.modified.success)
 
 
-def _half(design: FeederDesign, methods=(), limit: float | None = None, cache=None, starts=None):
+def _half(
+    design: FeederDesign,
+    methods=(),
+    limit: float | None = None,
+    cache=None,
+    starts: Spawn | None = None,
+):
     """One design's causal inversion, uniformity limit (``limit`` when the DSM's selection
     already measured it) and yardstick runs (the modified design's half may run beside the
     original's, ``run_study``'s ``spawn``).  ``cache``: the redefinition's
@@ -64,7 +71,7 @@ def _half(design: FeederDesign, methods=(), limit: float | None = None, cache=No
     )
 
 
-def _cached_half(cache, design, methods, limit, starts=None):
+def _cached_half(cache, design, methods, limit, starts: Spawn | None = None):
     """``_half`` with ``cache``, run through ``spawn``: also the cache entries it added, which
     the parent stores (a forked child's cache is a copy)."""
     held = cache.keys()
@@ -81,10 +88,10 @@ def run_study(
     *,
     callback=None,
     methods=("causal",),
-    spawn=None,
+    spawn: Spawn | None = None,
     cache=None,
     modification=None,
-    starts_spawn=None,
+    starts_spawn: Spawn | None = None,
 ) -> StudyResult:
     """DSM, then the causal inverse dynamics of the original and the modified design, and
     the yardstick ``methods`` beside it, each with its own Table 2 (SPEC §4-§6).
@@ -98,19 +105,19 @@ def run_study(
     methods : sequence of str
         Among ``"causal"``, ``"periodic"``, ``"uniform"`` and ``"optimal"``
         (``pipeline.METHODS``); the causal chain always runs.
-    spawn : callable, optional
-        ``spawn(fn, *args) -> handle``, ``handle.result()`` returning ``fn(*args)``: the two
-        designs are independent once the DSM is done, and the modified design's half runs
-        through it while this process solves the original (same code, same inputs, so the
-        same numbers as the sequential run; a test checks it).  None: one after the other.
+    spawn : Spawn, optional
+        ``spawn(fn, *args) -> Handle`` (``pipeline.executor``): the two designs are
+        independent once the DSM is done, and the modified design's half runs through it
+        while this process solves the original (same code, same inputs, so the same numbers
+        as the sequential run; a test checks it).  None: one after the other.
     cache : RedefinitionCache, optional
         Serves and keeps both designs' redefinitions (a study seen again re-solves neither);
         each design warm-starts from its own previous one (the last study's original or
         modified), so the sequential and the spawned runs stay the same.
-    starts_spawn : callable, optional
-        The modified design's redefinition ``spawn`` in the helper (its starts two at a time,
-        e.g. ``forking.when_parent_idle``); the helper's handle is told when this process has
-        solved the original (``handle.parent_idle()``, when it has one).
+    starts_spawn : Spawn, optional
+        The modified design's ``spawn`` in the helper (e.g. ``forking.when_parent_idle``); the
+        helper's handle is told when this process has solved the original
+        (``handle.parent_idle()``).
     modification : tuple, optional
         ``select_modification(design)``'s ``(dsm, record)`` when the caller has it already
         (``floor_tradeoff`` computes the next bound's beside this one's).
@@ -157,7 +164,7 @@ def run_study(
         )
     )
     cache_o = cache_m = cache
-    helper = None
+    helper: Handle | None = None
     if spawn is not None:
         helper = (
             spawn(_half, dsm.design, methods, lim_m, None, starts_spawn)
@@ -167,10 +174,10 @@ def run_study(
     try:
         original, limit_o, others_o = _half(design, methods, lim_o, **_with_cache(cache_o))
     except BaseException:
-        if helper is not None and hasattr(helper, "cancel"):
+        if helper is not None:
             helper.cancel()  # reaps a child that would otherwise compute for nobody
         raise
-    if helper is not None and hasattr(helper, "parent_idle"):
+    if helper is not None:
         helper.parent_idle()  # this process only waits now: its core is the helper's
     if helper is None:
         half = _half(dsm.design, methods, lim_m, **_with_cache(cache_m))
@@ -229,7 +236,7 @@ TRADEOFF_KEYS = (
 )
 
 
-def _select_pair(designs, i, chosen, spawn, cache=None) -> None:
+def _select_pair(designs, i, chosen, spawn: Spawn | None, cache=None) -> None:
     """``chosen[i]`` and, through ``spawn`` beside it, ``chosen[i + 1]``: the DSM of each
     bound depends on its design alone (not on the redefinitions' cache), so the next one can
     run on the other core; the same code on the same inputs, so the sequential numbers."""
@@ -238,13 +245,13 @@ def _select_pair(designs, i, chosen, spawn, cache=None) -> None:
     def seen(d):
         return kept and cache.has_selection(content_hash(d))
 
-    helper = None
+    helper: Handle | None = None
     if spawn and i + 1 < len(designs) and not seen(designs[i + 1]) and not seen(designs[i]):
         helper = spawn(select_modification, designs[i + 1])
     try:
         chosen[i] = cached_selection(designs[i], cache)
     except BaseException:
-        if helper is not None and hasattr(helper, "cancel"):
+        if helper is not None:
             helper.cancel()
         raise
     if helper is not None:
@@ -254,7 +261,13 @@ def _select_pair(designs, i, chosen, spawn, cache=None) -> None:
 
 
 def floor_tradeoff(
-    design: FeederDesign, ratios, *, callback=None, spawn=None, cache=None, starts_spawn=None
+    design: FeederDesign,
+    ratios,
+    *,
+    callback=None,
+    spawn: Spawn | None = None,
+    cache=None,
+    starts_spawn: Spawn | None = None,
 ) -> list:
     """The study for each bound on the modified design's NMP floor (``dsm.max_floor_ratio``).
 
@@ -271,7 +284,7 @@ def floor_tradeoff(
         first study.
     callback : callable, optional
         ``callback(i, ratio, study)`` after each study.
-    spawn, starts_spawn : callable, optional
+    spawn, starts_spawn : Spawn, optional
         Passed to ``run_study``; ``spawn`` also computes the next bound's DSM beside this one's.
     cache : RedefinitionCache, optional
         The redefinitions' (``run_study``); the original design is the same for every bound,

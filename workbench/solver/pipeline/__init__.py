@@ -6,6 +6,7 @@
 - ``motion``: the exact periodic motion as the drive, inverted mode by mode;
 - ``methods``: the yardsticks' forces as methods;
 - ``verification``: what every method shares: the run, the prediction, the figures;
+- ``executor``: the ``spawn`` protocol the side-by-side pieces take (``Handle``);
 - ``metrics``: Table 2's errors and histories.
 
 :data:`METHODS` is the one registry of the solve methods (name -> what it is, in order).

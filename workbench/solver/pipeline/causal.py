@@ -36,6 +36,7 @@ from ..model.assembly import MechanicalSystem
 from ..model.design import FeederDesign
 from ..model.reference import Reference
 from .alternatives import Plant, alternatives, last_period_relative, redefine
+from .executor import Spawn
 from .motion import _sim_method, motion_inversion
 from .verification import (
     SolveResult,
@@ -74,7 +75,7 @@ def solve_causal(
     redefinition: Redefinition | None = None,
     cache=None,
     progress=None,
-    spawn=None,
+    spawn: Spawn | None = None,
     started: float | None = None,
 ) -> SolveResult:
     """The causal inverse dynamics of ``design``, verified by simulation (Eqs. 1-10).
@@ -95,9 +96,9 @@ def solve_causal(
         Returns the redefinition of a design already solved (the same result).
     progress : callable, optional
         ``progress(event)`` receives the redefinition's progress events.
-    spawn : callable, optional
-        ``spawn(fn, *args) -> handle`` (``handle.result()`` returns ``fn(*args)``) verifies
-        the fallback's alternatives side by side; None runs them inline (the same result).
+    spawn : Spawn, optional
+        ``spawn(fn, *args) -> Handle`` (``executor``) verifies the fallback's alternatives side
+        by side; None runs them inline (the same result).
 
     started : float, optional
         ``time.perf_counter()`` when the solve began (the assembly counts in ``total_s``).
@@ -296,7 +297,7 @@ class Run:
         )
 
 
-def _judge(run: Run, verified_first, bound: float, progress=None, spawn=None):
+def _judge(run: Run, verified_first, bound: float, progress=None, spawn: Spawn | None = None):
     """The verification is the judge: an assigned output whose run misses steady_tolerance
     (last period) or run_tolerance (whole run), and any fallback, is compared with the other
     ways the chain can go (``alternatives``), each verified the same way: the assigned map
@@ -349,8 +350,7 @@ def _judge(run: Run, verified_first, bound: float, progress=None, spawn=None):
         runs = [verified(alt) for alt in alts[: 1 if helpers else len(alts)]]
     except BaseException:
         for hd in helpers:
-            if hasattr(hd, "cancel"):
-                hd.cancel()  # reaps a child that would otherwise compute for nobody
+            hd.cancel()  # reaps a child that would otherwise compute for nobody
         raise
     runs += [hd.result() for hd in helpers]
     # every way the chain can go, each verified once: the first run, then the alternatives

@@ -24,6 +24,7 @@ from ..model.design import FeederDesign
 from ..model.reference import Reference
 from . import METHODS
 from .causal import solve_causal
+from .executor import Spawn
 from .methods import solve_yardstick
 from .motion import motion_drive
 from .verification import (
@@ -57,7 +58,7 @@ def solve(
     redefinition: Redefinition | None = None,
     cache=None,
     progress=None,
-    spawn=None,
+    spawn: Spawn | None = None,
 ) -> SolveResult:
     """Make the forces of ``design`` by ``method`` and verify them by simulation (Eq. 1).
 
@@ -78,11 +79,10 @@ def solve(
     progress : callable, optional
         Causal only: ``progress(event)`` receives the redefinition's progress events
         (``redefinition.output_redefinition``).
-    spawn : callable, optional
-        Causal only: ``spawn(fn, *args) -> handle`` with ``handle.result()`` returning
-        ``fn(*args)`` (re-raising its exception) verifies the fallback's alternatives side by
-        side (the same result); None runs everything inline.  ``workbench.forking.fork_spawn`` is
-        one.
+    spawn : Spawn, optional
+        Causal only: ``spawn(fn, *args) -> Handle`` (``executor``) verifies the fallback's
+        alternatives side by side (the same result); None runs everything inline.
+        ``workbench.forking.fork_spawn`` is one.
 
     Returns
     -------
