@@ -252,7 +252,11 @@ class Reference:
         ndarray, shape (len(labels),)
             Gains [m or rad] (0 for a coordinate without desired motion).
         """
-        return np.array([self.settings.gain(lab) for lab in labels])
+        memo = self.__dict__.setdefault("_gains", {})  # asked for the same labels all along
+        for lab in labels:
+            if lab not in memo:
+                memo[lab] = self.settings.gain(lab)
+        return np.array([memo[lab] for lab in labels])
 
     def desired(self, labels, t):
         """The desired motion of coordinates, eta_des and its derivatives (SPEC §2).

@@ -36,7 +36,7 @@ def _assign(design, **limits):
     lim = PoleLimits(**{**kw, **limits})
     z = exact_zeros(s, part, actual.S, a, b, lim)
     bound = 50 * translating_mass(s)
-    res = assign_zeros(s, part, actual, z, a, b, lim, bound, lambda St: motion_gain(s, St))
+    res = assign_zeros(s, part, actual, z, a, b, lim, bound)
     return s, part, actual, lim, res, bound
 
 
@@ -74,6 +74,7 @@ def test_no_basis_of_the_kernel_enters_the_map():
 def test_the_infinite_zeros_sit_where_the_gain_meets_its_bound(paper_design):
     s, part, actual, lim, res, bound = _assign(paper_design)
     assert res.force_gain == pytest.approx(bound, rel=1e-9)
+    assert res.force_gain == motion_gain(s, res.S_tilde)  # the gain of the map returned
     assert res.w_infinite < lim.interval(*rayleigh(s))[1]
     # the gain at the infinite zeros' w is the chain's own limit (s -> infinity, Eq. 6 with
     # the fictitious map): f = (S~ M^-1 B)^-1 eta~'' there

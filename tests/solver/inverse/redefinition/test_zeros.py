@@ -8,10 +8,10 @@ import scipy.linalg as sla
 
 from workbench.solver.inverse.internal import transmission_zeros
 from workbench.solver.inverse.partition import partition
+from workbench.solver.inverse.redefinition.assignment import kernel_block
 from workbench.solver.inverse.redefinition.zeros import (
     PoleLimits,
     exact_zeros,
-    kernel_block,
     pair_poles,
     rayleigh,
 )

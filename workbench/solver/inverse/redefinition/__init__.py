@@ -9,10 +9,16 @@
 - ``result``: the ``Redefinition`` record and the integrator's pole bound.
 """
 
-from .assignment import Assignment, AssignmentError, assign_zeros, complement_map
+from .assignment import (
+    Assignment,
+    AssignmentError,
+    assign_zeros,
+    complement_map,
+    motion_gain,
+)
 from .cache import RedefinitionCache, redefinition_key
 from .fallback import collocated_redefinition, drive_phasors, steady_chain
-from .redefine import force_gain, motion_gain, output_redefinition, translating_mass
+from .redefine import force_gain, output_redefinition, translating_mass
 from .result import POLE_SAFETY, RK4_REAL_LIMIT, Redefinition, integrator_pole_bound, spillover
 from .zeros import PoleLimits, ZeroStructure, exact_zeros, pair_poles, rayleigh
 

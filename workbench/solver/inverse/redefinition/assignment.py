@@ -14,7 +14,7 @@ so the kernel is built from kernel vectors that assign admissible w:
    no basis enters);
 4. S~: the orthonormal rows spanning the complement of that kernel nearest to S's
    (``complement_map``): no basis enters either;
-5. w_inf is the largest value whose high-frequency force gain ``force_gain`` meets
+5. w_inf is the largest value whose high-frequency force gain ``motion_gain`` meets
    ``max_force_gain`` (a root of a continuous function, ``scipy.optimize.brentq`` in log w),
    or w_hi when the bound holds there.
 
@@ -36,13 +36,38 @@ import scipy.optimize as so
 
 from ...model.assembly import MechanicalSystem
 from ..partition import OutputMap, Partition
-from .zeros import PoleLimits, ZeroStructure, kernel_block, pair_poles
+from .zeros import PoleLimits, ZeroStructure, pair_poles
 
-__all__ = ["Assignment", "AssignmentError", "assign_zeros", "complement_map"]
+__all__ = [
+    "Assignment",
+    "AssignmentError",
+    "assign_zeros",
+    "complement_map",
+    "kernel_block",
+    "motion_gain",
+]
 
 
 class AssignmentError(ValueError):
     """The zeros cannot be assigned for this design (the reason is the message)."""
+
+
+def motion_gain(system: MechanicalSystem, S_tilde) -> float:
+    """||(S~ M^-1 B)^-1||_F [kg]: the high-frequency gain from eta~'' to the forces when
+    Eq. 6 uses the fictitious map itself (the motion drive: f = s^2 (S~ M^-1 B)^-1 eta~ as
+    s -> infinity, since the planned motion is then the fictitious one), inf when singular."""
+    G = np.asarray(S_tilde) @ np.linalg.solve(system.M, system.B)
+    try:
+        return float(np.linalg.norm(np.linalg.inv(G)))
+    except np.linalg.LinAlgError:
+        return float("inf")
+
+
+def kernel_block(system: MechanicalSystem, w: float) -> np.ndarray:
+    """(K - w M)^-1 B scaled to unit 2-norm: its columns u give the kernel vectors that
+    assign w (N x N_A)."""
+    G = np.linalg.solve(system.K - float(w) * system.M, system.B)
+    return G / np.linalg.norm(G, 2)
 
 
 @dataclass(frozen=True)
@@ -123,7 +148,6 @@ def assign_zeros(
     beta: float,
     limits: PoleLimits,
     max_gain: float,
-    gain,
     spread: float = 2.0,
 ) -> Assignment:
     """The fictitious output of the module's construction for one design.
@@ -139,9 +163,7 @@ def assign_zeros(
     limits : PoleLimits
         What every pole of Eq. 9 must meet.
     max_gain : float
-        Bound on the high-frequency force gain [kg].
-    gain : callable
-        ``gain(S_tilde) -> float``: the force gain of a fictitious map [kg].
+        Bound on the high-frequency force gain ``motion_gain`` [kg].
     spread : float
         Ratio between the w of a moved complex pair's two directions.
 
@@ -193,7 +215,7 @@ def assign_zeros(
 
     def gain_at(w):
         try:
-            return gain(build(w))
+            return motion_gain(system, build(w))
         except (AssignmentError, np.linalg.LinAlgError):
             return np.inf
 
@@ -249,7 +271,7 @@ def assign_zeros(
     return Assignment(
         S_tilde=St,
         zeros=tuple(zeros),
-        force_gain=float(gain(St)),
+        force_gain=motion_gain(system, St),
         w_infinite=w_inf,
         evaluations=evaluations[0],
         gain_relaxed=relaxed,

@@ -25,7 +25,7 @@ from .fallback import motion_chain
 from .result import Redefinition, spillover
 from .zeros import PoleLimits, exact_zeros, pair_poles, rayleigh
 
-__all__ = ["force_gain", "motion_gain", "output_redefinition", "translating_mass"]
+__all__ = ["force_gain", "output_redefinition", "translating_mass"]
 
 
 def translating_mass(system: MechanicalSystem) -> float:
@@ -52,17 +52,6 @@ def force_gain(system: MechanicalSystem, part: Partition, actual: OutputMap, S_t
     except np.linalg.LinAlgError:
         return float("inf")
     return float(np.linalg.norm(Fi @ QA @ GAi + Fi @ ZU @ Ginf @ inv))
-
-
-def motion_gain(system: MechanicalSystem, S_tilde) -> float:
-    """||(S~ M^-1 B)^-1||_F [kg]: the high-frequency gain from eta~'' to the forces when
-    Eq. 6 uses the fictitious map itself (the motion drive: f = s^2 (S~ M^-1 B)^-1 eta~ as
-    s -> infinity, since the planned motion is then the fictitious one), inf when singular."""
-    G = np.asarray(S_tilde) @ np.linalg.solve(system.M, system.B)
-    try:
-        return float(np.linalg.norm(np.linalg.inv(G)))
-    except np.linalg.LinAlgError:
-        return float("inf")
 
 
 def _describe(poles, limits: PoleLimits, gain: float, bound: float) -> str:
@@ -318,7 +307,6 @@ def _redefine(system, part, actual, omega, gains, shape_coefficients, st, limits
             beta,
             limits,
             bound,
-            lambda St: motion_gain(system, St),
             spread=float(st.zero_spread),
         )
     except AssignmentError as exc:

@@ -28,7 +28,6 @@ __all__ = [
     "PoleLimits",
     "ZeroStructure",
     "exact_zeros",
-    "kernel_block",
     "pair_poles",
     "rayleigh",
 ]
@@ -204,10 +203,3 @@ def exact_zeros(
         n_infinite=n_inf,
         infinite_directions=U_inf,
     )
-
-
-def kernel_block(system: MechanicalSystem, w: float) -> np.ndarray:
-    """(K - w M)^-1 B scaled to unit 2-norm: its columns u give the kernel vectors that
-    assign w (N x N_A)."""
-    G = np.linalg.solve(system.K - float(w) * system.M, system.B)
-    return G / np.linalg.norm(G, 2)
