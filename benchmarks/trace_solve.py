@@ -10,10 +10,12 @@ computation, not Python's imports.  Control is in the module of the innermost wo
 * a module is *entered* each time control comes to it from another module: by a call, or by
   a return to it from a module it called (the solve's own module counts its first entry).
 
-Printed: the stops, the distinct modules, the re-entries (entries beyond each module's
-first), each module's entries and the calls between modules that happen most often.
+Printed: the stops (and how many of them call a method or property of the data's classes,
+such as ``MechanicalSystem.index``), the distinct modules, the re-entries (entries beyond
+each module's first), each module's entries and the calls between modules that happen most
+often, by module and by function.
 
-    .venv/bin/python benchmarks/trace_solve.py [--with-load] [--edges N] [--sequence]
+    .venv/bin/python benchmarks/trace_solve.py [--with-load] [--edges N] [--functions N]
 """
 
 from __future__ import annotations
@@ -58,46 +60,104 @@ def _module_of(filename: str, memo: dict) -> str | None:
     return got
 
 
-def trace(fn, *args):
-    """Run ``fn(*args)`` under the profiler; its result, the sequence of module entries and
-    the counted calls between modules, by module (caller, callee) and by function."""
-    memo: dict = {}
-    entries: list[str] = []
-    edges: Counter = Counter()
-    functions: Counter = Counter()
+_COMPREHENSIONS = ("<listcomp>", "<dictcomp>", "<setcomp>", "<genexpr>")
 
-    def owner(frame):
+
+def _is_method(frame) -> bool:
+    """A method or property of a class (its first argument ``self`` or ``cls``); a
+    comprehension is its enclosing function's."""
+    while frame is not None and frame.f_code.co_name in _COMPREHENSIONS:
+        frame = frame.f_back
+    if frame is None:
+        return False
+    code = frame.f_code
+    return code.co_argcount > 0 and code.co_varnames[0] in ("self", "cls")
+
+
+class _View:
+    """The module entries and the stops between modules of one traced run."""
+
+    def __init__(self, memo: dict):
+        self.memo = memo
+        self.entries: list[str] = []
+        self.edges: Counter = Counter()
+        self.functions: Counter = Counter()
+        self.method_stops = 0
+
+    def module(self, frame) -> str | None:
+        return _module_of(frame.f_code.co_filename, self.memo)
+
+    def owner(self, frame):
         while frame is not None:
-            m = _module_of(frame.f_code.co_filename, memo)
+            m = self.module(frame)
             if m is not None:
                 return m, frame
             frame = frame.f_back
         return None, None
 
-    def enter(m: str | None) -> None:
-        if m is not None and (not entries or entries[-1] != m):
-            entries.append(m)
+    def enter(self, m: str | None) -> None:
+        if m is not None and (not self.entries or self.entries[-1] != m):
+            self.entries.append(m)
+
+    def event(self, frame, event) -> None:
+        m = self.module(frame)
+        if m is None:
+            return
+        if event == "call":
+            caller, at = self.owner(frame.f_back)
+            if caller is not None and caller != m:
+                self.edges[(caller, m)] += 1
+                self.method_stops += _is_method(frame)
+                self.functions[
+                    (f"{caller}:{at.f_code.co_name}", f"{m}:{frame.f_code.co_name}")
+                ] += 1
+            self.enter(m)
+        else:
+            self.enter(self.owner(frame.f_back)[0])
+
+
+def trace(fn, *args):
+    """Run ``fn(*args)`` under the profiler; its result and the run's :class:`_View`."""
+    view = _View({})
 
     def profile(frame, event, arg):
-        if event == "call":
-            m = _module_of(frame.f_code.co_filename, memo)
-            if m is None:
-                return
-            caller, at = owner(frame.f_back)
-            if caller is not None and caller != m:
-                edges[(caller, m)] += 1
-                functions[(f"{caller}:{at.f_code.co_name}", f"{m}:{frame.f_code.co_name}")] += 1
-            enter(m)
-        elif event == "return":
-            if _module_of(frame.f_code.co_filename, memo) is not None:
-                enter(owner(frame.f_back)[0])
+        if event in ("call", "return"):
+            view.event(frame, event)
 
     sys.setprofile(profile)
     try:
         out = fn(*args)
     finally:
         sys.setprofile(None)
-    return out, entries, edges, functions
+    return out, view
+
+
+def _report(v: _View, n_edges: int, n_functions: int, sequence: bool) -> None:
+    per = Counter(v.entries)
+    print(f"stops (calls into another workbench module): {sum(v.edges.values())}")
+    print(f"  of which into methods and properties of the data's classes: {v.method_stops}")
+    print(f"distinct stops: {len(v.functions)} caller -> callee functions, {len(v.edges)} pairs")
+    print(f"distinct modules: {len(per)}")
+    print(f"module entries: {len(v.entries)} (re-entries: {len(v.entries) - len(per)})")
+    print(
+        f"worst module: {max(per.values())} entries; modules entered more than twice: "
+        f"{sum(1 for n in per.values() if n > 2)} of {len(per)}"
+    )
+    print("\nentries  module")
+    for m, n in sorted(per.items(), key=lambda kv: (-kv[1], kv[0])):
+        print(f"{n:7d}  {m}")
+    if n_edges:
+        print(f"\ncalls  caller -> callee module (the {n_edges} most frequent)")
+        for (a, b), n in v.edges.most_common(n_edges):
+            print(f"{n:5d}  {a} -> {b}")
+    if n_functions:
+        print(f"\ncalls  caller -> callee function (the {n_functions} most frequent)")
+        for (a, b), n in v.functions.most_common(n_functions):
+            print(f"{n:5d}  {a} -> {b}")
+    if sequence:
+        print("\nsequence")
+        for i, m in enumerate(v.entries):
+            print(f"{i:4d}  {m}")
 
 
 def main(argv=None) -> int:
@@ -114,39 +174,15 @@ def main(argv=None) -> int:
     from workbench.solver.pipeline.solve import solve
 
     if args.with_load:
-        res, entries, edges, functions = trace(lambda: solve(load_model(args.model)))
+        res, view = trace(lambda: solve(load_model(args.model)))
     else:
         design = load_model(args.model)
-        res, entries, edges, functions = trace(solve, design)
+        res, view = trace(solve, design)
     if not res.success:
         print(f"the solve failed: {res.message}", file=sys.stderr)
         return 1
-    per = Counter(entries)
-    stops = sum(edges.values())
     print(f"cold solve of {Path(args.model).name}{' (with load_model)' if args.with_load else ''}")
-    print(f"stops (calls into another workbench module): {stops}")
-    print(f"distinct stops: {len(functions)} caller -> callee functions, {len(edges)} module pairs")
-    print(f"distinct modules: {len(per)}")
-    print(f"module entries: {len(entries)} (re-entries: {len(entries) - len(per)})")
-    worst = max(per.values())
-    print(
-        f"worst module: {worst} entries; modules entered more than twice: "
-        f"{sum(1 for n in per.values() if n > 2)}"
-    )
-    print("\nentries  module")
-    for m, n in sorted(per.items(), key=lambda kv: (-kv[1], kv[0])):
-        print(f"{n:7d}  {m}")
-    print(f"\ncalls  caller -> callee (the {args.edges} most frequent)")
-    for (a, b), n in edges.most_common(args.edges):
-        print(f"{n:5d}  {a} -> {b}")
-    if args.functions:
-        print(f"\ncalls  caller -> callee function (the {args.functions} most frequent)")
-        for (a, b), n in functions.most_common(args.functions):
-            print(f"{n:5d}  {a} -> {b}")
-    if args.sequence:
-        print("\nsequence")
-        for i, m in enumerate(entries):
-            print(f"{i:4d}  {m}")
+    _report(view, args.edges, args.functions, args.sequence)
     return 0
 
 
