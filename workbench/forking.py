@@ -236,11 +236,10 @@ def when_parent_idle(fn, *args):
     said it only waits (``handle.parent_idle()``: its core is free), else inline.
 
     A study's modified design is solved in a helper while the study's process solves the
-    original; when the original was in the cache the process is soon idle, and the helper's
-    redefinition starts then run two at a time (the same numbers as one at a time).  In a
-    forked child the handle waits for that moment: the caller's ``poke()`` (the redefinition
-    pokes its pending helpers while it runs a start) forks it then; asked for its result
-    before, it computes it inline.
+    original; once that process only waits, the helper's own pieces (the causal chain's
+    alternatives) may run two at a time (the same numbers as one at a time).  In a forked
+    child the handle forks at once when the parent is idle already, else at a later
+    ``poke()``; asked for its result before, it computes it inline.
     """
     if _PARENT_IDLE is not None:
         return _DeferredHandle(fn, args)
