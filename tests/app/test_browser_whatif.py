@@ -3,7 +3,6 @@ and worker): the feeder edited on the page, solved and studied, saved, reopened,
 compared, the model file downloaded and uploaded, and the session replayed from the CLI."""
 
 import json
-import re
 import subprocess
 import sys
 import time
@@ -80,6 +79,10 @@ def test_a_what_if_session_edited_on_the_page_replays_from_the_cli(server, brows
     )
     assert x_range_of(page, "f3 design") == x_range_of(page, "f1 design")  # one shared axis
     page.get_by_text("Tables", exact=True).click()
+    # the study of the causal chain alone (the least-squares yardstick off: a lean test)
+    page.locator(".run-settings-toggle button").click()
+    page.locator(".study-optimal input").uncheck()
+    page.locator(".run-settings-toggle button").click()
     t0 = time.monotonic()
     page.locator(".run-study button").click()
     page.wait_for_selector(".run-status >> text=/study done in [0-9.]+ s/", timeout=180000)
@@ -150,5 +153,5 @@ def test_a_what_if_session_edited_on_the_page_replays_from_the_cli(server, brows
     )
     assert r.returncode == 0, r.stdout + r.stderr
     print(f"\nwhat-if: solve click to result {solve_s:.2f} s, study {study_s:.2f} s")
-    assert seen["external"] == [] and not [e for e in seen["errors"] if re.search("rror", e)]
+    assert seen["external"] == [] and seen["errors"] == [], seen
     page.context.close()
