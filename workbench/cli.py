@@ -339,7 +339,7 @@ def check_output_args(args) -> None:
         check_output_path(args.dest, "sessions export")
 
 
-#: argparse ``dest`` -> the budget's name of a command-line number (solver/budget.CLI_LIMITS)
+#: argparse ``dest`` -> the budget's name of a command-line number (solver/model/budget.CLI_LIMITS)
 NUMBER_OPTIONS = {
     "rate": "--rate",
     "samples": "--samples",

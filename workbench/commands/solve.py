@@ -152,8 +152,8 @@ def _pct(share) -> str:
 
 
 def print_conveying(c, title: str = "conveying") -> None:
-    """The parts on the tray (``solver/conveying.py``): speed, phase shares, hops and the throw
-    number per node."""
+    """The parts on the tray (``solver.analysis.conveying``): speed, phase shares, hops and the
+    throw number per node."""
     print(
         f"{title} (a part at each node; mu_s {c['mu_s']:g}, mu_k {c['mu_k']:g}, inclination "
         f"{c['inclination_deg']:g} deg, "

@@ -80,8 +80,8 @@ def dumps_model(
 ) -> str:
     """The model file (TOML) of ``design``: ``loads_model(dumps_model(d)) == d``.
 
-    Every table is written from its field definitions (``design.setting``); ``defaults``
-    False leaves out the fields equal to their default.  A sampled reference cannot be
+    Every table is written from its field definitions (``solver.model.schema.setting``);
+    ``defaults`` False leaves out the fields equal to their default.  A sampled reference cannot be
     written inline: its samples go to ``samples_file`` (a CSV the caller writes from
     ``samples_csv``; default: the design's own), which the file names.
     """

@@ -4,13 +4,12 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field, fields
 
-from ..solver.pipeline import METHODS as _SOLVE_METHODS
+from ..solver.pipeline import METHODS
 
 # bounds on the modified design's NMP floor (x the original's) of a trade-off
 DEFAULT_RATIOS = (None, 4.0, 3.0, 2.0, 1.5)
 
-METHODS = _SOLVE_METHODS
-"""The solve methods and what each one is (the solver's registry, ``solver.pipeline``)."""
+__all__ = ["DEFAULT_RATIOS", "METHODS", "RunRecord"]  # METHODS: the solver's one registry
 
 
 # ------------------------------------------------------------------ the record

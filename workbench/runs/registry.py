@@ -163,7 +163,7 @@ def execute(
 
     Single-threaded BLAS throughout: the matrices are small, and the same floating-point
     path wherever a run is made (CLI, worker, replay) keeps recomputations identical on one
-    machine.  For a solve, ``cache`` (a ``solver.redefinition.RedefinitionCache``, kept by a
+    machine.  For a solve, ``cache`` (a ``solver.inverse.redefinition.RedefinitionCache``, kept by a
     caller that runs many jobs) reuses and warm-starts redefinitions and ``progress(event)``
     receives the redefinition's progress events (``event["fraction"]``, ``event["text"]``).
     ``callback(k, lam, cost, p)`` receives the homotopy's steps (dsm, study), the trade-off's

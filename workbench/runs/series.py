@@ -23,7 +23,7 @@ SERIES_KEYS = (
 ``t`` [s]; ``f`` [len(t) x N_A] forces [N]; ``z`` [len(t) x N] the simulated motion (m, rad);
 ``errors`` [len(t) x len(error_labels)] e_i = desired - achieved (m; deg for rotations) and
 the Fig. 10 histories ``e_eta``, ``e_yni``, ``e_yt`` [m], ``e_phi`` [deg], all as computed by
-``solver.metrics.tracking_metrics`` for Table 2 (never recomputed by a view); ``period_t``,
+``solver.pipeline.metrics.tracking_metrics`` for Table 2 (never recomputed by a view); ``period_t``,
 ``period_f``: the last full period of the forces at the run's own step, whatever the
 resolution of ``t`` (the steady drive that ``export-forces`` writes)."""
 

@@ -91,7 +91,7 @@ def actuator_duty(t, z, zdot, f, B, stroke_rows, period: float, actuators=()) ->
     >>> zd = (A * w * np.cos(w * t))[:, None]
     >>> f = (F * np.sin(w * t + phi))[:, None]
     >>> (d,) = actuator_duty(t, z, zd, f, np.ones((1, 1)), [0], 0.1)
-    >>> hand = F * A * w * np.sin(phi) / 2
+    >>> hand = float(F * A * w * np.sin(phi) / 2)
     >>> round(d.stroke, 6), round(d.peak_force, 3), round(d.mean_power / hand, 4)
     (0.002, 100.0, 1.0)
     """

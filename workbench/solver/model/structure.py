@@ -120,7 +120,8 @@ class Actuator:
         help="how the force enters: frame (SPEC §1, Eq. 24: from the frame on the actuator "
         "mass) or tray (between tray and actuator mass: only the s row)",
     )
-    # the drive's ratings, read against a run's peak force and stroke (analysis.actuators)
+    # the drive's ratings, read against a run's peak force and stroke (analysis.actuators);
+    # the paper gives none, so an actuator is not rated unless its model file says
     max_force: float | None = setting(
         None,
         type="number",
