@@ -52,7 +52,7 @@ def main():
     t = time.perf_counter()
     run_study(d)
     print(f"whole study, sequential: {time.perf_counter() - t:.2f} s")
-    from workbench.solver.pipeline.solve import solve
+    from workbench.solver.pipeline.solving import solve
 
     for name in ("paper-feeder", "long-feeder-8x2"):
         dm = load_model(ROOT / "models" / f"{name}.toml")

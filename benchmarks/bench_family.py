@@ -30,7 +30,7 @@ import numpy as np  # noqa: E402
 from workbench.solver.dsm.study import run_study
 from workbench.solver.model.family import random_feeder
 from workbench.solver.model.reference import Reference
-from workbench.solver.pipeline.solve import solve
+from workbench.solver.pipeline.solving import solve
 
 
 def seeds(spec: str) -> list[int]:

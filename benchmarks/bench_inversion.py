@@ -24,7 +24,7 @@ os.environ.setdefault("MKL_NUM_THREADS", "1")
 import numpy as np
 
 from workbench.modelfile import load_model
-from workbench.solver.pipeline.solve import solve
+from workbench.solver.pipeline.solving import solve
 
 ROOT = Path(__file__).resolve().parents[1]
 

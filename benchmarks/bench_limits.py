@@ -172,7 +172,7 @@ def main() -> int:
     from workbench.distributed import keep_freed_memory
     from workbench.modelfile import load_model
     from workbench.solver.model.reference import Reference
-    from workbench.solver.pipeline.solve import solve
+    from workbench.solver.pipeline.solving import solve
 
     print(f"load average: {' '.join(f'{x:.2f}' for x in os.getloadavg())} ({os.cpu_count()} cores)")
     design = load_model(ROOT / "models" / "paper-feeder.toml")

@@ -34,7 +34,7 @@ from workbench import blas
 from workbench.modelfile import load_model
 from workbench.solver.inverse.redefinition import RedefinitionCache
 from workbench.solver.model.assembly import assemble
-from workbench.solver.pipeline.solve import solve
+from workbench.solver.pipeline.solving import solve
 
 blas.apply()  # an entry point: the workbench's single-threaded BLAS
 

@@ -171,7 +171,7 @@ def main(argv=None) -> int:
 
     _import_all()
     from workbench.modelfile import load_model
-    from workbench.solver.pipeline.solve import solve
+    from workbench.solver.pipeline.solving import solve
 
     if args.with_load:
         res, view = trace(lambda: solve(load_model(args.model)))

@@ -95,21 +95,21 @@ def paper_imposed(paper_design):
 
 @pytest.fixture(scope="session")
 def paper_imposed_solve(paper_imposed):
-    from workbench.solver.pipeline.solve import solve
+    from workbench.solver.pipeline.solving import solve
 
     return solve(paper_imposed, cache=_store())
 
 
 @pytest.fixture(scope="session")
 def paper_solve(paper_design):
-    from workbench.solver.pipeline.solve import solve
+    from workbench.solver.pipeline.solving import solve
 
     return solve(paper_design, cache=_store())
 
 
 @pytest.fixture(scope="session")
 def long_solve(long_design):
-    from workbench.solver.pipeline.solve import solve
+    from workbench.solver.pipeline.solving import solve
 
     return solve(long_design, cache=_store())
 

@@ -29,7 +29,7 @@ def test_importing_the_workbench_leaves_the_environment_unchanged():
     code = (
         "import os\n"
         "before = dict(os.environ)\n"
-        "import workbench, workbench.solver, workbench.solver.pipeline.solve\n"
+        "import workbench, workbench.solver, workbench.solver.pipeline.solving\n"
         "import workbench.solver.dsm.study, workbench.cli, workbench.runs, workbench.store\n"
         "import workbench.distributed, workbench.app.runner\n"
         "print(dict(os.environ) == before)\n"

@@ -17,7 +17,7 @@ MODULES = [
     "workbench.solver.model.content",
     "workbench.solver.inverse.redefinition.redefine",
     "workbench.solver.pipeline.executor",
-    "workbench.solver.pipeline.solve",
+    "workbench.solver.pipeline.solving",
     "workbench.solver.dsm.study",
     "workbench.solver.analysis.actuators",
     "workbench.solver.analysis.robustness",

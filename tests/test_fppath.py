@@ -36,7 +36,7 @@ def test_the_path_is_described():
 SOLVE = (
     "import json, sys\n"
     "from workbench.modelfile import load_model\n"
-    "from workbench.solver.pipeline.solve import solve\n"
+    "from workbench.solver.pipeline.solving import solve\n"
     "r = solve(load_model(sys.argv[1]))\n"
     "m = r.metrics\n"
     "print(json.dumps({'e': {k: m.errors[k]['rms'] for k in ('y1', 'y2', 'y3', 'y4', 'xt')},\n"

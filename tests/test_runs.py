@@ -12,7 +12,7 @@ from workbench.runs import RUN_KINDS, RunRecord, decimate
 def test_the_methods_are_the_pipelines_and_every_kind_is_registered_once():
     from workbench.solver.pipeline import METHODS
     from workbench.solver.pipeline import methods as yardsticks
-    from workbench.solver.pipeline.solve import YARDSTICKS
+    from workbench.solver.pipeline.solving import YARDSTICKS
 
     assert runs.METHODS is METHODS  # one registry
     assert set(yardsticks.METHODS) == set(YARDSTICKS) == set(METHODS) - {"causal"}

@@ -57,7 +57,7 @@ def test_a_cold_solve_is_kept_and_the_next_process_reads_the_same_numbers(tmp_pa
 def test_an_edited_designs_result_is_kept_too(tmp_path, paper_design):
     """Every result is a function of its design (no warm start): an edit's result goes to
     disk like the first one, and a new process reads both."""
-    from workbench.solver.pipeline.solve import solve
+    from workbench.solver.pipeline.solving import solve
 
     store = RedefinitionStore(tmp_path)
     solve(paper_design, cache=store)

@@ -327,7 +327,7 @@ def test_the_shown_run_says_where_its_fictitious_output_came_from(dash, paper_de
     from dataclasses import replace
 
     from workbench.solver.inverse.redefinition import RedefinitionCache
-    from workbench.solver.pipeline.solve import solve
+    from workbench.solver.pipeline.solving import solve
 
     cache = RedefinitionCache()
     cold = solve(paper_design, cache=cache)

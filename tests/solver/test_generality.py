@@ -15,7 +15,7 @@ from workbench.solver.inverse.redefinition import RK4_REAL_LIMIT, integrator_pol
 from workbench.solver.model.assembly import assemble
 from workbench.solver.model.family import random_feeder
 from workbench.solver.model.reference import Reference
-from workbench.solver.pipeline.solve import solve
+from workbench.solver.pipeline.solving import solve
 
 pytestmark = pytest.mark.slow  # see pyproject: `pytest -m "not slow"`
 

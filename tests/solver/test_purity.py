@@ -6,7 +6,7 @@ import sys
 
 def test_solver_imports_no_ui_or_io_modules():
     code = (
-        "import sys, workbench.solver, workbench.solver.pipeline.solve\n"
+        "import sys, workbench.solver, workbench.solver.pipeline.solving\n"
         "bad = [m for m in sys.modules"
         " if m.split('.')[0] in ('panel', 'bokeh', 'param', 'viser', 'rerun')"
         " or m in ('workbench.cli', 'workbench.modelfile')]\n"
@@ -50,7 +50,7 @@ def test_solver_has_no_process_or_blas_policy():
                     found.append(f"{path.relative_to(root)}: {n}")
     assert found == []
     code = (
-        "import sys, workbench.solver.pipeline.solve, workbench.solver.dsm.study\n"
+        "import sys, workbench.solver.pipeline.solving, workbench.solver.dsm.study\n"
         "print(','.join(m for m in ('threadpoolctl', 'multiprocessing') if m in sys.modules))\n"
     )
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)

@@ -73,7 +73,7 @@ def keep_freed_memory() -> bool:
 def _warm() -> int:
     """Set a Dask worker up before the timed part: the BLAS policy, the solver imported."""
     import workbench.solver.analysis.robustness  # noqa: F401
-    import workbench.solver.pipeline.solve  # noqa: F401
+    import workbench.solver.pipeline.solving  # noqa: F401
     from workbench import blas
 
     blas.apply()

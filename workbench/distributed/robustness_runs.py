@@ -45,7 +45,7 @@ def nominal_drives(
 
             study = run_study(design, cache=cache)
         else:
-            from ..solver.pipeline.solve import solve
+            from ..solver.pipeline.solving import solve
 
             return {"original": OpenLoopDrive.from_solve("original", solve(design, cache=cache))}
     pairs = {"original": study.original, "modified": study.modified}

@@ -32,7 +32,7 @@ def run_cache(cache=None):
 
 
 def compute_solve(design, settings, callback=None, cache=None, progress=None):
-    from ..solver.pipeline.solve import solve
+    from ..solver.pipeline.solving import solve
 
     # a lone solve may have the second core to itself: its redefinition's starts then run
     # two at a time (the outcome is the sequential one)

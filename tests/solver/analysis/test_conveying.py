@@ -316,7 +316,7 @@ def test_importing_the_solver_compiles_and_loads_no_numba():
     import sys
 
     code = (
-        "import sys, workbench.solver.pipeline.solve, workbench.solver.analysis.conveying\n"
+        "import sys, workbench.solver.pipeline.solving, workbench.solver.analysis.conveying\n"
         "print('numba' in sys.modules,"
         " 'workbench.solver.analysis.conveying_kernel' in sys.modules)\n"
     )

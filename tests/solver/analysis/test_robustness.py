@@ -37,7 +37,7 @@ def test_a_robustness_runs_nominal_study_reads_the_cache_and_gives_the_same_driv
 
     from workbench.runs import ROBUSTNESS_TIMINGS, compute_robustness
     from workbench.solver.inverse.redefinition import RedefinitionCache
-    from workbench.solver.pipeline.solve import solve
+    from workbench.solver.pipeline.solving import solve
     from workbench.store import default_store
 
     # a new store object on the run's folder, where the paper_study fixture left both halves

@@ -139,7 +139,7 @@ def test_a_spawned_half_gives_the_sequential_numbers(study, paper_design):
 
     from workbench.forking import when_parent_idle
     from workbench.solver.inverse.redefinition import RedefinitionCache
-    from workbench.solver.pipeline.solve import solve
+    from workbench.solver.pipeline.solving import solve
 
     # with a cache that holds the original only (a solve of it first), so that this process is
     # soon idle and the helper's redefinition runs its starts two at a time
@@ -188,7 +188,7 @@ def test_our_modification_does_as_well_as_the_papers_table_1_design(study, paper
     the tray's uniformity in steady running agrees within 5 %, so Table 2's gaps to the
     paper are the model's and the redefinition's, not the DSM's."""
     from workbench.solver.dsm.tables import table2
-    from workbench.solver.pipeline.solve import solve
+    from workbench.solver.pipeline.solving import solve
 
     paper_mod = solve(
         paper_design.with_modification([v.paper or 0.0 for v in paper_design.dsm.variables])
@@ -208,7 +208,7 @@ def test_y3_is_set_by_the_design_once_the_imposed_outputs_track(imposed_study, p
     both our modification and the paper's Table-1 one move y3 further from the desired motion
     than the original does (a static bend), while y1 and y5 come much closer."""
     study, paper_design = imposed_study, paper_imposed
-    from workbench.solver.pipeline.solve import solve
+    from workbench.solver.pipeline.solving import solve
 
     paper_mod = paper_design.with_modification([v.paper or 0.0 for v in paper_design.dsm.variables])
     orig = solve(paper_design, method="periodic").steady["errors_rms"]
@@ -249,7 +249,7 @@ def test_the_exact_periodic_inverse_vibration_falls_on_the_table_1_design(paper_
     """Steady vibration (static part removed) of the non-imposed nodes under the exact periodic
     inverse: the paper's Table-1 design cuts y3 by more than half and y1, y5 by about half
     (SPEC §2; it was the static bend that made y3 look worse)."""
-    from workbench.solver.pipeline.solve import solve
+    from workbench.solver.pipeline.solving import solve
 
     mod = paper_design.with_modification([v.paper or 0.0 for v in paper_design.dsm.variables])
     o = solve(paper_design, method="periodic").steady["vibration_rms"]

@@ -6,7 +6,7 @@ from dataclasses import replace
 import numpy as np
 from conftest import min_phase_design
 
-from workbench.solver.pipeline.solve import solve
+from workbench.solver.pipeline.solving import solve
 
 PAPER_RMS = {"y2": 2.51e-5, "y4": 9.76e-5, "xt": 1.26e-4}
 

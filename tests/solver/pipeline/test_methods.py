@@ -11,7 +11,7 @@ from workbench.solver.yardsticks.periodic import periodic_inverse_forces
 
 
 def test_yardstick_methods_run_through_the_same_verification(paper_design):
-    from workbench.solver.pipeline.solve import solve
+    from workbench.solver.pipeline.solving import solve
 
     for method in ("periodic", "uniform"):
         r = solve(paper_design, method=method)
@@ -26,7 +26,7 @@ def test_yardstick_methods_run_through_the_same_verification(paper_design):
 
 
 def test_force_rms_bound_is_met(paper_design):
-    from workbench.solver.pipeline.solve import solve
+    from workbench.solver.pipeline.solving import solve
 
     free = solve(paper_design, method="uniform")
     bound = 0.5 * max(free.harmonic_forces.force_rms())

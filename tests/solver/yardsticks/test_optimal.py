@@ -13,7 +13,7 @@ from workbench.solver import DesignError, assemble
 from workbench.solver.dsm.study import run_study
 from workbench.solver.inverse.simulation import simulate
 from workbench.solver.model.reference import Reference
-from workbench.solver.pipeline.solve import solve
+from workbench.solver.pipeline.solving import solve
 from workbench.solver.yardsticks.optimal import (
     box_qp,
     optimal_forces,
@@ -258,7 +258,7 @@ def test_the_knot_responses_convolve_as_scipy_signal_does_without_importing_it()
         direct = np.stack([np.convolve(a[:, 0], b[:, j]) for j in range(no)], axis=1)
         np.testing.assert_allclose(got, direct, rtol=0, atol=1e-12 * np.abs(direct).max())
     code = (
-        "import sys, workbench.solver.pipeline.solve as p, workbench.modelfile as m\n"
+        "import sys, workbench.solver.pipeline.solving as p, workbench.modelfile as m\n"
         "p.solve(m.load_model('models/paper-feeder.toml'), method='optimal')\n"
         "print('scipy.signal' in sys.modules)\n"
     )

@@ -121,7 +121,7 @@ def test_static_offset_and_vibration_match_the_simulated_last_period(paper_desig
     """The steady static offset (order-0 error phasor) and the vibration RMS (orders >= 1) of the
     periodic inverse against the mean and the mean-removed RMS of the simulated errors over
     the last period (time domain against frequency domain)."""
-    from workbench.solver.pipeline.solve import solve
+    from workbench.solver.pipeline.solving import solve
 
     d = replace(
         paper_design,

@@ -236,7 +236,7 @@ def _sample(problem: RobustnessProblem, i: int) -> dict:
             design, values = perturbed(drive.design, dev)
             entry = {"ok": True, "figures": drive.figures(design)}
             if problem.resolve:
-                from ..pipeline.solve import solve
+                from ..pipeline.solving import solve
 
                 res = solve(design)  # from scratch: with zero tolerance it is the nominal solve
                 entry["resolved"] = (
@@ -278,7 +278,7 @@ def robustness_batch(problem: RobustnessProblem, indices: Sequence[int]) -> list
     Examples
     --------
     >>> from workbench.modelfile import load_model
-    >>> from workbench.solver.pipeline.solve import solve
+    >>> from workbench.solver.pipeline.solving import solve
     >>> d = load_model("models/paper-feeder.toml")
     >>> d = replace(d, simulation=replace(d.simulation, duration=0.2))
     >>> drive = OpenLoopDrive.from_solve("original", solve(d))

@@ -141,7 +141,7 @@ def _sweep_point(problem: SweepProblem, i: int) -> dict:
     try:
         design = problem.design_at(i)
         if problem.run == "solve":
-            from ..pipeline.solve import solve
+            from ..pipeline.solving import solve
 
             res = solve(design, method=problem.method)
             out["success"], out["message"] = bool(res.success), res.message

@@ -15,7 +15,7 @@ from ..model.content import content_hash
 from ..model.design import FeederDesign
 from ..model.schema import DesignError
 from ..pipeline.executor import Handle, Spawn
-from ..pipeline.solve import METHODS, SolveResult, solve
+from ..pipeline.solving import METHODS, SolveResult, solve
 from .homotopy import DSMResult
 from .selection import cached_selection, limit_nonuniformity, select_modification
 from .tables import distance_rows, table1, table2

@@ -6,7 +6,7 @@ import math
 
 from ..model.design import FeederDesign
 from ..pipeline.metrics import variation
-from ..pipeline.solve import SolveResult
+from ..pipeline.solving import SolveResult
 from .homotopy import DSMResult
 
 __all__ = ["table1", "table2"]

@@ -1,6 +1,7 @@
 """One solve of one design: the causal chain or a yardstick, verified (SPEC §3-5, Fig. 2).
 
-- ``solve``: builds the system and the reference once, then dispatches to a method;
+- ``solving``: :func:`solve`, which builds the system and the reference once, then dispatches
+  to a method;
 - ``causal``: the causal chain, its alternatives verified and the pick made;
 - ``alternatives``: the ways the chain can go (assigned, relaxed bound, collocated);
 - ``motion``: the exact periodic motion as the drive, inverted mode by mode;
@@ -18,3 +19,7 @@ METHODS = {
     "uniform": "best-uniformity periodic forces (a yardstick)",
     "optimal": "least-squares forces from rest (a yardstick at the NMP floor)",
 }
+
+from .solving import solve  # noqa: E402  (after METHODS, which solving reads)
+
+__all__ = ["METHODS", "solve"]

@@ -8,7 +8,7 @@
 
 Each method makes forces on the run's grid; the forward simulation of Eq. 1 from rest then
 verifies them, with the same metrics as the causal chain (``verification``).  ``METHODS``
-maps each name to its forces; ``pipeline.solve`` is the entry point.
+maps each name to its forces; ``pipeline.solving`` is the entry point.
 """
 
 from __future__ import annotations

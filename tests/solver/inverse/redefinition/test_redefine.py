@@ -17,7 +17,7 @@ from workbench.solver.inverse.redefinition import (
 )
 from workbench.solver.model.assembly import assemble
 from workbench.solver.model.reference import Reference
-from workbench.solver.pipeline.solve import solve
+from workbench.solver.pipeline.solving import solve
 
 
 def _inputs(design):
