@@ -50,8 +50,8 @@ def free_core() -> bool:
     """Whether a second core looks free.
 
     The 1-minute load average (this process, busy, counts about 1) is below the core count minus
-    one half.  A helper on a busy machine only slows both down (measured on 2 cores, the paper's
-    cold solve: 894 -> 551 ms two at a time at load 2.5, but 1058 -> 1478 ms at load 3.3).
+    one half.  A helper on a busy machine only slows both down (two processes on two loaded
+    cores spin against each other).
 
     Returns
     -------

@@ -1,4 +1,4 @@
-"""Children never outlive the server (issue 16).
+"""Children never outlive the server.
 
 Two mechanisms, both in the child:
 

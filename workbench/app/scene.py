@@ -14,12 +14,10 @@ Each browser's camera is framed to the designs on show from its own canvas's asp
 (``fit_camera``): the first camera report of a client, every ``show``, every change of the
 canvas's shape and a return to the server's initial camera put the whole row of trays in its
 view (a fixed camera cut the trays' ends off in a narrow canvas); the user's own moves are left
-alone.  No environment
-map is loaded: the scene is lines and small spheres under the default lights, and without a
-GPU (software WebGL) the map's prefiltering held up the first frame by about 4 s (measured: the
-first screenshot of the view 6.3 -> 2.5 s after it connected).  A frame is drawn and sent
-only when what it shows changed (time, deformation scale, designs): paused, the view costs
-neither the server nor the browser anything.
+alone.  No environment map is loaded: the scene is lines and small spheres under the default
+lights, and without a GPU (software WebGL) the map's prefiltering holds up the first frame by
+seconds.  A frame is drawn and sent only when what it shows changed (time, deformation scale,
+designs): paused, the view costs neither the server nor the browser anything.
 """
 
 from __future__ import annotations
@@ -314,7 +312,7 @@ class TrayScene:
                 pos = base + np.array([r * math.cos(th), r * math.sin(th), 0.0])
                 sphere.position = pos
                 spring.points = np.array([[base, pos]])
-            if "parts" in e:  # issue 19
+            if "parts" in e:  # the conveyed parts, when the run has them
                 self._frame_parts(e, time_s, sc, zk)
 
     def show_parts(self, parts: dict) -> None:

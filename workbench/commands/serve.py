@@ -34,7 +34,7 @@ def scene_entries(sess):
 
 
 def scene_parts_of(sess) -> dict:
-    """The conveyed parts (issue 19) of the run ``scene_entries`` shows."""
+    """The conveyed parts of the run ``scene_entries`` shows."""
     from ..app.scene import run_entries, scene_parts
 
     for run in reversed(sess.runs):
@@ -55,9 +55,7 @@ def cmd_view(args) -> int:
         raise CliError(f"{args.path}: no solve or study run with time series to show")
     scene = TrayScene(host=args.address, port=args.port)
     scene.show(entries)
-    scene.show_parts(
-        scene_parts_of(load_session(args.path))
-    )  # issue 19: the conveyed parts of the same run
+    scene.show_parts(scene_parts_of(load_session(args.path)))  # the conveyed parts of the same run
     print(f"3D view at {scene.url} (Ctrl-C to stop)", flush=True)
     try:
         while True:

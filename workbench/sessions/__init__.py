@@ -18,7 +18,7 @@ overwrite a session whose revision changed since it was loaded.  Older schemas a
 up to date by an ordered chain of migrations; a newer schema is refused.  Names are plain
 (letters, digits, ``-``, ``_``, ``.``), stay inside the sessions folder and never follow links.
 
-Safety (issue 16):
+Safety:
 
 * every save, append and delete holds an OS lock (``fcntl.flock`` on ``ROOT/.NAME.lock``, a
   file beside the session folder that is never deleted, so a delete cannot split the lock)

@@ -25,15 +25,10 @@ def replay(session: Session, recompute: bool = False, rtol: float = RTOL, span_t
     ``entry["fp_path"]`` is this process's floating-point path (``fppath.describe``), to set
     beside the run's own (``run.fp_path``, empty for a run saved before it was recorded).
 
-    Measured: the v1-dsm fixture (made on another CPU) recomputed here with three OpenBLAS
-    kernels (``OPENBLAS_CORETYPE=Haswell``, ``Sandybridge``, ``Prescott``) keeps every
-    homotopy step's cost within 1.3e-14 and moves the actuator masses by up to 1.3e-3 of their
-    span.  A solve's output redefinition is a non-convex search: on another CPU (or kernel)
-    it can settle on another fictitious output, and then every figure downstream differs
-    (the paper's study: Table 2's max e_eta of the modified design 2.8e-5 m on one kernel,
-    5.9e-5 m on another); such differences are reported, not hidden.  So is the DSM's force
-    measure at the homotopy's own optimum (``dsm.comparison.forces.before``), a figure
-    evaluated on the flat valley (3e-4 relative), while the reduced one (``after``) agrees."""
+    Every figure is a continuous function of the design (the output redefinition is a closed
+    form), so other CPUs and BLAS kernels move it by round-off, compared at the stated
+    tolerances (``sessions.TOLERANCES``); the DSM's figures on its flat valley (the actuator
+    masses, ``dsm.comparison.forces.before``) are compared at the valley's own span."""
     from ..runs import execute
     from ..solver.inverse.redefinition import RedefinitionCache
 

@@ -194,11 +194,9 @@ def _mode_states(w, u, alpha, beta, h, scan):
     return X[:, :, [0, 2]].transpose(2, 0, 1), X[:, :, [1, 3]].transpose(2, 0, 1)
 
 
-# d^j z*/ds^j, j = 1..ENVELOPE_TERMS, in the soft start's motion (``motion_drive``).  Measured on
-# generated feeders 0 and 5 (worst output's whole-run error over its desired RMS): 0 terms
-# 9.1 % / 9.1 %, 1 term 1.4 % / 1.2 %, 2 terms 6.2 % / 3.1 %, 3 terms 9.0 % / 5.2 % (the higher
-# envelope derivatives jump at both ends of the quintic ramp, and their finite differences are
-# rougher): one term
+# d^j z*/ds^j, j = 1..ENVELOPE_TERMS, in the soft start's motion (``motion_drive``): one term
+# (the higher envelope derivatives jump at both ends of the quintic ramp, and their finite
+# differences are rougher)
 ENVELOPE_TERMS = 1
 
 
