@@ -84,3 +84,14 @@ def test_a_deep_model_file_and_session_model_text_are_refused_by_the_cli(tmp_pat
         env=env,
     )
     assert r.returncode == 2 and "nested too deeply" in r.stderr
+
+
+def test_a_text_seen_before_gets_the_shape_of_its_own_content():
+    """The digest cache answers a repeated text as the scan does, and an edited text anew."""
+    from workbench.modelfile.limits import _toml_shape, toml_shape
+
+    flat = 'name = "x"\n' + "".join(f"k{i} = {i}\n" for i in range(50))
+    deep = "a = " + "[" * 30 + "1" + "]" * 30 + "\n"
+    for text in (flat, deep, flat, deep, flat + "extra = 1\n"):
+        assert toml_shape(text) == _toml_shape(text)
+    assert toml_shape(flat + "extra = 1\n")[1] == toml_shape(flat)[1] + 1

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import hashlib
 import re
 from pathlib import Path
 
@@ -50,12 +51,28 @@ _TOML_BASIC = re.compile(r'(?:\\.|[^\\"\n])*"')
 _TOML_MULTI_BASIC = re.compile(r'(?s)(?:\\.|[^\\"]|"(?!""))*"""')
 
 
+# digest of a text -> its shape: a session's runs mostly carry the same model text
+_SHAPES: dict[bytes, tuple[int, int]] = {}
+
+
 def toml_shape(text: str) -> tuple[int, int]:
     """(deepest nesting, number of keys) of TOML ``text``, from a linear scan that skips
     strings and comments (no parsing).  Nesting counts the header's table levels, the dotted
     key's parts and the enclosing arrays and inline tables.  The scan stops early once either
     figure passes :data:`MAX_TOML_DEPTH` or :data:`MAX_TOML_KEYS`; malformed text is left to
-    the parser."""
+    the parser.  A text seen before is answered from its digest."""
+    key = hashlib.sha256(text.encode("utf-8", "surrogatepass")).digest()
+    hit = _SHAPES.get(key)
+    if hit is None:
+        hit = _toml_shape(text)
+        if len(_SHAPES) >= 256:
+            _SHAPES.clear()
+        _SHAPES[key] = hit
+    return hit
+
+
+def _toml_shape(text: str) -> tuple[int, int]:
+    """``toml_shape`` computed."""
     stack: list[str] = []
     deepest = keys = 0
     header_dots = key_dots = 0
