@@ -1,5 +1,6 @@
 """Sessions: round trip, migration, bad input, save conflicts, atomic saves, replay."""
 
+import copy
 import json
 import os
 import shutil
@@ -29,11 +30,18 @@ QUICK = (
 )
 
 
+@pytest.fixture(scope="module")
+def quick_runs():
+    """The quick model's solve and DSM, computed once for the module's sessions."""
+    design = Session(name="q", model_text=QUICK, model_source="quick.toml").design()
+    return execute(design, "solve"), execute(design, "dsm")
+
+
 @pytest.fixture
-def saved(tmp_path):
+def saved(tmp_path, quick_runs):
     s = Session(name="what-if_1", model_text=QUICK, model_source="quick.toml")
-    s.add_run(execute(s.design(), "solve"))
-    s.add_run(execute(s.design(), "dsm"))
+    for record in copy.deepcopy(quick_runs):  # each test its own records to change
+        s.add_run(record)
     s.save(tmp_path)
     return tmp_path, s
 
