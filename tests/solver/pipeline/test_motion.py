@@ -8,14 +8,13 @@ def test_each_mode_is_integrated_like_a_continuous_second_order_system():
     x'' + (alpha + beta w) x' + w x = u, for real and complex w (first-order hold)."""
     from scipy.signal import lsim
 
-    from workbench.solver.inverse.discretization import _scan_many
     from workbench.solver.pipeline.motion import _mode_states
 
     alpha, beta, h = 2.0, 1e-4, 1e-4
     t = np.arange(3001) * h
     u = np.sin(2 * np.pi * 40 * t) + 0.3 * t / t[-1]
     w_real = np.array([3e3, 4e5])
-    x, dx = _mode_states(w_real, np.stack([u, -2 * u])[:, :, None], alpha, beta, h, _scan_many)
+    x, dx = _mode_states(w_real, np.stack([u, -2 * u])[:, :, None], alpha, beta, h)
     for s, (wj, g) in enumerate(zip(w_real, (1.0, -2.0), strict=True)):
         A = np.array([[0.0, 1.0], [-wj, -(alpha + beta * wj)]])
         _, _, ref = lsim((A, [[0.0], [1.0]], np.eye(2), [[0.0], [0.0]]), g * u, t)
@@ -26,7 +25,7 @@ def test_each_mode_is_integrated_like_a_continuous_second_order_system():
     # the realified 4-state system
     wc = np.array([2e4 + 5e3j])
     uc = np.stack([u, 0.5 * u[::-1]], axis=1)[None]
-    X, dX = _mode_states(wc, uc, alpha, beta, h, _scan_many)
+    X, dX = _mode_states(wc, uc, alpha, beta, h)
     Ac = np.array([[0.0, 1.0], [-wc[0], -(alpha + beta * wc[0])]])
     A4 = np.block([[Ac.real, -Ac.imag], [Ac.imag, Ac.real]])
     B4 = np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 0.0], [0.0, 1.0]])

@@ -96,9 +96,8 @@ def motion_inversion(
     return replace(dev, f=dev.f + fd.T, z_planned=zp, q_A=zp @ QA, q_U=zp @ QU)
 
 
-# coordinates from which the verification takes the lifted response (a 100-element tray's
-# 412 states: 0.65 s against the blocked scan's 1.56 s); below, the blocked scan the shipped
-# session was made with (the two agree to round-off, tested in test_simulation)
+# coordinates from which the verification takes the lifted response (faster on long trays);
+# below, the blocked scan the shipped session was made with (the two agree to round-off)
 LIFTED_FROM = 60
 
 
@@ -116,7 +115,6 @@ def _modal_deviation(system, part, red, rest, residual, t, alpha: float, beta: f
     its own small recurrence.  The companion form of Eq. 9 mixes modes a million times apart
     in speed (its eigenvectors' condition reaches 1e9 on long trays); the modes do not.
     Exact in time whatever ``simulation.integrator`` (which the verification keeps)."""
-    from ..inverse.discretization import _scan_many
     from ..inverse.inversion import Inversion
 
     h = float(t[1] - t[0])
@@ -139,9 +137,9 @@ def _modal_deviation(system, part, red, rest, residual, t, alpha: float, beta: f
     tol = 1e-12 * np.abs(W).max()
     real = np.array([j for j, w in enumerate(W) if abs(w.imag) <= tol], dtype=int)
     cplx = np.array([j for j, w in enumerate(W) if w.imag > tol], dtype=int)
-    xr, dxr = _mode_states(W[real].real, phi[real].real[:, :, None], alpha, beta, h, _scan_many)
+    xr, dxr = _mode_states(W[real].real, phi[real].real[:, :, None], alpha, beta, h)
     uc = np.stack([phi[cplx].real, phi[cplx].imag], axis=2)
-    Xc, dXc = _mode_states(W[cplx], uc, alpha, beta, h, _scan_many)
+    Xc, dXc = _mode_states(W[cplx], uc, alpha, beta, h)
     xc, dxc = Xc[0] + 1j * Xc[1], dXc[0] + 1j * dXc[1]
     wr, wc = W[real].real[:, None], W[cplx][:, None]
     ddxr = phi[real].real - (alpha + beta * wr) * dxr - wr * xr
@@ -150,25 +148,24 @@ def _modal_deviation(system, part, red, rest, residual, t, alpha: float, beta: f
     F = [np.linalg.solve(part.B_A, QA.T @ X) for X in (M, C, K)]
 
     def through(Amap, er, xr_, xc_):
-        """Amap (Pi e + N_r x_r + Re(N_c x_c)), the maps multiplied first."""
-        Nc_ = Amap @ Nc
-        return (Amap @ Pi) @ er + (Amap @ Nr) @ xr_ + Nc_.real @ xc_.real - Nc_.imag @ xc_.imag
+        """Amap (Pi e + N_r x_r + Re(N_c x_c)), the maps multiplied first (None: the motion)."""
+        P, R, Q = (Pi, Nr, Nc) if Amap is None else (Amap @ Pi, Amap @ Nr, Amap @ Nc)
+        return P @ er + R @ xr_ + Q.real @ xc_.real - Q.imag @ xc_.imag
 
-    I = np.eye(system.n)
     # Eq. 10, its actuated rows only: the forces from the modes, never from dz', dz''
     f = through(F[0], dde, ddxr, ddxc) + through(F[1], de, dxr, dxc) + through(F[2], e, xr, xc)
-    zp = through(I, e, xr, xc).T
+    zp = through(None, e, xr, xc).T
     return Inversion(t=t, f=f.T, q_U=zp @ QU, q_A=zp @ QA, z_planned=zp)
 
 
-def _mode_states(w, u, alpha, beta, h, scan):
+def _mode_states(w, u, alpha, beta, h):
     """x, x' of the modes x'' + (alpha + beta w) x' + w x = u from rest, each mode exactly
     discretized (first-order hold) and run as its own recurrence in one stacked scan.
 
     ``w`` [S] real, or complex with the state realified; ``u`` [S x len(t) x m] (m = 1
     real, 2 the real and imaginary parts).  Returns x, x' [S x len(t)], or for complex w
     [2 x S x len(t)] each (real, imaginary)."""
-    from ..inverse.discretization import exact_discretization
+    from ..inverse.discretization import _scan_many, exact_discretization
 
     S, K1, m = u.shape
     if S == 0:
@@ -188,7 +185,7 @@ def _mode_states(w, u, alpha, beta, h, scan):
         d = exact_discretization(A, Bu, h, "foh")
         Phi[s], G0[s], G1[s] = d.Phi, d.G0, d.G1
     v = u[:, :-1] @ G0.transpose(0, 2, 1) + u[:, 1:] @ G1.transpose(0, 2, 1)
-    X = scan(Phi, v, np.zeros((S, n)), 32)  # [S x len(t) x n]; long blocks suit tiny n
+    X = _scan_many(Phi, v, np.zeros((S, n)), 32)  # [S x len(t) x n]; long blocks suit tiny n
     if m == 1:
         return X[:, :, 0], X[:, :, 1]
     return X[:, :, [0, 2]].transpose(2, 0, 1), X[:, :, [1, 3]].transpose(2, 0, 1)
