@@ -6,7 +6,7 @@ Units an SI prefix would make odd (kg, deg, %, 1/s, rad/s) keep their unit and g
 exponent that is a multiple of 3 outside [0.01, 1e4).  ``snap`` prints a value within
 round-off of a bound as the bound.  ``scaled`` picks one prefix for a set of values (an axis,
 a plot's series), ``eng_all`` prints a set with the noise below :data:`NOISE` of its largest
-as 0.  The CLI, the dashboard (``app/format.py``) and the recordings print through here.
+as 0.  The CLI, the dashboard and the recordings print through here.
 """
 
 from __future__ import annotations

@@ -6,7 +6,7 @@ from pathlib import Path
 import pytest
 
 from workbench.app.compare_view import compare_html, figures_of
-from workbench.app.format import eng
+from workbench.format import eng
 
 ROOT = Path(__file__).resolve().parents[2]
 

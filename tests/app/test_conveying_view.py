@@ -8,7 +8,7 @@ ROOT = Path(__file__).resolve().parents[2]
 def test_a_study_shows_its_conveying_rows_and_the_speed_along_the_tray(paper_study, paper_design):
     from workbench.app.conveying_view import conveying_tabs
     from workbench.app.dashboard import DashboardSession
-    from workbench.app.format import eng
+    from workbench.format import eng
     from workbench.runs import make_record
 
     record = make_record("study", paper_design, paper_study)

@@ -24,7 +24,7 @@ def dash():
 def test_a_solve_shows_its_errors_forces_and_floor(dash, paper_solve):
     doc = solve_report(paper_solve)
     html = solve_html(doc)
-    from workbench.app.format import eng
+    from workbench.format import eng
 
     assert "e_y2 (imposed)" in html and "<td>f1</td>" in html and "max e_yt" in html
     assert "non-minimum-phase floor" in html and eng(doc["nmp_floor"]["rms"], "m") in html
@@ -102,7 +102,7 @@ def test_a_study_with_the_optimal_forces_shows_both_tables(dash, paper_design):
 
 
 def test_numbers_read_as_an_engineer_writes_them():
-    from workbench.app.format import eng, snap
+    from workbench.format import eng, snap
 
     assert eng(1.71e-05, "m") == "17.1 µm"
     assert eng(4.7e-20, "kg") == "0 kg"  # round-off, not a mass
@@ -111,7 +111,7 @@ def test_numbers_read_as_an_engineer_writes_them():
     assert eng(0.0806, "deg") == "0.0806 deg" and eng(-36.68, "%") == "-36.7 %"
     assert eng(1e5) == "100e3"
     assert snap(18.0 + 1e-12, 18.0, 28.0) == 18.0 and snap(18.5, 18.0, 28.0) == 18.5
-    from workbench.app.format import noise_free
+    from workbench.format import noise_free
 
     assert noise_free([0.0377, 4.3e-12, 0.027]) == [0.0377, 0.0, 0.027]
     assert noise_free([1e-3, 2e-12]) == [1e-3, 2e-12]  # 2e-9 of the largest: a value

@@ -1,7 +1,7 @@
 """The result tables' HTML from stored documents (no browser)."""
 
-from workbench.app.format import eng
 from workbench.app.tables import actuators_html
+from workbench.format import eng
 
 
 def test_each_actuator_against_its_ratings_and_an_unrated_one_says_so():

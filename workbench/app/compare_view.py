@@ -12,10 +12,10 @@ from html import escape
 import numpy as np
 import panel as pn
 
+from ..format import NOISE, eng
 from ..modelfile import loads_model
 from ..runs import RUN_KINDS
 from .forces_view import forces_view
-from .format import NOISE, eng
 from .plotting import PALETTE, fig, pick
 from .tables import KIND_UNIT, TABLE_CSS
 

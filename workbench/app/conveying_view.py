@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import panel as pn
 
-from .format import eng
+from ..format import eng
 from .plotting import PALETTE, fig
 from .tables import TABLE_CSS
 

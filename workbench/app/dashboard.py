@@ -10,7 +10,7 @@ two runs side by side (``compare``); ``layout`` puts them on the page.
 What the page shows is read from the stored run (``runs.SERIES_KEYS``: the errors and
 histories Table 2 was computed from), for the design that run was computed with; an edit
 after it marks the results stale.  Numbers carry units, in engineering notation
-(``app.format``); the two designs share axes, with one colour per series.
+(``workbench.format``); the two designs share axes, with one colour per series.
 """
 
 from __future__ import annotations

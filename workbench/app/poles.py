@@ -6,7 +6,7 @@ import numpy as np
 import panel as pn
 from bokeh.models import ColumnDataSource, LabelSet, Range1d, Span
 
-from .format import eng
+from ..format import eng
 from .plotting import fig
 
 __all__ = ["pole_view", "mark_poles"]

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from html import escape
 
-from .format import eng, noise_free, snap
+from ..format import dsm_value, eng, noise_free
 
 __all__ = [
     "TABLE_CSS",
@@ -105,12 +105,7 @@ def table1_html(params, design=None):
     body = ""
     for n, r in params.items():
         u = KIND_UNIT.get(kinds.get(n, ""), "")
-        # the DSM's optimum within 1e-6 of the bound span of a bound is that bound (the
-        # optimizer's tolerance, not a design: 9.3e-7 kg of a 0-3 kg nodal mass)
-        span = abs(r["upper"] - r["lower"]) if None not in (r["upper"], r["lower"]) else 0.0
-        mod = snap(r["modified"], r["lower"], r["upper"], r["original"])
-        if span and min(abs(mod - b) for b in (r["lower"], r["upper"])) <= 1e-6 * span:
-            mod = min((r["lower"], r["upper"]), key=lambda b: abs(mod - b))
+        mod = dsm_value(r)  # the optimizer's tolerance on a bound is that bound
         at = r.get("active")
         body += (
             f"<tr><td>{n}</td><td>{eng(r['original'], u, 4)}</td><td>"

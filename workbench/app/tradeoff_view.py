@@ -6,7 +6,7 @@ import numpy as np
 import panel as pn
 from bokeh.models import ColumnDataSource, LabelSet
 
-from .format import eng
+from ..format import eng
 from .plotting import PALETTE, fig
 
 __all__ = ["ratios", "tradeoff_html", "tradeoff_plot"]
