@@ -99,8 +99,7 @@ class InternalDynamics:
         ndarray [H x n_U x n_U]
             P(s_k) for each s_k.
         """
-        s = np.asarray(s)[:, None, None]
-        return s * s * self.Mt + s * self.Ct + self.Kt
+        return _quadratic(s, self.Mt, self.Ct, self.Kt)
 
     def forcing(self, s):
         """The forcing of Eq. 7, F(s) = Fm s^2 + Fc s + Fk (the right-hand side is -F(s) eta).
@@ -115,8 +114,7 @@ class InternalDynamics:
         ndarray [H x n_U x N_A]
             F(s_k) for each s_k.
         """
-        s = np.asarray(s)[:, None, None]
-        return s * s * self.Fm + s * self.Fc + self.Fk
+        return _quadratic(s, self.Fm, self.Fc, self.Fk)
 
 
 def finite_generalized_eigenvalues(
@@ -269,3 +267,9 @@ def transmission_zeros(system: MechanicalSystem, S: np.ndarray, directions: bool
     return rosenbrock_zeros(
         A, Bs, Cout, scale=_time_scale(system.M, system.K), directions=directions
     )
+
+
+def _quadratic(s, A2, A1, A0):
+    """A2 s^2 + A1 s + A0 for each s of ``s`` [H]: [H x rows x cols]."""
+    s = np.asarray(s)[:, None, None]
+    return s * s * A2 + s * A1 + A0
