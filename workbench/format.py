@@ -2,11 +2,11 @@
 
 ``eng(1.71e-05, "m")`` gives ``"17.1 µm"``; a value within round-off of zero prints as ``0``
 (a mass left at zero by the optimizer is ``4.7e-20`` kg in floating point, not a mass).
-Units an SI prefix would make odd (kg, deg, %, 1/s, rad/s) keep their unit and get an
-exponent that is a multiple of 3 outside [0.01, 1e4).  ``snap`` prints a value within
-round-off of a bound as the bound.  ``scaled`` picks one prefix for a set of values (an axis,
-a plot's series), ``eng_all`` prints a set with the noise below :data:`NOISE` of its largest
-as 0.  The CLI, the dashboard and the recordings print through here.
+Units an SI prefix would make odd (kg, deg, %, 1/s, rad/s) keep their unit and get an exponent
+that is a multiple of 3 outside [0.01, 1e4); a mass below 10 g reads in grams. ``snap`` prints
+a value within round-off of a bound as the bound. ``scaled`` picks one prefix for a set of
+values (an axis, a plot's series), ``eng_all`` prints a set with the noise below :data:`NOISE`
+of its largest as 0.  The CLI, the dashboard and the recordings print through here.
 """
 
 from __future__ import annotations
@@ -32,7 +32,7 @@ NOISE = 1e-9
 # tolerance, not a design (a 0-3 kg nodal mass left at 9e-7 kg)
 SPAN_NOISE = 1e-6
 
-PREFIXED = ("m", "N", "s", "N/m", "N m^2", "N m²", "Hz", "W")
+PREFIXED = ("m", "N", "s", "N/m", "N m^2", "N m²", "Hz", "W", "g")
 _PREFIX = {-12: "p", -9: "n", -6: "µ", -3: "m", 0: "", 3: "k", 6: "M", 9: "G"}
 
 
@@ -65,6 +65,8 @@ def eng(x, unit: str = "", sig: int = 3, zero: float = 1e-15) -> str:
         return ("-" if x < 0 else "") + "inf" + (f" {unit}" if unit else "")
     if abs(x) < zero:
         return "0" + (f" {unit}" if unit else "")
+    if unit == "kg" and abs(x) < 1e-2:  # a few grams read as grams, not as 7.03e-3 kg
+        return eng(1e3 * x, "g", sig, 1e3 * zero)
     m, e3 = _mantissa(x, sig)
     if unit in PREFIXED and e3 in _PREFIX:
         return f"{_digits(m, sig)} {_PREFIX[e3]}{unit}"

@@ -106,6 +106,11 @@ def test_numbers_read_as_an_engineer_writes_them():
 
     assert eng(1.71e-05, "m") == "17.1 µm"
     assert eng(4.7e-20, "kg") == "0 kg"  # round-off, not a mass
+    assert (eng(7.034e-3, "kg", 4), eng(4e-5, "kg"), eng(0.5, "kg")) == (
+        "7.034 g",
+        "40.0 mg",
+        "0.500 kg",
+    )
     assert eng(540000.0, "N/m") == "540 kN/m"
     assert eng(999.7, "m") == "1.00 km"  # rounding carries to the next prefix
     assert eng(0.0806, "deg") == "0.0806 deg" and eng(-36.68, "%") == "-36.7 %"
@@ -401,6 +406,12 @@ def test_a_session_saved_from_the_page_is_a_lab_notebook(tmp_path):
         )  # the results on show are run-0002's, not the edited design's
         assert "solve from run-0002" in b.results.provenance.object
         assert list(b.session_panel.runs_select.options.values()) == ["run-0002", "run-0001"]
+        b.save()  # saved again: the runs saved before keep their series on the page
+        assert "2 run(s)" in b.run_panel.status.object, b.run_panel.status.object
+        b.compare.a.value, b.compare.b.value = "run-0001 solve", "run-0002 solve"
+        b.compare.compare()
+        (figures,) = b.compare.figures.objects
+        assert len(figures.objects) == 3 and "Bokeh" in repr(figures.objects[-1])
         b.session_panel.runs_select.value = "run-0001"
         b.delete_run()
         assert "Deleted run-0001" in b.run_panel.status.object

@@ -133,6 +133,9 @@ class SessionPanel:
                 models=[m for _, m in self.pending],  # and the design it was computed with
                 replace_model=self.opened == (str(self.sessions_root), name),
             )
+            sess.runs = self._with_arrays(
+                sess.runs, path, same=self.opened == (str(self.sessions_root), name)
+            )
             saved = {id(r): run.id for (r, _), run in zip(self.pending, added, strict=True)}
             self.pending.clear()
             for kind, (_, rec) in list(self.results.shown_from.items()):
@@ -178,6 +181,16 @@ class SessionPanel:
         # a shipped session's name is not the user's to save under (it would hide it)
         self.session_name.value = f"{name}-mine" if self._read_only() else name
         self.say(f"Opened session {name}: {len(sess.runs)} run(s), revision {sess.revision}.")
+
+    def _with_arrays(self, runs, path, same: bool) -> list:
+        """``runs`` as an append returns them (the runs saved before without their arrays), each
+        with its arrays: those this page holds, else read from the session on disk."""
+        held = {r.id: r for r in self.session_runs} if same else {}
+        runs = [held.get(r.id, r) if r.array_shapes else r for r in runs]
+        if any(r.array_shapes and not r.arrays for r in runs):  # runs another process saved
+            on_disk = {r.id: r for r in load_session(path).runs}
+            runs = [on_disk.get(r.id, r) if r.array_shapes and not r.arrays else r for r in runs]
+        return runs
 
     @staticmethod
     def _canonical(text: str) -> str:
