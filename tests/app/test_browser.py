@@ -1,6 +1,5 @@
 """The dashboard in a real browser: Debian chromium driven by Playwright against the real server."""
 
-import json
 import os
 import re
 import shutil
@@ -171,7 +170,7 @@ def offline_page(browser, viewport=(1280, 800)):
     return page, seen
 
 
-def test_edit_run_study_save_reload_open(server, browser, tmp_path):
+def test_a_study_offline_in_3d_and_rerun_then_saved(server, browser, tmp_path):
     """The whole page offline: no request leaves the machine and the console stays clean
     through a study, the 3D view, the rerun viewer and a save."""
     url, root = server
@@ -260,24 +259,20 @@ def test_edit_run_study_save_reload_open(server, browser, tmp_path):
     c = frame_el.screenshot()
     time.sleep(0.5)
     assert differing_pixels(c, frame_el.screenshot()) == 0
-    # save while the 3D view shows (the controls are above the tabs), reload the page (a new
-    # browser session), open the session again
+    # save while the 3D view shows (the controls are above the tabs); the list then selects
+    # the session just saved (reopening is the what-if session's, test_browser_whatif.py)
     set_input(page, ".session-name", "browser-study")
     page.locator(".session-save button").click()
     page.wait_for_selector(".run-status >> text=Saved session browser-study", timeout=90000)
     assert (root / "browser-study" / "manifest.json").is_file()
     assert (root / "browser-study" / "recordings" / "run-0001.rrd").is_file()
-    page.reload()
-    page.wait_for_selector(".run-study", timeout=60000)
-    page.wait_for_selector(".table2 >> text=Run the study", timeout=20000)
-    page.locator(".session-select select").select_option("browser-study")
-    page.locator(".session-open button").click()
-    page.wait_for_selector(".table2 >> text=max e_yni RMS", timeout=90000)
-    page.wait_for_selector(".table1-result >> text=480.0 kN/m", timeout=5000)
-    page.wait_for_selector(
-        ".table2 >> text=Table 2 with the least-squares forces from rest", timeout=5000
+    assert (
+        page.locator(".session-select select").first.evaluate(
+            "s => s.options[s.selectedIndex].text"
+        )
+        == "browser-study"
     )
-    # the reopened run's time series in a local rerun web viewer, started on demand (last: the
+    # the run's time series in a local rerun web viewer, started on demand (last: the
     # software-rendered viewer's tab is not left while it loads, which would abort its fetches)
     page.get_by_text("Time series (rerun)", exact=True).click()
     with page.expect_request_finished(
@@ -321,6 +316,11 @@ def value_of(page, css):
     return page.locator(f"{css} input").first.input_value()
 
 
+def outline(page, css):
+    """The computed outline of the element with class ``css`` (a bad field's is solid red)."""
+    return page.locator(css).first.evaluate("e => getComputedStyle(e).outline")
+
+
 def renderer_peak(page, name):
     """max |y| of the Bokeh renderer called ``name`` on the page (what the figure draws)."""
     return page.evaluate(
@@ -331,62 +331,6 @@ def renderer_peak(page, name):
         return null; }""",
         name,
     )
-
-
-def test_a_reopened_session_loads_every_input_and_the_next_dsm_uses_them(server, browser):
-    """Defect 1: bounds, Lambda and Omega come back into the sidebar, and the next DSM runs
-    with them."""
-    url, root = server
-    page = open_page(browser, url)
-    set_input(page, ".t1-kx-upper", 400000)
-    set_input(page, ".t1-ma1-weight", 0.01)
-    box = page.locator(".omega input").first
-    box.fill("1e5, 1e4, 1")
-    box.press("Enter")
-    playwright.expect(page.locator(".run-dsm button")).to_be_enabled(timeout=20000)
-    page.locator(".run-dsm button").click()
-    page.wait_for_selector(".run-status >> text=dsm done", timeout=120000)
-    set_input(page, ".session-name", "inputs")
-    page.locator(".session-save button").click()
-    page.wait_for_selector(".run-status >> text=Saved session inputs", timeout=60000)
-    # the list selects the session just saved (defect 5)
-    assert (
-        page.locator(".session-select select").first.evaluate(
-            "s => s.options[s.selectedIndex].text"
-        )
-        == "inputs"
-    )
-    page.close()
-    from workbench.modelfile import loads_model
-
-    saved = loads_model(
-        json.loads((root / "inputs" / "manifest.json").read_text())["model"]["text"], "saved"
-    )
-    var = {v.name: v for v in saved.dsm.variables}
-    assert (
-        var["kx"].upper == 4e5 and var["ma1"].weight == 0.01 and saved.dsm.omega == (1e5, 1e4, 1.0)
-    )
-    # a new browser session: defaults first, then the saved session
-    page = open_page(browser, url)
-    assert float(value_of(page, ".t1-kx-upper")) != 400000
-    page.locator(".session-select select").select_option("inputs")
-    page.locator(".session-open button").click()
-    page.wait_for_selector(".run-status >> text=Opened session inputs", timeout=60000)
-    playwright.expect(page.locator(".t1-kx-upper input").first).to_have_value(
-        re.compile(r"^400000(\.0*)?$"), timeout=10000
-    )
-    assert float(value_of(page, ".t1-ma1-weight")) == 0.01
-    assert [float(x) for x in page.locator(".omega input").first.input_value().split(",")] == [
-        1e5,
-        1e4,
-        1.0,
-    ]
-    # the next DSM: k_x bounds are the original 1.8e5 N/m plus the changes shown
-    page.locator(".run-dsm button").click()
-    page.wait_for_selector(".run-status >> text=dsm done", timeout=120000)
-    row = page.locator(".table1-result tr", has_text="kx").first.inner_text()
-    assert "580.0 kN/m" in row, row
-    page.close()
 
 
 @pytest.fixture(scope="module")
@@ -474,8 +418,9 @@ def test_figures_draw_the_stored_errors_of_table2_and_a_tradeoff_goes_beside_it(
 def test_buttons_follow_the_job_a_killed_worker_is_reported_and_edits_mark_results_stale(
     server, browser
 ):
-    """Defects 3 and 5: run buttons off during a job, Cancel on only then; a killed worker is
-    reported as killed; an edit after a run marks its results stale."""
+    """Defects 3 and 5 of issue 15, 4 of issue 31: every job kind's run buttons off during
+    it, Cancel on only then and cancelling it; a killed worker is reported as killed; an edit
+    after a run marks its results stale."""
     url, root = server
     page = open_page(browser, url)
     cancel = page.locator(".run-cancel button")
@@ -495,6 +440,23 @@ def test_buttons_follow_the_job_a_killed_worker_is_reported_and_edits_mark_resul
     playwright.expect(cancel).to_be_disabled(timeout=10000)
     for k in ("solve", "dsm", "study", "tradeoff"):
         playwright.expect(page.locator(f".run-{k} button")).to_be_enabled(timeout=10000)
+    # robustness and sweeps follow the same run state (defect 4 of issue 31), and cancel
+    page.locator(".run-settings-toggle button").click()
+    set_input(page, ".rb-samples", 20000)
+    set_input(page, ".sw-vary", "frequency=30:40:300")
+    page.locator(".run-settings-toggle button").click()
+    every = ("solve", "dsm", "study", "tradeoff", "robustness", "sweep")
+    for kind in ("robustness", "sweep"):
+        page.locator(f".run-{kind} button").click()
+        for k in every:
+            playwright.expect(page.locator(f".run-{k} button")).to_be_disabled(timeout=10000)
+        playwright.expect(cancel).to_be_enabled(timeout=10000)
+        page.wait_for_selector(f".run-status >> text=/{kind} [0-9.]+ s/", timeout=30000)
+        cancel.click()
+        page.wait_for_selector(f".run-status >> text={kind} cancelled", timeout=30000)
+        playwright.expect(cancel).to_be_disabled(timeout=10000)
+        for k in every:
+            playwright.expect(page.locator(f".run-{k} button")).to_be_enabled(timeout=10000)
     # a new worker serves the next run; an edit after it marks the results stale
     page.locator(".run-dsm button").click()
     page.wait_for_selector(".run-status >> text=dsm done", timeout=120000)
@@ -510,10 +472,12 @@ def test_buttons_follow_the_job_a_killed_worker_is_reported_and_edits_mark_resul
 def test_every_bad_field_is_listed_and_outlined_bad_outputs_refused_and_the_floor_bound_used(
     server, browser
 ):
-    """Defect 6: all scalar errors at once, each field outlined; outputs with a singular Gamma_A
-    are refused in the form.  First, on the same page, the "Max floor ratio" field: a ratio
-    below 1 is refused at the field, 1.2 reaches the DSM (with the soft-started reference the
-    unbounded DSM's floor ratio is about 1.4: 1.2 binds)."""
+    """Defect 6 of issue 15: all scalar errors at once, each field outlined; outputs with a
+    singular Gamma_A are refused in the form. Issue 31's defects 5 (validation that clears,
+    errors in the user's words, a refused save said on the page) and 8 (a shipped name).
+    First, on the same page, the "Max floor ratio" field: a ratio below 1 is refused at the
+    field, 1.2 reaches the DSM (with the soft-started reference the unbounded DSM's floor
+    ratio is about 1.4: 1.2 binds)."""
     url, root = server
     page = open_page(browser, url)
     box = page.get_by_label("Max floor ratio")
@@ -543,6 +507,59 @@ def test_every_bad_field_is_listed_and_outlined_bad_outputs_refused_and_the_floo
     set_input(page, ".f-ts", 1e-5)
     set_input(page, ".f-EI", 1.93e5)
     playwright.expect(page.locator(".run-solve button")).to_be_enabled(timeout=20000)
+    # fixed fields lose their outline and their message (issue 31, defect 5)
+    playwright.expect(page.locator(".field-errors").first).to_be_hidden(timeout=10000)
+    for css in (".f-EI", ".f-ts"):
+        assert "solid" not in outline(page, css), css
+    # Omega's text: an unreadable one is outlined and blocks; a save then says why on the page;
+    # its original text restored clears it
+    omega = page.locator(".omega input").first
+    original = omega.input_value()
+    omega.fill("1e5, x")
+    omega.press("Enter")
+    page.wait_for_selector(".field-errors >> text=dsm.omega", timeout=20000)
+    assert "solid" in outline(page, ".omega")
+    playwright.expect(page.locator(".run-study button")).to_be_disabled(timeout=10000)
+    set_input(page, ".session-name", "not-saved")
+    page.locator(".session-save button").click()
+    page.wait_for_selector(
+        ".run-status >> text=Not saved: fix the fields marked in red first", timeout=20000
+    )
+    assert not (root / "not-saved").exists()
+    omega.fill(original)
+    omega.press("Enter")
+    playwright.expect(page.locator(".run-study button")).to_be_enabled(timeout=20000)
+    playwright.expect(page.locator(".field-errors").first).to_be_hidden(timeout=10000)
+    assert "solid" not in outline(page, ".omega")
+    # too many steps: the simulated time was edited, so it is the field outlined, not ts
+    duration = value_of(page, ".f-duration")
+    set_input(page, ".f-duration", 1e9)
+    page.wait_for_selector(".field-errors >> text=simulation.duration", timeout=20000)
+    assert "solid" in outline(page, ".f-duration") and "solid" not in outline(page, ".f-ts")
+    set_input(page, ".f-duration", duration)
+    playwright.expect(page.locator(".run-solve button")).to_be_enabled(timeout=20000)
+    # the run settings' errors in the user's words, kept until the next action
+    page.locator(".run-settings-toggle button").click()
+    set_input(page, ".tradeoff-ratios", "none, x")
+    page.locator(".run-tradeoff button").click()
+    notice = page.locator(".run-notice").first
+    playwright.expect(notice).to_contain_text("'x' is not a number", timeout=20000)
+    time.sleep(1.0)  # the status line is rewritten twice a second; the notice stays
+    assert "could not convert" not in notice.inner_text() and notice.is_visible()
+    set_input(page, ".sw-vary", "frequency=30:40")
+    page.locator(".run-sweep button").click()
+    playwright.expect(notice).to_contain_text("is not NAME=LO:HI:N", timeout=20000)
+    assert "--vary" not in notice.inner_text()
+    set_input(page, ".tradeoff-ratios", "none, 4, 3, 2, 1.5")
+    set_input(page, ".sw-vary", "frequency=30:40:3")
+    page.locator(".run-settings-toggle button").click()
+    # a shipped session's name is refused (issue 31, defect 8): the shipped one stays listed
+    set_input(page, ".session-name", "paper-study")
+    page.locator(".session-save button").click()
+    page.wait_for_selector(".run-status >> text=shipped with the workbench", timeout=20000)
+    assert not (root / "paper-study").exists()
+    options = page.locator(".session-select select option").all_inner_texts()
+    assert "paper-study (shipped)" in options, options
     page.locator(".outputs .choices__button").nth(2).click()  # drop xt ...
     box = page.locator(".outputs input.choices__input").first
     box.click()

@@ -82,6 +82,7 @@ def test_a_what_if_session_edited_on_the_page_replays_from_the_cli(server, brows
     # Table 1: a bound and a weight
     set_input(page, ".t1-kx-upper", 3e5)
     set_input(page, ".t1-ma1-weight", 0.01)
+    set_input(page, ".omega", "1e5, 1e4, 1")
     playwright.expect(page.locator(".run-solve button")).to_be_enabled(timeout=20000)
     t0 = time.monotonic()
     page.locator(".run-solve button").click()
@@ -173,6 +174,8 @@ def test_a_what_if_session_edited_on_the_page_replays_from_the_cli(server, brows
     for css, want in fields.items():
         playwright.expect(page.locator(f"{css} input").first).to_be_visible(timeout=20000)
         assert float(value_of(page, css)) == want, css
+    assert [float(x) for x in value_of(page, ".omega").split(",")] == [1e5, 1e4, 1.0]
+    assert stored.dsm.omega == (1e5, 1e4, 1.0)
     assert stored.beam.elements == 5 and var["kx"].upper == 3e5
     assert (stored.reference.frequency_hz, stored.beam.EI) == (36.0, 2e5)
     # the reopened design runs: a robustness run and a sweep, in words and units
