@@ -61,6 +61,36 @@ def test_a_tradeoff_runs_as_a_job_and_shows_its_table(dash, paper_design):
     assert f"{bounded['variation_pct']['last_max_e_yt']:+.1f} %" in html
 
 
+def test_bounds_that_do_not_bind_are_named_and_their_points_share_one_label():
+    """Issue 31, item 6: bounds above the DSM's own floor repeat the unbounded row: the table
+    says they are inactive, and the curve labels the coincident points once, not on top of
+    each other."""
+    from workbench.app.tradeoff_view import inactive, tradeoff_plot
+
+    keys = ("max_e_yt", "max_e_yni", "max_e_phi", "last_max_e_yt", "last_max_e_yni")
+    free = {k: -40.0 for k in keys + ("last_max_e_phi",)}
+    row = lambda bound, floor, var, rms: {  # noqa: E731
+        "success": True,
+        "max_floor_ratio": bound,
+        "floor_ratio": floor,
+        "variation_pct": var,
+        "imposed_rms": {"xt": rms, "yt": rms},
+    }
+    rows = [
+        row(None, 1.4, free, 2e-6),
+        row(4.0, 1.4, dict(free), 2e-6),
+        row(3.0, 1.4, dict(free), 2e-6),
+        row(1.2, 1.2, {**free, "last_max_e_yt": -30.0, "max_e_yt": -31.0}, 1e-6),
+    ]
+    assert inactive(rows) == ["x4", "x3"]
+    html = tradeoff_html(rows)
+    assert "x4 (inactive)" in html and "x3 (inactive)" in html and "x1.2 (inactive)" not in html
+    assert "Inactive: x4, x3." in html
+    plot = tradeoff_plot(rows).object
+    labels = [r.source.data["label"] for r in plot.center if hasattr(r, "source")]
+    assert labels and all(sorted(lab) == ["", "", "none, x4, x3", "x1.2"] for lab in labels)
+
+
 def test_a_study_with_the_optimal_forces_shows_both_tables(dash, paper_design):
     """The controls ask the worker for the optimal forces beside the causal chain; the Tables
     tab then shows the causal Table 2 and the optimal one, each with its own figures."""

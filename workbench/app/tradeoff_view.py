@@ -9,7 +9,7 @@ from bokeh.models import ColumnDataSource, LabelSet
 from ..format import eng
 from .plotting import PALETTE, fig
 
-__all__ = ["ratios", "tradeoff_html", "tradeoff_plot"]
+__all__ = ["inactive", "ratios", "tradeoff_html", "tradeoff_plot"]
 
 
 def ratios(text: str):
@@ -55,8 +55,11 @@ def tradeoff_html(rows):
         + "</tr>"
     )
     body = ""
+    idle = inactive(rows)
     for r in rows:
         bound = "none" if r["max_floor_ratio"] is None else f"x{r['max_floor_ratio']:g}"
+        if bound in idle:
+            bound += " (inactive)"
         if not r["success"]:
             body += (
                 f"<tr><td>{bound}</td><td colspan='{8 + len(outs)}'>failed: "
@@ -70,13 +73,31 @@ def tradeoff_html(rows):
             + "".join(f"<td>{eng(r['imposed_rms'][o], 'm')}</td>" for o in outs)
             + "</tr>"
         )
+    note = (
+        f"<p class='tradeoff-inactive'>Inactive: {', '.join(idle)}. The DSM's floor without a "
+        "bound is already below them, so their rows repeat the unbounded one.</p>"
+        if idle
+        else ""
+    )
     return (
         "<p>Trade-off: the study for each bound on the modified design's non-minimum-phase "
         "floor "
         "(variations of the modified design against the original; imposed errors of the "
         "modified design).</p>"
-        f"<table class='t2 tradeoff-table' style='white-space:nowrap'>{head}{body}</table>"
+        f"<table class='t2 tradeoff-table' style='white-space:nowrap'>{head}{body}</table>" + note
     )
+
+
+def inactive(rows, rtol: float = 1e-6) -> list[str]:
+    """The bounds (as labelled, ``x4``) that did not bind: the DSM's floor ratio is below them
+    (within ``rtol``), so the bounded study is the unbounded one."""
+    return [
+        f"x{r['max_floor_ratio']:g}"
+        for r in rows
+        if r["success"]
+        and r["max_floor_ratio"] is not None
+        and r["floor_ratio"] < r["max_floor_ratio"] * (1 - rtol)
+    ]
 
 
 def tradeoff_plot(rows):
@@ -94,14 +115,14 @@ def tradeoff_plot(rows):
     if ok:
         x = [1e6 * float(np.sqrt(np.mean(np.square(list(r["imposed_rms"].values()))))) for r in ok]
         lab = ["none" if r["max_floor_ratio"] is None else f"x{r['max_floor_ratio']:g}" for r in ok]
-        o = np.argsort(x)
+        o = np.argsort(x, kind="stable")
         for key, color, name in (
             ("last_max_e_yt", PALETTE[0], "last period"),
             ("max_e_yt", PALETTE[1], "whole run"),
         ):
             y = [r["variation_pct"][key] for r in ok]
             src = ColumnDataSource(
-                {"x": [x[i] for i in o], "y": [y[i] for i in o], "label": [lab[i] for i in o]}
+                _one_label_per_point([x[i] for i in o], [y[i] for i in o], [lab[i] for i in o])
             )
             p.line(
                 "x",
@@ -125,3 +146,23 @@ def tradeoff_plot(rows):
                 )
             )
     return pn.pane.Bokeh(p, sizing_mode="stretch_width", css_classes=["tradeoff-plot"])
+
+
+def _one_label_per_point(x, y, labels, rtol: float = 1e-6) -> dict:
+    """The curve's points with the labels of points that coincide (bounds that did not bind)
+    joined on the first of them, the others unlabelled: no labels drawn over each other."""
+    out = {"x": list(x), "y": list(y), "label": list(labels)}
+    tx = rtol * max((abs(v) for v in x), default=1.0)
+    ty = rtol * max((abs(v) for v in y), default=1.0)
+    for i in range(len(x)):
+        if not out["label"][i]:
+            continue
+        same = [
+            j for j in range(i + 1, len(x)) if abs(x[j] - x[i]) <= tx and abs(y[j] - y[i]) <= ty
+        ]
+        out["label"][i] = ", ".join(
+            [out["label"][i]] + [out["label"][j] for j in same if out["label"][j]]
+        )
+        for j in same:
+            out["label"][j] = ""
+    return out
