@@ -153,6 +153,9 @@ def actuators_html(docs: dict) -> str:
     def share(x):
         return "not rated" if x is None else f"{100 * x:.1f} %"
 
+    def by(a):  # a rating that is the model's force bound, not the actuator's own, says so
+        return " (force bound)" if a.get("force_rated_by") == "force bound" else ""
+
     body = ""
     for name, doc in docs.items():
         for f, a in (doc or {}).get("actuators", {}).items():
@@ -166,7 +169,7 @@ def actuators_html(docs: dict) -> str:
                 f"<tr><td>{escape(name)}</td><td>{escape(f)} ({escape(a['actuator'])})</td>"
                 f"<td>{eng(a['stroke'], 'm')}</td><td>{eng(a['max_stroke'], 'm')}</td>"
                 f"<td>{share(a['stroke_share'])}</td><td>{eng(a['peak_force'], 'N')}</td>"
-                f"<td>{eng(a['max_force'], 'N')}</td><td>{share(a['force_share'])}</td>"
+                f"<td>{eng(a['max_force'], 'N')}{by(a)}</td><td>{share(a['force_share'])}</td>"
                 f"<td>{eng(a['mean_power'], 'W')}{flag}</td></tr>"
             )
     if not body:

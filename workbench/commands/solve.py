@@ -190,7 +190,7 @@ def _share(x) -> str:
 
 def print_actuators(rows) -> None:
     """Each actuator's stroke, peak force and mean power against its ratings (the model
-    file's ``max_stroke`` and ``max_force``)."""
+    file's ``max_stroke`` and ``max_force``, else its force bound, said below)."""
     print(
         "actuators (stroke and peak force over the run, against the ratings; mean power over "
         "the last period):"
@@ -212,6 +212,8 @@ def print_actuators(rows) -> None:
             f"{eng(a['mean_power'], 'W'):>10s}"
             + (f"   OVER the {' and '.join(over)} rating{'s' * (len(over) > 1)}" if over else "")
         )
+    if any(a.get("force_rated_by") == "force bound" for a in rows.values()):
+        print("  (a force rating not given per actuator is the model's force bound)")
 
 
 def save_series(path, res) -> None:

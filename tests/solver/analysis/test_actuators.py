@@ -117,3 +117,24 @@ def test_the_ratings_come_from_the_model(paper_solve):
         assert d.stroke_share == pytest.approx(d.stroke / 1.5e-2, rel=1e-12)
     # the paper's middle actuator pushes past 200 kN, the outer ones stay below
     assert [d.force_share > 1 for d in duty] == [False, True, False]
+
+
+def test_an_actuator_without_a_force_rating_is_rated_at_the_force_bound(paper_solve):
+    """The model's force bound (the yardstick's actuator force limit) rates the actuators that
+    have no rating of their own, and says so; without it they are not rated."""
+    res = paper_solve
+    bound = res.design.yardsticks.force_bound
+    assert bound == 4.3e5  # the paper's model file: the largest force peak of Table 2
+    first = replace(res.design.actuators[0], max_force=2e5)
+    design = replace(res.design, actuators=(first, *res.design.actuators[1:]))
+    duty = actuator_duty_of_run(replace(res, design=design))
+    assert [(d.max_force, d.force_rated_by) for d in duty] == [
+        (2e5, "actuator"),
+        (bound, "force bound"),
+        (bound, "force bound"),
+    ]
+    assert duty[1].force_share == pytest.approx(duty[1].peak_force / bound, rel=1e-12)
+    unbounded = replace(design, yardsticks=replace(design.yardsticks, force_bound=None))
+    duty = actuator_duty_of_run(replace(res, design=unbounded))
+    assert [d.force_rated_by for d in duty] == ["actuator", None, None]
+    assert duty[2].max_force is None and duty[2].force_share is None

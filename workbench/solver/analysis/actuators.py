@@ -8,7 +8,9 @@ over a steady period the actuators' mean powers add up to what the damping C dis
 Per actuator: the stroke max |s_i(t)| and the peak force max |f_i(t)| over the whole run (a
 rating holds from the start), the mean power over the last full reference period (the
 running feeder), and each figure's share of its rating (``Actuator.max_force``,
-``max_stroke``; None when the model file rates none).
+``max_stroke``; None when the model file rates none).  An actuator without a force rating of
+its own is rated at the model's force bound (``yardsticks.force_bound``), the actuators' force
+limit the least-squares yardstick is held to; the stroke has no such default.
 """
 
 from __future__ import annotations
@@ -31,6 +33,7 @@ class ActuatorDuty:
     mean_power: float
     max_stroke: float | None = None
     max_force: float | None = None
+    force_rated_by: str | None = None  # "actuator", "force bound" or None (not rated)
 
     @property
     def stroke_share(self) -> float | None:
@@ -49,12 +52,15 @@ class ActuatorDuty:
             "stroke_share": self.stroke_share,
             "peak_force": self.peak_force,
             "max_force": self.max_force,
+            "force_rated_by": self.force_rated_by,
             "force_share": self.force_share,
             "mean_power": self.mean_power,
         }
 
 
-def actuator_duty(t, z, zdot, f, B, stroke_rows, period: float, actuators=()) -> list:
+def actuator_duty(
+    t, z, zdot, f, B, stroke_rows, period: float, actuators=(), force_bound=None
+) -> list:
     """The duty of each force column of ``f`` (module docstring).
 
     Parameters
@@ -73,6 +79,8 @@ def actuator_duty(t, z, zdot, f, B, stroke_rows, period: float, actuators=()) ->
         T_F [s]: the mean power is taken over the last full period (all of a shorter run).
     actuators : sequence of Actuator, optional
         Their names and ratings (``max_force``, ``max_stroke``), in the columns' order.
+    force_bound : float, optional
+        The force rating [N] of an actuator that has none of its own.
 
     Returns
     -------
@@ -113,6 +121,8 @@ def actuator_duty(t, z, zdot, f, B, stroke_rows, period: float, actuators=()) ->
     out = []
     for i, row in enumerate(stroke_rows):
         a = actuators[i] if i < len(actuators) else None
+        own = getattr(a, "max_force", None)
+        max_force = own if own is not None else force_bound
         out.append(
             ActuatorDuty(
                 name=getattr(a, "name", f"f{i + 1}"),
@@ -120,7 +130,10 @@ def actuator_duty(t, z, zdot, f, B, stroke_rows, period: float, actuators=()) ->
                 peak_force=float(np.max(np.abs(f[:, i]))),
                 mean_power=float(mean[i]),
                 max_stroke=getattr(a, "max_stroke", None),
-                max_force=getattr(a, "max_force", None),
+                max_force=max_force,
+                force_rated_by=(
+                    "actuator" if own is not None else None if max_force is None else "force bound"
+                ),
             )
         )
     return out
@@ -142,4 +155,5 @@ def actuator_duty_of_run(res) -> list:
         rows,
         1.0 / design.reference.frequency_hz,
         design.actuators,
+        design.yardsticks.force_bound,
     )
