@@ -397,6 +397,11 @@ def test_figures_draw_the_stored_errors_of_table2_and_a_tradeoff_goes_beside_it(
     n_nodes = len(summary["original"]["conveying"]["nodes"])
     assert n_nodes == 5  # the paper's feeder: nodes 1..5
     assert page.locator(".conveying-table tr").count() == 1 + 2 * n_nodes  # header, both designs
+    # one format per column (issue 31, defect 6): shares with one decimal, the rest with units
+    for row in page.locator(".conveying-table tr").all_inner_texts()[1:]:
+        cells = row.split("\t")
+        assert all(re.fullmatch(r"\d+\.\d", c) for c in cells[3:7]), cells
+        assert cells[2].endswith("m/s") and cells[7].endswith("m"), cells
     # the trade-off, bound 3 as the sessions' and the views' trade-off tests: the suite's store
     # then holds its DSM whichever of them runs first (what this checks is the page, not the DSM)
     page.get_by_text("Tables", exact=True).click()
