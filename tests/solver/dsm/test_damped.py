@@ -31,3 +31,19 @@ def test_drive_force_is_the_periodic_inverse_and_its_gradient_matches_difference
         e[j] = h
         fd = (ms(p + e) - ms(p - e)) / (2 * h)
         assert g[j] == pytest.approx(fd, rel=1e-5, abs=1e-9 * abs(F) / span[j])
+
+
+def test_stacked_uniformity_residuals_are_the_one_point_residuals_bit_for_bit(paper_design):
+    """uniformity_residuals (every point's solves in one stacked call) gives exactly what
+    uniformity_residual gives one point at a time: the SLSQP of the floor bound sees the same
+    finite differences either way."""
+    from workbench.solver.dsm.damped import uniformity_residual, uniformity_residuals
+
+    prob = dsm_problem(paper_design)
+    model = damped_model(paper_design, prob)
+    rng = np.random.default_rng(5)
+    ps = prob.lower + rng.random((12, prob.n_p)) * (prob.upper - prob.lower)
+    ps[0] = 0.0
+    one = np.array([uniformity_residual(model, p) for p in ps])
+    assert np.array_equal(uniformity_residuals(model, ps), one)
+    assert np.all(one > 0) and len(set(one)) == len(one)  # distinct points, distinct residuals

@@ -12,7 +12,13 @@ from ..model.reference import Reference
 from ..yardsticks.periodic import uniformity_weights
 from .problem import DSMProblem, ModificationBasis, desired_amplitudes, modification_basis
 
-__all__ = ["DampedModel", "damped_model", "drive_force_ms", "uniformity_residual"]
+__all__ = [
+    "DampedModel",
+    "damped_model",
+    "drive_force_ms",
+    "uniformity_residual",
+    "uniformity_residuals",
+]
 
 
 @dataclass(frozen=True)
@@ -167,6 +173,76 @@ def uniformity_residual(model: DampedModel, p, grad: bool = False):
                 * np.real((1 + 1j * w * model.beta) * yK + (1j * w * model.alpha - w * w) * yM)
             )
     return (total, g) if grad else total
+
+
+def _raise_lstsq(err, flag):
+    raise np.linalg.LinAlgError("SVD did not converge in Linear Least Squares")
+
+
+def _stacked_lstsq(H: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``np.linalg.lstsq(H[i], b, rcond=None)[0]`` for every matrix of the stack ``H``: the
+    same LAPACK call per matrix (numpy's gufunc, as ``lstsq`` makes it), so the same numbers."""
+    try:
+        from numpy.linalg import _umath_linalg
+    except ImportError:  # another numpy's layout: one matrix at a time
+        _umath_linalg = None
+    if _umath_linalg is None or not hasattr(_umath_linalg, "lstsq"):
+        flat = H.reshape(-1, *H.shape[-2:])
+        return np.array([np.linalg.lstsq(h, b, rcond=None)[0] for h in flat]).reshape(
+            *H.shape[:-2], H.shape[-1]
+        )
+    m, n = H.shape[-2:]
+    rcond = np.finfo(np.complex128).eps * max(n, m)
+    rhs = np.broadcast_to(b.astype(complex)[:, None], (*H.shape[:-2], m, 1))
+    with np.errstate(
+        call=_raise_lstsq, invalid="call", over="ignore", divide="ignore", under="ignore"
+    ):
+        x = _umath_linalg.lstsq(H, rhs, rcond, signature="DDd->Ddid")[0]
+    return x[..., 0].astype(complex, copy=True)
+
+
+def uniformity_residuals(model: DampedModel, ps) -> np.ndarray:
+    """``uniformity_residual(model, p)`` for every row p of ``ps``, the same numbers: the
+    linear solves and least squares of every point and harmonic in one stacked call each
+    (finite differences ask for many points at once; one call per point is mostly overhead).
+
+    Parameters
+    ----------
+    model : DampedModel
+        The damped model and the DSM problem (``damped_model``).
+    ps : ndarray
+        [N_points x N_p] the changes, a row per point.
+
+    Returns
+    -------
+    ndarray
+        [N_points] the residuals [m^2, weighted].
+    """
+    ps = np.asarray(ps, float)
+    n = model.M0.shape[0]
+    dM = model.dM.reshape(len(model.dM), -1)
+    dK = model.dK.reshape(len(model.dK), -1)
+    # as np.tensordot(p, dM, axes=1) computes it, point by point (a stacked product rounds
+    # otherwise)
+    Ms = np.array([model.M0 + np.dot(p.reshape(1, -1), dM).reshape(n, n) for p in ps])
+    Ks = np.array([model.K0 + np.dot(p.reshape(1, -1), dK).reshape(n, n) for p in ps])
+    sw = np.sqrt(model.interest_weights)
+    idx = model.interest_idx
+    P = np.array(
+        [(1 + 1j * w * model.beta) * Ks + (1j * w * model.alpha - w * w) * Ms for w in model.w]
+    )
+    PB = np.linalg.solve(P, model.B)  # [N_H x N_points x N x N_A]
+    H = PB[:, :, idx] * sw[:, None]
+    bs = [model.zs_signed[k] * sw for k in range(len(model.w))]
+    fs = [_stacked_lstsq(H[k], bs[k]) for k in range(len(model.w))]
+    out = np.empty(len(ps))
+    for i in range(len(ps)):
+        total = 0.0
+        for k in range(len(model.w)):
+            r = H[k, i] @ fs[k][i] - bs[k]
+            total += model.Omega[k] * float(np.vdot(r, r).real)
+        out[i] = total
+    return out
 
 
 def drive_force_ms(model: DampedModel):

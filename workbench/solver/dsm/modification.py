@@ -28,7 +28,13 @@ from ..model.assembly import assemble
 from ..model.design import FeederDesign
 from ..model.reference import Reference
 from ..yardsticks.limits import design_floor, floor_gradient
-from .damped import DampedModel, damped_model, drive_force_ms, uniformity_residual
+from .damped import (
+    DampedModel,
+    damped_model,
+    drive_force_ms,
+    uniformity_residual,
+    uniformity_residuals,
+)
 from .homotopy import DSMResult, DSMStep, active_bounds, homotopy_modification, modified_design
 from .problem import modification_basis
 
@@ -86,37 +92,45 @@ def structural_modification(
 
 def _uniformity_cost(model: DampedModel, eq21_cost_at_zero: float):
     """p -> s_u * uniformity_residual(p) + |Lambda p|^2, with s_u making the uniformity term
-    equal to Eq. 21's residual term at p = 0 (so Omega and Lambda keep their meaning)."""
+    equal to Eq. 21's residual term at p = 0 (so Omega and Lambda keep their meaning);
+    ``cost.many(ps)`` the same for every row of ``ps`` (the same numbers)."""
     u0 = uniformity_residual(model, np.zeros(model.n_p))
     s_u = eq21_cost_at_zero / u0 if u0 > 0 else 1.0
 
-    def cost(p, grad=False):
-        reg = float(np.sum((model.Lambda * p) ** 2))
-        if not grad:
-            return s_u * uniformity_residual(model, p) + reg
-        u, gu = uniformity_residual(model, p, grad=True)
-        return s_u * u + reg, s_u * gu + 2.0 * model.Lambda**2 * p
+    def reg(p):
+        return float(np.sum((model.Lambda * p) ** 2))
 
+    def cost(p, grad=False):
+        if not grad:
+            return s_u * uniformity_residual(model, p) + reg(p)
+        u, gu = uniformity_residual(model, p, grad=True)
+        return s_u * u + reg(p), s_u * gu + 2.0 * model.Lambda**2 * p
+
+    def many(ps):
+        return [s_u * u + reg(p) for u, p in zip(uniformity_residuals(model, ps), ps, strict=True)]
+
+    cost.many = many
     return cost
 
 
-def _bounded_gradient(f, y, h: float = 1e-6):
-    """Finite differences in [0, 1]^n: central inside, one-sided at a bound."""
+def _bounded_points(y, h: float = 1e-6):
+    """The points of finite differences in [0, 1]^n, central inside, one-sided at a bound:
+    ``(ya, yb, b - a)`` with row i of ``ya`` and ``yb`` y with y_i moved to a_i and b_i."""
     y = np.clip(y, 0.0, 1.0)
-    g = np.empty(len(y))
-    for i in range(len(y)):
+    n = len(y)
+    ya, yb, step = np.tile(y, (n, 1)), np.tile(y, (n, 1)), np.empty(n)
+    for i in range(n):
         a, b = max(y[i] - h, 0.0), min(y[i] + h, 1.0)
-        ya, yb = y.copy(), y.copy()
-        ya[i], yb[i] = a, b
-        g[i] = (f(yb) - f(ya)) / (b - a)
-    return g
+        ya[i, i], yb[i, i], step[i] = a, b, b - a
+    return ya, yb, step
 
 
 def _scaled_objective(model: DampedModel, first: DSMResult, lo, span):
     """The objective ``first`` minimised (Eq. 21 with the unassigned amplitudes at their best,
     or the uniformity cost) over y in [0, 1]^n (p = lo + y span), divided by its value at
     p = 0, with its gradient (Eq. 21: the partial one in p, by the envelope theorem; the
-    uniformity cost: finite differences).  Returns (fun, jac, scale)."""
+    uniformity cost: finite differences, every point's residual in one stacked evaluation).
+    Returns (fun, jac, scale)."""
     prob = model.problem
     ucost = _uniformity_cost(model, first.cost_initial) if first.objective == "uniformity" else None
     scale = 1.0 / max(first.cost_initial, 1e-300)
@@ -141,7 +155,11 @@ def _scaled_objective(model: DampedModel, first: DSMResult, lo, span):
 
     def jac(y):
         g = objective(y)[1]
-        return g if g is not None else _bounded_gradient(fun, y)
+        if g is not None:
+            return g
+        ya, yb, step = _bounded_points(y)
+        ca, cb = ucost.many(lo + ya * span), ucost.many(lo + yb * span)
+        return np.array([(scale * cb[i] - scale * ca[i]) / step[i] for i in range(len(step))])
 
     return fun, jac, scale
 
