@@ -16,6 +16,7 @@ __all__ = [
     "DampedModel",
     "damped_model",
     "drive_force_ms",
+    "uniformity_cost",
     "uniformity_residual",
     "uniformity_residuals",
 ]
@@ -243,6 +244,29 @@ def uniformity_residuals(model: DampedModel, ps) -> np.ndarray:
             total += model.Omega[k] * float(np.vdot(r, r).real)
         out[i] = total
     return out
+
+
+def uniformity_cost(model: DampedModel, eq21_cost_at_zero: float):
+    """p -> s_u * uniformity_residual(p) + |Lambda p|^2, with s_u making the uniformity term
+    equal to Eq. 21's residual term at p = 0 (so Omega and Lambda keep their meaning);
+    ``cost.many(ps)`` the same for every row of ``ps`` (the same numbers)."""
+    u0 = uniformity_residual(model, np.zeros(model.n_p))
+    s_u = eq21_cost_at_zero / u0 if u0 > 0 else 1.0
+
+    def reg(p):
+        return float(np.sum((model.Lambda * p) ** 2))
+
+    def cost(p, grad=False):
+        if not grad:
+            return s_u * uniformity_residual(model, p) + reg(p)
+        u, gu = uniformity_residual(model, p, grad=True)
+        return s_u * u + reg(p), s_u * gu + 2.0 * model.Lambda**2 * p
+
+    def many(ps):
+        return [s_u * u + reg(p) for u, p in zip(uniformity_residuals(model, ps), ps, strict=True)]
+
+    cost.many = many
+    return cost
 
 
 def drive_force_ms(model: DampedModel):

@@ -32,8 +32,8 @@ from .damped import (
     DampedModel,
     damped_model,
     drive_force_ms,
+    uniformity_cost,
     uniformity_residual,
-    uniformity_residuals,
 )
 from .homotopy import DSMResult, DSMStep, active_bounds, homotopy_modification, modified_design
 from .problem import modification_basis
@@ -41,6 +41,8 @@ from .problem import modification_basis
 __all__ = [
     "floor_constrained_modification",
     "force_reduced_modification",
+    "objective_optima",
+    "refined_modification",
     "structural_modification",
     "uniformity_modification",
 ]
@@ -76,41 +78,59 @@ def structural_modification(
         The modified design (Eq. 22), every step (the refinements' with their ``stage``) and
         the refinements' figures in ``comparison``.
     """
+    optima, model = objective_optima(
+        design, (design.dsm.objective,), steps=steps, callback=callback, max_nfev=max_nfev
+    )
+    return refined_modification(design, optima[design.dsm.objective], model)
+
+
+def objective_optima(
+    design: FeederDesign,
+    objectives,
+    *,
+    steps: int | None = None,
+    callback=None,
+    max_nfev: int | None = None,
+) -> tuple[dict, DampedModel]:
+    """The optimum of each objective in ``objectives`` before the refinements, one homotopy
+    for all (Eq. 23: the start of both), and the damped model the refinements use.
+
+    Designs that differ only in their DSM settings share these (nothing here reads
+    ``dsm.objective`` or the refinements' settings): ``refined_modification`` then takes each
+    design on from them.
+
+    Returns
+    -------
+    optima : dict
+        objective -> DSMResult (``"eq21"`` the homotopy's, ``"uniformity"``
+        ``uniformity_modification``'s).
+    model : DampedModel
+    """
     ref = Reference(design.reference)
     basis = modification_basis(design, assemble(design))
     eq21 = homotopy_modification(
         design, steps=steps, callback=callback, max_nfev=max_nfev, ref=ref, basis=basis
     )
     model = damped_model(design, eq21.problem, ref=ref, basis=basis)
-    res = eq21 if design.dsm.objective == "eq21" else uniformity_modification(design, eq21, model)
+    optima = {
+        obj: eq21 if obj == "eq21" else uniformity_modification(design, eq21, model)
+        for obj in objectives
+    }
+    return optima, model
+
+
+def refined_modification(design: FeederDesign, res: DSMResult, model: DampedModel) -> DSMResult:
+    """``res`` (an ``objective_optima`` of ``design`` or of a design that differs from it only
+    in its DSM settings) with the refinements ``design``'s settings ask for: the floor bound
+    (``floor_constrained_modification``), then the least drive force
+    (``force_reduced_modification``).  The modified design carries ``design``'s settings."""
+    if res.design.dsm != design.dsm:  # the same changes, on this design
+        res = replace(res, **modified_design(design, model.system, res.p))
     if design.dsm.max_floor_ratio is not None:
         res = floor_constrained_modification(design, res, design.dsm.max_floor_ratio, model)
     if design.dsm.reduce_forces:
         res = force_reduced_modification(design, res, design.dsm.cost_slack, model)
     return res
-
-
-def _uniformity_cost(model: DampedModel, eq21_cost_at_zero: float):
-    """p -> s_u * uniformity_residual(p) + |Lambda p|^2, with s_u making the uniformity term
-    equal to Eq. 21's residual term at p = 0 (so Omega and Lambda keep their meaning);
-    ``cost.many(ps)`` the same for every row of ``ps`` (the same numbers)."""
-    u0 = uniformity_residual(model, np.zeros(model.n_p))
-    s_u = eq21_cost_at_zero / u0 if u0 > 0 else 1.0
-
-    def reg(p):
-        return float(np.sum((model.Lambda * p) ** 2))
-
-    def cost(p, grad=False):
-        if not grad:
-            return s_u * uniformity_residual(model, p) + reg(p)
-        u, gu = uniformity_residual(model, p, grad=True)
-        return s_u * u + reg(p), s_u * gu + 2.0 * model.Lambda**2 * p
-
-    def many(ps):
-        return [s_u * u + reg(p) for u, p in zip(uniformity_residuals(model, ps), ps, strict=True)]
-
-    cost.many = many
-    return cost
 
 
 def _bounded_points(y, h: float = 1e-6):
@@ -132,7 +152,7 @@ def _scaled_objective(model: DampedModel, first: DSMResult, lo, span):
     uniformity cost: finite differences, every point's residual in one stacked evaluation).
     Returns (fun, jac, scale)."""
     prob = model.problem
-    ucost = _uniformity_cost(model, first.cost_initial) if first.objective == "uniformity" else None
+    ucost = uniformity_cost(model, first.cost_initial) if first.objective == "uniformity" else None
     scale = 1.0 / max(first.cost_initial, 1e-300)
     memo = {}
 
@@ -517,7 +537,7 @@ def uniformity_modification(design: FeederDesign, eq21: DSMResult, model: Damped
     zero = np.zeros(prob.n_p)
     u0 = uniformity_residual(model, zero)
     span = prob.scale()[: prob.n_p]
-    ucost = _uniformity_cost(model, eq21.cost_initial)
+    ucost = uniformity_cost(model, eq21.cost_initial)
 
     def cost(y):
         c, g = ucost(y * span, grad=True)

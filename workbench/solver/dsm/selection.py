@@ -16,9 +16,9 @@ from ..yardsticks.periodic import (
     periodic_inverse_forces,
 )
 from .homotopy import DSMResult, modified_design
-from .modification import structural_modification
+from .modification import objective_optima, refined_modification, structural_modification
 
-__all__ = ["select_modification"]
+__all__ = ["select_modification", "select_modifications"]
 
 
 def limit_nonuniformity(
@@ -80,10 +80,27 @@ def _uniformity_measures(design: FeederDesign, system: MechanicalSystem, ref: Re
 
 def _candidate(design: FeederDesign, ref: Reference, callback=None):
     """One objective's modification and the uniformity it gives (``select_modification``)."""
-    res = structural_modification(design, callback=callback)
+    return _measured(structural_modification(design, callback=callback), ref)
+
+
+def _measured(res: DSMResult, ref: Reference):
+    """``res``, the uniformity its modified design gives and that design's limit."""
     # the modified design: its own assembly, the same reference settings
     measure, limit = _uniformity_measures(res.design, assemble(res.design), ref)
     return res, measure, limit
+
+
+def _objective_designs(design: FeederDesign) -> list:
+    """``design`` for each objective the selection tries: its own, then the other of "eq21"
+    and "uniformity"."""
+    from dataclasses import replace
+
+    own = design.dsm.objective
+    return [design] + [
+        replace(design, dsm=replace(design.dsm, objective=o))
+        for o in ("eq21", "uniformity")
+        if o != own
+    ]
 
 
 def select_modification(
@@ -117,17 +134,9 @@ def select_modification(
     record : dict
         The measures of the original and of every candidate, the winner and why.
     """
-    from dataclasses import replace
-
-    own = design.dsm.objective
-    objectives = (own, *[o for o in ("eq21", "uniformity") if o != own])
     system, ref = assemble(design), Reference(design.reference)
-    base_measure, base_limit = _uniformity_measures(design, system, ref)
-    candidates, results = [], []
-    designs = [
-        design if obj == own else replace(design, dsm=replace(design.dsm, objective=obj))
-        for obj in objectives
-    ]
+    base = _uniformity_measures(design, system, ref)
+    designs = _objective_designs(design)
     helpers = [spawn(_candidate, d, ref) for d in designs[1:]] if spawn is not None else []
     try:
         first = _candidate(designs[0], ref, callback)
@@ -136,14 +145,73 @@ def select_modification(
             h.cancel()
         raise
     outcomes = [first] + [h.result() for h in helpers]
-    for i, obj in enumerate(objectives):
-        res, measure, limit = (
-            outcomes[i] if i < len(outcomes) else _candidate(designs[i], ref, None)
-        )
+    outcomes += [_candidate(d, ref, None) for d in designs[len(outcomes) :]]
+    return _chosen(design, system, designs, outcomes, base)
+
+
+def _refined_tasks(optima, model, ref, tasks):
+    """Each objective design of ``tasks`` refined from the shared optima and measured."""
+    return [_measured(refined_modification(d, optima[d.dsm.objective], model), ref) for d in tasks]
+
+
+def select_modifications(designs, *, spawn: Spawn | None = None) -> list:
+    """``[select_modification(d) for d in designs]`` (the same numbers) for designs that differ
+    only in their NMP floor bound (``dsm.max_floor_ratio``), as a trade-off's: the original's
+    measures and each objective's optimum before the refinements (one homotopy) are shared,
+    and through ``spawn`` half of the refinements run beside the other half.
+
+    Raises
+    ------
+    ValueError
+        ``designs`` differ in more than the floor bound.
+    """
+    if not designs:
+        return []
+    key = content_hash(designs[0].with_floor_ratio(None))
+    if any(content_hash(d.with_floor_ratio(None)) != key for d in designs[1:]):
+        raise ValueError("designs: they may differ only in dsm.max_floor_ratio")
+    system, ref = assemble(designs[0]), Reference(designs[0].reference)
+    base = _uniformity_measures(designs[0], system, ref)
+    per_design = [_objective_designs(d) for d in designs]
+    n_obj = len(per_design[0])
+    optima, model = objective_optima(designs[0], [d.dsm.objective for d in per_design[0]])
+    # objective by objective: the floor-bounded uniformity refinements, which weigh most, are
+    # dealt in turn to the two processes
+    order = [(i, k) for k in range(n_obj) for i in range(len(designs))]
+    mine, theirs = order[0::2], order[1::2]
+    helper = None
+    if spawn is not None and theirs:
+        helper = spawn(_refined_tasks, optima, model, ref, [per_design[i][k] for i, k in theirs])
+    try:
+        done = _refined_tasks(optima, model, ref, [per_design[i][k] for i, k in mine])
+    except BaseException:
+        if helper is not None:
+            helper.cancel()
+        raise
+    if helper is not None:
+        helper.parent_idle()
+        done += helper.result()
+    else:
+        done += _refined_tasks(optima, model, ref, [per_design[i][k] for i, k in theirs])
+    outcome = dict(zip(mine + theirs, done, strict=True))
+    return [
+        _chosen(d, system, ds, [outcome[(i, k)] for k in range(n_obj)], base)
+        for i, (d, ds) in enumerate(zip(designs, per_design, strict=True))
+    ]
+
+
+def _chosen(design, system, designs, outcomes, base) -> tuple[DSMResult, dict]:
+    """The best of the candidates ``outcomes`` (one per objective design in ``designs``)
+    against the original's measures ``base``: ``select_modification``'s (dsm, record)."""
+    from dataclasses import replace
+
+    base_measure, base_limit = base
+    candidates, results = [], []
+    for d, (res, measure, limit) in zip(designs, outcomes, strict=True):
         results.append(res)
         candidates.append(
             {
-                "objective": obj,
+                "objective": d.dsm.objective,
                 "nonuniformity_rms": measure,
                 "limit": limit,
                 "cost_final": res.cost_final,

@@ -9,7 +9,7 @@ own figures stand beside ours.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 from ..model.content import content_hash
 from ..model.design import FeederDesign
@@ -17,7 +17,7 @@ from ..model.schema import DesignError
 from ..pipeline.executor import Handle, Spawn
 from ..pipeline.solving import METHODS, SolveResult, solve
 from .homotopy import DSMResult
-from .selection import cached_selection, limit_nonuniformity, select_modification
+from .selection import cached_selection, limit_nonuniformity, select_modifications
 from .tables import distance_rows, table1, table2
 
 __all__ = ["StudyResult", "floor_tradeoff", "run_study"]
@@ -155,14 +155,7 @@ def run_study(
     if modification is None:
         modification = cached_selection(design, cache, callback, spawn)
     dsm, selection = modification[0], dict(modification[1])  # (a copy: the run adds to it)
-    lim_o = selection["original_limit"]
-    lim_m = (
-        lim_o
-        if selection["kept_original"]
-        else next(
-            c["limit"] for c in selection["candidates"] if c["objective"] == selection["winner"]
-        )
-    )
+    lim_o, lim_m = _limits(selection)
     cache_o = cache_m = cache
     helper: Handle | None = None
     if spawn is not None:
@@ -186,7 +179,23 @@ def run_study(
     else:
         half, added = helper.result()
         cache_m.absorb(added)
-    modified, limit_m, others_m = half
+    return _tabulate(design, dsm, selection, (original, limit_o, others_o), half, methods, t0)
+
+
+def _limits(selection: dict) -> tuple[float, float]:
+    """The original's and the chosen modification's uniformity limits, as the DSM's selection
+    measured them."""
+    lim_o = selection["original_limit"]
+    if selection["kept_original"]:
+        return lim_o, lim_o
+    win = selection["winner"]
+    return lim_o, next(c["limit"] for c in selection["candidates"] if c["objective"] == win)
+
+
+def _tabulate(design, dsm, selection, half_o, half_m, methods, t0) -> StudyResult:
+    """The study of ``design`` from its DSM, selection and both designs' halves (``_half``)."""
+    original, limit_o, others_o = half_o
+    modified, limit_m, others_m = half_m
     t1 = table1(design, dsm)
     t2 = table2(original, modified) if original.success and modified.success else []
     others = {m: (others_o[m], others_m[m]) for m in others_o}
@@ -236,28 +245,30 @@ TRADEOFF_KEYS = (
 )
 
 
-def _select_pair(designs, i, chosen, spawn: Spawn | None, cache=None) -> None:
-    """``chosen[i]`` and, through ``spawn`` beside it, ``chosen[i + 1]``: the DSM of each
-    bound depends on its design alone (not on the redefinitions' cache), so the next one can
-    run on the other core; the same code on the same inputs, so the sequential numbers."""
+def _selections(designs, spawn: Spawn | None, cache=None) -> list:
+    """``select_modification`` of each design (they differ only in their floor bound): those
+    ``cache`` keeps (``cached_selection``'s), the others computed together
+    (``select_modifications``: what they share once, half beside the other half) and kept."""
     kept = hasattr(cache, "get_selection")
-
-    def seen(d):
-        return kept and cache.has_selection(content_hash(d))
-
-    helper: Handle | None = None
-    if spawn and i + 1 < len(designs) and not seen(designs[i + 1]) and not seen(designs[i]):
-        helper = spawn(select_modification, designs[i + 1])
-    try:
-        chosen[i] = cached_selection(designs[i], cache)
-    except BaseException:
-        if helper is not None:
-            helper.cancel()
-        raise
-    if helper is not None:
-        chosen[i + 1] = helper.result()
+    keys = [content_hash(d) for d in designs]
+    chosen = {k: cache.get_selection(k) for k in keys} if kept else {}
+    todo = {k: d for k, d in zip(keys, designs, strict=True) if chosen.get(k) is None}
+    for k, sel in zip(todo, select_modifications(list(todo.values()), spawn=spawn), strict=True):
+        chosen[k] = sel
         if kept:
-            cache.put_selection(content_hash(designs[i + 1]), chosen[i + 1])
+            cache.put_selection(k, sel)
+    return [chosen[k] for k in keys]
+
+
+def _halves(cache, designs, limits, starts: Spawn | None = None):
+    """``_half`` of each design (the causal chain alone) with ``cache``, and the cache entries
+    they added (a forked helper's cache is a copy: the parent stores them)."""
+    held = cache.keys() if cache is not None else ()
+    halves = [
+        _half(d, (), lim, starts=starts, **_with_cache(cache))
+        for d, lim in zip(designs, limits, strict=True)
+    ]
+    return halves, (cache.entries(exclude=held) if cache is not None else [])
 
 
 def floor_tradeoff(
@@ -285,28 +296,57 @@ def floor_tradeoff(
     callback : callable, optional
         ``callback(i, ratio, study)`` after each study.
     spawn, starts_spawn : Spawn, optional
-        Passed to ``run_study``; ``spawn`` also computes the next bound's DSM beside this one's.
+        ``spawn`` runs half of the bounds' DSM refinements, then half of their modified
+        designs' solves, beside this process (``starts_spawn`` is the solves' ``spawn`` there,
+        as in ``run_study``); the same numbers as one after the other.
     cache : RedefinitionCache, optional
-        The redefinitions' (``run_study``); the original design is the same for every bound,
-        so it is solved once.
+        The redefinitions' and the DSM selections' (``run_study``).  What the bounds share is
+        computed once: the original design's solve (a bound changes only its DSM settings),
+        and the DSM's homotopy and the original's measures (``select_modifications``).
 
     Returns
     -------
     list of dict
         One row per bound.
     """
-    bounded = [
-        design.with_floor_ratio(r) for r in ratios
-    ]  # every bound checked before the first study
-    rows = []
-    chosen = [None] * len(bounded)  # select_modification of each bound, two at a time
-    for i, (r, d) in enumerate(zip(ratios, bounded, strict=True)):
-        if chosen[i] is None:
-            _select_pair(bounded, i, chosen, spawn, cache)
-        st = run_study(
-            d, spawn=spawn, cache=cache, modification=chosen[i], starts_spawn=starts_spawn
+    t0 = time.perf_counter()
+    # every bound checked before the first study
+    bounded = [design.with_floor_ratio(r) for r in ratios]
+    chosen = _selections(bounded, spawn, cache)
+    selections = [dict(sel) for _, sel in chosen]  # (copies: each study adds to its own)
+    limits = [_limits(sel) for sel in selections]
+    # the modified designs: every other one in a helper while this process solves the others
+    # and the original (the bounds change only its DSM settings, which a solve never reads:
+    # solved once)
+    theirs = list(range(1, len(bounded), 2)) if spawn is not None else []
+    mine = [i for i in range(len(bounded)) if i not in theirs]
+    helper: Handle | None = None
+    if theirs:
+        helper = spawn(
+            _halves,
+            cache,
+            [chosen[i][0].design for i in theirs],
+            [limits[i][1] for i in theirs],
+            starts_spawn,
         )
-        chosen[i] = None
+    try:
+        original = _half(design, (), limits[0][0], **_with_cache(cache)) if bounded else None
+        done, _ = _halves(cache, [chosen[i][0].design for i in mine], [limits[i][1] for i in mine])
+    except BaseException:
+        if helper is not None:
+            helper.cancel()
+        raise
+    if helper is not None:
+        helper.parent_idle()
+        got, added = helper.result()
+        if cache is not None:
+            cache.absorb(added)
+        done += got
+    halves = dict(zip(mine + theirs, done, strict=True))
+    rows = []
+    for i, (r, d) in enumerate(zip(ratios, bounded, strict=True)):
+        half_o = (replace(original[0], design=d), *original[1:])
+        st = _tabulate(d, chosen[i][0], selections[i], half_o, halves[i], (), t0)
         if callback is not None:
             callback(i, r, st)
         if not st.success:
