@@ -1,23 +1,27 @@
-"""Dashboard, click to result (issue 14), in a real browser: solve, study and trade-off.
+"""Dashboard, click to result, in a real browser: solve, study, trade-off, robustness, sweep.
 
     OPENBLAS_NUM_THREADS=1 .venv/bin/python benchmarks/bench_dashboard.py [--repeat N]
+        [--samples 1000]
 
 Starts the dashboard on a free loopback port (sessions in a temporary folder), drives
 Debian's chromium with Playwright and times each click on a run button until the status
 line says that run is done (the result tables are filled in the same update).  In order:
 
 1. solve with a fresh worker (its start and imports included: the first click of a session);
-2. solve after a one-parameter edit (EI + 1 %: warm worker, the redefinition warm-started
-   from the previous design's; target <= 1 s);
+2. solve after a one-parameter edit (EI + 1 %: warm worker, a design not seen);
 3. solve of a design seen (EI back: the worker's cache);
-4. study (warm worker; the original design is in the cache, the modified one is not;
-   target <= 2 s), then the same study again (both in the cache);
-5. trade-off over the dashboard's default bounds (target <= 10 s), then again.
+4. study (warm worker; the original design is in the cache, the modified one is not), then
+   the same study again (both in the cache);
+5. trade-off over the dashboard's default bounds (none, 4, 3, 2, 1.5: every bounded DSM
+   computed, the cache holding the unbounded one from the study), then again;
+6. robustness of ``--samples`` samples (the page's default tolerances, both designs);
+7. sweep over the page's default grid (frequency 30:40:3, a solve at each point).
 
 Prints each figure with the load average and the browser's CPU over it (all chromium
 processes, from /proc: in a browser without a GPU, an animation on the page takes a core
-from the worker); they depend on the machine's load (2 cores shared here).  Targets: issue
-14 (a quiet machine).
+from the worker), then the five kinds' figures against the limits in ``LIMITS`` (the
+slowest each may be on a quiet machine) with their ratios.  The figures depend on the
+machine's load (2 cores shared here).
 """
 
 from __future__ import annotations
@@ -42,6 +46,10 @@ ARGS = [
     "--disable-component-update",
     "--disable-sync",
 ]
+
+
+# the slowest click to result each kind may take on a quiet machine [s]
+LIMITS = {"solve": 0.65, "study": 1.4, "tradeoff": 1.9, "robustness": 19.5, "sweep": 1.9}
 
 
 def free_port():
@@ -140,6 +148,7 @@ def set_input(page, css, value):
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--repeat", type=int, default=1, help="rounds of the edit/study/trade-off")
+    ap.add_argument("--samples", type=int, default=1000, help="the robustness run's samples")
     args = ap.parse_args()
     from playwright.sync_api import sync_playwright
 
@@ -169,11 +178,10 @@ def main():
 
     cpu_mark = [0.0]
 
-    def note(what, sec, target=None):
-        tail = (
-            f"  (target <= {target:g} s: {'met' if sec <= target else 'NOT met'})" if target else ""
-        )
-        rows.append((what, sec))
+    def note(what, sec, kind=None):
+        target = LIMITS.get(kind)
+        tail = f"  (<= {target:g} s: {'met' if sec <= target else 'NOT met'})" if target else ""
+        rows.append((what, sec, kind, load()))
         used = browser_cpu() - cpu_mark[0]  # since the click (``clicked``), the render included
         print(
             f"  {what:<58s} {sec:7.2f} s   load {load()}   browser {used / sec:.2f} core{tail}",
@@ -210,14 +218,23 @@ def main():
                 note(
                     f"solve after an edit (EI = {ei:.4g}), warm worker",
                     clicked("solve"),
-                    1.0,
+                    "solve",
                 )
                 set_input(page, ".f-EI", "1.93e5")
-                note("solve of a design seen (cache)", clicked("solve"), 1.0)
-                note("study, warm worker", clicked("study"), 2.0)
-                note("the same study again (cache)", clicked("study"), 2.0)
-                note("trade-off (bounds none, 4, 3, 2, 1.5)", clicked("tradeoff"), 10.0)
-                note("the same trade-off again (cache)", clicked("tradeoff"), 10.0)
+                note("solve of a design seen (cache)", clicked("solve"), "solve")
+                note("study, warm worker", clicked("study"), "study")
+                note("the same study again (cache)", clicked("study"), "study")
+                note("trade-off (bounds none, 4, 3, 2, 1.5)", clicked("tradeoff"), "tradeoff")
+                note("the same trade-off again (cache)", clicked("tradeoff"))
+            page.locator(".run-settings-toggle button").click()  # folded by default
+            set_input(page, ".rb-samples", args.samples)
+            for _ in range(args.repeat):
+                note(
+                    f"robustness, {args.samples} samples (stiffness 5 %, both designs)",
+                    clicked("robustness"),
+                    "robustness",
+                )
+                note("sweep (frequency 30:40:3, a solve each)", clicked("sweep"), "sweep")
             b.close()
     finally:
         server.terminate()
@@ -225,6 +242,11 @@ def main():
         log.close()
         shutil.rmtree(tmp, ignore_errors=True)
     print(f"load average after: {load()}")
+    print("click to result against the limits (the kind's slowest on a quiet machine):")
+    for kind, limit in LIMITS.items():
+        for what, sec, k, at in rows:
+            if k == kind:
+                print(f"  {what:<58s} {sec:6.2f} / {limit:5.2f} s = {sec / limit:4.2f}   load {at}")
 
 
 if __name__ == "__main__":
