@@ -181,24 +181,29 @@ def _raise_lstsq(err, flag):
 
 
 def _stacked_lstsq(H: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """``np.linalg.lstsq(H[i], b, rcond=None)[0]`` for every matrix of the stack ``H``: the
-    same LAPACK call per matrix (numpy's gufunc, as ``lstsq`` makes it), so the same numbers."""
+    """``np.linalg.lstsq(H[..., :, :], b[..., :], rcond=None)[0]`` for every matrix of the
+    stack ``H`` and right-hand side of ``b`` (broadcast): the same LAPACK call per matrix
+    (numpy's gufunc, as ``lstsq`` makes it), so the same numbers."""
     try:
         from numpy.linalg import _umath_linalg
     except ImportError:  # another numpy's layout: one matrix at a time
         _umath_linalg = None
+    b = np.broadcast_to(b.astype(complex), H.shape[:-1])
     if _umath_linalg is None or not hasattr(_umath_linalg, "lstsq"):
-        flat = H.reshape(-1, *H.shape[-2:])
-        return np.array([np.linalg.lstsq(h, b, rcond=None)[0] for h in flat]).reshape(
-            *H.shape[:-2], H.shape[-1]
-        )
+        return np.array(
+            [
+                np.linalg.lstsq(h, r, rcond=None)[0]
+                for h, r in zip(
+                    H.reshape(-1, *H.shape[-2:]), b.reshape(-1, H.shape[-2]), strict=True
+                )
+            ]
+        ).reshape(*H.shape[:-2], H.shape[-1])
     m, n = H.shape[-2:]
     rcond = np.finfo(np.complex128).eps * max(n, m)
-    rhs = np.broadcast_to(b.astype(complex)[:, None], (*H.shape[:-2], m, 1))
     with np.errstate(
         call=_raise_lstsq, invalid="call", over="ignore", divide="ignore", under="ignore"
     ):
-        x = _umath_linalg.lstsq(H, rhs, rcond, signature="DDd->Ddid")[0]
+        x = _umath_linalg.lstsq(H, b[..., None], rcond, signature="DDd->Ddid")[0]
     return x[..., 0].astype(complex, copy=True)
 
 
@@ -228,19 +233,18 @@ def uniformity_residuals(model: DampedModel, ps) -> np.ndarray:
     Ms = np.array([model.M0 + np.dot(p.reshape(1, -1), dM).reshape(n, n) for p in ps])
     Ks = np.array([model.K0 + np.dot(p.reshape(1, -1), dK).reshape(n, n) for p in ps])
     sw = np.sqrt(model.interest_weights)
-    idx = model.interest_idx
     P = np.array(
         [(1 + 1j * w * model.beta) * Ks + (1j * w * model.alpha - w * w) * Ms for w in model.w]
     )
     PB = np.linalg.solve(P, model.B)  # [N_H x N_points x N x N_A]
-    H = PB[:, :, idx] * sw[:, None]
-    bs = [model.zs_signed[k] * sw for k in range(len(model.w))]
-    fs = [_stacked_lstsq(H[k], bs[k]) for k in range(len(model.w))]
+    H = PB[:, :, model.interest_idx] * sw[:, None]
+    bs = np.array([model.zs_signed[k] * sw for k in range(len(model.w))])
+    fs = _stacked_lstsq(H, bs[:, None, :])
     out = np.empty(len(ps))
     for i in range(len(ps)):
         total = 0.0
         for k in range(len(model.w)):
-            r = H[k, i] @ fs[k][i] - bs[k]
+            r = H[k, i] @ fs[k, i] - bs[k]
             total += model.Omega[k] * float(np.vdot(r, r).real)
         out[i] = total
     return out
@@ -263,7 +267,11 @@ def uniformity_cost(model: DampedModel, eq21_cost_at_zero: float):
         return s_u * u + reg(p), s_u * gu + 2.0 * model.Lambda**2 * p
 
     def many(ps):
-        return [s_u * u + reg(p) for u, p in zip(uniformity_residuals(model, ps), ps, strict=True)]
+        # (a row's sum is the one-point sum: the same pairwise reduction over its entries)
+        regs = np.sum((model.Lambda * ps) ** 2, axis=1)
+        return [
+            s_u * u + float(g) for u, g in zip(uniformity_residuals(model, ps), regs, strict=True)
+        ]
 
     cost.many = many
     return cost

@@ -27,7 +27,7 @@ import numpy as np
 from ..model.assembly import assemble
 from ..model.design import FeederDesign
 from ..model.reference import Reference
-from ..yardsticks.limits import design_floor, floor_gradient
+from ..yardsticks.limits import design_floor
 from .damped import (
     DampedModel,
     damped_model,
@@ -37,6 +37,7 @@ from .damped import (
 )
 from .homotopy import DSMResult, DSMStep, active_bounds, homotopy_modification, modified_design
 from .problem import modification_basis
+from .scaled import floor_margin, floor_ratio, scaled_objective
 
 __all__ = [
     "floor_constrained_modification",
@@ -133,112 +134,6 @@ def refined_modification(design: FeederDesign, res: DSMResult, model: DampedMode
     return res
 
 
-def _bounded_points(y, h: float = 1e-6):
-    """The points of finite differences in [0, 1]^n, central inside, one-sided at a bound:
-    ``(ya, yb, b - a)`` with row i of ``ya`` and ``yb`` y with y_i moved to a_i and b_i."""
-    y = np.clip(y, 0.0, 1.0)
-    n = len(y)
-    ya, yb, step = np.tile(y, (n, 1)), np.tile(y, (n, 1)), np.empty(n)
-    for i in range(n):
-        a, b = max(y[i] - h, 0.0), min(y[i] + h, 1.0)
-        ya[i, i], yb[i, i], step[i] = a, b, b - a
-    return ya, yb, step
-
-
-def _scaled_objective(model: DampedModel, first: DSMResult, lo, span):
-    """The objective ``first`` minimised (Eq. 21 with the unassigned amplitudes at their best,
-    or the uniformity cost) over y in [0, 1]^n (p = lo + y span), divided by its value at
-    p = 0, with its gradient (Eq. 21: the partial one in p, by the envelope theorem; the
-    uniformity cost: finite differences, every point's residual in one stacked evaluation).
-    Returns (fun, jac, scale)."""
-    prob = model.problem
-    ucost = uniformity_cost(model, first.cost_initial) if first.objective == "uniformity" else None
-    scale = 1.0 / max(first.cost_initial, 1e-300)
-    memo = {}
-
-    def objective(y):
-        key = y.tobytes()  # SLSQP asks for the value and the gradient at the same point
-        if key not in memo:
-            p = lo + y * span
-            if ucost is not None:
-                memo[key] = (scale * ucost(p), None)
-            else:
-                x, c = prob.best_unassigned(p)
-                r, J = prob.residual(x, 1.0)
-                memo[key] = (scale * c, scale * 2.0 * (r @ J[:, : prob.n_p]) * span)
-            if len(memo) > 64:
-                memo.pop(next(iter(memo)))
-        return memo[key]
-
-    def fun(y):
-        return objective(y)[0]
-
-    def jac(y):
-        g = objective(y)[1]
-        if g is not None:
-            return g
-        ya, yb, step = _bounded_points(y)
-        ca, cb = ucost.many(lo + ya * span), ucost.many(lo + yb * span)
-        return np.array([(scale * cb[i] - scale * ca[i]) / step[i] for i in range(len(step))])
-
-    return fun, jac, scale
-
-
-def _floor_ratio(design: FeederDesign, ref: Reference, p, floor0: float) -> float:
-    """The floor of the design at p over the original's ``floor0``."""
-    modified = design.with_modification(p)
-    return design_floor(assemble(modified), modified, ref).rms / floor0
-
-
-def _floor_margin(
-    design: FeederDesign, ref: Reference, ratio: float, floor0: float, lo, span, model=None
-):
-    """y -> ratio - (floor of the design at p = lo + y span) / floor0: >= 0 within the bound,
-    and, with ``model`` (its modification basis and Rayleigh coefficients), the margin's
-    analytic gradient in y (``limits.floor_gradient``: the zeros' and directions'
-    sensitivities).  Returns (margin, margin_jac); margin_jac is None without ``model``.
-
-    Remembers the margins by y's bytes: SLSQP asks for the margin at the point whose gradient
-    it asks next (the gradient's floor is the same computation, so it is kept as well)."""
-    memo: dict[bytes, float] = {}
-
-    def keep(key, v):
-        memo[key] = v
-        if len(memo) > 256:
-            memo.pop(next(iter(memo)))
-        return v
-
-    def margin(y):
-        yc = np.clip(np.asarray(y, float), 0.0, 1.0)
-        key = yc.tobytes()
-        v = memo.get(key)
-        if v is None:
-            v = keep(key, ratio - _floor_ratio(design, ref, lo + yc * span, floor0))
-        return v
-
-    if model is None:
-        return margin, None
-
-    def margin_jac(y):
-        yc = np.clip(np.asarray(y, float), 0.0, 1.0)
-        modified = design.with_modification(lo + yc * span)
-        fl, grad = floor_gradient(
-            assemble(modified),
-            model.basis.dM,
-            model.basis.dK,
-            model.alpha,
-            model.beta,
-            modified.outputs,
-            ref.gains(modified.outputs),
-            ref,
-            modified.simulation.duration,
-        )
-        keep(yc.tobytes(), ratio - fl.rms / floor0)
-        return -grad * span / floor0
-
-    return margin, margin_jac
-
-
 def floor_constrained_modification(
     design: FeederDesign, first: DSMResult, ratio: float, model: DampedModel
 ) -> DSMResult:
@@ -282,7 +177,7 @@ def floor_constrained_modification(
                 "floor": {"original": floor0, "modified": 0.0, "bound_ratio": ratio},
             },
         )
-    r_first = _floor_ratio(design, model.ref, first.p, floor0)
+    r_first = floor_ratio(design, model.ref, first.p, floor0)
     info = {"original": floor0, "unconstrained_ratio": r_first, "bound_ratio": ratio}
     if r_first <= ratio:
         return replace(
@@ -295,8 +190,8 @@ def floor_constrained_modification(
     lo, hi = prob.lower, prob.upper
     span = np.where(hi > lo, hi - lo, 1.0)
     zero = np.zeros(prob.n_p)
-    fun, jac, scale = _scaled_objective(model, first, lo, span)
-    margin, margin_jac = _floor_margin(design, model.ref, ratio, floor0, lo, span, model)
+    fun, jac, scale, _ = scaled_objective(model, first, lo, span)
+    margin, margin_jac = floor_margin(design, model.ref, ratio, floor0, lo, span, model)
 
     best = None
     ends = []
@@ -330,7 +225,7 @@ def floor_constrained_modification(
         msg = f"floor within {ratio:g} x the original's (SLSQP: {r.message})"
     x, c_final = prob.best_unassigned(p)
     mod = modified_design(design, model.system, p)
-    r_final = _floor_ratio(design, model.ref, p, floor0)
+    r_final = floor_ratio(design, model.ref, p, floor0)
     step = DSMStep(
         1.0,
         float(best[0] / scale) if best else c_final,
@@ -397,7 +292,7 @@ def force_reduced_modification(
     prob = first.problem
     lo, hi = prob.lower, prob.upper
     span = np.where(hi > lo, hi - lo, 1.0)
-    fun, jac, scale = _scaled_objective(model, first, lo, span)
+    fun, jac, scale, partials = scaled_objective(model, first, lo, span)
     y0 = np.clip((first.p - lo) / span, 0.0, 1.0)
     c0 = fun(y0)
     ms = drive_force_ms(model)
@@ -405,10 +300,13 @@ def force_reduced_modification(
 
     # the variables the objective hardly sees: moving one across its whole range changes the
     # objective by less than the slack (curvature from differences of its gradient)
-    curv = np.empty(prob.n_p)
+    curv, pairs = np.empty(prob.n_p), []
     for i, e in enumerate(np.eye(prob.n_p)):
-        yp, ym = np.clip(y0 + 1e-4 * e, 0.0, 1.0), np.clip(y0 - 1e-4 * e, 0.0, 1.0)
-        curv[i] = (jac(yp)[i] - jac(ym)[i]) / (yp[i] - ym[i])
+        pairs += [(np.clip(y0 + 1e-4 * e, 0.0, 1.0), i), (np.clip(y0 - 1e-4 * e, 0.0, 1.0), i)]
+    slopes = partials(pairs)
+    for i in range(prob.n_p):
+        (yp, _), (ym, _) = pairs[2 * i], pairs[2 * i + 1]
+        curv[i] = (slopes[2 * i] - slopes[2 * i + 1]) / (yp[i] - ym[i])
     flat = np.flatnonzero(0.5 * np.abs(curv) + np.abs(jac(y0)) <= slack * c0)
     info = {"before": f0, "slack": slack, "variables": [prob.names[i] for i in flat]}
     if flat.size == 0:
@@ -434,14 +332,15 @@ def force_reduced_modification(
     def keep(a):  # >= 0: the objective within the slack, in units of the slack
         return 1.0 - (fun(full(a)) - c0) / (slack * c0)
 
-    cons = [{"type": "ineq", "fun": keep, "jac": lambda a: -jac(full(a))[flat] / (slack * c0)}]
+    def keep_jac(a):
+        return -partials([(full(a), i) for i in flat]) / (slack * c0)
+
+    cons = [{"type": "ineq", "fun": keep, "jac": keep_jac}]
     ratio = design.dsm.max_floor_ratio
     if ratio is not None:
         floor0 = design_floor(model.system, design, model.ref).rms
         if floor0 > 0.0:
-            margin_y, margin_jac_y = _floor_margin(
-                design, model.ref, ratio, floor0, lo, span, model
-            )
+            margin_y, margin_jac_y = floor_margin(design, model.ref, ratio, floor0, lo, span, model)
 
             def margin(a):
                 return margin_y(full(a))
