@@ -102,12 +102,18 @@ def compute_robustness(design, settings, callback=None, cache=None, progress=Non
 
     _need("robustness", settings, "tolerances")
     t0 = time.perf_counter()
-    # the nominal study searched cold whatever cache the caller keeps (the dashboard worker's
-    # warm-starts): a cold result already on disk is read (``store``), bitwise a cold search's,
-    # so the record is what a replay recomputes
-    drives = nominal_drives(
-        design, tuple(settings.get("designs", ("original", "modified"))), cache=run_cache()
-    )
+    # the nominal study through the caller's cache (the dashboard worker's: a study just run is
+    # not searched again); a hit is bitwise what the search gives, so the record is what a
+    # replay recomputes; both designs' halves side by side, as a study runs
+    designs = tuple(settings.get("designs", ("original", "modified")))
+    study = None
+    if "modified" in designs:
+        from ..solver.dsm.study import run_study
+
+        study = run_study(
+            design, spawn=fork_spawn, cache=run_cache(cache), starts_spawn=when_parent_idle
+        )
+    drives = nominal_drives(design, designs, study=study, cache=run_cache(cache))
     n = int(settings.get("samples", 100))
     doc, records = robustness(
         drives,

@@ -315,11 +315,11 @@ def floor_tradeoff(
     chosen = _selections(bounded, spawn, cache)
     selections = [dict(sel) for _, sel in chosen]  # (copies: each study adds to its own)
     limits = [_limits(sel) for sel in selections]
-    # the modified designs: every other one in a helper while this process solves the others
+    # the modified designs: the latter half in a helper while this process solves the others
     # and the original (the bounds change only its DSM settings, which a solve never reads:
     # solved once)
-    theirs = list(range(1, len(bounded), 2)) if spawn is not None else []
-    mine = [i for i in range(len(bounded)) if i not in theirs]
+    n_mine = len(bounded) // 2 if spawn is not None else len(bounded)
+    mine, theirs = list(range(n_mine)), list(range(n_mine, len(bounded)))
     helper: Handle | None = None
     if theirs:
         helper = spawn(
