@@ -102,8 +102,10 @@ def floor_margin(
     sensitivities).  Returns (margin, margin_jac); margin_jac is None without ``model``.
 
     Remembers the margins by y's bytes: SLSQP asks for the margin at the point whose gradient
-    it asks next (the gradient's floor is the same computation, so it is kept as well)."""
+    it asks next (the gradient's floor is the same computation, so it is kept as well), and
+    the last designs assembled, which the gradient at that point assembles again."""
     memo: dict[bytes, float] = {}
+    built: dict[bytes, tuple] = {}
 
     def keep(key, v):
         memo[key] = v
@@ -111,12 +113,23 @@ def floor_margin(
             memo.pop(next(iter(memo)))
         return v
 
+    def at(yc):
+        key = yc.tobytes()
+        hit = built.get(key)
+        if hit is None:
+            modified = design.with_modification(lo + yc * span)
+            hit = built[key] = (modified, assemble(modified))
+            if len(built) > 4:
+                built.pop(next(iter(built)))
+        return hit
+
     def margin(y):
         yc = np.clip(np.asarray(y, float), 0.0, 1.0)
         key = yc.tobytes()
         v = memo.get(key)
         if v is None:
-            v = keep(key, ratio - floor_ratio(design, ref, lo + yc * span, floor0))
+            modified, system = at(yc)
+            v = keep(key, ratio - design_floor(system, modified, ref).rms / floor0)
         return v
 
     if model is None:
@@ -124,9 +137,9 @@ def floor_margin(
 
     def margin_jac(y):
         yc = np.clip(np.asarray(y, float), 0.0, 1.0)
-        modified = design.with_modification(lo + yc * span)
+        modified, system = at(yc)
         fl, grad = floor_gradient(
-            assemble(modified),
+            system,
             model.basis.dM,
             model.basis.dK,
             model.alpha,
