@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import re
 import shutil
 import socket
 import subprocess
@@ -124,7 +125,9 @@ ARM_RESULT = """([el, kind, timeout]) => {
 
 
 def click_to_result(page, kind, timeout=600.0):
-    """Seconds from the click on ``Run kind`` to the status line's "<kind> done"."""
+    """Seconds from the click on ``Run kind`` to the status line's "<kind> done", and the
+    server's own figure on that line (from the job's start to its result handed to the page,
+    before the browser draws it)."""
     status = page.locator(".run-status").first.element_handle()
     page.evaluate(ARM_RESULT, [status, kind, timeout * 1000])  # before the click
     t0 = time.perf_counter()
@@ -135,7 +138,8 @@ def click_to_result(page, kind, timeout=600.0):
         raise TimeoutError(f"{kind}: no result within {timeout:g} s ({text!r})")
     if f"{kind} failed" in text:
         raise RuntimeError(text)
-    return sec
+    server = re.search(rf"{kind} done in ([0-9.]+) s", text)
+    return sec, float(server.group(1)) if server else float("nan")
 
 
 def set_input(page, css, value):
@@ -178,13 +182,15 @@ def main():
 
     cpu_mark = [0.0]
 
-    def note(what, sec, kind=None):
+    def note(what, timed, kind=None):
+        sec, server = timed
         target = LIMITS.get(kind)
         tail = f"  (<= {target:g} s: {'met' if sec <= target else 'NOT met'})" if target else ""
         rows.append((what, sec, kind, load()))
         used = browser_cpu() - cpu_mark[0]  # since the click (``clicked``), the render included
         print(
-            f"  {what:<58s} {sec:7.2f} s   load {load()}   browser {used / sec:.2f} core{tail}",
+            f"  {what:<58s} {sec:7.2f} s (server {server:5.2f})   load {load()}   browser "
+            f"{used / sec:.2f} core{tail}",
             flush=True,
         )
 

@@ -92,3 +92,39 @@ def test_the_study_reports_the_limits_the_selection_measured(paper_study, paper_
     lim = {r["design"]: r["limit"] for r in paper_study.distance if r["method"] == "causal"}
     assert lim["original"] == pytest.approx(limit_nonuniformity(paper_design), rel=1e-12)
     assert lim["modified"] == pytest.approx(limit_nonuniformity(paper_study.dsm.design), rel=1e-12)
+
+
+def test_a_bound_selected_from_the_shared_parts_is_its_own_selection_bit_for_bit(paper_design):
+    """``select_shared`` (the homotopy, the objectives' optima and the original's measures
+    computed once for every bound, as a trade-off does) gives exactly what
+    ``select_modification`` gives for that bound alone: p, the steps, the figures, the record
+    and the modified design with its own settings.  A design that differs in more than the
+    bound is refused."""
+    from workbench.solver.dsm.selection import select_shared, shared_selection
+
+    d = paper_design.with_changes(dsm=replace(paper_design.dsm, homotopy_steps=2))
+    bounded = d.with_floor_ratio(1.2)  # binds: the unbounded floor ratio is about 1.4
+    alone, record = select_modification(bounded)
+    shared, shared_record = select_shared(shared_selection(d), bounded)
+    assert (
+        alone.comparison["floor"]["unconstrained_ratio"]
+        > 1.2
+        >= alone.comparison["floor"]["ratio"] * (1 - 1e-6)
+    )
+    np.testing.assert_array_equal(shared.p, alone.p)
+    np.testing.assert_array_equal(shared.z_f, alone.z_f)
+    assert len(shared.steps) == len(alone.steps)
+    for a, b in zip(shared.steps, alone.steps, strict=True):
+        np.testing.assert_array_equal(a.p, b.p)
+        assert (a.lam, a.cost, a.true_cost, a.stage, a.evaluations) == (
+            b.lam,
+            b.cost,
+            b.true_cost,
+            b.stage,
+            b.evaluations,
+        )
+    assert (shared.cost_final, shared.comparison) == (alone.cost_final, alone.comparison)
+    assert shared_record == record and shared.design == alone.design
+    assert shared.design.dsm.max_floor_ratio == 1.2
+    with pytest.raises(ValueError, match="only in dsm.max_floor_ratio"):
+        select_shared(shared_selection(d), paper_design)

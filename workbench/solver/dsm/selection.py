@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from ..model.assembly import MechanicalSystem, assemble
@@ -15,10 +17,11 @@ from ..yardsticks.periodic import (
     harmonics_for_tolerance,
     periodic_inverse_forces,
 )
+from .damped import DampedModel
 from .homotopy import DSMResult, modified_design
 from .modification import objective_optima, refined_modification, structural_modification
 
-__all__ = ["select_modification", "select_modifications"]
+__all__ = ["SharedSelection", "select_modification", "select_shared", "shared_selection"]
 
 
 def limit_nonuniformity(
@@ -149,55 +152,49 @@ def select_modification(
     return _chosen(design, system, designs, outcomes, base)
 
 
-def _refined_tasks(optima, model, ref, tasks):
-    """Each objective design of ``tasks`` refined from the shared optima and measured."""
-    return [_measured(refined_modification(d, optima[d.dsm.objective], model), ref) for d in tasks]
+@dataclass(frozen=True)
+class SharedSelection:
+    """What ``select_modification`` computes alike for designs that differ only in their NMP
+    floor bound (a trade-off's): the original's assembly, reference and measures, each
+    objective's optimum before the refinements (one homotopy) and the damped model."""
+
+    key: str  # the content hash of the designs without their floor bound
+    system: MechanicalSystem
+    ref: Reference
+    base: tuple  # the original's (periodic_nonuniformity, limit_nonuniformity)
+    optima: dict
+    model: DampedModel
 
 
-def select_modifications(designs, *, spawn: Spawn | None = None) -> list:
-    """``[select_modification(d) for d in designs]`` (the same numbers) for designs that differ
-    only in their NMP floor bound (``dsm.max_floor_ratio``), as a trade-off's: the original's
-    measures and each objective's optimum before the refinements (one homotopy) are shared,
-    and through ``spawn`` half of the refinements run beside the other half.
+def shared_selection(design: FeederDesign) -> SharedSelection:
+    """The ``SharedSelection`` of ``design`` and of every design that differs from it only in
+    ``dsm.max_floor_ratio``."""
+    system, ref = assemble(design), Reference(design.reference)
+    base = _uniformity_measures(design, system, ref)
+    optima, model = objective_optima(design, [d.dsm.objective for d in _objective_designs(design)])
+    return SharedSelection(
+        content_hash(design.with_floor_ratio(None)), system, ref, base, optima, model
+    )
+
+
+def select_shared(shared: SharedSelection, design: FeederDesign) -> tuple[DSMResult, dict]:
+    """``select_modification(design)``, the same numbers, from the ``shared_selection`` of a
+    design that differs from it only in its floor bound: only the refinements and the
+    candidates' measures are its own.
 
     Raises
     ------
     ValueError
-        ``designs`` differ in more than the floor bound.
+        ``design`` differs from the shared one in more than the floor bound.
     """
-    if not designs:
-        return []
-    key = content_hash(designs[0].with_floor_ratio(None))
-    if any(content_hash(d.with_floor_ratio(None)) != key for d in designs[1:]):
-        raise ValueError("designs: they may differ only in dsm.max_floor_ratio")
-    system, ref = assemble(designs[0]), Reference(designs[0].reference)
-    base = _uniformity_measures(designs[0], system, ref)
-    per_design = [_objective_designs(d) for d in designs]
-    n_obj = len(per_design[0])
-    optima, model = objective_optima(designs[0], [d.dsm.objective for d in per_design[0]])
-    # objective by objective: the floor-bounded uniformity refinements, which weigh most, are
-    # dealt in turn to the two processes
-    order = [(i, k) for k in range(n_obj) for i in range(len(designs))]
-    mine, theirs = order[0::2], order[1::2]
-    helper = None
-    if spawn is not None and theirs:
-        helper = spawn(_refined_tasks, optima, model, ref, [per_design[i][k] for i, k in theirs])
-    try:
-        done = _refined_tasks(optima, model, ref, [per_design[i][k] for i, k in mine])
-    except BaseException:
-        if helper is not None:
-            helper.cancel()
-        raise
-    if helper is not None:
-        helper.parent_idle()
-        done += helper.result()
-    else:
-        done += _refined_tasks(optima, model, ref, [per_design[i][k] for i, k in theirs])
-    outcome = dict(zip(mine + theirs, done, strict=True))
-    return [
-        _chosen(d, system, ds, [outcome[(i, k)] for k in range(n_obj)], base)
-        for i, (d, ds) in enumerate(zip(designs, per_design, strict=True))
+    if content_hash(design.with_floor_ratio(None)) != shared.key:
+        raise ValueError("design: it may differ from the shared one only in dsm.max_floor_ratio")
+    designs = _objective_designs(design)
+    outcomes = [
+        _measured(refined_modification(d, shared.optima[d.dsm.objective], shared.model), shared.ref)
+        for d in designs
     ]
+    return _chosen(design, shared.system, designs, outcomes, shared.base)
 
 
 def _chosen(design, system, designs, outcomes, base) -> tuple[DSMResult, dict]:

@@ -17,7 +17,7 @@ from ..model.schema import DesignError
 from ..pipeline.executor import Handle, Spawn
 from ..pipeline.solving import METHODS, SolveResult, solve
 from .homotopy import DSMResult
-from .selection import cached_selection, limit_nonuniformity, select_modifications
+from .selection import cached_selection, limit_nonuniformity, select_shared, shared_selection
 from .tables import distance_rows, table1, table2
 
 __all__ = ["StudyResult", "floor_tradeoff", "run_study"]
@@ -245,30 +245,29 @@ TRADEOFF_KEYS = (
 )
 
 
-def _selections(designs, spawn: Spawn | None, cache=None) -> list:
-    """``select_modification`` of each design (they differ only in their floor bound): those
-    ``cache`` keeps (``cached_selection``'s), the others computed together
-    (``select_modifications``: what they share once, half beside the other half) and kept."""
-    kept = hasattr(cache, "get_selection")
-    keys = [content_hash(d) for d in designs]
-    chosen = {k: cache.get_selection(k) for k in keys} if kept else {}
-    todo = {k: d for k, d in zip(keys, designs, strict=True) if chosen.get(k) is None}
-    for k, sel in zip(todo, select_modifications(list(todo.values()), spawn=spawn), strict=True):
-        chosen[k] = sel
-        if kept:
-            cache.put_selection(k, sel)
-    return [chosen[k] for k in keys]
-
-
-def _halves(cache, designs, limits, starts: Spawn | None = None):
-    """``_half`` of each design (the causal chain alone) with ``cache``, and the cache entries
-    they added (a forked helper's cache is a copy: the parent stores them)."""
+def _bounds_work(cache, shared, items, starts: Spawn | None = None):
+    """One process's share of a trade-off: for each ``(design, selection)`` of ``items`` the
+    selection (``select_shared`` from ``shared`` when it is None) and the modified design's
+    ``_half``; also the cache entries they added (a forked helper's cache is a copy: the
+    parent stores them)."""
     held = cache.keys() if cache is not None else ()
-    halves = [
-        _half(d, (), lim, starts=starts, **_with_cache(cache))
-        for d, lim in zip(designs, limits, strict=True)
-    ]
-    return halves, (cache.entries(exclude=held) if cache is not None else [])
+    out = []
+    for d, sel in items:
+        sel = sel if sel is not None else select_shared(shared, d)
+        lim = _limits(sel[1])[1]
+        out.append((sel, _half(sel[0].design, (), lim, starts=starts, **_with_cache(cache))))
+    return out, (cache.entries(exclude=held) if cache is not None else [])
+
+
+def _deal(weights, first: float) -> tuple[list, list]:
+    """Indices of ``weights`` dealt to this process (which has ``first`` already) and a helper,
+    the heaviest first, each to the less loaded."""
+    mine, theirs, load = [], [], [first, 0.0]
+    for i in sorted(range(len(weights)), key=lambda i: -weights[i]):
+        k = 0 if load[0] < load[1] else 1
+        (mine, theirs)[k].append(i)
+        load[k] += weights[i]
+    return sorted(mine), sorted(theirs)
 
 
 def floor_tradeoff(
@@ -296,13 +295,15 @@ def floor_tradeoff(
     callback : callable, optional
         ``callback(i, ratio, study)`` after each study.
     spawn, starts_spawn : Spawn, optional
-        ``spawn`` runs half of the bounds' DSM refinements, then half of their modified
-        designs' solves, beside this process (``starts_spawn`` is the solves' ``spawn`` there,
-        as in ``run_study``); the same numbers as one after the other.
+        ``spawn`` runs about half of the bounds (each one's DSM, then its modified design's
+        solve) beside this process, which solves the original and the others
+        (``starts_spawn`` is the helper's solves' ``spawn``, as in ``run_study``); the same
+        numbers as one after the other.
     cache : RedefinitionCache, optional
         The redefinitions' and the DSM selections' (``run_study``).  What the bounds share is
-        computed once: the original design's solve (a bound changes only its DSM settings),
-        and the DSM's homotopy and the original's measures (``select_modifications``).
+        computed once: the original design's solve (a bound changes only its DSM settings,
+        which a solve never reads), and the DSM's homotopy, the objectives' optima and the
+        original's measures (``selection.shared_selection``).
 
     Returns
     -------
@@ -312,41 +313,48 @@ def floor_tradeoff(
     t0 = time.perf_counter()
     # every bound checked before the first study
     bounded = [design.with_floor_ratio(r) for r in ratios]
-    chosen = _selections(bounded, spawn, cache)
-    selections = [dict(sel) for _, sel in chosen]  # (copies: each study adds to its own)
-    limits = [_limits(sel) for sel in selections]
-    # the modified designs: the latter half in a helper while this process solves the others
-    # and the original (the bounds change only its DSM settings, which a solve never reads:
-    # solved once)
-    n_mine = len(bounded) // 2 if spawn is not None else len(bounded)
-    mine, theirs = list(range(n_mine)), list(range(n_mine, len(bounded)))
+    if not bounded:
+        return []
+    kept = hasattr(cache, "get_selection")
+    keys = [content_hash(d) for d in bounded]
+    distinct = dict(zip(keys, bounded, strict=True))  # a bound given twice is computed once
+    known = {k: cache.get_selection(k) if kept else None for k in distinct}
+    # what the bounds' DSMs share, computed once (the homotopy, the original's measures); the
+    # original is the same design for every bound (a solve never reads the DSM settings)
+    shared = shared_selection(design) if None in known.values() else None
+    lim_o = shared.base[1] if shared is not None else known[keys[0]][1]["original_limit"]
+    items = [(d, known[k]) for k, d in distinct.items()]
+    # each bound's DSM and modified design in one process, the bounds dealt between this one
+    # (which solves the original first) and a helper beside it
+    weights = [1.0 if sel is not None else 5.0 for _, sel in items]
+    mine, theirs = _deal(weights, 1.0) if spawn is not None else (list(range(len(items))), [])
     helper: Handle | None = None
     if theirs:
-        helper = spawn(
-            _halves,
-            cache,
-            [chosen[i][0].design for i in theirs],
-            [limits[i][1] for i in theirs],
-            starts_spawn,
-        )
+        helper = spawn(_bounds_work, cache, shared, [items[i] for i in theirs], starts_spawn)
     try:
-        original = _half(design, (), limits[0][0], **_with_cache(cache)) if bounded else None
-        done, _ = _halves(cache, [chosen[i][0].design for i in mine], [limits[i][1] for i in mine])
+        original = _half(design, (), lim_o, **_with_cache(cache))
+        got, _ = _bounds_work(cache, shared, [items[i] for i in mine])
     except BaseException:
         if helper is not None:
             helper.cancel()
         raise
     if helper is not None:
         helper.parent_idle()
-        got, added = helper.result()
+        more, added = helper.result()
         if cache is not None:
             cache.absorb(added)
-        done += got
-    halves = dict(zip(mine + theirs, done, strict=True))
+        got += more
+    done = {}
+    for i, (chosen, half) in zip(mine + theirs, got, strict=True):
+        d, sel = items[i]
+        done[content_hash(d)] = (chosen, half)
+        if kept and sel is None:
+            cache.put_selection(content_hash(d), chosen)
     rows = []
-    for i, (r, d) in enumerate(zip(ratios, bounded, strict=True)):
+    for i, (r, d, k) in enumerate(zip(ratios, bounded, keys, strict=True)):
+        (dsm, selection), half_m = done[k]
         half_o = (replace(original[0], design=d), *original[1:])
-        st = _tabulate(d, chosen[i][0], selections[i], half_o, halves[i], (), t0)
+        st = _tabulate(d, dsm, dict(selection), half_o, half_m, (), t0)
         if callback is not None:
             callback(i, r, st)
         if not st.success:
