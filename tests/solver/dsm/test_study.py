@@ -8,6 +8,7 @@ import pytest
 from workbench.cli import main
 from workbench.reports import dsm_report, solve_report
 from workbench.solver.dsm.study import run_study
+from workbench.solver.dsm.tables import table2
 
 
 @pytest.fixture(scope="module")
@@ -181,6 +182,27 @@ def test_floor_tradeoff_trades_uniformity_for_imposed_tracking(
     assert free["variation_pct"]["last_max_e_yt"] < bounded["variation_pct"]["last_max_e_yt"] < -10
     assert bounded["variation_pct"]["rms_e_eta"] < free["variation_pct"]["rms_e_eta"]
     assert bounded["dsm_cost"] > free["dsm_cost"]
+    # the unbounded row is the study's own Table 2, to the last bit
+    t2 = {row["key"]: row for row in imposed_study.table2}
+    assert free["variation_pct"] == {k: t2[k]["variation_pct"] for k in free["variation_pct"]}
+
+
+def test_a_tradeoffs_solves_keep_their_figures_and_are_kept_with_their_cache(paper_solve):
+    """A trade-off's solves carry their figures without their series (Table 2 from them is
+    the full solves' to the last bit, in a small fraction of the bytes); they are kept with
+    the cache the caller keeps, and another cache does not see them."""
+    import pickle
+
+    from workbench.solver.dsm.study import _figures, _recall, _remember
+    from workbench.solver.inverse.redefinition import RedefinitionCache
+
+    light = _figures(paper_solve)
+    assert table2(light, light) == table2(paper_solve, paper_solve)
+    assert len(pickle.dumps(light)) < 0.05 * len(pickle.dumps(paper_solve))
+    mine, other = RedefinitionCache(), RedefinitionCache()
+    _remember(mine, paper_solve.design, paper_solve)
+    assert table2(_recall(mine, paper_solve.design), light) == table2(light, light)
+    assert _recall(other, paper_solve.design) is None and _recall(None, paper_solve.design) is None
 
 
 def test_our_modification_does_as_well_as_the_papers_table_1_design(study, paper_design):

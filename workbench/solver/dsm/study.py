@@ -9,7 +9,11 @@ own figures stand beside ours.
 from __future__ import annotations
 
 import time
+import weakref
+from collections import OrderedDict
 from dataclasses import dataclass, replace
+
+import numpy as np
 
 from ..model.content import content_hash
 from ..model.design import FeederDesign
@@ -81,6 +85,40 @@ def _cached_half(cache, design, methods, limit, starts: Spawn | None = None):
 def _with_cache(cache) -> dict:
     """``_half``'s cache keyword, only when there is a cache."""
     return {} if cache is None else {"cache": cache}
+
+
+def _figures(res: SolveResult) -> SolveResult:
+    """``res`` with its figures (metrics, steady state, floor) but not its series: what a
+    trade-off's rows read (a solve's series are some 20 MB, a helper's cross a pipe)."""
+    m = res.metrics
+    if m is not None:
+        m = replace(m, t=np.zeros(0), error_series=np.zeros((0, len(m.labels))), histories={})
+    return replace(res, reference=None, inversion=None, simulation=None, desired={}, metrics=m)
+
+
+# the last causal solves' figures (``_figures``) by the cache their caller keeps (a dashboard
+# worker's) and the design's content: a solve is a function of its design, so a trade-off
+# after a study solves neither its original nor its unbounded modification again
+_SOLVED: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+SOLVED = 8
+
+
+def _remember(cache, design: FeederDesign, res: SolveResult) -> SolveResult:
+    """``_figures(res)``, kept for ``_recall`` while the caller keeps ``cache``."""
+    res = _figures(res)
+    if cache is not None:
+        memo = _SOLVED.setdefault(cache, OrderedDict())
+        memo[content_hash(design)] = res
+        memo.move_to_end(content_hash(design))
+        while len(memo) > SOLVED:
+            memo.popitem(last=False)
+    return res
+
+
+def _recall(cache, design: FeederDesign) -> SolveResult | None:
+    """The figures of ``design``'s causal solve kept with ``cache`` (``_remember``), or None."""
+    memo = _SOLVED.get(cache) if cache is not None else None
+    return None if memo is None else memo.get(content_hash(design))
 
 
 def run_study(
@@ -179,6 +217,9 @@ def run_study(
     else:
         half, added = helper.result()
         cache_m.absorb(added)
+    if cache is not None:
+        _remember(cache, design, original)
+        _remember(cache, dsm.design, half[0])
     return _tabulate(design, dsm, selection, (original, limit_o, others_o), half, methods, t0)
 
 
@@ -247,15 +288,17 @@ TRADEOFF_KEYS = (
 
 def _bounds_work(cache, shared, items, starts: Spawn | None = None):
     """One process's share of a trade-off: for each ``(design, selection)`` of ``items`` the
-    selection (``select_shared`` from ``shared`` when it is None) and the modified design's
-    ``_half``; also the cache entries they added (a forked helper's cache is a copy: the
-    parent stores them)."""
+    selection (``select_shared`` from ``shared`` when it is None) and the figures of the
+    modified design's causal solve (``_recall``'s when kept); also the cache entries they
+    added (a forked helper's cache is a copy: the parent stores them)."""
     held = cache.keys() if cache is not None else ()
     out = []
     for d, sel in items:
         sel = sel if sel is not None else select_shared(shared, d)
-        lim = _limits(sel[1])[1]
-        out.append((sel, _half(sel[0].design, (), lim, starts=starts, **_with_cache(cache))))
+        res = _recall(cache, sel[0].design)
+        if res is None:
+            res = _figures(solve(sel[0].design, spawn=starts, **_with_cache(cache)))
+        out.append((sel, res))
     return out, (cache.entries(exclude=held) if cache is not None else [])
 
 
@@ -322,17 +365,25 @@ def floor_tradeoff(
     # what the bounds' DSMs share, computed once (the homotopy, the original's measures); the
     # original is the same design for every bound (a solve never reads the DSM settings)
     shared = shared_selection(design) if None in known.values() else None
-    lim_o = shared.base[1] if shared is not None else known[keys[0]][1]["original_limit"]
     items = [(d, known[k]) for k, d in distinct.items()]
     # each bound's DSM and modified design in one process, the bounds dealt between this one
     # (which solves the original first) and a helper beside it
-    weights = [1.0 if sel is not None else 5.0 for _, sel in items]
-    mine, theirs = _deal(weights, 1.0) if spawn is not None else (list(range(len(items))), [])
+    original = _recall(cache, design)
+
+    def weight(sel):
+        return 5.0 if sel is None else (0.0 if _recall(cache, sel[0].design) else 1.0)
+
+    weights = [weight(sel) for _, sel in items]
+    if spawn is not None and sum(weights) > 0:
+        mine, theirs = _deal(weights, 0.0 if original is not None else 1.0)
+    else:
+        mine, theirs = list(range(len(items))), []
     helper: Handle | None = None
     if theirs:
         helper = spawn(_bounds_work, cache, shared, [items[i] for i in theirs], starts_spawn)
     try:
-        original = _half(design, (), lim_o, **_with_cache(cache))
+        if original is None:
+            original = _figures(solve(design, **_with_cache(cache)))
         got, _ = _bounds_work(cache, shared, [items[i] for i in mine])
     except BaseException:
         if helper is not None:
@@ -344,17 +395,19 @@ def floor_tradeoff(
         if cache is not None:
             cache.absorb(added)
         got += more
+    _remember(cache, design, original)
     done = {}
-    for i, (chosen, half) in zip(mine + theirs, got, strict=True):
+    for i, (chosen, res) in zip(mine + theirs, got, strict=True):
         d, sel = items[i]
-        done[content_hash(d)] = (chosen, half)
+        done[content_hash(d)] = (chosen, _remember(cache, chosen[0].design, res))
         if kept and sel is None:
             cache.put_selection(content_hash(d), chosen)
     rows = []
     for i, (r, d, k) in enumerate(zip(ratios, bounded, keys, strict=True)):
-        (dsm, selection), half_m = done[k]
-        half_o = (replace(original[0], design=d), *original[1:])
-        st = _tabulate(d, dsm, dict(selection), half_o, half_m, (), t0)
+        (dsm, selection), modified = done[k]
+        lim_o, lim_m = _limits(selection)
+        half_o = (replace(original, design=d), lim_o, {})
+        st = _tabulate(d, dsm, dict(selection), half_o, (modified, lim_m, {}), (), t0)
         if callback is not None:
             callback(i, r, st)
         if not st.success:
