@@ -11,7 +11,8 @@ line says that run is done (the result tables are filled in the same update).  I
 2. solve after a one-parameter edit (EI + 1 %: warm worker, a design not seen);
 3. solve of a design seen (EI back: the worker's cache);
 4. study (warm worker; the original design is in the cache, the modified one is not), then
-   the same study again (both in the cache);
+   the same study again (both in the cache); with ``--repeat``, each later round's study and
+   trade-off on a design of its own (EI + 0.3 % a round, solved first);
 5. trade-off over the dashboard's default bounds (none, 4, 3, 2, 1.5: every bounded DSM
    computed, the cache holding the unbounded one from the study), then again;
 6. robustness of ``--samples`` samples (the page's default tolerances, both designs);
@@ -228,6 +229,10 @@ def main():
                 )
                 set_input(page, ".f-EI", "1.93e5")
                 note("solve of a design seen (cache)", clicked("solve"), "solve")
+                if r:  # a design of its own for the round's study and trade-off (cold DSMs)
+                    ei = 1.93e5 * (1 + 0.003 * r)
+                    set_input(page, ".f-EI", f"{ei:.6g}")
+                    note(f"solve of the round's design (EI = {ei:.4g})", clicked("solve"))
                 note("study, warm worker", clicked("study"), "study")
                 note("the same study again (cache)", clicked("study"), "study")
                 note("trade-off (bounds none, 4, 3, 2, 1.5)", clicked("tradeoff"), "tradeoff")
