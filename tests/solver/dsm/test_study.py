@@ -291,3 +291,33 @@ def test_the_dsm_objectives_side_by_side_give_the_sequential_choice(study, paper
     mine = {k: v for k, v in record.items() if k in ("candidates", "winner", "original")}
     theirs = {k: v for k, v in study.selection.items() if k in mine}
     assert mine == theirs and len(record["candidates"]) == 2
+
+
+def _claim_all(claims):
+    import time
+
+    out = []
+    for i in claims:
+        out.append(i)
+        time.sleep(0.002)  # both processes claim while the other does
+    return out
+
+
+def test_a_tradeoffs_bounds_are_claimed_once_each_by_this_process_and_its_helper():
+    """The trade-off's claims: a forked helper and this process draw from one pipe, every
+    index once, each in the order given; an inline helper (run when asked) finds none left."""
+    from workbench.forking import _InlineHandle, fork_spawn
+    from workbench.solver.dsm.study import _Claims
+
+    order = [7, 3, 0, 5, 1, 6, 2, 4, 300]
+    claims = _Claims(order)
+    helper = fork_spawn(_claim_all, claims)
+    mine = _claim_all(claims)
+    theirs = helper.result()
+    claims.close()
+    assert sorted(mine + theirs) == sorted(order)  # none twice, none lost
+    assert mine == [i for i in order if i in mine] and theirs == [i for i in order if i in theirs]
+    claims = _Claims(order)
+    late = _InlineHandle(_claim_all, (claims,))
+    assert _claim_all(claims) == order and late.result() == []
+    claims.close()

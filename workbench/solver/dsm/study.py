@@ -286,31 +286,47 @@ TRADEOFF_KEYS = (
 )
 
 
-def _bounds_work(cache, shared, items, starts: Spawn | None = None):
-    """One process's share of a trade-off: for each ``(design, selection)`` of ``items`` the
-    selection (``select_shared`` from ``shared`` when it is None) and the figures of the
-    modified design's causal solve (``_recall``'s when kept); also the cache entries they
-    added (a forked helper's cache is a copy: the parent stores them)."""
+class _Claims:
+    """Indices handed out once each, in the given order, to this process and to a helper
+    forked after it was made: two bytes each in a pipe whose write end is closed at once, so
+    a read never waits (an empty pipe reads as its end) and no index is read twice."""
+
+    MAX = 4096  # two bytes each, well within a pipe's buffer (written before anyone reads)
+
+    def __init__(self, order):
+        import os
+
+        self._os = os
+        self.fd, w = os.pipe()
+        try:
+            os.write(w, b"".join(int(i).to_bytes(2, "big") for i in order))
+        finally:
+            os.close(w)
+
+    def __iter__(self):
+        while len(got := self._os.read(self.fd, 2)) == 2:
+            yield int.from_bytes(got, "big")
+
+    def close(self) -> None:
+        self._os.close(self.fd)
+
+
+def _bounds_work(cache, shared, items, claims, starts: Spawn | None = None):
+    """One process's share of a trade-off: for each index it claims of ``items``
+    (``(design, selection)``), the selection (``select_shared`` from ``shared`` when it is
+    None) and the figures of the modified design's causal solve (``_recall``'s when kept);
+    also the cache entries they added (a forked helper's cache is a copy: the parent stores
+    them)."""
     held = cache.keys() if cache is not None else ()
     out = []
-    for d, sel in items:
+    for i in claims:
+        d, sel = items[i]
         sel = sel if sel is not None else select_shared(shared, d)
         res = _recall(cache, sel[0].design)
         if res is None:
             res = _figures(solve(sel[0].design, spawn=starts, **_with_cache(cache)))
-        out.append((sel, res))
+        out.append((i, sel, res))
     return out, (cache.entries(exclude=held) if cache is not None else [])
-
-
-def _deal(weights, first: float) -> tuple[list, list]:
-    """Indices of ``weights`` dealt to this process (which has ``first`` already) and a helper,
-    the heaviest first, each to the less loaded."""
-    mine, theirs, load = [], [], [first, 0.0]
-    for i in sorted(range(len(weights)), key=lambda i: -weights[i]):
-        k = 0 if load[0] < load[1] else 1
-        (mine, theirs)[k].append(i)
-        load[k] += weights[i]
-    return sorted(mine), sorted(theirs)
 
 
 def floor_tradeoff(
@@ -366,38 +382,43 @@ def floor_tradeoff(
     # original is the same design for every bound (a solve never reads the DSM settings)
     shared = shared_selection(design) if None in known.values() else None
     items = [(d, known[k]) for k, d in distinct.items()]
-    # each bound's DSM and modified design in one process, the bounds dealt between this one
-    # (which solves the original first) and a helper beside it
+    # each bound's DSM and modified design in one process: this one (which solves the original
+    # first) or a helper beside it
     original = _recall(cache, design)
 
     def weight(sel):
         return 5.0 if sel is None else (0.0 if _recall(cache, sel[0].design) else 1.0)
 
-    weights = [weight(sel) for _, sel in items]
-    if spawn is not None and sum(weights) > 0:
-        mine, theirs = _deal(weights, 0.0 if original is not None else 1.0)
-    else:
-        mine, theirs = list(range(len(items))), []
+    # the heaviest first (a DSM to compute, then a solve, then what is kept), each claimed by
+    # whichever of this process and the helper is free first
+    order = sorted(range(len(items)), key=lambda i: -weight(items[i][1]))
+    work = [i for i in order if weight(items[i][1]) > 0]
+    claims = _Claims(order if len(order) <= _Claims.MAX else [])
     helper: Handle | None = None
-    if theirs:
-        helper = spawn(_bounds_work, cache, shared, [items[i] for i in theirs], starts_spawn)
     try:
+        if spawn is not None and (len(work) > 1 or (work and original is None)):
+            helper = spawn(_bounds_work, cache, shared, items, claims, starts_spawn)
         if original is None:
             original = _figures(solve(design, **_with_cache(cache)))
-        got, _ = _bounds_work(cache, shared, [items[i] for i in mine])
+        got, _ = _bounds_work(cache, shared, items, claims)
+        if helper is not None:
+            helper.parent_idle()
+            more, added = helper.result()
+            if cache is not None:
+                cache.absorb(added)
+            got += more
     except BaseException:
         if helper is not None:
             helper.cancel()
         raise
-    if helper is not None:
-        helper.parent_idle()
-        more, added = helper.result()
-        if cache is not None:
-            cache.absorb(added)
-        got += more
+    finally:
+        claims.close()
+    # what a helper claimed and did not give back (it died), or beyond the claims: done here
+    missing = sorted(set(range(len(items))) - {i for i, _, _ in got})
+    got += _bounds_work(cache, shared, items, missing)[0]
     _remember(cache, design, original)
     done = {}
-    for i, (chosen, res) in zip(mine + theirs, got, strict=True):
+    for i, chosen, res in got:
         d, sel = items[i]
         done[content_hash(d)] = (chosen, _remember(cache, chosen[0].design, res))
         if kept and sel is None:
