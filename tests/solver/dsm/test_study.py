@@ -321,3 +321,45 @@ def test_a_tradeoffs_bounds_are_claimed_once_each_by_this_process_and_its_helper
     late = _InlineHandle(_claim_all, (claims,))
     assert _claim_all(claims) == order and late.result() == []
     claims.close()
+
+
+class _DeadHelper:
+    """A helper that claims the first bound and dies before giving it back."""
+
+    def __init__(self, fn, *args):
+        self.took = next(iter(args[3]), None)  # _bounds_work's claims
+
+    def result(self):
+        return [], []
+
+    def parent_idle(self):
+        pass
+
+    def cancel(self):
+        pass
+
+
+def test_what_a_dead_helper_claimed_is_computed_here(paper_design):
+    """A trade-off whose helper claimed a bound and died still has every row, the same as one
+    computed in this process alone."""
+    from dataclasses import replace
+
+    from workbench.solver.dsm.study import floor_tradeoff
+    from workbench.solver.inverse.redefinition import RedefinitionCache
+
+    d = paper_design.with_changes(
+        dsm=replace(paper_design.dsm, homotopy_steps=2),
+        simulation=replace(paper_design.simulation, duration=0.15),
+    )
+    helpers = []
+
+    def spawn(fn, *args):
+        helpers.append(_DeadHelper(fn, *args))
+        return helpers[-1]
+
+    rows = floor_tradeoff(d, [1.2], spawn=spawn, cache=RedefinitionCache())
+    alone = floor_tradeoff(d, [1.2], cache=RedefinitionCache())
+    assert helpers and helpers[0].took is not None
+    for row in rows + alone:
+        row.pop("seconds")
+    assert rows == alone and all(r["success"] for r in rows)
