@@ -330,7 +330,7 @@ class _DeadHelper:
         self.took = next(iter(args[3]), None)  # _bounds_work's claims
 
     def result(self):
-        return [], []
+        return [], [], None
 
     def parent_idle(self):
         pass

@@ -311,22 +311,25 @@ class _Claims:
         self._os.close(self.fd)
 
 
-def _bounds_work(cache, shared, items, claims, starts: Spawn | None = None):
-    """One process's share of a trade-off: for each index it claims of ``items``
-    (``(design, selection)``), the selection (``select_shared`` from ``shared`` when it is
-    None) and the figures of the modified design's causal solve (``_recall``'s when kept);
-    also the cache entries they added (a forked helper's cache is a copy: the parent stores
-    them)."""
+def _bounds_work(cache, design, items, claims, starts: Spawn | None = None, shared=None):
+    """One process's share of a trade-off of ``design``: for each index it claims of
+    ``items`` (``(design, selection)``), the selection (when it is None, ``select_shared``
+    from ``shared``, computed here on the first need: each process computes its own beside
+    the other) and the figures of the modified design's causal solve (``_recall``'s when
+    kept); also the cache entries they added (a forked helper's cache is a copy: the parent
+    stores them) and ``shared``."""
     held = cache.keys() if cache is not None else ()
     out = []
     for i in claims:
         d, sel = items[i]
-        sel = sel if sel is not None else select_shared(shared, d)
+        if sel is None:
+            shared = shared if shared is not None else shared_selection(design)
+            sel = select_shared(shared, d)
         res = _recall(cache, sel[0].design)
         if res is None:
             res = _figures(solve(sel[0].design, spawn=starts, **_with_cache(cache)))
         out.append((i, sel, res))
-    return out, (cache.entries(exclude=held) if cache is not None else [])
+    return out, (cache.entries(exclude=held) if cache is not None else []), shared
 
 
 def floor_tradeoff(
@@ -378,9 +381,9 @@ def floor_tradeoff(
     keys = [content_hash(d) for d in bounded]
     distinct = dict(zip(keys, bounded, strict=True))  # a bound given twice is computed once
     known = {k: cache.get_selection(k) if kept else None for k in distinct}
-    # what the bounds' DSMs share, computed once (the homotopy, the original's measures); the
-    # original is the same design for every bound (a solve never reads the DSM settings)
-    shared = shared_selection(design) if None in known.values() else None
+    # what the bounds' DSMs share is computed once a process (the homotopy, the objectives'
+    # optima, the original's measures); the original is the same design for every bound (a
+    # solve never reads the DSM settings)
     items = [(d, known[k]) for k, d in distinct.items()]
     # each bound's DSM and modified design in one process: this one (which solves the original
     # first) or a helper beside it
@@ -397,13 +400,13 @@ def floor_tradeoff(
     helper: Handle | None = None
     try:
         if spawn is not None and (len(work) > 1 or (work and original is None)):
-            helper = spawn(_bounds_work, cache, shared, items, claims, starts_spawn)
+            helper = spawn(_bounds_work, cache, design, items, claims, starts_spawn)
         if original is None:
             original = _figures(solve(design, **_with_cache(cache)))
-        got, _ = _bounds_work(cache, shared, items, claims)
+        got, _, shared = _bounds_work(cache, design, items, claims)
         if helper is not None:
             helper.parent_idle()
-            more, added = helper.result()
+            more, added, _ = helper.result()
             if cache is not None:
                 cache.absorb(added)
             got += more
@@ -415,7 +418,7 @@ def floor_tradeoff(
         claims.close()
     # what a helper claimed and did not give back (it died), or beyond the claims: done here
     missing = sorted(set(range(len(items))) - {i for i, _, _ in got})
-    got += _bounds_work(cache, shared, items, missing)[0]
+    got += _bounds_work(cache, design, items, missing, shared=shared)[0]
     _remember(cache, design, original)
     done = {}
     for i, chosen, res in got:
