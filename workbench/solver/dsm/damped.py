@@ -261,8 +261,8 @@ def uniformity_cost(model: DampedModel, eq21_cost_at_zero: float):
         return float(np.sum((model.Lambda * p) ** 2))
 
     def cost(p, grad=False):
-        if not grad:
-            return s_u * uniformity_residual(model, p) + reg(p)
+        if not grad:  # (the stacked residual of one point: the same number, less overhead)
+            return s_u * uniformity_residuals(model, np.asarray(p, float)[None])[0] + reg(p)
         u, gu = uniformity_residual(model, p, grad=True)
         return s_u * u + reg(p), s_u * gu + 2.0 * model.Lambda**2 * p
 
