@@ -8,6 +8,7 @@ own figures stand beside ours.
 
 from __future__ import annotations
 
+import os
 import time
 import weakref
 from collections import OrderedDict
@@ -294,9 +295,6 @@ class _Claims:
     MAX = 4096  # two bytes each, well within a pipe's buffer (written before anyone reads)
 
     def __init__(self, order):
-        import os
-
-        self._os = os
         self.fd, w = os.pipe()
         try:
             os.write(w, b"".join(int(i).to_bytes(2, "big") for i in order))
@@ -304,11 +302,11 @@ class _Claims:
             os.close(w)
 
     def __iter__(self):
-        while len(got := self._os.read(self.fd, 2)) == 2:
+        while len(got := os.read(self.fd, 2)) == 2:
             yield int.from_bytes(got, "big")
 
     def close(self) -> None:
-        self._os.close(self.fd)
+        os.close(self.fd)
 
 
 def _bounds_work(cache, design, items, claims, starts: Spawn | None = None, shared=None):
@@ -355,10 +353,11 @@ def floor_tradeoff(
         The bounds; ``None`` is the unbounded objective.  Every bound is checked before the
         first study.
     callback : callable, optional
-        ``callback(i, ratio, study)`` after each study.
+        ``callback(i, ratio, study)`` once every bound is done, one study after the other
+        (its solves carry their figures, not their series).
     spawn, starts_spawn : Spawn, optional
-        ``spawn`` runs about half of the bounds (each one's DSM, then its modified design's
-        solve) beside this process, which solves the original and the others
+        ``spawn`` forks a helper that takes bounds (each one's DSM, then its modified design's
+        solve), heaviest first, as this process does, whichever is free first
         (``starts_spawn`` is the helper's solves' ``spawn``, as in ``run_study``); the same
         numbers as one after the other.
     cache : RedefinitionCache, optional
@@ -381,12 +380,10 @@ def floor_tradeoff(
     keys = [content_hash(d) for d in bounded]
     distinct = dict(zip(keys, bounded, strict=True))  # a bound given twice is computed once
     known = {k: cache.get_selection(k) if kept else None for k in distinct}
-    # what the bounds' DSMs share is computed once a process (the homotopy, the objectives'
-    # optima, the original's measures); the original is the same design for every bound (a
-    # solve never reads the DSM settings)
     items = [(d, known[k]) for k, d in distinct.items()]
     # each bound's DSM and modified design in one process: this one (which solves the original
-    # first) or a helper beside it
+    # first: the same design for every bound, a solve never reads the DSM settings) or a helper
+    # beside it; what the bounds' DSMs share is computed once in each (``shared_selection``)
     original = _recall(cache, design)
 
     def weight(sel):
