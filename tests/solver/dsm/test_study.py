@@ -8,6 +8,7 @@ import pytest
 from workbench.cli import main
 from workbench.reports import dsm_report, solve_report
 from workbench.solver.dsm.study import run_study
+from workbench.solver.dsm.tables import table2
 
 
 @pytest.fixture(scope="module")
@@ -181,6 +182,27 @@ def test_floor_tradeoff_trades_uniformity_for_imposed_tracking(
     assert free["variation_pct"]["last_max_e_yt"] < bounded["variation_pct"]["last_max_e_yt"] < -10
     assert bounded["variation_pct"]["rms_e_eta"] < free["variation_pct"]["rms_e_eta"]
     assert bounded["dsm_cost"] > free["dsm_cost"]
+    # the unbounded row is the study's own Table 2, to the last bit
+    t2 = {row["key"]: row for row in imposed_study.table2}
+    assert free["variation_pct"] == {k: t2[k]["variation_pct"] for k in free["variation_pct"]}
+
+
+def test_a_tradeoffs_solves_keep_their_figures_and_are_kept_with_their_cache(paper_solve):
+    """A trade-off's solves carry their figures without their series (Table 2 from them is
+    the full solves' to the last bit, in a small fraction of the bytes); they are kept with
+    the cache the caller keeps, and another cache does not see them."""
+    import pickle
+
+    from workbench.solver.dsm.study import _figures, _recall, _remember
+    from workbench.solver.inverse.redefinition import RedefinitionCache
+
+    light = _figures(paper_solve)
+    assert table2(light, light) == table2(paper_solve, paper_solve)
+    assert len(pickle.dumps(light)) < 0.05 * len(pickle.dumps(paper_solve))
+    mine, other = RedefinitionCache(), RedefinitionCache()
+    _remember(mine, paper_solve.design, paper_solve)
+    assert table2(_recall(mine, paper_solve.design), light) == table2(light, light)
+    assert _recall(other, paper_solve.design) is None and _recall(None, paper_solve.design) is None
 
 
 def test_our_modification_does_as_well_as_the_papers_table_1_design(study, paper_design):
@@ -269,3 +291,75 @@ def test_the_dsm_objectives_side_by_side_give_the_sequential_choice(study, paper
     mine = {k: v for k, v in record.items() if k in ("candidates", "winner", "original")}
     theirs = {k: v for k, v in study.selection.items() if k in mine}
     assert mine == theirs and len(record["candidates"]) == 2
+
+
+def _claim_all(claims):
+    import time
+
+    out = []
+    for i in claims:
+        out.append(i)
+        time.sleep(0.002)  # both processes claim while the other does
+    return out
+
+
+def test_a_tradeoffs_bounds_are_claimed_once_each_by_this_process_and_its_helper():
+    """The trade-off's claims: a forked helper and this process draw from one pipe, every
+    index once, each in the order given; an inline helper (run when asked) finds none left."""
+    from workbench.forking import _InlineHandle, fork_spawn
+    from workbench.solver.dsm.study import _Claims
+
+    order = [7, 3, 0, 5, 1, 6, 2, 4, 300]
+    claims = _Claims(order)
+    helper = fork_spawn(_claim_all, claims)
+    mine = _claim_all(claims)
+    theirs = helper.result()
+    claims.close()
+    assert sorted(mine + theirs) == sorted(order)  # none twice, none lost
+    assert mine == [i for i in order if i in mine] and theirs == [i for i in order if i in theirs]
+    claims = _Claims(order)
+    late = _InlineHandle(_claim_all, (claims,))
+    assert _claim_all(claims) == order and late.result() == []
+    claims.close()
+
+
+class _DeadHelper:
+    """A helper that claims the first bound and dies before giving it back."""
+
+    def __init__(self, fn, *args):
+        self.took = next(iter(args[3]), None)  # _bounds_work's claims
+
+    def result(self):
+        return [], [], None
+
+    def parent_idle(self):
+        pass
+
+    def cancel(self):
+        pass
+
+
+def test_what_a_dead_helper_claimed_is_computed_here(paper_design):
+    """A trade-off whose helper claimed a bound and died still has every row, the same as one
+    computed in this process alone."""
+    from dataclasses import replace
+
+    from workbench.solver.dsm.study import floor_tradeoff
+    from workbench.solver.inverse.redefinition import RedefinitionCache
+
+    d = paper_design.with_changes(
+        dsm=replace(paper_design.dsm, homotopy_steps=2),
+        simulation=replace(paper_design.simulation, duration=0.15),
+    )
+    helpers = []
+
+    def spawn(fn, *args):
+        helpers.append(_DeadHelper(fn, *args))
+        return helpers[-1]
+
+    rows = floor_tradeoff(d, [1.2], spawn=spawn, cache=RedefinitionCache())
+    alone = floor_tradeoff(d, [1.2], cache=RedefinitionCache())
+    assert helpers and helpers[0].took is not None
+    for row in rows + alone:
+        row.pop("seconds")
+    assert rows == alone and all(r["success"] for r in rows)

@@ -27,14 +27,23 @@ import numpy as np
 from ..model.assembly import assemble
 from ..model.design import FeederDesign
 from ..model.reference import Reference
-from ..yardsticks.limits import design_floor, floor_gradient
-from .damped import DampedModel, damped_model, drive_force_ms, uniformity_residual
+from ..yardsticks.limits import design_floor
+from .damped import (
+    DampedModel,
+    damped_model,
+    drive_force_ms,
+    uniformity_cost,
+    uniformity_residual,
+)
 from .homotopy import DSMResult, DSMStep, active_bounds, homotopy_modification, modified_design
 from .problem import modification_basis
+from .scaled import floor_margin, floor_ratio, scaled_objective
 
 __all__ = [
     "floor_constrained_modification",
     "force_reduced_modification",
+    "objective_optima",
+    "refined_modification",
     "structural_modification",
     "uniformity_modification",
 ]
@@ -70,135 +79,59 @@ def structural_modification(
         The modified design (Eq. 22), every step (the refinements' with their ``stage``) and
         the refinements' figures in ``comparison``.
     """
+    optima, model = objective_optima(
+        design, (design.dsm.objective,), steps=steps, callback=callback, max_nfev=max_nfev
+    )
+    return refined_modification(design, optima[design.dsm.objective], model)
+
+
+def objective_optima(
+    design: FeederDesign,
+    objectives,
+    *,
+    steps: int | None = None,
+    callback=None,
+    max_nfev: int | None = None,
+) -> tuple[dict, DampedModel]:
+    """The optimum of each objective in ``objectives`` before the refinements, one homotopy
+    for all (Eq. 23: the start of both), and the damped model the refinements use.
+
+    Designs that differ only in their DSM settings share these (nothing here reads
+    ``dsm.objective`` or the refinements' settings): ``refined_modification`` then takes each
+    design on from them.
+
+    Returns
+    -------
+    optima : dict
+        objective -> DSMResult (``"eq21"`` the homotopy's, ``"uniformity"``
+        ``uniformity_modification``'s).
+    model : DampedModel
+    """
     ref = Reference(design.reference)
     basis = modification_basis(design, assemble(design))
     eq21 = homotopy_modification(
         design, steps=steps, callback=callback, max_nfev=max_nfev, ref=ref, basis=basis
     )
     model = damped_model(design, eq21.problem, ref=ref, basis=basis)
-    res = eq21 if design.dsm.objective == "eq21" else uniformity_modification(design, eq21, model)
+    optima = {
+        obj: eq21 if obj == "eq21" else uniformity_modification(design, eq21, model)
+        for obj in objectives
+    }
+    return optima, model
+
+
+def refined_modification(design: FeederDesign, res: DSMResult, model: DampedModel) -> DSMResult:
+    """``res`` (an ``objective_optima`` of ``design`` or of a design that differs from it only
+    in its DSM settings) with the refinements ``design``'s settings ask for: the floor bound
+    (``floor_constrained_modification``), then the least drive force
+    (``force_reduced_modification``).  The modified design carries ``design``'s settings."""
+    if res.design.dsm != design.dsm:  # the same changes, on this design
+        res = replace(res, **modified_design(design, model.system, res.p))
     if design.dsm.max_floor_ratio is not None:
         res = floor_constrained_modification(design, res, design.dsm.max_floor_ratio, model)
     if design.dsm.reduce_forces:
         res = force_reduced_modification(design, res, design.dsm.cost_slack, model)
     return res
-
-
-def _uniformity_cost(model: DampedModel, eq21_cost_at_zero: float):
-    """p -> s_u * uniformity_residual(p) + |Lambda p|^2, with s_u making the uniformity term
-    equal to Eq. 21's residual term at p = 0 (so Omega and Lambda keep their meaning)."""
-    u0 = uniformity_residual(model, np.zeros(model.n_p))
-    s_u = eq21_cost_at_zero / u0 if u0 > 0 else 1.0
-
-    def cost(p, grad=False):
-        reg = float(np.sum((model.Lambda * p) ** 2))
-        if not grad:
-            return s_u * uniformity_residual(model, p) + reg
-        u, gu = uniformity_residual(model, p, grad=True)
-        return s_u * u + reg, s_u * gu + 2.0 * model.Lambda**2 * p
-
-    return cost
-
-
-def _bounded_gradient(f, y, h: float = 1e-6):
-    """Finite differences in [0, 1]^n: central inside, one-sided at a bound."""
-    y = np.clip(y, 0.0, 1.0)
-    g = np.empty(len(y))
-    for i in range(len(y)):
-        a, b = max(y[i] - h, 0.0), min(y[i] + h, 1.0)
-        ya, yb = y.copy(), y.copy()
-        ya[i], yb[i] = a, b
-        g[i] = (f(yb) - f(ya)) / (b - a)
-    return g
-
-
-def _scaled_objective(model: DampedModel, first: DSMResult, lo, span):
-    """The objective ``first`` minimised (Eq. 21 with the unassigned amplitudes at their best,
-    or the uniformity cost) over y in [0, 1]^n (p = lo + y span), divided by its value at
-    p = 0, with its gradient (Eq. 21: the partial one in p, by the envelope theorem; the
-    uniformity cost: finite differences).  Returns (fun, jac, scale)."""
-    prob = model.problem
-    ucost = _uniformity_cost(model, first.cost_initial) if first.objective == "uniformity" else None
-    scale = 1.0 / max(first.cost_initial, 1e-300)
-    memo = {}
-
-    def objective(y):
-        key = y.tobytes()  # SLSQP asks for the value and the gradient at the same point
-        if key not in memo:
-            p = lo + y * span
-            if ucost is not None:
-                memo[key] = (scale * ucost(p), None)
-            else:
-                x, c = prob.best_unassigned(p)
-                r, J = prob.residual(x, 1.0)
-                memo[key] = (scale * c, scale * 2.0 * (r @ J[:, : prob.n_p]) * span)
-            if len(memo) > 64:
-                memo.pop(next(iter(memo)))
-        return memo[key]
-
-    def fun(y):
-        return objective(y)[0]
-
-    def jac(y):
-        g = objective(y)[1]
-        return g if g is not None else _bounded_gradient(fun, y)
-
-    return fun, jac, scale
-
-
-def _floor_ratio(design: FeederDesign, ref: Reference, p, floor0: float) -> float:
-    """The floor of the design at p over the original's ``floor0``."""
-    modified = design.with_modification(p)
-    return design_floor(assemble(modified), modified, ref).rms / floor0
-
-
-def _floor_margin(
-    design: FeederDesign, ref: Reference, ratio: float, floor0: float, lo, span, model=None
-):
-    """y -> ratio - (floor of the design at p = lo + y span) / floor0: >= 0 within the bound,
-    and, with ``model`` (its modification basis and Rayleigh coefficients), the margin's
-    analytic gradient in y (``limits.floor_gradient``: the zeros' and directions'
-    sensitivities).  Returns (margin, margin_jac); margin_jac is None without ``model``.
-
-    Remembers the margins by y's bytes: SLSQP asks for the margin at the point whose gradient
-    it asks next (the gradient's floor is the same computation, so it is kept as well)."""
-    memo: dict[bytes, float] = {}
-
-    def keep(key, v):
-        memo[key] = v
-        if len(memo) > 256:
-            memo.pop(next(iter(memo)))
-        return v
-
-    def margin(y):
-        yc = np.clip(np.asarray(y, float), 0.0, 1.0)
-        key = yc.tobytes()
-        v = memo.get(key)
-        if v is None:
-            v = keep(key, ratio - _floor_ratio(design, ref, lo + yc * span, floor0))
-        return v
-
-    if model is None:
-        return margin, None
-
-    def margin_jac(y):
-        yc = np.clip(np.asarray(y, float), 0.0, 1.0)
-        modified = design.with_modification(lo + yc * span)
-        fl, grad = floor_gradient(
-            assemble(modified),
-            model.basis.dM,
-            model.basis.dK,
-            model.alpha,
-            model.beta,
-            modified.outputs,
-            ref.gains(modified.outputs),
-            ref,
-            modified.simulation.duration,
-        )
-        keep(yc.tobytes(), ratio - fl.rms / floor0)
-        return -grad * span / floor0
-
-    return margin, margin_jac
 
 
 def floor_constrained_modification(
@@ -244,7 +177,7 @@ def floor_constrained_modification(
                 "floor": {"original": floor0, "modified": 0.0, "bound_ratio": ratio},
             },
         )
-    r_first = _floor_ratio(design, model.ref, first.p, floor0)
+    r_first = floor_ratio(design, model.ref, first.p, floor0)
     info = {"original": floor0, "unconstrained_ratio": r_first, "bound_ratio": ratio}
     if r_first <= ratio:
         return replace(
@@ -257,8 +190,8 @@ def floor_constrained_modification(
     lo, hi = prob.lower, prob.upper
     span = np.where(hi > lo, hi - lo, 1.0)
     zero = np.zeros(prob.n_p)
-    fun, jac, scale = _scaled_objective(model, first, lo, span)
-    margin, margin_jac = _floor_margin(design, model.ref, ratio, floor0, lo, span, model)
+    fun, jac, scale, _ = scaled_objective(model, first, lo, span)
+    margin, margin_jac = floor_margin(design, model.ref, ratio, floor0, lo, span, model)
 
     best = None
     ends = []
@@ -292,7 +225,7 @@ def floor_constrained_modification(
         msg = f"floor within {ratio:g} x the original's (SLSQP: {r.message})"
     x, c_final = prob.best_unassigned(p)
     mod = modified_design(design, model.system, p)
-    r_final = _floor_ratio(design, model.ref, p, floor0)
+    r_final = floor_ratio(design, model.ref, p, floor0)
     step = DSMStep(
         1.0,
         float(best[0] / scale) if best else c_final,
@@ -359,7 +292,7 @@ def force_reduced_modification(
     prob = first.problem
     lo, hi = prob.lower, prob.upper
     span = np.where(hi > lo, hi - lo, 1.0)
-    fun, jac, scale = _scaled_objective(model, first, lo, span)
+    fun, jac, scale, partials = scaled_objective(model, first, lo, span)
     y0 = np.clip((first.p - lo) / span, 0.0, 1.0)
     c0 = fun(y0)
     ms = drive_force_ms(model)
@@ -367,10 +300,13 @@ def force_reduced_modification(
 
     # the variables the objective hardly sees: moving one across its whole range changes the
     # objective by less than the slack (curvature from differences of its gradient)
-    curv = np.empty(prob.n_p)
+    curv, pairs = np.empty(prob.n_p), []
     for i, e in enumerate(np.eye(prob.n_p)):
-        yp, ym = np.clip(y0 + 1e-4 * e, 0.0, 1.0), np.clip(y0 - 1e-4 * e, 0.0, 1.0)
-        curv[i] = (jac(yp)[i] - jac(ym)[i]) / (yp[i] - ym[i])
+        pairs += [(np.clip(y0 + 1e-4 * e, 0.0, 1.0), i), (np.clip(y0 - 1e-4 * e, 0.0, 1.0), i)]
+    slopes = partials(pairs)
+    for i in range(prob.n_p):
+        (yp, _), (ym, _) = pairs[2 * i], pairs[2 * i + 1]
+        curv[i] = (slopes[2 * i] - slopes[2 * i + 1]) / (yp[i] - ym[i])
     flat = np.flatnonzero(0.5 * np.abs(curv) + np.abs(jac(y0)) <= slack * c0)
     info = {"before": f0, "slack": slack, "variables": [prob.names[i] for i in flat]}
     if flat.size == 0:
@@ -396,14 +332,15 @@ def force_reduced_modification(
     def keep(a):  # >= 0: the objective within the slack, in units of the slack
         return 1.0 - (fun(full(a)) - c0) / (slack * c0)
 
-    cons = [{"type": "ineq", "fun": keep, "jac": lambda a: -jac(full(a))[flat] / (slack * c0)}]
+    def keep_jac(a):
+        return -partials([(full(a), i) for i in flat]) / (slack * c0)
+
+    cons = [{"type": "ineq", "fun": keep, "jac": keep_jac}]
     ratio = design.dsm.max_floor_ratio
     if ratio is not None:
         floor0 = design_floor(model.system, design, model.ref).rms
         if floor0 > 0.0:
-            margin_y, margin_jac_y = _floor_margin(
-                design, model.ref, ratio, floor0, lo, span, model
-            )
+            margin_y, margin_jac_y = floor_margin(design, model.ref, ratio, floor0, lo, span, model)
 
             def margin(a):
                 return margin_y(full(a))
@@ -499,7 +436,7 @@ def uniformity_modification(design: FeederDesign, eq21: DSMResult, model: Damped
     zero = np.zeros(prob.n_p)
     u0 = uniformity_residual(model, zero)
     span = prob.scale()[: prob.n_p]
-    ucost = _uniformity_cost(model, eq21.cost_initial)
+    ucost = uniformity_cost(model, eq21.cost_initial)
 
     def cost(y):
         c, g = ucost(y * span, grad=True)

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from ..model.assembly import MechanicalSystem, assemble
@@ -15,10 +17,11 @@ from ..yardsticks.periodic import (
     harmonics_for_tolerance,
     periodic_inverse_forces,
 )
+from .damped import DampedModel
 from .homotopy import DSMResult, modified_design
-from .modification import structural_modification
+from .modification import objective_optima, refined_modification, structural_modification
 
-__all__ = ["select_modification"]
+__all__ = ["SharedSelection", "select_modification", "select_shared", "shared_selection"]
 
 
 def limit_nonuniformity(
@@ -80,10 +83,27 @@ def _uniformity_measures(design: FeederDesign, system: MechanicalSystem, ref: Re
 
 def _candidate(design: FeederDesign, ref: Reference, callback=None):
     """One objective's modification and the uniformity it gives (``select_modification``)."""
-    res = structural_modification(design, callback=callback)
+    return _measured(structural_modification(design, callback=callback), ref)
+
+
+def _measured(res: DSMResult, ref: Reference):
+    """``res``, the uniformity its modified design gives and that design's limit."""
     # the modified design: its own assembly, the same reference settings
     measure, limit = _uniformity_measures(res.design, assemble(res.design), ref)
     return res, measure, limit
+
+
+def _objective_designs(design: FeederDesign) -> list:
+    """``design`` for each objective the selection tries: its own, then the other of "eq21"
+    and "uniformity"."""
+    from dataclasses import replace
+
+    own = design.dsm.objective
+    return [design] + [
+        replace(design, dsm=replace(design.dsm, objective=o))
+        for o in ("eq21", "uniformity")
+        if o != own
+    ]
 
 
 def select_modification(
@@ -117,17 +137,9 @@ def select_modification(
     record : dict
         The measures of the original and of every candidate, the winner and why.
     """
-    from dataclasses import replace
-
-    own = design.dsm.objective
-    objectives = (own, *[o for o in ("eq21", "uniformity") if o != own])
     system, ref = assemble(design), Reference(design.reference)
-    base_measure, base_limit = _uniformity_measures(design, system, ref)
-    candidates, results = [], []
-    designs = [
-        design if obj == own else replace(design, dsm=replace(design.dsm, objective=obj))
-        for obj in objectives
-    ]
+    base = _uniformity_measures(design, system, ref)
+    designs = _objective_designs(design)
     helpers = [spawn(_candidate, d, ref) for d in designs[1:]] if spawn is not None else []
     try:
         first = _candidate(designs[0], ref, callback)
@@ -136,14 +148,67 @@ def select_modification(
             h.cancel()
         raise
     outcomes = [first] + [h.result() for h in helpers]
-    for i, obj in enumerate(objectives):
-        res, measure, limit = (
-            outcomes[i] if i < len(outcomes) else _candidate(designs[i], ref, None)
-        )
+    outcomes += [_candidate(d, ref, None) for d in designs[len(outcomes) :]]
+    return _chosen(design, system, designs, outcomes, base)
+
+
+@dataclass(frozen=True)
+class SharedSelection:
+    """What ``select_modification`` computes alike for designs that differ only in their NMP
+    floor bound (a trade-off's): the original's assembly, reference and measures, each
+    objective's optimum before the refinements (one homotopy) and the damped model."""
+
+    key: str  # the content hash of the designs without their floor bound
+    system: MechanicalSystem
+    ref: Reference
+    base: tuple  # the original's (periodic_nonuniformity, limit_nonuniformity)
+    optima: dict
+    model: DampedModel
+
+
+def shared_selection(design: FeederDesign) -> SharedSelection:
+    """The ``SharedSelection`` of ``design`` and of every design that differs from it only in
+    ``dsm.max_floor_ratio``."""
+    system, ref = assemble(design), Reference(design.reference)
+    base = _uniformity_measures(design, system, ref)
+    optima, model = objective_optima(design, [d.dsm.objective for d in _objective_designs(design)])
+    return SharedSelection(
+        content_hash(design.with_floor_ratio(None)), system, ref, base, optima, model
+    )
+
+
+def select_shared(shared: SharedSelection, design: FeederDesign) -> tuple[DSMResult, dict]:
+    """``select_modification(design)``, the same numbers, from the ``shared_selection`` of a
+    design that differs from it only in its floor bound: only the refinements and the
+    candidates' measures are its own.
+
+    Raises
+    ------
+    ValueError
+        ``design`` differs from the shared one in more than the floor bound.
+    """
+    if content_hash(design.with_floor_ratio(None)) != shared.key:
+        raise ValueError("design: it may differ from the shared one only in dsm.max_floor_ratio")
+    designs = _objective_designs(design)
+    outcomes = [
+        _measured(refined_modification(d, shared.optima[d.dsm.objective], shared.model), shared.ref)
+        for d in designs
+    ]
+    return _chosen(design, shared.system, designs, outcomes, shared.base)
+
+
+def _chosen(design, system, designs, outcomes, base) -> tuple[DSMResult, dict]:
+    """The best of the candidates ``outcomes`` (one per objective design in ``designs``)
+    against the original's measures ``base``: ``select_modification``'s (dsm, record)."""
+    from dataclasses import replace
+
+    base_measure, base_limit = base
+    candidates, results = [], []
+    for d, (res, measure, limit) in zip(designs, outcomes, strict=True):
         results.append(res)
         candidates.append(
             {
-                "objective": obj,
+                "objective": d.dsm.objective,
                 "nonuniformity_rms": measure,
                 "limit": limit,
                 "cost_final": res.cost_final,

@@ -8,8 +8,13 @@ own figures stand beside ours.
 
 from __future__ import annotations
 
+import os
 import time
-from dataclasses import dataclass
+import weakref
+from collections import OrderedDict
+from dataclasses import dataclass, replace
+
+import numpy as np
 
 from ..model.content import content_hash
 from ..model.design import FeederDesign
@@ -17,7 +22,7 @@ from ..model.schema import DesignError
 from ..pipeline.executor import Handle, Spawn
 from ..pipeline.solving import METHODS, SolveResult, solve
 from .homotopy import DSMResult
-from .selection import cached_selection, limit_nonuniformity, select_modification
+from .selection import cached_selection, limit_nonuniformity, select_shared, shared_selection
 from .tables import distance_rows, table1, table2
 
 __all__ = ["StudyResult", "floor_tradeoff", "run_study"]
@@ -81,6 +86,40 @@ def _cached_half(cache, design, methods, limit, starts: Spawn | None = None):
 def _with_cache(cache) -> dict:
     """``_half``'s cache keyword, only when there is a cache."""
     return {} if cache is None else {"cache": cache}
+
+
+def _figures(res: SolveResult) -> SolveResult:
+    """``res`` with its figures (metrics, steady state, floor) but not its series: what a
+    trade-off's rows read (a solve's series are some 20 MB, a helper's cross a pipe)."""
+    m = res.metrics
+    if m is not None:
+        m = replace(m, t=np.zeros(0), error_series=np.zeros((0, len(m.labels))), histories={})
+    return replace(res, reference=None, inversion=None, simulation=None, desired={}, metrics=m)
+
+
+# the last causal solves' figures (``_figures``) by the cache their caller keeps (a dashboard
+# worker's) and the design's content: a solve is a function of its design, so a trade-off
+# after a study solves neither its original nor its unbounded modification again
+_SOLVED: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+SOLVED = 8
+
+
+def _remember(cache, design: FeederDesign, res: SolveResult) -> SolveResult:
+    """``_figures(res)``, kept for ``_recall`` while the caller keeps ``cache``."""
+    res = _figures(res)
+    if cache is not None:
+        memo = _SOLVED.setdefault(cache, OrderedDict())
+        memo[content_hash(design)] = res
+        memo.move_to_end(content_hash(design))
+        while len(memo) > SOLVED:
+            memo.popitem(last=False)
+    return res
+
+
+def _recall(cache, design: FeederDesign) -> SolveResult | None:
+    """The figures of ``design``'s causal solve kept with ``cache`` (``_remember``), or None."""
+    memo = _SOLVED.get(cache) if cache is not None else None
+    return None if memo is None else memo.get(content_hash(design))
 
 
 def run_study(
@@ -155,14 +194,7 @@ def run_study(
     if modification is None:
         modification = cached_selection(design, cache, callback, spawn)
     dsm, selection = modification[0], dict(modification[1])  # (a copy: the run adds to it)
-    lim_o = selection["original_limit"]
-    lim_m = (
-        lim_o
-        if selection["kept_original"]
-        else next(
-            c["limit"] for c in selection["candidates"] if c["objective"] == selection["winner"]
-        )
-    )
+    lim_o, lim_m = _limits(selection)
     cache_o = cache_m = cache
     helper: Handle | None = None
     if spawn is not None:
@@ -186,7 +218,26 @@ def run_study(
     else:
         half, added = helper.result()
         cache_m.absorb(added)
-    modified, limit_m, others_m = half
+    if cache is not None:
+        _remember(cache, design, original)
+        _remember(cache, dsm.design, half[0])
+    return _tabulate(design, dsm, selection, (original, limit_o, others_o), half, methods, t0)
+
+
+def _limits(selection: dict) -> tuple[float, float]:
+    """The original's and the chosen modification's uniformity limits, as the DSM's selection
+    measured them."""
+    lim_o = selection["original_limit"]
+    if selection["kept_original"]:
+        return lim_o, lim_o
+    win = selection["winner"]
+    return lim_o, next(c["limit"] for c in selection["candidates"] if c["objective"] == win)
+
+
+def _tabulate(design, dsm, selection, half_o, half_m, methods, t0) -> StudyResult:
+    """The study of ``design`` from its DSM, selection and both designs' halves (``_half``)."""
+    original, limit_o, others_o = half_o
+    modified, limit_m, others_m = half_m
     t1 = table1(design, dsm)
     t2 = table2(original, modified) if original.success and modified.success else []
     others = {m: (others_o[m], others_m[m]) for m in others_o}
@@ -236,28 +287,47 @@ TRADEOFF_KEYS = (
 )
 
 
-def _select_pair(designs, i, chosen, spawn: Spawn | None, cache=None) -> None:
-    """``chosen[i]`` and, through ``spawn`` beside it, ``chosen[i + 1]``: the DSM of each
-    bound depends on its design alone (not on the redefinitions' cache), so the next one can
-    run on the other core; the same code on the same inputs, so the sequential numbers."""
-    kept = hasattr(cache, "get_selection")
+class _Claims:
+    """Indices handed out once each, in the given order, to this process and to a helper
+    forked after it was made: two bytes each in a pipe whose write end is closed at once, so
+    a read never waits (an empty pipe reads as its end) and no index is read twice."""
 
-    def seen(d):
-        return kept and cache.has_selection(content_hash(d))
+    MAX = 4096  # two bytes each, well within a pipe's buffer (written before anyone reads)
 
-    helper: Handle | None = None
-    if spawn and i + 1 < len(designs) and not seen(designs[i + 1]) and not seen(designs[i]):
-        helper = spawn(select_modification, designs[i + 1])
-    try:
-        chosen[i] = cached_selection(designs[i], cache)
-    except BaseException:
-        if helper is not None:
-            helper.cancel()
-        raise
-    if helper is not None:
-        chosen[i + 1] = helper.result()
-        if kept:
-            cache.put_selection(content_hash(designs[i + 1]), chosen[i + 1])
+    def __init__(self, order):
+        self.fd, w = os.pipe()
+        try:
+            os.write(w, b"".join(int(i).to_bytes(2, "big") for i in order))
+        finally:
+            os.close(w)
+
+    def __iter__(self):
+        while len(got := os.read(self.fd, 2)) == 2:
+            yield int.from_bytes(got, "big")
+
+    def close(self) -> None:
+        os.close(self.fd)
+
+
+def _bounds_work(cache, design, items, claims, starts: Spawn | None = None, shared=None):
+    """One process's share of a trade-off of ``design``: for each index it claims of
+    ``items`` (``(design, selection)``), the selection (when it is None, ``select_shared``
+    from ``shared``, computed here on the first need: each process computes its own beside
+    the other) and the figures of the modified design's causal solve (``_recall``'s when
+    kept); also the cache entries they added (a forked helper's cache is a copy: the parent
+    stores them) and ``shared``."""
+    held = cache.keys() if cache is not None else ()
+    out = []
+    for i in claims:
+        d, sel = items[i]
+        if sel is None:
+            shared = shared if shared is not None else shared_selection(design)
+            sel = select_shared(shared, d)
+        res = _recall(cache, sel[0].design)
+        if res is None:
+            res = _figures(solve(sel[0].design, spawn=starts, **_with_cache(cache)))
+        out.append((i, sel, res))
+    return out, (cache.entries(exclude=held) if cache is not None else []), shared
 
 
 def floor_tradeoff(
@@ -283,30 +353,82 @@ def floor_tradeoff(
         The bounds; ``None`` is the unbounded objective.  Every bound is checked before the
         first study.
     callback : callable, optional
-        ``callback(i, ratio, study)`` after each study.
+        ``callback(i, ratio, study)`` once every bound is done, one study after the other
+        (its solves carry their figures, not their series).
     spawn, starts_spawn : Spawn, optional
-        Passed to ``run_study``; ``spawn`` also computes the next bound's DSM beside this one's.
+        ``spawn`` forks a helper that takes bounds (each one's DSM, then its modified design's
+        solve), heaviest first, as this process does, whichever is free first
+        (``starts_spawn`` is the helper's solves' ``spawn``, as in ``run_study``); the same
+        numbers as one after the other.
     cache : RedefinitionCache, optional
-        The redefinitions' (``run_study``); the original design is the same for every bound,
-        so it is solved once.
+        The redefinitions' and the DSM selections' (``run_study``).  What the bounds share is
+        computed once: the original design's solve (a bound changes only its DSM settings,
+        which a solve never reads), and the DSM's homotopy, the objectives' optima and the
+        original's measures (``selection.shared_selection``).
 
     Returns
     -------
     list of dict
         One row per bound.
     """
-    bounded = [
-        design.with_floor_ratio(r) for r in ratios
-    ]  # every bound checked before the first study
+    t0 = time.perf_counter()
+    # every bound checked before the first study
+    bounded = [design.with_floor_ratio(r) for r in ratios]
+    if not bounded:
+        return []
+    kept = hasattr(cache, "get_selection")
+    keys = [content_hash(d) for d in bounded]
+    distinct = dict(zip(keys, bounded, strict=True))  # a bound given twice is computed once
+    known = {k: cache.get_selection(k) if kept else None for k in distinct}
+    items = [(d, known[k]) for k, d in distinct.items()]
+    # each bound's DSM and modified design in one process: this one (which solves the original
+    # first: the same design for every bound, a solve never reads the DSM settings) or a helper
+    # beside it; what the bounds' DSMs share is computed once in each (``shared_selection``)
+    original = _recall(cache, design)
+
+    def weight(sel):
+        return 5.0 if sel is None else (0.0 if _recall(cache, sel[0].design) else 1.0)
+
+    # the heaviest first (a DSM to compute, then a solve, then what is kept), each claimed by
+    # whichever of this process and the helper is free first
+    order = sorted(range(len(items)), key=lambda i: -weight(items[i][1]))
+    work = [i for i in order if weight(items[i][1]) > 0]
+    claims = _Claims(order if len(order) <= _Claims.MAX else [])
+    helper: Handle | None = None
+    try:
+        if spawn is not None and (len(work) > 1 or (work and original is None)):
+            helper = spawn(_bounds_work, cache, design, items, claims, starts_spawn)
+        if original is None:
+            original = _figures(solve(design, **_with_cache(cache)))
+        got, _, shared = _bounds_work(cache, design, items, claims)
+        if helper is not None:
+            helper.parent_idle()
+            more, added, _ = helper.result()
+            if cache is not None:
+                cache.absorb(added)
+            got += more
+    except BaseException:
+        if helper is not None:
+            helper.cancel()
+        raise
+    finally:
+        claims.close()
+    # what a helper claimed and did not give back (it died), or beyond the claims: done here
+    missing = sorted(set(range(len(items))) - {i for i, _, _ in got})
+    got += _bounds_work(cache, design, items, missing, shared=shared)[0]
+    _remember(cache, design, original)
+    done = {}
+    for i, chosen, res in got:
+        d, sel = items[i]
+        done[content_hash(d)] = (chosen, _remember(cache, chosen[0].design, res))
+        if kept and sel is None:
+            cache.put_selection(content_hash(d), chosen)
     rows = []
-    chosen = [None] * len(bounded)  # select_modification of each bound, two at a time
-    for i, (r, d) in enumerate(zip(ratios, bounded, strict=True)):
-        if chosen[i] is None:
-            _select_pair(bounded, i, chosen, spawn, cache)
-        st = run_study(
-            d, spawn=spawn, cache=cache, modification=chosen[i], starts_spawn=starts_spawn
-        )
-        chosen[i] = None
+    for i, (r, d, k) in enumerate(zip(ratios, bounded, keys, strict=True)):
+        (dsm, selection), modified = done[k]
+        lim_o, lim_m = _limits(selection)
+        half_o = (replace(original, design=d), lim_o, {})
+        st = _tabulate(d, dsm, dict(selection), half_o, (modified, lim_m, {}), (), t0)
         if callback is not None:
             callback(i, r, st)
         if not st.success:
