@@ -23,6 +23,7 @@ __all__ = [
     "noise_free",
     "scaled",
     "snap",
+    "times",
 ]
 
 # a figure below this share of the largest of its kind (every phi's error, say) is round-off:
@@ -121,3 +122,9 @@ def dsm_value(row: dict) -> float:
         return mod
     near = min((lo, hi), key=lambda b: abs(mod - b))
     return float(near) if abs(mod - near) <= SPAN_NOISE * abs(hi - lo) else mod
+
+
+def times(ratio) -> str:
+    """A floor ratio (the modified design's over the original's) as ``x1.42``; None: the
+    original design has no floor (0) to be a multiple of."""
+    return "no floor" if ratio is None else f"x{ratio:.2f}"

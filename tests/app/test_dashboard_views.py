@@ -86,6 +86,19 @@ def test_bounds_that_do_not_bind_are_named_and_their_points_share_one_label():
     html = tradeoff_html(rows)
     assert "x4 (inactive)" in html and "x3 (inactive)" in html and "x1.2 (inactive)" not in html
     assert "Inactive: x4, x3." in html
+    # a design without a floor (0: its imposed outputs can be tracked exactly) has no ratio
+    # for a bound to hold; every bound is then inactive, and the table says there is no floor
+    from workbench.format import times
+    from workbench.solver.dsm.study import _ratio
+
+    assert (_ratio(0.0, 0.0), _ratio(2.0, 1.0), times(None), times(1.416)) == (
+        None,
+        2.0,
+        "no floor",
+        "x1.42",
+    )
+    flat = [{**r, "floor_ratio": None} for r in rows]
+    assert inactive(flat) == ["x4", "x3", "x1.2"] and "<td>no floor</td>" in tradeoff_html(flat)
     plot = tradeoff_plot(rows).object
     labels = [r.source.data["label"] for r in plot.center if hasattr(r, "source")]
     assert labels and all(sorted(lab) == ["", "", "none, x4, x3", "x1.2"] for lab in labels)

@@ -6,7 +6,7 @@ import numpy as np
 import panel as pn
 from bokeh.models import ColumnDataSource, LabelSet
 
-from ..format import eng
+from ..format import eng, times
 from .plotting import PALETTE, fig
 
 __all__ = ["inactive", "ratios", "tradeoff_html", "tradeoff_plot"]
@@ -68,7 +68,7 @@ def tradeoff_html(rows):
             continue
         v = r["variation_pct"]
         body += (
-            f"<tr><td>{bound}</td><td>x{r['floor_ratio']:.2f}</td>"
+            f"<tr><td>{bound}</td><td>{times(r['floor_ratio'])}</td>"
             + "".join(f"<td>{v[k]:+.1f} %</td>" for k in keys)
             + "".join(f"<td>{eng(r['imposed_rms'][o], 'm')}</td>" for o in outs)
             + "</tr>"
@@ -90,13 +90,14 @@ def tradeoff_html(rows):
 
 def inactive(rows, rtol: float = 1e-6) -> list[str]:
     """The bounds (as labelled, ``x4``) that did not bind: the DSM's floor ratio is below them
-    (within ``rtol``), so the bounded study is the unbounded one."""
+    (within ``rtol``), or the original has no floor to bound against, so the bounded study is
+    the unbounded one."""
     return [
         f"x{r['max_floor_ratio']:g}"
         for r in rows
         if r["success"]
         and r["max_floor_ratio"] is not None
-        and r["floor_ratio"] < r["max_floor_ratio"] * (1 - rtol)
+        and (r["floor_ratio"] is None or r["floor_ratio"] < r["max_floor_ratio"] * (1 - rtol))
     ]
 
 

@@ -7,7 +7,7 @@ import sys
 import numpy as np
 
 from ..atomic import write_json_atomic
-from ..format import dsm_value, eng
+from ..format import dsm_value, eng, times
 from ..glossary import KIND_UNITS
 from ..modelfile import load_model
 from ..parsing import CliError
@@ -185,7 +185,7 @@ def cmd_tradeoff(args) -> int:
             continue
         v = row["variation_pct"]
         print(
-            f"  {bound:>6s}   x{row['floor_ratio']:5.2f}   "
+            f"  {bound:>6s}   {times(row['floor_ratio']):>8s}   "
             + " ".join(f"{v[k]:+6.1f}" for k in ("max_e_yt", "max_e_yni", "max_e_phi"))
             + "     "
             + " ".join(

@@ -447,7 +447,8 @@ def floor_tradeoff(
             {
                 "max_floor_ratio": r,
                 "success": True,
-                "floor_ratio": t2["floor_e_eta"]["modified"] / t2["floor_e_eta"]["original"],
+                # None: the original has no floor (0) for the modified one to be a multiple of
+                "floor_ratio": _ratio(t2["floor_e_eta"]["modified"], t2["floor_e_eta"]["original"]),
                 "dsm_cost": st.dsm.cost_final,
                 "variation_pct": {k: t2[k]["variation_pct"] for k in TRADEOFF_KEYS},
                 "imposed_rms": {o: st.modified.metrics.errors[o]["rms"] for o in design.outputs},
@@ -456,3 +457,8 @@ def floor_tradeoff(
             }
         )
     return rows
+
+
+def _ratio(modified: float, original: float) -> float | None:
+    """``modified / original``, or None when the original's floor is 0."""
+    return modified / original if original > 0.0 else None
