@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import replace
 
 import numpy as np
@@ -41,6 +42,9 @@ def motion_inversion(
     integrating the whole drive, but the time integration carries only the deviation, so an
     ill-conditioned Eq. 9 (a stiff, non-normal companion form) costs its relative accuracy
     on that small part alone."""
+    ab = rayleigh(system) if red.modes is not None else None
+    if ab is not None:
+        return _modal_inversion(system, part, design, ref, actual, red, t, ramp_periods, *ab)
     kw = dict(harmonics=red.drive_harmonics, ramp_periods=ramp_periods)
     n = system.n
     series = motion_drive(system, design, ref, actual, None, D=np.eye(n), with_desired=False, **kw)
@@ -76,19 +80,15 @@ def motion_inversion(
         out[:, on] = PU[0] @ ddzz[:, on] + PU[1] @ dzz[:, on] + PU[2] @ zz[:, on]
         return out
 
-    ab = rayleigh(system) if red.modes is not None else None
-    if ab is not None:
-        dev = _modal_deviation(system, part, red, rest, residual, t, *ab)
-    else:
-        dev = causal_inversion(
-            part,
-            red.fictitious_map,
-            red.internal,
-            rest,
-            t,
-            integrator=integrator,
-            unactuated=residual,
-        )
+    dev = causal_inversion(
+        part,
+        red.fictitious_map,
+        red.internal,
+        rest,
+        t,
+        integrator=integrator,
+        unactuated=residual,
+    )
     z, dz, ddz = zd_fn(t)
     F = [np.linalg.solve(part.B_A, QA.T @ X) for X in (system.M, system.C, system.K)]
     fd = F[0] @ ddz + F[1] @ dz + F[2] @ z  # Eq. 10 on z_d, rows of the actuated part only
@@ -105,90 +105,163 @@ def _sim_method(system) -> str:
     return "lifted" if system.n >= LIFTED_FROM else "blocked"
 
 
-def _modal_deviation(system, part, red, rest, residual, t, alpha: float, beta: float):
-    """Eq. 9 for the deviation in the assigned kernel's own modes (Rayleigh damping).
+def _modal_inversion(system, part, design, ref, actual, red, t, ramp_periods, alpha, beta):
+    """Eqs. 9, 6, 10 for the ramped exact motion plus the deviation in the assigned kernel's
+    own modes (Rayleigh damping), every map composed before it meets the samples.
 
-    With delta = N x + Pi e (N the kernel's eigenvectors, ``red.modes``; Pi a right inverse
-    of S~; e what the fictitious output must follow), the unactuated rows of Eq. 3 read
-    G (x'' + (alpha + beta W) x' + W x) = b with G = Q_U^T M N and W = diag(w): one scalar
-    second-order equation per mode, each discretized exactly (first-order hold) and run as
-    its own small recurrence.  The companion form of Eq. 9 mixes modes a million times apart
-    in speed (its eigenvectors' condition reaches 1e9 on long trays); the modes do not.
-    Exact in time whatever ``simulation.integrator`` (which the verification keeps)."""
+    With z = z_d + delta, delta = N x + Pi e (N the kernel's eigenvectors, ``red.modes``; Pi
+    a right inverse of S~; e = eta_des - S z_d what the fictitious output must follow), the
+    unactuated rows of Eq. 3 read G (x'' + (alpha + beta W) x' + W x) = b with G = Q_U^T M N,
+    W = diag(w) and b = -Q_U^T (M Pi e'' + C Pi e' + K Pi e) - r_U, r_U = Q_U^T (M z_d'' +
+    C z_d' + K z_d) while z_d ramps in: one scalar second-order equation per mode, each
+    discretized exactly (first-order hold) and run as its own recurrence (``modal_kernel``).
+    The companion form of Eq. 9 mixes modes a million times apart in speed (its eigenvectors'
+    condition reaches 1e9 on long trays); the modes do not.  Exact in time whatever
+    ``simulation.integrator`` (which the verification keeps).
+
+    Everything but the recurrences is linear in the series' columns w_q(t) cos(k w_F t),
+    w_q(t) sin(k w_F t) (``motion_drive``), in h, h', h'' of eta_des = g h and in the modes'
+    states, so the modal inputs, the forces (Eq. 10, actuated rows) and the planned motion are
+    each one product of those columns with a composed map: [u | f | z] = basis @ R, then
+    [f | z] += [x, x'] @ R_x."""
+    from ..inverse.discretization import exact_discretization
     from ..inverse.inversion import Inversion
+    from ..inverse.modal_kernel import harmonic_basis, mode_scan, pair_scan
 
+    t = np.asarray(t, float)
     h = float(t[1] - t[0])
-    na = part.n_a
+    n, na = system.n, part.n_a
     QA, QU = part.Q[:, :na], part.Q[:, na:]
-    M, C, K = system.M, system.C, system.K
+    mats = (system.K, system.C, system.M)  # by derivative order r = 0, 1, 2
+    S = actual.S
     St = red.S_tilde
     Pi = St.T @ np.linalg.inv(St @ St.T)
-    e, de, dde = rest(t)
-    # the small maps first: every product with a [n x len(t)] array is one thin product
-    b = -residual(t) - (QU.T @ M @ Pi) @ dde - (QU.T @ C @ Pi) @ de - (QU.T @ K @ Pi) @ e
     N, W = red.modes, red.modal_w
-    GM = QU.T @ M @ N
-    if np.abs(N.imag).max() == 0.0:  # every mode real: real arithmetic, a quarter the work
-        phi = np.linalg.solve(GM.real, b).astype(complex)
-    else:
-        phi = np.linalg.solve(GM, b.astype(complex))  # [N_U x len(t)]
-    # a real mode: its state [x, x']; a complex pair: the member with Im w > 0 alone, its
-    # state realified [Re x, Re x', Im x, Im x'] (the other member is its conjugate)
+    GMi = np.linalg.inv(QU.T @ system.M @ N)
     tol = 1e-12 * np.abs(W).max()
     real = np.array([j for j, w in enumerate(W) if abs(w.imag) <= tol], dtype=int)
     cplx = np.array([j for j, w in enumerate(W) if w.imag > tol], dtype=int)
-    xr, dxr = _mode_states(W[real].real, phi[real].real[:, :, None], alpha, beta, h)
-    uc = np.stack([phi[cplx].real, phi[cplx].imag], axis=2)
-    Xc, dXc = _mode_states(W[cplx], uc, alpha, beta, h)
-    xc, dxc = Xc[0] + 1j * Xc[1], dXc[0] + 1j * dXc[1]
-    wr, wc = W[real].real[:, None], W[cplx][:, None]
-    ddxr = phi[real].real - (alpha + beta * wr) * dxr - wr * xr
-    ddxc = phi[cplx] - (alpha + beta * wc) * dxc - wc * xc
-    Nr, Nc = N[:, real].real, 2.0 * N[:, cplx]  # a pair: N_j x_j plus its conjugate
-    F = [np.linalg.solve(part.B_A, QA.T @ X) for X in (M, C, K)]
+    nr, nc = len(real), len(cplx)
+    # the modal inputs u: Re of the real modes' G^-1 b, then Re and Im of a pair's member with
+    # Im w > 0 (the other member is its conjugate)
+    pair_rows = np.stack([GMi[cplx].real, GMi[cplx].imag], axis=1).reshape(2 * nc, GMi.shape[1])
+    Mphi = np.vstack([GMi[real].real, pair_rows])  # [nu x N_U], a pair's Re and Im adjacent
+    nu = nr + 2 * nc
+    # the modes' states X = [x | x'], x = [x_s of the real modes | Re x_s, Im x_s of each
+    # pair]; Re(Q x) = Re Q Re x - Im Q Im x for a pair (Q = 2 N_j: the member plus its
+    # conjugate)
+    Nfull = np.hstack([N[:, real], 2.0 * N[:, cplx]])
+    Zx, Dx, DDx = (np.zeros((n, 2 * nu)) for _ in range(3))  # z, z', z'' of delta from X
+    Nu = np.zeros((n, nu))  # z'' of delta from u (x'' = u - (alpha + beta w) x' - w x)
+    for i, j in enumerate(np.concatenate([real, cplx])):
+        Q, w = Nfull[:, i], W[j]
+        cdamp = alpha + beta * w
+        if i < nr:
+            Zx[:, i], Dx[:, nu + i], Nu[:, i] = Q.real, Q.real, Q.real
+            DDx[:, i], DDx[:, nu + i] = -(w.real * Q.real), -(cdamp.real * Q.real)
+        else:
+            o = nr + 2 * (i - nr)
+            Zx[:, o], Zx[:, o + 1] = Q.real, -Q.imag
+            Dx[:, nu + o], Dx[:, nu + o + 1] = Q.real, -Q.imag
+            Nu[:, o], Nu[:, o + 1] = Q.real, -Q.imag
+            Qw, Qc = Q * w, Q * cdamp
+            DDx[:, o], DDx[:, o + 1] = -Qw.real, Qw.imag
+            DDx[:, nu + o], DDx[:, nu + o + 1] = -Qc.real, Qc.imag
+    F = [np.linalg.solve(part.B_A, QA.T @ X) for X in mats]  # Eq. 10, actuated rows
+    I_PS = np.eye(n) - Pi @ S
+    A = [QU.T @ X @ Pi for X in mats]
+    PU = [QU.T @ X for X in mats]
+    g = ref.gains(design.outputs)
+    Pg = Pi @ g
 
-    def through(Amap, er, xr_, xc_):
-        """Amap (Pi e + N_r x_r + Re(N_c x_c)), the maps multiplied first (None: the motion)."""
-        P, R, Q = (Pi, Nr, Nc) if Amap is None else (Amap @ Pi, Amap @ Nr, Amap @ Nc)
-        return P @ er + R @ xr_ + Q.real @ xc_.real - Q.imag @ xc_.imag
+    def maps(on: bool):
+        """[u | f | z] from z_d^(r) (r = 0, 1, 2; ``on``: with the ramp's r_U) and from
+        h^(r), each [(nu + N_A + N) x N] and [(nu + N_A + N)]."""
+        Mz, Mh = [], []
+        for r in range(3):
+            Uz = Mphi @ (A[r] @ S - PU[r]) if on else Mphi @ (A[r] @ S)
+            Uh = -(Mphi @ (A[r] @ g))
+            fz = F[r] @ I_PS + F[2] @ Nu @ Uz
+            fh = F[r] @ Pg + F[2] @ Nu @ Uh
+            zz = I_PS if r == 0 else np.zeros((n, n))
+            zh = Pg if r == 0 else np.zeros(n)
+            Mz.append(np.vstack([Uz, fz, zz]))
+            Mh.append(np.concatenate([Uh, fh, zh]))
+        return Mz, np.array(Mh)  # Mh [3 x ncol]
 
-    # Eq. 10, its actuated rows only: the forces from the modes, never from dz', dz''
-    f = through(F[0], dde, ddxr, ddxc) + through(F[1], de, dxr, dxc) + through(F[2], e, xr, xc)
-    zp = through(None, e, xr, xc).T
-    return Inversion(t=t, f=f.T, q_U=zp @ QU, q_A=zp @ QA, z_planned=zp)
+    Rf = (F[0] @ Zx + F[1] @ Dx + F[2] @ DDx).T  # [2 nu x N_A]: f from X
+    Rz = Zx[:, :nu].T  # [nu x N]: z from x
+    s, derivs, fact = _drive_phasors(
+        system, design, ref, actual, ENVELOPE_TERMS, red.drive_harmonics
+    )
+    P = [Z / fact[j] for j, Z in enumerate(derivs)]
+    J = len(P)
+    nh = len(s)
+    Ts = ramp_seconds(design, ref, ramp_periods)
 
+    def right(Mz, Mh, weights):
+        """The right factor [2 nh Q + 3 x ncol] of the columns w_q cos, w_q sin (q < Q) and
+        h, h', h'': z_d^(r) = sum_j sum_a C(r, a) w^(j+a) g_j^(r-a), g_j^(r) = Re(E s^r P_j)
+        (E = e^{s t}), so the factor of w_q is sum over j + a = q of C(r, a) s^(r-a) P_j."""
+        blocks = []
+        for q in range(weights):
+            Cq = np.zeros((nh, Mz[0].shape[0]), complex)
+            for j in range(J):
+                a = q - j
+                for r in range(3):
+                    if 0 <= a <= r:
+                        Cq += math.comb(r, a) * ((s ** (r - a))[:, None] * P[j]) @ Mz[r].T
+            blocks += [Cq.real, -Cq.imag]
+        return np.vstack(blocks + [Mh])
 
-def _mode_states(w, u, alpha, beta, h):
-    """x, x' of the modes x'' + (alpha + beta w) x' + w x = u from rest, each mode exactly
-    discretized (first-order hold) and run as its own recurrence in one stacked scan.
-
-    ``w`` [S] real, or complex with the state realified; ``u`` [S x len(t) x m] (m = 1
-    real, 2 the real and imaginary parts).  Returns x, x' [S x len(t)], or for complex w
-    [2 x S x len(t)] each (real, imaginary)."""
-    from ..inverse.discretization import _scan_many, exact_discretization
-
-    S, K1, m = u.shape
-    if S == 0:
-        z = np.zeros((0, K1))
-        return (z, z) if m == 1 else (np.zeros((2, 0, K1)), np.zeros((2, 0, K1)))
-    n = 2 * m
-    Phi = np.empty((S, n, n))
-    G0 = np.empty((S, n, m))
-    G1 = np.empty((S, n, m))
-    for s, wj in enumerate(w):
+    nramp = int(np.searchsorted(t, Ts, side="left"))  # t < Ts: the ramp
+    nres = int(np.searchsorted(t, Ts * (1 + 1e-12), side="left"))  # the ramp's r_U acts
+    hh = ref.shape(t)
+    ncol = nu + na + n
+    Y = np.empty((len(t), ncol))
+    theta = ref.omega * t
+    cos1, sin1 = np.cos(theta), np.sin(theta)
+    segments = [(0, nramp, True, J + 2), (nramp, nres, True, 1), (nres, len(t), False, 1)]
+    for i0, i1, on, nq in segments:
+        if i1 <= i0:
+            continue
+        if nq > 1:
+            wts = np.stack([_envelope(t[i0:i1], m, Ts) for m in range(nq)], axis=1)
+        else:
+            wts = np.ones((i1 - i0, 1))
+        Mz, Mh = maps(on)
+        basis = np.empty((i1 - i0, 2 * nh * nq + 3))
+        harmonic_basis(cos1[i0:i1], sin1[i0:i1], wts, nh, basis)
+        for r in range(3):
+            basis[:, 2 * nh * nq + r] = hh[r][i0:i1]
+        np.matmul(basis, right(Mz, Mh, nq), out=Y[i0:i1])
+    # the modes' recurrences, driven by u = Y[:, :nu]
+    Phi = np.zeros((nr, 2, 2)), np.zeros((nc, 4, 4))
+    G0 = np.zeros((nr, 2)), np.zeros((nc, 4, 2))
+    G1 = np.zeros((nr, 2)), np.zeros((nc, 4, 2))
+    for i, j in enumerate(np.concatenate([real, cplx])):
+        pair = i >= nr
+        wj = W[j] if pair else W[j].real
         Ac = np.array([[0.0, 1.0], [-wj, -(alpha + beta * wj)]])
-        if m == 2:
-            A = np.block([[Ac.real, -Ac.imag], [Ac.imag, Ac.real]])
+        if pair:
+            Am = np.block([[Ac.real, -Ac.imag], [Ac.imag, Ac.real]])
             Bu = np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 0.0], [0.0, 1.0]])
         else:
-            A, Bu = Ac.real, np.array([[0.0], [1.0]])
-        d = exact_discretization(A, Bu, h, "foh")
-        Phi[s], G0[s], G1[s] = d.Phi, d.G0, d.G1
-    v = u[:, :-1] @ G0.transpose(0, 2, 1) + u[:, 1:] @ G1.transpose(0, 2, 1)
-    X = _scan_many(Phi, v, np.zeros((S, n)), 32)  # [S x len(t) x n]; long blocks suit tiny n
-    if m == 1:
-        return X[:, :, 0], X[:, :, 1]
-    return X[:, :, [0, 2]].transpose(2, 0, 1), X[:, :, [1, 3]].transpose(2, 0, 1)
+            Am, Bu = Ac.real, np.array([[0.0], [1.0]])
+        d = exact_discretization(Am, Bu, h, "foh")
+        b, k = int(pair), i - nr if pair else i
+        Phi[b][k], G0[b][k], G1[b][k] = (
+            d.Phi,
+            d.G0.reshape(G0[b][k].shape),
+            d.G1.reshape(G1[b][k].shape),
+        )
+    X = np.empty((len(t), 2 * nu))
+    mode_scan(Phi[0], G0[0], G1[0], Y[:, :nr], X[:, :nr], X[:, nu : nu + nr])
+    pair_scan(Phi[1], G0[1], G1[1], Y[:, nr:nu], X[:, nr:nu], X[:, nu + nr :])
+    f = Y[:, nu : nu + na] + X @ Rf
+    zp = Y[:, nu + na :] + X[:, :nu] @ Rz
+    q = zp @ part.Q
+    return Inversion(t=t, f=f, q_U=q[:, na:], q_A=q[:, :na], z_planned=zp)
 
 
 # d^j z*/ds^j, j = 1..ENVELOPE_TERMS, in the soft start's motion (``motion_drive``): one term
@@ -204,6 +277,35 @@ def ramp_seconds(design: FeederDesign, ref: Reference, ramp_periods: float | Non
         return ref.soft_start
     ramp = design.yardsticks.ramp_periods if ramp_periods is None else ramp_periods
     return ramp * ref.period
+
+
+def _drive_phasors(system, design, ref, actual, terms, harmonics):
+    """s_k = j k w_F (k = 0..K) and d^j z*/ds^j (s_k) [K+1 x N], j = 0..``terms``, with the
+    factorials j! (``motion_drive``'s series)."""
+    K = harmonics or min(harmonics_for_tolerance(ref, design.yardsticks.tolerance), 400)
+    orders = np.arange(K + 1)  # consecutive: the series' exponentials by recurrence
+    s = harmonic_s(ref.omega, orders)
+    E = ref.phasors(design.outputs, orders)
+    dw_ = min(1.0, 5e-3 * ref.omega)  # finite-difference step along the imaginary axis [rad/s]
+    zs = [exact_inverse(system, actual.S, s + 1j * m * dw_, E)[1] for m in (-2, -1, 0, 1, 2)]
+    # d^j/ds^j = (-i)^j d^j/domega^j, five-point stencils
+    d1 = (zs[0] - 8 * zs[1] + 8 * zs[3] - zs[4]) / (12 * dw_)
+    d2 = (-zs[0] + 16 * zs[1] - 30 * zs[2] + 16 * zs[3] - zs[4]) / (12 * dw_**2)
+    d3 = (-zs[0] + 2 * zs[1] - 2 * zs[3] + zs[4]) / (2 * dw_**3)
+    derivs = [zs[2], -1j * d1, -d2, 1j * d3][: terms + 1]
+    return s, derivs, [1.0, 1.0, 2.0, 6.0]
+
+
+# the quintic 10u^3 - 15u^4 + 6u^5 and its derivatives in u
+_QUINTIC = [np.polynomial.Polynomial([0, 0, 0, 10, -15, 6]).deriv(m) for m in range(6)]
+
+
+def _envelope(t, m, Ts):
+    """d^m w / dt^m of the soft start's envelope (w = 1 after the ramp, 0 before)."""
+    u = np.clip(t / Ts, 0.0, 1.0)
+    if m == 0:
+        return _QUINTIC[0](u)
+    return np.where((t > 0) & (t < Ts), _QUINTIC[m](u) / Ts**m, 0.0)
 
 
 def motion_drive(
@@ -268,30 +370,13 @@ def motion_drive(
         ``eta_fn(t) -> (eta~, eta~', eta~'')``, each [N_A x len(t)], for the causal inversion
         (Eqs. 9, 6, 10) with the fictitious map itself.
     """
-    K = harmonics or min(harmonics_for_tolerance(ref, design.yardsticks.tolerance), 400)
-    orders = np.arange(K + 1)  # consecutive: the series' exponentials by recurrence
-    s = harmonic_s(ref.omega, orders)
-    E = ref.phasors(design.outputs, orders)
+    s, derivs, fact = _drive_phasors(system, design, ref, actual, terms, harmonics)
     D = np.asarray(S_tilde) - actual.S if D is None else np.asarray(D, float)
-    dw_ = min(1.0, 5e-3 * ref.omega)  # finite-difference step along the imaginary axis [rad/s]
-    zs = [exact_inverse(system, actual.S, s + 1j * m * dw_, E)[1] for m in (-2, -1, 0, 1, 2)]
-    # d^j/ds^j = (-i)^j d^j/domega^j, five-point stencils
-    d1 = (zs[0] - 8 * zs[1] + 8 * zs[3] - zs[4]) / (12 * dw_)
-    d2 = (-zs[0] + 16 * zs[1] - 30 * zs[2] + 16 * zs[3] - zs[4]) / (12 * dw_**2)
-    d3 = (-zs[0] + 2 * zs[1] - 2 * zs[3] + zs[4]) / (2 * dw_**3)
-    derivs = [zs[2], -1j * d1, -d2, 1j * d3][: terms + 1]
-    fact = [1.0, 1.0, 2.0, 6.0]
     P = [(Z @ D.T) / fact[j] for j, Z in enumerate(derivs)]  # [K+1 x N_A] each
     Ts = ramp_seconds(design, ref, ramp_periods)
-    # the quintic 10u^3 - 15u^4 + 6u^5 and its derivatives in u
-    qd = [np.polynomial.Polynomial([0, 0, 0, 10, -15, 6]).deriv(m) for m in range(6)]
 
     def envelope(t, m):
-        """d^m w / dt^m (w = 1 after the ramp, 0 before)."""
-        u = np.clip(t / Ts, 0.0, 1.0)
-        if m == 0:
-            return qd[0](u)
-        return np.where((t > 0) & (t < Ts), qd[m](u) / Ts**m, 0.0)
+        return _envelope(t, m, Ts)
 
     na = D.shape[0]
     # every term and derivative in one right factor: [K+1 x (terms * 3 * na)]

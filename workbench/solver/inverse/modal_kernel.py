@@ -1,0 +1,95 @@
+"""Compiled loops of the modal inversion (``pipeline.motion``, Eqs. 6-10 mode by mode).
+
+* ``harmonic_basis``: the columns w_q(t) cos(k w_F t), w_q(t) sin(k w_F t), k = 0..K, of the
+  exact periodic motion's series (``motion.motion_drive``), e^{j k w_F t} by the recurrence
+  e^{j k w_F t} = e^{j (k-1) w_F t} e^{j w_F t} (one cosine and sine a sample);
+* ``mode_scan``, ``pair_scan``: the per-mode recurrences x_{k+1} = Phi_s x_k + G0_s u_k +
+  G1_s u_{k+1} of the assigned kernel's modes (Eq. 9 in modal form, each mode exactly
+  discretized with its input held linearly), 2 states a real mode, 4 a complex pair
+  realified, all from rest.
+
+Compiled with numba (``cache=True``: the machine code is kept beside this file and loaded by
+later processes; ``scripts/setup.sh`` compiles it once); importing this module compiles
+nothing, the first call does.
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+
+jit = numba.njit(cache=True, nogil=True)
+
+
+@jit
+def harmonic_basis(c1, s1, weights, nh, out):
+    """out[i, q 2 nh + k] = w_q cos(k theta_i), out[i, q 2 nh + nh + k] = w_q sin(k theta_i)
+    for c1, s1 = cos, sin theta [n]; weights [n x Q], nh = K + 1; out [n x >= 2 Q nh]."""
+    n, nq = weights.shape
+    cr = np.empty(nh)
+    ci = np.empty(nh)
+    for i in range(n):
+        a, b = 1.0, 0.0
+        for k in range(nh):
+            cr[k] = a
+            ci[k] = b
+            a, b = a * c1[i] - b * s1[i], a * s1[i] + b * c1[i]
+        for q in range(nq):
+            w = weights[i, q]
+            o = q * 2 * nh
+            for k in range(nh):
+                out[i, o + k] = w * cr[k]
+                out[i, o + nh + k] = w * ci[k]
+
+
+@jit
+def mode_scan(Phi, G0, G1, u, xo, dxo):
+    """Real modes' recurrences from rest: xo[k, s], dxo[k, s] = x_s(k), x_s'(k).
+
+    Phi [S x 2 x 2], G0, G1 [S x 2] (the input held linearly), u [K+1 x S] the inputs,
+    xo, dxo [K+1 x S], written."""
+    K1 = u.shape[0]
+    for s in range(Phi.shape[0]):
+        p00, p01, p10, p11 = Phi[s, 0, 0], Phi[s, 0, 1], Phi[s, 1, 0], Phi[s, 1, 1]
+        a0, a1, b0, b1 = G0[s, 0], G0[s, 1], G1[s, 0], G1[s, 1]
+        x0, x1 = 0.0, 0.0
+        xo[0, s] = 0.0
+        dxo[0, s] = 0.0
+        uk = u[0, s]
+        for k in range(K1 - 1):
+            un = u[k + 1, s]
+            y0 = p00 * x0 + p01 * x1 + (a0 * uk + b0 * un)
+            y1 = p10 * x0 + p11 * x1 + (a1 * uk + b1 * un)
+            x0, x1, uk = y0, y1, un
+            xo[k + 1, s] = x0
+            dxo[k + 1, s] = x1
+
+
+@jit
+def pair_scan(Phi, G0, G1, u, xo, dxo):
+    """Complex pairs' realified recurrences from rest (state [Re x, Re x', Im x, Im x'],
+    inputs [Re u, Im u]): xo[k, 2 s], xo[k, 2 s + 1] = Re, Im x_s(k); dxo likewise x_s'.
+
+    Phi [S x 4 x 4], G0, G1 [S x 4 x 2], u [K+1 x 2 S] (pair s: columns 2 s, 2 s + 1),
+    xo, dxo [K+1 x 2 S], written."""
+    K1 = u.shape[0]
+    x = np.zeros(4)
+    y = np.zeros(4)
+    for s in range(Phi.shape[0]):
+        x[:] = 0.0
+        for c in range(2):
+            xo[0, 2 * s + c] = 0.0
+            dxo[0, 2 * s + c] = 0.0
+        for k in range(K1 - 1):
+            u0, u1 = u[k, 2 * s], u[k, 2 * s + 1]
+            v0, v1 = u[k + 1, 2 * s], u[k + 1, 2 * s + 1]
+            for a in range(4):
+                acc = 0.0
+                for b in range(4):
+                    acc += Phi[s, a, b] * x[b]
+                acc += G0[s, a, 0] * u0 + G0[s, a, 1] * u1 + G1[s, a, 0] * v0 + G1[s, a, 1] * v1
+                y[a] = acc
+            for a in range(4):
+                x[a] = y[a]
+            xo[k + 1, 2 * s], xo[k + 1, 2 * s + 1] = y[0], y[2]
+            dxo[k + 1, 2 * s], dxo[k + 1, 2 * s + 1] = y[1], y[3]
