@@ -47,22 +47,24 @@ def mode_scan(Phi, G0, G1, u, xo, dxo):
     """Real modes' recurrences from rest: xo[k, s], dxo[k, s] = x_s(k), x_s'(k).
 
     Phi [S x 2 x 2], G0, G1 [S x 2] (the input held linearly), u [K+1 x S] the inputs,
-    xo, dxo [K+1 x S], written."""
+    xo, dxo [K+1 x S], written.  Step by step over all modes (independent chains side by
+    side, each sample's row written once)."""
     K1 = u.shape[0]
-    for s in range(Phi.shape[0]):
-        p00, p01, p10, p11 = Phi[s, 0, 0], Phi[s, 0, 1], Phi[s, 1, 0], Phi[s, 1, 1]
-        a0, a1, b0, b1 = G0[s, 0], G0[s, 1], G1[s, 0], G1[s, 1]
-        x0, x1 = 0.0, 0.0
+    S = Phi.shape[0]
+    x0 = np.zeros(S)
+    x1 = np.zeros(S)
+    for s in range(S):
         xo[0, s] = 0.0
         dxo[0, s] = 0.0
-        uk = u[0, s]
-        for k in range(K1 - 1):
-            un = u[k + 1, s]
-            y0 = p00 * x0 + p01 * x1 + (a0 * uk + b0 * un)
-            y1 = p10 * x0 + p11 * x1 + (a1 * uk + b1 * un)
-            x0, x1, uk = y0, y1, un
-            xo[k + 1, s] = x0
-            dxo[k + 1, s] = x1
+    for k in range(K1 - 1):
+        for s in range(S):
+            uk, un = u[k, s], u[k + 1, s]
+            y0 = Phi[s, 0, 0] * x0[s] + Phi[s, 0, 1] * x1[s] + (G0[s, 0] * uk + G1[s, 0] * un)
+            y1 = Phi[s, 1, 0] * x0[s] + Phi[s, 1, 1] * x1[s] + (G0[s, 1] * uk + G1[s, 1] * un)
+            x0[s] = y0
+            x1[s] = y1
+            xo[k + 1, s] = y0
+            dxo[k + 1, s] = y1
 
 
 @jit

@@ -102,7 +102,7 @@ LIFTED_FROM = 60
 
 
 def _sim_method(system) -> str:
-    return "lifted" if system.n >= LIFTED_FROM else "blocked"
+    return "lifted"
 
 
 def _modal_inversion(system, part, design, ref, actual, red, t, ramp_periods, alpha, beta):
@@ -124,6 +124,8 @@ def _modal_inversion(system, part, design, ref, actual, red, t, ramp_periods, al
     states, so the modal inputs, the forces (Eq. 10, actuated rows) and the planned motion are
     each one product of those columns with a composed map: [u | f | z] = basis @ R, then
     [f | z] += [x, x'] @ R_x."""
+    from scipy.linalg.blas import dgemm
+
     from ..inverse.discretization import exact_discretization
     from ..inverse.inversion import Inversion
     from ..inverse.modal_kernel import harmonic_basis, mode_scan, pair_scan
@@ -189,8 +191,8 @@ def _modal_inversion(system, part, design, ref, actual, red, t, ramp_periods, al
             Mh.append(np.concatenate([Uh, fh, zh]))
         return Mz, np.array(Mh)  # Mh [3 x ncol]
 
-    Rf = (F[0] @ Zx + F[1] @ Dx + F[2] @ DDx).T  # [2 nu x N_A]: f from X
-    Rz = Zx[:, :nu].T  # [nu x N]: z from x
+    # [f | z] from X: Eq. 10 on delta's motion, and delta's N x
+    Rx = np.ascontiguousarray(np.hstack([(F[0] @ Zx + F[1] @ Dx + F[2] @ DDx).T, Zx.T]))
     s, derivs, fact = _drive_phasors(
         system, design, ref, actual, ENVELOPE_TERMS, red.drive_harmonics
     )
@@ -217,8 +219,8 @@ def _modal_inversion(system, part, design, ref, actual, red, t, ramp_periods, al
     nramp = int(np.searchsorted(t, Ts, side="left"))  # t < Ts: the ramp
     nres = int(np.searchsorted(t, Ts * (1 + 1e-12), side="left"))  # the ramp's r_U acts
     hh = ref.shape(t)
-    ncol = nu + na + n
-    Y = np.empty((len(t), ncol))
+    U = np.empty((len(t), nu))  # the modes' inputs
+    FZ = np.empty((len(t), na + n))  # [f | z], the modes' part added below
     theta = ref.omega * t
     cos1, sin1 = np.cos(theta), np.sin(theta)
     segments = [(0, nramp, True, J + 2), (nramp, nres, True, 1), (nres, len(t), False, 1)]
@@ -234,7 +236,9 @@ def _modal_inversion(system, part, design, ref, actual, red, t, ramp_periods, al
         harmonic_basis(cos1[i0:i1], sin1[i0:i1], wts, nh, basis)
         for r in range(3):
             basis[:, 2 * nh * nq + r] = hh[r][i0:i1]
-        np.matmul(basis, right(Mz, Mh, nq), out=Y[i0:i1])
+        R = right(Mz, Mh, nq)
+        np.matmul(basis, R[:, :nu], out=U[i0:i1])
+        np.matmul(basis, R[:, nu:], out=FZ[i0:i1])
     # the modes' recurrences, driven by u = Y[:, :nu]
     Phi = np.zeros((nr, 2, 2)), np.zeros((nc, 4, 4))
     G0 = np.zeros((nr, 2)), np.zeros((nc, 4, 2))
@@ -256,10 +260,12 @@ def _modal_inversion(system, part, design, ref, actual, red, t, ramp_periods, al
             d.G1.reshape(G1[b][k].shape),
         )
     X = np.empty((len(t), 2 * nu))
-    mode_scan(Phi[0], G0[0], G1[0], Y[:, :nr], X[:, :nr], X[:, nu : nu + nr])
-    pair_scan(Phi[1], G0[1], G1[1], Y[:, nr:nu], X[:, nr:nu], X[:, nu + nr :])
-    f = Y[:, nu : nu + na] + X @ Rf
-    zp = Y[:, nu + na :] + X[:, :nu] @ Rz
+    mode_scan(Phi[0], G0[0], G1[0], U[:, :nr], X[:, :nr], X[:, nu : nu + nr])
+    pair_scan(Phi[1], G0[1], G1[1], U[:, nr:], X[:, nr:nu], X[:, nu + nr :])
+    # FZ += X @ Rx in place (the transposed, column-major view of the row-major arrays)
+    dgemm(1.0, Rx.T, X.T, beta=1.0, c=FZ.T, overwrite_c=True)
+    f = np.ascontiguousarray(FZ[:, :na])
+    zp = FZ[:, na:]
     q = zp @ part.Q
     return Inversion(t=t, f=f, q_U=q[:, na:], q_A=q[:, :na], z_planned=zp)
 
