@@ -22,13 +22,17 @@ jit = numba.njit(cache=True, nogil=True)
 
 
 @jit
-def harmonic_basis(c1, s1, weights, nh, out):
-    """out[i, q 2 nh + k] = w_q cos(k theta_i), out[i, q 2 nh + nh + k] = w_q sin(k theta_i)
-    for c1, s1 = cos, sin theta [n]; weights [n x Q], nh = K + 1; out [n x >= 2 Q nh]."""
+def harmonic_basis(c1, s1, weights, nh, extra, out):
+    """The columns of ``extra`` [n x e], then out[i, e + q 2 nh + k] = w_q cos(k theta_i),
+    out[i, e + q 2 nh + nh + k] = w_q sin(k theta_i), for c1, s1 = cos, sin theta [n],
+    weights [n x Q] and nh = K + 1 harmonics: out [n x e + 2 Q nh]."""
     n, nq = weights.shape
+    ne = extra.shape[1]
     cr = np.empty(nh)
     ci = np.empty(nh)
     for i in range(n):
+        for e in range(ne):
+            out[i, e] = extra[i, e]
         a, b = 1.0, 0.0
         for k in range(nh):
             cr[k] = a
@@ -36,7 +40,7 @@ def harmonic_basis(c1, s1, weights, nh, out):
             a, b = a * c1[i] - b * s1[i], a * s1[i] + b * c1[i]
         for q in range(nq):
             w = weights[i, q]
-            o = q * 2 * nh
+            o = ne + q * 2 * nh
             for k in range(nh):
                 out[i, o + k] = w * cr[k]
                 out[i, o + nh + k] = w * ci[k]

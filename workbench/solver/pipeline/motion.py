@@ -105,6 +105,10 @@ def _sim_method(system) -> str:
     return "lifted"
 
 
+# rows of the modal inversion's series evaluated together (the basis kept in cache)
+_CHUNK = 4096
+
+
 def _modal_inversion(system, part, design, ref, actual, red, t, ramp_periods, alpha, beta):
     """Eqs. 9, 6, 10 for the ramped exact motion plus the deviation in the assigned kernel's
     own modes (Rayleigh damping), every map composed before it meets the samples.
@@ -192,7 +196,8 @@ def _modal_inversion(system, part, design, ref, actual, red, t, ramp_periods, al
         return Mz, np.array(Mh)  # Mh [3 x ncol]
 
     # [f | z] from X: Eq. 10 on delta's motion, and delta's N x
-    Rx = np.ascontiguousarray(np.hstack([(F[0] @ Zx + F[1] @ Dx + F[2] @ DDx).T, Zx.T]))
+    Rxf = np.ascontiguousarray((F[0] @ Zx + F[1] @ Dx + F[2] @ DDx).T)  # [2 nu x N_A]
+    Rxz = np.ascontiguousarray(Zx[:, :nu].T)  # [nu x N]
     s, derivs, fact = _drive_phasors(
         system, design, ref, actual, ENVELOPE_TERMS, red.drive_harmonics
     )
@@ -202,10 +207,10 @@ def _modal_inversion(system, part, design, ref, actual, red, t, ramp_periods, al
     Ts = ramp_seconds(design, ref, ramp_periods)
 
     def right(Mz, Mh, weights):
-        """The right factor [2 nh Q + 3 x ncol] of the columns w_q cos, w_q sin (q < Q) and
-        h, h', h'': z_d^(r) = sum_j sum_a C(r, a) w^(j+a) g_j^(r-a), g_j^(r) = Re(E s^r P_j)
+        """The right factor [3 + 2 nh Q x ncol] of the columns h, h', h'' and w_q cos, w_q sin
+        (q < Q): z_d^(r) = sum_j sum_a C(r, a) w^(j+a) g_j^(r-a), g_j^(r) = Re(E s^r P_j)
         (E = e^{s t}), so the factor of w_q is sum over j + a = q of C(r, a) s^(r-a) P_j."""
-        blocks = []
+        blocks = [Mh]
         for q in range(weights):
             Cq = np.zeros((nh, Mz[0].shape[0]), complex)
             for j in range(J):
@@ -214,16 +219,19 @@ def _modal_inversion(system, part, design, ref, actual, red, t, ramp_periods, al
                     if 0 <= a <= r:
                         Cq += math.comb(r, a) * ((s ** (r - a))[:, None] * P[j]) @ Mz[r].T
             blocks += [Cq.real, -Cq.imag]
-        return np.vstack(blocks + [Mh])
+        return np.vstack(blocks)
 
     nramp = int(np.searchsorted(t, Ts, side="left"))  # t < Ts: the ramp
     nres = int(np.searchsorted(t, Ts * (1 + 1e-12), side="left"))  # the ramp's r_U acts
     hh = ref.shape(t)
     U = np.empty((len(t), nu))  # the modes' inputs
-    FZ = np.empty((len(t), na + n))  # [f | z], the modes' part added below
+    Fo = np.empty((len(t), na))  # the forces and the planned motion, the modes' part added below
+    Zo = np.empty((len(t), n))
     theta = ref.omega * t
     cos1, sin1 = np.cos(theta), np.sin(theta)
+    hh = np.stack(hh, axis=1)
     segments = [(0, nramp, True, J + 2), (nramp, nres, True, 1), (nres, len(t), False, 1)]
+    buf = np.empty((min(_CHUNK, len(t)), 3 + 2 * nh * (J + 2)))
     for i0, i1, on, nq in segments:
         if i1 <= i0:
             continue
@@ -231,14 +239,18 @@ def _modal_inversion(system, part, design, ref, actual, red, t, ramp_periods, al
             wts = np.stack([_envelope(t[i0:i1], m, Ts) for m in range(nq)], axis=1)
         else:
             wts = np.ones((i1 - i0, 1))
-        Mz, Mh = maps(on)
-        basis = np.empty((i1 - i0, 2 * nh * nq + 3))
-        harmonic_basis(cos1[i0:i1], sin1[i0:i1], wts, nh, basis)
-        for r in range(3):
-            basis[:, 2 * nh * nq + r] = hh[r][i0:i1]
-        R = right(Mz, Mh, nq)
-        np.matmul(basis, R[:, :nu], out=U[i0:i1])
-        np.matmul(basis, R[:, nu:], out=FZ[i0:i1])
+        R = right(*maps(on), nq)
+        # z_d itself has the terms j < J alone: the planned motion takes those columns only
+        nz = 3 + 2 * nh * min(nq, J)
+        Ru, Rf = np.ascontiguousarray(R[:, :nu]), np.ascontiguousarray(R[:, nu : nu + na])
+        Rz = np.ascontiguousarray(R[:nz, nu + na :])
+        for c0 in range(i0, i1, _CHUNK):  # chunks: the basis stays in cache for its products
+            c1 = min(c0 + _CHUNK, i1)
+            basis = buf[: c1 - c0, : R.shape[0]]
+            harmonic_basis(cos1[c0:c1], sin1[c0:c1], wts[c0 - i0 : c1 - i0], nh, hh[c0:c1], basis)
+            np.matmul(basis, Ru, out=U[c0:c1])
+            np.matmul(basis, Rf, out=Fo[c0:c1])
+            np.matmul(basis[:, :nz], Rz, out=Zo[c0:c1])
     # the modes' recurrences, driven by u = Y[:, :nu]
     Phi = np.zeros((nr, 2, 2)), np.zeros((nc, 4, 4))
     G0 = np.zeros((nr, 2)), np.zeros((nc, 4, 2))
@@ -262,11 +274,14 @@ def _modal_inversion(system, part, design, ref, actual, red, t, ramp_periods, al
     X = np.empty((len(t), 2 * nu))
     mode_scan(Phi[0], G0[0], G1[0], U[:, :nr], X[:, :nr], X[:, nu : nu + nr])
     pair_scan(Phi[1], G0[1], G1[1], U[:, nr:], X[:, nr:nu], X[:, nu + nr :])
-    # FZ += X @ Rx in place (the transposed, column-major view of the row-major arrays)
-    dgemm(1.0, Rx.T, X.T, beta=1.0, c=FZ.T, overwrite_c=True)
-    f = np.ascontiguousarray(FZ[:, :na])
-    zp = FZ[:, na:]
-    q = zp @ part.Q
+    q = np.empty((len(t), n))
+    for c0 in range(0, len(t), _CHUNK):
+        c1 = min(c0 + _CHUNK, len(t))
+        # [f | z] += X @ R_x in place (the transposed, column-major views of row-major arrays)
+        dgemm(1.0, Rxf.T, X[c0:c1].T, beta=1.0, c=Fo[c0:c1].T, overwrite_c=True)
+        dgemm(1.0, Rxz.T, X[c0:c1, :nu].T, beta=1.0, c=Zo[c0:c1].T, overwrite_c=True)
+        np.matmul(Zo[c0:c1], part.Q, out=q[c0:c1])
+    f, zp = Fo, Zo
     return Inversion(t=t, f=f, q_U=q[:, na:], q_A=q[:, :na], z_planned=zp)
 
 
