@@ -96,13 +96,10 @@ def motion_inversion(
     return replace(dev, f=dev.f + fd.T, z_planned=zp, q_A=zp @ QA, q_U=zp @ QU)
 
 
-# coordinates from which the verification takes the lifted response (faster on long trays);
-# below, the blocked scan the shipped session was made with (the two agree to round-off)
-LIFTED_FROM = 60
-
-
 def _sim_method(system) -> str:
-    return "lifted"
+    """The verification's recurrence: mode by mode when the damping allows (``simulate``'s
+    ``"modal"``, else block-lifted); both agree with the step-by-step scan to round-off."""
+    return "modal"
 
 
 # rows of the modal inversion's series evaluated together (the basis kept in cache)
@@ -130,7 +127,6 @@ def _modal_inversion(system, part, design, ref, actual, red, t, ramp_periods, al
     [f | z] += [x, x'] @ R_x."""
     from scipy.linalg.blas import dgemm
 
-    from ..inverse.discretization import exact_discretization
     from ..inverse.inversion import Inversion
     from ..inverse.modal_kernel import harmonic_basis, mode_scan, pair_scan
 
@@ -251,26 +247,8 @@ def _modal_inversion(system, part, design, ref, actual, red, t, ramp_periods, al
             np.matmul(basis, Ru, out=U[c0:c1])
             np.matmul(basis, Rf, out=Fo[c0:c1])
             np.matmul(basis[:, :nz], Rz, out=Zo[c0:c1])
-    # the modes' recurrences, driven by u = Y[:, :nu]
-    Phi = np.zeros((nr, 2, 2)), np.zeros((nc, 4, 4))
-    G0 = np.zeros((nr, 2)), np.zeros((nc, 4, 2))
-    G1 = np.zeros((nr, 2)), np.zeros((nc, 4, 2))
-    for i, j in enumerate(np.concatenate([real, cplx])):
-        pair = i >= nr
-        wj = W[j] if pair else W[j].real
-        Ac = np.array([[0.0, 1.0], [-wj, -(alpha + beta * wj)]])
-        if pair:
-            Am = np.block([[Ac.real, -Ac.imag], [Ac.imag, Ac.real]])
-            Bu = np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 0.0], [0.0, 1.0]])
-        else:
-            Am, Bu = Ac.real, np.array([[0.0], [1.0]])
-        d = exact_discretization(Am, Bu, h, "foh")
-        b, k = int(pair), i - nr if pair else i
-        Phi[b][k], G0[b][k], G1[b][k] = (
-            d.Phi,
-            d.G0.reshape(G0[b][k].shape),
-            d.G1.reshape(G1[b][k].shape),
-        )
+    # the modes' recurrences, driven by u = U
+    Phi, G0, G1 = _mode_discretizations(W[real].real, W[cplx], alpha, beta, h)
     X = np.empty((len(t), 2 * nu))
     mode_scan(Phi[0], G0[0], G1[0], U[:, :nr], X[:, :nr], X[:, nu : nu + nr])
     pair_scan(Phi[1], G0[1], G1[1], U[:, nr:], X[:, nr:nu], X[:, nu + nr :])
@@ -283,6 +261,54 @@ def _modal_inversion(system, part, design, ref, actual, red, t, ramp_periods, al
         np.matmul(Zo[c0:c1], part.Q, out=q[c0:c1])
     f, zp = Fo, Zo
     return Inversion(t=t, f=f, q_U=q[:, na:], q_A=q[:, :na], z_planned=zp)
+
+
+def _mode_discretizations(w_real, w_pairs, alpha: float, beta: float, h: float):
+    """Each mode x'' + (alpha + beta w) x' + w x = u exactly discretized (first-order hold):
+    Phi, G0, G1 of the real modes ([S x 2 x 2], [S x 2], [S x 2]) and of the pairs realified
+    ([P x 4 x 4], [P x 4 x 2] each; state [Re x, Re x', Im x, Im x'], input [Re u, Im u])."""
+    from ..inverse.discretization import exact_discretization
+
+    Phi = np.zeros((len(w_real), 2, 2)), np.zeros((len(w_pairs), 4, 4))
+    G0 = np.zeros((len(w_real), 2)), np.zeros((len(w_pairs), 4, 2))
+    G1 = np.zeros((len(w_real), 2)), np.zeros((len(w_pairs), 4, 2))
+    for b, ws in enumerate((w_real, w_pairs)):
+        for k, wj in enumerate(ws):
+            Ac = np.array([[0.0, 1.0], [-wj, -(alpha + beta * wj)]])
+            if b:
+                Am = np.block([[Ac.real, -Ac.imag], [Ac.imag, Ac.real]])
+                Bu = np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 0.0], [0.0, 1.0]])
+            else:
+                Am, Bu = Ac.real, np.array([[0.0], [1.0]])
+            d = exact_discretization(Am, Bu, h, "foh")
+            Phi[b][k] = d.Phi
+            G0[b][k] = d.G0.reshape(G0[b][k].shape)
+            G1[b][k] = d.G1.reshape(G1[b][k].shape)
+    return Phi, G0, G1
+
+
+def _mode_states(w, u, alpha, beta, h):
+    """x, x' of the modes x'' + (alpha + beta w) x' + w x = u from rest, each mode exactly
+    discretized (first-order hold) and run as its own recurrence (``modal_kernel``).
+
+    ``w`` [S] real, or complex with the state realified; ``u`` [S x len(t) x m] (m = 1
+    real, 2 the real and imaginary parts).  Returns x, x' [S x len(t)], or for complex w
+    [2 x S x len(t)] each (real, imaginary)."""
+    from ..inverse.modal_kernel import mode_scan, pair_scan
+
+    S, K1, m = u.shape
+    if m == 1:
+        Phi, G0, G1 = _mode_discretizations(np.asarray(w, float), [], alpha, beta, h)
+        U = np.ascontiguousarray(u[:, :, 0].T)
+        x, dx = np.empty_like(U), np.empty_like(U)
+        mode_scan(Phi[0], G0[0], G1[0], U, x, dx)
+        return x.T, dx.T
+    Phi, G0, G1 = _mode_discretizations([], np.asarray(w, complex), alpha, beta, h)
+    U = np.ascontiguousarray(u.transpose(1, 0, 2).reshape(K1, 2 * S))
+    x, dx = np.empty_like(U), np.empty_like(U)
+    pair_scan(Phi[1], G0[1], G1[1], U, x, dx)
+    x, dx = x.reshape(K1, S, 2), dx.reshape(K1, S, 2)
+    return x.transpose(2, 1, 0), dx.transpose(2, 1, 0)
 
 
 # d^j z*/ds^j, j = 1..ENVELOPE_TERMS, in the soft start's motion (``motion_drive``): one term
