@@ -8,9 +8,9 @@
   discretized with its input held linearly), 2 states a real mode, 4 a complex pair
   realified, all from rest.
 
-Compiled with numba (``cache=True``: the machine code is kept beside this file and loaded by
-later processes; ``scripts/setup.sh`` compiles it once); importing this module compiles
-nothing, the first call does.
+Compiled with numba for one signature each (``cache=True``: the machine code is kept beside
+this file and loaded by later processes; ``scripts/setup.sh`` compiles it once); the solver
+imports this module at its first modal inversion or verification, not before.
 """
 
 from __future__ import annotations
@@ -18,10 +18,16 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-jit = numba.njit(cache=True, nogil=True)
+# one signature a kernel (any layout of its arrays: views and contiguous arrays alike), so
+# that a process loads one cached compilation and never compiles another
+_A1, _A2, _A3 = numba.float64[:], numba.float64[:, :], numba.float64[:, :, :]
 
 
-@jit
+def jit(*args):
+    return numba.njit(numba.void(*args), cache=True, nogil=True)
+
+
+@jit(_A1, _A1, _A2, numba.int64, _A2, _A2)
 def harmonic_basis(c1, s1, weights, nh, extra, out):
     """The columns of ``extra`` [n x e], then out[i, e + q 2 nh + k] = w_q cos(k theta_i),
     out[i, e + q 2 nh + nh + k] = w_q sin(k theta_i), for c1, s1 = cos, sin theta [n],
@@ -46,7 +52,7 @@ def harmonic_basis(c1, s1, weights, nh, extra, out):
                 out[i, o + nh + k] = w * ci[k]
 
 
-@jit
+@jit(_A3, _A2, _A2, _A2, _A2, _A2)
 def mode_scan(Phi, G0, G1, u, xo, dxo):
     """Real modes' recurrences from rest: xo[k, s], dxo[k, s] = x_s(k), x_s'(k).
 
@@ -71,7 +77,7 @@ def mode_scan(Phi, G0, G1, u, xo, dxo):
             dxo[k + 1, s] = y1
 
 
-@jit
+@jit(_A3, _A3, _A3, _A2, _A2, _A2)
 def pair_scan(Phi, G0, G1, u, xo, dxo):
     """Complex pairs' realified recurrences from rest (state [Re x, Re x', Im x, Im x'],
     inputs [Re u, Im u]): xo[k, 2 s], xo[k, 2 s + 1] = Re, Im x_s(k); dxo likewise x_s'.
