@@ -134,28 +134,3 @@ def test_the_modal_inversion_equals_the_stepwise_reference(paper_solve, long_sol
         na = res.partition.n_a
         assert np.abs(inv.q_A - q[:, :na]).max() <= 1e-12 * np.abs(zp).max()
         assert np.abs(inv.q_U - q[:, na:]).max() <= 1e-12 * np.abs(zp).max()
-
-
-def test_the_modal_verification_equals_the_step_by_step_loop(paper_solve):
-    """Eq. 1 mode by mode (Rayleigh damping) against the plain loop of the whole plant, for
-    both integrators and holds; a damping not diagonal in the modes leaves it to the lift."""
-    from dataclasses import replace
-
-    from workbench.solver.inverse.simulation import modal_simulation, simulate
-
-    system, f = paper_solve.system, paper_solve.inversion.f[:6001]
-    for integrator in ("rk4", "exact"):
-        for hold in ("foh", "zoh"):
-            want = simulate(system, f, 1e-5, integrator, hold, method="loop")
-            got = simulate(system, f, 1e-5, integrator, hold, method="modal")
-            assert got.integrator == want.integrator == f"{integrator}-{hold}"
-            assert np.abs(got.z - want.z).max() <= 1e-12 * np.abs(want.z).max()
-            assert np.abs(got.zdot - want.zdot).max() <= 1e-12 * np.abs(want.zdot).max()
-    C = system.C.copy()
-    C[0, 1] += 1e-3 * np.abs(C).max()
-    C[1, 0] = C[0, 1]
-    other = replace(system, C=C)
-    assert modal_simulation(other, f, 1e-5) is None
-    got = simulate(other, f, 1e-5, method="modal")
-    want = simulate(other, f, 1e-5, method="loop")
-    assert np.abs(got.z - want.z).max() <= 1e-12 * np.abs(want.z).max()

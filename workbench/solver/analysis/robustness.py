@@ -224,39 +224,6 @@ class RobustnessProblem:
         return next(iter(self.drives.values())).design
 
 
-def _sample(problem: RobustnessProblem, i: int) -> dict:
-    t0 = time.perf_counter()
-    dev = sample_deviations(
-        problem.reference_design, problem.tolerances, problem.seed, i, problem.distribution
-    )
-    out = {"sample": int(i), "deviations": dev, "designs": {}}
-    for name, drive in problem.drives.items():
-        values = None
-        try:
-            design, values = perturbed(drive.design, dev)
-            entry = {"ok": True, "figures": drive.figures(design)}
-            if problem.resolve:
-                from ..pipeline.solving import solve
-
-                res = solve(design)  # from scratch: with zero tolerance it is the nominal solve
-                entry["resolved"] = (
-                    table2_figures(res.metrics, design.outputs, forces=True)
-                    if res.success
-                    else {"failed": res.message}
-                )
-        except Exception as exc:  # noqa: BLE001 - a failed sample is data, reported with its parameters
-            entry = {
-                "ok": False,
-                "reason": f"{type(exc).__name__}: {exc}",
-                "parameters": values
-                if values is not None
-                else {n: physical_parameters(drive.design)[n][0] * (1 + d) for n, d in dev.items()},
-            }
-        out["designs"][name] = entry
-    out["seconds"] = time.perf_counter() - t0
-    return out
-
-
 def robustness_batch(problem: RobustnessProblem, indices: Sequence[int]) -> list[dict]:
     """Evaluate samples ``indices``: one record per sample, failures included.
 
@@ -292,8 +259,6 @@ def robustness_batch(problem: RobustnessProblem, indices: Sequence[int]) -> list
     """
     t0 = time.perf_counter()
     indices = [int(i) for i in indices]
-    if problem.resolve:  # each sample's own solve dominates: one at a time
-        return [_sample(problem, i) for i in indices]
     devs = [
         sample_deviations(
             problem.reference_design, problem.tolerances, problem.seed, i, problem.distribution
@@ -309,7 +274,38 @@ def robustness_batch(problem: RobustnessProblem, indices: Sequence[int]) -> list
     each = (time.perf_counter() - t0) / max(len(records), 1)
     for rec in records:
         rec["seconds"] = each
+        if problem.resolve:  # each sample's own solve, after the open-loop plants in bulk
+            t1 = time.perf_counter()
+            for name, drive in problem.drives.items():
+                if rec["designs"][name]["ok"]:
+                    rec["designs"][name] = _resolved(drive, rec["deviations"], rec["designs"][name])
+            rec["seconds"] += time.perf_counter() - t1
     return records
+
+
+def _resolved(drive: OpenLoopDrive, dev: Mapping[str, float], entry: dict) -> dict:
+    """``entry`` with the sample's own solve (``resolved``: its Table-2 figures, or why it
+    failed); an exception is the sample's failure, reported with its parameters."""
+    from ..pipeline.solving import solve
+
+    values = None
+    try:
+        design, values = perturbed(drive.design, dev)
+        res = solve(design)  # from scratch: with zero tolerance it is the nominal solve
+        return {
+            **entry,
+            "resolved": table2_figures(res.metrics, design.outputs, forces=True)
+            if res.success
+            else {"failed": res.message},
+        }
+    except Exception as exc:  # noqa: BLE001 - a failed sample is data, reported with its parameters
+        return {
+            "ok": False,
+            "reason": f"{type(exc).__name__}: {exc}",
+            "parameters": values
+            if values is not None
+            else {n: physical_parameters(drive.design)[n][0] * (1 + d) for n, d in dev.items()},
+        }
 
 
 PLANTS_TOGETHER = (

@@ -21,14 +21,7 @@ import scipy.linalg as sla
 from ..model.assembly import MechanicalSystem
 from .discretization import _scan_many, run_recurrence
 
-__all__ = [
-    "LiftedResponse",
-    "SimulationResult",
-    "lifted_plant",
-    "modal_simulation",
-    "simulate",
-    "simulate_positions",
-]
+__all__ = ["LiftedResponse", "SimulationResult", "lifted_plant", "simulate", "simulate_positions"]
 
 
 @dataclass(frozen=True)
@@ -339,9 +332,7 @@ def simulate(
     hold : {"foh", "zoh"}
         Between samples the forces are held linearly or constant.
     method : str
-        ``"modal"`` (``modal_simulation``: the same states to round-off, for a damping
-        diagonal in the undamped modes; else ``"lifted"``), ``"lifted"`` (``LiftedResponse``:
-        the same states to round-off, about twice as fast as the scan) or
+        ``"lifted"`` (``LiftedResponse``: the same states to round-off, about twice as fast) or
         one of ``run_recurrence``'s: ``"blocked"`` (the default, the shipped results' rounding:
         the least-squares yardstick amplifies a change of it to 1e-5 of its figures) or
         ``"loop"`` (the step-by-step reference).
@@ -352,11 +343,6 @@ def simulate(
         t, z and z' [K+1 x N].
     """
     f = np.asarray(f, float)
-    if method == "modal":
-        modal = modal_simulation(system, f, ts, integrator, hold)
-        if modal is not None:
-            return modal
-        method = "lifted"
     Phi, G0, G1, name = plant_discretizations(*_stack(system), ts, integrator, hold)
     if method == "lifted":
         x = LiftedResponse.of(Phi, G0, G1).states(f)[0]
@@ -365,40 +351,3 @@ def simulate(
         x = run_recurrence(Phi[0], v, method=method)
     n = system.n
     return SimulationResult(t=np.arange(len(f)) * ts, z=x[:, :n], zdot=x[:, n:], integrator=name)
-
-
-def modal_simulation(
-    system: MechanicalSystem, f: np.ndarray, ts: float, integrator: str = "rk4", hold: str = "foh"
-) -> SimulationResult | None:
-    """Eq. 1 from rest in the undamped modes, when C is diagonal in them (Rayleigh damping).
-
-    With K v = lambda M v, V^T M V = I and V^T C V = diag(c) (to round-off), z = V eta and
-    eta_j'' + c_j eta_j' + lambda_j eta_j = (V^T B f)_j: one 2-state recurrence per mode
-    (``modal_kernel.mode_scan``), discretized as ``plant_discretizations`` discretizes the
-    whole plant.  RK4's step and the exact discretization are functions of h A commuting
-    with the change of coordinates, so the states are the whole plant's to round-off.
-
-    Returns
-    -------
-    SimulationResult or None
-        None when C is not diagonal in the modes (the caller then simulates the plant).
-    """
-    from .modal_kernel import mode_scan
-
-    lam, V = sla.eigh(system.K, system.M)
-    Cm = V.T @ system.C @ V
-    c = np.diag(Cm).copy()
-    scale = max(float(np.abs(Cm).max()), np.finfo(float).tiny)
-    if np.abs(Cm - np.diag(c)).max() > 1e-12 * scale:
-        return None
-    S = len(lam)
-    one = np.ones((S, 1, 1))
-    Phi, G0, G1, name = plant_discretizations(
-        one, c[:, None, None], lam[:, None, None], one, ts, integrator, hold
-    )
-    g = f @ (V.T @ system.B).T  # [K+1 x S] the modal forces
-    eta, deta = np.empty_like(g), np.empty_like(g)
-    mode_scan(
-        Phi, np.ascontiguousarray(G0[:, :, 0]), np.ascontiguousarray(G1[:, :, 0]), g, eta, deta
-    )
-    return SimulationResult(t=np.arange(len(f)) * ts, z=eta @ V.T, zdot=deta @ V.T, integrator=name)

@@ -97,9 +97,9 @@ def motion_inversion(
 
 
 def _sim_method(system) -> str:
-    """The verification's recurrence: mode by mode when the damping allows (``simulate``'s
-    ``"modal"``, else block-lifted); both agree with the step-by-step scan to round-off."""
-    return "modal"
+    """The verification's recurrence: block-lifted (``simulate``'s ``"lifted"``, the same
+    states as the step-by-step scan to round-off, and the robustness samples' own method)."""
+    return "lifted"
 
 
 # rows of the modal inversion's series evaluated together (the basis kept in cache)
