@@ -103,7 +103,7 @@ def _sim_method(system) -> str:
 
 
 # rows of the modal inversion's series evaluated together (the basis kept in cache)
-_CHUNK = 4096
+_CHUNK = 2048
 
 
 def _modal_inversion(system, part, design, ref, actual, red, t, ramp_periods, alpha, beta):
@@ -192,8 +192,9 @@ def _modal_inversion(system, part, design, ref, actual, red, t, ramp_periods, al
         return Mz, np.array(Mh)  # Mh [3 x ncol]
 
     # [f | z] from X: Eq. 10 on delta's motion, and delta's N x
-    Rxf = np.ascontiguousarray((F[0] @ Zx + F[1] @ Dx + F[2] @ DDx).T)  # [2 nu x N_A]
-    Rxz = np.ascontiguousarray(Zx[:, :nu].T)  # [nu x N]
+    Rx = np.zeros((2 * nu, nu + na + n))  # [u | f | z] from X: Eq. 10 on delta, and N x
+    Rx[:, nu : nu + na] = (F[0] @ Zx + F[1] @ Dx + F[2] @ DDx).T
+    Rx[:nu, nu + na :] = Zx[:, :nu].T
     s, derivs, fact = _drive_phasors(
         system, design, ref, actual, ENVELOPE_TERMS, red.drive_harmonics
     )
@@ -220,9 +221,8 @@ def _modal_inversion(system, part, design, ref, actual, red, t, ramp_periods, al
     nramp = int(np.searchsorted(t, Ts, side="left"))  # t < Ts: the ramp
     nres = int(np.searchsorted(t, Ts * (1 + 1e-12), side="left"))  # the ramp's r_U acts
     hh = ref.shape(t)
-    U = np.empty((len(t), nu))  # the modes' inputs
-    Fo = np.empty((len(t), na))  # the forces and the planned motion, the modes' part added below
-    Zo = np.empty((len(t), n))
+    ncol = nu + na + n
+    Y = np.empty((len(t), ncol))
     theta = ref.omega * t
     cos1, sin1 = np.cos(theta), np.sin(theta)
     hh = np.stack(hh, axis=1)
@@ -236,30 +236,25 @@ def _modal_inversion(system, part, design, ref, actual, red, t, ramp_periods, al
         else:
             wts = np.ones((i1 - i0, 1))
         R = right(*maps(on), nq)
-        # z_d itself has the terms j < J alone: the planned motion takes those columns only
-        nz = 3 + 2 * nh * min(nq, J)
-        Ru, Rf = np.ascontiguousarray(R[:, :nu]), np.ascontiguousarray(R[:, nu : nu + na])
-        Rz = np.ascontiguousarray(R[:nz, nu + na :])
-        for c0 in range(i0, i1, _CHUNK):  # chunks: the basis stays in cache for its products
+        for c0 in range(i0, i1, _CHUNK):
             c1 = min(c0 + _CHUNK, i1)
             basis = buf[: c1 - c0, : R.shape[0]]
             harmonic_basis(cos1[c0:c1], sin1[c0:c1], wts[c0 - i0 : c1 - i0], nh, hh[c0:c1], basis)
-            np.matmul(basis, Ru, out=U[c0:c1])
-            np.matmul(basis, Rf, out=Fo[c0:c1])
-            np.matmul(basis[:, :nz], Rz, out=Zo[c0:c1])
-    # the modes' recurrences, driven by u = U
+            np.matmul(basis, R, out=Y[c0:c1])
+    # the modes' recurrences, driven by u = Y[:, :nu]
     Phi, G0, G1 = _mode_discretizations(W[real].real, W[cplx], alpha, beta, h)
     X = np.empty((len(t), 2 * nu))
-    mode_scan(Phi[0], G0[0], G1[0], U[:, :nr], X[:, :nr], X[:, nu : nu + nr])
-    pair_scan(Phi[1], G0[1], G1[1], U[:, nr:], X[:, nr:nu], X[:, nu + nr :])
+    mode_scan(Phi[0], G0[0], G1[0], Y[:, :nr], X[:, :nr], X[:, nu : nu + nr])
+    pair_scan(Phi[1], G0[1], G1[1], Y[:, nr:nu], X[:, nr:nu], X[:, nu + nr :])
     q = np.empty((len(t), n))
     for c0 in range(0, len(t), _CHUNK):
         c1 = min(c0 + _CHUNK, len(t))
-        # [f | z] += X @ R_x in place (the transposed, column-major views of row-major arrays)
-        dgemm(1.0, Rxf.T, X[c0:c1].T, beta=1.0, c=Fo[c0:c1].T, overwrite_c=True)
-        dgemm(1.0, Rxz.T, X[c0:c1, :nu].T, beta=1.0, c=Zo[c0:c1].T, overwrite_c=True)
-        np.matmul(Zo[c0:c1], part.Q, out=q[c0:c1])
-    f, zp = Fo, Zo
+        # [u | f | z] += X @ R_x in place (the transposed, column-major views of the row-major
+        # arrays; R_x's u columns zero)
+        dgemm(1.0, Rx.T, X[c0:c1].T, beta=1.0, c=Y[c0:c1].T, overwrite_c=True)
+        np.matmul(Y[c0:c1, nu + na :], part.Q, out=q[c0:c1])
+    f = np.ascontiguousarray(Y[:, nu : nu + na])
+    zp = np.ascontiguousarray(Y[:, nu + na :])
     return Inversion(t=t, f=f, q_U=q[:, na:], q_A=q[:, :na], z_planned=zp)
 
 

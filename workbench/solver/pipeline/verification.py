@@ -128,8 +128,9 @@ def verified_figures(
             + [lab for lab in system.labels if lab[0] in "yp"]
         )
     )
-    dz, _, _ = ref.desired(labels, t)
-    desired = {lab: dz[i] for i, lab in enumerate(labels)}
+    # the positions alone (``Reference.desired``'s first row, to the bit): gain times h_cmd
+    g, h = ref.gains(labels), ref.shape(t)[0]
+    desired = {lab: g[i] * h for i, lab in enumerate(labels)}
     metrics = tracking_metrics(
         t,
         simulation.z,
