@@ -9,7 +9,8 @@ All in one run, on one core (the workbench's BLAS policy), best of ``--repeat``:
   redefinition alone (the closed form: a few milliseconds);
 * the same solve after an edit (leaf spring k_a2 + 1 %) through a cache that holds the
   unedited design: the cold figures (a cache is only a cache), and a design seen again;
-* inversion + verification alone;
+* inversion + verification alone, for RK4 and for the exact discretization (target <= 0.05x),
+  and the verification simulation, the metrics and the conveying figures alone;
 * scaling of the whole cold solve: N_b = 4, 8, 16, 32, 48, 100 elements with 3 actuators,
   and N_A = 2, 3, 5 actuators on 8 elements (exact integrator; targets N_b = 32 <= 1 s,
   N_b = 100 <= 5 s).
@@ -178,17 +179,38 @@ def paper(d, repeat):
     solve(d, cache=cache)
     hit_s, _ = best_of(lambda: solve(d, cache=cache), repeat)
     print(f"  the same design again (cache hit):    {hit_s * 1e3:8.1f} ms  ({hit_s / fr:5.2f}x)")
-    chain = []
-    for _ in range(max(repeat, 5)):
-        r = solve(d, redefinition=cold.redefinition)
-        chain.append(r.timings["inversion_s"] + r.timings["simulation_s"])
-    iv = min(chain)
-    x = iv / fr
-    print(
-        f"  inversion + verification:             {iv * 1e3:8.1f} ms  ({x:5.2f}x; target <= 0.2x "
-        f"{verdict(x, 0.2)})  inversion {r.timings['inversion_s'] * 1e3:.1f} ms, "
-        f"simulation {r.timings['simulation_s'] * 1e3:.1f} ms"
-    )
+    chain_figures(d, cold, fr, repeat)
+
+
+def chain_figures(d, cold, fr, repeat):
+    """Inversion + verification for both integrators beside the yardstick (target <= 0.05x,
+    measured alternately with forced_response so that both see the same load), and the
+    simulation, the metrics and the conveying figures alone."""
+    from workbench.solver.analysis.conveying import conveying_of_run
+
+    for integrator in ("rk4", "exact"):
+        di = d.with_changes(simulation=replace(d.simulation, integrator=integrator))
+        red = solve(di).redefinition
+        pairs, runs = [], []
+        for _ in range(max(repeat, 5)):
+            r = solve(di, redefinition=red)
+            runs.append(r)
+            iv = r.timings["inversion_s"] + r.timings["simulation_s"]
+            pairs.append((iv, forced_response_seconds(di, cold.inversion.f, 1)[0]))
+        iv, frb = min(p[0] for p in pairs), min(p[1] for p in pairs)
+        x = iv / frb
+        best = {k: min(rr.timings[k] for rr in runs) for k in ("inversion_s", "simulation_s")}
+        met = min(rr.timings["metrics_s"] for rr in runs)
+        conv = min(conveying_of_run(runs[0]).seconds for _ in range(3))
+        print(
+            f"  inversion + verification ({integrator:5s}): {iv * 1e3:8.1f} ms  ({x:5.3f}x of "
+            f"forced_response {frb * 1e3:.0f} ms in the same run; target <= 0.05x "
+            f"{verdict(x, 0.05)}); inversion {best['inversion_s'] * 1e3:.1f} ms, simulation "
+            f"{best['simulation_s'] * 1e3:.1f} ms, metrics {met * 1e3:.1f} ms, conveying "
+            f"{conv * 1e3:.1f} ms"
+        )
+        ratios = sorted(a / b for a, b in pairs)
+        print(f"    per alternating pair: {', '.join(f'{r:.3f}x' for r in ratios)}")
 
 
 def scaling(d):
