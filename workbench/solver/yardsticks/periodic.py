@@ -73,20 +73,11 @@ def harmonics_for_tolerance(ref: Reference, tol: float, k_max: int = 4000) -> in
     int
         K, or ``k_max`` when no K below it meets ``tol``.
     """
-    # a pure function of the reference's settings: every solve of a design asks it again
-    key = (repr(ref.settings), float(tol), int(k_max))
-    if key not in _HARMONICS:
-        c = ref.shape_coefficients(k_max)
-        tail = np.cumsum((2 * np.abs(c[1:]))[::-1])[::-1]  # tail[K] = sum_{k > K}, shifted
-        tail = np.append(tail, 0.0)
-        ok = np.flatnonzero(tail[1:] <= tol)
-        if len(_HARMONICS) >= 64:
-            _HARMONICS.clear()
-        _HARMONICS[key] = int(ok[0] + 1) if ok.size else k_max
-    return _HARMONICS[key]
-
-
-_HARMONICS: dict = {}  # harmonics_for_tolerance's answers by (settings, tol, k_max)
+    c = ref.shape_coefficients(k_max)
+    tail = np.cumsum((2 * np.abs(c[1:]))[::-1])[::-1]  # tail[K] = sum_{k > K} for K = 0.., shifted
+    tail = np.append(tail, 0.0)
+    ok = np.flatnonzero(tail[1:] <= tol)
+    return int(ok[0] + 1) if ok.size else k_max
 
 
 def _phasors(ref: Reference, labels, K: int):
