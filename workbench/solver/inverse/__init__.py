@@ -6,5 +6,7 @@
 - ``redefinition/``: the fictitious output that makes Eq. 9 regular and stable (Eqs. 8-9);
 - ``inversion``: the causal inversion (Eqs. 9, 6, 10);
 - ``discretization``: RK4 and the exact discretization, and their recurrences;
-- ``simulation``: the run of Eq. 1 from rest, one plant or many lifted.
+- ``simulation``: the run of Eq. 1 from rest, one plant or many lifted;
+- ``modal_kernel``: the modal inversion's compiled loops (the series' basis, the modes'
+  recurrences).
 """
