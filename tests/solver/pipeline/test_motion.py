@@ -134,3 +134,28 @@ def test_the_modal_inversion_equals_the_stepwise_reference(paper_solve, long_sol
         na = res.partition.n_a
         assert np.abs(inv.q_A - q[:, :na]).max() <= 1e-12 * np.abs(zp).max()
         assert np.abs(inv.q_U - q[:, na:]).max() <= 1e-12 * np.abs(zp).max()
+
+
+def test_the_modal_inversion_equals_the_reference_with_complex_modes(paper_solve):
+    """Two of the kernel's modes turned into a conjugate pair (w +- 0.3j w, N_1 +- j N_2):
+    the realified pair's recurrence and maps give the reference's algebra to round-off."""
+    from dataclasses import replace
+
+    from workbench.solver.pipeline.motion import motion_inversion
+
+    red = paper_solve.redefinition
+    N, W = red.modes.astype(complex), red.modal_w.astype(complex)
+    a, b = 5, 6
+    Na, Nb = N[:, a].copy(), N[:, b].copy()
+    N[:, a], N[:, b] = Na + 1j * Nb, Na - 1j * Nb
+    W[a], W[b] = W[a] * (1 + 0.3j), W[a] * (1 - 0.3j)
+    res = replace(paper_solve, redefinition=replace(red, modes=N, modal_w=W))
+    f, zp = _reference_inversion(res)
+    design = res.design
+    t = np.arange(design.simulation.steps + 1) * design.simulation.ts
+    inv = motion_inversion(
+        res.system, res.partition, design, res.reference, res.output_map, res.redefinition, t,
+        "rk4", ramp_periods=None if red.fallback else design.redefinition.ramp_periods,
+    )  # fmt: skip
+    assert np.abs(inv.f - f).max() <= 1e-10 * np.abs(f).max()
+    assert np.abs(inv.z_planned - zp).max() <= 1e-12 * np.abs(zp).max()
