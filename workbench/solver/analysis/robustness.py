@@ -42,6 +42,7 @@ import numpy as np
 from ..inverse.simulation import simulate_many_positions
 from ..model.assembly import assemble
 from ..model.design import FeederDesign
+from ..model.reference import Reference
 from ..model.schema import DesignError
 from ..pipeline.metrics import Metrics, desired_matrix, error_labels, tracking_figures_many
 from .perturbation import (
@@ -272,26 +273,55 @@ def robustness_batch(problem: RobustnessProblem, indices: Sequence[int]) -> list
         for rec, entry in zip(records, _open_loop_entries(drive, devs), strict=True):
             rec["designs"][name] = entry
     each = (time.perf_counter() - t0) / max(len(records), 1)
+    shared = problem.drives.items() if problem.resolve else ()
+    refs = {n: _SharedReference(d.design.reference) for n, d in shared}
     for rec in records:
         rec["seconds"] = each
         if problem.resolve:  # each sample's own solve, after the open-loop plants in bulk
             t1 = time.perf_counter()
             for name, drive in problem.drives.items():
                 if rec["designs"][name]["ok"]:
-                    rec["designs"][name] = _resolved(drive, rec["deviations"], rec["designs"][name])
+                    rec["designs"][name] = _resolved(
+                        drive, rec["deviations"], rec["designs"][name], refs[name]
+                    )
             rec["seconds"] += time.perf_counter() - t1
     return records
 
 
-def _resolved(drive: OpenLoopDrive, dev: Mapping[str, float], entry: dict) -> dict:
+class _SharedReference(Reference):
+    """The nominal reference, shared by a batch's re-solves (a sample perturbs the plant, never
+    the reference): the commanded shape on a grid evaluated once (read-only), the transform
+    and the gains kept as ``Reference`` keeps them; every value as a fresh one gives it."""
+
+    def shape(self, t):
+        t = np.asarray(t, float)
+        memo = self.__dict__.setdefault("_on_grids", {})
+        key = (t.shape, float(t[0]), float(t[-1])) if t.size else (t.shape,)
+        hit = memo.get(key)
+        if hit is None or not np.array_equal(hit[0], t):
+            out = super().shape(t)
+            for a in out:
+                a.setflags(write=False)
+            if len(memo) >= 8:
+                memo.clear()
+            hit = memo[key] = (t.copy(), out)
+        return hit[1]
+
+
+def _resolved(drive: OpenLoopDrive, dev: Mapping[str, float], entry: dict, ref) -> dict:
     """``entry`` with the sample's own solve (``resolved``: its Table-2 figures, or why it
-    failed); an exception is the sample's failure, reported with its parameters."""
-    from ..pipeline.solving import solve
+    failed), the causal chain as ``solve`` runs it with the batch's shared reference ``ref``;
+    an exception is the sample's failure, reported with its parameters."""
+    from ..pipeline.causal import solve_causal
 
     values = None
     try:
         design, values = perturbed(drive.design, dev)
-        res = solve(design)  # from scratch: with zero tolerance it is the nominal solve
+        if design.reference != drive.design.reference:
+            ref = Reference(design.reference)
+        t0 = time.perf_counter()
+        # from scratch: with zero tolerance it is the nominal solve
+        res = solve_causal(design, assemble(design), ref, design.simulation.integrator, started=t0)
         return {
             **entry,
             "resolved": table2_figures(res.metrics, design.outputs, forces=True)
