@@ -8,7 +8,7 @@ from dataclasses import replace
 import numpy as np
 
 from ..inverse.frequency import exact_inverse, harmonic_s
-from ..inverse.inversion import causal_inversion
+from ..inverse.inversion import Inversion, causal_inversion
 from ..inverse.partition import OutputMap
 from ..inverse.redefinition import (
     Redefinition,
@@ -102,6 +102,27 @@ def _sim_method(system) -> str:
     return "lifted"
 
 
+class PlannedLater(Inversion):
+    """An ``Inversion`` whose planned motion (``z_planned``, ``q_A``, ``q_U``) is evaluated
+    when first read (``_planned_motion``, from the arrays kept in ``planned``): the forces and
+    their verification need none of it, and most solves never read it."""
+
+    def __init__(self, t, f, planned):
+        object.__setattr__(self, "t", t)
+        object.__setattr__(self, "f", f)
+        object.__setattr__(self, "_planned", planned)
+
+    def __getattr__(self, name):
+        planned = self.__dict__.get("_planned")
+        if planned is None or name not in ("z_planned", "q_A", "q_U"):
+            raise AttributeError(name)
+        z, qA, qU = _planned_motion(**planned)
+        for k, v in (("z_planned", z), ("q_A", qA), ("q_U", qU)):
+            object.__setattr__(self, k, v)
+        object.__delattr__(self, "_planned")
+        return self.__dict__[name]
+
+
 # rows of the modal inversion's series evaluated together (the basis kept in cache)
 _CHUNK = 2048
 
@@ -123,11 +144,10 @@ def _modal_inversion(system, part, design, ref, actual, red, t, ramp_periods, al
     Everything but the recurrences is linear in the series' columns w_q(t) cos(k w_F t),
     w_q(t) sin(k w_F t) (``motion_drive``), in h, h', h'' of eta_des = g h and in the modes'
     states, so the modal inputs, the forces (Eq. 10, actuated rows) and the planned motion are
-    each one product of those columns with a composed map: [u | f | z] = basis @ R, then
-    [f | z] += [x, x'] @ R_x."""
+    each one product of those columns with a composed map: [u | f] = basis @ R, then
+    f += [x, x'] @ R_x; the planned motion z likewise when first read (``PlannedLater``)."""
     from scipy.linalg.blas import dgemm
 
-    from ..inverse.inversion import Inversion
     from ..inverse.modal_kernel import harmonic_basis, mode_scan, pair_scan
 
     t = np.asarray(t, float)
@@ -192,9 +212,6 @@ def _modal_inversion(system, part, design, ref, actual, red, t, ramp_periods, al
         return Mz, np.array(Mh)  # Mh [3 x ncol]
 
     # [f | z] from X: Eq. 10 on delta's motion, and delta's N x
-    Rx = np.zeros((2 * nu, nu + na + n))  # [u | f | z] from X: Eq. 10 on delta, and N x
-    Rx[:, nu : nu + na] = (F[0] @ Zx + F[1] @ Dx + F[2] @ DDx).T
-    Rx[:nu, nu + na :] = Zx[:, :nu].T
     s, derivs, fact = _drive_phasors(
         system, design, ref, actual, ENVELOPE_TERMS, red.drive_harmonics
     )
@@ -220,15 +237,18 @@ def _modal_inversion(system, part, design, ref, actual, red, t, ramp_periods, al
 
     nramp = int(np.searchsorted(t, Ts, side="left"))  # t < Ts: the ramp
     nres = int(np.searchsorted(t, Ts * (1 + 1e-12), side="left"))  # the ramp's r_U acts
-    hh = ref.shape(t)
-    ncol = nu + na + n
+    hh = np.stack(ref.shape(t), axis=1)
+    ncol = nu + na  # [u | f]; the planned motion's columns are evaluated when first read
     Y = np.empty((len(t), ncol))
     theta = ref.omega * t
     cos1, sin1 = np.cos(theta), np.sin(theta)
-    hh = np.stack(hh, axis=1)
-    segments = [(0, nramp, True, J + 2), (nramp, nres, True, 1), (nres, len(t), False, 1)]
+    segments = []
     buf = np.empty((min(_CHUNK, len(t)), 3 + 2 * nh * (J + 2)))
-    for i0, i1, on, nq in segments:
+    for i0, i1, on, nq in [
+        (0, nramp, True, J + 2),
+        (nramp, nres, True, 1),
+        (nres, len(t), False, 1),
+    ]:
         if i1 <= i0:
             continue
         if nq > 1:
@@ -236,26 +256,59 @@ def _modal_inversion(system, part, design, ref, actual, red, t, ramp_periods, al
         else:
             wts = np.ones((i1 - i0, 1))
         R = right(*maps(on), nq)
+        # z_d itself has the terms j < J alone: the planned motion reads those columns only
+        nz = min(nq, J)
+        segments.append((i0, i1, np.ascontiguousarray(wts[:, :nz]), R[: 3 + 2 * nh * nz, ncol:]))
+        Ruf = np.ascontiguousarray(R[:, :ncol])
         for c0 in range(i0, i1, _CHUNK):
             c1 = min(c0 + _CHUNK, i1)
             basis = buf[: c1 - c0, : R.shape[0]]
             harmonic_basis(cos1[c0:c1], sin1[c0:c1], wts[c0 - i0 : c1 - i0], nh, hh[c0:c1], basis)
-            np.matmul(basis, R, out=Y[c0:c1])
+            np.matmul(basis, Ruf, out=Y[c0:c1])
     # the modes' recurrences, driven by u = Y[:, :nu]
     Phi, G0, G1 = _mode_discretizations(W[real].real, W[cplx], alpha, beta, h)
     X = np.empty((len(t), 2 * nu))
     mode_scan(Phi[0], G0[0], G1[0], Y[:, :nr], X[:, :nr], X[:, nu : nu + nr])
     pair_scan(Phi[1], G0[1], G1[1], Y[:, nr:nu], X[:, nr:nu], X[:, nu + nr :])
-    q = np.empty((len(t), n))
+    Rxf = np.zeros((2 * nu, ncol))  # [u | f] from X: Eq. 10 on delta (u's columns zero)
+    Rxf[:, nu:] = (F[0] @ Zx + F[1] @ Dx + F[2] @ DDx).T
     for c0 in range(0, len(t), _CHUNK):
         c1 = min(c0 + _CHUNK, len(t))
-        # [u | f | z] += X @ R_x in place (the transposed, column-major views of the row-major
-        # arrays; R_x's u columns zero)
-        dgemm(1.0, Rx.T, X[c0:c1].T, beta=1.0, c=Y[c0:c1].T, overwrite_c=True)
-        np.matmul(Y[c0:c1, nu + na :], part.Q, out=q[c0:c1])
-    f = np.ascontiguousarray(Y[:, nu : nu + na])
-    zp = np.ascontiguousarray(Y[:, nu + na :])
-    return Inversion(t=t, f=f, q_U=q[:, na:], q_A=q[:, :na], z_planned=zp)
+        # Y += X @ R_x in place (the transposed, column-major views of the row-major arrays)
+        dgemm(1.0, Rxf.T, X[c0:c1].T, beta=1.0, c=Y[c0:c1].T, overwrite_c=True)
+    planned = {
+        "segments": segments,
+        "cos1": cos1,
+        "sin1": sin1,
+        "hh": hh,
+        "nh": nh,
+        "x": np.ascontiguousarray(X[:, :nu]),
+        "Rz": np.ascontiguousarray(Zx[:, :nu].T),  # delta's N x
+        "Q": part.Q,
+        "na": na,
+    }
+    return PlannedLater(t=t, f=np.ascontiguousarray(Y[:, nu:]), planned=planned)
+
+
+def _planned_motion(segments, cos1, sin1, hh, nh, x, Rz, Q, na):
+    """z = z_d (I - Pi S) + Pi g h + N x on the grid (``_modal_inversion``'s columns of the
+    planned motion, chunk by chunk), and q = Q^T z split into q_A, q_U."""
+    from ..inverse.modal_kernel import harmonic_basis
+
+    n = Q.shape[0]
+    z = np.empty((len(cos1), n))
+    q = np.empty((len(cos1), n))
+    for i0, i1, wts, R in segments:
+        Rc = np.ascontiguousarray(R)
+        buf = np.empty((min(_CHUNK, i1 - i0), Rc.shape[0]))
+        for c0 in range(i0, i1, _CHUNK):
+            c1 = min(c0 + _CHUNK, i1)
+            basis = buf[: c1 - c0]
+            harmonic_basis(cos1[c0:c1], sin1[c0:c1], wts[c0 - i0 : c1 - i0], nh, hh[c0:c1], basis)
+            np.matmul(basis, Rc, out=z[c0:c1])
+            z[c0:c1] += x[c0:c1] @ Rz
+            np.matmul(z[c0:c1], Q, out=q[c0:c1])
+    return z, q[:, :na], q[:, na:]
 
 
 def _mode_discretizations(w_real, w_pairs, alpha: float, beta: float, h: float):
