@@ -42,6 +42,7 @@ import numpy as np
 from ..inverse.simulation import simulate_many_positions
 from ..model.assembly import assemble
 from ..model.design import FeederDesign
+from ..model.reference import Reference
 from ..model.schema import DesignError
 from ..pipeline.metrics import Metrics, desired_matrix, error_labels, tracking_figures_many
 from .perturbation import (
@@ -224,39 +225,6 @@ class RobustnessProblem:
         return next(iter(self.drives.values())).design
 
 
-def _sample(problem: RobustnessProblem, i: int) -> dict:
-    t0 = time.perf_counter()
-    dev = sample_deviations(
-        problem.reference_design, problem.tolerances, problem.seed, i, problem.distribution
-    )
-    out = {"sample": int(i), "deviations": dev, "designs": {}}
-    for name, drive in problem.drives.items():
-        values = None
-        try:
-            design, values = perturbed(drive.design, dev)
-            entry = {"ok": True, "figures": drive.figures(design)}
-            if problem.resolve:
-                from ..pipeline.solving import solve
-
-                res = solve(design)  # from scratch: with zero tolerance it is the nominal solve
-                entry["resolved"] = (
-                    table2_figures(res.metrics, design.outputs, forces=True)
-                    if res.success
-                    else {"failed": res.message}
-                )
-        except Exception as exc:  # noqa: BLE001 - a failed sample is data, reported with its parameters
-            entry = {
-                "ok": False,
-                "reason": f"{type(exc).__name__}: {exc}",
-                "parameters": values
-                if values is not None
-                else {n: physical_parameters(drive.design)[n][0] * (1 + d) for n, d in dev.items()},
-            }
-        out["designs"][name] = entry
-    out["seconds"] = time.perf_counter() - t0
-    return out
-
-
 def robustness_batch(problem: RobustnessProblem, indices: Sequence[int]) -> list[dict]:
     """Evaluate samples ``indices``: one record per sample, failures included.
 
@@ -292,8 +260,6 @@ def robustness_batch(problem: RobustnessProblem, indices: Sequence[int]) -> list
     """
     t0 = time.perf_counter()
     indices = [int(i) for i in indices]
-    if problem.resolve:  # each sample's own solve dominates: one at a time
-        return [_sample(problem, i) for i in indices]
     devs = [
         sample_deviations(
             problem.reference_design, problem.tolerances, problem.seed, i, problem.distribution
@@ -307,9 +273,69 @@ def robustness_batch(problem: RobustnessProblem, indices: Sequence[int]) -> list
         for rec, entry in zip(records, _open_loop_entries(drive, devs), strict=True):
             rec["designs"][name] = entry
     each = (time.perf_counter() - t0) / max(len(records), 1)
+    shared = problem.drives.items() if problem.resolve else ()
+    refs = {n: _SharedReference(d.design.reference) for n, d in shared}
     for rec in records:
         rec["seconds"] = each
+        if problem.resolve:  # each sample's own solve, after the open-loop plants in bulk
+            t1 = time.perf_counter()
+            for name, drive in problem.drives.items():
+                if rec["designs"][name]["ok"]:
+                    rec["designs"][name] = _resolved(
+                        drive, rec["deviations"], rec["designs"][name], refs[name]
+                    )
+            rec["seconds"] += time.perf_counter() - t1
     return records
+
+
+class _SharedReference(Reference):
+    """The nominal reference, shared by a batch's re-solves (a sample perturbs the plant, never
+    the reference): the commanded shape on a grid evaluated once (read-only), the transform
+    and the gains kept as ``Reference`` keeps them; every value as a fresh one gives it."""
+
+    def shape(self, t):
+        t = np.asarray(t, float)
+        memo = self.__dict__.setdefault("_on_grids", {})
+        key = (t.shape, float(t[0]), float(t[-1])) if t.size else (t.shape,)
+        hit = memo.get(key)
+        if hit is None or not np.array_equal(hit[0], t):
+            out = super().shape(t)
+            for a in out:
+                a.setflags(write=False)
+            if len(memo) >= 8:
+                memo.clear()
+            hit = memo[key] = (t.copy(), out)
+        return hit[1]
+
+
+def _resolved(drive: OpenLoopDrive, dev: Mapping[str, float], entry: dict, ref) -> dict:
+    """``entry`` with the sample's own solve (``resolved``: its Table-2 figures, or why it
+    failed), the causal chain as ``solve`` runs it with the batch's shared reference ``ref``;
+    an exception is the sample's failure, reported with its parameters."""
+    from ..pipeline.causal import solve_causal
+
+    values = None
+    try:
+        design, values = perturbed(drive.design, dev)
+        if design.reference != drive.design.reference:
+            ref = Reference(design.reference)
+        t0 = time.perf_counter()
+        # from scratch: with zero tolerance it is the nominal solve
+        res = solve_causal(design, assemble(design), ref, design.simulation.integrator, started=t0)
+        return {
+            **entry,
+            "resolved": table2_figures(res.metrics, design.outputs, forces=True)
+            if res.success
+            else {"failed": res.message},
+        }
+    except Exception as exc:  # noqa: BLE001 - a failed sample is data, reported with its parameters
+        return {
+            "ok": False,
+            "reason": f"{type(exc).__name__}: {exc}",
+            "parameters": values
+            if values is not None
+            else {n: physical_parameters(drive.design)[n][0] * (1 + d) for n, d in dev.items()},
+        }
 
 
 PLANTS_TOGETHER = (
