@@ -110,14 +110,16 @@ def test_cli_solve_prints_engineering_units_and_the_ratings(tmp_path, capsys):
     for f, a in acts.items():
         assert a["stroke_share"] == pytest.approx(a["stroke"] / 20e-3, rel=1e-12)
         assert a["peak_force"] == pytest.approx(doc["forces"][f]["max"], rel=1e-12)
-    assert acts["f2"]["max_force"] == 2e5 and acts["f1"]["max_force"] is None  # not rated
-    assert acts["f1"]["force_share"] is None
+    # f1 has no rating of its own: the model's force bound (the paper's 430 kN) rates it
+    assert acts["f2"]["max_force"] == 2e5 and acts["f2"]["force_rated_by"] == "actuator"
+    assert acts["f1"]["max_force"] == 4.3e5 and acts["f1"]["force_rated_by"] == "force bound"
+    assert acts["f1"]["force_share"] == pytest.approx(acts["f1"]["peak_force"] / 4.3e5, rel=1e-12)
     assert acts["f2"]["force_share"] == pytest.approx(acts["f2"]["peak_force"] / 2e5, rel=1e-12)
     line2 = next(x for x in out.splitlines() if x.strip().startswith("f2") and "rating" in x)
     assert "OVER the force rating" in line2 and eng(acts["f2"]["mean_power"], "W") in line2
     line1 = next(x for x in out.splitlines() if x.strip().startswith("f1 ") and "kW" in x)
     assert f"{100 * acts['f1']['stroke_share']:.1f} %" in line1 and "OVER" not in line1
-    assert "not rated" in line1
+    assert "430 kN" in line1 and "force bound" in out
     # the throw number per node, stored and printed
     g = doc["conveying"]["nodes"]["node2"]["throw_number"]
     assert g > 1 and f"{g:.2f}" in out
