@@ -7,13 +7,15 @@ computation, not Python's imports.  Control is in the module of the innermost wo
 (a numpy or scipy frame leaves it where it was).
 
 * a *stop* is a call whose callee is in another workbench module than its caller's frame;
-* a module is *entered* each time control comes to it from another module: by a call, or by
-  a return to it from a module it called (the solve's own module counts its first entry).
+* a module is *entered* by each stop into one of its functions (the solve's own module counts
+  its first call); a generator resumed from another module is a stop too;
+* control also *comes back* to a module when a module it called returns to it: those
+  returns are counted apart (``control transfers``), they are not entries.
 
 Printed: the stops (and how many of them call a method or property of the data's classes,
-such as ``MechanicalSystem.index``), the distinct modules, the re-entries (entries beyond
-each module's first), each module's entries and the calls between modules that happen most
-often, by module and by function.
+such as ``MechanicalSystem.index``), the distinct modules, each module's entries with the
+worst and how many are over two, the control transfers (entries and returns), and the calls
+between modules that happen most often, by module and by function.
 
     .venv/bin/python benchmarks/trace_solve.py [--with-load] [--edges N] [--functions N]
 """
@@ -80,6 +82,7 @@ class _View:
     def __init__(self, memo: dict):
         self.memo = memo
         self.entries: list[str] = []
+        self.transfers: list[str] = []
         self.edges: Counter = Counter()
         self.functions: Counter = Counter()
         self.method_stops = 0
@@ -95,9 +98,9 @@ class _View:
             frame = frame.f_back
         return None, None
 
-    def enter(self, m: str | None) -> None:
-        if m is not None and (not self.entries or self.entries[-1] != m):
-            self.entries.append(m)
+    def transfer(self, m: str | None) -> None:
+        if m is not None and (not self.transfers or self.transfers[-1] != m):
+            self.transfers.append(m)
 
     def event(self, frame, event) -> None:
         m = self.module(frame)
@@ -111,9 +114,11 @@ class _View:
                 self.functions[
                     (f"{caller}:{at.f_code.co_name}", f"{m}:{frame.f_code.co_name}")
                 ] += 1
-            self.enter(m)
+            if caller is None or caller != m:
+                self.entries.append(m)
+            self.transfer(m)
         else:
-            self.enter(self.owner(frame.f_back)[0])
+            self.transfer(self.owner(frame.f_back)[0])
 
 
 def trace(fn, *args):
@@ -132,20 +137,41 @@ def trace(fn, *args):
     return out, view
 
 
-def _report(v: _View, n_edges: int, n_functions: int, sequence: bool) -> None:
+def summary(v: _View) -> dict:
+    """The run's figures: stops, modules, entries per module, the worst and those over two."""
     per = Counter(v.entries)
-    print(f"stops (calls into another workbench module): {sum(v.edges.values())}")
-    print(f"  of which into methods and properties of the data's classes: {v.method_stops}")
+    back = Counter(v.transfers)
+    return {
+        "stops": sum(v.edges.values()),
+        "method_stops": v.method_stops,
+        "modules": len(per),
+        "entries": dict(per),
+        "max_entries": max(per.values()),
+        "over_two": sorted(m for m, n in per.items() if n > 2),
+        "transfers": dict(back),
+        "max_transfers": max(back.values()),
+    }
+
+
+def _report(v: _View, n_edges: int, n_functions: int, sequence: bool) -> None:
+    f = summary(v)
+    per, back = f["entries"], f["transfers"]
+    print(f"stops (calls into another workbench module): {f['stops']}")
+    print(f"  of which into methods and properties of the data's classes: {f['method_stops']}")
     print(f"distinct stops: {len(v.functions)} caller -> callee functions, {len(v.edges)} pairs")
-    print(f"distinct modules: {len(per)}")
+    print(f"distinct modules: {f['modules']}")
     print(f"module entries: {len(v.entries)} (re-entries: {len(v.entries) - len(per)})")
     print(
-        f"worst module: {max(per.values())} entries; modules entered more than twice: "
-        f"{sum(1 for n in per.values() if n > 2)} of {len(per)}"
+        f"max entries: {f['max_entries']}; modules entered more than twice: "
+        f"{len(f['over_two'])} of {f['modules']}"
     )
-    print("\nentries  module")
+    print(
+        f"control transfers (entries and returns): {len(v.transfers)}, "
+        f"worst module {f['max_transfers']}"
+    )
+    print("\nentries  transfers  module")
     for m, n in sorted(per.items(), key=lambda kv: (-kv[1], kv[0])):
-        print(f"{n:7d}  {m}")
+        print(f"{n:7d}  {back.get(m, 0):9d}  {m}")
     if n_edges:
         print(f"\ncalls  caller -> callee module (the {n_edges} most frequent)")
         for (a, b), n in v.edges.most_common(n_edges):
@@ -155,8 +181,8 @@ def _report(v: _View, n_edges: int, n_functions: int, sequence: bool) -> None:
         for (a, b), n in v.functions.most_common(n_functions):
             print(f"{n:5d}  {a} -> {b}")
     if sequence:
-        print("\nsequence")
-        for i, m in enumerate(v.entries):
+        print("\nsequence of control transfers")
+        for i, m in enumerate(v.transfers):
             print(f"{i:4d}  {m}")
 
 

@@ -261,7 +261,10 @@ def test_every_field_has_a_definition_and_its_default_passes_its_checks():
     from dataclasses import fields
 
     for table, (cls, _) in TABLES.items():
-        assert [f.name for f in fields(cls)] == [f.name for f in settings_fields(cls)], table
+        # every field given is a setting; the others are derived at construction, unhashed
+        given = [f.name for f in fields(cls) if f.init]
+        assert given == [f.name for f in settings_fields(cls)], table
+        assert all(not f.compare for f in fields(cls) if not f.init), table
         for f in settings_fields(cls):
             md = f.metadata
             assert md["help"], f"{table}.{f.name} has no help text"

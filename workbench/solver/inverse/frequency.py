@@ -10,12 +10,14 @@ Eqs. 9, 6 and 10 is linear, so its steady state is, with P(s) = M s^2 + C s + K:
     e   = E - S z                            (tracking error of the real outputs)
 
 ``exact_inverse`` gives the forces that make S z = E exactly in steady state,
-f = (S P(s)^-1 B)^-1 E, which exist whenever s is not a transmission zero.
+f = (S P(s)^-1 B)^-1 E, which exist whenever s is not a transmission zero.  A redefinition
+driven by the exact periodic motion (``drive = "motion"``) follows eta~ = S~ z*_k
+(``drive_phasors``); ``steady_chain`` is the chain's steady state for either drive.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -23,7 +25,17 @@ from ..model.assembly import MechanicalSystem
 from .internal import InternalDynamics
 from .partition import OutputMap, Partition
 
-__all__ = ["ChainResponse", "causal_chain", "exact_inverse", "harmonic_s", "receptance_B"]
+__all__ = [
+    "ChainResponse",
+    "causal_chain",
+    "collocated_chain",
+    "drive_phasors",
+    "exact_inverse",
+    "harmonic_s",
+    "motion_chain",
+    "receptance_B",
+    "steady_chain",
+]
 
 
 def harmonic_s(omega: float, orders) -> np.ndarray:
@@ -40,7 +52,11 @@ def receptance_B(system: MechanicalSystem, s) -> np.ndarray:
 
 @dataclass(frozen=True)
 class ChainResponse:
-    """Steady-state phasors per harmonic (rows) of the causal inversion chain."""
+    """Steady-state phasors per harmonic (rows) of the causal inversion chain.
+
+    Derived at construction: ``error``, the phasors of e = eta_des - eta [harmonics x
+    outputs], and ``rms``, the steady-state RMS error per output (Parseval; the k = 0 row,
+    if s = 0, counts once)."""
 
     s: np.ndarray
     E: np.ndarray
@@ -49,17 +65,18 @@ class ChainResponse:
     f: np.ndarray
     z: np.ndarray
     eta: np.ndarray
+    error: np.ndarray = field(init=False, repr=False, compare=False)
+    rms: np.ndarray = field(init=False, repr=False, compare=False)
 
-    @property
-    def error(self) -> np.ndarray:
-        """Phasors of e = eta_des - eta [harmonics x outputs]."""
-        return self.E - self.eta
+    def __post_init__(self):
+        error = self.E - self.eta
+        w = np.where(np.abs(self.s) == 0, 1.0, 0.5)[:, None]
+        object.__setattr__(self, "error", error)
+        object.__setattr__(self, "rms", np.sqrt(np.sum(w * np.abs(error) ** 2, axis=0)))
 
     def error_rms(self) -> np.ndarray:
-        """Steady-state RMS error per output (Parseval; the k = 0 row, if s = 0, counts once)."""
-        e2 = np.abs(self.error) ** 2
-        w = np.where(np.abs(self.s) == 0, 1.0, 0.5)[:, None]
-        return np.sqrt(np.sum(w * e2, axis=0))
+        """``rms``: the steady-state RMS error per output."""
+        return self.rms
 
 
 def _mv(A, x):
@@ -106,3 +123,133 @@ def exact_inverse(system: MechanicalSystem, S: np.ndarray, s, E, PinvB: np.ndarr
     f = np.linalg.solve(G, np.asarray(E, dtype=complex)[..., None])[..., 0]
     z = _mv(PinvB, f)
     return f, z
+
+
+def drive_phasors(system: MechanicalSystem, actual: OutputMap, red, s, E, PinvB=None) -> np.ndarray:
+    """Phasors of what the fictitious output follows, harmonic by harmonic.
+
+    Parameters
+    ----------
+    system : MechanicalSystem
+        Eq. 1.
+    actual : OutputMap
+        The real outputs (Eq. 5).
+    red : Redefinition
+        Its ``drive`` and S~ (Eq. 8).
+    s : array_like [H]
+        Harmonic frequencies [1/s].
+    E : array_like [H x N_A]
+        The real outputs' phasors.
+    PinvB : ndarray, optional
+        P(s_k)^-1 B, when already computed (``receptance_B``).
+
+    Returns
+    -------
+    ndarray [H x N_A]
+        E itself for ``drive = "outputs"``; S~ z*_k (z* the exact periodic motion, Eq. 3 in
+        the frequency domain) for ``"motion"``, up to its ``drive_harmonics``.
+    """
+    if red.drive != "motion":
+        return np.asarray(E, complex)
+    return _motion_phasors(
+        system, actual, red.S_tilde, s, E, PinvB, red.drive_harmonics, red.drive_omega
+    )
+
+
+def _motion_phasors(system, actual, S_tilde, s, E, PinvB, harmonics, omega) -> np.ndarray:
+    """S~ z*_k up to ``harmonics`` of ``omega`` (all when None), E_k beyond."""
+    E = np.asarray(E, complex)
+    s = np.asarray(s, complex)
+    _, zstar = exact_inverse(system, actual.S, s, E, PinvB)
+    out = zstar @ np.asarray(S_tilde).T
+    if harmonics is not None and omega is not None:
+        # beyond the harmonics z* follows, eta~ follows eta_des itself (``motion_drive``)
+        beyond = np.abs(s) > harmonics * omega * (1 + 1e-9)
+        out[beyond] = E[beyond]
+    return out
+
+
+def steady_chain(
+    system: MechanicalSystem,
+    part: Partition,
+    actual: OutputMap,
+    red,
+    s,
+    E,
+    PinvB=None,
+) -> ChainResponse:
+    """The causal chain's periodic steady state (Eqs. 9, 6, 10 and 1, harmonic by harmonic).
+
+    Parameters
+    ----------
+    system, part, actual : MechanicalSystem, Partition, OutputMap
+        Eq. 1, its partition (Eqs. 2-3) and the real outputs (Eq. 5).
+    red : Redefinition
+        The fictitious output (Eq. 8), its internal dynamics (Eq. 9) and its drive.
+    s : array_like [H]
+        Harmonic frequencies [1/s].
+    E : array_like [H x N_A]
+        The real outputs' desired phasors.
+    PinvB : ndarray, optional
+        P(s_k)^-1 B, when already computed.
+
+    Returns
+    -------
+    ChainResponse
+        ``causal_chain``'s result for ``red``'s drive; its ``eta`` and ``error`` are those of
+        the real outputs against ``E``.
+    """
+    if red.drive != "motion":
+        return causal_chain(system, part, actual, red.internal, red.fictitious_map, s, E, PinvB)
+    return motion_chain(
+        system, part, actual, red.S_tilde, s, E, PinvB, red.drive_harmonics, red.drive_omega
+    )
+
+
+def motion_chain(
+    system: MechanicalSystem,
+    part: Partition,
+    actual: OutputMap,
+    S_tilde,
+    s,
+    E,
+    PinvB=None,
+    harmonics: int | None = None,
+    omega: float | None = None,
+) -> ChainResponse:
+    """The steady state of the chain driven by the exact periodic motion (``drive =
+    "motion"``) for the fictitious map ``S_tilde``: z* followed up to ``harmonics`` of
+    ``omega`` (all when None), eta_des beyond; a ``ChainResponse`` whose ``eta`` and
+    ``error`` are the real outputs' against ``E``."""
+    s = np.asarray(s, complex)
+    E = np.asarray(E, complex)
+    if PinvB is None:
+        PinvB = receptance_B(system, s)
+    Et = _motion_phasors(system, actual, S_tilde, s, E, PinvB, harmonics, omega)
+    # with Eq. 6 on the fictitious map the planned motion is the fictitious one, z = G g with
+    # G = P(s)^-1 B and S~ z = eta~: g = (S~ G)^-1 eta~ are the forces and z the motion
+    # (Eqs. 9, 6, 10 and 1 in one; no matrix of Eq. 9's q_U form, ill-conditioned on long trays)
+    SG = np.einsum("ij,hjk->hik", np.asarray(S_tilde), PinvB)
+    g = np.linalg.solve(SG, Et[..., None])[..., 0]
+    z = np.einsum("hnk,hk->hn", PinvB, g)
+    na = part.n_a
+    q = z @ part.Q
+    return ChainResponse(s=s, E=E, q_U=q[:, na:], q_A=q[:, :na], f=g, z=z, eta=z @ actual.S.T)
+
+
+def collocated_chain(
+    system: MechanicalSystem,
+    part: Partition,
+    actual: OutputMap,
+    fmap: OutputMap,
+    idyn: InternalDynamics,
+    s,
+    E,
+) -> ChainResponse:
+    """The steady state of the chain on the fictitious map ``fmap`` (Eq. 9 ``idyn``, Eq. 6 on
+    ``fmap`` itself) driven by eta~ = S~ z*_k, z* the exact periodic motion for ``E``; its
+    ``eta`` and ``error`` are the real outputs' against ``E``."""
+    PinvB = receptance_B(system, s)
+    _, zstar = exact_inverse(system, actual.S, s, E, PinvB)
+    chain = causal_chain(system, part, fmap, idyn, fmap, s, zstar @ fmap.S.T, PinvB)
+    return replace(chain, E=E, eta=chain.z @ actual.S.T)

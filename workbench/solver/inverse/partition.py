@@ -9,7 +9,7 @@ with [Gamma_A, Gamma_U] = S Q.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -24,21 +24,20 @@ class SingularOutputError(ValueError):
 
 @dataclass(frozen=True)
 class Partition:
-    """QR partition of a mechanical system (Eq. 3)."""
+    """QR partition of a mechanical system (Eq. 3); ``n_a`` (N_A) and ``n_u`` (N - N_A) are
+    derived at construction."""
 
     Q: np.ndarray
     B_A: np.ndarray
     M: tuple[np.ndarray, np.ndarray, np.ndarray]
     C: tuple[np.ndarray, np.ndarray, np.ndarray]
     K: tuple[np.ndarray, np.ndarray, np.ndarray]
+    n_a: int = field(init=False, repr=False, compare=False)
+    n_u: int = field(init=False, repr=False, compare=False)
 
-    @property
-    def n_a(self) -> int:
-        return self.B_A.shape[0]
-
-    @property
-    def n_u(self) -> int:
-        return self.Q.shape[0] - self.n_a
+    def __post_init__(self):
+        object.__setattr__(self, "n_a", self.B_A.shape[0])
+        object.__setattr__(self, "n_u", self.Q.shape[0] - self.B_A.shape[0])
 
 
 @dataclass(frozen=True)

@@ -17,7 +17,7 @@ The ``element_matrices`` function is the only place the beam element is written 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -28,6 +28,7 @@ __all__ = [
     "assemble",
     "element_matrices",
     "natural_frequencies",
+    "rayleigh_fit",
     "tray_matrices",
 ]
 
@@ -38,9 +39,31 @@ def _readonly(a: np.ndarray) -> np.ndarray:
     return a
 
 
+def rayleigh_fit(M, C, K, rtol: float = 1e-10):
+    """(alpha, beta) when C = alpha M + beta K to ``rtol`` (Eq. 1), else None."""
+    cn = float(np.linalg.norm(C))
+    if cn == 0.0:
+        return 0.0, 0.0
+    A = np.stack([M.ravel(), K.ravel()], axis=1)
+    (alpha, beta), *_ = np.linalg.lstsq(A, C.ravel(), rcond=None)
+    if np.linalg.norm(C - alpha * M - beta * K) > rtol * cn:
+        return None
+    return float(alpha), float(beta)
+
+
+def _derived():
+    """A value computed from the others at construction: read as a field, never hashed."""
+    return field(init=False, repr=False, compare=False)
+
+
 @dataclass(frozen=True)
 class MechanicalSystem:
-    """M, C, K [N x N], B [N x N_A] in SI units with labelled coordinates (read-only arrays)."""
+    """M, C, K [N x N], B [N x N_A] in SI units with labelled coordinates (read-only arrays).
+
+    Computed at construction and read as plain fields: ``n`` (N), ``n_inputs`` (N_A),
+    ``positions`` (label -> index in z), ``first_order`` (``state_space()``'s A, Bs) and
+    ``rayleigh`` ((alpha, beta) when C = alpha M + beta K, else None).
+    """
 
     M: np.ndarray
     C: np.ndarray
@@ -48,6 +71,11 @@ class MechanicalSystem:
     B: np.ndarray
     labels: tuple[str, ...]
     forces: tuple[str, ...]
+    n: int = _derived()
+    n_inputs: int = _derived()
+    positions: dict = _derived()
+    first_order: tuple = _derived()
+    rayleigh: tuple | None = _derived()
 
     def __post_init__(self):
         n = len(self.labels)
@@ -59,20 +87,26 @@ class MechanicalSystem:
             raise ValueError(f"B must be {n} x {len(self.forces)}, got {self.B.shape}")
         for name in ("M", "C", "K", "B"):
             object.__setattr__(self, name, _readonly(getattr(self, name)))
-
-    @property
-    def n(self) -> int:
-        """N, the number of coordinates of z (Eq. 1)."""
-        return len(self.labels)
-
-    @property
-    def n_inputs(self) -> int:
-        """N_A, the number of actuation forces f (Eq. 1)."""
-        return len(self.forces)
+        M, C, K, B = self.M, self.C, self.K, self.B
+        A = np.block(
+            [[np.zeros((n, n)), np.eye(n)], [-np.linalg.solve(M, K), -np.linalg.solve(M, C)]]
+        )
+        Bs = np.vstack([np.zeros((n, B.shape[1])), np.linalg.solve(M, B)])
+        for name, value in (
+            ("n", n),
+            ("n_inputs", len(self.forces)),
+            ("positions", {lab: i for i, lab in enumerate(self.labels)}),
+            ("first_order", (_readonly(A), _readonly(Bs))),
+            ("rayleigh", rayleigh_fit(M, C, K)),
+        ):
+            object.__setattr__(self, name, value)
 
     def index(self, label: str) -> int:
         """Position of coordinate ``label`` (``"y2"``, ``"phi3"``, ``"xt"``, ``"s1"``) in z."""
-        return self.labels.index(label)
+        try:
+            return self.positions[label]
+        except KeyError:
+            raise ValueError(f"{label!r} is not a coordinate of z") from None
 
     def selection(self, labels) -> np.ndarray:
         """Rows of the identity picking ``labels`` out of z.
@@ -90,7 +124,7 @@ class MechanicalSystem:
         """
         S = np.zeros((len(labels), self.n))
         for r, lab in enumerate(labels):
-            S[r, self.index(lab)] = 1.0
+            S[r, self.positions[lab]] = 1.0
         return S
 
     def state_space(self):
@@ -103,13 +137,7 @@ class MechanicalSystem:
         Bs : ndarray, shape (2N, N_A)
             [[0], [M^-1 B]] [1/kg].
         """
-        n = self.n
-        Minv_K = np.linalg.solve(self.M, self.K)
-        Minv_C = np.linalg.solve(self.M, self.C)
-        Minv_B = np.linalg.solve(self.M, self.B)
-        A = np.block([[np.zeros((n, n)), np.eye(n)], [-Minv_K, -Minv_C]])
-        Bs = np.vstack([np.zeros((n, self.n_inputs)), Minv_B])
-        return A, Bs
+        return self.first_order
 
 
 def element_matrices(length: float, EI: float, rhoA: float) -> tuple[np.ndarray, np.ndarray]:

@@ -1,7 +1,8 @@
 """The content hash of a model's values: designs, assembled systems, settings, arrays.
 
 One hash for every cache of the solver (the redefinitions by their inputs, the study's DSM
-selections by the design): arrays by their bytes, dataclasses field by field, mappings sorted
+selections by the design): arrays by their bytes, dataclasses field by field (not the fields
+derived at construction, ``compare=False``), mappings sorted
 by key, sequences item by item, scalars by ``repr`` (exact for floats), each tagged by its
 type so that different structures cannot collide.
 """
@@ -26,6 +27,8 @@ def _feed(h, obj) -> None:
     elif is_dataclass(obj) and not isinstance(obj, type):
         h.update(f"<d{type(obj).__qualname__}>".encode())
         for f in fields(obj):
+            if not f.compare:
+                continue  # a value derived from the others at construction: no content of its own
             h.update(f.name.encode())
             _feed(h, getattr(obj, f.name))
     elif isinstance(obj, Mapping):

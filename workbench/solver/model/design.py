@@ -70,8 +70,13 @@ class FeederDesign:
     description: str = ""
     conveying: ConveyingSettings = field(default_factory=ConveyingSettings)
     published_table2: Mapping[str, tuple[float, float]] = field(default_factory=dict)
+    #: coordinate labels of z in the SPEC §1 order (derived at construction)
+    labels: tuple[str, ...] = field(init=False, repr=False, compare=False)
 
     def __post_init__(self):
+        object.__setattr__(
+            self, "labels", coordinate_labels(self.beam.elements, len(self.actuators))
+        )
         for key, pair in self.published_table2.items():
             if isinstance(pair, (str, bytes)) or not hasattr(pair, "__len__") or len(pair) != 2:
                 raise DesignError(f"published.table2.{key}", "expected [original, modified]")
@@ -217,11 +222,6 @@ class FeederDesign:
                 raise DesignError(f"dsm.variables.{v.name}.lower", "would make rhoA non-positive")
 
     # ------------------------------------------------------------------ views
-    @property
-    def labels(self) -> tuple[str, ...]:
-        """Coordinate labels of z (SPEC §1 order)."""
-        return coordinate_labels(self.beam.elements, len(self.actuators))
-
     @property
     def n_dofs(self) -> int:
         return len(self.labels)

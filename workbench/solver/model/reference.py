@@ -253,9 +253,9 @@ class Reference:
             Gains [m or rad] (0 for a coordinate without desired motion).
         """
         memo = self.__dict__.setdefault("_gains", {})  # asked for the same labels all along
-        for lab in labels:
-            if lab not in memo:
-                memo[lab] = self.settings.gain(lab)
+        missing = [lab for lab in labels if lab not in memo]
+        if missing:
+            memo.update(zip(missing, self.settings.gains(missing), strict=True))
         return np.array([memo[lab] for lab in labels])
 
     def desired(self, labels, t):

@@ -144,6 +144,10 @@ class ReferenceSettings:
         if (self.harmonics_count is None) == (self.harmonics_energy is None):
             raise DesignError("reference.harmonics", "give exactly one of 'count' or 'energy'")
 
+    def gains(self, labels) -> tuple[float, ...]:
+        """``gain`` of each of ``labels``."""
+        return tuple(self.gain(lab) for lab in labels)
+
     def gain(self, label: str) -> float:
         """Gain of coordinate ``label``: its desired motion is gain * h(t)."""
         spec = self.desired.get(label)

@@ -8,7 +8,7 @@ C = alpha M + beta K (Eq. 1, SPEC §1), each a frozen record checked on construc
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 from .schema import AT_LEAST_1, NONNEGATIVE, POSITIVE, DesignError, check_fields, setting
 
@@ -61,12 +61,12 @@ class Beam:
         help="mass per unit length of the tray",
     )
 
+    #: N_b + 1, the tray's nodes (derived at construction)
+    nodes: int = field(init=False, repr=False, compare=False)
+
     def __post_init__(self):
         check_fields(self, "beam")
-
-    @property
-    def nodes(self) -> int:
-        return self.elements + 1
+        object.__setattr__(self, "nodes", self.elements + 1)
 
 
 @dataclass(frozen=True)
@@ -140,13 +140,12 @@ class Actuator:
         "the tray along the spring, from rest (empty: not rated)",
     )
 
+    #: direction of the leaf spring [rad]: theta_f = 2 pi - alpha_f (derived at construction)
+    theta_f: float = field(init=False, repr=False, compare=False)
+
     def __post_init__(self):
         check_fields(self, f"actuators.{self.name}")
-
-    @property
-    def theta_f(self) -> float:
-        """Direction of the leaf spring [rad]: theta_f = 2 pi - alpha_f."""
-        return 2.0 * math.pi - math.radians(self.throw_angle_deg)
+        object.__setattr__(self, "theta_f", 2.0 * math.pi - math.radians(self.throw_angle_deg))
 
 
 @dataclass(frozen=True)

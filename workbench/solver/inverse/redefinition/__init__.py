@@ -20,7 +20,7 @@ from .cache import RedefinitionCache, redefinition_key
 from .fallback import collocated_redefinition, drive_phasors, steady_chain
 from .redefine import force_gain, output_redefinition, translating_mass
 from .result import POLE_SAFETY, RK4_REAL_LIMIT, Redefinition, integrator_pole_bound, spillover
-from .zeros import PoleLimits, ZeroStructure, exact_zeros, pair_poles, rayleigh
+from .zeros import PoleLimits, ZeroStructure, exact_zeros, pair_poles, pairs_poles, rayleigh
 
 __all__ = [
     "POLE_SAFETY",
@@ -41,6 +41,7 @@ __all__ = [
     "motion_gain",
     "output_redefinition",
     "pair_poles",
+    "pairs_poles",
     "rayleigh",
     "redefinition_key",
     "spillover",

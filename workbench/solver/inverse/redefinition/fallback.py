@@ -1,17 +1,23 @@
-"""The collocated fallback eta~ = B^T z (Eqs. 8-9) and the chain's steady state per harmonic.
+"""The collocated fallback eta~ = B^T z (Eqs. 8-9), driven by the exact periodic motion.
 
-The collocated output is driven by the exact periodic motion; the causal chain's steady state
-for any redefinition is Eqs. 9, 6, 10 and 1 harmonic by harmonic."""
+The causal chain's steady state for any redefinition (Eqs. 9, 6, 10 and 1 harmonic by
+harmonic: ``steady_chain``, ``motion_chain``, ``drive_phasors``) is ``frequency``'s, named here
+too."""
 
 from __future__ import annotations
 
 import time
-from dataclasses import replace
 
 import numpy as np
 
 from ...model.assembly import MechanicalSystem
-from ..frequency import ChainResponse, causal_chain, exact_inverse, harmonic_s, receptance_B
+from ..frequency import (
+    collocated_chain,
+    drive_phasors,
+    harmonic_s,
+    motion_chain,
+    steady_chain,
+)
 from ..internal import internal_dynamics
 from ..partition import OutputMap, Partition, SingularOutputError, output_map
 from .result import Redefinition, spillover
@@ -87,7 +93,7 @@ def collocated_redefinition(
 
     def out(success, message, fmap=None, idyn=None, chain=None):
         err = np.full_like(E, np.nan) if chain is None else chain.error
-        rms = np.full(E.shape[1], np.nan) if chain is None else chain.error_rms()
+        rms = np.full(E.shape[1], np.nan) if chain is None else chain.rms
         poles = idyn.poles if idyn is not None else np.array([], complex)
         return Redefinition(
             success=success,
@@ -142,10 +148,7 @@ def collocated_redefinition(
             fmap,
             idyn,
         )
-    PinvB = receptance_B(system, s)
-    _, zstar = exact_inverse(system, actual.S, s, E, PinvB)
-    chain = causal_chain(system, part, fmap, idyn, fmap, s, zstar @ St.T, PinvB)
-    chain = replace(chain, E=E, eta=chain.z @ actual.S.T)  # the real outputs against eta_des
+    chain = collocated_chain(system, part, actual, fmap, idyn, s, E)
     if fastest > max_pole:
         return out(
             False,
@@ -165,117 +168,3 @@ def collocated_redefinition(
         )
     )
     return out(True, f"{head}: {figures}{note}", fmap, idyn, chain)
-
-
-def drive_phasors(
-    system: MechanicalSystem, actual: OutputMap, red: Redefinition, s, E, PinvB=None
-) -> np.ndarray:
-    """Phasors of what the fictitious output follows, harmonic by harmonic.
-
-    Parameters
-    ----------
-    system : MechanicalSystem
-        Eq. 1.
-    actual : OutputMap
-        The real outputs (Eq. 5).
-    red : Redefinition
-        Its ``drive`` and S~ (Eq. 8).
-    s : array_like [H]
-        Harmonic frequencies [1/s].
-    E : array_like [H x N_A]
-        The real outputs' phasors.
-    PinvB : ndarray, optional
-        P(s_k)^-1 B, when already computed (``frequency.receptance_B``).
-
-    Returns
-    -------
-    ndarray [H x N_A]
-        E itself for ``drive = "outputs"``; S~ z*_k (z* the exact periodic motion, Eq. 3 in
-        the frequency domain) for ``"motion"``, up to its ``drive_harmonics``.
-    """
-    if red.drive != "motion":
-        return np.asarray(E, complex)
-    return _motion_phasors(
-        system, actual, red.S_tilde, s, E, PinvB, red.drive_harmonics, red.drive_omega
-    )
-
-
-def _motion_phasors(system, actual, S_tilde, s, E, PinvB, harmonics, omega) -> np.ndarray:
-    """S~ z*_k up to ``harmonics`` of ``omega`` (all when None), E_k beyond."""
-    E = np.asarray(E, complex)
-    s = np.asarray(s, complex)
-    _, zstar = exact_inverse(system, actual.S, s, E, PinvB)
-    out = zstar @ np.asarray(S_tilde).T
-    if harmonics is not None and omega is not None:
-        # beyond the harmonics z* follows, eta~ follows eta_des itself (``motion_drive``)
-        beyond = np.abs(s) > harmonics * omega * (1 + 1e-9)
-        out[beyond] = E[beyond]
-    return out
-
-
-def steady_chain(
-    system: MechanicalSystem,
-    part: Partition,
-    actual: OutputMap,
-    red: Redefinition,
-    s,
-    E,
-    PinvB=None,
-):
-    """The causal chain's periodic steady state (Eqs. 9, 6, 10 and 1, harmonic by harmonic).
-
-    Parameters
-    ----------
-    system, part, actual : MechanicalSystem, Partition, OutputMap
-        Eq. 1, its partition (Eqs. 2-3) and the real outputs (Eq. 5).
-    red : Redefinition
-        The fictitious output (Eq. 8), its internal dynamics (Eq. 9) and its drive.
-    s : array_like [H]
-        Harmonic frequencies [1/s].
-    E : array_like [H x N_A]
-        The real outputs' desired phasors.
-    PinvB : ndarray, optional
-        P(s_k)^-1 B, when already computed.
-
-    Returns
-    -------
-    frequency.ChainResponse
-        ``frequency.causal_chain``'s result for ``red``'s drive; its ``eta`` and ``error``
-        are those of the real outputs against ``E``.
-    """
-    if red.drive != "motion":
-        return causal_chain(system, part, actual, red.internal, red.fictitious_map, s, E, PinvB)
-    return motion_chain(
-        system, part, actual, red.S_tilde, s, E, PinvB, red.drive_harmonics, red.drive_omega
-    )
-
-
-def motion_chain(
-    system: MechanicalSystem,
-    part: Partition,
-    actual: OutputMap,
-    S_tilde,
-    s,
-    E,
-    PinvB=None,
-    harmonics: int | None = None,
-    omega: float | None = None,
-):
-    """The steady state of the chain driven by the exact periodic motion (``drive =
-    "motion"``) for the fictitious map ``S_tilde``: z* followed up to ``harmonics`` of
-    ``omega`` (all when None), eta_des beyond; a ``frequency.ChainResponse`` whose ``eta``
-    and ``error`` are the real outputs' against ``E``."""
-    s = np.asarray(s, complex)
-    E = np.asarray(E, complex)
-    if PinvB is None:
-        PinvB = receptance_B(system, s)
-    Et = _motion_phasors(system, actual, S_tilde, s, E, PinvB, harmonics, omega)
-    # with Eq. 6 on the fictitious map the planned motion is the fictitious one, z = G g with
-    # G = P(s)^-1 B and S~ z = eta~: g = (S~ G)^-1 eta~ are the forces and z the motion
-    # (Eqs. 9, 6, 10 and 1 in one; no matrix of Eq. 9's q_U form, ill-conditioned on long trays)
-    SG = np.einsum("ij,hjk->hik", np.asarray(S_tilde), PinvB)
-    g = np.linalg.solve(SG, Et[..., None])[..., 0]
-    z = np.einsum("hnk,hk->hn", PinvB, g)
-    na = part.n_a
-    q = z @ part.Q
-    return ChainResponse(s=s, E=E, q_U=q[:, na:], q_A=q[:, :na], f=g, z=z, eta=z @ actual.S.T)

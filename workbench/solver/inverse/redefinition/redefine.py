@@ -16,22 +16,21 @@ import numpy as np
 
 from ...model.assembly import MechanicalSystem
 from ...model.settings import RedefinitionSettings
-from ..frequency import causal_chain, harmonic_s, receptance_B
+from ..frequency import causal_chain, harmonic_s, motion_chain, receptance_B
 from ..internal import InternalDynamics, internal_dynamics
 from ..partition import OutputMap, Partition, SingularOutputError, output_map
 from .assignment import AssignmentError, assign_zeros
 from .cache import RedefinitionCache, redefinition_key
-from .fallback import motion_chain
 from .result import Redefinition, spillover
-from .zeros import PoleLimits, exact_zeros, pair_poles, rayleigh
+from .zeros import PoleLimits, exact_zeros, pairs_poles
 
 __all__ = ["force_gain", "output_redefinition", "translating_mass"]
 
 
 def translating_mass(system: MechanicalSystem) -> float:
     """The mass that x_t carries [kg] (the trace of M without an x_t)."""
-    if "xt" in system.labels:
-        i = system.index("xt")
+    i = system.positions.get("xt")
+    if i is not None:
         return float(system.M[i, i])
     return float(np.trace(system.M))
 
@@ -200,9 +199,7 @@ def _redefine(system, part, actual, omega, gains, shape_coefficients, st, limits
         if idyn is not None and not (idyn.regular and np.all(np.isfinite(idyn.poles))):
             idyn = None  # the q_U form of Eq. 9 (ill-conditioned on long trays): not needed
         if modal is not None:
-            ab = rayleigh(system)
-            lam = np.array([p for w in modal for p in pair_poles(w, *ab)], complex)
-            kw["modal_poles"] = lam[np.lexsort((lam.imag, lam.real))]
+            kw["modal_poles"] = pairs_poles(modal, *system.rayleigh)
         usable = fmap is not None and (idyn is not None or modal is not None)
         if usable:
             if kw.get("drive") == "motion":
@@ -219,7 +216,7 @@ def _redefine(system, part, actual, omega, gains, shape_coefficients, st, limits
                 )
             else:
                 chain = causal_chain(system, part, actual, idyn, fmap, s, E, PinvB)
-            err, rms = chain.error, chain.error_rms()
+            err, rms = chain.error, chain.rms
         poles = (
             kw["modal_poles"]
             if modal is not None
@@ -287,7 +284,7 @@ def _redefine(system, part, actual, omega, gains, shape_coefficients, st, limits
         )
         return result(ok, head + _describe(idyn, limits, g, bound), St, force_gain=g)
 
-    ab = rayleigh(system)
+    ab = system.rayleigh
     if ab is None:
         return result(
             False,

@@ -21,7 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg as sla
 
-from ...model.assembly import MechanicalSystem
+from ...model.assembly import MechanicalSystem, rayleigh_fit
 from ..partition import Partition
 
 __all__ = [
@@ -29,6 +29,7 @@ __all__ = [
     "ZeroStructure",
     "exact_zeros",
     "pair_poles",
+    "pairs_poles",
     "rayleigh",
 ]
 
@@ -36,16 +37,9 @@ _INFINITE_TOL = 1e-9
 
 
 def rayleigh(system: MechanicalSystem, rtol: float = 1e-10):
-    """(alpha, beta) when C = alpha M + beta K to ``rtol`` (Eq. 1), else None."""
-    M, C, K = system.M, system.C, system.K
-    cn = float(np.linalg.norm(C))
-    if cn == 0.0:
-        return 0.0, 0.0
-    A = np.stack([M.ravel(), K.ravel()], axis=1)
-    (alpha, beta), *_ = np.linalg.lstsq(A, C.ravel(), rcond=None)
-    if np.linalg.norm(C - alpha * M - beta * K) > rtol * cn:
-        return None
-    return float(alpha), float(beta)
+    """(alpha, beta) when C = alpha M + beta K to ``rtol`` (Eq. 1), else None (at the default
+    ``rtol`` the system's own field ``MechanicalSystem.rayleigh``)."""
+    return rayleigh_fit(system.M, system.C, system.K, rtol)
 
 
 def pair_poles(w, alpha: float, beta: float) -> np.ndarray:
@@ -54,6 +48,13 @@ def pair_poles(w, alpha: float, beta: float) -> np.ndarray:
     d = np.sqrt(b * b - 4.0 * complex(w))
     q = -0.5 * (b + d if (np.conj(b) * d).real >= 0 else b - d)  # no cancellation
     return np.array([q, complex(w) / q if q != 0 else 0.0])
+
+
+def pairs_poles(ws, alpha: float, beta: float) -> np.ndarray:
+    """The poles of every pair of ``ws`` (``pair_poles`` of each), sorted by real part, then
+    imaginary part [1/s]."""
+    lam = np.array([p for w in ws for p in pair_poles(w, alpha, beta)], complex)
+    return lam[np.lexsort((lam.imag, lam.real))]
 
 
 @dataclass(frozen=True)
