@@ -31,6 +31,7 @@ __all__ = [
     "collocated_chain",
     "drive_phasors",
     "exact_inverse",
+    "harmonic_chain",
     "harmonic_s",
     "motion_chain",
     "receptance_B",
@@ -204,6 +205,13 @@ def steady_chain(
     return motion_chain(
         system, part, actual, red.S_tilde, s, E, PinvB, red.drive_harmonics, red.drive_omega
     )
+
+
+def harmonic_chain(
+    system: MechanicalSystem, part: Partition, actual: OutputMap, red, omega: float, orders, E
+) -> ChainResponse:
+    """``steady_chain`` at the harmonics ``orders`` of ``omega`` (s = j k omega)."""
+    return steady_chain(system, part, actual, red, harmonic_s(omega, orders), E)
 
 
 def motion_chain(

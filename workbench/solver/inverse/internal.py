@@ -25,6 +25,7 @@ __all__ = [
     "InternalDynamics",
     "finite_generalized_eigenvalues",
     "internal_dynamics",
+    "output_dynamics",
     "rosenbrock_zeros",
     "transmission_zeros",
 ]
@@ -262,11 +263,24 @@ def transmission_zeros(system: MechanicalSystem, S: np.ndarray, directions: bool
     ndarray, or (ndarray, ndarray) with ``directions``
         The zeros [1/s] (and their output directions).
     """
-    A, Bs = system.state_space()
+    A, Bs = system.first_order
     Cout = np.hstack([S, np.zeros_like(S)])
     return rosenbrock_zeros(
         A, Bs, Cout, scale=_time_scale(system.M, system.K), directions=directions
     )
+
+
+def output_dynamics(system: MechanicalSystem, part: Partition, omap: OutputMap):
+    """Eq. 7 for the outputs ``omap`` and, computed independently, the poles it must have.
+
+    Returns
+    -------
+    exact : InternalDynamics
+        ``internal_dynamics(part, omap)``.
+    zeros : ndarray
+        ``transmission_zeros(system, omap.S)``.
+    """
+    return internal_dynamics(part, omap), transmission_zeros(system, omap.S)
 
 
 def _quadratic(s, A2, A1, A0):

@@ -15,7 +15,14 @@ import numpy as np
 
 from ..model.assembly import MechanicalSystem
 
-__all__ = ["OutputMap", "Partition", "SingularOutputError", "output_map", "partition"]
+__all__ = [
+    "OutputMap",
+    "Partition",
+    "SingularOutputError",
+    "output_map",
+    "partition",
+    "partition_outputs",
+]
 
 
 class SingularOutputError(ValueError):
@@ -91,3 +98,11 @@ def output_map(part: Partition, S: np.ndarray, *, what: str = "outputs") -> Outp
             "the actuators cannot impose these outputs independently"
         )
     return OutputMap(S=S, Gamma_A=GA, Gamma_U=GU)
+
+
+def partition_outputs(
+    system: MechanicalSystem, S: np.ndarray, *, what: str = "outputs"
+) -> tuple[Partition, OutputMap]:
+    """``partition(system)`` and the output map of eta = S z on it (Eqs. 2-3, 5)."""
+    part = partition(system)
+    return part, output_map(part, S, what=what)

@@ -34,7 +34,7 @@ import numpy as np
 from .schema import DesignError
 from .settings import ReferenceSettings
 
-__all__ = ["Harmonics", "Reference"]
+__all__ = ["Harmonics", "Reference", "Sampled"]
 
 _FFT_POINTS = 8192
 
@@ -67,6 +67,27 @@ class Harmonics:
     def phasors(self) -> np.ndarray:
         """Complex amplitudes A e^{j phi}: signal = Re(sum phasor e^{j k w t})."""
         return self.amplitude * np.exp(1j * self.phase)
+
+
+@dataclass(frozen=True)
+class Sampled:
+    """One solve's reference, computed once (``Reference.sample``): the desired motion of
+    ``labels`` on the run's grid ``t``, ``z``, ``dz``, ``ddz`` [len(labels) x len(t)] (rows
+    ``rows[label]``), their ``gains``, the shape's Fourier coefficients ``coefficients``
+    c_0..c_K and the phasors [K + 1 x len(labels)] of orders 0..K (Eq. 11), and
+    ``tolerance_harmonics``, the harmonics whose omitted tail meets the tolerance asked for
+    (``Reference.tolerance_harmonics``)."""
+
+    labels: tuple[str, ...]
+    rows: dict
+    t: np.ndarray
+    z: np.ndarray
+    dz: np.ndarray
+    ddz: np.ndarray
+    gains: np.ndarray
+    coefficients: np.ndarray
+    phasors: np.ndarray
+    tolerance_harmonics: int
 
 
 class Reference:
@@ -366,6 +387,69 @@ class Reference:
             cum = np.cumsum(e) / e.sum()
             chosen = order[: int(np.searchsorted(cum, energy - 1e-12) + 1)]
         return np.sort(chosen) + 1
+
+    def tolerance_harmonics(self, tol: float, k_max: int = 4000) -> int:
+        """Fewest harmonics K whose omitted tail sum_{k>K} 2|c_k| is below ``tol`` (relative to
+        h's peak 1; Eq. 11's harmonics of eta_des).
+
+        Parameters
+        ----------
+        tol : float
+            The tolerance on the omitted tail.
+        k_max : int
+            The most harmonics considered.
+
+        Returns
+        -------
+        int
+            K, or ``k_max`` when no K below it meets ``tol``.
+        """
+        c = self.shape_coefficients(k_max)
+        # tail[K] = sum_{k > K} for K = 0.., shifted
+        tail = np.cumsum((2 * np.abs(c[1:]))[::-1])[::-1]
+        tail = np.append(tail, 0.0)
+        ok = np.flatnonzero(tail[1:] <= tol)
+        return int(ok[0] + 1) if ok.size else k_max
+
+    def sample(self, labels, t, harmonics: int, tolerance: float, cap: int = 400) -> Sampled:
+        """The reference one solve reads (:class:`Sampled`), computed at once.
+
+        Parameters
+        ----------
+        labels : sequence of str
+            The coordinates whose desired motion is read.
+        t : array_like
+            The run's grid [s].
+        harmonics : int
+            The least highest order of the phasors.
+        tolerance : float
+            The tolerance of ``tolerance_harmonics``; the phasors go up to that count too,
+            at most ``cap``.
+
+        Returns
+        -------
+        Sampled
+            Every value as ``desired``, ``gains``, ``shape_coefficients`` and ``phasors``
+            give it (their rows and columns are those of the same computations: the shape's
+            transform grid is one for every order below 1024).
+        """
+        labels = tuple(labels)
+        k_tol = self.tolerance_harmonics(tolerance)
+        K = max(int(harmonics), min(k_tol, int(cap)))
+        orders = np.arange(K + 1)
+        z, dz, ddz = self.desired(labels, t)
+        return Sampled(
+            labels=labels,
+            rows={lab: i for i, lab in enumerate(labels)},
+            t=np.asarray(t, float),
+            z=z,
+            dz=dz,
+            ddz=ddz,
+            gains=self.gains(labels),
+            coefficients=self.shape_coefficients(K),
+            phasors=self.phasors(labels, orders),
+            tolerance_harmonics=k_tol,
+        )
 
     def phasors(self, labels, orders) -> np.ndarray:
         """Complex phasors of the desired motion of coordinates at harmonic orders (Eq. 11).

@@ -9,23 +9,19 @@ outputs the verification compares it with (``causal``, where the pick is made).
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import replace
 
 import numpy as np
 
-from ..inverse.frequency import harmonic_s
+from ..inverse.frequency import harmonic_chain
 from ..inverse.internal import internal_dynamics
-from ..inverse.partition import OutputMap, Partition, SingularOutputError, output_map
+from ..inverse.partition import SingularOutputError, output_map
 from ..inverse.redefinition import (
     Redefinition,
     collocated_redefinition,
     output_redefinition,
-    steady_chain,
 )
-from ..model.assembly import MechanicalSystem
-from ..model.design import FeederDesign
-from ..model.reference import Reference
-from ..yardsticks.periodic import harmonics_for_tolerance
+from .plant import Plant
 
 __all__ = [
     "Plant",
@@ -33,20 +29,9 @@ __all__ = [
     "collocated",
     "last_period_relative",
     "redefine",
+    "run_relative",
     "steady_check",
 ]
-
-
-@dataclass(frozen=True)
-class Plant:
-    """One design's chain up to the redefinition, built once and passed down: the design, its
-    assembly (Eq. 1), reference (Eq. 11), partition (Eqs. 2-3) and output map (Eq. 5)."""
-
-    design: FeederDesign
-    system: MechanicalSystem
-    ref: Reference
-    part: Partition
-    actual: OutputMap
 
 
 def redefine(
@@ -86,12 +71,13 @@ def redefine(
             part,
             actual,
             ref.omega,
-            ref.gains(design.outputs),
-            ref.shape_coefficients(rd.harmonics),
+            plant.gains,
+            plant.samples.coefficients[: rd.harmonics + 1],
             rd,
             max_pole=bound,
             cache=cache,
             progress=progress,
+            exact=plant.exact,
         )
 
     set_bound = rd.max_pole is not None
@@ -157,12 +143,13 @@ def collocated(plant: Plant, bound: float, reason: str) -> Redefinition:
         plant.part,
         plant.actual,
         ref.omega,
-        ref.gains(design.outputs),
-        ref.shape_coefficients(rd.harmonics),
+        plant.gains,
+        plant.samples.coefficients[: rd.harmonics + 1],
         sigma=rd.sigma,
         max_pole=bound,
         harmonics=rd.harmonics,
         reason=reason,
+        exact=plant.exact,
     )
 
 
@@ -220,18 +207,9 @@ def alternatives(plant: Plant, red: Redefinition, fig, bound: float) -> list[Red
                     f"-{rd.sigma:g}), max |pole| {np.abs(p).max():.4g} rad/s"
                 ),
             )
-            chain = steady_chain(
-                system,
-                part,
-                actual,
-                cand,
-                harmonic_s(ref.omega, orders),
-                ref.phasors(design.outputs, orders),
-            )
+            chain = harmonic_chain(system, part, actual, cand, ref.omega, orders, plant.E[orders])
             out.append(
-                replace(
-                    cand, predicted_error=chain.error, predicted_rms=chain.error_rms(), seconds=0.0
-                )
+                replace(cand, predicted_error=chain.error, predicted_rms=chain.rms, seconds=0.0)
             )
     if red.S_tilde.shape != system.B.T.shape or not np.array_equal(red.S_tilde, system.B.T):
         fb = collocated(
@@ -251,6 +229,14 @@ def last_period_relative(t, desired, achieved, period: float) -> np.ndarray:
     e = desired[last] - achieved[last]
     return np.sqrt(np.mean(e**2, axis=0)) / np.maximum(
         np.sqrt(np.mean(desired[last] ** 2, axis=0)), 1e-300
+    )
+
+
+def run_relative(t, desired, achieved, period: float) -> tuple[np.ndarray, np.ndarray]:
+    """``last_period_relative`` of each column over the last ``period`` and over the run."""
+    return (
+        last_period_relative(t, desired, achieved, period),
+        last_period_relative(t, desired, achieved, t[-1] + 1.0),
     )
 
 
@@ -274,12 +260,12 @@ def steady_check(red: Redefinition, plant: Plant, bound: float) -> Redefinition:
         return red
     # the steady state over all the harmonics the yardsticks carry, not only the redefinition's
     # ``harmonics`` (the error of a candidate often sits in the higher ones)
-    orders = np.arange(min(harmonics_for_tolerance(ref, design.yardsticks.tolerance), 400) + 1)
-    E = ref.phasors(design.outputs, orders)
-    chain = steady_chain(system, part, actual, red, harmonic_s(ref.omega, orders), E)
+    orders = np.arange(min(plant.samples.tolerance_harmonics, 400) + 1)
+    E = plant.E[orders]
+    chain = harmonic_chain(system, part, actual, red, ref.omega, orders, E)
     kw = np.where(orders == 0, 1.0, 0.5)[:, None]
     desired_rms = np.sqrt(np.sum(kw * np.abs(E) ** 2, axis=0))
-    rel = chain.error_rms() / np.maximum(desired_rms, 1e-300)
+    rel = chain.rms / np.maximum(desired_rms, 1e-300)
     if not np.all(np.isfinite(rel)) or rel.max() <= rd.steady_tolerance:
         return red
     worst = int(np.argmax(rel))

@@ -22,22 +22,18 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from ..inverse.frequency import harmonic_s
-from ..inverse.internal import transmission_zeros
+from ..inverse.frequency import harmonic_chain
 from ..inverse.inversion import causal_inversion
-from ..inverse.partition import SingularOutputError, output_map, partition
-from ..inverse.redefinition import (
-    Redefinition,
-    integrator_pole_bound,
-    steady_chain,
-)
+from ..inverse.partition import SingularOutputError, partition_outputs
+from ..inverse.redefinition import Redefinition, integrator_pole_bound
 from ..inverse.simulation import simulate
 from ..model.assembly import MechanicalSystem
 from ..model.design import FeederDesign
 from ..model.reference import Reference
-from .alternatives import Plant, alternatives, last_period_relative, redefine
+from .alternatives import alternatives, redefine, run_relative
 from .executor import Spawn
 from .motion import _sim_method, motion_inversion
+from .plant import Plant
 from .verification import (
     SolveResult,
     last_period_check,
@@ -128,29 +124,20 @@ def solve_causal(
         )
 
     try:
-        part = partition(system)
-        actual = output_map(part, system.selection(design.outputs), what="outputs")
+        part, actual = partition_outputs(system, system.selection(design.outputs))
     except SingularOutputError as exc:
         return result(False, str(exc))
-    parts.update(
-        partition=part,
-        output_map=actual,
-        transmission_zeros=transmission_zeros(system, actual.S),
-    )
     plant = Plant(design=design, system=system, ref=ref, part=part, actual=actual)
+    parts.update(partition=part, output_map=actual, transmission_zeros=plant.zeros)
     rd = design.redefinition
     h = sim.ts
-    n_steps = sim.steps
-    t = np.arange(n_steps + 1) * h
+    t = plant.t
 
     def eta_fn(tt):
         return ref.desired(design.outputs, tt)
 
-    out_idx = [system.index(o) for o in design.outputs]
-    eta_des = eta_fn(t)[0].T
-
-    A_sys, _ = system.state_space()
-    plant_fastest = float(np.abs(np.linalg.eigvals(A_sys)).max())
+    A_sys = system.first_order[0]
+    plant_fastest = plant.fastest
     if integrator == "rk4":
         # no redefinition can make RK4 follow the feeder itself: say so before the redefinition
         ok, rho = rk4_stable(A_sys, h)
@@ -188,11 +175,11 @@ def solve_causal(
         return result(False, f"output redefinition: {redefinition.message}")
 
     # an assigned output's Eq. 9 is run mode by mode and exactly (``motion_inversion``):
-    # RK4's region then bounds the feeder alone
-    checks = [("the feeder model (Eq. 1)", A_sys)]
+    # RK4's region then bounds the feeder alone, checked above
+    checks = []
     if redefinition.modes is None:
         A_int, _ = redefinition.internal.state_matrices()
-        checks.insert(0, ("the stabilized internal dynamics (Eq. 9)", A_int))
+        checks.append(("the stabilized internal dynamics (Eq. 9)", A_int))
     if integrator == "rk4":
         for what, A in checks:
             ok, rho = rk4_stable(A, h)
@@ -233,7 +220,7 @@ def solve_causal(
         return result(False, "the verification simulation diverged")
     if not reused and rd.mode == "auto" and rd.fallback == "collocated":
         redefinition, inv, simres = _judge(
-            Run(plant=plant, integrator=integrator, t=t, eta_des=eta_des, out_idx=out_idx),
+            Run(plant=plant, integrator=integrator),
             (redefinition, inv, simres),
             max(
                 redefinition.max_pole if np.isfinite(redefinition.max_pole) else derived_bound,
@@ -255,13 +242,15 @@ def solve_causal(
         redefinition.orders,
         redefinition.predicted_error,
     )
-    chain = steady_chain(
+    orders = np.asarray(redefinition.orders)
+    chain = harmonic_chain(
         system,
         part,
         actual,
         redefinition,
-        harmonic_s(ref.omega, redefinition.orders),
-        ref.phasors(design.outputs, redefinition.orders),
+        ref.omega,
+        orders,
+        plant.E[orders] if orders.max() < len(plant.E) else ref.phasors(design.outputs, orders),
     )
     parts["steady"] = steady_state_figures(system, design, ref, redefinition.orders, chain.z)
     timings["metrics_s"] = time.perf_counter() - t3
@@ -278,23 +267,16 @@ def _pick(figures, steady_tolerance: float) -> int:
 
 @dataclass(frozen=True)
 class Run:
-    """What a verification run is judged on: the plant, the integrator, the run's grid ``t``
-    and the imposed outputs' desired motion ``eta_des`` [steps x N_A] (columns ``out_idx``
-    of z)."""
+    """What a verification run is judged on: the plant (its grid ``t`` and the imposed
+    outputs' desired motion ``eta_des``, columns ``out_idx`` of z) and the integrator."""
 
     plant: Plant
     integrator: str
-    t: np.ndarray
-    eta_des: np.ndarray
-    out_idx: list
 
     def figures(self, z) -> tuple[np.ndarray, np.ndarray]:
         """Relative error RMS of each imposed output over the last period and the run."""
-        t, achieved = self.t, z[:, self.out_idx]
-        return (
-            last_period_relative(t, self.eta_des, achieved, self.plant.ref.period),
-            last_period_relative(t, self.eta_des, achieved, t[-1] + 1.0),
-        )
+        p = self.plant
+        return run_relative(p.t, p.eta_des, z[:, p.out_idx], p.ref.period)
 
 
 def _judge(run: Run, verified_first, bound: float, progress=None, spawn: Spawn | None = None):
@@ -322,7 +304,7 @@ def _judge(run: Run, verified_first, bound: float, progress=None, spawn: Spawn |
         """(inversion, simulation, figures) of ``alt`` driven by the exact periodic motion,
         or None when its run is not finite."""
         inv_b = motion_inversion(
-            system, plant.part, design, ref, plant.actual, alt, run.t, run.integrator
+            system, plant.part, design, ref, plant.actual, alt, plant.t, run.integrator
         )
         if not np.all(np.isfinite(inv_b.f)):
             return None

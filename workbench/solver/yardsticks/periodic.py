@@ -56,28 +56,9 @@ class HarmonicForces:
 
 
 def harmonics_for_tolerance(ref: Reference, tol: float, k_max: int = 4000) -> int:
-    """Fewest harmonics K whose omitted tail sum_{k>K} 2|c_k| is below ``tol`` (relative to h's
-    peak 1; Eq. 11's harmonics of eta_des).
-
-    Parameters
-    ----------
-    ref : Reference
-        The reference (its shape's Fourier coefficients c_k).
-    tol : float
-        The tolerance on the omitted tail.
-    k_max : int
-        The most harmonics considered.
-
-    Returns
-    -------
-    int
-        K, or ``k_max`` when no K below it meets ``tol``.
-    """
-    c = ref.shape_coefficients(k_max)
-    tail = np.cumsum((2 * np.abs(c[1:]))[::-1])[::-1]  # tail[K] = sum_{k > K} for K = 0.., shifted
-    tail = np.append(tail, 0.0)
-    ok = np.flatnonzero(tail[1:] <= tol)
-    return int(ok[0] + 1) if ok.size else k_max
+    """Fewest harmonics K whose omitted tail sum_{k>K} 2|c_k| is below ``tol``, at most
+    ``k_max`` (``Reference.tolerance_harmonics``; Eq. 11's harmonics of eta_des)."""
+    return ref.tolerance_harmonics(tol, k_max)
 
 
 def _phasors(ref: Reference, labels, K: int):

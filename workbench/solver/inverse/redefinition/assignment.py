@@ -36,7 +36,7 @@ import scipy.optimize as so
 
 from ...model.assembly import MechanicalSystem
 from ..partition import OutputMap, Partition
-from .zeros import PoleLimits, ZeroStructure, pair_poles
+from .zeros import PoleLimits, ZeroStructure
 
 __all__ = [
     "Assignment",
@@ -157,7 +157,8 @@ def assign_zeros(
     system, part, actual : MechanicalSystem, Partition, OutputMap
         Eq. 1, its QR partition (Eqs. 2-3) and the real outputs (Eq. 5).
     structure : ZeroStructure
-        The exact output's zeros (``zeros.exact_zeros``).
+        The exact output's zeros and the admissible interval of w (``zeros.exact_zeros``,
+        with the same ``alpha``, ``beta`` and ``limits``).
     alpha, beta : float
         The Rayleigh damping (C = alpha M + beta K).
     limits : PoleLimits
@@ -177,7 +178,7 @@ def assign_zeros(
     AssignmentError
         When the admissible interval is empty or the kernel cannot be built.
     """
-    lo, hi = limits.interval(alpha, beta)
+    lo, hi = structure.interval
     if not lo <= hi:
         raise AssignmentError(
             f"no real w meets the pole limits (sigma {limits.sigma:g} 1/s, max_pole "
@@ -196,13 +197,13 @@ def assign_zeros(
     ws = [m[0] for m in moved]
     if len(ws) > 1 and np.min(np.diff(np.sort(ws))) <= 1e-9 * max(ws):
         raise AssignmentError("two moved zeros would share one w")
-    for w in ws + ([hi] if n_inf else []):
-        if not limits.admits(pair_poles(w, alpha, beta)):
-            raise AssignmentError(
-                f"the assigned w = {w:.4g} (rad/s)^2 gives poles "
-                f"{np.round(pair_poles(w, alpha, beta), 3)} outside the limits (fast poles "
-                "need min_damping)"
-            )
+    outside = limits.first_outside(ws + ([hi] if n_inf else []), alpha, beta)
+    if outside is not None:
+        w, p = outside
+        raise AssignmentError(
+            f"the assigned w = {w:.4g} (rad/s)^2 gives poles {np.round(p, 3)} outside the "
+            "limits (fast poles need min_damping)"
+        )
     evaluations = [0]
 
     built = {}  # w_inf -> S~: the root's last iterate is the map returned

@@ -18,7 +18,7 @@ from ..frequency import (
     motion_chain,
     steady_chain,
 )
-from ..internal import internal_dynamics
+from ..internal import InternalDynamics, internal_dynamics
 from ..partition import OutputMap, Partition, SingularOutputError, output_map
 from .result import Redefinition, spillover
 
@@ -37,6 +37,7 @@ def collocated_redefinition(
     max_pole: float,
     harmonics: int,
     reason: str = "",
+    exact: InternalDynamics | None = None,
 ) -> Redefinition:
     """The collocated fictitious output eta~ = B^T z, driven by the exact periodic motion.
 
@@ -70,6 +71,8 @@ def collocated_redefinition(
         Harmonics of the predicted steady error (``redefinition.harmonics``).
     reason : str
         Why the fallback is taken (for the message).
+    exact : InternalDynamics, optional
+        Eq. 7 for ``actual``, when already computed (``internal_dynamics(part, actual)``).
 
     Returns
     -------
@@ -78,7 +81,7 @@ def collocated_redefinition(
         ``success`` False with the reason when its internal dynamics is not stable.
     """
     t0 = time.perf_counter()
-    exact = internal_dynamics(part, actual)
+    exact = internal_dynamics(part, actual) if exact is None else exact
     orders = np.arange(0, harmonics + 1)
     c = np.asarray(shape_coefficients)[: harmonics + 1]
     E = np.outer(np.where(orders == 0, 1.0, 2.0) * c, gains)

@@ -16,13 +16,13 @@ import numpy as np
 
 from ...model.assembly import MechanicalSystem
 from ...model.settings import RedefinitionSettings
-from ..frequency import causal_chain, harmonic_s, motion_chain, receptance_B
+from ..frequency import causal_chain, harmonic_s, motion_chain
 from ..internal import InternalDynamics, internal_dynamics
 from ..partition import OutputMap, Partition, SingularOutputError, output_map
 from .assignment import AssignmentError, assign_zeros
 from .cache import RedefinitionCache, redefinition_key
 from .result import Redefinition, spillover
-from .zeros import PoleLimits, exact_zeros, pairs_poles
+from .zeros import PoleLimits, exact_zeros
 
 __all__ = ["force_gain", "output_redefinition", "translating_mass"]
 
@@ -78,6 +78,7 @@ def output_redefinition(
     max_pole: float | None = None,
     cache: RedefinitionCache | None = None,
     progress=None,
+    exact: InternalDynamics | None = None,
 ) -> Redefinition:
     """Choose the fictitious output eta~ = S~ z (Eq. 8) that makes Eq. 9 regular and stable.
 
@@ -101,6 +102,8 @@ def output_redefinition(
         Returns the result for inputs seen before (the same result).
     progress : callable, optional
         ``progress(event)`` receives one ``{"stage": "done", ...}`` event.
+    exact : InternalDynamics, optional
+        Eq. 7 for ``actual``, when already computed (``internal_dynamics(part, actual)``).
 
     Returns
     -------
@@ -161,7 +164,11 @@ def output_redefinition(
                     }
                 )
             return replace(hit, cached=True, seconds=time.perf_counter() - t0)
-    red = _redefine(system, part, actual, omega, gains, shape_coefficients, st, limits, bound)
+    if exact is None:
+        exact = internal_dynamics(part, actual)
+    red = _redefine(
+        system, part, actual, omega, gains, shape_coefficients, st, limits, bound, exact
+    )
     red = replace(red, seconds=time.perf_counter() - t0)
     if cache is not None:
         cache.put(key, red)
@@ -177,18 +184,16 @@ def output_redefinition(
     return red
 
 
-def _redefine(system, part, actual, omega, gains, shape_coefficients, st, limits, bound):
-    exact = internal_dynamics(part, actual)
+def _redefine(system, part, actual, omega, gains, shape_coefficients, st, limits, bound, exact):
     orders = np.arange(0, st.harmonics + 1)
     c = np.asarray(shape_coefficients)[: st.harmonics + 1]
     E = np.outer(np.where(orders == 0, 1.0, 2.0) * c, gains)  # [H+1 x N_A]
     s = harmonic_s(omega, orders)
-    PinvB = receptance_B(system, s)
 
     def result(success, message, S_tilde, **kw):
         fmap = idyn = None
         err, rms = np.full_like(E, np.nan), np.full(E.shape[1], np.nan)
-        modal = kw.get("modal_w")
+        modal = kw.get("modal_w")  # given with its pairs' poles, ``modal_poles``
         try:
             fmap = output_map(part, S_tilde, what="fictitious output")
             idyn = internal_dynamics(part, fmap)
@@ -198,8 +203,6 @@ def _redefine(system, part, actual, omega, gains, shape_coefficients, st, limits
                 success = False
         if idyn is not None and not (idyn.regular and np.all(np.isfinite(idyn.poles))):
             idyn = None  # the q_U form of Eq. 9 (ill-conditioned on long trays): not needed
-        if modal is not None:
-            kw["modal_poles"] = pairs_poles(modal, *system.rayleigh)
         usable = fmap is not None and (idyn is not None or modal is not None)
         if usable:
             if kw.get("drive") == "motion":
@@ -210,12 +213,12 @@ def _redefine(system, part, actual, omega, gains, shape_coefficients, st, limits
                     S_tilde,
                     s,
                     E,
-                    PinvB,
+                    None,
                     kw.get("drive_harmonics"),
                     kw.get("drive_omega"),
                 )
             else:
-                chain = causal_chain(system, part, actual, idyn, fmap, s, E, PinvB)
+                chain = causal_chain(system, part, actual, idyn, fmap, s, E)
             err, rms = chain.error, chain.rms
         poles = (
             kw["modal_poles"]
@@ -308,6 +311,7 @@ def _redefine(system, part, actual, omega, gains, shape_coefficients, st, limits
         )
     except AssignmentError as exc:
         return result(False, f"zero assignment: {exc}", S)
+    modal_poles, admitted = limits.pairs(a.modal_w, alpha, beta)
     red = result(
         True,
         "",
@@ -320,6 +324,7 @@ def _redefine(system, part, actual, omega, gains, shape_coefficients, st, limits
         drive_omega=float(omega),
         modes=a.modes,
         modal_w=a.modal_w,
+        modal_poles=modal_poles,
     )
     if red.fictitious_map is None:
         return replace(red, success=False, message="zero assignment: Gamma~_A is singular")
@@ -338,12 +343,13 @@ def _redefine(system, part, actual, omega, gains, shape_coefficients, st, limits
     message = (
         f"zeros assigned in closed form: {kept} kept, moved (w [(rad/s)^2]) {text}; driven by "
         f"the exact periodic motion over {st.harmonics} harmonics; "
-        + _describe(red.stabilized_poles, limits, a.force_gain, bound)
+        + _describe(red.modal_poles, limits, a.force_gain, bound)
         + gain_note
     )
+    # the assigned pairs are Eq. 9's poles (``Redefinition.stabilized_poles``)
     return replace(
         red,
-        success=limits.admits(red.stabilized_poles),
+        success=admitted,
         message=message,
         bound="force gain relaxed" if a.gain_relaxed else "",
     )

@@ -77,6 +77,21 @@ class PoleLimits:
             and np.all(damped)
         )
 
+    def first_outside(self, ws, alpha: float, beta: float):
+        """The first w of ``ws`` whose pair (``pair_poles``) the limits do not admit, with
+        that pair; None when they admit every one."""
+        for w in ws:
+            p = pair_poles(w, alpha, beta)
+            if not self.admits(p):
+                return w, p
+        return None
+
+    def pairs(self, ws, alpha: float, beta: float) -> tuple[np.ndarray, bool]:
+        """The poles of every pair of ``ws`` (``pairs_poles``) and whether the limits admit
+        them all."""
+        lam = pairs_poles(ws, alpha, beta)
+        return lam, self.admits(lam)
+
     def interval(self, alpha: float, beta: float) -> tuple[float, float]:
         """[w_lo, w_hi]: the real w whose pair meets sigma and max_pole (closed form).
 
@@ -114,7 +129,8 @@ class ZeroStructure:
     ``moved_inputs`` their inputs u ((K - w M) q = B u, complex for a complex w),
     ``n_infinite`` the infinite ones and ``infinite_directions`` (N_A x n_infinite, orthonormal)
     the inputs u = B_A^-1 Q_A^T M q of their deflating subspace (M q = B u for a first-order
-    infinite eigenvector)."""
+    infinite eigenvector); ``interval`` the admissible [w_lo, w_hi] of the limits
+    (``PoleLimits.interval``)."""
 
     w: np.ndarray
     kept: np.ndarray
@@ -125,6 +141,7 @@ class ZeroStructure:
     moved_inputs: tuple
     n_infinite: int
     infinite_directions: np.ndarray
+    interval: tuple[float, float]
 
 
 def exact_zeros(
@@ -203,4 +220,5 @@ def exact_zeros(
         moved_inputs=tuple(inputs),
         n_infinite=n_inf,
         infinite_directions=U_inf,
+        interval=limits.interval(alpha, beta),
     )
