@@ -153,15 +153,17 @@ def test_a_modified_design_is_the_fully_checked_one_and_refuses_a_negative_value
     """``with_modification`` skips the whole-design check (only values change): its result
     equals the design built and checked field by field, and a change that makes a mass or a
     stiffness negative is still refused by name."""
+    import dataclasses
+
     from workbench.solver.model.design import FeederDesign
 
     d = paper_design
     names = [v.kind for v in d.dsm.variables]
     p = np.linspace(0.1, 0.3, len(names)) * [abs(d.parameter_value(v)) for v in d.dsm.variables]
     fast = d.with_modification(p)
-    fields = {f: getattr(fast, f) for f in FeederDesign.__dataclass_fields__}
-    checked = FeederDesign(**fields)  # every check of __post_init__
-    assert checked == fast and fast != d
+    given = {f.name: getattr(fast, f.name) for f in dataclasses.fields(FeederDesign) if f.init}
+    checked = FeederDesign(**given)  # every check of __post_init__
+    assert checked == fast and fast != d and checked.labels == fast.labels
     for v, dv in zip(d.dsm.variables, p, strict=True):
         assert fast.parameter_value(v) == pytest.approx(d.parameter_value(v) + dv, rel=1e-15)
     assert assemble(fast).K.shape == assemble(d).K.shape

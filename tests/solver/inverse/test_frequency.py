@@ -35,3 +35,18 @@ def test_the_steady_error_rms_is_parsevals():
     chain = ChainResponse(s=s, E=E, q_U=E, q_A=E, f=E, z=E, eta=eta)
     # e(t) = 0.5 + Re(1j e^{jt}) - Re(0.3 e^{2jt}): mean square 0.25 + 1/2 + 0.09/2
     np.testing.assert_allclose(chain.error_rms(), [np.sqrt(0.25 + 0.5 + 0.045)], rtol=1e-15)
+    assert chain.rms is chain.error_rms() and np.array_equal(chain.error, E - eta)
+
+
+def test_the_steady_chain_at_harmonic_orders_is_the_chain_at_their_s(paper_solve):
+    from workbench.solver.inverse.frequency import harmonic_chain, steady_chain
+
+    r = paper_solve
+    orders = np.arange(6)
+    E = r.reference.phasors(r.design.outputs, orders)
+    s = harmonic_s(r.reference.omega, orders)
+    args = (r.system, r.partition, r.output_map, r.redefinition)
+    got = harmonic_chain(*args, r.reference.omega, orders, E)
+    want = steady_chain(*args, s, E)
+    assert np.array_equal(got.s, s) and np.array_equal(got.z, want.z)
+    assert np.array_equal(got.rms, want.rms) and got.rms.max() < 1e-3 * np.abs(E).max()

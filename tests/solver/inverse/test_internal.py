@@ -61,3 +61,16 @@ def test_minimum_phase_outputs_give_a_regular_stable_internal_dynamics(paper_des
     assert idyn.regular and idyn.n_infinite == 0
     assert idyn.max_real < 0
     assert match(idyn.poles, transmission_zeros(s, S)) < 1e-6
+
+
+def test_the_outputs_dynamics_are_eq_7_and_the_zeros_with_their_directions(paper_design):
+    from workbench.solver.inverse.internal import output_dynamics
+
+    s = assemble(paper_design)
+    part = partition(s)
+    omap = output_map(part, s.selection(paper_design.outputs))
+    exact, z, W = output_dynamics(s, part, omap)
+    assert np.array_equal(exact.poles, internal_dynamics(part, omap).poles)
+    z0, W0 = transmission_zeros(s, omap.S, directions=True)
+    assert np.array_equal(z, z0) and np.array_equal(W, W0)
+    assert np.array_equal(z, transmission_zeros(s, omap.S))  # the same eigenvalues either way

@@ -38,3 +38,15 @@ def test_the_output_map_is_s_q_split_and_a_singular_gamma_a_is_refused(system, p
         output_map(part, twice)
     with pytest.raises(ValueError, match="must be 3 x"):
         output_map(part, S[:2])
+
+
+def test_the_partition_with_its_output_map_in_one(system, paper_design):
+    from workbench.solver.inverse.partition import partition_outputs
+
+    S = system.selection(paper_design.outputs)
+    part, omap = partition_outputs(system, S)
+    want = output_map(partition(system), S)
+    assert np.array_equal(part.Q, partition(system).Q) and (part.n_a, part.n_u) == (3, 11)
+    assert np.array_equal(omap.Gamma_A, want.Gamma_A)
+    with pytest.raises(SingularOutputError, match="^wanted: Gamma_A is singular"):
+        partition_outputs(system, S[[0, 0, 1]], what="wanted")

@@ -173,3 +173,23 @@ def test_nodal_masses_enter_y_and_xt(paper_design, n_el):
         assert dM[2 * i, 2 * i] == pytest.approx(m)
     assert dM[s0.index("xt"), s0.index("xt")] == pytest.approx(sum(nodal))
     assert np.count_nonzero(dM) == n_el + 2
+
+
+def test_the_fields_derived_at_construction_are_the_direct_computations(paper_design):
+    s = assemble(paper_design)
+    n = len(s.labels)
+    assert (s.n, s.n_inputs) == (n, len(paper_design.actuators))
+    assert [s.positions[lab] for lab in s.labels] == list(range(n))
+    assert s.index("xt") == s.labels.index("xt")
+    with pytest.raises(ValueError, match="'q9' is not a coordinate"):
+        s.index("q9")
+    # x' = A x + Bs f with x = [z, z'] from M z'' + C z' + K z = B f, by the inverse of M
+    Mi = np.linalg.inv(s.M)
+    A, Bs = s.first_order
+    np.testing.assert_allclose(A[:n, n:], np.eye(n))
+    np.testing.assert_allclose(A[n:, :n], -Mi @ s.K, rtol=1e-9, atol=1e-9 * np.abs(Mi @ s.K).max())
+    np.testing.assert_allclose(A[n:, n:], -Mi @ s.C, rtol=1e-9, atol=1e-9 * np.abs(Mi @ s.C).max())
+    np.testing.assert_allclose(Bs[n:], Mi @ s.B, rtol=1e-9, atol=1e-12)
+    assert not A.flags.writeable and s.state_space() is s.first_order
+    d = paper_design.damping
+    np.testing.assert_allclose(s.rayleigh, (d.alpha, d.beta), rtol=1e-9, atol=1e-15)

@@ -24,3 +24,17 @@ def test_arrays_hash_by_dtype_shape_and_bytes_and_structures_do_not_collide():
     assert content_hash((1, 2)) != content_hash(((1,), 2))
     assert content_hash({"a": 1, "b": 2}) == content_hash({"b": 2, "a": 1})
     assert content_hash(0.1) != content_hash(0.1 + 2**-56)
+
+
+def test_a_field_derived_at_construction_is_not_content():
+    from dataclasses import dataclass, field
+
+    @dataclass(frozen=True)
+    class Rec:
+        a: float
+        derived: float = field(init=False, compare=False)
+
+        def __post_init__(self):
+            object.__setattr__(self, "derived", np.random.default_rng().random())
+
+    assert content_hash(Rec(1.0)) == content_hash(Rec(1.0)) != content_hash(Rec(2.0))

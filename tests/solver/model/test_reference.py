@@ -184,3 +184,25 @@ def test_static_and_soft_start_settings_are_checked():
         ReferenceSettings(static="none")
     with pytest.raises(DesignError, match="reference.soft_start_periods"):
         ReferenceSettings(soft_start_periods=-1.0)
+
+
+def test_the_sampled_reference_is_what_the_reference_gives_call_by_call(paper_design):
+    from workbench.solver.yardsticks.periodic import harmonics_for_tolerance
+
+    d = replace(paper_design, reference=replace(paper_design.reference, soft_start_periods=2.0))
+    ref = Reference(d.reference)
+    t = np.arange(401) * 2e-4
+    labels = ("y2", "xt", "phi3", "y1")
+    smp = ref.sample(labels, t, 12, 1e-3)
+    k_tol = harmonics_for_tolerance(ref, 1e-3)
+    K = max(12, min(k_tol, 400))
+    assert smp.tolerance_harmonics == k_tol and smp.phasors.shape == (K + 1, len(labels))
+    # every slice bit for bit what the direct call gives
+    z, dz, ddz = Reference(d.reference).desired(labels, t)
+    assert np.array_equal(smp.z, z) and np.array_equal(smp.dz, dz) and np.array_equal(smp.ddz, ddz)
+    fresh = Reference(d.reference)
+    assert np.array_equal(smp.coefficients[:13], fresh.shape_coefficients(12))
+    for orders in (np.arange(13), np.arange(K + 1)):
+        assert np.array_equal(smp.phasors[orders][:, :2], fresh.phasors(["y2", "xt"], orders))
+    assert np.array_equal(smp.gains, fresh.gains(labels))
+    assert smp.rows["phi3"] == 2 and smp.labels == labels

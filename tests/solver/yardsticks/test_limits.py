@@ -198,3 +198,31 @@ def test_the_floors_gradient_is_its_finite_differences(which, paper_imposed):
     for u in directions:
         u = u / np.linalg.norm(u)
         assert along(u) == pytest.approx(gy @ u, abs=1e-4 * np.linalg.norm(gy))
+
+
+def test_the_floor_from_given_zeros_and_gains_and_the_soft_start_samples_are_the_direct(
+    paper_design,
+):
+    from dataclasses import replace
+
+    from workbench.solver import Reference
+    from workbench.solver.inverse.internal import transmission_zeros
+    from workbench.solver.yardsticks.limits import _reference_samples, _simpson_samples
+
+    d = replace(paper_design, reference=replace(paper_design.reference, soft_start_periods=3.0))
+    s = assemble(d)
+    ref = Reference(d.reference)
+    # the one evaluation of the shape equals the window and the periodic rest apart
+    window, rest = _reference_samples(ref, 4000)
+    t0 = ref.soft_start
+    n = len(window[0])
+    want_w = _simpson_samples(lambda t: Reference(d.reference).shape(t)[0], t0, n)
+    want_r = _simpson_samples(
+        lambda tt: Reference(d.reference).periodic_shape(tt + t0)[0], ref.period, 4001
+    )
+    for got, want in ((window, want_w), (rest, want_r)):
+        assert np.array_equal(got[0], want[0]) and np.array_equal(got[1], want[1])
+    zeros = transmission_zeros(s, s.selection(d.outputs), directions=True)
+    given = design_floor(s, d, ref, gains=ref.gains(d.outputs), zeros=zeros)
+    direct = design_floor(s, d)
+    assert given.rms == direct.rms and given.energy == direct.energy and direct.rms > 0

@@ -277,10 +277,10 @@ def output_dynamics(system: MechanicalSystem, part: Partition, omap: OutputMap):
     -------
     exact : InternalDynamics
         ``internal_dynamics(part, omap)``.
-    zeros : ndarray
-        ``transmission_zeros(system, omap.S)``.
+    zeros, directions : ndarray
+        ``transmission_zeros(system, omap.S, directions=True)``.
     """
-    return internal_dynamics(part, omap), transmission_zeros(system, omap.S)
+    return internal_dynamics(part, omap), *transmission_zeros(system, omap.S, directions=True)
 
 
 def _quadratic(s, A2, A1, A0):

@@ -31,12 +31,12 @@ class Plant:
     """One design's chain up to the redefinition (module docstring).
 
     Derived at construction: ``t`` the run's grid [s] (``simulation.steps`` steps of ``ts``),
-    ``out_idx`` the imposed outputs' columns of z, ``exact`` Eq. 7 for them and ``zeros``
-    their transmission zeros, ``fastest`` the feeder's fastest pole [rad/s], ``samples`` the
-    reference (:class:`~workbench.solver.model.reference.Sampled`) of the outputs, the
-    coordinates of interest and every vertical or rotation coordinate on ``t``, with
-    ``eta_des`` [len(t) x N_A], ``gains`` and ``E`` (phasors [K + 1 x N_A]) of the outputs
-    read from it."""
+    ``out_idx`` the imposed outputs' columns of z, ``exact`` Eq. 7 for them, ``zeros`` their
+    transmission zeros with their output directions ``zero_directions``, ``fastest`` the
+    feeder's fastest pole [rad/s], ``samples`` the reference
+    (:class:`~workbench.solver.model.reference.Sampled`) of the outputs, the coordinates of
+    interest and every vertical or rotation coordinate on ``t``, with ``eta_des``
+    [len(t) x N_A], ``gains`` and ``E`` (phasors [K + 1 x N_A]) of the outputs read from it."""
 
     design: FeederDesign
     system: MechanicalSystem
@@ -47,6 +47,7 @@ class Plant:
     out_idx: list = _derived()
     exact: InternalDynamics = _derived()
     zeros: np.ndarray = _derived()
+    zero_directions: np.ndarray = _derived()
     fastest: float = _derived()
     samples: Sampled = _derived()
     eta_des: np.ndarray = _derived()
@@ -58,7 +59,7 @@ class Plant:
         sim = design.simulation
         outputs = tuple(design.outputs)
         t = np.arange(sim.steps + 1) * sim.ts
-        exact, zeros = output_dynamics(system, self.part, self.actual)
+        exact, zeros, directions = output_dynamics(system, self.part, self.actual)
         labels = tuple(
             dict.fromkeys(
                 list(outputs)
@@ -75,6 +76,7 @@ class Plant:
             ("out_idx", [system.positions[o] for o in outputs]),
             ("exact", exact),
             ("zeros", zeros),
+            ("zero_directions", directions),
             ("fastest", float(np.abs(np.linalg.eigvals(system.first_order[0])).max())),
             ("samples", samples),
             ("eta_des", samples.z[:n].T),

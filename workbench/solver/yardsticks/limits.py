@@ -130,8 +130,12 @@ def _reference_samples(ref: Reference, points_per_period: int):
             hit = (None, _simpson_samples(lambda t: ref.shape(t)[0], ref.period, 4001))
         else:
             n = 2 * int(np.ceil(points_per_period * t0 / ref.period / 2)) + 1  # odd: Simpson
-            window = _simpson_samples(lambda t: ref.shape(t)[0], t0, n)
-            rest = _simpson_samples(lambda tt: ref.periodic_shape(tt + t0)[0], ref.period, 4001)
+            tw, tr = np.linspace(0.0, t0, n), np.linspace(0.0, ref.period, 4001)
+            # one evaluation for both: after the window the envelope is exactly 1, so the
+            # commanded shape there is the periodic one
+            h = ref.shape(np.concatenate([tw, tr + t0]))[0]
+            window = _simpson_samples(lambda t: h[:n], t0, n)
+            rest = _simpson_samples(lambda tt: h[n:], ref.period, 4001)
             hit = (window, rest)
         memo[points_per_period] = hit
     return hit
@@ -170,7 +174,13 @@ def laplace_of_reference(
 
 
 def nmp_floor(
-    system: MechanicalSystem, outputs, gains, shape, period: float, duration: float
+    system: MechanicalSystem,
+    outputs,
+    gains,
+    shape,
+    period: float,
+    duration: float,
+    zeros: tuple | None = None,
 ) -> NMPFloor:
     """The floor for outputs ``outputs`` that should move as ``gains * shape(t)``.
 
@@ -193,6 +203,9 @@ def nmp_floor(
         T [s].
     duration : float
         The run's length [s]: the floor is an RMS over it.
+    zeros : (ndarray, ndarray), optional
+        The outputs' transmission zeros and their output directions, when already computed
+        (``transmission_zeros(..., directions=True)``).
 
     Returns
     -------
@@ -200,7 +213,9 @@ def nmp_floor(
         The zeros, directions, alignments, energy [m^2 s] and RMS floor [m]; zero when there is
         no right-half-plane zero.
     """
-    z, W = transmission_zeros(system, system.selection(tuple(outputs)), directions=True)
+    if zeros is None:
+        zeros = transmission_zeros(system, system.selection(tuple(outputs)), directions=True)
+    z, W = zeros
     rhp = z.real > 1e-9 * np.maximum(1.0, np.abs(z))
     z, W = z[rhp], W[:, rhp]
     g = np.asarray(gains, float)
@@ -220,7 +235,14 @@ def nmp_floor(
     return NMPFloor(z, W, align, energy, rms, float(duration), tuple(outputs))
 
 
-def design_floor(system: MechanicalSystem, design, ref: Reference | None = None) -> NMPFloor:
+def design_floor(
+    system: MechanicalSystem,
+    design,
+    ref: Reference | None = None,
+    *,
+    gains=None,
+    zeros: tuple | None = None,
+) -> NMPFloor:
     """The floor of a design's imposed outputs over its run.
 
     Parameters
@@ -231,6 +253,10 @@ def design_floor(system: MechanicalSystem, design, ref: Reference | None = None)
         The design: its outputs and run duration (``simulation.duration``).
     ref : Reference, optional
         Its reference, when the caller has built it already.
+    gains : array_like, optional
+        ``ref.gains(design.outputs)``, when already computed.
+    zeros : (ndarray, ndarray), optional
+        The outputs' transmission zeros with their directions (``nmp_floor``).
 
     Returns
     -------
@@ -242,10 +268,11 @@ def design_floor(system: MechanicalSystem, design, ref: Reference | None = None)
     return nmp_floor(
         system,
         design.outputs,
-        ref.gains(design.outputs),
+        ref.gains(design.outputs) if gains is None else gains,
         ref,
         ref.period,
         design.simulation.duration,
+        zeros,
     )
 
 

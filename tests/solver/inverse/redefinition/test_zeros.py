@@ -100,3 +100,18 @@ def test_a_kernel_vector_assigns_its_w(paper_design):
     lam = sla.eigvals(QU.T @ s.K @ N, QU.T @ s.M @ N)
     for w in ws:
         assert np.min(np.abs(lam - w)) <= 1e-9 * w
+
+
+def test_the_checks_of_a_set_of_w_are_those_of_each_pair():
+    lim = PoleLimits(sigma=30.0, max_pole=5e4, min_damping=0.0, fast_pole=5e4)
+    alpha, beta = 2.0, 1e-5
+    lo, hi = lim.interval(alpha, beta)
+    inside = [lo * 1.5, np.sqrt(lo * hi), hi * 0.9]
+    lam, ok = lim.pairs(inside, alpha, beta)
+    want = np.concatenate([pair_poles(w, alpha, beta) for w in inside])
+    assert ok and np.array_equal(lam, want[np.lexsort((want.imag, want.real))])
+    assert lim.first_outside(inside, alpha, beta) is None
+    w_bad, p_bad = lim.first_outside(inside + [-4.0, hi * 4.0], alpha, beta)
+    assert w_bad == -4.0 and not lim.admits(p_bad)
+    assert np.array_equal(p_bad, pair_poles(-4.0, alpha, beta))
+    assert not lim.pairs(inside + [hi * 4.0], alpha, beta)[1]
