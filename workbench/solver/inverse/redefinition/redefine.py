@@ -16,7 +16,7 @@ import numpy as np
 
 from ...model.assembly import MechanicalSystem
 from ...model.settings import RedefinitionSettings
-from ..frequency import causal_chain, harmonic_s, motion_chain
+from ..frequency import harmonic_chain
 from ..internal import InternalDynamics, internal_dynamics
 from ..partition import OutputMap, Partition, SingularOutputError, output_map
 from .assignment import AssignmentError, assign_zeros
@@ -188,11 +188,9 @@ def _redefine(system, part, actual, omega, gains, shape_coefficients, st, limits
     orders = np.arange(0, st.harmonics + 1)
     c = np.asarray(shape_coefficients)[: st.harmonics + 1]
     E = np.outer(np.where(orders == 0, 1.0, 2.0) * c, gains)  # [H+1 x N_A]
-    s = harmonic_s(omega, orders)
 
     def result(success, message, S_tilde, **kw):
         fmap = idyn = None
-        err, rms = np.full_like(E, np.nan), np.full(E.shape[1], np.nan)
         modal = kw.get("modal_w")  # given with its pairs' poles, ``modal_poles``
         try:
             fmap = output_map(part, S_tilde, what="fictitious output")
@@ -204,28 +202,12 @@ def _redefine(system, part, actual, omega, gains, shape_coefficients, st, limits
         if idyn is not None and not (idyn.regular and np.all(np.isfinite(idyn.poles))):
             idyn = None  # the q_U form of Eq. 9 (ill-conditioned on long trays): not needed
         usable = fmap is not None and (idyn is not None or modal is not None)
-        if usable:
-            if kw.get("drive") == "motion":
-                chain = motion_chain(
-                    system,
-                    part,
-                    actual,
-                    S_tilde,
-                    s,
-                    E,
-                    None,
-                    kw.get("drive_harmonics"),
-                    kw.get("drive_omega"),
-                )
-            else:
-                chain = causal_chain(system, part, actual, idyn, fmap, s, E)
-            err, rms = chain.error, chain.rms
         poles = (
             kw["modal_poles"]
             if modal is not None
             else (idyn.poles if idyn is not None else np.array([], complex))
         )
-        return Redefinition(
+        red = Redefinition(
             success=bool(success) and usable,
             message=message,
             mode=st.mode,
@@ -234,13 +216,18 @@ def _redefine(system, part, actual, omega, gains, shape_coefficients, st, limits
             internal=idyn,
             exact=exact,
             orders=orders,
-            predicted_error=err,
-            predicted_rms=rms,
+            predicted_error=np.full_like(E, np.nan),
+            predicted_rms=np.full(E.shape[1], np.nan),
             spillover=spillover(exact.poles, poles),
             max_pole=limits.max_pole,
             force_gain_bound=bound,
             **kw,
         )
+        if not usable:
+            return red
+        # the steady state of the chain for its drive, harmonic by harmonic (Eqs. 9, 6, 10, 1)
+        chain = harmonic_chain(system, part, actual, red, omega, orders, E)
+        return replace(red, predicted_error=chain.error, predicted_rms=chain.rms)
 
     S = actual.S
     exact_ok = exact.regular and exact.poles.size > 0 and limits.admits(exact.poles)
