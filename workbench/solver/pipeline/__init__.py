@@ -3,6 +3,7 @@
 - ``solving``: :func:`solve`, which builds the system and the reference once, then dispatches
   to a method;
 - ``causal``: the causal chain, its alternatives verified and the pick made;
+- ``plant``: the design's chain up to the redefinition, built once and read as fields;
 - ``alternatives``: the ways the chain can go (assigned, relaxed bound, collocated);
 - ``motion``: the exact periodic motion as the drive, inverted mode by mode;
 - ``methods``: the yardsticks' forces as methods;
