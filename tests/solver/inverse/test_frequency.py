@@ -50,3 +50,16 @@ def test_the_steady_chain_at_harmonic_orders_is_the_chain_at_their_s(paper_solve
     want = steady_chain(*args, s, E)
     assert np.array_equal(got.s, s) and np.array_equal(got.z, want.z)
     assert np.array_equal(got.rms, want.rms) and got.rms.max() < 1e-3 * np.abs(E).max()
+
+
+def test_the_exact_motions_at_shifted_harmonics_are_each_exact_inverse(paper_solve):
+    from workbench.solver.inverse.frequency import exact_motions
+
+    r = paper_solve
+    orders = np.arange(4)
+    E = r.reference.phasors(r.design.outputs, orders)
+    S = r.output_map.S
+    s, zs = exact_motions(r.system, S, r.reference.omega, orders, E, [-1j, 0.0, 2j])
+    assert np.array_equal(s, harmonic_s(r.reference.omega, orders))
+    for d, z in zip([-1j, 0.0, 2j], zs, strict=True):
+        assert np.array_equal(z, exact_inverse(r.system, S, s + d, E)[1])

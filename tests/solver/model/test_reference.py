@@ -206,3 +206,4 @@ def test_the_sampled_reference_is_what_the_reference_gives_call_by_call(paper_de
         assert np.array_equal(smp.phasors[orders][:, :2], fresh.phasors(["y2", "xt"], orders))
     assert np.array_equal(smp.gains, fresh.gains(labels))
     assert smp.rows["phi3"] == 2 and smp.labels == labels
+    assert all(np.array_equal(a, b) for a, b in zip(smp.h, fresh.shape(t), strict=True))

@@ -31,6 +31,7 @@ __all__ = [
     "collocated_chain",
     "drive_phasors",
     "exact_inverse",
+    "exact_motions",
     "harmonic_chain",
     "harmonic_s",
     "motion_chain",
@@ -124,6 +125,13 @@ def exact_inverse(system: MechanicalSystem, S: np.ndarray, s, E, PinvB: np.ndarr
     f = np.linalg.solve(G, np.asarray(E, dtype=complex)[..., None])[..., 0]
     z = _mv(PinvB, f)
     return f, z
+
+
+def exact_motions(system: MechanicalSystem, S: np.ndarray, omega: float, orders, E, shifts):
+    """The harmonics s = j k omega of ``orders`` and the exact motion z* (``exact_inverse``)
+    at s + d for each d of ``shifts`` (finite differences of z* along the imaginary axis)."""
+    s = harmonic_s(omega, orders)
+    return s, [exact_inverse(system, S, s + d, E)[1] for d in shifts]
 
 
 def drive_phasors(system: MechanicalSystem, actual: OutputMap, red, s, E, PinvB=None) -> np.ndarray:

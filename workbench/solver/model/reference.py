@@ -73,10 +73,10 @@ class Harmonics:
 class Sampled:
     """One solve's reference, computed once (``Reference.sample``): the desired motion of
     ``labels`` on the run's grid ``t``, ``z``, ``dz``, ``ddz`` [len(labels) x len(t)] (rows
-    ``rows[label]``), their ``gains``, the shape's Fourier coefficients ``coefficients``
-    c_0..c_K and the phasors [K + 1 x len(labels)] of orders 0..K (Eq. 11), and
-    ``tolerance_harmonics``, the harmonics whose omitted tail meets the tolerance asked for
-    (``Reference.tolerance_harmonics``)."""
+    ``rows[label]``), the commanded shape ``h`` = (h, h', h'') there, their ``gains``, the
+    shape's Fourier coefficients ``coefficients`` c_0..c_K, the phasors [K + 1 x
+    len(labels)] of orders 0..K (Eq. 11), and ``tolerance_harmonics``, the harmonics whose
+    omitted tail meets the tolerance asked for (``Reference.tolerance_harmonics``)."""
 
     labels: tuple[str, ...]
     rows: dict
@@ -84,6 +84,7 @@ class Sampled:
     z: np.ndarray
     dz: np.ndarray
     ddz: np.ndarray
+    h: tuple
     gains: np.ndarray
     coefficients: np.ndarray
     phasors: np.ndarray
@@ -437,15 +438,18 @@ class Reference:
         k_tol = self.tolerance_harmonics(tolerance)
         K = max(int(harmonics), min(k_tol, int(cap)))
         orders = np.arange(K + 1)
-        z, dz, ddz = self.desired(labels, t)
+        g = self.gains(labels)
+        h, dh, ddh = self.shape(t)
+        gc = g[:, None]  # as ``desired``
         return Sampled(
             labels=labels,
             rows={lab: i for i, lab in enumerate(labels)},
             t=np.asarray(t, float),
-            z=z,
-            dz=dz,
-            ddz=ddz,
-            gains=self.gains(labels),
+            z=gc * h[None, :],
+            dz=gc * dh[None, :],
+            ddz=gc * ddh[None, :],
+            h=(h, dh, ddh),
+            gains=g,
             coefficients=self.shape_coefficients(K),
             phasors=self.phasors(labels, orders),
             tolerance_harmonics=k_tol,
