@@ -8,7 +8,8 @@ computation, not Python's imports.  Control is in the module of the innermost wo
 
 * a *stop* is a call whose callee is in another workbench module than its caller's frame;
 * a module is *entered* by each stop into one of its functions (the solve's own module counts
-  its first call); a generator resumed from another module is a stop too;
+  its first call); a generator resumed from another module is a stop too, and so is a call
+  of a compiled (numba) kernel, which numba reports to the profiler;
 * control also *comes back* to a module when a module it called returns to it: those
   returns are counted apart (``control transfers``), they are not entries.
 
@@ -86,6 +87,7 @@ class _View:
         self.edges: Counter = Counter()
         self.functions: Counter = Counter()
         self.method_stops = 0
+        self.outside = 0
 
     def module(self, frame) -> str | None:
         return _module_of(frame.f_code.co_filename, self.memo)
@@ -102,23 +104,31 @@ class _View:
         if m is not None and (not self.transfers or self.transfers[-1] != m):
             self.transfers.append(m)
 
-    def event(self, frame, event) -> None:
+    def event(self, frame, event, running=None) -> None:
         m = self.module(frame)
         if m is None:
             return
+        # a compiled kernel's call (numba reports one with a frame of its own, not linked to
+        # the stack) comes from the frame running when it was reported
+        below = frame.f_back if frame.f_back is not None or running is frame else running
         if event == "call":
-            caller, at = self.owner(frame.f_back)
+            caller, at = self.owner(below)
             if caller is not None and caller != m:
                 self.edges[(caller, m)] += 1
                 self.method_stops += _is_method(frame)
                 self.functions[
                     (f"{caller}:{at.f_code.co_name}", f"{m}:{frame.f_code.co_name}")
                 ] += 1
-            if caller is None or caller != m:
+            if caller is None:
+                if not self.entries:
+                    self.entries.append(m)  # the solve's own module
+                else:
+                    self.outside += 1  # no workbench frame below (another stack)
+            elif caller != m:
                 self.entries.append(m)
             self.transfer(m)
         else:
-            self.transfer(self.owner(frame.f_back)[0])
+            self.transfer(self.owner(below)[0])
 
 
 def trace(fn, *args):
@@ -127,7 +137,7 @@ def trace(fn, *args):
 
     def profile(frame, event, arg):
         if event in ("call", "return"):
-            view.event(frame, event)
+            view.event(frame, event, sys._getframe(1))
 
     sys.setprofile(profile)
     try:
@@ -150,6 +160,7 @@ def summary(v: _View) -> dict:
         "over_two": sorted(m for m, n in per.items() if n > 2),
         "transfers": dict(back),
         "max_transfers": max(back.values()),
+        "outside": v.outside,
     }
 
 
@@ -165,6 +176,8 @@ def _report(v: _View, n_edges: int, n_functions: int, sequence: bool) -> None:
         f"max entries: {f['max_entries']}; modules entered more than twice: "
         f"{len(f['over_two'])} of {f['modules']}"
     )
+    if f["outside"]:
+        print(f"calls with no workbench caller below them (not entries): {f['outside']}")
     print(
         f"control transfers (entries and returns): {len(v.transfers)}, "
         f"worst module {f['max_transfers']}"
