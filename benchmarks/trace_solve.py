@@ -13,6 +13,9 @@ computation, not Python's imports.  Control is in the module of the innermost wo
 * control also *comes back* to a module when a module it called returns to it: those
   returns are counted apart (``control transfers``), they are not entries.
 
+A property or method is a call, and so is a dataclass's ``__post_init__`` run by its
+constructor; reading a field (whatever computed it at construction) is not.
+
 Printed: the stops (and how many of them call a method or property of the data's classes,
 such as ``MechanicalSystem.index``), the distinct modules, each module's entries with the
 worst and how many are over two, the control transfers (entries and returns), and the calls
