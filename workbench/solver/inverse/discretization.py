@@ -24,7 +24,13 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg as sla
 
-__all__ = ["Discretization", "exact_discretization", "rk4_discretization", "run_recurrence"]
+__all__ = [
+    "Discretization",
+    "exact_discretization",
+    "exact_discretizations",
+    "rk4_discretization",
+    "run_recurrence",
+]
 
 
 @dataclass(frozen=True)
@@ -109,6 +115,11 @@ def exact_discretization(
             Phi=Phi, G0=F0, G1=np.zeros_like(F0), Gm=None, h=h, method="exact-zoh"
         )
     return Discretization(Phi=Phi, G0=F0 - F1, G1=F1, Gm=None, h=h, method="exact-foh")
+
+
+def exact_discretizations(systems, h: float, hold: str = "foh") -> list[Discretization]:
+    """``exact_discretization`` of each (A, Bu) of ``systems``, in order."""
+    return [exact_discretization(A, Bu, h, hold) for A, Bu in systems]
 
 
 def run_recurrence(

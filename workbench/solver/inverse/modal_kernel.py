@@ -6,7 +6,9 @@
 * ``mode_scan``, ``pair_scan``: the per-mode recurrences x_{k+1} = Phi_s x_k + G0_s u_k +
   G1_s u_{k+1} of the assigned kernel's modes (Eq. 9 in modal form, each mode exactly
   discretized with its input held linearly), 2 states a real mode, 4 a complex pair
-  realified, all from rest.
+  realified, all from rest;
+* ``series_products`` and ``scan_modes``: the loops over the series' row chunks and over
+  the two kinds of modes that call them, in one call each.
 
 Compiled with numba for one signature each (``cache=True``: the machine code is kept beside
 this file and loaded by later processes; ``scripts/setup.sh`` compiles it once); the solver
@@ -105,3 +107,23 @@ def pair_scan(Phi, G0, G1, u, xo, dxo):
                 x[a] = y[a]
             xo[k + 1, 2 * s], xo[k + 1, 2 * s + 1] = y[0], y[2]
             dxo[k + 1, 2 * s], dxo[k + 1, 2 * s + 1] = y[1], y[3]
+
+
+def series_products(c1, s1, nh, extra, pieces, Y, buf, chunk: int) -> None:
+    """Y[i0:i1] = basis @ R for each piece (i0, i1, weights, R), the basis (``harmonic_basis``
+    of rows i0..i1, ``extra`` its first columns) built ``chunk`` rows at a time in ``buf``."""
+    for i0, i1, weights, R in pieces:
+        for c0 in range(i0, i1, chunk):
+            c_1 = min(c0 + chunk, i1)
+            basis = buf[: c_1 - c0, : R.shape[0]]
+            harmonic_basis(
+                c1[c0:c_1], s1[c0:c_1], weights[c0 - i0 : c_1 - i0], nh, extra[c0:c_1], basis
+            )
+            np.matmul(basis, R, out=Y[c0:c_1])
+
+
+def scan_modes(Phi, G0, G1, u, X, nr: int, nu: int) -> None:
+    """``mode_scan`` of the ``nr`` real modes and ``pair_scan`` of the pairs from rest, driven
+    by u [K+1 x nu]: X [K+1 x 2 nu] = [x | x'] (each pair's Re and Im adjacent)."""
+    mode_scan(Phi[0], G0[0], G1[0], u[:, :nr], X[:, :nr], X[:, nu : nu + nr])
+    pair_scan(Phi[1], G0[1], G1[1], u[:, nr:nu], X[:, nr:nu], X[:, nu + nr :])

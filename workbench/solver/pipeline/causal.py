@@ -34,13 +34,7 @@ from .alternatives import alternatives, redefine, run_relative
 from .executor import Spawn
 from .motion import _sim_method, motion_inversion
 from .plant import Plant
-from .verification import (
-    SolveResult,
-    last_period_check,
-    rk4_stable,
-    steady_state_figures,
-    verified_figures,
-)
+from .verification import SolveResult, chain_figures, rk4_stable
 
 __all__ = ["solve_causal"]
 
@@ -200,6 +194,7 @@ def solve_causal(
             t,
             integrator,
             ramp_periods=None if redefinition.fallback else rd.ramp_periods,
+            plant=plant,
         )
     else:
         inv = causal_inversion(
@@ -232,16 +227,6 @@ def solve_causal(
         parts.update(redefinition=redefinition, inversion=inv, simulation=simres)
         timings["simulation_s"] = time.perf_counter() - t2
 
-    parts.update(verified_figures(design, system, ref, simres, inv.f))
-    parts["last_period"] = last_period_check(
-        system,
-        design.outputs,
-        ref,
-        simres,
-        parts["desired"],
-        redefinition.orders,
-        redefinition.predicted_error,
-    )
     orders = np.asarray(redefinition.orders)
     chain = harmonic_chain(
         system,
@@ -252,7 +237,7 @@ def solve_causal(
         orders,
         plant.E[orders] if orders.max() < len(plant.E) else ref.phasors(design.outputs, orders),
     )
-    parts["steady"] = steady_state_figures(system, design, ref, redefinition.orders, chain.z)
+    parts.update(chain_figures(plant, simres, inv.f, redefinition, chain))
     timings["metrics_s"] = time.perf_counter() - t3
     timings["total_s"] = time.perf_counter() - t0
     return result(True, redefinition.message)
@@ -304,7 +289,7 @@ def _judge(run: Run, verified_first, bound: float, progress=None, spawn: Spawn |
         """(inversion, simulation, figures) of ``alt`` driven by the exact periodic motion,
         or None when its run is not finite."""
         inv_b = motion_inversion(
-            system, plant.part, design, ref, plant.actual, alt, plant.t, run.integrator
+            system, plant.part, design, ref, plant.actual, alt, plant.t, run.integrator, plant=plant
         )
         if not np.all(np.isfinite(inv_b.f)):
             return None

@@ -7,13 +7,10 @@ from dataclasses import replace
 
 import numpy as np
 
-from ..inverse.frequency import exact_inverse, harmonic_s
+from ..inverse.frequency import exact_motions
 from ..inverse.inversion import Inversion, causal_inversion
 from ..inverse.partition import OutputMap
-from ..inverse.redefinition import (
-    Redefinition,
-    rayleigh,
-)
+from ..inverse.redefinition import Redefinition
 from ..model.assembly import MechanicalSystem
 from ..model.design import FeederDesign
 from ..model.reference import Reference
@@ -32,6 +29,7 @@ def motion_inversion(
     t: np.ndarray,
     integrator: str,
     ramp_periods: float | None = None,
+    plant=None,
 ):
     """The causal inversion (Eqs. 9, 6, 10) of a redefinition driven by the exact periodic
     motion, by superposition: the ramped exact motion z_d(t) (``motion_drive`` with D = I),
@@ -41,10 +39,13 @@ def motion_inversion(
     what z_d leaves of the unactuated rows of Eq. 3 while it ramps in.  The same chain as
     integrating the whole drive, but the time integration carries only the deviation, so an
     ill-conditioned Eq. 9 (a stiff, non-normal companion form) costs its relative accuracy
-    on that small part alone."""
-    ab = rayleigh(system) if red.modes is not None else None
+    on that small part alone.  ``plant`` (``pipeline.plant.Plant``), when given: the outputs'
+    gains and phasors and the reference's shape on its grid, read from it."""
+    ab = system.rayleigh if red.modes is not None else None
     if ab is not None:
-        return _modal_inversion(system, part, design, ref, actual, red, t, ramp_periods, *ab)
+        return _modal_inversion(
+            system, part, design, ref, actual, red, t, ramp_periods, *ab, plant=plant
+        )
     kw = dict(harmonics=red.drive_harmonics, ramp_periods=ramp_periods)
     n = system.n
     series = motion_drive(system, design, ref, actual, None, D=np.eye(n), with_desired=False, **kw)
@@ -127,7 +128,9 @@ class PlannedLater(Inversion):
 _CHUNK = 2048
 
 
-def _modal_inversion(system, part, design, ref, actual, red, t, ramp_periods, alpha, beta):
+def _modal_inversion(
+    system, part, design, ref, actual, red, t, ramp_periods, alpha, beta, plant=None
+):
     """Eqs. 9, 6, 10 for the ramped exact motion plus the deviation in the assigned kernel's
     own modes (Rayleigh damping), every map composed before it meets the samples.
 
@@ -148,7 +151,7 @@ def _modal_inversion(system, part, design, ref, actual, red, t, ramp_periods, al
     f += [x, x'] @ R_x; the planned motion z likewise when first read (``PlannedLater``)."""
     from scipy.linalg.blas import dgemm
 
-    from ..inverse.modal_kernel import harmonic_basis, mode_scan, pair_scan
+    from ..inverse.modal_kernel import scan_modes, series_products
 
     t = np.asarray(t, float)
     h = float(t[1] - t[0])
@@ -193,7 +196,7 @@ def _modal_inversion(system, part, design, ref, actual, red, t, ramp_periods, al
     I_PS = np.eye(n) - Pi @ S
     A = [QU.T @ X @ Pi for X in mats]
     PU = [QU.T @ X for X in mats]
-    g = ref.gains(design.outputs)
+    g = ref.gains(design.outputs) if plant is None else plant.gains
     Pg = Pi @ g
 
     def maps(on: bool):
@@ -213,7 +216,13 @@ def _modal_inversion(system, part, design, ref, actual, red, t, ramp_periods, al
 
     # [f | z] from X: Eq. 10 on delta's motion, and delta's N x
     s, derivs, fact = _drive_phasors(
-        system, design, ref, actual, ENVELOPE_TERMS, red.drive_harmonics
+        system,
+        design,
+        ref,
+        actual,
+        ENVELOPE_TERMS,
+        red.drive_harmonics,
+        None if plant is None else plant.E,
     )
     P = [Z / fact[j] for j, Z in enumerate(derivs)]
     J = len(P)
@@ -237,12 +246,13 @@ def _modal_inversion(system, part, design, ref, actual, red, t, ramp_periods, al
 
     nramp = int(np.searchsorted(t, Ts, side="left"))  # t < Ts: the ramp
     nres = int(np.searchsorted(t, Ts * (1 + 1e-12), side="left"))  # the ramp's r_U acts
-    hh = np.stack(ref.shape(t), axis=1)
+    on_grid = plant is not None and len(t) == len(plant.t) and np.array_equal(t, plant.t)
+    hh = np.stack(plant.samples.h if on_grid else ref.shape(t), axis=1)
     ncol = nu + na  # [u | f]; the planned motion's columns are evaluated when first read
     Y = np.empty((len(t), ncol))
     theta = ref.omega * t
     cos1, sin1 = np.cos(theta), np.sin(theta)
-    segments = []
+    segments, pieces = [], []
     buf = np.empty((min(_CHUNK, len(t)), 3 + 2 * nh * (J + 2)))
     for i0, i1, on, nq in [
         (0, nramp, True, J + 2),
@@ -259,17 +269,13 @@ def _modal_inversion(system, part, design, ref, actual, red, t, ramp_periods, al
         # z_d itself has the terms j < J alone: the planned motion reads those columns only
         nz = min(nq, J)
         segments.append((i0, i1, np.ascontiguousarray(wts[:, :nz]), R[: 3 + 2 * nh * nz, ncol:]))
-        Ruf = np.ascontiguousarray(R[:, :ncol])
-        for c0 in range(i0, i1, _CHUNK):
-            c1 = min(c0 + _CHUNK, i1)
-            basis = buf[: c1 - c0, : R.shape[0]]
-            harmonic_basis(cos1[c0:c1], sin1[c0:c1], wts[c0 - i0 : c1 - i0], nh, hh[c0:c1], basis)
-            np.matmul(basis, Ruf, out=Y[c0:c1])
+        pieces.append((i0, i1, wts, np.ascontiguousarray(R[:, :ncol])))
+    # every chunk's basis and its product in one call of the kernels' module
+    series_products(cos1, sin1, nh, hh, pieces, Y, buf, _CHUNK)
     # the modes' recurrences, driven by u = Y[:, :nu]
     Phi, G0, G1 = _mode_discretizations(W[real].real, W[cplx], alpha, beta, h)
     X = np.empty((len(t), 2 * nu))
-    mode_scan(Phi[0], G0[0], G1[0], Y[:, :nr], X[:, :nr], X[:, nu : nu + nr])
-    pair_scan(Phi[1], G0[1], G1[1], Y[:, nr:nu], X[:, nr:nu], X[:, nu + nr :])
+    scan_modes(Phi, G0, G1, Y, X, nr, nu)
     Rxf = np.zeros((2 * nu, ncol))  # [u | f] from X: Eq. 10 on delta (u's columns zero)
     Rxf[:, nu:] = (F[0] @ Zx + F[1] @ Dx + F[2] @ DDx).T
     for c0 in range(0, len(t), _CHUNK):
@@ -315,11 +321,12 @@ def _mode_discretizations(w_real, w_pairs, alpha: float, beta: float, h: float):
     """Each mode x'' + (alpha + beta w) x' + w x = u exactly discretized (first-order hold):
     Phi, G0, G1 of the real modes ([S x 2 x 2], [S x 2], [S x 2]) and of the pairs realified
     ([P x 4 x 4], [P x 4 x 2] each; state [Re x, Re x', Im x, Im x'], input [Re u, Im u])."""
-    from ..inverse.discretization import exact_discretization
+    from ..inverse.discretization import exact_discretizations
 
     Phi = np.zeros((len(w_real), 2, 2)), np.zeros((len(w_pairs), 4, 4))
     G0 = np.zeros((len(w_real), 2)), np.zeros((len(w_pairs), 4, 2))
     G1 = np.zeros((len(w_real), 2)), np.zeros((len(w_pairs), 4, 2))
+    systems, at = [], []
     for b, ws in enumerate((w_real, w_pairs)):
         for k, wj in enumerate(ws):
             Ac = np.array([[0.0, 1.0], [-wj, -(alpha + beta * wj)]])
@@ -328,10 +335,13 @@ def _mode_discretizations(w_real, w_pairs, alpha: float, beta: float, h: float):
                 Bu = np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 0.0], [0.0, 1.0]])
             else:
                 Am, Bu = Ac.real, np.array([[0.0], [1.0]])
-            d = exact_discretization(Am, Bu, h, "foh")
-            Phi[b][k] = d.Phi
-            G0[b][k] = d.G0.reshape(G0[b][k].shape)
-            G1[b][k] = d.G1.reshape(G1[b][k].shape)
+            systems.append((Am, Bu))
+            at.append((b, k))
+    # every mode's discretization in one call of the module that owns it
+    for (b, k), d in zip(at, exact_discretizations(systems, h, "foh"), strict=True):
+        Phi[b][k] = d.Phi
+        G0[b][k] = d.G0.reshape(G0[b][k].shape)
+        G1[b][k] = d.G1.reshape(G1[b][k].shape)
     return Phi, G0, G1
 
 
@@ -374,15 +384,19 @@ def ramp_seconds(design: FeederDesign, ref: Reference, ramp_periods: float | Non
     return ramp * ref.period
 
 
-def _drive_phasors(system, design, ref, actual, terms, harmonics):
+def _drive_phasors(system, design, ref, actual, terms, harmonics, E_all=None):
     """s_k = j k w_F (k = 0..K) and d^j z*/ds^j (s_k) [K+1 x N], j = 0..``terms``, with the
-    factorials j! (``motion_drive``'s series)."""
+    factorials j! (``motion_drive``'s series); ``E_all``: the outputs' phasors of orders
+    0.. (``Reference.phasors``), when already computed."""
     K = harmonics or min(harmonics_for_tolerance(ref, design.yardsticks.tolerance), 400)
     orders = np.arange(K + 1)  # consecutive: the series' exponentials by recurrence
-    s = harmonic_s(ref.omega, orders)
-    E = ref.phasors(design.outputs, orders)
+    if E_all is not None and K < len(E_all):
+        E = E_all[orders]
+    else:
+        E = ref.phasors(design.outputs, orders)
     dw_ = min(1.0, 5e-3 * ref.omega)  # finite-difference step along the imaginary axis [rad/s]
-    zs = [exact_inverse(system, actual.S, s + 1j * m * dw_, E)[1] for m in (-2, -1, 0, 1, 2)]
+    shifts = [1j * m * dw_ for m in (-2, -1, 0, 1, 2)]
+    s, zs = exact_motions(system, actual.S, ref.omega, orders, E, shifts)
     # d^j/ds^j = (-i)^j d^j/domega^j, five-point stencils
     d1 = (zs[0] - 8 * zs[1] + 8 * zs[3] - zs[4]) / (12 * dw_)
     d2 = (-zs[0] + 16 * zs[1] - 30 * zs[2] + 16 * zs[3] - zs[4]) / (12 * dw_**2)

@@ -18,6 +18,7 @@ from ..inverse.partition import OutputMap, Partition
 from ..model.assembly import MechanicalSystem
 from ..model.design import FeederDesign
 from ..model.reference import Reference, Sampled
+from ..yardsticks.limits import NMPFloor, design_floor
 
 __all__ = ["Plant"]
 
@@ -36,7 +37,8 @@ class Plant:
     feeder's fastest pole [rad/s], ``samples`` the reference
     (:class:`~workbench.solver.model.reference.Sampled`) of the outputs, the coordinates of
     interest and every vertical or rotation coordinate on ``t``, with ``eta_des``
-    [len(t) x N_A], ``gains`` and ``E`` (phasors [K + 1 x N_A]) of the outputs read from it."""
+    [len(t) x N_A], ``gains`` and ``E`` (phasors [K + 1 x N_A]) of the outputs read from it,
+    and ``floor``, the outputs' NMP floor over the run (``limits.design_floor``)."""
 
     design: FeederDesign
     system: MechanicalSystem
@@ -53,6 +55,7 @@ class Plant:
     eta_des: np.ndarray = _derived()
     gains: np.ndarray = _derived()
     E: np.ndarray = _derived()
+    floor: NMPFloor = _derived()
 
     def __post_init__(self):
         design, system = self.design, self.system
@@ -71,6 +74,7 @@ class Plant:
             labels, t, design.redefinition.harmonics, design.yardsticks.tolerance
         )
         n = len(outputs)  # the outputs come first in ``labels``, once each
+        g = samples.gains[:n]
         for name, value in (
             ("t", t),
             ("out_idx", [system.positions[o] for o in outputs]),
@@ -80,7 +84,8 @@ class Plant:
             ("fastest", float(np.abs(np.linalg.eigvals(system.first_order[0])).max())),
             ("samples", samples),
             ("eta_des", samples.z[:n].T),
-            ("gains", samples.gains[:n]),
+            ("gains", g),
             ("E", samples.phasors[:, :n]),
+            ("floor", design_floor(system, design, self.ref, gains=g, zeros=(zeros, directions))),
         ):
             object.__setattr__(self, name, value)

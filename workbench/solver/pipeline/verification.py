@@ -28,6 +28,7 @@ from .metrics import Metrics, tracking_metrics
 
 __all__ = [
     "SolveResult",
+    "chain_figures",
     "last_period_check",
     "rk4_stable",
     "steady_from_errors",
@@ -96,6 +97,9 @@ def verified_figures(
     ref: Reference,
     simulation: SimulationResult,
     f: np.ndarray,
+    *,
+    samples=None,
+    floor: NMPFloor | None = None,
 ) -> dict:
     """The desired motion, the Table-2 metrics and the NMP floor of a verification run.
 
@@ -111,6 +115,10 @@ def verified_figures(
         The forward simulation of Eq. 1 from rest under the forces ``f``.
     f : ndarray
         The forces [len(t) x N_A].
+    samples : Sampled, optional
+        The reference sampled on the run's grid for these labels (``Reference.sample``).
+    floor : NMPFloor, optional
+        The design's floor, when already computed.
 
     Returns
     -------
@@ -127,10 +135,13 @@ def verified_figures(
             + list(design.interest)
             + [lab for lab in system.labels if lab[0] in "yp"]
         )
-    )
-    # the positions alone (``Reference.desired``'s first row, to the bit): gain times h_cmd
-    g, h = ref.gains(labels), ref.shape(t)[0]
-    desired = {lab: g[i] * h for i, lab in enumerate(labels)}
+    )  # the plant samples the same (``pipeline.plant``)
+    if samples is not None and samples.labels == labels and np.array_equal(samples.t, t):
+        desired = {lab: samples.z[i] for i, lab in enumerate(labels)}  # the same products
+    else:
+        # the positions alone (``Reference.desired``'s first row, to the bit): gain times h_cmd
+        g, h = ref.gains(labels), ref.shape(t)[0]
+        desired = {lab: g[i] * h for i, lab in enumerate(labels)}
     metrics = tracking_metrics(
         t,
         simulation.z,
@@ -142,7 +153,9 @@ def verified_figures(
         system.forces,
         ref.period,
     )
-    return {"desired": desired, "metrics": metrics, "floor": design_floor(system, design, ref)}
+    if floor is None:
+        floor = design_floor(system, design, ref)
+    return {"desired": desired, "metrics": metrics, "floor": floor}
 
 
 def last_period_check(
@@ -153,6 +166,7 @@ def last_period_check(
     desired: dict,
     orders,
     predicted_error: np.ndarray,
+    s=None,
 ) -> dict:
     """Error RMS of each imposed output over the last simulated period, simulated and predicted.
 
@@ -173,6 +187,8 @@ def last_period_check(
     predicted_error : ndarray
         [len(orders) x len(outputs)] the frequency-domain steady error phasors (the causal
         chain's ``Redefinition.predicted_error``, Eqs. 9, 6, 10 at s = j k w_F), k = 0 once.
+    s : ndarray, optional
+        Those s = j k w_F, when already computed.
 
     Returns
     -------
@@ -185,13 +201,13 @@ def last_period_check(
     sel = t >= t[-1] - T + 1e-12
     if t[-1] < T:
         return {}
-    s = harmonic_s(ref.omega, orders)
+    s = harmonic_s(ref.omega, orders) if s is None else s
     tt = t[sel]
     # e(t) = Re(sum_k e_k exp(s_k t)) with the k = 0 phasor counted once
     pred = np.real(np.exp(np.multiply.outer(tt, s)) @ predicted_error)
     out = {}
     for j, lab in enumerate(outputs):
-        sim_e = desired[lab][sel] - simulation.z[sel, system.index(lab)]
+        sim_e = desired[lab][sel] - simulation.z[sel, system.positions[lab]]
         out[lab] = {
             "simulated_rms": float(np.sqrt(np.mean(sim_e**2))),
             "predicted_rms": float(np.sqrt(np.mean(pred[:, j] ** 2))),
@@ -201,7 +217,7 @@ def last_period_check(
 
 
 def steady_state_figures(
-    system: MechanicalSystem, design: FeederDesign, ref: Reference, orders, z
+    system: MechanicalSystem, design: FeederDesign, ref: Reference, orders, z, samples=None
 ) -> dict:
     """Steady-state figures of the outputs and coordinates of interest from motion phasors.
 
@@ -218,6 +234,8 @@ def steady_state_figures(
     z : ndarray
         [len(orders) x N] the steady motion phasors at s = j k w_F (Eq. 1 in the frequency
         domain), k = 0 counted once.
+    samples : Sampled, optional
+        The reference sampled for these labels (``Reference.sample``): its phasors.
 
     Returns
     -------
@@ -226,10 +244,39 @@ def steady_state_figures(
     """
     labels = list(dict.fromkeys(list(design.outputs) + list(design.interest)))
     orders = np.asarray(orders)
-    Zd = ref.phasors(labels, orders)
+    if samples is not None and orders.max() < len(samples.phasors):
+        Zd = samples.phasors[orders][:, [samples.rows[lab] for lab in labels]]
+    else:
+        Zd = ref.phasors(labels, orders)
     return steady_from_errors(
-        design, labels, orders, Zd - z[:, [system.index(lab) for lab in labels]]
+        design, labels, orders, Zd - z[:, [system.positions[lab] for lab in labels]]
     )
+
+
+def chain_figures(plant, simulation: SimulationResult, f: np.ndarray, red, chain) -> dict:
+    """The figures of a causal run, from its plant (``pipeline.plant.Plant``): the
+    ``verified_figures`` (desired motion, Table 2, floor), the ``last_period_check`` of the
+    redefinition ``red``'s prediction and the ``steady_state_figures`` of the chain's steady
+    motion ``chain`` (``frequency.ChainResponse`` at ``red.orders``), as :class:`SolveResult`
+    fields (``desired``, ``metrics``, ``floor``, ``last_period``, ``steady``)."""
+    design, system, ref = plant.design, plant.system, plant.ref
+    out = verified_figures(
+        design, system, ref, simulation, f, samples=plant.samples, floor=plant.floor
+    )
+    out["last_period"] = last_period_check(
+        system,
+        design.outputs,
+        ref,
+        simulation,
+        out["desired"],
+        red.orders,
+        red.predicted_error,
+        s=chain.s,
+    )
+    out["steady"] = steady_state_figures(
+        system, design, ref, red.orders, chain.z, samples=plant.samples
+    )
+    return out
 
 
 def steady_from_errors(design: FeederDesign, labels, orders, e) -> dict:
