@@ -35,3 +35,31 @@ def test_the_steady_error_rms_is_parsevals():
     chain = ChainResponse(s=s, E=E, q_U=E, q_A=E, f=E, z=E, eta=eta)
     # e(t) = 0.5 + Re(1j e^{jt}) - Re(0.3 e^{2jt}): mean square 0.25 + 1/2 + 0.09/2
     np.testing.assert_allclose(chain.error_rms(), [np.sqrt(0.25 + 0.5 + 0.045)], rtol=1e-15)
+    assert chain.rms is chain.error_rms() and np.array_equal(chain.error, E - eta)
+
+
+def test_the_steady_chain_at_harmonic_orders_is_the_chain_at_their_s(paper_solve):
+    from workbench.solver.inverse.frequency import harmonic_chain, steady_chain
+
+    r = paper_solve
+    orders = np.arange(6)
+    E = r.reference.phasors(r.design.outputs, orders)
+    s = harmonic_s(r.reference.omega, orders)
+    args = (r.system, r.partition, r.output_map, r.redefinition)
+    got = harmonic_chain(*args, r.reference.omega, orders, E)
+    want = steady_chain(*args, s, E)
+    assert np.array_equal(got.s, s) and np.array_equal(got.z, want.z)
+    assert np.array_equal(got.rms, want.rms) and got.rms.max() < 1e-3 * np.abs(E).max()
+
+
+def test_the_exact_motions_at_shifted_harmonics_are_each_exact_inverse(paper_solve):
+    from workbench.solver.inverse.frequency import exact_motions
+
+    r = paper_solve
+    orders = np.arange(4)
+    E = r.reference.phasors(r.design.outputs, orders)
+    S = r.output_map.S
+    s, zs = exact_motions(r.system, S, r.reference.omega, orders, E, [-1j, 0.0, 2j])
+    assert np.array_equal(s, harmonic_s(r.reference.omega, orders))
+    for d, z in zip([-1j, 0.0, 2j], zs, strict=True):
+        assert np.array_equal(z, exact_inverse(r.system, S, s + d, E)[1])

@@ -9,13 +9,20 @@ with [Gamma_A, Gamma_U] = S Q.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from ..model.assembly import MechanicalSystem
 
-__all__ = ["OutputMap", "Partition", "SingularOutputError", "output_map", "partition"]
+__all__ = [
+    "OutputMap",
+    "Partition",
+    "SingularOutputError",
+    "output_map",
+    "partition",
+    "partition_outputs",
+]
 
 
 class SingularOutputError(ValueError):
@@ -24,21 +31,20 @@ class SingularOutputError(ValueError):
 
 @dataclass(frozen=True)
 class Partition:
-    """QR partition of a mechanical system (Eq. 3)."""
+    """QR partition of a mechanical system (Eq. 3); ``n_a`` (N_A) and ``n_u`` (N - N_A) are
+    derived at construction."""
 
     Q: np.ndarray
     B_A: np.ndarray
     M: tuple[np.ndarray, np.ndarray, np.ndarray]
     C: tuple[np.ndarray, np.ndarray, np.ndarray]
     K: tuple[np.ndarray, np.ndarray, np.ndarray]
+    n_a: int = field(init=False, repr=False, compare=False)
+    n_u: int = field(init=False, repr=False, compare=False)
 
-    @property
-    def n_a(self) -> int:
-        return self.B_A.shape[0]
-
-    @property
-    def n_u(self) -> int:
-        return self.Q.shape[0] - self.n_a
+    def __post_init__(self):
+        object.__setattr__(self, "n_a", self.B_A.shape[0])
+        object.__setattr__(self, "n_u", self.Q.shape[0] - self.B_A.shape[0])
 
 
 @dataclass(frozen=True)
@@ -92,3 +98,11 @@ def output_map(part: Partition, S: np.ndarray, *, what: str = "outputs") -> Outp
             "the actuators cannot impose these outputs independently"
         )
     return OutputMap(S=S, Gamma_A=GA, Gamma_U=GU)
+
+
+def partition_outputs(
+    system: MechanicalSystem, S: np.ndarray, *, what: str = "outputs"
+) -> tuple[Partition, OutputMap]:
+    """``partition(system)`` and the output map of eta = S z on it (Eqs. 2-3, 5)."""
+    part = partition(system)
+    return part, output_map(part, S, what=what)

@@ -16,22 +16,21 @@ import numpy as np
 
 from ...model.assembly import MechanicalSystem
 from ...model.settings import RedefinitionSettings
-from ..frequency import causal_chain, harmonic_s, receptance_B
+from ..frequency import harmonic_chain
 from ..internal import InternalDynamics, internal_dynamics
 from ..partition import OutputMap, Partition, SingularOutputError, output_map
 from .assignment import AssignmentError, assign_zeros
 from .cache import RedefinitionCache, redefinition_key
-from .fallback import motion_chain
 from .result import Redefinition, spillover
-from .zeros import PoleLimits, exact_zeros, pair_poles, rayleigh
+from .zeros import PoleLimits, exact_zeros
 
 __all__ = ["force_gain", "output_redefinition", "translating_mass"]
 
 
 def translating_mass(system: MechanicalSystem) -> float:
     """The mass that x_t carries [kg] (the trace of M without an x_t)."""
-    if "xt" in system.labels:
-        i = system.index("xt")
+    i = system.positions.get("xt")
+    if i is not None:
         return float(system.M[i, i])
     return float(np.trace(system.M))
 
@@ -79,6 +78,7 @@ def output_redefinition(
     max_pole: float | None = None,
     cache: RedefinitionCache | None = None,
     progress=None,
+    exact: InternalDynamics | None = None,
 ) -> Redefinition:
     """Choose the fictitious output eta~ = S~ z (Eq. 8) that makes Eq. 9 regular and stable.
 
@@ -102,6 +102,8 @@ def output_redefinition(
         Returns the result for inputs seen before (the same result).
     progress : callable, optional
         ``progress(event)`` receives one ``{"stage": "done", ...}`` event.
+    exact : InternalDynamics, optional
+        Eq. 7 for ``actual``, when already computed (``internal_dynamics(part, actual)``).
 
     Returns
     -------
@@ -162,7 +164,11 @@ def output_redefinition(
                     }
                 )
             return replace(hit, cached=True, seconds=time.perf_counter() - t0)
-    red = _redefine(system, part, actual, omega, gains, shape_coefficients, st, limits, bound)
+    if exact is None:
+        exact = internal_dynamics(part, actual)
+    red = _redefine(
+        system, part, actual, omega, gains, shape_coefficients, st, limits, bound, exact
+    )
     red = replace(red, seconds=time.perf_counter() - t0)
     if cache is not None:
         cache.put(key, red)
@@ -178,18 +184,14 @@ def output_redefinition(
     return red
 
 
-def _redefine(system, part, actual, omega, gains, shape_coefficients, st, limits, bound):
-    exact = internal_dynamics(part, actual)
+def _redefine(system, part, actual, omega, gains, shape_coefficients, st, limits, bound, exact):
     orders = np.arange(0, st.harmonics + 1)
     c = np.asarray(shape_coefficients)[: st.harmonics + 1]
     E = np.outer(np.where(orders == 0, 1.0, 2.0) * c, gains)  # [H+1 x N_A]
-    s = harmonic_s(omega, orders)
-    PinvB = receptance_B(system, s)
 
     def result(success, message, S_tilde, **kw):
         fmap = idyn = None
-        err, rms = np.full_like(E, np.nan), np.full(E.shape[1], np.nan)
-        modal = kw.get("modal_w")
+        modal = kw.get("modal_w")  # given with its pairs' poles, ``modal_poles``
         try:
             fmap = output_map(part, S_tilde, what="fictitious output")
             idyn = internal_dynamics(part, fmap)
@@ -199,33 +201,13 @@ def _redefine(system, part, actual, omega, gains, shape_coefficients, st, limits
                 success = False
         if idyn is not None and not (idyn.regular and np.all(np.isfinite(idyn.poles))):
             idyn = None  # the q_U form of Eq. 9 (ill-conditioned on long trays): not needed
-        if modal is not None:
-            ab = rayleigh(system)
-            lam = np.array([p for w in modal for p in pair_poles(w, *ab)], complex)
-            kw["modal_poles"] = lam[np.lexsort((lam.imag, lam.real))]
         usable = fmap is not None and (idyn is not None or modal is not None)
-        if usable:
-            if kw.get("drive") == "motion":
-                chain = motion_chain(
-                    system,
-                    part,
-                    actual,
-                    S_tilde,
-                    s,
-                    E,
-                    PinvB,
-                    kw.get("drive_harmonics"),
-                    kw.get("drive_omega"),
-                )
-            else:
-                chain = causal_chain(system, part, actual, idyn, fmap, s, E, PinvB)
-            err, rms = chain.error, chain.error_rms()
         poles = (
             kw["modal_poles"]
             if modal is not None
             else (idyn.poles if idyn is not None else np.array([], complex))
         )
-        return Redefinition(
+        red = Redefinition(
             success=bool(success) and usable,
             message=message,
             mode=st.mode,
@@ -234,13 +216,18 @@ def _redefine(system, part, actual, omega, gains, shape_coefficients, st, limits
             internal=idyn,
             exact=exact,
             orders=orders,
-            predicted_error=err,
-            predicted_rms=rms,
+            predicted_error=np.full_like(E, np.nan),
+            predicted_rms=np.full(E.shape[1], np.nan),
             spillover=spillover(exact.poles, poles),
             max_pole=limits.max_pole,
             force_gain_bound=bound,
             **kw,
         )
+        if not usable:
+            return red
+        # the steady state of the chain for its drive, harmonic by harmonic (Eqs. 9, 6, 10, 1)
+        chain = harmonic_chain(system, part, actual, red, omega, orders, E)
+        return replace(red, predicted_error=chain.error, predicted_rms=chain.rms)
 
     S = actual.S
     exact_ok = exact.regular and exact.poles.size > 0 and limits.admits(exact.poles)
@@ -287,7 +274,7 @@ def _redefine(system, part, actual, omega, gains, shape_coefficients, st, limits
         )
         return result(ok, head + _describe(idyn, limits, g, bound), St, force_gain=g)
 
-    ab = rayleigh(system)
+    ab = system.rayleigh
     if ab is None:
         return result(
             False,
@@ -311,6 +298,7 @@ def _redefine(system, part, actual, omega, gains, shape_coefficients, st, limits
         )
     except AssignmentError as exc:
         return result(False, f"zero assignment: {exc}", S)
+    modal_poles, admitted = limits.pairs(a.modal_w, alpha, beta)
     red = result(
         True,
         "",
@@ -323,6 +311,7 @@ def _redefine(system, part, actual, omega, gains, shape_coefficients, st, limits
         drive_omega=float(omega),
         modes=a.modes,
         modal_w=a.modal_w,
+        modal_poles=modal_poles,
     )
     if red.fictitious_map is None:
         return replace(red, success=False, message="zero assignment: Gamma~_A is singular")
@@ -341,12 +330,13 @@ def _redefine(system, part, actual, omega, gains, shape_coefficients, st, limits
     message = (
         f"zeros assigned in closed form: {kept} kept, moved (w [(rad/s)^2]) {text}; driven by "
         f"the exact periodic motion over {st.harmonics} harmonics; "
-        + _describe(red.stabilized_poles, limits, a.force_gain, bound)
+        + _describe(red.modal_poles, limits, a.force_gain, bound)
         + gain_note
     )
+    # the assigned pairs are Eq. 9's poles (``Redefinition.stabilized_poles``)
     return replace(
         red,
-        success=limits.admits(red.stabilized_poles),
+        success=admitted,
         message=message,
         bound="force gain relaxed" if a.gain_relaxed else "",
     )

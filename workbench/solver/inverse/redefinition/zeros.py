@@ -21,7 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg as sla
 
-from ...model.assembly import MechanicalSystem
+from ...model.assembly import MechanicalSystem, rayleigh_fit
 from ..partition import Partition
 
 __all__ = [
@@ -29,6 +29,7 @@ __all__ = [
     "ZeroStructure",
     "exact_zeros",
     "pair_poles",
+    "pairs_poles",
     "rayleigh",
 ]
 
@@ -36,16 +37,9 @@ _INFINITE_TOL = 1e-9
 
 
 def rayleigh(system: MechanicalSystem, rtol: float = 1e-10):
-    """(alpha, beta) when C = alpha M + beta K to ``rtol`` (Eq. 1), else None."""
-    M, C, K = system.M, system.C, system.K
-    cn = float(np.linalg.norm(C))
-    if cn == 0.0:
-        return 0.0, 0.0
-    A = np.stack([M.ravel(), K.ravel()], axis=1)
-    (alpha, beta), *_ = np.linalg.lstsq(A, C.ravel(), rcond=None)
-    if np.linalg.norm(C - alpha * M - beta * K) > rtol * cn:
-        return None
-    return float(alpha), float(beta)
+    """(alpha, beta) when C = alpha M + beta K to ``rtol`` (Eq. 1), else None (at the default
+    ``rtol`` the system's own field ``MechanicalSystem.rayleigh``)."""
+    return rayleigh_fit(system.M, system.C, system.K, rtol)
 
 
 def pair_poles(w, alpha: float, beta: float) -> np.ndarray:
@@ -54,6 +48,13 @@ def pair_poles(w, alpha: float, beta: float) -> np.ndarray:
     d = np.sqrt(b * b - 4.0 * complex(w))
     q = -0.5 * (b + d if (np.conj(b) * d).real >= 0 else b - d)  # no cancellation
     return np.array([q, complex(w) / q if q != 0 else 0.0])
+
+
+def pairs_poles(ws, alpha: float, beta: float) -> np.ndarray:
+    """The poles of every pair of ``ws`` (``pair_poles`` of each), sorted by real part, then
+    imaginary part [1/s]."""
+    lam = np.array([p for w in ws for p in pair_poles(w, alpha, beta)], complex)
+    return lam[np.lexsort((lam.imag, lam.real))]
 
 
 @dataclass(frozen=True)
@@ -75,6 +76,21 @@ class PoleLimits:
             and np.all(r <= self.max_pole * (1 + 1e-12))
             and np.all(damped)
         )
+
+    def first_outside(self, ws, alpha: float, beta: float):
+        """The first w of ``ws`` whose pair (``pair_poles``) the limits do not admit, with
+        that pair; None when they admit every one."""
+        for w in ws:
+            p = pair_poles(w, alpha, beta)
+            if not self.admits(p):
+                return w, p
+        return None
+
+    def pairs(self, ws, alpha: float, beta: float) -> tuple[np.ndarray, bool]:
+        """The poles of every pair of ``ws`` (``pairs_poles``) and whether the limits admit
+        them all."""
+        lam = pairs_poles(ws, alpha, beta)
+        return lam, self.admits(lam)
 
     def interval(self, alpha: float, beta: float) -> tuple[float, float]:
         """[w_lo, w_hi]: the real w whose pair meets sigma and max_pole (closed form).
@@ -113,7 +129,8 @@ class ZeroStructure:
     ``moved_inputs`` their inputs u ((K - w M) q = B u, complex for a complex w),
     ``n_infinite`` the infinite ones and ``infinite_directions`` (N_A x n_infinite, orthonormal)
     the inputs u = B_A^-1 Q_A^T M q of their deflating subspace (M q = B u for a first-order
-    infinite eigenvector)."""
+    infinite eigenvector); ``interval`` the admissible [w_lo, w_hi] of the limits
+    (``PoleLimits.interval``)."""
 
     w: np.ndarray
     kept: np.ndarray
@@ -124,6 +141,7 @@ class ZeroStructure:
     moved_inputs: tuple
     n_infinite: int
     infinite_directions: np.ndarray
+    interval: tuple[float, float]
 
 
 def exact_zeros(
@@ -202,4 +220,5 @@ def exact_zeros(
         moved_inputs=tuple(inputs),
         n_infinite=n_inf,
         infinite_directions=U_inf,
+        interval=limits.interval(alpha, beta),
     )
