@@ -143,6 +143,22 @@ def test_laplace_of_a_soft_started_reference_matches_direct_quadrature():
     assert not np.allclose(laplace_of_reference(other, s), direct, rtol=1e-3)
 
 
+@pytest.mark.parametrize("k", [4001, 17, 2])
+def test_the_split_exponential_sum_is_the_direct_one(k):
+    """``_exp_sum`` (exp(-s t) as coarse x fine factors) against the direct sum of every
+    exponential, at points as the zeros lie (slow and fast, real and complex), to a few ulps
+    of the sum of the terms' sizes."""
+    from workbench.solver.yardsticks.limits import _exp_sum
+
+    rng = np.random.default_rng(7)
+    t = np.linspace(0.0, 1 / 35, k)
+    wh = rng.standard_normal(k)
+    s = np.array([1e-3, 76.9, 150.0 + 30.0j, 3e3 - 2e4j, 4.9e4 + 1e3j, 2.0 + 5e4j])
+    terms = wh * np.exp(-np.multiply.outer(s, t))
+    got = _exp_sum(t, wh, s)
+    assert np.all(np.abs(got - terms.sum(axis=1)) <= 1e-13 * np.abs(terms).sum(axis=1))
+
+
 @pytest.mark.parametrize("which", ["paper-imposed", "generated-4", "generated-6"])
 def test_the_floors_gradient_is_its_finite_differences(which, paper_imposed):
     """``floor_gradient`` (the zeros' and directions' sensitivities) against central

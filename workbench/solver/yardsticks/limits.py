@@ -113,9 +113,22 @@ def _simpson_samples(h, length: float, points: int):
     return t, w * ht
 
 
+def _exp_sum(t, wh, s: np.ndarray) -> np.ndarray:
+    """sum_k wh_k exp(-s t_k) per s, on the uniform grid t_k = k dt: with k = a m + b,
+    exp(-s t_k) = exp(-s a m dt) exp(-s b dt), so about 2 sqrt(K) exponentials per s instead
+    of K (the products add round-off of a few ulps)."""
+    k, dt = len(t), t[1] - t[0]
+    m = int(np.ceil(np.sqrt(k)))
+    rows = -(-k // m)
+    w = np.zeros(rows * m)
+    w[:k] = wh
+    fine = np.exp(-np.multiply.outer(s, dt * np.arange(m)))
+    coarse = np.exp(-np.multiply.outer(s, (dt * m) * np.arange(rows)))
+    return np.einsum("sa,sa->s", coarse, fine @ w.reshape(rows, m).T)
+
+
 def _periodic_transform(t, wh, period: float, s: np.ndarray) -> np.ndarray:
-    one = np.exp(-np.multiply.outer(s, t)) @ wh
-    return one / (1.0 - np.exp(-s * period))
+    return _exp_sum(t, wh, s) / (1.0 - np.exp(-s * period))
 
 
 def _reference_samples(ref: Reference, points_per_period: int):
@@ -168,7 +181,7 @@ def laplace_of_reference(
     if window is None:
         return _periodic_transform(*rest, ref.period, s)
     t, wh = window
-    return np.exp(-np.multiply.outer(s, t)) @ wh + np.exp(-s * ref.soft_start) * (
+    return _exp_sum(t, wh, s) + np.exp(-s * ref.soft_start) * (
         _periodic_transform(*rest, ref.period, s)
     )
 
