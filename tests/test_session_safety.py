@@ -81,6 +81,7 @@ print(json.dumps({"saved": saved, "conflicts": conflicts}))
 """
 
 
+@pytest.mark.slow  # real processes, repeated
 @pytest.mark.parametrize("mode", ["append", "load-save"])
 def test_two_processes_saving_into_one_session_50_times_lose_nothing(sess, mode):
     root, path = sess
@@ -504,6 +505,7 @@ QUICK = (
 )
 
 
+@pytest.mark.slow  # real processes, repeated
 def test_two_cli_solves_into_one_existing_session_at_once_both_land(tmp_path):
     """The issue's own case: two `workbench solve MODEL --session X` at once on an existing X."""
     model = tmp_path / "quick.toml"

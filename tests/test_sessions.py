@@ -307,6 +307,7 @@ def test_cli_sessions_commands(saved, tmp_path, capsys):
     assert not (root / "what-if_1").exists()
 
 
+@pytest.mark.slow  # real processes, repeated
 def test_cli_records_runs_into_a_session(tmp_path):
     model = tmp_path / "quick.toml"
     model.write_text(QUICK)
