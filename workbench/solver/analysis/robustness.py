@@ -329,13 +329,7 @@ def _resolved(drive: OpenLoopDrive, dev: Mapping[str, float], entry: dict, ref) 
             else {"failed": res.message},
         }
     except Exception as exc:  # noqa: BLE001 - a failed sample is data, reported with its parameters
-        return {
-            "ok": False,
-            "reason": f"{type(exc).__name__}: {exc}",
-            "parameters": values
-            if values is not None
-            else {n: physical_parameters(drive.design)[n][0] * (1 + d) for n, d in dev.items()},
-        }
+        return _failed(drive, dev, values, exc)
 
 
 PLANTS_TOGETHER = (
@@ -424,6 +418,18 @@ def _open_loop_entries(drive: OpenLoopDrive, devs: Sequence[Mapping[str, float]]
     return entries
 
 
+def _failed(drive: OpenLoopDrive, dev: Mapping[str, float], values, exc: Exception) -> dict:
+    """A sample's failure entry: why, and its parameters (computed from ``dev`` when the
+    perturbation itself failed)."""
+    return {
+        "ok": False,
+        "reason": f"{type(exc).__name__}: {exc}",
+        "parameters": values
+        if values is not None
+        else {n: physical_parameters(drive.design)[n][0] * (1 + d) for n, d in dev.items()},
+    }
+
+
 def _entry_of_design(drive: OpenLoopDrive, dev: Mapping[str, float]) -> dict:
     """One sample's entry through its own design (validated) and assembly."""
     values = None
@@ -431,10 +437,4 @@ def _entry_of_design(drive: OpenLoopDrive, dev: Mapping[str, float]) -> dict:
         design, values = perturbed(drive.design, dev)
         return {"ok": True, "figures": drive.figures(design)}
     except Exception as exc:  # noqa: BLE001 - a failed sample is data, reported with its parameters
-        return {
-            "ok": False,
-            "reason": f"{type(exc).__name__}: {exc}",
-            "parameters": values
-            if values is not None
-            else {n: physical_parameters(drive.design)[n][0] * (1 + d) for n, d in dev.items()},
-        }
+        return _failed(drive, dev, values, exc)
