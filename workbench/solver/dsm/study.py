@@ -10,8 +10,6 @@ from __future__ import annotations
 
 import os
 import time
-import weakref
-from collections import OrderedDict
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -97,29 +95,18 @@ def _figures(res: SolveResult) -> SolveResult:
     return replace(res, reference=None, inversion=None, simulation=None, desired={}, metrics=m)
 
 
-# the last causal solves' figures (``_figures``) by the cache their caller keeps (a dashboard
-# worker's) and the design's content: a solve is a function of its design, so a trade-off
-# after a study solves neither its original nor its unbounded modification again
-_SOLVED: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
-SOLVED = 8
-
-
 def _remember(cache, design: FeederDesign, res: SolveResult) -> SolveResult:
-    """``_figures(res)``, kept for ``_recall`` while the caller keeps ``cache``."""
+    """``_figures(res)``, kept with ``cache`` (``RedefinitionCache.put_solved``) for
+    ``_recall``: a solve is a function of its design."""
     res = _figures(res)
-    if cache is not None:
-        memo = _SOLVED.setdefault(cache, OrderedDict())
-        memo[content_hash(design)] = res
-        memo.move_to_end(content_hash(design))
-        while len(memo) > SOLVED:
-            memo.popitem(last=False)
+    if hasattr(cache, "put_solved"):
+        cache.put_solved(content_hash(design), res)
     return res
 
 
 def _recall(cache, design: FeederDesign) -> SolveResult | None:
     """The figures of ``design``'s causal solve kept with ``cache`` (``_remember``), or None."""
-    memo = _SOLVED.get(cache) if cache is not None else None
-    return None if memo is None else memo.get(content_hash(design))
+    return cache.get_solved(content_hash(design)) if hasattr(cache, "get_solved") else None
 
 
 def run_study(

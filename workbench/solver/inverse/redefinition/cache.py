@@ -66,15 +66,17 @@ def redefinition_key(
 class RedefinitionCache:
     """Redefinitions already computed (at most ``size``, the least recently used dropped), by
     ``redefinition_key``, and the study's DSM selections by the design's content.  In memory
-    only; the dashboard's worker keeps one between jobs.  ``hits`` and ``misses`` count the
-    lookups.  A hit is the same result a computation would give (the construction is a
-    function of its inputs), so nothing depends on what was computed before."""
+    only; the dashboard's worker keeps one between jobs, with the last solves' figures.
+    ``hits`` and ``misses`` count the lookups.  A hit is the same result a computation would
+    give (the construction is a function of its inputs), so nothing depends on what was
+    computed before."""
 
     def __init__(self, size: int = 64):
         self.size = int(size)
         self._store: OrderedDict[str, Redefinition] = OrderedDict()
         self.hits = self.misses = 0
         self.modifications: OrderedDict[str, object] = OrderedDict()
+        self.solved: OrderedDict[str, object] = OrderedDict()
 
     def __len__(self) -> int:
         return len(self._store)
@@ -98,6 +100,21 @@ class RedefinitionCache:
         self.modifications.move_to_end(key)
         while len(self.modifications) > self.SELECTIONS:
             self.modifications.popitem(last=False)
+
+    # the figures of the last causal solves (``dsm.study``: a trade-off after a study solves
+    # neither its original nor its unbounded modification again), by the design's content hash
+    SOLVED = 8
+
+    def get_solved(self, key: str):
+        """The figures of the solve of the design whose content hash is ``key``, or None."""
+        return self.solved.get(key)
+
+    def put_solved(self, key: str, figures) -> None:
+        """Keep ``figures`` (at most ``SOLVED``, the oldest dropped)."""
+        self.solved[key] = figures
+        self.solved.move_to_end(key)
+        while len(self.solved) > self.SOLVED:
+            self.solved.popitem(last=False)
 
     def get(self, key: str) -> Redefinition | None:
         red = self._store.get(key)
