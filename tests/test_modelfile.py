@@ -156,6 +156,22 @@ def test_cli_bad_model_exits_2_with_one_line_and_no_traceback(tmp_path):
     assert r.returncode == 2 and "no such file" in r.stderr
 
 
+def test_a_bad_model_or_session_name_is_refused_before_the_solver_loads(tmp_path):
+    """Refusing bad input is light: the solve's refusal comes before scipy is imported."""
+    bad = tmp_path / "bad.toml"
+    bad.write_text(BAD[3][0])
+    runs = [["solve", str(bad)], ["solve", str(PAPER), "--session", "../x"]]
+    code = (
+        "import sys; from workbench.cli import main; "
+        f"rc = [main(a) for a in {runs!r}]; "
+        "print(rc, sorted(m for m in ('scipy', 'scipy.linalg', 'scipy.optimize') "
+        "if m in sys.modules))"
+    )
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert r.stdout.strip() == "[2, 2] []", r.stdout + r.stderr
+    assert "actuators.a1.mass" in r.stderr and "session" in r.stderr
+
+
 def test_cli_model_json_follows_spec(tmp_path, capsys):
     out = tmp_path / "m.json"
     assert main(["model", str(PAPER), "--json", str(out)]) == 0

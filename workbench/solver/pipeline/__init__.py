@@ -21,6 +21,14 @@ METHODS = {
     "optimal": "least-squares forces from rest (a yardstick at the NMP floor)",
 }
 
-from .solving import solve  # noqa: E402  (after METHODS, which solving reads)
-
 __all__ = ["METHODS", "solve"]
+
+
+def __getattr__(name):
+    # ``solve`` loads the solver (scipy) when first asked for: the CLI refuses bad input and
+    # reads sessions without it
+    if name == "solve":
+        from .solving import solve
+
+        return solve
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

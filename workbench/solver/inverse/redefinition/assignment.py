@@ -32,7 +32,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.optimize as so
 
 from ...model.assembly import MechanicalSystem
 from ..partition import OutputMap, Partition
@@ -240,9 +239,11 @@ def assign_zeros(
                 # the bound cannot be met: the least gain of the scan, said in the result
                 w_inf, relaxed = min(scanned)[1], True
             else:
+                from scipy.optimize import brentq  # scipy.optimize's import is heavy: here only
+
                 w_inf = float(
                     np.exp(
-                        so.brentq(
+                        brentq(
                             lambda lw: np.log(gain_at(np.exp(lw)) / max_gain),
                             np.log(below),
                             np.log(above),
