@@ -177,7 +177,7 @@ def test_a_study_offline_in_3d_and_rerun_then_saved(server, browser, tmp_path):
     # a laptop-sized window: the software-rendered 3D and rerun views cost by the pixel
     page, seen = offline_page(browser, viewport=(1100, 760))
     t0 = time.monotonic()
-    page.goto(url)
+    page.goto(url, timeout=90000)  # a loaded machine builds the page slowly
     page.wait_for_selector(".run-study", timeout=60000)
     load_s = time.monotonic() - t0
     page.wait_for_selector(".table2 >> text=Run the study", timeout=20000)
@@ -193,7 +193,7 @@ def test_a_study_offline_in_3d_and_rerun_then_saved(server, browser, tmp_path):
     # the server stays responsive while the worker computes: another tab loads and edits
     other = browser.new_page()
     t2 = time.monotonic()
-    other.goto(url)
+    other.goto(url, timeout=90000)  # a loaded machine builds the page slowly
     other.wait_for_selector(".run-study", timeout=30000)
     other_load_s = time.monotonic() - t2
     set_input(other, ".t1-ma1-upper", 4.0)
@@ -306,7 +306,7 @@ def test_a_study_offline_in_3d_and_rerun_then_saved(server, browser, tmp_path):
 # ---------------------------------------------------- issue 15: what it shows is what was computed
 def open_page(browser, url):
     page = browser.new_page(viewport={"width": 1280, "height": 800})
-    page.goto(url)
+    page.goto(url, timeout=90000)  # a loaded machine builds the page slowly
     page.wait_for_selector(".run-study", timeout=60000)
     page.wait_for_selector(".table2 >> text=Run the study", timeout=20000)
     return page

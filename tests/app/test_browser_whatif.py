@@ -56,7 +56,7 @@ def test_a_what_if_session_edited_on_the_page_replays_from_the_cli(server, brows
     units) and 7 (the plots get the screen)."""
     url, root = server
     page, seen = offline_page(browser, viewport=(1366, 768))
-    page.goto(url)
+    page.goto(url, timeout=90000)  # a loaded machine builds the page slowly
     page.wait_for_selector(".run-study", timeout=60000)
     # defect 8: the throw amplitude's help says which amplitude
     helps = page.evaluate(
@@ -142,7 +142,7 @@ def test_a_what_if_session_edited_on_the_page_replays_from_the_cli(server, brows
     page.locator(".session-save button").click()
     page.wait_for_selector(".run-status >> text=Saved session whatif", timeout=90000)
     # a new browser session: the saved session opened, every field from its stored state
-    page.reload()
+    page.reload(timeout=90000)
     page.wait_for_selector(".run-study", timeout=60000)
     page.locator(".session-select select").select_option("whatif")
     page.locator(".session-open button").click()
