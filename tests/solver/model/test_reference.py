@@ -207,3 +207,9 @@ def test_the_sampled_reference_is_what_the_reference_gives_call_by_call(paper_de
     assert np.array_equal(smp.gains, fresh.gains(labels))
     assert smp.rows["phi3"] == 2 and smp.labels == labels
     assert all(np.array_equal(a, b) for a, b in zip(smp.h, fresh.shape(t), strict=True))
+    assert smp.shape_samples is None
+    # further times read with the grid: the shape there, nothing else changed
+    tq = np.linspace(0.0, 3 * ref.period, 97)
+    more = ref.sample(labels, t, 12, 1e-3, shape_times=tq)
+    assert np.array_equal(more.shape_samples, fresh.shape(tq)[0])
+    assert np.array_equal(more.z, smp.z) and np.array_equal(more.phasors, smp.phasors)

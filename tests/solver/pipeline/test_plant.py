@@ -24,3 +24,21 @@ def test_the_plant_fields_are_the_direct_computations(paper_solve):
     A, _ = s.state_space()
     assert p.fastest == float(np.abs(np.linalg.eigvals(A)).max()) > 1e3
     assert {"y1", "phi1", *d.outputs, *d.interest} <= set(p.samples.labels)
+
+
+def test_the_plants_floor_from_its_own_samples_is_the_direct_floor(paper_solve):
+    from dataclasses import replace
+
+    from workbench.solver import Reference, assemble
+    from workbench.solver.inverse.partition import partition_outputs
+    from workbench.solver.yardsticks.limits import design_floor
+
+    for periods in (3.0, 0.0):  # with the soft start's window, and without one
+        d = paper_solve.design
+        d = replace(d, reference=replace(d.reference, soft_start_periods=periods))
+        s = assemble(d)
+        part, actual = partition_outputs(s, s.selection(d.outputs))
+        p = Plant(design=d, system=s, ref=Reference(d.reference), part=part, actual=actual)
+        direct = design_floor(s, d)
+        assert p.floor.rms == direct.rms > 0 and p.floor.energy == direct.energy
+        assert p.samples.shape_samples is not None

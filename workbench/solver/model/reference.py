@@ -75,8 +75,10 @@ class Sampled:
     ``labels`` on the run's grid ``t``, ``z``, ``dz``, ``ddz`` [len(labels) x len(t)] (rows
     ``rows[label]``), the commanded shape ``h`` = (h, h', h'') there, their ``gains``, the
     shape's Fourier coefficients ``coefficients`` c_0..c_K, the phasors [K + 1 x
-    len(labels)] of orders 0..K (Eq. 11), and ``tolerance_harmonics``, the harmonics whose
-    omitted tail meets the tolerance asked for (``Reference.tolerance_harmonics``)."""
+    len(labels)] of orders 0..K (Eq. 11), ``tolerance_harmonics``, the harmonics whose
+    omitted tail meets the tolerance asked for (``Reference.tolerance_harmonics``), and
+    ``shape_samples``, the commanded shape h at the further times asked for (None when none
+    were)."""
 
     labels: tuple[str, ...]
     rows: dict
@@ -89,6 +91,7 @@ class Sampled:
     coefficients: np.ndarray
     phasors: np.ndarray
     tolerance_harmonics: int
+    shape_samples: np.ndarray | None = None
 
 
 class Reference:
@@ -412,7 +415,9 @@ class Reference:
         ok = np.flatnonzero(tail[1:] <= tol)
         return int(ok[0] + 1) if ok.size else k_max
 
-    def sample(self, labels, t, harmonics: int, tolerance: float, cap: int = 400) -> Sampled:
+    def sample(
+        self, labels, t, harmonics: int, tolerance: float, cap: int = 400, shape_times=None
+    ) -> Sampled:
         """The reference one solve reads (:class:`Sampled`), computed at once.
 
         Parameters
@@ -426,6 +431,11 @@ class Reference:
         tolerance : float
             The tolerance of ``tolerance_harmonics``; the phasors go up to that count too,
             at most ``cap``.
+        cap : int
+            The most harmonics the tolerance adds.
+        shape_times : array_like, optional
+            Further times [s] at which the commanded shape h alone is read (say another
+            step's quadrature grid).
 
         Returns
         -------
@@ -453,6 +463,7 @@ class Reference:
             coefficients=self.shape_coefficients(K),
             phasors=self.phasors(labels, orders),
             tolerance_harmonics=k_tol,
+            shape_samples=None if shape_times is None else self.shape(shape_times)[0],
         )
 
     def phasors(self, labels, orders) -> np.ndarray:

@@ -18,7 +18,7 @@ from ..inverse.partition import OutputMap, Partition
 from ..model.assembly import MechanicalSystem
 from ..model.design import FeederDesign
 from ..model.reference import Reference, Sampled
-from ..yardsticks.limits import NMPFloor, design_floor
+from ..yardsticks.limits import NMPFloor, design_floor, reference_times
 
 __all__ = ["Plant"]
 
@@ -38,7 +38,8 @@ class Plant:
     (:class:`~workbench.solver.model.reference.Sampled`) of the outputs, the coordinates of
     interest and every vertical or rotation coordinate on ``t``, with ``eta_des``
     [len(t) x N_A], ``gains`` and ``E`` (phasors [K + 1 x N_A]) of the outputs read from it,
-    and ``floor``, the outputs' NMP floor over the run (``limits.design_floor``)."""
+    and ``floor``, the outputs' NMP floor over the run (``limits.design_floor``, from the
+    shape the samples hold at its quadrature times, ``limits.reference_times``)."""
 
     design: FeederDesign
     system: MechanicalSystem
@@ -70,8 +71,14 @@ class Plant:
                 + [lab for lab in system.labels if lab[0] in "yp"]
             )
         )
-        samples = self.ref.sample(
-            labels, t, design.redefinition.harmonics, design.yardsticks.tolerance
+        ref = self.ref
+        # the floor's quadrature grid sampled with the run's: the reference is read once
+        samples = ref.sample(
+            labels,
+            t,
+            design.redefinition.harmonics,
+            design.yardsticks.tolerance,
+            shape_times=reference_times(ref.period, ref.soft_start),
         )
         n = len(outputs)  # the outputs come first in ``labels``, once each
         g = samples.gains[:n]
@@ -86,6 +93,16 @@ class Plant:
             ("eta_des", samples.z[:n].T),
             ("gains", g),
             ("E", samples.phasors[:, :n]),
-            ("floor", design_floor(system, design, self.ref, gains=g, zeros=(zeros, directions))),
+            (
+                "floor",
+                design_floor(
+                    system,
+                    design,
+                    ref,
+                    gains=g,
+                    zeros=(zeros, directions),
+                    shape_samples=samples.shape_samples,
+                ),
+            ),
         ):
             object.__setattr__(self, name, value)

@@ -48,6 +48,7 @@ __all__ = [
     "laplace_of_periodic",
     "laplace_of_reference",
     "nmp_floor",
+    "reference_times",
 ]
 
 
@@ -131,6 +132,29 @@ def _periodic_transform(t, wh, period: float, s: np.ndarray) -> np.ndarray:
     return _exp_sum(t, wh, s) / (1.0 - np.exp(-s * period))
 
 
+def reference_times(period: float, soft_start: float, points_per_period: int = 4000):
+    """The times at which ``laplace_of_reference`` samples the commanded shape [s]: the soft
+    start's window [0, t_0] (an odd count, ``points_per_period`` per period) then one period
+    after it (4001 Simpson points); one period from 0 without a soft start."""
+    if soft_start <= 0:
+        return np.linspace(0.0, period, 4001)
+    n = 2 * int(np.ceil(points_per_period * soft_start / period / 2)) + 1  # odd: Simpson
+    tw, tr = np.linspace(0.0, soft_start, n), np.linspace(0.0, period, 4001)
+    return np.concatenate([tw, tr + soft_start])
+
+
+def _weighted_samples(h, period: float, soft_start: float):
+    """(window, rest) of Simpson's times and weighted samples from the commanded shape ``h``
+    on ``reference_times`` (window None without a soft start)."""
+    h = np.asarray(h, float)
+    if soft_start <= 0:
+        return None, _simpson_samples(lambda t: h, period, 4001)
+    n = len(h) - 4001
+    # after the window the envelope is exactly 1: the shape there is the periodic one
+    window = _simpson_samples(lambda t: h[:n], soft_start, n)
+    return window, _simpson_samples(lambda t: h[n:], period, 4001)
+
+
 def _reference_samples(ref: Reference, points_per_period: int):
     """``laplace_of_reference``'s weighted samples of ``ref``'s commanded shape, computed once
     per reference (the DSM's floor constraint evaluates the transform at every step's zeros;
@@ -138,24 +162,14 @@ def _reference_samples(ref: Reference, points_per_period: int):
     memo = ref.__dict__.setdefault("_laplace_samples", {})
     hit = memo.get(points_per_period)
     if hit is None:
-        t0 = ref.soft_start
-        if t0 <= 0:
-            hit = (None, _simpson_samples(lambda t: ref.shape(t)[0], ref.period, 4001))
-        else:
-            n = 2 * int(np.ceil(points_per_period * t0 / ref.period / 2)) + 1  # odd: Simpson
-            tw, tr = np.linspace(0.0, t0, n), np.linspace(0.0, ref.period, 4001)
-            # one evaluation for both: after the window the envelope is exactly 1, so the
-            # commanded shape there is the periodic one
-            h = ref.shape(np.concatenate([tw, tr + t0]))[0]
-            window = _simpson_samples(lambda t: h[:n], t0, n)
-            rest = _simpson_samples(lambda tt: h[n:], ref.period, 4001)
-            hit = (window, rest)
+        t = reference_times(ref.period, ref.soft_start, points_per_period)
+        hit = _weighted_samples(ref.shape(t)[0], ref.period, ref.soft_start)
         memo[points_per_period] = hit
     return hit
 
 
 def laplace_of_reference(
-    ref: Reference, s: np.ndarray, points_per_period: int = 4000
+    ref: Reference, s: np.ndarray, points_per_period: int = 4000, shape=None
 ) -> np.ndarray:
     """H(s) of the commanded shape of ``ref`` (Re s > 0).
 
@@ -170,6 +184,9 @@ def laplace_of_reference(
         The points, Re s > 0.
     points_per_period : int
         Simpson samples per period.
+    shape : ndarray, optional
+        The commanded shape at ``reference_times`` (for ``points_per_period``), when the
+        caller has sampled it (``Reference.sample``'s ``shape_times``).
 
     Returns
     -------
@@ -177,7 +194,10 @@ def laplace_of_reference(
         H(s), complex, one per ``s``.
     """
     s = np.atleast_1d(np.asarray(s, complex))
-    window, rest = _reference_samples(ref, points_per_period)
+    if shape is None:
+        window, rest = _reference_samples(ref, points_per_period)
+    else:
+        window, rest = _weighted_samples(shape, ref.period, ref.soft_start)
     if window is None:
         return _periodic_transform(*rest, ref.period, s)
     t, wh = window
@@ -194,6 +214,7 @@ def nmp_floor(
     period: float,
     duration: float,
     zeros: tuple | None = None,
+    shape_samples=None,
 ) -> NMPFloor:
     """The floor for outputs ``outputs`` that should move as ``gains * shape(t)``.
 
@@ -219,6 +240,9 @@ def nmp_floor(
     zeros : (ndarray, ndarray), optional
         The outputs' transmission zeros and their output directions, when already computed
         (``transmission_zeros(..., directions=True)``).
+    shape_samples : ndarray, optional
+        With a :class:`Reference` ``shape``: its commanded shape at ``reference_times``, when
+        already sampled.
 
     Returns
     -------
@@ -235,7 +259,7 @@ def nmp_floor(
     if z.size == 0:
         return NMPFloor(z, W, np.zeros(0), 0.0, 0.0, float(duration), tuple(outputs))
     H = (
-        laplace_of_reference(shape, z)
+        laplace_of_reference(shape, z, shape=shape_samples)
         if isinstance(shape, Reference)
         else laplace_of_periodic(shape, period, z)
     )
@@ -255,6 +279,7 @@ def design_floor(
     *,
     gains=None,
     zeros: tuple | None = None,
+    shape_samples=None,
 ) -> NMPFloor:
     """The floor of a design's imposed outputs over its run.
 
@@ -270,6 +295,8 @@ def design_floor(
         ``ref.gains(design.outputs)``, when already computed.
     zeros : (ndarray, ndarray), optional
         The outputs' transmission zeros with their directions (``nmp_floor``).
+    shape_samples : ndarray, optional
+        The reference's commanded shape at ``reference_times`` (``nmp_floor``).
 
     Returns
     -------
@@ -286,6 +313,7 @@ def design_floor(
         ref.period,
         design.simulation.duration,
         zeros,
+        shape_samples,
     )
 
 
