@@ -115,3 +115,31 @@ def test_the_checks_of_a_set_of_w_are_those_of_each_pair():
     assert w_bad == -4.0 and not lim.admits(p_bad)
     assert np.array_equal(p_bad, pair_poles(-4.0, alpha, beta))
     assert not lim.pairs(inside + [hi * 4.0], alpha, beta)[1]
+
+
+def test_the_moved_zeros_targets_are_their_mirrors_inside_the_interval(paper_design):
+    """Each inadmissible finite zero goes to ``mirror(|w_0|)`` a hair inside the interval,
+    with its own input; the targets and the infinite zeros' start are checked against the
+    limits before any kernel is built, and a set of limits none meets says so."""
+    from workbench.solver.inverse.redefinition.zeros import mirror
+
+    s = assemble(paper_design)
+    part = partition(s)
+    S = s.selection(paper_design.outputs)
+    a, b = rayleigh(s)
+    lim = PoleLimits(30.0, 5e4, 0.3, 5e3)
+    z = exact_zeros(s, part, S, a, b, lim, spread=3.0)
+    lo, hi = z.interval
+    assert z.inner == (lo * (1 + 1e-6), hi * (1 - 1e-6)) and lo < hi
+    assert len(z.targets) == len(z.moved) == 1 and z.outside is None
+    w, kind, w0, u = z.targets[0]
+    assert kind == "moved" and w0 == z.moved[0] and w == mirror(abs(w0), *z.inner)
+    assert lo < w < hi and np.array_equal(u, np.real(z.moved_inputs[0]))
+    assert mirror(4 * hi, lo, hi) == pytest.approx(hi / 4) and mirror(lo / 4, lo, hi) == 4 * lo
+    # the fastest pole asked for below the infinite zeros' start: that start is outside
+    slow = PoleLimits(30.0, 5e4, 0.999, 10.0)
+    zs = exact_zeros(s, part, S, a, b, slow)
+    assert zs.outside is not None and not slow.admits(zs.outside[1])
+    # no w meets these limits: nothing is placed
+    none = exact_zeros(s, part, S, a, b, PoleLimits(1e6, 10.0, 0.3, 5.0))
+    assert none.interval[0] > none.interval[1] and none.targets == () and none.outside is None

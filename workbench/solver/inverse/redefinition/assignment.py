@@ -7,8 +7,8 @@ so the kernel is built from kernel vectors that assign admissible w:
 2. each inadmissible finite zero w_0 moves to w = |w_0| with its own input direction u_0
    ((K - w_0 M) q_0 = B u_0): a right-half-plane zero (w_0 < 0) to its mirror in w; a value
    beyond an end of the admissible interval [w_lo, w_hi] is mirrored about that end in log w
-   (``mirror``: a too-fast zero w_0 > w_hi to w_hi^2 / w_0); a complex pair to |w_0| and
-   ``zero_spread`` |w_0| with the real and imaginary parts of u_0;
+   (``zeros.mirror``: a too-fast zero w_0 > w_hi to w_hi^2 / w_0); a complex pair to |w_0| and
+   ``zero_spread`` |w_0| with the real and imaginary parts of u_0 (``ZeroStructure.targets``);
 3. the infinite zeros (the descriptor case of Eq. 7) all to one w_inf, with the kernel
    vectors (K - w_inf M)^-1 B U_inf, U_inf the span of their input directions (a subspace:
    no basis enters);
@@ -118,27 +118,6 @@ def _kernel(system, structure: ZeroStructure, moved, w_inf):
     return np.hstack(cols)
 
 
-def mirror(t: float, lo: float, hi: float) -> float:
-    """|w_0| brought into [lo, hi]: mirrored about the end it passed, in log w (hi^2 / t above,
-    lo^2 / t below), then clipped.  Continuous, equal to t at either end, and one-to-one
-    near the ends, so that zeros moved from beyond an end stay apart."""
-    if t > hi:
-        t = hi * hi / t
-    elif t < lo:
-        t = lo * lo / t if t > 0 else hi
-    return float(np.clip(t, lo, hi))
-
-
-def _moved(structure: ZeroStructure, lo: float, hi: float, spread: float):
-    """(assigned w, kind, exact w, input u) of every moved finite zero."""
-    out = []
-    for w0, u0 in zip(structure.moved, structure.moved_inputs, strict=True):
-        out.append((mirror(abs(w0), lo, hi), "moved", w0, np.real(u0)))
-        if w0.imag != 0:  # a conjugate pair needs two real directions
-            out.append((mirror(abs(w0) * spread, lo, hi), "moved", np.conj(w0), np.imag(u0)))
-    return out
-
-
 def assign_zeros(
     system: MechanicalSystem,
     part: Partition,
@@ -148,7 +127,6 @@ def assign_zeros(
     beta: float,
     limits: PoleLimits,
     max_gain: float,
-    spread: float = 2.0,
 ) -> Assignment:
     """The fictitious output of the module's construction for one design.
 
@@ -157,16 +135,14 @@ def assign_zeros(
     system, part, actual : MechanicalSystem, Partition, OutputMap
         Eq. 1, its QR partition (Eqs. 2-3) and the real outputs (Eq. 5).
     structure : ZeroStructure
-        The exact output's zeros and the admissible interval of w (``zeros.exact_zeros``,
-        with the same ``alpha``, ``beta`` and ``limits``).
+        The exact output's zeros, the admissible interval of w and where the moved zeros go
+        (``zeros.exact_zeros``, with the same ``alpha``, ``beta`` and ``limits``).
     alpha, beta : float
         The Rayleigh damping (C = alpha M + beta K).
     limits : PoleLimits
         What every pole of Eq. 9 must meet.
     max_gain : float
         Bound on the high-frequency force gain ``motion_gain`` [kg].
-    spread : float
-        Ratio between the w of a moved complex pair's two directions.
 
     Returns
     -------
@@ -190,16 +166,13 @@ def assign_zeros(
             f"the exact output's {n_inf} infinite zeros have no first-order directions "
             "(M q in range B); the assignment does not cover them"
         )
-    # a hair inside the interval: an assigned pole exactly on a limit would meet it only to
-    # the rounding of the eigenvalues that check it
-    lo, hi = lo * (1 + 1e-6) if lo > 0 else lo, hi * (1 - 1e-6)
-    moved = _moved(structure, lo, hi, spread)
+    lo, hi = structure.inner
+    moved = structure.targets
     ws = [m[0] for m in moved]
     if len(ws) > 1 and np.min(np.diff(np.sort(ws))) <= 1e-9 * max(ws):
         raise AssignmentError("two moved zeros would share one w")
-    outside = limits.first_outside(ws + ([hi] if n_inf else []), alpha, beta)
-    if outside is not None:
-        w, p = outside
+    if structure.outside is not None:
+        w, p = structure.outside
         raise AssignmentError(
             f"the assigned w = {w:.4g} (rad/s)^2 gives poles {np.round(p, 3)} outside the "
             "limits (fast poles need min_damping)"

@@ -283,19 +283,9 @@ def _redefine(system, part, actual, omega, gains, shape_coefficients, st, limits
             S,
         )
     alpha, beta = ab
-    structure = exact_zeros(system, part, S, alpha, beta, limits)
+    structure = exact_zeros(system, part, S, alpha, beta, limits, float(st.zero_spread))
     try:
-        a = assign_zeros(
-            system,
-            part,
-            actual,
-            structure,
-            alpha,
-            beta,
-            limits,
-            bound,
-            spread=float(st.zero_spread),
-        )
+        a = assign_zeros(system, part, actual, structure, alpha, beta, limits, bound)
     except AssignmentError as exc:
         return result(False, f"zero assignment: {exc}", S)
     modal_poles, admitted = limits.pairs(a.modal_w, alpha, beta)

@@ -11,7 +11,8 @@ pairs
 one pair for each eigenvalue w of the pencil (Q_U^T K N, Q_U^T M N); an infinite w gives one
 pole at -1/beta and one at infinity (the descriptor case of Eq. 7).  A kernel vector
 q = (K - w M)^-1 B u makes w such an eigenvalue, since Q_U^T B = 0.  Each constraint on a
-pair (real part <= -sigma, modulus <= max_pole) is an interval of real w (``PoleLimits``).
+pair (real part <= -sigma, modulus <= max_pole) is an interval of real w (``PoleLimits``),
+and each inadmissible zero has its place in it (``mirror``), where the assignment moves it.
 """
 
 from __future__ import annotations
@@ -28,6 +29,7 @@ __all__ = [
     "PoleLimits",
     "ZeroStructure",
     "exact_zeros",
+    "mirror",
     "pair_poles",
     "pairs_poles",
     "rayleigh",
@@ -130,7 +132,13 @@ class ZeroStructure:
     ``n_infinite`` the infinite ones and ``infinite_directions`` (N_A x n_infinite, orthonormal)
     the inputs u = B_A^-1 Q_A^T M q of their deflating subspace (M q = B u for a first-order
     infinite eigenvector); ``interval`` the admissible [w_lo, w_hi] of the limits
-    (``PoleLimits.interval``)."""
+    (``PoleLimits.interval``) and ``inner`` that interval a hair inside, where assigned w go;
+    ``targets`` (assigned w, "moved", exact w, real input u) for every moved direction
+    (``mirror`` of |w_0| into ``inner``; a complex pair gives two, |w_0| and ``spread`` |w_0|
+    with the real and imaginary parts of u_0); ``outside`` the first target (or ``inner``'s
+    top, which the infinite zeros start from) whose pair the limits do not admit, with that
+    pair (``PoleLimits.first_outside``), None when they admit all (both empty and None when
+    the interval is)."""
 
     w: np.ndarray
     kept: np.ndarray
@@ -142,6 +150,30 @@ class ZeroStructure:
     n_infinite: int
     infinite_directions: np.ndarray
     interval: tuple[float, float]
+    inner: tuple[float, float]
+    targets: tuple
+    outside: tuple | None
+
+
+def mirror(t: float, lo: float, hi: float) -> float:
+    """|w_0| brought into [lo, hi]: mirrored about the end it passed, in log w (hi^2 / t above,
+    lo^2 / t below), then clipped.  Continuous, equal to t at either end, and one-to-one
+    near the ends, so that zeros moved from beyond an end stay apart."""
+    if t > hi:
+        t = hi * hi / t
+    elif t < lo:
+        t = lo * lo / t if t > 0 else hi
+    return float(np.clip(t, lo, hi))
+
+
+def _targets(moved, inputs, lo: float, hi: float, spread: float) -> tuple:
+    """(assigned w, kind, exact w, input u) of every moved finite zero."""
+    out = []
+    for w0, u0 in zip(moved, inputs, strict=True):
+        out.append((mirror(abs(w0), lo, hi), "moved", w0, np.real(u0)))
+        if w0.imag != 0:  # a conjugate pair needs two real directions
+            out.append((mirror(abs(w0) * spread, lo, hi), "moved", np.conj(w0), np.imag(u0)))
+    return tuple(out)
 
 
 def exact_zeros(
@@ -151,10 +183,12 @@ def exact_zeros(
     alpha: float,
     beta: float,
     limits: PoleLimits,
+    spread: float = 2.0,
 ) -> ZeroStructure:
     """The zeros of eta = S z (Eq. 5) as eigenvalues of (Q_U^T K N_0, Q_U^T M N_0), N_0 a basis
     of ker S, split into those that meet ``limits`` (kept with their eigenvectors) and the
-    rest (moved by the assignment)."""
+    rest, with where the assignment moves them (``ZeroStructure.targets``; ``spread`` the
+    ratio between a complex pair's two w)."""
     na = part.n_a
     QU = part.Q[:, na:]
     N0 = sla.null_space(S)
@@ -198,6 +232,14 @@ def exact_zeros(
             q = np.real(q * np.exp(-1j * np.angle(q[np.argmax(np.abs(q))])))
         inputs.append(np.linalg.solve(part.B_A, QA.T @ (system.K - w[j] * system.M) @ q))
     n_inf = int((~finite).sum())
+    interval = limits.interval(alpha, beta)
+    lo, hi = interval
+    # a hair inside the interval: an assigned pole exactly on a limit would meet it only to
+    # the rounding of the eigenvalues that check it
+    inner = (lo * (1 + 1e-6) if lo > 0 else lo, hi * (1 - 1e-6))
+    # an empty interval leaves no place to move to (the assignment says so)
+    targets = _targets(moved, inputs, *inner, spread) if lo <= hi else ()
+    ws = [m[0] for m in targets]
     U_inf = np.zeros((na, 0))
     if n_inf:
         _, _, _, _, _, Z = sla.ordqz(
@@ -220,5 +262,12 @@ def exact_zeros(
         moved_inputs=tuple(inputs),
         n_infinite=n_inf,
         infinite_directions=U_inf,
-        interval=limits.interval(alpha, beta),
+        interval=interval,
+        inner=inner,
+        targets=targets,
+        outside=(
+            limits.first_outside(ws + ([inner[1]] if n_inf else []), alpha, beta)
+            if lo <= hi
+            else None
+        ),
     )
