@@ -64,6 +64,8 @@ def redefine(
         plant.design,
     )
     rd = design.redefinition
+    # the steady check's harmonics predicted with the redefinition's own, in one steady state
+    check = _check_harmonics(plant) if rd.mode == "auto" else None
 
     def search(bound):
         return output_redefinition(
@@ -72,12 +74,13 @@ def redefine(
             actual,
             ref.omega,
             plant.gains,
-            plant.samples.coefficients[: rd.harmonics + 1],
+            plant.samples.coefficients,
             rd,
             max_pole=bound,
             cache=cache,
             progress=progress,
             exact=plant.exact,
+            check_harmonics=check,
         )
 
     set_bound = rd.max_pole is not None
@@ -209,7 +212,16 @@ def alternatives(plant: Plant, red: Redefinition, fig, bound: float) -> list[Red
             )
             chain = harmonic_chain(system, part, actual, cand, ref.omega, orders, plant.E[orders])
             out.append(
-                replace(cand, predicted_error=chain.error, predicted_rms=chain.rms, seconds=0.0)
+                replace(
+                    cand,
+                    predicted_error=chain.error,
+                    predicted_rms=chain.rms,
+                    steady_s=chain.s,
+                    steady_z=chain.z,
+                    check_harmonics=None,
+                    check_rms=None,
+                    seconds=0.0,
+                )
             )
     if red.S_tilde.shape != system.B.T.shape or not np.array_equal(red.S_tilde, system.B.T):
         fb = collocated(
@@ -240,6 +252,11 @@ def run_relative(t, desired, achieved, period: float) -> tuple[np.ndarray, np.nd
     )
 
 
+def _check_harmonics(plant: Plant) -> int:
+    """The harmonics of the steady check: all the yardsticks carry, at most 400."""
+    return min(plant.samples.tolerance_harmonics, 400)
+
+
 def steady_check(red: Redefinition, plant: Plant, bound: float) -> Redefinition:
     """``red``, or when ``red`` predicts a steady error RMS above
     ``redefinition.steady_tolerance`` of an imposed output's desired RMS: the same output
@@ -260,12 +277,16 @@ def steady_check(red: Redefinition, plant: Plant, bound: float) -> Redefinition:
         return red
     # the steady state over all the harmonics the yardsticks carry, not only the redefinition's
     # ``harmonics`` (the error of a candidate often sits in the higher ones)
-    orders = np.arange(min(plant.samples.tolerance_harmonics, 400) + 1)
+    K = _check_harmonics(plant)
+    orders = np.arange(K + 1)
     E = plant.E[orders]
-    chain = harmonic_chain(system, part, actual, red, ref.omega, orders, E)
+    if red.check_harmonics == K and red.check_rms is not None:
+        rms = red.check_rms  # predicted with the redefinition
+    else:
+        rms = harmonic_chain(system, part, actual, red, ref.omega, orders, E).rms
     kw = np.where(orders == 0, 1.0, 0.5)[:, None]
     desired_rms = np.sqrt(np.sum(kw * np.abs(E) ** 2, axis=0))
-    rel = chain.rms / np.maximum(desired_rms, 1e-300)
+    rel = rms / np.maximum(desired_rms, 1e-300)
     if not np.all(np.isfinite(rel)) or rel.max() <= rd.steady_tolerance:
         return red
     worst = int(np.argmax(rel))
@@ -275,9 +296,13 @@ def steady_check(red: Redefinition, plant: Plant, bound: float) -> Redefinition:
         f"(steady_tolerance {100 * rd.steady_tolerance:g} %)"
     )
     if red.drive == "motion":
+        # the prediction at ``orders`` stands (no harmonic of it is beyond the old drive's);
+        # the check's, of the old drive, does not
         return replace(
             red,
             drive_harmonics=None,
+            check_harmonics=None,
+            check_rms=None,
             message=f"{red.message}; followed over all {len(orders) - 1} harmonics: {why} "
             f"with {red.drive_harmonics}",
         )

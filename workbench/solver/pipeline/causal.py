@@ -228,16 +228,20 @@ def solve_causal(
         timings["simulation_s"] = time.perf_counter() - t2
 
     orders = np.asarray(redefinition.orders)
-    chain = harmonic_chain(
-        system,
-        part,
-        actual,
-        redefinition,
-        ref.omega,
-        orders,
-        plant.E[orders] if orders.max() < len(plant.E) else ref.phasors(design.outputs, orders),
-    )
-    parts.update(chain_figures(plant, simres, inv.f, redefinition, chain))
+    if redefinition.steady_z is None or len(redefinition.steady_z) != len(orders):
+        # a redefinition made elsewhere without its steady motion: the chain's, once
+        chain = harmonic_chain(
+            system,
+            part,
+            actual,
+            redefinition,
+            ref.omega,
+            orders,
+            plant.E[orders] if orders.max() < len(plant.E) else ref.phasors(design.outputs, orders),
+        )
+        redefinition = replace(redefinition, steady_s=chain.s, steady_z=chain.z)
+        parts["redefinition"] = redefinition
+    parts.update(chain_figures(plant, simres, inv.f, redefinition))
     timings["metrics_s"] = time.perf_counter() - t3
     timings["total_s"] = time.perf_counter() - t0
     return result(True, redefinition.message)

@@ -253,12 +253,12 @@ def steady_state_figures(
     )
 
 
-def chain_figures(plant, simulation: SimulationResult, f: np.ndarray, red, chain) -> dict:
+def chain_figures(plant, simulation: SimulationResult, f: np.ndarray, red) -> dict:
     """The figures of a causal run, from its plant (``pipeline.plant.Plant``): the
     ``verified_figures`` (desired motion, Table 2, floor), the ``last_period_check`` of the
     redefinition ``red``'s prediction and the ``steady_state_figures`` of the chain's steady
-    motion ``chain`` (``frequency.ChainResponse`` at ``red.orders``), as :class:`SolveResult`
-    fields (``desired``, ``metrics``, ``floor``, ``last_period``, ``steady``)."""
+    motion (``red.steady_z`` at ``red.orders``), as :class:`SolveResult` fields
+    (``desired``, ``metrics``, ``floor``, ``last_period``, ``steady``)."""
     design, system, ref = plant.design, plant.system, plant.ref
     out = verified_figures(
         design, system, ref, simulation, f, samples=plant.samples, floor=plant.floor
@@ -271,10 +271,10 @@ def chain_figures(plant, simulation: SimulationResult, f: np.ndarray, red, chain
         out["desired"],
         red.orders,
         red.predicted_error,
-        s=chain.s,
+        s=red.steady_s,
     )
     out["steady"] = steady_state_figures(
-        system, design, ref, red.orders, chain.z, samples=plant.samples
+        system, design, ref, red.orders, red.steady_z, samples=plant.samples
     )
     return out
 

@@ -114,6 +114,8 @@ def collocated_redefinition(
             drive="motion",
             max_pole=float(max_pole),
             fallback=reason or "collocated",
+            steady_s=None if chain is None else chain.s,
+            steady_z=None if chain is None else chain.z,
         )
 
     try:

@@ -79,6 +79,7 @@ def output_redefinition(
     cache: RedefinitionCache | None = None,
     progress=None,
     exact: InternalDynamics | None = None,
+    check_harmonics: int | None = None,
 ) -> Redefinition:
     """Choose the fictitious output eta~ = S~ z (Eq. 8) that makes Eq. 9 regular and stable.
 
@@ -104,12 +105,15 @@ def output_redefinition(
         ``progress(event)`` receives one ``{"stage": "done", ...}`` event.
     exact : InternalDynamics, optional
         Eq. 7 for ``actual``, when already computed (``internal_dynamics(part, actual)``).
+    check_harmonics : int, optional
+        Also predict the steady error RMS over harmonics 0..``check_harmonics`` (say all the
+        yardsticks carry; ``shape_coefficients`` must reach that order): ``check_rms``.
 
     Returns
     -------
     Redefinition
-        S~, Eq. 9 for it, the exact internal dynamics (Eq. 7), the predicted steady error,
-        the zeros' assignment and the force gain.
+        S~, Eq. 9 for it, the exact internal dynamics (Eq. 7), the predicted steady error
+        and motion, the zeros' assignment and the force gain.
 
     Examples
     --------
@@ -135,6 +139,12 @@ def output_redefinition(
             "(redefinition.integrator_pole_bound)"
         )
     max_pole = float(max_pole)
+    n_all = max(int(st.harmonics), -1 if check_harmonics is None else int(check_harmonics)) + 1
+    if len(shape_coefficients) < n_all:
+        raise ValueError(
+            f"shape_coefficients: {len(shape_coefficients)} given, orders 0..{n_all - 1} needed "
+            "(redefinition.harmonics and check_harmonics)"
+        )
     limits = PoleLimits(
         sigma=float(st.sigma),
         max_pole=max_pole,
@@ -148,9 +158,14 @@ def output_redefinition(
     )
     key = None
     if cache is not None:
-        coeffs = np.asarray(shape_coefficients)[: st.harmonics + 1]
+        coeffs = np.asarray(shape_coefficients)[:n_all]
         key = redefinition_key(
-            system, actual.S, omega, gains, coeffs, {"settings": st, "max_pole": max_pole}
+            system,
+            actual.S,
+            omega,
+            gains,
+            coeffs,
+            {"settings": st, "max_pole": max_pole, "check_harmonics": check_harmonics},
         )
         hit = cache.get(key)
         if hit is not None:
@@ -167,7 +182,17 @@ def output_redefinition(
     if exact is None:
         exact = internal_dynamics(part, actual)
     red = _redefine(
-        system, part, actual, omega, gains, shape_coefficients, st, limits, bound, exact
+        system,
+        part,
+        actual,
+        omega,
+        gains,
+        shape_coefficients,
+        st,
+        limits,
+        bound,
+        exact,
+        check_harmonics,
     )
     red = replace(red, seconds=time.perf_counter() - t0)
     if cache is not None:
@@ -184,10 +209,21 @@ def output_redefinition(
     return red
 
 
-def _redefine(system, part, actual, omega, gains, shape_coefficients, st, limits, bound, exact):
+def _rms(orders, error) -> np.ndarray:
+    """The steady RMS per output of error phasors at ``orders`` (Parseval, k = 0 once)."""
+    w = np.where(np.asarray(orders) == 0, 1.0, 0.5)[:, None]
+    return np.sqrt(np.sum(w * np.abs(error) ** 2, axis=0))
+
+
+def _redefine(
+    system, part, actual, omega, gains, shape_coefficients, st, limits, bound, exact, check
+):
     orders = np.arange(0, st.harmonics + 1)
-    c = np.asarray(shape_coefficients)[: st.harmonics + 1]
-    E = np.outer(np.where(orders == 0, 1.0, 2.0) * c, gains)  # [H+1 x N_A]
+    # one steady state over every harmonic asked for: the prediction's and the check's
+    every = np.arange(max(len(orders), 0 if check is None else check + 1))
+    c = np.asarray(shape_coefficients)[: len(every)]
+    E_all = np.outer(np.where(every == 0, 1.0, 2.0) * c, gains)  # [K+1 x N_A]
+    E = E_all[: len(orders)]
 
     def result(success, message, S_tilde, **kw):
         fmap = idyn = None
@@ -226,8 +262,17 @@ def _redefine(system, part, actual, omega, gains, shape_coefficients, st, limits
         if not usable:
             return red
         # the steady state of the chain for its drive, harmonic by harmonic (Eqs. 9, 6, 10, 1)
-        chain = harmonic_chain(system, part, actual, red, omega, orders, E)
-        return replace(red, predicted_error=chain.error, predicted_rms=chain.rms)
+        chain = harmonic_chain(system, part, actual, red, omega, every, E_all)
+        n = len(orders)
+        return replace(
+            red,
+            predicted_error=chain.error[:n].copy(),
+            predicted_rms=_rms(orders, chain.error[:n]),
+            steady_s=chain.s[:n].copy(),
+            steady_z=chain.z[:n].copy(),
+            check_harmonics=check,
+            check_rms=None if check is None else _rms(every[: check + 1], chain.error[: check + 1]),
+        )
 
     S = actual.S
     exact_ok = exact.regular and exact.poles.size > 0 and limits.admits(exact.poles)

@@ -71,9 +71,13 @@ class Redefinition:
     inversion; ``exact`` the exact one (Eq. 7).  ``spillover`` lists, for every stable finite
     exact pole, the nearest stabilized pole and the distance relative to |pole|.
     ``predicted_error`` holds the steady-state error phasors of the real outputs per harmonic
-    ``orders``, ``predicted_rms`` their RMS per output [m or rad].  ``zeros`` lists the
-    assignment, one entry per eigenvalue w of the restricted pencil (``zeros.py``): the exact
-    output's w (None when infinite), the assigned w and whether it was kept or moved.
+    ``orders``, ``predicted_rms`` their RMS per output [m or rad], ``steady_s`` those
+    harmonics' s = j k w_F and ``steady_z`` the chain's steady motion there [len(orders) x N]
+    (Eq. 1 in the frequency domain); ``check_rms``, when asked for, the predicted steady
+    error RMS per output over harmonics 0..``check_harmonics`` (all the yardsticks carry).
+    ``zeros`` lists the assignment, one entry per eigenvalue w of the restricted pencil
+    (``zeros.py``): the exact output's w (None when infinite), the assigned w and whether it
+    was kept or moved.
     ``force_gain`` is the high-frequency gain from eta~'' to the forces [kg] and
     ``force_gain_bound`` its bound.  ``drive`` is "outputs" (Eq. 9 driven by eta_des) or
     "motion" (by eta~_des = S~ z*(t), z* the exact periodic motion over ``drive_harmonics``
@@ -109,6 +113,10 @@ class Redefinition:
     max_pole: float = float("nan")
     bound: str = ""
     fallback: str = ""
+    steady_s: np.ndarray | None = None
+    steady_z: np.ndarray | None = None
+    check_harmonics: int | None = None
+    check_rms: np.ndarray | None = None
 
     @property
     def exact_poles(self) -> np.ndarray:
