@@ -101,3 +101,25 @@ def test_the_ways_are_tried_in_order_and_the_collocated_output_comes_last(
     red = redefine(_with(plant, max_pole=None, fallback="none"), 5e4, 5e4, 10.0)
     assert seen == [5e4] and not red.success and red.message == "no zeros under 50000"
     assert red.bound == "integrator"
+
+
+def test_the_steady_check_reads_the_redefinitions_prediction_as_it_would_compute_it(
+    plant, paper_solve
+):
+    """A steady check that fails follows every harmonic; with the redefinition's own check
+    figure it says what it says with one computed afresh (``harmonic_chain``)."""
+    from dataclasses import replace
+
+    from workbench.solver.pipeline.alternatives import steady_check
+
+    red = paper_solve.redefinition
+    strict = _with(plant, steady_tolerance=1e-9)
+    K = min(plant.samples.tolerance_harmonics, 400)
+    assert red.check_harmonics == K and red.check_rms.shape == (len(plant.design.outputs),)
+    read = steady_check(red, strict, 5e4)
+    fresh = steady_check(replace(red, check_rms=None), strict, 5e4)
+    assert read.drive_harmonics is None and fresh.drive_harmonics is None
+    assert read.message == fresh.message and "followed over all 186 harmonics" in read.message
+    # the prediction at its orders stands; the old drive's check figure does not
+    assert read.check_rms is None and np.array_equal(read.steady_z, red.steady_z)
+    assert steady_check(red, plant, 5e4) is red  # within the tolerance: kept as it is

@@ -4,6 +4,7 @@ their refusals."""
 from dataclasses import replace
 
 import numpy as np
+import pytest
 from conftest import min_phase_design
 
 from workbench.solver.pipeline.solving import solve
@@ -83,3 +84,21 @@ def test_the_verifications_alternatives_run_side_by_side_with_the_same_outcome(p
     assert seq.redefinition.S_tilde.tobytes() == par.redefinition.S_tilde.tobytes()
     assert seq.inversion.f.tobytes() == par.inversion.f.tobytes()
     assert seq.simulation.z.tobytes() == par.simulation.z.tobytes()
+
+
+def test_a_reused_redefinition_without_its_steady_motion_gets_the_chains(paper_solve):
+    """The figures read the redefinition's steady motion; one made without it (say by hand)
+    gets the chain's at its harmonics, and the same figures."""
+    red = replace(paper_solve.redefinition, steady_s=None, steady_z=None)
+    r = solve(paper_solve.design, redefinition=red)
+    want = paper_solve.redefinition
+    assert r.success and np.array_equal(r.redefinition.steady_s, want.steady_s)
+    assert np.allclose(r.redefinition.steady_z, want.steady_z, rtol=1e-12, atol=0)
+    for lab, v in paper_solve.last_period.items():
+        for k, x in v.items():
+            assert r.last_period[lab][k] == pytest.approx(x, rel=1e-9, abs=1e-15), (lab, k)
+    assert r.steady.keys() == paper_solve.steady.keys()
+    for block, want_block in paper_solve.steady.items():
+        if isinstance(want_block, dict):
+            for lab, x in want_block.items():
+                assert r.steady[block][lab] == pytest.approx(x, rel=1e-9, abs=1e-15), (block, lab)

@@ -1,21 +1,10 @@
 """A cold solve followed through the code (``benchmarks/trace_solve.py``): every module is
-entered at most twice, but the three whose work the chain asks for at distinct stages."""
+entered at most twice."""
 
 import importlib.util
 from pathlib import Path
 
 from workbench.solver.pipeline.solving import solve
-
-# entered more than twice, and at most: the frequency-domain steady state at four stages (the
-# redefinition's prediction, the steady check over the yardsticks' harmonics, the kept
-# redefinition's figures, the drive's exact motion); the zeros at three (the exact output's,
-# the assigned w before the kernel is built, the assigned pairs after it); the reference built,
-# sampled once for the chain and sampled on the floor's quadrature grid
-BUSY = {
-    "solver/inverse/frequency": 4,
-    "solver/inverse/redefinition/zeros": 3,
-    "solver/model/reference": 3,
-}
 
 
 def _trace_solve():
@@ -26,7 +15,7 @@ def _trace_solve():
     return mod
 
 
-def test_a_cold_solve_enters_each_module_at_most_twice_but_three_named(paper_design):
+def test_a_cold_solve_enters_each_module_at_most_twice(paper_design):
     ts = _trace_solve()
     ts._import_all()
     res, view = ts.trace(solve, paper_design)
@@ -36,5 +25,8 @@ def test_a_cold_solve_enters_each_module_at_most_twice_but_three_named(paper_des
     assert entries["solver/pipeline/solving"] == 1 and f["modules"] >= 20
     # every entry but the solve's own first is a stop from another module
     assert f["stops"] == sum(entries.values()) - 1
-    over = {m: n for m, n in entries.items() if n > 2}
-    assert set(over) <= set(BUSY) and all(n <= BUSY[m] for m, n in over.items()), over
+    assert f["max_entries"] <= 2 and not f["over_two"], {m: entries[m] for m in f["over_two"]}
+    # the steady state asked once by the redefinition (its prediction, the steady check's
+    # harmonics, the figures' motion) and once by the drive; the reference built and sampled
+    for m in ("solver/inverse/frequency", "solver/model/reference"):
+        assert entries[m] == 2, (m, entries[m])

@@ -148,3 +148,34 @@ def test_a_damping_that_is_not_rayleigh_is_refused_by_name(paper_design):
     s2 = replace(s, C=C)
     red = output_redefinition(s2, partition(s2), actual, *rest, paper_design.redefinition)
     assert not red.success and "Rayleigh damping" in red.message
+
+
+def test_the_prediction_over_the_checks_harmonics_is_the_chains_own(paper_design):
+    """Asked for more harmonics (``check_harmonics``), the redefinition predicts over them in
+    the same steady state: its own prediction stays bit for bit, its steady motion and the
+    check's RMS are the chain's at those harmonics."""
+    from workbench.solver.inverse.frequency import harmonic_chain
+
+    s, part, actual, omega, gains, _ = _inputs(paper_design)
+    ref = Reference(paper_design.reference)
+    rd = paper_design.redefinition
+    K, n = 60, rd.harmonics + 1
+    coeffs = ref.shape_coefficients(K)
+    plain = output_redefinition(s, part, actual, omega, gains, coeffs[:n], rd)
+    wide = output_redefinition(s, part, actual, omega, gains, coeffs, rd, check_harmonics=K)
+    for f in ("predicted_error", "predicted_rms", "steady_s", "steady_z", "S_tilde"):
+        assert np.array_equal(getattr(plain, f), getattr(wide, f)), f
+    assert plain.check_rms is None and plain.check_harmonics is None and wide.check_harmonics == K
+    for orders in (np.arange(n), np.arange(K + 1)):
+        ch = harmonic_chain(
+            s, part, actual, wide, omega, orders, ref.phasors(paper_design.outputs, orders)
+        )
+        if len(orders) == n:
+            assert np.allclose(wide.steady_z, ch.z, rtol=1e-12, atol=0)
+            assert np.array_equal(wide.steady_s, ch.s)
+        else:
+            assert np.allclose(wide.check_rms, ch.rms, rtol=1e-12, atol=0)
+    # beyond the drive's harmonics the error is no longer round-off
+    assert np.all(wide.check_rms > 1e3 * wide.predicted_rms)
+    with pytest.raises(ValueError, match="shape_coefficients: 13 given, orders 0..60 needed"):
+        output_redefinition(s, part, actual, omega, gains, coeffs[:n], rd, check_harmonics=K)
