@@ -86,19 +86,37 @@ def test_the_verifications_alternatives_run_side_by_side_with_the_same_outcome(p
     assert seq.simulation.z.tobytes() == par.simulation.z.tobytes()
 
 
-def test_a_reused_redefinition_without_its_steady_motion_gets_the_chains(paper_solve):
-    """The figures read the redefinition's steady motion; one made without it (say by hand)
-    gets the chain's at its harmonics, and the same figures."""
-    red = replace(paper_solve.redefinition, steady_s=None, steady_z=None)
-    r = solve(paper_solve.design, redefinition=red)
-    want = paper_solve.redefinition
-    assert r.success and np.array_equal(r.redefinition.steady_s, want.steady_s)
-    assert np.allclose(r.redefinition.steady_z, want.steady_z, rtol=1e-12, atol=0)
+def test_a_reused_redefinition_gets_the_steady_motion_of_the_design_solved(paper_solve):
+    """The figures read the redefinition's steady motion; a redefinition given to the solve
+    (here the unedited design's, with an actuator 1 % stiffer) gets this design's chain."""
+    from workbench.solver.inverse.frequency import harmonic_chain
+
+    d = paper_solve.design
+    acts = list(d.actuators)
+    acts[1] = replace(acts[1], stiffness=acts[1].stiffness * 1.01)
+    edited = replace(d, actuators=tuple(acts))
+    red = paper_solve.redefinition
+    r = solve(edited, redefinition=red)
+    orders = np.asarray(red.orders)
+    ch = harmonic_chain(
+        r.system,
+        r.partition,
+        r.output_map,
+        red,
+        r.reference.omega,
+        orders,
+        r.reference.phasors(d.outputs, orders),
+    )
+    assert r.success and np.array_equal(r.redefinition.steady_s, red.steady_s)
+    assert np.allclose(r.redefinition.steady_z, ch.z, rtol=1e-12, atol=0)
+    assert not np.allclose(r.redefinition.steady_z, red.steady_z, rtol=1e-6, atol=0)
+    # the same design given its own redefinition: the same figures as its cold solve
+    again = solve(d, redefinition=red)
+    assert np.allclose(again.redefinition.steady_z, red.steady_z, rtol=1e-12, atol=0)
     for lab, v in paper_solve.last_period.items():
         for k, x in v.items():
-            assert r.last_period[lab][k] == pytest.approx(x, rel=1e-9, abs=1e-15), (lab, k)
-    assert r.steady.keys() == paper_solve.steady.keys()
+            assert again.last_period[lab][k] == pytest.approx(x, rel=1e-9, abs=1e-15), (lab, k)
     for block, want_block in paper_solve.steady.items():
         if isinstance(want_block, dict):
             for lab, x in want_block.items():
-                assert r.steady[block][lab] == pytest.approx(x, rel=1e-9, abs=1e-15), (block, lab)
+                assert again.steady[block][lab] == pytest.approx(x, rel=1e-9, abs=1e-15)

@@ -228,8 +228,8 @@ def solve_causal(
         timings["simulation_s"] = time.perf_counter() - t2
 
     orders = np.asarray(redefinition.orders)
-    if redefinition.steady_z is None or len(redefinition.steady_z) != len(orders):
-        # a redefinition made elsewhere without its steady motion: the chain's, once
+    if reused or redefinition.steady_z is None or len(redefinition.steady_z) != len(orders):
+        # a redefinition given (its steady motion may be another design's): this chain's
         chain = harmonic_chain(
             system,
             part,
