@@ -296,8 +296,7 @@ def steady_check(red: Redefinition, plant: Plant, bound: float) -> Redefinition:
         f"(steady_tolerance {100 * rd.steady_tolerance:g} %)"
     )
     if red.drive == "motion":
-        # the prediction at ``orders`` stands (no harmonic of it is beyond the old drive's);
-        # the check's, of the old drive, does not
+        # the prediction at ``orders`` stands (none beyond the old drive's), the old check not
         return replace(
             red,
             drive_harmonics=None,
