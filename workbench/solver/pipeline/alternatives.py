@@ -237,10 +237,11 @@ def alternatives(plant: Plant, red: Redefinition, fig, bound: float) -> list[Red
 
 def last_period_relative(t, desired, achieved, period: float) -> np.ndarray:
     """Error RMS over the last period of each column, relative to the desired RMS there."""
-    last = t >= t[-1] - period + 1e-12
-    e = desired[last] - achieved[last]
+    # the grid ascends: the last period is a tail of rows, read in place
+    i = int(np.searchsorted(t, t[-1] - period + 1e-12, side="left"))
+    e = desired[i:] - achieved[i:]
     return np.sqrt(np.mean(e**2, axis=0)) / np.maximum(
-        np.sqrt(np.mean(desired[last] ** 2, axis=0)), 1e-300
+        np.sqrt(np.mean(desired[i:] ** 2, axis=0)), 1e-300
     )
 
 
