@@ -4,10 +4,9 @@ import numpy as np
 
 from workbench.solver.inverse.modal_kernel import (
     harmonic_basis,
+    modal_forces,
     mode_scan,
     pair_scan,
-    scan_modes,
-    series_products,
 )
 
 
@@ -63,46 +62,68 @@ def test_the_mode_scans_are_the_step_by_step_recurrences():
         np.testing.assert_allclose(got, want, rtol=1e-13, atol=1e-13)
 
 
-def test_the_series_products_are_the_basis_times_each_pieces_map():
+def test_the_modal_forces_are_the_series_the_modes_and_their_map_in_turn():
+    """``modal_forces`` chunk by chunk (chunks of 8 across three pieces, the modes carried
+    over) against the whole arrays in turn: Y = sum_q w_q basis R_q (basis @ R unweighted),
+    each mode's recurrence from rest driven by Y's first columns (the plain loop), and
+    f = Y's last columns + [x | x'] @ R_x; x as asked for."""
     rng = np.random.default_rng(3)
-    n, nh = 37, 4
-    theta = rng.uniform(0, 2 * np.pi, n)
-    extra = rng.standard_normal((n, 3))
-    pieces, want = [], np.zeros((n, 5))
-    for i0, i1, nq in ((0, 11, 2), (11, 37, 1)):
-        w = rng.standard_normal((i1 - i0, nq))
-        R = rng.standard_normal((3 + 2 * nh * nq, 5))
-        k = np.arange(nh)
-        cols = [extra[i0:i1]]
-        for q in range(nq):
-            cols += [w[:, q : q + 1] * np.cos(np.outer(theta[i0:i1], k))]
-            cols += [w[:, q : q + 1] * np.sin(np.outer(theta[i0:i1], k))]
-        want[i0:i1] = np.hstack(cols) @ R
-        pieces.append((i0, i1, w, R))
-    Y = np.empty((n, 5))
-    buf = np.empty((8, 3 + 2 * nh * 2))
-    series_products(np.cos(theta), np.sin(theta), nh, extra, pieces, Y, buf, 8)  # chunks of 8
-    np.testing.assert_allclose(Y, want, rtol=1e-11, atol=1e-11 * np.abs(want).max())
-
-
-def test_the_modes_scanned_are_each_modes_recurrence_from_rest():
-    rng = np.random.default_rng(4)
-    K1, nr, npairs = 30, 2, 1
+    n, nh, nr, npairs, na = 37, 4, 2, 1, 2
     nu = nr + 2 * npairs
+    m = nu + na
+    t = np.sort(rng.uniform(0.0, 0.05, n))
+    omega = 220.0
+    extra = rng.standard_normal((n, 3))
+    k = np.arange(nh)
+    basis = np.hstack([extra, np.cos(omega * np.outer(t, k)), np.sin(omega * np.outer(t, k))])
+    pieces, Y = [], np.zeros((n, m))
+    for i0, i1, nq in ((0, 11, 3), (11, 20, 1), (20, 37, 1)):
+        R = rng.standard_normal((3 + 2 * nh, nq * m))
+        if nq == 1:
+            pieces.append((i0, i1, None, R))
+            Y[i0:i1] = basis[i0:i1] @ R
+            continue
+        w = rng.standard_normal((i1 - i0, nq))
+        pieces.append((i0, i1, w, R))
+        for q in range(nq):
+            Y[i0:i1] += w[:, q : q + 1] * (basis[i0:i1] @ R[:, q * m : (q + 1) * m])
     Phi = 0.5 * rng.standard_normal((nr, 2, 2)), 0.3 * rng.standard_normal((npairs, 4, 4))
     G0 = rng.standard_normal((nr, 2)), rng.standard_normal((npairs, 4, 2))
     G1 = rng.standard_normal((nr, 2)), rng.standard_normal((npairs, 4, 2))
-    u = rng.standard_normal((K1, nu))
-    X = np.empty((K1, 2 * nu))
-    scan_modes(Phi, G0, G1, u, X, nr, nu)
-    for s in range(nr):  # x_{k+1} = Phi x_k + G0 u_k + G1 u_{k+1}, x_0 = 0
-        x = np.zeros(2)
-        for k in range(K1 - 1):
-            x = Phi[0][s] @ x + G0[0][s] * u[k, s] + G1[0][s] * u[k + 1, s]
-            np.testing.assert_allclose([X[k + 1, s], X[k + 1, nu + s]], x, rtol=1e-12, atol=1e-12)
-    x = np.zeros(4)  # the pair: state [Re x, Re x', Im x, Im x'], inputs [Re u, Im u]
-    for k in range(K1 - 1):
-        x = Phi[1][0] @ x + G0[1][0] @ u[k, nr : nr + 2] + G1[1][0] @ u[k + 1, nr : nr + 2]
-        got = [X[k + 1, nr], X[k + 1, nu + nr], X[k + 1, nr + 1], X[k + 1, nu + nr + 1]]
-        np.testing.assert_allclose(got, x, rtol=1e-11, atol=1e-11 * max(1.0, np.abs(x).max()))
-    assert np.all(X[0] == 0.0)
+    Rx = rng.standard_normal((2 * nu, na))
+    X = np.empty((n, 2 * nu))
+    for s in range(nr):
+        want = _loop(Phi[0][s], G0[0][s][:, None], G1[0][s][:, None], Y[:, s : s + 1])
+        X[:, s], X[:, nu + s] = want[:, 0], want[:, 1]
+    for s in range(npairs):
+        c = nr + 2 * s
+        want = _loop(Phi[1][s], G0[1][s], G1[1][s], Y[:, c : c + 2])
+        X[:, c], X[:, c + 1], X[:, nu + c], X[:, nu + c + 1] = want.T[[0, 2, 1, 3]]
+    f, x = np.full((n, na), np.nan), np.full((n, nu), np.nan)
+    modal_forces(t, omega, nh, extra, pieces, Phi, G0, G1, Rx, f, 8, x_out=x)
+    want_f = Y[:, nu:] + X @ Rx
+    np.testing.assert_allclose(f, want_f, rtol=0, atol=1e-11 * np.abs(want_f).max())
+    np.testing.assert_allclose(x, X[:, :nu], rtol=0, atol=1e-11 * np.abs(X[:, :nu]).max())
+    f2 = np.empty((n, na))
+    modal_forces(t, omega, nh, extra, pieces, Phi, G0, G1, Rx, f2, 1000)  # one chunk a piece
+    np.testing.assert_allclose(f2, f, rtol=0, atol=1e-12 * np.abs(f).max())
+
+
+def test_the_plant_in_its_modes_is_each_modes_recurrence_and_the_back_transform():
+    """``plant_modal_response`` (chunks of 7) against the plain loop of each mode driven by
+    p = f Bm^T, and z = q V^T, z' = q' V^T."""
+    from workbench.solver.inverse.modal_kernel import plant_modal_response
+
+    rng = np.random.default_rng(5)
+    K1, S, na = 50, 4, 3
+    Phi = 0.4 * rng.standard_normal((S, 2, 2))
+    G0, G1 = rng.standard_normal((S, 2)), rng.standard_normal((S, 2))
+    Bm, V = rng.standard_normal((S, na)), rng.standard_normal((S, S))
+    f = rng.standard_normal((K1, na))
+    p = f @ Bm.T
+    q = np.stack([_loop(Phi[s], G0[s][:, None], G1[s][:, None], p[:, s : s + 1]) for s in
+                  range(S)], axis=1)  # fmt: skip
+    z, dz = np.full((K1, S), np.nan), np.full((K1, S), np.nan)
+    plant_modal_response(Phi, G0, G1, Bm, V, f, z, dz, 7)
+    for got, want in ((z, q[:, :, 0] @ V.T), (dz, q[:, :, 1] @ V.T)):
+        np.testing.assert_allclose(got, want, rtol=0, atol=1e-12 * np.abs(want).max())

@@ -118,8 +118,27 @@ def exact_discretization(
 
 
 def exact_discretizations(systems, h: float, hold: str = "foh") -> list[Discretization]:
-    """``exact_discretization`` of each (A, Bu) of ``systems``, in order."""
-    return [exact_discretization(A, Bu, h, hold) for A, Bu in systems]
+    """``exact_discretization`` of each (A, Bu) of ``systems``, in order: the augmented
+    matrices of the systems of one size stacked, one ``expm`` call for each size."""
+    out: list[Discretization | None] = [None] * len(systems)
+    groups: dict = {}
+    for i, (_, Bu) in enumerate(systems):
+        groups.setdefault(np.shape(Bu), []).append(i)
+    for (n, m), idx in groups.items():
+        Maug = np.zeros((len(idx), n + 2 * m, n + 2 * m))
+        for g, i in enumerate(idx):
+            A, Bu = systems[i]
+            Maug[g, :n, :n] = np.asarray(A) * h
+            Maug[g, :n, n : n + m] = np.asarray(Bu) * h
+        Maug[:, n : n + m, n + m :] = np.eye(m)
+        E = sla.expm(Maug)
+        for g, i in enumerate(idx):
+            Phi, F0, F1 = E[g, :n, :n], E[g, :n, n : n + m], E[g, :n, n + m :]
+            if hold == "zoh":
+                out[i] = Discretization(Phi, F0, np.zeros_like(F0), None, h, "exact-zoh")
+            else:
+                out[i] = Discretization(Phi, F0 - F1, F1, None, h, "exact-foh")
+    return out
 
 
 def run_recurrence(

@@ -7,8 +7,15 @@
   G1_s u_{k+1} of the assigned kernel's modes (Eq. 9 in modal form, each mode exactly
   discretized with its input held linearly), 2 states a real mode, 4 a complex pair
   realified, all from rest;
-* ``series_products`` and ``scan_modes``: the loops over the series' row chunks and over
-  the two kinds of modes that call them, in one call each.
+* ``modal_forces``: the inversion's chain chunk by chunk, every intermediate in cache: the
+  series' basis [h, h', h'' | cos | sin] (``harmonic_basis``, unweighted), its product with
+  each envelope weight's map at once and the weighted sum (``weighted_blocks``), the modes'
+  recurrences carried across the chunks (``mode_steps``, ``pair_steps``) and the forces'
+  product with the modes' states;
+* ``plant_modal_response``: the verification's run of a proportionally damped Eq. 1 in its
+  own modes z = V q (q_s'' + (alpha + beta w_s) q_s' + w_s q_s = v_s^T B f, each mode
+  discretized like the whole plant), chunk by chunk: the modal inputs, the modes'
+  recurrences (``plant_steps``) and z = q V^T, z' = q' V^T, every chunk in cache.
 
 Compiled with numba for one signature each (``cache=True``: the machine code is kept beside
 this file and loaded by later processes; ``scripts/setup.sh`` compiles it once); the solver
@@ -20,9 +27,10 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-# one signature a kernel (any layout of its arrays: views and contiguous arrays alike), so
-# that a process loads one cached compilation and never compiles another
+# one signature a kernel (any layout of its arrays, or C-contiguous where the caller's arrays
+# always are), so that a process loads one cached compilation and never compiles another
 _A1, _A2, _A3 = numba.float64[:], numba.float64[:, :], numba.float64[:, :, :]
+_C1, _C2 = numba.float64[::1], numba.float64[:, ::1]
 
 
 def jit(*args):
@@ -109,21 +117,169 @@ def pair_scan(Phi, G0, G1, u, xo, dxo):
             dxo[k + 1, 2 * s], dxo[k + 1, 2 * s + 1] = y[1], y[3]
 
 
-def series_products(c1, s1, nh, extra, pieces, Y, buf, chunk: int) -> None:
-    """Y[i0:i1] = basis @ R for each piece (i0, i1, weights, R), the basis (``harmonic_basis``
-    of rows i0..i1, ``extra`` its first columns) built ``chunk`` rows at a time in ``buf``."""
+@jit(_C2, _C2, _C2, _C2, _C2)
+def plant_steps(coef, state, p, q, dq):
+    """Real modes' recurrences over one chunk, from ``state`` [2 x S] (updated to the last):
+    q[k], dq[k] = x_s, x_s' after step k + 1, x_{k+1} = Phi_s x_k + G0_s p_k + G1_s p_{k+1}.
+
+    coef [8 x S] = Phi_s[0, 0], Phi_s[0, 1], Phi_s[1, 0], Phi_s[1, 1], G0_s[0], G0_s[1],
+    G1_s[0], G1_s[1] (rows contiguous across the modes, so the modes advance side by side);
+    p [n + 1 x S] the modal inputs, q, dq [n x S], written."""
+    n = q.shape[0]
+    S = q.shape[1]
+    a00, a01, a10, a11 = coef[0], coef[1], coef[2], coef[3]
+    g00, g01, g10, g11 = coef[4], coef[5], coef[6], coef[7]
+    x0 = state[0]
+    x1 = state[1]
+    for k in range(n):
+        pk = p[k]
+        pn = p[k + 1]
+        qr = q[k]
+        dr = dq[k]
+        for s in range(S):
+            y0 = a00[s] * x0[s] + a01[s] * x1[s] + (g00[s] * pk[s] + g10[s] * pn[s])
+            y1 = a10[s] * x0[s] + a11[s] * x1[s] + (g01[s] * pk[s] + g11[s] * pn[s])
+            x0[s] = y0
+            x1[s] = y1
+            qr[s] = y0
+            dr[s] = y1
+
+
+def plant_modal_response(Phi, G0, G1, Bm, V, f, z, dz, chunk: int = 1024) -> None:
+    """z, z' [K+1 x N] of Eq. 1 from rest in its modes: q_s driven by p = f Bm^T
+    (Bm = V^T B [S x N_A]), each mode x_{k+1} = Phi_s x_k + G0_s p_k + G1_s p_{k+1} (Phi
+    [S x 2 x 2], G0, G1 [S x 2]), z = q V^T and z' = q' V^T, ``chunk`` steps at a time."""
+    S = Phi.shape[0]
+    K = f.shape[0] - 1
+    coef = np.ascontiguousarray(
+        np.concatenate([Phi.reshape(S, 4).T, G0.T, G1.T], axis=0), dtype=float
+    )
+    state = np.zeros((2, S))
+    BmT = np.ascontiguousarray(Bm.T)
+    VT = np.ascontiguousarray(V.T)
+    n = min(chunk, K)
+    q, dq = np.empty((n, S)), np.empty((n, S))
+    p = np.empty((n + 1, S))
+    z[0] = 0.0
+    dz[0] = 0.0
+    for c0 in range(0, K, chunk):
+        c1 = min(c0 + chunk, K)
+        m = c1 - c0
+        np.matmul(f[c0 : c1 + 1], BmT, out=p[: m + 1])
+        plant_steps(coef, state, p[: m + 1], q[:m], dq[:m])
+        np.matmul(q[:m], VT, out=z[c0 + 1 : c1 + 1])
+        np.matmul(dq[:m], VT, out=dz[c0 + 1 : c1 + 1])
+
+
+@jit(_C2, _C2, _C2)
+def weighted_blocks(T, w, Y):
+    """Y[i, c] = sum_q w[i, q] T[i, q m + c] (m = Y's columns): the envelope weights applied
+    to the products of the unweighted basis with each weight's map."""
+    n, m = Y.shape
+    nq = w.shape[1]
+    for i in range(n):
+        for c in range(m):
+            Y[i, c] = w[i, 0] * T[i, c]
+        for q in range(1, nq):
+            o = q * m
+            for c in range(m):
+                Y[i, c] += w[i, q] * T[i, o + c]
+
+
+@jit(_A3, _A2, _A2, _C1, _C1, _C1, _A2, _A2, _A2)
+def mode_steps(Phi, G0, G1, x, dx, up, u, xo, dxo):
+    """Real modes' recurrences over the rows of ``u`` [n x S], continuing from the state x, dx
+    [S] with the previous input ``up`` [S] (all three updated to the last row): xo[k], dxo[k]
+    the states at row k, x_{k} = Phi_s x_{k-1} + G0_s u_{k-1} + G1_s u_k (``mode_scan``'s
+    step)."""
+    n, S = u.shape
+    for k in range(n):
+        for s in range(S):
+            uk, un = up[s], u[k, s]
+            y0 = Phi[s, 0, 0] * x[s] + Phi[s, 0, 1] * dx[s] + (G0[s, 0] * uk + G1[s, 0] * un)
+            y1 = Phi[s, 1, 0] * x[s] + Phi[s, 1, 1] * dx[s] + (G0[s, 1] * uk + G1[s, 1] * un)
+            x[s] = y0
+            dx[s] = y1
+            up[s] = un
+            xo[k, s] = y0
+            dxo[k, s] = y1
+
+
+@jit(_A3, _A3, _A3, _C1, _C1, _A2, _A2, _A2)
+def pair_steps(Phi, G0, G1, x, up, u, xo, dxo):
+    """Complex pairs' realified recurrences (``pair_scan``'s step) over the rows of ``u``
+    [n x 2 S], continuing from the states x [4 S] (pair s: [Re x, Re x', Im x, Im x'] at
+    4 s..4 s + 3) with the previous inputs ``up`` [2 S] (both updated to the last row)."""
+    n = u.shape[0]
+    y = np.empty(4)
+    for k in range(n):
+        for s in range(Phi.shape[0]):
+            u0, u1 = up[2 * s], up[2 * s + 1]
+            v0, v1 = u[k, 2 * s], u[k, 2 * s + 1]
+            for a in range(4):
+                acc = 0.0
+                for b in range(4):
+                    acc += Phi[s, a, b] * x[4 * s + b]
+                acc += G0[s, a, 0] * u0 + G0[s, a, 1] * u1 + G1[s, a, 0] * v0 + G1[s, a, 1] * v1
+                y[a] = acc
+            for a in range(4):
+                x[4 * s + a] = y[a]
+            up[2 * s], up[2 * s + 1] = v0, v1
+            xo[k, 2 * s], xo[k, 2 * s + 1] = y[0], y[2]
+            dxo[k, 2 * s], dxo[k, 2 * s + 1] = y[1], y[3]
+
+
+def modal_forces(t, omega, nh, extra, pieces, Phi, G0, G1, Rx, f, chunk, x_out=None) -> None:
+    """The modal inversion's forces, chunk by chunk (``pipeline.motion._modal_inversion``).
+
+    For each piece (i0, i1, weights, R) of the grid ``t``: Y = [u | f_series] =
+    sum_q w_q (basis @ R_q) (weights [i1 - i0 x Q], R [e + 2 nh x Q m], the blocks R_q side
+    by side; weights None: Y = basis @ R), basis = [``extra`` | cos k w_F t | sin k w_F t]
+    (k < nh); then the modes driven by u from rest (Phi, G0, G1 of the real modes and of the
+    pairs, ``motion._mode_discretizations``; u's first columns the real modes', then each
+    pair's Re and Im) give X = [x | x'], and f = f_series + X @ Rx, written into ``f``
+    [K+1 x N_A]; ``x_out`` [K+1 x nu], when given, receives x."""
+    nr, npairs = Phi[0].shape[0], Phi[1].shape[0]
+    nu = nr + 2 * npairs
+    na = f.shape[1]
+    m = nu + na
+    width = max(R.shape[1] for *_, R in pieces)
+    nb = extra.shape[1] + 2 * nh
+    rows = min(chunk, len(t))
+    basis = np.empty((rows, nb))
+    T = np.empty((rows, width))
+    Y = np.empty((rows, m))
+    X = np.empty((rows, 2 * nu))
+    ones = np.ones((rows, 1))
+    xr, dxr, upr = np.zeros(nr), np.zeros(nr), np.zeros(nr)
+    xp, upp = np.zeros(4 * npairs), np.zeros(2 * npairs)
+    first = True
     for i0, i1, weights, R in pieces:
         for c0 in range(i0, i1, chunk):
-            c_1 = min(c0 + chunk, i1)
-            basis = buf[: c_1 - c0, : R.shape[0]]
-            harmonic_basis(
-                c1[c0:c_1], s1[c0:c_1], weights[c0 - i0 : c_1 - i0], nh, extra[c0:c_1], basis
-            )
-            np.matmul(basis, R, out=Y[c0:c_1])
-
-
-def scan_modes(Phi, G0, G1, u, X, nr: int, nu: int) -> None:
-    """``mode_scan`` of the ``nr`` real modes and ``pair_scan`` of the pairs from rest, driven
-    by u [K+1 x nu]: X [K+1 x 2 nu] = [x | x'] (each pair's Re and Im adjacent)."""
-    mode_scan(Phi[0], G0[0], G1[0], u[:, :nr], X[:, :nr], X[:, nu : nu + nr])
-    pair_scan(Phi[1], G0[1], G1[1], u[:, nr:nu], X[:, nr:nu], X[:, nu + nr :])
+            c1 = min(c0 + chunk, i1)
+            n = c1 - c0
+            th = omega * t[c0:c1]
+            b = basis[:n]
+            harmonic_basis(np.cos(th), np.sin(th), ones[:n], nh, extra[c0:c1], b)
+            y = Y[:n]
+            if weights is None:
+                np.matmul(b, R, out=y)
+            else:
+                np.matmul(b, R, out=T[:n, : R.shape[1]])
+                weighted_blocks(T[:n, : R.shape[1]], weights[c0 - i0 : c1 - i0], y)
+            u = y[:, :nu]
+            xs = X[:n]
+            k0 = 0
+            if first:  # x_0 = 0 from rest, u_0 the first step's start
+                xs[0] = 0.0
+                upr[:] = u[0, :nr]
+                upp[:] = u[0, nr:]
+                k0, first = 1, False
+            mode_steps(Phi[0], G0[0], G1[0], xr, dxr, upr, u[k0:, :nr], xs[k0:, :nr],
+                       xs[k0:, nu : nu + nr])  # fmt: skip
+            pair_steps(Phi[1], G0[1], G1[1], xp, upp, u[k0:, nr:], xs[k0:, nr:nu],
+                       xs[k0:, nu + nr :])  # fmt: skip
+            np.matmul(xs, Rx, out=f[c0:c1])
+            f[c0:c1] += y[:, nu:]
+            if x_out is not None:
+                x_out[c0:c1] = xs[:, :nu]

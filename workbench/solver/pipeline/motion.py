@@ -98,9 +98,10 @@ def motion_inversion(
 
 
 def _sim_method(system) -> str:
-    """The verification's recurrence: block-lifted (``simulate``'s ``"lifted"``, the same
-    states as the step-by-step scan to round-off, and the robustness samples' own method)."""
-    return "lifted"
+    """The verification's recurrence: a proportionally damped plant in its own modes
+    (``simulate``'s ``"modal"``), any other block-lifted (``"lifted"``, the robustness
+    samples' own method); both the same states as the step-by-step scan to round-off."""
+    return "modal" if system.rayleigh is not None else "lifted"
 
 
 class PlannedLater(Inversion):
@@ -149,9 +150,7 @@ def _modal_inversion(
     states, so the modal inputs, the forces (Eq. 10, actuated rows) and the planned motion are
     each one product of those columns with a composed map: [u | f] = basis @ R, then
     f += [x, x'] @ R_x; the planned motion z likewise when first read (``PlannedLater``)."""
-    from scipy.linalg.blas import dgemm
-
-    from ..inverse.modal_kernel import scan_modes, series_products
+    from ..inverse.modal_kernel import modal_forces
 
     t = np.asarray(t, float)
     h = float(t[1] - t[0])
@@ -249,11 +248,8 @@ def _modal_inversion(
     on_grid = plant is not None and len(t) == len(plant.t) and np.array_equal(t, plant.t)
     hh = np.stack(plant.samples.h if on_grid else ref.shape(t), axis=1)
     ncol = nu + na  # [u | f]; the planned motion's columns are evaluated when first read
-    Y = np.empty((len(t), ncol))
-    theta = ref.omega * t
-    cos1, sin1 = np.cos(theta), np.sin(theta)
+    nb = 3 + 2 * nh
     segments, pieces = [], []
-    buf = np.empty((min(_CHUNK, len(t)), 3 + 2 * nh * (J + 2)))
     for i0, i1, on, nq in [
         (0, nramp, True, J + 2),
         (nramp, nres, True, 1),
@@ -261,46 +257,50 @@ def _modal_inversion(
     ]:
         if i1 <= i0:
             continue
+        R = right(*maps(on), nq)
         if nq > 1:
             wts = np.stack([_envelope(t[i0:i1], m, Ts) for m in range(nq)], axis=1)
+            # the h columns unweighted, then each weight's cosines and sines: one map a weight
+            Rs = np.zeros((nb, (nq + 1) * ncol))
+            Rs[:3, :ncol] = R[:3, :ncol]
+            for q in range(nq):
+                Rs[3:, (q + 1) * ncol : (q + 2) * ncol] = R[3 + q * 2 * nh : nb + q * 2 * nh, :ncol]
+            pieces.append((i0, i1, np.hstack([np.ones((i1 - i0, 1)), wts]), Rs))
         else:
             wts = np.ones((i1 - i0, 1))
-        R = right(*maps(on), nq)
+            pieces.append((i0, i1, None, np.ascontiguousarray(R[:, :ncol])))
         # z_d itself has the terms j < J alone: the planned motion reads those columns only
         nz = min(nq, J)
         segments.append((i0, i1, np.ascontiguousarray(wts[:, :nz]), R[: 3 + 2 * nh * nz, ncol:]))
-        pieces.append((i0, i1, wts, np.ascontiguousarray(R[:, :ncol])))
-    # every chunk's basis and its product in one call of the kernels' module
-    series_products(cos1, sin1, nh, hh, pieces, Y, buf, _CHUNK)
-    # the modes' recurrences, driven by u = Y[:, :nu]
     Phi, G0, G1 = _mode_discretizations(W[real].real, W[cplx], alpha, beta, h)
-    X = np.empty((len(t), 2 * nu))
-    scan_modes(Phi, G0, G1, Y, X, nr, nu)
-    Rxf = np.zeros((2 * nu, ncol))  # [u | f] from X: Eq. 10 on delta (u's columns zero)
-    Rxf[:, nu:] = (F[0] @ Zx + F[1] @ Dx + F[2] @ DDx).T
-    for c0 in range(0, len(t), _CHUNK):
-        c1 = min(c0 + _CHUNK, len(t))
-        # Y += X @ R_x in place (the transposed, column-major views of the row-major arrays)
-        dgemm(1.0, Rxf.T, X[c0:c1].T, beta=1.0, c=Y[c0:c1].T, overwrite_c=True)
+    # f from X = [x | x']: Eq. 10 on delta
+    Rx = np.ascontiguousarray((F[0] @ Zx + F[1] @ Dx + F[2] @ DDx).T)
+    chain = (t, ref.omega, nh, hh, pieces, Phi, G0, G1, Rx)
+    f = np.empty((len(t), na))
+    # the series, the modes' recurrences and the forces in one call of the kernels' module
+    modal_forces(*chain, f, _CHUNK)
     planned = {
         "segments": segments,
-        "cos1": cos1,
-        "sin1": sin1,
-        "hh": hh,
-        "nh": nh,
-        "x": np.ascontiguousarray(X[:, :nu]),
+        "chain": chain,
+        "nu": nu,
         "Rz": np.ascontiguousarray(Zx[:, :nu].T),  # delta's N x
         "Q": part.Q,
         "na": na,
     }
-    return PlannedLater(t=t, f=np.ascontiguousarray(Y[:, nu:]), planned=planned)
+    return PlannedLater(t=t, f=f, planned=planned)
 
 
-def _planned_motion(segments, cos1, sin1, hh, nh, x, Rz, Q, na):
+def _planned_motion(segments, chain, nu, Rz, Q, na):
     """z = z_d (I - Pi S) + Pi g h + N x on the grid (``_modal_inversion``'s columns of the
-    planned motion, chunk by chunk), and q = Q^T z split into q_A, q_U."""
-    from ..inverse.modal_kernel import harmonic_basis
+    planned motion, chunk by chunk, x from the modes' recurrences run again), and q = Q^T z
+    split into q_A, q_U."""
+    from ..inverse.modal_kernel import harmonic_basis, modal_forces
 
+    t, omega, nh, hh = chain[:4]
+    x = np.empty((len(t), nu))
+    modal_forces(*chain, np.empty((len(t), chain[-1].shape[1])), _CHUNK, x_out=x)
+    theta = omega * t
+    cos1, sin1 = np.cos(theta), np.sin(theta)
     n = Q.shape[0]
     z = np.empty((len(cos1), n))
     q = np.empty((len(cos1), n))
