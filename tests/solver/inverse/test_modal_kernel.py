@@ -71,7 +71,7 @@ def test_the_modal_forces_are_the_series_the_modes_and_their_map_in_turn():
     n, nh, nr, npairs, na = 37, 4, 2, 1, 2
     nu = nr + 2 * npairs
     m = nu + na
-    t = np.sort(rng.uniform(0.0, 0.05, n))
+    t = 0.013 + 1e-3 * np.arange(n)  # a uniform grid, as the kernel's angle sums assume
     omega = 220.0
     extra = rng.standard_normal((n, 3))
     k = np.arange(nh)

@@ -8,8 +8,10 @@
   discretized with its input held linearly), 2 states a real mode, 4 a complex pair
   realified, all from rest;
 * ``modal_forces``: the inversion's chain chunk by chunk, every intermediate in cache: the
-  series' basis [h, h', h'' | cos | sin] (``harmonic_basis``, unweighted), its product with
-  each envelope weight's map at once and the weighted sum (``weighted_blocks``), the modes'
+  series' basis [h, h', h'' | cos | sin] (``chunk_basis``: unweighted, one column a sample,
+  e^{j w_F t} of a chunk's samples from its first one's by the angle sum with a table of
+  e^{j w_F i h}, then the powers as above), its product with each envelope weight's map at
+  once and the weighted sum (``weighted_blocks``), the modes'
   recurrences carried across the chunks (``mode_steps``, ``pair_steps``) and the forces'
   product with the modes' states;
 * ``plant_modal_response``: the verification's run of a proportionally damped Eq. 1 in its
@@ -23,6 +25,8 @@ imports this module at its first modal inversion or verification, not before.
 """
 
 from __future__ import annotations
+
+import math
 
 import numba
 import numpy as np
@@ -171,6 +175,35 @@ def plant_modal_response(Phi, G0, G1, Bm, V, f, z, dz, chunk: int = 1024) -> Non
         np.matmul(dq[:m], VT, out=dz[c0 + 1 : c1 + 1])
 
 
+@jit(numba.float64, numba.float64, _C1, _C1, numba.int64, _A2, _C2)
+def chunk_basis(cb, sb, ct, st, nh, extra, out):
+    """out [e + 2 nh x n]: the columns of ``extra`` [n x e] as rows, then cos(k theta_i) and
+    sin(k theta_i) (k < nh) with theta_i = theta_0 + i w_F h: cos theta_i, sin theta_i from
+    cb, sb = cos, sin theta_0 and ct, st = cos, sin(i w_F h) by the angle sum, the powers by
+    e^{j k theta} = e^{j (k-1) theta} e^{j theta}."""
+    n = out.shape[1]
+    ne = extra.shape[1]
+    for e in range(ne):
+        for i in range(n):
+            out[e, i] = extra[i, e]
+    for i in range(n):
+        out[ne, i] = 1.0
+        out[ne + nh, i] = 0.0
+    if nh < 2:
+        return
+    c1 = out[ne + 1]
+    s1 = out[ne + nh + 1]
+    for i in range(n):
+        c1[i] = cb * ct[i] - sb * st[i]
+        s1[i] = sb * ct[i] + cb * st[i]
+    for k in range(2, nh):
+        cp, sp = out[ne + k - 1], out[ne + nh + k - 1]
+        ck, sk = out[ne + k], out[ne + nh + k]
+        for i in range(n):
+            ck[i] = cp[i] * c1[i] - sp[i] * s1[i]
+            sk[i] = cp[i] * s1[i] + sp[i] * c1[i]
+
+
 @jit(_C2, _C2, _C2)
 def weighted_blocks(T, w, Y):
     """Y[i, c] = sum_q w[i, q] T[i, q m + c] (m = Y's columns): the envelope weights applied
@@ -232,7 +265,7 @@ def pair_steps(Phi, G0, G1, x, up, u, xo, dxo):
 def modal_forces(t, omega, nh, extra, pieces, Phi, G0, G1, Rx, f, chunk, x_out=None) -> None:
     """The modal inversion's forces, chunk by chunk (``pipeline.motion._modal_inversion``).
 
-    For each piece (i0, i1, weights, R) of the grid ``t``: Y = [u | f_series] =
+    For each piece (i0, i1, weights, R) of the uniform grid ``t``: Y = [u | f_series] =
     sum_q w_q (basis @ R_q) (weights [i1 - i0 x Q], R [e + 2 nh x Q m], the blocks R_q side
     by side; weights None: Y = basis @ R), basis = [``extra`` | cos k w_F t | sin k w_F t]
     (k < nh); then the modes driven by u from rest (Phi, G0, G1 of the real modes and of the
@@ -246,11 +279,12 @@ def modal_forces(t, omega, nh, extra, pieces, Phi, G0, G1, Rx, f, chunk, x_out=N
     width = max(R.shape[1] for *_, R in pieces)
     nb = extra.shape[1] + 2 * nh
     rows = min(chunk, len(t))
-    basis = np.empty((rows, nb))
+    flat = np.empty(nb * rows)  # the basis, one column a sample: the products read it transposed
+    step = omega * (t[1] - t[0]) * np.arange(rows) if len(t) > 1 else np.zeros(rows)
+    ct, st = np.cos(step), np.sin(step)
     T = np.empty((rows, width))
     Y = np.empty((rows, m))
     X = np.empty((rows, 2 * nu))
-    ones = np.ones((rows, 1))
     xr, dxr, upr = np.zeros(nr), np.zeros(nr), np.zeros(nr)
     xp, upp = np.zeros(4 * npairs), np.zeros(2 * npairs)
     first = True
@@ -258,9 +292,10 @@ def modal_forces(t, omega, nh, extra, pieces, Phi, G0, G1, Rx, f, chunk, x_out=N
         for c0 in range(i0, i1, chunk):
             c1 = min(c0 + chunk, i1)
             n = c1 - c0
-            th = omega * t[c0:c1]
-            b = basis[:n]
-            harmonic_basis(np.cos(th), np.sin(th), ones[:n], nh, extra[c0:c1], b)
+            th = omega * t[c0]
+            b = flat[: nb * n].reshape(nb, n)
+            chunk_basis(math.cos(th), math.sin(th), ct[:n], st[:n], nh, extra[c0:c1], b)
+            b = b.T
             y = Y[:n]
             if weights is None:
                 np.matmul(b, R, out=y)
