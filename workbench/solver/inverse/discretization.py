@@ -27,7 +27,7 @@ import scipy.linalg as sla
 __all__ = [
     "Discretization",
     "exact_discretization",
-    "exact_discretizations",
+    "exact_discretization_stacks",
     "rk4_discretization",
     "run_recurrence",
 ]
@@ -117,27 +117,34 @@ def exact_discretization(
     return Discretization(Phi=Phi, G0=F0 - F1, G1=F1, Gm=None, h=h, method="exact-foh")
 
 
-def exact_discretizations(systems, h: float, hold: str = "foh") -> list[Discretization]:
-    """``exact_discretization`` of each (A, Bu) of ``systems``, in order: the augmented
-    matrices of the systems of one size stacked, one ``expm`` call for each size."""
-    out: list[Discretization | None] = [None] * len(systems)
-    groups: dict = {}
-    for i, (_, Bu) in enumerate(systems):
-        groups.setdefault(np.shape(Bu), []).append(i)
-    for (n, m), idx in groups.items():
-        Maug = np.zeros((len(idx), n + 2 * m, n + 2 * m))
-        for g, i in enumerate(idx):
-            A, Bu = systems[i]
-            Maug[g, :n, :n] = np.asarray(A) * h
-            Maug[g, :n, n : n + m] = np.asarray(Bu) * h
+def exact_discretization_stacks(stacks, h: float, hold: str = "foh") -> list[tuple]:
+    """``exact_discretization`` of stacks of systems, one ``expm`` of the stacked augmented
+    matrices a stack.
+
+    Parameters
+    ----------
+    stacks : sequence of (A, Bu)
+        A [S x n x n] and Bu [S x n x m] of each stack (S may be 0).
+    h : float
+        Step [s].
+    hold : {"foh", "zoh"}
+        Input held linearly or constant between samples.
+
+    Returns
+    -------
+    list of (Phi, G0, G1)
+        Phi [S x n x n], G0 and G1 [S x n x m] of each stack, in order.
+    """
+    out = []
+    for A, Bu in stacks:
+        S, n, m = Bu.shape
+        Maug = np.zeros((S, n + 2 * m, n + 2 * m))
+        Maug[:, :n, :n] = A * h
+        Maug[:, :n, n : n + m] = Bu * h
         Maug[:, n : n + m, n + m :] = np.eye(m)
-        E = sla.expm(Maug)
-        for g, i in enumerate(idx):
-            Phi, F0, F1 = E[g, :n, :n], E[g, :n, n : n + m], E[g, :n, n + m :]
-            if hold == "zoh":
-                out[i] = Discretization(Phi, F0, np.zeros_like(F0), None, h, "exact-zoh")
-            else:
-                out[i] = Discretization(Phi, F0 - F1, F1, None, h, "exact-foh")
+        E = sla.expm(Maug) if S else Maug
+        Phi, F0, F1 = E[:, :n, :n], E[:, :n, n : n + m], E[:, :n, n + m :]
+        out.append((Phi, F0, np.zeros_like(F0)) if hold == "zoh" else (Phi, F0 - F1, F1))
     return out
 
 

@@ -259,13 +259,14 @@ def _modal_inversion(
             continue
         R = right(*maps(on), nq)
         if nq > 1:
-            wts = np.stack([_envelope(t[i0:i1], m, Ts) for m in range(nq)], axis=1)
+            ones_wts = _envelope_weights(t[i0:i1], nq, Ts)
+            wts = ones_wts[:, 1:]
             # the h columns unweighted, then each weight's cosines and sines: one map a weight
             Rs = np.zeros((nb, (nq + 1) * ncol))
             Rs[:3, :ncol] = R[:3, :ncol]
             for q in range(nq):
                 Rs[3:, (q + 1) * ncol : (q + 2) * ncol] = R[3 + q * 2 * nh : nb + q * 2 * nh, :ncol]
-            pieces.append((i0, i1, np.hstack([np.ones((i1 - i0, 1)), wts]), Rs))
+            pieces.append((i0, i1, ones_wts, Rs))
         else:
             wts = np.ones((i1 - i0, 1))
             pieces.append((i0, i1, None, np.ascontiguousarray(R[:, :ncol])))
@@ -321,28 +322,28 @@ def _mode_discretizations(w_real, w_pairs, alpha: float, beta: float, h: float):
     """Each mode x'' + (alpha + beta w) x' + w x = u exactly discretized (first-order hold):
     Phi, G0, G1 of the real modes ([S x 2 x 2], [S x 2], [S x 2]) and of the pairs realified
     ([P x 4 x 4], [P x 4 x 2] each; state [Re x, Re x', Im x, Im x'], input [Re u, Im u])."""
-    from ..inverse.discretization import exact_discretizations
+    from ..inverse.discretization import exact_discretization_stacks
 
-    Phi = np.zeros((len(w_real), 2, 2)), np.zeros((len(w_pairs), 4, 4))
-    G0 = np.zeros((len(w_real), 2)), np.zeros((len(w_pairs), 4, 2))
-    G1 = np.zeros((len(w_real), 2)), np.zeros((len(w_pairs), 4, 2))
-    systems, at = [], []
-    for b, ws in enumerate((w_real, w_pairs)):
-        for k, wj in enumerate(ws):
-            Ac = np.array([[0.0, 1.0], [-wj, -(alpha + beta * wj)]])
-            if b:
-                Am = np.block([[Ac.real, -Ac.imag], [Ac.imag, Ac.real]])
-                Bu = np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 0.0], [0.0, 1.0]])
-            else:
-                Am, Bu = Ac.real, np.array([[0.0], [1.0]])
-            systems.append((Am, Bu))
-            at.append((b, k))
-    # every mode's discretization in one call of the module that owns it
-    for (b, k), d in zip(at, exact_discretizations(systems, h, "foh"), strict=True):
-        Phi[b][k] = d.Phi
-        G0[b][k] = d.G0.reshape(G0[b][k].shape)
-        G1[b][k] = d.G1.reshape(G1[b][k].shape)
-    return Phi, G0, G1
+    wr = np.asarray(w_real, float).reshape(-1)
+    wp = np.asarray(w_pairs, complex).reshape(-1)
+    S, P = len(wr), len(wp)
+    # every mode's companion matrix [[0, 1], [-w, -(alpha + beta w)]], the pairs realified
+    A = np.zeros((S + P, 4, 4))
+    A[:S, 0, 1] = 1.0
+    A[:S, 1, 0], A[:S, 1, 1] = -wr, -(alpha + beta * wr)
+    for o in (0, 2):
+        A[S:, o, o + 1] = 1.0
+    A[S:, 1, 0], A[S:, 1, 1] = -wp.real, -(alpha + beta * wp.real)
+    A[S:, 3, 2], A[S:, 3, 3] = -wp.real, -(alpha + beta * wp.real)
+    A[S:, 1, 2], A[S:, 1, 3] = wp.imag, beta * wp.imag  # -Im of the companion's second row
+    A[S:, 3, 0], A[S:, 3, 1] = -wp.imag, -beta * wp.imag
+    Bp = np.zeros((P, 4, 2))
+    Bp[:, 1, 0], Bp[:, 3, 1] = 1.0, 1.0
+    # the real modes and the pairs in one call of the module that owns the discretization
+    (Pr, G0r, G1r), (Pp, G0p, G1p) = exact_discretization_stacks(
+        [(A[:S, :2, :2], np.tile([[0.0], [1.0]], (S, 1, 1))), (A[S:], Bp)], h, "foh"
+    )
+    return (Pr, Pp), (G0r[:, :, 0], G0p), (G1r[:, :, 0], G1p)
 
 
 def _mode_states(w, u, alpha, beta, h):
@@ -407,6 +408,21 @@ def _drive_phasors(system, design, ref, actual, terms, harmonics, E_all=None):
 
 # the quintic 10u^3 - 15u^4 + 6u^5 and its derivatives in u
 _QUINTIC = [np.polynomial.Polynomial([0, 0, 0, 10, -15, 6]).deriv(m) for m in range(6)]
+
+
+def _envelope_weights(t, nq, Ts):
+    """[1, w, w', .., w^(nq-1)] on the ramp's samples (0 <= t < Ts), [len(t) x nq + 1]: the
+    powers of u = t / Ts times the quintic's derivatives' coefficients (``_envelope``'s
+    values, its derivatives zero at t = 0)."""
+    u = np.clip(t / Ts, 0.0, 1.0)
+    coef = np.zeros((6, nq + 1))
+    coef[0, 0] = 1.0
+    for m in range(nq):
+        c = _QUINTIC[m].coef
+        coef[: len(c), m + 1] = c / Ts**m
+    out = np.vander(u, 6, increasing=True) @ coef
+    out[t <= 0, 2:] = 0.0
+    return out
 
 
 def _envelope(t, m, Ts):
