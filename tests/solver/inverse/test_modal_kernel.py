@@ -64,7 +64,7 @@ def test_the_mode_scans_are_the_step_by_step_recurrences():
 
 def test_the_modal_forces_are_the_series_the_modes_and_their_map_in_turn():
     """``modal_forces`` chunk by chunk (chunks of 8 across three pieces, the modes carried
-    over) against the whole arrays in turn: Y = sum_q w_q basis R_q (basis @ R unweighted),
+    over) against the whole arrays in turn: Y = basis @ R (the weighted basis, or unweighted),
     each mode's recurrence from rest driven by Y's first columns (the plain loop), and
     f = Y's last columns + [x | x'] @ R_x; x as asked for."""
     rng = np.random.default_rng(3)
@@ -75,18 +75,20 @@ def test_the_modal_forces_are_the_series_the_modes_and_their_map_in_turn():
     omega = 220.0
     extra = rng.standard_normal((n, 3))
     k = np.arange(nh)
-    basis = np.hstack([extra, np.cos(omega * np.outer(t, k)), np.sin(omega * np.outer(t, k))])
+    cos, sin = np.cos(omega * np.outer(t, k)), np.sin(omega * np.outer(t, k))
     pieces, Y = [], np.zeros((n, m))
     for i0, i1, nq in ((0, 11, 3), (11, 20, 1), (20, 37, 1)):
-        R = rng.standard_normal((3 + 2 * nh, nq * m))
+        R = rng.standard_normal((3 + 2 * nh * nq, m))
         if nq == 1:
             pieces.append((i0, i1, None, R))
-            Y[i0:i1] = basis[i0:i1] @ R
+            Y[i0:i1] = np.hstack([extra, cos, sin])[i0:i1] @ R
             continue
         w = rng.standard_normal((i1 - i0, nq))
         pieces.append((i0, i1, w, R))
+        cols = [extra[i0:i1]]
         for q in range(nq):
-            Y[i0:i1] += w[:, q : q + 1] * (basis[i0:i1] @ R[:, q * m : (q + 1) * m])
+            cols += [w[:, q : q + 1] * cos[i0:i1], w[:, q : q + 1] * sin[i0:i1]]
+        Y[i0:i1] = np.hstack(cols) @ R
     Phi = 0.5 * rng.standard_normal((nr, 2, 2)), 0.3 * rng.standard_normal((npairs, 4, 4))
     G0 = rng.standard_normal((nr, 2)), rng.standard_normal((npairs, 4, 2))
     G1 = rng.standard_normal((nr, 2)), rng.standard_normal((npairs, 4, 2))

@@ -8,10 +8,9 @@
   discretized with its input held linearly), 2 states a real mode, 4 a complex pair
   realified, all from rest;
 * ``modal_forces``: the inversion's chain chunk by chunk, every intermediate in cache: the
-  series' basis [h, h', h'' | cos | sin] (``chunk_basis``: unweighted, one column a sample,
-  e^{j w_F t} of a chunk's samples from its first one's by the angle sum with a table of
-  e^{j w_F i h}, then the powers as above), its product with each envelope weight's map at
-  once and the weighted sum (``weighted_blocks``), the modes'
+  series' basis (``chunk_basis``: ``harmonic_basis`` one column a sample, e^{j w_F t} of a
+  chunk's samples from its first one's by the angle sum with a table of e^{j w_F i h}), its
+  product with the piece's map, the modes'
   recurrences carried across the chunks (``mode_steps``, ``pair_steps``) and the forces'
   product with the modes' states;
 * ``plant_modal_response``: the verification's run of a proportionally damped Eq. 1 in its
@@ -175,48 +174,42 @@ def plant_modal_response(Phi, G0, G1, Bm, V, f, z, dz, chunk: int = 1024) -> Non
         np.matmul(dq[:m], VT, out=dz[c0 + 1 : c1 + 1])
 
 
-@jit(numba.float64, numba.float64, _C1, _C1, numba.int64, _A2, _C2)
-def chunk_basis(cb, sb, ct, st, nh, extra, out):
-    """out [e + 2 nh x n]: the columns of ``extra`` [n x e] as rows, then cos(k theta_i) and
-    sin(k theta_i) (k < nh) with theta_i = theta_0 + i w_F h: cos theta_i, sin theta_i from
-    cb, sb = cos, sin theta_0 and ct, st = cos, sin(i w_F h) by the angle sum, the powers by
-    e^{j k theta} = e^{j (k-1) theta} e^{j theta}."""
+@jit(numba.float64, numba.float64, _C1, _C1, numba.int64, _A2, _A2, _C2)
+def chunk_basis(cb, sb, ct, st, nh, weights, extra, out):
+    """``harmonic_basis`` transposed, one column a sample: out [e + 2 Q nh x n] holds the
+    columns of ``extra`` [n x e] as rows, then w_q cos(k theta_i), w_q sin(k theta_i)
+    (k < nh, q < Q; weights [n x Q], Q = 0: one block unweighted) with theta_i = theta_0 +
+    i w_F h: cos theta_i, sin theta_i from cb, sb = cos, sin theta_0 and ct, st =
+    cos, sin(i w_F h) by the angle sum, the powers by e^{j k theta} = e^{j (k-1) theta}
+    e^{j theta}."""
     n = out.shape[1]
     ne = extra.shape[1]
+    nq = weights.shape[1]
     for e in range(ne):
         for i in range(n):
             out[e, i] = extra[i, e]
     for i in range(n):
         out[ne, i] = 1.0
         out[ne + nh, i] = 0.0
-    if nh < 2:
-        return
-    c1 = out[ne + 1]
-    s1 = out[ne + nh + 1]
-    for i in range(n):
-        c1[i] = cb * ct[i] - sb * st[i]
-        s1[i] = sb * ct[i] + cb * st[i]
-    for k in range(2, nh):
-        cp, sp = out[ne + k - 1], out[ne + nh + k - 1]
-        ck, sk = out[ne + k], out[ne + nh + k]
+    if nh > 1:
+        c1 = out[ne + 1]
+        s1 = out[ne + nh + 1]
         for i in range(n):
-            ck[i] = cp[i] * c1[i] - sp[i] * s1[i]
-            sk[i] = cp[i] * s1[i] + sp[i] * c1[i]
-
-
-@jit(_C2, _C2, _C2)
-def weighted_blocks(T, w, Y):
-    """Y[i, c] = sum_q w[i, q] T[i, q m + c] (m = Y's columns): the envelope weights applied
-    to the products of the unweighted basis with each weight's map."""
-    n, m = Y.shape
-    nq = w.shape[1]
-    for i in range(n):
-        for c in range(m):
-            Y[i, c] = w[i, 0] * T[i, c]
-        for q in range(1, nq):
-            o = q * m
-            for c in range(m):
-                Y[i, c] += w[i, q] * T[i, o + c]
+            c1[i] = cb * ct[i] - sb * st[i]
+            s1[i] = sb * ct[i] + cb * st[i]
+        for k in range(2, nh):
+            cp, sp = out[ne + k - 1], out[ne + nh + k - 1]
+            ck, sk = out[ne + k], out[ne + nh + k]
+            for i in range(n):
+                ck[i] = cp[i] * c1[i] - sp[i] * s1[i]
+                sk[i] = cp[i] * s1[i] + sp[i] * c1[i]
+    # the weighted blocks from the first, which is weighted last
+    for q in range(nq - 1, -1, -1):
+        for r in range(2 * nh):
+            src = out[ne + r]
+            dst = out[ne + q * 2 * nh + r]
+            for i in range(n):
+                dst[i] = weights[i, q] * src[i]
 
 
 @jit(_A3, _A2, _A2, _C1, _C1, _C1, _A2, _A2, _A2)
@@ -266,23 +259,21 @@ def modal_forces(t, omega, nh, extra, pieces, Phi, G0, G1, Rx, f, chunk, x_out=N
     """The modal inversion's forces, chunk by chunk (``pipeline.motion._modal_inversion``).
 
     For each piece (i0, i1, weights, R) of the uniform grid ``t``: Y = [u | f_series] =
-    sum_q w_q (basis @ R_q) (weights [i1 - i0 x Q], R [e + 2 nh x Q m], the blocks R_q side
-    by side; weights None: Y = basis @ R), basis = [``extra`` | cos k w_F t | sin k w_F t]
-    (k < nh); then the modes driven by u from rest (Phi, G0, G1 of the real modes and of the
-    pairs, ``motion._mode_discretizations``; u's first columns the real modes', then each
-    pair's Re and Im) give X = [x | x'], and f = f_series + X @ Rx, written into ``f``
+    basis @ R (R [e + 2 nh Q x nu + N_A]), basis = [``extra`` | w_q cos k w_F t |
+    w_q sin k w_F t] (k < nh, q < Q; weights [i1 - i0 x Q], None: one block unweighted);
+    then the modes driven by u from rest (Phi, G0, G1 of the real modes and of the pairs,
+    ``motion._mode_discretizations``; u's first columns the real modes', then each pair's
+    Re and Im) give X = [x | x'], and f = f_series + X @ Rx, written into ``f``
     [K+1 x N_A]; ``x_out`` [K+1 x nu], when given, receives x."""
     nr, npairs = Phi[0].shape[0], Phi[1].shape[0]
     nu = nr + 2 * npairs
-    na = f.shape[1]
-    m = nu + na
-    width = max(R.shape[1] for *_, R in pieces)
-    nb = extra.shape[1] + 2 * nh
+    m = nu + f.shape[1]
     rows = min(chunk, len(t))
-    flat = np.empty(nb * rows)  # the basis, one column a sample: the products read it transposed
+    # the basis, one column a sample: the products read it transposed
+    flat = np.empty(max(R.shape[0] for *_, R in pieces) * rows)
     step = omega * (t[1] - t[0]) * np.arange(rows) if len(t) > 1 else np.zeros(rows)
     ct, st = np.cos(step), np.sin(step)
-    T = np.empty((rows, width))
+    none = np.empty((rows, 0))
     Y = np.empty((rows, m))
     X = np.empty((rows, 2 * nu))
     xr, dxr, upr = np.zeros(nr), np.zeros(nr), np.zeros(nr)
@@ -293,15 +284,11 @@ def modal_forces(t, omega, nh, extra, pieces, Phi, G0, G1, Rx, f, chunk, x_out=N
             c1 = min(c0 + chunk, i1)
             n = c1 - c0
             th = omega * t[c0]
-            b = flat[: nb * n].reshape(nb, n)
-            chunk_basis(math.cos(th), math.sin(th), ct[:n], st[:n], nh, extra[c0:c1], b)
-            b = b.T
+            b = flat[: R.shape[0] * n].reshape(R.shape[0], n)
+            w = none[:n] if weights is None else weights[c0 - i0 : c1 - i0]
+            chunk_basis(math.cos(th), math.sin(th), ct[:n], st[:n], nh, w, extra[c0:c1], b)
             y = Y[:n]
-            if weights is None:
-                np.matmul(b, R, out=y)
-            else:
-                np.matmul(b, R, out=T[:n, : R.shape[1]])
-                weighted_blocks(T[:n, : R.shape[1]], weights[c0 - i0 : c1 - i0], y)
+            np.matmul(b.T, R, out=y)
             u = y[:, :nu]
             xs = X[:n]
             k0 = 0

@@ -248,7 +248,6 @@ def _modal_inversion(
     on_grid = plant is not None and len(t) == len(plant.t) and np.array_equal(t, plant.t)
     hh = np.stack(plant.samples.h if on_grid else ref.shape(t), axis=1)
     ncol = nu + na  # [u | f]; the planned motion's columns are evaluated when first read
-    nb = 3 + 2 * nh
     segments, pieces = [], []
     for i0, i1, on, nq in [
         (0, nramp, True, J + 2),
@@ -259,14 +258,8 @@ def _modal_inversion(
             continue
         R = right(*maps(on), nq)
         if nq > 1:
-            ones_wts = _envelope_weights(t[i0:i1], nq, Ts)
-            wts = ones_wts[:, 1:]
-            # the h columns unweighted, then each weight's cosines and sines: one map a weight
-            Rs = np.zeros((nb, (nq + 1) * ncol))
-            Rs[:3, :ncol] = R[:3, :ncol]
-            for q in range(nq):
-                Rs[3:, (q + 1) * ncol : (q + 2) * ncol] = R[3 + q * 2 * nh : nb + q * 2 * nh, :ncol]
-            pieces.append((i0, i1, ones_wts, Rs))
+            wts = _envelope_weights(t[i0:i1], nq, Ts)
+            pieces.append((i0, i1, wts, np.ascontiguousarray(R[:, :ncol])))
         else:
             wts = np.ones((i1 - i0, 1))
             pieces.append((i0, i1, None, np.ascontiguousarray(R[:, :ncol])))
@@ -411,17 +404,16 @@ _QUINTIC = [np.polynomial.Polynomial([0, 0, 0, 10, -15, 6]).deriv(m) for m in ra
 
 
 def _envelope_weights(t, nq, Ts):
-    """[1, w, w', .., w^(nq-1)] on the ramp's samples (0 <= t < Ts), [len(t) x nq + 1]: the
-    powers of u = t / Ts times the quintic's derivatives' coefficients (``_envelope``'s
-    values, its derivatives zero at t = 0)."""
+    """[w, w', .., w^(nq-1)] on the ramp's samples (0 <= t < Ts), [len(t) x nq]: the powers of
+    u = t / Ts times the quintic's derivatives' coefficients (``_envelope``'s values, its
+    derivatives zero at t = 0)."""
     u = np.clip(t / Ts, 0.0, 1.0)
-    coef = np.zeros((6, nq + 1))
-    coef[0, 0] = 1.0
+    coef = np.zeros((6, nq))
     for m in range(nq):
         c = _QUINTIC[m].coef
-        coef[: len(c), m + 1] = c / Ts**m
+        coef[: len(c), m] = c / Ts**m
     out = np.vander(u, 6, increasing=True) @ coef
-    out[t <= 0, 2:] = 0.0
+    out[t <= 0, 1:] = 0.0
     return out
 
 
