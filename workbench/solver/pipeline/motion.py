@@ -233,13 +233,14 @@ def _modal_inversion(
         (q < Q): z_d^(r) = sum_j sum_a C(r, a) w^(j+a) g_j^(r-a), g_j^(r) = Re(E s^r P_j)
         (E = e^{s t}), so the factor of w_q is sum over j + a = q of C(r, a) s^(r-a) P_j."""
         blocks = [Mh]
+        PM = [[Pj @ Mz[r].T for r in range(3)] for Pj in P]  # each P_j's map, then scaled
         for q in range(weights):
             Cq = np.zeros((nh, Mz[0].shape[0]), complex)
             for j in range(J):
                 a = q - j
                 for r in range(3):
                     if 0 <= a <= r:
-                        Cq += math.comb(r, a) * ((s ** (r - a))[:, None] * P[j]) @ Mz[r].T
+                        Cq += (math.comb(r, a) * s ** (r - a))[:, None] * PM[j][r]
             blocks += [Cq.real, -Cq.imag]
         return np.vstack(blocks)
 
@@ -248,7 +249,7 @@ def _modal_inversion(
     on_grid = plant is not None and len(t) == len(plant.t) and np.array_equal(t, plant.t)
     hh = np.stack(plant.samples.h if on_grid else ref.shape(t), axis=1)
     ncol = nu + na  # [u | f]; the planned motion's columns are evaluated when first read
-    segments, pieces = [], []
+    segments, pieces, R_on = [], [], None
     for i0, i1, on, nq in [
         (0, nramp, True, J + 2),
         (nramp, nres, True, 1),
@@ -256,7 +257,11 @@ def _modal_inversion(
     ]:
         if i1 <= i0:
             continue
-        R = right(*maps(on), nq)
+        if on and R_on is not None:  # after the ramp, with its r_U: the ramp's first block
+            R = R_on[: 3 + 2 * nh]
+        else:
+            R = right(*maps(on), nq)
+            R_on = R if on else None
         if nq > 1:
             wts = _envelope_weights(t[i0:i1], nq, Ts)
             pieces.append((i0, i1, wts, np.ascontiguousarray(R[:, :ncol])))
