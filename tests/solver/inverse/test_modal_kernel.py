@@ -112,26 +112,20 @@ def test_the_modal_forces_are_the_series_the_modes_and_their_map_in_turn():
 
 
 def test_the_plant_in_its_modes_is_each_modes_recurrence_and_the_back_transform():
-    """``plant_modal_response`` of a stack of two plants (chunks of 7) against the plain loop
-    of each mode driven by p = f Bm_s^T, and z = q V_s^T, z' = q' V_s^T; with ``cols`` those
-    coordinates of z, the same to the bit."""
+    """``plant_modal_response`` (chunks of 7) against the plain loop of each mode driven by
+    p = f Bm^T, and z = q V^T, z' = q' V^T."""
     from workbench.solver.inverse.modal_kernel import plant_modal_response
 
     rng = np.random.default_rng(5)
-    K1, P, N, na = 50, 2, 4, 3
-    Phi = 0.4 * rng.standard_normal((P * N, 2, 2))
-    G0, G1 = rng.standard_normal((P * N, 2)), rng.standard_normal((P * N, 2))
-    Bm, V = rng.standard_normal((P * N, na)), rng.standard_normal((P, N, N))
+    K1, S, na = 50, 4, 3
+    Phi = 0.4 * rng.standard_normal((S, 2, 2))
+    G0, G1 = rng.standard_normal((S, 2)), rng.standard_normal((S, 2))
+    Bm, V = rng.standard_normal((S, na)), rng.standard_normal((S, S))
     f = rng.standard_normal((K1, na))
     p = f @ Bm.T
-    z, dz = np.full((P, K1, N), np.nan), np.full((P, K1, N), np.nan)
-    plant_modal_response(Phi, G0, G1, Bm, V, f, z, dz, chunk=7)
-    for s in range(P):
-        q = np.stack([_loop(Phi[i], G0[i][:, None], G1[i][:, None], p[:, i : i + 1])
-                      for i in range(s * N, (s + 1) * N)], axis=1)  # fmt: skip
-        for got, want in ((z[s], q[:, :, 0] @ V[s].T), (dz[s], q[:, :, 1] @ V[s].T)):
-            np.testing.assert_allclose(got, want, rtol=0, atol=1e-12 * np.abs(want).max())
-    cols = [3, 0]
-    zc = np.full((P, K1, 2), np.nan)
-    plant_modal_response(Phi, G0, G1, Bm, V, f, zc, cols=cols, chunk=7)
-    assert np.array_equal(zc, z[:, :, cols])
+    q = np.stack([_loop(Phi[s], G0[s][:, None], G1[s][:, None], p[:, s : s + 1]) for s in
+                  range(S)], axis=1)  # fmt: skip
+    z, dz = np.full((K1, S), np.nan), np.full((K1, S), np.nan)
+    plant_modal_response(Phi, G0, G1, Bm, V, f, z, dz, 7)
+    for got, want in ((z, q[:, :, 0] @ V.T), (dz, q[:, :, 1] @ V.T)):
+        np.testing.assert_allclose(got, want, rtol=0, atol=1e-12 * np.abs(want).max())

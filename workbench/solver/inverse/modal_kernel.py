@@ -15,9 +15,8 @@
   product with the modes' states;
 * ``plant_modal_response``: the verification's run of a proportionally damped Eq. 1 in its
   own modes z = V q (q_s'' + (alpha + beta w_s) q_s' + w_s q_s = v_s^T B f, each mode
-  discretized like the whole plant), of one plant or of a robustness study's stack, chunk
-  by chunk: the modal inputs, the modes' recurrences (``plant_steps``, every plant's modes
-  side by side) and z = q V^T, z' = q' V^T, every chunk in cache.
+  discretized like the whole plant), chunk by chunk: the modal inputs, the modes'
+  recurrences (``plant_steps``) and z = q V^T, z' = q' V^T, every chunk in cache.
 
 Compiled with numba for one signature each (``cache=True``: the machine code is kept beside
 this file and loaded by later processes; ``scripts/setup.sh`` compiles it once); the solver
@@ -149,49 +148,33 @@ def plant_steps(coef, state, p, q, dq):
             dr[s] = y1
 
 
-def plant_modal_response(Phi, G0, G1, Bm, V, f, z, dz=None, cols=None, chunk=1024) -> None:
-    """Eq. 1 from rest of a stack of P plants in their modes: plant s's modes q driven by
-    p = f Bm_s^T (Bm_s = V_s^T B_s [N x N_A]), each mode x_{k+1} = Phi x_k + G0 p_k +
-    G1 p_{k+1}, and z = q V_s^T, z' = q' V_s^T, ``chunk`` steps at a time.
-
-    Phi [P N x 2 x 2], G0, G1 [P N x 2] and Bm [P N x N_A] (plant s's modes the rows
-    s N..s N + N - 1), V [P x N x N], f [K+1 x N_A]; z [P x K+1 x N] written, or with
-    ``cols`` [P x K+1 x len(cols)] those coordinates; dz (None: not computed) [P x K+1 x N].
-    Every plant's figures are those of the plant alone: the modes advance side by side, and
-    each plant's products are its own."""
-    P, N = V.shape[0], V.shape[1]
+def plant_modal_response(Phi, G0, G1, Bm, V, f, z, dz, chunk: int = 1024) -> None:
+    """z, z' [K+1 x N] of Eq. 1 from rest in its modes: q_s driven by p = f Bm^T
+    (Bm = V^T B [S x N_A]), each mode x_{k+1} = Phi_s x_k + G0_s p_k + G1_s p_{k+1} (Phi
+    [S x 2 x 2], G0, G1 [S x 2]), z = q V^T and z' = q' V^T (``dz`` None: z alone),
+    ``chunk`` steps at a time."""
+    S = Phi.shape[0]
     K = f.shape[0] - 1
-    S = P * N
     coef = np.ascontiguousarray(
         np.concatenate([Phi.reshape(S, 4).T, G0.T, G1.T], axis=0), dtype=float
     )
     state = np.zeros((2, S))
-    BmT = [np.ascontiguousarray(Bm[s * N : (s + 1) * N].T) for s in range(P)]
-    VT = [np.ascontiguousarray(V[s].T) for s in range(P)]
+    BmT = np.ascontiguousarray(Bm.T)
+    VT = np.ascontiguousarray(V.T)
     n = min(chunk, K)
     q, dq = np.empty((n, S)), np.empty((n, S))
     p = np.empty((n + 1, S))
-    pc = np.empty((n + 1, N))
-    zc = np.empty((n, N)) if cols is not None else None
-    z[:, 0] = 0.0
+    z[0] = 0.0
     if dz is not None:
-        dz[:, 0] = 0.0
+        dz[0] = 0.0
     for c0 in range(0, K, chunk):
         c1 = min(c0 + chunk, K)
         m = c1 - c0
-        for s in range(P):
-            np.matmul(f[c0 : c1 + 1], BmT[s], out=pc[: m + 1])
-            p[: m + 1, s * N : (s + 1) * N] = pc[: m + 1]
+        np.matmul(f[c0 : c1 + 1], BmT, out=p[: m + 1])
         plant_steps(coef, state, p[: m + 1], q[:m], dq[:m])
-        for s in range(P):
-            qs = q[:m, s * N : (s + 1) * N]
-            if cols is None:
-                np.matmul(qs, VT[s], out=z[s, c0 + 1 : c1 + 1])
-            else:
-                np.matmul(qs, VT[s], out=zc[:m])
-                z[s, c0 + 1 : c1 + 1] = zc[:m, cols]
-            if dz is not None:
-                np.matmul(dq[:m, s * N : (s + 1) * N], VT[s], out=dz[s, c0 + 1 : c1 + 1])
+        np.matmul(q[:m], VT, out=z[c0 + 1 : c1 + 1])
+        if dz is not None:
+            np.matmul(dq[:m], VT, out=dz[c0 + 1 : c1 + 1])
 
 
 @jit(numba.float64, numba.float64, _C1, _C1, numba.int64, _A2, _A2, _C2)

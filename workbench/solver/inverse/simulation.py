@@ -318,7 +318,11 @@ def simulate_many_positions(
     fits = [rayleigh_fit(M[s], C[s], K[s]) for s in range(M.shape[0])]
     if all(ab is not None for ab in fits):
         f = np.ascontiguousarray(f, dtype=float)
-        return _modal_run(M, K, B, fits, f, ts, integrator, hold, cols=np.asarray(columns, int))[0]
+        cols = np.asarray(columns, int)
+        out = np.empty((M.shape[0], len(f), len(cols)))
+        for s, ab in enumerate(fits):
+            out[s] = _modal_run(M[s], K[s], B[s], ab, f, ts, integrator, hold, False)[0][:, cols]
+        return out
     Phi, G0, G1, _ = plant_discretizations(M, C, K, B, ts, integrator, hold)
     return LiftedResponse.of(Phi, G0, G1, 8, columns).states(f)
 
@@ -377,30 +381,23 @@ def _modal_simulation(system, f, ts, integrator, hold) -> SimulationResult:
     if ab is None:
         raise ValueError("simulation method 'modal': the plant's damping is not C = a M + b K")
     f = np.ascontiguousarray(f, dtype=float)
-    z, dz, name = _modal_run(
-        system.M[None], system.K[None], system.B[None], [ab], f, ts, integrator, hold, True
-    )
-    return SimulationResult(t=np.arange(len(f)) * ts, z=z[0], zdot=dz[0], integrator=name)
+    z, dz, name = _modal_run(system.M, system.K, system.B, ab, f, ts, integrator, hold, True)
+    return SimulationResult(t=np.arange(len(f)) * ts, z=z, zdot=dz, integrator=name)
 
 
-def _modal_run(M, K, B, fits, f, ts, integrator, hold, velocities=False, cols=None):
-    """z [P x K+1 x N] (or its ``cols``), and z' when ``velocities``, of a stack of plants
-    M, K, B [P x ..] from rest in their modes, plant s's C = a_s M + b_s K (fits[s] =
-    (a_s, b_s)): each mode a plant of one coordinate (M = 1, C = a + b w, K = w, B = 1)
+def _modal_run(M, K, B, ab, f, ts, integrator, hold, velocities: bool):
+    """z (and z' when ``velocities``) of Eq. 1 from rest in the plant's modes, C = a M + b K
+    (ab = (a, b)): each mode a plant of one coordinate (M = 1, C = a + b w_s, K = w_s, B = 1)
     discretized by ``plant_discretizations``, driven by the modal force V^T B f."""
     from .modal_kernel import plant_modal_response
 
-    P, N = M.shape[0], M.shape[-1]
-    w, V = np.empty((P, N)), np.empty((P, N, N))
-    for s in range(P):
-        w[s], V[s] = sla.eigh(K[s], M[s])
-    damp = np.array([a + b * ws for (a, b), ws in zip(fits, w, strict=True)]).reshape(-1)
-    one = np.ones((P * N, 1, 1))
+    w, V = sla.eigh(K, M)
+    one = np.ones((len(w), 1, 1))
     Phi, G0, G1, name = plant_discretizations(
-        one, damp[:, None, None], w.reshape(-1)[:, None, None], one, ts, integrator, hold
+        one, (ab[0] + ab[1] * w)[:, None, None], w[:, None, None], one, ts, integrator, hold
     )
-    Bm = np.matmul(V.transpose(0, 2, 1), B).reshape(P * N, -1)
-    z = np.empty((P, len(f), N if cols is None else len(cols)))
-    dz = np.empty((P, len(f), N)) if velocities else None
-    plant_modal_response(Phi, G0[:, :, 0], G1[:, :, 0], Bm, V, f, z, dz, cols)
+    n = len(w)
+    z = np.empty((len(f), n))
+    dz = np.empty((len(f), n)) if velocities else None
+    plant_modal_response(Phi, G0[:, :, 0], G1[:, :, 0], V.T @ B, V, f, z, dz)
     return z, dz, name
