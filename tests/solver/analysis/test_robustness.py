@@ -76,8 +76,8 @@ def test_zero_tolerance_reproduces_the_nominal_solve(drives, paper_study):
         got = doc[which]["metrics"]
         assert set(got) == set(expected)
         for key, v in expected.items():
-            # every sample the same plant (to the bit), simulated in its modes like the
-            # nominal run: the nominal run's figures to round-off
+            # every sample the same plant (to the bit), simulated lifted: the nominal run's
+            # figures to round-off
             q = got[key]
             assert q["min"] == q["max"], key
             assert q["p50"] == pytest.approx(v, rel=1e-10, abs=0), key

@@ -159,9 +159,7 @@ def test_positions_are_the_simulations_columns_to_the_bit(paper_design):
 @pytest.mark.parametrize("integrator", ["rk4", "exact"])
 def test_a_stack_of_plants_gives_each_plants_own_simulation_to_the_bit(paper_design, integrator):
     """Plants simulated together (one stack, the same forces) are each what ``simulate`` of
-    that plant alone gives (in its modes, as the verification runs it), to the bit, whatever
-    else is in the stack; a stack with a plant not proportionally damped is block-lifted,
-    each plant as ``simulate``'s lifted run of it alone, to the bit."""
+    that plant alone gives, to the bit, whatever else is in the stack."""
     from dataclasses import replace
 
     from workbench.solver.inverse.simulation import simulate_many_positions
@@ -183,12 +181,6 @@ def test_a_stack_of_plants_gives_each_plants_own_simulation_to_the_bit(paper_des
         stack["M"][1:2], stack["C"][1:2], stack["K"][1:2], plants[0].B, f, 1e-5, cols, integrator
     )
     for s, p in enumerate(plants):
-        assert np.array_equal(Z[s], simulate(p, f, 1e-5, integrator, method="modal").z[:, cols])
+        assert np.array_equal(Z[s], simulate(p, f, 1e-5, integrator, method="lifted").z[:, cols])
     assert np.array_equal(alone[0], Z[1])
     assert not np.array_equal(Z[0], Z[1])
-    C = stack["C"].copy()
-    C[2, 0, 0] *= 1.5  # no longer C = a M + b K
-    Zl = simulate_many_positions(stack["M"], C, stack["K"], plants[0].B, f, 1e-5, cols, integrator)
-    odd = replace(plants[2], C=C[2])
-    for s, p in enumerate(plants[:2] + [odd]):
-        assert np.array_equal(Zl[s], simulate(p, f, 1e-5, integrator, method="lifted").z[:, cols])

@@ -151,8 +151,7 @@ def plant_steps(coef, state, p, q, dq):
 def plant_modal_response(Phi, G0, G1, Bm, V, f, z, dz, chunk: int = 1024) -> None:
     """z, z' [K+1 x N] of Eq. 1 from rest in its modes: q_s driven by p = f Bm^T
     (Bm = V^T B [S x N_A]), each mode x_{k+1} = Phi_s x_k + G0_s p_k + G1_s p_{k+1} (Phi
-    [S x 2 x 2], G0, G1 [S x 2]), z = q V^T and z' = q' V^T (``dz`` None: z alone),
-    ``chunk`` steps at a time."""
+    [S x 2 x 2], G0, G1 [S x 2]), z = q V^T and z' = q' V^T, ``chunk`` steps at a time."""
     S = Phi.shape[0]
     K = f.shape[0] - 1
     coef = np.ascontiguousarray(
@@ -165,16 +164,14 @@ def plant_modal_response(Phi, G0, G1, Bm, V, f, z, dz, chunk: int = 1024) -> Non
     q, dq = np.empty((n, S)), np.empty((n, S))
     p = np.empty((n + 1, S))
     z[0] = 0.0
-    if dz is not None:
-        dz[0] = 0.0
+    dz[0] = 0.0
     for c0 in range(0, K, chunk):
         c1 = min(c0 + chunk, K)
         m = c1 - c0
         np.matmul(f[c0 : c1 + 1], BmT, out=p[: m + 1])
         plant_steps(coef, state, p[: m + 1], q[:m], dq[:m])
         np.matmul(q[:m], VT, out=z[c0 + 1 : c1 + 1])
-        if dz is not None:
-            np.matmul(dq[:m], VT, out=dz[c0 + 1 : c1 + 1])
+        np.matmul(dq[:m], VT, out=dz[c0 + 1 : c1 + 1])
 
 
 @jit(numba.float64, numba.float64, _C1, _C1, numba.int64, _A2, _A2, _C2)

@@ -24,7 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg as sla
 
-from ..model.assembly import MechanicalSystem, rayleigh_fit
+from ..model.assembly import MechanicalSystem
 from .discretization import _scan_many, run_recurrence
 
 __all__ = ["LiftedResponse", "SimulationResult", "lifted_plant", "simulate", "simulate_positions"]
@@ -309,20 +309,8 @@ def simulate_many_positions(
     Returns
     -------
     ndarray [S x K+1 x len(columns)]
-        Plant s's coordinates, those of ``simulate`` of that plant alone (in its modes when
-        every plant of the stack is proportionally damped, as the verification runs it;
-        block-lifted otherwise).
+        Plant s's coordinates, those of ``simulate`` of that plant alone.
     """
-    M, C, K = (np.asarray(X, float) for X in (M, C, K))
-    B = np.broadcast_to(np.asarray(B, float), (M.shape[0],) + np.shape(B)[-2:])
-    fits = [rayleigh_fit(M[s], C[s], K[s]) for s in range(M.shape[0])]
-    if all(ab is not None for ab in fits):
-        f = np.ascontiguousarray(f, dtype=float)
-        cols = np.asarray(columns, int)
-        out = np.empty((M.shape[0], len(f), len(cols)))
-        for s, ab in enumerate(fits):
-            out[s] = _modal_run(M[s], K[s], B[s], ab, f, ts, integrator, hold, False)[0][:, cols]
-        return out
     Phi, G0, G1, _ = plant_discretizations(M, C, K, B, ts, integrator, hold)
     return LiftedResponse.of(Phi, G0, G1, 8, columns).states(f)
 
@@ -376,28 +364,20 @@ def simulate(
 
 def _modal_simulation(system, f, ts, integrator, hold) -> SimulationResult:
     """``simulate`` of a proportionally damped plant in its own modes (the module's
-    docstring)."""
+    docstring): each mode a plant of one coordinate (M = 1, C = alpha + beta w_s, K = w_s,
+    B = 1) discretized by ``plant_discretizations``, driven by the modal force V^T B f."""
+    from .modal_kernel import plant_modal_response
+
     ab = system.rayleigh
     if ab is None:
         raise ValueError("simulation method 'modal': the plant's damping is not C = a M + b K")
-    f = np.ascontiguousarray(f, dtype=float)
-    z, dz, name = _modal_run(system.M, system.K, system.B, ab, f, ts, integrator, hold, True)
-    return SimulationResult(t=np.arange(len(f)) * ts, z=z, zdot=dz, integrator=name)
-
-
-def _modal_run(M, K, B, ab, f, ts, integrator, hold, velocities: bool):
-    """z (and z' when ``velocities``) of Eq. 1 from rest in the plant's modes, C = a M + b K
-    (ab = (a, b)): each mode a plant of one coordinate (M = 1, C = a + b w_s, K = w_s, B = 1)
-    discretized by ``plant_discretizations``, driven by the modal force V^T B f."""
-    from .modal_kernel import plant_modal_response
-
-    w, V = sla.eigh(K, M)
+    w, V = sla.eigh(system.K, system.M)
     one = np.ones((len(w), 1, 1))
     Phi, G0, G1, name = plant_discretizations(
         one, (ab[0] + ab[1] * w)[:, None, None], w[:, None, None], one, ts, integrator, hold
     )
-    n = len(w)
-    z = np.empty((len(f), n))
-    dz = np.empty((len(f), n)) if velocities else None
-    plant_modal_response(Phi, G0[:, :, 0], G1[:, :, 0], V.T @ B, V, f, z, dz)
-    return z, dz, name
+    f = np.ascontiguousarray(f, dtype=float)
+    n = system.n
+    z, dz = np.empty((len(f), n)), np.empty((len(f), n))
+    plant_modal_response(Phi, G0[:, :, 0], G1[:, :, 0], V.T @ system.B, V, f, z, dz)
+    return SimulationResult(t=np.arange(len(f)) * ts, z=z, zdot=dz, integrator=name)
