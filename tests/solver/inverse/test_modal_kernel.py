@@ -109,23 +109,3 @@ def test_the_modal_forces_are_the_series_the_modes_and_their_map_in_turn():
     f2 = np.empty((n, na))
     modal_forces(t, omega, nh, extra, pieces, Phi, G0, G1, Rx, f2, 1000)  # one chunk a piece
     np.testing.assert_allclose(f2, f, rtol=0, atol=1e-12 * np.abs(f).max())
-
-
-def test_the_plant_in_its_modes_is_each_modes_recurrence_and_the_back_transform():
-    """``plant_modal_response`` (chunks of 7) against the plain loop of each mode driven by
-    p = f Bm^T, and z = q V^T, z' = q' V^T."""
-    from workbench.solver.inverse.modal_kernel import plant_modal_response
-
-    rng = np.random.default_rng(5)
-    K1, S, na = 50, 4, 3
-    Phi = 0.4 * rng.standard_normal((S, 2, 2))
-    G0, G1 = rng.standard_normal((S, 2)), rng.standard_normal((S, 2))
-    Bm, V = rng.standard_normal((S, na)), rng.standard_normal((S, S))
-    f = rng.standard_normal((K1, na))
-    p = f @ Bm.T
-    q = np.stack([_loop(Phi[s], G0[s][:, None], G1[s][:, None], p[:, s : s + 1]) for s in
-                  range(S)], axis=1)  # fmt: skip
-    z, dz = np.full((K1, S), np.nan), np.full((K1, S), np.nan)
-    plant_modal_response(Phi, G0, G1, Bm, V, f, z, dz, 7)
-    for got, want in ((z, q[:, :, 0] @ V.T), (dz, q[:, :, 1] @ V.T)):
-        np.testing.assert_allclose(got, want, rtol=0, atol=1e-12 * np.abs(want).max())

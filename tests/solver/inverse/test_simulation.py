@@ -78,38 +78,23 @@ def _forces(t, scale=1e5):
     return np.stack(cols, axis=1) + 1e-3 * scale * rng.normal(size=(len(t), 3))
 
 
-@pytest.mark.parametrize("method", ["lifted", "modal"])
 @pytest.mark.parametrize("integrator", ["rk4", "exact"])
 @pytest.mark.parametrize("hold", ["foh", "zoh"])
-def test_the_lifted_and_modal_simulations_equal_the_step_by_step_loop_on_the_paper_feeder(
-    paper_design, integrator, hold, method
+def test_the_lifted_simulation_equals_the_step_by_step_loop_on_the_paper_feeder(
+    paper_design, integrator, hold
 ):
-    """Eq. 1 lifted over blocks, or in the plant's own modes (Rayleigh damped), against the
-    plain recurrence, step by step (not a multiple of the block length or of the modal
-    chunks, so the padded last block and a short last chunk are exercised too)."""
+    """Eq. 1 lifted over blocks against the plain recurrence, step by step (not a multiple of
+    the block length, so the padded last block is exercised too)."""
     s = assemble(paper_design)
-    assert s.rayleigh is not None
     t = np.arange(5004) * 1e-5
     f = _forces(t)
-    got = simulate(s, f, 1e-5, integrator, hold, method=method)
+    got = simulate(s, f, 1e-5, integrator, hold, method="lifted")
     ref = simulate(s, f, 1e-5, integrator, hold, method="loop")
     assert got.integrator == ref.integrator
     for a, b in ((got.z, ref.z), (got.zdot, ref.zdot)):
         assert_allclose(a, b, rtol=0, atol=1e-9 * np.abs(b).max())
         # column by column too: every coordinate to round-off of its own size
         assert np.all(np.abs(a - b).max(axis=0) <= 1e-9 * np.abs(b).max(axis=0))
-
-
-def test_the_modal_simulation_refuses_a_plant_without_proportional_damping(paper_design):
-    from dataclasses import replace
-
-    s = assemble(paper_design)
-    C = s.C.copy()
-    C[0, 0] *= 1.5
-    odd = replace(s, C=C)
-    assert odd.rayleigh is None
-    with pytest.raises(ValueError, match="'modal'.*damping"):
-        simulate(odd, np.zeros((11, s.n_inputs)), 1e-5, "exact", method="modal")
 
 
 @pytest.mark.parametrize("make", ["rk4", "exact"])

@@ -10,17 +10,12 @@
 * ``modal_forces``: the inversion's chain chunk by chunk, every intermediate in cache: the
   series' basis (``chunk_basis``: ``harmonic_basis`` one column a sample, e^{j w_F t} of a
   chunk's samples from its first one's by the angle sum with a table of e^{j w_F i h}), its
-  product with the piece's map, the modes'
-  recurrences carried across the chunks (``mode_steps``, ``pair_steps``) and the forces'
-  product with the modes' states;
-* ``plant_modal_response``: the verification's run of a proportionally damped Eq. 1 in its
-  own modes z = V q (q_s'' + (alpha + beta w_s) q_s' + w_s q_s = v_s^T B f, each mode
-  discretized like the whole plant), chunk by chunk: the modal inputs, the modes'
-  recurrences (``plant_steps``) and z = q V^T, z' = q' V^T, every chunk in cache.
+  product with the piece's map, the modes' recurrences carried across the chunks
+  (``mode_steps``, ``pair_steps``) and the forces' product with the modes' states.
 
 Compiled with numba for one signature each (``cache=True``: the machine code is kept beside
 this file and loaded by later processes; ``scripts/setup.sh`` compiles it once); the solver
-imports this module at its first modal inversion or verification, not before.
+imports this module at its first modal inversion, not before.
 """
 
 from __future__ import annotations
@@ -118,60 +113,6 @@ def pair_scan(Phi, G0, G1, u, xo, dxo):
                 x[a] = y[a]
             xo[k + 1, 2 * s], xo[k + 1, 2 * s + 1] = y[0], y[2]
             dxo[k + 1, 2 * s], dxo[k + 1, 2 * s + 1] = y[1], y[3]
-
-
-@jit(_C2, _C2, _C2, _C2, _C2)
-def plant_steps(coef, state, p, q, dq):
-    """Real modes' recurrences over one chunk, from ``state`` [2 x S] (updated to the last):
-    q[k], dq[k] = x_s, x_s' after step k + 1, x_{k+1} = Phi_s x_k + G0_s p_k + G1_s p_{k+1}.
-
-    coef [8 x S] = Phi_s[0, 0], Phi_s[0, 1], Phi_s[1, 0], Phi_s[1, 1], G0_s[0], G0_s[1],
-    G1_s[0], G1_s[1] (rows contiguous across the modes, so the modes advance side by side);
-    p [n + 1 x S] the modal inputs, q, dq [n x S], written."""
-    n = q.shape[0]
-    S = q.shape[1]
-    a00, a01, a10, a11 = coef[0], coef[1], coef[2], coef[3]
-    g00, g01, g10, g11 = coef[4], coef[5], coef[6], coef[7]
-    x0 = state[0]
-    x1 = state[1]
-    for k in range(n):
-        pk = p[k]
-        pn = p[k + 1]
-        qr = q[k]
-        dr = dq[k]
-        for s in range(S):
-            y0 = a00[s] * x0[s] + a01[s] * x1[s] + (g00[s] * pk[s] + g10[s] * pn[s])
-            y1 = a10[s] * x0[s] + a11[s] * x1[s] + (g01[s] * pk[s] + g11[s] * pn[s])
-            x0[s] = y0
-            x1[s] = y1
-            qr[s] = y0
-            dr[s] = y1
-
-
-def plant_modal_response(Phi, G0, G1, Bm, V, f, z, dz, chunk: int = 1024) -> None:
-    """z, z' [K+1 x N] of Eq. 1 from rest in its modes: q_s driven by p = f Bm^T
-    (Bm = V^T B [S x N_A]), each mode x_{k+1} = Phi_s x_k + G0_s p_k + G1_s p_{k+1} (Phi
-    [S x 2 x 2], G0, G1 [S x 2]), z = q V^T and z' = q' V^T, ``chunk`` steps at a time."""
-    S = Phi.shape[0]
-    K = f.shape[0] - 1
-    coef = np.ascontiguousarray(
-        np.concatenate([Phi.reshape(S, 4).T, G0.T, G1.T], axis=0), dtype=float
-    )
-    state = np.zeros((2, S))
-    BmT = np.ascontiguousarray(Bm.T)
-    VT = np.ascontiguousarray(V.T)
-    n = min(chunk, K)
-    q, dq = np.empty((n, S)), np.empty((n, S))
-    p = np.empty((n + 1, S))
-    z[0] = 0.0
-    dz[0] = 0.0
-    for c0 in range(0, K, chunk):
-        c1 = min(c0 + chunk, K)
-        m = c1 - c0
-        np.matmul(f[c0 : c1 + 1], BmT, out=p[: m + 1])
-        plant_steps(coef, state, p[: m + 1], q[:m], dq[:m])
-        np.matmul(q[:m], VT, out=z[c0 + 1 : c1 + 1])
-        np.matmul(dq[:m], VT, out=dz[c0 + 1 : c1 + 1])
 
 
 @jit(numba.float64, numba.float64, _C1, _C1, numba.int64, _A2, _A2, _C2)

@@ -9,12 +9,6 @@ parameters H_{j,i} = Phi^(j-1-i) G0 + Phi^(j-i) G1; the block starts c_b follow 
 of K / L steps (c_{b+1} = Phi^L c_b + sum_i H_{L,i} u_{bL+i}, the two-level scan), and every state
 is then one BLAS product [c_b, u_{bL..bL+L}] @ [Phi^j; H_{j,i}] over all blocks.  The powers
 and Markov parameters are computed once per plant and serve any input (``lifted_plant``).
-
-A proportionally damped plant (C = alpha M + beta K) is run in its own modes by the
-verification (``simulate`` with ``method="modal"``): K V = M V diag(w), V^T M V = I, so
-z = V q with q_s'' + (alpha + beta w_s) q_s' + w_s q_s = v_s^T B f, one 2-state recurrence a
-mode discretized by the same integrator (RK4 and the exact discretization both commute with
-the change of coordinates), and z = q V^T, z' = q' V^T (``modal_kernel.plant_modal_response``).
 """
 
 from __future__ import annotations
@@ -338,11 +332,10 @@ def simulate(
     hold : {"foh", "zoh"}
         Between samples the forces are held linearly or constant.
     method : str
-        ``"modal"`` (a proportionally damped plant in its own modes, the module's docstring:
-        the same states to round-off), ``"lifted"`` (``LiftedResponse``: the same states to
-        round-off) or one of ``run_recurrence``'s: ``"blocked"`` (the default, the shipped
-        results' rounding: the least-squares yardstick amplifies a change of it to 1e-5 of its
-        figures) or ``"loop"`` (the step-by-step reference).
+        ``"lifted"`` (``LiftedResponse``: the same states to round-off, about twice as fast) or
+        one of ``run_recurrence``'s: ``"blocked"`` (the default, the shipped results' rounding:
+        the least-squares yardstick amplifies a change of it to 1e-5 of its figures) or
+        ``"loop"`` (the step-by-step reference).
 
     Returns
     -------
@@ -350,8 +343,6 @@ def simulate(
         t, z and z' [K+1 x N].
     """
     f = np.asarray(f, float)
-    if method == "modal":
-        return _modal_simulation(system, f, ts, integrator, hold)
     Phi, G0, G1, name = plant_discretizations(*_stack(system), ts, integrator, hold)
     if method == "lifted":
         x = LiftedResponse.of(Phi, G0, G1).states(f)[0]
@@ -360,24 +351,3 @@ def simulate(
         x = run_recurrence(Phi[0], v, method=method)
     n = system.n
     return SimulationResult(t=np.arange(len(f)) * ts, z=x[:, :n], zdot=x[:, n:], integrator=name)
-
-
-def _modal_simulation(system, f, ts, integrator, hold) -> SimulationResult:
-    """``simulate`` of a proportionally damped plant in its own modes (the module's
-    docstring): each mode a plant of one coordinate (M = 1, C = alpha + beta w_s, K = w_s,
-    B = 1) discretized by ``plant_discretizations``, driven by the modal force V^T B f."""
-    from .modal_kernel import plant_modal_response
-
-    ab = system.rayleigh
-    if ab is None:
-        raise ValueError("simulation method 'modal': the plant's damping is not C = a M + b K")
-    w, V = sla.eigh(system.K, system.M)
-    one = np.ones((len(w), 1, 1))
-    Phi, G0, G1, name = plant_discretizations(
-        one, (ab[0] + ab[1] * w)[:, None, None], w[:, None, None], one, ts, integrator, hold
-    )
-    f = np.ascontiguousarray(f, dtype=float)
-    n = system.n
-    z, dz = np.empty((len(f), n)), np.empty((len(f), n))
-    plant_modal_response(Phi, G0[:, :, 0], G1[:, :, 0], V.T @ system.B, V, f, z, dz)
-    return SimulationResult(t=np.arange(len(f)) * ts, z=z, zdot=dz, integrator=name)

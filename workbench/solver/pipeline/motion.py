@@ -98,10 +98,9 @@ def motion_inversion(
 
 
 def _sim_method(system) -> str:
-    """The verification's recurrence: a proportionally damped plant in its own modes
-    (``simulate``'s ``"modal"``), any other block-lifted (``"lifted"``, the robustness
-    samples' own method); both the same states as the step-by-step scan to round-off."""
-    return "modal" if system.rayleigh is not None else "lifted"
+    """The verification's recurrence: block-lifted (``simulate``'s ``"lifted"``, the same
+    states as the step-by-step scan to round-off, and the robustness samples' own method)."""
+    return "lifted"
 
 
 class PlannedLater(Inversion):
