@@ -7,22 +7,28 @@
   G1_s u_{k+1} of the assigned kernel's modes (Eq. 9 in modal form, each mode exactly
   discretized with its input held linearly), 2 states a real mode, 4 a complex pair
   realified, all from rest;
-* ``series_products`` and ``scan_modes``: the loops over the series' row chunks and over
-  the two kinds of modes that call them, in one call each.
+* ``modal_forces``: the inversion's chain chunk by chunk, every intermediate in cache: the
+  series' basis (``chunk_basis``: ``harmonic_basis`` one column a sample, e^{j w_F t} of a
+  chunk's samples from its first one's by the angle sum with a table of e^{j w_F i h}), its
+  product with the piece's map, the modes' recurrences carried across the chunks
+  (``mode_steps``, ``pair_steps``) and the forces' product with the modes' states.
 
 Compiled with numba for one signature each (``cache=True``: the machine code is kept beside
 this file and loaded by later processes; ``scripts/setup.sh`` compiles it once); the solver
-imports this module at its first modal inversion or verification, not before.
+imports this module at its first modal inversion, not before.
 """
 
 from __future__ import annotations
 
+import math
+
 import numba
 import numpy as np
 
-# one signature a kernel (any layout of its arrays: views and contiguous arrays alike), so
-# that a process loads one cached compilation and never compiles another
+# one signature a kernel (any layout of its arrays, or C-contiguous where the caller's arrays
+# always are), so that a process loads one cached compilation and never compiles another
 _A1, _A2, _A3 = numba.float64[:], numba.float64[:, :], numba.float64[:, :, :]
+_C1, _C2 = numba.float64[::1], numba.float64[:, ::1]
 
 
 def jit(*args):
@@ -109,21 +115,134 @@ def pair_scan(Phi, G0, G1, u, xo, dxo):
             dxo[k + 1, 2 * s], dxo[k + 1, 2 * s + 1] = y[1], y[3]
 
 
-def series_products(c1, s1, nh, extra, pieces, Y, buf, chunk: int) -> None:
-    """Y[i0:i1] = basis @ R for each piece (i0, i1, weights, R), the basis (``harmonic_basis``
-    of rows i0..i1, ``extra`` its first columns) built ``chunk`` rows at a time in ``buf``."""
+@jit(numba.float64, numba.float64, _C1, _C1, numba.int64, _A2, _A2, _C2)
+def chunk_basis(cb, sb, ct, st, nh, weights, extra, out):
+    """``harmonic_basis`` transposed, one column a sample: out [e + 2 Q nh x n] holds the
+    columns of ``extra`` [n x e] as rows, then w_q cos(k theta_i), w_q sin(k theta_i)
+    (k < nh, q < Q; weights [n x Q], Q = 0: one block unweighted) with theta_i = theta_0 +
+    i w_F h: cos theta_i, sin theta_i from cb, sb = cos, sin theta_0 and ct, st =
+    cos, sin(i w_F h) by the angle sum, the powers by e^{j k theta} = e^{j (k-1) theta}
+    e^{j theta}."""
+    n = out.shape[1]
+    ne = extra.shape[1]
+    nq = weights.shape[1]
+    for e in range(ne):
+        for i in range(n):
+            out[e, i] = extra[i, e]
+    for i in range(n):
+        out[ne, i] = 1.0
+        out[ne + nh, i] = 0.0
+    if nh > 1:
+        c1 = out[ne + 1]
+        s1 = out[ne + nh + 1]
+        for i in range(n):
+            c1[i] = cb * ct[i] - sb * st[i]
+            s1[i] = sb * ct[i] + cb * st[i]
+        for k in range(2, nh):
+            cp, sp = out[ne + k - 1], out[ne + nh + k - 1]
+            ck, sk = out[ne + k], out[ne + nh + k]
+            for i in range(n):
+                ck[i] = cp[i] * c1[i] - sp[i] * s1[i]
+                sk[i] = cp[i] * s1[i] + sp[i] * c1[i]
+    # the weighted blocks from the first, which is weighted last
+    for q in range(nq - 1, -1, -1):
+        for r in range(2 * nh):
+            src = out[ne + r]
+            dst = out[ne + q * 2 * nh + r]
+            for i in range(n):
+                dst[i] = weights[i, q] * src[i]
+
+
+@jit(_A3, _A2, _A2, _C1, _C1, _C1, _A2, _A2, _A2)
+def mode_steps(Phi, G0, G1, x, dx, up, u, xo, dxo):
+    """Real modes' recurrences over the rows of ``u`` [n x S], continuing from the state x, dx
+    [S] with the previous input ``up`` [S] (all three updated to the last row): xo[k], dxo[k]
+    the states at row k, x_{k} = Phi_s x_{k-1} + G0_s u_{k-1} + G1_s u_k (``mode_scan``'s
+    step)."""
+    n, S = u.shape
+    for k in range(n):
+        for s in range(S):
+            uk, un = up[s], u[k, s]
+            y0 = Phi[s, 0, 0] * x[s] + Phi[s, 0, 1] * dx[s] + (G0[s, 0] * uk + G1[s, 0] * un)
+            y1 = Phi[s, 1, 0] * x[s] + Phi[s, 1, 1] * dx[s] + (G0[s, 1] * uk + G1[s, 1] * un)
+            x[s] = y0
+            dx[s] = y1
+            up[s] = un
+            xo[k, s] = y0
+            dxo[k, s] = y1
+
+
+@jit(_A3, _A3, _A3, _C1, _C1, _A2, _A2, _A2)
+def pair_steps(Phi, G0, G1, x, up, u, xo, dxo):
+    """Complex pairs' realified recurrences (``pair_scan``'s step) over the rows of ``u``
+    [n x 2 S], continuing from the states x [4 S] (pair s: [Re x, Re x', Im x, Im x'] at
+    4 s..4 s + 3) with the previous inputs ``up`` [2 S] (both updated to the last row)."""
+    n = u.shape[0]
+    y = np.empty(4)
+    for k in range(n):
+        for s in range(Phi.shape[0]):
+            u0, u1 = up[2 * s], up[2 * s + 1]
+            v0, v1 = u[k, 2 * s], u[k, 2 * s + 1]
+            for a in range(4):
+                acc = 0.0
+                for b in range(4):
+                    acc += Phi[s, a, b] * x[4 * s + b]
+                acc += G0[s, a, 0] * u0 + G0[s, a, 1] * u1 + G1[s, a, 0] * v0 + G1[s, a, 1] * v1
+                y[a] = acc
+            for a in range(4):
+                x[4 * s + a] = y[a]
+            up[2 * s], up[2 * s + 1] = v0, v1
+            xo[k, 2 * s], xo[k, 2 * s + 1] = y[0], y[2]
+            dxo[k, 2 * s], dxo[k, 2 * s + 1] = y[1], y[3]
+
+
+def modal_forces(t, omega, nh, extra, pieces, Phi, G0, G1, Rx, f, chunk, x_out=None) -> None:
+    """The modal inversion's forces, chunk by chunk (``pipeline.motion._modal_inversion``).
+
+    For each piece (i0, i1, weights, R) of the uniform grid ``t``: Y = [u | f_series] =
+    basis @ R (R [e + 2 nh Q x nu + N_A]), basis = [``extra`` | w_q cos k w_F t |
+    w_q sin k w_F t] (k < nh, q < Q; weights [i1 - i0 x Q], None: one block unweighted);
+    then the modes driven by u from rest (Phi, G0, G1 of the real modes and of the pairs,
+    ``motion._mode_discretizations``; u's first columns the real modes', then each pair's
+    Re and Im) give X = [x | x'], and f = f_series + X @ Rx, written into ``f``
+    [K+1 x N_A]; ``x_out`` [K+1 x nu], when given, receives x."""
+    nr, npairs = Phi[0].shape[0], Phi[1].shape[0]
+    nu = nr + 2 * npairs
+    m = nu + f.shape[1]
+    rows = min(chunk, len(t))
+    # the basis, one column a sample: the products read it transposed
+    flat = np.empty(max(R.shape[0] for *_, R in pieces) * rows)
+    step = omega * (t[1] - t[0]) * np.arange(rows) if len(t) > 1 else np.zeros(rows)
+    ct, st = np.cos(step), np.sin(step)
+    none = np.empty((rows, 0))
+    Y = np.empty((rows, m))
+    X = np.empty((rows, 2 * nu))
+    xr, dxr, upr = np.zeros(nr), np.zeros(nr), np.zeros(nr)
+    xp, upp = np.zeros(4 * npairs), np.zeros(2 * npairs)
+    first = True
     for i0, i1, weights, R in pieces:
         for c0 in range(i0, i1, chunk):
-            c_1 = min(c0 + chunk, i1)
-            basis = buf[: c_1 - c0, : R.shape[0]]
-            harmonic_basis(
-                c1[c0:c_1], s1[c0:c_1], weights[c0 - i0 : c_1 - i0], nh, extra[c0:c_1], basis
-            )
-            np.matmul(basis, R, out=Y[c0:c_1])
-
-
-def scan_modes(Phi, G0, G1, u, X, nr: int, nu: int) -> None:
-    """``mode_scan`` of the ``nr`` real modes and ``pair_scan`` of the pairs from rest, driven
-    by u [K+1 x nu]: X [K+1 x 2 nu] = [x | x'] (each pair's Re and Im adjacent)."""
-    mode_scan(Phi[0], G0[0], G1[0], u[:, :nr], X[:, :nr], X[:, nu : nu + nr])
-    pair_scan(Phi[1], G0[1], G1[1], u[:, nr:nu], X[:, nr:nu], X[:, nu + nr :])
+            c1 = min(c0 + chunk, i1)
+            n = c1 - c0
+            th = omega * t[c0]
+            b = flat[: R.shape[0] * n].reshape(R.shape[0], n)
+            w = none[:n] if weights is None else weights[c0 - i0 : c1 - i0]
+            chunk_basis(math.cos(th), math.sin(th), ct[:n], st[:n], nh, w, extra[c0:c1], b)
+            y = Y[:n]
+            np.matmul(b.T, R, out=y)
+            u = y[:, :nu]
+            xs = X[:n]
+            k0 = 0
+            if first:  # x_0 = 0 from rest, u_0 the first step's start
+                xs[0] = 0.0
+                upr[:] = u[0, :nr]
+                upp[:] = u[0, nr:]
+                k0, first = 1, False
+            mode_steps(Phi[0], G0[0], G1[0], xr, dxr, upr, u[k0:, :nr], xs[k0:, :nr],
+                       xs[k0:, nu : nu + nr])  # fmt: skip
+            pair_steps(Phi[1], G0[1], G1[1], xp, upp, u[k0:, nr:], xs[k0:, nr:nu],
+                       xs[k0:, nu + nr :])  # fmt: skip
+            np.matmul(xs, Rx, out=f[c0:c1])
+            f[c0:c1] += y[:, nu:]
+            if x_out is not None:
+                x_out[c0:c1] = xs[:, :nu]

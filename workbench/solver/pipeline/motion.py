@@ -149,9 +149,7 @@ def _modal_inversion(
     states, so the modal inputs, the forces (Eq. 10, actuated rows) and the planned motion are
     each one product of those columns with a composed map: [u | f] = basis @ R, then
     f += [x, x'] @ R_x; the planned motion z likewise when first read (``PlannedLater``)."""
-    from scipy.linalg.blas import dgemm
-
-    from ..inverse.modal_kernel import scan_modes, series_products
+    from ..inverse.modal_kernel import modal_forces
 
     t = np.asarray(t, float)
     h = float(t[1] - t[0])
@@ -234,13 +232,14 @@ def _modal_inversion(
         (q < Q): z_d^(r) = sum_j sum_a C(r, a) w^(j+a) g_j^(r-a), g_j^(r) = Re(E s^r P_j)
         (E = e^{s t}), so the factor of w_q is sum over j + a = q of C(r, a) s^(r-a) P_j."""
         blocks = [Mh]
+        PM = [[Pj @ Mz[r].T for r in range(3)] for Pj in P]  # each P_j's map, then scaled
         for q in range(weights):
             Cq = np.zeros((nh, Mz[0].shape[0]), complex)
             for j in range(J):
                 a = q - j
                 for r in range(3):
                     if 0 <= a <= r:
-                        Cq += math.comb(r, a) * ((s ** (r - a))[:, None] * P[j]) @ Mz[r].T
+                        Cq += (math.comb(r, a) * s ** (r - a))[:, None] * PM[j][r]
             blocks += [Cq.real, -Cq.imag]
         return np.vstack(blocks)
 
@@ -249,11 +248,7 @@ def _modal_inversion(
     on_grid = plant is not None and len(t) == len(plant.t) and np.array_equal(t, plant.t)
     hh = np.stack(plant.samples.h if on_grid else ref.shape(t), axis=1)
     ncol = nu + na  # [u | f]; the planned motion's columns are evaluated when first read
-    Y = np.empty((len(t), ncol))
-    theta = ref.omega * t
-    cos1, sin1 = np.cos(theta), np.sin(theta)
-    segments, pieces = [], []
-    buf = np.empty((min(_CHUNK, len(t)), 3 + 2 * nh * (J + 2)))
+    segments, pieces, R_on = [], [], None
     for i0, i1, on, nq in [
         (0, nramp, True, J + 2),
         (nramp, nres, True, 1),
@@ -261,46 +256,49 @@ def _modal_inversion(
     ]:
         if i1 <= i0:
             continue
+        if on and R_on is not None:  # after the ramp, with its r_U: the ramp's first block
+            R = R_on[: 3 + 2 * nh]
+        else:
+            R = right(*maps(on), nq)
+            R_on = R if on else None
         if nq > 1:
-            wts = np.stack([_envelope(t[i0:i1], m, Ts) for m in range(nq)], axis=1)
+            wts = _envelope_weights(t[i0:i1], nq, Ts)
+            pieces.append((i0, i1, wts, np.ascontiguousarray(R[:, :ncol])))
         else:
             wts = np.ones((i1 - i0, 1))
-        R = right(*maps(on), nq)
+            pieces.append((i0, i1, None, np.ascontiguousarray(R[:, :ncol])))
         # z_d itself has the terms j < J alone: the planned motion reads those columns only
         nz = min(nq, J)
         segments.append((i0, i1, np.ascontiguousarray(wts[:, :nz]), R[: 3 + 2 * nh * nz, ncol:]))
-        pieces.append((i0, i1, wts, np.ascontiguousarray(R[:, :ncol])))
-    # every chunk's basis and its product in one call of the kernels' module
-    series_products(cos1, sin1, nh, hh, pieces, Y, buf, _CHUNK)
-    # the modes' recurrences, driven by u = Y[:, :nu]
     Phi, G0, G1 = _mode_discretizations(W[real].real, W[cplx], alpha, beta, h)
-    X = np.empty((len(t), 2 * nu))
-    scan_modes(Phi, G0, G1, Y, X, nr, nu)
-    Rxf = np.zeros((2 * nu, ncol))  # [u | f] from X: Eq. 10 on delta (u's columns zero)
-    Rxf[:, nu:] = (F[0] @ Zx + F[1] @ Dx + F[2] @ DDx).T
-    for c0 in range(0, len(t), _CHUNK):
-        c1 = min(c0 + _CHUNK, len(t))
-        # Y += X @ R_x in place (the transposed, column-major views of the row-major arrays)
-        dgemm(1.0, Rxf.T, X[c0:c1].T, beta=1.0, c=Y[c0:c1].T, overwrite_c=True)
+    # f from X = [x | x']: Eq. 10 on delta
+    Rx = np.ascontiguousarray((F[0] @ Zx + F[1] @ Dx + F[2] @ DDx).T)
+    chain = (t, ref.omega, nh, hh, pieces, Phi, G0, G1, Rx)
+    f = np.empty((len(t), na))
+    # the series, the modes' recurrences and the forces in one call of the kernels' module
+    modal_forces(*chain, f, _CHUNK)
     planned = {
         "segments": segments,
-        "cos1": cos1,
-        "sin1": sin1,
-        "hh": hh,
-        "nh": nh,
-        "x": np.ascontiguousarray(X[:, :nu]),
+        "chain": chain,
+        "nu": nu,
         "Rz": np.ascontiguousarray(Zx[:, :nu].T),  # delta's N x
         "Q": part.Q,
         "na": na,
     }
-    return PlannedLater(t=t, f=np.ascontiguousarray(Y[:, nu:]), planned=planned)
+    return PlannedLater(t=t, f=f, planned=planned)
 
 
-def _planned_motion(segments, cos1, sin1, hh, nh, x, Rz, Q, na):
+def _planned_motion(segments, chain, nu, Rz, Q, na):
     """z = z_d (I - Pi S) + Pi g h + N x on the grid (``_modal_inversion``'s columns of the
-    planned motion, chunk by chunk), and q = Q^T z split into q_A, q_U."""
-    from ..inverse.modal_kernel import harmonic_basis
+    planned motion, chunk by chunk, x from the modes' recurrences run again), and q = Q^T z
+    split into q_A, q_U."""
+    from ..inverse.modal_kernel import harmonic_basis, modal_forces
 
+    t, omega, nh, hh = chain[:4]
+    x = np.empty((len(t), nu))
+    modal_forces(*chain, np.empty((len(t), chain[-1].shape[1])), _CHUNK, x_out=x)
+    theta = omega * t
+    cos1, sin1 = np.cos(theta), np.sin(theta)
     n = Q.shape[0]
     z = np.empty((len(cos1), n))
     q = np.empty((len(cos1), n))
@@ -321,28 +319,28 @@ def _mode_discretizations(w_real, w_pairs, alpha: float, beta: float, h: float):
     """Each mode x'' + (alpha + beta w) x' + w x = u exactly discretized (first-order hold):
     Phi, G0, G1 of the real modes ([S x 2 x 2], [S x 2], [S x 2]) and of the pairs realified
     ([P x 4 x 4], [P x 4 x 2] each; state [Re x, Re x', Im x, Im x'], input [Re u, Im u])."""
-    from ..inverse.discretization import exact_discretizations
+    from ..inverse.discretization import exact_discretization_stacks
 
-    Phi = np.zeros((len(w_real), 2, 2)), np.zeros((len(w_pairs), 4, 4))
-    G0 = np.zeros((len(w_real), 2)), np.zeros((len(w_pairs), 4, 2))
-    G1 = np.zeros((len(w_real), 2)), np.zeros((len(w_pairs), 4, 2))
-    systems, at = [], []
-    for b, ws in enumerate((w_real, w_pairs)):
-        for k, wj in enumerate(ws):
-            Ac = np.array([[0.0, 1.0], [-wj, -(alpha + beta * wj)]])
-            if b:
-                Am = np.block([[Ac.real, -Ac.imag], [Ac.imag, Ac.real]])
-                Bu = np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 0.0], [0.0, 1.0]])
-            else:
-                Am, Bu = Ac.real, np.array([[0.0], [1.0]])
-            systems.append((Am, Bu))
-            at.append((b, k))
-    # every mode's discretization in one call of the module that owns it
-    for (b, k), d in zip(at, exact_discretizations(systems, h, "foh"), strict=True):
-        Phi[b][k] = d.Phi
-        G0[b][k] = d.G0.reshape(G0[b][k].shape)
-        G1[b][k] = d.G1.reshape(G1[b][k].shape)
-    return Phi, G0, G1
+    wr = np.asarray(w_real, float).reshape(-1)
+    wp = np.asarray(w_pairs, complex).reshape(-1)
+    S, P = len(wr), len(wp)
+    # every mode's companion matrix [[0, 1], [-w, -(alpha + beta w)]], the pairs realified
+    A = np.zeros((S + P, 4, 4))
+    A[:S, 0, 1] = 1.0
+    A[:S, 1, 0], A[:S, 1, 1] = -wr, -(alpha + beta * wr)
+    for o in (0, 2):
+        A[S:, o, o + 1] = 1.0
+    A[S:, 1, 0], A[S:, 1, 1] = -wp.real, -(alpha + beta * wp.real)
+    A[S:, 3, 2], A[S:, 3, 3] = -wp.real, -(alpha + beta * wp.real)
+    A[S:, 1, 2], A[S:, 1, 3] = wp.imag, beta * wp.imag  # -Im of the companion's second row
+    A[S:, 3, 0], A[S:, 3, 1] = -wp.imag, -beta * wp.imag
+    Bp = np.zeros((P, 4, 2))
+    Bp[:, 1, 0], Bp[:, 3, 1] = 1.0, 1.0
+    # the real modes and the pairs in one call of the module that owns the discretization
+    (Pr, G0r, G1r), (Pp, G0p, G1p) = exact_discretization_stacks(
+        [(A[:S, :2, :2], np.tile([[0.0], [1.0]], (S, 1, 1))), (A[S:], Bp)], h, "foh"
+    )
+    return (Pr, Pp), (G0r[:, :, 0], G0p), (G1r[:, :, 0], G1p)
 
 
 def _mode_states(w, u, alpha, beta, h):
@@ -407,6 +405,20 @@ def _drive_phasors(system, design, ref, actual, terms, harmonics, E_all=None):
 
 # the quintic 10u^3 - 15u^4 + 6u^5 and its derivatives in u
 _QUINTIC = [np.polynomial.Polynomial([0, 0, 0, 10, -15, 6]).deriv(m) for m in range(6)]
+
+
+def _envelope_weights(t, nq, Ts):
+    """[w, w', .., w^(nq-1)] on the ramp's samples (0 <= t < Ts), [len(t) x nq]: the powers of
+    u = t / Ts times the quintic's derivatives' coefficients (``_envelope``'s values, its
+    derivatives zero at t = 0)."""
+    u = np.clip(t / Ts, 0.0, 1.0)
+    coef = np.zeros((6, nq))
+    for m in range(nq):
+        c = _QUINTIC[m].coef
+        coef[: len(c), m] = c / Ts**m
+    out = np.vander(u, 6, increasing=True) @ coef
+    out[t <= 0, 1:] = 0.0
+    return out
 
 
 def _envelope(t, m, Ts):
