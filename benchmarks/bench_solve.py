@@ -140,7 +140,7 @@ def paper(d, repeat):
     pairs = []
     for _ in range(repeat):
         t0 = time.perf_counter()
-        solve(d)
+        timed = solve(d)
         pairs.append((time.perf_counter() - t0, forced_response_seconds(d, cold.inversion.f, 1)[0]))
     cold_s, fr = min(p[0] for p in pairs), min(p[1] for p in pairs)
     n = 2 * cold.system.n
@@ -148,7 +148,7 @@ def paper(d, repeat):
     sim = d.simulation
     print(f"paper feeder, {sim.duration:g} s at Ts = {sim.ts:g} s ({sim.steps} steps), {n} states")
     print(f"  python-control forced_response:       {fr * 1e3:8.1f} ms  (1.00x)")
-    red = cold.redefinition
+    red = timed.redefinition  # a timed solve's: the first one pays the process's one-time imports
     x = cold_s / fr
     print(
         f"  whole cold causal solve:              {cold_s * 1e3:8.1f} ms  ({x:5.2f}x; target <= 1x "
