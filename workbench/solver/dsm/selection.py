@@ -259,7 +259,7 @@ def cached_selection(design: FeederDesign, cache=None, callback=None, spawn: Spa
     them on disk too): the DSM has no warm start, so a design seen again (a study run twice,
     the trade-off's unbounded row after the study, another process) has the same modification
     without computing it again."""
-    if not hasattr(cache, "get_selection"):
+    if cache is None:  # (an empty cache is falsy)
         return select_modification(design, callback=callback, spawn=spawn)
     key = content_hash(design)
     hit = cache.get_selection(key)

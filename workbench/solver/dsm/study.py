@@ -99,14 +99,14 @@ def _remember(cache, design: FeederDesign, res: SolveResult) -> SolveResult:
     """``_figures(res)``, kept with ``cache`` (``RedefinitionCache.put_solved``) for
     ``_recall``: a solve is a function of its design."""
     res = _figures(res)
-    if hasattr(cache, "put_solved"):
+    if cache is not None:
         cache.put_solved(content_hash(design), res)
     return res
 
 
 def _recall(cache, design: FeederDesign) -> SolveResult | None:
     """The figures of ``design``'s causal solve kept with ``cache`` (``_remember``), or None."""
-    return cache.get_solved(content_hash(design)) if hasattr(cache, "get_solved") else None
+    return cache.get_solved(content_hash(design)) if cache is not None else None
 
 
 def run_study(
@@ -363,7 +363,7 @@ def floor_tradeoff(
     bounded = [design.with_floor_ratio(r) for r in ratios]
     if not bounded:
         return []
-    kept = hasattr(cache, "get_selection")
+    kept = cache is not None  # (an empty cache is falsy)
     keys = [content_hash(d) for d in bounded]
     distinct = dict(zip(keys, bounded, strict=True))  # a bound given twice is computed once
     known = {k: cache.get_selection(k) if kept else None for k in distinct}
