@@ -103,18 +103,9 @@ def exact_discretization(
     Discretization
         Phi = e^{hA} and G0, G1 from one matrix exponential of the augmented system.
     """
-    n, m = Bu.shape
-    Maug = np.zeros((n + 2 * m, n + 2 * m))
-    Maug[:n, :n] = A * h
-    Maug[:n, n : n + m] = Bu * h
-    Maug[n : n + m, n + m :] = np.eye(m)
-    E = sla.expm(Maug)
-    Phi, F0, F1 = E[:n, :n], E[:n, n : n + m], E[:n, n + m :]
-    if hold == "zoh":
-        return Discretization(
-            Phi=Phi, G0=F0, G1=np.zeros_like(F0), Gm=None, h=h, method="exact-zoh"
-        )
-    return Discretization(Phi=Phi, G0=F0 - F1, G1=F1, Gm=None, h=h, method="exact-foh")
+    ((Phi, G0, G1),) = exact_discretization_stacks([(A[None], Bu[None])], h, hold)
+    name = "exact-zoh" if hold == "zoh" else "exact-foh"
+    return Discretization(Phi=Phi[0], G0=G0[0], G1=G1[0], Gm=None, h=h, method=name)
 
 
 def exact_discretization_stacks(stacks, h: float, hold: str = "foh") -> list[tuple]:

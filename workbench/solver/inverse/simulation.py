@@ -16,10 +16,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.linalg as sla
 
 from ..model.assembly import MechanicalSystem
-from .discretization import _scan_many, run_recurrence
+from .discretization import _scan_many, exact_discretization_stacks, run_recurrence
 
 __all__ = ["LiftedResponse", "SimulationResult", "lifted_plant", "simulate", "simulate_positions"]
 
@@ -197,16 +196,8 @@ def plant_discretizations(M, C, K, B, ts: float, integrator: str = "rk4", hold: 
         return Phi, G0 + Gm + G1, np.zeros_like(G1), f"rk4-{hold}"
     if integrator != "exact":
         raise ValueError(f"simulation.integrator: unknown integrator {integrator!r}")
-    N = 2 * n
-    Maug = np.zeros((S, N + 2 * m, N + 2 * m))
-    Maug[:, :N, :N] = A * ts
-    Maug[:, :N, N : N + m] = Bs * ts
-    Maug[:, N : N + m, N + m :] = np.eye(m)
-    E = sla.expm(Maug)
-    Phi, F0, F1 = E[:, :N, :N], E[:, :N, N : N + m], E[:, :N, N + m :]
-    if hold == "zoh":
-        return Phi, F0, np.zeros_like(F0), "exact-zoh"
-    return Phi, F0 - F1, F1, "exact-foh"
+    ((Phi, G0, G1),) = exact_discretization_stacks([(A, Bs)], ts, hold)
+    return Phi, G0, G1, "exact-zoh" if hold == "zoh" else "exact-foh"
 
 
 def _stack(system: MechanicalSystem):
