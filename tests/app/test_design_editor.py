@@ -92,6 +92,28 @@ def test_a_bad_row_field_is_outlined_named_and_cleared_when_fixed(page):
     assert not page.editor.download.disabled
 
 
+def test_a_collapsed_card_holds_its_fields_once_opened_with_what_was_edited_meanwhile(page):
+    """A page's load builds no model of a collapsed card's fields; opened, the card shows the
+    editor's own widgets, with an edit (a new N_b) made while it was closed."""
+    import panel as pn
+
+    cards = {c.css_classes[0]: c for c in page.editor.panel() if isinstance(c, pn.Card)}
+    assert set(cards) == {"sup-card", "act-card", "nm-card"}
+    assert all(c.collapsed and not c.objects for c in cards.values())
+    page.state.elements = 6  # seven nodal fields, while the card is closed
+    cards["nm-card"].collapsed = False
+    assert cards["nm-card"].objects == [page.editor.masses]
+    assert len(page.editor.masses.objects) == 7
+    cards["act-card"].collapsed = False
+    mass = page.editor.widgets["actuators.a2.mass"]
+    assert cards["act-card"].objects == [page.editor.rows["actuators"]]
+    assert any(w is mass for w in page.editor.rows["actuators"].select(pn.widgets.FloatInput))
+    cards["act-card"].collapsed = True  # closed again: the fields stay for the next opening
+    cards["act-card"].collapsed = False
+    assert cards["act-card"].objects == [page.editor.rows["actuators"]]
+    assert cards["sup-card"].objects == []  # never opened
+
+
 def test_the_model_downloads_as_the_design_and_an_upload_is_checked(page, tmp_path):
     from workbench.modelfile import loads_model
 

@@ -51,6 +51,20 @@ def _widget(f, value, css: str):
     return pn.widgets.FloatInput(value=None if value is None else float(value), width=140, **kw)
 
 
+def _lazy_card(content, title: str, css: str):
+    """A collapsed card that shows ``content`` once opened: a page's load builds none of the
+    browser's models of what it holds (the widgets themselves, and their values, exist from
+    the start)."""
+    card = pn.Card(title=title, collapsed=True, sizing_mode="stretch_width", css_classes=[css])
+
+    def opened(event):
+        if not event.new and not card.objects:
+            card.objects = [content]
+
+    card.param.watch(opened, "collapsed")
+    return card
+
+
 class DesignEditor:
     """The supports, actuators and nodal masses of ``state``; ``on_model(design, name)`` takes
     a model file uploaded (already checked by the loader)."""
@@ -83,24 +97,10 @@ class DesignEditor:
     def panel(self):
         """The editor's cards and the model file's row."""
         cards = [
-            pn.Card(
-                self.rows[key],
-                title=title,
-                collapsed=True,
-                sizing_mode="stretch_width",
-                css_classes=[f"{prefix}-card"],
-            )
+            _lazy_card(self.rows[key], title, f"{prefix}-card")
             for key, (_, prefix, title) in ROW_CLASSES.items()
         ]
-        cards.append(
-            pn.Card(
-                self.masses,
-                title="Nodal masses [kg]",
-                collapsed=True,
-                sizing_mode="stretch_width",
-                css_classes=["nm-card"],
-            )
-        )
+        cards.append(_lazy_card(self.masses, "Nodal masses [kg]", "nm-card"))
         return pn.Column(
             pn.pane.Markdown("### Model file"),
             pn.Row(self.download, self.upload),
