@@ -149,6 +149,9 @@ def shoot_all(page, out, size):
     cards = (("act-card", "Actuators"), ("sup-card", "Supports"), ("nm-card", "Nodal masses"))
     for css, title in cards:
         page.locator(f".{css}").get_by_text(title).first.click()
+    # a card's fields arrive once it is opened
+    page.wait_for_selector(".act-a1-mass input", timeout=30000)
+    page.wait_for_selector(".nm-1 input", timeout=30000)
     page.locator(".act-card").first.scroll_into_view_if_needed()
     time.sleep(1)
     shot("sidebar-feeder")
