@@ -34,8 +34,8 @@ def test_the_steady_error_rms_is_parsevals():
     eta = np.array([[0.5], [2.0 - 1.0j], [0.3]])
     chain = ChainResponse(s=s, E=E, q_U=E, q_A=E, f=E, z=E, eta=eta)
     # e(t) = 0.5 + Re(1j e^{jt}) - Re(0.3 e^{2jt}): mean square 0.25 + 1/2 + 0.09/2
-    np.testing.assert_allclose(chain.error_rms(), [np.sqrt(0.25 + 0.5 + 0.045)], rtol=1e-15)
-    assert chain.rms is chain.error_rms() and np.array_equal(chain.error, E - eta)
+    np.testing.assert_allclose(chain.rms, [np.sqrt(0.25 + 0.5 + 0.045)], rtol=1e-15)
+    assert np.array_equal(chain.error, E - eta)
 
 
 def test_the_steady_chain_at_harmonic_orders_is_the_chain_at_their_s(paper_solve):

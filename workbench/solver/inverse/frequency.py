@@ -76,10 +76,6 @@ class ChainResponse:
         object.__setattr__(self, "error", error)
         object.__setattr__(self, "rms", np.sqrt(np.sum(w * np.abs(error) ** 2, axis=0)))
 
-    def error_rms(self) -> np.ndarray:
-        """``rms``: the steady-state RMS error per output."""
-        return self.rms
-
 
 def _mv(A, x):
     return np.einsum("...ij,...j->...i", A, x)
