@@ -64,7 +64,6 @@ def _reference_mode_states(w, u, alpha, beta, h):
 
 def _reference_inversion(res):
     """Eqs. 9, 6, 10 of a solve's redefinition, every product on the samples in turn."""
-    from workbench.solver.inverse.redefinition import rayleigh
     from workbench.solver.pipeline.motion import motion_drive, ramp_seconds
 
     system, part, design, ref = res.system, res.partition, res.design, res.reference
@@ -85,7 +84,7 @@ def _reference_inversion(res):
     res_u = np.zeros((QU.shape[1], len(t)))
     on = t < ramp_seconds(design, ref, rp) * (1 + 1e-12)
     res_u[:, on] = QU.T @ M @ ddz[:, on] + QU.T @ C @ dz[:, on] + QU.T @ K @ z[:, on]
-    alpha, beta = rayleigh(system)
+    alpha, beta = system.rayleigh
     h = float(t[1] - t[0])
     St = red.S_tilde
     Pi = St.T @ np.linalg.inv(St @ St.T)

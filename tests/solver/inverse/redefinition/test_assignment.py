@@ -21,7 +21,6 @@ from workbench.solver.inverse.redefinition.zeros import (
     PoleLimits,
     exact_zeros,
     pair_poles,
-    rayleigh,
 )
 from workbench.solver.model.assembly import assemble
 
@@ -31,7 +30,7 @@ def _assign(design, **limits):
     part = partition(s)
     actual = output_map(part, s.selection(design.outputs))
     rd = design.redefinition
-    a, b = rayleigh(s)
+    a, b = s.rayleigh
     kw = dict(sigma=rd.sigma, max_pole=rd.max_pole, min_damping=rd.min_damping, fast_pole=5e3)
     lim = PoleLimits(**{**kw, **limits})
     z = exact_zeros(s, part, actual.S, a, b, lim)
@@ -54,7 +53,7 @@ def test_every_assigned_w_is_an_eigenvalue_and_the_poles_are_their_pairs(paper_d
     assert kinds.count("kept") == 7 and kinds.count("moved") == 1 and kinds.count("infinite") == 3
     moved = next(z for z in res.zeros if z["kind"] == "moved")
     assert moved["exact"].real < 0 and moved["assigned"] == pytest.approx(-moved["exact"])
-    a, b = rayleigh(s)
+    a, b = s.rayleigh
     want = [p for w in assigned for p in pair_poles(w, a, b)]
     got = internal_dynamics(part, output_map(part, St)).poles
     assert_same_roots(got, want, 1e-7)
@@ -75,7 +74,7 @@ def test_the_infinite_zeros_sit_where_the_gain_meets_its_bound(paper_design):
     s, part, actual, lim, res, bound = _assign(paper_design)
     assert res.force_gain == pytest.approx(bound, rel=1e-9)
     assert res.force_gain == motion_gain(s, res.S_tilde)  # the gain of the map returned
-    assert res.w_infinite < lim.interval(*rayleigh(s))[1]
+    assert res.w_infinite < lim.interval(*s.rayleigh)[1]
     # the gain at the infinite zeros' w is the chain's own limit (s -> infinity, Eq. 6 with
     # the fictitious map): f = (S~ M^-1 B)^-1 eta~'' there
     fmap = output_map(part, res.S_tilde)

@@ -13,9 +13,8 @@ from workbench.solver.inverse.redefinition.zeros import (
     PoleLimits,
     exact_zeros,
     pair_poles,
-    rayleigh,
 )
-from workbench.solver.model.assembly import assemble
+from workbench.solver.model.assembly import assemble, rayleigh_fit
 
 
 def assert_same_roots(got, want, rtol):
@@ -55,12 +54,10 @@ def test_the_admissible_interval_is_the_set_of_admissible_real_w(alpha, beta, si
 
 def test_rayleigh_damping_is_recognised_and_only_it(paper_design):
     s = assemble(paper_design)
-    assert rayleigh(s) == pytest.approx((100.0, 1e-3))
-    from dataclasses import replace
-
+    assert s.rayleigh == pytest.approx((100.0, 1e-3))
     C = s.C.copy()
     C[0, 0] *= 1.5
-    assert rayleigh(replace(s, C=C)) is None
+    assert rayleigh_fit(s.M, C, s.K) is None
 
 
 def test_the_exact_zeros_are_the_transmission_zeros(paper_design):
@@ -69,7 +66,7 @@ def test_the_exact_zeros_are_the_transmission_zeros(paper_design):
     s = assemble(paper_design)
     part = partition(s)
     S = s.selection(paper_design.outputs)
-    a, b = rayleigh(s)
+    a, b = s.rayleigh
     lim = PoleLimits(30.0, 5e4, 0.3, 5e3)
     z = exact_zeros(s, part, S, a, b, lim)
     assert z.n_infinite == 3 and len(z.moved) == 1 and z.moved[0].real < 0
@@ -126,7 +123,7 @@ def test_the_moved_zeros_targets_are_their_mirrors_inside_the_interval(paper_des
     s = assemble(paper_design)
     part = partition(s)
     S = s.selection(paper_design.outputs)
-    a, b = rayleigh(s)
+    a, b = s.rayleigh
     lim = PoleLimits(30.0, 5e4, 0.3, 5e3)
     z = exact_zeros(s, part, S, a, b, lim, spread=3.0)
     lo, hi = z.interval

@@ -20,7 +20,7 @@ from .cache import RedefinitionCache, redefinition_key
 from .fallback import collocated_redefinition, drive_phasors, steady_chain
 from .redefine import force_gain, output_redefinition, translating_mass
 from .result import POLE_SAFETY, RK4_REAL_LIMIT, Redefinition, integrator_pole_bound, spillover
-from .zeros import PoleLimits, ZeroStructure, exact_zeros, pair_poles, pairs_poles, rayleigh
+from .zeros import PoleLimits, ZeroStructure, exact_zeros, pair_poles, pairs_poles
 
 __all__ = [
     "POLE_SAFETY",
@@ -42,7 +42,6 @@ __all__ = [
     "output_redefinition",
     "pair_poles",
     "pairs_poles",
-    "rayleigh",
     "redefinition_key",
     "spillover",
     "steady_chain",

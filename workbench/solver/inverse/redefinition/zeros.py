@@ -22,7 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg as sla
 
-from ...model.assembly import MechanicalSystem, rayleigh_fit
+from ...model.assembly import MechanicalSystem
 from ..partition import Partition
 
 __all__ = [
@@ -32,16 +32,9 @@ __all__ = [
     "mirror",
     "pair_poles",
     "pairs_poles",
-    "rayleigh",
 ]
 
 _INFINITE_TOL = 1e-9
-
-
-def rayleigh(system: MechanicalSystem, rtol: float = 1e-10):
-    """(alpha, beta) when C = alpha M + beta K to ``rtol`` (Eq. 1), else None (at the default
-    ``rtol`` the system's own field ``MechanicalSystem.rayleigh``)."""
-    return rayleigh_fit(system.M, system.C, system.K, rtol)
 
 
 def pair_poles(w, alpha: float, beta: float) -> np.ndarray:
