@@ -1,12 +1,13 @@
-"""The modal inversion's compiled loops (solver/inverse/modal_kernel.py) against numpy."""
+"""The modal inversion's compiled loops (solver/inverse/modal_kernel.py) against numpy, and each
+mode's recurrence against scipy's lsim."""
 
 import numpy as np
 
 from workbench.solver.inverse.modal_kernel import (
     harmonic_basis,
     modal_forces,
-    mode_scan,
-    pair_scan,
+    mode_steps,
+    pair_steps,
 )
 
 
@@ -37,25 +38,41 @@ def _loop(Phi, G0, G1, u):
     return np.array(out)
 
 
-def test_the_mode_scans_are_the_step_by_step_recurrences():
+def modes_from_rest(Phi, G0, G1, u, split=None):
+    """x, x' [K+1 x S] of the real modes (``Phi`` [S x 2 x 2]) or, for 4-state ``Phi``, of
+    the realified pairs (columns 2 s, 2 s + 1: Re, Im) from rest, driven by u [K+1 x m S]:
+    ``mode_steps`` or ``pair_steps`` over rows 1..K, in two calls split at ``split`` (the
+    state and the previous input carried from the first to the second)."""
+    K1 = u.shape[0]
+    xo, dxo = np.zeros((K1, u.shape[1])), np.zeros((K1, u.shape[1]))
+    up = u[0].copy()  # the kernels update it in place
+    pair = Phi.shape[1] == 4
+    x = np.zeros(4 * Phi.shape[0] if pair else Phi.shape[0])
+    dx = np.zeros(0 if pair else Phi.shape[0])
+    for a, b in ((1, split or K1), (split or K1, K1)):
+        if b > a:
+            args = (x, up) if pair else (x, dx, up)
+            (pair_steps if pair else mode_steps)(Phi, G0, G1, *args, u[a:b], xo[a:b], dxo[a:b])
+    return xo, dxo
+
+
+def test_the_mode_steps_are_the_step_by_step_recurrences():
     """Each mode (real: 2 states, one input; a pair: 4 states, two inputs) as the plain loop,
-    its states in the columns the caller gave (views of a wider array)."""
+    run in two pieces whose second continues the first's state."""
     rng = np.random.default_rng(4)
     K1, S, P = 400, 3, 2
     Phi = 0.3 * rng.normal(size=(S, 2, 2))
     G0, G1 = rng.normal(size=(S, 2)), rng.normal(size=(S, 2))
     u = rng.normal(size=(K1, S))
-    X = np.full((K1, 3 * S), np.nan)
-    mode_scan(Phi, G0, G1, u, X[:, :S], X[:, 2 * S :])
+    x, dx = modes_from_rest(Phi, G0, G1, u, split=137)
     for s in range(S):
         want = _loop(Phi[s], G0[s][:, None], G1[s][:, None], u[:, s : s + 1])
-        np.testing.assert_allclose(X[:, s], want[:, 0], rtol=1e-13, atol=1e-13)
-        np.testing.assert_allclose(X[:, 2 * S + s], want[:, 1], rtol=1e-13, atol=1e-13)
+        np.testing.assert_allclose(x[:, s], want[:, 0], rtol=1e-13, atol=1e-13)
+        np.testing.assert_allclose(dx[:, s], want[:, 1], rtol=1e-13, atol=1e-13)
     Phi4 = 0.25 * rng.normal(size=(P, 4, 4))
     H0, H1 = rng.normal(size=(P, 4, 2)), rng.normal(size=(P, 4, 2))
     v = rng.normal(size=(K1, 2 * P))
-    xo, dxo = np.empty((K1, 2 * P)), np.empty((K1, 2 * P))
-    pair_scan(Phi4, H0, H1, v, xo, dxo)
+    xo, dxo = modes_from_rest(Phi4, H0, H1, v, split=250)
     for s in range(P):
         want = _loop(Phi4[s], H0[s], H1[s], v[:, 2 * s : 2 * s + 2])
         got = np.stack([xo[:, 2 * s], dxo[:, 2 * s], xo[:, 2 * s + 1], dxo[:, 2 * s + 1]], axis=1)
@@ -109,3 +126,51 @@ def test_the_modal_forces_are_the_series_the_modes_and_their_map_in_turn():
     f2 = np.empty((n, na))
     modal_forces(t, omega, nh, extra, pieces, Phi, G0, G1, Rx, f2, 1000)  # one chunk a piece
     np.testing.assert_allclose(f2, f, rtol=0, atol=1e-12 * np.abs(f).max())
+
+
+def _mode_states(w, u, alpha, beta, h):
+    """x, x' of the modes x'' + (alpha + beta w) x' + w x = u from rest as the inversion runs
+    them (``motion._mode_discretizations``, the kernels' recurrences): ``w`` [S] real, or
+    complex with the state realified; ``u`` [S x len(t) x m] (m = 1 real, 2 the real and
+    imaginary parts).  Returns x, x' [S x len(t)], or for complex w [2 x S x len(t)] each."""
+    from workbench.solver.pipeline.motion import _mode_discretizations
+
+    S, K1, m = u.shape
+    if m == 1:
+        Phi, G0, G1 = _mode_discretizations(np.asarray(w, float), [], alpha, beta, h)
+        x, dx = modes_from_rest(Phi[0], G0[0], G1[0], np.ascontiguousarray(u[:, :, 0].T))
+        return x.T, dx.T
+    Phi, G0, G1 = _mode_discretizations([], np.asarray(w, complex), alpha, beta, h)
+    U = np.ascontiguousarray(u.transpose(1, 0, 2).reshape(K1, 2 * S))
+    x, dx = modes_from_rest(Phi[1], G0[1], G1[1], U)
+    x, dx = x.reshape(K1, S, 2), dx.reshape(K1, S, 2)
+    return x.transpose(2, 1, 0), dx.transpose(2, 1, 0)
+
+
+def test_each_mode_is_integrated_like_a_continuous_second_order_system():
+    """The modal deviation's per-mode recurrences against scipy's lsim of the same
+    x'' + (alpha + beta w) x' + w x = u, for real and complex w (first-order hold)."""
+    from scipy.signal import lsim
+
+    alpha, beta, h = 2.0, 1e-4, 1e-4
+    t = np.arange(3001) * h
+    u = np.sin(2 * np.pi * 40 * t) + 0.3 * t / t[-1]
+    w_real = np.array([3e3, 4e5])
+    x, dx = _mode_states(w_real, np.stack([u, -2 * u])[:, :, None], alpha, beta, h)
+    for s, (wj, g) in enumerate(zip(w_real, (1.0, -2.0), strict=True)):
+        A = np.array([[0.0, 1.0], [-wj, -(alpha + beta * wj)]])
+        _, _, ref = lsim((A, [[0.0], [1.0]], np.eye(2), [[0.0], [0.0]]), g * u, t)
+        scale = np.abs(ref).max(axis=0)
+        assert np.abs(x[s] - ref[:, 0]).max() <= 1e-9 * scale[0]
+        assert np.abs(dx[s] - ref[:, 1]).max() <= 1e-9 * scale[1]
+    # a complex w: x + j y with the real and imaginary parts of u as inputs, against lsim of
+    # the realified 4-state system
+    wc = np.array([2e4 + 5e3j])
+    uc = np.stack([u, 0.5 * u[::-1]], axis=1)[None]
+    X, dX = _mode_states(wc, uc, alpha, beta, h)
+    Ac = np.array([[0.0, 1.0], [-wc[0], -(alpha + beta * wc[0])]])
+    A4 = np.block([[Ac.real, -Ac.imag], [Ac.imag, Ac.real]])
+    B4 = np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 0.0], [0.0, 1.0]])
+    _, _, ref = lsim((A4, B4, np.eye(4), np.zeros((4, 2))), uc[0], t)
+    got = np.stack([X[0, 0], dX[0, 0], X[1, 0], dX[1, 0]], axis=1)
+    assert np.abs(got - ref).max() <= 1e-9 * np.abs(ref).max()

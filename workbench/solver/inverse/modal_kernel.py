@@ -3,15 +3,15 @@
 * ``harmonic_basis``: the columns w_q(t) cos(k w_F t), w_q(t) sin(k w_F t), k = 0..K, of the
   exact periodic motion's series (``motion.motion_drive``), e^{j k w_F t} by the recurrence
   e^{j k w_F t} = e^{j (k-1) w_F t} e^{j w_F t} (one cosine and sine a sample);
-* ``mode_scan``, ``pair_scan``: the per-mode recurrences x_{k+1} = Phi_s x_k + G0_s u_k +
+* ``mode_steps``, ``pair_steps``: the per-mode recurrences x_{k+1} = Phi_s x_k + G0_s u_k +
   G1_s u_{k+1} of the assigned kernel's modes (Eq. 9 in modal form, each mode exactly
   discretized with its input held linearly), 2 states a real mode, 4 a complex pair
-  realified, all from rest;
+  realified, continued from a given state;
 * ``modal_forces``: the inversion's chain chunk by chunk, every intermediate in cache: the
   series' basis (``chunk_basis``: ``harmonic_basis`` one column a sample, e^{j w_F t} of a
   chunk's samples from its first one's by the angle sum with a table of e^{j w_F i h}), its
-  product with the piece's map, the modes' recurrences carried across the chunks
-  (``mode_steps``, ``pair_steps``) and the forces' product with the modes' states.
+  product with the piece's map, the modes' recurrences carried across the chunks and the
+  forces' product with the modes' states.
 
 Compiled with numba for one signature each (``cache=True``: the machine code is kept beside
 this file and loaded by later processes; ``scripts/setup.sh`` compiles it once); the solver
@@ -60,61 +60,6 @@ def harmonic_basis(c1, s1, weights, nh, extra, out):
                 out[i, o + nh + k] = w * ci[k]
 
 
-@jit(_A3, _A2, _A2, _A2, _A2, _A2)
-def mode_scan(Phi, G0, G1, u, xo, dxo):
-    """Real modes' recurrences from rest: xo[k, s], dxo[k, s] = x_s(k), x_s'(k).
-
-    Phi [S x 2 x 2], G0, G1 [S x 2] (the input held linearly), u [K+1 x S] the inputs,
-    xo, dxo [K+1 x S], written.  Step by step over all modes (independent chains side by
-    side, each sample's row written once)."""
-    K1 = u.shape[0]
-    S = Phi.shape[0]
-    x0 = np.zeros(S)
-    x1 = np.zeros(S)
-    for s in range(S):
-        xo[0, s] = 0.0
-        dxo[0, s] = 0.0
-    for k in range(K1 - 1):
-        for s in range(S):
-            uk, un = u[k, s], u[k + 1, s]
-            y0 = Phi[s, 0, 0] * x0[s] + Phi[s, 0, 1] * x1[s] + (G0[s, 0] * uk + G1[s, 0] * un)
-            y1 = Phi[s, 1, 0] * x0[s] + Phi[s, 1, 1] * x1[s] + (G0[s, 1] * uk + G1[s, 1] * un)
-            x0[s] = y0
-            x1[s] = y1
-            xo[k + 1, s] = y0
-            dxo[k + 1, s] = y1
-
-
-@jit(_A3, _A3, _A3, _A2, _A2, _A2)
-def pair_scan(Phi, G0, G1, u, xo, dxo):
-    """Complex pairs' realified recurrences from rest (state [Re x, Re x', Im x, Im x'],
-    inputs [Re u, Im u]): xo[k, 2 s], xo[k, 2 s + 1] = Re, Im x_s(k); dxo likewise x_s'.
-
-    Phi [S x 4 x 4], G0, G1 [S x 4 x 2], u [K+1 x 2 S] (pair s: columns 2 s, 2 s + 1),
-    xo, dxo [K+1 x 2 S], written."""
-    K1 = u.shape[0]
-    x = np.zeros(4)
-    y = np.zeros(4)
-    for s in range(Phi.shape[0]):
-        x[:] = 0.0
-        for c in range(2):
-            xo[0, 2 * s + c] = 0.0
-            dxo[0, 2 * s + c] = 0.0
-        for k in range(K1 - 1):
-            u0, u1 = u[k, 2 * s], u[k, 2 * s + 1]
-            v0, v1 = u[k + 1, 2 * s], u[k + 1, 2 * s + 1]
-            for a in range(4):
-                acc = 0.0
-                for b in range(4):
-                    acc += Phi[s, a, b] * x[b]
-                acc += G0[s, a, 0] * u0 + G0[s, a, 1] * u1 + G1[s, a, 0] * v0 + G1[s, a, 1] * v1
-                y[a] = acc
-            for a in range(4):
-                x[a] = y[a]
-            xo[k + 1, 2 * s], xo[k + 1, 2 * s + 1] = y[0], y[2]
-            dxo[k + 1, 2 * s], dxo[k + 1, 2 * s + 1] = y[1], y[3]
-
-
 @jit(numba.float64, numba.float64, _C1, _C1, numba.int64, _A2, _A2, _C2)
 def chunk_basis(cb, sb, ct, st, nh, weights, extra, out):
     """``harmonic_basis`` transposed, one column a sample: out [e + 2 Q nh x n] holds the
@@ -157,8 +102,7 @@ def chunk_basis(cb, sb, ct, st, nh, weights, extra, out):
 def mode_steps(Phi, G0, G1, x, dx, up, u, xo, dxo):
     """Real modes' recurrences over the rows of ``u`` [n x S], continuing from the state x, dx
     [S] with the previous input ``up`` [S] (all three updated to the last row): xo[k], dxo[k]
-    the states at row k, x_{k} = Phi_s x_{k-1} + G0_s u_{k-1} + G1_s u_k (``mode_scan``'s
-    step)."""
+    the states at row k, x_{k} = Phi_s x_{k-1} + G0_s u_{k-1} + G1_s u_k."""
     n, S = u.shape
     for k in range(n):
         for s in range(S):
@@ -174,7 +118,8 @@ def mode_steps(Phi, G0, G1, x, dx, up, u, xo, dxo):
 
 @jit(_A3, _A3, _A3, _C1, _C1, _A2, _A2, _A2)
 def pair_steps(Phi, G0, G1, x, up, u, xo, dxo):
-    """Complex pairs' realified recurrences (``pair_scan``'s step) over the rows of ``u``
+    """Complex pairs' realified recurrences (state [Re x, Re x', Im x, Im x'], inputs
+    [Re u, Im u]) over the rows of ``u``
     [n x 2 S], continuing from the states x [4 S] (pair s: [Re x, Re x', Im x, Im x'] at
     4 s..4 s + 3) with the previous inputs ``up`` [2 S] (both updated to the last row)."""
     n = u.shape[0]

@@ -343,30 +343,6 @@ def _mode_discretizations(w_real, w_pairs, alpha: float, beta: float, h: float):
     return (Pr, Pp), (G0r[:, :, 0], G0p), (G1r[:, :, 0], G1p)
 
 
-def _mode_states(w, u, alpha, beta, h):
-    """x, x' of the modes x'' + (alpha + beta w) x' + w x = u from rest, each mode exactly
-    discretized (first-order hold) and run as its own recurrence (``modal_kernel``).
-
-    ``w`` [S] real, or complex with the state realified; ``u`` [S x len(t) x m] (m = 1
-    real, 2 the real and imaginary parts).  Returns x, x' [S x len(t)], or for complex w
-    [2 x S x len(t)] each (real, imaginary)."""
-    from ..inverse.modal_kernel import mode_scan, pair_scan
-
-    S, K1, m = u.shape
-    if m == 1:
-        Phi, G0, G1 = _mode_discretizations(np.asarray(w, float), [], alpha, beta, h)
-        U = np.ascontiguousarray(u[:, :, 0].T)
-        x, dx = np.empty_like(U), np.empty_like(U)
-        mode_scan(Phi[0], G0[0], G1[0], U, x, dx)
-        return x.T, dx.T
-    Phi, G0, G1 = _mode_discretizations([], np.asarray(w, complex), alpha, beta, h)
-    U = np.ascontiguousarray(u.transpose(1, 0, 2).reshape(K1, 2 * S))
-    x, dx = np.empty_like(U), np.empty_like(U)
-    pair_scan(Phi[1], G0[1], G1[1], U, x, dx)
-    x, dx = x.reshape(K1, S, 2), dx.reshape(K1, S, 2)
-    return x.transpose(2, 1, 0), dx.transpose(2, 1, 0)
-
-
 # d^j z*/ds^j, j = 1..ENVELOPE_TERMS, in the soft start's motion (``motion_drive``): one term
 # (the higher envelope derivatives jump at both ends of the quintic ramp, and their finite
 # differences are rougher)
