@@ -61,5 +61,12 @@ def test_the_exact_motions_at_shifted_harmonics_are_each_exact_inverse(paper_sol
     S = r.output_map.S
     s, zs = exact_motions(r.system, S, r.reference.omega, orders, E, [-1j, 0.0, 2j])
     assert np.array_equal(s, harmonic_s(r.reference.omega, orders))
+    M, C, K, B = r.system.M, r.system.C, r.system.K, r.system.B
     for d, z in zip([-1j, 0.0, 2j], zs, strict=True):
-        assert np.array_equal(z, exact_inverse(r.system, S, s + d, E)[1])
+        # at s + d: the imposed outputs are E, and Eq. 1 holds with forces in range B
+        np.testing.assert_allclose(z @ S.T, E, rtol=0, atol=1e-12 * np.abs(E).max())
+        for k, sk in enumerate(s + d):
+            r_k = (sk**2 * M + sk * C + K) @ z[k]
+            f_k = np.linalg.lstsq(B, r_k, rcond=None)[0]
+            assert np.linalg.norm(r_k - B @ f_k) <= 1e-9 * np.linalg.norm(r_k)
+    assert not np.allclose(zs[0], zs[1]) and not np.allclose(zs[1], zs[2])  # shifted

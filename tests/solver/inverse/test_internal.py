@@ -70,7 +70,14 @@ def test_the_outputs_dynamics_are_eq_7_and_the_zeros_with_their_directions(paper
     part = partition(s)
     omap = output_map(part, s.selection(paper_design.outputs))
     exact, z, W = output_dynamics(s, part, omap)
-    assert np.array_equal(exact.poles, internal_dynamics(part, omap).poles)
-    z0, W0 = transmission_zeros(s, omap.S, directions=True)
-    assert np.array_equal(z, z0) and np.array_equal(W, W0)
-    assert np.array_equal(z, transmission_zeros(s, omap.S))  # the same eigenvalues either way
+    assert match(exact.poles, z) < 1e-6  # Eq. 7's poles are the zeros
+    assert np.allclose(np.linalg.norm(W, axis=0), 1.0, rtol=0, atol=1e-12)
+    # each direction w_k annihilates G(z_k) = S P(z_k)^-1 B where G loses rank there (the
+    # -1/beta of the infinite zeros is no rank drop of G)
+    dropped = 0
+    for zk, wk in zip(z, W.T, strict=True):
+        G = omap.S @ np.linalg.solve(zk**2 * s.M + zk * s.C + s.K, s.B)
+        if np.linalg.svd(G, compute_uv=False)[-1] < 1e-5 * np.linalg.norm(G):
+            dropped += 1
+            assert np.linalg.norm(wk.conj() @ G) <= 1e-4 * np.linalg.norm(G), zk
+    assert dropped == len(z) - exact.n_infinite
