@@ -72,10 +72,11 @@ class Harmonics:
 @dataclass(frozen=True)
 class Sampled:
     """One solve's reference, computed once (``Reference.sample``): the desired motion of
-    ``labels`` on the run's grid ``t``, ``z``, ``dz``, ``ddz`` [len(labels) x len(t)] (rows
-    ``rows[label]``), the commanded shape ``h`` = (h, h', h'') there, their ``gains``, the
-    shape's Fourier coefficients ``coefficients`` c_0..c_K, the phasors [K + 1 x
-    len(labels)] of orders 0..K (Eq. 11), ``tolerance_harmonics``, the harmonics whose
+    ``labels`` on the run's grid ``t``, ``z`` [len(labels) x len(t)] (rows ``rows[label]``;
+    its derivatives are ``gains`` times h' and h''), the commanded shape ``h`` = (h, h', h'')
+    there, their ``gains``, the shape's Fourier coefficients ``coefficients`` c_0..c_K, the
+    phasors [K + 1 x len(labels)] of orders 0..K (Eq. 11), ``tolerance_harmonics``, the
+    harmonics whose
     omitted tail meets the tolerance asked for (``Reference.tolerance_harmonics``), and
     ``shape_samples``, the commanded shape h at the further times asked for (None when none
     were)."""
@@ -84,8 +85,6 @@ class Sampled:
     rows: dict
     t: np.ndarray
     z: np.ndarray
-    dz: np.ndarray
-    ddz: np.ndarray
     h: tuple
     gains: np.ndarray
     coefficients: np.ndarray
@@ -450,14 +449,11 @@ class Reference:
         orders = np.arange(K + 1)
         g = self.gains(labels)
         h, dh, ddh = self.shape(t)
-        gc = g[:, None]  # as ``desired``
         return Sampled(
             labels=labels,
             rows={lab: i for i, lab in enumerate(labels)},
             t=np.asarray(t, float),
-            z=gc * h[None, :],
-            dz=gc * dh[None, :],
-            ddz=gc * ddh[None, :],
+            z=g[:, None] * h[None, :],  # as ``desired``
             h=(h, dh, ddh),
             gains=g,
             coefficients=self.shape_coefficients(K),
