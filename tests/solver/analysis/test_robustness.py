@@ -76,7 +76,7 @@ def test_zero_tolerance_reproduces_the_nominal_solve(drives, paper_study):
         got = doc[which]["metrics"]
         assert set(got) == set(expected)
         for key, v in expected.items():
-            # every sample the same plant (to the bit), simulated lifted: the nominal run's
+            # every sample the same plant (to the bit), simulated in its modes: the nominal run's
             # figures to round-off
             q = got[key]
             assert q["min"] == q["max"], key
@@ -145,7 +145,7 @@ def test_one_sample_recomputed_alone_gives_the_same_figures(drives, paper_design
         ("max_xt", m.errors["xt"]["max"]),
     ):
         assert got[key] == pytest.approx(want, rel=1e-10, abs=0), key
-    # and the plant's own design path gives the same figures (lifted: to round-off)
+    # and the plant's own design path gives the same figures (to round-off)
     want = {
         **dict(m.summary),
         **{

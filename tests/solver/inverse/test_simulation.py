@@ -1,5 +1,7 @@
 """The run of Eq. 1: RK4 against exact on the paper's feeder, the lifted and stacked plants."""
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 from numpy.testing import assert_allclose
@@ -97,6 +99,47 @@ def test_the_lifted_simulation_equals_the_step_by_step_loop_on_the_paper_feeder(
         assert np.all(np.abs(a - b).max(axis=0) <= 1e-9 * np.abs(b).max(axis=0))
 
 
+@pytest.mark.parametrize("integrator", ["rk4", "exact"])
+@pytest.mark.parametrize("hold", ["foh", "zoh"])
+def test_the_modal_simulation_equals_the_step_by_step_loop_on_the_paper_feeder(
+    paper_design, integrator, hold
+):
+    """Eq. 1 in the plant's own modes against the plain recurrence of the full state, step by
+    step, over more than one of the modal run's chunks (and not a multiple of one)."""
+    s = assemble(paper_design)
+    t = np.arange(5004) * 1e-5
+    f = _forces(t)
+    got = simulate(s, f, 1e-5, integrator, hold, method="modal")
+    ref = simulate(s, f, 1e-5, integrator, hold, method="loop")
+    assert got.integrator == ref.integrator
+    for a, b in ((got.z, ref.z), (got.zdot, ref.zdot)):
+        assert_allclose(a, b, rtol=0, atol=1e-12 * np.abs(b).max())
+        assert np.all(np.abs(a - b).max(axis=0) <= 1e-9 * np.abs(b).max(axis=0))
+
+
+def test_a_plant_without_classical_damping_is_simulated_block_lifted(paper_design):
+    """Damping that couples the modes (V^T C V not diagonal) has no modal form: ``"modal"``
+    runs the block-lifted recurrence instead, still the loop's states."""
+    s0 = assemble(paper_design)
+    from workbench.solver.inverse.simulation import ModalPlant
+
+    C = s0.C.copy()
+    C[0, 0] += 0.05 * abs(C[0, 0])  # a dashpot on one coordinate alone
+    s = replace(s0, C=C)
+    assert ModalPlant.of(s.M, s.C, s.K, s.B, 1e-5) is None
+    assert ModalPlant.of(s0.M, s0.C, s0.K, s0.B, 1e-5) is not None
+    f = _forces(np.arange(3001) * 1e-5)
+    got = simulate(s, f, 1e-5, "exact", method="modal")
+    assert np.array_equal(got.z, simulate(s, f, 1e-5, "exact", method="lifted").z)
+    ref = simulate(s, f, 1e-5, "exact", method="loop")
+    assert_allclose(got.z, ref.z, rtol=0, atol=1e-12 * np.abs(ref.z).max())
+    # the dashpot changes the motion by more than round-off
+    assert (
+        np.abs(got.z - simulate(s0, f, 1e-5, "exact", method="modal").z).max()
+        > 1e-6 * np.abs(ref.z).max()
+    )
+
+
 @pytest.mark.parametrize("make", ["rk4", "exact"])
 def test_the_lifted_recurrence_equals_the_loop_on_a_random_stable_system(make):
     """A random stable system, a start off rest, a subset of the states, several block
@@ -128,7 +171,7 @@ def test_positions_are_the_simulations_columns_to_the_bit(paper_design):
     f = _forces(t)
     labels = ["y1", "phi3", "xt", "y5"]
     for integrator in ("rk4", "exact"):
-        full = simulate(s, f, 1e-5, integrator, method="lifted").z[
+        full = simulate(s, f, 1e-5, integrator, method="modal").z[
             :, [s.index(lab) for lab in labels]
         ]
         assert np.array_equal(simulate_positions(s, f, 1e-5, labels, integrator), full)
@@ -166,6 +209,6 @@ def test_a_stack_of_plants_gives_each_plants_own_simulation_to_the_bit(paper_des
         stack["M"][1:2], stack["C"][1:2], stack["K"][1:2], plants[0].B, f, 1e-5, cols, integrator
     )
     for s, p in enumerate(plants):
-        assert np.array_equal(Z[s], simulate(p, f, 1e-5, integrator, method="lifted").z[:, cols])
+        assert np.array_equal(Z[s], simulate(p, f, 1e-5, integrator, method="modal").z[:, cols])
     assert np.array_equal(alone[0], Z[1])
     assert not np.array_equal(Z[0], Z[1])

@@ -191,3 +191,26 @@ def modal_forces(t, omega, nh, extra, pieces, Phi, G0, G1, Rx, f, chunk, x_out=N
             f[c0:c1] += y[:, nu:]
             if x_out is not None:
                 x_out[c0:c1] = xs[:, :nu]
+
+
+def modal_response(Phi, G0, G1, BmT, VT, VTd, f, z, zdot, chunk) -> None:
+    """Eq. 1 in the plant's own modes from rest (``simulation.ModalPlant``), chunk by chunk,
+    every intermediate in cache: the modal inputs u = f @ ``BmT`` [m x S], each real mode's
+    recurrence (``mode_steps``; Phi [S x 2 x 2], G0, G1 [S x 2]) carried across the chunks,
+    then z = q @ ``VT`` and z' = q' @ ``VTd`` ([S x p], [S x p']) written into ``z`` and
+    ``zdot`` [K+1 x p], [K+1 x p']."""
+    n, S = len(f), BmT.shape[1]
+    rows = min(chunk, n)
+    U, Q, D = (np.empty((rows, S)) for _ in range(3))
+    x, dx, up = np.zeros(S), np.zeros(S), np.zeros(S)
+    for c0 in range(0, n, chunk):
+        c1 = min(c0 + chunk, n)
+        u, q, d = U[: c1 - c0], Q[: c1 - c0], D[: c1 - c0]
+        np.matmul(f[c0:c1], BmT, out=u)
+        k0 = 0
+        if c0 == 0:  # from rest, u_0 the first step's start
+            q[0], d[0], up[:] = 0.0, 0.0, u[0]
+            k0 = 1
+        mode_steps(Phi, G0, G1, x, dx, up, u[k0:], q[k0:], d[k0:])
+        np.matmul(q, VT, out=z[c0:c1])
+        np.matmul(d, VTd, out=zdot[c0:c1])

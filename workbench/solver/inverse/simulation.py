@@ -1,6 +1,12 @@
-"""The verification run of Eq. 1 from rest: one plant, or many block-lifted at once.
+"""The verification run of Eq. 1 from rest: one plant, or many at once.
 
 The integrators and the recurrences are ``discretization``'s.
+
+A plant with classical damping (V^T C V diagonal for the mass-normalized modes K V = M V W,
+as ``assemble``'s C = alpha M + beta K) is run in its own modes (``ModalPlant``): each mode
+q_s'' + c_s q_s' + w_s q_s = (V^T B f)_s is discretized as Eq. 1 is (RK4's polynomial and
+the exact exponential both commute with the change of basis x = diag(V, V) [q, q']), run as
+its own recurrence, and z = V q, z' = V q'.
 
 The plants of a robustness study (``simulate_many_positions``, and ``simulate`` with
 ``method="lifted"``) are block-lifted (``LiftedResponse``): with blocks of
@@ -20,7 +26,73 @@ import numpy as np
 from ..model.assembly import MechanicalSystem
 from .discretization import _scan_many, exact_discretization_stacks, run_recurrence
 
-__all__ = ["LiftedResponse", "SimulationResult", "lifted_plant", "simulate", "simulate_positions"]
+__all__ = [
+    "LiftedResponse",
+    "ModalPlant",
+    "SimulationResult",
+    "lifted_plant",
+    "simulate",
+    "simulate_positions",
+]
+
+# classical damping: V^T C V diagonal to round-off of its largest entry (else block-lifted)
+_CLASSICAL = 1e-12
+# samples of the modal run evaluated together (its intermediates kept in cache)
+_MODAL_CHUNK = 2048
+
+
+@dataclass(frozen=True)
+class ModalPlant:
+    """Eq. 1 of one plant in its own modes, discretized: Phi [S x 2 x 2], G0, G1 [S x 2] of
+    each mode's recurrence (state [q_s, q_s']), ``BmT`` = (V^T B)^T [m x S] and the mass-
+    normalized mode shapes V [N x S]. Built by :meth:`of`; :meth:`states` runs any forces."""
+
+    Phi: np.ndarray
+    G0: np.ndarray
+    G1: np.ndarray
+    BmT: np.ndarray
+    V: np.ndarray
+    name: str
+
+    @classmethod
+    def of(cls, M, C, K, B, ts: float, integrator: str = "rk4", hold: str = "foh"):
+        """The modal form of Eq. 1 (M, C, K [N x N], B [N x N_A]), or None when the damping is
+        not classical (V^T C V not diagonal to round-off: the modes would couple)."""
+        import scipy.linalg as sla
+
+        w, V = sla.eigh(K, M)
+        D = V.T @ C @ V
+        c = np.diag(D).copy()
+        scale = np.abs(D).max()
+        if np.abs(D - np.diag(c)).max() > _CLASSICAL * scale:
+            return None
+        S = len(w)
+        one = np.ones((S, 1, 1))
+        Phi, G0, G1, name = plant_discretizations(
+            one, c[:, None, None], w[:, None, None], one, ts, integrator, hold
+        )
+        return cls(
+            Phi=np.ascontiguousarray(Phi),
+            G0=np.ascontiguousarray(G0[:, :, 0]),
+            G1=np.ascontiguousarray(G1[:, :, 0]),
+            BmT=np.ascontiguousarray((V.T @ B).T),
+            V=V,
+            name=name,
+        )
+
+    def states(self, f: np.ndarray, columns=None, velocities: bool = True):
+        """z and z' [K+1 x p] (the coordinates ``columns``, all by default) under the forces
+        f [K+1 x N_A] from rest; z' is [K+1 x 0] without ``velocities``."""
+        from .modal_kernel import modal_response
+
+        V = self.V if columns is None else self.V[np.asarray(columns, int)]
+        VT = np.ascontiguousarray(V.T)
+        f = np.ascontiguousarray(f, dtype=float)
+        z = np.empty((len(f), VT.shape[1]))
+        zdot = np.empty((len(f), VT.shape[1] if velocities else 0))
+        VTd = VT if velocities else VT[:, :0]
+        modal_response(self.Phi, self.G0, self.G1, self.BmT, VT, VTd, f, z, zdot, _MODAL_CHUNK)
+        return z, zdot
 
 
 @dataclass(frozen=True)
@@ -267,7 +339,8 @@ def simulate_positions(
         Those columns of ``simulate(...).z``.
     """
     cols = [system.index(lab) for lab in labels]
-    return lifted_plant(system, ts, integrator, hold, cols).states(f)[0]
+    M, C, K, B = _stack(system)
+    return simulate_many_positions(M, C, K, B[0], f, ts, cols, integrator, hold)[0]
 
 
 def simulate_many_positions(
@@ -296,8 +369,19 @@ def simulate_many_positions(
     ndarray [S x K+1 x len(columns)]
         Plant s's coordinates, those of ``simulate`` of that plant alone.
     """
-    Phi, G0, G1, _ = plant_discretizations(M, C, K, B, ts, integrator, hold)
-    return LiftedResponse.of(Phi, G0, G1, 8, columns).states(f)
+    M, C, K = (np.asarray(X, float) for X in (M, C, K))
+    B = np.broadcast_to(np.asarray(B, float), (M.shape[0], M.shape[1], np.shape(B)[-1]))
+    out = np.empty((M.shape[0], len(f), len(columns)))
+    for s in range(M.shape[0]):  # each plant alone: its figures whatever else is sampled
+        modal = ModalPlant.of(M[s], C[s], K[s], B[s], ts, integrator, hold)
+        if modal is not None:
+            out[s] = modal.states(f, columns, velocities=False)[0]
+        else:
+            Phi, G0, G1, _ = plant_discretizations(
+                M[s : s + 1], C[s : s + 1], K[s : s + 1], B[s : s + 1], ts, integrator, hold
+            )
+            out[s] = LiftedResponse.of(Phi, G0, G1, 8, columns).states(f)[0]
+    return out
 
 
 def simulate(
@@ -323,6 +407,7 @@ def simulate(
     hold : {"foh", "zoh"}
         Between samples the forces are held linearly or constant.
     method : str
+        ``"modal"`` (``ModalPlant``, for classical damping; otherwise ``"lifted"``),
         ``"lifted"`` (``LiftedResponse``: the same states to round-off, about twice as fast) or
         one of ``run_recurrence``'s: ``"blocked"`` (the default, the shipped results' rounding:
         the least-squares yardstick amplifies a change of it to 1e-5 of its figures) or
@@ -334,6 +419,13 @@ def simulate(
         t, z and z' [K+1 x N].
     """
     f = np.asarray(f, float)
+    if method == "modal":
+        modal = ModalPlant.of(system.M, system.C, system.K, system.B, ts, integrator, hold)
+        if modal is not None:
+            z, zdot = modal.states(f)
+            t = np.arange(len(f)) * ts
+            return SimulationResult(t=t, z=z, zdot=zdot, integrator=modal.name)
+        method = "lifted"
     Phi, G0, G1, name = plant_discretizations(*_stack(system), ts, integrator, hold)
     if method == "lifted":
         x = LiftedResponse.of(Phi, G0, G1).states(f)[0]

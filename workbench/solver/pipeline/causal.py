@@ -32,7 +32,7 @@ from ..model.design import FeederDesign
 from ..model.reference import Reference
 from .alternatives import alternatives, redefine, run_relative
 from .executor import Spawn
-from .motion import _sim_method, motion_inversion
+from .motion import motion_inversion
 from .plant import Plant
 from .verification import SolveResult, chain_figures, rk4_stable
 
@@ -205,9 +205,7 @@ def solve_causal(
     if not np.all(np.isfinite(inv.f)):
         return result(False, "the inversion produced non-finite forces")
     parts["inversion"] = inv
-    simres = simulate(
-        system, inv.f, h, integrator=integrator, hold=sim.hold, method=_sim_method(system)
-    )
+    simres = simulate(system, inv.f, h, integrator=integrator, hold=sim.hold, method="modal")
     t3 = time.perf_counter()
     timings["simulation_s"] = t3 - t2
     parts["simulation"] = simres
@@ -303,7 +301,7 @@ def _judge(run: Run, verified_first, bound: float, progress=None, spawn: Spawn |
             h,
             integrator=run.integrator,
             hold=sim.hold,
-            method=_sim_method(system),
+            method="modal",
         )
         if not np.all(np.isfinite(sim_b.z)):
             return None

@@ -97,12 +97,6 @@ def motion_inversion(
     return replace(dev, f=dev.f + fd.T, z_planned=zp, q_A=zp @ QA, q_U=zp @ QU)
 
 
-def _sim_method(system) -> str:
-    """The verification's recurrence: block-lifted (``simulate``'s ``"lifted"``, the same
-    states as the step-by-step scan to round-off, and the robustness samples' own method)."""
-    return "lifted"
-
-
 class PlannedLater(Inversion):
     """An ``Inversion`` whose planned motion (``z_planned``, ``q_A``, ``q_U``) is evaluated
     when first read (``_planned_motion``, from the arrays kept in ``planned``): the forces and
