@@ -65,6 +65,10 @@ def test_zero_tolerance_reproduces_the_nominal_solve(drives, paper_study):
     doc, _ = robustness(drives, {"stiffness": 0.0, "mass": 0.0, "damping": 0.0}, samples=2, seed=5)
     for which, res in (("original", paper_study.original), ("modified", paper_study.modified)):
         m = res.metrics
+        # the samples run block-lifted and the solve's verification in modes: both the loop's
+        # states to round-off of the motion (the desired amplitude), which is what an error
+        # figure far smaller than the motion (e_eta) can differ by
+        amplitude = np.abs(res.reference.gains(res.design.outputs)).max()
         expected = {
             **m.summary,
             **{
@@ -76,11 +80,10 @@ def test_zero_tolerance_reproduces_the_nominal_solve(drives, paper_study):
         got = doc[which]["metrics"]
         assert set(got) == set(expected)
         for key, v in expected.items():
-            # every sample the same plant (to the bit), simulated in its modes: the nominal run's
-            # figures to round-off
+            # every sample the same plant (to the bit): the nominal run's figures to round-off
             q = got[key]
             assert q["min"] == q["max"], key
-            assert q["p50"] == pytest.approx(v, rel=1e-10, abs=0), key
+            assert q["p50"] == pytest.approx(v, rel=1e-10, abs=1e-12 * amplitude), key
     assert doc["failed"] == []
 
 

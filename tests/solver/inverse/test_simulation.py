@@ -171,7 +171,7 @@ def test_positions_are_the_simulations_columns_to_the_bit(paper_design):
     f = _forces(t)
     labels = ["y1", "phi3", "xt", "y5"]
     for integrator in ("rk4", "exact"):
-        full = simulate(s, f, 1e-5, integrator, method="modal").z[
+        full = simulate(s, f, 1e-5, integrator, method="lifted").z[
             :, [s.index(lab) for lab in labels]
         ]
         assert np.array_equal(simulate_positions(s, f, 1e-5, labels, integrator), full)
@@ -209,6 +209,6 @@ def test_a_stack_of_plants_gives_each_plants_own_simulation_to_the_bit(paper_des
         stack["M"][1:2], stack["C"][1:2], stack["K"][1:2], plants[0].B, f, 1e-5, cols, integrator
     )
     for s, p in enumerate(plants):
-        assert np.array_equal(Z[s], simulate(p, f, 1e-5, integrator, method="modal").z[:, cols])
+        assert np.array_equal(Z[s], simulate(p, f, 1e-5, integrator, method="lifted").z[:, cols])
     assert np.array_equal(alone[0], Z[1])
     assert not np.array_equal(Z[0], Z[1])

@@ -8,7 +8,7 @@ alpha, beta), re-assembles M, C, K (``assembly``), drives the perturbed plant wi
 nominal design's forces (the open-loop case: nothing is re-identified), re-simulates Eq. 1
 (``simulation``, the nominal run's integrator and step) and computes the Table-2 figures
 with the same ``metrics`` code as the nominal solve.  A batch builds its plants' matrices in
-bulk and simulates them in their own modes, a stack at a time (``simulate_many_positions``); with
+bulk and simulates them block-lifted, a stack at a time (``simulate_many_positions``); with
 zero tolerance a sample is the nominal plant to the bit and its figures the nominal run's to
 round-off.
 

@@ -193,12 +193,12 @@ def modal_forces(t, omega, nh, extra, pieces, Phi, G0, G1, Rx, f, chunk, x_out=N
                 x_out[c0:c1] = xs[:, :nu]
 
 
-def modal_response(Phi, G0, G1, BmT, VT, VTd, f, z, zdot, chunk) -> None:
+def modal_response(Phi, G0, G1, BmT, VT, f, z, zdot, chunk) -> None:
     """Eq. 1 in the plant's own modes from rest (``simulation.ModalPlant``), chunk by chunk,
     every intermediate in cache: the modal inputs u = f @ ``BmT`` [m x S], each real mode's
     recurrence (``mode_steps``; Phi [S x 2 x 2], G0, G1 [S x 2]) carried across the chunks,
-    then z = q @ ``VT`` and z' = q' @ ``VTd`` ([S x p], [S x p']) written into ``z`` and
-    ``zdot`` [K+1 x p], [K+1 x p']."""
+    then z = q @ ``VT`` and z' = q' @ ``VT`` ([S x N]) written into ``z`` and ``zdot``
+    [K+1 x N]."""
     n, S = len(f), BmT.shape[1]
     rows = min(chunk, n)
     U, Q, D = (np.empty((rows, S)) for _ in range(3))
@@ -213,4 +213,4 @@ def modal_response(Phi, G0, G1, BmT, VT, VTd, f, z, zdot, chunk) -> None:
             k0 = 1
         mode_steps(Phi, G0, G1, x, dx, up, u[k0:], q[k0:], d[k0:])
         np.matmul(q, VT, out=z[c0:c1])
-        np.matmul(d, VTd, out=zdot[c0:c1])
+        np.matmul(d, VT, out=zdot[c0:c1])

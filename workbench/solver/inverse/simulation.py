@@ -80,18 +80,14 @@ class ModalPlant:
             name=name,
         )
 
-    def states(self, f: np.ndarray, columns=None, velocities: bool = True):
-        """z and z' [K+1 x p] (the coordinates ``columns``, all by default) under the forces
-        f [K+1 x N_A] from rest; z' is [K+1 x 0] without ``velocities``."""
+    def states(self, f: np.ndarray):
+        """z and z' [K+1 x N] under the forces f [K+1 x N_A] from rest."""
         from .modal_kernel import modal_response
 
-        V = self.V if columns is None else self.V[np.asarray(columns, int)]
-        VT = np.ascontiguousarray(V.T)
+        VT = np.ascontiguousarray(self.V.T)
         f = np.ascontiguousarray(f, dtype=float)
-        z = np.empty((len(f), VT.shape[1]))
-        zdot = np.empty((len(f), VT.shape[1] if velocities else 0))
-        VTd = VT if velocities else VT[:, :0]
-        modal_response(self.Phi, self.G0, self.G1, self.BmT, VT, VTd, f, z, zdot, _MODAL_CHUNK)
+        z, zdot = np.empty((len(f), VT.shape[1])), np.empty((len(f), VT.shape[1]))
+        modal_response(self.Phi, self.G0, self.G1, self.BmT, VT, f, z, zdot, _MODAL_CHUNK)
         return z, zdot
 
 
@@ -339,8 +335,7 @@ def simulate_positions(
         Those columns of ``simulate(...).z``.
     """
     cols = [system.index(lab) for lab in labels]
-    M, C, K, B = _stack(system)
-    return simulate_many_positions(M, C, K, B[0], f, ts, cols, integrator, hold)[0]
+    return lifted_plant(system, ts, integrator, hold, cols).states(f)[0]
 
 
 def simulate_many_positions(
@@ -369,19 +364,8 @@ def simulate_many_positions(
     ndarray [S x K+1 x len(columns)]
         Plant s's coordinates, those of ``simulate`` of that plant alone.
     """
-    M, C, K = (np.asarray(X, float) for X in (M, C, K))
-    B = np.broadcast_to(np.asarray(B, float), (M.shape[0], M.shape[1], np.shape(B)[-1]))
-    out = np.empty((M.shape[0], len(f), len(columns)))
-    for s in range(M.shape[0]):  # each plant alone: its figures whatever else is sampled
-        modal = ModalPlant.of(M[s], C[s], K[s], B[s], ts, integrator, hold)
-        if modal is not None:
-            out[s] = modal.states(f, columns, velocities=False)[0]
-        else:
-            Phi, G0, G1, _ = plant_discretizations(
-                M[s : s + 1], C[s : s + 1], K[s : s + 1], B[s : s + 1], ts, integrator, hold
-            )
-            out[s] = LiftedResponse.of(Phi, G0, G1, 8, columns).states(f)[0]
-    return out
+    Phi, G0, G1, _ = plant_discretizations(M, C, K, B, ts, integrator, hold)
+    return LiftedResponse.of(Phi, G0, G1, 8, columns).states(f)
 
 
 def simulate(
