@@ -27,8 +27,11 @@ if ! ls workbench/solver/analysis/__pycache__/conveying_kernel.*.nbi >/dev/null 
 part_motion; t = np.linspace(0.0, 0.1, 1001); \
 part_motion(t, 9.81 + 30 * np.sin(220 * t), 10 * np.cos(220 * t), mu_s=0.3, mu_k=0.3)"
 fi
-# the modal inversion's kernels (explicit signatures: compiled, or loaded, at import)
-if ! ls workbench/solver/inverse/__pycache__/modal_kernel.*.nbi >/dev/null 2>&1; then
-  echo "setup: compiling the modal inversion's kernels once (numba; cached in its __pycache__) ..."
-  .venv/bin/python -c "import workbench.solver.inverse.modal_kernel"
-fi
+# the modal inversion's and the lifted scan's kernels (explicit signatures: compiled, or
+# loaded, at import)
+for kernel in modal_kernel scan_kernel; do
+  if ! ls workbench/solver/inverse/__pycache__/$kernel.*.nbi >/dev/null 2>&1; then
+    echo "setup: compiling workbench.solver.inverse.$kernel once (numba; cached in its __pycache__) ..."
+    .venv/bin/python -c "import workbench.solver.inverse.$kernel"
+  fi
+done

@@ -5,11 +5,12 @@ import numpy as np
 # ------------------------------------------------------------------------------------------
 # The modal inversion against the step-by-step reference: the superposition of the ramped
 # exact motion (its series evaluated on the grid) and the deviation, each map applied to the
-# samples in turn, the modes' recurrences as the stacked blocked scan.
+# samples in turn, the modes' recurrences one step after another.
 
 
 def _reference_mode_states(w, u, alpha, beta, h):
-    from workbench.solver.inverse.discretization import _scan_many, exact_discretization
+    from workbench.solver.inverse.discretization import exact_discretization
+    from workbench.solver.inverse.scan_kernel import start_scan
 
     S, K1, m = u.shape
     n = 2 * m
@@ -24,7 +25,10 @@ def _reference_mode_states(w, u, alpha, beta, h):
         d = exact_discretization(A, Bu, h, "foh")
         Phi[s], G0[s], G1[s] = d.Phi, d.G0, d.G1
     v = u[:, :-1] @ G0.transpose(0, 2, 1) + u[:, 1:] @ G1.transpose(0, 2, 1)
-    X = _scan_many(Phi, v, np.zeros((S, n)), 32)
+    X = np.empty((S, v.shape[1] + 1, n))  # x_{k+1} = Phi x_k + v_k, one step after another
+    start_scan(
+        np.ascontiguousarray(Phi.transpose(0, 2, 1)), np.ascontiguousarray(v), np.zeros((S, n)), X
+    )
     if m == 1:
         return X[:, :, 0], X[:, :, 1]
     return X[:, :, [0, 2]].transpose(2, 0, 1), X[:, :, [1, 3]].transpose(2, 0, 1)

@@ -12,9 +12,10 @@ The plants of a robustness study (``simulate_many_positions``, and ``simulate`` 
 ``method="lifted"``) are block-lifted (``LiftedResponse``): with blocks of
 L steps, x_{bL+j} = Phi^j c_b + sum_i H_{j,i} u_{bL+i} (j = 1..L, i = 0..L) with the Markov
 parameters H_{j,i} = Phi^(j-1-i) G0 + Phi^(j-i) G1; the block starts c_b follow a recurrence
-of K / L steps (c_{b+1} = Phi^L c_b + sum_i H_{L,i} u_{bL+i}, the two-level scan), and every state
-is then one BLAS product [c_b, u_{bL..bL+L}] @ [Phi^j; H_{j,i}] over all blocks.  The powers
-and Markov parameters are computed once per plant and serve any input (``lifted_plant``).
+of K / L steps (c_{b+1} = Phi^L c_b + sum_i H_{L,i} u_{bL+i}, compiled: ``scan_kernel``), and
+every state is then one BLAS product [c_b, u_{bL..bL+L}] @ [Phi^j; H_{j,i}] over all blocks.
+The powers and Markov parameters are computed once per plant and serve any input
+(``lifted_plant``).
 """
 
 from __future__ import annotations
@@ -24,7 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..model.assembly import MechanicalSystem
-from .discretization import _scan_many, exact_discretization_stacks, run_recurrence
+from .discretization import exact_discretization_stacks, run_recurrence
 
 __all__ = [
     "LiftedResponse",
@@ -193,9 +194,13 @@ class LiftedResponse:
         U = np.lib.stride_tricks.as_strided(
             up, shape=(nb, (L + 1) * m), strides=(L * m * up.itemsize, up.itemsize), writeable=False
         )
-        starts = _scan_many(self.Phi_L, U @ self.H_end, x0)[:, :nb]
+        from .scan_kernel import start_scan
+
+        starts = np.empty((S, nb + 1, n))
+        PhiLT = np.ascontiguousarray(self.Phi_L.transpose(0, 2, 1))
+        start_scan(PhiLT, np.ascontiguousarray(U @ self.H_end), np.array(x0, float), starts)
         H = np.empty((S, nb, n + (L + 1) * m))
-        H[:, :, :n] = starts
+        H[:, :, :n] = starts[:, :nb]
         H[:, :, n:] = U
         out = np.empty((S, nb * L + 1, p))
         out[:, 0] = x0[:, self.columns]
