@@ -22,22 +22,23 @@ def start_scan(PhiLT, v, x0, out):
     = (Phi_s^L)^T, v [S x nb x n], x0 [S x n], out [S x nb + 1 x n]."""
     S, nb, n = v.shape
     c = np.empty(n)
+    acc = np.empty(n)  # a local accumulator: no aliasing with the output, so the update vectorizes
     for s in range(S):
-        P = PhiLT[s]
+        P = PhiLT[s].copy()
         for i in range(n):
             c[i] = x0[s, i]
             out[s, 0, i] = c[i]
         for b in range(nb):
-            nxt = out[s, b + 1]
-            vb = v[s, b]
             for i in range(n):
-                nxt[i] = 0.0
-            # column by column: the rows of Phi^T are contiguous, so the update vectorizes
+                acc[i] = 0.0
+            # column by column: the rows of Phi^T are contiguous
             for j in range(n):
                 cj = c[j]
-                Pj = P[j]
                 for i in range(n):
-                    nxt[i] += Pj[i] * cj
+                    acc[i] += P[j, i] * cj
+            vb = v[s, b]
+            o = out[s, b + 1]
             for i in range(n):
-                nxt[i] += vb[i]
-                c[i] = nxt[i]
+                y = acc[i] + vb[i]
+                c[i] = y
+                o[i] = y
