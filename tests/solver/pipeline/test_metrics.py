@@ -211,3 +211,25 @@ def test_the_figures_of_many_runs_are_each_runs_own_to_the_bit():
         m = tracking_metrics(t, Z[s], labels_all, desired, out, interest, Z[s, :, :1], ("f",), 0.02)
         assert many[s] == (m.errors, m.summary)
     assert many[0] != many[1]
+
+
+def test_the_figures_alone_are_the_full_metrics_figures_to_the_bit(paper_solve):
+    """``series=False`` (a re-solved robustness sample) keeps neither the error series nor the
+    histories, and gives the same figures."""
+    r = paper_solve
+    args = (
+        r.simulation.t,
+        r.simulation.z,
+        r.system.labels,
+        r.desired,
+        r.design.outputs,
+        r.design.interest,
+        r.inversion.f,
+        r.system.forces,
+        r.reference.period,
+    )
+    full, alone = tracking_metrics(*args), tracking_metrics(*args, series=False)
+    assert alone.error_series is None and alone.histories is None
+    assert full.error_series.shape == (len(r.simulation.t), len(full.labels))
+    assert (alone.errors, alone.summary, alone.forces) == (full.errors, full.summary, full.forces)
+    assert alone.average_force_rms == full.average_force_rms and alone.labels == full.labels

@@ -320,8 +320,10 @@ def _resolved(drive: OpenLoopDrive, dev: Mapping[str, float], entry: dict, ref) 
         if design.reference != drive.design.reference:
             ref = Reference(design.reference)
         t0 = time.perf_counter()
-        # from scratch: with zero tolerance it is the nominal solve
-        res = solve_causal(design, assemble(design), ref, design.simulation.integrator, started=t0)
+        # from scratch: with zero tolerance it is the nominal solve (its figures alone)
+        res = solve_causal(
+            design, assemble(design), ref, design.simulation.integrator, started=t0, series=False
+        )
         return {
             **entry,
             "resolved": table2_figures(res.metrics, design.outputs, forces=True)

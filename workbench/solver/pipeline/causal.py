@@ -67,6 +67,7 @@ def solve_causal(
     progress=None,
     spawn: Spawn | None = None,
     started: float | None = None,
+    series: bool = True,
 ) -> SolveResult:
     """The causal inverse dynamics of ``design``, verified by simulation (Eqs. 1-10).
 
@@ -92,6 +93,9 @@ def solve_causal(
 
     started : float, optional
         ``time.perf_counter()`` when the solve began (the assembly counts in ``total_s``).
+    series : bool
+        The metrics' error series and histories kept (False: a run wanted for its figures
+        alone, such as a robustness sample's re-solve).
 
     Returns
     -------
@@ -239,7 +243,7 @@ def solve_causal(
         )
         redefinition = replace(redefinition, steady_s=chain.s, steady_z=chain.z)
         parts["redefinition"] = redefinition
-    parts.update(chain_figures(plant, simres, inv.f, redefinition))
+    parts.update(chain_figures(plant, simres, inv.f, redefinition, series=series))
     timings["metrics_s"] = time.perf_counter() - t3
     timings["total_s"] = time.perf_counter() - t0
     return result(True, redefinition.message)

@@ -58,13 +58,15 @@ class Metrics:
     ``errors[label] = {"rms", "max"}`` in m (deg for rotations); ``histories`` holds the
     Fig. 10 curves e_eta, e_yni, e_phi, e_yt over ``t``; ``summary`` their maxima;
     ``forces[name] = {"rms", "max"}`` in N; ``error_series`` the e_i(t) [len(t) x labels].
+    A run evaluated for its figures alone (``series=False``) has neither ``error_series`` nor
+    ``histories`` (None).
     """
 
     t: np.ndarray
     labels: tuple[str, ...]
-    error_series: np.ndarray
+    error_series: np.ndarray | None
     errors: dict
-    histories: dict
+    histories: dict | None
     summary: dict
     forces: dict
     average_force_rms: float
@@ -180,7 +182,16 @@ def _summary(groups, hmax, rms_eta, lmax) -> dict:
 
 
 def tracking_metrics(
-    t, z, labels_all, desired, outputs, interest, f, force_names, period: float | None = None
+    t,
+    z,
+    labels_all,
+    desired,
+    outputs,
+    interest,
+    f,
+    force_names,
+    period: float | None = None,
+    series: bool = True,
 ) -> Metrics:
     """The Table-2 metrics of a simulated run (SPEC §4; Fig. 10's histories).
 
@@ -205,6 +216,8 @@ def tracking_metrics(
         The actuators' names.
     period : float, optional
         The reference's period T: with it also the histories' maxima over the last period.
+    series : bool
+        Keep the error series and the histories (False: the figures alone, the same values).
 
     Returns
     -------
@@ -215,13 +228,13 @@ def tracking_metrics(
     """
     labels, groups, G = _layout(labels_all, outputs, interest)
     E, ms, mx, H, hmax, rms_eta, lmax = _error_figures(
-        np.asarray(z)[None], labels_all, labels, desired, G, t, period
+        np.asarray(z)[None], labels_all, labels, desired, G, t, period, keep=series
     )
     errors = {
         lab: {"rms": float(np.sqrt(ms[0, j])), "max": float(mx[0, j])}
         for j, lab in enumerate(labels)
     }
-    histories = dict(zip(groups, np.ascontiguousarray(H[0].T), strict=True))
+    histories = dict(zip(groups, np.ascontiguousarray(H[0].T), strict=True)) if series else None
     summary = _summary(groups, hmax[0], rms_eta[0], None if lmax is None else lmax[0])
     fT = np.array(np.asarray(f, float).T, order="C")  # one force a row: contiguous reductions
     frms = np.sqrt(np.mean(fT * fT, axis=1))
@@ -231,7 +244,7 @@ def tracking_metrics(
     return Metrics(
         t=np.asarray(t),
         labels=labels,
-        error_series=E[0],
+        error_series=E[0] if series else None,
         errors=errors,
         histories=histories,
         summary=summary,

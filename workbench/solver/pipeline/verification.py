@@ -100,6 +100,7 @@ def verified_figures(
     *,
     samples=None,
     floor: NMPFloor | None = None,
+    series: bool = True,
 ) -> dict:
     """The desired motion, the Table-2 metrics and the NMP floor of a verification run.
 
@@ -119,6 +120,8 @@ def verified_figures(
         The reference sampled on the run's grid for these labels (``Reference.sample``).
     floor : NMPFloor, optional
         The design's floor, when already computed.
+    series : bool
+        The metrics with their error series and histories (False: the figures alone).
 
     Returns
     -------
@@ -152,6 +155,7 @@ def verified_figures(
         f,
         system.forces,
         ref.period,
+        series=series,
     )
     if floor is None:
         floor = design_floor(system, design, ref)
@@ -253,15 +257,18 @@ def steady_state_figures(
     )
 
 
-def chain_figures(plant, simulation: SimulationResult, f: np.ndarray, red) -> dict:
+def chain_figures(
+    plant, simulation: SimulationResult, f: np.ndarray, red, series: bool = True
+) -> dict:
     """The figures of a causal run, from its plant (``pipeline.plant.Plant``): the
     ``verified_figures`` (desired motion, Table 2, floor), the ``last_period_check`` of the
     redefinition ``red``'s prediction and the ``steady_state_figures`` of the chain's steady
     motion (``red.steady_z`` at ``red.orders``), as :class:`SolveResult` fields
-    (``desired``, ``metrics``, ``floor``, ``last_period``, ``steady``)."""
+    (``desired``, ``metrics``, ``floor``, ``last_period``, ``steady``); ``series``: the
+    metrics' error series and histories kept (False: the figures alone)."""
     design, system, ref = plant.design, plant.system, plant.ref
     out = verified_figures(
-        design, system, ref, simulation, f, samples=plant.samples, floor=plant.floor
+        design, system, ref, simulation, f, samples=plant.samples, floor=plant.floor, series=series
     )
     out["last_period"] = last_period_check(
         system,
