@@ -82,38 +82,22 @@ def _forces(t, scale=1e5):
 
 @pytest.mark.parametrize("integrator", ["rk4", "exact"])
 @pytest.mark.parametrize("hold", ["foh", "zoh"])
-def test_the_lifted_simulation_equals_the_step_by_step_loop_on_the_paper_feeder(
-    paper_design, integrator, hold
+@pytest.mark.parametrize("method", ["lifted", "modal"])
+def test_the_lifted_and_modal_simulations_equal_the_step_by_step_loop_on_the_paper_feeder(
+    paper_design, integrator, hold, method
 ):
-    """Eq. 1 lifted over blocks against the plain recurrence, step by step (not a multiple of
-    the block length, so the padded last block is exercised too)."""
+    """Eq. 1 lifted over blocks, and in the plant's own modes, against the plain recurrence of
+    the full state, step by step (not a multiple of the block length, so the padded last block
+    is exercised, and over more than one of the modal run's chunks)."""
     s = assemble(paper_design)
     t = np.arange(5004) * 1e-5
     f = _forces(t)
-    got = simulate(s, f, 1e-5, integrator, hold, method="lifted")
-    ref = simulate(s, f, 1e-5, integrator, hold, method="loop")
-    assert got.integrator == ref.integrator
-    for a, b in ((got.z, ref.z), (got.zdot, ref.zdot)):
-        assert_allclose(a, b, rtol=0, atol=1e-9 * np.abs(b).max())
-        # column by column too: every coordinate to round-off of its own size
-        assert np.all(np.abs(a - b).max(axis=0) <= 1e-9 * np.abs(b).max(axis=0))
-
-
-@pytest.mark.parametrize("integrator", ["rk4", "exact"])
-@pytest.mark.parametrize("hold", ["foh", "zoh"])
-def test_the_modal_simulation_equals_the_step_by_step_loop_on_the_paper_feeder(
-    paper_design, integrator, hold
-):
-    """Eq. 1 in the plant's own modes against the plain recurrence of the full state, step by
-    step, over more than one of the modal run's chunks (and not a multiple of one)."""
-    s = assemble(paper_design)
-    t = np.arange(5004) * 1e-5
-    f = _forces(t)
-    got = simulate(s, f, 1e-5, integrator, hold, method="modal")
+    got = simulate(s, f, 1e-5, integrator, hold, method=method)
     ref = simulate(s, f, 1e-5, integrator, hold, method="loop")
     assert got.integrator == ref.integrator
     for a, b in ((got.z, ref.z), (got.zdot, ref.zdot)):
         assert_allclose(a, b, rtol=0, atol=1e-12 * np.abs(b).max())
+        # column by column too: every coordinate to round-off of its own size
         assert np.all(np.abs(a - b).max(axis=0) <= 1e-9 * np.abs(b).max(axis=0))
 
 

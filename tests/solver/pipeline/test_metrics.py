@@ -90,9 +90,9 @@ def _compare(got, want, rtol):
     assert_allclose(got.average_force_rms, want["average_force_rms"], rtol=rtol, atol=0)
 
 
-def test_the_metrics_of_the_paper_run_equal_the_previous_implementation(paper_solve):
-    r = paper_solve
-    args = (
+def _paper_run(r):
+    """``tracking_metrics``' arguments for a solve's run (without the period)."""
+    return (
         r.simulation.t,
         r.simulation.z,
         r.system.labels,
@@ -102,6 +102,11 @@ def test_the_metrics_of_the_paper_run_equal_the_previous_implementation(paper_so
         r.inversion.f,
         r.system.forces,
     )
+
+
+def test_the_metrics_of_the_paper_run_equal_the_previous_implementation(paper_solve):
+    args = _paper_run(paper_solve)
+    r = paper_solve
     for period in (None, r.reference.period):
         got = tracking_metrics(*args, period)
         want = previous_tracking_metrics(*args, period)
@@ -216,20 +221,9 @@ def test_the_figures_of_many_runs_are_each_runs_own_to_the_bit():
 def test_the_figures_alone_are_the_full_metrics_figures_to_the_bit(paper_solve):
     """``series=False`` (a re-solved robustness sample) keeps neither the error series nor the
     histories, and gives the same figures."""
-    r = paper_solve
-    args = (
-        r.simulation.t,
-        r.simulation.z,
-        r.system.labels,
-        r.desired,
-        r.design.outputs,
-        r.design.interest,
-        r.inversion.f,
-        r.system.forces,
-        r.reference.period,
-    )
+    args = (*_paper_run(paper_solve), paper_solve.reference.period)
     full, alone = tracking_metrics(*args), tracking_metrics(*args, series=False)
     assert alone.error_series is None and alone.histories is None
-    assert full.error_series.shape == (len(r.simulation.t), len(full.labels))
+    assert full.error_series.shape == (len(args[0]), len(full.labels))
     assert (alone.errors, alone.summary, alone.forces) == (full.errors, full.summary, full.forces)
     assert alone.average_force_rms == full.average_force_rms and alone.labels == full.labels
