@@ -164,8 +164,119 @@ def pair_steps(Phi, G0, G1, x, up, u, xo, dxo):
             dxo[k, 2 * s], dxo[k, 2 * s + 1] = y[1], y[3]
 
 
-def modal_forces(t, omega, nh, extra, pieces, Phi, G0, G1, Rx, f, chunk, x_out=None) -> None:
-    """The modal inversion's forces, chunk by chunk (``pipeline.motion._modal_inversion``).
+@jit(_A1, numba.float64, numba.int64, numba.int64, numba.int64, numba.int64, _A2, numba.int64,
+     _C2)  # fmt: skip
+def rotated_factors(t, omega, i0, L, nh, ne, R, nq, out):
+    """The right factors of the blocks of L samples from t[i0 + b L] on, for the table of
+    cos k phi_i, sin k phi_i (phi_i = i w_F h; ``modal_forces``): with theta_b = w_F t[i0 +
+    b L], C_k cos k(theta_b + phi) + S_k sin k(theta_b + phi) = cos k phi (C_k cos k theta_b +
+    S_k sin k theta_b) + sin k phi (S_k cos k theta_b - C_k sin k theta_b).  R [ne + 2 nh Q x
+    m] (``extra``'s rows, then per weight q the cosines' and the sines'), out [B Q m x 2 nh -
+    1]: row (b Q + q) m + c the rotated factor of block b, weight q, column c, the cosines'
+    k = 0..K then the sines' k = 1..K (sin 0 = 0), transposed: out @ table gives each
+    column's samples contiguous."""
+    m = R.shape[1]
+    nb = out.shape[0] // (nq * m)
+    for b in range(nb):
+        th = omega * t[i0 + b * L]
+        cb, sb = math.cos(th), math.sin(th)
+        a, s = 1.0, 0.0  # cos, sin k theta_b by e^{j k theta} = e^{j (k-1) theta} e^{j theta}
+        for k in range(nh):
+            for q in range(nq):
+                rc = ne + q * 2 * nh + k
+                o = (b * nq + q) * m
+                for c in range(m):
+                    C, S = R[rc, c], R[rc + nh, c]
+                    out[o + c, k] = C * a + S * s
+                    if k > 0:
+                        out[o + c, nh + k - 1] = S * a - C * s
+            a, s = a * cb - s * sb, a * sb + s * cb
+
+
+@jit(_C2, numba.int64, numba.int64, _C2, numba.int64, _C2, numba.int64, _A2, _A3, _A2, _A2,
+     _A3, _A3, _A3, _A2, _C1, numba.int64, _C2, _A2, _A2)  # fmt: skip
+def modal_chain(Yw, L, nq, wT, w0, exT, e0, Re, Phi, G0, G1, Pp, G0p, G1p, Rx, state, first,
+                work, f, xo):  # fmt: skip
+    """One group of blocks of ``modal_forces``, rows r = g L + i (block g, i < L): the
+    series y = extra @ Re + sum_q w_q Yw_(g, q) (Yw [G Q m x L]: block g, weight q, column c
+    at row (g Q + q) m + c; the weights' samples wT[q, w0 + r] (``wT`` without rows:
+    unweighted), the extra columns' exT[e, e0 + r]), u its first nu columns; the real modes
+    (``mode_steps``: Phi, G0, G1) and the pairs (``pair_steps``: Pp, G0p, G1p) driven by u,
+    continued from ``state`` = [x | x' | u_prev of the real modes | the pairs' states | their
+    u_prev] (``first``: x_0 = 0 from rest, u_0 the first step's start); f = y's last columns
+    + [x | x'] @ Rx [n x N_A]; ``xo`` [n x nu], when it has rows, receives x.  ``work``
+    [m + 2 nu + N_A x >= n]: each column's samples contiguous."""
+    n, na = f.shape
+    nr, npairs = Phi.shape[0], Pp.shape[0]
+    nu = nr + 2 * npairs
+    m = nu + na
+    ne = exT.shape[0]
+    y = work[:m]  # y[c, r]
+    X = work[m : m + 2 * nu]  # X[j, r]: x, then x'
+    F = work[m + 2 * nu : m + 2 * nu + na]
+    ng = (n + L - 1) // L
+    for c in range(m):
+        yc = y[c]
+        for r in range(n):
+            yc[r] = 0.0
+        for e in range(ne):
+            w = Re[e, c]
+            xe = exT[e, e0 : e0 + n]
+            for r in range(n):
+                yc[r] += xe[r] * w
+        for g in range(ng):
+            r0 = g * L
+            cnt = min(L, n - r0)
+            if wT.shape[0] > 0:
+                for q in range(nq):
+                    src = Yw[(g * nq + q) * m + c]
+                    wq = wT[q, w0 + r0 : w0 + r0 + cnt]
+                    for i in range(cnt):
+                        yc[r0 + i] += wq[i] * src[i]
+            else:
+                src = Yw[g * m + c]
+                for i in range(cnt):
+                    yc[r0 + i] += src[i]
+    k0 = 0
+    xr, dxr, upr = state[:nr], state[nr : 2 * nr], state[2 * nr : 3 * nr]
+    xp, upp = state[3 * nr : 3 * nr + 4 * npairs], state[3 * nr + 4 * npairs :]
+    if first:  # x_0 = 0 from rest, u_0 the first step's start
+        for s in range(nr):
+            upr[s] = y[s, 0]
+        for p in range(2 * npairs):
+            upp[p] = y[nr + p, 0]
+        for j in range(2 * nu):
+            X[j, 0] = 0.0
+        k0 = 1
+    mode_steps(Phi, G0, G1, xr, dxr, upr, y[:nr, k0:n].T, X[:nr, k0:n].T,
+               X[nu : nu + nr, k0:n].T)  # fmt: skip
+    pair_steps(Pp, G0p, G1p, xp, upp, y[nr:nu, k0:n].T, X[nr:nu, k0:n].T,
+               X[nu + nr : 2 * nu, k0:n].T)  # fmt: skip
+    for a in range(na):
+        Fa = F[a]
+        for r in range(n):
+            Fa[r] = 0.0
+        for j in range(2 * nu):
+            w = Rx[j, a]
+            Xj = X[j]
+            for r in range(n):
+                Fa[r] += Xj[r] * w
+        ya = y[nu + a]
+        for r in range(n):
+            f[r, a] = Fa[r] + ya[r]
+    if xo.shape[0] > 0:
+        for r in range(n):
+            for j in range(nu):
+                xo[r, j] = X[j, r]
+
+
+# the table's length: a group's series and states stay in the core's cache
+_BLOCK = 256
+
+
+def modal_forces(t, omega, nh, extra, pieces, Phi, G0, G1, Rx, f, chunk, x_out=None,
+                 block=_BLOCK) -> None:  # fmt: skip
+    """The modal inversion's forces, block by block (``pipeline.motion._modal_inversion``).
 
     For each piece (i0, i1, weights, R) of the uniform grid ``t``: Y = [u | f_series] =
     basis @ R (R [e + 2 nh Q x nu + N_A]), basis = [``extra`` | w_q cos k w_F t |
@@ -173,44 +284,49 @@ def modal_forces(t, omega, nh, extra, pieces, Phi, G0, G1, Rx, f, chunk, x_out=N
     then the modes driven by u from rest (Phi, G0, G1 of the real modes and of the pairs,
     ``motion._mode_discretizations``; u's first columns the real modes', then each pair's
     Re and Im) give X = [x | x'], and f = f_series + X @ Rx, written into ``f``
-    [K+1 x N_A]; ``x_out`` [K+1 x nu], when given, receives x."""
+    [K+1 x N_A]; ``x_out`` [K+1 x nu], when given, receives x.
+
+    The harmonics (Eq. 10's drive and the modes' inputs in Eq. 9) of a block of ``block``
+    samples from t_b are one table of cos k w_F (t - t_b), sin k w_F (t - t_b), the same for
+    every block, times the block's factor rotated by w_F t_b (``rotated_factors``): about
+    ``chunk`` rows at a time, every block's and every weight's factors side by side in one
+    product, then the weights, the modes and the forces row by row (``modal_chain``)."""
     nr, npairs = Phi[0].shape[0], Phi[1].shape[0]
     nu = nr + 2 * npairs
-    m = nu + f.shape[1]
-    rows = min(chunk, len(t))
-    # the basis, one column a sample: the products read it transposed
-    flat = np.empty(max(R.shape[0] for *_, R in pieces) * rows)
-    step = omega * (t[1] - t[0]) * np.arange(rows) if len(t) > 1 else np.zeros(rows)
-    ct, st = np.cos(step), np.sin(step)
-    none = np.empty((rows, 0))
-    Y = np.empty((rows, m))
-    X = np.empty((rows, 2 * nu))
-    xr, dxr, upr = np.zeros(nr), np.zeros(nr), np.zeros(nr)
-    xp, upp = np.zeros(4 * npairs), np.zeros(2 * npairs)
-    first = True
-    for i0, i1, weights, R in pieces:
-        for c0 in range(i0, i1, chunk):
-            c1 = min(c0 + chunk, i1)
-            n = c1 - c0
-            th = omega * t[c0]
-            b = flat[: R.shape[0] * n].reshape(R.shape[0], n)
-            w = none[:n] if weights is None else weights[c0 - i0 : c1 - i0]
-            chunk_basis(math.cos(th), math.sin(th), ct[:n], st[:n], nh, w, extra[c0:c1], b)
-            y = Y[:n]
-            np.matmul(b.T, R, out=y)
-            u = y[:, :nu]
-            xs = X[:n]
-            k0 = 0
-            if first:  # x_0 = 0 from rest, u_0 the first step's start
-                xs[0] = 0.0
-                upr[:] = u[0, :nr]
-                upp[:] = u[0, nr:]
-                k0, first = 1, False
-            mode_steps(Phi[0], G0[0], G1[0], xr, dxr, upr, u[k0:, :nr], xs[k0:, :nr],
-                       xs[k0:, nu : nu + nr])  # fmt: skip
-            pair_steps(Phi[1], G0[1], G1[1], xp, upp, u[k0:, nr:], xs[k0:, nr:nu],
-                       xs[k0:, nu + nr :])  # fmt: skip
-            np.matmul(xs, Rx, out=f[c0:c1])
-            f[c0:c1] += y[:, nu:]
-            if x_out is not None:
-                x_out[c0:c1] = xs[:, :nu]
+    na = f.shape[1]
+    m = nu + na
+    ne = extra.shape[1]
+    L = max(1, min(block, chunk, len(t)))
+    kk = 2 * nh - 1  # the table's rows: cos k phi for k = 0..K, sin k phi for k = 1..K
+    step = omega * (t[1] - t[0]) * np.arange(L) if len(t) > 1 else np.zeros(L)
+    table = np.empty((2 * nh, L))
+    none = np.empty((L, 0))
+    chunk_basis(1.0, 0.0, np.cos(step), np.sin(step), nh, none, none, table)
+    table[nh:kk] = table[nh + 1 :]  # sin 0 phi = 0 dropped
+    table = table[:kk]
+    # blocks a group (G, of Q weights each): about ``chunk`` rows, or as many columns
+    nq = [1 if w is None else w.shape[1] for _, _, w, _ in pieces]
+    G = [max(1, max(chunk, L) // (L * q)) for q in nq]
+    cols = max(g * q for g, q in zip(G, nq, strict=True)) * m
+    flat = np.empty(cols * (kk + L))
+    # rows a few cache lines longer than a group: its columns' streams never 4 KiB apart
+    work = np.empty((m + 2 * nu + na, max(g * L for g in G) + 8))
+    state = np.zeros(3 * nr + 6 * npairs)
+    exT = np.ascontiguousarray(extra.T)  # each extra column's samples contiguous
+    unweighted, no_x = np.empty((0, 1)), np.empty((0, nu))
+    first = 1
+    for (i0, i1, weights, R), q, g in zip(pieces, nq, G, strict=True):
+        wT = unweighted if weights is None else np.ascontiguousarray(weights.T)
+        Re = R[:ne]
+        for c0 in range(i0, i1, g * L):
+            c1 = min(c0 + g * L, i1)
+            nb = -(-(c1 - c0) // L)
+            rows = min(L, c1 - c0)
+            rot = flat[: nb * q * m * kk].reshape(nb * q * m, kk)
+            rotated_factors(t, omega, c0, L, nh, ne, R, q, rot)
+            Yw = flat[cols * kk : cols * kk + nb * q * m * rows].reshape(nb * q * m, rows)
+            np.matmul(rot, table[:, :rows], out=Yw)
+            xo = no_x if x_out is None else x_out[c0:c1]
+            modal_chain(Yw, L, q, wT, c0 - i0, exT, c0, Re, Phi[0], G0[0], G1[0], Phi[1],
+                        G0[1], G1[1], Rx, state, first, work, f[c0:c1], xo)  # fmt: skip
+            first = 0

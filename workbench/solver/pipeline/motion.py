@@ -246,7 +246,8 @@ def _modal_inversion(
     nramp = int(np.searchsorted(t, Ts, side="left"))  # t < Ts: the ramp
     nres = int(np.searchsorted(t, Ts * (1 + 1e-12), side="left"))  # the ramp's r_U acts
     on_grid = plant is not None and len(t) == len(plant.t) and np.array_equal(t, plant.t)
-    hh = np.stack(plant.samples.h if on_grid else ref.shape(t), axis=1)
+    # h, h', h'' [len(t) x 3], each one's samples contiguous (what the kernels read)
+    hh = np.stack(plant.samples.h if on_grid else ref.shape(t)).T
     ncol = nu + na  # [u | f]; the planned motion's columns are evaluated when first read
     segments, pieces, R_on = [], [], None
     for i0, i1, on, nq in [
@@ -261,15 +262,11 @@ def _modal_inversion(
         else:
             R = right(*maps(on), nq)
             R_on = R if on else None
-        if nq > 1:
-            wts = _envelope_weights(t[i0:i1], nq, Ts)
-            pieces.append((i0, i1, wts, np.ascontiguousarray(R[:, :ncol])))
-        else:
-            wts = np.ones((i1 - i0, 1))
-            pieces.append((i0, i1, None, np.ascontiguousarray(R[:, :ncol])))
+        wts = _envelope_weights(t[i0:i1], nq, Ts) if nq > 1 else None
+        pieces.append((i0, i1, wts, np.ascontiguousarray(R[:, :ncol])))
         # z_d itself has the terms j < J alone: the planned motion reads those columns only
         nz = min(nq, J)
-        segments.append((i0, i1, np.ascontiguousarray(wts[:, :nz]), R[: 3 + 2 * nh * nz, ncol:]))
+        segments.append((i0, i1, wts, nz, R[: 3 + 2 * nh * nz, ncol:]))
     Phi, G0, G1 = _mode_discretizations(W[real].real, W[cplx], alpha, beta, h)
     # f from X = [x | x']: Eq. 10 on delta
     Rx = np.ascontiguousarray((F[0] @ Zx + F[1] @ Dx + F[2] @ DDx).T)
@@ -302,7 +299,8 @@ def _planned_motion(segments, chain, nu, Rz, Q, na):
     n = Q.shape[0]
     z = np.empty((len(cos1), n))
     q = np.empty((len(cos1), n))
-    for i0, i1, wts, R in segments:
+    for i0, i1, wts, nz, R in segments:
+        wts = np.ones((i1 - i0, 1)) if wts is None else np.ascontiguousarray(wts[:, :nz])
         Rc = np.ascontiguousarray(R)
         buf = np.empty((min(_CHUNK, i1 - i0), Rc.shape[0]))
         for c0 in range(i0, i1, _CHUNK):
@@ -370,7 +368,11 @@ def _drive_phasors(system, design, ref, actual, terms, harmonics, E_all=None):
         E = ref.phasors(design.outputs, orders)
     dw_ = min(1.0, 5e-3 * ref.omega)  # finite-difference step along the imaginary axis [rad/s]
     shifts = [1j * m * dw_ for m in (-2, -1, 0, 1, 2)]
-    s, zs = exact_motions(system, actual.S, ref.omega, orders, E, shifts)
+    # the five shifted sets of harmonics in one call: the orders tiled, one shift a harmonic
+    nk = len(orders)
+    tiled = np.tile(orders, 5), np.tile(E, (5, 1))
+    s, (z,) = exact_motions(system, actual.S, ref.omega, *tiled, [np.repeat(shifts, nk)])
+    s, zs = s[:nk], z.reshape(5, nk, -1)
     # d^j/ds^j = (-i)^j d^j/domega^j, five-point stencils
     d1 = (zs[0] - 8 * zs[1] + 8 * zs[3] - zs[4]) / (12 * dw_)
     d2 = (-zs[0] + 16 * zs[1] - 30 * zs[2] + 16 * zs[3] - zs[4]) / (12 * dw_**2)
@@ -392,7 +394,12 @@ def _envelope_weights(t, nq, Ts):
     for m in range(nq):
         c = _QUINTIC[m].coef
         coef[: len(c), m] = c / Ts**m
-    out = np.vander(u, 6, increasing=True) @ coef
+    powers = np.empty((len(u), 6))  # u^p by successive products (np.vander's, without its copies)
+    powers[:, 0] = 1.0
+    powers[:, 1] = u
+    for p in range(2, 6):
+        np.multiply(powers[:, p - 1], u, out=powers[:, p])
+    out = powers @ coef
     out[t <= 0, 1:] = 0.0
     return out
 
