@@ -394,12 +394,12 @@ def _envelope_weights(t, nq, Ts):
     for m in range(nq):
         c = _QUINTIC[m].coef
         coef[: len(c), m] = c / Ts**m
-    powers = np.empty((len(u), 6))  # u^p by successive products (np.vander's, without its copies)
-    powers[:, 0] = 1.0
-    powers[:, 1] = u
+    powers = np.empty((6, len(u)))  # u^p by successive products, as np.vander forms them
+    powers[0] = 1.0
+    powers[1] = u
     for p in range(2, 6):
-        np.multiply(powers[:, p - 1], u, out=powers[:, p])
-    out = powers @ coef
+        np.multiply(powers[p - 1], u, out=powers[p])
+    out = (coef.T @ powers).T  # each weight's samples contiguous (what the kernels read)
     out[t <= 0, 1:] = 0.0
     return out
 
