@@ -2,6 +2,7 @@
 mode's recurrence against scipy's lsim."""
 
 import numpy as np
+import pytest
 
 from workbench.solver.inverse.modal_kernel import (
     harmonic_basis,
@@ -174,3 +175,74 @@ def test_each_mode_is_integrated_like_a_continuous_second_order_system():
     _, _, ref = lsim((A4, B4, np.eye(4), np.zeros((4, 2))), uc[0], t)
     got = np.stack([X[0, 0], dX[0, 0], X[1, 0], dX[1, 0]], axis=1)
     assert np.abs(got - ref).max() <= 1e-9 * np.abs(ref).max()
+
+
+def test_the_rotated_factors_times_one_table_are_each_blocks_harmonics():
+    """Each block's factor (``rotated_factors``) times the one table of cos k w_F (t - t_b),
+    sin k w_F (t - t_b) (sin 0 dropped) against the block's weighted harmonics evaluated
+    directly: cos k w_F t, sin k w_F t times R's rows of weight q."""
+    from workbench.solver.inverse.modal_kernel import rotated_factors
+
+    rng = np.random.default_rng(5)
+    nh, ne, nq, m, L, nb = 6, 2, 3, 4, 9, 4
+    h, omega = 1e-3, 230.0
+    t = 0.021 + h * np.arange(50)
+    i0 = 7
+    R = rng.standard_normal((ne + 2 * nh * nq, m))
+    out = np.full((nb * nq * m, 2 * nh - 1), np.nan)
+    rotated_factors(t, omega, i0, L, nh, ne, R, nq, out)
+    k = np.arange(nh)
+    phi = omega * h * np.arange(L)
+    table = np.vstack([np.cos(np.outer(k, phi)), np.sin(np.outer(k[1:], phi))])
+    for b in range(nb):
+        tb = t[i0 + b * L : i0 + (b + 1) * L]
+        cos, sin = np.cos(omega * np.outer(tb, k)), np.sin(omega * np.outer(tb, k))
+        for q in range(nq):
+            Rq = R[ne + 2 * nh * q : ne + 2 * nh * (q + 1)]
+            want = np.hstack([cos, sin]) @ Rq  # [L x m]
+            got = (out[(b * nq + q) * m : (b * nq + q + 1) * m] @ table).T
+            np.testing.assert_allclose(got, want, rtol=0, atol=1e-12 * np.abs(want).max())
+
+
+@pytest.mark.parametrize(("chunk", "block"), [(40, 8), (24, 5), (1000, 7), (3, 3)])
+def test_the_modal_forces_in_groups_of_blocks_are_the_whole_arrays_in_turn(chunk, block):
+    """``modal_forces`` with several blocks a group (``chunk`` rows or as many columns of
+    ``block`` rows each: the group's and the block's boundaries inside the pieces, a last
+    block shorter), real modes in two groups of four and a partial one, two complex pairs,
+    against the whole arrays in turn (the basis @ R, each mode's plain loop, the forces)."""
+    rng = np.random.default_rng(11)
+    n, nh, nr, npairs, na = 83, 5, 9, 2, 3
+    nu = nr + 2 * npairs
+    m = nu + na
+    t = 0.004 + 2e-3 * np.arange(n)
+    omega = 150.0
+    extra = np.asfortranarray(rng.standard_normal((n, 3)))  # column-major, as the solver's
+    k = np.arange(nh)
+    cos, sin = np.cos(omega * np.outer(t, k)), np.sin(omega * np.outer(t, k))
+    pieces, Y = [], np.zeros((n, m))
+    for i0, i1, nq in ((0, 29, 3), (29, 30, 1), (30, 83, 1)):
+        R = rng.standard_normal((3 + 2 * nh * nq, m))
+        w = None if i0 == 30 else np.asfortranarray(rng.standard_normal((i1 - i0, nq)))
+        pieces.append((i0, i1, w, R))
+        ww = np.ones((i1 - i0, 1)) if w is None else w
+        cols = [extra[i0:i1]]
+        for q in range(nq):
+            cols += [ww[:, q : q + 1] * cos[i0:i1], ww[:, q : q + 1] * sin[i0:i1]]
+        Y[i0:i1] = np.hstack(cols) @ R
+    Phi = 0.5 * rng.standard_normal((nr, 2, 2)), 0.3 * rng.standard_normal((npairs, 4, 4))
+    G0 = rng.standard_normal((nr, 2)), rng.standard_normal((npairs, 4, 2))
+    G1 = rng.standard_normal((nr, 2)), rng.standard_normal((npairs, 4, 2))
+    Rx = rng.standard_normal((2 * nu, na))
+    X = np.empty((n, 2 * nu))
+    for s in range(nr):
+        want = _loop(Phi[0][s], G0[0][s][:, None], G1[0][s][:, None], Y[:, s : s + 1])
+        X[:, s], X[:, nu + s] = want[:, 0], want[:, 1]
+    for s in range(npairs):
+        c = nr + 2 * s
+        want = _loop(Phi[1][s], G0[1][s], G1[1][s], Y[:, c : c + 2])
+        X[:, c], X[:, c + 1], X[:, nu + c], X[:, nu + c + 1] = want.T[[0, 2, 1, 3]]
+    f, x = np.full((n, na), np.nan), np.full((n, nu), np.nan)
+    modal_forces(t, omega, nh, extra, pieces, Phi, G0, G1, Rx, f, chunk, x_out=x, block=block)
+    want_f = Y[:, nu:] + X @ Rx
+    np.testing.assert_allclose(f, want_f, rtol=0, atol=1e-11 * np.abs(want_f).max())
+    np.testing.assert_allclose(x, X[:, :nu], rtol=0, atol=1e-11 * np.abs(X[:, :nu]).max())
