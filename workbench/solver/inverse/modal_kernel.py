@@ -217,26 +217,34 @@ def modal_chain(Yw, L, nq, wT, w0, exT, e0, Re, Phi, G0, G1, Pp, G0p, G1p, Rx, s
     ng = (n + L - 1) // L
     for c in range(m):
         yc = y[c]
-        for r in range(n):
-            yc[r] = 0.0
-        for e in range(ne):
-            w = Re[e, c]
-            xe = exT[e, e0 : e0 + n]
+        # the extra columns' part, then each block's harmonics: one pass for h, h', h''
+        if ne == 3:
+            a0, a1, a2 = Re[0, c], Re[1, c], Re[2, c]
+            x0, x1, x2 = exT[0, e0 : e0 + n], exT[1, e0 : e0 + n], exT[2, e0 : e0 + n]
             for r in range(n):
-                yc[r] += xe[r] * w
+                yc[r] = x0[r] * a0 + x1[r] * a1 + x2[r] * a2
+        else:
+            for r in range(n):
+                yc[r] = 0.0
+            for e in range(ne):
+                w = Re[e, c]
+                xe = exT[e, e0 : e0 + n]
+                for r in range(n):
+                    yc[r] += xe[r] * w
         for g in range(ng):
             r0 = g * L
             cnt = min(L, n - r0)
+            yg = yc[r0 : r0 + cnt]
             if wT.shape[0] > 0:
                 for q in range(nq):
                     src = Yw[(g * nq + q) * m + c]
                     wq = wT[q, w0 + r0 : w0 + r0 + cnt]
                     for i in range(cnt):
-                        yc[r0 + i] += wq[i] * src[i]
+                        yg[i] += wq[i] * src[i]
             else:
                 src = Yw[g * m + c]
                 for i in range(cnt):
-                    yc[r0 + i] += src[i]
+                    yg[i] += src[i]
     k0 = 0
     xr, dxr, upr = state[:nr], state[nr : 2 * nr], state[2 * nr : 3 * nr]
     xp, upp = state[3 * nr : 3 * nr + 4 * npairs], state[3 * nr + 4 * npairs :]
@@ -253,7 +261,7 @@ def modal_chain(Yw, L, nq, wT, w0, exT, e0, Re, Phi, G0, G1, Pp, G0p, G1p, Rx, s
     pair_steps(Pp, G0p, G1p, xp, upp, y[nr:nu, k0:n].T, X[nr:nu, k0:n].T,
                X[nu + nr : 2 * nu, k0:n].T)  # fmt: skip
     for a in range(na):
-        Fa = F[a]
+        Fa, ya = F[a], y[nu + a]
         for r in range(n):
             Fa[r] = 0.0
         for j in range(2 * nu):
@@ -261,7 +269,6 @@ def modal_chain(Yw, L, nq, wT, w0, exT, e0, Re, Phi, G0, G1, Pp, G0p, G1p, Rx, s
             Xj = X[j]
             for r in range(n):
                 Fa[r] += Xj[r] * w
-        ya = y[nu + a]
         for r in range(n):
             f[r, a] = Fa[r] + ya[r]
     if xo.shape[0] > 0:
