@@ -176,20 +176,19 @@ def _modal_inversion(
     Nfull = np.hstack([N[:, real], 2.0 * N[:, cplx]])
     Zx, Dx, DDx = (np.zeros((n, 2 * nu)) for _ in range(3))  # z, z', z'' of delta from X
     Nu = np.zeros((n, nu))  # z'' of delta from u (x'' = u - (alpha + beta w) x' - w x)
-    for i, j in enumerate(np.concatenate([real, cplx])):
+    Qr, wr = Nfull[:, :nr].real, W[real]
+    Zx[:, :nr], Dx[:, nu : nu + nr], Nu[:, :nr] = Qr, Qr, Qr
+    DDx[:, :nr], DDx[:, nu : nu + nr] = -(wr.real * Qr), -((alpha + beta * wr).real * Qr)
+    for i, j in enumerate(cplx, start=nr):
         Q, w = Nfull[:, i], W[j]
         cdamp = alpha + beta * w
-        if i < nr:
-            Zx[:, i], Dx[:, nu + i], Nu[:, i] = Q.real, Q.real, Q.real
-            DDx[:, i], DDx[:, nu + i] = -(w.real * Q.real), -(cdamp.real * Q.real)
-        else:
-            o = nr + 2 * (i - nr)
-            Zx[:, o], Zx[:, o + 1] = Q.real, -Q.imag
-            Dx[:, nu + o], Dx[:, nu + o + 1] = Q.real, -Q.imag
-            Nu[:, o], Nu[:, o + 1] = Q.real, -Q.imag
-            Qw, Qc = Q * w, Q * cdamp
-            DDx[:, o], DDx[:, o + 1] = -Qw.real, Qw.imag
-            DDx[:, nu + o], DDx[:, nu + o + 1] = -Qc.real, Qc.imag
+        o = nr + 2 * (i - nr)
+        Zx[:, o], Zx[:, o + 1] = Q.real, -Q.imag
+        Dx[:, nu + o], Dx[:, nu + o + 1] = Q.real, -Q.imag
+        Nu[:, o], Nu[:, o + 1] = Q.real, -Q.imag
+        Qw, Qc = Q * w, Q * cdamp
+        DDx[:, o], DDx[:, o + 1] = -Qw.real, Qw.imag
+        DDx[:, nu + o], DDx[:, nu + o + 1] = -Qc.real, Qc.imag
     F = [np.linalg.solve(part.B_A, QA.T @ X) for X in mats]  # Eq. 10, actuated rows
     I_PS = np.eye(n) - Pi @ S
     A = [QU.T @ X @ Pi for X in mats]
@@ -197,20 +196,24 @@ def _modal_inversion(
     g = ref.gains(design.outputs) if plant is None else plant.gains
     Pg = Pi @ g
 
+    AS = [X @ S for X in A]
+    FN = F[2] @ Nu
+    FI = [X @ I_PS for X in F]
+    # the columns of h^(r), the same with the ramp's r_U or without
+    Mh = []
+    for r in range(3):
+        Uh = -(Mphi @ (A[r] @ g))
+        Mh.append(np.concatenate([Uh, F[r] @ Pg + FN @ Uh, Pg if r == 0 else np.zeros(n)]))
+    Mh = np.array(Mh)  # [3 x ncol]
+
     def maps(on: bool):
         """[u | f | z] from z_d^(r) (r = 0, 1, 2; ``on``: with the ramp's r_U) and from
         h^(r), each [(nu + N_A + N) x N] and [(nu + N_A + N)]."""
-        Mz, Mh = [], []
+        Mz = []
         for r in range(3):
-            Uz = Mphi @ (A[r] @ S - PU[r]) if on else Mphi @ (A[r] @ S)
-            Uh = -(Mphi @ (A[r] @ g))
-            fz = F[r] @ I_PS + F[2] @ Nu @ Uz
-            fh = F[r] @ Pg + F[2] @ Nu @ Uh
-            zz = I_PS if r == 0 else np.zeros((n, n))
-            zh = Pg if r == 0 else np.zeros(n)
-            Mz.append(np.vstack([Uz, fz, zz]))
-            Mh.append(np.concatenate([Uh, fh, zh]))
-        return Mz, np.array(Mh)  # Mh [3 x ncol]
+            Uz = Mphi @ (AS[r] - PU[r]) if on else Mphi @ AS[r]
+            Mz.append(np.vstack([Uz, FI[r] + FN @ Uz, I_PS if r == 0 else np.zeros((n, n))]))
+        return Mz, Mh
 
     # [f | z] from X: Eq. 10 on delta's motion, and delta's N x
     s, derivs, fact = _drive_phasors(
@@ -232,14 +235,15 @@ def _modal_inversion(
         (q < Q): z_d^(r) = sum_j sum_a C(r, a) w^(j+a) g_j^(r-a), g_j^(r) = Re(E s^r P_j)
         (E = e^{s t}), so the factor of w_q is sum over j + a = q of C(r, a) s^(r-a) P_j."""
         blocks = [Mh]
-        PM = [[Pj @ Mz[r].T for r in range(3)] for Pj in P]  # each P_j's map, then scaled
+        # each P_j's map (the terms j < Q alone), then scaled by C(r, a) s^(r-a)
+        PM = [[Pj @ Mz[r].T for r in range(3)] for Pj in P[:weights]]
+        spow = [s**e for e in range(3)]
         for q in range(weights):
             Cq = np.zeros((nh, Mz[0].shape[0]), complex)
-            for j in range(J):
+            for j in range(min(J, q + 1)):
                 a = q - j
-                for r in range(3):
-                    if 0 <= a <= r:
-                        Cq += (math.comb(r, a) * s ** (r - a))[:, None] * PM[j][r]
+                for r in range(a, 3):
+                    Cq += (math.comb(r, a) * spow[r - a])[:, None] * PM[j][r]
             blocks += [Cq.real, -Cq.imag]
         return np.vstack(blocks)
 
