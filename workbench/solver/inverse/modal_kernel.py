@@ -102,41 +102,45 @@ def chunk_basis(cb, sb, ct, st, nh, weights, extra, out):
 def mode_steps(Phi, G0, G1, x, dx, up, u, xo, dxo):
     """Real modes' recurrences over the rows of ``u`` [n x S], continuing from the state x, dx
     [S] with the previous input ``up`` [S] (all three updated to the last row): xo[k], dxo[k]
-    the states at row k, x_{k} = Phi_s x_{k-1} + G0_s u_{k-1} + G1_s u_k.  Four modes at a
-    time, their states and coefficients in registers (each mode's chain is sequential in k
-    alone, so four of them overlap)."""
+    the states at row k, x_{k} = Phi_s x_{k-1} + G0_s u_{k-1} + G1_s u_k.  The inputs' part
+    G0_s u_{k-1} + G1_s u_k first, every row at once (it waits on no state, and lands in xo,
+    dxo); then the recurrence four modes at a time, their states and coefficients in
+    registers (each mode's chain is sequential in k alone, so four of them overlap)."""
     n, S = u.shape
+    if n == 0:
+        return
+    for s in range(S):
+        g0, g1, h0, h1 = G0[s, 0], G0[s, 1], G1[s, 0], G1[s, 1]
+        xo[0, s] = g0 * up[s] + h0 * u[0, s]
+        dxo[0, s] = g1 * up[s] + h1 * u[0, s]
+        for k in range(1, n):
+            xo[k, s] = g0 * u[k - 1, s] + h0 * u[k, s]
+        for k in range(1, n):
+            dxo[k, s] = g1 * u[k - 1, s] + h1 * u[k, s]
+        up[s] = u[n - 1, s]
     for g in range(0, S, 4):
         # a last group of fewer modes repeats its last one (the same values written twice)
         s0, s1, s2, s3 = g, min(g + 1, S - 1), min(g + 2, S - 1), min(g + 3, S - 1)
         x0, x1, x2, x3 = x[s0], x[s1], x[s2], x[s3]
         d0, d1, d2, d3 = dx[s0], dx[s1], dx[s2], dx[s3]
-        u0, u1, u2, u3 = up[s0], up[s1], up[s2], up[s3]
         a0, a1, a2, a3 = Phi[s0, 0, 0], Phi[s1, 0, 0], Phi[s2, 0, 0], Phi[s3, 0, 0]
         b0, b1, b2, b3 = Phi[s0, 0, 1], Phi[s1, 0, 1], Phi[s2, 0, 1], Phi[s3, 0, 1]
         c0, c1, c2, c3 = Phi[s0, 1, 0], Phi[s1, 1, 0], Phi[s2, 1, 0], Phi[s3, 1, 0]
         e0, e1, e2, e3 = Phi[s0, 1, 1], Phi[s1, 1, 1], Phi[s2, 1, 1], Phi[s3, 1, 1]
-        g00, g01, g02, g03 = G0[s0, 0], G0[s1, 0], G0[s2, 0], G0[s3, 0]
-        g10, g11, g12, g13 = G0[s0, 1], G0[s1, 1], G0[s2, 1], G0[s3, 1]
-        h00, h01, h02, h03 = G1[s0, 0], G1[s1, 0], G1[s2, 0], G1[s3, 0]
-        h10, h11, h12, h13 = G1[s0, 1], G1[s1, 1], G1[s2, 1], G1[s3, 1]
         for k in range(n):
-            v0, v1, v2, v3 = u[k, s0], u[k, s1], u[k, s2], u[k, s3]
-            y0 = a0 * x0 + b0 * d0 + (g00 * u0 + h00 * v0)
-            z0 = c0 * x0 + e0 * d0 + (g10 * u0 + h10 * v0)
-            y1 = a1 * x1 + b1 * d1 + (g01 * u1 + h01 * v1)
-            z1 = c1 * x1 + e1 * d1 + (g11 * u1 + h11 * v1)
-            y2 = a2 * x2 + b2 * d2 + (g02 * u2 + h02 * v2)
-            z2 = c2 * x2 + e2 * d2 + (g12 * u2 + h12 * v2)
-            y3 = a3 * x3 + b3 * d3 + (g03 * u3 + h03 * v3)
-            z3 = c3 * x3 + e3 * d3 + (g13 * u3 + h13 * v3)
+            y0 = a0 * x0 + b0 * d0 + xo[k, s0]
+            z0 = c0 * x0 + e0 * d0 + dxo[k, s0]
+            y1 = a1 * x1 + b1 * d1 + xo[k, s1]
+            z1 = c1 * x1 + e1 * d1 + dxo[k, s1]
+            y2 = a2 * x2 + b2 * d2 + xo[k, s2]
+            z2 = c2 * x2 + e2 * d2 + dxo[k, s2]
+            y3 = a3 * x3 + b3 * d3 + xo[k, s3]
+            z3 = c3 * x3 + e3 * d3 + dxo[k, s3]
             x0, x1, x2, x3, d0, d1, d2, d3 = y0, y1, y2, y3, z0, z1, z2, z3
-            u0, u1, u2, u3 = v0, v1, v2, v3
             xo[k, s0], xo[k, s1], xo[k, s2], xo[k, s3] = y0, y1, y2, y3
             dxo[k, s0], dxo[k, s1], dxo[k, s2], dxo[k, s3] = z0, z1, z2, z3
         x[s0], x[s1], x[s2], x[s3] = x0, x1, x2, x3
         dx[s0], dx[s1], dx[s2], dx[s3] = d0, d1, d2, d3
-        up[s0], up[s1], up[s2], up[s3] = u0, u1, u2, u3
 
 
 @jit(_A3, _A3, _A3, _C1, _C1, _A2, _A2, _A2)
