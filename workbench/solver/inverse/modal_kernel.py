@@ -7,11 +7,13 @@
   G1_s u_{k+1} of the assigned kernel's modes (Eq. 9 in modal form, each mode exactly
   discretized with its input held linearly), 2 states a real mode, 4 a complex pair
   realified, continued from a given state;
-* ``modal_forces``: the inversion's chain chunk by chunk, every intermediate in cache: the
-  series' basis (``chunk_basis``: ``harmonic_basis`` one column a sample, e^{j w_F t} of a
-  chunk's samples from its first one's by the angle sum with a table of e^{j w_F i h}), its
-  product with the piece's map, the modes' recurrences carried across the chunks and the
-  forces' product with the modes' states.
+* ``modal_forces``: the inversion's chain block by block, every intermediate in cache: the
+  series (Eq. 10's drive and the modes' inputs) of a block of samples from t_b as one table
+  of cos, sin k w_F (t - t_b) (``chunk_basis``, the same for every block) times the block's
+  factor rotated by w_F t_b (``rotated_factors``), several blocks' and weights' factors
+  side by side in one product; then a group's weights, modes and forces (``modal_chain``:
+  the weighted sum, ``mode_steps`` and ``pair_steps`` carried across the groups, f =
+  f_series + [x | x'] @ R_x).
 
 Compiled with numba for one signature each (``cache=True``: the machine code is kept beside
 this file and loaded by later processes; ``scripts/setup.sh`` compiles it once); the solver
