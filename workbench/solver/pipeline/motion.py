@@ -390,9 +390,9 @@ _QUINTIC = [np.polynomial.Polynomial([0, 0, 0, 10, -15, 6]).deriv(m) for m in ra
 
 
 def _envelope_weights(t, nq, Ts):
-    """[w, w', .., w^(nq-1)] on the ramp's samples (0 <= t < Ts), [len(t) x nq]: the powers of
-    u = t / Ts times the quintic's derivatives' coefficients (``_envelope``'s values, its
-    derivatives zero at t = 0)."""
+    """[w, w', .., w^(nq-1)] on the ramp's samples (0 <= t < Ts, ascending), [len(t) x nq]:
+    the powers of u = t / Ts times the quintic's derivatives' coefficients (``_envelope``'s
+    values, its derivatives zero at t = 0)."""
     u = np.clip(t / Ts, 0.0, 1.0)
     coef = np.zeros((6, nq))
     for m in range(nq):
@@ -404,7 +404,7 @@ def _envelope_weights(t, nq, Ts):
     for p in range(2, 6):
         np.multiply(powers[p - 1], u, out=powers[p])
     out = (coef.T @ powers).T  # each weight's samples contiguous (what the kernels read)
-    out[t <= 0, 1:] = 0.0
+    out[: np.searchsorted(t, 0.0, side="right"), 1:] = 0.0  # t ascending: t <= 0 leads
     return out
 
 
