@@ -189,7 +189,8 @@ def _modal_inversion(
         Qw, Qc = Q * w, Q * cdamp
         DDx[:, o], DDx[:, o + 1] = -Qw.real, Qw.imag
         DDx[:, nu + o], DDx[:, nu + o + 1] = -Qc.real, Qc.imag
-    F = [np.linalg.solve(part.B_A, QA.T @ X) for X in mats]  # Eq. 10, actuated rows
+    # Eq. 10, actuated rows: B_A^-1 Q_A^T [K | C | M] in one solve
+    F = np.split(np.linalg.solve(part.B_A, np.hstack([QA.T @ X for X in mats])), 3, axis=1)
     I_PS = np.eye(n) - Pi @ S
     A = [QU.T @ X @ Pi for X in mats]
     PU = [QU.T @ X for X in mats]
@@ -377,11 +378,14 @@ def _drive_phasors(system, design, ref, actual, terms, harmonics, E_all=None):
     tiled = np.tile(orders, 5), np.tile(E, (5, 1))
     s, (z,) = exact_motions(system, actual.S, ref.omega, *tiled, [np.repeat(shifts, nk)])
     s, zs = s[:nk], z.reshape(5, nk, -1)
-    # d^j/ds^j = (-i)^j d^j/domega^j, five-point stencils
-    d1 = (zs[0] - 8 * zs[1] + 8 * zs[3] - zs[4]) / (12 * dw_)
-    d2 = (-zs[0] + 16 * zs[1] - 30 * zs[2] + 16 * zs[3] - zs[4]) / (12 * dw_**2)
-    d3 = (-zs[0] + 2 * zs[1] - 2 * zs[3] + zs[4]) / (2 * dw_**3)
-    derivs = [zs[2], -1j * d1, -d2, 1j * d3][: terms + 1]
+    # d^j/ds^j = (-i)^j d^j/domega^j, five-point stencils (those of the terms kept alone)
+    derivs = [zs[2]]
+    if terms >= 1:
+        derivs.append(-1j * ((zs[0] - 8 * zs[1] + 8 * zs[3] - zs[4]) / (12 * dw_)))
+    if terms >= 2:
+        derivs.append(-((-zs[0] + 16 * zs[1] - 30 * zs[2] + 16 * zs[3] - zs[4]) / (12 * dw_**2)))
+    if terms >= 3:
+        derivs.append(1j * ((-zs[0] + 2 * zs[1] - 2 * zs[3] + zs[4]) / (2 * dw_**3)))
     return s, derivs, [1.0, 1.0, 2.0, 6.0]
 
 
