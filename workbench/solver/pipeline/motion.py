@@ -170,41 +170,45 @@ def _modal_inversion(
     Nfull = np.hstack([N[:, real], 2.0 * N[:, cplx]])
     Zx, Dx, DDx = (np.zeros((n, 2 * nu)) for _ in range(3))  # z, z', z'' of delta from X
     Nu = np.zeros((n, nu))  # z'' of delta from u (x'' = u - (alpha + beta w) x' - w x)
-    for i, j in enumerate(np.concatenate([real, cplx])):
+    Qr, wr = Nfull[:, :nr].real, W[real]
+    Zx[:, :nr], Dx[:, nu : nu + nr], Nu[:, :nr] = Qr, Qr, Qr
+    DDx[:, :nr], DDx[:, nu : nu + nr] = -(wr.real * Qr), -((alpha + beta * wr).real * Qr)
+    for i, j in enumerate(cplx, start=nr):
         Q, w = Nfull[:, i], W[j]
         cdamp = alpha + beta * w
-        if i < nr:
-            Zx[:, i], Dx[:, nu + i], Nu[:, i] = Q.real, Q.real, Q.real
-            DDx[:, i], DDx[:, nu + i] = -(w.real * Q.real), -(cdamp.real * Q.real)
-        else:
-            o = nr + 2 * (i - nr)
-            Zx[:, o], Zx[:, o + 1] = Q.real, -Q.imag
-            Dx[:, nu + o], Dx[:, nu + o + 1] = Q.real, -Q.imag
-            Nu[:, o], Nu[:, o + 1] = Q.real, -Q.imag
-            Qw, Qc = Q * w, Q * cdamp
-            DDx[:, o], DDx[:, o + 1] = -Qw.real, Qw.imag
-            DDx[:, nu + o], DDx[:, nu + o + 1] = -Qc.real, Qc.imag
-    F = [np.linalg.solve(part.B_A, QA.T @ X) for X in mats]  # Eq. 10, actuated rows
+        o = nr + 2 * (i - nr)
+        Zx[:, o], Zx[:, o + 1] = Q.real, -Q.imag
+        Dx[:, nu + o], Dx[:, nu + o + 1] = Q.real, -Q.imag
+        Nu[:, o], Nu[:, o + 1] = Q.real, -Q.imag
+        Qw, Qc = Q * w, Q * cdamp
+        DDx[:, o], DDx[:, o + 1] = -Qw.real, Qw.imag
+        DDx[:, nu + o], DDx[:, nu + o + 1] = -Qc.real, Qc.imag
+    # Eq. 10, actuated rows: B_A^-1 Q_A^T [K | C | M] in one solve
+    F = np.split(np.linalg.solve(part.B_A, np.hstack([QA.T @ X for X in mats])), 3, axis=1)
     I_PS = np.eye(n) - Pi @ S
     A = [QU.T @ X @ Pi for X in mats]
     PU = [QU.T @ X for X in mats]
     g = ref.gains(design.outputs) if plant is None else plant.gains
     Pg = Pi @ g
 
+    AS = [X @ S for X in A]
+    FN = F[2] @ Nu
+    FI = [X @ I_PS for X in F]
+    # the columns of h^(r), the same with the ramp's r_U or without
+    Mh = []
+    for r in range(3):
+        Uh = -(Mphi @ (A[r] @ g))
+        Mh.append(np.concatenate([Uh, F[r] @ Pg + FN @ Uh, Pg if r == 0 else np.zeros(n)]))
+    Mh = np.array(Mh)  # [3 x ncol]
+
     def maps(on: bool):
         """[u | f | z] from z_d^(r) (r = 0, 1, 2; ``on``: with the ramp's r_U) and from
         h^(r), each [(nu + N_A + N) x N] and [(nu + N_A + N)]."""
-        Mz, Mh = [], []
+        Mz = []
         for r in range(3):
-            Uz = Mphi @ (A[r] @ S - PU[r]) if on else Mphi @ (A[r] @ S)
-            Uh = -(Mphi @ (A[r] @ g))
-            fz = F[r] @ I_PS + F[2] @ Nu @ Uz
-            fh = F[r] @ Pg + F[2] @ Nu @ Uh
-            zz = I_PS if r == 0 else np.zeros((n, n))
-            zh = Pg if r == 0 else np.zeros(n)
-            Mz.append(np.vstack([Uz, fz, zz]))
-            Mh.append(np.concatenate([Uh, fh, zh]))
-        return Mz, np.array(Mh)  # Mh [3 x ncol]
+            Uz = Mphi @ (AS[r] - PU[r]) if on else Mphi @ AS[r]
+            Mz.append(np.vstack([Uz, FI[r] + FN @ Uz, I_PS if r == 0 else np.zeros((n, n))]))
+        return Mz, Mh
 
     # [f | z] from X: Eq. 10 on delta's motion, and delta's N x
     s, derivs, fact = _drive_phasors(
@@ -226,21 +230,23 @@ def _modal_inversion(
         (q < Q): z_d^(r) = sum_j sum_a C(r, a) w^(j+a) g_j^(r-a), g_j^(r) = Re(E s^r P_j)
         (E = e^{s t}), so the factor of w_q is sum over j + a = q of C(r, a) s^(r-a) P_j."""
         blocks = [Mh]
-        PM = [[Pj @ Mz[r].T for r in range(3)] for Pj in P]  # each P_j's map, then scaled
+        # each P_j's map (the terms j < Q alone), then scaled by C(r, a) s^(r-a)
+        PM = [[Pj @ Mz[r].T for r in range(3)] for Pj in P[:weights]]
+        spow = [s**e for e in range(3)]
         for q in range(weights):
             Cq = np.zeros((nh, Mz[0].shape[0]), complex)
-            for j in range(J):
+            for j in range(min(J, q + 1)):
                 a = q - j
-                for r in range(3):
-                    if 0 <= a <= r:
-                        Cq += (math.comb(r, a) * s ** (r - a))[:, None] * PM[j][r]
+                for r in range(a, 3):
+                    Cq += (math.comb(r, a) * spow[r - a])[:, None] * PM[j][r]
             blocks += [Cq.real, -Cq.imag]
         return np.vstack(blocks)
 
     nramp = int(np.searchsorted(t, Ts, side="left"))  # t < Ts: the ramp
     nres = int(np.searchsorted(t, Ts * (1 + 1e-12), side="left"))  # the ramp's r_U acts
     on_grid = plant is not None and len(t) == len(plant.t) and np.array_equal(t, plant.t)
-    hh = np.stack(plant.samples.h if on_grid else ref.shape(t), axis=1)
+    # h, h', h'' [len(t) x 3], each one's samples contiguous (what the kernels read)
+    hh = np.stack(plant.samples.h if on_grid else ref.shape(t)).T
     ncol = nu + na  # [u | f]; the planned motion's columns are evaluated when first read
     segments, pieces, R_on = [], [], None
     for i0, i1, on, nq in [
@@ -255,15 +261,11 @@ def _modal_inversion(
         else:
             R = right(*maps(on), nq)
             R_on = R if on else None
-        if nq > 1:
-            wts = _envelope_weights(t[i0:i1], nq, Ts)
-            pieces.append((i0, i1, wts, np.ascontiguousarray(R[:, :ncol])))
-        else:
-            wts = np.ones((i1 - i0, 1))
-            pieces.append((i0, i1, None, np.ascontiguousarray(R[:, :ncol])))
+        wts = _envelope_weights(t[i0:i1], nq, Ts) if nq > 1 else None
+        pieces.append((i0, i1, wts, np.ascontiguousarray(R[:, :ncol])))
         # z_d itself has the terms j < J alone: the planned motion reads those columns only
         nz = min(nq, J)
-        segments.append((i0, i1, np.ascontiguousarray(wts[:, :nz]), R[: 3 + 2 * nh * nz, ncol:]))
+        segments.append((i0, i1, wts, nz, R[: 3 + 2 * nh * nz, ncol:]))
     Phi, G0, G1 = _mode_discretizations(W[real].real, W[cplx], alpha, beta, h)
     # f from X = [x | x']: Eq. 10 on delta
     Rx = np.ascontiguousarray((F[0] @ Zx + F[1] @ Dx + F[2] @ DDx).T)
@@ -296,7 +298,8 @@ def _planned_motion(segments, chain, nu, Rz, Q, na):
     n = Q.shape[0]
     z = np.empty((len(cos1), n))
     q = np.empty((len(cos1), n))
-    for i0, i1, wts, R in segments:
+    for i0, i1, wts, nz, R in segments:
+        wts = np.ones((i1 - i0, 1)) if wts is None else np.ascontiguousarray(wts[:, :nz])
         Rc = np.ascontiguousarray(R)
         buf = np.empty((min(_CHUNK, i1 - i0), Rc.shape[0]))
         for c0 in range(i0, i1, _CHUNK):
@@ -364,12 +367,19 @@ def _drive_phasors(system, design, ref, actual, terms, harmonics, E_all=None):
         E = ref.phasors(design.outputs, orders)
     dw_ = min(1.0, 5e-3 * ref.omega)  # finite-difference step along the imaginary axis [rad/s]
     shifts = [1j * m * dw_ for m in (-2, -1, 0, 1, 2)]
-    s, zs = exact_motions(system, actual.S, ref.omega, orders, E, shifts)
-    # d^j/ds^j = (-i)^j d^j/domega^j, five-point stencils
-    d1 = (zs[0] - 8 * zs[1] + 8 * zs[3] - zs[4]) / (12 * dw_)
-    d2 = (-zs[0] + 16 * zs[1] - 30 * zs[2] + 16 * zs[3] - zs[4]) / (12 * dw_**2)
-    d3 = (-zs[0] + 2 * zs[1] - 2 * zs[3] + zs[4]) / (2 * dw_**3)
-    derivs = [zs[2], -1j * d1, -d2, 1j * d3][: terms + 1]
+    # the five shifted sets of harmonics in one call: the orders tiled, one shift a harmonic
+    nk = len(orders)
+    tiled = np.tile(orders, 5), np.tile(E, (5, 1))
+    s, (z,) = exact_motions(system, actual.S, ref.omega, *tiled, [np.repeat(shifts, nk)])
+    s, zs = s[:nk], z.reshape(5, nk, -1)
+    # d^j/ds^j = (-i)^j d^j/domega^j, five-point stencils (those of the terms kept alone)
+    derivs = [zs[2]]
+    if terms >= 1:
+        derivs.append(-1j * ((zs[0] - 8 * zs[1] + 8 * zs[3] - zs[4]) / (12 * dw_)))
+    if terms >= 2:
+        derivs.append(-((-zs[0] + 16 * zs[1] - 30 * zs[2] + 16 * zs[3] - zs[4]) / (12 * dw_**2)))
+    if terms >= 3:
+        derivs.append(1j * ((-zs[0] + 2 * zs[1] - 2 * zs[3] + zs[4]) / (2 * dw_**3)))
     return s, derivs, [1.0, 1.0, 2.0, 6.0]
 
 
@@ -378,16 +388,21 @@ _QUINTIC = [np.polynomial.Polynomial([0, 0, 0, 10, -15, 6]).deriv(m) for m in ra
 
 
 def _envelope_weights(t, nq, Ts):
-    """[w, w', .., w^(nq-1)] on the ramp's samples (0 <= t < Ts), [len(t) x nq]: the powers of
-    u = t / Ts times the quintic's derivatives' coefficients (``_envelope``'s values, its
-    derivatives zero at t = 0)."""
+    """[w, w', .., w^(nq-1)] on the ramp's samples (0 <= t < Ts, ascending), [len(t) x nq]:
+    the powers of u = t / Ts times the quintic's derivatives' coefficients (``_envelope``'s
+    values, its derivatives zero at t = 0)."""
     u = np.clip(t / Ts, 0.0, 1.0)
     coef = np.zeros((6, nq))
     for m in range(nq):
         c = _QUINTIC[m].coef
         coef[: len(c), m] = c / Ts**m
-    out = np.vander(u, 6, increasing=True) @ coef
-    out[t <= 0, 1:] = 0.0
+    powers = np.empty((6, len(u)))  # u^p by successive products, as np.vander forms them
+    powers[0] = 1.0
+    powers[1] = u
+    for p in range(2, 6):
+        np.multiply(powers[p - 1], u, out=powers[p])
+    out = (coef.T @ powers).T  # each weight's samples contiguous (what the kernels read)
+    out[: np.searchsorted(t, 0.0, side="right"), 1:] = 0.0  # t ascending: t <= 0 leads
     return out
 
 
