@@ -13,7 +13,8 @@ a Dask worker before its first task:
 * libraries already loaded (numpy imported first) are limited through ``threadpoolctl``.
 
 ``WORKBENCH_BLAS_THREADS`` overrides it: a positive integer sets that many threads,
-``auto`` leaves the libraries' own defaults alone.
+``auto`` leaves the libraries' own defaults alone.  :func:`apply` also applies the allocator's
+policy (``allocator``: large arrays reuse freed memory), whatever the threads.
 """
 
 from __future__ import annotations
@@ -49,6 +50,9 @@ def policy_threads() -> int | None:
 
 def apply() -> int | None:
     """Apply the policy to this process (and, through the environment, its children)."""
+    from . import allocator
+
+    allocator.apply()  # an entry point's process policy: the allocator's too
     n = policy_threads()
     if n is None:
         return None
