@@ -355,16 +355,20 @@ def modal_response(Phi, G0, G1, BmT, VT, f, z, zdot, chunk) -> None:
     [K+1 x N]."""
     n, S = len(f), BmT.shape[1]
     rows = min(chunk, n)
-    U, Q, D = (np.empty((rows, S)) for _ in range(3))
+    # one mode a row, each mode's samples contiguous; rows a few cache lines longer than a
+    # chunk, so that the three streams are never 4 KiB apart
+    work = np.empty((3 * S, rows + 8))
+    UT, QT, DT = work[:S], work[S : 2 * S], work[2 * S :]
+    B = np.ascontiguousarray(BmT.T)
     x, dx, up = np.zeros(S), np.zeros(S), np.zeros(S)
     for c0 in range(0, n, chunk):
         c1 = min(c0 + chunk, n)
-        u, q, d = U[: c1 - c0], Q[: c1 - c0], D[: c1 - c0]
-        np.matmul(f[c0:c1], BmT, out=u)
+        u, q, d = UT[:, : c1 - c0], QT[:, : c1 - c0], DT[:, : c1 - c0]
+        np.matmul(B, f[c0:c1].T, out=u)
         k0 = 0
         if c0 == 0:  # from rest, u_0 the first step's start
-            q[0], d[0], up[:] = 0.0, 0.0, u[0]
+            q[:, 0], d[:, 0], up[:] = 0.0, 0.0, u[:, 0]
             k0 = 1
-        mode_steps(Phi, G0, G1, x, dx, up, u[k0:], q[k0:], d[k0:])
-        np.matmul(q, VT, out=z[c0:c1])
-        np.matmul(d, VT, out=zdot[c0:c1])
+        mode_steps(Phi, G0, G1, x, dx, up, u[:, k0:].T, q[:, k0:].T, d[:, k0:].T)
+        np.matmul(q.T, VT, out=z[c0:c1])
+        np.matmul(d.T, VT, out=zdot[c0:c1])
