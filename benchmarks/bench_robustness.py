@@ -10,8 +10,8 @@ design at 2 % and at 5 % on the stiffnesses.
     OPENBLAS_NUM_THREADS=1 .venv/bin/python benchmarks/bench_robustness.py \
         [--samples 1000] [--integrator exact|rk4]
 
-Targets (issue 17): the 2-worker run within 60 s; the samples' part with 2 workers at
-least 1.5x faster than with 1.
+Targets: 10000 samples (``--samples 10000``) with 2 workers within 60 s; the samples' part
+with 2 workers at least 1.6x faster than with 1.
 """
 
 from __future__ import annotations
@@ -96,7 +96,7 @@ def main() -> int:
         )
     if 1 in times and 2 in times:
         print(
-            f"speed-up of 2 workers on the samples' part: x{times[1] / times[2]:.2f} (target x1.5)"
+            f"speed-up of 2 workers on the samples' part: x{times[1] / times[2]:.2f} (target x1.6)"
         )
     print(f"load average after: {load()}")
     for tol, doc in sorted(docs.items()):
