@@ -159,17 +159,20 @@ def _error_figures(Z, z_labels, labels, desired, G, t, period, keep=True):
         ones = np.ones(b - a)
         sq += ones @ E2
         np.maximum(mx, _column_max(np.abs(E)), out=mx)
-        H = np.sqrt(E2 @ G.T)  # each group's mean square at every instant, one product
-        np.maximum(hmax, _column_max(H), out=hmax)
-        h0 = H[:, :, :1]  # each run's sum the same BLAS call, however many runs
-        h0sq += (ones @ (h0 * h0))[:, 0]
+        H2 = E2 @ G.T  # each group's mean square at every instant, one product
+        # the maxima taken on the mean squares (the root is monotonic: the same maxima)
+        np.maximum(hmax, _column_max(H2), out=hmax)
+        h0 = H2[:, :, :1]  # each run's sum the same BLAS call, however many runs
+        h0sq += (ones @ h0)[:, 0]
         if first is not None and b > first:
-            np.maximum(lmax, _column_max(H[:, max(first - a, 0) :]), out=lmax)
+            np.maximum(lmax, _column_max(H2[:, max(first - a, 0) :]), out=lmax)
         if keep:
             E_all[:, a:b] = E
-            H_all[:, a:b] = H
+            np.sqrt(H2, out=H_all[:, a:b])
     ms = sq / max(n_t, 1)
     rms_eta = np.sqrt(h0sq / max(n_t, 1))
+    hmax = np.sqrt(hmax)
+    lmax = None if lmax is None else np.sqrt(lmax)
     return E_all, ms, mx, H_all, hmax, rms_eta, lmax
 
 
