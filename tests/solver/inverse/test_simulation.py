@@ -196,3 +196,9 @@ def test_a_stack_of_plants_gives_each_plants_own_simulation_to_the_bit(paper_des
         assert np.array_equal(Z[s], simulate(p, f, 1e-5, integrator, method="lifted").z[:, cols])
     assert np.array_equal(alone[0], Z[1])
     assert not np.array_equal(Z[0], Z[1])
+    # the coordinates in another unit: the same states times the factors, to round-off
+    k = np.array([1.0, 2.0, 57.3, 1e3])
+    Zk = simulate_many_positions(
+        stack["M"], stack["C"], stack["K"], plants[0].B, f, 1e-5, cols, integrator, scale=k
+    )
+    assert_allclose(Zk, Z * k, rtol=0, atol=1e-13 * np.abs(Z * k).max())

@@ -216,6 +216,23 @@ def test_the_figures_of_many_runs_are_each_runs_own_to_the_bit():
         m = tracking_metrics(t, Z[s], labels_all, desired, out, interest, Z[s, :, :1], ("f",), 0.02)
         assert many[s] == (m.errors, m.summary)
     assert many[0] != many[1]
+    # motions and desired motion given in the figures' units (rotations in deg): the same
+    # figures to round-off
+    from workbench.solver.pipeline.metrics import desired_matrix, error_labels, unit_factors
+
+    errs = error_labels(labels_all, out, interest)
+    k = unit_factors(errs)
+    assert list(k) == [np.degrees(1.0) if lab.startswith("phi") else 1.0 for lab in errs]
+    cols = [labels_all.index(lab) for lab in errs]
+    D = desired_matrix(desired, errs) * k
+    scaled = tracking_figures_many(t, Z[:, :, cols] * k, errs, D, out, interest, 0.02,
+                                   labels_all=labels_all, in_units=True)  # fmt: skip
+    for (e1, s1), (e2, s2) in zip(scaled, many, strict=True):
+        for lab in e2:
+            for kind in ("rms", "max"):
+                assert e1[lab][kind] == pytest.approx(e2[lab][kind], rel=1e-14), (lab, kind)
+        for key in s2:
+            assert s1[key] == pytest.approx(s2[key], rel=1e-14), key
 
 
 def test_the_figures_alone_are_the_full_metrics_figures_to_the_bit(paper_solve):

@@ -44,7 +44,13 @@ from ..model.assembly import assemble
 from ..model.design import FeederDesign
 from ..model.reference import Reference
 from ..model.schema import DesignError
-from ..pipeline.metrics import Metrics, desired_matrix, error_labels, tracking_figures_many
+from ..pipeline.metrics import (
+    Metrics,
+    desired_matrix,
+    error_labels,
+    tracking_figures_many,
+    unit_factors,
+)
 from .perturbation import (
     DISTRIBUTIONS,
     perturbed,
@@ -152,7 +158,8 @@ class OpenLoopDrive:
         figures, each plant's as if simulated alone.
 
         ``labels``: ``position_labels``; ``desired``: ``desired_matrix`` of the desired motion
-        in ``error_labels`` order (built here when not given).
+        in ``error_labels`` order, in the figures' units (times ``unit_factors``; built here
+        when not given).  The plants' coordinates are simulated in those units too.
 
         Raises
         ------
@@ -162,17 +169,19 @@ class OpenLoopDrive:
         d = self.design
         errs = error_labels(labels, d.outputs, d.interest)
         index = {lab: i for i, lab in enumerate(d.labels)}
+        units = unit_factors(errs)
+        cols = [index[lab] for lab in errs]
         Z = simulate_many_positions(
-            M, C, K, B, self.f, self.ts, [index[lab] for lab in errs], self.integrator, self.hold
+            M, C, K, B, self.f, self.ts, cols, self.integrator, self.hold, scale=units
         )
         bad = ~np.isfinite(Z).all(axis=(1, 2))
         if bad.any():
             raise FloatingPointError(
                 f"the simulation of the perturbed plant diverged (plant {int(np.argmax(bad))})"
             )
-        D = desired_matrix(self.desired, errs) if desired is None else desired
+        D = desired_matrix(self.desired, errs) * units if desired is None else desired
         many = tracking_figures_many(
-            self.t, Z, errs, D, d.outputs, d.interest, self.period, labels_all=labels
+            self.t, Z, errs, D, d.outputs, d.interest, self.period, labels_all=labels, in_units=True
         )
         return [_table2(e, sm, d.outputs) for e, sm in many]
 
@@ -399,7 +408,8 @@ def _open_loop_entries(drive: OpenLoopDrive, devs: Sequence[Mapping[str, float]]
     dV = (V - nominal)[:, structural]  # exactly 0 for an unperturbed parameter
     ia = names.index("alpha") if "alpha" in names else None
     ib = names.index("beta") if "beta" in names else None
-    D = desired_matrix(drive.desired, error_labels(labels, design.outputs, design.interest))
+    errs = error_labels(labels, design.outputs, design.interest)
+    D = desired_matrix(drive.desired, errs) * unit_factors(errs)  # in the figures' units
     for c in range(0, good.size, PLANTS_TOGETHER):
         sel = good[c : c + PLANTS_TOGETHER]
         M = s0.M + np.einsum("sj,jab->sab", dV[sel], dM)

@@ -101,7 +101,8 @@ class LiftedResponse:
     [S x (L+1) m x n] the block's inputs u_{bL..bL+L} (flattened) to its end state from rest
     (the last Markov parameters H_{L,i}); ``W`` [S x (n + (L+1) m) x L p] maps
     [c_b, u_{bL..bL+L}] to the block's states x_{bL+1..bL+L} restricted to ``columns`` (p of
-    the n states): Phi^j on the start, H_{j,i} = Phi^(j-1-i) G0 + Phi^(j-i) G1 on the inputs.
+    the n states): Phi^j on the start, H_{j,i} = Phi^(j-1-i) G0 + Phi^(j-i) G1 on the inputs,
+    each chosen state times its ``scale`` (1: the states themselves).
     Built once per system by :meth:`of`; :meth:`states` applies it to any input.
     """
 
@@ -110,9 +111,18 @@ class LiftedResponse:
     W: np.ndarray
     block: int
     columns: np.ndarray
+    scale: np.ndarray
 
     @classmethod
-    def of(cls, Phi: np.ndarray, G0: np.ndarray, G1: np.ndarray, block: int = 8, columns=None):
+    def of(
+        cls,
+        Phi: np.ndarray,
+        G0: np.ndarray,
+        G1: np.ndarray,
+        block: int = 8,
+        columns=None,
+        scale=None,
+    ):
         """The lifted form of discretized systems.
 
         Parameters
@@ -125,6 +135,8 @@ class LiftedResponse:
             L, the steps of a block.
         columns : sequence of int, optional
             The states wanted (all by default).
+        scale : sequence of float, optional
+            A factor per wanted state: the states come out times it (in another unit).
 
         Returns
         -------
@@ -151,12 +163,15 @@ class LiftedResponse:
         W[:, :n] = P[:, 1:].transpose(0, 3, 1, 2)  # W[:, :n, j - 1] = (Phi^j)^T
         W[:, n:] = T.reshape(S, (L + 1) * m, L, n)
         cols = np.arange(n) if columns is None else np.asarray(columns, int)
+        k = np.ones(len(cols)) if scale is None else np.asarray(scale, float).reshape(len(cols))
+        Wc = W[..., cols] if scale is None else W[..., cols] * k
         return cls(
             Phi_L=P[:, L].copy(),
             H_end=W[:, n:, L - 1].copy(),
-            W=np.ascontiguousarray(W[..., cols]).reshape(S, rows, L * len(cols)),
+            W=np.ascontiguousarray(Wc).reshape(S, rows, L * len(cols)),
             block=L,
             columns=cols,
+            scale=k,
         )
 
     def states(self, u: np.ndarray, x0: np.ndarray | None = None) -> np.ndarray:
@@ -182,7 +197,7 @@ class LiftedResponse:
         p = len(self.columns)
         if K == 0:
             out = np.empty((S, 1, p))
-            out[:, 0] = x0[:, self.columns]
+            out[:, 0] = x0[:, self.columns] * self.scale
             return out
         nb = -(-K // L)
         if nb * L == K and u.flags.c_contiguous:
@@ -203,7 +218,7 @@ class LiftedResponse:
         H[:, :, :n] = starts[:, :nb]
         H[:, :, n:] = U
         out = np.empty((S, nb * L + 1, p))
-        out[:, 0] = x0[:, self.columns]
+        out[:, 0] = x0[:, self.columns] * self.scale
         for s in range(S):  # each product lands in the plant's rows of the result, no copy
             np.matmul(H[s], self.W[s], out=out[s, 1:].reshape(nb, L * p))
         return out[:, : K + 1]
@@ -344,7 +359,16 @@ def simulate_positions(
 
 
 def simulate_many_positions(
-    M, C, K, B, f: np.ndarray, ts: float, columns, integrator: str = "rk4", hold: str = "foh"
+    M,
+    C,
+    K,
+    B,
+    f: np.ndarray,
+    ts: float,
+    columns,
+    integrator: str = "rk4",
+    hold: str = "foh",
+    scale=None,
 ) -> np.ndarray:
     """Coordinates ``columns`` of z for a stack of plants driven by the same forces (Eq. 1
     from rest): what a Monte Carlo sample of the open-loop drive simulates.
@@ -363,6 +387,8 @@ def simulate_many_positions(
         The coordinates of z wanted.
     integrator, hold : str
         As in :func:`simulate`.
+    scale : sequence of float, optional
+        A factor per coordinate (``LiftedResponse.of``): e.g. rotations in the figures' deg.
 
     Returns
     -------
@@ -370,7 +396,7 @@ def simulate_many_positions(
         Plant s's coordinates, those of ``simulate`` of that plant alone.
     """
     Phi, G0, G1, _ = plant_discretizations(M, C, K, B, ts, integrator, hold)
-    return LiftedResponse.of(Phi, G0, G1, 8, columns).states(f)
+    return LiftedResponse.of(Phi, G0, G1, 8, columns, scale).states(f)
 
 
 def simulate(

@@ -21,6 +21,7 @@ __all__ = [
     "Metrics",
     "desired_matrix",
     "error_labels",
+    "unit_factors",
     "rms",
     "tracking_figures_many",
     "tracking_metrics",
@@ -49,6 +50,11 @@ def rms(x, axis=0):
 
 def _deg(label: str) -> float:
     return float(np.degrees(1.0)) if label.startswith("phi") else 1.0
+
+
+def unit_factors(labels) -> np.ndarray:
+    """Each coordinate's factor to the figures' unit (deg for a rotation, 1 otherwise)."""
+    return np.array([_deg(lab) for lab in labels])
 
 
 @dataclass(frozen=True)
@@ -121,7 +127,7 @@ def desired_matrix(desired, labels) -> np.ndarray:
 CHUNK = 8192  # samples evaluated together: the chunk's work arrays stay in the cache
 
 
-def _error_figures(Z, z_labels, labels, desired, G, t, period, keep=True):
+def _error_figures(Z, z_labels, labels, desired, G, t, period, keep=True, in_units=False):
     """The errors and their figures of S runs at once, the samples in chunks of ``CHUNK``.
 
     Z [S x len(t) x len(z_labels)]; ``desired`` a mapping or ``desired_matrix(.., labels)``.
@@ -129,7 +135,8 @@ def _error_figures(Z, z_labels, labels, desired, G, t, period, keep=True):
     ``keep``), its mean square and maximum per coordinate, the histories H [S x len(t) x 4]
     (Fig. 10; None unless ``keep``), their maxima, the run RMS of e_eta and the maxima over the
     last period (None without one).  The sums over the samples are BLAS products with a vector
-    of ones, chunk by chunk.
+    of ones, chunk by chunk.  ``in_units``: Z and ``desired`` already in the figures' units
+    (``unit_factors``), the errors taken as they are.
     """
     idx = {lab: i for i, lab in enumerate(z_labels)}
     S, n_t = Z.shape[0], Z.shape[1]
@@ -137,8 +144,8 @@ def _error_figures(Z, z_labels, labels, desired, G, t, period, keep=True):
     D = desired if isinstance(desired, np.ndarray) else desired_matrix(desired, labels)
     cols = [idx[lab] for lab in labels]
     Zc = Z if cols == list(range(Z.shape[2])) else Z[:, :, cols]
-    scale = np.array([_deg(lab) for lab in labels])
-    rotations = bool((scale != 1.0).any())
+    scale = unit_factors(labels)
+    rotations = not in_units and bool((scale != 1.0).any())
     t = np.asarray(t)
     first = None
     if period is not None and n_t and t[-1] - t[0] >= period:
@@ -271,6 +278,7 @@ def tracking_figures_many(
     interest,
     period: float | None = None,
     labels_all=None,
+    in_units: bool = False,
 ) -> list[tuple[dict, dict]]:
     """The error figures of :func:`tracking_metrics` for S runs on one grid at once.
 
@@ -291,6 +299,9 @@ def tracking_figures_many(
     labels_all : sequence of str, optional
         The system's labels in its order (``z_labels`` by default), the order of the tray
         coordinates' errors.
+    in_units : bool
+        Z and ``desired`` are already in the figures' units (rotations in deg,
+        ``unit_factors``): the same figures to round-off, one pass fewer.
 
     Returns
     -------
@@ -300,7 +311,7 @@ def tracking_figures_many(
     """
     labels, groups, G = _layout(z_labels if labels_all is None else labels_all, outputs, interest)
     _, ms, mx, _, hmax, rms_eta, lmax = _error_figures(
-        np.asarray(Z), z_labels, labels, desired, G, t, period, keep=False
+        np.asarray(Z), z_labels, labels, desired, G, t, period, keep=False, in_units=in_units
     )
     rms = np.sqrt(ms)
     out = []
