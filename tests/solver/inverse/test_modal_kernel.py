@@ -57,6 +57,25 @@ def modes_from_rest(Phi, G0, G1, u, split=None):
     return xo, dxo
 
 
+def _random_modes_run(rng, Y, nr, npairs, na):
+    """Random real modes and pairs, Rx, and their states X = [x | x'] driven by Y's first
+    columns from rest, each mode by the plain loop."""
+    n, nu = len(Y), nr + 2 * npairs
+    Phi = 0.5 * rng.standard_normal((nr, 2, 2)), 0.3 * rng.standard_normal((npairs, 4, 4))
+    G0 = rng.standard_normal((nr, 2)), rng.standard_normal((npairs, 4, 2))
+    G1 = rng.standard_normal((nr, 2)), rng.standard_normal((npairs, 4, 2))
+    Rx = rng.standard_normal((2 * nu, na))
+    X = np.empty((n, 2 * nu))
+    for s in range(nr):
+        want = _loop(Phi[0][s], G0[0][s][:, None], G1[0][s][:, None], Y[:, s : s + 1])
+        X[:, s], X[:, nu + s] = want[:, 0], want[:, 1]
+    for s in range(npairs):
+        c = nr + 2 * s
+        want = _loop(Phi[1][s], G0[1][s], G1[1][s], Y[:, c : c + 2])
+        X[:, c], X[:, c + 1], X[:, nu + c], X[:, nu + c + 1] = want.T[[0, 2, 1, 3]]
+    return Phi, G0, G1, Rx, X
+
+
 def test_the_mode_steps_are_the_step_by_step_recurrences():
     """Each mode (real: 2 states, one input; a pair: 4 states, two inputs) as the plain loop,
     run in two pieces whose second continues the first's state."""
@@ -107,18 +126,7 @@ def test_the_modal_forces_are_the_series_the_modes_and_their_map_in_turn():
         for q in range(nq):
             cols += [w[:, q : q + 1] * cos[i0:i1], w[:, q : q + 1] * sin[i0:i1]]
         Y[i0:i1] = np.hstack(cols) @ R
-    Phi = 0.5 * rng.standard_normal((nr, 2, 2)), 0.3 * rng.standard_normal((npairs, 4, 4))
-    G0 = rng.standard_normal((nr, 2)), rng.standard_normal((npairs, 4, 2))
-    G1 = rng.standard_normal((nr, 2)), rng.standard_normal((npairs, 4, 2))
-    Rx = rng.standard_normal((2 * nu, na))
-    X = np.empty((n, 2 * nu))
-    for s in range(nr):
-        want = _loop(Phi[0][s], G0[0][s][:, None], G1[0][s][:, None], Y[:, s : s + 1])
-        X[:, s], X[:, nu + s] = want[:, 0], want[:, 1]
-    for s in range(npairs):
-        c = nr + 2 * s
-        want = _loop(Phi[1][s], G0[1][s], G1[1][s], Y[:, c : c + 2])
-        X[:, c], X[:, c + 1], X[:, nu + c], X[:, nu + c + 1] = want.T[[0, 2, 1, 3]]
+    Phi, G0, G1, Rx, X = _random_modes_run(rng, Y, nr, npairs, na)
     f, x = np.full((n, na), np.nan), np.full((n, nu), np.nan)
     modal_forces(t, omega, nh, extra, pieces, Phi, G0, G1, Rx, f, 8, x_out=x)
     want_f = Y[:, nu:] + X @ Rx
@@ -229,18 +237,7 @@ def test_the_modal_forces_in_groups_of_blocks_are_the_whole_arrays_in_turn(chunk
         for q in range(nq):
             cols += [ww[:, q : q + 1] * cos[i0:i1], ww[:, q : q + 1] * sin[i0:i1]]
         Y[i0:i1] = np.hstack(cols) @ R
-    Phi = 0.5 * rng.standard_normal((nr, 2, 2)), 0.3 * rng.standard_normal((npairs, 4, 4))
-    G0 = rng.standard_normal((nr, 2)), rng.standard_normal((npairs, 4, 2))
-    G1 = rng.standard_normal((nr, 2)), rng.standard_normal((npairs, 4, 2))
-    Rx = rng.standard_normal((2 * nu, na))
-    X = np.empty((n, 2 * nu))
-    for s in range(nr):
-        want = _loop(Phi[0][s], G0[0][s][:, None], G1[0][s][:, None], Y[:, s : s + 1])
-        X[:, s], X[:, nu + s] = want[:, 0], want[:, 1]
-    for s in range(npairs):
-        c = nr + 2 * s
-        want = _loop(Phi[1][s], G0[1][s], G1[1][s], Y[:, c : c + 2])
-        X[:, c], X[:, c + 1], X[:, nu + c], X[:, nu + c + 1] = want.T[[0, 2, 1, 3]]
+    Phi, G0, G1, Rx, X = _random_modes_run(rng, Y, nr, npairs, na)
     f, x = np.full((n, na), np.nan), np.full((n, nu), np.nan)
     modal_forces(t, omega, nh, extra, pieces, Phi, G0, G1, Rx, f, chunk, x_out=x, block=block)
     want_f = Y[:, nu:] + X @ Rx
