@@ -45,14 +45,15 @@ _MODAL_CHUNK = 2048
 @dataclass(frozen=True)
 class ModalPlant:
     """Eq. 1 of one plant in its own modes, discretized: Phi [S x 2 x 2], G0, G1 [S x 2] of
-    each mode's recurrence (state [q_s, q_s']), ``BmT`` = (V^T B)^T [m x S] and the mass-
-    normalized mode shapes V [N x S]. Built by :meth:`of`; :meth:`states` runs any forces."""
+    each mode's recurrence (state [q_s, q_s']), ``BmT`` = (V^T B)^T [m x S] and ``VT`` = V^T
+    [S x N] of the mass-normalized mode shapes V. Built by :meth:`of`; :meth:`states` runs any
+    forces."""
 
     Phi: np.ndarray
     G0: np.ndarray
     G1: np.ndarray
     BmT: np.ndarray
-    V: np.ndarray
+    VT: np.ndarray
     name: str
 
     @classmethod
@@ -77,7 +78,7 @@ class ModalPlant:
             G0=np.ascontiguousarray(G0[:, :, 0]),
             G1=np.ascontiguousarray(G1[:, :, 0]),
             BmT=np.ascontiguousarray((V.T @ B).T),
-            V=V,
+            VT=np.ascontiguousarray(V.T),
             name=name,
         )
 
@@ -85,10 +86,10 @@ class ModalPlant:
         """z and z' [K+1 x N] under the forces f [K+1 x N_A] from rest."""
         from .modal_kernel import modal_response
 
-        VT = np.ascontiguousarray(self.V.T)
         f = np.ascontiguousarray(f, dtype=float)
-        z, zdot = np.empty((len(f), VT.shape[1])), np.empty((len(f), VT.shape[1]))
-        modal_response(self.Phi, self.G0, self.G1, self.BmT, VT, f, z, zdot, _MODAL_CHUNK)
+        n = self.VT.shape[1]
+        z, zdot = np.empty((len(f), n)), np.empty((len(f), n))
+        modal_response(self.Phi, self.G0, self.G1, self.BmT, self.VT, f, z, zdot, _MODAL_CHUNK)
         return z, zdot
 
 
@@ -164,11 +165,10 @@ class LiftedResponse:
         W[:, n:] = T.reshape(S, (L + 1) * m, L, n)
         cols = np.arange(n) if columns is None else np.asarray(columns, int)
         k = np.ones(len(cols)) if scale is None else np.asarray(scale, float).reshape(len(cols))
-        Wc = W[..., cols] if scale is None else W[..., cols] * k
         return cls(
             Phi_L=P[:, L].copy(),
             H_end=W[:, n:, L - 1].copy(),
-            W=np.ascontiguousarray(Wc).reshape(S, rows, L * len(cols)),
+            W=np.ascontiguousarray(W[..., cols] * k).reshape(S, rows, L * len(cols)),
             block=L,
             columns=cols,
             scale=k,

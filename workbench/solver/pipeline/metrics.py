@@ -21,10 +21,10 @@ __all__ = [
     "Metrics",
     "desired_matrix",
     "error_labels",
-    "unit_factors",
     "rms",
     "tracking_figures_many",
     "tracking_metrics",
+    "unit_factors",
     "variation",
 ]
 
