@@ -116,10 +116,8 @@ def exact_discretization_stacks(stacks, h: float, hold: str = "foh") -> list[tup
     ----------
     stacks : sequence of (A, Bu)
         A [S x n x n] and Bu [S x n x m] of each stack (S may be 0).
-    h : float
-        Step [s].
-    hold : {"foh", "zoh"}
-        Input held linearly or constant between samples.
+    h, hold
+        As in :func:`exact_discretization`.
 
     Returns
     -------
